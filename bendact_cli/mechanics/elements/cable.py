@@ -1,0 +1,172 @@
+"""Tension-only cable elements with an activation (prescribed-force) mode.
+
+Each element is in one of two modes:
+
+- **force mode** (``prescribed_force[e]`` finite, the activation stage): the cable pulls with a
+  constant tension T [N] whatever its length; its tangent is the geometric stiffness
+  ``T / L (I - e e^T)`` only (the cable is a jack).
+- **length mode** (``rest_length[e]`` finite): an elastic tension-only bar,
+  ``N = max(EA (L - L0) / L0, 0)``; a cable shorter than its unstressed length is *slack*
+  (zero force, reported by :meth:`Cable.is_slack`).
+
+:meth:`Cable.lock` turns force-mode elements into length-mode elements that keep the length reached:
+``L0 = L / (1 + T / EA)``, so the force is continuous (``N = T``) across the lock. A cable can also be
+created directly from an unstressed (cut) length.
+
+End-force conventions as in :mod:`bendact_cli.mechanics.elements.truss` (12, n_el), moment rows zero,
+``uses_rotations = False``. The tangent is analytic; for a slack cable it is the material stiffness
+scaled by ``slack_tangent_fraction`` (default 1e-6) — the *forces* of a slack cable are exactly zero,
+the small tangent only keeps Newton's matrix regular when a deviator tip hangs on slack cables.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from bendact_cli.errors import DesignError
+
+from .truss import axial_end_forces, axial_tangent, chord
+
+__all__ = ["Cable"]
+
+
+@dataclass(frozen=True)
+class Cable:
+    """Cable group.
+
+    Parameters
+    ----------
+    nodes: (2, n_el) int node indices
+    EA: (n_el,) axial stiffness [N]
+    prescribed_force: (n_el,) activation tension [N] (NaN for length-mode elements)
+    rest_length: (n_el,) unstressed length [m] (NaN for force-mode elements)
+    breaking_force: (n_el,) breaking strength [N] (for checks; NaN if unknown)
+    name: group name
+    slack_tangent_fraction: see module docstring
+    """
+
+    nodes: np.ndarray
+    EA: np.ndarray
+    prescribed_force: np.ndarray
+    rest_length: np.ndarray
+    breaking_force: np.ndarray | float = float("nan")
+    name: str = "cables"
+    slack_tangent_fraction: float = 1e-6
+    uses_rotations: bool = field(default=False, init=False)
+
+    def __post_init__(self):
+        nodes = np.asarray(self.nodes, dtype=int).reshape(2, -1)
+        n = nodes.shape[1]
+        object.__setattr__(self, "nodes", nodes)
+        for name in ("EA", "prescribed_force", "rest_length", "breaking_force"):
+            object.__setattr__(self, name, np.broadcast_to(np.asarray(getattr(self, name), float), (n,)).copy())
+        force_mode = np.isfinite(self.prescribed_force)
+        length_mode = np.isfinite(self.rest_length)
+        if np.any(force_mode == length_mode):
+            bad = int(np.flatnonzero(force_mode == length_mode)[0])
+            raise DesignError("each cable needs exactly one of a prescribed force or an unstressed length",
+                              key=f"{self.name}[{bad}]")
+        if np.any(self.prescribed_force[force_mode] < 0.0):
+            bad = int(np.flatnonzero(force_mode & (self.prescribed_force < 0))[0])
+            raise DesignError(f"a cable cannot push: prescribed force {self.prescribed_force[bad]:.6g} N < 0",
+                              key=f"{self.name}[{bad}]")
+        if np.any(self.rest_length[length_mode] <= 0.0) or np.any(self.EA <= 0.0):
+            raise DesignError("cable EA and unstressed lengths must be positive", key=self.name)
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def activated(cls, nodes, EA, force, breaking_force=float("nan"), name="cables") -> "Cable":
+        """Cables in force mode with tensions ``force`` (n_el,) [N]."""
+        nodes = np.asarray(nodes, dtype=int).reshape(2, -1)
+        n = nodes.shape[1]
+        return cls(nodes, EA, np.broadcast_to(np.asarray(force, float), (n,)), np.full(n, np.nan),
+                   breaking_force, name)
+
+    @classmethod
+    def cut(cls, nodes, EA, rest_length, breaking_force=float("nan"), name="cables") -> "Cable":
+        """Cables in length mode with unstressed (cut) lengths ``rest_length`` (n_el,) [m]."""
+        nodes = np.asarray(nodes, dtype=int).reshape(2, -1)
+        n = nodes.shape[1]
+        return cls(nodes, EA, np.full(n, np.nan), np.broadcast_to(np.asarray(rest_length, float), (n,)),
+                   breaking_force, name)
+
+    @property
+    def n_elements(self) -> int:
+        return self.nodes.shape[1]
+
+    @property
+    def force_mode(self) -> np.ndarray:
+        """(n_el,) bool: element is in activation (prescribed force) mode."""
+        return np.isfinite(self.prescribed_force)
+
+    def with_forces(self, force) -> "Cable":
+        """Same cables with new prescribed forces for the force-mode elements (array (n_el,) or scalar)."""
+        force = np.broadcast_to(np.asarray(force, float), (self.n_elements,))
+        return replace(self, prescribed_force=np.where(self.force_mode, force, np.nan))
+
+    def lock(self, xa, xb) -> "Cable":
+        """Lock every force-mode element at its current length: L0 = L / (1 + T / EA)."""
+        L, _ = chord(xa, xb)
+        fm = self.force_mode
+        L0 = np.where(fm, L / (1.0 + np.where(fm, self.prescribed_force, 0.0) / self.EA), self.rest_length)
+        return replace(self, prescribed_force=np.full(self.n_elements, np.nan), rest_length=L0)
+
+    def subset(self, mask) -> "Cable":
+        """The elements selected by a boolean mask / index array."""
+        return replace(self, nodes=self.nodes[:, mask], EA=self.EA[mask], prescribed_force=self.prescribed_force[mask],
+                       rest_length=self.rest_length[mask], breaking_force=self.breaking_force[mask])
+
+    # ------------------------------------------------------------------ kernel
+    def _state(self, xa, xb):
+        L, e = chord(xa, xb)
+        fm = self.force_mode
+        L0 = np.where(fm, 1.0, self.rest_length)
+        stretch = self.EA * (L - L0) / L0
+        N = np.where(fm, np.where(fm, self.prescribed_force, 0.0), np.maximum(stretch, 0.0))
+        taut = ~fm & (stretch > 0.0)
+        return L, e, N, L0, taut
+
+    def axial_force(self, xa, xb, Ra=None, Rb=None) -> np.ndarray:
+        """Cable tension N (n_el,) [N] (>= 0)."""
+        return self._state(xa, xb)[2]
+
+    def is_slack(self, xa, xb, Ra=None, Rb=None) -> np.ndarray:
+        """(n_el,) bool: a length-mode cable shorter than (or exactly at) its unstressed length."""
+        L, e, N, L0, taut = self._state(xa, xb)
+        return ~self.force_mode & ~taut
+
+    def end_forces(self, xa, xb, Ra=None, Rb=None) -> np.ndarray:
+        L, e, N, L0, taut = self._state(xa, xb)
+        return axial_end_forces(N, e)
+
+    def tangent(self, xa, xb, Ra=None, Rb=None) -> np.ndarray:
+        L, e, N, L0, taut = self._state(xa, xb)
+        fm = self.force_mode
+        k_mat = self.EA / L0
+        k_axial = np.where(fm, 0.0, np.where(taut, k_mat, self.slack_tangent_fraction * k_mat))
+        return axial_tangent(k_axial, N, L, e)
+
+    def force_sensitivity(self, xa, xb, Ra=None, Rb=None) -> np.ndarray:
+        """d(end forces)/d(prescribed force) (12, n_el): unit-force end forces of force-mode elements."""
+        L, e = chord(xa, xb)
+        return axial_end_forces(self.force_mode.astype(float), e)
+
+    def nodal_stiffness(self) -> np.ndarray:
+        k = np.zeros((12, self.n_elements))
+        L0 = np.where(self.force_mode, np.nan, self.rest_length)
+        kk = np.where(np.isfinite(L0), self.EA / np.where(np.isfinite(L0), L0, 1.0), 0.0)
+        k[0:3] = kk
+        k[6:9] = kk
+        return k
+
+    def energy(self, xa, xb, Ra=None, Rb=None) -> np.ndarray:
+        """Strain energy (n_el,) [J]: 0.5 N^2 L0 / EA (force mode: the energy of the elastic stretch a
+        cable of stiffness EA would store at tension T, i.e. 0.5 T^2 L / EA)."""
+        L, e, N, L0, taut = self._state(xa, xb)
+        return 0.5 * N**2 * np.where(self.force_mode, L, L0) / self.EA
+
+    def utilisation(self, xa, xb) -> np.ndarray:
+        """N / breaking force (n_el,) [-] (NaN where the breaking force is unknown)."""
+        return self.axial_force(xa, xb) / self.breaking_force

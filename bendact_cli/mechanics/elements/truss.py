@@ -1,0 +1,119 @@
+"""Two-node axial (truss / strut) elements: translational coupling only.
+
+A truss element carries an axial force ``N = EA (L - L0) / L0`` (tension positive, engineering
+strain) along its chord and nothing else; it is pinned at both ends (``uses_rotations = False``),
+which is how deviators are attached to the rod when the joint is free to rotate. A rigid deviator is
+a beam element instead (ask the model for a beam deviator).
+
+Conventions (mechanics/CORE_API.md): positions ``xa, xb`` (3, n_el); end forces (12, n_el) ordered
+``[f_i, m_i, f_j, m_j]`` are the internal forces the element exerts on its nodes with
+``residual = f_external - f_internal``: ``f_i = -N e``, ``f_j = +N e``, ``e = (xb - xa) / L``;
+the moment rows are zero.
+
+The consistent tangent is analytic (``tangent``), so Newton needs no finite differences:
+``K_jj = k_a e e^T + N / L (I - e e^T)``, ``K_ii = K_jj``, ``K_ij = K_ji = -K_jj`` with
+``k_a = EA / L0``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+__all__ = ["Truss", "axial_end_forces", "axial_tangent", "chord"]
+
+
+def chord(xa: np.ndarray, xb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Chord length L (n_el,) [m] and unit vector e (3, n_el) from xa to xb."""
+    d = xb - xa
+    L = np.sqrt(np.einsum("in,in->n", d, d))
+    return L, d / L
+
+
+def axial_end_forces(N: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """End forces (12, n_el) of axial forces N (n_el,) [N] along unit chords e (3, n_el)."""
+    f = np.zeros((12, N.shape[0]))
+    f[0:3] = -N * e
+    f[6:9] = N * e
+    return f
+
+
+def axial_tangent(k_axial: np.ndarray, N: np.ndarray, L: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """Tangent (12, 12, n_el) of an axial element: material k_axial e e^T + geometric N/L (I - e e^T)."""
+    n = N.shape[0]
+    ee = np.einsum("in,jn->ijn", e, e)
+    eye = np.eye(3)[:, :, None]
+    kjj = k_axial * ee + (N / L) * (eye - ee)
+    K = np.zeros((12, 12, n))
+    K[0:3, 0:3] = kjj
+    K[6:9, 6:9] = kjj
+    K[0:3, 6:9] = -kjj
+    K[6:9, 0:3] = -kjj
+    return K
+
+
+@dataclass(frozen=True)
+class Truss:
+    """Linear elastic two-node bars / struts (tension and compression).
+
+    Parameters
+    ----------
+    nodes: (2, n_el) int node indices
+    EA: (n_el,) or scalar axial stiffness [N]
+    rest_length: (n_el,) unstressed lengths L0 [m]
+    name: group name used in outputs
+    """
+
+    nodes: np.ndarray
+    EA: np.ndarray
+    rest_length: np.ndarray
+    name: str = "truss"
+    uses_rotations: bool = field(default=False, init=False)
+
+    def __post_init__(self):
+        nodes = np.asarray(self.nodes, dtype=int).reshape(2, -1)
+        n = nodes.shape[1]
+        object.__setattr__(self, "nodes", nodes)
+        object.__setattr__(self, "EA", np.broadcast_to(np.asarray(self.EA, float), (n,)).copy())
+        object.__setattr__(self, "rest_length", np.broadcast_to(np.asarray(self.rest_length, float), (n,)).copy())
+
+    @classmethod
+    def from_positions(cls, nodes, positions: np.ndarray, EA, name: str = "truss") -> "Truss":
+        """Bars unstressed in the configuration ``positions`` (3, n_nodes)."""
+        nodes = np.asarray(nodes, dtype=int).reshape(2, -1)
+        L, _ = chord(positions[:, nodes[0]], positions[:, nodes[1]])
+        return cls(nodes, EA, L, name)
+
+    @property
+    def n_elements(self) -> int:
+        return self.nodes.shape[1]
+
+    def axial_force(self, xa, xb, Ra=None, Rb=None) -> np.ndarray:
+        """Axial force N (n_el,) [N], tension positive."""
+        L, _ = chord(xa, xb)
+        return self.EA * (L - self.rest_length) / self.rest_length
+
+    def end_forces(self, xa, xb, Ra=None, Rb=None) -> np.ndarray:
+        L, e = chord(xa, xb)
+        N = self.EA * (L - self.rest_length) / self.rest_length
+        return axial_end_forces(N, e)
+
+    def tangent(self, xa, xb, Ra=None, Rb=None) -> np.ndarray:
+        L, e = chord(xa, xb)
+        N = self.EA * (L - self.rest_length) / self.rest_length
+        return axial_tangent(self.EA / self.rest_length, N, L, e)
+
+    def nodal_stiffness(self) -> np.ndarray:
+        k = np.zeros((12, self.n_elements))
+        k[0:3] = self.EA / self.rest_length
+        k[6:9] = self.EA / self.rest_length
+        return k
+
+    def energy(self, xa, xb, Ra=None, Rb=None) -> np.ndarray:
+        L, _ = chord(xa, xb)
+        return 0.5 * self.EA * (L - self.rest_length) ** 2 / self.rest_length
+
+    def subset(self, mask) -> "Truss":
+        """The elements selected by a boolean mask / index array."""
+        return replace(self, nodes=self.nodes[:, mask], EA=self.EA[mask], rest_length=self.rest_length[mask])
