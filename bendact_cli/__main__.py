@@ -1,0 +1,3 @@
+from bendact_cli.cli.app import main
+
+main()

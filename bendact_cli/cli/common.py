@@ -1,0 +1,78 @@
+"""Shared plumbing of the commands: exit codes, error reporting, output folders, consoles.
+
+Exit codes (documented in the README):
+
+* 0 -- success (for ``verify``: every check passes)
+* 1 -- ``verify`` only: at least one limit-state check fails
+* 2 -- bad input: the spec or the requested structure is invalid; nothing is written
+* 3 -- a solver did not converge; the partial history is written
+* 4 -- internal error (a bug): please report it with the ``--debug`` traceback
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import traceback
+from pathlib import Path
+from typing import Any, Callable
+
+import typer
+from rich.console import Console
+
+from bendact_cli.errors import BendactError, EXIT_BAD_INPUT
+
+EXIT_INTERNAL = 4
+
+STATE: dict[str, Any] = {"debug": False}
+
+console = Console(highlight=False)
+err_console = Console(stderr=True, highlight=False)
+
+
+def is_interactive() -> bool:
+    """True on a terminal outside CI: only then are progress bars shown."""
+    return sys.stdout.isatty() and not os.environ.get("CI")
+
+
+def default_out_dir(command: str, spec_path: str | Path) -> Path:
+    """``outputs/<command>/<spec stem>/`` relative to the working directory."""
+    return Path("outputs") / command / Path(spec_path).stem
+
+
+def resolve_out_dir(command: str, spec_path: str | Path, out: Path | None) -> Path:
+    return out if out is not None else default_out_dir(command, spec_path)
+
+
+def fail(message: str, code: int = EXIT_BAD_INPUT) -> None:
+    """Print a one-line error and exit with ``code``."""
+    err_console.print(f"[bold red]error:[/] {message}", soft_wrap=True)
+    raise typer.Exit(code)
+
+
+def run_command(body: Callable[[], int | None]) -> None:
+    """Run a command body, mapping errors to one-line messages and exit codes.
+
+    ``body`` returns the exit code (``None`` means 0).  A :class:`BendactError`
+    prints its one-line message and exits with its code; any other exception is
+    a bug (exit 4), shown with a traceback only under ``--debug``.
+    """
+    try:
+        code = body() or 0
+    except typer.Exit:
+        raise
+    except BendactError as exc:
+        if STATE["debug"]:
+            traceback.print_exc()
+        err_console.print(f"[bold red]error:[/] {exc.one_line()}", soft_wrap=True)
+        raise typer.Exit(exc.exit_code) from None
+    except KeyboardInterrupt:
+        err_console.print("interrupted")
+        raise typer.Exit(130) from None
+    except Exception as exc:  # noqa: BLE001 - last line of defence against tracebacks
+        if STATE["debug"]:
+            traceback.print_exc()
+        err_console.print(f"[bold red]internal error:[/] {type(exc).__name__}: {exc} "
+                          "(run with --debug for the traceback)", soft_wrap=True)
+        raise typer.Exit(EXIT_INTERNAL) from None
+    raise typer.Exit(code)

@@ -1,0 +1,1 @@
+"""Plotting (matplotlib, Agg backend). The only layer that imports matplotlib."""

@@ -1,0 +1,1 @@
+"""Spec layer: pydantic models of the YAML inputs, unit conversion to SI, loading with located errors."""

@@ -1,0 +1,11 @@
+"""Base class of every spec model."""
+
+from __future__ import annotations
+
+from pydantic import BaseModel, ConfigDict
+
+
+class SpecModel(BaseModel):
+    """A spec block: unknown keys are rejected, values are immutable after validation."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
