@@ -178,3 +178,16 @@ def test_min_slenderness_rejects_bad_limit():
     with pytest.raises(DesignError) as exc:
         ut.min_rod_slenderness(0.3, 0.3, 0.01, utilisation_limit=0.0)
     assert exc.value.key == "utilisation_limit"
+
+
+def test_g_h_against_mechanics_elastica_section_forces():
+    """Eq. 89 vs eq. 58 as implemented in mechanics.elastica: g = -N/P, |h| = |M|/(P lc), l = half-wave."""
+    from bendact_cli.mechanics import elastica
+
+    omega = np.linspace(-np.pi / 2, np.pi / 2, 25)[:, None]
+    k = np.sin(np.array([0.05, 0.5, 1.3, 2.5]) / 2)
+    P, lc = 3.7e3, 2.2
+    N, _, M = elastica.section_forces(omega, k, P, lc)
+    np.testing.assert_allclose(ut.axial_factor(omega, k), -N / P, rtol=RTOL_ALGEBRA, atol=1e-15)
+    np.testing.assert_allclose(np.abs(ut.bending_factor(omega, k)), np.abs(M) / (P * lc), rtol=RTOL_ALGEBRA, atol=1e-15)
+    np.testing.assert_allclose(ut.semiwave_length_ratio(k) * lc, elastica.half_wave_length(k, lc), rtol=RTOL_ALGEBRA)

@@ -1,0 +1,204 @@
+"""``bendact sweep SPEC.yaml``: design diagrams over a parameter grid.
+
+Parse -> resolve the grid (SI) -> run the sweep engine (``--workers N``) -> write ``grid.csv``
+(long format), ``result.json`` and the figures named in the spec.  A checkpoint
+(``.sweep_checkpoint.jsonl`` in the output folder) is appended as chunks finish, so an interrupted
+run can be continued with ``--resume``; it is removed once the outputs are committed.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import time
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+import typer
+
+from bendact_cli.cli.common import console, is_interactive, resolve_out_dir, run_command
+from bendact_cli.errors import EXIT_NOT_CONVERGED, DesignError, SpecError
+
+CHECKPOINT = ".sweep_checkpoint.jsonl"
+
+
+def _spec_hash(spec, base_data) -> str:
+    """Identity of what a grid point means (base case and evaluator inputs, not the grid itself)."""
+    payload = json.dumps({"base": spec.base.model_dump(mode="json"), "base_data": base_data}, sort_keys=True,
+                         default=str)
+    return hashlib.sha256(payload.encode()).hexdigest()[:16]
+
+
+def _read_known(out_dir: Path, problem, spec_hash: str) -> dict:
+    from bendact_cli.design.sweep import known_from_columns, point_key
+
+    known: dict = {}
+    grid = out_dir / "grid.csv"
+    result = out_dir / "result.json"
+    if grid.exists():
+        if result.exists():
+            old = json.loads(result.read_text()).get("spec_hash")
+            if old is not None and old != spec_hash:
+                raise DesignError(f"the base case changed since {grid} was written; rerun without --resume",
+                                  key="--resume")
+        with grid.open(newline="") as handle:
+            rows = list(csv.reader(handle))
+        if rows:
+            header, body = rows[0], rows[1:]
+            columns = {h: [r[j] if j < len(r) else "" for r in body] for j, h in enumerate(header)}
+            known.update(known_from_columns(problem, columns))
+    ckpt = out_dir / CHECKPOINT
+    if ckpt.exists():
+        lines = ckpt.read_text().splitlines()
+        if lines and json.loads(lines[0]).get("spec_hash") == spec_hash:
+            for line in lines[1:]:
+                try:
+                    rec = json.loads(line)
+                except json.JSONDecodeError:
+                    continue  # a line cut by an interruption
+                values = {q: (np.nan if v is None else v) for q, v in rec["values"].items()}
+                known[point_key(rec["params"])] = (values, rec["status"], rec["message"])
+    return known
+
+
+class _Checkpoint:
+    """Appends finished points to the checkpoint file (flushed at most every 2 s)."""
+
+    def __init__(self, path: Path, spec_hash: str, problem):
+        self.path, self.problem = path, problem
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.handle = path.open("a")
+        if path.stat().st_size == 0:
+            self.handle.write(json.dumps({"spec_hash": spec_hash}) + "\n")
+        self.last = time.monotonic()
+
+    def add(self, idx, chunk):
+        params = self.problem.point_values(idx)
+        names = self.problem.names
+        for j in range(idx.size):
+            values = {q: (None if not np.isfinite(v[j]) else float(v[j])) for q, v in chunk.values.items()}
+            self.handle.write(json.dumps({"params": [float(params[n][j]) for n in names], "values": values,
+                                          "status": str(chunk.status[j]), "message": str(chunk.message[j])}) + "\n")
+        if time.monotonic() - self.last > 2.0:
+            self.handle.flush()
+            self.last = time.monotonic()
+
+    def close(self):
+        self.handle.close()
+
+
+def sweep_command(spec_path: Path, out: Optional[Path], workers: int, resume: bool, yes: bool,
+                  figures: bool) -> int:
+    from bendact_cli.design.sweep import STATUS_OK, run_sweep
+    from bendact_cli.io.writers import RunOutput, quantity, result_document
+    from bendact_cli.spec.sweep import load_sweep_spec, resolve_select, resolve_sweep
+
+    t0 = time.perf_counter()
+    spec, lines, raw = load_sweep_spec(spec_path)
+    base_data = None
+    if spec.base.spec is not None:
+        from bendact_cli.spec.loading import read_yaml
+
+        p = Path(spec.base.spec)
+        base_data = read_yaml(p if p.is_absolute() else spec_path.parent / p)[0]
+    problem = resolve_sweep(spec, lines, spec_path)
+    if workers < 1:
+        raise SpecError(f"--workers must be >= 1, got {workers}", key="--workers")
+    from bendact_cli.design.sweep import MAX_POINTS_WITHOUT_CONFIRMATION
+
+    if problem.n_points > MAX_POINTS_WITHOUT_CONFIRMATION and not yes:
+        raise SpecError(f"the grid has {problem.n_points:,} points (> {MAX_POINTS_WITHOUT_CONFIRMATION:,}); "
+                        "pass --yes to run it", key="parameters")
+    problem.evaluator.validate(set(problem.names) | set(problem.fixed), problem.record)
+    out_dir = resolve_out_dir("sweep", spec_path, out)
+    spec_hash = _spec_hash(spec, base_data)
+    known = _read_known(out_dir, problem, spec_hash) if resume else {}
+    ckpt_path = out_dir / CHECKPOINT
+    if not resume and ckpt_path.exists():
+        ckpt_path.unlink()
+    checkpoint = _Checkpoint(ckpt_path, spec_hash, problem)
+    t_setup = time.perf_counter() - t0
+
+    progress_bar = None
+    if is_interactive():
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn, TimeRemainingColumn
+
+        progress_bar = Progress("[progress.description]{task.description}", BarColumn(), MofNCompleteColumn(),
+                                TimeElapsedColumn(), TimeRemainingColumn(), console=console, transient=True)
+        task = progress_bar.add_task(f"sweep {spec_path.stem}", total=None)
+        progress_bar.start()
+
+    def progress(done, total, idx, chunk):
+        checkpoint.add(idx, chunk)
+        if progress_bar is not None:
+            progress_bar.update(task, completed=done, total=total)
+
+    try:
+        result = run_sweep(problem, workers=workers, known=known, progress=progress, allow_large=yes)
+    finally:
+        checkpoint.close()
+        if progress_bar is not None:
+            progress_bar.stop()
+
+    t_fig = time.perf_counter()
+    output = RunOutput(out_dir)
+    output.csv("grid.csv", result.columns())
+    if figures:
+        from bendact_cli.plots.sweep import draw_figure
+
+        for i, fig in enumerate(spec.figures):
+            select = resolve_select(fig, problem)
+            output.figure(fig.file, draw_figure(fig, result, select, key=f"figures[{i}]"))
+    t_fig = time.perf_counter() - t_fig
+
+    statuses, counts = np.unique(result.status.astype(str), return_counts=True)
+    n = result.status.size
+    summary = {
+        "n_points": n,
+        "n_ok": result.n_ok,
+        "n_failed": result.n_failed,
+        "n_resumed": int(np.sum(~result.evaluated)),
+        "status_counts": {str(s): int(c) for s, c in zip(statuses, counts)},
+    }
+    if problem.limits:
+        summary["n_feasible"] = int(np.sum(result.feasible))
+    q_info = problem.evaluator.quantities
+    for q in problem.record:
+        v = result.values[q][result.status == STATUS_OK]
+        if v.size and np.any(np.isfinite(v)):
+            summary[f"{q}_min"] = quantity(np.nanmin(v), q_info[q].unit)
+            summary[f"{q}_max"] = quantity(np.nanmax(v), q_info[q].unit)
+    all_failed = result.n_ok == 0 and np.any(result.evaluated)
+    status = "ok" if result.n_failed == 0 else ("not_converged" if all_failed else "ok")
+    message = "" if result.n_failed == 0 else f"{result.n_failed} of {n} points failed (see grid.csv status/message)"
+    timings = {"setup": t_setup, "sweep": result.timings["total"],
+               "evaluation_cpu_sum": result.timings["evaluation_cpu_sum"], "figures": t_fig,
+               "total": time.perf_counter() - t0}
+    doc = result_document("sweep", raw, status, summary, timings, message, spec_path=str(spec_path),
+                          extra={"spec_hash": spec_hash, "workers": workers,
+                                 "grid": {a.name: {"unit": a.unit, "values": a.values} for a in problem.axes},
+                                 "fixed": dict(problem.fixed),
+                                 "limits": {k: {"min": v.min, "max": v.max} for k, v in problem.limits.items()}})
+    output.json("result.json", doc)
+    output.commit()
+    if ckpt_path.exists():
+        ckpt_path.unlink()
+    console.print(f"sweep {spec_path.stem}: {n} points ({result.n_ok} ok, {result.n_failed} failed, "
+                  f"{summary['n_resumed']} resumed) in {timings['total']:.2f} s -> {out_dir}")
+    return EXIT_NOT_CONVERGED if all_failed else 0
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("sweep")
+    def sweep(
+        spec: Path = typer.Argument(..., help="Sweep spec (YAML)."),
+        out: Optional[Path] = typer.Option(None, "--out", "-o", help="Output folder [outputs/sweep/<spec>/]."),
+        workers: int = typer.Option(1, "--workers", "-w", help="Worker processes (results do not depend on it)."),
+        resume: bool = typer.Option(False, "--resume", help="Skip points already in grid.csv / the checkpoint."),
+        yes: bool = typer.Option(False, "--yes", "-y", help="Allow grids with more than 1e6 points."),
+        figures: bool = typer.Option(True, "--figures/--no-figures", help="Draw the figures of the spec."),
+    ) -> None:
+        """Non-dimensional design diagrams over a parameter grid (thesis sections 5.2, 5.4, 7.2.4)."""
+        run_command(lambda: sweep_command(spec, out, workers, resume, yes, figures))

@@ -1,0 +1,173 @@
+"""`bendact sweep` end to end: outputs, --workers, --resume, bad input (exit 2), all points failed (exit 3)."""
+
+from __future__ import annotations
+
+import json
+import textwrap
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from bendact_cli.cli.app import app
+
+runner = CliRunner()
+
+SMALL = """
+name: small
+base:
+  kind: analytical
+  fixed: {shape_factor: 0.33, E: 30 GPa, fu: 400 MPa}
+parameters:
+  - {name: inflexion_angle, start: 1 deg, stop: 20 deg, num: 9}
+  - {name: rod_slenderness, values: [0.5, 1.0, 2.0]}
+record: [utilisation, axial_share]
+limits:
+  utilisation: {max: 1.0}
+figures:
+  - {file: lines.png, kind: lines, x: inflexion_angle, y: utilisation, family: rod_slenderness, x_unit: deg}
+  - {file: map.png, kind: contour, x: rod_slenderness, y: inflexion_angle, z: utilisation, levels: [0.3, 1, 3]}
+"""
+
+
+def _write(tmp_path: Path, text: str, name: str = "spec.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+def _run(*args):
+    return runner.invoke(app, ["sweep", *map(str, args)])
+
+
+def test_success_writes_grid_result_and_figures(tmp_path):
+    spec = _write(tmp_path, SMALL)
+    out = tmp_path / "out"
+    res = _run(spec, "--out", out)
+    assert res.exit_code == 0, res.output
+    assert {p.name for p in out.iterdir()} == {"grid.csv", "result.json", "lines.png", "map.png"}
+    lines = (out / "grid.csv").read_text().splitlines()
+    assert lines[0] == "point,inflexion_angle [rad],rod_slenderness [-],utilisation [-],axial_share [-],feasible,status,message"
+    assert len(lines) == 1 + 27
+    doc = json.loads((out / "result.json").read_text())
+    assert doc["status"] == "ok" and doc["summary"]["n_points"] == 27 and doc["summary"]["n_failed"] == 0
+    assert 0 < doc["summary"]["n_feasible"] < 27
+    assert doc["summary"]["utilisation_max"]["unit"] == "-"
+
+
+def test_workers_do_not_change_the_table(tmp_path):
+    spec = _write(tmp_path, SMALL.replace("name: small", "name: small\nchunk_size: 4"))
+    assert _run(spec, "--out", tmp_path / "a", "--no-figures").exit_code == 0
+    assert _run(spec, "--out", tmp_path / "b", "--no-figures", "--workers", "2").exit_code == 0
+    assert (tmp_path / "a" / "grid.csv").read_text() == (tmp_path / "b" / "grid.csv").read_text()
+
+
+def test_resume_skips_points_already_in_grid(tmp_path):
+    spec = _write(tmp_path, SMALL)
+    out = tmp_path / "out"
+    assert _run(spec, "--out", out, "--no-figures").exit_code == 0
+    first = (out / "grid.csv").read_text()
+    # extend the grid: the old 27 points are resumed, the 9 new ones computed
+    spec2 = _write(tmp_path, SMALL.replace("[0.5, 1.0, 2.0]", "[0.5, 1.0, 2.0, 3.0]"))
+    res = _run(spec2, "--out", out, "--no-figures", "--resume")
+    assert res.exit_code == 0, res.output
+    doc = json.loads((out / "result.json").read_text())
+    assert doc["summary"]["n_resumed"] == 27 and doc["summary"]["n_points"] == 36
+    old_rows = {tuple(r.split(",")[1:3]): r.split(",")[3:] for r in first.splitlines()[1:]}
+    for row in (out / "grid.csv").read_text().splitlines()[1:]:
+        key = tuple(row.split(",")[1:3])
+        if key in old_rows:
+            assert row.split(",")[3:] == old_rows[key]
+
+
+def test_resume_from_checkpoint_of_an_interrupted_run(tmp_path):
+    from bendact_cli.cli.sweep import CHECKPOINT, _Checkpoint, _spec_hash
+    from bendact_cli.design.sweep import run_sweep
+    from bendact_cli.spec.sweep import load_sweep_spec, resolve_sweep
+
+    spec_path = _write(tmp_path, SMALL)
+    spec, lines, _ = load_sweep_spec(spec_path)
+    problem = resolve_sweep(spec, lines, spec_path)
+    out = tmp_path / "out"
+    ck = _Checkpoint(out / CHECKPOINT, _spec_hash(spec, None), problem)
+    done = []
+
+    def progress(d, t, idx, chunk):
+        if not done:  # only the first chunk reaches the checkpoint, then the run "dies"
+            ck.add(idx[:10], type(chunk)({q: v[:10] for q, v in chunk.values.items()}, chunk.status[:10],
+                                          chunk.message[:10]))
+            done.append(1)
+
+    run_sweep(problem, progress=progress)
+    ck.close()
+    res = _run(spec_path, "--out", out, "--no-figures", "--resume")
+    assert res.exit_code == 0, res.output
+    assert json.loads((out / "result.json").read_text())["summary"]["n_resumed"] == 10
+    assert not (out / CHECKPOINT).exists()
+
+
+def test_resume_refuses_a_changed_base_case(tmp_path):
+    spec = _write(tmp_path, SMALL)
+    out = tmp_path / "out"
+    assert _run(spec, "--out", out, "--no-figures").exit_code == 0
+    spec2 = _write(tmp_path, SMALL.replace("shape_factor: 0.33", "shape_factor: 0.25"))
+    res = _run(spec2, "--out", out, "--no-figures", "--resume")
+    assert res.exit_code == 2 and "base case changed" in res.output
+
+
+@pytest.mark.parametrize(
+    "old, new, message",
+    [
+        ("name: inflexion_angle,", "name: inflexion_angel,", "parameters[0].name (line 7): unknown parameter 'inflexion_angel'"),
+        ("values: [0.5, 1.0, 2.0]", "values: []", "parameters[1].values (line 8): 'values' is empty"),
+        ("values: [0.5, 1.0, 2.0]", "values: [0.5, 2.0, 1.0]", "strictly monotonic"),
+        ("start: 1 deg, stop: 20 deg, num: 9", "start: 1 deg, stop: 1 deg, num: 9", "empty range"),
+        ("start: 1 deg", "start: 1 m", "expected an angle"),
+        ("{max: 1.0}", "{max: 1 MPa}", "limits.utilisation.max (line 11)"),
+        ("record: [utilisation, axial_share]", "record: [utilisation, stress]", "unknown quantity 'stress'"),
+        ("family: rod_slenderness, x_unit", "family: shape_factor, x_unit", "figures[0].family"),
+        ("kind: analytical", "kind: shell", "base.kind"),
+        ("num: 9", "num: 0", "parameters[0].num"),
+        ("fixed: {shape_factor: 0.33,", "fixed: {shape_factr: 0.33,", "base.fixed.shape_factr"),
+    ],
+)
+def test_bad_input_exits_2_with_the_key(tmp_path, old, new, message):
+    assert old in SMALL
+    spec = _write(tmp_path, SMALL.replace(old, new))
+    res = _run(spec, "--out", tmp_path / "out")
+    assert res.exit_code == 2, res.output
+    assert message in " ".join(res.output.split()), res.output
+    assert "Traceback" not in res.output
+    assert not (tmp_path / "out").exists() or not (tmp_path / "out" / "result.json").exists()
+
+
+def test_large_grid_needs_yes(tmp_path):
+    spec = _write(tmp_path, """
+        base: {kind: analytical}
+        parameters:
+          - {name: inflexion_angle, start: 0.01, stop: 1, num: 101}
+          - {name: rod_slenderness, start: 0.2, stop: 3, num: 101}
+          - {name: shape_factor, start: 0.25, stop: 0.5, num: 101}
+        record: [utilisation]
+    """)
+    res = _run(spec, "--out", tmp_path / "out")
+    assert res.exit_code == 2 and "--yes" in res.output
+
+
+def test_missing_spec_file_exits_2(tmp_path):
+    res = _run(tmp_path / "nope.yaml")
+    assert res.exit_code == 2 and "not found" in res.output
+
+
+def test_bad_workers_exits_2(tmp_path):
+    res = _run(_write(tmp_path, SMALL), "--workers", "0", "--out", tmp_path / "o")
+    assert res.exit_code == 2 and "--workers" in res.output
+
+
+def test_all_points_failed_exits_3_and_still_writes_the_grid(tmp_path):
+    spec = _write(tmp_path, SMALL.replace("start: 1 deg, stop: 20 deg", "start: 200 deg, stop: 210 deg"))
+    out = tmp_path / "out"
+    res = _run(spec, "--out", out, "--no-figures")
+    assert res.exit_code == 3, res.output
+    grid = (out / "grid.csv").read_text()
+    assert "infeasible" in grid and "inflexion_angle" in grid
