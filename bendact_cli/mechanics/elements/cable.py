@@ -21,6 +21,7 @@ the small tangent only keeps Newton's matrix regular when a deviator tip hangs o
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -102,9 +103,18 @@ class Cable:
         return np.isfinite(self.prescribed_force)
 
     def with_forces(self, force) -> "Cable":
-        """Same cables with new prescribed forces for the force-mode elements (array (n_el,) or scalar)."""
+        """Same cables with new prescribed forces for the force-mode elements (array (n_el,) or scalar).
+
+        Not validated (cheap, used inside Newton iterations, where an iterate may be negative);
+        check the final forces with :meth:`validated`."""
         force = np.broadcast_to(np.asarray(force, float), (self.n_elements,))
-        return replace(self, prescribed_force=np.where(self.force_mode, force, np.nan))
+        new = copy.copy(self)
+        object.__setattr__(new, "prescribed_force", np.where(self.force_mode, force, np.nan))
+        return new
+
+    def validated(self) -> "Cable":
+        """A copy checked like a newly built group (no negative prescribed force, ...)."""
+        return replace(self)
 
     def lock(self, xa, xb) -> "Cable":
         """Lock every force-mode element at its current length: L0 = L / (1 + T / EA)."""

@@ -1,0 +1,937 @@
+"""Planar bending-active tied arch: rod + n deviators + cables; activation and load cases (thesis ch. 5-6).
+
+The model (built on :mod:`bendact_cli.mechanics.model` with the core's Reissner-Simo beam element)
+-------------------------------------------------------------------------------------------------
+* The rod (length ``L``) lies initially straight on the x axis from (0, 0) to (L, 0), frames
+  a1 = e_x, a2 = e_y, a3 = e_z, so in-plane bending is about a3 (``EI3 = EI``, ``GA2 = GA``).
+  It is meshed with break points at the rod ends, the deviators and the quarter / midspan points
+  (the deflection stations), with ``elements_per_segment`` elements per deviator spacing.
+* Deviator k (arc-length position ``s_k``, length ``h_k``) is a strut from the rod node at ``s_k``
+  to a tip node at (s_k, -h_k): a pinned truss (translational coupling only; default) or, with
+  ``deviator_joint="rigid"``, a beam element rigidly connected to the rod.
+* Cables run rod end -> tip 1 -> ... -> tip n -> other rod end (n + 1 cables). Cable c belongs to
+  the symmetric *family* ``min(c, n - c)``: family 0 are the outer cables (force ``T0``), family 1
+  the next ones (``T1``), ...
+* Supports: pin at the first rod end (ux, uy), roller at the other (uy). The model is held planar
+  (uz, wx, wy held everywhere), so each rod node has 3 unknowns and each pinned tip 2.
+
+Activation (stage 1)
+--------------------
+Cables are in force mode (constant tensions). Either every family force is given, or
+``perpendicular=True`` solves the inner family forces so that the deviators stay perpendicular to
+the rod (a1 director at the deviator node orthogonal to the deviator; averaged over each mirror pair,
+so the layout must be symmetric), and/or ``rise_to_span`` solves T0 so that (y_mid - y_end) / span
+equals the target. The unknown forces are solved *together with* the displacements by an augmented
+Newton method (bordered Jacobian ``[[K, S], [G, 0]]`` with S the cable force sensitivities and G the
+analytic constraint gradients), with load stepping on the prescribed forces (warm started, adaptive
+step halving). After activation the cables are locked at the length reached
+(``L0 = L / (1 + T / EA)``).
+
+Load cases (stage 2, each from the activated state)
+---------------------------------------------------
+Nodal loads (from :mod:`bendact_cli.design.loads`) are applied with load stepping from the
+activated state; cables are tension-only elastic members (slack reported).
+
+Lean entry point for sweeps / GA: :func:`analyse_tied_arch`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from bendact_cli.errors import DesignError
+from bendact_cli.mechanics import rotations as rot
+from bendact_cli.mechanics.elements.cable import Cable
+from bendact_cli.mechanics.elements.truss import Truss, chord
+from bendact_cli.mechanics.model import BeamSection, Model, ModelBuilder
+
+__all__ = [
+    "TiedArchParams",
+    "TiedArchModel",
+    "ArchState",
+    "TiedArchResult",
+    "LoadCase",
+    "build_tied_arch",
+    "activate",
+    "analyse_load_case",
+    "analyse_tied_arch",
+    "NewtonOptions",
+]
+
+STATUS_OK = 0
+STATUS_INFEASIBLE = 2  # bad / impossible input (DesignError)
+STATUS_NOT_CONVERGED = 3
+
+
+# ====================================================================== parameters
+@dataclass(frozen=True)
+class TiedArchParams:
+    """Parameters of a planar n-deviator tied arch (SI units).
+
+    Attributes
+    ----------
+    rod_length: developed rod length L [m]
+    EI: in-plane bending stiffness [N m^2]; EA: axial [N]; GA: shear stiffness [N]
+    deviator_positions: arc-length positions s_k along the rod (n,) [m], strictly inside (0, L)
+    deviator_lengths: lengths h_k (n,) [m]
+    cable_EA: axial stiffness of the cables, scalar or per cable (n + 1,) [N]
+    cable_breaking_force: breaking strength [N] (scalar or per cable; NaN if unknown)
+    deviator_EA: strut axial stiffness [N] (default 1000 EA: practically rigid, as the thesis assumes)
+    deviator_joint: "pinned" (truss) or "rigid" (beam element, bending stiffness ``deviator_EI``)
+    deviator_EI: bending stiffness of rigid deviators [N m^2] (default 1000 EI)
+    elements_per_segment: rod elements per deviator spacing (mesh density)
+    cable_forces: family forces (T0, T1, ...) [N] (ceil((n+1)/2) values, or n + 1 per-cable values).
+        With ``perpendicular`` the inner ones are initial guesses; with ``rise_to_span`` T0 is one.
+    perpendicular: solve the inner family forces for deviators perpendicular to the rod
+    rise_to_span: target f / a (solve T0), or None
+    rod_mass_per_length: [kg/m] (self-weight load cases only)
+    """
+
+    rod_length: float
+    EI: float
+    EA: float
+    GA: float
+    deviator_positions: tuple
+    deviator_lengths: tuple
+    cable_EA: float | tuple
+    cable_forces: tuple
+    cable_breaking_force: float | tuple = float("nan")
+    deviator_EA: float | None = None
+    deviator_joint: str = "pinned"
+    deviator_EI: float | None = None
+    elements_per_segment: int = 8
+    perpendicular: bool = True
+    rise_to_span: float | None = None
+    rod_mass_per_length: float = 0.0
+
+    @property
+    def n_deviators(self) -> int:
+        return len(self.deviator_positions)
+
+    @property
+    def n_families(self) -> int:
+        return (self.n_deviators + 2) // 2
+
+
+@dataclass(frozen=True)
+class NewtonOptions:
+    """Newton controls: relative residual ``tol`` (accepted down to ``stall_tol`` when the update is at
+    round-off level, |du| < 1e-11 of the element length, or stops decreasing: the rotation kernels
+    limit the attainable residual to about 1e-12 EA); ``max_iterations`` per step; the first step is
+    ``initial_step`` of the load / force path (1.0 = try all at once) and steps are halved on
+    failure down to ``min_step``, and grown by ``growth`` after an easy step."""
+
+    tol: float = 1e-8
+    constraint_tol: float = 1e-10
+    stall_tol: float = 1e-6
+    max_iterations: int = 25
+    initial_step: float = 1.0
+    min_step: float = 1.0 / 256
+    growth: float = 2.0
+    fd_step: float = 1e-7
+
+
+@dataclass(frozen=True)
+class LoadCase:
+    """A load case: nodal loads (6, n_nodes) [N, N m] applied on the activated state.
+
+    ``kind`` is a free tag ("sls", "uls", ...), ``pattern`` e.g. "symmetric", "half_span"."""
+
+    name: str
+    nodal_loads: np.ndarray
+    kind: str = "sls"
+    pattern: str = ""
+    description: str = ""
+
+
+# ====================================================================== model
+@dataclass(eq=False)
+class TiedArchModel:
+    """The assembled arch model and its index maps.
+
+    rod_nodes (n_rod,), tip_nodes (n,), rod_s (n_rod,) arc-length of the rod nodes [m],
+    deviator_rod_nodes (n,), cable_nodes (2, n + 1), cable_family (n + 1,), mid_node, quarter_nodes (2,).
+    """
+
+    params: TiedArchParams
+    model: Model
+    rod_nodes: np.ndarray
+    rod_s: np.ndarray
+    tip_nodes: np.ndarray
+    deviator_rod_nodes: np.ndarray
+    cable_family: np.ndarray
+    mid_node: int
+    quarter_nodes: np.ndarray
+    beam_index: int
+    deviator_index: int
+    cable_index: int
+
+    @property
+    def cables(self) -> Cable:
+        return self.model.groups[self.cable_index]
+
+    @property
+    def beam(self):
+        return self.model.groups[self.beam_index]
+
+    @property
+    def deviators(self):
+        return self.model.groups[self.deviator_index]
+
+    def with_cables(self, cables: Cable) -> "TiedArchModel":
+        groups = list(self.model.groups)
+        groups[self.cable_index] = cables
+        return replace(self, model=self.model.with_groups(groups))
+
+    def with_loads(self, loads) -> "TiedArchModel":
+        return replace(self, model=self.model.with_loads(loads))
+
+    def station_nodes(self) -> dict:
+        """Rod nodes of the deflection stations {"quarter_left", "midspan", "quarter_right"}."""
+        return {"quarter_left": int(self.quarter_nodes[0]), "midspan": int(self.mid_node),
+                "quarter_right": int(self.quarter_nodes[1])}
+
+
+def _beam_class():
+    from bendact_cli.mechanics.elements.beam_gem import BeamGEM  # the core's element
+
+    return BeamGEM
+
+
+def _make_beam(nodes, section, x, frames, name):
+    return _beam_class().stress_free(nodes, section, x, frames, name=name)
+
+
+def _validate(p: TiedArchParams):
+    L = float(p.rod_length)
+    if not L > 0:
+        raise DesignError("rod length must be positive", key="rod.length")
+    for name in ("EI", "EA", "GA"):
+        v = getattr(p, name)
+        if not (np.isfinite(v) and v > 0):
+            raise DesignError(f"rod {name} must be positive, got {v!r}", key=f"rod.{name}")
+    s = np.asarray(p.deviator_positions, float)
+    h = np.asarray(p.deviator_lengths, float)
+    if s.ndim != 1 or s.size < 1 or h.shape != s.shape:
+        raise DesignError("give one length per deviator position (at least one deviator)", key="deviators")
+    if np.any(s <= 0) or np.any(s >= L):
+        raise DesignError(f"deviator positions must lie strictly inside the rod (0, {L:g}) m", key="deviators.positions")
+    if np.any(np.diff(s) <= 1e-9 * L):
+        raise DesignError("deviator positions must be strictly increasing (overlapping deviators)",
+                          key="deviators.positions")
+    if np.any(h <= 0) or np.any(h > 2.0 * L):
+        raise DesignError("deviator lengths must be positive and not longer than twice the rod", key="deviators.lengths")
+    if p.deviator_joint not in ("pinned", "rigid"):
+        raise DesignError(f"deviator_joint must be 'pinned' or 'rigid', got {p.deviator_joint!r}",
+                          key="deviators.joint")
+    if int(p.elements_per_segment) < 1:
+        raise DesignError("elements_per_segment must be >= 1", key="mesh.elements_per_segment")
+    nf = p.n_families
+    forces = np.asarray(p.cable_forces, float)
+    if forces.size not in (nf, s.size + 1):
+        raise DesignError(f"give {nf} cable family forces (T0, T1, ...) or {s.size + 1} per-cable forces",
+                          key="activation.cable_forces")
+    if np.any(forces < 0) or not np.all(np.isfinite(forces)):
+        raise DesignError("cable forces must be finite and >= 0 (a cable cannot push)", key="activation.cable_forces")
+    if (p.perpendicular or p.rise_to_span is not None):
+        sym_s = np.allclose(s, L - s[::-1], atol=1e-9 * L, rtol=0)
+        sym_h = np.allclose(h, h[::-1], rtol=1e-12, atol=0)
+        if not (sym_s and sym_h):
+            raise DesignError("solving for perpendicular deviators / a rise-to-span target needs a symmetric "
+                              "deviator layout; give every cable force instead", key="deviators")
+        if forces.size != nf:
+            raise DesignError(f"with targets give the {nf} family forces (initial guesses)", key="activation.cable_forces")
+    if p.rise_to_span is not None and not (0.0 < p.rise_to_span < 0.5):
+        raise DesignError(f"rise_to_span target must be in (0, 0.5), got {p.rise_to_span!r}",
+                          key="activation.rise_to_span")
+
+
+def _rod_mesh(L, s_dev, n_per_seg):
+    """Rod node arc-lengths with break points at ends, deviators, quarters and midspan."""
+    breaks = np.concatenate([[0.0, L], s_dev, [0.25 * L, 0.5 * L, 0.75 * L]])
+    breaks = np.unique(np.round(breaks / L, 12)) * L
+    keep = np.concatenate([[True], np.diff(breaks) > 1e-6 * L])
+    breaks = breaks[keep]
+    spacing = np.diff(np.concatenate([[0.0], s_dev, [L]])).mean()
+    pieces = [np.linspace(a, b, max(1, int(round(n_per_seg * (b - a) / spacing))) + 1)[:-1]
+              for a, b in zip(breaks[:-1], breaks[1:])]
+    return np.concatenate(pieces + [[L]])
+
+
+def build_tied_arch(p: TiedArchParams) -> TiedArchModel:
+    """Assemble the flat (unstressed) tied-arch model with cables in force mode at ``cable_forces``."""
+    _validate(p)
+    L = float(p.rod_length)
+    s_dev = np.asarray(p.deviator_positions, float)
+    h = np.asarray(p.deviator_lengths, float)
+    n = s_dev.size
+    s = _rod_mesh(L, s_dev, int(p.elements_per_segment))
+    n_rod = s.size
+    x_rod = np.vstack([s, np.zeros(n_rod), np.zeros(n_rod)])
+    F_rod = np.repeat(np.eye(3)[:, :, None], n_rod, axis=2)  # a1 = e_x, a2 = e_y, a3 = e_z
+    b = ModelBuilder()
+    rod_idx = b.add_nodes(x_rod, F_rod)
+    tips_x = np.vstack([s_dev, -h, np.zeros(n)])
+    tip_idx = b.add_nodes(tips_x, np.repeat(np.eye(3)[:, :, None], n, axis=2))
+    x_all = np.concatenate([x_rod, tips_x], axis=1)
+    F_all = np.repeat(np.eye(3)[:, :, None], n_rod + n, axis=2)
+
+    def node_at(sv):
+        k = int(np.argmin(np.abs(s - sv)))
+        return int(rod_idx[k])
+
+    dev_rod = np.array([node_at(v) for v in s_dev], int)
+    EI, EA, GA = float(p.EI), float(p.EA), float(p.GA)
+    rod_sec = BeamSection(EA=EA, GA2=GA, GA3=GA, GJ=EI / 1.3, EI2=EI, EI3=EI,
+                          mass_per_length=float(p.rod_mass_per_length))
+    beam_nodes = np.vstack([rod_idx[:-1], rod_idx[1:]])
+    dev_EA = float(p.deviator_EA) if p.deviator_EA is not None else 1e3 * EA
+    dev_nodes = np.vstack([dev_rod, tip_idx])
+    if p.deviator_joint == "rigid":
+        dEI = float(p.deviator_EI) if p.deviator_EI is not None else 1e3 * EI
+        dsec = BeamSection(EA=dev_EA, GA2=dev_EA, GA3=dev_EA, GJ=dEI, EI2=dEI, EI3=dEI)
+        # stress-free in the flat configuration (tip frames = identity, reference strain from the
+        # chord), i.e. rigidly joined to the rod node
+        deviators = _make_beam(dev_nodes, dsec, x_all, F_all, "deviators")
+    else:
+        deviators = Truss.from_positions(dev_nodes, x_all, EA=dev_EA, name="deviators")
+    beam = _make_beam(beam_nodes, rod_sec, x_all, F_all, "rod")
+    cab_a = np.concatenate([[rod_idx[0]], tip_idx])
+    cab_b = np.concatenate([tip_idx, [rod_idx[-1]]])
+    family = np.minimum(np.arange(n + 1), n - np.arange(n + 1))
+    forces = np.asarray(p.cable_forces, float)
+    per_cable = forces[family] if forces.size == p.n_families else forces
+    cab_EA = np.broadcast_to(np.asarray(p.cable_EA, float), (n + 1,))
+    if np.any(cab_EA <= 0) or not np.all(np.isfinite(cab_EA)):
+        raise DesignError("cable EA must be positive", key="cables.EA")
+    cables = Cable.activated(np.vstack([cab_a, cab_b]), cab_EA, per_cable,
+                             breaking_force=p.cable_breaking_force, name="cables")
+    b.add_group(beam)
+    b.add_group(deviators)
+    b.add_group(cables)
+    b.hold(rod_idx[0], ["ux", "uy"])
+    b.hold(rod_idx[-1], ["uy"])
+    model = b.build().planar()
+    q = [node_at(0.25 * L), node_at(0.75 * L)]
+    return TiedArchModel(p, model, rod_idx, s, tip_idx, dev_rod, family, node_at(0.5 * L), np.array(q),
+                         beam_index=0, deviator_index=1, cable_index=2)
+
+
+# ====================================================================== Newton machinery
+class _Assembler:
+    """Free-DoF numbering, internal forces and dense tangent of a (planar) model.
+
+    Works on a mutable list of element groups (the cable group is swapped when cable forces change)
+    with the model's held DoFs. Beam tangents are central differences of the element kernel over
+    the active element DoFs, batched in one kernel call; trusses and cables have analytic tangents.
+    """
+
+    def __init__(self, model: Model, fd_step: float):
+        self.model = model
+        self.groups = list(model.groups)
+        n = model.n_nodes
+        self.n_nodes = n
+        free = model.free_dofs()
+        self.free = free
+        dof_id = -np.ones((6, n), int)
+        dof_id[free] = np.arange(int(free.sum()))
+        self.dof_id = dof_id
+        self.n_free = int(free.sum())
+        self.scatter = []
+        self.elem_dofs = []
+        dof = np.arange(6)[:, None]
+        for g in self.groups:
+            nodes = np.asarray(g.nodes, int)
+            self.scatter.append(np.concatenate([dof * n + nodes[0][None, :], dof * n + nodes[1][None, :]], axis=0))
+            self.elem_dofs.append(np.concatenate([dof_id[:, nodes[0]], dof_id[:, nodes[1]]], axis=0))
+        self.lc = model.characteristic_length()
+        self.h_t = fd_step * self.lc
+        self.h_r = fd_step
+        self.kernel_calls = 0
+
+    def internal(self, x, R) -> np.ndarray:
+        """Assembled internal forces (6, n)."""
+        n = self.n_nodes
+        total = np.zeros(6 * n)
+        for g, idx in zip(self.groups, self.scatter):
+            if idx.shape[1] == 0:
+                continue
+            nodes = g.nodes
+            f = g.end_forces(x[:, nodes[0]], x[:, nodes[1]], R[:, :, nodes[0]], R[:, :, nodes[1]])
+            total += np.bincount(idx.ravel(), weights=f.ravel(), minlength=6 * n)
+        self.kernel_calls += 1
+        return total.reshape(6, n)
+
+    def _fd_tangent(self, g, xa, xb, Ra, Rb, ed):
+        n_el = xa.shape[1]
+        active = np.flatnonzero(np.any(ed >= 0, axis=1))
+        k = active.size
+        reps = 2 * k
+        XA = np.tile(xa, reps)
+        XB = np.tile(xb, reps)
+        RA = np.tile(Ra, (1, 1, reps))
+        RB = np.tile(Rb, (1, 1, reps))
+        for j, dof in enumerate(active):
+            end, comp = divmod(int(dof), 6)
+            for si, sgn in enumerate((1.0, -1.0)):
+                sl = slice((2 * j + si) * n_el, (2 * j + si + 1) * n_el)
+                if comp < 3:
+                    (XA if end == 0 else XB)[comp, sl] += sgn * self.h_t
+                else:
+                    w = np.zeros(3)
+                    w[comp - 3] = sgn * self.h_r
+                    Q = rot.expm_so3(w)
+                    T = RA if end == 0 else RB
+                    T[:, :, sl] = np.einsum("ij,jkn->ikn", Q, T[:, :, sl])
+        f = g.end_forces(XA, XB, RA, RB).reshape(12, reps, n_el)
+        K = np.zeros((12, 12, n_el))
+        for j, dof in enumerate(active):
+            h = self.h_t if dof % 6 < 3 else self.h_r
+            K[:, dof, :] = (f[:, 2 * j] - f[:, 2 * j + 1]) / (2.0 * h)
+        self.kernel_calls += 1
+        return K
+
+    def tangent(self, x, R) -> np.ndarray:
+        """Dense tangent (n_free, n_free) d(internal)/d(free DoFs)."""
+        nf = self.n_free
+        flat_idx = []
+        vals = []
+        for g, ed in zip(self.groups, self.elem_dofs):
+            nodes = np.asarray(g.nodes, int)
+            if nodes.shape[1] == 0:
+                continue
+            args = (x[:, nodes[0]], x[:, nodes[1]], R[:, :, nodes[0]], R[:, :, nodes[1]])
+            Ke = g.tangent(*args) if hasattr(g, "tangent") else self._fd_tangent(g, *args, ed)
+            rows = np.broadcast_to(ed[:, None, :], Ke.shape)
+            cols = np.broadcast_to(ed[None, :, :], Ke.shape)
+            m = (rows >= 0) & (cols >= 0)
+            flat_idx.append(rows[m] * nf + cols[m])
+            vals.append(Ke[m])
+        K = np.bincount(np.concatenate(flat_idx), weights=np.concatenate(vals), minlength=nf * nf)
+        return K.reshape(nf, nf)
+
+    def apply(self, x, R, du):
+        """State + increment du (n_free,): translations added, spins applied as exp(w) Lambda (eq. 47)."""
+        d = np.zeros((6, self.n_nodes))
+        d[self.free] = du
+        x2 = x + d[:3]
+        w = d[3:]
+        moving = np.any(w != 0.0, axis=0)
+        R2 = R.copy()
+        if np.any(moving):
+            Q = rot.expm_so3(w[:, moving])
+            R2[:, :, moving] = np.einsum("ijn,jkn->ikn", Q, R[:, :, moving])
+        return x2, R2
+
+
+@dataclass
+class _Unknowns:
+    """Cable-force unknowns (family indices) and constraints of an augmented activation solve."""
+
+    families: list
+    perpendicular: bool
+    rise_to_span: float | None
+
+
+def _deviator_cosines(am: TiedArchModel, x, R) -> np.ndarray:
+    """cos of the angle between each deviator and the rod director a1 at its node (n,) (0 = perpendicular)."""
+    r = am.deviator_rod_nodes
+    t = am.tip_nodes
+    d = x[:, t] - x[:, r]
+    d = d / np.linalg.norm(d, axis=0)
+    return np.einsum("in,in->n", d, R[:, 0, r])
+
+
+def _constraints(am: TiedArchModel, x, R, unk: _Unknowns, asm: _Assembler):
+    """Constraint values c (m,) and analytic gradients G (m, n_free)."""
+    n = am.params.n_deviators
+    vals = []
+    grads = []
+    if unk.perpendicular:
+        for k in range(n // 2):
+            g_tot = np.zeros(asm.n_free)
+            val = 0.0
+            for kk, sgn in ((k, 0.5), (n - 1 - k, -0.5)):
+                r = am.deviator_rod_nodes[kk]
+                t = am.tip_nodes[kk]
+                dvec = x[:, t] - x[:, r]
+                ell = float(np.linalg.norm(dvec))
+                dd = dvec / ell
+                a1 = R[:, 0, r]
+                val += sgn * float(dd @ a1)
+                dg_dxt = (a1 - dd * (dd @ a1)) / ell
+                dg_dw = np.cross(a1, dd)
+                for comp in range(3):
+                    i = asm.dof_id[comp, t]
+                    if i >= 0:
+                        g_tot[i] += sgn * dg_dxt[comp]
+                    i = asm.dof_id[comp, r]
+                    if i >= 0:
+                        g_tot[i] -= sgn * dg_dxt[comp]
+                    i = asm.dof_id[3 + comp, r]
+                    if i >= 0:
+                        g_tot[i] += sgn * dg_dw[comp]
+            vals.append(val)
+            grads.append(g_tot)
+    if unk.rise_to_span is not None:
+        n0, nN, nm = int(am.rod_nodes[0]), int(am.rod_nodes[-1]), int(am.mid_node)
+        a = x[0, nN] - x[0, n0]
+        f = x[1, nm] - 0.5 * (x[1, n0] + x[1, nN])
+        c = f / a
+        g_tot = np.zeros(asm.n_free)
+        for node, comp, dv in ((nm, 1, 1.0 / a), (n0, 1, -0.5 / a), (nN, 1, -0.5 / a),
+                               (nN, 0, -c / a), (n0, 0, c / a)):
+            i = asm.dof_id[comp, node]
+            if i >= 0:
+                g_tot[i] += dv
+        vals.append(c - unk.rise_to_span)
+        grads.append(g_tot)
+    if not vals:
+        return np.zeros(0), np.zeros((0, asm.n_free))
+    return np.array(vals), np.array(grads)
+
+
+def _family_sensitivity(am: TiedArchModel, x, families, asm: _Assembler) -> np.ndarray:
+    """S (n_free, m): d(internal forces)/d(family force) for the force-mode cables."""
+    cab = asm.groups[am.cable_index]
+    nodes = cab.nodes
+    sens = cab.force_sensitivity(x[:, nodes[0]], x[:, nodes[1]])  # (12, n_c)
+    ed = asm.elem_dofs[am.cable_index]
+    S = np.zeros((asm.n_free, len(families)))
+    for j, fam in enumerate(families):
+        for c in np.flatnonzero(am.cable_family == fam):
+            m = ed[:, c] >= 0
+            np.add.at(S[:, j], ed[m, c], sens[m, c])
+    return S
+
+
+@dataclass
+class _Outcome:
+    x: np.ndarray
+    R: np.ndarray
+    family_forces: np.ndarray | None
+    converged: bool
+    iterations: int
+    residual: float
+    message: str = ""
+
+
+def _newton(am: TiedArchModel, asm: _Assembler, x, R, loads, family_forces, unk: _Unknowns | None,
+            opts: NewtonOptions, force_ref: float) -> _Outcome:
+    """Newton iterations at a fixed load level ``loads`` (6, n).
+
+    In activation (``family_forces`` given) the force-mode cables carry ``family_forces[family]``;
+    the families listed in ``unk`` are unknowns solved with the constraints (bordered system).
+    Convergence: |r| / force_ref < tol (moments scaled by the characteristic length) and
+    |constraints| < constraint_tol.
+    """
+    base_cab = asm.groups[am.cable_index]
+    fam = None if family_forces is None else np.array(family_forces, float)
+    lc = asm.lc
+    scale_rows = np.where(np.arange(6)[:, None] < 3, 1.0, 1.0 / lc) * np.ones((6, asm.n_nodes))
+    scale_rows = scale_rows[asm.free]
+    rot_mask = np.zeros((6, asm.n_nodes), bool)
+    rot_mask[3:] = True
+    rot_mask = rot_mask[asm.free]
+    m = len(unk.families) if unk is not None else 0
+    res = np.inf
+    last_du = np.inf
+    prev_res = np.inf
+    for it in range(opts.max_iterations + 1):
+        if fam is not None:
+            asm.groups[am.cable_index] = base_cab.with_forces(fam[am.cable_family])
+        r = (asm.internal(x, R) - loads)[asm.free]
+        res = float(np.linalg.norm(r * scale_rows)) / force_ref
+        c = np.zeros(0)
+        if m:
+            c, G = _constraints(am, x, R, unk, asm)
+        cnorm = float(np.max(np.abs(c))) if c.size else 0.0
+        if not np.isfinite(res):
+            return _Outcome(x, R, fam, False, it, res, "diverged (non-finite residual)")
+        stalled = res < opts.stall_tol and (last_du < 1e-11 * lc or res > 0.3 * prev_res)
+        if cnorm < opts.constraint_tol and (res < opts.tol or stalled):
+            return _Outcome(x, R, fam, True, it, res)
+        prev_res = res
+        if it == opts.max_iterations:
+            break
+        K = asm.tangent(x, R)
+        if m:
+            S = _family_sensitivity(am, x, unk.families, asm)
+            J = np.zeros((asm.n_free + m, asm.n_free + m))
+            J[:asm.n_free, :asm.n_free] = K
+            J[:asm.n_free, asm.n_free:] = S
+            J[asm.n_free:, :asm.n_free] = G
+            rhs = -np.concatenate([r, c])
+        else:
+            J, rhs = K, -r
+        try:
+            sol = np.linalg.solve(J, rhs)
+        except np.linalg.LinAlgError:
+            return _Outcome(x, R, fam, False, it, res, "singular tangent (a mechanism or a slack cable system)")
+        if not np.all(np.isfinite(sol)):
+            return _Outcome(x, R, fam, False, it, res, "non-finite Newton increment")
+        du = sol[:asm.n_free]
+        w = np.abs(du[rot_mask])
+        t = np.abs(du[~rot_mask])
+        step = 1.0
+        if w.size and w.max() > 0.3:
+            step = min(step, 0.3 / w.max())
+        if t.size and t.max() > 0.5 * lc * 10:
+            step = min(step, 5.0 * lc / t.max())
+        x, R = asm.apply(x, R, step * du)
+        last_du = step * float(np.max(np.abs(du))) if du.size else 0.0
+        if m:
+            fam = fam.copy()
+            fam[unk.families] += step * sol[asm.n_free:]
+    return _Outcome(x, R, fam, False, opts.max_iterations, res,
+                    f"no convergence in {opts.max_iterations} Newton iterations (relative residual {res:.3g})")
+
+
+def _continuation(solve_at, x0, R0, forces0, opts: NewtonOptions, extrapolate_forces=None):
+    """Path following in a parameter t from 0 to 1 with adaptive steps.
+
+    ``solve_at(t, x, R, forces) -> _Outcome``. On failure the step is halved (down to ``min_step``);
+    after a converged step in few iterations it grows by ``growth``. Returns (outcome, steps, iters).
+    """
+    t = 0.0
+    dt = opts.initial_step
+    x, R, forces = x0, R0, forces0
+    total_it = 0
+    steps = 0
+    last = None
+    while t < 1.0 - 1e-14:
+        t_new = min(1.0, t + dt)
+        guess = forces if extrapolate_forces is None else extrapolate_forces(forces, t, t_new)
+        out = solve_at(t_new, x, R, guess)
+        total_it += out.iterations
+        if out.converged:
+            t, x, R, forces = t_new, out.x, out.R, out.family_forces
+            steps += 1
+            last = out
+            if out.iterations <= 6:
+                dt = dt * opts.growth
+        else:
+            dt *= 0.5
+            if dt < opts.min_step:
+                out.message = (f"{out.message}; step cut below {opts.min_step:g} of the path at "
+                               f"{t:.4g} (limit point or mechanism?)")
+                return out, steps, total_it, t
+    return last, steps, total_it, t
+
+
+# ====================================================================== results
+@dataclass
+class ArchState:
+    """A converged state of the arch (activation or a load case).
+
+    x (3, n) [m], frames (3, 3, n); cable_forces (n+1,) [N] (tension), cable_slack (n+1,) bool,
+    deviator_forces (n,) [N] (tension positive, compression negative);
+    rod: ``rod_s`` (n_el,) reference arc length of the element midpoints [m], ``rod_xy`` (2, n_el)
+    midpoint positions [m], ``N``, ``V``, ``M`` (n_el,) axial force [N] (tension +), shear [N],
+    bending moment [N m] (material components at the Gauss points; M > 0 sagging for the initial
+    frames a3 = e_z); ``reactions`` (6, n) [N]; span a, rise f [m], rise_to_span;
+    ``deviator_cosines`` (n,) (0 = perpendicular); iterations, steps of the solve.
+    """
+
+    name: str
+    x: np.ndarray
+    frames: np.ndarray
+    cable_forces: np.ndarray
+    cable_slack: np.ndarray
+    deviator_forces: np.ndarray
+    rod_s: np.ndarray
+    rod_xy: np.ndarray
+    N: np.ndarray
+    V: np.ndarray
+    M: np.ndarray
+    reactions: np.ndarray
+    span: float
+    rise: float
+    rise_to_span: float
+    deviator_cosines: np.ndarray
+    iterations: int = 0
+    steps: int = 0
+    load_total: np.ndarray | None = None
+
+
+@dataclass
+class TiedArchResult:
+    """Result of :func:`analyse_tied_arch`.
+
+    success / status (0 ok, 2 infeasible input, 3 not converged) / message;
+    ``activation`` ArchState; ``cases`` {name: ArchState}; ``deflections`` {case: {station: w [m]}}
+    (vertical displacement from the activated state, downward positive) at "quarter_left",
+    "midspan", "quarter_right"; ``family_forces`` (T0, T1, ...) [N]; ``arch`` the activated
+    (cables locked) TiedArchModel; ``newton_iterations`` total, ``newton_steps`` total load/force
+    steps; ``timings`` [s].
+    """
+
+    success: bool
+    status: int
+    message: str
+    activation: ArchState | None = None
+    cases: dict = field(default_factory=dict)
+    deflections: dict = field(default_factory=dict)
+    family_forces: np.ndarray | None = None
+    arch: TiedArchModel | None = None
+    newton_iterations: int = 0
+    newton_steps: int = 0
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def cable_force_outer(self) -> float:
+        return float(self.family_forces[0]) if self.family_forces is not None else float("nan")
+
+    @property
+    def cable_force_ratio(self) -> float:
+        """T1 / T0."""
+        if self.family_forces is None or self.family_forces.size < 2:
+            return float("nan")
+        return float(self.family_forces[1] / self.family_forces[0])
+
+    @property
+    def span(self) -> float:
+        return self.activation.span if self.activation else float("nan")
+
+    @property
+    def rise_to_span(self) -> float:
+        return self.activation.rise_to_span if self.activation else float("nan")
+
+
+def _geometry(am: TiedArchModel, x):
+    n0, nN, nm = int(am.rod_nodes[0]), int(am.rod_nodes[-1]), int(am.mid_node)
+    a = float(x[0, nN] - x[0, n0])
+    f = float(x[1, nm] - 0.5 * (x[1, n0] + x[1, nN]))
+    return a, f
+
+
+def state_of(am: TiedArchModel, asm: _Assembler, x, R, name: str, loads, iterations=0, steps=0) -> ArchState:
+    """Post-process a converged state into an :class:`ArchState`."""
+    groups = asm.groups
+    beam = groups[am.beam_index]
+    cab = groups[am.cable_index]
+    dev = groups[am.deviator_index]
+    bn = beam.nodes
+    sr = beam.section_resultants(x[:, bn[0]], x[:, bn[1]], R[:, :, bn[0]], R[:, :, bn[1]])
+    cn = cab.nodes
+    cf = cab.axial_force(x[:, cn[0]], x[:, cn[1]])
+    slack = cab.is_slack(x[:, cn[0]], x[:, cn[1]])
+    dn = dev.nodes
+    if hasattr(dev, "axial_force"):
+        df = dev.axial_force(x[:, dn[0]], x[:, dn[1]])
+    else:
+        df = dev.section_resultants(x[:, dn[0]], x[:, dn[1]], R[:, :, dn[0]], R[:, :, dn[1]])["force"][0]
+    internal = asm.internal(x, R)
+    reac = internal - loads
+    reac[asm.free] = 0.0
+    a, f = _geometry(am, x)
+    s_mid = 0.5 * (am.rod_s[:-1] + am.rod_s[1:])
+    return ArchState(name=name, x=x, frames=R, cable_forces=cf, cable_slack=slack, deviator_forces=df,
+                     rod_s=s_mid, rod_xy=sr["midpoint"][:2].copy(), N=sr["force"][0].copy(),
+                     V=sr["force"][1].copy(), M=sr["moment"][2].copy(), reactions=reac, span=a, rise=f,
+                     rise_to_span=f / a, deviator_cosines=_deviator_cosines(am, x, R),
+                     iterations=iterations, steps=steps, load_total=loads.sum(axis=1))
+
+
+# ====================================================================== activation
+def _initial_T0(p: TiedArchParams) -> float:
+    """Rough T0 for a rise-to-span target (Table 24 scaling: f/a ~ 0.0096 T0 L^2 / EI for the
+    thesis proportions), used only as a starting point."""
+    return float(p.rise_to_span) * float(p.EI) / (0.0096 * p.rod_length**2)
+
+
+def activate(am: TiedArchModel, opts: NewtonOptions = NewtonOptions()):
+    """Activation stage: solve the prestressed equilibrium (with the force unknowns of the targets).
+
+    Returns (state, locked TiedArchModel, family_forces, iterations, steps). Raises DesignError for
+    infeasible targets; returns ``state=None`` with a message on non-convergence
+    (``(None, message, family_forces, iterations, steps)``).
+    """
+    p = am.params
+    nf = p.n_families
+    forces_in = np.asarray(p.cable_forces, float)
+    if forces_in.size != nf:  # per-cable forces, no targets
+        fam_target = None
+    else:
+        fam_target = forces_in.copy()
+    asm = _Assembler(am.model, opts.fd_step)
+    loads = np.zeros((6, am.model.n_nodes))
+    x0, R0 = am.model.positions.copy(), am.model.frames.copy()
+    unknown = list(range(1, nf)) if (p.perpendicular and nf > 1 and p.n_deviators > 1) else []
+    total_it = 0
+    total_steps = 0
+    if fam_target is None:
+        # per-cable forces: scale the force-mode cable group directly
+        per_cable = forces_in.copy()
+        base = asm.groups[am.cable_index]
+        ref = float(np.max(per_cable)) if np.max(per_cable) > 0 else 1.0
+
+        def solve_at(t, x, R, _):
+            asm.groups[am.cable_index] = base.with_forces(t * per_cable)
+            return _newton(am, asm, x, R, loads, None, None, opts, ref)
+
+        out, steps, its, t_end = _continuation(solve_at, x0, R0, None, opts)
+        total_it += its
+        total_steps += steps
+        if out is None or not out.converged:
+            return None, (out.message if out else "activation failed"), None, total_it, total_steps
+        x, R = out.x, out.R
+        fam_final = per_cable
+    else:
+        T0_target = fam_target[0]
+        if p.rise_to_span is not None and not T0_target > 0:
+            T0_target = _initial_T0(p)
+            fam_target = fam_target.copy()
+            fam_target[0] = T0_target
+            fam_target[1:] = np.where(fam_target[1:] > 0, fam_target[1:], T0_target)
+        if p.rise_to_span is not None:
+            # phase A at a fraction of the guessed T0 (keeps the first path easy)
+            pass
+        if not T0_target > 0:
+            raise DesignError("the outer cable force T0 must be positive", key="activation.cable_forces")
+        ratio0 = np.where(fam_target > 0, fam_target / T0_target, 1.0)
+        unk = _Unknowns(unknown, bool(unknown), None)
+
+        def solve_a(t, x, R, guess):
+            fam = t * fam_target if guess is None else guess.copy()
+            fam[[k for k in range(nf) if k not in unknown]] = t * fam_target[[k for k in range(nf) if k not in unknown]]
+            return _newton(am, asm, x, R, loads, fam, unk if unknown else None, opts, max(t * T0_target, 1e-12))
+
+        def extrap(forces, t, t_new):
+            if forces is None or t <= 0:
+                return t_new * T0_target * ratio0
+            return forces * (t_new / t)
+
+        out, steps, its, t_end = _continuation(solve_a, x0, R0, None, opts, extrap)
+        total_it += its
+        total_steps += steps
+        if out is None or not out.converged:
+            return None, (out.message if out else "activation failed"), None, total_it, total_steps
+        x, R, fam_final = out.x, out.R, out.family_forces
+        if p.rise_to_span is not None:
+            a0, f0 = _geometry(am, x)
+            c0 = f0 / a0
+            target = float(p.rise_to_span)
+            unk_b = _Unknowns([0] + unknown, bool(unknown), target)
+            state = {"c": c0}
+
+            def solve_b(t, x, R, guess):
+                c_t = c0 + t * (target - c0)
+                u = _Unknowns(unk_b.families, unk_b.perpendicular, c_t)
+                return _newton(am, asm, x, R, loads, guess, u, opts, max(float(guess[0]), 1e-12))
+
+            def extrap_b(forces, t, t_new):
+                c_old = c0 + t * (target - c0)
+                c_new = c0 + t_new * (target - c0)
+                return forces * (c_new / c_old) if c_old > 0 else forces
+
+            out, steps, its, t_end = _continuation(solve_b, x, R, fam_final, opts, extrap_b)
+            total_it += its
+            total_steps += steps
+            if out is None or not out.converged:
+                msg = out.message if out else "activation failed"
+                raise _TargetUnreached(f"rise-to-span target {target:g} not reached: {msg}")
+            x, R, fam_final = out.x, out.R, out.family_forces
+        if np.any(fam_final < 0):
+            k = int(np.flatnonzero(fam_final < 0)[0])
+            raise DesignError(f"the targets need a negative force T{k} = {fam_final[k] / 1e3:.4g} kN in cable family "
+                              f"{k}: a cable would have to push", key="activation")
+    asm.groups[am.cable_index] = asm.groups[am.cable_index] if fam_target is None else \
+        am.cables.with_forces(np.asarray(fam_final)[am.cable_family])
+    state = state_of(am, asm, x, R, "activation", loads, total_it, total_steps)
+    cab = asm.groups[am.cable_index]
+    locked = cab.lock(x[:, cab.nodes[0]], x[:, cab.nodes[1]])
+    am_locked = am.with_cables(locked)
+    am_locked.model = am_locked.model.with_state(x, R)
+    return state, am_locked, np.asarray(fam_final, float), total_it, total_steps
+
+
+class _TargetUnreached(DesignError):
+    pass
+
+
+def analyse_load_case(am_locked: TiedArchModel, loads: np.ndarray, name: str, opts: NewtonOptions = NewtonOptions()):
+    """Apply nodal loads (6, n) [N] on the activated, locked model (its positions/frames are the
+    activated state). Returns (ArchState | None, message, iterations, steps)."""
+    asm = _Assembler(am_locked.model, opts.fd_step)
+    x0, R0 = am_locked.model.positions.copy(), am_locked.model.frames.copy()
+    ref = max(float(np.max(np.abs(loads))), float(np.max(am_locked.cables.axial_force(
+        x0[:, am_locked.cables.nodes[0]], x0[:, am_locked.cables.nodes[1]]))), 1e-12)
+
+    def solve_at(t, x, R, _):
+        return _newton(am_locked, asm, x, R, t * loads, None, None, opts, ref)
+
+    out, steps, its, t_end = _continuation(solve_at, x0, R0, None, opts)
+    if out is None or not out.converged:
+        msg = out.message if out else "no converged step"
+        return None, f"load case {name!r}: {msg} (reached {t_end:.3g} of the load)", its, steps
+    return state_of(am_locked, asm, out.x, out.R, name, loads, its, steps), "", its, steps
+
+
+def analyse_tied_arch(params: TiedArchParams, load_cases=(), *, options: NewtonOptions = NewtonOptions(),
+                      keep_states: bool = True) -> TiedArchResult:
+    """Activation + every load case of a planar tied arch: the lean entry point for sweeps / GA.
+
+    Parameters
+    ----------
+    params: TiedArchParams (SI units)
+    load_cases: iterable of :class:`bendact_cli.design.loads.LoadCaseDef` (built on the rod mesh)
+    options: Newton controls
+    keep_states: keep full states (positions, frames) of every case (set False in sweeps to save memory;
+        the section forces and deflections are always kept)
+
+    Returns
+    -------
+    TiedArchResult with ``status`` 0 (converged), 2 (infeasible input / target: DesignError message,
+    e.g. overlapping deviators, a cable that would have to push, an unreachable rise-to-span) or 3 (a
+    Newton solve did not converge; the activation or the cases converged so far are kept). This
+    function does not raise for an infeasible or non-converged point.
+
+    Example
+    -------
+    >>> from bendact_cli.design.loads import eurocode_cases
+    >>> p = TiedArchParams(4.0, 23.72e3, 3.06e7, 5e6, (1, 2, 3), (0.3, 0.4, 0.3), cable_EA=1e7,
+    ...                    cable_forces=(7211.0, 7000.0))                          # doctest: +SKIP
+    >>> r = analyse_tied_arch(p, eurocode_cases(4.0))                              # doctest: +SKIP
+    >>> r.cable_force_ratio, r.span, r.deflections["sls_symmetric"]["midspan"]     # doctest: +SKIP
+    """
+    from bendact_cli.design.loads import nodal_loads
+
+    t0 = time.perf_counter()
+    try:
+        am = build_tied_arch(params)
+        act, am_locked, fam, its, steps = activate(am, options)
+    except DesignError as exc:
+        return TiedArchResult(False, STATUS_INFEASIBLE, exc.one_line(), timings={"total": time.perf_counter() - t0})
+    t1 = time.perf_counter()
+    if act is None:
+        return TiedArchResult(False, STATUS_NOT_CONVERGED, f"activation: {am_locked}", newton_iterations=its,
+                              newton_steps=steps, timings={"activation": t1 - t0, "total": t1 - t0})
+    result = TiedArchResult(True, STATUS_OK, "converged", activation=act, family_forces=fam, arch=am_locked,
+                            newton_iterations=its, newton_steps=steps)
+    stations = am_locked.station_nodes()
+    x_act = act.x
+    for case in load_cases:
+        try:
+            loads = nodal_loads(case, am_locked.rod_nodes, am_locked.rod_s, am_locked.model.n_nodes,
+                                params.rod_mass_per_length)
+        except DesignError as exc:
+            result.success, result.status, result.message = False, STATUS_INFEASIBLE, exc.one_line()
+            break
+        st, msg, its, steps = analyse_load_case(am_locked, loads, case.name, options)
+        result.newton_iterations += its
+        result.newton_steps += steps
+        if st is None:
+            result.success, result.status, result.message = False, STATUS_NOT_CONVERGED, msg
+            break
+        result.cases[case.name] = st
+        result.deflections[case.name] = {k: float(x_act[1, v] - st.x[1, v]) for k, v in stations.items()}
+        if not keep_states:
+            st.x = st.x[:, am_locked.rod_nodes].copy()
+            st.frames = None
+    t2 = time.perf_counter()
+    result.timings = {"activation": t1 - t0, "load_cases": t2 - t1, "total": t2 - t0}
+    return result

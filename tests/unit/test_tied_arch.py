@@ -1,0 +1,81 @@
+"""Unit tests of design/tied_arch.py: model building, bad input, staging, equilibrium."""
+
+import numpy as np
+import pytest
+
+from bendact_cli.design.loads import LineLoad, LoadCaseDef, PointLoad, eurocode_cases
+from bendact_cli.design.tied_arch import (STATUS_INFEASIBLE, TiedArchParams, analyse_tied_arch,
+                                          build_tied_arch)
+from bendact_cli.errors import DesignError
+
+
+def base(**kw):
+    d = dict(rod_length=4.0, EI=23.72e3, EA=3.06e7, GA=5.9e6, deviator_positions=(1.0, 2.0, 3.0),
+             deviator_lengths=(0.3, 0.4, 0.3), cable_EA=8.6e6, cable_forces=(8000.0, 8000.0),
+             elements_per_segment=4)
+    d.update(kw)
+    return TiedArchParams(**d)
+
+
+def test_mesh_has_stations_and_deviator_nodes():
+    am = build_tied_arch(base(deviator_positions=(0.9, 2.0, 3.1)))
+    s = am.rod_s
+    for v in (0.0, 0.9, 1.0, 2.0, 3.0, 3.1, 4.0):
+        assert np.min(np.abs(s - v)) < 1e-12
+    assert am.cable_family.tolist() == [0, 1, 1, 0]
+
+
+@pytest.mark.parametrize("kw, key", [
+    (dict(deviator_positions=(1.0, 1.0, 3.0)), "deviators.positions"),       # overlapping deviators
+    (dict(deviator_positions=(0.0, 2.0, 3.0)), "deviators.positions"),       # at the rod end
+    (dict(deviator_positions=(1.0, 2.0, 4.5)), "deviators.positions"),       # beyond the rod
+    (dict(deviator_lengths=(0.3, -0.4, 0.3)), "deviators.lengths"),
+    (dict(deviator_positions=(0.9, 2.0, 3.0)), "deviators"),                  # asymmetric + perpendicular
+    (dict(cable_forces=(-1.0, 1.0)), "activation.cable_forces"),             # a cable cannot push
+    (dict(rise_to_span=0.7), "activation.rise_to_span"),
+])
+def test_bad_input_names_the_cause(kw, key):
+    with pytest.raises(DesignError) as e:
+        build_tied_arch(base(**kw))
+    assert e.value.key == key
+    r = analyse_tied_arch(base(**kw))
+    assert r.status == STATUS_INFEASIBLE and not r.success and key in r.message
+
+
+def test_given_forces_without_targets():
+    r = analyse_tied_arch(base(perpendicular=False, cable_forces=(8000.0, 7000.0)))
+    assert r.success
+    assert np.allclose(r.activation.cable_forces, [8000, 7000, 7000, 8000])
+    assert np.max(np.abs(r.activation.deviator_cosines)) > 1e-4  # not perpendicular in general
+
+
+def test_lock_and_load_cases_equilibrium():
+    """Reactions balance the applied loads; the locked cables start at the activation forces."""
+    cases = eurocode_cases(4.0) + [LoadCaseDef("point", "sls", "point", point_loads=(PointLoad(1000.0, 1.0),))]
+    r = analyse_tied_arch(base(), cases)
+    assert r.success, r.message
+    for name, st in r.cases.items():
+        total = st.reactions.sum(axis=1)[:3] + st.load_total[:3]
+        assert np.allclose(total, 0.0, atol=1e-6 * np.abs(st.load_total).max()), name
+    sym = r.deflections["sls_symmetric"]
+    assert sym["midspan"] > 0 and sym["quarter_left"] == pytest.approx(sym["quarter_right"], rel=1e-6)
+    half = r.deflections["sls_half_span"]
+    assert half["quarter_left"] > half["quarter_right"]
+    # the locked model reproduces the activation state with zero load
+    zero = analyse_tied_arch(base(), [LoadCaseDef("zero", line_loads=(LineLoad(0.0, 0.0, 4.0),))])
+    assert np.allclose(zero.cases["zero"].cable_forces, zero.activation.cable_forces, rtol=1e-7)
+
+
+def test_slack_cable_reported():
+    """A large upward load unloads the cables: they go slack (zero force) rather than push."""
+    case = LoadCaseDef("uplift", "other", line_loads=(LineLoad(-30000.0, 0.0, 4.0),))
+    r = analyse_tied_arch(base(), [case])
+    assert r.success, r.message
+    st = r.cases["uplift"]
+    assert np.all(st.cable_forces == 0.0) and np.all(st.cable_slack)
+
+
+def test_rigid_deviators():
+    r = analyse_tied_arch(base(deviator_joint="rigid"), eurocode_cases(4.0)[:1])
+    assert r.success, r.message
+    assert np.max(np.abs(r.activation.deviator_cosines)) < 1e-9

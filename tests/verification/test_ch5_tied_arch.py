@@ -1,0 +1,128 @@
+"""Thesis chapter 5: the three-deviator tied arch (sections 5.3, 5.4.1; Tables 23, 24).
+
+Rod: 4 m CHS with wall thickness 10 % of the outer radius and EI = 23.72 kN m^2 (GFRP, E = 30 GPa,
+so De = 82.7 mm, A = 10.21 cm^2); shear modulus G = E / 2.6 and shear area A/2 (not given in the
+thesis: assumed); deviators 0.3 / 0.4 / 0.3 m at the quarter points, pinned to the rod, practically
+rigid; steel cables E = 110 GPa (wire rope d = 10 mm, but during activation the cable forces are
+prescribed, so the cable size does not enter -- tested below).
+"""
+
+import numpy as np
+import pytest
+
+from bendact_cli.design.tied_arch import TiedArchParams, analyse_tied_arch
+from bendact_cli.mechanics import sections as sec
+
+E_ROD = 30e9
+G_ROD = E_ROD / 2.6
+EI = 23.72e3
+MESH = 8  # elements per deviator spacing: a is mesh-converged to < 0.05 % (see test_table24_mesh_refinement)
+
+# Table 24 tolerances (issue #4): span within 0.3 %, f/a within 0.003, T1/T0 within 0.003 (absolute)
+TOL_A_REL = 3e-3
+TOL_FA = 3e-3
+TOL_RATIO = 3e-3
+# Table 23: static invariants constant along a segment to 0.5 % (thesis: "below 0.5 %")
+TOL_INVARIANT = 5e-3
+# Table 23 printed section forces are rounded to 0.01 kN / kN m and read from a different FE model
+TOL_T23_FORCE = 0.1e3  # N
+TOL_T23_MOMENT = 0.1e3  # N m
+
+TABLE24 = [  # T0 [kN], T1/T0, a [m], f/a
+    (2.475, 0.967, 3.996, 0.016), (7.211, 0.977, 3.975, 0.048), (11.678, 0.988, 3.935, 0.080),
+    (15.892, 1.000, 3.875, 0.113), (19.890, 1.012, 3.798, 0.146), (23.629, 1.027, 3.703, 0.1811)]
+
+
+def rod_section():
+    I = EI / E_ROD  # noqa: E741
+    R = (I / (np.pi / 4 * (1 - 0.9**4))) ** 0.25
+    return sec.chs(2 * R, t=0.1 * R)
+
+
+def params(T0, mesh=MESH, cable_d=0.010, stiff=1.0, **kw):
+    s = rod_section()
+    rope = sec.WireRope(d=cable_d, E=110e9, fu=1570e6)
+    return TiedArchParams(rod_length=4.0, EI=E_ROD * s.I, EA=stiff * E_ROD * s.A, GA=stiff * G_ROD * s.A_shear,
+                          deviator_positions=(1.0, 2.0, 3.0), deviator_lengths=(0.3, 0.4, 0.3),
+                          cable_EA=rope.EA, cable_breaking_force=rope.breaking_force,
+                          cable_forces=(T0, T0), elements_per_segment=mesh, **kw)
+
+
+def test_section_of_table24_rod():
+    s = rod_section()
+    assert E_ROD * s.I == pytest.approx(EI, rel=1e-12)
+    assert s.dims["De"] == pytest.approx(0.0827, abs=1e-4)
+
+
+@pytest.mark.parametrize("T0_kN, ratio, a, fa", TABLE24)
+def test_table24_perpendicular_deviators(T0_kN, ratio, a, fa):
+    """Table 24: T1 solved for deviators perpendicular to the rod (section 5.4.1 did it by trial and error)."""
+    r = analyse_tied_arch(params(T0_kN * 1e3))
+    assert r.success, r.message
+    print(f"T0 = {T0_kN} kN: T1/T0 {r.cable_force_ratio:.4f} (thesis {ratio}), a {r.span:.4f} m ({a}), "
+          f"f/a {r.rise_to_span:.4f} ({fa}); diff a {100 * (r.span / a - 1):+.3f} %")
+    assert np.max(np.abs(r.activation.deviator_cosines)) < 1e-9  # perpendicular
+    assert r.span == pytest.approx(a, rel=TOL_A_REL)
+    assert r.rise_to_span == pytest.approx(fa, abs=TOL_FA)
+    assert r.cable_force_ratio == pytest.approx(ratio, abs=TOL_RATIO)
+
+
+def test_table24_mesh_refinement_and_cable_size():
+    """The residual differences to Table 24 (printed a smaller than ours at high curvature: -0.13 % at
+    T0 = 23.629 kN) do not come from the mesh (halving the elements changes a by < 0.05 %, O(h^2)) nor from
+    the cable size (prescribed forces: a 4x stiffer cable changes nothing)."""
+    T0 = 23.629e3
+    spans = [analyse_tied_arch(params(T0, mesh=m)).span for m in (4, 8, 16, 32)]
+    d = np.abs(np.diff(spans))
+    assert d[1] / spans[-1] < 5e-4 and d[2] < d[1] / 3.0  # converging like h^2
+    assert abs(spans[1] - spans[-1]) / spans[-1] < 5e-4
+    thick = analyse_tied_arch(params(T0, cable_d=0.020))
+    thin = analyse_tied_arch(params(T0, cable_d=0.005))
+    assert thick.span == pytest.approx(thin.span, rel=1e-10)
+    assert thick.cable_force_ratio == pytest.approx(thin.cable_force_ratio, rel=1e-10)
+    # the thesis value lies below the converged one by more than the discretisation error
+    print(f"converged a = {spans[-1]:.5f} m vs printed 3.703 m ({100 * (3.703 / spans[-1] - 1):+.3f} %)")
+
+
+def test_table23_static_invariants():
+    """Table 23 (eq. 96): along the rod segment between the quarter and midspan deviators,
+    H = M^2/(2EI) + N and P^2 = N^2 + V^2 are constant and P equals the cable force.
+
+    The printed table is for the T0 = 7.211 kN arch of Table 24: its column "P" is P^2 in kN^2 (49.68;
+    we get 49.63) and "T = 50 kN" in the text is T^2 (T1 = 7.045 kN). The printed H = -6.87 kN."""
+    r = analyse_tied_arch(params(7211.0))
+    a = r.activation
+    seg = (a.rod_s > 1.0) & (a.rod_s < 2.0)
+    N, V, M = a.N[seg], a.V[seg], a.M[seg]
+    H = M**2 / (2 * EI) + N
+    P = np.hypot(N, V)
+    assert np.ptp(H) / abs(H.mean()) < TOL_INVARIANT
+    assert np.ptp(P) / P.mean() < TOL_INVARIANT
+    assert P.mean() == pytest.approx(a.cable_forces[1], rel=TOL_INVARIANT)
+    assert H.mean() == pytest.approx(-6.87e3, abs=0.01e3 + 1.0)
+    assert (P.mean() / 1e3) ** 2 == pytest.approx(49.68, abs=0.2)
+    # printed N (-6.97 .. -7.03 kN) and |M| (2.09 .. 2.82 kN m) over A-E
+    assert np.all(np.abs(N - (-7.0e3)) < 0.05e3 + TOL_T23_FORCE)
+    assert np.abs(M).max() == pytest.approx(2.82e3, abs=TOL_T23_MOMENT)
+
+
+def test_self_stress_has_zero_resultant():
+    """After activation the structure is self-stressed: support reactions vanish."""
+    r = analyse_tied_arch(params(11678.0))
+    reac = r.activation.reactions
+    assert np.max(np.abs(reac[:3])) < 1e-6 * 11678.0
+
+
+def test_rise_to_span_target_section541_example():
+    """Section 5.4.1 example: f/a = 0.15 needs T1/T0 = 1.014 and T0 = 20.35 kN (interpolated in Table 24).
+
+    The text also quotes a = 3.770 m, which is not what Table 24 interpolates to (3.787 m between rows 5
+    and 6); we compare with the interpolation."""
+    p = params(20000.0, rise_to_span=0.15)
+    r = analyse_tied_arch(p)
+    assert r.success, r.message
+    assert r.rise_to_span == pytest.approx(0.15, abs=1e-9)
+    assert r.cable_force_ratio == pytest.approx(1.014, abs=TOL_RATIO)
+    assert r.cable_force_outer == pytest.approx(20.35e3, rel=0.01)
+    a_interp = float(np.interp(0.15, [0.146, 0.1811], [3.798, 3.703]))
+    assert r.span == pytest.approx(a_interp, rel=TOL_A_REL)
