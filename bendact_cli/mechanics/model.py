@@ -226,15 +226,24 @@ class Model:
         nodes = group.nodes
         return x[:, nodes[0]], x[:, nodes[1]], frames[:, :, nodes[0]], frames[:, :, nodes[1]]
 
-    def internal_forces(self, x, frames) -> np.ndarray:
-        """Assembled internal forces and moments (6, n) [N, N m] at state (x (3, n), frames (3, 3, n))."""
+    def internal_forces(self, x, frames, return_scale: bool = False):
+        """Assembled internal forces and moments (6, n) [N, N m] at state (x (3, n), frames (3, 3, n)).
+
+        With ``return_scale`` also returns (max |element end force| [N], max |element end moment|
+        [N m]) over all elements: the force scale of relative residual norms."""
         n = self.n_nodes
         total = np.zeros(6 * n)
+        sf = sm = 0.0
         for g, idx in zip(self.groups, self._scatter()):
             if idx.shape[1] == 0:
                 continue
             f = g.end_forces(*self.element_states(x, frames, g))
             total += np.bincount(idx.ravel(), weights=f.ravel(), minlength=6 * n)
+            if return_scale:
+                sf = max(sf, float(np.abs(f[[0, 1, 2, 6, 7, 8]]).max()))
+                sm = max(sm, float(np.abs(f[[3, 4, 5, 9, 10, 11]]).max()))
+        if return_scale:
+            return total.reshape(6, n), (sf, sm)
         return total.reshape(6, n)
 
     def residual(self, x, frames, load_factor: float = 1.0) -> np.ndarray:
@@ -264,6 +273,16 @@ class Model:
             total += np.bincount(idx.ravel(), weights=np.asarray(g.nodal_stiffness(), float).ravel(),
                                  minlength=6 * n)
         return total.reshape(6, n)
+
+    def curve_length(self, x) -> float:
+        """Sum of element chord lengths [m] of the groups with rotational stiffness (the rods)."""
+        total = 0.0
+        for g in self.groups:
+            if g.uses_rotations:
+                nodes = np.asarray(g.nodes)
+                d = x[:, nodes[1]] - x[:, nodes[0]]
+                total += float(np.sum(np.sqrt(np.einsum("in,in->n", d, d))))
+        return total
 
     def characteristic_length(self) -> float:
         """Mean element chord of the initial geometry [m] (scales moments to forces in norms)."""

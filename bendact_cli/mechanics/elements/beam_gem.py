@@ -1,0 +1,188 @@
+"""Two-node geometrically exact (Reissner-Simo) rod element of thesis section 3.4.
+
+Kinematics at the element midpoint (one-point quadrature), for nodes i, j with frames Λi, Λj:
+
+* relative rotation ``exp(Θ^) = Λiᵀ Λj`` (eq. 30), reference rotation ``Λr = Λi exp(Θ^/2)`` (eq. 31);
+* curvature ``K = Θ / L0`` (eq. 35, Ψ = Θ/2), ``Kd = K - K0`` (eq. 36 / 6b);
+* translational strain ``Γd = Λrᵀ (xj - xi)/L0 - Γ0`` with Γ0 = e1 for a straight, unsheared
+  reference (eq. 38 / 6a);
+* stress resultants (material) ``N = C_Γ Γd``, ``M = C_K Kd`` (eqs. 19-20), spatial ``n = Λr N``,
+  ``m = Λr M`` (eq. 21).
+
+End forces from the discretised internal virtual work (eqs. 26-29) with linear shape functions,
+Jacobian L0/2 and one Gauss point (weight 2): with d = xj - xi,
+
+    δW = n·(δxj - δxi) + m·(δωj - δωi) + ½ (n × d)·(δωi + δωj)
+
+so the internal end forces (12, n_el) = [f_i, m_i, f_j, m_j] are
+``f_i = -n, m_i = -m + ½ n×d, f_j = n, m_j = m + ½ n×d`` (moment balance: d×n + n×d = 0).
+Residual convention: ``residual = f_external - f_internal``.
+
+Everything is vectorised over elements (entity axis last).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bendact_cli.errors import DesignError
+from bendact_cli.mechanics import rotations as rot
+from bendact_cli.mechanics.model import BeamSection
+
+__all__ = ["BeamGEM"]
+
+
+def _einsum_tm(R, v):
+    """Rᵀ v for (3, 3, n) x (3, n)."""
+    return np.einsum("kin,kn->in", R, v)
+
+
+def _einsum_m(R, v):
+    """R v for (3, 3, n) x (3, n)."""
+    return np.einsum("ikn,kn->in", R, v)
+
+
+@dataclass(frozen=True, eq=False)
+class BeamGEM:
+    """Reissner-Simo two-node elements (ElementGroup).
+
+    Parameters
+    ----------
+    nodes: (2, n_el) int, node indices i, j
+    section: BeamSection (scalars or (n_el,) arrays)
+    rest_length: (n_el,) or scalar target (unstressed) length L0 of each element [m]
+    rest_curvature: (3, n_el) material curvature K0 of the reference [1/m] (eq. 6b), default 0
+    rest_strain: (3, n_el) material Γ0 of the reference (eq. 6a), default e1 = (1, 0, 0)
+    name: group name for outputs
+    """
+
+    nodes: np.ndarray
+    section: BeamSection
+    rest_length: np.ndarray
+    rest_curvature: np.ndarray | None = None
+    rest_strain: np.ndarray | None = None
+    name: str = "rod"
+    uses_rotations: bool = field(default=True, init=False)
+    #: end_forces accepts a batch of whole copies of the elements (vectorised numerical tangent)
+    batch_tiling = True
+
+    def __post_init__(self):
+        nodes = np.asarray(self.nodes, dtype=int)
+        if nodes.ndim != 2 or nodes.shape[0] != 2:
+            raise DesignError(f"beam nodes must have shape (2, n_el), got {nodes.shape}", key=self.name)
+        n = nodes.shape[1]
+        if n and np.any(nodes[0] == nodes[1]):
+            raise DesignError("a beam element joins a node to itself", key=self.name)
+        L0 = np.broadcast_to(np.asarray(self.rest_length, dtype=float), (n,)).copy()
+        if not np.all(np.isfinite(L0)) or np.any(L0 <= 0):
+            raise DesignError(f"rest (target) element lengths must be positive, got min {L0.min() if n else 0:g} m",
+                              key=f"{self.name}.rest_length")
+        K0 = (np.zeros((3, n)) if self.rest_curvature is None
+              else np.broadcast_to(np.asarray(self.rest_curvature, float).reshape(3, -1), (3, n)).copy())
+        G0 = (np.repeat(np.array([[1.0], [0.0], [0.0]]), n, axis=1) if self.rest_strain is None
+              else np.broadcast_to(np.asarray(self.rest_strain, float).reshape(3, -1), (3, n)).copy())
+        s = self.section.arrays(n)
+        object.__setattr__(self, "nodes", nodes)
+        object.__setattr__(self, "rest_length", L0)
+        object.__setattr__(self, "rest_curvature", K0)
+        object.__setattr__(self, "rest_strain", G0)
+        object.__setattr__(self, "_CG", np.array([s["EA"], s["GA2"], s["GA3"]]))
+        object.__setattr__(self, "_CK", np.array([s["GJ"], s["EI2"], s["EI3"]]))
+        object.__setattr__(self, "_tiles", {})
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def stress_free(cls, nodes, section: BeamSection, x, frames, name: str = "rod",
+                    length_factor: float = 1.0) -> "BeamGEM":
+        """Elements whose reference is the given configuration (x (3, n), frames (3, 3, n)):
+        L0 = chord * ``length_factor``, K0 = Θ/L0 and Γ0 = Λrᵀ d / L0, so the configuration is
+        exactly stress free when length_factor = 1 (initially curved rods, e.g. section 3.6.2)."""
+        nodes = np.asarray(nodes, dtype=int)
+        xa, xb = x[:, nodes[0]], x[:, nodes[1]]
+        Ra, Rb = frames[:, :, nodes[0]], frames[:, :, nodes[1]]
+        d = xb - xa
+        L0 = np.sqrt(np.einsum("in,in->n", d, d)) * length_factor
+        theta = rot.logm_so3(rot.compose(rot.transpose(Ra), Rb))
+        Rr = rot.compose(Ra, rot.expm_so3(0.5 * theta))
+        return cls(nodes=nodes, section=section, rest_length=L0, rest_curvature=theta / L0,
+                   rest_strain=_einsum_tm(Rr, d) / L0 if length_factor == 1.0 else None, name=name)
+
+    @classmethod
+    def chain(cls, first_node: int, n_elements: int, section: BeamSection, rest_length,
+              name: str = "rod", rest_curvature=None) -> "BeamGEM":
+        """Elements (k, k+1) for k = first_node .. first_node + n_elements - 1."""
+        k = np.arange(first_node, first_node + int(n_elements))
+        return cls(nodes=np.array([k, k + 1]), section=section, rest_length=rest_length,
+                   rest_curvature=rest_curvature, name=name)
+
+    @property
+    def n_elements(self) -> int:
+        return self.nodes.shape[1]
+
+    # ------------------------------------------------------------------ kernel
+    def _tile(self, reps: int):
+        """Constants tiled for a batch of ``reps`` perturbed copies (numerical tangents)."""
+        if reps == 1:
+            return self.rest_length, self.rest_curvature, self.rest_strain, self._CG, self._CK
+        if reps not in self._tiles:
+            self._tiles[reps] = (np.tile(self.rest_length, reps), np.tile(self.rest_curvature, reps),
+                                 np.tile(self.rest_strain, reps), np.tile(self._CG, reps),
+                                 np.tile(self._CK, reps))
+        return self._tiles[reps]
+
+    def _strains(self, xa, xb, Ra, Rb):
+        reps = xa.shape[1] // max(self.n_elements, 1) if self.n_elements else 1
+        L0, K0, G0, CG, CK = self._tile(reps)
+        theta = rot.logm_so3(np.einsum("kin,kjn->ijn", Ra, Rb))
+        Rr = np.einsum("ikn,kjn->ijn", Ra, rot.expm_so3(0.5 * theta))
+        d = xb - xa
+        gamma = _einsum_tm(Rr, d) / L0 - G0
+        kappa = theta / L0 - K0
+        return d, Rr, gamma, kappa, CG, CK, L0
+
+    def end_forces(self, xa, xb, Ra, Rb) -> np.ndarray:
+        """Internal end forces (12, n_el) [N, N m] for xa, xb (3, n_el) and Ra, Rb (3, 3, n_el).
+
+        The batch may also be a whole multiple of n_el (copies of the elements, used by the
+        vectorised numerical tangent)."""
+        d, Rr, gamma, kappa, CG, CK, _ = self._strains(xa, xb, Ra, Rb)
+        n = _einsum_m(Rr, CG * gamma)
+        m = _einsum_m(Rr, CK * kappa)
+        h = 0.5 * np.cross(n, d, axis=0)
+        out = np.empty((12, xa.shape[1]))
+        out[0:3] = -n
+        out[3:6] = h - m
+        out[6:9] = n
+        out[9:12] = h + m
+        return out
+
+    def energy(self, xa, xb, Ra, Rb) -> np.ndarray:
+        """Strain energy per element (n_el,) [J]: L0/2 (Γd·C_Γ Γd + Kd·C_K Kd)."""
+        _, _, gamma, kappa, CG, CK, L0 = self._strains(xa, xb, Ra, Rb)
+        return 0.5 * L0 * (np.sum(CG * gamma * gamma, axis=0) + np.sum(CK * kappa * kappa, axis=0))
+
+    def section_resultants(self, xa, xb, Ra, Rb) -> dict[str, np.ndarray]:
+        """Gauss-point (midpoint) results, each (3, n_el), material components:
+        ``strain`` Γd (axial strain, shear strains 2, 3), ``curvature`` Kd (twist rate, K2, K3) [1/m],
+        ``force`` N (N1 axial, V2, V3) [N], ``moment`` M (T, M2, M3) [N m]; also ``midpoint`` (3, n_el)
+        [m] and ``frame`` Λr (3, 3, n_el)."""
+        d, Rr, gamma, kappa, CG, CK, _ = self._strains(xa, xb, Ra, Rb)
+        return {"strain": gamma, "curvature": kappa, "force": CG * gamma, "moment": CK * kappa,
+                "midpoint": 0.5 * (xa + xb), "frame": Rr}
+
+    def nodal_stiffness(self) -> np.ndarray:
+        """Diagonal stiffness estimates (12, n_el) for the DR masses (eq. 40).
+
+        Translational rows: (EA, GA2, GA3)/L0 [N/m] (directions of the element axes; the DR solver
+        uses their maximum, isotropically). Rotational rows, in the material axes (a1, a2, a3):
+        (GJ/L0, EI2/L0 + GA3 L0/4, EI3/L0 + GA2 L0/4) [N m/rad] — eq. 40b's EI/L0 plus the
+        shear-rotation coupling of the element (the n×d/2 terms of eq. 29), which dominates for
+        slender elements and must be included for the explicit scheme to be stable.
+        """
+        L0 = self.rest_length
+        CG, CK = self._CG, self._CK
+        t = CG / L0
+        r = np.array([CK[0] / L0, CK[1] / L0 + CG[2] * L0 / 4.0, CK[2] / L0 + CG[1] * L0 / 4.0])
+        return np.concatenate([t, r, t, r], axis=0)

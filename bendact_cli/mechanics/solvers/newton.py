@@ -1,0 +1,392 @@
+"""Newton-Raphson static solver on the same discrete equations as dynamic relaxation.
+
+The unknowns are the free nodal DoFs (translations u and spatial spins w, node-major order); an
+iteration solves ``K Δ = r`` with ``r = λ p - f_int`` and updates ``x <- x + Δu``,
+``Λ <- expm(Δw) Λ`` (eq. 47). The tangent ``K = ∂f_int/∂(u, w)`` is taken element by element: a
+group's analytic ``tangent(xa, xb, Ra, Rb)`` if it has one, otherwise central differences of its
+``end_forces`` with respect to the 12 element DoFs, evaluated for all elements at once (the 24
+perturbed copies of the element batch go through the kernel in a single vectorised call).
+
+Load / prescribed-motion stepping: at load level λ the nodal loads are λ p and the held DoFs are
+at ``x_start + λ (x_target - x_start)`` and ``expm(λ log(Λ_target Λ_startᵀ)) Λ_start``. A step that
+does not converge is halved (adaptive); a backtracking line search on the residual norm and a cap
+on the rotation increment keep iterations in the basin of attraction.
+
+Convergence: relative residual ``max(|r_f|∞, |r_m|∞ / Lc) / scale <= tol`` with Lc the mean
+element length and ``scale = max(|λ p|, max |element end force|)`` (moments divided by Lc), i.e.
+the out-of-balance force relative to the largest force in the structure. Out-of-balance forces
+below the rounding floor ``10 eps k_max |x|_max`` count as zero (stiff axial springs make the
+element forces of nearly inextensible rods uncertain at that level).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from bendact_cli.errors import DesignError
+from bendact_cli.mechanics import rotations as rot
+from bendact_cli.mechanics.solvers.result import SolverResult
+
+__all__ = ["solve_newton", "roundoff_floor", "element_tangent_fd", "assemble_tangent", "find_mechanism",
+           "DENSE_LIMIT", "FD_STEP"]
+
+#: systems with at most this many free DoFs are factorised densely (LAPACK), larger ones by SuperLU
+DENSE_LIMIT = 400
+#: relative step of the central differences (≈ cube root of machine epsilon)
+FD_STEP = 6e-6
+
+_UNIT = np.eye(3)
+_TOL = [1e-8]   # the tolerance of the running solve (for the rounding-floor report)
+
+
+def element_tangent_fd(group, xa, xb, Ra, Rb, step: float = FD_STEP) -> np.ndarray:
+    """Numerical tangent (12, 12, n_el) of ``group.end_forces`` by central differences.
+
+    Column k is ∂f/∂q_k for the element DoFs q = [u_i, w_i, u_j, w_j] (spins applied as
+    ``expm(±h e_k) Λ``). Translation steps are ``step * chord length``, rotation steps ``step`` rad.
+    If the group sets ``batch_tiling = True`` its kernel is called once on a batch of 24 n_el
+    perturbed elements; otherwise it is called 24 times (each still vectorised over elements).
+    """
+    m = xa.shape[1]
+    d = xb - xa
+    L = np.sqrt(np.einsum("in,in->n", d, d))
+    hu = step * np.where(L > 0, L, 1.0)
+    hw = step
+    XA = np.repeat(xa[:, None, :], 24, axis=1)
+    XB = np.repeat(xb[:, None, :], 24, axis=1)
+    RA = np.repeat(Ra[:, :, None, :], 24, axis=2)
+    RB = np.repeat(Rb[:, :, None, :], 24, axis=2)
+    for k in range(3):
+        XA[k, 2 * k] += hu
+        XA[k, 2 * k + 1] -= hu
+        XB[k, 12 + 2 * k] += hu
+        XB[k, 12 + 2 * k + 1] -= hu
+    for k in range(3):
+        Qp = rot.expm_so3(_UNIT[:, k] * hw)
+        Qm = Qp.T
+        c = 6 + 2 * k
+        RA[:, :, c] = np.einsum("ij,jkn->ikn", Qp, Ra)
+        RA[:, :, c + 1] = np.einsum("ij,jkn->ikn", Qm, Ra)
+        RB[:, :, 12 + c] = np.einsum("ij,jkn->ikn", Qp, Rb)
+        RB[:, :, 12 + c + 1] = np.einsum("ij,jkn->ikn", Qm, Rb)
+    if getattr(group, "batch_tiling", False):
+        f = group.end_forces(XA.reshape(3, 24 * m), XB.reshape(3, 24 * m),
+                             RA.reshape(3, 3, 24 * m), RB.reshape(3, 3, 24 * m)).reshape(12, 24, m)
+    else:
+        f = np.stack([group.end_forces(XA[:, c], XB[:, c], RA[:, :, c], RB[:, :, c]) for c in range(24)], axis=1)
+    h = np.array([hu, hu, hu] + [np.full(m, hw)] * 3 + [hu, hu, hu] + [np.full(m, hw)] * 3)  # (12, m)
+    return (f[:, 0::2] - f[:, 1::2]) / (2.0 * h[None, :, :])
+
+
+def _group_tangent(group, xa, xb, Ra, Rb):
+    if hasattr(group, "tangent"):
+        return np.asarray(group.tangent(xa, xb, Ra, Rb), float)
+    return element_tangent_fd(group, xa, xb, Ra, Rb)
+
+
+class _Pattern:
+    """Free-DoF numbering and precomputed scatter indices of the tangent."""
+
+    def __init__(self, model, free):
+        n = model.n_nodes
+        self.n = n
+        flat_free = free.T.ravel()                      # node-major: 6 k + d
+        self.free_idx = np.flatnonzero(flat_free)
+        self.nf = self.free_idx.size
+        g2f = np.full(6 * n, -1)
+        g2f[self.free_idx] = np.arange(self.nf)
+        self.dense = self.nf <= DENSE_LIMIT
+        self.groups = []
+        for g in model.groups:
+            nodes = np.asarray(g.nodes, int)
+            if nodes.shape[1] == 0:
+                continue
+            gd = np.concatenate([6 * nodes[0][None, :] + np.arange(6)[:, None],
+                                 6 * nodes[1][None, :] + np.arange(6)[:, None]], axis=0)   # (12, m)
+            re = g2f[gd]
+            rows = np.broadcast_to(re[:, None, :], (12, 12, nodes.shape[1]))
+            cols = np.broadcast_to(re[None, :, :], (12, 12, nodes.shape[1]))
+            sel = np.flatnonzero(((rows >= 0) & (cols >= 0)).ravel())
+            r = rows.ravel()[sel]
+            c = cols.ravel()[sel]
+            self.groups.append((g, sel, r, c, r * self.nf + c))
+
+    def reduce(self, v6n):
+        return v6n.T.ravel()[self.free_idx]
+
+    def expand(self, dq):
+        full = np.zeros(6 * self.n)
+        full[self.free_idx] = dq
+        return full.reshape(self.n, 6).T
+
+
+def assemble_tangent(model, x, frames, pattern: _Pattern | None = None):
+    """Tangent stiffness restricted to the free DoFs: dense (nf, nf) array or CSC sparse matrix."""
+    if pattern is None:
+        pattern = _Pattern(model, model.free_dofs())
+    nf = pattern.nf
+    if pattern.dense:
+        K = np.zeros(nf * nf)
+        for g, sel, r, c, key in pattern.groups:
+            Ke = _group_tangent(g, *model.element_states(x, frames, g))
+            K += np.bincount(key, weights=Ke.ravel()[sel], minlength=nf * nf)
+        return K.reshape(nf, nf)
+    vals, rr, cc = [], [], []
+    for g, sel, r, c, key in pattern.groups:
+        Ke = _group_tangent(g, *model.element_states(x, frames, g))
+        vals.append(Ke.ravel()[sel])
+        rr.append(r)
+        cc.append(c)
+    return sp.csc_matrix((np.concatenate(vals), (np.concatenate(rr), np.concatenate(cc))), shape=(nf, nf))
+
+
+class _Singular(Exception):
+    pass
+
+
+def _solve(K, r, dense):
+    if dense:
+        if not np.all(np.isfinite(K)):
+            raise _Singular("non-finite tangent")
+        lu, piv = sla.lu_factor(K, check_finite=False)
+        dU = np.abs(np.diag(lu))
+        if dU.size and dU.min() <= 1e-13 * dU.max():
+            raise _Singular(f"zero pivot (min/max pivot {dU.min() / dU.max():.1e})")
+        return sla.lu_solve((lu, piv), r, check_finite=False)
+    try:
+        lu = spla.splu(K.tocsc())
+    except RuntimeError as exc:  # "Factor is exactly singular"
+        raise _Singular(str(exc)) from None
+    dU = np.abs(lu.U.diagonal())
+    if dU.size and dU.min() <= 1e-13 * dU.max():
+        raise _Singular(f"zero pivot (min/max pivot {dU.min() / dU.max():.1e})")
+    return lu.solve(r)
+
+
+def find_mechanism(model, x=None, frames=None, tol: float = 1e-10):
+    """Raise DesignError if the tangent at (x, frames) (default: the initial state with the targets
+    applied) is singular, naming the node and DoF that move most in the zero-stiffness mode."""
+    x = model.target_positions(model.positions if x is None else x)
+    frames = model.target_frames(model.frames if frames is None else frames)
+    pat = _Pattern(model, model.free_dofs())
+    if pat.nf == 0:
+        return
+    K = assemble_tangent(model, x, frames, pat)
+    K = K.toarray() if sp.issparse(K) else K
+    Kd = np.abs(np.diag(K))
+    scale = np.where(Kd > 0, 1.0 / np.sqrt(np.where(Kd > 0, Kd, 1.0)), 1.0)
+    Ks = scale[:, None] * K * scale[None, :]
+    u, s, vt = np.linalg.svd(Ks)
+    if s[-1] <= tol * s[0]:
+        mode = pat.expand(vt[-1] * scale)
+        node = int(np.argmax(np.abs(mode).max(axis=0)))
+        dof = ("ux", "uy", "uz", "wx", "wy", "wz")[int(np.argmax(np.abs(mode[:, node])))]
+        raise DesignError(f"the supports leave a rigid-body mechanism (zero-stiffness mode, largest at node "
+                          f"{node} {dof}); hold more DoFs", key="supports")
+
+
+def roundoff_floor(model, x) -> float:
+    """Smallest meaningful out-of-balance force [N]: 10 eps k_max |x|_max, the rounding error of
+    element forces computed from positions of magnitude |x| with stiffness k_max [N/m]."""
+    k = model.nodal_stiffness()[:3]
+    return 10.0 * np.finfo(float).eps * float(k.max(initial=0.0)) * max(float(np.abs(x).max(initial=0.0)),
+                                                                       model.characteristic_length())
+
+
+def _measure(model, x, F, loads, lam, free6, Lc, floor=0.0):
+    """Relative residual and the residual (6, n) at (x, F).
+
+    scale = max(|λ p|, |element end forces|) with moments divided by Lc; the out-of-balance
+    force below ``floor`` (rounding) counts as zero."""
+    f_int, (sf, sm) = model.internal_forces(x, F, return_scale=True)
+    r = lam * loads - f_int
+    r[~free6] = 0.0
+    scale = max(np.abs(lam * loads[:3]).max(initial=0.0), sf,
+                (np.abs(lam * loads[3:]).max(initial=0.0)) / Lc, sm / Lc)
+    num = max(np.abs(r[:3]).max(initial=0.0), np.abs(r[3:]).max(initial=0.0) / Lc)
+    if scale == 0.0:
+        return (0.0 if num <= floor else np.inf), r
+    if num <= floor:   # at the rounding floor: converged, report the value capped at tol
+        return min(num / scale, 0.999 * _TOL[0]), r
+    return num / scale, r
+
+
+def _merit(r, Lc):
+    """Absolute residual norm (forces [N], moments / Lc) for the line search."""
+    return float(np.sqrt(np.sum(r[:3] ** 2) + np.sum(r[3:] ** 2) / (Lc * Lc)))
+
+
+def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float = 1e-8,
+                 max_iterations: int = 50, line_search: bool = True, adaptive: bool = True,
+                 max_cuts: int = 12, max_rotation: float = np.inf, record_energy: bool = True,
+                 **unknown) -> SolverResult:
+    """Static equilibrium by Newton-Raphson with load / prescribed-motion stepping.
+
+    Parameters
+    ----------
+    model: Model
+    x0, frames0: initial state (3, n), (3, 3, n); default the model's positions/frames.
+    load_steps: int N (λ = 1/N, 2/N, ..., 1) or an increasing sequence of load factors ending at
+        the final value (e.g. (0.5, 0.75, 1.0) for loads 300/450/600 of 600).
+    tol: relative residual tolerance (see module docstring).
+    max_iterations: per load step.
+    line_search: if a step fails with plain Newton, retry it with Crisfield's line search on s(α) = Δ·r(x + αΔ) (accept when |s(α)| <= |s(0)|/2,
+        otherwise regula falsi / bounded extrapolation, at most 4 trials).
+    adaptive: halve a load step that fails to converge (at most ``max_cuts`` times in a row).
+    max_rotation: cap [rad] of the nodal spin increment per iteration (the whole step is scaled;
+        the line-search retry caps at min(max_rotation, 1 rad)).
+    record_energy: record the strain energy at every iteration in the history.
+
+    Returns a SolverResult (status 0 converged, 1 max iterations, 2 singular tangent / diverged,
+    3 step cut too small); the history has one entry per iteration.
+    """
+    if unknown:
+        raise TypeError(f"solve_newton: unknown option(s) {', '.join(sorted(unknown))}")
+    t0 = time.perf_counter()
+    _TOL[0] = tol
+    x = np.array(model.positions if x0 is None else x0, dtype=float, copy=True)
+    F = np.array(model.frames if frames0 is None else frames0, dtype=float, copy=True)
+    if isinstance(load_steps, (int, np.integer)):
+        if load_steps < 1:
+            raise DesignError("load_steps must be >= 1", key="load_steps")
+        levels = list(np.arange(1, int(load_steps) + 1) / int(load_steps))
+    else:
+        levels = [float(v) for v in load_steps]
+        if not levels or any(b <= a for a, b in zip([0.0] + levels[:-1], levels)):
+            raise DesignError("load_steps must be positive and increasing", key="load_steps")
+    x_start, F_start = x.copy(), F.copy()
+    x_target = model.target_positions(x_start)
+    fh = model.frame_held_nodes() & np.all(np.isfinite(model.prescribed_frames), axis=(0, 1))
+    v_frames = rot.logm_so3(np.einsum("ikn,jkn->ijn", model.prescribed_frames[:, :, fh], F_start[:, :, fh]))
+    held6 = model.held_dofs()
+    free6 = ~held6
+    pat = _Pattern(model, free6)
+    Lc = model.characteristic_length()
+    loads = model.nodal_loads
+    floor = roundoff_floor(model, model.target_positions(x_start))
+
+    hist = {"step": [], "load_factor": [], "residual_norm": [], "curve_length": [], "strain_energy": [],
+            "line_search_alpha": []}
+    snapshots = []
+    it_total = 0
+
+    def impose(lam, x, F):
+        x = x.copy()
+        F = F.copy()
+        mask = held6[:3]
+        x[mask] = (x_start + lam * (x_target - x_start))[mask]
+        if np.any(fh):
+            F[:, :, fh] = np.einsum("ijn,jkn->ikn", rot.expm_so3(lam * v_frames), F_start[:, :, fh])
+        return x, F
+
+    def record(lam, res, alpha, x, F):
+        hist["step"].append(it_total)
+        hist["load_factor"].append(lam)
+        hist["residual_norm"].append(res)
+        hist["curve_length"].append(model.curve_length(x))
+        hist["strain_energy"].append(model.strain_energy(x, F) if record_energy else np.nan)
+        hist["line_search_alpha"].append(alpha)
+
+    def finish(x, F, lam, status, message, res):
+        return SolverResult(x=x, frames=F, success=status == 0, status=status, message=message,
+                            iterations=it_total, history={k: np.asarray(v) for k, v in hist.items()},
+                            reactions=model.reactions(x, F, lam), snapshots=snapshots, load_factor=lam,
+                            residual=res, solver="newton", wall_time=time.perf_counter() - t0)
+
+    def attempt(lam, use_ls, cap):
+        """Newton iterations at load level lam from the last converged state."""
+        nonlocal it_total
+        xi, Fi = impose(lam, x_done, F_done)
+        converged = False
+        failure = ""
+        res, r = _measure(model, xi, Fi, loads, lam, free6, Lc, floor)
+        record(lam, res, 0.0, xi, Fi)
+        merit0 = max(_merit(r, Lc), floor)
+        for _ in range(max_iterations):
+            if res <= tol:
+                converged = True
+                break
+            if not np.isfinite(res) or _merit(r, Lc) > 1e12 * merit0:
+                failure = "diverged"
+                break
+            rf = pat.reduce(r)
+            try:
+                dq = _solve(assemble_tangent(model, xi, Fi, pat), rf, pat.dense)
+            except _Singular as exc:
+                if lam_done == 0.0 and it_total == 0 and not use_ls:
+                    raise _Singular(f"singular tangent at the start ({exc}): the supports leave a "
+                                    "rigid-body mechanism") from None
+                failure = f"singular tangent ({exc})"
+                break
+            if not np.all(np.isfinite(dq)):
+                failure = "singular tangent (non-finite increment)"
+                break
+            D = pat.expand(dq)
+            wmax = np.sqrt(np.einsum("in,in->n", D[3:], D[3:])).max(initial=0.0)
+            alpha = min(1.0, cap / wmax) if wmax > 0 else 1.0
+            it_total += 1
+            rf0 = pat.reduce(r)
+            s0 = float(dq @ rf0)
+            a_lo, s_lo = 0.0, s0
+            for _ls in range(4 if use_ls else 1):
+                xn = xi + alpha * D[:3]
+                Fn = np.einsum("ijn,jkn->ikn", rot.expm_so3(alpha * D[3:]), Fi)
+                res_n, r_n = _measure(model, xn, Fn, loads, lam, free6, Lc, floor)
+                if not use_ls or res_n <= tol or not np.isfinite(res_n) or s0 == 0.0:
+                    break
+                s_n = float(dq @ pat.reduce(r_n))
+                if abs(s_n) <= 0.5 * abs(s0):   # Crisfield: accept when the slope fell enough
+                    break
+                if s_n < 0.0 or s_n * s_lo < 0:  # root of s(α) bracketed: regula falsi
+                    a_new = a_lo + (alpha - a_lo) * s_lo / (s_lo - s_n)
+                else:                            # no sign change: extrapolate, bounded
+                    a_new = alpha * min(2.0, s0 / max(s0 - s_n, 1e-30)) if s_n < s0 else 0.5 * alpha
+                    a_lo, s_lo = alpha, s_n
+                a_new = float(np.clip(a_new, 0.1 * alpha, max(alpha, 1.0)))
+                if abs(a_new - alpha) < 0.05 * alpha:
+                    break
+                alpha = a_new
+            xi, Fi, res, r = xn, Fn, res_n, r_n
+            record(lam, res, alpha, xi, Fi)
+        else:
+            converged = res <= tol
+            if not converged:
+                failure = f"no convergence in {max_iterations} iterations (residual {res:.2e})"
+        return converged, xi, Fi, res, failure
+
+    lam_done = 0.0
+    x_done, F_done = x.copy(), F.copy()
+    pending = list(levels)
+    cuts = 0
+    res = np.nan
+    # plain Newton first; on failure the same step with line search and a rotation cap; then halve
+    modes = [(False, max_rotation)] + ([(True, min(max_rotation, 1.0))] if line_search else [])
+    while pending:
+        lam = pending[0]
+        for use_ls, cap in modes:
+            try:
+                converged, xi, Fi, res, failure = attempt(lam, use_ls, cap)
+            except _Singular as exc:
+                return finish(x_done, F_done, lam_done, 2, str(exc), res)
+            if converged:
+                break
+        if converged:
+            x_done, F_done, lam_done = xi, Fi, lam
+            snapshots.append((it_total, xi.copy()))
+            pending.pop(0)
+            cuts = 0
+            continue
+        if not adaptive or cuts >= max_cuts:
+            status = 3 if adaptive else (2 if "singular" in failure or "diverged" in failure else 1)
+            msg = (f"Newton failed at load factor {lam:.4g} after {cuts} step cuts: {failure}; "
+                   f"last converged load factor {lam_done:.4g}")
+            return finish(x_done, F_done, lam_done, status, msg, res)
+        cuts += 1
+        pending.insert(0, 0.5 * (lam_done + lam))
+    return finish(x_done, F_done, lam_done, 0,
+                  f"converged: relative residual {res:.2e} in {it_total} iterations", res)
