@@ -1,0 +1,866 @@
+"""Tied-arch shapes from closed-form elastica segments (thesis ch. 4, sections 4.3-4.5).
+
+Between deviators the activated rod is a segment of an inflexional elastica whose line of
+thrust is the axis of the corresponding cable segment (section 4.1).  With ``n`` elastica
+sections (``n - 1`` deviators) the self-stress state follows from the force polygon
+(eqs. 65, 70-71), tangent compatibility (eq. 72) and moment equilibrium (eq. 68).
+
+Entry points
+------------
+* :func:`generate_arch` -- one call for every method: a full :class:`ArchParameters`
+  (direct method, section 4.4 steps 1-9) or an :class:`ArchProblem` (symmetric variants,
+  perpendicular deviators, constrained problems of section 4.5 solved as root finding).
+  Returns an :class:`ArchDesign` (segment data + sampled geometry and section forces).
+* :func:`scale_design` -- the scaling of section 4.4 (by critical length or span, and by
+  EI or T0).
+
+Conventions (chosen so that the thesis's Tables 12-21 are reproduced; see README)
+-------------------------------------------------------------------------------
+* Global frame: x from the first rod end A towards the last rod end B, y up; after
+  generation the structure is rotated so that the chord A-B is the x-axis (A at the origin).
+  The arch lies above its cables.
+* Node angles ``theta_prev[j] = theta^{i-1}_i`` and ``theta_next[j] = theta^i_i``
+  (node ``i = j + 1``) are measured from the direction of the cable to the rod tangent,
+  counter-clockwise positive.  Along an arch section they *decrease*.  In Love's
+  variables (eq. 51, whose ``theta`` is clockwise) this is ``theta_Love = -theta``.
+* Cable ``i`` has the direction angle ``gamma_i = gamma_{i-1} - phi_i``, so that tangent
+  continuity ``gamma_{i-1} + theta^{i-1}_i = gamma_i + theta^i_i`` is eq. 72.
+* Every node lies on the arch side of both its cable lines: ``omega`` takes the principal
+  branch ``omega = -asin(sin(theta/2)/k)`` (``cos omega >= 0``).  Eq. 68 only fixes ``k_i^2``;
+  this choice makes the *signed* moments ``M = -2 sqrt(T EI) k cos(omega)`` of both sides
+  equal (moment continuity, eq. 66).  The other branch (``cos omega < 0`` on both sides) is
+  also moment-continuous but puts the node below both cables; it is not generated.
+* Sense reversal (step 4): a section must have ``theta^i_i > theta^i_{i+1}``; otherwise its
+  end ``omega`` would precede its start.  The thesis adds 2 pi; here ``sense_reversal="wrap"``
+  adds ``2 pi`` to the end ``omega`` (the section then runs over one more full wave) and
+  ``"error"`` rejects the configuration.
+* ``alpha_i`` is the angle (counter-clockwise) from the direction of cable ``i-1`` to the
+  deviator axis.  ``Q_i`` is the thesis's signed deviator force (eq. 71b):
+  ``T^{i-1} d_{i-1} - T^i d_i = Q_i u(alpha_i)`` is the force the deviator applies to the
+  cable node.  The physical axial force (tension positive) is reported separately.
+* Section forces: ``N`` tension positive, ``V`` with the normal = tangent turned +90 deg,
+  ``M = EI kappa`` with ``kappa`` the counter-clockwise curvature (an arch has ``M < 0``).
+
+Units: any consistent set (SI when scaled).  The customary non-dimensional setting is
+``T0 = 1``, ``EI_i = 1/pi^2`` so that ``lc_0 = 1``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any, Sequence
+
+import numpy as np
+from scipy import optimize
+
+from bendact_cli.errors import ConvergenceError, DesignError
+from bendact_cli.mechanics import elastica as el
+
+__all__ = [
+    "ArchParameters",
+    "ArchProblem",
+    "ArchDesign",
+    "SelfStress",
+    "Scale",
+    "force_polygon",
+    "solve_self_stress",
+    "expand_symmetric",
+    "generate_arch",
+    "scale_design",
+    "independent_counts",
+    "CONSTRAINT_KINDS",
+]
+
+_SIN_BETA_TOL = 1e-12
+_MIN_SECTION_OMEGA = 1e-12
+
+
+# ----------------------------------------------------------------------------------------------
+# Data types
+# ----------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class ArchParameters:
+    """The 4n - 1 prescribed values of the direct method (Table 11), full length.
+
+    phi, alpha, theta_prev: (n-1,) [rad] per intermediate node i = 1..n-1 (index i-1);
+    k0 [-] elastica parameter of section 0 (``sin(theta0/2)``, theta0 = rod-cable angle at A);
+    EI: (n,) flexural stiffness per section [N m^2]; T0 [N] force in cable 0.
+    """
+
+    phi: np.ndarray
+    alpha: np.ndarray
+    theta_prev: np.ndarray
+    k0: float
+    EI: np.ndarray
+    T0: float = 1.0
+    sense_reversal: str = "wrap"
+
+    def __post_init__(self):
+        for name in ("phi", "alpha", "theta_prev", "EI"):
+            object.__setattr__(self, name, np.atleast_1d(np.asarray(getattr(self, name), dtype=float)))
+        object.__setattr__(self, "k0", float(self.k0))
+        object.__setattr__(self, "T0", float(self.T0))
+
+    @property
+    def n_sections(self) -> int:
+        return len(self.EI)
+
+
+@dataclass(frozen=True)
+class SelfStress:
+    """Steps 1-7 of the direct method (all per section (n,) or per node (n-1,)).
+
+    T (n,) cable / elastica compressive force; Q (n-1,) signed deviator force (eq. 71b);
+    beta (n-1,) [rad] (eq. 65); theta_next (n-1,) theta^i_i [rad] (eq. 72); k (n,);
+    critical_length (n,) lc_i = pi sqrt(EI_i/T_i); omega_start, omega_end (n,) Love's
+    variable at both ends of every section; wrapped (n,) bool: sense reversal added 2 pi.
+    """
+
+    T: np.ndarray
+    Q: np.ndarray
+    beta: np.ndarray
+    theta_next: np.ndarray
+    k: np.ndarray
+    critical_length: np.ndarray
+    omega_start: np.ndarray
+    omega_end: np.ndarray
+    wrapped: np.ndarray
+
+
+@dataclass(frozen=True)
+class Scale:
+    """Scaling of section 4.4: ``length_by`` in {None, "critical_length", "span"} with
+    ``length`` [m]; ``force_by`` in {None, "EI", "T0"} with ``force_value`` [N m^2 or N]."""
+
+    length_by: str | None = None
+    length: float | None = None
+    force_by: str | None = None
+    force_value: float | None = None
+
+    def __post_init__(self):
+        if self.length_by not in (None, "critical_length", "span"):
+            raise DesignError(f"unknown length scale {self.length_by!r}; allowed: critical_length, span",
+                              key="scale")
+        if self.force_by not in (None, "EI", "T0"):
+            raise DesignError(f"unknown force scale {self.force_by!r}; allowed: EI, T0", key="scale")
+        if self.length_by is not None and not (self.length and self.length > 0):
+            raise DesignError("the scale length must be > 0", key=f"scale.{self.length_by}")
+        if self.force_by is not None and not (self.force_value and self.force_value > 0):
+            raise DesignError("the scale value must be > 0", key=f"scale.{self.force_by}")
+
+
+CONSTRAINT_KINDS = {
+    "perpendicular_deviators": "eq. 73: theta^{i-1}_i = pi/2 + alpha_i at every node (alpha is computed)",
+    "equal_stiffness": "EI_i = EI_0 for every section (EI is computed from EI_0)",
+    "equal_section_lengths": "s_i = s_0 for every section (eqs. 80-82)",
+    "equal_projected_spacing": "equal spacing of rod joints projected on the chord (eq. 86)",
+    "rise_to_span": "rise / span of the rod = value",
+    "span": "span [m after scaling] = value",
+    "rise": "rise [m after scaling] = value",
+}
+_IMPLICIT = ("equal_section_lengths", "equal_projected_spacing", "rise_to_span", "span", "rise")
+
+
+@dataclass(frozen=True)
+class ArchProblem:
+    """A (possibly symmetric, possibly constrained) tied-arch problem.
+
+    ``symmetry`` in {"none", "even", "odd"}: with symmetry only the independent values are
+    given (Tables 14 and 17): phi (n/2 | (n-1)/2), alpha (n/2 - 1 | (n-1)/2),
+    theta_prev (n/2 - 1 | (n-1)/2), EI (n/2 | (n+1)/2); the rest follows from eqs. 74-76.
+    Without symmetry the lengths are those of :class:`ArchParameters`.
+
+    ``values`` maps "phi", "alpha", "theta_prev", "EI" to float arrays and "k0", "T0" to
+    floats; NaN marks an unknown.  ``alpha`` may be None with the constraint
+    ``perpendicular_deviators``; ``EI`` may hold only EI_0 with ``equal_stiffness``.
+    ``constraints``: list of (kind, value-or-None).  ``guesses`` / ``brackets``: per unknown
+    name (e.g. "theta_prev[0]") an initial value / a (lo, hi) search interval.
+    ``length_factor``: physical length per model length (known before solving when scaling by
+    the critical length), used by the ``span`` / ``rise`` constraints.
+    """
+
+    n_sections: int
+    symmetry: str = "none"
+    values: dict = field(default_factory=dict)
+    constraints: tuple = ()
+    guesses: dict = field(default_factory=dict)
+    brackets: dict = field(default_factory=dict)
+    sense_reversal: str = "wrap"
+    length_factor: float = 1.0
+    xtol: float = 1e-14
+
+
+@dataclass(frozen=True)
+class ArchDesign:
+    """A generated tied arch (result of :func:`generate_arch`).
+
+    Per section (n,): T [N], k [-], EI [N m^2], critical_length [m], omega_start, omega_end [-],
+    section_length [m], cable_angle [rad] (direction of cable i, counter-clockwise from x),
+    wrapped (bool).  Per node (n-1,): phi, alpha, beta, theta_prev, theta_next [rad], Q [N]
+    (signed, eq. 71b), deviator_length [m], deviator_force [N] (axial, tension positive),
+    moment_left / moment_right [N m] (M at the node from sections i-1 and i).
+    rod_nodes (2, n+1): A, R_1..R_{n-1}, B [m]; cable_nodes (2, n+1): A, C_1..C_{n-1}, B [m].
+    Samples (n_pts,) along the rod: section (int), s, x, y [m], theta [rad] (tangent angle,
+    counter-clockwise from x), kappa [1/m], N, V [N], M [N m], omega [-]; every section is
+    sampled with ``points_per_segment`` points including both ends (joints appear twice:
+    N and V jump there).  Scalars: span, rise, rise_to_span, rod_length, cable_sag [m].
+    ``length_scale``, ``force_scale``: factors applied by :func:`scale_design` (1 if unscaled).
+    ``success``, ``status`` (0 ok), ``message``; ``solver``: root-finding report (constrained).
+    """
+
+    params: ArchParameters
+    T: np.ndarray
+    Q: np.ndarray
+    phi: np.ndarray
+    alpha: np.ndarray
+    beta: np.ndarray
+    theta_prev: np.ndarray
+    theta_next: np.ndarray
+    k: np.ndarray
+    EI: np.ndarray
+    critical_length: np.ndarray
+    omega_start: np.ndarray
+    omega_end: np.ndarray
+    wrapped: np.ndarray
+    section_length: np.ndarray
+    cable_angle: np.ndarray
+    rod_nodes: np.ndarray
+    cable_nodes: np.ndarray
+    deviator_length: np.ndarray
+    deviator_force: np.ndarray
+    moment_left: np.ndarray
+    moment_right: np.ndarray
+    samples: dict
+    span: float
+    rise: float
+    rise_to_span: float
+    rod_length: float
+    cable_sag: float
+    length_scale: float = 1.0
+    force_scale: float = 1.0
+    success: bool = True
+    status: int = 0
+    message: str = "direct solution"
+    solver: dict = field(default_factory=dict)
+    problem: ArchProblem | None = None
+
+    @property
+    def n_sections(self) -> int:
+        return len(self.T)
+
+    @property
+    def T0(self) -> float:
+        return float(self.T[0])
+
+
+# ----------------------------------------------------------------------------------------------
+# Steps 1-7: force polygon, compatibility, moment equilibrium
+# ----------------------------------------------------------------------------------------------
+
+def force_polygon(phi, alpha, T0=1.0):
+    """Steps 1-3: ``beta = pi - alpha - phi`` (eq. 65), ``T^i = T^{i-1} sin(alpha_i)/sin(beta_i)``
+    (eq. 71a) and ``Q_i = T^{i-1} sin(phi_i)/sin(beta_i)`` (eq. 71b).
+
+    phi, alpha: (n-1,) [rad]; T0 [N].  Returns T (n,), Q (n-1,), beta (n-1,).
+    Raises DesignError for sin(beta) = 0, phi = 0 (parallel cables) or a non-positive T.
+    """
+    phi = np.atleast_1d(np.asarray(phi, dtype=float))
+    alpha = np.atleast_1d(np.asarray(alpha, dtype=float))
+    if T0 <= 0 or not math.isfinite(T0):
+        raise DesignError(f"must be > 0 (got {T0:g})", key="T0")
+    beta = np.pi - alpha - phi
+    sb = np.sin(beta)
+    for j in range(len(phi)):
+        if abs(math.sin(phi[j])) < _SIN_BETA_TOL:
+            raise DesignError("sin(phi) = 0: consecutive cables are parallel, there is no cable node",
+                              key=f"phi[{j}]")
+        if abs(sb[j]) < _SIN_BETA_TOL:
+            raise DesignError(f"sin(beta) = 0 at node {j + 1} (beta = pi - alpha - phi = "
+                              f"{np.degrees(beta[j]):.6g} deg): the deviator is parallel to cable "
+                              f"{j + 1}, the force polygon does not close", key=f"alpha[{j}]")
+    ratio = np.sin(alpha) / sb
+    T = T0 * np.concatenate([[1.0], np.cumprod(ratio)])
+    for j in range(len(phi)):
+        if not T[j + 1] > 0:
+            raise DesignError(f"gives a non-positive cable force T^{j + 1} = {T[j + 1]:.6g} "
+                              f"(sin(alpha) and sin(beta) of opposite sign): a cable cannot push",
+                              key=f"alpha[{j}]")
+    Q = T[:-1] * np.sin(phi) / sb
+    return T, Q, beta
+
+
+def solve_self_stress(params: ArchParameters) -> SelfStress:
+    """Steps 1-7 of section 4.4 for a full :class:`ArchParameters` (any n >= 2)."""
+    n = params.n_sections
+    if n < 2:
+        raise DesignError(f"need at least 2 elastica sections (got {n})", key="n_sections")
+    for name, size in (("phi", n - 1), ("alpha", n - 1), ("theta_prev", n - 1)):
+        arr = getattr(params, name)
+        if arr.shape != (size,):
+            raise DesignError(f"expected {size} values (one per intermediate node), got {arr.size}",
+                              key=name)
+        if not np.all(np.isfinite(arr)):
+            raise DesignError("all values must be finite", key=name)
+    EI = params.EI
+    for i, v in enumerate(EI):
+        if not (v > 0 and math.isfinite(v)):
+            raise DesignError(f"flexural stiffness must be > 0 (got {v:g})", key=f"EI[{i}]")
+    if not (0.0 < params.k0 < 1.0):
+        raise DesignError(f"elastica parameter must be in (0, 1) (got {params.k0:g}); "
+                          "k0 = sin(theta0/2) with 0 < theta0 < 180 deg", key="k0")
+    if params.sense_reversal not in ("wrap", "error"):
+        raise DesignError("allowed: wrap, error", key="sense_reversal")
+
+    T, Q, beta = force_polygon(params.phi, params.alpha, params.T0)
+    theta_prev = params.theta_prev
+    theta_next = theta_prev + params.phi                                   # eq. 72
+    k = np.empty(n)
+    k[0] = params.k0
+    s2 = lambda a: np.sin(a / 2.0) ** 2  # noqa: E731
+    for i in range(1, n):                                                   # eq. 68, node i
+        j = i - 1
+        if s2(theta_prev[j]) > k[i - 1] ** 2 * (1 + 1e-12):
+            raise DesignError(
+                f"no real elastica: |sin(theta/2)| = {abs(math.sin(theta_prev[j] / 2)):.6g} exceeds "
+                f"k{i - 1} = {k[i - 1]:.6g} at the end of section {i - 1} (|theta| must stay below the "
+                f"inflexion angle {np.degrees(el.inflexion_angle(k[i - 1])):.6g} deg)",
+                key=f"theta_prev[{j}]")
+        ratio = (T[i - 1] * EI[i - 1]) / (T[i] * EI[i])
+        k2 = s2(theta_next[j]) + ratio * (k[i - 1] ** 2 - s2(theta_prev[j]))
+        if not k2 < 1.0:
+            raise DesignError(f"moment equilibrium (eq. 68) gives k{i}^2 = {k2:.6g} >= 1: no "
+                              f"inflexional elastica for section {i}", key=f"theta_prev[{j}]")
+        k[i] = math.sqrt(max(k2, 0.0))
+        if k[i] == 0.0:
+            raise DesignError(f"section {i} is straight (k = 0)", key=f"theta_prev[{j}]")
+    lc = el.critical_length(EI, T)
+    om_start = np.empty(n)
+    om_end = np.empty(n)
+    om_start[0] = -np.pi / 2
+    om_end[-1] = np.pi / 2
+    # Love's theta is clockwise: theta_Love = -theta (principal branch, cos(omega) >= 0)
+    om_end[:-1] = el.omega_of_theta(-theta_prev, k[:-1], 0, key="theta_prev")
+    om_start[1:] = el.omega_of_theta(-theta_next, k[1:], 0, key="theta_prev")
+    wrapped = om_end <= om_start + _MIN_SECTION_OMEGA
+    for i in np.flatnonzero(wrapped):
+        key = f"theta_prev[{i}]" if i < n - 1 else f"theta_prev[{i - 1}]"
+        if params.sense_reversal == "error" or (i == n - 1) or (i == 0):
+            raise DesignError(
+                f"sense reversal in section {i}: theta at its start must exceed theta at its end "
+                f"(the rod would have to run backwards along its elastica)", key=key)
+    om_end = np.where(wrapped, om_end + 2 * np.pi, om_end)
+    return SelfStress(T=T, Q=Q, beta=beta, theta_next=theta_next, k=k, critical_length=lc,
+                      omega_start=om_start, omega_end=om_end, wrapped=wrapped)
+
+
+# ----------------------------------------------------------------------------------------------
+# Steps 8-9: placement, cables, deviators
+# ----------------------------------------------------------------------------------------------
+
+def _rot(angle):
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s], [s, c]])
+
+
+def _build_design(params: ArchParameters, ss: SelfStress, points_per_segment: int) -> ArchDesign:
+    n = params.n_sections
+    T, k, EI, lc = ss.T, ss.k, params.EI, ss.critical_length
+    gamma = np.concatenate([[0.0], -np.cumsum(params.phi)])            # cable directions
+    m = int(points_per_segment)
+    if m < 2:
+        raise DesignError("must be >= 2", key="output.points_per_segment")
+    # local coordinates at both section ends and the samples, (n, m)
+    lengths = el.arc_length(ss.omega_end, k, lc) - el.arc_length(ss.omega_start, k, lc)
+    frac = np.linspace(0.0, 1.0, m)
+    s_loc = (el.arc_length(ss.omega_start, k, lc)[:, None] + lengths[:, None] * frac[None, :])
+    om = el.omega_of_arc_length(s_loc, k[:, None], lc[:, None])
+    om[:, 0], om[:, -1] = ss.omega_start, ss.omega_end
+    xl, yl = el.coordinates(om, k[:, None], lc[:, None])
+    # placement: rotate each section by gamma_i, chain the start points
+    cg, sg = np.cos(gamma)[:, None], np.sin(gamma)[:, None]
+    dx = xl - xl[:, :1]
+    dy = yl - yl[:, :1]
+    gx = cg * dx - sg * dy
+    gy = sg * dx + cg * dy
+    end = np.stack([gx[:, -1], gy[:, -1]])                              # (2, n) section chords
+    starts = np.concatenate([np.zeros((2, 1)), np.cumsum(end, axis=1)], axis=1)   # (2, n+1)
+    px = gx + starts[0, :-1, None]
+    py = gy + starts[1, :-1, None]
+    # cable lines: origin = local inflexion origin of section i, direction gamma_i
+    ox = starts[0, :-1] - (np.cos(gamma) * xl[:, 0] - np.sin(gamma) * yl[:, 0])
+    oy = starts[1, :-1] - (np.sin(gamma) * xl[:, 0] + np.cos(gamma) * yl[:, 0])
+    d = np.stack([np.cos(gamma), np.sin(gamma)])                        # (2, n)
+    # intersections of cable lines i-1 and i: O_{i-1} + a d_{i-1} = O_i + b d_i
+    a11, a12 = d[0, :-1], -d[0, 1:]
+    a21, a22 = d[1, :-1], -d[1, 1:]
+    r1, r2 = ox[1:] - ox[:-1], oy[1:] - oy[:-1]
+    det = a11 * a22 - a12 * a21                                          # = -sin(phi) != 0
+    a = (r1 * a22 - a12 * r2) / det
+    cx = ox[:-1] + a * d[0, :-1]
+    cy = oy[:-1] + a * d[1, :-1]
+    rod_nodes = starts
+    cable_nodes = np.concatenate([starts[:, :1], np.stack([cx, cy]), starts[:, -1:]], axis=1)
+    # rotate so that the chord A-B is the x-axis
+    chord = rod_nodes[:, -1] - rod_nodes[:, 0]
+    span = float(np.hypot(*chord))
+    if not span > 1e-12 * float(np.sum(lengths)):
+        raise DesignError("the two rod ends coincide (zero span)", key="theta_prev")
+    rot = -math.atan2(chord[1], chord[0])
+    R = _rot(rot)
+    rod_nodes = R @ rod_nodes
+    cable_nodes = R @ cable_nodes
+    X = R[0, 0] * px + R[0, 1] * py
+    Y = R[1, 0] * px + R[1, 1] * py
+    gamma = gamma + rot
+    d = np.stack([np.cos(gamma), np.sin(gamma)])
+    # section forces along the rod
+    N, V, M = el.section_forces(om, k[:, None], T[:, None], lc[:, None])
+    kappa = M / EI[:, None]
+    theta_love = el.theta_of_omega(om, k[:, None])
+    tangent = gamma[:, None] - theta_love
+    s_glob = np.concatenate([[0.0], np.cumsum(lengths)])[:-1, None] + lengths[:, None] * frac
+    samples = {
+        "section": np.repeat(np.arange(n), m),
+        "s": s_glob.ravel(), "x": X.ravel(), "y": Y.ravel(), "theta": tangent.ravel(),
+        "kappa": kappa.ravel(), "N": N.ravel(), "V": V.ravel(), "M": M.ravel(), "omega": om.ravel(),
+    }
+    # deviators: rod node R_i -> cable node C_i; force on the cable node D = T^{i-1} d_{i-1} - T^i d_i
+    R_i = rod_nodes[:, 1:-1]
+    C_i = cable_nodes[:, 1:-1]
+    vec = C_i - R_i
+    dev_len = np.hypot(vec[0], vec[1])
+    D = T[:-1] * d[:, :-1] - T[1:] * d[:, 1:]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        unit = np.where(dev_len > 0, vec / np.where(dev_len > 0, dev_len, 1.0), 0.0)
+    dev_force = -np.sum(D * unit, axis=0)          # pushes the cable node away -> compression < 0
+    moment_left = M[:-1, -1]
+    moment_right = M[1:, 0]
+    rise = float(np.max(Y))
+    sag = float(max(0.0, -np.min(cable_nodes[1])))
+    return ArchDesign(
+        params=params, T=T, Q=ss.Q, phi=params.phi.copy(), alpha=params.alpha.copy(), beta=ss.beta,
+        theta_prev=params.theta_prev.copy(), theta_next=ss.theta_next, k=k, EI=EI.copy(),
+        critical_length=lc, omega_start=ss.omega_start, omega_end=ss.omega_end, wrapped=ss.wrapped,
+        section_length=lengths, cable_angle=gamma, rod_nodes=rod_nodes, cable_nodes=cable_nodes,
+        deviator_length=dev_len, deviator_force=dev_force, moment_left=moment_left,
+        moment_right=moment_right, samples=samples, span=span, rise=rise, rise_to_span=rise / span,
+        rod_length=float(np.sum(lengths)), cable_sag=sag,
+    )
+
+
+def _direct(params: ArchParameters, points_per_segment: int = 101) -> ArchDesign:
+    return _build_design(params, solve_self_stress(params), points_per_segment)
+
+
+# ----------------------------------------------------------------------------------------------
+# Symmetry (eqs. 74-76) and the problem layout
+# ----------------------------------------------------------------------------------------------
+
+def independent_counts(n: int, symmetry: str) -> dict:
+    """Number of independent values per array for ``n`` sections (Tables 11, 14, 17)."""
+    if n < 2:
+        raise DesignError(f"need at least 2 elastica sections (got {n})", key="n_sections")
+    if symmetry == "none":
+        return {"phi": n - 1, "alpha": n - 1, "theta_prev": n - 1, "EI": n, "nodes": n - 1, "sections": n}
+    if symmetry == "even":
+        if n % 2:
+            raise DesignError(f"even symmetry needs an even number of sections (got {n})", key="n_sections")
+        h = n // 2
+        return {"phi": h, "alpha": h - 1, "theta_prev": h - 1, "EI": h, "nodes": h - 1, "sections": h}
+    if symmetry == "odd":
+        if n % 2 == 0 or n < 3:
+            raise DesignError(f"odd symmetry needs an odd number of sections >= 3 (got {n})",
+                              key="n_sections")
+        h = (n - 1) // 2
+        return {"phi": h, "alpha": h, "theta_prev": h, "EI": h + 1, "nodes": h, "sections": h + 1}
+    raise DesignError(f"unknown symmetry {symmetry!r}; allowed: none, even, odd", key="symmetry")
+
+
+def expand_symmetric(n: int, symmetry: str, phi, alpha, theta_prev, EI):
+    """Full arrays (phi, alpha, theta_prev, EI) from the independent ones (eqs. 74-76)."""
+    phi = np.asarray(phi, dtype=float)
+    alpha = np.asarray(alpha, dtype=float)
+    theta_prev = np.asarray(theta_prev, dtype=float)
+    EI = np.asarray(EI, dtype=float)
+    if symmetry == "none":
+        return phi, alpha, theta_prev, EI
+    counts = independent_counts(n, symmetry)
+    for name, arr in (("phi", phi), ("alpha", alpha), ("theta_prev", theta_prev), ("EI", EI)):
+        if arr.size != counts[name]:
+            raise DesignError(f"expected {counts[name]} independent values for {symmetry} symmetry "
+                              f"with n = {n}, got {arr.size}", key=name)
+    P = np.full(n - 1, np.nan)
+    A = np.full(n - 1, np.nan)
+    Th = np.full(n - 1, np.nan)
+    E = np.full(n, np.nan)
+    if symmetry == "even":
+        h = n // 2
+        P[:h] = phi                                     # phi_1..phi_{n/2}
+        A[:h - 1] = alpha
+        Th[:h - 1] = theta_prev
+        A[h - 1] = (np.pi - phi[h - 1]) / 2.0           # eq. 74c
+        Th[h - 1] = -phi[h - 1] / 2.0                   # eq. 75b
+        E[:h] = EI
+        mirror = range(1, h)                            # i in 1..n/2-1
+    else:
+        h = (n - 1) // 2
+        P[:h] = phi
+        A[:h] = alpha
+        Th[:h] = theta_prev
+        E[:h + 1] = EI
+        mirror = range(1, h + 1)                        # i in 1..(n-1)/2
+    th_next = Th + np.where(np.isnan(P), 0.0, P)        # theta^i_i = theta^{i-1}_i + phi_i (eq. 72)
+    for i in mirror:                                    # thesis node index i (array index i-1)
+        P[n - i - 1] = phi[i - 1]                                       # eqs. 74a / 76a
+        A[n - i - 1] = np.pi - phi[i - 1] - A[i - 1]                    # eqs. 74b / 76b
+        Th[n - i - 1] = -th_next[i - 1]                                 # eqs. 75a / 76c
+    for i in range(n):
+        if np.isnan(E[i]):
+            E[i] = E[n - 1 - i]                                         # eqs. 75c / 76d
+    return P, A, Th, E
+
+
+def _names(prefix, size):
+    return [f"{prefix}[{j}]" for j in range(size)]
+
+
+class _Layout:
+    """Bookkeeping of prescribed values, unknowns and constraint equations of an ArchProblem."""
+
+    def __init__(self, problem: ArchProblem):
+        self.p = problem
+        n = problem.n_sections
+        self.n = n
+        self.counts = independent_counts(n, problem.symmetry)
+        kinds = [c[0] for c in problem.constraints]
+        for kind in kinds:
+            if kind not in CONSTRAINT_KINDS:
+                raise DesignError(f"unknown constraint {kind!r}; allowed: {', '.join(CONSTRAINT_KINDS)}",
+                                  key="constraints")
+        dup = {k for k in kinds if kinds.count(k) > 1}
+        if dup:
+            raise DesignError(f"constraint {sorted(dup)[0]!r} given twice", key="constraints")
+        self.perpendicular = "perpendicular_deviators" in kinds
+        self.equal_stiffness = "equal_stiffness" in kinds
+        v = problem.values
+        self.arrays = {}
+        self.derived = None                      # the array computed by eq. 73
+        if self.perpendicular:
+            given = [nm for nm in ("alpha", "theta_prev") if v.get(nm) is not None and np.size(v.get(nm)) > 0]
+            if len(given) == 2:
+                raise DesignError("with the constraint perpendicular_deviators give either alpha or "
+                                  "theta_prev, not both: eq. 73 computes the other (over-determined)",
+                                  key="alpha")
+            if not given:
+                raise DesignError("with perpendicular_deviators give theta_prev (or alpha); 'unknown' "
+                                  "entries are solved for", key="theta_prev")
+            self.derived = "alpha" if given[0] == "theta_prev" else "theta_prev"
+        for name in ("phi", "alpha", "theta_prev"):
+            size = self.counts[name]
+            raw = v.get(name)
+            if name == self.derived:
+                self.arrays[name] = None
+                continue
+            if raw is None:
+                raise DesignError(f"missing: {size} value(s) needed ({self._describe(name)}); "
+                                  f"give 'unknown' entries for values to be solved for", key=name)
+            arr = np.atleast_1d(np.asarray(raw, dtype=float))
+            if arr.size != size:
+                raise DesignError(f"expected {size} value(s) ({self._describe(name)}), got {arr.size}",
+                                  key=name)
+            self.arrays[name] = arr.copy()
+        size = self.counts["EI"]
+        raw = v.get("EI")
+        if raw is None:
+            raise DesignError(f"missing: give EI_0 (and the other stiffnesses or equal_stiffness)", key="EI")
+        arr = np.atleast_1d(np.asarray(raw, dtype=float))
+        if self.equal_stiffness:
+            if arr.size == 1 or (arr.size == size and np.all(np.isnan(arr[1:]))):
+                arr = np.concatenate([arr[:1], np.full(size - 1, np.nan)])
+            else:
+                raise DesignError("with equal_stiffness give only EI_0 (the others are computed): "
+                                  "over-determined", key="EI")
+        elif arr.size == 1 and size > 1 and not np.isnan(arr[0]):
+            arr = np.full(size, arr[0])                  # one value: the same for every section
+        elif arr.size != size:
+            raise DesignError(f"expected 1 or {size} value(s) (one per independent section), got {arr.size}",
+                              key="EI")
+        self.arrays["EI"] = arr.copy()
+        self.scalars = {}
+        for name in ("k0", "T0"):
+            raw = v.get(name, 1.0 if name == "T0" else None)
+            if raw is None:
+                raise DesignError("missing: give k0 or theta_inflexion0", key=name)
+            self.scalars[name] = float(raw)
+        # unknown list (after explicit eliminations)
+        self.unknowns: list[tuple[str, int | None]] = []
+        for name in ("phi", "alpha", "theta_prev"):
+            arr = self.arrays[name]
+            if arr is None:
+                continue
+            self.unknowns += [(name, j) for j in np.flatnonzero(np.isnan(arr))]
+        EIa = self.arrays["EI"]
+        if np.isnan(EIa[0]):
+            self.unknowns.append(("EI", 0))
+        if not self.equal_stiffness:
+            self.unknowns += [("EI", j) for j in np.flatnonzero(np.isnan(EIa[1:])) + 1]
+        for name in ("k0", "T0"):
+            if np.isnan(self.scalars[name]):
+                self.unknowns.append((name, None))
+        # implicit equations
+        self.equations: list[tuple[str, Any, int]] = []
+        for kind, value in problem.constraints:
+            if kind in _IMPLICIT:
+                count = self._count(kind)
+                if count == 0:
+                    raise DesignError(f"constraint {kind} adds no equation for n = {n} with "
+                                      f"{problem.symmetry} symmetry", key="constraints")
+                if kind in ("rise_to_span", "span", "rise"):
+                    if value is None or not value > 0:
+                        raise DesignError(f"constraint {kind} needs a positive value", key="constraints")
+                self.equations.append((kind, value, count))
+        n_eq = sum(c for _, _, c in self.equations)
+        if n_eq != len(self.unknowns):
+            unk = ", ".join(self.uname(u) for u in self.unknowns) or "none"
+            eqs = ", ".join(f"{k} ({c})" for k, _, c in self.equations) or "none"
+            if n_eq < len(self.unknowns):
+                what = (f"under-determined: {len(self.unknowns)} unknown(s) [{unk}] but {n_eq} constraint "
+                        f"equation(s) [{eqs}]; prescribe {len(self.unknowns) - n_eq} of the unknowns or add "
+                        f"constraints")
+            else:
+                what = (f"over-determined: {n_eq} constraint equation(s) [{eqs}] but {len(self.unknowns)} "
+                        f"unknown(s) [{unk}]; remove {n_eq - len(self.unknowns)} constraint equation(s) or "
+                        f"mark prescribed values as unknown")
+            raise DesignError(what, key="constraints")
+
+    def _describe(self, name):
+        sym = self.p.symmetry
+        size = self.counts[name]
+        if name in ("phi", "alpha", "theta_prev"):
+            return f"nodes 1..{size}" + ("" if sym == "none" else f", {sym} symmetry")
+        return f"sections 0..{size - 1}"
+
+    def _count(self, kind):
+        c = self.counts
+        if kind == "equal_section_lengths":
+            return c["sections"] - 1
+        if kind == "equal_projected_spacing":
+            return c["sections"] - 1
+        return 1
+
+    @staticmethod
+    def uname(u):
+        name, j = u
+        return name if j is None else f"{name}[{j}]"
+
+    def default_guess(self, u):
+        name, j = u
+        n = self.n
+        k0 = self.scalars["k0"]
+        theta0 = 2 * math.asin(k0) if (not math.isnan(k0) and 0 < k0 < 1) else math.radians(40)
+        if name == "theta_prev":
+            return theta0 * (1.0 - 2.0 * (j + 1) / n) if n > 2 else 0.5 * theta0
+        if name == "alpha":
+            return -np.pi / 2
+        if name == "phi":
+            return -math.radians(10)
+        if name == "EI":
+            e0 = self.arrays["EI"][0]
+            return float(e0) if not math.isnan(e0) else 1.0 / np.pi**2
+        if name == "k0":
+            return math.sin(math.radians(20))
+        return 1.0
+
+    def assemble(self, z) -> ArchParameters:
+        arrays = {k: (None if v is None else v.copy()) for k, v in self.arrays.items()}
+        scalars = dict(self.scalars)
+        for (name, j), val in zip(self.unknowns, z):
+            if j is None:
+                scalars[name] = float(val)
+            else:
+                arrays[name][j] = float(val)
+        if self.equal_stiffness:
+            arrays["EI"][1:] = arrays["EI"][0]
+        th = arrays["theta_prev"]
+        alpha = arrays["alpha"]
+        phi = arrays["phi"]
+        if self.derived == "alpha":
+            alpha = th - np.pi / 2.0                                          # eq. 73
+        elif self.derived == "theta_prev":
+            th = alpha + np.pi / 2.0                                          # eq. 73
+        P, A, Th, E = expand_symmetric(self.n, self.p.symmetry, phi, alpha, th, arrays["EI"])
+        return ArchParameters(phi=P, alpha=A, theta_prev=Th, k0=scalars["k0"], EI=E, T0=scalars["T0"],
+                              sense_reversal=self.p.sense_reversal)
+
+    def residuals(self, design: ArchDesign) -> list[tuple[str, np.ndarray]]:
+        out = []
+        c = self.counts
+        lf = self.p.length_factor
+        for kind, value, count in self.equations:
+            if kind == "equal_section_lengths":
+                s = design.section_length[: c["sections"]]
+                r = (s[1:] - s[0]) / s[0]
+            elif kind == "equal_projected_spacing":
+                x = design.rod_nodes[0]
+                dx = np.diff(x)[: c["sections"]]
+                r = (dx[1:] - dx[0]) / dx[0]
+            elif kind == "rise_to_span":
+                r = np.array([(design.rise_to_span - value) / value])
+            elif kind == "span":
+                r = np.array([(design.span * lf - value) / value])
+            else:  # rise
+                r = np.array([(design.rise * lf - value) / value])
+            out.append((kind, np.asarray(r, dtype=float)))
+        return out
+
+
+# ----------------------------------------------------------------------------------------------
+# Entry points
+# ----------------------------------------------------------------------------------------------
+
+def generate_arch(params: ArchParameters | ArchProblem, points_per_segment: int = 101,
+                  scale: Scale | None = None) -> ArchDesign:
+    """Generate a tied arch.
+
+    ``params``: an :class:`ArchParameters` (direct method, section 4.4) or an
+    :class:`ArchProblem` (symmetric / perpendicular / constrained, sections 4.4-4.5).
+    ``points_per_segment``: samples per elastica section (>= 2).  ``scale``: optional
+    :class:`Scale` applied at the end (:func:`scale_design`).
+    Raises DesignError for impossible input (exit 2), ConvergenceError when the root finder
+    fails (exit 3).
+    """
+    if isinstance(params, ArchParameters):
+        design = _direct(params, points_per_segment)
+    elif isinstance(params, ArchProblem):
+        design = _solve_problem(params, points_per_segment)
+    else:
+        raise TypeError("params must be ArchParameters or ArchProblem")
+    if scale is not None:
+        design = scale_design(design, scale)
+    return design
+
+
+def _solve_problem(problem: ArchProblem, points_per_segment: int) -> ArchDesign:
+    lay = _Layout(problem)
+    if not lay.unknowns:
+        design = _direct(lay.assemble([]), points_per_segment)
+        return replace(design, problem=problem,
+                       message="direct solution" + ("" if problem.symmetry == "none"
+                                                     else f" ({problem.symmetry} symmetry)"))
+    names = [lay.uname(u) for u in lay.unknowns]
+    z0 = np.array([float(problem.guesses.get(nm, lay.default_guess(u))) for nm, u in zip(names, lay.unknowns)])
+    probe = _direct  # coarse designs inside the root finder (geometry at nodes is exact anyway)
+
+    def res_vec(z):
+        d = probe(lay.assemble(z), 2)
+        return np.concatenate([r for _, r in lay.residuals(d)])
+
+    last_error: list[DesignError] = []
+
+    def safe(z):
+        try:
+            return res_vec(z)
+        except DesignError as exc:
+            last_error[:] = [exc]
+            return np.full(len(z), 1e3)
+
+    report: dict[str, Any] = {"unknowns": names}
+    if len(names) == 1 and names[0] in problem.brackets:
+        lo, hi = (float(b) for b in problem.brackets[names[0]])
+        try:
+            flo, fhi = res_vec([lo])[0], res_vec([hi])[0]
+        except DesignError as exc:
+            raise DesignError(f"at a bracket end of {names[0]} [{lo:.6g}, {hi:.6g}]: {exc.one_line()}",
+                              key="brackets") from None
+        eq = lay.equations[0][0]
+        if np.sign(flo) == np.sign(fhi):
+            raise DesignError(f"no root of constraint {eq} for {names[0]} in [{lo:.6g}, {hi:.6g}]: the "
+                              f"residual has the same sign at both ends ({flo:.3g}, {fhi:.3g})",
+                              key=f"brackets.{names[0]}")
+        try:
+            zr, rr = optimize.brentq(lambda t: res_vec([t])[0], lo, hi, xtol=problem.xtol,
+                                     rtol=4 * np.finfo(float).eps, full_output=True, maxiter=200)
+        except DesignError as exc:
+            raise DesignError(f"inside the bracket of {names[0]}: {exc.one_line()}", key="brackets") from None
+        z = np.array([zr])
+        report.update(method="brentq", iterations=int(rr.iterations), function_calls=int(rr.function_calls),
+                      converged=bool(rr.converged), bracket=[lo, hi])
+        ok = bool(rr.converged)
+    else:
+        try:
+            r0 = res_vec(z0)
+        except DesignError as exc:
+            raise DesignError(f"at the initial guess ({', '.join(f'{n}={v:.6g}' for n, v in zip(names, z0))}): "
+                              f"{exc.one_line()}; give 'guess' values", key="guesses") from None
+        sol = optimize.root(safe, z0, method="hybr", options={"xtol": 1e-13})
+        z = sol.x
+        ok = bool(sol.success)
+        # polish with a few Newton steps on the exact residual (finite-difference Jacobian)
+        try:
+            for _ in range(3):
+                r = res_vec(z)
+                if np.max(np.abs(r)) < 1e-14:
+                    break
+                J = optimize.approx_fprime(z, res_vec, 1e-7 * np.maximum(1.0, np.abs(z)))
+                J = np.atleast_2d(J)
+                z = z - np.linalg.solve(J, r)
+        except (DesignError, np.linalg.LinAlgError):
+            pass
+        report.update(method="hybr", function_calls=int(sol.nfev), initial_guess=z0.tolist(),
+                      initial_residual=float(np.max(np.abs(r0))), solver_message=str(sol.message))
+    try:
+        final = _direct(lay.assemble(z), points_per_segment)
+    except DesignError as exc:
+        raise ConvergenceError(f"root finding ended at an impossible configuration: {exc.one_line()}",
+                               residual=None) from None
+    resid = lay.residuals(final)
+    rmax = max(float(np.max(np.abs(r))) for _, r in resid)
+    report.update(solution={nm: float(v) for nm, v in zip(names, z)},
+                  residuals={k: r.tolist() for k, r in resid}, max_residual=rmax)
+    if not (rmax < 1e-9):
+        msg = (f"root finding did not converge for [{', '.join(names)}]: max constraint residual "
+               f"{rmax:.3g}" + (f" (last error: {last_error[0].one_line()})" if last_error else "")
+               + "; try other 'guess' values or a bracket")
+        raise ConvergenceError(msg, result=report, residual=rmax)
+    return replace(final, problem=problem, solver=report, success=True, status=0,
+                   message=f"constraints solved by {report['method']} (max residual {rmax:.2e})")
+
+
+def scale_design(design: ArchDesign, scale: Scale) -> ArchDesign:
+    """Scale a design (section 4.4, end): lengths by ``lambda``, forces by ``f``.
+
+    ``length_by="critical_length"``: lc_0 -> ``length``; ``"span"``: span -> ``length``.
+    ``force_by="EI"``: EI_0 -> value (then T0 = pi^2 EI_0 / lc_0^2, eq. 64);
+    ``"T0"``: T0 -> value (then EI_0 = T0 lc_0^2/pi^2, eq. 63).
+    Stiffnesses scale by ``f lambda^2``, moments by ``f lambda``, curvatures by ``1/lambda``.
+    """
+    lam = 1.0
+    if scale.length_by == "critical_length":
+        lam = scale.length / float(design.critical_length[0])
+    elif scale.length_by == "span":
+        lam = scale.length / design.span
+    f = 1.0
+    if scale.force_by == "EI":
+        f = scale.force_value / (float(design.EI[0]) * lam**2)
+    elif scale.force_by == "T0":
+        f = scale.force_value / design.T0
+    sm = design.samples
+    samples = dict(sm)
+    for key in ("s", "x", "y"):
+        samples[key] = sm[key] * lam
+    samples["kappa"] = sm["kappa"] / lam
+    samples["N"] = sm["N"] * f
+    samples["V"] = sm["V"] * f
+    samples["M"] = sm["M"] * f * lam
+    return replace(
+        design, T=design.T * f, Q=design.Q * f, EI=design.EI * f * lam**2,
+        critical_length=design.critical_length * lam, section_length=design.section_length * lam,
+        rod_nodes=design.rod_nodes * lam, cable_nodes=design.cable_nodes * lam,
+        deviator_length=design.deviator_length * lam, deviator_force=design.deviator_force * f,
+        moment_left=design.moment_left * f * lam, moment_right=design.moment_right * f * lam,
+        samples=samples, span=design.span * lam, rise=design.rise * lam, rod_length=design.rod_length * lam,
+        cable_sag=design.cable_sag * lam, length_scale=design.length_scale * lam,
+        force_scale=design.force_scale * f,
+    )
