@@ -1,0 +1,297 @@
+"""``bendact formfind SPEC``: form-finding of geometrically exact rods (thesis ch. 3).
+
+Reads a formfind spec (see ``bendact_cli/spec/formfind.py`` and the README), converts it into the
+plain parameters of :mod:`bendact_cli.design.formfind`, runs the stages and writes
+``nodes.csv``, ``elements.csv``, ``history.csv``, ``result.json`` and the figures.
+
+Exit codes: 0 converged; 2 bad spec or impossible model (nothing written); 3 a stage did not
+converge (history.csv, nodes.csv, elements.csv of the last state and result.json with
+``status: not_converged`` are written).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+import typer
+
+from bendact_cli.cli.common import console, is_interactive, resolve_out_dir, run_command
+from bendact_cli.errors import ConvergenceError, DesignError, SpecError
+from bendact_cli.io.writers import RunOutput, quantity, result_document
+from bendact_cli.spec.formfind import FormfindSpec, FrameSpec, axis_vector, resolve_at
+from bendact_cli.spec.loading import load_spec
+
+_DIRECTOR_INDEX = {"tangent": 0, "a1": 0, "a2": 1, "a3": 2}
+
+
+# ----------------------------------------------------------------------------------------------
+# spec -> plain parameters
+# ----------------------------------------------------------------------------------------------
+def _geometry(g, n: int, a2, where: str):
+    from bendact_cli.design import formfind as ff
+
+    if g.kind == "straight":
+        return ff.straight_geometry(g.straight.start, g.straight.end, n, a2 if a2 is not None else (0.0, 0.0, 1.0))
+    if g.kind == "arc":
+        a = g.arc
+        return ff.arc_geometry(a.start, a.signed_sweep(), n, normal=a.normal, end=a.end, tangent=a.tangent,
+                               radius=a.radius, a2_direction=a2)
+    return ff.polyline_geometry(g.points, n, a2 if a2 is not None else (0.0, 0.0, 1.0))
+
+
+def _frame_target(fs: FrameSpec):
+    from bendact_cli.design.formfind import FrameTarget
+
+    if fs.rotate is not None:
+        return FrameTarget("rotations", rotations=_rotations(fs.rotate))
+    if fs.tangent_angle is not None:
+        from bendact_cli.mechanics.rotations import tangent_angle_frame
+        from bendact_cli.spec.formfind import TangentAngle
+
+        ta = fs.tangent_angle if isinstance(fs.tangent_angle, TangentAngle) else TangentAngle(angle=fs.tangent_angle)
+        return FrameTarget("matrix", matrix=tangent_angle_frame(ta.angle, ta.plane_normal, ta.reference, ta.twist))
+    if fs.tangent is not None:
+        return FrameTarget("tangent", tangent=np.asarray(fs.tangent, float),
+                           a2=None if fs.a2 is None else np.asarray(fs.a2, float))
+    if fs.rotation_vector is not None:
+        from bendact_cli.mechanics.rotations import expm_so3
+
+        return FrameTarget("matrix", matrix=expm_so3(np.asarray(fs.rotation_vector, float)))
+    return FrameTarget("matrix", matrix=np.asarray(fs.matrix, float))
+
+
+def _rotations(rotations) -> tuple:
+    out = []
+    for r in rotations:
+        kind, v = axis_vector(r.axis)
+        out.append((int(v), float(r.angle)) if kind == "director" else (np.asarray(v, float), float(r.angle)))
+    return tuple(out)
+
+
+def _hold(value, names) -> tuple:
+    if value == "fixed":
+        return (True, True, True)
+    if value == "free":
+        return (False, False, False)
+    return tuple(n in value for n in names)
+
+
+def problem_from_spec(spec: FormfindSpec):
+    """Convert a validated spec into a :class:`~bendact_cli.design.formfind.FormfindProblem`."""
+    from bendact_cli.design import formfind as ff
+
+    rods = []
+    by_name = {r.name: r for r in spec.rods}
+    for i, r in enumerate(spec.rods):
+        where = f"rods[{i}]"
+        sec = r.section
+        G = sec.shear_modulus
+        try:
+            if sec.shape is None:
+                props = ff.SectionProperties(sec.A, sec.AQ2, sec.AQ3, sec.J, sec.I2, sec.I3, sec.E, G,
+                                             sec.density or 0.0)
+            else:
+                dims = {k: getattr(sec, k) for k in ("b", "h", "De", "t", "D") if getattr(sec, k) is not None}
+                props = ff.section_properties(sec.shape, sec.E, G, sec.density or 0.0, **dims)
+        except DesignError as exc:
+            raise DesignError(exc.message, key=f"{where}.{exc.key or 'section'}") from None
+        a2 = r.a2_direction
+        x0, F0 = _geometry(r.geometry, r.n_elements, a2, f"{where}.geometry")
+        if isinstance(r.rest_shape, str):
+            rest = r.rest_shape
+        else:
+            rest = _geometry(r.rest_shape, r.n_elements, a2, f"{where}.rest_shape")
+        a2_dir = np.asarray(a2 if a2 is not None else (r.geometry.arc.normal if r.geometry.kind == "arc"
+                                                        else (0.0, 0.0, 1.0)), float)
+        rods.append(ff.rod_input(r.name, x0, F0, props, length=r.length, rest=rest, a2_direction=a2_dir,
+                                 initial_frames=r.initial_frames))
+
+    def node(at, where):
+        try:
+            return resolve_at(at, by_name, where)
+        except ValueError as exc:  # already validated; kept for safety
+            raise SpecError(str(exc), key=where) from None
+
+    supports = []
+    for k, s in enumerate(spec.supports):
+        rod, idx = node(s.at, f"supports[{k}].at")
+        hold = _hold(s.translation, ("ux", "uy", "uz")) + _hold(s.rotation, ("wx", "wy", "wz"))
+        supports.append(ff.SupportInput(rod, idx, hold, None if s.position is None else np.asarray(s.position),
+                                        None if s.frame is None else _frame_target(s.frame),
+                                        label=f"supports[{k}]"))
+
+    def loads(lst, prefix):
+        out = []
+        for k, ld in enumerate(lst):
+            rod, idx = node(ld.at, f"{prefix}[{k}].at")
+            out.append(ff.LoadInput(rod, idx, np.asarray(ld.force, float), np.asarray(ld.moment, float)))
+        return tuple(out)
+
+    stages = []
+    for j, st in enumerate(spec.stages):
+        motions = []
+        for k, m in enumerate(st.motions):
+            rod, idx = node(m.at, f"stages[{j}].motions[{k}].at")
+            frame, base = None, "current"
+            if m.rotate is not None:
+                frame = ff.FrameTarget("rotations", rotations=_rotations(m.rotate))
+            elif m.frame is not None:
+                frame, base = _frame_target(m.frame), "initial"
+            motions.append(ff.MotionInput(rod, idx, frame=frame, frame_base=base,
+                                          move=None if m.move is None else np.asarray(m.move, float),
+                                          position=None if m.position is None else np.asarray(m.position, float),
+                                          label=f"stages[{j}].motions[{k}]"))
+        stages.append(ff.StageInput(st.name, tuple(motions),
+                                    None if st.loads is None else loads(st.loads, f"stages[{j}].loads"),
+                                    _steps(st.load_steps)))
+    sv = spec.solver
+    if sv.method == "dr":
+        d = sv.dr
+        settings = dict(dt=d.dt, beta=d.beta, mass_factor=d.mass_factor, damping=d.damping,
+                        max_steps=d.max_steps, energy_tol=d.energy_tol, residual_tol=d.residual_tol,
+                        snapshot_steps=tuple(d.snapshot_steps), history_every=d.history_every,
+                        record_energy=d.record_energy)
+        if d.viscous_damping is not None:
+            settings["viscous_damping"] = d.viscous_damping
+    else:
+        nw = sv.newton
+        settings = dict(load_steps=_steps(nw.load_steps), tol=nw.tol, max_iterations=nw.max_iterations,
+                        line_search=nw.line_search, adaptive=nw.adaptive)
+    return ff.FormfindProblem(rods=tuple(rods), supports=tuple(supports), stages=tuple(stages),
+                              solver=ff.SolverInput(sv.method, settings), loads=loads(spec.loads, "loads"),
+                              theory=None if spec.theory is None else spec.theory.kind,
+                              theory_rod=None if spec.theory is None else spec.theory.rod)
+
+
+def _steps(v):
+    if v is None:
+        return None
+    if isinstance(v, int):
+        return int(v)
+    return tuple(float(a) for a in v)
+
+
+# ----------------------------------------------------------------------------------------------
+# outputs
+# ----------------------------------------------------------------------------------------------
+_NODE_UNITS = {"rod": "", "node": "", "s": "m", "x": "m", "y": "m", "z": "m", "rotvec_x": "rad",
+               "rotvec_y": "rad", "rotvec_z": "rad", "Rx": "N", "Ry": "N", "Rz": "N", "RMx": "N m",
+               "RMy": "N m", "RMz": "N m"}
+_ELEMENT_UNITS = {"rod": "", "element": "", "s": "m", "Gamma1": "-", "Gamma2": "-", "Gamma3": "-",
+                  "K1": "1/m", "K2": "1/m", "K3": "1/m", "N": "N", "V2": "N", "V3": "N",
+                  "T": "N m", "M2": "N m", "M3": "N m"}
+_HISTORY_UNITS = {"step": "", "stage": "", "stage_step": "", "kinetic_translational": "J",
+                  "kinetic_rotational": "J", "kinetic_energy": "J", "curve_length": "m", "residual_norm": "-",
+                  "strain_energy": "J", "load_factor": "", "iteration": "", "time": "s"}
+
+
+def _header(name: str, units: dict) -> str:
+    u = units.get(name)
+    if u is None and name[:2] in ("a1", "a2", "a3"):
+        u = "-"
+    return f"{name} [{u}]" if u else name
+
+
+def _columns(table: dict, units: dict) -> dict:
+    return {_header(k, units): v for k, v in table.items()}
+
+
+def _reference_comparison(result, reference) -> dict:
+    if reference is None:
+        return {}
+    p = np.asarray(reference.points, float).T
+    if p.shape[1] != result.x.shape[1]:
+        return {"reference_node_count_mismatch": (True, "")}
+    d = np.linalg.norm(result.x - p, axis=0)
+    span = float(np.max(np.ptp(p, axis=1)))
+    return {"reference_max_node_distance": (float(np.max(d)), "m"),
+            "reference_max_node_distance_over_span": (float(np.max(d)) / span if span > 0 else float("nan"), "")}
+
+
+def _write(out: RunOutput, spec, spec_path, result, status: str, message: str, timings: dict,
+           figures: bool, unit: str) -> None:
+    out.csv("nodes.csv", _columns(result.nodes, _NODE_UNITS))
+    out.csv("elements.csv", _columns(result.elements, _ELEMENT_UNITS))
+    if result.history:
+        out.csv("history.csv", _columns(result.history, _HISTORY_UNITS))
+    summary = dict(result.summary)
+    summary.update(_reference_comparison(result, spec.reference))
+    doc_summary = {k: quantity(v, u) if u else v for k, (v, u) in summary.items()}
+    doc_summary["stages"] = [{"name": o.name, "success": o.success, "status": o.status, "message": o.message,
+                              "iterations": o.iterations, "wall_time_s": o.wall_s} for o in result.stages]
+    t_fig = time.perf_counter()
+    if figures:
+        from bendact_cli.plots.formfind import all_figures
+
+        ref = None if spec.reference is None else {"points": spec.reference.points, "label": spec.reference.label}
+        for name, fig in all_figures(result, ref, unit).items():
+            out.figure(name, fig)
+    timings = dict(timings, figures=time.perf_counter() - t_fig)
+    out.json("result.json", result_document("formfind", spec.model_dump(mode="json"), status, doc_summary,
+                                            timings, message, spec_path=str(spec_path)))
+
+
+def _print_summary(result, out_dir: Path, unit: str) -> None:
+    s = result.summary
+    sc = {"m": 1.0, "mm": 1e3, "cm": 1e2, "in": 1 / 0.0254, "ft": 1 / 0.3048}[unit]
+    keys = [k for k in ("steps", "iterations", "curve_length", "target_length", "midspan_height",
+                        "theory_midspan_height", "midspan_height_error_pct", "start_angle_to_chord",
+                        "end_angle_to_chord", "residual_norm", "wall_time_solver") if k in s]
+    from rich.table import Table
+
+    table = Table(title="bendact formfind", show_header=True, header_style="bold")
+    table.add_column("quantity")
+    table.add_column("value", justify="right")
+    for k in keys:
+        v, u = s[k]
+        if u == "m":
+            v, u = v * sc, unit
+        table.add_row(k, f"{v:.6g} {u}".strip() if isinstance(v, (float, int, np.floating)) else f"{v} {u}")
+    console.print(table)
+    console.print(f"outputs written to {out_dir}")
+
+
+def formfind(
+    spec_path: Path = typer.Argument(..., help="formfind spec (YAML)", exists=False, dir_okay=False),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="output folder (default outputs/formfind/<spec stem>/)"),
+    figures: bool = typer.Option(True, "--figures/--no-figures", help="write the PNG figures"),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="print nothing on success"),
+) -> None:
+    """Form-find rods with the geometrically exact rod model by dynamic relaxation or Newton (thesis ch. 3)."""
+
+    def body() -> int:
+        t0 = time.perf_counter()
+        spec = load_spec(spec_path, FormfindSpec)
+        problem = problem_from_spec(spec)
+        t1 = time.perf_counter()
+        from bendact_cli.design.formfind import run_formfind
+
+        out_dir = resolve_out_dir("formfind", spec_path, out)
+        unit = spec.report_length_unit
+        try:
+            result = run_formfind(problem)
+        except ConvergenceError as exc:
+            if exc.result is not None:
+                run = RunOutput(out_dir)
+                _write(run, spec, spec_path, exc.result, "not_converged", exc.message,
+                       {"setup": t1 - t0, "solve": time.perf_counter() - t1}, False, unit)
+                run.commit()
+            raise
+        t2 = time.perf_counter()
+        run = RunOutput(out_dir)
+        _write(run, spec, spec_path, result, "ok", result.message, {"setup": t1 - t0, "solve": t2 - t1},
+               figures, unit)
+        run.commit()
+        if not quiet:
+            _print_summary(result, out_dir, unit)
+        return 0
+
+    run_command(body)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("formfind")(formfind)
