@@ -266,6 +266,7 @@ class RodInput:
     section: SectionProperties
     a2_direction: np.ndarray
     initial_frames: str = "geometry"
+    rest_strain: Optional[np.ndarray] = None     # (3, n) material Gamma0 (None: e1)
 
     @property
     def n_elements(self) -> int:
@@ -293,6 +294,7 @@ def rod_input(name: str, x0, frames0, section: SectionProperties, length: float 
         L0 = float(np.sum(chords0)) if length is None else float(length)
         rest_length = np.full(n, L0 / n)
         K0 = np.zeros((3, n))
+        G0 = None
     else:
         if isinstance(rest, str):
             if rest != "initial":
@@ -307,9 +309,13 @@ def rod_input(name: str, x0, frames0, section: SectionProperties, length: float 
         rest_length = chords * scale
         theta = rot.logm_so3(np.einsum("kin,kjn->ijn", Fr[:, :, :-1], Fr[:, :, 1:]))
         K0 = theta / rest_length[None, :]
+        # Gamma0 = Lambda_r^T d / |d|: the chord direction in the reference frame (e1 for an arc)
+        Rr = np.einsum("ikn,kjn->ijn", Fr[:, :, :-1], rot.expm_so3(0.5 * theta))
+        G0 = np.einsum("kin,kn->in", Rr, np.diff(xr, axis=1)) / chords[None, :]
     if not np.all(rest_length > 0):
         raise DesignError("element rest lengths must be positive", key=f"rods.{name}.length")
-    return RodInput(name, x0, frames0, rest_length, K0, section, np.asarray(a2_direction, float), initial_frames)
+    return RodInput(name, x0, frames0, rest_length, K0, section, np.asarray(a2_direction, float), initial_frames,
+                    G0)
 
 
 @dataclass(frozen=True)
@@ -394,15 +400,11 @@ class RodLayout:
     rest_length: np.ndarray
 
 
-def _beam_group(nodes, section: BeamSection, rest_length, rest_curvature, name):
+def _beam_group(nodes, section: BeamSection, rest_length, rest_curvature, rest_strain, name):
     from bendact_cli.mechanics.elements.beam_gem import BeamGEM
 
-    group = BeamGEM(nodes, section, rest_length, rest_curvature)
-    try:
-        group.name = name
-    except Exception:  # noqa: BLE001 - a frozen group keeps its own name
-        pass
-    return group
+    return BeamGEM(nodes=nodes, section=section, rest_length=rest_length, rest_curvature=rest_curvature,
+                   rest_strain=rest_strain, name=name)
 
 
 def build_model(problem: FormfindProblem):
@@ -465,7 +467,7 @@ def build_model(problem: FormfindProblem):
     for rod, L in zip(problem.rods, layouts):
         nodes = np.vstack([L.nodes[:-1], L.nodes[1:]])
         groups.append(_beam_group(nodes, rod.section.beam_section(), rod.rest_length, rod.rest_curvature,
-                                  rod.name))
+                                  rod.rest_strain, rod.name))
     pp = np.full((3, n_nodes), np.nan)
     pf = np.full((3, 3, n_nodes), np.nan)
     model = Model(positions=x, frames=F, groups=tuple(groups), fixed=fixed, prescribed_positions=pp,
@@ -531,12 +533,18 @@ def check_rigid_body_modes(model: Model, names: Sequence[str] | None = None) -> 
             null = vt[-1]
         if rank < 6:
             t, w = null[:3], null[3:]
+            def fmt(v):
+                v = v / np.linalg.norm(v)
+                v = v * np.sign(v[np.argmax(np.abs(v))])
+                return "(" + ", ".join(f"{c + 0.0:.3g}" for c in np.where(np.abs(v) < 1e-9, 0.0, v)) + ")"
+
             if np.linalg.norm(w) > 1e-6 * np.linalg.norm(null):
-                axis = w / np.linalg.norm(w)
-                desc = f"a rotation about the axis ({axis[0]:.3g}, {axis[1]:.3g}, {axis[2]:.3g})"
+                w_si = w / scale
+                point = c[:, 0] + np.cross(w_si, t) / float(w_si @ w_si)
+                desc = (f"a rotation about the axis {fmt(w)} through "
+                        f"({', '.join(f'{q + 0.0:.4g}' for q in np.where(np.abs(point) < 1e-12, 0.0, point))}) m")
             else:
-                tt = t / np.linalg.norm(t)
-                desc = f"a translation along ({tt[0]:.3g}, {tt[1]:.3g}, {tt[2]:.3g})"
+                desc = f"a translation along {fmt(t)}"
             first = names[nodes[0]] if names else str(nodes[0])
             raise DesignError(f"the supports leave a rigid-body motion free ({desc}) of the part containing "
                               f"node {first}; hold more translations or rotations", key="supports")

@@ -1,0 +1,129 @@
+"""End-to-end tests of ``bendact formfind`` through typer's CliRunner: success, exit 2 for bad
+specs (nothing written), exit 3 for non-convergence (history written)."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from bendact_cli.cli.app import app
+
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
+runner = CliRunner()
+
+#: Simo & Vu-Quoc (1986), 8 elements: tip of the Bathe-Bolourchi bend under 600 lb [in]
+BATHE_TIP_IN = (15.79, 47.23, 53.37)
+#: the issue's tolerance on each tip coordinate [in]
+BATHE_TIP_TOL_IN = 0.3
+
+
+def invoke(*args):
+    return runner.invoke(app, list(args), catch_exceptions=False)
+
+
+def write_spec(tmp_path: Path, data: dict, name: str = "spec.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def bathe() -> dict:
+    return yaml.safe_load((CONFIGS / "formfind_bathe_bolourchi.yaml").read_text())
+
+
+def read_csv(path: Path) -> list[dict]:
+    with open(path, newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def test_bathe_bolourchi_newton_succeeds_and_writes_every_output(tmp_path):
+    """Sec. 3.6.2, Table 3: Newton, 8 elements, 300/450/600 lb: tip within 0.3 in of (15.79, 47.23, 53.37)."""
+    out = tmp_path / "out"
+    result = invoke("formfind", str(CONFIGS / "formfind_bathe_bolourchi.yaml"), "--out", str(out))
+    assert result.exit_code == 0, result.output
+    for name in ("nodes.csv", "elements.csv", "history.csv", "result.json", "fig16_geometry.png",
+                 "fig17_curvature.png", "fig22_coordinates.png", "fig24_shear_strains.png",
+                 "fig18_length_history.png"):
+        assert (out / name).is_file(), name
+    doc = json.loads((out / "result.json").read_text())
+    assert doc["status"] == "ok" and doc["summary"]["converged"] is True
+    tip = [v / 0.0254 for v in doc["summary"]["end_node_position"]["value"]]
+    assert tip == pytest.approx(BATHE_TIP_IN, abs=BATHE_TIP_TOL_IN)
+    nodes = read_csv(out / "nodes.csv")
+    assert len(nodes) == 9 and "x [m]" in nodes[0] and "a1x [-]" in nodes[0]
+    elements = read_csv(out / "elements.csv")
+    assert len(elements) == 8 and {"K2 [1/m]", "M2 [N m]", "V3 [N]", "Gamma1 [-]"} <= set(elements[0])
+    history = read_csv(out / "history.csv")
+    assert float(history[-1]["load_factor"]) == 1.0
+
+
+def test_default_output_folder_is_outputs_formfind_stem(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    spec = write_spec(tmp_path, bathe(), "bend.yaml")
+    result = invoke("formfind", str(spec), "--no-figures", "--quiet")
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "outputs" / "formfind" / "bend" / "result.json").is_file()
+    assert not list((tmp_path / "outputs" / "formfind" / "bend").glob("*.png"))
+
+
+@pytest.mark.parametrize("change,fragment", [
+    (lambda d: d["rods"][0].update(n_elemnts=8), "unknown key"),
+    (lambda d: d["rods"][0]["section"].update(E="1e7 lb"), "rods[0].section.E"),
+    (lambda d: d["rods"][0]["section"].update(I2="-0.08 in^4"), "greater than 0"),
+    (lambda d: d["solver"]["newton"].update(tolerance=1e-8), "solver.newton.tolerance"),
+    (lambda d: d["supports"][0].update(at="arm.start"), "unknown rod 'arm'"),
+], ids=["unknown-key", "bad-unit", "negative-stiffness", "unknown-solver-option", "bad-reference"])
+def test_bad_spec_exits_2_and_writes_nothing(tmp_path, change, fragment):
+    data = bathe()
+    change(data)
+    out = tmp_path / "out"
+    result = invoke("formfind", str(write_spec(tmp_path, data)), "--out", str(out))
+    assert result.exit_code == 2
+    assert fragment in result.output
+    assert "Traceback" not in result.output
+    assert len(result.output.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_rigid_body_motion_exits_2(tmp_path):
+    data = bathe()
+    data["supports"][0]["rotation"] = "free"
+    out = tmp_path / "out"
+    result = invoke("formfind", str(write_spec(tmp_path, data)), "--out", str(out))
+    assert result.exit_code == 2
+    assert "rigid-body motion" in result.output
+    assert not out.exists()
+
+
+def test_missing_spec_file_exits_2(tmp_path):
+    result = invoke("formfind", str(tmp_path / "nope.yaml"))
+    assert result.exit_code == 2 and "not found" in result.output
+
+
+def test_newton_iteration_limit_exits_3_with_history(tmp_path):
+    data = bathe()
+    data["solver"]["newton"].update(max_iterations=1, adaptive=False)
+    out = tmp_path / "out"
+    result = invoke("formfind", str(write_spec(tmp_path, data)), "--out", str(out))
+    assert result.exit_code == 3
+    assert "did not converge" in result.output and "last residual" in result.output
+    assert (out / "history.csv").is_file()
+    doc = json.loads((out / "result.json").read_text())
+    assert doc["status"] == "not_converged" and doc["summary"]["converged"] is False
+
+
+def test_dr_step_limit_exits_3_with_history_so_far(tmp_path):
+    data = yaml.safe_load((CONFIGS / "formfind_elastica.yaml").read_text())
+    data["solver"]["dr"]["max_steps"] = 7
+    out = tmp_path / "out"
+    result = invoke("formfind", str(write_spec(tmp_path, data)), "--out", str(out))
+    assert result.exit_code == 3
+    assert "7 steps" in result.output and "last residual" in result.output
+    history = read_csv(out / "history.csv")
+    assert 1 <= len(history) <= 8
+    assert "kinetic_translational [J]" in history[0]

@@ -1,0 +1,226 @@
+"""Unit tests of the formfind spec (bendact_cli/spec/formfind.py) and the model-building part of
+bendact_cli/design/formfind.py (geometry, sections, frames, supports, closed-form references)."""
+
+from __future__ import annotations
+
+import copy
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bendact_cli.cli.formfind import problem_from_spec
+from bendact_cli.design import formfind as ff
+from bendact_cli.errors import DesignError, SpecError
+from bendact_cli.spec.formfind import ArcGeometry, FormfindSpec
+from bendact_cli.spec.loading import load_spec, validate_data
+
+CONFIGS = sorted((Path(__file__).resolve().parents[2] / "configs").glob("formfind_*.yaml"))
+
+BASE = {
+    "rods": [{
+        "n_elements": 4,
+        "length": "10.725 m",
+        "geometry": {"straight": {"start": [0, 0, 0], "end": ["10 m", 0, 0]}},
+        "initial_frames": "interpolate",
+        "section": {"A": "1 cm^2", "AQ2": "0.8333 cm^2", "AQ3": "0.8333 cm^2", "J": "0.4621 cm^4",
+                    "I2": "0.0208 cm^4", "I3": "0.3333 cm^4", "E": "1e4 MPa", "E_over_G": 2.5},
+    }],
+    "supports": [{"at": "start", "frame": {"tangent_angle": "30 deg"}},
+                 {"at": "rod.end", "frame": {"tangent_angle": "-30 deg"}}],
+}
+
+
+def spec_with(**changes):
+    d = copy.deepcopy(BASE)
+    for path, value in changes.items():
+        node = d
+        keys = path.split("__")
+        for k in keys[:-1]:
+            node = node[int(k)] if k.isdigit() else node[k]
+        last = keys[-1]
+        if value is DELETE:
+            del node[last]
+        else:
+            node[int(last) if last.isdigit() else last] = value
+    return d
+
+
+DELETE = object()
+
+
+def message(d) -> str:
+    with pytest.raises(SpecError) as info:
+        validate_data(d, FormfindSpec)
+    return info.value.one_line()
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=[p.stem for p in CONFIGS])
+def test_every_formfind_config_validates_and_builds(path):
+    spec = load_spec(path, FormfindSpec)
+    problem = problem_from_spec(spec)
+    model, layouts, targets, _ = ff.build_model(problem)
+    assert model.n_nodes == sum(r.n_elements + 1 for r in spec.rods)
+
+
+def test_units_are_converted_to_si():
+    spec = validate_data(BASE, FormfindSpec)
+    sec = spec.rods[0].section
+    assert sec.I2 == pytest.approx(0.0208e-8)
+    assert sec.E == pytest.approx(1e10)
+    assert sec.shear_modulus == pytest.approx(4e9)
+    assert spec.rods[0].length == pytest.approx(10.725)
+
+
+def test_unknown_key_is_rejected_with_the_allowed_keys():
+    text = message(spec_with(rods__0__sectoin={"A": 1}))
+    assert "rods[0].sectoin" in text and "unknown key" in text and "section" in text
+
+
+def test_unknown_solver_setting_is_rejected():
+    text = message(spec_with(solver={"method": "dr", "dr": {"max_step": 10}}))
+    assert "solver.dr.max_step" in text and "max_steps" in text
+
+
+def test_wrong_unit_dimension_is_rejected():
+    text = message(spec_with(rods__0__length="10 kN"))
+    assert "rods[0].length" in text and "length" in text
+
+
+@pytest.mark.parametrize("key,value", [("E", "-1e4 MPa"), ("I2", 0), ("AQ3", "-1 cm^2")])
+def test_non_positive_stiffness_is_rejected(key, value):
+    text = message(spec_with(**{f"rods__0__section__{key}": value}))
+    assert f"rods[0].section.{key}" in text and "greater than 0" in text
+
+
+def test_non_positive_length_is_rejected():
+    assert "rods[0].length" in message(spec_with(rods__0__length="-2 m"))
+
+
+def test_section_shape_and_explicit_properties_are_exclusive():
+    d = spec_with(rods__0__section__shape="rectangle", rods__0__section__b="2 cm", rods__0__section__h="5 mm")
+    assert "either a 'shape' or explicit" in message(d)
+
+
+def test_material_needs_exactly_one_of_G_and_E_over_G():
+    assert "exactly one of 'G' and 'E_over_G'" in message(spec_with(rods__0__section__G="4 GPa"))
+
+
+def test_rectangle_section_matches_thesis_table2():
+    """Table 2: a 2 cm x 0.5 cm rectangle bent about its weak axis: I2 = 0.0208 cm^4, I3 = 0.3333 cm^4,
+    AQ = 5/6 A = 0.8333 cm^2 (J from the Saint-Venant series; the thesis's 0.4621 cm^4 is not a
+    rectangle's torsion constant, so the configs give Table 2 explicitly)."""
+    p = ff.section_properties("rectangle", 1e10, 4e9, b=0.02, h=0.005)
+    assert p.I2 == pytest.approx(0.0208e-8, rel=2e-3)
+    assert p.I3 == pytest.approx(0.3333e-8, rel=1e-4)
+    assert p.AQ3 == pytest.approx(0.8333e-4, rel=1e-4)
+
+
+def test_unknown_rod_and_odd_mid_references_are_rejected():
+    d = spec_with(supports__0__at="beam.start")
+    assert "unknown rod 'beam'" in message(d)
+    d = spec_with(loads=[{"at": "rod.mid", "force": [0, "1 N", 0]}], rods__0__n_elements=5)
+    assert "odd number of elements" in message(d)
+
+
+def test_frame_matrix_must_be_a_rotation():
+    d = spec_with(supports__0__frame={"matrix": [[1, 0, 0], [0, 1, 0], [0, 0, -1]]})
+    assert "reflection" in message(d)
+    d = spec_with(supports__0__frame={"matrix": [[1, 0.1, 0], [0, 1, 0], [0, 0, 1]]})
+    assert "not a rotation" in message(d)
+
+
+def test_motion_needs_a_held_rotation():
+    d = spec_with(supports__0__rotation="free", supports__0__frame=DELETE,
+                  stages=[{"name": "s", "motions": [{"at": "start", "rotate": [{"axis": "z", "angle": 0.1}]}]}])
+    assert "does not hold the rotation" in message(d)
+
+
+def test_arc_length_form_solves_the_sweep():
+    """The arc of length 10 pi/3 over a 10 m chord is the circle of radius 10 m: sweep -60 deg (cw)."""
+    a = ArcGeometry(start=(0, 0, 0), end=(10, 0, 0), length=10 * math.pi / 3, turn="cw")
+    assert a.signed_sweep() == pytest.approx(-math.pi / 3, rel=1e-10)
+    x, F = ff.arc_geometry(a.start, a.signed_sweep(), 6, end=a.end)
+    assert x[:, -1] == pytest.approx([10, 0, 0], abs=1e-12)
+    assert math.degrees(math.atan2(F[1, 0, 0], F[0, 0, 0])) == pytest.approx(30.0, abs=1e-10)
+    assert np.max(np.linalg.norm(x - np.array([[5.0], [-10 * math.cos(math.pi / 6)], [0]]), axis=0)) == \
+        pytest.approx(10.0, abs=1e-12)
+
+
+def test_bathe_bolourchi_arc_geometry():
+    """Sec. 3.6.2: the 45 deg bend of radius 100 in starting at the origin tangent to y ends at
+    (100 - 100 cos 45, 100 sin 45, 0) in."""
+    x, F = ff.arc_geometry((0, 0, 0), -math.pi / 4, 8, tangent=(0, 1, 0), radius=100.0)
+    assert x[:, -1] == pytest.approx([100 - 100 / math.sqrt(2), 100 / math.sqrt(2), 0], abs=1e-10)
+    assert F[:, 0, 0] == pytest.approx([0, 1, 0], abs=1e-12)
+
+
+def test_polyline_rest_shape_is_stress_free():
+    """A twisted, non-planar polyline as rest shape: Gamma0 and K0 from its frames leave no force."""
+    pts = [(0, 0, 0), (1, 0.2, 0.1), (2, 0.1, 0.5), (2.5, -0.4, 0.9)]
+    x, F = ff.polyline_geometry(pts, 6)
+    sec = ff.SectionProperties(1e-4, 8e-5, 8e-5, 4e-9, 2e-10, 3e-9, 1e10, 4e9)
+    rod = ff.rod_input("r", x, F, sec, rest="initial")
+    problem = ff.FormfindProblem(rods=(rod,), supports=(ff.SupportInput("r", 0, (True,) * 6),),
+                                 stages=(), solver=ff.SolverInput("newton", {}))
+    model, *_ = ff.build_model(problem)
+    assert np.max(np.abs(model.internal_forces(model.positions, model.frames))) < 1e-9
+
+
+def test_curved_rest_shape_is_stress_free():
+    """rest='initial' sets the chord lengths and K0 of the initial arc: zero residual at the start."""
+    x, F = ff.arc_geometry((0, 0, 0), -math.pi / 4, 8, tangent=(0, 1, 0), radius=2.54)
+    sec = ff.SectionProperties(6.45e-4, 6.45e-4, 6.45e-4, 7e-8, 3.5e-8, 3.5e-8, 6.9e10, 3.45e10)
+    rod = ff.rod_input("bend", x, F, sec, rest="initial", a2_direction=(0, 0, 1))
+    problem = ff.FormfindProblem(rods=(rod,), supports=(ff.SupportInput("bend", 0, (True,) * 6),),
+                                 stages=(), solver=ff.SolverInput("newton", {}))
+    model, *_ = ff.build_model(problem)
+    assert np.max(np.abs(model.internal_forces(model.positions, model.frames))) < 1e-6
+    dphi = math.pi / 4 / 8                       # K0 = relative rotation / chord length
+    assert rod.rest_curvature[1] == pytest.approx(np.full(8, -dphi / (2 * 2.54 * math.sin(dphi / 2))), rel=1e-9)
+
+
+def test_rotation_free_pinned_rod_is_a_mechanism():
+    """Both ends pinned with free rotations: the rod can spin about its chord (x axis)."""
+    d = spec_with(supports__0__rotation="free", supports__1__rotation="free",
+                  supports__0__frame=DELETE, supports__1__frame=DELETE, rods__0__initial_frames="geometry")
+    problem = problem_from_spec(validate_data(d, FormfindSpec))
+    with pytest.raises(DesignError) as info:
+        ff.build_model(problem)
+    assert "rigid-body motion" in info.value.message and "(1, 0, 0)" in info.value.message
+    # holding the rotations about x and y (planar pin) removes the mechanism
+    d["supports"][0]["rotation"] = ["wx", "wy"]
+    d["supports"][1]["rotation"] = ["wx", "wy"]
+    ff.build_model(problem_from_spec(validate_data(d, FormfindSpec)))
+
+
+def test_interpolated_initial_frames_run_between_the_end_targets():
+    problem = problem_from_spec(validate_data(BASE, FormfindSpec))
+    model, *_ = ff.build_model(problem)
+    angles = np.degrees(np.arctan2(model.frames[1, 0], model.frames[0, 0]))
+    assert angles == pytest.approx(np.linspace(30, -30, 5), abs=1e-10)
+
+
+def test_rotation_about_director_uses_the_current_frame():
+    base = np.eye(3)
+    t = ff.FrameTarget("rotations", rotations=((np.array([0.0, 0, 1]), math.pi / 2), (0, math.pi / 6)))
+    R = t.resolve(base, (0, 0, 1), "x")
+    assert R[:, 0] == pytest.approx([0, 1, 0], abs=1e-12)           # tangent turned to +y
+    assert R[:, 2] == pytest.approx([math.sin(math.pi / 6), 0, math.cos(math.pi / 6)], abs=1e-12)  # z about y
+
+
+def test_elastica_reference_closed_form():
+    """Inflexional elastica, L/chord = 1.0725: end angle 30.0 deg (thesis 3.6.1: L0 = 10.725 m for
+    30 deg ends), curve of the given length through both supports."""
+    r = ff.elastica_reference(10.0, 10.725, 401)
+    assert math.degrees(r["end_angle"]) == pytest.approx(30.0, abs=0.01)
+    assert np.sum(np.hypot(np.diff(r["x"]), np.diff(r["y"]))) == pytest.approx(10.725, rel=1e-5)
+    assert (r["x"][-1], r["y"][-1]) == pytest.approx((10.0, 0.0), abs=1e-9)
+    assert r["y"].max() == pytest.approx(r["height"], rel=1e-9)
+
+
+def test_circle_reference_closed_form():
+    r = ff.circle_reference(10.0, 10 * math.pi / 3)
+    assert r["radius"] == pytest.approx(10.0, rel=1e-10)
+    assert r["height"] == pytest.approx(10 * (1 - math.cos(math.pi / 6)), rel=1e-10)
