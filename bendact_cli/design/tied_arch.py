@@ -680,6 +680,7 @@ class TiedArchResult:
     newton_iterations: int = 0
     newton_steps: int = 0
     timings: dict = field(default_factory=dict)
+    flat_positions: np.ndarray | None = None
 
     @property
     def cable_force_outer(self) -> float:
@@ -911,7 +912,7 @@ def analyse_tied_arch(params: TiedArchParams, load_cases=(), *, options: NewtonO
         return TiedArchResult(False, STATUS_NOT_CONVERGED, f"activation: {am_locked}", newton_iterations=its,
                               newton_steps=steps, timings={"activation": t1 - t0, "total": t1 - t0})
     result = TiedArchResult(True, STATUS_OK, "converged", activation=act, family_forces=fam, arch=am_locked,
-                            newton_iterations=its, newton_steps=steps)
+                            newton_iterations=its, newton_steps=steps, flat_positions=am.model.positions)
     stations = am_locked.station_nodes()
     x_act = act.x
     for case in load_cases:

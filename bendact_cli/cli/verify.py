@@ -1,0 +1,277 @@
+"""``bendact verify SPEC``: nonlinear analysis and limit-state checks of a tied arch (thesis ch. 5-6).
+
+Reads a verify spec (:mod:`bendact_cli.spec.verify`), converts it into a
+:class:`~bendact_cli.design.verify.VerifyProblem`, runs activation + load cases + checks and writes
+``checks.json``, ``rod_forces.csv``, ``cables.csv``, ``deviators.csv``, ``deflections.csv``,
+``result.json`` and the figures into the output folder.
+
+Exit codes: 0 every check passes; 1 a check fails; 2 bad spec / impossible arch (nothing written);
+3 a solve did not converge (the tables of the converged stages and result.json are written).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+import typer
+
+from bendact_cli.cli.common import console, resolve_out_dir, run_command
+from bendact_cli.errors import DesignError, SpecError
+from bendact_cli.io.writers import RunOutput, quantity, result_document
+from bendact_cli.spec.loading import load_spec
+from bendact_cli.spec.verify import VerifySpec
+
+
+# ----------------------------------------------------------------------------------------------
+# spec -> problem
+# ----------------------------------------------------------------------------------------------
+def _design_json(spec: VerifySpec, spec_path: Path | None) -> dict:
+    """Geometry / forces from an archgen design.json: {"rod_length", "deviator_positions",
+    "deviator_lengths", "cable_forces"} (SI; see design/archgen.py for the producer)."""
+    if spec.design_json is None:
+        return {}
+    path = Path(spec.design_json)
+    if spec_path is not None and not path.is_absolute():
+        path = spec_path.parent / path
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise SpecError(f"cannot read design_json {path}: {exc}", key="design_json") from None
+    src = data.get("tied_arch", data.get("verify_input", data))
+    need = ("deviator_positions", "deviator_lengths")
+    missing = [k for k in need if k not in src]
+    if missing:
+        raise SpecError(f"design_json {path} lacks {', '.join(missing)} (expected keys rod_length, "
+                        "deviator_positions, deviator_lengths, cable_forces)", key="design_json")
+    return src
+
+
+def problem_from_spec(spec: VerifySpec, spec_path: Path | None = None):
+    """Convert a validated spec into a VerifyProblem (raises SpecError / DesignError)."""
+    from bendact_cli.design.checks import CheckCriteria
+    from bendact_cli.design.loads import LineLoad, LoadCaseDef, PointLoad, eurocode_cases
+    from bendact_cli.design.tied_arch import NewtonOptions, TiedArchParams
+    from bendact_cli.design.verify import VerifyProblem
+    from bendact_cli.mechanics import sections as sec
+
+    dj = _design_json(spec, spec_path)
+    L = spec.rod.length
+    if spec.deviators is not None:
+        s_dev = list(spec.deviators.positions)
+        h_dev = list(spec.deviators.lengths)
+    else:
+        s_dev = [float(v) for v in dj["deviator_positions"]]
+        h_dev = [float(v) for v in dj["deviator_lengths"]]
+    n = len(s_dev)
+    seg = float(np.mean(np.diff(np.concatenate([[0.0], np.asarray(s_dev, float), [L]]))))
+    mat = spec.rod.material
+    E, fu = mat.E, mat.fu
+    G = mat.G if mat.G is not None else E / 2.6
+    rs = spec.rod.section
+    try:
+        if rs.shape == "chs":
+            if rs.De is not None:
+                section = sec.chs(rs.De, Di=rs.Di, t=rs.t)
+            else:
+                k = 1.0 - rs.t_over_R
+                R = (rs.EI / E / (np.pi / 4.0 * (1.0 - k**4))) ** 0.25
+                section = sec.chs(2.0 * R, t=rs.t_over_R * R)
+        elif rs.shape == "chs_slenderness":
+            section = sec.chs_from_slenderness(rs.rod_slenderness, rs.Di_over_De, seg, fu, E)
+        elif rs.shape == "rectangle":
+            section = sec.rectangle(rs.b, rs.h)
+        elif rs.shape == "solid_circle":
+            section = sec.solid_circle(rs.D)
+        else:
+            if rs.EA is None:
+                raise DesignError("a 'stiffness' section needs EA (and optionally GA)", key="rod.section.EA")
+            section = sec.section_from_stiffness(rs.EI, rs.EA, E)
+    except DesignError as exc:
+        raise DesignError(exc.message, key=f"rod.section.{exc.key or 'shape'}") from None
+    EI = rs.EI if (rs.shape == "stiffness") else E * section.I
+    EA = rs.EA if (rs.shape == "stiffness") else E * section.A
+    GA = rs.GA if rs.GA is not None else G * section.A_shear
+    if rs.shape == "stiffness" and not np.isfinite(section.r):
+        raise DesignError("a 'stiffness' section has no outer fibre distance: checks need a real section shape",
+                          key="rod.section.shape")
+    lam_rod = float(sec.rod_slenderness(seg, section.A, section.I, fu, E))
+    cs = spec.cables
+    d = cs.diameter if cs.diameter is not None else sec.cable_diameter_from_slenderness(
+        cs.slenderness_ratio * lam_rod, seg, cs.fu, cs.E)
+    try:
+        rope = sec.WireRope(d=d, E=cs.E, fu=cs.fu, fill_factor=cs.fill_factor, spinning_factor=cs.spinning_factor)
+    except DesignError as exc:
+        raise DesignError(exc.message, key=f"cables.{exc.key}") from None
+    nf = (n + 2) // 2
+    act = spec.activation
+    if act is None:
+        forces = [float(v) for v in dj.get("cable_forces", [])]
+        if not forces:
+            raise SpecError("design_json has no cable_forces and the spec no activation block", key="activation")
+        fam = forces[:nf] if len(forces) in (nf, n + 1) else forces
+        perpendicular, target = False, None
+        cable_forces = tuple(forces if len(forces) == n + 1 else fam)
+    else:
+        perpendicular, target = act.perpendicular, act.rise_to_span
+        T0 = act.T0 if act.T0 is not None else 0.0
+        inner = act.inner_forces
+        if inner is None:
+            if not perpendicular and target is None and nf > 1:
+                raise SpecError("without perpendicular or rise_to_span targets give inner_forces (T1, ...)",
+                                key="activation.inner_forces")
+            inner = [T0] * (nf - 1)
+        if len(inner) != nf - 1:
+            raise SpecError(f"{n} deviators have {nf - 1} inner cable families: give {nf - 1} inner_forces",
+                            key="activation.inner_forces")
+        cable_forces = tuple([T0] + list(inner))
+    params = TiedArchParams(
+        rod_length=L, EI=EI, EA=EA, GA=GA, deviator_positions=tuple(s_dev), deviator_lengths=tuple(h_dev),
+        cable_EA=rope.EA, cable_forces=cable_forces, cable_breaking_force=rope.breaking_force,
+        deviator_EA=spec.deviators.EA if spec.deviators else None,
+        deviator_joint=spec.deviators.joint if spec.deviators else "pinned",
+        deviator_EI=spec.deviators.EI if spec.deviators else None,
+        elements_per_segment=spec.mesh.elements_per_segment, perpendicular=perpendicular, rise_to_span=target,
+        rod_mass_per_length=mat.density * section.A if spec.rod.self_weight else 0.0)
+    ld = spec.loads
+    cases = eurocode_cases(L, ld.q_k, ld.loaded_width_fraction, ld.sls_factor, ld.uls_factor,
+                           tuple(ld.sls_patterns), tuple(ld.uls_patterns),
+                           ld.self_weight_factor_sls if spec.rod.self_weight else 0.0,
+                           ld.self_weight_factor_uls if spec.rod.self_weight else 0.0)
+    for k, ec in enumerate(ld.extra_cases):
+        lls = tuple(LineLoad(x.q, x.start, x.end if x.end is not None else L) for x in ec.line_loads)
+        pls = tuple(PointLoad(x.force, x.at) for x in ec.point_loads)
+        cases.append(LoadCaseDef(ec.name, ec.kind, "extra", lls, pls))
+    names = [c.name for c in cases]
+    if len(set(names)) != len(names):
+        raise SpecError("load case names must be unique", key="loads.extra_cases")
+    ck = spec.checks
+    criteria = CheckCriteria(ck.activation_limit, ck.material_factor, ck.cable_min_activation, ck.cable_max_sls,
+                             ck.cable_max_uls, ck.rod_max_uls, ck.deflection_ratio, ck.deflection_reference,
+                             ck.fu_over_E_min, ck.max_gradient, ck.utilisation_at)
+    so = spec.solver
+    options = NewtonOptions(tol=so.tol, max_iterations=so.max_iterations, initial_step=so.initial_step,
+                            min_step=so.min_step)
+    info = {"rod_De": (section.dims.get("De", float("nan")), "m"), "rod_Di": (section.dims.get("Di", float("nan")), "m"),
+            "rod_A": (section.A, "m^2"), "rod_I": (section.I, "m^4"), "rod_EI": (EI, "N m^2"),
+            "shape_factor": (section.psi, "-"), "segment_length": (seg, "m"),
+            "rod_slenderness": (lam_rod, "-"), "cable_diameter": (d, "m"),
+            "cable_slenderness": (rope.slenderness(seg), "-"), "cable_breaking_force": (rope.breaking_force, "N")}
+    return VerifyProblem(params, tuple(cases), criteria, section, E, fu, rope, options, info)
+
+
+# ----------------------------------------------------------------------------------------------
+# output
+# ----------------------------------------------------------------------------------------------
+def _fmt(v, unit):
+    if unit == "m":
+        return f"{v * 1e3:.2f} mm"
+    if unit == "MPa/GPa":
+        return f"{v:.3g}"
+    return f"{v:.4g}"
+
+
+def _print_table(outcome):
+    from rich import box
+    from rich.table import Table
+
+    table = Table(title="bendact verify: limit-state checks", box=box.SIMPLE_HEAD, pad_edge=False)
+    for col in ("check", "stage", "value", "limit", "margin", "result"):
+        table.add_column(col, justify="right" if col in ("value", "limit", "margin") else "left", no_wrap=True)
+    for ch in outcome.checks:
+        rel = {"max": "<=", "min": ">=", "lt": "<"}[ch.sense]
+        loc = ch.location.replace("quarter_", "q_").replace("s = ", "s=")
+        table.add_row(ch.name.split(":")[0].replace("_", " ") + (f" ({loc})" if loc else ""), ch.stage or "-",
+                      _fmt(ch.value, ch.unit), f"{rel} {_fmt(ch.limit, ch.unit)}", f"{100 * ch.margin:+.1f} %",
+                      "[green]pass[/]" if ch.passed else "[bold red]FAIL[/]")
+    out = console
+    if console.width < 110 and not console.is_terminal:
+        from rich.console import Console
+
+        out = Console(width=110, highlight=False)  # piped / CI output: do not crop the table
+    out.print(table)
+
+
+def _summary(problem, outcome):
+    r = outcome.result
+    s = {k: quantity(v, u) for k, (v, u) in problem.info.items()}
+    if r.activation is not None:
+        s.update({
+            "T0": quantity(r.cable_force_outer, "N"), "T1_over_T0": quantity(r.cable_force_ratio, "-"),
+            "span": quantity(r.span, "m"), "rise_to_span": quantity(r.rise_to_span, "-"),
+            "family_forces": quantity(r.family_forces, "N"),
+            "newton_iterations": r.newton_iterations, "newton_steps": r.newton_steps,
+        })
+    for name, d in r.deflections.items():
+        for st, w in d.items():
+            s[f"deflection_{name}_{st}"] = quantity(w, "m")
+    s["checks_passed"] = sum(ch.passed for ch in outcome.checks)
+    s["checks_total"] = len(outcome.checks)
+    return s
+
+
+def verify_command(spec_path: Path, out: Optional[Path], no_figures: bool, quiet: bool) -> int:
+    t0 = time.perf_counter()
+    spec = load_spec(spec_path, VerifySpec)
+    problem = problem_from_spec(spec, spec_path)
+    from bendact_cli.design.verify import checks_document, run_verify
+
+    t1 = time.perf_counter()
+    outcome = run_verify(problem)
+    t2 = time.perf_counter()
+    if outcome.exit_code == 2:
+        raise DesignError(outcome.message)
+    out_dir = resolve_out_dir("verify", spec_path, out)
+    writer = RunOutput(out_dir)
+    for name, cols in outcome.tables.items():
+        writer.csv(name, cols)
+    if outcome.checks:
+        writer.json("checks.json", {"status": outcome.status, "checks": checks_document(outcome.checks)})
+    r = outcome.result
+    if not no_figures and r.activation is not None:
+        from bendact_cli.plots import verify as pv
+
+        writer.figure("fig46_activated_shape.png", pv.activated_shape(r))
+        writer.figure("fig42_44_activation_section_forces.png",
+                      pv.section_forces([r.activation], "section forces after activation (Figs. 42-44, 67-69)"))
+        uls = [st for n, st in r.cases.items() if n.startswith("uls")]
+        if uls:
+            writer.figure("fig71_72_uls_section_forces.png",
+                          pv.section_forces([r.activation] + uls, "section forces at ULS (Figs. 71-72)"))
+        if r.cases:
+            writer.figure("fig65_sls_deflections.png", pv.deflected_shapes(r))
+    t3 = time.perf_counter()
+    doc = result_document("verify", spec.model_dump(mode="json"), outcome.status, _summary(problem, outcome),
+                          {"spec": t1 - t0, "analysis": t2 - t1, "output": t3 - t2, **{f"engine_{k}": v for k, v in r.timings.items()}},
+                          outcome.message, spec_path=str(spec_path))
+    writer.json("result.json", doc)
+    writer.commit()
+    if not quiet:
+        if outcome.checks:
+            _print_table(outcome)
+        if r.activation is not None:
+            console.print(f"activation: T0 = {r.cable_force_outer / 1e3:.4g} kN, T1/T0 = {r.cable_force_ratio:.4g}, "
+                          f"a = {r.span:.4g} m, f/a = {r.rise_to_span:.4g} "
+                          f"({r.newton_iterations} Newton iterations, {1e3 * r.timings.get('total', 0):.0f} ms)")
+        console.print(f"{outcome.message}; outputs in {out_dir}")
+    if outcome.exit_code == 3:
+        from bendact_cli.cli.common import err_console
+
+        err_console.print(f"[bold red]error:[/] not converged: {outcome.message}", soft_wrap=True)
+    return outcome.exit_code
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("verify")
+    def verify(
+        spec: Path = typer.Argument(..., exists=False, help="verify spec (YAML)"),
+        out: Optional[Path] = typer.Option(None, "--out", "-o", help="output folder (default outputs/verify/<spec>)"),
+        no_figures: bool = typer.Option(False, "--no-figures", help="skip the PNG figures"),
+        quiet: bool = typer.Option(False, "--quiet", "-q", help="no table on stdout"),
+    ) -> None:
+        """Nonlinear analysis of a tied arch (activation by cable prestress + Eurocode load cases) and its
+        limit-state checks. Exit 0 all pass, 1 a check fails, 2 bad input, 3 no convergence."""
+        run_command(lambda: verify_command(spec, out, no_figures, quiet))

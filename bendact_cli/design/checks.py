@@ -1,0 +1,162 @@
+"""Limit-state checks of a tied arch (thesis sections 5.2, 5.4.3-5.4.5, 6.2-6.5).
+
+Every check is a :class:`Check` with value, limit, margin and pass/fail:
+
+============================  ======================================================  ==============
+name                          value                                                   limit (default)
+============================  ======================================================  ==============
+``material_suitability``      fu [MPa] / E [GPa] of the rod (Lienhard, eq. 1)         >= 2.5
+``deck_gradient``             rise-to-span f/a after activation (the thesis equates   <= 0.06
+                              the deck gradient with f/a, sections 6.2, 7.2.1)
+``rod_activation``            max N/Nu + M/Mu after activation (eqs. 87, 95)          <= 0.3
+``cable_activation_min``      min cable force / breaking force after activation       >= 0.10
+``cable_sls_max:<case>``      max cable force / breaking force under an SLS case      <= 0.70
+``cable_slack:<case>``        number of slack cables under an SLS case                <= 0
+``rod_uls:<case>``            max N/Nu + M/Mu under a ULS case (eq. 98)               <= 1.0
+``cable_uls:<case>``          max cable force / breaking force under a ULS case       <  1.0
+``deflection:<case>:<pt>``    vertical deflection [m] at midspan / quarters under an  <= L / 1200
+                              SLS case, from the activated state
+============================  ======================================================  ==============
+
+Rod strength: ``Nu = fd A``, ``Mu = fd W`` with the design strength ``fd = fu / gamma_m``
+(``material_factor`` gamma_m = 1 in chapters 5-6, 3 in chapter 7), no buckling reduction (eq. 87).
+The rod utilisation is evaluated at every element Gauss point and the maximum along the rod is
+checked (``utilisation_at="max"``, conservative) or at the midspan element only
+(``utilisation_at="midspan"``, as the thesis does in chapter 6). The deflection limit is a spec
+value: EN 1990 A2 leaves it to the national annex (the thesis uses L/1200 in ch. 6 and L/500 in ch. 5).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+__all__ = ["Check", "CheckCriteria", "rod_utilisation", "run_checks", "all_passed"]
+
+
+@dataclass(frozen=True)
+class CheckCriteria:
+    """Limits of the checks (dimensionless unless stated); thesis defaults."""
+
+    activation_limit: float = 0.3
+    material_factor: float = 1.0
+    cable_min_activation: float = 0.10
+    cable_max_sls: float = 0.70
+    cable_max_uls: float = 1.0
+    rod_max_uls: float = 1.0
+    deflection_ratio: float = 1200.0            # limit = reference length / ratio
+    deflection_reference: str = "rod_length"    # "rod_length" (developed L) or "span"
+    fu_over_E_min: float = 2.5                  # fu in MPa over E in GPa
+    max_gradient: float = 0.06
+    utilisation_at: str = "max"                 # "max" or "midspan"
+
+
+@dataclass(frozen=True)
+class Check:
+    """One check: ``value`` compared with ``limit``; ``sense`` "max" (value <= limit) or "min"
+    (value >= limit) or "lt" (value < limit). ``margin`` = relative reserve (>= 0 passes)."""
+
+    name: str
+    description: str
+    value: float
+    limit: float
+    sense: str
+    unit: str
+    passed: bool
+    margin: float
+    stage: str = ""
+    location: str = ""
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def _check(name, description, value, limit, sense, unit="-", stage="", location="") -> Check:
+    value = float(value)
+    limit = float(limit)
+    slack = 1e-9 * abs(limit)  # round-off allowance (a target met exactly, e.g. f/a = 0.06, passes)
+    if sense == "min":
+        passed = value >= limit - slack
+        margin = (value - limit) / abs(limit) if limit else value
+    elif sense == "lt":
+        passed = value < limit
+        margin = (limit - value) / abs(limit) if limit else -value
+    else:
+        passed = value <= limit + slack
+        margin = (limit - value) / abs(limit) if limit else -value
+    if not np.isfinite(value):
+        passed = False
+    return Check(name, description, value, limit, sense, unit, bool(passed), float(margin), stage, location)
+
+
+def rod_utilisation(N, M, A: float, W: float, fd: float) -> np.ndarray:
+    """N/Nu + M/Mu (eq. 87/98) with Nu = fd A, Mu = fd W; N [N], M [N m] arrays -> array."""
+    return np.abs(np.asarray(N)) / (fd * A) + np.abs(np.asarray(M)) / (fd * W)
+
+
+def _rod_util_of(state, A, W, fd, at: str):
+    u = rod_utilisation(state.N, state.M, A, W, fd)
+    if at == "midspan":
+        # N and M interpolated linearly between the Gauss points at the midspan cross-section
+        s = state.rod_s
+        mid = 0.5 * (s[0] + s[-1])
+        N = np.interp(mid, s, state.N)
+        M = np.interp(mid, s, state.M)
+        return float(rod_utilisation(N, M, A, W, fd)), float(mid), u
+    k = int(np.argmax(u))
+    return float(u[k]), float(state.rod_s[k]), u
+
+
+def run_checks(result, *, rod_A: float, rod_W: float, rod_E: float, rod_fu: float, cable_breaking_force,
+               criteria: CheckCriteria = CheckCriteria(), case_kinds: dict | None = None,
+               rod_length: float | None = None) -> list[Check]:
+    """All checks of a converged :class:`~bendact_cli.design.tied_arch.TiedArchResult`.
+
+    rod_A [m^2], rod_W [m^3], rod_E, rod_fu [Pa]; cable_breaking_force [N] scalar or (n+1,);
+    case_kinds {case name: "sls" | "uls" | other} (default: from the case-name prefix).
+    """
+    c = criteria
+    fd = rod_fu / c.material_factor
+    Fb = np.broadcast_to(np.asarray(cable_breaking_force, float), result.activation.cable_forces.shape)
+    checks = [
+        _check("material_suitability", "rod fu [MPa] / E [GPa] (Lienhard, eq. 1)", (rod_fu / 1e6) / (rod_E / 1e9),
+               c.fu_over_E_min, "min", "MPa/GPa"),
+        _check("deck_gradient", "rise-to-span f/a after activation (deck gradient)", result.activation.rise_to_span,
+               c.max_gradient, "max", "-", "activation"),
+    ]
+    u, s_at, _ = _rod_util_of(result.activation, rod_A, rod_W, fd, c.utilisation_at)
+    checks.append(_check("rod_activation", f"rod N/Nu + M/Mu after activation (fd = fu/{c.material_factor:g})", u,
+                         c.activation_limit, "max", "-", "activation", f"s = {s_at:.3f} m"))
+    cu = result.activation.cable_forces / Fb
+    k = int(np.argmin(cu))
+    checks.append(_check("cable_activation_min", "min cable force / breaking force after activation", cu[k],
+                         c.cable_min_activation, "min", "-", "activation", f"cable {k}"))
+    L = rod_length if rod_length is not None else float(result.arch.rod_s[-1] - result.arch.rod_s[0])
+    ref = L if c.deflection_reference == "rod_length" else result.activation.span
+    dlim = ref / c.deflection_ratio
+    kinds = case_kinds or {}
+    for name, st in result.cases.items():
+        kind = kinds.get(name, name.split("_")[0])
+        cu = st.cable_forces / Fb
+        kc = int(np.argmax(cu))
+        if kind == "sls":
+            checks.append(_check(f"cable_sls_max:{name}", "max cable force / breaking force (SLS)", cu[kc],
+                                 c.cable_max_sls, "max", "-", name, f"cable {kc}"))
+            checks.append(_check(f"cable_slack:{name}", "number of slack cables (SLS)", int(np.sum(st.cable_slack)),
+                                 0, "max", "-", name))
+            for pt, w in result.deflections.get(name, {}).items():
+                checks.append(_check(f"deflection:{name}:{pt}",
+                                     f"vertical deflection at {pt.replace('_', ' ')} (limit {c.deflection_reference}"
+                                     f"/{c.deflection_ratio:g})", abs(w), dlim, "max", "m", name, pt))
+        elif kind == "uls":
+            u, s_at, _ = _rod_util_of(st, rod_A, rod_W, fd, c.utilisation_at)
+            checks.append(_check(f"rod_uls:{name}", "rod N/Nu + M/Mu (ULS, eq. 98)", u, c.rod_max_uls, "max", "-",
+                                 name, f"s = {s_at:.3f} m"))
+            checks.append(_check(f"cable_uls:{name}", "max cable force / breaking force (ULS)", cu[kc],
+                                 c.cable_max_uls, "lt", "-", name, f"cable {kc}"))
+    return checks
+
+
+def all_passed(checks) -> bool:
+    return all(ch.passed for ch in checks)

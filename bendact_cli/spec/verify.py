@@ -1,0 +1,198 @@
+"""Spec of ``bendact verify``: a planar tied arch, its activation, load cases and check limits.
+
+Every quantity accepts an SI number or a string with a unit ("4 m", "30 GPa", "2.475 kN").
+See the README section ``## bendact verify`` for the full key list and an example.
+"""
+
+from __future__ import annotations
+
+from typing import Literal, Optional
+
+from pydantic import Field, model_validator
+
+from bendact_cli.spec.common import SpecModel
+from bendact_cli.spec.units import (Dimensionless, Force, ForcePerLength, Length, NonNegativeForce,
+                                    PositiveAxialStiffness, PositiveDimensionless, PositiveFlexuralStiffness,
+                                    PositiveLength, PositivePressure, PositiveStress, Density)
+
+__all__ = ["VerifySpec"]
+
+
+class RodSection(SpecModel):
+    """Rod cross-section: a CHS by De and Di or t; a CHS by rod slenderness (eq. 91) and Di/De;
+    a rectangle b x h; a solid circle D; or stiffnesses EI, EA (GA optional)."""
+
+    shape: Literal["chs", "chs_slenderness", "rectangle", "solid_circle", "stiffness"] = "chs"
+    De: Optional[PositiveLength] = None
+    Di: Optional[Length] = None
+    t: Optional[PositiveLength] = None
+    t_over_R: Optional[PositiveDimensionless] = Field(None, description="wall thickness / outer radius (with EI)")
+    rod_slenderness: Optional[PositiveDimensionless] = None
+    Di_over_De: Optional[Dimensionless] = None
+    b: Optional[PositiveLength] = None
+    h: Optional[PositiveLength] = None
+    D: Optional[PositiveLength] = None
+    EI: Optional[PositiveFlexuralStiffness] = None
+    EA: Optional[PositiveAxialStiffness] = None
+    GA: Optional[PositiveAxialStiffness] = None
+
+    @model_validator(mode="after")
+    def _complete(self):
+        need = {"chs": (("De",),), "chs_slenderness": (("rod_slenderness", "Di_over_De"),),
+                "rectangle": (("b", "h"),), "solid_circle": (("D",),), "stiffness": (("EI",),)}[self.shape]
+        for keys in need:
+            for k in keys:
+                if getattr(self, k) is None and not (self.shape == "chs" and self.EI is not None):
+                    raise ValueError(f"shape {self.shape!r} needs {', '.join(keys)}")
+        if self.shape == "chs" and self.De is not None and (self.Di is None) == (self.t is None):
+            raise ValueError("a chs needs exactly one of Di or t (or give EI and t_over_R instead of De)")
+        if self.shape == "chs" and self.De is None and (self.EI is None or self.t_over_R is None):
+            raise ValueError("a chs needs De (with Di or t) or EI with t_over_R")
+        return self
+
+
+class RodMaterial(SpecModel):
+    E: PositiveStress = 30e9
+    fu: PositiveStress = 500e6
+    G: Optional[PositiveStress] = Field(None, description="shear modulus (default E / 2.6)")
+    density: Density = 1900.0
+
+
+class RodSpec(SpecModel):
+    length: PositiveLength
+    section: RodSection
+    material: RodMaterial = RodMaterial()
+    self_weight: bool = False
+
+
+class DeviatorSpec(SpecModel):
+    """Deviator positions (arc length along the rod) and lengths, in rod order."""
+
+    positions: list[Length] = Field(min_length=1)
+    lengths: list[PositiveLength] = Field(min_length=1)
+    joint: Literal["pinned", "rigid"] = "pinned"
+    EA: Optional[PositiveAxialStiffness] = None
+    EI: Optional[PositiveFlexuralStiffness] = None
+
+    @model_validator(mode="after")
+    def _same_count(self):
+        if len(self.positions) != len(self.lengths):
+            raise ValueError(f"{len(self.positions)} positions but {len(self.lengths)} lengths")
+        return self
+
+
+class CableSpec(SpecModel):
+    """Wire rope: nominal diameter, or a cable-to-rod slenderness ratio (eq. 97 / 91)."""
+
+    diameter: Optional[PositiveLength] = None
+    slenderness_ratio: Optional[PositiveDimensionless] = Field(
+        None, description="cable slenderness / rod slenderness (thesis ch. 5-6); sets the diameter")
+    E: PositiveStress = 110e9
+    fu: PositiveStress = 1570e6
+    fill_factor: PositiveDimensionless = 1.0
+    spinning_factor: PositiveDimensionless = 1.0
+    type: str = "7x19"
+
+    @model_validator(mode="after")
+    def _one_size(self):
+        if (self.diameter is None) == (self.slenderness_ratio is None):
+            raise ValueError("give exactly one of diameter or slenderness_ratio")
+        return self
+
+
+class ActivationSpec(SpecModel):
+    """Activation by cable forces: T0 (outer) and the inner family forces, or targets."""
+
+    T0: Optional[NonNegativeForce] = Field(None, description="outer cable force (initial guess with rise_to_span)")
+    inner_forces: Optional[list[NonNegativeForce]] = Field(
+        None, description="forces of the inner cable families T1, T2, ... (guesses when perpendicular)")
+    perpendicular: bool = True
+    rise_to_span: Optional[PositiveDimensionless] = None
+
+    @model_validator(mode="after")
+    def _something(self):
+        if self.T0 is None and self.rise_to_span is None:
+            raise ValueError("give T0, or a rise_to_span target")
+        return self
+
+
+class LineLoadSpec(SpecModel):
+    q: ForcePerLength = Field(description="downward line load per developed length [N/m]")
+    start: Length = 0.0
+    end: Optional[Length] = None
+
+
+class PointLoadSpec(SpecModel):
+    force: Force
+    at: Length
+
+
+class ExtraCase(SpecModel):
+    name: str
+    kind: Literal["sls", "uls", "other"] = "other"
+    line_loads: list[LineLoadSpec] = []
+    point_loads: list[PointLoadSpec] = []
+
+
+class LoadsSpec(SpecModel):
+    """EN 1991-2 pedestrian load model as in the thesis (defaults) plus optional extra cases."""
+
+    q_k: PositivePressure = 5e3
+    loaded_width_fraction: PositiveDimensionless = 0.1
+    sls_factor: PositiveDimensionless = 0.4
+    uls_factor: PositiveDimensionless = 1.35
+    sls_patterns: list[Literal["symmetric", "half_span"]] = ["symmetric", "half_span"]
+    uls_patterns: list[Literal["symmetric", "half_span"]] = ["symmetric"]
+    self_weight_factor_sls: Dimensionless = 1.0
+    self_weight_factor_uls: Dimensionless = 1.35
+    extra_cases: list[ExtraCase] = []
+
+
+class ChecksSpec(SpecModel):
+    activation_limit: PositiveDimensionless = 0.3
+    material_factor: PositiveDimensionless = 1.0
+    cable_min_activation: Dimensionless = 0.10
+    cable_max_sls: PositiveDimensionless = 0.70
+    cable_max_uls: PositiveDimensionless = 1.0
+    rod_max_uls: PositiveDimensionless = 1.0
+    deflection_ratio: PositiveDimensionless = Field(1200.0, description="deflection limit = L / ratio")
+    deflection_reference: Literal["rod_length", "span"] = "rod_length"
+    fu_over_E_min: PositiveDimensionless = 2.5
+    max_gradient: PositiveDimensionless = 0.06
+    utilisation_at: Literal["max", "midspan"] = "max"
+
+
+class MeshSpec(SpecModel):
+    elements_per_segment: int = Field(8, ge=1, le=200)
+
+
+class SolverSpec(SpecModel):
+    tol: PositiveDimensionless = 1e-8
+    max_iterations: int = Field(25, ge=1, le=500)
+    initial_step: PositiveDimensionless = 1.0
+    min_step: PositiveDimensionless = 1.0 / 256
+
+
+class VerifySpec(SpecModel):
+    """Top level of a verify spec.
+
+    ``design_json``: optional path (relative to the spec) of an ``archgen`` design.json giving the rod
+    length, the deviator positions/lengths and the cable forces; keys given here override it.
+    """
+
+    name: str = "tied_arch"
+    design_json: Optional[str] = None
+    rod: RodSpec
+    deviators: Optional[DeviatorSpec] = None
+    cables: CableSpec
+    activation: Optional[ActivationSpec] = None
+    loads: LoadsSpec = LoadsSpec()
+    checks: ChecksSpec = ChecksSpec()
+    mesh: MeshSpec = MeshSpec()
+    solver: SolverSpec = SolverSpec()
+
+    @model_validator(mode="after")
+    def _geometry_source(self):
+        if self.design_json is None and (self.deviators is None or self.activation is None):
+            raise ValueError("give deviators and activation (or a design_json from archgen)")
+        return self

@@ -1,0 +1,81 @@
+"""`bendact verify` end to end: every exit code (0 pass, 1 a check fails, 2 bad input, 3 no convergence)."""
+
+import json
+from pathlib import Path
+
+import yaml
+from typer.testing import CliRunner
+
+from bendact_cli.cli.app import app
+
+runner = CliRunner()
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
+
+
+def _spec(tmp_path, base="verify_section55.yaml", **changes):
+    data = yaml.safe_load((CONFIGS / base).read_text())
+    for dotted, value in changes.items():
+        node = data
+        keys = dotted.split(".")
+        for k in keys[:-1]:
+            node = node.setdefault(k, {})
+        node[keys[-1]] = value
+    path = tmp_path / "spec.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_all_checks_pass_exit_0(tmp_path):
+    spec = _spec(tmp_path, **{"checks.cable_min_activation": 0.05, "mesh.elements_per_segment": 4})
+    out = tmp_path / "out"
+    r = runner.invoke(app, ["verify", str(spec), "-o", str(out), "--no-figures"])
+    assert r.exit_code == 0, r.output
+    assert "all checks pass" in r.output
+    for name in ("checks.json", "rod_forces.csv", "cables.csv", "deviators.csv", "deflections.csv", "result.json"):
+        assert (out / name).exists(), name
+    doc = json.loads((out / "result.json").read_text())
+    assert doc["status"] == "ok"
+    assert abs(doc["summary"]["rise_to_span"]["value"] - 0.05) < 1e-9
+    checks = json.loads((out / "checks.json").read_text())["checks"]
+    assert all(c["passed"] for c in checks) and len(checks) >= 10
+
+
+def test_failing_check_exit_1_with_figures(tmp_path):
+    out = tmp_path / "out"
+    r = runner.invoke(app, ["verify", str(CONFIGS / "verify_table24.yaml"), "-o", str(out)])
+    assert r.exit_code == 1, r.output
+    assert "FAIL" in r.output
+    assert (out / "fig46_activated_shape.png").exists()
+    assert json.loads((out / "result.json").read_text())["status"] == "checks_failed"
+
+
+def test_bad_spec_exit_2_names_key(tmp_path):
+    spec = _spec(tmp_path, **{"rod.colour": "red"})
+    out = tmp_path / "out"
+    r = runner.invoke(app, ["verify", str(spec), "-o", str(out)])
+    assert r.exit_code == 2
+    assert "rod.colour" in r.output
+    assert not out.exists()
+
+
+def test_impossible_arch_exit_2_nothing_written(tmp_path):
+    spec = _spec(tmp_path, **{"deviators.positions": ["2.5 m", "2.5 m", "7.5 m"]})
+    out = tmp_path / "out"
+    r = runner.invoke(app, ["verify", str(spec), "-o", str(out)])
+    assert r.exit_code == 2
+    assert "overlapping" in r.output and "deviators.positions" in r.output
+    assert not out.exists()
+
+
+def test_missing_spec_exit_2(tmp_path):
+    r = runner.invoke(app, ["verify", str(tmp_path / "nope.yaml")])
+    assert r.exit_code == 2
+
+
+def test_not_converged_exit_3_writes_result(tmp_path):
+    spec = _spec(tmp_path, **{"solver.max_iterations": 2, "solver.min_step": 0.5})
+    out = tmp_path / "out"
+    r = runner.invoke(app, ["verify", str(spec), "-o", str(out)])
+    assert r.exit_code == 3, r.output
+    doc = json.loads((out / "result.json").read_text())
+    assert doc["status"] == "not_converged"
