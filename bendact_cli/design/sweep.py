@@ -167,6 +167,7 @@ class Evaluator:
     (and may override :meth:`evaluate` with a vectorised version)."""
 
     kind = "base"
+    blas_threads: int | None = None  # BLAS threads while evaluating in-process (None: leave as is)
     parameters: Mapping[str, ParameterInfo] = {}
     quantities: Mapping[str, QuantityInfo] = {}
     default_chunk_size = 1
@@ -195,6 +196,8 @@ class Evaluator:
         for j in range(m):
             point = {name: float(v[j]) for name, v in points.items()}
             st, msg, res = _guarded(self.evaluate_point, point, record)
+            if isinstance(res, tuple):  # (values, status, message): a partial result
+                res, st, msg = res
             status[j], message[j] = st, msg
             for q, v in res.items():
                 if q in values:
@@ -321,11 +324,15 @@ def register_evaluator(kind: str, factory: Callable[..., Evaluator]) -> None:
 
 def make_evaluator(kind: str, base_data: Any = None, base_path: str | None = None) -> Evaluator:
     """The evaluator of a base case kind; raises SpecError if the kind is unavailable."""
-    if kind == "tied_arch" and kind not in _EVALUATORS:
+    if kind == "tied_arch":
         try:
-            from bendact_cli.design import sweep_tied_arch  # noqa: F401  (registers itself)
+            from bendact_cli.design import tied_arch  # noqa: F401
         except ImportError as exc:
-            raise SpecError(f"the tied-arch evaluator is not available ({exc})", key="base.kind") from None
+            raise SpecError(f"the tied-arch engine is not available ({exc})", key="base.kind") from None
+        if base_data is not None:
+            raise SpecError("a tied_arch sweep takes its base case from 'base.fixed' (no 'base.spec' yet)",
+                            key="base.spec")
+        return TiedArchEvaluator()
     if kind not in _EVALUATORS:
         raise SpecError(f"unknown base kind '{kind}'; known: {', '.join(sorted(_EVALUATORS))}", key="base.kind")
     return _EVALUATORS[kind](base_data=base_data, base_path=base_path)
@@ -463,10 +470,68 @@ def _evaluate_chunk(evaluator: Evaluator, names, fixed, values_2d, record) -> Ch
     return result
 
 
+_BLAS_SETTERS = ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads", "openblas_set_num_threads64_",
+                 "openblas_set_num_threads")
+_BLAS_GETTERS = ("scipy_openblas_get_num_threads64_", "scipy_openblas_get_num_threads", "openblas_get_num_threads64_",
+                 "openblas_get_num_threads")
+
+
+def _openblas_libraries():
+    """The OpenBLAS libraries bundled with numpy and scipy (ctypes handles; empty if none is found)."""
+    import ctypes
+    import glob
+
+    import scipy
+
+    libs = []
+    for pkg in (np, scipy):
+        libdir = os.path.join(os.path.dirname(os.path.dirname(pkg.__file__)), pkg.__name__ + ".libs")
+        for path in sorted(glob.glob(os.path.join(libdir, "*openblas*.so*"))):
+            try:
+                libs.append(ctypes.CDLL(path))  # already loaded: the same library instance
+            except OSError:
+                continue
+    return libs
+
+
+def set_blas_threads(n: int | None) -> list[int]:
+    """Set the number of OpenBLAS threads of numpy's and scipy's BLAS; returns the previous counts.
+
+    The tied-arch kernels solve many small dense systems, for which BLAS threads only cost (on a
+    shared 2-core machine a threaded BLAS made a sweep 2-8x slower).  ``n=None`` is a no-op."""
+    import ctypes
+
+    previous = []
+    if n is None:
+        return previous
+    for lib in _openblas_libraries():
+        get = next((getattr(lib, g) for g in _BLAS_GETTERS if hasattr(lib, g)), None)
+        put = next((getattr(lib, g) for g in _BLAS_SETTERS if hasattr(lib, g)), None)
+        if get is None or put is None:
+            continue
+        previous.append(int(get()))
+        put(ctypes.c_int(int(n)))
+    return previous
+
+
+def _restore_blas_threads(previous: list[int]) -> None:
+    import ctypes
+
+    libs = [lib for lib in _openblas_libraries()
+            if any(hasattr(lib, g) for g in _BLAS_GETTERS) and any(hasattr(lib, g) for g in _BLAS_SETTERS)]
+    for lib, n in zip(libs, previous):
+        put = next(getattr(lib, g) for g in _BLAS_SETTERS if hasattr(lib, g))
+        put(ctypes.c_int(n))
+
+
 def _worker_init() -> None:
     # one BLAS thread per worker: N workers on N cores without oversubscription
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(var, "1")
+    try:
+        set_blas_threads(1)
+    except Exception:  # noqa: BLE001 - a missing BLAS control only costs speed
+        pass
 
 
 def run_sweep(
@@ -546,8 +611,15 @@ def run_sweep(
         )
 
     if workers == 1 or len(chunks) <= 1:
-        for idx in chunks:
-            store(idx, _evaluate_chunk(*args(idx)))
+        try:
+            previous = set_blas_threads(problem.evaluator.blas_threads)
+        except Exception:  # noqa: BLE001 - a missing BLAS control only costs speed
+            previous = []
+        try:
+            for idx in chunks:
+                store(idx, _evaluate_chunk(*args(idx)))
+        finally:
+            _restore_blas_threads(previous)
     else:
         with ProcessPoolExecutor(max_workers=workers, initializer=_worker_init) as pool:
             futures = {pool.submit(_evaluate_chunk, *args(idx)): c for c, idx in enumerate(chunks)}
@@ -588,3 +660,250 @@ def known_from_columns(problem: SweepProblem, columns: Mapping[str, Sequence[str
                 qv[q] = num(columns[h][r])
         known[key] = (qv, columns["status"][r], columns.get("message", [""] * n_rows)[r] or "")
     return known
+
+
+# --------------------------------------------------------------------------- tied-arch evaluator
+
+_SLS_QUANTITIES = {"deflection_sls_midspan", "deflection_sls_max", "span_over_deflection", "cable_stress_ratio_sls_max",
+                   "stiffness_sls", "stiffness_increase"}
+_ULS_QUANTITIES = {"uls_utilisation"}
+
+
+class TiedArchEvaluator(Evaluator):
+    """The planar three-deviator bending-active tied arch of thesis section 5.4 / 7.2.4, analysed with
+    the nonlinear engine ``design.tied_arch.analyse_tied_arch`` (activation with the deviators kept
+    perpendicular to the rod and T0 solved for the target rise-to-span, then the EN 1991-2 load cases).
+
+    Layout: rod of developed length ``rod_length`` with three equally spaced deviators (segment
+    ``s = L/4``), midspan deviator ``hm`` (default 0.1 L) and quarter deviators ``hq = hq_over_hm hm``.
+    Members from the non-dimensional parameters (see the module docstring): CHS from
+    ``rod_slenderness`` and ``rod_Di_over_De`` (or ``shape_factor`` Psi = (1 + (Di/De)^2)/4), cables
+    of equivalent diameter d from ``cable_slenderness``, ``cable_to_rod_slenderness``,
+    ``cable_diameter`` or -- thesis section 7.2.4 -- ``cable_activation_stress_ratio`` (d chosen so
+    that the largest cable stress after activation is that fraction of ``cable_fu``; the
+    activation is computed twice).  Cable metallic area pi d^2 / 4 (as the thesis).
+
+    Loads: ``sls_factor`` (0.4) and ``uls_factor`` (1.35) x ``q_k`` (5 kN/m^2) on a width of
+    ``loaded_width_fraction`` (0.1) of the developed length, symmetric, over the whole rod.
+    Stresses: ``|N|/A + |M|/W`` (rod, ratio to ``rod_fu``); ULS utilisation ``max |N|/(fu A) + |M|/(fu W)``
+    (eq. 87, no buckling reduction: instability shows as a non-converged ULS case -> NaN).
+    Stiffness ``K = F / v_max`` (F total SLS load); ``stiffness_increase`` = K / K_flat - 1 with the
+    flat reference = the same members activated to ``flat_rise_to_span`` (default 0.0005: a straight
+    rod cannot be activated, the cables would have no geometric stiffness).
+    """
+
+    kind = "tied_arch"
+    default_chunk_size = 4
+    blas_threads = 1
+    parameters = {
+        p.name: p
+        for p in (
+            _p("rod_length", "length", "developed rod length L (default 4 m)"),
+            _p("hm", "length", "midspan deviator length (default 0.1 L)"),
+            _p("hm_over_rod_length", "dimensionless", "hm / L (alternative to hm)"),
+            _p("hq_over_hm", "dimensionless", "quarter / midspan deviator length (default 0.75)"),
+            _p("rod_slenderness", "dimensionless", "lambda_bar of the segment s = L/4 (eq. 91)"),
+            _p("rod_Di_over_De", "dimensionless", "CHS Di/De (default 0.9: wall = 10 % of the radius)"),
+            _p("shape_factor", "dimensionless", "Psi of the CHS (alternative to rod_Di_over_De)"),
+            _p("rod_E", "stress", "rod Young's modulus (default 30 GPa)"),
+            _p("rod_fu", "stress", "rod strength (default 500 MPa)"),
+            _p("fu_over_E", "dimensionless", "rod fu / E (alternative to rod_fu)"),
+            _p("rod_G", "stress", "rod shear modulus (default E / 2.6; shear area A/2)"),
+            _p("rise_to_span", "dimensionless", "target f / a after activation"),
+            _p("cable_E", "stress", "cable modulus (default 110 GPa)"),
+            _p("cable_fu", "stress", "cable strength (default 1570 MPa)"),
+            _p("cable_slenderness", "dimensionless", "lambda_c = s/d sqrt(fus/Es) (eq. 97)"),
+            _p("cable_to_rod_slenderness", "dimensionless", "lambda_c / lambda_bar"),
+            _p("cable_diameter", "length", "cable equivalent diameter d"),
+            _p("cable_activation_stress_ratio", "dimensionless", "size d for this cable stress ratio after activation"),
+            _p("q_k", "pressure", "characteristic pedestrian load (default 5 kN/m^2)"),
+            _p("loaded_width_fraction", "dimensionless", "loaded width / L (default 0.1)"),
+            _p("sls_factor", "dimensionless", "frequent SLS factor (default 0.4)"),
+            _p("uls_factor", "dimensionless", "ULS factor (default 1.35)"),
+            _p("elements_per_segment", "dimensionless", "rod elements per deviator spacing (default 8)"),
+            _p("flat_rise_to_span", "dimensionless", "f/a of the flat reference (default 0.0005)"),
+        )
+    }
+    quantities = {
+        q.name: q
+        for q in (
+            _q("cable_force_outer", "force", "T0 after activation"),
+            _q("cable_force_inner", "force", "T1 after activation"),
+            _q("force_ratio", "dimensionless", "T1 / T0 (Fig. 47)"),
+            _q("span", "length", "a"),
+            _q("rise", "length", "f"),
+            _q("rise_to_span_achieved", "dimensionless", "f / a reached"),
+            _q("rod_De", "length", "CHS outer diameter"),
+            _q("rod_Di", "length", "CHS inner diameter"),
+            _q("rod_EI", "flexural_stiffness", "EI"),
+            _q("cable_diameter_used", "length", "cable equivalent diameter"),
+            _q("cable_slenderness_used", "dimensionless", "lambda_c of the cable used"),
+            _q("activation_stress_midspan", "stress", "|N|/A + |M|/W at midspan after activation"),
+            _q("activation_stress_ratio", "dimensionless", "midspan activation stress / fu (Figs. 48, 79)"),
+            _q("activation_stress_ratio_max", "dimensionless", "max over the rod of the activation stress / fu"),
+            _q("deviator_compression_quarter", "force", "axial compression of a quarter deviator (Fig. 77)"),
+            _q("deviator_compression_midspan", "force", "axial compression of the midspan deviator (Fig. 77)"),
+            _q("deviator_force_ratio", "dimensionless", "quarter / midspan deviator force (Fig. 77)"),
+            _q("deviator_quarter_over_T0", "dimensionless", "quarter deviator compression / T0 (Fig. 77)"),
+            _q("deviator_midspan_over_T0", "dimensionless", "midspan deviator compression / T0 (Fig. 77)"),
+            _q("cable_stress_ratio_activation_min", "dimensionless", "smallest cable stress / fus after activation"),
+            _q("cable_stress_ratio_activation_max", "dimensionless", "largest cable stress / fus after activation"),
+            _q("deflection_sls_midspan", "length", "midspan deflection under the frequent load"),
+            _q("deflection_sls_max", "length", "largest deflection of quarter / midspan points (SLS)"),
+            _q("span_over_deflection", "dimensionless", "L / v at midspan, L developed length (Figs. 52, 78)"),
+            _q("cable_stress_ratio_sls_max", "dimensionless", "largest cable stress / fus under SLS (Fig. 51)"),
+            _q("stiffness_sls", "force_per_length", "F / v_max under SLS"),
+            _q("stiffness_increase", "dimensionless", "K / K_flat - 1 (Fig. 80)"),
+            _q("uls_utilisation", "dimensionless", "max |N|/(fu A) + |M|/(fu W) under ULS (Fig. 53)"),
+        )
+    }
+    _CABLE_SIZING = ("cable_slenderness", "cable_to_rod_slenderness", "cable_diameter", "cable_activation_stress_ratio")
+    DEFAULTS = {
+        "rod_length": 4.0,
+        "hq_over_hm": 0.75,
+        "rod_Di_over_De": 0.9,
+        "rod_E": 30e9,
+        "rod_fu": 500e6,
+        "cable_E": 110e9,
+        "cable_fu": 1570e6,
+        "q_k": 5e3,
+        "loaded_width_fraction": 0.1,
+        "sls_factor": 0.4,
+        "uls_factor": 1.35,
+        "elements_per_segment": 8,
+        "flat_rise_to_span": 5e-4,
+    }
+
+    def validate(self, names, record):
+        for required in ("rod_slenderness", "rise_to_span"):
+            if required not in names:
+                raise SpecError(f"the tied_arch sweep needs '{required}' (a grid axis or in base.fixed)", key="parameters")
+        sizing = [n for n in self._CABLE_SIZING if n in names]
+        if len(sizing) != 1:
+            raise SpecError("give exactly one cable size: " + " | ".join(self._CABLE_SIZING)
+                            + (f" (got {', '.join(sizing)})" if sizing else ""), key="parameters")
+        for a, b in (("hm", "hm_over_rod_length"), ("rod_Di_over_De", "shape_factor"), ("rod_fu", "fu_over_E")):
+            if a in names and b in names:
+                raise SpecError(f"give '{a}' or '{b}', not both", key="parameters")
+
+    # -- members
+    def members(self, point: Mapping[str, float]) -> dict[str, float]:
+        """Physical members of a point: L, s, hm, hq, rod section (De, Di, A, I, W, E, G, fu), cable E, fu
+        and, unless sized after activation, the cable diameter d (scalability mapping, module docstring)."""
+        from bendact_cli.mechanics import sections as sec
+
+        P = {**self.DEFAULTS, **point}
+        L = P["rod_length"]
+        s = L / 4.0
+        hm = P.get("hm", P.get("hm_over_rod_length", 0.1) * L)
+        rho = P["rod_Di_over_De"]
+        if "shape_factor" in point:
+            psi = point["shape_factor"]
+            if not 0.25 <= psi < 0.5:
+                raise DesignError(f"a CHS has 0.25 <= Psi < 0.5, got {psi:g}", key="shape_factor")
+            rho = float(np.sqrt(4.0 * psi - 1.0))
+        E = P["rod_E"]
+        fu = P["fu_over_E"] * E if "fu_over_E" in point else P["rod_fu"]
+        section = sec.chs_from_slenderness(P["rod_slenderness"], rho, s, fu, E)
+        out = dict(L=L, s=s, hm=hm, hq=P["hq_over_hm"] * hm, De=section.dims["De"], Di=section.dims["Di"],
+                   A=section.A, I=section.I, W=section.W, E=E, fu=fu, G=P.get("rod_G", E / 2.6),
+                   cable_E=P["cable_E"], cable_fu=P["cable_fu"], d=np.nan)
+        if "cable_diameter" in point:
+            out["d"] = point["cable_diameter"]
+        elif "cable_slenderness" in point:
+            out["d"] = sec.cable_diameter_from_slenderness(point["cable_slenderness"], s, P["cable_fu"], P["cable_E"])
+        elif "cable_to_rod_slenderness" in point:
+            out["d"] = sec.cable_diameter_from_slenderness(point["cable_to_rod_slenderness"] * P["rod_slenderness"], s,
+                                                           P["cable_fu"], P["cable_E"])
+        return out
+
+    def _params(self, mem, P, rise_to_span, d):
+        from bendact_cli.design.tied_arch import TiedArchParams
+
+        area_c = np.pi / 4.0 * d * d
+        T_guess = mem["E"] * mem["I"] / mem["L"] ** 2 * rise_to_span * (105.9 - 98.0 * min(rise_to_span, 0.5))
+        s = mem["s"]
+        return TiedArchParams(
+            rod_length=mem["L"], EI=mem["E"] * mem["I"], EA=mem["E"] * mem["A"], GA=mem["G"] * 0.5 * mem["A"],
+            deviator_positions=(s, 2 * s, 3 * s), deviator_lengths=(mem["hq"], mem["hm"], mem["hq"]),
+            cable_EA=mem["cable_E"] * area_c, cable_forces=(T_guess, T_guess),
+            cable_breaking_force=mem["cable_fu"] * area_c, elements_per_segment=int(P["elements_per_segment"]),
+            perpendicular=True, rise_to_span=rise_to_span,
+        )
+
+    def evaluate_point(self, point, record):
+        from bendact_cli.design.loads import eurocode_cases
+        from bendact_cli.design.tied_arch import STATUS_INFEASIBLE, analyse_tied_arch
+
+        P = {**self.DEFAULTS, **point}
+        rec = set(record)
+        mem = self.members(point)
+        fa = P["rise_to_span"]
+        if not fa > 0:
+            raise DesignError(f"rise_to_span must be > 0, got {fa:g}", key="rise_to_span")
+        d = mem["d"]
+        if "cable_activation_stress_ratio" in point:
+            first = analyse_tied_arch(self._params(mem, P, fa, 1e-2), (), keep_states=False)
+            if not first.success:
+                return self._failed(first, {}, STATUS_INFEASIBLE)
+            t_max = float(np.max(first.activation.cable_forces))
+            d = float(np.sqrt(4.0 * t_max / (np.pi * point["cable_activation_stress_ratio"] * mem["cable_fu"])))
+        need_sls = bool(rec & _SLS_QUANTITIES)
+        need_uls = bool(rec & _ULS_QUANTITIES)
+        cases = eurocode_cases(mem["L"], q_k=P["q_k"], loaded_width_fraction=P["loaded_width_fraction"],
+                               sls_factor=P["sls_factor"], uls_factor=P["uls_factor"],
+                               sls_patterns=("symmetric",) if need_sls else (),
+                               uls_patterns=("symmetric",) if need_uls else ())
+        res = analyse_tied_arch(self._params(mem, P, fa, d), cases, keep_states=False)
+        area_c = np.pi / 4.0 * d * d
+        out = {"rod_De": mem["De"], "rod_Di": mem["Di"], "rod_EI": mem["E"] * mem["I"], "cable_diameter_used": d,
+               "cable_slenderness_used": mem["s"] / d * np.sqrt(mem["cable_fu"] / mem["cable_E"])}
+        act = res.activation
+        if act is not None:
+            sigma = np.abs(act.N) / mem["A"] + np.abs(act.M) / mem["W"]
+            mid = np.argsort(np.abs(act.rod_s - 0.5 * mem["L"]))[:2]  # the two elements at midspan
+            dev = -np.asarray(act.deviator_forces, float)  # compression positive
+            cable_sigma = np.asarray(act.cable_forces, float) / area_c
+            out.update(
+                cable_force_outer=res.cable_force_outer, force_ratio=res.cable_force_ratio,
+                cable_force_inner=float(res.family_forces[1]), span=act.span, rise=act.rise,
+                rise_to_span_achieved=act.rise_to_span, activation_stress_midspan=float(np.max(sigma[mid])),
+                activation_stress_ratio=float(np.max(sigma[mid])) / mem["fu"],
+                activation_stress_ratio_max=float(np.max(sigma)) / mem["fu"],
+                deviator_compression_quarter=float(0.5 * (dev[0] + dev[2])), deviator_compression_midspan=float(dev[1]),
+                deviator_force_ratio=float(0.5 * (dev[0] + dev[2]) / dev[1]),
+                deviator_quarter_over_T0=float(0.5 * (dev[0] + dev[2])) / res.cable_force_outer,
+                deviator_midspan_over_T0=float(dev[1]) / res.cable_force_outer,
+                cable_stress_ratio_activation_min=float(np.min(cable_sigma)) / mem["cable_fu"],
+                cable_stress_ratio_activation_max=float(np.max(cable_sigma)) / mem["cable_fu"],
+            )
+        sls = res.cases.get("sls_symmetric")
+        if sls is not None:
+            w = res.deflections["sls_symmetric"]
+            v_max = max(w.values())
+            load = float(sum(c.line_loads[0].intensity * (c.line_loads[0].s_end - c.line_loads[0].s_start)
+                                for c in cases if c.name == "sls_symmetric"))
+            out.update(deflection_sls_midspan=w["midspan"], deflection_sls_max=v_max,
+                       span_over_deflection=mem["L"] / w["midspan"] if w["midspan"] > 0 else np.inf,
+                       cable_stress_ratio_sls_max=float(np.max(sls.cable_forces)) / area_c / mem["cable_fu"],
+                       stiffness_sls=load / v_max)
+            if "stiffness_increase" in rec:
+                flat = analyse_tied_arch(self._params(mem, P, P["flat_rise_to_span"], d),
+                                         [c for c in cases if c.name == "sls_symmetric"], keep_states=False)
+                if flat.success:
+                    out["stiffness_increase"] = (load / v_max) / (load / max(flat.deflections["sls_symmetric"].values())) - 1.0
+                else:
+                    return self._failed(flat, out, flat.status, prefix="flat reference: ")
+        uls = res.cases.get("uls_symmetric")
+        if uls is not None:
+            out["uls_utilisation"] = float(np.max(np.abs(uls.N) / (mem["fu"] * mem["A"]) + np.abs(uls.M) / (mem["fu"] * mem["W"])))
+        if not res.success:
+            return self._failed(res, out, res.status)
+        return out
+
+    @staticmethod
+    def _failed(res, values, status_code, prefix=""):
+        from bendact_cli.design.tied_arch import STATUS_NOT_CONVERGED
+
+        status = STATUS_NOT_CONVERGED if status_code == STATUS_NOT_CONVERGED else STATUS_INFEASIBLE
+        return values, status, prefix + res.message

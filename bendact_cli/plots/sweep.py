@@ -28,6 +28,13 @@ PRETTY = {
     "cable_slenderness": "cable slenderness λ̄c",
     "hq_over_hm": "hq / hm",
     "force_ratio": "T1 / T0",
+    "deviator_quarter_over_T0": "quarter deviator force / T0",
+    "deviator_midspan_over_T0": "midspan deviator force / T0",
+    "span_over_deflection": "L / v",
+    "activation_stress_ratio": "activation stress σ / fu",
+    "stiffness_increase": "stiffness increase ΔK",
+    "uls_utilisation": "ULS utilisation",
+    "cable_force_outer": "outer cable force T0",
 }
 
 
@@ -107,26 +114,34 @@ def draw_lines(fig, result, select: Mapping[str, float], key: str):
     figure, axes = new_figure(6.4 * min(len(panels), 2), 4.2 * ((len(panels) + 1) // 2), nrows=(len(panels) + 1) // 2,
                               ncols=min(len(panels), 2), squeeze=False)
     xdiv, xlabel = _display(result, fig.x, fig.x_unit, key + ".x_unit")
-    ydiv, ylabel = _display(result, fig.y, fig.y_unit, key + ".y_unit")
-    limit = result.problem.limits.get(fig.y)
+    ys = fig.y if isinstance(fig.y, list) else [fig.y]
+    ydiv, ylabel = _display(result, ys[0], fig.y_unit, key + ".y_unit")
+    if len(ys) > 1:
+        ylabel = ylabel.replace(PRETTY.get(ys[0], ys[0].replace("_", " ")), ", ".join(
+            PRETTY.get(y, y.replace("_", " ")) for y in ys))
+    limit = result.problem.limits.get(ys[0]) if len(ys) == 1 else None
     for ax, (pval, pmask) in zip(axes.flat, panels):
         fam_vals = np.unique(result.parameters[fig.family][pmask]) if fig.family else [None]
         sty_vals = np.unique(result.parameters[fig.style][pmask]) if fig.style else [None]
+        if len(ys) > 1:
+            sty_vals = ys
         cmap = __import__("matplotlib").colormaps["viridis"]
         for fi, fv in enumerate(fam_vals):
             for si, sv in enumerate(sty_vals):
                 m = pmask.copy()
                 if fv is not None:
                     m &= result.parameters[fig.family] == fv
-                if sv is not None:
+                if sv is not None and len(ys) == 1:
                     m &= result.parameters[fig.style] == sv
                 x = result.parameters[fig.x][m]
-                y = _column(result, fig.y)[m]
+                y = _column(result, sv if len(ys) > 1 else ys[0])[m]
                 order = np.argsort(x)
                 parts = []
+                if len(ys) > 1:
+                    parts.append(PRETTY.get(sv, sv.replace("_", " ")))
                 if fv is not None:
                     parts.append(f"{PRETTY.get(fig.family, fig.family).split()[-1]} = {_fmt(fv, fig.family, result)}")
-                if sv is not None:
+                if sv is not None and len(ys) == 1:
                     parts.append(f"{PRETTY.get(fig.style, fig.style).split()[-1]} = {_fmt(sv, fig.style, result)}")
                 color = cmap(fi / max(len(fam_vals) - 1, 1) * 0.9) if fv is not None else None
                 ax.plot(x[order] / xdiv, y[order] / ydiv, color=color, linestyle=LINESTYLES[si % len(LINESTYLES)],

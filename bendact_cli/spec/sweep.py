@@ -102,7 +102,8 @@ class FigureSpec(SpecModel):
     file: str
     kind: Literal["lines", "contour"]
     x: str
-    y: str
+    y: Union[str, list[str]]
+    """lines: one quantity, or a list of quantities drawn with different line styles."""
     z: Optional[str] = None
     family: Optional[str] = None
     style: Optional[str] = None
@@ -284,12 +285,18 @@ def resolve_sweep(spec: SweepSpec, lines: dict[Loc, int], spec_path: str | Path 
     known = set(grid_names) | set(record)
     for f_index, fig in enumerate(spec.figures):
         loc = ("figures", f_index)
+        if fig.kind == "contour" and not isinstance(fig.y, str):
+            raise _fail("a contour figure takes one grid parameter as 'y'", loc + ("y",), lines)
+        if isinstance(fig.y, list) and fig.style is not None:
+            raise _fail("with several 'y' quantities the line style shows the quantity: drop 'style'",
+                        loc + ("style",), lines)
         for field in ("x", "y", "family", "style", "panels"):
-            name = getattr(fig, field)
-            if name is not None and name not in (grid_names if field != "y" else known):
-                allowed = grid_names if field != "y" else sorted(known)
-                raise _fail(f"'{name}' is not a grid parameter{'' if field != 'y' else ' or recorded quantity'}; "
-                            f"allowed: {', '.join(allowed)}", loc + (field,), lines)
+            value = getattr(fig, field)
+            for name in (value if isinstance(value, list) else [value]):
+                if name is not None and name not in (grid_names if field != "y" else known):
+                    allowed = grid_names if field != "y" else sorted(known)
+                    raise _fail(f"'{name}' is not a grid parameter{'' if field != 'y' else ' or recorded quantity'}; "
+                                f"allowed: {', '.join(allowed)}", loc + (field,), lines)
         if fig.z is not None and fig.z not in record:
             raise _fail(f"'{fig.z}' is not a recorded quantity; recorded: {', '.join(record)}", loc + ("z",), lines)
         for name in fig.select:
