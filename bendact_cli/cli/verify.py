@@ -30,8 +30,13 @@ from bendact_cli.spec.verify import VerifySpec
 # spec -> problem
 # ----------------------------------------------------------------------------------------------
 def _design_json(spec: VerifySpec, spec_path: Path | None) -> dict:
-    """Geometry / forces from an archgen design.json: {"rod_length", "deviator_positions",
-    "deviator_lengths", "cable_forces"} (SI; see design/archgen.py for the producer)."""
+    """Geometry / forces from a design.json.
+
+    * an ``archgen`` document (``format: bendact-archgen-design``): deviator positions = cumulative
+      section lengths, deviator lengths from the joints, per-cable forces = section forces T, and
+      the rod polyline + cable nodes as the start of the activation solve;
+    * or a plain document {"rod_length", "deviator_positions", "deviator_lengths", "cable_forces"} (SI).
+    """
     if spec.design_json is None:
         return {}
     path = Path(spec.design_json)
@@ -41,12 +46,28 @@ def _design_json(spec: VerifySpec, spec_path: Path | None) -> dict:
         data = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError) as exc:
         raise SpecError(f"cannot read design_json {path}: {exc}", key="design_json") from None
-    src = data.get("tied_arch", data.get("verify_input", data))
-    need = ("deviator_positions", "deviator_lengths")
-    missing = [k for k in need if k not in src]
+    if isinstance(data, dict) and data.get("format") == "bendact-archgen-design":
+        try:
+            sections = data["sections"]
+            joints = data["joints"]
+            lengths = np.array([float(v["length"]) for v in sections])
+            poly = data["rod_polyline"]
+            cable_nodes = np.asarray(data["cable_nodes"], float)
+            return {"rod_length": float(lengths.sum()),
+                    "deviator_positions": np.cumsum(lengths)[:-1].tolist(),
+                    "deviator_lengths": [float(j["deviator_length"]) for j in joints],
+                    "cable_forces": [float(v["T"]) for v in sections],
+                    "EI": [float(v["EI"]) for v in sections],
+                    "initial_shape": (np.asarray(poly["s"], float), np.asarray(poly["x"], float),
+                                      np.asarray(poly["y"], float), np.asarray(poly["theta"], float),
+                                      cable_nodes[:, 1:-1])}
+        except (KeyError, TypeError, ValueError, IndexError) as exc:
+            raise SpecError(f"design_json {path} is not a complete archgen design ({exc})", key="design_json") from None
+    src = data.get("tied_arch", data) if isinstance(data, dict) else {}
+    missing = [k for k in ("deviator_positions", "deviator_lengths") if k not in src]
     if missing:
-        raise SpecError(f"design_json {path} lacks {', '.join(missing)} (expected keys rod_length, "
-                        "deviator_positions, deviator_lengths, cable_forces)", key="design_json")
+        raise SpecError(f"design_json {path} lacks {', '.join(missing)} (expected an archgen design or keys "
+                        "rod_length, deviator_positions, deviator_lengths, cable_forces)", key="design_json")
     return src
 
 
@@ -60,6 +81,9 @@ def problem_from_spec(spec: VerifySpec, spec_path: Path | None = None):
 
     dj = _design_json(spec, spec_path)
     L = spec.rod.length
+    if "rod_length" in dj and abs(float(dj["rod_length"]) - L) > 1e-6 * L:
+        raise SpecError(f"rod.length {L:g} m differs from the design_json rod length {float(dj['rod_length']):g} m",
+                        key="rod.length")
     if spec.deviators is not None:
         s_dev = list(spec.deviators.positions)
         h_dev = list(spec.deviators.lengths)
@@ -135,7 +159,8 @@ def problem_from_spec(spec: VerifySpec, spec_path: Path | None = None):
         deviator_joint=spec.deviators.joint if spec.deviators else "pinned",
         deviator_EI=spec.deviators.EI if spec.deviators else None,
         elements_per_segment=spec.mesh.elements_per_segment, perpendicular=perpendicular, rise_to_span=target,
-        rod_mass_per_length=mat.density * section.A if spec.rod.self_weight else 0.0)
+        rod_mass_per_length=mat.density * section.A if spec.rod.self_weight else 0.0,
+        initial_shape=dj.get("initial_shape") if act is None else None)
     ld = spec.loads
     cases = eurocode_cases(L, ld.q_k, ld.loaded_width_fraction, ld.sls_factor, ld.uls_factor,
                            tuple(ld.sls_patterns), tuple(ld.uls_patterns),

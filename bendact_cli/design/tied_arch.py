@@ -88,6 +88,11 @@ class TiedArchParams:
     perpendicular: solve the inner family forces for deviators perpendicular to the rod
     rise_to_span: target f / a (solve T0), or None
     rod_mass_per_length: [kg/m] (self-weight load cases only)
+    initial_shape: optional start of the activation Newton solve, e.g. an archgen design:
+        ``(s (m,), x (m,), y (m,), theta (m,), tips (2, n))`` rod polyline by arc length with the
+        counter-clockwise tangent angle [rad] and the deviator tip positions [m]. The activation is then
+        solved at full force from this shape (the flat shape stays the stress-free reference), which
+        selects the equilibrium near the given design (pinned deviators admit several).
     """
 
     rod_length: float
@@ -106,6 +111,7 @@ class TiedArchParams:
     perpendicular: bool = True
     rise_to_span: float | None = None
     rod_mass_per_length: float = 0.0
+    initial_shape: tuple | None = None
 
     @property
     def n_deviators(self) -> int:
@@ -744,6 +750,27 @@ def _initial_T0(p: TiedArchParams) -> float:
     return float(p.rise_to_span) * float(p.EI) / (0.0096 * p.rod_length**2)
 
 
+def _initial_state(am: TiedArchModel):
+    """Start of the activation solve: the flat model, or ``params.initial_shape``."""
+    x0, R0 = am.model.positions.copy(), am.model.frames.copy()
+    shape = am.params.initial_shape
+    if shape is None:
+        return x0, R0
+    s, xs, ys, th, tips = (np.asarray(v, float) for v in shape)
+    if tips.shape != (2, am.params.n_deviators):
+        raise DesignError(f"initial shape needs tips of shape (2, {am.params.n_deviators})", key="design_json")
+    scale = am.rod_s[-1] / s[-1]
+    sr = am.rod_s / scale
+    rod = am.rod_nodes
+    x0[0, rod] = np.interp(sr, s, xs) * scale
+    x0[1, rod] = np.interp(sr, s, ys) * scale
+    ang = np.interp(sr, s, th)
+    z = np.zeros_like(ang)
+    R0[:, :, rod] = rot.expm_so3(np.vstack([z, z, ang]))
+    x0[:2, am.tip_nodes] = tips * scale
+    return x0, R0
+
+
 def activate(am: TiedArchModel, opts: NewtonOptions = NewtonOptions()):
     """Activation stage: solve the prestressed equilibrium (with the force unknowns of the targets).
 
@@ -760,7 +787,9 @@ def activate(am: TiedArchModel, opts: NewtonOptions = NewtonOptions()):
         fam_target = forces_in.copy()
     asm = _Assembler(am.model, opts.fd_step)
     loads = np.zeros((6, am.model.n_nodes))
-    x0, R0 = am.model.positions.copy(), am.model.frames.copy()
+    x0, R0 = _initial_state(am)
+    if p.initial_shape is not None:
+        opts = replace(opts, initial_step=1.0)
     unknown = list(range(1, nf)) if (p.perpendicular and nf > 1 and p.n_deviators > 1) else []
     total_it = 0
     total_steps = 0

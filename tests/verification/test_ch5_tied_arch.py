@@ -126,3 +126,48 @@ def test_rise_to_span_target_section541_example():
     assert r.cable_force_outer == pytest.approx(20.35e3, rel=0.01)
     a_interp = float(np.interp(0.15, [0.146, 0.1811], [3.798, 3.703]))
     assert r.span == pytest.approx(a_interp, rel=TOL_A_REL)
+
+
+# Activated rod between deviators vs the closed-form elastica (mechanics/elastica.py, eqs. 51-58)
+TOL_ELASTICA = 1e-3  # positions, relative to the rod length (issue #4)
+STIFF = 100.0        # EA and GA x100: practically inextensible and unshearable, like the elastica
+
+
+def test_segment_between_deviators_is_an_elastica():
+    """Section 5.3: with large EA and GA the rod between the quarter and midspan deviators follows the
+    elastica fixed by the thrust P (the cable force), the curvature and the tangent at the segment's first
+    Gauss point; the FE nodes of the segment lie on it to well below 1e-3 of the rod length."""
+    from bendact_cli.mechanics import elastica as el
+
+    r = analyse_tied_arch(params(11678.0, stiff=STIFF, mesh=16))
+    assert r.success, r.message
+    am = r.arch
+    x, R = am.model.positions, am.model.frames
+    bn = am.beam.nodes
+    sr = am.beam.section_resultants(x[:, bn[0]], x[:, bn[1]], R[:, :, bn[0]], R[:, :, bn[1]])
+    s_mid = 0.5 * (am.rod_s[:-1] + am.rod_s[1:])
+    e0 = int(np.flatnonzero(s_mid > 1.0)[0])                      # first Gauss point after the deviator
+    n_sp = np.einsum("ijn,jn->in", sr["frame"], sr["force"])[:, e0]  # spatial internal force (constant)
+    P = float(np.linalg.norm(n_sp[:2]))
+    assert P == pytest.approx(r.activation.cable_forces[1], rel=1e-6)  # P equals the inner cable force
+    ex = -n_sp[:2] / P
+    ey = np.array([-ex[1], ex[0]])
+    t = sr["frame"][:2, 0, e0]
+    theta_a = -np.arctan2(t @ ey, t @ ex)                         # clockwise from the line of thrust
+    M_a = float(sr["moment"][2, e0])
+    lc = float(el.critical_length(EI, P))
+    H = M_a**2 / (2 * EI) - P * np.cos(theta_a)
+    k = np.sqrt((H / P + 1.0) / 2.0)
+    y_a = -M_a / P
+    omega_a = np.arctan2(np.sin(theta_a / 2) / k, y_a * np.pi / (2 * k * lc))
+    nodes = am.rod_nodes[(am.rod_s > s_mid[e0]) & (am.rod_s <= 2.0 + 1e-12)]
+    s_nodes = am.rod_s[(am.rod_s > s_mid[e0]) & (am.rod_s <= 2.0 + 1e-12)]
+    s0 = el.arc_length(omega_a, k, lc)
+    om = el.omega_of_arc_length(s0 + (s_nodes - s_mid[e0]), k, lc)
+    xe, ye = el.coordinates(om, k, lc)
+    xa, ya = el.coordinates(omega_a, k, lc)
+    X = sr["midpoint"][:2, e0][:, None] + np.outer(ex, xe - xa) + np.outer(ey, ye - ya)
+    err = np.max(np.linalg.norm(X - x[:2, nodes], axis=0)) / 4.0
+    print(f"max position difference FE vs elastica on segment 1-2: {err:.2e} L (k = {k:.4f})")
+    assert err < TOL_ELASTICA
+    assert err < 1e-4  # in fact much closer: discretisation error only
