@@ -19,6 +19,7 @@ from typing import Any, Callable
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 
 from bendact_cli.errors import BendactError, EXIT_BAD_INPUT
 
@@ -64,7 +65,7 @@ def run_command(body: Callable[[], int | None]) -> None:
     except BendactError as exc:
         if STATE["debug"]:
             traceback.print_exc()
-        err_console.print(f"[bold red]error:[/] {exc.one_line()}", soft_wrap=True)
+        err_console.print(f"[bold red]error:[/] {escape(exc.one_line())}", soft_wrap=True)
         raise typer.Exit(exc.exit_code) from None
     except KeyboardInterrupt:
         err_console.print("interrupted")

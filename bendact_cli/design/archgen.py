@@ -70,6 +70,8 @@ __all__ = [
     "scale_design",
     "independent_counts",
     "CONSTRAINT_KINDS",
+    "design_to_document",
+    "variable_status",
 ]
 
 _SIN_BETA_TOL = 1e-12
@@ -514,7 +516,7 @@ def expand_symmetric(n: int, symmetry: str, phi, alpha, theta_prev, EI):
     th_next = Th + np.where(np.isnan(P), 0.0, P)        # theta^i_i = theta^{i-1}_i + phi_i (eq. 72)
     for i in mirror:                                    # thesis node index i (array index i-1)
         P[n - i - 1] = phi[i - 1]                                       # eqs. 74a / 76a
-        A[n - i - 1] = np.pi - phi[i - 1] - A[i - 1]                    # eqs. 74b / 76b
+        A[n - i - 1] = math.remainder(np.pi - phi[i - 1] - A[i - 1], 2 * np.pi)   # eqs. 74b / 76b
         Th[n - i - 1] = -th_next[i - 1]                                 # eqs. 75a / 76c
     for i in range(n):
         if np.isnan(E[i]):
@@ -864,3 +866,134 @@ def scale_design(design: ArchDesign, scale: Scale) -> ArchDesign:
         cable_sag=design.cable_sag * lam, length_scale=design.length_scale * lam,
         force_scale=design.force_scale * f,
     )
+
+
+# ----------------------------------------------------------------------------------------------
+# The design document (design.json): pure dict, no file I/O
+# ----------------------------------------------------------------------------------------------
+
+DESIGN_FORMAT = "bendact-archgen-design"
+DESIGN_FORMAT_VERSION = 1
+
+
+def variable_status(design: ArchDesign) -> dict:
+    """How each full-length variable was obtained: "prescribed", "symmetry" (eqs. 74-76),
+    "eq73" (perpendicular deviators), "equal_stiffness", "solved" (root finding) or "computed"."""
+    n = design.n_sections
+    prob = design.problem
+    st = {name: ["prescribed"] * size for name, size in
+          (("phi", n - 1), ("alpha", n - 1), ("theta_prev", n - 1), ("EI", n))}
+    scal = {"k0": "prescribed", "T0": "prescribed"}
+    if prob is None:
+        return {**st, **scal}
+    lay = _Layout(prob)
+    c = lay.counts
+    for name in ("phi", "alpha", "theta_prev", "EI"):
+        size = c[name]
+        full = n if name == "EI" else n - 1
+        st[name] = ["symmetry"] * full
+        for j in range(size):
+            st[name][j] = "prescribed"
+        if name == "alpha" and prob.symmetry == "even":
+            st[name][size] = "symmetry"
+        if lay.derived == name:
+            for j in range(size):
+                st[name][j] = "eq73"
+        arr = lay.arrays.get(name)
+        if arr is not None:
+            for j in np.flatnonzero(np.isnan(arr)):
+                st[name][j] = "equal_stiffness" if (name == "EI" and lay.equal_stiffness and j > 0) else "solved"
+    for name in ("k0", "T0"):
+        if math.isnan(lay.scalars[name]):
+            scal[name] = "solved"
+    return {**st, **scal}
+
+
+def design_to_document(design: ArchDesign, method: str = "direct") -> dict:
+    """The ``design.json`` content (format ``bendact-archgen-design`` v1); see the README.
+
+    Units: lengths m, forces N, moments N m, stiffness N m^2, angles rad (after scaling; without
+    scaling the model units of the spec)."""
+    n = design.n_sections
+    status = variable_status(design)
+    T0 = design.T0
+    lc0 = float(design.critical_length[0])
+    H, P = [], []
+    sm = design.samples
+    for i in range(n):
+        m = sm["section"] == i
+        h, p = el.static_invariants(sm["N"][m], sm["V"][m], sm["M"][m], design.EI[i])
+        H.append(float(np.mean(h)))
+        P.append(float(np.mean(p)))
+
+    def var(value, unit, st):
+        return {"value": np.asarray(value).tolist() if np.ndim(value) else float(value), "unit": unit,
+                "status": st}
+
+    computed_n1 = ["computed"] * (n - 1)
+    variables = {
+        # Table 7: self-stress variables
+        "phi": var(design.phi, "rad", status["phi"]),
+        "alpha": var(design.alpha, "rad", status["alpha"]),
+        "beta": var(design.beta, "rad", computed_n1),
+        "T_over_T0": var(design.T / T0, "-", ["prescribed"] + computed_n1),
+        "Q_over_T0": var(design.Q / T0, "-", computed_n1),
+        # Table 8: form of the rod
+        "theta_prev": var(design.theta_prev, "rad", status["theta_prev"]),
+        "theta_next": var(design.theta_next, "rad", computed_n1),
+        "k": var(design.k, "-", [status["k0"]] + computed_n1),
+        "lc_over_lc0": var(design.critical_length / lc0, "-", ["prescribed"] + computed_n1),
+        "EI": var(design.EI, "N m^2", status["EI"]),
+        # Table 9: size and force scale
+        "lc0": var(lc0, "m", "computed"),
+        "T0": var(T0, "N", status["T0"]),
+        "theta_inflexion0": var(el.inflexion_angle(design.k[0]), "rad", status["k0"]),
+    }
+    sections = []
+    for i in range(n):
+        sections.append({
+            "index": i, "k": float(design.k[i]), "T": float(design.T[i]), "EI": float(design.EI[i]),
+            "critical_length": float(design.critical_length[i]),
+            "omega_start": float(design.omega_start[i]), "omega_end": float(design.omega_end[i]),
+            "wrapped": bool(design.wrapped[i]), "length": float(design.section_length[i]),
+            "cable_angle": float(design.cable_angle[i]),
+            "start": design.rod_nodes[:, i].tolist(), "end": design.rod_nodes[:, i + 1].tolist(),
+            "cable_start": design.cable_nodes[:, i].tolist(), "cable_end": design.cable_nodes[:, i + 1].tolist(),
+            "H": H[i], "P": P[i],
+        })
+    joints = []
+    for j in range(n - 1):
+        joints.append({
+            "index": j + 1, "rod_node": design.rod_nodes[:, j + 1].tolist(),
+            "cable_node": design.cable_nodes[:, j + 1].tolist(),
+            "phi": float(design.phi[j]), "alpha": float(design.alpha[j]), "beta": float(design.beta[j]),
+            "theta_prev": float(design.theta_prev[j]), "theta_next": float(design.theta_next[j]),
+            "Q": float(design.Q[j]), "moment": float(design.moment_left[j]),
+            "deviator_length": float(design.deviator_length[j]),
+            "deviator_axial_force": float(design.deviator_force[j]),
+            "deviator_kind": "strut" if design.deviator_force[j] < 0 else "tie",
+        })
+    units = {
+        "span": "m", "rise": "m", "rise_to_span": "-", "rod_length": "m", "cable_sag": "m",
+        "k": "-", "T": "N", "EI": "N m^2", "critical_length": "m", "omega_start": "-", "omega_end": "-",
+        "length": "m", "cable_angle": "rad", "start": "m", "end": "m", "cable_start": "m", "cable_end": "m",
+        "H": "N", "P": "N", "rod_node": "m", "cable_node": "m", "phi": "rad", "alpha": "rad", "beta": "rad",
+        "theta_prev": "rad", "theta_next": "rad", "Q": "N", "moment": "N m", "deviator_length": "m",
+        "deviator_axial_force": "N (tension > 0)", "rod_nodes": "m", "cable_nodes": "m",
+        "rod_polyline.s": "m", "rod_polyline.x": "m", "rod_polyline.y": "m", "rod_polyline.theta": "rad",
+    }
+    prob = design.problem
+    return {
+        "format": DESIGN_FORMAT, "format_version": DESIGN_FORMAT_VERSION,
+        "method": method, "symmetry": prob.symmetry if prob else "none",
+        "constraints": [] if prob is None else [{"kind": k, "value": v} for k, v in prob.constraints],
+        "n_sections": n, "units": units,
+        "scale": {"length_factor": design.length_scale, "force_factor": design.force_scale},
+        "geometry": {"span": design.span, "rise": design.rise, "rise_to_span": design.rise_to_span,
+                     "rod_length": design.rod_length, "cable_sag": design.cable_sag},
+        "variables": variables, "sections": sections, "joints": joints,
+        "rod_nodes": design.rod_nodes.tolist(), "cable_nodes": design.cable_nodes.tolist(),
+        "rod_polyline": {"section": sm["section"].tolist(), "s": sm["s"].tolist(), "x": sm["x"].tolist(),
+                         "y": sm["y"].tolist(), "theta": sm["theta"].tolist()},
+        "solver": design.solver, "status": design.status, "message": design.message,
+    }

@@ -19,8 +19,12 @@ Conventions (exactly the thesis's eqs. 51-58):
 * Scale (eqs. 59-64): the critical length ``lc = pi sqrt(EI/P)``; lengths scale with
   ``lc/pi = sqrt(EI/P)``.
 
-Elliptic integrals use SciPy's parameter convention ``m = k**2``
-(``ellipkinc(phi, m) = F(phi | m)``, valid for any real ``phi``).
+Elliptic integrals use SciPy's parameter convention ``m = k**2``.  The incomplete integrals
+``F(omega | m)`` and ``E(omega | m)`` are evaluated with Carlson's symmetric forms after reducing
+``omega`` to ``[-pi/2, pi/2]`` (``F(omega + j pi) = F(omega) + 2 j K``), not with
+``scipy.special.ellipkinc/ellipeinc``: SciPy 1.17's versions return wrong values for some
+arguments (e.g. ``ellipkinc(-1.1796149435821597, 0.0170371)`` = -1.5776 instead of -1.1832;
+``tests/unit/test_elastica.py`` keeps this case).
 All functions are vectorised (NumPy broadcasting over ``omega`` and ``k``).
 Units: lengths in m (or in units of ``lc`` when ``lc = 1``), forces in N, moments in N m.
 """
@@ -30,7 +34,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.special import ellipe, ellipeinc, ellipj, ellipk, ellipkinc
+from scipy.special import ellipe, ellipj, ellipk, elliprd, elliprf
 
 from bendact_cli.errors import DesignError
 
@@ -56,6 +60,28 @@ __all__ = [
 ]
 
 _SIN_TOL = 1e-12  # |sin(theta/2)| may exceed k by round-off only
+
+
+def ellipf(phi, m):
+    """Incomplete elliptic integral of the first kind ``F(phi | m)`` for any real ``phi``, 0 <= m < 1."""
+    phi = np.asarray(phi, dtype=float)
+    m = np.asarray(m, dtype=float)
+    j = np.rint(phi / np.pi)
+    r = phi - j * np.pi
+    sr, cr = np.sin(r), np.cos(r)
+    return 2.0 * j * ellipk(m) + sr * elliprf(cr * cr, 1.0 - m * sr * sr, 1.0)
+
+
+def ellipe_inc(phi, m):
+    """Incomplete elliptic integral of the second kind ``E(phi | m)`` for any real ``phi``, 0 <= m < 1."""
+    phi = np.asarray(phi, dtype=float)
+    m = np.asarray(m, dtype=float)
+    j = np.rint(phi / np.pi)
+    r = phi - j * np.pi
+    sr, cr = np.sin(r), np.cos(r)
+    c2, d2 = cr * cr, 1.0 - m * sr * sr
+    return (2.0 * j * ellipe(m) + sr * elliprf(c2, d2, 1.0)
+            - m / 3.0 * sr**3 * elliprd(c2, d2, 1.0))
 
 
 def inflexion_parameter(theta0):
@@ -110,7 +136,7 @@ def arc_length(omega, k, lc=1.0):
     """
     k = np.asarray(k, dtype=float)
     m = k * k
-    return np.asarray(lc) / np.pi * (ellipkinc(omega, m) + ellipk(m))
+    return np.asarray(lc) / np.pi * (ellipf(omega, m) + ellipk(m))
 
 
 def omega_of_arc_length(s, k, lc=1.0):
@@ -130,7 +156,7 @@ def coordinates(omega, k, lc=1.0):
     k = np.asarray(k, dtype=float)
     m = k * k
     scale = np.asarray(lc) / np.pi
-    x = scale * (2.0 * (ellipeinc(omega, m) + ellipe(m)) - (ellipkinc(omega, m) + ellipk(m)))
+    x = scale * (2.0 * (ellipe_inc(omega, m) + ellipe(m)) - (ellipf(omega, m) + ellipk(m)))
     y = scale * 2.0 * k * np.cos(omega)
     return x, y
 

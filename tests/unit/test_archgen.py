@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from bendact_cli.design.archgen import (ArchParameters, ArchProblem, Scale, generate_arch,
@@ -241,7 +241,9 @@ def direct_inputs(draw, n_max=6):
         be = np.pi - al - ph
         T_next = T * math.sin(al) / math.sin(be)
         tn = tp + ph
+        assume(T_next > 0.2)                               # a cable cannot push (DesignError otherwise)
         k2 = math.sin(tn / 2) ** 2 + T * EI[i - 1] / (T_next * EI[i]) * (k * k - math.sin(tp / 2) ** 2)
+        assume(k2 < 0.9)
         phi.append(ph), alpha.append(al), theta_prev.append(tp)
         k, T, th_start = math.sqrt(k2), T_next, tn
     return ArchParameters(phi=phi, alpha=alpha, theta_prev=theta_prev, k0=math.sin(theta0 / 2), EI=EI)

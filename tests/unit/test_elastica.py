@@ -39,7 +39,7 @@ def test_closed_form_matches_ode_over_three_half_waves(theta0_deg, EI, P):
     omega = np.linspace(-np.pi / 2, 2.5 * np.pi, 61)
     s = el.arc_length(omega, k, lc)
     x, y = el.coordinates(omega, k, lc)
-    th, xo, yo = _ode(EI, P, theta0, s[-1], s)
+    th, xo, yo = _ode(EI, P, theta0, s[-1], np.clip(s, 0.0, s[-1]))   # s[0] = 0 up to round-off
     scale = lc
     assert np.max(np.abs(el.theta_of_omega(omega, k) - th)) < ODE_TOL
     assert np.max(np.abs(x - xo)) / scale < ODE_TOL
@@ -135,3 +135,29 @@ def test_curvature_is_moment_over_stiffness_and_derivative_of_rotation():
     dth = np.gradient(-smp.theta, smp.s)
     assert np.allclose(dth[2:-2], smp.kappa[2:-2], atol=1e-4)
     assert np.allclose(np.diff(smp.s), smp.s[-1] / 2000, rtol=1e-8)   # uniform in s
+
+
+def test_incomplete_integrals_robust_where_scipy_ellipkinc_fails():
+    """Regression: SciPy 1.17 ellipkinc/ellipeinc are wrong at this argument; ours match quadrature."""
+    from scipy.integrate import quad
+
+    phi, m = -1.1796149435821597, 0.13052619222005157**2
+    F_ref = -quad(lambda t: 1 / np.sqrt(1 - m * np.sin(t) ** 2), phi, 0, epsabs=1e-14)[0]
+    E_ref = -quad(lambda t: np.sqrt(1 - m * np.sin(t) ** 2), phi, 0, epsabs=1e-14)[0]
+    assert el.ellipf(phi, m) == pytest.approx(F_ref, abs=1e-13)
+    assert el.ellipe_inc(phi, m) == pytest.approx(E_ref, abs=1e-13)
+
+
+@given(phi=st.floats(-12.0, 12.0), m=st.floats(0.0, 0.99))
+@settings(max_examples=50, deadline=None)
+def test_incomplete_integrals_are_the_integrals(phi, m):
+    """F' = 1/sqrt(1 - m sin^2), E' = sqrt(1 - m sin^2), quasi-periodicity, F(0) = E(0) = 0."""
+    from scipy.special import ellipe, ellipk
+    d = 1e-6
+    dF = (el.ellipf(phi + d, m) - el.ellipf(phi - d, m)) / (2 * d)
+    dE = (el.ellipe_inc(phi + d, m) - el.ellipe_inc(phi - d, m)) / (2 * d)
+    w = np.sqrt(1 - m * np.sin(phi) ** 2)
+    assert dF == pytest.approx(1 / w, rel=1e-6) and dE == pytest.approx(w, rel=1e-6)
+    assert el.ellipf(phi + np.pi, m) - el.ellipf(phi, m) == pytest.approx(2 * ellipk(m), rel=1e-12)
+    assert el.ellipe_inc(phi + np.pi, m) - el.ellipe_inc(phi, m) == pytest.approx(2 * ellipe(m), rel=1e-12)
+    assert el.ellipf(0.0, m) == 0.0 and el.ellipe_inc(0.0, m) == 0.0
