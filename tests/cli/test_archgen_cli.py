@@ -134,7 +134,7 @@ constraints: [equal_stiffness, {rise_to_span: 3}]
 """
     result, out = _run(tmp_path, text)
     assert result.exit_code == 3, result.output
-    assert "did not converge" in result.output
+    assert "root finding" in result.output
     assert {p.name for p in out.iterdir()} == {"result.json"}
     assert json.loads((out / "result.json").read_text())["status"] == "not_converged"
 
