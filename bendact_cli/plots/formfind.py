@@ -57,9 +57,16 @@ def fig16_geometry(result, unit: str = "m"):
             xr = x[:, L.nodes] * sc
             ax.plot(xr[0], xr[1], xr[2], "o-", ms=3, lw=1.2, label=f"{L.name}: form-finding")
             F = result.frames[:, :, L.nodes]
-            span = float(np.max(np.ptp(x, axis=1))) * sc * 0.06
-            ax.quiver(xr[0], xr[1], xr[2], F[0, 2] * span, F[1, 2] * span, F[2, 2] * span, color="tab:red",
-                      lw=0.6, label="a3 director")
+            span = float(np.max(np.ptp(x, axis=1))) * sc * 0.08
+            ax.quiver(xr[0], xr[1], xr[2], F[0, 1] * span, F[1, 1] * span, F[2, 1] * span, color="tab:red",
+                      lw=0.8, label="a2 director" if L is result.layouts[0] else None)
+        lo, hi = x.min(axis=1) * sc, x.max(axis=1) * sc
+        half = 0.5 * float(np.max(hi - lo)) * 1.05
+        mid = 0.5 * (lo + hi)
+        ax.set_xlim(mid[0] - half, mid[0] + half)
+        ax.set_ylim(mid[1] - half, mid[1] + half)
+        ax.set_zlim(mid[2] - half, mid[2] + half)
+        ax.set_box_aspect((1, 1, 1))
         ax.set_xlabel(f"x [{unit}]")
         ax.set_ylabel(f"y [{unit}]")
         ax.set_zlabel(f"z [{unit}]")
