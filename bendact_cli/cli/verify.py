@@ -245,6 +245,12 @@ def verify_command(spec_path: Path, out: Optional[Path], no_figures: bool, quiet
     from bendact_cli.design.verify import checks_document, run_verify
 
     t1 = time.perf_counter()
+    try:  # small dense systems: a threaded BLAS only costs (the sweep helper's switch, if present)
+        from bendact_cli.design.sweep import set_blas_threads
+
+        set_blas_threads(1)
+    except Exception:  # noqa: BLE001 - an optional speed-up
+        pass
     outcome = run_verify(problem)
     t2 = time.perf_counter()
     if outcome.exit_code == 2:

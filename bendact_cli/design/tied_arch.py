@@ -357,6 +357,15 @@ class _Assembler:
         self.h_t = fd_step * self.lc
         self.h_r = fd_step
         self.kernel_calls = 0
+        # constant pieces of the tangent: finite-difference rotations and scatter indices per group
+        self._Q = {(c, sg): rot.expm_so3(np.eye(3)[c] * sg * self.h_r) for c in range(3) for sg in (1.0, -1.0)}
+        nf = self.n_free
+        self._scatter_K = []
+        for ed in self.elem_dofs:
+            rows = np.broadcast_to(ed[:, None, :], (12, 12, ed.shape[1]))
+            cols = np.broadcast_to(ed[None, :, :], (12, 12, ed.shape[1]))
+            m = (rows >= 0) & (cols >= 0)
+            self._scatter_K.append((m, rows[m] * nf + cols[m], np.flatnonzero(np.any(ed >= 0, axis=1))))
 
     def internal(self, x, R) -> np.ndarray:
         """Assembled internal forces (6, n)."""
@@ -371,9 +380,8 @@ class _Assembler:
         self.kernel_calls += 1
         return total.reshape(6, n)
 
-    def _fd_tangent(self, g, xa, xb, Ra, Rb, ed):
+    def _fd_tangent(self, g, xa, xb, Ra, Rb, active):
         n_el = xa.shape[1]
-        active = np.flatnonzero(np.any(ed >= 0, axis=1))
         k = active.size
         reps = 2 * k
         XA = np.tile(xa, reps)
@@ -387,9 +395,7 @@ class _Assembler:
                 if comp < 3:
                     (XA if end == 0 else XB)[comp, sl] += sgn * self.h_t
                 else:
-                    w = np.zeros(3)
-                    w[comp - 3] = sgn * self.h_r
-                    Q = rot.expm_so3(w)
+                    Q = self._Q[(comp - 3, sgn)]
                     T = RA if end == 0 else RB
                     T[:, :, sl] = np.einsum("ij,jkn->ikn", Q, T[:, :, sl])
         f = g.end_forces(XA, XB, RA, RB).reshape(12, reps, n_el)
@@ -405,16 +411,13 @@ class _Assembler:
         nf = self.n_free
         flat_idx = []
         vals = []
-        for g, ed in zip(self.groups, self.elem_dofs):
-            nodes = np.asarray(g.nodes, int)
+        for g, (m, idx, active) in zip(self.groups, self._scatter_K):
+            nodes = g.nodes
             if nodes.shape[1] == 0:
                 continue
             args = (x[:, nodes[0]], x[:, nodes[1]], R[:, :, nodes[0]], R[:, :, nodes[1]])
-            Ke = g.tangent(*args) if hasattr(g, "tangent") else self._fd_tangent(g, *args, ed)
-            rows = np.broadcast_to(ed[:, None, :], Ke.shape)
-            cols = np.broadcast_to(ed[None, :, :], Ke.shape)
-            m = (rows >= 0) & (cols >= 0)
-            flat_idx.append(rows[m] * nf + cols[m])
+            Ke = g.tangent(*args) if hasattr(g, "tangent") else self._fd_tangent(g, *args, active)
+            flat_idx.append(idx)
             vals.append(Ke[m])
         K = np.bincount(np.concatenate(flat_idx), weights=np.concatenate(vals), minlength=nf * nf)
         return K.reshape(nf, nf)
@@ -730,7 +733,10 @@ def state_of(am: TiedArchModel, asm: _Assembler, x, R, name: str, loads, iterati
     if hasattr(dev, "axial_force"):
         df = dev.axial_force(x[:, dn[0]], x[:, dn[1]])
     else:
-        df = dev.section_resultants(x[:, dn[0]], x[:, dn[1]], R[:, :, dn[0]], R[:, :, dn[1]])["force"][0]
+        dsr = dev.section_resultants(x[:, dn[0]], x[:, dn[1]], R[:, :, dn[0]], R[:, :, dn[1]])
+        n_sp = np.einsum("ijn,jn->in", dsr["frame"], dsr["force"])  # spatial force, projected on the chord
+        _, e_dev = chord(x[:, dn[0]], x[:, dn[1]])
+        df = np.einsum("in,in->n", n_sp, e_dev)
     internal = asm.internal(x, R)
     reac = internal - loads
     reac[asm.free] = 0.0

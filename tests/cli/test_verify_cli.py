@@ -79,3 +79,30 @@ def test_not_converged_exit_3_writes_result(tmp_path):
     assert r.exit_code == 3, r.output
     doc = json.loads((out / "result.json").read_text())
     assert doc["status"] == "not_converged"
+
+
+def test_archgen_design_json_as_input(tmp_path):
+    """An archgen design.json (Table 13, perpendicular deviators, n = 5) gives the geometry and the cable
+    forces; with the same EI the activated rod reproduces the closed-form design."""
+    import numpy as np
+
+    from bendact_cli.design import archgen as ag
+
+    d = np.radians
+    pa = ag.ArchParameters(phi=d([-15, -7.5, -7.5, -15]), alpha=[-1.0471976, -1.3962634, -1.6580628, -1.8325957],
+                           theta_prev=d([30, 10, -5, -15]), k0=np.sin(d(20)), EI=np.full(5, 1 / np.pi**2), T0=1.0)
+    design = ag.generate_arch(pa)
+    (tmp_path / "design.json").write_text(json.dumps(ag.design_to_document(design)))
+    spec = {"design_json": "design.json",
+            "rod": {"length": float(design.rod_length),
+                    "section": {"shape": "chs", "EI": float(1 / np.pi**2), "t_over_R": 0.1},
+                    "material": {"E": "30 GPa", "fu": "500 MPa"}},
+            "cables": {"diameter": "1 mm"}, "loads": {"q_k": "1 Pa"}, "mesh": {"elements_per_segment": 12}}
+    path = tmp_path / "spec.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    out = tmp_path / "out"
+    r = runner.invoke(app, ["verify", str(path), "-o", str(out), "--no-figures"])
+    assert r.exit_code in (0, 1), r.output
+    doc = json.loads((out / "result.json").read_text())
+    assert abs(doc["summary"]["span"]["value"] / design.span - 1) < 1e-3
+    assert abs(doc["summary"]["rise_to_span"]["value"] - design.rise_to_span) < 1e-3

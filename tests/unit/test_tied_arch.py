@@ -79,3 +79,12 @@ def test_rigid_deviators():
     r = analyse_tied_arch(base(deviator_joint="rigid"), eurocode_cases(4.0)[:1])
     assert r.success, r.message
     assert np.max(np.abs(r.activation.deviator_cosines)) < 1e-9
+
+
+def test_rigid_and_pinned_deviators_carry_the_same_activation_force():
+    """With perpendicular deviators the rod exerts no moment on a rigid deviator at activation, so the
+    strut force is that of the pinned strut."""
+    pinned = analyse_tied_arch(base())
+    rigid = analyse_tied_arch(base(deviator_joint="rigid"))
+    assert np.all(pinned.activation.deviator_forces < 0)  # struts in compression
+    assert np.allclose(rigid.activation.deviator_forces, pinned.activation.deviator_forces, rtol=1e-3)
