@@ -17,8 +17,8 @@ Modelling choices (where the thesis leaves room)
 * Stage semantics.  Held values (positions, frames) are targets; a stage applies its motions to
   the targets left by the previous stage.  DR imposes the targets at once (thesis §3.5.2);
   Newton steps them (and the stage's loads) through ``load_steps``.
-* Loads of a stage replace those of the previous stage; with Newton each stage ramps its loads
-  from zero, so a later stage that keeps earlier loads should be solved with DR or in one step.
+* Loads of a stage replace those of the previous stage; Newton ramps only the change (the
+  previous stage's loads are carried at full value by a constant-load group).
 * ``initial_frames = "interpolate"``: the inner node frames of a rod are spherically interpolated
   between the target frames of its first and last node before the first stage (thesis §3.6.1).
 """
@@ -550,6 +550,42 @@ def check_rigid_body_modes(model: Model, names: Sequence[str] | None = None) -> 
                               f"node {first}; hold more translations or rotations", key="supports")
 
 
+@dataclass(frozen=True, eq=False)
+class CarriedLoads:
+    """Loads kept at full value from an earlier stage, as an element group (ElementGroup protocol).
+
+    Its "internal" end forces are -P at the loaded nodes, so ``residual = lambda p_new - f_int``
+    becomes ``P + lambda p_new - f_beams``: Newton then ramps only the stage's load change.
+    nodes (2, k): each loaded node twice; loads (6, k) [N, N m] global.
+    """
+
+    nodes: np.ndarray
+    loads: np.ndarray
+    name: str = "carried_loads"
+    uses_rotations: bool = False
+    batch_tiling = True
+
+    def end_forces(self, xa, xb, Ra, Rb) -> np.ndarray:
+        k = self.loads.shape[1]
+        reps = xa.shape[1] // k if k else 1
+        out = np.zeros((12, xa.shape[1]))
+        out[0:6] = -np.tile(self.loads, reps)
+        return out
+
+    def nodal_stiffness(self) -> np.ndarray:
+        return np.zeros((12, self.loads.shape[1]))
+
+    def energy(self, xa, xb, Ra, Rb) -> np.ndarray:
+        return np.zeros(xa.shape[1])
+
+
+def _carried(P: np.ndarray) -> CarriedLoads | None:
+    nodes = np.flatnonzero(np.any(P != 0.0, axis=0))
+    if nodes.size == 0:
+        return None
+    return CarriedLoads(np.vstack([nodes, nodes]), P[:, nodes].copy())
+
+
 def _nodal_loads(loads: Sequence[LoadInput], n_nodes: int, gidx) -> np.ndarray:
     P = np.zeros((6, n_nodes))
     for k, ld in enumerate(loads):
@@ -718,6 +754,7 @@ def run_formfind(problem: FormfindProblem, progress: Callable[[str, int], None] 
     by_name = {r.name: r for r in problem.rods}
     current_model = model
     failure = None
+    P_prev = np.zeros((6, n_nodes))
     for si, stage in enumerate(stages):
         # targets for this stage
         for k, mo in enumerate(stage.motions):
@@ -747,8 +784,15 @@ def run_formfind(problem: FormfindProblem, progress: Callable[[str, int], None] 
             pp[:, g] = pos
             if frame is not None:
                 pf[:, :, g] = frame
-        current_model = model.with_prescribed(positions=pp, frames=pf).with_loads(
-            _nodal_loads(loads, n_nodes, gidx))
+        P = _nodal_loads(loads, n_nodes, gidx)
+        current_model = model.with_prescribed(positions=pp, frames=pf)
+        carried = _carried(P_prev) if problem.solver.method == "newton" else None
+        if carried is not None:
+            # Newton ramps the load change only; the previous stage's loads stay at full value
+            current_model = current_model.with_groups(tuple(model.groups) + (carried,)).with_loads(P - P_prev)
+        else:
+            current_model = current_model.with_loads(P)
+        P_prev = P
         t0 = time.perf_counter()
         res = _solve(current_model, x, F, problem.solver, stage.load_steps, snap_steps)
         wall = time.perf_counter() - t0

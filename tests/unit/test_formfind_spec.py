@@ -224,3 +224,19 @@ def test_circle_reference_closed_form():
     r = ff.circle_reference(10.0, 10 * math.pi / 3)
     assert r["radius"] == pytest.approx(10.0, rel=1e-10)
     assert r["height"] == pytest.approx(10 * (1 - math.cos(math.pi / 6)), rel=1e-10)
+
+
+def test_newton_stage_ramps_only_the_load_change():
+    """Bathe-Bolourchi bend (sec. 3.6.2) loaded 300 lb in stage 1 and 600 lb in stage 2 reaches the
+    tip of the single-stage 600 lb analysis: stage 2 starts from the 300 lb equilibrium."""
+    import yaml
+
+    data = yaml.safe_load((CONFIGS[0].parent / "formfind_bathe_bolourchi.yaml").read_text())
+    one = ff.run_formfind(problem_from_spec(validate_data(data, FormfindSpec)))
+    data["stages"] = [{"name": "half", "load_steps": 1, "loads": [{"at": "bend.end", "force": [0, 0, "300 lb"]}]},
+                      {"name": "full", "load_steps": 2, "loads": [{"at": "bend.end", "force": [0, 0, "600 lb"]}]}]
+    del data["loads"]
+    two = ff.run_formfind(problem_from_spec(validate_data(data, FormfindSpec)))
+    assert two.x[:, -1] == pytest.approx(one.x[:, -1], abs=1e-8)
+    assert two.reactions[2, 0] == pytest.approx(-600 * 4.4482216152605, rel=1e-8)
+    assert [o.name for o in two.stages] == ["half", "full"]
