@@ -169,7 +169,7 @@ def problem_from_spec(spec: VerifySpec, spec_path: Path | None = None):
     for k, ec in enumerate(ld.extra_cases):
         lls = tuple(LineLoad(x.q, x.start, x.end if x.end is not None else L) for x in ec.line_loads)
         pls = tuple(PointLoad(x.force, x.at) for x in ec.point_loads)
-        cases.append(LoadCaseDef(ec.name, ec.kind, "extra", lls, pls))
+        cases.append(LoadCaseDef(ec.name, ec.kind, "extra", lls, pls, removed_cables=tuple(ec.removed_cables)))
     names = [c.name for c in cases]
     if len(set(names)) != len(names):
         raise SpecError("load case names must be unique", key="loads.extra_cases")

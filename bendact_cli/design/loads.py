@@ -51,7 +51,8 @@ class PointLoad:
 @dataclass(frozen=True)
 class LoadCaseDef:
     """A load case definition: a name, a limit-state ``kind`` ("sls" | "uls" | "other"), a pattern
-    tag, line and point loads and a self-weight factor (applied to the rod mass per length)."""
+    tag, line and point loads and a self-weight factor (applied to the rod mass per length);
+    ``removed_cables``: cable indices removed in this stage (members removed between stages)."""
 
     name: str
     kind: str = "sls"
@@ -60,6 +61,7 @@ class LoadCaseDef:
     point_loads: tuple = field(default_factory=tuple)
     self_weight_factor: float = 0.0
     description: str = ""
+    removed_cables: tuple = ()
 
 
 def _line_load_nodal(s_nodes: np.ndarray, q: float, s1: float, s2: float) -> np.ndarray:

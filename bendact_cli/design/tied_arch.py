@@ -889,22 +889,44 @@ class _TargetUnreached(DesignError):
     pass
 
 
-def analyse_load_case(am_locked: TiedArchModel, loads: np.ndarray, name: str, opts: NewtonOptions = NewtonOptions()):
+def analyse_load_case(am_locked: TiedArchModel, loads: np.ndarray, name: str, opts: NewtonOptions = NewtonOptions(),
+                      removed_cables=()):
     """Apply nodal loads (6, n) [N] on the activated, locked model (its positions/frames are the
-    activated state). Returns (ArchState | None, message, iterations, steps)."""
-    asm = _Assembler(am_locked.model, opts.fd_step)
-    x0, R0 = am_locked.model.positions.copy(), am_locked.model.frames.copy()
+    activated state). ``removed_cables``: indices of cables removed in this stage (e.g. a cable
+    failure): their forces at the start are applied as external loads that are ramped to zero with the
+    load path (the usual element-removal technique), and they are reported slack. Returns
+    (ArchState | None, message, iterations, steps)."""
+    am = am_locked
+    x0, R0 = am.model.positions.copy(), am.model.frames.copy()
+    path_loads = loads
+    start_loads = np.zeros_like(loads)
+    removed = np.asarray(removed_cables, int).reshape(-1)
+    if removed.size:
+        cab = am.cables
+        if np.any(removed < 0) or np.any(removed >= cab.n_elements):
+            raise DesignError(f"removed cable index out of range 0..{cab.n_elements - 1}", key=f"load_cases.{name}")
+        f_rem = np.zeros(6 * am.model.n_nodes)
+        nodes = cab.nodes[:, removed]
+        fe = cab.subset(removed).end_forces(x0[:, nodes[0]], x0[:, nodes[1]])
+        n = am.model.n_nodes
+        idx = np.concatenate([np.arange(6)[:, None] * n + nodes[0][None, :], np.arange(6)[:, None] * n + nodes[1][None, :]])
+        f_rem += np.bincount(idx.ravel(), weights=fe.ravel(), minlength=6 * n)
+        start_loads = -f_rem.reshape(6, n)  # what the removed cables exerted, as external loads
+        L0 = cab.rest_length.copy()
+        L0[removed] = 1e30  # permanently slack: carries nothing
+        am = am.with_cables(replace(cab, rest_length=L0))
+    asm = _Assembler(am.model, opts.fd_step)
     ref = max(float(np.max(np.abs(loads))), float(np.max(am_locked.cables.axial_force(
         x0[:, am_locked.cables.nodes[0]], x0[:, am_locked.cables.nodes[1]]))), 1e-12)
 
     def solve_at(t, x, R, _):
-        return _newton(am_locked, asm, x, R, t * loads, None, None, opts, ref)
+        return _newton(am, asm, x, R, t * path_loads + (1.0 - t) * start_loads, None, None, opts, ref)
 
     out, steps, its, t_end = _continuation(solve_at, x0, R0, None, opts)
     if out is None or not out.converged:
         msg = out.message if out else "no converged step"
         return None, f"load case {name!r}: {msg} (reached {t_end:.3g} of the load)", its, steps
-    return state_of(am_locked, asm, out.x, out.R, name, loads, its, steps), "", its, steps
+    return state_of(am, asm, out.x, out.R, name, loads, its, steps), "", its, steps
 
 
 def analyse_tied_arch(params: TiedArchParams, load_cases=(), *, options: NewtonOptions = NewtonOptions(),
@@ -957,7 +979,12 @@ def analyse_tied_arch(params: TiedArchParams, load_cases=(), *, options: NewtonO
         except DesignError as exc:
             result.success, result.status, result.message = False, STATUS_INFEASIBLE, exc.one_line()
             break
-        st, msg, its, steps = analyse_load_case(am_locked, loads, case.name, options)
+        try:
+            st, msg, its, steps = analyse_load_case(am_locked, loads, case.name, options,
+                                                    getattr(case, "removed_cables", ()))
+        except DesignError as exc:
+            result.success, result.status, result.message = False, STATUS_INFEASIBLE, exc.one_line()
+            break
         result.newton_iterations += its
         result.newton_steps += steps
         if st is None:

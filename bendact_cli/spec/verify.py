@@ -132,6 +132,7 @@ class ExtraCase(SpecModel):
     kind: Literal["sls", "uls", "other"] = "other"
     line_loads: list[LineLoadSpec] = []
     point_loads: list[PointLoadSpec] = []
+    removed_cables: list[int] = Field([], description="cables removed in this stage (0 = first outer cable)")
 
 
 class LoadsSpec(SpecModel):

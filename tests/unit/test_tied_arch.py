@@ -88,3 +88,17 @@ def test_rigid_and_pinned_deviators_carry_the_same_activation_force():
     rigid = analyse_tied_arch(base(deviator_joint="rigid"))
     assert np.all(pinned.activation.deviator_forces < 0)  # struts in compression
     assert np.allclose(rigid.activation.deviator_forces, pinned.activation.deviator_forces, rtol=1e-3)
+
+
+def test_removing_a_cable_between_stages():
+    """A stage may remove members: the removed cable's force is released gradually; it carries nothing
+    afterwards and the rest is in equilibrium (each tip next to the cut still forms a triangle with its
+    deviator, its other cable and the rod)."""
+    case = LoadCaseDef("inner_cut", "other", line_loads=(LineLoad(0.0, 0.0, 4.0),), removed_cables=(1,))
+    r = analyse_tied_arch(base(), [case])
+    assert r.success, r.message
+    st = r.cases["inner_cut"]
+    assert st.cable_forces[1] == 0.0 and st.cable_slack[1]
+    assert np.allclose(st.reactions.sum(axis=1)[:3], 0.0, atol=1e-6 * 8000)
+    bad = analyse_tied_arch(base(), [LoadCaseDef("x", removed_cables=(9,))])
+    assert bad.status == STATUS_INFEASIBLE and "removed cable" in bad.message
