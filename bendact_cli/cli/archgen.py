@@ -19,7 +19,7 @@ import numpy as np
 import typer
 
 from bendact_cli.cli.common import console, resolve_out_dir, run_command
-from bendact_cli.errors import ConvergenceError
+from bendact_cli.errors import BendactError, ConvergenceError, DesignError, SpecError
 from bendact_cli.io.writers import RunOutput, quantity, result_document
 
 
@@ -83,6 +83,34 @@ def write_outputs(out: RunOutput, design, spec, spec_path: str, timings: dict) -
         extra={"outputs": sorted(set(out.names) | {"result.json"}), "solver": design.solver}))
 
 
+def _with_line(exc: DesignError, spec_path: Path, spec) -> BendactError:
+    """Attach the YAML line of the spec key an engine error names (when it is in the file)."""
+    import re
+
+    from bendact_cli.spec.loading import read_yaml
+
+    key = exc.key or ""
+    key = key.removeprefix("brackets.")
+    if key == "k0" and spec.theta_inflexion0 is not None:
+        key = "theta_inflexion0"
+    m = re.fullmatch(r"([A-Za-z_0-9]+)(?:\[(\d+)\])?", key)
+    if not m:
+        return exc
+    loc: tuple = (m.group(1),)
+    if m.group(2) is not None:
+        loc += (int(m.group(2)),)
+    try:
+        _, lines = read_yaml(spec_path)
+    except BendactError:
+        return exc
+    for depth in (len(loc), 1):
+        if loc[:depth] in lines:
+            if depth < len(loc) and isinstance(getattr(spec, loc[0], None), list):
+                return exc       # an index of the full (mirrored) structure, not of the spec list
+            return SpecError(exc.message, key=exc.key, line=lines[loc[:depth]])
+    return exc
+
+
 def register(app: typer.Typer) -> None:
     @app.command("archgen")
     def archgen(
@@ -107,6 +135,8 @@ def register(app: typer.Typer) -> None:
             out_dir = resolve_out_dir("archgen", spec_path, out)
             try:
                 design = generate_arch(problem, points_per_segment=pps, scale=scale)
+            except DesignError as exc:
+                raise _with_line(exc, spec_path, spec) from None
             except ConvergenceError as exc:
                 run = RunOutput(out_dir)
                 run.json("result.json", result_document(

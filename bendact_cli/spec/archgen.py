@@ -26,7 +26,7 @@ import math
 from typing import Annotated, Any, Literal, Optional, Union
 
 import numpy as np
-from pydantic import BeforeValidator, Field, model_validator
+from pydantic import BeforeValidator, Field, ValidationError, model_validator
 
 from bendact_cli.spec.common import SpecModel
 from bendact_cli.spec.units import parse_quantity
@@ -67,7 +67,13 @@ def _entry(dimension: str, unknown_cls):
         if isinstance(v, str) and v.strip().lower() == "unknown":
             return unknown_cls()
         if isinstance(v, dict):
-            return v
+            try:
+                return unknown_cls.model_validate(v)
+            except ValidationError as exc:
+                err = exc.errors(include_url=False)[0]
+                where = ".".join(str(p) for p in err.get("loc", ()))
+                msg = err.get("msg", "invalid").removeprefix("Value error, ")
+                raise ValueError(f"unknown entry {{guess, bracket}}: {where + ': ' if where else ''}{msg}") from None
         return parse_quantity(v, dimension)
 
     return Annotated[Union[float, unknown_cls], BeforeValidator(before)]

@@ -287,3 +287,28 @@ def test_random_symmetric_designs_are_mirror_symmetric(n_half, odd, data):
     assert np.allclose(d.rod_nodes[0], d.span - d.rod_nodes[0][::-1], atol=1e-10 * d.span)
     assert np.allclose(d.rod_nodes[1], d.rod_nodes[1][::-1], atol=1e-10 * d.span)
     assert np.allclose(d.cable_nodes[1], d.cable_nodes[1][::-1], atol=1e-10 * d.span)
+
+
+def test_smallest_structures_n2_direct_and_symmetric():
+    """n = 2 (one deviator): the symmetric case needs only phi_1 (alpha_1, theta^0_1 from eqs. 74c, 75b)."""
+    d = generate_arch(ArchProblem(2, "even", dict(phi=[-10 * DEG], alpha=[], theta_prev=[], k0=K0, EI=[EI0])))
+    check_invariants(d)
+    assert d.alpha[0] == pytest.approx((np.pi + 10 * DEG) / 2)
+    assert d.theta_prev[0] == pytest.approx(5 * DEG)
+    assert d.k[1] == pytest.approx(d.k[0], abs=1e-14)
+    assert d.rod_nodes[0, 1] == pytest.approx(d.span / 2, rel=1e-12)
+    p = ArchParameters(phi=[-12 * DEG], alpha=[-85 * DEG], theta_prev=[15 * DEG], k0=K0, EI=[EI0, 2 * EI0])
+    check_invariants(generate_arch(p))
+
+
+@pytest.mark.parametrize("constraint", ["equal_section_lengths", "equal_projected_spacing"])
+def test_unsymmetric_constrained_problem_two_unknowns(constraint):
+    """A non-symmetric n = 3 problem with two unknown node angles and two equations (hybr)."""
+    prob = ArchProblem(3, "none", dict(phi=[-10 * DEG, -10 * DEG], alpha=[-80 * DEG, -100 * DEG],
+                                       theta_prev=[np.nan, np.nan], k0=np.sin(25 * DEG), EI=[EI0]),
+                       constraints=((constraint, None),))
+    d = generate_arch(prob)
+    assert d.solver["max_residual"] < 1e-12
+    values = d.section_length if constraint == "equal_section_lengths" else np.diff(d.rod_nodes[0])
+    assert np.ptp(values) < 1e-12 * values[0]
+    check_invariants(d)
