@@ -1,0 +1,66 @@
+"""Unit tests of the verify spec and its conversion into the engine problem (spec/verify.py, cli/verify.py)."""
+
+import numpy as np
+import pytest
+
+from bendact_cli.cli.verify import problem_from_spec
+from bendact_cli.errors import SpecError
+from bendact_cli.spec.loading import validate_data
+from bendact_cli.spec.verify import VerifySpec
+
+
+def spec(**over):
+    d = {"rod": {"length": "4 m", "section": {"shape": "chs", "EI": "23.72 kN m^2", "t_over_R": 0.1},
+                 "material": {"E": "30 GPa", "fu": "500 MPa"}},
+         "deviators": {"positions": ["1 m", "2 m", "3 m"], "lengths": ["0.3 m", "0.4 m", "0.3 m"]},
+         "cables": {"diameter": "10 mm"}, "activation": {"T0": "11.678 kN"}}
+    for k, v in over.items():
+        node = d
+        keys = k.split(".")
+        for kk in keys[:-1]:
+            node = node.setdefault(kk, {})
+        node[keys[-1]] = v
+    return validate_data(d, VerifySpec)
+
+
+def test_chs_from_EI_and_wall_ratio():
+    p = problem_from_spec(spec())
+    assert p.params.EI == pytest.approx(23.72e3, rel=1e-12)
+    De, Di = p.rod_section.dims["De"], p.rod_section.dims["Di"]
+    assert (De - Di) / 2 == pytest.approx(0.1 * De / 2, rel=1e-12)
+    assert p.params.cable_forces == (11678.0, 11678.0)  # T1 guess = T0 (perpendicular)
+    assert [c.name for c in p.load_cases] == ["sls_symmetric", "sls_half_span", "uls_symmetric"]
+    q = p.load_cases[0].line_loads[0].intensity
+    assert q == pytest.approx(0.4 * 5e3 * 0.4, rel=1e-12)  # 0.4 q_k on 10 % of 4 m
+    assert p.load_cases[2].line_loads[0].intensity == pytest.approx(1.35 * 5e3 * 0.4, rel=1e-12)
+
+
+def test_slenderness_defined_members_table28d():
+    s = spec(**{"rod.section": {"shape": "chs_slenderness", "rod_slenderness": 1.891, "Di_over_De": 0.695},
+                "rod.material": {"E": "30 GPa", "fu": "400 MPa"}, "cables": {"slenderness_ratio": 7.26}})
+    p = problem_from_spec(s)
+    assert p.info["rod_slenderness"][0] == pytest.approx(1.891, rel=1e-12)
+    assert p.info["cable_slenderness"][0] == pytest.approx(1.891 * 7.26, rel=1e-12)
+    assert p.cable.d == pytest.approx(0.0087, abs=1e-4)
+
+
+@pytest.mark.parametrize("over, key", [
+    ({"rod.section": {"shape": "chs", "De": "80 mm"}}, "rod.section"),
+    ({"cables": {"diameter": "10 mm", "slenderness_ratio": 5}}, "cables"),
+    ({"activation": {"perpendicular": True}}, "activation"),
+    ({"deviators.lengths": ["0.3 m"]}, "deviators"),
+    ({"loads.q_k": "5 m"}, "loads.q_k"),
+    ({"checks.utilisation_at": "ends"}, "checks.utilisation_at"),
+])
+def test_bad_specs_name_the_key(over, key):
+    with pytest.raises(SpecError) as e:
+        spec(**over)
+    assert (e.value.key or "").startswith(key)
+
+
+def test_inner_forces_needed_without_targets():
+    with pytest.raises(SpecError, match="inner_forces"):
+        problem_from_spec(spec(**{"activation": {"T0": "5 kN", "perpendicular": False}}))
+    p = problem_from_spec(spec(**{"activation": {"T0": "5 kN", "perpendicular": False, "inner_forces": ["4 kN"]}}))
+    assert p.params.cable_forces == (5000.0, 4000.0) and not p.params.perpendicular
+    assert np.isfinite(p.params.cable_breaking_force)
