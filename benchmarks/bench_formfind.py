@@ -62,7 +62,10 @@ def count(summary) -> int:
 
 
 def pinned_newton(d: dict) -> dict:
+    """The pinned elastica by Newton, started from the circular arc of length L0 (from the shallow
+    arc of the DR config Newton converges to the straight, compressed, unstable equilibrium)."""
     d = copy.deepcopy(d)
+    d["rods"][0]["geometry"] = {"arc": {"start": [0, 0, 0], "end": [10, 0, 0], "length": 10.725, "turn": "cw"}}
     d["solver"] = {"method": "newton", "newton": {"tol": 1e-10, "max_iterations": 60}}
     return d
 

@@ -135,7 +135,7 @@ def fig19_shapes(result, unit: str = "m", max_shapes: int = 5):
         for j, L in enumerate(result.layouts):
             xr = xs[:, L.nodes]
             ax.plot(xr.T @ e1 * sc, xr.T @ e2 * sc, "o-", ms=2, lw=1, color=col,
-                    label=f"step {step}; L = {length:.4g} m" if j == 0 else None)
+                    label=f"step {step}; L = {length * sc:.4g} {unit}" if j == 0 else None)
     ax.set_xlabel(f"{names[0]} [{unit}]")
     ax.set_ylabel(f"{names[1]} [{unit}]")
     ax.set_aspect("equal", adjustable="datalim")
