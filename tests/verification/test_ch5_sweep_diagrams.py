@@ -109,3 +109,148 @@ def test_configs_write_the_thesis_named_figures(tmp_path, name, figure):
     res = CliRunner().invoke(app, ["sweep", str(CONFIGS / f"sweep_{name}.yaml"), "--out", str(tmp_path)])
     assert res.exit_code == 0, res.output
     assert (tmp_path / figure).stat().st_size > 10_000
+
+
+# =============================================================================== section 5.4 (numerical)
+import yaml  # noqa: E402
+
+from bendact_cli.design import sweep as sw  # noqa: E402
+
+TABLES = Path(__file__).resolve().parents[2].parent / "shared" / "reference" / "thesis_tables.yaml"
+if not TABLES.exists():  # the checkout may live elsewhere than /work/main
+    TABLES = Path("/work/shared/reference/thesis_tables.yaml")
+
+# Table 24 is a SOFiSTiK FE result found by trial and error on T1; our model is the planar
+# Reissner-Simo rod with 8 elements per segment, pinned rigid struts and EI = 23.777 kN m^2
+# (lambda = 1.476 rounds the thesis's 23.72): force ratios agree to the printed 3 digits.
+TOL_T1_T0 = 0.004  # absolute, on T1/T0 (printed with 3 decimals)
+TOL_T0_REL = 0.02  # relative, on T0 (rounded EI, FE model of the thesis)
+TOL_SPAN = 0.01  # m, on the span a
+TOL_SCALING = 1e-5  # exact similarity up to the Newton tolerance
+
+SECTION54 = dict(rod_length=4.0, hm=0.4, hq_over_hm=0.75, rod_Di_over_De=0.9, rod_E=30e9, rod_fu=500e6,
+                 cable_E=110e9, cable_fu=1570e6)
+
+
+def _tied(axes, record, **fixed):
+    problem = sw.SweepProblem(sw.TiedArchEvaluator(), tuple(sw.GridAxis(n, np.asarray(v, float)) for n, v in axes),
+                              {**SECTION54, **fixed}, tuple(record))
+    return sw.run_sweep(problem)
+
+
+def test_fig47_force_ratio_against_table24():
+    """Fig. 47 / Table 24: T1/T0, T0 and the span a at the six printed rise-to-span ratios."""
+    table = yaml.safe_load(TABLES.read_text())["chapter5_efficiency"]["table24_activation"]
+    res = _tied([("rise_to_span", table["f_over_a"])], ["force_ratio", "cable_force_outer", "span"],
+                rod_slenderness=1.476, cable_to_rod_slenderness=15)
+    assert res.success, res.message
+    print("\nTable 24 vs ours: f/a, T1/T0 (thesis, ours), T0 kN (thesis, ours), a m (thesis, ours)")
+    for i, fa in enumerate(table["f_over_a"]):
+        print(f"  {fa:.4f}  {table['T1_over_T0'][i]:.3f} {res.values['force_ratio'][i]:.4f}   "
+              f"{table['T0_kN'][i]:7.3f} {res.values['cable_force_outer'][i] / 1e3:7.3f}   "
+              f"{table['a_m'][i]:.3f} {res.values['span'][i]:.4f}")
+    np.testing.assert_allclose(res.values["force_ratio"], table["T1_over_T0"], atol=TOL_T1_T0)
+    np.testing.assert_allclose(res.values["cable_force_outer"] / 1e3, table["T0_kN"], rtol=TOL_T0_REL)
+    np.testing.assert_allclose(res.values["span"], table["a_m"], atol=TOL_SPAN)
+
+
+def test_scalability_of_the_nondimensional_results():
+    """Sections 4.2.3 / 5.4.1: with lambda, f/a and the proportions fixed, a 10 m arch is the 4 m arch scaled:
+    same T1/T0 and activation stress ratio, T0 L^2 / EI unchanged."""
+    rec = ["force_ratio", "activation_stress_ratio", "cable_force_outer", "rod_EI"]
+    small = _tied([("rise_to_span", [0.05, 0.12])], rec, rod_slenderness=1.2, cable_to_rod_slenderness=10)
+    big = _tied([("rise_to_span", [0.05, 0.12])], rec, rod_slenderness=1.2, cable_to_rod_slenderness=10,
+                rod_length=10.0, hm=1.0)
+    for q in ("force_ratio", "activation_stress_ratio"):
+        np.testing.assert_allclose(big.values[q], small.values[q], rtol=TOL_SCALING)
+    np.testing.assert_allclose(big.values["cable_force_outer"] * 10**2 / big.values["rod_EI"],
+                               small.values["cable_force_outer"] * 4**2 / small.values["rod_EI"], rtol=TOL_SCALING)
+
+
+def test_fig48_small_grid_trends():
+    """Fig. 48 (3 x 3 version of the 20 x 40 grid): the activation stress grows with f/a and falls with the
+    rod slenderness, so the diagram gives the minimum slenderness for a prescribed stress level."""
+    res = _tied([("rod_slenderness", [0.5, 1.5, 2.5]), ("rise_to_span", [0.02, 0.1, 0.18])],
+                ["activation_stress_ratio"], cable_to_rod_slenderness=15)
+    s = res.gridded("activation_stress_ratio")
+    print("\nFig. 48 activation stress ratio (rows lambda 0.5/1.5/2.5, cols f/a 0.02/0.10/0.18):\n", np.round(s, 3))
+    assert res.success and np.all(np.diff(s, axis=0) < 0) and np.all(np.diff(s, axis=1) > 0)
+
+
+def test_section544_sls_examples():
+    """Section 5.4.4: at f/a = 0.10 and v = L/500, (b) lambda = 1.15 with lambda_c/lambda = 15 -- reproduced
+    (crossing within TOL_LAMBDA_SLS); (a) lambda = 2 with lambda_c/lambda = 5 is NOT reproduced: our arch with
+    the thick cables of lambda_c = 10 (d = 12 mm) is far stiffer (L/v ~ 1200 at lambda = 2), so we only check
+    what the thesis says of (a): its cable stress after activation is below 10 % of fus."""
+    TOL_LAMBDA_SLS = 0.15
+    lam = np.linspace(0.8, 2.4, 17)
+    res = _tied([("cable_to_rod_slenderness", [5, 15]), ("rod_slenderness", lam)],
+                ["span_over_deflection", "cable_stress_ratio_activation_min"], rise_to_span=0.10)
+    lv = res.gridded("span_over_deflection")
+    assert np.all(np.diff(lv, axis=1) < 0)  # 'higher rod slenderness leads to larger deflections'
+    assert np.all(lv[0] > lv[1])  # thicker cables (lower ratio) are stiffer
+    lam_b = float(np.interp(-500.0, -lv[1], lam))
+    lam_a = float(np.interp(-500.0, -lv[0], lam)) if lv[0].min() < 500 else float("nan")
+    cable_a = float(np.interp(2.0, lam, res.gridded("cable_stress_ratio_activation_min")[0]))
+    print(f"\nSection 5.4.4, L/500 at f/a = 0.10: ratio 15 -> lambda = {lam_b:.3f} (thesis 1.15); "
+          f"ratio 5 -> L/v(lambda=2) = {np.interp(2.0, lam, lv[0]):.0f} (thesis 500), lambda at L/500 = {lam_a} "
+          f"(> 2.4: outside the grid); cable stress at (a) = {cable_a:.3f} fus (thesis: below 10 %)")
+    assert abs(lam_b - 1.15) < TOL_LAMBDA_SLS
+    assert cable_a < 0.10
+
+
+@pytest.mark.slow
+def test_fig48_full_grid_from_config():
+    """Fig. 48 on the thesis grid (20 x 40 = 800 points): every point converges and the 0.3 level exists."""
+    res = _run("fig48")
+    assert res.success
+    s = res.gridded("activation_stress_ratio")
+    assert s.min() < 0.3 < s.max()
+    assert np.all(np.diff(s, axis=1) > 0)
+
+
+@pytest.mark.slow
+def test_fig51_53_regions():
+    """Fig. 51: 'higher cable-rod slenderness ratios allow to select large slenderness rods ... lower ratios lead to
+    oversized rod cross-sections'; Fig. 53: 'low values of the slenderness mean that activation is consuming a large
+    part of the strength, and therefore the admissible region becomes also more limited'.
+    Documented deviation: the thesis's 'larger values of the rise-to-span ratio correspond to a slenderness of 1.6'
+    (instability of slender rods) is not reproduced: in our model the ULS case converges over the whole grid and
+    the admissible f/a keeps growing up to lambda = 2.5 (printed)."""
+    res = _run("fig51_53")
+    assert res.n_ok == res.status.size
+    lam = res.problem.axis("rod_slenderness").values
+    fa = res.problem.axis("rise_to_span").values
+    cable_ok = res.limit_mask(["cable_stress_ratio_activation_min", "cable_stress_ratio_sls_max"]).reshape(res.problem.shape)
+    lam_max = [lam[cable_ok[c].any(axis=1)].max() for c in range(2)]
+    print(f"\nFig. 51: largest lambda with 10-70 % cable stress: ratio 5 -> {lam_max[0]:.2f}, ratio 15 -> {lam_max[1]:.2f}")
+    assert lam_max[1] > lam_max[0]
+    uls = res.gridded("uls_utilisation")  # (ratio, lambda, f/a)
+    ok = np.nan_to_num(uls, nan=np.inf) <= 1.0
+    fa_max = np.array([[fa[ok[c, j]].max() if ok[c, j].any() else 0.0 for j in range(lam.size)] for c in range(2)])
+    print("Fig. 53: largest admissible f/a per lambda (ratio 15):", {round(float(a), 2): round(float(b), 3) for a, b in zip(lam, fa_max[1])},
+          "(thesis: maximum at lambda = 1.6)")
+    low = lam <= 1.6
+    assert np.all(np.diff(fa_max[:, low], axis=1) >= 0)
+
+
+@pytest.mark.slow
+def test_fig54_member_sizes_of_the_section55_example():
+    """Fig. 54 / section 5.5: 10 m rod, hm = 1 m, f/a <= 5 %, L/500, ratio 15 -> 'the maximum rod slenderness should
+    be in the range of 1'; members CHS 190 x 9.5 mm and a 20 mm wire rope.  Eq. 91 with s = 2.5 m gives De = 305 mm
+    at lambda = 1 (the thesis's 190 mm corresponds to lambda = 1.61), while its 20 mm cable is lambda_c = 15 at
+    lambda = 1: we print our sizes next to the thesis's."""
+    d54 = _run("fig54")
+    feasible = d54.feasible.reshape(d54.problem.shape)[1]  # ratio 15
+    lam54 = d54.problem.axis("rod_slenderness").values
+    lam_ok = lam54[feasible.any(axis=1)]
+    print("\nFig. 54: feasible lambda with ratio 15:", lam_ok)
+    assert lam_ok.size > 0
+    from bendact_cli.mechanics import sections as sec
+
+    lam_max = float(lam_ok.max())
+    chs = sec.chs_from_slenderness(lam_max, 0.9, 2.5, 500e6, 30e9)
+    d = sec.cable_diameter_from_slenderness(15 * lam_max, 2.5, 1570e6, 110e9)
+    print(f"  lambda_max = {lam_max:.3f}: CHS {chs.dims['De'] * 1e3:.0f} x {(chs.dims['De'] - chs.dims['Di']) * 500:.1f} mm, "
+          f"cable d = {d * 1e3:.1f} mm (thesis: lambda ~ 1, CHS 190 x 9.5, d = 20 mm)")
+    assert 0.7 <= lam_max <= 1.6
