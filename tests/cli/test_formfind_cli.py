@@ -77,7 +77,10 @@ def test_default_output_folder_is_outputs_formfind_stem(tmp_path, monkeypatch):
     (lambda d: d["rods"][0]["section"].update(I2="-0.08 in^4"), "greater than 0"),
     (lambda d: d["solver"]["newton"].update(tolerance=1e-8), "solver.newton.tolerance"),
     (lambda d: d["supports"][0].update(at="arm.start"), "unknown rod 'arm'"),
-], ids=["unknown-key", "bad-unit", "negative-stiffness", "unknown-solver-option", "bad-reference"])
+    (lambda d: d["supports"][0].update(frame={"matrix": [[1, 0, 0], [0, 1, 0], [0, 0, 2]]}), "not a rotation"),
+    (lambda d: d["rods"][0].update(length="0 m"), "rods[0].length"),
+], ids=["unknown-key", "bad-unit", "negative-stiffness", "unknown-solver-option", "bad-reference",
+        "frame-not-rotation", "zero-length"])
 def test_bad_spec_exits_2_and_writes_nothing(tmp_path, change, fragment):
     data = bathe()
     change(data)
