@@ -31,13 +31,13 @@ MESHES = (2, 3, 4, 6, 8, 12, 16, 32)
 REPEAT = 7
 
 
-def params(mesh):
+def params(mesh, T0=11678.0):
     I = 23.72e3 / E  # noqa: E741
     R = (I / (np.pi / 4 * (1 - 0.9**4))) ** 0.25
     s = sec.chs(2 * R, t=0.1 * R)
     rope = sec.WireRope(d=0.010)
     return TiedArchParams(4.0, E * s.I, E * s.A, E / 2.6 * s.A_shear, (1.0, 2.0, 3.0), (0.3, 0.4, 0.3),
-                          cable_EA=rope.EA, cable_breaking_force=rope.breaking_force, cable_forces=(11678.0, 11678.0),
+                          cable_EA=rope.EA, cable_breaking_force=rope.breaking_force, cable_forces=(T0, T0),
                           elements_per_segment=mesh)
 
 
@@ -51,12 +51,12 @@ def timed(p, cases):
     return best, r
 
 
-def main(append: bool):
+def run(T0):
     cases = eurocode_cases(4.0)
-    ref = analyse_tied_arch(params(64)).span
+    ref = analyse_tied_arch(params(64, T0)).span
     rows = []
     for m in MESHES:
-        p = params(m)
+        p = params(m, T0)
         t_full, r = timed(p, cases)
         t_one, r1 = timed(p, cases[:1])
         n_el = r.arch.rod_s.size - 1
@@ -65,14 +65,22 @@ def main(append: bool):
     head = ("| el/segment | rod elements | nodes | full verify [ms] | Newton it. | steps | activation + 1 SLS [ms] "
             "| Newton it. | error of a [%] |\n|---|---|---|---|---|---|---|---|---|")
     lines = [head] + ["| {} | {} | {} | {:.1f} | {} | {} | {:.1f} | {} | {:.4f} |".format(*row) for row in rows]
-    table = "\n".join(lines)
-    print(table)
-    print(f"reference a (64 el/segment) = {ref:.6f} m")
+    return "\n".join(lines) + f"\n\nreference a (64 el/segment) = {ref:.6f} m\n"
+
+
+def main(append: bool):
+    text = (f"\n## bendact verify (bench_verify.py)\n\n{time.strftime('%Y-%m-%d')}, Python {platform.python_version()}, "
+            f"numpy {np.__version__}, 1 BLAS thread, best of {REPEAT}. Table 24 arch: activation with the T1 search "
+            "(augmented Newton), SLS symmetric + half span, ULS symmetric; 'activation + 1 SLS' is the job OpenSees "
+            "does in ~35 ms on this machine.\n")
+    for label, T0 in (("row 3, T0 = 11.678 kN (f/a = 0.08)", 11678.0), ("row 6, T0 = 23.629 kN (f/a = 0.18)", 23629.0)):
+        table = run(T0)
+        print(label)
+        print(table)
+        text += f"\n### Table 24 {label}\n\n{table}"
+    text += ("\nThe cost is Python overhead per Newton iteration (~1 ms: batched element kernels, finite-difference "
+             "beam tangent in one kernel call, dense solve), almost independent of the mesh below ~50 elements.\n")
     if append:
-        text = (f"\n## bendact verify (bench_verify.py)\n\n{time.strftime('%Y-%m-%d')}, Python {platform.python_version()}, "
-                f"numpy {np.__version__}, 1 BLAS thread, best of {REPEAT}. Table 24 arch, T0 = 11.678 kN: activation "
-                "with the T1 search (augmented Newton), SLS symmetric + half span, ULS symmetric.\n\n"
-                f"{table}\n\nreference a (64 el/segment) = {ref:.6f} m\n")
         path = Path(__file__).with_name("RESULTS.md")
         with path.open("a") as fh:
             fh.write(text)
