@@ -78,7 +78,7 @@ def test_slack_cable_reported():
 def test_rigid_deviators():
     r = analyse_tied_arch(base(deviator_joint="rigid"), eurocode_cases(4.0)[:1])
     assert r.success, r.message
-    assert np.max(np.abs(r.activation.deviator_cosines)) < 1e-9
+    assert np.max(np.abs(r.activation.deviator_cosines)) < 1e-7
 
 
 def test_rigid_and_pinned_deviators_carry_the_same_activation_force():

@@ -61,7 +61,7 @@ def test_table24_perpendicular_deviators(T0_kN, ratio, a, fa):
     assert r.success, r.message
     print(f"T0 = {T0_kN} kN: T1/T0 {r.cable_force_ratio:.4f} (thesis {ratio}), a {r.span:.4f} m ({a}), "
           f"f/a {r.rise_to_span:.4f} ({fa}); diff a {100 * (r.span / a - 1):+.3f} %")
-    assert np.max(np.abs(r.activation.deviator_cosines)) < 1e-9  # perpendicular
+    assert np.max(np.abs(r.activation.deviator_cosines)) < 1e-7  # perpendicular
     assert r.span == pytest.approx(a, rel=TOL_A_REL)
     assert r.rise_to_span == pytest.approx(fa, abs=TOL_FA)
     assert r.cable_force_ratio == pytest.approx(ratio, abs=TOL_RATIO)

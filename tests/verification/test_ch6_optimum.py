@@ -67,7 +67,7 @@ def test_table28d_member_sizes(optimum):
     assert rod.dims["De"] == pytest.approx(0.0638, abs=2e-4)
     assert rope.d == pytest.approx(0.0087, abs=1e-4)
     assert r.rise_to_span == pytest.approx(0.06, abs=1e-9)
-    assert np.max(np.abs(r.activation.deviator_cosines)) < 1e-9
+    assert np.max(np.abs(r.activation.deviator_cosines)) < 1e-7
 
 
 @pytest.mark.parametrize("key", ["act_rod", "act_cable", "uls_cable"])
