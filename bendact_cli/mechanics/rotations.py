@@ -40,6 +40,8 @@ __all__ = [
     "interpolate_frames",
     "tangent_angle_frame",
     "quaternion_from_matrix",
+    "rotate_vector",
+    "t_operator_apply",
 ]
 
 
@@ -71,29 +73,72 @@ def matvec(A, v):
     return np.einsum("ik...,k...->i...", A, v)
 
 
+def _ab(theta):
+    """a = sin t / t and b = (1 - cos t)/t^2 for t >= 0 (series below 1e-4)."""
+    theta = np.asarray(theta, dtype=float)
+    small = theta < 1e-4
+    t = np.where(small, 1.0, theta)
+    t2s = theta * theta
+    a = np.where(small, 1.0 - t2s / 6.0, np.sin(t) / t)
+    sh = np.sin(0.5 * t) / t
+    b = np.where(small, 0.5 - t2s / 24.0, 2.0 * sh * sh)
+    return a, b
+
+
+def _c(theta):
+    """c = (t - sin t)/t^3 for t >= 0 (series below 0.1)."""
+    theta = np.asarray(theta, dtype=float)
+    small = theta < 0.1
+    t = np.where(small, 1.0, theta)
+    t2 = theta * theta
+    c_series = 1.0 / 6.0 + t2 * (-1.0 / 120.0 + t2 * (1.0 / 5040.0 + t2 * (-1.0 / 362880.0 + t2 / 39916800.0)))
+    return np.where(small, c_series, (t - np.sin(t)) / (t * t * t))
+
+
 def _coefficients(theta):
     """Return a = sin t / t, b = (1 - cos t)/t^2, c = (t - sin t)/t^3, accurate for all t >= 0."""
-    theta = np.asarray(theta, dtype=float)
-    a = np.sinc(theta / np.pi)
-    b = 0.5 * np.sinc(theta / (2.0 * np.pi)) ** 2
-    t2 = theta * theta
-    small = theta < 0.1
-    with np.errstate(divide="ignore", invalid="ignore"):
-        c_direct = (theta - np.sin(theta)) / (t2 * theta)
-    c_series = 1.0 / 6.0 + t2 * (-1.0 / 120.0 + t2 * (1.0 / 5040.0 + t2 * (-1.0 / 362880.0 + t2 / 39916800.0)))
-    c = np.where(small, c_series, c_direct)
-    return a, b, c
+    a, b = _ab(theta)
+    return a, b, _c(theta)
+
+
+def _cross(a, b):
+    """Cross product along axis 0 of (3, ...) arrays (faster than np.cross for small batches)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def expm_so3(v):
-    """Rotation matrix exp(v^) by Rodrigues' formula (eq. 46): (3, ...) -> (3, 3, ...)."""
+    """Rotation matrix exp(v^) by Rodrigues' formula (eq. 46): (3, ...) -> (3, 3, ...).
+
+    Written as R = cos t 1 + a v^ + b v vᵀ (a = sin t/t, b = (1 - cos t)/t^2), component-wise."""
+    v = np.asarray(v, dtype=float)
+    x, y, z = v[0], v[1], v[2]
+    t2 = x * x + y * y + z * z
+    a, b = _ab(np.sqrt(t2))
+    c = 1.0 - b * t2          # = cos t
+    bx, by, bz = b * x, b * y, b * z
+    ax, ay, az = a * x, a * y, a * z
+    return np.array([[c + bx * x, bx * y - az, bx * z + ay],
+                     [bx * y + az, c + by * y, by * z - ax],
+                     [bx * z - ay, by * z + ax, c + bz * z]])
+
+
+def rotate_vector(v, u):
+    """exp(v^) u without forming the matrix: (3, ...) x (3, ...) -> (3, ...)."""
+    v = np.asarray(v, dtype=float)
+    t2 = np.einsum("i...,i...->...", v, v)
+    a, b = _ab(np.sqrt(t2))
+    vxu = _cross(v, u)
+    return u + a * vxu + b * _cross(v, vxu)
+
+
+def t_operator_apply(v, u):
+    """T(v^) u (eq. 34) without forming the matrix: u + b v×u + c v×(v×u)."""
     v = np.asarray(v, dtype=float)
     theta = np.sqrt(np.einsum("i...,i...->...", v, v))
-    a, b, _ = _coefficients(theta)
-    V = hat(v)
-    V2 = np.einsum("ik...,kj...->ij...", V, V)
-    eye = np.eye(3).reshape((3, 3) + (1,) * (v.ndim - 1))
-    return eye + a * V + b * V2
+    _, b = _ab(theta)
+    c = _c(theta)
+    vxu = _cross(v, u)
+    return u + b * vxu + c * _cross(v, vxu)
 
 
 def quaternion_from_matrix(R):

@@ -150,7 +150,7 @@ class BeamGEM:
         d, Rr, gamma, kappa, CG, CK, _ = self._strains(xa, xb, Ra, Rb)
         n = _einsum_m(Rr, CG * gamma)
         m = _einsum_m(Rr, CK * kappa)
-        h = 0.5 * np.cross(n, d, axis=0)
+        h = 0.5 * rot._cross(n, d)
         out = np.empty((12, xa.shape[1]))
         out[0:3] = -n
         out[3:6] = h - m
@@ -186,3 +186,20 @@ class BeamGEM:
         t = CG / L0
         r = np.array([CK[0] / L0, CK[1] / L0 + CG[2] * L0 / 4.0, CK[2] / L0 + CG[1] * L0 / 4.0])
         return np.concatenate([t, r, t, r], axis=0)
+
+    def dr_stiffness(self, xa, xb, Ra, Rb):
+        """Stiffness estimates for the dynamic-relaxation masses at the current state.
+
+        Returns (k_t (n_el,) [N/m], K_r (3, 3, n_el) [N m/rad]) for each end node:
+        k_t = max(EA, GA2, GA3)/L0 + |n|/L0 (elastic + geometric), K_r = Λr diag(k_r) Λrᵀ +
+        (|n| L0/2 + |m|) 1 with k_r the rotational rows of ``nodal_stiffness`` (elastic, material
+        axes of the element) and the isotropic geometric part from the current stress resultants."""
+        d, Rr, gamma, kappa, CG, CK, L0 = self._strains(xa, xb, Ra, Rb)
+        N = CG * gamma
+        M = CK * kappa
+        nN = np.sqrt(np.sum(N * N, axis=0))
+        nM = np.sqrt(np.sum(M * M, axis=0))
+        kt = CG.max(axis=0) / L0 + nN / L0
+        kr = self.nodal_stiffness()[3:6]
+        Kr = np.einsum("ikn,kn,jkn->ijn", Rr, kr, Rr) + (0.5 * nN * L0 + nM) * np.eye(3)[:, :, None]
+        return kt, Kr
