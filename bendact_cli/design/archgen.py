@@ -179,8 +179,9 @@ class ArchProblem:
     ``perpendicular_deviators``; ``EI`` may hold only EI_0 with ``equal_stiffness``.
     ``constraints``: list of (kind, value-or-None).  ``guesses`` / ``brackets``: per unknown
     name (e.g. "theta_prev[0]") an initial value / a (lo, hi) search interval.
-    ``length_factor``: physical length per model length (known before solving when scaling by
-    the critical length), used by the ``span`` / ``rise`` constraints.
+    ``length_factor``: physical length per model length, used by the ``span`` / ``rise``
+    constraints; or ``scale_critical_length`` [m]: the physical lc_0 (the factor is then
+    ``scale_critical_length / lc_0`` of the current iterate, so EI_0 or T0 may be unknown).
     """
 
     n_sections: int
@@ -191,6 +192,7 @@ class ArchProblem:
     brackets: dict = field(default_factory=dict)
     sense_reversal: str = "wrap"
     length_factor: float = 1.0
+    scale_critical_length: float | None = None
     xtol: float = 1e-14
 
 
@@ -637,6 +639,32 @@ class _Layout:
                         f"mark prescribed values as unknown")
             raise DesignError(what, key="constraints")
 
+    def count_report(self) -> dict:
+        """The bookkeeping of Tables 11, 14, 17: free parameters = prescribed + explicit + implicit."""
+        sym = self.p.symmetry
+        n = self.n
+        table = {"none": "Table 11", "even": "Table 14", "odd": "Table 17"}[sym]
+        c = self.counts
+        free = c["phi"] + c["alpha"] + c["theta_prev"] + c["EI"] + 2
+        prescribed = []
+        for name in ("phi", "alpha", "theta_prev", "EI"):
+            arr = self.arrays.get(name)
+            if arr is None:
+                continue
+            limit = 1 if (name == "EI" and self.equal_stiffness) else arr.size
+            prescribed += [f"{name}[{j}]" for j in range(limit) if not np.isnan(arr[j])]
+        prescribed += [nm for nm in ("k0", "T0") if not np.isnan(self.scalars[nm])]
+        explicit = {}
+        if self.derived is not None:
+            explicit["perpendicular_deviators (eq. 73)"] = c[self.derived]
+        if self.equal_stiffness:
+            explicit["equal_stiffness"] = c["EI"] - 1
+        implicit = {k: cnt for k, _, cnt in self.equations}
+        return {"table": table, "free_parameters": free, "prescribed": prescribed,
+                "n_prescribed": len(prescribed), "explicit_constraints": explicit,
+                "unknowns": [self.uname(u) for u in self.unknowns], "implicit_constraints": implicit,
+                "balanced": len(prescribed) + sum(explicit.values()) + sum(implicit.values()) == free}
+
     def _describe(self, name):
         sym = self.p.symmetry
         size = self.counts[name]
@@ -700,6 +728,8 @@ class _Layout:
         out = []
         c = self.counts
         lf = self.p.length_factor
+        if self.p.scale_critical_length is not None:
+            lf = self.p.scale_critical_length / float(design.critical_length[0])
         for kind, value, count in self.equations:
             if kind == "equal_section_lengths":
                 s = design.section_length[: c["sections"]]
@@ -748,7 +778,7 @@ def _solve_problem(problem: ArchProblem, points_per_segment: int) -> ArchDesign:
     lay = _Layout(problem)
     if not lay.unknowns:
         design = _direct(lay.assemble([]), points_per_segment)
-        return replace(design, problem=problem,
+        return replace(design, problem=problem, solver={"count": lay.count_report()},
                        message="direct solution" + ("" if problem.symmetry == "none"
                                                      else f" ({problem.symmetry} symmetry)"))
     names = [lay.uname(u) for u in lay.unknowns]
@@ -768,7 +798,7 @@ def _solve_problem(problem: ArchProblem, points_per_segment: int) -> ArchDesign:
             last_error[:] = [exc]
             return np.full(len(z), 1e3)
 
-    report: dict[str, Any] = {"unknowns": names}
+    report: dict[str, Any] = {"unknowns": names, "count": lay.count_report()}
     if len(names) == 1 and names[0] in problem.brackets:
         lo, hi = (float(b) for b in problem.brackets[names[0]])
         try:

@@ -26,19 +26,29 @@ def elevation(design, title: str = "", unit: str = "m"):
         ax.plot([rn[0, j + 1], cn[0, j + 1]], [rn[1, j + 1], cn[1, j + 1]], color="k",
                 lw=1.0, ls="-" if kind == "strut" else "--", label="deviators" if j == 0 else None)
     ax.plot(rn[0], rn[1], "ko", ms=3.5)
-    # cable lines prolonged (lines of thrust of the elasticas)
-    span = design.span
+    # notional full elasticas (Fig. 26): each section's half-waves between ideal inflexions, whose
+    # inflexions lie on the section's cable line
     for i in range(n):
-        a, b = cn[:, i], cn[:, i + 1]
-        d = (b - a) / max(np.hypot(*(b - a)), 1e-300)
-        ext = 0.06 * span
-        ax.plot([a[0] - ext * d[0], b[0] + ext * d[0]], [a[1] - ext * d[1], b[1] + ext * d[1]],
-                color="tab:red", lw=0.5, ls=":", alpha=0.7)
+        a0 = np.floor((design.omega_start[i] + np.pi / 2) / np.pi) * np.pi - np.pi / 2
+        a1 = np.ceil((design.omega_end[i] - np.pi / 2) / np.pi) * np.pi + np.pi / 2
+        w = np.linspace(a0, a1, 200)
+        lc = design.critical_length[i]
+        xl, yl = el.coordinates(w, design.k[i], lc)
+        x0, y0 = el.coordinates(design.omega_start[i], design.k[i], lc)
+        c, s_ = np.cos(design.cable_angle[i]), np.sin(design.cable_angle[i])
+        gx = rn[0, i] + c * (xl - x0) - s_ * (yl - y0)
+        gy = rn[1, i] + s_ * (xl - x0) + c * (yl - y0)
+        ax.plot(gx, gy, color="0.6", lw=0.6, ls="--", zorder=0,
+                label="notional elasticas" if i == 0 else None)
+        # the ideal inflexions (first and last) and the cable line through them
+        ax.plot(gx[[0, -1]], gy[[0, -1]], color="tab:red", lw=0.5, ls=":", alpha=0.8)
+        ax.plot(gx[[0, -1]], gy[[0, -1]], "o", mfc="none", mec="tab:red", ms=3,
+                label="ideal inflexions" if i == 0 else None)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel(f"x [{unit}]")
     ax.set_ylabel(f"y [{unit}]")
     ax.set_title(title or f"tied arch, n = {n}: span {design.span:.4g}, rise/span {design.rise_to_span:.4g}")
-    ax.legend(loc="lower center", fontsize=7, ncol=3, frameon=False)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), fontsize=7, ncol=5, frameon=False)
     return fig
 
 

@@ -262,6 +262,7 @@ def problem_from_spec(spec: ArchgenSpec):
     values["k0"] = k0
     scale = None
     length_factor = 1.0
+    scale_cl = None
     if spec.scale is not None:
         s = spec.scale
         length_by = "critical_length" if s.critical_length is not None else ("span" if s.span is not None else None)
@@ -269,12 +270,9 @@ def problem_from_spec(spec: ArchgenSpec):
         scale = Scale(length_by, s.critical_length if length_by == "critical_length" else s.span,
                       force_by, s.EI if force_by == "EI" else s.T0)
         if length_by == "critical_length":
-            # lc_0 of the model is known before solving unless EI_0 or T0 is unknown
-            e0 = values["EI"][0]
-            t0 = values["T0"]
-            if not (math.isnan(e0) or math.isnan(t0)):
-                length_factor = s.critical_length / (math.pi * math.sqrt(e0 / t0))
+            scale_cl = s.critical_length      # span / rise constraints: factor = lc_0 target / lc_0
     problem = ArchProblem(n_sections=spec.n_sections, symmetry=spec.symmetry, values=values,
                           constraints=tuple(spec.constraint_list()), guesses=guesses, brackets=brackets,
-                          sense_reversal=spec.sense_reversal, length_factor=length_factor)
+                          sense_reversal=spec.sense_reversal, length_factor=length_factor,
+                          scale_critical_length=scale_cl)
     return problem, scale, spec.output.points_per_segment

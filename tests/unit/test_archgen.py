@@ -312,3 +312,33 @@ def test_unsymmetric_constrained_problem_two_unknowns(constraint):
     values = d.section_length if constraint == "equal_section_lengths" else np.diff(d.rod_nodes[0])
     assert np.ptp(values) < 1e-12 * values[0]
     check_invariants(d)
+
+
+def test_parameter_count_report_balances_tables_11_14_17():
+    """free parameters (4n-1, 2n, 2n+1) = prescribed + explicit + implicit constraint equations."""
+    d = generate_arch(ArchProblem(4, "even", dict(phi=np.array([-15, -7.5]) * DEG, alpha=[105 * DEG],
+                                                  theta_prev=[np.nan], k0=K0, EI=[EI0]),
+                                  constraints=(("equal_stiffness", None), ("equal_section_lengths", None))))
+    c = d.solver["count"]
+    assert c["table"] == "Table 14" and c["free_parameters"] == 8 and c["balanced"]
+    assert c["unknowns"] == ["theta_prev[0]"] and c["n_prescribed"] == 6
+    d = generate_arch(ArchProblem(5, "odd", dict(phi=np.array([-15, -7.5]) * DEG, alpha=np.array([-60, -80]) * DEG,
+                                                 k0=K0, EI=[EI0, np.nan, np.nan]),
+                                  constraints=(("perpendicular_deviators", None), ("equal_projected_spacing", None))))
+    c = d.solver["count"]
+    assert c["table"] == "Table 17" and c["free_parameters"] == 11 and c["balanced"]
+    d = generate_arch(ArchProblem(5, "none", dict(phi=table12().phi, alpha=table12().alpha,
+                                                  theta_prev=table12().theta_prev, k0=K0, EI=[EI0])))
+    c = d.solver["count"]
+    assert c["table"] == "Table 11" and c["free_parameters"] == 4 * 5 - 1 and c["balanced"]
+
+
+def test_span_constraint_with_unknown_stiffness_uses_the_current_critical_length():
+    """{span: L} with scaling by lc_0: the factor follows lc_0 of each iterate (EI_0 unknown here)."""
+    base = dict(phi=np.array([-15, -7.5]) * DEG, alpha=[105 * DEG], theta_prev=[30 * DEG], k0=K0,
+                EI=[np.nan, EI0])
+    d = generate_arch(ArchProblem(4, "even", base, constraints=(("span", 3.0),), scale_critical_length=2.0,
+                                  guesses={"EI[0]": EI0}))
+    s = scale_design(d, Scale("critical_length", 2.0))
+    assert s.span == pytest.approx(3.0, rel=1e-12)
+    check_invariants(d)

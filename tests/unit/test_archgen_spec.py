@@ -39,8 +39,7 @@ def test_unknown_entries_guesses_and_brackets():
     assert prob.brackets["theta_prev[0]"] == pytest.approx((math.radians(20), math.radians(39)))
     assert prob.values["EI"][0] == pytest.approx(23720.0)
     assert scale.length_by == "critical_length" and scale.force_by == "EI"
-    lc0 = math.pi * math.sqrt(23720.0 / 1.0)
-    assert prob.length_factor == pytest.approx(4.0 / lc0)
+    assert prob.scale_critical_length == pytest.approx(4.0)
     assert ("equal_section_lengths", None) in prob.constraints
 
 
