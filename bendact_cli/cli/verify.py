@@ -160,7 +160,9 @@ def problem_from_spec(spec: VerifySpec, spec_path: Path | None = None):
         deviator_EI=spec.deviators.EI if spec.deviators else None,
         elements_per_segment=spec.mesh.elements_per_segment, perpendicular=perpendicular, rise_to_span=target,
         rod_mass_per_length=mat.density * section.A if spec.rod.self_weight else 0.0,
-        initial_shape=dj.get("initial_shape") if act is None else None)
+        initial_shape=dj.get("initial_shape") if act is None else None,
+        supports=(tuple((sp.kind, f"tip:{sp.tip}" if sp.tip is not None else sp.at) for sp in spec.supports)
+                  if spec.supports else (("pin", 0.0), ("roller", L))))
     ld = spec.loads
     cases = eurocode_cases(L, ld.q_k, ld.loaded_width_fraction, ld.sls_factor, ld.uls_factor,
                            tuple(ld.sls_patterns), tuple(ld.uls_patterns),

@@ -93,6 +93,9 @@ class TiedArchParams:
         counter-clockwise tangent angle [rad] and the deviator tip positions [m]. The activation is then
         solved at full force from this shape (the flat shape stays the stress-free reference), which
         selects the equilibrium near the given design (pinned deviators admit several).
+    supports: ((kind, where), ...) with kind "pin" (ux, uy held) or "roller" (uy held, a vertical
+        support) and where an arc length s [m] on the rod (a node is put there) or "tip:k" (deviator
+        tip k); default pin at s = 0 and roller at s = L. The structure must not be a mechanism.
     """
 
     rod_length: float
@@ -112,6 +115,12 @@ class TiedArchParams:
     rise_to_span: float | None = None
     rod_mass_per_length: float = 0.0
     initial_shape: tuple | None = None
+    supports: tuple = (("pin", 0.0), ("roller", None))
+
+    def __post_init__(self):
+        if self.supports and self.supports[-1][1] is None:  # default: roller at the far rod end
+            sup = tuple(self.supports[:-1]) + ((self.supports[-1][0], float(self.rod_length)),)
+            object.__setattr__(self, "supports", sup)
 
     @property
     def n_deviators(self) -> int:
@@ -233,6 +242,16 @@ def _validate(p: TiedArchParams):
     if p.deviator_joint not in ("pinned", "rigid"):
         raise DesignError(f"deviator_joint must be 'pinned' or 'rigid', got {p.deviator_joint!r}",
                           key="deviators.joint")
+    kinds = [k for k, _ in p.supports]
+    if not kinds or any(k not in ("pin", "roller") for k in kinds) or "pin" not in kinds:
+        raise DesignError("supports need at least one 'pin'; kinds are 'pin' or 'roller'", key="supports")
+    for k, w in p.supports:
+        if isinstance(w, str):
+            if not (w.startswith("tip:") and w[4:].isdigit() and int(w[4:]) < s.size):
+                raise DesignError(f"support position {w!r}: use an arc length or 'tip:k' with k < {s.size}",
+                                  key="supports")
+        elif not (0.0 <= float(w) <= L):
+            raise DesignError(f"support at s = {w!r} m is not on the rod [0, {L:g}] m", key="supports")
     if int(p.elements_per_segment) < 1:
         raise DesignError("elements_per_segment must be >= 1", key="mesh.elements_per_segment")
     nf = p.n_families
@@ -255,9 +274,9 @@ def _validate(p: TiedArchParams):
                           key="activation.rise_to_span")
 
 
-def _rod_mesh(L, s_dev, n_per_seg):
-    """Rod node arc-lengths with break points at ends, deviators, quarters and midspan."""
-    breaks = np.concatenate([[0.0, L], s_dev, [0.25 * L, 0.5 * L, 0.75 * L]])
+def _rod_mesh(L, s_dev, n_per_seg, extra=()):
+    """Rod node arc-lengths with break points at ends, deviators, quarters, midspan and ``extra``."""
+    breaks = np.concatenate([[0.0, L], s_dev, [0.25 * L, 0.5 * L, 0.75 * L], np.asarray(extra, float)])
     breaks = np.unique(np.round(breaks / L, 12)) * L
     keep = np.concatenate([[True], np.diff(breaks) > 1e-6 * L])
     breaks = breaks[keep]
@@ -274,7 +293,8 @@ def build_tied_arch(p: TiedArchParams) -> TiedArchModel:
     s_dev = np.asarray(p.deviator_positions, float)
     h = np.asarray(p.deviator_lengths, float)
     n = s_dev.size
-    s = _rod_mesh(L, s_dev, int(p.elements_per_segment))
+    sup_s = [float(w) for _, w in p.supports if not isinstance(w, str)]
+    s = _rod_mesh(L, s_dev, int(p.elements_per_segment), sup_s)
     n_rod = s.size
     x_rod = np.vstack([s, np.zeros(n_rod), np.zeros(n_rod)])
     F_rod = np.repeat(np.eye(3)[:, :, None], n_rod, axis=2)  # a1 = e_x, a2 = e_y, a3 = e_z
@@ -318,8 +338,12 @@ def build_tied_arch(p: TiedArchParams) -> TiedArchModel:
     b.add_group(beam)
     b.add_group(deviators)
     b.add_group(cables)
-    b.hold(rod_idx[0], ["ux", "uy"])
-    b.hold(rod_idx[-1], ["uy"])
+    for kind, where in p.supports:
+        if isinstance(where, str):
+            node = int(tip_idx[int(where.split(":")[1])])
+        else:
+            node = node_at(float(where))
+        b.hold(node, ["ux", "uy"] if kind == "pin" else ["uy"])
     model = b.build().planar()
     q = [node_at(0.25 * L), node_at(0.75 * L)]
     return TiedArchModel(p, model, rod_idx, s, tip_idx, dev_rod, family, node_at(0.5 * L), np.array(q),

@@ -163,6 +163,20 @@ class ChecksSpec(SpecModel):
     utilisation_at: Literal["max", "midspan"] = "max"
 
 
+class SupportSpec(SpecModel):
+    """A support: ``pin`` (ux, uy) or ``roller`` (uy) at an arc length ``at`` on the rod or at deviator tip ``tip``."""
+
+    kind: Literal["pin", "roller"]
+    at: Optional[Length] = None
+    tip: Optional[int] = Field(None, ge=0)
+
+    @model_validator(mode="after")
+    def _one_place(self):
+        if (self.at is None) == (self.tip is None):
+            raise ValueError("give exactly one of at (arc length on the rod) or tip (deviator index)")
+        return self
+
+
 class MeshSpec(SpecModel):
     elements_per_segment: int = Field(8, ge=1, le=200)
 
@@ -186,6 +200,7 @@ class VerifySpec(SpecModel):
     rod: RodSpec
     deviators: Optional[DeviatorSpec] = None
     cables: CableSpec
+    supports: Optional[list[SupportSpec]] = Field(None, description="default: pin at s = 0, roller at s = L")
     activation: Optional[ActivationSpec] = None
     loads: LoadsSpec = LoadsSpec()
     checks: ChecksSpec = ChecksSpec()

@@ -102,3 +102,19 @@ def test_removing_a_cable_between_stages():
     assert np.allclose(st.reactions.sum(axis=1)[:3], 0.0, atol=1e-6 * 8000)
     bad = analyse_tied_arch(base(), [LoadCaseDef("x", removed_cables=(9,))])
     assert bad.status == STATUS_INFEASIBLE and "removed cable" in bad.message
+
+
+def test_supports_on_any_node():
+    """Supports may sit on any node (here under the quarter deviators, and mirrored): the self-stress
+    state is unchanged (a statically determinate support set carries no self-stress)."""
+    ref = analyse_tied_arch(base())
+    for sup in ((("pin", 1.0), ("roller", 3.0)), (("roller", 0.0), ("pin", 4.0))):
+        moved = analyse_tied_arch(base(supports=sup))
+        assert moved.success, moved.message
+        assert moved.cable_force_ratio == pytest.approx(ref.cable_force_ratio, rel=1e-6)
+        assert moved.span == pytest.approx(ref.span, rel=1e-6)
+        assert np.max(np.abs(moved.activation.reactions[:3])) < 1e-6 * 8000
+    tip = analyse_tied_arch(base(supports=(("pin", "tip:1"), ("roller", 4.0))), eurocode_cases(4.0)[:1])
+    assert tip.status in (0, 3)  # accepted input (activating on a tip support may find another equilibrium)
+    bad = analyse_tied_arch(base(supports=(("roller", 0.0), ("roller", 4.0))))
+    assert bad.status == STATUS_INFEASIBLE and "pin" in bad.message

@@ -64,3 +64,11 @@ def test_inner_forces_needed_without_targets():
     p = problem_from_spec(spec(**{"activation": {"T0": "5 kN", "perpendicular": False, "inner_forces": ["4 kN"]}}))
     assert p.params.cable_forces == (5000.0, 4000.0) and not p.params.perpendicular
     assert np.isfinite(p.params.cable_breaking_force)
+
+
+def test_supports_in_spec():
+    p = problem_from_spec(spec(supports=[{"kind": "pin", "at": "1 m"}, {"kind": "roller", "tip": 2}]))
+    assert p.params.supports == (("pin", 1.0), ("roller", "tip:2"))
+    assert problem_from_spec(spec()).params.supports == (("pin", 0.0), ("roller", 4.0))
+    with pytest.raises(SpecError):
+        spec(supports=[{"kind": "pin"}])
