@@ -106,9 +106,19 @@ def main() -> int:
                      "guessed T0 with the perpendicularity unknowns, phase B continuation on f/a), post-processing. "
                      "Pool start-up and pickling are below 1 s; OpenBLAS is limited to one thread per process "
                      "(threaded BLAS on these small systems made the sweep 2-8x slower on the shared machine).\n")
-        with path.open("a", encoding="utf-8") as handle:
-            handle.write("\n".join(lines) + "\n")
-        print(f"appended to {path}")
+        load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+        lines.insert(1, f"Machine load average at the end of the run: {load:.1f} (other jobs share the 2 cores: "
+                        "a load above 2 slows the 2-worker run most).\n")
+        text = path.read_text(encoding="utf-8") if path.exists() else "# Benchmark results\n"
+        section = "\n".join(lines) + "\n"
+        start = text.find("\n## sweep")
+        if start >= 0:  # replace our previous section, keep the others
+            end = text.find("\n## ", start + 1)
+            text = text[:start] + section + (text[end:] if end >= 0 else "")
+        else:
+            text = text.rstrip("\n") + "\n" + section
+        path.write_text(text, encoding="utf-8")
+        print(f"recorded in {path}")
     return 0
 
 

@@ -24,6 +24,36 @@ from bendact_cli.errors import EXIT_NOT_CONVERGED, DesignError, SpecError
 CHECKPOINT = ".sweep_checkpoint.jsonl"
 
 
+def build_verify_problem(data: dict, spec_path: str | None = None):
+    """Base-case builder of the ``verify`` sweep kind: validate a verify spec dict and convert it
+    (module-level so that worker processes can unpickle it)."""
+    from bendact_cli.cli.verify import problem_from_spec
+    from bendact_cli.spec.loading import validate_data
+    from bendact_cli.spec.verify import VerifySpec
+
+    spec = validate_data(data, VerifySpec, source="base verify spec")
+    return problem_from_spec(spec, Path(spec_path) if spec_path else None)
+
+
+def _verify_evaluator(base_data=None, base_path=None):
+    from functools import partial
+
+    from bendact_cli.design.sweep import VerifySpecEvaluator
+
+    if not isinstance(base_data, dict):
+        raise SpecError("the base verify spec must be a mapping", key="base.spec")
+    return VerifySpecEvaluator(base_data, partial(build_verify_problem, spec_path=base_path))
+
+
+def _register_evaluators() -> None:
+    from bendact_cli.design.sweep import register_evaluator
+
+    register_evaluator("verify", _verify_evaluator)
+
+
+_register_evaluators()
+
+
 def _spec_hash(spec, base_data) -> str:
     """Identity of what a grid point means (base case and evaluator inputs, not the grid itself)."""
     payload = json.dumps({"base": spec.base.model_dump(mode="json"), "base_data": base_data}, sort_keys=True,

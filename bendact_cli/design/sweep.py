@@ -330,8 +330,8 @@ def make_evaluator(kind: str, base_data: Any = None, base_path: str | None = Non
         except ImportError as exc:
             raise SpecError(f"the tied-arch engine is not available ({exc})", key="base.kind") from None
         if base_data is not None:
-            raise SpecError("a tied_arch sweep takes its base case from 'base.fixed' (no 'base.spec' yet)",
-                            key="base.spec")
+            raise SpecError("a tied_arch sweep takes its base case from 'base.fixed'; use kind 'verify' to sweep "
+                            "a verify spec given in 'base.spec'", key="base.spec")
         return TiedArchEvaluator()
     if kind not in _EVALUATORS:
         raise SpecError(f"unknown base kind '{kind}'; known: {', '.join(sorted(_EVALUATORS))}", key="base.kind")
@@ -907,3 +907,157 @@ class TiedArchEvaluator(Evaluator):
 
         status = STATUS_NOT_CONVERGED if status_code == STATUS_NOT_CONVERGED else STATUS_INFEASIBLE
         return values, status, prefix + res.message
+
+
+# --------------------------------------------------------------------------- dotted paths into a verify spec
+
+import copy  # noqa: E402
+import re  # noqa: E402
+
+_PATH_TOKEN = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)|\[(\d+)\]")
+
+
+def parse_path(path: str) -> list:
+    """``"deviators.lengths[1]"`` -> ``["deviators", "lengths", 1]``; raises ValueError if malformed."""
+    keys: list = []
+    for part in path.split("."):
+        pos = 0
+        if not part:
+            raise ValueError(f"empty component in path '{path}'")
+        while pos < len(part):
+            m = _PATH_TOKEN.match(part, pos)
+            if m is None or (pos > 0 and m.group(1)):
+                raise ValueError(f"cannot read path '{path}' (use keys separated by '.' and [i] for list items)")
+            keys.append(m.group(1) if m.group(1) else int(m.group(2)))
+            pos = m.end()
+    return keys
+
+
+def set_path(data: Any, path: str, value: Any) -> Any:
+    """A deep copy of ``data`` with ``value`` at the dotted ``path`` (missing mapping keys are created)."""
+    keys = parse_path(path)
+    out = copy.deepcopy(data)
+    node = out
+    for i, key in enumerate(keys):
+        last = i == len(keys) - 1
+        if isinstance(key, int):
+            if not isinstance(node, list) or key >= len(node):
+                raise KeyError(f"'{path}': item [{key}] does not exist in the base spec")
+            if last:
+                node[key] = value
+            else:
+                node = node[key]
+        else:
+            if not isinstance(node, dict):
+                raise KeyError(f"'{path}': '{key}' is not inside a mapping of the base spec")
+            if last:
+                node[key] = value
+            else:
+                node = node.setdefault(key, {})
+    return out
+
+
+class VerifySpecEvaluator(Evaluator):
+    """A ``verify`` spec as the base case: grid parameters are dotted paths into it
+    (``activation.rise_to_span``, ``cables.diameter``, ``deviators.lengths[1]``, ``rod.section.De``);
+    each point is the base spec with those values (SI) set, validated and analysed by ``design.verify``.
+
+    ``build_problem(data) -> VerifyProblem`` is injected by the caller (it validates the spec dict and
+    converts it, raising SpecError/DesignError); it must be a picklable module-level function.
+    Quantities come from the analysis and the limit-state checks.
+    """
+
+    kind = "verify"
+    default_chunk_size = 2
+    blas_threads = 1
+    quantities = {
+        q.name: q
+        for q in (
+            _q("force_ratio", "dimensionless", "T1 / T0"),
+            _q("cable_force_outer", "force", "T0 after activation"),
+            _q("span", "length", "a"),
+            _q("rise_to_span_achieved", "dimensionless", "f / a after activation"),
+            _q("rod_slenderness", "dimensionless", "eq. 91 of the rod (segment length)"),
+            _q("cable_slenderness", "dimensionless", "eq. 97 of the cable"),
+            _q("rod_De", "length", "rod outer diameter"),
+            _q("cable_diameter", "length", "cable diameter"),
+            _q("rod_activation_utilisation", "dimensionless", "check rod_activation"),
+            _q("cable_activation_min", "dimensionless", "check cable_activation_min"),
+            _q("rod_uls_max", "dimensionless", "max of the rod_uls checks"),
+            _q("cable_sls_max", "dimensionless", "max of the cable_sls_max checks"),
+            _q("deflection_max", "length", "max of the deflection checks"),
+            _q("min_check_margin", "dimensionless", "smallest relative margin of all checks"),
+            _q("n_checks_failed", "dimensionless", "number of failed checks"),
+            _q("checks_passed", "dimensionless", "1 if every check passes, else 0"),
+        )
+    }
+
+    def __init__(self, base_data: dict, build_problem: Callable[[dict], Any]):
+        self.base_data = base_data
+        self.build_problem = build_problem
+        self._known: dict[str, ParameterInfo] = {}
+
+    def parameter_names(self) -> list[str]:
+        return ["<dotted path into the base verify spec>"]
+
+    def parameter_info(self, name: str) -> ParameterInfo | None:
+        if name in self._known:
+            return self._known[name]
+        try:
+            parse_path(name)
+        except ValueError:
+            return None
+        info = ParameterInfo(name, None, "-", "dotted path")
+        self._known[name] = info
+        return info
+
+    def check_path(self, name: str, value: float) -> None:
+        """Raise SpecError if setting ``name`` to ``value`` does not give a valid spec structure."""
+        try:
+            data = set_path(self.base_data, name, value)
+        except (KeyError, ValueError) as exc:
+            raise SpecError(str(exc).strip("'\""), key=name) from None
+        try:
+            self.build_problem(data)
+        except SpecError as exc:
+            raise SpecError(f"unknown or invalid parameter path '{name}': {exc.one_line()}", key=name) from None
+        except BendactError:
+            pass  # a structurally valid spec that is infeasible at this value: fine, a point status
+
+    def evaluate_point(self, point, record):
+        from bendact_cli.design.verify import run_verify
+
+        data = self.base_data
+        for name, value in point.items():
+            data = set_path(data, name, value)
+        problem = self.build_problem(data)
+        outcome = run_verify(problem)
+        res = outcome.result
+        out: dict[str, float] = {}
+        info = problem.info
+        for q, key in (("rod_slenderness", "rod_slenderness"), ("cable_slenderness", "cable_slenderness"),
+                       ("rod_De", "rod_De"), ("cable_diameter", "cable_diameter")):
+            if key in info:
+                out[q] = float(info[key][0])
+        if res.activation is not None:
+            out.update(force_ratio=res.cable_force_ratio, cable_force_outer=res.cable_force_outer, span=res.span,
+                       rise_to_span_achieved=res.rise_to_span)
+        if outcome.checks:
+            by = {c.name: c for c in outcome.checks}
+
+            def worst(prefix):
+                vals = [c.value for n, c in by.items() if n.startswith(prefix)]
+                return max(vals) if vals else np.nan
+
+            out.update(rod_activation_utilisation=by["rod_activation"].value if "rod_activation" in by else np.nan,
+                       cable_activation_min=by["cable_activation_min"].value if "cable_activation_min" in by else np.nan,
+                       rod_uls_max=worst("rod_uls:"), cable_sls_max=worst("cable_sls_max:"),
+                       deflection_max=worst("deflection:"),
+                       min_check_margin=min(c.margin for c in outcome.checks),
+                       n_checks_failed=float(sum(not c.passed for c in outcome.checks)),
+                       checks_passed=float(all(c.passed for c in outcome.checks)))
+        if outcome.status in ("not_converged",):
+            return out, STATUS_NOT_CONVERGED, outcome.message
+        if outcome.status == "failed":
+            return out, STATUS_INFEASIBLE, outcome.message
+        return out

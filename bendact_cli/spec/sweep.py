@@ -41,13 +41,20 @@ Scalar = Union[float, int, str]
 class BaseCase(SpecModel):
     """The case evaluated at each grid point."""
 
-    kind: Literal["analytical", "tied_arch"]
+    kind: Literal["analytical", "tied_arch", "verify"]
     quantity: Literal["semiwave_utilisation"] = "semiwave_utilisation"
     """analytical only: the closed form evaluated (eqs. 88-95)."""
-    fixed: dict[str, Scalar] = Field(default_factory=dict)
-    """Values of evaluator parameters held constant (same names as grid parameters)."""
+    fixed: dict[str, Any] = Field(default_factory=dict)
+    """Values of evaluator parameters held constant (same names as grid parameters); for kind 'verify'
+    dotted paths set in the base spec as written (any YAML value, units as in a verify spec)."""
     spec: Optional[str] = None
-    """tied_arch: path of a base spec (relative to the sweep spec); dotted paths refer into it."""
+    """verify: path of the base verify spec (relative to the sweep spec); parameters are dotted paths into it."""
+
+    @model_validator(mode="after")
+    def _spec_for_verify(self):
+        if self.kind == "verify" and self.spec is None:
+            raise ValueError("kind 'verify' needs 'spec': the path of the base verify spec")
+        return self
 
 
 class ParameterSpec(SpecModel):
@@ -211,18 +218,32 @@ def resolve_sweep(spec: SweepSpec, lines: dict[Loc, int], spec_path: str | Path 
     from bendact_cli.design import sweep as engine
 
     base_data = None
+    base_path = None
     if spec.base.spec is not None:
         base_path = Path(spec.base.spec)
         if spec_path is not None and not base_path.is_absolute():
             base_path = Path(spec_path).parent / base_path
-        base_data, _ = read_yaml(base_path)
+        try:
+            base_data, _ = read_yaml(base_path)
+        except SpecError as exc:
+            raise _fail(exc.message, ("base", "spec"), lines) from None
+    if spec.base.kind == "verify":
+        import bendact_cli.cli.sweep  # noqa: F401  (registers the verify evaluator with its spec builder)
+
+        for name, value in spec.base.fixed.items():
+            try:
+                base_data = engine.set_path(base_data, name, value)
+            except (KeyError, ValueError) as exc:
+                raise _fail(str(exc).strip("'\""), ("base", "fixed", name), lines) from None
     try:
-        evaluator = engine.make_evaluator(spec.base.kind, base_data=base_data, base_path=spec.base.spec)
+        evaluator = engine.make_evaluator(spec.base.kind, base_data=base_data,
+                                          base_path=None if base_path is None else str(base_path))
     except SpecError as exc:
-        raise _fail(exc.message, ("base",), lines) from None
+        raise _fail(exc.message, ("base",) + ((exc.key.split(".")[-1],) if exc.key else ()), lines) from None
+    check_path = getattr(evaluator, "check_path", None)
 
     fixed: dict[str, float] = {}
-    for name, value in spec.base.fixed.items():
+    for name, value in (spec.base.fixed.items() if spec.base.kind != "verify" else ()):
         loc = ("base", "fixed", name)
         info = evaluator.parameter_info(name)
         if info is None:
@@ -231,6 +252,11 @@ def resolve_sweep(spec: SweepSpec, lines: dict[Loc, int], spec_path: str | Path 
             fixed[name] = _to_si(value, info.dimension)
         except UnitError as exc:
             raise _fail(str(exc), loc, lines) from None
+        if check_path is not None:
+            try:
+                check_path(name, fixed[name])
+            except SpecError as exc:
+                raise _fail(exc.message, loc, lines) from None
 
     axes: list[engine.GridAxis] = []
     seen: set[str] = set()
@@ -251,6 +277,17 @@ def resolve_sweep(spec: SweepSpec, lines: dict[Loc, int], spec_path: str | Path 
             values = resolve_values(p, info.dimension)
         except (UnitError, ValueError) as exc:
             raise _fail(str(exc), loc + ("values" if p.values is not None else "start",), lines) from None
+        if info.dimension is None:  # a dotted path: the dimension is that of the values written
+            first = p.values[0] if p.values else p.start
+            dim = parse_any_quantity(first)[1] if first is not None else None
+            if dim is not None and hasattr(evaluator, "_known"):
+                info = type(info)(info.name, dim, DIMENSIONS[dim][1], info.description)
+                evaluator._known[p.name] = info
+        if check_path is not None:
+            try:
+                check_path(p.name, float(values[0]))
+            except SpecError as exc:
+                raise _fail(exc.message, loc + ("name",), lines) from None
         axes.append(engine.GridAxis(name=p.name, values=values, unit=info.unit))
 
     available = evaluator.quantity_names()

@@ -171,3 +171,52 @@ def test_all_points_failed_exits_3_and_still_writes_the_grid(tmp_path):
     assert res.exit_code == 3, res.output
     grid = (out / "grid.csv").read_text()
     assert "infeasible" in grid and "inflexion_angle" in grid
+
+
+VERIFY = """
+name: vs
+base:
+  kind: verify
+  spec: {base}
+  fixed: {{loads.sls_patterns: [symmetric]}}
+parameters:
+  - {{name: activation.T0, values: [2.475 kN, 11.678 kN]}}
+record: [force_ratio, rise_to_span_achieved, checks_passed]
+figures:
+  - {{file: t.png, kind: lines, x: activation.T0, y: force_ratio, x_unit: kN}}
+"""
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
+
+
+def test_verify_kind_sweeps_dotted_paths_of_a_verify_spec(tmp_path):
+    """Table 24 rows 1 and 3 through the verify engine: T0 -> f/a = 0.016 and 0.080 (printed values)."""
+    spec = _write(tmp_path, VERIFY.format(base=CONFIGS / "verify_table24.yaml"))
+    out = tmp_path / "out"
+    res = _run(spec, "--out", out)
+    assert res.exit_code == 0, res.output
+    rows = [r.split(",") for r in (out / "grid.csv").read_text().splitlines()]
+    assert rows[0][:3] == ["point", "activation.T0 [N]", "force_ratio [-]"]
+    assert [float(r[1]) for r in rows[1:]] == [2475.0, 11678.0]
+    assert [round(float(r[3]), 3) for r in rows[1:]] == [0.016, 0.080]
+    assert (out / "t.png").exists()
+
+
+@pytest.mark.parametrize(
+    "old, new, message",
+    [
+        ("name: activation.T0,", "name: activation.T00,", "parameters[0].name (line 8): unknown or invalid parameter path 'activation.T00'"),
+        ("name: activation.T0,", "name: \"deviators.lengths[7]\",", "item [7] does not exist"),
+        ("kind: verify", "kind: tied_arch", "base.spec"),
+    ],
+)
+def test_verify_kind_bad_paths_exit_2(tmp_path, old, new, message):
+    spec = _write(tmp_path, VERIFY.format(base=CONFIGS / "verify_table24.yaml").replace(old, new))
+    res = _run(spec, "--out", tmp_path / "out")
+    assert res.exit_code == 2, res.output
+    assert message in " ".join(res.output.split()), res.output
+
+
+def test_verify_kind_needs_a_base_spec(tmp_path):
+    spec = _write(tmp_path, "base: {kind: verify}\nparameters: [{name: activation.T0, values: [1]}]\n")
+    res = _run(spec, "--out", tmp_path / "out")
+    assert res.exit_code == 2 and "needs 'spec'" in res.output

@@ -194,3 +194,15 @@ def test_material_given_as_E_and_fu_equals_ratio():
     b = sw.run_sweep(sw.SweepProblem(a.problem.evaluator, a.problem.axes,
                                      {"shape_factor": 0.33, "E": 30e9, "fu": 400e6}, a.problem.record))
     np.testing.assert_allclose(a.values["utilisation"], b.values["utilisation"], rtol=1e-14)
+
+
+def test_dotted_paths():
+    assert sw.parse_path("deviators.lengths[1]") == ["deviators", "lengths", 1]
+    base = {"a": {"b": [1, 2]}, "c": 3}
+    out = sw.set_path(base, "a.b[1]", 5.0)
+    assert out == {"a": {"b": [1, 5.0]}, "c": 3} and base["a"]["b"][1] == 2  # a copy
+    assert sw.set_path(base, "d.e", 1.0)["d"] == {"e": 1.0}
+    with pytest.raises(KeyError):
+        sw.set_path(base, "a.b[4]", 1.0)
+    with pytest.raises(ValueError):
+        sw.parse_path("a..b")
