@@ -775,9 +775,10 @@ def state_of(am: TiedArchModel, asm: _Assembler, x, R, name: str, loads, iterati
 
 # ====================================================================== activation
 def _initial_T0(p: TiedArchParams) -> float:
-    """Rough T0 for a rise-to-span target (Table 24 scaling: f/a ~ 0.0096 T0 L^2 / EI for the
-    thesis proportions), used only as a starting point."""
-    return float(p.rise_to_span) * float(p.EI) / (0.0096 * p.rod_length**2)
+    """Starting T0 for a rise-to-span target: the force of a shallow arch, f/a = min(target, 0.03), by the
+    Table 24 scaling f/a ~ 0.0096 T0 L^2 / EI (thesis proportions). The continuation on f/a then
+    takes the arch to the target (starting shallow keeps the first force path easy)."""
+    return min(float(p.rise_to_span), 0.03) * float(p.EI) / (0.0096 * p.rod_length**2)
 
 
 def _initial_state(am: TiedArchModel):
