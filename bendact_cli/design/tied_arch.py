@@ -805,9 +805,13 @@ def _initial_state(am: TiedArchModel):
 def activate(am: TiedArchModel, opts: NewtonOptions = NewtonOptions()):
     """Activation stage: solve the prestressed equilibrium (with the force unknowns of the targets).
 
+    Phase A steps the prescribed forces from zero (T0 and the given inner forces; the inner forces
+    are unknowns with ``perpendicular``); with a ``rise_to_span`` target, phase B then moves the f/a
+    target from the value reached to the requested one with T0 unknown as well.
+
     Returns (state, locked TiedArchModel, family_forces, iterations, steps). Raises DesignError for
-    infeasible targets; returns ``state=None`` with a message on non-convergence
-    (``(None, message, family_forces, iterations, steps)``).
+    infeasible targets (a pushing cable, an unreachable f/a); returns ``state=None`` with a message in
+    the second slot on non-convergence (``(None, message, None, iterations, steps)``).
     """
     p = am.params
     nf = p.n_families
@@ -848,9 +852,6 @@ def activate(am: TiedArchModel, opts: NewtonOptions = NewtonOptions()):
             fam_target = fam_target.copy()
             fam_target[0] = T0_target
             fam_target[1:] = np.where(fam_target[1:] > 0, fam_target[1:], T0_target)
-        if p.rise_to_span is not None:
-            # phase A at a fraction of the guessed T0 (keeps the first path easy)
-            pass
         if not T0_target > 0:
             raise DesignError("the outer cable force T0 must be positive", key="activation.cable_forces")
         ratio0 = np.where(fam_target > 0, fam_target / T0_target, 1.0)
@@ -877,7 +878,6 @@ def activate(am: TiedArchModel, opts: NewtonOptions = NewtonOptions()):
             c0 = f0 / a0
             target = float(p.rise_to_span)
             unk_b = _Unknowns([0] + unknown, bool(unknown), target)
-            state = {"c": c0}
 
             def solve_b(t, x, R, guess):
                 c_t = c0 + t * (target - c0)
