@@ -41,7 +41,7 @@ Scalar = Union[float, int, str]
 class BaseCase(SpecModel):
     """The case evaluated at each grid point."""
 
-    kind: Literal["analytical", "tied_arch", "verify"]
+    kind: Literal["analytical", "tied_arch", "verify", "archgen"]
     quantity: Literal["semiwave_utilisation"] = "semiwave_utilisation"
     """analytical only: the closed form evaluated (eqs. 88-95)."""
     fixed: dict[str, Any] = Field(default_factory=dict)
@@ -52,8 +52,8 @@ class BaseCase(SpecModel):
 
     @model_validator(mode="after")
     def _spec_for_verify(self):
-        if self.kind == "verify" and self.spec is None:
-            raise ValueError("kind 'verify' needs 'spec': the path of the base verify spec")
+        if self.kind in ("verify", "archgen") and self.spec is None:
+            raise ValueError(f"kind '{self.kind}' needs 'spec': the path of the base {self.kind} spec")
         return self
 
 
@@ -227,8 +227,8 @@ def resolve_sweep(spec: SweepSpec, lines: dict[Loc, int], spec_path: str | Path 
             base_data, _ = read_yaml(base_path)
         except SpecError as exc:
             raise _fail(exc.message, ("base", "spec"), lines) from None
-    if spec.base.kind == "verify":
-        import bendact_cli.cli.sweep  # noqa: F401  (registers the verify evaluator with its spec builder)
+    if spec.base.kind in ("verify", "archgen"):
+        import bendact_cli.cli.sweep  # noqa: F401  (registers the spec-path evaluators with their builders)
 
         for name, value in spec.base.fixed.items():
             try:
@@ -243,7 +243,7 @@ def resolve_sweep(spec: SweepSpec, lines: dict[Loc, int], spec_path: str | Path 
     check_path = getattr(evaluator, "check_path", None)
 
     fixed: dict[str, float] = {}
-    for name, value in (spec.base.fixed.items() if spec.base.kind != "verify" else ()):
+    for name, value in (spec.base.fixed.items() if spec.base.kind not in ("verify", "archgen") else ()):
         loc = ("base", "fixed", name)
         info = evaluator.parameter_info(name)
         if info is None:

@@ -220,3 +220,67 @@ def test_verify_kind_needs_a_base_spec(tmp_path):
     spec = _write(tmp_path, "base: {kind: verify}\nparameters: [{name: activation.T0, values: [1]}]\n")
     res = _run(spec, "--out", tmp_path / "out")
     assert res.exit_code == 2 and "needs 'spec'" in res.output
+
+
+def test_archgen_kind_reproduces_table16_forces(tmp_path):
+    """Dotted paths into configs/archgen_table16.yaml; at its own values (theta0 = 40 deg, alpha1 = 105 deg)
+    Table 16 prints T1 = 0.9659, Q1 = -0.2588 (T0 = 1); the force polygon does not depend on theta0."""
+    spec = _write(tmp_path, f"""
+        base: {{kind: archgen, spec: {CONFIGS / 'archgen_table16.yaml'}}}
+        parameters:
+          - {{name: theta_inflexion0, values: [35 deg, 40 deg, 50 deg]}}
+        record: [T1, Q1, rise_to_span]
+    """)
+    out = tmp_path / "out"
+    res = _run(spec, "--out", out)
+    assert res.exit_code == 0, res.output
+    rows = [r.split(",") for r in (out / "grid.csv").read_text().splitlines()[1:]]
+    assert all(abs(float(r[2]) - 0.9659) < 1e-4 and abs(float(r[3]) + 0.2588) < 1e-4 for r in rows)
+    f_a = [float(r[4]) for r in rows]
+    assert f_a == sorted(f_a)  # more curvature, more rise
+
+
+def test_archgen_kind_unknown_path_exits_2(tmp_path):
+    spec = _write(tmp_path, f"""
+        base: {{kind: archgen, spec: {CONFIGS / 'archgen_table16.yaml'}}}
+        parameters:
+          - {{name: theta_inflexion, values: [35 deg]}}
+    """)
+    res = _run(spec, "--out", tmp_path / "out")
+    assert res.exit_code == 2 and "unknown or invalid parameter path 'theta_inflexion'" in " ".join(res.output.split())
+
+
+def test_progress_bar_on_a_terminal(tmp_path, monkeypatch):
+    import bendact_cli.cli.sweep as cli_sweep
+
+    monkeypatch.setattr(cli_sweep, "is_interactive", lambda: True)
+    res = _run(_write(tmp_path, SMALL), "--out", tmp_path / "out", "--no-figures")
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "out" / "grid.csv").exists()
+
+
+@pytest.mark.slow
+def test_large_grid_runs_with_yes(tmp_path):  # ~12 s: writing a 1e6-row grid.csv
+    spec = _write(tmp_path, """
+        base: {kind: analytical, fixed: {rod_slenderness: 1.0}}
+        parameters:
+          - {name: inflexion_angle, start: 0.01, stop: 1, num: 1001}
+          - {name: shape_factor, start: 0.25, stop: 0.5, num: 1000}
+        record: [elastica_modulus]
+    """)
+    res = _run(spec, "--out", tmp_path / "out", "--yes", "--no-figures")
+    assert res.exit_code == 0, res.output
+    assert "1001000 points" in res.output
+
+
+def test_fast_grid_csv_matches_the_standard_writer():
+    import numpy as np
+
+    from bendact_cli.cli.sweep import grid_csv_text
+    from bendact_cli.io.writers import csv_text
+
+    cols = {"point": np.arange(4), "x [m]": np.array([1.0, np.nan, 1e-12, 123456789.123456]),
+            "feasible": np.array([True, False, True, True]),
+            "status": np.array(["ok", "error", "ok", "ok"], dtype=object),
+            "message": np.array(["", 'a, "quoted" message', "line\nbreak", ""], dtype=object)}
+    assert grid_csv_text(cols) == csv_text(cols)
