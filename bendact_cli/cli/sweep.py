@@ -239,7 +239,18 @@ def sweep_command(spec_path: Path, out: Optional[Path], workers: int, resume: bo
         "status_counts": {str(s): int(c) for s, c in zip(statuses, counts)},
     }
     if problem.limits:
-        summary["n_feasible"] = int(np.sum(result.feasible))
+        feasible = result.feasible
+        summary["n_feasible"] = int(np.sum(feasible))
+        if feasible.any():
+            # for each grid axis, the feasible point with its largest value (e.g. the most slender rod
+            # of a design diagram, with the member sizes recorded there)
+            for a in problem.axes:
+                idx = np.flatnonzero(feasible)
+                i = int(idx[np.argmax(result.parameters[a.name][idx])])
+                point = {n: quantity(result.parameters[n][i], problem.axis(n).unit) for n in problem.names}
+                point.update({q: quantity(result.values[q][i], problem.evaluator.quantities[q].unit)
+                              for q in problem.record})
+                summary[f"feasible_max_{a.name}"] = {"point": i, **point}
     q_info = problem.evaluator.quantities
     for q in problem.record:
         v = result.values[q][result.status == STATUS_OK]
