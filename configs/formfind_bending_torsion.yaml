@@ -5,15 +5,17 @@
 # each end's own tangent a1, which makes the problem mirror-symmetric about the midspan plane; see
 # the README for this reading of Fig 23). Point P = the midspan node; Table 5 reports dy_P/L and
 # dz_P/L (implicit method, 8 elements: 0.3796, -0.0357).
+# Start: the circular arc of length 10 m over the 4.56 m chord (end tangents at about 115 deg; the
+# targets of stage 'bend' are imposed at step 0). A straight start compressed to 46 % of its
+# length releases so much axial energy that DR may settle on another equilibrium branch.
 title: "Bending and torsion: tangents rotated 90 deg, then twisted 30 deg (thesis 3.6.3)"
 rods:
   - name: rod
     n_elements: 8
     length: 10 m
     geometry:
-      straight: {start: [0, 0, 0], end: [4.56 m, 0, 0]}
+      arc: {start: [0, 0, 0], end: [4.56 m, 0, 0], length: 10 m, turn: cw}
     a2_direction: [0, 0, 1]          # in-plane bending about a2 = z (I2 = 32 cm^4, the weak axis)
-    initial_frames: interpolate
     section:                          # Table 4
       A: 2400 cm^2
       AQ2: 2000 cm^2

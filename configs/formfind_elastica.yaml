@@ -30,7 +30,9 @@ solver:
   method: dr
   dr:
     damping: kinetic
-    max_steps: 20000
+    beta: 10                        # heavier rotational inertia: keeps the release of the initial
+                                    # axial misfit from throwing the rod onto the inverted (W) branch
+    max_steps: 100000
     residual_tol: 1.0e-7
 theory:
   kind: elastica

@@ -493,7 +493,9 @@ class DRSettings(SpecModel):
     kinetic energies are below ``energy_tol`` [J] (default 1e-12 x the peak kinetic energy) and
     the relative residual is below ``residual_tol``; ``snapshot_steps``: steps whose shapes are
     kept for fig19_shapes.png (default 0, 1, 2, 5, 10, 20, 50, ...); ``history_every``: record
-    every k-th step in history.csv; ``record_energy``: also record the strain energy.
+    every k-th step in history.csv; ``record_energy``: also record the strain energy;
+    ``max_step_rotation`` [rad]: cap of a node's rotation per step; ``inertia_update_every``: steps
+    between updates of the state-dependent masses and inertias.
     """
 
     dt: PositiveTime = 1.0
@@ -507,6 +509,8 @@ class DRSettings(SpecModel):
     snapshot_steps: list[Annotated[int, Field(ge=0)]] = Field(default_factory=list)
     history_every: Annotated[int, Field(ge=1)] = 1
     record_energy: bool = False
+    max_step_rotation: Annotated[float, Field(gt=0)] = 0.05
+    inertia_update_every: Annotated[int, Field(ge=1)] = 50
 
     @model_validator(mode="after")
     def _viscous(self):
