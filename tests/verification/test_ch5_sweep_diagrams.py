@@ -216,7 +216,8 @@ def test_fig51_53_regions():
     part of the strength, and therefore the admissible region becomes also more limited'.
     Documented deviation: the thesis's 'larger values of the rise-to-span ratio correspond to a slenderness of 1.6'
     (instability of slender rods) is not reproduced: in our model the ULS case converges over the whole grid and
-    the admissible f/a keeps growing up to lambda = 2.5 (printed)."""
+    the admissible f/a keeps growing up to lambda = 2.5 (printed).  The model is planar (out-of-plane buckling,
+    the likely mode of a slender rod, is held) and symmetric under the symmetric load (no imperfection)."""
     res = _run("fig51_53")
     assert res.n_ok == res.status.size
     lam = res.problem.axis("rod_slenderness").values
