@@ -42,5 +42,6 @@ solver:
   method: dr
   dr:
     damping: kinetic
-    max_steps: 200000
+    beta: 10                        # heavier rotational inertia: with beta = 1 the twist stage does not settle
+    max_steps: 100000              # per stage
     residual_tol: 1.0e-8
