@@ -635,9 +635,14 @@ def elastica_reference(chord: float, length: float, n_points: int = 201) -> dict
     xf = np.concatenate([[0.0], np.cumsum(0.5 * (cf[1:] + cf[:-1]) * np.diff(sf))])
     x = np.interp(s, sf, xf)
     y = 2.0 * k * lam * cn
+    def sin_theta_at(ss):
+        sn_, _, dn_, _ = ellipj(np.asarray(ss) / lam - K, m)
+        return 2.0 * k * sn_ * dn_          # sin(theta) with sin(theta/2) = k sn
+
     return {"s": s, "x": x, "y": y, "kappa": 2.0 * k / lam * cn, "height": 2.0 * k * lam,
-            "end_angle": 2.0 * math.asin(k), "k": k,
-            "kappa_at": lambda ss: 2.0 * k / lam * ellipj(np.asarray(ss) / lam - K, m)[1]}
+            "end_angle": 2.0 * math.asin(k), "k": k, "lam": lam, "sin_theta": sin_theta_at(s),
+            "kappa_at": lambda ss: 2.0 * k / lam * ellipj(np.asarray(ss) / lam - K, m)[1],
+            "sin_theta_at": sin_theta_at}
 
 
 def circle_reference(chord: float, length: float, n_points: int = 201) -> dict:
@@ -1012,5 +1017,20 @@ def _theory(problem, layouts, x, elements, summary) -> Optional[dict]:
     perp = off - off.dot(e1) * e1
     e2 = perp / np.linalg.norm(perp) if np.linalg.norm(perp) > 0 else np.array([0.0, 1.0, 0.0])
     curve = xr[:, :1] + e1[:, None] * ref["x"][None, :] + e2[:, None] * ref["y"][None, :]
-    return {"kind": problem.theory, "rod": name, "s": ref["s"], "kappa": sign * ref["kappa"], "curve": curve,
-            "component": comp, "kappa_gauss": kt, "height": ref["height"], "end_angle": ref["end_angle"]}
+    out = {"kind": problem.theory, "rod": name, "s": ref["s"], "kappa": sign * ref["kappa"], "curve": curve,
+           "component": comp, "kappa_gauss": kt, "height": ref["height"], "end_angle": ref["end_angle"]}
+    if problem.theory == "elastica":
+        # transverse shear of the inextensible elastica: V = P sin(theta), thrust P = EI / lambda^2,
+        # strain V / (G AQ) with the shear area paired with the bending stiffness (AQ3 for EI2)
+        sec = next(r for r in problem.rods if r.name == name).section
+        EI, GAQ, gcomp = ((sec.E * sec.I2, sec.G * sec.AQ3, "Gamma3") if comp == "K2"
+                          else (sec.E * sec.I3, sec.G * sec.AQ2, "Gamma2"))
+        P = EI / ref["lam"] ** 2
+        g_num = elements[gcomp][sel]
+        g_th = P * np.asarray(ref["sin_theta_at"](s)) / GAQ
+        gsign = 1.0 if np.dot(g_num, g_th) >= 0 else -1.0
+        out.update(shear_component=gcomp, shear_strain=gsign * P * ref["sin_theta"] / GAQ, thrust=P)
+        summary["theory_thrust"] = (P, "N")
+        summary["theory_max_shear_strain"] = (float(np.max(np.abs(P * ref["sin_theta"] / GAQ))), "")
+        summary["shear_strain_max_abs_error"] = (float(np.max(np.abs(g_num - gsign * g_th))), "")
+    return out

@@ -191,6 +191,10 @@ def fig24_shear_strains(result):
         sel = el["rod"] == L.name
         ax.plot(el["s"][sel], el["Gamma3"][sel], "o-", ms=3, lw=1, label=f"{L.name} Gamma3 (shear along a3)")
         ax.plot(el["s"][sel], el["Gamma2"][sel], "s-", ms=3, lw=1, label=f"{L.name} Gamma2 (shear along a2)")
+    t = result.theory
+    if t is not None and "shear_strain" in t:
+        ax.plot(t["s"], t["shear_strain"], "-", color="k", lw=1,
+                label=f"theory {t['shear_component']} = P sin(theta) / (G AQ)")
     ax.set_xlabel("arc length s [m]")
     ax.set_ylabel("shear strain [-]")
     ax.legend(fontsize=7)

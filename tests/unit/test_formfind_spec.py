@@ -240,3 +240,23 @@ def test_newton_stage_ramps_only_the_load_change():
     assert two.x[:, -1] == pytest.approx(one.x[:, -1], abs=1e-8)
     assert two.reactions[2, 0] == pytest.approx(-600 * 4.4482216152605, rel=1e-8)
     assert [o.name for o in two.stages] == ["half", "full"]
+
+
+#: Gauss-point vs closed-form shear strain of the 10-element elastica: the discrete shear follows
+#: the chord-wise element forces, so a few per cent of the peak at 10 elements
+SHEAR_STRAIN_REL_TOL = 0.1
+
+
+def test_shear_factor_ratio_of_the_shear_test_is_eq49():
+    """Eq. 49: alpha_shear_test / alpha_elastica = 163.5 with alpha = 12 E I2 / (G AQ3 L0^2)."""
+    shear = problem_from_spec(load_spec(CONFIGS[0].parent / "formfind_shear.yaml", FormfindSpec)).rods[0]
+    elas = problem_from_spec(load_spec(CONFIGS[0].parent / "formfind_elastica.yaml", FormfindSpec)).rods[0]
+    ratio = shear.section.shear_factor(shear.target_length) / elas.section.shear_factor(elas.target_length)
+    assert ratio == pytest.approx(163.5, abs=0.1)
+
+
+def test_elastica_shear_strain_follows_the_thrust():
+    """Sec. 3.6.1 by Newton: transverse shear strain Gamma3 = P sin(theta) / (G AQ3) of the elastica."""
+    spec = load_spec(CONFIGS[0].parent / "formfind_elastica_newton.yaml", FormfindSpec)
+    s = ff.run_formfind(problem_from_spec(spec)).summary
+    assert s["shear_strain_max_abs_error"][0] < SHEAR_STRAIN_REL_TOL * s["theory_max_shear_strain"][0]
