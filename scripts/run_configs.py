@@ -27,6 +27,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", default="outputs")
     parser.add_argument("--figures", action="store_true", help="also run figures-only configs")
+    parser.add_argument("--workers", type=int, default=2, help="parallel workers for sweeps")
     args = parser.parse_args()
     failures = []
     for command in available_commands():
@@ -36,8 +37,10 @@ def main() -> int:
                 continue
             out = Path(args.out) / command / config.stem
             print(f"bendact {command} {config.relative_to(ROOT)} --out {out}", flush=True)
-            proc = subprocess.run([sys.executable, "-m", "bendact_cli", command, str(config),
-                                   "--out", str(out)])
+            argv = [sys.executable, "-m", "bendact_cli", command, str(config), "--out", str(out)]
+            if command == "sweep":
+                argv += ["--workers", str(args.workers)]
+            proc = subprocess.run(argv)
             ok_codes = (0, 1) if command == "verify" else (0,)
             if proc.returncode not in ok_codes:
                 failures.append((config.name, proc.returncode))
