@@ -686,7 +686,8 @@ class TiedArchEvaluator(Evaluator):
     activation is computed twice).  Cable metallic area pi d^2 / 4 (as the thesis).
 
     Loads: ``sls_factor`` (0.4) and ``uls_factor`` (1.35) x ``q_k`` (5 kN/m^2) on a width of
-    ``loaded_width_fraction`` (0.1) of the developed length, symmetric, over the whole rod.
+    ``loaded_width_fraction`` (0.1) of the developed length, symmetric, over the whole rod (with
+    ``uls_half_span = 1`` also on the first half for the ULS; the utilisation is the max of both).
     Stresses: ``|N|/A + |M|/W`` (rod, ratio to ``rod_fu``); ULS utilisation ``max |N|/(fu A) + |M|/(fu W)``
     (eq. 87, no buckling reduction: instability shows as a non-converged ULS case -> NaN).
     Stiffness ``K = F / v_max`` (F total SLS load); ``stiffness_increase`` = K / K_flat - 1 with the
@@ -722,6 +723,7 @@ class TiedArchEvaluator(Evaluator):
             _p("loaded_width_fraction", "dimensionless", "loaded width / L (default 0.1)"),
             _p("sls_factor", "dimensionless", "frequent SLS factor (default 0.4)"),
             _p("uls_factor", "dimensionless", "ULS factor (default 1.35)"),
+            _p("uls_half_span", "dimensionless", "1: add the half-span ULS pattern (default 0: symmetric only)"),
             _p("elements_per_segment", "dimensionless", "rod elements per deviator spacing (default 8)"),
             _p("flat_rise_to_span", "dimensionless", "f/a of the flat reference (default 0.0005)"),
         )
@@ -835,7 +837,8 @@ class TiedArchEvaluator(Evaluator):
 
     def evaluate_point(self, point, record):
         from bendact_cli.design.loads import eurocode_cases
-        from bendact_cli.design.tied_arch import STATUS_INFEASIBLE, analyse_tied_arch
+        from bendact_cli.design.tied_arch import STATUS_INFEASIBLE as ENGINE_INFEASIBLE
+        from bendact_cli.design.tied_arch import analyse_tied_arch
 
         P = {**self.DEFAULTS, **point}
         rec = set(record)
@@ -847,7 +850,7 @@ class TiedArchEvaluator(Evaluator):
         if "cable_activation_stress_ratio" in point:
             first = analyse_tied_arch(self._params(mem, P, fa, 1e-2), (), keep_states=False)
             if not first.success:
-                return self._failed(first, {}, STATUS_INFEASIBLE)
+                return self._failed(first, {}, first.status if first.status else ENGINE_INFEASIBLE)
             t_max = float(np.max(first.activation.cable_forces))
             d = float(np.sqrt(4.0 * t_max / (np.pi * point["cable_activation_stress_ratio"] * mem["cable_fu"])))
         need_sls = bool(rec & _SLS_QUANTITIES)
@@ -855,7 +858,8 @@ class TiedArchEvaluator(Evaluator):
         cases = eurocode_cases(mem["L"], q_k=P["q_k"], loaded_width_fraction=P["loaded_width_fraction"],
                                sls_factor=P["sls_factor"], uls_factor=P["uls_factor"],
                                sls_patterns=("symmetric",) if need_sls else (),
-                               uls_patterns=("symmetric",) if need_uls else ())
+                               uls_patterns=(("symmetric",) + (("half_span",) if P.get("uls_half_span", 0) else ()))
+                               if need_uls else ())
         res = analyse_tied_arch(self._params(mem, P, fa, d), cases, keep_states=False)
         area_c = np.pi / 4.0 * d * d
         out = {"rod_De": mem["De"], "rod_Di": mem["Di"], "rod_EI": mem["E"] * mem["I"], "cable_diameter_used": d,
@@ -896,18 +900,22 @@ class TiedArchEvaluator(Evaluator):
                     out["stiffness_increase"] = (load / v_max) / (load / max(flat.deflections["sls_symmetric"].values())) - 1.0
                 else:
                     return self._failed(flat, out, flat.status, prefix="flat reference: ")
-        uls = res.cases.get("uls_symmetric")
-        if uls is not None:
-            out["uls_utilisation"] = float(np.max(np.abs(uls.N) / (mem["fu"] * mem["A"]) + np.abs(uls.M) / (mem["fu"] * mem["W"])))
+        uls_states = [st for name, st in res.cases.items() if name.startswith("uls_")]
+        n_uls = sum(c.name.startswith("uls_") for c in cases)
+        if uls_states and len(uls_states) == n_uls:  # the max over every ULS pattern
+            out["uls_utilisation"] = max(
+                float(np.max(np.abs(st.N) / (mem["fu"] * mem["A"]) + np.abs(st.M) / (mem["fu"] * mem["W"])))
+                for st in uls_states)
         if not res.success:
             return self._failed(res, out, res.status)
         return out
 
     @staticmethod
     def _failed(res, values, status_code, prefix=""):
-        from bendact_cli.design.tied_arch import STATUS_NOT_CONVERGED
+        """(values, status string, message) of a failed analysis (engine status 3 -> not_converged)."""
+        from bendact_cli.design.tied_arch import STATUS_NOT_CONVERGED as ENGINE_NOT_CONVERGED
 
-        status = STATUS_NOT_CONVERGED if status_code == STATUS_NOT_CONVERGED else STATUS_INFEASIBLE
+        status = STATUS_NOT_CONVERGED if status_code == ENGINE_NOT_CONVERGED else STATUS_INFEASIBLE
         return values, status, prefix + res.message
 
 

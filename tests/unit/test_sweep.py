@@ -206,3 +206,27 @@ def test_dotted_paths():
         sw.set_path(base, "a.b[4]", 1.0)
     with pytest.raises(ValueError):
         sw.parse_path("a..b")
+
+
+def test_tied_arch_point_with_an_unstable_uls_case_keeps_its_activation_values():
+    """lambda = 3, f/a = 0.15 on the 4 m arch of section 5.4: the ULS load reaches a limit point (snap-through)
+    before 100 %: status not_converged, the activation quantities are still recorded."""
+    fixed = dict(rod_length=4.0, hm=0.4, hq_over_hm=0.75, rod_Di_over_De=0.9, rod_E=30e9, rod_fu=500e6,
+                 cable_to_rod_slenderness=15, rod_slenderness=3.0)
+    problem = sw.SweepProblem(sw.TiedArchEvaluator(), (sw.GridAxis("rise_to_span", np.array([0.05, 0.15])),), fixed,
+                              ("uls_utilisation", "activation_stress_ratio"))
+    res = sw.run_sweep(problem)
+    assert res.status.tolist() == [sw.STATUS_OK, sw.STATUS_NOT_CONVERGED]
+    assert "uls_symmetric" in res.message[1]
+    assert np.isnan(res.values["uls_utilisation"][1]) and res.values["activation_stress_ratio"][1] > 0
+
+
+def test_tied_arch_members_follow_eqs_91_97():
+    """The scalability mapping: CHS De/Di from lambda (eq. 91) and the cable diameter from lambda_c (eq. 97)."""
+    ev = sw.TiedArchEvaluator()
+    m = ev.members({"rod_length": 12.0, "rod_slenderness": 1.891, "rod_Di_over_De": 0.684, "rod_E": 30e9,
+                    "rod_fu": 400e6, "cable_slenderness": 13.728, "rise_to_span": 0.06})
+    # thesis section 6.5: CHS 190 x 30 mm and a 26 mm cable for a 12 m rod (s = 3 m)
+    assert m["De"] == pytest.approx(0.1925, abs=5e-4) and m["d"] == pytest.approx(0.0261, abs=2e-4)
+    lam = m["s"] / np.pi * np.sqrt(m["A"] / m["I"]) * np.sqrt(m["fu"] / m["E"])
+    assert lam == pytest.approx(1.891, rel=1e-12)

@@ -255,3 +255,20 @@ def test_fig54_member_sizes_of_the_section55_example():
     print(f"  lambda_max = {lam_max:.3f}: CHS {chs.dims['De'] * 1e3:.0f} x {(chs.dims['De'] - chs.dims['Di']) * 500:.1f} mm, "
           f"cable d = {d * 1e3:.1f} mm (thesis: lambda ~ 1, CHS 190 x 9.5, d = 20 mm)")
     assert 0.7 <= lam_max <= 1.6
+
+
+@pytest.mark.slow
+def test_fig53_with_the_half_span_uls_pattern_has_an_interior_optimum():
+    """Fig. 53 variant (configs/sweep_fig53_half_span.yaml): with the half-span ULS pattern as well, slender rods
+    bend more and the stiffest ones snap through (lambda = 3, f/a >= 0.14), so the largest admissible f/a is
+    reached at an intermediate slenderness, as the thesis describes (thesis: lambda = 1.6; ours printed)."""
+    res = _run("fig53_half_span")
+    lam = res.problem.axis("rod_slenderness").values
+    fa = res.problem.axis("rise_to_span").values
+    ok = res.feasible.reshape(res.problem.shape)
+    fa_max = np.array([fa[ok[j]].max() if ok[j].any() else 0.0 for j in range(lam.size)])
+    best = lam[np.argmax(fa_max)]
+    print(f"\nFig. 53 (symmetric + half-span ULS): largest admissible f/a {fa_max.max():.3f} at lambda = {best:.2f} "
+          f"(thesis 1.6); at lambda = 3: {fa_max[-1]:.3f}")
+    assert lam[0] < best < lam[-1]
+    assert fa_max[-1] < fa_max.max()
