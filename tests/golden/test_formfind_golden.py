@@ -37,7 +37,7 @@ KEPT = {
     "formfind_bending_torsion": {"mid_offset_over_length": 2e-5},
 }
 #: DR configs that take more than a few seconds: run only with -m slow
-SLOW = {"formfind_bending_torsion"}
+SLOW = {"formfind_bending_torsion", "formfind_elastica", "formfind_circle", "formfind_elastica_free_rotation"}
 
 
 def run_config(stem: str) -> dict:
