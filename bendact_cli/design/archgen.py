@@ -557,6 +557,8 @@ class _Layout:
                 raise DesignError("with the constraint perpendicular_deviators give either alpha or "
                                   "theta_prev, not both: eq. 73 computes the other (over-determined)",
                                   key="alpha")
+            if not given and self.counts["theta_prev"] == 0:
+                given = ["theta_prev"]           # no independent node (symmetric n = 2)
             if not given:
                 raise DesignError("with perpendicular_deviators give theta_prev (or alpha); 'unknown' "
                                   "entries are solved for", key="theta_prev")
@@ -567,6 +569,8 @@ class _Layout:
             if name == self.derived:
                 self.arrays[name] = None
                 continue
+            if raw is None and size == 0:
+                raw = []
             if raw is None:
                 raise DesignError(f"missing: {size} value(s) needed ({self._describe(name)}); "
                                   f"give 'unknown' entries for values to be solved for", key=name)

@@ -278,10 +278,7 @@ def test_random_symmetric_designs_are_mirror_symmetric(n_half, odd, data):
     phi = [-data.draw(st.floats(2, 12)) * DEG for _ in range(h)]
     prob = ArchProblem(n, sym, dict(phi=phi, theta_prev=theta_prev, k0=math.sin(theta0 / 2), EI=[EI0]),
                        constraints=(("perpendicular_deviators", None),))
-    try:
-        d = generate_arch(prob, points_per_segment=15)
-    except DesignError:
-        return   # random angles may leave the elastica: rejected with a named error, fine
+    d = generate_arch(prob, points_per_segment=15)
     check_invariants(d)
     assert np.allclose(d.k, d.k[::-1], atol=1e-12)
     assert np.allclose(d.rod_nodes[0], d.span - d.rod_nodes[0][::-1], atol=1e-10 * d.span)
