@@ -441,7 +441,7 @@ def _build_design(params: ArchParameters, ss: SelfStress, points_per_segment: in
     dev_force = -np.sum(D * unit, axis=0)          # pushes the cable node away -> compression < 0
     moment_left = M[:-1, -1]
     moment_right = M[1:, 0]
-    rise = float(np.max(Y))
+    rise = _exact_rise(k, lc, ss.omega_start, ss.omega_end, gamma, rod_nodes, float(np.max(Y)))
     sag = float(max(0.0, -np.min(cable_nodes[1])))
     return ArchDesign(
         params=params, T=T, Q=ss.Q, phi=params.phi.copy(), alpha=params.alpha.copy(), beta=ss.beta,
@@ -452,6 +452,31 @@ def _build_design(params: ArchParameters, ss: SelfStress, points_per_segment: in
         moment_right=moment_right, samples=samples, span=span, rise=rise, rise_to_span=rise / span,
         rod_length=float(np.sum(lengths)), cable_sag=sag,
     )
+
+
+def _exact_rise(k, lc, om_start, om_end, gamma, rod_nodes, sampled_max):
+    """Highest point of the rod above the chord, exact: in every section the candidates are its
+    ends and the points where the tangent is parallel to the chord, ``theta_Love(omega) = gamma``."""
+    best = max(sampled_max, float(np.max(rod_nodes[1])))
+    for i in range(len(k)):
+        # tangent angle gamma - theta_Love = 0 (mod 2 pi)  <=>  sin(omega) = sin(gamma/2) / k
+        g = math.remainder(gamma[i], 2 * np.pi)
+        r = math.sin(g / 2) / k[i]
+        if abs(r) > 1:
+            continue
+        a = math.asin(r)
+        j0 = math.floor((om_start[i] - np.pi) / (2 * np.pi))
+        j1 = math.ceil((om_end[i] + np.pi) / (2 * np.pi))
+        cands = [w for j in range(j0, j1 + 1) for w in (a + 2 * np.pi * j, np.pi - a + 2 * np.pi * j)
+                 if om_start[i] <= w <= om_end[i]]
+        if not cands:
+            continue
+        w = np.array(cands)
+        xl, yl = el.coordinates(np.concatenate([[om_start[i]], w]), k[i], lc[i])
+        c, sn = math.cos(gamma[i]), math.sin(gamma[i])
+        y = rod_nodes[1, i] + sn * (xl[1:] - xl[0]) + c * (yl[1:] - yl[0])
+        best = max(best, float(np.max(y)))
+    return best
 
 
 def _direct(params: ArchParameters, points_per_segment: int = 101) -> ArchDesign:

@@ -339,3 +339,20 @@ def test_span_constraint_with_unknown_stiffness_uses_the_current_critical_length
     s = scale_design(d, Scale("critical_length", 2.0))
     assert s.span == pytest.approx(3.0, rel=1e-12)
     check_invariants(d)
+
+
+def test_rise_is_exact_not_sampled():
+    """The rise is the crown of the middle section (n = 5): equal to a 20001-point sampling's maximum,
+    independent of the sampling, so rise-to-span targets are met to machine precision."""
+    prob = ArchProblem(5, "odd", dict(phi=np.array([-15, -7.5]) * DEG, alpha=np.array([-60, -80]) * DEG,
+                                      k0=K0, EI=[EI0, 0.4, 0.5]), constraints=(("perpendicular_deviators", None),))
+    coarse = generate_arch(prob, points_per_segment=2)
+    fine = generate_arch(prob, points_per_segment=20001)
+    assert coarse.rise == pytest.approx(fine.rise, rel=1e-14)
+    assert fine.rise == pytest.approx(np.max(fine.samples["y"]), rel=1e-9)
+    assert coarse.rise > np.max(coarse.rod_nodes[1]) * (1 + 1e-6)
+    target = dict(prob.values, EI=[EI0, np.nan, 0.5])
+    d = generate_arch(ArchProblem(5, "odd", target, constraints=(("perpendicular_deviators", None),
+                                                                 ("rise_to_span", 0.08))))
+    assert d.rise_to_span == pytest.approx(0.08, rel=1e-12)
+    check_invariants(d)
