@@ -56,6 +56,10 @@ def check_invariants(d):
     assert np.allclose(D, d.Q * u, atol=TOL * F)
     assert np.allclose(d.alpha + d.beta + d.phi, np.pi, atol=1e-14)               # eq. 65
     assert np.allclose(d.T[:-1] * np.sin(d.alpha), d.T[1:] * np.sin(d.beta), atol=TOL * F)   # eq. 71a
+    # moment equilibrium in critical lengths (eq. 69)
+    lhs = (d.T[:-1] * d.critical_length[:-1]) ** 2 * (d.k[:-1] ** 2 - np.sin(d.theta_prev / 2) ** 2)
+    rhs = (d.T[1:] * d.critical_length[1:]) ** 2 * (d.k[1:] ** 2 - np.sin(d.theta_next / 2) ** 2)
+    assert np.allclose(lhs, rhs, atol=TOL * (F * L) ** 2)
     # tangent compatibility at joints, eq. 72 and continuity of the sampled tangent
     assert np.allclose(d.theta_next, d.theta_prev + d.phi, atol=1e-14)
     for i in range(n - 1):
