@@ -179,3 +179,70 @@ def test_table21_example3_equal_projected_spacing_exact_root(ref):
     # printed EI1, EI2 are absolute values with EI0 = 1/pi^2 (k1, k2 are only reproduced so)
     assert d.EI[1] == pytest.approx(r["EI1"], rel=HEURISTIC_TOL)
     assert d.EI[2] == pytest.approx(r["EI2"], rel=HEURISTIC_TOL)
+
+
+# ---------------------------------------------------------------------------------------------
+# Independent check: every archgen design is an equilibrium of a straight Reissner-Simo rod
+# ---------------------------------------------------------------------------------------------
+
+FE_SHAPE_TOL = 3e-5   # max nodal distance / span at 41 points per section (h^2 convergence, below)
+
+
+def _fe_shape_error(design, EI_scale):
+    """Rod of stress-free straight elements through the archgen samples, loaded by the cable forces at
+    its ends and the deviator forces at the joints (dead loads), pinned at A, roller at B, solved by
+    the core's Newton solver; returns max |x_FE - x_archgen| / span."""
+    from bendact_cli.mechanics.elements.beam_gem import BeamGEM
+    from bendact_cli.mechanics.model import BeamSection, ModelBuilder, rod_from_points
+    from bendact_cli.mechanics.solvers.newton import solve_newton
+
+    sm = design.samples
+    sec_id = sm["section"]
+    first = np.r_[True, sec_id[1:] != sec_id[:-1]]
+    keep = ~first
+    keep[0] = True                                    # joints appear twice in the samples: keep one
+    x = np.stack([sm["x"][keep], sm["y"][keep], np.zeros(keep.sum())])
+    s = sm["s"][keep]
+    x, F = rod_from_points(x)
+    el_section = sec_id[keep][1:]                     # element k ends at kept sample k+1
+    EI_el = design.EI[el_section]
+    big = 1e6 * design.T0                             # practically inextensible, shear-rigid
+    sec = BeamSection(EA=big, GA2=big, GA3=big, GJ=EI_el, EI2=EI_el, EI3=EI_el)
+    b = ModelBuilder()
+    b.add_nodes(x, F)
+    b.add_group(BeamGEM.chain(0, len(s) - 1, sec, np.diff(s)))
+    dirs = np.stack([np.cos(design.cable_angle), np.sin(design.cable_angle)])
+    n = design.n_sections
+    per = np.bincount(el_section, minlength=n)
+    joints = np.concatenate([[0], np.cumsum(per)])
+    b.add_load(0, force=(*(design.T[0] * dirs[:, 0]), 0.0))
+    b.add_load(joints[-1], force=(*(-design.T[-1] * dirs[:, -1]), 0.0))
+    for j in range(n - 1):
+        D = design.T[j] * dirs[:, j] - design.T[j + 1] * dirs[:, j + 1]
+        b.add_load(joints[j + 1], force=(*(-D), 0.0))
+    b.hold(0, ["ux", "uy", "uz", "wx", "wy"])
+    b.hold(joints[-1], ["uy", "uz", "wx", "wy"])
+    model = b.build()
+    res = solve_newton(model, load_steps=1, tol=1e-10)
+    assert res.success, res.message
+    return float(np.max(np.linalg.norm(res.x - model.positions, axis=0))) / design.span
+
+
+@pytest.mark.parametrize("case", ["table12", "table21"])
+def test_archgen_designs_are_equilibria_of_the_geometrically_exact_rod(case):
+    """Closed form (ch. 4) vs the FE rod model of ch. 3: the arch shape under its cable and deviator
+    forces converges to the archgen shape as h^2 (Table 12: equal EI; Table 21: EI per section)."""
+    from bendact_cli.design.archgen import Scale
+
+    if case == "table12":
+        params = ArchParameters(phi=np.array([-15, -7.5, -7.5, -15]) * DEG,
+                                alpha=np.array([-70, -95, 275, -60]) * DEG,
+                                theta_prev=np.array([30, 10, -2.5, -15]) * DEG, k0=K0, EI=np.full(5, EI))
+    else:
+        params = ArchProblem(5, "odd", dict(phi=np.array([-15, -7.5]) * DEG, alpha=np.array([-60, -80]) * DEG,
+                                            k0=K0, EI=[EI, np.nan, np.nan]),
+                             constraints=(("perpendicular_deviators", None), ("equal_projected_spacing", None)))
+    scale = Scale("critical_length", 4.0, "EI", 23.72e3)
+    errors = [_fe_shape_error(generate_arch(params, m, scale), 23.72e3) for m in (21, 41)]
+    assert errors[1] < FE_SHAPE_TOL
+    assert errors[0] / errors[1] > 3.0                  # second-order convergence (ideal 4)
