@@ -188,7 +188,7 @@ def test_table21_example3_equal_projected_spacing_exact_root(ref):
 FE_SHAPE_TOL = 3e-5   # max nodal distance / span at 41 points per section (h^2 convergence, below)
 
 
-def _fe_shape_error(design, EI_scale):
+def _fe_shape_error(design):
     """Rod of stress-free straight elements through the archgen samples, loaded by the cable forces at
     its ends and the deviator forces at the joints (dead loads), pinned at A, roller at B, solved by
     the core's Newton solver; returns max |x_FE - x_archgen| / span."""
@@ -243,6 +243,6 @@ def test_archgen_designs_are_equilibria_of_the_geometrically_exact_rod(case):
                                             k0=K0, EI=[EI, np.nan, np.nan]),
                              constraints=(("perpendicular_deviators", None), ("equal_projected_spacing", None)))
     scale = Scale("critical_length", 4.0, "EI", 23.72e3)
-    errors = [_fe_shape_error(generate_arch(params, m, scale), 23.72e3) for m in (21, 41)]
+    errors = [_fe_shape_error(generate_arch(params, m, scale)) for m in (21, 41)]
     assert errors[1] < FE_SHAPE_TOL
     assert errors[0] / errors[1] > 3.0                  # second-order convergence (ideal 4)
