@@ -855,7 +855,20 @@ def _solve_problem(problem: ArchProblem, points_per_segment: int) -> ArchDesign:
         except DesignError as exc:
             raise DesignError(f"at the initial guess ({', '.join(f'{n}={v:.6g}' for n, v in zip(names, z0))}): "
                               f"{exc.one_line()}; give 'guess' values", key="guesses") from None
-        sol = optimize.root(safe, z0, method="hybr", options={"xtol": 1e-13})
+        # multi-start: hybr from the guesses, then Levenberg-Marquardt, then perturbed guesses
+        starts = [(z0, "hybr"), (z0, "lm"), (z0 * 0.9, "hybr"), (z0 * 1.1, "hybr")]
+        best = None
+        attempts = 0
+        for zs, method in starts:
+            attempts += 1
+            opts = {"xtol": 1e-13} if method == "hybr" else {"xtol": 1e-14, "ftol": 1e-14}
+            cand = optimize.root(safe, zs, method=method, options=opts)
+            rn = float(np.max(np.abs(safe(cand.x))))
+            if best is None or rn < best[1]:
+                best = (cand, rn)
+            if rn < 1e-12:
+                break
+        sol = best[0]
         z = sol.x
         ok = bool(sol.success)
         # polish with a few Newton steps on the exact residual (finite-difference Jacobian)
@@ -869,7 +882,8 @@ def _solve_problem(problem: ArchProblem, points_per_segment: int) -> ArchDesign:
                 z = z - np.linalg.solve(J, r)
         except (DesignError, np.linalg.LinAlgError):
             pass
-        report.update(method="hybr", function_calls=int(sol.nfev), initial_guess=z0.tolist(),
+        report.update(method="hybr" if attempts == 1 else f"root (multi-start, {attempts} attempts)",
+                      function_calls=int(getattr(sol, "nfev", 0)), initial_guess=z0.tolist(),
                       initial_residual=float(np.max(np.abs(r0))), solver_message=str(sol.message))
     try:
         final = _direct(lay.assemble(z), points_per_segment)
