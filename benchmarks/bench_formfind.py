@@ -90,7 +90,7 @@ def main() -> None:
             wall, s = timed(data)
             add("3.6.1 pinned elastica", solver, n, wall, s,
                 f"end angle {s['end_angle_to_chord'][0]:.3f} deg; height err {s['midspan_height_error_pct'][0]:+.3f} %; "
-                f"x PyElastica {PYELASTICA_S[n] / wall:.0f} faster; x OpenSees {wall / OPENSEES_S[n]:.1f} slower")
+                f"PyElastica / ours = {PYELASTICA_S[n] / wall:.3g}; ours / OpenSees = {wall / OPENSEES_S[n]:.3g}")
     # 3. bending + torsion 3.6.3
     for stem, solver in (("formfind_bending_torsion", "dr"), ("formfind_bending_torsion_newton", "newton")):
         wall, s = timed(config(stem), repeats=1 if solver == "dr" else REPEATS)
@@ -132,6 +132,13 @@ def write_results(rows, per_step) -> None:
               "| elements | time per step | per element |", "| ---: | ---: | ---: |"]
     for n, t in per_step:
         lines.append(f"| {n} | {t * 1e6:.1f} us | {t / n * 1e9:.0f} ns |")
+    import numpy as np
+
+    ns = np.array([n for n, _ in per_step], float)
+    ts = np.array([t for _, t in per_step])
+    b, a = np.polyfit(ns, ts, 1)
+    lines += ["", f"Least-squares fit: time per step = {a * 1e6:.0f} us + {b * 1e9:.0f} ns x elements "
+              "(a fixed per-step overhead of the NumPy kernels plus a cost linear in the elements)."]
     section = "\n".join(lines) + "\n"
     path = ROOT / "benchmarks" / "RESULTS.md"
     text = path.read_text() if path.exists() else "# Benchmark results\n\n"
