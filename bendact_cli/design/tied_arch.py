@@ -714,6 +714,8 @@ class TiedArchResult:
     newton_steps: int = 0
     timings: dict = field(default_factory=dict)
     flat_positions: np.ndarray | None = None
+    failed_case: str | None = None
+    load_factor_reached: float = float("nan")
 
     @property
     def cable_force_outer(self) -> float:
@@ -920,7 +922,7 @@ def analyse_load_case(am_locked: TiedArchModel, loads: np.ndarray, name: str, op
     activated state). ``removed_cables``: indices of cables removed in this stage (e.g. a cable
     failure): their forces at the start are applied as external loads that are ramped to zero with the
     load path (the usual element-removal technique), and they are reported slack. Returns
-    (ArchState | None, message, iterations, steps)."""
+    (ArchState | None, message, iterations, steps, load factor reached)."""
     am = am_locked
     x0, R0 = am.model.positions.copy(), am.model.frames.copy()
     path_loads = loads
@@ -950,8 +952,8 @@ def analyse_load_case(am_locked: TiedArchModel, loads: np.ndarray, name: str, op
     out, steps, its, t_end = _continuation(solve_at, x0, R0, None, opts)
     if out is None or not out.converged:
         msg = out.message if out else "no converged step"
-        return None, f"load case {name!r}: {msg} (reached {t_end:.3g} of the load)", its, steps
-    return state_of(am, asm, out.x, out.R, name, loads, its, steps), "", its, steps
+        return None, f"load case {name!r}: {msg} (reached {t_end:.3g} of the load)", its, steps, t_end
+    return state_of(am, asm, out.x, out.R, name, loads, its, steps), "", its, steps, 1.0
 
 
 def analyse_tied_arch(params: TiedArchParams, load_cases=(), *, options: NewtonOptions = NewtonOptions(),
@@ -1005,8 +1007,8 @@ def analyse_tied_arch(params: TiedArchParams, load_cases=(), *, options: NewtonO
             result.success, result.status, result.message = False, STATUS_INFEASIBLE, exc.one_line()
             break
         try:
-            st, msg, its, steps = analyse_load_case(am_locked, loads, case.name, options,
-                                                    getattr(case, "removed_cables", ()))
+            st, msg, its, steps, lf = analyse_load_case(am_locked, loads, case.name, options,
+                                                        getattr(case, "removed_cables", ()))
         except DesignError as exc:
             result.success, result.status, result.message = False, STATUS_INFEASIBLE, exc.one_line()
             break
@@ -1014,6 +1016,7 @@ def analyse_tied_arch(params: TiedArchParams, load_cases=(), *, options: NewtonO
         result.newton_steps += steps
         if st is None:
             result.success, result.status, result.message = False, STATUS_NOT_CONVERGED, msg
+            result.failed_case, result.load_factor_reached = case.name, lf
             break
         result.cases[case.name] = st
         result.deflections[case.name] = {k: float(x_act[1, v] - st.x[1, v]) for k, v in stations.items()}

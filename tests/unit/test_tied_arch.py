@@ -118,3 +118,16 @@ def test_supports_on_any_node():
     assert tip.status in (0, 3)  # accepted input (activating on a tip support may find another equilibrium)
     bad = analyse_tied_arch(base(supports=(("roller", 0.0), ("roller", 4.0))))
     assert bad.status == STATUS_INFEASIBLE and "pin" in bad.message
+
+
+def test_failed_load_case_reports_the_load_reached():
+    from bendact_cli.design.loads import nodal_loads
+    from bendact_cli.design.tied_arch import NewtonOptions, activate, analyse_load_case
+
+    am = build_tied_arch(base())
+    state, locked, fam, its, steps = activate(am)
+    loads = nodal_loads(LoadCaseDef("big", line_loads=(LineLoad(1e5, 0.0, 2.0),)), locked.rod_nodes, locked.rod_s,
+                        locked.model.n_nodes)
+    st, msg, its, steps, lf = analyse_load_case(locked, loads, "big", NewtonOptions(max_iterations=4, min_step=0.2))
+    assert st is None and "big" in msg and "reached" in msg
+    assert 0.0 <= lf < 1.0
