@@ -281,7 +281,8 @@ def _rod_mesh(L, s_dev, n_per_seg, extra=()):
     keep = np.concatenate([[True], np.diff(breaks) > 1e-6 * L])
     breaks = breaks[keep]
     spacing = np.diff(np.concatenate([[0.0], s_dev, [L]])).mean()
-    pieces = [np.linspace(a, b, max(1, int(round(n_per_seg * (b - a) / spacing))) + 1)[:-1]
+    # round half up with a tolerance, so that mirror-image pieces get the same number of elements
+    pieces = [np.linspace(a, b, max(1, int(np.floor(n_per_seg * (b - a) / spacing + 0.5 + 1e-6))) + 1)[:-1]
               for a, b in zip(breaks[:-1], breaks[1:])]
     return np.concatenate(pieces + [[L]])
 

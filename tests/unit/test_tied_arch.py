@@ -131,3 +131,21 @@ def test_failed_load_case_reports_the_load_reached():
     st, msg, its, steps, lf = analyse_load_case(locked, loads, "big", NewtonOptions(max_iterations=4, min_step=0.2))
     assert st is None and "big" in msg and "reached" in msg
     assert 0.0 <= lf < 1.0
+
+
+@pytest.mark.parametrize("n", [1, 2, 4, 5])
+def test_n_deviators_perpendicular_and_symmetric_mesh(n):
+    """Any number of deviators: the mesh of a symmetric layout is symmetric, and every deviator (not only
+    the mirror-pair average that is constrained) ends perpendicular to the rod, for given T0 and for a
+    rise-to-span target."""
+    s = tuple(np.linspace(0.0, 4.0, n + 2)[1:-1])
+    h = tuple(0.3 + 0.1 * np.sin(np.pi * np.asarray(s) / 4.0))
+    am = build_tied_arch(base(deviator_positions=s, deviator_lengths=h, cable_forces=(8000.0,) * ((n + 2) // 2)))
+    assert np.allclose(am.rod_s, 4.0 - am.rod_s[::-1], atol=1e-12)
+    for target in (None, 0.08):
+        r = analyse_tied_arch(base(deviator_positions=s, deviator_lengths=h, cable_forces=(8000.0,) * ((n + 2) // 2),
+                                   rise_to_span=target))
+        assert r.success, r.message
+        assert np.max(np.abs(r.activation.deviator_cosines)) < 1e-7
+        if target:
+            assert r.rise_to_span == pytest.approx(target, abs=1e-9)
