@@ -143,13 +143,16 @@ def problem_from_spec(spec: VerifySpec, spec_path: Path | None = None):
         perpendicular, target = act.perpendicular, act.rise_to_span
         T0 = act.T0 if act.T0 is not None else 0.0
         inner = act.inner_forces
+        sv, hv = np.asarray(s_dev, float), np.asarray(h_dev, float)
+        symmetric = np.allclose(sv, L - sv[::-1], atol=1e-9 * L, rtol=0) and np.allclose(hv, hv[::-1], rtol=1e-12, atol=0)
         if inner is None:
             if not perpendicular and target is None and nf > 1:
                 raise SpecError("without perpendicular or rise_to_span targets give inner_forces (T1, ...)",
                                 key="activation.inner_forces")
-            inner = [T0] * (nf - 1)
-        if len(inner) != nf - 1:
-            raise SpecError(f"{n} deviators have {nf - 1} inner cable families: give {nf - 1} inner_forces",
+            inner = [T0] * ((nf - 1) if symmetric else n)  # guesses: per family, or per cable if asymmetric
+        if len(inner) not in (nf - 1, n) or (len(inner) == nf - 1 and not symmetric and nf - 1 != n):
+            raise SpecError(f"{n} deviators: give {nf - 1} inner_forces (symmetric families T1, ...) or {n} "
+                            "(one per cable after the first; needed for an asymmetric layout)",
                             key="activation.inner_forces")
         cable_forces = tuple([T0] + list(inner))
     params = TiedArchParams(

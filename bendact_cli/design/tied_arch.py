@@ -128,7 +128,14 @@ class TiedArchParams:
 
     @property
     def n_families(self) -> int:
+        """Symmetric cable families: ceil((n + 1) / 2)."""
         return (self.n_deviators + 2) // 2
+
+    @property
+    def per_cable(self) -> bool:
+        """True when ``cable_forces`` gives one force per cable (every cable its own family)."""
+        n = self.n_deviators
+        return len(self.cable_forces) == n + 1 and n + 1 != self.n_families
 
 
 @dataclass(frozen=True)
@@ -261,14 +268,12 @@ def _validate(p: TiedArchParams):
                           key="activation.cable_forces")
     if np.any(forces < 0) or not np.all(np.isfinite(forces)):
         raise DesignError("cable forces must be finite and >= 0 (a cable cannot push)", key="activation.cable_forces")
-    if (p.perpendicular or p.rise_to_span is not None):
+    if (p.perpendicular or p.rise_to_span is not None) and not p.per_cable:
         sym_s = np.allclose(s, L - s[::-1], atol=1e-9 * L, rtol=0)
         sym_h = np.allclose(h, h[::-1], rtol=1e-12, atol=0)
         if not (sym_s and sym_h):
-            raise DesignError("solving for perpendicular deviators / a rise-to-span target needs a symmetric "
-                              "deviator layout; give every cable force instead", key="deviators")
-        if forces.size != nf:
-            raise DesignError(f"with targets give the {nf} family forces (initial guesses)", key="activation.cable_forces")
+            raise DesignError(f"the deviator layout is not symmetric: give {s.size + 1} per-cable forces (initial "
+                              "guesses) to solve for perpendicular deviators / a rise-to-span target", key="deviators")
     if p.rise_to_span is not None and not (0.0 < p.rise_to_span < 0.5):
         raise DesignError(f"rise_to_span target must be in (0, 0.5), got {p.rise_to_span!r}",
                           key="activation.rise_to_span")
@@ -328,9 +333,9 @@ def build_tied_arch(p: TiedArchParams) -> TiedArchModel:
     beam = _make_beam(beam_nodes, rod_sec, x_all, F_all, "rod")
     cab_a = np.concatenate([[rod_idx[0]], tip_idx])
     cab_b = np.concatenate([tip_idx, [rod_idx[-1]]])
-    family = np.minimum(np.arange(n + 1), n - np.arange(n + 1))
+    family = np.arange(n + 1) if p.per_cable else np.minimum(np.arange(n + 1), n - np.arange(n + 1))
     forces = np.asarray(p.cable_forces, float)
-    per_cable = forces[family] if forces.size == p.n_families else forces
+    per_cable = forces[family]
     cab_EA = np.broadcast_to(np.asarray(p.cable_EA, float), (n + 1,))
     if np.any(cab_EA <= 0) or not np.all(np.isfinite(cab_EA)):
         raise DesignError("cable EA must be positive", key="cables.EA")
@@ -484,7 +489,28 @@ def _constraints(am: TiedArchModel, x, R, unk: _Unknowns, asm: _Assembler):
     n = am.params.n_deviators
     vals = []
     grads = []
-    if unk.perpendicular:
+    if unk.perpendicular and am.params.per_cable:
+        for k in range(n):  # every deviator on its own
+            r = am.deviator_rod_nodes[k]
+            t = am.tip_nodes[k]
+            dvec = x[:, t] - x[:, r]
+            ell = float(np.linalg.norm(dvec))
+            dd = dvec / ell
+            a1 = R[:, 0, r]
+            g_tot = np.zeros(asm.n_free)
+            dg_dxt = (a1 - dd * (dd @ a1)) / ell
+            dg_dw = np.cross(a1, dd)
+            for comp in range(3):
+                for node, sign, vec in ((t, 1.0, dg_dxt), (r, -1.0, dg_dxt)):
+                    i = asm.dof_id[comp, node]
+                    if i >= 0:
+                        g_tot[i] += sign * vec[comp]
+                i = asm.dof_id[3 + comp, r]
+                if i >= 0:
+                    g_tot[i] += dg_dw[comp]
+            vals.append(float(dd @ a1))
+            grads.append(g_tot)
+    elif unk.perpendicular:
         for k in range(n // 2):
             g_tot = np.zeros(asm.n_free)
             val = 0.0
@@ -817,94 +843,72 @@ def activate(am: TiedArchModel, opts: NewtonOptions = NewtonOptions()):
     the second slot on non-convergence (``(None, message, None, iterations, steps)``).
     """
     p = am.params
-    nf = p.n_families
     forces_in = np.asarray(p.cable_forces, float)
-    if forces_in.size != nf:  # per-cable forces, no targets
-        fam_target = None
-    else:
-        fam_target = forces_in.copy()
+    nf = forces_in.size  # families: symmetric pairs, or one per cable
+    fam_target = forces_in.copy()
     asm = _Assembler(am.model, opts.fd_step)
     loads = np.zeros((6, am.model.n_nodes))
     x0, R0 = _initial_state(am)
     if p.initial_shape is not None:
         opts = replace(opts, initial_step=1.0)
-    unknown = list(range(1, nf)) if (p.perpendicular and nf > 1 and p.n_deviators > 1) else []
+    unknown = list(range(1, nf)) if (p.perpendicular and nf > 1) else []
     total_it = 0
     total_steps = 0
-    if fam_target is None:
-        # per-cable forces: scale the force-mode cable group directly
-        per_cable = forces_in.copy()
-        base = asm.groups[am.cable_index]
-        ref = float(np.max(per_cable)) if np.max(per_cable) > 0 else 1.0
+    T0_target = fam_target[0]
+    if p.rise_to_span is not None and not T0_target > 0:
+        T0_target = _initial_T0(p)
+        fam_target = fam_target.copy()
+        fam_target[0] = T0_target
+        fam_target[1:] = np.where(fam_target[1:] > 0, fam_target[1:], T0_target)
+    if not T0_target > 0:
+        raise DesignError("the outer cable force T0 must be positive", key="activation.cable_forces")
+    ratio0 = np.where(fam_target > 0, fam_target / T0_target, 1.0)
+    unk = _Unknowns(unknown, bool(unknown), None)
 
-        def solve_at(t, x, R, _):
-            asm.groups[am.cable_index] = base.with_forces(t * per_cable)
-            return _newton(am, asm, x, R, loads, None, None, opts, ref)
+    def solve_a(t, x, R, guess):
+        fam = t * fam_target if guess is None else guess.copy()
+        fam[[k for k in range(nf) if k not in unknown]] = t * fam_target[[k for k in range(nf) if k not in unknown]]
+        return _newton(am, asm, x, R, loads, fam, unk if unknown else None, opts, max(t * T0_target, 1e-12))
 
-        out, steps, its, t_end = _continuation(solve_at, x0, R0, None, opts)
+    def extrap(forces, t, t_new):
+        if forces is None or t <= 0:
+            return t_new * T0_target * ratio0
+        return forces * (t_new / t)
+
+    out, steps, its, t_end = _continuation(solve_a, x0, R0, None, opts, extrap)
+    total_it += its
+    total_steps += steps
+    if out is None or not out.converged:
+        return None, (out.message if out else "activation failed"), None, total_it, total_steps
+    x, R, fam_final = out.x, out.R, out.family_forces
+    if p.rise_to_span is not None:
+        a0, f0 = _geometry(am, x)
+        c0 = f0 / a0
+        target = float(p.rise_to_span)
+        unk_b = _Unknowns([0] + unknown, bool(unknown), target)
+
+        def solve_b(t, x, R, guess):
+            c_t = c0 + t * (target - c0)
+            u = _Unknowns(unk_b.families, unk_b.perpendicular, c_t)
+            return _newton(am, asm, x, R, loads, guess, u, opts, max(float(guess[0]), 1e-12))
+
+        def extrap_b(forces, t, t_new):
+            c_old = c0 + t * (target - c0)
+            c_new = c0 + t_new * (target - c0)
+            return forces * (c_new / c_old) if c_old > 0 else forces
+
+        out, steps, its, t_end = _continuation(solve_b, x, R, fam_final, opts, extrap_b)
         total_it += its
         total_steps += steps
         if out is None or not out.converged:
-            return None, (out.message if out else "activation failed"), None, total_it, total_steps
-        x, R = out.x, out.R
-        fam_final = per_cable
-    else:
-        T0_target = fam_target[0]
-        if p.rise_to_span is not None and not T0_target > 0:
-            T0_target = _initial_T0(p)
-            fam_target = fam_target.copy()
-            fam_target[0] = T0_target
-            fam_target[1:] = np.where(fam_target[1:] > 0, fam_target[1:], T0_target)
-        if not T0_target > 0:
-            raise DesignError("the outer cable force T0 must be positive", key="activation.cable_forces")
-        ratio0 = np.where(fam_target > 0, fam_target / T0_target, 1.0)
-        unk = _Unknowns(unknown, bool(unknown), None)
-
-        def solve_a(t, x, R, guess):
-            fam = t * fam_target if guess is None else guess.copy()
-            fam[[k for k in range(nf) if k not in unknown]] = t * fam_target[[k for k in range(nf) if k not in unknown]]
-            return _newton(am, asm, x, R, loads, fam, unk if unknown else None, opts, max(t * T0_target, 1e-12))
-
-        def extrap(forces, t, t_new):
-            if forces is None or t <= 0:
-                return t_new * T0_target * ratio0
-            return forces * (t_new / t)
-
-        out, steps, its, t_end = _continuation(solve_a, x0, R0, None, opts, extrap)
-        total_it += its
-        total_steps += steps
-        if out is None or not out.converged:
-            return None, (out.message if out else "activation failed"), None, total_it, total_steps
+            msg = out.message if out else "activation failed"
+            raise _TargetUnreached(f"rise-to-span target {target:g} not reached: {msg}")
         x, R, fam_final = out.x, out.R, out.family_forces
-        if p.rise_to_span is not None:
-            a0, f0 = _geometry(am, x)
-            c0 = f0 / a0
-            target = float(p.rise_to_span)
-            unk_b = _Unknowns([0] + unknown, bool(unknown), target)
-
-            def solve_b(t, x, R, guess):
-                c_t = c0 + t * (target - c0)
-                u = _Unknowns(unk_b.families, unk_b.perpendicular, c_t)
-                return _newton(am, asm, x, R, loads, guess, u, opts, max(float(guess[0]), 1e-12))
-
-            def extrap_b(forces, t, t_new):
-                c_old = c0 + t * (target - c0)
-                c_new = c0 + t_new * (target - c0)
-                return forces * (c_new / c_old) if c_old > 0 else forces
-
-            out, steps, its, t_end = _continuation(solve_b, x, R, fam_final, opts, extrap_b)
-            total_it += its
-            total_steps += steps
-            if out is None or not out.converged:
-                msg = out.message if out else "activation failed"
-                raise _TargetUnreached(f"rise-to-span target {target:g} not reached: {msg}")
-            x, R, fam_final = out.x, out.R, out.family_forces
-        if np.any(fam_final < 0):
-            k = int(np.flatnonzero(fam_final < 0)[0])
-            raise DesignError(f"the targets need a negative force T{k} = {fam_final[k] / 1e3:.4g} kN in cable family "
-                              f"{k}: a cable would have to push", key="activation")
-    asm.groups[am.cable_index] = asm.groups[am.cable_index] if fam_target is None else \
-        am.cables.with_forces(np.asarray(fam_final)[am.cable_family])
+    if np.any(fam_final < 0):
+        k = int(np.flatnonzero(fam_final < 0)[0])
+        raise DesignError(f"the targets need a negative force T{k} = {fam_final[k] / 1e3:.4g} kN in cable family "
+                          f"{k}: a cable would have to push", key="activation")
+    asm.groups[am.cable_index] = am.cables.with_forces(np.asarray(fam_final)[am.cable_family])
     state = state_of(am, asm, x, R, "activation", loads, total_it, total_steps)
     cab = asm.groups[am.cable_index]
     locked = cab.lock(x[:, cab.nodes[0]], x[:, cab.nodes[1]])

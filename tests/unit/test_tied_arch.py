@@ -149,3 +149,18 @@ def test_n_deviators_perpendicular_and_symmetric_mesh(n):
         assert np.max(np.abs(r.activation.deviator_cosines)) < 1e-7
         if target:
             assert r.rise_to_span == pytest.approx(target, abs=1e-9)
+
+
+def test_asymmetric_layout_with_per_cable_unknowns():
+    """An asymmetric layout: with one force per cable as unknown, every deviator is made perpendicular
+    (n constraints, cables 1..n unknown) and a rise-to-span target frees T0 too."""
+    kw = dict(deviator_positions=(0.9, 2.0, 3.2), deviator_lengths=(0.3, 0.4, 0.25), cable_forces=(8000.0,) * 4)
+    for target in (None, 0.07):
+        r = analyse_tied_arch(base(rise_to_span=target, **kw), eurocode_cases(4.0)[:1])
+        assert r.success, r.message
+        assert np.max(np.abs(r.activation.deviator_cosines)) < 1e-7
+        assert r.family_forces.size == 4
+        if target is None:
+            assert r.family_forces[0] == 8000.0
+        else:
+            assert r.rise_to_span == pytest.approx(target, abs=1e-9)

@@ -72,3 +72,13 @@ def test_supports_in_spec():
     assert problem_from_spec(spec()).params.supports == (("pin", 0.0), ("roller", 4.0))
     with pytest.raises(SpecError):
         spec(supports=[{"kind": "pin"}])
+
+
+def test_asymmetric_layout_uses_per_cable_guesses():
+    s = spec(**{"deviators": {"positions": ["0.9 m", "2 m", "3.2 m"], "lengths": ["0.3 m", "0.4 m", "0.25 m"]}})
+    p = problem_from_spec(s)
+    assert p.params.per_cable and len(p.params.cable_forces) == 4
+    with pytest.raises(SpecError, match="inner_forces"):
+        problem_from_spec(spec(**{"deviators": {"positions": ["0.9 m", "2 m", "3.2 m"],
+                                                "lengths": ["0.3 m", "0.4 m", "0.25 m"]},
+                                  "activation": {"T0": "5 kN", "inner_forces": ["5 kN"]}}))
