@@ -171,3 +171,30 @@ def test_segment_between_deviators_is_an_elastica():
     print(f"max position difference FE vs elastica on segment 1-2: {err:.2e} L (k = {k:.4f})")
     assert err < TOL_ELASTICA
     assert err < 1e-4  # in fact much closer: discretisation error only
+
+
+def test_activated_arch_matches_archgen_design():
+    """Section 5.3 / ch. 4: the archgen closed-form design of Table 13 (n = 5, deviators perpendicular,
+    EI = 1/pi^2, T0 = 1) analysed with its cable forces and large EA, GA: the rod joints and the deviator
+    tips of the FE equilibrium lie within 1e-3 of the rod length of the design (in fact ~2e-5)."""
+    from bendact_cli.design import archgen as ag
+
+    d = np.radians
+    pa = ag.ArchParameters(phi=d([-15, -7.5, -7.5, -15]), alpha=[-1.0471976, -1.3962634, -1.6580628, -1.8325957],
+                           theta_prev=d([30, 10, -5, -15]), k0=np.sin(d(20)), EI=np.full(5, 1 / np.pi**2), T0=1.0)
+    des = ag.generate_arch(pa)
+    assert des.success
+    sm = des.samples
+    p = TiedArchParams(des.rod_length, 1 / np.pi**2, 1e5, 1e5, tuple(np.cumsum(des.section_length)[:-1]),
+                       tuple(des.deviator_length), cable_EA=1e5, cable_forces=tuple(des.T), perpendicular=False,
+                       elements_per_segment=16,
+                       initial_shape=(sm["s"], sm["x"], sm["y"], sm["theta"], des.cable_nodes[:, 1:-1]))
+    r = analyse_tied_arch(p)
+    assert r.success, r.message
+    am, x = r.arch, r.activation.x
+    joints = np.concatenate([[am.rod_nodes[0]], am.deviator_rod_nodes, [am.rod_nodes[-1]]])
+    err_rod = np.max(np.abs(x[:2, joints] - des.rod_nodes)) / des.rod_length
+    err_tip = np.max(np.abs(x[:2, am.tip_nodes] - des.cable_nodes[:, 1:-1])) / des.rod_length
+    print(f"archgen Table 13 design vs FE: joints {err_rod:.1e} L, tips {err_tip:.1e} L")
+    assert err_rod < TOL_ELASTICA and err_tip < TOL_ELASTICA
+    assert np.max(np.abs(r.activation.deviator_cosines)) < 1e-3  # perpendicular, as designed
