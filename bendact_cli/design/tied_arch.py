@@ -650,14 +650,17 @@ def _newton(am: TiedArchModel, asm: _Assembler, x, R, loads, family_forces, unk:
                     f"no convergence in {opts.max_iterations} Newton iterations (relative residual {res:.3g})")
 
 
-def _continuation(solve_at, x0, R0, forces0, opts: NewtonOptions, extrapolate_forces=None):
+def _continuation(solve_at, x0, R0, forces0, opts: NewtonOptions, extrapolate_forces=None, max_step=1.0):
     """Path following in a parameter t from 0 to 1 with adaptive steps.
 
     ``solve_at(t, x, R, forces) -> _Outcome``. On failure the step is halved (down to ``min_step``);
-    after a converged step in few iterations it grows by ``growth``. Returns (outcome, steps, iters).
+    after a converged step in few iterations it grows by ``growth`` (up to ``max_step``). With force
+    unknowns, a converged step whose forces differ from the prediction by more than a factor 2 is
+    treated as a jump to another branch of equilibria and retried with a smaller step.
+    Returns (outcome, steps, iterations, t reached).
     """
     t = 0.0
-    dt = opts.initial_step
+    dt = min(opts.initial_step, max_step)
     x, R, forces = x0, R0, forces0
     total_it = 0
     steps = 0
@@ -667,13 +670,22 @@ def _continuation(solve_at, x0, R0, forces0, opts: NewtonOptions, extrapolate_fo
         guess = forces if extrapolate_forces is None else extrapolate_forces(forces, t, t_new)
         out = solve_at(t_new, x, R, guess)
         total_it += out.iterations
-        if out.converged:
+        jumped = False
+        if out.converged and guess is not None and out.family_forces is not None and t > 0:
+            g = np.asarray(guess, float)
+            f = np.asarray(out.family_forces, float)
+            big = np.abs(g) > 1e-9 * np.max(np.abs(g))
+            jumped = bool(np.any(np.abs(f[big] / g[big] - 1.0) > 1.0))
+        if out.converged and not jumped:
             t, x, R, forces = t_new, out.x, out.R, out.family_forces
             steps += 1
             last = out
             if out.iterations <= 6:
-                dt = dt * opts.growth
+                dt = min(dt * opts.growth, max_step)
         else:
+            if jumped:
+                out.converged = False
+                out.message = "the force unknowns jumped to another branch of equilibria"
             dt *= 0.5
             if dt < opts.min_step:
                 out.message = (f"{out.message}; step cut below {opts.min_step:g} of the path at "
@@ -897,7 +909,9 @@ def activate(am: TiedArchModel, opts: NewtonOptions = NewtonOptions()):
             c_new = c0 + t_new * (target - c0)
             return forces * (c_new / c_old) if c_old > 0 else forces
 
-        out, steps, its, t_end = _continuation(solve_b, x, R, fam_final, opts, extrap_b)
+        # f/a moves by at most 0.06 per step (continuation on the shape; keeps to one branch)
+        out, steps, its, t_end = _continuation(solve_b, x, R, fam_final, opts, extrap_b,
+                                               max_step=min(1.0, 0.06 / max(abs(target - c0), 1e-12)))
         total_it += its
         total_steps += steps
         if out is None or not out.converged:

@@ -164,3 +164,15 @@ def test_asymmetric_layout_with_per_cable_unknowns():
             assert r.family_forces[0] == 8000.0
         else:
             assert r.rise_to_span == pytest.approx(target, abs=1e-9)
+
+
+def test_rise_to_span_continuation_stays_on_one_branch():
+    """f/a grows monotonically with T0 along the branch of Table 24; a large target reached in one jump
+    once landed on another equilibrium (T0 = 314 kN for f/a = 0.3): the continuation on f/a is stepped
+    and checks the force predictions."""
+    forces = []
+    for target in (0.25, 0.3, 0.35):
+        r = analyse_tied_arch(base(EA=3.06e7, rise_to_span=target, cable_forces=(0.0, 0.0)))
+        assert r.success, r.message
+        forces.append(r.cable_force_outer)
+    assert forces[0] < forces[1] < forces[2] < 2 * forces[0]
