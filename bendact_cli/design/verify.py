@@ -12,7 +12,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bendact_cli.design.checks import Check, CheckCriteria, all_passed, rod_utilisation, run_checks
-from bendact_cli.design.loads import LoadCaseDef
 from bendact_cli.design.tied_arch import NewtonOptions, TiedArchParams, TiedArchResult, analyse_tied_arch
 from bendact_cli.mechanics.sections import Section, WireRope
 

@@ -1,6 +1,5 @@
 """Unit tests of design/checks.py: check senses, margins and the rod utilisation (eqs. 87, 98)."""
 
-import numpy as np
 import pytest
 
 from bendact_cli.design.checks import CheckCriteria, _check, rod_utilisation, run_checks
