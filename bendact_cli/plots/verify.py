@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-
 from bendact_cli.plots.common import new_figure
 
 __all__ = ["activated_shape", "section_forces", "deflected_shapes"]
