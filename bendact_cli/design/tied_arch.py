@@ -344,12 +344,20 @@ def build_tied_arch(p: TiedArchParams) -> TiedArchModel:
     b.add_group(beam)
     b.add_group(deviators)
     b.add_group(cables)
+    sup_nodes = {"pin": [], "roller": []}
     for kind, where in p.supports:
         if isinstance(where, str):
             node = int(tip_idx[int(where.split(":")[1])])
         else:
             node = node_at(float(where))
+        sup_nodes[kind].append(node)
         b.hold(node, ["ux", "uy"] if kind == "pin" else ["uy"])
+    pins = sorted(set(sup_nodes["pin"]))
+    xs_pin = x_all[0, pins]
+    xs_roll = x_all[0, sorted(set(sup_nodes["roller"]))]
+    if len(pins) < 2 and not np.any(np.abs(xs_roll - xs_pin[0]) > 1e-9 * L):
+        raise DesignError("the supports leave a rigid-body mechanism (a rotation about the pin): add a roller "
+                          "away from the pin's vertical or a second pin", key="supports")
     model = b.build().planar()
     q = [node_at(0.25 * L), node_at(0.75 * L)]
     return TiedArchModel(p, model, rod_idx, s, tip_idx, dev_rod, family, node_at(0.5 * L), np.array(q),

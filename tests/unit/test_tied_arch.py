@@ -176,3 +176,9 @@ def test_rise_to_span_continuation_stays_on_one_branch():
         assert r.success, r.message
         forces.append(r.cable_force_outer)
     assert forces[0] < forces[1] < forces[2] < 2 * forces[0]
+
+
+@pytest.mark.parametrize("sup", [(("pin", 0.0),), (("pin", 0.0), ("roller", 0.0)), (("pin", 1.0), ("roller", "tip:0"))])
+def test_support_mechanism_is_bad_input(sup):
+    r = analyse_tied_arch(base(supports=sup))
+    assert r.status == STATUS_INFEASIBLE and "mechanism" in r.message
