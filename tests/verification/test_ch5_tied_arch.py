@@ -198,3 +198,30 @@ def test_activated_arch_matches_archgen_design():
     print(f"archgen Table 13 design vs FE: joints {err_rod:.1e} L, tips {err_tip:.1e} L")
     assert err_rod < TOL_ELASTICA and err_tip < TOL_ELASTICA
     assert np.max(np.abs(r.activation.deviator_cosines)) < 1e-3  # perpendicular, as designed
+
+
+def test_core_newton_solver_reaches_the_same_equilibria():
+    """The verify engine's augmented Newton and the core's general solver (mechanics/solvers/newton.py) solve
+    the same discrete equations: the activation with the T1 found here, and an SLS case on the locked arch,
+    give the same positions."""
+    from bendact_cli.design.loads import eurocode_cases, nodal_loads
+    from bendact_cli.design.tied_arch import build_tied_arch
+    from bendact_cli.mechanics.solvers.newton import solve_newton
+
+    p = params(11678.0, mesh=4)
+    r = analyse_tied_arch(p, eurocode_cases(4.0)[:1])
+    assert r.success, r.message
+    # activation: prescribed forces T0, T1 (the solved ratio) from the flat state
+    am = build_tied_arch(p)
+    groups = list(am.model.groups)
+    groups[am.cable_index] = am.cables.with_forces(r.family_forces[am.cable_family])
+    core = solve_newton(am.model.with_groups(groups), load_steps=4)
+    assert core.success, core.message
+    scale = 4.0
+    assert np.max(np.abs(core.x - r.activation.x)) / scale < 1e-7
+    # SLS symmetric on the locked, activated arch
+    locked = r.arch
+    loads = nodal_loads(eurocode_cases(4.0)[0], locked.rod_nodes, locked.rod_s, locked.model.n_nodes)
+    core2 = solve_newton(locked.model.with_loads(loads), load_steps=2)
+    assert core2.success, core2.message
+    assert np.max(np.abs(core2.x - r.cases["sls_symmetric"].x)) / scale < 1e-7
