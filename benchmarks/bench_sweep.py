@@ -67,12 +67,35 @@ def profile_points(pb, n=40):
     return wall / n, rows
 
 
+def _spin(n: int) -> float:
+    t0 = time.perf_counter()
+    x = 0
+    for i in range(n):
+        x += i * i % 7
+    return time.perf_counter() - t0
+
+
+def available_parallelism(n: int = 3_000_000) -> float:
+    """Speed-up of two busy processes over one (2.0 on an idle 2-core machine): how much of the second
+    core the other jobs on the machine leave us."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    one = _spin(n)
+    with ProcessPoolExecutor(2) as pool:
+        t0 = time.perf_counter()
+        list(pool.map(_spin, [n, n]))
+        two = time.perf_counter() - t0
+    return 2.0 * one / two
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--points", type=int, default=None, help="smaller grid (default: the 800 points of Fig. 48)")
     parser.add_argument("--no-record", action="store_true", help="do not append to RESULTS.md")
     args = parser.parse_args()
     pb = problem(args.points)
+    par = available_parallelism()
+    print(f"available parallelism (2 busy processes vs 1): {par:.2f} (2.0 = both cores free)")
     print(f"Fig. 48 grid: {pb.shape} = {pb.n_points} points, chunk size {pb.resolved_chunk_size()}")
     times, results = {}, {}
     for workers in (1, 2):
@@ -107,8 +130,9 @@ def main() -> int:
                      "Pool start-up and pickling are below 1 s; OpenBLAS is limited to one thread per process "
                      "(threaded BLAS on these small systems made the sweep 2-8x slower on the shared machine).\n")
         load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-        lines.insert(1, f"Machine load average at the end of the run: {load:.1f} (other jobs share the 2 cores: "
-                        "a load above 2 slows the 2-worker run most).\n")
+        lines.insert(1, f"Machine load average at the end of the run: {load:.1f}; available parallelism measured "
+                        f"before the run (two busy processes vs one): {par:.2f} of 2.0 (other jobs share the "
+                        "2 cores; the 2-worker speed-up cannot exceed it).\n")
         text = path.read_text(encoding="utf-8") if path.exists() else "# Benchmark results\n"
         section = "\n".join(lines) + "\n"
         start = text.find("\n## sweep")
