@@ -1,8 +1,9 @@
 """Thesis chapter 5: the three-deviator tied arch (sections 5.3, 5.4.1; Tables 23, 24).
 
 Rod: 4 m CHS with wall thickness 10 % of the outer radius and EI = 23.72 kN m^2 (GFRP, E = 30 GPa,
-so De = 82.7 mm, A = 10.21 cm^2); shear modulus G = E / 2.6 and shear area A/2 (not given in the
-thesis: assumed); deviators 0.3 / 0.4 / 0.3 m at the quarter points, pinned to the rod, practically
+so De = 82.7 mm, A = 10.21 cm^2); shear modulus G = 3 GPa (pultruded GFRP, E/G ~ 10) and shear area A/2
+(neither is given in the thesis: assumed; see test_table24_differences_come_from_shear_deformability for the
+isotropic E/2.6); deviators 0.3 / 0.4 / 0.3 m at the quarter points, pinned to the rod, practically
 rigid; steel cables E = 110 GPa (wire rope d = 10 mm, but during activation the cable forces are
 prescribed, so the cable size does not enter -- tested below).
 """
@@ -14,7 +15,7 @@ from bendact_cli.design.tied_arch import TiedArchParams, analyse_tied_arch
 from bendact_cli.mechanics import sections as sec
 
 E_ROD = 30e9
-G_ROD = E_ROD / 2.6
+G_ROD = 3e9  # pultruded GFRP (E/G ~ 10); the thesis does not state G
 EI = 23.72e3
 MESH = 8  # elements per deviator spacing: a is mesh-converged to < 0.05 % (see test_table24_mesh_refinement)
 
@@ -39,10 +40,10 @@ def rod_section():
     return sec.chs(2 * R, t=0.1 * R)
 
 
-def params(T0, mesh=MESH, cable_d=0.010, stiff=1.0, **kw):
+def params(T0, mesh=MESH, cable_d=0.010, stiff=1.0, G=G_ROD, **kw):
     s = rod_section()
     rope = sec.WireRope(d=cable_d, E=110e9, fu=1570e6)
-    return TiedArchParams(rod_length=4.0, EI=E_ROD * s.I, EA=stiff * E_ROD * s.A, GA=stiff * G_ROD * s.A_shear,
+    return TiedArchParams(rod_length=4.0, EI=E_ROD * s.I, EA=stiff * E_ROD * s.A, GA=stiff * G * s.A_shear,
                           deviator_positions=(1.0, 2.0, 3.0), deviator_lengths=(0.3, 0.4, 0.3),
                           cable_EA=rope.EA, cable_breaking_force=rope.breaking_force,
                           cable_forces=(T0, T0), elements_per_segment=mesh, **kw)
@@ -68,9 +69,9 @@ def test_table24_perpendicular_deviators(T0_kN, ratio, a, fa):
 
 
 def test_table24_mesh_refinement_and_cable_size():
-    """The residual differences to Table 24 (printed a smaller than ours at high curvature: -0.13 % at
-    T0 = 23.629 kN) do not come from the mesh (halving the elements changes a by < 0.05 %, O(h^2)) nor from
-    the cable size (prescribed forces: a 4x stiffer cable changes nothing)."""
+    """The differences to Table 24 do not come from the mesh (halving the elements changes a by < 0.05 %,
+    converging like h^2) nor from the cable size (prescribed forces: a 4x stiffer cable changes nothing);
+    see the shear-deformability test for where they do come from."""
     T0 = 23.629e3
     spans = [analyse_tied_arch(params(T0, mesh=m)).span for m in (4, 8, 16, 32)]
     d = np.abs(np.diff(spans))
@@ -80,8 +81,26 @@ def test_table24_mesh_refinement_and_cable_size():
     thin = analyse_tied_arch(params(T0, cable_d=0.005))
     assert thick.span == pytest.approx(thin.span, rel=1e-10)
     assert thick.cable_force_ratio == pytest.approx(thin.cable_force_ratio, rel=1e-10)
-    # the thesis value lies below the converged one by more than the discretisation error
     print(f"converged a = {spans[-1]:.5f} m vs printed 3.703 m ({100 * (3.703 / spans[-1] - 1):+.3f} %)")
+
+
+# with a realistic GFRP shear modulus the spans agree with Table 24 to a few 0.01 % (measured <= 0.03 %)
+TOL_A_REL_GFRP = 5e-4
+
+
+def test_table24_differences_come_from_shear_deformability():
+    """The difference to the printed spans grows with the curvature when the rod is given the isotropic
+    G = E/2.6 (+0.14 % at row 6), and it vanishes with the shear modulus of pultruded GFRP (G = 3 GPa):
+    the thesis's FE model is more shear-deformable than an isotropic tube. (Mesh and cable size are
+    excluded by test_table24_mesh_refinement_and_cable_size.)"""
+    iso, gfrp = [], []
+    for T0_kN, ratio, a, fa in TABLE24:
+        iso.append(analyse_tied_arch(params(T0_kN * 1e3, mesh=16, G=E_ROD / 2.6)).span / a - 1)
+        gfrp.append(analyse_tied_arch(params(T0_kN * 1e3, mesh=16)).span / a - 1)
+    print("span differences to Table 24 [%]: G = E/2.6:", " ".join(f"{100 * v:+.3f}" for v in iso),
+          "| G = 3 GPa:", " ".join(f"{100 * v:+.3f}" for v in gfrp))
+    assert iso[-1] > 1e-3 and iso[-1] > iso[0]          # grows with curvature, > 0.1 % at row 6
+    assert np.max(np.abs(gfrp)) < TOL_A_REL_GFRP
 
 
 def test_table23_static_invariants():
