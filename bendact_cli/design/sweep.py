@@ -711,7 +711,7 @@ class TiedArchEvaluator(Evaluator):
             _p("rod_E", "stress", "rod Young's modulus (default 30 GPa)"),
             _p("rod_fu", "stress", "rod strength (default 500 MPa)"),
             _p("fu_over_E", "dimensionless", "rod fu / E (alternative to rod_fu)"),
-            _p("rod_G", "stress", "rod shear modulus (default E / 2.6; shear area A/2)"),
+            _p("rod_G", "stress", "rod shear modulus (default E / 10, pultruded GFRP; shear area A/2)"),
             _p("rise_to_span", "dimensionless", "target f / a after activation"),
             _p("cable_E", "stress", "cable modulus (default 110 GPa)"),
             _p("cable_fu", "stress", "cable strength (default 1570 MPa)"),
@@ -810,7 +810,7 @@ class TiedArchEvaluator(Evaluator):
         fu = P["fu_over_E"] * E if "fu_over_E" in point else P["rod_fu"]
         section = sec.chs_from_slenderness(P["rod_slenderness"], rho, s, fu, E)
         out = dict(L=L, s=s, hm=hm, hq=P["hq_over_hm"] * hm, De=section.dims["De"], Di=section.dims["Di"],
-                   A=section.A, I=section.I, W=section.W, E=E, fu=fu, G=P.get("rod_G", E / 2.6),
+                   A=section.A, I=section.I, W=section.W, E=E, fu=fu, G=P.get("rod_G", E / 10.0),
                    cable_E=P["cable_E"], cable_fu=P["cable_fu"], d=np.nan)
         if "cable_diameter" in point:
             out["d"] = point["cable_diameter"]

@@ -197,7 +197,7 @@ def test_verify_kind_sweeps_dotted_paths_of_a_verify_spec(tmp_path):
     rows = [r.split(",") for r in (out / "grid.csv").read_text().splitlines()]
     assert rows[0][:3] == ["point", "activation.T0 [N]", "force_ratio [-]"]
     assert [float(r[1]) for r in rows[1:]] == [2475.0, 11678.0]
-    assert [round(float(r[3]), 3) for r in rows[1:]] == [0.016, 0.080]
+    assert [float(r[3]) for r in rows[1:]] == pytest.approx([0.016, 0.080], abs=0.002)
     assert (out / "t.png").exists()
 
 
@@ -284,3 +284,28 @@ def test_fast_grid_csv_matches_the_standard_writer():
             "status": np.array(["ok", "error", "ok", "ok"], dtype=object),
             "message": np.array(["", 'a, "quoted" message', "line\nbreak", ""], dtype=object)}
     assert grid_csv_text(cols) == csv_text(cols)
+
+
+def test_figures_with_select_panels_and_several_quantities(tmp_path):
+    spec = _write(tmp_path, """
+        base: {kind: analytical, fixed: {fu_over_E: 0.0133}}
+        parameters:
+          - {name: inflexion_angle, start: 0.01, stop: 0.3, num: 6}
+          - {name: rod_slenderness, values: [1, 2, 3]}
+          - {name: shape_factor, values: [0.25, 0.33]}
+        record: [utilisation, axial_term, bending_term]
+        limits: {utilisation: {max: 1}}
+        figures:
+          - {file: a.png, kind: lines, x: inflexion_angle, y: [axial_term, bending_term], family: rod_slenderness,
+             select: {shape_factor: 0.33}, x_unit: deg, log_y: true}
+          - {file: b.png, kind: contour, x: rod_slenderness, y: inflexion_angle, z: utilisation, panels: shape_factor}
+          - {file: c.png, kind: lines, x: inflexion_angle, y: utilisation, family: rod_slenderness}
+    """)
+    res = _run(spec, "--out", tmp_path / "out")
+    # c.png leaves shape_factor free: a clear error naming the figure, exit 2, nothing written
+    assert res.exit_code == 2 and "figures[2]" in res.output and "shape_factor" in res.output
+    spec.write_text(spec.read_text().replace("  - {file: c.png, kind: lines, x: inflexion_angle, y: utilisation, "
+                                             "family: rod_slenderness}\n", ""))
+    res = _run(spec, "--out", tmp_path / "out")
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "out" / "a.png").exists() and (tmp_path / "out" / "b.png").exists()

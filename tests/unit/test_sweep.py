@@ -230,3 +230,18 @@ def test_tied_arch_members_follow_eqs_91_97():
     assert m["De"] == pytest.approx(0.1925, abs=5e-4) and m["d"] == pytest.approx(0.0261, abs=2e-4)
     lam = m["s"] / np.pi * np.sqrt(m["A"] / m["I"]) * np.sqrt(m["fu"] / m["E"])
     assert lam == pytest.approx(1.891, rel=1e-12)
+
+
+def test_tied_arch_shape_factor_and_material_ratio_parameters():
+    ev = sw.TiedArchEvaluator()
+    base = {"rod_slenderness": 1.2, "rise_to_span": 0.05, "cable_to_rod_slenderness": 10}
+    a = ev.members({**base, "rod_Di_over_De": 0.9, "rod_fu": 500e6})
+    b = ev.members({**base, "shape_factor": (1 + 0.9**2) / 4, "fu_over_E": 500e6 / 30e9})
+    for key in ("De", "Di", "A", "I", "d", "fu"):
+        assert a[key] == pytest.approx(b[key], rel=1e-12)
+    with pytest.raises(DesignError, match="Psi"):
+        ev.members({**base, "shape_factor": 0.6})
+    with pytest.raises(SpecError, match="not both"):
+        ev.validate({"rod_slenderness", "rise_to_span", "cable_diameter", "shape_factor", "rod_Di_over_De"}, [])
+    with pytest.raises(SpecError, match="exactly one cable size"):
+        ev.validate({"rod_slenderness", "rise_to_span"}, [])
