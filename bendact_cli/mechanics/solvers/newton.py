@@ -22,6 +22,7 @@ element forces of nearly inextensible rods uncertain at that level).
 from __future__ import annotations
 
 import time
+import warnings
 
 import numpy as np
 import scipy.linalg as sla
@@ -153,7 +154,9 @@ def _solve(K, r, dense):
     if dense:
         if not np.all(np.isfinite(K)):
             raise _Singular("non-finite tangent")
-        lu, piv = sla.lu_factor(K, check_finite=False)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", sla.LinAlgWarning)
+            lu, piv = sla.lu_factor(K, check_finite=False)
         dU = np.abs(np.diag(lu))
         if dU.size and dU.min() <= 1e-13 * dU.max():
             raise _Singular(f"zero pivot (min/max pivot {dU.min() / dU.max():.1e})")

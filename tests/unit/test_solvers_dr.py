@@ -1,0 +1,65 @@
+"""Unit tests of dynamic relaxation (eqs. 39-48): same equilibrium as Newton, histories, options."""
+
+import numpy as np
+import pytest
+
+from bendact_cli.errors import DesignError
+from bendact_cli.mechanics import rotations as rot
+from bendact_cli.mechanics.elements.beam_gem import BeamGEM
+from bendact_cli.mechanics.model import BeamSection, ModelBuilder, straight_rod
+from bendact_cli.mechanics.solvers.dynamic_relaxation import dr_masses, solve_dr
+from bendact_cli.mechanics.solvers.newton import solve_newton
+
+# a stocky rod so that the explicit scheme needs few steps in a unit test
+SECTION = BeamSection(EA=1.0e4, GA2=5.0e3, GA3=5.0e3, GJ=80.0, EI2=100.0, EI3=150.0)
+AGREEMENT = 1e-5  # DR stops at relative residual 1e-8 here; positions agree to ~1e-6 of the length
+
+
+def model(n=6):
+    x, F = straight_rod((0, 0, 0), (3, 0, 0), n)
+    b = ModelBuilder()
+    b.add_nodes(x, F)
+    b.add_group(BeamGEM.chain(0, n, SECTION, 3.0 / n))
+    b.hold(0, "all")
+    b.add_load(n, force=(0.0, 20.0, 10.0), moment=(5.0, 0, 0))
+    return b.build()
+
+
+@pytest.mark.parametrize("damping", ["kinetic", "viscous"])
+def test_dr_reaches_the_newton_equilibrium(damping):
+    m = model()
+    ref = solve_newton(m, tol=1e-12)
+    res = solve_dr(m, damping=damping, residual_tol=1e-8, max_steps=60000,
+                   viscous_damping=0.02 if damping == "viscous" else None)
+    assert res.success, res.message
+    assert np.allclose(res.x, ref.x, atol=AGREEMENT * 3.0)
+    assert rot.is_rotation(res.frames, tol=1e-12)
+    ke = res.history["kinetic_translational"][-1] + res.history["kinetic_rotational"][-1]
+    assert ke <= 1e-12 * max(res.history["kinetic_translational"].max(), 1e-300)
+
+
+def test_histories_and_snapshots():
+    m = model()
+    res = solve_dr(m, snapshot_steps=(0, 10, 50), max_steps=20000)
+    assert [s for s, _ in res.snapshots] == [0, 10, 50]
+    h = res.history
+    assert len({len(v) for v in h.values()}) == 1 and h["step"][-1] == res.iterations
+    assert set(h) >= {"kinetic_translational", "kinetic_rotational", "residual_norm", "curve_length"}
+
+
+def test_masses_follow_eq_40_scaling():
+    m = model()
+    mass, inertia, inv = dr_masses(m, m.positions, m.frames, dt=2.0)
+    mass1, inertia1, _ = dr_masses(m, m.positions, m.frames, dt=1.0)
+    assert np.allclose(mass, 4 * mass1) and np.allclose(inertia[:, :, 1:], 4 * inertia1[:, :, 1:])  # node 0 clamped
+    assert np.allclose(np.einsum("ijn,jkn->ikn", inertia, inv), np.eye(3)[:, :, None])
+
+
+def test_step_limit_and_bad_options():
+    m = model()
+    res = solve_dr(m, max_steps=5)
+    assert not res.success and res.status == 1 and res.iterations == 5
+    with pytest.raises(DesignError, match="damping"):
+        solve_dr(m, damping="magic")
+    with pytest.raises(TypeError, match="bogus"):
+        solve_dr(m, bogus=True)

@@ -1,0 +1,152 @@
+"""Unit tests of the Newton solver: tangent accuracy, quadratic convergence, stepping, supports."""
+
+import numpy as np
+import pytest
+
+from bendact_cli.errors import DesignError
+from bendact_cli.mechanics import rotations as rot
+from bendact_cli.mechanics.elements.beam_gem import BeamGEM
+from bendact_cli.mechanics.model import BeamSection, ModelBuilder, straight_rod
+from bendact_cli.mechanics.solvers import newton
+from bendact_cli.mechanics.solvers.newton import assemble_tangent, find_mechanism, solve_newton
+
+SECTION = BeamSection(EA=1.0e6, GA2=4.0e5, GA3=4.0e5, GJ=80.0, EI2=100.0, EI3=150.0)
+TOL = 1e-10
+
+
+def cantilever(n=8, force=(0.0, 3.0, 2.0), moment=(0.0, 0.0, 0.0), length=4.0):
+    x, F = straight_rod((0, 0, 0), (length, 0, 0), n)
+    b = ModelBuilder()
+    b.add_nodes(x, F)
+    b.add_group(BeamGEM.chain(0, n, SECTION, length / n))
+    b.hold(0, "all")
+    b.add_load(n, force=force, moment=moment)
+    return b.build()
+
+
+def test_fd_tangent_agrees_with_richardson_extrapolation():
+    """The 24-call central-difference tangent (h = 6e-6) against the Richardson extrapolation of
+    steps 1e-4 and 5e-5 (error O(h^4)): agreement to ~1e-7 of the largest entry."""
+    m = cantilever()
+    res = solve_newton(m, load_steps=2)
+    g = m.groups[0]
+    st = m.element_states(res.x, res.frames, g)
+    K = newton.element_tangent_fd(g, *st)
+    K1 = newton.element_tangent_fd(g, *st, step=1e-4)
+    K2 = newton.element_tangent_fd(g, *st, step=5e-5)
+    ref = (4 * K2 - K1) / 3
+    assert np.abs(K - ref).max() < 1e-7 * np.abs(ref).max()
+
+
+def test_newton_converges_quadratically():
+    """Residual ratios r_{k+1} / r_k^2 stay bounded once in the basin (quadratic convergence)."""
+    m = cantilever(force=(0.0, 4.0, 2.0))     # P L^2 / EI ~ 0.7: large rotations, one load step
+    res = solve_newton(m, tol=1e-13)
+    assert res.success and np.all(res.history["load_factor"] == 1.0)
+    r = res.history["residual_norm"]
+    r = r[(r > 1e-12) & (r < 1.0)]
+    assert len(r) >= 3
+    orders = np.log(r[1:]) / np.log(r[:-1])
+    assert orders.max() > 1.8          # the last steps square the error
+    assert np.all(r[-3:][1:] < r[-3:][:-1])
+
+
+def test_cantilever_end_moment_rolls_into_a_circle():
+    """M = 2 pi EI / L: the tip returns to the root with a full turn, K = 2 pi / L exactly
+    (8 load steps of 45 deg of tip rotation)."""
+    L, n = 4.0, 8
+    m = cantilever(n=n, force=(0, 0, 0), moment=(0, 0, 2 * np.pi * SECTION.EI2 / L), length=L)  # a2 = ez
+    res = solve_newton(m, tol=1e-11, load_steps=8)
+    assert res.success and res.iterations < 150
+    assert np.allclose(res.x[:, -1], 0.0, atol=1e-9)
+    assert np.allclose(res.frames[:, :, -1], m.frames[:, :, -1], atol=1e-9)
+    g = m.groups[0]
+    kappa = g.section_resultants(*m.element_states(res.x, res.frames, g))["curvature"]
+    assert np.allclose(kappa[1], 2 * np.pi / L, rtol=1e-9)
+
+
+def test_dense_and_sparse_paths_agree(monkeypatch):
+    m = cantilever(force=(0.0, 4.0, 2.0))
+    a = solve_newton(m, tol=TOL)
+    monkeypatch.setattr(newton, "DENSE_LIMIT", 0)
+    b = solve_newton(m, tol=TOL)
+    assert a.success and b.success
+    assert np.allclose(a.x, b.x, atol=1e-10)
+    K = assemble_tangent(m, a.x, a.frames)
+    assert hasattr(K, "tocsc")
+
+
+def test_reactions_balance_loads():
+    m = cantilever(force=(1.0, 20.0, -10.0), moment=(3.0, 0.0, 1.0))
+    res = solve_newton(m, tol=TOL)
+    R = res.reactions   # forces the supports exert on the structure: loads + reactions = 0
+    assert np.allclose(R[:3].sum(axis=1) + m.nodal_loads[:3].sum(axis=1), 0.0, atol=1e-7)
+    mom = (np.cross(res.x, m.nodal_loads[:3] + R[:3], axis=0) + m.nodal_loads[3:] + R[3:]).sum(axis=1)
+    assert np.allclose(mom, 0.0, atol=1e-6)
+
+
+def test_prescribed_motion_stepping_and_frames_orthonormal():
+    """Both ends clamped, one end moved sideways and rotated 45 deg in 4 steps."""
+    n = 10
+    x, F = straight_rod((0, 0, 0), (4, 0, 0), n)
+    b = ModelBuilder()
+    b.add_nodes(x, F)
+    b.add_group(BeamGEM.chain(0, n, SECTION, 0.4))
+    b.hold(0, "all")
+    target = rot.rotation_about_axis((0, 0, 1), np.pi / 4) @ F[:, :, -1]
+    b.hold(n, "all", position=(3.8, 0.8, 0.3), frame=target)
+    res = solve_newton(b.build(), load_steps=4, tol=TOL)
+    assert res.success
+    assert np.allclose(res.x[:, -1], [3.8, 0.8, 0.3]) and np.allclose(res.frames[:, :, -1], target)
+    assert rot.is_rotation(res.frames, tol=1e-12)
+    assert len(res.snapshots) == 4
+    assert set(res.history) >= {"step", "residual_norm", "load_factor", "curve_length", "strain_energy"}
+    assert len({len(v) for v in res.history.values()}) == 1
+
+
+def test_mechanism_is_reported():
+    x, F = straight_rod((0, 0, 0), (4, 0, 0), 4)
+    b = ModelBuilder()
+    b.add_nodes(x, F)
+    b.add_group(BeamGEM.chain(0, 4, SECTION, 1.0))
+    b.hold(0, "translations")            # a pin: the rod can still spin about it
+    b.add_load(4, force=(0.0, 1.0, 0.0))
+    m = b.build()
+    res = solve_newton(m)
+    assert res.status == 2 and not res.success and "mechanism" in res.message
+    with pytest.raises(DesignError, match="mechanism"):
+        find_mechanism(m)
+    b.hold(4, ["uy", "uz"])
+    b.hold(0, ["wx"])
+    find_mechanism(b.build())             # pinned-pinned with torsion held: no mechanism
+
+
+def test_non_convergence_is_a_status_not_an_exception():
+    m = cantilever(force=(0.0, 200.0, 100.0))
+    res = solve_newton(m, max_iterations=1, adaptive=False)
+    assert not res.success and res.status in (1, 3)
+    res = solve_newton(m, max_iterations=2, max_cuts=1)
+    assert not res.success and res.status == 3 and "load factor" in res.message
+
+
+def test_unknown_option_and_bad_steps():
+    m = cantilever()
+    with pytest.raises(TypeError, match="bogus"):
+        solve_newton(m, bogus=1)
+    with pytest.raises(DesignError):
+        solve_newton(m, load_steps=(0.5, 0.2))
+
+
+def test_rigidly_rotated_problem_gives_rotated_solution():
+    Q = rot.expm_so3(np.array([0.4, -0.7, 1.1]))
+    m = cantilever(force=(0.0, 4.0, 2.0))
+    a = solve_newton(m, tol=TOL)
+    x, F = straight_rod((0, 0, 0), (4, 0, 0), 8)
+    b = ModelBuilder()
+    b.add_nodes(Q @ x, np.einsum("ij,jkn->ikn", Q, F))
+    b.add_group(BeamGEM.chain(0, 8, SECTION, 0.5))
+    b.hold(0, "all")
+    b.add_load(8, force=Q @ np.array([0.0, 4.0, 2.0]))
+    r = solve_newton(b.build(), tol=TOL)
+    assert np.allclose(r.x, Q @ a.x, atol=1e-9)
+    assert np.allclose(r.frames, np.einsum("ij,jkn->ikn", Q, a.frames), atol=1e-9)
