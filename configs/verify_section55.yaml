@@ -4,7 +4,7 @@ name: section55_example
 rod:
   length: 10 m
   section: {shape: chs, De: 190 mm, t: 9.5 mm}
-  material: {E: 30 GPa, fu: 500 MPa}
+  material: {E: 30 GPa, fu: 500 MPa, G: 3 GPa}   # G of pultruded GFRP (not given in the thesis)
 deviators:
   positions: [2.5 m, 5 m, 7.5 m]
   lengths: [0.75 m, 1.0 m, 0.75 m]

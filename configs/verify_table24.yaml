@@ -4,7 +4,7 @@ name: table24_row3
 rod:
   length: 4 m
   section: {shape: chs, EI: 23.72 kN m^2, t_over_R: 0.1}
-  material: {E: 30 GPa, fu: 500 MPa}
+  material: {E: 30 GPa, fu: 500 MPa, G: 3 GPa}   # G of pultruded GFRP (not given in the thesis)
 deviators:
   positions: [1 m, 2 m, 3 m]
   lengths: [0.3 m, 0.4 m, 0.3 m]

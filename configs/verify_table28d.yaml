@@ -5,7 +5,7 @@ name: table28d_optimum
 rod:
   length: 4 m
   section: {shape: chs_slenderness, rod_slenderness: 1.891, Di_over_De: 0.695}
-  material: {E: 30 GPa, fu: 400 MPa}
+  material: {E: 30 GPa, fu: 400 MPa, G: 3 GPa}   # G of pultruded GFRP (not given in the thesis)
 deviators:
   positions: [1 m, 2 m, 3 m]
   lengths: [0.31156 m, 0.447 m, 0.31156 m]

@@ -3,7 +3,7 @@
 Modelling assumptions (the thesis does not give every detail of its SOFiSTiK model):
 * rod: 4 m GFRP CHS (E = 30 GPa, fu = 400 MPa) from the rod slenderness 1.891 (eq. 91, s = 1 m) and
   Di/De = 0.695 -> De = 63.8 mm, Di = 44.4 mm;
-  G = E/2.6, shear area A/2; self-weight neglected (as the thesis);
+  G = 3 GPa (pultruded GFRP), shear area A/2; self-weight neglected (as the thesis);
 * deviators hm = 0.447 s, hq = 0.697 hm, pinned to the rod and practically rigid;
 * cables: d from the cable-to-rod slenderness ratio 7.26 (eq. 97) -> 8.70 mm, full metallic area
   (fill factor 1), E = 110 GPa, breaking force fu A with fu = 1570 MPa;
@@ -39,7 +39,7 @@ def optimum():
     rod = sec.chs_from_slenderness(1.891, 0.695, 1.0, FU, E)
     rope = sec.WireRope(d=sec.cable_diameter_from_slenderness(1.891 * 7.26, 1.0, 1570e6, 110e9), E=110e9, fu=1570e6)
     hm = 0.447
-    p = TiedArchParams(4.0, E * rod.I, E * rod.A, E / 2.6 * rod.A_shear, (1.0, 2.0, 3.0), (0.697 * hm, hm, 0.697 * hm),
+    p = TiedArchParams(4.0, E * rod.I, E * rod.A, 3e9 * rod.A_shear, (1.0, 2.0, 3.0), (0.697 * hm, hm, 0.697 * hm),
                        cable_EA=rope.EA, cable_breaking_force=rope.breaking_force, cable_forces=(6000.0, 6000.0),
                        rise_to_span=0.06, elements_per_segment=8)
     r = analyse_tied_arch(p, eurocode_cases(4.0))
