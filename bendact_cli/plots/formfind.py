@@ -90,6 +90,8 @@ def fig17_curvature(result):
     if result.theory is not None:
         t = result.theory
         ax.plot(t["s"], t["kappa"], "-", color="k", lw=1, label=f"theory ({t['kind']})")
+    lo, hi = ax.get_ylim()
+    ax.set_ylim(min(lo, 0.0), max(hi, 0.0))      # zero in view, as in the thesis figure
     ax.set_xlabel("arc length s [m]")
     ax.set_ylabel("curvature [1/m]")
     ax.legend(fontsize=7)
@@ -105,7 +107,9 @@ def fig18_length_history(result):
         ax.plot(h["step"], h["curve_length"], "-", lw=1.2, label="curve length")
     target = result.summary.get("target_length", (None,))[0]
     if target is not None:
-        ax.axhline(target, color="k", ls="--", lw=0.8, label=f"target L0 = {target:.4g} m")
+        ax.axhline(target, color="k", ls="--", lw=0.8, label=f"target L0 = {target:.5g} m")
+    if len(h.get("step", [])) and np.nanmax(h["step"]) > 1000:
+        ax.set_xscale("symlog", linthresh=10)      # the length grows in the first steps
     ax.set_xlabel("step" if result.summary.get("solver", ("dr",))[0] == "dr" else "iteration")
     ax.set_ylabel("curve length [m]")
     ax.legend(fontsize=7)
