@@ -274,7 +274,13 @@ def formfind(
         out_dir = resolve_out_dir("formfind", spec_path, out)
         unit = spec.report_length_unit
         try:
-            result = run_formfind(problem)
+            if is_interactive() and not quiet:
+                with console.status(f"form-finding with {spec.solver.method} "
+                                    f"({sum(r.n_elements for r in spec.rods)} elements, "
+                                    f"{max(len(spec.stages), 1)} stage(s)) ..."):
+                    result = run_formfind(problem)
+            else:
+                result = run_formfind(problem)
         except ConvergenceError as exc:
             if exc.result is not None:
                 run = RunOutput(out_dir)
