@@ -859,8 +859,9 @@ def activate(am: TiedArchModel, opts: NewtonOptions = NewtonOptions()):
     target from the value reached to the requested one with T0 unknown as well.
 
     Returns (state, locked TiedArchModel, family_forces, iterations, steps). Raises DesignError for
-    infeasible targets (a pushing cable, an unreachable f/a); returns ``state=None`` with a message in
-    the second slot on non-convergence (``(None, message, None, iterations, steps)``).
+    infeasible targets (a cable that would have to push); returns ``state=None`` with a message in the
+    second slot on non-convergence, including an f/a target not reached (``(None, message, None,
+    iterations, steps)``).
     """
     p = am.params
     forces_in = np.asarray(p.cable_forces, float)
@@ -924,7 +925,8 @@ def activate(am: TiedArchModel, opts: NewtonOptions = NewtonOptions()):
         total_steps += steps
         if out is None or not out.converged:
             msg = out.message if out else "activation failed"
-            raise _TargetUnreached(f"rise-to-span target {target:g} not reached: {msg}")
+            return (None, f"rise-to-span target {target:g} not reached (from {c0:.4g}, at {c0 + t_end * (target - c0):.4g}):"
+                    f" {msg}", None, total_it, total_steps)
         x, R, fam_final = out.x, out.R, out.family_forces
     if np.any(fam_final < 0):
         k = int(np.flatnonzero(fam_final < 0)[0])
@@ -937,10 +939,6 @@ def activate(am: TiedArchModel, opts: NewtonOptions = NewtonOptions()):
     am_locked = am.with_cables(locked)
     am_locked.model = am_locked.model.with_state(x, R)
     return state, am_locked, np.asarray(fam_final, float), total_it, total_steps
-
-
-class _TargetUnreached(DesignError):
-    pass
 
 
 def analyse_load_case(am_locked: TiedArchModel, loads: np.ndarray, name: str, opts: NewtonOptions = NewtonOptions(),
