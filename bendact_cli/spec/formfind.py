@@ -338,6 +338,10 @@ def _check_hold(value, kind: str):
     return value
 
 
+def _all_held(value) -> bool:
+    return value == "fixed" or (isinstance(value, list) and len(set(value)) == 3)
+
+
 def _check_at(value: str) -> str:
     if not _AT_RE.match(value):
         raise ValueError(f"'{value}' is not a node reference; write '<rod>.start', '<rod>.end', "
@@ -377,7 +381,7 @@ class Support(SpecModel):
     def _targets_need_holds(self):
         if self.position is not None and self.translation == "free":
             raise ValueError("'position' given for a node whose translation is free")
-        if self.frame is not None and self.rotation != "fixed":
+        if self.frame is not None and not _all_held(self.rotation):
             raise ValueError("'frame' needs rotation: fixed")
         return self
 
@@ -389,7 +393,8 @@ class Motion(SpecModel):
     stage (axes ``tangent``/``a2``/``a3`` are the directors at that moment);
     ``frame``: an absolute target frame instead (same forms as a support frame, where
     ``rotate`` there refers to the node's initial frame);
-    ``move`` [m]: a displacement of the held position; ``position`` [m]: an absolute target.
+    ``move`` [m]: a displacement of the held position; ``position`` [m]: an absolute target
+    (with a partly held translation only the held components are prescribed).
     """
 
     at: str
@@ -608,10 +613,10 @@ class FormfindSpec(SpecModel):
                     raise ValueError(f"stages[{j}].motions[{i}].at: node '{m.at}' has no support; "
                                      "only held nodes can be moved")
                 sup = self.supports[seen[key]]
-                if (m.rotate is not None or m.frame is not None) and sup.rotation != "fixed":
+                if (m.rotate is not None or m.frame is not None) and not _all_held(sup.rotation):
                     raise ValueError(f"stages[{j}].motions[{i}]: a rotation is prescribed at '{m.at}' "
                                      "but its support does not hold the rotation (rotation: fixed)")
-                if (m.move is not None or m.position is not None) and sup.translation != "fixed":
+                if (m.move is not None or m.position is not None) and sup.translation == "free":
                     raise ValueError(f"stages[{j}].motions[{i}]: a displacement is prescribed at "
                                      f"'{m.at}' but its support does not hold the translation")
             for i, load in enumerate(st.loads or []):

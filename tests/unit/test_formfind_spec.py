@@ -260,3 +260,47 @@ def test_elastica_shear_strain_follows_the_thrust():
     spec = load_spec(CONFIGS[0].parent / "formfind_elastica_newton.yaml", FormfindSpec)
     s = ff.run_formfind(problem_from_spec(spec)).summary
     assert s["shear_strain_max_abs_error"][0] < SHEAR_STRAIN_REL_TOL * s["theory_max_shear_strain"][0]
+
+
+def _run(d):
+    return ff.run_formfind(problem_from_spec(validate_data(d, FormfindSpec)))
+
+
+def test_cantilever_rolled_into_a_circle_by_an_end_moment():
+    """M = 2 pi EI / L rolls a straight cantilever into a full circle: the tip returns to the clamp
+    (exact at the nodes for this element). Named circular section, moment about a2 = z."""
+    E, D, L = 1e10, 0.02, 2.0
+    EI = E * math.pi * D**4 / 64
+    d = {"rods": [{"name": "c", "n_elements": 16, "geometry": {"straight": {"start": [0, 0, 0], "end": [L, 0, 0]}},
+                   "section": {"shape": "circle", "D": D, "E": E, "E_over_G": 2.5}}],
+         "supports": [{"at": "c.start"}],
+         "loads": [{"at": "c.end", "moment": [0, 0, 2 * math.pi * EI / L]}],
+         "solver": {"method": "newton", "newton": {"load_steps": 4, "tol": 1e-11}}}
+    r = _run(d)
+    assert np.linalg.norm(r.x[:, -1]) < 1e-6 * L
+    assert r.elements["K2"] == pytest.approx(np.full(16, 2 * math.pi / L), rel=1e-6)
+    assert r.summary["max_frame_orthonormality_error"][0] < 1e-12
+
+
+def test_two_rods_stages_with_moves_and_absolute_frames():
+    """Two independent rods in one spec; stage motions by `move`, `position` and a `rotation_vector`
+    frame; partial translation holds; the rods do not interact."""
+    sec = {"shape": "rectangle", "b": "20 mm", "h": "5 mm", "E": "10 GPa", "G": "4 GPa"}
+    rod = lambda name, y: {"name": name, "n_elements": 8, "length": "1.05 m", "section": sec,  # noqa: E731
+                           "geometry": {"arc": {"start": [0, y, 0], "end": [1, y, 0], "length": "1.05 m",
+                                                "turn": "cw"}}}
+    d = {"rods": [rod("a", 0.0), rod("b", 1.0)],
+         "supports": [{"at": "a.start"}, {"at": "a.end", "translation": ["ux", "uy", "uz"]},
+                      {"at": "b.start"}, {"at": "b.end"}],
+         "stages": [{"name": "push", "load_steps": 4, "motions": [
+                        {"at": "a.end", "move": ["-0.1 m", 0, 0]},
+                        {"at": "b.end", "position": ["0.9 m", "1 m", 0]},
+                        {"at": "b.end", "frame": {"rotation_vector": [0, 0, 0]}}]}],
+         "solver": {"method": "newton", "newton": {"tol": 1e-10}}}
+    r = _run(d)
+    a_end = r.x[:, 8]
+    b_end = r.x[:, 17]
+    assert a_end == pytest.approx([0.9, 0.0, 0.0], abs=1e-12)
+    assert b_end == pytest.approx([0.9, 1.0, 0.0], abs=1e-12)
+    assert r.frames[:, :, 17] == pytest.approx(np.eye(3), abs=1e-12)
+    assert r.summary["a.midspan_height"][0] > 0 and r.summary["b.midspan_height"][0] > 0
