@@ -238,6 +238,9 @@ def _summary(problem, outcome):
     for name, d in r.deflections.items():
         for st, w in d.items():
             s[f"deflection_{name}_{st}"] = quantity(w, "m")
+    if r.failed_case is not None:
+        s["failed_case"] = r.failed_case
+        s["load_factor_reached"] = quantity(r.load_factor_reached, "-")
     s["checks_passed"] = sum(ch.passed for ch in outcome.checks)
     s["checks_total"] = len(outcome.checks)
     return s
