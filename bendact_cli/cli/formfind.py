@@ -221,7 +221,7 @@ def _write(out: RunOutput, spec, spec_path, result, status: str, message: str, t
         out.csv("history.csv", _columns(result.history, _HISTORY_UNITS))
     summary = dict(result.summary)
     summary.update(_reference_comparison(result, spec.reference))
-    doc_summary = {k: quantity(v, u) if u else v for k, (v, u) in summary.items()}
+    doc_summary = {k: v if isinstance(v, (bool, str, np.bool_)) else quantity(v, u) for k, (v, u) in summary.items()}
     doc_summary["stages"] = [{"name": o.name, "success": o.success, "status": o.status, "message": o.message,
                               "iterations": o.iterations, "wall_time_s": o.wall_s} for o in result.stages]
     t_fig = time.perf_counter()

@@ -900,8 +900,9 @@ def _collect(problem, model, layouts, x, F, outcomes, history, snapshots) -> For
     last_res = _last_residual(history)
     if last_res is not None:
         summary["residual_norm"] = (last_res, "")
-    res_max = float(np.max(np.abs(model.residual(x, F))))
-    summary["max_residual_component"] = (res_max, "N or N m")
+    res = model.residual(x, F)
+    summary["max_residual_force"] = (float(np.max(np.abs(res[:3]))), "N")
+    summary["max_residual_moment"] = (float(np.max(np.abs(res[3:]))), "N m")
     summary["max_frame_orthonormality_error"] = (
         float(np.max(np.abs(np.einsum("kin,kjn->ijn", F, F) - np.eye(3)[:, :, None]))), "")
     summary["strain_energy"] = (float(model.strain_energy(x, F)), "J")
