@@ -31,8 +31,46 @@ _DIRECTOR_INDEX = {"tangent": 0, "a1": 0, "a2": 1, "a3": 2}
 # ----------------------------------------------------------------------------------------------
 # spec -> plain parameters
 # ----------------------------------------------------------------------------------------------
-def _geometry(g, n: int, a2, where: str):
+def _nodes_from_csv(spec: "NodesCsv", rod_name: str, n: int, base_dir: Path, where: str):
+    """Positions (3, n+1) and frames (3, 3, n+1) of one rod from a formfind nodes.csv."""
+    import csv
+
+    path = Path(spec.path)
+    if not path.is_absolute():
+        path = base_dir / path
+    try:
+        with open(path, newline="", encoding="utf-8") as handle:
+            rows = list(csv.DictReader(handle))
+    except OSError as exc:
+        raise SpecError(f"cannot read {path}: {exc.strerror or exc}", key=f"{where}.path") from None
+    need = ["rod", "x [m]", "y [m]", "z [m]"] + [f"a{j}{c} [-]" for j in (1, 2, 3) for c in "xyz"]
+    if not rows or any(k not in rows[0] for k in need):
+        raise SpecError(f"{path} is not a formfind nodes.csv (needs columns {', '.join(need)})", key=f"{where}.path")
+    rods = list(dict.fromkeys(r["rod"] for r in rows))
+    wanted = spec.rod or (rods[0] if len(rods) == 1 else rod_name)
+    sel = [r for r in rows if r["rod"] == wanted]
+    if not sel:
+        raise SpecError(f"{path} has no rod '{wanted}' (rods: {', '.join(rods)})", key=f"{where}.rod")
+    if len(sel) != n + 1:
+        raise SpecError(f"rod '{wanted}' in {path} has {len(sel)} nodes; this rod has {n} elements "
+                        f"({n + 1} nodes)", key=f"{where}.path")
+    try:
+        x = np.array([[float(r[f"{c} [m]"]) for r in sel] for c in "xyz"])
+        F = np.array([[[float(r[f"a{j}{c} [-]"]) for r in sel] for j in (1, 2, 3)] for c in "xyz"])
+    except ValueError as exc:
+        raise SpecError(f"{path}: {exc}", key=f"{where}.path") from None
+    u, _, vt = np.linalg.svd(np.moveaxis(F, 2, 0))        # nearest rotations (printed to 10 digits)
+    F = np.moveaxis(u @ vt, 0, 2)
+    if np.any(np.linalg.det(np.moveaxis(F, 2, 0)) < 0):
+        raise SpecError(f"{path}: a frame is a reflection, not a rotation", key=f"{where}.path")
+    return x, F
+
+
+def _geometry(g, n: int, a2, where: str, rod_name: str = "rod", base_dir: Path = Path(".")):
     from bendact_cli.design import formfind as ff
+
+    if g.kind == "nodes_csv":
+        return _nodes_from_csv(g.nodes_csv, rod_name, n, base_dir, f"{where}.nodes_csv")
 
     if g.kind == "straight":
         return ff.straight_geometry(g.straight.start, g.straight.end, n, a2 if a2 is not None else (0.0, 0.0, 1.0))
@@ -80,8 +118,10 @@ def _hold(value, names) -> tuple:
     return tuple(n in value for n in names)
 
 
-def problem_from_spec(spec: FormfindSpec):
-    """Convert a validated spec into a :class:`~bendact_cli.design.formfind.FormfindProblem`."""
+def problem_from_spec(spec: FormfindSpec, base_dir: Path | str = "."):
+    """Convert a validated spec into a :class:`~bendact_cli.design.formfind.FormfindProblem`;
+    ``base_dir``: folder that relative file paths in the spec are read from (the spec's folder)."""
+    base_dir = Path(base_dir)
     from bendact_cli.design import formfind as ff
 
     rods = []
@@ -100,11 +140,11 @@ def problem_from_spec(spec: FormfindSpec):
         except DesignError as exc:
             raise DesignError(exc.message, key=f"{where}.{exc.key or 'section'}") from None
         a2 = r.a2_direction
-        x0, F0 = _geometry(r.geometry, r.n_elements, a2, f"{where}.geometry")
+        x0, F0 = _geometry(r.geometry, r.n_elements, a2, f"{where}.geometry", r.name, base_dir)
         if isinstance(r.rest_shape, str):
             rest = r.rest_shape
         else:
-            rest = _geometry(r.rest_shape, r.n_elements, a2, f"{where}.rest_shape")
+            rest = _geometry(r.rest_shape, r.n_elements, a2, f"{where}.rest_shape", r.name, base_dir)
         a2_dir = np.asarray(a2 if a2 is not None else (r.geometry.arc.normal if r.geometry.kind == "arc"
                                                         else (0.0, 0.0, 1.0)), float)
         rods.append(ff.rod_input(r.name, x0, F0, props, length=r.length, rest=rest, a2_direction=a2_dir,
@@ -267,7 +307,7 @@ def formfind(
     def body() -> int:
         t0 = time.perf_counter()
         spec = load_spec(spec_path, FormfindSpec)
-        problem = problem_from_spec(spec)
+        problem = problem_from_spec(spec, Path(spec_path).parent)
         t1 = time.perf_counter()
         from bendact_cli.design.formfind import run_formfind
 

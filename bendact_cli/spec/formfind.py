@@ -149,24 +149,36 @@ class ArcGeometry(SpecModel):
         return (2.0 * phi) * (1.0 if self.turn == "ccw" else -1.0)
 
 
+class NodesCsv(SpecModel):
+    """Nodes and frames from the ``nodes.csv`` of an earlier formfind run (path relative to the
+    spec file); ``rod``: which rod of that file (default: the only one, or this rod's name)."""
+
+    path: str = Field(min_length=1)
+    rod: Optional[str] = None
+
+
+_GEOMETRY_KINDS = ("straight", "arc", "points", "nodes_csv")
+
+
 class Geometry(SpecModel):
-    """Exactly one of ``straight``, ``arc`` or ``points``."""
+    """Exactly one of ``straight``, ``arc``, ``points`` or ``nodes_csv``."""
 
     straight: Optional[StraightGeometry] = None
     arc: Optional[ArcGeometry] = None
     points: Optional[list[Point3]] = Field(default=None, min_length=2)
+    nodes_csv: Optional[NodesCsv] = None
 
     @model_validator(mode="after")
     def _exactly_one(self):
-        given = [k for k in ("straight", "arc", "points") if getattr(self, k) is not None]
+        given = [k for k in _GEOMETRY_KINDS if getattr(self, k) is not None]
         if len(given) != 1:
-            raise ValueError("give exactly one of 'straight', 'arc', 'points'"
+            raise ValueError("give exactly one of 'straight', 'arc', 'points', 'nodes_csv'"
                              + (f" (got {', '.join(given)})" if given else ""))
         return self
 
     @property
     def kind(self) -> str:
-        return next(k for k in ("straight", "arc", "points") if getattr(self, k) is not None)
+        return next(k for k in _GEOMETRY_KINDS if getattr(self, k) is not None)
 
 
 # ----------------------------------------------------------------------------------------------

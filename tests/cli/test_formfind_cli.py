@@ -130,3 +130,25 @@ def test_dr_step_limit_exits_3_with_history_so_far(tmp_path):
     history = read_csv(out / "history.csv")
     assert 1 <= len(history) <= 8
     assert "kinetic_translational [J]" in history[0]
+
+
+def test_nodes_csv_of_a_run_is_a_valid_initial_geometry(tmp_path):
+    """Chaining: the nodes.csv (positions and frames) of a run starts the next one; restarted from
+    its own equilibrium Newton needs at most one iteration and stays put."""
+    first = tmp_path / "first"
+    assert invoke("formfind", str(CONFIGS / "formfind_elastica_newton.yaml"), "--out", str(first),
+                  "--no-figures", "-q").exit_code == 0
+    data = yaml.safe_load((CONFIGS / "formfind_elastica_newton.yaml").read_text())
+    data["rods"][0]["geometry"] = {"nodes_csv": {"path": "first/nodes.csv"}}
+    second = tmp_path / "second"
+    result = invoke("formfind", str(write_spec(tmp_path, data)), "--out", str(second), "--no-figures", "-q")
+    assert result.exit_code == 0, result.output
+    a = json.loads((first / "result.json").read_text())["summary"]
+    b = json.loads((second / "result.json").read_text())["summary"]
+    assert b["iterations"]["value"] <= 1
+    assert b["mid_node_position"]["value"] == pytest.approx(a["mid_node_position"]["value"], abs=1e-9)
+    # a nodes.csv with another number of nodes is a bad input
+    data["rods"][0]["n_elements"] = 12
+    result = invoke("formfind", str(write_spec(tmp_path, data)), "--out", str(tmp_path / "third"))
+    assert result.exit_code == 2 and "has 11 nodes" in result.output
+    assert not (tmp_path / "third").exists()
