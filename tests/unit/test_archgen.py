@@ -95,7 +95,8 @@ def check_invariants(d):
             dp = (p[0] - c0[0]) * (-dirs[1, i]) + (p[1] - c0[1]) * dirs[0, i]
             assert abs(dp) < TOL * L
         # section lengths and positions
-        assert np.sum(np.hypot(np.diff(x), np.diff(y))) <= d.section_length[i] * (1 + 1e-12)
+        # (chords of sampled points never exceed the arc; round-off of coordinates of size ~L allowed)
+        assert np.sum(np.hypot(np.diff(x), np.diff(y))) <= d.section_length[i] * (1 + 1e-12) + 1e-12 * L
     # deviators: from rod node to cable node, along the polygon's force, carrying |Q|
     vec = d.cable_nodes[:, 1:-1] - d.rod_nodes[:, 1:-1]
     assert np.allclose(np.hypot(*vec), d.deviator_length, rtol=1e-12)
