@@ -205,7 +205,8 @@ def problem_from_spec(spec: FormfindSpec, base_dir: Path | str = "."):
     return ff.FormfindProblem(rods=tuple(rods), supports=tuple(supports), stages=tuple(stages),
                               solver=ff.SolverInput(sv.method, settings), loads=loads(spec.loads, "loads"),
                               theory=None if spec.theory is None else spec.theory.kind,
-                              theory_rod=None if spec.theory is None else spec.theory.rod)
+                              theory_rod=None if spec.theory is None else spec.theory.rod,
+                              gravity=None if spec.gravity is None else np.asarray(spec.gravity, float))
 
 
 def _steps(v):

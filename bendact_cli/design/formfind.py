@@ -385,6 +385,7 @@ class FormfindProblem:
     loads: tuple = ()
     theory: Optional[str] = None          # "elastica" | "circle" | None
     theory_rod: Optional[str] = None
+    gravity: Optional[np.ndarray] = None  # (3,) [m/s^2] self-weight acceleration, in every stage
 
 
 # ==============================================================================================
@@ -586,6 +587,19 @@ def _carried(P: np.ndarray) -> CarriedLoads | None:
     return CarriedLoads(np.vstack([nodes, nodes]), P[:, nodes].copy())
 
 
+def _self_weight(problem, layouts, n_nodes: int) -> np.ndarray:
+    """Nodal self-weight (6, n) [N]: rho A L0 g of each element, half to each of its nodes."""
+    P = np.zeros((6, n_nodes))
+    if problem.gravity is None:
+        return P
+    g = np.asarray(problem.gravity, float)
+    for rod, L in zip(problem.rods, layouts):
+        w = rod.section.density * rod.section.A * rod.rest_length          # (n_el,) kg
+        for end in (L.nodes[:-1], L.nodes[1:]):
+            np.add.at(P[:3], (slice(None), end), 0.5 * g[:, None] * w[None, :])
+    return P
+
+
 def _nodal_loads(loads: Sequence[LoadInput], n_nodes: int, gidx) -> np.ndarray:
     P = np.zeros((6, n_nodes))
     for k, ld in enumerate(loads):
@@ -760,6 +774,7 @@ def run_formfind(problem: FormfindProblem, progress: Callable[[str, int], None] 
     current_model = model
     failure = None
     P_prev = np.zeros((6, n_nodes))
+    P_weight = _self_weight(problem, layouts, n_nodes)
     for si, stage in enumerate(stages):
         # targets for this stage
         for k, mo in enumerate(stage.motions):
@@ -789,7 +804,7 @@ def run_formfind(problem: FormfindProblem, progress: Callable[[str, int], None] 
             pp[:, g] = pos
             if frame is not None:
                 pf[:, :, g] = frame
-        P = _nodal_loads(loads, n_nodes, gidx)
+        P = _nodal_loads(loads, n_nodes, gidx) + P_weight
         current_model = model.with_prescribed(positions=pp, frames=pf)
         carried = _carried(P_prev) if problem.solver.method == "newton" else None
         if carried is not None:

@@ -23,7 +23,9 @@ from pydantic import Field, field_validator, model_validator
 
 from bendact_cli.spec.common import SpecModel
 from bendact_cli.spec.units import (
+    Acceleration,
     Angle,
+    Density,
     Force,
     Length,
     Moment,
@@ -211,8 +213,8 @@ class Section(SpecModel):
     E: PositiveStress
     G: Optional[PositiveStress] = None
     E_over_G: Optional[Annotated[float, Field(gt=0)]] = None
-    density: Optional[Annotated[float, Field(ge=0)]] = Field(
-        default=None, description="kg/m^3, only used for the self-weight load")
+    density: Optional[Annotated[Density, Field(ge=0)]] = Field(
+        default=None, description="kg/m^3, only used for the self-weight (top-level 'gravity')")
 
     @model_validator(mode="after")
     def _consistent(self):
@@ -592,6 +594,8 @@ class FormfindSpec(SpecModel):
     solver: Solver = Field(default_factory=Solver)
     theory: Optional[TheoryReference] = None
     reference: Optional[ReferencePoints] = None
+    gravity: Optional[tuple[Acceleration, Acceleration, Acceleration]] = Field(
+        default=None, description="acceleration vector [m/s^2] of the self-weight, e.g. [0, 0, -9.81]")
     report_length_unit: Literal["m", "mm", "cm", "in", "ft"] = Field(
         default="m", description="unit used for lengths in the printed summary only")
 
@@ -633,6 +637,10 @@ class FormfindSpec(SpecModel):
                                      f"'{m.at}' but its support does not hold the translation")
             for i, load in enumerate(st.loads or []):
                 check(load.at, f"stages[{j}].loads[{i}].at")
+        if self.gravity is not None:
+            for i, r in enumerate(self.rods):
+                if r.section.density is None:
+                    raise ValueError(f"rods[{i}].section.density is needed for the self-weight ('gravity')")
         if self.theory is not None:
             if self.theory.rod is not None and self.theory.rod not in by_name:
                 raise ValueError(f"theory.rod: unknown rod '{self.theory.rod}'; rods: {', '.join(names)}")

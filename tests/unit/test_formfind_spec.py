@@ -304,3 +304,29 @@ def test_two_rods_stages_with_moves_and_absolute_frames():
     assert b_end == pytest.approx([0.9, 1.0, 0.0], abs=1e-12)
     assert r.frames[:, :, 17] == pytest.approx(np.eye(3), abs=1e-12)
     assert r.summary["a.midspan_height"][0] > 0 and r.summary["b.midspan_height"][0] > 0
+
+
+#: lumped self-weight on 20 elements and the (small) geometric nonlinearity of a 0.2 % L deflection
+SELF_WEIGHT_REL_TOL = 5e-3
+
+
+def test_self_weight_of_a_cantilever():
+    """gravity: a cantilever under its own weight w = rho A g deflects w L^4 / (8 EI) at the tip
+    (Euler-Bernoulli; shear deformation negligible here) and the clamp carries the whole weight."""
+    E, D, L, rho, g = 2e11, 0.05, 1.0, 7850.0, 9.81
+    d = {"rods": [{"name": "c", "n_elements": 20, "geometry": {"straight": {"start": [0, 0, 0], "end": [L, 0, 0]}},
+                   "a2_direction": [0, 1, 0],
+                   "section": {"shape": "circle", "D": D, "E": E, "E_over_G": 2.6, "density": rho}}],
+         "supports": [{"at": "c.start"}], "gravity": [0, 0, -g],
+         "solver": {"method": "newton", "newton": {"tol": 1e-11}}}
+    r = _run(d)
+    A, I = math.pi * D**2 / 4, math.pi * D**4 / 64  # noqa: E741
+    w = rho * A * g
+    assert -r.x[2, -1] == pytest.approx(w * L**4 / (8 * E * I), rel=SELF_WEIGHT_REL_TOL)
+    assert r.reactions[2, 0] == pytest.approx(w * L, rel=1e-10)
+
+
+def test_gravity_needs_densities():
+    d = copy.deepcopy(BASE)
+    d["gravity"] = [0, "-9.81 m/s^2", 0]
+    assert "density is needed" in message(d)
