@@ -282,7 +282,8 @@ def _print_summary(result, out_dir: Path, unit: str) -> None:
     sc = {"m": 1.0, "mm": 1e3, "cm": 1e2, "in": 1 / 0.0254, "ft": 1 / 0.3048}[unit]
     keys = [k for k in ("steps", "iterations", "curve_length", "target_length", "midspan_height",
                         "theory_midspan_height", "midspan_height_error_pct", "start_angle_to_chord",
-                        "end_angle_to_chord", "residual_norm", "wall_time_solver") if k in s]
+                        "end_angle_to_chord", "end_node_position", "mid_offset_over_length",
+                        "residual_norm", "wall_time_solver") if k in s]
     from rich.table import Table
 
     table = Table(title="bendact formfind", show_header=True, header_style="bold")
@@ -291,8 +292,14 @@ def _print_summary(result, out_dir: Path, unit: str) -> None:
     for k in keys:
         v, u = s[k]
         if u == "m":
-            v, u = v * sc, unit
-        table.add_row(k, f"{v:.6g} {u}".strip() if isinstance(v, (float, int, np.floating)) else f"{v} {u}")
+            v, u = np.asarray(v) * sc, unit
+        if np.ndim(v):
+            text = "(" + ", ".join(f"{c:.5g}" for c in np.asarray(v, float)) + f") {u}"
+        elif isinstance(v, (float, int, np.floating, np.integer)):
+            text = f"{v:.6g} {u}"
+        else:
+            text = f"{v} {u}"
+        table.add_row(k, text.strip())
     console.print(table)
     console.print(f"outputs written to {out_dir}")
 
