@@ -2,9 +2,9 @@
 # Regenerate every design diagram of `bendact sweep` (thesis Figs. 38-41, eq. 95, 47, 48, 51-54, 77-80).
 # Usage: scripts/make_figures.sh [OUT_DIR] [WORKERS]      (defaults: outputs, 2)
 # Each config writes OUT_DIR/sweep/<config stem>/ (grid.csv, result.json, figNN_*.png).
-# Wall time on 2 cores: analytical < 5 s in all; fig47 ~5 s, fig48 ~30 s, fig77-80 ~10 s,
-# fig54 ~2 min, fig51_53 ~5-8 min.  Makefile use:  $(BIN)/python -m ... is not needed, the script
-# calls the venv's bendact (BENDACT=... to override).
+# Wall time (2 workers on the shared 2-core machine): about 2.5 min in all -- analytical configs ~1 s each,
+# fig48 ~20 s, fig51_53 ~1 min, fig53_half_span ~25 s, fig54 ~15 s, the others a few s.
+# Makefile use: `scripts/make_figures.sh $(OUT) 2`; the script calls the venv's bendact (BENDACT=... to override).
 set -eu
 OUT="${1:-outputs}"
 WORKERS="${2:-2}"

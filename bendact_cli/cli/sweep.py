@@ -273,7 +273,7 @@ def sweep_command(spec_path: Path, out: Optional[Path], workers: int, resume: bo
     if ckpt_path.exists():
         ckpt_path.unlink()
     console.print(f"sweep {spec_path.stem}: {n} points ({result.n_ok} ok, {result.n_failed} failed, "
-                  f"{summary['n_resumed']} resumed) in {timings['total']:.2f} s -> {out_dir}")
+                  f"{summary['n_resumed']} resumed) in {timings['total']:.2f} s -> {out_dir}", soft_wrap=True)
     return EXIT_NOT_CONVERGED if all_failed else 0
 
 
