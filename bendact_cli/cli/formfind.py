@@ -206,7 +206,15 @@ def problem_from_spec(spec: FormfindSpec, base_dir: Path | str = "."):
                               solver=ff.SolverInput(sv.method, settings), loads=loads(spec.loads, "loads"),
                               theory=None if spec.theory is None else spec.theory.kind,
                               theory_rod=None if spec.theory is None else spec.theory.rod,
-                              gravity=None if spec.gravity is None else np.asarray(spec.gravity, float))
+                              gravity=None if spec.gravity is None else np.asarray(spec.gravity, float),
+                              joints=tuple(_joint(j, k, node) for k, j in enumerate(spec.joints)))
+
+
+def _joint(j, k, node):
+    from bendact_cli.design.formfind import JointInput
+
+    (ra, na), (rb, nb) = node(j.between[0], f"joints[{k}].between[0]"), node(j.between[1], f"joints[{k}].between[1]")
+    return JointInput(ra, na, rb, nb, j.kind, j.stiffness_factor, label=f"joints[{k}]")
 
 
 def _steps(v):

@@ -358,6 +358,73 @@ class LoadInput:
 
 
 @dataclass(frozen=True)
+class JointInput:
+    """A connection of two coincident nodes ``(rod_a, node_a)`` and ``(rod_b, node_b)``.
+
+    ``kind``: ``"rigid"`` (translations and the relative rotation of the initial frames kept) or
+    ``"pinned"`` (translations only); ``stiffness_factor``: penalty stiffness relative to the
+    stiffest adjacent element (the joint's compliance is ~1/stiffness_factor of an element's).
+    """
+
+    rod_a: str
+    node_a: int
+    rod_b: str
+    node_b: int
+    kind: str = "rigid"
+    stiffness_factor: float = 1e3
+    label: str = ""
+
+
+@dataclass(frozen=True, eq=False)
+class JointGroup:
+    """Penalty joints between node pairs (ElementGroup protocol).
+
+    Internal forces: n = k_t (x_b - x_a), f_a = -n, f_b = +n [N]; rotation error of the spatial
+    relative rotation E = Lambda_b Q^T Lambda_a^T (Q = Lambda_a^T Lambda_b of the initial state):
+    theta = log(E), m = k_r theta, m_a = -m, m_b = +m [N m] (moment balance holds since n is
+    parallel to x_b - x_a). nodes (2, k); k_t (k,) [N/m]; k_r (k,) [N m/rad] (0: pinned); Q (3, 3, k).
+    """
+
+    nodes: np.ndarray
+    k_t: np.ndarray
+    k_r: np.ndarray
+    Q: np.ndarray
+    name: str = "joints"
+    uses_rotations: bool = True
+    batch_tiling = True
+
+    def _tiled(self, m: int):
+        reps = m // self.k_t.size if self.k_t.size else 1
+        if reps == 1:
+            return self.k_t, self.k_r, self.Q
+        return np.tile(self.k_t, reps), np.tile(self.k_r, reps), np.tile(self.Q, (1, 1, reps))
+
+    def _errors(self, xa, xb, Ra, Rb):
+        kt, kr, Q = self._tiled(xa.shape[1])
+        d = xb - xa
+        E = np.einsum("ikn,jkn->ijn", Rb, Q)                      # Lambda_b Q^T
+        E = np.einsum("ikn,jkn->ijn", E, Ra)                      # ... Lambda_a^T
+        return d, rot.logm_so3(E), kt, kr
+
+    def end_forces(self, xa, xb, Ra, Rb) -> np.ndarray:
+        d, theta, kt, kr = self._errors(xa, xb, Ra, Rb)
+        n = kt * d
+        m = kr * theta
+        out = np.empty((12, xa.shape[1]))
+        out[0:3], out[3:6], out[6:9], out[9:12] = -n, -m, n, m
+        return out
+
+    def nodal_stiffness(self) -> np.ndarray:
+        t = np.repeat(self.k_t[None, :], 3, axis=0)
+        r = np.repeat(self.k_r[None, :], 3, axis=0)
+        return np.concatenate([t, r, t, r], axis=0)
+
+    def energy(self, xa, xb, Ra, Rb) -> np.ndarray:
+        d, theta, kt, kr = self._errors(xa, xb, Ra, Rb)
+        return 0.5 * (kt * np.einsum("in,in->n", d, d) + kr * np.einsum("in,in->n", theta, theta))
+
+
+@dataclass(frozen=True)
 class StageInput:
     """A stage: motions, loads (None: keep the previous stage's), Newton load steps (None: solver default)."""
 
@@ -386,6 +453,7 @@ class FormfindProblem:
     theory: Optional[str] = None          # "elastica" | "circle" | None
     theory_rod: Optional[str] = None
     gravity: Optional[np.ndarray] = None  # (3,) [m/s^2] self-weight acceleration, in every stage
+    joints: tuple = ()                    # JointInput
 
 
 # ==============================================================================================
@@ -469,12 +537,46 @@ def build_model(problem: FormfindProblem):
         nodes = np.vstack([L.nodes[:-1], L.nodes[1:]])
         groups.append(_beam_group(nodes, rod.section.beam_section(), rod.rest_length, rod.rest_curvature,
                                   rod.rest_strain, rod.name))
+    if problem.joints:
+        groups.append(_joint_group(problem, groups, gidx, x, F))
     pp = np.full((3, n_nodes), np.nan)
     pf = np.full((3, 3, n_nodes), np.nan)
     model = Model(positions=x, frames=F, groups=tuple(groups), fixed=fixed, prescribed_positions=pp,
                   prescribed_frames=pf, nodal_loads=np.zeros((6, n_nodes)))
     check_rigid_body_modes(model, names=_node_names(layouts))
     return model, layouts, targets, gidx
+
+
+def _joint_group(problem, beams, gidx, x, F) -> JointGroup:
+    """Penalty joints; stiffness = factor x the stiffest element end stiffness at either node."""
+    n = x.shape[1]
+    node_kt = np.zeros(n)
+    node_kr = np.zeros(n)
+    for g in beams:
+        k = np.asarray(g.nodal_stiffness())
+        for end, rows in ((0, slice(0, 6)), (1, slice(6, 12))):
+            idx = np.asarray(g.nodes)[end]
+            np.maximum.at(node_kt, idx, k[rows][:3].max(axis=0))
+            np.maximum.at(node_kr, idx, k[rows][3:].max(axis=0))
+    pairs, kt, kr = [], [], []
+    size = max(float(np.max(np.ptp(x, axis=1))), 1e-12)
+    for k, j in enumerate(problem.joints):
+        where = j.label or f"joints[{k}]"
+        a, b = gidx(j.rod_a, j.node_a, where), gidx(j.rod_b, j.node_b, where)
+        if a == b:
+            raise DesignError("a joint needs two different nodes", key=where)
+        gap = float(np.linalg.norm(x[:, b] - x[:, a]))
+        if gap > 1e-9 * size:
+            raise DesignError(f"joint nodes {j.rod_a}.{j.node_a} and {j.rod_b}.{j.node_b} are {gap:.4g} m apart "
+                              "in the initial geometry; they must coincide", key=where)
+        if j.kind not in ("rigid", "pinned"):
+            raise DesignError(f"unknown joint kind {j.kind!r}; allowed: rigid, pinned", key=where)
+        pairs.append((a, b))
+        kt.append(j.stiffness_factor * max(node_kt[a], node_kt[b]))
+        kr.append(j.stiffness_factor * max(node_kr[a], node_kr[b]) if j.kind == "rigid" else 0.0)
+    nodes = np.array(pairs, int).T
+    Q = np.einsum("kin,kjn->ijn", F[:, :, nodes[0]], F[:, :, nodes[1]])
+    return JointGroup(nodes, np.array(kt), np.array(kr), Q)
 
 
 def _node_names(layouts) -> list[str]:
@@ -831,6 +933,8 @@ def run_formfind(problem: FormfindProblem, progress: Callable[[str, int], None] 
         step_offset += int(local[-1]) + 1 if nh else int(res.iterations)
         x, F = np.asarray(res.x), np.asarray(res.frames)
         if not res.success:
+            if int(res.status) == 2 and int(res.iterations) == 0 and "mechanism" in str(res.message):
+                raise DesignError(_mechanism_message(current_model, layouts, x, F), key="supports")
             failure = (si, stage, res)
             break
     history = _merge_history(hist_parts)
@@ -846,6 +950,24 @@ def run_formfind(problem: FormfindProblem, progress: Callable[[str, int], None] 
                           + f" ({res.message})")
         raise ConvergenceError(result.message, result=result, residual=last)
     return result
+
+
+def _mechanism_message(model, layouts, x, F) -> str:
+    """Name the node and DoF of the zero-stiffness mode (Newton found a singular start tangent)."""
+    from bendact_cli.mechanics.solvers.newton import find_mechanism
+
+    names = _node_names(layouts)
+    try:
+        find_mechanism(model, x, F)
+    except DesignError as exc:
+        import re
+
+        m = re.search(r"node (\d+) (\w+)", exc.message)
+        if m and int(m.group(1)) < len(names):
+            return (f"the supports and joints leave a mechanism (zero-stiffness mode, largest at node "
+                    f"{names[int(m.group(1))]} {m.group(2)}); hold more DoFs or make a joint rigid")
+        return exc.message
+    return "the tangent stiffness is singular at the start: the supports and joints leave a mechanism"
 
 
 def _last_residual(history: dict) -> float | None:

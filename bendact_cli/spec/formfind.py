@@ -575,6 +575,28 @@ class TheoryReference(SpecModel):
     rod: Optional[str] = None
 
 
+class Joint(SpecModel):
+    """A connection of two nodes that coincide in the initial geometry (``between: [a.end, b.start]``).
+
+    ``kind``: ``rigid`` (translations and the relative orientation of the two initial frames kept,
+    so kinks are allowed) or ``pinned`` (translations only); modelled by a penalty element whose
+    stiffness is ``stiffness_factor`` x that of the stiffest adjacent element end.
+    """
+
+    between: tuple[str, str]
+    kind: Literal["rigid", "pinned"] = "rigid"
+    stiffness_factor: Annotated[float, Field(ge=10, le=1e8)] = 1e3
+
+    @field_validator("between")
+    @classmethod
+    def _refs(cls, v):
+        for at in v:
+            _check_at(at)
+        if v[0] == v[1]:
+            raise ValueError("a joint needs two different nodes")
+        return v
+
+
 class ReferencePoints(SpecModel):
     """Reference nodal coordinates [m] (e.g. an implicit solution, thesis Fig. 22), drawn in
     fig22_coordinates.png and compared node by node (same node count) in result.json."""
@@ -594,6 +616,7 @@ class FormfindSpec(SpecModel):
     solver: Solver = Field(default_factory=Solver)
     theory: Optional[TheoryReference] = None
     reference: Optional[ReferencePoints] = None
+    joints: list[Joint] = Field(default_factory=list)
     gravity: Optional[tuple[Acceleration, Acceleration, Acceleration]] = Field(
         default=None, description="acceleration vector [m/s^2] of the self-weight, e.g. [0, 0, -9.81]")
     report_length_unit: Literal["m", "mm", "cm", "in", "ft"] = Field(
@@ -637,6 +660,11 @@ class FormfindSpec(SpecModel):
                                      f"'{m.at}' but its support does not hold the translation")
             for i, load in enumerate(st.loads or []):
                 check(load.at, f"stages[{j}].loads[{i}].at")
+        for i, j in enumerate(self.joints):
+            a = resolve_at(j.between[0], by_name, f"joints[{i}].between[0]")
+            b = resolve_at(j.between[1], by_name, f"joints[{i}].between[1]")
+            if a == b:
+                raise ValueError(f"joints[{i}]: both ends are node {a[0]}.{a[1]}")
         if self.gravity is not None:
             for i, r in enumerate(self.rods):
                 if r.section.density is None:

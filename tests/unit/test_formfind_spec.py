@@ -330,3 +330,43 @@ def test_gravity_needs_densities():
     d = copy.deepcopy(BASE)
     d["gravity"] = [0, "-9.81 m/s^2", 0]
     assert "density is needed" in message(d)
+
+
+#: linear theory of the L-frame vs the geometrically exact solution at a 0.1 % deflection, plus
+#: the penalty joint's compliance (1e-3 of an element's) and the elements' shear compliance
+L_FRAME_REL_TOL = 5e-3
+
+
+def test_rigid_kink_joint_l_frame_against_linear_theory():
+    """Two rods meeting at a 90 deg rigid joint (an L-frame), clamped at one end, tip force F out of
+    plane: delta = 2 F L^3 / (3 EI) + F L^3 / (GJ) (bending of both legs + torsion of the first)."""
+    E, G, D, L, F = 2e11, 8e10, 0.05, 1.0, 100.0
+    sec = {"shape": "circle", "D": D, "E": E, "G": G}
+    d = {"rods": [{"name": "a", "n_elements": 8, "geometry": {"straight": {"start": [0, 0, 0], "end": [L, 0, 0]}},
+                   "section": sec},
+                  {"name": "b", "n_elements": 8, "geometry": {"straight": {"start": [L, 0, 0], "end": [L, L, 0]}},
+                   "section": sec}],
+         "supports": [{"at": "a.start"}], "joints": [{"between": ["a.end", "b.start"]}],
+         "loads": [{"at": "b.end", "force": [0, 0, F]}],
+         "solver": {"method": "newton", "newton": {"tol": 1e-11}}}
+    r = _run(d)
+    I = math.pi * D**4 / 64  # noqa: E741
+    J = 2 * I
+    assert r.x[2, -1] == pytest.approx(2 * F * L**3 / (3 * E * I) + F * L**3 / (G * J), rel=L_FRAME_REL_TOL)
+    assert r.reactions[2, 0] == pytest.approx(-F, rel=1e-9)
+    # a pinned joint turns the L-frame into a mechanism about the joint: rejected by Newton
+    d["joints"][0]["kind"] = "pinned"
+    with pytest.raises(DesignError) as info:
+        _run(d)
+    assert "mechanism" in info.value.message and "node b." in info.value.message
+
+
+def test_joint_nodes_must_coincide():
+    d = copy.deepcopy(BASE)
+    d["rods"].append({**copy.deepcopy(BASE["rods"][0]), "name": "b", "initial_frames": "geometry",
+                      "geometry": {"straight": {"start": [0, 1, 0], "end": [10, 1, 0]}}})
+    d["supports"] = [{"at": "rod.start"}, {"at": "rod.end"}, {"at": "b.end"}]
+    d["joints"] = [{"between": ["rod.start", "b.start"]}]
+    with pytest.raises(DesignError) as info:
+        ff.build_model(problem_from_spec(validate_data(d, FormfindSpec)))
+    assert "1 m apart" in info.value.message
