@@ -142,14 +142,16 @@ class _Checkpoint:
     """Appends finished points to the checkpoint file (flushed at most every 2 s)."""
 
     def __init__(self, path: Path, spec_hash: str, problem):
-        self.path, self.problem = path, problem
-        path.parent.mkdir(parents=True, exist_ok=True)
-        self.handle = path.open("a")
-        if path.stat().st_size == 0:
-            self.handle.write(json.dumps({"spec_hash": spec_hash}) + "\n")
+        self.path, self.problem, self.spec_hash = path, problem, spec_hash
+        self.handle = None  # opened on the first point: a run that computes nothing writes nothing
         self.last = time.monotonic()
 
     def add(self, idx, chunk):
+        if self.handle is None:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self.handle = self.path.open("a")
+            if self.path.stat().st_size == 0:
+                self.handle.write(json.dumps({"spec_hash": self.spec_hash}) + "\n")
         params = self.problem.point_values(idx)
         names = self.problem.names
         for j in range(idx.size):
@@ -161,7 +163,8 @@ class _Checkpoint:
             self.last = time.monotonic()
 
     def close(self):
-        self.handle.close()
+        if self.handle is not None:
+            self.handle.close()
 
 
 def sweep_command(spec_path: Path, out: Optional[Path], workers: int, resume: bool, yes: bool,
@@ -187,6 +190,11 @@ def sweep_command(spec_path: Path, out: Optional[Path], workers: int, resume: bo
         raise SpecError(f"the grid has {problem.n_points:,} points (> {MAX_POINTS_WITHOUT_CONFIRMATION:,}); "
                         "pass --yes to run it", key="parameters")
     problem.evaluator.validate(set(problem.names) | set(problem.fixed), problem.record)
+    if figures:
+        from bendact_cli.plots.sweep import check_figure
+
+        for i, fig in enumerate(spec.figures):
+            check_figure(fig, problem, resolve_select(fig, problem), key=f"figures[{i}]")
     out_dir = resolve_out_dir("sweep", spec_path, out)
     spec_hash = _spec_hash(spec, base_data)
     known = _read_known(out_dir, problem, spec_hash) if resume else {}

@@ -245,6 +245,25 @@ def draw_contour(fig, result, select: Mapping[str, float], key: str):
     return figure
 
 
+def check_figure(fig, problem, select: Mapping[str, float] | None = None, key: str = "figures") -> None:
+    """Raise SpecError before the sweep runs if the figure leaves a grid parameter undetermined
+    (the same rule as when drawing) or asks for a display unit of the wrong dimension."""
+    select = select or {}
+    free = {fig.x, fig.family, fig.style, fig.panels} - {None}
+    if fig.kind == "contour":
+        free |= {fig.y}
+    for a in problem.axes:
+        if a.name not in free and a.name not in select and a.values.size > 1:
+            raise SpecError(f"grid parameter '{a.name}' has several values in this figure: add it to 'select', "
+                            f"'family', 'style' or 'panels'", key=key)
+    probe = type("Probe", (), {"problem": problem})()
+    for field in ("x", "y", "z"):
+        name = getattr(fig, field)
+        unit = getattr(fig, f"{field}_unit")
+        if name is not None and unit is not None:
+            _display(probe, name[0] if isinstance(name, list) else name, unit, f"{key}.{field}_unit")
+
+
 def draw_figure(fig, result, select: Mapping[str, float] | None = None, key: str = "figures"):
     """The matplotlib figure for one figure spec (``kind`` lines or contour)."""
     select = select or {}

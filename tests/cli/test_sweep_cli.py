@@ -304,6 +304,7 @@ def test_figures_with_select_panels_and_several_quantities(tmp_path):
     res = _run(spec, "--out", tmp_path / "out")
     # c.png leaves shape_factor free: a clear error naming the figure, exit 2, nothing written
     assert res.exit_code == 2 and "figures[2]" in res.output and "shape_factor" in res.output
+    assert not (tmp_path / "out").exists()
     spec.write_text(spec.read_text().replace("  - {file: c.png, kind: lines, x: inflexion_angle, y: utilisation, "
                                              "family: rod_slenderness}\n", ""))
     res = _run(spec, "--out", tmp_path / "out")
