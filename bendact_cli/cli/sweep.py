@@ -24,34 +24,6 @@ from bendact_cli.errors import EXIT_NOT_CONVERGED, DesignError, SpecError
 CHECKPOINT = ".sweep_checkpoint.jsonl"
 
 
-def grid_csv_text(columns) -> str:
-    """``io.writers.csv_text`` for long tables, vectorised (same format: floats with 10 significant
-    digits, NaN empty, booleans true/false, minimal quoting); 1e6 rows take about 2 s instead of 30 s."""
-    names = list(columns)
-    cols = []
-    for name in names:
-        a = np.asarray(columns[name]).reshape(-1)
-        if a.dtype.kind == "f":
-            text = np.char.mod("%.10g", np.where(np.isfinite(a), a, 0.0)).astype(object)
-            text[~np.isfinite(a)] = ""
-        elif a.dtype.kind == "b":
-            text = np.where(a, "true", "false").astype(object)
-        elif a.dtype.kind in "iu":
-            text = a.astype(str).astype(object)
-        else:
-            text = np.array([_csv_field(str(v)) for v in a], dtype=object)
-        cols.append(text)
-    header = ",".join(_csv_field(n) for n in names)
-    body = "\n".join(",".join(row) for row in zip(*cols))
-    return header + "\n" + (body + "\n" if body else "")
-
-
-def _csv_field(text: str) -> str:
-    if any(c in text for c in ',"\n\r'):
-        return '"' + text.replace('"', '""') + '"'
-    return text
-
-
 def build_verify_problem(data: dict, spec_path: str | None = None):
     """Base-case builder of the ``verify`` sweep kind: validate a verify spec dict and convert it
     (module-level so that worker processes can unpickle it)."""
@@ -228,7 +200,7 @@ def sweep_command(spec_path: Path, out: Optional[Path], workers: int, resume: bo
 
     t_fig = time.perf_counter()
     output = RunOutput(out_dir)
-    output.text("grid.csv", grid_csv_text(result.columns()))
+    output.csv("grid.csv", result.columns())
     if figures:
         from bendact_cli.plots.sweep import draw_figure
 

@@ -13,7 +13,6 @@ CSV headers carry their units (``"x [m]"``), JSON summary values are
 
 from __future__ import annotations
 
-import csv
 import datetime as _dt
 import io
 import json
@@ -58,32 +57,49 @@ def quantity(value: Any, unit: str) -> dict[str, Any]:
     return {"value": to_jsonable(value), "unit": unit}
 
 
+def _csv_field(text: str) -> str:
+    if any(c in text for c in ',"\n\r'):
+        return '"' + text.replace('"', '""') + '"'
+    return text
+
+
+def _format_value(value: Any) -> str:
+    if isinstance(value, (bool, np.bool_)):
+        return str(bool(value)).lower()
+    if isinstance(value, (float, np.floating)):
+        return "" if not math.isfinite(float(value)) else f"{float(value):.10g}"
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    return _csv_field(str(value))
+
+
+def _format_column(values: Any) -> np.ndarray:
+    """One column as an object array of CSV fields, vectorised for numeric dtypes."""
+    a = np.asarray(values).reshape(-1) if np.ndim(values) else np.asarray([values])
+    if a.dtype.kind == "f":
+        finite = np.isfinite(a)
+        text = np.char.mod("%.10g", np.where(finite, a, 0.0)).astype(object)
+        text[~finite] = ""
+        return text
+    if a.dtype.kind == "b":
+        return np.where(a, "true", "false").astype(object)
+    if a.dtype.kind in "iu":
+        return a.astype(str).astype(object)
+    return np.array([_format_value(v) for v in a], dtype=object)
+
+
 def csv_text(columns: Mapping[str, Any]) -> str:
-    """Render equal-length columns as CSV; floats with 10 significant digits."""
+    """Render equal-length columns as CSV: floats with 10 significant digits, NaN as an empty
+    field, booleans ``true``/``false``, minimal quoting.  Vectorised (1e6 rows in about 2 s)."""
     names = list(columns)
-    arrays = [np.asarray(columns[name]).reshape(-1) if np.ndim(columns[name]) else
-              np.asarray([columns[name]]) for name in names]
-    lengths = {len(a) for a in arrays}
+    cols = [_format_column(columns[name]) for name in names]
+    lengths = {len(c) for c in cols}
     if len(lengths) > 1:
         raise ValueError(f"CSV columns have different lengths: "
-                         f"{dict(zip(names, (len(a) for a in arrays)))}")
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(names)
-    n_rows = lengths.pop() if lengths else 0
-
-    def fmt(value: Any) -> Any:
-        if isinstance(value, (float, np.floating)):
-            return "" if not math.isfinite(float(value)) else f"{float(value):.10g}"
-        if isinstance(value, (np.bool_, bool)):
-            return str(bool(value)).lower()
-        if isinstance(value, np.integer):
-            return int(value)
-        return value
-
-    for row in range(n_rows):
-        writer.writerow([fmt(a[row].item() if hasattr(a[row], "item") else a[row]) for a in arrays])
-    return buffer.getvalue()
+                         f"{dict(zip(names, (len(c) for c in cols)))}")
+    header = ",".join(_csv_field(str(n)) for n in names)
+    body = "\n".join(",".join(row) for row in zip(*cols))
+    return header + "\n" + (body + "\n" if body else "")
 
 
 def json_text(obj: Any) -> str:

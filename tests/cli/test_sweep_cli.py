@@ -273,19 +273,6 @@ def test_large_grid_runs_with_yes(tmp_path):  # ~12 s: writing a 1e6-row grid.cs
     assert "1001000 points" in res.output
 
 
-def test_fast_grid_csv_matches_the_standard_writer():
-    import numpy as np
-
-    from bendact_cli.cli.sweep import grid_csv_text
-    from bendact_cli.io.writers import csv_text
-
-    cols = {"point": np.arange(4), "x [m]": np.array([1.0, np.nan, 1e-12, 123456789.123456]),
-            "feasible": np.array([True, False, True, True]),
-            "status": np.array(["ok", "error", "ok", "ok"], dtype=object),
-            "message": np.array(["", 'a, "quoted" message', "line\nbreak", ""], dtype=object)}
-    assert grid_csv_text(cols) == csv_text(cols)
-
-
 def test_figures_with_select_panels_and_several_quantities(tmp_path):
     spec = _write(tmp_path, """
         base: {kind: analytical, fixed: {fu_over_E: 0.0133}}

@@ -28,6 +28,17 @@ def test_csv_formats_and_checks_lengths():
         csv_text({"a": [1, 2], "b": [1]})
 
 
+def test_csv_quoting_and_mixed_columns():
+    cols = {"point": np.arange(3), "x [m]": np.array([np.nan, 1e-12, 123456789.123456]),
+            "status": np.array(["ok", "error", "ok"], dtype=object),
+            "message": np.array(['a, "quoted" message', "line\nbreak", ""], dtype=object),
+            "mixed": np.array([1.5, True, "b"], dtype=object)}
+    assert csv_text(cols) == ('point,x [m],status,message,mixed\n'
+                              '0,,ok,"a, ""quoted"" message",1.5\n'
+                              '1,1e-12,error,"line\nbreak",true\n'
+                              '2,123456789.1,ok,,b\n')
+
+
 def test_result_document_is_json_safe():
     doc = result_document("demo", {"a": np.float64(1.5)}, "ok",
                           {"span": quantity(np.float64(3.996), "m"), "bad": quantity(math.inf, "m")},
