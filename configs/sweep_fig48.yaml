@@ -1,4 +1,4 @@
-# figures-only (slow design diagram: run by `make figures` / scripts/make_figures.sh)
+# figures-only (slow design diagram: run by `make figures`)
 # Thesis Fig. 48 (section 5.4.2): stress ratio |N|/A + |M|/W over fu at midspan after activation,
 # over rod slenderness (0.2..2.5, 20 values, s = 1 m) x rise-to-span (0.01..0.20, 40 values).
 # 4 m GFRP rod (E = 30 GPa, fu = 500 MPa), CHS with wall = 10 % of the radius, hm = 0.4 m,

@@ -1,4 +1,4 @@
-# figures-only (slow design diagram: run by `make figures` / scripts/make_figures.sh)
+# figures-only (slow design diagram: run by `make figures`)
 # Thesis Figs. 51-53 (sections 5.4.3-5.4.5) on the same set of simulations: 4 m rod, s = 1 m,
 # lambda 0.2..2.5 (20) x f/a 0.01..0.20 (40) x cable-to-rod slenderness 5 and 15.
 #  Fig. 51: cable stress >= 10 % of fus after activation and <= 70 % under the frequent load;

@@ -1,4 +1,4 @@
-# figures-only (slow design diagram: run by `make figures` / scripts/make_figures.sh)
+# figures-only (slow design diagram: run by `make figures`)
 # Thesis Fig. 53 variant: the ULS utilisation of the rod taken over the symmetric AND the half-span
 # pattern (1.35 x 5 kN/m^2 on 10 % of L over the first half of the rod), lambda_c/lambda = 15.
 # The asymmetric pattern bends slender rods most: the admissible f/a stops growing with lambda

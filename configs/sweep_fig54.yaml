@@ -1,4 +1,4 @@
-# figures-only (slow design diagram: run by `make figures` / scripts/make_figures.sh)
+# figures-only (slow design diagram: run by `make figures`)
 # Thesis Fig. 54 (section 5.5): design diagram of the example: 10 m GFRP rod, hm = 1 m (0.1 L),
 # hq/hm = 0.75, f/a <= 5 %, frequent-load deflection <= L/500, 5 kN/m^2 service load, the materials
 # of section 5.4; cable-to-rod slenderness 5 and 15.  The feasible region is where every limit holds.

@@ -1,4 +1,4 @@
-# figures-only (slow design diagram: run by `make figures` / scripts/make_figures.sh)
+# figures-only (slow design diagram: run by `make figures`)
 # Thesis Figs. 77-78 (section 7.2.4): 4.90 m GFRP rod (E = 35 GPa, fu = 500 MPa, CHS Di/De = 0.86
 # as the prototype's 50 x 3.5 mm), hm = 0.5 m, hq/hm = 0.5..1, f/a = 6 %, lambda = 1.5 and 3;
 # cables (E = 105 GPa, fus = 1570 MPa) sized to 10 % of fus after activation.

@@ -1,4 +1,4 @@
-# figures-only (slow design diagram: run by `make figures` / scripts/make_figures.sh)
+# figures-only (slow design diagram: run by `make figures`)
 # Thesis Fig. 79 (section 7.2.4): activation stress at midspan vs rod slenderness and f/a for
 # hq/hm = 0.75 (4.90 m rod, hm = 0.5 m, E = 35 GPa, fu = 500 MPa), against 60 % of fud = fu/3,
 # i.e. a stress ratio sigma/fu of 0.2.  Thesis: limit configurations lambda = 1.5 at f/a = 3 % and

@@ -1,4 +1,4 @@
-# figures-only (slow design diagram: run by `make figures` / scripts/make_figures.sh)
+# figures-only (slow design diagram: run by `make figures`)
 # Thesis Fig. 80 (section 7.2.4): stiffness increase K / K_flat - 1 (K = F / v_max under the frequent
 # load) vs f/a for lambda = 1.5 and 3 (4.90 m rod, hm = 0.5 m, hq/hm = 0.75).  Flat reference: the same
 # members activated to f/a = 0.05 %.  Thesis: about 5 % at (1.5, 3 %), about 15 % at (3, 6 %).
