@@ -370,3 +370,41 @@ def test_joint_nodes_must_coincide():
     with pytest.raises(DesignError) as info:
         ff.build_model(problem_from_spec(validate_data(d, FormfindSpec)))
     assert "1 m apart" in info.value.message
+
+
+def _mutations():
+    from hypothesis import strategies as st
+
+    values = st.one_of(st.none(), st.booleans(), st.integers(-3, 30), st.floats(-1e3, 1e3, allow_nan=False),
+                       st.sampled_from(["", "1 m", "-2 cm^2", "30 deg", "x", "rod.mid", "start", "free",
+                                        "fixed", [1, 0, 0], [0, 0, 0], ["wx"], {"a": 1}]))
+    paths = st.sampled_from([
+        ("rods", 0, "n_elements"), ("rods", 0, "length"), ("rods", 0, "section", "I2"),
+        ("rods", 0, "section", "E_over_G"), ("rods", 0, "geometry"), ("rods", 0, "a2_direction"),
+        ("rods", 0, "initial_frames"), ("rods", 0, "rest_shape"), ("supports", 0, "at"),
+        ("supports", 0, "rotation"), ("supports", 1, "translation"), ("supports", 1, "frame"),
+        ("supports", 0, "position"), ("solver",), ("loads",), ("stages",), ("theory",), ("joints",)])
+    return st.lists(st.tuples(paths, values), min_size=1, max_size=3)
+
+
+def test_any_mutated_spec_gives_a_result_or_a_one_line_input_error():
+    """Fuzzing: a mutated spec either builds a model or fails with SpecError / DesignError
+    (exit 2), never with another exception (which would be a traceback / exit 4)."""
+    from hypothesis import HealthCheck, given, settings
+
+    @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+    @given(_mutations())
+    def check(mutations):
+        d = copy.deepcopy(BASE)
+        for path, value in mutations:
+            node = d
+            for key in path[:-1]:
+                node = node[key]
+            node[path[-1]] = value
+        try:
+            spec = validate_data(d, FormfindSpec)
+            ff.build_model(problem_from_spec(spec))
+        except (SpecError, DesignError) as exc:
+            assert "\n" not in exc.one_line()
+
+    check()
