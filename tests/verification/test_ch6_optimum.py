@@ -1,30 +1,70 @@
 """Thesis sections 6.4-6.5: the optimum of the genetic algorithm (Table 28 row d; Tables 29, 30).
 
 Modelling assumptions (the thesis does not give every detail of its SOFiSTiK model):
-* rod: 4 m GFRP CHS (E = 30 GPa, fu = 400 MPa) from the rod slenderness 1.891 (eq. 91, s = 1 m) and
-  Di/De = 0.695 -> De = 63.8 mm, Di = 44.4 mm;
-  G = 3 GPa (pultruded GFRP), shear area A/2; self-weight neglected (as the thesis);
-* deviators hm = 0.447 s, hq = 0.697 hm, pinned to the rod and practically rigid;
-* cables: d from the cable-to-rod slenderness ratio 7.26 (eq. 97) -> 8.70 mm, full metallic area
-  (fill factor 1), E = 110 GPa, breaking force fu A with fu = 1570 MPa;
-* activation: f/a = 0.06 exactly, deviators perpendicular (the thesis picks the closest of 4 shapes);
-* loads: 0.4 (SLS) / 1.35 (ULS) x 5 kN/m^2 on 10 % of the developed length, per developed length, on the rod;
-  symmetric and half-span patterns; utilisation at the midspan cross-section; deflections from the
-  activated state at midspan and at the quarter points (the larger of the two quarters).
+* rod: 4 m GFRP CHS (E = 30 GPa, fu = 400 MPa) from the rod slenderness 1.891 (eq. 91 with l = s = 1 m,
+  the segment; the 12 m scaled example of section 6.4, CHS 190 x 30, confirms l = s) and Di/De = 0.695
+  -> De = 63.8 mm, Di = 44.4 mm; G = 3 GPa (pultruded GFRP), shear area A/2; self-weight neglected;
+* deviators hm = 0.447 s = 0.447 m (inside the Table 26 bounds L/15..L/5), hq = 0.697 hm, pinned to the rod,
+  practically rigid struts;
+* cables: the Table 28 column "lambda_c" is the ratio lambda_c / lambda = 7.26 (cable slenderness 13.728, as
+  the 12 m example says: d = 26 mm there) -> d = 8.70 mm (eq. 97), full circular area, E = 110 GPa,
+  breaking force fu A with fu = 1570 MPa;
+* activation: f/a = 0.06 exactly, deviators perpendicular; supports pin + roller;
+* loads: 0.4 (SLS) / 1.35 (ULS) x 5 kN/m^2 on a width of 10 % of the developed length (0.4 m), per
+  developed length, on the rod, non-linear from the activated state; symmetric and half-span (s in
+  [0, L/2]) patterns; utilisation N/Nu + M/Mu at the midspan section; deflections = vertical displacement of
+  the rod at midspan and at the quarter points (s = L/4, 3L/4, the lateral deviators) from the activated
+  state; Dq,sym the larger quarter, Dq,asym the loaded quarter.
 
-With these assumptions the activation utilisations and the ULS cable utilisation agree within 10 %;
-the ULS rod utilisation (0.41 vs 0.955) and the SLS deflections (4.2 vs 3.3 mm at midspan, 6.4 vs 0.83 mm at the
-loaded quarter for the half-span pattern) do not: our rod carries the deck load mostly by truss action
-(the load *reduces* the activation moment), the thesis's model much more by bending. We could not find a
-reading of the text that reproduces both Tables 29 and 30 (loads on the cable level, a thinner rope, a
-half-span pattern on the other half were tried); the comparison is printed and kept as strict xfails.
+Result: activation rod 0.371 / cable 0.070 and ULS cable 0.206 agree within 10 % (Table 29: 0.3529 / 0.0771
+/ 0.2233); the ULS rod utilisation (0.408 vs 0.9551) and Table 30 (3.94 / 4.13 / 6.48 / 2.08 mm vs
+2.88 / 3.30 / 0.83 / 2.70 mm) do not, and no reading we tried matches them (table below).
+
+Why no reading can match (independent of our FE model):
+* Table 29 is not statically consistent. Cut the arch at midspan: the rod moment there is the moment of the
+  support reaction and the deck load minus the moment of the inner cable force about the rod axis (lever
+  ~ hm). Taking the cable force from the printed ratio 0.2233 / 0.0771 times the activation force, statics
+  gives a ULS rod utilisation of 0.39 (``test_table29_uls_rod_from_statics`` checks our 0.408 against it);
+  0.9551 would need a midspan cable force 4.45 x the activation force (cable utilisation 0.31), or a deck
+  load ~2.9 x the stated one.
+* Table 30 violates superposition. The SLS response is practically linear (load x 1e-3 gives the same
+  deflections to 0.5 %, no cable goes slack), so for any left-right symmetric structure the half-span load
+  gives exactly half the midspan deflection of the full load (ratio 0.50; printed 2.70 / 3.30 = 0.82) and
+  the two quarter deflections sum to Dq,sym, so one of them is >= Dq,sym / 2 = 1.44 mm (printed 0.83 mm).
+  Both printed midspan values within 10 % would need a ratio in [0.67, 1.0].
+
+Hypotheses tried (exploration scripts, not in the repo); numbers are act rod, act cable, ULS rod, ULS
+cable | Dq,sym, Dm,sym, Dq,asym, Dm,asym [mm]; printed 0.353 0.077 0.955 0.223 | 2.88 3.30 0.83 2.70:
+  baseline (this module)                          0.371 0.070 0.408 0.206 | 3.94 4.13 6.48  2.08
+  Dq,asym = unloaded quarter (other half)                                 |           -2.52 (upward)
+  linear analysis (loads x 1e-3, scaled back)                             | 3.93 4.13 6.44  2.06
+  rigid deviator joints                           0.371 0.070 0.406 0.208 | 3.91 4.22 2.87  2.11 (unloaded q. 1.03)
+  deck load at cable level (deviator tips)        0.371 0.070 0.383 0.198 | 3.71 4.15 5.61  2.08
+  loads at the tips + rigid deviators             0.371 0.070 0.384 0.198 | 3.73 4.09 2.73  2.05 (unloaded q. 1.00)
+  pin-pin supports during activation              infeasible: T0 = 522 kN, act rod 1.30, cable 5.6
+  pin-roller activation, pin-pin under loads      0.371 0.070 0.427 0.094 | 1.68 1.12 5.70  0.72
+  ... and rigid deviators                         0.371 0.070 0.415 0.099 | 1.49 1.41 1.67  0.71
+  T0 = pi^2 EI / lc^2, lc = 4 m (f/a = 0.112)     0.678 0.125 0.708 0.251 | 3.53 3.55 6.06  1.79
+  T0 = pi^2 EI / (5 m)^2 (f/a = 0.069)            0.423 0.079 0.460 0.214 | 3.88 4.03 6.42  2.03
+  T0 = EI / lc^2, lc = 2 m (f/a = 0.043)          0.264 0.050 0.304 0.189 | 4.06 4.33 6.57  2.18
+  (f/a = 6 % needs T0 = 6.5 kN, i.e. lc = 5.3 m with pi^2 EI / lc^2: none of lc = 1..4 m is close)
+  cable slenderness 7.26 itself (d = 16.4 mm)     0.371 0.020 0.424 0.058 | 1.81 1.09 5.41  0.56
+  l = L = 4 m in eq. 91 (De = 255 mm)             1.49  16.7  1.49  16.7  | 0.37 0.52 0.21  0.26
+  hm = 0.447 L = 1.79 m ("44 % of the developed length", outside Table 26): no activated state;
+  hm = L/5 = 0.8 m                                0.372 0.043 0.427 0.127 | 1.90 1.06 5.37  0.53
+  rope fill factor 0.91 (fits both cable numbers) 0.371 0.077 0.406 0.226 | 4.23 4.54 6.62  2.28
+  load per projected length / width 10 % of span  0.371 0.070 0.407 0.202 | 3.85 4.03 6.32  2.03
+  G = 30 GPa (shear-stiff rod)                    0.372 0.070 0.410 0.206 | 3.93 4.16 6.40  2.09
+  deviator EA = rod EA (softer struts)            0.371 0.070 0.408 0.206 | 3.95 4.13 6.48  2.08
+  ULS utilisation max along the rod (not midspan) ULS rod 0.408; half-span ULS pattern 0.406
+The comparison is printed (``pytest -s``) and the unmatched numbers are strict xfails.
 """
 
 import numpy as np
 import pytest
 
 from bendact_cli.design.checks import CheckCriteria, run_checks
-from bendact_cli.design.loads import eurocode_cases
+from bendact_cli.design.loads import eurocode_cases, nodal_loads
 from bendact_cli.design.tied_arch import TiedArchParams, analyse_tied_arch
 from bendact_cli.mechanics import sections as sec
 
@@ -53,7 +93,7 @@ def optimum():
         "uls_rod": by["rod_uls:uls_symmetric"], "uls_cable": by["cable_uls:uls_symmetric"],
         "Dq_sym": 1e3 * max(abs(d["sls_symmetric"]["quarter_left"]), abs(d["sls_symmetric"]["quarter_right"])),
         "Dm_sym": 1e3 * abs(d["sls_symmetric"]["midspan"]),
-        "Dq_asym": 1e3 * max(abs(d["sls_half_span"]["quarter_left"]), abs(d["sls_half_span"]["quarter_right"])),
+        "Dq_asym": 1e3 * abs(d["sls_half_span"]["quarter_left"]),  # the loaded quarter (load on s in [0, L/2])
         "Dm_asym": 1e3 * abs(d["sls_half_span"]["midspan"]),
     }
     print("\nTable 28d optimum: ours vs thesis (Tables 29, 30)")
@@ -77,21 +117,70 @@ def test_table29_utilisations(optimum, key):
     assert ours[key] == pytest.approx(TABLE29[key], rel=TOL_REL)
 
 
-@pytest.mark.xfail(strict=True, reason="ULS rod utilisation 0.41 vs printed 0.955: load path differs (module docstring)")
+@pytest.mark.xfail(strict=True, reason="ULS rod 0.408 vs printed 0.9551: the printed value contradicts statics "
+                                       "with the printed cable utilisations (statics gives 0.39, see docstring)")
 def test_table29_uls_rod(optimum):
     _, ours, _, _ = optimum
     assert ours["uls_rod"] == pytest.approx(TABLE29["uls_rod"], rel=TOL_REL)
 
 
-@pytest.mark.xfail(strict=True, reason="SLS deflections differ from Table 30 by 25-700 % (module docstring)")
-@pytest.mark.parametrize("key", list(TABLE30_MM))
+_T30_REASONS = {
+    "Dq_sym": "3.94 vs 2.88 mm: our cable-stretch dominated truss is 25-37 % softer; no reading closes it",
+    "Dm_sym": "4.13 vs 3.30 mm: our cable-stretch dominated truss is 25-37 % softer; no reading closes it",
+    "Dq_asym": "6.48 vs 0.83 mm: rod bending carries the antisymmetric half; printed < the bound Dq,sym / 2 = 1.44",
+    "Dm_asym": "2.08 vs 2.70 mm: superposition gives Dm,sym / 2 for any symmetric linear model (printed 0.82 Dm,sym)",
+}
+
+
+@pytest.mark.parametrize("key", [pytest.param(k, marks=pytest.mark.xfail(strict=True, reason=why))
+                                 for k, why in _T30_REASONS.items()])
 def test_table30_deflections(optimum, key):
     _, ours, _, _ = optimum
     assert ours[key] == pytest.approx(TABLE30_MM[key], rel=TOL_REL)
 
 
-def test_table30_half_span_is_half_of_symmetric_at_midspan(optimum):
+def test_table30_superposition(optimum):
     """Independent check of our numbers: for a (nearly) linear symmetric structure the midspan deflection
-    under the half-span load is half of that under the full load (superposition + symmetry)."""
-    _, ours, _, _ = optimum
+    under the half-span load is half of that under the full load, and the two quarter deflections under the
+    half-span load sum to the quarter deflection under the full load (superposition + symmetry)."""
+    r, ours, _, _ = optimum
+    d = r.deflections
     assert ours["Dm_asym"] == pytest.approx(0.5 * ours["Dm_sym"], rel=0.02)
+    q_sum = d["sls_half_span"]["quarter_left"] + d["sls_half_span"]["quarter_right"]
+    assert q_sum == pytest.approx(d["sls_symmetric"]["quarter_left"], rel=0.02)
+
+
+def _midspan_free_body(r, case_name):
+    """Left half of the arch cut at the rod element just left of midspan and through the inner cable
+    (tip 0 -> tip 1): returns (k, m_ext, lever) with the rod moment M[k] = -(m_ext + lever * T_cut) [N m],
+    m_ext the moment of the loads and reactions on the left half about the cut point [N m], lever the
+    signed lever arm of a unit force in the cut cable [m]."""
+    am, st = r.arch, r.cases[case_name]
+    case = next(c for c in eurocode_cases(4.0) if c.name == case_name)
+    F = nodal_loads(case, am.rod_nodes, am.rod_s, am.model.n_nodes) + st.reactions
+    k = int(np.flatnonzero(st.rod_s < 0.5 * am.rod_s[-1])[-1])
+    P = st.rod_xy[:, k]
+    left = am.rod_nodes[am.rod_s < 0.5 * am.rod_s[-1] - 1e-9]
+    rel = st.x[:2, left] - P[:, None]
+    m_ext = float(np.sum(rel[0] * F[1, left] - rel[1] * F[0, left]))
+    t0, t1 = am.tip_nodes[0], am.tip_nodes[1]
+    e = (st.x[:2, t1] - st.x[:2, t0]) / np.linalg.norm(st.x[:2, t1] - st.x[:2, t0])
+    r0 = st.x[:2, t0] - P
+    return k, m_ext, float(r0[0] * e[1] - r0[1] * e[0])
+
+
+def test_table29_uls_rod_from_statics(optimum):
+    """Table 29 ULS rod utilisation from statics and the *printed* cable utilisations: the midspan cable force
+    at ULS is the activation force times 0.2233 / 0.0771 (printed ratio, independent of the rope's breaking
+    force); the free body of the left half then fixes the rod midspan moment. Our FE value must agree with
+    that statics value (it does, 0.408 vs 0.39), which is far from the printed 0.9551."""
+    r, ours, rod, _ = optimum
+    st = r.cases["uls_symmetric"]
+    k, m_ext, lever = _midspan_free_body(r, "uls_symmetric")
+    assert st.M[k] == pytest.approx(-(m_ext + lever * st.cable_forces[1]), rel=1e-3)  # the free body is right
+    T_cut = r.activation.cable_forces[1] * TABLE29["uls_cable"] / TABLE29["act_cable"]
+    M_statics = -(m_ext + lever * T_cut)
+    util_statics = abs(st.N[k]) / (FU * rod.A) + abs(M_statics) / (FU * rod.W)
+    print(f"\nTable 29 ULS rod from statics with the printed cable ratio: {util_statics:.3f} "
+          f"(ours {ours['uls_rod']:.3f}, printed {TABLE29['uls_rod']})")
+    assert ours["uls_rod"] == pytest.approx(util_statics, rel=TOL_REL)
