@@ -152,3 +152,19 @@ def test_nodes_csv_of_a_run_is_a_valid_initial_geometry(tmp_path):
     result = invoke("formfind", str(write_spec(tmp_path, data)), "--out", str(tmp_path / "third"))
     assert result.exit_code == 2 and "has 11 nodes" in result.output
     assert not (tmp_path / "third").exists()
+
+
+def test_dr_run_writes_the_dr_figures(tmp_path):
+    """A short DR run (the 3.6.1 elastica on 6 elements from the L0 arc): exit 0, the DR figures
+    (kinetic energies, shapes at several steps) and a history whose kinetic energy vanishes."""
+    data = yaml.safe_load((CONFIGS / "formfind_elastica_newton.yaml").read_text())
+    data["rods"][0]["n_elements"] = 6
+    data["solver"] = {"method": "dr", "dr": {"max_steps": 20000}}
+    out = tmp_path / "out"
+    result = invoke("formfind", str(write_spec(tmp_path, data)), "--out", str(out), "-q")
+    assert result.exit_code == 0, result.output
+    for name in ("fig19_shapes.png", "fig21_kinetic_energy.png", "fig18_length_history.png"):
+        assert (out / name).is_file(), name
+    history = read_csv(out / "history.csv")
+    peak = max(float(r["kinetic_translational [J]"]) for r in history)
+    assert float(history[-1]["kinetic_translational [J]"]) < 1e-9 * peak
