@@ -57,6 +57,11 @@ cable | Dq,sym, Dm,sym, Dq,asym, Dm,asym [mm]; printed 0.353 0.077 0.955 0.223 |
   G = 30 GPa (shear-stiff rod)                    0.372 0.070 0.410 0.206 | 3.93 4.16 6.40  2.09
   deviator EA = rod EA (softer struts)            0.371 0.070 0.408 0.206 | 3.95 4.13 6.48  2.08
   ULS utilisation max along the rod (not midspan) ULS rod 0.408; half-span ULS pattern 0.406
+  total displacement |u| instead of vertical                               | 3.99 4.17 6.57  2.23
+  vertical displacement at the cable level (tips)                         | 4.02 4.13 6.70  2.08
+  fitted, not in the text: cable EA x 1.3 (breaking force kept), loads at the tips, rigid deviators
+                                                  0.371 0.070 0.387 0.199 | 3.05 3.25 2.36  1.63 (unloaded q. 0.69)
+  (the symmetric deflections need a ~30 % stiffer cable than E = 110 GPa on the full 8.7 mm circle)
 The comparison is printed (``pytest -s``) and the unmatched numbers are strict xfails.
 """
 
