@@ -31,7 +31,10 @@ Why no reading can match (independent of our FE model):
   deflections to 0.5 %, no cable goes slack), so for any left-right symmetric structure the half-span load
   gives exactly half the midspan deflection of the full load (ratio 0.50; printed 2.70 / 3.30 = 0.82) and
   the two quarter deflections sum to Dq,sym, so one of them is >= Dq,sym / 2 = 1.44 mm (printed 0.83 mm).
-  Both printed midspan values within 10 % would need a ratio in [0.67, 1.0].
+  Both printed midspan values within 10 % would need a ratio in [0.67, 1.0]. Only the reading "Dq,asym at
+  the unloaded quarter, Dm,asym = the maximum deflection" is self-consistent; with rigid deviator joints
+  it reproduces the shape of the response but the symmetric stiffness needs a ~25 % stiffer cable than
+  E = 110 GPa on d = 8.7 mm (the SLS deflections are cable-stretch dominated, ~ 1 / cable EA).
 
 Hypotheses tried (exploration scripts, not in the repo); numbers are act rod, act cable, ULS rod, ULS
 cable | Dq,sym, Dm,sym, Dq,asym, Dm,asym [mm]; printed 0.353 0.077 0.955 0.223 | 2.88 3.30 0.83 2.70:
@@ -62,6 +65,14 @@ cable | Dq,sym, Dm,sym, Dq,asym, Dm,asym [mm]; printed 0.353 0.077 0.955 0.223 |
   fitted, not in the text: cable EA x 1.3 (breaking force kept), loads at the tips, rigid deviators
                                                   0.371 0.070 0.387 0.199 | 3.05 3.25 2.36  1.63 (unloaded q. 0.69)
   (the symmetric deflections need a ~30 % stiffer cable than E = 110 GPa on the full 8.7 mm circle)
+  Table 30 read as Dq,asym = quarter of the unloaded half, Dm,asym = maximum deflection under the half-span
+  load (the caption says 'maximum deflections'; this reading escapes the superposition paradox):
+    pinned deviators                                                      | 3.94 4.13 -2.52 6.49
+    rigid deviator joints                                                 | 3.91 4.22 1.03  3.00
+    rigid joints + loads at the tips                                      | 3.73 4.09 1.00  2.82
+    rigid joints + fitted cable EA x 1.25       0.371 0.070 0.408 0.210 | 3.28 3.46 0.76  2.63
+  i.e. with rigid joints the shape of the half-span response matches (unloaded quarter / Dq,sym 0.26 vs
+  0.29 printed) and only a ~25 % stiffer cable than the text gives would bring Table 30 to 5-14 %.
 The comparison is printed (``pytest -s``) and the unmatched numbers are strict xfails.
 """
 
