@@ -82,6 +82,13 @@ def main() -> None:
         wall, s = timed(config(stem))
         add("3.6.1 elastica (clamped 30 deg)", solver, 10, wall, s,
             f"midspan height error {s['midspan_height_error_pct'][0]:+.3f} %")
+    d = config("formfind_elastica")
+    d["rods"][0]["geometry"] = {"arc": {"start": [0, 0, 0], "end": [10, 0, 0], "length": 10.725, "turn": "cw"}}
+    d["rods"][0]["initial_frames"] = "geometry"
+    d["solver"]["dr"]["beta"] = 1.0
+    wall, s = timed(d)
+    add("3.6.1 elastica, DR from the L0 arc", "dr", 10, wall, s,
+        f"midspan height error {s['midspan_height_error_pct'][0]:+.3f} %")
     # 2. pinned elastica vs PyElastica / OpenSees
     for n in (10, 40):
         d = config("formfind_elastica_free_rotation")
