@@ -150,3 +150,53 @@ def test_rigidly_rotated_problem_gives_rotated_solution():
     r = solve_newton(b.build(), tol=TOL)
     assert np.allclose(r.x, Q @ a.x, atol=1e-9)
     assert np.allclose(r.frames, np.einsum("ij,jkn->ikn", Q, a.frames), atol=1e-9)
+
+
+class Bar:
+    """A generic translational element group (no tangent, no batch tiling): exercises the
+    24-call finite-difference path and the automatic rotation holds of its nodes."""
+
+    name = "bar"
+    uses_rotations = False
+
+    def __init__(self, nodes, EA, L0):
+        self.nodes = np.asarray(nodes, int).reshape(2, -1)
+        self.EA, self.L0 = EA, np.asarray(L0, float)
+
+    def end_forces(self, xa, xb, Ra, Rb):
+        d = xb - xa
+        L = np.linalg.norm(d, axis=0)
+        N = self.EA * (L - self.L0) / self.L0
+        f = np.zeros((12, d.shape[1]))
+        f[0:3], f[6:9] = -N * d / L, N * d / L
+        return f
+
+    def nodal_stiffness(self):
+        s = np.zeros((12, self.nodes.shape[1]))
+        s[[0, 1, 2, 6, 7, 8]] = self.EA / self.L0
+        return s
+
+    def energy(self, xa, xb, Ra, Rb):
+        L = np.linalg.norm(xb - xa, axis=0)
+        return 0.5 * self.EA * (L - self.L0) ** 2 / self.L0
+
+
+def test_rod_with_a_cable_like_bar_group():
+    """A cantilever propped by a bar to a fixed point: mixed groups, a node without rotational
+    stiffness (rotations held automatically), the generic FD tangent; equilibrium and reactions."""
+    n = 6
+    x, F = straight_rod((0, 0, 0), (3, 0, 0), n)
+    b = ModelBuilder()
+    b.add_nodes(x, F)
+    anchor = b.add_nodes(np.array([[3.0], [2.0], [0.0]]))
+    b.add_group(BeamGEM.chain(0, n, SECTION, 0.5))
+    b.add_group(Bar([[n], [anchor[0]]], EA=1e5, L0=[1.9]))
+    b.hold(0, "all")
+    b.hold(anchor, "translations")
+    b.add_load(n // 2, force=(0.0, -5.0, 1.0))
+    m = b.build()
+    assert m.held_dofs()[3:, anchor[0]].all()
+    res = solve_newton(m, tol=TOL)
+    assert res.success, res.message
+    assert np.abs(m.residual(res.x, res.frames)).max() < 1e-7
+    assert np.allclose(res.reactions[:3].sum(axis=1) + m.nodal_loads[:3].sum(axis=1), 0.0, atol=1e-7)

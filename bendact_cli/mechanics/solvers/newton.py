@@ -37,7 +37,8 @@ __all__ = ["solve_newton", "roundoff_floor", "element_tangent_fd", "assemble_tan
            "DENSE_LIMIT", "FD_STEP"]
 
 #: systems with at most this many free DoFs are factorised densely (LAPACK), larger ones by SuperLU
-DENSE_LIMIT = 400
+#: (single-threaded; multi-threaded BLAS on mid-size matrices is slow on a loaded machine)
+DENSE_LIMIT = 150
 #: relative step of the central differences (≈ cube root of machine epsilon)
 FD_STEP = 6e-6
 
