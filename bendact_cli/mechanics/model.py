@@ -127,7 +127,7 @@ class Model:
     prescribed_positions: np.ndarray
     prescribed_frames: np.ndarray
     nodal_loads: np.ndarray
-    _cache: dict = field(default_factory=dict, repr=False, compare=False)
+    _cache: dict = field(default_factory=dict, repr=False, compare=False, init=False)
 
     def __post_init__(self):
         x = np.asarray(self.positions, dtype=float)
@@ -174,7 +174,7 @@ class Model:
         if loose.size:
             raise DesignError(f"node {loose[0]} is attached to no element and not held: it would be a "
                               "mechanism", key=f"nodes[{loose[0]}]")
-        self._cache.clear()
+        object.__setattr__(self, "_cache", {})   # fresh for every copy (dataclasses.replace too)
 
     # ------------------------------------------------------------------ sizes and DoFs
     @property
@@ -331,23 +331,23 @@ class Model:
                     pf[:, :, k] = v
             else:
                 pf = np.asarray(frames, float)
-        return replace(self, prescribed_positions=pp, prescribed_frames=pf, _cache={})
+        return replace(self, prescribed_positions=pp, prescribed_frames=pf)
 
     def with_loads(self, nodal_loads) -> "Model":
         """Copy with new nodal loads (6, n)."""
-        return replace(self, nodal_loads=np.asarray(nodal_loads, float), _cache={})
+        return replace(self, nodal_loads=np.asarray(nodal_loads, float))
 
     def with_fixed(self, fixed) -> "Model":
         """Copy with a new (6, n) bool support array."""
-        return replace(self, fixed=np.asarray(fixed, bool), _cache={})
+        return replace(self, fixed=np.asarray(fixed, bool))
 
     def with_groups(self, groups) -> "Model":
         """Copy with other element groups (e.g. a stage adding cables)."""
-        return replace(self, groups=tuple(groups), _cache={})
+        return replace(self, groups=tuple(groups))
 
     def with_state(self, x, frames) -> "Model":
         """Copy whose initial state is (x, frames) (e.g. the result of the previous stage)."""
-        return replace(self, positions=np.asarray(x, float), frames=np.asarray(frames, float), _cache={})
+        return replace(self, positions=np.asarray(x, float), frames=np.asarray(frames, float))
 
     def planar(self, plane_z: float | None = None) -> "Model":
         """Copy held to the x-y plane: uz, wx, wy held on every node (cheap 3-DoF-per-node solves)."""
@@ -356,7 +356,7 @@ class Model:
         pp = self.prescribed_positions.copy()
         if plane_z is not None:
             pp[2, :] = plane_z
-        return replace(self, fixed=fixed, prescribed_positions=pp, _cache={})
+        return replace(self, fixed=fixed, prescribed_positions=pp)
 
 
 def _first_non_rotation(F) -> int:

@@ -136,3 +136,14 @@ def test_geometry_helpers():
     assert rot.is_rotation(F)
     d = np.gradient(pts, axis=1)
     assert np.all(np.einsum("in,in->n", F[:, 0, 1:-1], d[:, 1:-1] / np.linalg.norm(d[:, 1:-1], axis=0)) > 0.99)
+
+
+def test_dataclasses_replace_gives_a_fresh_cache():
+    from dataclasses import replace
+
+    m = two_spring_model()
+    assert not m.held_dofs()[:3, 1].any()
+    fixed = m.fixed.copy()
+    fixed[:3, 1] = True
+    m2 = replace(m, fixed=fixed)
+    assert m2.held_dofs()[:3, 1].all() and not m.held_dofs()[:3, 1].any()
