@@ -1,0 +1,149 @@
+"""Benchmarks of the mechanics core (Reissner-Simo rod, Newton and dynamic relaxation).
+
+Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_core.py`` — prints the tables and
+replaces the "## core" section of benchmarks/RESULTS.md.
+
+Cases: section 3.6.1 elastica (10 elements) and section 3.6.3 bending + torsion (8 elements) with
+both solvers; DR cost per step against the number of elements (10..1000); Newton time per iteration.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "tests" / "verification"))
+
+from test_ch3_formfinding import (  # noqa: E402
+    H_ELASTICA, L_ELASTICA, bending_torsion_model, clamped_arc_model, twisted,
+)
+
+from bendact_cli.mechanics.solvers.dynamic_relaxation import solve_dr  # noqa: E402
+from bendact_cli.mechanics.solvers.newton import solve_newton  # noqa: E402
+
+OPENSEES_MS = {10: 3.0, 40: 8.0}     # corotational Newton, issue #3 (this machine)
+PYELASTICA_S = {10: 6.0, 40: 9.0}    # numba Cosserat dynamics, issue #3 (this machine)
+THESIS_STEPS = {"elastica": 1780, "bending_torsion": 100_000}
+
+
+def best_of(fn, repeat=5):
+    best, out = np.inf, None
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t)
+    return best, out
+
+
+def elastica_rows():
+    rows = []
+    for n in (10, 40):
+        m = clamped_arc_model(n, L_ELASTICA)
+        t, r = best_of(lambda: solve_newton(m, record_energy=False))
+        err = abs(r.x[1, n // 2] - H_ELASTICA) / H_ELASTICA
+        rows.append((f"3.6.1 elastica, {n} el., Newton (arc start)", r.iterations, t, err,
+                     f"{t * 1e3 / OPENSEES_MS[n]:.1f}x OpenSees"))
+        ref = r
+        t, d = best_of(lambda: solve_dr(m), repeat=1)
+        err = abs(d.x[1, n // 2] - H_ELASTICA) / H_ELASTICA
+        rows.append((f"3.6.1 elastica, {n} el., DR kinetic (arc start)", d.iterations, t, err,
+                     f"{PYELASTICA_S[n] / t:.1f}x faster than PyElastica; |x - x_Newton| = "
+                     f"{np.abs(d.x - ref.x).max():.1e} m"))
+        if n == 10:
+            ms = clamped_arc_model(n, L_ELASTICA, init="straight")
+            t, d = best_of(lambda: solve_dr(ms, beta=10.0), repeat=1)
+            err = abs(d.x[1, n // 2] - H_ELASTICA) / H_ELASTICA
+            rows.append((f"3.6.1 elastica, {n} el., DR kinetic beta=10 (straight start, thesis)", d.iterations, t,
+                         err, f"thesis {THESIS_STEPS['elastica']} steps (KE criterion only)"))
+            t, d = best_of(lambda: solve_dr(m, damping="viscous", viscous_damping=2e-3, max_steps=60_000), repeat=1)
+            err = abs(d.x[1, n // 2] - H_ELASTICA) / H_ELASTICA
+            rows.append((f"3.6.1 elastica, {n} el., DR viscous c=2e-3 (arc start)", d.iterations, t, err,
+                         d.message[:60]))
+    return rows
+
+
+def bending_torsion_rows():
+    n = 8
+    m = bending_torsion_model(n)
+    t1, bent = best_of(lambda: solve_newton(m, load_steps=8, record_energy=False), repeat=3)
+    m2 = twisted(m, bent, n)
+    t2, res = best_of(lambda: solve_newton(m2, x0=bent.x, frames0=bent.frames, load_steps=4,
+                                           record_energy=False), repeat=3)
+    rows = [("3.6.3 bend (8 load steps), 8 el., Newton", bent.iterations, t1, np.nan, ""),
+            ("3.6.3 twist (4 load steps), 8 el., Newton", res.iterations, t2, np.nan,
+             f"dy/L = {res.x[1, n // 2] / 10:.4f}, dz/L = {res.x[2, n // 2] / 10:.4f}")]
+    t, d = best_of(lambda: solve_dr(m2, x0=bent.x, frames0=bent.frames, max_steps=400_000,
+                                    history_every=100), repeat=1)
+    rows.append(("3.6.3 twist, 8 el., DR kinetic (from the bent state)", d.iterations, t, np.nan,
+                 f"{d.message[:50]}; |x - x_Newton| = {np.abs(d.x - res.x).max():.1e} m; "
+                 f"thesis ~{THESIS_STEPS['bending_torsion']} steps"))
+    return rows
+
+
+def dr_scaling_rows(steps=300):
+    rows = []
+    for n in (10, 30, 100, 300, 1000):
+        m = clamped_arc_model(n, L_ELASTICA)
+        t, _ = best_of(lambda: solve_dr(m, max_steps=steps, history_every=steps), repeat=3)
+        rows.append((n, t / steps * 1e6))
+    return rows
+
+
+def newton_scaling_rows():
+    rows = []
+    for n in (10, 40, 80, 200, 1000):
+        m = clamped_arc_model(n, L_ELASTICA)
+        t, r = best_of(lambda: solve_newton(m, record_energy=False), repeat=3)
+        rows.append((n, r.iterations, t * 1e3, t / max(r.iterations, 1) * 1e3, r.success))
+    return rows
+
+
+def main():
+    stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    lines = [f"## core (bench_core.py, {stamp}, {platform.machine()}, Python {platform.python_version()}, "
+             f"numpy {np.__version__}, 1 BLAS thread)", "",
+             "Wall times are the best of 5 (Newton) or a single run (DR) on a shared 2-core machine.", "",
+             "| case | iterations / steps | wall [s] | midspan height error | note |", "|---|---|---|---|---|"]
+    for name, it, t, err, note in elastica_rows() + bending_torsion_rows():
+        e = "" if np.isnan(err) else f"{100 * err:.3f} %"
+        lines.append(f"| {name} | {it} | {t:.4f} | {e} | {note} |")
+        print(lines[-1], flush=True)
+    lines += ["", "DR cost per step (elastica, kinetic damping, 300 steps):", "",
+              "| elements | us / step | us / step / element |", "|---|---|---|"]
+    sc = dr_scaling_rows()
+    for n, us in sc:
+        lines.append(f"| {n} | {us:.0f} | {us / n:.2f} |")
+        print(lines[-1], flush=True)
+    ns = np.array([n for n, _ in sc], float)
+    us = np.array([u for _, u in sc])
+    slope = np.polyfit(np.log(ns[2:]), np.log(us[2:]), 1)[0]
+    lines += ["", f"log-log slope of the cost per step for 100..1000 elements: {slope:.2f} (1 = linear; "
+              "below 100 elements the fixed numpy call overhead dominates)", "",
+              "Newton (elastica, arc start, one step, FD tangent; SuperLU above 150 free DoFs):", "",
+              "| elements | iterations | total [ms] | per iteration [ms] | converged |", "|---|---|---|---|---|"]
+    for n, it, t, per, ok in newton_scaling_rows():
+        lines.append(f"| {n} | {it} | {t:.1f} | {per:.2f} | {ok} |")
+        print(lines[-1], flush=True)
+    lines += ["", "Steps: an explicit scheme needs O(sqrt(kappa)) steps, kappa the condition number of the "
+              "mass-scaled stiffness (about 7e6 for the 10-element elastica: EA L^2/EI per element ~ 1e5), so "
+              "~1e4 steps is the floor for these nearly inextensible rods; the thesis's 1780 steps stop on "
+              "kinetic energy alone. Newton is the fast solver here.", ""]
+    path = ROOT / "benchmarks" / "RESULTS.md"
+    text = path.read_text() if path.exists() else ""
+    start = text.find("## core")
+    if start >= 0:
+        end = text.find("\n## ", start + 1)
+        text = text[:start] + (text[end + 1:] if end >= 0 else "")
+    path.write_text(text.rstrip() + "\n\n" + "\n".join(lines) + "\n")
+
+
+if __name__ == "__main__":
+    main()
