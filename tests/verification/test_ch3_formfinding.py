@@ -171,11 +171,11 @@ def test_361_dr_reaches_the_newton_elastica(elastica_meshes):
 
 @pytest.mark.slow
 def test_361_dr_from_the_straight_rod_as_in_the_thesis(elastica_meshes):
-    """Fig. 19: DR from the straight rod with spherically interpolated frames. beta = 10 (eq. 40b)
-    keeps the first violent steps on the upward branch (with beta = 1 the rod snaps to an inverted
-    equilibrium)."""
+    """Fig. 19: DR from the straight rod with spherically interpolated frames. beta = 10 (eq. 40b,
+    the default) keeps the first violent steps on the upward branch (with beta = 1 the rod snaps to
+    an inverted equilibrium)."""
     m, ref = elastica_meshes[10]
-    res = solve_dr(clamped_arc_model(10, L_ELASTICA, init="straight"), beta=10.0)
+    res = solve_dr(clamped_arc_model(10, L_ELASTICA, init="straight"))
     assert res.success
     assert np.abs(res.x - ref.x).max() < DR_NEWTON_AGREEMENT
 

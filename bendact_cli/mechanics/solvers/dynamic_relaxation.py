@@ -89,7 +89,7 @@ def dr_masses(model, x, F, dt: float = 1.0, beta: float = 1.0, mass_factor: floa
     return mass, S, Sinv
 
 
-def solve_dr(model, x0=None, frames0=None, *, dt: float = 1.0, beta: float = 1.0, mass_factor: float = 2.0,
+def solve_dr(model, x0=None, frames0=None, *, dt: float = 1.0, beta: float = 10.0, mass_factor: float = 2.0,
              damping: str = "kinetic", viscous_damping: float | None = None, max_steps: int = 200_000,
              energy_tol: float | None = None, residual_tol: float = 1e-6, load_factor: float = 1.0,
              snapshot_steps=(), record_energy: bool = False, history_every: int = 1,
@@ -102,7 +102,10 @@ def solve_dr(model, x0=None, frames0=None, *, dt: float = 1.0, beta: float = 1.0
     model: Model
     x0, frames0: initial state (3, n), (3, 3, n); default the model's positions/frames.
     dt: time step [s] (the fictitious masses scale with dt², so the path does not depend on it).
-    beta: factor on the rotational inertias (eq. 40b).
+    beta: factor on the rotational inertias (eq. 40b). Default 10: with 1 the rotations of nearly
+        inextensible rods run ahead of the translations and DR can drift to a wrong state
+        (section 3.6.3) or an inverted branch (3.6.1 from the straight rod); 10 is robust and at
+        most ~1.5x slower.
     mass_factor: safety factor on the masses (2 = stable, see the module docstring).
     damping: "kinetic" (default, velocity reset at kinetic-energy peaks) or "viscous".
     viscous_damping: c [1/s] for "viscous" (default 0.02/dt).
