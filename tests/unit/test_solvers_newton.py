@@ -200,3 +200,33 @@ def test_rod_with_a_cable_like_bar_group():
     assert res.success, res.message
     assert np.abs(m.residual(res.x, res.frames)).max() < 1e-7
     assert np.allclose(res.reactions[:3].sum(axis=1) + m.nodal_loads[:3].sum(axis=1), 0.0, atol=1e-7)
+
+
+def test_two_rods_in_one_model_share_a_node():
+    """An L-frame of two rods (two BeamGEM groups) rigidly joined at the corner node."""
+    b = ModelBuilder()
+    x1, F1 = straight_rod((0, 0, 0), (2, 0, 0), 4)
+    i1 = b.add_nodes(x1, F1)
+    x2, F2 = straight_rod((2, 0, 0), (2, 2, 0), 4)
+    i2 = b.add_nodes(x2[:, 1:], F2[:, :, 1:])
+    b.add_group(BeamGEM(nodes=np.array([i1[:-1], i1[1:]]), section=SECTION, rest_length=0.5, name="rod1"))
+    nodes2 = np.concatenate([[i1[-1]], i2])
+    b.add_group(BeamGEM.stress_free(np.array([nodes2[:-1], nodes2[1:]]), SECTION,
+                                    np.concatenate([x1, x2[:, 1:]], axis=1), _frames_with_corner(F1, F2),
+                                    name="rod2"))
+    b.hold(i1[0], "all")
+    b.add_load(i2[-1], force=(0.0, 0.0, 1.0))
+    m = b.build()
+    res = solve_newton(m, tol=TOL)
+    assert res.success
+    # small load: tip deflection close to the linear frame result w = P L^3/(3 EI3')... both legs bend
+    # out of plane and the first leg twists: w = P a^3/(3 EI) + P a^3/(3 EI) + P a^2 a/GJ (a = 2)
+    a, P = 2.0, 1.0
+    w = P * a ** 3 / (3 * SECTION.EI3) + P * a ** 3 / (3 * SECTION.EI3) + P * a * a * a / SECTION.GJ
+    assert abs(res.x[2, -1] - w) / w < 0.02
+
+
+def _frames_with_corner(F1, F2):
+    """Frames of the 9 nodes seen by rod2's stress-free reference: the corner keeps rod1's frame."""
+    F = np.concatenate([F1, F2[:, :, 1:]], axis=2)
+    return F
