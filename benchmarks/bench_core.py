@@ -54,14 +54,14 @@ def elastica_rows():
         ref = r
         t, d = best_of(lambda: solve_dr(m), repeat=1)
         err = abs(d.x[1, n // 2] - H_ELASTICA) / H_ELASTICA
-        rows.append((f"3.6.1 elastica, {n} el., DR kinetic (arc start)", d.iterations, t, err,
+        rows.append((f"3.6.1 elastica, {n} el., DR kinetic, beta=10 (arc start)", d.iterations, t, err,
                      f"{PYELASTICA_S[n] / t:.1f}x faster than PyElastica; |x - x_Newton| = "
                      f"{np.abs(d.x - ref.x).max():.1e} m"))
         if n == 10:
             ms = clamped_arc_model(n, L_ELASTICA, init="straight")
-            t, d = best_of(lambda: solve_dr(ms, beta=10.0), repeat=1)
+            t, d = best_of(lambda: solve_dr(ms), repeat=1)
             err = abs(d.x[1, n // 2] - H_ELASTICA) / H_ELASTICA
-            rows.append((f"3.6.1 elastica, {n} el., DR kinetic beta=10 (straight start, thesis)", d.iterations, t,
+            rows.append((f"3.6.1 elastica, {n} el., DR kinetic (straight start, thesis)", d.iterations, t,
                          err, f"thesis {THESIS_STEPS['elastica']} steps (KE criterion only)"))
             t, d = best_of(lambda: solve_dr(m, damping="viscous", viscous_damping=2e-3, max_steps=60_000), repeat=1)
             err = abs(d.x[1, n // 2] - H_ELASTICA) / H_ELASTICA
@@ -125,8 +125,10 @@ def main():
     ns = np.array([n for n, _ in sc], float)
     us = np.array([u for _, u in sc])
     slope = np.polyfit(np.log(ns[2:]), np.log(us[2:]), 1)[0]
-    lines += ["", f"log-log slope of the cost per step for 100..1000 elements: {slope:.2f} (1 = linear; "
-              "below 100 elements the fixed numpy call overhead dominates)", "",
+    fit = np.polyfit(ns, us, 1)
+    lines += ["", f"Cost per step = {fit[1]:.0f} us + {fit[0]:.2f} us x elements (least squares): linear in the "
+              f"number of elements, plus a fixed numpy call overhead that dominates below ~300 elements "
+              f"(log-log slope 100..1000: {slope:.2f}).", "",
               "Newton (elastica, arc start, one step, FD tangent; SuperLU above 150 free DoFs):", "",
               "| elements | iterations | total [ms] | per iteration [ms] | converged |", "|---|---|---|---|---|"]
     for n, it, t, per, ok in newton_scaling_rows():
