@@ -228,6 +228,7 @@ def _merit(r, Lc):
 def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float = 1e-8,
                  max_iterations: int = 50, line_search: bool = True, adaptive: bool = True,
                  max_cuts: int = 12, max_rotation: float = np.inf, record_energy: bool = True,
+                 extrapolate: bool = True,
                  **unknown) -> SolverResult:
     """Static equilibrium by Newton-Raphson with load / prescribed-motion stepping.
 
@@ -245,6 +246,8 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
     max_rotation: cap [rad] of the nodal spin increment per iteration (the whole step is scaled;
         the line-search retry caps at min(max_rotation, 1 rad)).
     record_energy: record the strain energy at every iteration in the history.
+    extrapolate: start each load step from the secant extrapolation of the last two converged
+        states (positions linearly, frames through the log of their relative rotation).
 
     Returns a SolverResult (status 0 converged, 1 max iterations, 2 singular tangent / diverged,
     3 step cut too small); the history has one entry per iteration.
@@ -305,7 +308,14 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
     def attempt(lam, use_ls, cap):
         """Newton iterations at load level lam from the last converged state."""
         nonlocal it_total
-        xi, Fi = impose(lam, x_done, F_done)
+        xs, Fs = x_done, F_done
+        if extrapolate and prev is not None and lam_done > prev[0]:
+            # secant predictor from the last two converged states (positions and spins)
+            s = (lam - lam_done) / (lam_done - prev[0])
+            xs = x_done + s * (x_done - prev[1])
+            w = rot.logm_so3(np.einsum("ijn,kjn->ikn", F_done, prev[2]))
+            Fs = np.einsum("ijn,jkn->ikn", rot.expm_so3(s * w), F_done)
+        xi, Fi = impose(lam, xs, Fs)
         converged = False
         failure = ""
         res, r = _measure(model, xi, Fi, loads, lam, free6, Lc, floor)
@@ -365,6 +375,7 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
 
     lam_done = 0.0
     x_done, F_done = x.copy(), F.copy()
+    prev = None
     pending = list(levels)
     cuts = 0
     res = np.nan
@@ -380,6 +391,7 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
             if converged:
                 break
         if converged:
+            prev = (lam_done, x_done, F_done)
             x_done, F_done, lam_done = xi, Fi, lam
             snapshots.append((it_total, xi.copy()))
             pending.pop(0)
