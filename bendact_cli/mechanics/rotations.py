@@ -42,6 +42,7 @@ __all__ = [
     "quaternion_from_matrix",
     "rotate_vector",
     "t_operator_apply",
+    "log_and_half",
 ]
 
 
@@ -159,6 +160,45 @@ def quaternion_from_matrix(R):
     q = np.where(k == 0, q0, np.where(k == 1, q1, np.where(k == 2, q2, q3)))
     q = q / np.sqrt(np.einsum("i...,i...->...", q, q))
     return np.where(q[0] < 0.0, -q, q)
+
+
+def _quaternion_fast(R):
+    """Quaternion (w >= 0) via the trace branch when every rotation is below 120 deg (trace > 0:
+    the pivot 1 + tr >= 1 is safe), otherwise Shepperd's method."""
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    if np.all(tr > 0.0):
+        q = np.array([1.0 + tr, R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+        return q / np.sqrt(np.einsum("i...,i...->...", q, q))
+    return quaternion_from_matrix(R)
+
+
+def _log_from_quaternion(q):
+    w = q[0]
+    qv = q[1:]
+    s = np.sqrt(np.einsum("i...,i...->...", qv, qv))
+    small = s < 1e-6
+    ss = np.where(small, 1.0, s)
+    ws = np.where(small, w, 1.0)
+    f = np.where(small, (2.0 / ws) * (1.0 - s * s / (3.0 * ws * ws)), 2.0 * np.arctan2(s, w) / ss)
+    return f * qv
+
+
+def _matrix_from_quaternion(q):
+    w, x, y, z = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def log_and_half(R):
+    """(log(R) (3, ...), exp(log(R)/2) (3, 3, ...)) in one pass through the quaternion: the half
+    rotation is the normalised (q + 1) (eq. 31's exp(Θ/2) without a second Rodrigues evaluation)."""
+    q = _quaternion_fast(np.asarray(R, dtype=float))
+    theta = _log_from_quaternion(q)
+    h = q.copy()
+    h[0] += 1.0
+    h = h / np.sqrt(np.einsum("i...,i...->...", h, h))
+    return theta, _matrix_from_quaternion(h)
 
 
 def logm_so3(R):

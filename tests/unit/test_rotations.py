@@ -114,3 +114,11 @@ def test_is_rotation_rejects_reflections_and_nan():
     assert not rot.is_rotation(np.diag([1.0, 1.0, -1.0]))
     assert not rot.is_rotation(np.full((3, 3), np.nan))
     assert not rot.is_rotation(2 * np.eye(3))
+
+
+@pytest.mark.parametrize("max_angle", [1e-9, 0.3, 2.0, np.pi - 1e-6])
+def test_log_and_half_matches_log_and_exp(max_angle):
+    v = random_vectors(200, max_angle)
+    theta, half = rot.log_and_half(rot.expm_so3(v))
+    assert np.allclose(theta, v, atol=1e-12)
+    assert np.allclose(half, rot.expm_so3(0.5 * v), atol=1e-12)

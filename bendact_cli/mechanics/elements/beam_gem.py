@@ -135,8 +135,8 @@ class BeamGEM:
     def _strains(self, xa, xb, Ra, Rb):
         reps = xa.shape[1] // max(self.n_elements, 1) if self.n_elements else 1
         L0, K0, G0, CG, CK = self._tile(reps)
-        theta = rot.logm_so3(np.einsum("kin,kjn->ijn", Ra, Rb))
-        Rr = np.einsum("ikn,kjn->ijn", Ra, rot.expm_so3(0.5 * theta))
+        theta, half = rot.log_and_half(np.einsum("kin,kjn->ijn", Ra, Rb))
+        Rr = np.einsum("ikn,kjn->ijn", Ra, half)
         d = xb - xa
         gamma = _einsum_tm(Rr, d) / L0 - G0
         kappa = theta / L0 - K0

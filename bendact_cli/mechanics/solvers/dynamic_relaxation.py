@@ -168,8 +168,8 @@ def solve_dr(model, x0=None, frames0=None, *, dt: float = 1.0, beta: float = 10.
         rhs = r[3:] - rot._cross(w, iw) - c * iw
         wdot = np.einsum("ijn,jn->in", inertia_inv, rhs)
         dw = w * dt
-        # eq. 44 (exp(Δω^) ω = ω since Δω = ω Δt is parallel to ω; kept for fidelity)
-        w_new = rot.t_operator_apply(dw, wdot * dt) + rot.rotate_vector(dw, w)
+        # eq. 44: ω+ = T(Δω) Δω̇ + exp(Δω^) ω, with exp(Δω^) ω = ω exactly since Δω = ω Δt ∥ ω
+        w_new = rot.t_operator_apply(dw, wdot * dt) + w
         w_new[~free_r] = 0.0
         w = w_new
         if max_step_rotation is not None:   # limit the transient: spin per step <= cap (rad)
