@@ -75,7 +75,7 @@ def problem_from_spec(spec: VerifySpec, spec_path: Path | None = None):
     """Convert a validated spec into a VerifyProblem (raises SpecError / DesignError)."""
     from bendact_cli.design.checks import CheckCriteria
     from bendact_cli.design.loads import LineLoad, LoadCaseDef, PointLoad, eurocode_cases
-    from bendact_cli.design.tied_arch import NewtonOptions, TiedArchParams
+    from bendact_cli.design.tied_arch import AddedMember, NewtonOptions, TiedArchParams
     from bendact_cli.design.verify import VerifyProblem
     from bendact_cli.mechanics import sections as sec
 
@@ -155,6 +155,28 @@ def problem_from_spec(spec: VerifySpec, spec_path: Path | None = None):
                             "(one per cable after the first; needed for an asymmetric layout)",
                             key="activation.inner_forces")
         cable_forces = tuple([T0] + list(inner))
+    supports = (tuple((sp.kind, f"tip:{sp.tip}" if sp.tip is not None else sp.at) for sp in spec.supports)
+                if spec.supports else (("pin", 0.0), ("roller", L)))
+    added = []
+    for i, am in enumerate(spec.added_members):
+        ends = []
+        for end in ("start", "end"):
+            e = getattr(am, end)
+            key = f"added_members[{i}].{end}"
+            if e.tip is not None and e.tip >= n:
+                raise SpecError(f"unknown node: deviator tip {e.tip} (there are {n} deviators, 0..{n - 1})",
+                                key=f"{key}.tip")
+            if e.support is not None and e.support >= len(supports):
+                raise SpecError(f"unknown node: support {e.support} (there are {len(supports)} supports, "
+                                f"0..{len(supports) - 1})", key=f"{key}.support")
+            if e.at is not None and not (0.0 <= e.at <= L):
+                raise SpecError(f"s = {e.at:g} m is not on the rod [0, {L:g}] m", key=f"{key}.at")
+            ends.append(f"tip:{e.tip}" if e.tip is not None else f"support:{e.support}" if e.support is not None
+                        else float(e.at))
+        if am.EA is None and am.kind == "strut":
+            raise SpecError("a strut needs EA", key=f"added_members[{i}].EA")
+        added.append(AddedMember(ends[0], ends[1], float(am.EA if am.EA is not None else rope.EA), am.kind,
+                                 am.name or f"{am.kind}_{i}"))
     params = TiedArchParams(
         rod_length=L, EI=EI, EA=EA, GA=GA, deviator_positions=tuple(s_dev), deviator_lengths=tuple(h_dev),
         cable_EA=rope.EA, cable_forces=cable_forces, cable_breaking_force=rope.breaking_force,
@@ -164,8 +186,7 @@ def problem_from_spec(spec: VerifySpec, spec_path: Path | None = None):
         elements_per_segment=spec.mesh.elements_per_segment, perpendicular=perpendicular, rise_to_span=target,
         rod_mass_per_length=mat.density * section.A if spec.rod.self_weight else 0.0,
         initial_shape=dj.get("initial_shape") if act is None else None,
-        supports=(tuple((sp.kind, f"tip:{sp.tip}" if sp.tip is not None else sp.at) for sp in spec.supports)
-                  if spec.supports else (("pin", 0.0), ("roller", L))))
+        supports=supports, added_members=tuple(added))
     ld = spec.loads
     cases = eurocode_cases(L, ld.q_k, ld.loaded_width_fraction, ld.sls_factor, ld.uls_factor,
                            tuple(ld.sls_patterns), tuple(ld.uls_patterns),

@@ -32,6 +32,11 @@ Load cases (stage 2, each from the activated state)
 Nodal loads (from :mod:`bendact_cli.design.loads`) are applied with load stepping from the
 activated state; cables are tension-only elastic members (slack reported).
 
+Members between stages: ``TiedArchParams.added_members`` (struts / bracing cables between two existing
+nodes, thesis ch. 7) are inserted after activation, stress-free in the activated geometry (unstressed
+length = current distance between their end nodes), and act in every load case; a load case may
+remove cables (``LoadCaseDef.removed_cables``, forces released gradually).
+
 Lean entry point for sweeps / GA: :func:`analyse_tied_arch`.
 """
 
@@ -59,6 +64,8 @@ __all__ = [
     "analyse_load_case",
     "analyse_tied_arch",
     "NewtonOptions",
+    "AddedMember",
+    "insert_members",
 ]
 
 STATUS_OK = 0
@@ -67,6 +74,23 @@ STATUS_NOT_CONVERGED = 3
 
 
 # ====================================================================== parameters
+@dataclass(frozen=True)
+class AddedMember:
+    """A member inserted after activation, stress-free in the activated geometry.
+
+    ``start`` / ``end``: an arc length s [m] on the rod (a rod node is put there), ``"tip:k"``
+    (deviator tip k) or ``"support:k"`` (the node of ``TiedArchParams.supports[k]``);
+    ``kind``: "strut" (linear truss, tension and compression) or "cable" (tension only, slack reported);
+    ``EA`` [N] axial stiffness; ``name`` used in outputs.
+    """
+
+    start: float | str
+    end: float | str
+    EA: float
+    kind: str = "strut"
+    name: str = ""
+
+
 @dataclass(frozen=True)
 class TiedArchParams:
     """Parameters of a planar n-deviator tied arch (SI units).
@@ -96,6 +120,8 @@ class TiedArchParams:
     supports: ((kind, where), ...) with kind "pin" (ux, uy held) or "roller" (uy held, a vertical
         support) and where an arc length s [m] on the rod (a node is put there) or "tip:k" (deviator
         tip k); default pin at s = 0 and roller at s = L. The structure must not be a mechanism.
+    added_members: (AddedMember, ...) inserted after activation (stress-free in the activated state)
+        and active in every load case (members added between stages).
     """
 
     rod_length: float
@@ -116,6 +142,7 @@ class TiedArchParams:
     rod_mass_per_length: float = 0.0
     initial_shape: tuple | None = None
     supports: tuple = (("pin", 0.0), ("roller", None))
+    added_members: tuple = ()
 
     def __post_init__(self):
         if self.supports and self.supports[-1][1] is None:  # default: roller at the far rod end
@@ -175,7 +202,9 @@ class TiedArchModel:
     """The assembled arch model and its index maps.
 
     rod_nodes (n_rod,), tip_nodes (n,), rod_s (n_rod,) arc-length of the rod nodes [m],
-    deviator_rod_nodes (n,), cable_nodes (2, n + 1), cable_family (n + 1,), mid_node, quarter_nodes (2,).
+    deviator_rod_nodes (n,), cable_nodes (2, n + 1), cable_family (n + 1,), mid_node, quarter_nodes (2,),
+    support_nodes (n_supports,); after :func:`insert_members` the group indices of the added struts /
+    cables and, for each, the positions of its elements in ``params.added_members``.
     """
 
     params: TiedArchParams
@@ -190,6 +219,11 @@ class TiedArchModel:
     beam_index: int
     deviator_index: int
     cable_index: int
+    support_nodes: np.ndarray | None = None
+    added_strut_index: int | None = None  # group of the added struts (after insert_members)
+    added_cable_index: int | None = None  # group of the added cables
+    added_strut_ids: np.ndarray | None = None  # positions in params.added_members
+    added_cable_ids: np.ndarray | None = None
 
     @property
     def cables(self) -> Cable:
@@ -274,9 +308,36 @@ def _validate(p: TiedArchParams):
         if not (sym_s and sym_h):
             raise DesignError(f"the deviator layout is not symmetric: give {s.size + 1} per-cable forces (initial "
                               "guesses) to solve for perpendicular deviators / a rise-to-span target", key="deviators")
+    for i, m in enumerate(p.added_members):
+        key = f"added_members[{i}]"
+        if m.kind not in ("strut", "cable"):
+            raise DesignError(f"member kind must be 'strut' or 'cable', got {m.kind!r}", key=f"{key}.kind")
+        if not (np.isfinite(m.EA) and m.EA > 0):
+            raise DesignError(f"member EA must be positive, got {m.EA!r}", key=f"{key}.EA")
+        for end in ("start", "end"):
+            _member_ref(getattr(m, end), L, s.size, len(p.supports), f"{key}.{end}")
+        if m.start == m.end:
+            raise DesignError("a member needs two different end nodes", key=key)
     if p.rise_to_span is not None and not (0.0 < p.rise_to_span < 0.5):
         raise DesignError(f"rise_to_span target must be in (0, 0.5), got {p.rise_to_span!r}",
                           key="activation.rise_to_span")
+
+
+def _member_ref(ref, L, n_dev, n_sup, key):
+    """Check a member end reference; returns ("s", s) | ("tip", k) | ("support", k)."""
+    if isinstance(ref, str):
+        kind, _, idx = ref.partition(":")
+        limit = {"tip": n_dev, "support": n_sup}.get(kind)
+        if limit is None or not idx.isdigit():
+            raise DesignError(f"unknown node {ref!r}: use an arc length s [m], 'tip:k' or 'support:k'", key=key)
+        if int(idx) >= limit:
+            what = "deviator tip" if kind == "tip" else "support"
+            raise DesignError(f"unknown node {ref!r}: there are {limit} {what}s (0..{limit - 1})", key=key)
+        return kind, int(idx)
+    v = float(ref)
+    if not (0.0 <= v <= L):
+        raise DesignError(f"member end at s = {v:g} m is not on the rod [0, {L:g}] m", key=key)
+    return "s", v
 
 
 def _rod_mesh(L, s_dev, n_per_seg, extra=()):
@@ -300,6 +361,7 @@ def build_tied_arch(p: TiedArchParams) -> TiedArchModel:
     h = np.asarray(p.deviator_lengths, float)
     n = s_dev.size
     sup_s = [float(w) for _, w in p.supports if not isinstance(w, str)]
+    sup_s += [float(v) for m in p.added_members for v in (m.start, m.end) if not isinstance(v, str)]
     s = _rod_mesh(L, s_dev, int(p.elements_per_segment), sup_s)
     n_rod = s.size
     x_rod = np.vstack([s, np.zeros(n_rod), np.zeros(n_rod)])
@@ -345,12 +407,14 @@ def build_tied_arch(p: TiedArchParams) -> TiedArchModel:
     b.add_group(deviators)
     b.add_group(cables)
     sup_nodes = {"pin": [], "roller": []}
+    sup_order = []
     for kind, where in p.supports:
         if isinstance(where, str):
             node = int(tip_idx[int(where.split(":")[1])])
         else:
             node = node_at(float(where))
         sup_nodes[kind].append(node)
+        sup_order.append(node)
         b.hold(node, ["ux", "uy"] if kind == "pin" else ["uy"])
     pins = sorted(set(sup_nodes["pin"]))
     xs_pin = x_all[0, pins]
@@ -361,7 +425,49 @@ def build_tied_arch(p: TiedArchParams) -> TiedArchModel:
     model = b.build().planar()
     q = [node_at(0.25 * L), node_at(0.75 * L)]
     return TiedArchModel(p, model, rod_idx, s, tip_idx, dev_rod, family, node_at(0.5 * L), np.array(q),
-                         beam_index=0, deviator_index=1, cable_index=2)
+                         beam_index=0, deviator_index=1, cable_index=2, support_nodes=np.array(sup_order, int))
+
+
+def insert_members(am: TiedArchModel) -> TiedArchModel:
+    """Insert ``params.added_members`` into a (locked, activated) arch model, stress-free in its current
+    state ``am.model.positions``: unstressed length = current distance between the end nodes, so the
+    state stays in equilibrium with zero force in them. Struts become a :class:`Truss` group
+    ("added_struts"), cables a tension-only :class:`Cable` group ("added_cables") in length mode.
+    Returns the model with the extra groups (the input model if there are none)."""
+    p = am.params
+    members = tuple(p.added_members)
+    if not members:
+        return am
+    L = float(p.rod_length)
+
+    def node_of(ref, key):
+        kind, v = _member_ref(ref, L, p.n_deviators, len(p.supports), key)
+        if kind == "tip":
+            return int(am.tip_nodes[v])
+        if kind == "support":
+            return int(am.support_nodes[v])
+        return int(am.rod_nodes[int(np.argmin(np.abs(am.rod_s - v)))])
+
+    nodes = np.array([[node_of(m.start, f"added_members[{i}].start"), node_of(m.end, f"added_members[{i}].end")]
+                      for i, m in enumerate(members)], int).T  # (2, m)
+    if np.any(nodes[0] == nodes[1]):
+        i = int(np.flatnonzero(nodes[0] == nodes[1])[0])
+        raise DesignError("both member ends fall on the same node", key=f"added_members[{i}]")
+    x = am.model.positions
+    EA = np.array([float(m.EA) for m in members])
+    is_cable = np.array([m.kind == "cable" for m in members])
+    groups = list(am.model.groups)
+    fields = {}
+    strut_ids, cable_ids = np.flatnonzero(~is_cable), np.flatnonzero(is_cable)
+    if strut_ids.size:
+        groups.append(Truss.from_positions(nodes[:, strut_ids], x, EA=EA[strut_ids], name="added_struts"))
+        fields.update(added_strut_index=len(groups) - 1, added_strut_ids=strut_ids)
+    if cable_ids.size:
+        cn = nodes[:, cable_ids]
+        L0, _ = chord(x[:, cn[0]], x[:, cn[1]])
+        groups.append(Cable.cut(cn, EA[cable_ids], L0, name="added_cables"))
+        fields.update(added_cable_index=len(groups) - 1, added_cable_ids=cable_ids)
+    return replace(am, model=am.model.with_groups(groups), **fields)
 
 
 # ====================================================================== Newton machinery
@@ -713,7 +819,9 @@ class ArchState:
     midpoint positions [m], ``N``, ``V``, ``M`` (n_el,) axial force [N] (tension +), shear [N],
     bending moment [N m] (material components at the Gauss points; M > 0 sagging for the initial
     frames a3 = e_z); ``reactions`` (6, n) [N]; span a, rise f [m], rise_to_span;
-    ``deviator_cosines`` (n,) (0 = perpendicular); iterations, steps of the solve.
+    ``deviator_cosines`` (n,) (0 = perpendicular); iterations, steps of the solve;
+    ``added_forces`` (m,) [N] axial forces of ``params.added_members`` (tension +; 0 before they are
+    inserted), ``added_slack`` (m,) bool (slack added cables).
     """
 
     name: str
@@ -735,6 +843,8 @@ class ArchState:
     iterations: int = 0
     steps: int = 0
     load_total: np.ndarray | None = None
+    added_forces: np.ndarray | None = None
+    added_slack: np.ndarray | None = None
 
 
 @dataclass
@@ -815,11 +925,21 @@ def state_of(am: TiedArchModel, asm: _Assembler, x, R, name: str, loads, iterati
     reac[asm.free] = 0.0
     a, f = _geometry(am, x)
     s_mid = 0.5 * (am.rod_s[:-1] + am.rod_s[1:])
+    n_add = len(am.params.added_members)
+    add_f, add_slack = np.zeros(n_add), np.zeros(n_add, bool)
+    for gi, ids in ((am.added_strut_index, am.added_strut_ids), (am.added_cable_index, am.added_cable_ids)):
+        if gi is not None:
+            g = groups[gi]
+            gn = g.nodes
+            add_f[ids] = g.axial_force(x[:, gn[0]], x[:, gn[1]])
+            if hasattr(g, "is_slack"):
+                add_slack[ids] = g.is_slack(x[:, gn[0]], x[:, gn[1]])
     return ArchState(name=name, x=x, frames=R, cable_forces=cf, cable_slack=slack, deviator_forces=df,
                      rod_s=s_mid, rod_xy=sr["midpoint"][:2].copy(), N=sr["force"][0].copy(),
                      V=sr["force"][1].copy(), M=sr["moment"][2].copy(), reactions=reac, span=a, rise=f,
                      rise_to_span=f / a, deviator_cosines=_deviator_cosines(am, x, R),
-                     iterations=iterations, steps=steps, load_total=loads.sum(axis=1))
+                     iterations=iterations, steps=steps, load_total=loads.sum(axis=1), added_forces=add_f,
+                     added_slack=add_slack)
 
 
 # ====================================================================== activation
@@ -1020,6 +1140,10 @@ def analyse_tied_arch(params: TiedArchParams, load_cases=(), *, options: NewtonO
     if act is None:
         return TiedArchResult(False, STATUS_NOT_CONVERGED, f"activation: {am_locked}", newton_iterations=its,
                               newton_steps=steps, timings={"activation": t1 - t0, "total": t1 - t0})
+    try:
+        am_locked = insert_members(am_locked)  # members added after activation, stress-free
+    except DesignError as exc:
+        return TiedArchResult(False, STATUS_INFEASIBLE, exc.one_line(), timings={"total": time.perf_counter() - t0})
     result = TiedArchResult(True, STATUS_OK, "converged", activation=act, family_forces=fam, arch=am_locked,
                             newton_iterations=its, newton_steps=steps, flat_positions=am.model.positions)
     stations = am_locked.station_nodes()

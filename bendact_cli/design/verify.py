@@ -102,6 +102,22 @@ def _deviator_table(result: TiedArchResult):
     return {k: (np.array(v, dtype=object) if k == "stage" else np.concatenate(v)) for k, v in out.items()}
 
 
+def _added_member_table(result: TiedArchResult):
+    """Forces of the members added after activation, per load case (they are absent at activation)."""
+    members = result.arch.params.added_members
+    m = len(members)
+    out = {"stage": [], "member": [], "name": [], "kind": [], "force [N]": [], "slack": []}
+    for st in result.cases.values():
+        out["stage"] += [st.name] * m
+        out["member"].append(np.arange(m))
+        out["name"] += [mb.name for mb in members]
+        out["kind"] += [mb.kind for mb in members]
+        out["force [N]"].append(st.added_forces)
+        out["slack"].append(st.added_slack)
+    return {k: (np.array(v, dtype=object) if k in ("stage", "name", "kind") else
+                (np.concatenate(v) if v else np.zeros(0))) for k, v in out.items()}
+
+
 def _deflection_table(result: TiedArchResult, limit):
     am = result.arch
     s_of = {k: float(am.rod_s[np.flatnonzero(am.rod_nodes == v)[0]]) for k, v in am.station_nodes().items()}
@@ -130,6 +146,8 @@ def run_verify(problem: VerifyProblem) -> VerifyOutcome:
         tables["rod_forces.csv"] = _rod_table(result, sec.A, sec.W, fd)
         tables["cables.csv"] = _cable_table(result, breaking)
         tables["deviators.csv"] = _deviator_table(result)
+        if problem.params.added_members:
+            tables["added_members.csv"] = _added_member_table(result)
     if result.status == 3:
         return VerifyOutcome(result, [], tables, "not_converged", 3, result.message)
     kinds = {c.name: c.kind for c in problem.load_cases}

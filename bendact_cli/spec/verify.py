@@ -177,6 +177,32 @@ class SupportSpec(SpecModel):
         return self
 
 
+class MemberEndSpec(SpecModel):
+    """An end of an added member: an existing node at arc length ``at`` on the rod, deviator tip ``tip``
+    or the node of support ``support`` (index into ``supports``, default 0 = pin at s = 0, 1 = roller at s = L)."""
+
+    at: Optional[Length] = None
+    tip: Optional[int] = Field(None, ge=0)
+    support: Optional[int] = Field(None, ge=0)
+
+    @model_validator(mode="after")
+    def _one_place(self):
+        if sum(v is not None for v in (self.at, self.tip, self.support)) != 1:
+            raise ValueError("give exactly one of at (arc length on the rod), tip (deviator index) or support (index)")
+        return self
+
+
+class AddedMemberSpec(SpecModel):
+    """A strut (truss, tension + compression) or cable (tension only) inserted after activation between two
+    existing nodes, stress-free in the activated geometry, active in every load case."""
+
+    name: str = ""
+    kind: Literal["strut", "cable"] = "strut"
+    start: MemberEndSpec
+    end: MemberEndSpec
+    EA: Optional[PositiveAxialStiffness] = Field(None, description="axial stiffness (cables: default the rope EA)")
+
+
 class MeshSpec(SpecModel):
     elements_per_segment: int = Field(8, ge=1, le=200)
 
@@ -201,6 +227,7 @@ class VerifySpec(SpecModel):
     deviators: Optional[DeviatorSpec] = None
     cables: CableSpec
     supports: Optional[list[SupportSpec]] = Field(None, description="default: pin at s = 0, roller at s = L")
+    added_members: list[AddedMemberSpec] = Field([], description="members inserted after activation")
     activation: Optional[ActivationSpec] = None
     loads: LoadsSpec = LoadsSpec()
     checks: ChecksSpec = ChecksSpec()

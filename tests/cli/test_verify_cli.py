@@ -106,3 +106,29 @@ def test_archgen_design_json_as_input(tmp_path):
     doc = json.loads((out / "result.json").read_text())
     assert abs(doc["summary"]["span"]["value"] / design.span - 1) < 1e-3
     assert abs(doc["summary"]["rise_to_span"]["value"] - design.rise_to_span) < 1e-3
+
+
+def test_added_member_unknown_node_exit_2_names_key(tmp_path):
+    """A member added after activation must join existing nodes: tip 3 of a 3-deviator arch does not exist."""
+    member = {"name": "brace", "kind": "cable", "start": {"tip": 0}, "end": {"tip": 3}}
+    spec = _spec(tmp_path, added_members=[member])
+    out = tmp_path / "out"
+    r = runner.invoke(app, ["verify", str(spec), "-o", str(out)])
+    assert r.exit_code == 2
+    assert "added_members[0].end.tip" in r.output and "unknown node" in r.output
+    assert not out.exists()
+
+
+def test_added_members_are_reported(tmp_path):
+    """Horizontal strut between the outer deviator tips and a diagonal brace, added after activation:
+    zero force at insertion, forces per load case in added_members.csv."""
+    members = [{"name": "tip_strut", "kind": "strut", "start": {"tip": 0}, "end": {"tip": 2}, "EA": "100 MN"},
+               {"name": "brace", "kind": "cable", "start": {"support": 0}, "end": {"at": "5 m"}}]
+    spec = _spec(tmp_path, added_members=members, **{"mesh.elements_per_segment": 4})
+    out = tmp_path / "out"
+    r = runner.invoke(app, ["verify", str(spec), "-o", str(out), "--no-figures", "-q"])
+    assert r.exit_code in (0, 1), r.output
+    text = (out / "added_members.csv").read_text().splitlines()
+    assert text[0].startswith("stage,member,name,kind,force [N],slack")
+    assert len(text) == 1 + 2 * 3  # two members x three Eurocode cases
+    assert any(line.split(",")[2] == "tip_strut" and abs(float(line.split(",")[4])) > 1.0 for line in text[1:])

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from bendact_cli.design.loads import LineLoad, LoadCaseDef, PointLoad, eurocode_cases
-from bendact_cli.design.tied_arch import (STATUS_INFEASIBLE, TiedArchParams, analyse_tied_arch,
-                                          build_tied_arch)
+from bendact_cli.design.tied_arch import (STATUS_INFEASIBLE, AddedMember, TiedArchParams,
+                                          analyse_tied_arch, build_tied_arch)
 from bendact_cli.errors import DesignError
 
 
@@ -182,3 +182,54 @@ def test_rise_to_span_continuation_stays_on_one_branch():
 def test_support_mechanism_is_bad_input(sup):
     r = analyse_tied_arch(base(supports=sup))
     assert r.status == STATUS_INFEASIBLE and "mechanism" in r.message
+
+
+# members added between stages (thesis ch. 7: struts / bracing cables inserted after activation)
+ADDED = (AddedMember("tip:0", 2.0, 8.6e6, "cable", "diagonal"), AddedMember(1.0, 3.0, 1.0e7, "strut", "tie"))
+ACTIVATED_STATE_TOL = 1e-10  # of the rod length: inserting stress-free members must not move the state
+
+
+def test_inserting_members_leaves_the_activated_state_unchanged():
+    """Added members are stress-free in the activated geometry: the activation is the one without them
+    (their end nodes are mesh nodes already), and a load case without loads stays there with zero force."""
+    empty = [LoadCaseDef("inserted")]
+    without = analyse_tied_arch(base(), empty)
+    added = analyse_tied_arch(base(added_members=ADDED), empty)
+    assert without.success and added.success, added.message
+    L = 4.0
+    assert np.max(np.abs(added.activation.x - without.activation.x)) < ACTIVATED_STATE_TOL * L
+    st = added.cases["inserted"]
+    assert np.max(np.abs(st.x - added.activation.x)) < ACTIVATED_STATE_TOL * L
+    assert np.all(np.abs(st.added_forces) < 1e-9 * 8000.0) and st.added_forces.shape == (2,)
+    assert np.allclose(st.cable_forces, added.activation.cable_forces, rtol=1e-10)
+    assert added.arch.added_strut_ids.tolist() == [1] and added.arch.added_cable_ids.tolist() == [0]
+
+
+def test_added_members_carry_load_and_stiffen_the_arch():
+    """An asymmetric point load after activation: the diagonal cable (tip 0 -> midspan) is stretched, the
+    tie between the quarter points takes a force, and the largest station deflection drops."""
+    case = [LoadCaseDef("point_q", "other", point_loads=(PointLoad(2000.0, 1.0),))]
+    without = analyse_tied_arch(base(), case)
+    added = analyse_tied_arch(base(added_members=ADDED), case)
+    assert without.success and added.success, added.message
+    st = added.cases["point_q"]
+    assert st.added_forces[0] > 100.0 and not st.added_slack[0]  # the bracing cable is taut
+    assert abs(st.added_forces[1]) > 10.0
+    w0 = max(abs(v) for v in without.deflections["point_q"].values())
+    w1 = max(abs(v) for v in added.deflections["point_q"].values())
+    assert w1 < 0.7 * w0
+    assert np.allclose(st.reactions.sum(axis=1)[:2], [0.0, 2000.0], atol=1e-6 * 8000)
+
+
+@pytest.mark.parametrize("member, key", [
+    (AddedMember("tip:3", 2.0, 1e7), "added_members[0].start"),       # only tips 0..2
+    (AddedMember(1.0, "support:2", 1e7), "added_members[0].end"),     # only supports 0..1
+    (AddedMember(1.0, "node:4", 1e7), "added_members[0].end"),
+    (AddedMember(1.0, 5.0, 1e7), "added_members[0].end"),             # beyond the rod
+    (AddedMember(1.0, 3.0, -1.0), "added_members[0].EA"),
+    (AddedMember(1.0, 3.0, 1e7, "rope"), "added_members[0].kind"),
+])
+def test_bad_added_member_names_the_key(member, key):
+    with pytest.raises(DesignError) as e:
+        build_tied_arch(base(added_members=(member,)))
+    assert e.value.key == key

@@ -82,3 +82,32 @@ def test_asymmetric_layout_uses_per_cable_guesses():
         problem_from_spec(spec(**{"deviators": {"positions": ["0.9 m", "2 m", "3.2 m"],
                                                 "lengths": ["0.3 m", "0.4 m", "0.25 m"]},
                                   "activation": {"T0": "5 kN", "inner_forces": ["5 kN"]}}))
+
+
+def test_added_members_spec_to_engine():
+    """added_members: ends by arc length / tip / support become the engine references; a cable takes the rope EA."""
+    p = problem_from_spec(spec(added_members=[
+        {"name": "tie", "start": {"tip": 0}, "end": {"tip": 2}, "EA": "100 MN"},
+        {"kind": "cable", "start": {"support": 1}, "end": {"at": "2 m"}}]))
+    tie, brace = p.params.added_members
+    assert (tie.start, tie.end, tie.EA, tie.kind) == ("tip:0", "tip:2", 1e8, "strut")
+    assert (brace.start, brace.end, brace.name) == ("support:1", 2.0, "cable_1")
+    assert brace.EA == pytest.approx(p.cable.EA, rel=1e-12)
+
+
+@pytest.mark.parametrize("member, key", [
+    ({"start": {"tip": 0}, "end": {"tip": 3}, "EA": 1e7}, "added_members[0].end.tip"),        # 3 deviators
+    ({"start": {"support": 2}, "end": {"tip": 0}, "EA": 1e7}, "added_members[0].start.support"),
+    ({"start": {"at": "5 m"}, "end": {"tip": 0}, "EA": 1e7}, "added_members[0].start.at"),     # off the 4 m rod
+    ({"start": {"tip": 0}, "end": {"tip": 1}}, "added_members[0].EA"),                          # strut without EA
+])
+def test_added_member_bad_reference_names_the_key(member, key):
+    with pytest.raises(SpecError) as e:
+        problem_from_spec(spec(added_members=[member]))
+    assert e.value.key == key
+
+
+def test_added_member_end_needs_exactly_one_place():
+    with pytest.raises(SpecError) as e:
+        spec(added_members=[{"start": {"tip": 0, "at": "1 m"}, "end": {"tip": 1}, "EA": 1e7}])
+    assert "added_members" in e.value.one_line()
