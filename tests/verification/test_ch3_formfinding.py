@@ -320,6 +320,22 @@ def test_363_bending_and_torsion_table5(bending_torsion):
         assert r.residual < 1e-8
 
 
+TABLE5_ISSUE_TOL = 5e-3   # issue #3: Newton within 0.5 % of the implicit-method column
+
+
+@pytest.mark.xfail(strict=True, reason="Table 5 not reproduced to 0.5 %: dy/L 0.3862 vs 0.3796 (8 el.), "
+                                       "dz/L -0.0173 vs -0.0357 (set-up of Fig. 23 undefined, see note)")
+@pytest.mark.parametrize("n", sorted(TABLE5_IM))
+def test_363_table5_to_the_issue_tolerance(bending_torsion, n):
+    """The issue's acceptance criterion for Table 5, kept visible: a strict xfail that starts failing
+    (and must then be promoted to a plain test) as soon as a reading of the set-up reproduces it."""
+    r = bending_torsion[n][2]
+    dy_im, dz_im = TABLE5_IM[n]
+    print(f"Table 5, {n} el.: dy/L {r.x[1, n // 2] / 10:.4f} (I.M. {dy_im}), dz/L {r.x[2, n // 2] / 10:.4f} (I.M. {dz_im})")
+    assert r.x[1, n // 2] / 10.0 == pytest.approx(dy_im, rel=TABLE5_ISSUE_TOL)
+    assert r.x[2, n // 2] / 10.0 == pytest.approx(dz_im, rel=TABLE5_ISSUE_TOL)
+
+
 @pytest.mark.slow
 def test_363_dr_agrees_with_newton(bending_torsion):
     """The twist stage by DR from the bent state reaches the Newton solution (8 elements). Very
