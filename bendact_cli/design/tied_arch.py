@@ -52,6 +52,7 @@ from bendact_cli.mechanics import rotations as rot
 from bendact_cli.mechanics.elements.cable import Cable
 from bendact_cli.mechanics.elements.truss import Truss, chord
 from bendact_cli.mechanics.model import BeamSection, Model, ModelBuilder
+from bendact_cli.mechanics.solvers.newton import FD_STEP, element_tangent_fd
 
 __all__ = [
     "TiedArchParams",
@@ -180,7 +181,7 @@ class NewtonOptions:
     initial_step: float = 1.0
     min_step: float = 1.0 / 256
     growth: float = 2.0
-    fd_step: float = 1e-7
+    fd_step: float = FD_STEP   # central-difference step of the beam tangent (relative to the element chord)
 
 
 @dataclass(frozen=True)
@@ -498,11 +499,8 @@ class _Assembler:
             self.scatter.append(np.concatenate([dof * n + nodes[0][None, :], dof * n + nodes[1][None, :]], axis=0))
             self.elem_dofs.append(np.concatenate([dof_id[:, nodes[0]], dof_id[:, nodes[1]]], axis=0))
         self.lc = model.characteristic_length()
-        self.h_t = fd_step * self.lc
-        self.h_r = fd_step
-        self.kernel_calls = 0
-        # constant pieces of the tangent: finite-difference rotations and scatter indices per group
-        self._Q = {(c, sg): rot.expm_so3(np.eye(3)[c] * sg * self.h_r) for c in range(3) for sg in (1.0, -1.0)}
+        self.fd_step = fd_step
+        # scatter indices of the tangent per group
         nf = self.n_free
         self._scatter_K = []
         for ed in self.elem_dofs:
@@ -521,34 +519,7 @@ class _Assembler:
             nodes = g.nodes
             f = g.end_forces(x[:, nodes[0]], x[:, nodes[1]], R[:, :, nodes[0]], R[:, :, nodes[1]])
             total += np.bincount(idx.ravel(), weights=f.ravel(), minlength=6 * n)
-        self.kernel_calls += 1
         return total.reshape(6, n)
-
-    def _fd_tangent(self, g, xa, xb, Ra, Rb, active):
-        n_el = xa.shape[1]
-        k = active.size
-        reps = 2 * k
-        XA = np.tile(xa, reps)
-        XB = np.tile(xb, reps)
-        RA = np.tile(Ra, (1, 1, reps))
-        RB = np.tile(Rb, (1, 1, reps))
-        for j, dof in enumerate(active):
-            end, comp = divmod(int(dof), 6)
-            for si, sgn in enumerate((1.0, -1.0)):
-                sl = slice((2 * j + si) * n_el, (2 * j + si + 1) * n_el)
-                if comp < 3:
-                    (XA if end == 0 else XB)[comp, sl] += sgn * self.h_t
-                else:
-                    Q = self._Q[(comp - 3, sgn)]
-                    T = RA if end == 0 else RB
-                    T[:, :, sl] = np.einsum("ij,jkn->ikn", Q, T[:, :, sl])
-        f = g.end_forces(XA, XB, RA, RB).reshape(12, reps, n_el)
-        K = np.zeros((12, 12, n_el))
-        for j, dof in enumerate(active):
-            h = self.h_t if dof % 6 < 3 else self.h_r
-            K[:, dof, :] = (f[:, 2 * j] - f[:, 2 * j + 1]) / (2.0 * h)
-        self.kernel_calls += 1
-        return K
 
     def tangent(self, x, R) -> np.ndarray:
         """Dense tangent (n_free, n_free) d(internal)/d(free DoFs)."""
@@ -560,7 +531,7 @@ class _Assembler:
             if nodes.shape[1] == 0:
                 continue
             args = (x[:, nodes[0]], x[:, nodes[1]], R[:, :, nodes[0]], R[:, :, nodes[1]])
-            Ke = g.tangent(*args) if hasattr(g, "tangent") else self._fd_tangent(g, *args, active)
+            Ke = g.tangent(*args) if hasattr(g, "tangent") else element_tangent_fd(g, *args, step=self.fd_step, active=active)
             flat_idx.append(idx)
             vals.append(Ke[m])
         K = np.bincount(np.concatenate(flat_idx), weights=np.concatenate(vals), minlength=nf * nf)

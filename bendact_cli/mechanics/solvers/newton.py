@@ -46,43 +46,44 @@ _UNIT = np.eye(3)
 _TOL = [1e-8]   # the tolerance of the running solve (for the rounding-floor report)
 
 
-def element_tangent_fd(group, xa, xb, Ra, Rb, step: float = FD_STEP) -> np.ndarray:
+def element_tangent_fd(group, xa, xb, Ra, Rb, step: float = FD_STEP, active=None) -> np.ndarray:
     """Numerical tangent (12, 12, n_el) of ``group.end_forces`` by central differences.
 
     Column k is ∂f/∂q_k for the element DoFs q = [u_i, w_i, u_j, w_j] (spins applied as
     ``expm(±h e_k) Λ``). Translation steps are ``step * chord length``, rotation steps ``step`` rad.
-    If the group sets ``batch_tiling = True`` its kernel is called once on a batch of 24 n_el
-    perturbed elements; otherwise it is called 24 times (each still vectorised over elements).
+    ``active`` (indices in 0..11, default all) restricts the perturbed DoFs: the other columns are
+    zero (a planar model needs 6 of the 12, i.e. half the kernel work).
+    If the group sets ``batch_tiling = True`` its kernel is called once on a batch of 2 x len(active)
+    x n_el perturbed elements; otherwise once per perturbation (each still vectorised over elements).
     """
     m = xa.shape[1]
+    cols = np.arange(12) if active is None else np.asarray(active, int)
+    reps = 2 * cols.size
     d = xb - xa
     L = np.sqrt(np.einsum("in,in->n", d, d))
     hu = step * np.where(L > 0, L, 1.0)
     hw = step
-    XA = np.repeat(xa[:, None, :], 24, axis=1)
-    XB = np.repeat(xb[:, None, :], 24, axis=1)
-    RA = np.repeat(Ra[:, :, None, :], 24, axis=2)
-    RB = np.repeat(Rb[:, :, None, :], 24, axis=2)
-    for k in range(3):
-        XA[k, 2 * k] += hu
-        XA[k, 2 * k + 1] -= hu
-        XB[k, 12 + 2 * k] += hu
-        XB[k, 12 + 2 * k + 1] -= hu
-    for k in range(3):
-        Qp = rot.expm_so3(_UNIT[:, k] * hw)
-        Qm = Qp.T
-        c = 6 + 2 * k
-        RA[:, :, c] = np.einsum("ij,jkn->ikn", Qp, Ra)
-        RA[:, :, c + 1] = np.einsum("ij,jkn->ikn", Qm, Ra)
-        RB[:, :, 12 + c] = np.einsum("ij,jkn->ikn", Qp, Rb)
-        RB[:, :, 12 + c + 1] = np.einsum("ij,jkn->ikn", Qm, Rb)
+    XA = np.repeat(xa[:, None, :], reps, axis=1)
+    XB = np.repeat(xb[:, None, :], reps, axis=1)
+    RA = np.repeat(Ra[:, :, None, :], reps, axis=2)
+    RB = np.repeat(Rb[:, :, None, :], reps, axis=2)
+    for j, q in enumerate(cols):
+        end, comp = divmod(int(q), 6)
+        for c, sign in ((2 * j, 1.0), (2 * j + 1, -1.0)):
+            if comp < 3:
+                (XA if end == 0 else XB)[comp, c] += sign * hu
+            else:
+                Q = rot.expm_so3(_UNIT[:, comp - 3] * (sign * hw))
+                (RA if end == 0 else RB)[:, :, c] = np.einsum("ij,jkn->ikn", Q, Ra if end == 0 else Rb)
     if getattr(group, "batch_tiling", False):
-        f = group.end_forces(XA.reshape(3, 24 * m), XB.reshape(3, 24 * m),
-                             RA.reshape(3, 3, 24 * m), RB.reshape(3, 3, 24 * m)).reshape(12, 24, m)
+        f = group.end_forces(XA.reshape(3, reps * m), XB.reshape(3, reps * m),
+                             RA.reshape(3, 3, reps * m), RB.reshape(3, 3, reps * m)).reshape(12, reps, m)
     else:
-        f = np.stack([group.end_forces(XA[:, c], XB[:, c], RA[:, :, c], RB[:, :, c]) for c in range(24)], axis=1)
-    h = np.array([hu, hu, hu] + [np.full(m, hw)] * 3 + [hu, hu, hu] + [np.full(m, hw)] * 3)  # (12, m)
-    return (f[:, 0::2] - f[:, 1::2]) / (2.0 * h[None, :, :])
+        f = np.stack([group.end_forces(XA[:, c], XB[:, c], RA[:, :, c], RB[:, :, c]) for c in range(reps)], axis=1)
+    h = np.where((cols % 6 < 3)[:, None], hu[None, :], hw)          # (len(cols), m)
+    K = np.zeros((12, 12, m))
+    K[:, cols, :] = (f[:, 0::2] - f[:, 1::2]) / (2.0 * h[None, :, :])
+    return K
 
 
 def _group_tangent(group, xa, xb, Ra, Rb):
