@@ -3,22 +3,20 @@
 import numpy as np
 import pytest
 
+from bendact_cli.mechanics.solvers.newton import element_tangent_fd
 from bendact_cli.mechanics.elements.truss import Truss
 
 RNG = np.random.default_rng(7)
 FD_TOL = 1e-6  # relative error of the analytic tangent against central differences
 
 
-def _fd_tangent(group, xa, xb, h=1e-7):
-    n = xa.shape[1]
-    K = np.zeros((12, 12, n))
-    for k in range(6):
-        rows = [0, 1, 2, 6, 7, 8][k]
-        for sgn in (+1, -1):
-            a, b = xa.copy(), xb.copy()
-            (a if k < 3 else b)[k % 3] += sgn * h
-            K[:, rows] += sgn * group.end_forces(a, b) / (2 * h)
-    return K
+TRANSLATIONS = [0, 1, 2, 6, 7, 8]  # element DoFs of a translational (truss / cable) element
+
+
+def _fd_tangent(group, xa, xb):
+    """Central-difference tangent (the solver's own, on the translational DoFs only)."""
+    eye = np.broadcast_to(np.eye(3)[:, :, None], (3, 3, xa.shape[1]))
+    return element_tangent_fd(group, xa, xb, eye, eye, active=TRANSLATIONS)
 
 
 def test_truss_force_and_balance():
