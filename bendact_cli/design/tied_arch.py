@@ -569,6 +569,25 @@ def _deviator_cosines(am: TiedArchModel, x, R) -> np.ndarray:
     return np.einsum("in,in->n", d, R[:, 0, r])
 
 
+def _perpendicularity(am: TiedArchModel, x, R, k: int, asm: _Assembler):
+    """cos(deviator k, rod director a1 at its node) and its gradient (n_free,) over the free DoFs."""
+    r = am.deviator_rod_nodes[k]
+    t = am.tip_nodes[k]
+    dvec = x[:, t] - x[:, r]
+    ell = float(np.linalg.norm(dvec))
+    dd = dvec / ell
+    a1 = R[:, 0, r]
+    dg_dxt = (a1 - dd * (dd @ a1)) / ell       # d cos / d x_tip (= -d cos / d x_rod)
+    dg_dw = np.cross(a1, dd)                    # d cos / d spin of the rod node
+    grad = np.zeros(asm.n_free)
+    for comp in range(3):
+        for i, value in ((asm.dof_id[comp, t], dg_dxt[comp]), (asm.dof_id[comp, r], -dg_dxt[comp]),
+                         (asm.dof_id[3 + comp, r], dg_dw[comp])):
+            if i >= 0:
+                grad[i] += value
+    return float(dd @ a1), grad
+
+
 def _constraints(am: TiedArchModel, x, R, unk: _Unknowns, asm: _Assembler):
     """Constraint values c (m,) and analytic gradients G (m, n_free)."""
     n = am.params.n_deviators
@@ -576,51 +595,15 @@ def _constraints(am: TiedArchModel, x, R, unk: _Unknowns, asm: _Assembler):
     grads = []
     if unk.perpendicular and am.params.per_cable:
         for k in range(n):  # every deviator on its own
-            r = am.deviator_rod_nodes[k]
-            t = am.tip_nodes[k]
-            dvec = x[:, t] - x[:, r]
-            ell = float(np.linalg.norm(dvec))
-            dd = dvec / ell
-            a1 = R[:, 0, r]
-            g_tot = np.zeros(asm.n_free)
-            dg_dxt = (a1 - dd * (dd @ a1)) / ell
-            dg_dw = np.cross(a1, dd)
-            for comp in range(3):
-                for node, sign, vec in ((t, 1.0, dg_dxt), (r, -1.0, dg_dxt)):
-                    i = asm.dof_id[comp, node]
-                    if i >= 0:
-                        g_tot[i] += sign * vec[comp]
-                i = asm.dof_id[3 + comp, r]
-                if i >= 0:
-                    g_tot[i] += dg_dw[comp]
-            vals.append(float(dd @ a1))
-            grads.append(g_tot)
-    elif unk.perpendicular:
-        for k in range(n // 2):
-            g_tot = np.zeros(asm.n_free)
-            val = 0.0
-            for kk, sgn in ((k, 0.5), (n - 1 - k, -0.5)):
-                r = am.deviator_rod_nodes[kk]
-                t = am.tip_nodes[kk]
-                dvec = x[:, t] - x[:, r]
-                ell = float(np.linalg.norm(dvec))
-                dd = dvec / ell
-                a1 = R[:, 0, r]
-                val += sgn * float(dd @ a1)
-                dg_dxt = (a1 - dd * (dd @ a1)) / ell
-                dg_dw = np.cross(a1, dd)
-                for comp in range(3):
-                    i = asm.dof_id[comp, t]
-                    if i >= 0:
-                        g_tot[i] += sgn * dg_dxt[comp]
-                    i = asm.dof_id[comp, r]
-                    if i >= 0:
-                        g_tot[i] -= sgn * dg_dxt[comp]
-                    i = asm.dof_id[3 + comp, r]
-                    if i >= 0:
-                        g_tot[i] += sgn * dg_dw[comp]
+            val, grad = _perpendicularity(am, x, R, k, asm)
             vals.append(val)
-            grads.append(g_tot)
+            grads.append(grad)
+    elif unk.perpendicular:
+        for k in range(n // 2):  # mirror pairs: the mean of the two cosines (opposite signs by symmetry)
+            val_a, grad_a = _perpendicularity(am, x, R, k, asm)
+            val_b, grad_b = _perpendicularity(am, x, R, n - 1 - k, asm)
+            vals.append(0.5 * (val_a - val_b))
+            grads.append(0.5 * (grad_a - grad_b))
     if unk.rise_to_span is not None:
         n0, nN, nm = int(am.rod_nodes[0]), int(am.rod_nodes[-1]), int(am.mid_node)
         a = x[0, nN] - x[0, n0]
