@@ -719,12 +719,14 @@ def elastica_reference(chord: float, length: float, n_points: int = 201) -> dict
     ``length`` [m] over ``chord`` [m].
 
     L / chord = K(k) / (2E(k) - K(k)), lambda = L / (2K), midspan height h = 2 k lambda, end angle
-    alpha = 2 asin(k), curvature kappa(s) = (2k / lambda) cn(s / lambda - K, k).
+    alpha = 2 asin(k); shape and curvature from :mod:`bendact_cli.mechanics.elastica` (eqs. 56-58).
     Returns s (n_points,), x, y (in the chord frame: x along the chord, y towards the bulge),
     kappa [1/m], height [m], end_angle [rad], k.
     """
     from scipy.optimize import brentq
-    from scipy.special import ellipe, ellipj, ellipk
+    from scipy.special import ellipe, ellipk
+
+    from bendact_cli.mechanics import elastica as el
 
     ratio = length / chord
     if not ratio > 1.0:
@@ -738,27 +740,24 @@ def elastica_reference(chord: float, length: float, n_points: int = 201) -> dict
     m_max = brentq(lambda m: 2.0 * ellipe(m) - ellipk(m), 0.5, 0.99)
     m = brentq(f, 1e-14, m_max * (1 - 1e-12))
     k = math.sqrt(m)
-    K, E = float(ellipk(m)), float(ellipe(m))
-    lam = length / (2.0 * K)
-    s = np.linspace(0.0, length, n_points)
-    u = s / lam - K
-    sn, cn, dn, _ = ellipj(u, m)
-    # x(s) = int cos(theta) ds with cos(theta) = 1 - 2 k^2 sn^2; integrated on a fine grid because
-    # scipy's ellipeinc returns wrong values for some negative amplitudes (seen with scipy 1.17)
-    sf = np.linspace(0.0, length, 40 * n_points + 1)
-    snf = ellipj(sf / lam - K, m)[0]
-    cf = 1.0 - 2.0 * m * snf**2
-    xf = np.concatenate([[0.0], np.cumsum(0.5 * (cf[1:] + cf[:-1]) * np.diff(sf))])
-    x = np.interp(s, sf, xf)
-    y = 2.0 * k * lam * cn
-    def sin_theta_at(ss):
-        sn_, _, dn_, _ = ellipj(np.asarray(ss) / lam - K, m)
-        return 2.0 * k * sn_ * dn_          # sin(theta) with sin(theta/2) = k sn
+    lc = math.pi * length / (2.0 * float(ellipk(m)))     # one half-wave between inflexions (eq. 59)
+    lam = lc / math.pi
 
-    return {"s": s, "x": x, "y": y, "kappa": 2.0 * k / lam * cn, "height": 2.0 * k * lam,
+    def omega_at(ss):
+        return el.omega_of_arc_length(np.asarray(ss, float), k, lc)
+
+    def kappa_at(ss):  # curvature magnitude, positive towards the bulge
+        return -el.curvature(omega_at(ss), k, lc)
+
+    def sin_theta_at(ss):  # sin(theta) with sin(theta/2) = k sin(omega)
+        sw = np.sin(omega_at(ss))
+        return 2.0 * k * sw * np.sqrt(1.0 - (k * sw) ** 2)
+
+    s = np.linspace(0.0, length, n_points)
+    x, y = el.coordinates(omega_at(s), k, lc)   # eq. 56 in the chord frame, origin at the first end
+    return {"s": s, "x": x, "y": y, "kappa": kappa_at(s), "height": 2.0 * k * lam,
             "end_angle": 2.0 * math.asin(k), "k": k, "lam": lam, "sin_theta": sin_theta_at(s),
-            "kappa_at": lambda ss: 2.0 * k / lam * ellipj(np.asarray(ss) / lam - K, m)[1],
-            "sin_theta_at": sin_theta_at}
+            "kappa_at": kappa_at, "sin_theta_at": sin_theta_at}
 
 
 def circle_reference(chord: float, length: float, n_points: int = 201) -> dict:
