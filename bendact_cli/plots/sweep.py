@@ -38,6 +38,16 @@ PRETTY = {
 }
 
 
+def _label_axes(ax, fig, xlabel: str, ylabel: str) -> None:
+    """Axis labels and the log scales a figure spec asks for."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if fig.log_x:
+        ax.set_xscale("log")
+    if fig.log_y:
+        ax.set_yscale("log")
+
+
 def _dimension(result, name: str) -> str | None:
     ev = result.problem.evaluator
     info = ev.parameter_info(name)
@@ -153,12 +163,7 @@ def draw_lines(fig, result, select: Mapping[str, float], key: str):
             for bound in (limit.min, limit.max):
                 if bound is not None:
                     ax.axhline(bound / ydiv, color="k", linestyle="--", linewidth=0.9, label=limit.describe())
-        ax.set_xlabel(xlabel)
-        ax.set_ylabel(ylabel)
-        if fig.log_x:
-            ax.set_xscale("log")
-        if fig.log_y:
-            ax.set_yscale("log")
+        _label_axes(ax, fig, xlabel, ylabel)
         if pval is not None:
             ax.set_title(f"{PRETTY.get(fig.panels, fig.panels)} = {_fmt(pval, fig.panels, result)}")
         if ax.get_legend_handles_labels()[0]:
@@ -229,12 +234,7 @@ def draw_contour(fig, result, select: Mapping[str, float], key: str):
         if np.any(failed == 1):
             ax.plot(X[failed == 1], Y[failed == 1], "x", color="tab:red", ms=3, label="failed point")
             handles.append(ax.lines[-1])
-        ax.set_xlabel(xlabel)
-        ax.set_ylabel(ylabel)
-        if fig.log_x:
-            ax.set_xscale("log")
-        if fig.log_y:
-            ax.set_yscale("log")
+        _label_axes(ax, fig, xlabel, ylabel)
         if handles:
             ax.legend(handles=handles, fontsize=7, loc="best")
     for ax in list(axes.flat)[len(panels):]:
