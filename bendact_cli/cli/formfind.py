@@ -191,7 +191,7 @@ def problem_from_spec(spec: FormfindSpec, base_dir: Path | str = "."):
     sv = spec.solver
     if sv.method == "dr":
         d = sv.dr
-        settings = dict(dt=d.dt, beta=d.beta, mass_factor=d.mass_factor, damping=d.damping,
+        settings = dict(dt=d.dt, beta=d.beta, mass_factor=d.mass_factor, mass=d.mass, damping=d.damping,
                         max_steps=d.max_steps, energy_tol=d.energy_tol, residual_tol=d.residual_tol,
                         snapshot_steps=tuple(d.snapshot_steps), history_every=d.history_every,
                         record_energy=d.record_energy, max_step_rotation=d.max_step_rotation,

@@ -506,7 +506,11 @@ class DRSettings(SpecModel):
 
     ``dt`` [s]: time step (the fictitious masses scale with dt^2, so the path does not depend on
     it); ``beta``: factor on the rotational inertias (eq. 40b); ``mass_factor``: safety factor on
-    the masses (2 = stable for any element, 1 = thesis eq. 40); ``damping``: ``kinetic``
+    the masses (2 = stable for any element, 1 = thesis eq. 40); ``mass``: ``lumped`` (nodal
+    masses and inertias of eqs. 40-41, the thesis's method) or ``stiffness`` (a coupled mass
+    matrix proportional to the rods' material stiffness, refactorised at every kinetic-damping
+    reset: tens of steps instead of ~10^4 from a start near the form, see ``solve_dr``;
+    ``beta`` is then unused and may not be given); ``damping``: ``kinetic``
     (velocities reset at kinetic-energy peaks) or ``viscous`` (eq. 43, mass-proportional
     ``viscous_damping`` c [1/s]); ``max_steps``: step limit (exit 3 when reached); stop when both
     kinetic energies are below ``energy_tol`` [J] (default 1e-12 x the peak kinetic energy) and
@@ -520,6 +524,7 @@ class DRSettings(SpecModel):
     dt: PositiveTime = 1.0
     beta: Annotated[float, Field(gt=0)] = 1.0
     mass_factor: Annotated[float, Field(gt=0)] = 2.0
+    mass: Literal["lumped", "stiffness"] = "lumped"
     damping: Literal["kinetic", "viscous"] = "kinetic"
     viscous_damping: Optional[Annotated[float, Field(gt=0)]] = None
     max_steps: Annotated[int, Field(ge=1, le=100_000_000)] = 200_000
@@ -535,6 +540,8 @@ class DRSettings(SpecModel):
     def _viscous(self):
         if self.viscous_damping is not None and self.damping != "viscous":
             raise ValueError("'viscous_damping' is only used with damping: viscous")
+        if self.mass == "stiffness" and "beta" in self.model_fields_set:
+            raise ValueError("'beta' (rotational inertia factor) is not used with mass: stiffness")
         return self
 
 

@@ -187,6 +187,30 @@ class BeamGEM:
         r = np.array([CK[0] / L0, CK[1] / L0 + CG[2] * L0 / 4.0, CK[2] / L0 + CG[1] * L0 / 4.0])
         return np.concatenate([t, r, t, r], axis=0)
 
+    def material_stiffness(self, xa, xb, Ra, Rb) -> np.ndarray:
+        """Material (elastic) stiffness (12, 12, n_el) [N/m, N, N m/rad] at the current state:
+        ``K_m = Bᵀ diag(C_Γ, C_K) B / L0``, symmetric positive semi-definite by construction.
+
+        Bᵀ (12, 6, n_el) is the linear map of eq. 29 from the material resultants (N, M) to the
+        end forces: ``f_i = -Λr N``, ``m_i = -Λr M - ½ d^ Λr N``, ``f_j = Λr N``,
+        ``m_j = Λr M - ½ d^ Λr N`` (d = xj - xi), so that ``end_forces = Bᵀ C (Γd, Kd)``. K_m omits
+        the geometric (stress) part of the tangent and the T(Θ) factors of the exact curvature
+        variation; it is the rod's stiffness as if unstressed in its current shape and serves as
+        the coupled dynamic-relaxation mass (``solve_dr(mass="stiffness")``), where a matrix that
+        stays positive definite in compressed, buckling states is what matters."""
+        d, Rr, _, _, CG, CK, L0 = self._strains(xa, xb, Ra, Rb)
+        m = xa.shape[1]
+        half_dRr = 0.5 * np.einsum("ikn,kjn->ijn", rot.hat(d), Rr)
+        BT = np.zeros((12, 6, m))
+        BT[0:3, 0:3] = -Rr
+        BT[3:6, 0:3] = -half_dRr
+        BT[3:6, 3:6] = -Rr
+        BT[6:9, 0:3] = Rr
+        BT[9:12, 0:3] = -half_dRr
+        BT[9:12, 3:6] = Rr
+        C = np.concatenate([CG, CK], axis=0) / L0
+        return np.einsum("ian,an,jan->ijn", BT, C, BT)
+
     def dr_stiffness(self, xa, xb, Ra, Rb):
         """Stiffness estimates for the dynamic-relaxation masses at the current state.
 

@@ -13,7 +13,11 @@ in full):
 * kinetic energies ``K_t = ½ Σ m |v|²``, ``K_r = ½ Σ ω·iω`` (eq. 48).
 
 Damping: ``"kinetic"`` (default): no viscous damping; all velocities are reset to zero when the
-total kinetic energy passes a peak (the state of the step where the decrease is detected is kept).
+total kinetic energy passes a peak (the state of the step where the decrease is detected is kept),
+and also when the residual is below ``residual_tol`` while the structure still moves: the state is
+then accepted only if, released from rest, the structure gains no kinetic energy (eq. 48). With
+lumped masses an energy cycle lasts hundreds of steps; with the coupled masses it lasts a few, and
+without that arrest the rod would coast through the equilibrium and stop one step past it.
 ``"viscous"``: mass-proportional damping ``c = viscous_damping`` [1/s] (eq. 39).
 
 Masses (eq. 40): ``M_J = mass_factor Δt²/2 Σ_e k_t`` with k_t = max(EA, GA2, GA3)/L0 (isotropic),
@@ -24,6 +28,22 @@ scheme stable for any Δt; the thesis's eq. 40 (EI/L0 only, factor 1) is recover
 ``mass_factor=1`` but is then unstable for slender elements unless β is large. Because the
 masses scale with Δt², the sequence of states does not depend on Δt (default 1 s).
 
+Coupled masses (``mass="stiffness"``, an option beyond the thesis): the mass matrix on the free
+DoFs is ``M = mass_factor Δt²/2 K_m`` with K_m the assembled *material* stiffness of the rods at
+the current state (``BeamGEM.material_stiffness``: ``Bᵀ C B / L0``, symmetric positive definite
+once the supports remove the rigid-body motions; other element groups contribute their tangent,
+symmetrised), factorised at the start and at every kinetic-damping reset. The step is the same
+central-difference update ``v+ = ((1 - cΔt/2) v- + Δt M⁻¹ f̃) / (1 + cΔt/2)`` for translations and
+spins together (no gyroscopic term: the fictitious dynamics only has to come to rest at the
+static equilibrium, which does not depend on the masses). With lumped masses the step count of
+an explicit scheme grows with the square root of the stiffness ratio of the structure (about
+(EA L²/EI)^½ for a bent rod: ~10⁴ steps for the thesis's elastica); with M ∝ K_m the slow
+bending modes and the stiff axial/shear modes get the same fictitious frequency, and near the
+equilibrium, where M⁻¹ K_t ≈ 1, a step from rest is a Newton step with the material stiffness.
+From a geometry far from the equilibrium (e.g. a straight rod squeezed by 7 %) the lumped masses
+are the robust choice. The reported kinetic energies are ½ vᵀ M v over the translational and
+the rotational DoFs (diagonal blocks of M); the reset tests the total ½ vᵀ M v.
+
 Convergence: relative residual (as in the Newton solver) <= ``residual_tol`` AND both kinetic
 energies <= ``energy_tol`` [J] (default: 1e-12 times the largest kinetic energy of the run).
 """
@@ -33,13 +53,18 @@ from __future__ import annotations
 import time
 
 import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
 from bendact_cli.errors import DesignError
 from bendact_cli.mechanics import rotations as rot
-from bendact_cli.mechanics.solvers.newton import _measure, roundoff_floor
+from bendact_cli.mechanics.solvers.newton import _group_tangent, _measure, _Pattern, roundoff_floor
 from bendact_cli.mechanics.solvers.result import SolverResult
 
-__all__ = ["solve_dr", "dr_masses"]
+__all__ = ["solve_dr", "dr_masses", "dr_stiffness_mass"]
+
+MASS_KINDS = ("lumped", "stiffness")
 
 
 def dr_masses(model, x, F, dt: float = 1.0, beta: float = 1.0, mass_factor: float = 2.0):
@@ -89,8 +114,149 @@ def dr_masses(model, x, F, dt: float = 1.0, beta: float = 1.0, mass_factor: floa
     return mass, S, Sinv
 
 
+def dr_stiffness_mass(model, x, F, pattern=None, dt: float = 1.0, mass_factor: float = 2.0):
+    """Coupled DR mass matrix on the free DoFs at state (x (3, n), F (3, 3, n)) (``mass="stiffness"``).
+
+    Returns ``M`` — (nf, nf) dense array, or CSC sparse matrix above ``DENSE_LIMIT`` free DoFs —
+    ``M = mass_factor Δt²/2 K_m`` [kg, kg m, kg m²] with K_m assembled from the groups'
+    ``material_stiffness`` (12, 12, n_el) where they have one, otherwise from their tangent
+    (symmetrised). DoF order as in the Newton solver (node-major, u then spins)."""
+    pattern = _Pattern(model, model.free_dofs()) if pattern is None else pattern
+    nf = pattern.nf
+    vals, rows, cols = [], [], []
+    for g, sel, r, c, _ in pattern.groups:
+        states = model.element_states(x, F, g)
+        if hasattr(g, "material_stiffness"):
+            Ke = np.asarray(g.material_stiffness(*states), float)
+        else:
+            Ke = _group_tangent(g, *states)
+            Ke = 0.5 * (Ke + Ke.transpose(1, 0, 2))
+        vals.append(Ke.ravel()[sel])
+        rows.append(r)
+        cols.append(c)
+    scale = mass_factor * 0.5 * dt * dt
+    v = scale * np.concatenate(vals) if vals else np.zeros(0)
+    r = np.concatenate(rows) if rows else np.zeros(0, int)
+    c = np.concatenate(cols) if cols else np.zeros(0, int)
+    if pattern.dense:
+        return np.bincount(r * nf + c, weights=v, minlength=nf * nf).reshape(nf, nf)
+    return sp.csc_matrix((v, (r, c)), shape=(nf, nf))
+
+
+class _LumpedMass:
+    """Nodal masses and spatial inertias (eqs. 40-41) and the velocity update of eqs. 42-45."""
+
+    def __init__(self, model, dt, beta, mass_factor, c):
+        self.model, self.dt, self.beta, self.mass_factor, self.c = model, dt, beta, mass_factor, c
+
+    def update(self, x, F):
+        self.mass, self.inertia, self.inertia_inv = dr_masses(self.model, x, F, self.dt, self.beta,
+                                                              self.mass_factor)
+        self.b_t = self.dt / (self.mass * (1.0 + 0.5 * self.c * self.dt))
+
+    def velocities(self, v, w, r, free_t, free_r):
+        dt, c = self.dt, self.c
+        v = (1.0 - 0.5 * c * dt) / (1.0 + 0.5 * c * dt) * v + self.b_t * r[:3]
+        v[~free_t] = 0.0
+        iw = np.einsum("ijn,jn->in", self.inertia, w)
+        rhs = r[3:] - rot._cross(w, iw) - c * iw
+        wdot = np.einsum("ijn,jn->in", self.inertia_inv, rhs)
+        # eq. 44: ω+ = T(Δω) Δω̇ + exp(Δω^) ω, with exp(Δω^) ω = ω exactly since Δω = ω Δt ∥ ω
+        w = rot.t_operator_apply(w * dt, wdot * dt) + w
+        w[~free_r] = 0.0
+        return v, w
+
+    def energies(self, v, w):
+        return (0.5 * float(np.sum(self.mass * np.sum(v * v, axis=0))),
+                0.5 * float(np.einsum("in,ijn,jn->", w, self.inertia, w)))
+
+
+class _StiffnessMass:
+    """Coupled mass ``mass_factor Δt²/2 K_m`` (see ``dr_stiffness_mass``), factorised."""
+
+    def __init__(self, model, dt, mass_factor, c):
+        self.model, self.dt, self.mass_factor, self.c = model, dt, mass_factor, c
+        self.pattern = _Pattern(model, model.free_dofs())
+        flat = np.zeros((6, model.n_nodes), bool)
+        flat[:3] = True
+        self.is_t = self.pattern.reduce(flat)
+
+    def update(self, x, F):
+        M = dr_stiffness_mass(self.model, x, F, self.pattern, self.dt, self.mass_factor)
+        self.M = M
+        self.solve = _spd_solver(M, self.pattern.dense)
+
+    def velocities(self, v, w, r, free_t, free_r):
+        dt, c, pat = self.dt, self.c, self.pattern
+        q = pat.reduce(np.concatenate([v, w]))
+        q = ((1.0 - 0.5 * c * dt) * q + dt * self.solve(pat.reduce(r))) / (1.0 + 0.5 * c * dt)
+        full = pat.expand(q)
+        return full[:3], full[3:]
+
+    def energies(self, v, w):
+        q = self.pattern.reduce(np.concatenate([v, w]))
+        Mq = self.M @ q
+        t = self.is_t
+        if self.pattern.dense:
+            ke_t = 0.5 * float(q[t] @ (self.M[np.ix_(t, t)] @ q[t]))
+            ke_r = 0.5 * float(q[~t] @ (self.M[np.ix_(~t, ~t)] @ q[~t]))
+        else:
+            ke_t = 0.5 * float(q[t] @ (self.M[t][:, t] @ q[t]))
+            ke_r = 0.5 * float(q[~t] @ (self.M[~t][:, ~t] @ q[~t]))
+        self.total = 0.5 * float(q @ Mq)
+        return ke_t, ke_r
+
+
+def _spd_solver(M, dense: bool):
+    """Solve function of the symmetric positive definite matrix M (Cholesky; sparse: LDLᵀ-like
+    LU without pivoting, positive pivots checked). A matrix that is not positive definite (a
+    free DoF without stiffness, a compressed non-beam member) is shifted by a growing fraction
+    of its diagonal until it is; a zero diagonal is a mechanism and raises DesignError."""
+    diag = np.asarray(M.diagonal() if not dense else np.diag(M), float)
+    if diag.size and (not np.all(np.isfinite(diag)) or np.any(diag <= 0)):
+        k = int(np.flatnonzero(~(diag > 0))[0]) if np.any(~(diag > 0)) else 0
+        raise DesignError(f"the stiffness mass has no stiffness on free DoF {k} (a mechanism); hold more DoFs "
+                          "or use mass: lumped", key="solver.dr.mass")
+    for shift in (0.0, 1e-12, 1e-9, 1e-6, 1e-4, 1e-2, 1.0):
+        if dense:
+            try:
+                cho = sla.cho_factor(M + shift * np.diag(diag) if shift else M, check_finite=False)
+            except np.linalg.LinAlgError:
+                continue
+            return lambda b, cho=cho: sla.cho_solve(cho, b, check_finite=False)
+        A = (M + shift * sp.diags(diag)).tocsc() if shift else M.tocsc()
+        try:
+            lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                           options={"SymmetricMode": True})
+        except RuntimeError:
+            continue
+        if np.all(lu.U.diagonal() > 0):
+            return lu.solve
+    raise DesignError("the stiffness mass is not positive definite (a mechanism?); use mass: lumped",
+                      key="solver.dr.mass")
+
+
+def _peak_state(x, F, r, r_prev, last_move):
+    """State of the kinetic-energy peak on the last move (coupled masses).
+
+    The peak is where the potential energy is least along the move d = (Δt v, Δt w) from the
+    previous state to (x, F): with the directional derivatives g0 = -r_prev·d < 0 before and
+    g1 = -r·d > 0 after the move (virtual work of the out-of-balance forces and moments on the
+    translations and spins), the secant gives the minimum at the fraction g0 / (g0 - g1), exact
+    for a quadratic energy. With lumped masses an energy cycle lasts hundreds of steps and the
+    current state is kept (the thesis's reset); here a cycle lasts a few steps and keeping the
+    state one step past the peak would overshoot by up to a whole step."""
+    dx, dw = last_move
+    g0 = -float(np.sum(r_prev[:3] * dx) + np.sum(r_prev[3:] * dw))
+    g1 = -float(np.sum(r[:3] * dx) + np.sum(r[3:] * dw))
+    if not (g0 < 0.0 < g1):
+        return x, F
+    back = 1.0 - g0 / (g0 - g1)
+    return x - back * dx, np.einsum("ijn,jkn->ikn", rot.expm_so3(-back * dw), F)
+
+
 def solve_dr(model, x0=None, frames0=None, *, dt: float = 1.0, beta: float = 10.0, mass_factor: float = 2.0,
-             damping: str = "kinetic", viscous_damping: float | None = None, max_steps: int = 200_000,
+             mass: str = "lumped", damping: str = "kinetic", viscous_damping: float | None = None, max_steps: int = 200_000,
              energy_tol: float | None = None, residual_tol: float = 1e-6, load_factor: float = 1.0,
              snapshot_steps=(), record_energy: bool = False, history_every: int = 1,
              inertia_update_every: int = 50, max_step_rotation: float | None = 0.05,
@@ -107,6 +273,8 @@ def solve_dr(model, x0=None, frames0=None, *, dt: float = 1.0, beta: float = 10.
         (section 3.6.3) or an inverted branch (3.6.1 from the straight rod); 10 is robust and at
         most ~1.5x slower.
     mass_factor: safety factor on the masses (2 = stable, see the module docstring).
+    mass: "lumped" (default, eqs. 40-41: nodal masses and inertias) or "stiffness" (coupled mass
+        proportional to the material stiffness, see the module docstring; ``beta`` is not used).
     damping: "kinetic" (default, velocity reset at kinetic-energy peaks) or "viscous".
     viscous_damping: c [1/s] for "viscous" (default 0.02/dt).
     max_steps: step limit (status 1 when reached).
@@ -124,6 +292,8 @@ def solve_dr(model, x0=None, frames0=None, *, dt: float = 1.0, beta: float = 10.
     """
     if unknown:
         raise TypeError(f"solve_dr: unknown option(s) {', '.join(sorted(unknown))}")
+    if mass not in MASS_KINDS:
+        raise DesignError(f"mass must be one of {', '.join(MASS_KINDS)}, got {mass!r}", key="mass")
     if damping not in ("kinetic", "viscous"):
         raise DesignError(f"damping must be 'kinetic' or 'viscous', got {damping!r}", key="damping")
     if not dt > 0 or not beta > 0 or not mass_factor > 0:
@@ -137,10 +307,12 @@ def solve_dr(model, x0=None, frames0=None, *, dt: float = 1.0, beta: float = 10.
     free = ~held
     free_t = free[:3]
     free_r = free[3:]
-    mass, inertia, inertia_inv = dr_masses(model, x, F, dt, beta, mass_factor)
     c = 0.0
     if damping == "viscous":
         c = float(viscous_damping) if viscous_damping is not None else 0.02 / dt
+    masses = (_LumpedMass(model, dt, beta, mass_factor, c) if mass == "lumped"
+              else _StiffnessMass(model, dt, mass_factor, c))
+    masses.update(x, F)
     v = np.zeros_like(x)
     w = np.zeros_like(x)
     loads = model.nodal_loads
@@ -156,50 +328,58 @@ def solve_dr(model, x0=None, frames0=None, *, dt: float = 1.0, beta: float = 10.
     res = np.inf
     step = 0
     resets = 0
-    a_t = (1.0 - 0.5 * c * dt) / (1.0 + 0.5 * c * dt)
-    b_t = dt / (mass * (1.0 + 0.5 * c * dt))
+    moving = False
+    r_prev, last_move = None, None
     for step in range(1, max_steps + 1):
         res, r = _measure(model, x, F, loads, load_factor, free, Lc, floor)
-        # --- translations (eqs. 42a, 43)
-        v = a_t * v + b_t * r[:3]
-        v[~free_t] = 0.0
-        # --- rotations (eqs. 42b, 44, 45)
-        iw = np.einsum("ijn,jn->in", inertia, w)
-        rhs = r[3:] - rot._cross(w, iw) - c * iw
-        wdot = np.einsum("ijn,jn->in", inertia_inv, rhs)
-        dw = w * dt
-        # eq. 44: ω+ = T(Δω) Δω̇ + exp(Δω^) ω, with exp(Δω^) ω = ω exactly since Δω = ω Δt ∥ ω
-        w_new = rot.t_operator_apply(dw, wdot * dt) + w
-        w_new[~free_r] = 0.0
-        w = w_new
-        if max_step_rotation is not None:   # limit the transient: spin per step <= cap (rad)
-            wn = np.sqrt(np.einsum("in,in->n", w, w)) * dt
-            w = w * np.minimum(1.0, max_step_rotation / np.maximum(wn, 1e-300))
-            vn = np.sqrt(np.einsum("in,in->n", v, v)) * dt
-            v = v * np.minimum(1.0, max_step_rotation * Lc / np.maximum(vn, 1e-300))
-        # --- kinetic energies (eq. 48) at the new velocities
-        ke_t = 0.5 * float(np.sum(mass * np.sum(v * v, axis=0)))
-        ke_r = 0.5 * float(np.einsum("in,ijn,jn->", w, inertia, w))
-        ke = ke_t + ke_r
-        ke_peak = max(ke_peak, ke)
-        # --- position and frame update (eqs. 43a, 47)
-        if damping == "kinetic" and ke < ke_prev and resets < max_steps:
-            # peak passed: stay at the current state (near the peak) and restart from rest
+        if damping == "kinetic" and moving and res <= residual_tol:
+            # in balance but still moving: arrest here (a kinetic-damping reset); the state is
+            # accepted if the structure, released from rest, then stays at rest (eq. 48)
             v[:] = 0.0
             w[:] = 0.0
             ke_prev = 0.0
             resets += 1
-            mass, inertia, inertia_inv = dr_masses(model, x, F, dt, beta, mass_factor)
-            b_t = dt / (mass * (1.0 + 0.5 * c * dt))
+            masses.update(x, F)
+        # --- velocities (eqs. 42-45; coupled: v+ from M⁻¹ f̃ for all free DoFs at once)
+        v, w = masses.velocities(v, w, r, free_t, free_r)
+        if max_step_rotation is not None:   # limit the transient: spin per step <= cap (rad)
+            wn = np.sqrt(np.einsum("in,in->n", w, w)) * dt
+            vn = np.sqrt(np.einsum("in,in->n", v, v)) * dt
+            cap_w = np.minimum(1.0, max_step_rotation / np.maximum(wn, 1e-300))
+            cap_v = np.minimum(1.0, max_step_rotation * Lc / np.maximum(vn, 1e-300))
+            if mass == "stiffness":   # one factor for all nodes: keeps the coupled step's direction
+                cap_w = cap_v = min(cap_w.min(initial=1.0), cap_v.min(initial=1.0))
+            w = w * cap_w
+            v = v * cap_v
+        # --- kinetic energies (eq. 48) at the new velocities
+        ke_t, ke_r = masses.energies(v, w)
+        ke = getattr(masses, "total", ke_t + ke_r)
+        ke_peak = max(ke_peak, ke)
+        e_tol = energy_tol if energy_tol is not None else 1e-12 * ke_peak
+        converged = res <= residual_tol and ke_t <= e_tol and ke_r <= e_tol
+        finite = np.isfinite(res) and np.isfinite(ke)
+        # --- position and frame update (eqs. 43a, 47)
+        if converged or not finite:
+            pass
+        elif damping == "kinetic" and ke < ke_prev and resets < max_steps:
+            # peak passed: restart from rest near the peak
+            if mass == "stiffness":
+                x, F = _peak_state(x, F, r, r_prev, last_move)
+            v[:] = 0.0
+            w[:] = 0.0
+            ke_prev = 0.0
+            resets += 1
+            moving = False
+            masses.update(x, F)
         else:
+            last_move = (dt * v, dt * w)
+            r_prev = r
             x = x + dt * v
             F = np.einsum("ijn,jkn->ikn", rot.expm_so3(dt * w), F)
             ke_prev = ke
+            moving = True
             if damping == "viscous" and step % inertia_update_every == 0:
-                mass, inertia, inertia_inv = dr_masses(model, x, F, dt, beta, mass_factor)
-            b_t = dt / (mass * (1.0 + 0.5 * c * dt))
-        e_tol = energy_tol if energy_tol is not None else 1e-12 * ke_peak
-        converged = res <= residual_tol and ke_t <= e_tol and ke_r <= e_tol
+                masses.update(x, F)
         if step % history_every == 0 or converged or step == max_steps:
             hist["step"].append(step)
             hist["kinetic_translational"].append(ke_t)
@@ -210,7 +390,7 @@ def solve_dr(model, x0=None, frames0=None, *, dt: float = 1.0, beta: float = 10.
             hist["load_factor"].append(load_factor)
         if step in snap:
             snapshots.append((step, x.copy()))
-        if not np.isfinite(res) or not np.isfinite(ke):
+        if not finite:
             status, message = 2, f"dynamic relaxation diverged at step {step}"
             break
         if converged:
