@@ -37,6 +37,7 @@ supports:
 solver:
   method: dr
   dr:
+    mass: lumped                    # the thesis's nodal masses (eq. 40): Fig 21's energy history
     damping: kinetic
     max_steps: 50000
     residual_tol: 1.0e-8

@@ -42,6 +42,6 @@ solver:
   method: dr
   dr:
     damping: kinetic
-    beta: 10                        # heavier rotational inertia: with beta = 1 the twist stage does not settle
+    mass: stiffness                 # coupled mass (the default): ~100 steps for both stages
     max_steps: 100000              # per stage
     residual_tol: 1.0e-8

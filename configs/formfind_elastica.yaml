@@ -35,6 +35,8 @@ supports:
 solver:
   method: dr
   dr:
+    mass: lumped                    # the thesis's nodal masses (eq. 40): Figs 17-19 histories;
+                                    # mass: stiffness (the default) needs 15 steps, not 3e4
     damping: kinetic
     beta: 10                        # heavier rotational inertia: keeps the release of the initial
                                     # axial misfit from throwing the rod onto the inverted (W) branch

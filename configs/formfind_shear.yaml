@@ -29,8 +29,7 @@ solver:
   method: dr
   dr:
     damping: kinetic
-    beta: 100                       # heavier rotational inertia: keeps the release of the initial
-                                    # axial misfit from throwing the rod onto the inverted (W) branch
+    mass: stiffness                 # coupled mass (the default); with mass: lumped use beta: 100
     max_steps: 100000
     residual_tol: 1.0e-7
 theory:

@@ -194,7 +194,8 @@ def problem_from_spec(spec: FormfindSpec, base_dir: Path | str = "."):
         settings = dict(dt=d.dt, beta=d.beta, mass_factor=d.mass_factor, mass=d.mass, damping=d.damping,
                         max_steps=d.max_steps, energy_tol=d.energy_tol, residual_tol=d.residual_tol,
                         snapshot_steps=tuple(d.snapshot_steps), history_every=d.history_every,
-                        record_energy=d.record_energy, max_step_rotation=d.max_step_rotation,
+                        record_energy=d.record_energy,
+                        max_step_rotation="auto" if d.max_step_rotation is None else d.max_step_rotation,
                         inertia_update_every=d.inertia_update_every)
         if d.viscous_damping is not None:
             settings["viscous_damping"] = d.viscous_damping

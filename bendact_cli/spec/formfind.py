@@ -506,25 +506,26 @@ class DRSettings(SpecModel):
 
     ``dt`` [s]: time step (the fictitious masses scale with dt^2, so the path does not depend on
     it); ``beta``: factor on the rotational inertias (eq. 40b); ``mass_factor``: safety factor on
-    the masses (2 = stable for any element, 1 = thesis eq. 40); ``mass``: ``lumped`` (nodal
-    masses and inertias of eqs. 40-41, the thesis's method) or ``stiffness`` (a coupled mass
-    matrix proportional to the rods' material stiffness, refactorised at every kinetic-damping
-    reset: tens of steps instead of ~10^4 from a start near the form, see ``solve_dr``;
-    ``beta`` is then unused and may not be given); ``damping``: ``kinetic``
+    the masses (2 = stable for any element, 1 = thesis eq. 40); ``mass``: ``stiffness``
+    (default: a coupled mass matrix proportional to the rods' material stiffness, refactorised
+    at every kinetic-damping reset: tens of steps instead of ~10^4, see ``solve_dr``; ``beta``
+    is then unused and may not be given) or ``lumped`` (the nodal masses and inertias of eqs.
+    40-41, the thesis's method); ``damping``: ``kinetic``
     (velocities reset at kinetic-energy peaks) or ``viscous`` (eq. 43, mass-proportional
     ``viscous_damping`` c [1/s]); ``max_steps``: step limit (exit 3 when reached); stop when both
     kinetic energies are below ``energy_tol`` [J] (default 1e-12 x the peak kinetic energy) and
     the relative residual is below ``residual_tol``; ``snapshot_steps``: steps whose shapes are
     kept for fig19_shapes.png (default 0, 1, 2, 5, 10, 20, 50, ...); ``history_every``: record
     every k-th step in history.csv; ``record_energy``: also record the strain energy;
-    ``max_step_rotation`` [rad]: cap of a node's rotation per step; ``inertia_update_every``: steps
+    ``max_step_rotation`` [rad]: cap of a node's rotation per step (default 0.05 with
+    lumped masses, 0.5 with the coupled mass); ``inertia_update_every``: steps
     between updates of the state-dependent masses and inertias.
     """
 
     dt: PositiveTime = 1.0
     beta: Annotated[float, Field(gt=0)] = 1.0
     mass_factor: Annotated[float, Field(gt=0)] = 2.0
-    mass: Literal["lumped", "stiffness"] = "lumped"
+    mass: Literal["stiffness", "lumped"] = "stiffness"
     damping: Literal["kinetic", "viscous"] = "kinetic"
     viscous_damping: Optional[Annotated[float, Field(gt=0)]] = None
     max_steps: Annotated[int, Field(ge=1, le=100_000_000)] = 200_000
@@ -533,7 +534,7 @@ class DRSettings(SpecModel):
     snapshot_steps: list[Annotated[int, Field(ge=0)]] = Field(default_factory=list)
     history_every: Annotated[int, Field(ge=1)] = 1
     record_energy: bool = False
-    max_step_rotation: Annotated[float, Field(gt=0)] = 0.05
+    max_step_rotation: Optional[Annotated[float, Field(gt=0)]] = None
     inertia_update_every: Annotated[int, Field(ge=1)] = 50
 
     @model_validator(mode="after")

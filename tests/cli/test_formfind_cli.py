@@ -120,6 +120,20 @@ def test_newton_iteration_limit_exits_3_with_history(tmp_path):
     assert doc["status"] == "not_converged" and doc["summary"]["converged"] is False
 
 
+@pytest.mark.parametrize("mass", ["stiffness", pytest.param("lumped", marks=pytest.mark.slow)])
+def test_dr_mass_kinds_reach_the_same_elastica(tmp_path, mass):
+    """The thesis's 3.6.1 elastica (straight start) by DR with either mass kind, through the CLI."""
+    data = yaml.safe_load((CONFIGS / "formfind_elastica.yaml").read_text())
+    data["solver"]["dr"]["mass"] = mass
+    if mass == "stiffness":
+        del data["solver"]["dr"]["beta"]
+    out = tmp_path / "out"
+    result = invoke("formfind", str(write_spec(tmp_path, data)), "--out", str(out), "--no-figures")
+    assert result.exit_code == 0, result.output
+    doc = json.loads((out / "result.json").read_text())
+    assert doc["summary"]["midspan_height_error_pct"]["value"] == pytest.approx(0.611, abs=0.002)
+
+
 def test_dr_step_limit_exits_3_with_history_so_far(tmp_path):
     data = yaml.safe_load((CONFIGS / "formfind_elastica.yaml").read_text())
     data["solver"]["dr"]["max_steps"] = 7

@@ -37,7 +37,7 @@ KEPT = {
     "formfind_bending_torsion": {"mid_offset_over_length": 2e-5},
 }
 #: DR configs that take more than a few seconds: run only with -m slow
-SLOW = {"formfind_bending_torsion", "formfind_elastica", "formfind_circle", "formfind_elastica_free_rotation"}
+SLOW = {"formfind_elastica"}   # the thesis's lumped masses (Figs 17-19); the others use the coupled mass
 
 
 def run_config(stem: str) -> dict:

@@ -157,3 +157,33 @@ def test_bad_input_is_rejected():
         BeamGEM(nodes=np.array([[0], [0]]), section=SECTION, rest_length=1.0)
     with pytest.raises(DesignError, match="GJ"):
         BeamGEM.chain(0, 2, BeamSection(EA=1, GA2=1, GA3=1, GJ=-1, EI2=1, EI3=1), 1.0)
+
+
+def test_material_stiffness_is_symmetric_psd_with_the_rigid_body_null_space():
+    """K_m = Bᵀ C B / L0 (the coupled DR mass): symmetric and positive semi-definite in any state,
+    zero on the 6 rigid-body motions (translation; rotation δx = ε × x, spins ε) and non-zero on
+    everything else."""
+    g = element(curved=True)
+    xa, xb, Ra, Rb = random_state()
+    K = g.material_stiffness(xa, xb, Ra, Rb)
+    for k in range(K.shape[2]):
+        Ke = K[:, :, k]
+        assert np.allclose(Ke, Ke.T, atol=ROUND_OFF * abs(Ke).max())
+        w = np.linalg.eigvalsh(Ke)
+        assert w.min() > -ROUND_OFF * w.max()
+        assert np.sum(w < 1e-9 * w.max()) == 6
+        eps = RNG.normal(size=3)
+        rigid = np.concatenate([np.cross(eps, xa[:, k]), eps, np.cross(eps, xb[:, k]), eps])
+        shift = np.tile(np.concatenate([RNG.normal(size=3), np.zeros(3)]), 2)
+        for q in (rigid, shift):
+            assert np.allclose(Ke @ q, 0.0, atol=ROUND_OFF * abs(Ke).max() * np.abs(q).max())
+
+
+def test_material_stiffness_is_the_tangent_of_the_unstressed_straight_element():
+    """With no stress (no geometric stiffness) and no relative rotation (T(Θ) = 1), K_m equals
+    the numerical tangent of the end forces."""
+    x, F = straight_rod((0, 0, 0), (1.0, 0.5, 0.2), 1)
+    g = BeamGEM.stress_free(np.array([[0], [1]]), SECTION, x, F)
+    states = (x[:, [0]], x[:, [1]], F[:, :, [0]], F[:, :, [1]])
+    K_fd = element_tangent_fd(g, *states)
+    assert np.allclose(g.material_stiffness(*states), K_fd, atol=FD_REL * abs(K_fd).max())

@@ -83,6 +83,16 @@ def test_unknown_solver_setting_is_rejected():
     assert "solver.dr.max_step" in text and "max_steps" in text
 
 
+def test_dr_mass_kind_and_its_options():
+    ok = validate_data(spec_with(solver={"method": "dr", "dr": {"mass": "lumped", "beta": 10}}), FormfindSpec)
+    assert ok.solver.dr.mass == "lumped" and ok.solver.dr.beta == 10
+    assert validate_data(spec_with(solver={"method": "dr"}), FormfindSpec).solver.dr.mass == "stiffness"
+    text = message(spec_with(solver={"method": "dr", "dr": {"mass": "stiffness", "beta": 10}}))
+    assert "solver.dr" in text and "beta" in text and "not used" in text
+    text = message(spec_with(solver={"method": "dr", "dr": {"mass": "consistent"}}))
+    assert "solver.dr.mass" in text and "stiffness" in text
+
+
 def test_wrong_unit_dimension_is_rejected():
     text = message(spec_with(rods__0__length="10 kN"))
     assert "rods[0].length" in text and "length" in text

@@ -7,7 +7,7 @@ from bendact_cli.errors import DesignError
 from bendact_cli.mechanics import rotations as rot
 from bendact_cli.mechanics.elements.beam_gem import BeamGEM
 from bendact_cli.mechanics.model import BeamSection, ModelBuilder, straight_rod
-from bendact_cli.mechanics.solvers.dynamic_relaxation import dr_masses, solve_dr
+from bendact_cli.mechanics.solvers.dynamic_relaxation import _peak_state, dr_masses, dr_stiffness_mass, solve_dr
 from bendact_cli.mechanics.solvers.newton import solve_newton
 
 # a stocky rod so that the explicit scheme needs few steps in a unit test
@@ -25,11 +25,12 @@ def model(n=6):
     return b.build()
 
 
+@pytest.mark.parametrize("mass", ["lumped", "stiffness"])
 @pytest.mark.parametrize("damping", ["kinetic", "viscous"])
-def test_dr_reaches_the_newton_equilibrium(damping):
+def test_dr_reaches_the_newton_equilibrium(damping, mass):
     m = model()
     ref = solve_newton(m, tol=1e-12)
-    res = solve_dr(m, damping=damping, residual_tol=1e-8, max_steps=60000,
+    res = solve_dr(m, mass=mass, damping=damping, residual_tol=1e-8, max_steps=60000,
                    viscous_damping=0.02 if damping == "viscous" else None)
     assert res.success, res.message
     assert np.allclose(res.x, ref.x, atol=AGREEMENT * 3.0)
@@ -61,5 +62,52 @@ def test_step_limit_and_bad_options():
     assert not res.success and res.status == 1 and res.iterations == 5
     with pytest.raises(DesignError, match="damping"):
         solve_dr(m, damping="magic")
+    with pytest.raises(DesignError, match="mass"):
+        solve_dr(m, mass="consistent")
     with pytest.raises(TypeError, match="bogus"):
         solve_dr(m, bogus=True)
+
+
+def test_stiffness_mass_is_the_scaled_material_stiffness():
+    """M = mass_factor dt²/2 K_m on the free DoFs: symmetric, positive definite (the clamp removes
+    the rigid-body motions), scaling with dt², and equal to the tangent for the unstressed
+    straight rod (where the geometric part vanishes and T(Θ) = 1)."""
+    m = model()
+    M1 = dr_stiffness_mass(m, m.positions, m.frames, dt=1.0, mass_factor=2.0)
+    M2 = dr_stiffness_mass(m, m.positions, m.frames, dt=2.0, mass_factor=2.0)
+    assert np.allclose(M2, 4.0 * M1)
+    assert np.allclose(M1, M1.T, rtol=0, atol=1e-12 * abs(M1).max())
+    assert np.linalg.eigvalsh(M1).min() > 0
+    from bendact_cli.mechanics.solvers.newton import assemble_tangent
+    K = assemble_tangent(m, m.positions, m.frames)
+    assert np.allclose(M1, K, atol=1e-6 * abs(K).max())
+
+
+def test_peak_state_is_the_energy_minimum_on_the_last_move():
+    """For a quadratic energy (linear residual r = k (a - x)) the secant peak correction lands on
+    the minimum exactly; a move that did not pass the minimum is kept."""
+    x_prev = np.zeros((3, 2))
+    F = np.repeat(np.eye(3)[:, :, None], 2, axis=2)
+    a = np.array([[0.3, -0.1], [0.2, 0.0], [0.0, 0.5]])
+    d = np.array([[0.5, -0.2], [0.3, 0.0], [0.0, 0.8]])   # along a, overshooting
+    def resid(x):
+        r = np.zeros((6, 2))
+        r[:3] = 4.0 * (a - x)
+        return r
+    x = x_prev + d
+    xp, Fp = _peak_state(x, F, resid(x), resid(x_prev), (d, np.zeros((3, 2))))
+    t = np.sum(a * d) / np.sum(d * d)
+    assert np.allclose(xp, x_prev + t * d) and np.allclose(Fp, F)
+    short = 0.1 * d
+    xs, _ = _peak_state(x_prev + short, F, resid(x_prev + short), resid(x_prev), (short, np.zeros((3, 2))))
+    assert np.array_equal(xs, x_prev + short)
+
+
+def test_coupled_mass_needs_far_fewer_steps_than_lumped_masses():
+    """Same equilibrium; the step counts are deterministic (no timing involved)."""
+    m = model()
+    lumped = solve_dr(m, mass="lumped", residual_tol=1e-8, max_steps=60000)
+    coupled = solve_dr(m, mass="stiffness", residual_tol=1e-8, max_steps=60000)
+    assert lumped.success and coupled.success
+    assert np.allclose(coupled.x, lumped.x, atol=AGREEMENT * 3.0)
+    assert coupled.iterations * 10 <= lumped.iterations, (coupled.iterations, lumped.iterations)

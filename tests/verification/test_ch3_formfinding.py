@@ -156,11 +156,13 @@ def test_361_free_rotations_give_the_elastica_end_angle():
 DR_NEWTON_AGREEMENT = 1e-4   # m; DR stops at relative residual 1e-6
 
 
-def test_361_dr_reaches_the_newton_elastica(elastica_meshes):
+@pytest.mark.parametrize("mass", ["stiffness", "lumped"])
+def test_361_dr_reaches_the_newton_elastica(elastica_meshes, mass):
     """Dynamic relaxation (kinetic damping) on the same 10-element mesh reaches the Newton
-    equilibrium; the kinetic energy vanishes at the end; frames stay orthonormal."""
+    equilibrium, with the coupled and the thesis's lumped masses; the kinetic energy vanishes at
+    the end; frames stay orthonormal."""
     m, ref = elastica_meshes[10]
-    res = solve_dr(m)
+    res = solve_dr(m, mass=mass)
     assert res.success, res.message
     assert np.abs(res.x - ref.x).max() < DR_NEWTON_AGREEMENT
     assert rot.is_rotation(res.frames, tol=1e-12)
@@ -169,14 +171,20 @@ def test_361_dr_reaches_the_newton_elastica(elastica_meshes):
     assert abs(res.history["curve_length"][-1] - L_ELASTICA) < 1e-3
 
 
-@pytest.mark.slow
-def test_361_dr_from_the_straight_rod_as_in_the_thesis(elastica_meshes):
-    """Fig. 19: DR from the straight rod with spherically interpolated frames. beta = 10 (eq. 40b,
-    the default) keeps the first violent steps on the upward branch (with beta = 1 the rod snaps to
-    an inverted equilibrium)."""
+THESIS_DR_STEPS_ELASTICA = 1780     # Fig. 19 (dt = 1e-4 s, viscous damping)
+
+
+@pytest.mark.parametrize("mass", ["stiffness", pytest.param("lumped", marks=pytest.mark.slow)])
+def test_361_dr_from_the_straight_rod_as_in_the_thesis(elastica_meshes, mass):
+    """Fig. 19: DR from the straight rod with spherically interpolated frames. Lumped masses:
+    beta = 10 (eq. 40b, the default) keeps the first violent steps on the upward branch (with
+    beta = 1 the rod snaps to an inverted equilibrium). The coupled mass gets there in at least
+    10x fewer steps than the thesis (the issue's aim; deterministic step count, not a timing)."""
     m, ref = elastica_meshes[10]
-    res = solve_dr(clamped_arc_model(10, L_ELASTICA, init="straight"))
+    res = solve_dr(clamped_arc_model(10, L_ELASTICA, init="straight"), mass=mass)
     assert res.success
+    if mass == "stiffness":
+        assert res.iterations * 10 <= THESIS_DR_STEPS_ELASTICA, res.iterations
     assert np.abs(res.x - ref.x).max() < DR_NEWTON_AGREEMENT
 
 
@@ -238,9 +246,12 @@ def test_362_dr_formfinding_with_prescribed_end_frames_reproduces_newton(bathe8)
     fixed[:, -1] = True
     mf = (m.with_loads(np.zeros_like(m.nodal_loads)).with_fixed(fixed)
           .with_prescribed(positions={8: ref.x[:, -1]}, frames={8: ref.frames[:, :, -1]}))
-    res = solve_dr(mf, snapshot_steps=(0, 100))
+    res = solve_dr(mf, mass="lumped", snapshot_steps=(0, 100))   # the thesis's nodal masses (Fig. 21)
     assert res.success, res.message
     assert np.abs(res.x - ref.x).max() < DR_BATHE_AGREEMENT
+    coupled = solve_dr(mf, mass="stiffness")
+    assert coupled.success, coupled.message
+    assert np.abs(coupled.x - ref.x).max() < DR_BATHE_AGREEMENT
     assert [s for s, _ in res.snapshots] == [0, 100]
     ke = res.history["kinetic_translational"] + res.history["kinetic_rotational"]
     assert ke[-1] < 1e-6 * ke.max()            # Fig. 21: kinetic energies vanish
@@ -336,13 +347,19 @@ def test_363_table5_to_the_issue_tolerance(bending_torsion, n):
     assert r.x[2, n // 2] / 10.0 == pytest.approx(dz_im, rel=TABLE5_ISSUE_TOL)
 
 
-@pytest.mark.slow
-def test_363_dr_agrees_with_newton(bending_torsion):
+THESIS_DR_STEPS_TWIST = 100_000     # section 3.6.3, "approximately 100.000 steps"
+
+
+@pytest.mark.parametrize("mass", ["stiffness", pytest.param("lumped", marks=pytest.mark.slow)])
+def test_363_dr_agrees_with_newton(bending_torsion, mass):
     """The twist stage by DR from the bent state reaches the Newton solution (8 elements). Very
-    stiff axially (EA L^2 / EI ~ 1e6 per element): ~1e5 explicit steps, as in the thesis."""
+    stiff axially (EA L^2 / EI ~ 1e6 per element): with lumped masses ~3e4 explicit steps (the
+    thesis: ~1e5); the coupled mass needs at least 100x fewer than the thesis."""
     m2, bent, ref = bending_torsion[8]
-    res = solve_dr(m2, x0=bent.x, frames0=bent.frames, max_steps=400_000)
+    res = solve_dr(m2, x0=bent.x, frames0=bent.frames, max_steps=400_000, mass=mass)
     assert res.success, res.message
+    if mass == "stiffness":
+        assert res.iterations * 100 <= THESIS_DR_STEPS_TWIST, res.iterations
     assert np.abs(res.x - ref.x).max() < 1e-3
 
 

@@ -65,6 +65,8 @@ from bendact_cli.mechanics.solvers.result import SolverResult
 __all__ = ["solve_dr", "dr_masses", "dr_stiffness_mass"]
 
 MASS_KINDS = ("lumped", "stiffness")
+#: default cap of the nodal rotation per step [rad] for each mass kind
+AUTO_STEP_ROTATION = {"lumped": 0.05, "stiffness": 0.5}
 
 
 def dr_masses(model, x, F, dt: float = 1.0, beta: float = 1.0, mass_factor: float = 2.0):
@@ -256,10 +258,10 @@ def _peak_state(x, F, r, r_prev, last_move):
 
 
 def solve_dr(model, x0=None, frames0=None, *, dt: float = 1.0, beta: float = 10.0, mass_factor: float = 2.0,
-             mass: str = "lumped", damping: str = "kinetic", viscous_damping: float | None = None, max_steps: int = 200_000,
+             mass: str = "stiffness", damping: str = "kinetic", viscous_damping: float | None = None, max_steps: int = 200_000,
              energy_tol: float | None = None, residual_tol: float = 1e-6, load_factor: float = 1.0,
              snapshot_steps=(), record_energy: bool = False, history_every: int = 1,
-             inertia_update_every: int = 50, max_step_rotation: float | None = 0.05,
+             inertia_update_every: int = 50, max_step_rotation: float | None | str = "auto",
              **unknown) -> SolverResult:
     """Static equilibrium by dynamic relaxation (eqs. 39-48), see the module docstring.
 
@@ -273,8 +275,9 @@ def solve_dr(model, x0=None, frames0=None, *, dt: float = 1.0, beta: float = 10.
         (section 3.6.3) or an inverted branch (3.6.1 from the straight rod); 10 is robust and at
         most ~1.5x slower.
     mass_factor: safety factor on the masses (2 = stable, see the module docstring).
-    mass: "lumped" (default, eqs. 40-41: nodal masses and inertias) or "stiffness" (coupled mass
-        proportional to the material stiffness, see the module docstring; ``beta`` is not used).
+    mass: "stiffness" (default: coupled mass proportional to the material stiffness, see the
+        module docstring; ``beta`` is not used) or "lumped" (the thesis's eqs. 40-41: nodal masses
+        and inertias).
     damping: "kinetic" (default, velocity reset at kinetic-energy peaks) or "viscous".
     viscous_damping: c [1/s] for "viscous" (default 0.02/dt).
     max_steps: step limit (status 1 when reached).
@@ -286,7 +289,9 @@ def solve_dr(model, x0=None, frames0=None, *, dt: float = 1.0, beta: float = 10.
     history_every: record the history every k steps (the last step is always recorded).
     max_step_rotation: cap [rad] of the nodal rotation per step (and of the translation per step,
         times the mean element length): keeps the first steps from a far-off initial geometry in
-        the range where the explicit scheme is stable; inactive near equilibrium. None: no cap.
+        the range where the explicit scheme is stable; inactive near equilibrium. None: no cap;
+        "auto" (default): 0.05 with lumped masses, 0.5 with the coupled mass (whose steps are
+        scaled as a whole, so the cap acts as a trust region on a Newton-like step).
     inertia_update_every: with viscous damping, recompute the masses and inertias every k steps
         (with kinetic damping they are recomputed at every velocity reset).
     """
@@ -294,6 +299,8 @@ def solve_dr(model, x0=None, frames0=None, *, dt: float = 1.0, beta: float = 10.
         raise TypeError(f"solve_dr: unknown option(s) {', '.join(sorted(unknown))}")
     if mass not in MASS_KINDS:
         raise DesignError(f"mass must be one of {', '.join(MASS_KINDS)}, got {mass!r}", key="mass")
+    if max_step_rotation == "auto":
+        max_step_rotation = AUTO_STEP_ROTATION[mass]
     if damping not in ("kinetic", "viscous"):
         raise DesignError(f"damping must be 'kinetic' or 'viscous', got {damping!r}", key="damping")
     if not dt > 0 or not beta > 0 or not mass_factor > 0:
