@@ -52,20 +52,23 @@ def elastica_rows():
         rows.append((f"3.6.1 elastica, {n} el., Newton (arc start)", r.iterations, t, err,
                      f"{t * 1e3 / OPENSEES_MS[n]:.1f}x OpenSees"))
         ref = r
-        t, d = best_of(lambda: solve_dr(m), repeat=1)
-        err = abs(d.x[1, n // 2] - H_ELASTICA) / H_ELASTICA
-        rows.append((f"3.6.1 elastica, {n} el., DR kinetic, beta=10 (arc start)", d.iterations, t, err,
-                     f"{PYELASTICA_S[n] / t:.1f}x faster than PyElastica; |x - x_Newton| = "
-                     f"{np.abs(d.x - ref.x).max():.1e} m"))
+        for mass, label in (("stiffness", "coupled mass"), ("lumped", "lumped masses, beta=10")):
+            t, d = best_of(lambda: solve_dr(m, mass=mass), repeat=5 if mass == "stiffness" else 1)
+            err = abs(d.x[1, n // 2] - H_ELASTICA) / H_ELASTICA
+            rows.append((f"3.6.1 elastica, {n} el., DR kinetic, {label} (arc start)", d.iterations, t, err,
+                         f"{PYELASTICA_S[n] / t:.1f}x faster than PyElastica; |x - x_Newton| = "
+                         f"{np.abs(d.x - ref.x).max():.1e} m"))
         if n == 10:
             ms = clamped_arc_model(n, L_ELASTICA, init="straight")
-            t, d = best_of(lambda: solve_dr(ms), repeat=1)
+            for mass, label in (("stiffness", "coupled mass"), ("lumped", "lumped masses")):
+                t, d = best_of(lambda: solve_dr(ms, mass=mass), repeat=5 if mass == "stiffness" else 1)
+                err = abs(d.x[1, n // 2] - H_ELASTICA) / H_ELASTICA
+                rows.append((f"3.6.1 elastica, {n} el., DR kinetic, {label} (straight start, thesis)", d.iterations,
+                             t, err, f"thesis {THESIS_STEPS['elastica']} steps (KE criterion only)"))
+            t, d = best_of(lambda: solve_dr(m, mass="lumped", damping="viscous", viscous_damping=2e-3,
+                                            max_steps=60_000), repeat=1)
             err = abs(d.x[1, n // 2] - H_ELASTICA) / H_ELASTICA
-            rows.append((f"3.6.1 elastica, {n} el., DR kinetic (straight start, thesis)", d.iterations, t,
-                         err, f"thesis {THESIS_STEPS['elastica']} steps (KE criterion only)"))
-            t, d = best_of(lambda: solve_dr(m, damping="viscous", viscous_damping=2e-3, max_steps=60_000), repeat=1)
-            err = abs(d.x[1, n // 2] - H_ELASTICA) / H_ELASTICA
-            rows.append((f"3.6.1 elastica, {n} el., DR viscous c=2e-3 (arc start)", d.iterations, t, err,
+            rows.append((f"3.6.1 elastica, {n} el., DR viscous c=2e-3, lumped masses (arc start)", d.iterations, t, err,
                          d.message[:60]))
     return rows
 
@@ -80,11 +83,12 @@ def bending_torsion_rows():
     rows = [("3.6.3 bend (8 load steps), 8 el., Newton", bent.iterations, t1, np.nan, ""),
             ("3.6.3 twist (4 load steps), 8 el., Newton", res.iterations, t2, np.nan,
              f"dy/L = {res.x[1, n // 2] / 10:.4f}, dz/L = {res.x[2, n // 2] / 10:.4f}")]
-    t, d = best_of(lambda: solve_dr(m2, x0=bent.x, frames0=bent.frames, max_steps=400_000,
-                                    history_every=100), repeat=1)
-    rows.append(("3.6.3 twist, 8 el., DR kinetic (from the bent state)", d.iterations, t, np.nan,
-                 f"{d.message[:50]}; |x - x_Newton| = {np.abs(d.x - res.x).max():.1e} m; "
-                 f"thesis ~{THESIS_STEPS['bending_torsion']} steps"))
+    for mass, label in (("stiffness", "coupled mass"), ("lumped", "lumped masses")):
+        t, d = best_of(lambda: solve_dr(m2, x0=bent.x, frames0=bent.frames, max_steps=400_000, mass=mass,
+                                        history_every=100), repeat=3 if mass == "stiffness" else 1)
+        rows.append((f"3.6.3 twist, 8 el., DR kinetic, {label} (from the bent state)", d.iterations, t, np.nan,
+                     f"{d.message[:50]}; |x - x_Newton| = {np.abs(d.x - res.x).max():.1e} m; "
+                     f"thesis ~{THESIS_STEPS['bending_torsion']} steps"))
     return rows
 
 
@@ -92,7 +96,7 @@ def dr_scaling_rows(steps=300):
     rows = []
     for n in (10, 30, 100, 300, 1000):
         m = clamped_arc_model(n, L_ELASTICA)
-        t, _ = best_of(lambda: solve_dr(m, max_steps=steps, history_every=steps), repeat=3)
+        t, _ = best_of(lambda: solve_dr(m, mass="lumped", max_steps=steps, history_every=steps), repeat=3)
         rows.append((n, t / steps * 1e6))
     return rows
 

@@ -3,12 +3,15 @@
 Measures, in-process (Python start-up and figure rendering excluded, spec loading and model
 building included):
 
-1. thesis §3.6.1 elastica (clamped +-30 deg, L0 = 10.725 m, 10 elements): DR steps and wall time,
-   Newton iterations and wall time, midspan-height error against the closed form;
+1. thesis §3.6.1 elastica (clamped +-30 deg, L0 = 10.725 m, 10 elements): DR steps and wall time
+   with the coupled mass (``mass: stiffness``, the default) and the thesis's lumped masses, from
+   the straight rod and from the L0 arc; Newton iterations and wall time; midspan-height error
+   against the closed form;
 2. the pinned elastica (free end rotations) at 10 and 40 elements, the case the issue compares with
    PyElastica (~6 s / ~9 s) and OpenSees (~3 ms / ~8 ms) on this machine: our ratios;
-3. thesis §3.6.3 bending + torsion (8 elements, two stages) with DR and Newton;
-4. DR cost per step against the number of elements (10 .. 1000).
+3. thesis §3.6.3 bending + torsion (8 elements, two stages) with both DR mass kinds and Newton;
+4. DR cost per step against the number of elements (10 .. 1000), both mass kinds;
+5. lumped-mass DR steps against the axial/shear stiffness (EA, GA scaled): the sqrt law.
 
 Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_formfind.py`` (single-threaded BLAS:
 the dense LU of the small Newton systems is slower with several threads on a shared machine).
@@ -70,61 +73,105 @@ def pinned_newton(d: dict) -> dict:
     return d
 
 
+ARC_L0 = {"arc": {"start": [0, 0, 0], "end": [10, 0, 0], "length": 10.725, "turn": "cw"}}
+
+
+def with_dr(d: dict, mass: str, **settings) -> dict:
+    """Copy of a DR spec with the given mass kind (``beta`` only where it applies)."""
+    d = copy.deepcopy(d)
+    dr = dict(d["solver"].get("dr", {}))
+    dr["mass"] = mass
+    if mass == "stiffness":
+        dr.pop("beta", None)
+    dr.update(settings)
+    d["solver"] = {"method": "dr", "dr": dr}
+    return d
+
+
+def from_arc(d: dict) -> dict:
+    d = copy.deepcopy(d)
+    d["rods"][0]["geometry"] = ARC_L0
+    d["rods"][0]["initial_frames"] = "geometry"
+    return d
+
+
 def main() -> None:
     rows = []
 
     def add(case, solver, n_el, wall, summary, extra=""):
         rows.append((case, solver, n_el, count(summary), wall, extra))
-        print(f"{case:34s} {solver:7s} {n_el:5d} {count(summary):8d} {wall * 1e3:10.2f} ms  {extra}", flush=True)
+        print(f"{case:34s} {solver:14s} {n_el:5d} {count(summary):8d} {wall * 1e3:10.2f} ms  {extra}", flush=True)
 
-    # 1. elastica 3.6.1
-    for stem, solver in (("formfind_elastica", "dr"), ("formfind_elastica_newton", "newton")):
-        wall, s = timed(config(stem))
-        add("3.6.1 elastica (clamped 30 deg)", solver, 10, wall, s,
-            f"midspan height error {s['midspan_height_error_pct'][0]:+.3f} %")
-    d = config("formfind_elastica")
-    d["rods"][0]["geometry"] = {"arc": {"start": [0, 0, 0], "end": [10, 0, 0], "length": 10.725, "turn": "cw"}}
-    d["rods"][0]["initial_frames"] = "geometry"
-    d["solver"]["dr"]["beta"] = 1.0
-    wall, s = timed(d)
-    add("3.6.1 elastica, DR from the L0 arc", "dr", 10, wall, s,
-        f"midspan height error {s['midspan_height_error_pct'][0]:+.3f} %")
+    def height(s):
+        return f"midspan height error {s['midspan_height_error_pct'][0]:+.3f} %"
+
+    # 1. elastica 3.6.1: the thesis's straight start, then from the arc of length L0
+    base = config("formfind_elastica")
+    for mass in ("stiffness", "lumped"):
+        wall, s = timed(with_dr(base, mass), repeats=REPEATS if mass == "stiffness" else 1)
+        add("3.6.1 elastica (clamped 30 deg)", f"dr ({mass})", 10, wall, s, height(s) + "; straight start (thesis)")
+    wall, s = timed(config("formfind_elastica_newton"))
+    add("3.6.1 elastica (clamped 30 deg)", "newton", 10, wall, s, height(s))
+    for n in (10, 40):
+        arc = from_arc(base)
+        arc["rods"][0]["n_elements"] = n
+        for mass in ("stiffness", "lumped"):
+            data = with_dr(arc, mass, **({"beta": 1.0} if mass == "lumped" else {}))
+            wall, s = timed(data, repeats=REPEATS if mass == "stiffness" else 1)
+            add("3.6.1 elastica, DR from the L0 arc", f"dr ({mass})", n, wall, s, height(s))
     # 2. pinned elastica vs PyElastica / OpenSees
     for n in (10, 40):
         d = config("formfind_elastica_free_rotation")
         d["rods"][0]["n_elements"] = n
-        for solver, data in (("dr", d), ("newton", pinned_newton(d))):
-            wall, s = timed(data)
+        for solver, data in (("dr (stiffness)", with_dr(d, "stiffness")), ("dr (lumped)", with_dr(d, "lumped")),
+                             ("newton", pinned_newton(d))):
+            wall, s = timed(data, repeats=1 if "lumped" in solver else REPEATS)
             add("3.6.1 pinned elastica", solver, n, wall, s,
                 f"end angle {s['end_angle_to_chord'][0]:.3f} deg; height err {s['midspan_height_error_pct'][0]:+.3f} %; "
                 f"PyElastica / ours = {PYELASTICA_S[n] / wall:.3g}; ours / OpenSees = {wall / OPENSEES_S[n]:.3g}")
-    # 3. bending + torsion 3.6.3
-    for stem, solver in (("formfind_bending_torsion", "dr"), ("formfind_bending_torsion_newton", "newton")):
-        wall, s = timed(config(stem), repeats=1 if solver == "dr" else REPEATS)
+    # 3. bending + torsion 3.6.3 (two stages)
+    bt = config("formfind_bending_torsion")
+    for solver, data in (("dr (stiffness)", with_dr(bt, "stiffness")), ("dr (lumped)", with_dr(bt, "lumped", beta=10)),
+                         ("newton", config("formfind_bending_torsion_newton"))):
+        wall, s = timed(data, repeats=1 if "lumped" in solver else REPEATS)
         off = s["mid_offset_over_length"][0]
         add("3.6.3 bending + torsion", solver, 8, wall, s, f"dy_P/L {off[1]:.4f}, dz_P/L {off[2]:.4f}")
-    # 4. DR cost per step
+    # 4. DR cost per step against the mesh: lumped (400 steps of the straight start), coupled
+    #    (the whole solve from the L0 arc: factorisations at the resets included)
     per_step = []
     for n in (10, 30, 100, 300, 1000):
-        d = config("formfind_elastica")
+        d = with_dr(base, "lumped", max_steps=400)
         d["rods"][0]["n_elements"] = n
-        steps = 400
-        d["solver"]["dr"]["max_steps"] = steps
         best = float("inf")
         for _ in range(REPEATS):
             t0 = time.perf_counter()
             try:
                 run_formfind(problem_from_spec(validate_data(d, FormfindSpec)))
-                done = None
-            except ConvergenceError as exc:
-                done = exc.result
+            except ConvergenceError:
+                pass
             best = min(best, time.perf_counter() - t0)
-        per_step.append((n, best / steps))
-        print(f"DR cost per step, {n:5d} elements: {best / steps * 1e6:9.1f} us", flush=True)
-    write_results(rows, per_step)
+        arc = with_dr(from_arc(base), "stiffness")
+        arc["rods"][0]["n_elements"] = n
+        wall, s = timed(arc)
+        per_step.append((n, best / 400, wall / count(s), count(s), wall))
+        print(f"DR cost per step, {n:5d} elements: lumped {best / 400 * 1e6:9.1f} us, coupled "
+              f"{wall / count(s) * 1e6:9.1f} us ({count(s)} steps, {wall * 1e3:.0f} ms)", flush=True)
+    # 5. why lumped masses need ~1e4 steps: steps against the axial/shear stiffness (EA, GA x s)
+    stiffness_law = []
+    for scale in (1e-3, 1e-2, 1e-1, 1.0):
+        d = with_dr(from_arc(base), "lumped", beta=1.0)
+        sec = d["rods"][0]["section"]
+        for key in ("A", "AQ2", "AQ3"):
+            value = float(str(sec[key]).split()[0])
+            sec[key] = f"{value * scale} cm^2"
+        wall, s = timed(d, repeats=1)
+        kappa = scale * 1.0e-4 / 0.0208e-8 * (10.725 / 10) ** 2     # EA L_el^2 / EI of one element
+        stiffness_law.append((scale, kappa, count(s), wall))
+        print(f"lumped DR, EA and GA x {scale:g}: EA L^2/EI = {kappa:.3g}, {count(s)} steps", flush=True)
+    write_results(rows, per_step, stiffness_law)
 
 
-def write_results(rows, per_step) -> None:
+def write_results(rows, per_step, stiffness_law) -> None:
     lines = ["## formfind", "",
              f"`benchmarks/bench_formfind.py`, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
              f"Python {platform.python_version()}, {os.cpu_count()} CPUs, "
@@ -134,18 +181,35 @@ def write_results(rows, per_step) -> None:
              "| --- | --- | ---: | ---: | ---: | --- |"]
     for case, solver, n, it, wall, extra in rows:
         lines.append(f"| {case} | {solver} | {n} | {it} | {wall * 1e3:.1f} ms | {extra} |")
-    lines += ["", "Thesis: 1780 DR steps for the elastica and about 100 000 for 3.6.3 (dt = 1e-4 s, viscous damping).",
-              "", "DR cost per step (command level, 400 steps of the 3.6.1 elastica):", "",
-              "| elements | time per step | per element |", "| ---: | ---: | ---: |"]
-    for n, t in per_step:
-        lines.append(f"| {n} | {t * 1e6:.1f} us | {t / n * 1e9:.0f} ns |")
+    lines += ["", "Thesis: 1780 DR steps for the elastica and about 100 000 for 3.6.3 (dt = 1e-4 s, viscous damping). "
+              "`dr (stiffness)`: the coupled mass proportional to the rods' material stiffness (the default); "
+              "`dr (lumped)`: the thesis's nodal masses (eq. 40).",
+              "", "DR cost per step (command level). Lumped: 400 steps of the straight-start elastica. Coupled: "
+              "the whole solve from the L0 arc divided by its steps (factorisations at the resets included):", "",
+              "| elements | lumped, per step | per element | coupled, per step | coupled steps | coupled solve |",
+              "| ---: | ---: | ---: | ---: | ---: | ---: |"]
+    for n, t, tc, nc, wc in per_step:
+        lines.append(f"| {n} | {t * 1e6:.1f} us | {t / n * 1e9:.0f} ns | {tc * 1e6:.1f} us | {nc} | {wc * 1e3:.0f} ms |")
     import numpy as np
 
-    ns = np.array([n for n, _ in per_step], float)
-    ts = np.array([t for _, t in per_step])
-    b, a = np.polyfit(ns, ts, 1)
-    lines += ["", f"Least-squares fit: time per step = {a * 1e6:.0f} us + {b * 1e9:.0f} ns x elements "
-              "(a fixed per-step overhead of the NumPy kernels plus a cost linear in the elements)."]
+    ns = np.array([r[0] for r in per_step], float)
+    for label, col in (("lumped", 1), ("coupled", 2)):
+        ts = np.array([r[col] for r in per_step])
+        b, a = np.polyfit(ns, ts, 1)
+        lines.append(f"\nLeast-squares fit, {label}: time per step = {a * 1e6:.0f} us + {b * 1e9:.0f} ns x elements.")
+    lines += ["", "(A fixed per-step overhead of the NumPy kernels plus a cost linear in the elements; the coupled "
+              "mass adds a banded factorisation per reset and a triangular solve per step, both linear in the "
+              "elements.)", "",
+              "Why lumped masses need ~1e4 steps here: steps of the lumped-mass DR (elastica from the L0 arc, "
+              "beta = 1) with EA and GA scaled (the shape changes by < 0.2 %):", "",
+              "| EA, GA x | EA L_el^2 / EI | steps | wall |", "| ---: | ---: | ---: | ---: |"]
+    for scale, kappa, steps, wall in stiffness_law:
+        lines.append(f"| {scale:g} | {kappa:.3g} | {steps} | {wall:.2f} s |")
+    k = np.log([r[1] for r in stiffness_law])
+    st = np.log([r[2] for r in stiffness_law])
+    slope = np.polyfit(k, st, 1)[0]
+    lines += ["", f"Log-log slope steps vs stiffness ratio: {slope:.2f} (an explicit scheme with diagonal masses "
+              "needs O(sqrt(ratio)) steps: 0.5)."]
     section = "\n".join(lines) + "\n"
     path = ROOT / "benchmarks" / "RESULTS.md"
     text = path.read_text() if path.exists() else "# Benchmark results\n\n"

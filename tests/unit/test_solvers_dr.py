@@ -111,3 +111,16 @@ def test_coupled_mass_needs_far_fewer_steps_than_lumped_masses():
     assert lumped.success and coupled.success
     assert np.allclose(coupled.x, lumped.x, atol=AGREEMENT * 3.0)
     assert coupled.iterations * 10 <= lumped.iterations, (coupled.iterations, lumped.iterations)
+
+
+def test_coupled_mass_dense_and_sparse_paths_agree(monkeypatch):
+    from bendact_cli.mechanics.solvers import newton
+
+    m = model()
+    dense = solve_dr(m, mass="stiffness", residual_tol=1e-10)
+    monkeypatch.setattr(newton, "DENSE_LIMIT", 0)
+    M = dr_stiffness_mass(m, m.positions, m.frames)
+    assert not isinstance(M, np.ndarray)
+    sparse = solve_dr(m, mass="stiffness", residual_tol=1e-10)
+    assert dense.success and sparse.success
+    assert np.allclose(sparse.x, dense.x, atol=1e-9)
