@@ -334,8 +334,9 @@ def test_363_bending_and_torsion_table5(bending_torsion):
 TABLE5_ISSUE_TOL = 5e-3   # issue #3: Newton within 0.5 % of the implicit-method column
 
 
-@pytest.mark.xfail(strict=True, reason="Table 5 not reproduced to 0.5 %: dy/L 0.3862 vs 0.3796 (8 el.), "
-                                       "dz/L -0.0173 vs -0.0357 (set-up of Fig. 23 undefined, see note)")
+@pytest.mark.xfail(strict=True, reason="Table 5 not reproduced to 0.5 %: dy/L 0.3860 vs 0.3796 (8 el.), "
+                                       "dz/L -0.0173 vs -0.0357; the printed dy is below the closed-form "
+                                       "planar elastica and |dz| <= 0.030 for any twist (tests below)")
 @pytest.mark.parametrize("n", sorted(TABLE5_IM))
 def test_363_table5_to_the_issue_tolerance(bending_torsion, n):
     """The issue's acceptance criterion for Table 5, kept visible: a strict xfail that starts failing
@@ -345,6 +346,73 @@ def test_363_table5_to_the_issue_tolerance(bending_torsion, n):
     print(f"Table 5, {n} el.: dy/L {r.x[1, n // 2] / 10:.4f} (I.M. {dy_im}), dz/L {r.x[2, n // 2] / 10:.4f} (I.M. {dz_im})")
     assert r.x[1, n // 2] / 10.0 == pytest.approx(dy_im, rel=TABLE5_ISSUE_TOL)
     assert r.x[2, n // 2] / 10.0 == pytest.approx(dz_im, rel=TABLE5_ISSUE_TOL)
+
+
+PLANAR_TOL = 2e-4        # on h/L; Richardson extrapolation of O(h^2) results at 20 / 40 elements
+TWIST_DY_CHANGE = 1e-3   # measured: the 30 deg twist changes dy/L by 1e-4 .. 3e-4
+
+
+def planar_elastica_height_over_length(length=10.0, chord=4.56):
+    """Closed form (independent of the FE model) of the bend-only state of 3.6.3: the inextensible
+    planar elastica clamped with vertical end tangents over the chord, by shooting on
+    θ'' = -λ² sin θ, x' = cos θ, y' = sin θ from the support (θ = π/2) to midspan (θ = 0,
+    x = chord/2). Returns the midspan height / L."""
+    from scipy.integrate import solve_ivp
+    from scipy.optimize import fsolve
+
+    def end(p):
+        lam2, kappa0 = p
+        sol = solve_ivp(lambda s, u: [u[1], -lam2 * np.sin(u[0]), np.cos(u[0]), np.sin(u[0])],
+                        [0.0, length / 2], [np.pi / 2, kappa0, 0.0, 0.0], rtol=1e-12, atol=1e-12)
+        return sol.y[:, -1]
+
+    p = fsolve(lambda p: [end(p)[0], end(p)[2] - chord / 2], [0.138, 0.0], xtol=1e-13)
+    theta, _, x, y = end(p)
+    assert abs(theta) < 1e-9 and abs(x - chord / 2) < 1e-9
+    return y / length
+
+
+def test_363_bent_state_is_the_planar_elastica_and_the_twist_hardly_moves_p(bending_torsion):
+    """Why Table 5's I.M. dy column is out of reach (helper investigation, session 2): the bent
+    state is a planar elastica that depends on the geometry only (E, A, AQ drop out of a
+    displacement-controlled, nearly inextensible problem); our bend-only results converge at
+    O(h²) to its closed form h/L = 0.3816, and the 30° twist moves P vertically by less than
+    1e-3 L. The printed, mesh-converged I.M. value 0.3795 is 0.55 % below the closed form (and the
+    F.F. column 0.3861 1.2 % above it), so no correct implementation of this set-up meets the
+    issue's 0.5 % on dy."""
+    closed = planar_elastica_height_over_length()
+    assert closed == pytest.approx(0.3816, abs=1e-4)
+    h = {}
+    for n in (20, 40):
+        m = bending_torsion_model(n)
+        r = solve_newton(m, load_steps=8)
+        assert r.success, r.message
+        h[n] = r.x[1, n // 2] / 10.0
+    richardson = (4 * h[40] - h[20]) / 3
+    assert richardson == pytest.approx(closed, abs=PLANAR_TOL)
+    assert h[20] > h[40] > closed                                  # from above, as the polygon error
+    for n, (_, bent, twist) in bending_torsion.items():
+        assert abs(twist.x[1, n // 2] - bent.x[1, n // 2]) / 10.0 < TWIST_DY_CHANGE
+    assert TABLE5_IM[20][0] < closed * (1 - TABLE5_ISSUE_TOL)      # the contradiction, stated
+
+
+DZ_BOUND = 0.031   # |dz_P/L| over all twist angles, 8 elements (measured max 0.0298 at ~65 deg)
+
+
+def test_363_out_of_plane_deflection_is_bounded_for_any_twist_angle(bending_torsion):
+    """dz_P comes only from the section's anisotropy (I2 = I3 gives dz = 0 exactly): over twist
+    angles 15..90 deg (same sense at both ends, our reading) |dz_P/L| stays below 0.031 at 8
+    elements, under the printed I.M. 0.0357 — Table 4's ratios EI3/EI2 = 2.25, GJ/EI2 = 1.14 cannot
+    produce the printed value at 30 deg."""
+    m2, bent, _ = bending_torsion[8]
+    m = bending_torsion_model(8)
+    dz = []
+    for deg in (15, 30, 45, 60, 65, 75, 90):
+        r = solve_newton(twisted(m, bent, 8, np.radians(deg)), x0=bent.x, frames0=bent.frames, load_steps=6)
+        assert r.success, (deg, r.message)
+        dz.append(r.x[2, 4] / 10.0)
+    assert max(abs(v) for v in dz) < DZ_BOUND, dz
+    assert max(abs(v) for v in dz) > 0.5 * DZ_BOUND               # the bound is attained, not vacuous
 
 
 THESIS_DR_STEPS_TWIST = 100_000     # section 3.6.3, "approximately 100.000 steps"
