@@ -125,8 +125,8 @@ def dr_stiffness_mass(model, x, F, pattern=None, dt: float = 1.0, mass_factor: f
     (symmetrised). DoF order as in the Newton solver (node-major, u then spins)."""
     pattern = _Pattern(model, model.free_dofs()) if pattern is None else pattern
     nf = pattern.nf
-    vals, rows, cols = [], [], []
-    for g, sel, r, c, _ in pattern.groups:
+    vals = []
+    for g, sel, _, _, _ in pattern.groups:
         states = model.element_states(x, F, g)
         if hasattr(g, "material_stiffness"):
             Ke = np.asarray(g.material_stiffness(*states), float)
@@ -134,15 +134,12 @@ def dr_stiffness_mass(model, x, F, pattern=None, dt: float = 1.0, mass_factor: f
             Ke = _group_tangent(g, *states)
             Ke = 0.5 * (Ke + Ke.transpose(1, 0, 2))
         vals.append(Ke.ravel()[sel])
-        rows.append(r)
-        cols.append(c)
-    scale = mass_factor * 0.5 * dt * dt
-    v = scale * np.concatenate(vals) if vals else np.zeros(0)
-    r = np.concatenate(rows) if rows else np.zeros(0, int)
-    c = np.concatenate(cols) if cols else np.zeros(0, int)
+    v = mass_factor * 0.5 * dt * dt * (np.concatenate(vals) if vals else np.zeros(0))
     if pattern.dense:
+        r = np.concatenate([g[2] for g in pattern.groups]) if vals else np.zeros(0, int)
+        c = np.concatenate([g[3] for g in pattern.groups]) if vals else np.zeros(0, int)
         return np.bincount(r * nf + c, weights=v, minlength=nf * nf).reshape(nf, nf)
-    return sp.csc_matrix((v, (r, c)), shape=(nf, nf))
+    return pattern.csc(v)
 
 
 class _LumpedMass:
@@ -197,16 +194,11 @@ class _StiffnessMass:
 
     def energies(self, v, w):
         q = self.pattern.reduce(np.concatenate([v, w]))
-        Mq = self.M @ q
-        t = self.is_t
-        if self.pattern.dense:
-            ke_t = 0.5 * float(q[t] @ (self.M[np.ix_(t, t)] @ q[t]))
-            ke_r = 0.5 * float(q[~t] @ (self.M[np.ix_(~t, ~t)] @ q[~t]))
-        else:
-            ke_t = 0.5 * float(q[t] @ (self.M[t][:, t] @ q[t]))
-            ke_r = 0.5 * float(q[~t] @ (self.M[~t][:, ~t] @ q[~t]))
-        self.total = 0.5 * float(q @ Mq)
-        return ke_t, ke_r
+        qt = np.where(self.is_t, q, 0.0)     # the diagonal blocks without slicing M
+        qr = q - qt
+        Mqt, Mqr = self.M @ qt, self.M @ qr
+        self.total = 0.5 * float(q @ (Mqt + Mqr))
+        return 0.5 * float(qt @ Mqt), 0.5 * float(qr @ Mqr)
 
 
 def _spd_solver(M, dense: bool):

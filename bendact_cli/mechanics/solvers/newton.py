@@ -119,6 +119,22 @@ class _Pattern:
             c = cols.ravel()[sel]
             self.groups.append((g, sel, r, c, r * self.nf + c))
 
+        self._csc_layout = None
+
+    def csc(self, vals) -> sp.csc_matrix:
+        """CSC matrix (nf, nf) from the concatenated per-group entry values (in the order of
+        ``self.groups``' (r, c) index arrays; duplicates summed). The sparsity layout is computed
+        once per pattern, so each assembly is a bincount, not a COO -> CSC conversion."""
+        if self._csc_layout is None:
+            r = np.concatenate([g[2] for g in self.groups]) if self.groups else np.zeros(0, int)
+            c = np.concatenate([g[3] for g in self.groups]) if self.groups else np.zeros(0, int)
+            keys, inverse = np.unique(c.astype(np.int64) * self.nf + r, return_inverse=True)
+            indptr = np.searchsorted(keys // self.nf, np.arange(self.nf + 1))
+            self._csc_layout = (inverse, (keys % self.nf).astype(np.int32), indptr.astype(np.int32), keys.size)
+        inverse, indices, indptr, nnz = self._csc_layout
+        data = np.bincount(inverse, weights=vals, minlength=nnz)
+        return sp.csc_matrix((data, indices, indptr), shape=(self.nf, self.nf))
+
     def reduce(self, v6n):
         return v6n.T.ravel()[self.free_idx]
 
@@ -139,13 +155,8 @@ def assemble_tangent(model, x, frames, pattern: _Pattern | None = None):
             Ke = _group_tangent(g, *model.element_states(x, frames, g))
             K += np.bincount(key, weights=Ke.ravel()[sel], minlength=nf * nf)
         return K.reshape(nf, nf)
-    vals, rr, cc = [], [], []
-    for g, sel, r, c, key in pattern.groups:
-        Ke = _group_tangent(g, *model.element_states(x, frames, g))
-        vals.append(Ke.ravel()[sel])
-        rr.append(r)
-        cc.append(c)
-    return sp.csc_matrix((np.concatenate(vals), (np.concatenate(rr), np.concatenate(cc))), shape=(nf, nf))
+    vals = [_group_tangent(g, *model.element_states(x, frames, g)).ravel()[sel] for g, sel, _, _, _ in pattern.groups]
+    return pattern.csc(np.concatenate(vals) if vals else np.zeros(0))
 
 
 class _Singular(Exception):
