@@ -1,7 +1,8 @@
 """Dynamic relaxation for the geometrically exact rod model (thesis section 3.5, eqs. 39-48).
 
-Each node J is a fictitious rigid body with mass m_J and spatial inertia i_J (eqs. 40-41, see
-``dr_inertias``).
+Two kinds of fictitious masses: the thesis's (``mass="lumped"``), where each node J is a rigid
+body with mass m_J and spatial inertia i_J (eqs. 40-41, see ``dr_masses``), and a coupled mass
+matrix proportional to the material stiffness (``mass="stiffness"``, the default; see below).
 One step at load level λ (the held DoFs are set to their targets at step 0; loads are applied
 in full):
 
@@ -13,14 +14,15 @@ in full):
 * kinetic energies ``K_t = ½ Σ m |v|²``, ``K_r = ½ Σ ω·iω`` (eq. 48).
 
 Damping: ``"kinetic"`` (default): no viscous damping; all velocities are reset to zero when the
-total kinetic energy passes a peak (the state of the step where the decrease is detected is kept),
-and also when the residual is below ``residual_tol`` while the structure still moves: the state is
-then accepted only if, released from rest, the structure gains no kinetic energy (eq. 48). With
-lumped masses an energy cycle lasts hundreds of steps; with the coupled masses it lasts a few, and
-without that arrest the rod would coast through the equilibrium and stop one step past it.
+total kinetic energy passes a peak (lumped masses: the state of the step where the decrease is
+detected is kept, as in the thesis; coupled mass: the state of the peak, see ``_peak_state``), and
+also when the residual is below ``residual_tol`` while the structure still moves: the state is then
+accepted only if, released from rest, the structure gains no kinetic energy (eq. 48). With lumped
+masses an energy cycle lasts hundreds of steps; with the coupled masses it lasts a few, and without
+that arrest the rod would coast through the equilibrium and stop one step past it.
 ``"viscous"``: mass-proportional damping ``c = viscous_damping`` [1/s] (eq. 39).
 
-Masses (eq. 40): ``M_J = mass_factor Δt²/2 Σ_e k_t`` with k_t = max(EA, GA2, GA3)/L0 (isotropic),
+Lumped masses (``mass="lumped"``, eq. 40): ``M_J = mass_factor Δt²/2 Σ_e k_t`` with k_t = max(EA, GA2, GA3)/L0 (isotropic),
 ``i_J = β mass_factor Δt²/2 Σ_e Λr k_r Λrᵀ`` with k_r = diag(GJ/L0, EI2/L0 + GA3 L0/4,
 EI3/L0 + GA2 L0/4) in the element's material axes (the element's ``nodal_stiffness``). The shear-rotation coupling term
 GA L0/4 and ``mass_factor = 2`` (a Gershgorin bound of the element stiffness) make the explicit
@@ -28,21 +30,22 @@ scheme stable for any Δt; the thesis's eq. 40 (EI/L0 only, factor 1) is recover
 ``mass_factor=1`` but is then unstable for slender elements unless β is large. Because the
 masses scale with Δt², the sequence of states does not depend on Δt (default 1 s).
 
-Coupled masses (``mass="stiffness"``, an option beyond the thesis): the mass matrix on the free
-DoFs is ``M = mass_factor Δt²/2 K_m`` with K_m the assembled *material* stiffness of the rods at
-the current state (``BeamGEM.material_stiffness``: ``Bᵀ C B / L0``, symmetric positive definite
-once the supports remove the rigid-body motions; other element groups contribute their tangent,
-symmetrised), factorised at the start and at every kinetic-damping reset. The step is the same
-central-difference update ``v+ = ((1 - cΔt/2) v- + Δt M⁻¹ f̃) / (1 + cΔt/2)`` for translations and
-spins together (no gyroscopic term: the fictitious dynamics only has to come to rest at the
-static equilibrium, which does not depend on the masses). With lumped masses the step count of
-an explicit scheme grows with the square root of the stiffness ratio of the structure (about
-(EA L²/EI)^½ for a bent rod: ~10⁴ steps for the thesis's elastica); with M ∝ K_m the slow
-bending modes and the stiff axial/shear modes get the same fictitious frequency, and near the
-equilibrium, where M⁻¹ K_t ≈ 1, a step from rest is a Newton step with the material stiffness.
-From a geometry far from the equilibrium (e.g. a straight rod squeezed by 7 %) the lumped masses
-are the robust choice. The reported kinetic energies are ½ vᵀ M v over the translational and
-the rotational DoFs (diagonal blocks of M); the reset tests the total ½ vᵀ M v.
+Coupled masses (``mass="stiffness"``, the default, beyond the thesis): the mass matrix on the free
+DoFs is ``M = mass_factor Δt²/2 K_m`` with K_m the assembled *material* stiffness of the rods at the
+current state (``BeamGEM.material_stiffness``: ``Bᵀ C B / L0``, symmetric positive definite once the
+supports remove the rigid-body motions; other element groups contribute their tangent, symmetrised),
+factorised at the start and at every kinetic-damping reset. The step is the same central-difference
+update ``v+ = ((1 - cΔt/2) v- + Δt M⁻¹ f̃) / (1 + cΔt/2)`` for translations and spins together (no
+gyroscopic term: the fictitious dynamics only has to come to rest at the static equilibrium, which
+does not depend on the masses). With lumped masses the step count of an explicit scheme grows with
+the square root of the stiffness ratio of the structure (about (EA L²/EI)^½ for a bent rod: ~10⁴
+steps for the thesis's elastica); with M ∝ K_m the slow bending modes and the stiff axial/shear
+modes get the same fictitious frequency, and near the equilibrium, where M⁻¹ K_t ≈ 2/mass_factor
+(the eigenvalues of K_m⁻¹ K_t lie in 0.98..1.02 at the §3.6.1 elastica: the geometric stiffness of
+a bent rod is small against K_m), a step from rest is a Newton step with the material stiffness. Far from the equilibrium (e.g. the thesis's
+straight rod squeezed by 7 %) the path stays a dynamic one, with the whole step scaled down to the
+rotation cap. The reported kinetic energies are ½ vᵀ M v over the translational and the rotational
+DoFs (diagonal blocks of M); the reset tests the total ½ vᵀ M v.
 
 Convergence: relative residual (as in the Newton solver) <= ``residual_tol`` AND both kinetic
 energies <= ``energy_tol`` [J] (default: 1e-12 times the largest kinetic energy of the run).
@@ -250,8 +253,9 @@ def _peak_state(x, F, r, r_prev, last_move):
 
 
 def solve_dr(model, x0=None, frames0=None, *, dt: float = 1.0, beta: float = 10.0, mass_factor: float = 2.0,
-             mass: str = "stiffness", damping: str = "kinetic", viscous_damping: float | None = None, max_steps: int = 200_000,
-             energy_tol: float | None = None, residual_tol: float = 1e-6, load_factor: float = 1.0,
+             mass: str = "stiffness", damping: str = "kinetic", viscous_damping: float | None = None,
+             max_steps: int = 200_000, energy_tol: float | None = None, residual_tol: float = 1e-6,
+             load_factor: float = 1.0,
              snapshot_steps=(), record_energy: bool = False, history_every: int = 1,
              inertia_update_every: int = 50, max_step_rotation: float | None | str = "auto",
              **unknown) -> SolverResult:
