@@ -175,8 +175,13 @@ def problem_from_spec(spec: VerifySpec, spec_path: Path | None = None):
                         else float(e.at))
         if am.EA is None and am.kind == "strut":
             raise SpecError("a strut needs EA", key=f"added_members[{i}].EA")
-        added.append(AddedMember(ends[0], ends[1], float(am.EA if am.EA is not None else rope.EA), am.kind,
-                                 am.name or f"{am.kind}_{i}"))
+        nan = float("nan")
+        added.append(AddedMember(
+            ends[0], ends[1], float(am.EA if am.EA is not None else rope.EA), am.kind, am.name or f"{am.kind}_{i}",
+            breaking_force=(float(am.breaking_force if am.breaking_force is not None else rope.breaking_force)
+                            if am.kind == "cable" else nan),
+            compression_resistance=nan if am.compression_resistance is None else float(am.compression_resistance),
+            tension_resistance=nan if am.tension_resistance is None else float(am.tension_resistance)))
     params = TiedArchParams(
         rod_length=L, EI=EI, EA=EA, GA=GA, deviator_positions=tuple(s_dev), deviator_lengths=tuple(h_dev),
         cable_EA=rope.EA, cable_forces=cable_forces, cable_breaking_force=rope.breaking_force,

@@ -82,7 +82,9 @@ class AddedMember:
     ``start`` / ``end``: an arc length s [m] on the rod (a rod node is put there), ``"tip:k"``
     (deviator tip k) or ``"support:k"`` (the node of ``TiedArchParams.supports[k]``);
     ``kind``: "strut" (linear truss, tension and compression) or "cable" (tension only, slack reported);
-    ``EA`` [N] axial stiffness; ``name`` used in outputs.
+    ``EA`` [N] axial stiffness; ``name`` used in outputs. Resistances [N] for the limit-state checks
+    (NaN: not checked): ``breaking_force`` of a cable; ``compression_resistance`` (e.g. the buckling
+    resistance N_b,Rd) and ``tension_resistance`` of a strut.
     """
 
     start: float | str
@@ -90,6 +92,9 @@ class AddedMember:
     EA: float
     kind: str = "strut"
     name: str = ""
+    breaking_force: float = float("nan")
+    compression_resistance: float = float("nan")
+    tension_resistance: float = float("nan")
 
 
 @dataclass(frozen=True)

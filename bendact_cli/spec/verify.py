@@ -12,7 +12,7 @@ from pydantic import Field, model_validator
 
 from bendact_cli.spec.common import SpecModel
 from bendact_cli.spec.units import (Dimensionless, Force, ForcePerLength, Length, NonNegativeForce,
-                                    PositiveAxialStiffness, PositiveDimensionless, PositiveFlexuralStiffness,
+                                    PositiveAxialStiffness, PositiveForce, PositiveDimensionless, PositiveFlexuralStiffness,
                                     PositiveLength, PositivePressure, PositiveStress, Density)
 
 __all__ = ["VerifySpec"]
@@ -201,6 +201,22 @@ class AddedMemberSpec(SpecModel):
     start: MemberEndSpec
     end: MemberEndSpec
     EA: Optional[PositiveAxialStiffness] = Field(None, description="axial stiffness (cables: default the rope EA)")
+    breaking_force: Optional[PositiveForce] = Field(
+        None, description="cables: breaking force for the SLS / ULS checks (default: the rope's)")
+    compression_resistance: Optional[PositiveForce] = Field(
+        None, description="struts: design compression (buckling) resistance N_b,Rd; checked in ULS when given")
+    tension_resistance: Optional[PositiveForce] = Field(
+        None, description="struts: design tension resistance N_t,Rd; checked in ULS when given")
+
+    @model_validator(mode="after")
+    def _resistances_of_the_kind(self):
+        if self.kind == "strut" and self.breaking_force is not None:
+            raise ValueError("breaking_force is for cables; a strut takes compression_resistance / "
+                             "tension_resistance")
+        if self.kind == "cable" and (self.compression_resistance is not None or self.tension_resistance is not None):
+            raise ValueError("compression_resistance / tension_resistance are for struts; a cable takes "
+                             "breaking_force")
+        return self
 
 
 class MeshSpec(SpecModel):

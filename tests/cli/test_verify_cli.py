@@ -3,6 +3,7 @@
 import json
 from pathlib import Path
 
+import pytest
 import yaml
 from typer.testing import CliRunner
 
@@ -132,3 +133,40 @@ def test_added_members_are_reported(tmp_path):
     assert text[0].startswith("stage,member,name,kind,force [N],slack")
     assert len(text) == 1 + 2 * 3  # two members x three Eurocode cases
     assert any(line.split(",")[2] == "tip_strut" and abs(float(line.split(",")[4])) > 1.0 for line in text[1:])
+
+
+def test_added_members_get_limit_state_checks(tmp_path):
+    """Given resistances, added members are checked: the strut's ULS utilisations are its forces in
+    added_members.csv over the resistances; the brace cable's SLS / ULS ones use the rope's
+    breaking force. A resistance below the force makes the check (and the run, exit 1) fail."""
+    def run(tension_resistance, name):
+        members = [{"name": "tip_strut", "kind": "strut", "start": {"tip": 0}, "end": {"tip": 2}, "EA": "100 MN",
+                    "compression_resistance": "500 kN", "tension_resistance": tension_resistance},
+                   {"name": "brace", "kind": "cable", "start": {"support": 0}, "end": {"at": "5 m"}}]
+        out = tmp_path / name
+        r = runner.invoke(app, ["verify", str(_spec(tmp_path, added_members=members,
+                                                    **{"mesh.elements_per_segment": 4})),
+                                "-o", str(out), "--no-figures", "-q"])
+        checks = {c["name"]: c for c in json.loads((out / "checks.json").read_text())["checks"]}
+        rows = [line.split(",") for line in (out / "added_members.csv").read_text().splitlines()[1:]]
+        return r, checks, rows
+
+    r, checks, rows = run("500 kN", "strong")
+    assert r.exit_code in (0, 1), r.output
+    strut_checks = [name for name in checks if name.startswith("added_strut_")]
+    assert sorted(n.split(":")[0] for n in strut_checks) == ["added_strut_compression_uls", "added_strut_tension_uls"]
+    force = {(row[0], row[2]): float(row[4]) for row in rows}
+    for name in strut_checks:
+        N = force[(name.split(":", 1)[1], "tip_strut")]
+        expected = max(-N, 0.0) / 5e5 if "compression" in name else max(N, 0.0) / 5e5
+        assert checks[name]["value"] == pytest.approx(expected, rel=1e-9, abs=1e-12)
+        assert checks[name]["location"] == "tip_strut" and checks[name]["passed"]
+    breaking = json.loads((tmp_path / "strong" / "result.json").read_text())["summary"]["cable_breaking_force"]["value"]
+    for name in ("added_cable_sls:sls_half_span", "added_cable_uls:uls_symmetric"):
+        assert checks[name]["value"] == pytest.approx(force[(name.split(":")[1], "brace")] / breaking, rel=1e-9)
+    N_uls = force[("uls_symmetric", "tip_strut")]
+    assert N_uls > 0                                   # the tip strut is a tie in this arch
+    r2, checks2, _ = run(f"{0.5 * N_uls} N", "weak")
+    assert r2.exit_code == 1
+    weak = checks2["added_strut_tension_uls:uls_symmetric"]
+    assert not weak["passed"] and weak["value"] == pytest.approx(2.0, rel=1e-6)

@@ -95,6 +95,29 @@ def test_added_members_spec_to_engine():
     assert brace.EA == pytest.approx(p.cable.EA, rel=1e-12)
 
 
+def test_added_member_resistances_to_engine():
+    """Cables take the rope breaking force unless given; struts take the resistances given (NaN: unchecked)."""
+    p = problem_from_spec(spec(added_members=[
+        {"name": "tie", "start": {"tip": 0}, "end": {"tip": 2}, "EA": "100 MN", "compression_resistance": "50 kN"},
+        {"kind": "cable", "start": {"support": 1}, "end": {"at": "2 m"}},
+        {"kind": "cable", "start": {"support": 0}, "end": {"at": "2 m"}, "breaking_force": "20 kN"}]))
+    tie, brace, brace2 = p.params.added_members
+    assert tie.compression_resistance == 5e4 and np.isnan(tie.tension_resistance) and np.isnan(tie.breaking_force)
+    assert brace.breaking_force == pytest.approx(p.params.cable_breaking_force, rel=1e-12)
+    assert brace2.breaking_force == 2e4
+
+
+@pytest.mark.parametrize("member, fragment", [
+    ({"start": {"tip": 0}, "end": {"tip": 1}, "EA": 1e7, "breaking_force": "10 kN"}, "breaking_force is for cables"),
+    ({"kind": "cable", "start": {"tip": 0}, "end": {"tip": 1}, "tension_resistance": "10 kN"}, "are for struts"),
+    ({"start": {"tip": 0}, "end": {"tip": 1}, "EA": 1e7, "compression_resistance": "-1 kN"}, "compression_resistance"),
+])
+def test_added_member_resistance_of_the_wrong_kind_is_rejected(member, fragment):
+    with pytest.raises(SpecError) as e:
+        problem_from_spec(spec(added_members=[member]))
+    assert "added_members[0]" in e.value.one_line() and fragment in e.value.one_line()
+
+
 @pytest.mark.parametrize("member, key", [
     ({"start": {"tip": 0}, "end": {"tip": 3}, "EA": 1e7}, "added_members[0].end.tip"),        # 3 deviators
     ({"start": {"support": 2}, "end": {"tip": 0}, "EA": 1e7}, "added_members[0].start.support"),
