@@ -155,7 +155,8 @@ def assemble_tangent(model, x, frames, pattern: _Pattern | None = None):
             Ke = _group_tangent(g, *model.element_states(x, frames, g))
             K += np.bincount(key, weights=Ke.ravel()[sel], minlength=nf * nf)
         return K.reshape(nf, nf)
-    vals = [_group_tangent(g, *model.element_states(x, frames, g)).ravel()[sel] for g, sel, _, _, _ in pattern.groups]
+    vals = [_group_tangent(g, *model.element_states(x, frames, g)).ravel()[sel]
+            for g, sel, _, _, _ in pattern.groups]
     return pattern.csc(np.concatenate(vals) if vals else np.zeros(0))
 
 
