@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 from bendact_cli.errors import DesignError
 from bendact_cli.mechanics import rotations as rot
@@ -124,3 +125,22 @@ def test_coupled_mass_dense_and_sparse_paths_agree(monkeypatch):
     sparse = solve_dr(m, mass="stiffness", residual_tol=1e-10)
     assert dense.success and sparse.success
     assert np.allclose(sparse.x, dense.x, atol=1e-9)
+
+
+
+@settings(max_examples=12, deadline=None)
+@given(fy=st.floats(-40.0, 40.0), fz=st.floats(-40.0, 40.0), mx=st.floats(-20.0, 20.0))
+def test_coupled_mass_dr_matches_newton_for_any_tip_load(fy, fz, mx):
+    """Large-displacement cantilever under a random tip force and torque: the coupled-mass DR
+    reaches the Newton equilibrium (tip rotations up to ~1 rad for the stocky test rod)."""
+    x, F = straight_rod((0, 0, 0), (3, 0, 0), 6)
+    b = ModelBuilder()
+    b.add_nodes(x, F)
+    b.add_group(BeamGEM.chain(0, 6, SECTION, 0.5))
+    b.hold(0, "all")
+    b.add_load(6, force=(0.0, fy, fz), moment=(mx, 0.0, 0.0))
+    m = b.build()
+    ref = solve_newton(m, tol=1e-12, load_steps=4)
+    res = solve_dr(m, mass="stiffness", residual_tol=1e-9, max_steps=5000)
+    assert ref.success and res.success, res.message
+    assert np.allclose(res.x, ref.x, atol=AGREEMENT * 3.0)
