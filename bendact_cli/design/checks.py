@@ -165,25 +165,26 @@ def _added_member_checks(result, state, case: str, kind: str, c: CheckCriteria) 
     as the deviator cables) and struts (ULS compression / compression_resistance and tension /
     tension_resistance <= 1). The governing member of each kind is reported (location = its name).
     Slack added cables are not a failure (a bracing cable in a cross pair may go slack)."""
-    members = tuple(getattr(result.arch.params, "added_members", ()) or ())
-    forces = getattr(state, "added_forces", None)
-    if not members or forces is None or kind not in ("sls", "uls"):
+    members = result.arch.params.added_members
+    if not members or state.added_forces is None or kind not in ("sls", "uls"):
         return []
-    N = np.asarray(forces, float)
+    N = np.asarray(state.added_forces, float)
     names = [m.name for m in members]
     is_cable = np.array([m.kind == "cable" for m in members])
     out = []
 
+    def ratio(force, resistance):
+        """force / resistance where the resistance is given (NaN: not checked)."""
+        return np.divide(np.maximum(force, 0.0), resistance, out=np.full(N.shape, np.nan),
+                         where=np.isfinite(resistance))
+
     def governing(util, mask, check_name, description, limit, sense):
-        util = np.where(mask, util, -np.inf)
-        if not np.any(mask):
-            return
-        k = int(np.argmax(util))
-        out.append(_check(f"{check_name}:{case}", description, util[k], limit, sense, "-", case, names[k]))
+        if np.any(mask):
+            k = int(np.argmax(np.where(mask, util, -np.inf)))
+            out.append(_check(f"{check_name}:{case}", description, util[k], limit, sense, "-", case, names[k]))
 
     Fb = np.array([m.breaking_force for m in members], float)
-    cable_util = np.divide(np.maximum(N, 0.0), Fb, out=np.full(N.shape, np.nan), where=np.isfinite(Fb))
-    checked = is_cable & np.isfinite(Fb)
+    cable_util, checked = ratio(N, Fb), is_cable & np.isfinite(Fb)
     if kind == "sls":
         governing(cable_util, checked, "added_cable_sls", "max added-cable force / breaking force (SLS)",
                   c.cable_max_sls, "max")
@@ -192,11 +193,9 @@ def _added_member_checks(result, state, case: str, kind: str, c: CheckCriteria) 
               c.cable_max_uls, "lt")
     Nc = np.array([m.compression_resistance for m in members], float)
     Nt = np.array([m.tension_resistance for m in members], float)
-    comp = np.divide(np.maximum(-N, 0.0), Nc, out=np.full(N.shape, np.nan), where=np.isfinite(Nc))
-    tens = np.divide(np.maximum(N, 0.0), Nt, out=np.full(N.shape, np.nan), where=np.isfinite(Nt))
-    governing(comp, ~is_cable & np.isfinite(Nc), "added_strut_compression_uls",
+    governing(ratio(-N, Nc), ~is_cable & np.isfinite(Nc), "added_strut_compression_uls",
               "max strut compression / compression resistance (ULS)", 1.0, "max")
-    governing(tens, ~is_cable & np.isfinite(Nt), "added_strut_tension_uls",
+    governing(ratio(N, Nt), ~is_cable & np.isfinite(Nt), "added_strut_tension_uls",
               "max strut tension / tension resistance (ULS)", 1.0, "max")
     return out
 
