@@ -158,6 +158,61 @@ class BeamGEM:
         out[9:12] = h + m
         return out
 
+    def tangent(self, xa, xb, Ra, Rb) -> np.ndarray:
+        """Consistent (analytic) tangent (12, 12, n_el) of ``end_forces`` with respect to the
+        element DoFs q = [u_i, w_i, u_j, w_j] (translations [m] and spatial spins [rad] applied as
+        ``Λ <- exp(w^) Λ``, eq. 47), material and geometric parts; the same derivative the Newton
+        solver otherwise takes by central differences (``newton.element_tangent_fd``).
+
+        Linearisation of the midpoint kinematics (Δw = w_j - w_i, J = T of eq. 34, the left
+        differential of exp, and J⁻¹ its inverse):
+
+        * relative rotation ``exp(Θ^) = Λiᵀ Λj`` is perturbed on the left by ``Λiᵀ Δw``, so
+          ``δΘ = J⁻¹(Θ) Λiᵀ Δw`` and ``δK = δΘ / L0``;
+        * the reference frame ``Λr = Λi exp(Θ^/2)`` turns by the spatial spin
+          ``δωr = w_i + ½ Λi J(Θ/2) δΘ = (1 - P) w_i + P w_j`` with ``P = ½ Λi J(Θ/2) J⁻¹(Θ) Λiᵀ``;
+        * ``δΓ = Λrᵀ (δd + d^ δωr) / L0`` with d = xj - xi;
+        * ``δn = -n^ δωr + Λr C_Γ δΓ``, ``δm = -m^ δωr + Λr C_K δK`` (spatial resultants),
+          ``δ(½ n×d) = ½ (-d^ δn + n^ δd)``.
+
+        The result is not symmetric away from equilibrium (spatial spins are not additive
+        coordinates); at an equilibrium its symmetric part governs stability.
+        """
+        d, Rr, gamma, kappa, CG, CK, L0 = self._strains(xa, xb, Ra, Rb)
+        theta = (kappa + self.rest_curvature) * L0        # Θ, recovered rather than a second log
+        n = _einsum_m(Rr, CG * gamma)
+        m = _einsum_m(Rr, CK * kappa)
+        # element-major stacks (n_el, 3, 3): matmul on stacks is much cheaper than einsum here
+        st = lambda A: np.moveaxis(A, -1, 0)  # noqa: E731
+        Ra_, Rr_ = st(Ra), st(Rr)
+        RaT = np.swapaxes(Ra_, 1, 2)
+        Jinv = st(rot.t_operator_inverse(theta))
+        JinvRaT = Jinv @ RaT
+        P = 0.5 * (Ra_ @ (st(rot.t_operator(0.5 * theta)) @ JinvRaT))
+        IP = np.eye(3) - P
+        D, Nh, Mh = st(rot.hat(d)), st(rot.hat(n)), st(rot.hat(m))
+        Cn = (Rr_ * (CG / L0).T[:, None, :]) @ np.swapaxes(Rr_, 1, 2)   # ∂n/∂d = Λr C_Γ Λrᵀ / L0
+        Cm = (Rr_ * (CK / L0).T[:, None, :]) @ JinvRaT                  # Λr C_K J⁻¹ Λiᵀ / L0
+        G = Cn @ D - Nh                                                   # ∂n/∂ωr
+        dn_wi, dn_wj = G @ IP, G @ P
+        dm_wi = -(Mh @ IP) - Cm
+        dm_wj = -(Mh @ P) + Cm
+        DCn = D @ Cn
+        dh_ui = 0.5 * (DCn - Nh)                  # ½ (-d^ ∂n/∂u_i - n^), ∂n/∂u_i = -Cn
+        dh_uj = -0.5 * (DCn - Nh)
+        dh_wi = -0.5 * (D @ dn_wi)
+        dh_wj = -0.5 * (D @ dn_wj)
+        K = np.empty((xa.shape[1], 12, 12))
+        K[:, 0:3, 0:3], K[:, 6:9, 0:3] = Cn, -Cn
+        K[:, 0:3, 6:9], K[:, 6:9, 6:9] = -Cn, Cn
+        K[:, 0:3, 3:6], K[:, 6:9, 3:6] = -dn_wi, dn_wi
+        K[:, 0:3, 9:12], K[:, 6:9, 9:12] = -dn_wj, dn_wj
+        K[:, 3:6, 0:3], K[:, 9:12, 0:3] = dh_ui, dh_ui
+        K[:, 3:6, 6:9], K[:, 9:12, 6:9] = dh_uj, dh_uj
+        K[:, 3:6, 3:6], K[:, 9:12, 3:6] = dh_wi - dm_wi, dh_wi + dm_wi
+        K[:, 3:6, 9:12], K[:, 9:12, 9:12] = dh_wj - dm_wj, dh_wj + dm_wj
+        return np.moveaxis(K, 0, -1)
+
     def energy(self, xa, xb, Ra, Rb) -> np.ndarray:
         """Strain energy per element (n_el,) [J]: L0/2 (Γd·C_Γ Γd + Kd·C_K Kd)."""
         _, _, gamma, kappa, CG, CK, L0 = self._strains(xa, xb, Ra, Rb)

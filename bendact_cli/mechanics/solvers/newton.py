@@ -3,7 +3,8 @@
 The unknowns are the free nodal DoFs (translations u and spatial spins w, node-major order); an
 iteration solves ``K Δ = r`` with ``r = λ p - f_int`` and updates ``x <- x + Δu``,
 ``Λ <- expm(Δw) Λ`` (eq. 47). The tangent ``K = ∂f_int/∂(u, w)`` is taken element by element: a
-group's analytic ``tangent(xa, xb, Ra, Rb)`` if it has one, otherwise central differences of its
+group's analytic ``tangent(xa, xb, Ra, Rb)`` if it has one (the Reissner-Simo rods: ``BeamGEM.tangent``),
+otherwise central differences of its
 ``end_forces`` with respect to the 12 element DoFs, evaluated for all elements at once (the 24
 perturbed copies of the element batch go through the kernel in a single vectorised call).
 
