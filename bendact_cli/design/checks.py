@@ -20,10 +20,20 @@ name                          value                                             
 
 Rod strength: ``Nu = fd A``, ``Mu = fd W`` with the design strength ``fd = fu / gamma_m``
 (``material_factor`` gamma_m = 1 in chapters 5-6, 3 in chapter 7), no buckling reduction (eq. 87).
-The rod utilisation is evaluated at every element Gauss point and the maximum along the rod is
-checked (``utilisation_at="max"``, conservative) or at the midspan element only
-(``utilisation_at="midspan"``, as the thesis does in chapter 6). The deflection limit is a spec
-value: EN 1990 A2 leaves it to the national annex (the thesis uses L/1200 in ch. 6 and L/500 in ch. 5).
+
+Where the rod is checked (peak section forces): the bending moment of a tied arch peaks at the
+deviator nodes (and supports, point loads), between the Gauss points of the one-point GEM element
+where ``ArchState.M`` is read. The utilisation is therefore evaluated at both ends of every element,
+from the section forces recovered from the element end forces (``ArchState.N_ends``, ``M_ends``: the
+internal end moments m_i, m_j, statically exact; see ``tied_arch._element_end_section_forces``), and
+at the Gauss points; both sides of a node count (N jumps at a deviator, M at a rigid joint). Inside an
+element M is linear and N constant, so the largest of these values is the peak along the rod. At
+the default mesh (8 elements per deviator spacing) it is within 0.5 % of the mesh-converged peak over
+Table 24 and 4-10 m, 3-7 deviator arches (tests/unit/test_tied_arch.py); the Gauss-point maximum was
+3-8.5 % low. ``utilisation_at="max"`` checks the peak along the rod (conservative),
+``utilisation_at="midspan"`` the midspan cross-section only (as the thesis does in chapter 6; the
+midspan is a mesh node, the worse of its two sides is taken). The deflection limit is a spec value:
+EN 1990 A2 leaves it to the national annex (the thesis uses L/1200 in ch. 6 and L/500 in ch. 5).
 """
 
 from __future__ import annotations
@@ -32,7 +42,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-__all__ = ["Check", "CheckCriteria", "rod_utilisation", "run_checks", "all_passed"]
+__all__ = ["Check", "CheckCriteria", "rod_utilisation", "rod_section_utilisation", "rod_utilisation_at",
+           "run_checks", "all_passed"]
 
 
 @dataclass(frozen=True)
@@ -95,17 +106,37 @@ def rod_utilisation(N, M, A: float, W: float, fd: float) -> np.ndarray:
     return np.abs(np.asarray(N)) / (fd * A) + np.abs(np.asarray(M)) / (fd * W)
 
 
-def _rod_util_of(state, A, W, fd, at: str):
-    u = rod_utilisation(state.N, state.M, A, W, fd)
+def rod_section_utilisation(state, A: float, W: float, fd: float):
+    """N/Nu + M/Mu at every point where the rod's section forces are known: both ends of every element
+    (from the element end forces) and its Gauss point.
+
+    state: an ArchState; A [m^2], W [m^3], fd [Pa] (fd = 1 gives the stress |N|/A + |M|/W in Pa).
+    Returns (s (3 n_el,) reference arc length [m], u (3 n_el,)), ordered along the rod: for element e
+    its first end, its Gauss point, its second end (a node appears twice, once per side).
+    """
+    s_nodes = np.asarray(state.node_s, float)
+    s = np.vstack([s_nodes[:-1], state.rod_s, s_nodes[1:]])
+    N = np.vstack([state.N_ends[0], state.N, state.N_ends[1]])
+    M = np.vstack([state.M_ends[0], state.M, state.M_ends[1]])
+    return s.T.ravel(), rod_utilisation(N, M, A, W, fd).T.ravel()
+
+
+def rod_utilisation_at(state, A: float, W: float, fd: float, at: str = "max"):
+    """Rod utilisation N/Nu + M/Mu of an ArchState: the peak along the rod (``at="max"``) or at the
+    midspan cross-section (``at="midspan"``: the worse side of the midspan node, linear interpolation
+    of the element end values if no node is there). Returns (utilisation, s [m] where it is)."""
+    s, u = rod_section_utilisation(state, A, W, fd)
     if at == "midspan":
-        # N and M interpolated linearly between the Gauss points at the midspan cross-section
-        s = state.rod_s
-        mid = 0.5 * (s[0] + s[-1])
-        N = np.interp(mid, s, state.N)
-        M = np.interp(mid, s, state.M)
-        return float(rod_utilisation(N, M, A, W, fd)), float(mid), u
+        s_nodes = np.asarray(state.node_s, float)
+        mid = 0.5 * (s_nodes[0] + s_nodes[-1])
+        a, b = s_nodes[:-1], s_nodes[1:]
+        e = np.flatnonzero((a <= mid + 1e-9 * mid) & (b >= mid - 1e-9 * mid))  # elements touching the section
+        t = np.clip((mid - a[e]) / (b[e] - a[e]), 0.0, 1.0)
+        N = (1 - t) * state.N_ends[0, e] + t * state.N_ends[1, e]
+        M = (1 - t) * state.M_ends[0, e] + t * state.M_ends[1, e]
+        return float(np.max(rod_utilisation(N, M, A, W, fd))), float(mid)
     k = int(np.argmax(u))
-    return float(u[k]), float(state.rod_s[k]), u
+    return float(u[k]), float(s[k])
 
 
 def run_checks(result, *, rod_A: float, rod_W: float, rod_E: float, rod_fu: float, cable_breaking_force,
@@ -125,7 +156,7 @@ def run_checks(result, *, rod_A: float, rod_W: float, rod_E: float, rod_fu: floa
         _check("deck_gradient", "rise-to-span f/a after activation (deck gradient)", result.activation.rise_to_span,
                c.max_gradient, "max", "-", "activation"),
     ]
-    u, s_at, _ = _rod_util_of(result.activation, rod_A, rod_W, fd, c.utilisation_at)
+    u, s_at = rod_utilisation_at(result.activation, rod_A, rod_W, fd, c.utilisation_at)
     checks.append(_check("rod_activation", f"rod N/Nu + M/Mu after activation (fd = fu/{c.material_factor:g})", u,
                          c.activation_limit, "max", "-", "activation", f"s = {s_at:.3f} m"))
     cu = result.activation.cable_forces / Fb
@@ -150,7 +181,7 @@ def run_checks(result, *, rod_A: float, rod_W: float, rod_E: float, rod_fu: floa
                                      f"vertical deflection at {pt.replace('_', ' ')} (limit {c.deflection_reference}"
                                      f"/{c.deflection_ratio:g})", abs(w), dlim, "max", "m", name, pt))
         elif kind == "uls":
-            u, s_at, _ = _rod_util_of(st, rod_A, rod_W, fd, c.utilisation_at)
+            u, s_at = rod_utilisation_at(st, rod_A, rod_W, fd, c.utilisation_at)
             checks.append(_check(f"rod_uls:{name}", "rod N/Nu + M/Mu (ULS, eq. 98)", u, c.rod_max_uls, "max", "-",
                                  name, f"s = {s_at:.3f} m"))
             checks.append(_check(f"cable_uls:{name}", "max cable force / breaking force (ULS)", cu[kc],

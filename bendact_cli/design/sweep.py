@@ -688,7 +688,8 @@ class TiedArchEvaluator(Evaluator):
     Loads: ``sls_factor`` (0.4) and ``uls_factor`` (1.35) x ``q_k`` (5 kN/m^2) on a width of
     ``loaded_width_fraction`` (0.1) of the developed length, symmetric, over the whole rod (with
     ``uls_half_span = 1`` also on the first half for the ULS; the utilisation is the max of both).
-    Stresses: ``|N|/A + |M|/W`` (rod, ratio to ``rod_fu``); ULS utilisation ``max |N|/(fu A) + |M|/(fu W)``
+    Stresses: ``|N|/A + |M|/W`` (rod, ratio to ``rod_fu``) at the peaks of the section forces (element ends,
+    ``checks.rod_utilisation_at``); ULS utilisation ``max |N|/(fu A) + |M|/(fu W)``
     (eq. 87, no buckling reduction: instability shows as a non-converged ULS case -> NaN).
     Stiffness ``K = F / v_max`` (F total SLS load); ``stiffness_increase`` = K / K_flat - 1 with the
     flat reference = the same members activated to ``flat_rise_to_span`` (default 0.0005: a straight
@@ -837,6 +838,7 @@ class TiedArchEvaluator(Evaluator):
 
     def evaluate_point(self, point, record):
         from bendact_cli.design.loads import eurocode_cases
+        from bendact_cli.design.checks import rod_utilisation_at
         from bendact_cli.design.tied_arch import STATUS_INFEASIBLE as ENGINE_INFEASIBLE
         from bendact_cli.design.tied_arch import analyse_tied_arch
 
@@ -866,16 +868,17 @@ class TiedArchEvaluator(Evaluator):
                "cable_slenderness_used": mem["s"] / d * np.sqrt(mem["cable_fu"] / mem["cable_E"])}
         act = res.activation
         if act is not None:
-            sigma = np.abs(act.N) / mem["A"] + np.abs(act.M) / mem["W"]
-            mid = np.argsort(np.abs(act.rod_s - 0.5 * mem["L"]))[:2]  # the two elements at midspan
+            # stresses |N|/A + |M|/W at the peaks of the section forces (element ends, see design.checks)
+            sigma_mid = rod_utilisation_at(act, mem["A"], mem["W"], 1.0, "midspan")[0]
+            sigma_max = rod_utilisation_at(act, mem["A"], mem["W"], 1.0, "max")[0]
             dev = -np.asarray(act.deviator_forces, float)  # compression positive
             cable_sigma = np.asarray(act.cable_forces, float) / area_c
             out.update(
                 cable_force_outer=res.cable_force_outer, force_ratio=res.cable_force_ratio,
                 cable_force_inner=float(res.family_forces[1]), span=act.span, rise=act.rise,
-                rise_to_span_achieved=act.rise_to_span, activation_stress_midspan=float(np.max(sigma[mid])),
-                activation_stress_ratio=float(np.max(sigma[mid])) / mem["fu"],
-                activation_stress_ratio_max=float(np.max(sigma)) / mem["fu"],
+                rise_to_span_achieved=act.rise_to_span, activation_stress_midspan=sigma_mid,
+                activation_stress_ratio=sigma_mid / mem["fu"],
+                activation_stress_ratio_max=sigma_max / mem["fu"],
                 deviator_compression_quarter=float(0.5 * (dev[0] + dev[2])), deviator_compression_midspan=float(dev[1]),
                 deviator_force_ratio=float(0.5 * (dev[0] + dev[2]) / dev[1]),
                 deviator_quarter_over_T0=float(0.5 * (dev[0] + dev[2])) / res.cable_force_outer,
@@ -903,9 +906,8 @@ class TiedArchEvaluator(Evaluator):
         uls_states = [st for name, st in res.cases.items() if name.startswith("uls_")]
         n_uls = sum(c.name.startswith("uls_") for c in cases)
         if uls_states and len(uls_states) == n_uls:  # the max over every ULS pattern
-            out["uls_utilisation"] = max(
-                float(np.max(np.abs(st.N) / (mem["fu"] * mem["A"]) + np.abs(st.M) / (mem["fu"] * mem["W"])))
-                for st in uls_states)
+            out["uls_utilisation"] = max(rod_utilisation_at(st, mem["A"], mem["W"], mem["fu"], "max")[0]
+                                         for st in uls_states)
         if not res.success:
             return self._failed(res, out, res.status)
         return out

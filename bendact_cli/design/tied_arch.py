@@ -42,7 +42,9 @@ Lean entry point for sweeps / GA: :func:`analyse_tied_arch`.
 
 from __future__ import annotations
 
+import functools
 import time
+from contextlib import nullcontext
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -72,6 +74,41 @@ __all__ = [
 STATUS_OK = 0
 STATUS_INFEASIBLE = 2  # bad / impossible input (DesignError)
 STATUS_NOT_CONVERGED = 3
+
+
+# ====================================================================== BLAS threads
+_BLAS_CONTROLLER = None
+
+
+def _blas_limit():
+    """A context that runs BLAS / LAPACK on one thread (threadpoolctl), or a no-op if it cannot.
+
+    Why: a Newton step solves a small dense system (10^2-10^3 unknowns); a multi-threaded OpenBLAS only
+    adds synchronisation to it (1.2x slower on a quiet 2-core machine, up to 22x when the other core is
+    busy: its threads spin waiting for a core; benchmarks/bench_verify.py). The limit is scoped to the
+    engine call and restored afterwards, so the caller's own BLAS settings are untouched. It is process
+    wide while active (threadpoolctl changes the libraries' global thread count)."""
+    global _BLAS_CONTROLLER
+    try:
+        if _BLAS_CONTROLLER is None:
+            import scipy.linalg  # noqa: F401 - load scipy's own OpenBLAS before the libraries are listed
+            from threadpoolctl import ThreadpoolController
+
+            _BLAS_CONTROLLER = ThreadpoolController()  # ~10 ms once; each limit then costs ~0.04 ms
+        return _BLAS_CONTROLLER.limit(limits=1, user_api="blas")
+    except Exception:  # noqa: BLE001 - without thread control the engine is only slower
+        return nullcontext()
+
+
+def _single_threaded_blas(func):
+    """Decorator: run ``func`` under :func:`_blas_limit`."""
+
+    @functools.wraps(func)
+    def wrapper(*args, **kwargs):
+        with _blas_limit():
+            return func(*args, **kwargs)
+
+    return wrapper
 
 
 # ====================================================================== parameters
@@ -777,7 +814,13 @@ class ArchState:
     rod: ``rod_s`` (n_el,) reference arc length of the element midpoints [m], ``rod_xy`` (2, n_el)
     midpoint positions [m], ``N``, ``V``, ``M`` (n_el,) axial force [N] (tension +), shear [N],
     bending moment [N m] (material components at the Gauss points; M > 0 sagging for the initial
-    frames a3 = e_z); ``reactions`` (6, n) [N]; span a, rise f [m], rise_to_span;
+    frames a3 = e_z); at the rod nodes: ``node_s`` (n_el + 1,) reference arc length [m], ``node_xy``
+    (2, n_el + 1) positions [m], ``N_ends``, ``V_ends``, ``M_ends`` (2, n_el) the section forces at the
+    two ends of every element (row 0 at its first node, row 1 at its second), recovered from the element
+    end forces (see :func:`_element_end_section_forces`): the peaks (at deviators, supports) are there,
+    and N, V (and M at a rigid deviator joint) jump across a loaded node, so a node has a value on each
+    side; the checks use these (:func:`bendact_cli.design.checks.rod_section_utilisation`);
+    ``reactions`` (6, n) [N]; span a, rise f [m], rise_to_span;
     ``deviator_cosines`` (n,) (0 = perpendicular); iterations, steps of the solve;
     ``added_forces`` (m,) [N] axial forces of ``params.added_members`` (tension +; 0 before they are
     inserted), ``added_slack`` (m,) bool (slack added cables).
@@ -804,6 +847,11 @@ class ArchState:
     load_total: np.ndarray | None = None
     added_forces: np.ndarray | None = None
     added_slack: np.ndarray | None = None
+    node_s: np.ndarray | None = None
+    node_xy: np.ndarray | None = None
+    N_ends: np.ndarray | None = None
+    V_ends: np.ndarray | None = None
+    M_ends: np.ndarray | None = None
 
 
 @dataclass
@@ -860,6 +908,33 @@ def _geometry(am: TiedArchModel, x):
     return a, f
 
 
+def _element_end_section_forces(beam, x, R):
+    """Section forces at both ends of every rod element, recovered from the element end forces.
+
+    The GEM element has one Gauss point (its midpoint), where ``section_resultants`` gives N, V, M; but
+    the rod's moment peaks at the nodes (deviators, supports, point loads), between Gauss points. Inside
+    an element no load acts, so the stress resultants obey n' = 0 and m' + x' x n = 0: the force n is
+    constant and the moment varies linearly with the chord. The internal end forces of the element
+    (:meth:`BeamGEM.end_forces`, eq. 29, ``[f_i, m_i, f_j, m_j]``) are exactly those end values:
+    n = f_j = -f_i, m(s_i) = -m_i = m + d x n / 2, m(s_j) = m_j = m - d x n / 2 (d = x_j - x_i), i.e. the
+    moments the element exchanges with its nodes (statically exact for the discrete equilibrium: at a
+    node without an external couple the two elements' values agree). Material components are taken in
+    the frame of the end node (the cross-section there).
+
+    Returns N_ends, V_ends, M_ends (2, n_el) [N, N, N m]: row 0 at the element's first node, row 1 at
+    its second node (axial force N1, shear V2, bending moment M3; same signs as the Gauss values).
+    """
+    bn = beam.nodes
+    Ra, Rb = R[:, :, bn[0]], R[:, :, bn[1]]
+    fe = beam.end_forces(x[:, bn[0]], x[:, bn[1]], Ra, Rb)
+    n_sp = fe[6:9]                                   # spatial force, constant along the element
+    Na = np.einsum("kin,kn->in", Ra, n_sp)
+    Nb = np.einsum("kin,kn->in", Rb, n_sp)
+    Ma = np.einsum("kin,kn->in", Ra, -fe[3:6])       # section moment at the first node: -m_i
+    Mb = np.einsum("kin,kn->in", Rb, fe[9:12])       # ... at the second node: m_j
+    return np.vstack([Na[0], Nb[0]]), np.vstack([Na[1], Nb[1]]), np.vstack([Ma[2], Mb[2]])
+
+
 def state_of(am: TiedArchModel, asm: _Assembler, x, R, name: str, loads, iterations=0, steps=0) -> ArchState:
     """Post-process a converged state into an :class:`ArchState`."""
     groups = asm.groups
@@ -867,7 +942,9 @@ def state_of(am: TiedArchModel, asm: _Assembler, x, R, name: str, loads, iterati
     cab = groups[am.cable_index]
     dev = groups[am.deviator_index]
     bn = beam.nodes
-    sr = beam.section_resultants(x[:, bn[0]], x[:, bn[1]], R[:, :, bn[0]], R[:, :, bn[1]])
+    Ra, Rb = R[:, :, bn[0]], R[:, :, bn[1]]
+    sr = beam.section_resultants(x[:, bn[0]], x[:, bn[1]], Ra, Rb)
+    N_ends, V_ends, M_ends = _element_end_section_forces(beam, x, R)
     cn = cab.nodes
     cf = cab.axial_force(x[:, cn[0]], x[:, cn[1]])
     slack = cab.is_slack(x[:, cn[0]], x[:, cn[1]])
@@ -898,7 +975,8 @@ def state_of(am: TiedArchModel, asm: _Assembler, x, R, name: str, loads, iterati
                      V=sr["force"][1].copy(), M=sr["moment"][2].copy(), reactions=reac, span=a, rise=f,
                      rise_to_span=f / a, deviator_cosines=_deviator_cosines(am, x, R),
                      iterations=iterations, steps=steps, load_total=loads.sum(axis=1), added_forces=add_f,
-                     added_slack=add_slack)
+                     added_slack=add_slack, node_s=am.rod_s.copy(), node_xy=x[:2, am.rod_nodes].copy(),
+                     N_ends=N_ends, V_ends=V_ends, M_ends=M_ends)
 
 
 # ====================================================================== activation
@@ -930,6 +1008,7 @@ def _initial_state(am: TiedArchModel):
     return x0, R0
 
 
+@_single_threaded_blas
 def activate(am: TiedArchModel, opts: NewtonOptions = NewtonOptions()):
     """Activation stage: solve the prestressed equilibrium (with the force unknowns of the targets).
 
@@ -1060,6 +1139,7 @@ def analyse_load_case(am_locked: TiedArchModel, loads: np.ndarray, name: str, op
     return state_of(am, asm, out.x, out.R, name, loads, its, steps), "", its, steps, 1.0
 
 
+@_single_threaded_blas
 def analyse_tied_arch(params: TiedArchParams, load_cases=(), *, options: NewtonOptions = NewtonOptions(),
                       keep_states: bool = True) -> TiedArchResult:
     """Activation + every load case of a planar tied arch: the lean entry point for sweeps / GA.
@@ -1077,7 +1157,8 @@ def analyse_tied_arch(params: TiedArchParams, load_cases=(), *, options: NewtonO
     TiedArchResult with ``status`` 0 (converged), 2 (infeasible input / target: DesignError message,
     e.g. overlapping deviators, a cable that would have to push, an unreachable rise-to-span) or 3 (a
     Newton solve did not converge; the activation or the cases converged so far are kept). This
-    function does not raise for an infeasible or non-converged point.
+    function does not raise for an infeasible or non-converged point. BLAS runs on one thread during
+    the call (threadpoolctl, restored on return): the dense solves are small, threads only cost.
 
     Example
     -------

@@ -11,11 +11,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bendact_cli.design.checks import Check, CheckCriteria, all_passed, rod_utilisation, run_checks
+from bendact_cli.design.checks import Check, CheckCriteria, all_passed, rod_section_utilisation, run_checks
 from bendact_cli.design.tied_arch import NewtonOptions, TiedArchParams, TiedArchResult, analyse_tied_arch
 from bendact_cli.mechanics.sections import Section, WireRope
 
-__all__ = ["VerifyProblem", "VerifyOutcome", "run_verify"]
+__all__ = ["VerifyProblem", "VerifyOutcome", "run_verify", "design_shape_departure"]
 
 
 @dataclass(frozen=True)
@@ -25,6 +25,12 @@ class VerifyProblem:
     params: the arch; load_cases: LoadCaseDef list; criteria: check limits; rod_section: Section
     (A, W); rod_E, rod_fu [Pa]; cable: WireRope; options: Newton controls; info: derived values for
     the report (slenderness, ...), {name: (value, unit)}.
+
+    design_shape: optional ``(joints (2, n + 2), tips (2, n))`` [m], the rod joints (ends and deviator
+    nodes, in rod order) and deviator tips of a design (archgen) that the activation with the design's
+    forces must reproduce; ``design_shape_tolerance``: the largest admissible distance of the activated
+    joints / tips from them, over the rod length (beyond it the problem is refused, exit 2: the design is
+    not an equilibrium of this rod, typically another EI); design_EI [N m^2] for the message.
     """
 
     params: TiedArchParams
@@ -36,12 +42,17 @@ class VerifyProblem:
     cable: WireRope
     options: NewtonOptions = NewtonOptions()
     info: dict = field(default_factory=dict)
+    design_shape: tuple | None = None
+    design_shape_tolerance: float = 0.005
+    design_EI: float | None = None
 
 
 @dataclass
 class VerifyOutcome:
     """result: TiedArchResult; checks: list[Check] (empty if not converged); tables: {csv name:
-    columns}; status "ok" | "checks_failed" | "not_converged" | "failed"; exit_code 0/1/3/2."""
+    columns}; status "ok" | "checks_failed" | "not_converged" | "failed"; exit_code 0/1/3/2;
+    design_departure: distance of the activated shape from ``problem.design_shape`` over the rod length
+    (None without a design); warnings: one-line notes for the user (e.g. EI differs from the design's)."""
 
     result: TiedArchResult
     checks: list
@@ -49,23 +60,37 @@ class VerifyOutcome:
     status: str
     exit_code: int
     message: str
+    design_departure: float | None = None
+    warnings: list = field(default_factory=list)
 
 
 def _rod_table(result: TiedArchResult, A, W, fd):
-    rows = {"stage": [], "s [m]": [], "x [m]": [], "y [m]": [], "N [N]": [], "V [N]": [], "M [N m]": [],
-            "utilisation [-]": []}
+    """Section forces along the rod, per stage: for every element three rows, ``point`` = "start" (its
+    first node), "gauss" (its midpoint, where the element computes its strains) and "end" (its second
+    node); the node values come from the element end forces, so each node appears twice (once per side:
+    N, V jump at a loaded node, M at a rigid deviator joint) and the peaks at the deviators are there."""
+    rows = {"stage": [], "element": [], "point": [], "s [m]": [], "x [m]": [], "y [m]": [], "N [N]": [],
+            "V [N]": [], "M [N m]": [], "utilisation [-]": []}
     states = [result.activation] + list(result.cases.values())
     for st in states:
         n = st.rod_s.size
-        rows["stage"] += [st.name] * n
-        rows["s [m]"].append(st.rod_s)
-        rows["x [m]"].append(st.rod_xy[0])
-        rows["y [m]"].append(st.rod_xy[1])
-        rows["N [N]"].append(st.N)
-        rows["V [N]"].append(st.V)
-        rows["M [N m]"].append(st.M)
-        rows["utilisation [-]"].append(rod_utilisation(st.N, st.M, A, W, fd))
-    return {k: (np.array(v, dtype=object) if k == "stage" else np.concatenate(v)) for k, v in rows.items()}
+        xy_nodes = st.node_xy
+        rows["stage"] += [st.name] * (3 * n)
+        rows["element"].append(np.repeat(np.arange(n), 3))
+        rows["point"] += ["start", "gauss", "end"] * n
+        s_pts, util = rod_section_utilisation(st, A, W, fd)
+        rows["s [m]"].append(s_pts)
+
+        def along(first, gauss, second):
+            return np.vstack([first, gauss, second]).T.ravel()
+
+        rows["x [m]"].append(along(xy_nodes[0, :-1], st.rod_xy[0], xy_nodes[0, 1:]))
+        rows["y [m]"].append(along(xy_nodes[1, :-1], st.rod_xy[1], xy_nodes[1, 1:]))
+        rows["N [N]"].append(along(st.N_ends[0], st.N, st.N_ends[1]))
+        rows["V [N]"].append(along(st.V_ends[0], st.V, st.V_ends[1]))
+        rows["M [N m]"].append(along(st.M_ends[0], st.M, st.M_ends[1]))
+        rows["utilisation [-]"].append(util)
+    return {k: (np.array(v, dtype=object) if k in ("stage", "point") else np.concatenate(v)) for k, v in rows.items()}
 
 
 def _cable_table(result: TiedArchResult, breaking):
@@ -138,6 +163,23 @@ def run_verify(problem: VerifyProblem) -> VerifyOutcome:
     result = analyse_tied_arch(problem.params, problem.load_cases, options=problem.options)
     if result.status == 2:
         return VerifyOutcome(result, [], {}, "failed", 2, result.message)
+    departure, warnings = None, []
+    if problem.design_shape is not None and result.activation is not None:
+        departure, where = design_shape_departure(result, problem.design_shape)
+        EI, EI_d = float(problem.params.EI), problem.design_EI
+        other_EI = EI_d is not None and abs(EI / EI_d - 1.0) > 1e-6
+        why = (f"the rod's EI = {EI / 1e3:.4g} kN m^2 (rod.section) is not the design's {EI_d / 1e3:.4g} kN m^2: "
+               "give the section as {shape: chs, t_over_R: ...} (or shape: stiffness without EI) to take EI from "
+               "the design, or re-run archgen with this EI" if other_EI else
+               "the design is not an equilibrium of this rod (axial / shear stiffness, deviator joints)")
+        text = (f"the activated shape departs from the design_json shape by {100 * departure:.3g} % of the rod "
+                f"length at {where}")
+        tol = problem.design_shape_tolerance
+        if departure > tol:
+            return VerifyOutcome(result, [], {}, "failed", 2,
+                                 f"design_json: {text} (design_shape_tolerance {100 * tol:g} %): {why}", departure)
+        if other_EI:
+            warnings.append(f"{text} (within design_shape_tolerance {100 * tol:g} %), but {why}")
     tables = {}
     sec = problem.rod_section
     fd = problem.rod_fu / problem.criteria.material_factor
@@ -149,7 +191,7 @@ def run_verify(problem: VerifyProblem) -> VerifyOutcome:
         if problem.params.added_members:
             tables["added_members.csv"] = _added_member_table(result)
     if result.status == 3:
-        return VerifyOutcome(result, [], tables, "not_converged", 3, result.message)
+        return VerifyOutcome(result, [], tables, "not_converged", 3, result.message, departure, warnings)
     kinds = {c.name: c.kind for c in problem.load_cases}
     checks = run_checks(result, rod_A=sec.A, rod_W=sec.W, rod_E=problem.rod_E, rod_fu=problem.rod_fu,
                         cable_breaking_force=breaking, criteria=problem.criteria, case_kinds=kinds,
@@ -160,7 +202,26 @@ def run_verify(problem: VerifyProblem) -> VerifyOutcome:
     ok = all_passed(checks)
     n_fail = sum(not ch.passed for ch in checks)
     return VerifyOutcome(result, checks, tables, "ok" if ok else "checks_failed", 0 if ok else 1,
-                         "all checks pass" if ok else f"{n_fail} of {len(checks)} checks fail")
+                         "all checks pass" if ok else f"{n_fail} of {len(checks)} checks fail", departure, warnings)
+
+
+def design_shape_departure(result: TiedArchResult, design_shape) -> tuple[float, str]:
+    """Largest distance of the activated rod joints (ends, deviator nodes) and deviator tips from a
+    design's ``(joints (2, n + 2), tips (2, n))`` [m], over the rod length, and where it is
+    ("joint k" / "tip k"). Both shapes are in the same frame (first rod end at the origin, the
+    supports on the x axis), as archgen writes them and the engine builds the arch."""
+    am, x = result.arch, result.activation.x
+    joints_d, tips_d = (np.asarray(v, float) for v in design_shape)
+    joints = np.concatenate([[am.rod_nodes[0]], am.deviator_rod_nodes, [am.rod_nodes[-1]]])
+    if joints_d.shape != (2, joints.size) or tips_d.shape != (2, am.tip_nodes.size):
+        return float("inf"), "a design with another number of deviators"
+    d_joint = np.linalg.norm(x[:2, joints] - joints_d, axis=0)
+    d_tip = np.linalg.norm(x[:2, am.tip_nodes] - tips_d, axis=0)
+    L = float(am.params.rod_length)
+    kj, kt = int(np.argmax(d_joint)), int(np.argmax(d_tip))
+    if d_joint[kj] >= d_tip[kt]:
+        return float(d_joint[kj]) / L, f"rod joint {kj}"
+    return float(d_tip[kt]) / L, f"deviator tip {kt}"
 
 
 def checks_document(checks: list[Check]) -> list[dict]:

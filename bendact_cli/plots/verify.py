@@ -39,12 +39,16 @@ def activated_shape(result, title=""):
 
 
 def section_forces(states, title=""):
-    """N, V, M along the rod for a list of ArchStates (Figs. 42-44, 67-72)."""
+    """N, V, M along the rod for a list of ArchStates (Figs. 42-44, 67-72): the element end values
+    (linear M inside an element, jumps of N and V at the loaded nodes), so the peaks at the deviators
+    are drawn."""
+    import numpy as np
+
     fig, axes = new_figure(7.0, 7.0, nrows=3, sharex=True)
     for st in states:
-        axes[0].plot(st.rod_s, st.N / 1e3, label=st.name)
-        axes[1].plot(st.rod_s, st.V / 1e3, label=st.name)
-        axes[2].plot(st.rod_s, st.M / 1e3, label=st.name)
+        s = np.vstack([st.node_s[:-1], st.node_s[1:]]).T.ravel()  # both ends of every element
+        for ax, ends in zip(axes, (st.N_ends, st.V_ends, st.M_ends)):
+            ax.plot(s, ends.T.ravel() / 1e3, label=st.name)
     axes[0].set_ylabel("N [kN]")
     axes[1].set_ylabel("V [kN]")
     axes[2].set_ylabel("M [kN m]")
