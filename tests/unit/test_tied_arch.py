@@ -233,3 +233,196 @@ def test_bad_added_member_names_the_key(member, key):
     with pytest.raises(DesignError) as e:
         build_tied_arch(base(added_members=(member,)))
     assert e.value.key == key
+
+
+# ---------------------------------------------------------------------------------------------- peak section forces
+# The checks read the rod's section forces at both ends of every element (recovered from the element end
+# forces) as well as at the Gauss points: the moment peaks at the deviator nodes, between Gauss points.
+TOL_PEAK_MESH = 0.01       # issue #9: the default mesh keeps the peak within 1 % of the mesh-converged value
+TOL_PEAK_CLOSED = 5e-4     # FE vs a closed form on the same structure (measured 6e-5: discretisation of the shape)
+
+
+def _simple_beam(n_el, load_at, P=1.0, L=2.0, EI=1e4):
+    """Pin-roller beam on the x axis (frames a1 = e_x, a3 = e_z: in-plane bending about a3), a point load
+    P [N] downward at the node nearest to ``load_at`` [m], solved by the core's Newton. Returns
+    (model, solver result, load node, its x)."""
+    from bendact_cli.mechanics.elements.beam_gem import BeamGEM
+    from bendact_cli.mechanics.model import BeamSection, ModelBuilder
+    from bendact_cli.mechanics.solvers.newton import solve_newton
+
+    x = np.vstack([np.linspace(0.0, L, n_el + 1), np.zeros(n_el + 1), np.zeros(n_el + 1)])
+    F = np.repeat(np.eye(3)[:, :, None], n_el + 1, axis=2)
+    b = ModelBuilder()
+    idx = b.add_nodes(x, F)
+    sec = BeamSection(EA=1e9, GA2=1e9, GA3=1e9, GJ=EI, EI2=EI, EI3=EI)
+    b.add_group(BeamGEM.stress_free(np.vstack([idx[:-1], idx[1:]]), sec, x, F, name="rod"))
+    b.hold(int(idx[0]), ["ux", "uy"])
+    b.hold(int(idx[-1]), ["uy"])
+    k = int(np.argmin(np.abs(x[0] - load_at)))
+    b.add_load(int(idx[k]), force=(0.0, -P, 0.0))
+    model = b.build().planar()
+    res = solve_newton(model, load_steps=1)
+    assert res.success, res.message
+    return model, res, k, float(x[0, k])
+
+
+@pytest.mark.parametrize("n_el, load_at", [(4, 1.0), (10, 1.0), (10, 0.6), (7, 0.571428)])
+def test_end_section_forces_of_a_simple_beam_match_the_closed_form(n_el, load_at):
+    """Closed form: a pin-roller beam under a point load P at a has M(x) = P x (L - a) / L left of the load,
+    peak P a b / L under it, V = P b / L then -P a / L. The element end values give it exactly at every node
+    (statics), while the Gauss points read it half an element away (P a b / L (1 - h / (2 a)) at best)."""
+    from bendact_cli.design.tied_arch import _element_end_section_forces
+
+    P, L = 1.0, 2.0
+    model, res, k, a = _simple_beam(n_el, load_at, P, L)
+    beam = model.groups[0]
+    N_e, V_e, M_e = _element_end_section_forces(beam, res.x, res.frames)
+    xs = np.linspace(0.0, L, n_el + 1)
+    exact = np.where(xs <= a, P * xs * (L - a) / L, P * a * (L - xs) / L)
+    peak = P * a * (L - a) / L
+    assert np.max(np.abs(M_e)) == pytest.approx(peak, rel=1e-6)
+    assert np.allclose(np.abs(M_e[0]), exact[:-1], atol=1e-6 * peak)
+    assert np.allclose(np.abs(M_e[1]), exact[1:], atol=1e-6 * peak)
+    # shear: constant in each element, P b / L left of the load, P a / L right of it (signs per convention)
+    assert np.allclose(np.abs(V_e[:, :k]), P * (L - a) / L, rtol=1e-6)
+    assert np.allclose(np.abs(V_e[:, k:]), P * a / L, rtol=1e-6)
+    assert np.max(np.abs(N_e)) < 1e-4 * P  # only V x (section rotation ~ 3e-5 rad)
+    gauss = beam.section_resultants(res.x[:, beam.nodes[0]], res.x[:, beam.nodes[1]],
+                                    res.frames[:, :, beam.nodes[0]], res.frames[:, :, beam.nodes[1]])["moment"][2]
+    assert np.max(np.abs(gauss)) < peak * (1 - 0.4 / n_el)  # the Gauss points miss the peak
+
+
+def _chs_for(EI, E=30e9):
+    from bendact_cli.mechanics import sections as sec
+
+    R = (EI / E / (np.pi / 4 * (1 - 0.9**4))) ** 0.25
+    return sec.chs(2 * R, t=0.1 * R)
+
+
+def _family_arch(L, n, joint="pinned", fa=0.08, T0=None, mesh=8):
+    """A tied arch of the verification family: n equally spaced deviators, lengths 0.1 L (1 - (2 s/L - 1)^2)
+    (Table 24's 0.3 / 0.4 / 0.3 m for n = 3, scaled), a GFRP CHS t = 0.1 R with EI = 23.72 kN m^2 (L / 4 m)^3,
+    G = 3 GPa, steel rope d = 10 mm x L / 4 m; T0 given (Table 24 rows) or solved for f/a; deviators
+    perpendicular."""
+    from bendact_cli.mechanics import sections as sec
+
+    E = 30e9
+    s = _chs_for(23.72e3 * (L / 4.0) ** 3, E)
+    rope = sec.WireRope(d=0.01 * L / 4.0)
+    sd = np.arange(1, n + 1) * L / (n + 1)
+    h = np.array([0.3, 0.4, 0.3]) * L / 4.0 if n == 3 else 0.1 * L * (1 - (2 * sd / L - 1) ** 2)
+    p = TiedArchParams(L, E * s.I, E * s.A, 3e9 * s.A_shear, tuple(sd), tuple(h), cable_EA=rope.EA,
+                       cable_breaking_force=rope.breaking_force, cable_forces=(T0 or 1e3,) * ((n + 2) // 2),
+                       rise_to_span=None if T0 else fa, elements_per_segment=mesh, deviator_joint=joint)
+    return p, s
+
+
+def _peaks(p, s, fu=500e6):
+    """{check name: value} of the rod checks (activation, ULS symmetric and half span) and the peak |M| per
+    state, via run_checks (what verify reports)."""
+    from dataclasses import replace
+
+    from bendact_cli.design.checks import run_checks
+
+    cases = eurocode_cases(p.rod_length, sls_patterns=("symmetric", "half_span"), uls_patterns=("symmetric", "half_span"))
+    r = analyse_tied_arch(p, cases)
+    assert r.success, r.message
+    checks = run_checks(r, rod_A=s.A, rod_W=s.W, rod_E=30e9, rod_fu=fu, cable_breaking_force=p.cable_breaking_force)
+    out = {c.name: c.value for c in checks if c.name.startswith("rod_")}
+    for st in [r.activation] + list(r.cases.values()):
+        out[f"M_peak:{st.name}"] = float(np.max(np.abs(st.M_ends)))
+    return out, r
+
+
+FAMILY = [  # Table 24 rows 1, 3, 6 (T0 given), other spans, 3-7 deviators, pinned and rigid joints
+    dict(L=4.0, n=3, T0=2475.0), dict(L=4.0, n=3, T0=11678.0), dict(L=4.0, n=3, T0=23629.0),
+    dict(L=4.0, n=3, T0=2475.0, joint="rigid"), dict(L=6.0, n=5), dict(L=6.0, n=5, joint="rigid"),
+    pytest.param(dict(L=10.0, n=7, fa=0.05), marks=pytest.mark.slow),
+    pytest.param(dict(L=10.0, n=3, fa=0.1, joint="rigid"), marks=pytest.mark.slow),
+    pytest.param(dict(L=8.0, n=4, fa=0.06), marks=pytest.mark.slow),
+    pytest.param(dict(L=5.0, n=6, fa=0.12, joint="rigid"), marks=pytest.mark.slow),
+]
+
+
+@pytest.mark.parametrize("arch", FAMILY, ids=lambda a: "L{L:g}_n{n}_{j}_{t}".format(
+    L=a["L"], n=a["n"], j=a.get("joint", "pinned"), t=f"T0={a['T0']:g}" if "T0" in a else f"fa={a.get('fa', 0.08):g}"))
+def test_default_mesh_peak_within_1pc_of_mesh_converged(arch):
+    """The rod checks (activation, ULS symmetric and half span) and the peak moments of every state at the
+    default mesh (8 elements per deviator spacing) are within 1 % of the mesh-converged value, Richardson-
+    extrapolated from 16 and 32 elements per spacing (the end values converge like h^2 until ~0.01 %, where
+    the shape's own mesh dependence takes over; 16 and 32 agree to < 0.03 %). Measured: <= 0.43 %
+    over this family (Table 24 row 1 ULS); the Gauss-point maxima the checks used before were up to 7.6 % low."""
+    vals = {m: _peaks(*_family_arch(mesh=m, **arch))[0] for m in (8, 16, 32)}
+    assert vals[8].keys() == vals[32].keys()
+    for key in vals[8]:
+        converged = vals[32][key] + (vals[32][key] - vals[16][key]) / 3.0
+        # the reference is mesh-converged: the two fine meshes agree to well within the tolerance
+        assert abs(vals[16][key] - vals[32][key]) < 0.25 * TOL_PEAK_MESH * converged, key
+        assert vals[8][key] == pytest.approx(converged, rel=TOL_PEAK_MESH), key
+
+
+def test_table24_row1_uls_check_uses_the_peak():
+    """Issue #9: at the default mesh the Table 24 row 1 ULS rod check read the Gauss points and was 5.7 %
+    optimistic. Now it reports the peak: the largest N/Nu + M/Mu over the element end values, found at the
+    midspan deviator, and larger than every Gauss-point value."""
+    p, s = _family_arch(4.0, 3, T0=2475.0)
+    vals, r = _peaks(p, s)
+    st = r.cases["uls_symmetric"]
+    gauss = np.max(np.abs(st.N) / (500e6 * s.A) + np.abs(st.M) / (500e6 * s.W))
+    ends = np.max(np.abs(st.N_ends) / (500e6 * s.A) + np.abs(st.M_ends) / (500e6 * s.W))
+    assert vals["rod_uls:uls_symmetric"] == pytest.approx(ends, rel=1e-12)
+    assert ends > 1.05 * gauss
+    k = np.unravel_index(np.argmax(np.abs(st.M_ends)), st.M_ends.shape)
+    assert st.node_s[k[1] + k[0]] == pytest.approx(2.0)  # the midspan deviator
+
+
+def test_pinned_deviator_nodes_carry_no_moment_jump_rigid_ones_do():
+    """At a node without an external couple the two elements' end moments agree (nodal moment balance);
+    a rigid deviator joint brings the deviator's moment into the rod, a jump at the deviator node."""
+    for joint in ("pinned", "rigid"):
+        p, _ = _family_arch(4.0, 3, joint=joint, T0=11678.0)
+        r = analyse_tied_arch(p, eurocode_cases(4.0))
+        assert r.success, r.message
+        st = r.cases["sls_half_span"]
+        jump = np.abs(st.M_ends[1, :-1] - st.M_ends[0, 1:])
+        at_dev = np.isin(st.node_s[1:-1], p.deviator_positions)
+        scale = np.max(np.abs(st.M_ends))
+        assert np.max(jump[~at_dev]) < 1e-8 * scale
+        assert (np.max(jump[at_dev]) < 1e-8 * scale) == (joint == "pinned")
+
+
+def test_deviator_node_moments_match_the_archgen_statics():
+    """Closed form on an activated archgen shape (Table 13 design, n = 5, EI = 1/pi^2, T0 = 1): cutting the
+    self-stressed arch through rod section i and cable i, the rod moment is M = T_i x (distance of the rod
+    point to the cable line); at the deviator joints with the design's geometry. The FE element end moments
+    at the deviator nodes (default mesh, stiff EA, GA as the inextensible elastica) agree to 5e-4; the
+    Gauss points, half an element away, are several times further off."""
+    from bendact_cli.design import archgen as ag
+
+    d = np.radians
+    pa = ag.ArchParameters(phi=d([-15, -7.5, -7.5, -15]), alpha=[-1.0471976, -1.3962634, -1.6580628, -1.8325957],
+                           theta_prev=d([30, 10, -5, -15]), k0=np.sin(d(20)), EI=np.full(5, 1 / np.pi**2), T0=1.0)
+    des = ag.generate_arch(pa)
+    assert des.success
+    sm = des.samples
+    p = TiedArchParams(des.rod_length, 1 / np.pi**2, 1e5, 1e5, tuple(np.cumsum(des.section_length)[:-1]),
+                       tuple(des.deviator_length), cable_EA=1e5, cable_forces=tuple(des.T), perpendicular=False,
+                       initial_shape=(sm["s"], sm["x"], sm["y"], sm["theta"], des.cable_nodes[:, 1:-1]))
+    r = analyse_tied_arch(p)
+    assert r.success, r.message
+    st, am = r.activation, r.arch
+    rod, cab = np.asarray(des.rod_nodes), np.asarray(des.cable_nodes)
+    errors, errors_gauss = [], []
+    for k in range(1, p.n_deviators + 1):          # joint k: end of section k-1
+        a, b = cab[:, k - 1], cab[:, k]
+        e = (b - a) / np.linalg.norm(b - a)
+        rel = rod[:, k] - a
+        M_closed = des.T[k - 1] * abs(rel[0] * e[1] - rel[1] * e[0])
+        node = int(np.flatnonzero(np.isclose(st.node_s, p.deviator_positions[k - 1]))[0])
+        M_fe = (st.M_ends[1, node - 1], st.M_ends[0, node])
+        assert abs(M_fe[0]) == pytest.approx(M_closed, rel=TOL_PEAK_CLOSED)
+        assert abs(M_fe[1]) == pytest.approx(M_closed, rel=TOL_PEAK_CLOSED)
+        errors.append(abs(abs(M_fe[0]) / M_closed - 1))
+        errors_gauss.append(max(abs(abs(st.M[node - 1]) / M_closed - 1), abs(abs(st.M[node]) / M_closed - 1)))
+    print(f"deviator-node moments vs statics: element ends {max(errors):.1e}, Gauss points {max(errors_gauss):.1e}")
+    assert max(errors_gauss) > 5 * max(errors)  # the Gauss points read the moment half an element away

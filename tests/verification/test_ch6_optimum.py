@@ -16,15 +16,15 @@ Modelling assumptions (the thesis does not give every detail of its SOFiSTiK mod
   the rod at midspan and at the quarter points (s = L/4, 3L/4, the lateral deviators) from the activated
   state; Dq,sym the larger quarter, Dq,asym the loaded quarter.
 
-Result: activation rod 0.371 / cable 0.070 and ULS cable 0.206 agree within 10 % (Table 29: 0.3529 / 0.0771
-/ 0.2233); the ULS rod utilisation (0.408 vs 0.9551) and Table 30 (3.94 / 4.13 / 6.48 / 2.08 mm vs
+Result: activation rod 0.375 / cable 0.070 and ULS cable 0.206 agree within 10 % (Table 29: 0.3529 / 0.0771
+/ 0.2233); the ULS rod utilisation (0.419 vs 0.9551) and Table 30 (3.94 / 4.13 / 6.48 / 2.08 mm vs
 2.88 / 3.30 / 0.83 / 2.70 mm) do not, and no reading we tried matches them (table below).
 
 Why no reading can match (independent of our FE model):
 * Table 29 is not statically consistent. Cut the arch at midspan: the rod moment there is the moment of the
   support reaction and the deck load minus the moment of the inner cable force about the rod axis (lever
   ~ hm). Taking the cable force from the printed ratio 0.2233 / 0.0771 times the activation force, statics
-  gives a ULS rod utilisation of 0.39 (``test_table29_uls_rod_from_statics`` checks our 0.408 against it);
+  gives a ULS rod utilisation of 0.40 (``test_table29_uls_rod_from_statics`` checks our 0.419 against it);
   0.9551 would need a midspan cable force 4.45 x the activation force (cable utilisation 0.31), or a deck
   load ~2.9 x the stated one.
 * Table 30 violates superposition. The SLS response is practically linear (load x 1e-3 gives the same
@@ -36,9 +36,12 @@ Why no reading can match (independent of our FE model):
   it reproduces the shape of the response but the symmetric stiffness needs a ~25 % stiffer cable than
   E = 110 GPa on d = 8.7 mm (the SLS deflections are cable-stretch dominated, ~ 1 / cable EA).
 
-Hypotheses tried (exploration scripts, not in the repo); numbers are act rod, act cable, ULS rod, ULS
-cable | Dq,sym, Dm,sym, Dq,asym, Dm,asym [mm]; printed 0.353 0.077 0.955 0.223 | 2.88 3.30 0.83 2.70:
-  baseline (this module)                          0.371 0.070 0.408 0.206 | 3.94 4.13 6.48  2.08
+Hypotheses tried (exploration scripts, not in the repo; rod utilisations read at the midspan Gauss points,
+before the checks took the nodal peak, which adds ~0.004 at activation and ~0.011 at ULS); numbers are
+act rod, act cable, ULS rod, ULS cable | Dq,sym, Dm,sym, Dq,asym, Dm,asym [mm]; printed 0.353 0.077 0.955
+0.223 | 2.88 3.30 0.83 2.70:
+  baseline (this module, Gauss points)            0.371 0.070 0.408 0.206 | 3.94 4.13 6.48  2.08
+  baseline with the nodal peak (the checks now)   0.375 0.070 0.419 0.206 |
   Dq,asym = unloaded quarter (other half)                                 |           -2.52 (upward)
   linear analysis (loads x 1e-3, scaled back)                             | 3.93 4.13 6.44  2.06
   rigid deviator joints                           0.371 0.070 0.406 0.208 | 3.91 4.22 2.87  2.11 (unloaded q. 1.03)
@@ -133,8 +136,8 @@ def test_table29_utilisations(optimum, key):
     assert ours[key] == pytest.approx(TABLE29[key], rel=TOL_REL)
 
 
-@pytest.mark.xfail(strict=True, reason="ULS rod 0.408 vs printed 0.9551: the printed value contradicts statics "
-                                       "with the printed cable utilisations (statics gives 0.39, see docstring)")
+@pytest.mark.xfail(strict=True, reason="ULS rod 0.419 vs printed 0.9551: the printed value contradicts statics "
+                                       "with the printed cable utilisations (statics gives 0.40, see docstring)")
 def test_table29_uls_rod(optimum):
     _, ours, _, _ = optimum
     assert ours["uls_rod"] == pytest.approx(TABLE29["uls_rod"], rel=TOL_REL)
@@ -167,15 +170,15 @@ def test_table30_superposition(optimum):
 
 
 def _midspan_free_body(r, case_name):
-    """Left half of the arch cut at the rod element just left of midspan and through the inner cable
-    (tip 0 -> tip 1): returns (k, m_ext, lever) with the rod moment M[k] = -(m_ext + lever * T_cut) [N m],
-    m_ext the moment of the loads and reactions on the left half about the cut point [N m], lever the
-    signed lever arm of a unit force in the cut cable [m]."""
+    """Left half of the arch cut just left of the midspan node (the second end of the rod element k ending
+    there) and through the inner cable (tip 0 -> tip 1): returns (k, m_ext, lever) with the rod moment at
+    the cut M_ends[1, k] = -(m_ext + lever * T_cut) [N m], m_ext the moment of the loads and reactions on
+    the left half about the cut point [N m], lever the signed lever arm of a unit force in the cut cable [m]."""
     am, st = r.arch, r.cases[case_name]
     case = next(c for c in eurocode_cases(4.0) if c.name == case_name)
     F = nodal_loads(case, am.rod_nodes, am.rod_s, am.model.n_nodes) + st.reactions
     k = int(np.flatnonzero(st.rod_s < 0.5 * am.rod_s[-1])[-1])
-    P = st.rod_xy[:, k]
+    P = st.node_xy[:, k + 1]  # the midspan node
     left = am.rod_nodes[am.rod_s < 0.5 * am.rod_s[-1] - 1e-9]
     rel = st.x[:2, left] - P[:, None]
     m_ext = float(np.sum(rel[0] * F[1, left] - rel[1] * F[0, left]))
@@ -189,14 +192,14 @@ def test_table29_uls_rod_from_statics(optimum):
     """Table 29 ULS rod utilisation from statics and the *printed* cable utilisations: the midspan cable force
     at ULS is the activation force times 0.2233 / 0.0771 (printed ratio, independent of the rope's breaking
     force); the free body of the left half then fixes the rod midspan moment. Our FE value must agree with
-    that statics value (it does, 0.408 vs 0.39), which is far from the printed 0.9551."""
+    that statics value (it does, 0.419 vs 0.404, both at the midspan node), which is far from the printed 0.9551."""
     r, ours, rod, _ = optimum
     st = r.cases["uls_symmetric"]
     k, m_ext, lever = _midspan_free_body(r, "uls_symmetric")
-    assert st.M[k] == pytest.approx(-(m_ext + lever * st.cable_forces[1]), rel=1e-3)  # the free body is right
+    assert st.M_ends[1, k] == pytest.approx(-(m_ext + lever * st.cable_forces[1]), rel=1e-9)  # the free body
     T_cut = r.activation.cable_forces[1] * TABLE29["uls_cable"] / TABLE29["act_cable"]
     M_statics = -(m_ext + lever * T_cut)
-    util_statics = abs(st.N[k]) / (FU * rod.A) + abs(M_statics) / (FU * rod.W)
+    util_statics = abs(st.N_ends[1, k]) / (FU * rod.A) + abs(M_statics) / (FU * rod.W)
     print(f"\nTable 29 ULS rod from statics with the printed cable ratio: {util_statics:.3f} "
           f"(ours {ours['uls_rod']:.3f}, printed {TABLE29['uls_rod']})")
     assert ours["uls_rod"] == pytest.approx(util_statics, rel=TOL_REL)
