@@ -60,7 +60,9 @@ def _design_json(spec: VerifySpec, spec_path: Path | None) -> dict:
                     "EI": [float(v["EI"]) for v in sections],
                     "initial_shape": (np.asarray(poly["s"], float), np.asarray(poly["x"], float),
                                       np.asarray(poly["y"], float), np.asarray(poly["theta"], float),
-                                      cable_nodes[:, 1:-1])}
+                                      cable_nodes[:, 1:-1]),
+                    # the design's rod joints (ends + deviator nodes) and deviator tips, for the shape check
+                    "design_shape": (np.asarray(data["rod_nodes"], float), cable_nodes[:, 1:-1])}
         except (KeyError, TypeError, ValueError, IndexError) as exc:
             raise SpecError(f"design_json {path} is not a complete archgen design ({exc})", key="design_json") from None
     src = data.get("tied_arch", data) if isinstance(data, dict) else {}
@@ -81,9 +83,14 @@ def problem_from_spec(spec: VerifySpec, spec_path: Path | None = None):
 
     dj = _design_json(spec, spec_path)
     L = spec.rod.length
+    if L is None:  # taken from the design (issue #11: not copied by hand)
+        if "rod_length" not in dj:
+            raise SpecError("give rod.length: the design_json has no rod length", key="rod.length")
+        L = float(dj["rod_length"])
     if "rod_length" in dj and abs(float(dj["rod_length"]) - L) > 1e-6 * L:
-        raise SpecError(f"rod.length {L:g} m differs from the design_json rod length {float(dj['rod_length']):g} m",
-                        key="rod.length")
+        raise SpecError(f"rod.length {L:g} m differs from the design_json rod length {float(dj['rod_length']):g} m "
+                        "(omit rod.length to take the design's)", key="rod.length")
+    EI_design = _design_EI(dj)
     if spec.deviators is not None:
         s_dev = list(spec.deviators.positions)
         h_dev = list(spec.deviators.lengths)
@@ -96,13 +103,16 @@ def problem_from_spec(spec: VerifySpec, spec_path: Path | None = None):
     E, fu = mat.E, mat.fu
     G = mat.G if mat.G is not None else E / 2.6
     rs = spec.rod.section
+    if rs.EI_from_design and EI_design is None:
+        raise SpecError("the design_json gives no EI: give the section's size or EI", key="rod.section.EI")
+    EI_given = EI_design if rs.EI_from_design else rs.EI
     try:
         if rs.shape == "chs":
             if rs.De is not None:
                 section = sec.chs(rs.De, Di=rs.Di, t=rs.t)
             else:
                 k = 1.0 - rs.t_over_R
-                R = (rs.EI / E / (np.pi / 4.0 * (1.0 - k**4))) ** 0.25
+                R = (EI_given / E / (np.pi / 4.0 * (1.0 - k**4))) ** 0.25
                 section = sec.chs(2.0 * R, t=rs.t_over_R * R)
         elif rs.shape == "chs_slenderness":
             section = sec.chs_from_slenderness(rs.rod_slenderness, rs.Di_over_De, seg, fu, E)
@@ -113,10 +123,10 @@ def problem_from_spec(spec: VerifySpec, spec_path: Path | None = None):
         else:
             if rs.EA is None:
                 raise DesignError("a 'stiffness' section needs EA (and optionally GA)", key="rod.section.EA")
-            section = sec.section_from_stiffness(rs.EI, rs.EA, E)
+            section = sec.section_from_stiffness(EI_given, rs.EA, E)
     except DesignError as exc:
         raise DesignError(exc.message, key=f"rod.section.{exc.key or 'shape'}") from None
-    EI = rs.EI if (rs.shape == "stiffness") else E * section.I
+    EI = EI_given if (rs.shape == "stiffness") else E * section.I
     EA = rs.EA if (rs.shape == "stiffness") else E * section.A
     GA = rs.GA if rs.GA is not None else G * section.A_shear
     if rs.shape == "stiffness" and not np.isfinite(section.r):
@@ -216,7 +226,27 @@ def problem_from_spec(spec: VerifySpec, spec_path: Path | None = None):
             "shape_factor": (section.psi, "-"), "segment_length": (seg, "m"),
             "rod_slenderness": (lam_rod, "-"), "cable_diameter": (d, "m"),
             "cable_slenderness": (rope.slenderness(seg), "-"), "cable_breaking_force": (rope.breaking_force, "N")}
-    return VerifyProblem(params, tuple(cases), criteria, section, E, fu, rope, options, info)
+    # the design's shape is what the activation must reproduce when its cable forces are used
+    design_shape = dj.get("design_shape") if (act is None and spec.deviators is None) else None
+    if EI_design is not None:
+        info["design_EI"] = (EI_design, "N m^2")
+    return VerifyProblem(params, tuple(cases), criteria, section, E, fu, rope, options, info,
+                         design_shape=design_shape, design_shape_tolerance=spec.design_shape_tolerance,
+                         design_EI=EI_design)
+
+
+def _design_EI(dj: dict) -> float | None:
+    """The rod EI [N m^2] of a design_json (archgen: one per section, which must agree: the verify model
+    has one rod section), or None if it gives none."""
+    if "EI" not in dj:
+        return None
+    values = np.atleast_1d(np.asarray(dj["EI"], float))
+    if values.size == 0 or not np.all(np.isfinite(values)) or np.any(values <= 0):
+        raise SpecError("design_json: EI must be positive", key="design_json")
+    if np.ptp(values) > 1e-9 * values.max():
+        raise SpecError(f"design_json: the sections have different EI ({values.min():.4g} .. {values.max():.4g} "
+                        "N m^2); verify models one rod section", key="design_json")
+    return float(values[0])
 
 
 # ----------------------------------------------------------------------------------------------
@@ -267,6 +297,10 @@ def _summary(problem, outcome):
     if r.failed_case is not None:
         s["failed_case"] = r.failed_case
         s["load_factor_reached"] = quantity(r.load_factor_reached, "-")
+    if outcome.design_departure is not None:
+        s["design_shape_departure"] = quantity(outcome.design_departure, "-")
+    if outcome.warnings:
+        s["warnings"] = list(outcome.warnings)
     s["checks_passed"] = sum(ch.passed for ch in outcome.checks)
     s["checks_total"] = len(outcome.checks)
     return s
@@ -289,6 +323,11 @@ def verify_command(spec_path: Path, out: Optional[Path], no_figures: bool, quiet
     t2 = time.perf_counter()
     if outcome.exit_code == 2:
         raise DesignError(outcome.message)
+    if outcome.warnings:
+        from bendact_cli.cli.common import err_console
+
+        for text in outcome.warnings:
+            err_console.print(f"[bold yellow]warning:[/] {text}", soft_wrap=True)
     out_dir = resolve_out_dir("verify", spec_path, out)
     writer = RunOutput(out_dir)
     for name, cols in outcome.tables.items():

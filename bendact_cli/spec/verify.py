@@ -20,7 +20,10 @@ __all__ = ["VerifySpec"]
 
 class RodSection(SpecModel):
     """Rod cross-section: a CHS by De and Di or t; a CHS by rod slenderness (eq. 91) and Di/De;
-    a rectangle b x h; a solid circle D; or stiffnesses EI, EA (GA optional)."""
+    a rectangle b x h; a solid circle D; or stiffnesses EI, EA (GA optional).
+
+    With a ``design_json`` the bending stiffness may be left to the design: ``{shape: chs, t_over_R}``
+    (a CHS sized for the design's EI) or ``{shape: stiffness, EA}`` without EI."""
 
     shape: Literal["chs", "chs_slenderness", "rectangle", "solid_circle", "stiffness"] = "chs"
     De: Optional[PositiveLength] = None
@@ -42,13 +45,19 @@ class RodSection(SpecModel):
                 "rectangle": (("b", "h"),), "solid_circle": (("D",),), "stiffness": (("EI",),)}[self.shape]
         for keys in need:
             for k in keys:
-                if getattr(self, k) is None and not (self.shape == "chs" and self.EI is not None):
+                if getattr(self, k) is None and not (self.shape == "chs" and self.t_over_R is not None) \
+                        and not (self.shape == "stiffness" and k == "EI"):
                     raise ValueError(f"shape {self.shape!r} needs {', '.join(keys)}")
         if self.shape == "chs" and self.De is not None and (self.Di is None) == (self.t is None):
             raise ValueError("a chs needs exactly one of Di or t (or give EI and t_over_R instead of De)")
-        if self.shape == "chs" and self.De is None and (self.EI is None or self.t_over_R is None):
-            raise ValueError("a chs needs De (with Di or t) or EI with t_over_R")
+        if self.shape == "chs" and self.De is None and self.t_over_R is None:
+            raise ValueError("a chs needs De (with Di or t) or t_over_R (with EI, or EI from design_json)")
         return self
+
+    @property
+    def EI_from_design(self) -> bool:
+        """True when the section leaves EI to the design_json (a CHS by t_over_R, or stiffnesses, without EI)."""
+        return self.EI is None and ((self.shape == "chs" and self.De is None) or self.shape == "stiffness")
 
 
 class RodMaterial(SpecModel):
@@ -59,7 +68,7 @@ class RodMaterial(SpecModel):
 
 
 class RodSpec(SpecModel):
-    length: PositiveLength
+    length: Optional[PositiveLength] = Field(None, description="developed length L (default: the design_json's)")
     section: RodSection
     material: RodMaterial = RodMaterial()
     self_weight: bool = False
@@ -234,11 +243,16 @@ class VerifySpec(SpecModel):
     """Top level of a verify spec.
 
     ``design_json``: optional path (relative to the spec) of an ``archgen`` design.json giving the rod
-    length, the deviator positions/lengths and the cable forces; keys given here override it.
+    length, the rod's EI, the deviator positions/lengths and the cable forces; keys given here override
+    it. ``design_shape_tolerance``: largest admissible distance of the activated rod joints (ends,
+    deviator nodes) and deviator tips from the design's, as a fraction of the rod length (checked when
+    the design's cable forces are used, i.e. without an activation block).
     """
 
     name: str = "tied_arch"
     design_json: Optional[str] = None
+    design_shape_tolerance: PositiveDimensionless = Field(
+        0.005, description="activated shape vs design_json: max joint / tip distance over the rod length")
     rod: RodSpec
     deviators: Optional[DeviatorSpec] = None
     cables: CableSpec
@@ -254,4 +268,8 @@ class VerifySpec(SpecModel):
     def _geometry_source(self):
         if self.design_json is None and (self.deviators is None or self.activation is None):
             raise ValueError("give deviators and activation (or a design_json from archgen)")
+        if self.design_json is None and self.rod.length is None:
+            raise ValueError("rod.length is required (it can only be omitted with a design_json)")
+        if self.design_json is None and self.rod.section.EI_from_design:
+            raise ValueError("rod.section needs its size or EI (EI can only be omitted with a design_json)")
         return self

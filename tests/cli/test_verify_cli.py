@@ -170,3 +170,113 @@ def test_added_members_get_limit_state_checks(tmp_path):
     assert r2.exit_code == 1
     weak = checks2["added_strut_tension_uls:uls_symmetric"]
     assert not weak["passed"] and weak["value"] == pytest.approx(2.0, rel=1e-6)
+
+
+# ------------------------------------------------------------------------------------------ archgen -> verify
+# Issue #9 / #11: with a design_json the rod's EI and length come from the design unless the spec sets them,
+# and a spec whose rod cannot hold the design's shape is refused (exit 2) instead of silently analysing
+# another arch (CHS 200 x 10 against a design for another EI gave f/a 0.013 instead of the design's).
+ARCHGEN_DESIGNS = ("archgen_table19.yaml", "archgen_table13.yaml", "archgen_table16.yaml")
+SCALE = {"critical_length": "4 m", "EI": "23.72 kN m^2"}  # the scale of Table 19 (thesis section 4.5)
+
+
+@pytest.fixture(scope="module")
+def archgen_designs(tmp_path_factory):
+    """{config: (design.json path, document)}: each shipped config through ``bendact archgen`` once."""
+    tmp = tmp_path_factory.mktemp("archgen")
+    return {config: _archgen_design(tmp, config) for config in ARCHGEN_DESIGNS}
+
+
+def _archgen_design(tmp_path, config):
+    """Run ``bendact archgen`` on a shipped config (scaled to lc_0 = 4 m, EI = 23.72 kN m^2 where the
+    config is in model units; no figures) and return (design.json path, design document)."""
+    data = yaml.safe_load((CONFIGS / config).read_text())
+    data.setdefault("scale", SCALE)
+    data["output"] = {"figures": False}
+    cfg = tmp_path / f"ag_{config}"
+    cfg.write_text(yaml.safe_dump(data))
+    out = tmp_path / f"ag_{Path(config).stem}"
+    r = runner.invoke(app, ["archgen", str(cfg), "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    path = out / "design.json"
+    return path, json.loads(path.read_text())
+
+
+def _verify_design(tmp_path, design, section, name, **extra):
+    spec = {"design_json": str(design), "rod": {"section": section, "material": {"E": "30 GPa", "fu": "500 MPa",
+                                                                                  "G": "3 GPa"}},
+            "cables": {"diameter": "10 mm"}, **extra}
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    out = tmp_path / name
+    r = runner.invoke(app, ["verify", str(path), "-o", str(out), "--no-figures", "-q"])
+    doc = json.loads((out / "result.json").read_text()) if (out / "result.json").exists() else None
+    return r, doc, out
+
+
+@pytest.mark.parametrize("config", ARCHGEN_DESIGNS)
+def test_design_json_gives_EI_and_rod_length(tmp_path, archgen_designs, config):
+    """No rod.length, a CHS by t_over_R only: L and EI are the design's, and the activated arch reproduces
+    the design's shape (departure well inside the 0.5 % tolerance; f/a within 0.003)."""
+    design, doc_d = archgen_designs[config]
+    r, doc, _ = _verify_design(tmp_path, design, {"shape": "chs", "t_over_R": 0.1}, "matched")
+    assert r.exit_code in (0, 1), r.output
+    s = doc["summary"]
+    EI_design = doc_d["sections"][0]["EI"]
+    assert s["rod_EI"]["value"] == pytest.approx(EI_design, rel=1e-9)
+    assert s["design_EI"]["value"] == pytest.approx(EI_design, rel=1e-12)
+    assert doc["spec"]["rod"]["length"] is None  # not copied by hand
+    assert s["design_shape_departure"]["value"] < 0.005
+    assert s["rise_to_span"]["value"] == pytest.approx(doc_d["geometry"]["rise_to_span"], abs=3e-3)
+    assert "warnings" not in s
+
+
+@pytest.mark.parametrize("config", ARCHGEN_DESIGNS)
+def test_design_json_with_a_rod_of_another_EI_is_refused(tmp_path, archgen_designs, config):
+    """A CHS 200 x 10 (EI = 810 kN m^2) against designs for EI = 23.72 kN m^2: the activation with the design's
+    forces gives another, much flatter arch; refused with exit 2, naming design_json and both EIs, nothing written."""
+    design, _ = archgen_designs[config]
+    r, doc, out = _verify_design(tmp_path, design, {"shape": "chs", "De": "200 mm", "t": "10 mm"}, "chs200")
+    assert r.exit_code == 2, r.output
+    text = " ".join(r.output.split())
+    assert "design_json" in text and "departs from the design_json shape" in text
+    assert "23.72 kN m^2" in text and "rod.section" in text
+    assert not out.exists()
+
+
+def test_design_shape_tolerance_both_sides(tmp_path, archgen_designs):
+    """A rod 10 % stiffer than the design: the departure D of the activated shape is measured once (a loose
+    tolerance), then the same spec passes with design_shape_tolerance = 1.1 D (with a loud warning naming the
+    EI mismatch) and is refused with 0.9 D."""
+    design, _ = archgen_designs[ARCHGEN_DESIGNS[0]]
+    stiffer = {"shape": "chs", "t_over_R": 0.1, "EI": "26.092 kN m^2"}
+    r, doc, _ = _verify_design(tmp_path, design, stiffer, "loose", design_shape_tolerance=0.5)
+    assert r.exit_code in (0, 1), r.output
+    D = doc["summary"]["design_shape_departure"]["value"]
+    assert 0.005 < D < 0.05   # beyond the default tolerance (0.5 % of L)
+    r_in, doc_in, _ = _verify_design(tmp_path, design, stiffer, "inside", design_shape_tolerance=1.1 * D)
+    assert r_in.exit_code in (0, 1), r_in.output
+    assert "warning" in r_in.output and "not the design's" in " ".join(r_in.output.split())
+    assert doc_in["summary"]["warnings"]
+    r_out, _, out = _verify_design(tmp_path, design, stiffer, "outside", design_shape_tolerance=0.9 * D)
+    assert r_out.exit_code == 2, r_out.output
+    assert not out.exists()
+    r_def, _, _ = _verify_design(tmp_path, design, stiffer, "default")  # default 0.5 %: refused too
+    assert r_def.exit_code == 2
+
+
+def test_rod_length_and_EI_needed_without_design_json(tmp_path):
+    """Without a design_json, rod.length and a sized section stay required (exit 2 naming the key)."""
+    r = runner.invoke(app, ["verify", str(_spec(tmp_path, **{"rod.length": None})), "-o", str(tmp_path / "o1")])
+    assert r.exit_code == 2 and "rod.length" in r.output
+    r = runner.invoke(app, ["verify", str(_spec(tmp_path, **{"rod.section": {"shape": "chs", "t_over_R": 0.1}})),
+                            "-o", str(tmp_path / "o2")])
+    assert r.exit_code == 2 and "EI" in r.output
+
+
+def test_design_json_rod_length_mismatch_is_refused(tmp_path, archgen_designs):
+    design, doc_d = archgen_designs[ARCHGEN_DESIGNS[0]]
+    r, _, _ = _verify_design(tmp_path, design, {"shape": "chs", "t_over_R": 0.1}, "len",
+                             **{"rod": {"length": 1.01 * doc_d["geometry"]["rod_length"],
+                                        "section": {"shape": "chs", "t_over_R": 0.1}}})
+    assert r.exit_code == 2 and "rod.length" in r.output
