@@ -4,27 +4,31 @@ One full verify of the Table 24 arch (T0 = 11.678 kN; activation with the T1 sea
 deviators, two SLS patterns, ULS) per mesh density, plus "activation + one service case" (the job OpenSees
 does in about 35 ms on this machine). Reports the error of the span a against the finest mesh.
 
-Run: ``.venv/bin/python benchmarks/bench_verify.py [--append]`` (``--append`` adds the table to RESULTS.md).
-BLAS threads are limited to 1 (small dense systems: threads only cost on this 2-core machine).
+Second part: the library called plainly (``analyse_tied_arch`` with numpy's default multi-threaded
+OpenBLAS, no environment variable set by the caller), with the engine's scoped single-thread BLAS limit
+(threadpoolctl, the default) and without it (the limit disabled: what the library did before), on a quiet
+machine and with a busy second core (a CPU-burner process started by this script for the measurement).
+
+Run: ``.venv/bin/python benchmarks/bench_verify.py [--append] [--blas-only]`` (``--append`` adds the tables
+to RESULTS.md). No BLAS environment variables are set: the engine limits its BLAS threads itself.
 """
 
 from __future__ import annotations
 
 import os
+import platform
+import subprocess
+import sys
+import time
+from contextlib import contextmanager, nullcontext
+from pathlib import Path
 
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-os.environ.setdefault("OMP_NUM_THREADS", "1")
+import numpy as np
 
-import platform  # noqa: E402
-import sys  # noqa: E402
-import time  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-import numpy as np  # noqa: E402
-
-from bendact_cli.design.loads import eurocode_cases  # noqa: E402
-from bendact_cli.design.tied_arch import TiedArchParams, analyse_tied_arch  # noqa: E402
-from bendact_cli.mechanics import sections as sec  # noqa: E402
+from bendact_cli.design import tied_arch as ta
+from bendact_cli.design.loads import eurocode_cases
+from bendact_cli.design.tied_arch import TiedArchParams, analyse_tied_arch
+from bendact_cli.mechanics import sections as sec
 
 E = 30e9
 MESHES = (2, 3, 4, 6, 8, 12, 16, 32)
@@ -51,35 +55,111 @@ def timed(p, cases):
     return best, r
 
 
+def peak_moment(r, case="uls_symmetric"):
+    """Peak |M| along the rod [N m] (element end values, what the checks use) and at the Gauss points."""
+    st = r.cases[case]
+    return float(np.max(np.abs(st.M_ends))), float(np.max(np.abs(st.M)))
+
+
 def run(T0):
     cases = eurocode_cases(4.0)
-    ref = analyse_tied_arch(params(64, T0)).span
+    ref_r = analyse_tied_arch(params(64, T0), cases)
+    ref, ref_M = ref_r.span, peak_moment(ref_r)[0]
     rows = []
     for m in MESHES:
         p = params(m, T0)
         t_full, r = timed(p, cases)
         t_one, r1 = timed(p, cases[:1])
         n_el = r.arch.rod_s.size - 1
+        M_peak, M_gauss = peak_moment(r)
         rows.append((m, n_el, r.arch.model.n_nodes, t_full * 1e3, r.newton_iterations, r.newton_steps, t_one * 1e3,
-                     r1.newton_iterations, abs(r.span / ref - 1) * 100))
+                     r1.newton_iterations, abs(r.span / ref - 1) * 100, (M_peak / ref_M - 1) * 100,
+                     (M_gauss / ref_M - 1) * 100))
     head = ("| el/segment | rod elements | nodes | full verify [ms] | Newton it. | steps | activation + 1 SLS [ms] "
-            "| Newton it. | error of a [%] |\n|---|---|---|---|---|---|---|---|---|")
-    lines = [head] + ["| {} | {} | {} | {:.1f} | {} | {} | {:.1f} | {} | {:.4f} |".format(*row) for row in rows]
-    return "\n".join(lines) + f"\n\nreference a (64 el/segment) = {ref:.6f} m\n"
+            "| Newton it. | error of a [%] | ULS peak M: nodes [%] | Gauss points [%] |\n"
+            "|---|---|---|---|---|---|---|---|---|---|---|")
+    lines = [head] + ["| {} | {} | {} | {:.1f} | {} | {} | {:.1f} | {} | {:.4f} | {:+.3f} | {:+.3f} |".format(*row)
+                      for row in rows]
+    return "\n".join(lines) + (f"\n\nreference (64 el/segment): a = {ref:.6f} m, ULS symmetric peak |M| = "
+                                f"{ref_M:.2f} N m (element end values)\n")
 
 
-def main(append: bool):
-    text = (f"\n## bendact verify (bench_verify.py)\n\n{time.strftime('%Y-%m-%d')}, Python {platform.python_version()}, "
-            f"numpy {np.__version__}, 1 BLAS thread, best of {REPEAT}. Table 24 arch: activation with the T1 search "
-            "(augmented Newton), SLS symmetric + half span, ULS symmetric; 'activation + 1 SLS' is the job OpenSees "
-            "does in ~35 ms on this machine.\n")
-    for label, T0 in (("row 3, T0 = 11.678 kN (f/a = 0.08)", 11678.0), ("row 6, T0 = 23.629 kN (f/a = 0.18)", 23629.0)):
-        table = run(T0)
-        print(label)
-        print(table)
-        text += f"\n### Table 24 {label}\n\n{table}"
-    text += ("\nThe cost is Python overhead per Newton iteration (~1 ms: batched element kernels, finite-difference "
-             "beam tangent in one kernel call, dense solve), almost independent of the mesh below ~50 elements.\n")
+@contextmanager
+def busy_second_core(on: bool):
+    """A CPU-burner process (a Python busy loop) while the block runs, ended by its pid."""
+    if not on:
+        yield
+        return
+    proc = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        time.sleep(0.3)
+        yield
+    finally:
+        proc.terminate()
+        proc.wait()
+
+
+def blas_threads() -> int:
+    from threadpoolctl import threadpool_info
+
+    return max((i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"), default=1)
+
+
+def run_blas(repeat=REPEAT):
+    """Plain library calls: engine limit (default) vs no limit, quiet vs busy second core."""
+    cases = eurocode_cases(4.0)
+    limit = ta._blas_limit
+    rows = []
+    for mesh in (8, 16):
+        p = params(mesh)
+        analyse_tied_arch(p, cases)  # warm-up (imports, threadpoolctl's library scan)
+        for busy in (False, True):
+            res = {}
+            for label, ctx in (("engine limit (default)", limit), ("threaded BLAS (no limit)", nullcontext)):
+                ta._blas_limit = ctx
+                try:
+                    with busy_second_core(busy):
+                        ts = []
+                        for _ in range(repeat):
+                            t = time.perf_counter()
+                            analyse_tied_arch(p, cases)
+                            ts.append(time.perf_counter() - t)
+                finally:
+                    ta._blas_limit = limit
+                res[label] = (min(ts) * 1e3, float(np.median(ts)) * 1e3)
+            a, b = res["engine limit (default)"], res["threaded BLAS (no limit)"]
+            rows.append((mesh, "busy" if busy else "quiet", a[0], a[1], b[0], b[1], b[1] / a[1]))
+    head = ("| el/segment | second core | engine limit: best [ms] | median [ms] | threaded BLAS: best [ms] | "
+            "median [ms] | slow-down (medians) |\n|---|---|---|---|---|---|---|")
+    lines = [head] + ["| {} | {} | {:.1f} | {:.1f} | {:.1f} | {:.1f} | {:.1f}x |".format(*r) for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def main(append: bool, blas_only: bool = False):
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    text = (f"\n## bendact verify (bench_verify.py)\n\n{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
+            f"Python {platform.python_version()}, numpy {np.__version__}, {os.cpu_count()} cores, load average "
+            f"{load:.1f} at the start (shared machine), BLAS threads by default {blas_threads()}, best / median of "
+            f"{REPEAT}. Table 24 arch: activation with the T1 search (augmented Newton), SLS symmetric + half span, "
+            "ULS symmetric; 'activation + 1 SLS' is the job OpenSees does in ~35 ms on this machine.\n")
+    if not blas_only:
+        for label, T0 in (("row 3, T0 = 11.678 kN (f/a = 0.08)", 11678.0),
+                          ("row 6, T0 = 23.629 kN (f/a = 0.18)", 23629.0)):
+            table = run(T0)
+            print(label)
+            print(table)
+            text += f"\n### Table 24 {label}\n\n{table}"
+        text += ("\nThe cost is Python overhead per Newton iteration (~1 ms: batched element kernels, finite-"
+                 "difference beam tangent in one kernel call, dense solve), almost independent of the mesh below ~50 "
+                 "elements.\n")
+    blas = run_blas()
+    print(text.splitlines()[3])
+    print(blas)
+    text += ("\n### The library called plainly: BLAS threads (Table 24 row 3, full verify)\n\n"
+             "`analyse_tied_arch` without any caller-side BLAS setting. 'engine limit' = the default since session 3 "
+             "(threadpoolctl limits BLAS to one thread inside the call); 'threaded BLAS' = the limit disabled "
+             "(numpy's OpenBLAS with its default threads, as before). 'busy' = a CPU-burner process on the other "
+             "core during the measurement.\n\n" + blas)
     if append:
         path = Path(__file__).with_name("RESULTS.md")
         with path.open("a") as fh:
@@ -87,4 +167,4 @@ def main(append: bool):
 
 
 if __name__ == "__main__":
-    main("--append" in sys.argv)
+    main("--append" in sys.argv, "--blas-only" in sys.argv)
