@@ -175,7 +175,7 @@ def run_verify(problem: VerifyProblem) -> VerifyOutcome:
         text = (f"the activated shape departs from the design_json shape by {100 * departure:.3g} % of the rod "
                 f"length at {where}")
         tol = problem.design_shape_tolerance
-        if departure > tol:
+        if not departure <= tol:  # (NaN: refused too)
             return VerifyOutcome(result, [], {}, "failed", 2,
                                  f"design_json: {text} (design_shape_tolerance {100 * tol:g} %): {why}", departure)
         if other_EI:

@@ -134,3 +134,32 @@ def test_added_member_end_needs_exactly_one_place():
     with pytest.raises(SpecError) as e:
         spec(added_members=[{"start": {"tip": 0, "at": "1 m"}, "end": {"tip": 1}, "EA": 1e7}])
     assert "added_members" in e.value.one_line()
+
+
+def test_EI_and_length_may_be_left_to_a_design_json(tmp_path):
+    """Issue #9 / #11: a CHS by t_over_R alone (or stiffnesses without EI) and no rod.length are allowed with a
+    design_json only; the plain design document gives rod_length, EI and the geometry; a design whose
+    sections disagree on EI is refused (the verify rod has one section)."""
+    import json
+
+    from bendact_cli.spec.verify import RodSection
+
+    assert RodSection(shape="chs", t_over_R=0.1).EI_from_design
+    assert RodSection(shape="stiffness", EA=1e7).EI_from_design
+    assert not RodSection(shape="chs", De=0.2, t=0.01).EI_from_design
+    assert not RodSection(shape="chs", EI=1e4, t_over_R=0.1).EI_from_design
+    for over in ({"rod.length": None}, {"rod.section": {"shape": "chs", "t_over_R": 0.1}}):
+        with pytest.raises(SpecError):
+            spec(**over)
+    doc = {"rod_length": 4.0, "EI": 23.72e3, "deviator_positions": [1.0, 2.0, 3.0],
+           "deviator_lengths": [0.3, 0.4, 0.3], "cable_forces": [11678.0, 11540.0]}
+    (tmp_path / "d.json").write_text(json.dumps(doc))
+    s = spec(**{"design_json": "d.json", "rod.length": None, "rod.section": {"shape": "chs", "t_over_R": 0.1}})
+    p = problem_from_spec(s, tmp_path / "spec.yaml")
+    assert p.params.rod_length == 4.0 and p.params.EI == pytest.approx(23.72e3, rel=1e-12)
+    assert p.design_shape is None  # the spec sets deviators and activation: no shape to compare with
+    doc["EI"] = [23.72e3, 30e3]
+    (tmp_path / "d.json").write_text(json.dumps(doc))
+    with pytest.raises(SpecError) as e:
+        problem_from_spec(s, tmp_path / "spec.yaml")
+    assert e.value.key == "design_json" and "different EI" in e.value.message
