@@ -39,16 +39,19 @@ def activated_shape(result, title=""):
 
 
 def section_forces(states, title=""):
-    """N, V, M along the rod for a list of ArchStates (Figs. 42-44, 67-72): the element end values
-    (linear M inside an element, jumps of N and V at the loaded nodes), so the peaks at the deviators
-    are drawn."""
+    """N, V, M along the rod for a list of ArchStates (Figs. 42-44, 67-72). M from the element end values
+    (linear inside an element: the peaks at the deviators, as the checks read them); N and V at the Gauss
+    points (the element's constant force in its mean frame: at the element ends the frame has turned by
+    half the element's rotation, which with the lumped deck load draws an O(h) sawtooth; the end values
+    are in rod_forces.csv)."""
     import numpy as np
 
     fig, axes = new_figure(7.0, 7.0, nrows=3, sharex=True)
     for st in states:
+        line = axes[0].plot(st.rod_s, st.N / 1e3, label=st.name)[0]
+        axes[1].plot(st.rod_s, st.V / 1e3, color=line.get_color())
         s = np.vstack([st.node_s[:-1], st.node_s[1:]]).T.ravel()  # both ends of every element
-        for ax, ends in zip(axes, (st.N_ends, st.V_ends, st.M_ends)):
-            ax.plot(s, ends.T.ravel() / 1e3, label=st.name)
+        axes[2].plot(s, st.M_ends.T.ravel() / 1e3, color=line.get_color())
     axes[0].set_ylabel("N [kN]")
     axes[1].set_ylabel("V [kN]")
     axes[2].set_ylabel("M [kN m]")
