@@ -426,3 +426,31 @@ def test_deviator_node_moments_match_the_archgen_statics():
         errors_gauss.append(max(abs(abs(st.M[node - 1]) / M_closed - 1), abs(abs(st.M[node]) / M_closed - 1)))
     print(f"deviator-node moments vs statics: element ends {max(errors):.1e}, Gauss points {max(errors_gauss):.1e}")
     assert max(errors_gauss) > 5 * max(errors)  # the Gauss points read the moment half an element away
+
+
+def test_engine_runs_blas_on_one_thread_and_restores_the_callers_setting(monkeypatch):
+    """Issue #9: the library must be fast when called plainly: inside analyse_tied_arch the BLAS libraries run
+    one thread (small dense solves; threads only cost, see benchmarks/bench_verify.py), and the caller's
+    setting (here 2 threads) is back afterwards."""
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    import bendact_cli.design.tied_arch as ta
+
+    def blas_threads():
+        return max(i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas")
+
+    seen = []
+    tangent = ta._Assembler.tangent
+
+    def spy(self, x, R):
+        seen.append(blas_threads())
+        return tangent(self, x, R)
+
+    monkeypatch.setattr(ta._Assembler, "tangent", spy)
+    with threadpool_limits(2, user_api="blas"):
+        before = blas_threads()
+        r = analyse_tied_arch(base(), eurocode_cases(4.0)[:1])
+        after = blas_threads()
+    assert r.success, r.message
+    assert seen and max(seen) == 1
+    assert before == after == 2
