@@ -324,7 +324,8 @@ def _peaks(p, s, fu=500e6):
 
     from bendact_cli.design.checks import run_checks
 
-    cases = eurocode_cases(p.rod_length, sls_patterns=("symmetric", "half_span"), uls_patterns=("symmetric", "half_span"))
+    both = ("symmetric", "half_span")
+    cases = eurocode_cases(p.rod_length, sls_patterns=both, uls_patterns=both)
     r = analyse_tied_arch(p, cases)
     assert r.success, r.message
     checks = run_checks(r, rod_A=s.A, rod_W=s.W, rod_E=30e9, rod_fu=fu, cable_breaking_force=p.cable_breaking_force)
