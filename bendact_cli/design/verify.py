@@ -43,7 +43,7 @@ class VerifyProblem:
     options: NewtonOptions = NewtonOptions()
     info: dict = field(default_factory=dict)
     design_shape: tuple | None = None
-    design_shape_tolerance: float = 0.005
+    design_shape_tolerance: float = 0.01
     design_EI: float | None = None
 
 

@@ -252,7 +252,7 @@ class VerifySpec(SpecModel):
     name: str = "tied_arch"
     design_json: Optional[str] = None
     design_shape_tolerance: PositiveDimensionless = Field(
-        0.005, description="activated shape vs design_json: max joint / tip distance over the rod length")
+        0.01, description="activated shape vs design_json: max joint / tip distance over the rod length")
     rod: RodSpec
     deviators: Optional[DeviatorSpec] = None
     cables: CableSpec

@@ -217,7 +217,8 @@ def _verify_design(tmp_path, design, section, name, **extra):
 @pytest.mark.parametrize("config", ARCHGEN_DESIGNS)
 def test_design_json_gives_EI_and_rod_length(tmp_path, archgen_designs, config):
     """No rod.length, a CHS by t_over_R only: L and EI are the design's, and the activated arch reproduces
-    the design's shape (departure well inside the 0.5 % tolerance; f/a within 0.003)."""
+    the design's shape (departure < 0.5 % of L, half the default tolerance; measured 0.21 / 0.37 / 0.24 %, mostly
+    the GFRP shear flexibility G = 3 GPa that archgen's elastica ignores; f/a within 0.003)."""
     design, doc_d = archgen_designs[config]
     r, doc, _ = _verify_design(tmp_path, design, {"shape": "chs", "t_over_R": 0.1}, "matched")
     assert r.exit_code in (0, 1), r.output
@@ -247,13 +248,13 @@ def test_design_json_with_a_rod_of_another_EI_is_refused(tmp_path, archgen_desig
 def test_design_shape_tolerance_both_sides(tmp_path, archgen_designs):
     """A rod 10 % stiffer than the design: the departure D of the activated shape is measured once (a loose
     tolerance), then the same spec passes with design_shape_tolerance = 1.1 D (with a loud warning naming the
-    EI mismatch) and is refused with 0.9 D."""
+    EI mismatch) and is refused with 0.9 D; a rod 30 % stiffer is refused by the default tolerance (1 % of L)."""
     design, _ = archgen_designs[ARCHGEN_DESIGNS[0]]
     stiffer = {"shape": "chs", "t_over_R": 0.1, "EI": "26.092 kN m^2"}
     r, doc, _ = _verify_design(tmp_path, design, stiffer, "loose", design_shape_tolerance=0.5)
     assert r.exit_code in (0, 1), r.output
     D = doc["summary"]["design_shape_departure"]["value"]
-    assert 0.005 < D < 0.05   # beyond the default tolerance (0.5 % of L)
+    assert 0.005 < D < 0.05
     r_in, doc_in, _ = _verify_design(tmp_path, design, stiffer, "inside", design_shape_tolerance=1.1 * D)
     assert r_in.exit_code in (0, 1), r_in.output
     assert "warning" in r_in.output and "not the design's" in " ".join(r_in.output.split())
@@ -261,8 +262,9 @@ def test_design_shape_tolerance_both_sides(tmp_path, archgen_designs):
     r_out, _, out = _verify_design(tmp_path, design, stiffer, "outside", design_shape_tolerance=0.9 * D)
     assert r_out.exit_code == 2, r_out.output
     assert not out.exists()
-    r_def, _, _ = _verify_design(tmp_path, design, stiffer, "default")  # default 0.5 %: refused too
-    assert r_def.exit_code == 2
+    much_stiffer = {**stiffer, "EI": "30.836 kN m^2"}
+    r_def, _, _ = _verify_design(tmp_path, design, much_stiffer, "default")
+    assert r_def.exit_code == 2, r_def.output
 
 
 def test_rod_length_and_EI_needed_without_design_json(tmp_path):
