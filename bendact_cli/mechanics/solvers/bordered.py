@@ -1,0 +1,488 @@
+"""Newton with bordered unknowns and adaptive path stepping (the staged engine's solver).
+
+Unknowns: the free nodal DoFs q (translations and spatial spins, as in
+:mod:`~bendact_cli.mechanics.solvers.newton`) and m scalar parameters μ (jack forces, cable
+unstressed lengths, ...), with the equations
+
+    r(q, μ; t) = p(t) - f_int(q, μ; t) = 0        (equilibrium, free DoFs)
+    c_k(q) - c̄_k(t) = 0,  k = 1..m               (targets: rise-to-span, perpendicular deviator, distance)
+
+solved by Newton on the bordered system ``[[K, S], [G, 0]] [Δq; Δμ] = [r; -(c - c̄)]`` with
+K = ∂f_int/∂q (the core's :func:`~.newton.assemble_tangent` on the same :class:`~.newton._Pattern`),
+S = ∂f_int/∂μ (central differences of the parametric groups' end forces) and G = ∂c/∂q (central
+differences over the few DoFs a target depends on, or the target's own ``gradient``). With m = 0
+this is plain Newton on exactly the equations of ``solve_newton``; the residual measure is the same
+(:func:`relative_residual`: max out-of-balance force, moments over the mean element length, relative
+to max(|p|, max element end force), with the rounding floor of ``newton.roundoff_floor``).
+
+Path: everything that changes along a stage is a function of one parameter t in [0, 1] — loads
+``p(t) = p0 + t (p1 - p0)``, held DoFs moved from the start state to their targets (positions
+linearly, frames through the log of the relative rotation), parametric groups (jack forces, rest
+lengths) through ``path.set_parameters(t, μ)``, and the target values ``c̄(t) = c̄0 + t (c̄1 - c̄0)``.
+Stepping is adaptive: a failed step is halved (down to ``min_step``), a step that converged in few
+iterations lets the next one grow by ``growth`` (up to ``max_step``); each step starts from the secant
+extrapolation of the last two converged states. With unknowns, a converged step whose unknowns moved
+by more than a factor 2 from the prediction is taken for a jump to another branch of equilibria and
+retried with a smaller step.
+
+Hook: ``on_step(info: StepInfo)`` is called after every converged step (t, state, unknowns, the
+model and the tangent pattern), e.g. for a limit-point monitor (tangent inertia); returning a string
+stops the path with status 2 and that message (the state of the last converged step is returned).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from bendact_cli.mechanics import rotations as rot
+from bendact_cli.mechanics.solvers.newton import _Pattern, assemble_tangent, roundoff_floor
+from bendact_cli.mechanics.solvers.result import SolverResult
+
+__all__ = ["BorderedPath", "BorderedResult", "StepInfo", "solve_path", "relative_residual",
+           "RiseToSpan", "Perpendicular", "Distance", "Combination", "ParametricGroup"]
+
+
+# ====================================================================== targets
+class _Target:
+    """A scalar function of the state of a few nodes (``nodes``) with an optional analytic
+    ``gradient``; subclasses implement ``value(x (3, n), frames (3, 3, n)) -> float``."""
+
+    nodes: tuple = ()
+
+    def value(self, x, frames) -> float:  # pragma: no cover - interface
+        raise NotImplementedError
+
+
+@dataclass(frozen=True)
+class RiseToSpan(_Target):
+    """(x_crown - (x_a + x_b)/2)·up / ((x_b - x_a)·span_axis) [-]: rise over span of an arch with ends
+    ``a``, ``b`` and crown node ``crown``; axes (3,) unit vectors (default span x, up y)."""
+
+    a: int
+    b: int
+    crown: int
+    span_axis: tuple = (1.0, 0.0, 0.0)
+    up: tuple = (0.0, 1.0, 0.0)
+
+    @property
+    def nodes(self):
+        return (self.a, self.b, self.crown)
+
+    def value(self, x, frames) -> float:
+        e, u = np.asarray(self.span_axis, float), np.asarray(self.up, float)
+        span = float((x[:, self.b] - x[:, self.a]) @ e)
+        rise = float((x[:, self.crown] - 0.5 * (x[:, self.a] + x[:, self.b])) @ u)
+        return rise / span
+
+
+@dataclass(frozen=True)
+class Perpendicular(_Target):
+    """cos of the angle between the director ``director`` (0: a1, the rod tangent) of node ``rod_node``
+    and the chord rod_node -> ``tip`` [-] (0 = perpendicular)."""
+
+    rod_node: int
+    tip: int
+    director: int = 0
+
+    @property
+    def nodes(self):
+        return (self.rod_node, self.tip)
+
+    def value(self, x, frames) -> float:
+        d = x[:, self.tip] - x[:, self.rod_node]
+        return float(d @ frames[:, self.director, self.rod_node] / np.linalg.norm(d))
+
+
+@dataclass(frozen=True)
+class Distance(_Target):
+    """|x_b - x_a| [m], or its component along ``axis`` (3,) when given."""
+
+    a: int
+    b: int
+    axis: tuple | None = None
+
+    @property
+    def nodes(self):
+        return (self.a, self.b)
+
+    def value(self, x, frames) -> float:
+        d = x[:, self.b] - x[:, self.a]
+        return float(np.linalg.norm(d)) if self.axis is None else float(d @ np.asarray(self.axis, float))
+
+
+@dataclass(frozen=True)
+class Combination(_Target):
+    """Σ w_k c_k of other targets (e.g. the mean cosine of a mirror pair of deviators)."""
+
+    terms: tuple  # ((target, weight), ...)
+
+    @property
+    def nodes(self):
+        out = []
+        for t, _ in self.terms:
+            out += [k for k in t.nodes if k not in out]
+        return tuple(out)
+
+    def value(self, x, frames) -> float:
+        return float(sum(w * t.value(x, frames) for t, w in self.terms))
+
+
+# ====================================================================== parametric groups
+class ParametricGroup:
+    """An element group whose data depend on the path parameter and the unknowns (jack forces,
+    rest lengths): it delegates to ``current``, which ``update(group)`` replaces between Newton
+    iterations (one Model and one tangent pattern serve the whole path)."""
+
+    def __init__(self, group):
+        self.current = group
+
+    def update(self, group):
+        self.current = group
+
+    def __getattr__(self, item):  # name, nodes, uses_rotations, end_forces, tangent, batch_tiling, ...
+        return getattr(self.__dict__["current"], item)
+
+
+# ====================================================================== path and result
+@dataclass
+class BorderedPath:
+    """One stage's path, see the module docstring.
+
+    model: the Model (held DoFs; prescribed positions / frames = the targets at t = 1; groups may
+        be :class:`ParametricGroup` s updated by ``set_parameters``);
+    loads_start, loads_end: (6, n) [N, N m] nodal loads at t = 0 and t = 1;
+    set_parameters(t, mu): updates the parametric groups (None: nothing depends on t, μ);
+    parametric: indices of ``model.groups`` that ``set_parameters`` changes (for S = ∂f_int/∂μ);
+    targets: (m,) target objects (``value(x, F)``, ``nodes``); target_start / target_end (m,) values;
+    unknowns_start (m,) values of μ at t = 0; unknowns_guess (m,) their guess at t = 1 (the first
+    step's predictor interpolates between the two); unknowns_scale (m,) magnitudes (FD steps).
+    """
+
+    model: object
+    loads_start: np.ndarray
+    loads_end: np.ndarray
+    set_parameters: Callable | None = None
+    parametric: tuple = ()
+    targets: tuple = ()
+    target_start: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    target_end: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    unknowns_start: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    unknowns_guess: np.ndarray | None = None
+    unknowns_scale: np.ndarray | None = None
+
+    @property
+    def m(self) -> int:
+        return len(self.targets)
+
+
+@dataclass
+class StepInfo:
+    """Passed to ``on_step`` after every converged step."""
+
+    t: float
+    x: np.ndarray
+    frames: np.ndarray
+    unknowns: np.ndarray
+    iterations: int
+    model: object
+    pattern: object
+
+
+@dataclass
+class BorderedResult(SolverResult):
+    """SolverResult plus the bordered unknowns ``unknowns`` (m,), the path parameter reached
+    ``load_factor`` (t), the number of converged ``steps`` and the target values ``targets`` (m,)."""
+
+    unknowns: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    steps: int = 0
+    targets: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+
+# ====================================================================== kernels
+def relative_residual(model, x, F, loads, free6, Lc, floor, tol):
+    """Relative residual (the measure of ``solve_newton``) and the residual (6, n) at (x, F) under
+    ``loads`` (6, n): max(|r_f|, |r_m| / Lc) / max(|p_f|, |p_m| / Lc, max element end force,
+    max end moment / Lc); an out-of-balance force below ``floor`` [N] counts as converged."""
+    f_int, (sf, sm) = model.internal_forces(x, F, return_scale=True)
+    r = loads - f_int
+    r[~free6] = 0.0
+    scale = max(np.abs(loads[:3]).max(initial=0.0), sf, np.abs(loads[3:]).max(initial=0.0) / Lc, sm / Lc)
+    num = max(np.abs(r[:3]).max(initial=0.0), np.abs(r[3:]).max(initial=0.0) / Lc)
+    if scale == 0.0:
+        return (0.0 if num <= floor else np.inf), r
+    if num <= floor:
+        return min(num / scale, 0.999 * tol), r
+    return num / scale, r
+
+
+def _group_forces(model, gi, x, F):
+    """Assembled internal forces (6 n,) of group ``gi`` alone."""
+    g = model.groups[gi]
+    nodes = np.asarray(g.nodes, int)
+    n = model.n_nodes
+    dof = np.arange(6)[:, None]
+    idx = np.concatenate([dof * n + nodes[0][None, :], dof * n + nodes[1][None, :]], axis=0)
+    f = g.end_forces(*model.element_states(x, F, g))
+    return np.bincount(idx.ravel(), weights=f.ravel(), minlength=6 * n)
+
+
+def _sensitivity(path, t, mu, x, F, pat, scale):
+    """S (nf, m) = ∂f_int/∂μ by central differences of the parametric groups."""
+    m = mu.size
+    S = np.zeros((pat.nf, m))
+    for k in range(m):
+        h = 1e-6 * max(abs(mu[k]), scale[k])
+        cols = []
+        for sgn in (1.0, -1.0):
+            mk = mu.copy()
+            mk[k] += sgn * h
+            path.set_parameters(t, mk)
+            cols.append(sum(_group_forces(path.model, gi, x, F) for gi in path.parametric))
+        S[:, k] = pat.reduce(((cols[0] - cols[1]) / (2.0 * h)).reshape(6, -1))
+    path.set_parameters(t, mu)
+    return S
+
+
+def _target_gradients(targets, x, F, pat, Lc):
+    """G (m, nf) by central differences over the DoFs of each target's nodes (analytic if offered)."""
+    G = np.zeros((len(targets), pat.nf))
+    n = pat.n
+    for k, tg in enumerate(targets):
+        if hasattr(tg, "gradient"):
+            G[k] = pat.reduce(np.asarray(tg.gradient(x, F), float))
+            continue
+        g6 = np.zeros((6, n))
+        for node in tg.nodes:
+            for d in range(6):
+                if pat.g2f_node(node, d) < 0:
+                    continue
+                h = 1e-6 * Lc if d < 3 else 1e-6
+                vals = []
+                for sgn in (1.0, -1.0):
+                    if d < 3:
+                        xs = x.copy()
+                        xs[d, node] += sgn * h
+                        vals.append(tg.value(xs, F))
+                    else:
+                        Fs = F.copy()
+                        Fs[:, :, node] = rot.expm_so3(np.eye(3)[:, d - 3] * sgn * h) @ F[:, :, node]
+                        vals.append(tg.value(x, Fs))
+                g6[d, node] = (vals[0] - vals[1]) / (2.0 * h)
+        G[k] = pat.reduce(g6)
+    return G
+
+
+class _Singular(Exception):
+    pass
+
+
+def _solve_bordered(K, S, G, r, c, dense, _scaled=False):
+    """Solve [[K, S], [G, 0]] [dq; dmu] = [r; -c] (dense LU or SuperLU)."""
+    m = S.shape[1]
+    if m and not _scaled:
+        # equilibrate the border (unit-force sensitivities ~ 1, cosine gradients ~ 1/m against
+        # stiffnesses ~ EA/L): scale the unknowns' columns and the targets' rows to the tangent's size
+        kmax = float(np.abs(K).max()) if dense else float(abs(K).max())
+        alpha = kmax / np.maximum(np.abs(S).max(axis=0), 1e-300)
+        beta = kmax / np.maximum(np.abs(G).max(axis=1), 1e-300)
+        sol = _solve_bordered(K, S * alpha[None, :], G * beta[:, None], r, c * beta, dense, _scaled=True)
+        sol[r.size:] *= alpha
+        return sol
+    rhs = np.concatenate([r, -c])
+    if dense:
+        J = K if m == 0 else np.block([[K, S], [G, np.zeros((m, m))]])
+        if not np.all(np.isfinite(J)):
+            raise _Singular("non-finite tangent")
+        lu, piv = sla.lu_factor(J, check_finite=False)
+        dU = np.abs(np.diag(lu))
+        if dU.size and dU.min() <= 1e-13 * dU.max():
+            raise _Singular(f"zero pivot (min/max pivot {dU.min() / dU.max():.1e})")
+        return sla.lu_solve((lu, piv), rhs, check_finite=False)
+    J = K if m == 0 else sp.bmat([[K, sp.csc_matrix(S)], [sp.csc_matrix(G), None]], format="csc")
+    try:
+        lu = spla.splu(J.tocsc())
+    except RuntimeError as exc:
+        raise _Singular(str(exc)) from None
+    dU = np.abs(lu.U.diagonal())
+    if dU.size and dU.min() <= 1e-13 * dU.max():
+        raise _Singular(f"zero pivot (min/max pivot {dU.min() / dU.max():.1e})")
+    return lu.solve(rhs)
+
+
+class _PatternPlus(_Pattern):
+    """The core's tangent pattern plus a (node, dof) -> free index lookup."""
+
+    def __init__(self, model, free):
+        super().__init__(model, free)
+        g2f = np.full(6 * self.n, -1)
+        g2f[self.free_idx] = np.arange(self.nf)
+        self._g2f = g2f
+
+    def g2f_node(self, node, d):
+        return int(self._g2f[6 * int(node) + d])
+
+
+# ====================================================================== solver
+def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol: float = 1e-10,
+               max_iterations: int = 25, initial_step: float = 1.0, min_step: float = 1.0 / 256,
+               max_step: float = 1.0, growth: float = 2.0, easy_iterations: int = 6,
+               max_rotation: float = 0.3, branch_guard: bool = True,
+               on_step: Callable[[StepInfo], str | None] | None = None) -> BorderedResult:
+    """Follow ``path`` from t = 0 (state x0 (3, n), frames0 (3, 3, n)) to t = 1.
+
+    tol: relative residual (see :func:`relative_residual`); target_tol: |c - c̄| of every target;
+    max_iterations per step; initial_step / min_step / max_step / growth: step control in t;
+    easy_iterations: a step converged in at most this many iterations lets the next one grow;
+    max_rotation [rad]: cap of the nodal spin increment per iteration (the whole increment is scaled);
+    branch_guard: reject steps whose unknowns jumped (see the module docstring); on_step: hook.
+
+    Returns a :class:`BorderedResult` (status 0 converged, 2 singular / stopped by the hook,
+    3 step cut below ``min_step``); on failure the state is that of the last converged step.
+    """
+    t0 = time.perf_counter()
+    model = path.model
+    m = path.m
+    x_start = np.array(x0, float, copy=True)
+    F_start = np.array(frames0, float, copy=True)
+    held6 = model.held_dofs()
+    free6 = ~held6
+    pat = _PatternPlus(model, free6)
+    Lc = model.characteristic_length()
+    x_target = model.target_positions(x_start)
+    fh = model.frame_held_nodes() & np.all(np.isfinite(model.prescribed_frames), axis=(0, 1))
+    v_frames = rot.logm_so3(np.einsum("ikn,jkn->ijn", model.prescribed_frames[:, :, fh], F_start[:, :, fh]))
+    floor = roundoff_floor(model, x_target)
+    mu0 = np.asarray(path.unknowns_start, float).reshape(m)
+    mu_guess1 = mu0 if path.unknowns_guess is None else np.asarray(path.unknowns_guess, float).reshape(m)
+    mu_scale = (np.maximum(np.abs(mu_guess1), 1e-300) if path.unknowns_scale is None
+                else np.asarray(path.unknowns_scale, float))
+    c0 = np.asarray(path.target_start, float).reshape(m)
+    c1 = np.asarray(path.target_end, float).reshape(m)
+    set_par = path.set_parameters or (lambda t, mu: None)
+    hist = {"step": [], "load_factor": [], "residual_norm": [], "target_error": []}
+    snapshots = []
+    it_total = 0
+
+    def impose(t, x, F):
+        x = x.copy()
+        F = F.copy()
+        mask = held6[:3]
+        x[mask] = (x_start + t * (x_target - x_start))[mask]
+        if np.any(fh):
+            F[:, :, fh] = np.einsum("ijn,jkn->ikn", rot.expm_so3(t * v_frames), F_start[:, :, fh])
+        return x, F
+
+    def loads_at(t):
+        return path.loads_start + t * (path.loads_end - path.loads_start)
+
+    def target_error(t, x, F):
+        if m == 0:
+            return np.zeros(0)
+        return np.array([tg.value(x, F) for tg in path.targets]) - (c0 + t * (c1 - c0))
+
+    def newton(t, xs, Fs, mu):
+        nonlocal it_total
+        x, F = impose(t, xs, Fs)
+        mu = mu.copy()
+        p = loads_at(t)
+        for it in range(max_iterations + 1):
+            set_par(t, mu)
+            res, r = relative_residual(model, x, F, p, free6, Lc, floor, tol)
+            c = target_error(t, x, F)
+            cn = float(np.abs(c).max(initial=0.0))
+            hist["step"].append(it_total)
+            hist["load_factor"].append(t)
+            hist["residual_norm"].append(res)
+            hist["target_error"].append(cn)
+            if not np.isfinite(res):
+                return False, x, F, mu, it, res, "diverged (non-finite residual)"
+            if res <= tol and cn <= target_tol:
+                return True, x, F, mu, it, res, ""
+            if it == max_iterations:
+                break
+            K = assemble_tangent(model, x, F, pat)
+            S = _sensitivity(path, t, mu, x, F, pat, mu_scale) if m else np.zeros((pat.nf, 0))
+            G = _target_gradients(path.targets, x, F, pat, Lc) if m else np.zeros((0, pat.nf))
+            try:
+                sol = _solve_bordered(K, S, G, pat.reduce(r), c, pat.dense)
+            except _Singular as exc:
+                return False, x, F, mu, it, res, f"singular tangent ({exc}): a mechanism or a slack cable system"
+            if not np.all(np.isfinite(sol)):
+                return False, x, F, mu, it, res, "singular tangent (non-finite increment)"
+            it_total += 1
+            D = pat.expand(sol[:pat.nf])
+            wmax = np.sqrt(np.einsum("in,in->n", D[3:], D[3:])).max(initial=0.0)
+            umax = np.abs(D[:3]).max(initial=0.0)
+            alpha = 1.0
+            if wmax > max_rotation:
+                alpha = max_rotation / wmax
+            if umax > 5.0 * Lc:
+                alpha = min(alpha, 5.0 * Lc / umax)
+            x = x + alpha * D[:3]
+            F = np.einsum("ijn,jkn->ikn", rot.expm_so3(alpha * D[3:]), F)
+            mu = mu + alpha * sol[pat.nf:]
+        return False, x, F, mu, max_iterations, res, (f"no convergence in {max_iterations} iterations "
+                                                      f"(relative residual {res:.2e})")
+
+    t_done, x_done, F_done, mu_done = 0.0, x_start, F_start, mu0
+    prev = None
+    dt = min(initial_step, max_step)
+    steps = 0
+    res = np.nan
+    status, message = 0, ""
+    while t_done < 1.0 - 1e-14:
+        t = min(1.0, t_done + dt)
+        if prev is not None:
+            s = (t - t_done) / (t_done - prev[0])
+            xs = x_done + s * (x_done - prev[1])
+            w = rot.logm_so3(np.einsum("ijn,kjn->ikn", F_done, prev[2]))
+            Fs = np.einsum("ijn,jkn->ikn", rot.expm_so3(s * w), F_done)
+            mu_pred = mu_done + s * (mu_done - prev[3])
+        else:
+            xs, Fs = x_done, F_done
+            mu_pred = mu0 + t * (mu_guess1 - mu0)
+        ok, x, F, mu, its, res, failure = newton(t, xs, Fs, mu_pred)
+        if ok and branch_guard and m and prev is not None:
+            big = np.abs(mu_pred) > 1e-9 * np.abs(mu_pred).max(initial=0.0)
+            if np.any(np.abs(mu[big] / mu_pred[big] - 1.0) > 1.0):
+                ok, failure = False, "the unknowns jumped to another branch of equilibria"
+        if ok:
+            prev = (t_done, x_done, F_done, mu_done)
+            t_done, x_done, F_done, mu_done = t, x, F, mu
+            steps += 1
+            snapshots.append((it_total, x.copy()))
+            if its <= easy_iterations:
+                dt = min(dt * growth, max_step)
+            if on_step is not None:
+                stop = on_step(StepInfo(t, x, F, mu.copy(), its, model, pat))
+                if stop:
+                    status, message = 2, str(stop)
+                    break
+            continue
+        if failure.startswith("singular") and t_done == 0.0 and steps == 0 and dt >= min(initial_step, max_step):
+            pass  # a singular start may still be a bad first step: halve like any failure
+        dt *= 0.5
+        if dt < min_step:
+            status = 3
+            message = (f"{failure}; step cut below {min_step:g} of the path at t = {t_done:.4g} "
+                       "(limit point or mechanism?)")
+            break
+    set_par(t_done, mu_done)
+    if status == 0:
+        message = f"converged: relative residual {res:.2e} in {it_total} iterations, {steps} steps"
+    lam_loads = loads_at(t_done)
+    reactions = model.internal_forces(x_done, F_done) - lam_loads
+    reactions[free6] = 0.0
+    tv = np.array([tg.value(x_done, F_done) for tg in path.targets]) if m else np.zeros(0)
+    return BorderedResult(x=x_done, frames=F_done, success=status == 0, status=status, message=message,
+                          iterations=it_total, history={k: np.asarray(v) for k, v in hist.items()},
+                          reactions=reactions, snapshots=snapshots, load_factor=t_done, residual=res,
+                          solver="bordered_newton", wall_time=time.perf_counter() - t0, unknowns=mu_done,
+                          steps=steps, targets=tv)

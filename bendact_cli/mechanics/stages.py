@@ -1,0 +1,628 @@
+"""Staged analysis: a list of stages run on a :class:`~bendact_cli.mechanics.structure.Structure`.
+
+Each :class:`Stage` starts from the state left by the previous one (or by the stage named in
+``start_from``, e.g. every load case from the erected state) and may
+
+* ``add`` members (:class:`AddMember`): stress free in the current geometry, or with a given
+  unstressed length (reached gradually over the stage: the rest length is ramped from the current
+  distance), or — cables — as jacks with a force (ramped from zero);
+* ``remove`` members (names, or ``(name, element indices)``): the member is deleted and the forces
+  it exerted at the stage start are applied as external loads ramped to zero over the stage
+  (forces released gradually);
+* ``jack`` cables (:class:`Jack`): force mode with a prescribed tension, ramped from the current one;
+* ``shorten`` cables or struts (:class:`Shorten`): unstressed length ramped to a prescribed value;
+* ``lock`` cables (names): every jack element keeps the length it has at the stage start
+  (L0 = L / (1 + T/EA), so the force is continuous);
+* change ``supports`` (:class:`Support`): hold DoFs, move held nodes (positions / frames ramped), or
+  release DoFs (the reaction is released gradually, like a removed member);
+* replace the loads (``loads`` (6, n) [N, N m]) or add to them (``add_loads``), ramped from the
+  previous loads;
+* solve ``targets`` (:class:`Target`: a rise-to-span, a deviator perpendicular to the rod, a
+  distance, ...) with as many ``unknowns`` (:class:`Unknown`: jack forces or cable lengths of chosen
+  elements), by the bordered Newton of :mod:`~bendact_cli.mechanics.solvers.bordered`.
+
+``solver="newton"`` follows the stage's path with adaptive steps; ``solver="dr"`` (dynamic
+relaxation, ``solve_dr``) imposes the end of the stage at once, for far starts (no unknowns).
+
+The history: :func:`run_stages` returns a :class:`StagedResult` (status, message, one
+:class:`StageState` per converged stage: the structure after the stage, its reactions, loads, the
+state of every member and the unknowns).
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+from dataclasses import dataclass, field, replace
+from typing import Callable
+
+import numpy as np
+
+from bendact_cli.errors import DesignError
+from bendact_cli.mechanics import rotations as rot
+from bendact_cli.mechanics.elements.beam_gem import BeamGEM
+from bendact_cli.mechanics.elements.cable import Cable
+from bendact_cli.mechanics.elements.truss import Truss, chord
+from bendact_cli.mechanics.model import BeamSection
+from bendact_cli.mechanics.solvers.bordered import BorderedPath, ParametricGroup, solve_path
+from bendact_cli.mechanics.structure import Member, RigidLink, Structure, _dof_rows, member_axial_force
+
+__all__ = ["AddMember", "Jack", "Shorten", "Support", "Target", "Unknown", "Stage", "MemberState",
+           "StageState", "StagedResult", "run_stages", "member_states"]
+
+
+# ====================================================================== stage actions
+@dataclass(frozen=True)
+class AddMember:
+    """A member added at the start of a stage.
+
+    kind "rod" (``section``), "strut" / "cable" (``EA`` [N]) or "joint" (``joint`` "rigid" / "pinned",
+    ``stiffness_factor``); nodes (2, k). ``rest_length`` (k,) [m]: None = stress free as placed (cables:
+    just taut); given = reached over the stage. ``force`` (cables): jacks pulling ``force`` [N]
+    (ramped from 0). ``breaking_force`` [N] for cable checks.
+    """
+
+    name: str
+    kind: str
+    nodes: np.ndarray
+    EA: float | np.ndarray | None = None
+    section: BeamSection | None = None
+    rest_length: np.ndarray | None = None
+    force: float | np.ndarray | None = None
+    breaking_force: float | np.ndarray = float("nan")
+    joint: str = "rigid"
+    stiffness_factor: float = 1e3
+
+
+@dataclass(frozen=True)
+class Jack:
+    """Cable elements ``elements`` (default all) of member ``member`` pull ``force`` [N] (scalar or
+    per element) at the end of the stage (ramped from their current tension)."""
+
+    member: str
+    force: float | np.ndarray
+    elements: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class Shorten:
+    """Unstressed length of ``elements`` of cable / strut ``member`` ramped to ``rest_length`` [m]."""
+
+    member: str
+    rest_length: float | np.ndarray
+    elements: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class Support:
+    """Support change of nodes ``nodes``: ``release`` the DoFs ``dofs`` (reactions released gradually),
+    or hold them, with held nodes moved to ``position`` (3,) [m] / by ``move`` (3,) [m] and frames to
+    ``frame`` (3, 3) (needs all rotations held); unspecified targets stay where they are."""
+
+    nodes: int | np.ndarray
+    dofs: str | tuple = "all"
+    position: np.ndarray | None = None
+    move: np.ndarray | None = None
+    frame: np.ndarray | None = None
+    release: bool = False
+
+
+@dataclass(frozen=True)
+class Target:
+    """A target of the bordered solve: ``quantity`` (a target object of
+    :mod:`~bendact_cli.mechanics.solvers.bordered`: RiseToSpan, Perpendicular, Distance,
+    Combination, ...) reaches ``value`` at the end of the stage (ramped from its value at the stage
+    start when ``ramp``; otherwise held at ``value`` along the whole stage)."""
+
+    quantity: object
+    value: float
+    ramp: bool = True
+
+
+@dataclass(frozen=True)
+class Unknown:
+    """A bordered unknown μ: ``kind`` "force" (jack tension T_e = μ w_e [N]) or "length" (unstressed
+    length L0_e = μ w_e [m]) of ``elements`` (default all) of cable member ``member``, w = ``weights``
+    (default 1). ``guess``: μ at the end of the stage (default: from a Jack / Shorten of the same
+    elements in the stage, else the current value)."""
+
+    member: str
+    kind: str = "force"
+    elements: np.ndarray | None = None
+    weights: np.ndarray | float = 1.0
+    guess: float | None = None
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One stage (see the module docstring). ``options``: keyword settings of the solver
+    (``solve_path``: tol, target_tol, initial_step, max_step, min_step, ...; plus ``max_target_step``:
+    the largest change of a target value per step; ``solve_dr``: its own)."""
+
+    name: str
+    add: tuple = ()
+    remove: tuple = ()
+    jack: tuple = ()
+    shorten: tuple = ()
+    lock: tuple = ()
+    supports: tuple = ()
+    loads: np.ndarray | None = None
+    add_loads: np.ndarray | None = None
+    targets: tuple = ()
+    unknowns: tuple = ()
+    solver: str = "newton"
+    options: dict = field(default_factory=dict)
+    start_from: str | None = None
+
+
+# ====================================================================== results
+@dataclass
+class MemberState:
+    """State of one member after a stage: ``kind``, ``nodes`` (2, n_el), ``axial_force`` (n_el,) [N]
+    (tension +; rods: material N1 at the Gauss points); cables: ``slack`` (n_el,) bool, ``jack``
+    (n_el,) bool (force mode), ``rest_length`` (n_el,) [m] (the locked length L / (1 + T/EA) for
+    jacks); struts: ``rest_length``; rods: ``section_forces`` (6, n_el) material (N1, V2, V3, T, M2, M3)
+    [N, N m] at the Gauss points and ``midpoints`` (3, n_el) [m]."""
+
+    kind: str
+    nodes: np.ndarray
+    axial_force: np.ndarray
+    slack: np.ndarray | None = None
+    jack: np.ndarray | None = None
+    rest_length: np.ndarray | None = None
+    section_forces: np.ndarray | None = None
+    midpoints: np.ndarray | None = None
+
+
+@dataclass
+class StageState:
+    """A converged stage: ``structure`` after it (positions/frames = the state), ``reactions`` (6, n)
+    and ``loads`` (6, n) [N, N m], ``members`` {name: MemberState}, ``unknowns`` (m,) and ``targets``
+    (m,) values reached, solver ``iterations`` / ``steps``, ``residual``, ``wall_time`` [s]."""
+
+    name: str
+    structure: Structure
+    reactions: np.ndarray
+    loads: np.ndarray
+    members: dict
+    unknowns: np.ndarray
+    targets: np.ndarray
+    iterations: int
+    steps: int
+    residual: float
+    wall_time: float
+    solver: str = "newton"
+
+    @property
+    def x(self):
+        return self.structure.positions
+
+    @property
+    def frames(self):
+        return self.structure.frames
+
+    def equilibrium_error(self) -> float:
+        """|Σ reactions + Σ loads| (forces) relative to Σ|loads| + Σ|reactions| (global equilibrium)."""
+        tot = self.reactions[:3].sum(axis=1) - (-self.loads[:3].sum(axis=1))
+        # reactions = internal - loads on held DoFs: Σ internal = 0 for any self-equilibrated member set
+        ref = np.abs(self.loads[:3]).sum() + np.abs(self.reactions[:3]).sum()
+        return float(np.abs(tot).max() / ref) if ref > 0 else 0.0
+
+
+@dataclass
+class StagedResult:
+    """Outcome of :func:`run_stages`: ``success`` / ``status`` (0 converged, 2 bad input or stopped by
+    the hook, 3 a stage did not converge) / ``message``; ``states``: one StageState per converged stage
+    (the stages done, also on failure); ``failed_stage`` name; ``wall_time`` [s]."""
+
+    success: bool
+    status: int
+    message: str
+    states: list
+    failed_stage: str | None = None
+    wall_time: float = 0.0
+
+    def state(self, name: str) -> StageState:
+        for s in self.states:
+            if s.name == name:
+                return s
+        raise KeyError(name)
+
+    @property
+    def final(self) -> StageState:
+        return self.states[-1]
+
+
+def member_states(structure: Structure, x=None, frames=None) -> dict:
+    """{name: MemberState} of every member at (x, frames) (default: the structure's state)."""
+    x = structure.positions if x is None else x
+    F = structure.frames if frames is None else frames
+    out = {}
+    for mb in structure.members:
+        g = mb.group
+        nodes = mb.nodes
+        st = MemberState(mb.kind, nodes.copy(), member_axial_force(mb, x, F) if mb.n_elements else np.zeros(0))
+        xa, xb = x[:, nodes[0]], x[:, nodes[1]]
+        if mb.kind == "cable":
+            st.slack = g.is_slack(xa, xb)
+            st.jack = g.force_mode.copy()
+            L, _ = chord(xa, xb)
+            st.rest_length = np.where(g.force_mode, L / (1.0 + np.nan_to_num(g.prescribed_force) / g.EA),
+                                      g.rest_length)
+        elif mb.kind == "strut":
+            st.rest_length = g.rest_length.copy()
+        elif mb.kind == "rod":
+            sr = g.section_resultants(xa, xb, F[:, :, nodes[0]], F[:, :, nodes[1]])
+            st.section_forces = np.concatenate([sr["force"], sr["moment"]])
+            st.midpoints = sr["midpoint"]
+        out[mb.name] = st
+    return out
+
+
+# ====================================================================== stage preparation
+def _elements(member: Member, elements, where):
+    n = member.n_elements
+    idx = np.arange(n) if elements is None else np.atleast_1d(np.asarray(elements, int))
+    if idx.size and (idx.min() < 0 or idx.max() >= n):
+        raise DesignError(f"element index out of range 0..{n - 1} of member {member.name!r}", key=where)
+    return idx
+
+
+def _cable_tension(g: Cable, x):
+    return g.axial_force(x[:, g.nodes[0]], x[:, g.nodes[1]])
+
+
+class _ParamState:
+    """Start / end data of one parametric cable or strut member along a stage."""
+
+    def __init__(self, member: Member, x):
+        g = member.group
+        self.member = member
+        self.kind = member.kind
+        n = member.n_elements
+        if member.kind == "cable":
+            T = _cable_tension(g, x)
+            self.force_mode = g.force_mode.copy()
+            self.f0 = np.where(self.force_mode, T, np.nan)
+            self.L00 = g.rest_length.copy()
+        else:
+            self.force_mode = np.zeros(n, bool)
+            self.f0 = np.full(n, np.nan)
+            self.L00 = g.rest_length.copy()
+        self.f1 = self.f0.copy()
+        self.L01 = self.L00.copy()
+        self.unknowns: list = []   # (k, idx, weights, kind)
+        self.wrapper = ParametricGroup(g)
+
+    def to_force_mode(self, idx, x):
+        """Elements idx become jacks at their current tension (continuous)."""
+        g = self.member.group
+        idx = idx[~self.force_mode[idx]]
+        if idx.size == 0:
+            return
+        if self.kind != "cable":
+            raise DesignError(f"only cables can be jacks; {self.member.name!r} is a {self.kind}",
+                              key=f"members.{self.member.name}")
+        T = _cable_tension(g, x)[idx]
+        self.force_mode[idx] = True
+        self.f0[idx] = T
+        self.f1[idx] = T
+        self.L00[idx] = np.nan
+        self.L01[idx] = np.nan
+
+    def to_length_mode(self, idx, x):
+        """Jack elements idx are locked at their current length."""
+        idx = idx[self.force_mode[idx]]
+        if idx.size == 0:
+            return
+        g = self.member.group
+        L, _ = chord(x[:, g.nodes[0, idx]], x[:, g.nodes[1, idx]])
+        L0 = L / (1.0 + self.f0[idx] / g.EA[idx])
+        self.force_mode[idx] = False
+        self.L00[idx] = L0
+        self.L01[idx] = L0
+        self.f0[idx] = np.nan
+        self.f1[idx] = np.nan
+
+    def group_at(self, t, mu):
+        f = self.f0 + t * (self.f1 - self.f0)
+        L0 = self.L00 + t * (self.L01 - self.L00)
+        for k, idx, w, kind in self.unknowns:
+            if kind == "force":
+                f[idx] = mu[k] * w
+            else:
+                L0[idx] = mu[k] * w
+        g = copy.copy(self.member.group)
+        if self.kind == "cable":
+            object.__setattr__(g, "prescribed_force", np.where(self.force_mode, f, np.nan))
+            object.__setattr__(g, "rest_length", np.where(self.force_mode, np.nan, L0))
+        else:
+            object.__setattr__(g, "rest_length", L0)
+        return g
+
+
+def _build_added(spec: AddMember, x, F, structure: Structure, where) -> tuple[Member, np.ndarray | None]:
+    """Member stress free at (x, F), and the unstressed length to reach over the stage (or None)."""
+    nodes = np.asarray(spec.nodes, int).reshape(2, -1)
+    n = x.shape[1]
+    if nodes.size and (nodes.min() < 0 or nodes.max() >= n):
+        bad = int(nodes.max() if nodes.max() >= n else nodes.min())
+        raise DesignError(f"member {spec.name!r} references node {bad}, which does not exist (0..{n - 1})",
+                          key=f"{where}.nodes")
+    if np.any(nodes[0] == nodes[1]):
+        raise DesignError(f"member {spec.name!r} joins a node to itself", key=f"{where}.nodes")
+    L, _ = chord(x[:, nodes[0]], x[:, nodes[1]])
+    target_L0 = None if spec.rest_length is None else np.broadcast_to(np.asarray(spec.rest_length, float),
+                                                                      L.shape).copy()
+    if spec.kind == "rod":
+        if spec.section is None:
+            raise DesignError("a rod needs a section", key=f"{where}.section")
+        if target_L0 is not None:
+            raise DesignError("added rods are stress free as placed (no rest_length)", key=f"{where}.rest_length")
+        return Member(spec.name, "rod", BeamGEM.stress_free(nodes, spec.section, x, F, name=spec.name)), None
+    if spec.kind in ("strut", "cable"):
+        if spec.EA is None:
+            raise DesignError(f"a {spec.kind} needs EA", key=f"{where}.EA")
+        if spec.kind == "strut":
+            if spec.force is not None:
+                raise DesignError("only cables can be jacks", key=f"{where}.force")
+            return Member(spec.name, "strut", Truss(nodes, spec.EA, L, spec.name)), target_L0
+        if spec.force is not None:
+            g = Cable.activated(nodes, spec.EA, 0.0, breaking_force=spec.breaking_force, name=spec.name)
+            return Member(spec.name, "cable", g), None
+        return Member(spec.name, "cable", Cable.cut(nodes, spec.EA, L, spec.breaking_force, spec.name)), target_L0
+    if spec.kind == "joint":
+        tmp = Structure(x, F, structure.members, structure.fixed, structure.support_positions,
+                        structure.support_frames, structure.loads)
+        node_kt, node_kr = np.zeros(n), np.zeros(n)
+        for m in tmp.members:
+            k = np.asarray(m.group.nodal_stiffness())
+            for end, rows in ((0, slice(0, 6)), (1, slice(6, 12))):
+                np.maximum.at(node_kt, m.nodes[end], k[rows][:3].max(axis=0))
+                np.maximum.at(node_kr, m.nodes[end], k[rows][3:].max(axis=0))
+        kt = spec.stiffness_factor * np.maximum(node_kt[nodes[0]], node_kt[nodes[1]])
+        kr = (spec.stiffness_factor * np.maximum(node_kr[nodes[0]], node_kr[nodes[1]]) if spec.joint == "rigid"
+              else np.zeros(nodes.shape[1]))
+        return Member(spec.name, "joint", RigidLink.from_state(nodes, x, F, kt, kr, spec.name)), None
+    raise DesignError(f"member kind must be rod, strut, cable or joint, got {spec.kind!r}", key=f"{where}.kind")
+
+
+def _scatter_forces(group, x, F, n):
+    nodes = np.asarray(group.nodes, int)
+    dof = np.arange(6)[:, None]
+    idx = np.concatenate([dof * n + nodes[0][None, :], dof * n + nodes[1][None, :]], axis=0)
+    f = group.end_forces(x[:, nodes[0]], x[:, nodes[1]], F[:, :, nodes[0]], F[:, :, nodes[1]])
+    return np.bincount(idx.ravel(), weights=f.ravel(), minlength=6 * n).reshape(6, n)
+
+
+def _prepare(structure: Structure, stage: Stage, si: int):
+    """The stage's structure at t = 0 (with parametric members), loads at t = 0 and t = 1, targets
+    and unknowns. Returns (structure0, params {name: _ParamState}, loads0, loads1, unknown specs)."""
+    key = f"stages[{si}]"
+    x, F = structure.positions, structure.frames
+    n = structure.n_nodes
+    s = structure
+    loads_prev = structure.loads.copy()
+    released = np.zeros((6, n))
+    # ---- supports released: their reactions become loads ramped to zero (before members change)
+    model_prev = structure.model()
+    reac_prev = model_prev.reactions(x, F)
+    fixed = s.fixed.copy()
+    pp = s.support_positions.copy()
+    pf = s.support_frames.copy()
+    for k, sup in enumerate(stage.supports):
+        where = f"{key}.supports[{k}]"
+        nodes = np.atleast_1d(np.asarray(sup.nodes, int))
+        if nodes.size and (nodes.min() < 0 or nodes.max() >= n):
+            raise DesignError(f"support on node {int(nodes.max())}, which does not exist (0..{n - 1})", key=where)
+        rows = _dof_rows(sup.dofs)
+        if sup.release:
+            for r in rows:
+                held = fixed[r, nodes]
+                released[r, nodes[held]] += reac_prev[r, nodes[held]]
+                fixed[r, nodes] = False
+            if any(r >= 3 for r in rows):
+                pf[:, :, nodes] = np.nan
+            continue
+        for r in rows:
+            fixed[r, nodes] = True
+        for node in nodes:
+            base = np.where(np.isfinite(pp[:, node]), pp[:, node], x[:, node])
+            if sup.position is not None:
+                base = np.asarray(sup.position, float).reshape(3)
+            if sup.move is not None:
+                base = base + np.asarray(sup.move, float).reshape(3)
+            if sup.position is not None or sup.move is not None:
+                for r in rows:
+                    if r < 3:
+                        pp[r, node] = base[r]
+            if sup.frame is not None:
+                if not all(r in rows for r in (3, 4, 5)):
+                    raise DesignError("a prescribed frame needs all three rotations held", key=where)
+                R = np.asarray(sup.frame, float)
+                if not rot.is_rotation(R, tol=1e-6):
+                    raise DesignError("support frame is not a rotation matrix", key=f"{where}.frame")
+                pf[:, :, node] = R
+    s = replace(s, fixed=fixed, support_positions=pp, support_frames=pf)
+    # ---- members removed: their end forces become loads ramped to zero
+    removed_forces = np.zeros((6, n))
+    for k, item in enumerate(stage.remove):
+        where = f"{key}.remove[{k}]"
+        name, elements = (item, None) if isinstance(item, str) else item
+        mb = s.member(name)
+        idx = _elements(mb, elements, where)
+        sub = mb.group.subset(idx) if hasattr(mb.group, "subset") else mb.group
+        removed_forces += _scatter_forces(sub, x, F, n)
+        if elements is None or idx.size == mb.n_elements:
+            s = s.without_member(name)
+        else:
+            keep = np.setdiff1d(np.arange(mb.n_elements), idx)
+            s = s.with_member(Member(mb.name, mb.kind, mb.group.subset(keep)))
+    # ---- cables locked at the stage start
+    for name in stage.lock:
+        mb = s.member(name)
+        if mb.kind != "cable":
+            raise DesignError(f"only cables can be locked; {name!r} is a {mb.kind}", key=f"{key}.lock")
+        g = mb.group
+        s = s.with_member(Member(mb.name, mb.kind, g.lock(x[:, g.nodes[0]], x[:, g.nodes[1]])))
+    # ---- members added (stress free now)
+    params: dict = {}
+    for k, spec in enumerate(stage.add):
+        where = f"{key}.add[{k}]"
+        if spec.name in s.names():
+            raise DesignError(f"a member named {spec.name!r} exists already", key=f"{where}.name")
+        mb, target_L0 = _build_added(spec, x, F, s, where)
+        s = s.with_member(mb)
+        if target_L0 is not None:
+            ps = params.setdefault(mb.name, _ParamState(mb, x))
+            ps.L01 = target_L0
+        if spec.kind == "cable" and spec.force is not None:
+            ps = params.setdefault(mb.name, _ParamState(mb, x))
+            ps.f1 = np.broadcast_to(np.asarray(spec.force, float), (mb.n_elements,)).copy()
+    # ---- jacks and shortening
+    for k, jk in enumerate(stage.jack):
+        where = f"{key}.jack[{k}]"
+        mb = s.member(jk.member)
+        if mb.kind != "cable":
+            raise DesignError(f"only cables can be jacks; {jk.member!r} is a {mb.kind}", key=where)
+        idx = _elements(mb, jk.elements, where)
+        ps = params.setdefault(mb.name, _ParamState(mb, x))
+        ps.to_force_mode(idx, x)
+        force = np.broadcast_to(np.asarray(jk.force, float), idx.shape)
+        if np.any(force < 0):
+            raise DesignError("a cable cannot push: jack forces must be >= 0", key=f"{where}.force")
+        ps.f1[idx] = force
+    for k, sh in enumerate(stage.shorten):
+        where = f"{key}.shorten[{k}]"
+        mb = s.member(sh.member)
+        if mb.kind not in ("cable", "strut"):
+            raise DesignError(f"only cables and struts can be shortened; {sh.member!r} is a {mb.kind}", key=where)
+        idx = _elements(mb, sh.elements, where)
+        ps = params.setdefault(mb.name, _ParamState(mb, x))
+        if mb.kind == "cable":
+            ps.to_length_mode(idx, x)
+        L0 = np.broadcast_to(np.asarray(sh.rest_length, float), idx.shape)
+        if np.any(L0 <= 0):
+            raise DesignError("unstressed lengths must be positive", key=f"{where}.rest_length")
+        ps.L01[idx] = L0
+    # ---- unknowns
+    if len(stage.unknowns) != len(stage.targets):
+        raise DesignError(f"a stage needs as many unknowns as targets (got {len(stage.unknowns)} unknowns, "
+                          f"{len(stage.targets)} targets)", key=f"{key}.unknowns")
+    mu0, mu1, scale = [], [], []
+    for k, uk in enumerate(stage.unknowns):
+        where = f"{key}.unknowns[{k}]"
+        mb = s.member(uk.member)
+        if mb.kind != "cable" and uk.kind == "force":
+            raise DesignError(f"force unknowns belong to cables; {uk.member!r} is a {mb.kind}", key=where)
+        if uk.kind not in ("force", "length"):
+            raise DesignError(f"unknown kind must be 'force' or 'length', got {uk.kind!r}", key=f"{where}.kind")
+        idx = _elements(mb, uk.elements, where)
+        w = np.broadcast_to(np.asarray(uk.weights, float), idx.shape).copy()
+        ps = params.setdefault(mb.name, _ParamState(mb, x))
+        if uk.kind == "force":
+            ps.to_force_mode(idx, x)
+            start = float(np.mean(ps.f0[idx] / w))
+            end_given = float(np.mean(ps.f1[idx] / w))
+            sc = max(abs(end_given), abs(start), float(np.nanmax(np.abs(ps.f1), initial=0.0)), 1.0)
+        else:
+            if mb.kind == "cable":
+                ps.to_length_mode(idx, x)
+            start = float(np.mean(ps.L00[idx] / w))
+            end_given = float(np.mean(ps.L01[idx] / w))
+            sc = max(abs(start), 1e-12)
+        ps.unknowns.append((k, idx, w, uk.kind))
+        mu0.append(start)
+        mu1.append(end_given if uk.guess is None else float(uk.guess))
+        scale.append(sc)
+    # ---- loads
+    loads1 = loads_prev if stage.loads is None else np.asarray(stage.loads, float)
+    if loads1.shape != (6, n):
+        raise DesignError(f"stage loads must have shape (6, {n})", key=f"{key}.loads")
+    if stage.add_loads is not None:
+        loads1 = loads1 + np.asarray(stage.add_loads, float)
+    loads0 = loads_prev - removed_forces + released
+    s = s.with_loads(loads1)
+    return s, params, loads0, loads1, (np.array(mu0), np.array(mu1), np.array(scale))
+
+
+# ====================================================================== running
+def run_stages(structure: Structure, stages, *, on_step: Callable | None = None) -> StagedResult:
+    """Run ``stages`` (sequence of :class:`Stage`) from ``structure``'s state.
+
+    Stage ``k`` starts from the end of stage ``k - 1`` (or of ``start_from``). Bad input raises
+    DesignError; a stage that does not converge ends the run with status 3 (the stages done are kept).
+    ``on_step(stage_name, info)``: called after every converged Newton step (limit-point monitors).
+    """
+    t_start = time.perf_counter()
+    states: list[StageState] = []
+    current = structure
+    for si, stage in enumerate(stages):
+        if stage.start_from is not None:
+            try:
+                current = next(st.structure for st in states if st.name == stage.start_from)
+            except StopIteration:
+                raise DesignError(f"start_from {stage.start_from!r}: no earlier stage of that name",
+                                  key=f"stages[{si}].start_from") from None
+        t0 = time.perf_counter()
+        s0, params, loads0, loads1, (mu0, mu1, mu_scale) = _prepare(current, stage, si)
+        x0, F0 = s0.positions, s0.frames
+        names = s0.names()
+        # members with parametric data are wrapped; the rest go in as they are
+        wrapped = s0
+        for name, ps in params.items():
+            ps.wrapper.update(ps.group_at(0.0, mu0))
+            wrapped = wrapped.with_member(Member(name, ps.member.kind, ps.wrapper))
+        model = wrapped.model()
+        active = [m for m in wrapped.members if m.n_elements]
+        param_idx = tuple(i for i, m in enumerate(active) if m.name in params)
+
+        def set_parameters(t, mu, _params=params):
+            for ps in _params.values():
+                ps.wrapper.update(ps.group_at(t, mu))
+
+        targets = tuple(tg.quantity for tg in stage.targets)
+        c_end = np.array([tg.value for tg in stage.targets], float)
+        c_start = np.array([tg.quantity.value(x0, F0) if tg.ramp else tg.value for tg in stage.targets], float)
+        if stage.solver == "dr":
+            if stage.targets:
+                raise DesignError("targets need the Newton solver (solver: newton)", key=f"stages[{si}].solver")
+            from bendact_cli.mechanics.solvers.dynamic_relaxation import solve_dr
+
+            set_parameters(1.0, mu1)
+            res = solve_dr(model.with_loads(loads1), x0, F0, **stage.options)
+            steps = 1
+            mu_end, tv = mu1, np.zeros(0)
+        elif stage.solver == "newton":
+            path = BorderedPath(model=model, loads_start=loads0, loads_end=loads1,
+                                set_parameters=set_parameters if params else None, parametric=param_idx,
+                                targets=targets, target_start=c_start, target_end=c_end,
+                                unknowns_start=mu0, unknowns_guess=mu1, unknowns_scale=mu_scale)
+            hook = None if on_step is None else (lambda info, _n=stage.name: on_step(_n, info))
+            opts = dict(stage.options)
+            dc = float(np.abs(c_end - c_start).max(initial=0.0))
+            max_dc = opts.pop("max_target_step", None)
+            if max_dc is not None and dc > 0:
+                # targets move by at most max_target_step per step (keeps the path on one branch)
+                opts["max_step"] = min(opts.get("max_step", 1.0), float(max_dc) / dc)
+            res = solve_path(path, x0, F0, on_step=hook, **opts)
+            steps, mu_end, tv = res.steps, res.unknowns, res.targets
+        else:
+            raise DesignError(f"unknown solver {stage.solver!r}; allowed: newton, dr", key=f"stages[{si}].solver")
+        if not res.success:
+            return StagedResult(False, 3 if res.status != 2 or stage.solver == "dr" else 2,
+                                f"stage {stage.name!r} did not converge: {res.message}", states,
+                                failed_stage=stage.name, wall_time=time.perf_counter() - t_start)
+        # the structure after the stage: parametric members frozen at their end values
+        done = s0.with_state(res.x, res.frames)
+        for name, ps in params.items():
+            done = done.with_member(Member(name, ps.member.kind, ps.group_at(1.0, mu_end)))
+        done = replace(done, members=tuple(done.member(nm) for nm in names))
+        model_done = done.model()
+        reactions = model_done.reactions(res.x, res.frames)
+        states.append(StageState(stage.name, done, reactions, loads1.copy(), member_states(done),
+                                 np.asarray(mu_end, float), np.asarray(tv, float), int(res.iterations), int(steps),
+                                 float(res.residual), time.perf_counter() - t0, stage.solver))
+        current = done
+    return StagedResult(True, 0, f"{len(states)} stages converged", states,
+                        wall_time=time.perf_counter() - t_start)
