@@ -202,10 +202,12 @@ class StageState:
         return self.structure.frames
 
     def equilibrium_error(self) -> float:
-        """|Σ reactions + Σ loads| (forces) relative to Σ|loads| + Σ|reactions| (global equilibrium)."""
-        tot = self.reactions[:3].sum(axis=1) - (-self.loads[:3].sum(axis=1))
-        # reactions = internal - loads on held DoFs: Σ internal = 0 for any self-equilibrated member set
-        ref = np.abs(self.loads[:3]).sum() + np.abs(self.reactions[:3]).sum()
+        """Global equilibrium: |Σ reactions + Σ loads| (force components) [N] relative to the larger of
+        Σ|loads| + Σ|reactions| and the largest member axial force (a self-stressed stage, e.g. an
+        activation by jacks, has no loads and no reactions)."""
+        tot = self.reactions[:3].sum(axis=1) + self.loads[:3].sum(axis=1)
+        ref = max(np.abs(self.loads[:3]).sum() + np.abs(self.reactions[:3]).sum(),
+                  max((float(np.abs(m.axial_force).max(initial=0.0)) for m in self.members.values()), default=0.0))
         return float(np.abs(tot).max() / ref) if ref > 0 else 0.0
 
 

@@ -148,16 +148,20 @@ class Member:
 
 
 def member_axial_force(member: Member, x, frames) -> np.ndarray:
-    """Axial force (n_el,) [N], tension positive: cables and struts from the chord, rods and rigid
-    beam deviators the material N1 at the Gauss point, joints the link force along the chord
-    direction of its nodes' offset (its magnitude |n| for coincident nodes)."""
+    """Axial force (n_el,) [N], tension positive, along each element's chord: cables and struts their
+    N; rods (and rigid beam deviators) the spatial stress resultant n = Λr N projected on the chord
+    (for a rod whose a1 follows its tangent this is N1 up to the shear term; the material components
+    are in ``MemberState.section_forces``); joints the magnitude |n| of the link force."""
     g = member.group
     nodes = member.nodes
     xa, xb, Ra, Rb = x[:, nodes[0]], x[:, nodes[1]], frames[:, :, nodes[0]], frames[:, :, nodes[1]]
     if member.kind in ("cable", "strut"):
         return g.axial_force(xa, xb)
     if member.kind == "rod":
-        return g.section_resultants(xa, xb, Ra, Rb)["force"][0].copy()
+        sr = g.section_resultants(xa, xb, Ra, Rb)
+        n_sp = np.einsum("ijn,jn->in", sr["frame"], sr["force"])
+        _, e = chord(xa, xb)
+        return np.einsum("in,in->n", n_sp, e)
     n, _ = g.link_force(xa, xb, Ra, Rb)
     return np.sqrt(np.einsum("in,in->n", n, n))
 
