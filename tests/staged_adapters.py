@@ -116,10 +116,12 @@ def tied_arch_stages(p, load_cases=(), options=None):
     return s, stages, am
 
 
-def formfind_stages(problem, method=None, settings=None):
+def formfind_stages(problem, method=None, settings=None, joint_rule=False):
     """(structure, stages, layouts, gidx) reproducing ``run_formfind(problem)``'s stages: targets moved /
     rotated per stage, loads replaced, joints as the engine's RigidLink (formfind's stiffness rule).
-    ``method`` / ``settings``: override the problem's solver (e.g. Newton on a DR problem)."""
+    ``method`` / ``settings``: override the problem's solver (e.g. Newton on a DR problem);
+    ``joint_rule``: joint stiffnesses from the builder's own rule (stiffness_factor x the stiffest
+    adjacent element) instead of copying formfind's."""
     from bendact_cli.design import formfind as ff
     from bendact_cli.mechanics.stages import Stage as _Stage
 
@@ -132,8 +134,15 @@ def formfind_stages(problem, method=None, settings=None):
     if problem.joints:
         jg = model.groups[len(layouts)]
         rigid = jg.k_r > 0
+        factors = np.array([j.stiffness_factor for j in problem.joints])
         for kind, sel in (("rigid", rigid), ("pinned", ~rigid)):
-            if np.any(sel):
+            if not np.any(sel):
+                continue
+            if joint_rule:
+                for f in np.unique(factors[sel]):
+                    sub = sel & (factors == f)
+                    b.joints(f"joints_{kind}_{f:g}", jg.nodes[:, sub], kind=kind, stiffness_factor=float(f))
+            else:
                 b.joints(f"joints_{kind}", jg.nodes[:, sel], kind=kind, k_t=jg.k_t[sel], k_r=jg.k_r[sel])
     for g, (pos, frame) in targets.items():
         hold = np.asarray(model.fixed[:, g], bool)

@@ -549,11 +549,27 @@ def _prepare(structure: Structure, stage: Stage, si: int):
 
 
 # ====================================================================== running
+def _name_mechanism(model, x, F, structure: Structure, si: int):
+    """Raise DesignError naming the node and DoF of the zero-stiffness mode of a stage whose tangent
+    is singular before its first step (a stage that leaves a mechanism); return if none is found."""
+    import re
+
+    from bendact_cli.mechanics.solvers.newton import find_mechanism
+
+    try:
+        find_mechanism(model, x, F)
+    except DesignError as exc:
+        m = re.search(r"node (\d+) (\w+)", exc.message)
+        where = f"node {structure.node_label(int(m.group(1)))} {m.group(2)}" if m else "a node"
+        raise DesignError(f"stage {si} leaves a mechanism (zero-stiffness mode, largest at {where}): hold more "
+                          "DoFs, make a joint rigid or add a member", key=f"stages[{si}]") from None
+
+
 def run_stages(structure: Structure, stages, *, on_step: Callable | None = None) -> StagedResult:
     """Run ``stages`` (sequence of :class:`Stage`) from ``structure``'s state.
 
     Stage ``k`` starts from the end of stage ``k - 1`` (or of ``start_from``). Bad input raises
-    DesignError; a stage that does not converge ends the run with status 3 (the stages done are kept).
+    DesignError (also a stage that leaves a mechanism: the message names the node and DoF); a stage that does not converge ends the run with status 3 (the stages done are kept).
     ``on_step(stage_name, info)``: called after every converged Newton step (limit-point monitors).
     """
     t_start = time.perf_counter()
@@ -611,6 +627,8 @@ def run_stages(structure: Structure, stages, *, on_step: Callable | None = None)
             steps, mu_end, tv = res.steps, res.unknowns, res.targets
         else:
             raise DesignError(f"unknown solver {stage.solver!r}; allowed: newton, dr", key=f"stages[{si}].solver")
+        if not res.success and steps == 0 and stage.solver == "newton" and "singular" in res.message:
+            _name_mechanism(model, x0, F0, wrapped, si)
         if not res.success:
             return StagedResult(False, 3 if res.status != 2 or stage.solver == "dr" else 2,
                                 f"stage {stage.name!r} did not converge: {res.message}", states,
