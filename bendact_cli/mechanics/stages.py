@@ -44,7 +44,8 @@ from bendact_cli.mechanics.elements.beam_gem import BeamGEM
 from bendact_cli.mechanics.elements.cable import Cable
 from bendact_cli.mechanics.elements.truss import Truss, chord
 from bendact_cli.mechanics.model import BeamSection
-from bendact_cli.mechanics.solvers.bordered import BorderedPath, ParametricGroup, solve_path
+from bendact_cli.mechanics.solvers.bordered import (BorderedPath, ParametricGroup, solve_path,
+                                                    with_active_dof_tangents)
 from bendact_cli.mechanics.structure import Member, RigidLink, Structure, _dof_rows, member_axial_force
 
 __all__ = ["AddMember", "Jack", "Shorten", "Support", "Target", "Unknown", "Stage", "MemberState",
@@ -407,8 +408,7 @@ def _prepare(structure: Structure, stage: Stage, si: int):
     loads_prev = structure.loads.copy()
     released = np.zeros((6, n))
     # ---- supports released: their reactions become loads ramped to zero (before members change)
-    model_prev = structure.model()
-    reac_prev = model_prev.reactions(x, F)
+    reac_prev = structure.model().reactions(x, F) if any(sup.release for sup in stage.supports) else None
     fixed = s.fixed.copy()
     pp = s.support_positions.copy()
     pf = s.support_frames.copy()
@@ -612,7 +612,7 @@ def run_stages(structure: Structure, stages, *, on_step: Callable | None = None)
             steps = 1
             mu_end, tv = mu1, np.zeros(0)
         elif stage.solver == "newton":
-            path = BorderedPath(model=model, loads_start=loads0, loads_end=loads1,
+            path = BorderedPath(model=with_active_dof_tangents(model), loads_start=loads0, loads_end=loads1,
                                 set_parameters=set_parameters if params else None, parametric=param_idx,
                                 targets=targets, target_start=c_start, target_end=c_end,
                                 unknowns_start=mu0, unknowns_guess=mu1, unknowns_scale=mu_scale)
@@ -638,8 +638,7 @@ def run_stages(structure: Structure, stages, *, on_step: Callable | None = None)
         for name, ps in params.items():
             done = done.with_member(Member(name, ps.member.kind, ps.group_at(1.0, mu_end)))
         done = replace(done, members=tuple(done.member(nm) for nm in names))
-        model_done = done.model()
-        reactions = model_done.reactions(res.x, res.frames)
+        reactions = np.asarray(res.reactions, float)   # at the end values of the parametric members
         states.append(StageState(stage.name, done, reactions, loads1.copy(), member_states(done),
                                  np.asarray(mu_end, float), np.asarray(tv, float), int(res.iterations), int(steps),
                                  float(res.residual), time.perf_counter() - t0, stage.solver))

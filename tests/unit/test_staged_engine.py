@@ -325,3 +325,22 @@ def test_step_hook_sees_every_step_and_can_stop_the_path():
     stop = run_stages(s, [Stage("load", loads=P, options={"initial_step": 0.25, "max_step": 0.25})],
                       on_step=lambda name, info: "limit point" if info.t >= 0.5 else None)
     assert stop.status == 2 and "limit point" in stop.message
+
+
+def test_target_gradients_match_central_differences():
+    from bendact_cli.mechanics.solvers import bordered as bd
+
+    rng = np.random.default_rng(7)
+    x = rng.normal(size=(3, 6))
+    F = rot.expm_so3(rng.normal(size=(3, 6)))
+    perp = bd.Perpendicular(1, 4)
+    for tg in (bd.RiseToSpan(0, 5, 2), perp, bd.Distance(2, 3), bd.Distance(2, 3, axis=(0.0, 0.6, 0.8)),
+               bd.Combination(((perp, 0.5), (bd.Perpendicular(3, 0, director=1), -0.5)))):
+        g = bd._gradient6(tg, x, F)
+
+        class NoGrad:   # the same target seen without its analytic gradient
+            nodes = tg.nodes
+            value = staticmethod(tg.value)
+
+        g_fd = bd._gradient6(NoGrad(), x, F)
+        assert np.abs(g - g_fd).max() < 1e-7 * max(np.abs(g).max(), 1.0), type(tg).__name__

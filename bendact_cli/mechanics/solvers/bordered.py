@@ -42,11 +42,12 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from bendact_cli.mechanics import rotations as rot
-from bendact_cli.mechanics.solvers.newton import _Pattern, assemble_tangent, roundoff_floor
+from bendact_cli.mechanics.solvers.newton import FD_STEP, _Pattern, assemble_tangent, element_tangent_fd, roundoff_floor
 from bendact_cli.mechanics.solvers.result import SolverResult
 
 __all__ = ["BorderedPath", "BorderedResult", "StepInfo", "solve_path", "relative_residual",
-           "RiseToSpan", "Perpendicular", "Distance", "Combination", "ParametricGroup"]
+           "RiseToSpan", "Perpendicular", "Distance", "Combination", "ParametricGroup", "ActiveDofTangent",
+           "with_active_dof_tangents"]
 
 
 # ====================================================================== targets
@@ -81,6 +82,17 @@ class RiseToSpan(_Target):
         rise = float((x[:, self.crown] - 0.5 * (x[:, self.a] + x[:, self.b])) @ u)
         return rise / span
 
+    def gradient(self, x, frames):
+        """∂c/∂(u, w) (6, n): d(f/a) = df / a - f da / a²."""
+        e, u = np.asarray(self.span_axis, float), np.asarray(self.up, float)
+        span = float((x[:, self.b] - x[:, self.a]) @ e)
+        c = self.value(x, frames)
+        g = np.zeros((6, x.shape[1]))
+        g[:3, self.crown] += u / span
+        g[:3, self.a] += -0.5 * u / span + c * e / span
+        g[:3, self.b] += -0.5 * u / span - c * e / span
+        return g
+
 
 @dataclass(frozen=True)
 class Perpendicular(_Target):
@@ -99,6 +111,20 @@ class Perpendicular(_Target):
         d = x[:, self.tip] - x[:, self.rod_node]
         return float(d @ frames[:, self.director, self.rod_node] / np.linalg.norm(d))
 
+    def gradient(self, x, frames):
+        """∂c/∂(u, w) (6, n): tip / rod node translations (a - e (e·a)) / ℓ with opposite signs; the
+        spin w of the rod node turns the director, δa = w × a, so ∂c/∂w = a × e."""
+        d = x[:, self.tip] - x[:, self.rod_node]
+        ell = float(np.linalg.norm(d))
+        e = d / ell
+        a = frames[:, self.director, self.rod_node]
+        gt = (a - e * (e @ a)) / ell
+        g = np.zeros((6, x.shape[1]))
+        g[:3, self.tip] += gt
+        g[:3, self.rod_node] -= gt
+        g[3:, self.rod_node] += np.cross(a, e)
+        return g
+
 
 @dataclass(frozen=True)
 class Distance(_Target):
@@ -115,6 +141,14 @@ class Distance(_Target):
     def value(self, x, frames) -> float:
         d = x[:, self.b] - x[:, self.a]
         return float(np.linalg.norm(d)) if self.axis is None else float(d @ np.asarray(self.axis, float))
+
+    def gradient(self, x, frames):
+        d = x[:, self.b] - x[:, self.a]
+        e = d / np.linalg.norm(d) if self.axis is None else np.asarray(self.axis, float)
+        g = np.zeros((6, x.shape[1]))
+        g[:3, self.b] += e
+        g[:3, self.a] -= e
+        return g
 
 
 @dataclass(frozen=True)
@@ -133,6 +167,9 @@ class Combination(_Target):
     def value(self, x, frames) -> float:
         return float(sum(w * t.value(x, frames) for t, w in self.terms))
 
+    def gradient(self, x, frames):
+        return sum(w * _gradient6(t, x, frames) for t, w in self.terms)
+
 
 # ====================================================================== parametric groups
 class ParametricGroup:
@@ -148,6 +185,43 @@ class ParametricGroup:
 
     def __getattr__(self, item):  # name, nodes, uses_rotations, end_forces, tangent, batch_tiling, ...
         return getattr(self.__dict__["current"], item)
+
+
+class ActiveDofTangent:
+    """A group without an analytic tangent, given one: the core's central-difference tangent
+    (``newton.element_tangent_fd``) over only the element DoFs ``active`` that are free somewhere (a
+    planar model holds uz, wx, wy everywhere: 6 of the 12 columns, half the kernel work). The held
+    columns are zero, and the tangent pattern drops them anyway. Delegates everything else."""
+
+    def __init__(self, group, active):
+        self.group = group
+        self.active = np.asarray(active, int)
+
+    def tangent(self, xa, xb, Ra, Rb):
+        return element_tangent_fd(self.group, xa, xb, Ra, Rb, step=FD_STEP, active=self.active)
+
+    def __getattr__(self, item):
+        return getattr(self.__dict__["group"], item)
+
+
+def with_active_dof_tangents(model):
+    """Copy of ``model`` whose groups without an analytic tangent and with element DoFs held at every
+    element (planar models) are wrapped in :class:`ActiveDofTangent`."""
+    free6 = model.free_dofs()
+    groups = []
+    changed = False
+    for g in model.groups:
+        nodes = np.asarray(g.nodes, int)
+        if hasattr(g, "tangent") or nodes.shape[1] == 0:
+            groups.append(g)
+            continue
+        active = np.flatnonzero(np.concatenate([free6[:, nodes[0]].any(axis=1), free6[:, nodes[1]].any(axis=1)]))
+        if active.size == 12:
+            groups.append(g)
+        else:
+            groups.append(ActiveDofTangent(g, active))
+            changed = True
+    return model.with_groups(groups) if changed else model
 
 
 # ====================================================================== path and result
@@ -250,33 +324,31 @@ def _sensitivity(path, t, mu, x, F, pat, scale):
     return S
 
 
+def _gradient6(tg, x, F, Lc=1.0):
+    """∂c/∂(u, w) (6, n) of a target: its ``gradient`` if it has one, else central differences over
+    the 6 DoFs of each of its nodes (translations step 1e-6 Lc, spins 1e-6 rad)."""
+    if hasattr(tg, "gradient"):
+        return np.asarray(tg.gradient(x, F), float)
+    g6 = np.zeros((6, x.shape[1]))
+    xs, Fs = x.copy(), F.copy()
+    for node in tg.nodes:
+        for d in range(6):
+            h = 1e-6 * Lc if d < 3 else 1e-6
+            vals = []
+            for sgn in (1.0, -1.0):
+                if d < 3:
+                    xs[d, node] = x[d, node] + sgn * h
+                else:
+                    Fs[:, :, node] = rot.expm_so3(np.eye(3)[:, d - 3] * sgn * h) @ F[:, :, node]
+                vals.append(tg.value(xs, Fs))
+            xs[:, node], Fs[:, :, node] = x[:, node], F[:, :, node]
+            g6[d, node] = (vals[0] - vals[1]) / (2.0 * h)
+    return g6
+
+
 def _target_gradients(targets, x, F, pat, Lc):
-    """G (m, nf) by central differences over the DoFs of each target's nodes (analytic if offered)."""
-    G = np.zeros((len(targets), pat.nf))
-    n = pat.n
-    for k, tg in enumerate(targets):
-        if hasattr(tg, "gradient"):
-            G[k] = pat.reduce(np.asarray(tg.gradient(x, F), float))
-            continue
-        g6 = np.zeros((6, n))
-        for node in tg.nodes:
-            for d in range(6):
-                if pat.g2f_node(node, d) < 0:
-                    continue
-                h = 1e-6 * Lc if d < 3 else 1e-6
-                vals = []
-                for sgn in (1.0, -1.0):
-                    if d < 3:
-                        xs = x.copy()
-                        xs[d, node] += sgn * h
-                        vals.append(tg.value(xs, F))
-                    else:
-                        Fs = F.copy()
-                        Fs[:, :, node] = rot.expm_so3(np.eye(3)[:, d - 3] * sgn * h) @ F[:, :, node]
-                        vals.append(tg.value(x, Fs))
-                g6[d, node] = (vals[0] - vals[1]) / (2.0 * h)
-        G[k] = pat.reduce(g6)
-    return G
+    """G (m, nf) over the free DoFs (held DoFs dropped)."""
+    return np.array([pat.reduce(_gradient6(tg, x, F, Lc)) for tg in targets]).reshape(len(targets), pat.nf)
 
 
 class _Singular(Exception):
@@ -316,19 +388,6 @@ def _solve_bordered(K, S, G, r, c, dense, _scaled=False):
     return lu.solve(rhs)
 
 
-class _PatternPlus(_Pattern):
-    """The core's tangent pattern plus a (node, dof) -> free index lookup."""
-
-    def __init__(self, model, free):
-        super().__init__(model, free)
-        g2f = np.full(6 * self.n, -1)
-        g2f[self.free_idx] = np.arange(self.nf)
-        self._g2f = g2f
-
-    def g2f_node(self, node, d):
-        return int(self._g2f[6 * int(node) + d])
-
-
 # ====================================================================== solver
 def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol: float = 1e-10,
                max_iterations: int = 25, initial_step: float = 1.0, min_step: float = 1.0 / 256,
@@ -353,7 +412,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     F_start = np.array(frames0, float, copy=True)
     held6 = model.held_dofs()
     free6 = ~held6
-    pat = _PatternPlus(model, free6)
+    pat = _Pattern(model, free6)
     Lc = model.characteristic_length()
     x_target = model.target_positions(x_start)
     fh = model.frame_held_nodes() & np.all(np.isfinite(model.prescribed_frames), axis=(0, 1))
