@@ -118,3 +118,20 @@ def test_cross_arch_joints():
         run_stages(s, stages)
     assert exc.value.key == "stages[0]"
     assert "a.8 w" in str(exc.value) and "a.8 w" in str(ff_exc.value)
+
+
+@pytest.mark.parametrize("stem", ["formfind_circle", "formfind_shear", "formfind_elastica_free_rotation",
+                                  "formfind_bending_torsion"])
+def test_engine_dr_stages_give_formfinds_dr_state(stem):
+    """DR configs run as DR stages of the engine: the stage translation (held nodes' targets resolved
+    per stage, loads replaced) gives formfind's own model, so solve_dr lands on the same state."""
+    prob = problem(stem)
+    assert prob.solver.method == "dr"
+    ref = run_formfind(prob)
+    s, stages, _, _ = adapters.formfind_stages(prob)
+    res = run_stages(s, stages)
+    assert res.success, res.message
+    assert all(st.solver == "dr" for st in res.states)
+    assert np.abs(res.final.x - ref.x).max() < TOL_NEWTON * size(ref.x)
+    # reactions come from stiff axial strains: 1e-10 of the size in positions is ~1e-8 in forces
+    assert np.abs(res.final.reactions - ref.reactions).max() <= 1e-8 * max(np.abs(ref.reactions).max(), 1.0)
