@@ -61,6 +61,24 @@ def tied_arch_structure(p):
     return b.build().planar(), am, forces
 
 
+def initial_state(p, am, s):
+    """(x, frames) of ``p.initial_shape`` = (s, x, y, theta, tips) on the arch's nodes (the rod polyline
+    interpolated by arc length, scaled to the rod length; frames turned by theta about z)."""
+    from bendact_cli.mechanics import rotations as rot
+
+    sd, xs, ys, th, tips = (np.asarray(v, float) for v in p.initial_shape)
+    x0, F0 = s.positions.copy(), s.frames.copy()
+    scale = am.rod_s[-1] / sd[-1]
+    sr = am.rod_s / scale
+    x0[0, am.rod_nodes] = np.interp(sr, sd, xs) * scale
+    x0[1, am.rod_nodes] = np.interp(sr, sd, ys) * scale
+    ang = np.interp(sr, sd, th)
+    z = np.zeros_like(ang)
+    F0[:, :, am.rod_nodes] = rot.expm_so3(np.vstack([z, z, ang]))
+    x0[:2, am.tip_nodes] = tips * scale
+    return x0, F0
+
+
 def _family(am, k):
     return np.flatnonzero(am.cable_family == k)
 
@@ -85,10 +103,15 @@ def tied_arch_stages(p, load_cases=(), options=None):
     nf = forces.size
     unknown_fams = list(range(1, nf)) if (p.perpendicular and nf > 1) else []
     targets = _perpendicular_targets(p, am) if unknown_fams else []
+    init = None
+    act_opts = opts
+    if p.initial_shape is not None:   # a designed shape: solved at full force from it (tied_arch's rule)
+        init = initial_state(p, am, s)
+        act_opts = {**opts, "initial_step": 1.0}
     stages = [Stage("activation", jack=tuple(Jack("cables", forces[k], _family(am, k)) for k in range(nf)),
                     targets=tuple(targets),
                     unknowns=tuple(Unknown("cables", "force", _family(am, k), guess=forces[k]) for k in unknown_fams),
-                    options=opts)]
+                    options=act_opts, initial_state=init)]
     if p.rise_to_span is not None:
         rts = RiseToSpan(int(am.rod_nodes[0]), int(am.rod_nodes[-1]), int(am.mid_node))
         stages.append(Stage("rise_to_span", targets=(Target(rts, float(p.rise_to_span)),) + tuple(targets),

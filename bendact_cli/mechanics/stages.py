@@ -138,7 +138,10 @@ class Unknown:
 class Stage:
     """One stage (see the module docstring). ``options``: keyword settings of the solver
     (``solve_path``: tol, target_tol, initial_step, max_step, min_step, ...; plus ``max_target_step``:
-    the largest change of a target value per step; ``solve_dr``: its own)."""
+    the largest change of a target value per step; ``solve_dr``: its own). ``initial_state``:
+    (x (3, n), frames (3, 3, n)) to start the stage from instead of the inherited state (e.g. a
+    designed shape near the wanted equilibrium); the members' unstressed references are kept, and
+    members added / locked in the stage refer to this state."""
 
     name: str
     add: tuple = ()
@@ -154,6 +157,7 @@ class Stage:
     solver: str = "newton"
     options: dict = field(default_factory=dict)
     start_from: str | None = None
+    initial_state: tuple | None = None
 
 
 # ====================================================================== results
@@ -582,6 +586,14 @@ def run_stages(structure: Structure, stages, *, on_step: Callable | None = None)
             except StopIteration:
                 raise DesignError(f"start_from {stage.start_from!r}: no earlier stage of that name",
                                   key=f"stages[{si}].start_from") from None
+        if stage.initial_state is not None:
+            xi, Fi = (np.asarray(a, float) for a in stage.initial_state)
+            if xi.shape != current.positions.shape or Fi.shape != current.frames.shape:
+                raise DesignError(f"initial_state must be (x (3, {current.n_nodes}), frames (3, 3, {current.n_nodes}))",
+                                  key=f"stages[{si}].initial_state")
+            if not rot.is_rotation(Fi, tol=1e-6):
+                raise DesignError("initial_state frames are not rotation matrices", key=f"stages[{si}].initial_state")
+            current = current.with_state(xi, Fi)
         t0 = time.perf_counter()
         s0, params, loads0, loads1, (mu0, mu1, mu_scale) = _prepare(current, stage, si)
         x0, F0 = s0.positions, s0.frames

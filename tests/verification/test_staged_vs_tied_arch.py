@@ -184,3 +184,39 @@ def test_planar_arch_built_in_3d_with_held_out_of_plane_dofs_equals_the_planar_r
         assert np.abs(b.x[2]).max() < 1e-12
         assert np.abs(a.members["cables"].axial_force - b.members["cables"].axial_force).max() < \
             TOL_FORCE * 11678.0
+
+
+def test_activation_from_a_designed_initial_shape():
+    """``initial_shape`` (an archgen design): tied_arch solves the activation at full force from it; the
+    engine's activation stage starts from the same ``initial_state``. From the Table 24 row 3 state the
+    engine stays there in one iteration; from that state with the rise scaled by 1.04, both land on
+    the same other equilibrium (pinned deviators admit several: T1 = 11.501 kN instead of 11.536 kN,
+    positions 0.1 m away), i.e. the start selects the branch in the same way."""
+    from dataclasses import replace
+
+    p = table24_params()
+    base = analyse_tied_arch(p)
+    am = base.arch
+    x = base.activation.x
+    ang = np.array([rot_angle(base.activation.frames[:, :, k]) for k in am.rod_nodes])
+    shape = (am.rod_s, x[0, am.rod_nodes], 1.04 * x[1, am.rod_nodes], ang, 1.04 * x[:2, am.tip_nodes])
+    p1 = replace(p, initial_shape=(am.rod_s, x[0, am.rod_nodes], x[1, am.rod_nodes], ang, x[:2, am.tip_nodes]))
+    s, stages, _ = adapters.tied_arch_stages(p1)
+    same = run_stages(s, stages)
+    assert same.success and same.state("activation").iterations <= 2
+    assert np.abs(same.state("activation").x - base.activation.x).max() < TOL_L * p.rod_length
+    p2 = replace(p, initial_shape=shape)
+    cases = eurocode_cases(4.0, uls_patterns=())
+    ref = analyse_tied_arch(p2, cases)
+    s, stages, am2 = adapters.tied_arch_stages(p2, cases)
+    assert stages[0].initial_state is not None
+    res = run_stages(s, stages)
+    assert ref.success and res.success, res.message
+    assert np.abs(res.state("activation").x - ref.activation.x).max() < TOL_L * p.rod_length
+    assert np.abs(res.state("activation").x - base.activation.x).max() > 1e-2   # the other branch
+    assert res.state("activation").unknowns[0] == pytest.approx(ref.family_forces[1], rel=TOL_FORCE)
+    assert np.abs(res.state("sls_half_span").x - ref.cases["sls_half_span"].x).max() < TOL_L * p.rod_length
+
+
+def rot_angle(R):
+    return float(np.arctan2(R[1, 0], R[0, 0]))
