@@ -392,7 +392,7 @@ def _solve_bordered(K, S, G, r, c, dense, _scaled=False):
 def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol: float = 1e-10,
                max_iterations: int = 25, initial_step: float = 1.0, min_step: float = 1.0 / 256,
                max_step: float = 1.0, growth: float = 2.0, easy_iterations: int = 6,
-               max_rotation: float = 0.3, branch_guard: bool = True,
+               max_rotation: float = 0.3, line_search: bool = True, branch_guard: bool = True,
                on_step: Callable[[StepInfo], str | None] | None = None) -> BorderedResult:
     """Follow ``path`` from t = 0 (state x0 (3, n), frames0 (3, 3, n)) to t = 1.
 
@@ -400,6 +400,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     max_iterations per step; initial_step / min_step / max_step / growth: step control in t;
     easy_iterations: a step converged in at most this many iterations lets the next one grow;
     max_rotation [rad]: cap of the nodal spin increment per iteration (the whole increment is scaled);
+    line_search: retry a failed step with Crisfield's line search (as solve_newton) before halving it;
     branch_guard: reject steps whose unknowns jumped (see the module docstring); on_step: hook.
 
     Returns a :class:`BorderedResult` (status 0 converged, 2 singular / stopped by the hook,
@@ -446,7 +447,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             return np.zeros(0)
         return np.array([tg.value(x, F) for tg in path.targets]) - (c0 + t * (c1 - c0))
 
-    def newton(t, xs, Fs, mu):
+    def newton(t, xs, Fs, mu, use_ls=False, cap=max_rotation):
         nonlocal it_total
         x, F = impose(t, xs, Fs)
         mu = mu.copy()
@@ -469,8 +470,9 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             K = assemble_tangent(model, x, F, pat)
             S = _sensitivity(path, t, mu, x, F, pat, mu_scale) if m else np.zeros((pat.nf, 0))
             G = _target_gradients(path.targets, x, F, pat, Lc) if m else np.zeros((0, pat.nf))
+            rf = pat.reduce(r)
             try:
-                sol = _solve_bordered(K, S, G, pat.reduce(r), c, pat.dense)
+                sol = _solve_bordered(K, S, G, rf, c, pat.dense)
             except _Singular as exc:
                 return False, x, F, mu, it, res, f"singular tangent ({exc}): a mechanism or a slack cable system"
             if not np.all(np.isfinite(sol)):
@@ -480,15 +482,48 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             wmax = np.sqrt(np.einsum("in,in->n", D[3:], D[3:])).max(initial=0.0)
             umax = np.abs(D[:3]).max(initial=0.0)
             alpha = 1.0
-            if wmax > max_rotation:
-                alpha = max_rotation / wmax
+            if wmax > cap:
+                alpha = cap / wmax
             if umax > 5.0 * Lc:
                 alpha = min(alpha, 5.0 * Lc / umax)
+            if use_ls:
+                alpha = _line_search(alpha, sol[:pat.nf] @ rf, lambda a: trial(t, p, x, F, mu, D, sol, a), sol[:pat.nf])
             x = x + alpha * D[:3]
             F = np.einsum("ijn,jkn->ikn", rot.expm_so3(alpha * D[3:]), F)
             mu = mu + alpha * sol[pat.nf:]
         return False, x, F, mu, max_iterations, res, (f"no convergence in {max_iterations} iterations "
                                                       f"(relative residual {res:.2e})")
+
+    def trial(t, p, x, F, mu, D, sol, a):
+        """Relative residual and reduced residual at the trial point x + a Δ (line search)."""
+        xn = x + a * D[:3]
+        Fn = np.einsum("ijn,jkn->ikn", rot.expm_so3(a * D[3:]), F)
+        set_par(t, mu + a * sol[pat.nf:])
+        res_n, r_n = relative_residual(model, xn, Fn, p, free6, Lc, floor, tol)
+        return res_n, pat.reduce(r_n)
+
+    def _line_search(alpha, s0, evaluate, dq):
+        """Crisfield's line search on s(α) = Δq·r(q + αΔ), as in solve_newton: accept when |s(α)| <=
+        |s(0)|/2, otherwise regula falsi / bounded extrapolation, at most 4 trials."""
+        s0 = float(s0)
+        a_lo, s_lo = 0.0, s0
+        for _ in range(4):
+            res_n, rn = evaluate(alpha)
+            if res_n <= tol or not np.isfinite(res_n) or s0 == 0.0:
+                break
+            s_n = float(dq @ rn)
+            if abs(s_n) <= 0.5 * abs(s0):
+                break
+            if s_n < 0.0 or s_n * s_lo < 0:
+                a_new = a_lo + (alpha - a_lo) * s_lo / (s_lo - s_n)
+            else:
+                a_new = alpha * min(2.0, s0 / max(s0 - s_n, 1e-30)) if s_n < s0 else 0.5 * alpha
+                a_lo, s_lo = alpha, s_n
+            a_new = float(np.clip(a_new, 0.1 * alpha, max(alpha, 1.0)))
+            if abs(a_new - alpha) < 0.05 * alpha:
+                break
+            alpha = a_new
+        return alpha
 
     t_done, x_done, F_done, mu_done = 0.0, x_start, F_start, mu0
     prev = None
@@ -507,7 +542,13 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         else:
             xs, Fs = x_done, F_done
             mu_pred = mu0 + t * (mu_guess1 - mu0)
-        ok, x, F, mu, its, res, failure = newton(t, xs, Fs, mu_pred)
+        # plain Newton first; on failure the same step with a line search and a 1 rad spin cap
+        # (solve_newton's retry), then the step is halved
+        for use_ls in (False, True) if line_search else (False,):
+            ok, x, F, mu, its, res, failure = newton(t, xs, Fs, mu_pred, use_ls,
+                                                     min(max_rotation, 1.0) if use_ls else max_rotation)
+            if ok:
+                break
         if ok and branch_guard and m and prev is not None:
             big = np.abs(mu_pred) > 1e-9 * np.abs(mu_pred).max(initial=0.0)
             if np.any(np.abs(mu[big] / mu_pred[big] - 1.0) > 1.0):
@@ -525,8 +566,6 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                     status, message = 2, str(stop)
                     break
             continue
-        if failure.startswith("singular") and t_done == 0.0 and steps == 0 and dt >= min(initial_step, max_step):
-            pass  # a singular start may still be a bad first step: halve like any failure
         dt *= 0.5
         if dt < min_step:
             status = 3
