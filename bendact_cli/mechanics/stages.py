@@ -648,7 +648,13 @@ def run_stages(structure: Structure, stages, *, on_step: Callable | None = None)
         # the structure after the stage: parametric members frozen at their end values
         done = s0.with_state(res.x, res.frames)
         for name, ps in params.items():
-            done = done.with_member(Member(name, ps.member.kind, ps.group_at(1.0, mu_end)))
+            g_end = ps.group_at(1.0, mu_end)
+            if ps.kind == "cable" and np.any(g_end.prescribed_force[g_end.force_mode] < 0):
+                k = int(np.flatnonzero(g_end.force_mode & (g_end.prescribed_force < 0))[0])
+                raise DesignError(f"stage {stage.name!r}: the targets need a negative force "
+                                  f"{g_end.prescribed_force[k] / 1e3:.4g} kN in cable {name}[{k}]: a cable would "
+                                  "have to push", key=f"stages[{si}].targets")
+            done = done.with_member(Member(name, ps.member.kind, g_end))
         done = replace(done, members=tuple(done.member(nm) for nm in names))
         reactions = np.asarray(res.reactions, float)   # at the end values of the parametric members
         states.append(StageState(stage.name, done, reactions, loads1.copy(), member_states(done),

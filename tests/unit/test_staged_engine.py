@@ -179,6 +179,11 @@ def test_distance_target_solved_with_a_cable_length_unknown():
     b2, _ = frame3d(bracket=False, cable_L0=float(st.unknowns[0]))
     direct = run_stages(b2.build(), [Stage("load")])
     assert np.abs(direct.final.x - st.x).max() < TOL_STATE
+    # a target the cable can only reach by pushing: DesignError
+    with pytest.raises(DesignError, match="push") as exc:
+        run_stages(s, [Stage("push", targets=(Target(Distance(tip, A), 1.02 * d0),),
+                             unknowns=(Unknown("tie", "force"),))])
+    assert exc.value.key == "stages[0].targets"
     # a force unknown for the same target: the tension of the cut cable above
     res_f = run_stages(s, [Stage("pull", targets=(Target(Distance(tip, A), target),),
                                  unknowns=(Unknown("tie", "force"),))])
