@@ -7,8 +7,9 @@ one stage per load case from the erected state. ``formfind_stages(problem)``: th
 :func:`bendact_cli.design.formfind.run_formfind` (supports moved / rotated, loads replaced, joints).
 
 They are the blueprint of the migration (design/tied_arch.py and design/formfind.py generating
-structures and stages for the engine); until then they live with the tests that use them. Load with
-``load_adapters()`` (the tests run with ``--import-mode=importlib``, so this module is not on sys.path).
+structures and stages for the engine); until then they live with the tests that use them. The tests
+run with ``--import-mode=importlib`` (this folder is not on sys.path): load the module by its path
+(``importlib.util.spec_from_file_location``).
 """
 
 from __future__ import annotations
@@ -134,7 +135,8 @@ def tied_arch_stages(p, load_cases=(), options=None):
     stages.append(Stage("erected", lock=("cables",), add=tuple(add), options=opts))
     for case in load_cases:
         loads = nodal_loads(case, am.rod_nodes, am.rod_s, s.n_nodes, p.rod_mass_per_length)
-        removed = tuple(("cables", [int(c)]) for c in getattr(case, "removed_cables", ()))
+        lost = [int(c) for c in getattr(case, "removed_cables", ())]
+        removed = (("cables", lost),) if lost else ()
         stages.append(Stage(case.name, loads=loads, remove=removed, start_from="erected", options=opts))
     return s, stages, am
 
@@ -209,7 +211,3 @@ def formfind_stages(problem, method=None, settings=None, joint_rule=False):
         else:
             stages.append(_Stage(stage.name, supports=tuple(sups), loads=P, options=settings, solver="dr"))
     return s, stages, layouts, gidx
-
-
-def load_adapters():
-    return __import__(__name__)

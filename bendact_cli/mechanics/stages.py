@@ -450,16 +450,23 @@ def _prepare(structure: Structure, stage: Stage, si: int):
                     raise DesignError("support frame is not a rotation matrix", key=f"{where}.frame")
                 pf[:, :, node] = R
     s = replace(s, fixed=fixed, support_positions=pp, support_frames=pf)
-    # ---- members removed: their end forces become loads ramped to zero
+    # ---- members removed: their end forces become loads ramped to zero (element indices refer to
+    # the members at the stage start, whatever the order of the entries)
     removed_forces = np.zeros((6, n))
+    gone: dict = {}
     for k, item in enumerate(stage.remove):
         where = f"{key}.remove[{k}]"
         name, elements = (item, None) if isinstance(item, str) else item
         mb = s.member(name)
         idx = _elements(mb, elements, where)
-        sub = mb.group.subset(idx) if hasattr(mb.group, "subset") else mb.group
+        gone[name] = np.union1d(gone.get(name, np.zeros(0, int)), idx).astype(int)
+    for name, idx in gone.items():
+        mb = s.member(name)
+        if idx.size < mb.n_elements and not hasattr(mb.group, "subset"):
+            raise DesignError(f"member {name!r} ({mb.kind}) can only be removed whole", key=f"{key}.remove")
+        sub = mb.group.subset(idx) if idx.size < mb.n_elements else mb.group
         removed_forces += _scatter_forces(sub, x, F, n)
-        if elements is None or idx.size == mb.n_elements:
+        if idx.size == mb.n_elements:
             s = s.without_member(name)
         else:
             keep = np.setdiff1d(np.arange(mb.n_elements), idx)

@@ -349,3 +349,32 @@ def test_target_gradients_match_central_differences():
 
         g_fd = bd._gradient6(NoGrad(), x, F)
         assert np.abs(g - g_fd).max() < 1e-7 * max(np.abs(g).max(), 1.0), type(tg).__name__
+
+
+def fan(cables=(0, 1, 2)):
+    """Clamped rod along x held up by cables from nodes 2, 4, 6 to anchors above; a tip load."""
+    b = StructureBuilder()
+    x, F = straight_rod((0, 0, 0), (3, 0, 0), 6)
+    rod = b.add_nodes(x, F)
+    anchors = b.add_nodes(np.array([[0.5, 1.5, 2.5], [1.0, 1.0, 1.0], [0.2, -0.2, 0.0]]))
+    b.rod("rod", np.vstack([rod[:-1], rod[1:]]), SEC)
+    pick = list(cables)
+    b.cables("stays", np.vstack([rod[[2, 4, 6]][pick], anchors[pick]]), CABLE_EA)
+    b.hold(rod[0], "all")
+    b.hold(anchors, "translations")
+    b.load(rod[-1], (0.0, -400.0, 150.0))
+    return b.build()
+
+
+def test_removing_elements_refers_to_the_member_at_the_stage_start():
+    whole = run_stages(fan(), [Stage("load"), Stage("cut", remove=(("stays", [2]), ("stays", [0])))])
+    once = run_stages(fan(), [Stage("load"), Stage("cut", remove=(("stays", [0, 2]),))])
+    ref = run_stages(fan(cables=(1,)), [Stage("load")])
+    assert whole.success and once.success and ref.success
+    assert whole.final.members["stays"].axial_force.size == 1
+    assert np.abs(whole.final.x - ref.final.x).max() < TOL_STATE
+    assert np.abs(once.final.x - ref.final.x).max() < TOL_STATE
+    assert whole.final.members["stays"].axial_force[0] == pytest.approx(ref.final.members["stays"].axial_force[0],
+                                                                        rel=1e-7)
+    with pytest.raises(DesignError, match="only be removed whole"):
+        run_stages(fan(), [Stage("cut", remove=(("rod", [0]),))])
