@@ -559,6 +559,34 @@ def _prepare(structure: Structure, stage: Stage, si: int):
     return s, params, loads0, loads1, (np.array(mu0), np.array(mu1), np.array(scale))
 
 
+def _unknown_sensitivity(params, t, mu, x, m, n):
+    """∂f_int/∂μ (6, n, m) of the bordered unknowns, analytic: a jack force unknown adds w e to the
+    tip end and -w e to the root end of each of its elements (unit-force end forces); a length
+    unknown changes N by -EA L / L0² w (taut cables and struts; zero for slack cables)."""
+    S = np.zeros((6 * n, m))
+    dof = np.arange(6)[:, None]
+    for ps in params.values():
+        if not ps.unknowns:
+            continue
+        g = ps.group_at(t, mu)
+        for k, idx, w, kind in ps.unknowns:
+            nodes = g.nodes[:, idx]
+            L, e = chord(x[:, nodes[0]], x[:, nodes[1]])
+            if kind == "force":
+                dN = w
+            else:
+                L0 = g.rest_length[idx]
+                dN = -g.EA[idx] * L / L0**2 * w
+                if ps.kind == "cable":
+                    dN = np.where(L > L0, dN, 0.0)
+            f = np.zeros((12, idx.size))
+            f[0:3] = -dN * e
+            f[6:9] = dN * e
+            gi = np.concatenate([dof * n + nodes[0][None, :], dof * n + nodes[1][None, :]], axis=0)
+            S[:, k] += np.bincount(gi.ravel(), weights=f.ravel(), minlength=6 * n)
+    return S.reshape(6, n, m)
+
+
 # ====================================================================== running
 def _name_mechanism(model, x, F, structure: Structure, si: int):
     """Raise DesignError naming the node and DoF of the zero-stiffness mode of a stage whose tangent
@@ -618,6 +646,9 @@ def run_stages(structure: Structure, stages, *, on_step: Callable | None = None)
             for ps in _params.values():
                 ps.wrapper.update(ps.group_at(t, mu))
 
+        def sensitivity(t, mu, x, F, _params=params, _m=len(mu0), _n=s0.n_nodes):
+            return _unknown_sensitivity(_params, t, mu, x, _m, _n)
+
         targets = tuple(tg.quantity for tg in stage.targets)
         c_end = np.array([tg.value for tg in stage.targets], float)
         c_start = np.array([tg.quantity.value(x0, F0) if tg.ramp else tg.value for tg in stage.targets], float)
@@ -634,7 +665,8 @@ def run_stages(structure: Structure, stages, *, on_step: Callable | None = None)
             path = BorderedPath(model=with_active_dof_tangents(model), loads_start=loads0, loads_end=loads1,
                                 set_parameters=set_parameters if params else None, parametric=param_idx,
                                 targets=targets, target_start=c_start, target_end=c_end,
-                                unknowns_start=mu0, unknowns_guess=mu1, unknowns_scale=mu_scale)
+                                unknowns_start=mu0, unknowns_guess=mu1, unknowns_scale=mu_scale,
+                                sensitivity=sensitivity if len(mu0) else None)
             hook = None if on_step is None else (lambda info, _n=stage.name: on_step(_n, info))
             opts = dict(stage.options)
             dc = float(np.abs(c_end - c_start).max(initial=0.0))

@@ -378,3 +378,39 @@ def test_removing_elements_refers_to_the_member_at_the_stage_start():
                                                                         rel=1e-7)
     with pytest.raises(DesignError, match="only be removed whole"):
         run_stages(fan(), [Stage("cut", remove=(("rod", [0]),))])
+
+
+def test_analytic_unknown_sensitivity_matches_central_differences():
+    """∂f_int/∂μ of force and length unknowns (stages._unknown_sensitivity) against the solver's
+    generic central differences of the parametric groups."""
+    from bendact_cli.mechanics import stages as stg
+    from bendact_cli.mechanics.solvers.bordered import _sensitivity
+    from bendact_cli.mechanics.solvers.newton import _Pattern
+
+    s = fan()
+    x = s.positions + 0.01 * np.random.default_rng(2).normal(size=s.positions.shape)
+    stage = Stage("u", unknowns=(Unknown("stays", "force", [0, 2], weights=[1.0, 0.5]),
+                                 Unknown("stays", "length", [1])),
+                  targets=(Target(Distance(2, 7), 1.0), Target(Distance(4, 8), 1.0)))
+    s0, params, _, _, (mu0, mu1, scale) = stg._prepare(s, stage, 0)
+    wrapped = s0
+    for name, ps in params.items():
+        ps.wrapper.update(ps.group_at(0.0, mu0))
+        wrapped = wrapped.with_member(stg.Member(name, ps.member.kind, ps.wrapper))
+    model = wrapped.model()
+    pat = _Pattern(model, model.free_dofs())
+    mu = np.array([250.0, 0.97 * mu0[1]])     # the length unknown shortened: a taut cable
+
+    def set_parameters(t, m_):
+        for ps in params.values():
+            ps.wrapper.update(ps.group_at(t, m_))
+
+    from bendact_cli.mechanics.solvers.bordered import BorderedPath
+    idx = tuple(i for i, m_ in enumerate(wrapped.members) if m_.name in params)
+    fd = BorderedPath(model, None, None, set_parameters, idx, stage.targets)
+    an = BorderedPath(model, None, None, set_parameters, idx, stage.targets,
+                      sensitivity=lambda t, m_, xx, FF: stg._unknown_sensitivity(params, t, m_, xx, 2, s.n_nodes))
+    S_fd = _sensitivity(fd, 0.0, mu, x, s.frames, pat, scale)
+    S_an = _sensitivity(an, 0.0, mu, x, s.frames, pat, scale)
+    assert np.abs(S_an).max() > 0
+    assert np.abs(S_an - S_fd).max() < 1e-6 * np.abs(S_an).max()

@@ -236,7 +236,8 @@ class BorderedPath:
     parametric: indices of ``model.groups`` that ``set_parameters`` changes (for S = ∂f_int/∂μ);
     targets: (m,) target objects (``value(x, F)``, ``nodes``); target_start / target_end (m,) values;
     unknowns_start (m,) values of μ at t = 0; unknowns_guess (m,) their guess at t = 1 (the first
-    step's predictor interpolates between the two); unknowns_scale (m,) magnitudes (FD steps).
+    step's predictor interpolates between the two); unknowns_scale (m,) magnitudes (FD steps);
+    sensitivity(t, mu, x, F) -> (6, n, m): analytic ∂f_int/∂μ (default: central differences).
     """
 
     model: object
@@ -250,6 +251,7 @@ class BorderedPath:
     unknowns_start: np.ndarray = field(default_factory=lambda: np.zeros(0))
     unknowns_guess: np.ndarray | None = None
     unknowns_scale: np.ndarray | None = None
+    sensitivity: Callable | None = None
 
     @property
     def m(self) -> int:
@@ -308,8 +310,12 @@ def _group_forces(model, gi, x, F):
 
 
 def _sensitivity(path, t, mu, x, F, pat, scale):
-    """S (nf, m) = ∂f_int/∂μ by central differences of the parametric groups."""
+    """S (nf, m) = ∂f_int/∂μ: the path's analytic ``sensitivity`` or central differences of the
+    parametric groups."""
     m = mu.size
+    if path.sensitivity is not None:
+        S6 = np.asarray(path.sensitivity(t, mu, x, F), float)
+        return np.stack([pat.reduce(S6[:, :, k]) for k in range(m)], axis=1)
     S = np.zeros((pat.nf, m))
     for k in range(m):
         h = 1e-6 * max(abs(mu[k]), scale[k])
