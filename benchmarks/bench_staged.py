@@ -60,20 +60,24 @@ def engine(p, cases):
 
 
 def run_case(p, cases):
-    t_ref, t_eng = np.inf, np.inf
+    t_ref, t_eng, t_run = np.inf, np.inf, np.inf
     ref = res = None
     for _ in range(REPEAT):   # interleaved: both see the same machine load
         t = time.perf_counter()
         ref = analyse_tied_arch(p, cases)
         t_ref = min(t_ref, time.perf_counter() - t)
         t = time.perf_counter()
-        res, am = engine(p, cases)
-        t_eng = min(t_eng, time.perf_counter() - t)
+        s, stages, am = adapters.tied_arch_stages(p, cases)
+        t1 = time.perf_counter()
+        res = run_stages(s, stages)
+        t2 = time.perf_counter()
+        t_eng = min(t_eng, t2 - t)
+        t_run = min(t_run, t2 - t1)
     assert ref.success and res.success
     dx = max(np.abs(res.state(c.name).x - ref.cases[c.name].x).max() for c in cases) / p.rod_length
     its = sum(st.iterations for st in res.states)
     per_stage = ", ".join(f"{st.name} {st.wall_time * 1e3:.0f} ms / {st.iterations} it." for st in res.states)
-    return t_ref, ref.newton_iterations, t_eng, its, dx, per_stage
+    return t_ref, ref.newton_iterations, t_eng, t_run, its, dx, per_stage
 
 
 def profile_engine(p, cases, top=8):
@@ -98,27 +102,31 @@ def main(append: bool):
     cases = eurocode_cases(4.0, sls_patterns=("symmetric", "half_span"), uls_patterns=())
     jobs = [("row 3, T0 = 11.678 kN, T1 for perpendicular deviators", lambda m: params(m)),
             ("row 6, f/a = 0.1811 target (T0, T1 unknown)", lambda m: params(m, T0=0.0, rise=0.1811))]
-    head = ("| job | el/segment | analyse_tied_arch [ms] | Newton it. | engine [ms] | Newton it. | engine / tied_arch "
-            "| max |x_engine - x_tied_arch| / span |\n|---|---|---|---|---|---|---|---|")
+    head = ("| job | el/segment | analyse_tied_arch [ms] | Newton it. | engine [ms] | of which run_stages [ms] "
+            "| Newton it. | engine / tied_arch | max |x_engine - x_tied_arch| / span |\n"
+            "|---|---|---|---|---|---|---|---|---|")
     lines = [head]
     notes = []
     for label, mk in jobs:
         for mesh in (4, 8, 16):
-            t_ref, it_ref, t_eng, it_eng, dx, per_stage = run_case(mk(mesh), cases)
-            lines.append(f"| {label} | {mesh} | {t_ref * 1e3:.1f} | {it_ref} | {t_eng * 1e3:.1f} | {it_eng} | "
-                         f"{t_eng / t_ref:.2f} | {dx:.1e} |")
+            t_ref, it_ref, t_eng, t_run, it_eng, dx, per_stage = run_case(mk(mesh), cases)
+            lines.append(f"| {label} | {mesh} | {t_ref * 1e3:.1f} | {it_ref} | {t_eng * 1e3:.1f} | {t_run * 1e3:.1f} | "
+                         f"{it_eng} | {t_eng / t_ref:.2f} | {dx:.1e} |")
             if mesh == 8:
                 notes.append(f"- {label}, 8 el/segment, engine per stage: {per_stage}")
             print(lines[-1], flush=True)
     total, prof = profile_engine(params(8), cases)
     prof_txt = "\n".join(f"  - {name}: {ct * 1e3:.0f} ms ({100 * ct / total:.0f} %)" for ct, name in prof)
-    text = (f"\n## staged engine vs analyse_tied_arch (bench_staged.py)\n\n{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
+    stamp = time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())
+    text = (f"\n## staged engine vs analyse_tied_arch (bench_staged.py)\n\n{stamp}, "
             f"{platform.machine()}, Python {platform.python_version()}, numpy {np.__version__}, 1 BLAS thread, "
             f"best of {REPEAT}, the two interleaved in the same run. Table 24 arch, activation + SLS symmetric + "
-            "SLS half span; the engine's time includes building the Structure and the stages.\n\n"
+            "SLS half span; the engine's time includes building the Structure and the stages (the adapter also "
+            "calls build_tied_arch for the mesh, a second build the migration removes); 'run_stages' is the solve "
+            "alone.\n\n"
             + "\n".join(lines) + "\n\n" + "\n".join(notes)
-            + f"\n\nWhere the engine's time goes (row 3, 8 el/segment, cProfile, cumulative, total {total * 1e3:.0f} ms "
-              f"under the profiler):\n{prof_txt}\n")
+            + "\n\nWhere the engine's time goes (row 3, 8 el/segment, cProfile, cumulative, total "
+              f"{total * 1e3:.0f} ms under the profiler):\n{prof_txt}\n")
     print(text)
     if append:
         with Path(__file__).with_name("RESULTS.md").open("a") as fh:

@@ -608,7 +608,8 @@ def run_stages(structure: Structure, stages, *, on_step: Callable | None = None)
     """Run ``stages`` (sequence of :class:`Stage`) from ``structure``'s state.
 
     Stage ``k`` starts from the end of stage ``k - 1`` (or of ``start_from``). Bad input raises
-    DesignError (also a stage that leaves a mechanism: the message names the node and DoF); a stage that does not converge ends the run with status 3 (the stages done are kept).
+    DesignError (also a stage that leaves a mechanism: the message names the node and DoF); a stage
+    that does not converge ends the run with status 3 (the stages done are kept).
     ``on_step(stage_name, info)``: called after every converged Newton step (limit-point monitors).
     """
     t_start = time.perf_counter()
