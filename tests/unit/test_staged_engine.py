@@ -414,3 +414,31 @@ def test_analytic_unknown_sensitivity_matches_central_differences():
     S_an = _sensitivity(an, 0.0, mu, x, s.frames, pat, scale)
     assert np.abs(S_an).max() > 0
     assert np.abs(S_an - S_fd).max() < 1e-6 * np.abs(S_an).max()
+
+
+def test_added_member_with_a_given_unstressed_length_and_an_added_jack():
+    """A cable added with a cut length shorter than the gap is pulled in over the stage: the end state
+    equals the structure built with that cable from the start; a cable added as a jack reaches its
+    force (and equals a Jack on an existing zero-force cable)."""
+    b, nd = frame3d(bracket=False, strut=False)
+    s = b.build()
+    tip, B = int(nd["rod"][-1]), int(nd["B"])
+    first = run_stages(s, [Stage("jack", jack=(Jack("tie", 300.0),))])
+    gap = float(np.linalg.norm(first.final.x[:, tip] - first.final.x[:, B]))
+    L0 = 0.98 * gap      # shorter than the gap at the stage start: pulled in over the stage
+    added = run_stages(s, [Stage("jack", jack=(Jack("tie", 300.0),)),
+                           Stage("add", add=(AddMember("brace", "cable", [[tip], [B]], EA=CABLE_EA, rest_length=L0),))])
+    b2, _ = frame3d(bracket=False, strut=False)
+    b2.cables("brace", [[tip], [B]], CABLE_EA, rest_length=L0)
+    built = run_stages(b2.build(), [Stage("jack", jack=(Jack("tie", 300.0),))])
+    assert added.success and built.success
+    assert np.abs(added.final.x - built.final.x).max() < TOL_STATE
+    assert added.final.members["brace"].axial_force[0] > 100.0
+    jacked = run_stages(s, [Stage("add", add=(AddMember("brace", "cable", [[tip], [B]], EA=CABLE_EA, force=150.0),))])
+    b3, _ = frame3d(bracket=False, strut=False)
+    b3.cables("brace", [[tip], [B]], CABLE_EA, force=0.0)
+    ref = run_stages(b3.build(), [Stage("jack", jack=(Jack("brace", 150.0),))])
+    assert jacked.success and ref.success
+    assert jacked.final.members["brace"].axial_force[0] == pytest.approx(150.0, rel=1e-12)
+    assert jacked.final.members["brace"].jack[0]
+    assert np.abs(jacked.final.x - ref.final.x).max() < TOL_STATE
