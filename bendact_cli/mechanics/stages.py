@@ -588,6 +588,22 @@ def _unknown_sensitivity(params, t, mu, x, m, n):
 
 
 # ====================================================================== running
+def _check_options(stage: Stage, si: int):
+    """Unknown solver settings are bad input (DesignError naming the key), not a TypeError."""
+    import inspect
+
+    if stage.solver == "dr":
+        from bendact_cli.mechanics.solvers.dynamic_relaxation import solve_dr as fn
+        extra = set()
+    else:
+        fn, extra = solve_path, {"max_target_step"}
+    allowed = {k for k, v in inspect.signature(fn).parameters.items() if v.kind == v.KEYWORD_ONLY} | extra
+    bad = sorted(set(stage.options) - allowed)
+    if bad:
+        raise DesignError(f"unknown {stage.solver} option {bad[0]!r}; allowed: {', '.join(sorted(allowed))}",
+                          key=f"stages[{si}].options.{bad[0]}")
+
+
 def _name_mechanism(model, x, F, structure: Structure, si: int):
     """Raise DesignError naming the node and DoF of the zero-stiffness mode of a stage whose tangent
     is singular before its first step (a stage that leaves a mechanism); return if none is found."""
@@ -653,6 +669,7 @@ def run_stages(structure: Structure, stages, *, on_step: Callable | None = None)
         targets = tuple(tg.quantity for tg in stage.targets)
         c_end = np.array([tg.value for tg in stage.targets], float)
         c_start = np.array([tg.quantity.value(x0, F0) if tg.ramp else tg.value for tg in stage.targets], float)
+        _check_options(stage, si)
         if stage.solver == "dr":
             if stage.targets:
                 raise DesignError("targets need the Newton solver (solver: newton)", key=f"stages[{si}].solver")

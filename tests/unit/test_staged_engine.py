@@ -298,6 +298,9 @@ def test_bad_input_names_the_key():
     assert "only cables" in str(exc.value)
     with pytest.raises(DesignError):
         run_stages(s, [Stage("c", start_from="nowhere")])
+    with pytest.raises(DesignError) as exc:
+        run_stages(s, [Stage("o", options={"tolerance": 1e-9})])
+    assert exc.value.key == "stages[0].options.tolerance"
     with pytest.raises(DesignError):
         run_stages(s, [Stage("r", remove=("no_such_member",))])
     with pytest.raises(DesignError) as exc:

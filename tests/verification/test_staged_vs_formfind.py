@@ -121,7 +121,10 @@ def test_cross_arch_joints():
 
 
 @pytest.mark.parametrize("stem", ["formfind_circle", "formfind_shear", "formfind_elastica_free_rotation",
-                                  "formfind_bending_torsion"])
+                                  "formfind_bending_torsion",
+                                  # lumped-mass DR runs of 20 s and 100 s
+                                  pytest.param("formfind_bathe_bolourchi_ff", marks=pytest.mark.slow),
+                                  pytest.param("formfind_elastica", marks=pytest.mark.slow)])
 def test_engine_dr_stages_give_formfinds_dr_state(stem):
     """DR configs run as DR stages of the engine: the stage translation (held nodes' targets resolved
     per stage, loads replaced) gives formfind's own model, so solve_dr lands on the same state."""
