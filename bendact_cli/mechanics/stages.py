@@ -427,6 +427,8 @@ def _prepare(structure: Structure, stage: Stage, si: int):
                 held = fixed[r, nodes]
                 released[r, nodes[held]] += reac_prev[r, nodes[held]]
                 fixed[r, nodes] = False
+                if r < 3:
+                    pp[r, nodes] = np.nan   # held again later: where the node is then
             if any(r >= 3 for r in rows):
                 pf[:, :, nodes] = np.nan
             continue

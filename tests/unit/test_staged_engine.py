@@ -445,3 +445,15 @@ def test_added_member_with_a_given_unstressed_length_and_an_added_jack():
     assert jacked.final.members["brace"].axial_force[0] == pytest.approx(150.0, rel=1e-12)
     assert jacked.final.members["brace"].jack[0]
     assert np.abs(jacked.final.x - ref.final.x).max() < TOL_STATE
+
+
+def test_a_released_support_held_again_holds_the_node_where_it_is():
+    s, rod = continuous_beam(True)
+    mid = int(rod[8])
+    res = run_stages(s, [Stage("load"), Stage("release", supports=(Support(mid, ("uy",), release=True),)),
+                         Stage("hold", supports=(Support(mid, ("uy",)),), add_loads=-s.loads)])
+    assert res.success, res.message
+    y_released = res.state("release").x[1, mid]
+    assert y_released < -1e-4
+    assert res.final.x[1, mid] == pytest.approx(y_released, abs=1e-15)   # propped where it had sagged to
+    assert res.final.reactions[1, mid] != 0.0
