@@ -97,7 +97,7 @@ def test_free_rotation_elastica_by_dr_and_by_newton():
 def test_cross_arch_joints():
     """The cross-arch example's rigid crown joint: the builder's own joint stiffness rule
     (stiffness_factor x the stiffest adjacent element) equals formfind's, and so do the states.
-    Made pinned, the crown joint leaves a mechanism: both name it (node a.8, a rotation)."""
+    Made pinned, the crown joint leaves a mechanism: both name it (a crown node, a rotation)."""
     prob = problem("formfind_example_cross_arch")
     ref = run_formfind(prob)
     s, stages, _, _ = adapters.formfind_stages(prob, joint_rule=True)
@@ -117,7 +117,10 @@ def test_cross_arch_joints():
     with pytest.raises(DesignError, match="mechanism") as exc:
         run_stages(s, stages)
     assert exc.value.key == "stages[0]"
-    assert "a.8 w" in str(exc.value) and "a.8 w" in str(ff_exc.value)
+    # the free spin of the pinned crown: either crown node may carry the largest part of the mode
+    import re
+    for msg in (str(exc.value), str(ff_exc.value)):
+        assert re.search(r"node [ab]\.8 w[xyz]", msg), msg
 
 
 @pytest.mark.parametrize("stem", ["formfind_circle", "formfind_shear", "formfind_elastica_free_rotation",
