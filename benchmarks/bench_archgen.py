@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bendact_cli.design.archgen import ArchParameters, ArchProblem, generate_arch
+from bendact_cli.design.archgen import ArchParameters, ArchProblem, check_geometry, generate_arch
 
 ROOT = Path(__file__).resolve().parent.parent
 DEG = np.pi / 180
@@ -54,11 +54,18 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--no-record", action="store_true")
     args = parser.parse_args()
+    d12 = generate_arch(table12(), 2, check=False)
+    d50 = generate_arch(many_sections(50), 2, check=False)
     rows = [
         ("direct, Table 12 (n = 5), 101 points/section", timeit(lambda: generate_arch(table12()), 200)),
         ("direct, Table 12, 2 points/section (sweep use)", timeit(lambda: generate_arch(table12(), 2), 500)),
         ("perpendicular, n = 50, 101 points/section", timeit(lambda: generate_arch(many_sections(50)), 20)),
         ("constrained, Table 21 (2 unknowns, hybr)", timeit(lambda: generate_arch(table21()), 20)),
+        # the drawn-geometry check (issue 9) that every result above includes
+        ("direct, Table 12, 2 points/section, unchecked (check=False)",
+         timeit(lambda: generate_arch(table12(), 2, check=False), 500)),
+        ("check_geometry alone, Table 12", timeit(lambda: check_geometry(d12), 200)),
+        ("check_geometry alone, n = 50", timeit(lambda: check_geometry(d50), 20)),
     ]
     lines = [f"| {name} | {t * 1e3:.3f} ms |" for name, t in rows]
     text = "\n".join(lines)

@@ -4,7 +4,9 @@ Reads an archgen spec (``bendact_cli/spec/archgen.py``, README section ``bendact
 generates the design (:func:`bendact_cli.design.archgen.generate_arch`) and writes
 ``design.json``, ``rod.csv``, ``cables.csv``, ``deviators.csv``, ``result.json`` and the figures.
 
-Exit codes: 0 ok; 2 bad spec or impossible configuration (nothing written); 3 the root finder of a
+Exit codes: 0 ok (geometry warnings, if any, on stderr and in ``result.json`` / ``design.json``);
+2 bad spec or impossible configuration, including a drawn geometry that cannot exist (a cable
+segment running backwards, crossings, the rod below its cables; nothing written); 3 the root finder of a
 constrained problem did not converge (only ``result.json`` with ``status: not_converged`` and the
 solver report is written).
 """
@@ -17,8 +19,9 @@ from typing import Optional
 
 import numpy as np
 import typer
+from rich.markup import escape
 
-from bendact_cli.cli.common import console, resolve_out_dir, run_command
+from bendact_cli.cli.common import console, err_console, resolve_out_dir, run_command
 from bendact_cli.errors import BendactError, ConvergenceError, DesignError, SpecError
 from bendact_cli.io.writers import RunOutput, quantity, result_document
 
@@ -80,7 +83,8 @@ def write_outputs(out: RunOutput, design, spec, spec_path: str, timings: dict) -
     out.json("result.json", result_document(
         "archgen", spec.model_dump(mode="json"), "ok", _summary(design), timings,
         message=design.message, spec_path=str(spec_path),
-        extra={"outputs": sorted(set(out.names) | {"result.json"}), "solver": design.solver}))
+        extra={"outputs": sorted(set(out.names) | {"result.json"}), "solver": design.solver,
+               "warnings": list(design.warnings)}))
 
 
 def _with_line(exc: DesignError, spec_path: Path, spec) -> BendactError:
@@ -149,6 +153,8 @@ def register(app: typer.Typer) -> None:
             run = RunOutput(out_dir)
             write_outputs(run, design, spec, str(spec_path), timings)
             run.commit()
+            for text in design.warnings:
+                err_console.print(f"[bold yellow]warning:[/] {escape(text)}", soft_wrap=True)
             unit = "m" if scale is not None and scale.length_by else "(model units)"
             console.print(f"archgen: {design.message}; span {design.span:.6g} {unit}, rise/span "
                           f"{design.rise_to_span:.4g}, k = {np.array2string(design.k, precision=4)} "

@@ -72,6 +72,10 @@ __all__ = [
     "CONSTRAINT_KINDS",
     "design_to_document",
     "variable_status",
+    "check_geometry",
+    "GeometryReport",
+    "GeometryDefect",
+    "rod_polyline",
 ]
 
 _SIN_BETA_TOL = 1e-12
@@ -249,6 +253,7 @@ class ArchDesign:
     message: str = "direct solution"
     solver: dict = field(default_factory=dict)
     problem: ArchProblem | None = None
+    warnings: tuple = ()
 
     @property
     def n_sections(self) -> int:
@@ -481,6 +486,304 @@ def _exact_rise(k, lc, om_start, om_end, gamma, rod_nodes, sampled_max):
 
 def _direct(params: ArchParameters, points_per_segment: int = 101) -> ArchDesign:
     return _build_design(params, solve_self_stress(params), points_per_segment)
+
+
+# ----------------------------------------------------------------------------------------------
+# The drawn geometry: every result is checked (cable sense, equilibrium, crossings, arch over cables)
+# ----------------------------------------------------------------------------------------------
+
+GEOMETRY_EQUILIBRIUM_TOL = 1e-8     # nodal residual of the drawn polygon / max T
+_GEOMETRY_LENGTH_TOL = 1e-9         # lengths relative to span + rod length
+_CHECK_POINTS_PER_PI = 64           # rod samples per pi of Love's omega (independent of the output)
+_CONTACT_LENGTH = 1e-6              # a deviator shorter than this (relative) is a rod-cable contact
+
+
+@dataclass(frozen=True)
+class GeometryDefect:
+    """One reason why a drawn design cannot exist.
+
+    ``kind`` in {"cable_sense", "deviator_length", "nodal_equilibrium", "rod_cable_crossing", "rod_self_crossing",
+    "deviator_crossing", "rod_below_cables"}; ``key`` names the entity (``cable[i]`` segment i from
+    cable node i to i+1, ``section[i]`` of the rod, ``joint[i]`` / ``deviator[i]`` at node i = 1..n-1);
+    ``message`` is the one-line explanation; ``point`` [x, y] where it happens (or None)."""
+
+    kind: str
+    key: str
+    message: str
+    point: tuple | None = None
+
+
+@dataclass(frozen=True)
+class GeometryReport:
+    """Result of :func:`check_geometry`.
+
+    ``defects``: tuple of :class:`GeometryDefect` (empty: the design can be built), in the order
+    cable sense, nodal equilibrium, rod-cable, rod-rod, deviator crossings, rod over cables.
+    ``warnings``: one-line notes on drawable but unusual designs (wrapped sections, a rod dipping
+    below the chord).  ``cable_length`` (n,) [m]: signed length of each cable segment along its
+    force direction (negative: it runs backwards).  ``nodal_residual`` (n-1,) [-]: |sum of the drawn
+    cable and deviator forces| at each cable node / max T.  ``loop_area`` [m^2]: signed area of the
+    loop rod A->B, cables B->A (negative: the rod lies above its cables)."""
+
+    defects: tuple
+    warnings: tuple
+    cable_length: np.ndarray
+    nodal_residual: np.ndarray
+    loop_area: float
+
+    @property
+    def ok(self) -> bool:
+        return not self.defects
+
+
+def rod_polyline(design: ArchDesign, points_per_pi: int = _CHECK_POINTS_PER_PI):
+    """The placed rod resampled from its closed form, uniformly in Love's omega.
+
+    Every section gets the same number m of points, ``points_per_pi`` per pi of the widest
+    section's omega range (at least 17), both ends included.  Returns x, y (n, m) [m]."""
+    k, lc = design.k, design.critical_length
+    om_s, om_e = design.omega_start, design.omega_end
+    m = max(17, int(math.ceil(points_per_pi * float(np.max(om_e - om_s)) / np.pi)) + 1)
+    om = om_s[:, None] + (om_e - om_s)[:, None] * np.linspace(0.0, 1.0, m)[None, :]
+    xl, yl = el.coordinates(om, k[:, None], lc[:, None])
+    dx, dy = xl - xl[:, :1], yl - yl[:, :1]
+    c, s = np.cos(design.cable_angle)[:, None], np.sin(design.cable_angle)[:, None]
+    x = design.rod_nodes[0, :-1, None] + c * dx - s * dy
+    y = design.rod_nodes[1, :-1, None] + s * dx + c * dy
+    # the joints exactly (the chained placement and this resampling differ by round-off only)
+    x[:, -1], y[:, -1] = design.rod_nodes[0, 1:], design.rod_nodes[1, 1:]
+    return x, y
+
+
+def _segment_hits(p0, p1, q0, q1, eps=1e-12):
+    """Intersections of segments p0-p1 with q0-q1 (touching counts), broadcast over trailing axes.
+
+    p0, p1, q0, q1: (2, ...) mutually broadcastable.  Returns ``hit`` (...) bool and the
+    intersection point ``xy`` (2, ...) (for collinear overlaps: a point of the overlap)."""
+    r = p1 - p0
+    s = q1 - q0
+    w = q0 - p0
+    den = r[0] * s[1] - r[1] * s[0]
+    tn = w[0] * s[1] - w[1] * s[0]
+    un = w[0] * r[1] - w[1] * r[0]
+    rr = r[0] ** 2 + r[1] ** 2
+    ss = s[0] ** 2 + s[1] ** 2
+    scale = np.sqrt(rr * ss)
+    par = np.abs(den) <= 1e-13 * scale
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = np.where(par, 0.0, tn / np.where(par, 1.0, den))
+        u = np.where(par, 0.0, un / np.where(par, 1.0, den))
+        hit = ~par & (t >= -eps) & (t <= 1 + eps) & (u >= -eps) & (u <= 1 + eps)
+        # collinear segments: overlap of the projections of q on p
+        col = par & (np.abs(tn) <= 1e-13 * np.sqrt(ss) * np.sqrt(w[0] ** 2 + w[1] ** 2 + rr)) & (rr > 0)
+        rs = np.where(rr > 0, rr, 1.0)
+        a = (w[0] * r[0] + w[1] * r[1]) / rs
+        b = ((q1[0] - p0[0]) * r[0] + (q1[1] - p0[1]) * r[1]) / rs
+        lo = np.maximum(np.minimum(a, b), 0.0)
+        hi = np.minimum(np.maximum(a, b), 1.0)
+        ovl = col & (lo <= hi + eps)
+        t = np.where(ovl, lo, t)
+    hit = hit | ovl
+    xy = p0 + np.clip(t, 0.0, 1.0) * r
+    return hit, xy
+
+
+def _fmt_point(xy):
+    return f"({xy[0]:.6g}, {xy[1]:.6g})"
+
+
+def check_geometry(design: ArchDesign, points_per_pi: int = _CHECK_POINTS_PER_PI) -> GeometryReport:
+    """Check that the drawn design can exist (pure; vectorised over all segment pairs).
+
+    * cable sense: every cable segment i runs from cable node i to node i+1 in the direction
+      of its force polygon's cable force, ``(C_{i+1} - C_i) . d_i >= 0``;
+    * every deviator has a length (> 1e-6 of span + rod length; shorter: the rod touches the cable);
+    * nodal equilibrium of the drawn polygon: at every cable node the cable forces along the
+      drawn segments plus the deviator force along the drawn deviator sum to zero
+      (< ``GEOMETRY_EQUILIBRIUM_TOL`` max T);
+    * no crossings (touching counts): the rod (resampled from its closed form, ``points_per_pi``
+      points per pi of omega) with the cable polyline away from the rod ends A and B; the rod with
+      itself; deviators with each other and with the rod and the cables away from their own ends;
+    * the rod lies above its cables: the loop rod A->B, cables B->A runs clockwise.
+
+    Warnings (drawable, but worth a look): a wrapped section (thesis step 4, one more elastica
+    wave, the rod crosses its line of thrust twice more) that stays clear of its cables; a rod that
+    dips below the chord A-B.
+    """
+    n = design.n_sections
+    T = design.T
+    Tmax = float(np.max(T))
+    L = design.span + design.rod_length
+    tol = _GEOMETRY_LENGTH_TOL * L
+    cn, rn = design.cable_nodes, design.rod_nodes
+    d = np.stack([np.cos(design.cable_angle), np.sin(design.cable_angle)])      # (2, n)
+    defects: list[GeometryDefect] = []
+    warns: list[str] = []
+
+    # cable segments in their sense: signed length along the force polygon's direction
+    seg = np.diff(cn, axis=1)                                                   # (2, n)
+    seg_len = np.hypot(seg[0], seg[1])
+    along = np.sum(seg * d, axis=0)
+    # nodal equilibrium of the drawn polygon at the cable nodes 1..n-1
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u_seg = np.where(seg_len > tol, seg / np.where(seg_len > tol, seg_len, 1.0), d)
+        dev = rn[:, 1:-1] - cn[:, 1:-1]                                         # cable node -> rod node
+        dev_len = np.hypot(dev[0], dev[1])
+        u_dev = np.where(dev_len > tol, dev / np.where(dev_len > tol, dev_len, 1.0), 0.0)
+    # cable i-1 pulls node i back towards node i-1, cable i pulls it on towards node i+1;
+    # a deviator in tension (> 0) pulls the cable node towards the rod node
+    # a deviator of zero length (rod node on the cable node: the rod itself takes the polygon's force
+    # there) has no drawn direction; the crossing tests below judge that contact
+    D = T[:-1] * d[:, :-1] - T[1:] * d[:, 1:]
+    contact = dev_len <= _CONTACT_LENGTH * L
+    dev_term = np.where(contact, D, design.deviator_force * u_dev)
+    resid = -T[:-1] * u_seg[:, :-1] + T[1:] * u_seg[:, 1:] + dev_term
+    nodal = np.hypot(resid[0], resid[1]) / Tmax if n > 1 else np.zeros(0)
+    for i in np.flatnonzero(along < -tol):
+        worst = max([nodal[j] for j in (i - 1, i) if 0 <= j < n - 1], default=0.0) * Tmax / design.T0
+        defects.append(GeometryDefect(
+            "cable_sense", f"cable[{i}]",
+            f"cable segment {i} runs backwards: its end node {_node_name(i + 1, n, 'C')} lies "
+            f"{-along[i]:.6g} behind its start node {_node_name(i, n, 'C')} along the direction of its "
+            f"force in the force polygon (the drawn cable leaves {worst:.3g} T0 unbalanced at a node)",
+            tuple(cn[:, i])))
+    for j in np.flatnonzero(contact):
+        defects.append(GeometryDefect(
+            "deviator_length", f"deviator[{j + 1}]",
+            f"deviator {j + 1} has (almost) no length ({dev_len[j]:.3g}): the rod touches its cable at "
+            f"joint {j + 1}", tuple(cn[:, j + 1])))
+    for j in np.flatnonzero(nodal > GEOMETRY_EQUILIBRIUM_TOL):
+        defects.append(GeometryDefect(
+            "nodal_equilibrium", f"joint[{j + 1}]",
+            f"the drawn cable polygon is not in equilibrium at cable node C{j + 1}: the cable and "
+            f"deviator forces along the drawn members leave {nodal[j] * Tmax / design.T0:.3g} T0 unbalanced",
+            tuple(cn[:, j + 1])))
+
+    # the rod, resampled; as one polyline of n (m - 1) segments (section i: rows i)
+    X, Y = rod_polyline(design, points_per_pi)
+    m = X.shape[1]
+    r0 = np.stack([X[:, :-1], Y[:, :-1]])                                       # (2, n, m-1)
+    r1 = np.stack([X[:, 1:], Y[:, 1:]])
+    R0 = r0.reshape(2, -1)
+    R1 = r1.reshape(2, -1)
+    rsec = np.repeat(np.arange(n), m - 1)
+    ends = rn[:, [0, -1]]                                                        # A, B
+
+    def near(xy, pts):
+        """(...) bool: xy (2, ...) within tol of any of pts (2, p)."""
+        dd = np.hypot(xy[0][..., None] - pts[0], xy[1][..., None] - pts[1])
+        return np.any(dd <= tol, axis=-1)
+
+    # rod with the cables (away from the shared ends A and B)
+    hit, xy = _segment_hits(R0[:, :, None], R1[:, :, None], cn[:, None, :-1], cn[:, None, 1:])
+    hit &= ~near(xy, ends)
+    ha, hc = np.nonzero(hit)
+    for i in np.unique(rsec[ha]):
+        first = int(np.flatnonzero(rsec[ha] == i)[0])
+        a, c = ha[first], hc[first]
+        wrapped = (" (wrapped by the sense reversal of step 4: it runs over one more elastica wave; "
+                   "sense_reversal: error refuses such sections)" if design.wrapped[i] else "")
+        defects.append(GeometryDefect(
+            "rod_cable_crossing", f"section[{i}]",
+            f"section {i} of the rod{wrapped} crosses cable segment {int(c)} at {_fmt_point(xy[:, a, c])}: "
+            "the arch must lie above its cables", tuple(xy[:, a, c])))
+
+    # the rod with itself: section pairs whose bounding boxes overlap, non-adjacent segments
+    lo_x, hi_x = X.min(axis=1), X.max(axis=1)
+    lo_y, hi_y = Y.min(axis=1), Y.max(axis=1)
+    I, J = np.nonzero(np.triu((lo_x[:, None] <= hi_x[None, :] + tol) & (lo_x[None, :] <= hi_x[:, None] + tol)
+                              & (lo_y[:, None] <= hi_y[None, :] + tol) & (lo_y[None, :] <= hi_y[:, None] + tol)))
+    if I.size:
+        hit, xy = _segment_hits(r0[:, I, :, None], r1[:, I, :, None], r0[:, J, None, :], r1[:, J, None, :])
+        ia = np.arange(m - 1)
+        gap = (J - I)[:, None, None] * (m - 1) + ia[None, None, :] - ia[None, :, None]   # b - a in the polyline
+        hit &= gap > 1
+        for p, a, b in zip(*np.nonzero(hit)):
+            i, j = int(I[p]), int(J[p])
+            defects.append(GeometryDefect(
+                "rod_self_crossing", f"section[{j}]",
+                f"the rod crosses itself: section {j} crosses section {i} at {_fmt_point(xy[:, p, a, b])}",
+                tuple(xy[:, p, a, b])))
+            break
+
+    # deviators R_j -> C_j (node j = 1..n-1)
+    D0, D1 = rn[:, 1:-1], cn[:, 1:-1]
+    if n > 2:
+        hit, xy = _segment_hits(D0[:, :, None], D1[:, :, None], D0[:, None, :], D1[:, None, :])
+        jj = np.arange(n - 1)
+        at_both_cable_ends = (np.hypot(xy[0] - D1[0][:, None], xy[1] - D1[1][:, None]) <= tol) & \
+                             (np.hypot(xy[0] - D1[0][None, :], xy[1] - D1[1][None, :]) <= tol)
+        hit &= (jj[None, :] > jj[:, None]) & ~at_both_cable_ends
+        for a, b in zip(*np.nonzero(hit)):
+            defects.append(GeometryDefect(
+                "deviator_crossing", f"deviator[{b + 1}]",
+                f"deviator {b + 1} crosses deviator {a + 1} at {_fmt_point(xy[:, a, b])}", tuple(xy[:, a, b])))
+    if n > 1:
+        # with the rod, away from the deviator's own rod node
+        hit, xy = _segment_hits(D0[:, :, None], D1[:, :, None], R0[:, None, :], R1[:, None, :])
+        hit &= np.hypot(xy[0] - D0[0][:, None], xy[1] - D0[1][:, None]) > tol
+        for j in np.unique(np.nonzero(hit)[0]):
+            a = int(np.flatnonzero(hit[j])[0])
+            defects.append(GeometryDefect(
+                "deviator_crossing", f"deviator[{j + 1}]",
+                f"deviator {j + 1} crosses section {int(rsec[a])} of the rod at {_fmt_point(xy[:, j, a])} "
+                f"away from its rod node R{j + 1}", tuple(xy[:, j, a])))
+        # with the cables, away from its own cable node
+        hit, xy = _segment_hits(D0[:, :, None], D1[:, :, None], cn[:, None, :-1], cn[:, None, 1:])
+        hit &= np.hypot(xy[0] - D1[0][:, None], xy[1] - D1[1][:, None]) > tol
+        for j in np.unique(np.nonzero(hit)[0]):
+            c = int(np.flatnonzero(hit[j])[0])
+            defects.append(GeometryDefect(
+                "deviator_crossing", f"deviator[{j + 1}]",
+                f"deviator {j + 1} crosses cable segment {c} at {_fmt_point(xy[:, j, c])} away from its "
+                f"cable node C{j + 1}", tuple(xy[:, j, c])))
+
+    # the rod above its cables: the loop rod A->B, cables B->A is clockwise (shoelace)
+    lx = np.concatenate([X[:, :-1].ravel(), [rn[0, -1]], cn[0, -2:0:-1]])
+    ly = np.concatenate([Y[:, :-1].ravel(), [rn[1, -1]], cn[1, -2:0:-1]])
+    area = 0.5 * float(np.sum(lx * np.roll(ly, -1) - np.roll(lx, -1) * ly))
+    if not defects and not area < 0:
+        defects.append(GeometryDefect(
+            "rod_below_cables", "section[0]",
+            f"the rod lies below its cables (the loop rod A->B, cables B->A encloses {area:.6g} "
+            "counter-clockwise): the arch must lie above its cables"))
+
+    if not defects:
+        for i in np.flatnonzero(design.wrapped):
+            warns.append(f"section {i} is wrapped by the sense reversal of step 4 (one more elastica wave: "
+                         "the rod crosses its line of thrust twice more and its moment changes sign); "
+                         "it stays clear of its cables")
+        ymin = float(np.min(Y))
+        if ymin < -tol:
+            i = int(np.argmin(np.min(Y, axis=1)))
+            warns.append(f"the rod dips {-ymin:.6g} below the chord A-B (section {i}); it stays above "
+                         "its cables")
+    return GeometryReport(defects=tuple(defects), warnings=tuple(warns), cable_length=along,
+                          nodal_residual=nodal, loop_area=area)
+
+
+def _node_name(i: int, n: int, prefix: str) -> str:
+    """Name of node i = 0..n of the cable polygon (A, C1..C{n-1}, B)."""
+    return "A" if i == 0 else "B" if i == n else f"{prefix}{i}"
+
+
+def _checked(design: ArchDesign) -> ArchDesign:
+    """The design with its geometry warnings, or DesignError (exit 2) naming the first defect."""
+    report = check_geometry(design)
+    if report.defects:
+        df = report.defects[0]
+        raise DesignError(f"impossible geometry: {df.message}", key=df.key)
+    return replace(design, warnings=report.warnings)
+
+
+def _root_defect(lay: "_Layout", z) -> GeometryDefect | None:
+    """The first geometry defect of the design at the root z (None: it can be built)."""
+    try:
+        design = _direct(lay.assemble(z), 2)    # the check resamples the rod itself
+    except DesignError as exc:
+        return GeometryDefect("input", exc.key or "", exc.one_line())
+    report = check_geometry(design)
+    return report.defects[0] if report.defects else None
 
 
 # ----------------------------------------------------------------------------------------------
@@ -782,20 +1085,24 @@ class _Layout:
 # ----------------------------------------------------------------------------------------------
 
 def generate_arch(params: ArchParameters | ArchProblem, points_per_segment: int = 101,
-                  scale: Scale | None = None) -> ArchDesign:
+                  scale: Scale | None = None, check: bool = True) -> ArchDesign:
     """Generate a tied arch.
 
     ``params``: an :class:`ArchParameters` (direct method, section 4.4) or an
     :class:`ArchProblem` (symmetric / perpendicular / constrained, sections 4.4-4.5).
     ``points_per_segment``: samples per elastica section (>= 2).  ``scale``: optional
-    :class:`Scale` applied at the end (:func:`scale_design`).
-    Raises DesignError for impossible input (exit 2), ConvergenceError when the root finder
-    fails (exit 3).
+    :class:`Scale` applied at the end (:func:`scale_design`).  ``check``: check the drawn
+    geometry (:func:`check_geometry`) and refuse an impossible design; its warnings are kept in
+    ``design.warnings``.  ``check=False`` returns impossible designs too (for inspection only).
+    Raises DesignError for impossible input or an impossible drawn geometry (exit 2),
+    ConvergenceError when the root finder fails (exit 3).
     """
     if isinstance(params, ArchParameters):
         design = _direct(params, points_per_segment)
+        if check:
+            design = _checked(design)
     elif isinstance(params, ArchProblem):
-        design = _solve_problem(params, points_per_segment)
+        design = _solve_problem(params, points_per_segment, check)
     else:
         raise TypeError("params must be ArchParameters or ArchProblem")
     if scale is not None:
@@ -803,10 +1110,12 @@ def generate_arch(params: ArchParameters | ArchProblem, points_per_segment: int 
     return design
 
 
-def _solve_problem(problem: ArchProblem, points_per_segment: int) -> ArchDesign:
+def _solve_problem(problem: ArchProblem, points_per_segment: int, check: bool = True) -> ArchDesign:
     lay = _Layout(problem)
     if not lay.unknowns:
         design = _direct(lay.assemble([]), points_per_segment)
+        if check:
+            design = _checked(design)
         return replace(design, problem=problem, solver={"count": lay.count_report()},
                        message="direct solution" + ("" if problem.symmetry == "none"
                                                      else f" ({problem.symmetry} symmetry)"))
@@ -828,6 +1137,7 @@ def _solve_problem(problem: ArchProblem, points_per_segment: int) -> ArchDesign:
             return np.full(len(z), 1e3)
 
     report: dict[str, Any] = {"unknowns": names, "count": lay.count_report()}
+    impossible: list[np.ndarray] = []      # converged roots whose drawn geometry cannot exist
     if len(names) == 1 and names[0] in problem.brackets:
         lo, hi = (float(b) for b in problem.brackets[names[0]])
         try:
@@ -855,9 +1165,26 @@ def _solve_problem(problem: ArchProblem, points_per_segment: int) -> ArchDesign:
         except DesignError as exc:
             raise DesignError(f"at the initial guess ({', '.join(f'{n}={v:.6g}' for n, v in zip(names, z0))}): "
                               f"{exc.one_line()}; give 'guess' values", key="guesses") from None
-        # multi-start: hybr from the guesses, then Levenberg-Marquardt, then perturbed guesses
+
+        def polish(z):
+            """A few Newton steps on the exact residual (finite-difference Jacobian)."""
+            try:
+                for _ in range(3):
+                    r = res_vec(z)
+                    if np.max(np.abs(r)) < 1e-14:
+                        break
+                    J = optimize.approx_fprime(z, res_vec, 1e-7 * np.maximum(1.0, np.abs(z)))
+                    J = np.atleast_2d(J)
+                    z = z - np.linalg.solve(J, r)
+            except (DesignError, np.linalg.LinAlgError):
+                pass
+            return z
+
+        # multi-start: hybr from the guesses, then Levenberg-Marquardt, then perturbed guesses; a
+        # root whose drawn geometry is impossible is set aside and the next start is tried
         starts = [(z0, "hybr"), (z0, "lm"), (z0 * 0.9, "hybr"), (z0 * 1.1, "hybr")]
         best = None
+        chosen = None
         attempts = 0
         for zs, method in starts:
             attempts += 1
@@ -867,24 +1194,19 @@ def _solve_problem(problem: ArchProblem, points_per_segment: int) -> ArchDesign:
             if best is None or rn < best[1]:
                 best = (cand, rn)
             if rn < 1e-12:
-                break
-        sol = best[0]
-        z = sol.x
-        ok = bool(sol.success)
-        # polish with a few Newton steps on the exact residual (finite-difference Jacobian)
-        try:
-            for _ in range(3):
-                r = res_vec(z)
-                if np.max(np.abs(r)) < 1e-14:
+                zp = polish(cand.x)
+                if not check or _root_defect(lay, zp) is None:
+                    chosen = (cand, zp)
                     break
-                J = optimize.approx_fprime(z, res_vec, 1e-7 * np.maximum(1.0, np.abs(z)))
-                J = np.atleast_2d(J)
-                z = z - np.linalg.solve(J, r)
-        except (DesignError, np.linalg.LinAlgError):
-            pass
+                if not any(np.allclose(zp, zi, rtol=1e-9, atol=1e-12) for zi in impossible):
+                    impossible.append(zp)
+        sol, z = chosen if chosen is not None else (best[0], polish(best[0].x))
+        ok = bool(sol.success)
         report.update(method="hybr" if attempts == 1 else f"root (multi-start, {attempts} attempts)",
                       function_calls=int(getattr(sol, "nfev", 0)), initial_guess=z0.tolist(),
                       initial_residual=float(np.max(np.abs(r0))), solver_message=str(sol.message))
+        if impossible:
+            report["impossible_roots"] = [dict(zip(names, map(float, zi))) for zi in impossible]
     try:
         final = _direct(lay.assemble(z), points_per_segment)
     except DesignError as exc:
@@ -899,6 +1221,20 @@ def _solve_problem(problem: ArchProblem, points_per_segment: int) -> ArchDesign:
                f"{rmax:.3g}" + (f" (last error: {last_error[0].one_line()})" if last_error else "")
                + "; try other 'guess' values or a bracket")
         raise ConvergenceError(msg, result=report, residual=rmax)
+    if check:
+        geo = check_geometry(final)
+        if geo.defects:
+            df = geo.defects[0]
+            root = ", ".join(f"{nm} = {v:.6g}" for nm, v in zip(names, z))
+            if report.get("method") == "brentq":
+                msg = (f"the root in the bracket ({root}) gives an impossible geometry: {df.message}; "
+                       "give another bracket")
+            else:
+                msg = (f"every root found from the starts (guesses, lm, guesses x 0.9 and x 1.1: "
+                       f"{max(len(impossible), 1)} root(s), last {root}) gives an impossible geometry: "
+                       f"{df.message}; give other 'guess' values or a bracket")
+            raise DesignError(msg, key=df.key)
+        final = replace(final, warnings=geo.warnings)
     return replace(final, problem=problem, solver=report, success=True, status=0,
                    message=f"constraints solved by {report['method']} (max residual {rmax:.2e})")
 
@@ -1069,4 +1405,5 @@ def design_to_document(design: ArchDesign, method: str = "direct") -> dict:
         "rod_polyline": {"section": sm["section"].tolist(), "s": sm["s"].tolist(), "x": sm["x"].tolist(),
                          "y": sm["y"].tolist(), "theta": sm["theta"].tolist()},
         "solver": design.solver, "status": design.status, "message": design.message,
+        "warnings": list(design.warnings),
     }

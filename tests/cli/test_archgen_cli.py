@@ -142,3 +142,46 @@ constraints: [equal_stiffness, {rise_to_span: 3}]
 def test_spec_file_missing_exits_2(tmp_path):
     result = runner.invoke(app, ["archgen", str(tmp_path / "nope.yaml")])
     assert result.exit_code == 2
+
+
+# Issue 9: designs whose drawn geometry cannot exist exit 2 with one line naming the entity.
+# (a) a wrapped section crossing its cable, (b) phi_1 of the wrong sign reversing two cable
+# segments, (c) cable segment 1 running backwards (1.9 T0 unbalanced at its nodes).
+@pytest.mark.parametrize("old,new,entity,what", [
+    ("theta_prev: [30 deg, 10 deg", "theta_prev: [30 deg, -30 deg", "section[2]", "crosses cable segment 2"),
+    ("phi: [-15 deg,", "phi: [57.5 deg,", "cable[1]", "runs backwards"),
+    ("theta_prev: [30 deg,", "theta_prev: [27.5 deg,", "cable[1]", "1.89 T0 unbalanced"),
+], ids=["a_wrapped_section_crosses_cable", "b_two_cables_reversed", "c_cable_runs_backwards"])
+def test_impossible_geometry_exits_2_names_the_entity_and_writes_nothing(tmp_path, old, new, entity, what):
+    assert old in BASE
+    result, out = _run(tmp_path, BASE.replace(old, new))
+    assert result.exit_code == 2, result.output
+    errors = [line for line in result.output.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1 and len(result.output.strip().splitlines()) == 1, result.output
+    assert errors[0].startswith(f"error: {entity}: impossible geometry") and what in errors[0]
+    assert "Traceback" not in result.output
+    assert not out.exists()
+
+
+def test_constrained_root_with_impossible_geometry_exits_2(tmp_path):
+    """rise/span 0.08 is reached only by a root (EI1 ~ 0.011) whose cable segment 1 runs backwards."""
+    text = """kind: archgen
+method: constrained
+symmetric: true
+n_sections: 5
+theta_inflexion0: 40 deg
+phi: [-15 deg, -7.5 deg]
+alpha: [-60 deg, -80 deg]
+EI: [0.10132118364233778, unknown, 0.5]
+constraints: [perpendicular_deviators, {rise_to_span: 0.08}]
+output: {figures: false}
+"""
+    result, out = _run(tmp_path, text)
+    assert result.exit_code == 2, result.output
+    assert "cable[1]: every root found" in result.output and "runs backwards" in result.output
+    assert not out.exists()
+    result, out = _run(tmp_path, text.replace("0.08", "0.075"))
+    assert result.exit_code == 0, result.output
+    assert "warning" not in result.output
+    doc = json.loads((out / "design.json").read_text())
+    assert doc["warnings"] == [] and json.loads((out / "result.json").read_text())["warnings"] == []

@@ -14,11 +14,12 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
-from bendact_cli.design.archgen import (ArchParameters, ArchProblem, Scale, generate_arch,
-                                        scale_design, solve_self_stress)
+from bendact_cli.design.archgen import (ArchParameters, ArchProblem, Scale, check_geometry,
+                                        design_to_document, generate_arch, scale_design,
+                                        solve_self_stress)
 from bendact_cli.errors import ConvergenceError, DesignError
 from bendact_cli.mechanics import elastica as el
 
@@ -120,13 +121,19 @@ def test_table12_geometry_is_an_arch_over_its_cables():
 
 
 def test_sense_reversal_wraps_or_errors():
-    """Step 4: theta at the start of a section must exceed theta at its end, else 2 pi is added."""
+    """Step 4: theta at the start of a section must exceed theta at its end, else 2 pi is added.
+    The wrapped closed form is self-consistent, but this one's rod dips below the chord and
+    crosses its cable (issue 9, defect a): refused; ``sense_reversal: error`` refuses it earlier."""
     p = ArchParameters(phi=[-5 * DEG, -5 * DEG], alpha=[-80 * DEG, -90 * DEG],
                        theta_prev=[20 * DEG, 18 * DEG], k0=K0, EI=[EI0] * 3)   # section 1: 15 -> 18 deg
-    d = generate_arch(p)
+    d = generate_arch(p, check=False)
     assert d.wrapped.tolist() == [False, True, False]
     assert d.omega_end[1] - d.omega_start[1] > 2 * np.pi - 1.0
     check_invariants(d)
+    with pytest.raises(DesignError) as exc:
+        generate_arch(p)
+    assert exc.value.key == "section[1]"
+    assert "wrapped" in exc.value.message and "crosses cable segment 1" in exc.value.message
     with pytest.raises(DesignError) as exc:
         generate_arch(ArchParameters(**{**_fields(p), "sense_reversal": "error"}))
     assert "sense reversal" in exc.value.message
@@ -257,7 +264,9 @@ def direct_inputs(draw, n_max=6):
 @given(direct_inputs())
 @settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 def test_random_direct_designs_satisfy_all_invariants(params):
-    d = generate_arch(params, points_per_segment=21)
+    # the closed form is self-consistent whether or not the drawn geometry can exist (check=False);
+    # drawability is tested in test_random_designs_accepted_or_refused_agree_with_an_independent_check
+    d = generate_arch(params, points_per_segment=21, check=False)
     check_invariants(d)
     ss = solve_self_stress(params)
     # eq. 68 with the computed k (independent restatement)
@@ -283,7 +292,7 @@ def test_random_symmetric_designs_are_mirror_symmetric(n_half, odd, data):
     phi = [-data.draw(st.floats(2, 12)) * DEG for _ in range(h)]
     prob = ArchProblem(n, sym, dict(phi=phi, theta_prev=theta_prev, k0=math.sin(theta0 / 2), EI=[EI0]),
                        constraints=(("perpendicular_deviators", None),))
-    d = generate_arch(prob, points_per_segment=15)
+    d = generate_arch(prob, points_per_segment=15, check=False)
     check_invariants(d)
     assert np.allclose(d.k, d.k[::-1], atol=1e-12)
     assert np.allclose(d.rod_nodes[0], d.span - d.rod_nodes[0][::-1], atol=1e-10 * d.span)
@@ -358,6 +367,269 @@ def test_rise_is_exact_not_sampled():
     assert coarse.rise > np.max(coarse.rod_nodes[1]) * (1 + 1e-6)
     target = dict(prob.values, EI=[EI0, np.nan, 0.5])
     d = generate_arch(ArchProblem(5, "odd", target, constraints=(("perpendicular_deviators", None),
-                                                                 ("rise_to_span", 0.08))))
-    assert d.rise_to_span == pytest.approx(0.08, rel=1e-12)
+                                                                 ("rise_to_span", 0.075))))
+    assert d.rise_to_span == pytest.approx(0.075, rel=1e-12)
     check_invariants(d)
+
+
+def test_constrained_root_with_an_impossible_geometry_is_refused():
+    """rise/span = 0.08 of the n = 5 arch above is reached only with EI1 ~ 0.011, where cable
+    segments 1 and 3 run backwards (EI1 >= 0.05 gives f/a <= 0.0787 and a possible design): the
+    root is found (residual < 1e-12) but refused with exit 2; so is the root brentq finds in a
+    bracket on the wrapped branch of the Table 16 arch (f/a = 0.0201, theta^0_1 in [-30, -5] deg)."""
+    vals = dict(phi=np.array([-15, -7.5]) * DEG, alpha=np.array([-60, -80]) * DEG, k0=K0, EI=[EI0, np.nan, 0.5])
+    cons = (("perpendicular_deviators", None), ("rise_to_span", 0.08))
+    with pytest.raises(DesignError) as exc:
+        generate_arch(ArchProblem(5, "odd", vals, constraints=cons))
+    assert exc.value.key == "cable[1]" and exc.value.exit_code == 2
+    assert "every root found" in exc.value.message and "runs backwards" in exc.value.message
+    root = float(exc.value.message.split("EI[1] = ")[1].split(")")[0])
+    d = generate_arch(ArchProblem(5, "odd", dict(vals, EI=[EI0, root, 0.5]), constraints=cons[:1]),
+                      points_per_segment=801, check=False)
+    assert d.rise_to_span == pytest.approx(0.08, rel=1e-5)
+    found = independent_defects(design_to_document(d))
+    assert found["cable_sense"] == {"cable[1]", "cable[3]"}
+    # the bracketed single unknown (brentq) on the wrapped branch
+    base = dict(phi=np.array([-15, -7.5]) * DEG, alpha=[105 * DEG], theta_prev=[np.nan], k0=K0, EI=[EI0])
+    prob = ArchProblem(4, "even", base, constraints=(("equal_stiffness", None), ("rise_to_span", 0.0201)),
+                       brackets={"theta_prev[0]": (-30 * DEG, -5 * DEG)})
+    with pytest.raises(DesignError) as exc:
+        generate_arch(prob)
+    assert exc.value.key == "section[1]" and "the root in the bracket" in exc.value.message
+    assert "wrapped" in exc.value.message and "give another bracket" in exc.value.message
+    root = float(exc.value.message.split("theta_prev[0] = ")[1].split(")")[0])
+    d = generate_arch(ArchProblem(4, "even", dict(base, theta_prev=[root])), points_per_segment=801, check=False)
+    assert d.wrapped[1] and d.rise_to_span == pytest.approx(0.0201, rel=1e-5)
+    assert "section[1]" in independent_defects(design_to_document(d))["rod_cable_crossing"]
+    # the possible branch of the same problem is still found
+    ok = generate_arch(ArchProblem(4, "even", base,
+                                   constraints=(("equal_stiffness", None), ("rise_to_span", 0.12))))
+    assert ok.rise_to_span == pytest.approx(0.12, rel=1e-12) and ok.warnings == ()
+
+
+# ---------------------------------------------------------------------------------------------
+# The drawn geometry (issue 9): impossible designs are refused, checked by a second method
+# ---------------------------------------------------------------------------------------------
+
+def _unit(v):
+    n = np.hypot(v[0], v[1])
+    return v / n if n > 0 else v * 0.0
+
+
+def _polyline_crossings(px, py, a, b):
+    """Crossings of the polyline (px, py) with the segment a-b, by a second method: sign changes
+    of the signed distance of the polyline's points to the segment's line, located by linear
+    interpolation, kept where they fall on the segment.  Returns [(point index, x, y)]."""
+    e = b - a
+    f = e[0] * (py - a[1]) - e[1] * (px - a[0])
+    side = f > 0
+    idx = np.flatnonzero(side[:-1] != side[1:])
+    out = []
+    for i in idx:
+        w = f[i] / (f[i] - f[i + 1]) if f[i] != f[i + 1] else 0.0
+        x, y = px[i] + w * (px[i + 1] - px[i]), py[i] + w * (py[i + 1] - py[i])
+        u = ((x - a[0]) * e[0] + (y - a[1]) * e[1]) / (e @ e)
+        if 0.0 <= u <= 1.0:
+            out.append((i, x, y))
+    return out
+
+
+def independent_defects(doc, rel=1e-6):
+    """Defects of a written design (the design.json document), found without the engine's check.
+
+    Cable sense and nodal equilibrium from the written cable ends, cable forces, deviator ends and
+    deviator axial forces; crossings by sign changes along the written (dense) rod polyline and the
+    straight members; the rod above its cables by interpolating the cable under every rod point;
+    the rod crossing itself from near-coincident rod points far apart along the rod.
+    Returns {kind: set of entity keys} with the engine's kinds and keys."""
+    from collections import defaultdict
+
+    from scipy.spatial import cKDTree
+
+    out = defaultdict(set)
+    n = doc["n_sections"]
+    secs, joints = doc["sections"], doc["joints"]
+    T = np.array([s["T"] for s in secs])
+    T0 = doc["variables"]["T0"]["value"]
+    L = doc["geometry"]["span"] + doc["geometry"]["rod_length"]
+    tol = rel * L
+    cs = np.array([s["cable_start"] for s in secs], dtype=float)
+    ce = np.array([s["cable_end"] for s in secs], dtype=float)
+    ang = np.array([s["cable_angle"] for s in secs])
+    for i in range(n):
+        if (ce[i] - cs[i]) @ np.array([np.cos(ang[i]), np.sin(ang[i])]) < -tol:
+            out["cable_sense"].add(f"cable[{i}]")
+    for jt in joints:
+        i = jt["index"]
+        C, R = np.array(jt["cable_node"]), np.array(jt["rod_node"])
+        if np.hypot(*(R - C)) <= tol:                       # rod on the cable node: a contact
+            out["deviator_length"].add(f"deviator[{i}]")
+            continue
+        f = T[i - 1] * _unit(cs[i - 1] - C) + T[i] * _unit(ce[i] - C) + jt["deviator_axial_force"] * _unit(R - C)
+        if np.hypot(*f) > 1e-6 * T0:
+            out["nodal_equilibrium"].add(f"joint[{i}]")
+    rp = doc["rod_polyline"]
+    px, py, psec = np.array(rp["x"]), np.array(rp["y"]), np.array(rp["section"])
+    cn = np.array(doc["cable_nodes"], dtype=float)
+    A, B = cn[:, 0], cn[:, -1]
+    far = lambda x, y, *pts: all(np.hypot(x - p[0], y - p[1]) > tol for p in pts)  # noqa: E731
+    for c in range(n):
+        for i, x, y in _polyline_crossings(px, py, cn[:, c], cn[:, c + 1]):
+            if far(x, y, A, B):
+                out["rod_cable_crossing"].add(f"section[{psec[i]}]")
+    Rn = [np.array(j["rod_node"]) for j in joints]
+    Cn = [np.array(j["cable_node"]) for j in joints]
+    for j in range(n - 1):
+        for i, x, y in _polyline_crossings(px, py, Rn[j], Cn[j]):
+            if far(x, y, Rn[j]):
+                out["deviator_crossing"].add(f"deviator[{j + 1}]")
+        for c in range(n):
+            for i, x, y in _polyline_crossings(cn[0, c:c + 2], cn[1, c:c + 2], Rn[j], Cn[j]):
+                if far(x, y, Cn[j]):
+                    out["deviator_crossing"].add(f"deviator[{j + 1}]")
+        for k in range(j + 1, n - 1):
+            dx, dy = np.array([Rn[k][0], Cn[k][0]]), np.array([Rn[k][1], Cn[k][1]])
+            if _polyline_crossings(dx, dy, Rn[j], Cn[j]):
+                out["deviator_crossing"].update({f"deviator[{j + 1}]", f"deviator[{k + 1}]"})
+    # the rod crossing itself: rod points closer than the sampling step but far apart along the rod
+    s = np.array(rp["s"])
+    step = float(np.max(np.hypot(np.diff(px), np.diff(py))))
+    for a, b in cKDTree(np.stack([px, py], axis=1)).query_pairs(step):
+        if abs(s[a] - s[b]) > 5 * step:
+            out["rod_self_crossing"].add(f"section[{max(psec[a], psec[b])}]")
+    # the rod above its cables: every rod point over the cable's x range lies above the cable there
+    if not out and np.all(np.diff(cn[0]) > 0):
+        inside = (px > tol) & (px < cn[0, -1] - tol)
+        if np.any(py[inside] <= np.interp(px[inside], cn[0], cn[1])):
+            out["rod_below_cables"].add("section[0]")
+    return dict(out)
+
+
+def _table12_with(**change):
+    base = {k: np.array(v, dtype=float) for k, v in
+            dict(phi=[-15, -7.5, -7.5, -15], alpha=[-70, -95, 275, -60], theta_prev=[30, 10, -2.5, -15]).items()}
+    for name, (j, value) in change.items():
+        base[name][j] = value
+    return ArchParameters(**{k: v * DEG for k, v in base.items()}, k0=K0, EI=np.full(5, EI0))
+
+
+# (a) a wrapped section under the default sense_reversal: wrap whose rod dips below the chord and
+#     crosses its cable; (b) a cable angle of the wrong sign (phi_1 = +57.5 deg) reverses two cable
+#     segments and the deviators cross; (c) cable segment 1 runs backwards (theta^0_1 = 27.5 deg):
+#     the drawn cable leaves 1.9 T0 unbalanced at its nodes.
+IMPOSSIBLE = {
+    "a_wrapped_section_crosses_its_cable": (dict(theta_prev=(1, -30.0)), "rod_cable_crossing", "section[2]"),
+    "b_wrong_cable_angle_reverses_two_cables": (dict(phi=(0, 57.5)), "cable_sense", "cable[1]"),
+    "c_cable_segment_runs_backwards": (dict(theta_prev=(0, 27.5)), "cable_sense", "cable[1]"),
+}
+
+
+@pytest.mark.parametrize("case", list(IMPOSSIBLE), ids=list(IMPOSSIBLE))
+def test_impossible_drawn_geometry_is_refused(case):
+    change, kind, key = IMPOSSIBLE[case]
+    params = _table12_with(**change)
+    with pytest.raises(DesignError) as exc:
+        generate_arch(params)
+    assert exc.value.key == key and exc.value.exit_code == 2
+    assert "impossible geometry" in exc.value.message and "\n" not in exc.value.one_line()
+    # the defect is real: the closed form is consistent (check=False), its drawing is not
+    d = generate_arch(params, points_per_segment=801, check=False)
+    check_invariants(d)
+    found = independent_defects(design_to_document(d))
+    assert key in found[kind]
+    if case.startswith("a"):
+        assert d.wrapped[2] and np.min(d.samples["y"]) < 0 and "wrapped" in exc.value.message
+        assert exc.value.message.count("crosses cable segment 2") == 1
+    if case.startswith("b"):
+        assert found["cable_sense"] == {"cable[1]", "cable[4]"} and found["deviator_crossing"]
+    if case.startswith("c"):
+        assert found["cable_sense"] == {"cable[1]"}
+        assert "1.89 T0 unbalanced" in exc.value.message
+        report = check_geometry(d)
+        assert report.nodal_residual[:2] * np.max(d.T) == pytest.approx([1.89] * 2, abs=0.01)
+        assert report.nodal_residual[:2] * np.max(d.T) == pytest.approx([2 * d.T[1]] * 2, rel=0.02)
+
+
+def test_shipped_thesis_designs_pass_both_geometry_checks():
+    """Tables 12, 13, 16 and the constrained examples (direct inputs of their roots): no defect, no
+    warning, cable segments of positive length in their sense, drawn polygon in equilibrium."""
+    from bendact_cli.spec.archgen import ArchgenSpec, problem_from_spec
+    from bendact_cli.spec.loading import load_spec
+
+    root = __import__("pathlib").Path(__file__).resolve().parents[2]
+    for stem in (12, 13, 16, 19, 20, 21):
+        spec = load_spec(root / "configs" / f"archgen_table{stem}.yaml", ArchgenSpec)
+        problem, scale, _ = problem_from_spec(spec)
+        d = generate_arch(problem, points_per_segment=801, scale=scale)
+        report = check_geometry(d)
+        assert report.ok and not d.warnings, stem
+        assert np.all(report.cable_length > 0.01 * d.span) and np.all(report.nodal_residual < 1e-12)
+        assert report.loop_area < 0
+        assert independent_defects(design_to_document(d)) == {}, stem
+
+
+@st.composite
+def broad_direct_inputs(draw, n_max=6):
+    """Direct-method inputs over a wide range (phi of either sign, node angles that may reverse a
+    section's sense, deviators far from perpendicular): many draw impossible geometries."""
+    n = draw(st.integers(2, n_max))
+    theta0 = draw(st.floats(10, 120)) * DEG
+    k = math.sin(theta0 / 2)
+    EI = np.array([draw(st.floats(0.5, 2.0)) for _ in range(n)]) * EI0
+    T = 1.0
+    th_start = theta0
+    phi, alpha, theta_prev = [], [], []
+    for i in range(1, n):
+        hi = 2 * math.asin(k)                              # |theta| below the inflexion angle
+        tp = hi * draw(st.floats(-0.98, 0.98))             # above th_start: the section wraps
+        ph = draw(st.sampled_from([-1.0, -1.0, 1.0])) * draw(st.floats(1, 25)) * DEG
+        al = tp - np.pi / 2 + draw(st.floats(-60, 60)) * DEG
+        be = np.pi - al - ph
+        assume(abs(math.sin(be)) > 1e-3)
+        T_next = T * math.sin(al) / math.sin(be)
+        tn = tp + ph
+        assume(0.1 < T_next < 10)
+        k2 = math.sin(tn / 2) ** 2 + T * EI[i - 1] / (T_next * EI[i]) * (k * k - math.sin(tp / 2) ** 2)
+        assume(0.001 < k2 < 0.95)
+        phi.append(ph), alpha.append(al), theta_prev.append(tp)
+        k, T, th_start = math.sqrt(k2), T_next, tn
+    return ArchParameters(phi=phi, alpha=alpha, theta_prev=theta_prev, k0=math.sin(theta0 / 2), EI=EI)
+
+
+@given(broad_direct_inputs())
+@settings(max_examples=60, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+def test_random_designs_accepted_or_refused_agree_with_an_independent_check(params):
+    _accepted_or_refused_agree(params)
+
+
+@pytest.mark.slow
+@given(broad_direct_inputs(n_max=8))
+@settings(max_examples=600, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+def test_many_random_designs_accepted_or_refused_agree_with_an_independent_check(params):
+    _accepted_or_refused_agree(params)
+
+
+def _accepted_or_refused_agree(params):
+    """Every accepted design passes the independent check of its written design.json; every refused
+    design really has the named defect at the named entity (second method)."""
+    try:
+        d = generate_arch(params, points_per_segment=21, check=False)
+    except DesignError:
+        assume(False)                       # an input error (no elastica, ...), not a drawing
+    dense = generate_arch(params, points_per_segment=601, check=False)
+    found = independent_defects(design_to_document(dense))
+    try:
+        accepted = generate_arch(params, points_per_segment=21)
+    except DesignError as exc:
+        event(f"refused: {check_geometry(d).defects[0].kind}")
+        assert exc.message.startswith("impossible geometry")
+        first = check_geometry(d).defects[0]
+        assert exc.key == first.key
+        assert first.key in found.get(first.kind, set()), (first, found)
+        return
+    event("accepted" + (" (wrapped)" if np.any(d.wrapped) else ""))
+    assert found == {}, found
+    assert np.all(np.diff(d.cable_nodes[0]) > 0)          # so the rod-over-cable test above ran
+    assert accepted.warnings == () or all("wrapped" in w or "dips" in w for w in accepted.warnings)
