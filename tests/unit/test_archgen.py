@@ -633,3 +633,20 @@ def _accepted_or_refused_agree(params):
     assert found == {}, found
     assert np.all(np.diff(d.cable_nodes[0]) > 0)          # so the rod-over-cable test above ran
     assert accepted.warnings == () or all("wrapped" in w or "dips" in w for w in accepted.warnings)
+
+
+def test_warnings_only_for_drawable_designs():
+    """The warning branch: a design that passes every geometry check but has a wrapped section gets a
+    warning instead of a refusal (no such wrapped design turned up in the random families: every
+    wrapped section generated crossed its cable, see the README).  Here the wrapped flag is set on the
+    Table 12 design to exercise that branch; a defective design gets no warning, only its defects."""
+    from dataclasses import replace
+
+    d = generate_arch(table12(), points_per_segment=5)
+    assert d.warnings == () and check_geometry(d).warnings == ()
+    flagged = replace(d, wrapped=np.array([False, False, True, False, False]))
+    report = check_geometry(flagged)
+    assert report.ok and len(report.warnings) == 1 and report.warnings[0].startswith("section 2 is wrapped")
+    bad = generate_arch(_table12_with(theta_prev=(1, -30.0)), points_per_segment=5, check=False)
+    report = check_geometry(bad)
+    assert not report.ok and report.warnings == ()
