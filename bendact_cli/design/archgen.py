@@ -559,32 +559,45 @@ def _segment_hits(p0, p1, q0, q1, eps=1e-12):
     """Intersections of segments p0-p1 with q0-q1 (touching counts), broadcast over trailing axes.
 
     p0, p1, q0, q1: (2, ...) mutually broadcastable.  Returns ``hit`` (...) bool and the
-    intersection point ``xy`` (2, ...) (for collinear overlaps: a point of the overlap)."""
-    r = p1 - p0
-    s = q1 - q0
-    w = q0 - p0
+    intersection point ``xy`` (2, ...) (for collinear overlaps: a point of the overlap; NaN where
+    there is no hit).  Only pairs whose bounding boxes overlap are intersected."""
+    p0, p1, q0, q1 = (np.asarray(v, dtype=float) for v in (p0, p1, q0, q1))
+    shape = np.broadcast_shapes(p0.shape, p1.shape, q0.shape, q1.shape)
+    pad = eps * (1.0 + max(float(np.max(np.abs(v))) for v in (p0, p1, q0, q1)))
+    box = np.all((np.minimum(p0, p1) <= np.maximum(q0, q1) + pad)
+                 & (np.minimum(q0, q1) <= np.maximum(p0, p1) + pad), axis=0)
+    box = np.broadcast_to(box, shape[1:])
+    hit = np.zeros(shape[1:], dtype=bool)
+    xy = np.full(shape, np.nan)
+    if not np.any(box):
+        return hit, xy
+    P0, P1, Q0, Q1 = (np.broadcast_to(v, shape)[:, box] for v in (p0, p1, q0, q1))   # (2, candidates)
+    r = P1 - P0
+    s = Q1 - Q0
+    w = Q0 - P0
     den = r[0] * s[1] - r[1] * s[0]
     tn = w[0] * s[1] - w[1] * s[0]
     un = w[0] * r[1] - w[1] * r[0]
     rr = r[0] ** 2 + r[1] ** 2
     ss = s[0] ** 2 + s[1] ** 2
-    scale = np.sqrt(rr * ss)
-    par = np.abs(den) <= 1e-13 * scale
+    par = np.abs(den) <= 1e-13 * np.sqrt(rr * ss)
     with np.errstate(invalid="ignore", divide="ignore"):
         t = np.where(par, 0.0, tn / np.where(par, 1.0, den))
         u = np.where(par, 0.0, un / np.where(par, 1.0, den))
-        hit = ~par & (t >= -eps) & (t <= 1 + eps) & (u >= -eps) & (u <= 1 + eps)
+        h = ~par & (t >= -eps) & (t <= 1 + eps) & (u >= -eps) & (u <= 1 + eps)
         # collinear segments: overlap of the projections of q on p
         col = par & (np.abs(tn) <= 1e-13 * np.sqrt(ss) * np.sqrt(w[0] ** 2 + w[1] ** 2 + rr)) & (rr > 0)
         rs = np.where(rr > 0, rr, 1.0)
-        a = (w[0] * r[0] + w[1] * r[1]) / rs
-        b = ((q1[0] - p0[0]) * r[0] + (q1[1] - p0[1]) * r[1]) / rs
-        lo = np.maximum(np.minimum(a, b), 0.0)
-        hi = np.minimum(np.maximum(a, b), 1.0)
+        lo = np.maximum(np.minimum((w[0] * r[0] + w[1] * r[1]) / rs,
+                                   ((Q1[0] - P0[0]) * r[0] + (Q1[1] - P0[1]) * r[1]) / rs), 0.0)
+        hi = np.minimum(np.maximum((w[0] * r[0] + w[1] * r[1]) / rs,
+                                   ((Q1[0] - P0[0]) * r[0] + (Q1[1] - P0[1]) * r[1]) / rs), 1.0)
         ovl = col & (lo <= hi + eps)
         t = np.where(ovl, lo, t)
-    hit = hit | ovl
-    xy = p0 + np.clip(t, 0.0, 1.0) * r
+    h |= ovl
+    hit[box] = h
+    pts = P0 + np.clip(t, 0.0, 1.0) * r
+    xy[:, box] = np.where(h, pts, np.nan)
     return hit, xy
 
 

@@ -494,9 +494,11 @@ def independent_defects(doc, rel=1e-6):
     # the rod crossing itself: rod points closer than the sampling step but far apart along the rod
     s = np.array(rp["s"])
     step = float(np.max(np.hypot(np.diff(px), np.diff(py))))
-    for a, b in cKDTree(np.stack([px, py], axis=1)).query_pairs(step):
-        if abs(s[a] - s[b]) > 5 * step:
-            out["rod_self_crossing"].add(f"section[{max(psec[a], psec[b])}]")
+    pairs = cKDTree(np.stack([px, py], axis=1)).query_pairs(step, output_type="ndarray")
+    pairs = pairs[np.abs(s[pairs[:, 0]] - s[pairs[:, 1]]) > 5 * step]
+    out["rod_self_crossing"].update(f"section[{i}]" for i in np.maximum(psec[pairs[:, 0]], psec[pairs[:, 1]]))
+    if not out["rod_self_crossing"]:
+        del out["rod_self_crossing"]
     # the rod above its cables: every rod point over the cable's x range lies above the cable there
     if not out and np.all(np.diff(cn[0]) > 0):
         inside = (px > tol) & (px < cn[0, -1] - tol)
