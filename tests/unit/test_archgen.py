@@ -286,7 +286,8 @@ def test_random_symmetric_designs_are_mirror_symmetric(n_half, odd, data):
     h = (n - 1) // 2 if odd else n // 2
     n_nodes = h if odd else h - 1
     theta0 = data.draw(st.floats(25, 60)) * DEG
-    # monotone decreasing node angles keep every section free of sense reversal
+    # monotone decreasing node angles; the mid-node angle -phi/2 (eq. 75b) may still reverse the sense
+    # of the middle sections: such designs are refused (checked against the second method below)
     fr = sorted(data.draw(st.lists(st.floats(0.15, 0.85), min_size=n_nodes, max_size=n_nodes)), reverse=True)
     theta_prev = [theta0 * (2 * f - 1) * 0.6 + theta0 * 0.2 for f in fr]
     phi = [-data.draw(st.floats(2, 12)) * DEG for _ in range(h)]
@@ -298,6 +299,7 @@ def test_random_symmetric_designs_are_mirror_symmetric(n_half, odd, data):
     assert np.allclose(d.rod_nodes[0], d.span - d.rod_nodes[0][::-1], atol=1e-10 * d.span)
     assert np.allclose(d.rod_nodes[1], d.rod_nodes[1][::-1], atol=1e-10 * d.span)
     assert np.allclose(d.cable_nodes[1], d.cable_nodes[1][::-1], atol=1e-10 * d.span)
+    _accepted_or_refused_agree(prob)
 
 
 def test_smallest_structures_n2_direct_and_symmetric():
