@@ -492,7 +492,7 @@ def _direct(params: ArchParameters, points_per_segment: int = 101) -> ArchDesign
 # The drawn geometry: every result is checked (cable sense, equilibrium, crossings, arch over cables)
 # ----------------------------------------------------------------------------------------------
 
-GEOMETRY_EQUILIBRIUM_TOL = 1e-8     # nodal residual of the drawn polygon / max T
+GEOMETRY_EQUILIBRIUM_TOL = 1e-8     # nodal residual of the drawn polygon / T0
 _GEOMETRY_LENGTH_TOL = 1e-9         # lengths relative to span + rod length
 _CHECK_POINTS_PER_PI = 64           # rod samples per pi of Love's omega (independent of the output)
 _CONTACT_LENGTH = 1e-6              # a deviator shorter than this (relative) is a rod-cable contact
@@ -522,7 +522,7 @@ class GeometryReport:
     ``warnings``: one-line notes on drawable but unusual designs (wrapped sections, a rod dipping
     below the chord).  ``cable_length`` (n,) [m]: signed length of each cable segment along its
     force direction (negative: it runs backwards).  ``nodal_residual`` (n-1,) [-]: |sum of the drawn
-    cable and deviator forces| at each cable node / max T.  ``loop_area`` [m^2]: signed area of the
+    cable and deviator forces| at each cable node / T0.  ``loop_area`` [m^2]: signed area of the
     loop rod A->B, cables B->A (negative: the rod lies above its cables)."""
 
     defects: tuple
@@ -613,7 +613,7 @@ def check_geometry(design: ArchDesign, points_per_pi: int = _CHECK_POINTS_PER_PI
     * every deviator has a length (> 1e-6 of span + rod length; shorter: the rod touches the cable);
     * nodal equilibrium of the drawn polygon: at every cable node the cable forces along the
       drawn segments plus the deviator force along the drawn deviator sum to zero
-      (< ``GEOMETRY_EQUILIBRIUM_TOL`` max T);
+      (< ``GEOMETRY_EQUILIBRIUM_TOL`` T0);
     * no crossings (touching counts): the rod (resampled from its closed form, ``points_per_pi``
       points per pi of omega) with the cable polyline away from the rod ends A and B; the rod with
       itself; deviators with each other and with the rod and the cables away from their own ends;
@@ -625,7 +625,6 @@ def check_geometry(design: ArchDesign, points_per_pi: int = _CHECK_POINTS_PER_PI
     """
     n = design.n_sections
     T = design.T
-    Tmax = float(np.max(T))
     L = design.span + design.rod_length
     tol = _GEOMETRY_LENGTH_TOL * L
     cn, rn = design.cable_nodes, design.rod_nodes
@@ -651,14 +650,16 @@ def check_geometry(design: ArchDesign, points_per_pi: int = _CHECK_POINTS_PER_PI
     contact = dev_len <= _CONTACT_LENGTH * L
     dev_term = np.where(contact, D, design.deviator_force * u_dev)
     resid = -T[:-1] * u_seg[:, :-1] + T[1:] * u_seg[:, 1:] + dev_term
-    nodal = np.hypot(resid[0], resid[1]) / Tmax if n > 1 else np.zeros(0)
+    nodal = np.hypot(resid[0], resid[1]) / design.T0 if n > 1 else np.zeros(0)
     for i in np.flatnonzero(along < -tol):
-        worst = max([nodal[j] for j in (i - 1, i) if 0 <= j < n - 1], default=0.0) * Tmax / design.T0
+        own = [j for j in (i - 1, i) if 0 <= j < n - 1]        # its cable nodes C_i, C_{i+1} (not A, B)
+        jw = max(own, key=lambda j: nodal[j]) if own else None
+        worst = "" if jw is None else f" (the drawn cable leaves {nodal[jw]:.3g} T0 unbalanced at C{jw + 1})"
         defects.append(GeometryDefect(
             "cable_sense", f"cable[{i}]",
             f"cable segment {i} runs backwards: its end node {_node_name(i + 1, n, 'C')} lies "
             f"{-along[i]:.6g} behind its start node {_node_name(i, n, 'C')} along the direction of its "
-            f"force in the force polygon (the drawn cable leaves {worst:.3g} T0 unbalanced at a node)",
+            f"force in the force polygon{worst}",
             tuple(cn[:, i])))
     for j in np.flatnonzero(contact):
         defects.append(GeometryDefect(
@@ -669,7 +670,7 @@ def check_geometry(design: ArchDesign, points_per_pi: int = _CHECK_POINTS_PER_PI
         defects.append(GeometryDefect(
             "nodal_equilibrium", f"joint[{j + 1}]",
             f"the drawn cable polygon is not in equilibrium at cable node C{j + 1}: the cable and "
-            f"deviator forces along the drawn members leave {nodal[j] * Tmax / design.T0:.3g} T0 unbalanced",
+            f"deviator forces along the drawn members leave {nodal[j]:.3g} T0 unbalanced",
             tuple(cn[:, j + 1])))
 
     # the rod, resampled; as one polyline of n (m - 1) segments (section i: rows i)

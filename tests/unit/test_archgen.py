@@ -550,8 +550,8 @@ def test_impossible_drawn_geometry_is_refused(case):
         assert found["cable_sense"] == {"cable[1]"}
         assert "1.89 T0 unbalanced" in exc.value.message
         report = check_geometry(d)
-        assert report.nodal_residual[:2] * np.max(d.T) == pytest.approx([1.89] * 2, abs=0.01)
-        assert report.nodal_residual[:2] * np.max(d.T) == pytest.approx([2 * d.T[1]] * 2, rel=0.02)
+        assert report.nodal_residual[:2] * d.T0 == pytest.approx([1.89] * 2, abs=0.01)
+        assert report.nodal_residual[:2] * d.T0 == pytest.approx([2 * d.T[1]] * 2, rel=0.02)
 
 
 def test_shipped_thesis_designs_pass_both_geometry_checks():
