@@ -502,9 +502,10 @@ _CONTACT_LENGTH = 1e-6              # a deviator shorter than this (relative) is
 class GeometryDefect:
     """One reason why a drawn design cannot exist.
 
-    ``kind`` in {"cable_sense", "deviator_length", "nodal_equilibrium", "rod_cable_crossing", "rod_self_crossing",
-    "deviator_crossing", "rod_below_cables"}; ``key`` names the entity (``cable[i]`` segment i from
-    cable node i to i+1, ``section[i]`` of the rod, ``joint[i]`` / ``deviator[i]`` at node i = 1..n-1);
+    ``kind`` in {"cable_sense", "deviator_length", "nodal_equilibrium", "rod_cable_crossing",
+    "rod_self_crossing", "deviator_crossing", "rod_below_cables"}; ``key`` names the entity
+    (``cable[i]`` segment i from cable node i to i+1, ``section[i]`` of the rod, ``joint[i]`` /
+    ``deviator[i]`` at node i = 1..n-1);
     ``message`` is the one-line explanation; ``point`` [x, y] where it happens (or None)."""
 
     kind: str
@@ -518,7 +519,8 @@ class GeometryReport:
     """Result of :func:`check_geometry`.
 
     ``defects``: tuple of :class:`GeometryDefect` (empty: the design can be built), in the order
-    cable sense, nodal equilibrium, rod-cable, rod-rod, deviator crossings, rod over cables.
+    cable sense, deviator length, nodal equilibrium, rod-cable, rod-rod, deviator crossings, rod
+    over cables (the first one is the refusal message).
     ``warnings``: one-line notes on drawable but unusual designs (wrapped sections, a rod dipping
     below the chord).  ``cable_length`` (n,) [m]: signed length of each cable segment along its
     force direction (negative: it runs backwards).  ``nodal_residual`` (n-1,) [-]: |sum of the drawn
