@@ -42,8 +42,9 @@ def test_dr_reaches_the_newton_equilibrium(damping, mass):
 
 def test_histories_and_snapshots():
     m = model()
-    res = solve_dr(m, snapshot_steps=(0, 10, 50), max_steps=20000)
-    assert [s for s, _ in res.snapshots] == [0, 10, 50]
+    res = solve_dr(m, snapshot_steps=(0, 10, 30), max_steps=20000)
+    assert res.iterations > 30
+    assert [s for s, _ in res.snapshots] == [0, 10, 30]
     h = res.history
     assert len({len(v) for v in h.values()}) == 1 and h["step"][-1] == res.iterations
     assert set(h) >= {"kinetic_translational", "kinetic_rotational", "residual_norm", "curve_length"}
@@ -86,7 +87,8 @@ def test_stiffness_mass_is_the_scaled_material_stiffness():
 
 def test_peak_state_is_the_energy_minimum_on_the_last_move():
     """For a quadratic energy (linear residual r = k (a - x)) the secant peak correction lands on
-    the minimum exactly; a move that did not pass the minimum is kept."""
+    the minimum exactly (one residual evaluation, which the caller reuses for the next step); a
+    move that did not pass the minimum is kept."""
     x_prev = np.zeros((3, 2))
     F = np.repeat(np.eye(3)[:, :, None], 2, axis=2)
     a = np.array([[0.3, -0.1], [0.2, 0.0], [0.0, 0.5]])
@@ -95,13 +97,43 @@ def test_peak_state_is_the_energy_minimum_on_the_last_move():
         r = np.zeros((6, 2))
         r[:3] = 4.0 * (a - x)
         return r
+    calls = []
+    def residual(xs, Fs):
+        calls.append(1)
+        r = resid(xs)
+        return float(np.abs(r).max()), r
     x = x_prev + d
-    xp, Fp = _peak_state(x, F, resid(x), resid(x_prev), (d, np.zeros((3, 2))))
     t = np.sum(a * d) / np.sum(d * d)
+    xp, Fp, measured = _peak_state(x, F, resid(x), resid(x_prev), (d, np.zeros((3, 2))), residual)
     assert np.allclose(xp, x_prev + t * d) and np.allclose(Fp, F)
+    assert len(calls) == 1 and np.allclose(measured[1], resid(xp))
+    xq, _, none = _peak_state(x, F, resid(x), resid(x_prev), (d, np.zeros((3, 2))))   # plain secant
+    assert np.allclose(xq, x_prev + t * d) and none is None
     short = 0.1 * d
-    xs, _ = _peak_state(x_prev + short, F, resid(x_prev + short), resid(x_prev), (short, np.zeros((3, 2))))
+    xs, _, _ = _peak_state(x_prev + short, F, resid(x_prev + short), resid(x_prev), (short, np.zeros((3, 2))),
+                           residual)
     assert np.array_equal(xs, x_prev + short)
+
+
+def test_peak_search_finds_the_minimum_of_a_stiffening_energy():
+    """Far from the equilibrium the energy along a move stiffens (the stretch of a linear move of
+    the spins is of second order, its energy of fourth): for E(t) = -t + 20 t^4 along a unit move
+    the secant alone stops at 1/80 of the move, far short of the minimum at t* = 80^(-1/3) = 0.232;
+    Brent's method gets within the slope tolerance of it."""
+    F = np.repeat(np.eye(3)[:, :, None], 1, axis=2)
+    d = np.array([[1.0], [0.0], [0.0]])
+    def resid(x):                       # r = -dE/dt along d, t = x[0]
+        r = np.zeros((6, 1))
+        r[0, 0] = 1.0 - 80.0 * x[0, 0] ** 3
+        return r
+    x0 = np.zeros((3, 1))
+    residual = lambda xs, Fs: (0.0, resid(xs))   # noqa: E731
+    x, _, _ = _peak_state(x0 + d, F, resid(x0 + d), resid(x0), (d, np.zeros((3, 1))))
+    assert abs(x[0, 0] - 1.0 / 80.0) < 1e-12                   # the secant
+    x, _, _ = _peak_state(x0 + d, F, resid(x0 + d), resid(x0), (d, np.zeros((3, 1))), residual)
+    t_star = 80.0 ** (-1.0 / 3.0)
+    assert abs(1.0 - 80.0 * x[0, 0] ** 3) <= 0.25              # |g(t)| <= 0.25 |g(0)|
+    assert abs(x[0, 0] - t_star) < 0.1 * t_star
 
 
 def test_coupled_mass_needs_far_fewer_steps_than_lumped_masses():

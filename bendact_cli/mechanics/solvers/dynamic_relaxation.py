@@ -54,11 +54,13 @@ energies <= ``energy_tol`` [J] (default: 1e-12 times the largest kinetic energy 
 from __future__ import annotations
 
 import time
+from typing import Callable
 
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.optimize import brentq
 
 from bendact_cli.errors import DesignError
 from bendact_cli.mechanics import rotations as rot
@@ -70,6 +72,18 @@ __all__ = ["solve_dr", "dr_masses", "dr_stiffness_mass"]
 MASS_KINDS = ("lumped", "stiffness")
 #: default cap of the nodal rotation per step [rad] for each mass kind
 AUTO_STEP_ROTATION = {"lumped": 0.05, "stiffness": 0.5}
+#: default step limit for each mass kind (see ``benchmarks/RESULTS.md`` for the measured counts)
+DEFAULT_MAX_STEPS = {"lumped": 200_000, "stiffness": 5_000}
+#: default stagnation window [kinetic-damping resets] for each mass kind (None: no detection)
+DEFAULT_STALL_RESETS = {"lumped": None, "stiffness": 30}
+#: the smallest residual must fall at least by this factor over the window
+STALL_PROGRESS = 0.5
+#: root search of the peak state: at most this many residual evaluations per reset, and the
+#: tolerance on the slope of the energy along the move relative to its end slopes
+PEAK_MAX_EVALS = 6
+PEAK_RTOL = 0.25
+#: status of a run stopped by the stagnation detection (0 converged, 1 step limit, 2 diverged)
+STATUS_STALLED = 4
 
 
 def dr_masses(model, x, F, dt: float = 1.0, beta: float = 1.0, mass_factor: float = 2.0):
@@ -233,31 +247,89 @@ def _spd_solver(M, dense: bool):
                       key="solver.dr.mass")
 
 
-def _peak_state(x, F, r, r_prev, last_move):
+def _peak_state(x, F, r, r_prev, last_move, residual=None, max_evals: int = PEAK_MAX_EVALS,
+                rtol: float = PEAK_RTOL):
     """State of the kinetic-energy peak on the last move (coupled masses).
 
     The peak is where the potential energy is least along the move d = (Δt v, Δt w) from the
-    previous state to (x, F): with the directional derivatives g0 = -r_prev·d < 0 before and
-    g1 = -r·d > 0 after the move (virtual work of the out-of-balance forces and moments on the
-    translations and spins), the secant gives the minimum at the fraction g0 / (g0 - g1), exact
-    for a quadratic energy. With lumped masses an energy cycle lasts hundreds of steps and the
-    current state is kept (the thesis's reset); here a cycle lasts a few steps and keeping the
-    state one step past the peak would overshoot by up to a whole step."""
+    previous state to (x, F): with the directional derivatives g(0) = -r_prev·d < 0 before and
+    g(1) = -r·d > 0 after the move (virtual work of the out-of-balance forces and moments on the
+    translations and spins), the root of g(t) on (0, 1). The first guess is the secant
+    g0 / (g0 - g1), exact for a quadratic energy. Far from the equilibrium the energy along a move
+    is not quadratic: a linear move of the spins stretches the rod to second order, so the axial
+    energy grows like t⁴ and the secant falls 5-10x short of the minimum (measured on a pinned
+    rod, L/c = 1.6: secant 0.03-0.07, minimum 0.3-0.4 of the move). With ``residual(x, F) ->
+    (relative residual, r (6, n))`` given, the root is refined by Brent's method until
+    |g(t)| <= rtol min(|g0|, g1) or about ``max_evals`` residual evaluations (the best one is kept).
+
+    Returns ``(x, F, measured)``; ``measured`` is ``(relative residual, r)`` at the returned
+    state when it was evaluated (the caller reuses it), else None. With lumped masses an energy
+    cycle lasts hundreds of steps and the current state is kept (the thesis's reset); here a cycle
+    lasts a few steps and keeping the state one step past the peak would overshoot by up to a
+    whole step."""
     dx, dw = last_move
-    g0 = -float(np.sum(r_prev[:3] * dx) + np.sum(r_prev[3:] * dw))
-    g1 = -float(np.sum(r[:3] * dx) + np.sum(r[3:] * dw))
+
+    def g_of(rr):
+        return -float(np.sum(rr[:3] * dx) + np.sum(rr[3:] * dw))
+
+    def state(t):   # the state at the fraction t of the move, reached back from its end
+        return x - (1.0 - t) * dx, np.einsum("ijn,jkn->ikn", rot.expm_so3(-(1.0 - t) * dw), F)
+
+    g0, g1 = g_of(r_prev), g_of(r)
     if not (g0 < 0.0 < g1):
-        return x, F
-    back = 1.0 - g0 / (g0 - g1)
-    return x - back * dx, np.einsum("ijn,jkn->ikn", rot.expm_so3(-back * dw), F)
+        return x, F, None
+    t = g0 / (g0 - g1)
+    if residual is None:
+        xt, Ft = state(t)
+        return xt, Ft, None
+    tol = rtol * min(-g0, g1)
+    best = []          # (|g|, t, x, F, measured) of the best evaluated fraction
+
+    def g_at(t):
+        if t <= 0.0 or t >= 1.0:          # the ends are known: no evaluation
+            return g0 if t <= 0.0 else g1
+        xt, Ft = state(t)
+        measured = residual(xt, Ft)
+        gt = g_of(measured[1])
+        if not best or abs(gt) < best[0][0]:
+            best[:] = [(abs(gt), t, xt, Ft, measured)]
+        if not np.isfinite(gt) or abs(gt) <= tol:
+            raise _PeakFound
+        return gt
+
+    try:
+        # Brent's method on (0, 1): its first step is the secant (exact for a quadratic
+        # energy), then interpolation where it works and bisection where it stalls
+        brentq(g_at, 0.0, 1.0, maxiter=max_evals, disp=False)
+    except _PeakFound:
+        pass
+    _, _, xt, Ft, measured = best[0]
+    return xt, Ft, measured
+
+
+class _PeakFound(Exception):
+    """The peak search reached its tolerance (stops ``brentq`` early)."""
+
+
+def _peak_passed(r, last_move) -> bool:
+    """True when the out-of-balance forces and moments r (6, n) at the end of the last move
+    d = (Δt v, Δt w) do negative work on it (g1 = -r·d > 0): the potential energy rises at the end
+    of the move, so its minimum along the move, the kinetic-energy peak of the fictitious
+    dynamics, has been passed (coupled masses). This tests the move that was made; the kinetic
+    energy of the next velocities does not, once the step cap has scaled them (see the module
+    docstring)."""
+    dx, dw = last_move
+    return -float(np.sum(r[:3] * dx) + np.sum(r[3:] * dw)) > 0.0
 
 
 def solve_dr(model, x0=None, frames0=None, *, dt: float = 1.0, beta: float = 10.0, mass_factor: float = 2.0,
              mass: str = "stiffness", damping: str = "kinetic", viscous_damping: float | None = None,
-             max_steps: int = 200_000, energy_tol: float | None = None, residual_tol: float = 1e-6,
+             max_steps: int | None = None, energy_tol: float | None = None, residual_tol: float = 1e-6,
              load_factor: float = 1.0,
              snapshot_steps=(), record_energy: bool = False, history_every: int = 1,
              inertia_update_every: int = 50, max_step_rotation: float | None | str = "auto",
+             stall_resets: int | None | str = "auto",
+             progress: Callable[[int, float, float], None] | None = None,
              **unknown) -> SolverResult:
     """Static equilibrium by dynamic relaxation (eqs. 39-48), see the module docstring.
 
@@ -276,7 +348,7 @@ def solve_dr(model, x0=None, frames0=None, *, dt: float = 1.0, beta: float = 10.
         and inertias).
     damping: "kinetic" (default, velocity reset at kinetic-energy peaks) or "viscous".
     viscous_damping: c [1/s] for "viscous" (default 0.02/dt).
-    max_steps: step limit (status 1 when reached).
+    max_steps: step limit (status 1 when reached); None (default): ``DEFAULT_MAX_STEPS[mass]``.
     energy_tol: kinetic-energy limit [J] of eq. 48 (default 1e-12 x the peak kinetic energy).
     residual_tol: relative residual limit.
     load_factor: λ applied to the nodal loads.
@@ -290,6 +362,12 @@ def solve_dr(model, x0=None, frames0=None, *, dt: float = 1.0, beta: float = 10.
         scaled as a whole, so the cap acts as a trust region on a Newton-like step).
     inertia_update_every: with viscous damping, recompute the masses and inertias every k steps
         (with kinetic damping they are recomputed at every velocity reset).
+    stall_resets: stagnation window k: stop early (status ``STATUS_STALLED``, message naming what
+        to try) when the smallest relative residual of the run has not fallen by the factor
+        ``STALL_PROGRESS`` over the last k kinetic-damping resets. None: never; "auto" (default):
+        ``DEFAULT_STALL_RESETS[mass]``. Kinetic damping only.
+    progress: optional ``progress(step, residual, kinetic_energy)`` called after every step
+        (relative residual, total kinetic energy [J]); for a progress display, keep it cheap.
     """
     if unknown:
         raise TypeError(f"solve_dr: unknown option(s) {', '.join(sorted(unknown))}")
@@ -297,6 +375,13 @@ def solve_dr(model, x0=None, frames0=None, *, dt: float = 1.0, beta: float = 10.
         raise DesignError(f"mass must be one of {', '.join(MASS_KINDS)}, got {mass!r}", key="mass")
     if max_step_rotation == "auto":
         max_step_rotation = AUTO_STEP_ROTATION[mass]
+    if max_steps is None:
+        max_steps = DEFAULT_MAX_STEPS[mass]
+    if stall_resets == "auto":
+        stall_resets = DEFAULT_STALL_RESETS[mass]
+    if stall_resets is not None and not int(stall_resets) >= 1:
+        raise DesignError(f"stall_resets must be a positive number of resets, got {stall_resets!r}",
+                          key="stall_resets")
     if damping not in ("kinetic", "viscous"):
         raise DesignError(f"damping must be 'kinetic' or 'viscous', got {damping!r}", key="damping")
     if not dt > 0 or not beta > 0 or not mass_factor > 0:
@@ -333,8 +418,24 @@ def solve_dr(model, x0=None, frames0=None, *, dt: float = 1.0, beta: float = 10.
     resets = 0
     moving = False
     r_prev, last_move = None, None
+    res_best = np.inf
+    best_at_reset = []          # smallest residual of the run at each kinetic-damping reset
+    stalled = False
+    measured = None             # (residual, r) of the current state when already evaluated
+    n_evals = 0                 # residual evaluations of the peak searches beyond the steps
+
+    def residual_at(xs, Fs):
+        nonlocal n_evals
+        n_evals += 1
+        return _measure(model, xs, Fs, loads, load_factor, free, Lc, floor)
+
     for step in range(1, max_steps + 1):
-        res, r = _measure(model, x, F, loads, load_factor, free, Lc, floor)
+        if measured is None:
+            res, r = _measure(model, x, F, loads, load_factor, free, Lc, floor)
+        else:
+            (res, r), measured = measured, None
+            n_evals -= 1        # this evaluation stands for the step's own
+        res_best = min(res_best, res)
         if damping == "kinetic" and moving and res <= residual_tol:
             # in balance but still moving: arrest here (a kinetic-damping reset); the state is
             # accepted if the structure, released from rest, then stays at rest (eq. 48)
@@ -342,6 +443,7 @@ def solve_dr(model, x0=None, frames0=None, *, dt: float = 1.0, beta: float = 10.
             w[:] = 0.0
             ke_prev = 0.0
             resets += 1
+            moving = False
             masses.update(x, F)
         # --- velocities (eqs. 42-45; coupled: v+ from M⁻¹ f̃ for all free DoFs at once)
         v, w = masses.velocities(v, w, r, free_t, free_r)
@@ -364,16 +466,21 @@ def solve_dr(model, x0=None, frames0=None, *, dt: float = 1.0, beta: float = 10.
         # --- position and frame update (eqs. 43a, 47)
         if converged or not finite:
             pass
-        elif damping == "kinetic" and ke < ke_prev and resets < max_steps:
+        elif damping == "kinetic" and (_peak_passed(r, last_move) if mass == "stiffness" and moving
+                                       else ke < ke_prev):
             # peak passed: restart from rest near the peak
             if mass == "stiffness":
-                x, F = _peak_state(x, F, r, r_prev, last_move)
+                x, F, measured = _peak_state(x, F, r, r_prev, last_move, residual_at)
             v[:] = 0.0
             w[:] = 0.0
             ke_prev = 0.0
             resets += 1
             moving = False
             masses.update(x, F)
+            best_at_reset.append(res_best)
+            k = stall_resets
+            stalled = (k is not None and len(best_at_reset) > k
+                       and not best_at_reset[-1] <= STALL_PROGRESS * best_at_reset[-1 - k])
         else:
             last_move = (dt * v, dt * w)
             r_prev = r
@@ -393,12 +500,23 @@ def solve_dr(model, x0=None, frames0=None, *, dt: float = 1.0, beta: float = 10.
             hist["load_factor"].append(load_factor)
         if step in snap:
             snapshots.append((step, x.copy()))
+        if progress is not None:
+            progress(step, float(res), float(ke))
         if not finite:
             status, message = 2, f"dynamic relaxation diverged at step {step}"
             break
         if converged:
-            status, message = 0, (f"converged in {step} steps ({resets} kinetic-damping resets): relative "
-                                  f"residual {res:.2e}, kinetic energy {ke:.2e} J")
+            status, message = 0, (f"converged in {step} steps ({resets} kinetic-damping resets"
+                                  + (f", {n_evals} more residual evaluations in the peak searches" if n_evals else "")
+                                  + f"): relative residual {res:.2e}, kinetic energy {ke:.2e} J")
+            break
+        if stalled:
+            status, message = STATUS_STALLED, (
+                f"dynamic relaxation stalled at step {step}: the smallest relative residual "
+                f"({res_best:.2e}) fell by less than {1 / STALL_PROGRESS:.0f}x over the last {stall_resets} "
+                f"kinetic-damping resets; try solver.method: newton, "
+                + ("solver.dr.mass: lumped, " if mass == "stiffness" else "")
+                + "or a start closer to the answer (e.g. geometry: nodes_csv of an earlier run)")
             break
     # re-orthonormalise frames exactly (they stay orthonormal to round-off, this removes drift)
     u, _, vt = np.linalg.svd(np.moveaxis(F, 2, 0))
