@@ -12,6 +12,8 @@ converge (history.csv, nodes.csv, elements.csv of the last state and result.json
 from __future__ import annotations
 
 import math
+import os
+import sys
 import time
 from pathlib import Path
 from typing import Optional
@@ -196,7 +198,8 @@ def problem_from_spec(spec: FormfindSpec, base_dir: Path | str = "."):
                         snapshot_steps=tuple(d.snapshot_steps), history_every=d.history_every,
                         record_energy=d.record_energy,
                         max_step_rotation="auto" if d.max_step_rotation is None else d.max_step_rotation,
-                        inertia_update_every=d.inertia_update_every)
+                        inertia_update_every=d.inertia_update_every,
+                        stall_resets={None: "auto", "off": None}.get(d.stall_resets, d.stall_resets))
         if d.viscous_damping is not None:
             settings["viscous_damping"] = d.viscous_damping
     else:
@@ -208,7 +211,8 @@ def problem_from_spec(spec: FormfindSpec, base_dir: Path | str = "."):
                               theory=None if spec.theory is None else spec.theory.kind,
                               theory_rod=None if spec.theory is None else spec.theory.rod,
                               gravity=None if spec.gravity is None else np.asarray(spec.gravity, float),
-                              joints=tuple(_joint(j, k, node) for k, j in enumerate(spec.joints)))
+                              joints=tuple(_joint(j, k, node) for k, j in enumerate(spec.joints)),
+                              up=None if spec.up is None else np.asarray(spec.up, float))
 
 
 def _joint(j, k, node):
@@ -289,7 +293,7 @@ def _write(out: RunOutput, spec, spec_path, result, status: str, message: str, t
 def _print_summary(result, out_dir: Path, unit: str) -> None:
     s = result.summary
     sc = {"m": 1.0, "mm": 1e3, "cm": 1e2, "in": 1 / 0.0254, "ft": 1 / 0.3048}[unit]
-    keys = [k for k in ("steps", "iterations", "curve_length", "target_length", "midspan_height",
+    keys = [k for k in ("steps", "iterations", "curve_length", "target_length", "branch", "midspan_height", "up_direction",
                         "theory_midspan_height", "midspan_height_error_pct", "start_angle_to_chord",
                         "end_angle_to_chord", "end_node_position", "mid_offset_over_length",
                         "residual_norm", "wall_time_solver") if k in s]
@@ -313,13 +317,65 @@ def _print_summary(result, out_dir: Path, unit: str) -> None:
     console.print(f"outputs written to {out_dir}")
 
 
+#: environment variable: seconds between the progress lines off a terminal (default 5)
+PROGRESS_INTERVAL_ENV = "BENDACT_PROGRESS_INTERVAL"
+
+
+def _progress_interval() -> float:
+    raw = os.environ.get(PROGRESS_INTERVAL_ENV, "")
+    try:
+        value = float(raw) if raw.strip() else 5.0
+    except ValueError:
+        raise SpecError(f"{PROGRESS_INTERVAL_ENV}={raw!r} is not a number of seconds",
+                        key=PROGRESS_INTERVAL_ENV) from None
+    if not value >= 0.0:
+        raise SpecError(f"{PROGRESS_INTERVAL_ENV} must be >= 0 s, got {raw!r}", key=PROGRESS_INTERVAL_ENV)
+    return value
+
+
+def _progress_text(stage: str, step: int, residual: float, energy: float) -> str:
+    return f"stage {stage}: step {step}, residual {residual:.3e}, kinetic energy {energy:.3e} J"
+
+
+def _live_progress(status, what: str, every: float = 0.1):
+    """Progress callback updating the rich status line (at most every ``every`` s)."""
+    last = [-math.inf]
+
+    def report(stage, step, residual, energy):
+        now = time.monotonic()
+        if now - last[0] >= every:
+            last[0] = now
+            status.update(f"{what}: {_progress_text(stage, step, residual, energy)}")
+
+    return report
+
+
+def _plain_progress(interval: float):
+    """Progress callback printing one plain line on stderr every ``interval`` s (off a terminal:
+    logs and CI get a sign of life from long runs)."""
+    start = time.monotonic()
+    last = [start]
+
+    def report(stage, step, residual, energy):
+        now = time.monotonic()
+        if now - last[0] >= interval:
+            last[0] = now
+            sys.stderr.write(f"formfind {now - start:7.1f} s: {_progress_text(stage, step, residual, energy)}\n")
+            sys.stderr.flush()
+
+    return report
+
+
 def formfind(
     spec_path: Path = typer.Argument(..., help="formfind spec (YAML)", exists=False, dir_okay=False),
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="output folder (default outputs/formfind/<spec stem>/)"),
     figures: bool = typer.Option(True, "--figures/--no-figures", help="write the PNG figures"),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="print nothing on success"),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="print nothing on success (no progress either)"),
 ) -> None:
-    """Form-find rods with the geometrically exact rod model by dynamic relaxation or Newton (thesis ch. 3)."""
+    """Form-find rods with the geometrically exact rod model by dynamic relaxation or Newton (thesis ch. 3).
+
+    DR shows its progress (step, residual, kinetic energy): a live line on a terminal, a line on
+    stderr every BENDACT_PROGRESS_INTERVAL seconds (default 5) otherwise."""
 
     def body() -> int:
         t0 = time.perf_counter()
@@ -330,12 +386,14 @@ def formfind(
 
         out_dir = resolve_out_dir("formfind", spec_path, out)
         unit = spec.report_length_unit
+        what = (f"form-finding with {spec.solver.method} ({sum(r.n_elements for r in spec.rods)} elements, "
+                f"{max(len(spec.stages), 1)} stage(s))")
         try:
             if is_interactive() and not quiet:
-                with console.status(f"form-finding with {spec.solver.method} "
-                                    f"({sum(r.n_elements for r in spec.rods)} elements, "
-                                    f"{max(len(spec.stages), 1)} stage(s)) ..."):
-                    result = run_formfind(problem)
+                with console.status(f"{what} ...") as status:
+                    result = run_formfind(problem, progress=_live_progress(status, what))
+            elif not quiet:
+                result = run_formfind(problem, progress=_plain_progress(_progress_interval()))
             else:
                 result = run_formfind(problem)
         except ConvergenceError as exc:

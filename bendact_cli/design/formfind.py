@@ -454,6 +454,7 @@ class FormfindProblem:
     theory_rod: Optional[str] = None
     gravity: Optional[np.ndarray] = None  # (3,) [m/s^2] self-weight acceleration, in every stage
     joints: tuple = ()                    # JointInput
+    up: Optional[np.ndarray] = None       # (3,) direction of positive heights (None: see _up_direction)
 
 
 # ==============================================================================================
@@ -821,13 +822,15 @@ class FormfindResult:
     rest_length: Optional[np.ndarray] = None
 
 
-def _solve(model, x0, F0, solver: SolverInput, load_steps, snapshot_every):
+def _solve(model, x0, F0, solver: SolverInput, load_steps, snapshot_every, progress=None):
     if solver.method == "dr":
         from bendact_cli.mechanics.solvers.dynamic_relaxation import solve_dr
 
         settings = dict(solver.settings)
         if "snapshot_steps" not in settings or not settings["snapshot_steps"]:
             settings["snapshot_steps"] = snapshot_every
+        if progress is not None:
+            settings["progress"] = progress
         return solve_dr(model, x0, F0, **settings)
     if solver.method == "newton":
         from bendact_cli.mechanics.solvers.newton import solve_newton
@@ -854,8 +857,13 @@ def _curve_length(x, layouts) -> float:
     return float(sum(np.sum(np.linalg.norm(np.diff(x[:, L.nodes], axis=1), axis=0)) for L in layouts))
 
 
-def run_formfind(problem: FormfindProblem, progress: Callable[[str, int], None] | None = None) -> FormfindResult:
+def run_formfind(problem: FormfindProblem,
+                 progress: Callable[[str, int, float, float], None] | None = None) -> FormfindResult:
     """Build the model, run every stage, collect outputs.
+
+    ``progress(stage, step, residual, kinetic_energy)`` (optional, DR only) is called after every
+    DR step with the stage name, the stage's step, the relative residual and the total kinetic
+    energy [J]; it must not raise.
 
     Raises DesignError for an impossible input; on non-convergence raises ConvergenceError whose
     ``result`` is the FormfindResult so far (history up to the failing step).
@@ -865,7 +873,12 @@ def run_formfind(problem: FormfindProblem, progress: Callable[[str, int], None] 
     n_nodes = model.n_nodes
     stages = problem.stages or (StageInput("main"),)
     loads = tuple(problem.loads)
-    max_steps = int(problem.solver.settings.get("max_steps", 200_000))
+    max_steps = problem.solver.settings.get("max_steps")
+    if max_steps is None and problem.solver.method == "dr":
+        from bendact_cli.mechanics.solvers.dynamic_relaxation import DEFAULT_MAX_STEPS
+
+        max_steps = DEFAULT_MAX_STEPS[problem.solver.settings.get("mass", "stiffness")]
+    max_steps = int(max_steps or 200_000)
     snap_steps = _default_snapshot_steps(max_steps)
     hist_parts: list[dict] = []
     snapshots: list = [(0, x.copy())]
@@ -915,7 +928,11 @@ def run_formfind(problem: FormfindProblem, progress: Callable[[str, int], None] 
             current_model = current_model.with_loads(P)
         P_prev = P
         t0 = time.perf_counter()
-        res = _solve(current_model, x, F, problem.solver, stage.load_steps, snap_steps)
+        stage_progress = None
+        if progress is not None:
+            stage_progress = (lambda step, residual, energy, _name=stage.name:
+                              progress(_name, step, residual, energy))
+        res = _solve(current_model, x, F, problem.solver, stage.load_steps, snap_steps, stage_progress)
         wall = time.perf_counter() - t0
         outcomes.append(StageOutcome(stage.name, bool(res.success), int(res.status), str(res.message),
                                      int(res.iterations), wall))
@@ -996,6 +1013,41 @@ def _merge_history(parts: list[dict]) -> dict:
     return out
 
 
+#: offsets from the chord below this fraction of the rod length count as on the chord
+BRANCH_TOL = 1e-6
+
+
+def _up_direction(problem, rod, e) -> Optional[np.ndarray]:
+    """Unit vector (3,) normal to the chord direction ``e`` that heights are measured along.
+
+    ``problem.up`` if given, else opposite to ``problem.gravity``, else the rod's a2 direction
+    (its bending axis, the plane normal of a planar rod) x the chord: +y for a rod bent in the
+    x-y plane about z with the chord along +x. None when that direction is along the chord."""
+    for cand in (problem.up, None if problem.gravity is None else -np.asarray(problem.gravity, float),
+                 np.cross(np.asarray(rod.a2_direction, float), e)):
+        if cand is None:
+            continue
+        u = np.asarray(cand, float)
+        nu = float(np.linalg.norm(u))
+        if not nu > 0:
+            continue
+        u_perp = u - u.dot(e) * e
+        if np.linalg.norm(u_perp) > 1e-6 * nu:
+            return u_perp / np.linalg.norm(u_perp) + 0.0     # + 0.0: no negative zeros in outputs
+    return None
+
+
+def _branch(side: np.ndarray, length: float) -> str:
+    """Name of the equilibrium branch from the signed offsets (n_inner,) [m] of the inner nodes
+    along the up direction: "arch" (all above the chord), "hanging" (all below), "straight"
+    (all on it), "mixed" (both sides: S- or W-shaped)."""
+    tol = BRANCH_TOL * length
+    above, below = bool(np.any(side > tol)), bool(np.any(side < -tol))
+    if above and below:
+        return "mixed"
+    return "arch" if above else "hanging" if below else "straight"
+
+
 def _angle_between(a, b) -> float:
     a = a / np.linalg.norm(a)
     b = b / np.linalg.norm(b)
@@ -1063,7 +1115,15 @@ def _collect(problem, model, layouts, x, F, outcomes, history, snapshots) -> For
         if c > 0:
             e = chord / c
             perp = off - off.dot(e) * e
-            summary[f"{p}midspan_height"] = (float(np.linalg.norm(perp)), "m")
+            up = _up_direction(problem, by_name[L.name], e)
+            if up is not None:
+                # signed: positive on the up side of the chord; the branch from all inner nodes
+                inner = xr[:, 1:-1] - xr[:, :1]
+                side = inner.T @ up
+                summary[f"{p}midspan_height"] = (float(perp @ up), "m")
+                summary[f"{p}up_direction"] = (up, "")
+                summary[f"{p}branch"] = (_branch(side, Lr), "")
+            summary[f"{p}midspan_distance_from_chord"] = (float(np.linalg.norm(perp)), "m")
             Fr = F[:, :, L.nodes]
             summary[f"{p}start_angle_to_chord"] = (math.degrees(_angle_between(Fr[:, 0, 0], chord)), "deg")
             summary[f"{p}end_angle_to_chord"] = (math.degrees(_angle_between(Fr[:, 0, -1], chord)), "deg")
@@ -1140,7 +1200,7 @@ def _theory(problem, layouts, x, elements, summary) -> Optional[dict]:
     sign = 1.0 if np.sum(kap) >= 0 else -1.0
     kt = sign * np.asarray(ref["kappa_at"](s), float)
     p = "" if len(layouts) == 1 else f"{name}."
-    h_num = summary[f"{p}midspan_height"][0]
+    h_num = summary.get(f"{p}midspan_height", summary[f"{p}midspan_distance_from_chord"])[0]
     summary["theory"] = (problem.theory, "")
     summary["theory_midspan_height"] = (ref["height"], "m")
     summary["midspan_height_error_pct"] = (100.0 * (h_num - ref["height"]) / ref["height"], "%")

@@ -512,7 +512,11 @@ class DRSettings(SpecModel):
     is then unused and may not be given) or ``lumped`` (the nodal masses and inertias of eqs.
     40-41, the thesis's method); ``damping``: ``kinetic``
     (velocities reset at kinetic-energy peaks) or ``viscous`` (eq. 43, mass-proportional
-    ``viscous_damping`` c [1/s]); ``max_steps``: step limit (exit 3 when reached); stop when both
+    ``viscous_damping`` c [1/s]); ``max_steps``: step limit (exit 3 when reached; default 5000
+    with the coupled mass, 200000 with lumped masses); ``stall_resets``: stop early (exit 3, with
+    what to try) when the residual has not halved over that many kinetic-damping resets (default
+    30 with the coupled mass, ``off`` with lumped masses, whose residual is not monotone over
+    hundreds of resets); stop when both
     kinetic energies are below ``energy_tol`` [J] (default 1e-12 x the peak kinetic energy) and
     the relative residual is below ``residual_tol``; ``snapshot_steps``: steps whose shapes are
     kept for fig19_shapes.png (default 0, 1, 2, 5, 10, 20, 50, ...); ``history_every``: record
@@ -528,7 +532,8 @@ class DRSettings(SpecModel):
     mass: Literal["stiffness", "lumped"] = "stiffness"
     damping: Literal["kinetic", "viscous"] = "kinetic"
     viscous_damping: Optional[Annotated[float, Field(gt=0)]] = None
-    max_steps: Annotated[int, Field(ge=1, le=100_000_000)] = 200_000
+    max_steps: Optional[Annotated[int, Field(ge=1, le=100_000_000)]] = None
+    stall_resets: Optional[Union[Annotated[int, Field(ge=1)], Literal["off"]]] = None
     energy_tol: Optional[Annotated[float, Field(gt=0)]] = None
     residual_tol: Annotated[float, Field(gt=0, lt=1)] = 1e-6
     snapshot_steps: list[Annotated[int, Field(ge=0)]] = Field(default_factory=list)
@@ -629,6 +634,14 @@ class FormfindSpec(SpecModel):
         default=None, description="acceleration vector [m/s^2] of the self-weight, e.g. [0, 0, -9.81]")
     report_length_unit: Literal["m", "mm", "cm", "in", "ft"] = Field(
         default="m", description="unit used for lengths in the printed summary only")
+    up: Optional[Vec3] = Field(
+        default=None, description="direction of positive heights (midspan_height, branch); default: "
+                                  "opposite to gravity, else the rod's a2 direction x its chord")
+
+    @field_validator("up")
+    @classmethod
+    def _up(cls, v):
+        return v if v is None else _nonzero(v, "up")
 
     @model_validator(mode="after")
     def _references(self):

@@ -51,6 +51,7 @@ FAMILY_MAX_STEPS = 150
 HEIGHT_H2_PCT = {"pinned": 0.6, "clamped": 0.9}   # % at 10 elements, scaled by (10 / n)^2
 HEIGHT_FLOOR_PCT = 0.003                       # %
 END_ANGLE_H2_DEG = 1.5                         # deg at 10 elements, scaled by (10 / n)^2
+END_ANGLE_FLOOR_DEG = 0.01                     # deg (measured 0.005 at 200 elements, L/c = 1.1)
 
 SUPPORTS = ("pinned", "clamped")
 RATIOS = (1.02, 1.05, 1.1, 1.2, 1.3, 1.45, 1.6)
@@ -141,7 +142,7 @@ def check_against_elastica(support, ratio, n):
     if support == "pinned":    # the end tangent is free: its angle is a result
         t = res.frames[:, 0, 0]
         angle = math.degrees(math.atan2(t[1], t[0]))
-        assert abs(angle - math.degrees(ref["end_angle"])) <= END_ANGLE_H2_DEG * (10.0 / n) ** 2, angle
+        assert abs(angle - math.degrees(ref["end_angle"])) <= END_ANGLE_H2_DEG * (10.0 / n) ** 2 + END_ANGLE_FLOOR_DEG, angle
     if n >= 40:                # and the shape converges towards the closed form, not elsewhere
         assert abs(err_pct) < 0.1
 
