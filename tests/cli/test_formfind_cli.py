@@ -182,3 +182,113 @@ def test_dr_run_writes_the_dr_figures(tmp_path):
     history = read_csv(out / "history.csv")
     peak = max(float(r["kinetic_translational [J]"]) for r in history)
     assert float(history[-1]["kinetic_translational [J]"]) < 1e-9 * peak
+
+
+# ---------------------------------------------------------------------------------------------
+# issue 9: the reported rod, stagnation, progress, signed heights and branches
+def gfrp_rod(n=20, geometry=None, **extra) -> dict:
+    """The issue's 12 m GFRP CHS 60 x 5 rod pinned over a 10 m chord (no solver block: defaults)."""
+    data = {"rods": [{"name": "rod", "n_elements": n, "length": "12 m",
+                      "geometry": geometry or {"arc": {"start": [0, 0, 0], "end": ["10 m", 0, 0],
+                                                       "length": "12 m", "turn": "cw"}},
+                      "section": {"shape": "chs", "De": "60 mm", "t": "5 mm", "E": "30 GPa",
+                                  "E_over_G": 2.6, "density": 1900}}],
+            "supports": [{"at": "rod.start", "rotation": ["wx", "wy"]},
+                         {"at": "rod.end", "rotation": ["wx", "wy"]}]}
+    data.update(extra)
+    return data
+
+
+def test_reported_12m_rod_converges_with_the_default_solver(tmp_path):
+    """Issue 9: 20 and 24 elements with a load and gravity stalled for 200 000 steps before the
+    fix; now a few tens of steps, on the arch branch (positive height, +y up)."""
+    for n in (20, 24):
+        data = gfrp_rod(n, loads=[{"at": "rod.mid", "force": [0, "-500 N", 0]}], gravity=[0, -9.81, 0])
+        out = tmp_path / f"out{n}"
+        result = invoke("formfind", str(write_spec(tmp_path, data)), "--out", str(out), "--no-figures", "-q")
+        assert result.exit_code == 0, result.output
+        s = json.loads((out / "result.json").read_text())["summary"]
+        assert s["steps"]["value"] < 100
+        assert s["branch"] == "arch" and s["midspan_height"]["value"] > 2.5
+        assert s["up_direction"]["value"] == pytest.approx([0, 1, 0])
+
+
+def test_straight_start_hanging_under_gravity_reports_a_negative_height(tmp_path):
+    """A straight start under gravity settles on the hanging equilibrium: the height is signed
+    (opposite to gravity is up) and the branch says so; an explicit 'up' flips the sign."""
+    straight = {"straight": {"start": [0, 0, 0], "end": ["10 m", 0, 0]}}
+    out = tmp_path / "hang"
+    result = invoke("formfind", str(write_spec(tmp_path, gfrp_rod(20, straight, gravity=[0, -9.81, 0]))),
+                    "--out", str(out), "--no-figures")
+    assert result.exit_code == 0, result.output
+    assert "hanging" in result.output
+    s = json.loads((out / "result.json").read_text())["summary"]
+    assert s["branch"] == "hanging"
+    assert s["midspan_height"]["value"] == pytest.approx(-s["midspan_distance_from_chord"]["value"])
+    assert s["midspan_height"]["value"] < -2.5
+    out2 = tmp_path / "hang_down_up"
+    data = gfrp_rod(20, straight, gravity=[0, -9.81, 0], up=[0, -1, 0])
+    assert invoke("formfind", str(write_spec(tmp_path, data, "up.yaml")), "--out", str(out2), "--no-figures",
+                  "-q").exit_code == 0
+    s2 = json.loads((out2 / "result.json").read_text())["summary"]
+    assert s2["branch"] == "arch" and s2["midspan_height"]["value"] == pytest.approx(-s["midspan_height"]["value"])
+
+
+def test_arc_bulging_down_is_the_hanging_branch_without_gravity(tmp_path):
+    """No gravity: up is the rod's a2 direction (z) x the chord (+x) = +y; an arc turning
+    counter-clockwise bulges to -y and stays there."""
+    geometry = {"arc": {"start": [0, 0, 0], "end": ["10 m", 0, 0], "length": "12 m", "turn": "ccw"}}
+    out = tmp_path / "out"
+    result = invoke("formfind", str(write_spec(tmp_path, gfrp_rod(20, geometry))), "--out", str(out), "--no-figures",
+                    "-q")
+    assert result.exit_code == 0, result.output
+    s = json.loads((out / "result.json").read_text())["summary"]
+    assert s["branch"] == "hanging" and s["midspan_height"]["value"] < -2.5
+
+
+def test_progress_lines_off_a_terminal_and_none_with_quiet(tmp_path, monkeypatch):
+    """Off a terminal DR prints a plain progress line (step, residual, kinetic energy) on stderr
+    every BENDACT_PROGRESS_INTERVAL seconds (0 here: every step); --quiet prints nothing."""
+    monkeypatch.setenv("BENDACT_PROGRESS_INTERVAL", "0")
+    spec = write_spec(tmp_path, gfrp_rod(10))
+    result = invoke("formfind", str(spec), "--out", str(tmp_path / "a"), "--no-figures")
+    assert result.exit_code == 0, result.output
+    lines = [ln for ln in result.stderr.splitlines() if ln.startswith("formfind ")]
+    steps = json.loads((tmp_path / "a" / "result.json").read_text())["summary"]["steps"]["value"]
+    assert len(lines) == steps
+    assert "stage main: step 1, residual" in lines[0] and "kinetic energy" in lines[0] and lines[0].endswith(" J")
+    assert f"step {steps}," in lines[-1]
+    quiet = invoke("formfind", str(spec), "--out", str(tmp_path / "b"), "--no-figures", "--quiet")
+    assert quiet.exit_code == 0 and quiet.output == ""
+    monkeypatch.setenv("BENDACT_PROGRESS_INTERVAL", "soon")
+    bad = invoke("formfind", str(spec), "--out", str(tmp_path / "c"), "--no-figures")
+    assert bad.exit_code == 2 and "BENDACT_PROGRESS_INTERVAL" in bad.output
+
+
+def tension_stiffened_cantilever() -> dict:
+    """A cantilever pulled along its axis by 10 kN with a 50 N side load: the tension's geometric
+    stiffness is ~900x the bending stiffness (P L^2 / EI), which the coupled (material) mass does
+    not see, so DR makes no progress; Newton solves it (an equilibrium exists)."""
+    return {"rods": [{"name": "rod", "n_elements": 8,
+                      "geometry": {"straight": {"start": [0, 0, 0], "end": ["3 m", 0, 0]}},
+                      "section": {"A": 1.0, "AQ2": 0.5, "AQ3": 0.5, "J": 8e-7, "I2": 1e-6, "I3": 1.5e-6,
+                                  "E": "100 MPa", "E_over_G": 1.0}}],
+            "supports": [{"at": "rod.start"}],
+            "loads": [{"at": "rod.end", "force": ["10 kN", "50 N", 0]}]}
+
+
+def test_stalled_dr_stops_early_with_exit_3_and_what_to_try(tmp_path):
+    out = tmp_path / "out"
+    result = invoke("formfind", str(write_spec(tmp_path, tension_stiffened_cantilever())), "--out", str(out),
+                    "--no-figures")
+    assert result.exit_code == 3
+    text = " ".join(result.output.split())
+    assert "stalled" in text and "solver.method: newton" in text and "solver.dr.mass: lumped" in text
+    history = read_csv(out / "history.csv")
+    assert len(history) < 500            # far below the default max_steps (5000)
+    doc = json.loads((out / "result.json").read_text())
+    assert doc["status"] == "not_converged"
+    data = tension_stiffened_cantilever()
+    data["solver"] = {"method": "newton", "newton": {"load_steps": 4}}
+    assert invoke("formfind", str(write_spec(tmp_path, data, "newton.yaml")), "--out", str(tmp_path / "nw"),
+                  "--no-figures", "-q").exit_code == 0

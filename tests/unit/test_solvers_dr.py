@@ -176,3 +176,71 @@ def test_coupled_mass_dr_matches_newton_for_any_tip_load(fy, fz, mx):
     res = solve_dr(m, mass="stiffness", residual_tol=1e-9, max_steps=5000)
     assert ref.success and res.success, res.message
     assert np.allclose(res.x, ref.x, atol=AGREEMENT * 3.0)
+
+
+def tension_stiffened_cantilever(pull=1.0e4):
+    """Cantilever pulled along its axis with a small side load: the tension's geometric stiffness
+    (P L^2 / EI = 900 at 10 kN) dwarfs the material bending stiffness that the coupled mass is
+    made of, so the coupled-mass DR makes no progress (a stall built on purpose)."""
+    section = BeamSection(EA=1.0e8, GA2=5.0e7, GA3=5.0e7, GJ=80.0, EI2=100.0, EI3=150.0)
+    x, F = straight_rod((0, 0, 0), (3, 0, 0), 8)
+    b = ModelBuilder()
+    b.add_nodes(x, F)
+    b.add_group(BeamGEM.chain(0, 8, section, 3.0 / 8))
+    b.hold(0, "all")
+    b.add_load(8, force=(pull, 50.0, 0.0))
+    return b.build()
+
+
+def test_stagnation_stops_early_with_a_message_naming_what_to_try():
+    from bendact_cli.mechanics.solvers.dynamic_relaxation import DEFAULT_MAX_STEPS, STATUS_STALLED
+
+    m = tension_stiffened_cantilever()
+    res = solve_dr(m)
+    assert res.status == STATUS_STALLED and not res.success
+    assert res.iterations < DEFAULT_MAX_STEPS["stiffness"] / 20, res.iterations     # measured: 64
+    for hint in ("solver.method: newton", "solver.dr.mass: lumped", "closer to the answer"):
+        assert hint in res.message
+    # without the detection the same run only ends at the step limit (measured: the residual
+    # creeps from 0.17 to ~1e-4 in 400 steps and is still above the tolerance at 5000)
+    blind = solve_dr(m, stall_resets=None, max_steps=400)
+    assert blind.status == 1 and blind.history["residual_norm"][-100:].min() > 1e-6
+    assert solve_newton(m, load_steps=4).success          # an equilibrium exists
+    # a run that progresses is not stopped by a third of the default window (the straight start
+    # under a tip load keeps the relative residual at 1 for its first resets: 3 would stop it)
+    assert solve_dr(model(), stall_resets=10, residual_tol=1e-8).success
+    with pytest.raises(DesignError, match="stall_resets"):
+        solve_dr(m, stall_resets=0)
+
+
+@pytest.mark.slow
+def test_lumped_masses_solve_the_tension_stiffened_cantilever():
+    """The stall message's second suggestion works here: the lumped masses include the geometric
+    stiffness of the current forces (6146 steps, measured)."""
+    m = tension_stiffened_cantilever()
+    res = solve_dr(m, mass="lumped")
+    ref = solve_newton(m, load_steps=4, tol=1e-12)
+    assert res.success and np.abs(res.x - ref.x).max() < 1e-4
+
+
+def test_progress_callback_sees_every_step():
+    """progress(step, relative residual, kinetic energy [J]) after every step, matching the history."""
+    calls = []
+    res = solve_dr(model(), progress=lambda step, residual, energy: calls.append((step, residual, energy)))
+    assert res.success
+    steps = [c[0] for c in calls]
+    assert steps == list(range(1, res.iterations + 1))
+    assert np.allclose([c[1] for c in calls], res.history["residual_norm"])
+    ke = res.history["kinetic_translational"] + res.history["kinetic_rotational"]
+    assert np.all(np.array([c[2] for c in calls]) >= 0.0) and calls[-1][2] <= 1e-9 * ke.max()
+
+
+def test_default_step_limit_depends_on_the_mass_kind(monkeypatch):
+    from bendact_cli.mechanics.solvers import dynamic_relaxation as dr
+
+    assert dr.DEFAULT_MAX_STEPS["stiffness"] < dr.DEFAULT_MAX_STEPS["lumped"]
+    monkeypatch.setitem(dr.DEFAULT_MAX_STEPS, "stiffness", 7)
+    monkeypatch.setitem(dr.DEFAULT_MAX_STEPS, "lumped", 9)
+    m = tension_stiffened_cantilever()
+    assert solve_dr(m, stall_resets=None).iterations == 7
+    assert solve_dr(m, mass="lumped").iterations == 9
