@@ -93,6 +93,26 @@ def test_dr_mass_kind_and_its_options():
     assert "solver.dr.mass" in text and "stiffness" in text
 
 
+def test_dr_step_limit_and_stagnation_window_default_by_mass_kind():
+    from bendact_cli.mechanics.solvers.dynamic_relaxation import DEFAULT_MAX_STEPS
+
+    spec = validate_data(spec_with(solver={"method": "dr"}), FormfindSpec)
+    assert spec.solver.dr.max_steps is None and spec.solver.dr.stall_resets is None
+    settings = problem_from_spec(spec).solver.settings
+    assert settings["max_steps"] is None and settings["stall_resets"] == "auto"   # solve_dr's per-mass defaults
+    assert DEFAULT_MAX_STEPS == {"stiffness": 5000, "lumped": 200_000}          # as the README states
+    off = validate_data(spec_with(solver={"method": "dr", "dr": {"stall_resets": "off", "max_steps": 50}}),
+                        FormfindSpec)
+    assert problem_from_spec(off).solver.settings["stall_resets"] is None
+    assert problem_from_spec(off).solver.settings["max_steps"] == 50
+    assert "solver.dr.stall_resets" in message(spec_with(solver={"method": "dr", "dr": {"stall_resets": 0}}))
+
+
+def test_up_direction_must_be_a_non_zero_vector():
+    assert validate_data(spec_with(up=[0, 0, 1]), FormfindSpec).up == (0.0, 0.0, 1.0)
+    assert "up" in message(spec_with(up=[0, 0, 0]))
+
+
 def test_wrong_unit_dimension_is_rejected():
     text = message(spec_with(rods__0__length="10 kN"))
     assert "rods[0].length" in text and "length" in text
