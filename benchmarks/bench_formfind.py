@@ -11,7 +11,11 @@ building included):
    PyElastica (~6 s / ~9 s) and OpenSees (~3 ms / ~8 ms) on this machine: our ratios;
 3. thesis §3.6.3 bending + torsion (8 elements, two stages) with both DR mass kinds and Newton;
 4. DR cost per step against the number of elements (10 .. 1000), both mass kinds;
-5. lumped-mass DR steps against the axial/shear stiffness (EA, GA scaled): the sqrt law.
+5. lumped-mass DR steps against the axial/shear stiffness (EA, GA scaled): the sqrt law;
+6. issue 9: the 12 m GFRP CHS 60 x 5 rod pinned over a 10 m chord (20 / 24 elements, unloaded and
+   with a 500 N midspan load plus self-weight), which stalled before the fix (200 000 steps), with
+   the default DR, lumped masses and Newton; and the slowest member of the family test
+   (tests/verification/test_dr_family.py: pinned, L/c = 1.6, 200 elements, lateral load).
 
 Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_formfind.py`` (single-threaded BLAS:
 the dense LU of the small Newton systems is slower with several threads on a shared machine).
@@ -95,12 +99,47 @@ def from_arc(d: dict) -> dict:
     return d
 
 
+def gfrp_rod(n: int, loaded: bool, ratio: float = 1.2, load=None) -> dict:
+    """Issue 9's rod: GFRP CHS 60 x 5 (E = 30 GPa), pinned (rotation about z free) over 10 m, length
+    ``ratio`` x 10 m, from the arc of that length; no solver block (the defaults)."""
+    L = f"{10 * ratio:g} m"
+    d = {"rods": [{"name": "rod", "n_elements": n, "length": L,
+                   "geometry": {"arc": {"start": [0, 0, 0], "end": ["10 m", 0, 0], "length": L, "turn": "cw"}},
+                   "section": {"shape": "chs", "De": "60 mm", "t": "5 mm", "E": "30 GPa", "E_over_G": 2.6,
+                               "density": 1900}}],
+         "supports": [{"at": "rod.start", "rotation": ["wx", "wy"]}, {"at": "rod.end", "rotation": ["wx", "wy"]}]}
+    if loaded:
+        d["loads"] = [{"at": "rod.mid", "force": load or [0, "-500 N", 0]}]
+        d["gravity"] = [0, -9.81, 0]
+    return d
+
+
 def main() -> None:
     rows = []
 
     def add(case, solver, n_el, wall, summary, extra=""):
         rows.append((case, solver, n_el, count(summary), wall, extra))
         print(f"{case:34s} {solver:14s} {n_el:5d} {count(summary):8d} {wall * 1e3:10.2f} ms  {extra}", flush=True)
+
+    # 6 (first: the issue's case). Before the fix the default DR cycled with period 3 on these
+    # (20 and 24 elements) and stopped at the 200 000-step limit after ~10 minutes.
+    for n in (20, 24):
+        for loaded in (False, True):
+            d = gfrp_rod(n, loaded)
+            case = "issue 9: 12 m GFRP rod, pinned" + (", 500 N + self-weight" if loaded else "")
+            for solver, data in (("dr (stiffness)", d), ("dr (lumped)", with_dr(d, "lumped")),
+                                 ("newton", dict(d, solver={"method": "newton", "newton": {"load_steps": 4}}))):
+                if solver == "dr (lumped)" and (n, loaded) != (20, True):
+                    continue            # one lumped row: tens of seconds each
+                wall, s = timed(data, repeats=1 if "lumped" in solver else REPEATS)
+                add(case, solver, n, wall, s, f"midspan height {s['midspan_height'][0]:+.4f} m ({s['branch'][0]})")
+    d = gfrp_rod(200, True, ratio=1.6, load=[0, 0, "100 N"])
+    d.pop("gravity")
+    for solver, data in (("dr (stiffness)", d),
+                         ("newton", dict(d, solver={"method": "newton", "newton": {"load_steps": 4}}))):
+        wall, s = timed(data)
+        add("family's slowest: L/c 1.6, 100 N lateral", solver, 200, wall, s,
+            f"midspan height {s['midspan_height'][0]:+.4f} m")
 
     def height(s):
         return f"midspan height error {s['midspan_height_error_pct'][0]:+.3f} %"

@@ -15,11 +15,29 @@ in full):
 
 Damping: ``"kinetic"`` (default): no viscous damping; all velocities are reset to zero when the
 total kinetic energy passes a peak (lumped masses: the state of the step where the decrease is
-detected is kept, as in the thesis; coupled mass: the state of the peak, see ``_peak_state``), and
-also when the residual is below ``residual_tol`` while the structure still moves: the state is then
-accepted only if, released from rest, the structure gains no kinetic energy (eq. 48). With lumped
-masses an energy cycle lasts hundreds of steps; with the coupled masses it lasts a few, and without
-that arrest the rod would coast through the equilibrium and stop one step past it.
+detected is kept, as in the thesis; coupled mass: the state of the peak, the minimum of the
+potential energy along the last move found by a root search on its slope, see ``_peak_state``),
+and also when the residual is below ``residual_tol`` while the structure still moves: the state is
+then accepted only if, released from rest, the structure gains no kinetic energy (eq. 48). With
+lumped masses an energy cycle lasts hundreds of steps; with the coupled masses it lasts a few, and
+without that arrest the rod would coast through the equilibrium and stop one step past it.
+
+Why a root search and not the secant alone (issue 9): far from the equilibrium a step of the
+coupled mass is a linear move of the spins, which stretches the rod to second order; the energy
+along the move then grows like t⁴ and the secant of the end slopes puts the peak 5-10x too close
+to the start of the move. On a 12 m tube pinned over 10 m (20-40 elements) the first step from
+rest overshot the minimum along it 33-fold (slopes -766 J, +2.6e4 J), the second, cut to 3 % by
+the rotation cap, ran back nearly along it, and the secant on that second move returned the state
+to where the cycle began: a fixed point, i.e. a period-3 cycle at a relative residual of 0.4 until
+the step limit (measured; with the root search: 16-34 steps at 10-200 elements, any cap). The root search takes ~1-5 more
+residual evaluations per reset far from the equilibrium and none near it (the secant is then
+exact and its residual is reused for the next step).
+
+Stagnation: a run whose smallest residual has not halved over ``stall_resets`` resets stops with
+status ``STATUS_STALLED`` and a message naming what to try (Newton, lumped masses, a closer start).
+Known case: a rod whose geometric stiffness dwarfs its material stiffness (a cantilever pulled by
+a large axial force, P L² / EI ~ 1e3): the coupled mass, built from the material stiffness only,
+then moves 1/λ of the way per reset in the soft modes.
 ``"viscous"``: mass-proportional damping ``c = viscous_damping`` [1/s] (eq. 39).
 
 Lumped masses (``mass="lumped"``, eq. 40): ``M_J = mass_factor Δt²/2 Σ_e k_t`` with k_t = max(EA, GA2, GA3)/L0 (isotropic),
@@ -75,7 +93,7 @@ AUTO_STEP_ROTATION = {"lumped": 0.05, "stiffness": 0.5}
 #: default step limit for each mass kind (see ``benchmarks/RESULTS.md`` for the measured counts)
 DEFAULT_MAX_STEPS = {"lumped": 200_000, "stiffness": 5_000}
 #: default stagnation window [kinetic-damping resets] for each mass kind (None: no detection)
-DEFAULT_STALL_RESETS = {"lumped": None, "stiffness": 30}
+DEFAULT_STALL_RESETS = {"lumped": None, "stiffness": 50}
 #: the smallest residual must fall at least by this factor over the window
 STALL_PROGRESS = 0.5
 #: root search of the peak state: at most this many residual evaluations per reset, and the
@@ -311,17 +329,6 @@ class _PeakFound(Exception):
     """The peak search reached its tolerance (stops ``brentq`` early)."""
 
 
-def _peak_passed(r, last_move) -> bool:
-    """True when the out-of-balance forces and moments r (6, n) at the end of the last move
-    d = (Δt v, Δt w) do negative work on it (g1 = -r·d > 0): the potential energy rises at the end
-    of the move, so its minimum along the move, the kinetic-energy peak of the fictitious
-    dynamics, has been passed (coupled masses). This tests the move that was made; the kinetic
-    energy of the next velocities does not, once the step cap has scaled them (see the module
-    docstring)."""
-    dx, dw = last_move
-    return -float(np.sum(r[:3] * dx) + np.sum(r[3:] * dw)) > 0.0
-
-
 def solve_dr(model, x0=None, frames0=None, *, dt: float = 1.0, beta: float = 10.0, mass_factor: float = 2.0,
              mass: str = "stiffness", damping: str = "kinetic", viscous_damping: float | None = None,
              max_steps: int | None = None, energy_tol: float | None = None, residual_tol: float = 1e-6,
@@ -443,7 +450,6 @@ def solve_dr(model, x0=None, frames0=None, *, dt: float = 1.0, beta: float = 10.
             w[:] = 0.0
             ke_prev = 0.0
             resets += 1
-            moving = False
             masses.update(x, F)
         # --- velocities (eqs. 42-45; coupled: v+ from M⁻¹ f̃ for all free DoFs at once)
         v, w = masses.velocities(v, w, r, free_t, free_r)
@@ -466,8 +472,7 @@ def solve_dr(model, x0=None, frames0=None, *, dt: float = 1.0, beta: float = 10.
         # --- position and frame update (eqs. 43a, 47)
         if converged or not finite:
             pass
-        elif damping == "kinetic" and (_peak_passed(r, last_move) if mass == "stiffness" and moving
-                                       else ke < ke_prev):
+        elif damping == "kinetic" and ke < ke_prev:
             # peak passed: restart from rest near the peak
             if mass == "stiffness":
                 x, F, measured = _peak_state(x, F, r, r_prev, last_move, residual_at)
