@@ -5,8 +5,8 @@ plain parameters of :mod:`bendact_cli.design.formfind`, runs the stages and writ
 ``nodes.csv``, ``elements.csv``, ``history.csv``, ``result.json`` and the figures.
 
 Exit codes: 0 converged; 2 bad spec or impossible model (nothing written); 3 a stage did not
-converge (history.csv, nodes.csv, elements.csv of the last state and result.json with
-``status: not_converged`` are written).
+converge or DR stalled (history.csv, nodes.csv, elements.csv of the last state and result.json
+with ``status: not_converged`` are written).
 """
 
 from __future__ import annotations

@@ -515,7 +515,7 @@ class DRSettings(SpecModel):
     ``viscous_damping`` c [1/s]); ``max_steps``: step limit (exit 3 when reached; default 5000
     with the coupled mass, 200000 with lumped masses); ``stall_resets``: stop early (exit 3, with
     what to try) when the residual has not halved over that many kinetic-damping resets (default
-    30 with the coupled mass, ``off`` with lumped masses, whose residual is not monotone over
+    50 with the coupled mass, ``off`` with lumped masses, whose residual is not monotone over
     hundreds of resets); stop when both
     kinetic energies are below ``energy_tol`` [J] (default 1e-12 x the peak kinetic energy) and
     the relative residual is below ``residual_tol``; ``snapshot_steps``: steps whose shapes are
