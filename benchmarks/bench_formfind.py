@@ -14,7 +14,7 @@ building included):
 5. lumped-mass DR steps against the axial/shear stiffness (EA, GA scaled): the sqrt law;
 6. issue 9: the 12 m GFRP CHS 60 x 5 rod pinned over a 10 m chord (20 / 24 elements, unloaded and
    with a 500 N midspan load plus self-weight), which stalled before the fix (200 000 steps), with
-   the default DR, lumped masses and Newton; and the slowest member of the family test
+   the default DR, lumped masses and Newton; and one of the slowest members of the family test
    (tests/verification/test_dr_family.py: pinned, L/c = 1.6, 200 elements, lateral load).
 
 Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_formfind.py`` (single-threaded BLAS:
@@ -83,7 +83,7 @@ ARC_L0 = {"arc": {"start": [0, 0, 0], "end": [10, 0, 0], "length": 10.725, "turn
 def with_dr(d: dict, mass: str, **settings) -> dict:
     """Copy of a DR spec with the given mass kind (``beta`` only where it applies)."""
     d = copy.deepcopy(d)
-    dr = dict(d["solver"].get("dr", {}))
+    dr = dict(d.get("solver", {}).get("dr", {}))
     dr["mass"] = mass
     if mass == "stiffness":
         dr.pop("beta", None)
@@ -138,7 +138,7 @@ def main() -> None:
     for solver, data in (("dr (stiffness)", d),
                          ("newton", dict(d, solver={"method": "newton", "newton": {"load_steps": 4}}))):
         wall, s = timed(data)
-        add("family's slowest: L/c 1.6, 100 N lateral", solver, 200, wall, s,
+        add("family: L/c 1.6, 100 N lateral", solver, 200, wall, s,
             f"midspan height {s['midspan_height'][0]:+.4f} m")
 
     def height(s):

@@ -40,9 +40,9 @@ LATERAL_LOAD = 100.0                           # N, +z at midspan (out of the pl
 GRAVITY = (0.0, -9.81, 0.0)                    # m/s^2
 
 #: DR stops at a relative residual of 1e-6: its nodes agree with Newton's to ~1e-9 L (measured
-#: <= 5e-9 L over the grid); the bound keeps a wide margin and still fails a wrong equilibrium
+#: <= 7.2e-9 L over the grid); the bound keeps a wide margin and still fails a wrong equilibrium
 DR_NEWTON_AGREEMENT = 1e-6                     # x rod length
-#: the worst step count measured on 120 members of the grid is 79 (pinned, L/c = 1.45, 20 el., point load);
+#: the worst step count over the grid is 103 (pinned, L/c = 1.3, 20 elements, point load; measured);
 #: the stalled reported case needed the 200 000-step limit
 FAMILY_MAX_STEPS = 150
 #: discrete midspan height vs the closed form: O(h^2) with the measured constants 0.41-0.45 %
