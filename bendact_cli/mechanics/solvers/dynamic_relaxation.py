@@ -90,9 +90,15 @@ __all__ = ["solve_dr", "dr_masses", "dr_stiffness_mass"]
 MASS_KINDS = ("lumped", "stiffness")
 #: default cap of the nodal rotation per step [rad] for each mass kind
 AUTO_STEP_ROTATION = {"lumped": 0.05, "stiffness": 0.5}
-#: default step limit for each mass kind (see ``benchmarks/RESULTS.md`` for the measured counts)
+#: default step limit for each mass kind. Coupled mass: measured counts 3-103 over the 392 bent
+#: rods of tests/verification/test_dr_family.py, 701 for the thesis's straight-start elastica at
+#: 1000 elements (the farthest start tried); lumped masses: 1.3e4-6.6e4 for the thesis cases
+#: (``benchmarks/RESULTS.md``)
 DEFAULT_MAX_STEPS = {"lumped": 200_000, "stiffness": 5_000}
-#: default stagnation window [kinetic-damping resets] for each mass kind (None: no detection)
+#: default stagnation window [kinetic-damping resets] for each mass kind (None: no detection).
+#: Coupled mass: the family converges with 50 (a window of 10 would stop 21 of its members, 20
+#: none of the slowest measured); lumped masses: their residual stays flat over hundreds of resets
+#: on the way to convergence (2094 resets in the §3.6.2 form-finding run)
 DEFAULT_STALL_RESETS = {"lumped": None, "stiffness": 50}
 #: the smallest residual must fall at least by this factor over the window
 STALL_PROGRESS = 0.5
