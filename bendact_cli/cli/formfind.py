@@ -293,7 +293,8 @@ def _write(out: RunOutput, spec, spec_path, result, status: str, message: str, t
 def _print_summary(result, out_dir: Path, unit: str) -> None:
     s = result.summary
     sc = {"m": 1.0, "mm": 1e3, "cm": 1e2, "in": 1 / 0.0254, "ft": 1 / 0.3048}[unit]
-    keys = [k for k in ("steps", "iterations", "curve_length", "target_length", "branch", "midspan_height", "up_direction",
+    keys = [k for k in ("steps", "iterations", "curve_length", "target_length", "branch", "midspan_height",
+                        "up_direction",
                         "theory_midspan_height", "midspan_height_error_pct", "start_angle_to_chord",
                         "end_angle_to_chord", "end_node_position", "mid_offset_over_length",
                         "residual_norm", "wall_time_solver") if k in s]

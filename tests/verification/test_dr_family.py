@@ -142,7 +142,8 @@ def check_against_elastica(support, ratio, n):
     if support == "pinned":    # the end tangent is free: its angle is a result
         t = res.frames[:, 0, 0]
         angle = math.degrees(math.atan2(t[1], t[0]))
-        assert abs(angle - math.degrees(ref["end_angle"])) <= END_ANGLE_H2_DEG * (10.0 / n) ** 2 + END_ANGLE_FLOOR_DEG, angle
+        bound = END_ANGLE_H2_DEG * (10.0 / n) ** 2 + END_ANGLE_FLOOR_DEG
+        assert abs(angle - math.degrees(ref["end_angle"])) <= bound, angle
     if n >= 40:                # and the shape converges towards the closed form, not elsewhere
         assert abs(err_pct) < 0.1
 

@@ -22,6 +22,8 @@ then accepted only if, released from rest, the structure gains no kinetic energy
 lumped masses an energy cycle lasts hundreds of steps; with the coupled masses it lasts a few, and
 without that arrest the rod would coast through the equilibrium and stop one step past it.
 
+``"viscous"``: mass-proportional damping ``c = viscous_damping`` [1/s] (eq. 39).
+
 Why a root search and not the secant alone (issue 9): far from the equilibrium a step of the
 coupled mass is a linear move of the spins, which stretches the rod to second order; the energy
 along the move then grows like t⁴ and the secant of the end slopes puts the peak 5-10x too close
@@ -29,16 +31,15 @@ to the start of the move. On a 12 m tube pinned over 10 m (20-40 elements) the f
 rest overshot the minimum along it 33-fold (slopes -766 J, +2.6e4 J), the second, cut to 3 % by
 the rotation cap, ran back nearly along it, and the secant on that second move returned the state
 to where the cycle began: a fixed point, i.e. a period-3 cycle at a relative residual of 0.4 until
-the step limit (measured; with the root search: 16-34 steps at 10-200 elements, any cap). The root search takes ~1-5 more
-residual evaluations per reset far from the equilibrium and none near it (the secant is then
-exact and its residual is reused for the next step).
+the step limit (measured; with the root search: 17-34 steps at 10-200 elements, caps 0.2-1 rad).
+The root search takes ~1-5 more residual evaluations per reset far from the equilibrium and none
+near it (the secant is then exact and its residual is reused for the next step).
 
 Stagnation: a run whose smallest residual has not halved over ``stall_resets`` resets stops with
 status ``STATUS_STALLED`` and a message naming what to try (Newton, lumped masses, a closer start).
 Known case: a rod whose geometric stiffness dwarfs its material stiffness (a cantilever pulled by
 a large axial force, P L² / EI ~ 1e3): the coupled mass, built from the material stiffness only,
-then moves 1/λ of the way per reset in the soft modes.
-``"viscous"``: mass-proportional damping ``c = viscous_damping`` [1/s] (eq. 39).
+then moves only a fraction ~EI / (P L²) of the way per reset in the soft modes.
 
 Lumped masses (``mass="lumped"``, eq. 40): ``M_J = mass_factor Δt²/2 Σ_e k_t`` with k_t = max(EA, GA2, GA3)/L0 (isotropic),
 ``i_J = β mass_factor Δt²/2 Σ_e Λr k_r Λrᵀ`` with k_r = diag(GJ/L0, EI2/L0 + GA3 L0/4,
