@@ -5,7 +5,8 @@
 # are initially defined by spherical interpolation") and is form-found by dynamic relaxation.
 # Caution: from the straight start the 7 % axial misfit is released violently and the branch DR
 # settles on depends on the mesh: with 10 elements (beta = 10) it is the thesis's arch, with 20 it
-# is the inverted W-shaped equilibrium (result.json then reports a midspan height error of -49 %).
+# is the inverted W-shaped equilibrium (result.json then reports branch: mixed and a signed midspan
+# height of -0.882 m, error -151 %).
 # For other meshes start from the arc of length L0 (geometry: {arc: {start: [0, 0, 0],
 # end: [10 m, 0, 0], length: 10.725 m, turn: cw}}, initial_frames: geometry): the right branch
 # and fewer steps (13 000 at 10 elements, 19 000 at 20).
