@@ -42,8 +42,9 @@ def test_dr_reaches_the_newton_equilibrium(damping, mass):
 
 def test_histories_and_snapshots():
     m = model()
-    res = solve_dr(m, snapshot_steps=(0, 10, 50), max_steps=20000)
-    assert [s for s, _ in res.snapshots] == [0, 10, 50]
+    res = solve_dr(m, snapshot_steps=(0, 10, 30), max_steps=20000)
+    assert res.iterations > 30
+    assert [s for s, _ in res.snapshots] == [0, 10, 30]
     h = res.history
     assert len({len(v) for v in h.values()}) == 1 and h["step"][-1] == res.iterations
     assert set(h) >= {"kinetic_translational", "kinetic_rotational", "residual_norm", "curve_length"}
@@ -86,7 +87,8 @@ def test_stiffness_mass_is_the_scaled_material_stiffness():
 
 def test_peak_state_is_the_energy_minimum_on_the_last_move():
     """For a quadratic energy (linear residual r = k (a - x)) the secant peak correction lands on
-    the minimum exactly; a move that did not pass the minimum is kept."""
+    the minimum exactly (one residual evaluation, which the caller reuses for the next step); a
+    move that did not pass the minimum is kept."""
     x_prev = np.zeros((3, 2))
     F = np.repeat(np.eye(3)[:, :, None], 2, axis=2)
     a = np.array([[0.3, -0.1], [0.2, 0.0], [0.0, 0.5]])
@@ -95,13 +97,43 @@ def test_peak_state_is_the_energy_minimum_on_the_last_move():
         r = np.zeros((6, 2))
         r[:3] = 4.0 * (a - x)
         return r
+    calls = []
+    def residual(xs, Fs):
+        calls.append(1)
+        r = resid(xs)
+        return float(np.abs(r).max()), r
     x = x_prev + d
-    xp, Fp = _peak_state(x, F, resid(x), resid(x_prev), (d, np.zeros((3, 2))))
     t = np.sum(a * d) / np.sum(d * d)
+    xp, Fp, measured = _peak_state(x, F, resid(x), resid(x_prev), (d, np.zeros((3, 2))), residual)
     assert np.allclose(xp, x_prev + t * d) and np.allclose(Fp, F)
+    assert len(calls) == 1 and np.allclose(measured[1], resid(xp))
+    xq, _, none = _peak_state(x, F, resid(x), resid(x_prev), (d, np.zeros((3, 2))))   # plain secant
+    assert np.allclose(xq, x_prev + t * d) and none is None
     short = 0.1 * d
-    xs, _ = _peak_state(x_prev + short, F, resid(x_prev + short), resid(x_prev), (short, np.zeros((3, 2))))
+    xs, _, _ = _peak_state(x_prev + short, F, resid(x_prev + short), resid(x_prev), (short, np.zeros((3, 2))),
+                           residual)
     assert np.array_equal(xs, x_prev + short)
+
+
+def test_peak_search_finds_the_minimum_of_a_stiffening_energy():
+    """Far from the equilibrium the energy along a move stiffens (the stretch of a linear move of
+    the spins is of second order, its energy of fourth): for E(t) = -t + 20 t^4 along a unit move
+    the secant alone stops at 1/80 of the move, far short of the minimum at t* = 80^(-1/3) = 0.232;
+    Brent's method gets within the slope tolerance of it."""
+    F = np.repeat(np.eye(3)[:, :, None], 1, axis=2)
+    d = np.array([[1.0], [0.0], [0.0]])
+    def resid(x):                       # r = -dE/dt along d, t = x[0]
+        r = np.zeros((6, 1))
+        r[0, 0] = 1.0 - 80.0 * x[0, 0] ** 3
+        return r
+    x0 = np.zeros((3, 1))
+    residual = lambda xs, Fs: (0.0, resid(xs))   # noqa: E731
+    x, _, _ = _peak_state(x0 + d, F, resid(x0 + d), resid(x0), (d, np.zeros((3, 1))))
+    assert abs(x[0, 0] - 1.0 / 80.0) < 1e-12                   # the secant
+    x, _, _ = _peak_state(x0 + d, F, resid(x0 + d), resid(x0), (d, np.zeros((3, 1))), residual)
+    t_star = 80.0 ** (-1.0 / 3.0)
+    assert abs(1.0 - 80.0 * x[0, 0] ** 3) <= 0.25              # |g(t)| <= 0.25 |g(0)|
+    assert abs(x[0, 0] - t_star) < 0.1 * t_star
 
 
 def test_coupled_mass_needs_far_fewer_steps_than_lumped_masses():
@@ -144,3 +176,71 @@ def test_coupled_mass_dr_matches_newton_for_any_tip_load(fy, fz, mx):
     res = solve_dr(m, mass="stiffness", residual_tol=1e-9, max_steps=5000)
     assert ref.success and res.success, res.message
     assert np.allclose(res.x, ref.x, atol=AGREEMENT * 3.0)
+
+
+def tension_stiffened_cantilever(pull=1.0e4):
+    """Cantilever pulled along its axis with a small side load: the tension's geometric stiffness
+    (P L^2 / EI = 900 at 10 kN) dwarfs the material bending stiffness that the coupled mass is
+    made of, so the coupled-mass DR makes no progress (a stall built on purpose)."""
+    section = BeamSection(EA=1.0e8, GA2=5.0e7, GA3=5.0e7, GJ=80.0, EI2=100.0, EI3=150.0)
+    x, F = straight_rod((0, 0, 0), (3, 0, 0), 8)
+    b = ModelBuilder()
+    b.add_nodes(x, F)
+    b.add_group(BeamGEM.chain(0, 8, section, 3.0 / 8))
+    b.hold(0, "all")
+    b.add_load(8, force=(pull, 50.0, 0.0))
+    return b.build()
+
+
+def test_stagnation_stops_early_with_a_message_naming_what_to_try():
+    from bendact_cli.mechanics.solvers.dynamic_relaxation import DEFAULT_MAX_STEPS, STATUS_STALLED
+
+    m = tension_stiffened_cantilever()
+    res = solve_dr(m)
+    assert res.status == STATUS_STALLED and not res.success
+    assert res.iterations < DEFAULT_MAX_STEPS["stiffness"] / 20, res.iterations     # measured: 64
+    for hint in ("solver.method: newton", "solver.dr.mass: lumped", "closer to the answer"):
+        assert hint in res.message
+    # without the detection the same run only ends at the step limit (measured: the residual
+    # creeps from 0.17 to ~1e-4 in 400 steps and is still above the tolerance at 5000)
+    blind = solve_dr(m, stall_resets=None, max_steps=400)
+    assert blind.status == 1 and blind.history["residual_norm"][-100:].min() > 1e-6
+    assert solve_newton(m, load_steps=4).success          # an equilibrium exists
+    # a run that progresses is not stopped by a third of the default window (the straight start
+    # under a tip load keeps the relative residual at 1 for its first resets: 3 would stop it)
+    assert solve_dr(model(), stall_resets=10, residual_tol=1e-8).success
+    with pytest.raises(DesignError, match="stall_resets"):
+        solve_dr(m, stall_resets=0)
+
+
+@pytest.mark.slow
+def test_lumped_masses_solve_the_tension_stiffened_cantilever():
+    """The stall message's second suggestion works here: the lumped masses include the geometric
+    stiffness of the current forces (6146 steps, measured)."""
+    m = tension_stiffened_cantilever()
+    res = solve_dr(m, mass="lumped")
+    ref = solve_newton(m, load_steps=4, tol=1e-12)
+    assert res.success and np.abs(res.x - ref.x).max() < 1e-4
+
+
+def test_progress_callback_sees_every_step():
+    """progress(step, relative residual, kinetic energy [J]) after every step, matching the history."""
+    calls = []
+    res = solve_dr(model(), progress=lambda step, residual, energy: calls.append((step, residual, energy)))
+    assert res.success
+    steps = [c[0] for c in calls]
+    assert steps == list(range(1, res.iterations + 1))
+    assert np.allclose([c[1] for c in calls], res.history["residual_norm"])
+    ke = res.history["kinetic_translational"] + res.history["kinetic_rotational"]
+    assert np.all(np.array([c[2] for c in calls]) >= 0.0) and calls[-1][2] <= 1e-9 * ke.max()
+
+
+def test_default_step_limit_depends_on_the_mass_kind(monkeypatch):
+    from bendact_cli.mechanics.solvers import dynamic_relaxation as dr
+
+    assert dr.DEFAULT_MAX_STEPS["stiffness"] < dr.DEFAULT_MAX_STEPS["lumped"]
+    monkeypatch.setitem(dr.DEFAULT_MAX_STEPS, "stiffness", 7)
+    monkeypatch.setitem(dr.DEFAULT_MAX_STEPS, "lumped", 9)
+    m = tension_stiffened_cantilever()
+    assert solve_dr(m, stall_resets=None).iterations == 7
+    assert solve_dr(m, mass="lumped").iterations == 9
