@@ -35,14 +35,44 @@ def format_key(loc: Loc) -> str:
     return out
 
 
+#: Nesting depth of mappings/lists a spec may have (the shipped configs reach 6).
+MAX_DEPTH = 50
+#: Values a spec may hold once its aliases are expanded (the shipped configs hold < 500); an
+#: alias bomb (aliases of aliases, a few hundred bytes) expands to billions and is refused here.
+MAX_EXPANDED_NODES = 200_000
+
+_MERGE_TAG = "tag:yaml.org,2002:merge"
+
+
 class _LineLoader(yaml.SafeLoader):
-    """SafeLoader that refuses duplicate mapping keys."""
+    """SafeLoader that refuses duplicate mapping keys and nesting deeper than :data:`MAX_DEPTH`."""
+
+    def __init__(self, stream):
+        super().__init__(stream)
+        self._depth = 0
+
+    def compose_node(self, parent, index):  # noqa: D401 - PyYAML hook
+        self._depth += 1
+        try:
+            if self._depth > MAX_DEPTH:
+                mark = self.peek_event().start_mark
+                raise SpecError(f"the spec is nested more than {MAX_DEPTH} levels deep", line=mark.line + 1)
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
 
 
 def _construct_mapping(loader: _LineLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
     seen: dict[Any, int] = {}
     for key_node, _ in node.value:
+        if key_node.tag == _MERGE_TAG:
+            continue  # a YAML merge key ('<<: *anchor'): its keys may be overridden here
         key = loader.construct_object(key_node, deep=deep)
+        try:
+            hash(key)
+        except TypeError:
+            raise SpecError("a mapping key must be a plain value, not a list or mapping",
+                            line=key_node.start_mark.line + 1) from None
         if key in seen:
             raise SpecError(f"duplicate key '{key}' (first given on line {seen[key]})",
                             line=key_node.start_mark.line + 1)
@@ -53,15 +83,62 @@ def _construct_mapping(loader: _LineLoader, node: yaml.MappingNode, deep: bool =
 _LineLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
 
 
+def _children(node: yaml.Node) -> list[yaml.Node]:
+    if isinstance(node, yaml.MappingNode):
+        return [n for pair in node.value for n in pair]
+    if isinstance(node, yaml.SequenceNode):
+        return list(node.value)
+    return []
+
+
+def _expanded_size(root: yaml.Node) -> int:
+    """Number of values of the tree once aliases are expanded, memoised over the shared nodes
+    (linear in the composed graph, whatever the expansion); saturates far above the limit."""
+    sizes: dict[int, int] = {}
+    open_nodes: set[int] = set()
+    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
+    while stack:  # iterative post-order: children are sized before their parent
+        node, children_done = stack.pop()
+        if id(node) in sizes:
+            continue
+        kids = _children(node)
+        if children_done or not kids:
+            sizes[id(node)] = min(1 + sum(sizes[id(k)] for k in kids), 10 * MAX_EXPANDED_NODES)
+            open_nodes.discard(id(node))
+        else:
+            if id(node) in open_nodes:
+                raise SpecError("an alias refers to the list or mapping that contains it (a recursive "
+                                "structure)", line=node.start_mark.line + 1)
+            open_nodes.add(id(node))
+            stack.append((node, True))
+            stack.extend((k, False) for k in kids if id(k) not in sizes)
+    return sizes[id(root)]
+
+
 def _line_map(node: yaml.Node, prefix: Loc = (), lines: dict[Loc, int] | None = None) -> dict[Loc, int]:
-    """Map every key path of a composed YAML tree to its 1-based line number."""
+    """Map every key path of a composed YAML tree to its 1-based line number.
+
+    Keys brought in by a merge key (``<<: *anchor``) are mapped at the level of the mapping that
+    merges them, to the line of their definition, unless the mapping gives them itself.
+    """
     if lines is None:
         lines = {prefix: node.start_mark.line + 1}
     if isinstance(node, yaml.MappingNode):
+        merged = []
         for key_node, value_node in node.value:
+            if key_node.tag == _MERGE_TAG:
+                merged.extend(value_node.value if isinstance(value_node, yaml.SequenceNode) else [value_node])
+                continue
             loc = prefix + (key_node.value,)
             lines[loc] = key_node.start_mark.line + 1
             _line_map(value_node, loc, lines)
+        for source in merged:
+            if isinstance(source, yaml.MappingNode):
+                for key_node, value_node in source.value:
+                    loc = prefix + (key_node.value,)
+                    if loc not in lines:
+                        lines[loc] = key_node.start_mark.line + 1
+                        _line_map(value_node, loc, lines)
     elif isinstance(node, yaml.SequenceNode):
         for index, item in enumerate(node.value):
             loc = prefix + (index,)
@@ -70,26 +147,55 @@ def _line_map(node: yaml.Node, prefix: Loc = (), lines: dict[Loc, int] | None = 
     return lines
 
 
-def read_yaml(path: str | Path) -> tuple[Any, dict[Loc, int]]:
-    """Parse a YAML file; return the data and the key-path -> line map."""
-    path = Path(path)
+def parse_yaml_text(text: str, source: str = "spec") -> tuple[Any, dict[Loc, int]]:
+    """Parse YAML text once; return the data and the key-path -> line map.
+
+    Refuses (SpecError) nesting deeper than :data:`MAX_DEPTH` and aliases expanding to more than
+    :data:`MAX_EXPANDED_NODES` values, before anything is expanded.
+    """
+    loader = _LineLoader(text)
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise SpecError(f"spec file not found: {path}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SpecError(f"cannot read spec file {path}: {exc}") from None
-    try:
-        node = yaml.compose(text, Loader=_LineLoader)
-        data = yaml.load(text, Loader=_LineLoader)
+        try:
+            node = loader.get_single_node()
+        except RecursionError:
+            raise SpecError(f"{source} is nested too deeply") from None
+        if node is None:
+            return None, {}
+        size = _expanded_size(node)
+        if size > MAX_EXPANDED_NODES:
+            raise SpecError(f"{source} holds more than {MAX_EXPANDED_NODES:,} values once its aliases are "
+                            f"expanded (an alias bomb?)", line=node.start_mark.line + 1)
+        lines = _line_map(node)
+        data = loader.construct_document(node)
     except SpecError:
         raise
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         problem = getattr(exc, "problem", None) or str(exc)
         raise SpecError(f"invalid YAML: {problem}", line=mark.line + 1 if mark else None) from None
-    lines = _line_map(node) if node is not None else {}
+    finally:
+        loader.dispose()
     return data, lines
+
+
+def read_yaml(path: str | Path, key: str | None = None, line: int | None = None,
+              what: str = "spec file") -> tuple[Any, dict[Loc, int]]:
+    """Read (bounded: a regular UTF-8 file of at most 2 MB) and parse a YAML file.
+
+    Returns the data and the key-path -> line map; ``key``/``line`` name the spec key that gave
+    ``path`` (for ``base.spec``) in the errors of reading it.
+    """
+    from bendact_cli.io.inputs import MAX_SPEC_BYTES, read_input_text
+
+    path = Path(path)
+    text = read_input_text(path, limit=MAX_SPEC_BYTES, what=what, key=key, line=line)
+    try:
+        return parse_yaml_text(text, source=what)
+    except SpecError as exc:
+        if key is None:
+            raise
+        where = f" line {exc.line}" if exc.line is not None else ""
+        raise SpecError(f"{path}{where}: {exc.message}", key=key, line=line) from None
 
 
 def _unwrap(annotation: Any) -> list[Any]:
@@ -127,6 +233,18 @@ def _model_at(model: type[BaseModel], loc: Loc) -> list[type[BaseModel]]:
     return [c for c in candidates if isinstance(c, type) and issubclass(c, BaseModel)]
 
 
+_TAG_WORDS = {"int", "float", "str", "bool", "list", "dict", "tuple", "set", "none", "literal",
+              "union", "is-instance", "lax-or-strict", "json-or-python", "chain", "nullable"}
+
+
+def _is_union_tag(part: Any) -> bool:
+    """A location element pydantic adds for a union branch or a validator wrapper (not a key)."""
+    if not isinstance(part, str) or part == "":
+        return False
+    return ("[" in part or "(" in part or part.startswith(("function-", "lax-", "json-"))
+            or part in _TAG_WORDS or part[:1].isupper())
+
+
 def _clean_loc(loc: Loc, data: Any) -> Loc:
     """Drop pydantic's union-branch tags from ``loc`` so it follows the data."""
     out: list[Any] = []
@@ -138,17 +256,36 @@ def _clean_loc(loc: Loc, data: Any) -> Loc:
         elif isinstance(node, list) and isinstance(part, int) and 0 <= part < len(node):
             out.append(part)
             node = node[part]
-        elif isinstance(node, (dict, list)):
-            # a union tag such as 'function-after[...]' or a class name: skip it
-            if isinstance(part, str) and (part not in ("",) and ("[" in part or part[:1].isupper()
-                                                                 or "-" in part)):
-                continue
+        elif _is_union_tag(part):
+            continue  # a union tag such as 'function-after[...]' or a class name: skip it
+        else:
             out.append(part)  # a missing key: keep it, it is what the message is about
             node = None
-        else:
-            out.append(part)
-            node = None
     return tuple(out)
+
+
+_RANK = {"value_error": 0, "assertion_error": 0, "missing": 1, "extra_forbidden": 1}
+
+
+def _best_error(errors: list[dict], data: Any) -> tuple[dict, Loc, int]:
+    """The error to show and the number of other distinct problems.
+
+    Errors of the branches of one union value are alternatives, not separate problems: among
+    those of the first reported value, the deepest (most specific branch) wins, then our own
+    value errors (e.g. "'3 m' is a length") over pydantic's type complaints about the branch
+    that did not apply ("Input should be a valid dictionary")."""
+    cleaned = [(err, _clean_loc(tuple(err.get("loc", ())), data)) for err in errors]
+    first_raw = tuple(errors[0].get("loc", ()))
+    tag_at = next((i for i, part in enumerate(first_raw) if _is_union_tag(part)), None)
+    if tag_at is None:
+        best = cleaned[0]
+        root = best[1]
+    else:
+        root = _clean_loc(first_raw[:tag_at], data)
+        group = [c for c in cleaned if c[1][:len(root)] == root]
+        best = min(group, key=lambda c: (-len(c[1]), _RANK.get(c[0].get("type", ""), 2)))
+    others = {c[1] for c in cleaned if c[1][:len(root)] != root}
+    return best[0], best[1], len(others)
 
 
 def _message(error: dict, model: type[BaseModel], loc: Loc) -> str:
@@ -175,16 +312,15 @@ def validate_data(data: Any, model: type[M], lines: dict[Loc, int] | None = None
         return model.model_validate(data)
     except ValidationError as exc:
         errors = exc.errors(include_url=False)
-        first = errors[0]
-        loc = _clean_loc(tuple(first.get("loc", ())), data)
+        first, loc, n_more = _best_error(errors, data)
         line = None
         for depth in range(len(loc), -1, -1):
             if loc[:depth] in lines:
                 line = lines[loc[:depth]]
                 break
         message = _message(first, model, loc)
-        if len(errors) > 1:
-            message += f" (and {len(errors) - 1} more error{'s' if len(errors) > 2 else ''})"
+        if n_more:
+            message += f" (and {n_more} more error{'s' if n_more > 1 else ''})"
         raise SpecError(message, key=format_key(loc) or None, line=line) from None
 
 
