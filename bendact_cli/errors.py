@@ -41,10 +41,14 @@ class BendactError(Exception):
         super().__init__(message)
         self.message = message
         self.key = key
+        self.line: int | None = None  # the YAML line of ``key``, attached where it is known
 
     def one_line(self) -> str:
-        """The message as shown to the user: ``key: message`` on a single line."""
-        text = self.message if self.key is None else f"{self.key}: {self.message}"
+        """The message as shown to the user: ``key (line N): message`` on a single line."""
+        where = self.key or ""
+        if self.line is not None:
+            where = f"{where} (line {self.line})" if where else f"line {self.line}"
+        text = f"{where}: {self.message}" if where else self.message
         return " ".join(text.split())
 
 
@@ -56,13 +60,6 @@ class SpecError(BendactError):
     def __init__(self, message: str, key: str | None = None, line: int | None = None):
         super().__init__(message, key)
         self.line = line
-
-    def one_line(self) -> str:
-        where = self.key or ""
-        if self.line is not None:
-            where = f"{where} (line {self.line})" if where else f"line {self.line}"
-        text = f"{where}: {self.message}" if where else self.message
-        return " ".join(text.split())
 
 
 class DesignError(BendactError):

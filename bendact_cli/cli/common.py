@@ -58,6 +58,9 @@ def run_command(body: Callable[[], int | None]) -> None:
     prints its one-line message and exits with its code; any other exception is
     a bug (exit 4), shown with a traceback only under ``--debug``.
     """
+    from bendact_cli.spec.loading import line_of, remember_lines
+
+    remember_lines(None)
     try:
         code = body() or 0
     except typer.Exit:
@@ -65,6 +68,8 @@ def run_command(body: Callable[[], int | None]) -> None:
     except BendactError as exc:
         if STATE["debug"]:
             traceback.print_exc()
+        if exc.line is None and exc.exit_code == EXIT_BAD_INPUT:
+            exc.line = line_of(exc.key)  # a check made after validation: find its key's line
         err_console.print(f"[bold red]error:[/] {escape(exc.one_line())}", soft_wrap=True)
         raise typer.Exit(exc.exit_code) from None
     except KeyboardInterrupt:

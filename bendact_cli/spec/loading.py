@@ -9,6 +9,7 @@ reads, for instance::
 
 from __future__ import annotations
 
+import re
 import types
 import typing
 from pathlib import Path
@@ -313,20 +314,61 @@ def validate_data(data: Any, model: type[M], lines: dict[Loc, int] | None = None
     except ValidationError as exc:
         errors = exc.errors(include_url=False)
         first, loc, n_more = _best_error(errors, data)
+        message = _message(first, model, loc)
+        named = re.match(r"^([A-Za-z_][\w]*(?:\.[A-Za-z_]\w*|\[\d+\])*): (.+)$", message)
+        if named and first.get("type") == "value_error":
+            # a model-level check that names the key it is about ("theory.rod: unknown rod ..."):
+            # report that key and its line rather than the mapping that holds it
+            inner = parse_key(named.group(1))
+            full = loc + inner if loc + inner in lines else inner
+            if full in lines or (loc + inner)[:-1] in lines:
+                loc, message = (full if full in lines else loc + inner), named.group(2)
         line = None
         for depth in range(len(loc), -1, -1):
             if loc[:depth] in lines:
                 line = lines[loc[:depth]]
                 break
-        message = _message(first, model, loc)
         if n_more:
             message += f" (and {n_more} more error{'s' if n_more > 1 else ''})"
         raise SpecError(message, key=format_key(loc) or None, line=line) from None
 
 
+#: Line map of the spec the running command loaded: checks made after validation (in the
+#: command layer or an engine) raise errors with a key only; the command layer looks its line up here.
+_SPEC_LINES: dict[Loc, int] = {}
+
+
+def remember_lines(lines: dict[Loc, int] | None) -> None:
+    """Make ``lines`` the line map used by :func:`line_of` (``None`` forgets it)."""
+    _SPEC_LINES.clear()
+    if lines:
+        _SPEC_LINES.update(lines)
+
+
+def parse_key(key: str) -> Loc:
+    """``"rods[0].section.E"`` -> ``("rods", 0, "section", "E")`` (inverse of :func:`format_key`)."""
+    import re
+
+    return tuple(int(index) if index else name for name, index in re.findall(r"([^.\[\]]+)|\[(\d+)\]", key))
+
+
+def line_of(key: str | None, lines: dict[Loc, int] | None = None) -> int | None:
+    """YAML line of ``key`` (or of its deepest part given in the spec) in the remembered spec."""
+    if not key:
+        return None
+    lines = _SPEC_LINES if lines is None else lines
+    loc = parse_key(key)
+    for depth in range(len(loc), 0, -1):
+        if loc[:depth] in lines:
+            return lines[loc[:depth]]
+    return None
+
+
 def load_spec(path: str | Path, model: type[M]) -> M:
-    """Read and validate the YAML spec at ``path`` as ``model``."""
+    """Read and validate the YAML spec at ``path`` as ``model`` (its line map is remembered for
+    :func:`line_of`)."""
     data, lines = read_yaml(path)
+    remember_lines(lines)
     if data is None:
         raise SpecError(f"spec file {path} is empty")
     return validate_data(data, model, lines, source=f"spec file {path}")

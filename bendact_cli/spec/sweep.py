@@ -202,7 +202,10 @@ def resolve_values(p: ParameterSpec, dimension: str | None) -> np.ndarray:
 
 def load_sweep_spec(path: str | Path) -> tuple[SweepSpec, dict[Loc, int], Any]:
     """Read and structurally validate a sweep spec; returns (spec, line map, raw data)."""
+    from bendact_cli.spec.loading import remember_lines
+
     data, lines = read_yaml(path)
+    remember_lines(lines)
     if data is None:
         raise SpecError(f"spec file {path} is empty")
     spec = validate_data(data, SweepSpec, lines, source=f"spec file {path}")
