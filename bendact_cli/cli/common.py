@@ -41,8 +41,15 @@ def default_out_dir(command: str, spec_path: str | Path) -> Path:
     return Path("outputs") / command / Path(spec_path).stem
 
 
-def resolve_out_dir(command: str, spec_path: str | Path, out: Path | None) -> Path:
-    return out if out is not None else default_out_dir(command, spec_path)
+def resolve_out_dir(command: str, spec_path: str | Path, out: Path | None,
+                    inputs: tuple[str | Path, ...] = ()) -> Path:
+    """The output folder of a run, checked before any work (:func:`bendact_cli.io.writers.check_out_dir`:
+    exit 2 if it is a file, below a file, unwritable, holds other files or contains the spec or
+    one of ``inputs``)."""
+    from bendact_cli.io.writers import check_out_dir
+
+    path = out if out is not None else default_out_dir(command, spec_path)
+    return check_out_dir(path, inputs=(spec_path, *inputs), key="--out")
 
 
 def fail(message: str, code: int = EXIT_BAD_INPUT) -> None:

@@ -276,6 +276,7 @@ def verify_command(spec_path: Path, out: Optional[Path], no_figures: bool, quiet
     t0 = time.perf_counter()
     spec = load_spec(spec_path, VerifySpec)
     problem = problem_from_spec(spec, spec_path)
+    out_dir = resolve_out_dir("verify", spec_path, out)  # checked before the solve
     from bendact_cli.design.verify import checks_document, run_verify
 
     t1 = time.perf_counter()
@@ -289,7 +290,6 @@ def verify_command(spec_path: Path, out: Optional[Path], no_figures: bool, quiet
     t2 = time.perf_counter()
     if outcome.exit_code == 2:
         raise DesignError(outcome.message)
-    out_dir = resolve_out_dir("verify", spec_path, out)
     writer = RunOutput(out_dir)
     for name, cols in outcome.tables.items():
         writer.csv(name, cols)

@@ -1,11 +1,22 @@
 """Output writing shared by every command.
 
-A command collects its outputs in a :class:`RunOutput`; nothing touches the
-output folder until :meth:`RunOutput.commit`, which writes each file to a
-temporary name in the folder and renames it into place (``result.json`` last).
-A run that fails before ``commit`` therefore leaves no half-written result, and
-an interrupted commit leaves at worst some complete files without a new
-``result.json``.
+A command collects its outputs in a :class:`RunOutput`; nothing touches the output folder until
+:meth:`RunOutput.commit`, which makes the folder hold exactly one run, whole or not at all:
+
+1. the complete run is written into a new sibling folder ``.<out>.bendact-<pid>-<random>.new``
+   (same parent, so same file system);
+2. it replaces the output folder in one step: ``rename`` if there is none yet, otherwise an
+   atomic exchange of the two folders (``renameat2(RENAME_EXCHANGE)`` on Linux), after which the
+   sibling holds the previous run and is deleted.  Until the exchange the previous run is
+   untouched; after it the new run is complete.  Where the exchange is not available (another OS
+   or file system) two renames are used and a kill between them leaves the previous run in a
+   ``.old`` sibling, which the next commit puts back before it starts.
+
+Stale siblings of killed runs (their process is gone) are removed by the next commit to the same
+folder.  Files and folders are created with the modes the umask gives (not 0600).
+
+:func:`check_out_dir` runs before any work: an output path that is a file, lies below a file, cannot
+be created or written, holds files that are not a bendact run, or contains the spec is refused (exit 2).
 
 CSV headers carry their units (``"x [m]"``), JSON summary values are
 ``{"value": ..., "unit": ...}`` objects.
@@ -19,6 +30,8 @@ import json
 import math
 import os
 import platform
+import secrets
+import shutil
 import tempfile
 from pathlib import Path
 from typing import Any, Mapping
@@ -106,12 +119,20 @@ def json_text(obj: Any) -> str:
     return json.dumps(to_jsonable(obj), indent=2, allow_nan=False) + "\n"
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same folder and a rename."""
+    """Write ``data`` to ``path`` through a temporary file in the same folder and a rename
+    (the file gets the mode the umask gives, as an ordinary ``open`` would)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "wb") as handle:
             handle.write(data)
         os.replace(tmp, path)
@@ -123,6 +144,194 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
 
 def atomic_write_text(path: Path, text: str) -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
+
+
+# --------------------------------------------------------------------------- output folders
+
+#: Names a previous bendact run leaves in its folder (besides the files it lists); a folder that
+#: holds anything else is not replaced.
+_RUN_MARKERS = (RESULT_FILE, ".sweep_checkpoint.jsonl")
+
+
+def _is_run_folder(path: Path) -> bool:
+    """True if ``path`` is empty or holds a bendact run (a result.json written by bendact, or an
+    interrupted sweep's checkpoint)."""
+    names = os.listdir(path)
+    if not names:
+        return True
+    if ".sweep_checkpoint.jsonl" in names and RESULT_FILE not in names:
+        return True
+    if RESULT_FILE in names:
+        try:
+            with open(path / RESULT_FILE, "rb") as handle:
+                head = handle.read(4096)
+        except OSError:
+            return False
+        return b'"bendact_version"' in head and b'"command"' in head
+    return False
+
+
+def check_out_dir(out_dir: str | Path, inputs: tuple[str | Path, ...] = (), key: str = "--out") -> Path:
+    """Refuse, before any work, an output folder the run could not or must not replace.
+
+    Raises :class:`~bendact_cli.errors.SpecError` (exit 2) naming ``key`` when ``out_dir`` is a
+    file, lies below a file, cannot be created or written (its nearest existing folder is not
+    writable), holds files that are not a bendact run, or contains one of ``inputs`` (the spec:
+    replacing the folder would delete it).  Returns the path (symlinks resolved).
+    """
+    from bendact_cli.errors import SpecError
+
+    out_dir = Path(out_dir)
+    if out_dir.is_symlink():
+        out_dir = out_dir.resolve()
+    if out_dir.exists() and not out_dir.is_dir():
+        raise SpecError(f"output folder {out_dir} is a file", key=key)
+    ancestor = out_dir.absolute()
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise SpecError(f"output folder {out_dir} lies below {ancestor}, which is a file", key=key)
+    parent = out_dir.absolute().parent
+    check = parent if parent.exists() else ancestor
+    if not os.access(check, os.W_OK | os.X_OK):
+        raise SpecError(f"output folder {out_dir} cannot be written ({check} is not writable)", key=key)
+    if out_dir.exists():
+        resolved = out_dir.resolve()
+        if resolved == Path.cwd().resolve() or resolved in Path.cwd().resolve().parents:
+            raise SpecError(f"output folder {out_dir} is the working folder (or holds it); name a folder "
+                            "of its own", key=key)
+        if not os.access(out_dir, os.W_OK | os.X_OK):
+            raise SpecError(f"output folder {out_dir} is not writable", key=key)
+        for item in inputs:
+            try:
+                inside = Path(item).resolve().is_relative_to(resolved)
+            except OSError:
+                inside = False
+            if inside:
+                raise SpecError(f"the input {item} lies in the output folder {out_dir}, which the run "
+                                "replaces as a whole; choose another output folder", key=key)
+        if not _is_run_folder(out_dir):
+            raise SpecError(f"output folder {out_dir} holds files that are not a bendact run; "
+                            "name a new or empty folder (a run replaces its folder as a whole)", key=key)
+    return out_dir
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Atomically swap the paths ``a`` and ``b`` (Linux ``renameat2(RENAME_EXCHANGE)``).
+
+    Returns False where the exchange is not available (other OS, libc or file system)."""
+    if not hasattr(os, "uname") or os.uname().sysname != "Linux":
+        return False
+    import ctypes
+    import errno
+
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        renameat2 = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    renameat2.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    renameat2.restype = ctypes.c_int
+    at_fdcwd, rename_exchange = -100, 2
+    if renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.ENOSYS, errno.EINVAL, getattr(errno, "ENOTSUP", errno.EINVAL)):
+        return False
+    raise OSError(err, os.strerror(err), str(a))
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _siblings(out_dir: Path) -> list[tuple[Path, int, str]]:
+    """Staging siblings ``.<name>.bendact-<pid>-<token>.<new|old>`` of ``out_dir``."""
+    prefix = f".{out_dir.name}.bendact-"
+    found = []
+    try:
+        entries = os.listdir(out_dir.parent)
+    except OSError:
+        return found
+    for entry in entries:
+        if not entry.startswith(prefix) or not entry.endswith((".new", ".old")):
+            continue
+        pid_text = entry[len(prefix):].split("-", 1)[0]
+        if pid_text.isdigit():
+            found.append((out_dir.parent / entry, int(pid_text), entry.rsplit(".", 1)[1]))
+    return found
+
+
+def recover_out_dir(out_dir: Path) -> None:
+    """Undo what a killed commit left: put back a previous run parked in a ``.old`` sibling (two-rename
+    fallback killed between its renames) and delete the staging siblings of dead processes."""
+    for path, pid, kind in _siblings(out_dir):
+        if _pid_alive(pid) and pid != os.getpid():
+            continue  # another run committing to this folder right now
+        if kind == "old" and not out_dir.exists():
+            os.rename(path, out_dir)
+        else:
+            shutil.rmtree(path, ignore_errors=True)
+
+
+#: Test hook: called with the name of each commit step before it runs (fault injection).
+_COMMIT_HOOK = None
+
+
+def _step(name: str) -> None:
+    if _COMMIT_HOOK is not None:
+        _COMMIT_HOOK(name)
+
+
+def commit_folder(out_dir: str | Path, files: Mapping[str, bytes]) -> list[Path]:
+    """Make ``out_dir`` hold exactly ``files`` (name -> bytes), atomically as a whole (module doc).
+
+    Names are plain file names (no folders, no ``..``).  Returns the final paths in write order."""
+    out_dir = Path(out_dir)
+    if out_dir.is_symlink():
+        out_dir = out_dir.resolve()
+    for name in files:
+        if name in ("", ".", "..") or "/" in name or "\\" in name or name != os.path.basename(name):
+            raise ValueError(f"output file names must be plain names, got {name!r}")
+    out_dir.absolute().parent.mkdir(parents=True, exist_ok=True)
+    recover_out_dir(out_dir)
+    mask = _umask()
+    stage = out_dir.parent / f".{out_dir.name}.bendact-{os.getpid()}-{secrets.token_hex(4)}.new"
+    _step("mkdir")
+    os.mkdir(stage, 0o777 & ~mask)
+    try:
+        for name, data in files.items():
+            _step(f"write:{name}")
+            with open(stage / name, "xb") as handle:  # mode 0666 & ~umask
+                handle.write(data)
+                handle.flush()
+                os.fsync(handle.fileno())
+        _step("swap")
+        if not out_dir.exists():
+            os.rename(stage, out_dir)
+        elif _exchange(stage, out_dir):
+            _step("cleanup")
+            shutil.rmtree(stage, ignore_errors=True)  # now the previous run
+        else:
+            old = stage.with_suffix(".old")
+            os.rename(out_dir, old)
+            _step("swap2")
+            os.rename(stage, out_dir)
+            _step("cleanup")
+            shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        parked = stage.with_suffix(".old")
+        if parked.exists() and not out_dir.exists():
+            os.rename(parked, out_dir)  # failed between the two renames: the previous run goes back
+        raise
+    return [out_dir / name for name in files]
 
 
 class RunOutput:
@@ -160,16 +369,11 @@ class RunOutput:
         plt.close(fig)
 
     def commit(self) -> list[Path]:
-        """Write all staged files atomically; ``result.json`` goes last. Returns the paths."""
-        self.out_dir.mkdir(parents=True, exist_ok=True)
+        """Replace the output folder by this run as a whole (:func:`commit_folder`); ``result.json``
+        is written last. Returns the paths."""
         order = [n for n in self._files if n != RESULT_FILE] + (
             [RESULT_FILE] if RESULT_FILE in self._files else [])
-        written = []
-        for name in order:
-            path = self.out_dir / name
-            atomic_write_bytes(path, self._files[name])
-            written.append(path)
-        return written
+        return commit_folder(self.out_dir, {name: self._files[name] for name in order})
 
 
 def result_document(command: str, spec_echo: Any, status: str, summary: Mapping[str, Any],
