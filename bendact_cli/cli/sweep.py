@@ -78,35 +78,70 @@ def _spec_hash(spec, base_data) -> str:
     return hashlib.sha256(payload.encode()).hexdigest()[:16]
 
 
+def _corrupt(path: Path, what: str) -> SpecError:
+    return SpecError(f"{path} is corrupted ({what}); rerun without --resume", key="--resume")
+
+
 def _read_known(out_dir: Path, problem, spec_hash: str) -> dict:
+    """Points already computed for this base case: from a previous run's grid.csv (its result.json
+    must carry the same ``spec_hash``) and from the checkpoint of an interrupted run (its first line
+    carries the hash).  A mismatch or a damaged file is refused (exit 2, key ``--resume``): points of
+    another base case are never reused."""
     from bendact_cli.design.sweep import known_from_columns, point_key
+    from bendact_cli.io.inputs import MAX_CHECKPOINT_BYTES, MAX_JSON_BYTES, read_input_text
 
     known: dict = {}
     grid = out_dir / "grid.csv"
     result = out_dir / "result.json"
     if grid.exists():
-        if result.exists():
-            old = json.loads(result.read_text()).get("spec_hash")
-            if old is not None and old != spec_hash:
-                raise DesignError(f"the base case changed since {grid} was written; rerun without --resume",
-                                  key="--resume")
-        with grid.open(newline="") as handle:
-            rows = list(csv.reader(handle))
+        if not result.exists():
+            raise SpecError(f"{grid} has no result.json beside it telling which base case it was computed "
+                            "for; rerun without --resume", key="--resume")
+        try:
+            old = json.loads(read_input_text(result, limit=MAX_JSON_BYTES, what="result.json", key="--resume"))
+        except json.JSONDecodeError as exc:
+            raise _corrupt(result, f"not JSON: {exc.msg} at line {exc.lineno}") from None
+        old_hash = old.get("spec_hash") if isinstance(old, dict) else None
+        if old_hash != spec_hash:
+            raise SpecError(f"the base case changed since {grid} was written (hash {old_hash} != {spec_hash}); "
+                            "rerun without --resume", key="--resume")
+        text = read_input_text(grid, limit=MAX_CHECKPOINT_BYTES, what="grid.csv", key="--resume")
+        rows = list(csv.reader(text.splitlines()))
         if rows:
             header, body = rows[0], rows[1:]
             columns = {h: [r[j] if j < len(r) else "" for r in body] for j, h in enumerate(header)}
-            known.update(known_from_columns(problem, columns))
+            try:
+                known.update(known_from_columns(problem, columns))
+            except (ValueError, TypeError) as exc:
+                raise _corrupt(grid, str(exc)) from None
     ckpt = out_dir / CHECKPOINT
     if ckpt.exists():
-        lines = ckpt.read_text().splitlines()
-        if lines and json.loads(lines[0]).get("spec_hash") == spec_hash:
-            for line in lines[1:]:
-                try:
-                    rec = json.loads(line)
-                except json.JSONDecodeError:
-                    continue  # a line cut by an interruption
-                values = {q: (np.nan if v is None else v) for q, v in rec["values"].items()}
-                known[point_key(rec["params"])] = (values, rec["status"], rec["message"])
+        lines = read_input_text(ckpt, limit=MAX_CHECKPOINT_BYTES, what="sweep checkpoint",
+                                key="--resume").splitlines()
+        if not lines:
+            return known
+        try:
+            head = json.loads(lines[0])
+        except json.JSONDecodeError:
+            raise _corrupt(ckpt, "its first line is not the base-case header") from None
+        ckpt_hash = head.get("spec_hash") if isinstance(head, dict) else None
+        if ckpt_hash != spec_hash:
+            raise SpecError(f"the checkpoint {ckpt} was written for another base case (hash {ckpt_hash} != "
+                            f"{spec_hash}); rerun without --resume", key="--resume")
+        n_names = len(problem.names)
+        for number, line in enumerate(lines[1:], start=2):
+            try:
+                rec = json.loads(line)
+                params = [float(v) for v in rec["params"]]
+                values = {str(q): (np.nan if v is None else float(v)) for q, v in rec["values"].items()}
+                status, message = str(rec["status"]), str(rec["message"])
+                if len(params) != n_names:
+                    raise ValueError(f"{len(params)} parameters, the grid has {n_names}")
+            except (json.JSONDecodeError, KeyError, TypeError, ValueError, AttributeError) as exc:
+                if number == len(lines):
+                    continue  # the last line, cut by the interruption
+                raise _corrupt(ckpt, f"line {number}: {exc}") from None
+            known[point_key(params)] = (values, status, message)
     return known
 
 
@@ -147,27 +182,39 @@ def sweep_command(spec_path: Path, out: Optional[Path], workers: int, resume: bo
 
     t0 = time.perf_counter()
     spec, lines, raw = load_sweep_spec(spec_path)
-    base_data = None
-    if spec.base.spec is not None:
-        from bendact_cli.spec.loading import read_yaml
-
-        p = Path(spec.base.spec)
-        base_data = read_yaml(p if p.is_absolute() else spec_path.parent / p)[0]
-    problem = resolve_sweep(spec, lines, spec_path)
     if workers < 1:
         raise SpecError(f"--workers must be >= 1, got {workers}", key="--workers")
     from bendact_cli.design.sweep import MAX_POINTS_WITHOUT_CONFIRMATION
+    from bendact_cli.spec.sweep import grid_points, read_base_spec
 
-    if problem.n_points > MAX_POINTS_WITHOUT_CONFIRMATION and not yes:
-        raise SpecError(f"the grid has {problem.n_points:,} points (> {MAX_POINTS_WITHOUT_CONFIRMATION:,}); "
+    n_points = grid_points(spec)  # from the spec: before any axis is allocated
+    if n_points > MAX_POINTS_WITHOUT_CONFIRMATION and not yes:
+        raise SpecError(f"the grid has {n_points:,} points (> {MAX_POINTS_WITHOUT_CONFIRMATION:,}); "
                         "pass --yes to run it", key="parameters")
+    base_data = None
+    if spec.base.spec is not None:
+        p = Path(spec.base.spec)
+        base_data = read_base_spec(p if p.is_absolute() else spec_path.parent / p, lines)
+    problem = resolve_sweep(spec, lines, spec_path)
     problem.evaluator.validate(set(problem.names) | set(problem.fixed), problem.record)
     if figures:
         from bendact_cli.plots.sweep import check_figure
 
         for i, fig in enumerate(spec.figures):
             check_figure(fig, problem, resolve_select(fig, problem), key=f"figures[{i}]")
-    out_dir = resolve_out_dir("sweep", spec_path, out)
+    out_dir = resolve_out_dir("sweep", spec_path, out,
+                              inputs=(() if base_data is None else (Path(spec.base.spec) if Path(spec.base.spec).is_absolute()
+                                                                   else spec_path.parent / spec.base.spec,)))
+    from bendact_cli.design.sweep import effective_workers
+
+    n_chunks = -(-problem.n_points // problem.resolved_chunk_size())
+    used_workers = effective_workers(workers, n_chunks)
+    if used_workers < workers:
+        from bendact_cli.cli.common import err_console
+        from bendact_cli.design.sweep import cpu_count
+
+        err_console.print(f"note: --workers {workers} capped to {used_workers} ({cpu_count()} CPUs, "
+                          f"{n_chunks} chunk{'s' if n_chunks != 1 else ''} of work)", soft_wrap=True)
     spec_hash = _spec_hash(spec, base_data)
     known = _read_known(out_dir, problem, spec_hash) if resume else {}
     ckpt_path = out_dir / CHECKPOINT
@@ -192,7 +239,7 @@ def sweep_command(spec_path: Path, out: Optional[Path], workers: int, resume: bo
             progress_bar.update(task, completed=done, total=total)
 
     try:
-        result = run_sweep(problem, workers=workers, known=known, progress=progress, allow_large=yes)
+        result = run_sweep(problem, workers=used_workers, known=known, progress=progress, allow_large=yes)
     finally:
         checkpoint.close()
         if progress_bar is not None:
@@ -244,7 +291,7 @@ def sweep_command(spec_path: Path, out: Optional[Path], workers: int, resume: bo
                "evaluation_cpu_sum": result.timings["evaluation_cpu_sum"], "figures": t_fig,
                "total": time.perf_counter() - t0}
     doc = result_document("sweep", raw, status, summary, timings, message, spec_path=str(spec_path),
-                          extra={"spec_hash": spec_hash, "workers": workers,
+                          extra={"spec_hash": spec_hash, "workers": used_workers,
                                  "grid": {a.name: {"unit": a.unit, "values": a.values} for a in problem.axes},
                                  "fixed": dict(problem.fixed),
                                  "limits": {k: {"min": v.min, "max": v.max} for k, v in problem.limits.items()}})

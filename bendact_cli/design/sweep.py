@@ -526,7 +526,50 @@ def _restore_blas_threads(previous: list[int]) -> None:
         put(ctypes.c_int(n))
 
 
-def _worker_init() -> None:
+def cpu_count() -> int:
+    """CPUs this process may run on (its affinity mask where the OS has one)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def effective_workers(requested: int, n_chunks: int) -> int:
+    """Worker processes actually started: ``requested`` capped by the CPU count and the number of
+    chunks (more would only compete for the same cores, or idle)."""
+    return max(1, min(int(requested), cpu_count(), max(int(n_chunks), 1)))
+
+
+def _exit_with_parent(parent_pid: int) -> None:
+    """Make this worker die with the process that started it (even a kill -9 of it).
+
+    Linux: ``prctl(PR_SET_PDEATHSIG, SIGKILL)``; elsewhere (and as a second guard) a daemon thread
+    that polls the parent's pid every second.  A parent already gone ends the worker at once."""
+    import signal
+    import threading
+
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != parent_pid:
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(1.0)
+            if os.getppid() != parent_pid:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+
+
+def _worker_init(parent_pid: int | None = None) -> None:
+    if parent_pid is not None:
+        _exit_with_parent(parent_pid)
     # one BLAS thread per worker: N workers on N cores without oversubscription
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(var, "1")
@@ -612,6 +655,7 @@ def run_sweep(
             problem.record,
         )
 
+    workers = effective_workers(workers, len(chunks))
     if workers == 1 or len(chunks) <= 1:
         try:
             previous = set_blas_threads(problem.evaluator.blas_threads)
@@ -623,7 +667,8 @@ def run_sweep(
         finally:
             _restore_blas_threads(previous)
     else:
-        with ProcessPoolExecutor(max_workers=workers, initializer=_worker_init) as pool:
+        with ProcessPoolExecutor(max_workers=workers, initializer=_worker_init,
+                                 initargs=(os.getpid(),)) as pool:
             futures = {pool.submit(_evaluate_chunk, *args(idx)): c for c, idx in enumerate(chunks)}
             for fut in as_completed(futures):
                 store(chunks[futures[fut]], fut.result())

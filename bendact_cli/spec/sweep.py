@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any, Literal, Optional, Union
 
 import numpy as np
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from bendact_cli.errors import SpecError
 from bendact_cli.spec.common import SpecModel
@@ -36,6 +36,11 @@ from bendact_cli.spec.loading import Loc, read_yaml, validate_data
 from bendact_cli.spec.units import DIMENSIONS, UnitError, parse_quantity
 
 Scalar = Union[float, int, str]
+
+#: Points of one grid axis and of the whole grid that no run may have, even with ``--yes``
+#: (checked on the spec, before any array is allocated; 1e6 points need ``--yes``).
+MAX_AXIS_POINTS = 10_000_000
+MAX_GRID_POINTS = 100_000_000
 
 
 class BaseCase(SpecModel):
@@ -61,10 +66,10 @@ class ParameterSpec(SpecModel):
     """One grid axis: explicit ``values`` or a ``start``/``stop``/``num`` range (``scale`` linear or log)."""
 
     name: str
-    values: Optional[list[Scalar]] = None
+    values: Optional[list[Scalar]] = Field(default=None, max_length=MAX_AXIS_POINTS)
     start: Optional[Scalar] = None
     stop: Optional[Scalar] = None
-    num: Optional[int] = Field(default=None, ge=1)
+    num: Optional[int] = Field(default=None, ge=1, le=MAX_AXIS_POINTS)
     scale: Literal["linear", "log"] = "linear"
 
     @model_validator(mode="after")
@@ -102,6 +107,16 @@ class ShadeSpec(SpecModel):
     label: Optional[str] = None
     color: Optional[str] = None
 
+    @field_validator("color")
+    @classmethod
+    def _colour(cls, v: str | None) -> str | None:
+        if v is not None:
+            from matplotlib.colors import is_color_like  # only when a colour is given
+
+            if not is_color_like(v):
+                raise ValueError(f"{v!r} is not a colour; write a name ('tab:green', 'red') or '#RRGGBB'")
+        return v
+
 
 class FigureSpec(SpecModel):
     """A figure: ``lines`` (y vs x, one line per value of ``family`` / ``style``) or ``contour`` (z over x, y)."""
@@ -130,9 +145,28 @@ class FigureSpec(SpecModel):
     def _kind_fields(self):
         if self.kind == "contour" and self.z is None and not self.shade:
             raise ValueError("a contour figure needs 'z' or 'shade'")
-        if not self.file.endswith(".png"):
-            raise ValueError("figure files are PNG: 'file' must end with .png")
         return self
+
+    @field_validator("file")
+    @classmethod
+    def _plain_png(cls, v: str) -> str:
+        if not v.endswith(".png"):
+            raise ValueError("figure files are PNG: 'file' must end with .png")
+        if "/" in v or "\\" in v or v.startswith(".") or v != v.strip() or any(ord(c) < 32 for c in v):
+            raise ValueError(f"must be a plain file name inside the output folder, got {v!r}")
+        return v
+
+    @field_validator("level_format")
+    @classmethod
+    def _format_works(cls, v: str) -> str:
+        try:
+            text = v.format(0.25)
+        except (ValueError, IndexError, KeyError, TypeError, AttributeError) as exc:
+            raise ValueError(f"cannot format a level value with {v!r} ({exc}); write e.g. '{{:g}}' or "
+                             "'{:.2f}'") from None
+        if not isinstance(text, str) or len(text) > 100:
+            raise ValueError(f"{v!r} gives labels longer than 100 characters")
+        return v
 
 
 class SweepSpec(SpecModel):
@@ -143,8 +177,28 @@ class SweepSpec(SpecModel):
     record: Optional[list[str]] = None
     limits: dict[str, LimitSpec] = Field(default_factory=dict)
     figures: list[FigureSpec] = Field(default_factory=list)
-    chunk_size: Optional[int] = Field(default=None, ge=1)
+    chunk_size: Optional[int] = Field(default=None, ge=1, le=MAX_GRID_POINTS)
     """Points per task sent to a worker (default: chosen by the evaluator). Never changes results."""
+
+    @model_validator(mode="after")
+    def _figures_and_size(self):
+        seen: dict[str, int] = {}
+        for i, fig in enumerate(self.figures):
+            if fig.file in seen:
+                raise ValueError(f"figures[{i}].file: '{fig.file}' is also the file of figures[{seen[fig.file]}]")
+            seen[fig.file] = i
+        if grid_points(self) > MAX_GRID_POINTS:
+            raise ValueError(f"parameters: the grid has {grid_points(self):,} points, more than the limit of "
+                             f"{MAX_GRID_POINTS:,}")
+        return self
+
+
+def grid_points(spec: SweepSpec) -> int:
+    """Number of grid points the spec asks for (product of the axis sizes), without building the axes."""
+    n = 1
+    for p in spec.parameters:
+        n *= len(p.values) if p.values is not None else int(p.num or 1)
+    return n
 
 
 # --------------------------------------------------------------------------- resolution to SI
@@ -212,6 +266,17 @@ def load_sweep_spec(path: str | Path) -> tuple[SweepSpec, dict[Loc, int], Any]:
     return spec, lines, data
 
 
+def read_base_spec(base_path: Path, lines: dict[Loc, int]) -> dict:
+    """Read the base spec named by ``base.spec`` (bounded, as every spec); errors name ``base.spec``
+    and its line, the problem's line in the base spec in the message."""
+    from bendact_cli.spec.loading import line_of
+
+    data, _ = read_yaml(base_path, key="base.spec", line=line_of("base.spec", lines), what="base spec")
+    if not isinstance(data, dict):
+        raise _fail(f"{base_path} is not a spec (a YAML mapping of keys to values)", ("base", "spec"), lines)
+    return data
+
+
 def resolve_sweep(spec: SweepSpec, lines: dict[Loc, int], spec_path: str | Path | None = None):
     """Turn a validated spec into a :class:`bendact_cli.design.sweep.SweepProblem` (all values SI).
 
@@ -226,10 +291,7 @@ def resolve_sweep(spec: SweepSpec, lines: dict[Loc, int], spec_path: str | Path 
         base_path = Path(spec.base.spec)
         if spec_path is not None and not base_path.is_absolute():
             base_path = Path(spec_path).parent / base_path
-        try:
-            base_data, _ = read_yaml(base_path)
-        except SpecError as exc:
-            raise _fail(exc.message, ("base", "spec"), lines) from None
+        base_data = read_base_spec(base_path, lines)
     if spec.base.kind in ("verify", "archgen"):
         import bendact_cli.cli.sweep  # noqa: F401  (registers the spec-path evaluators with their builders)
 
