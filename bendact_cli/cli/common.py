@@ -65,9 +65,10 @@ def run_command(body: Callable[[], int | None]) -> None:
     prints its one-line message and exits with its code; any other exception is
     a bug (exit 4), shown with a traceback only under ``--debug``.
     """
-    from bendact_cli.spec.loading import line_of, remember_lines
+    from bendact_cli.spec.loading import WARNING_HANDLER, line_of, remember_lines
 
     remember_lines(None)
+    WARNING_HANDLER[0] = lambda text: err_console.print(f"[bold yellow]warning:[/] {escape(text)}", soft_wrap=True)
     try:
         code = body() or 0
     except typer.Exit:

@@ -399,6 +399,11 @@ def result_document(command: str, spec_echo: Any, status: str, summary: Mapping[
         "timings_s": {k: float(v) for k, v in timings.items()},
         "spec": spec_echo,
     }
+    from bendact_cli.spec.loading import spec_warnings
+
+    warnings = spec_warnings()
+    if warnings:  # implausible bare numbers of the spec (also printed on stderr when found)
+        doc["warnings"] = warnings
     if extra:
         doc.update(extra)
     return to_jsonable(doc)

@@ -333,14 +333,127 @@ def validate_data(data: Any, model: type[M], lines: dict[Loc, int] | None = None
         raise SpecError(message, key=format_key(loc) or None, line=line) from None
 
 
+# --------------------------------------------------------------------------- plausibility warnings
+
+
+def _dimension_of(annotation: Any, metadata: tuple = ()) -> str | None:
+    """The unit dimension a field's validators parse (``units._quantity``), through Optional/Annotated."""
+    for item in metadata:
+        func = getattr(item, "func", None)
+        if getattr(func, "dimension", None):
+            return func.dimension
+    origin = typing.get_origin(annotation)
+    if origin is typing.Annotated:
+        args = typing.get_args(annotation)
+        return _dimension_of(args[0], tuple(args[1:]))
+    if origin in (typing.Union, types.UnionType):
+        for arg in typing.get_args(annotation):
+            found = _dimension_of(arg)
+            if found:
+                return found
+    return None
+
+
+def _items_annotation(annotation: Any, index: int) -> Any:
+    """The annotation of item ``index`` of a list/tuple annotation (through Optional/Annotated/Union)."""
+    origin = typing.get_origin(annotation)
+    args = typing.get_args(annotation)
+    if origin is typing.Annotated:
+        return _items_annotation(args[0], index)
+    if origin in (typing.Union, types.UnionType):
+        for arg in args:
+            if typing.get_origin(arg) in (list, tuple) or typing.get_origin(arg) is typing.Annotated:
+                found = _items_annotation(arg, index)
+                if found is not None:
+                    return found
+        return None
+    if origin is list and args:
+        return args[0]
+    if origin is tuple and args:
+        if len(args) == 2 and args[1] is Ellipsis:
+            return args[0]
+        return args[index] if index < len(args) else None
+    return None
+
+
+def _is_bare_number(raw: Any) -> bool:
+    if isinstance(raw, bool):
+        return False
+    if isinstance(raw, (int, float)):
+        return True
+    if isinstance(raw, str):
+        try:
+            float(raw.strip())
+        except ValueError:
+            return False
+        return True
+    return False
+
+
+def plausibility_warnings(model: BaseModel, data: Any, lines: dict[Loc, int] | None = None) -> list[dict]:
+    """Warnings for bare numbers (no unit written) implausible for their quantity.
+
+    Walks the validated ``model`` beside the raw ``data``; a value whose field parses a physical
+    dimension and whose raw value is a bare number outside :func:`units.plausible_range` gives
+    ``{"key", "line", "value_si", "unit", "message"}``.  Not an error: the number is used as written."""
+    from bendact_cli.spec.units import DIMENSIONS, implausible_bare_number
+
+    lines = lines or {}
+    found: list[dict] = []
+
+    def visit(value: Any, raw: Any, annotation: Any, metadata: tuple, loc: Loc, field: str) -> None:
+        if isinstance(value, BaseModel):
+            if isinstance(raw, dict):
+                for name, info in type(value).model_fields.items():
+                    if name in raw:
+                        visit(getattr(value, name), raw[name], info.annotation, tuple(info.metadata),
+                              loc + (name,), name)
+        elif isinstance(value, (list, tuple)) and isinstance(raw, list) and len(raw) == len(value):
+            for i, (v, r) in enumerate(zip(value, raw)):
+                visit(v, r, _items_annotation(annotation, i), (), loc + (i,), field)
+        elif isinstance(value, float) and _is_bare_number(raw):
+            dimension = _dimension_of(annotation, metadata)
+            if dimension is None or float(str(raw).strip()) != value:
+                return
+            text = implausible_bare_number(value, dimension, field)
+            if text:
+                found.append({"key": format_key(loc), "line": line_of(format_key(loc), lines),
+                              "value_si": value, "unit": DIMENSIONS[dimension][1], "message": text})
+
+    if isinstance(data, dict):
+        visit(model, data, type(model), (), (), "")
+    return found
+
+
+#: Warnings of the spec the running command loaded (``result.json`` records them under ``warnings``).
+_SPEC_WARNINGS: list[dict] = []
+#: Called with each warning's one-line text as it is found (the command layer prints it on stderr).
+WARNING_HANDLER: list = [None]
+
+
+def spec_warnings() -> list[dict]:
+    """Warnings of the loaded spec (see :func:`plausibility_warnings`)."""
+    return list(_SPEC_WARNINGS)
+
+
+def _warn(items: list[dict]) -> None:
+    _SPEC_WARNINGS.extend(items)
+    if WARNING_HANDLER[0] is not None:
+        for item in items:
+            where = item["key"] + (f" (line {item['line']})" if item["line"] is not None else "")
+            WARNING_HANDLER[0](f"{where}: {item['message']}")
+
+
 #: Line map of the spec the running command loaded: checks made after validation (in the
 #: command layer or an engine) raise errors with a key only; the command layer looks its line up here.
 _SPEC_LINES: dict[Loc, int] = {}
 
 
 def remember_lines(lines: dict[Loc, int] | None) -> None:
-    """Make ``lines`` the line map used by :func:`line_of` (``None`` forgets it)."""
+    """Make ``lines`` the line map used by :func:`line_of` (``None`` forgets it and the warnings)."""
     _SPEC_LINES.clear()
+    if lines is None:
+        _SPEC_WARNINGS.clear()
     if lines:
         _SPEC_LINES.update(lines)
 
@@ -371,4 +484,6 @@ def load_spec(path: str | Path, model: type[M]) -> M:
     remember_lines(lines)
     if data is None:
         raise SpecError(f"spec file {path} is empty")
-    return validate_data(data, model, lines, source=f"spec file {path}")
+    spec = validate_data(data, model, lines, source=f"spec file {path}")
+    _warn(plausibility_warnings(spec, data, lines))
+    return spec

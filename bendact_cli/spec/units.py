@@ -129,10 +129,13 @@ def parse_quantity(value: object, dimension: str) -> float:
     if isinstance(value, bool):
         raise UnitError(f"expected {_a(dimension)} (number in {si_unit} or string with a unit), got a boolean")
     if isinstance(value, (int, float)):
-        number = float(value)
+        try:
+            number = float(value)
+        except OverflowError:  # an int with hundreds of digits
+            number = math.inf
         if not math.isfinite(number):
             raise UnitError(f"expected a finite {dimension}, got {value}")
-        return number
+        return _physical(number, value, dimension)
     if not isinstance(value, str):
         raise UnitError(f"expected {_a(dimension)} (number in {si_unit} or string such as '1 {si_unit}'), "
                         f"got {type(value).__name__}")
@@ -144,7 +147,9 @@ def parse_quantity(value: object, dimension: str) -> float:
     if unit == "":
         scale, dims = 1.0, (0, 0, 0, 0)
         if expected != dims:
-            return number  # a bare number in a string is SI, as a YAML number would be
+            if not math.isfinite(number):
+                raise UnitError(f"'{value}' is not finite")
+            return _physical(number, value, dimension)  # a bare number in a string is SI, as a YAML number
     else:
         scale, dims = _parse_unit(unit)
     if dims != expected:
@@ -152,6 +157,23 @@ def parse_quantity(value: object, dimension: str) -> float:
     result = number * scale
     if not math.isfinite(result):
         raise UnitError(f"'{value}' is not finite")
+    return _physical(result, value, dimension)
+
+
+#: Largest magnitude of any quantity in SI units; beyond it a value is not physical (E = 1e308 Pa
+#: would overflow every product it enters) and is refused with one message.
+MAX_MAGNITUDE = 1e20
+#: Smallest non-zero magnitude of a dimensional quantity in SI units (1e-30 m^4 is far below any
+#: section).
+MIN_MAGNITUDE = 1e-30
+
+
+def _physical(result: float, value: object, dimension: str) -> float:
+    size = abs(result)
+    if size > MAX_MAGNITUDE or (dimension != "dimensionless" and 0.0 < size < MIN_MAGNITUDE):
+        si_unit = DIMENSIONS[dimension][1]
+        raise UnitError(f"{value!r} is not a physical {dimension.replace('_', ' ')} ({result:.3g} {si_unit}; "
+                        f"magnitudes from {MIN_MAGNITUDE:g} to {MAX_MAGNITUDE:g} in SI units are accepted)")
     return result
 
 
@@ -160,6 +182,7 @@ def _quantity(dimension: str):
         return parse_quantity(value, dimension)
 
     validate.__name__ = f"parse_{dimension}"
+    validate.dimension = dimension  # read by plausibility_warnings
     return BeforeValidator(validate)
 
 
@@ -197,3 +220,72 @@ NonNegativeLength = Annotated[Length, Field(ge=0)]
 NonNegativeForce = Annotated[Force, Field(ge=0)]
 NonNegativePressure = Annotated[Pressure, Field(ge=0)]
 NonNegativeMassPerLength = Annotated[MassPerLength, Field(ge=0)]
+
+
+# --------------------------------------------------------------------------- plausibility of bare numbers
+
+#: Plausible magnitudes (SI) of a bare number (no unit written) by dimension: outside, the value is
+#: still used as written (read in SI units) but a warning names its SI reading -- ``diameter: 12``
+#: is 12 m, probably meant as 12 mm.  Zero is always plausible.
+PLAUSIBLE: dict[str, tuple[float, float]] = {
+    "length": (1e-4, 1e4),
+    "area": (1e-9, 10.0),
+    "second_moment": (1e-16, 10.0),
+    "mass_per_length": (1e-4, 1e5),
+    "density": (1.0, 3e4),
+    "force": (1e-3, 1e9),
+    "force_per_length": (1e-3, 1e8),
+    "stress": (1e3, 1e12),
+    "pressure": (1e-2, 1e8),
+    "moment": (1e-4, 1e9),
+    "flexural_stiffness": (1e-4, 1e12),
+    "axial_stiffness": (1e-2, 1e12),
+    "unit_weight": (1.0, 3e5),
+    "acceleration": (1e-3, 1e3),
+    "angle": (0.0, 2.0 * math.pi),
+}
+
+#: Field names whose lengths are cross-section dimensions (a tube's diameter, a wall thickness).
+SECTION_LENGTHS = {"D", "De", "Di", "d", "diameter", "t", "thickness", "b", "h", "width", "depth"}
+_SECTION_RANGE = (1e-4, 2.0)
+#: Moduli and strengths of materials [Pa].
+MATERIAL_STRESSES = {"E", "G", "fu", "fy", "fu_cable", "f_u", "f_y", "ft", "fc"}
+_MATERIAL_RANGE = (1e5, 1e12)
+
+
+def plausible_range(dimension: str, field: str) -> tuple[float, float] | None:
+    """Plausible SI magnitudes of a bare number given for ``field`` of ``dimension`` (None: any)."""
+    if dimension == "length" and field in SECTION_LENGTHS:
+        return _SECTION_RANGE
+    if dimension == "stress" and field in MATERIAL_STRESSES:
+        return _MATERIAL_RANGE
+    return PLAUSIBLE.get(dimension)
+
+
+def _fmt_si(value: float, dimension: str) -> str:
+    unit = DIMENSIONS[dimension][1]
+    text = f"{value:g} {unit}"
+    if dimension == "angle":
+        text += f" = {math.degrees(value):.4g} deg"
+    return text
+
+
+def _hint(value: float, dimension: str) -> str:
+    if dimension == "angle":
+        return f"; write '{value:g} deg' if degrees were meant"
+    if dimension == "length" and abs(value) > 1:
+        return f"; write '{value:g} mm' if millimetres were meant"
+    return "; write the value with its unit if another unit was meant"
+
+
+def implausible_bare_number(value: float, dimension: str, field: str) -> str | None:
+    """The warning text for a bare number outside the plausible range of its quantity, or None."""
+    bounds = plausible_range(dimension, field)
+    if bounds is None or value == 0.0 or not math.isfinite(value):
+        return None
+    lo, hi = bounds
+    if lo <= abs(value) <= hi:
+        return None
+    return (f"the bare number {value:g} is read as {_fmt_si(value, dimension)}, implausible for a "
+            f"{dimension.replace('_', ' ')} here (expected {lo:g} to {hi:g} {DIMENSIONS[dimension][1]})"
+            + _hint(value, dimension))

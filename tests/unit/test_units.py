@@ -45,9 +45,25 @@ def test_wrong_units_are_rejected_with_a_message(value, dimension):
     assert str(info.value)
 
 
-@given(st.floats(min_value=-1e12, max_value=1e12, allow_nan=False))
+@given(st.floats(min_value=-1e12, max_value=1e12, allow_nan=False).filter(lambda v: v == 0 or abs(v) >= 1e-30))
 def test_plain_numbers_are_si(value):
     assert parse_quantity(value, "stress") == value
+
+
+@pytest.mark.parametrize("value, dimension", [
+    (1e308, "stress"), ("1.0e308", "stress"), ("1e25 Pa", "stress"), (-1e21, "force"), (10 ** 400, "length"),
+    ("1e-40 m", "length"), (1e-35, "second_moment"), ("1e19 GPa", "stress"), (1e21, "dimensionless"),
+])
+def test_non_physical_magnitudes_are_refused_with_one_message(value, dimension):
+    with pytest.raises(UnitError, match="not a physical|finite") as info:
+        parse_quantity(value, dimension)
+    assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("value, dimension", [(0.0, "stress"), (1e-30, "length"), (1e20, "force"),
+                                              (1e-300, "dimensionless"), ("2e-31", "dimensionless")])
+def test_magnitudes_at_the_edges_are_accepted(value, dimension):
+    assert parse_quantity(value, dimension) == float(value)
 
 
 @given(st.floats(min_value=1e-6, max_value=1e6))
