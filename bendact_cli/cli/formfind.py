@@ -38,11 +38,13 @@ def _nodes_from_csv(spec: "NodesCsv", rod_name: str, n: int, base_dir: Path, whe
     path = Path(spec.path)
     if not path.is_absolute():
         path = base_dir / path
+    from bendact_cli.io.inputs import MAX_TABLE_BYTES, read_input_text
+
+    text = read_input_text(path, limit=MAX_TABLE_BYTES, what="nodes_csv", key=f"{where}.path")  # bounded, text only
     try:
-        with open(path, newline="", encoding="utf-8") as handle:
-            rows = list(csv.DictReader(handle))
-    except OSError as exc:
-        raise SpecError(f"cannot read {path}: {exc.strerror or exc}", key=f"{where}.path") from None
+        rows = list(csv.DictReader(text.splitlines()))
+    except csv.Error as exc:
+        raise SpecError(f"{path} is not a CSV table ({exc})", key=f"{where}.path") from None
     need = ["rod", "x [m]", "y [m]", "z [m]"] + [f"a{j}{c} [-]" for j in (1, 2, 3) for c in "xyz"]
     if not rows or any(k not in rows[0] for k in need):
         raise SpecError(f"{path} is not a formfind nodes.csv (needs columns {', '.join(need)})", key=f"{where}.path")
@@ -57,8 +59,11 @@ def _nodes_from_csv(spec: "NodesCsv", rod_name: str, n: int, base_dir: Path, whe
     try:
         x = np.array([[float(r[f"{c} [m]"]) for r in sel] for c in "xyz"])
         F = np.array([[[float(r[f"a{j}{c} [-]"]) for r in sel] for j in (1, 2, 3)] for c in "xyz"])
-    except ValueError as exc:
-        raise SpecError(f"{path}: {exc}", key=f"{where}.path") from None
+    except (ValueError, TypeError) as exc:  # TypeError: a short row (missing fields are None)
+        raise SpecError(f"{path}: {exc if isinstance(exc, ValueError) else 'a row has too few fields'}",
+                        key=f"{where}.path") from None
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(F))):
+        raise SpecError(f"{path}: a position or director is not a finite number", key=f"{where}.path")
     u, _, vt = np.linalg.svd(np.moveaxis(F, 2, 0))        # nearest rotations (printed to 10 digits)
     F = np.moveaxis(u @ vt, 0, 2)
     if np.any(np.linalg.det(np.moveaxis(F, 2, 0)) < 0):

@@ -42,10 +42,12 @@ def _design_json(spec: VerifySpec, spec_path: Path | None) -> dict:
     path = Path(spec.design_json)
     if spec_path is not None and not path.is_absolute():
         path = spec_path.parent / path
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise SpecError(f"cannot read design_json {path}: {exc}", key="design_json") from None
+    from bendact_cli.io.inputs import MAX_JSON_BYTES, read_input_text
+
+    try:  # bounded, regular UTF-8 files only (not /dev/urandom)
+        data = json.loads(read_input_text(path, limit=MAX_JSON_BYTES, what="design_json", key="design_json"))
+    except (json.JSONDecodeError, RecursionError) as exc:
+        raise SpecError(f"cannot read design_json {path}: not JSON ({exc})", key="design_json") from None
     if isinstance(data, dict) and data.get("format") == "bendact-archgen-design":
         try:
             sections = data["sections"]
@@ -64,10 +66,16 @@ def _design_json(spec: VerifySpec, spec_path: Path | None) -> dict:
         except (KeyError, TypeError, ValueError, IndexError) as exc:
             raise SpecError(f"design_json {path} is not a complete archgen design ({exc})", key="design_json") from None
     src = data.get("tied_arch", data) if isinstance(data, dict) else {}
+    src = src if isinstance(src, dict) else {}
     missing = [k for k in ("deviator_positions", "deviator_lengths") if k not in src]
     if missing:
         raise SpecError(f"design_json {path} lacks {', '.join(missing)} (expected an archgen design or keys "
                         "rod_length, deviator_positions, deviator_lengths, cable_forces)", key="design_json")
+    for name in ("rod_length", "deviator_positions", "deviator_lengths", "cable_forces"):  # numbers, SI
+        if name in src:
+            values = src[name] if isinstance(src[name], list) and name != "rod_length" else [src[name]]
+            if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) for v in values):
+                raise SpecError(f"design_json {path}: '{name}' must hold finite numbers (SI)", key="design_json")
     return src
 
 

@@ -130,7 +130,7 @@ class ScaleSpec(SpecModel):
 
 
 class OutputSpec(SpecModel):
-    points_per_segment: int = Field(default=101, ge=2, le=100000)
+    points_per_segment: int = Field(default=101, ge=2, le=10001)
     """samples per elastica section in rod.csv and the figures (both ends included)."""
     figures: bool = True
     elevation_figure: str = "elevation.png"

@@ -487,7 +487,7 @@ class Rod(SpecModel):
     """
 
     name: str = Field(default="rod", pattern=r"^[A-Za-z_][\w-]*$")
-    n_elements: int = Field(ge=1, le=100000)
+    n_elements: int = Field(ge=1, le=20_000)  # all rods together: at most 20 000 (FormfindSpec)
     length: Optional[PositiveLength] = None
     geometry: Geometry
     section: Section
@@ -530,7 +530,7 @@ class DRSettings(SpecModel):
     viscous_damping: Optional[Annotated[float, Field(gt=0)]] = None
     max_steps: Annotated[int, Field(ge=1, le=100_000_000)] = 200_000
     energy_tol: Optional[Annotated[float, Field(gt=0)]] = None
-    residual_tol: Annotated[float, Field(gt=0, lt=1)] = 1e-6
+    residual_tol: Annotated[float, Field(ge=1e-14, lt=1)] = 1e-6  # double precision reaches ~1e-15
     snapshot_steps: list[Annotated[int, Field(ge=0)]] = Field(default_factory=list)
     history_every: Annotated[int, Field(ge=1)] = 1
     record_energy: bool = False
@@ -555,7 +555,7 @@ class NewtonSettings(SpecModel):
     """
 
     load_steps: LoadSteps = 1
-    tol: Annotated[float, Field(gt=0, lt=1)] = 1e-8
+    tol: Annotated[float, Field(ge=1e-14, lt=1)] = 1e-8  # double precision reaches ~1e-15
     max_iterations: Annotated[int, Field(ge=1, le=10000)] = 50
     line_search: bool = True
     adaptive: bool = True
@@ -682,6 +682,9 @@ class FormfindSpec(SpecModel):
                 raise ValueError(f"theory.rod: unknown rod '{self.theory.rod}'; rods: {', '.join(names)}")
             if self.theory.rod is None and len(self.rods) > 1:
                 raise ValueError("theory.rod: name the rod the theory reference applies to")
+        total = sum(r.n_elements for r in self.rods)
+        if total > 20_000:  # memory and time grow with it: refuse before any work (about 0.5 GB at the limit)
+            raise ValueError(f"rods: {total} elements in all, more than the limit of 20000")
         return self
 
 

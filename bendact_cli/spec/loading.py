@@ -126,11 +126,16 @@ def _line_map(node: yaml.Node, prefix: Loc = (), lines: dict[Loc, int] | None = 
         lines = {prefix: node.start_mark.line + 1}
     if isinstance(node, yaml.MappingNode):
         merged = []
+        seen: dict[Any, int] = {}
         for key_node, value_node in node.value:
             if key_node.tag == _MERGE_TAG:
                 merged.extend(value_node.value if isinstance(value_node, yaml.SequenceNode) else [value_node])
                 continue
             loc = prefix + (key_node.value,)
+            if isinstance(key_node, yaml.ScalarNode) and key_node.value in seen:
+                raise SpecError(f"duplicate key '{key_node.value}' (first given on line {seen[key_node.value]})",
+                                key=format_key(loc), line=key_node.start_mark.line + 1)
+            seen[key_node.value] = key_node.start_mark.line + 1
             lines[loc] = key_node.start_mark.line + 1
             _line_map(value_node, loc, lines)
         for source in merged:
@@ -300,6 +305,8 @@ def _message(error: dict, model: type[BaseModel], loc: Loc) -> str:
     msg = error.get("msg", "invalid value")
     if msg.startswith("Value error, "):
         msg = msg[len("Value error, "):]
+    if kind in ("greater_than_equal", "greater_than") and loc and str(loc[-1]).endswith("tol"):
+        msg += " (a relative residual below about 1e-15 is out of reach of double precision)"
     return msg
 
 

@@ -6,7 +6,7 @@ See the README section ``## bendact verify`` for the full key list and an exampl
 
 from __future__ import annotations
 
-from typing import Literal, Optional
+from typing import Annotated, Literal, Optional
 
 from pydantic import Field, model_validator
 
@@ -224,7 +224,7 @@ class MeshSpec(SpecModel):
 
 
 class SolverSpec(SpecModel):
-    tol: PositiveDimensionless = 1e-8
+    tol: Annotated[PositiveDimensionless, Field(ge=1e-14)] = 1e-8  # double precision reaches ~1e-15
     max_iterations: int = Field(25, ge=1, le=500)
     initial_step: PositiveDimensionless = 1.0
     min_step: PositiveDimensionless = 1.0 / 256

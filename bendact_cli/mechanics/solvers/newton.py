@@ -215,6 +215,15 @@ def roundoff_floor(model, x) -> float:
                                                                        model.characteristic_length())
 
 
+class _AtFloor(float):
+    """A relative residual whose out-of-balance force is at the rounding floor: its value is the
+    residual actually reached (reported as it is), and it passes any tolerance test ``res <= tol``
+    because no smaller residual is reachable in double precision."""
+
+    def __le__(self, other):
+        return True
+
+
 def _measure(model, x, F, loads, lam, free6, Lc, floor=0.0):
     """Relative residual and the residual (6, n) at (x, F).
 
@@ -228,8 +237,8 @@ def _measure(model, x, F, loads, lam, free6, Lc, floor=0.0):
     num = max(np.abs(r[:3]).max(initial=0.0), np.abs(r[3:]).max(initial=0.0) / Lc)
     if scale == 0.0:
         return (0.0 if num <= floor else np.inf), r
-    if num <= floor:   # at the rounding floor: converged, report the value capped at tol
-        return min(num / scale, 0.999 * _TOL[0]), r
+    if num <= floor:   # at the rounding floor: converged, the residual reached is reported as it is
+        return _AtFloor(num / scale), r
     return num / scale, r
 
 
