@@ -131,8 +131,11 @@ def _line_map(node: yaml.Node, prefix: Loc = (), lines: dict[Loc, int] | None = 
             if key_node.tag == _MERGE_TAG:
                 merged.extend(value_node.value if isinstance(value_node, yaml.SequenceNode) else [value_node])
                 continue
+            if not isinstance(key_node, yaml.ScalarNode):
+                raise SpecError("a mapping key must be a plain value, not a list or mapping",
+                                key=format_key(prefix) or None, line=key_node.start_mark.line + 1)
             loc = prefix + (key_node.value,)
-            if isinstance(key_node, yaml.ScalarNode) and key_node.value in seen:
+            if key_node.value in seen:
                 raise SpecError(f"duplicate key '{key_node.value}' (first given on line {seen[key_node.value]})",
                                 key=format_key(loc), line=key_node.start_mark.line + 1)
             seen[key_node.value] = key_node.start_mark.line + 1
