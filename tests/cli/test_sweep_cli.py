@@ -297,3 +297,133 @@ def test_figures_with_select_panels_and_several_quantities(tmp_path):
     res = _run(spec, "--out", tmp_path / "out")
     assert res.exit_code == 0, res.output
     assert (tmp_path / "out" / "a.png").exists() and (tmp_path / "out" / "b.png").exists()
+
+
+# --------------------------------------------------------------------------- hostile input (issue 10)
+
+
+def _checkpoint_run(tmp_path, base_spec_text=None):
+    """An interrupted run of SMALL: its checkpoint holds the first 10 points."""
+    from bendact_cli.cli.sweep import CHECKPOINT, _Checkpoint, _spec_hash
+    from bendact_cli.design.sweep import run_sweep
+    from bendact_cli.spec.sweep import load_sweep_spec, resolve_sweep
+
+    spec_path = _write(tmp_path, SMALL)
+    spec, lines, _ = load_sweep_spec(spec_path)
+    problem = resolve_sweep(spec, lines, spec_path)
+    out = tmp_path / "out"
+    ck = _Checkpoint(out / CHECKPOINT, _spec_hash(spec, None), problem)
+    done = []
+
+    def progress(d, t, idx, chunk):
+        if not done:
+            ck.add(idx[:10], type(chunk)({q: v[:10] for q, v in chunk.values.items()}, chunk.status[:10],
+                                          chunk.message[:10]))
+            done.append(1)
+
+    run_sweep(problem, progress=progress)
+    ck.close()
+    return spec_path, out, out / CHECKPOINT
+
+
+def test_resume_refuses_a_checkpoint_of_another_base_case(tmp_path):
+    spec_path, out, ckpt = _checkpoint_run(tmp_path)
+    other = _write(tmp_path, SMALL.replace("shape_factor: 0.33", "shape_factor: 0.25"), "other.yaml")
+    res = _run(other, "--out", out, "--no-figures", "--resume")
+    assert res.exit_code == 2 and "--resume" in res.output and "another base case" in res.output, res.output
+
+
+@pytest.mark.parametrize("damage", ["binary", "header", "middle_line", "params"])
+def test_resume_refuses_a_damaged_checkpoint(tmp_path, damage):
+    spec_path, out, ckpt = _checkpoint_run(tmp_path)
+    lines = ckpt.read_text().splitlines()
+    if damage == "binary":
+        ckpt.write_bytes(bytes(range(256)))
+    elif damage == "header":
+        ckpt.write_text("{not json\n" + "\n".join(lines[1:]) + "\n")
+    elif damage == "middle_line":
+        ckpt.write_text("\n".join(lines[:3] + ['{"params": [1.0'] + lines[3:]) + "\n")
+    else:
+        ckpt.write_text("\n".join(lines[:2] + [lines[2].replace('"params": [', '"params": [7.0, ')] + lines[3:]) + "\n")
+    res = _run(spec_path, "--out", out, "--no-figures", "--resume")
+    assert res.exit_code == 2 and "--resume" in res.output, res.output
+    assert "Traceback" not in res.output
+
+
+def test_resume_tolerates_a_last_line_cut_by_the_interruption(tmp_path):
+    spec_path, out, ckpt = _checkpoint_run(tmp_path)
+    text = ckpt.read_text()
+    ckpt.write_text(text[: len(text) - 25])  # the last record cut in the middle
+    res = _run(spec_path, "--out", out, "--no-figures", "--resume")
+    assert res.exit_code == 0, res.output
+    assert json.loads((out / "result.json").read_text())["summary"]["n_resumed"] == 9
+
+
+def test_resume_refuses_a_grid_without_its_result(tmp_path):
+    spec = _write(tmp_path, SMALL)
+    out = tmp_path / "out"
+    assert _run(spec, "--out", out, "--no-figures").exit_code == 0
+    (out / "result.json").unlink()
+    res = _run(spec, "--out", out, "--no-figures", "--resume")
+    # refused by the output-folder check already (a folder without result.json is no bendact run) ...
+    assert res.exit_code == 2 and "not a bendact run" in res.output, res.output
+    # ... and by the resume reader itself
+    from bendact_cli.cli.sweep import _read_known
+    from bendact_cli.errors import SpecError
+    from bendact_cli.spec.sweep import load_sweep_spec, resolve_sweep
+
+    spec_model, lines, _ = load_sweep_spec(spec)
+    with pytest.raises(SpecError, match="no result.json"):
+        _read_known(out, resolve_sweep(spec_model, lines, spec), "any")
+
+
+def test_resume_refuses_a_base_spec_that_changed(tmp_path):
+    """kind verify/archgen: the base spec's content is part of the hash (a 5 m rod never reuses
+    the 4 m rod's points)."""
+    root = Path(__file__).resolve().parents[2] / "configs"
+    base = (root / "archgen_table16.yaml").read_text()
+    (tmp_path / "archgen_table16.yaml").write_text(base)
+    spec = tmp_path / "sweep.yaml"
+    spec.write_text((root / "sweep_archgen_table16.yaml").read_text())
+    out = tmp_path / "out"
+    assert _run(spec, "--out", out, "--no-figures").exit_code == 0
+    (tmp_path / "archgen_table16.yaml").write_text(base + "\n# edited\ndescription: changed\n"
+                                                   if "description" not in base else base.replace("description:", "description: changed"))
+    res = _run(spec, "--out", out, "--no-figures", "--resume")
+    assert res.exit_code == 2 and "base case changed" in res.output, res.output
+
+
+def test_workers_beyond_the_cpus_are_capped_with_a_note(tmp_path):
+    from bendact_cli.design.sweep import cpu_count
+
+    spec = _write(tmp_path, SMALL)
+    res = _run(spec, "--out", tmp_path / "o", "--no-figures", "--workers", "1000")
+    assert res.exit_code == 0, res.output
+    assert "--workers 1000 capped to" in res.output
+    assert json.loads((tmp_path / "o" / "result.json").read_text())["workers"] <= cpu_count()
+
+
+def test_a_rerun_leaves_no_figure_of_the_previous_run(tmp_path):
+    spec = _write(tmp_path, SMALL)
+    out = tmp_path / "out"
+    assert _run(spec, "--out", out).exit_code == 0
+    assert (out / "map.png").exists()
+    assert _run(spec, "--out", out, "--no-figures").exit_code == 0
+    assert {p.name for p in out.iterdir()} == {"grid.csv", "result.json"}
+
+
+@pytest.mark.parametrize("old, new, key", [
+    ("file: lines.png", "file: ../lines.png", "figures[0].file"),
+    ("file: lines.png", "file: /tmp/lines.png", "figures[0].file"),
+    ("file: map.png", "file: lines.png", "figures[1].file"),
+    ("levels: [0.3, 1, 3]", "levels: [0.3, 1, 3], level_format: '{:d}'", "figures[1].level_format"),
+    ("levels: [0.3, 1, 3]", "levels: [0.3, 1, 3], shade: [{limits: [utilisation], color: nocolour}]",
+     "figures[1].shade[0].color"),
+    ("num: 9", "num: 10000000000", "parameters[0].num"),
+    ("num: 9", "num: 2000000", "parameters"),
+])
+def test_bad_figures_and_grids_are_refused_before_the_grid(tmp_path, old, new, key):
+    spec = _write(tmp_path, SMALL.replace(old, new))
+    res = _run(spec, "--out", tmp_path / "o")
+    assert res.exit_code == 2 and f"error: {key} (line" in res.output, res.output
+    assert not (tmp_path / "o").exists() and not (tmp_path.parent / "lines.png").exists()
