@@ -12,6 +12,7 @@ Exit codes (documented in the README):
 from __future__ import annotations
 
 import os
+import re
 import sys
 import traceback
 from pathlib import Path
@@ -77,6 +78,10 @@ def run_command(body: Callable[[], int | None]) -> None:
         if STATE["debug"]:
             traceback.print_exc()
         if exc.line is None and exc.exit_code == EXIT_BAD_INPUT:
+            if exc.key is None:  # an engine message passed on as text: "deviators.positions: ..."
+                named = re.match(r"^([A-Za-z_]\w*(?:\.[A-Za-z_]\w*|\[\d+\])*): (.+)$", exc.message)
+                if named and line_of(named.group(1)) is not None:
+                    exc.key, exc.message = named.group(1), named.group(2)
             exc.line = line_of(exc.key)  # a check made after validation: find its key's line
         err_console.print(f"[bold red]error:[/] {escape(exc.one_line())}", soft_wrap=True)
         raise typer.Exit(exc.exit_code) from None

@@ -319,7 +319,7 @@ def _print_summary(result, out_dir: Path, unit: str) -> None:
 
 
 def formfind(
-    spec_path: Path = typer.Argument(..., help="formfind spec (YAML)", exists=False, dir_okay=False),
+    spec_path: Path = typer.Argument(..., help="formfind spec (YAML)", exists=False),
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="output folder (default outputs/formfind/<spec stem>/)"),
     figures: bool = typer.Option(True, "--figures/--no-figures", help="write the PNG figures"),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="print nothing on success"),

@@ -197,7 +197,7 @@ def sweep_command(spec_path: Path, out: Optional[Path], workers: int, resume: bo
         base_data = read_base_spec(p if p.is_absolute() else spec_path.parent / p, lines)
     problem = resolve_sweep(spec, lines, spec_path)
     problem.evaluator.validate(set(problem.names) | set(problem.fixed), problem.record)
-    if figures:
+    if spec.figures:  # checked with or without --no-figures: a spec is valid or not whatever the flag
         from bendact_cli.plots.sweep import check_figure
 
         for i, fig in enumerate(spec.figures):

@@ -333,6 +333,11 @@ def validate_data(data: Any, model: type[M], lines: dict[Loc, int] | None = None
             full = loc + inner if loc + inner in lines else inner
             if full in lines or (loc + inner)[:-1] in lines:
                 loc, message = (full if full in lines else loc + inner), named.group(2)
+        elif first.get("type") == "value_error":
+            # "theta_inflexion0 must be in (0, 180 deg)": a check that starts with the key it is about
+            word = re.match(r"^([A-Za-z_]\w*(?:\.[A-Za-z_]\w*|\[\d+\])*) ", message)
+            if word and loc + parse_key(word.group(1)) in lines:
+                loc = loc + parse_key(word.group(1))
         line = None
         for depth in range(len(loc), -1, -1):
             if loc[:depth] in lines:

@@ -30,7 +30,7 @@ from typing import Any, Literal, Optional, Union
 import numpy as np
 from pydantic import Field, field_validator, model_validator
 
-from bendact_cli.errors import SpecError
+from bendact_cli.errors import BendactError, SpecError
 from bendact_cli.spec.common import SpecModel
 from bendact_cli.spec.loading import Loc, read_yaml, validate_data
 from bendact_cli.spec.units import DIMENSIONS, UnitError, parse_quantity
@@ -306,6 +306,21 @@ def resolve_sweep(spec: SweepSpec, lines: dict[Loc, int], spec_path: str | Path 
     except SpecError as exc:
         raise _fail(exc.message, ("base",) + ((exc.key.split(".")[-1],) if exc.key else ()), lines) from None
     check_path = getattr(evaluator, "check_path", None)
+    build = getattr(evaluator, "build_problem", None)
+    if build is not None and spec.base.kind in ("verify", "archgen"):
+        # the base spec, then each base.fixed value, must give a valid spec before any grid value is
+        # tried: an error is blamed on base.spec or on the fixed key that broke it
+        data, loc = read_base_spec(base_path, lines), ("base", "spec")
+        for name in [None, *spec.base.fixed]:
+            if name is not None:
+                data, loc = engine.set_path(data, name, spec.base.fixed[name]), ("base", "fixed", name)
+            try:
+                build(data)
+            except SpecError as exc:
+                raise _fail(f"the base spec {'' if name is None else 'with this value '}is invalid: "
+                            f"{exc.one_line()}", loc, lines) from None
+            except BendactError:
+                pass  # structurally valid, infeasible as it stands: the grid values decide
 
     fixed: dict[str, float] = {}
     for name, value in (spec.base.fixed.items() if spec.base.kind not in ("verify", "archgen") else ()):
@@ -338,6 +353,17 @@ def resolve_sweep(spec: SweepSpec, lines: dict[Loc, int], spec_path: str | Path 
         if p.name in seen or p.name in fixed:
             raise _fail(f"parameter '{p.name}' is given twice (grid axis or base.fixed)", loc + ("name",), lines)
         seen.add(p.name)
+        for field in ("start", "stop"):  # a bad end of a range is blamed on that end
+            if getattr(p, field) is not None:
+                try:
+                    _to_si(getattr(p, field), info.dimension)
+                except (UnitError, ValueError) as exc:
+                    raise _fail(str(exc), loc + (field,), lines) from None
+        for j, v in enumerate(p.values or []):
+            try:
+                _to_si(v, info.dimension)
+            except (UnitError, ValueError) as exc:
+                raise _fail(str(exc), loc + ("values", j), lines) from None
         try:
             values = resolve_values(p, info.dimension)
         except (UnitError, ValueError) as exc:
