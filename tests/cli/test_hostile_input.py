@@ -335,3 +335,51 @@ def test_duplicate_sweep_figure_files_are_refused(tmp_path):
     code, output = _run_in_child(_args("sweep", spec, tmp_path / "out"), tmp_path)
     message = _check_refused(code, output, tmp_path / "out")
     assert f"figures[{len(data['figures']) - 1}].file" in message
+
+
+# --------------------------------------------------------------------------- hostile data files
+
+NODES_HEADER = "rod,node,x [m],y [m],z [m]," + ",".join(f"a{j}{c} [-]" for j in (1, 2, 3) for c in "xyz")
+
+
+def _nodes_csv(kind: str, n_nodes: int = 11) -> bytes | str:
+    rows = [f"rod,{i},{i},0,0,1,0,0,0,1,0,0,0,1" for i in range(n_nodes)]
+    if kind == "short_row":
+        rows[3] = "rod,3,3,0"
+    elif kind == "nan":
+        rows[4] = rows[4].replace("rod,4,4,", "rod,4,nan,")
+    elif kind == "text":
+        rows[5] = rows[5].replace("rod,5,5,", "rod,5,five,")
+    elif kind == "binary":
+        return bytes(range(256)) * 8
+    return NODES_HEADER + "\n" + "\n".join(rows) + "\n"
+
+
+@pytest.mark.parametrize("kind", ["dev_zero", "dev_urandom", "binary", "short_row", "nan", "text", "folder"])
+def test_hostile_nodes_csv_is_refused_naming_its_key(tmp_path, kind):
+    data = copy.deepcopy(_base_data("formfind_elastica_newton.yaml"))
+    target = {"dev_zero": "/dev/zero", "dev_urandom": "/dev/urandom", "folder": str(tmp_path)}.get(kind, "nodes.csv")
+    if target == "nodes.csv":
+        content = _nodes_csv(kind, data["rods"][0]["n_elements"] + 1)
+        (tmp_path / "nodes.csv").write_bytes(content if isinstance(content, bytes) else content.encode())
+    data["rods"][0]["geometry"] = {"nodes_csv": {"path": target}}
+    spec = _write_case(tmp_path, "formfind_elastica_newton.yaml", data)
+    code, output = _run_in_child(_args("formfind", spec, tmp_path / "out"), tmp_path)
+    message = _check_refused(code, output, tmp_path / "out")
+    assert message.startswith("error: rods[0].geometry.nodes_csv.path (line "), message
+
+
+@pytest.mark.parametrize("kind", ["dev_urandom", "dev_zero", "binary", "not_json", "non_numeric", "list", "deep"])
+def test_hostile_design_json_is_refused_naming_its_key(tmp_path, kind):
+    data = copy.deepcopy(_base_data("verify_table24.yaml"))
+    target = {"dev_zero": "/dev/zero", "dev_urandom": "/dev/urandom"}.get(kind, "design.json")
+    content = {"binary": bytes(range(256)), "not_json": b"{rod_length: 4",
+               "non_numeric": b'{"rod_length": 4, "deviator_positions": ["one", 2, 3], "deviator_lengths": [1, 1, 1]}',
+               "list": b"[1, 2, 3]", "deep": b"[" * 100_000 + b"]" * 100_000}.get(kind)
+    if content is not None:
+        (tmp_path / "design.json").write_bytes(content)
+    data["design_json"] = target
+    spec = _write_case(tmp_path, "verify_table24.yaml", data)
+    code, output = _run_in_child(_args("verify", spec, tmp_path / "out"), tmp_path)
+    message = _check_refused(code, output, tmp_path / "out")
+    assert message.startswith("error: design_json (line "), message
