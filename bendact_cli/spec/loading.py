@@ -308,6 +308,10 @@ def _message(error: dict, model: type[BaseModel], loc: Loc) -> str:
     msg = error.get("msg", "invalid value")
     if msg.startswith("Value error, "):
         msg = msg[len("Value error, "):]
+    bounds = {"greater_than_equal": ("ge", "greater than or equal to"), "greater_than": ("gt", "greater than"),
+              "less_than_equal": ("le", "less than or equal to"), "less_than": ("lt", "less than")}
+    if kind in bounds and isinstance((error.get("ctx") or {}).get(bounds[kind][0]), (int, float)):
+        msg = f"Input should be {bounds[kind][1]} {error['ctx'][bounds[kind][0]]:g}"  # 1e-14, not 0.00000000000001
     if kind in ("greater_than_equal", "greater_than") and loc and str(loc[-1]).endswith("tol"):
         msg += " (a relative residual below about 1e-15 is out of reach of double precision)"
     return msg
