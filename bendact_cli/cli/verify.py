@@ -284,7 +284,8 @@ def verify_command(spec_path: Path, out: Optional[Path], no_figures: bool, quiet
     t0 = time.perf_counter()
     spec = load_spec(spec_path, VerifySpec)
     problem = problem_from_spec(spec, spec_path)
-    out_dir = resolve_out_dir("verify", spec_path, out)  # checked before the solve
+    inputs = () if spec.design_json is None else (Path(spec_path).parent / spec.design_json,)
+    out_dir = resolve_out_dir("verify", spec_path, out, inputs=inputs)  # checked before the solve
     from bendact_cli.design.verify import checks_document, run_verify
 
     t1 = time.perf_counter()
