@@ -7,7 +7,7 @@ bytes, so a file that grows while being read is still bounded) and content that 
 (a binary file).  Errors are :class:`~bendact_cli.errors.SpecError` naming the key that gave the
 path, exit code 2.
 
-Limits (bytes): specs 2 MB, tables (``nodes_csv``) 64 MB, JSON documents (``design_json``) 64 MB,
+Limits (bytes): specs 1 MB (and 50 000 values or lines, spec/loading.py), tables (``nodes_csv``) 64 MB, JSON documents (``design_json``) 64 MB,
 sweep checkpoints 512 MB.  The shipped configs are below 5 kB; a formfind ``nodes.csv`` of 100 000
 nodes is about 20 MB.
 """
@@ -20,7 +20,7 @@ from pathlib import Path
 
 from bendact_cli.errors import SpecError
 
-MAX_SPEC_BYTES = 2 * 1024 * 1024
+MAX_SPEC_BYTES = 1024 * 1024
 MAX_TABLE_BYTES = 64 * 1024 * 1024
 MAX_JSON_BYTES = 64 * 1024 * 1024
 MAX_CHECKPOINT_BYTES = 512 * 1024 * 1024

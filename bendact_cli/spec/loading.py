@@ -38,6 +38,9 @@ def format_key(loc: Loc) -> str:
 
 #: Nesting depth of mappings/lists a spec may have (the shipped configs reach 6).
 MAX_DEPTH = 50
+#: Values and lines a spec may have as written (commas, line breaks and list dashes counted before
+#: parsing; the shipped configs have < 200).
+MAX_ITEMS = 50_000
 #: Values a spec may hold once its aliases are expanded (the shipped configs hold < 500); an
 #: alias bomb (aliases of aliases, a few hundred bytes) expands to billions and is refused here.
 MAX_EXPANDED_NODES = 200_000
@@ -162,6 +165,9 @@ def parse_yaml_text(text: str, source: str = "spec") -> tuple[Any, dict[Loc, int
     Refuses (SpecError) nesting deeper than :data:`MAX_DEPTH` and aliases expanding to more than
     :data:`MAX_EXPANDED_NODES` values, before anything is expanded.
     """
+    rough = text.count(",") + text.count("\n") + text.count("- ")
+    if rough > MAX_ITEMS:  # refused before the (slow, pure-Python) composition of the tree
+        raise SpecError(f"{source} has about {rough:,} values or lines, more than the limit of {MAX_ITEMS:,}")
     loader = _LineLoader(text)
     try:
         try:
@@ -173,7 +179,7 @@ def parse_yaml_text(text: str, source: str = "spec") -> tuple[Any, dict[Loc, int
         size = _expanded_size(node)
         if size > MAX_EXPANDED_NODES:
             raise SpecError(f"{source} holds more than {MAX_EXPANDED_NODES:,} values once its aliases are "
-                            f"expanded (an alias bomb?)", line=node.start_mark.line + 1)
+                            f"expanded", line=node.start_mark.line + 1)
         lines = _line_map(node)
         data = loader.construct_document(node)
     except SpecError:
@@ -189,7 +195,7 @@ def parse_yaml_text(text: str, source: str = "spec") -> tuple[Any, dict[Loc, int
 
 def read_yaml(path: str | Path, key: str | None = None, line: int | None = None,
               what: str = "spec file") -> tuple[Any, dict[Loc, int]]:
-    """Read (bounded: a regular UTF-8 file of at most 2 MB) and parse a YAML file.
+    """Read (bounded: a regular UTF-8 file of at most 1 MB) and parse a YAML file.
 
     Returns the data and the key-path -> line map; ``key``/``line`` name the spec key that gave
     ``path`` (for ``base.spec``) in the errors of reading it.

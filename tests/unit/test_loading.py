@@ -99,7 +99,7 @@ BOMB = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
 
 
 @pytest.mark.parametrize("text, words", [
-    (BOMB, "alias bomb"),                                            # 9^9 values from 600 bytes
+    (BOMB, "once its aliases are expanded"),                                            # 9^9 values from 600 bytes
     ("a: " + "[" * 3000 + "]" * 3000 + "\n", "nested more than 50"),
     ("a: " + "{b: " * 60 + "1" + "}" * 60 + "\n", "nested more than 50"),
     ("a: &a [*a]\n", "recursive"),
@@ -130,9 +130,13 @@ def test_devices_and_folders_are_not_read(path, words):
 
 def test_large_and_binary_specs_are_refused(tmp_path):
     big = tmp_path / "big.yaml"
-    big.write_text("kind: demo\n" + "# x\n" * 600_000)
-    with pytest.raises(SpecError, match="more than the limit of 2 MB"):
+    big.write_text("kind: demo\n" + "# x\n" * 300_000)
+    with pytest.raises(SpecError, match="more than the limit of 1 MB"):
         read_yaml(big)
+    many = tmp_path / "many.yaml"
+    many.write_text("kind: demo\nvalues: [" + ", ".join(["1.5"] * 60_000) + "]\n")  # 300 kB
+    with pytest.raises(SpecError, match="more than the limit of 50,000"):
+        read_yaml(many)
     binary = tmp_path / "bin.yaml"
     binary.write_bytes(bytes(range(256)))
     with pytest.raises(SpecError, match="binary"):
