@@ -8,4 +8,5 @@ from pydantic import BaseModel, ConfigDict
 class SpecModel(BaseModel):
     """A spec block: unknown keys are rejected, values are immutable after validation."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+    # allow_inf_nan=False: a plain float field (a direction, a factor) refuses .nan and .inf like a quantity
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True, allow_inf_nan=False)

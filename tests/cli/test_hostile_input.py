@@ -10,7 +10,7 @@ Mutations, applied to every key of every config below:
 * ``garbage``   -- the value replaced by the string "#garbage#";
 * ``unknown``   -- an unknown key added to every mapping;
 * ``wrong_type``-- a scalar replaced by a mapping, a list or mapping by a scalar;
-* ``nan``       -- numbers replaced by .nan (slow set).
+* ``nan``       -- numbers replaced by .nan.
 The default suite runs two mutations per config and kind and each hostile file with one command;
 the slow set (``make test-all``) runs all of them.
 Files: /dev/zero, /dev/urandom, a folder, binary content, a 3 MB spec, an alias bomb, 3000-deep
@@ -141,7 +141,7 @@ def _mutations(command: str, config: str, slow: bool):
                 yield f"garbage@{_key(path)}", "garbage", path
             if not isinstance(value, bool):
                 yield f"wrong_type@{_key(path)}", "nested", path
-            if slow and isinstance(value, (int, float)) and not isinstance(value, bool):
+            if isinstance(value, (int, float)) and not isinstance(value, bool):
                 yield f"nan@{_key(path)}", "nan", path
     yield "unknown@top", "unknown", ()
 
