@@ -59,3 +59,31 @@ def test_run_command_maps_errors_to_exit_codes(capsys):
     assert "rods[0].L0 (line 3): must be > 0" in err
     assert "theta_prev[1]: no real elastica" in err
     assert "Traceback" not in err
+
+
+def test_errors_of_later_checks_get_the_line_of_their_key(capsys, write_yaml):
+    """A check made after validation raises with a key only; run_command adds its YAML line from the
+    spec the command loaded, also for an engine message passed on as 'key: text'."""
+    from bendact_cli.spec.loading import read_yaml, remember_lines
+
+    STATE["debug"] = False
+    path = write_yaml("rod:\n  length: 4 m\ndeviators:\n  positions: [1 m, 5 m]\n")
+
+    def later_check():
+        remember_lines(read_yaml(path)[1])
+        raise DesignError("deviator positions must lie inside the rod", key="deviators.positions")
+
+    def as_text():
+        remember_lines(read_yaml(path)[1])
+        raise DesignError("deviators.positions[1]: beyond the rod end")
+
+    def unknown_key():
+        remember_lines(read_yaml(path)[1])
+        raise DesignError("not in the spec", key="load_cases.x")
+
+    assert _exit_code(later_check) == 2
+    assert "deviators.positions (line 4): deviator positions" in capsys.readouterr().err
+    assert _exit_code(as_text) == 2
+    assert "deviators.positions[1] (line 4): beyond the rod end" in capsys.readouterr().err
+    assert _exit_code(unknown_key) == 2
+    assert "load_cases.x: not in the spec" in capsys.readouterr().err   # no line invented
