@@ -12,6 +12,7 @@ Exit codes (documented in the README):
 from __future__ import annotations
 
 import os
+import re
 import sys
 import traceback
 from pathlib import Path
@@ -41,8 +42,15 @@ def default_out_dir(command: str, spec_path: str | Path) -> Path:
     return Path("outputs") / command / Path(spec_path).stem
 
 
-def resolve_out_dir(command: str, spec_path: str | Path, out: Path | None) -> Path:
-    return out if out is not None else default_out_dir(command, spec_path)
+def resolve_out_dir(command: str, spec_path: str | Path, out: Path | None,
+                    inputs: tuple[str | Path, ...] = ()) -> Path:
+    """The output folder of a run, checked before any work (:func:`bendact_cli.io.writers.check_out_dir`:
+    exit 2 if it is a file, below a file, unwritable, holds other files or contains the spec or
+    one of ``inputs``)."""
+    from bendact_cli.io.writers import check_out_dir
+
+    path = out if out is not None else default_out_dir(command, spec_path)
+    return check_out_dir(path, inputs=(spec_path, *inputs), key="--out")
 
 
 def fail(message: str, code: int = EXIT_BAD_INPUT) -> None:
@@ -58,6 +66,10 @@ def run_command(body: Callable[[], int | None]) -> None:
     prints its one-line message and exits with its code; any other exception is
     a bug (exit 4), shown with a traceback only under ``--debug``.
     """
+    from bendact_cli.spec.loading import WARNING_HANDLER, line_of, remember_lines
+
+    remember_lines(None)
+    WARNING_HANDLER[0] = lambda text: err_console.print(f"[bold yellow]warning:[/] {escape(text)}", soft_wrap=True)
     try:
         code = body() or 0
     except typer.Exit:
@@ -65,6 +77,12 @@ def run_command(body: Callable[[], int | None]) -> None:
     except BendactError as exc:
         if STATE["debug"]:
             traceback.print_exc()
+        if exc.line is None and exc.exit_code == EXIT_BAD_INPUT:
+            if exc.key is None:  # an engine message passed on as text: "deviators.positions: ..."
+                named = re.match(r"^([A-Za-z_]\w*(?:\.[A-Za-z_]\w*|\[\d+\])*): (.+)$", exc.message)
+                if named and line_of(named.group(1)) is not None:
+                    exc.key, exc.message = named.group(1), named.group(2)
+            exc.line = line_of(exc.key)  # a check made after validation: find its key's line
         err_console.print(f"[bold red]error:[/] {escape(exc.one_line())}", soft_wrap=True)
         raise typer.Exit(exc.exit_code) from None
     except KeyboardInterrupt:
