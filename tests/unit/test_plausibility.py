@@ -22,11 +22,11 @@ VERIFY = (CONFIGS / "verify_table24.yaml").read_text()
 FORMFIND = (CONFIGS / "formfind_elastica.yaml").read_text()
 
 
-@pytest.mark.parametrize("path", sorted(glob.glob(str(CONFIGS / "*.yaml"))))
+# sweep specs hold no physical fields of their own (their base specs are checked as verify/archgen)
+@pytest.mark.parametrize("path", sorted(p for p in glob.glob(str(CONFIGS / "*.yaml"))
+                                        if p.rsplit("/", 1)[-1].split("_")[0] in MODELS))
 def test_shipped_configs_give_no_warning(path):
     kind = path.rsplit("/", 1)[-1].split("_")[0]
-    if kind not in MODELS:
-        pytest.skip("sweep specs hold no physical fields of their own")
     data, lines = read_yaml(path)
     spec = validate_data(data, MODELS[kind], lines)
     assert plausibility_warnings(spec, data, lines) == []
