@@ -1,0 +1,574 @@
+"""The 3D GFRP footbridge prototype of thesis ch. 7 (sections 7.2-7.3, Fig. 74, Fig. 81, app. A).
+
+Pure engine (no printing, no files): :func:`build_footbridge` generates the structure and the
+erection + load-case stages for the staged-analysis engine (:mod:`bendact_cli.mechanics.stages`),
+:func:`run_footbridge` runs them and :func:`footbridge_report` reads the tables the thesis prints
+(Tables 32-37) and the checks.
+
+Coordinates: x along the span (rod ends at x = 0 and the rod's chord), y vertical (up), z transverse
+(left arch at z < 0, right arch at z > 0). Units SI (m, N, Pa).
+
+Geometry (stage a, unstressed), with what the thesis states and what it does not (assumptions)
+----------------------------------------------------------------------------------------------
+* two straight GFRP rods of length L = 4.90 m at y = 0, ``width_a`` = 1.0 m apart (thesis);
+* three deviators per arch at L/4, L/2, 3L/4 of the rod (thesis: three equally spaced, ~1.25 m);
+* deviators **inclined**: each arch lies in the plane through its rod and the common cable-level
+  joint under the deck centre line; the midspan deviators of both arches end at one node (the
+  "hinged joint at cable level", a shared pinned node) whose depth below the rods is the midspan
+  vertical projection 0.5 m (thesis). With half width 0.5 m the deviators are at 45 deg (ASSUMPTION:
+  the thesis fixes neither the inclination nor the tip positions; this reproduces Table 32 b's
+  My ~ Mz, i.e. a planar arch in a 45 deg plane). Deviators are perpendicular to the rod at stage a,
+  hm = |midspan deviator|, hq = 0.75 hm (thesis) in the same plane; the quarter tips of the two
+  arches are then 2 (w/2 - hq sin 45) apart, joined by a pinned link strut after activation
+  (trapezoidal cells at the quarters, triangular at midspan: Fig. 74);
+* pinned ends everywhere (deviators and struts are two-node bars; joints have no eccentricity:
+  ASSUMPTION, the SOFiSTiK model's joint offsets are not given);
+* struts CHS 22 x 2.5 steel (deviators, rod-level horizontal struts, cable-level links, braces),
+  cables 7x7 d = 4 mm with the metallic area 7.18 mm^2 the thesis's stresses imply (348.2 MPa at
+  2.5 kN, 97.5 MPa at 0.70 kN: ASSUMPTION from eqs. 103, 107, 111, 115).
+
+Erection (Fig. 81), one engine stage each (names are the table rows)
+-------------------------------------------------------------------
+``a``   the unstressed structure; held: the midspan rod nodes (all 6 DoFs) and the shared midspan
+        cable node (translations) — thesis: "beam-end nodes of the midspan deviators fully fixed";
+        quarter tips guided out of their arch plane by stress-free guide bars along the plane normal
+        (they carry nothing while the arches stay planar; removed in c);
+``b_activation`` / ``b``  both arches activated independently (the midspan node is held, so neither
+        feels the other): jacks to T_init with the quarter deviators perpendicular to the rod (inner
+        family unknown), then the ACTIVATION RULE: rise-to-span f/a = ``rise_to_span`` (0.06, the
+        deck's maximum gradient, thesis 7.2.4 "forces in cables adjusted to meet f/a ~ 6 %"), rise
+        measured in the arch's own plane, with both cable families unknown per arch;
+``c``   the erection holds on the midspan rod nodes are released except a statically determinate
+        set (midspan cable node: ux, uy, uz; left midspan rod node: ux, uy; right: ux); the midspan
+        horizontal strut and the quarter cable-level links are inserted stress free; virtual cables
+        (jacks to far anchors, ``anchor_distance`` outwards, i.e. horizontal transverse pulls) at
+        the four quarter rod nodes with one unknown force reach ``width_quarters`` (1 m) there;
+``d``   quarter horizontal struts inserted stress free, the quarter virtual cables removed (their
+        forces released gradually);
+``e_pull`` virtual cables at the four rod ends reach ``width_ends`` (0.8 m) there (outwards if the
+        ends are narrower, else one cable across each end pulling inwards);
+``e``   end struts inserted, end virtual cables removed, diagonal deck cables (an X in each of the
+        four bays at rod level, just taut: ASSUMPTION) and braces (an X of struts in each quarter
+        cell, rod of one arch to the cable-level tip of the other: ASSUMPTION) added stress free;
+``erected`` supports moved to the bearings: both rod ends at x ~ 0 hold ux, uy, uz; both at x ~ L
+        hold uy, uz (ASSUMPTION); the erection holds released (their reactions are ~0).
+
+No self-weight during erection (the thesis's self-stress state); the load cases start from
+``erected``: ``self_weight``; ``pallets`` = self-weight + 0.2 kN/m^2 on four EUR pallets 1.2 x 0.8 m,
+one per bay, each resting on its four corner joints (the rod nodes at the struts); the sandbag
+cases = pallets + bags (20 kg each) on chosen pallets, a pallet's bags shared by its four corners
+(``side`` "both"), or placed on the half of the pallet over one rod (lever rule: 3/4 to that rod's
+two joints, 1/4 to the other's). Deflections of the sandbag cases are taken from the pallets state
+(thesis: the dead-load deflection is not part of the active deflection).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bendact_cli.errors import DesignError
+from bendact_cli.mechanics import rotations as rot
+from bendact_cli.mechanics.model import BeamSection
+from bendact_cli.mechanics.sections import chs
+from bendact_cli.mechanics.solvers.bordered import Combination, Distance, Perpendicular, RiseToSpan
+from bendact_cli.mechanics.stages import AddMember, Jack, Stage, Support, Target, Unknown, run_stages
+from bendact_cli.mechanics.structure import StructureBuilder
+
+__all__ = ["SandbagCase", "PrototypeParams", "Footbridge", "build_footbridge", "run_footbridge",
+           "footbridge_report", "rod_midspan_forces", "buckling_resistance", "ERECTION_STAGES"]
+
+G_ACC = 9.81   # m/s^2
+ERECTION_STAGES = ("a", "b_activation", "b", "c", "d", "e_pull", "e", "erected")
+SIDES = ("both", "left", "right")
+
+
+@dataclass(frozen=True)
+class SandbagCase:
+    """A sandbag load test: ``bags`` bags of ``bag_mass`` [kg] spread over the pallets ``pallets``
+    (indices 0..n_pallets-1 from x = 0), on the whole pallet (``side`` "both") or on the half over
+    the left / right rod."""
+
+    name: str
+    pallets: tuple
+    bags: int = 10
+    bag_mass: float = 20.0
+    side: str = "both"
+
+
+def _default_cases():
+    return (SandbagCase("symmetric", (1, 2)), SandbagCase("non_symmetric", (0, 1)),
+            SandbagCase("torsional", (1, 2), side="left"))
+
+
+@dataclass(frozen=True)
+class PrototypeParams:
+    """Parameters of the footbridge (SI). Defaults: the ch. 7 prototype (see the module docstring).
+
+    rod: length [m], outer diameter / wall [m], E, G [Pa], fu [Pa], material factor (fud = fu/gamma),
+    density [kg/m^3], elements per rod (multiple of 4); deviators: midspan vertical projection [m],
+    hq/hm; widths [m] at stage a (rod level), at the quarters and at the ends after erection;
+    rise_to_span: activation target [-]; cables: E [Pa], metallic area [m^2], fu [Pa], density;
+    struts: D, t [m], E, fy [Pa], density, EN 1993-1-1 imperfection factor alpha (curve c: 0.49,
+    cold-formed CHS), gamma_M1; pallets: count, length along the span, width [m], dead load [Pa];
+    load cases; anchor_distance [m] of the virtual cables' anchors.
+    """
+
+    rod_length: float = 4.90
+    rod_D: float = 0.050
+    rod_t: float = 0.0035
+    rod_E: float = 35e9
+    rod_G: float = 3e9
+    rod_fu: float = 500e6
+    rod_gamma: float = 3.0
+    rod_density: float = 1900.0
+    n_elements: int = 24
+    hm_vertical: float = 0.5
+    hq_over_hm: float = 0.75
+    width_a: float = 1.0
+    width_quarters: float = 1.0
+    width_ends: float = 0.8
+    rise_to_span: float = 0.06
+    cable_E: float = 105e9
+    cable_area: float = 7.18e-6
+    cable_fu: float = 1570e6
+    cable_density: float = 7850.0
+    strut_D: float = 0.022
+    strut_t: float = 0.0025
+    strut_E: float = 210e9
+    strut_fy: float = 275e6
+    steel_density: float = 7850.0
+    buckling_alpha: float = 0.49
+    gamma_M1: float = 1.0
+    n_pallets: int = 4
+    pallet_length: float = 1.2
+    pallet_width: float = 0.8
+    pallet_load: float = 200.0
+    cases: tuple = field(default_factory=_default_cases)
+    anchor_distance: float = 50.0
+    tol: float = 1e-10
+
+
+@dataclass
+class Footbridge:
+    """The generated model: ``structure``, ``stages`` (erection then load cases), node index maps
+    (``rod`` {"left", "right"}: (n+1,) rod nodes; ``dev_rod``, ``tips`` {side: (3,)}; ``mid_tip``;
+    ``anchors``), ``joint_lines`` (5,) rod node positions of the strut lines, ``params``."""
+
+    structure: object
+    stages: list
+    rod: dict
+    dev_rod: dict
+    tips: dict
+    mid_tip: int
+    anchors: dict
+    joint_lines: np.ndarray
+    params: PrototypeParams
+    section_rod: object
+    section_strut: object
+    load_vectors: dict
+
+
+def _check(p: PrototypeParams):
+    if p.n_elements < 8 or p.n_elements % 4:
+        raise DesignError(f"rod.n_elements must be a multiple of 4 and >= 8, got {p.n_elements}", key="rod.n_elements")
+    for key, v in (("rod.length", p.rod_length), ("deviators.hm_vertical", p.hm_vertical),
+                   ("widths.stage_a", p.width_a), ("widths.quarters", p.width_quarters),
+                   ("widths.ends", p.width_ends), ("activation.rise_to_span", p.rise_to_span)):
+        if not v > 0:
+            raise DesignError(f"{key} must be positive, got {v!r}", key=key)
+    if not 0.3 <= p.hq_over_hm <= 1.2:
+        raise DesignError(f"deviators.hq_over_hm must be in [0.3, 1.2], got {p.hq_over_hm}", key="deviators.hq_over_hm")
+    hm = np.hypot(p.hm_vertical, p.width_a / 2)
+    if p.hq_over_hm * hm * (p.width_a / 2) / hm >= p.width_a / 2 - 1e-3:
+        raise DesignError("the quarter deviators reach the centre line (hq/hm too large)", key="deviators.hq_over_hm")
+    for c in p.cases:
+        if c.side not in SIDES:
+            raise DesignError(f"side must be one of {', '.join(SIDES)}, got {c.side!r}", key=f"load_cases.{c.name}.side")
+        for k in c.pallets:
+            if not 0 <= int(k) < p.n_pallets:
+                raise DesignError(f"pallet {k} is off the deck (pallets 0..{p.n_pallets - 1})",
+                                  key=f"load_cases.{c.name}.pallets")
+        if c.bags < 0 or not c.bag_mass >= 0:
+            raise DesignError("bags and bag_mass must be non-negative", key=f"load_cases.{c.name}.bags")
+    if p.n_pallets * p.pallet_length > p.rod_length * 1.05:
+        raise DesignError(f"{p.n_pallets} pallets of {p.pallet_length} m do not fit on a {p.rod_length} m deck",
+                          key="pallets.count")
+
+
+def build_footbridge(p: PrototypeParams = PrototypeParams()) -> Footbridge:
+    """The structure at stage a and the stage list (see the module docstring)."""
+    _check(p)
+    n = p.n_elements
+    L = p.rod_length
+    rod_sec = chs(p.rod_D, t=p.rod_t)
+    st_sec = chs(p.strut_D, t=p.strut_t)
+    sec = BeamSection.from_properties(E=p.rod_E, G=p.rod_G, A=rod_sec.A, AQ2=rod_sec.A_shear, AQ3=rod_sec.A_shear,
+                                      J=rod_sec.J, I2=rod_sec.I, I3=rod_sec.I, density=p.rod_density)
+    EA_strut = p.strut_E * st_sec.A
+    EA_cable = p.cable_E * p.cable_area
+    Fb = p.cable_fu * p.cable_area
+    w2 = 0.5 * p.width_a
+    hm = float(np.hypot(p.hm_vertical, w2))
+    hq = p.hq_over_hm * hm
+    b = StructureBuilder()
+    s = np.linspace(0.0, L, n + 1)
+    q = np.array([n // 4, n // 2, 3 * n // 4])
+    rod, dev_rod, tips, dirs = {}, {}, {}, {}
+    mid_tip = None
+    for side, sgn in (("left", -1.0), ("right", 1.0)):
+        z = sgn * w2
+        d = np.array([0.0, -p.hm_vertical, -z]) / hm          # deviator direction rod -> cable joint
+        dirs[side] = d
+        # frames: a1 = x (rod tangent), a3 = in-plane "up" (-d), a2 = a3 x a1 (normal of the arch plane)
+        a3 = -d
+        a2 = np.cross(a3, [1.0, 0.0, 0.0])
+        R = np.column_stack([[1.0, 0.0, 0.0], a2, a3])
+        idx = b.add_nodes(np.vstack([s, np.zeros(n + 1), np.full(n + 1, z)]), np.repeat(R[:, :, None], n + 1, 2),
+                          names=[f"rod_{side}.{k}" for k in range(n + 1)])
+        rod[side] = idx
+        dev_rod[side] = idx[q]
+    for side in ("left", "right"):
+        d = dirs[side]
+        xr = b.positions()[:, dev_rod[side]]
+        if mid_tip is None:
+            mid_tip = int(b.add_nodes(xr[:, 1] + hm * d, names=["cable_joint.mid"])[0])
+        tq = b.add_nodes(np.column_stack([xr[:, 0] + hq * d, xr[:, 2] + hq * d]),
+                         names=[f"tip_{side}.q1", f"tip_{side}.q3"])
+        tips[side] = np.array([tq[0], mid_tip, tq[1]])
+    anchors = {}
+    for where, nodes in (("quarters", [dev_rod["left"][0], dev_rod["left"][2], dev_rod["right"][0], dev_rod["right"][2]]),
+                         ("ends", [rod["left"][0], rod["left"][-1], rod["right"][0], rod["right"][-1]])):
+        x = b.positions()[:, nodes]
+        xa = x.copy()
+        xa[2] = np.sign(x[2]) * (abs(x[2]) + p.anchor_distance)
+        anchors[where] = (np.asarray(nodes), b.add_nodes(xa, names=[f"anchor_{where}.{k}" for k in range(4)]))
+        b.hold(anchors[where][1], "translations")
+    # guide bars: quarter tips kept in their arch plane while the cables are slack (removed in c)
+    guides = []
+    for side in ("left", "right"):
+        normal = np.cross(dirs[side], [1.0, 0.0, 0.0])
+        xt = b.positions()[:, tips[side][[0, 2]]]
+        g = b.add_nodes(xt + normal[:, None] * 1.0, names=[f"guide_{side}.{k}" for k in range(2)])
+        guides.append(np.vstack([tips[side][[0, 2]], g]))
+        b.hold(g, "translations")
+    for side in ("left", "right"):
+        r = rod[side]
+        b.rod(f"rod_{side}", np.vstack([r[:-1], r[1:]]), sec)
+        b.struts(f"deviators_{side}", np.vstack([dev_rod[side], tips[side]]), EA_strut)
+        t = tips[side]
+        b.cables(f"cables_{side}", np.vstack([[r[0], t[0], t[1], t[2]], [t[0], t[1], t[2], r[-1]]]), EA_cable,
+                 force=0.0, breaking_force=Fb)
+    b.struts("guides", np.hstack(guides), EA_strut)
+    midrods = np.array([dev_rod["left"][1], dev_rod["right"][1]])
+    b.hold(midrods, "all")
+    b.hold(mid_tip, "translations")
+    structure = b.build()
+    fb = Footbridge(structure, [], rod, dev_rod, tips, mid_tip, anchors, s[[0, n // 4, n // 2, 3 * n // 4, n]], p,
+                    rod_sec, st_sec, {})
+    fb.stages = _stages(fb, EA_strut, EA_cable, Fb)
+    return fb
+
+
+def _activation_T0(p, EI):
+    """Starting jack force [N] (tied_arch's rule for a rise-to-span target, f/a <= 0.03)."""
+    return min(p.rise_to_span, 0.03) * EI / (0.0096 * p.rod_length ** 2)
+
+
+def _stages(fb: Footbridge, EA_strut, EA_cable, Fb):
+    p = fb.params
+    opts = {"tol": p.tol, "target_tol": 1e-11}
+    EI = p.rod_E * fb.section_rod.I
+    T0 = _activation_T0(p, EI)
+    L, R = fb.rod["left"], fb.rod["right"]
+    stages = [Stage("a", options=opts)]
+    jacks, targets, unknowns, targets_r, unknowns_r = [], [], [], [], []
+    outer, inner = np.array([0, 3]), np.array([1, 2])
+    for side in ("left", "right"):
+        r, dv, tp = fb.rod[side], fb.dev_rod[side], fb.tips[side]
+        name = f"cables_{side}"
+        jacks += [Jack(name, T0, outer), Jack(name, T0, inner)]
+        perp = [Perpendicular(int(dv[k]), int(tp[k])) for k in (0, 2)]
+        targets.append(Target(Combination(((perp[0], 0.5), (perp[1], -0.5))), 0.0))
+        unknowns.append(Unknown(name, "force", inner, guess=T0))
+        up = tuple(-np.array([0.0, -p.hm_vertical, -np.sign(fb.structure.positions[2, r[0]]) * 0.5 * p.width_a])
+                   / np.hypot(p.hm_vertical, 0.5 * p.width_a))
+        targets_r.append(Target(RiseToSpan(int(r[0]), int(r[-1]), int(dv[1]), (1.0, 0.0, 0.0), up), p.rise_to_span))
+        unknowns_r += [Unknown(name, "force", outer), Unknown(name, "force", inner)]
+    stages.append(Stage("b_activation", jack=tuple(jacks), targets=tuple(targets), unknowns=tuple(unknowns),
+                        options=opts))
+    stages.append(Stage("b", targets=tuple(targets_r) + tuple(targets), unknowns=tuple(unknowns_r),
+                        options={**opts, "max_target_step": 0.06}))
+    # c: determinate erection supports; midspan strut and quarter links; quarter virtual cables
+    midL, midR = int(fb.dev_rod["left"][1]), int(fb.dev_rod["right"][1])
+    tl, tr = fb.tips["left"], fb.tips["right"]
+    qn, qa = fb.anchors["quarters"]
+    en, ea = fb.anchors["ends"]
+    # wy, wz of the midspan rod nodes stay held (zero by symmetry about x = L/2): without the braces
+    # each arch could swing about its midspan deviator (the two quarter links give one constraint)
+    # wx stays held all along: a CHS rod (EI2 = EI3) joined at its centre line can spin about it at
+    # no energy cost (an exact zero mode); one rotation hold per rod fixes that gauge
+    sup_c = (Support(np.array([midL, midR]), ("uz",), release=True),
+             Support(midR, ("uy",), release=True))
+    add_c = (AddMember("strut_mid", "strut", np.array([[midL], [midR]]), EA=EA_strut),
+             AddMember("links", "strut", np.array([[tl[0], tl[2]], [tr[0], tr[2]]]), EA=EA_strut),
+             AddMember("virtual_quarters", "cable", np.vstack([qn, qa]), EA=EA_cable, force=1.0))
+    stages.append(Stage("c", supports=sup_c, add=add_c, remove=("guides",), lock=("cables_left", "cables_right"),
+                        jack=(Jack("virtual_quarters", 100.0),),
+                        targets=(Target(Distance(int(fb.dev_rod["left"][0]), int(fb.dev_rod["right"][0]),
+                                                 (0.0, 0.0, 1.0)), p.width_quarters),),
+                        unknowns=(Unknown("virtual_quarters", "force", guess=100.0),), options=opts))
+    qL, qR = fb.dev_rod["left"][[0, 2]], fb.dev_rod["right"][[0, 2]]
+    stages.append(Stage("d", add=(AddMember("struts_quarters", "strut", np.vstack([qL, qR]), EA=EA_strut),),
+                        remove=("virtual_quarters",), options=opts))
+    stages.append(Stage("e_pull", add=(AddMember("virtual_ends", "cable", np.vstack([en, ea]), EA=EA_cable, force=1.0),),
+                        jack=(Jack("virtual_ends", 100.0),),
+                        targets=(Target(Distance(int(L[0]), int(R[0]), (0.0, 0.0, 1.0)), p.width_ends),),
+                        unknowns=(Unknown("virtual_ends", "force", guess=100.0),), options=opts))
+    ln = [L[0], L[len(L) // 4], L[len(L) // 2], L[3 * (len(L) // 4)], L[-1]]
+    ln = np.array([L[0], fb.dev_rod["left"][0], midL, fb.dev_rod["left"][2], L[-1]])
+    rn = np.array([R[0], fb.dev_rod["right"][0], midR, fb.dev_rod["right"][2], R[-1]])
+    diag = np.hstack([np.vstack([ln[:-1], rn[1:]]), np.vstack([rn[:-1], ln[1:]])])
+    braces = np.array([[qL[0], qR[0], qL[1], qR[1]], [tr[0], tl[0], tr[2], tl[2]]])
+    stages.append(Stage("e", add=(AddMember("struts_ends", "strut", np.array([[L[0], L[-1]], [R[0], R[-1]]]), EA=EA_strut),
+                                  AddMember("diagonals", "cable", diag, EA=EA_cable, breaking_force=Fb),
+                                  AddMember("braces", "strut", braces, EA=EA_strut)),
+                        remove=("virtual_ends",), options=opts))
+    ends0, ends1 = np.array([L[0], R[0]]), np.array([L[-1], R[-1]])
+    stages.append(Stage("erected", supports=(Support(fb.mid_tip, "translations", release=True),
+                                             Support(midL, ("ux", "uy"), release=True),
+                                             Support(midR, ("ux",), release=True),
+                                             Support(np.array([midL, midR]), ("wy", "wz"), release=True),
+                                             Support(ends0, ("ux", "uy", "uz")), Support(ends1, ("uy", "uz"))),
+                        options=opts))
+    # load cases
+    n_nodes = fb.structure.n_nodes
+    P_sw = _self_weight(fb, EA_strut, n_nodes)
+    P_pal = _pallet_loads(fb, np.full(p.n_pallets, p.pallet_load * p.pallet_length * p.pallet_width), "both", n_nodes)
+    fb.load_vectors.update(self_weight=P_sw, pallets=P_pal)
+    stages.append(Stage("self_weight", loads=P_sw, start_from="erected", options=opts))
+    stages.append(Stage("pallets", loads=P_sw + P_pal, start_from="erected", options=opts))
+    for c in p.cases:
+        W = np.zeros(p.n_pallets)
+        W[list(c.pallets)] = c.bags * c.bag_mass * G_ACC / len(c.pallets)
+        P_bag = _pallet_loads(fb, W, c.side, n_nodes)
+        fb.load_vectors[c.name] = P_bag
+        stages.append(Stage(c.name, loads=P_sw + P_pal + P_bag, start_from="pallets", options=opts))
+    return stages
+
+
+def _joint_nodes(fb):
+    """(2, 5) rod nodes at the strut lines: row 0 left rod, row 1 right rod."""
+    out = []
+    for side in ("left", "right"):
+        r, dv = fb.rod[side], fb.dev_rod[side]
+        out.append([r[0], dv[0], dv[1], dv[2], r[-1]])
+    return np.array(out)
+
+
+def _pallet_loads(fb, W, side, n_nodes):
+    """Vertical loads (6, n) [N] of pallet weights W (n_pallets,) [N], pallet k spanning joint lines
+    k, k+1 (one bay each), shared by its four corners; ``side`` left/right: the weight sits on the
+    half of the pallet over that rod (lever rule 3/4 : 1/4)."""
+    J = _joint_nodes(fb)
+    P = np.zeros((6, n_nodes))
+    share = {"both": (0.5, 0.5), "left": (0.75, 0.25), "right": (0.25, 0.75)}[side]
+    for k, w in enumerate(W):
+        if w == 0:
+            continue
+        for row in (0, 1):
+            for line in (k, k + 1):
+                P[1, J[row, line]] -= 0.5 * w * share[row]
+    return P
+
+
+def member_masses(fb, structure=None) -> dict:
+    """{member: mass [kg]} of the real members (virtual cables and guides excluded), from the
+    unstressed lengths (rods: the rest lengths; struts / cables: their chord at the state)."""
+    from bendact_cli.mechanics.elements.truss import chord
+
+    s = fb.structure if structure is None else structure
+    p = fb.params
+    x = s.positions
+    out = {}
+    for m in s.members:
+        if m.name.startswith("virtual") or m.name == "guides":
+            continue
+        Lc, _ = chord(x[:, m.nodes[0]], x[:, m.nodes[1]])
+        if m.kind == "rod":
+            out[m.name] = float(np.sum(m.group.rest_length) * fb.section_rod.A * p.rod_density)
+        elif m.kind == "strut":
+            out[m.name] = float(np.sum(Lc) * fb.section_strut.A * p.steel_density)
+        elif m.kind == "cable":
+            out[m.name] = float(np.sum(Lc) * p.cable_area * p.cable_density)
+    return out
+
+
+def _self_weight(fb, EA_strut, n_nodes):
+    """Self-weight (6, n) [N] of every real member of the erected structure, half of each element to
+    each end node. The members added in later stages are included with their stage-a geometry
+    estimate (a few cm of the final lengths; their weight is ~10 % of the total)."""
+    p = fb.params
+    P = np.zeros((6, n_nodes))
+    x = fb.structure.positions
+    wl = {"rod": fb.section_rod.A * p.rod_density, "strut": fb.section_strut.A * p.steel_density,
+          "cable": p.cable_area * p.cable_density}
+    J = _joint_nodes(fb)
+    tl, tr = fb.tips["left"], fb.tips["right"]
+    added = [("strut", np.array([[J[0, 2]], [J[1, 2]]])), ("strut", np.array([[tl[0], tl[2]], [tr[0], tr[2]]])),
+             ("strut", J[:, [1, 3]]), ("strut", J[:, [0, 4]]),
+             ("cable", np.hstack([np.vstack([J[0, :-1], J[1, 1:]]), np.vstack([J[1, :-1], J[0, 1:]])])),
+             ("strut", np.array([[J[0, 1], J[1, 1], J[0, 3], J[1, 3]], [tr[0], tl[0], tr[2], tl[2]]]))]
+    groups = [(m.kind, m.nodes) for m in fb.structure.members if m.name != "guides"] + added
+    for kind, nodes in groups:
+        Lc = np.linalg.norm(x[:, nodes[1]] - x[:, nodes[0]], axis=0)
+        w = 0.5 * wl[kind] * Lc * G_ACC
+        np.add.at(P[1], nodes[0], -w)
+        np.add.at(P[1], nodes[1], -w)
+    return P
+
+
+def run_footbridge(fb: Footbridge, on_step=None):
+    """Run the stages: a :class:`~bendact_cli.mechanics.stages.StagedResult`."""
+    return run_stages(fb.structure, fb.stages, on_step=on_step)
+
+
+# ====================================================================== reading results
+def rod_midspan_forces(fb, state, side="left"):
+    """(N, My, Mz) [N, N m] of rod ``side`` at midspan: the mean of the two elements meeting there.
+    N: the material axial force N1 (tension +); My: the moment component about the horizontal axis
+    normal to the rod (bending in the vertical plane); Mz: about the vertical axis normal to the rod
+    (lateral bending); magnitudes (the thesis prints them unsigned)."""
+    m = state.structure.member(f"rod_{side}")
+    g = m.group
+    k = fb.params.n_elements // 2
+    el = np.array([k - 1, k])
+    nodes = g.nodes
+    x, F = state.x, state.frames
+    sr = g.section_resultants(x[:, nodes[0]], x[:, nodes[1]], F[:, :, nodes[0]], F[:, :, nodes[1]])
+    msp = np.einsum("ijn,jn->in", sr["frame"][:, :, el], sr["moment"][:, el]).mean(axis=1)
+    N = float(sr["force"][0, el].mean())
+    nodes = nodes[:, el]
+    t = x[:, nodes[1, 1]] - x[:, nodes[0, 0]]
+    t /= np.linalg.norm(t)
+    ev = np.array([0.0, 1.0, 0.0]) - t[1] * t
+    ev /= np.linalg.norm(ev)
+    eh = np.cross(t, ev)
+    return N, abs(float(msp @ eh)), abs(float(msp @ ev))
+
+
+def rod_peak_stress(fb, state):
+    """Largest |N|/A + |M|/W [Pa] over both rods' elements (M the resultant of the two bending
+    components at the Gauss points) and where (side, element)."""
+    sec = fb.section_rod
+    best = (0.0, None, -1)
+    for side in ("left", "right"):
+        sf = state.members[f"rod_{side}"].section_forces
+        sig = np.abs(sf[0]) / sec.A + np.hypot(sf[4], sf[5]) / sec.W
+        k = int(np.argmax(sig))
+        if sig[k] > best[0]:
+            best = (float(sig[k]), side, k)
+    return best
+
+
+def buckling_resistance(p: PrototypeParams, section, length):
+    """EN 1993-1-1 6.3.1 flexural buckling resistance N_b,Rd [N] of pinned struts of ``length`` (k,)
+    [m]: N_cr = pi^2 E I / L^2, lambda = sqrt(A fy / N_cr), phi = 0.5 (1 + alpha (lambda - 0.2) +
+    lambda^2), chi = min(1, 1 / (phi + sqrt(phi^2 - lambda^2))), N_b,Rd = chi A fy / gamma_M1."""
+    length = np.asarray(length, float)
+    Ncr = np.pi ** 2 * p.strut_E * section.I / length ** 2
+    lam = np.sqrt(section.A * p.strut_fy / Ncr)
+    phi = 0.5 * (1.0 + p.buckling_alpha * (lam - 0.2) + lam ** 2)
+    chi = np.minimum(1.0, 1.0 / (phi + np.sqrt(phi ** 2 - lam ** 2)))
+    return chi * section.A * p.strut_fy / p.gamma_M1
+
+
+def _cable_forces(state, side="left"):
+    f = state.members[f"cables_{side}"].axial_force
+    return float(max(f[0], f[3])), float(max(f[1], f[2]))
+
+
+def deflections(fb, state, ref):
+    """Vertical displacements (downwards +) [m] of ``state`` from ``ref``: max over the rod nodes,
+    at midspan and at the quarters (max of both rods), and the difference between the two rods at
+    midspan (rotation of the central cross-section)."""
+    dy = ref.x[1] - state.x[1]
+    rl, rr = fb.rod["left"], fb.rod["right"]
+    J = _joint_nodes(fb)
+    rods = np.concatenate([rl, rr])
+    return {"max": float(dy[rods].max()), "midspan": float(dy[J[:, 2]].max()),
+            "quarters": float(dy[J[:, [1, 3]]].max()), "rotation_midspan": float(abs(dy[J[0, 2]] - dy[J[1, 2]]))}
+
+
+def footbridge_report(fb: Footbridge, res) -> dict:
+    """Tables 32-37 quantities and the checks, from a StagedResult ``res`` (stages not reached are
+    omitted). Forces in N, moments N m, stresses Pa, lengths m."""
+    p = fb.params
+    sec, ss = fb.section_rod, fb.section_strut
+    done = {s.name: s for s in res.states}
+    out = {"stages": {}, "cases": {}, "struts": {}, "checks": {}}
+    for name, st in done.items():
+        N, My, Mz = rod_midspan_forces(fb, st)
+        co, ci = _cable_forces(st)
+        sig_res = abs(N) / sec.A + np.hypot(My, Mz) / sec.W
+        sig_th = abs(N) / sec.A + (My + Mz) * sec.r / sec.I
+        peak, pside, pel = rod_peak_stress(fb, st)
+        row = {"N": N, "My": My, "Mz": Mz, "outer_cable": co, "inner_cable": ci,
+               "rod_stress_resultant": float(sig_res), "rod_stress_thesis_formula": float(sig_th),
+               "rod_peak_stress": peak, "rod_peak_at": f"rod_{pside}[{pel}]" if pside else None,
+               "cable_stress": co / p.cable_area, "rod_utilisation_fu": float(sig_res / p.rod_fu),
+               "rod_utilisation_fud": float(peak / (p.rod_fu / p.rod_gamma)),
+               "cable_utilisation": co / p.cable_area / p.cable_fu,
+               "equilibrium_error": st.equilibrium_error(),
+               "slack_cables": [f"{m}[{i}]" for m, ms in st.members.items() if ms.kind == "cable"
+                                and not m.startswith("virtual") and ms.slack is not None
+                                for i in np.flatnonzero(ms.slack)]}
+        struts = {}
+        for mname, label in (("strut_mid", "midspan"), ("struts_quarters", "quarters"), ("struts_ends", "ends")):
+            if mname in st.members:
+                f = st.members[mname].axial_force
+                struts[label] = float(f[np.argmax(np.abs(f))])
+        row["struts"] = struts
+        # buckling of every compressed strut member
+        worst = (0.0, None)
+        for mname, ms in st.members.items():
+            if ms.kind != "strut" or mname == "guides":
+                continue
+            mem = st.structure.member(mname)
+            xa, xb = st.x[:, mem.nodes[0]], st.x[:, mem.nodes[1]]
+            Lk = np.linalg.norm(xb - xa, axis=0)
+            Nb = buckling_resistance(p, ss, Lk)
+            u = np.maximum(-ms.axial_force, 0.0) / Nb
+            k = int(np.argmax(u))
+            if u[k] > worst[0]:
+                worst = (float(u[k]), f"{mname}[{k}]")
+        row["strut_buckling_utilisation"], row["strut_buckling_at"] = worst
+        (out["stages"] if name in ERECTION_STAGES else out["cases"])[name] = row
+    if "erected" in done:
+        er = done["erected"]
+        for name in ("self_weight", "pallets"):
+            if name in done:
+                out["cases"][name]["deflection"] = deflections(fb, done[name], er)
+        if "pallets" in done:
+            for c in p.cases:
+                if c.name in done:
+                    out["cases"][c.name]["deflection"] = deflections(fb, done[c.name], done["pallets"])
+        masses = member_masses(fb, er.structure)
+        W_members = sum(masses.values()) * G_ACC
+        W_pallets = p.n_pallets * p.pallet_load * p.pallet_length * p.pallet_width
+        out["weight"] = {"members_N": W_members, "pallets_N": W_pallets, "total_N": W_members + W_pallets,
+                         "member_masses_kg": masses}
+        # resisted load: the EN 1991-2 service load 5 kN/m^2 on the pallet deck (an interpretation)
+        q = 5e3 * p.n_pallets * p.pallet_length * p.pallet_width
+        out["weight"]["load_to_weight"] = q / (W_members + W_pallets)
+        x = er.x
+        out["geometry"] = {
+            "width_ends": float(x[2, fb.rod["right"][0]] - x[2, fb.rod["left"][0]]),
+            "width_quarters": float(x[2, fb.dev_rod["right"][0]] - x[2, fb.dev_rod["left"][0]]),
+            "width_midspan": float(x[2, fb.dev_rod["right"][1]] - x[2, fb.dev_rod["left"][1]]),
+            "span": float(x[0, fb.rod["left"][-1]] - x[0, fb.rod["left"][0]]),
+            "midspan_deviator_vertical_projection": float(x[1, fb.dev_rod["left"][1]] - x[1, fb.mid_tip]),
+            "rise_vertical": float(x[1, fb.dev_rod["left"][1]] - 0.5 * (x[1, fb.rod["left"][0]] + x[1, fb.rod["left"][-1]])),
+        }
+    return out
