@@ -45,8 +45,9 @@ Erection (Fig. 81), one engine stage each (names are the table rows)
         the four quarter rod nodes with one unknown force reach ``width_quarters`` (1 m) there;
 ``d``   quarter horizontal struts inserted stress free, the quarter virtual cables removed (their
         forces released gradually);
-``e_pull`` virtual cables at the four rod ends reach ``width_ends`` (0.8 m) there (outwards if the
-        ends are narrower, else one cable across each end pulling inwards);
+``e_pull`` virtual cables at the four rod ends reach ``width_ends`` (0.8 m) there (pulling outwards:
+        a width below the ends' width at the start of the stage would need a pushing cable and is
+        bad input, as is a quarter width below the activated one in c);
 ``e``   end struts inserted, end virtual cables removed, diagonal deck cables (an X in each of the
         four bays at rod level, just taut: ASSUMPTION) and braces (an X of struts in each quarter
         cell, rod of one arch to the cable-level tip of the other: ASSUMPTION) added stress free;
@@ -64,7 +65,7 @@ two joints, 1/4 to the other's). Deflections of the sandbag cases are taken from
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -80,6 +81,28 @@ __all__ = ["SandbagCase", "PrototypeParams", "Footbridge", "build_footbridge", "
            "footbridge_report", "rod_midspan_forces", "buckling_resistance", "ERECTION_STAGES"]
 
 G_ACC = 9.81   # m/s^2
+
+# the thesis's printed numbers (Tables 32-37, eqs. 102-117, section 7.4), kN, kN m, MPa, mm; shown
+# beside ours in the tables (tests check them against shared/reference/thesis_tables.yaml)
+THESIS_CH7 = {
+    "table32": {"b": {"N": -0.66, "My": 0.33, "Mz": 0.35, "outer_cable": 0.70, "inner_cable": 0.66},
+                "e": {"N": -1.09, "My": 0.47, "Mz": 0.23, "outer_cable": 1.01, "inner_cable": 0.89}},
+    "table33": {"c": {"midspan": 0.34}, "d": {"midspan": -0.16, "quarters": -0.22},
+                "e": {"midspan": -0.24, "quarters": 0.10, "ends": -0.3}},
+    "cases": {"pallets": {"N": -1.71, "My": 0.46, "Mz": 0.23, "outer_cable": 1.5, "inner_cable": 1.3,
+                          "deflection_max": 6.0},
+              "symmetric": {"N": -2.87, "My": 0.44, "Mz": 0.23, "outer_cable": 2.5, "inner_cable": 2.2,
+                            "deflection_max": 12.0, "rod_stress": 126.1, "cable_stress": 348.2},
+              "non_symmetric": {"N": -2.52, "My": 0.45, "Mz": 0.23, "outer_cable": 2.4, "inner_cable": 1.9,
+                                "deflection_max": 7.5, "deflection_midspan": 6.1, "rod_stress": 127.2,
+                                "cable_stress": 334.3},
+              "torsional": {"N": -2.52, "My": 0.47, "Mz": 0.23, "outer_cable": 2.1, "inner_cable": 1.8,
+                            "deflection_max": 7.6, "rotation_midspan": 2.1, "rod_stress": 130.8,
+                            "cable_stress": 292.5}},
+    "activation_stress": {"rod": 149.6, "cable": 97.5},
+    "weight_kN": 1.2, "load_to_weight": 17.0,
+}
+TABLE_NUMBERS = {"pallets": 34, "symmetric": 35, "non_symmetric": 36, "torsional": 37}
 ERECTION_STAGES = ("a", "b_activation", "b", "c", "d", "e_pull", "e", "erected")
 SIDES = ("both", "left", "right")
 
@@ -95,6 +118,17 @@ class SandbagCase:
     bags: int = 10
     bag_mass: float = 20.0
     side: str = "both"
+
+
+@dataclass(frozen=True)
+class ExtraMember:
+    """An extra strut / cable inserted stress free at the start of erection stage ``stage`` ("c", "d"
+    or "e") between nodes given by label pairs ``nodes`` ((label_a, label_b), ...)."""
+
+    name: str
+    kind: str
+    nodes: tuple
+    stage: str = "e"
 
 
 def _default_cases():
@@ -146,8 +180,11 @@ class PrototypeParams:
     pallet_width: float = 0.8
     pallet_load: float = 200.0
     cases: tuple = field(default_factory=_default_cases)
+    extra_members: tuple = ()
     anchor_distance: float = 50.0
     tol: float = 1e-10
+    max_iterations: int = 25
+    min_step: float = 1.0 / 256
 
 
 @dataclass
@@ -183,15 +220,15 @@ def _check(p: PrototypeParams):
     hm = np.hypot(p.hm_vertical, p.width_a / 2)
     if p.hq_over_hm * hm * (p.width_a / 2) / hm >= p.width_a / 2 - 1e-3:
         raise DesignError("the quarter deviators reach the centre line (hq/hm too large)", key="deviators.hq_over_hm")
-    for c in p.cases:
+    for i, c in enumerate(p.cases):
         if c.side not in SIDES:
-            raise DesignError(f"side must be one of {', '.join(SIDES)}, got {c.side!r}", key=f"load_cases.{c.name}.side")
+            raise DesignError(f"side must be one of {', '.join(SIDES)}, got {c.side!r}", key=f"load_cases[{i}].side")
         for k in c.pallets:
             if not 0 <= int(k) < p.n_pallets:
-                raise DesignError(f"pallet {k} is off the deck (pallets 0..{p.n_pallets - 1})",
-                                  key=f"load_cases.{c.name}.pallets")
+                raise DesignError(f"load case {c.name!r}: pallet {k} is off the deck (pallets 0..{p.n_pallets - 1})",
+                                  key=f"load_cases[{i}].pallets")
         if c.bags < 0 or not c.bag_mass >= 0:
-            raise DesignError("bags and bag_mass must be non-negative", key=f"load_cases.{c.name}.bags")
+            raise DesignError("bags and bag_mass must be non-negative", key=f"load_cases[{i}].bags")
     if p.n_pallets * p.pallet_length > p.rod_length * 1.05:
         raise DesignError(f"{p.n_pallets} pallets of {p.pallet_length} m do not fit on a {p.rod_length} m deck",
                           key="pallets.count")
@@ -278,7 +315,7 @@ def _activation_T0(p, EI):
 
 def _stages(fb: Footbridge, EA_strut, EA_cable, Fb):
     p = fb.params
-    opts = {"tol": p.tol, "target_tol": 1e-11}
+    opts = {"tol": p.tol, "target_tol": 1e-11, "max_iterations": p.max_iterations, "min_step": p.min_step}
     EI = p.rod_E * fb.section_rod.I
     T0 = _activation_T0(p, EI)
     L, R = fb.rod["left"], fb.rod["right"]
@@ -342,6 +379,7 @@ def _stages(fb: Footbridge, EA_strut, EA_cable, Fb):
                                              Support(np.array([midL, midR]), ("wy", "wz"), release=True),
                                              Support(ends0, ("ux", "uy", "uz")), Support(ends1, ("uy", "uz"))),
                         options=opts))
+    stages = _with_extra_members(fb, stages, EA_strut, EA_cable, Fb)
     # load cases
     n_nodes = fb.structure.n_nodes
     P_sw = _self_weight(fb, EA_strut, n_nodes)
@@ -356,6 +394,29 @@ def _stages(fb: Footbridge, EA_strut, EA_cable, Fb):
         fb.load_vectors[c.name] = P_bag
         stages.append(Stage(c.name, loads=P_sw + P_pal + P_bag, start_from="pallets", options=opts))
     return stages
+
+
+def _with_extra_members(fb, stages, EA_strut, EA_cable, Fb):
+    """Insert the params' extra members (node labels resolved; unknown labels are bad input)."""
+    labels = {name: k for k, name in enumerate(fb.structure.node_names)}
+    out = list(stages)
+    for i, em in enumerate(fb.params.extra_members):
+        where = f"extra_members[{i}]"
+        try:
+            nodes = np.array([[labels[a] for a, _ in em.nodes], [labels[b] for _, b in em.nodes]])
+        except KeyError as exc:
+            raise DesignError(f"member {em.name!r} references node {exc.args[0]!r}, which does not exist "
+                              "(labels: rod_left.0.., rod_right.0.., tip_left.q1, tip_left.q3, tip_right.q1, "
+                              "tip_right.q3, cable_joint.mid)", key=f"{where}.nodes") from None
+        if em.kind not in ("strut", "cable"):
+            raise DesignError(f"kind must be strut or cable, got {em.kind!r}", key=f"{where}.kind")
+        k = next((j for j, st in enumerate(out) if st.name == em.stage), None)
+        if k is None or em.stage not in ("c", "d", "e"):
+            raise DesignError(f"stage must be c, d or e, got {em.stage!r}", key=f"{where}.stage")
+        add = AddMember(em.name, em.kind, nodes, EA=EA_strut if em.kind == "strut" else EA_cable,
+                        breaking_force=Fb if em.kind == "cable" else float("nan"))
+        out[k] = replace(out[k], add=out[k].add + (add,))
+    return out
 
 
 def _joint_nodes(fb):
@@ -429,9 +490,26 @@ def _self_weight(fb, EA_strut, n_nodes):
     return P
 
 
+_TARGET_KEYS = {"c": "widths.quarters", "e_pull": "widths.ends", "b": "activation.rise_to_span",
+                "b_activation": "deviators.hq_over_hm"}
+
+
 def run_footbridge(fb: Footbridge, on_step=None):
-    """Run the stages: a :class:`~bendact_cli.mechanics.stages.StagedResult`."""
-    return run_stages(fb.structure, fb.stages, on_step=on_step)
+    """Run the stages: a :class:`~bendact_cli.mechanics.stages.StagedResult` (status 3 with the
+    stages done when one does not converge). A target the virtual cables cannot reach (they would
+    have to push) raises DesignError naming the spec key of the width."""
+    try:
+        return run_stages(fb.structure, fb.stages, on_step=on_step)
+    except DesignError as exc:
+        import re
+
+        m = re.match(r"stages\[(\d+)\]\.targets", exc.key or "")
+        if m:
+            name = fb.stages[int(m.group(1))].name
+            key = _TARGET_KEYS.get(name, exc.key)
+            raise DesignError(f"stage {name}: {exc.message} (the width cannot be reached by pulling the rods "
+                              "outwards)" if name in ("c", "e_pull") else exc.message, key=key) from None
+        raise
 
 
 # ====================================================================== reading results
@@ -509,12 +587,17 @@ def footbridge_report(fb: Footbridge, res) -> dict:
     done = {s.name: s for s in res.states}
     out = {"stages": {}, "cases": {}, "struts": {}, "checks": {}}
     for name, st in done.items():
-        N, My, Mz = rod_midspan_forces(fb, st)
-        co, ci = _cable_forces(st)
+        # the more stressed of the two rods (and its cables): they differ in the one-sided cases
+        cand = []
+        for side in ("left", "right"):
+            N_, My_, Mz_ = rod_midspan_forces(fb, st, side)
+            cand.append((abs(N_) / sec.A + np.hypot(My_, Mz_) / sec.W, side, N_, My_, Mz_))
+        _, side, N, My, Mz = max(cand)
+        co, ci = _cable_forces(st, side)
         sig_res = abs(N) / sec.A + np.hypot(My, Mz) / sec.W
         sig_th = abs(N) / sec.A + (My + Mz) * sec.r / sec.I
         peak, pside, pel = rod_peak_stress(fb, st)
-        row = {"N": N, "My": My, "Mz": Mz, "outer_cable": co, "inner_cable": ci,
+        row = {"rod": f"rod_{side}", "N": N, "My": My, "Mz": Mz, "outer_cable": co, "inner_cable": ci,
                "rod_stress_resultant": float(sig_res), "rod_stress_thesis_formula": float(sig_th),
                "rod_peak_stress": peak, "rod_peak_at": f"rod_{pside}[{pel}]" if pside else None,
                "cable_stress": co / p.cable_area, "rod_utilisation_fu": float(sig_res / p.rod_fu),

@@ -1,0 +1,203 @@
+"""``bendact prototype SPEC``: the two-arch GFRP footbridge of thesis ch. 7 (staged erection of Fig. 81,
+dead load, sandbag load tests, checks).
+
+Reads a prototype spec (:mod:`bendact_cli.spec.prototype`), builds the footbridge and its stages
+(:mod:`bendact_cli.design.prototype`), runs them on the staged engine and writes ``stages.csv``,
+``table32_activation.csv``, ``table33_struts.csv``, ``table34_37_load_cases.csv``, ``checks.csv``,
+``nodes_erected.csv``, ``result.json`` and the figures.
+
+Exit codes: 0 every check passes; 1 a check fails; 2 bad spec / impossible structure (nothing
+written); 3 a stage did not converge (the stages done and result.json are written).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+import typer
+
+from bendact_cli.cli.common import console, err_console, resolve_out_dir, run_command
+from bendact_cli.io.writers import RunOutput, quantity, result_document
+from bendact_cli.spec.loading import load_spec
+from bendact_cli.spec.prototype import PrototypeSpec, params_from_spec
+
+KN = 1e-3
+MPA = 1e-6
+
+
+def _stages_table(fb, res) -> dict:
+    """Member forces per stage: one row per element of every member of every stage done."""
+    cols = {k: [] for k in ("stage", "member", "kind", "element", "node_a", "node_b", "axial_force [N]", "slack",
+                            "T [N m]", "M2 [N m]", "M3 [N m]")}
+    names = fb.structure.node_names
+    for st in res.states:
+        for mname, ms in st.members.items():
+            k = ms.axial_force.size
+            cols["stage"] += [st.name] * k
+            cols["member"] += [mname] * k
+            cols["kind"] += [ms.kind] * k
+            cols["element"] += list(range(k))
+            cols["node_a"] += [names[i] for i in ms.nodes[0]]
+            cols["node_b"] += [names[i] for i in ms.nodes[1]]
+            cols["axial_force [N]"] += list(ms.axial_force)
+            cols["slack"] += list(ms.slack) if ms.slack is not None else [False] * k
+            sf = ms.section_forces
+            for c, row in (("T [N m]", 3), ("M2 [N m]", 4), ("M3 [N m]", 5)):
+                cols[c] += list(sf[row]) if sf is not None else [np.nan] * k
+    return cols
+
+
+def _tables(rep) -> dict:
+    from bendact_cli.design.prototype import TABLE_NUMBERS, THESIS_CH7
+
+    t32 = {k: [] for k in ("stage", "quantity", "unit", "ours", "thesis")}
+    for stage, ref in THESIS_CH7["table32"].items():
+        row = rep["stages"].get(stage)
+        if row is None:
+            continue
+        for q, v in ref.items():
+            unit = "kN m" if q in ("My", "Mz") else "kN"
+            t32["stage"].append(stage), t32["quantity"].append(q), t32["unit"].append(unit)
+            t32["ours"].append(row[q] * KN), t32["thesis"].append(v)
+    t33 = {k: [] for k in ("stage", "strut", "ours [kN]", "thesis [kN]")}
+    for stage, ref in THESIS_CH7["table33"].items():
+        row = rep["stages"].get(stage)
+        if row is None:
+            continue
+        for strut in ("midspan", "quarters", "ends"):
+            if strut in row["struts"] or strut in ref:
+                t33["stage"].append(stage), t33["strut"].append(strut)
+                t33["ours [kN]"].append(row["struts"].get(strut, np.nan) * KN)
+                t33["thesis [kN]"].append(ref.get(strut, np.nan))
+    tl = {k: [] for k in ("case", "table", "quantity", "unit", "ours", "thesis")}
+    for case, row in rep["cases"].items():
+        ref = THESIS_CH7["cases"].get(case, {})
+        d = row.get("deflection", {})
+        vals = {"N": (row["N"] * KN, "kN"), "My": (row["My"] * KN, "kN m"), "Mz": (row["Mz"] * KN, "kN m"),
+                "outer_cable": (row["outer_cable"] * KN, "kN"), "inner_cable": (row["inner_cable"] * KN, "kN"),
+                "deflection_max": (d.get("max", np.nan) * 1e3, "mm"),
+                "deflection_midspan": (d.get("midspan", np.nan) * 1e3, "mm"),
+                "deflection_quarters": (d.get("quarters", np.nan) * 1e3, "mm"),
+                "rotation_midspan": (d.get("rotation_midspan", np.nan) * 1e3, "mm"),
+                "rod_stress": (row["rod_stress_thesis_formula"] * MPA, "MPa (N/A + (My+Mz) d/2I)"),
+                "rod_stress_resultant": (row["rod_stress_resultant"] * MPA, "MPa (N/A + |M|/W)"),
+                "cable_stress": (row["cable_stress"] * MPA, "MPa")}
+        for q, (v, unit) in vals.items():
+            tl["case"].append(case), tl["table"].append(TABLE_NUMBERS.get(case, "")), tl["quantity"].append(q)
+            tl["unit"].append(unit), tl["ours"].append(v), tl["thesis"].append(ref.get(q, np.nan))
+    return {"table32_activation.csv": t32, "table33_struts.csv": t33, "table34_37_load_cases.csv": tl}
+
+
+def _checks(fb, rep) -> tuple[dict, bool]:
+    p = fb.params
+    cols = {k: [] for k in ("stage", "rod", "rod_stress_resultant [MPa]", "rod_stress_thesis_formula [MPa]",
+                            "rod_peak_stress [MPa]", "rod_peak_at", "rod_utilisation_fu", "rod_utilisation_fud",
+                            "cable_stress [MPa]", "cable_utilisation", "strut_buckling_utilisation",
+                            "strut_buckling_at", "slack_cables", "equilibrium_error", "pass")}
+    ok_all = True
+    for group in ("stages", "cases"):
+        for name, row in rep[group].items():
+            ok = (row["rod_utilisation_fud"] <= 1.0 and row["cable_utilisation"] <= 1.0
+                  and row["strut_buckling_utilisation"] <= 1.0)
+            ok_all &= ok
+            cols["stage"].append(name), cols["rod"].append(row["rod"])
+            cols["rod_stress_resultant [MPa]"].append(row["rod_stress_resultant"] * MPA)
+            cols["rod_stress_thesis_formula [MPa]"].append(row["rod_stress_thesis_formula"] * MPA)
+            cols["rod_peak_stress [MPa]"].append(row["rod_peak_stress"] * MPA)
+            cols["rod_peak_at"].append(row["rod_peak_at"] or "")
+            cols["rod_utilisation_fu"].append(row["rod_utilisation_fu"])
+            cols["rod_utilisation_fud"].append(row["rod_utilisation_fud"])
+            cols["cable_stress [MPa]"].append(row["cable_stress"] * MPA)
+            cols["cable_utilisation"].append(row["cable_utilisation"])
+            cols["strut_buckling_utilisation"].append(row["strut_buckling_utilisation"])
+            cols["strut_buckling_at"].append(row["strut_buckling_at"] or "")
+            cols["slack_cables"].append(" ".join(row["slack_cables"]))
+            cols["equilibrium_error"].append(row["equilibrium_error"])
+            cols["pass"].append(ok)
+    del p
+    return cols, ok_all
+
+
+def _summary(rep) -> dict:
+    s = {}
+    e = rep["stages"].get("e")
+    if e is not None:
+        s.update(rod_N_e=quantity(e["N"], "N"), rod_My_e=quantity(e["My"], "N m"), rod_Mz_e=quantity(e["Mz"], "N m"),
+                 outer_cable_e=quantity(e["outer_cable"], "N"), inner_cable_e=quantity(e["inner_cable"], "N"))
+    for case, row in rep["cases"].items():
+        if "deflection" in row:
+            s[f"deflection_max_{case}"] = quantity(row["deflection"]["max"], "m")
+    if "weight" in rep:
+        s["weight_members"] = quantity(rep["weight"]["members_N"], "N")
+        s["weight_total"] = quantity(rep["weight"]["total_N"], "N")
+        s["load_to_weight"] = quantity(rep["weight"]["load_to_weight"], "-")
+    if "geometry" in rep:
+        for k, v in rep["geometry"].items():
+            s[k] = quantity(v, "m")
+    return s
+
+
+def prototype_command(spec_path: Path, out: Optional[Path], no_figures: bool, quiet: bool) -> int:
+    from bendact_cli.design.prototype import build_footbridge, footbridge_report, run_footbridge
+
+    t0 = time.perf_counter()
+    spec = load_spec(spec_path, PrototypeSpec)
+    fb = build_footbridge(params_from_spec(spec))
+    t1 = time.perf_counter()
+    res = run_footbridge(fb)
+    t2 = time.perf_counter()
+    rep = footbridge_report(fb, res)
+    writer = RunOutput(resolve_out_dir("prototype", spec_path, out))
+    writer.csv("stages.csv", _stages_table(fb, res))
+    for name, cols in _tables(rep).items():
+        writer.csv(name, cols)
+    checks, ok = _checks(fb, rep)
+    writer.csv("checks.csv", checks)
+    if res.states:
+        last = next((st for st in res.states if st.name == "erected"), res.states[-1])
+        x = last.x
+        writer.csv("nodes_erected.csv", {"node": list(fb.structure.node_names), "x [m]": x[0], "y [m]": x[1],
+                                         "z [m]": x[2]})
+    if not no_figures and spec.figures and res.states:
+        from bendact_cli.plots import prototype as pp
+
+        writer.figure("fig81_erection_stages.png", pp.erection_stages(fb, res))
+        if rep["cases"]:
+            writer.figure("fig114_132_deflected_shapes.png", pp.deflected_shapes(fb, res))
+    t3 = time.perf_counter()
+    if not res.success:
+        status, code = "not_converged", 3
+    else:
+        status, code = ("ok", 0) if ok else ("checks_failed", 1)
+    doc = result_document("prototype", spec.model_dump(mode="json"), status, _summary(rep),
+                          {"build": t1 - t0, "analysis": t2 - t1, "output": t3 - t2,
+                           **{f"stage_{st.name}": st.wall_time for st in res.states}},
+                          res.message, spec_path=str(spec_path),
+                          extra={"report": rep, "stages_done": [st.name for st in res.states],
+                                 "failed_stage": res.failed_stage})
+    writer.json("result.json", doc)
+    writer.commit()
+    if not quiet:
+        for name, row in list(rep["stages"].items()) + list(rep["cases"].items()):
+            console.print(f"{name:>14}: N = {row['N'] * KN:7.3f} kN  My = {row['My'] * KN:6.3f}  Mz = {row['Mz'] * KN:6.3f} kN m"
+                          f"  cables {row['outer_cable'] * KN:6.3f} / {row['inner_cable'] * KN:6.3f} kN")
+        console.print(f"{res.message}; {status}; outputs in {writer.out_dir} ({t2 - t1:.2f} s analysis)")
+    if code == 3:
+        err_console.print(f"[bold red]error:[/] not converged: {res.message}", soft_wrap=True)
+    return code
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("prototype")
+    def prototype(
+        spec: Path = typer.Argument(..., exists=False, help="prototype spec (YAML)"),
+        out: Optional[Path] = typer.Option(None, "--out", "-o", help="output folder (default outputs/prototype/<spec>)"),
+        no_figures: bool = typer.Option(False, "--no-figures", help="skip the PNG figures"),
+        quiet: bool = typer.Option(False, "--quiet", "-q", help="no table on stdout"),
+    ) -> None:
+        """The ch. 7 two-arch footbridge: staged erection (Fig. 81), dead load and sandbag load tests,
+        checks. Exit 0 all pass, 1 a check fails, 2 bad input, 3 no convergence."""
+        run_command(lambda: prototype_command(spec, out, no_figures, quiet))

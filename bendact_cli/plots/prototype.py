@@ -1,0 +1,75 @@
+"""Figures of ``bendact prototype``: the erection stages in 3D (Fig. 81 a-e) and the deflected shapes
+of the load cases with the load positions (app. A, Figs. 114-132)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from bendact_cli.plots.common import plt, STYLE  # noqa: F401 - Agg backend set there
+
+_COLORS = {"rod": "0.2", "strut": "tab:red", "cable": "tab:blue", "joint": "0.5"}
+_SHOWN = ("a", "b", "c", "d", "e")
+
+
+def _draw(ax, state, scale_x=None):
+    x = state.x
+    for mname, ms in state.members.items():
+        if mname == "guides" or mname.startswith("virtual"):
+            color, lw, ls = "tab:green", 0.8, ":"
+        else:
+            color, lw, ls = _COLORS.get(ms.kind, "k"), 2.0 if ms.kind == "rod" else 1.0, "-"
+        a, b = ms.nodes
+        keep = np.ones(a.size, bool)
+        if mname.startswith("virtual"):   # far anchors: draw the first 0.3 m only
+            d = x[:, b] - x[:, a]
+            pts_b = x[:, a] + 0.3 * d / np.linalg.norm(d, axis=0)
+        else:
+            pts_b = x[:, b]
+        for k in np.flatnonzero(keep):
+            # plot z (transverse) as depth, x along, y up
+            ax.plot([x[0, a[k]], pts_b[0, k]], [x[2, a[k]], pts_b[2, k]], [x[1, a[k]], pts_b[1, k]],
+                    color=color, lw=lw, ls=ls)
+
+
+def erection_stages(fb, res):
+    """3D views of the erection stages a-e (Fig. 81)."""
+    states = [st for st in res.states if st.name in _SHOWN]
+    with plt.rc_context(STYLE):
+        fig = plt.figure(figsize=(3.2 * max(len(states), 1), 3.4))
+        for i, st in enumerate(states):
+            ax = fig.add_subplot(1, len(states), i + 1, projection="3d")
+            _draw(ax, st)
+            ax.set_title(f"({st.name})")
+            ax.set_xlim(0, fb.params.rod_length)
+            ax.set_ylim(-1.2, 1.2)
+            ax.set_zlim(-0.8, 0.4)
+            ax.set_box_aspect((fb.params.rod_length, 2.4, 1.2))
+            ax.set_xlabel("x [m]")
+            ax.set_ylabel("z [m]")
+            ax.view_init(elev=20, azim=-60)
+        fig.suptitle("Erection of the footbridge (Fig. 81): rods grey, struts red, cables blue, virtual green")
+    return fig
+
+
+def deflected_shapes(fb, res):
+    """Vertical deflections of both rods along x for every load case (from the erected state; the
+    sandbag cases from the pallets state), with the loaded joints marked."""
+    done = {st.name: st for st in res.states}
+    cases = [n for n in done if n not in ("a", "b_activation", "b", "c", "d", "e_pull", "e", "erected")]
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(len(cases), 1, figsize=(6.4, 1.9 * max(len(cases), 1)), sharex=True, squeeze=False)
+        for ax, name in zip(axes[:, 0], cases):
+            ref = done["pallets" if name not in ("self_weight", "pallets") and "pallets" in done else "erected"]
+            st = done[name]
+            for side, ls in (("left", "-"), ("right", "--")):
+                r = fb.rod[side]
+                ax.plot(st.x[0, r], 1e3 * (st.x[1, r] - ref.x[1, r]), ls, label=f"rod {side}")
+            P = st.loads[1] - ref.loads[1]
+            loaded = np.flatnonzero(P < -1e-9)
+            ax.plot(ref.x[0, loaded], np.zeros(loaded.size), "v", color="tab:orange", ms=5, label="loads")
+            ax.set_ylabel("v [mm]")
+            ax.set_title(name, fontsize=9)
+        axes[0, 0].legend(fontsize=7, ncol=3)
+        axes[-1, 0].set_xlabel("x [m]")
+        fig.tight_layout()
+    return fig

@@ -1,0 +1,147 @@
+"""Spec of ``bendact prototype``: the two-arch GFRP footbridge of thesis ch. 7.
+
+Every quantity accepts an SI number or a string with a unit ("4.90 m", "35 GPa", "7.18 mm^2",
+"0.2 kN/m^2", "20 kg"). See the README section ``## bendact prototype`` for the keys and
+``configs/prototype_ch7.yaml`` for the thesis case. Defaults are the thesis prototype.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field
+
+from bendact_cli.spec.common import SpecModel
+from bendact_cli.spec.units import (Area, Density, Dimensionless, Mass, PositiveDimensionless, PositiveLength,
+                                    PositivePressure, PositiveStress, Pressure)
+
+__all__ = ["PrototypeSpec", "params_from_spec"]
+
+
+class RodSection(SpecModel):
+    D: PositiveLength = 0.050
+    t: PositiveLength = 0.0035
+
+
+class RodMaterial(SpecModel):
+    E: PositiveStress = 35e9
+    G: PositiveStress = Field(3e9, description="shear modulus of the GFRP (not in the thesis: an assumption)")
+    fu: PositiveStress = 500e6
+    gamma: PositiveDimensionless = Field(3.0, description="material factor: fud = fu / gamma")
+    density: Density = 1900.0
+
+
+class RodSpec(SpecModel):
+    length: PositiveLength = 4.90
+    section: RodSection = RodSection()
+    material: RodMaterial = RodMaterial()
+    n_elements: int = Field(24, ge=8, description="GEM elements per rod (a multiple of 4)")
+
+
+class DeviatorSpec(SpecModel):
+    hm_vertical: PositiveLength = Field(0.5, description="vertical projection of the midspan deviator (stage a)")
+    hq_over_hm: PositiveDimensionless = 0.75
+
+
+class WidthSpec(SpecModel):
+    stage_a: PositiveLength = Field(1.0, description="distance between the rods at stage a (rod level)")
+    quarters: PositiveLength = Field(1.0, description="reached at the quarter sections (stage c)")
+    ends: PositiveLength = Field(0.8, description="reached at the rod ends (stage e)")
+
+
+class ActivationSpec(SpecModel):
+    rise_to_span: PositiveDimensionless = Field(0.06, description="f/a of each arch in its plane after stage b")
+
+
+class CableSpec(SpecModel):
+    E: PositiveStress = 105e9
+    area: Area = Field(7.18e-6, gt=0, description="metallic area of the 7x7 d = 4 mm rope")
+    fu: PositiveStress = 1570e6
+    density: Density = 7850.0
+
+
+class StrutSpec(SpecModel):
+    D: PositiveLength = 0.022
+    t: PositiveLength = 0.0025
+    E: PositiveStress = 210e9
+    fy: PositiveStress = 275e6
+    density: Density = 7850.0
+    buckling_alpha: PositiveDimensionless = Field(0.49, description="EN 1993-1-1 imperfection factor (curve c)")
+    gamma_M1: PositiveDimensionless = 1.0
+
+
+class PalletSpec(SpecModel):
+    count: int = Field(4, ge=1)
+    length: PositiveLength = 1.2
+    width: PositiveLength = 0.8
+    dead_load: Pressure = Field(200.0, ge=0)
+
+
+class LoadCaseSpec(SpecModel):
+    name: str
+    pallets: list[int] = Field(min_length=1, description="indices of the loaded pallets, 0 at x = 0")
+    bags: int = Field(10, ge=0)
+    bag_mass: Mass = Field(20.0, ge=0)
+    side: Literal["both", "left", "right"] = "both"
+
+
+class MemberSpec(SpecModel):
+    """An extra member inserted stress free in an erection stage, between named nodes (labels as in
+    stages.csv: rod_left.12, tip_right.q1, cable_joint.mid, ...)."""
+
+    name: str
+    kind: Literal["strut", "cable"] = "strut"
+    nodes: list[tuple[str, str]] = Field(min_length=1)
+    stage: Literal["c", "d", "e"] = "e"
+
+
+class SolverSpec(SpecModel):
+    tol: PositiveDimensionless = 1e-10
+    max_iterations: int = Field(25, ge=1)
+    min_step: PositiveDimensionless = Field(1.0 / 256, le=1.0)
+
+
+class PrototypeSpec(SpecModel):
+    rod: RodSpec = RodSpec()
+    deviators: DeviatorSpec = DeviatorSpec()
+    widths: WidthSpec = WidthSpec()
+    activation: ActivationSpec = ActivationSpec()
+    cables: CableSpec = CableSpec()
+    struts: StrutSpec = StrutSpec()
+    pallets: PalletSpec = PalletSpec()
+    load_cases: list[LoadCaseSpec] = Field(default_factory=lambda: [
+        LoadCaseSpec(name="symmetric", pallets=[1, 2]), LoadCaseSpec(name="non_symmetric", pallets=[0, 1]),
+        LoadCaseSpec(name="torsional", pallets=[1, 2], side="left")])
+    extra_members: list[MemberSpec] = Field(default_factory=list)
+    anchor_distance: PositiveLength = Field(50.0, description="virtual cables' anchors outwards of the rods")
+    solver: SolverSpec = SolverSpec()
+    figures: bool = True
+
+
+def params_from_spec(spec: PrototypeSpec):
+    """The engine's PrototypeParams of a validated spec."""
+    from bendact_cli.design.prototype import ExtraMember, PrototypeParams, SandbagCase
+
+    r, m = spec.rod, spec.rod.material
+    names = [c.name for c in spec.load_cases]
+    dup = next((n for n in names if names.count(n) > 1 or n in ("self_weight", "pallets")), None)
+    if dup is not None:
+        from bendact_cli.errors import SpecError
+
+        raise SpecError(f"load case name {dup!r} is used twice or reserved (self_weight, pallets)", key="load_cases")
+    return PrototypeParams(
+        rod_length=r.length, rod_D=r.section.D, rod_t=r.section.t, rod_E=m.E, rod_G=m.G, rod_fu=m.fu,
+        rod_gamma=m.gamma, rod_density=m.density, n_elements=r.n_elements,
+        hm_vertical=spec.deviators.hm_vertical, hq_over_hm=spec.deviators.hq_over_hm,
+        width_a=spec.widths.stage_a, width_quarters=spec.widths.quarters, width_ends=spec.widths.ends,
+        rise_to_span=spec.activation.rise_to_span,
+        cable_E=spec.cables.E, cable_area=spec.cables.area, cable_fu=spec.cables.fu, cable_density=spec.cables.density,
+        strut_D=spec.struts.D, strut_t=spec.struts.t, strut_E=spec.struts.E, strut_fy=spec.struts.fy,
+        steel_density=spec.struts.density, buckling_alpha=spec.struts.buckling_alpha, gamma_M1=spec.struts.gamma_M1,
+        n_pallets=spec.pallets.count, pallet_length=spec.pallets.length, pallet_width=spec.pallets.width,
+        pallet_load=spec.pallets.dead_load,
+        cases=tuple(SandbagCase(c.name, tuple(c.pallets), c.bags, c.bag_mass, c.side) for c in spec.load_cases),
+        extra_members=tuple(ExtraMember(e.name, e.kind, tuple(tuple(p) for p in e.nodes), e.stage)
+                            for e in spec.extra_members),
+        anchor_distance=spec.anchor_distance, tol=spec.solver.tol, max_iterations=spec.solver.max_iterations,
+        min_step=spec.solver.min_step)
