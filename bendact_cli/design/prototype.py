@@ -31,18 +31,24 @@ Erection (Fig. 81), one engine stage each (names are the table rows)
 -------------------------------------------------------------------
 ``a``   the unstressed structure; held: the midspan rod nodes (all 6 DoFs) and the shared midspan
         cable node (translations) — thesis: "beam-end nodes of the midspan deviators fully fixed";
-        quarter tips guided out of their arch plane by stress-free guide bars along the plane normal
-        (they carry nothing while the arches stay planar; removed in c);
+        (the midspan deviators are then held at both ends, as in the thesis: the activation leaves
+        reactions there, 0.14 kN along each midspan deviator, the force of a deviator kept at its
+        length instead of shortening by 5 micrometres; ``hold_cable_joint=False`` holds the rod end
+        only — each arch is then exactly the free planar tied arch, the shared joint being in
+        equilibrium with both — and holds the joint from stage c on);
 ``b_activation`` / ``b``  both arches activated independently (the midspan node is held, so neither
         feels the other): jacks to T_init with the quarter deviators perpendicular to the rod (inner
         family unknown), then the ACTIVATION RULE: rise-to-span f/a = ``rise_to_span`` (0.06, the
         deck's maximum gradient, thesis 7.2.4 "forces in cables adjusted to meet f/a ~ 6 %"), rise
         measured in the arch's own plane, with both cable families unknown per arch;
-``c``   the erection holds on the midspan rod nodes are released except a statically determinate
-        set (midspan cable node: ux, uy, uz; left midspan rod node: ux, uy; right: ux); the midspan
-        horizontal strut and the quarter cable-level links are inserted stress free; virtual cables
-        (jacks to far anchors, ``anchor_distance`` outwards, i.e. horizontal transverse pulls) at
-        the four quarter rod nodes with one unknown force reach ``width_quarters`` (1 m) there;
+``c``   the cables are locked; the transverse holds (uz) of the midspan rod nodes are released (the
+        other holds stay until ``erected``, symmetric, so the state stays mirror symmetric); the
+        midspan horizontal strut and the quarter cable-level links are inserted stress free: the
+        strut takes the horizontal reaction of the activation (Table 33 row c: "the strut at midspan
+        only resists the horizontal component due to the activation of the arches");
+``c_pull`` virtual cables (jacks to far anchors, ``anchor_distance`` outwards, i.e. horizontal
+        transverse pulls) at the four quarter rod nodes, one unknown force, reach
+        ``width_quarters`` (1 m) there (Fig. 81c);
 ``d``   quarter horizontal struts inserted stress free, the quarter virtual cables removed (their
         forces released gradually);
 ``e_pull`` virtual cables at the four rod ends reach ``width_ends`` (0.8 m) there (pulling outwards:
@@ -103,7 +109,7 @@ THESIS_CH7 = {
     "weight_kN": 1.2, "load_to_weight": 17.0,
 }
 TABLE_NUMBERS = {"pallets": 34, "symmetric": 35, "non_symmetric": 36, "torsional": 37}
-ERECTION_STAGES = ("a", "b_activation", "b", "c", "d", "e_pull", "e", "erected")
+ERECTION_STAGES = ("a", "b_activation", "b", "c", "c_pull", "d", "e_pull", "e", "erected")
 SIDES = ("both", "left", "right")
 
 
@@ -181,6 +187,7 @@ class PrototypeParams:
     pallet_load: float = 200.0
     cases: tuple = field(default_factory=_default_cases)
     extra_members: tuple = ()
+    hold_cable_joint: bool = True
     anchor_distance: float = 50.0
     tol: float = 1e-10
     max_iterations: int = 25
@@ -282,14 +289,6 @@ def build_footbridge(p: PrototypeParams = PrototypeParams()) -> Footbridge:
         xa[2] = np.sign(x[2]) * (abs(x[2]) + p.anchor_distance)
         anchors[where] = (np.asarray(nodes), b.add_nodes(xa, names=[f"anchor_{where}.{k}" for k in range(4)]))
         b.hold(anchors[where][1], "translations")
-    # guide bars: quarter tips kept in their arch plane while the cables are slack (removed in c)
-    guides = []
-    for side in ("left", "right"):
-        normal = np.cross(dirs[side], [1.0, 0.0, 0.0])
-        xt = b.positions()[:, tips[side][[0, 2]]]
-        g = b.add_nodes(xt + normal[:, None] * 1.0, names=[f"guide_{side}.{k}" for k in range(2)])
-        guides.append(np.vstack([tips[side][[0, 2]], g]))
-        b.hold(g, "translations")
     for side in ("left", "right"):
         r = rod[side]
         b.rod(f"rod_{side}", np.vstack([r[:-1], r[1:]]), sec)
@@ -297,10 +296,10 @@ def build_footbridge(p: PrototypeParams = PrototypeParams()) -> Footbridge:
         t = tips[side]
         b.cables(f"cables_{side}", np.vstack([[r[0], t[0], t[1], t[2]], [t[0], t[1], t[2], r[-1]]]), EA_cable,
                  force=0.0, breaking_force=Fb)
-    b.struts("guides", np.hstack(guides), EA_strut)
     midrods = np.array([dev_rod["left"][1], dev_rod["right"][1]])
     b.hold(midrods, "all")
-    b.hold(mid_tip, "translations")
+    if p.hold_cable_joint:
+        b.hold(mid_tip, "translations")
     structure = b.build()
     fb = Footbridge(structure, [], rod, dev_rod, tips, mid_tip, anchors, s[[0, n // 4, n // 2, 3 * n // 4, n]], p,
                     rod_sec, st_sec, {})
@@ -342,17 +341,19 @@ def _stages(fb: Footbridge, EA_strut, EA_cable, Fb):
     tl, tr = fb.tips["left"], fb.tips["right"]
     qn, qa = fb.anchors["quarters"]
     en, ea = fb.anchors["ends"]
-    # wy, wz of the midspan rod nodes stay held (zero by symmetry about x = L/2): without the braces
-    # each arch could swing about its midspan deviator (the two quarter links give one constraint)
-    # wx stays held all along: a CHS rod (EI2 = EI3) joined at its centre line can spin about it at
-    # no energy cost (an exact zero mode); one rotation hold per rod fixes that gauge
-    sup_c = (Support(np.array([midL, midR]), ("uz",), release=True),
-             Support(midR, ("uy",), release=True))
+    # c releases uz of the midspan rod nodes only (symmetric: the strut takes the horizontal reaction of
+    # the activation, Table 33 c); ux, uy, wy, wz stay held until "erected" (zero by symmetry, and
+    # without the braces each arch could swing about its midspan deviator); wx stays held all along:
+    # a CHS rod (EI2 = EI3) joined at its centre line spins about it at no energy cost (an exact
+    # zero mode), one rotation hold per rod fixes that gauge
+    sup_c = (Support(np.array([midL, midR]), ("uz",), release=True),) + (
+        () if p.hold_cable_joint else (Support(fb.mid_tip, "translations"),))
     add_c = (AddMember("strut_mid", "strut", np.array([[midL], [midR]]), EA=EA_strut),
              AddMember("links", "strut", np.array([[tl[0], tl[2]], [tr[0], tr[2]]]), EA=EA_strut),
              AddMember("virtual_quarters", "cable", np.vstack([qn, qa]), EA=EA_cable, force=1.0))
-    stages.append(Stage("c", supports=sup_c, add=add_c, remove=("guides",), lock=("cables_left", "cables_right"),
-                        jack=(Jack("virtual_quarters", 100.0),),
+    stages.append(Stage("c", supports=sup_c, add=add_c[:2], lock=("cables_left", "cables_right"),
+                        options=opts))
+    stages.append(Stage("c_pull", add=add_c[2:], jack=(Jack("virtual_quarters", 100.0),),
                         targets=(Target(Distance(int(fb.dev_rod["left"][0]), int(fb.dev_rod["right"][0]),
                                                  (0.0, 0.0, 1.0)), p.width_quarters),),
                         unknowns=(Unknown("virtual_quarters", "force", guess=100.0),), options=opts))
@@ -374,8 +375,7 @@ def _stages(fb: Footbridge, EA_strut, EA_cable, Fb):
                         remove=("virtual_ends",), options=opts))
     ends0, ends1 = np.array([L[0], R[0]]), np.array([L[-1], R[-1]])
     stages.append(Stage("erected", supports=(Support(fb.mid_tip, "translations", release=True),
-                                             Support(midL, ("ux", "uy"), release=True),
-                                             Support(midR, ("ux",), release=True),
+                                             Support(np.array([midL, midR]), ("ux", "uy"), release=True),
                                              Support(np.array([midL, midR]), ("wy", "wz"), release=True),
                                              Support(ends0, ("ux", "uy", "uz")), Support(ends1, ("uy", "uz"))),
                         options=opts))
@@ -445,7 +445,7 @@ def _pallet_loads(fb, W, side, n_nodes):
 
 
 def member_masses(fb, structure=None) -> dict:
-    """{member: mass [kg]} of the real members (virtual cables and guides excluded), from the
+    """{member: mass [kg]} of the real members (virtual cables excluded), from the
     unstressed lengths (rods: the rest lengths; struts / cables: their chord at the state)."""
     from bendact_cli.mechanics.elements.truss import chord
 
@@ -454,7 +454,7 @@ def member_masses(fb, structure=None) -> dict:
     x = s.positions
     out = {}
     for m in s.members:
-        if m.name.startswith("virtual") or m.name == "guides":
+        if m.name.startswith("virtual"):
             continue
         Lc, _ = chord(x[:, m.nodes[0]], x[:, m.nodes[1]])
         if m.kind == "rod":
@@ -481,7 +481,7 @@ def _self_weight(fb, EA_strut, n_nodes):
              ("strut", J[:, [1, 3]]), ("strut", J[:, [0, 4]]),
              ("cable", np.hstack([np.vstack([J[0, :-1], J[1, 1:]]), np.vstack([J[1, :-1], J[0, 1:]])])),
              ("strut", np.array([[J[0, 1], J[1, 1], J[0, 3], J[1, 3]], [tr[0], tl[0], tr[2], tl[2]]]))]
-    groups = [(m.kind, m.nodes) for m in fb.structure.members if m.name != "guides"] + added
+    groups = [(m.kind, m.nodes) for m in fb.structure.members] + added
     for kind, nodes in groups:
         Lc = np.linalg.norm(x[:, nodes[1]] - x[:, nodes[0]], axis=0)
         w = 0.5 * wl[kind] * Lc * G_ACC
@@ -490,7 +490,7 @@ def _self_weight(fb, EA_strut, n_nodes):
     return P
 
 
-_TARGET_KEYS = {"c": "widths.quarters", "e_pull": "widths.ends", "b": "activation.rise_to_span",
+_TARGET_KEYS = {"c_pull": "widths.quarters", "e_pull": "widths.ends", "b": "activation.rise_to_span",
                 "b_activation": "deviators.hq_over_hm"}
 
 
@@ -508,7 +508,7 @@ def run_footbridge(fb: Footbridge, on_step=None):
             name = fb.stages[int(m.group(1))].name
             key = _TARGET_KEYS.get(name, exc.key)
             raise DesignError(f"stage {name}: {exc.message} (the width cannot be reached by pulling the rods "
-                              "outwards)" if name in ("c", "e_pull") else exc.message, key=key) from None
+                              "outwards)" if name in ("c_pull", "e_pull") else exc.message, key=key) from None
         raise
 
 
@@ -616,7 +616,7 @@ def footbridge_report(fb: Footbridge, res) -> dict:
         # buckling of every compressed strut member
         worst = (0.0, None)
         for mname, ms in st.members.items():
-            if ms.kind != "strut" or mname == "guides":
+            if ms.kind != "strut":
                 continue
             mem = st.structure.member(mname)
             xa, xb = st.x[:, mem.nodes[0]], st.x[:, mem.nodes[1]]

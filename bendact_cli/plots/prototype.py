@@ -8,7 +8,7 @@ import numpy as np
 from bendact_cli.plots.common import plt, STYLE  # noqa: F401 - Agg backend set there
 
 _COLORS = {"rod": "0.2", "strut": "tab:red", "cable": "tab:blue", "joint": "0.5"}
-_SHOWN = ("a", "b", "c", "d", "e")
+_SHOWN = ("a", "b", "c_pull", "d", "e")
 
 
 def _draw(ax, state, scale_x=None):
@@ -55,7 +55,9 @@ def deflected_shapes(fb, res):
     """Vertical deflections of both rods along x for every load case (from the erected state; the
     sandbag cases from the pallets state), with the loaded joints marked."""
     done = {st.name: st for st in res.states}
-    cases = [n for n in done if n not in ("a", "b_activation", "b", "c", "d", "e_pull", "e", "erected")]
+    from bendact_cli.design.prototype import ERECTION_STAGES
+
+    cases = [n for n in done if n not in ERECTION_STAGES]
     with plt.rc_context(STYLE):
         fig, axes = plt.subplots(len(cases), 1, figsize=(6.4, 1.9 * max(len(cases), 1)), sharex=True, squeeze=False)
         for ax, name in zip(axes[:, 0], cases):

@@ -1,0 +1,290 @@
+"""Thesis ch. 7 (sections 7.2-7.3, Tables 32-37): the two-arch GFRP footbridge on the staged engine.
+
+Reference: ``shared/reference/thesis_tables.yaml`` (``chapter7_prototype``). The SOFiSTiK model's
+details are not all given (deviator inclination, joint eccentricities, supports during erection,
+what "diagonal cables and braces" are), so the printed forces are documented row by row beside ours
+(``test_tables_row_by_row`` prints them; run with ``-s``) and what must hold is asserted:
+
+* what the text states: the widths (1 m at the quarters, 0.8 m at the ends), the 0.5 m midspan
+  deviator projection, the activation level (Fig. 79: f/a = 6 % with rod slenderness 3 gives
+  bending stresses of about 60 % of fud = fu/3 at midspan);
+* the thesis's qualitative results: rods in compression and cables in tension with the outer cable
+  the more loaded; the service load lowers My (eq. 108's remark); My and Mz about constant over the
+  load cases; the symmetric case the most loading of the three sandbag tests; struts at the quarters
+  in compression when inserted (Table 33 d), end struts in compression (e);
+* the printed stresses against the printed forces: eqs. 106, 110, 114 follow from Tables 35-37 with
+  sigma = N/A + (My + Mz) d / 2I; eq. 102 (149.6 MPa) follows from neither row of Table 32 (128 MPa
+  from row e, 124 MPa from row b) and eq. 103 (97.5 MPa) is row b's 0.70 kN, not row e's;
+* independent checks: global equilibrium of every stage; the symmetric case symmetric about both
+  planes; one arch of the 3D model equal to the planar ``analyse_tied_arch`` arch; a stress-free
+  member inserted changes nothing until load is applied.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from bendact_cli.design.prototype import (THESIS_CH7, ExtraMember, PrototypeParams, build_footbridge,
+                                          footbridge_report, run_footbridge)
+from bendact_cli.mechanics.sections import chs
+
+REF_PATH = Path("/work/shared/reference/thesis_tables.yaml")
+if not REF_PATH.exists():
+    REF_PATH = Path(__file__).resolve().parents[2].parent / "shared" / "reference" / "thesis_tables.yaml"
+
+TOL_EQUILIBRIUM = 1e-7      # relative: states solved to a relative residual of 1e-10 of the largest
+                            # element force, which is ~100 x the loads of some stages
+TOL_SYMMETRY = 1e-9         # m
+TOL_WIDTH = 1e-4            # m: widths reached by the targets, then relaxed by the struts' strain
+TOL_PRINTED = 0.01          # the thesis's printed stresses recomputed from its printed forces (2-3 digits)
+
+
+def ref():
+    if not REF_PATH.exists():
+        pytest.skip("shared/reference/thesis_tables.yaml not available")
+    return yaml.safe_load(REF_PATH.read_text())["chapter7_prototype"]
+
+
+@pytest.fixture(scope="module")
+def ch7():
+    fb = build_footbridge(PrototypeParams())
+    res = run_footbridge(fb)
+    assert res.success, res.message
+    return fb, res, footbridge_report(fb, res)
+
+
+def test_reference_constants_match_the_shared_yaml():
+    r = ref()
+    for st in ("b", "e"):
+        t = r["table32_activation"][st]
+        ours = THESIS_CH7["table32"][st]
+        assert (ours["N"], ours["My"], ours["Mz"], ours["outer_cable"], ours["inner_cable"]) == (
+            t["N_kN"], t["My_kNm"], t["Mz_kNm"], t["outer_cable_kN"], t["inner_cable_kN"])
+    assert THESIS_CH7["table33"]["e"] == {"midspan": r["table33_struts_kN"]["e"]["midspan"],
+                                          "quarters": r["table33_struts_kN"]["e"]["quarter"],
+                                          "ends": r["table33_struts_kN"]["e"]["ends"]}
+    for case, key in (("pallets", "table34_pallets"), ("symmetric", "table35_symmetric"),
+                      ("non_symmetric", "table36_nonsymmetric"), ("torsional", "table37_torsional")):
+        t = r[key]
+        ours = THESIS_CH7["cases"][case]
+        assert (ours["N"], ours["My"], ours["Mz"], ours["outer_cable"], ours["inner_cable"]) == (
+            t["N_kN"], t["My_kNm"], t["Mz_kNm"], t["outer_cable_kN"], t["inner_cable_kN"])
+    assert THESIS_CH7["weight_kN"] == r["weight_kN"] and THESIS_CH7["load_to_weight"] == r["load_to_weight"]
+
+
+def test_tables_row_by_row(ch7):
+    """Ours beside the printed value (printed with -s); the signs and orderings the thesis shows hold."""
+    fb, res, rep = ch7
+    rows = []
+    for st, ref_row in THESIS_CH7["table32"].items():
+        for q, v in ref_row.items():
+            rows.append((f"Table 32 {st}", q, rep["stages"][st][q] / 1e3, v))
+    for st, ref_row in THESIS_CH7["table33"].items():
+        for q, v in ref_row.items():
+            rows.append((f"Table 33 {st}", q, rep["stages"][st]["struts"].get(q, np.nan) / 1e3, v))
+    for case, ref_row in THESIS_CH7["cases"].items():
+        for q in ("N", "My", "Mz", "outer_cable", "inner_cable"):
+            rows.append((f"Table 3x {case}", q, rep["cases"][case][q] / 1e3, ref_row[q]))
+        rows.append((f"Table 3x {case}", "deflection_max [mm]", 1e3 * rep["cases"][case]["deflection"]["max"],
+                     ref_row["deflection_max"]))
+    for r_ in rows:
+        print(f"{r_[0]:>22} {r_[1]:>20}: ours {r_[2]:8.3f}  thesis {r_[3]:8.3f}")
+    for name, row in list(rep["stages"].items())[1:] + list(rep["cases"].items()):
+        assert row["N"] < 0 and row["outer_cable"] > row["inner_cable"] > 0, name
+    cases = rep["cases"]
+    # eq. 108's remark: the service load lowers the bending moment of the activated rod
+    assert cases["symmetric"]["My"] < cases["pallets"]["My"]
+    # My, Mz about constant over the dead load and the sandbag tests (thesis: 0.44-0.47, 0.23)
+    for q in ("My", "Mz"):
+        v = np.array([cases[c][q] for c in ("pallets", "symmetric", "non_symmetric", "torsional")])
+        assert np.ptp(v) < 0.12 * v.mean(), q
+    # the symmetric test loads the rod and cables most of the three (Tables 35-37)
+    assert abs(cases["symmetric"]["N"]) > max(abs(cases["non_symmetric"]["N"]), abs(cases["torsional"]["N"]))
+    # Table 33: quarter struts in compression when inserted (d), end struts in compression (e)
+    assert rep["stages"]["d"]["struts"]["quarters"] < 0 and rep["stages"]["e"]["struts"]["ends"] < 0
+
+
+def test_stated_geometry_and_activation_level(ch7):
+    fb, res, rep = ch7
+    g = rep["geometry"]
+    assert g["width_quarters"] == pytest.approx(1.0, abs=TOL_WIDTH)
+    assert g["width_ends"] == pytest.approx(0.8, abs=TOL_WIDTH)
+    assert g["width_midspan"] == pytest.approx(1.0, abs=TOL_WIDTH)
+    assert g["midspan_deviator_vertical_projection"] == pytest.approx(0.5, abs=TOL_WIDTH)
+    # Fig. 79 (hq/hm = 0.75): f/a = 6 % with rod slenderness 3 -> ~60 % of fud at midspan after activation
+    p = fb.params
+    b = rep["stages"]["b"]
+    sigma_b = np.hypot(b["My"], b["Mz"]) / fb.section_rod.W
+    assert sigma_b == pytest.approx(0.6 * p.rod_fu / p.rod_gamma, rel=0.10)
+    # the weight of the members + pallets against the thesis's 1.2 kN (custom steel joints not modelled)
+    assert 0.75 < rep["weight"]["total_N"] / 1.2e3 < 1.0
+
+
+def test_printed_stresses_against_printed_forces():
+    """Eqs. 106-117 follow from Tables 35-37 with the thesis's formula; eq. 102 does not from Table 32."""
+    r = ref()
+    sec = chs(0.050, t=0.0035)
+    A_cable = 7.18e-6
+
+    def sigma(t):
+        return (abs(t["N_kN"]) * 1e3 / sec.A + (t["My_kNm"] + t["Mz_kNm"]) * 1e3 * sec.r / sec.I) / 1e6
+
+    for key in ("table35_symmetric", "table36_nonsymmetric", "table37_torsional"):
+        t = r[key]
+        assert sigma(t) == pytest.approx(t["rod_stress_MPa"], rel=TOL_PRINTED), key
+        assert t["outer_cable_kN"] * 1e3 / A_cable / 1e6 == pytest.approx(t["cable_stress_MPa"], rel=TOL_PRINTED)
+    b, e = r["table32_activation"]["b"], r["table32_activation"]["e"]
+    printed = r["activation_stresses_MPa"]["rod"]
+    assert sigma(e) == pytest.approx(128.0, abs=0.5) and sigma(b) == pytest.approx(123.6, abs=0.5)
+    assert abs(sigma(e) - printed) > 0.1 * printed and abs(sigma(b) - printed) > 0.1 * printed
+    # eq. 103: 97.5 MPa is row b's outer cable (0.70 kN), not row e's (1.01 kN -> 141 MPa)
+    assert b["outer_cable_kN"] * 1e3 / A_cable / 1e6 == pytest.approx(r["activation_stresses_MPa"]["cable"], rel=TOL_PRINTED)
+
+
+def test_resultant_moment_against_the_thesis_formula(ch7):
+    """(My + Mz) d/2I >= sqrt(My^2 + Mz^2) d/2I: the thesis's formula adds the components, an upper bound
+    (equal when one is zero, sqrt(2) too high when My = Mz, as at stage b)."""
+    fb, res, rep = ch7
+    for name, row in list(rep["stages"].items())[1:] + list(rep["cases"].items()):
+        assert row["rod_stress_thesis_formula"] >= row["rod_stress_resultant"] - 1e-6
+    b = rep["stages"]["b"]
+    bend_th = b["rod_stress_thesis_formula"] - abs(b["N"]) / fb.section_rod.A
+    bend_res = b["rod_stress_resultant"] - abs(b["N"]) / fb.section_rod.A
+    assert bend_th / bend_res == pytest.approx(np.sqrt(2.0), rel=0.02)
+
+
+def test_global_equilibrium_of_every_stage(ch7):
+    fb, res, rep = ch7
+    for st in res.states:
+        assert st.equilibrium_error() < TOL_EQUILIBRIUM, st.name
+        # loaded stages: the vertical reactions carry the loads
+        if np.abs(st.loads).max() > 0:
+            assert st.reactions[1].sum() == pytest.approx(-st.loads[1].sum(), rel=1e-9)
+
+
+def test_symmetric_case_is_symmetric_about_both_planes(ch7):
+    fb, res, rep = ch7
+    x = res.state("symmetric").x
+    L, R = fb.rod["left"], fb.rod["right"]
+    # about the vertical longitudinal mid-plane z = 0
+    assert np.abs(x[:2, L] - x[:2, R]).max() < TOL_SYMMETRY
+    assert np.abs(x[2, L] + x[2, R]).max() < TOL_SYMMETRY
+    # about the vertical transverse plane at midspan (one end is a roller: mirror about the current middle)
+    xm = 0.5 * (x[0, L[0]] + x[0, L[-1]])
+    assert np.abs((x[0, L] - xm) + (x[0, L[::-1]] - xm)).max() < TOL_SYMMETRY
+    assert np.abs(x[1, L] - x[1, L[::-1]]).max() < TOL_SYMMETRY
+    assert np.abs(x[2, L] - x[2, L[::-1]]).max() < TOL_SYMMETRY
+
+
+def _planar_reference(p, fb):
+    from bendact_cli.design.tied_arch import TiedArchParams, analyse_tied_arch
+
+    sec, ss = fb.section_rod, fb.section_strut
+    L = p.rod_length
+    hm = float(np.hypot(p.hm_vertical, 0.5 * p.width_a))
+    hq = p.hq_over_hm * hm
+    tp = TiedArchParams(rod_length=L, EI=p.rod_E * sec.I, EA=p.rod_E * sec.A, GA=p.rod_G * sec.A_shear,
+                        deviator_positions=(L / 4, L / 2, 3 * L / 4), deviator_lengths=(hq, hm, hq),
+                        cable_EA=p.cable_E * p.cable_area, cable_forces=(0.0, 0.0), deviator_EA=p.strut_E * ss.A,
+                        elements_per_segment=p.n_elements // 4, rise_to_span=p.rise_to_span)
+    ref_arch = analyse_tied_arch(tp, [])
+    am = ref_arch.arch
+    x = ref_arch.activation.x[:2, np.concatenate([am.rod_nodes, am.tip_nodes])]
+    return x - ref_arch.activation.x[:2, [am.mid_node]], ref_arch.family_forces
+
+
+def _in_plane(fb, x, side="left"):
+    """(along, up) (2, n_rod + 3) of an arch's rod and tip nodes relative to its midspan rod node, and
+    the largest out-of-plane offset [m]."""
+    p = fb.params
+    r = fb.rod[side]
+    hm = float(np.hypot(p.hm_vertical, 0.5 * p.width_a))
+    d = np.array([0.0, -p.hm_vertical, -np.sign(fb.structure.positions[2, r[0]]) * 0.5 * p.width_a]) / hm
+    rel = x[:, np.concatenate([r, fb.tips[side]])] - x[:, [fb.dev_rod[side][1]]]
+    return np.vstack([rel[0], -(d @ rel)]), float(np.abs(np.cross(d, [1.0, 0.0, 0.0]) @ rel).max())
+
+
+@pytest.mark.parametrize("rise, hq_over_hm", [(0.06, 0.75), (0.04, 0.6), (0.08, 0.9)])
+def test_one_arch_held_in_its_plane_equals_the_planar_tied_arch(rise, hq_over_hm):
+    """Stage b on the left arch alone, rotated into the x-y plane and held there (Structure.planar()),
+    all 6 DoFs per node otherwise, held at its midspan rod node only = analyse_tied_arch's planar arch
+    with the same mesh, sections, f/a target and perpendicular deviators, to 1e-6 of the span."""
+    from dataclasses import replace
+
+    from bendact_cli.mechanics import rotations as rot
+    from bendact_cli.mechanics.solvers.bordered import RiseToSpan
+    from bendact_cli.mechanics.stages import Target, run_stages
+
+    p = PrototypeParams(rise_to_span=rise, hq_over_hm=hq_over_hm, cases=(), hold_cable_joint=False)
+    fb = build_footbridge(p)
+    s = fb.structure
+    for name in ("rod_right", "deviators_right", "cables_right"):
+        s = s.without_member(name)
+    loose = ~s.attached_nodes()
+    fixed = s.fixed.copy()
+    fixed[:, loose] = True                       # (held anyway) all six, so the structure can be rotated
+    Rx = rot.rotation_about_axis(np.array([1.0, 0.0, 0.0]), np.pi / 4)    # left arch plane -> x-y
+    s = replace(s, fixed=fixed).rotated(Rx).planar()
+    left = set(fb.rod["left"]) | set(fb.tips["left"])
+    r = fb.rod["left"]
+    stages = []
+    for st in fb.stages:
+        if st.name not in ("a", "b_activation", "b"):
+            continue
+        tg = tuple(Target(RiseToSpan(int(r[0]), int(r[-1]), int(fb.dev_rod["left"][1])), t.value)
+                   if isinstance(t.quantity, RiseToSpan) else t
+                   for t in st.targets if set(t.quantity.nodes) <= left)
+        stages.append(replace(st, jack=tuple(j for j in st.jack if j.member == "cables_left"), targets=tg,
+                              unknowns=tuple(u for u in st.unknowns if u.member == "cables_left")))
+    res = run_stages(s, stages)
+    assert res.success, res.message
+    st = res.state("b")
+    x = Rx.T @ st.x                                # back to the footbridge's axes
+    ours, off = _in_plane(fb, x)
+    theirs, fam = _planar_reference(p, fb)
+    assert off < 1e-12
+    assert np.abs(ours - theirs).max() < 1e-6 * p.rod_length
+    f = st.members["cables_left"].axial_force
+    assert f[0] == pytest.approx(fam[0], rel=1e-6) and f[1] == pytest.approx(fam[1], rel=1e-6)
+
+
+def test_both_arches_activated_in_the_footbridge_equal_the_planar_arch(ch7):
+    """Stage b of the ch. 7 run (both 45 deg arches, unconstrained out of their planes, the shared cable
+    joint and the midspan rod nodes held as in the thesis): planar to 1e-12 m and equal to the planar
+    arch to 2e-6 of the span: the hold keeps the midspan deviator at its length, 5 um (1.06e-6 L)
+    longer than the free arch's shortened deviator."""
+    fb, res, rep = ch7
+    theirs, fam = _planar_reference(fb.params, fb)
+    for side in ("left", "right"):
+        ours, off = _in_plane(fb, res.state("b").x, side)
+        assert off < 1e-12
+        assert np.abs(ours - theirs).max() < 2e-6 * fb.params.rod_length
+        assert np.abs(ours[:, :-3] - theirs[:, :-3]).max() < 1e-6 * fb.params.rod_length   # the rod
+
+
+def test_stress_free_member_changes_nothing_until_loaded(ch7):
+    """A strut between the rods at 1/8 span inserted stress free in the erected state moves nothing and
+    carries nothing; the pallets' load case from there differs from the one without it. And an extra
+    member given in the parameters (stage e) is inserted and reported."""
+    from bendact_cli.mechanics.stages import AddMember, Stage, run_stages
+
+    fb, res, rep = ch7
+    n = fb.params.n_elements
+    er = res.state("erected")
+    nodes = np.array([[fb.rod["left"][n // 8]], [fb.rod["right"][n // 8]]])
+    EA = fb.params.strut_E * fb.section_strut.A
+    P = res.state("pallets").loads
+    tol = {"tol": fb.params.tol}
+    res2 = run_stages(er.structure, [Stage("insert", add=(AddMember("extra", "strut", nodes, EA=EA),), options=tol),
+                                     Stage("pallets", loads=P, options=tol)])
+    assert res2.success, res2.message
+    ins = res2.state("insert")
+    assert np.abs(ins.x - er.x).max() < 1e-12 and abs(ins.members["extra"].axial_force[0]) < 1e-6
+    a, b = res.state("pallets"), res2.state("pallets")
+    assert abs(b.members["extra"].axial_force[0]) > 0.1
+    assert np.abs(a.x - b.x).max() > 1e-6
+    extra = ExtraMember("extra", "strut", ((f"rod_left.{n // 8}", f"rod_right.{n // 8}"),), stage="e")
+    fb3 = build_footbridge(PrototypeParams(extra_members=(extra,), cases=()))
+    assert any(m.name == "extra" for st in fb3.stages if st.name == "e" for m in st.add)
