@@ -1,0 +1,100 @@
+"""`bendact prototype` end to end: success, bad input (exit 2 naming the key), non-convergence (exit 3)."""
+
+import csv
+import json
+from pathlib import Path
+
+import yaml
+from typer.testing import CliRunner
+
+from bendact_cli.cli.app import app
+
+runner = CliRunner()
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
+
+
+def _spec(tmp_path, **changes):
+    data = yaml.safe_load((CONFIGS / "prototype_ch7.yaml").read_text())
+    for dotted, value in changes.items():
+        node = data
+        keys = dotted.split(".")
+        for k in keys[:-1]:
+            node = node.setdefault(k, {})
+        node[keys[-1]] = value
+    path = tmp_path / "spec.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def _rows(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_ch7_config_runs_exit_0_and_writes_the_tables(tmp_path):
+    out = tmp_path / "out"
+    r = runner.invoke(app, ["prototype", str(CONFIGS / "prototype_ch7.yaml"), "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    for name in ("result.json", "stages.csv", "table32_activation.csv", "table33_struts.csv",
+                 "table34_37_load_cases.csv", "checks.csv", "nodes_erected.csv", "fig81_erection_stages.png",
+                 "fig114_132_deflected_shapes.png"):
+        assert (out / name).exists(), name
+    doc = json.loads((out / "result.json").read_text())
+    assert doc["status"] == "ok" and doc["failed_stage"] is None
+    assert doc["stages_done"][:3] == ["a", "b_activation", "b"] and "torsional" in doc["stages_done"]
+    assert abs(doc["summary"]["width_ends"]["value"] - 0.8) < 1e-4
+    t32 = _rows(out / "table32_activation.csv")
+    row = next(r_ for r_ in t32 if r_["stage"] == "e" and r_["quantity"] == "N")
+    assert float(row["thesis"]) == -1.09 and float(row["ours"]) < 0
+    stages = _rows(out / "stages.csv")
+    assert {r_["stage"] for r_ in stages} >= {"a", "b", "c", "d", "e", "symmetric"}
+    braces = [r_ for r_ in stages if r_["member"] == "braces" and r_["stage"] == "e"]
+    assert len(braces) == 4 and {r_["node_a"] for r_ in braces} == {"rod_left.6", "rod_right.6", "rod_left.18",
+                                                                     "rod_right.18"}
+    checks = _rows(out / "checks.csv")
+    assert all(r_["pass"] == "True" for r_ in checks)
+
+
+def _bad(tmp_path, key, **changes):
+    out = tmp_path / "out"
+    r = runner.invoke(app, ["prototype", str(_spec(tmp_path, **changes)), "-o", str(out), "--no-figures"])
+    assert r.exit_code == 2, r.output
+    assert key in r.output and "Traceback" not in r.output
+    assert len(r.output.strip().splitlines()) <= 3
+    assert not out.exists()                       # nothing written
+    return r.output
+
+
+def test_width_the_virtual_cables_cannot_reach_exit_2(tmp_path):
+    # after activation the quarter sections are ~0.7 m apart: 0.6 m would need pushing cables
+    text = _bad(tmp_path, "widths.quarters", **{"widths.quarters": "0.6 m"})
+    assert "push" in text
+
+
+def test_member_referencing_a_missing_node_exit_2(tmp_path):
+    _bad(tmp_path, "extra_members[0].nodes",
+         extra_members=[{"name": "brace_x", "kind": "strut", "nodes": [["rod_left.3", "rod_right.99"]]}])
+
+
+def test_loads_off_the_deck_exit_2(tmp_path):
+    cases = yaml.safe_load((CONFIGS / "prototype_ch7.yaml").read_text())["load_cases"]
+    cases[1]["pallets"] = [3, 4]                  # four pallets: 0..3
+    _bad(tmp_path, "load_cases[1].pallets", load_cases=cases)
+
+
+def test_unknown_key_and_wrong_unit_exit_2(tmp_path):
+    _bad(tmp_path, "widths.middle", **{"widths.middle": "1 m"})
+    _bad(tmp_path, "cables.area", **{"cables.area": "7 mm"})
+
+
+def test_non_convergence_exit_3_writes_the_stages_done(tmp_path):
+    out = tmp_path / "out"
+    spec = _spec(tmp_path, solver={"max_iterations": 1, "min_step": 0.5})
+    r = runner.invoke(app, ["prototype", str(spec), "-o", str(out), "--no-figures"])
+    assert r.exit_code == 3, r.output
+    assert "not converged" in r.output
+    doc = json.loads((out / "result.json").read_text())
+    assert doc["status"] == "not_converged" and doc["failed_stage"] is not None
+    done = doc["stages_done"]
+    assert "a" in done and doc["failed_stage"] not in done
+    assert {r_["stage"] for r_ in _rows(out / "stages.csv")} == set(done)
