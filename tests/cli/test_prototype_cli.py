@@ -52,7 +52,7 @@ def test_ch7_config_runs_exit_0_and_writes_the_tables(tmp_path):
     assert len(braces) == 4 and {r_["node_a"] for r_ in braces} == {"rod_left.6", "rod_right.6", "rod_left.18",
                                                                      "rod_right.18"}
     checks = _rows(out / "checks.csv")
-    assert all(r_["pass"] == "True" for r_ in checks)
+    assert all(r_["pass"] == "true" for r_ in checks)
 
 
 def _bad(tmp_path, key, **changes):
