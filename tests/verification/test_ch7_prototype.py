@@ -162,6 +162,9 @@ def test_global_equilibrium_of_every_stage(ch7):
         # loaded stages: the vertical reactions carry the loads
         if np.abs(st.loads).max() > 0:
             assert st.reactions[1].sum() == pytest.approx(-st.loads[1].sum(), rel=1e-9)
+        # the spin gauge of the CHS rods (wx held at their midspan nodes) carries (next to) nothing
+        mids = [fb.dev_rod["left"][1], fb.dev_rod["right"][1]]
+        assert np.abs(st.reactions[3, mids]).max() < 1e-3, st.name
 
 
 def test_symmetric_case_is_symmetric_about_both_planes(ch7):
