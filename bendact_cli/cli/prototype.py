@@ -4,7 +4,8 @@ dead load, sandbag load tests, checks).
 Reads a prototype spec (:mod:`bendact_cli.spec.prototype`), builds the footbridge and its stages
 (:mod:`bendact_cli.design.prototype`), runs them on the staged engine and writes ``stages.csv``,
 ``table32_activation.csv``, ``table33_struts.csv``, ``table34_37_load_cases.csv``, ``checks.csv``,
-``nodes_erected.csv``, ``result.json`` and the figures.
+``nodes_erected.csv``, ``cut_list.csv`` and ``bill_of_materials.csv`` (unstressed cut lengths, masses),
+``result.json`` and the figures.
 
 Exit codes: 0 every check passes; 1 a check fails; 2 bad spec / impossible structure (nothing
 written); 3 a stage did not converge (the stages done and result.json are written).
@@ -161,6 +162,14 @@ def prototype_command(spec_path: Path, out: Optional[Path], no_figures: bool, qu
         x = last.x
         writer.csv("nodes_erected.csv", {"node": list(fb.structure.node_names), "x [m]": x[0], "y [m]": x[1],
                                          "z [m]": x[2]})
+        if last.name == "erected":
+            from bendact_cli.design.prototype import fabrication_data
+
+            cut, bill = fabrication_data(fb, last)
+            units = {"cut_length": "cut_length [m]", "installed_length": "installed_length [m]", "force": "force [N]",
+                     "total_cut_length": "total_cut_length [m]", "mass": "mass [kg]"}
+            writer.csv("cut_list.csv", {units.get(k, k): v for k, v in cut.items()})
+            writer.csv("bill_of_materials.csv", {units.get(k, k): v for k, v in bill.items()})
     if not no_figures and spec.figures and res.states:
         from bendact_cli.plots import prototype as pp
 

@@ -655,3 +655,49 @@ def footbridge_report(fb: Footbridge, res) -> dict:
             "rise_vertical": float(x[1, fb.dev_rod["left"][1]] - 0.5 * (x[1, fb.rod["left"][0]] + x[1, fb.rod["left"][-1]])),
         }
     return out
+
+
+# ====================================================================== fabrication data
+def fabrication_data(fb: Footbridge, state) -> tuple[dict, dict]:
+    """Cut lengths and a bill of materials of the real members (virtual cables excluded) from a
+    converged state (normally ``erected``).
+
+    Returns (cut_list, bill): cut_list columns {member, kind, element, node_a, node_b, cut_length [m],
+    installed_length [m], force [N]} with the cut length the unstressed length (rods: the whole
+    continuous rod, the sum of its elements' rest lengths; struts: their rest length; cables: the
+    length at zero force, L0 = L / (1 + T/EA) for the locked ones); bill {member, kind, section,
+    pieces, total_cut_length [m], mass [kg]}.
+    """
+    from bendact_cli.mechanics.elements.truss import chord
+
+    p = fb.params
+    names = fb.structure.node_names
+    cut = {k: [] for k in ("member", "kind", "element", "node_a", "node_b", "cut_length", "installed_length", "force")}
+    bill = {k: [] for k in ("member", "kind", "section", "pieces", "total_cut_length", "mass")}
+    x = state.x
+    for m in state.structure.members:
+        if m.name.startswith("virtual") or m.n_elements == 0:
+            continue
+        ms = state.members[m.name]
+        Lc, _ = chord(x[:, m.nodes[0]], x[:, m.nodes[1]])
+        if m.kind == "rod":
+            L0 = np.array([float(np.sum(m.group.rest_length))])
+            Li = np.array([float(np.sum(Lc))])
+            ends = (m.nodes[0, 0], m.nodes[1, -1])
+            rows = [(0, ends[0], ends[1], L0[0], Li[0], float(ms.axial_force[len(ms.axial_force) // 2]))]
+            section, wl = f"CHS {1e3 * p.rod_D:g} x {1e3 * p.rod_t:g} GFRP", fb.section_rod.A * p.rod_density
+        else:
+            L0 = np.asarray(ms.rest_length, float)
+            rows = [(k, m.nodes[0, k], m.nodes[1, k], L0[k], Lc[k], float(ms.axial_force[k])) for k in range(L0.size)]
+            if m.kind == "strut":
+                section, wl = f"CHS {1e3 * p.strut_D:g} x {1e3 * p.strut_t:g} steel", fb.section_strut.A * p.steel_density
+            else:
+                section, wl = f"wire rope A = {1e6 * p.cable_area:g} mm^2", p.cable_area * p.cable_density
+        for k, a, b_, l0, li, f in rows:
+            cut["member"].append(m.name), cut["kind"].append(m.kind), cut["element"].append(k)
+            cut["node_a"].append(names[a]), cut["node_b"].append(names[b_])
+            cut["cut_length"].append(float(l0)), cut["installed_length"].append(float(li)), cut["force"].append(f)
+        total = float(sum(r[3] for r in rows))
+        bill["member"].append(m.name), bill["kind"].append(m.kind), bill["section"].append(section)
+        bill["pieces"].append(len(rows)), bill["total_cut_length"].append(total), bill["mass"].append(total * wl)
+    return cut, bill

@@ -36,7 +36,7 @@ def test_ch7_config_runs_exit_0_and_writes_the_tables(tmp_path):
     r = runner.invoke(app, ["prototype", str(CONFIGS / "prototype_ch7.yaml"), "-o", str(out)])
     assert r.exit_code == 0, r.output
     for name in ("result.json", "stages.csv", "table32_activation.csv", "table33_struts.csv",
-                 "table34_37_load_cases.csv", "checks.csv", "nodes_erected.csv", "fig81_erection_stages.png",
+                 "table34_37_load_cases.csv", "checks.csv", "nodes_erected.csv", "cut_list.csv", "bill_of_materials.csv", "fig81_erection_stages.png",
                  "fig114_132_deflected_shapes.png"):
         assert (out / name).exists(), name
     doc = json.loads((out / "result.json").read_text())
@@ -51,6 +51,15 @@ def test_ch7_config_runs_exit_0_and_writes_the_tables(tmp_path):
     braces = [r_ for r_ in stages if r_["member"] == "braces" and r_["stage"] == "e"]
     assert len(braces) == 4 and {r_["node_a"] for r_ in braces} == {"rod_left.6", "rod_right.6", "rod_left.18",
                                                                      "rod_right.18"}
+    # fabrication data: unstressed cut lengths (rods 4.90 m; tensioned cables cut shorter than installed)
+    cut = _rows(out / "cut_list.csv")
+    rods = [r_ for r_ in cut if r_["kind"] == "rod"]
+    assert len(rods) == 2 and all(abs(float(r_["cut_length [m]"]) - 4.90) < 1e-9 for r_ in rods)
+    for r_ in cut:
+        if r_["kind"] == "cable" and float(r_["force [N]"]) > 1.0:
+            assert float(r_["cut_length [m]"]) < float(r_["installed_length [m]"])
+    bom = _rows(out / "bill_of_materials.csv")
+    assert abs(sum(float(r_["mass [kg]"]) for r_ in bom) * 9.81 - doc["summary"]["weight_members"]["value"]) < 1.0
     checks = _rows(out / "checks.csv")
     assert all(r_["pass"] == "true" for r_ in checks)
 
