@@ -174,6 +174,7 @@ def prototype_command(spec_path: Path, out: Optional[Path], no_figures: bool, qu
         from bendact_cli.plots import prototype as pp
 
         writer.figure("fig81_erection_stages.png", pp.erection_stages(fb, res))
+        writer.figure("fig96_131_rod_section_forces.png", pp.section_forces(fb, res))
         if rep["cases"]:
             writer.figure("fig114_132_deflected_shapes.png", pp.deflected_shapes(fb, res))
     t3 = time.perf_counter()

@@ -84,7 +84,7 @@ from bendact_cli.mechanics.stages import AddMember, Jack, Stage, Support, Target
 from bendact_cli.mechanics.structure import StructureBuilder
 
 __all__ = ["SandbagCase", "PrototypeParams", "Footbridge", "build_footbridge", "run_footbridge",
-           "footbridge_report", "rod_midspan_forces", "buckling_resistance", "ERECTION_STAGES"]
+           "footbridge_report", "rod_midspan_forces", "rod_section_forces", "fabrication_data", "buckling_resistance", "ERECTION_STAGES"]
 
 G_ACC = 9.81   # m/s^2
 
@@ -513,27 +513,30 @@ def run_footbridge(fb: Footbridge, on_step=None):
 
 
 # ====================================================================== reading results
-def rod_midspan_forces(fb, state, side="left"):
-    """(N, My, Mz) [N, N m] of rod ``side`` at midspan: the mean of the two elements meeting there.
-    N: the material axial force N1 (tension +); My: the moment component about the horizontal axis
-    normal to the rod (bending in the vertical plane); Mz: about the vertical axis normal to the rod
-    (lateral bending); magnitudes (the thesis prints them unsigned)."""
-    m = state.structure.member(f"rod_{side}")
-    g = m.group
-    k = fb.params.n_elements // 2
-    el = np.array([k - 1, k])
+def rod_section_forces(fb, state, side="left"):
+    """Section forces of rod ``side`` at its Gauss points: x (n_el,) [m] (span coordinate of the
+    element midpoints), N (n_el,) [N] (material N1, tension +), My, Mz (n_el,) [N m]: the spatial
+    moment's components about the horizontal axis normal to the element (bending in the vertical
+    plane) and about the vertical axis normal to it (lateral bending), signed."""
+    g = state.structure.member(f"rod_{side}").group
     nodes = g.nodes
     x, F = state.x, state.frames
     sr = g.section_resultants(x[:, nodes[0]], x[:, nodes[1]], F[:, :, nodes[0]], F[:, :, nodes[1]])
-    msp = np.einsum("ijn,jn->in", sr["frame"][:, :, el], sr["moment"][:, el]).mean(axis=1)
-    N = float(sr["force"][0, el].mean())
-    nodes = nodes[:, el]
-    t = x[:, nodes[1, 1]] - x[:, nodes[0, 0]]
-    t /= np.linalg.norm(t)
-    ev = np.array([0.0, 1.0, 0.0]) - t[1] * t
-    ev /= np.linalg.norm(ev)
-    eh = np.cross(t, ev)
-    return N, abs(float(msp @ eh)), abs(float(msp @ ev))
+    msp = np.einsum("ijn,jn->in", sr["frame"], sr["moment"])
+    t = x[:, nodes[1]] - x[:, nodes[0]]
+    t /= np.linalg.norm(t, axis=0)
+    ev = np.array([0.0, 1.0, 0.0])[:, None] - t[1] * t
+    ev /= np.linalg.norm(ev, axis=0)
+    eh = np.cross(t, ev, axis=0)
+    return sr["midpoint"][0], sr["force"][0], np.einsum("in,in->n", msp, eh), np.einsum("in,in->n", msp, ev)
+
+
+def rod_midspan_forces(fb, state, side="left"):
+    """(N, My, Mz) [N, N m] of rod ``side`` at midspan: the mean of the two elements meeting there
+    (:func:`rod_section_forces`); the moments as magnitudes (the thesis prints them unsigned)."""
+    k = fb.params.n_elements // 2
+    _, N, My, Mz = rod_section_forces(fb, state, side)
+    return float(N[k - 1:k + 1].mean()), abs(float(My[k - 1:k + 1].mean())), abs(float(Mz[k - 1:k + 1].mean()))
 
 
 def rod_peak_stress(fb, state):

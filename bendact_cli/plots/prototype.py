@@ -75,3 +75,26 @@ def deflected_shapes(fb, res):
         axes[-1, 0].set_xlabel("x [m]")
         fig.tight_layout()
     return fig
+
+
+def section_forces(fb, res):
+    """Section forces N, My, Mz along both rods after activation (b), after erection (e) and in every
+    load case (app. A, Figs. 96-131): one column per quantity, one line per stage / case."""
+    from bendact_cli.design.prototype import ERECTION_STAGES, rod_section_forces
+
+    done = {st.name: st for st in res.states}
+    names = [n for n in ("b", "e") if n in done] + [n for n in done if n not in ERECTION_STAGES]
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(1, 3, figsize=(11, 3.4), sharex=True)
+        for name in names:
+            for side, ls in (("left", "-"), ("right", ":")):
+                xs, N, My, Mz = rod_section_forces(fb, done[name], side)
+                for ax, v in zip(axes, (N, My, Mz)):
+                    ax.plot(xs, v / 1e3, ls, label=name if side == "left" else None)
+        for ax, q in zip(axes, ("N [kN]", "My [kN m] (vertical plane)", "Mz [kN m] (lateral)")):
+            ax.set_title(q, fontsize=9)
+            ax.set_xlabel("x [m]")
+        axes[0].legend(fontsize=7)
+        fig.suptitle("Rod section forces (left rod solid, right rod dotted): app. A")
+        fig.tight_layout()
+    return fig
