@@ -236,6 +236,9 @@ def _check(p: PrototypeParams):
                                   key=f"load_cases[{i}].pallets")
         if c.bags < 0 or not c.bag_mass >= 0:
             raise DesignError("bags and bag_mass must be non-negative", key=f"load_cases[{i}].bags")
+    if p.n_pallets != 4:
+        raise DesignError(f"the deck has four bays between the five strut lines: one pallet each, got {p.n_pallets}",
+                          key="pallets.count")
     if p.n_pallets * p.pallet_length > p.rod_length * 1.05:
         raise DesignError(f"{p.n_pallets} pallets of {p.pallet_length} m do not fit on a {p.rod_length} m deck",
                           key="pallets.count")
@@ -532,11 +535,19 @@ def rod_section_forces(fb, state, side="left"):
 
 
 def rod_midspan_forces(fb, state, side="left"):
-    """(N, My, Mz) [N, N m] of rod ``side`` at midspan: the mean of the two elements meeting there
-    (:func:`rod_section_forces`); the moments as magnitudes (the thesis prints them unsigned)."""
+    """(N, My, Mz) [N, N m] of rod ``side`` at the midspan node, extrapolated from the Gauss points of
+    :func:`rod_section_forces` on both sides; the moments as magnitudes (the thesis prints them
+    unsigned)."""
     k = fb.params.n_elements // 2
     _, N, My, Mz = rod_section_forces(fb, state, side)
-    return float(N[k - 1:k + 1].mean()), abs(float(My[k - 1:k + 1].mean())), abs(float(Mz[k - 1:k + 1].mean()))
+
+    def at_node(v):
+        # the midspan node is a kink of the moment diagrams (the midspan deviator and strut act
+        # there): extrapolate linearly from the two Gauss points on each side, then average — the
+        # plain mean of the two adjacent Gauss values is O(h) low (Mz: -12 % at 24 elements)
+        return 0.5 * ((1.5 * v[k - 1] - 0.5 * v[k - 2]) + (1.5 * v[k] - 0.5 * v[k + 1]))
+
+    return float(at_node(N)), abs(float(at_node(My))), abs(float(at_node(Mz)))
 
 
 def rod_peak_stress(fb, state):
@@ -600,9 +611,11 @@ def footbridge_report(fb: Footbridge, res) -> dict:
         sig_res = abs(N) / sec.A + np.hypot(My, Mz) / sec.W
         sig_th = abs(N) / sec.A + (My + Mz) * sec.r / sec.I
         peak, pside, pel = rod_peak_stress(fb, st)
+        if sig_res > peak:   # the midspan node (extrapolated) above every Gauss point
+            peak, pside, pel = float(sig_res), side, -1
         row = {"rod": f"rod_{side}", "N": N, "My": My, "Mz": Mz, "outer_cable": co, "inner_cable": ci,
                "rod_stress_resultant": float(sig_res), "rod_stress_thesis_formula": float(sig_th),
-               "rod_peak_stress": peak, "rod_peak_at": f"rod_{pside}[{pel}]" if pside else None,
+               "rod_peak_stress": peak, "rod_peak_at": (f"rod_{pside}[{pel}]" if pel >= 0 else f"rod_{pside} midspan node") if pside else None,
                "cable_stress": co / p.cable_area, "rod_utilisation_fu": float(sig_res / p.rod_fu),
                "rod_utilisation_fud": float(peak / (p.rod_fu / p.rod_gamma)),
                "cable_utilisation": co / p.cable_area / p.cable_fu,

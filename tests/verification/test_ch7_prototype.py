@@ -291,3 +291,37 @@ def test_stress_free_member_changes_nothing_until_loaded(ch7):
     extra = ExtraMember("extra", "strut", ((f"rod_left.{n // 8}", f"rod_right.{n // 8}"),), stage="e")
     fb3 = build_footbridge(PrototypeParams(extra_members=(extra,), cases=()))
     assert any(m.name == "extra" for st in fb3.stages if st.name == "e" for m in st.add)
+
+
+@pytest.mark.parametrize("kw", [
+    dict(rod_length=6.0, n_elements=32, width_a=1.2, width_quarters=1.2, width_ends=1.0),
+    dict(n_elements=16, hq_over_hm=0.6, rise_to_span=0.05, width_ends=0.85),
+])
+def test_other_footbridges(kw):
+    """Other spans, widths, meshes, deviator ratios and rises: every stage converges and balances, the
+    widths and the activation target are reached, the symmetric test stays symmetric."""
+    p = PrototypeParams(**kw)
+    fb = build_footbridge(p)
+    res = run_footbridge(fb)
+    assert res.success, res.message
+    rep = footbridge_report(fb, res)
+    assert rep["geometry"]["width_quarters"] == pytest.approx(p.width_quarters, abs=TOL_WIDTH)
+    assert rep["geometry"]["width_ends"] == pytest.approx(p.width_ends, abs=TOL_WIDTH)
+    b = res.state("b")
+    r = fb.rod["left"]
+    up = -np.array([0.0, -p.hm_vertical, 0.5 * p.width_a]) / np.hypot(p.hm_vertical, 0.5 * p.width_a)
+    rise = (b.x[:, fb.dev_rod["left"][1]] - 0.5 * (b.x[:, r[0]] + b.x[:, r[-1]])) @ up / (b.x[0, r[-1]] - b.x[0, r[0]])
+    assert rise == pytest.approx(p.rise_to_span, abs=1e-9)
+    for st in res.states:
+        assert st.equilibrium_error() < TOL_EQUILIBRIUM, st.name
+    x = res.state("symmetric").x
+    assert np.abs(x[:2, r] - x[:2, fb.rod["right"]]).max() < TOL_SYMMETRY
+    assert rep["cases"]["symmetric"]["deflection"]["max"] > 0
+
+
+def test_pallet_count_must_match_the_bays():
+    from bendact_cli.errors import DesignError
+
+    with pytest.raises(DesignError) as exc:
+        build_footbridge(PrototypeParams(n_pallets=5))
+    assert exc.value.key == "pallets.count"
