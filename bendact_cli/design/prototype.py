@@ -544,7 +544,7 @@ def rod_midspan_forces(fb, state, side="left"):
     def at_node(v):
         # the midspan node is a kink of the moment diagrams (the midspan deviator and strut act
         # there): extrapolate linearly from the two Gauss points on each side, then average — the
-        # plain mean of the two adjacent Gauss values is O(h) low (Mz: -12 % at 24 elements)
+        # plain mean of the two adjacent Gauss values is O(h) low (Mz: -25 % at 24 elements)
         return 0.5 * ((1.5 * v[k - 1] - 0.5 * v[k - 2]) + (1.5 * v[k] - 0.5 * v[k + 1]))
 
     return float(at_node(N)), abs(float(at_node(My))), abs(float(at_node(Mz)))
