@@ -51,9 +51,10 @@ Erection (Fig. 81), one engine stage each (names are the table rows)
         ``width_quarters`` (1 m) there (Fig. 81c);
 ``d``   quarter horizontal struts inserted stress free, the quarter virtual cables removed (their
         forces released gradually);
-``e_pull`` virtual cables at the four rod ends reach ``width_ends`` (0.8 m) there (pulling outwards:
-        a width below the ends' width at the start of the stage would need a pushing cable and is
-        bad input, as is a quarter width below the activated one in c);
+``e_pull`` virtual cables at the four rod ends reach ``width_ends`` (0.8 m) there: pulling outwards
+        to far anchors, or, when the ends are wider than that after d, inwards by one cable across
+        each end (a quarter width below the activated one would need a pushing cable in c_pull and
+        is bad input);
 ``e``   end struts inserted, end virtual cables removed, diagonal deck cables (an X in each of the
         four bays at rod level, just taut: ASSUMPTION) and braces (an X of struts in each quarter
         cell, rod of one arch to the cable-level tip of the other: ASSUMPTION) added stress free;
@@ -212,6 +213,7 @@ class Footbridge:
     section_rod: object
     section_strut: object
     load_vectors: dict
+    alternatives: dict = field(default_factory=dict)
 
 
 def _check(p: PrototypeParams):
@@ -367,7 +369,11 @@ def _stages(fb: Footbridge, EA_strut, EA_cable, Fb):
                         jack=(Jack("virtual_ends", 100.0),),
                         targets=(Target(Distance(int(L[0]), int(R[0]), (0.0, 0.0, 1.0)), p.width_ends),),
                         unknowns=(Unknown("virtual_ends", "force", guess=100.0),), options=opts))
-    ln = [L[0], L[len(L) // 4], L[len(L) // 2], L[3 * (len(L) // 4)], L[-1]]
+    # the inward variant (run_footbridge picks it when the ends are wider than width_ends after d):
+    # one virtual cable across each end, between the two rods
+    fb.alternatives["e_pull"] = replace(
+        stages[-1], add=(AddMember("virtual_ends", "cable", np.array([[L[0], L[-1]], [R[0], R[-1]]]), EA=EA_cable,
+                                   force=1.0),))
     ln = np.array([L[0], fb.dev_rod["left"][0], midL, fb.dev_rod["left"][2], L[-1]])
     rn = np.array([R[0], fb.dev_rod["right"][0], midR, fb.dev_rod["right"][2], R[-1]])
     diag = np.hstack([np.vstack([ln[:-1], rn[1:]]), np.vstack([rn[:-1], ln[1:]])])
@@ -499,19 +505,41 @@ _TARGET_KEYS = {"c_pull": "widths.quarters", "e_pull": "widths.ends", "b": "acti
 
 def run_footbridge(fb: Footbridge, on_step=None):
     """Run the stages: a :class:`~bendact_cli.mechanics.stages.StagedResult` (status 3 with the
-    stages done when one does not converge). A target the virtual cables cannot reach (they would
-    have to push) raises DesignError naming the spec key of the width."""
+    stages done when one does not converge). The stages run in two parts, split at ``e_pull``: if
+    the rod ends are wider than ``width_ends`` after d, the ends are pulled inwards (one virtual
+    cable across each end) instead of outwards. A target the virtual cables cannot reach (they
+    would have to push) raises DesignError naming the spec key of the width."""
+    from bendact_cli.mechanics.stages import StagedResult
+
+    k = next(i for i, st in enumerate(fb.stages) if st.name == "e_pull")
+    first = _run_part(fb, fb.structure, fb.stages[:k], 0, on_step)
+    if not first.success:
+        return first
+    d = first.states[-1]
+    L0, R0 = fb.rod["left"][0], fb.rod["right"][0]
+    rest = list(fb.stages[k:])
+    if d.x[2, R0] - d.x[2, L0] > fb.params.width_ends:
+        rest[0] = fb.alternatives["e_pull"]
+    second = _run_part(fb, d.structure, rest, k, on_step)
+    return StagedResult(second.success, second.status, second.message, first.states + second.states,
+                        second.failed_stage, first.wall_time + second.wall_time)
+
+
+def _run_part(fb, structure, stages, offset, on_step):
     try:
-        return run_stages(fb.structure, fb.stages, on_step=on_step)
+        return run_stages(structure, stages, on_step=on_step)
     except DesignError as exc:
         import re
 
-        m = re.match(r"stages\[(\d+)\]\.targets", exc.key or "")
+        m = re.match(r"stages\[(\d+)\]", exc.key or "")
         if m:
-            name = fb.stages[int(m.group(1))].name
-            key = _TARGET_KEYS.get(name, exc.key)
-            raise DesignError(f"stage {name}: {exc.message} (the width cannot be reached by pulling the rods "
-                              "outwards)" if name in ("c_pull", "e_pull") else exc.message, key=key) from None
+            i = int(m.group(1))
+            name = stages[i].name
+            if exc.key.startswith(f"stages[{i}].targets"):
+                key = _TARGET_KEYS.get(name, exc.key)
+                raise DesignError(f"stage {name}: {exc.message} (the width cannot be reached by the virtual "
+                                  "cables)" if name in ("c_pull", "e_pull") else exc.message, key=key) from None
+            raise DesignError(exc.message, key=f"stages[{i + offset}]" + exc.key[m.end():]) from None
         raise
 
 
