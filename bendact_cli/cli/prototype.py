@@ -93,7 +93,8 @@ def _tables(rep) -> dict:
 
 
 def _checks(fb, rep) -> tuple[dict, bool]:
-    p = fb.params
+    """checks.csv columns and whether every check passes (rod peak stress <= fud, cable stress <= fu,
+    compressed struts <= N_b,Rd)."""
     cols = {k: [] for k in ("stage", "rod", "rod_stress_resultant [MPa]", "rod_stress_thesis_formula [MPa]",
                             "rod_peak_stress [MPa]", "rod_peak_at", "rod_utilisation_fu", "rod_utilisation_fud",
                             "cable_stress [MPa]", "cable_utilisation", "strut_buckling_utilisation",
@@ -118,7 +119,6 @@ def _checks(fb, rep) -> tuple[dict, bool]:
             cols["slack_cables"].append(" ".join(row["slack_cables"]))
             cols["equilibrium_error"].append(row["equilibrium_error"])
             cols["pass"].append(ok)
-    del p
     return cols, ok_all
 
 

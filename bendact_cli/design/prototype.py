@@ -77,7 +77,6 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from bendact_cli.errors import DesignError
-from bendact_cli.mechanics import rotations as rot
 from bendact_cli.mechanics.model import BeamSection
 from bendact_cli.mechanics.sections import chs
 from bendact_cli.mechanics.solvers.bordered import Combination, Distance, Perpendicular, RiseToSpan

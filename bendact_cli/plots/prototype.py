@@ -14,7 +14,7 @@ _SHOWN = ("a", "b", "c_pull", "d", "e")
 def _draw(ax, state, scale_x=None):
     x = state.x
     for mname, ms in state.members.items():
-        if mname == "guides" or mname.startswith("virtual"):
+        if mname.startswith("virtual"):
             color, lw, ls = "tab:green", 0.8, ":"
         else:
             color, lw, ls = _COLORS.get(ms.kind, "k"), 2.0 if ms.kind == "rod" else 1.0, "-"

@@ -12,8 +12,7 @@ from typing import Literal
 from pydantic import Field
 
 from bendact_cli.spec.common import SpecModel
-from bendact_cli.spec.units import (Area, Density, Dimensionless, Mass, PositiveDimensionless, PositiveLength,
-                                    PositivePressure, PositiveStress, Pressure)
+from bendact_cli.spec.units import Area, Density, Mass, PositiveDimensionless, PositiveLength, PositiveStress, Pressure
 
 __all__ = ["PrototypeSpec", "params_from_spec"]
 

@@ -345,3 +345,24 @@ def test_activation_calibrated_to_table32_b_predicts_row_e():
     assert np.array_equal(e_pull.nodes, np.array([[fb.rod["left"][0], fb.rod["left"][-1]],
                                                   [fb.rod["right"][0], fb.rod["right"][-1]]]))
     assert rep["geometry"]["width_ends"] == pytest.approx(0.8, abs=TOL_WIDTH)
+
+
+def test_a_stage_that_leaves_a_mechanism_names_the_node_and_dof():
+    """Releasing the midspan rotation holds in c, before the braces: each arch can swing about its
+    midspan deviator (the two quarter links are one constraint by symmetry): bad input naming the stage,
+    a node label and a DoF."""
+    from dataclasses import replace
+
+    from bendact_cli.errors import DesignError
+    from bendact_cli.mechanics.stages import Support
+
+    fb = build_footbridge(PrototypeParams(cases=()))
+    mids = np.array([fb.dev_rod["left"][1], fb.dev_rod["right"][1]])
+    k = next(i for i, st in enumerate(fb.stages) if st.name == "c")
+    fb.stages[k] = replace(fb.stages[k], supports=fb.stages[k].supports + (Support(mids, ("wy", "wz"), release=True),))
+    with pytest.raises(DesignError) as exc:
+        run_footbridge(fb)
+    assert exc.value.key == f"stages[{k}]"
+    assert "mechanism" in exc.value.message
+    assert any(f"{name} w" in exc.value.message or f"{name} u" in exc.value.message
+               for name in fb.structure.node_names)
