@@ -39,3 +39,4 @@ load_cases:                      # (thesis 7.3.3) 10 bags of 20 kg
   - {name: symmetric, pallets: [1, 2], bags: 10, bag_mass: 20 kg}
   - {name: non_symmetric, pallets: [0, 1], bags: 10, bag_mass: 20 kg}
   - {name: torsional, pallets: [1, 2], bags: 10, bag_mass: 20 kg, side: left}
+diagonals: both                  # stage e: X cables in the deck bays and in the arches' inner panels (assumption)

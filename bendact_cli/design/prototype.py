@@ -55,9 +55,12 @@ Erection (Fig. 81), one engine stage each (names are the table rows)
         to far anchors, or, when the ends are wider than that after d, inwards by one cable across
         each end (a quarter width below the activated one would need a pushing cable in c_pull and
         is bad input);
-``e``   end struts inserted, end virtual cables removed, diagonal deck cables (an X in each of the
-        four bays at rod level, just taut: ASSUMPTION) and braces (an X of struts in each quarter
-        cell, rod of one arch to the cable-level tip of the other: ASSUMPTION) added stress free;
+``e``   end struts inserted, end virtual cables removed, diagonal cables and braces added stress free
+        (ASSUMPTIONS: ``diagonals`` "deck" = an X of just-taut cables in each of the four bays at rod
+        level; "arches" = an X in each inner panel of each arch's plane, quarter rod node to the
+        midspan cable joint and midspan rod node to the quarter tip, Fig. 73a's "additional diagonal
+        members added after activation"; "both" (default) = both sets; braces = an X of struts in
+        each quarter cell, rod of one arch to the cable-level tip of the other);
 ``erected`` supports moved to the bearings: both rod ends at x ~ 0 hold ux, uy, uz; both at x ~ L
         hold uy, uz (ASSUMPTION); the erection holds released (their reactions are ~0).
 
@@ -187,6 +190,7 @@ class PrototypeParams:
     pallet_load: float = 200.0
     cases: tuple = field(default_factory=_default_cases)
     extra_members: tuple = ()
+    diagonals: str = "both"
     hold_cable_joint: bool = True
     anchor_distance: float = 50.0
     tol: float = 1e-10
@@ -216,6 +220,8 @@ class Footbridge:
 
 
 def _check(p: PrototypeParams):
+    if p.diagonals not in ("deck", "arches", "both"):
+        raise DesignError(f"diagonals must be deck, arches or both, got {p.diagonals!r}", key="diagonals")
     if p.n_elements < 8 or p.n_elements % 4:
         raise DesignError(f"rod.n_elements must be a multiple of 4 and >= 8, got {p.n_elements}", key="rod.n_elements")
     for key, v in (("rod.length", p.rod_length), ("deviators.hm_vertical", p.hm_vertical),
@@ -375,7 +381,12 @@ def _stages(fb: Footbridge, EA_strut, EA_cable, Fb):
                                    force=1.0),))
     ln = np.array([L[0], fb.dev_rod["left"][0], midL, fb.dev_rod["left"][2], L[-1]])
     rn = np.array([R[0], fb.dev_rod["right"][0], midR, fb.dev_rod["right"][2], R[-1]])
-    diag = np.hstack([np.vstack([ln[:-1], rn[1:]]), np.vstack([rn[:-1], ln[1:]])])
+    deck = np.hstack([np.vstack([ln[:-1], rn[1:]]), np.vstack([rn[:-1], ln[1:]])])
+    # in each arch's plane: an X in each inner panel (quarter rod node - midspan cable joint, midspan
+    # rod node - quarter tip), Fig. 73a's "additional diagonal members added after activation"
+    arch = np.hstack([np.array([[fb.dev_rod[sd][0], fb.dev_rod[sd][2], fb.dev_rod[sd][1], fb.dev_rod[sd][1]],
+                                [fb.mid_tip, fb.mid_tip, fb.tips[sd][0], fb.tips[sd][2]]]) for sd in ("left", "right")])
+    diag = {"deck": deck, "arches": arch, "both": np.hstack([deck, arch])}[p.diagonals]
     braces = np.array([[qL[0], qR[0], qL[1], qR[1]], [tr[0], tl[0], tr[2], tl[2]]])
     stages.append(Stage("e", add=(AddMember("struts_ends", "strut", np.array([[L[0], L[-1]], [R[0], R[-1]]]), EA=EA_strut),
                                   AddMember("diagonals", "cable", diag, EA=EA_cable, breaking_force=Fb),

@@ -111,6 +111,8 @@ class PrototypeSpec(SpecModel):
     load_cases: list[LoadCaseSpec] = Field(default_factory=lambda: [
         LoadCaseSpec(name="symmetric", pallets=[1, 2]), LoadCaseSpec(name="non_symmetric", pallets=[0, 1]),
         LoadCaseSpec(name="torsional", pallets=[1, 2], side="left")])
+    diagonals: Literal["deck", "arches", "both"] = Field(
+        "both", description="stage e's diagonal cables: X's in the deck bays, in the arches' inner panels, or both")
     extra_members: list[MemberSpec] = Field(default_factory=list)
     anchor_distance: PositiveLength = Field(50.0, description="virtual cables' anchors outwards of the rods")
     solver: SolverSpec = SolverSpec()
@@ -142,5 +144,5 @@ def params_from_spec(spec: PrototypeSpec):
         cases=tuple(SandbagCase(c.name, tuple(c.pallets), c.bags, c.bag_mass, c.side) for c in spec.load_cases),
         extra_members=tuple(ExtraMember(e.name, e.kind, tuple(tuple(p) for p in e.nodes), e.stage)
                             for e in spec.extra_members),
-        anchor_distance=spec.anchor_distance, tol=spec.solver.tol, max_iterations=spec.solver.max_iterations,
+        diagonals=spec.diagonals, anchor_distance=spec.anchor_distance, tol=spec.solver.tol, max_iterations=spec.solver.max_iterations,
         min_step=spec.solver.min_step)

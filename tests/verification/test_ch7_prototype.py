@@ -330,7 +330,8 @@ def test_pallet_count_must_match_the_bays():
 def test_activation_calibrated_to_table32_b_predicts_row_e():
     """One parameter fitted to one row: f/a = 0.048 in the arch plane (instead of the thesis's 6 % rule)
     reproduces Table 32 b within 5 % (the calibration, checked here); Table 32 e's My and outer cable
-    then follow within 5 % (a prediction; N is 14 % low, Mz 18 % high). With this activation the ends
+    then follow within 5 % (a prediction; N is 14 % low, Mz 18 % high), and Table 34's N and My (the
+    pallets, with the default diagonals: deck and arch X's). With this activation the ends
     are wider than 0.8 m after d, so e_pull pulls them inwards (one virtual cable across each end)."""
     fb = build_footbridge(PrototypeParams(rise_to_span=0.048, cases=()))
     res = run_footbridge(fb)
@@ -341,6 +342,10 @@ def test_activation_calibrated_to_table32_b_predicts_row_e():
         assert rep["stages"]["b"][q] / 1e3 == pytest.approx(v, rel=0.05), q
     for q in ("My", "outer_cable"):
         assert rep["stages"]["e"][q] / 1e3 == pytest.approx(ref_e[q], rel=0.05), q
+    # and the pallets' dead load (Table 34): rod N and My within 5 %
+    ref_p = THESIS_CH7["cases"]["pallets"]
+    for q in ("N", "My"):
+        assert rep["cases"]["pallets"][q] / 1e3 == pytest.approx(ref_p[q], rel=0.05), q
     e_pull = res.state("e_pull").members["virtual_ends"]
     assert np.array_equal(e_pull.nodes, np.array([[fb.rod["left"][0], fb.rod["left"][-1]],
                                                   [fb.rod["right"][0], fb.rod["right"][-1]]]))
