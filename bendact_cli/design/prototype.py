@@ -62,7 +62,10 @@ Erection (Fig. 81), one engine stage each (names are the table rows)
         members added after activation"; "both" (default) = both sets; braces = an X of struts in
         each quarter cell, rod of one arch to the cable-level tip of the other);
 ``erected`` supports moved to the bearings: both rod ends at x ~ 0 hold ux, uy, uz; both at x ~ L
-        hold uy, uz (ASSUMPTION); the erection holds released (their reactions are ~0).
+        hold uy, uz (ASSUMPTION); the erection holds released gradually (their reactions, ~0.1 kN
+        vertical, balance each other: the midspan deviators' mismatch); wx of the midspan rod nodes
+        stays held: a CHS rod joined at its centre line spins about it at no energy cost, one
+        rotation hold per rod fixes that gauge (its reaction is < 1e-3 N m).
 
 No self-weight during erection (the thesis's self-stress state); the load cases start from
 ``erected``: ``self_weight``; ``pallets`` = self-weight + 0.2 kN/m^2 on four EUR pallets 1.2 x 0.8 m,
