@@ -107,3 +107,17 @@ def test_non_convergence_exit_3_writes_the_stages_done(tmp_path):
     done = doc["stages_done"]
     assert "a" in done and doc["failed_stage"] not in done
     assert {r_["stage"] for r_ in _rows(out / "stages.csv")} == set(done)
+
+
+def test_a_failing_check_exit_1(tmp_path):
+    # fu = 300 MPa: fud = 100 MPa < the ~110-140 MPa the activation and the loads give
+    out = tmp_path / "out"
+    r = runner.invoke(app, ["prototype", str(_spec(tmp_path, **{"rod.material.fu": "300 MPa"})), "-o", str(out),
+                            "--no-figures", "-q"])
+    assert r.exit_code == 1, r.output
+    doc = json.loads((out / "result.json").read_text())
+    assert doc["status"] == "checks_failed"
+    rows = _rows(out / "checks.csv")
+    failed = [r_ for r_ in rows if r_["pass"] == "false"]
+    assert failed and all(float(r_["rod_utilisation_fud"]) > 1.0 for r_ in failed)
+    assert any(r_["pass"] == "true" for r_ in rows)          # stage a (unstressed) passes
