@@ -624,14 +624,15 @@ def _cable_forces(state, side="left"):
 
 def deflections(fb, state, ref):
     """Vertical displacements (downwards +) [m] of ``state`` from ``ref``: max over the rod nodes,
-    at midspan and at the quarters (max of both rods), and the difference between the two rods at
-    midspan (rotation of the central cross-section)."""
+    at midspan and at the quarters (max of both rods), and ``rotation_midspan``: the vertical
+    displacement of one side due to the rotation of the central cross-section, half the difference
+    between the two rods at midspan (thesis 7.3.3.3: "at one side")."""
     dy = ref.x[1] - state.x[1]
     rl, rr = fb.rod["left"], fb.rod["right"]
     J = _joint_nodes(fb)
     rods = np.concatenate([rl, rr])
     return {"max": float(dy[rods].max()), "midspan": float(dy[J[:, 2]].max()),
-            "quarters": float(dy[J[:, [1, 3]]].max()), "rotation_midspan": float(abs(dy[J[0, 2]] - dy[J[1, 2]]))}
+            "quarters": float(dy[J[:, [1, 3]]].max()), "rotation_midspan": float(0.5 * abs(dy[J[0, 2]] - dy[J[1, 2]]))}
 
 
 def footbridge_report(fb: Footbridge, res) -> dict:
