@@ -382,14 +382,7 @@ def _stages(fb: Footbridge, EA_strut, EA_cable, Fb):
     fb.alternatives["e_pull"] = replace(
         stages[-1], add=(AddMember("virtual_ends", "cable", np.array([[L[0], L[-1]], [R[0], R[-1]]]), EA=EA_cable,
                                    force=1.0),))
-    ln = np.array([L[0], fb.dev_rod["left"][0], midL, fb.dev_rod["left"][2], L[-1]])
-    rn = np.array([R[0], fb.dev_rod["right"][0], midR, fb.dev_rod["right"][2], R[-1]])
-    deck = np.hstack([np.vstack([ln[:-1], rn[1:]]), np.vstack([rn[:-1], ln[1:]])])
-    # in each arch's plane: an X in each inner panel (quarter rod node - midspan cable joint, midspan
-    # rod node - quarter tip), Fig. 73a's "additional diagonal members added after activation"
-    arch = np.hstack([np.array([[fb.dev_rod[sd][0], fb.dev_rod[sd][2], fb.dev_rod[sd][1], fb.dev_rod[sd][1]],
-                                [fb.mid_tip, fb.mid_tip, fb.tips[sd][0], fb.tips[sd][2]]]) for sd in ("left", "right")])
-    diag = {"deck": deck, "arches": arch, "both": np.hstack([deck, arch])}[p.diagonals]
+    diag = _diagonal_nodes(fb)
     braces = np.array([[qL[0], qR[0], qL[1], qR[1]], [tr[0], tl[0], tr[2], tl[2]]])
     stages.append(Stage("e", add=(AddMember("struts_ends", "strut", np.array([[L[0], L[-1]], [R[0], R[-1]]]), EA=EA_strut),
                                   AddMember("diagonals", "cable", diag, EA=EA_cable, breaking_force=Fb),
@@ -416,6 +409,18 @@ def _stages(fb: Footbridge, EA_strut, EA_cable, Fb):
         fb.load_vectors[c.name] = P_bag
         stages.append(Stage(c.name, loads=P_sw + P_pal + P_bag, start_from="pallets", options=opts))
     return stages
+
+
+def _diagonal_nodes(fb) -> np.ndarray:
+    """(2, k) node pairs of stage e's diagonal cables for ``params.diagonals``: "deck" = an X in each
+    of the four bays at rod level; "arches" = an X in each inner panel of each arch's plane (quarter
+    rod node - midspan cable joint, midspan rod node - quarter tip: Fig. 73a's "additional diagonal
+    members added after activation"); "both"."""
+    J = _joint_nodes(fb)
+    deck = np.hstack([np.vstack([J[0, :-1], J[1, 1:]]), np.vstack([J[1, :-1], J[0, 1:]])])
+    arch = np.hstack([np.array([[fb.dev_rod[sd][0], fb.dev_rod[sd][2], fb.dev_rod[sd][1], fb.dev_rod[sd][1]],
+                                [fb.mid_tip, fb.mid_tip, fb.tips[sd][0], fb.tips[sd][2]]]) for sd in ("left", "right")])
+    return {"deck": deck, "arches": arch, "both": np.hstack([deck, arch])}[fb.params.diagonals]
 
 
 def _with_extra_members(fb, stages, EA_strut, EA_cable, Fb):
@@ -501,7 +506,7 @@ def _self_weight(fb, EA_strut, n_nodes):
     tl, tr = fb.tips["left"], fb.tips["right"]
     added = [("strut", np.array([[J[0, 2]], [J[1, 2]]])), ("strut", np.array([[tl[0], tl[2]], [tr[0], tr[2]]])),
              ("strut", J[:, [1, 3]]), ("strut", J[:, [0, 4]]),
-             ("cable", np.hstack([np.vstack([J[0, :-1], J[1, 1:]]), np.vstack([J[1, :-1], J[0, 1:]])])),
+             ("cable", _diagonal_nodes(fb)),
              ("strut", np.array([[J[0, 1], J[1, 1], J[0, 3], J[1, 3]], [tr[0], tl[0], tr[2], tl[2]]]))]
     groups = [(m.kind, m.nodes) for m in fb.structure.members] + added
     for kind, nodes in groups:
