@@ -1,8 +1,10 @@
 """The ``bendact`` command-line application.
 
 Each command lives in ``bendact_cli/cli/<name>.py`` and exposes ``register(app)``;
-only the modules listed in :data:`COMMAND_MODULES` are offered, so the help lists
-just the commands that work.
+only the modules listed in :data:`COMMANDS` are offered, so the help lists just the
+commands that work. A command's module is imported only when that command is asked
+for (its run or its ``--help``): ``bendact --help`` reads the one-line summaries
+below and imports no engine, no SciPy and no matplotlib.
 """
 
 from __future__ import annotations
@@ -15,13 +17,52 @@ import typer
 from bendact_cli import __version__
 from bendact_cli.cli.common import STATE
 
-COMMAND_MODULES: list[str] = ["archgen", "verify", "sweep", "formfind", "prototype"]
+#: commands in workflow order, with the one-line summary shown by ``bendact --help``
+COMMANDS: dict[str, str] = {
+    "archgen": "Tied-arch shape and self-stress state from elastica segments (thesis ch. 4).",
+    "formfind": "Form-finding of Reissner-Simo rods by dynamic relaxation or Newton (thesis ch. 3).",
+    "verify": "Activation, load cases and limit-state checks of a tied arch (thesis ch. 5-7).",
+    "sweep": "Non-dimensional design diagrams over parameter grids (thesis ch. 5, 7).",
+    "prototype": "The 3D two-arch GFRP footbridge: staged erection and load tests (thesis ch. 7).",
+}
+COMMAND_MODULES: list[str] = list(COMMANDS)
+
+
+class _LazyCommands(typer.core.TyperGroup):
+    """Click group that imports a command's module on first use; the group's own help lists
+    the summaries of :data:`COMMANDS` without importing any command."""
+
+    _listing = False
+
+    def list_commands(self, ctx) -> list[str]:
+        return list(COMMANDS)
+
+    def get_command(self, ctx, name: str):
+        if name not in COMMANDS:
+            return None
+        if name in self.commands:
+            return self.commands[name]
+        if self._listing:
+            return typer.core.TyperCommand(name, help=COMMANDS[name])
+        sub = typer.Typer()
+        importlib.import_module(f"bendact_cli.cli.{name}").register(sub)
+        self.add_command(typer.main.get_command(sub), name)
+        return self.commands[name]
+
+    def format_help(self, ctx, formatter) -> None:
+        self._listing = True
+        try:
+            super().format_help(ctx, formatter)
+        finally:
+            self._listing = False
+
 
 app = typer.Typer(
     name="bendact",
     help="Design toolchain for bending-active structures: slender rods bent elastically into shape "
          "by cables and struts (Bessini 2021).",
     no_args_is_help=True,
+    cls=_LazyCommands,
     add_completion=False,
     pretty_exceptions_enable=False,
     context_settings={"help_option_names": ["-h", "--help"]},
@@ -42,10 +83,6 @@ def main_callback(
 ) -> None:
     """bendact: form-finding, tied-arch generation, nonlinear verification and design diagrams."""
     STATE["debug"] = debug
-
-
-for _name in COMMAND_MODULES:
-    importlib.import_module(f"bendact_cli.cli.{_name}").register(app)
 
 
 def main() -> None:

@@ -26,6 +26,61 @@ def test_help_lists_only_registered_commands():
         assert name in result.output
 
 
+_IMPORTS_OF = """
+import contextlib, io, sys
+sys.argv = ["bendact"] + sys.argv[1:]
+from bendact_cli.cli.app import main
+try:
+    with contextlib.redirect_stdout(io.StringIO()):
+        main()
+except SystemExit:
+    pass
+print(" ".join(sorted(sys.modules)))
+"""
+
+
+def _modules_imported_by(*argv):
+    """Modules loaded by ``bendact ARGV`` in a fresh interpreter (start-up cost, issue #14)."""
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", _IMPORTS_OF, *argv], capture_output=True, text=True, check=True)
+    return set(out.stdout.split())
+
+
+def test_top_level_help_imports_no_command_engine_or_numeric_library():
+    """``bendact --help`` lists the commands from their summaries alone: no command module, no
+    spec/engine module, no numpy/scipy/matplotlib/pydantic (what made it take 1.3-2.7 s)."""
+    mods = _modules_imported_by("--help")
+    heavy = {m for m in mods if m.split(".")[0] in ("numpy", "scipy", "matplotlib", "pydantic", "yaml")}
+    ours = {m for m in mods if m.startswith("bendact_cli.") and m not in
+            ("bendact_cli.cli", "bendact_cli.cli.app", "bendact_cli.cli.common", "bendact_cli.errors")}
+    assert not heavy and not ours, sorted(heavy | ours)
+
+
+def test_a_command_help_imports_only_that_command():
+    """``bendact verify --help`` loads the verify command, not the other commands' modules, and
+    no engine, SciPy or matplotlib."""
+    from bendact_cli.cli.app import COMMANDS
+
+    mods = _modules_imported_by("verify", "--help")
+    assert "bendact_cli.cli.verify" in mods
+    assert not {f"bendact_cli.cli.{c}" for c in COMMANDS if c != "verify"} & mods
+    assert not {m for m in mods if m.split(".")[0] in ("scipy", "matplotlib")
+                or m.startswith(("bendact_cli.design", "bendact_cli.mechanics"))}
+
+
+def test_help_summaries_are_in_workflow_order_and_every_command_runs_its_own_help():
+    from bendact_cli.cli.app import COMMANDS
+
+    result = runner.invoke(app, ["--help"])
+    positions = [result.output.index(f" {name} ") for name in COMMANDS]
+    assert positions == sorted(positions)
+    for name in COMMANDS:
+        sub = runner.invoke(app, [name, "--help"])
+        assert sub.exit_code == 0 and "Usage" in sub.output, (name, sub.output)
+
+
 def _exit_code(body):
     try:
         run_command(body)
