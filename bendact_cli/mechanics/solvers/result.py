@@ -14,6 +14,7 @@ STATUS_MESSAGES = {
     1: "maximum number of iterations / steps reached",
     2: "diverged or singular tangent (mechanism or bifurcation)",
     3: "load/step increment cut below the minimum",
+    4: "stalled: no progress of the residual over many kinetic-damping resets (dynamic relaxation)",
 }
 
 
