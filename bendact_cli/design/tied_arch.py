@@ -177,7 +177,11 @@ class NewtonOptions:
     round-off level, |du| < 1e-11 of the element length, or stops decreasing: the rotation kernels
     limit the attainable residual to about 1e-12 EA); ``max_iterations`` per step; the first step is
     ``initial_step`` of the load / force path (1.0 = try all at once) and steps are halved on
-    failure down to ``min_step``, and grown by ``growth`` after an easy step."""
+    failure down to ``min_step``, and grown by ``growth`` after an easy step. ``stability``: load
+    cases are watched for critical points (:mod:`bendact_cli.mechanics.solvers.stability`): a
+    step whose converged tangent changed its inertia or that jumped to another branch is refused,
+    and a limit point / bifurcation is bracketed to ``critical_rtol`` (relative) and reported as
+    non-convergence; the activation (force-controlled, bordered) is not watched."""
 
     tol: float = 1e-8
     constraint_tol: float = 1e-10
@@ -187,6 +191,8 @@ class NewtonOptions:
     min_step: float = 1.0 / 256
     growth: float = 2.0
     fd_step: float = FD_STEP   # central-difference step of the beam tangent (relative to the element chord)
+    stability: bool = True     # watch load cases for limit points / bifurcations (stop there, exit 3)
+    critical_rtol: float = 1e-3   # relative bracket width of a located critical load factor
 
 
 @dataclass(frozen=True)
@@ -650,17 +656,31 @@ class _Outcome:
     iterations: int
     residual: float
     message: str = ""
+    inertia: int | None = None          # n₋ + n₀ of the last tangent (watched load steps)
+    compliance: np.ndarray | None = None  # K⁻¹ Δf̂ at the last tangent (Δf̂ the unit-step load change)
+    rejected: str = ""                  # why a converged watched step was refused (left the branch)
+    critical: object = None             # CriticalPoint of a stopped load path
 
 
 def _newton(am: TiedArchModel, asm: _Assembler, x, R, loads, family_forces, unk: _Unknowns | None,
-            opts: NewtonOptions, force_ref: float) -> _Outcome:
+            opts: NewtonOptions, force_ref: float, monitor: dict | None = None) -> _Outcome:
     """Newton iterations at a fixed load level ``loads`` (6, n).
 
     In activation (``family_forces`` given) the force-mode cables carry ``family_forces[family]``;
     the families listed in ``unk`` are unknowns solved with the constraints (bordered system).
     Convergence: |r| / force_ref < tol (moments scaled by the characteristic length) and
     |constraints| < constraint_tol.
+
+    ``monitor`` (watched load steps, no unknowns): {"dload": (n_free,) load change per unit of the
+    path parameter, "dt": the step, "n_ref": n₋ + n₀ of the stable path (None: set from the first
+    tangent), "comp_base" / "comp_start": K⁻¹ dload at the base state / the path start (None: the
+    first tangent's), "strict": refuse an iterate whose inertia differs}. Each tangent's inertia
+    comes from a symmetric LDLᵀ (:func:`stability.tangent_inertia`) and K⁻¹ dload from the same
+    solve; a converged step is refused (``rejected``) when its tangent changed inertia or the
+    branch-jump ratio (:func:`stability.jump_ratio`) is out of range.
     """
+    from bendact_cli.mechanics.solvers import stability as stab
+
     base_cab = asm.groups[am.cable_index]
     fam = None if family_forces is None else np.array(family_forces, float)
     lc = asm.lc
@@ -670,9 +690,37 @@ def _newton(am: TiedArchModel, asm: _Assembler, x, R, loads, family_forces, unk:
     rot_mask[3:] = True
     rot_mask = rot_mask[asm.free]
     m = len(unk.families) if unk is not None else 0
+    watch = monitor is not None and m == 0
+    x_base, R_base = x, R
+    count = None
+    comp = []
     res = np.inf
     last_du = np.inf
     prev_res = np.inf
+
+    def outcome(converged, it, message=""):
+        out = _Outcome(x, R, fam, converged, it, res, message, inertia=count, compliance=comp[-1] if comp else None)
+        if not (watch and converged):
+            return out
+        if count is not None and monitor["n_ref"] is not None and count != monitor["n_ref"]:
+            out.converged = False
+            out.rejected = out.message = (f"the tangent's inertia changed ({count} negative/zero eigenvalues, "
+                                          f"{monitor['n_ref']} on the stable path)")
+            return out
+        cb = monitor.get("comp_base")
+        cb = comp[0] if cb is None and comp else cb
+        if comp and cb is not None and monitor["n_ref"] == 0 and monitor["dt"] > 0:
+            du = np.vstack([x - x_base, rot.logm_so3(np.einsum("ijn,kjn->ikn", R, R_base))])[asm.free]
+            dt = monitor["dt"]
+            cs = monitor.get("comp_start")
+            ratio = stab.jump_ratio(dt * monitor["dload"], du, dt * cb, dt * comp[-1],
+                                    None if cs is None else dt * cs)
+            if not (-1e-6 < ratio <= stab.JUMP_RATIO):
+                out.converged = False
+                out.rejected = out.message = (f"the step jumped to another branch (conjugate displacement "
+                                              f"{ratio:.3g} times its linear prediction)")
+        return out
+
     for it in range(opts.max_iterations + 1):
         if fam is not None:
             asm.groups[am.cable_index] = base_cab.with_forces(fam[am.cable_family])
@@ -683,10 +731,10 @@ def _newton(am: TiedArchModel, asm: _Assembler, x, R, loads, family_forces, unk:
             c, G = _constraints(am, x, R, unk, asm)
         cnorm = float(np.max(np.abs(c))) if c.size else 0.0
         if not np.isfinite(res):
-            return _Outcome(x, R, fam, False, it, res, "diverged (non-finite residual)")
+            return outcome(False, it, "diverged (non-finite residual)")
         stalled = res < opts.stall_tol and (last_du < 1e-11 * lc or res > 0.3 * prev_res)
         if cnorm < opts.constraint_tol and (res < opts.tol or stalled):
-            return _Outcome(x, R, fam, True, it, res)
+            return outcome(True, it)
         prev_res = res
         if it == opts.max_iterations:
             break
@@ -700,12 +748,27 @@ def _newton(am: TiedArchModel, asm: _Assembler, x, R, loads, family_forces, unk:
             rhs = -np.concatenate([r, c])
         else:
             J, rhs = K, -r
+        if watch:
+            inert = stab.tangent_inertia(K)
+            count = inert.negative + inert.zero
+            if monitor["n_ref"] is None:
+                monitor["n_ref"] = count
+            if monitor.get("strict") and count != monitor["n_ref"]:
+                # a small bisection step from the stable side whose iterate passed the fold
+                return _Outcome(x, R, fam, False, it, res, "an iterate left the stable region", inertia=count,
+                                rejected="an iterate left the stable region")
+            rhs = np.column_stack([rhs, monitor["dload"]])
         try:
             sol = np.linalg.solve(J, rhs)
         except np.linalg.LinAlgError:
-            return _Outcome(x, R, fam, False, it, res, "singular tangent (a mechanism or a slack cable system)")
+            return outcome(False, it, "singular tangent (a mechanism or a slack cable system)")
+        if watch:
+            sol, lin = sol[:, 0], sol[:, 1]
+            comp = [lin] if not comp else [comp[0], lin]
+            if monitor.get("comp_start") is None:
+                monitor["comp_start"] = lin
         if not np.all(np.isfinite(sol)):
-            return _Outcome(x, R, fam, False, it, res, "non-finite Newton increment")
+            return outcome(False, it, "non-finite Newton increment")
         du = sol[:asm.n_free]
         w = np.abs(du[rot_mask])
         t = np.abs(du[~rot_mask])
@@ -719,17 +782,24 @@ def _newton(am: TiedArchModel, asm: _Assembler, x, R, loads, family_forces, unk:
         if m:
             fam = fam.copy()
             fam[unk.families] += step * sol[asm.n_free:]
-    return _Outcome(x, R, fam, False, opts.max_iterations, res,
-                    f"no convergence in {opts.max_iterations} Newton iterations (relative residual {res:.3g})")
+    return outcome(False, opts.max_iterations,
+                   f"no convergence in {opts.max_iterations} Newton iterations (relative residual {res:.3g})")
 
 
-def _continuation(solve_at, x0, R0, forces0, opts: NewtonOptions, extrapolate_forces=None, max_step=1.0):
+def _continuation(solve_at, x0, R0, forces0, opts: NewtonOptions, extrapolate_forces=None, max_step=1.0,
+                  locate=None):
     """Path following in a parameter t from 0 to 1 with adaptive steps.
 
     ``solve_at(t, x, R, forces) -> _Outcome``. On failure the step is halved (down to ``min_step``);
     after a converged step in few iterations it grows by ``growth`` (up to ``max_step``). With force
     unknowns, a converged step whose forces differ from the prediction by more than a factor 2 is
     treated as a jump to another branch of equilibria and retried with a smaller step.
+
+    Watched paths (``locate`` given, load cases): ``solve_at(t, x, R, forces, t_from, base)`` with
+    ``base`` the last accepted outcome; a step refused by the stability monitor (``out.rejected``)
+    or a step cut below ``min_step`` calls ``locate(t_lo, x, R, base, t_hi)`` -> (CriticalPoint |
+    None, t, (x, R, outcome)); a confirmed critical point ends the path (``out.critical``), a false
+    alarm (the step was only too large) goes on from the state returned.
     Returns (outcome, steps, iterations, t reached).
     """
     t = 0.0
@@ -741,7 +811,7 @@ def _continuation(solve_at, x0, R0, forces0, opts: NewtonOptions, extrapolate_fo
     while t < 1.0 - 1e-14:
         t_new = min(1.0, t + dt)
         guess = forces if extrapolate_forces is None else extrapolate_forces(forces, t, t_new)
-        out = solve_at(t_new, x, R, guess)
+        out = solve_at(t_new, x, R, guess) if locate is None else solve_at(t_new, x, R, guess, t, last)
         total_it += out.iterations
         jumped = False
         if out.converged and guess is not None and out.family_forces is not None and t > 0:
@@ -755,15 +825,28 @@ def _continuation(solve_at, x0, R0, forces0, opts: NewtonOptions, extrapolate_fo
             last = out
             if out.iterations <= 6:
                 dt = min(dt * opts.growth, max_step)
-        else:
-            if jumped:
+            continue
+        if jumped:
+            out.converged = False
+            out.message = "the force unknowns jumped to another branch of equilibria"
+        if locate is not None and (out.rejected or 0.5 * dt < opts.min_step):
+            cp, t_r, (x_r, R_r, out_r) = locate(t, x, R, last, t_new, out)
+            total_it += cp.evaluations if cp is not None else 0
+            if cp is None:   # false alarm: the step was too large for Newton, the path goes on
+                t, x, R, last = t_r, x_r, R_r, out_r
+                steps += 1
+                dt = max(0.5 * dt, opts.min_step)
+                continue
+            if cp.kind:      # a confirmed critical point ends the path
                 out.converged = False
-                out.message = "the force unknowns jumped to another branch of equilibria"
-            dt *= 0.5
-            if dt < opts.min_step:
-                out.message = (f"{out.message}; step cut below {opts.min_step:g} of the path at "
-                               f"{t:.4g} (limit point or mechanism?)")
-                return out, steps, total_it, t
+                out.critical = cp
+                out.message = cp.describe()
+                return out, steps, total_it, cp.lower
+        dt *= 0.5
+        if dt < opts.min_step:
+            out.message = (f"{out.message}; step cut below {opts.min_step:g} of the path at "
+                           f"{t:.4g} (limit point or mechanism?)")
+            return out, steps, total_it, t
     return last, steps, total_it, t
 
 
@@ -1049,11 +1132,51 @@ def analyse_load_case(am_locked: TiedArchModel, loads: np.ndarray, name: str, op
     asm = _Assembler(am.model, opts.fd_step)
     ref = max(float(np.max(np.abs(loads))), float(np.max(am_locked.cables.axial_force(
         x0[:, am_locked.cables.nodes[0]], x0[:, am_locked.cables.nodes[1]]))), 1e-12)
+    # stability watch (NewtonOptions.stability): the load path is t -> t path_loads + (1 - t) start_loads
+    dload = (path_loads - start_loads)[asm.free]
+    path = {"n_ref": None, "comp_start": None}
 
-    def solve_at(t, x, R, _):
-        return _newton(am, asm, x, R, t * path_loads + (1.0 - t) * start_loads, None, None, opts, ref)
+    def solve_at(t, x, R, _, t_from=None, base=None, strict=False):
+        mon = None
+        if t_from is not None:
+            mon = {"dload": dload, "dt": t - t_from, "n_ref": path["n_ref"], "comp_start": path["comp_start"],
+                   "comp_base": None if base is None else base.compliance, "strict": strict}
+        out = _newton(am, asm, x, R, t * path_loads + (1.0 - t) * start_loads, None, None, opts, ref, mon)
+        if mon is not None:   # the first tangent of the path (the activated state) sets the references
+            path["n_ref"] = mon["n_ref"] if path["n_ref"] is None else path["n_ref"]
+            path["comp_start"] = mon["comp_start"] if path["comp_start"] is None else path["comp_start"]
+        return out
 
-    out, steps, its, t_end = _continuation(solve_at, x0, R0, None, opts)
+    def locate(t_lo, x, R, base, t_hi, failed):
+        from bendact_cli.mechanics.solvers import stability as stab
+
+        def advance(t_from, state, t_to):
+            out = solve_at(t_to, state[0], state[1], None, t_from, state[2], strict=True)
+            return out.converged, (out.x, out.R, out)
+
+        cp, t_r, st = stab.locate_critical_point(advance, t_lo, (x, R, base), t_hi, rtol=opts.critical_rtol)
+        if cp is None:
+            return None, t_r, st
+        xl, Rl, _ = cp.state
+        scale = np.where(np.arange(6)[:, None] < 3, 1.0, 1.0 / asm.lc) * np.ones((6, asm.n_nodes))
+        scale = scale[asm.free]
+        kind, cp.alignment, mu = stab.classify_critical_point(asm.tangent(xl, Rl), dload, scale)
+        mu0, _ = stab.lowest_mode(asm.tangent(x0, R0), scale)
+        cp.stiffness_ratio = mu / mu0 if mu0 else float("nan")
+        cp.negative = int(path["n_ref"] or 0)
+        # a step-cut failure far from any loss of stiffness is not a critical point (slack cables, ...)
+        cp.kind = kind if (failed.rejected or abs(cp.stiffness_ratio) < 0.2) else ""
+        return cp, cp.lower, cp.state
+
+    out, steps, its, t_end = _continuation(solve_at, x0, R0, None, opts,
+                                           locate=locate if opts.stability else None)
+    if out is not None and out.critical is not None:
+        cp = out.critical
+        msg = (f"load case {name!r}: {cp.describe('load factor')} of the load case — the tangent stiffness "
+               f"stops being positive definite there ({'snap-through' if cp.kind == 'limit point' else 'buckling'}; "
+               f"lowest stiffness {cp.stiffness_ratio:.2g} of the activated state's), so load control "
+               f"cannot pass it: not an ordinary state beyond")
+        return None, msg, its, steps, cp.lower
     if out is None or not out.converged:
         msg = out.message if out else "no converged step"
         return None, f"load case {name!r}: {msg} (reached {t_end:.3g} of the load)", its, steps, t_end

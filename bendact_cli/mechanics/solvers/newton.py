@@ -43,6 +43,9 @@ DENSE_LIMIT = 150
 FD_STEP = 6e-6
 
 _UNIT = np.eye(3)
+#: a watched load path whose Newton fails with the lowest (scaled) tangent eigenvalue below this
+#: fraction of its value at the start is stopped at a critical point, not at a plain step-cut failure
+NEAR_CRITICAL = 0.2
 _TOL = [1e-8]   # the tolerance of the running solve (for the rounding-floor report)
 
 
@@ -241,7 +244,7 @@ def _merit(r, Lc):
 def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float = 1e-8,
                  max_iterations: int = 50, line_search: bool = True, adaptive: bool = True,
                  max_cuts: int = 12, max_rotation: float = np.inf, record_energy: bool = True,
-                 extrapolate: bool = True,
+                 extrapolate: bool = True, stability: str = "auto", critical_rtol: float = 1e-3,
                  **unknown) -> SolverResult:
     """Static equilibrium by Newton-Raphson with load / prescribed-motion stepping.
 
@@ -261,12 +264,31 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
     record_energy: record the strain energy at every iteration in the history.
     extrapolate: start each load step from the secant extrapolation of the last two converged
         states (positions linearly, frames through the log of their relative rotation).
+    stability: watching the path for critical points (:mod:`.stability`):
+        ``"auto"`` (default) — a *load-controlled* solve (nonzero loads, no prescribed motion of
+        the held DoFs) is watched: every iterate's tangent must keep the inertia of the start
+        (n₋ of its symmetric part) and no step may jump to another branch; a rejected step starts
+        the bracketing / bisection of the critical point, and a confirmed one stops the solve with
+        status 2 and a message naming the kind (limit point / bifurcation) and its load factor
+        (± ``critical_rtol`` relative), the last stable state returned. A solve driven by a
+        prescribed motion (the elastica raised from a straight rod, the bend + twist of §3.6.3)
+        may cross bifurcations on purpose — the tangent can be indefinite there and displacement
+        control keeps the path unique — so it is only *reported*: the count per iteration in
+        ``history["negative_eigenvalues"]`` and, when the final state is unstable, a note in the
+        message. So is a solve with fixed-axis nodal moments at a node free to turn about more than
+        one axis (not conservative: no energy, the inertia of the symmetric tangent is no stability
+        criterion; the cantilever rolled into a circle by an end moment passes such counts). ``"stop"`` watches any solve, ``"report"`` only records, ``"off"`` skips it.
+    critical_rtol: relative bracket width to which a critical load factor is located.
 
-    Returns a SolverResult (status 0 converged, 1 max iterations, 2 singular tangent / diverged,
-    3 step cut too small); the history has one entry per iteration.
+    Returns a SolverResult (status 0 converged, 1 max iterations, 2 singular tangent / diverged /
+    critical point under load control, 3 step cut too small); the history has one entry per iteration.
     """
+    from bendact_cli.mechanics.solvers import stability as stab
+
     if unknown:
         raise TypeError(f"solve_newton: unknown option(s) {', '.join(sorted(unknown))}")
+    if stability not in ("auto", "stop", "report", "off"):
+        raise DesignError(f"stability must be auto, stop, report or off (got {stability!r})", key="stability")
     t0 = time.perf_counter()
     _TOL[0] = tol
     x = np.array(model.positions if x0 is None else x0, dtype=float, copy=True)
@@ -289,11 +311,30 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
     Lc = model.characteristic_length()
     loads = model.nodal_loads
     floor = roundoff_floor(model, model.target_positions(x_start))
+    # load control: loads act and no held DoF is driven (then a critical point ends the path)
+    moving = bool(np.any(np.abs(x_target - x_start)[held6[:3]] > 1e-12 * max(Lc, 1e-300))
+                  or np.any(np.abs(v_frames) > 1e-12))
+    loaded = bool(np.any(pat.reduce(loads) != 0.0)) if pat.nf else False
+    # nodal moments are dead loads (spatially fixed axes): conservative only where a node can turn
+    # about a single axis; elsewhere their work depends on the rotation path, the symmetric tangent is
+    # no energy Hessian and its inertia no stability criterion (then the solve is only reported)
+    moment_nodes = np.any(loads[3:] != 0.0, axis=0) & np.any(free6[3:], axis=0)
+    conservative = not np.any(free6[3:, moment_nodes].sum(axis=0) > 1)
+    watch = stability == "stop" or (stability == "auto" and loaded and not moving and conservative)
+    recording = stability != "off"
+    p_free = pat.reduce(loads)
+    start_in_equilibrium = watch and _measure(model, x_start, F_start, loads, 0.0, free6, Lc,
+                                              floor)[0] <= max(100.0 * tol, 1e-6)
 
     hist = {"step": [], "load_factor": [], "residual_norm": [], "curve_length": [], "strain_energy": [],
             "line_search_alpha": []}
+    if recording:
+        hist["negative_eigenvalues"] = []
     snapshots = []
     it_total = 0
+    n_stable = [None]       # n₋ of the tangent at the start of a watched path
+    last_count = [None]     # n₋ of the last tangent factorised (reported at the end)
+    comp_start = [None]     # K⁻¹p at the start of a watched path (reference compliance)
 
     def impose(lam, x, F):
         x = x.copy()
@@ -304,33 +345,50 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
             F[:, :, fh] = np.einsum("ijn,jkn->ikn", rot.expm_so3(lam * v_frames), F_start[:, :, fh])
         return x, F
 
-    def record(lam, res, alpha, x, F):
+    def record(lam, res, alpha, x, F, count=np.nan):
         hist["step"].append(it_total)
         hist["load_factor"].append(lam)
         hist["residual_norm"].append(res)
         hist["curve_length"].append(model.curve_length(x))
         hist["strain_energy"].append(model.strain_energy(x, F) if record_energy else np.nan)
         hist["line_search_alpha"].append(alpha)
+        if recording:
+            hist["negative_eigenvalues"].append(count)
 
     def finish(x, F, lam, status, message, res):
+        if recording and status == 0 and last_count[0]:
+            message += (f"; the tangent at the final state has {last_count[0]} negative eigenvalue(s): an "
+                        "unstable equilibrium" + (" held by the prescribed motion" if moving else ""))
         return SolverResult(x=x, frames=F, success=status == 0, status=status, message=message,
                             iterations=it_total, history={k: np.asarray(v) for k, v in hist.items()},
                             reactions=model.reactions(x, F, lam), snapshots=snapshots, load_factor=lam,
                             residual=res, solver="newton", wall_time=time.perf_counter() - t0)
 
-    def attempt(lam, use_ls, cap):
-        """Newton iterations at load level lam from the last converged state."""
+    def attempt(lam, use_ls, cap, base, strict=False):
+        """Newton iterations at load level lam from the converged state ``base`` = (λ, x, F, the
+        state before it or None, K⁻¹p at it or None). Returns (converged, x, F, residual, failure,
+        rejected, K⁻¹p at the last tangent) with ``rejected`` non-empty when a watched step left
+        the stable branch (inertia changed, or a jump to another branch)."""
         nonlocal it_total
-        xs, Fs = x_done, F_done
-        if extrapolate and prev is not None and lam_done > prev[0]:
+        lam0, x0s, F0s, prv, comp0 = base
+        # the base is on the equilibrium path (a converged step, or a start in equilibrium): the
+        # inertia of its tangent is the reference and the jump test applies
+        on_path = lam0 > 0.0 or start_in_equilibrium
+        xs, Fs = x0s, F0s
+        predicted = False
+        if extrapolate and prv is not None and lam0 > prv[0]:
             # secant predictor from the last two converged states (positions and spins)
-            s = (lam - lam_done) / (lam_done - prev[0])
-            xs = x_done + s * (x_done - prev[1])
-            w = rot.logm_so3(np.einsum("ijn,kjn->ikn", F_done, prev[2]))
-            Fs = np.einsum("ijn,jkn->ikn", rot.expm_so3(s * w), F_done)
+            s = (lam - lam0) / (lam0 - prv[0])
+            xs = x0s + s * (x0s - prv[1])
+            w = rot.logm_so3(np.einsum("ijn,kjn->ikn", F0s, prv[2]))
+            Fs = np.einsum("ijn,jkn->ikn", rot.expm_so3(s * w), F0s)
+            predicted = True
         xi, Fi = impose(lam, xs, Fs)
         converged = False
         failure = ""
+        rejected = ""
+        comp = []              # K⁻¹p with the tangents of the step (first and latest kept)
+        step_count = None      # n₋ + n₀ of the latest tangent of the step (≈ the converged state)
         res, r = _measure(model, xi, Fi, loads, lam, free6, Lc, floor)
         record(lam, res, 0.0, xi, Fi)
         merit0 = max(_merit(r, Lc), floor)
@@ -342,8 +400,28 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
                 failure = "diverged"
                 break
             rf = pat.reduce(r)
+            K = assemble_tangent(model, xi, Fi, pat)
+            if recording:
+                inertia = stab.tangent_inertia(K)
+                step_count = inertia.negative + inertia.zero
+                last_count[0] = step_count
+                hist["negative_eigenvalues"][-1] = step_count
+                if watch and n_stable[0] is None and on_path:
+                    n_stable[0] = step_count
+                if strict and step_count != n_stable[0]:
+                    # bisection steps are small and start on the stable side, where Newton stays
+                    # in the stable region (1-D fold: concave load-displacement curve); an iterate
+                    # past the fold means the target lies beyond the critical point
+                    rejected = failure = (f"an iterate left the stable region ({step_count} negative/zero "
+                                          f"eigenvalues, {n_stable[0]} on the stable path)")
+                    break
             try:
-                dq = _solve(assemble_tangent(model, xi, Fi, pat), rf, pat.dense)
+                if watch:
+                    sol = _solve(K, np.column_stack([rf, p_free]), pat.dense)
+                    dq = sol[:, 0]
+                    comp = [sol[:, 1]] if not comp else [comp[0], sol[:, 1]]
+                else:
+                    dq = _solve(K, rf, pat.dense)
             except _Singular as exc:
                 if lam_done == 0.0 and it_total == 0 and not use_ls:
                     raise _Singular(f"singular tangent at the start ({exc}): the supports leave a "
@@ -384,33 +462,106 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
             converged = res <= tol
             if not converged:
                 failure = f"no convergence in {max_iterations} iterations (residual {res:.2e})"
-        return converged, xi, Fi, res, failure
+        if converged and watch and n_stable[0] is None and step_count is not None:
+            n_stable[0] = step_count   # a start off equilibrium: the first converged state is the reference
+        elif converged and watch and step_count is not None and step_count != n_stable[0]:
+            # the converged state's tangent (that of the last Newton correction) changed its inertia:
+            # an eigenvalue crossed zero within the step (iterates of a large step may pass through
+            # indefinite tangents; only the converged state counts)
+            converged = False
+            rejected = failure = (f"the tangent's inertia changed ({step_count} negative/zero eigenvalues, "
+                                  f"{n_stable[0]} on the stable path)")
+        if comp0 is None and comp and not predicted:
+            comp0 = comp[0]    # the first tangent was the base state's
+        if comp_start[0] is None and comp0 is not None and on_path:
+            comp_start[0] = comp0
+        if converged and watch and comp and comp0 is not None and n_stable[0] == 0 and on_path:
+            # branch-jump test on the work-conjugate displacement of the step (stability module)
+            du = pat.reduce(np.vstack([xi - x0s, rot.logm_so3(np.einsum("ijn,kjn->ikn", Fi, F0s))]))
+            dlam = lam - lam0
+            ratio = stab.jump_ratio(dlam * p_free, du, dlam * comp0, dlam * comp[-1],
+                                    None if comp_start[0] is None else dlam * comp_start[0])
+            if not (-1e-6 < ratio <= stab.JUMP_RATIO):
+                converged = False
+                rejected = failure = (f"the step jumped to another branch (conjugate displacement {ratio:.3g} "
+                                      "times its linear prediction)")
+        return converged, xi, Fi, res, failure, rejected, (comp[-1] if comp else comp0)
 
     lam_done = 0.0
     x_done, F_done = x.copy(), F.copy()
+    comp_done = None
     prev = None
     pending = list(levels)
     cuts = 0
     res = np.nan
     # plain Newton first; on failure the same step with line search and a rotation cap; then halve
     modes = [(False, max_rotation)] + ([(True, min(max_rotation, 1.0))] if line_search else [])
+
+    def advance(lam_from, state_from, lam_to):
+        """One certified step of the critical-point bisection (no extrapolation)."""
+        ok = False
+        for use_ls, cap in modes:
+            ok, xi, Fi, _, _, rejected, comp = attempt(lam_to, use_ls, cap,
+                                                       (lam_from, state_from[0], state_from[1], None, None),
+                                                       strict=True)
+            if ok or rejected:
+                break
+        return ok, ((xi, Fi, comp) if ok else None)
+
+    def critical_stop(lam_bad, reason):
+        """Bracket and bisect the critical point between lam_done and lam_bad; classify it.
+        Returns a SolverResult, or None when the step was only too large (the state then moved on)."""
+        nonlocal x_done, F_done, lam_done, comp_done, prev, cuts, pending, res
+        cp, lam_r, st = stab.locate_critical_point(advance, lam_done, (x_done, F_done, comp_done), lam_bad,
+                                                   rtol=critical_rtol)
+        if cp is None:   # a step too large for Newton, not a critical point: go on from lam_r
+            (x_done, F_done, comp_done), lam_done, prev, cuts = st, lam_r, None, 0
+            res, _ = _measure(model, x_done, F_done, loads, lam_done, free6, Lc, floor)
+            snapshots.append((it_total, x_done.copy()))
+            pending = [v for v in pending if v > lam_r * (1 + 1e-14)]
+            return None
+        x_done, F_done, comp_done = cp.state
+        lam_done = cp.lower
+        scale = pat.reduce(np.vstack([np.ones((3, model.n_nodes)), np.full((3, model.n_nodes), 1.0 / Lc)]))
+        cp.kind, cp.alignment, mu = stab.classify_critical_point(assemble_tangent(model, x_done, F_done, pat),
+                                                                  p_free, scale)
+        mu0, _ = stab.lowest_mode(assemble_tangent(model, x_start, F_start, pat), scale)
+        cp.stiffness_ratio = mu / mu0 if mu0 else np.nan
+        cp.negative = int(n_stable[0] or 0)
+        res, _ = _measure(model, x_done, F_done, loads, lam_done, free6, Lc, floor)
+        if not reason and not (abs(cp.stiffness_ratio) < NEAR_CRITICAL):
+            return None   # plain non-convergence: the tangent is not near singular there
+        msg = (f"{cp.describe()}: the tangent stiffness stops being positive definite and load control "
+               f"cannot pass it ({reason or 'Newton fails beyond it'} at load factor {cp.upper:.5g}; "
+               f"lowest stiffness {cp.stiffness_ratio:.2g} of the initial)")
+        return finish(x_done, F_done, lam_done, 2, msg, res)
+
     while pending:
         lam = pending[0]
+        rejected = ""
         for use_ls, cap in modes:
             try:
-                converged, xi, Fi, res, failure = attempt(lam, use_ls, cap)
+                converged, xi, Fi, res, failure, rejected, comp = attempt(
+                    lam, use_ls, cap, (lam_done, x_done, F_done, prev, comp_done))
             except _Singular as exc:
                 return finish(x_done, F_done, lam_done, 2, str(exc), res)
-            if converged:
+            if converged or rejected:
                 break
         if converged:
             prev = (lam_done, x_done, F_done)
-            x_done, F_done, lam_done = xi, Fi, lam
+            x_done, F_done, lam_done, comp_done = xi, Fi, lam, comp
             snapshots.append((it_total, xi.copy()))
             pending.pop(0)
             cuts = 0
             continue
-        if not adaptive or cuts >= max_cuts:
+        exhausted = not adaptive or cuts >= max_cuts
+        if watch and (rejected or (exhausted and lam_done > 0.0)):
+            out = critical_stop(lam, rejected)
+            if out is not None:
+                return out
+            if rejected or lam_done >= lam:
+                continue
+        if exhausted:
             status = 3 if adaptive else (2 if "singular" in failure or "diverged" in failure else 1)
             msg = (f"Newton failed at load factor {lam:.4g} after {cuts} step cuts: {failure}; "
                    f"last converged load factor {lam_done:.4g}")

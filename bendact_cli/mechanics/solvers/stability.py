@@ -1,0 +1,299 @@
+"""Stability along a load path: inertia of the tangent stiffness, critical points, branch jumps.
+
+Definitions
+-----------
+* Equilibrium path (load control): states u(λ) with f_int(u) = f(λ), λ the load factor and f(λ)
+  the external nodal forces. The tangent stiffness K = ∂f_int/∂u (free DoFs) is the Hessian of
+  the potential energy at an equilibrium of conservative (dead) loads. The monitor takes its
+  symmetric part K_s = (K + Kᵀ)/2: the spatial-spin tangent of the Reissner-Simo rod is
+  non-symmetric away from equilibrium (and by the round-off of the central differences), and
+  symmetric at an equilibrium of dead loads.
+* Inertia: (n₋, n₀, n₊) = the numbers of negative, zero and positive eigenvalues of K_s. By
+  Sylvester's law of inertia they equal the signs of the pivots D of a factorisation
+  P K_s Pᵀ = L D Lᵀ (any symmetric permutation P). A state is *stable* when n₋ = n₀ = 0 (a strict
+  minimum of the potential energy).
+* Critical point: a load factor λ_c at which an eigenvalue of K_s crosses zero along the path
+  (n₋ changes; det K → 0). With φ the critical mode (K_s φ = 0) and Δf the load increment, it is a
+  *limit point* when φ·Δf ≠ 0 (the load cannot grow further along the path: snap-through under
+  load control) and a *bifurcation* when φ·Δf = 0 (another path crosses; a symmetric structure
+  under symmetric load buckling into an antisymmetric mode, the Euler column). Numerically, at the
+  stable end of the bracket: the share of the critical mode in the compliance Δf·K⁻¹Δf tends to 1
+  at a limit point and to 0 at a bifurcation (:func:`classify_critical_point`).
+* Branch jump: a load step from a stable state a to a converged state b at λ_b that is not on the
+  path through a (the issue: an arch inverted past its snap-through, itself stable). Tests, all
+  cheap: (i) the converged state's tangent keeps the inertia of the path (a bifurcated primary
+  path goes on with n₋ = 1); (ii) the work-conjugate displacement Δv = Δf·Δu of the step stays
+  within ``JUMP_RATIO`` times the linear prediction Δf·K⁻¹Δf with the tangent at either end
+  (:func:`jump_ratio`): on a smooth branch Δv/Δλ² is the mean compliance along the step; for a
+  quadratic fold the step that ends exactly at the limit point has ratio 2 against the start
+  tangent, while a jump to a far branch moves many times its prediction. Iterates of a large step
+  may pass through indefinite tangents on a stable path, so they are not judged, except (iii)
+  during the bisection, whose small steps start on the stable side: there Newton stays in the
+  stable region below a fold (concave load-displacement curve) and an iterate past it means the
+  target lies beyond the critical point. A refused step is bracketed and bisected by
+  :func:`locate_critical_point`; a confirmed critical point ends a load-controlled path.
+
+Method (why pivots, not eigsh)
+------------------------------
+The count comes from the pivots of one symmetric factorisation: LAPACK ``dsytrf`` (Bunch-Kaufman
+LDLᵀ, 1x1 and 2x2 pivots, exact Sylvester count, n³/3 flops) for dense tangents, SuperLU in
+symmetric mode (diagonal pivoting on a symmetric minimum-degree ordering, so P_r = P_c and
+U = D Lᵀ) for sparse ones, with the dense factorisation as fallback when SuperLU has to pivot off
+the diagonal. One factorisation costs less than the Newton solve that comes with it and gives the
+*whole* count, while shift-invert ``eigsh`` needs the same factorisation plus Lanczos iterations
+and only sees the eigenvalues near its shift. The lowest mode is computed only once, at a located
+critical point, to classify it (:func:`lowest_mode`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from scipy.linalg import lapack
+
+__all__ = ["Inertia", "CriticalPoint", "tangent_inertia", "lowest_mode", "classify_critical_point",
+           "jump_ratio", "locate_critical_point", "JUMP_RATIO", "NEAR_CRITICAL_COMPLIANCE", "BIFURCATION_SHARE", "ZERO_PIVOT"]
+
+#: a converged load step whose conjugate displacement exceeds this multiple of the linear prediction
+#: (with the tangent at either end) jumped to another branch (see the module docstring)
+JUMP_RATIO = 3.0
+#: a base state whose compliance Δf·K⁻¹Δf exceeds this multiple of the path start's is near-critical
+NEAR_CRITICAL_COMPLIANCE = 5.0
+#: share of the critical mode in the load compliance below which a critical point is a bifurcation
+BIFURCATION_SHARE = 0.5
+#: pivots |d| <= ZERO_PIVOT * max |d| count as zero (singular tangent)
+ZERO_PIVOT = 1e-13
+#: sparse tangents up to this size fall back to the dense LDLᵀ when SuperLU pivots off the diagonal
+DENSE_FALLBACK = 4000
+
+
+@dataclass(frozen=True)
+class Inertia:
+    """Numbers of negative, zero and positive eigenvalues of the symmetric part of a tangent
+    (free DoFs), and the smallest |pivot| relative to the largest (a distance-to-singularity
+    indicator, not an eigenvalue). ``method``: "ldlt" (dense Bunch-Kaufman) or "superlu"."""
+
+    negative: int
+    zero: int
+    positive: int
+    min_pivot: float
+    method: str
+
+    @property
+    def stable(self) -> bool:
+        """Positive definite: a strict minimum of the potential energy."""
+        return self.negative == 0 and self.zero == 0
+
+    @property
+    def n(self) -> int:
+        return self.negative + self.zero + self.positive
+
+
+def _symmetric_part(K):
+    if sp.issparse(K):
+        K = sp.csc_matrix(K)
+        return ((K + K.T) * 0.5).tocsc()
+    K = np.asarray(K, float)
+    return 0.5 * (K + K.T)
+
+
+def _pivot_signs(d: np.ndarray, method: str, zero_tol: float) -> Inertia:
+    d = np.asarray(d, float)
+    if d.size == 0:
+        return Inertia(0, 0, 0, 1.0, method)
+    big = float(np.max(np.abs(d)))
+    small = np.abs(d) <= zero_tol * big if big > 0 else np.ones(d.size, bool)
+    neg = int(np.sum((d < 0) & ~small))
+    zero = int(np.sum(small))
+    return Inertia(neg, zero, d.size - neg - zero, float(np.min(np.abs(d)) / big) if big > 0 else 0.0, method)
+
+
+def _dense_inertia(Ks: np.ndarray, zero_tol: float) -> Inertia:
+    n = Ks.shape[0]
+    if n == 0:
+        return Inertia(0, 0, 0, 1.0, "ldlt")
+    if not np.all(np.isfinite(Ks)):
+        return Inertia(0, n, 0, 0.0, "ldlt")
+    ldu, ipiv, info = lapack.dsytrf(Ks, lower=1)
+    if info < 0:   # pragma: no cover - illegal argument: cannot happen with a square float array
+        raise ValueError(f"dsytrf: illegal argument {-info}")
+    # D: 1x1 pivots where ipiv > 0; 2x2 blocks at k, k+1 where ipiv[k] = ipiv[k+1] < 0 (lower storage);
+    # each block contributes its two eigenvalues (closed form of a symmetric 2x2 matrix)
+    diag = np.diag(ldu).copy()
+    eig = diag.copy()
+    neg = ipiv < 0
+    if np.any(neg):
+        idx = np.arange(n)
+        run_start = np.maximum.accumulate(np.where(neg, 0, idx + 1))
+        k = np.flatnonzero(neg & ((idx - run_start) % 2 == 0) & (idx + 1 < n))   # first row of each block
+        a, b, c = diag[k], ldu[k + 1, k], diag[k + 1]
+        mean, rad = 0.5 * (a + c), np.hypot(0.5 * (a - c), b)
+        eig[k], eig[k + 1] = mean - rad, mean + rad
+    return _pivot_signs(eig, "ldlt", zero_tol)
+
+
+def tangent_inertia(K, *, zero_tol: float = ZERO_PIVOT, symmetrize: bool = True) -> Inertia:
+    """Inertia of the (symmetric part of the) tangent K: dense (n, n) array or scipy sparse matrix.
+
+    Pivots of a symmetric LDLᵀ (see the module docstring); |d| <= zero_tol max |d| count as zero.
+    Cost: one factorisation (about that of the Newton solve on the same matrix)."""
+    Ks = _symmetric_part(K) if symmetrize else K
+    if not sp.issparse(Ks):
+        return _dense_inertia(np.asarray(Ks, float), zero_tol)
+    n = Ks.shape[0]
+    if n == 0:
+        return Inertia(0, 0, 0, 1.0, "superlu")
+    try:
+        lu = spla.splu(Ks, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                       options=dict(SymmetricMode=True))
+    except RuntimeError:   # exactly singular
+        lu = None
+    if lu is not None and np.array_equal(lu.perm_r, lu.perm_c):
+        return _pivot_signs(lu.U.diagonal(), "superlu", zero_tol)
+    if n <= DENSE_FALLBACK:
+        return _dense_inertia(Ks.toarray(), zero_tol)
+    return Inertia(0, n, 0, 0.0, "superlu")   # could not factor symmetrically: report as singular
+
+
+def lowest_mode(K, dof_scale=None):
+    """Eigenvalue nearest to zero and its mode of the symmetric tangent in scaled DoFs:
+    K̂ = S K_s S with S = diag(dof_scale) (e.g. 1 for translations, 1/Lc for rotations, so that K̂
+    is in N/m throughout; default 1). The scaling is fixed, not the state's diagonal, which would
+    normalise away the very stiffness that vanishes. Returns (mu, phi (n,)) with phi in the original
+    DoFs. Dense eigh for n <= 2000, else shift-invert eigsh around 0."""
+    Ks = _symmetric_part(K)
+    n = Ks.shape[0]
+    s = np.ones(n) if dof_scale is None else np.asarray(dof_scale, float)
+    if sp.issparse(Ks) and n > 2000:
+        A = sp.diags(s) @ Ks @ sp.diags(s)
+        mu, v = spla.eigsh(A.tocsc(), k=1, sigma=0.0, which="LM")
+        return float(mu[0]), s * v[:, 0]
+    A = Ks.toarray() if sp.issparse(Ks) else Ks
+    A = s[:, None] * A * s[None, :]
+    w, v = sla.eigh(A)
+    i = int(np.argmin(np.abs(w)))
+    return float(w[i]), s * v[:, i]
+
+
+def classify_critical_point(K, load_increment, dof_scale=None, *,
+                            bifurcation_share: float = BIFURCATION_SHARE):
+    """Kind of the critical point approached by a stable state of tangent K, load increment Δf (n,).
+
+    The compliance to the load splits over the eigenpairs (μ_i, φ_i) of the scaled symmetric
+    tangent K̂ (see :func:`lowest_mode`): ĉ = Δf̂·K̂⁻¹Δf̂ = Σ (φ_i·Δf̂)² / μ_i. Near a limit point the
+    critical term (φ_c·Δf̂)²/μ_c dominates and grows without bound (φ_c·Δf ≠ 0); near a bifurcation
+    it vanishes (φ_c·Δf → 0 with μ_c: the load does not excite the mode). The *share*
+    (φ_c·Δf̂)² / (μ_c ĉ) ∈ [0, 1] (on the stable side) therefore tends to 1 or 0, whatever the DoF
+    scaling, which only decides how fast; the point is a limit point when the share exceeds
+    ``bifurcation_share`` (0.5). (The bare alignment |φ̂·Δf̂| / |Δf̂| is not used: it tends to zero
+    at a bifurcation only as fast as μ_c, and a pin-roller support layout mixes the symmetric and
+    antisymmetric modes in the identity metric.)
+
+    Returns (kind, share, mu) with kind "limit point" or "bifurcation" and mu the eigenvalue nearest
+    zero of K̂."""
+    mu, phi = lowest_mode(K, dof_scale)
+    n = phi.size
+    s = np.ones(n) if dof_scale is None else np.asarray(dof_scale, float)
+    ph = phi / s
+    fh = s * np.asarray(load_increment, float)
+    Ks = _symmetric_part(K)
+    if sp.issparse(Ks):
+        A = (sp.diags(s) @ Ks @ sp.diags(s)).tocsc()
+        comp = float(fh @ spla.spsolve(A, fh))
+    else:
+        A = s[:, None] * Ks * s[None, :]
+        comp = float(fh @ sla.solve(A, fh, assume_a="sym"))
+    share = (float(ph @ fh) ** 2 / (mu * np.dot(ph, ph))) / comp if mu != 0 and comp != 0 else 1.0
+    return ("bifurcation" if share <= bifurcation_share else "limit point"), float(share), mu
+
+
+def jump_ratio(load_increment, displacement, linear_start, linear_end=None, linear_path_start=None) -> float:
+    """Branch-jump indicator of a converged load step a -> b: Δf·Δu over its linear prediction.
+
+    ``linear_start`` = K_a⁻¹Δf, ``linear_end`` = K_b⁻¹Δf, ``linear_path_start`` = K_0⁻¹Δf at the
+    start of the path (n,) each. On a smooth branch Δf·Δu / Δλ² is the mean compliance along the
+    step, between the end compliances c_a = Δf·K_a⁻¹Δf and c_b when it is monotone, so the
+    prediction is max(c_a, c_b). From a *near-critical* base (c_a > ``NEAR_CRITICAL_COMPLIANCE``
+    c_0: its lowest stiffness has mostly gone) c_a no longer bounds anything — a base sitting on a
+    limit point predicts any displacement — so the prediction is min(c_a, c_b): towards the limit
+    point the ratio stays <= 2 (quadratic fold), a stiffening step is halved until it passes.
+    A step on a smooth stable branch has 0 < ratio <= ~2; a ratio above ``JUMP_RATIO`` or <= 0
+    is a jump. Returns +inf when no prediction is positive."""
+    df = np.asarray(load_increment, float)
+    ca = float(df @ linear_start)
+    cb = float(df @ linear_end) if linear_end is not None else ca
+    c0 = float(df @ linear_path_start) if linear_path_start is not None else None
+    near = c0 is not None and c0 > 0 and ca > NEAR_CRITICAL_COMPLIANCE * c0
+    pos = [c for c in (ca, cb) if c > 0]
+    if not pos:
+        return np.inf
+    p = min(pos) if near else max(pos)
+    return float(df @ np.asarray(displacement, float)) / p
+
+
+@dataclass
+class CriticalPoint:
+    """A critical point bracketed on a load path: the stable state at ``lower`` and a rejected step
+    to ``upper`` (upper - lower <= rtol max(|lower|, |upper|)). ``load_factor`` = the midpoint.
+    kind "limit point" | "bifurcation" (see the module docstring); ``negative`` the n₋ of the
+    stable side; ``alignment`` the share of the critical mode in the load compliance (-> 1 at a
+    limit point, -> 0 at a bifurcation); ``state`` the caller's stable state at
+    ``lower``; ``evaluations`` the trial solves of the bisection."""
+
+    lower: float
+    upper: float
+    kind: str = "limit point"
+    negative: int = 0
+    alignment: float = float("nan")
+    state: Any = None
+    evaluations: int = 0
+    rtol: float = 1e-3
+    stiffness_ratio: float = float("nan")   # mu at ``lower`` / mu at the start of the path (scaled)
+
+    @property
+    def load_factor(self) -> float:
+        return 0.5 * (self.lower + self.upper)
+
+    @property
+    def tolerance(self) -> float:
+        return 0.5 * (self.upper - self.lower)
+
+    def describe(self, what: str = "load factor") -> str:
+        """One line: 'limit point at load factor 6.301 (± 0.003; stable up to 6.298)'."""
+        return (f"{self.kind} at {what} {self.load_factor:.5g} (± {self.tolerance:.2g}; "
+                f"stable path kept up to {self.lower:.5g})")
+
+
+def locate_critical_point(advance: Callable, lam_lo: float, state_lo, lam_hi: float, *,
+                          rtol: float = 1e-3, max_evaluations: int = 60):
+    """Bracket and bisect the load factor of a critical point.
+
+    ``advance(lam_from, state_from, lam_to) -> (ok, state_to)`` is one certified load step of the
+    caller (ok: converged, every iterate kept the inertia of ``state_from``, no branch jump);
+    ``lam_lo`` / ``state_lo`` a stable converged state, ``lam_hi`` > ``lam_lo`` a load factor whose
+    step was rejected. Bisects until ``hi - lo <= rtol max(|lo|, |hi|)`` (every trial from the
+    current stable state), then re-tries ``hi`` from the final ``lo``: if that step is accepted the
+    first rejection was a false alarm (a step too large for Newton's basin) and the function
+    returns ``(None, lam, state)`` to let the caller go on stepping from there; otherwise
+    ``(CriticalPoint, lo, state_lo)`` (kind still to be classified by the caller, who has the
+    tangent: :func:`classify_critical_point`)."""
+    lo, hi, st = float(lam_lo), float(lam_hi), state_lo
+    n = 0
+    while hi - lo > rtol * max(abs(lo), abs(hi), np.finfo(float).tiny) and n < max_evaluations:
+        mid = 0.5 * (lo + hi)
+        ok, st_mid = advance(lo, st, mid)
+        n += 1
+        if ok:
+            lo, st = mid, st_mid
+        else:
+            hi = mid
+    ok, st_hi = advance(lo, st, hi)
+    n += 1
+    if ok:
+        return None, hi, st_hi
+    return CriticalPoint(lower=lo, upper=hi, state=st, evaluations=n, rtol=rtol), lo, st
