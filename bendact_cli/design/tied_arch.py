@@ -797,9 +797,10 @@ def _continuation(solve_at, x0, R0, forces0, opts: NewtonOptions, extrapolate_fo
 
     Watched paths (``locate`` given, load cases): ``solve_at(t, x, R, forces, t_from, base)`` with
     ``base`` the last accepted outcome; a step refused by the stability monitor (``out.rejected``)
-    or a step cut below ``min_step`` calls ``locate(t_lo, x, R, base, t_hi)`` -> (CriticalPoint |
-    None, t, (x, R, outcome)); a confirmed critical point ends the path (``out.critical``), a false
-    alarm (the step was only too large) goes on from the state returned.
+    or a step cut below ``min_step`` calls ``locate(t_lo, x, R, base, t_hi, out)`` -> (CriticalPoint
+    | None, t, (x, R, outcome)); a confirmed critical point ends the path (``out.critical``); a
+    refused step that was only too large (false alarm) goes on from the state returned, while a
+    step-cut failure that is no critical point stays a plain failure (``min_step`` is respected).
     Returns (outcome, steps, iterations, t reached).
     """
     t = 0.0
@@ -832,12 +833,12 @@ def _continuation(solve_at, x0, R0, forces0, opts: NewtonOptions, extrapolate_fo
         if locate is not None and (out.rejected or 0.5 * dt < opts.min_step):
             cp, t_r, (x_r, R_r, out_r) = locate(t, x, R, last, t_new, out)
             total_it += cp.evaluations if cp is not None else 0
-            if cp is None:   # false alarm: the step was too large for Newton, the path goes on
+            if cp is None and out.rejected:   # false alarm: the step was too large, the path goes on
                 t, x, R, last = t_r, x_r, R_r, out_r
                 steps += 1
                 dt = max(0.5 * dt, opts.min_step)
                 continue
-            if cp.kind:      # a confirmed critical point ends the path
+            if cp is not None and cp.kind:      # a confirmed critical point ends the path
                 out.converged = False
                 out.critical = cp
                 out.message = cp.describe()

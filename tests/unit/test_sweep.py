@@ -209,10 +209,12 @@ def test_dotted_paths():
 
 
 def test_tied_arch_point_with_an_unstable_uls_case_keeps_its_activation_values():
-    """lambda = 3, f/a = 0.15 on the 4 m arch of section 5.4: the ULS load reaches a limit point (snap-through)
-    before 100 %: status not_converged, the activation quantities are still recorded."""
+    """lambda = 3, f/a = 0.15 on the 4 m arch of section 5.4: the ULS load reaches a critical point before
+    100 %: status not_converged, the activation quantities are still recorded. (ULS factor 1.25: at the
+    default 1.35 the f/a = 0.05 point also passes its antisymmetric bifurcation, at 0.948 of the load, and
+    the stability monitor rightly stops it too; the engine used to report the unstable symmetric state.)"""
     fixed = dict(rod_length=4.0, hm=0.4, hq_over_hm=0.75, rod_Di_over_De=0.9, rod_E=30e9, rod_fu=500e6,
-                 cable_to_rod_slenderness=15, rod_slenderness=3.0)
+                 cable_to_rod_slenderness=15, rod_slenderness=3.0, uls_factor=1.25)
     problem = sw.SweepProblem(sw.TiedArchEvaluator(), (sw.GridAxis("rise_to_span", np.array([0.05, 0.15])),), fixed,
                               ("uls_utilisation", "activation_stress_ratio"))
     res = sw.run_sweep(problem)

@@ -389,6 +389,7 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
         rejected = ""
         comp = []              # K⁻¹p with the tangents of the step (first and latest kept)
         step_count = None      # n₋ + n₀ of the latest tangent of the step (≈ the converged state)
+        last_move = path_move = 0.0   # the last Newton increment and the sum of all (max norm)
         res, r = _measure(model, xi, Fi, loads, lam, free6, Lc, floor)
         record(lam, res, 0.0, xi, Fi)
         merit0 = max(_merit(r, Lc), floor)
@@ -457,11 +458,24 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
                     break
                 alpha = a_new
             xi, Fi, res, r = xn, Fn, res_n, r_n
+            last_move = alpha * float(np.abs(dq).max(initial=0.0))
+            path_move += last_move
             record(lam, res, alpha, xi, Fi)
         else:
             converged = res <= tol
             if not converged:
                 failure = f"no convergence in {max_iterations} iterations (residual {res:.2e})"
+        if converged and watch and (step_count is None or last_move > 1e-3 * path_move):
+            # the latest tangent is not the converged state's (converged at the predictor, or in one
+            # large correction, e.g. a linear step): evaluate it there, the converged state is judged
+            K = assemble_tangent(model, xi, Fi, pat)
+            inertia = stab.tangent_inertia(K)
+            step_count = last_count[0] = inertia.negative + inertia.zero
+            hist["negative_eigenvalues"][-1] = step_count
+            try:
+                comp = [_solve(K, p_free, pat.dense)]
+            except _Singular:
+                comp = []
         if converged and watch and n_stable[0] is None and step_count is not None:
             n_stable[0] = step_count   # a start off equilibrium: the first converged state is the reference
         elif converged and watch and step_count is not None and step_count != n_stable[0]:
@@ -514,7 +528,9 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
         nonlocal x_done, F_done, lam_done, comp_done, prev, cuts, pending, res
         cp, lam_r, st = stab.locate_critical_point(advance, lam_done, (x_done, F_done, comp_done), lam_bad,
                                                    rtol=critical_rtol)
-        if cp is None:   # a step too large for Newton, not a critical point: go on from lam_r
+        if cp is None and not reason:
+            return None  # a step-cut failure that is no critical point: a plain failure (max_cuts holds)
+        if cp is None:   # a refused step that was only too large for Newton: go on from lam_r
             (x_done, F_done, comp_done), lam_done, prev, cuts = st, lam_r, None, 0
             res, _ = _measure(model, x_done, F_done, loads, lam_done, free6, Lc, floor)
             snapshots.append((it_total, x_done.copy()))
@@ -559,7 +575,7 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
             out = critical_stop(lam, rejected)
             if out is not None:
                 return out
-            if rejected or lam_done >= lam:
+            if rejected:
                 continue
         if exhausted:
             status = 3 if adaptive else (2 if "singular" in failure or "diverged" in failure else 1)
