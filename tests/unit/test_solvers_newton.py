@@ -230,3 +230,55 @@ def _frames_with_corner(F1, F2):
     """Frames of the 9 nodes seen by rod2's stress-free reference: the corner keeps rod1's frame."""
     F = np.concatenate([F1, F2[:, :, 1:]], axis=2)
     return F
+
+
+# ---------------------------------------------------------------- stability monitor (issue 9)
+def _mises(P, h=0.4, a=1.0, EA=1e6):
+    from bendact_cli.mechanics.elements.truss import Truss
+
+    x = np.array([[-a, 0.0, a], [0.0, h, 0.0], [0.0, 0.0, 0.0]])
+    b = ModelBuilder()
+    b.add_nodes(x)
+    b.add_group(Truss.from_positions(np.array([[0, 2], [1, 1]]), x, EA))
+    b.hold([0, 2], "translations")
+    b.hold(1, ["uz"])
+    b.add_load(1, force=(0.0, -P, 0.0))
+    return b.build()
+
+
+def test_monitor_leaves_stable_paths_unchanged():
+    """A stable load path gives the same states and iteration counts watched or not (the monitor only
+    factorises the tangents it already has; a converged step is never refused)."""
+    m = cantilever(force=(0.0, 4.0, 2.0))
+    a = solve_newton(m, load_steps=3, tol=TOL)
+    b = solve_newton(m, load_steps=3, tol=TOL, stability="off")
+    assert a.success and b.success and a.iterations == b.iterations
+    assert np.allclose(a.x, b.x, rtol=0, atol=1e-10)   # (two right-hand sides: rounding only)
+    assert "negative_eigenvalues" in a.history and "negative_eigenvalues" not in b.history
+    assert np.nanmax(a.history["negative_eigenvalues"]) == 0
+
+
+def test_monitor_modes_on_a_snap_through():
+    """The von Mises truss loaded past its limit point: 'auto' stops (status 2, limit point named, the
+    state on the near branch), 'report' and 'off' keep the old behaviour (the far branch, converged);
+    a bad mode is a one-line DesignError naming the option."""
+    P = 2.0 * 1e6 * 0.4 ** 3 / 3.0 ** 1.5 * 1.6        # ~1.6 x the shallow-truss limit load estimate
+    auto = solve_newton(_mises(P), load_steps=4)
+    assert auto.status == 2 and "limit point at load factor" in auto.message and auto.x[1, 1] > 0.0
+    for mode in ("report", "off"):
+        r = solve_newton(_mises(P), load_steps=4, stability=mode)
+        assert r.success and r.x[1, 1] < 0.0           # snapped through: what 'auto' refuses to return
+    with pytest.raises(DesignError) as exc:
+        solve_newton(_mises(P), stability="sometimes")
+    assert exc.value.key == "stability"
+
+
+def test_fixed_axis_moments_on_a_3d_rod_are_reported_not_watched():
+    """Spatially fixed end moments on a node free to turn about three axes are not conservative: the
+    inertia of the symmetric tangent is no stability criterion there, so the rod rolled into a circle is
+    solved as before (the counts are only recorded)."""
+    L, n = 4.0, 8
+    m = cantilever(n=n, force=(0, 0, 0), moment=(0, 0, 2 * np.pi * SECTION.EI2 / L), length=L)
+    res = solve_newton(m, tol=1e-11, load_steps=8)
+    assert res.success and np.allclose(res.x[:, -1], 0.0, atol=1e-9)
+    assert np.isfinite(res.history["negative_eigenvalues"]).any()
