@@ -693,12 +693,23 @@ def _newton(am: TiedArchModel, asm: _Assembler, x, R, loads, family_forces, unk:
     watch = monitor is not None and m == 0
     x_base, R_base = x, R
     count = None
+    K_last = None
+    path_du = 0.0
     comp = []
     res = np.inf
     last_du = np.inf
     prev_res = np.inf
 
     def outcome(converged, it, message=""):
+        nonlocal count, K_last
+        if watch and converged and (K_last is None or last_du > 1e-3 * path_du):
+            # the last tangent is not the converged state's (a step converged in one large
+            # correction): the converged state is judged by its own tangent
+            K_last = asm.tangent(x, R)
+            comp.append(np.linalg.solve(K_last, monitor["dload"]))
+        if watch and converged and (K_last is not None) and (not monitor.get("strict") or last_du > 1e-3 * path_du):
+            inert = stab.tangent_inertia(K_last)
+            count = inert.negative + inert.zero
         out = _Outcome(x, R, fam, converged, it, res, message, inertia=count, compliance=comp[-1] if comp else None)
         if not (watch and converged):
             return out
@@ -749,8 +760,12 @@ def _newton(am: TiedArchModel, asm: _Assembler, x, R, loads, family_forces, unk:
         else:
             J, rhs = K, -r
         if watch:
-            inert = stab.tangent_inertia(K)
-            count = inert.negative + inert.zero
+            K_last = K
+            if monitor["n_ref"] is None or monitor.get("strict"):
+                # every iterate only in the bisection (strict) and at the path start; otherwise the
+                # last tangent of the step, once, at convergence (one LDLᵀ per load step)
+                inert = stab.tangent_inertia(K)
+                count = inert.negative + inert.zero
             if monitor["n_ref"] is None:
                 monitor["n_ref"] = count
             if monitor.get("strict") and count != monitor["n_ref"]:
@@ -779,6 +794,7 @@ def _newton(am: TiedArchModel, asm: _Assembler, x, R, loads, family_forces, unk:
             step = min(step, 5.0 * lc / t.max())
         x, R = asm.apply(x, R, step * du)
         last_du = step * float(np.max(np.abs(du))) if du.size else 0.0
+        path_du += last_du
         if m:
             fam = fam.copy()
             fam[unk.families] += step * sol[asm.n_free:]

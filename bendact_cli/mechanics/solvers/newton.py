@@ -390,6 +390,7 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
         comp = []              # K⁻¹p with the tangents of the step (first and latest kept)
         step_count = None      # n₋ + n₀ of the latest tangent of the step (≈ the converged state)
         last_move = path_move = 0.0   # the last Newton increment and the sum of all (max norm)
+        K_last = None          # the latest tangent of the step
         res, r = _measure(model, xi, Fi, loads, lam, free6, Lc, floor)
         record(lam, res, 0.0, xi, Fi)
         merit0 = max(_merit(r, Lc), floor)
@@ -402,12 +403,16 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
                 break
             rf = pat.reduce(r)
             K = assemble_tangent(model, xi, Fi, pat)
-            if recording:
+            K_last = K
+            first_of_path = watch and n_stable[0] is None and on_path
+            if recording and (strict or first_of_path):
+                # the inertia of every iterate only in the bisection (strict) and at the path start;
+                # otherwise once per step, of the last tangent (below): one LDLᵀ per load step
                 inertia = stab.tangent_inertia(K)
                 step_count = inertia.negative + inertia.zero
                 last_count[0] = step_count
                 hist["negative_eigenvalues"][-1] = step_count
-                if watch and n_stable[0] is None and on_path:
+                if first_of_path:
                     n_stable[0] = step_count
                 if strict and step_count != n_stable[0]:
                     # bisection steps are small and start on the stable side, where Newton stays
@@ -465,17 +470,18 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
             converged = res <= tol
             if not converged:
                 failure = f"no convergence in {max_iterations} iterations (residual {res:.2e})"
-        if converged and watch and (step_count is None or last_move > 1e-3 * path_move):
+        if converged and watch and (K_last is None or last_move > 1e-3 * path_move):
             # the latest tangent is not the converged state's (converged at the predictor, or in one
             # large correction, e.g. a linear step): evaluate it there, the converged state is judged
-            K = assemble_tangent(model, xi, Fi, pat)
-            inertia = stab.tangent_inertia(K)
-            step_count = last_count[0] = inertia.negative + inertia.zero
-            hist["negative_eigenvalues"][-1] = step_count
+            K_last = assemble_tangent(model, xi, Fi, pat)
             try:
-                comp = [_solve(K, p_free, pat.dense)]
+                comp = [_solve(K_last, p_free, pat.dense)]
             except _Singular:
                 comp = []
+        if converged and recording and K_last is not None:
+            inertia = stab.tangent_inertia(K_last)
+            step_count = last_count[0] = inertia.negative + inertia.zero
+            hist["negative_eigenvalues"][-1] = step_count
         if converged and watch and n_stable[0] is None and step_count is not None:
             n_stable[0] = step_count   # a start off equilibrium: the first converged state is the reference
         elif converged and watch and step_count is not None and step_count != n_stable[0]:

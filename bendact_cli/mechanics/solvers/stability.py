@@ -113,13 +113,16 @@ def _pivot_signs(d: np.ndarray, method: str, zero_tol: float) -> Inertia:
     return Inertia(neg, zero, d.size - neg - zero, float(np.min(np.abs(d)) / big) if big > 0 else 0.0, method)
 
 
-def _dense_inertia(Ks: np.ndarray, zero_tol: float) -> Inertia:
+def _dense_inertia(Ks: np.ndarray, zero_tol: float, overwrite: bool = False) -> Inertia:
     n = Ks.shape[0]
     if n == 0:
         return Inertia(0, 0, 0, 1.0, "ldlt")
     if not np.all(np.isfinite(Ks)):
         return Inertia(0, n, 0, 0.0, "ldlt")
-    ldu, ipiv, info = lapack.dsytrf(Ks, lower=1)
+    # the blocked factorisation needs its workspace: the default (minimal) lwork runs the unblocked
+    # algorithm, 2x slower than LU at n = 200
+    lwork = int(lapack.dsytrf_lwork(n, lower=1)[0])
+    ldu, ipiv, info = lapack.dsytrf(Ks, lower=1, lwork=max(lwork, 1), overwrite_a=int(overwrite))
     if info < 0:   # pragma: no cover - illegal argument: cannot happen with a square float array
         raise ValueError(f"dsytrf: illegal argument {-info}")
     # D: 1x1 pivots where ipiv > 0; 2x2 blocks at k, k+1 where ipiv[k] = ipiv[k+1] < 0 (lower storage);
@@ -142,9 +145,11 @@ def tangent_inertia(K, *, zero_tol: float = ZERO_PIVOT, symmetrize: bool = True)
 
     Pivots of a symmetric LDLᵀ (see the module docstring); |d| <= zero_tol max |d| count as zero.
     Cost: one factorisation (about that of the Newton solve on the same matrix)."""
+    if not sp.issparse(K):
+        K = np.asarray(K, float)
+        # K + Kᵀ (not halved: the inertia is scale-free), a fresh array the factorisation may overwrite
+        return _dense_inertia(K + K.T if symmetrize else K, zero_tol, overwrite=symmetrize)
     Ks = _symmetric_part(K) if symmetrize else K
-    if not sp.issparse(Ks):
-        return _dense_inertia(np.asarray(Ks, float), zero_tol)
     n = Ks.shape[0]
     if n == 0:
         return Inertia(0, 0, 0, 1.0, "superlu")
