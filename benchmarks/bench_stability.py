@@ -7,7 +7,7 @@
 3. Locating: the Table 24 arch at q_k = 100 kN/m^2 (ULS past its bifurcation): the time to stop with the
    critical point named, against the old engine's time to fail at its step-cut limit (no monitor).
 
-Best of REPEAT wall times (watched and unwatched runs alternate), BLAS threads limited to 1. Run: ``.venv/bin/python benchmarks/bench_stability.py``
+Best of REPEAT CPU times (watched and unwatched runs alternate; wall times for the critical point), BLAS threads limited to 1. Run: ``.venv/bin/python benchmarks/bench_stability.py``
 (prints a Markdown table to paste into RESULTS.md).
 """
 
@@ -64,15 +64,16 @@ def best_of(fn, repeat=REPEAT):
 
 
 def paired(fn_on, fn_off, repeat=REPEAT):
-    """Best wall times of two variants run alternately (a busy machine drifts between blocks of runs)."""
+    """Best CPU times (process_time: less sensitive than wall time to the other jobs of a shared machine)
+    of two variants run alternately (a busy machine drifts between blocks of runs)."""
     t_on, t_off, r_on, r_off = np.inf, np.inf, None, None
     for _ in range(repeat):
-        t = time.perf_counter()
+        t = time.process_time()
         r_on = fn_on()
-        t_on = min(t_on, time.perf_counter() - t)
-        t = time.perf_counter()
+        t_on = min(t_on, time.process_time() - t)
+        t = time.process_time()
         r_off = fn_off()
-        t_off = min(t_off, time.perf_counter() - t)
+        t_off = min(t_off, time.process_time() - t)
     return t_on, r_on, t_off, r_off
 
 
@@ -96,7 +97,7 @@ def main():
              "Stable paths: the monitor factorises (LDLᵀ) the tangents Newton assembles anyway, adds K⁻¹Δf as a "
              "second right-hand side, and assembles one more tangent only when a step converged in one large "
              "correction.", "",
-             "| case | watched [s] | unwatched [s] | overhead | Newton iterations (watched / unwatched) |",
+             "| case | watched CPU [s] | unwatched CPU [s] | overhead | Newton iterations (watched / unwatched) |",
              "| --- | ---: | ---: | ---: | --- |"]
     for mesh in (4, 8, 16):
         pr = problem(tmp, **{"mesh.elements_per_segment": mesh})
