@@ -80,7 +80,8 @@ def mises_lateral_bifurcation(a, h, EA):
     return 2.0 * EA * y * (1.0 / L - 1.0 / L0)
 
 
-@pytest.mark.parametrize("angle_deg, EA, steps", [(5, 1e6, 7), (10, 2e5, 3), (20, 1e6, 20), (30, 5e6, 7),
+@pytest.mark.parametrize("angle_deg, EA, steps", [pytest.param(5, 1e6, 7, marks=pytest.mark.slow), (10, 2e5, 3),
+                                                  pytest.param(20, 1e6, 20, marks=pytest.mark.slow), (30, 5e6, 7),
                                                   (45, 1e5, 4)])
 def test_mises_truss_stops_at_its_closed_form_limit_load(angle_deg, EA, steps):
     """Loaded to 1.37 x the limit load in a few steps: stop (status 2) at the limit point, located within
@@ -150,7 +151,7 @@ def column_critical(n, ends, rtol=1e-4):
     return lam * factor, half * factor     # critical load / Euler load
 
 
-@pytest.mark.parametrize("ends", ["pinned", "clamped"])
+@pytest.mark.parametrize("ends", ["pinned", pytest.param("clamped", marks=pytest.mark.slow)])
 def test_euler_column_bifurcation_converges_to_the_euler_load(ends):
     """Meshes 8 / 16 / 32: the located bifurcation load over pi^2 EI/(K L)^2 converges as O(h^2) (error
     ratio ~4 per halving) and the Richardson extrapolation of 16 and 32 elements is within 0.1 % of the
@@ -333,6 +334,7 @@ def test_table24_arch_under_100_and_200_kn_stops_at_one_critical_load(tmp_path):
     assert counts == [0, 0, 1]
 
 
+@pytest.mark.slow
 def test_core_newton_on_the_locked_arch_finds_the_same_critical_load(tmp_path):
     """Second path follower: the core solve_newton (its own stepping, tangent assembly and convergence
     test) on the locked Table 24 arch under the ULS load of q_k = 100 kN/m^2 stops at the same bifurcation
