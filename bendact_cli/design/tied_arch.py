@@ -692,6 +692,7 @@ def _newton(am: TiedArchModel, asm: _Assembler, x, R, loads, family_forces, unk:
     m = len(unk.families) if unk is not None else 0
     watch = monitor is not None and m == 0
     x_base, R_base = x, R
+    extent = float(np.linalg.norm(np.ptp(x, axis=1))) or lc   # structure size [m] (trust region)
     count = None
     K_last = None
     path_du = 0.0
@@ -702,12 +703,14 @@ def _newton(am: TiedArchModel, asm: _Assembler, x, R, loads, family_forces, unk:
 
     def outcome(converged, it, message=""):
         nonlocal count, K_last
+        fresh = False
         if watch and converged and (K_last is None or last_du > 1e-3 * path_du):
             # the last tangent is not the converged state's (a step converged in one large
             # correction): the converged state is judged by its own tangent
             K_last = asm.tangent(x, R)
             comp.append(np.linalg.solve(K_last, monitor["dload"]))
-        if watch and converged and (K_last is not None) and (not monitor.get("strict") or last_du > 1e-3 * path_du):
+            fresh = True
+        if watch and converged and fresh:
             inert = stab.tangent_inertia(K_last)
             count = inert.negative + inert.zero
         out = _Outcome(x, R, fam, converged, it, res, message, inertia=count, compliance=comp[-1] if comp else None)
@@ -760,18 +763,18 @@ def _newton(am: TiedArchModel, asm: _Assembler, x, R, loads, family_forces, unk:
         else:
             J, rhs = K, -r
         if watch:
+            # every iterate keeps the inertia of the stable path (checks (iii) of the stability module):
+            # in the bisection (strict) an iterate past it marks the target as beyond the critical point,
+            # otherwise the step is only halved (a large step may wander on a stable path)
             K_last = K
-            if monitor["n_ref"] is None or monitor.get("strict"):
-                # every iterate only in the bisection (strict) and at the path start; otherwise the
-                # last tangent of the step, once, at convergence (one LDLᵀ per load step)
-                inert = stab.tangent_inertia(K)
-                count = inert.negative + inert.zero
+            inert = stab.tangent_inertia(K)
+            count = inert.negative + inert.zero
             if monitor["n_ref"] is None:
                 monitor["n_ref"] = count
-            if monitor.get("strict") and count != monitor["n_ref"]:
-                # a small bisection step from the stable side whose iterate passed the fold
-                return _Outcome(x, R, fam, False, it, res, "an iterate left the stable region", inertia=count,
-                                rejected="an iterate left the stable region")
+            if count != monitor["n_ref"]:
+                msg = "an iterate left the stable region"
+                return _Outcome(x, R, fam, False, it, res, msg, inertia=count,
+                                rejected=msg if monitor.get("strict") else "")
             rhs = np.column_stack([rhs, monitor["dload"]])
         try:
             sol = np.linalg.solve(J, rhs)
@@ -779,9 +782,18 @@ def _newton(am: TiedArchModel, asm: _Assembler, x, R, loads, family_forces, unk:
             return outcome(False, it, "singular tangent (a mechanism or a slack cable system)")
         if watch:
             sol, lin = sol[:, 0], sol[:, 1]
+            first = not comp
             comp = [lin] if not comp else [comp[0], lin]
             if monitor.get("comp_start") is None:
                 monitor["comp_start"] = lin
+            d0 = sol[:asm.n_free]
+            if first and (
+                    np.abs(d0[rot_mask]).max(initial=0.0) > stab.LEAP_ROTATION
+                    or np.abs(d0[~rot_mask]).max(initial=0.0) > stab.LEAP_TRANSLATION * extent):
+                # trust region (check (iv)): a larger first correction can leap over a snap-through
+                msg = "the first Newton correction is too large to certify the step (halved)"
+                return _Outcome(x, R, fam, False, it, res, msg, inertia=count,
+                                rejected=msg if monitor.get("strict") else "")
         if not np.all(np.isfinite(sol)):
             return outcome(False, it, "non-finite Newton increment")
         du = sol[:asm.n_free]
@@ -1177,8 +1189,9 @@ def analyse_load_case(am_locked: TiedArchModel, loads: np.ndarray, name: str, op
         xl, Rl, _ = cp.state
         scale = np.where(np.arange(6)[:, None] < 3, 1.0, 1.0 / asm.lc) * np.ones((6, asm.n_nodes))
         scale = scale[asm.free]
-        kind, cp.alignment, mu = stab.classify_critical_point(asm.tangent(xl, Rl), dload, scale)
         mu0, _ = stab.lowest_mode(asm.tangent(x0, R0), scale)
+        kind, cp.alignment, mu = stab.classify_critical_point(asm.tangent(xl, Rl), dload, scale,
+                                                              mu_floor=np.sqrt(opts.critical_rtol) * abs(mu0))
         cp.stiffness_ratio = mu / mu0 if mu0 else float("nan")
         cp.negative = int(path["n_ref"] or 0)
         # a step-cut failure far from any loss of stiffness is not a critical point (slack cables, ...)

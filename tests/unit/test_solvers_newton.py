@@ -41,7 +41,8 @@ def test_fd_tangent_agrees_with_richardson_extrapolation():
 def test_newton_converges_quadratically():
     """Residual ratios r_{k+1} / r_k^2 stay bounded once in the basin (quadratic convergence)."""
     m = cantilever(force=(0.0, 4.0, 2.0))     # P L^2 / EI ~ 0.7: large rotations, one load step
-    res = solve_newton(m, tol=1e-13)
+    # (unwatched: the stability watch would refine this large single step, see test_monitor_*)
+    res = solve_newton(m, tol=1e-13, stability="report")
     assert res.success and np.all(res.history["load_factor"] == 1.0)
     r = res.history["residual_norm"]
     r = r[(r > 1e-12) & (r < 1.0)]
@@ -247,12 +248,17 @@ def _mises(P, h=0.4, a=1.0, EA=1e6):
 
 
 def test_monitor_leaves_stable_paths_unchanged():
-    """A stable load path gives the same states and iteration counts watched or not (the monitor only
-    factorises the tangents it already has; a converged step is never refused)."""
+    """A stable load path gives the same state watched or not. Small steps cost the same iterations;
+    a large step whose iterates pass indefinite tangents or whose first correction leaves the trust
+    region (0.2 rad, 5 % of the size) is halved, which costs some iterations, never the answer."""
+    m = cantilever(force=(0.0, 1.0, 0.5))
+    a = solve_newton(m, load_steps=4, tol=TOL)
+    b = solve_newton(m, load_steps=4, tol=TOL, stability="off")
+    assert a.success and b.success and a.iterations == b.iterations
     m = cantilever(force=(0.0, 4.0, 2.0))
     a = solve_newton(m, load_steps=3, tol=TOL)
     b = solve_newton(m, load_steps=3, tol=TOL, stability="off")
-    assert a.success and b.success and a.iterations == b.iterations
+    assert a.success and b.success and b.iterations <= a.iterations <= 2 * b.iterations
     assert np.allclose(a.x, b.x, rtol=0, atol=1e-10)   # (two right-hand sides: rounding only)
     assert "negative_eigenvalues" in a.history and "negative_eigenvalues" not in b.history
     assert np.nanmax(a.history["negative_eigenvalues"]) == 0

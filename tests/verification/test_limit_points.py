@@ -95,7 +95,7 @@ def test_mises_truss_stops_at_its_closed_form_limit_load(angle_deg, EA, steps):
     kind, lam, half = critical(res.message)
     assert kind == "limit point"
     assert abs(lam * 1.37 - 1.0) <= 1.5 * RTOL
-    assert res.load_factor * 1.37 <= 1.0 + 1e-9            # the state returned is the stable one
+    assert res.load_factor * 1.37 <= 1.0 + 1e-6            # the stable state returned (to the Newton tolerance)
     assert res.x[1, 1] >= y_c - 1e-3 * h
 
 

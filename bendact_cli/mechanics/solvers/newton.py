@@ -323,6 +323,7 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
     watch = stability == "stop" or (stability == "auto" and loaded and not moving and conservative)
     recording = stability != "off"
     p_free = pat.reduce(loads)
+    extent = float(np.linalg.norm(np.ptp(x_start, axis=1))) or Lc   # structure size [m]
     start_in_equilibrium = watch and _measure(model, x_start, F_start, loads, 0.0, free6, Lc,
                                               floor)[0] <= max(100.0 * tol, 1e-6)
 
@@ -364,6 +365,12 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
                             reactions=model.reactions(x, F, lam), snapshots=snapshots, load_factor=lam,
                             residual=res, solver="newton", wall_time=time.perf_counter() - t0)
 
+    def _large(D):
+        """An increment D (6, n) beyond the leap thresholds of the stability module."""
+        umax = np.sqrt(np.einsum("in,in->n", D[:3], D[:3])).max(initial=0.0)
+        wmax = np.sqrt(np.einsum("in,in->n", D[3:], D[3:])).max(initial=0.0)
+        return wmax > stab.LEAP_ROTATION or umax > stab.LEAP_TRANSLATION * extent
+
     def attempt(lam, use_ls, cap, base, strict=False):
         """Newton iterations at load level lam from the converged state ``base`` = (λ, x, F, the
         state before it or None, K⁻¹p at it or None). Returns (converged, x, F, residual, failure,
@@ -391,6 +398,8 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
         step_count = None      # n₋ + n₀ of the latest tangent of the step (≈ the converged state)
         last_move = path_move = 0.0   # the last Newton increment and the sum of all (max norm)
         K_last = None          # the latest tangent of the step
+        wandered = False       # an iterate left the stable region (the step is halved, not located)
+        fresh = False          # K_last assembled at the converged state
         res, r = _measure(model, xi, Fi, loads, lam, free6, Lc, floor)
         record(lam, res, 0.0, xi, Fi)
         merit0 = max(_merit(r, Lc), floor)
@@ -405,21 +414,25 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
             K = assemble_tangent(model, xi, Fi, pat)
             K_last = K
             first_of_path = watch and n_stable[0] is None and on_path
-            if recording and (strict or first_of_path):
-                # the inertia of every iterate only in the bisection (strict) and at the path start;
-                # otherwise once per step, of the last tangent (below): one LDLᵀ per load step
+            if watch and on_path:
+                # every iterate of a watched step keeps the inertia of the stable path: an iterate
+                # past it means the step may cross a fold onto another branch (a far, stable one
+                # cannot be told from the end states alone), so the step is not certified
                 inertia = stab.tangent_inertia(K)
                 step_count = inertia.negative + inertia.zero
                 last_count[0] = step_count
                 hist["negative_eigenvalues"][-1] = step_count
                 if first_of_path:
                     n_stable[0] = step_count
-                if strict and step_count != n_stable[0]:
-                    # bisection steps are small and start on the stable side, where Newton stays
-                    # in the stable region (1-D fold: concave load-displacement curve); an iterate
-                    # past the fold means the target lies beyond the critical point
-                    rejected = failure = (f"an iterate left the stable region ({step_count} negative/zero "
-                                          f"eigenvalues, {n_stable[0]} on the stable path)")
+                if step_count != n_stable[0]:
+                    failure = (f"an iterate left the stable region ({step_count} negative/zero "
+                               f"eigenvalues, {n_stable[0]} on the stable path)")
+                    wandered = True
+                    if strict:
+                        # bisection steps are small and start on the stable side, where Newton stays
+                        # in the stable region (1-D fold: concave load-displacement curve); an iterate
+                        # past the fold means the target lies beyond the critical point
+                        rejected = failure
                     break
             try:
                 if watch:
@@ -440,6 +453,15 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
             D = pat.expand(dq)
             wmax = np.sqrt(np.einsum("in,in->n", D[3:], D[3:])).max(initial=0.0)
             alpha = min(1.0, cap / wmax) if wmax > 0 else 1.0
+            if watch and on_path and not comp[1:] and _large(alpha * D):
+                # trust region of the watch: a step whose first correction turns a section by more than
+                # LEAP_ROTATION or moves a node by more than LEAP_TRANSLATION x the structure size can leap
+                # over a snap-through onto a far branch through positive definite tangents only
+                failure = "the first Newton correction is too large to certify the step (halved)"
+                wandered = True
+                if strict:
+                    rejected = failure
+                break
             it_total += 1
             rf0 = pat.reduce(r)
             s0 = float(dq @ rf0)
@@ -474,11 +496,12 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
             # the latest tangent is not the converged state's (converged at the predictor, or in one
             # large correction, e.g. a linear step): evaluate it there, the converged state is judged
             K_last = assemble_tangent(model, xi, Fi, pat)
+            fresh = True
             try:
                 comp = [_solve(K_last, p_free, pat.dense)]
             except _Singular:
                 comp = []
-        if converged and recording and K_last is not None:
+        if converged and recording and K_last is not None and (fresh or not (watch and on_path)):
             inertia = stab.tangent_inertia(K_last)
             step_count = last_count[0] = inertia.negative + inertia.zero
             hist["negative_eigenvalues"][-1] = step_count
@@ -505,7 +528,8 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
                 converged = False
                 rejected = failure = (f"the step jumped to another branch (conjugate displacement {ratio:.3g} "
                                       "times its linear prediction)")
-        return converged, xi, Fi, res, failure, rejected, (comp[-1] if comp else comp0)
+        return converged, xi, Fi, res, failure, rejected or ("wandered" if wandered else ""), \
+            (comp[-1] if comp else comp0)
 
     lam_done = 0.0
     x_done, F_done = x.copy(), F.copy()
@@ -534,9 +558,8 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
         nonlocal x_done, F_done, lam_done, comp_done, prev, cuts, pending, res
         cp, lam_r, st = stab.locate_critical_point(advance, lam_done, (x_done, F_done, comp_done), lam_bad,
                                                    rtol=critical_rtol)
-        if cp is None and not reason:
-            return None  # a step-cut failure that is no critical point: a plain failure (max_cuts holds)
-        if cp is None:   # a refused step that was only too large for Newton: go on from lam_r
+        if cp is None:   # a refused / failed step that was only too large for Newton (or for its
+            # secant predictor): the bisection moved on to lam_r, stepping resumes there without predictor
             (x_done, F_done, comp_done), lam_done, prev, cuts = st, lam_r, None, 0
             res, _ = _measure(model, x_done, F_done, loads, lam_done, free6, Lc, floor)
             snapshots.append((it_total, x_done.copy()))
@@ -545,9 +568,10 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
         x_done, F_done, comp_done = cp.state
         lam_done = cp.lower
         scale = pat.reduce(np.vstack([np.ones((3, model.n_nodes)), np.full((3, model.n_nodes), 1.0 / Lc)]))
-        cp.kind, cp.alignment, mu = stab.classify_critical_point(assemble_tangent(model, x_done, F_done, pat),
-                                                                  p_free, scale)
         mu0, _ = stab.lowest_mode(assemble_tangent(model, x_start, F_start, pat), scale)
+        cp.kind, cp.alignment, mu = stab.classify_critical_point(assemble_tangent(model, x_done, F_done, pat),
+                                                                  p_free, scale,
+                                                                  mu_floor=np.sqrt(critical_rtol) * abs(mu0))
         cp.stiffness_ratio = mu / mu0 if mu0 else np.nan
         cp.negative = int(n_stable[0] or 0)
         res, _ = _measure(model, x_done, F_done, loads, lam_done, free6, Lc, floor)
@@ -567,8 +591,10 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
                     lam, use_ls, cap, (lam_done, x_done, F_done, prev, comp_done))
             except _Singular as exc:
                 return finish(x_done, F_done, lam_done, 2, str(exc), res)
-            if converged or rejected:
+            if converged or rejected:   # (a wandered step is halved at once, not retried)
                 break
+        if rejected == "wandered":
+            rejected = ""
         if converged:
             prev = (lam_done, x_done, F_done)
             x_done, F_done, lam_done, comp_done = xi, Fi, lam, comp
@@ -578,10 +604,11 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
             continue
         exhausted = not adaptive or cuts >= max_cuts
         if watch and (rejected or (exhausted and lam_done > 0.0)):
+            lam_before = lam_done
             out = critical_stop(lam, rejected)
             if out is not None:
                 return out
-            if rejected:
+            if rejected or lam_done > lam_before:
                 continue
         if exhausted:
             status = 3 if adaptive else (2 if "singular" in failure or "diverged" in failure else 1)

@@ -20,18 +20,30 @@ Definitions
   stable end of the bracket: the share of the critical mode in the compliance Δf·K⁻¹Δf tends to 1
   at a limit point and to 0 at a bifurcation (:func:`classify_critical_point`).
 * Branch jump: a load step from a stable state a to a converged state b at λ_b that is not on the
-  path through a (the issue: an arch inverted past its snap-through, itself stable). Tests, all
-  cheap: (i) the converged state's tangent keeps the inertia of the path (a bifurcated primary
-  path goes on with n₋ = 1); (ii) the work-conjugate displacement Δv = Δf·Δu of the step stays
-  within ``JUMP_RATIO`` times the linear prediction Δf·K⁻¹Δf with the tangent at either end
-  (:func:`jump_ratio`): on a smooth branch Δv/Δλ² is the mean compliance along the step; for a
-  quadratic fold the step that ends exactly at the limit point has ratio 2 against the start
-  tangent, while a jump to a far branch moves many times its prediction. Iterates of a large step
-  may pass through indefinite tangents on a stable path, so they are not judged, except (iii)
-  during the bisection, whose small steps start on the stable side: there Newton stays in the
-  stable region below a fold (concave load-displacement curve) and an iterate past it means the
-  target lies beyond the critical point. A refused step is bracketed and bisected by
-  :func:`locate_critical_point`; a confirmed critical point ends a load-controlled path.
+  path through a (the issue: an arch inverted past its snap-through, reported as an ordinary
+  state). The engines' tests, all cheap:
+  (i) the converged state's own tangent keeps the inertia of the path (a bifurcated primary path
+  goes on with n₋ = 1) — refused, then located;
+  (ii) the work-conjugate displacement Δv = Δf·Δu of the step stays within ``JUMP_RATIO`` times
+  the linear prediction Δf·K⁻¹Δf with the tangent at either end (:func:`jump_ratio`): on a smooth
+  branch Δv/Δλ² is the mean compliance along the step; for a quadratic fold the step that ends
+  exactly at the limit point has ratio 2 against the start tangent, while a jump to a far branch
+  moves many times its prediction — refused, then located;
+  (iii) every Newton iterate keeps the inertia of the path: past a limit point Newton's iterates
+  from the stable side cross the unstable branch; large steps may also wander through indefinite
+  tangents on a stable path, so outside the bisection such a step is only halved, while in the
+  bisection (small steps from the stable side, where Newton stays in the stable region below a
+  fold: concave load-displacement curve) it marks the target as beyond the critical point;
+  (iv) a trust region: a step far beyond a limit point (an arch loaded at 25x its snap-through
+  load in its first step) can leap over the unstable region in its first Newton correction and
+  converge on the far branch through positive definite tangents only, with a displacement close
+  to its linear prediction, which no end-state test sees; so the first correction of a watched
+  step may turn a section by at most ``LEAP_ROTATION`` and move a node by at most
+  ``LEAP_TRANSLATION`` x the structure size, else the step is halved.
+  A refused step is bracketed and bisected by :func:`locate_critical_point`; a confirmed critical
+  point ends a load-controlled path; a path whose steps are halved down to the engine's limit is
+  located the same way and stopped at a critical point when its lowest stiffness has (nearly)
+  vanished there, otherwise reported as a plain non-convergence.
 
 Method (why pivots, not eigsh)
 ------------------------------
@@ -57,7 +69,7 @@ import scipy.sparse.linalg as spla
 from scipy.linalg import lapack
 
 __all__ = ["Inertia", "CriticalPoint", "tangent_inertia", "lowest_mode", "classify_critical_point",
-           "jump_ratio", "locate_critical_point", "JUMP_RATIO", "NEAR_CRITICAL_COMPLIANCE", "BIFURCATION_SHARE", "ZERO_PIVOT"]
+           "jump_ratio", "LEAP_ROTATION", "LEAP_TRANSLATION", "locate_critical_point", "JUMP_RATIO", "NEAR_CRITICAL_COMPLIANCE", "BIFURCATION_SHARE", "ZERO_PIVOT"]
 
 #: a converged load step whose conjugate displacement exceeds this multiple of the linear prediction
 #: (with the tangent at either end) jumped to another branch (see the module docstring)
@@ -117,8 +129,6 @@ def _dense_inertia(Ks: np.ndarray, zero_tol: float, overwrite: bool = False) -> 
     n = Ks.shape[0]
     if n == 0:
         return Inertia(0, 0, 0, 1.0, "ldlt")
-    if not np.all(np.isfinite(Ks)):
-        return Inertia(0, n, 0, 0.0, "ldlt")
     # the blocked factorisation needs its workspace: the default (minimal) lwork runs the unblocked
     # algorithm, 2x slower than LU at n = 200
     lwork = int(lapack.dsytrf_lwork(n, lower=1)[0])
@@ -128,6 +138,8 @@ def _dense_inertia(Ks: np.ndarray, zero_tol: float, overwrite: bool = False) -> 
     # D: 1x1 pivots where ipiv > 0; 2x2 blocks at k, k+1 where ipiv[k] = ipiv[k+1] < 0 (lower storage);
     # each block contributes its two eigenvalues (closed form of a symmetric 2x2 matrix)
     diag = np.diag(ldu).copy()
+    if not np.all(np.isfinite(diag)):   # a non-finite tangent propagates into its pivots
+        return Inertia(0, n, 0, 0.0, "ldlt")
     eig = diag.copy()
     neg = ipiv < 0
     if np.any(neg):
@@ -185,35 +197,42 @@ def lowest_mode(K, dof_scale=None):
     return float(w[i]), s * v[:, i]
 
 
-def classify_critical_point(K, load_increment, dof_scale=None, *,
+def classify_critical_point(K, load_increment, dof_scale=None, *, mu_floor: float = 0.0,
                             bifurcation_share: float = BIFURCATION_SHARE):
     """Kind of the critical point approached by a stable state of tangent K, load increment Δf (n,).
 
     The compliance to the load splits over the eigenpairs (μ_i, φ_i) of the scaled symmetric
     tangent K̂ (see :func:`lowest_mode`): ĉ = Δf̂·K̂⁻¹Δf̂ = Σ (φ_i·Δf̂)² / μ_i. Near a limit point the
     critical term (φ_c·Δf̂)²/μ_c dominates and grows without bound (φ_c·Δf ≠ 0); near a bifurcation
-    it vanishes (φ_c·Δf → 0 with μ_c: the load does not excite the mode). The *share*
-    (φ_c·Δf̂)² / (μ_c ĉ) ∈ [0, 1] (on the stable side) therefore tends to 1 or 0, whatever the DoF
-    scaling, which only decides how fast; the point is a limit point when the share exceeds
-    ``bifurcation_share`` (0.5). (The bare alignment |φ̂·Δf̂| / |Δf̂| is not used: it tends to zero
-    at a bifurcation only as fast as μ_c, and a pin-roller support layout mixes the symmetric and
-    antisymmetric modes in the identity metric.)
+    it vanishes (φ_c·Δf → 0: the load does not excite the mode). The *share* of the critical term
+    ∈ [0, 1] therefore tends to 1 or 0; the point is a limit point when it exceeds
+    ``bifurcation_share`` (0.5). Very close to λ_c a bifurcation of a structure symmetric only to
+    round-off (φ_c·Δf ~ 1e-8) behaves as the limit point of a slightly imperfect one (the critical
+    term ε²/μ_c grows as μ_c -> 0), so μ_c is floored at ``mu_floor`` in the critical term (the
+    engines: sqrt(rtol) x the lowest eigenvalue at the path start, the value a fold reaches at the
+    bracket width rtol). (The bare alignment |φ̂·Δf̂| / |Δf̂| is not used: it tends to zero at a
+    bifurcation only as fast as μ_c, and a pin-roller layout mixes symmetric and antisymmetric modes.)
 
     Returns (kind, share, mu) with kind "limit point" or "bifurcation" and mu the eigenvalue nearest
     zero of K̂."""
     mu, phi = lowest_mode(K, dof_scale)
     n = phi.size
     s = np.ones(n) if dof_scale is None else np.asarray(dof_scale, float)
-    ph = phi / s
     fh = s * np.asarray(load_increment, float)
+    ph = phi / s
+    ph2 = float(ph @ ph)
     Ks = _symmetric_part(K)
     if sp.issparse(Ks):
-        A = (sp.diags(s) @ Ks @ sp.diags(s)).tocsc()
-        comp = float(fh @ spla.spsolve(A, fh))
+        comp = float(fh @ spla.spsolve((sp.diags(s) @ Ks @ sp.diags(s)).tocsc(), fh))
     else:
-        A = s[:, None] * Ks * s[None, :]
-        comp = float(fh @ sla.solve(A, fh, assume_a="sym"))
-    share = (float(ph @ fh) ** 2 / (mu * np.dot(ph, ph))) / comp if mu != 0 and comp != 0 else 1.0
+        comp = float(fh @ sla.solve(s[:, None] * Ks * s[None, :], fh, assume_a="sym"))
+    if mu == 0 or comp == 0:
+        return "limit point", 1.0, mu
+    proj = float(ph @ fh) ** 2 / ph2
+    critical = proj / mu
+    floored = proj / max(mu, mu_floor)
+    rest = max(comp - critical, 0.0)
+    share = floored / (floored + rest) if floored + rest > 0 else 1.0
     return ("bifurcation" if share <= bifurcation_share else "limit point"), float(share), mu
 
 
@@ -239,6 +258,12 @@ def jump_ratio(load_increment, displacement, linear_start, linear_end=None, line
         return np.inf
     p = min(pos) if near else max(pos)
     return float(df @ np.asarray(displacement, float)) / p
+
+
+#: trust region of a watched load step, check (iv): its first Newton correction may turn a section
+#: by at most LEAP_ROTATION [rad] and move a node by at most LEAP_TRANSLATION x the structure size
+LEAP_ROTATION = 0.2
+LEAP_TRANSLATION = 0.05
 
 
 @dataclass
