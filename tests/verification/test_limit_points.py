@@ -234,6 +234,23 @@ def test_clamped_shallow_arch_limit_load_matches_displacement_control(angle_deg)
     assert res.x[1, c] > 0.0                     # the crown has not snapped below the chord
 
 
+def test_heavily_overloaded_arch_does_not_leap_onto_its_inverted_branch():
+    """25 x the limit load in 8 steps: the first step alone is 3 x the limit load, and plain Newton
+    leaps onto the inverted (stable) branch through positive definite tangents only. The watch's trust
+    region on the first correction halves such steps until the limit point is approached and located
+    (same load as the displacement-controlled maximum within 0.3 %)."""
+    n = 16
+    P_max = crown_load_maximum(n, 10, "clamped")
+    m, c, rise = shallow_arch(n, 10, "clamped", P=25.0 * P_max)
+    res = solve_newton(m, load_steps=8)
+    kind, lam, half = critical(res.message)
+    assert res.status == 2 and kind == "limit point", res.message
+    assert abs(25.0 * lam - 1.0) < 3e-3
+    assert res.x[1, c] > 0.0
+    plain = solve_newton(m, load_steps=8, stability="off")
+    assert plain.success and plain.x[1, c] < -rise      # what the watch refuses: the inverted arch
+
+
 def test_pinned_shallow_arch_bifurcates_before_its_symmetric_limit():
     """Pinned arches of 10 deg buckle antisymmetrically before the symmetric snap: a bifurcation, below the
     displacement-controlled (symmetric) load maximum."""
