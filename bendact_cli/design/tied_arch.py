@@ -46,6 +46,7 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+import scipy.linalg as sla
 
 from bendact_cli.errors import DesignError
 from bendact_cli.mechanics import rotations as rot
@@ -710,8 +711,8 @@ def _newton(am: TiedArchModel, asm: _Assembler, x, R, loads, family_forces, unk:
             K_last = asm.tangent(x, R)
             comp.append(np.linalg.solve(K_last, monitor["dload"]))
             fresh = True
-        if watch and converged and fresh:
-            inert = stab.tangent_inertia(K_last)
+        if watch and converged and K_last is not None and (fresh or not monitor.get("strict")):
+            inert = stab.tangent_inertia(K_last)   # the converged state: counted by its pivots
             count = inert.negative + inert.zero
         out = _Outcome(x, R, fam, converged, it, res, message, inertia=count, compliance=comp[-1] if comp else None)
         if not (watch and converged):
@@ -766,18 +767,34 @@ def _newton(am: TiedArchModel, asm: _Assembler, x, R, loads, family_forces, unk:
             # every iterate keeps the inertia of the stable path (checks (iii) of the stability module):
             # in the bisection (strict) an iterate past it marks the target as beyond the critical point,
             # otherwise the step is only halved (a large step may wander on a stable path)
+            # (counted by LDLᵀ pivots at the path start and in the bisection; otherwise by the sign of
+            # det K from the LU of the solve, which flips when one eigenvalue crosses zero: free)
             K_last = K
-            inert = stab.tangent_inertia(K)
-            count = inert.negative + inert.zero
-            if monitor["n_ref"] is None:
-                monitor["n_ref"] = count
-            if count != monitor["n_ref"]:
-                msg = "an iterate left the stable region"
-                return _Outcome(x, R, fam, False, it, res, msg, inertia=count,
-                                rejected=msg if monitor.get("strict") else "")
+            first_of_path = monitor["n_ref"] is None
+            if first_of_path or monitor.get("strict"):
+                inert = stab.tangent_inertia(K)
+                count = inert.negative + inert.zero
+                if first_of_path:
+                    monitor["n_ref"] = count
+                if count != monitor["n_ref"]:
+                    msg = "an iterate left the stable region"
+                    return _Outcome(x, R, fam, False, it, res, msg, inertia=count,
+                                    rejected=msg if monitor.get("strict") else "")
             rhs = np.column_stack([rhs, monitor["dload"]])
         try:
-            sol = np.linalg.solve(J, rhs)
+            if watch:
+                lu, piv = sla.lu_factor(J, check_finite=False)
+                if not np.all(np.isfinite(lu)) or np.abs(np.diag(lu)).min(initial=np.inf) == 0.0:
+                    raise np.linalg.LinAlgError("singular")
+                sign = (-1.0) ** int(np.count_nonzero(piv != np.arange(piv.size))) * float(np.prod(np.sign(np.diag(lu))))
+                if monitor.get("det_sign") is None:
+                    monitor["det_sign"] = sign
+                elif sign != monitor["det_sign"]:
+                    return _Outcome(x, R, fam, False, it, res, "an iterate left the stable region (det K changed "
+                                    "sign)", inertia=count)
+                sol = sla.lu_solve((lu, piv), rhs, check_finite=False)
+            else:
+                sol = np.linalg.solve(J, rhs)
         except np.linalg.LinAlgError:
             return outcome(False, it, "singular tangent (a mechanism or a slack cable system)")
         if watch:
@@ -1163,17 +1180,19 @@ def analyse_load_case(am_locked: TiedArchModel, loads: np.ndarray, name: str, op
         x0[:, am_locked.cables.nodes[0]], x0[:, am_locked.cables.nodes[1]]))), 1e-12)
     # stability watch (NewtonOptions.stability): the load path is t -> t path_loads + (1 - t) start_loads
     dload = (path_loads - start_loads)[asm.free]
-    path = {"n_ref": None, "comp_start": None}
+    path = {"n_ref": None, "comp_start": None, "det_sign": None}
 
     def solve_at(t, x, R, _, t_from=None, base=None, strict=False):
         mon = None
         if t_from is not None:
             mon = {"dload": dload, "dt": t - t_from, "n_ref": path["n_ref"], "comp_start": path["comp_start"],
-                   "comp_base": None if base is None else base.compliance, "strict": strict}
+                   "comp_base": None if base is None else base.compliance, "strict": strict,
+                   "det_sign": path["det_sign"]}
         out = _newton(am, asm, x, R, t * path_loads + (1.0 - t) * start_loads, None, None, opts, ref, mon)
         if mon is not None:   # the first tangent of the path (the activated state) sets the references
             path["n_ref"] = mon["n_ref"] if path["n_ref"] is None else path["n_ref"]
             path["comp_start"] = mon["comp_start"] if path["comp_start"] is None else path["comp_start"]
+            path["det_sign"] = mon["det_sign"] if path["det_sign"] is None else path["det_sign"]
         return out
 
     def locate(t_lo, x, R, base, t_hi, failed):

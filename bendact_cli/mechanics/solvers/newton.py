@@ -167,13 +167,19 @@ class _Singular(Exception):
     pass
 
 
-def _solve(K, r, dense):
+def _solve(K, r, dense, det_sign=None):
+    """Solve K x = r (dense LAPACK LU or SuperLU). ``det_sign`` (a list, dense only): the sign of
+    det K from the LU (pivots' parity x signs of U's diagonal) is appended — free, and it flips when
+    an eigenvalue crosses zero (the stability watch of the iterates)."""
     if dense:
         if not np.all(np.isfinite(K)):
             raise _Singular("non-finite tangent")
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", sla.LinAlgWarning)
             lu, piv = sla.lu_factor(K, check_finite=False)
+        if det_sign is not None:
+            swaps = int(np.count_nonzero(piv != np.arange(piv.size)))
+            det_sign.append((-1.0) ** swaps * float(np.prod(np.sign(np.diag(lu)))))
         dU = np.abs(np.diag(lu))
         if dU.size and dU.min() <= 1e-13 * dU.max():
             raise _Singular(f"zero pivot (min/max pivot {dU.min() / dU.max():.1e})")
@@ -267,7 +273,11 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
     stability: watching the path for critical points (:mod:`.stability`):
         ``"auto"`` (default) — a *load-controlled* solve (nonzero loads, no prescribed motion of
         the held DoFs) is watched: every iterate's tangent must keep the inertia of the start
-        (n₋ of its symmetric part) and no step may jump to another branch; a rejected step starts
+        (n₋ of its symmetric part; LDLᵀ pivots at the start and at each converged step, the sign of
+        det K from the solve's LU at the iterates), no step may jump to another branch, and the first
+        Newton correction of a step stays in a trust region (0.2 rad, 5 % of the structure size:
+        a step far beyond a limit point can otherwise leap onto the far branch); a step failing the
+        last two is halved (its sub-steps are no snapshots), a rejected converged step starts
         the bracketing / bisection of the critical point, and a confirmed one stops the solve with
         status 2 and a message naming the kind (limit point / bifurcation) and its load factor
         (± ``critical_rtol`` relative), the last stable state returned. A solve driven by a
@@ -336,6 +346,7 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
     n_stable = [None]       # n₋ of the tangent at the start of a watched path
     last_count = [None]     # n₋ of the last tangent factorised (reported at the end)
     comp_start = [None]     # K⁻¹p at the start of a watched path (reference compliance)
+    ref_sign = [None]       # sign of det K at the start of a watched path
 
     def impose(lam, x, F):
         x = x.copy()
@@ -400,6 +411,7 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
         K_last = None          # the latest tangent of the step
         wandered = False       # an iterate left the stable region (the step is halved, not located)
         fresh = False          # K_last assembled at the converged state
+        counted = False        # step_count is K_last's (its pivots were counted)
         res, r = _measure(model, xi, Fi, loads, lam, free6, Lc, floor)
         record(lam, res, 0.0, xi, Fi)
         merit0 = max(_merit(r, Lc), floor)
@@ -414,10 +426,14 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
             K = assemble_tangent(model, xi, Fi, pat)
             K_last = K
             first_of_path = watch and n_stable[0] is None and on_path
-            if watch and on_path:
-                # every iterate of a watched step keeps the inertia of the stable path: an iterate
-                # past it means the step may cross a fold onto another branch (a far, stable one
-                # cannot be told from the end states alone), so the step is not certified
+            # every iterate of a watched step keeps the inertia of the stable path: an iterate past
+            # it means the step may cross a fold onto another branch (a far, stable one cannot be told
+            # from the end states alone), so the step is not certified. Counted by LDLᵀ pivots at the
+            # path start, in the bisection and for sparse tangents; else by the sign of det K from
+            # the LU of the solve (free; it flips when one eigenvalue crosses zero)
+            by_pivots = watch and on_path and (strict or first_of_path or not pat.dense)
+            counted = by_pivots
+            if by_pivots:
                 inertia = stab.tangent_inertia(K)
                 step_count = inertia.negative + inertia.zero
                 last_count[0] = step_count
@@ -436,9 +452,16 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
                     break
             try:
                 if watch:
-                    sol = _solve(K, np.column_stack([rf, p_free]), pat.dense)
+                    sign = []
+                    sol = _solve(K, np.column_stack([rf, p_free]), pat.dense, sign)
                     dq = sol[:, 0]
                     comp = [sol[:, 1]] if not comp else [comp[0], sol[:, 1]]
+                    if sign and first_of_path:
+                        ref_sign[0] = sign[0]
+                    elif sign and on_path and not by_pivots and ref_sign[0] is not None and sign[0] != ref_sign[0]:
+                        failure = "an iterate left the stable region (det K changed sign)"
+                        wandered = True
+                        break
                 else:
                     dq = _solve(K, rf, pat.dense)
             except _Singular as exc:
@@ -501,7 +524,7 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
                 comp = [_solve(K_last, p_free, pat.dense)]
             except _Singular:
                 comp = []
-        if converged and recording and K_last is not None and (fresh or not (watch and on_path)):
+        if converged and recording and K_last is not None and (fresh or not counted):
             inertia = stab.tangent_inertia(K_last)
             step_count = last_count[0] = inertia.negative + inertia.zero
             hist["negative_eigenvalues"][-1] = step_count
@@ -540,6 +563,8 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
     res = np.nan
     # plain Newton first; on failure the same step with line search and a rotation cap; then halve
     modes = [(False, max_rotation)] + ([(True, min(max_rotation, 1.0))] if line_search else [])
+
+    watch_levels = set()    # load levels inserted by the watch's cuts (not the user's steps)
 
     def advance(lam_from, state_from, lam_to):
         """One certified step of the critical-point bisection (no extrapolation)."""
@@ -593,12 +618,14 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
                 return finish(x_done, F_done, lam_done, 2, str(exc), res)
             if converged or rejected:   # (a wandered step is halved at once, not retried)
                 break
-        if rejected == "wandered":
+        watch_cut = rejected == "wandered"   # a cut of the watch (trust region / indefinite iterate)
+        if watch_cut:
             rejected = ""
         if converged:
             prev = (lam_done, x_done, F_done)
             x_done, F_done, lam_done, comp_done = xi, Fi, lam, comp
-            snapshots.append((it_total, xi.copy()))
+            if lam not in watch_levels:   # sub-steps of the watch's certification are no snapshots
+                snapshots.append((it_total, xi.copy()))
             pending.pop(0)
             cuts = 0
             continue
@@ -617,5 +644,7 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
             return finish(x_done, F_done, lam_done, status, msg, res)
         cuts += 1
         pending.insert(0, 0.5 * (lam_done + lam))
+        if watch_cut:
+            watch_levels.add(pending[0])
     return finish(x_done, F_done, lam_done, 0,
                   f"converged: relative residual {res:.2e} in {it_total} iterations", res)
