@@ -288,3 +288,33 @@ def test_fixed_axis_moments_on_a_3d_rod_are_reported_not_watched():
     res = solve_newton(m, tol=1e-11, load_steps=8)
     assert res.success and np.allclose(res.x[:, -1], 0.0, atol=1e-9)
     assert np.isfinite(res.history["negative_eigenvalues"]).any()
+
+
+def test_det_sign_from_the_lu_of_the_solve_dense_and_sparse(monkeypatch):
+    """The watch of the iterates reads sign(det K) off the solve's factorisation: LAPACK pivots and U
+    (dense), SuperLU's permutations (parity by pointer doubling) and U (sparse) — against numpy's det."""
+    import scipy.sparse as sp
+
+    rng = np.random.default_rng(7)
+    for n in (1, 2, 5, 40):
+        for _ in range(10):
+            A = rng.normal(size=(n, n)) * (rng.random((n, n)) < 0.4) + np.diag(rng.normal(size=n))
+            ref = np.sign(np.linalg.det(A))
+            for dense, K in ((True, A), (False, sp.csc_matrix(A))):
+                sign = []
+                try:
+                    newton._solve(K, np.ones(n), dense, sign)
+                except newton._Singular:
+                    continue
+                assert sign[0] == ref
+    for n in (1, 3, 64, 1000):
+        p = rng.permutation(n)
+        cycles, seen = 0, np.zeros(n, bool)          # reference: explicit cycle count
+        for i in range(n):
+            if not seen[i]:
+                cycles += 1
+                j = i
+                while not seen[j]:
+                    seen[j] = True
+                    j = p[j]
+        assert newton._parity(p) == (-1.0 if (n - cycles) % 2 else 1.0)

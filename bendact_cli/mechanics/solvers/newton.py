@@ -167,10 +167,24 @@ class _Singular(Exception):
     pass
 
 
+def _parity(perm) -> float:
+    """Sign (+1 / -1) of a permutation array: (-1)^(n - number of cycles); the cycles are labelled by
+    their smallest index with pointer doubling (log2 n vectorised passes, no loop over the entries)."""
+    p = np.asarray(perm, np.int64)
+    label = np.arange(p.size)
+    step = p.copy()
+    for _ in range(max(1, int(np.ceil(np.log2(max(p.size, 2)))) + 1)):
+        label = np.minimum(label, label[step])
+        step = step[step]
+    cycles = int(np.count_nonzero(label == np.arange(p.size)))
+    return -1.0 if (p.size - cycles) % 2 else 1.0
+
+
 def _solve(K, r, dense, det_sign=None):
-    """Solve K x = r (dense LAPACK LU or SuperLU). ``det_sign`` (a list, dense only): the sign of
+    """Solve K x = r (dense LAPACK LU or SuperLU). ``det_sign`` (a list): the sign of
     det K from the LU (pivots' parity x signs of U's diagonal) is appended — free, and it flips when
-    an eigenvalue crosses zero (the stability watch of the iterates)."""
+    an eigenvalue crosses zero (the stability watch of the iterates); sparse: from SuperLU's
+    permutations and U."""
     if dense:
         if not np.all(np.isfinite(K)):
             raise _Singular("non-finite tangent")
@@ -188,6 +202,8 @@ def _solve(K, r, dense, det_sign=None):
         lu = spla.splu(K.tocsc())
     except RuntimeError as exc:  # "Factor is exactly singular"
         raise _Singular(str(exc)) from None
+    if det_sign is not None:   # Pr K Pc = L U, L unit lower: sign det K = parities x signs of diag U
+        det_sign.append(_parity(lu.perm_r) * _parity(lu.perm_c) * float(np.prod(np.sign(lu.U.diagonal()))))
     dU = np.abs(lu.U.diagonal())
     if dU.size and dU.min() <= 1e-13 * dU.max():
         raise _Singular(f"zero pivot (min/max pivot {dU.min() / dU.max():.1e})")
@@ -429,9 +445,9 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
             # every iterate of a watched step keeps the inertia of the stable path: an iterate past
             # it means the step may cross a fold onto another branch (a far, stable one cannot be told
             # from the end states alone), so the step is not certified. Counted by LDLᵀ pivots at the
-            # path start, in the bisection and for sparse tangents; else by the sign of det K from
-            # the LU of the solve (free; it flips when one eigenvalue crosses zero)
-            by_pivots = watch and on_path and (strict or first_of_path or not pat.dense)
+            # path start and in the bisection; else by the sign of det K from the LU of the solve
+            # (free; it flips when one eigenvalue crosses zero)
+            by_pivots = watch and on_path and (strict or first_of_path)
             counted = by_pivots
             if by_pivots:
                 inertia = stab.tangent_inertia(K)
