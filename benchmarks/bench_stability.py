@@ -94,9 +94,11 @@ def main():
     tmp = Path(tempfile.mkdtemp())
     lines = [f"## stability monitor (bench_stability.py, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
              f"{platform.machine()}, Python {platform.python_version()}, 1 BLAS thread, best of {REPEAT})", "",
-             "Stable paths: the monitor factorises (LDLᵀ) the tangents Newton assembles anyway, adds K⁻¹Δf as a "
-             "second right-hand side, and assembles one more tangent only when a step converged in one large "
-             "correction.", "",
+             "Stable paths: the watch factorises (LDLᵀ) the tangent at the path start and at each converged "
+             "step (a tangent Newton assembled anyway), reads sign(det K) off the solve's LU at every iterate, "
+             "adds K⁻¹Δf as a second right-hand side, and assembles one more tangent only when a step converged "
+             "in one large correction. Large first corrections (trust region: 0.2 rad, 5 % of the size) halve "
+             "a step; none here.", "",
              "| case | watched CPU [s] | unwatched CPU [s] | overhead | Newton iterations (watched / unwatched) |",
              "| --- | ---: | ---: | ---: | --- |"]
     for mesh in (4, 8, 16):
