@@ -786,7 +786,8 @@ def _newton(am: TiedArchModel, asm: _Assembler, x, R, loads, family_forces, unk:
                 lu, piv = sla.lu_factor(J, check_finite=False)
                 if not np.all(np.isfinite(lu)) or np.abs(np.diag(lu)).min(initial=np.inf) == 0.0:
                     raise np.linalg.LinAlgError("singular")
-                sign = (-1.0) ** int(np.count_nonzero(piv != np.arange(piv.size))) * float(np.prod(np.sign(np.diag(lu))))
+                swaps = int(np.count_nonzero(piv != np.arange(piv.size)))
+                sign = (-1.0) ** swaps * float(np.prod(np.sign(np.diag(lu))))
                 if monitor.get("det_sign") is None:
                     monitor["det_sign"] = sign
                 elif sign != monitor["det_sign"]:

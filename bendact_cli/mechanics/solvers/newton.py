@@ -303,7 +303,8 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
         ``history["negative_eigenvalues"]`` and, when the final state is unstable, a note in the
         message. So is a solve with fixed-axis nodal moments at a node free to turn about more than
         one axis (not conservative: no energy, the inertia of the symmetric tangent is no stability
-        criterion; the cantilever rolled into a circle by an end moment passes such counts). ``"stop"`` watches any solve, ``"report"`` only records, ``"off"`` skips it.
+        criterion; the cantilever rolled into a circle by an end moment passes such counts).
+        ``"stop"`` watches any solve, ``"report"`` only records, ``"off"`` skips it.
     critical_rtol: relative bracket width to which a critical load factor is located.
 
     Returns a SolverResult (status 0 converged, 1 max iterations, 2 singular tangent / diverged /

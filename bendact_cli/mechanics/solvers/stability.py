@@ -69,7 +69,8 @@ import scipy.sparse.linalg as spla
 from scipy.linalg import lapack
 
 __all__ = ["Inertia", "CriticalPoint", "tangent_inertia", "lowest_mode", "classify_critical_point",
-           "jump_ratio", "LEAP_ROTATION", "LEAP_TRANSLATION", "locate_critical_point", "JUMP_RATIO", "NEAR_CRITICAL_COMPLIANCE", "BIFURCATION_SHARE", "ZERO_PIVOT"]
+           "jump_ratio", "LEAP_ROTATION", "LEAP_TRANSLATION", "locate_critical_point", "JUMP_RATIO",
+           "NEAR_CRITICAL_COMPLIANCE", "BIFURCATION_SHARE", "ZERO_PIVOT"]
 
 #: a converged load step whose conjugate displacement exceeds this multiple of the linear prediction
 #: (with the tangent at either end) jumped to another branch (see the module docstring)
