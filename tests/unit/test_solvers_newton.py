@@ -41,7 +41,8 @@ def test_fd_tangent_agrees_with_richardson_extrapolation():
 def test_newton_converges_quadratically():
     """Residual ratios r_{k+1} / r_k^2 stay bounded once in the basin (quadratic convergence)."""
     m = cantilever(force=(0.0, 4.0, 2.0))     # P L^2 / EI ~ 0.7: large rotations, one load step
-    res = solve_newton(m, tol=1e-13)
+    # (unwatched: the stability watch would refine this large single step, see test_monitor_*)
+    res = solve_newton(m, tol=1e-13, stability="report")
     assert res.success and np.all(res.history["load_factor"] == 1.0)
     r = res.history["residual_norm"]
     r = r[(r > 1e-12) & (r < 1.0)]
@@ -230,3 +231,90 @@ def _frames_with_corner(F1, F2):
     """Frames of the 9 nodes seen by rod2's stress-free reference: the corner keeps rod1's frame."""
     F = np.concatenate([F1, F2[:, :, 1:]], axis=2)
     return F
+
+
+# ---------------------------------------------------------------- stability monitor (issue 9)
+def _mises(P, h=0.4, a=1.0, EA=1e6):
+    from bendact_cli.mechanics.elements.truss import Truss
+
+    x = np.array([[-a, 0.0, a], [0.0, h, 0.0], [0.0, 0.0, 0.0]])
+    b = ModelBuilder()
+    b.add_nodes(x)
+    b.add_group(Truss.from_positions(np.array([[0, 2], [1, 1]]), x, EA))
+    b.hold([0, 2], "translations")
+    b.hold(1, ["uz"])
+    b.add_load(1, force=(0.0, -P, 0.0))
+    return b.build()
+
+
+def test_monitor_leaves_stable_paths_unchanged():
+    """A stable load path gives the same state watched or not. Small steps cost the same iterations;
+    a large step whose iterates pass indefinite tangents or whose first correction leaves the trust
+    region (0.2 rad, 5 % of the size) is halved, which costs some iterations, never the answer."""
+    m = cantilever(force=(0.0, 1.0, 0.5))
+    a = solve_newton(m, load_steps=4, tol=TOL)
+    b = solve_newton(m, load_steps=4, tol=TOL, stability="off")
+    assert a.success and b.success and a.iterations == b.iterations
+    m = cantilever(force=(0.0, 4.0, 2.0))
+    a = solve_newton(m, load_steps=3, tol=TOL)
+    b = solve_newton(m, load_steps=3, tol=TOL, stability="off")
+    assert a.success and b.success and b.iterations <= a.iterations <= 2 * b.iterations
+    assert np.allclose(a.x, b.x, rtol=0, atol=1e-10)   # (two right-hand sides: rounding only)
+    assert "negative_eigenvalues" in a.history and "negative_eigenvalues" not in b.history
+    assert np.nanmax(a.history["negative_eigenvalues"]) == 0
+
+
+def test_monitor_modes_on_a_snap_through():
+    """The von Mises truss loaded past its limit point: 'auto' stops (status 2, limit point named, the
+    state on the near branch), 'report' and 'off' keep the old behaviour (the far branch, converged);
+    a bad mode is a one-line DesignError naming the option."""
+    P = 2.0 * 1e6 * 0.4 ** 3 / 3.0 ** 1.5 * 1.6        # ~1.6 x the shallow-truss limit load estimate
+    auto = solve_newton(_mises(P), load_steps=4)
+    assert auto.status == 2 and "limit point at load factor" in auto.message and auto.x[1, 1] > 0.0
+    for mode in ("report", "off"):
+        r = solve_newton(_mises(P), load_steps=4, stability=mode)
+        assert r.success and r.x[1, 1] < 0.0           # snapped through: what 'auto' refuses to return
+    with pytest.raises(DesignError) as exc:
+        solve_newton(_mises(P), stability="sometimes")
+    assert exc.value.key == "stability"
+
+
+def test_fixed_axis_moments_on_a_3d_rod_are_reported_not_watched():
+    """Spatially fixed end moments on a node free to turn about three axes are not conservative: the
+    inertia of the symmetric tangent is no stability criterion there, so the rod rolled into a circle is
+    solved as before (the counts are only recorded)."""
+    L, n = 4.0, 8
+    m = cantilever(n=n, force=(0, 0, 0), moment=(0, 0, 2 * np.pi * SECTION.EI2 / L), length=L)
+    res = solve_newton(m, tol=1e-11, load_steps=8)
+    assert res.success and np.allclose(res.x[:, -1], 0.0, atol=1e-9)
+    assert np.isfinite(res.history["negative_eigenvalues"]).any()
+
+
+def test_det_sign_from_the_lu_of_the_solve_dense_and_sparse(monkeypatch):
+    """The watch of the iterates reads sign(det K) off the solve's factorisation: LAPACK pivots and U
+    (dense), SuperLU's permutations (parity by pointer doubling) and U (sparse) — against numpy's det."""
+    import scipy.sparse as sp
+
+    rng = np.random.default_rng(7)
+    for n in (1, 2, 5, 40):
+        for _ in range(10):
+            A = rng.normal(size=(n, n)) * (rng.random((n, n)) < 0.4) + np.diag(rng.normal(size=n))
+            ref = np.sign(np.linalg.det(A))
+            for dense, K in ((True, A), (False, sp.csc_matrix(A))):
+                sign = []
+                try:
+                    newton._solve(K, np.ones(n), dense, sign)
+                except newton._Singular:
+                    continue
+                assert sign[0] == ref
+    for n in (1, 3, 64, 1000):
+        p = rng.permutation(n)
+        cycles, seen = 0, np.zeros(n, bool)          # reference: explicit cycle count
+        for i in range(n):
+            if not seen[i]:
+                cycles += 1
+                j = i
+                while not seen[j]:
+                    seen[j] = True
+                    j = p[j]
+        assert newton._parity(p) == (-1.0 if (n - cycles) % 2 else 1.0)
