@@ -15,7 +15,7 @@ import typer
 from bendact_cli import __version__
 from bendact_cli.cli.common import STATE
 
-COMMAND_MODULES: list[str] = ["archgen", "verify", "sweep", "formfind"]
+COMMAND_MODULES: list[str] = ["archgen", "verify", "sweep", "formfind", "optimize"]
 
 app = typer.Typer(
     name="bendact",
