@@ -250,7 +250,8 @@ def optimize_command(spec_path: Path, out: Optional[Path], workers: int, resume:
                   f"{best['fitness']:.6g}, seed {seed}); run: bendact verify best_verify.yaml\n"))
     pareto = None
     if kind == "nsga2":
-        pareto = _pareto(problem, populations[-1], records[-1])
+        final = np.asarray(algo_obj.pop.get("X"), float)  # the survivors of the last generation
+        pareto = _pareto(problem, final, [evaluator.cache[op.genome_key(x)] for x in final])
         output.csv("pareto.csv", pareto["columns"])
         summary["hypervolume"] = quantity(pareto["hypervolume"], "-")
         summary["pareto_size"] = int(pareto["idx"].size)
@@ -306,7 +307,8 @@ def _pareto(problem, genomes, recs):
             "rod_uls [-]": np.array([recs[i]["rod_uls"] for i in idx], float),
             "fitness [-]": np.array([recs[i]["fitness"] for i in idx], float),
             "hypervolume [-]": np.full(idx.size, hv)}
-    return {"columns": cols, "idx": idx, "hypervolume": hv, "F": F, "feasible": feasible}
+    weighted = int(np.argmin([r["fitness"] for r in recs]))  # the thesis's weighted optimum (eq. 100)
+    return {"columns": cols, "idx": idx, "hypervolume": hv, "F": F, "feasible": feasible, "weighted": weighted}
 
 
 def _figures(output, problem, populations, records, spec, pareto, best_g, best_i):
@@ -338,8 +340,8 @@ def _figures(output, problem, populations, records, spec, pareto, best_g, best_i
     if shapes:
         output.figure("fig64_arch_generations.png", po.arch_generations(shapes))
     if pareto is not None:
-        weighted = int(np.argmin([r["fitness"] for r in last]))
-        output.figure("pareto_front.png", po.pareto_panels(pareto["F"], pareto["feasible"], pareto["idx"], weighted))
+        output.figure("pareto_front.png", po.pareto_panels(pareto["F"], pareto["feasible"], pareto["idx"],
+                                                           pareto["weighted"]))
 
 
 class _Progress:
