@@ -128,8 +128,10 @@ def _population_columns(problem, populations, records):
                 cols[h].append(float(r.get(k, np.nan)))
             cols["status"].append(r["status"])
             cols["message"].append(r["message"])
-    return {k: np.array(v, dtype=object if k in ("status", "message") else float if k not in ("generation", "individual")
-                        else int) for k, v in cols.items()}
+    def kind(k):
+        return object if k in ("status", "message") else int if k in ("generation", "individual") else float
+
+    return {k: np.array(v, dtype=kind(k)) for k, v in cols.items()}
 
 
 def _gene_unit(name: str) -> str:

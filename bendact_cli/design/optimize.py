@@ -49,7 +49,7 @@ import time
 import warnings
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
@@ -354,7 +354,8 @@ class DesignProblem:
         cu = act.cable_forces / breaking
         nodes = res.arch.cables.nodes
         cable_length = float(np.sum(np.linalg.norm(act.x[:, nodes[1]] - act.x[:, nodes[0]], axis=0)))
-        weight = problem.rod_section.A * p.rod_length * self.rod_density + self.steel_density * problem.cable.area * cable_length
+        weight = (problem.rod_section.A * p.rod_length * self.rod_density
+                  + self.steel_density * problem.cable.area * cable_length)
         crit = problem.criteria
         ref = p.rod_length if crit.deflection_reference == "rod_length" else res.span
         lim = ref / crit.deflection_ratio
@@ -391,7 +392,8 @@ class DesignProblem:
             xs = np.concatenate([[0.0], np.asarray(p.deviator_positions, float), [p.rod_length]])
             ys = np.concatenate([[0.0], -np.asarray(p.deviator_lengths, float), [0.0]])
             length = float(np.sum(np.hypot(np.diff(xs), np.diff(ys))))
-            weights.append(pr.rod_section.A * p.rod_length * self.rod_density + self.steel_density * pr.cable.area * length)
+            weights.append(pr.rod_section.A * p.rod_length * self.rod_density
+                           + self.steel_density * pr.cable.area * length)
         return float(min(weights)), float(max(weights))
 
     # -- NSGA-II view

@@ -26,7 +26,6 @@ import re
 from pathlib import Path
 from typing import Any, Literal, Optional, Union
 
-import numpy as np
 from pydantic import Field
 
 from bendact_cli.errors import BendactError, SpecError

@@ -115,7 +115,8 @@ def test_table28d_fitness_agrees_with_an_independent_verify_run():
     lim = 4.0 / 1200
     F = (0.4 * (1 - rec["rod_uls"]) ** 2 + 0.1 * ((0.10 - rec["cable_activation_min"]) / 0.10) ** 2
          + 0.25 * np.mean([min(1.0, max(0.0, rec[k] / lim - 1)) for k in ("Dq_sym", "Dm_sym", "Dq_asym", "Dm_asym")])
-         + 0.25 * (rec["weight"] - problem.fitness.weight_min) / (problem.fitness.weight_max - problem.fitness.weight_min))
+         + 0.25 * (rec["weight"] - problem.fitness.weight_min)
+         / (problem.fitness.weight_max - problem.fitness.weight_min))
     assert rec["fitness"] == pytest.approx(F, rel=1e-12)
     assert rec["fitness"] == pytest.approx(0.258, abs=0.002)  # the number reported in the README
     # the weight: rod A L rho + cable area x activated cable length x 7850
@@ -128,8 +129,6 @@ def test_section_6_4_scaling_rule():
     26 mm cable (thesis 6.4; Di/De = 130/190 = 0.684 for the printed tube); the scaled arch has the same
     f/a, force ratio, utilisations and deflection / L as the 4 m one (loads per developed length, width 10 % L)."""
     from dataclasses import replace
-
-    from bendact_cli.design.verify import run_verify
 
     problem, _, _ = _ch6_problem()
     rho = 130 / 190
@@ -157,7 +156,6 @@ def test_section_6_4_scaling_rule():
         assert r12[k] == pytest.approx(r4[k], rel=2e-4, abs=1e-6), k
     for k in ("Dq_sym", "Dm_sym", "Dq_asym", "Dm_asym"):
         assert r12[k] / 12.0 == pytest.approx(r4[k] / 4.0, rel=2e-4), k
-    assert run_verify is not None
 
 
 @pytest.mark.slow
