@@ -138,3 +138,29 @@ def test_bad_input_exits_2_naming_the_key(tmp_path, edit, key):
     assert res.exit_code == 2, res.output
     assert key in res.output and "Traceback" not in res.output
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.slow
+def test_nsga2_resume_gives_the_same_front(tmp_path, monkeypatch):
+    """The pickled pymoo algorithm continues an interrupted NSGA-II run to the same population and front."""
+    from bendact_cli.cli import optimize as cli_opt
+
+    spec = _tiny(tmp_path, kind="nsga2", population=4, max_generations=3)
+    ref = tmp_path / "ref"
+    assert _run(spec, "--out", ref, "--no-figures", "-q").exit_code == 0
+    original = cli_opt.Checkpoint.save
+    calls = {"n": 0}
+
+    def save_then_stop(self, *a, **k):
+        original(self, *a, **k)
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli_opt.Checkpoint, "save", save_then_stop)
+    part = tmp_path / "part"
+    assert _run(spec, "--out", part, "--no-figures", "-q").exit_code == 130
+    monkeypatch.setattr(cli_opt.Checkpoint, "save", original)
+    assert _run(spec, "--out", part, "--no-figures", "-q", "--resume").exit_code == 0
+    for name in ("population.csv", "pareto.csv"):
+        assert (part / name).read_bytes() == (ref / name).read_bytes()
