@@ -180,12 +180,14 @@ class ActivationRule:
     """How every individual is activated.
 
     ``kind="rise_to_span"``: T0 solved exactly for ``target`` f/a (deviators perpendicular);
-    ``kind="critical_lengths"`` (thesis 6.2): four trial forces ``T0 = pi^2 EI / lc^2`` for the critical
-    lengths ``lc`` [m], deviators perpendicular, the one whose f/a is closest to ``target`` kept."""
+    ``kind="critical_lengths"`` (thesis 6.2): trial forces ``T0 = force_factor EI / lc^2`` for the critical
+    lengths ``lc`` [m] (``force_factor`` pi^2: lc = pi sqrt(EI / T0), the elastica's critical length),
+    deviators perpendicular, the one whose f/a is closest to ``target`` kept."""
 
     kind: str = "rise_to_span"
     target: float = 0.06
     critical_lengths: tuple = (1.0, 2.0, 3.0, 4.0)
+    force_factor: float = math.pi**2
 
 
 @dataclass(frozen=True)
@@ -311,8 +313,10 @@ class DesignProblem:
         trial["loads"] = {**(trial.get("loads") or {}), "sls_patterns": [], "uls_patterns": [], "extra_cases": []}
         EI = self.build_problem(trial).params.EI
         best = None
-        for lc in self.activation.critical_lengths:
-            T0 = math.pi**2 * EI / lc**2
+        # smallest force first: f/a grows with T0, so once a trial overshoots the target the larger forces
+        # (the slow, often non-converging ones) cannot be closer and are skipped
+        for lc in sorted(self.activation.critical_lengths, reverse=True):
+            T0 = self.activation.force_factor * EI / lc**2
             trial["activation"] = {"T0": T0, "perpendicular": True}
             out = run_verify(self.build_problem(trial))
             if out.result.activation is None:
@@ -320,6 +324,8 @@ class DesignProblem:
             err = abs(out.result.rise_to_span - self.activation.target)
             if best is None or err < best[0]:
                 best = (err, T0)
+            if out.result.rise_to_span > self.activation.target:
+                break
         if best is None:
             raise DesignError("no critical-length activation converged", key="activation.critical_lengths")
         return {"T0": best[1], "perpendicular": True}

@@ -49,6 +49,8 @@ class ActivationSpec(SpecModel):
     T0 = pi^2 EI / lc^2, the one closest to the target kept."""
     rise_to_span: float = Field(0.06, gt=0, lt=0.5)
     critical_lengths: list[Scalar] = Field(default_factory=lambda: ["1 m", "2 m", "3 m", "4 m"], min_length=1)
+    force_factor: float = Field(9.869604401089358, gt=0)
+    """T0 = force_factor EI / lc^2 (default pi^2: lc = pi sqrt(EI/T0), the elastica's critical length)"""
 
 
 class ObjectiveSpec(SpecModel):
@@ -200,7 +202,7 @@ def resolve_optimize(spec: OptimizeSpec, lines: dict, base_data: dict, base_path
         raise _fail(str(exc), ("activation", "critical_lengths"), lines) from None
     if any(v <= 0 for v in lcs):
         raise _fail("critical lengths must be positive", ("activation", "critical_lengths"), lines)
-    rule = op.ActivationRule(act.rule, act.rise_to_span, lcs)
+    rule = op.ActivationRule(act.rule, act.rise_to_span, lcs, act.force_factor)
     material = dict(rod_length=L, rod_E=base.rod.material.E, rod_fu=base.rod.material.fu, cable_E=base.cables.E,
                     cable_fu=base.cables.fu, deviator_positions=pos)
     a = spec.algorithm

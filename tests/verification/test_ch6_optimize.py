@@ -178,3 +178,21 @@ def test_ga_best_against_an_exhaustive_grid_of_the_two_dominant_genes():
         ev.close()
     fit = np.array([r["fitness"] for r in recs])
     assert best["fitness"] <= fit.min() + TOL, (best["fitness"], fit.min(), grid[np.argmin(fit)])
+
+
+def test_critical_length_rule_keeps_the_trial_closest_to_the_target():
+    """Thesis 6.2 replayed: trial forces T0 = c EI / lc^2, the one with f/a closest to 6 % kept. For the Table 28 d
+    design with c = 1 and lc = 2, 3, 4 m the trials give f/a = 0.042, 0.018, 0.010 (f/a grows with T0): lc = 2 m
+    is kept. (With c = pi^2, lc = pi sqrt(EI/T0), lc = 4 m already gives f/a = 0.112 and lc = 1 m does not converge:
+    no trial is near 6 % for this design, see the README.)"""
+    from bendact_cli.spec.optimize import ActivationSpec
+
+    act = ActivationSpec(rule="critical_lengths", rise_to_span=0.06, critical_lengths=["3 m", "2 m", "4 m"],
+                         force_factor=1.0)
+    problem, _, _ = _ch6_problem(activation=act)
+    g = _table28d_genome()
+    rec = problem.evaluate(g)
+    assert rec["status"] == "ok"
+    EI = problem.build_problem(problem.spec_data(g)).params.EI
+    assert rec["T0"] == pytest.approx(EI / 2.0**2, rel=1e-9)
+    assert rec["rise_to_span"] == pytest.approx(0.0425, abs=0.001)
