@@ -371,7 +371,7 @@ def register(app: typer.Typer) -> None:
     @app.command("optimize")
     def optimize(
         spec: Path = typer.Argument(..., help="Optimize spec (YAML)."),
-        out: Optional[Path] = typer.Option(None, "--out", "-o", help="Output folder [outputs/optimize/<spec>/]."),
+        out: Optional[Path] = typer.Option(None, "--out", "-o", help="Output folder (default outputs/optimize/<spec>/)."),
         workers: int = typer.Option(1, "--workers", "-w", help="Worker processes (results do not depend on it)."),
         resume: bool = typer.Option(False, "--resume", help="Continue an interrupted run from its checkpoint."),
         seed: Optional[int] = typer.Option(None, "--seed", help="Random seed (overrides the spec's)."),
