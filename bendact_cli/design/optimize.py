@@ -263,7 +263,14 @@ class DesignProblem:
         written as members (deviators.lengths [hq, hm, hq], rod.section {chs, De, Di},
         cables.diameter), the activation rule applied (``activation`` overrides the block)."""
         data = copy.deepcopy(self.base_data)
-        for g, v in zip(self.genes, genome):
+        act = dict(data.get("activation") or {})
+        if activation is not None:
+            act = dict(activation)
+        elif self.activation.kind == "rise_to_span":
+            act["rise_to_span"] = self.activation.target
+            act.setdefault("perpendicular", True)
+        data["activation"] = act
+        for g, v in zip(self.genes, genome):  # after the rule: a gene activation.* wins
             if not g.derived:
                 data = set_path(data, g.name, float(v))
         mem = self.members(genome)
@@ -274,13 +281,6 @@ class DesignProblem:
             cables.pop("slenderness_ratio", None)
             cables["diameter"] = mem["d"]
             data["cables"] = cables
-        act = dict(data.get("activation") or {})
-        if activation is not None:
-            act = dict(activation)
-        elif self.activation.kind == "rise_to_span":
-            act["rise_to_span"] = self.activation.target
-            act.setdefault("perpendicular", True)
-        data["activation"] = act
         return data
 
     # -- one design

@@ -196,3 +196,18 @@ def test_critical_length_rule_keeps_the_trial_closest_to_the_target():
     EI = problem.build_problem(problem.spec_data(g)).params.EI
     assert rec["T0"] == pytest.approx(EI / 2.0**2, rel=1e-9)
     assert rec["rise_to_span"] == pytest.approx(0.0425, abs=0.001)
+
+
+def test_a_dotted_path_gene_reaches_the_analysis():
+    """A gene on a path of the base verify spec (activation.rise_to_span) overrides the activation rule's
+    target: the design is activated to the gene's f/a, and best_verify-style spec data carries it."""
+    from bendact_cli.spec.optimize import load_optimize_spec
+
+    spec = load_optimize_spec(CONFIGS / "optimize_ch6.yaml")[0]
+    genes = list(spec.genes) + [spec.genes[0].model_copy(update={"name": "activation.rise_to_span",
+                                                                 "bounds": [0.04, 0.08]})]
+    problem, _, _ = _ch6_problem(genes=genes)
+    g = np.concatenate([_table28d_genome(), [0.045]])
+    assert problem.spec_data(g)["activation"]["rise_to_span"] == 0.045
+    rec = problem.evaluate(g)
+    assert rec["status"] == "ok" and rec["rise_to_span"] == pytest.approx(0.045, abs=1e-9)
