@@ -164,3 +164,36 @@ def test_nsga2_resume_gives_the_same_front(tmp_path, monkeypatch):
     assert _run(spec, "--out", part, "--no-figures", "-q", "--resume").exit_code == 0
     for name in ("population.csv", "pareto.csv"):
         assert (part / name).read_bytes() == (ref / name).read_bytes()
+
+
+@pytest.mark.slow
+def test_resume_after_kill_9(tmp_path):
+    """A real SIGKILL of a running `bendact optimize` process after its first checkpoint; --resume then gives
+    the population of an uninterrupted run."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    spec = _tiny(tmp_path, max_generations=4)
+    ref = tmp_path / "ref"
+    assert _run(spec, "--out", ref, "--no-figures", "-q").exit_code == 0
+    part = tmp_path / "part"
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
+    proc = subprocess.Popen([sys.executable, "-m", "bendact_cli", "optimize", str(spec), "--out", str(part),
+                             "--no-figures", "-q"], env=env)
+    state = part / ".optimize_checkpoint" / "state.json"
+    t0 = time.monotonic()
+    while proc.poll() is None and time.monotonic() - t0 < 300:
+        if state.exists() and json.loads(state.read_text() or "{}").get("n_generations", 0) >= 1:
+            os.kill(proc.pid, signal.SIGKILL)
+            break
+        time.sleep(0.05)
+    proc.wait()
+    if proc.returncode == 0:
+        pytest.skip("the run finished before it could be killed")
+    assert proc.returncode == -signal.SIGKILL
+    res = _run(spec, "--out", part, "--no-figures", "-q", "--resume")
+    assert res.exit_code == 0, res.output
+    assert (part / "population.csv").read_bytes() == (ref / "population.csv").read_bytes()
