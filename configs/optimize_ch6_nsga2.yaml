@@ -23,4 +23,4 @@ genes:                         # Table 26
   - {name: De, bounds: [s/20, s/8]}
   - {name: Di_over_De, bounds: [0.2, 0.8]}
   - {name: cable_to_rod_slenderness, bounds: [5, 15]}
-algorithm: {kind: nsga2, population: 40, max_generations: 60}
+algorithm: {kind: nsga2, population: 40, max_generations: 40}
