@@ -71,8 +71,8 @@ def main() -> int:
     for workers in (1, 2):
         ev = op.PopulationEvaluator(problem, workers=workers, chunk_size=2)
         try:
-            if workers > 1:
-                ev.evaluate(genomes[:2] + 1e-9)  # start the pool (not timed: once per run)
+            if workers > 1:  # start the pool and import in the workers (not timed: once per run)
+                ev.evaluate(genomes[:2 * workers * ev.chunk_size] * (1 + 1e-9))
             t0 = time.perf_counter()
             r, _ = ev.evaluate(genomes)
             wall = time.perf_counter() - t0
