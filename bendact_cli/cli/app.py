@@ -23,6 +23,7 @@ COMMANDS: dict[str, str] = {
     "formfind": "Form-finding of Reissner-Simo rods by dynamic relaxation or Newton (thesis ch. 3).",
     "verify": "Activation, load cases and limit-state checks of a tied arch (thesis ch. 5-7).",
     "sweep": "Non-dimensional design diagrams over parameter grids (thesis ch. 5, 7).",
+    "optimize": "Genetic-algorithm design of tied arches and an NSGA-II Pareto front (thesis ch. 6).",
     "prototype": "The 3D two-arch GFRP footbridge: staged erection and load tests (thesis ch. 7).",
 }
 COMMAND_MODULES: list[str] = list(COMMANDS)
