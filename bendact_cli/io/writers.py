@@ -148,18 +148,18 @@ def atomic_write_text(path: Path, text: str) -> None:
 
 # --------------------------------------------------------------------------- output folders
 
-#: Names a previous bendact run leaves in its folder (besides the files it lists); a folder that
-#: holds anything else is not replaced.
-_RUN_MARKERS = (RESULT_FILE, ".sweep_checkpoint.jsonl")
+#: What an interrupted run leaves in its folder before its result.json (sweep: a file, optimize:
+#: a folder); a folder that holds anything else than a run or these is not replaced.
+_CHECKPOINTS = (".sweep_checkpoint.jsonl", ".optimize_checkpoint")
 
 
 def _is_run_folder(path: Path) -> bool:
     """True if ``path`` is empty or holds a bendact run (a result.json written by bendact, or an
-    interrupted sweep's checkpoint)."""
+    interrupted sweep's or optimisation's checkpoint)."""
     names = os.listdir(path)
     if not names:
         return True
-    if ".sweep_checkpoint.jsonl" in names and RESULT_FILE not in names:
+    if any(c in names for c in _CHECKPOINTS) and RESULT_FILE not in names:
         return True
     if RESULT_FILE in names:
         try:

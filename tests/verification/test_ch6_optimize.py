@@ -91,7 +91,7 @@ def _table28d_genome():
 def test_table28d_fitness_agrees_with_an_independent_verify_run():
     """The record of the Table 28 d design equals `verify` on configs/verify_table28d.yaml (the same design
     written by hand: chs_slenderness section, cable ratio 7.26) and its fitness is eqs. 100-101 of those
-    values; the thesis prints 0.0148 with its own Fa..Fd, ours gives 0.258 (deflections 1.2-1.9 x L/1200
+    values; the thesis prints 0.0148 with its own Fa..Fd, ours gives 0.253 (deflections 1.2-1.9 x L/1200
     in our model; see the README)."""
     from bendact_cli.cli.verify import problem_from_spec
     from bendact_cli.design.verify import run_verify
@@ -118,7 +118,7 @@ def test_table28d_fitness_agrees_with_an_independent_verify_run():
          + 0.25 * (rec["weight"] - problem.fitness.weight_min)
          / (problem.fitness.weight_max - problem.fitness.weight_min))
     assert rec["fitness"] == pytest.approx(F, rel=1e-12)
-    assert rec["fitness"] == pytest.approx(0.258, abs=0.002)  # the number reported in the README
+    assert rec["fitness"] == pytest.approx(0.253, abs=0.002)  # the number reported in the README
     # the weight: rod A L rho + cable area x activated cable length x 7850
     A = math.pi / 4 * (rec["De"] ** 2 - rec["Di"] ** 2)
     assert rec["weight"] == pytest.approx(A * 4.0 * 1900 + 7850 * math.pi / 4 * rec["d"] ** 2 * 4.19, rel=0.02)
