@@ -45,7 +45,7 @@ class _LazyCommands(typer.core.TyperGroup):
             return self.commands[name]
         if self._listing:
             return typer.core.TyperCommand(name, help=COMMANDS[name])
-        sub = typer.Typer()
+        sub = typer.Typer(add_completion=False)
         importlib.import_module(f"bendact_cli.cli.{name}").register(sub)
         self.add_command(typer.main.get_command(sub), name)
         return self.commands[name]

@@ -79,6 +79,7 @@ def test_help_summaries_are_in_workflow_order_and_every_command_runs_its_own_hel
     for name in COMMANDS:
         sub = runner.invoke(app, [name, "--help"])
         assert sub.exit_code == 0 and "Usage" in sub.output, (name, sub.output)
+        assert "--install-completion" not in sub.output, name
 
 
 def _exit_code(body):
