@@ -1229,6 +1229,7 @@ def activate(am: TiedArchModel, opts: NewtonOptions = NewtonOptions()):
     return state, am_locked, np.asarray(fam_final, float), total_it, total_steps
 
 
+@_single_threaded_blas
 def analyse_load_case(am_locked: TiedArchModel, loads: np.ndarray, name: str, opts: NewtonOptions = NewtonOptions(),
                       removed_cables=()):
     """Apply nodal loads (6, n) [N] on the activated, locked model (its positions/frames are the
