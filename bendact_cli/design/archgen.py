@@ -488,6 +488,56 @@ def _direct(params: ArchParameters, points_per_segment: int = 101) -> ArchDesign
     return _build_design(params, solve_self_stress(params), points_per_segment)
 
 
+# Physical ranges of the angles (thesis section 4.3.1 definitions; see README "Angle ranges").
+# phi, theta^{i-1}_i, theta^i_i: angles between two directions met at a node, (-pi, pi) (an inflexional
+# elastica even has |theta| < its theta0 < pi).  The formulas see theta only through sin(theta/2), so a
+# theta outside (-pi, pi) is either theta + 4 pi m (the identical design) or theta + 2 pi (2 m + 1): the
+# other sign of sin(theta/2) on both sides of the node, i.e. a rod whose drawn tangent jumps at the joint.
+# alpha is a direction (only sin(alpha), sin(beta) enter): any value in (-2 pi, 2 pi) as given (the
+# thesis's Table 12 prints 275 deg = -85 deg); a solved alpha is reported in (-pi, pi].
+ANGLE_RANGES = {"phi": (-math.pi, math.pi), "theta_prev": (-math.pi, math.pi),
+                "theta_next": (-math.pi, math.pi), "alpha": (-2 * math.pi, 2 * math.pi)}
+
+
+def angle_range_error(params: ArchParameters) -> tuple[str, str] | None:
+    """(key, one-line reason) of the first angle of ``params`` outside :data:`ANGLE_RANGES`
+    (open intervals), or None.  theta_next = theta_prev + phi (eq. 72) is named by theta_prev[j]."""
+    for name in ("phi", "alpha", "theta_prev", "theta_next"):
+        if name == "theta_next" and params.theta_prev.shape != params.phi.shape:
+            continue                            # wrong counts: solve_self_stress names the key
+        arr = params.theta_prev + params.phi if name == "theta_next" else getattr(params, name)
+        lo, hi = ANGLE_RANGES[name]
+        bad = np.flatnonzero(np.isfinite(arr) & ~((arr > lo) & (arr < hi)))   # NaN: named later
+        if bad.size:
+            j = int(bad[0])
+            what = ("theta^i_i = theta_prev + phi (eq. 72)" if name == "theta_next" else name)
+            key = f"theta_prev[{j}]" if name == "theta_next" else f"{name}[{j}]"
+            return key, (f"{what} at node {j + 1} = {math.degrees(arr[j]):.6g} deg lies outside its physical "
+                         f"range ({math.degrees(lo):g}, {math.degrees(hi):g}) deg")
+    return None
+
+
+def _check_angle_ranges(params: ArchParameters) -> None:
+    err = angle_range_error(params)
+    if err is not None:
+        raise DesignError(err[1], key=err[0])
+
+
+def _reduce_angles(lay: "_Layout", z) -> np.ndarray:
+    """The unknowns z with every angle reduced to the equivalent giving the identical design:
+    alpha by 2 pi into (-pi, pi], phi and theta_prev by 4 pi into [-2 pi, 2 pi] (sin(theta/2) has period
+    4 pi; a 2 pi shift is another design and is left for the range check to set aside)."""
+    z = np.array(z, dtype=float)
+    for j, (name, _) in enumerate(lay.unknowns):
+        if name == "alpha":
+            z[j] = math.remainder(z[j], 2 * math.pi)
+            if z[j] == -math.pi:
+                z[j] = math.pi
+        elif name in ("phi", "theta_prev"):
+            z[j] = math.remainder(z[j], 4 * math.pi)
+    return z
+
+
 # ----------------------------------------------------------------------------------------------
 # The drawn geometry: every result is checked (cable sense, equilibrium, crossings, arch over cables)
 # ----------------------------------------------------------------------------------------------
@@ -793,9 +843,13 @@ def _checked(design: ArchDesign) -> ArchDesign:
 
 
 def _root_defect(lay: "_Layout", z) -> GeometryDefect | None:
-    """The first geometry defect of the design at the root z (None: it can be built)."""
+    """The first defect of the design at the root z, angle ranges first (None: it can be built)."""
     try:
-        design = _direct(lay.assemble(z), 2)    # the check resamples the rod itself
+        params = lay.assemble(z)
+        err = angle_range_error(params)
+        if err is not None:
+            return GeometryDefect("angle_range", err[0], err[1])
+        design = _direct(params, 2)    # the check resamples the rod itself
     except DesignError as exc:
         return GeometryDefect("input", exc.key or "", exc.one_line())
     report = check_geometry(design)
@@ -1067,7 +1121,8 @@ class _Layout:
         if self.derived == "alpha":
             alpha = th - np.pi / 2.0                                          # eq. 73
         elif self.derived == "theta_prev":
-            th = alpha + np.pi / 2.0                                          # eq. 73
+            # eq. 73; alpha is a direction (any turn), the rod-cable angle lies in (-pi, pi]
+            th = np.remainder(alpha + np.pi / 2.0 + np.pi, 2 * np.pi) - np.pi
         P, A, Th, E = expand_symmetric(self.n, self.p.symmetry, phi, alpha, th, arrays["EI"])
         return ArchParameters(phi=P, alpha=A, theta_prev=Th, k0=scalars["k0"], EI=E, T0=scalars["T0"],
                               sense_reversal=self.p.sense_reversal)
@@ -1114,6 +1169,7 @@ def generate_arch(params: ArchParameters | ArchProblem, points_per_segment: int 
     ConvergenceError when the root finder fails (exit 3).
     """
     if isinstance(params, ArchParameters):
+        _check_angle_ranges(params)
         design = _direct(params, points_per_segment)
         if check:
             design = _checked(design)
@@ -1129,6 +1185,7 @@ def generate_arch(params: ArchParameters | ArchProblem, points_per_segment: int 
 def _solve_problem(problem: ArchProblem, points_per_segment: int, check: bool = True) -> ArchDesign:
     lay = _Layout(problem)
     if not lay.unknowns:
+        _check_angle_ranges(lay.assemble([]))
         design = _direct(lay.assemble([]), points_per_segment)
         if check:
             design = _checked(design)
@@ -1171,7 +1228,11 @@ def _solve_problem(problem: ArchProblem, points_per_segment: int, check: bool = 
                                      rtol=4 * np.finfo(float).eps, full_output=True, maxiter=200)
         except DesignError as exc:
             raise DesignError(f"inside the bracket of {names[0]}: {exc.one_line()}", key="brackets") from None
-        z = np.array([zr])
+        z = _reduce_angles(lay, [zr])
+        err = angle_range_error(lay.assemble(z)) if check else None
+        if err is not None:
+            raise DesignError(f"the root in the bracket ({names[0]} = {z[0]:.6g}) is no design: {err[1]}; "
+                              "give another bracket", key=err[0])
         report.update(method="brentq", iterations=int(rr.iterations), function_calls=int(rr.function_calls),
                       converged=bool(rr.converged), bracket=[lo, hi])
         ok = bool(rr.converged)
@@ -1210,19 +1271,30 @@ def _solve_problem(problem: ArchProblem, points_per_segment: int, check: bool = 
             if best is None or rn < best[1]:
                 best = (cand, rn)
             if rn < 1e-12:
-                zp = polish(cand.x)
-                if not check or _root_defect(lay, zp) is None:
+                # the same design with its angles reduced (alpha mod 2 pi, phi / theta mod 4 pi); a root
+                # still outside the physical ranges (another branch of sin^2(theta/2)) is set aside
+                zp = _reduce_angles(lay, polish(cand.x))
+                defect = _root_defect(lay, zp) if check else None
+                if defect is None:
                     chosen = (cand, zp)
                     break
-                if not any(np.allclose(zp, zi, rtol=1e-9, atol=1e-12) for zi in impossible):
-                    impossible.append(zp)
-        sol, z = chosen if chosen is not None else (best[0], polish(best[0].x))
+                if not any(np.allclose(zp, zi, rtol=1e-9, atol=1e-12) for zi, _ in impossible):
+                    impossible.append((zp, defect))
+        if check and chosen is None and impossible:
+            zi, df = impossible[-1]
+            root = ", ".join(f"{nm} = {v:.6g}" for nm, v in zip(names, zi))
+            kind = "lies outside the physical angle ranges" if df.kind == "angle_range" else \
+                "gives an impossible geometry"
+            raise DesignError(f"every root found from the starts (guesses, lm, guesses x 0.9 and x 1.1: "
+                              f"{len(impossible)} root(s), last {root}) {kind}: {df.message}; give other "
+                              "'guess' values or a bracket", key=df.key)
+        sol, z = chosen if chosen is not None else (best[0], _reduce_angles(lay, polish(best[0].x)))
         ok = bool(sol.success)
         report.update(method="hybr" if attempts == 1 else f"root (multi-start, {attempts} attempts)",
                       function_calls=int(getattr(sol, "nfev", 0)), initial_guess=z0.tolist(),
                       initial_residual=float(np.max(np.abs(r0))), solver_message=str(sol.message))
         if impossible:
-            report["impossible_roots"] = [dict(zip(names, map(float, zi))) for zi in impossible]
+            report["impossible_roots"] = [dict(zip(names, map(float, zi))) for zi, _ in impossible]
     try:
         final = _direct(lay.assemble(z), points_per_segment)
     except DesignError as exc:
