@@ -26,7 +26,7 @@ import math
 from typing import Annotated, Any, Literal, Optional, Union
 
 import numpy as np
-from pydantic import BeforeValidator, Field, ValidationError, model_validator
+from pydantic import AfterValidator, BeforeValidator, Field, ValidationError, model_validator
 
 from bendact_cli.spec.common import SpecModel
 from bendact_cli.spec.units import parse_quantity
@@ -83,6 +83,30 @@ AngleEntry = _entry("angle", UnknownAngle)
 StiffnessEntry = _entry("flexural_stiffness", UnknownStiffness)
 DimensionlessEntry = _entry("dimensionless", UnknownDimensionless)
 ForceEntry = _entry("force", UnknownForce)
+
+
+
+def _in_range(lo: float, hi: float, what: str):
+    """AfterValidator: a given angle, and the guess and bracket of an unknown one, lie in (lo, hi) [rad]
+    (the physical ranges of the thesis's definitions, section 4.3.1; README "Angle ranges")."""
+    def check(v):
+        vals = [v] if isinstance(v, float) else \
+            ([v.guess] if v.guess is not None else []) + (list(v.bracket) if v.bracket is not None else [])
+        for x in vals:
+            if not lo < x < hi:
+                raise ValueError(f"{what} must lie in ({math.degrees(lo):g}, {math.degrees(hi):g}) deg "
+                                 f"(got {math.degrees(x):.6g} deg)")
+        return v
+
+    return AfterValidator(check)
+
+
+# phi: angle between consecutive cables; theta_prev: rod-cable angle; alpha: a direction (the thesis's
+# Table 12 prints 275 deg), one turn either way; theta_inflexion0: rod-cable angle at A of an arch
+PhiEntry = Annotated[AngleEntry, _in_range(-math.pi, math.pi, "the angle between two cables")]
+AlphaEntry = Annotated[AngleEntry, _in_range(-2 * math.pi, 2 * math.pi, "the deviator direction alpha")]
+ThetaEntry = Annotated[AngleEntry, _in_range(-math.pi, math.pi, "the rod-cable angle")]
+Theta0Entry = Annotated[AngleEntry, _in_range(0.0, math.pi, "the rod-cable angle at A")]
 
 ConstraintName = Literal["perpendicular_deviators", "equal_stiffness", "equal_section_lengths",
                          "equal_projected_spacing"]
@@ -157,10 +181,10 @@ class ArchgenSpec(SpecModel):
     """constrained only: solve a symmetric structure (even/odd from n_sections); default false."""
     T0: ForceEntry = 1.0
     k0: Optional[DimensionlessEntry] = None
-    theta_inflexion0: Optional[AngleEntry] = None
-    phi: Optional[list[AngleEntry]] = None
-    alpha: Optional[list[AngleEntry]] = None
-    theta_prev: Optional[list[AngleEntry]] = None
+    theta_inflexion0: Optional[Theta0Entry] = None
+    phi: Optional[list[PhiEntry]] = None
+    alpha: Optional[list[AlphaEntry]] = None
+    theta_prev: Optional[list[ThetaEntry]] = None
     EI: Optional[Union[StiffnessEntry, list[StiffnessEntry]]] = None
     constraints: list[Constraint] = Field(default_factory=list)
     sense_reversal: Literal["wrap", "error"] = "wrap"

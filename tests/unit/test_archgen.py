@@ -654,3 +654,173 @@ def test_warnings_only_for_drawable_designs():
     bad = generate_arch(_table12_with(theta_prev=(1, -30.0)), points_per_segment=5, check=False)
     report = check_geometry(bad)
     assert not report.ok and report.warnings == ()
+
+
+# ----------------------------------------------------------------------------------------------
+# Angle ranges: phi, theta in (-180, 180) deg, alpha in (-360, 360) deg; roots reduced or set aside
+# ----------------------------------------------------------------------------------------------
+
+from bendact_cli.design.archgen import ANGLE_RANGES, _direct, angle_range_error  # noqa: E402
+
+_T19 = dict(phi=np.array([-15, -7.5]) * DEG, alpha=[105 * DEG], theta_prev=[np.nan], k0=K0, EI=[EI0])
+_RISE = (("equal_stiffness", None), ("rise_to_span", 0.12))
+
+
+def _joint_kinks(d):
+    """(n-1,) [rad] jump of the drawn tangent at each joint, from the written samples (independent of
+    the node-angle bookkeeping): end tangent of section i-1 vs start tangent of section i."""
+    th = d.samples["theta"].reshape(d.n_sections, -1)
+    return np.array([math.remainder(th[i + 1, 0] - th[i, -1], 2 * np.pi) for i in range(d.n_sections - 1)])
+
+
+def _in_ranges(d):
+    ok = all(np.all((a > ANGLE_RANGES[nm][0]) & (a < ANGLE_RANGES[nm][1]))
+             for nm, a in (("phi", d.phi), ("alpha", d.alpha), ("theta_prev", d.theta_prev),
+                           ("theta_next", d.theta_next)))
+    return ok and angle_range_error(d.params) is None
+
+
+def test_reported_root_at_minus_1816_deg_is_set_aside_with_exit_2_naming_the_unknown():
+    """The reported case: Table 19 with rise/span 0.12 from the guess theta^0_1 = -20 deg converged to
+    theta^0_1 = -1816.27 deg (= 343.73 deg + 4 pi m), which passed the geometry check.  It is not the
+    -20 deg region: sin(theta/2) changes sign under 2 pi, so its drawn rod kinks by 2 |phi_1| = 30 deg at
+    joints 1 and 3.  Now it is set aside; no root in range from those starts -> exit 2 naming theta_prev[0]."""
+    prob = ArchProblem(4, "even", _T19, constraints=_RISE, guesses={"theta_prev[0]": -20 * DEG})
+    with pytest.raises(DesignError) as exc:
+        generate_arch(prob)
+    assert exc.value.key == "theta_prev[0]" and exc.value.exit_code == 2
+    assert "outside" in exc.value.message and "343.726 deg" in exc.value.message
+    # the root set aside (unchecked design): the constraint holds but the rod kinks at the joints
+    bad = generate_arch(prob, check=False)
+    assert bad.rise_to_span == pytest.approx(0.12, rel=1e-12)
+    assert math.degrees(bad.theta_prev[0]) == pytest.approx(343.726, abs=1e-3)
+    assert np.degrees(np.abs(_joint_kinks(bad))) == pytest.approx([30, 0, 30], abs=1e-9)
+    # the root in range, from a guess near it: continuous tangents, angles in range
+    ok = generate_arch(ArchProblem(4, "even", _T19, constraints=_RISE, guesses={"theta_prev[0]": 30 * DEG}))
+    assert math.degrees(ok.theta_prev[0]) == pytest.approx(32.5449, abs=1e-4)
+    assert _in_ranges(ok) and np.max(np.abs(_joint_kinks(ok))) < 1e-12
+
+
+def _same_design(a, b, tol=1e-9):
+    scale = a.span + a.rod_length
+    for name in ("rod_nodes", "cable_nodes", "deviator_length"):
+        assert np.allclose(getattr(a, name), getattr(b, name), rtol=0, atol=tol * scale), name
+    for name in ("T", "Q", "k", "deviator_force", "moment_left", "moment_right", "section_length"):
+        assert np.allclose(getattr(a, name), getattr(b, name), rtol=0, atol=tol), name
+    for name in ("x", "y"):
+        assert np.allclose(a.samples[name], b.samples[name], rtol=0, atol=tol * scale), name
+    for name in ("N", "V", "M"):
+        assert np.allclose(a.samples[name], b.samples[name], rtol=0, atol=tol * a.T0 * scale), name
+
+
+@pytest.mark.parametrize("name,j,shift", [("theta_prev", 1, 4), ("theta_prev", 3, -8), ("phi", 0, 4),
+                                          ("phi", 2, -4), ("alpha", 1, 2), ("alpha", 3, -2), ("alpha", 0, 6),
+                                          ("alpha", 2, -4)])
+def test_reduced_angles_give_the_identical_design(name, j, shift):
+    """alpha + 2 pi m and phi, theta + 4 pi m give the same geometry and forces (Table 12): the
+    reduction of the solver changes nothing but the reported angle; generate_arch refuses the unreduced."""
+    p = table12()
+    arr = getattr(p, name).copy()
+    arr[j] += shift * np.pi
+    shifted = ArchParameters(**{**_kw(p), name: arr})
+    _same_design(_direct(p, 41), _direct(shifted, 41))
+    lo, hi = ANGLE_RANGES[name]
+    if lo < arr[j] < hi:                     # alpha one turn away (e.g. Table 12's 275 deg) is accepted
+        _same_design(generate_arch(p, 41), generate_arch(shifted, 41))
+        return
+    with pytest.raises(DesignError) as exc:
+        generate_arch(shifted)
+    assert exc.value.key == f"{name}[{j}]" and "outside its physical range" in exc.value.message
+
+
+@pytest.mark.parametrize("name,j", [("theta_prev", 1), ("phi", 2)])
+def test_a_2pi_shift_of_theta_or_phi_is_another_design(name, j):
+    """theta (or phi, which shifts theta^i_i) + 2 pi flips sin(theta/2): not the same design — the
+    drawn tangent jumps at the joint — so such a root cannot be reduced to the range, only set aside."""
+    p = table12()
+    arr = getattr(p, name).copy()
+    arr[j] += 2 * np.pi
+    try:
+        d = _direct(ArchParameters(**{**_kw(p), name: arr}), 41)
+    except DesignError:
+        return                               # no elastica at all on that branch: also not the design
+    assert np.max(np.abs(_joint_kinks(d))) > 1e-3
+    assert np.max(np.abs(_joint_kinks(_direct(p, 41)))) < 1e-12
+
+
+def _kw(p):
+    return dict(phi=p.phi, alpha=p.alpha, theta_prev=p.theta_prev, k0=p.k0, EI=p.EI, T0=p.T0)
+
+
+_FAMILY = {
+    # Table 19 with a rise/span target (theta^0_1 unknown)
+    "theta": (dict(_T19), "theta_prev[0]", (-40, 40)),
+    # Table 19 with alpha_1 unknown, theta^0_1 = 33.6 deg, equal section lengths (root ~ 107 deg)
+    "alpha": (dict(_T19, alpha=[np.nan], theta_prev=[33.6 * DEG]), "alpha[0]", (-180, 180)),
+    # Table 19 with phi_2 unknown
+    "phi": (dict(_T19, phi=[-15 * DEG, np.nan], theta_prev=[30 * DEG]), "phi[1]", (-30, 0)),
+}
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.data())
+def test_constrained_roots_from_random_guesses_have_their_angles_in_range(data):
+    """A family of constrained problems (unknown theta, alpha or phi; rise/span 0.09-0.14; n = 4 even
+    symmetry) from random guesses up to two turns away: every returned root has every angle in its
+    range and a continuous drawn tangent (independent check), and meets its constraint; otherwise
+    the outcome is exit 2 (nothing in range found) or exit 3 (no convergence), never a traceback."""
+    which = data.draw(st.sampled_from(sorted(_FAMILY)))
+    vals, unk, (lo, hi) = _FAMILY[which]
+    # the theta family has roots in range only near rise/span 0.12 (from guesses in (-40, 40) deg)
+    f = data.draw(st.floats(0.118, 0.122) if which == "theta" else st.floats(0.09, 0.14))
+    # whole turns away: 4 pi m gives the same design (reduced), an odd 2 pi another branch (set aside)
+    guess = data.draw(st.floats(lo, hi)) * DEG + 2 * np.pi * data.draw(st.sampled_from([0, 0, 2, -2, -1, 1, 4]))
+    target = ("equal_section_lengths", None) if which == "alpha" else ("rise_to_span", f)
+    prob = ArchProblem(4, "even", vals, constraints=(("equal_stiffness", None), target), guesses={unk: guess})
+    try:
+        d = generate_arch(prob, points_per_segment=21)
+    except (DesignError, ConvergenceError) as exc:
+        event(f"{which}: {type(exc).__name__}")
+        assert exc.exit_code in (2, 3)
+        return
+    event(f"{which}: root")
+    assert _in_ranges(d), (which, f, guess, d.solver["solution"])
+    assert np.max(np.abs(_joint_kinks(d))) < 1e-10
+    assert d.solver["max_residual"] < 1e-9
+    if which != "alpha":
+        assert d.rise_to_span == pytest.approx(f, rel=1e-9)
+    for zi in d.solver.get("impossible_roots", []):       # set aside: out of range or undrawable
+        assert set(zi) == {unk}
+
+
+def test_a_root_found_turns_away_is_reduced_to_the_identical_design_in_range():
+    """Guesses 2 and 4 turns away from the in-range root (theta, alpha) converge to theta + 4 pi m or
+    alpha + 2 pi m: reported reduced, and the design is the one found from the near guess."""
+    near = generate_arch(ArchProblem(4, "even", _T19, constraints=_RISE, guesses={"theta_prev[0]": 30 * DEG}))
+    for m in (-2, 2, 4):
+        far = generate_arch(ArchProblem(4, "even", _T19, constraints=_RISE,
+                                        guesses={"theta_prev[0]": 30 * DEG + 2 * m * np.pi}))
+        assert far.theta_prev[0] == pytest.approx(near.theta_prev[0], abs=1e-10)
+        _same_design(near, far)
+    vals = dict(_T19, alpha=[np.nan], theta_prev=[33.6 * DEG])
+    cons = (("equal_stiffness", None), ("equal_section_lengths", None))
+    near = generate_arch(ArchProblem(4, "even", vals, constraints=cons, guesses={"alpha[0]": 105 * DEG}))
+    assert math.degrees(near.alpha[0]) == pytest.approx(107.0464, abs=1e-4)
+    for m in (-1, 1, 3):
+        far = generate_arch(ArchProblem(4, "even", vals, constraints=cons,
+                                        guesses={"alpha[0]": 105 * DEG + 2 * m * np.pi}))
+        assert -np.pi < far.alpha[0] <= np.pi
+        assert far.alpha[0] == pytest.approx(near.alpha[0], abs=1e-10)
+        _same_design(near, far)
+
+
+def test_perpendicular_alpha_given_out_of_the_half_turn_gives_theta_in_range():
+    """Eq. 73 with alpha given one turn away (Table 21: -60 deg as 300 deg): theta^0_1 is reduced to
+    (-180, 180] deg and the design is Table 21's (before: theta = 390 deg, a kinked rod)."""
+    vals = dict(phi=np.array([-15, -7.5]) * DEG, alpha=np.array([-60, -80]) * DEG, k0=K0, EI=[EI0, 0.44365, 0.50225])
+    ref = generate_arch(ArchProblem(5, "odd", vals, constraints=(("perpendicular_deviators", None),)))
+    turned = generate_arch(ArchProblem(5, "odd", dict(vals, alpha=np.array([300, -80]) * DEG),
+                                       constraints=(("perpendicular_deviators", None),)))
+    assert math.degrees(turned.theta_prev[0]) == pytest.approx(30)
+    assert _in_ranges(turned) and np.max(np.abs(_joint_kinks(turned))) < 1e-12
+    _same_design(ref, turned)
