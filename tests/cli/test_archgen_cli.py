@@ -95,6 +95,16 @@ def test_outputs_content_and_units(tmp_path):
     (BASE.replace("method: direct", "method: constrained") + "constraints: [equal_section_lengths]\n",
      "equal_section_lengths"),                                                                 # over-determined
     (BASE.replace("theta_prev: [30 deg", "theta_prev: [unknown"), "theta_prev[0]]"),           # under-determined
+    # angles outside their physical ranges (README "Angle ranges")
+    (BASE.replace("theta_prev: [30 deg, 10 deg", "theta_prev: [30 deg, 370 deg"), "theta_prev[1]"),
+    (BASE.replace("phi: [-15 deg, -7.5 deg, -7.5 deg", "phi: [-15 deg, -7.5 deg, -367.5 deg"), "phi[2]"),
+    (BASE.replace("alpha: [-70 deg", "alpha: [650 deg"), "alpha[0]"),
+    (BASE.replace("theta_inflexion0: 40 deg", "theta_inflexion0: -40 deg"), "theta_inflexion0"),
+    (BASE.replace("method: direct", "method: constrained").replace("theta_prev: [30 deg", "theta_prev: [{guess: 200 deg}")
+     + "constraints: [{rise_to_span: 0.1}]\n", "theta_prev[0]"),
+    (BASE.replace("method: direct", "method: constrained")
+     .replace("theta_prev: [30 deg", "theta_prev: [{bracket: [20 deg, 190 deg]}") + "constraints: [{rise_to_span: 0.1}]\n",
+     "theta_prev[0]"),
 ])
 def test_bad_input_exits_2_names_the_key_and_writes_nothing(tmp_path, text, key):
     result, out = _run(tmp_path, text)
@@ -185,3 +195,29 @@ output: {figures: false}
     assert "warning" not in result.output
     doc = json.loads((out / "design.json").read_text())
     assert doc["warnings"] == [] and json.loads((out / "result.json").read_text())["warnings"] == []
+
+
+TABLE19 = (ROOT / "configs" / "archgen_table19.yaml").read_text()
+
+
+def test_reported_out_of_range_root_exits_2_naming_the_unknown(tmp_path):
+    """Table 19 with rise/span 0.12 from the guess theta^0_1 = -20 deg: the only root found was
+    -1816.27 deg (= 343.73 deg, a rod kinking by 30 deg at two joints), written before the fix; now
+    exit 2 naming theta_prev[0], nothing written.  From 30 deg the root in range (32.545 deg) is written."""
+    old_unknown = "theta_prev: [{guess: 30 deg, bracket: [20 deg, 39.9 deg]}]"
+    old_cons = "constraints: [equal_stiffness, equal_section_lengths]"
+    assert old_unknown in TABLE19 and old_cons in TABLE19
+    text = (TABLE19.replace(old_unknown, "theta_prev: [{guess: -20 deg}]")
+            .replace(old_cons, "constraints: [equal_stiffness, {rise_to_span: 0.12}]")
+            + "output: {figures: false}\n").replace("output:\n  elevation_figure: fig35_elevation.png\n", "")
+    result, out = _run(tmp_path, text)
+    assert result.exit_code == 2, result.output
+    line = result.output.strip()
+    assert line.startswith("error: theta_prev[0]") and "outside its physical range (-180, 180) deg" in line
+    assert len(line.splitlines()) == 1 and not out.exists()
+    result, out = _run(tmp_path, text.replace("guess: -20 deg", "guess: 30 deg"))
+    assert result.exit_code == 0, result.output
+    doc = json.loads((out / "design.json").read_text())
+    theta = doc["variables"]["theta_prev"]["value"]
+    assert np.degrees(theta[0]) == pytest.approx(32.5449, abs=1e-4)
+    assert all(-np.pi < t < np.pi for t in theta + doc["variables"]["theta_next"]["value"] + doc["variables"]["phi"]["value"])
