@@ -546,13 +546,14 @@ GEOMETRY_EQUILIBRIUM_TOL = 1e-8     # nodal residual of the drawn polygon / T0
 _GEOMETRY_LENGTH_TOL = 1e-9         # lengths relative to span + rod length
 _CHECK_POINTS_PER_PI = 64           # rod samples per pi of Love's omega (independent of the output)
 _CONTACT_LENGTH = 1e-6              # a deviator shorter than this (relative) is a rod-cable contact
+_KINK_TOL = 1e-9                    # tangent jump at a joint [rad] (round-off ~1e-15)
 
 
 @dataclass(frozen=True)
 class GeometryDefect:
     """One reason why a drawn design cannot exist.
 
-    ``kind`` in {"cable_sense", "deviator_length", "nodal_equilibrium", "rod_cable_crossing",
+    ``kind`` in {"cable_sense", "deviator_length", "nodal_equilibrium", "rod_kink", "rod_cable_crossing",
     "rod_self_crossing", "deviator_crossing", "rod_below_cables"}; ``key`` names the entity
     (``cable[i]`` segment i from cable node i to i+1, ``section[i]`` of the rod, ``joint[i]`` /
     ``deviator[i]`` at node i = 1..n-1);
@@ -569,7 +570,7 @@ class GeometryReport:
     """Result of :func:`check_geometry`.
 
     ``defects``: tuple of :class:`GeometryDefect` (empty: the design can be built), in the order
-    cable sense, deviator length, nodal equilibrium, rod-cable, rod-rod, deviator crossings, rod
+    cable sense, deviator length, nodal equilibrium, rod kink, rod-cable, rod-rod, deviator crossings, rod
     over cables (the first one is the refusal message).
     ``warnings``: one-line notes on drawable but unusual designs (wrapped sections, a rod dipping
     below the chord).  ``cable_length`` (n,) [m]: signed length of each cable segment along its
@@ -666,6 +667,7 @@ def check_geometry(design: ArchDesign, points_per_pi: int = _CHECK_POINTS_PER_PI
     * nodal equilibrium of the drawn polygon: at every cable node the cable forces along the
       drawn segments plus the deviator force along the drawn deviator sum to zero
       (< ``GEOMETRY_EQUILIBRIUM_TOL`` T0);
+    * the drawn rod's tangent is continuous at every joint (< 1e-9 rad);
     * no crossings (touching counts): the rod (resampled from its closed form, ``points_per_pi``
       points per pi of omega) with the cable polyline away from the rod ends A and B; the rod with
       itself; deviators with each other and with the rod and the cables away from their own ends;
@@ -724,6 +726,16 @@ def check_geometry(design: ArchDesign, points_per_pi: int = _CHECK_POINTS_PER_PI
             f"the drawn cable polygon is not in equilibrium at cable node C{j + 1}: the cable and "
             f"deviator forces along the drawn members leave {nodal[j]:.3g} T0 unbalanced",
             tuple(cn[:, j + 1])))
+    # tangent continuity of the drawn rod at the joints (eq. 72 as drawn, from Love's omega at both
+    # sides): node angles outside (-pi, pi) put sin(theta/2) on the other branch and the rod kinks
+    tan_end = design.cable_angle[:-1] - el.theta_of_omega(design.omega_end[:-1], design.k[:-1])
+    tan_start = design.cable_angle[1:] - el.theta_of_omega(design.omega_start[1:], design.k[1:])
+    kink = np.abs(np.remainder(tan_start - tan_end + np.pi, 2 * np.pi) - np.pi)
+    for j in np.flatnonzero(kink > _KINK_TOL):
+        defects.append(GeometryDefect(
+            "rod_kink", f"joint[{j + 1}]",
+            f"the drawn rod kinks by {np.degrees(kink[j]):.6g} deg at joint {j + 1} (its tangent is not "
+            "continuous: a node angle lies outside (-180, 180) deg)", tuple(rn[:, j + 1])))
 
     # the rod, resampled; as one polyline of n (m - 1) segments (section i: rows i)
     X, Y = rod_polyline(design, points_per_pi)

@@ -695,6 +695,8 @@ def test_reported_root_at_minus_1816_deg_is_set_aside_with_exit_2_naming_the_unk
     assert bad.rise_to_span == pytest.approx(0.12, rel=1e-12)
     assert math.degrees(bad.theta_prev[0]) == pytest.approx(343.726, abs=1e-3)
     assert np.degrees(np.abs(_joint_kinks(bad))) == pytest.approx([30, 0, 30], abs=1e-9)
+    kinks = [df for df in check_geometry(bad).defects if df.kind == "rod_kink"]
+    assert [df.key for df in kinks] == ["joint[1]", "joint[3]"] and "kinks by 30 deg" in kinks[0].message
     # the root in range, from a guess near it: continuous tangents, angles in range
     ok = generate_arch(ArchProblem(4, "even", _T19, constraints=_RISE, guesses={"theta_prev[0]": 30 * DEG}))
     assert math.degrees(ok.theta_prev[0]) == pytest.approx(32.5449, abs=1e-4)
@@ -824,3 +826,27 @@ def test_perpendicular_alpha_given_out_of_the_half_turn_gives_theta_in_range():
     assert math.degrees(turned.theta_prev[0]) == pytest.approx(30)
     assert _in_ranges(turned) and np.max(np.abs(_joint_kinks(turned))) < 1e-12
     _same_design(ref, turned)
+
+
+def test_bracketed_root_is_reduced_or_refused_when_out_of_range():
+    """brentq (library brackets; the spec refuses brackets out of range): a bracket two turns away
+    gives Table 19's rise/span-0.12 root reduced (32.545 deg), one around the 343.7 deg branch exit 2."""
+    cons = _RISE
+    d = generate_arch(ArchProblem(4, "even", _T19, constraints=cons,
+                                  brackets={"theta_prev[0]": (30 * DEG + 4 * np.pi, 35 * DEG + 4 * np.pi)}))
+    assert d.solver["method"] == "brentq" and math.degrees(d.theta_prev[0]) == pytest.approx(32.5449, abs=1e-4)
+    with pytest.raises(DesignError) as exc:
+        generate_arch(ArchProblem(4, "even", _T19, constraints=cons,
+                                  brackets={"theta_prev[0]": (330 * DEG, 350 * DEG)}))
+    assert exc.value.key == "theta_prev[0]" and "the root in the bracket" in exc.value.message
+    assert "343.726 deg lies outside" in exc.value.message
+
+
+def test_computed_theta_next_out_of_range_is_refused():
+    """theta^1_1 = theta^0_1 + phi_1 = -170 - 20 = -190 deg (theta0 = 175 deg allows |theta^0_1| = 170):
+    refused naming theta_prev[0]; -170 + 15 = -155 deg is in range and passes the range check."""
+    kw = dict(alpha=[-100 * DEG], theta_prev=[-170 * DEG], k0=math.sin(87.5 * DEG), EI=[EI0, EI0])
+    with pytest.raises(DesignError) as exc:
+        generate_arch(ArchParameters(phi=[-20 * DEG], **kw))
+    assert exc.value.key == "theta_prev[0]" and "eq. 72" in exc.value.message and "-190 deg" in exc.value.message
+    assert angle_range_error(ArchParameters(phi=[15 * DEG], **kw)) is None
