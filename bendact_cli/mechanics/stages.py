@@ -183,7 +183,9 @@ class MemberState:
 class StageState:
     """A converged stage: ``structure`` after it (positions/frames = the state), ``reactions`` (6, n)
     and ``loads`` (6, n) [N, N m], ``members`` {name: MemberState}, ``unknowns`` (m,) and ``targets``
-    (m,) values reached, solver ``iterations`` / ``steps``, ``residual``, ``wall_time`` [s]."""
+    (m,) values reached, solver ``iterations`` / ``steps``, ``residual``, ``wall_time`` [s];
+    ``negative_eigenvalues`` (steps,): n₋ + n₀ of the tangent at each converged step (Newton stages;
+    the stability watch of ``solve_path``: recorded, and only a load-controlled stage is stopped)."""
 
     name: str
     structure: Structure
@@ -197,6 +199,7 @@ class StageState:
     residual: float
     wall_time: float
     solver: str = "newton"
+    negative_eigenvalues: np.ndarray | None = None
 
     @property
     def x(self):
@@ -220,7 +223,9 @@ class StageState:
 class StagedResult:
     """Outcome of :func:`run_stages`: ``success`` / ``status`` (0 converged, 2 bad input or stopped by
     the hook, 3 a stage did not converge) / ``message``; ``states``: one StageState per converged stage
-    (the stages done, also on failure); ``failed_stage`` name; ``wall_time`` [s]."""
+    (the stages done, also on failure); ``failed_stage`` name; ``wall_time`` [s]; ``partial``: the
+    stable part of a load stage stopped at a critical point (its last stable state, loads at the load
+    factor reached, ``critical`` the :class:`~.solvers.stability.CriticalPoint`), else None."""
 
     success: bool
     status: int
@@ -228,6 +233,8 @@ class StagedResult:
     states: list
     failed_stage: str | None = None
     wall_time: float = 0.0
+    partial: StageState | None = None
+    critical: object = None
 
     def state(self, name: str) -> StageState:
         for s in self.states:
@@ -700,6 +707,21 @@ def run_stages(structure: Structure, stages, *, on_step: Callable | None = None)
             raise DesignError(f"unknown solver {stage.solver!r}; allowed: newton, dr", key=f"stages[{si}].solver")
         if not res.success and steps == 0 and stage.solver == "newton" and "singular" in res.message:
             _name_mechanism(model, x0, F0, wrapped, si)
+        critical = getattr(res, "critical", None)
+        if not res.success and critical is not None:
+            # a watched load stage passed a limit point / bifurcation: not converged (status 3), the
+            # stable part kept (no parametric members in a watched stage: the structure as it is)
+            t_r = float(res.load_factor)
+            loads_t = loads0 + t_r * (loads1 - loads0)
+            part = s0.with_state(res.x, res.frames).with_loads(loads_t)
+            part = replace(part, members=tuple(part.member(nm) for nm in names))
+            partial = StageState(stage.name, part, np.asarray(res.reactions, float), loads_t, member_states(part),
+                                 np.zeros(0), np.zeros(0), int(res.iterations), int(res.steps),
+                                 float(res.residual), time.perf_counter() - t0, stage.solver,
+                                 res.negative_eigenvalues)
+            return StagedResult(False, 3, f"stage {stage.name!r} did not converge: {res.message}", states,
+                                failed_stage=stage.name, wall_time=time.perf_counter() - t_start,
+                                partial=partial, critical=critical)
         if not res.success:
             return StagedResult(False, 3 if res.status != 2 or stage.solver == "dr" else 2,
                                 f"stage {stage.name!r} did not converge: {res.message}", states,
@@ -718,7 +740,8 @@ def run_stages(structure: Structure, stages, *, on_step: Callable | None = None)
         reactions = np.asarray(res.reactions, float)   # at the end values of the parametric members
         states.append(StageState(stage.name, done, reactions, loads1.copy(), member_states(done),
                                  np.asarray(mu_end, float), np.asarray(tv, float), int(res.iterations), int(steps),
-                                 float(res.residual), time.perf_counter() - t0, stage.solver))
+                                 float(res.residual), time.perf_counter() - t0, stage.solver,
+                                 getattr(res, "negative_eigenvalues", None)))
         current = done
     return StagedResult(True, 0, f"{len(states)} stages converged", states,
                         wall_time=time.perf_counter() - t_start)

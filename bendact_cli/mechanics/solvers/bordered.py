@@ -41,7 +41,9 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from bendact_cli.errors import DesignError
 from bendact_cli.mechanics import rotations as rot
+from bendact_cli.mechanics.solvers import stability as stab
 from bendact_cli.mechanics.solvers.newton import FD_STEP, _Pattern, assemble_tangent, element_tangent_fd, roundoff_floor
 from bendact_cli.mechanics.solvers.result import SolverResult
 
@@ -279,6 +281,10 @@ class BorderedResult(SolverResult):
     unknowns: np.ndarray = field(default_factory=lambda: np.zeros(0))
     steps: int = 0
     targets: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: n₋ + n₀ of the tangent K (free DoFs, no border) at each converged step (stability != "off")
+    negative_eigenvalues: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    #: the critical point that stopped a watched load path (status 2), else None
+    critical: stab.CriticalPoint | None = None
 
 
 # ====================================================================== kernels
@@ -399,7 +405,8 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                max_iterations: int = 25, initial_step: float = 1.0, min_step: float = 1.0 / 256,
                max_step: float = 1.0, growth: float = 2.0, easy_iterations: int = 6,
                max_rotation: float = 0.3, line_search: bool = True, branch_guard: bool = True,
-               on_step: Callable[[StepInfo], str | None] | None = None) -> BorderedResult:
+               on_step: Callable[[StepInfo], str | None] | None = None, stability: str = "auto",
+               critical_rtol: float = 1e-3) -> BorderedResult:
     """Follow ``path`` from t = 0 (state x0 (3, n), frames0 (3, 3, n)) to t = 1.
 
     tol: relative residual (see :func:`relative_residual`); target_tol: |c - c̄| of every target;
@@ -408,10 +415,23 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     max_rotation [rad]: cap of the nodal spin increment per iteration (the whole increment is scaled);
     line_search: retry a failed step with Crisfield's line search (as solve_newton) before halving it;
     branch_guard: reject steps whose unknowns jumped (see the module docstring); on_step: hook.
+    stability: "auto" watches a *load-controlled* path — no unknowns, no parametric groups (jacks,
+        shortening), no prescribed motion of held DoFs, loads that change, conservative moments — as
+        ``solve_newton`` does (module :mod:`.stability`): the converged state of every step must keep
+        the tangent inertia of the path start and pass the branch-jump test, the first Newton correction
+        of a step stays in the trust region (else the step is halved), and a refused step (or one
+        halved below ``min_step``, when the lowest stiffness has nearly vanished) is bisected to
+        ``critical_rtol``: the path stops with status 2, ``critical`` set and a message naming the kind
+        (limit point / bifurcation) and the load factor t; the stable part is returned. Other paths
+        (activation by jacks and targets, prescribed motions) are only reported
+        (``negative_eigenvalues`` per converged step). "stop" watches any path without unknowns,
+        "report" only records, "off" skips both.
 
-    Returns a :class:`BorderedResult` (status 0 converged, 2 singular / stopped by the hook,
-    3 step cut below ``min_step``); on failure the state is that of the last converged step.
+    Returns a :class:`BorderedResult` (status 0 converged, 2 singular / stopped by the hook / critical
+    point, 3 step cut below ``min_step``); on failure the state is that of the last converged step.
     """
+    if stability not in ("auto", "stop", "report", "off"):
+        raise DesignError(f"stability must be auto, stop, report or off (got {stability!r})", key="stability")
     t0 = time.perf_counter()
     model = path.model
     m = path.m
@@ -435,6 +455,18 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     hist = {"step": [], "load_factor": [], "residual_norm": [], "target_error": []}
     snapshots = []
     it_total = 0
+    # ---- the stability watch (solve_newton's, on the same helpers of the stability module)
+    dp = pat.reduce(path.loads_end - path.loads_start)      # load per unit t on the free DoFs
+    moving = stab.prescribed_motion(x_start, x_target, held6, v_frames, Lc)
+    conservative = (stab.conservative_moments(path.loads_start, free6)
+                    and stab.conservative_moments(path.loads_end, free6))
+    load_controlled = m == 0 and path.set_parameters is None and not moving and pat.nf > 0
+    watch = (stability == "stop" and m == 0 and pat.nf > 0) or (
+        stability == "auto" and load_controlled and bool(np.any(dp != 0.0)) and conservative)
+    recording = stability != "off" and pat.nf > 0
+    extent = float(np.linalg.norm(np.ptp(x_start, axis=1))) or Lc
+    counts = []
+    n_stable = comp_start = K_start = None
 
     def impose(t, x, F):
         x = x.copy()
@@ -453,7 +485,9 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             return np.zeros(0)
         return np.array([tg.value(x, F) for tg in path.targets]) - (c0 + t * (c1 - c0))
 
-    def newton(t, xs, Fs, mu, use_ls=False, cap=max_rotation):
+    def newton(t, xs, Fs, mu, use_ls=False, cap=max_rotation, guard=None):
+        """Newton at t from (xs, Fs, mu). ``guard(it, K, D) -> str | None`` (watched steps): called with
+        each tangent and increment (6, n); a string ends the step (not converged, that failure)."""
         nonlocal it_total
         x, F = impose(t, xs, Fs)
         mu = mu.copy()
@@ -485,6 +519,10 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                 return False, x, F, mu, it, res, "singular tangent (non-finite increment)"
             it_total += 1
             D = pat.expand(sol[:pat.nf])
+            if guard is not None:
+                why = guard(it, K, D)
+                if why:
+                    return False, x, F, mu, it, res, why
             wmax = np.sqrt(np.einsum("in,in->n", D[3:], D[3:])).max(initial=0.0)
             umax = np.abs(D[:3]).max(initial=0.0)
             alpha = 1.0
@@ -531,6 +569,73 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             alpha = a_new
         return alpha
 
+    def count(K):
+        inertia = stab.tangent_inertia(K)
+        return inertia.negative + inertia.zero
+
+    def leap_guard(it, K, D):
+        # trust region of the watch: the first correction of a step may not leap (stability module)
+        if it == 0 and stab.leaps(D, extent):
+            return "the first Newton correction is too large to certify the step (halved)"
+        return None
+
+    def strict_guard(it, K, D):
+        # bisection steps are small and start on the stable side: an iterate past the stable region
+        # means the target lies beyond the critical point
+        if count(K) != n_stable:
+            return "an iterate left the stable region (refused)"
+        return leap_guard(it, K, D)
+
+    def certify(t_from, comp_from, t, x, F):
+        """Judge a converged watched step from t_from: (reason it is refused or "", K⁻¹Δp at (x, F))."""
+        K = assemble_tangent(model, x, F, pat)
+        n_end = count(K)
+        try:
+            comp = _solve_bordered(K, np.zeros((pat.nf, 0)), np.zeros((0, pat.nf)), dp, np.zeros(0), pat.dense)
+        except _Singular:
+            return f"the tangent at t = {t:.5g} is singular", None
+        if n_end != n_stable:
+            return (f"the tangent's inertia changed ({n_end} negative/zero eigenvalues, "
+                    f"{n_stable} on the stable path)"), comp
+        if n_stable == 0 and comp_from is not None:
+            du = pat.reduce(np.vstack([x - x_done_of[0], rot.logm_so3(np.einsum("ijn,kjn->ikn", F, x_done_of[1]))]))
+            dlam = t - t_from
+            ratio = stab.jump_ratio(dlam * dp, du, dlam * comp_from, dlam * comp,
+                                    None if comp_start is None else dlam * comp_start)
+            if not (-1e-6 < ratio <= stab.JUMP_RATIO):
+                return (f"the step jumped to another branch (conjugate displacement {ratio:.3g} times its "
+                        "linear prediction)"), comp
+        return "", comp
+
+    x_done_of = [x_start, F_start]   # base state of the step being certified
+
+    def advance(t_from, state_from, t_to):
+        """One certified step of the critical-point bisection (no predictor)."""
+        xf, Ff, cf = state_from
+        for use_ls in (False, True) if line_search else (False,):
+            ok, x, F, _, _, _, why = newton(t_to, xf, Ff, mu0, use_ls, min(max_rotation, 1.0) if use_ls
+                                            else max_rotation, strict_guard)
+            if ok or "refused" in why:
+                break
+        if not ok:
+            return False, None
+        x_done_of[:] = [xf, Ff]
+        why, comp = certify(t_from, cf, t_to, x, F)
+        return (not why), ((x, F, comp) if not why else None)
+
+    if watch:
+        res0, _ = relative_residual(model, *impose(0.0, x_start, F_start), loads_at(0.0), free6, Lc, floor, tol)
+        if res0 <= max(100.0 * tol, 1e-6):   # the start is on the path: its tangent is the reference
+            K_start = assemble_tangent(model, *impose(0.0, x_start, F_start), pat)
+            n_stable = count(K_start)
+            try:
+                comp_start = _solve_bordered(K_start, np.zeros((pat.nf, 0)), np.zeros((0, pat.nf)), dp,
+                                             np.zeros(0), pat.dense)
+            except _Singular:
+                comp_start = None
+    comp_done = comp_start
+    critical = None
+
     t_done, x_done, F_done, mu_done = 0.0, x_start, F_start, mu0
     prev = None
     dt = min(initial_step, max_step)
@@ -552,9 +657,26 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         # (solve_newton's retry), then the step is halved
         for use_ls in (False, True) if line_search else (False,):
             ok, x, F, mu, its, res, failure = newton(t, xs, Fs, mu_pred, use_ls,
-                                                     min(max_rotation, 1.0) if use_ls else max_rotation)
-            if ok:
+                                                     min(max_rotation, 1.0) if use_ls else max_rotation,
+                                                     leap_guard if watch and n_stable is not None else None)
+            if ok or "(halved)" in failure:   # (a step outside the trust region is halved at once)
                 break
+        refused = ""
+        if ok and watch:
+            if n_stable is None:   # a start off equilibrium: the first converged state is the reference
+                K_start = assemble_tangent(model, x, F, pat)
+                n_stable = count(K_start)
+                try:
+                    comp = comp_start = _solve_bordered(K_start, np.zeros((pat.nf, 0)), np.zeros((0, pat.nf)),
+                                                        dp, np.zeros(0), pat.dense)
+                except _Singular:
+                    comp = None
+            else:
+                x_done_of[:] = [x_done, F_done]
+                refused, comp = certify(t_done, comp_done, t, x, F)
+            if refused:
+                ok = False
+                failure = refused
         if ok and branch_guard and m and prev is not None:
             big = np.abs(mu_pred) > 1e-9 * np.abs(mu_pred).max(initial=0.0)
             if np.any(np.abs(mu[big] / mu_pred[big] - 1.0) > 1.0):
@@ -562,6 +684,11 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         if ok:
             prev = (t_done, x_done, F_done, mu_done)
             t_done, x_done, F_done, mu_done = t, x, F, mu
+            if watch:
+                comp_done = comp
+                counts.append(n_stable)
+            elif recording:
+                counts.append(count(assemble_tangent(model, x, F, pat)))
             steps += 1
             snapshots.append((it_total, x.copy()))
             if its <= easy_iterations:
@@ -572,6 +699,24 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                     status, message = 2, str(stop)
                     break
             continue
+        if watch and n_stable is not None and (refused or (dt * 0.5 < min_step and t_done > 0.0)):
+            # bracket and bisect the critical point between t_done and t (solve_newton's critical_stop)
+            cp, t_r, st = stab.locate_critical_point(advance, t_done, (x_done, F_done, comp_done), t,
+                                                     rtol=critical_rtol)
+            if cp is None:   # the step was only too large for Newton: go on from t_r without predictor
+                (x_done, F_done, comp_done), t_done, prev = st, t_r, None
+                continue
+            x_done, F_done, comp_done = cp.state
+            t_done = cp.lower
+            stab.classify_bracket(cp, K_start, assemble_tangent(model, x_done, F_done, pat), dp,
+                                  pat.reduce(stab.dof_scale(model.n_nodes, Lc)), rtol=critical_rtol,
+                                  negative=n_stable)
+            res, _ = relative_residual(model, x_done, F_done, loads_at(t_done), free6, Lc, floor, tol)
+            if refused or abs(cp.stiffness_ratio) < stab.NEAR_CRITICAL:
+                cp.state = None
+                critical = cp
+                status, message = 2, stab.critical_message(cp, refused)
+                break
         dt *= 0.5
         if dt < min_step:
             status = 3
@@ -589,4 +734,5 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                           iterations=it_total, history={k: np.asarray(v) for k, v in hist.items()},
                           reactions=reactions, snapshots=snapshots, load_factor=t_done, residual=res,
                           solver="bordered_newton", wall_time=time.perf_counter() - t0, unknowns=mu_done,
-                          steps=steps, targets=tv)
+                          steps=steps, targets=tv, negative_eigenvalues=np.asarray(counts, int),
+                          critical=critical)

@@ -44,9 +44,6 @@ DENSE_LIMIT = 150
 FD_STEP = 6e-6
 
 _UNIT = np.eye(3)
-#: a watched load path whose Newton fails with the lowest (scaled) tangent eigenvalue below this
-#: fraction of its value at the start is stopped at a critical point, not at a plain step-cut failure
-NEAR_CRITICAL = 0.2
 _TOL = [1e-8]   # the tolerance of the running solve (for the rounding-floor report)
 
 
@@ -349,14 +346,10 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
     loads = model.nodal_loads
     floor = roundoff_floor(model, model.target_positions(x_start))
     # load control: loads act and no held DoF is driven (then a critical point ends the path)
-    moving = bool(np.any(np.abs(x_target - x_start)[held6[:3]] > 1e-12 * max(Lc, 1e-300))
-                  or np.any(np.abs(v_frames) > 1e-12))
+    moving = stab.prescribed_motion(x_start, x_target, held6, v_frames, Lc)
     loaded = bool(np.any(pat.reduce(loads) != 0.0)) if pat.nf else False
-    # nodal moments are dead loads (spatially fixed axes): conservative only where a node can turn
-    # about a single axis; elsewhere their work depends on the rotation path, the symmetric tangent is
-    # no energy Hessian and its inertia no stability criterion (then the solve is only reported)
-    moment_nodes = np.any(loads[3:] != 0.0, axis=0) & np.any(free6[3:], axis=0)
-    conservative = not np.any(free6[3:, moment_nodes].sum(axis=0) > 1)
+    # nodal moments about more than one free axis are not conservative (then the solve is only reported)
+    conservative = stab.conservative_moments(loads, free6)
     watch = stability == "stop" or (stability == "auto" and loaded and not moving and conservative)
     recording = stability != "off"
     p_free = pat.reduce(loads)
@@ -405,9 +398,7 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
 
     def _large(D):
         """An increment D (6, n) beyond the leap thresholds of the stability module."""
-        umax = np.sqrt(np.einsum("in,in->n", D[:3], D[:3])).max(initial=0.0)
-        wmax = np.sqrt(np.einsum("in,in->n", D[3:], D[3:])).max(initial=0.0)
-        return wmax > stab.LEAP_ROTATION or umax > stab.LEAP_TRANSLATION * extent
+        return stab.leaps(D, extent)
 
     def attempt(lam, use_ls, cap, base, strict=False):
         """Newton iterations at load level lam from the converged state ``base`` = (λ, x, F, the
@@ -619,20 +610,14 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
             return None
         x_done, F_done, comp_done = cp.state
         lam_done = cp.lower
-        scale = pat.reduce(np.vstack([np.ones((3, model.n_nodes)), np.full((3, model.n_nodes), 1.0 / Lc)]))
-        mu0, _ = stab.lowest_mode(assemble_tangent(model, x_start, F_start, pat), scale)
-        cp.kind, cp.alignment, mu = stab.classify_critical_point(assemble_tangent(model, x_done, F_done, pat),
-                                                                  p_free, scale,
-                                                                  mu_floor=np.sqrt(critical_rtol) * abs(mu0))
-        cp.stiffness_ratio = mu / mu0 if mu0 else np.nan
-        cp.negative = int(n_stable[0] or 0)
+        stab.classify_bracket(cp, assemble_tangent(model, x_start, F_start, pat),
+                              assemble_tangent(model, x_done, F_done, pat), p_free,
+                              pat.reduce(stab.dof_scale(model.n_nodes, Lc)), rtol=critical_rtol,
+                              negative=n_stable[0])
         res, _ = _measure(model, x_done, F_done, loads, lam_done, free6, Lc, floor)
-        if not reason and not (abs(cp.stiffness_ratio) < NEAR_CRITICAL):
+        if not reason and not (abs(cp.stiffness_ratio) < stab.NEAR_CRITICAL):
             return None   # plain non-convergence: the tangent is not near singular there
-        msg = (f"{cp.describe()}: the tangent stiffness stops being positive definite and load control "
-               f"cannot pass it ({reason or 'Newton fails beyond it'} at load factor {cp.upper:.5g}; "
-               f"lowest stiffness {cp.stiffness_ratio:.2g} of the initial)")
-        return finish(x_done, F_done, lam_done, 2, msg, res)
+        return finish(x_done, F_done, lam_done, 2, stab.critical_message(cp, reason), res)
 
     while pending:
         lam = pending[0]

@@ -70,7 +70,8 @@ from scipy.linalg import lapack
 
 __all__ = ["Inertia", "CriticalPoint", "tangent_inertia", "lowest_mode", "classify_critical_point",
            "jump_ratio", "LEAP_ROTATION", "LEAP_TRANSLATION", "locate_critical_point", "JUMP_RATIO",
-           "NEAR_CRITICAL_COMPLIANCE", "BIFURCATION_SHARE", "ZERO_PIVOT"]
+           "NEAR_CRITICAL_COMPLIANCE", "BIFURCATION_SHARE", "ZERO_PIVOT", "NEAR_CRITICAL", "leaps",
+           "prescribed_motion", "conservative_moments", "dof_scale", "classify_bracket", "critical_message"]
 
 #: a converged load step whose conjugate displacement exceeds this multiple of the linear prediction
 #: (with the tangent at either end) jumped to another branch (see the module docstring)
@@ -328,3 +329,63 @@ def locate_critical_point(advance: Callable, lam_lo: float, state_lo, lam_hi: fl
     if ok:
         return None, hi, st_hi
     return CriticalPoint(lower=lo, upper=hi, state=st, evaluations=n, rtol=rtol), lo, st
+
+
+# ---------------------------------------------------------------- shared by the load-stepping engines
+#: a watched load path whose Newton fails with the lowest (scaled) tangent eigenvalue below this
+#: fraction of its value at the start is stopped at a critical point, not at a plain step-cut failure
+NEAR_CRITICAL = 0.2
+
+
+def leaps(D, extent: float) -> bool:
+    """An increment D (6, n) (translations [m], spins [rad]) beyond the trust region of a watched step:
+    a spin above ``LEAP_ROTATION`` or a translation above ``LEAP_TRANSLATION`` x ``extent`` [m]."""
+    umax = np.sqrt(np.einsum("in,in->n", D[:3], D[:3])).max(initial=0.0)
+    wmax = np.sqrt(np.einsum("in,in->n", D[3:], D[3:])).max(initial=0.0)
+    return bool(wmax > LEAP_ROTATION or umax > LEAP_TRANSLATION * extent)
+
+
+def prescribed_motion(x_start, x_target, held6, frame_motion, Lc: float) -> bool:
+    """A path drives held DoFs: positions x_start -> x_target (3, n) at the held translations
+    ``held6[:3]`` differ by more than 1e-12 Lc, or a held frame turns (``frame_motion`` (3, 3, k), the
+    log of the relative rotations). Such paths may cross bifurcations on purpose (displacement
+    control keeps them unique): the engines only report their inertia."""
+    return bool(np.any(np.abs(np.asarray(x_target) - np.asarray(x_start))[held6[:3]] > 1e-12 * max(Lc, 1e-300))
+                or np.any(np.abs(frame_motion) > 1e-12))
+
+
+def conservative_moments(loads, free6) -> bool:
+    """Nodal moments (loads[3:] (3, n)) are dead loads with spatially fixed axes: conservative only where
+    their node can turn about a single axis (free6 (6, n) bool); elsewhere their work depends on the
+    rotation path, the symmetric tangent is no energy Hessian and its inertia no stability criterion."""
+    loads = np.asarray(loads, float)
+    moment_nodes = np.any(loads[3:] != 0.0, axis=0) & np.any(free6[3:], axis=0)
+    return not np.any(free6[3:, moment_nodes].sum(axis=0) > 1)
+
+
+def dof_scale(n_nodes: int, Lc: float) -> np.ndarray:
+    """(6, n) DoF scale of :func:`lowest_mode`: 1 for translations, 1/Lc for spins (reduce it to the
+    free DoFs with the engine's numbering)."""
+    return np.vstack([np.ones((3, n_nodes)), np.full((3, n_nodes), 1.0 / Lc)])
+
+
+def classify_bracket(cp: CriticalPoint, K_start, K_lower, load_increment, scale, *, rtol: float,
+                     negative: int = 0) -> CriticalPoint:
+    """Fill in a located point's ``kind``, ``alignment``, ``stiffness_ratio`` and ``negative``:
+    :func:`classify_critical_point` of the tangent ``K_lower`` at its stable end with the floor
+    sqrt(rtol) x |lowest eigenvalue of ``K_start``| (tangent at the path start); ``scale`` (nf,) the
+    free DoFs' scale (:func:`dof_scale`), ``load_increment`` (nf,) the load per unit load factor."""
+    mu0, _ = lowest_mode(K_start, scale)
+    cp.kind, cp.alignment, mu = classify_critical_point(K_lower, load_increment, scale,
+                                                        mu_floor=np.sqrt(rtol) * abs(mu0))
+    cp.stiffness_ratio = mu / mu0 if mu0 else np.nan
+    cp.negative = int(negative or 0)
+    return cp
+
+
+def critical_message(cp: CriticalPoint, reason: str = "") -> str:
+    """The engines' stop message of a confirmed critical point (``reason``: why the step beyond it was
+    refused; empty = Newton failed beyond it)."""
+    return (f"{cp.describe()}: the tangent stiffness stops being positive definite and load control "
+            f"cannot pass it ({reason or 'Newton fails beyond it'} at load factor {cp.upper:.5g}; "
+            f"lowest stiffness {cp.stiffness_ratio:.2g} of the initial)")
