@@ -295,7 +295,9 @@ def test_stress_free_member_changes_nothing_until_loaded(ch7):
 
 @pytest.mark.parametrize("kw", [
     dict(rod_length=6.0, n_elements=32, width_a=1.2, width_quarters=1.2, width_ends=1.0),
-    dict(n_elements=16, hq_over_hm=0.6, rise_to_span=0.05, width_ends=0.85),
+    # (hq_over_hm 0.6 with this rise and width bifurcates in a sway mode at 97.5 % of the symmetric case:
+    # test_flat_narrow_footbridge_sways_under_the_symmetric_case)
+    dict(n_elements=16, hq_over_hm=0.7, rise_to_span=0.05, width_ends=0.85),
 ])
 def test_other_footbridges(kw):
     """Other spans, widths, meshes, deviator ratios and rises: every stage converges and balances, the
@@ -317,6 +319,36 @@ def test_other_footbridges(kw):
     x = res.state("symmetric").x
     assert np.abs(x[:2, r] - x[:2, fb.rod["right"]]).max() < TOL_SYMMETRY
     assert rep["cases"]["symmetric"]["deflection"]["max"] > 0
+
+
+def test_flat_narrow_footbridge_sways_under_the_symmetric_case():
+    """The staged engine's stability watch: this variant's symmetric sandbag case passes a bifurcation
+    into an antisymmetric sway mode (the arches' y motions opposite) at load factor ~0.975; the stage
+    stops non-converged with the stable part kept. Independent check: the same stage unwatched
+    (stability "report") ends on a state whose symmetric tangent has one negative eigenvalue (numpy
+    eigvalsh), i.e. the state reported as converged before the watch was unstable."""
+    from dataclasses import replace
+
+    from bendact_cli.mechanics.solvers.newton import _Pattern, assemble_tangent
+    from bendact_cli.mechanics.stages import run_stages
+
+    fb = build_footbridge(PrototypeParams(n_elements=16, hq_over_hm=0.6, rise_to_span=0.05, width_ends=0.85))
+    res = run_footbridge(fb)
+    assert res.status == 3 and res.failed_stage == "symmetric" and "bifurcation at load factor" in res.message
+    assert [st.name for st in res.states][-1] == "pallets"
+    stage = replace(next(st for st in fb.stages if st.name == "symmetric"), start_from=None)
+    watched = run_stages(res.state("pallets").structure, [stage])
+    assert watched.critical is not None and 0.9 < watched.critical.load_factor < 1.0
+    assert watched.partial.equilibrium_error() < TOL_EQUILIBRIUM
+    plain = run_stages(res.state("pallets").structure,
+                       [replace(stage, options={**stage.options, "stability": "report"})])
+    assert plain.success and plain.final.negative_eigenvalues[-1] == 1
+    st = plain.final.structure
+    m = st.model()
+    K = assemble_tangent(m, st.positions, st.frames, _Pattern(m, m.free_dofs()))
+    K = K.toarray() if hasattr(K, "toarray") else K
+    w = np.linalg.eigvalsh(0.5 * (K + K.T))
+    assert w[0] < 0 < w[1]
 
 
 def test_pallet_count_must_match_the_bays():

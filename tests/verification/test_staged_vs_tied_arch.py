@@ -177,7 +177,12 @@ def test_planar_arch_built_in_3d_with_held_out_of_plane_dofs_equals_the_planar_r
     fixed[3, am.support_nodes[0]] = True
     fixed[2, am.tip_nodes] = True
     s3 = replace(s, fixed=fixed)
-    full = run_stages(s3, stages)
+    # the load stages are watched: the rod, held out of plane only at its supports (the tips' uz restrain
+    # nothing laterally: the pinned deviators tilt), buckles out of plane on the in-plane path (mode
+    # uz, wx, wy), a bifurcation at ~0.145 x the first SLS case; the path comparison runs unwatched
+    watched = run_stages(s3, stages)
+    assert watched.status == 3 and "bifurcation" in watched.message and watched.critical.load_factor < 0.2
+    full = run_stages(s3, [replace(st, options={**st.options, "stability": "report"}) for st in stages])
     assert planar.success and full.success, full.message
     for a, b in zip(planar.states, full.states):
         assert np.abs(a.x - b.x).max() < TOL_L * p.rod_length, a.name
