@@ -22,6 +22,8 @@ import numpy as np  # noqa: E402
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests" / "verification"))
 
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from _results import best_of, record_section  # noqa: E402
 from test_ch3_formfinding import (  # noqa: E402
     H_ELASTICA, L_ELASTICA, bending_torsion_model, clamped_arc_model, twisted,
 )
@@ -32,15 +34,6 @@ from bendact_cli.mechanics.solvers.newton import solve_newton  # noqa: E402
 OPENSEES_MS = {10: 3.0, 40: 8.0}     # corotational Newton, issue #3 (this machine)
 PYELASTICA_S = {10: 6.0, 40: 9.0}    # numba Cosserat dynamics, issue #3 (this machine)
 THESIS_STEPS = {"elastica": 1780, "bending_torsion": 100_000}
-
-
-def best_of(fn, repeat=5):
-    best, out = np.inf, None
-    for _ in range(repeat):
-        t = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t)
-    return best, out
 
 
 def elastica_rows():
@@ -142,14 +135,7 @@ def main():
               "mass-scaled stiffness (about 7e6 for the 10-element elastica: EA L^2/EI per element ~ 1e5), so "
               "~1e4 steps is the floor for these nearly inextensible rods; the thesis's 1780 steps stop on "
               "kinetic energy alone. Newton is the fast solver here.", ""]
-    path = ROOT / "benchmarks" / "RESULTS.md"
-    text = path.read_text() if path.exists() else ""
-    start = text.find("## core")
-    if start >= 0:
-        end = text.find("\n## ", start + 1)
-        text = text[:start] + (text[end + 1:] if end >= 0 else "")
-    path.write_text(text.rstrip() + "\n\n" + "\n".join(lines) + "\n")
-
+    record_section("core", "\n".join(lines))
 
 if __name__ == "__main__":
     main()

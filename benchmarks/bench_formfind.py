@@ -36,6 +36,7 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from _results import record_section  # noqa: E402
 from bendact_cli.cli.formfind import problem_from_spec  # noqa: E402
 from bendact_cli.design.formfind import run_formfind  # noqa: E402
 from bendact_cli.errors import ConvergenceError  # noqa: E402
@@ -249,16 +250,7 @@ def write_results(rows, per_step, stiffness_law) -> None:
     slope = np.polyfit(k, st, 1)[0]
     lines += ["", f"Log-log slope steps vs stiffness ratio: {slope:.2f} (an explicit scheme with diagonal masses "
               "needs O(sqrt(ratio)) steps: 0.5)."]
-    section = "\n".join(lines) + "\n"
-    path = ROOT / "benchmarks" / "RESULTS.md"
-    text = path.read_text() if path.exists() else "# Benchmark results\n\n"
-    start = text.find("## formfind")
-    if start >= 0:
-        end = text.find("\n## ", start + 1)
-        text = text[:start] + section + (text[end + 1:] if end >= 0 else "")
-    else:
-        text = text.rstrip("\n") + "\n\n" + section
-    path.write_text(text)
+    path = record_section("formfind", "\n".join(lines))
     print(f"written to {path}")
 
 

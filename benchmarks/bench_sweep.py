@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from _results import record_section
 from bendact_cli.design import sweep as sw
 from bendact_cli.spec.sweep import load_sweep_spec, resolve_sweep
 
@@ -133,15 +134,7 @@ def main() -> int:
         lines.insert(1, f"Machine load average at the end of the run: {load:.1f}; available parallelism measured "
                         f"before the run (two busy processes vs one): {par:.2f} of 2.0 (other jobs share the "
                         "2 cores; the 2-worker speed-up cannot exceed it).\n")
-        text = path.read_text(encoding="utf-8") if path.exists() else "# Benchmark results\n"
-        section = "\n".join(lines) + "\n"
-        start = text.find("\n## sweep")
-        if start >= 0:  # replace our previous section, keep the others
-            end = text.find("\n## ", start + 1)
-            text = text[:start] + section + (text[end:] if end >= 0 else "")
-        else:
-            text = text.rstrip("\n") + "\n" + section
-        path.write_text(text, encoding="utf-8")
+        record_section("sweep", "\n".join(lines), path)
         print(f"recorded in {path}")
     return 0
 

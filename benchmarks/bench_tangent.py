@@ -25,32 +25,13 @@ import numpy as np  # noqa: E402
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests" / "verification"))
 sys.path.insert(0, str(ROOT / "tests" / "unit"))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from test_beam_gem_tangent import random_elements  # noqa: E402
+from _results import best_of, record_section  # noqa: E402
+from test_beam_gem_tangent import FDOnly, random_elements  # noqa: E402
 from test_ch3_formfinding import L_ELASTICA, clamped_arc_model  # noqa: E402
 
 from bendact_cli.mechanics.solvers.newton import element_tangent_fd, solve_newton  # noqa: E402
-
-
-def best_of(fn, repeat=5):
-    best, out = np.inf, None
-    for _ in range(repeat):
-        t = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t)
-    return best, out
-
-
-class _FDOnly:
-    """The same element group without its analytic tangent (Newton then differentiates)."""
-
-    def __init__(self, g):
-        self._g = g
-
-    def __getattr__(self, name):
-        if name == "tangent":
-            raise AttributeError(name)
-        return getattr(self._g, name)
 
 
 def kernel_rows():
@@ -71,7 +52,7 @@ def newton_rows():
     cases.append(("3.6.2 Bathe-Bolourchi, 8 el., 3 steps", ch3.bathe_model(8), {"load_steps": (300 / 600, 450 / 600, 1.0)}))
     rows = []
     for name, model, kw in cases:
-        fd_model = model.with_groups(tuple(_FDOnly(g) for g in model.groups))
+        fd_model = model.with_groups(tuple(FDOnly(g) for g in model.groups))
         ta, ra = best_of(lambda: solve_newton(model, record_energy=False, **kw))
         tf, rf = best_of(lambda: solve_newton(fd_model, record_energy=False, **kw))
         rows.append((name, ra.iterations, ta * 1e3, rf.iterations, tf * 1e3, np.abs(ra.x - rf.x).max()))
@@ -93,15 +74,8 @@ def main():
     for name, ia, ta, i_f, tf, dx in newton_rows():
         lines.append(f"| {name} | {ia} | {ta:.1f} | {i_f} | {tf:.1f} | {dx:.1e} |")
         print(lines[-1], flush=True)
-    lines.append("")
-    path = ROOT / "benchmarks" / "RESULTS.md"
-    text = path.read_text() if path.exists() else ""
-    start = text.find("## tangent")
-    if start >= 0:
-        end = text.find("\n## ", start + 1)
-        text = text[:start] + (text[end + 1:] if end >= 0 else "")
-    path.write_text(text.rstrip() + "\n\n" + "\n".join(lines) + "\n")
-
+    path = record_section("tangent", "\n".join(lines))
+    print(f"recorded in {path}")
 
 if __name__ == "__main__":
     main()

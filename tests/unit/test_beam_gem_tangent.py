@@ -18,6 +18,18 @@ from bendact_cli.mechanics.solvers.newton import _Pattern, assemble_tangent, ele
 FD_AGREEMENT = 1e-6
 
 
+class FDOnly:
+    """An element group without its analytic tangent (Newton then falls back to differences)."""
+
+    def __init__(self, g):
+        self._g = g
+
+    def __getattr__(self, name):
+        if name == "tangent":
+            raise AttributeError(name)
+        return getattr(self._g, name)
+
+
 def random_elements(rng, m, rotation_scale, strain, curved, pre_strained):
     """m elements in random 3D states: absolute frames anywhere, relative rotations of size
     ``rotation_scale`` rad (up to near pi), chords off the tangent by ``strain``."""
@@ -141,17 +153,6 @@ def test_newton_converges_quadratically_with_the_analytic_tangent(n_elements, ti
 
 def test_newton_uses_the_analytic_tangent_and_matches_the_fd_solution():
     """Same equilibrium whether the tangent is analytic or numerical (only the path to it differs)."""
-
-    class FDOnly:
-        """The same elements without the analytic tangent (Newton falls back to differences)."""
-
-        def __init__(self, g):
-            self._g = g
-
-        def __getattr__(self, name):
-            if name == "tangent":
-                raise AttributeError(name)
-            return getattr(self._g, name)
 
     model = _cantilever(8, (-300.0, 800.0, 150.0))
     a = solve_newton(model, load_steps=2, tol=1e-11)
