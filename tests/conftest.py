@@ -23,6 +23,23 @@ CONFIGS = ROOT / "configs"
 SHARED = ROOT.parent / "shared"
 
 
+def config_with_changes(tmp_path: Path, config: str, **changes) -> Path:
+    """A shipped config with dotted-path changes (``"checks.deflection_ratio": 500``) written to
+    ``tmp_path/spec.yaml``; returns its path."""
+    import yaml
+
+    data = yaml.safe_load((CONFIGS / config).read_text())
+    for dotted, value in changes.items():
+        node = data
+        keys = dotted.split(".")
+        for k in keys[:-1]:
+            node = node.setdefault(k, {})
+        node[keys[-1]] = value
+    path = tmp_path / "spec.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
 @pytest.fixture
 def write_yaml(tmp_path):
     """Write YAML text to a file in tmp_path and return its path."""

@@ -8,22 +8,14 @@ import yaml
 from typer.testing import CliRunner
 
 from bendact_cli.cli.app import app
+from tests.conftest import config_with_changes
 
 runner = CliRunner()
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 
 
 def _spec(tmp_path, base="verify_section55.yaml", **changes):
-    data = yaml.safe_load((CONFIGS / base).read_text())
-    for dotted, value in changes.items():
-        node = data
-        keys = dotted.split(".")
-        for k in keys[:-1]:
-            node = node.setdefault(k, {})
-        node[keys[-1]] = value
-    path = tmp_path / "spec.yaml"
-    path.write_text(yaml.safe_dump(data))
-    return path
+    return config_with_changes(tmp_path, base, **changes)
 
 
 def test_all_checks_pass_exit_0(tmp_path):

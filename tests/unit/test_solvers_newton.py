@@ -235,16 +235,9 @@ def _frames_with_corner(F1, F2):
 
 # ---------------------------------------------------------------- stability monitor (issue 9)
 def _mises(P, h=0.4, a=1.0, EA=1e6):
-    from bendact_cli.mechanics.elements.truss import Truss
+    from tests.verification.test_limit_points import mises_truss
 
-    x = np.array([[-a, 0.0, a], [0.0, h, 0.0], [0.0, 0.0, 0.0]])
-    b = ModelBuilder()
-    b.add_nodes(x)
-    b.add_group(Truss.from_positions(np.array([[0, 2], [1, 1]]), x, EA))
-    b.hold([0, 2], "translations")
-    b.hold(1, ["uz"])
-    b.add_load(1, force=(0.0, -P, 0.0))
-    return b.build()
+    return mises_truss(a, h, EA, P)
 
 
 def test_monitor_leaves_stable_paths_unchanged():
