@@ -44,7 +44,8 @@ import scipy.sparse.linalg as spla
 from bendact_cli.errors import DesignError
 from bendact_cli.mechanics import rotations as rot
 from bendact_cli.mechanics.solvers import stability as stab
-from bendact_cli.mechanics.solvers.newton import FD_STEP, _Pattern, assemble_tangent, element_tangent_fd, roundoff_floor
+from bendact_cli.mechanics.solvers.newton import (FD_STEP, _Pattern, assemble_tangent, element_tangent_fd,
+                                                  impose_prescribed, roundoff_floor)
 from bendact_cli.mechanics.solvers.result import SolverResult
 
 __all__ = ["BorderedPath", "BorderedResult", "StepInfo", "solve_path", "relative_residual",
@@ -469,13 +470,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     n_stable = comp_start = K_start = None
 
     def impose(t, x, F):
-        x = x.copy()
-        F = F.copy()
-        mask = held6[:3]
-        x[mask] = (x_start + t * (x_target - x_start))[mask]
-        if np.any(fh):
-            F[:, :, fh] = np.einsum("ijn,jkn->ikn", rot.expm_so3(t * v_frames), F_start[:, :, fh])
-        return x, F
+        return impose_prescribed(t, x, F, held6[:3], x_start, x_target, fh, v_frames, F_start)
 
     def loads_at(t):
         return path.loads_start + t * (path.loads_end - path.loads_start)

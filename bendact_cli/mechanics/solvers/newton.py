@@ -34,7 +34,7 @@ from bendact_cli.errors import DesignError
 from bendact_cli.mechanics import rotations as rot
 from bendact_cli.mechanics.solvers.result import SolverResult
 
-__all__ = ["solve_newton", "roundoff_floor", "element_tangent_fd", "assemble_tangent", "find_mechanism",
+__all__ = ["solve_newton", "impose_prescribed", "roundoff_floor", "element_tangent_fd", "assemble_tangent", "find_mechanism",
            "DENSE_LIMIT", "FD_STEP"]
 
 #: systems with at most this many free DoFs are factorised densely (LAPACK), larger ones by SuperLU
@@ -208,6 +208,19 @@ def _solve(K, r, dense, det_sign=None):
     return lu.solve(r)
 
 
+def impose_prescribed(t, x, F, held_t, x_start, x_target, frame_nodes, v_frames, F_start):
+    """State (x (3, n), F (3, 3, n)) with the held DoFs at path parameter ``t`` in [0, 1]: held
+    translations ``held_t`` (3, n) at x_start + t (x_target - x_start), prescribed frames of
+    ``frame_nodes`` (n,) bool at exp(t v) F_start (v (3, k) the log of the frames' total turn).
+    Copies; the inputs are not changed."""
+    x = x.copy()
+    F = F.copy()
+    x[held_t] = (x_start + t * (x_target - x_start))[held_t]
+    if np.any(frame_nodes):
+        F[:, :, frame_nodes] = np.einsum("ijn,jkn->ikn", rot.expm_so3(t * v_frames), F_start[:, :, frame_nodes])
+    return x, F
+
+
 def find_mechanism(model, x=None, frames=None, tol: float = 1e-10):
     """Raise DesignError if the tangent at (x, frames) (default: the initial state with the targets
     applied) is singular, naming the node and DoF that move most in the zero-stiffness mode."""
@@ -369,13 +382,7 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
     ref_sign = [None]       # sign of det K at the start of a watched path
 
     def impose(lam, x, F):
-        x = x.copy()
-        F = F.copy()
-        mask = held6[:3]
-        x[mask] = (x_start + lam * (x_target - x_start))[mask]
-        if np.any(fh):
-            F[:, :, fh] = np.einsum("ijn,jkn->ikn", rot.expm_so3(lam * v_frames), F_start[:, :, fh])
-        return x, F
+        return impose_prescribed(lam, x, F, held6[:3], x_start, x_target, fh, v_frames, F_start)
 
     def record(lam, res, alpha, x, F, count=np.nan):
         hist["step"].append(it_total)
