@@ -5,6 +5,7 @@ Reads a prototype spec (:mod:`bendact_cli.spec.prototype`), builds the footbridg
 (:mod:`bendact_cli.design.prototype`), runs them on the staged engine and writes ``stages.csv``,
 ``table32_activation.csv``, ``table33_struts.csv``, ``table34_37_load_cases.csv``, ``checks.csv``,
 ``nodes_erected.csv``, ``cut_list.csv`` and ``bill_of_materials.csv`` (unstressed cut lengths, masses),
+``joints.csv``, ``joint_angles.csv``, ``drawing.dxf`` (fabrication data, :mod:`bendact_cli.design.fabrication`),
 ``result.json`` and the figures.
 
 Exit codes: 0 every check passes; 1 a check fails; 2 bad spec / impossible structure (nothing
@@ -141,7 +142,44 @@ def _summary(rep) -> dict:
     return s
 
 
-def prototype_command(spec_path: Path, out: Optional[Path], no_figures: bool, quiet: bool) -> int:
+def _fabrication_outputs(writer, fb, state, fab_spec, drawing: bool) -> dict:
+    """cut_list.csv (with the independent cut length check), bill_of_materials.csv (members and the
+    custom steel joints), joints.csv, joint_angles.csv and (``drawing``) drawing.dxf of the erected
+    ``state``; returns summary scalars for result.json."""
+    from bendact_cli.design import fabrication as fab
+    from bendact_cli.design.prototype import G_ACC, fabrication_data
+
+    cut, bill = fabrication_data(fb, state)
+    chk = fab.cut_length_check(fb, state)
+    indep = {(m, e): v for m, e, v in zip(chk["member"], chk["element"], chk["independent_cut_length"])}
+    cut["independent_cut_length"] = [indep.get((m, e), np.nan) for m, e in zip(cut["member"], cut["element"])]
+    diff = np.array(cut["independent_cut_length"]) - np.array(cut["cut_length"])
+    joints = fab.joint_schedule(fb, state, fab_spec.joint_mass.rod_level, fab_spec.joint_mass.cable_level)
+    for level in ("rod", "cable"):
+        n = joints["level"].count(level)
+        m_each = getattr(fab_spec.joint_mass, f"{level}_level")
+        bill["member"].append(f"joints_{level}_level"), bill["kind"].append("joint")
+        bill["section"].append(f"custom steel joint, {m_each:g} kg each (assumed)")
+        bill["pieces"].append(n), bill["total_cut_length"].append(np.nan), bill["mass"].append(n * m_each)
+    units = {"cut_length": "cut_length [m]", "installed_length": "installed_length [m]", "force": "force [N]",
+             "independent_cut_length": "independent_cut_length [m]",
+             "total_cut_length": "total_cut_length [m]", "mass": "mass [kg]", "angle_deg": "angle [deg]"}
+    writer.csv("cut_list.csv", {units.get(k, k): v for k, v in cut.items()})
+    writer.csv("bill_of_materials.csv", {units.get(k, k): v for k, v in bill.items()})
+    writer.csv("joints.csv", {units.get(k, k): v for k, v in joints.items()})
+    writer.csv("joint_angles.csv", {units.get(k, k): v for k, v in fab.joint_angles(fb, state).items()})
+    if drawing:
+        from bendact_cli.io.dxf import drawing_dxf
+
+        writer.text("drawing.dxf", drawing_dxf(fab.drawing_data(fb, state)))
+    m_joints = float(sum(joints["mass"]))
+    return {"weight_joints": quantity(m_joints * G_ACC, "N"),
+            "weight_members_and_joints": quantity((sum(bill["mass"])) * G_ACC, "N"),
+            "cut_length_check_max_difference": quantity(float(np.nanmax(np.abs(diff))) if diff.size else 0.0, "m")}
+
+
+def prototype_command(spec_path: Path, out: Optional[Path], no_figures: bool, quiet: bool,
+                      no_drawing: bool = False) -> int:
     from bendact_cli.design.prototype import build_footbridge, footbridge_report, run_footbridge
 
     t0 = time.perf_counter()
@@ -156,6 +194,7 @@ def prototype_command(spec_path: Path, out: Optional[Path], no_figures: bool, qu
     for name, cols in _tables(rep).items():
         writer.csv(name, cols)
     checks, ok = _checks(fb, rep)
+    fab_summary = {}
     writer.csv("checks.csv", checks)
     if res.states:
         last = next((st for st in res.states if st.name == "erected"), res.states[-1])
@@ -163,18 +202,14 @@ def prototype_command(spec_path: Path, out: Optional[Path], no_figures: bool, qu
         writer.csv("nodes_erected.csv", {"node": list(fb.structure.node_names), "x [m]": x[0], "y [m]": x[1],
                                          "z [m]": x[2]})
         if last.name == "erected":
-            from bendact_cli.design.prototype import fabrication_data
-
-            cut, bill = fabrication_data(fb, last)
-            units = {"cut_length": "cut_length [m]", "installed_length": "installed_length [m]", "force": "force [N]",
-                     "total_cut_length": "total_cut_length [m]", "mass": "mass [kg]"}
-            writer.csv("cut_list.csv", {units.get(k, k): v for k, v in cut.items()})
-            writer.csv("bill_of_materials.csv", {units.get(k, k): v for k, v in bill.items()})
+            fab_summary = _fabrication_outputs(writer, fb, last, spec.fabrication,
+                                               spec.fabrication.drawing and not no_drawing)
     if not no_figures and spec.figures and res.states:
         from bendact_cli.plots import prototype as pp
 
         writer.figure("fig81_erection_stages.png", pp.erection_stages(fb, res))
         writer.figure("fig96_131_rod_section_forces.png", pp.section_forces(fb, res))
+        writer.figure("fig99_131_member_axial_forces.png", pp.member_axial_forces(fb, res))
         if rep["cases"]:
             writer.figure("fig114_132_deflected_shapes.png", pp.deflected_shapes(fb, res))
     t3 = time.perf_counter()
@@ -182,7 +217,7 @@ def prototype_command(spec_path: Path, out: Optional[Path], no_figures: bool, qu
         status, code = "not_converged", 3
     else:
         status, code = ("ok", 0) if ok else ("checks_failed", 1)
-    doc = result_document("prototype", spec.model_dump(mode="json"), status, _summary(rep),
+    doc = result_document("prototype", spec.model_dump(mode="json"), status, {**_summary(rep), **fab_summary},
                           {"build": t1 - t0, "analysis": t2 - t1, "output": t3 - t2,
                            **{f"stage_{st.name}": st.wall_time for st in res.states}},
                           res.message, spec_path=str(spec_path),
@@ -207,7 +242,8 @@ def register(app: typer.Typer) -> None:
         out: Optional[Path] = typer.Option(None, "--out", "-o", help="output folder (default outputs/prototype/<spec>)"),
         no_figures: bool = typer.Option(False, "--no-figures", help="skip the PNG figures"),
         quiet: bool = typer.Option(False, "--quiet", "-q", help="no table on stdout"),
+        no_drawing: bool = typer.Option(False, "--no-drawing", help="skip drawing.dxf (also fabrication.drawing: false)"),
     ) -> None:
         """The ch. 7 two-arch footbridge: staged erection (Fig. 81), dead load and sandbag load tests,
         checks. Exit 0 all pass, 1 a check fails, 2 bad input, 3 no convergence."""
-        run_command(lambda: prototype_command(spec, out, no_figures, quiet))
+        run_command(lambda: prototype_command(spec, out, no_figures, quiet, no_drawing))

@@ -98,3 +98,54 @@ def section_forces(fb, res):
         fig.suptitle("Rod section forces (left rod solid, right rod dotted): app. A")
         fig.tight_layout()
     return fig
+
+
+# app. A's member-force panels, by member role (the rods' section forces are in section_forces)
+AXIAL_PANELS = (("deviator", "Deviators (Figs. 96, 100, 110, 116, 122, 128)"),
+                ("cable", "Main cables (Figs. 99, 103, 113, 119, 125, 131)"),
+                ("strut", "Struts, links and braces (Figs. 104-108)"),
+                ("diagonal", "Diagonal cables"))
+AXIAL_STAGES = ("b", "c", "d", "e")
+
+
+def member_axial_forces(fb, res):
+    """Axial forces N [kN] (tension +) of the deviators, main cables, struts / links / braces and
+    diagonal cables after the erection stages b, c, d, e and in every load case (app. A's member
+    force diagrams as grouped bars): one panel per member role, one bar per element (labelled
+    ``member[element]`` as in stages.csv) and per stage / case (legend); a member not yet built at a
+    stage has no bar there. Roles from :func:`bendact_cli.design.fabrication.member_role`."""
+    from bendact_cli.design.fabrication import member_role, real_members
+    from bendact_cli.design.prototype import ERECTION_STAGES
+
+    done = {st.name: st for st in res.states}
+    names = [n for n in AXIAL_STAGES if n in done] + [n for n in done if n not in ERECTION_STAGES]
+    last = done[names[-1]] if names else res.states[-1]
+    # the elements of each role, from the most complete state shown
+    elems = {role: [] for role, _ in AXIAL_PANELS}
+    for m in real_members(last):
+        role = member_role(m.name, m.kind)
+        role = "strut" if role == "brace" else role
+        if role in elems:
+            elems[role] += [(m.name, k) for k in range(m.n_elements)]
+    panels = [(role, title) for role, title in AXIAL_PANELS if elems[role]]
+    colors = plt.get_cmap("tab10")
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(len(panels), 1, figsize=(12, 2.6 * max(len(panels), 1)), squeeze=False)
+        for ax, (role, title) in zip(axes[:, 0], panels):
+            items = elems[role]
+            pos = np.arange(len(items))
+            w = 0.8 / max(len(names), 1)
+            for i, name in enumerate(names):
+                st = done[name]
+                f = np.array([st.members[m].axial_force[k] if m in st.members else np.nan for m, k in items])
+                ok = np.isfinite(f)
+                ax.bar(pos[ok] + (i - 0.5 * (len(names) - 1)) * w, f[ok] / 1e3, width=w, color=colors(i % 10),
+                       label=name)
+            ax.axhline(0.0, color="0.3", lw=0.6)
+            ax.set_xticks(pos, [f"{m}[{k}]" for m, k in items], rotation=90, fontsize=6)
+            ax.set_ylabel("N [kN]")
+            ax.set_title(title, fontsize=9)
+        axes[0, 0].legend(fontsize=7, ncol=min(len(names), 9), loc="upper left", bbox_to_anchor=(0.0, 1.35))
+        fig.suptitle("Member axial forces per erection stage and load case (tension +): app. A", y=1.0)
+        fig.tight_layout()
+    return fig

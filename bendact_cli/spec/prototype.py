@@ -100,6 +100,24 @@ class SolverSpec(SpecModel):
     min_step: PositiveDimensionless = Field(1.0 / 256, le=1.0)
 
 
+class JointMassSpec(SpecModel):
+    """Mass of one custom steel joint (thesis 7.4.1, Figs. 84-85; the thesis gives no masses).
+    Defaults, an ASSUMPTION from the joints of Fig. 85: on the rod (incl. the rod ends) a sleeve
+    CHS 60.3 x 4 x 120 mm around the 50 mm rod (0.67 kg) with two gusset plates 100 x 60 x 5 mm
+    (0.47 kg) ~ 1.1 kg; at cable level a plate 120 x 80 x 6 mm (0.45 kg) with pins ~ 0.55 kg."""
+
+    rod_level: Mass = Field(1.1, ge=0)
+    cable_level: Mass = Field(0.55, ge=0)
+
+
+class FabricationSpec(SpecModel):
+    """Fabrication outputs: ``drawing`` writes drawing.dxf (plan, elevation, sections at the
+    deviators); ``joint_mass`` per custom steel joint, added to bill_of_materials.csv."""
+
+    drawing: bool = True
+    joint_mass: JointMassSpec = JointMassSpec()
+
+
 class PrototypeSpec(SpecModel):
     rod: RodSpec = RodSpec()
     deviators: DeviatorSpec = DeviatorSpec()
@@ -117,6 +135,7 @@ class PrototypeSpec(SpecModel):
     anchor_distance: PositiveLength = Field(50.0, description="virtual cables' anchors outwards of the rods")
     solver: SolverSpec = SolverSpec()
     figures: bool = True
+    fabrication: FabricationSpec = FabricationSpec()
 
 
 def params_from_spec(spec: PrototypeSpec):

@@ -4,6 +4,7 @@ import csv
 import json
 from pathlib import Path
 
+import numpy as np
 import yaml
 from typer.testing import CliRunner
 
@@ -28,7 +29,9 @@ def test_ch7_config_runs_exit_0_and_writes_the_tables(tmp_path):
     r = runner.invoke(app, ["prototype", str(CONFIGS / "prototype_ch7.yaml"), "-o", str(out)])
     assert r.exit_code == 0, r.output
     for name in ("result.json", "stages.csv", "table32_activation.csv", "table33_struts.csv",
-                 "table34_37_load_cases.csv", "checks.csv", "nodes_erected.csv", "cut_list.csv", "bill_of_materials.csv", "fig81_erection_stages.png",
+                 "table34_37_load_cases.csv", "checks.csv", "nodes_erected.csv", "cut_list.csv", "bill_of_materials.csv",
+                 "joints.csv", "joint_angles.csv", "drawing.dxf", "fig81_erection_stages.png",
+                 "fig96_131_rod_section_forces.png", "fig99_131_member_axial_forces.png",
                  "fig114_132_deflected_shapes.png"):
         assert (out / name).exists(), name
     doc = json.loads((out / "result.json").read_text())
@@ -50,8 +53,37 @@ def test_ch7_config_runs_exit_0_and_writes_the_tables(tmp_path):
     for r_ in cut:
         if r_["kind"] == "cable" and float(r_["force [N]"]) > 1.0:
             assert float(r_["cut_length [m]"]) < float(r_["installed_length [m]"])
+    # the independent cut lengths (installed / (1 + N/EA), the rods' Reissner-Simo strains) agree
+    for r_ in cut:
+        if r_["independent_cut_length [m]"]:
+            assert abs(float(r_["independent_cut_length [m]"]) - float(r_["cut_length [m]"])) < 1e-9
+        else:                                     # slack: the state bounds the cut length only
+            assert r_["kind"] == "cable" and float(r_["force [N]"]) == 0.0
+    assert doc["summary"]["cut_length_check_max_difference"]["value"] < 1e-12
     bom = _rows(out / "bill_of_materials.csv")
-    assert abs(sum(float(r_["mass [kg]"]) for r_ in bom) * 9.81 - doc["summary"]["weight_members"]["value"]) < 1.0
+    members = [r_ for r_ in bom if r_["kind"] != "joint"]
+    assert abs(sum(float(r_["mass [kg]"]) for r_ in members) * 9.81 - doc["summary"]["weight_members"]["value"]) < 1.0
+    joints = {r_["member"]: r_ for r_ in bom if r_["kind"] == "joint"}
+    assert int(joints["joints_rod_level"]["pieces"]) == 10 and int(joints["joints_cable_level"]["pieces"]) == 5
+    assert abs(float(joints["joints_rod_level"]["mass [kg]"]) - 11.0) < 1e-9      # 1.1 kg each (default)
+    assert abs(doc["summary"]["weight_joints"]["value"] - (11.0 + 2.75) * 9.81) < 1e-9
+    assert len(_rows(out / "joints.csv")) == 15
+    angles = _rows(out / "joint_angles.csv")
+    mid = [r_ for r_ in angles if r_["node"] == "rod_left.12" and {r_["member_a"], r_["member_b"]} == {"rod_left",
+                                                                                                   "strut_mid"}]
+    assert len(mid) == 1 and abs(float(mid[0]["angle [deg]"]) - 90.0) < 1e-6
+    # the drawing reads back: the rods' polylines through the erected nodes (nodes_erected.csv)
+    import ezdxf
+
+    dxf = ezdxf.readfile(out / "drawing.dxf")
+    nodes = {r_["node"]: np.array([float(r_["x [m]"]), float(r_["y [m]"]), float(r_["z [m]"])])
+             for r_ in _rows(out / "nodes_erected.csv")}
+    rods = sorted(dxf.blocks["ELEVATION"].query("LWPOLYLINE"), key=lambda e: e.dxf.handle)
+    pts = np.array([(q[0], q[1]) for q in rods[0].get_points("xy")])
+    want = np.array([nodes[f"rod_left.{k}"][:2] for k in range(25)])
+    assert np.abs(pts - want).max() < 1e-9
+    labels = {e.dxf.text for e in dxf.blocks["PLAN"].query("TEXT")}
+    assert {"rod_left", "deviators_right[1]", "braces[3]", "diagonals[15]", "strut_mid[0]"} <= labels
     checks = _rows(out / "checks.csv")
     assert all(r_["pass"] == "true" for r_ in checks)
 
@@ -105,11 +137,28 @@ def test_a_failing_check_exit_1(tmp_path):
     # fu = 300 MPa: fud = 100 MPa < the ~110-140 MPa the activation and the loads give
     out = tmp_path / "out"
     r = runner.invoke(app, ["prototype", str(_spec(tmp_path, **{"rod.material.fu": "300 MPa"})), "-o", str(out),
-                            "--no-figures", "-q"])
+                            "--no-figures", "--no-drawing", "-q"])
     assert r.exit_code == 1, r.output
+    assert not (out / "drawing.dxf").exists() and (out / "cut_list.csv").exists()     # --no-drawing
     doc = json.loads((out / "result.json").read_text())
     assert doc["status"] == "checks_failed"
     rows = _rows(out / "checks.csv")
     failed = [r_ for r_ in rows if r_["pass"] == "false"]
     assert failed and all(float(r_["rod_utilisation_fud"]) > 1.0 for r_ in failed)
     assert any(r_["pass"] == "true" for r_ in rows)          # stage a (unstressed) passes
+
+
+def test_drawing_can_be_turned_off_and_joint_masses_set(tmp_path):
+    out = tmp_path / "out"
+    spec = _spec(tmp_path, fabrication={"drawing": False, "joint_mass": {"rod_level": "2 kg", "cable_level": "500 g"}})
+    r = runner.invoke(app, ["prototype", str(spec), "-o", str(out), "--no-figures", "-q"])
+    assert r.exit_code == 0, r.output
+    assert not (out / "drawing.dxf").exists() and (out / "joint_angles.csv").exists()
+    bom = {r_["member"]: r_ for r_ in _rows(out / "bill_of_materials.csv")}
+    assert abs(float(bom["joints_rod_level"]["mass [kg]"]) - 20.0) < 1e-9
+    assert abs(float(bom["joints_cable_level"]["mass [kg]"]) - 2.5) < 1e-9
+
+
+def test_bad_fabrication_options_exit_2(tmp_path):
+    _bad(tmp_path, "fabrication.joint_mass.rod_level", fabrication={"joint_mass": {"rod_level": "-1 kg"}})
+    _bad(tmp_path, "fabrication.drawings", fabrication={"drawings": True})
