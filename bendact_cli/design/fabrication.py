@@ -139,21 +139,35 @@ def joint_schedule(fb, state, mass_rod_level: float, mass_cable_level: float) ->
     """The custom steel joints of ``state``: every node where a strut or a cable ends.
 
     Returns columns {joint (node label), level ("rod": on a rod, incl. its ends; "cable": a cable-level
-    node), members (the member labels it connects, space separated), n_members, mass [kg]} with the
+    node), members (the member labels it connects, space separated), n_members, out_of_plane_deg (the
+    largest angle of a member out of the best-fit plane of all members at the joint: whether one flat
+    gusset plate can connect them, thesis 7.4.1 "the different parts of the main cables are not
+    contained in a single plane"), mass [kg]} with the
     mass ``mass_rod_level`` / ``mass_cable_level`` [kg] per joint (an assumption: the thesis gives no
     joint masses)."""
-    node, member, element, _, _ = _rays(fb, state)
+    node, member, element, _, v = _rays(fb, state)
     names = state.structure.node_names
     rods = _rod_nodes(fb)
-    cols = {k: [] for k in ("joint", "level", "members", "n_members", "mass")}
+    cols = {k: [] for k in ("joint", "level", "members", "n_members", "out_of_plane_deg", "mass")}
     for nd in np.unique(node):
         sel = node == nd
         labels = [m if m.startswith("rod_") else f"{m}[{k}]" for m, k in zip(member[sel], element[sel])]
         level = "rod" if int(nd) in rods else "cable"
         cols["joint"].append(names[int(nd)]), cols["level"].append(level)
         cols["members"].append(" ".join(labels)), cols["n_members"].append(len(labels))
+        cols["out_of_plane_deg"].append(_out_of_plane(v[:, sel]))
         cols["mass"].append(float(mass_rod_level if level == "rod" else mass_cable_level))
     return cols
+
+
+def _out_of_plane(d) -> float:
+    """Largest angle [deg] of the unit directions d (3, k) out of the plane through the joint that
+    fits them best (normal: the direction of least extent, the last right singular vector): 0 when
+    every member lies in one plane (one flat gusset plate can take them all); 0 for k <= 2."""
+    if d.shape[1] <= 2:
+        return 0.0
+    n = np.linalg.svd(d.T)[2][-1]
+    return float(np.degrees(np.arcsin(np.clip(np.abs(n @ d).max(), 0.0, 1.0))))
 
 
 def cut_length_check(fb, state) -> dict:

@@ -72,6 +72,10 @@ def test_joint_angles_of_the_unstressed_arches_equal_the_closed_forms(hm_vertica
     assert np.all((ang >= 0) & (ang <= 180))
     sched = fab.joint_schedule(fb, st, 1.0, 1.0)
     assert set(sched["joint"]) == set(cols["node"])
+    # each unstressed arch is planar: the quarter tips' deviator and cables fit one flat gusset plate
+    for nd, o in zip(sched["joint"], sched["out_of_plane_deg"]):
+        if nd.startswith("tip_"):
+            assert o < ANGLE_TOL, nd
     for nd, k in zip(sched["joint"], sched["n_members"]):
         assert cols["node"].count(nd) == k * (k - 1) // 2
 
@@ -114,6 +118,36 @@ def test_joint_schedule_counts_the_custom_joints_and_their_mass(run):
     # every strut / cable element has two joints, every rod one direction at each of its joints
     n_el = sum(m.n_elements for m in fab.real_members(er) if m.kind != "rod")
     assert sum(js["n_members"]) == 2 * n_el + js["level"].count("rod")
+    # after erection the arches are no longer planar (the lateral pulls): the tips need bent plates,
+    # the same on both sides
+    oop = dict(zip(js["joint"], js["out_of_plane_deg"]))
+    assert oop["tip_left.q1"] > 5.0 and abs(oop["tip_left.q1"] - oop["tip_right.q3"]) < 1e-6
+
+
+def test_an_extra_member_at_a_plain_rod_node_makes_two_more_joints():
+    from bendact_cli.design.prototype import ExtraMember
+
+    p = replace(PrototypeParams(), extra_members=(ExtraMember("tie_3", "strut", (("rod_left.3", "rod_right.3"),), "e"),))
+    fb = build_footbridge(p)
+    res = run_footbridge(fb)
+    assert res.success, res.message
+    er = res.state("erected")
+    js = fab.joint_schedule(fb, er, 1.1, 0.55)
+    assert js["level"].count("rod") == 12 and js["level"].count("cable") == 5
+    row = js["joint"].index("rod_left.3")
+    assert js["members"][row] == "tie_3[0] rod_left" and js["out_of_plane_deg"][row] == 0.0
+    cols = fab.joint_angles(fb, er)
+    a = _angle(cols, "rod_left.3", ("tie_3", "rod_right.3"), ("rod_left", "rod_left.4 (tangent)"))
+    # independent: the angle of the chord rod_left.3 -> rod_right.3 with the central-difference tangent
+    x = er.x
+    i, j, lo, hi = (er.structure.node_names.index(n) for n in ("rod_left.3", "rod_right.3", "rod_left.2", "rod_left.4"))
+    t = (x[:, i] - x[:, lo]) / np.linalg.norm(x[:, i] - x[:, lo]) + (x[:, hi] - x[:, i]) / np.linalg.norm(x[:, hi] - x[:, i])
+    d = x[:, j] - x[:, i]
+    assert abs(a - np.degrees(np.arccos(t @ d / np.linalg.norm(t) / np.linalg.norm(d)))) < 1e-6
+    cut, _ = fabrication_data(fb, er)
+    chk = fab.cut_length_check(fb, er)
+    k = chk["member"].index("tie_3")
+    assert abs(chk["independent_cut_length"][k] - cut["cut_length"][cut["member"].index("tie_3")]) < LENGTH_TOL
 
 
 @pytest.mark.parametrize("state_name", ["erected", "symmetric", "torsional"])
@@ -206,6 +240,26 @@ def test_dxf_views_have_one_entity_per_member_element_on_its_layer(drawing):
     # each view inserted once in model space
     refs = [e.dxf.name for e in doc.modelspace().query("INSERT")]
     assert sorted(refs) == sorted(["PLAN", "ELEVATION", "SECTION_Q1", "SECTION_MID", "SECTION_Q3"])
+
+
+def test_dxf_of_a_stage_with_fewer_members(run):
+    # stage d: no end struts, braces or diagonals yet; the midspan strut, quarter links and struts are in
+    import ezdxf
+    from bendact_cli.io.dxf import drawing_dxf
+
+    fb, res = run
+    d = res.state("d")
+    doc = ezdxf.read(io.StringIO(drawing_dxf(fab.drawing_data(fb, d))))
+    counts = {}
+    for e in doc.blocks["PLAN"].query("LINE LWPOLYLINE"):
+        counts[e.dxf.layer] = counts.get(e.dxf.layer, 0) + 1
+    assert counts == {"ROD": 2, "DEVIATOR": 6, "CABLE": 8, "STRUT": 5}
+    texts = {e.dxf.text for e in doc.blocks["PLAN"].query("TEXT")}
+    assert "braces[0]" not in texts and "links[1]" in texts
+    pl = doc.blocks["PLAN"].query("LWPOLYLINE")[0]
+    pts = np.array([(q[0], q[1]) for q in pl.get_points("xy")])
+    r = fb.rod["left"] if pts[0, 1] > 0 else fb.rod["right"]
+    assert np.abs(pts - np.c_[d.x[0, r], -d.x[2, r]]).max() < COORD_TOL
 
 
 def test_dxf_coordinates_are_the_erected_nodes(drawing):
