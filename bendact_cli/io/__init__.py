@@ -1,1 +1,1 @@
-"""I/O at the edge: CSV/JSON writers and readers, run manifests, atomic writes."""
+"""I/O at the edge: CSV/JSON writers and readers, run manifests, atomic writes, the DXF drawing (dxf.py)."""
