@@ -237,6 +237,9 @@ def test_dxf_views_have_one_entity_per_member_element_on_its_layer(drawing):
         for e in doc.blocks[name].query("LINE"):
             counts[e.dxf.layer] = counts.get(e.dxf.layer, 0) + 1
         assert counts == layers, name
+    # a valid DXF (ezdxf's auditor finds nothing to fix), units metres
+    audit = doc.audit()
+    assert not audit.has_errors and not audit.fixes and doc.header["$INSUNITS"] == 6
     # each view inserted once in model space
     refs = [e.dxf.name for e in doc.modelspace().query("INSERT")]
     assert sorted(refs) == sorted(["PLAN", "ELEVATION", "SECTION_Q1", "SECTION_MID", "SECTION_Q3"])
