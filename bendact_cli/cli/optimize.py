@@ -146,16 +146,18 @@ def _yaml_text(data: dict, header: str) -> str:
     return header + yaml.safe_dump(json.loads(json.dumps(data, default=float)), sort_keys=False)
 
 
-def optimize_command(spec_path: Path, out: Optional[Path], workers: int, resume: bool, seed: Optional[int],
-                     figures: bool, quiet: bool) -> int:
+def optimize_command(spec_path: Path, out: Optional[Path], workers: Optional[int], resume: bool,
+                     seed: Optional[int], figures: bool, quiet: bool, scheduler: Optional[str] = None,
+                     cluster: Optional[str] = None) -> int:
     from bendact_cli.cli.sweep import build_verify_problem
     from bendact_cli.design import optimize as op
     from bendact_cli.io.writers import RunOutput, quantity, result_document
+    from bendact_cli.parallel import compute_from_options
     from bendact_cli.spec.optimize import load_optimize_spec, resolve_optimize
 
     t0 = time.perf_counter()
-    if workers < 1:
-        raise SpecError(f"--workers must be >= 1, got {workers}", key="--workers")
+    compute = compute_from_options(workers, scheduler, cluster)
+    workers = compute.workers
     spec, lines, raw, base_data, base_path = load_optimize_spec(spec_path)
     build = partial(build_verify_problem, spec_path=str(base_path) if base_path else str(spec_path))
     problem, algorithm, termination = resolve_optimize(spec, lines, base_data, base_path, build)
@@ -168,7 +170,7 @@ def optimize_command(spec_path: Path, out: Optional[Path], workers: int, resume:
     else:
         ckpt.clear()
     cache = loaded[0] if loaded else {}
-    evaluator = op.PopulationEvaluator(problem, workers, spec.algorithm.chunk_size, cache)
+    evaluator = op.PopulationEvaluator(problem, workers, spec.algorithm.chunk_size, cache, compute=compute)
     t_setup = time.perf_counter() - t0
     kind = spec.algorithm.kind
     n_max = termination.max_generations
@@ -242,7 +244,7 @@ def optimize_command(spec_path: Path, out: Optional[Path], workers: int, resume:
                "evaluations_per_second": quantity(evaluator.n_analysed / t_run if t_run > 0 else float("nan"), "1/s")}
     statuses = [r["status"] for recs in records for r in recs]
     summary["status_counts"] = {s: statuses.count(s) for s in sorted(set(statuses))}
-    extra = {"seed": seed, "workers": workers, "algorithm": kind}
+    extra = {"seed": seed, "workers": workers, "compute": compute.as_dict(), "algorithm": kind}
     if best["status"] == op.STATUS_OK:
         act = problem.chosen_activation(best_genome)
         data = problem.spec_data(best_genome, act)
@@ -372,11 +374,17 @@ def register(app: typer.Typer) -> None:
     def optimize(
         spec: Path = typer.Argument(..., help="Optimize spec (YAML)."),
         out: Optional[Path] = typer.Option(None, "--out", "-o", help="Output folder (default outputs/optimize/<spec>/)."),
-        workers: int = typer.Option(1, "--workers", "-w", help="Worker processes (results do not depend on it)."),
+        workers: Optional[int] = typer.Option(None, "--workers", "-w", show_default="1",
+                                              help="Local worker processes (results do not depend on it)."),
+        scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDRESS",
+                                                help="Run the analyses on a running Dask scheduler "
+                                                     "(tcp://host:8786; needs the 'cluster' extra)."),
+        cluster: Optional[str] = typer.Option(None, "--cluster", metavar="local:N",
+                                              help="Start a Dask LocalCluster of N worker processes for the run."),
         resume: bool = typer.Option(False, "--resume", help="Continue an interrupted run from its checkpoint."),
         seed: Optional[int] = typer.Option(None, "--seed", help="Random seed (overrides the spec's)."),
         figures: bool = typer.Option(True, "--figures/--no-figures", help="Draw the figures."),
         quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress display or summary line."),
     ) -> None:
         """Genetic-algorithm design of bending-active tied arches (thesis ch. 6) or an NSGA-II Pareto front."""
-        run_command(lambda: optimize_command(spec, out, workers, resume, seed, figures, quiet))
+        run_command(lambda: optimize_command(spec, out, workers, resume, seed, figures, quiet, scheduler, cluster))

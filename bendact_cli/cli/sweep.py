@@ -174,16 +174,17 @@ class _Checkpoint:
             self.handle.close()
 
 
-def sweep_command(spec_path: Path, out: Optional[Path], workers: int, resume: bool, yes: bool,
-                  figures: bool) -> int:
+def sweep_command(spec_path: Path, out: Optional[Path], workers: Optional[int], resume: bool, yes: bool,
+                  figures: bool, scheduler: Optional[str] = None, cluster: Optional[str] = None) -> int:
     from bendact_cli.design.sweep import STATUS_OK, run_sweep
     from bendact_cli.io.writers import RunOutput, quantity, result_document
+    from bendact_cli.parallel import compute_from_options
     from bendact_cli.spec.sweep import load_sweep_spec, resolve_select, resolve_sweep
 
     t0 = time.perf_counter()
+    compute = compute_from_options(workers, scheduler, cluster)
     spec, lines, raw = load_sweep_spec(spec_path)
-    if workers < 1:
-        raise SpecError(f"--workers must be >= 1, got {workers}", key="--workers")
+    workers = compute.workers
     from bendact_cli.design.sweep import MAX_POINTS_WITHOUT_CONFIRMATION
     from bendact_cli.spec.sweep import grid_points, read_base_spec
 
@@ -209,7 +210,7 @@ def sweep_command(spec_path: Path, out: Optional[Path], workers: int, resume: bo
 
     n_chunks = -(-problem.n_points // problem.resolved_chunk_size())
     used_workers = effective_workers(workers, n_chunks)
-    if used_workers < workers:
+    if not compute.distributed and used_workers < workers:
         from bendact_cli.cli.common import err_console
         from bendact_cli.design.sweep import cpu_count
 
@@ -239,7 +240,8 @@ def sweep_command(spec_path: Path, out: Optional[Path], workers: int, resume: bo
             progress_bar.update(task, completed=done, total=total)
 
     try:
-        result = run_sweep(problem, workers=used_workers, known=known, progress=progress, allow_large=yes)
+        result = run_sweep(problem, workers=used_workers, known=known, progress=progress, allow_large=yes,
+                           compute=compute if compute.distributed else None)
     finally:
         checkpoint.close()
         if progress_bar is not None:
@@ -292,6 +294,8 @@ def sweep_command(spec_path: Path, out: Optional[Path], workers: int, resume: bo
                "total": time.perf_counter() - t0}
     doc = result_document("sweep", raw, status, summary, timings, message, spec_path=str(spec_path),
                           extra={"spec_hash": spec_hash, "workers": used_workers,
+                                 "compute": (compute.as_dict() if compute.distributed
+                                             else {"kind": "processes", "workers": used_workers}),
                                  "grid": {a.name: {"unit": a.unit, "values": a.values} for a in problem.axes},
                                  "fixed": dict(problem.fixed),
                                  "limits": {k: {"min": v.min, "max": v.max} for k, v in problem.limits.items()}})
@@ -309,10 +313,16 @@ def register(app: typer.Typer) -> None:
     def sweep(
         spec: Path = typer.Argument(..., help="Sweep spec (YAML)."),
         out: Optional[Path] = typer.Option(None, "--out", "-o", help="Output folder [outputs/sweep/<spec>/]."),
-        workers: int = typer.Option(1, "--workers", "-w", help="Worker processes (results do not depend on it)."),
+        workers: Optional[int] = typer.Option(None, "--workers", "-w", show_default="1",
+                                              help="Local worker processes (results do not depend on it)."),
+        scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDRESS",
+                                                help="Run the chunks on a running Dask scheduler "
+                                                     "(tcp://host:8786; needs the 'cluster' extra)."),
+        cluster: Optional[str] = typer.Option(None, "--cluster", metavar="local:N",
+                                              help="Start a Dask LocalCluster of N worker processes for the run."),
         resume: bool = typer.Option(False, "--resume", help="Skip points already in grid.csv / the checkpoint."),
         yes: bool = typer.Option(False, "--yes", "-y", help="Allow grids with more than 1e6 points."),
         figures: bool = typer.Option(True, "--figures/--no-figures", help="Draw the figures of the spec."),
     ) -> None:
         """Non-dimensional design diagrams over a parameter grid (thesis sections 5.2, 5.4, 7.2.4)."""
-        run_command(lambda: sweep_command(spec, out, workers, resume, yes, figures))
+        run_command(lambda: sweep_command(spec, out, workers, resume, yes, figures, scheduler, cluster))

@@ -47,7 +47,6 @@ import itertools
 import math
 import time
 import warnings
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping
 
@@ -494,14 +493,20 @@ class PopulationEvaluator:
     ``cache``: genome_key -> record; ``n_analysed``: genomes analysed by this evaluator;
     ``analysis_time``: summed wall time of the analyses [s] (over the workers)."""
 
-    def __init__(self, problem: DesignProblem, workers: int = 1, chunk_size: int = 2, cache: dict | None = None):
-        if workers < 1:
-            raise SpecError(f"workers must be >= 1, got {workers}", key="--workers")
-        self.problem, self.workers, self.chunk_size = problem, int(workers), int(chunk_size)
+    def __init__(self, problem: DesignProblem, workers: int = 1, chunk_size: int = 2, cache: dict | None = None,
+                 compute=None):
+        from bendact_cli.parallel import Compute
+
+        if compute is None:
+            if workers < 1:
+                raise SpecError(f"workers must be >= 1, got {workers}", key="--workers")
+            compute = Compute(workers=int(workers))
+        self.problem, self.compute, self.chunk_size = problem, compute, int(chunk_size)
+        self.workers = compute.workers
         self.cache: dict = dict(cache or {})
         self.n_analysed = 0
         self.analysis_time = 0.0
-        self._pool = None
+        self._runner = None
 
     def __enter__(self):
         return self
@@ -510,9 +515,12 @@ class PopulationEvaluator:
         self.close()
 
     def close(self):
-        if self._pool is not None:
-            self._pool.shutdown()
-            self._pool = None
+        if self._runner is not None:
+            self._runner.close()
+            self._runner = None
+
+    def _remote(self) -> bool:
+        return self.compute.distributed or self.compute.workers > 1
 
     def evaluate(self, genomes: np.ndarray) -> tuple[list[dict], list[dict]]:
         """Records of the rows of ``genomes`` (m, n_genes), and the new records (in first-seen order)."""
@@ -527,7 +535,7 @@ class PopulationEvaluator:
         if todo:
             arr = np.array(todo, float)
             chunks = [arr[i:i + self.chunk_size] for i in range(0, len(arr), self.chunk_size)]
-            if self.workers == 1 or len(chunks) == 1:
+            if not self._remote() or (len(chunks) == 1 and not self.compute.distributed):
                 prev = []
                 try:
                     prev = set_blas_threads(1)
@@ -538,10 +546,12 @@ class PopulationEvaluator:
                 finally:
                     _restore(prev)
             else:
-                if self._pool is None:
-                    self._pool = ProcessPoolExecutor(max_workers=self.workers, initializer=_worker_init)
-                futures = [self._pool.submit(_evaluate_chunk, self.problem, c) for c in chunks]
-                results = [f.result() for f in futures]  # in chunk order: results by index
+                if self._runner is None:  # started once per run, kept for every generation
+                    from bendact_cli.parallel import Runner
+
+                    self._runner = Runner(self.compute, initializer=_worker_init).__enter__()
+                # in chunk order: results by index
+                results = self._runner.ordered(_evaluate_chunk, [(self.problem, c) for c in chunks])
             for (recs, wall), c in zip(results, chunks):
                 self.analysis_time += wall
                 for g, rec in zip(c, recs):

@@ -41,7 +41,6 @@ from __future__ import annotations
 
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping, Sequence
 
@@ -586,12 +585,16 @@ def run_sweep(
     known: Mapping[tuple[float, ...], tuple[dict[str, float], str, str]] | None = None,
     progress: Callable[[int, int, np.ndarray, ChunkResult], None] | None = None,
     allow_large: bool = False,
+    compute=None,
 ) -> SweepResult:
     """Evaluate every grid point of ``problem``.
 
     Parameters
     ----------
     workers: number of processes (1 = in-process).  Results do not depend on it.
+    compute: a :class:`bendact_cli.parallel.Compute` (a Dask scheduler or local cluster, or a
+        process pool); overrides ``workers``.  Results do not depend on it either: the chunks are the
+        same and are put back by index.
     known: point_key(parameter values) -> (quantities, status, message) of points already computed
         (``--resume``); they are copied, not evaluated.
     progress: called in this process after each chunk as ``progress(done, total, indices, chunk)``
@@ -655,8 +658,13 @@ def run_sweep(
             problem.record,
         )
 
-    workers = effective_workers(workers, len(chunks))
-    if workers == 1 or len(chunks) <= 1:
+    from bendact_cli.parallel import Compute, Runner
+
+    if compute is None:
+        compute = Compute(workers=effective_workers(workers, len(chunks)))
+    elif not compute.distributed:
+        compute = Compute(workers=effective_workers(compute.workers, len(chunks)))
+    if not compute.distributed and (compute.workers == 1 or len(chunks) <= 1):
         try:
             previous = set_blas_threads(problem.evaluator.blas_threads)
         except Exception:  # noqa: BLE001 - a missing BLAS control only costs speed
@@ -666,12 +674,13 @@ def run_sweep(
                 store(idx, _evaluate_chunk(*args(idx)))
         finally:
             _restore_blas_threads(previous)
-    else:
-        with ProcessPoolExecutor(max_workers=workers, initializer=_worker_init,
-                                 initargs=(os.getpid(),)) as pool:
-            futures = {pool.submit(_evaluate_chunk, *args(idx)): c for c, idx in enumerate(chunks)}
-            for fut in as_completed(futures):
-                store(chunks[futures[fut]], fut.result())
+    elif chunks:
+        # chunks are submitted lazily, a few per worker ahead: the client never holds the whole grid's
+        # arguments, and the finished chunks reach ``progress`` (the checkpoint) as they come
+        with Runner(compute, initializer=_worker_init, initargs=(os.getpid(),)) as runner:
+            tasks = ((c, args(idx)) for c, idx in enumerate(chunks))
+            for c, res in runner.unordered(_evaluate_chunk, tasks, total=len(chunks)):
+                store(chunks[c], res)
     wall = time.perf_counter() - t_start
     timings = {"total": wall, "evaluation_cpu_sum": t_eval, "points_evaluated": float(todo.size)}
     return SweepResult(problem, params, values, status, message, evaluated, timings)
