@@ -173,3 +173,36 @@ def test_scheduler_with_workers_is_refused(tmp_path, command, config):
                               "--workers", "2", "--scheduler", "tcp://127.0.0.1:9"])
     assert res.exit_code == 2
     assert "exclude each other" in res.output and "--scheduler" in res.output
+
+
+def test_optimize_with_a_lost_scheduler_exits_3_and_resume_finishes_the_same_run(tmp_path, monkeypatch):
+    from bendact_cli.cli import optimize as cli_opt
+
+    data = yaml.safe_load((CONFIGS / "optimize_tiny.yaml").read_text())
+    data["algorithm"]["max_generations"] = 2
+    spec = tmp_path / "tiny.yaml"
+    spec.write_text(yaml.safe_dump(data))
+    res = runner.invoke(app, ["optimize", str(spec), "--out", str(tmp_path / "ref"), "--no-figures", "-q"])
+    assert res.exit_code == 0, res.output
+    doomed = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=":0",
+                                      silence_logs=50)
+    save = cli_opt.Checkpoint.save
+
+    def save_then_lose(self, *a, **k):  # the first generation is checkpointed, then the scheduler goes
+        save(self, *a, **k)
+        doomed.close()
+
+    monkeypatch.setattr(cli_opt.Checkpoint, "save", save_then_lose)
+    out = tmp_path / "run"
+    try:
+        res = runner.invoke(app, ["optimize", str(spec), "--out", str(out), "--no-figures", "-q",
+                                  "--scheduler", doomed.scheduler_address])
+    finally:
+        doomed.close()
+    assert res.exit_code == 3, res.output
+    assert "--resume" in res.output and "Traceback" not in res.output
+    assert not (out / "population.csv").exists()
+    monkeypatch.setattr(cli_opt.Checkpoint, "save", save)
+    res = runner.invoke(app, ["optimize", str(spec), "--out", str(out), "--no-figures", "-q", "--resume"])
+    assert res.exit_code == 0, res.output
+    assert (out / "population.csv").read_bytes() == (tmp_path / "ref" / "population.csv").read_bytes()
