@@ -1,41 +1,49 @@
 """Planar bending-active tied arch: rod + n deviators + cables; activation and load cases (thesis ch. 5-6).
 
-The model (built on :mod:`bendact_cli.mechanics.model` with the core's Reissner-Simo beam element)
--------------------------------------------------------------------------------------------------
+The structure (a :class:`~bendact_cli.mechanics.structure.Structure`, held in its plane)
+--------------------------------------------------------------------------------------
 * The rod (length ``L``) lies initially straight on the x axis from (0, 0) to (L, 0), frames
   a1 = e_x, a2 = e_y, a3 = e_z, so in-plane bending is about a3 (``EI3 = EI``, ``GA2 = GA``).
   It is meshed with break points at the rod ends, the deviators and the quarter / midspan points
-  (the deflection stations), with ``elements_per_segment`` elements per deviator spacing.
+  (the deflection stations), with ``elements_per_segment`` elements per deviator spacing
+  (member "rod", the core's Reissner-Simo element).
 * Deviator k (arc-length position ``s_k``, length ``h_k``) is a strut from the rod node at ``s_k``
   to a tip node at (s_k, -h_k): a pinned truss (translational coupling only; default) or, with
-  ``deviator_joint="rigid"``, a beam element rigidly connected to the rod.
-* Cables run rod end -> tip 1 -> ... -> tip n -> other rod end (n + 1 cables). Cable c belongs to
-  the symmetric *family* ``min(c, n - c)``: family 0 are the outer cables (force ``T0``), family 1
-  the next ones (``T1``), ...
-* Supports: pin at the first rod end (ux, uy), roller at the other (uy). The model is held planar
-  (uz, wx, wy held everywhere), so each rod node has 3 unknowns and each pinned tip 2.
+  ``deviator_joint="rigid"``, a beam element rigidly connected to the rod (member "deviators").
+* Cables run rod end -> tip 1 -> ... -> tip n -> other rod end (n + 1 cables, member "cables").
+  Cable c belongs to the symmetric *family* ``min(c, n - c)``: family 0 are the outer cables
+  (force ``T0``), family 1 the next ones (``T1``), ...; or every cable is its own family.
+* Supports: pin at the first rod end (ux, uy), roller at the other (uy), or as given. The
+  structure is held planar (uz, wx, wy held everywhere), so each rod node has 3 unknowns and each
+  pinned tip 2.
 
-Activation (stage 1)
---------------------
-Cables are in force mode (constant tensions). Either every family force is given, or
-``perpendicular=True`` solves the inner family forces so that the deviators stay perpendicular to
-the rod (a1 director at the deviator node orthogonal to the deviator; averaged over each mirror pair,
-so the layout must be symmetric), and/or ``rise_to_span`` solves T0 so that (y_mid - y_end) / span
-equals the target. The unknown forces are solved *together with* the displacements by an augmented
-Newton method (bordered Jacobian ``[[K, S], [G, 0]]`` with S the cable force sensitivities and G the
-analytic constraint gradients), with load stepping on the prescribed forces (warm started, adaptive
-step halving). After activation the cables are locked at the length reached
-(``L0 = L / (1 + T / EA)``).
+The analysis is a list of stages run by the staged engine (:func:`bendact_cli.mechanics.stages.run_stages`,
+one bordered Newton, :func:`bendact_cli.mechanics.solvers.bordered.solve_path`); this module only
+generates the structure and the stages (:func:`tied_arch_stages`) and reads the stage states.
 
-Load cases (stage 2, each from the activated state)
+Activation (stages "activation" and "rise_to_span")
 ---------------------------------------------------
-Nodal loads (from :mod:`bendact_cli.design.loads`) are applied with load stepping from the
-activated state; cables are tension-only elastic members (slack reported).
+The cables are jacks (force mode) ramped from zero to the family forces. Either every family force
+is given, or ``perpendicular=True`` solves the inner family forces (bordered unknowns) so that the
+deviators stay perpendicular to the rod (:class:`~bendact_cli.mechanics.solvers.bordered.Perpendicular`:
+the rod director a1 at the deviator node orthogonal to the deviator; the mean over each mirror pair, so
+the layout must be symmetric, unless one force per cable is given). With a ``rise_to_span`` target the
+stage "rise_to_span" then moves f/a from the value reached to the requested one (at most 0.06 per
+step: one branch), with T0 unknown as well.
 
-Members between stages: ``TiedArchParams.added_members`` (struts / bracing cables between two existing
-nodes, thesis ch. 7) are inserted after activation, stress-free in the activated geometry (unstressed
-length = current distance between their end nodes), and act in every load case; a load case may
-remove cables (``LoadCaseDef.removed_cables``, forces released gradually).
+Erection (stage "erected")
+--------------------------
+The jacks are locked at the length reached (``L0 = L / (1 + T / EA)``) and
+``TiedArchParams.added_members`` (struts / bracing cables between two existing nodes, thesis ch. 7) are
+added, stress free in the activated geometry (unstressed length = current distance between their end
+nodes): members "added_struts" and "added_cables".
+
+Load cases (one stage each, all from "erected")
+-----------------------------------------------
+Nodal loads (from :mod:`bendact_cli.design.loads`) are ramped from zero on the erected state; cables
+are tension-only elastic members (slack reported). A load case may remove cables
+(``LoadCaseDef.removed_cables``: the engine releases their forces gradually). Load cases are watched
+for limit points and bifurcations (the engine's stability watch): past one, the case is not converged.
 
 Lean entry point for sweeps / GA: :func:`analyse_tied_arch`.
 """
@@ -43,19 +51,20 @@ Lean entry point for sweeps / GA: :func:`analyse_tied_arch`.
 from __future__ import annotations
 
 import functools
+import re
 import time
 from contextlib import nullcontext
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-import scipy.linalg as sla
 
 from bendact_cli.errors import DesignError
 from bendact_cli.mechanics import rotations as rot
-from bendact_cli.mechanics.elements.cable import Cable
-from bendact_cli.mechanics.elements.truss import Truss, chord
-from bendact_cli.mechanics.model import BeamSection, Model, ModelBuilder
-from bendact_cli.mechanics.solvers.newton import FD_STEP, element_tangent_fd
+from bendact_cli.mechanics.model import BeamSection, Model
+from bendact_cli.mechanics.solvers.bordered import Combination, Perpendicular, RiseToSpan
+from bendact_cli.mechanics.solvers.newton import FD_STEP
+from bendact_cli.mechanics.stages import AddMember, Jack, Stage, StageState, Target, Unknown, run_stages
+from bendact_cli.mechanics.structure import Structure, StructureBuilder
 
 __all__ = [
     "TiedArchParams",
@@ -64,6 +73,11 @@ __all__ = [
     "TiedArchResult",
     "LoadCase",
     "build_tied_arch",
+    "tied_arch_stages",
+    "activation_stages",
+    "erection_stage",
+    "load_case_stage",
+    "state_of",
     "activate",
     "analyse_load_case",
     "analyse_tied_arch",
@@ -211,15 +225,18 @@ class TiedArchParams:
 
 @dataclass(frozen=True)
 class NewtonOptions:
-    """Newton controls: relative residual ``tol`` (accepted down to ``stall_tol`` when the update is at
-    round-off level, |du| < 1e-11 of the element length, or stops decreasing: the rotation kernels
-    limit the attainable residual to about 1e-12 EA); ``max_iterations`` per step; the first step is
-    ``initial_step`` of the load / force path (1.0 = try all at once) and steps are halved on
-    failure down to ``min_step``, and grown by ``growth`` after an easy step. ``stability``: load
-    cases are watched for critical points (:mod:`bendact_cli.mechanics.solvers.stability`): a
-    step whose converged tangent changed its inertia or that jumped to another branch is refused,
-    and a limit point / bifurcation is bracketed to ``critical_rtol`` (relative) and reported as
-    non-convergence; the activation (force-controlled, bordered) is not watched."""
+    """Controls of the staged engine's Newton (:func:`~bendact_cli.mechanics.solvers.bordered.solve_path`),
+    mapped onto the stage options: relative residual ``tol`` (the engine's measure: max out-of-balance
+    force, moments over the mean element length, relative to the largest load or element end force, with
+    a rounding floor), ``constraint_tol`` the targets' tolerance (``target_tol``: deviator cosines, f/a);
+    ``max_iterations`` per step; the first step is ``initial_step`` of the stage's path (1.0 = try all at
+    once), steps are halved on failure down to ``min_step`` and grown by ``growth`` after an easy step.
+    ``stability``: load cases are watched for critical points (:mod:`bendact_cli.mechanics.solvers.stability`;
+    stage option ``stability="auto"``, else "off"): a step whose converged tangent changed its inertia or
+    that jumped to another branch is refused, and a limit point / bifurcation is bracketed to
+    ``critical_rtol`` (relative) and reported as non-convergence; the activation and erection stages
+    are not watched. ``stall_tol`` and ``fd_step`` are kept for callers of the former private engine and
+    are not used (the engine's rounding floor ends a stalled solve; the rod tangent is analytic)."""
 
     tol: float = 1e-8
     constraint_tol: float = 1e-10
@@ -228,9 +245,16 @@ class NewtonOptions:
     initial_step: float = 1.0
     min_step: float = 1.0 / 256
     growth: float = 2.0
-    fd_step: float = FD_STEP   # central-difference step of the beam tangent (relative to the element chord)
+    fd_step: float = FD_STEP   # not used (see above)
     stability: bool = True     # watch load cases for limit points / bifurcations (stop there, exit 3)
     critical_rtol: float = 1e-3   # relative bracket width of a located critical load factor
+
+    def stage_options(self, watched: bool) -> dict:
+        """The options of one stage (``watched``: a load case, with the stability watch if ``stability``)."""
+        return {"tol": self.tol, "target_tol": self.constraint_tol, "max_iterations": self.max_iterations,
+                "initial_step": self.initial_step, "min_step": self.min_step, "growth": self.growth,
+                "stability": "auto" if (watched and self.stability) else "off",
+                "critical_rtol": self.critical_rtol}
 
 
 @dataclass(frozen=True)
@@ -246,19 +270,24 @@ class LoadCase:
     description: str = ""
 
 
-# ====================================================================== model
+# ====================================================================== structure
 @dataclass(eq=False)
 class TiedArchModel:
-    """The assembled arch model and its index maps.
+    """The arch's structure and its index maps.
 
+    ``structure``: the :class:`~bendact_cli.mechanics.structure.Structure` (members "rod",
+    "deviators", "cables" and, after erection, "added_struts" / "added_cables"; its positions and
+    frames are the state it describes: flat from :func:`build_tied_arch`, activated in
+    ``TiedArchResult.arch``); ``model`` the core Model of that state (the members' groups in that
+    order: ``beam_index`` 0, ``deviator_index`` 1, ``cable_index`` 2, the added struts / cables next).
     rod_nodes (n_rod,), tip_nodes (n,), rod_s (n_rod,) arc-length of the rod nodes [m],
-    deviator_rod_nodes (n,), cable_nodes (2, n + 1), cable_family (n + 1,), mid_node, quarter_nodes (2,),
-    support_nodes (n_supports,); after :func:`insert_members` the group indices of the added struts /
-    cables and, for each, the positions of its elements in ``params.added_members``.
+    deviator_rod_nodes (n,), cable_family (n + 1,), mid_node, quarter_nodes (2,), support_nodes
+    (n_supports,); ``added_strut_ids`` / ``added_cable_ids``: for the elements of the added members,
+    their positions in ``params.added_members``.
     """
 
     params: TiedArchParams
-    model: Model
+    structure: Structure
     rod_nodes: np.ndarray
     rod_s: np.ndarray
     tip_nodes: np.ndarray
@@ -266,49 +295,42 @@ class TiedArchModel:
     cable_family: np.ndarray
     mid_node: int
     quarter_nodes: np.ndarray
-    beam_index: int
-    deviator_index: int
-    cable_index: int
-    support_nodes: np.ndarray | None = None
-    added_strut_index: int | None = None  # group of the added struts (after insert_members)
+    support_nodes: np.ndarray
+    beam_index: int = 0
+    deviator_index: int = 1
+    cable_index: int = 2
+    added_strut_index: int | None = None  # group of the added struts in ``model`` (after erection)
     added_cable_index: int | None = None  # group of the added cables
     added_strut_ids: np.ndarray | None = None  # positions in params.added_members
     added_cable_ids: np.ndarray | None = None
 
+    @functools.cached_property
+    def model(self) -> Model:
+        return self.structure.model()
+
     @property
-    def cables(self) -> Cable:
-        return self.model.groups[self.cable_index]
+    def cables(self):
+        return self.structure.member("cables").group
 
     @property
     def beam(self):
-        return self.model.groups[self.beam_index]
+        return self.structure.member("rod").group
 
     @property
     def deviators(self):
-        return self.model.groups[self.deviator_index]
-
-    def with_cables(self, cables: Cable) -> "TiedArchModel":
-        groups = list(self.model.groups)
-        groups[self.cable_index] = cables
-        return replace(self, model=self.model.with_groups(groups))
-
-    def with_loads(self, loads) -> "TiedArchModel":
-        return replace(self, model=self.model.with_loads(loads))
+        return self.structure.member("deviators").group
 
     def station_nodes(self) -> dict:
         """Rod nodes of the deflection stations {"quarter_left", "midspan", "quarter_right"}."""
         return {"quarter_left": int(self.quarter_nodes[0]), "midspan": int(self.mid_node),
                 "quarter_right": int(self.quarter_nodes[1])}
 
-
-def _beam_class():
-    from bendact_cli.mechanics.elements.beam_gem import BeamGEM  # the core's element
-
-    return BeamGEM
-
-
-def _make_beam(nodes, section, x, frames, name):
-    return _beam_class().stress_free(nodes, section, x, frames, name=name)
+    def with_structure(self, structure: Structure) -> "TiedArchModel":
+        """The same arch in another state / stage (the added members' group indices from its members)."""
+        names = [m.name for m in structure.members if m.n_elements]
+        idx = {k: names.index(k) if k in names else None for k in ("added_struts", "added_cables")}
+        return replace(self, structure=structure, added_strut_index=idx["added_struts"],
+                       added_cable_index=idx["added_cables"])
 
 
 def _validate(p: TiedArchParams):
@@ -404,7 +426,8 @@ def _rod_mesh(L, s_dev, n_per_seg, extra=()):
 
 
 def build_tied_arch(p: TiedArchParams) -> TiedArchModel:
-    """Assemble the flat (unstressed) tied-arch model with cables in force mode at ``cable_forces``."""
+    """The flat (unstressed) tied arch: its Structure (held planar; the cables are jacks at zero force,
+    which the activation stage ramps up) and index maps. Raises DesignError naming the key for bad input."""
     _validate(p)
     L = float(p.rod_length)
     s_dev = np.asarray(p.deviator_positions, float)
@@ -414,80 +437,55 @@ def build_tied_arch(p: TiedArchParams) -> TiedArchModel:
     sup_s += [float(v) for m in p.added_members for v in (m.start, m.end) if not isinstance(v, str)]
     s = _rod_mesh(L, s_dev, int(p.elements_per_segment), sup_s)
     n_rod = s.size
-    x_rod = np.vstack([s, np.zeros(n_rod), np.zeros(n_rod)])
-    F_rod = np.repeat(np.eye(3)[:, :, None], n_rod, axis=2)  # a1 = e_x, a2 = e_y, a3 = e_z
-    b = ModelBuilder()
-    rod_idx = b.add_nodes(x_rod, F_rod)
-    tips_x = np.vstack([s_dev, -h, np.zeros(n)])
-    tip_idx = b.add_nodes(tips_x, np.repeat(np.eye(3)[:, :, None], n, axis=2))
-    x_all = np.concatenate([x_rod, tips_x], axis=1)
-    F_all = np.repeat(np.eye(3)[:, :, None], n_rod + n, axis=2)
+    b = StructureBuilder()
+    # frames a1 = e_x, a2 = e_y, a3 = e_z (identity): in-plane bending about a3
+    rod_idx = b.add_nodes(np.vstack([s, np.zeros(n_rod), np.zeros(n_rod)]), names=[f"rod.{k}" for k in range(n_rod)])
+    tip_idx = b.add_nodes(np.vstack([s_dev, -h, np.zeros(n)]), names=[f"tip.{k}" for k in range(n)])
 
     def node_at(sv):
-        k = int(np.argmin(np.abs(s - sv)))
-        return int(rod_idx[k])
+        return int(rod_idx[int(np.argmin(np.abs(s - sv)))])
 
     dev_rod = np.array([node_at(v) for v in s_dev], int)
     EI, EA, GA = float(p.EI), float(p.EA), float(p.GA)
     rod_sec = BeamSection(EA=EA, GA2=GA, GA3=GA, GJ=EI / 1.3, EI2=EI, EI3=EI,
                           mass_per_length=float(p.rod_mass_per_length))
-    beam_nodes = np.vstack([rod_idx[:-1], rod_idx[1:]])
+    b.rod("rod", np.vstack([rod_idx[:-1], rod_idx[1:]]), rod_sec)
     dev_EA = float(p.deviator_EA) if p.deviator_EA is not None else 1e3 * EA
     dev_nodes = np.vstack([dev_rod, tip_idx])
     if p.deviator_joint == "rigid":
         dEI = float(p.deviator_EI) if p.deviator_EI is not None else 1e3 * EI
-        dsec = BeamSection(EA=dev_EA, GA2=dev_EA, GA3=dev_EA, GJ=dEI, EI2=dEI, EI3=dEI)
-        # stress-free in the flat configuration (tip frames = identity, reference strain from the
-        # chord), i.e. rigidly joined to the rod node
-        deviators = _make_beam(dev_nodes, dsec, x_all, F_all, "deviators")
+        # a stiff beam element, stress free in the flat configuration: rigidly joined to the rod node
+        b.rod("deviators", dev_nodes, BeamSection(EA=dev_EA, GA2=dev_EA, GA3=dev_EA, GJ=dEI, EI2=dEI, EI3=dEI))
     else:
-        deviators = Truss.from_positions(dev_nodes, x_all, EA=dev_EA, name="deviators")
-    beam = _make_beam(beam_nodes, rod_sec, x_all, F_all, "rod")
-    cab_a = np.concatenate([[rod_idx[0]], tip_idx])
-    cab_b = np.concatenate([tip_idx, [rod_idx[-1]]])
+        b.struts("deviators", dev_nodes, dev_EA)
     family = np.arange(n + 1) if p.per_cable else np.minimum(np.arange(n + 1), n - np.arange(n + 1))
-    forces = np.asarray(p.cable_forces, float)
-    per_cable = forces[family]
     cab_EA = np.broadcast_to(np.asarray(p.cable_EA, float), (n + 1,))
     if np.any(cab_EA <= 0) or not np.all(np.isfinite(cab_EA)):
         raise DesignError("cable EA must be positive", key="cables.EA")
-    cables = Cable.activated(np.vstack([cab_a, cab_b]), cab_EA, per_cable,
-                             breaking_force=p.cable_breaking_force, name="cables")
-    b.add_group(beam)
-    b.add_group(deviators)
-    b.add_group(cables)
-    sup_nodes = {"pin": [], "roller": []}
+    cab_nodes = np.vstack([np.concatenate([[rod_idx[0]], tip_idx]), np.concatenate([tip_idx, [rod_idx[-1]]])])
+    b.cables("cables", cab_nodes, cab_EA, force=0.0, breaking_force=p.cable_breaking_force)
+    kinds = {"pin": [], "roller": []}
     sup_order = []
     for kind, where in p.supports:
-        if isinstance(where, str):
-            node = int(tip_idx[int(where.split(":")[1])])
-        else:
-            node = node_at(float(where))
-        sup_nodes[kind].append(node)
+        node = int(tip_idx[int(where.split(":")[1])]) if isinstance(where, str) else node_at(float(where))
+        kinds[kind].append(node)
         sup_order.append(node)
         b.hold(node, ["ux", "uy"] if kind == "pin" else ["uy"])
-    pins = sorted(set(sup_nodes["pin"]))
+    x_all = b.positions()
+    pins = sorted(set(kinds["pin"]))
     xs_pin = x_all[0, pins]
-    xs_roll = x_all[0, sorted(set(sup_nodes["roller"]))]
+    xs_roll = x_all[0, sorted(set(kinds["roller"]))]
     if len(pins) < 2 and not np.any(np.abs(xs_roll - xs_pin[0]) > 1e-9 * L):
         raise DesignError("the supports leave a rigid-body mechanism (a rotation about the pin): add a roller "
                           "away from the pin's vertical or a second pin", key="supports")
-    model = b.build().planar()
     q = [node_at(0.25 * L), node_at(0.75 * L)]
-    return TiedArchModel(p, model, rod_idx, s, tip_idx, dev_rod, family, node_at(0.5 * L), np.array(q),
-                         beam_index=0, deviator_index=1, cable_index=2, support_nodes=np.array(sup_order, int))
+    return TiedArchModel(p, b.build().planar(), rod_idx, s, tip_idx, dev_rod, family, node_at(0.5 * L), np.array(q),
+                         support_nodes=np.array(sup_order, int))
 
 
-def insert_members(am: TiedArchModel) -> TiedArchModel:
-    """Insert ``params.added_members`` into a (locked, activated) arch model, stress-free in its current
-    state ``am.model.positions``: unstressed length = current distance between the end nodes, so the
-    state stays in equilibrium with zero force in them. Struts become a :class:`Truss` group
-    ("added_struts"), cables a tension-only :class:`Cable` group ("added_cables") in length mode.
-    Returns the model with the extra groups (the input model if there are none)."""
+def _added_member_nodes(am: TiedArchModel) -> np.ndarray:
+    """End nodes (2, m) of ``params.added_members`` (references resolved; DesignError naming the key)."""
     p = am.params
-    members = tuple(p.added_members)
-    if not members:
-        return am
     L = float(p.rod_length)
 
     def node_of(ref, key):
@@ -499,439 +497,136 @@ def insert_members(am: TiedArchModel) -> TiedArchModel:
         return int(am.rod_nodes[int(np.argmin(np.abs(am.rod_s - v)))])
 
     nodes = np.array([[node_of(m.start, f"added_members[{i}].start"), node_of(m.end, f"added_members[{i}].end")]
-                      for i, m in enumerate(members)], int).T  # (2, m)
+                      for i, m in enumerate(p.added_members)], int).T.reshape(2, -1)
     if np.any(nodes[0] == nodes[1]):
         i = int(np.flatnonzero(nodes[0] == nodes[1])[0])
         raise DesignError("both member ends fall on the same node", key=f"added_members[{i}]")
-    x = am.model.positions
-    EA = np.array([float(m.EA) for m in members])
-    is_cable = np.array([m.kind == "cable" for m in members])
-    groups = list(am.model.groups)
-    fields = {}
-    strut_ids, cable_ids = np.flatnonzero(~is_cable), np.flatnonzero(is_cable)
-    if strut_ids.size:
-        groups.append(Truss.from_positions(nodes[:, strut_ids], x, EA=EA[strut_ids], name="added_struts"))
-        fields.update(added_strut_index=len(groups) - 1, added_strut_ids=strut_ids)
-    if cable_ids.size:
-        cn = nodes[:, cable_ids]
-        L0, _ = chord(x[:, cn[0]], x[:, cn[1]])
-        groups.append(Cable.cut(cn, EA[cable_ids], L0, name="added_cables"))
-        fields.update(added_cable_index=len(groups) - 1, added_cable_ids=cable_ids)
-    return replace(am, model=am.model.with_groups(groups), **fields)
+    return nodes
 
 
-# ====================================================================== Newton machinery
-class _Assembler:
-    """Free-DoF numbering, internal forces and dense tangent of a (planar) model.
-
-    Works on a mutable list of element groups (the cable group is swapped when cable forces change)
-    with the model's held DoFs. Beam tangents are central differences of the element kernel over
-    the active element DoFs, batched in one kernel call; trusses and cables have analytic tangents.
-    """
-
-    def __init__(self, model: Model, fd_step: float):
-        self.model = model
-        self.groups = list(model.groups)
-        n = model.n_nodes
-        self.n_nodes = n
-        free = model.free_dofs()
-        self.free = free
-        dof_id = -np.ones((6, n), int)
-        dof_id[free] = np.arange(int(free.sum()))
-        self.dof_id = dof_id
-        self.n_free = int(free.sum())
-        self.scatter = []
-        self.elem_dofs = []
-        dof = np.arange(6)[:, None]
-        for g in self.groups:
-            nodes = np.asarray(g.nodes, int)
-            self.scatter.append(np.concatenate([dof * n + nodes[0][None, :], dof * n + nodes[1][None, :]], axis=0))
-            self.elem_dofs.append(np.concatenate([dof_id[:, nodes[0]], dof_id[:, nodes[1]]], axis=0))
-        self.lc = model.characteristic_length()
-        self.fd_step = fd_step
-        # scatter indices of the tangent per group
-        nf = self.n_free
-        self._scatter_K = []
-        for ed in self.elem_dofs:
-            rows = np.broadcast_to(ed[:, None, :], (12, 12, ed.shape[1]))
-            cols = np.broadcast_to(ed[None, :, :], (12, 12, ed.shape[1]))
-            m = (rows >= 0) & (cols >= 0)
-            self._scatter_K.append((m, rows[m] * nf + cols[m], np.flatnonzero(np.any(ed >= 0, axis=1))))
-
-    def internal(self, x, R) -> np.ndarray:
-        """Assembled internal forces (6, n)."""
-        n = self.n_nodes
-        total = np.zeros(6 * n)
-        for g, idx in zip(self.groups, self.scatter):
-            if idx.shape[1] == 0:
-                continue
-            nodes = g.nodes
-            f = g.end_forces(x[:, nodes[0]], x[:, nodes[1]], R[:, :, nodes[0]], R[:, :, nodes[1]])
-            total += np.bincount(idx.ravel(), weights=f.ravel(), minlength=6 * n)
-        return total.reshape(6, n)
-
-    def tangent(self, x, R) -> np.ndarray:
-        """Dense tangent (n_free, n_free) d(internal)/d(free DoFs)."""
-        nf = self.n_free
-        flat_idx = []
-        vals = []
-        for g, (m, idx, active) in zip(self.groups, self._scatter_K):
-            nodes = g.nodes
-            if nodes.shape[1] == 0:
-                continue
-            args = (x[:, nodes[0]], x[:, nodes[1]], R[:, :, nodes[0]], R[:, :, nodes[1]])
-            Ke = g.tangent(*args) if hasattr(g, "tangent") else element_tangent_fd(g, *args, step=self.fd_step, active=active)
-            flat_idx.append(idx)
-            vals.append(Ke[m])
-        K = np.bincount(np.concatenate(flat_idx), weights=np.concatenate(vals), minlength=nf * nf)
-        return K.reshape(nf, nf)
-
-    def apply(self, x, R, du):
-        """State + increment du (n_free,): translations added, spins applied as exp(w) Lambda (eq. 47)."""
-        d = np.zeros((6, self.n_nodes))
-        d[self.free] = du
-        x2 = x + d[:3]
-        w = d[3:]
-        moving = np.any(w != 0.0, axis=0)
-        R2 = R.copy()
-        if np.any(moving):
-            Q = rot.expm_so3(w[:, moving])
-            R2[:, :, moving] = np.einsum("ijn,jkn->ikn", Q, R[:, :, moving])
-        return x2, R2
+# ====================================================================== stages
+def _initial_T0(p: TiedArchParams) -> float:
+    """Starting T0 for a rise-to-span target: the force of a shallow arch, f/a = min(target, 0.03), by the
+    Table 24 scaling f/a ~ 0.0096 T0 L^2 / EI (thesis proportions). The rise-to-span stage then takes the
+    arch to the target (starting shallow keeps the first force path easy)."""
+    return min(float(p.rise_to_span), 0.03) * float(p.EI) / (0.0096 * p.rod_length**2)
 
 
-@dataclass
-class _Unknowns:
-    """Cable-force unknowns (family indices) and constraints of an augmented activation solve."""
-
-    families: list
-    perpendicular: bool
-    rise_to_span: float | None
-
-
-def _deviator_cosines(am: TiedArchModel, x, R) -> np.ndarray:
-    """cos of the angle between each deviator and the rod director a1 at its node (n,) (0 = perpendicular)."""
-    r = am.deviator_rod_nodes
-    t = am.tip_nodes
-    d = x[:, t] - x[:, r]
-    d = d / np.linalg.norm(d, axis=0)
-    return np.einsum("in,in->n", d, R[:, 0, r])
-
-
-def _perpendicularity(am: TiedArchModel, x, R, k: int, asm: _Assembler):
-    """cos(deviator k, rod director a1 at its node) and its gradient (n_free,) over the free DoFs."""
-    r = am.deviator_rod_nodes[k]
-    t = am.tip_nodes[k]
-    dvec = x[:, t] - x[:, r]
-    ell = float(np.linalg.norm(dvec))
-    dd = dvec / ell
-    a1 = R[:, 0, r]
-    dg_dxt = (a1 - dd * (dd @ a1)) / ell       # d cos / d x_tip (= -d cos / d x_rod)
-    dg_dw = np.cross(a1, dd)                    # d cos / d spin of the rod node
-    grad = np.zeros(asm.n_free)
-    for comp in range(3):
-        for i, value in ((asm.dof_id[comp, t], dg_dxt[comp]), (asm.dof_id[comp, r], -dg_dxt[comp]),
-                         (asm.dof_id[3 + comp, r], dg_dw[comp])):
-            if i >= 0:
-                grad[i] += value
-    return float(dd @ a1), grad
+def _initial_state(am: TiedArchModel):
+    """(x (3, n), frames (3, 3, n)) of ``params.initial_shape`` = (s, x, y, theta, tips) on the arch's
+    nodes: the rod polyline interpolated by arc length, scaled to the rod length; frames turned by theta
+    about z."""
+    x0, R0 = am.structure.positions.copy(), am.structure.frames.copy()
+    s, xs, ys, th, tips = (np.asarray(v, float) for v in am.params.initial_shape)
+    if tips.shape != (2, am.params.n_deviators):
+        raise DesignError(f"initial shape needs tips of shape (2, {am.params.n_deviators})", key="design_json")
+    scale = am.rod_s[-1] / s[-1]
+    sr = am.rod_s / scale
+    rod = am.rod_nodes
+    x0[0, rod] = np.interp(sr, s, xs) * scale
+    x0[1, rod] = np.interp(sr, s, ys) * scale
+    ang = np.interp(sr, s, th)
+    z = np.zeros_like(ang)
+    R0[:, :, rod] = rot.expm_so3(np.vstack([z, z, ang]))
+    x0[:2, am.tip_nodes] = tips * scale
+    return x0, R0
 
 
-def _constraints(am: TiedArchModel, x, R, unk: _Unknowns, asm: _Assembler):
-    """Constraint values c (m,) and analytic gradients G (m, n_free)."""
+def _family(am: TiedArchModel, k: int) -> np.ndarray:
+    return np.flatnonzero(am.cable_family == k)
+
+
+def _perpendicular_targets(am: TiedArchModel) -> list:
+    """Deviators perpendicular to the rod: one target per deviator (one force per cable), else the mean
+    cosine of each mirror pair (opposite signs by symmetry)."""
     n = am.params.n_deviators
-    vals = []
-    grads = []
-    if unk.perpendicular and am.params.per_cable:
-        for k in range(n):  # every deviator on its own
-            val, grad = _perpendicularity(am, x, R, k, asm)
-            vals.append(val)
-            grads.append(grad)
-    elif unk.perpendicular:
-        for k in range(n // 2):  # mirror pairs: the mean of the two cosines (opposite signs by symmetry)
-            val_a, grad_a = _perpendicularity(am, x, R, k, asm)
-            val_b, grad_b = _perpendicularity(am, x, R, n - 1 - k, asm)
-            vals.append(0.5 * (val_a - val_b))
-            grads.append(0.5 * (grad_a - grad_b))
-    if unk.rise_to_span is not None:
-        n0, nN, nm = int(am.rod_nodes[0]), int(am.rod_nodes[-1]), int(am.mid_node)
-        a = x[0, nN] - x[0, n0]
-        f = x[1, nm] - 0.5 * (x[1, n0] + x[1, nN])
-        c = f / a
-        g_tot = np.zeros(asm.n_free)
-        for node, comp, dv in ((nm, 1, 1.0 / a), (n0, 1, -0.5 / a), (nN, 1, -0.5 / a),
-                               (nN, 0, -c / a), (n0, 0, c / a)):
-            i = asm.dof_id[comp, node]
-            if i >= 0:
-                g_tot[i] += dv
-        vals.append(c - unk.rise_to_span)
-        grads.append(g_tot)
-    if not vals:
-        return np.zeros(0), np.zeros((0, asm.n_free))
-    return np.array(vals), np.array(grads)
+    perp = [Perpendicular(int(am.deviator_rod_nodes[k]), int(am.tip_nodes[k])) for k in range(n)]
+    if am.params.per_cable:
+        return [Target(perp[k], 0.0) for k in range(n)]
+    return [Target(Combination(((perp[k], 0.5), (perp[n - 1 - k], -0.5))), 0.0) for k in range(n // 2)]
 
 
-def _family_sensitivity(am: TiedArchModel, x, families, asm: _Assembler) -> np.ndarray:
-    """S (n_free, m): d(internal forces)/d(family force) for the force-mode cables."""
-    cab = asm.groups[am.cable_index]
-    nodes = cab.nodes
-    sens = cab.force_sensitivity(x[:, nodes[0]], x[:, nodes[1]])  # (12, n_c)
-    ed = asm.elem_dofs[am.cable_index]
-    S = np.zeros((asm.n_free, len(families)))
-    for j, fam in enumerate(families):
-        for c in np.flatnonzero(am.cable_family == fam):
-            m = ed[:, c] >= 0
-            np.add.at(S[:, j], ed[m, c], sens[m, c])
-    return S
+def activation_stages(am: TiedArchModel, opts: NewtonOptions = NewtonOptions()) -> list:
+    """Stage "activation" (jacks ramped from zero to the family forces; with ``perpendicular`` the inner
+    families are unknowns of the perpendicular-deviator targets) and, with a ``rise_to_span`` target,
+    stage "rise_to_span" (f/a moved to the target, T0 unknown too, at most 0.06 per step)."""
+    p = am.params
+    forces = np.asarray(p.cable_forces, float).copy()
+    nf = forces.size
+    if p.rise_to_span is not None and not forces[0] > 0:
+        forces[0] = _initial_T0(p)
+        forces[1:] = np.where(forces[1:] > 0, forces[1:], forces[0])
+    if not forces[0] > 0:
+        raise DesignError("the outer cable force T0 must be positive", key="activation.cable_forces")
+    unknown = list(range(1, nf)) if (p.perpendicular and nf > 1) else []
+    targets = _perpendicular_targets(am) if unknown else []
+    opt = opts.stage_options(False)
+    init = None
+    if p.initial_shape is not None:   # a designed shape: solved at full force from it (selects its branch)
+        init = _initial_state(am)
+        opt = {**opt, "initial_step": 1.0}
+    # an unknown family without a given force starts from T0 (a slack inner cable leaves the tips loose)
+    guess = np.where(forces > 0, forces, forces[0])
+    stages = [Stage("activation", jack=tuple(Jack("cables", forces[k], _family(am, k)) for k in range(nf)),
+                    targets=tuple(targets),
+                    unknowns=tuple(Unknown("cables", "force", _family(am, k), guess=float(guess[k])) for k in unknown),
+                    options=opt, initial_state=init)]
+    if p.rise_to_span is not None:
+        rts = RiseToSpan(int(am.rod_nodes[0]), int(am.rod_nodes[-1]), int(am.mid_node))
+        stages.append(Stage("rise_to_span", targets=(Target(rts, float(p.rise_to_span)),) + tuple(targets),
+                            unknowns=tuple(Unknown("cables", "force", _family(am, k)) for k in [0] + unknown),
+                            options={**opts.stage_options(False), "max_target_step": 0.06}))
+    return stages
 
 
-@dataclass
-class _Outcome:
-    x: np.ndarray
-    R: np.ndarray
-    family_forces: np.ndarray | None
-    converged: bool
-    iterations: int
-    residual: float
-    message: str = ""
-    inertia: int | None = None          # n₋ + n₀ of the last tangent (watched load steps)
-    compliance: np.ndarray | None = None  # K⁻¹ Δf̂ at the last tangent (Δf̂ the unit-step load change)
-    rejected: str = ""                  # why a converged watched step was refused (left the branch)
-    critical: object = None             # CriticalPoint of a stopped load path
+def erection_stage(am: TiedArchModel, opts: NewtonOptions = NewtonOptions(), lock: bool = True,
+                   add: bool = True) -> Stage:
+    """Stage "erected": the jacks locked at their length (``lock``) and ``params.added_members`` added
+    (``add``), stress free in the current state: struts as member "added_struts", cables (tension only)
+    as "added_cables"."""
+    members = tuple(am.params.added_members) if add else ()
+    new = []
+    if members:
+        nodes = _added_member_nodes(am)
+        is_cable = np.array([m.kind == "cable" for m in members])
+        for name, kind, sel in (("added_struts", "strut", ~is_cable), ("added_cables", "cable", is_cable)):
+            if np.any(sel):
+                ids = np.flatnonzero(sel)
+                new.append(AddMember(name, kind, nodes[:, ids], EA=np.array([float(members[i].EA) for i in ids]),
+                                     breaking_force=np.array([float(members[i].breaking_force) for i in ids])))
+    return Stage("erected", lock=("cables",) if lock else (), add=tuple(new), options=opts.stage_options(False))
 
 
-def _newton(am: TiedArchModel, asm: _Assembler, x, R, loads, family_forces, unk: _Unknowns | None,
-            opts: NewtonOptions, force_ref: float, monitor: dict | None = None) -> _Outcome:
-    """Newton iterations at a fixed load level ``loads`` (6, n).
-
-    In activation (``family_forces`` given) the force-mode cables carry ``family_forces[family]``;
-    the families listed in ``unk`` are unknowns solved with the constraints (bordered system).
-    Convergence: |r| / force_ref < tol (moments scaled by the characteristic length) and
-    |constraints| < constraint_tol.
-
-    ``monitor`` (watched load steps, no unknowns): {"dload": (n_free,) load change per unit of the
-    path parameter, "dt": the step, "n_ref": n₋ + n₀ of the stable path (None: set from the first
-    tangent), "comp_base" / "comp_start": K⁻¹ dload at the base state / the path start (None: the
-    first tangent's), "strict": refuse an iterate whose inertia differs}. Each tangent's inertia
-    comes from a symmetric LDLᵀ (:func:`stability.tangent_inertia`) and K⁻¹ dload from the same
-    solve; a converged step is refused (``rejected``) when its tangent changed inertia or the
-    branch-jump ratio (:func:`stability.jump_ratio`) is out of range.
-    """
-    from bendact_cli.mechanics.solvers import stability as stab
-
-    base_cab = asm.groups[am.cable_index]
-    fam = None if family_forces is None else np.array(family_forces, float)
-    lc = asm.lc
-    scale_rows = np.where(np.arange(6)[:, None] < 3, 1.0, 1.0 / lc) * np.ones((6, asm.n_nodes))
-    scale_rows = scale_rows[asm.free]
-    rot_mask = np.zeros((6, asm.n_nodes), bool)
-    rot_mask[3:] = True
-    rot_mask = rot_mask[asm.free]
-    m = len(unk.families) if unk is not None else 0
-    watch = monitor is not None and m == 0
-    x_base, R_base = x, R
-    extent = float(np.linalg.norm(np.ptp(x, axis=1))) or lc   # structure size [m] (trust region)
-    count = None
-    K_last = None
-    path_du = 0.0
-    comp = []
-    res = np.inf
-    last_du = np.inf
-    prev_res = np.inf
-
-    def outcome(converged, it, message=""):
-        nonlocal count, K_last
-        fresh = False
-        if watch and converged and (K_last is None or last_du > 1e-3 * path_du):
-            # the last tangent is not the converged state's (a step converged in one large
-            # correction): the converged state is judged by its own tangent
-            K_last = asm.tangent(x, R)
-            comp.append(np.linalg.solve(K_last, monitor["dload"]))
-            fresh = True
-        if watch and converged and K_last is not None and (fresh or not monitor.get("strict")):
-            inert = stab.tangent_inertia(K_last)   # the converged state: counted by its pivots
-            count = inert.negative + inert.zero
-        out = _Outcome(x, R, fam, converged, it, res, message, inertia=count, compliance=comp[-1] if comp else None)
-        if not (watch and converged):
-            return out
-        if count is not None and monitor["n_ref"] is not None and count != monitor["n_ref"]:
-            out.converged = False
-            out.rejected = out.message = (f"the tangent's inertia changed ({count} negative/zero eigenvalues, "
-                                          f"{monitor['n_ref']} on the stable path)")
-            return out
-        cb = monitor.get("comp_base")
-        cb = comp[0] if cb is None and comp else cb
-        if comp and cb is not None and monitor["n_ref"] == 0 and monitor["dt"] > 0:
-            du = np.vstack([x - x_base, rot.logm_so3(np.einsum("ijn,kjn->ikn", R, R_base))])[asm.free]
-            dt = monitor["dt"]
-            cs = monitor.get("comp_start")
-            ratio = stab.jump_ratio(dt * monitor["dload"], du, dt * cb, dt * comp[-1],
-                                    None if cs is None else dt * cs)
-            if not (-1e-6 < ratio <= stab.JUMP_RATIO):
-                out.converged = False
-                out.rejected = out.message = (f"the step jumped to another branch (conjugate displacement "
-                                              f"{ratio:.3g} times its linear prediction)")
-        return out
-
-    for it in range(opts.max_iterations + 1):
-        if fam is not None:
-            asm.groups[am.cable_index] = base_cab.with_forces(fam[am.cable_family])
-        r = (asm.internal(x, R) - loads)[asm.free]
-        res = float(np.linalg.norm(r * scale_rows)) / force_ref
-        c = np.zeros(0)
-        if m:
-            c, G = _constraints(am, x, R, unk, asm)
-        cnorm = float(np.max(np.abs(c))) if c.size else 0.0
-        if not np.isfinite(res):
-            return outcome(False, it, "diverged (non-finite residual)")
-        stalled = res < opts.stall_tol and (last_du < 1e-11 * lc or res > 0.3 * prev_res)
-        if cnorm < opts.constraint_tol and (res < opts.tol or stalled):
-            return outcome(True, it)
-        prev_res = res
-        if it == opts.max_iterations:
-            break
-        K = asm.tangent(x, R)
-        if m:
-            S = _family_sensitivity(am, x, unk.families, asm)
-            J = np.zeros((asm.n_free + m, asm.n_free + m))
-            J[:asm.n_free, :asm.n_free] = K
-            J[:asm.n_free, asm.n_free:] = S
-            J[asm.n_free:, :asm.n_free] = G
-            rhs = -np.concatenate([r, c])
-        else:
-            J, rhs = K, -r
-        if watch:
-            # every iterate keeps the inertia of the stable path (checks (iii) of the stability module):
-            # in the bisection (strict) an iterate past it marks the target as beyond the critical point,
-            # otherwise the step is only halved (a large step may wander on a stable path)
-            # (counted by LDLᵀ pivots at the path start and in the bisection; otherwise by the sign of
-            # det K from the LU of the solve, which flips when one eigenvalue crosses zero: free)
-            K_last = K
-            first_of_path = monitor["n_ref"] is None
-            if first_of_path or monitor.get("strict"):
-                inert = stab.tangent_inertia(K)
-                count = inert.negative + inert.zero
-                if first_of_path:
-                    monitor["n_ref"] = count
-                if count != monitor["n_ref"]:
-                    msg = "an iterate left the stable region"
-                    return _Outcome(x, R, fam, False, it, res, msg, inertia=count,
-                                    rejected=msg if monitor.get("strict") else "")
-            rhs = np.column_stack([rhs, monitor["dload"]])
-        try:
-            if watch:
-                lu, piv = sla.lu_factor(J, check_finite=False)
-                if not np.all(np.isfinite(lu)) or np.abs(np.diag(lu)).min(initial=np.inf) == 0.0:
-                    raise np.linalg.LinAlgError("singular")
-                swaps = int(np.count_nonzero(piv != np.arange(piv.size)))
-                sign = (-1.0) ** swaps * float(np.prod(np.sign(np.diag(lu))))
-                if monitor.get("det_sign") is None:
-                    monitor["det_sign"] = sign
-                elif sign != monitor["det_sign"]:
-                    return _Outcome(x, R, fam, False, it, res, "an iterate left the stable region (det K changed "
-                                    "sign)", inertia=count)
-                sol = sla.lu_solve((lu, piv), rhs, check_finite=False)
-            else:
-                sol = np.linalg.solve(J, rhs)
-        except np.linalg.LinAlgError:
-            return outcome(False, it, "singular tangent (a mechanism or a slack cable system)")
-        if watch:
-            sol, lin = sol[:, 0], sol[:, 1]
-            first = not comp
-            comp = [lin] if not comp else [comp[0], lin]
-            if monitor.get("comp_start") is None:
-                monitor["comp_start"] = lin
-            d0 = sol[:asm.n_free]
-            if first and (
-                    np.abs(d0[rot_mask]).max(initial=0.0) > stab.LEAP_ROTATION
-                    or np.abs(d0[~rot_mask]).max(initial=0.0) > stab.LEAP_TRANSLATION * extent):
-                # trust region (check (iv)): a larger first correction can leap over a snap-through
-                msg = "the first Newton correction is too large to certify the step (halved)"
-                return _Outcome(x, R, fam, False, it, res, msg, inertia=count,
-                                rejected=msg if monitor.get("strict") else "")
-        if not np.all(np.isfinite(sol)):
-            return outcome(False, it, "non-finite Newton increment")
-        du = sol[:asm.n_free]
-        w = np.abs(du[rot_mask])
-        t = np.abs(du[~rot_mask])
-        step = 1.0
-        if w.size and w.max() > 0.3:
-            step = min(step, 0.3 / w.max())
-        if t.size and t.max() > 0.5 * lc * 10:
-            step = min(step, 5.0 * lc / t.max())
-        x, R = asm.apply(x, R, step * du)
-        last_du = step * float(np.max(np.abs(du))) if du.size else 0.0
-        path_du += last_du
-        if m:
-            fam = fam.copy()
-            fam[unk.families] += step * sol[asm.n_free:]
-    return outcome(False, opts.max_iterations,
-                   f"no convergence in {opts.max_iterations} Newton iterations (relative residual {res:.3g})")
+def _added_ids(am: TiedArchModel) -> dict:
+    kinds = np.array([m.kind == "cable" for m in am.params.added_members], bool)
+    return {"added_strut_ids": np.flatnonzero(~kinds), "added_cable_ids": np.flatnonzero(kinds)}
 
 
-def _continuation(solve_at, x0, R0, forces0, opts: NewtonOptions, extrapolate_forces=None, max_step=1.0,
-                  locate=None):
-    """Path following in a parameter t from 0 to 1 with adaptive steps.
+def load_case_stage(am: TiedArchModel, name: str, loads: np.ndarray, opts: NewtonOptions = NewtonOptions(),
+                    removed_cables=(), start_from: str | None = "erected") -> Stage:
+    """One load case: nodal loads (6, n) [N, N m] ramped from zero on the state of ``start_from``
+    (watched for limit points); ``removed_cables``: cable indices removed (forces released gradually)."""
+    removed = np.asarray(removed_cables, int).reshape(-1)
+    nc = am.cable_family.size
+    if np.any(removed < 0) or np.any(removed >= nc):
+        raise DesignError(f"removed cable index out of range 0..{nc - 1}", key=f"load_cases.{name}")
+    return Stage(name, loads=np.asarray(loads, float), remove=(("cables", removed),) if removed.size else (),
+                 start_from=start_from, options=opts.stage_options(True))
 
-    ``solve_at(t, x, R, forces) -> _Outcome``. On failure the step is halved (down to ``min_step``);
-    after a converged step in few iterations it grows by ``growth`` (up to ``max_step``). With force
-    unknowns, a converged step whose forces differ from the prediction by more than a factor 2 is
-    treated as a jump to another branch of equilibria and retried with a smaller step.
 
-    Watched paths (``locate`` given, load cases): ``solve_at(t, x, R, forces, t_from, base)`` with
-    ``base`` the last accepted outcome; a step refused by the stability monitor (``out.rejected``)
-    or a step cut below ``min_step`` calls ``locate(t_lo, x, R, base, t_hi, out)`` -> (CriticalPoint
-    | None, t, (x, R, outcome)); a confirmed critical point ends the path (``out.critical``); a
-    refused step that was only too large (false alarm) goes on from the state returned, while a
-    step-cut failure that is no critical point stays a plain failure (``min_step`` is respected).
-    Returns (outcome, steps, iterations, t reached).
-    """
-    t = 0.0
-    dt = min(opts.initial_step, max_step)
-    x, R, forces = x0, R0, forces0
-    total_it = 0
-    steps = 0
-    last = None
-    while t < 1.0 - 1e-14:
-        t_new = min(1.0, t + dt)
-        guess = forces if extrapolate_forces is None else extrapolate_forces(forces, t, t_new)
-        out = solve_at(t_new, x, R, guess) if locate is None else solve_at(t_new, x, R, guess, t, last)
-        total_it += out.iterations
-        jumped = False
-        if out.converged and guess is not None and out.family_forces is not None and t > 0:
-            g = np.asarray(guess, float)
-            f = np.asarray(out.family_forces, float)
-            big = np.abs(g) > 1e-9 * np.max(np.abs(g))
-            jumped = bool(np.any(np.abs(f[big] / g[big] - 1.0) > 1.0))
-        if out.converged and not jumped:
-            t, x, R, forces = t_new, out.x, out.R, out.family_forces
-            steps += 1
-            last = out
-            if out.iterations <= 6:
-                dt = min(dt * opts.growth, max_step)
-            continue
-        if jumped:
-            out.converged = False
-            out.message = "the force unknowns jumped to another branch of equilibria"
-        if locate is not None and (out.rejected or 0.5 * dt < opts.min_step):
-            cp, t_r, (x_r, R_r, out_r) = locate(t, x, R, last, t_new, out)
-            total_it += cp.evaluations if cp is not None else 0
-            if cp is None and out.rejected:   # false alarm: the step was too large, the path goes on
-                t, x, R, last = t_r, x_r, R_r, out_r
-                steps += 1
-                dt = max(0.5 * dt, opts.min_step)
-                continue
-            if cp is not None and cp.kind:      # a confirmed critical point ends the path
-                out.converged = False
-                out.critical = cp
-                out.message = cp.describe()
-                return out, steps, total_it, cp.lower
-        dt *= 0.5
-        if dt < opts.min_step:
-            out.message = (f"{out.message}; step cut below {opts.min_step:g} of the path at "
-                           f"{t:.4g} (limit point or mechanism?)")
-            return out, steps, total_it, t
-    return last, steps, total_it, t
+def tied_arch_stages(params: TiedArchParams, load_cases=(), options: NewtonOptions = NewtonOptions()):
+    """(structure, stages, arch) of ``analyse_tied_arch(params, load_cases)``: the flat Structure, the
+    stage list ("activation", "rise_to_span" with a target, "erected", then one stage per load case named
+    after it, each from "erected") and the TiedArchModel (index maps). Raises DesignError for bad input."""
+    from bendact_cli.design.loads import nodal_loads
+
+    am = build_tied_arch(params)
+    stages = activation_stages(am, options) + [erection_stage(am, options)]
+    n = am.structure.n_nodes
+    for case in load_cases:
+        loads = nodal_loads(case, am.rod_nodes, am.rod_s, n, params.rod_mass_per_length)
+        stages.append(load_case_stage(am, case.name, loads, options, getattr(case, "removed_cables", ())))
+    return am.structure, stages, am
 
 
 # ====================================================================== results
@@ -1064,265 +759,182 @@ def _element_end_section_forces(beam, x, R):
     Mb = np.einsum("kin,kn->in", Rb, fe[9:12])       # ... at the second node: m_j
     return np.vstack([Na[0], Nb[0]]), np.vstack([Na[1], Nb[1]]), np.vstack([Ma[2], Mb[2]])
 
+def _deviator_cosines(am: TiedArchModel, x, R) -> np.ndarray:
+    """cos of the angle between each deviator and the rod director a1 at its node (n,) (0 = perpendicular)."""
+    r = am.deviator_rod_nodes
+    d = x[:, am.tip_nodes] - x[:, r]
+    d = d / np.linalg.norm(d, axis=0)
+    return np.einsum("in,in->n", d, R[:, 0, r])
 
-def state_of(am: TiedArchModel, asm: _Assembler, x, R, name: str, loads, iterations=0, steps=0) -> ArchState:
-    """Post-process a converged state into an :class:`ArchState`."""
-    groups = asm.groups
-    beam = groups[am.beam_index]
-    cab = groups[am.cable_index]
-    dev = groups[am.deviator_index]
-    bn = beam.nodes
-    Ra, Rb = R[:, :, bn[0]], R[:, :, bn[1]]
-    sr = beam.section_resultants(x[:, bn[0]], x[:, bn[1]], Ra, Rb)
-    N_ends, V_ends, M_ends = _element_end_section_forces(beam, x, R)
-    cn = cab.nodes
-    cf = cab.axial_force(x[:, cn[0]], x[:, cn[1]])
-    slack = cab.is_slack(x[:, cn[0]], x[:, cn[1]])
-    dn = dev.nodes
-    if hasattr(dev, "axial_force"):
-        df = dev.axial_force(x[:, dn[0]], x[:, dn[1]])
-    else:
-        dsr = dev.section_resultants(x[:, dn[0]], x[:, dn[1]], R[:, :, dn[0]], R[:, :, dn[1]])
-        n_sp = np.einsum("ijn,jn->in", dsr["frame"], dsr["force"])  # spatial force, projected on the chord
-        _, e_dev = chord(x[:, dn[0]], x[:, dn[1]])
-        df = np.einsum("in,in->n", n_sp, e_dev)
-    internal = asm.internal(x, R)
-    reac = internal - loads
-    reac[asm.free] = 0.0
+
+def state_of(am: TiedArchModel, state: StageState, name: str | None = None, removed_cables=()) -> ArchState:
+    """The :class:`ArchState` of a converged stage (``state.members``: "rod", "deviators", "cables",
+    "added_struts", "added_cables"); ``removed_cables``: cable indices the stage removed (reported slack
+    with zero force)."""
+    x, R = state.x, state.frames
+    mem = state.members
+    sf = mem["rod"].section_forces            # material (N1, V2, V3, T, M2, M3) at the Gauss points
+    N_ends, V_ends, M_ends = _element_end_section_forces(state.structure.member("rod").group, x, R)
+    nc = am.cable_family.size
+    keep = np.setdiff1d(np.arange(nc), np.asarray(removed_cables, int))
+    cf, slack = np.zeros(nc), np.ones(nc, bool)
+    cf[keep] = mem["cables"].axial_force
+    slack[keep] = mem["cables"].slack
     a, f = _geometry(am, x)
-    s_mid = 0.5 * (am.rod_s[:-1] + am.rod_s[1:])
     n_add = len(am.params.added_members)
     add_f, add_slack = np.zeros(n_add), np.zeros(n_add, bool)
-    for gi, ids in ((am.added_strut_index, am.added_strut_ids), (am.added_cable_index, am.added_cable_ids)):
-        if gi is not None:
-            g = groups[gi]
-            gn = g.nodes
-            add_f[ids] = g.axial_force(x[:, gn[0]], x[:, gn[1]])
-            if hasattr(g, "is_slack"):
-                add_slack[ids] = g.is_slack(x[:, gn[0]], x[:, gn[1]])
-    return ArchState(name=name, x=x, frames=R, cable_forces=cf, cable_slack=slack, deviator_forces=df,
-                     rod_s=s_mid, rod_xy=sr["midpoint"][:2].copy(), N=sr["force"][0].copy(),
-                     V=sr["force"][1].copy(), M=sr["moment"][2].copy(), reactions=reac, span=a, rise=f,
-                     rise_to_span=f / a, deviator_cosines=_deviator_cosines(am, x, R),
-                     iterations=iterations, steps=steps, load_total=loads.sum(axis=1), added_forces=add_f,
-                     added_slack=add_slack, node_s=am.rod_s.copy(), node_xy=x[:2, am.rod_nodes].copy(),
-                     N_ends=N_ends, V_ends=V_ends, M_ends=M_ends)
+    ids = _added_ids(am) if n_add else {}
+    for member, key in (("added_struts", "added_strut_ids"), ("added_cables", "added_cable_ids")):
+        if member in mem:
+            add_f[ids[key]] = mem[member].axial_force
+            if mem[member].slack is not None:
+                add_slack[ids[key]] = mem[member].slack
+    return ArchState(name=name or state.name, x=x, frames=R, cable_forces=cf, cable_slack=slack,
+                     deviator_forces=mem["deviators"].axial_force, rod_s=0.5 * (am.rod_s[:-1] + am.rod_s[1:]),
+                     rod_xy=mem["rod"].midpoints[:2].copy(), N=sf[0].copy(), V=sf[1].copy(), M=sf[5].copy(),
+                     reactions=state.reactions, span=a, rise=f, rise_to_span=f / a,
+                     deviator_cosines=_deviator_cosines(am, x, R), iterations=state.iterations, steps=state.steps,
+                     load_total=state.loads.sum(axis=1), added_forces=add_f, added_slack=add_slack,
+                     node_s=am.rod_s.copy(), node_xy=x[:2, am.rod_nodes].copy(), N_ends=N_ends, V_ends=V_ends,
+                     M_ends=M_ends)
 
 
-# ====================================================================== activation
-def _initial_T0(p: TiedArchParams) -> float:
-    """Starting T0 for a rise-to-span target: the force of a shallow arch, f/a = min(target, 0.03), by the
-    Table 24 scaling f/a ~ 0.0096 T0 L^2 / EI (thesis proportions). The continuation on f/a then
-    takes the arch to the target (starting shallow keeps the first force path easy)."""
-    return min(float(p.rise_to_span), 0.03) * float(p.EI) / (0.0096 * p.rod_length**2)
+# ====================================================================== running the stages
+_ACTIVATION = ("activation", "rise_to_span")
 
 
-def _initial_state(am: TiedArchModel):
-    """Start of the activation solve: the flat model, or ``params.initial_shape``."""
-    x0, R0 = am.model.positions.copy(), am.model.frames.copy()
-    shape = am.params.initial_shape
-    if shape is None:
-        return x0, R0
-    s, xs, ys, th, tips = (np.asarray(v, float) for v in shape)
-    if tips.shape != (2, am.params.n_deviators):
-        raise DesignError(f"initial shape needs tips of shape (2, {am.params.n_deviators})", key="design_json")
-    scale = am.rod_s[-1] / s[-1]
-    sr = am.rod_s / scale
-    rod = am.rod_nodes
-    x0[0, rod] = np.interp(sr, s, xs) * scale
-    x0[1, rod] = np.interp(sr, s, ys) * scale
-    ang = np.interp(sr, s, th)
-    z = np.zeros_like(ang)
-    R0[:, :, rod] = rot.expm_so3(np.vstack([z, z, ang]))
-    x0[:2, am.tip_nodes] = tips * scale
-    return x0, R0
+def _run(am: TiedArchModel, structure: Structure, stages: list):
+    """run_stages with the tied arch's keys on bad input. Returns (StagedResult, {stage: path parameter t
+    of its last converged step})."""
+    reached: dict = {}
+
+    def track(stage_name, info):
+        reached[stage_name] = float(info.t)
+
+    try:
+        res = run_stages(structure, stages, on_step=track)
+    except DesignError as exc:
+        m = re.match(r"stages\[(\d+)\]", exc.key or "")
+        stage = stages[int(m.group(1))].name if m else ""
+        neg = re.search(r"negative force (-?[0-9.eE+-]+) kN in cable cables\[(\d+)\]", exc.message)
+        if neg:
+            k = int(am.cable_family[int(neg.group(2))])
+            raise DesignError(f"the targets need a negative force T{k} = {neg.group(1)} kN in cable family {k}: a "
+                              "cable would have to push", key="activation") from None
+        key = ("activation" if stage in _ACTIVATION else "added_members" if stage == "erected" else
+               f"load_cases.{stage}" if stage else exc.key)
+        raise DesignError(exc.message, key=key) from None
+    return res, reached
 
 
-@_single_threaded_blas
+def _engine_message(res) -> str:
+    """The solver's message without run_stages' "stage 'x' did not converge: " prefix."""
+    return res.message.split(" did not converge: ", 1)[-1]
+
+
+def _activation_failure(am: TiedArchModel, res, reached) -> str:
+    msg = _engine_message(res)
+    if res.failed_stage == "rise_to_span":
+        a, f = _geometry(am, res.state("activation").x)
+        c0 = f / a
+        target = float(am.params.rise_to_span)
+        c = c0 + reached.get("rise_to_span", 0.0) * (target - c0)
+        return f"rise-to-span target {target:g} not reached (from {c0:.4g}, at {c:.4g}): {msg}"
+    return msg
+
+
+def _case_failure(name: str, res, reached) -> tuple[str, float]:
+    """(message, load factor reached) of a load case that did not converge."""
+    cp = res.critical
+    if cp is not None:
+        return (f"load case {name!r}: {cp.describe('load factor')} of the load case — the tangent stiffness "
+                f"stops being positive definite there ({'snap-through' if cp.kind == 'limit point' else 'buckling'}; "
+                f"lowest stiffness {cp.stiffness_ratio:.2g} of the activated state's), so load control "
+                "cannot pass it: not an ordinary state beyond"), float(cp.lower)
+    t = reached.get(name, 0.0)
+    return f"load case {name!r}: {_engine_message(res)} (reached {t:.3g} of the load)", t
+
+
+def _family_forces(am: TiedArchModel, structure: Structure) -> np.ndarray:
+    """(T0, T1, ...) [N]: the jack forces of the activated structure, one per family."""
+    T = structure.member("cables").group.prescribed_force
+    nf = int(am.cable_family.max()) + 1
+    return np.array([T[_family(am, k)[0]] for k in range(nf)], float)
+
+
+def _activated(am, res) -> tuple:
+    """(ArchState "activation", family forces, iterations, steps) of the activation stages of ``res``."""
+    done = [st for st in res.states if st.name in _ACTIVATION]
+    last = done[-1]
+    its, steps = sum(st.iterations for st in done), sum(st.steps for st in done)
+    state = state_of(am, last, "activation")
+    state.iterations, state.steps = its, steps
+    return state, _family_forces(am, last.structure), its, steps
+
+
+# ====================================================================== entry points
+_blas = _single_threaded_blas
+
+
+@_blas
 def activate(am: TiedArchModel, opts: NewtonOptions = NewtonOptions()):
-    """Activation stage: solve the prestressed equilibrium (with the force unknowns of the targets).
-
-    Phase A steps the prescribed forces from zero (T0 and the given inner forces; the inner forces
-    are unknowns with ``perpendicular``); with a ``rise_to_span`` target, phase B then moves the f/a
-    target from the value reached to the requested one with T0 unknown as well.
-
-    Returns (state, locked TiedArchModel, family_forces, iterations, steps). Raises DesignError for
-    infeasible targets (a cable that would have to push); returns ``state=None`` with a message in the
-    second slot on non-convergence, including an f/a target not reached (``(None, message, None,
-    iterations, steps)``).
-    """
-    p = am.params
-    forces_in = np.asarray(p.cable_forces, float)
-    nf = forces_in.size  # families: symmetric pairs, or one per cable
-    fam_target = forces_in.copy()
-    asm = _Assembler(am.model, opts.fd_step)
-    loads = np.zeros((6, am.model.n_nodes))
-    x0, R0 = _initial_state(am)
-    if p.initial_shape is not None:
-        opts = replace(opts, initial_step=1.0)
-    unknown = list(range(1, nf)) if (p.perpendicular and nf > 1) else []
-    total_it = 0
-    total_steps = 0
-    T0_target = fam_target[0]
-    if p.rise_to_span is not None and not T0_target > 0:
-        T0_target = _initial_T0(p)
-        fam_target = fam_target.copy()
-        fam_target[0] = T0_target
-        fam_target[1:] = np.where(fam_target[1:] > 0, fam_target[1:], T0_target)
-    if not T0_target > 0:
-        raise DesignError("the outer cable force T0 must be positive", key="activation.cable_forces")
-    ratio0 = np.where(fam_target > 0, fam_target / T0_target, 1.0)
-    unk = _Unknowns(unknown, bool(unknown), None)
-
-    def solve_a(t, x, R, guess):
-        fam = t * fam_target if guess is None else guess.copy()
-        fam[[k for k in range(nf) if k not in unknown]] = t * fam_target[[k for k in range(nf) if k not in unknown]]
-        return _newton(am, asm, x, R, loads, fam, unk if unknown else None, opts, max(t * T0_target, 1e-12))
-
-    def extrap(forces, t, t_new):
-        if forces is None or t <= 0:
-            return t_new * T0_target * ratio0
-        return forces * (t_new / t)
-
-    out, steps, its, t_end = _continuation(solve_a, x0, R0, None, opts, extrap)
-    total_it += its
-    total_steps += steps
-    if out is None or not out.converged:
-        return None, (out.message if out else "activation failed"), None, total_it, total_steps
-    x, R, fam_final = out.x, out.R, out.family_forces
-    if p.rise_to_span is not None:
-        a0, f0 = _geometry(am, x)
-        c0 = f0 / a0
-        target = float(p.rise_to_span)
-        unk_b = _Unknowns([0] + unknown, bool(unknown), target)
-
-        def solve_b(t, x, R, guess):
-            c_t = c0 + t * (target - c0)
-            u = _Unknowns(unk_b.families, unk_b.perpendicular, c_t)
-            return _newton(am, asm, x, R, loads, guess, u, opts, max(float(guess[0]), 1e-12))
-
-        def extrap_b(forces, t, t_new):
-            c_old = c0 + t * (target - c0)
-            c_new = c0 + t_new * (target - c0)
-            return forces * (c_new / c_old) if c_old > 0 else forces
-
-        # f/a moves by at most 0.06 per step (continuation on the shape; keeps to one branch)
-        out, steps, its, t_end = _continuation(solve_b, x, R, fam_final, opts, extrap_b,
-                                               max_step=min(1.0, 0.06 / max(abs(target - c0), 1e-12)))
-        total_it += its
-        total_steps += steps
-        if out is None or not out.converged:
-            msg = out.message if out else "activation failed"
-            return (None, f"rise-to-span target {target:g} not reached (from {c0:.4g}, at {c0 + t_end * (target - c0):.4g}):"
-                    f" {msg}", None, total_it, total_steps)
-        x, R, fam_final = out.x, out.R, out.family_forces
-    if np.any(fam_final < 0):
-        k = int(np.flatnonzero(fam_final < 0)[0])
-        raise DesignError(f"the targets need a negative force T{k} = {fam_final[k] / 1e3:.4g} kN in cable family "
-                          f"{k}: a cable would have to push", key="activation")
-    asm.groups[am.cable_index] = am.cables.with_forces(np.asarray(fam_final)[am.cable_family])
-    state = state_of(am, asm, x, R, "activation", loads, total_it, total_steps)
-    cab = asm.groups[am.cable_index]
-    locked = cab.lock(x[:, cab.nodes[0]], x[:, cab.nodes[1]])
-    am_locked = am.with_cables(locked)
-    am_locked.model = am_locked.model.with_state(x, R)
-    return state, am_locked, np.asarray(fam_final, float), total_it, total_steps
+    """The activation stages on their own, then the jacks locked (stage "erected" without the added
+    members). Returns (state, locked TiedArchModel (its structure in the activated state), family_forces,
+    iterations, steps). Raises DesignError for infeasible targets (a cable that would have to push); on
+    non-convergence returns ``(None, message, None, iterations, steps)`` (also for an f/a target not
+    reached)."""
+    res, reached = _run(am, am.structure, activation_stages(am, opts) + [erection_stage(am, opts, add=False)])
+    its, steps = sum(st.iterations for st in res.states), sum(st.steps for st in res.states)
+    if not res.success:
+        return None, _activation_failure(am, res, reached), None, its, steps
+    state, fam, its, steps = _activated(am, res)
+    return state, am.with_structure(res.final.structure), fam, its, steps
 
 
-@_single_threaded_blas
+@_blas
+def insert_members(am: TiedArchModel, opts: NewtonOptions = NewtonOptions()) -> TiedArchModel:
+    """``params.added_members`` added to a (locked, activated) arch, stress free in its current state
+    (unstressed length = current distance between the end nodes: the state stays in equilibrium with
+    zero force in them). Returns the arch with members "added_struts" / "added_cables" (the input arch
+    if there are none)."""
+    if not am.params.added_members:
+        return am
+    res, _ = _run(am, am.structure, [erection_stage(am, opts, lock=False)])
+    if not res.success:
+        raise DesignError(f"inserting the added members: {_engine_message(res)}", key="added_members")
+    return replace(am.with_structure(res.final.structure), **_added_ids(am))
+
+
+@_blas
 def analyse_load_case(am_locked: TiedArchModel, loads: np.ndarray, name: str, opts: NewtonOptions = NewtonOptions(),
                       removed_cables=()):
-    """Apply nodal loads (6, n) [N] on the activated, locked model (its positions/frames are the
-    activated state). ``removed_cables``: indices of cables removed in this stage (e.g. a cable
-    failure): their forces at the start are applied as external loads that are ramped to zero with the
-    load path (the usual element-removal technique), and they are reported slack. Returns
-    (ArchState | None, message, iterations, steps, load factor reached)."""
-    am = am_locked
-    x0, R0 = am.model.positions.copy(), am.model.frames.copy()
-    path_loads = loads
-    start_loads = np.zeros_like(loads)
-    removed = np.asarray(removed_cables, int).reshape(-1)
-    if removed.size:
-        cab = am.cables
-        if np.any(removed < 0) or np.any(removed >= cab.n_elements):
-            raise DesignError(f"removed cable index out of range 0..{cab.n_elements - 1}", key=f"load_cases.{name}")
-        f_rem = np.zeros(6 * am.model.n_nodes)
-        nodes = cab.nodes[:, removed]
-        fe = cab.subset(removed).end_forces(x0[:, nodes[0]], x0[:, nodes[1]])
-        n = am.model.n_nodes
-        idx = np.concatenate([np.arange(6)[:, None] * n + nodes[0][None, :], np.arange(6)[:, None] * n + nodes[1][None, :]])
-        f_rem += np.bincount(idx.ravel(), weights=fe.ravel(), minlength=6 * n)
-        start_loads = -f_rem.reshape(6, n)  # what the removed cables exerted, as external loads
-        L0 = cab.rest_length.copy()
-        L0[removed] = 1e30  # permanently slack: carries nothing
-        am = am.with_cables(replace(cab, rest_length=L0))
-    asm = _Assembler(am.model, opts.fd_step)
-    ref = max(float(np.max(np.abs(loads))), float(np.max(am_locked.cables.axial_force(
-        x0[:, am_locked.cables.nodes[0]], x0[:, am_locked.cables.nodes[1]]))), 1e-12)
-    # stability watch (NewtonOptions.stability): the load path is t -> t path_loads + (1 - t) start_loads
-    dload = (path_loads - start_loads)[asm.free]
-    path = {"n_ref": None, "comp_start": None, "det_sign": None}
-
-    def solve_at(t, x, R, _, t_from=None, base=None, strict=False):
-        mon = None
-        if t_from is not None:
-            mon = {"dload": dload, "dt": t - t_from, "n_ref": path["n_ref"], "comp_start": path["comp_start"],
-                   "comp_base": None if base is None else base.compliance, "strict": strict,
-                   "det_sign": path["det_sign"]}
-        out = _newton(am, asm, x, R, t * path_loads + (1.0 - t) * start_loads, None, None, opts, ref, mon)
-        if mon is not None:   # the first tangent of the path (the activated state) sets the references
-            path["n_ref"] = mon["n_ref"] if path["n_ref"] is None else path["n_ref"]
-            path["comp_start"] = mon["comp_start"] if path["comp_start"] is None else path["comp_start"]
-            path["det_sign"] = mon["det_sign"] if path["det_sign"] is None else path["det_sign"]
-        return out
-
-    def locate(t_lo, x, R, base, t_hi, failed):
-        from bendact_cli.mechanics.solvers import stability as stab
-
-        def advance(t_from, state, t_to):
-            out = solve_at(t_to, state[0], state[1], None, t_from, state[2], strict=True)
-            return out.converged, (out.x, out.R, out)
-
-        cp, t_r, st = stab.locate_critical_point(advance, t_lo, (x, R, base), t_hi, rtol=opts.critical_rtol)
-        if cp is None:
-            return None, t_r, st
-        xl, Rl, _ = cp.state
-        scale = np.where(np.arange(6)[:, None] < 3, 1.0, 1.0 / asm.lc) * np.ones((6, asm.n_nodes))
-        scale = scale[asm.free]
-        mu0, _ = stab.lowest_mode(asm.tangent(x0, R0), scale)
-        kind, cp.alignment, mu = stab.classify_critical_point(asm.tangent(xl, Rl), dload, scale,
-                                                              mu_floor=np.sqrt(opts.critical_rtol) * abs(mu0))
-        cp.stiffness_ratio = mu / mu0 if mu0 else float("nan")
-        cp.negative = int(path["n_ref"] or 0)
-        # a step-cut failure far from any loss of stiffness is not a critical point (slack cables, ...)
-        cp.kind = kind if (failed.rejected or abs(cp.stiffness_ratio) < 0.2) else ""
-        return cp, cp.lower, cp.state
-
-    out, steps, its, t_end = _continuation(solve_at, x0, R0, None, opts,
-                                           locate=locate if opts.stability else None)
-    if out is not None and out.critical is not None:
-        cp = out.critical
-        msg = (f"load case {name!r}: {cp.describe('load factor')} of the load case — the tangent stiffness "
-               f"stops being positive definite there ({'snap-through' if cp.kind == 'limit point' else 'buckling'}; "
-               f"lowest stiffness {cp.stiffness_ratio:.2g} of the activated state's), so load control "
-               f"cannot pass it: not an ordinary state beyond")
-        return None, msg, its, steps, cp.lower
-    if out is None or not out.converged:
-        msg = out.message if out else "no converged step"
-        return None, f"load case {name!r}: {msg} (reached {t_end:.3g} of the load)", its, steps, t_end
-    return state_of(am, asm, out.x, out.R, name, loads, its, steps), "", its, steps, 1.0
+    """One load case (nodal loads (6, n) [N]) on the activated, locked arch (its structure's state), a
+    stage of its own. ``removed_cables``: indices of cables removed in this stage (e.g. a cable failure):
+    their forces are released gradually and they are reported slack. Returns (ArchState | None, message,
+    iterations, steps, load factor reached)."""
+    stage = load_case_stage(am_locked, name, loads, opts, removed_cables, start_from=None)
+    res, reached = _run(am_locked, am_locked.structure, [stage])
+    if not res.success:
+        msg, lf = _case_failure(name, res, reached)
+        part = res.partial
+        return None, msg, (part.iterations if part else 0), (part.steps if part else 0), lf
+    st = res.final
+    return state_of(am_locked, st, name, removed_cables), "", st.iterations, st.steps, 1.0
 
 
-@_single_threaded_blas
+@_blas
 def analyse_tied_arch(params: TiedArchParams, load_cases=(), *, options: NewtonOptions = NewtonOptions(),
                       keep_states: bool = True) -> TiedArchResult:
     """Activation + every load case of a planar tied arch: the lean entry point for sweeps / GA.
+
+    One run of the staged engine (:func:`tied_arch_stages`: "activation", "rise_to_span", "erected",
+    one stage per load case from "erected").
 
     Parameters
     ----------
     params: TiedArchParams (SI units)
     load_cases: iterable of :class:`bendact_cli.design.loads.LoadCaseDef` (built on the rod mesh)
-    options: Newton controls
+    options: Newton controls (mapped onto the stage options, :meth:`NewtonOptions.stage_options`)
     keep_states: keep full states (positions, frames) of every case (set False in sweeps to save memory;
         the section forces and deflections are always kept)
 
@@ -1330,9 +942,10 @@ def analyse_tied_arch(params: TiedArchParams, load_cases=(), *, options: NewtonO
     -------
     TiedArchResult with ``status`` 0 (converged), 2 (infeasible input / target: DesignError message,
     e.g. overlapping deviators, a cable that would have to push, an unreachable rise-to-span) or 3 (a
-    Newton solve did not converge; the activation or the cases converged so far are kept). This
-    function does not raise for an infeasible or non-converged point. BLAS runs on one thread during
-    the call (threadpoolctl, restored on return): the dense solves are small, threads only cost.
+    stage did not converge, or a load case passed a limit point / bifurcation; the activation or the
+    cases converged so far are kept). This function does not raise for an infeasible or non-converged
+    point. BLAS runs on one thread during the call (threadpoolctl, restored on return): the dense solves
+    are small, threads only cost.
 
     Example
     -------
@@ -1345,47 +958,69 @@ def analyse_tied_arch(params: TiedArchParams, load_cases=(), *, options: NewtonO
     from bendact_cli.design.loads import nodal_loads
 
     t0 = time.perf_counter()
+
+    def infeasible(exc):
+        return TiedArchResult(False, STATUS_INFEASIBLE, exc.one_line(), timings={"total": time.perf_counter() - t0})
+
     try:
         am = build_tied_arch(params)
-        act, am_locked, fam, its, steps = activate(am, options)
+        stages = activation_stages(am, options) + [erection_stage(am, options)]
     except DesignError as exc:
-        return TiedArchResult(False, STATUS_INFEASIBLE, exc.one_line(), timings={"total": time.perf_counter() - t0})
-    t1 = time.perf_counter()
-    if act is None:
-        return TiedArchResult(False, STATUS_NOT_CONVERGED, f"activation: {am_locked}", newton_iterations=its,
-                              newton_steps=steps, timings={"activation": t1 - t0, "total": t1 - t0})
+        return infeasible(exc)
+    bad_case = None
+    removed = {}
+    for case in load_cases:   # the cases up to the first bad one are run (then status 2)
+        try:
+            loads = nodal_loads(case, am.rod_nodes, am.rod_s, am.structure.n_nodes, params.rod_mass_per_length)
+            removed[case.name] = tuple(getattr(case, "removed_cables", ()))
+            stages.append(load_case_stage(am, case.name, loads, options, removed[case.name]))
+        except DesignError as exc:
+            bad_case = exc
+            break
     try:
-        am_locked = insert_members(am_locked)  # members added after activation, stress-free
+        res, reached = _run(am, am.structure, stages)
     except DesignError as exc:
-        return TiedArchResult(False, STATUS_INFEASIBLE, exc.one_line(), timings={"total": time.perf_counter() - t0})
-    result = TiedArchResult(True, STATUS_OK, "converged", activation=act, family_forces=fam, arch=am_locked,
-                            newton_iterations=its, newton_steps=steps, flat_positions=am.model.positions)
-    stations = am_locked.station_nodes()
+        return infeasible(exc)
+    wall = {st.name: st.wall_time for st in res.states}
+    t_build = time.perf_counter() - t0 - res.wall_time
+    t_act = t_build + sum(v for k, v in wall.items() if k in _ACTIVATION + ("erected",))
+    names = {st.name for st in res.states}
+    if not all(st.name in names for st in stages[:len(stages) - len(removed)]):
+        # the activation (or the erection) did not converge
+        its, steps = sum(st.iterations for st in res.states), sum(st.steps for st in res.states)
+        total = time.perf_counter() - t0
+        msg = (_activation_failure(am, res, reached) if res.failed_stage in _ACTIVATION
+               else f"{res.failed_stage}: {_engine_message(res)}")
+        return TiedArchResult(False, STATUS_NOT_CONVERGED, f"activation: {msg}", newton_iterations=its,
+                              newton_steps=steps, timings={"activation": total, "total": total})
+    act, fam, its, steps = _activated(am, res)
+    erected = res.state("erected")
+    arch = replace(am.with_structure(erected.structure), **(_added_ids(am) if params.added_members else {}))
+    result = TiedArchResult(True, STATUS_OK, "converged", activation=act, family_forces=fam, arch=arch,
+                            newton_iterations=its + erected.iterations, newton_steps=steps + erected.steps,
+                            flat_positions=am.structure.positions)
+    stations = arch.station_nodes()
     x_act = act.x
-    for case in load_cases:
-        try:
-            loads = nodal_loads(case, am_locked.rod_nodes, am_locked.rod_s, am_locked.model.n_nodes,
-                                params.rod_mass_per_length)
-        except DesignError as exc:
-            result.success, result.status, result.message = False, STATUS_INFEASIBLE, exc.one_line()
-            break
-        try:
-            st, msg, its, steps, lf = analyse_load_case(am_locked, loads, case.name, options,
-                                                        getattr(case, "removed_cables", ()))
-        except DesignError as exc:
-            result.success, result.status, result.message = False, STATUS_INFEASIBLE, exc.one_line()
-            break
-        result.newton_iterations += its
-        result.newton_steps += steps
-        if st is None:
-            result.success, result.status, result.message = False, STATUS_NOT_CONVERGED, msg
-            result.failed_case, result.load_factor_reached = case.name, lf
-            break
-        result.cases[case.name] = st
-        result.deflections[case.name] = {k: float(x_act[1, v] - st.x[1, v]) for k, v in stations.items()}
+    for st in res.states:
+        if st.name not in removed:
+            continue
+        cs = state_of(arch, st, st.name, removed[st.name])
+        result.newton_iterations += st.iterations
+        result.newton_steps += st.steps
+        result.cases[st.name] = cs
+        result.deflections[st.name] = {k: float(x_act[1, v] - cs.x[1, v]) for k, v in stations.items()}
         if not keep_states:
-            st.x = st.x[:, am_locked.rod_nodes].copy()
-            st.frames = None
+            cs.x = cs.x[:, arch.rod_nodes].copy()
+            cs.frames = None
+    if not res.success:
+        msg, lf = _case_failure(res.failed_stage, res, reached)
+        if res.partial is not None:
+            result.newton_iterations += res.partial.iterations
+            result.newton_steps += res.partial.steps
+        result.success, result.status, result.message = False, STATUS_NOT_CONVERGED, msg
+        result.failed_case, result.load_factor_reached = res.failed_stage, lf
+    elif bad_case is not None:
+        result.success, result.status, result.message = False, STATUS_INFEASIBLE, bad_case.one_line()
     t2 = time.perf_counter()
-    result.timings = {"activation": t1 - t0, "load_cases": t2 - t1, "total": t2 - t0}
+    result.timings = {"activation": t_act, "load_cases": t2 - t0 - t_act, "total": t2 - t0}
     return result

@@ -435,19 +435,19 @@ def test_engine_runs_blas_on_one_thread_and_restores_the_callers_setting(monkeyp
     setting (here 2 threads) is back afterwards."""
     from threadpoolctl import threadpool_info, threadpool_limits
 
-    import bendact_cli.design.tied_arch as ta
+    from bendact_cli.mechanics.model import Model
 
     def blas_threads():
         return max(i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas")
 
     seen = []
-    tangent = ta._Assembler.tangent
+    internal = Model.internal_forces
 
-    def spy(self, x, R):
+    def spy(self, *args, **kwargs):
         seen.append(blas_threads())
-        return tangent(self, x, R)
+        return internal(self, *args, **kwargs)
 
-    monkeypatch.setattr(ta._Assembler, "tangent", spy)
+    monkeypatch.setattr(Model, "internal_forces", spy)
     with threadpool_limits(2, user_api="blas"):
         before = blas_threads()
         r = analyse_tied_arch(base(), eurocode_cases(4.0)[:1])

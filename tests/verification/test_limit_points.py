@@ -305,25 +305,27 @@ def _verify_problem(tmp_path, **changes):
 
 
 def _unwatched_counts(problem, case_name, t_values):
-    """n- of numpy's eigvalsh of the symmetric tangent at converged states of the unwatched load path."""
+    """n- of numpy's eigvalsh of the symmetric tangent at converged states of the unwatched load path
+    (the staged engine with stability "off": one stage per load factor t, each from the erected state)."""
     from dataclasses import replace
 
     from bendact_cli.design.loads import nodal_loads
+    from bendact_cli.mechanics.solvers.newton import assemble_tangent
+    from bendact_cli.mechanics.stages import run_stages
 
     opts = replace(problem.options, stability=False)
     am = ta.build_tied_arch(problem.params)
-    _, locked, _, _, _ = ta.activate(am, opts)
-    locked = ta.insert_members(locked)
     case = next(c for c in problem.load_cases if c.name == case_name)
-    loads = nodal_loads(case, locked.rod_nodes, locked.rod_s, locked.model.n_nodes, problem.params.rod_mass_per_length)
-    asm = ta._Assembler(locked.model, opts.fd_step)
-    x, R = locked.model.positions.copy(), locked.model.frames.copy()
+    loads = nodal_loads(case, am.rod_nodes, am.rod_s, am.structure.n_nodes, problem.params.rod_mass_per_length)
+    stages = ta.activation_stages(am, opts) + [ta.erection_stage(am, opts)]
+    stages += [ta.load_case_stage(am, f"t={t}", t * loads, opts, start_from=None) for t in t_values]
+    res = run_stages(am.structure, stages)
+    assert res.success, res.message
     counts = []
     for t in t_values:
-        out = ta._newton(locked, asm, x, R, t * loads, None, None, opts, float(np.abs(loads).max()))
-        assert out.converged, out.message
-        x, R = out.x, out.R
-        K = asm.tangent(x, R)
+        st = res.state(f"t={t}")
+        K = assemble_tangent(st.structure.model(), st.x, st.frames)
+        K = K.toarray() if hasattr(K, "toarray") else K
         counts.append(int(np.sum(np.linalg.eigvalsh(0.5 * (K + K.T)) < 0)))
     return counts
 

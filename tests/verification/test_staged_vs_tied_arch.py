@@ -1,30 +1,33 @@
-"""The staged engine reproduces ``analyse_tied_arch`` (design/tied_arch.py, its own bordered Newton).
+"""The tied arch on the staged engine reproduces the former private engine of design/tied_arch.py.
 
-Second method: the same discrete tied arch (the design module's mesh and node numbering) built as a
-3D Structure held in its plane and run as stages on mechanics/stages.py — activation (jacks + the
-perpendicular-deviator targets with the inner family forces unknown), the rise-to-span stage (T0
-unknown too), locking + members added after activation, then every load case from the erected state
-(cables removed gradually where a case removes them). Spans, family and cable forces, deflections,
-member forces and all positions must agree to TOL_L of the span: both solvers converge to relative
-residuals of 1e-8 .. 1e-10 on the same equations, so the states agree to ~1e-9 of the span.
-Also: a 3D build of the arch (all six DoFs, only the out-of-plane rigid-body modes and tip
-translations held) gives the planar answer.
+``analyse_tied_arch`` now generates a 3D Structure held in its plane and a stage list
+(:func:`bendact_cli.design.tied_arch.tied_arch_stages`: activation with jacks + the perpendicular-deviator
+targets and the inner family forces unknown, the rise-to-span stage with T0 unknown too, "erected" with the
+cables locked and the members added, every load case from the erected state, cables removed gradually)
+and runs them on mechanics/stages.py. Second method: the results of the private bordered Newton that
+design/tied_arch.py had until the migration (its own assembly, constraint gradients, force
+sensitivities and continuation), computed at commit 9af0d87 for this family of arches and kept in
+``tied_arch_reference.json`` (make_tied_arch_reference.py). Spans, family and cable forces, deflections,
+member and section forces and all positions must agree to TOL_L of the span / TOL_FORCE of the largest
+cable force: both solvers converge to relative residuals of 1e-8 .. 1e-10 on the same equations.
+Also: the stage states themselves (targets reached, global equilibrium of every stage), and a 3D build of
+the arch (all six DoFs, only the out-of-plane rigid-body modes and tip translations held) gives the
+planar answer.
 """
 
 import importlib.util
+import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from bendact_cli.design.loads import LineLoad, LoadCaseDef, PointLoad, eurocode_cases
-from bendact_cli.design.tied_arch import AddedMember, TiedArchParams, analyse_tied_arch
+from bendact_cli.design.tied_arch import AddedMember, TiedArchParams, analyse_tied_arch, tied_arch_stages
 from bendact_cli.mechanics import sections as sec
 from bendact_cli.mechanics.stages import run_stages
 
-_spec = importlib.util.spec_from_file_location("staged_adapters", Path(__file__).parent.parent / "staged_adapters.py")
-adapters = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(adapters)
+REFERENCE = json.loads((Path(__file__).with_name("tied_arch_reference.json")).read_text())
 
 TOL_L = 1e-6      # positions, spans and deflections, relative to the span (the brief's ~1e-6 of the span)
 TOL_FORCE = 1e-6  # cable / member forces relative to the largest cable force
@@ -94,70 +97,75 @@ CASES = {
 SLOW = {"L8_n7_rigid", "L10_n3_rigid_rise_sw"}
 
 
+def reference(key):
+    """The former engine's results (tied_arch_reference.json) as arrays."""
+    return REFERENCE["cases"][key] if key in REFERENCE["cases"] else REFERENCE[key]
+
+
 def run_both(key):
+    """(params, cases, analyse_tied_arch result, run_stages result of the same stages, arch, reference)."""
     make_p, make_cases = CASES[key]
     p, cases = make_p(), make_cases()
-    ref = analyse_tied_arch(p, cases)
-    assert ref.success, ref.message
-    s, stages, am = adapters.tied_arch_stages(p, cases)
+    r = analyse_tied_arch(p, cases)
+    assert r.success, r.message
+    s, stages, am = tied_arch_stages(p, cases)
     res = run_stages(s, stages)
     assert res.success, res.message
-    return p, cases, ref, res, am
+    return p, cases, r, res, am, reference(key)
+
+
+def assert_matches_reference(p, cases, r, ref):
+    L = p.rod_length
+    Tref = np.asarray(ref["activation"]["cable_forces"])
+    Tmax = float(Tref.max())
+    assert abs(r.span - ref["span"]) < TOL_L * L
+    assert np.abs(r.family_forces - ref["family_forces"]).max() < TOL_FORCE * Tmax
+    assert np.abs(r.activation.cable_forces - Tref).max() < TOL_FORCE * Tmax
+    assert np.abs(r.activation.x - np.asarray(ref["activation"]["x"])).max() < TOL_L * L
+    for case in cases:
+        st, rc = r.cases[case.name], ref["cases"][case.name]
+        assert np.abs(st.x - np.asarray(rc["x"])).max() < TOL_L * L, case.name
+        assert np.abs(st.cable_forces - rc["cable_forces"]).max() < TOL_FORCE * Tmax, case.name
+        assert st.cable_slack.tolist() == rc["cable_slack"], case.name
+        assert np.abs(st.deviator_forces - rc["deviator_forces"]).max() < TOL_FORCE * Tmax
+        assert np.abs(st.N - rc["N"]).max() < TOL_FORCE * Tmax
+        assert np.abs(st.M - rc["M"]).max() < TOL_FORCE * Tmax * L
+        assert np.abs(st.added_forces - np.asarray(rc["added_forces"])).max(initial=0.0) < TOL_FORCE * Tmax
+        for station, w in ref["deflections"][case.name].items():
+            assert abs(r.deflections[case.name][station] - w) < TOL_L * L
 
 
 @pytest.mark.parametrize("key", [pytest.param(k, marks=[pytest.mark.slow] if k in SLOW else []) for k in CASES])
-def test_engine_reproduces_analyse_tied_arch(key):
-    p, cases, ref, res, am = run_both(key)
-    L = p.rod_length
-    act_name = "rise_to_span" if p.rise_to_span is not None else "activation"
-    act, erected = res.state(act_name), res.state("erected")
-    x = act.x
-    span = x[0, am.rod_nodes[-1]] - x[0, am.rod_nodes[0]]
-    assert abs(span - ref.span) < TOL_L * L
-    T = act.members["cables"].axial_force
-    Tref = ref.activation.cable_forces
-    Tmax = float(Tref.max())
-    assert np.abs(T - Tref).max() < TOL_FORCE * Tmax
-    assert np.abs(T[am.cable_family == 0] - ref.family_forces[0]).max() < TOL_FORCE * Tmax
-    assert np.abs(act.x - ref.activation.x).max() < TOL_L * L
+def test_engine_reproduces_the_former_tied_arch_engine(key):
+    p, cases, r, res, am, ref = run_both(key)
+    assert_matches_reference(p, cases, r, ref)
+    # the stage states that analyse_tied_arch reads: targets reached, equilibrium of every stage
+    act = res.state("rise_to_span" if p.rise_to_span is not None else "activation")
+    assert np.abs(act.x - r.activation.x).max() == 0.0
     if p.rise_to_span is not None:
         assert act.targets[0] == pytest.approx(p.rise_to_span, abs=1e-10)
+        assert r.rise_to_span == pytest.approx(p.rise_to_span, abs=1e-10)
     if p.perpendicular:
-        assert np.abs(ref.activation.deviator_cosines).max() < 1e-8
-    stations = am.station_nodes()
+        assert np.abs(r.activation.deviator_cosines).max() < 1e-8
+    erected = res.state("erected")
     for case in cases:
-        st, rc = res.state(case.name), ref.cases[case.name]
-        assert np.abs(st.x - rc.x).max() < TOL_L * L, case.name
-        cf = st.members["cables"].axial_force
-        if getattr(case, "removed_cables", ()):
-            keep = np.setdiff1d(np.arange(rc.cable_forces.size), case.removed_cables)
-            assert np.abs(cf - rc.cable_forces[keep]).max() < TOL_FORCE * Tmax
-            assert np.all(rc.cable_slack[list(case.removed_cables)])
-        else:
-            assert np.abs(cf - rc.cable_forces).max() < TOL_FORCE * Tmax, case.name
-            assert np.array_equal(st.members["cables"].slack, rc.cable_slack)
-        for station, node in stations.items():
-            w = erected.x[1, node] - st.x[1, node]
-            assert abs(w - ref.deflections[case.name][station]) < TOL_L * L
-        assert np.abs(st.members["deviators"].axial_force - rc.deviator_forces).max() < TOL_FORCE * Tmax
-        sf = st.members["rod"].section_forces
-        assert np.abs(sf[0] - rc.N).max() < TOL_FORCE * Tmax
-        assert np.abs(sf[5] - rc.M).max() < TOL_FORCE * Tmax * L
-        for i, m in enumerate(p.added_members):
-            assert abs(st.members[m.name].axial_force[0] - rc.added_forces[i]) < TOL_FORCE * Tmax
+        st = res.state(case.name)
+        assert np.abs(st.x - r.cases[case.name].x).max() == 0.0
+        for station, node in am.station_nodes().items():
+            assert r.deflections[case.name][station] == erected.x[1, node] - st.x[1, node]
     for stage in res.states:
         assert stage.equilibrium_error() < TOL_EQ, stage.name
 
 
 def test_added_members_are_stress_free_at_insertion():
-    p, cases, ref, res, am = run_both("L5_n4_added_removed")
+    p, cases, r, res, am, _ = run_both("L5_n4_added_removed")
     before = res.state("rise_to_span" if p.rise_to_span is not None else "activation")
     erected = res.state("erected")
     assert np.abs(erected.x - before.x).max() < 1e-14 * p.rod_length
-    for m in p.added_members:
-        assert abs(erected.members[m.name].axial_force[0]) < 1e-9
+    for name in ("added_struts", "added_cables"):
+        assert np.abs(erected.members[name].axial_force).max() < 1e-9
     # ... and they work under load
-    assert abs(res.state("sls_symmetric").members["bottom_strut"].axial_force[0]) > 1.0
+    assert abs(r.cases["sls_symmetric"].added_forces[0]) > 1.0
 
 
 def test_planar_arch_built_in_3d_with_held_out_of_plane_dofs_equals_the_planar_result():
@@ -168,7 +176,7 @@ def test_planar_arch_built_in_3d_with_held_out_of_plane_dofs_equals_the_planar_r
 
     p = table24_params()
     cases = eurocode_cases(4.0)
-    s, stages, am = adapters.tied_arch_stages(p, cases)
+    s, stages, am = tied_arch_stages(p, cases)
     planar = run_stages(s, stages)
     fixed = np.zeros_like(s.fixed)
     for (kind, _), node in zip(p.supports, am.support_nodes):
@@ -192,35 +200,31 @@ def test_planar_arch_built_in_3d_with_held_out_of_plane_dofs_equals_the_planar_r
 
 
 def test_activation_from_a_designed_initial_shape():
-    """``initial_shape`` (an archgen design): tied_arch solves the activation at full force from it; the
-    engine's activation stage starts from the same ``initial_state``. From the Table 24 row 3 state the
-    engine stays there in one iteration; from that state with the rise scaled by 1.04, both land on
-    the same other equilibrium (pinned deviators admit several: T1 = 11.501 kN instead of 11.536 kN,
-    positions 0.1 m away), i.e. the start selects the branch in the same way."""
+    """``initial_shape`` (an archgen design): the activation stage starts from it at full force. From the
+    Table 24 row 3 state the engine stays there in one iteration; from that state with the rise scaled by
+    1.04, it lands on the other equilibrium the former engine found from there (pinned deviators admit
+    several: T1 = 11.501 kN instead of 11.536 kN, positions 0.1 m away), i.e. the start selects the branch
+    in the same way."""
     from dataclasses import replace
 
     p = table24_params()
     base = analyse_tied_arch(p)
+    assert_matches_reference(p, [], base, reference("table24_base"))
     am = base.arch
     x = base.activation.x
     ang = np.array([rot_angle(base.activation.frames[:, :, k]) for k in am.rod_nodes])
     shape = (am.rod_s, x[0, am.rod_nodes], 1.04 * x[1, am.rod_nodes], ang, 1.04 * x[:2, am.tip_nodes])
     p1 = replace(p, initial_shape=(am.rod_s, x[0, am.rod_nodes], x[1, am.rod_nodes], ang, x[:2, am.tip_nodes]))
-    s, stages, _ = adapters.tied_arch_stages(p1)
+    s, stages, _ = tied_arch_stages(p1)
     same = run_stages(s, stages)
     assert same.success and same.state("activation").iterations <= 2
     assert np.abs(same.state("activation").x - base.activation.x).max() < TOL_L * p.rod_length
-    p2 = replace(p, initial_shape=shape)
     cases = eurocode_cases(4.0, uls_patterns=())
-    ref = analyse_tied_arch(p2, cases)
-    s, stages, am2 = adapters.tied_arch_stages(p2, cases)
-    assert stages[0].initial_state is not None
-    res = run_stages(s, stages)
-    assert ref.success and res.success, res.message
-    assert np.abs(res.state("activation").x - ref.activation.x).max() < TOL_L * p.rod_length
-    assert np.abs(res.state("activation").x - base.activation.x).max() > 1e-2   # the other branch
-    assert res.state("activation").unknowns[0] == pytest.approx(ref.family_forces[1], rel=TOL_FORCE)
-    assert np.abs(res.state("sls_half_span").x - ref.cases["sls_half_span"].x).max() < TOL_L * p.rod_length
+    r = analyse_tied_arch(replace(p, initial_shape=shape), cases)
+    assert r.success, r.message
+    assert_matches_reference(p, cases, r, reference("table24_shape_1.04"))
+    assert np.abs(r.activation.x - base.activation.x).max() > 1e-2   # the other branch
+    assert r.family_forces[1] == pytest.approx(11501.0, abs=1.0) and base.family_forces[1] == pytest.approx(11536.0, abs=1.0)
 
 
 def rot_angle(R):
