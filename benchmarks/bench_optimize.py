@@ -14,12 +14,14 @@ import argparse
 import datetime as dt
 import os
 import platform
+import sys
 import time
 from functools import partial
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))   # benchmark the checkout this script is in
 
-from bendact_cli.design import optimize as op
+from bendact_cli.design import optimize as op  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "configs" / "optimize_ch6.yaml"

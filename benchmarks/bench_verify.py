@@ -25,10 +25,12 @@ from pathlib import Path
 
 import numpy as np
 
-from bendact_cli.design import tied_arch as ta
-from bendact_cli.design.loads import eurocode_cases
-from bendact_cli.design.tied_arch import TiedArchParams, analyse_tied_arch
-from bendact_cli.mechanics import sections as sec
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))   # benchmark the checkout this script is in
+
+from bendact_cli.design import tied_arch as ta  # noqa: E402
+from bendact_cli.design.loads import eurocode_cases  # noqa: E402
+from bendact_cli.design.tied_arch import TiedArchParams, analyse_tied_arch  # noqa: E402
+from bendact_cli.mechanics import sections as sec  # noqa: E402
 
 E = 30e9
 MESHES = (2, 3, 4, 6, 8, 12, 16, 32)
