@@ -505,6 +505,9 @@ def _added_member_nodes(am: TiedArchModel) -> np.ndarray:
 
 
 # ====================================================================== stages
+_ACTIVATION = ("activation", "rise_to_span")   # the names of the activation stages
+
+
 def _initial_T0(p: TiedArchParams) -> float:
     """Starting T0 for a rise-to-span target: the force of a shallow arch, f/a = min(target, 0.03), by the
     Table 24 scaling f/a ~ 0.0096 T0 L^2 / EI (thesis proportions). The rise-to-span stage then takes the
@@ -606,6 +609,9 @@ def load_case_stage(am: TiedArchModel, name: str, loads: np.ndarray, opts: Newto
                     removed_cables=(), start_from: str | None = "erected") -> Stage:
     """One load case: nodal loads (6, n) [N, N m] ramped from zero on the state of ``start_from``
     (watched for limit points); ``removed_cables``: cable indices removed (forces released gradually)."""
+    if name in _ACTIVATION + ("erected",):
+        raise DesignError(f"load case name {name!r} is the name of a stage of the arch (activation, rise_to_span, "
+                          "erected): rename the case", key=f"load_cases.{name}")
     removed = np.asarray(removed_cables, int).reshape(-1)
     nc = am.cable_family.size
     if np.any(removed < 0) or np.any(removed >= nc):
@@ -800,9 +806,6 @@ def state_of(am: TiedArchModel, state: StageState, name: str | None = None, remo
 
 
 # ====================================================================== running the stages
-_ACTIVATION = ("activation", "rise_to_span")
-
-
 def _run(am: TiedArchModel, structure: Structure, stages: list):
     """run_stages with the tied arch's keys on bad input. Returns (StagedResult, {stage: path parameter t
     of its last converged step})."""
@@ -873,10 +876,7 @@ def _activated(am, res) -> tuple:
 
 
 # ====================================================================== entry points
-_blas = _single_threaded_blas
-
-
-@_blas
+@_single_threaded_blas
 def activate(am: TiedArchModel, opts: NewtonOptions = NewtonOptions()):
     """The activation stages on their own, then the jacks locked (stage "erected" without the added
     members). Returns (state, locked TiedArchModel (its structure in the activated state), family_forces,
@@ -891,7 +891,7 @@ def activate(am: TiedArchModel, opts: NewtonOptions = NewtonOptions()):
     return state, am.with_structure(res.final.structure), fam, its, steps
 
 
-@_blas
+@_single_threaded_blas
 def insert_members(am: TiedArchModel, opts: NewtonOptions = NewtonOptions()) -> TiedArchModel:
     """``params.added_members`` added to a (locked, activated) arch, stress free in its current state
     (unstressed length = current distance between the end nodes: the state stays in equilibrium with
@@ -905,7 +905,7 @@ def insert_members(am: TiedArchModel, opts: NewtonOptions = NewtonOptions()) -> 
     return replace(am.with_structure(res.final.structure), **_added_ids(am))
 
 
-@_blas
+@_single_threaded_blas
 def analyse_load_case(am_locked: TiedArchModel, loads: np.ndarray, name: str, opts: NewtonOptions = NewtonOptions(),
                       removed_cables=()):
     """One load case (nodal loads (6, n) [N]) on the activated, locked arch (its structure's state), a
@@ -922,7 +922,7 @@ def analyse_load_case(am_locked: TiedArchModel, loads: np.ndarray, name: str, op
     return state_of(am_locked, st, name, removed_cables), "", st.iterations, st.steps, 1.0
 
 
-@_blas
+@_single_threaded_blas
 def analyse_tied_arch(params: TiedArchParams, load_cases=(), *, options: NewtonOptions = NewtonOptions(),
                       keep_states: bool = True) -> TiedArchResult:
     """Activation + every load case of a planar tied arch: the lean entry point for sweeps / GA.
@@ -981,12 +981,10 @@ def analyse_tied_arch(params: TiedArchParams, load_cases=(), *, options: NewtonO
         res, reached = _run(am, am.structure, stages)
     except DesignError as exc:
         return infeasible(exc)
-    wall = {st.name: st.wall_time for st in res.states}
-    t_build = time.perf_counter() - t0 - res.wall_time
-    t_act = t_build + sum(v for k, v in wall.items() if k in _ACTIVATION + ("erected",))
-    names = {st.name for st in res.states}
-    if not all(st.name in names for st in stages[:len(stages) - len(removed)]):
-        # the activation (or the erection) did not converge
+    t_act = time.perf_counter() - t0 - res.wall_time   # build and stage generation
+    t_act += sum(st.wall_time for st in res.states if st.name in _ACTIVATION + ("erected",))
+    if res.failed_stage is not None and res.failed_stage not in removed:
+        # the activation (or the erection) did not converge: nothing to report but the message
         its, steps = sum(st.iterations for st in res.states), sum(st.steps for st in res.states)
         total = time.perf_counter() - t0
         msg = (_activation_failure(am, res, reached) if res.failed_stage in _ACTIVATION

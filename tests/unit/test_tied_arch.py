@@ -455,3 +455,11 @@ def test_engine_runs_blas_on_one_thread_and_restores_the_callers_setting(monkeyp
     assert r.success, r.message
     assert seen and max(seen) == 1
     assert before == after == 2
+
+
+def test_a_load_case_named_like_a_stage_is_bad_input():
+    """The load cases are stages next to "activation", "rise_to_span" and "erected": a case of one of those
+    names is refused naming it (status 2), not mixed up with the activation."""
+    for name in ("activation", "erected"):
+        r = analyse_tied_arch(base(), [LoadCaseDef(name, line_loads=(LineLoad(500.0, 0.0, 4.0),))])
+        assert r.status == STATUS_INFEASIBLE and f"load_cases.{name}" in r.message
