@@ -693,8 +693,10 @@ class TiedArchResult:
     ``activation`` ArchState; ``cases`` {name: ArchState}; ``deflections`` {case: {station: w [m]}}
     (vertical displacement from the activated state, downward positive) at "quarter_left",
     "midspan", "quarter_right"; ``family_forces`` (T0, T1, ...) [N]; ``arch`` the activated
-    (cables locked) TiedArchModel; ``newton_iterations`` total, ``newton_steps`` total load/force
-    steps; ``timings`` [s].
+    (cables locked, members added) TiedArchModel: its structure is the state after the "erected" stage;
+    ``newton_iterations`` total, ``newton_steps`` total steps of the stages; ``timings`` [s];
+    ``failed_case`` / ``load_factor_reached``: the load case that did not converge and the load factor
+    of its last stable state (below a located limit point / bifurcation).
     """
 
     success: bool

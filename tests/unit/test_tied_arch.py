@@ -463,3 +463,28 @@ def test_a_load_case_named_like_a_stage_is_bad_input():
     for name in ("activation", "erected"):
         r = analyse_tied_arch(base(), [LoadCaseDef(name, line_loads=(LineLoad(500.0, 0.0, 4.0),))])
         assert r.status == STATUS_INFEASIBLE and f"load_cases.{name}" in r.message
+
+
+def test_stage_functions_on_their_own_give_the_analysis_results():
+    """activate -> insert_members -> analyse_load_case (each its own run of the engine) give the states of
+    analyse_tied_arch (one run of all stages): with added members and a load case that removes a cable."""
+    from bendact_cli.design.loads import nodal_loads
+    from bendact_cli.design.tied_arch import activate, analyse_load_case, insert_members
+
+    p = base(added_members=ADDED)
+    cases = [eurocode_cases(4.0)[0], LoadCaseDef("cut", line_loads=(LineLoad(400.0, 0.0, 4.0),), removed_cables=(1,))]
+    r = analyse_tied_arch(p, cases)
+    assert r.success, r.message
+    state, locked, fam, its, steps = activate(build_tied_arch(p))
+    assert np.array_equal(fam, r.family_forces) and np.abs(state.x - r.activation.x).max() == 0.0
+    erected = insert_members(locked)
+    assert erected.added_strut_ids.tolist() == [1] and erected.added_cable_ids.tolist() == [0]
+    for case in cases:
+        loads = nodal_loads(case, erected.rod_nodes, erected.rod_s, erected.model.n_nodes)
+        st, msg, _, _, lf = analyse_load_case(erected, loads, case.name, removed_cables=case.removed_cables)
+        ref = r.cases[case.name]
+        assert st is not None and lf == 1.0, msg
+        assert np.abs(st.x - ref.x).max() < 1e-12 * 4.0
+        assert np.allclose(st.cable_forces, ref.cable_forces, rtol=0, atol=1e-9 * 8000)
+        assert np.allclose(st.added_forces, ref.added_forces, rtol=0, atol=1e-9 * 8000)
+    assert r.cases["cut"].cable_slack[1] and r.cases["cut"].cable_forces[1] == 0.0
