@@ -224,7 +224,8 @@ def test_activation_from_a_designed_initial_shape():
     assert r.success, r.message
     assert_matches_reference(p, cases, r, reference("table24_shape_1.04"))
     assert np.abs(r.activation.x - base.activation.x).max() > 1e-2   # the other branch
-    assert r.family_forces[1] == pytest.approx(11501.0, abs=1.0) and base.family_forces[1] == pytest.approx(11536.0, abs=1.0)
+    assert r.family_forces[1] == pytest.approx(11501.0, abs=1.0)
+    assert base.family_forces[1] == pytest.approx(11536.0, abs=1.0)
 
 
 def rot_angle(R):
