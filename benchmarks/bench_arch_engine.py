@@ -74,9 +74,13 @@ def main() -> int:
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--base", default="9af0d87")
     args = ap.parse_args()
-    tmp = Path(tempfile.mkdtemp(prefix="bendact_old_"))
-    extract_old(args.base, tmp)
-    sys.path.insert(1, str(tmp))
+    with tempfile.TemporaryDirectory(prefix="bendact_old_") as tmp:
+        extract_old(args.base, Path(tmp))
+        sys.path.insert(1, tmp)
+        return run(args)
+
+
+def run(args) -> int:
     from bench_optimize import ch6_problem
     from bench_verify import params as table24_params
 
