@@ -39,4 +39,10 @@ load_cases:                      # (thesis 7.3.3) 10 bags of 20 kg
   - {name: symmetric, pallets: [1, 2], bags: 10, bag_mass: 20 kg}
   - {name: non_symmetric, pallets: [0, 1], bags: 10, bag_mass: 20 kg}
   - {name: torsional, pallets: [1, 2], bags: 10, bag_mass: 20 kg, side: left}
-diagonals: both                  # stage e: X cables in the deck bays and in the arches' inner panels (assumption)
+diagonals: arches                # stage e: X cables in the arches' inner panels (Fig. 73a's "additional diagonal members", assumption)
+layout:                          # assumptions where the thesis leaves the SOFiSTiK model open (README, Modelling)
+  links_stage: d                 # quarter cable-level links inserted with the quarter struts (7.2.3: links and horizontal members together)
+  link_length: cell_shape        # quarter frames = the midspan triangle cut at the quarter tips (Fig. 74, 82)
+  braces: quarters+deck          # stage e braces: X struts in the deck bays (+ the quarter frames', which then carry ~nothing)
+  bearings: roller               # x = L free along the span: a tied arch (pinned contradicts Tables 34-37's cable increments)
+  erection_hold: until_erected   # midspan holds of Fig. 81a kept until the bearings take over

@@ -18,9 +18,15 @@ Geometry (stage a, unstressed), with what the thesis states and what it does not
   vertical projection 0.5 m (thesis). With half width 0.5 m the deviators are at 45 deg (ASSUMPTION:
   the thesis fixes neither the inclination nor the tip positions; this reproduces Table 32 b's
   My ~ Mz, i.e. a planar arch in a 45 deg plane). Deviators are perpendicular to the rod at stage a,
-  hm = |midspan deviator|, hq = 0.75 hm (thesis) in the same plane; the quarter tips of the two
-  arches are then 2 (w/2 - hq sin 45) apart, joined by a pinned link strut after activation
-  (trapezoidal cells at the quarters, triangular at midspan: Fig. 74);
+  hm = |midspan deviator|, hq = 0.75 hm (thesis) in the same plane (the arches are planar at b:
+  "two planar bending-active tied arches"); the quarter tips of the two arches are joined by pinned
+  links at cable level ("hinged links at the level of the cable", 7.2.3): trapezoidal quarter frames,
+  triangular midspan frame (Fig. 74, Fig. 82: "inclined deviators, horizontal struts between rods and
+  bottom hinged links"). ``link_length`` "cell_shape" (default, ASSUMPTION): the links are made of the
+  length that gives the quarter frames the midspan triangle's shape cut at the quarter tips
+  (w_q - hq/hm w_a: quarter deviators parallel to the midspan ones at the final width); "stress_free":
+  inserted at the tips' distance at insertion (the quarter deviators then lean to 55 deg as the rods are
+  pulled out, the outer cables flatten and the deck is ~1.5 x more flexible);
 * pinned ends everywhere (deviators and struts are two-node bars; joints have no eccentricity:
   ASSUMPTION, the SOFiSTiK model's joint offsets are not given);
 * struts CHS 22 x 2.5 steel (deviators, rod-level horizontal struts, cable-level links, braces),
@@ -43,26 +49,38 @@ Erection (Fig. 81), one engine stage each (names are the table rows)
         measured in the arch's own plane, with both cable families unknown per arch;
 ``c``   the cables are locked; the transverse holds (uz) of the midspan rod nodes are released (the
         other holds stay until ``erected``, symmetric, so the state stays mirror symmetric); the
-        midspan horizontal strut and the quarter cable-level links are inserted stress free: the
-        strut takes the horizontal reaction of the activation (Table 33 row c: "the strut at midspan
-        only resists the horizontal component due to the activation of the arches");
+        midspan horizontal strut is inserted stress free: it takes the horizontal reaction of the
+        activation (Table 33 row c: "the strut at midspan only resists the horizontal component due
+        to the activation of the arches"); the quarter links too if ``links_stage`` is "c".
+        ``erection_hold`` "released_at_c" also releases the cable joint's vertical hold here: the
+        rods' and the joint's vertical holds together are one redundant (a self-equilibrated set,
+        0.1 kN at b, ~1 kN while the quarters are pulled: it acts as a rigid vertical member between
+        the joint and the rods); released, the erected state is the same to 3e-5 m and only Table 33's
+        intermediate rows change;
 ``c_pull`` virtual cables (jacks to far anchors, ``anchor_distance`` outwards, i.e. horizontal
         transverse pulls) at the four quarter rod nodes, one unknown force, reach
         ``width_quarters`` (1 m) there (Fig. 81c);
-``d``   quarter horizontal struts inserted stress free, the quarter virtual cables removed (their
-        forces released gradually);
+``d``   quarter horizontal struts inserted stress free (and the quarter links, ``links_stage`` "d",
+        default: 7.2.3 connects the arches "by hinged links at the level of the cable, and by means of
+        horizontal members ... at the level of the rods" in one step), the quarter virtual cables
+        removed (their forces released gradually);
 ``e_pull`` virtual cables at the four rod ends reach ``width_ends`` (0.8 m) there: pulling outwards
         to far anchors, or, when the ends are wider than that after d, inwards by one cable across
         each end (a quarter width below the activated one would need a pushing cable in c_pull and
         is bad input);
 ``e``   end struts inserted, end virtual cables removed, diagonal cables and braces added stress free
-        (ASSUMPTIONS: ``diagonals`` "deck" = an X of just-taut cables in each of the four bays at rod
-        level; "arches" = an X in each inner panel of each arch's plane, quarter rod node to the
-        midspan cable joint and midspan rod node to the quarter tip, Fig. 73a's "additional diagonal
-        members added after activation"; "both" (default) = both sets; braces = an X of struts in
-        each quarter cell, rod of one arch to the cable-level tip of the other);
+        (ASSUMPTIONS: ``diagonals`` "arches" (default) = an X of just-taut cables in each inner panel
+        of each arch's plane, quarter rod node to the midspan cable joint and midspan rod node to the
+        quarter tip, Fig. 73a's "additional diagonal members added after activation"; "deck" = an X in
+        each of the four bays at rod level; "ends" = an X in each end bay's bottom face; "both" =
+        arches + deck, "all"; ``braces`` (struts, "+"-joined): "deck" = an X in each deck bay
+        (horizontal bracing, "to increase the torsional stiffness"), "quarters" = an X in each quarter
+        frame (rod of one arch to the other's tip), "ends" = an X in the end bays' bottom faces;
+        default "quarters+deck");
 ``erected`` supports moved to the bearings: both rod ends at x ~ 0 hold ux, uy, uz; both at x ~ L
-        hold uy, uz (ASSUMPTION); the erection holds released gradually (their reactions, ~0.1 kN
+        hold uy, uz (``bearings`` "roller", ASSUMPTION; "pinned" holds ux too: an arch on two hinges,
+        whose cables then lose force under load, against Tables 34-37); the erection holds released
+        gradually (their reactions, ~0.1 kN
         vertical, balance each other: the midspan deviators' mismatch); wx of the midspan rod nodes
         stays held: a CHS rod joined at its centre line spins about it at no energy cost, one
         rotation hold per rod fixes that gauge (its reaction is < 1e-3 N m).
@@ -117,6 +135,10 @@ THESIS_CH7 = {
 TABLE_NUMBERS = {"pallets": 34, "symmetric": 35, "non_symmetric": 36, "torsional": 37}
 ERECTION_STAGES = ("a", "b_activation", "b", "c", "c_pull", "d", "e_pull", "e", "erected")
 SIDES = ("both", "left", "right")
+DIAGONALS = ("deck", "arches", "both", "ends", "all")
+BRACES = ("quarters", "deck", "ends")
+LAYOUT_CHOICES = {"links_stage": ("c", "d"), "link_length": ("stress_free", "cell_shape"),
+                  "bearings": ("roller", "pinned"), "erection_hold": ("until_erected", "released_at_c")}
 
 
 @dataclass(frozen=True)
@@ -193,7 +215,12 @@ class PrototypeParams:
     pallet_load: float = 200.0
     cases: tuple = field(default_factory=_default_cases)
     extra_members: tuple = ()
-    diagonals: str = "both"
+    diagonals: str = "arches"
+    braces: str = "quarters+deck"
+    links_stage: str = "d"
+    link_length: str = "cell_shape"
+    bearings: str = "roller"
+    erection_hold: str = "until_erected"
     hold_cable_joint: bool = True
     anchor_distance: float = 50.0
     tol: float = 1e-10
@@ -223,8 +250,22 @@ class Footbridge:
 
 
 def _check(p: PrototypeParams):
-    if p.diagonals not in ("deck", "arches", "both"):
-        raise DesignError(f"diagonals must be deck, arches or both, got {p.diagonals!r}", key="diagonals")
+    if p.diagonals not in DIAGONALS:
+        raise DesignError(f"diagonals must be one of {', '.join(DIAGONALS)}, got {p.diagonals!r}", key="diagonals")
+    sets = _brace_sets(p.braces)
+    if not all(k in BRACES for k in sets) or len(set(sets)) != len(sets):
+        raise DesignError(f"braces must be none or {'+'.join(BRACES)} (any of them, joined by +), got {p.braces!r}",
+                          key="layout.braces")
+    for key, allowed in LAYOUT_CHOICES.items():
+        if getattr(p, key) not in allowed:
+            raise DesignError(f"{key} must be one of {', '.join(allowed)}, got {getattr(p, key)!r}", key=f"layout.{key}")
+    if p.link_length == "cell_shape" and not _cell_link_length(p) > 1e-3:
+        # the activated quarter sections are always wider than hq/hm w_a (the tips stay on their side of
+        # the centre line), so such a width is also one the virtual cables cannot reach
+        raise DesignError(f"widths.quarters {p.width_quarters:g} m is not above hq/hm x widths.stage_a = "
+                          f"{p.hq_over_hm * p.width_a:g} m, below the activated quarter width: the virtual cables "
+                          "would have to push (and the cell-shaped quarter links would have no length)",
+                          key="widths.quarters")
     if p.n_elements < 8 or p.n_elements % 4:
         raise DesignError(f"rod.n_elements must be a multiple of 4 and >= 8, got {p.n_elements}", key="rod.n_elements")
     for key, v in (("rod.length", p.rod_length), ("deviators.hm_vertical", p.hm_vertical),
@@ -359,19 +400,27 @@ def _stages(fb: Footbridge, EA_strut, EA_cable, Fb):
     # without the braces each arch could swing about its midspan deviator); wx stays held all along:
     # a CHS rod (EI2 = EI3) joined at its centre line spins about it at no energy cost (an exact
     # zero mode), one rotation hold per rod fixes that gauge
+    early = p.erection_hold == "released_at_c"
     sup_c = (Support(np.array([midL, midR]), ("uz",), release=True),) + (
-        () if p.hold_cable_joint else (Support(fb.mid_tip, "translations"),))
+        (Support(fb.mid_tip, ("uy",), release=True),) if early and p.hold_cable_joint else ()) + (
+        () if p.hold_cable_joint else (Support(fb.mid_tip, ("ux", "uz") if early else "translations"),))
     add_c = (AddMember("strut_mid", "strut", np.array([[midL], [midR]]), EA=EA_strut),
              AddMember("links", "strut", np.array([[tl[0], tl[2]], [tr[0], tr[2]]]), EA=EA_strut),
              AddMember("virtual_quarters", "cable", np.vstack([qn, qa]), EA=EA_cable, force=1.0))
-    stages.append(Stage("c", supports=sup_c, add=add_c[:2], lock=("cables_left", "cables_right"),
+    if p.link_length == "cell_shape":
+        # the quarter frames shaped like the midspan triangle cut at the quarter tips' depth (Fig. 74's
+        # triangular and trapezoidal cells): links of the length that puts the quarter deviators parallel
+        # to the midspan ones at the final quarter width, reached over the stage they are inserted in
+        add_c = (add_c[0], replace(add_c[1], rest_length=np.full(2, _cell_link_length(p))), add_c[2])
+    links = {k: (add_c[1],) if p.links_stage == k else () for k in ("c", "d")}
+    stages.append(Stage("c", supports=sup_c, add=add_c[:1] + links["c"], lock=("cables_left", "cables_right"),
                         options=opts))
     stages.append(Stage("c_pull", add=add_c[2:], jack=(Jack("virtual_quarters", 100.0),),
                         targets=(Target(Distance(int(fb.dev_rod["left"][0]), int(fb.dev_rod["right"][0]),
                                                  (0.0, 0.0, 1.0)), p.width_quarters),),
                         unknowns=(Unknown("virtual_quarters", "force", guess=100.0),), options=opts))
     qL, qR = fb.dev_rod["left"][[0, 2]], fb.dev_rod["right"][[0, 2]]
-    stages.append(Stage("d", add=(AddMember("struts_quarters", "strut", np.vstack([qL, qR]), EA=EA_strut),),
+    stages.append(Stage("d", add=(AddMember("struts_quarters", "strut", np.vstack([qL, qR]), EA=EA_strut),) + links["d"],
                         remove=("virtual_quarters",), options=opts))
     stages.append(Stage("e_pull", add=(AddMember("virtual_ends", "cable", np.vstack([en, ea]), EA=EA_cable, force=1.0),),
                         jack=(Jack("virtual_ends", 100.0),),
@@ -383,16 +432,16 @@ def _stages(fb: Footbridge, EA_strut, EA_cable, Fb):
         stages[-1], add=(AddMember("virtual_ends", "cable", np.array([[L[0], L[-1]], [R[0], R[-1]]]), EA=EA_cable,
                                    force=1.0),))
     diag = _diagonal_nodes(fb)
-    braces = np.array([[qL[0], qR[0], qL[1], qR[1]], [tr[0], tl[0], tr[2], tl[2]]])
+    braces = tuple(AddMember(name, "strut", nodes, EA=EA_strut) for name, nodes in _brace_nodes(fb).items())
     stages.append(Stage("e", add=(AddMember("struts_ends", "strut", np.array([[L[0], L[-1]], [R[0], R[-1]]]), EA=EA_strut),
-                                  AddMember("diagonals", "cable", diag, EA=EA_cable, breaking_force=Fb),
-                                  AddMember("braces", "strut", braces, EA=EA_strut)),
+                                  AddMember("diagonals", "cable", diag, EA=EA_cable, breaking_force=Fb)) + braces,
                         remove=("virtual_ends",), options=opts))
     ends0, ends1 = np.array([L[0], R[0]]), np.array([L[-1], R[-1]])
-    stages.append(Stage("erected", supports=(Support(fb.mid_tip, "translations", release=True),
+    stages.append(Stage("erected", supports=(Support(fb.mid_tip, ("ux", "uz") if early else "translations", release=True),
                                              Support(np.array([midL, midR]), ("ux", "uy"), release=True),
                                              Support(np.array([midL, midR]), ("wy", "wz"), release=True),
-                                             Support(ends0, ("ux", "uy", "uz")), Support(ends1, ("uy", "uz"))),
+                                             Support(ends0, ("ux", "uy", "uz")),
+                                             Support(ends1, ("ux", "uy", "uz") if p.bearings == "pinned" else ("uy", "uz"))),
                         options=opts))
     stages = _with_extra_members(fb, stages, EA_strut, EA_cable, Fb)
     # load cases
@@ -420,7 +469,39 @@ def _diagonal_nodes(fb) -> np.ndarray:
     deck = np.hstack([np.vstack([J[0, :-1], J[1, 1:]]), np.vstack([J[1, :-1], J[0, 1:]])])
     arch = np.hstack([np.array([[fb.dev_rod[sd][0], fb.dev_rod[sd][2], fb.dev_rod[sd][1], fb.dev_rod[sd][1]],
                                 [fb.mid_tip, fb.mid_tip, fb.tips[sd][0], fb.tips[sd][2]]]) for sd in ("left", "right")])
-    return {"deck": deck, "arches": arch, "both": np.hstack([deck, arch])}[fb.params.diagonals]
+    L, R, tl, tr = fb.rod["left"], fb.rod["right"], fb.tips["left"], fb.tips["right"]
+    ends = np.array([[L[0], R[0], L[-1], R[-1]], [tr[0], tl[0], tr[2], tl[2]]])
+    return {"deck": deck, "arches": arch, "both": np.hstack([deck, arch]), "ends": ends,
+            "all": np.hstack([deck, arch, ends])}[fb.params.diagonals]
+
+
+def _brace_sets(braces: str) -> tuple:
+    """The brace sets named in ``braces`` ("none" or "+"-joined set names of BRACES)."""
+    return () if braces == "none" else tuple(braces.split("+"))
+
+
+def _brace_nodes(fb) -> dict:
+    """{member name: (2, k) node pairs} of stage e's braces (struts) for ``params.braces``, "+"-joined:
+    "quarters" (member ``braces``) = an X in each quarter cross-section, rod node of one arch to the
+    cable-level tip of the other; "deck" (``deck_braces``) = an X in each of the four deck bays at rod
+    level (horizontal bracing); "ends" (``end_braces``) = an X in each end bay's bottom face, rod end of
+    one arch to the quarter tip of the other (that face, end strut - outer cables - link, has no
+    diagonal otherwise); "none"."""
+    L, R = fb.rod["left"], fb.rod["right"]
+    qL, qR = fb.dev_rod["left"][[0, 2]], fb.dev_rod["right"][[0, 2]]
+    tl, tr = fb.tips["left"], fb.tips["right"]
+    J = _joint_nodes(fb)
+    sets = {"quarters": ("braces", np.array([[qL[0], qR[0], qL[1], qR[1]], [tr[0], tl[0], tr[2], tl[2]]])),
+            "deck": ("deck_braces", np.hstack([np.vstack([J[0, :-1], J[1, 1:]]), np.vstack([J[1, :-1], J[0, 1:]])])),
+            "ends": ("end_braces", np.array([[L[0], R[0], L[-1], R[-1]], [tr[0], tl[0], tr[2], tl[2]]]))}
+    return dict(sets[k] for k in _brace_sets(fb.params.braces))
+
+
+def _cell_link_length(p) -> float:
+    """Unstressed length [m] of the quarter links for ``link_length`` "cell_shape": the quarter
+    deviators (length hq) parallel to the midspan ones (inclination asin(w_a/2 / hm)) with the rods
+    ``width_quarters`` apart."""
+    return p.width_quarters - p.hq_over_hm * p.width_a
 
 
 def _with_extra_members(fb, stages, EA_strut, EA_cable, Fb):
@@ -507,7 +588,7 @@ def _self_weight(fb, EA_strut, n_nodes):
     added = [("strut", np.array([[J[0, 2]], [J[1, 2]]])), ("strut", np.array([[tl[0], tl[2]], [tr[0], tr[2]]])),
              ("strut", J[:, [1, 3]]), ("strut", J[:, [0, 4]]),
              ("cable", _diagonal_nodes(fb)),
-             ("strut", np.array([[J[0, 1], J[1, 1], J[0, 3], J[1, 3]], [tr[0], tl[0], tr[2], tl[2]]]))]
+            ] + [("strut", nodes) for nodes in _brace_nodes(fb).values()]
     groups = [(m.kind, m.nodes) for m in fb.structure.members] + added
     for kind, nodes in groups:
         Lc = np.linalg.norm(x[:, nodes[1]] - x[:, nodes[0]], axis=0)

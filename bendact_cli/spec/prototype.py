@@ -94,6 +94,26 @@ class MemberSpec(SpecModel):
     stage: Literal["c", "d", "e"] = "e"
 
 
+class LayoutSpec(SpecModel):
+    """The layout assumptions where the thesis does not fix the SOFiSTiK model (README "bendact
+    prototype", Modelling; alternatives tested in tests/verification/test_ch7_prototype.py)."""
+
+    links_stage: Literal["c", "d"] = Field(
+        "d", description="stage the quarter cable-level links are inserted in: with the midspan strut (c) or with "
+                         "the quarter struts (d)")
+    link_length: Literal["stress_free", "cell_shape"] = Field(
+        "cell_shape", description="quarter links stress free as placed, or of the length that makes the quarter "
+                                  "frames the midspan triangle cut at the quarter tips (deviators parallel)")
+    braces: str = Field(
+        "quarters+deck", description="stage e's braces (struts), '+'-joined: quarters (X in the quarter frames), "
+                                     "deck (X in the deck bays), ends (X in the end bays' bottom faces); or none")
+    bearings: Literal["roller", "pinned"] = Field(
+        "roller", description="bearings at x = L: uy, uz held (roller, a tied arch) or ux too (pinned, an arch)")
+    erection_hold: Literal["until_erected", "released_at_c"] = Field(
+        "until_erected", description="the midspan erection holds kept until the bearings take over, or the "
+                                     "cable joint's vertical hold released at c (no hyperstatic hold reaction)")
+
+
 class SolverSpec(SpecModel):
     tol: PositiveDimensionless = 1e-10
     max_iterations: int = Field(25, ge=1)
@@ -111,8 +131,10 @@ class PrototypeSpec(SpecModel):
     load_cases: list[LoadCaseSpec] = Field(default_factory=lambda: [
         LoadCaseSpec(name="symmetric", pallets=[1, 2]), LoadCaseSpec(name="non_symmetric", pallets=[0, 1]),
         LoadCaseSpec(name="torsional", pallets=[1, 2], side="left")])
-    diagonals: Literal["deck", "arches", "both"] = Field(
-        "both", description="stage e's diagonal cables: X's in the deck bays, in the arches' inner panels, or both")
+    diagonals: Literal["deck", "arches", "both", "ends", "all"] = Field(
+        "arches", description="stage e's diagonal cables: X's in the arches' inner panels (arches), in the deck "
+                              "bays (deck), both, in the end bays' bottom faces (ends), or all three")
+    layout: LayoutSpec = LayoutSpec()
     extra_members: list[MemberSpec] = Field(default_factory=list)
     anchor_distance: PositiveLength = Field(50.0, description="virtual cables' anchors outwards of the rods")
     solver: SolverSpec = SolverSpec()
@@ -144,5 +166,7 @@ def params_from_spec(spec: PrototypeSpec):
         cases=tuple(SandbagCase(c.name, tuple(c.pallets), c.bags, c.bag_mass, c.side) for c in spec.load_cases),
         extra_members=tuple(ExtraMember(e.name, e.kind, tuple(tuple(p) for p in e.nodes), e.stage)
                             for e in spec.extra_members),
-        diagonals=spec.diagonals, anchor_distance=spec.anchor_distance, tol=spec.solver.tol, max_iterations=spec.solver.max_iterations,
+        diagonals=spec.diagonals, braces=spec.layout.braces, links_stage=spec.layout.links_stage,
+        link_length=spec.layout.link_length, bearings=spec.layout.bearings, erection_hold=spec.layout.erection_hold,
+        anchor_distance=spec.anchor_distance, tol=spec.solver.tol, max_iterations=spec.solver.max_iterations,
         min_step=spec.solver.min_step)
