@@ -17,7 +17,12 @@ what "diagonal cables and braces" are), so the printed forces are documented row
   from row e, 124 MPa from row b) and eq. 103 (97.5 MPa) is row b's 0.70 kN, not row e's;
 * independent checks: global equilibrium of every stage; the symmetric case symmetric about both
   planes; one arch of the 3D model equal to the planar ``analyse_tied_arch`` arch; a stress-free
-  member inserted changes nothing until load is applied.
+  member inserted changes nothing until load is applied — for the default layout and the
+  alternatives (``layout`` options);
+* the layout alternatives against the thesis (README table): what each changes, and the load tests'
+  increments against a planar arch loaded in its own plane (second method): ours = sqrt(2) x planar
+  (the statics of the 45 deg frames), the thesis's = 1 x planar; the printed torsional case carries
+  half the stated load.
 """
 
 from pathlib import Path
@@ -26,7 +31,7 @@ import numpy as np
 import pytest
 import yaml
 
-from bendact_cli.design.prototype import (THESIS_CH7, ExtraMember, PrototypeParams, build_footbridge,
+from bendact_cli.design.prototype import (THESIS_CH7, ExtraMember, PrototypeParams, SandbagCase, build_footbridge,
                                           footbridge_report, run_footbridge)
 from bendact_cli.mechanics.sections import chs
 
@@ -39,6 +44,16 @@ TOL_EQUILIBRIUM = 1e-7      # relative: states solved to a relative residual of 
 TOL_SYMMETRY = 1e-9         # m
 TOL_WIDTH = 1e-4            # m: widths reached by the targets, then relaxed by the struts' strain
 TOL_PRINTED = 0.01          # the thesis's printed stresses recomputed from its printed forces (2-3 digits)
+# the default layout against the printed Tables 32 e and 34 (the erected and dead-loaded state): our
+# activation follows the 6 % rule, ~25 % above the rise the SOFiSTiK model's Table 32 b implies, and the
+# SOFiSTiK layout details are not given; measured: 5-31 % (N, My, Mz, cables, deflection)
+TOL_ERECTED = 0.35
+TOL_ACTIVATION_RULE = 0.30  # Table 32 b against the 6 % rule: measured 20-27 % (the calibration below: 5 %)
+TOL_CALIBRATED = 0.05       # Table 32 b with f/a fitted to it (the calibration itself)
+TOL_SQRT2 = 0.05            # 3D / planar load-test increments against sqrt(2): the frames are at 45-46 deg after
+                            # erection and the arches not exactly planar (measured 1.44-1.46)
+TOL_PLANAR_THESIS = 0.03    # the thesis's load-test increments of N against the planar arch's (2-3 printed digits)
+OLD_LAYOUT = dict(braces="quarters", diagonals="both", links_stage="c", link_length="stress_free")
 
 
 def ref():
@@ -102,8 +117,20 @@ def test_tables_row_by_row(ch7):
         assert np.ptp(v) < 0.12 * v.mean(), q
     # the symmetric test loads the rod and cables most of the three (Tables 35-37)
     assert abs(cases["symmetric"]["N"]) > max(abs(cases["non_symmetric"]["N"]), abs(cases["torsional"]["N"]))
-    # Table 33: quarter struts in compression when inserted (d), end struts in compression (e)
-    assert rep["stages"]["d"]["struts"]["quarters"] < 0 and rep["stages"]["e"]["struts"]["ends"] < 0
+    # Table 33: quarter struts in compression when inserted (d) as printed; the end struts are NOT: the
+    # thesis's -0.3 kN needs ends narrower than 0.8 m after d (pulled outwards at e); ours are wider
+    # (0.86 m), pulled inwards by e_pull, so the end struts are in light tension (documented disagreement)
+    assert rep["stages"]["d"]["struts"]["quarters"] < 0
+    assert 0 < rep["stages"]["e"]["struts"]["ends"] < 0.3e3
+    assert res.state("d").x[2, fb.rod["right"][0]] - res.state("d").x[2, fb.rod["left"][0]] > fb.params.width_ends
+    # the erected and dead-loaded state (Tables 32 e, 34) within TOL_ERECTED of the printed values
+    for q, v in THESIS_CH7["table32"]["e"].items():
+        assert rep["stages"]["e"][q] / 1e3 == pytest.approx(v, rel=TOL_ERECTED), q
+    for q in ("N", "My", "Mz", "outer_cable", "inner_cable"):
+        assert rep["cases"]["pallets"][q] / 1e3 == pytest.approx(THESIS_CH7["cases"]["pallets"][q], rel=TOL_ERECTED), q
+    assert 1e3 * rep["cases"]["pallets"]["deflection"]["max"] == pytest.approx(6.0, rel=TOL_ERECTED)
+    for q, v in THESIS_CH7["table32"]["b"].items():
+        assert rep["stages"]["b"][q] / 1e3 == pytest.approx(v, rel=TOL_ACTIVATION_RULE), q
 
 
 def test_stated_geometry_and_activation_level(ch7):
@@ -322,17 +349,21 @@ def test_other_footbridges(kw):
 
 
 def test_flat_narrow_footbridge_sways_under_the_symmetric_case():
-    """The staged engine's stability watch: this variant's symmetric sandbag case passes a bifurcation
-    into an antisymmetric sway mode (the arches' y motions opposite) at load factor ~0.975; the stage
-    stops non-converged with the stable part kept. Independent check: the same stage unwatched
+    """The staged engine's stability watch: this variant with the previous layout (quarter braces, deck
+    and arch X cables, stress-free links at c: OLD_LAYOUT) passes a bifurcation in its symmetric sandbag
+    case into an antisymmetric sway mode (the arches' y motions opposite) at load factor ~0.975; the
+    stage stops non-converged with the stable part kept. Independent check: the same stage unwatched
     (stability "report") ends on a state whose symmetric tangent has one negative eigenvalue (numpy
-    eigvalsh), i.e. the state reported as converged before the watch was unstable."""
+    eigvalsh), i.e. the state reported as converged before the watch was unstable. The default
+    layout's deck braces stabilise the same footbridge (every case converges)."""
     from dataclasses import replace
 
     from bendact_cli.mechanics.solvers.newton import _Pattern, assemble_tangent
     from bendact_cli.mechanics.stages import run_stages
 
-    fb = build_footbridge(PrototypeParams(n_elements=16, hq_over_hm=0.6, rise_to_span=0.05, width_ends=0.85))
+    kw = dict(n_elements=16, hq_over_hm=0.6, rise_to_span=0.05, width_ends=0.85)
+    assert run_footbridge(build_footbridge(PrototypeParams(**kw))).success
+    fb = build_footbridge(PrototypeParams(**kw, **OLD_LAYOUT))
     res = run_footbridge(fb)
     assert res.status == 3 and res.failed_stage == "symmetric" and "bifurcation at load factor" in res.message
     assert [st.name for st in res.states][-1] == "pallets"
@@ -359,25 +390,23 @@ def test_pallet_count_must_match_the_bays():
     assert exc.value.key == "pallets.count"
 
 
-def test_activation_calibrated_to_table32_b_predicts_row_e():
-    """One parameter fitted to one row: f/a = 0.048 in the arch plane (instead of the thesis's 6 % rule)
-    reproduces Table 32 b within 5 % (the calibration, checked here); Table 32 e's My and outer cable
-    then follow within 5 % (a prediction; N is 14 % low, Mz 18 % high), and Table 34's N and My (the
-    pallets, with the default diagonals: deck and arch X's). With this activation the ends
+def test_activation_calibrated_to_table32_b():
+    """One parameter fitted to one row (not shipped): f/a = 0.048 in the arch plane (instead of the
+    thesis's 6 % rule) reproduces Table 32 b within 5 % (the calibration, checked here: the printed
+    stage b is a planar arch of that rise); then the pallets' cable forces follow within 6 % and N, My
+    within 11 % (Table 34, measured), but row e's N is 24 % low (-0.83 against -1.09 kN) where the 6 %
+    rule gives +6 %: no single rise reproduces both rows with this layout. With this activation the ends
     are wider than 0.8 m after d, so e_pull pulls them inwards (one virtual cable across each end)."""
     fb = build_footbridge(PrototypeParams(rise_to_span=0.048, cases=()))
     res = run_footbridge(fb)
     assert res.success, res.message
     rep = footbridge_report(fb, res)
-    ref_b, ref_e = THESIS_CH7["table32"]["b"], THESIS_CH7["table32"]["e"]
-    for q, v in ref_b.items():
-        assert rep["stages"]["b"][q] / 1e3 == pytest.approx(v, rel=0.05), q
-    for q in ("My", "outer_cable"):
-        assert rep["stages"]["e"][q] / 1e3 == pytest.approx(ref_e[q], rel=0.05), q
-    # and the pallets' dead load (Table 34): rod N and My within 5 %
+    for q, v in THESIS_CH7["table32"]["b"].items():
+        assert rep["stages"]["b"][q] / 1e3 == pytest.approx(v, rel=TOL_CALIBRATED), q
     ref_p = THESIS_CH7["cases"]["pallets"]
-    for q in ("N", "My"):
-        assert rep["cases"]["pallets"][q] / 1e3 == pytest.approx(ref_p[q], rel=0.05), q
+    for q, tol in (("outer_cable", 0.07), ("inner_cable", 0.07), ("N", 0.12), ("My", 0.12)):
+        assert rep["cases"]["pallets"][q] / 1e3 == pytest.approx(ref_p[q], rel=tol), q
+    assert rep["stages"]["e"]["N"] / 1e3 == pytest.approx(-0.83, abs=0.02)     # vs -1.09 printed
     e_pull = res.state("e_pull").members["virtual_ends"]
     assert np.array_equal(e_pull.nodes, np.array([[fb.rod["left"][0], fb.rod["left"][-1]],
                                                   [fb.rod["right"][0], fb.rod["right"][-1]]]))
@@ -403,3 +432,149 @@ def test_a_stage_that_leaves_a_mechanism_names_the_node_and_dof():
     assert "mechanism" in exc.value.message
     assert any(f"{name} w" in exc.value.message or f"{name} u" in exc.value.message
                for name in fb.structure.node_names)
+
+
+# ---------------------------------------------------------------- layout alternatives (README table)
+_VARIANTS = {
+    "previous": OLD_LAYOUT,
+    "pinned": dict(bearings="pinned"),
+    "hold_released_at_c": dict(erection_hold="released_at_c"),
+    "end_faces": dict(diagonals="all", braces="quarters+deck+ends"),
+}
+_CACHE = {}
+
+
+def _variant(name):
+    """The footbridge of a layout variant with the pallets and the symmetric sandbag case (cached)."""
+    if name not in _CACHE:
+        p = PrototypeParams(cases=(SandbagCase("symmetric", (1, 2)),), **_VARIANTS[name])
+        fb = build_footbridge(p)
+        res = run_footbridge(fb)
+        assert res.success, (name, res.message)
+        _CACHE[name] = (fb, res, footbridge_report(fb, res))
+    return _CACHE[name]
+
+
+@pytest.mark.parametrize("name", list(_VARIANTS))
+def test_layout_variants_hold_the_independent_checks(name):
+    """Every layout option: every stage converges and balances, the widths are reached, the symmetric
+    case is symmetric about both planes, and a strut inserted stress free in the erected state moves
+    nothing."""
+    from bendact_cli.mechanics.stages import AddMember, Stage, run_stages
+
+    fb, res, rep = _variant(name)
+    for st in res.states:
+        assert st.equilibrium_error() < TOL_EQUILIBRIUM, (name, st.name)
+    assert rep["geometry"]["width_quarters"] == pytest.approx(1.0, abs=TOL_WIDTH)
+    assert rep["geometry"]["width_ends"] == pytest.approx(0.8, abs=TOL_WIDTH)
+    x = res.state("symmetric").x
+    L, R = fb.rod["left"], fb.rod["right"]
+    assert np.abs(x[:2, L] - x[:2, R]).max() < TOL_SYMMETRY and np.abs(x[2, L] + x[2, R]).max() < TOL_SYMMETRY
+    assert np.abs(x[1, L] - x[1, L[::-1]]).max() < TOL_SYMMETRY
+    er = res.state("erected")
+    n = fb.params.n_elements
+    nodes = np.array([[L[n // 8]], [R[n // 8]]])
+    ins = run_stages(er.structure, [Stage("insert", add=(AddMember("extra", "strut", nodes, EA=1e6),),
+                                          options={"tol": fb.params.tol})]).state("insert")
+    assert np.abs(ins.x - er.x).max() < 1e-12
+
+
+def test_layout_alternatives_against_the_thesis(ch7):
+    """What each layout option changes (README, "Results against the thesis", the variant table):
+    * the default (cell-shaped quarter links, deck braces) against the previous layout (stress-free links
+      at c, X cables in the deck): the quarter deviators stay at 45-46 deg instead of leaning to 55 deg,
+      the outer cables keep their slope, Table 32 e's N and My and the load-test deflections drop;
+    * pinned bearings (x = L held along the span): an arch on two hinges, whose cables hardly change
+      under the pallets — the thesis's rise by 0.49 kN (1.01 -> 1.5), ours with the roller by 0.7;
+    * releasing the cable joint's vertical hold at c: that hold and the rods' form one redundant, which
+      carries ~1 kN while the quarters are pulled; released, the erected state is the same (to 1e-4 m:
+      members inserted stress free in geometries a few micrometres apart) and only Table 33's
+      intermediate rows change;
+    * end-bay X cables and braces (closing the torsion box's end faces): stiffer, but they share the
+      outer cables' tie force — the outer cable ends up less loaded than the inner one, against every
+      printed table."""
+    fb, res, rep = ch7
+    fo, reso, repo = _variant("previous")
+    th_e = THESIS_CH7["table32"]["e"]
+    for q in ("N", "My"):
+        assert abs(rep["stages"]["e"][q] / 1e3 - th_e[q]) < abs(repo["stages"]["e"][q] / 1e3 - th_e[q]), q
+    assert rep["cases"]["symmetric"]["deflection"]["max"] < 0.85 * repo["cases"]["symmetric"]["deflection"]["max"]
+
+    def incl(fb_, res_, k=0):   # quarter deviator inclination from the vertical [deg], erected
+        x = res_.state("erected").x
+        d = x[:, fb_.tips["left"][k]] - x[:, fb_.dev_rod["left"][k]]
+        return np.degrees(np.arctan2(abs(d[2]), abs(d[1])))
+
+    assert 44.0 < incl(fb, res) < 47.0 and incl(fo, reso) > 52.0
+    # pinned bearings: the cables barely take the dead load
+    d_th = THESIS_CH7["cases"]["pallets"]["outer_cable"] - th_e["outer_cable"]
+    fp, resp, repp = _variant("pinned")
+    for r_, lo, hi in ((rep, 0.5, 2.0), (repp, -1.0, 0.25)):
+        d = (r_["cases"]["pallets"]["outer_cable"] - r_["stages"]["erected"]["outer_cable"]) / 1e3
+        assert lo * d_th < d < hi * d_th
+    # the erection hold's redundant
+    fh, resh, reph = _variant("hold_released_at_c")
+    assert np.abs(resh.state("erected").x - res.state("erected").x).max() < 1e-4
+    assert abs(res.state("c_pull").reactions[1, fb.mid_tip]) > 500.0
+    assert abs(resh.state("c_pull").reactions[1, fh.mid_tip]) < 1e-6
+    # end faces closed: the outer cable no longer the more loaded one
+    fe, rese, repe = _variant("end_faces")
+    assert repe["cases"]["symmetric"]["deflection"]["max"] < 0.7 * rep["cases"]["symmetric"]["deflection"]["max"]
+    assert repe["cases"]["symmetric"]["outer_cable"] < repe["cases"]["symmetric"]["inner_cable"]
+
+
+def test_load_test_increments_sqrt2_of_a_planar_arch_the_thesis_none(ch7):
+    """Second method: the planar tied arch (analyse_tied_arch, hm = 0.707 m, f/a = 6 %) loaded in its own
+    plane by the bags' joint loads. A vertical load P at a rod node of the 45 deg frames (deviator +
+    horizontal strut) is carried as sqrt(2) P along the deviator, i.e. in the arch's plane: ours = sqrt(2)
+    x planar for the rod's N increment (symmetric and non-symmetric tests). The thesis's printed increments
+    equal the planar arch's (1 x): its loads act as if each arch were loaded in its own plane, which
+    inclined deviators (0.5 m vertical projection, My ~ Mz at b) do not allow — the main reason our
+    load-test forces are ~1.4 x and the deflections larger."""
+    from bendact_cli.design.loads import LoadCaseDef, PointLoad
+    from bendact_cli.design.tied_arch import TiedArchParams, analyse_tied_arch
+
+    fb, res, rep = ch7
+    p = fb.params
+    sec, ss = fb.section_rod, fb.section_strut
+    L = p.rod_length
+    hm = float(np.hypot(p.hm_vertical, 0.5 * p.width_a))
+    pal = 0.5 * p.pallet_load * p.pallet_length * p.pallet_width      # one pallet's share per rod and line
+    bag = 10 * 20.0 * 9.81 / 4                                          # per rod per loaded pallet
+    base = (pal, pal, pal)
+
+    def case(name, extra):
+        return LoadCaseDef(name, point_loads=tuple(PointLoad(base[k] + extra[k], (k + 1) * L / 4) for k in range(3)))
+
+    tp = TiedArchParams(rod_length=L, EI=p.rod_E * sec.I, EA=p.rod_E * sec.A, GA=p.rod_G * sec.A_shear,
+                        deviator_positions=(L / 4, L / 2, 3 * L / 4), deviator_lengths=(p.hq_over_hm * hm, hm, p.hq_over_hm * hm),
+                        cable_EA=p.cable_E * p.cable_area, cable_forces=(0.0, 0.0), deviator_EA=p.strut_E * ss.A,
+                        elements_per_segment=p.n_elements // 4, rise_to_span=p.rise_to_span)
+    planar = analyse_tied_arch(tp, [case("pallets", (0, 0, 0)), case("symmetric", (bag / 2, bag, bag / 2)),
+                                    case("non_symmetric", (bag, bag / 2, 0))])
+    assert planar.success, planar.message
+    k = len(planar.cases["pallets"].N) // 2
+    th = THESIS_CH7["cases"]
+    for c in ("symmetric", "non_symmetric"):
+        dN_planar = (planar.cases[c].N[k] - planar.cases["pallets"].N[k]) / 1e3
+        dN_ours = (rep["cases"][c]["N"] - rep["cases"]["pallets"]["N"]) / 1e3
+        dN_thesis = th[c]["N"] - th["pallets"]["N"]
+        print(f"{c}: dN planar {dN_planar:.3f}, ours {dN_ours:.3f} ({dN_ours / dN_planar:.3f} x), "
+              f"thesis {dN_thesis:.3f} ({dN_thesis / dN_planar:.3f} x) kN")
+        assert dN_ours / dN_planar == pytest.approx(np.sqrt(2.0), rel=TOL_SQRT2), c
+        assert dN_thesis / dN_planar == pytest.approx(1.0, rel=TOL_PLANAR_THESIS), c
+
+
+def test_printed_torsional_case_carries_half_the_stated_load():
+    """Table 37 against Table 35 (the printed numbers only): the torsional test puts the same stated load
+    (10 bags, 200 kg) on the same two pallets as the symmetric one, shifted towards one rod, so by
+    superposition the mean of the two sides' midspan deflections equals the symmetric case's, and the
+    loaded rod's N increment exceeds it. Printed: mean 7.6 - 2.1 = 5.5 mm = 0.46 x 12 mm, and the N
+    increment 0.70 x the symmetric one (0.75 x for half the load on a rod taking 3/4 of it): the printed
+    case carries about half the stated load (5 bags)."""
+    r = ref()
+    sym, tor, pal = r["table35_symmetric"], r["table37_torsional"], r["table34_pallets"]
+    mean = tor["max_deflection_mm"] - tor["rotation_deflection_mm"]
+    assert 0.4 < mean / sym["max_deflection_mm"] < 0.55
+    ratio = (tor["N_kN"] - pal["N_kN"]) / (sym["N_kN"] - pal["N_kN"])
+    assert ratio < 1.0 and ratio == pytest.approx(0.75, rel=0.1)
