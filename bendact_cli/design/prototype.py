@@ -54,7 +54,7 @@ Erection (Fig. 81), one engine stage each (names are the table rows)
         to the activation of the arches"); the quarter links too if ``links_stage`` is "c".
         ``erection_hold`` "released_at_c" also releases the cable joint's vertical hold here: the
         rods' and the joint's vertical holds together are one redundant (a self-equilibrated set,
-        0.1 kN at b, ~1 kN while the quarters are pulled: it acts as a rigid vertical member between
+        0.2 kN at b, 0.67-0.89 kN from the quarter pull to e: it acts as a rigid vertical member between
         the joint and the rods); released, the erected state is the same to 3e-5 m and only Table 33's
         intermediate rows change;
 ``c_pull`` virtual cables (jacks to far anchors, ``anchor_distance`` outwards, i.e. horizontal

@@ -487,7 +487,7 @@ def test_layout_alternatives_against_the_thesis(ch7):
     * pinned bearings (x = L held along the span): an arch on two hinges, whose cables hardly change
       under the pallets — the thesis's rise by 0.49 kN (1.01 -> 1.5), ours with the roller by 0.7;
     * releasing the cable joint's vertical hold at c: that hold and the rods' form one redundant, which
-      carries ~1 kN while the quarters are pulled; released, the erected state is the same (to 1e-4 m:
+      carries 0.67-0.89 kN from the quarter pull to e; released, the erected state is the same (to 1e-4 m:
       members inserted stress free in geometries a few micrometres apart) and only Table 33's
       intermediate rows change;
     * end-bay X cables and braces (closing the torsion box's end faces): stiffer, but they share the
