@@ -119,7 +119,7 @@ def test_tables_row_by_row(ch7):
     assert abs(cases["symmetric"]["N"]) > max(abs(cases["non_symmetric"]["N"]), abs(cases["torsional"]["N"]))
     # Table 33: quarter struts in compression when inserted (d) as printed; the end struts are NOT: the
     # thesis's -0.3 kN needs ends narrower than 0.8 m after d (pulled outwards at e); ours are wider
-    # (0.86 m), pulled inwards by e_pull, so the end struts are in light tension (documented disagreement)
+    # (0.83 m), pulled inwards by e_pull, so the end struts are in light tension (documented disagreement)
     assert rep["stages"]["d"]["struts"]["quarters"] < 0
     assert 0 < rep["stages"]["e"]["struts"]["ends"] < 0.3e3
     assert res.state("d").x[2, fb.rod["right"][0]] - res.state("d").x[2, fb.rod["left"][0]] > fb.params.width_ends
@@ -578,3 +578,17 @@ def test_printed_torsional_case_carries_half_the_stated_load():
     assert 0.4 < mean / sym["max_deflection_mm"] < 0.55
     ratio = (tor["N_kN"] - pal["N_kN"]) / (sym["N_kN"] - pal["N_kN"])
     assert ratio < 1.0 and ratio == pytest.approx(0.75, rel=0.1)
+
+
+@pytest.mark.parametrize("kw, key", [(dict(braces="deck+x"), "layout.braces"), (dict(braces="deck+deck"), "layout.braces"),
+                                     (dict(bearings="fixed"), "layout.bearings"),
+                                     (dict(links_stage="e"), "layout.links_stage"),
+                                     (dict(width_quarters=0.7), "widths.quarters")])
+def test_bad_layout_names_the_key(kw, key):
+    """Bad layout input is a DesignError naming the spec key (the CLI's exit 2); a quarter width at or
+    below hq/hm x the stage-a width is below the activated one (the virtual cables would push)."""
+    from bendact_cli.errors import DesignError
+
+    with pytest.raises(DesignError) as exc:
+        build_footbridge(PrototypeParams(**kw))
+    assert exc.value.key == key
