@@ -569,7 +569,7 @@ def test_printed_torsional_case_carries_half_the_stated_load():
     """Table 37 against Table 35 (the printed numbers only): the torsional test puts the same stated load
     (10 bags, 200 kg) on the same two pallets as the symmetric one, shifted towards one rod, so by
     superposition the mean of the two sides' midspan deflections equals the symmetric case's, and the
-    loaded rod's N increment exceeds it. Printed: mean 7.6 - 2.1 = 5.5 mm = 0.46 x 12 mm, and the N
+    loaded rod's N increment is at least the symmetric one's (the rod takes 3/4 of the load). Printed: mean 7.6 - 2.1 = 5.5 mm = 0.46 x 12 mm, and the N
     increment 0.70 x the symmetric one (0.75 x for half the load on a rod taking 3/4 of it): the printed
     case carries about half the stated load (5 bags)."""
     r = ref()
