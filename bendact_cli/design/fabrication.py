@@ -35,7 +35,7 @@ def member_role(name: str, kind: str) -> str:
         return "rod"
     if name.startswith("deviators"):
         return "deviator"
-    if name == "braces":
+    if name in ("braces", "deck_braces", "end_braces"):  # the brace sets of design/prototype.py
         return "brace"
     if name == "diagonals":
         return "diagonal"

@@ -83,7 +83,10 @@ def test_ch7_config_runs_exit_0_and_writes_the_tables(tmp_path):
     want = np.array([nodes[f"rod_left.{k}"][:2] for k in range(25)])
     assert np.abs(pts - want).max() < 1e-9
     labels = {e.dxf.text for e in dxf.blocks["PLAN"].query("TEXT")}
-    assert {"rod_left", "deviators_right[1]", "braces[3]", "diagonals[15]", "strut_mid[0]"} <= labels
+    n_diagonals = sum(1 for r_ in stages if r_["member"] == "diagonals" and r_["stage"] == "e")
+    assert n_diagonals > 0
+    assert {"rod_left", "deviators_right[1]", "braces[3]", f"diagonals[{n_diagonals - 1}]", "strut_mid[0]"} <= labels
+    assert f"diagonals[{n_diagonals}]" not in labels
     checks = _rows(out / "checks.csv")
     assert all(r_["pass"] == "true" for r_ in checks)
 

@@ -44,7 +44,7 @@ def _angle(cols, node, a, b):
     raise KeyError((node, a, b))
 
 
-@pytest.mark.parametrize("hm_vertical, hq_over_hm, width_a", [(0.5, 0.75, 1.0), (0.4, 0.6, 1.0), (0.6, 0.9, 1.2)])
+@pytest.mark.parametrize("hm_vertical, hq_over_hm, width_a", [(0.5, 0.75, 1.0), (0.4, 0.6, 1.0), (0.6, 0.9, 0.9)])
 def test_joint_angles_of_the_unstressed_arches_equal_the_closed_forms(hm_vertical, hq_over_hm, width_a):
     p = replace(PrototypeParams(), hm_vertical=hm_vertical, hq_over_hm=hq_over_hm, width_a=width_a)
     fb, st = _stage_a(p)
@@ -219,7 +219,8 @@ def test_dxf_views_have_one_entity_per_member_element_on_its_layer(drawing):
     for m in fab.real_members(er):
         role = fab.member_role(m.name, m.kind).upper()
         expected[role] = expected.get(role, 0) + (1 if m.kind == "rod" else m.n_elements)
-    assert expected == {"ROD": 2, "DEVIATOR": 6, "CABLE": 8, "STRUT": 7, "BRACE": 4, "DIAGONAL": 16}
+    # the shipped layout: quarter-frame and deck-bay X braces (4 + 8), X cables in the arch planes only
+    assert expected == {"ROD": 2, "DEVIATOR": 6, "CABLE": 8, "STRUT": 7, "BRACE": 12, "DIAGONAL": 8}
     assert set(doc.layers.entries.keys()) >= {k.lower() for k in expected} | {"label", "dimension", "node"}
     for view in ("PLAN", "ELEVATION"):
         blk = doc.blocks[view]
