@@ -1,0 +1,237 @@
+"""Footbridge dynamics: modes of the activated state, pedestrian comfort, linear buckling multipliers.
+
+Pure (no files, no printing). Built on :mod:`bendact_cli.mechanics.modal` and
+:mod:`bendact_cli.mechanics.buckling`.
+
+Sources of the formulas (each function cites its clause):
+
+* **EN 1990:2002+A1:2005, Annex A2, A2.4.3.2** — (2): a verification of the comfort criteria should be
+  performed when the fundamental frequency of the deck is below 5 Hz for vertical vibrations and
+  below 2.5 Hz for horizontal (lateral) and torsional vibrations (:data:`CHECK_BELOW_HZ`);
+  (1): recommended maximum deck accelerations 0.7 m/s² vertical, 0.2 m/s² horizontal in normal use,
+  0.4 m/s² horizontal in exceptional crowd conditions (:data:`ACCELERATION_LIMITS`).
+* **Sétra (2006)**, *Footbridges — Assessment of vibrational behaviour of footbridges under pedestrian
+  loading*, §2.4 (and the same model in **HiVoSS (2008)**, *Design of footbridges — Guideline*, §4.5):
+  the crowd is a uniform harmonic load per unit deck area, applied with the sign of the mode shape,
+  at the resonant frequency, of amplitude
+
+      p = d · P · (n' / n) · ψ(f)        [N/m²]
+
+  with d the crowd density [ped/m²] of the traffic class (:data:`CLASS_DENSITY`: class III sparse 0.5,
+  II dense 0.8, I very dense 1.0; class IV: no check), n = d S the pedestrians on the deck area S,
+  n' the equivalent number of synchronised pedestrians — n' = 10.8 √(ξ n) for d < 1 ped/m² (Sétra load
+  case 1), n' = 1.85 √n for d ≥ 1 (case 2) —, P the harmonic force of one pedestrian (first harmonic:
+  280 N vertical, 35 N lateral, 140 N longitudinal; second harmonic, load case 3: 70 N vertical) and
+  ψ the reduction coefficient of the frequency range (:func:`psi`).
+* **Resonant peak of a single-DOF mode** (Sétra §2.4, HiVoSS §4.5; any structural dynamics text, e.g.
+  Clough & Penzien eq. 3-29): the steady-state amplitude at resonance is 1/(2ζ) times the static one,
+  so the peak acceleration is a = ω² u = F* / (2 ζ m*), with F* = ∫ p |φ| dS and m* = φᵀ M φ for the
+  mode scaled to a unit peak on the deck (:func:`resonant_peak_acceleration`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bendact_cli.errors import DesignError
+from bendact_cli.mechanics.buckling import SECOND_ORDER_LIMIT, linear_buckling
+from bendact_cli.mechanics.modal import LUMPINGS, ModalResult, modal_analysis
+
+__all__ = ["CHECK_BELOW_HZ", "ACCELERATION_LIMITS", "CLASS_DENSITY", "PEDESTRIAN_FORCE", "psi",
+           "equivalent_pedestrians", "crowd_load_amplitude", "resonant_peak_acceleration", "DynamicsSpec",
+           "ComfortRow", "comfort_assessment", "footbridge_modes", "buckling_multiplier"]
+
+#: EN 1990 A2.4.3.2(2): comfort verification needed below these fundamental frequencies [Hz]
+CHECK_BELOW_HZ = {"vertical": 5.0, "lateral": 2.5, "torsional": 2.5}
+#: EN 1990 A2.4.3.2(1): recommended maximum deck accelerations [m/s²]
+ACCELERATION_LIMITS = {"vertical": 0.7, "lateral": 0.2, "lateral_crowd": 0.4}
+#: Sétra 2006 §2.3 / §2.4: crowd density of the footbridge class [ped/m²] (class IV: no check)
+CLASS_DENSITY = {"I": 1.0, "II": 0.8, "III": 0.5, "IV": 0.0}
+#: Sétra 2006 §2.4 load cases 1-3: force of one pedestrian [N] per direction and harmonic
+PEDESTRIAN_FORCE = {("vertical", 1): 280.0, ("longitudinal", 1): 140.0, ("lateral", 1): 35.0,
+                    ("vertical", 2): 70.0, ("longitudinal", 2): 35.0, ("lateral", 2): 7.0}
+#: Sétra 2006 §2.4.3 (HiVoSS 2008 §4.5.1): ψ = 0 below a, rises linearly to 1 at b, 1 up to c, falls to 0 at d [Hz]
+_PSI_BREAKS = {("vertical", 1): (1.25, 1.7, 2.1, 2.3), ("longitudinal", 1): (1.25, 1.7, 2.1, 2.3),
+               ("vertical", 2): (2.5, 3.4, 4.2, 4.6), ("longitudinal", 2): (2.5, 3.4, 4.2, 4.6),
+               ("lateral", 1): (0.5, 0.7, 1.0, 1.2)}
+
+
+def psi(frequency, direction: str = "vertical", harmonic: int = 1):
+    """Reduction coefficient ψ(f) [-] of the Sétra / HiVoSS crowd load (Sétra 2006 §2.4.3; HiVoSS 2008
+    §4.5.1): the probability that the step frequency is near the mode's. Vertical and longitudinal,
+    first harmonic: 0 below 1.25 Hz, linear to 1 at 1.7 Hz, 1 up to 2.1 Hz, linear to 0 at 2.3 Hz;
+    second harmonic (load case 3): 2.5 / 3.4 / 4.2 / 4.6 Hz. Lateral, first harmonic: 0.5 / 0.7 / 1.0 /
+    1.2 Hz (the lateral second harmonic is not modelled: ψ = 0). frequency scalar or array [Hz]."""
+    key = (direction, int(harmonic))
+    f = np.asarray(frequency, float)
+    if key not in _PSI_BREAKS:
+        if key in PEDESTRIAN_FORCE:
+            return np.zeros_like(f)
+        raise DesignError(f"no reduction coefficient for {direction!r} harmonic {harmonic}", key="dynamics")
+    a, b, c, d = _PSI_BREAKS[key]
+    return np.interp(f, [a, b, c, d], [0.0, 1.0, 1.0, 0.0], left=0.0, right=0.0)
+
+
+def equivalent_pedestrians(n, damping_ratio, density):
+    """Equivalent number n' [-] of synchronised pedestrians among n on the deck (Sétra 2006 §2.4.3 load
+    cases 1 and 2; HiVoSS 2008 §4.5.1): 10.8 √(ξ n) for a density below 1 ped/m², 1.85 √n from 1 ped/m²."""
+    n = np.asarray(n, float)
+    return np.where(np.asarray(density) >= 1.0, 1.85 * np.sqrt(n), 10.8 * np.sqrt(damping_ratio * n))
+
+
+def crowd_load_amplitude(frequency, direction, density, area, damping_ratio, harmonic: int = 1):
+    """Amplitude p [N/m²] of the harmonic crowd load d · P · (n'/n) · ψ(f) (Sétra 2006 §2.4.3, load
+    cases 1-3): density d [ped/m²], deck area S [m²], damping ratio ξ [-]."""
+    if density <= 0:
+        return np.zeros_like(np.asarray(frequency, float))
+    n = density * area
+    ratio = equivalent_pedestrians(n, damping_ratio, density) / n
+    return density * PEDESTRIAN_FORCE[(direction, int(harmonic))] * ratio * psi(frequency, direction, harmonic)
+
+
+def resonant_peak_acceleration(modal_force, modal_mass, damping_ratio):
+    """Peak acceleration a = F* / (2 ζ m*) [m/s²] of a single-DOF mode driven at resonance by a harmonic
+    modal force of amplitude F* [N] (mode scaled to a unit peak; m* [kg] the modal mass of that scaling):
+    the dynamic amplification at resonance is 1/(2ζ) (Sétra 2006 §2.4; HiVoSS 2008 §4.5)."""
+    return np.asarray(modal_force, float) / (2.0 * damping_ratio * np.asarray(modal_mass, float))
+
+
+# ====================================================================== spec and assessment
+@dataclass(frozen=True)
+class DynamicsSpec:
+    """Dynamics options (SI). modes: number of modes; mass: "consistent" | "lumped"; deck_mass [kg/m]
+    added along the deck line (developed length of the rod for a tied arch); line_mass {member: kg/m}
+    (cables, deviators...); damping_ratio ξ [-] (GFRP footbridges: a spec value; no code value exists);
+    pedestrian_class "I" | "II" | "III" | "IV" (Sétra) or density [ped/m²]; deck_width [m] (the crowd's
+    width: the deck area is width × deck length); buckling: compute αcr per load case."""
+
+    modes: int = 6
+    mass: str = "consistent"
+    deck_mass: float = 0.0
+    line_mass: dict = field(default_factory=dict)
+    damping_ratio: float = 0.01
+    pedestrian_class: str | None = "II"
+    density: float | None = None
+    deck_width: float | None = None
+    buckling: bool = False
+
+    def __post_init__(self):
+        if self.mass not in LUMPINGS:
+            raise DesignError(f"mass must be one of {', '.join(LUMPINGS)}, got {self.mass!r}", key="dynamics.mass")
+        if not (0.0 < self.damping_ratio < 0.2):
+            raise DesignError(f"damping_ratio must lie in (0, 0.2), got {self.damping_ratio:g}",
+                              key="dynamics.damping_ratio")
+        if int(self.modes) < 1:
+            raise DesignError("modes must be >= 1", key="dynamics.modes")
+        if self.pedestrian_class is not None and self.pedestrian_class not in CLASS_DENSITY:
+            raise DesignError(f"pedestrian_class must be one of {', '.join(CLASS_DENSITY)}, got "
+                              f"{self.pedestrian_class!r}", key="dynamics.pedestrian_class")
+        if self.deck_mass < 0:
+            raise DesignError("deck_mass must be >= 0 kg/m", key="dynamics.deck_mass")
+
+    @property
+    def crowd_density(self) -> float:
+        if self.density is not None:
+            return float(self.density)
+        return CLASS_DENSITY[self.pedestrian_class] if self.pedestrian_class else 0.0
+
+
+@dataclass
+class ComfortRow:
+    """Comfort verdict of one mode: mode (1-based), frequency [Hz], label, direction checked
+    ("vertical" | "lateral" | "" for no deck mode), required (EN 1990 A2.4.3.2(2)), psi, load [N/m²]
+    (the governing harmonic), modal_force F* [N], modal_mass m* [kg], acceleration [m/s²], limit [m/s²],
+    harmonic, passed (True also when not required)."""
+
+    mode: int
+    frequency: float
+    label: str
+    direction: str
+    required: bool
+    psi: float
+    load: float
+    modal_force: float
+    modal_mass: float
+    acceleration: float
+    limit: float
+    harmonic: int
+    passed: bool
+
+
+def comfort_assessment(modes: ModalResult, deck_nodes, deck_area, axes, spec: DynamicsSpec) -> list:
+    """Sétra / HiVoSS resonant response of every mode and its EN 1990 A2.4.3.2 verdict.
+
+    deck_nodes (m,) the nodes carrying the crowd; deck_area (m,) [m²] their tributary deck areas;
+    axes (span_axis, vertical_axis). Vertical and torsional modes are loaded and checked vertically,
+    lateral modes laterally (limit 0.4 m/s² for class I / d >= 1, the exceptional crowd, else 0.2);
+    longitudinal and cable-local modes are not deck comfort modes (required False). For each mode the
+    shape is scaled to a unit peak of the checked translation on the deck, F* = Σ p A |φ| and
+    m* = φᵀMφ / peak²; both harmonics are evaluated and the larger acceleration is kept."""
+    span, vert = int(axes[0]), int(axes[1])
+    lat = 3 - span - vert
+    deck_nodes = np.asarray(deck_nodes, int)
+    A = np.asarray(deck_area, float)
+    S = float(A.sum())
+    d = spec.crowd_density
+    rows = []
+    labels = modes.labels or [""] * modes.n_modes
+    for j in range(modes.n_modes):
+        f = float(modes.frequency[j])
+        label = labels[j]
+        direction = {"vertical": "vertical", "torsional": "vertical", "lateral": "lateral"}.get(label, "")
+        if not direction or not np.isfinite(f):
+            rows.append(ComfortRow(j + 1, f, label, "", False, 0.0, 0.0, 0.0, np.nan, 0.0, np.nan, 0, True))
+            continue
+        threshold = CHECK_BELOW_HZ["torsional" if label == "torsional" else direction]
+        required = f < threshold
+        axis = vert if direction == "vertical" else lat
+        u = modes.shapes[axis, deck_nodes, j]
+        peak = float(np.max(np.abs(u)))
+        limit = (ACCELERATION_LIMITS["vertical"] if direction == "vertical" else
+                 ACCELERATION_LIMITS["lateral_crowd" if d >= 1.0 else "lateral"])
+        if peak <= 0 or d <= 0 or S <= 0:
+            rows.append(ComfortRow(j + 1, f, label, direction, required, 0.0, 0.0, 0.0, np.inf, 0.0, limit, 1,
+                                   True))
+            continue
+        m_star = 1.0 / peak**2                     # φ mass normalised: φᵀMφ = 1
+        best = None
+        for h in (1, 2):
+            p = float(crowd_load_amplitude(f, direction, d, S, spec.damping_ratio, h))
+            F = float(np.sum(p * A * np.abs(u) / peak))
+            a = float(resonant_peak_acceleration(F, m_star, spec.damping_ratio))
+            if best is None or a > best[3]:
+                best = (float(psi(f, direction, h)), p, F, a, h)
+        ps, p, F, a, h = best
+        rows.append(ComfortRow(j + 1, f, label, direction, required, ps, p, F, m_star, a, limit, h,
+                               (not required) or a <= limit))
+    return rows
+
+
+def footbridge_modes(model, x, frames, spec: DynamicsSpec, *, deck_group: str | None = None, axes=(0, 1),
+                     base_line_mass=None) -> ModalResult:
+    """Modes of a state with the spec's masses: ``spec.deck_mass`` [kg/m] added to the line mass of the
+    group ``deck_group`` (the rod carrying the deck), ``spec.line_mass`` per member, the rest from the
+    rods' sections (``base_line_mass`` overrides them)."""
+    line_mass = dict(base_line_mass or {})
+    line_mass.update(spec.line_mass)
+    if deck_group is not None and spec.deck_mass:
+        g = next((g for g in model.groups if g.name == deck_group), None)
+        if g is None:
+            raise DesignError(f"no member {deck_group!r} to carry the deck mass", key="dynamics.deck_mass")
+        own = line_mass.get(deck_group, getattr(getattr(g, "section", None), "mass_per_length", 0.0))
+        line_mass[deck_group] = np.asarray(own, float) + spec.deck_mass
+    unknown = [k for k in spec.line_mass if k not in {g.name for g in model.groups}]
+    if unknown:
+        raise DesignError(f"no member named {unknown[0]!r} (have {', '.join(g.name for g in model.groups)})",
+                          key=f"dynamics.line_mass.{unknown[0]}")
+    return modal_analysis(model, x, frames, n_modes=int(spec.modes), line_mass=line_mass, lumping=spec.mass,
+                          axes=axes)
+
+
+def buckling_multiplier(model, reference, loaded, *, n_modes: int = 1):
+    """αcr of the load increment reference -> loaded (:func:`bendact_cli.mechanics.buckling.linear_buckling`)
+    and whether EN 1993-1-1 5.2.1(3) asks for second-order analysis (αcr < 10)."""
+    r = linear_buckling(model, reference, loaded, n_modes=n_modes)
+    return r, r.alpha_cr < SECOND_ORDER_LIMIT
