@@ -240,7 +240,25 @@ def problem_from_spec(spec: VerifySpec, spec_path: Path | None = None):
         info["design_EI"] = (EI_design, "N m^2")
     return VerifyProblem(params, tuple(cases), criteria, section, E, fu, rope, options, info,
                          design_shape=design_shape, design_shape_tolerance=spec.design_shape_tolerance,
-                         design_EI=EI_design)
+                         design_EI=EI_design, dynamics=_dynamics_spec(spec, section, rope, L),
+                         buckling=spec.buckling)
+
+
+def _dynamics_spec(spec: VerifySpec, section, rope, L):
+    """The ``dynamics`` block as a design.dynamics.DynamicsSpec (None without one): rod mass = material
+    density x A, cables the rope's mass per length unless ``cable_mass``, deck width default
+    ``loads.loaded_width_fraction`` x L (the width the static pedestrian load acts on)."""
+    d = spec.dynamics
+    if d is None:
+        return None
+    from bendact_cli.design.dynamics import DynamicsSpec
+
+    line_mass = {"rod": spec.rod.material.density * section.A,
+                 "cables": d.cable_mass if d.cable_mass is not None else rope.mass_per_length,
+                 "deviators": d.deviator_mass}
+    width = d.deck_width if d.deck_width is not None else spec.loads.loaded_width_fraction * L
+    return DynamicsSpec(modes=d.modes, mass=d.mass, deck_mass=d.deck_mass, line_mass=line_mass,
+                        damping_ratio=d.damping_ratio, pedestrian_class=d.pedestrian_class, deck_width=width)
 
 
 def _design_EI(dj: dict) -> float | None:
@@ -309,6 +327,17 @@ def _summary(problem, outcome):
         s["design_shape_departure"] = quantity(outcome.design_departure, "-")
     if outcome.warnings:
         s["warnings"] = list(outcome.warnings)
+    dyn = outcome.dynamics or {}
+    if dyn.get("modes") is not None:
+        md = dyn["modes"]
+        s["frequencies"] = quantity(md.frequency, "Hz")
+        s["mode_labels"] = list(md.labels)
+        s["modal_method"] = md.method
+        acc = [r.acceleration for r in dyn["comfort"] if r.required]
+        s["comfort_peak_acceleration"] = quantity(max(acc) if acc else 0.0, "m/s^2")
+    if dyn.get("buckling"):
+        s["alpha_cr"] = {k: quantity(b.alpha_cr, "-") for k, b in dyn["buckling"].items()}
+        s["second_order_needed"] = bool(any(b.second_order_needed for b in dyn["buckling"].values()))
     s["checks_passed"] = sum(ch.passed for ch in outcome.checks)
     s["checks_total"] = len(outcome.checks)
     return s
@@ -356,6 +385,15 @@ def verify_command(spec_path: Path, out: Optional[Path], no_figures: bool, quiet
                           pv.section_forces([r.activation] + uls, "section forces at ULS (Figs. 71-72)"))
         if r.cases:
             writer.figure("fig65_sls_deflections.png", pv.deflected_shapes(r))
+        dyn = outcome.dynamics or {}
+        if dyn.get("modes") is not None or dyn.get("buckling"):
+            from bendact_cli.plots import dynamics as pdyn
+
+            model = r.arch.model
+            if dyn.get("modes") is not None:
+                writer.figure("modes.png", pdyn.mode_shapes(model, r.activation.x, dyn["modes"]))
+            if dyn.get("buckling"):
+                writer.figure("buckling_modes.png", pdyn.buckling_shapes(model, r.cases, dyn["buckling"]))
     t3 = time.perf_counter()
     doc = result_document("verify", spec.model_dump(mode="json"), outcome.status, _summary(problem, outcome),
                           {"spec": t1 - t0, "analysis": t2 - t1, "output": t3 - t2, **{f"engine_{k}": v for k, v in r.timings.items()}},

@@ -13,7 +13,8 @@ from pydantic import Field, model_validator
 from bendact_cli.spec.common import SpecModel
 from bendact_cli.spec.units import (Dimensionless, Force, ForcePerLength, Length, NonNegativeForce,
                                     PositiveAxialStiffness, PositiveForce, PositiveDimensionless, PositiveFlexuralStiffness,
-                                    PositiveLength, PositivePressure, PositiveStress, Density)
+                                    PositiveLength, PositivePressure, PositiveStress, Density,
+                                    NonNegativeMassPerLength)
 
 __all__ = ["VerifySpec"]
 
@@ -239,6 +240,24 @@ class SolverSpec(SpecModel):
     min_step: PositiveDimensionless = 1.0 / 256
 
 
+class DynamicsSpecSection(SpecModel):
+    """Modal analysis of the activated state and pedestrian comfort (EN 1990 A2.4.3.2, Sétra / HiVoSS).
+
+    The rod's mass is its material density x A; the cables' the rope's mass per length unless
+    ``cable_mass`` is given; ``deck_mass`` is carried by the rod (per developed length);
+    ``deck_width``: the crowd's width (default the loaded width ``loads.loaded_width_fraction`` x L)."""
+
+    modes: int = Field(6, ge=1, le=200)
+    mass: Literal["consistent", "lumped"] = "consistent"
+    deck_mass: NonNegativeMassPerLength = Field(0.0, description="deck mass per developed rod length [kg/m]")
+    cable_mass: Optional[NonNegativeMassPerLength] = Field(None, description="default: the rope's mass per length")
+    deviator_mass: NonNegativeMassPerLength = 0.0
+    damping_ratio: Annotated[Dimensionless, Field(gt=0, lt=0.2)] = Field(
+        0.01, description="modal damping ratio (GFRP: a project value; Sétra gives none for FRP)")
+    pedestrian_class: Literal["I", "II", "III", "IV"] = "II"
+    deck_width: Optional[PositiveLength] = None
+
+
 class VerifySpec(SpecModel):
     """Top level of a verify spec.
 
@@ -263,6 +282,8 @@ class VerifySpec(SpecModel):
     checks: ChecksSpec = ChecksSpec()
     mesh: MeshSpec = MeshSpec()
     solver: SolverSpec = SolverSpec()
+    dynamics: Optional[DynamicsSpecSection] = Field(None, description="modes and comfort of the activated state")
+    buckling: bool = Field(False, description="linear buckling multiplier of every load case (EN 1993-1-1 5.2.1)")
 
     @model_validator(mode="after")
     def _geometry_source(self):
