@@ -1,27 +1,37 @@
 """Linear buckling of a loaded state: the critical load multiplier αcr and its mode.
 
-Form used (the *two-tangent* form of a linear buckling analysis): the tangent stiffness on the free
-DoFs is taken as linear in the load multiplier α between a reference state 0 (e.g. the unloaded or the
-erected, prestressed state) and the loaded state 1 (α = 1):
+Form used (a linear buckling analysis *at the loaded state*, stress-linearised): at the geometry of the
+loaded state 1 the tangent stiffness on the free DoFs is split into its material part and the geometric
+stiffness of the stresses, which is linear in the stresses; the stresses are then extrapolated
+linearly in the load multiplier α from the reference state 0 (α = 0: e.g. the unloaded state, or the
+erected, prestressed state of a tied arch) through state 1 (α = 1):
 
-    K(α) ≈ K₀ + α (K₁ - K₀ + K_L),          K₀ = K_T(x₀),  K₁ = K_T(x₁)
+    K(α) = K_T(x₁) + (α - 1) [K_G(x₁; σ₁ - σ₀) + K_L]
 
-(K_T from ``newton.assemble_tangent``, the static engine's tangent, symmetrised; K_L an optional load
-stiffness -∂f_ext/∂u of the loads of state 1, e.g. a follower pressure, :func:`follower_pressure_stiffness`).
-The critical multiplier is the smallest positive α with K(α) φ = 0, the generalised eigenproblem
+with K_T the static engine's tangent (``newton.assemble_tangent``, symmetrised), K_G(x₁; Δσ) the
+geometric stiffness of the stress increment Δσ = σ₁ - σ₀ at the loaded geometry, and K_L an optional
+load stiffness -∂f_ext/∂u of the loads of state 1 (a follower pressure: :func:`follower_pressure_stiffness`;
+dead loads have none). The critical multiplier is the smallest α > 1 with K(α) φ = 0:
 
-    K₀ φ = α (-ΔK) φ,       ΔK = K₁ - K₀ + K_L,
+    K_T(x₁) φ = μ (-K_G - K_L) φ,   α = 1 + μ,
 
-solved as (-ΔK) φ = ν K₀ φ with ν = 1/α (K₀ must be positive definite: the reference state stable).
-For a perfect column (straight, prebuckling state without bending) ΔK is exactly α-linear (it is the
-geometric stiffness of the axial force, plus the negligible change of the material stiffness with the
-axial strain), and αcr is the classical K_material + α K_geometric eigenvalue. For a state whose
-stiffness changes nonlinearly with the load (an arch that bends before it buckles) the result depends
-on how far state 1 is from state 0: it is the linear buckling estimate *at that load level*; the
-nonlinear path itself is watched by the stability checks of the static engine.
+solved as (-K_G - K_L) φ = ν K_T(x₁) φ, ν = 1/μ (K_T(x₁) must be positive definite: the loaded state
+stable, which the static engine's stability watch ensures along the path). αcr multiplies the *load
+increment* from state 0 (for a tied arch: the live load of a load case, with the prestress of the
+erected state kept; the locked cables respond elastically).
 
-αcr multiplies the *load increment* from state 0 to state 1 (for a tied arch: the live load of a load
-case, with the prestress of the erected state kept; the cables respond elastically as locked members).
+Stress increments per element kind: rods (Reissner-Simo) the change of the material resultants
+(N₁, V₂, V₃, T, M₂, M₃) between the states — K_G is the rod tangent at x₁ of a copy of the rod whose
+reference (rest strain, rest curvature) makes those its stresses there, minus the tangent of a stress-free
+copy; struts and cables ΔN/L (I - e eᵀ) (a cable's tension increment, whatever its sign); penalty joints
+and other groups: none (their link forces are reactions of a constraint, not a stress state).
+
+Why not the difference of two tangents, K₀ + α (K₁ - K₀)? That linearisation also extrapolates the
+*rotation* of the material stiffness between the two geometries: a stiff member (EA/L) turning by δθ
+adds an indefinite term of order EA/L · δθ, which predicts spurious instability at α ~ √(k_soft/k_stiff)/δθ
+(for the Table 24 tied arch at 1.3 x ULS while the nonlinear path stays stable to ~14 x). The
+stress-linearised form is free of it; for a perfect column (no prebuckling rotation) both coincide with
+the classical K_material + α K_geometric eigenvalue.
 
 EN 1993-1-1 5.2.1(3): a first-order analysis may be used when αcr ≥ 10 (elastic analysis); below it
 second-order effects are significant (the engine's analysis is geometrically nonlinear, so they are
@@ -30,7 +40,7 @@ included) — see :data:`SECOND_ORDER_LIMIT`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.linalg as sla
@@ -39,9 +49,12 @@ import scipy.sparse.linalg as spla
 
 from bendact_cli.errors import DesignError
 from bendact_cli.mechanics import rotations as rot
+from bendact_cli.mechanics.elements.truss import axial_tangent, chord
 from bendact_cli.mechanics.modal import expand_mode, free_index, stiffness_matrix
+from bendact_cli.mechanics.solvers import newton
 
-__all__ = ["SECOND_ORDER_LIMIT", "BucklingResult", "linear_buckling", "follower_pressure_stiffness"]
+__all__ = ["SECOND_ORDER_LIMIT", "BucklingResult", "linear_buckling", "geometric_stiffness_increment",
+           "follower_pressure_stiffness"]
 
 #: EN 1993-1-1 5.2.1(3) eq. (5.1): elastic global analysis may be first order when αcr >= 10
 SECOND_ORDER_LIMIT = 10.0
@@ -93,43 +106,97 @@ def follower_pressure_stiffness(model, nodes, p, normal=(0.0, 0.0, 1.0)):
     return KL[f][:, f].tocsc()
 
 
+class _FixedTangent:
+    """An element group whose tangent is a precomputed (12, 12, m) array (assembly helper)."""
+
+    def __init__(self, group, Ke):
+        self.name, self.nodes, self.uses_rotations, self.Ke = group.name, group.nodes, group.uses_rotations, Ke
+
+    def end_forces(self, xa, xb, Ra=None, Rb=None):
+        return np.zeros((12, xa.shape[1]))
+
+    def tangent(self, xa, xb, Ra=None, Rb=None):
+        return self.Ke
+
+    def nodal_stiffness(self):
+        return np.ones((12, self.nodes.shape[1]))
+
+    def energy(self, xa, xb, Ra=None, Rb=None):
+        return np.zeros(xa.shape[1])
+
+
+def _group_geometric_increment(group, s0, s1):
+    """K_G(x₁; σ₁ - σ₀) (12, 12, m) of one group between element states s0, s1 = (xa, xb, Ra, Rb), or None."""
+    if hasattr(group, "section_resultants") and hasattr(group, "rest_strain") and hasattr(group, "tangent"):
+        r0, r1 = group.section_resultants(*s0), group.section_resultants(*s1)
+        c = group.section.arrays(group.nodes.shape[1])
+        CG = np.array([c["EA"], c["GA2"], c["GA3"]])
+        CK = np.array([c["GJ"], c["EI2"], c["EI3"]])
+        dN, dM = r1["force"] - r0["force"], r1["moment"] - r0["moment"]
+        # a copy whose reference makes its stresses at x₁ exactly ΔN, ΔM; and one stress free at x₁
+        base_g, base_k = group.rest_strain + r1["strain"], group.rest_curvature + r1["curvature"]
+        g_d = replace(group, rest_strain=base_g - dN / CG, rest_curvature=base_k - dM / CK)
+        g_0 = replace(group, rest_strain=base_g, rest_curvature=base_k)
+        return np.asarray(g_d.tangent(*s1)) - np.asarray(g_0.tangent(*s1))
+    if not group.uses_rotations and hasattr(group, "axial_force"):
+        dN = group.axial_force(s1[0], s1[1]) - group.axial_force(s0[0], s0[1])
+        L, e = chord(s1[0], s1[1])
+        return axial_tangent(np.zeros_like(dN), dN, L, e)
+    return None
+
+
+def geometric_stiffness_increment(model, reference, loaded):
+    """K_G(x₁; σ₁ - σ₀) (nf, nf) [N/m ...] (scipy CSC, symmetrised): the geometric stiffness at the loaded
+    geometry of the stress change from ``reference`` to ``loaded`` ((x, frames) states); see the module
+    docstring for the element kinds."""
+    groups = []
+    for g in model.groups:
+        if g.nodes.shape[1] == 0:
+            continue
+        Ke = _group_geometric_increment(g, model.element_states(*reference, g), model.element_states(*loaded, g))
+        if Ke is None:
+            Ke = np.zeros((12, 12, g.nodes.shape[1]))
+        groups.append(_FixedTangent(g, Ke))
+    KG = sp.csc_matrix(newton.assemble_tangent(model.with_groups(tuple(groups)), *loaded))
+    return ((KG + KG.T) * 0.5).tocsc()
+
+
 def linear_buckling(model, reference, loaded, *, n_modes: int = 1, load_stiffness=None,
-                    dense: bool | None = None, model_reference=None) -> BucklingResult:
+                    dense: bool | None = None) -> BucklingResult:
     """Critical load multipliers of the load increment from ``reference`` to ``loaded`` (module docstring).
 
-    model: the Model of the loaded state (its free DoFs define the problem); reference, loaded:
-    (x (3, n), frames (3, 3, n)) states; model_reference: the reference state's Model if it differs
-    (e.g. other loads; same members and supports); load_stiffness: optional K_L (nf, nf) of the loads of
-    ``loaded``. Raises DesignError (key ``buckling``) when the reference state is not stable."""
-    m0 = model if model_reference is None else model_reference
-    K0, _ = stiffness_matrix(m0, *reference)
+    model: the Model of the loaded state (its members and free DoFs; the reference state must be a state
+    of the same members); reference, loaded: (x (3, n), frames (3, 3, n)) states; load_stiffness:
+    optional K_L (nf, nf) of the loads of ``loaded``. Raises DesignError (key ``buckling``) when the loaded
+    state is not stable (K_T not positive definite)."""
     K1, _ = stiffness_matrix(model, *loaded)
-    dK = K1 - K0
+    KG = geometric_stiffness_increment(model, reference, loaded)
     if load_stiffness is not None:
         KL = sp.csc_matrix(load_stiffness)
-        dK = dK + 0.5 * (KL + KL.T)
-    nf = K0.shape[0]
+        KL = 0.5 * (KL + KL.T)
+        K1 = (K1 + KL).tocsc()
+        KG = (KG + KL).tocsc()
+    nf = K1.shape[0]
     k = max(1, min(int(n_modes), nf - 1))
     use_dense = (nf <= DENSE_LIMIT) if dense is None else bool(dense)
-    A = (-dK).tocsc()
+    A = (-KG).tocsc()
     try:
         if use_dense:
-            nu, V = sla.eigh(A.toarray(), K0.toarray())
+            nu, V = sla.eigh(A.toarray(), K1.toarray())
             method = "dense"
         else:
-            # largest ν of A φ = ν K0 φ: shift-invert of K0 φ = α A φ about α ~ 0 is not available with an
-            # indefinite A, so ARPACK runs on A with the K0 inner product (K0 factorised once)
-            lu = spla.splu(K0.tocsc())
+            # largest ν of A φ = ν K1 φ: ARPACK on K1⁻¹ A (K1 factorised once)
+            lu = spla.splu(K1.tocsc())
             op = spla.LinearOperator((nf, nf), matvec=lambda v: lu.solve(A @ v), dtype=float)
             nu, V = spla.eigs(op, k=min(k + 4, nf - 2), which="LR")
             nu, V = nu.real, V.real
             method = "arpack"
     except (np.linalg.LinAlgError, RuntimeError) as exc:
-        raise DesignError(f"linear buckling: the reference state is not stable ({exc})", key="buckling") from exc
+        raise DesignError(f"linear buckling: the loaded state is not stable ({exc})", key="buckling") from exc
     pos = nu > 1e-12 * max(np.abs(nu).max(), 1e-300)
     order = np.argsort(-nu[pos])[:k]
     nu_p, V_p = nu[pos][order], V[:, pos][:, order]
-    alpha = 1.0 / nu_p
+    alpha = 1.0 + 1.0 / nu_p
     if alpha.size == 0:
         return BucklingResult(np.array([np.inf]), np.zeros((6, model.n_nodes, 0)), np.zeros((nf, 0)),
                               method)

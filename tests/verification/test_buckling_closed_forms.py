@@ -1,4 +1,4 @@
-"""Linear buckling (mechanics/buckling.py, two-tangent form) against closed forms (issue #15).
+"""Linear buckling (mechanics/buckling.py, stress-linearised at the loaded state) against closed forms (issue #15).
 
 * Euler columns: pinned-pinned P_cr = π² EI / L², clamped-free P_cr = π² EI / (4 L²) (and their
   second modes 4 P_cr, 9 P_cr), errors O(h²) over 8 ... 64 elements;
@@ -24,7 +24,7 @@ EI, EA = 23.72e3, 1e9
 PROBE = 0.01
 #: 64 elements: column error (measured 4.0e-4 pinned, 1.0e-4 clamped-free)
 COLUMN_TOL_64 = 6e-4
-#: arch, 64 elements (measured 1.4e-3 at 30°, 1.7e-3 at 60°)
+#: arch, 64 elements (measured 1.7e-3 at 30° and 60°, R = 5 m)
 ARCH_TOL_64 = 2.5e-3
 
 
