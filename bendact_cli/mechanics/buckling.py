@@ -182,7 +182,9 @@ def linear_buckling(model, reference, loaded, *, n_modes: int = 1, load_stiffnes
     A = (-KG).tocsc()
     try:
         if use_dense:
-            nu, V = sla.eigh(A.toarray(), K1.toarray())
+            # only the largest ν are needed (the smallest α > 1)
+            top = min(nf, k + 2)
+            nu, V = sla.eigh(A.toarray(), K1.toarray(), subset_by_index=[nf - top, nf - 1])
             method = "dense"
         else:
             # largest ν of A φ = ν K1 φ: ARPACK on K1⁻¹ A (K1 factorised once)
