@@ -41,7 +41,8 @@ from bendact_cli.mechanics.modal import LUMPINGS, ModalResult, modal_analysis
 
 __all__ = ["CHECK_BELOW_HZ", "ACCELERATION_LIMITS", "CLASS_DENSITY", "PEDESTRIAN_FORCE", "psi",
            "equivalent_pedestrians", "crowd_load_amplitude", "resonant_peak_acceleration", "DynamicsSpec",
-           "ComfortRow", "comfort_assessment", "footbridge_modes", "buckling_multiplier"]
+           "ComfortRow", "comfort_assessment", "footbridge_modes", "buckling_multiplier", "prototype_dynamics",
+           "comfort_checks", "buckling_checks", "modes_table", "buckling_table"]
 
 #: EN 1990 A2.4.3.2(2): comfort verification needed below these fundamental frequencies [Hz]
 CHECK_BELOW_HZ = {"vertical": 5.0, "lateral": 2.5, "torsional": 2.5}
@@ -235,3 +236,128 @@ def buckling_multiplier(model, reference, loaded, *, n_modes: int = 1):
     and whether EN 1993-1-1 5.2.1(3) asks for second-order analysis (αcr < 10)."""
     r = linear_buckling(model, reference, loaded, n_modes=n_modes)
     return r, r.alpha_cr < SECOND_ORDER_LIMIT
+
+
+def prototype_dynamics(fb, res, spec: DynamicsSpec | None, buckling: bool = False) -> dict:
+    """Modes and comfort of the erected ch. 7 footbridge, and αcr of its load cases.
+
+    fb: design.prototype.Footbridge; res: its StagedResult (needs the "erected" stage). Masses: rods
+    (rod section A x rod density, with rotary inertia), struts (strut A x steel density), cables (metallic
+    area x cable density), virtual cables none; ``spec.deck_mass`` [kg per metre of bridge] split equally
+    between the two rods. The crowd walks on the rod-level deck between the rods: every rod node carries
+    its tributary length x ``spec.deck_width`` / 2 (default width: the quarter width, ``widths.quarters``).
+    Axes: x span, y vertical, z lateral. αcr: every state after "erected" (self weight, pallets, sandbag
+    cases), load increment from the erected (prestressed) state.
+    Returns {"modes": ModalResult | None, "comfort": [ComfortRow], "buckling": {case: BucklingResult},
+    "deck_nodes", "deck_area"}."""
+    er = res.state("erected")
+    p = fb.params
+    out = {"modes": None, "comfort": [], "buckling": {}}
+    model = er.structure.model()
+    if spec is not None:
+        lm = {}
+        for m in er.structure.members:
+            if m.name.startswith("virtual"):
+                lm[m.name] = 0.0
+            elif m.kind == "rod":
+                lm[m.name] = fb.section_rod.A * p.rod_density + 0.5 * spec.deck_mass
+            elif m.kind == "strut":
+                lm[m.name] = fb.section_strut.A * p.steel_density
+            elif m.kind == "cable":
+                lm[m.name] = p.cable_area * p.cable_density
+        lm.update(spec.line_mass)
+        md = modal_analysis(model, er.x, er.frames, n_modes=int(spec.modes), line_mass=lm, lumping=spec.mass,
+                            axes=(0, 1))
+        width = spec.deck_width if spec.deck_width is not None else p.width_quarters
+        nodes, area = [], []
+        for side in ("left", "right"):
+            rod = np.asarray(fb.rod[side], int)
+            h = np.linalg.norm(np.diff(er.x[:, rod], axis=1), axis=0)
+            trib = np.zeros(rod.size)
+            trib[:-1] += 0.5 * h
+            trib[1:] += 0.5 * h
+            nodes.append(rod)
+            area.append(trib * 0.5 * width)
+        out["deck_nodes"], out["deck_area"] = np.concatenate(nodes), np.concatenate(area)
+        out["modes"] = md
+        out["comfort"] = comfort_assessment(md, out["deck_nodes"], out["deck_area"], (0, 1), spec)
+    if buckling:
+        names = [st.name for st in res.states]
+        k = names.index("erected")
+        for st in res.states[k + 1:]:
+            out["buckling"][st.name] = linear_buckling(st.structure.model(), (er.x, er.frames), (st.x, st.frames))
+    return out
+
+
+def comfort_checks(rows, stage: str = "activation") -> list:
+    """design.checks.Check rows of a comfort assessment: for every mode that EN 1990 A2.4.3.2(2) asks to check,
+    ``comfort_<dir>:mode<k>`` (peak acceleration <= the A2.4.3.2(1) limit); for a direction with modes
+    but none below its threshold, ``comfort_frequency_<dir>`` (lowest frequency >= the threshold)."""
+    from bendact_cli.design.checks import _check
+
+    checks = []
+    for direction in ("vertical", "lateral", "torsional"):
+        mine = [r for r in rows if r.label == direction]
+        need = [r for r in mine if r.required]
+        for r in need:
+            checks.append(_check(f"comfort_{r.direction}:mode{r.mode}",
+                                 f"peak {r.direction} deck acceleration of mode {r.mode} ({r.frequency:.3g} Hz, "
+                                 f"{r.label}) under the Sétra/HiVoSS crowd (EN 1990 A2.4.3.2(1))",
+                                 r.acceleration, r.limit, "max", "m/s^2", stage, f"mode {r.mode}"))
+        if mine and not need:
+            f = min(r.frequency for r in mine)
+            checks.append(_check(f"comfort_frequency_{direction}",
+                                 f"lowest {direction} frequency: no comfort check needed at or above "
+                                 f"{CHECK_BELOW_HZ[direction]:g} Hz (EN 1990 A2.4.3.2(2))",
+                                 f, CHECK_BELOW_HZ[direction], "min", "Hz", stage))
+    return checks
+
+
+def buckling_checks(buckling: dict) -> list:
+    """``buckling_alpha_cr:<case>`` Check rows (αcr >= 1) of {case: BucklingResult}."""
+    from bendact_cli.design.checks import _check
+
+    return [_check(f"buckling_alpha_cr:{name}",
+                   f"linear buckling multiplier of the case's load increment (EN 1993-1-1 5.2.1; < "
+                   f"{SECOND_ORDER_LIMIT:g}: second-order effects significant)", b.alpha_cr, 1.0, "min", "-", name)
+            for name, b in buckling.items()]
+
+
+def modes_table(md: ModalResult, rows) -> dict:
+    """modes.csv columns: frequency, period, label, energy shares, effective masses, comfort columns."""
+    sh, eff = md.shares, md.effective_mass
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = eff[:3] / md.total_mass[:, None]
+    cols = {"mode": np.arange(1, md.n_modes + 1), "frequency [Hz]": md.frequency, "period [s]": md.period,
+            "omega2 [rad^2/s^2]": md.omega2, "label": np.array(md.labels, dtype=object)}
+    for k in ("vertical", "longitudinal", "lateral", "torsional", "rotary", "cable"):
+        cols[f"share_{k} [-]"] = sh[k]
+    for d, name in enumerate("xyz"):
+        cols[f"effective_mass_{name} [kg]"] = eff[d]
+        cols[f"effective_mass_ratio_{name} [-]"] = ratio[d]
+    cols.update({"comfort_required": np.array([r.required for r in rows], dtype=object),
+                 "psi [-]": np.array([r.psi for r in rows]), "harmonic": np.array([r.harmonic for r in rows]),
+                 "crowd_load [N/m^2]": np.array([r.load for r in rows]),
+                 "modal_mass [kg]": np.array([r.modal_mass for r in rows]),
+                 "acceleration [m/s^2]": np.array([r.acceleration for r in rows]),
+                 "limit [m/s^2]": np.array([r.limit for r in rows])})
+    return cols
+
+
+def buckling_table(buckling: dict, skipped=()) -> dict:
+    """buckling.csv columns: case, αcr, whether EN 1993-1-1 5.2.1(3) asks for second-order analysis, note."""
+    cases, alpha, second, note = [], [], [], []
+    for name, b in buckling.items():
+        cases.append(name)
+        alpha.append(b.alpha_cr)
+        second.append(bool(b.second_order_needed))
+        note.append("EN 1993-1-1 5.2.1(3): " + ("second-order analysis needed (done: the analysis is geometrically "
+                                                 "nonlinear)" if b.second_order_needed else
+                                                 "first-order analysis would suffice"))
+    for name in skipped:
+        cases.append(name)
+        alpha.append(np.nan)
+        second.append("")
+        note.append("not evaluated: the case removes cables (no common reference state)")
+    return {"case": np.array(cases, dtype=object), "alpha_cr [-]": np.array(alpha, float),
+            "second_order_needed": np.array(second, dtype=object), "note": np.array(note, dtype=object)}

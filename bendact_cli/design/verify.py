@@ -221,78 +221,32 @@ def dynamics_checks(result: TiedArchResult, problem: VerifyProblem):
     length, of width ``dynamics.deck_width``. αcr multiplies each case's load increment from the
     activated state (cases that remove cables are skipped: their reference state is another structure).
     Returns ({"modes", "comfort", "buckling", "skipped"}, checks, {"modes.csv": ..., "buckling.csv": ...})."""
-    from bendact_cli.design.checks import _check
-    from bendact_cli.design.dynamics import CHECK_BELOW_HZ, buckling_multiplier, comfort_assessment, footbridge_modes
-    from bendact_cli.mechanics.buckling import SECOND_ORDER_LIMIT
+    from bendact_cli.design import dynamics as dy
 
     am, act = result.arch, result.activation
     model = am.model
     out, checks, tables = {"modes": None, "comfort": [], "buckling": {}, "skipped": []}, [], {}
     spec = problem.dynamics
     if spec is not None:
-        md = footbridge_modes(model, act.x, act.frames, spec, deck_group="rod", axes=(0, 1))
+        md = dy.footbridge_modes(model, act.x, act.frames, spec, deck_group="rod", axes=(0, 1))
         s = np.asarray(am.rod_s, float)
         trib = np.zeros(s.size)
         trib[:-1] += 0.5 * np.diff(s)
         trib[1:] += 0.5 * np.diff(s)
         width = spec.deck_width if spec.deck_width is not None else 0.1 * float(problem.params.rod_length)
-        rows = comfort_assessment(md, am.rod_nodes, trib * width, (0, 1), spec)
+        rows = dy.comfort_assessment(md, am.rod_nodes, trib * width, (0, 1), spec)
         out["modes"], out["comfort"] = md, rows
-        for direction in ("vertical", "lateral", "torsional"):
-            mine = [r for r in rows if r.label == direction]
-            need = [r for r in mine if r.required]
-            for r in need:
-                checks.append(_check(f"comfort_{r.direction}:mode{r.mode}",
-                                     f"peak {r.direction} deck acceleration of mode {r.mode} ({r.frequency:.3g} Hz) "
-                                     f"under the Sétra/HiVoSS crowd (EN 1990 A2.4.3.2(1))",
-                                     r.acceleration, r.limit, "max", "m/s^2", "activation", f"mode {r.mode}"))
-            if mine and not need:
-                f = min(r.frequency for r in mine)
-                checks.append(_check(f"comfort_frequency_{direction}",
-                                     f"lowest {direction} frequency: no comfort check needed at or above "
-                                     f"{CHECK_BELOW_HZ[direction]:g} Hz (EN 1990 A2.4.3.2(2))",
-                                     f, CHECK_BELOW_HZ[direction], "min", "Hz", "activation"))
-        sh = md.shares
-        eff = md.effective_mass
-        tables["modes.csv"] = {
-            "mode": np.arange(1, md.n_modes + 1), "frequency [Hz]": md.frequency, "period [s]": md.period,
-            "omega2 [rad^2/s^2]": md.omega2, "label": np.array(md.labels, dtype=object),
-            **{f"share_{k} [-]": sh[k] for k in ("vertical", "longitudinal", "lateral", "torsional", "rotary", "cable")},
-            "effective_mass_x [kg]": eff[0], "effective_mass_y [kg]": eff[1],
-            "effective_mass_ratio_x [-]": eff[0] / md.total_mass[0], "effective_mass_ratio_y [-]": eff[1] / md.total_mass[1],
-            "comfort_required": np.array([r.required for r in rows], dtype=object),
-            "psi [-]": np.array([r.psi for r in rows]), "harmonic": np.array([r.harmonic for r in rows]),
-            "crowd_load [N/m^2]": np.array([r.load for r in rows]),
-            "modal_mass [kg]": np.array([r.modal_mass for r in rows]),
-            "acceleration [m/s^2]": np.array([r.acceleration for r in rows]),
-            "limit [m/s^2]": np.array([r.limit for r in rows])}
+        checks += dy.comfort_checks(rows, "activation")
+        tables["modes.csv"] = dy.modes_table(md, rows)
     if problem.buckling:
-        rows_b = {"case": [], "alpha_cr [-]": [], "second_order_needed": [], "note": []}
         removing = {c.name for c in problem.load_cases if getattr(c, "removed_cables", ())}
         for name, st in result.cases.items():
             if name in removing or st.frames is None:
                 out["skipped"].append(name)
-                rows_b["case"].append(name)
-                rows_b["alpha_cr [-]"].append(np.nan)
-                rows_b["second_order_needed"].append("")
-                rows_b["note"].append("not evaluated: the case removes cables (no common reference state)")
                 continue
-            br, second = buckling_multiplier(model, (act.x, act.frames), (st.x, st.frames))
-            out["buckling"][name] = br
-            rows_b["case"].append(name)
-            rows_b["alpha_cr [-]"].append(br.alpha_cr)
-            rows_b["second_order_needed"].append(bool(second))
-            verdict = ("second-order analysis needed (done: the analysis is geometrically nonlinear)" if second
-                       else "first-order analysis would suffice")
-            rows_b["note"].append(f"EN 1993-1-1 5.2.1(3): {verdict}")
-            checks.append(_check(f"buckling_alpha_cr:{name}",
-                                 f"linear buckling multiplier of the case's load increment from the activated state "
-                                 f"(EN 1993-1-1 5.2.1; < {SECOND_ORDER_LIMIT:g}: second-order effects significant)",
-                                 br.alpha_cr, 1.0, "min", "-", name))
-        tables["buckling.csv"] = {"case": np.array(rows_b["case"], dtype=object),
-                                  "alpha_cr [-]": np.array(rows_b["alpha_cr [-]"], float),
-                                  "second_order_needed": np.array(rows_b["second_order_needed"], dtype=object),
-                                  "note": np.array(rows_b["note"], dtype=object)}
+            out["buckling"][name], _ = dy.buckling_multiplier(model, (act.x, act.frames), (st.x, st.frames))
+        checks += dy.buckling_checks(out["buckling"])
+        tables["buckling.csv"] = dy.buckling_table(out["buckling"], out["skipped"])
     return out, checks, tables
 
 

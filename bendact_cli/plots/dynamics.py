@@ -19,43 +19,48 @@ def _segments(model):
     return (np.concatenate(pairs, axis=1) if pairs else np.zeros((2, 0), int)), names
 
 
-def _plane_axes(x):
-    """The two global axes with the largest extent (the view plane of a planar or near-planar structure)."""
-    ext = np.ptp(x, axis=1)
-    a, b = np.sort(np.argsort(ext)[-2:])
-    return int(a), int(b)
+def draw_structure(ax, model, x, axes, color="C0", lw=1.0):
+    """Every element of the model as a line between its nodes (one LineCollection), in the view ``axes``."""
+    from matplotlib.collections import LineCollection
 
-
-def draw_structure(ax, model, x, axes, **kw):
-    pairs, names = _segments(model)
+    pairs, _ = _segments(model)
     a, b = axes
-    for k in range(pairs.shape[1]):
-        i, j = pairs[:, k]
-        ax.plot(x[a, [i, j]], x[b, [i, j]], **kw)
+    seg = np.stack([np.stack([x[a, pairs[0]], x[b, pairs[0]]], axis=-1),
+                    np.stack([x[a, pairs[1]], x[b, pairs[1]]], axis=-1)], axis=1)     # (m, 2, 2)
+    ax.add_collection(LineCollection(seg, colors=color, linewidths=lw))
+    ax.autoscale_view()
 
 
-def _scaled(x, u, fraction=0.12):
-    size = float(np.max(np.ptp(x, axis=1)))
-    peak = float(np.max(np.abs(u)))
+def _scaled(model, x, u, fraction=0.12):
+    """x + u scaled so that the largest displacement of an element node is ``fraction`` of the size of the
+    structure drawn (nodes attached to no element, e.g. far anchors of removed cables, do not count)."""
+    pairs, _ = _segments(model)
+    used = np.unique(pairs) if pairs.size else np.arange(x.shape[1])
+    size = float(np.max(np.ptp(x[:, used], axis=1)))
+    peak = float(np.max(np.abs(u[:, used])))
     return x + (fraction * size / peak if peak > 0 else 0.0) * u
 
 
-def mode_shapes(model, x, modes, n: int = 6):
+def mode_shapes(model, x, modes, n: int = 6, span_axis: int = 0, vertical_axis: int = 1):
     """The first ``n`` modes (ModalResult) drawn over the state x (3, n_nodes): grey the structure, colour the
-    mode shape scaled to 12 % of the structure's size; title: frequency and label."""
+    mode shape scaled to 12 % of the structure's size; title: frequency and label. Elevation (span, vertical)
+    view, plan (span, lateral) for lateral modes of a 3D structure."""
     k = min(n, modes.n_modes)
     cols = 2 if k > 1 else 1
     rows = int(np.ceil(k / cols))
     fig, axs = new_figure(7.0, 2.3 * rows, nrows=rows, ncols=cols, squeeze=False)
-    axes = _plane_axes(x)
+    lateral_axis = 3 - span_axis - vertical_axis
+    three_d = np.ptp(x[lateral_axis]) > 1e-9 * max(float(np.max(np.ptp(x, axis=1))), 1e-300)
     names = "xyz"
     for j in range(rows * cols):
         ax = axs[j // cols][j % cols]
         if j >= k:
             ax.axis("off")
             continue
+        lateral = three_d and modes.labels and modes.labels[j] == "lateral"
+        axes = (span_axis, lateral_axis if lateral else vertical_axis)
         draw_structure(ax, model, x, axes, color="0.75", lw=1)
-        draw_structure(ax, model, _scaled(x, modes.shapes[:3, :, j]), axes, color="C0", lw=1.3)
+        draw_structure(ax, model, _scaled(model, x, modes.shapes[:3, :, j]), axes, color="C0", lw=1.3)
         label = modes.labels[j] if modes.labels else ""
         f = modes.frequency[j]
         ax.set_title(f"mode {j + 1}: {f:.4g} Hz {label}" if np.isfinite(f) else f"mode {j + 1}: unstable (ω² < 0)",
@@ -82,9 +87,9 @@ def buckling_shapes(model, states: dict, buckling: dict):
             continue
         c = names[j]
         x = states[c].x
-        axes = _plane_axes(x)
+        axes = (0, 1)
         draw_structure(ax, model, x, axes, color="0.75", lw=1)
-        draw_structure(ax, model, _scaled(x, buckling[c].shapes[:3, :, 0]), axes, color="C3", lw=1.3)
+        draw_structure(ax, model, _scaled(model, x, buckling[c].shapes[:3, :, 0]), axes, color="C3", lw=1.3)
         ax.set_title(f"{c}: αcr = {buckling[c].alpha_cr:.4g}", fontsize=8)
         ax.set_aspect("equal")
     fig.tight_layout()
