@@ -141,6 +141,45 @@ def _summary(rep) -> dict:
     return s
 
 
+def _dynamics(spec, fb, res, writer, figures=True) -> dict:
+    """Modes / comfort of the erected state and αcr of the load cases (``dynamics``, ``buckling`` spec keys):
+    writes modes.csv, buckling.csv, dynamics_checks.csv and modes.png / buckling_modes.png; returns
+    {"checks": [Check], "summary": {...}}."""
+    from bendact_cli.design import dynamics as dy
+
+    d = spec.dynamics
+    ds = None if d is None else dy.DynamicsSpec(modes=d.modes, mass=d.mass, deck_mass=d.deck_mass,
+                                                 damping_ratio=d.damping_ratio, pedestrian_class=d.pedestrian_class,
+                                                 deck_width=d.deck_width)
+    out = dy.prototype_dynamics(fb, res, ds, spec.buckling)
+    checks, summary = [], {}
+    if out["modes"] is not None:
+        md = out["modes"]
+        writer.csv("modes.csv", dy.modes_table(md, out["comfort"]))
+        checks += dy.comfort_checks(out["comfort"], "erected")
+        summary["frequencies"] = quantity(md.frequency, "Hz")
+        summary["mode_labels"] = list(md.labels)
+    if out["buckling"]:
+        writer.csv("buckling.csv", dy.buckling_table(out["buckling"]))
+        checks += dy.buckling_checks(out["buckling"])
+        summary["alpha_cr"] = {k: quantity(b.alpha_cr, "-") for k, b in out["buckling"].items()}
+    writer.csv("dynamics_checks.csv", {
+        "check": [c.name for c in checks], "stage": [c.stage for c in checks], "value": [c.value for c in checks],
+        "limit": [c.limit for c in checks], "sense": [c.sense for c in checks], "unit": [c.unit for c in checks],
+        "margin": [c.margin for c in checks], "pass": [c.passed for c in checks],
+        "description": [c.description for c in checks]})
+    if figures and spec.figures:
+        from bendact_cli.plots import dynamics as pdyn
+
+        er = res.state("erected")
+        if out["modes"] is not None:
+            writer.figure("modes.png", pdyn.mode_shapes(er.structure.model(), er.x, out["modes"]))
+        if out["buckling"]:
+            states = {st.name: st for st in res.states}
+            writer.figure("buckling_modes.png", pdyn.buckling_shapes(er.structure.model(), states, out["buckling"]))
+    return {"checks": checks, "summary": summary}
+
+
 def prototype_command(spec_path: Path, out: Optional[Path], no_figures: bool, quiet: bool) -> int:
     from bendact_cli.design.prototype import build_footbridge, footbridge_report, run_footbridge
 
@@ -157,6 +196,9 @@ def prototype_command(spec_path: Path, out: Optional[Path], no_figures: bool, qu
         writer.csv(name, cols)
     checks, ok = _checks(fb, rep)
     writer.csv("checks.csv", checks)
+    dyn = _dynamics(spec, fb, res, writer, not no_figures) if res.success and (spec.dynamics is not None or spec.buckling) else None
+    if dyn is not None:
+        ok &= all(c.passed for c in dyn["checks"])
     if res.states:
         last = next((st for st in res.states if st.name == "erected"), res.states[-1])
         x = last.x
@@ -182,7 +224,10 @@ def prototype_command(spec_path: Path, out: Optional[Path], no_figures: bool, qu
         status, code = "not_converged", 3
     else:
         status, code = ("ok", 0) if ok else ("checks_failed", 1)
-    doc = result_document("prototype", spec.model_dump(mode="json"), status, _summary(rep),
+    summary = _summary(rep)
+    if dyn is not None:
+        summary.update(dyn["summary"])
+    doc = result_document("prototype", spec.model_dump(mode="json"), status, summary,
                           {"build": t1 - t0, "analysis": t2 - t1, "output": t3 - t2,
                            **{f"stage_{st.name}": st.wall_time for st in res.states}},
                           res.message, spec_path=str(spec_path),

@@ -7,12 +7,13 @@ Every quantity accepts an SI number or a string with a unit ("4.90 m", "35 GPa",
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal, Optional
 
 from pydantic import Field
 
 from bendact_cli.spec.common import SpecModel
-from bendact_cli.spec.units import Area, Density, Mass, PositiveDimensionless, PositiveLength, PositiveStress, Pressure
+from bendact_cli.spec.units import (Area, Density, Dimensionless, Mass, NonNegativeMassPerLength, PositiveDimensionless,
+                                    PositiveLength, PositiveStress, Pressure)
 
 __all__ = ["PrototypeSpec", "params_from_spec"]
 
@@ -100,6 +101,17 @@ class SolverSpec(SpecModel):
     min_step: PositiveDimensionless = Field(1.0 / 256, le=1.0)
 
 
+class DynamicsSpec(SpecModel):
+    """Modes of the erected footbridge and pedestrian comfort (EN 1990 A2.4.3.2, Sétra / HiVoSS)."""
+
+    modes: int = Field(10, ge=1, le=200)
+    mass: Literal["consistent", "lumped"] = "consistent"
+    deck_mass: NonNegativeMassPerLength = Field(0.0, description="deck mass per metre of bridge (both rods)")
+    damping_ratio: Annotated[Dimensionless, Field(gt=0, lt=0.2)] = 0.01
+    pedestrian_class: Literal["I", "II", "III", "IV"] = "II"
+    deck_width: Optional[PositiveLength] = Field(None, description="crowd width (default widths.quarters)")
+
+
 class PrototypeSpec(SpecModel):
     rod: RodSpec = RodSpec()
     deviators: DeviatorSpec = DeviatorSpec()
@@ -117,6 +129,8 @@ class PrototypeSpec(SpecModel):
     anchor_distance: PositiveLength = Field(50.0, description="virtual cables' anchors outwards of the rods")
     solver: SolverSpec = SolverSpec()
     figures: bool = True
+    dynamics: Optional[DynamicsSpec] = Field(None, description="modes and comfort of the erected state")
+    buckling: bool = Field(False, description="linear buckling multiplier of every load case (EN 1993-1-1 5.2.1)")
 
 
 def params_from_spec(spec: PrototypeSpec):

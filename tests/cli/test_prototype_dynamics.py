@@ -1,0 +1,51 @@
+"""`bendact prototype` with `dynamics` and `buckling` (issue #15): modes of the erected footbridge (3D),
+comfort and αcr rows in dynamics_checks.csv that decide the exit code, frequencies in result.json."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from bendact_cli.cli.app import app
+from tests.conftest import config_with_changes
+
+runner = CliRunner()
+
+
+def _rows(path):
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_modes_comfort_and_buckling_of_the_footbridge(tmp_path):
+    spec = config_with_changes(tmp_path, "prototype_ch7.yaml",
+                               dynamics={"modes": 6, "deck_mass": "20 kg/m", "damping_ratio": 0.015},
+                               buckling=True)
+    out = tmp_path / "out"
+    r = runner.invoke(app, ["prototype", str(spec), "-o", str(out), "--no-figures", "-q"])
+    assert r.exit_code in (0, 1), r.output
+    modes = _rows(out / "modes.csv")
+    f = np.array([float(m["frequency [Hz]"]) for m in modes])
+    assert len(f) == 6 and np.all(np.diff(f) > 0)
+    labels = [m["label"] for m in modes]
+    assert "lateral" in labels and "vertical" in labels            # a 3D bridge: both families appear
+    doc = json.loads((out / "result.json").read_text())
+    np.testing.assert_allclose(doc["summary"]["frequencies"]["value"], f, rtol=1e-9)
+    checks = _rows(out / "dynamics_checks.csv")
+    names = [c["check"] for c in checks]
+    assert {"buckling_alpha_cr:symmetric", "buckling_alpha_cr:pallets"} <= set(names)
+    alpha = {c["check"].split(":")[1]: float(c["value"]) for c in checks if c["check"].startswith("buckling")}
+    for case, a in alpha.items():
+        assert doc["summary"]["alpha_cr"][case]["value"] == pytest.approx(a, rel=1e-9)
+    # the symmetric sandbag case (pallets + bags) is closer to buckling than the pallets alone
+    assert alpha["symmetric"] < alpha["pallets"]
+    all_pass = all(c["pass"] == "true" for c in checks)
+    assert (r.exit_code == 0) == (all_pass and doc["status"] == "ok")
+
+
+def test_bad_damping_ratio_exit_2(tmp_path):
+    spec = config_with_changes(tmp_path, "prototype_ch7.yaml", dynamics={"damping_ratio": 0.0})
+    r = runner.invoke(app, ["prototype", str(spec), "-o", str(tmp_path / "out")])
+    assert r.exit_code == 2 and "dynamics.damping_ratio" in r.output
