@@ -395,7 +395,8 @@ def classify_modes(model, x, frames, res: ModalResult, axes, *, line_mass=None, 
     inertia), "cable" (the cables' own mass), "torsional" (the translational energy of the rigid rotation
     of each cross-section station about the span axis: the nodes are binned in ``stations`` slices along
     the span; in each, the mass-weighted rotation θ = Σ m (s × r)·u / Σ m |s × r|² about the slice's
-    centre of mass, energy θ² Σ m |s × r|², with the point (lumped) masses of the nodes).
+    centre of mass, energy θ² Σ m |s × r|², with the point (lumped) masses of the nodes), plus the rotary
+    energy of the spins about the span axis (a rod twisting about its own axis).
 
     axes: (span_axis, vertical_axis) global indices. A planar model (lateral held) has no torsion."""
     span, vert = int(axes[0]), int(axes[1])
@@ -442,8 +443,11 @@ def classify_modes(model, x, frames, res: ModalResult, axes, *, line_mass=None, 
         tors = np.where(inertia[:, None] > 0, num**2 / np.where(inertia > 0, inertia, 1.0)[:, None], 0.0)
     total_lumped = np.einsum("ink,n,ink->k", u, m, u)
     # express against the lumped translational energy (same nodes, same masses)
-    shares["torsional"] = np.where(total_lumped > 0, tors.sum(axis=0) / np.where(total_lumped > 0, total_lumped, 1),
-                                   0.0) * (shares["vertical"] + shares["lateral"] + shares["longitudinal"])
+    station = np.where(total_lumped > 0, tors.sum(axis=0) / np.where(total_lumped > 0, total_lumped, 1),
+                       0.0) * (shares["vertical"] + shares["lateral"] + shares["longitudinal"])
+    # plus the rotary inertia of the spins about the span axis (a rod twisting about itself)
+    spin = comp == 3 + span
+    shares["torsional"] = station + np.einsum("ik,ik->k", phi[spin], (M[spin][:, spin] @ phi[spin]))
     return shares
 
 

@@ -121,3 +121,55 @@ def test_modal_mass_of_a_unit_peak_shape():
     m = b.build().planar()
     r = modal_analysis(m, x, F, n_modes=1, lumping="lumped")
     assert r.modal_mass(1)[0] == pytest.approx(50.0 * 6.0 / 2, rel=2e-3)
+
+
+def test_labels_and_frequencies_of_a_3d_beam():
+    """One simply supported 3D beam: vertical bending (EI2, in the x-y plane), lateral bending (EI3) and free
+    torsion (GJ, ends held in twist) have closed forms f_b = π/(2L²) √(EI/μ), f_t = 1/(2L) √(GJ/(μ r_p²)),
+    r_p² = (EI2 + EI3)/EA, and must be labelled vertical, lateral and torsional."""
+    L, n, mu, EA = 6.0, 48, 10.0, 1e9
+    EI2, EI3, GJ = 2e4, 5e4, 0.6
+    x, F = straight_rod((0, 0, 0), (L, 0, 0), n)
+    b = ModelBuilder()
+    idx = b.add_nodes(x, F)
+    b.add_group(BeamGEM.stress_free(np.vstack([idx[:-1], idx[1:]]),
+                                    BeamSection(EA, 4e8, 4e8, GJ=GJ, EI2=EI2, EI3=EI3, mass_per_length=mu), x, F))
+    b.hold(idx[0], ["ux", "uy", "uz", "wx"])
+    b.hold(idx[-1], ["uy", "uz", "wx"])
+    r = modal_analysis(b.build(), x, F, n_modes=3, axes=(0, 1))
+    fb = lambda EI: np.pi / (2 * L**2) * np.sqrt(EI / mu)           # noqa: E731
+    ft = 1 / (2 * L) * np.sqrt(GJ / (mu * (EI2 + EI3) / EA))
+    expected = sorted([(fb(EI2), "vertical"), (fb(EI3), "lateral"), (ft, "torsional")])
+    assert r.labels == [lab for _, lab in expected]
+    np.testing.assert_allclose(r.frequency, [f for f, _ in expected], rtol=2e-3)
+
+
+def test_antiphase_girders_are_torsional():
+    """Two parallel girders 1.2 m apart joined by stiff cross beams: the in-phase bending mode is vertical,
+    the antiphase one (the deck twisting about the span axis: here the 5th mode) torsional."""
+    L, n = 6.0, 12
+    xs, Fs = [], []
+    for z in (-0.6, 0.6):
+        x, F = straight_rod((0, 0, z), (L, 0, z), n)
+        xs.append(x)
+        Fs.append(F)
+    x, F = np.hstack(xs), np.concatenate(Fs, axis=2)
+    left, right = np.arange(n + 1), np.arange(n + 1) + n + 1
+    b = ModelBuilder()
+    b.add_nodes(x, F)
+    girder = BeamSection(1e9, 4e8, 4e8, GJ=5e2, EI2=2e4, EI3=2e4, mass_per_length=10.0)
+    for side in (left, right):
+        b.add_group(BeamGEM.stress_free(np.vstack([side[:-1], side[1:]]), girder, x, F, name=f"g{side[0]}"))
+    cross = BeamSection(1e10, 4e9, 4e9, GJ=1e6, EI2=1e6, EI3=1e6)
+    b.add_group(BeamGEM.stress_free(np.vstack([left, right]), cross, x, F, name="cross"))
+    for k in (left[0], right[0]):
+        b.hold(int(k), ["ux", "uy", "uz"])
+    for k in (left[-1], right[-1]):
+        b.hold(int(k), ["uy", "uz"])
+    r = modal_analysis(b.build(), x, F, n_modes=5, axes=(0, 1))
+    uy = r.shapes[1]
+    j_t = r.labels.index("torsional")
+    assert np.sign(uy[left[n // 2], j_t]) == -np.sign(uy[right[n // 2], j_t])      # antiphase
+    j_v = r.labels.index("vertical")
+    assert np.sign(uy[left[n // 2], j_v]) == np.sign(uy[right[n // 2], j_v])       # in phase
+    assert r.shares["torsional"][j_t] > 0.9 and r.shares["torsional"][j_v] < 0.05
