@@ -151,7 +151,8 @@ def _dynamics(spec, fb, res, writer, figures=True) -> dict:
     ds = None if d is None else dy.DynamicsSpec(modes=d.modes, mass=d.mass, deck_mass=d.deck_mass,
                                                  damping_ratio=d.damping_ratio, pedestrian_class=d.pedestrian_class,
                                                  deck_width=d.deck_width)
-    out = dy.prototype_dynamics(fb, res, ds, spec.buckling)
+    out = dy.prototype_dynamics(fb, res, ds, spec.buckling) if (ds is not None or spec.buckling) else \
+        {"modes": None, "comfort": [], "buckling": {}}
     checks, summary = [], {}
     if out["modes"] is not None:
         md = out["modes"]
@@ -163,6 +164,24 @@ def _dynamics(spec, fb, res, writer, figures=True) -> dict:
         writer.csv("buckling.csv", dy.buckling_table(out["buckling"]))
         checks += dy.buckling_checks(out["buckling"])
         summary["alpha_cr"] = {k: quantity(b.alpha_cr, "-") for k, b in out["buckling"].items()}
+    if spec.cable_loss is not None:
+        cl = spec.cable_loss
+        states = {st.name: st for st in res.states}
+        if cl.case not in states:
+            from bendact_cli.errors import SpecError
+
+            raise SpecError(f"no stage or load case named {cl.case!r} (have {', '.join(states)})", key="cable_loss.case")
+        state = states[cl.case]
+        refs = dy.parse_cable_refs(state.structure, cl.cables)
+        p = fb.params
+        lm = {m.name: {"rod": fb.section_rod.A * p.rod_density, "strut": fb.section_strut.A * p.steel_density,
+                       "cable": p.cable_area * p.cable_density}.get(m.kind, 0.0) if not m.name.startswith("virtual")
+              else 0.0 for m in state.structure.members}
+        rows = dy.cable_loss_assessment(state, refs, factor=cl.factor, line_mass=lm, damping_ratio=cl.damping_ratio,
+                                        duration=cl.duration, dt=cl.dt)
+        writer.csv("cable_loss.csv", dy.cable_loss_table(rows))
+        checks += dy.cable_loss_checks(rows, cl.case)
+        summary["cable_loss_survived"] = f"{sum(r.amplified_ok for r in rows)} of {len(rows)}"
     writer.csv("dynamics_checks.csv", {
         "check": [c.name for c in checks], "stage": [c.stage for c in checks], "value": [c.value for c in checks],
         "limit": [c.limit for c in checks], "sense": [c.sense for c in checks], "unit": [c.unit for c in checks],
@@ -196,7 +215,8 @@ def prototype_command(spec_path: Path, out: Optional[Path], no_figures: bool, qu
         writer.csv(name, cols)
     checks, ok = _checks(fb, rep)
     writer.csv("checks.csv", checks)
-    dyn = _dynamics(spec, fb, res, writer, not no_figures) if res.success and (spec.dynamics is not None or spec.buckling) else None
+    wanted = spec.dynamics is not None or spec.buckling or spec.cable_loss is not None
+    dyn = _dynamics(spec, fb, res, writer, not no_figures) if res.success and wanted else None
     if dyn is not None:
         ok &= all(c.passed for c in dyn["checks"])
     if res.states:

@@ -1,4 +1,6 @@
-"""Footbridge dynamics: modes of the activated state, pedestrian comfort, linear buckling multipliers.
+"""Footbridge dynamics: modes of the activated state, pedestrian comfort, linear buckling multipliers,
+sudden cable loss (nonlinear pseudo-static with a dynamic amplification factor, and a linear Newmark
+response for the factor itself: :func:`cable_loss_assessment`).
 
 Pure (no files, no printing). Built on :mod:`bendact_cli.mechanics.modal` and
 :mod:`bendact_cli.mechanics.buckling`.
@@ -42,7 +44,8 @@ from bendact_cli.mechanics.modal import LUMPINGS, ModalResult, modal_analysis
 __all__ = ["CHECK_BELOW_HZ", "ACCELERATION_LIMITS", "CLASS_DENSITY", "PEDESTRIAN_FORCE", "psi",
            "equivalent_pedestrians", "crowd_load_amplitude", "resonant_peak_acceleration", "DynamicsSpec",
            "ComfortRow", "comfort_assessment", "footbridge_modes", "buckling_multiplier", "prototype_dynamics",
-           "comfort_checks", "buckling_checks", "modes_table", "buckling_table"]
+           "CableLossRow", "cable_loss_static", "cable_loss_assessment", "parse_cable_refs", "cable_loss_checks",
+           "cable_loss_table", "comfort_checks", "buckling_checks", "modes_table", "buckling_table"]
 
 #: EN 1990 A2.4.3.2(2): comfort verification needed below these fundamental frequencies [Hz]
 CHECK_BELOW_HZ = {"vertical": 5.0, "lateral": 2.5, "torsional": 2.5}
@@ -361,3 +364,166 @@ def buckling_table(buckling: dict, skipped=()) -> dict:
         note.append("not evaluated: the case removes cables (no common reference state)")
     return {"case": np.array(cases, dtype=object), "alpha_cr [-]": np.array(alpha, float),
             "second_order_needed": np.array(second, dtype=object), "note": np.array(note, dtype=object)}
+
+
+@dataclass
+class CableLossRow:
+    """Sudden loss of one cable element from a loaded state.
+
+    cable "member[element]"; force [N] its tension before; static_ok / amplified_ok: the nonlinear static
+    analysis of the structure without it (its pull released; amplified: plus (factor - 1) x the released pull,
+    the pseudo-static dynamic amplification) converged to a stable equilibrium; *_displacement [m] the largest
+    nodal translation change from the loaded state; max_cable_utilisation [-] (amplified state) the largest
+    tension / breaking force of the remaining cables, slack the cables slack there; failing: members whose
+    tension exceeds the breaking force; daf [-] the linear dynamic amplification (Newmark, Rayleigh ζ),
+    linear_min_tension [N] the lowest tension another cable reaches in that linear response (< 0: it would
+    slacken, the linear DAF is then only indicative); message: why a solve failed."""
+
+    cable: str
+    force: float
+    static_ok: bool
+    amplified_ok: bool
+    static_displacement: float
+    amplified_displacement: float
+    max_cable_utilisation: float
+    slack: str
+    failing: str
+    daf: float
+    linear_min_tension: float
+    message: str = ""
+
+
+def cable_loss_static(state, member: str, element: int, factor: float = 1.0):
+    """Nonlinear static loss of cable ``member[element]`` from a StageState ``state`` (loads of that state kept):
+    one stage of the staged engine removing the element (its end forces released as loads ramped to zero) and
+    adding (factor - 1) x the released pull f_e (the cable's internal end forces at the state). Returns the
+    StagedResult."""
+    from bendact_cli.mechanics.stages import Stage, run_stages
+
+    s = state.structure
+    g = s.member(member).group
+    m = s.model()
+    fe = g.end_forces(*m.element_states(state.x, state.frames, g))[:, int(element)]
+    extra = np.zeros((6, s.n_nodes))
+    a, b = g.nodes[:, int(element)]
+    extra[:, a] += (factor - 1.0) * fe[:6]
+    extra[:, b] += (factor - 1.0) * fe[6:]
+    st = Stage(f"loss_{member}_{element}", remove=((member, (int(element),)),),
+               add_loads=extra if factor != 1.0 else None)
+    return run_stages(s, [st])
+
+
+def cable_loss_assessment(state, cables, *, factor: float = 2.0, line_mass=None, damping_ratio: float = 0.01,
+                          duration=None, dt=None) -> list:
+    """:class:`CableLossRow` for every ``(member, element)`` of ``cables`` removed from the StageState
+    ``state``: nonlinear static (factor 1 and ``factor``) and the linear Newmark response
+    (:func:`bendact_cli.mechanics.transient.cable_loss_response`)."""
+    from bendact_cli.mechanics.transient import cable_loss_response
+
+    rows = []
+    x0 = state.x
+    model = state.structure.model()
+    for member, e in cables:
+        g = state.structure.member(member).group
+        N = float(g.axial_force(*model.element_states(state.x, state.frames, g)[:2])[int(e)])
+        name = f"{member}[{e}]"
+        out = {}
+        msg = []
+        for tag, fac in (("static", 1.0), ("amplified", factor)):
+            try:
+                r = cable_loss_static(state, member, e, fac)
+            except DesignError as exc:
+                out[tag] = None
+                msg.append(f"{tag}: {exc.one_line()}")
+                continue
+            out[tag] = r.final if r.success else None
+            if not r.success:
+                msg.append(f"{tag}: {r.message}")
+        disp = {t: (float(np.max(np.linalg.norm(st.x - x0, axis=0))) if st is not None else float("nan"))
+                for t, st in out.items()}
+        util, slack, failing = float("nan"), [], []
+        amp = out.get("amplified")
+        if amp is not None:
+            util = 0.0
+            for mname, ms in amp.members.items():
+                if ms.kind != "cable":
+                    continue
+                grp = amp.structure.member(mname).group
+                Fb = np.asarray(grp.breaking_force, float)
+                u = ms.axial_force / Fb
+                if np.any(np.isfinite(u)):
+                    util = max(util, float(np.nanmax(u)))
+                    failing += [f"{mname}[{k}]" for k in np.flatnonzero(u > 1.0)]
+                if ms.slack is not None:
+                    slack += [f"{mname}[{k}]" for k in np.flatnonzero(ms.slack)]
+        try:
+            lin = cable_loss_response(model, state.x, state.frames, member, int(e), line_mass=line_mass,
+                                      damping_ratio=damping_ratio, duration=duration, dt=dt, factor=factor)
+            daf, tmin = lin.amplification, lin.min_tension
+        except DesignError as exc:
+            daf, tmin = float("nan"), float("nan")
+            msg.append(f"linear: {exc.message}")
+        rows.append(CableLossRow(name, N, out.get("static") is not None, amp is not None, disp["static"],
+                                 disp["amplified"], util, " ".join(slack), " ".join(failing), daf, tmin,
+                                 "; ".join(msg)))
+    return rows
+
+
+def parse_cable_refs(structure, refs, key: str = "cable_loss.cables") -> list:
+    """``["diagonals[9]", "cables_left", "each"]`` -> [(member, element), ...] of a Structure's cable
+    members ("member" alone: all its elements; "each": every element of every real cable member, virtual
+    ones excluded). Unknown names / indices raise DesignError naming ``key[i]``."""
+    import re
+
+    out = []
+    cables = [m for m in structure.members if m.kind == "cable" and not m.name.startswith("virtual")]
+    for i, ref in enumerate(refs):
+        if ref == "each":
+            out += [(m.name, k) for m in cables for k in range(m.n_elements)]
+            continue
+        mt = re.fullmatch(r"\s*([A-Za-z_][\w]*)\s*(?:\[\s*(\d+)\s*\])?\s*", str(ref))
+        names = [m.name for m in cables]
+        if mt is None or mt.group(1) not in names:
+            raise DesignError(f"{ref!r} is not a cable (have {', '.join(names)}; 'name[k]' for element k, or "
+                              "'each')", key=f"{key}[{i}]")
+        m = next(m for m in cables if m.name == mt.group(1))
+        if mt.group(2) is None:
+            out += [(m.name, k) for k in range(m.n_elements)]
+        else:
+            k = int(mt.group(2))
+            if k >= m.n_elements:
+                raise DesignError(f"cable {m.name!r} has elements 0..{m.n_elements - 1}, not {k}", key=f"{key}[{i}]")
+            out.append((m.name, k))
+    return out
+
+
+def cable_loss_checks(rows, stage: str) -> list:
+    """Check rows of a cable-loss assessment: ``cable_loss_equilibrium:<cable>`` (1 when the amplified
+    nonlinear static analysis keeps a stable equilibrium, else 0; >= 1) and ``cable_loss_cables:<cable>`` (the
+    largest remaining cable tension over its breaking force there; < 1)."""
+    from bendact_cli.design.checks import _check
+
+    out = []
+    for r in rows:
+        out.append(_check(f"cable_loss_equilibrium:{r.cable}", f"the structure keeps a stable equilibrium after the "
+                          f"sudden loss of {r.cable} (pseudo-static, released pull x dynamic amplification)",
+                          1.0 if r.amplified_ok else 0.0, 1.0, "min", "-", stage, r.cable))
+        if r.amplified_ok:
+            out.append(_check(f"cable_loss_cables:{r.cable}", f"largest cable tension / breaking force after the "
+                              f"loss of {r.cable} (amplified)", r.max_cable_utilisation, 1.0, "lt", "-", stage, r.cable))
+    return out
+
+
+def cable_loss_table(rows) -> dict:
+    """cable_loss.csv columns."""
+    f = lambda name: [getattr(r, name) for r in rows]   # noqa: E731
+    return {"cable": np.array(f("cable"), dtype=object), "force [N]": np.array(f("force"), float),
+            "static_equilibrium": np.array(f("static_ok"), dtype=object),
+            "amplified_equilibrium": np.array(f("amplified_ok"), dtype=object),
+            "static_displacement [m]": np.array(f("static_displacement"), float),
+            "amplified_displacement [m]": np.array(f("amplified_displacement"), float),
+            "max_cable_utilisation [-]": np.array(f("max_cable_utilisation"), float),
+            "slack": np.array(f("slack"), dtype=object), "failing": np.array(f("failing"), dtype=object),
+            "linear_daf [-]": np.array(f("daf"), float),
+            "linear_min_tension [N]": np.array(f("linear_min_tension"), float),
+            "message": np.array(f("message"), dtype=object)}

@@ -33,7 +33,10 @@ from bendact_cli.mechanics.elements.cable import Cable
 from bendact_cli.mechanics.modal import (_TautOnly, expand_mode, free_index, mass_matrix, modal_analysis,
                                           stiffness_matrix)
 
-__all__ = ["rayleigh_damping", "newmark", "TransientResult", "CableLossResult", "cable_loss_response"]
+#: the damaged structure is a mechanism when its lowest ω² is below this fraction of the intact one's
+MECHANISM_FRACTION = 1e-6
+
+__all__ = ["MECHANISM_FRACTION", "rayleigh_damping", "newmark", "TransientResult", "CableLossResult", "cable_loss_response"]
 
 
 def rayleigh_damping(M, K, zeta: float, omega1: float, omega2: float):
@@ -160,7 +163,13 @@ def cable_loss_response(model, x, frames, group: str, element: int, *, line_mass
                           key="cable_loss.cable") from exc
     modes = modal_analysis(damaged, x, frames, n_modes=2, line_mass=line_mass, nodal_mass=nodal_mass,
                            lumping=lumping)
-    w = np.sqrt(np.maximum(modes.omega2, 1e-300))
+    scale = float(np.abs(modal_analysis(model, x, frames, n_modes=1, line_mass=line_mass, nodal_mass=nodal_mass,
+                                        lumping=lumping).omega2[0]))
+    if not modes.omega2[0] > MECHANISM_FRACTION * scale:
+        raise DesignError(f"without cable {group}[{element}] the structure is a mechanism or unstable (lowest "
+                          f"ω² = {modes.omega2[0]:.3g} vs {scale:.3g} rad²/s² intact): no linear response",
+                          key="cable_loss.cable")
+    w = np.sqrt(modes.omega2)
     T1 = 2 * np.pi / w[0]
     dt = T1 / 100.0 if dt is None else float(dt)
     duration = 5.0 * T1 if duration is None else float(duration)

@@ -13,7 +13,7 @@ from pydantic import Field
 
 from bendact_cli.spec.common import SpecModel
 from bendact_cli.spec.units import (Area, Density, Dimensionless, Mass, NonNegativeMassPerLength, PositiveDimensionless,
-                                    PositiveLength, PositiveStress, Pressure)
+                                    PositiveLength, PositiveStress, PositiveTime, Pressure)
 
 __all__ = ["PrototypeSpec", "params_from_spec"]
 
@@ -112,6 +112,19 @@ class DynamicsSpec(SpecModel):
     deck_width: Optional[PositiveLength] = Field(None, description="crowd width (default widths.quarters)")
 
 
+class CableLossSpec(SpecModel):
+    """Sudden loss of cables from a load case state: nonlinear static (released pull, and x ``factor``) and a
+    linear Newmark response (dynamic amplification)."""
+
+    case: str = Field("symmetric", description="the load case (or stage) the cables are lost from")
+    cables: list[str] = Field(["each"], min_length=1, description="'name[k]', 'name' (all its elements), 'each'")
+    factor: Annotated[Dimensionless, Field(ge=1.0, le=3.0)] = 2.0
+    damping_ratio: Annotated[Dimensionless, Field(ge=0, lt=0.2)] = 0.01
+    duration: Optional[PositiveTime] = Field(None, description="Newmark history length (default 5 T1 of the "
+                                                                "damaged structure)")
+    dt: Optional[PositiveTime] = Field(None, description="Newmark step (default T1 / 100)")
+
+
 class PrototypeSpec(SpecModel):
     rod: RodSpec = RodSpec()
     deviators: DeviatorSpec = DeviatorSpec()
@@ -131,6 +144,7 @@ class PrototypeSpec(SpecModel):
     figures: bool = True
     dynamics: Optional[DynamicsSpec] = Field(None, description="modes and comfort of the erected state")
     buckling: bool = Field(False, description="linear buckling multiplier of every load case (EN 1993-1-1 5.2.1)")
+    cable_loss: Optional[CableLossSpec] = Field(None, description="sudden loss of cables from a load case")
 
 
 def params_from_spec(spec: PrototypeSpec):

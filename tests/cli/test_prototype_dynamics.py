@@ -49,3 +49,32 @@ def test_bad_damping_ratio_exit_2(tmp_path):
     spec = config_with_changes(tmp_path, "prototype_ch7.yaml", dynamics={"damping_ratio": 0.0})
     r = runner.invoke(app, ["prototype", str(spec), "-o", str(tmp_path / "out")])
     assert r.exit_code == 2 and "dynamics.damping_ratio" in r.output
+
+
+def test_cable_loss_from_the_symmetric_case(tmp_path):
+    """Losing a deck diagonal is survived (DAF of the linear response near 2, stable nonlinear static
+    equilibrium with the pull x 2); losing an outer arch cable is not (the damaged arch is unstable: its
+    deviator pivots): the equilibrium check fails and the exit code is 1."""
+    spec = config_with_changes(tmp_path, "prototype_ch7.yaml",
+                               cable_loss={"case": "symmetric", "cables": ["diagonals[9]", "cables_left[0]"],
+                                           "damping_ratio": 0.015})
+    out = tmp_path / "out"
+    r = runner.invoke(app, ["prototype", str(spec), "-o", str(out), "--no-figures", "-q"])
+    assert r.exit_code == 1, r.output
+    rows = {row["cable"]: row for row in _rows(out / "cable_loss.csv")}
+    d, c = rows["diagonals[9]"], rows["cables_left[0]"]
+    assert d["amplified_equilibrium"] == "true" and c["amplified_equilibrium"] == "false"
+    assert 1.5 < float(d["linear_daf [-]"]) <= 2.0
+    assert float(d["amplified_displacement [m]"]) > float(d["static_displacement [m]"]) > 0
+    checks = {row["check"]: row for row in _rows(out / "dynamics_checks.csv")}
+    assert checks["cable_loss_equilibrium:diagonals[9]"]["pass"] == "true"
+    assert checks["cable_loss_equilibrium:cables_left[0]"]["pass"] == "false"
+    assert json.loads((out / "result.json").read_text())["status"] == "checks_failed"
+
+
+@pytest.mark.parametrize("cables, key", [(["hangers[0]"], "cable_loss.cables[0]"),
+                                         (["diagonals", "diagonals[99]"], "cable_loss.cables[1]")])
+def test_unknown_cable_exit_2(tmp_path, cables, key):
+    spec = config_with_changes(tmp_path, "prototype_ch7.yaml", cable_loss={"cables": cables})
+    r = runner.invoke(app, ["prototype", str(spec), "-o", str(tmp_path / "out"), "--no-figures"])
+    assert r.exit_code == 2 and key in r.output, r.output
