@@ -53,3 +53,40 @@ def test_clamped_shallow_arch_limit_matches_displacement_control():
     assert r.limit_points[0][0] == pytest.approx(1.0, rel=3e-3)
     k = int(np.argmax(r.lam))
     assert r.points[k + 1].negative >= 1                                  # beyond it: unstable (snap-through)
+
+
+@pytest.mark.slow
+def test_slender_tied_arch_half_span_path_has_no_limit_point(tmp_path):
+    """The slender tied arch of test_limit_points (EI = 2 kN m², Table 24 layout, T0 scaled with EI) under
+    the half-span SLS pattern of q_k = 5 kN/m²: the arc-length path rises monotonically (no limit point, the
+    tangent positive definite throughout) with a knee near λ ≈ 6.1, where the path stiffness drops to ~9 % of
+    the initial before the arch stiffens again as a hanging structure; the engine's load control reaches
+    the same state at λ = 30 (quarter-point deflection within 1 mm). (Issue #15 quotes a limit load factor
+    of about 6.3 from an independent model: in this model it is a knee, not a limit.)"""
+    from bendact_cli.cli.verify import problem_from_spec
+    from bendact_cli.design.loads import eurocode_cases, nodal_loads
+    from bendact_cli.design.tied_arch import analyse_tied_arch
+    from bendact_cli.spec.loading import load_spec
+    from bendact_cli.spec.verify import VerifySpec
+    from tests.conftest import config_with_changes
+
+    spec = config_with_changes(tmp_path, "verify_table24.yaml",
+                               **{"rod.section.EI": "2 kN m^2", "activation.T0": "0.98466 kN"})
+    p = problem_from_spec(load_spec(spec, VerifySpec), spec).params
+    r = analyse_tied_arch(p, ())
+    am, act = r.arch, r.activation
+    case = eurocode_cases(4.0, q_k=5e3, sls_patterns=("half_span",), uls_patterns=())[0]
+    loads = nodal_loads(case, am.rod_nodes, am.rod_s, am.model.n_nodes, 0.0)
+    path = arc_length(am.model, act.x, act.frames, loads, arc=0.02, max_arc=0.08, max_steps=150, lam_max=31.0)
+    assert path.success and not path.limit_points
+    lam = path.lam
+    assert np.all(np.diff(lam) > 0) and all(pt.negative == 0 for pt in path.points)
+    s = np.array([pt.s for pt in path.points])
+    slope = np.gradient(lam, s)
+    k = int(np.argmin(slope[5:-5])) + 5
+    assert 5.5 < lam[k] < 6.8 and slope[k] < 0.15 * slope[1]
+    q = int(am.quarter_nodes[0])
+    r30 = analyse_tied_arch(p, eurocode_cases(4.0, q_k=150e3, sls_patterns=("half_span",), uls_patterns=()))
+    assert r30.success
+    dq = r30.cases["sls_half_span"].x[1, q] - act.x[1, q]
+    assert dq == pytest.approx(np.interp(30.0, lam, path.displacement(q, 1)), abs=1e-3)
