@@ -53,7 +53,7 @@ from bendact_cli.mechanics.elements.truss import axial_tangent, chord
 from bendact_cli.mechanics.modal import expand_mode, free_index, stiffness_matrix
 from bendact_cli.mechanics.solvers import newton
 
-__all__ = ["SECOND_ORDER_LIMIT", "BucklingResult", "linear_buckling", "geometric_stiffness_increment",
+__all__ = ["SECOND_ORDER_LIMIT", "BucklingResult", "linear_buckling", "geometric_stiffness_increment", "imperfect_model",
            "follower_pressure_stiffness"]
 
 #: EN 1993-1-1 5.2.1(3) eq. (5.1): elastic global analysis may be first order when αcr >= 10
@@ -209,3 +209,46 @@ def linear_buckling(model, reference, loaded, *, n_modes: int = 1, load_stiffnes
     big = np.argmax(np.abs(V_p), axis=0)
     V_p = V_p * np.sign(V_p[big, np.arange(V_p.shape[1])])[None, :]
     return BucklingResult(alpha, expand_mode(model, V_p), V_p, method)
+
+
+def imperfect_model(model, x, frames, mode, amplitude: float):
+    """A structure *built* with a geometric imperfection: the state (x, frames) displaced by ``amplitude`` x
+    ``mode`` (6, n) (a buckling mode scaled to a unit peak translation: ``amplitude`` [m] is the peak
+    imperfection, e.g. L/300), with every member's reference changed so that it carries, in the displaced
+    configuration, the stresses it carried in (x, frames): rods keep their material strains and curvatures
+    (rest strain and curvature shifted), struts and length-mode cables their axial force (rest length
+    L_imp / (1 + N/EA); slack cables stay as slack), jacks their force; penalty joints are re-made stress free
+    in the displaced state (their forces are constraint reactions). The displaced state is then an
+    equilibrium up to the rotation of the forces with the geometry (re-equilibrate it with the static
+    engine before loading). Returns (model', x_imp, frames_imp)."""
+    from bendact_cli.mechanics.elements.cable import Cable
+    from bendact_cli.mechanics.elements.truss import Truss
+
+    mode = np.asarray(mode, float)
+    x_imp = x + amplitude * mode[:3]
+    F_imp = np.einsum("ijn,jkn->ikn", rot.expm_so3(amplitude * mode[3:]), frames)
+    groups = []
+    for g in model.groups:
+        if g.nodes.shape[1] == 0:
+            groups.append(g)
+            continue
+        s0 = model.element_states(x, frames, g)
+        s1 = model.element_states(x_imp, F_imp, g)
+        if hasattr(g, "section_resultants") and hasattr(g, "rest_strain"):
+            r0, r1 = g.section_resultants(*s0), g.section_resultants(*s1)
+            g = replace(g, rest_strain=g.rest_strain + r1["strain"] - r0["strain"],
+                        rest_curvature=g.rest_curvature + r1["curvature"] - r0["curvature"])
+        elif isinstance(g, Cable):
+            L_act, _ = chord(s0[0], s0[1])
+            L_imp, _ = chord(s1[0], s1[1])
+            N = g.axial_force(s0[0], s0[1])
+            L0 = np.where(N > 0, L_imp / (1.0 + N / g.EA), g.rest_length * L_imp / L_act)
+            g = replace(g, rest_length=np.where(g.force_mode, g.rest_length, L0))
+        elif isinstance(g, Truss):
+            N = g.axial_force(s0[0], s0[1])
+            L_imp, _ = chord(s1[0], s1[1])
+            g = replace(g, rest_length=L_imp / (1.0 + N / g.EA))
+        elif hasattr(g, "from_state") and hasattr(g, "k_t"):
+            g = type(g).from_state(g.nodes, x_imp, F_imp, g.k_t, g.k_r, name=g.name)
+        groups.append(g)
+    return model.with_groups(tuple(groups)), x_imp, F_imp
