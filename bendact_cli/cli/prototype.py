@@ -178,6 +178,64 @@ def _fabrication_outputs(writer, fb, state, fab_spec, drawing: bool) -> dict:
             "cut_length_check_max_difference": quantity(float(np.nanmax(np.abs(diff))) if diff.size else 0.0, "m")}
 
 
+def _dynamics(spec, fb, res, writer, figures=True) -> dict:
+    """Modes / comfort of the erected state and αcr of the load cases (``dynamics``, ``buckling`` spec keys):
+    writes modes.csv, buckling.csv, dynamics_checks.csv and modes.png / buckling_modes.png; returns
+    {"checks": [Check], "summary": {...}}."""
+    from bendact_cli.design import dynamics as dy
+
+    d = spec.dynamics
+    ds = None if d is None else dy.DynamicsSpec(modes=d.modes, mass=d.mass, deck_mass=d.deck_mass,
+                                                 damping_ratio=d.damping_ratio, pedestrian_class=d.pedestrian_class,
+                                                 deck_width=d.deck_width)
+    out = dy.prototype_dynamics(fb, res, ds, spec.buckling) if (ds is not None or spec.buckling) else \
+        {"modes": None, "comfort": [], "buckling": {}}
+    checks, summary = [], {}
+    if out["modes"] is not None:
+        md = out["modes"]
+        writer.csv("modes.csv", dy.modes_table(md, out["comfort"]))
+        checks += dy.comfort_checks(out["comfort"], "erected")
+        summary["frequencies"] = quantity(md.frequency, "Hz")
+        summary["mode_labels"] = list(md.labels)
+    if out["buckling"]:
+        writer.csv("buckling.csv", dy.buckling_table(out["buckling"]))
+        checks += dy.buckling_checks(out["buckling"])
+        summary["alpha_cr"] = {k: quantity(b.alpha_cr, "-") for k, b in out["buckling"].items()}
+    if spec.cable_loss is not None:
+        cl = spec.cable_loss
+        states = {st.name: st for st in res.states}
+        if cl.case not in states:
+            from bendact_cli.errors import SpecError
+
+            raise SpecError(f"no stage or load case named {cl.case!r} (have {', '.join(states)})", key="cable_loss.case")
+        state = states[cl.case]
+        refs = dy.parse_cable_refs(state.structure, cl.cables)
+        p = fb.params
+        lm = {m.name: {"rod": fb.section_rod.A * p.rod_density, "strut": fb.section_strut.A * p.steel_density,
+                       "cable": p.cable_area * p.cable_density}.get(m.kind, 0.0) if not m.name.startswith("virtual")
+              else 0.0 for m in state.structure.members}
+        rows = dy.cable_loss_assessment(state, refs, factor=cl.factor, line_mass=lm, damping_ratio=cl.damping_ratio,
+                                        duration=cl.duration, dt=cl.dt)
+        writer.csv("cable_loss.csv", dy.cable_loss_table(rows))
+        checks += dy.cable_loss_checks(rows, cl.case)
+        summary["cable_loss_survived"] = f"{sum(r.amplified_ok for r in rows)} of {len(rows)}"
+    writer.csv("dynamics_checks.csv", {
+        "check": [c.name for c in checks], "stage": [c.stage for c in checks], "value": [c.value for c in checks],
+        "limit": [c.limit for c in checks], "sense": [c.sense for c in checks], "unit": [c.unit for c in checks],
+        "margin": [c.margin for c in checks], "pass": [c.passed for c in checks],
+        "description": [c.description for c in checks]})
+    if figures and spec.figures:
+        from bendact_cli.plots import dynamics as pdyn
+
+        er = res.state("erected")
+        if out["modes"] is not None:
+            writer.figure("modes.png", pdyn.mode_shapes(er.structure.model(), er.x, out["modes"]))
+        if out["buckling"]:
+            states = {st.name: st for st in res.states}
+            writer.figure("buckling_modes.png", pdyn.buckling_shapes(er.structure.model(), states, out["buckling"]))
+    return {"checks": checks, "summary": summary}
+
+
 def prototype_command(spec_path: Path, out: Optional[Path], no_figures: bool, quiet: bool,
                       no_drawing: bool = False) -> int:
     from bendact_cli.design.prototype import build_footbridge, footbridge_report, run_footbridge
@@ -196,6 +254,10 @@ def prototype_command(spec_path: Path, out: Optional[Path], no_figures: bool, qu
     checks, ok = _checks(fb, rep)
     fab_summary = {}
     writer.csv("checks.csv", checks)
+    wanted = spec.dynamics is not None or spec.buckling or spec.cable_loss is not None
+    dyn = _dynamics(spec, fb, res, writer, not no_figures) if res.success and wanted else None
+    if dyn is not None:
+        ok &= all(c.passed for c in dyn["checks"])
     if res.states:
         last = next((st for st in res.states if st.name == "erected"), res.states[-1])
         x = last.x
@@ -217,7 +279,10 @@ def prototype_command(spec_path: Path, out: Optional[Path], no_figures: bool, qu
         status, code = "not_converged", 3
     else:
         status, code = ("ok", 0) if ok else ("checks_failed", 1)
-    doc = result_document("prototype", spec.model_dump(mode="json"), status, {**_summary(rep), **fab_summary},
+    summary = {**_summary(rep), **fab_summary}
+    if dyn is not None:
+        summary.update(dyn["summary"])
+    doc = result_document("prototype", spec.model_dump(mode="json"), status, summary,
                           {"build": t1 - t0, "analysis": t2 - t1, "output": t3 - t2,
                            **{f"stage_{st.name}": st.wall_time for st in res.states}},
                           res.message, spec_path=str(spec_path),

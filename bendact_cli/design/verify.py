@@ -45,6 +45,8 @@ class VerifyProblem:
     design_shape: tuple | None = None
     design_shape_tolerance: float = 0.01
     design_EI: float | None = None
+    dynamics: object = None      # design.dynamics.DynamicsSpec: modes + comfort of the activated state
+    buckling: bool = False       # linear buckling multiplier αcr of every load case
 
 
 @dataclass
@@ -62,6 +64,7 @@ class VerifyOutcome:
     message: str
     design_departure: float | None = None
     warnings: list = field(default_factory=list)
+    dynamics: dict | None = None   # {"modes": ModalResult, "comfort": [ComfortRow], "buckling": {case: BucklingResult}}
 
 
 def _rod_table(result: TiedArchResult, A, W, fd):
@@ -199,10 +202,52 @@ def run_verify(problem: VerifyProblem) -> VerifyOutcome:
     c = problem.criteria
     ref = problem.params.rod_length if c.deflection_reference == "rod_length" else result.span
     tables["deflections.csv"] = _deflection_table(result, ref / c.deflection_ratio)
+    dyn = None
+    if problem.dynamics is not None or problem.buckling:
+        dyn, dyn_checks, dyn_tables = dynamics_checks(result, problem)
+        checks = checks + dyn_checks
+        tables.update(dyn_tables)
     ok = all_passed(checks)
     n_fail = sum(not ch.passed for ch in checks)
     return VerifyOutcome(result, checks, tables, "ok" if ok else "checks_failed", 0 if ok else 1,
-                         "all checks pass" if ok else f"{n_fail} of {len(checks)} checks fail", departure, warnings)
+                         "all checks pass" if ok else f"{n_fail} of {len(checks)} checks fail", departure, warnings,
+                         dyn)
+
+
+def dynamics_checks(result: TiedArchResult, problem: VerifyProblem):
+    """Modes and pedestrian comfort of the activated state, linear buckling of every load case
+    (:mod:`bendact_cli.design.dynamics`). The modes use the locked arch (cables in length mode, added
+    members stress free) at the activated state; the deck (crowd, deck mass) is the rod, per developed
+    length, of width ``dynamics.deck_width``. αcr multiplies each case's load increment from the
+    activated state (cases that remove cables are skipped: their reference state is another structure).
+    Returns ({"modes", "comfort", "buckling", "skipped"}, checks, {"modes.csv": ..., "buckling.csv": ...})."""
+    from bendact_cli.design import dynamics as dy
+
+    am, act = result.arch, result.activation
+    model = am.model
+    out, checks, tables = {"modes": None, "comfort": [], "buckling": {}, "skipped": []}, [], {}
+    spec = problem.dynamics
+    if spec is not None:
+        md = dy.footbridge_modes(model, act.x, act.frames, spec, deck_group="rod", axes=(0, 1))
+        s = np.asarray(am.rod_s, float)
+        trib = np.zeros(s.size)
+        trib[:-1] += 0.5 * np.diff(s)
+        trib[1:] += 0.5 * np.diff(s)
+        width = spec.deck_width if spec.deck_width is not None else 0.1 * float(problem.params.rod_length)
+        rows = dy.comfort_assessment(md, am.rod_nodes, trib * width, (0, 1), spec)
+        out["modes"], out["comfort"] = md, rows
+        checks += dy.comfort_checks(rows, "activation")
+        tables["modes.csv"] = dy.modes_table(md, rows)
+    if problem.buckling:
+        removing = {c.name for c in problem.load_cases if getattr(c, "removed_cables", ())}
+        for name, st in result.cases.items():
+            if name in removing or st.frames is None:
+                out["skipped"].append(name)
+                continue
+            out["buckling"][name], _ = dy.buckling_multiplier(model, (act.x, act.frames), (st.x, st.frames))
+        checks += dy.buckling_checks(out["buckling"])
+        tables["buckling.csv"] = dy.buckling_table(out["buckling"], out["skipped"])
+    return out, checks, tables
 
 
 def design_shape_departure(result: TiedArchResult, design_shape) -> tuple[float, str]:

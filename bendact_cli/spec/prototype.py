@@ -7,12 +7,13 @@ Every quantity accepts an SI number or a string with a unit ("4.90 m", "35 GPa",
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal, Optional
 
 from pydantic import Field
 
 from bendact_cli.spec.common import SpecModel
-from bendact_cli.spec.units import Area, Density, Mass, PositiveDimensionless, PositiveLength, PositiveStress, Pressure
+from bendact_cli.spec.units import (Area, Density, Dimensionless, Mass, NonNegativeMassPerLength, PositiveDimensionless,
+                                    PositiveLength, PositiveStress, PositiveTime, Pressure)
 
 __all__ = ["PrototypeSpec", "params_from_spec"]
 
@@ -138,6 +139,30 @@ class FabricationSpec(SpecModel):
     joint_mass: JointMassSpec = JointMassSpec()
 
 
+class DynamicsSpec(SpecModel):
+    """Modes of the erected footbridge and pedestrian comfort (EN 1990 A2.4.3.2, Sétra / HiVoSS)."""
+
+    modes: int = Field(10, ge=1, le=200)
+    mass: Literal["consistent", "lumped"] = "consistent"
+    deck_mass: NonNegativeMassPerLength = Field(0.0, description="deck mass per metre of bridge (both rods)")
+    damping_ratio: Annotated[Dimensionless, Field(gt=0, lt=0.2)] = 0.01
+    pedestrian_class: Literal["I", "II", "III", "IV"] = "II"
+    deck_width: Optional[PositiveLength] = Field(None, description="crowd width (default widths.quarters)")
+
+
+class CableLossSpec(SpecModel):
+    """Sudden loss of cables from a load case state: nonlinear static (released pull, and x ``factor``) and a
+    linear Newmark response (dynamic amplification)."""
+
+    case: str = Field("symmetric", description="the load case (or stage) the cables are lost from")
+    cables: list[str] = Field(["each"], min_length=1, description="'name[k]', 'name' (all its elements), 'each'")
+    factor: Annotated[Dimensionless, Field(ge=1.0, le=3.0)] = 2.0
+    damping_ratio: Annotated[Dimensionless, Field(ge=0, lt=0.2)] = 0.01
+    duration: Optional[PositiveTime] = Field(None, description="Newmark history length (default 5 T1 of the "
+                                                                "damaged structure)")
+    dt: Optional[PositiveTime] = Field(None, description="Newmark step (default T1 / 100)")
+
+
 class PrototypeSpec(SpecModel):
     rod: RodSpec = RodSpec()
     deviators: DeviatorSpec = DeviatorSpec()
@@ -158,6 +183,9 @@ class PrototypeSpec(SpecModel):
     solver: SolverSpec = SolverSpec()
     figures: bool = True
     fabrication: FabricationSpec = FabricationSpec()
+    dynamics: Optional[DynamicsSpec] = Field(None, description="modes and comfort of the erected state")
+    buckling: bool = Field(False, description="linear buckling multiplier of every load case (EN 1993-1-1 5.2.1)")
+    cable_loss: Optional[CableLossSpec] = Field(None, description="sudden loss of cables from a load case")
 
 
 def params_from_spec(spec: PrototypeSpec):

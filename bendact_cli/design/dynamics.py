@@ -1,0 +1,529 @@
+"""Footbridge dynamics: modes of the activated state, pedestrian comfort, linear buckling multipliers,
+sudden cable loss (nonlinear pseudo-static with a dynamic amplification factor, and a linear Newmark
+response for the factor itself: :func:`cable_loss_assessment`).
+
+Pure (no files, no printing). Built on :mod:`bendact_cli.mechanics.modal` and
+:mod:`bendact_cli.mechanics.buckling`.
+
+Sources of the formulas (each function cites its clause):
+
+* **EN 1990:2002+A1:2005, Annex A2, A2.4.3.2** — (2): a verification of the comfort criteria should be
+  performed when the fundamental frequency of the deck is below 5 Hz for vertical vibrations and
+  below 2.5 Hz for horizontal (lateral) and torsional vibrations (:data:`CHECK_BELOW_HZ`);
+  (1): recommended maximum deck accelerations 0.7 m/s² vertical, 0.2 m/s² horizontal in normal use,
+  0.4 m/s² horizontal in exceptional crowd conditions (:data:`ACCELERATION_LIMITS`).
+* **Sétra (2006)**, *Footbridges — Assessment of vibrational behaviour of footbridges under pedestrian
+  loading*, §2.4 (and the same model in **HiVoSS (2008)**, *Design of footbridges — Guideline*, §4.5):
+  the crowd is a uniform harmonic load per unit deck area, applied with the sign of the mode shape,
+  at the resonant frequency, of amplitude
+
+      p = d · P · (n' / n) · ψ(f)        [N/m²]
+
+  with d the crowd density [ped/m²] of the traffic class (:data:`CLASS_DENSITY`: class III sparse 0.5,
+  II dense 0.8, I very dense 1.0; class IV: no check), n = d S the pedestrians on the deck area S,
+  n' the equivalent number of synchronised pedestrians — n' = 10.8 √(ξ n) for d < 1 ped/m² (Sétra load
+  case 1), n' = 1.85 √n for d ≥ 1 (case 2) —, P the harmonic force of one pedestrian (first harmonic:
+  280 N vertical, 35 N lateral, 140 N longitudinal; second harmonic, load case 3: 70 N vertical) and
+  ψ the reduction coefficient of the frequency range (:func:`psi`).
+* **Resonant peak of a single-DOF mode** (Sétra §2.4, HiVoSS §4.5; any structural dynamics text, e.g.
+  Clough & Penzien eq. 3-29): the steady-state amplitude at resonance is 1/(2ζ) times the static one,
+  so the peak acceleration is a = ω² u = F* / (2 ζ m*), with F* = ∫ p |φ| dS and m* = φᵀ M φ for the
+  mode scaled to a unit peak on the deck (:func:`resonant_peak_acceleration`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bendact_cli.errors import DesignError
+from bendact_cli.mechanics.buckling import SECOND_ORDER_LIMIT, linear_buckling
+from bendact_cli.mechanics.modal import LUMPINGS, ModalResult, modal_analysis
+
+__all__ = ["CHECK_BELOW_HZ", "ACCELERATION_LIMITS", "CLASS_DENSITY", "PEDESTRIAN_FORCE", "psi",
+           "equivalent_pedestrians", "crowd_load_amplitude", "resonant_peak_acceleration", "DynamicsSpec",
+           "ComfortRow", "comfort_assessment", "footbridge_modes", "buckling_multiplier", "prototype_dynamics",
+           "CableLossRow", "cable_loss_static", "cable_loss_assessment", "parse_cable_refs", "cable_loss_checks",
+           "cable_loss_table", "comfort_checks", "buckling_checks", "modes_table", "buckling_table"]
+
+#: EN 1990 A2.4.3.2(2): comfort verification needed below these fundamental frequencies [Hz]
+CHECK_BELOW_HZ = {"vertical": 5.0, "lateral": 2.5, "torsional": 2.5}
+#: EN 1990 A2.4.3.2(1): recommended maximum deck accelerations [m/s²]
+ACCELERATION_LIMITS = {"vertical": 0.7, "lateral": 0.2, "lateral_crowd": 0.4}
+#: Sétra 2006 §2.3 / §2.4: crowd density of the footbridge class [ped/m²] (class IV: no check)
+CLASS_DENSITY = {"I": 1.0, "II": 0.8, "III": 0.5, "IV": 0.0}
+#: Sétra 2006 §2.4 load cases 1-3: force of one pedestrian [N] per direction and harmonic
+PEDESTRIAN_FORCE = {("vertical", 1): 280.0, ("longitudinal", 1): 140.0, ("lateral", 1): 35.0,
+                    ("vertical", 2): 70.0, ("longitudinal", 2): 35.0, ("lateral", 2): 7.0}
+#: Sétra 2006 §2.4.3 (HiVoSS 2008 §4.5.1): ψ = 0 below a, rises linearly to 1 at b, 1 up to c, falls to 0 at d [Hz]
+_PSI_BREAKS = {("vertical", 1): (1.25, 1.7, 2.1, 2.3), ("longitudinal", 1): (1.25, 1.7, 2.1, 2.3),
+               ("vertical", 2): (2.5, 3.4, 4.2, 4.6), ("longitudinal", 2): (2.5, 3.4, 4.2, 4.6),
+               ("lateral", 1): (0.5, 0.7, 1.0, 1.2)}
+
+
+def psi(frequency, direction: str = "vertical", harmonic: int = 1):
+    """Reduction coefficient ψ(f) [-] of the Sétra / HiVoSS crowd load (Sétra 2006 §2.4.3; HiVoSS 2008
+    §4.5.1): the probability that the step frequency is near the mode's. Vertical and longitudinal,
+    first harmonic: 0 below 1.25 Hz, linear to 1 at 1.7 Hz, 1 up to 2.1 Hz, linear to 0 at 2.3 Hz;
+    second harmonic (load case 3): 2.5 / 3.4 / 4.2 / 4.6 Hz. Lateral, first harmonic: 0.5 / 0.7 / 1.0 /
+    1.2 Hz (the lateral second harmonic is not modelled: ψ = 0). frequency scalar or array [Hz]."""
+    key = (direction, int(harmonic))
+    f = np.asarray(frequency, float)
+    if key not in _PSI_BREAKS:
+        if key in PEDESTRIAN_FORCE:
+            return np.zeros_like(f)
+        raise DesignError(f"no reduction coefficient for {direction!r} harmonic {harmonic}", key="dynamics")
+    a, b, c, d = _PSI_BREAKS[key]
+    return np.interp(f, [a, b, c, d], [0.0, 1.0, 1.0, 0.0], left=0.0, right=0.0)
+
+
+def equivalent_pedestrians(n, damping_ratio, density):
+    """Equivalent number n' [-] of synchronised pedestrians among n on the deck (Sétra 2006 §2.4.3 load
+    cases 1 and 2; HiVoSS 2008 §4.5.1): 10.8 √(ξ n) for a density below 1 ped/m², 1.85 √n from 1 ped/m²."""
+    n = np.asarray(n, float)
+    return np.where(np.asarray(density) >= 1.0, 1.85 * np.sqrt(n), 10.8 * np.sqrt(damping_ratio * n))
+
+
+def crowd_load_amplitude(frequency, direction, density, area, damping_ratio, harmonic: int = 1):
+    """Amplitude p [N/m²] of the harmonic crowd load d · P · (n'/n) · ψ(f) (Sétra 2006 §2.4.3, load
+    cases 1-3): density d [ped/m²], deck area S [m²], damping ratio ξ [-]."""
+    if density <= 0:
+        return np.zeros_like(np.asarray(frequency, float))
+    n = density * area
+    ratio = equivalent_pedestrians(n, damping_ratio, density) / n
+    return density * PEDESTRIAN_FORCE[(direction, int(harmonic))] * ratio * psi(frequency, direction, harmonic)
+
+
+def resonant_peak_acceleration(modal_force, modal_mass, damping_ratio):
+    """Peak acceleration a = F* / (2 ζ m*) [m/s²] of a single-DOF mode driven at resonance by a harmonic
+    modal force of amplitude F* [N] (mode scaled to a unit peak; m* [kg] the modal mass of that scaling):
+    the dynamic amplification at resonance is 1/(2ζ) (Sétra 2006 §2.4; HiVoSS 2008 §4.5)."""
+    return np.asarray(modal_force, float) / (2.0 * damping_ratio * np.asarray(modal_mass, float))
+
+
+# ====================================================================== spec and assessment
+@dataclass(frozen=True)
+class DynamicsSpec:
+    """Dynamics options (SI). modes: number of modes; mass: "consistent" | "lumped"; deck_mass [kg/m]
+    added along the deck line (developed length of the rod for a tied arch); line_mass {member: kg/m}
+    (cables, deviators...); damping_ratio ξ [-] (GFRP footbridges: a spec value; no code value exists);
+    pedestrian_class "I" | "II" | "III" | "IV" (Sétra) or density [ped/m²]; deck_width [m] (the crowd's
+    width: the deck area is width × deck length); buckling: compute αcr per load case."""
+
+    modes: int = 6
+    mass: str = "consistent"
+    deck_mass: float = 0.0
+    line_mass: dict = field(default_factory=dict)
+    damping_ratio: float = 0.01
+    pedestrian_class: str | None = "II"
+    density: float | None = None
+    deck_width: float | None = None
+    buckling: bool = False
+
+    def __post_init__(self):
+        if self.mass not in LUMPINGS:
+            raise DesignError(f"mass must be one of {', '.join(LUMPINGS)}, got {self.mass!r}", key="dynamics.mass")
+        if not (0.0 < self.damping_ratio < 0.2):
+            raise DesignError(f"damping_ratio must lie in (0, 0.2), got {self.damping_ratio:g}",
+                              key="dynamics.damping_ratio")
+        if int(self.modes) < 1:
+            raise DesignError("modes must be >= 1", key="dynamics.modes")
+        if self.pedestrian_class is not None and self.pedestrian_class not in CLASS_DENSITY:
+            raise DesignError(f"pedestrian_class must be one of {', '.join(CLASS_DENSITY)}, got "
+                              f"{self.pedestrian_class!r}", key="dynamics.pedestrian_class")
+        if self.deck_mass < 0:
+            raise DesignError("deck_mass must be >= 0 kg/m", key="dynamics.deck_mass")
+
+    @property
+    def crowd_density(self) -> float:
+        if self.density is not None:
+            return float(self.density)
+        return CLASS_DENSITY[self.pedestrian_class] if self.pedestrian_class else 0.0
+
+
+@dataclass
+class ComfortRow:
+    """Comfort verdict of one mode: mode (1-based), frequency [Hz], label, direction checked
+    ("vertical" | "lateral" | "" for no deck mode), required (EN 1990 A2.4.3.2(2)), psi, load [N/m²]
+    (the governing harmonic), modal_force F* [N], modal_mass m* [kg], acceleration [m/s²], limit [m/s²],
+    harmonic, passed (True also when not required)."""
+
+    mode: int
+    frequency: float
+    label: str
+    direction: str
+    required: bool
+    psi: float
+    load: float
+    modal_force: float
+    modal_mass: float
+    acceleration: float
+    limit: float
+    harmonic: int
+    passed: bool
+
+
+def comfort_assessment(modes: ModalResult, deck_nodes, deck_area, axes, spec: DynamicsSpec) -> list:
+    """Sétra / HiVoSS resonant response of every mode and its EN 1990 A2.4.3.2 verdict.
+
+    deck_nodes (m,) the nodes carrying the crowd; deck_area (m,) [m²] their tributary deck areas;
+    axes (span_axis, vertical_axis). Vertical and torsional modes are loaded and checked vertically,
+    lateral modes laterally (limit 0.4 m/s² for class I / d >= 1, the exceptional crowd, else 0.2);
+    longitudinal and cable-local modes are not deck comfort modes (required False). For each mode the
+    shape is scaled to a unit peak of the checked translation on the deck, F* = Σ p A |φ| and
+    m* = φᵀMφ / peak²; both harmonics are evaluated and the larger acceleration is kept."""
+    span, vert = int(axes[0]), int(axes[1])
+    lat = 3 - span - vert
+    deck_nodes = np.asarray(deck_nodes, int)
+    A = np.asarray(deck_area, float)
+    S = float(A.sum())
+    d = spec.crowd_density
+    rows = []
+    labels = modes.labels or [""] * modes.n_modes
+    for j in range(modes.n_modes):
+        f = float(modes.frequency[j])
+        label = labels[j]
+        direction = {"vertical": "vertical", "torsional": "vertical", "lateral": "lateral"}.get(label, "")
+        if not direction or not np.isfinite(f):
+            rows.append(ComfortRow(j + 1, f, label, "", False, 0.0, 0.0, 0.0, np.nan, 0.0, np.nan, 0, True))
+            continue
+        threshold = CHECK_BELOW_HZ["torsional" if label == "torsional" else direction]
+        required = f < threshold
+        axis = vert if direction == "vertical" else lat
+        u = modes.shapes[axis, deck_nodes, j]
+        peak = float(np.max(np.abs(u)))
+        limit = (ACCELERATION_LIMITS["vertical"] if direction == "vertical" else
+                 ACCELERATION_LIMITS["lateral_crowd" if d >= 1.0 else "lateral"])
+        if peak <= 0 or d <= 0 or S <= 0:
+            rows.append(ComfortRow(j + 1, f, label, direction, required, 0.0, 0.0, 0.0, np.inf, 0.0, limit, 1,
+                                   True))
+            continue
+        m_star = 1.0 / peak**2                     # φ mass normalised: φᵀMφ = 1
+        best = None
+        for h in (1, 2):
+            p = float(crowd_load_amplitude(f, direction, d, S, spec.damping_ratio, h))
+            F = float(np.sum(p * A * np.abs(u) / peak))
+            a = float(resonant_peak_acceleration(F, m_star, spec.damping_ratio))
+            if best is None or a > best[3]:
+                best = (float(psi(f, direction, h)), p, F, a, h)
+        ps, p, F, a, h = best
+        rows.append(ComfortRow(j + 1, f, label, direction, required, ps, p, F, m_star, a, limit, h,
+                               (not required) or a <= limit))
+    return rows
+
+
+def footbridge_modes(model, x, frames, spec: DynamicsSpec, *, deck_group: str | None = None, axes=(0, 1),
+                     base_line_mass=None) -> ModalResult:
+    """Modes of a state with the spec's masses: ``spec.deck_mass`` [kg/m] added to the line mass of the
+    group ``deck_group`` (the rod carrying the deck), ``spec.line_mass`` per member, the rest from the
+    rods' sections (``base_line_mass`` overrides them)."""
+    line_mass = dict(base_line_mass or {})
+    line_mass.update(spec.line_mass)
+    if deck_group is not None and spec.deck_mass:
+        g = next((g for g in model.groups if g.name == deck_group), None)
+        if g is None:
+            raise DesignError(f"no member {deck_group!r} to carry the deck mass", key="dynamics.deck_mass")
+        own = line_mass.get(deck_group, getattr(getattr(g, "section", None), "mass_per_length", 0.0))
+        line_mass[deck_group] = np.asarray(own, float) + spec.deck_mass
+    unknown = [k for k in spec.line_mass if k not in {g.name for g in model.groups}]
+    if unknown:
+        raise DesignError(f"no member named {unknown[0]!r} (have {', '.join(g.name for g in model.groups)})",
+                          key=f"dynamics.line_mass.{unknown[0]}")
+    return modal_analysis(model, x, frames, n_modes=int(spec.modes), line_mass=line_mass, lumping=spec.mass,
+                          axes=axes)
+
+
+def buckling_multiplier(model, reference, loaded, *, n_modes: int = 1):
+    """αcr of the load increment reference -> loaded (:func:`bendact_cli.mechanics.buckling.linear_buckling`)
+    and whether EN 1993-1-1 5.2.1(3) asks for second-order analysis (αcr < 10)."""
+    r = linear_buckling(model, reference, loaded, n_modes=n_modes)
+    return r, r.alpha_cr < SECOND_ORDER_LIMIT
+
+
+def prototype_dynamics(fb, res, spec: DynamicsSpec | None, buckling: bool = False) -> dict:
+    """Modes and comfort of the erected ch. 7 footbridge, and αcr of its load cases.
+
+    fb: design.prototype.Footbridge; res: its StagedResult (needs the "erected" stage). Masses: rods
+    (rod section A x rod density, with rotary inertia), struts (strut A x steel density), cables (metallic
+    area x cable density), virtual cables none; ``spec.deck_mass`` [kg per metre of bridge] split equally
+    between the two rods. The crowd walks on the rod-level deck between the rods: every rod node carries
+    its tributary length x ``spec.deck_width`` / 2 (default width: the quarter width, ``widths.quarters``).
+    Axes: x span, y vertical, z lateral. αcr: every state after "erected" (self weight, pallets, sandbag
+    cases), load increment from the erected (prestressed) state.
+    Returns {"modes": ModalResult | None, "comfort": [ComfortRow], "buckling": {case: BucklingResult},
+    "deck_nodes", "deck_area"}."""
+    er = res.state("erected")
+    p = fb.params
+    out = {"modes": None, "comfort": [], "buckling": {}}
+    model = er.structure.model()
+    if spec is not None:
+        lm = {}
+        for m in er.structure.members:
+            if m.name.startswith("virtual"):
+                lm[m.name] = 0.0
+            elif m.kind == "rod":
+                lm[m.name] = fb.section_rod.A * p.rod_density + 0.5 * spec.deck_mass
+            elif m.kind == "strut":
+                lm[m.name] = fb.section_strut.A * p.steel_density
+            elif m.kind == "cable":
+                lm[m.name] = p.cable_area * p.cable_density
+        lm.update(spec.line_mass)
+        md = modal_analysis(model, er.x, er.frames, n_modes=int(spec.modes), line_mass=lm, lumping=spec.mass,
+                            axes=(0, 1))
+        width = spec.deck_width if spec.deck_width is not None else p.width_quarters
+        nodes, area = [], []
+        for side in ("left", "right"):
+            rod = np.asarray(fb.rod[side], int)
+            h = np.linalg.norm(np.diff(er.x[:, rod], axis=1), axis=0)
+            trib = np.zeros(rod.size)
+            trib[:-1] += 0.5 * h
+            trib[1:] += 0.5 * h
+            nodes.append(rod)
+            area.append(trib * 0.5 * width)
+        out["deck_nodes"], out["deck_area"] = np.concatenate(nodes), np.concatenate(area)
+        out["modes"] = md
+        out["comfort"] = comfort_assessment(md, out["deck_nodes"], out["deck_area"], (0, 1), spec)
+    if buckling:
+        names = [st.name for st in res.states]
+        k = names.index("erected")
+        for st in res.states[k + 1:]:
+            out["buckling"][st.name] = linear_buckling(st.structure.model(), (er.x, er.frames), (st.x, st.frames))
+    return out
+
+
+def comfort_checks(rows, stage: str = "activation") -> list:
+    """design.checks.Check rows of a comfort assessment: for every mode that EN 1990 A2.4.3.2(2) asks to check,
+    ``comfort_<dir>:mode<k>`` (peak acceleration <= the A2.4.3.2(1) limit); for a direction with modes
+    but none below its threshold, ``comfort_frequency_<dir>`` (lowest frequency >= the threshold)."""
+    from bendact_cli.design.checks import _check
+
+    checks = []
+    for direction in ("vertical", "lateral", "torsional"):
+        mine = [r for r in rows if r.label == direction]
+        need = [r for r in mine if r.required]
+        for r in need:
+            checks.append(_check(f"comfort_{r.direction}:mode{r.mode}",
+                                 f"peak {r.direction} deck acceleration of mode {r.mode} ({r.frequency:.3g} Hz, "
+                                 f"{r.label}) under the Sétra/HiVoSS crowd (EN 1990 A2.4.3.2(1))",
+                                 r.acceleration, r.limit, "max", "m/s^2", stage, f"mode {r.mode}"))
+        if mine and not need:
+            f = min(r.frequency for r in mine)
+            checks.append(_check(f"comfort_frequency_{direction}",
+                                 f"lowest {direction} frequency: no comfort check needed at or above "
+                                 f"{CHECK_BELOW_HZ[direction]:g} Hz (EN 1990 A2.4.3.2(2))",
+                                 f, CHECK_BELOW_HZ[direction], "min", "Hz", stage))
+    return checks
+
+
+def buckling_checks(buckling: dict) -> list:
+    """``buckling_alpha_cr:<case>`` Check rows (αcr >= 1) of {case: BucklingResult}."""
+    from bendact_cli.design.checks import _check
+
+    return [_check(f"buckling_alpha_cr:{name}",
+                   f"linear buckling multiplier of the case's load increment (EN 1993-1-1 5.2.1; < "
+                   f"{SECOND_ORDER_LIMIT:g}: second-order effects significant)", b.alpha_cr, 1.0, "min", "-", name)
+            for name, b in buckling.items()]
+
+
+def modes_table(md: ModalResult, rows) -> dict:
+    """modes.csv columns: frequency, period, label, energy shares, effective masses, comfort columns."""
+    sh, eff = md.shares, md.effective_mass
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = eff[:3] / md.total_mass[:, None]
+    cols = {"mode": np.arange(1, md.n_modes + 1), "frequency [Hz]": md.frequency, "period [s]": md.period,
+            "omega2 [rad^2/s^2]": md.omega2, "label": np.array(md.labels, dtype=object)}
+    for k in ("vertical", "longitudinal", "lateral", "torsional", "rotary", "cable"):
+        cols[f"share_{k} [-]"] = sh[k]
+    for d, name in enumerate("xyz"):
+        cols[f"effective_mass_{name} [kg]"] = eff[d]
+        cols[f"effective_mass_ratio_{name} [-]"] = ratio[d]
+    cols.update({"comfort_required": np.array([r.required for r in rows], dtype=object),
+                 "psi [-]": np.array([r.psi for r in rows]), "harmonic": np.array([r.harmonic for r in rows]),
+                 "crowd_load [N/m^2]": np.array([r.load for r in rows]),
+                 "modal_mass [kg]": np.array([r.modal_mass for r in rows]),
+                 "acceleration [m/s^2]": np.array([r.acceleration for r in rows]),
+                 "limit [m/s^2]": np.array([r.limit for r in rows])})
+    return cols
+
+
+def buckling_table(buckling: dict, skipped=()) -> dict:
+    """buckling.csv columns: case, αcr, whether EN 1993-1-1 5.2.1(3) asks for second-order analysis, note."""
+    cases, alpha, second, note = [], [], [], []
+    for name, b in buckling.items():
+        cases.append(name)
+        alpha.append(b.alpha_cr)
+        second.append(bool(b.second_order_needed))
+        note.append("EN 1993-1-1 5.2.1(3): " + ("second-order analysis needed (done: the analysis is geometrically "
+                                                 "nonlinear)" if b.second_order_needed else
+                                                 "first-order analysis would suffice"))
+    for name in skipped:
+        cases.append(name)
+        alpha.append(np.nan)
+        second.append("")
+        note.append("not evaluated: the case removes cables (no common reference state)")
+    return {"case": np.array(cases, dtype=object), "alpha_cr [-]": np.array(alpha, float),
+            "second_order_needed": np.array(second, dtype=object), "note": np.array(note, dtype=object)}
+
+
+@dataclass
+class CableLossRow:
+    """Sudden loss of one cable element from a loaded state.
+
+    cable "member[element]"; force [N] its tension before; static_ok / amplified_ok: the nonlinear static
+    analysis of the structure without it (its pull released; amplified: plus (factor - 1) x the released pull,
+    the pseudo-static dynamic amplification) converged to a stable equilibrium; *_displacement [m] the largest
+    nodal translation change from the loaded state; max_cable_utilisation [-] (amplified state) the largest
+    tension / breaking force of the remaining cables, slack the cables slack there; failing: members whose
+    tension exceeds the breaking force; daf [-] the linear dynamic amplification (Newmark, Rayleigh ζ),
+    linear_min_tension [N] the lowest tension another cable reaches in that linear response (< 0: it would
+    slacken, the linear DAF is then only indicative); message: why a solve failed."""
+
+    cable: str
+    force: float
+    static_ok: bool
+    amplified_ok: bool
+    static_displacement: float
+    amplified_displacement: float
+    max_cable_utilisation: float
+    slack: str
+    failing: str
+    daf: float
+    linear_min_tension: float
+    message: str = ""
+
+
+def cable_loss_static(state, member: str, element: int, factor: float = 1.0):
+    """Nonlinear static loss of cable ``member[element]`` from a StageState ``state`` (loads of that state kept):
+    one stage of the staged engine removing the element (its end forces released as loads ramped to zero) and
+    adding (factor - 1) x the released pull f_e (the cable's internal end forces at the state). Returns the
+    StagedResult."""
+    from bendact_cli.mechanics.stages import Stage, run_stages
+
+    s = state.structure
+    g = s.member(member).group
+    m = s.model()
+    fe = g.end_forces(*m.element_states(state.x, state.frames, g))[:, int(element)]
+    extra = np.zeros((6, s.n_nodes))
+    a, b = g.nodes[:, int(element)]
+    extra[:, a] += (factor - 1.0) * fe[:6]
+    extra[:, b] += (factor - 1.0) * fe[6:]
+    st = Stage(f"loss_{member}_{element}", remove=((member, (int(element),)),),
+               add_loads=extra if factor != 1.0 else None)
+    return run_stages(s, [st])
+
+
+def cable_loss_assessment(state, cables, *, factor: float = 2.0, line_mass=None, damping_ratio: float = 0.01,
+                          duration=None, dt=None) -> list:
+    """:class:`CableLossRow` for every ``(member, element)`` of ``cables`` removed from the StageState
+    ``state``: nonlinear static (factor 1 and ``factor``) and the linear Newmark response
+    (:func:`bendact_cli.mechanics.transient.cable_loss_response`)."""
+    from bendact_cli.mechanics.transient import cable_loss_response
+
+    rows = []
+    x0 = state.x
+    model = state.structure.model()
+    for member, e in cables:
+        g = state.structure.member(member).group
+        N = float(g.axial_force(*model.element_states(state.x, state.frames, g)[:2])[int(e)])
+        name = f"{member}[{e}]"
+        out = {}
+        msg = []
+        for tag, fac in (("static", 1.0), ("amplified", factor)):
+            try:
+                r = cable_loss_static(state, member, e, fac)
+            except DesignError as exc:
+                out[tag] = None
+                msg.append(f"{tag}: {exc.one_line()}")
+                continue
+            out[tag] = r.final if r.success else None
+            if not r.success:
+                msg.append(f"{tag}: {r.message}")
+        disp = {t: (float(np.max(np.linalg.norm(st.x - x0, axis=0))) if st is not None else float("nan"))
+                for t, st in out.items()}
+        util, slack, failing = float("nan"), [], []
+        amp = out.get("amplified")
+        if amp is not None:
+            util = 0.0
+            for mname, ms in amp.members.items():
+                if ms.kind != "cable":
+                    continue
+                grp = amp.structure.member(mname).group
+                Fb = np.asarray(grp.breaking_force, float)
+                u = ms.axial_force / Fb
+                if np.any(np.isfinite(u)):
+                    util = max(util, float(np.nanmax(u)))
+                    failing += [f"{mname}[{k}]" for k in np.flatnonzero(u > 1.0)]
+                if ms.slack is not None:
+                    slack += [f"{mname}[{k}]" for k in np.flatnonzero(ms.slack)]
+        try:
+            lin = cable_loss_response(model, state.x, state.frames, member, int(e), line_mass=line_mass,
+                                      damping_ratio=damping_ratio, duration=duration, dt=dt, factor=factor)
+            daf, tmin = lin.amplification, lin.min_tension
+        except DesignError as exc:
+            daf, tmin = float("nan"), float("nan")
+            msg.append(f"linear: {exc.message}")
+        rows.append(CableLossRow(name, N, out.get("static") is not None, amp is not None, disp["static"],
+                                 disp["amplified"], util, " ".join(slack), " ".join(failing), daf, tmin,
+                                 "; ".join(msg)))
+    return rows
+
+
+def parse_cable_refs(structure, refs, key: str = "cable_loss.cables") -> list:
+    """``["diagonals[9]", "cables_left", "each"]`` -> [(member, element), ...] of a Structure's cable
+    members ("member" alone: all its elements; "each": every element of every real cable member, virtual
+    ones excluded). Unknown names / indices raise DesignError naming ``key[i]``."""
+    import re
+
+    out = []
+    cables = [m for m in structure.members if m.kind == "cable" and not m.name.startswith("virtual")]
+    for i, ref in enumerate(refs):
+        if ref == "each":
+            out += [(m.name, k) for m in cables for k in range(m.n_elements)]
+            continue
+        mt = re.fullmatch(r"\s*([A-Za-z_][\w]*)\s*(?:\[\s*(\d+)\s*\])?\s*", str(ref))
+        names = [m.name for m in cables]
+        if mt is None or mt.group(1) not in names:
+            raise DesignError(f"{ref!r} is not a cable (have {', '.join(names)}; 'name[k]' for element k, or "
+                              "'each')", key=f"{key}[{i}]")
+        m = next(m for m in cables if m.name == mt.group(1))
+        if mt.group(2) is None:
+            out += [(m.name, k) for k in range(m.n_elements)]
+        else:
+            k = int(mt.group(2))
+            if k >= m.n_elements:
+                raise DesignError(f"cable {m.name!r} has elements 0..{m.n_elements - 1}, not {k}", key=f"{key}[{i}]")
+            out.append((m.name, k))
+    return out
+
+
+def cable_loss_checks(rows, stage: str) -> list:
+    """Check rows of a cable-loss assessment: ``cable_loss_equilibrium:<cable>`` (1 when the amplified
+    nonlinear static analysis keeps a stable equilibrium, else 0; >= 1) and ``cable_loss_cables:<cable>`` (the
+    largest remaining cable tension over its breaking force there; < 1)."""
+    from bendact_cli.design.checks import _check
+
+    out = []
+    for r in rows:
+        out.append(_check(f"cable_loss_equilibrium:{r.cable}", f"the structure keeps a stable equilibrium after the "
+                          f"sudden loss of {r.cable} (pseudo-static, released pull x dynamic amplification)",
+                          1.0 if r.amplified_ok else 0.0, 1.0, "min", "-", stage, r.cable))
+        if r.amplified_ok:
+            out.append(_check(f"cable_loss_cables:{r.cable}", f"largest cable tension / breaking force after the "
+                              f"loss of {r.cable} (amplified)", r.max_cable_utilisation, 1.0, "lt", "-", stage, r.cable))
+    return out
+
+
+def cable_loss_table(rows) -> dict:
+    """cable_loss.csv columns."""
+    f = lambda name: [getattr(r, name) for r in rows]   # noqa: E731
+    return {"cable": np.array(f("cable"), dtype=object), "force [N]": np.array(f("force"), float),
+            "static_equilibrium": np.array(f("static_ok"), dtype=object),
+            "amplified_equilibrium": np.array(f("amplified_ok"), dtype=object),
+            "static_displacement [m]": np.array(f("static_displacement"), float),
+            "amplified_displacement [m]": np.array(f("amplified_displacement"), float),
+            "max_cable_utilisation [-]": np.array(f("max_cable_utilisation"), float),
+            "slack": np.array(f("slack"), dtype=object), "failing": np.array(f("failing"), dtype=object),
+            "linear_daf [-]": np.array(f("daf"), float),
+            "linear_min_tension [N]": np.array(f("linear_min_tension"), float),
+            "message": np.array(f("message"), dtype=object)}
