@@ -253,7 +253,7 @@ def sweep_command(spec_path: Path, out: Optional[Path], workers: int, resume: bo
 
         for i, fig in enumerate(spec.figures):
             select = resolve_select(fig, problem)
-            output.figure(fig.file, draw_figure(fig, result, select, key=f"figures[{i}]"))
+            output.figure(fig.file, draw_figure(fig, result, select, key=f"figures[{i}]", name=spec.name))
     t_fig = time.perf_counter() - t_fig
 
     statuses, counts = np.unique(result.status.astype(str), return_counts=True)

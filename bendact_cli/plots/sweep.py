@@ -5,6 +5,9 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
+import re
+
+import matplotlib
 import numpy as np
 
 from bendact_cli.errors import SpecError
@@ -14,28 +17,123 @@ from bendact_cli.spec.units import parse_quantity
 LINESTYLES = ["-", "--", ":", "-.", (0, (5, 1)), (0, (3, 1, 1, 1))]
 SHADE_COLORS = ["tab:green", "tab:blue", "tab:orange", "tab:red", "tab:purple"]
 
-PRETTY = {
-    "inflexion_angle": "inflexion angle θ0",
-    "rod_slenderness": "rod slenderness λ̄",
-    "shape_factor": "shape factor Ψ",
-    "fu_over_E": "fu / E",
-    "utilisation": "utilisation ratio",
-    "utilisation_midspan": "utilisation ratio (midspan)",
-    "axial_share": "share of the axial term",
-    "min_rod_slenderness": "minimum rod slenderness λ̄",
-    "rise_to_span": "rise-to-span f/a",
-    "cable_to_rod_slenderness": "λ̄c / λ̄",
-    "cable_slenderness": "cable slenderness λ̄c",
-    "hq_over_hm": "hq / hm",
-    "force_ratio": "T1 / T0",
-    "deviator_quarter_over_T0": "quarter deviator force / T0",
-    "deviator_midspan_over_T0": "midspan deviator force / T0",
-    "span_over_deflection": "L / v",
-    "activation_stress_ratio": "activation stress σ / fu",
-    "stiffness_increase": "stiffness increase ΔK",
-    "uls_utilisation": "ULS utilisation",
-    "cable_force_outer": "outer cable force T0",
+#: readable names of sweep parameters and quantities: name -> (axis label, legend symbol).  A name not
+#: in the table is shown in full (never cut to its last word); units are added from the quantity's
+#: dimension, so the labels here carry none.
+LABELS: dict[str, tuple[str, str]] = {
+    # analytical parameters (eqs. 88-95)
+    "inflexion_angle": ("inflexion angle θ0", "θ0"),
+    "rod_slenderness": ("rod slenderness λ̄", "λ̄"),
+    "shape_factor": ("shape factor Ψ", "Ψ"),
+    "fu_over_E": ("material ratio fu/E", "fu/E"),
+    "E": ("Young's modulus E", "E"),
+    "fu": ("strength fu", "fu"),
+    "omega": ("section ω of the semi-wave", "ω"),
+    "utilisation_limit": ("admissible activation utilisation", "utilisation limit"),
+    # tied-arch parameters
+    "rod_length": ("rod length L", "L"),
+    "hm": ("midspan deviator length hm", "hm"),
+    "hm_over_rod_length": ("midspan deviator length / rod length hm/L", "hm/L"),
+    "hq_over_hm": ("deviator length ratio hq/hm", "hq/hm"),
+    "rod_Di_over_De": ("rod diameter ratio Di/De", "Di/De"),
+    "rod_E": ("rod Young's modulus E", "E"),
+    "rod_fu": ("rod strength fu", "fu"),
+    "rod_G": ("rod shear modulus G", "G"),
+    "rise_to_span": ("rise-to-span f/a", "f/a"),
+    "cable_E": ("cable Young's modulus Ec", "Ec"),
+    "cable_fu": ("cable strength fus", "fus"),
+    "cable_slenderness": ("cable slenderness λ̄c", "λ̄c"),
+    "cable_to_rod_slenderness": ("cable-to-rod slenderness λ̄c/λ̄", "λ̄c/λ̄"),
+    "cable_diameter": ("cable diameter d", "d"),
+    "cable_activation_stress_ratio": ("cable stress after activation σc/fus", "σc/fus"),
+    "q_k": ("pedestrian load qk", "qk"),
+    "loaded_width_fraction": ("loaded width / L", "b/L"),
+    "sls_factor": ("frequent SLS load factor", "ψ1"),
+    "uls_factor": ("ULS load factor", "γQ"),
+    "uls_half_span": ("half-span ULS pattern (1 = on)", "half-span ULS"),
+    "elements_per_segment": ("rod elements per deviator spacing", "elements"),
+    "flat_rise_to_span": ("f/a of the flat reference", "f/a flat"),
+    # dotted paths of verify / archgen base specs
+    "activation.T0": ("outer cable force T0", "T0"),
+    "activation.rise_to_span": ("rise-to-span f/a", "f/a"),
+    "cables.diameter": ("cable diameter d", "d"),
+    "rod.section.De": ("rod outer diameter De", "De"),
+    "rod.section.t": ("rod wall thickness t", "t"),
+    "theta_inflexion0": ("inflexion angle θ0 of section 0", "θ0"),
+    # analytical quantities
+    "utilisation": ("utilisation ratio (eq. 93)", "utilisation"),
+    "utilisation_midspan": ("utilisation ratio at midspan (eq. 94)", "utilisation"),
+    "axial_term": ("axial term |N|/(fu A)", "axial"),
+    "bending_term": ("bending term |M|/(fu W)", "bending"),
+    "axial_share": ("share of the axial term in the utilisation", "axial share"),
+    "min_rod_slenderness": ("minimum rod slenderness λ̄ (eq. 95)", "λ̄min"),
+    "elastica_modulus": ("elastica modulus k", "k"),
+    "semiwave_length_ratio": ("semi-wave length l/lc", "l/lc"),
+    # tied-arch and verify quantities
+    "force_ratio": ("cable force ratio T1/T0", "T1/T0"),
+    "cable_force_outer": ("outer cable force T0", "T0"),
+    "cable_force_inner": ("inner cable force T1", "T1"),
+    "span": ("span a", "a"),
+    "rise": ("rise f", "f"),
+    "rise_to_span_achieved": ("rise-to-span f/a reached", "f/a"),
+    "rod_De": ("rod outer diameter De", "De"),
+    "rod_Di": ("rod inner diameter Di", "Di"),
+    "rod_EI": ("rod bending stiffness EI", "EI"),
+    "cable_diameter_used": ("cable diameter d", "d"),
+    "cable_slenderness_used": ("cable slenderness λ̄c", "λ̄c"),
+    "activation_stress_midspan": ("activation stress at midspan σ", "σ"),
+    "activation_stress_ratio": ("activation stress at midspan σ/fu", "σ/fu"),
+    "activation_stress_ratio_max": ("largest activation stress σ/fu", "σmax/fu"),
+    "deviator_force_ratio": ("deviator force ratio quarter/midspan", "Dq/Dm"),
+    "deviator_quarter_over_T0": ("quarter deviator compression / T0", "Dq/T0"),
+    "deviator_midspan_over_T0": ("midspan deviator compression / T0", "Dm/T0"),
+    "cable_stress_ratio_activation_min": ("smallest cable stress after activation σc/fus", "σc,min/fus"),
+    "cable_stress_ratio_activation_max": ("largest cable stress after activation σc/fus", "σc,max/fus"),
+    "deflection_sls_midspan": ("midspan deflection under the frequent load v", "v"),
+    "deflection_sls_max": ("largest deflection under the frequent load v", "vmax"),
+    "span_over_deflection": ("span-to-deflection ratio L/v (frequent load)", "L/v"),
+    "cable_stress_ratio_sls_max": ("largest cable stress under SLS σc/fus", "σc,SLS/fus"),
+    "stiffness_sls": ("SLS stiffness F/vmax", "K"),
+    "stiffness_increase": ("stiffness increase ΔK over the flat rod", "ΔK"),
+    "uls_utilisation": ("ULS utilisation of the rod", "ULS utilisation"),
+    "rod_activation_utilisation": ("rod utilisation after activation", "rod activation"),
+    "cable_activation_min": ("smallest cable activation check value", "cable activation"),
+    "rod_uls_max": ("largest rod ULS utilisation", "rod ULS"),
+    "cable_sls_max": ("largest cable SLS check value", "cable SLS"),
+    "deflection_max": ("largest checked deflection v", "v"),
+    "min_check_margin": ("smallest check margin", "margin"),
+    "n_checks_failed": ("number of failed checks", "failed checks"),
+    "checks_passed": ("all checks pass (1) or not (0)", "checks pass"),
+    # archgen quantities
+    "cable_sag": ("cable sag", "sag"),
+    "T0": ("outer cable force T0", "T0"),
+    "T1": ("second cable force T1", "T1"),
+    "Q1": ("first deviator force Q1", "Q1"),
+    "k0": ("elastica modulus k0 of section 0", "k0"),
+    "k1": ("elastica modulus k1 of section 1", "k1"),
+    "max_moment": ("largest bending moment |M|", "|M|max"),
+    "deviator_force_max": ("largest deviator force", "|D|max"),
 }
+
+#: indexed entries of archgen specs: base name -> (label, symbol); "alpha[0]" -> "deviator direction α0"
+_INDEXED = {"alpha": ("deviator direction α", "α"), "phi": ("angle between cables φ", "φ"),
+            "EI": ("flexural stiffness EI", "EI"), "theta_prev": ("rod-cable angle θ", "θ"),
+            "deviators.lengths": ("deviator length h", "h")}
+
+#: display units of legend values and limits without an explicit unit (SI otherwise unreadable: 0.006 m)
+_NICE_UNITS = {"angle": ("deg", "°"), "force": ("kN", "kN"), "stress": ("MPa", "MPa"), "moment": ("kN m", "kN m"),
+               "flexural_stiffness": ("kN m^2", "kN m²"), "force_per_length": ("kN/m", "kN/m")}
+
+
+def label_of(name: str) -> tuple[str, str]:
+    """(axis label, legend symbol) of a parameter or quantity, without unit; the full name if unknown."""
+    if name in LABELS:
+        return LABELS[name]
+    m = re.fullmatch(r"(.+)\[(\d+)\]", name)
+    if m and m.group(1) in _INDEXED:
+        text, sym = _INDEXED[m.group(1)]
+        return f"{text}{m.group(2)}", f"{sym}{m.group(2)}"
+    return name.replace("_", " "), name
 
 
 def _label_axes(ax, fig, xlabel: str, ylabel: str) -> None:
@@ -48,26 +146,32 @@ def _label_axes(ax, fig, xlabel: str, ylabel: str) -> None:
         ax.set_yscale("log")
 
 
+def _info(result, name: str):
+    """ParameterInfo or QuantityInfo of ``name``: a grid axis or fixed value is a parameter, a recorded
+    quantity is a quantity (a spec-path evaluator takes any dotted word for a parameter path, so the
+    quantities must be looked up first unless the name is a grid axis)."""
+    problem = result.problem
+    ev = problem.evaluator
+    if name in getattr(problem, "names", ()) or name in getattr(problem, "fixed", {}):
+        return ev.parameter_info(name)
+    if name in ev.quantities:
+        return ev.quantities[name]
+    return ev.parameter_info(name)
+
+
 def _dimension(result, name: str) -> str | None:
-    ev = result.problem.evaluator
-    info = ev.parameter_info(name)
-    if info is not None:
-        return info.dimension
-    q = ev.quantities.get(name)
-    return q.dimension if q is not None else None
+    info = _info(result, name)
+    return None if info is None else info.dimension
 
 
 def _unit_of(result, name: str) -> str:
-    ev = result.problem.evaluator
-    info = ev.parameter_info(name)
-    if info is not None:
-        return info.unit
-    return ev.quantities[name].unit
+    info = _info(result, name)
+    return "-" if info is None else info.unit
 
 
 def _display(result, name: str, unit: str | None, key: str) -> tuple[float, str]:
     """(divisor, label) for showing ``name`` in ``unit`` (None = SI)."""
-    label = PRETTY.get(name, name.replace("_", " "))
+    label = label_of(name)[0]
     if unit is None:
         si = _unit_of(result, name)
         return 1.0, label if si == "-" else f"{label} [{si}]"
@@ -77,6 +181,45 @@ def _display(result, name: str, unit: str | None, key: str) -> tuple[float, str]
     except ValueError as exc:
         raise SpecError(f"cannot show '{name}' in '{unit}': {exc}", key=key) from None
     return factor, f"{label} [{unit}]"
+
+
+def _nice_unit(dim: str | None, values) -> tuple[float, str]:
+    """(divisor, unit text) to show values of dimension ``dim`` readably (mm below 1 m, kN, MPa, deg)."""
+    if dim == "length":
+        big = np.nanmax(np.abs(np.asarray(values, float))) if np.size(values) else 1.0
+        return (1.0, "m") if big >= 1.0 else (1e-3, "mm")
+    if dim == "stress":
+        big = np.nanmax(np.abs(np.asarray(values, float))) if np.size(values) else 1.0
+        return (1e9, "GPa") if big >= 1e9 else (1e6, "MPa")
+    if dim in _NICE_UNITS:
+        unit, text = _NICE_UNITS[dim]
+        return parse_quantity(f"1 {unit}", dim), text
+    return 1.0, ""
+
+
+def _value_text(result, name: str, value: float, values=None) -> str:
+    """``value`` of ``name`` with its unit, e.g. '6 mm', '30°', '0.0025'."""
+    div, unit = _nice_unit(_dimension(result, name), values if values is not None else [value])
+    if unit == "°":
+        return f"{value / div:.4g}°"
+    return f"{value / div:.4g}" + (f" {unit}" if unit else "")
+
+
+def _legend_entry(result, name: str, value: float, values=None) -> str:
+    """'fu/E = 0.0025', 'd = 6 mm', 'λ̄c/λ̄ = 15' for a family / style / panel value."""
+    return f"{label_of(name)[1]} = {_value_text(result, name, value, values)}"
+
+
+def limit_label(result, lim) -> str:
+    """Readable label of a limit: the spec's ``label``, else 'largest cable SLS check value <= 0.7'."""
+    if lim.label:
+        return lim.label
+    name = label_of(lim.quantity)[0]
+    sides = [v for v in (lim.min, lim.max) if v is not None]
+    texts = [_value_text(result, lim.quantity, v, sides) for v in sides]
+    if lim.min is not None and lim.max is not None:
+        return f"{texts[0]} ≤ {name} ≤ {texts[1]}"
+    return f"{name} {'≥' if lim.min is not None else '≤'} {texts[0]}"
 
 
 def _column(result, name: str) -> np.ndarray:
@@ -103,13 +246,6 @@ def _selection(fig, result, select: Mapping[str, float], free: set[str], key: st
     return mask
 
 
-def _fmt(value: float, name: str, result) -> str:
-    dim = _dimension(result, name)
-    if dim == "angle":
-        return f"{np.degrees(value):.3g}°"
-    return f"{value:.4g}"
-
-
 def _panels(fig, result, mask):
     if fig.panels is None:
         return [(None, mask)]
@@ -117,25 +253,61 @@ def _panels(fig, result, mask):
     return [(v, mask & (result.parameters[fig.panels] == v)) for v in values]
 
 
-def draw_lines(fig, result, select: Mapping[str, float], key: str):
+def _title(fig, name: str | None, default: str) -> str:
+    """The spec's title, else what the figure shows prefixed by the sweep's name."""
+    if fig.title:
+        return fig.title
+    return f"{name}: {default}" if name else default
+
+
+def _figure_legend(figure, axes, extra=()) -> None:
+    """One legend for the whole figure, outside the axes (right), so that it never covers data; the
+    entries of every panel, each label once."""
+    handles, labels = [], []
+    for ax in axes:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            if lab and not lab.startswith("_") and lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    for h in extra:
+        if h.get_label() not in labels:
+            handles.append(h)
+            labels.append(h.get_label())
+    if handles:
+        figure.legend(handles, labels, loc="outside right upper", fontsize=7,
+                      ncol=2 if len(handles) > 14 else 1)
+
+
+def _failed_markers(ax, x, label="failed point"):
+    """Failed points as red crosses on the x axis (at the bottom of the axes, whatever the y scale),
+    not clipped at the border."""
+    import matplotlib.transforms as mtransforms
+
+    return ax.plot(x, np.zeros(np.size(x)), "x", color="tab:red", ms=5, mew=1.2, clip_on=False, zorder=5,
+                   transform=mtransforms.blended_transform_factory(ax.transData, ax.transAxes), label=label)[0]
+
+
+def draw_lines(fig, result, select: Mapping[str, float], key: str, name: str | None = None):
     free = {fig.x, fig.family, fig.style, fig.panels} - {None}
     mask = _selection(fig, result, select, free, key)
     panels = _panels(fig, result, mask)
-    figure, axes = new_figure(6.4 * min(len(panels), 2), 4.2 * ((len(panels) + 1) // 2), nrows=(len(panels) + 1) // 2,
-                              ncols=min(len(panels), 2), squeeze=False)
+    ncols, nrows = min(len(panels), 2), (len(panels) + 1) // 2
+    figure, axes = new_figure(6.4 * ncols + 1.6, 4.2 * nrows, nrows=nrows, ncols=ncols, squeeze=False,
+                              layout="constrained")
     xdiv, xlabel = _display(result, fig.x, fig.x_unit, key + ".x_unit")
     ys = fig.y if isinstance(fig.y, list) else [fig.y]
     ydiv, ylabel = _display(result, ys[0], fig.y_unit, key + ".y_unit")
     if len(ys) > 1:
-        ylabel = ylabel.replace(PRETTY.get(ys[0], ys[0].replace("_", " ")), ", ".join(
-            PRETTY.get(y, y.replace("_", " ")) for y in ys))
+        ylabel = ylabel.replace(label_of(ys[0])[0], ", ".join(label_of(y)[0] for y in ys))
     limit = result.problem.limits.get(ys[0]) if len(ys) == 1 else None
+    cmap = matplotlib.colormaps["viridis"]
+    all_fam = np.unique(result.parameters[fig.family][mask]) if fig.family else None
+    all_sty = np.unique(result.parameters[fig.style][mask]) if fig.style else None
     for ax, (pval, pmask) in zip(axes.flat, panels):
         fam_vals = np.unique(result.parameters[fig.family][pmask]) if fig.family else [None]
         sty_vals = np.unique(result.parameters[fig.style][pmask]) if fig.style else [None]
         if len(ys) > 1:
             sty_vals = ys
-        cmap = __import__("matplotlib").colormaps["viridis"]
         for fi, fv in enumerate(fam_vals):
             for si, sv in enumerate(sty_vals):
                 m = pmask.copy()
@@ -148,48 +320,66 @@ def draw_lines(fig, result, select: Mapping[str, float], key: str):
                 order = np.argsort(x)
                 parts = []
                 if len(ys) > 1:
-                    parts.append(PRETTY.get(sv, sv.replace("_", " ")))
+                    parts.append(label_of(sv)[0])
                 if fv is not None:
-                    parts.append(f"{PRETTY.get(fig.family, fig.family).split()[-1]} = {_fmt(fv, fig.family, result)}")
+                    parts.append(_legend_entry(result, fig.family, fv, all_fam))
                 if sv is not None and len(ys) == 1:
-                    parts.append(f"{PRETTY.get(fig.style, fig.style).split()[-1]} = {_fmt(sv, fig.style, result)}")
-                color = cmap(fi / max(len(fam_vals) - 1, 1) * 0.9) if fv is not None else None
+                    parts.append(_legend_entry(result, fig.style, sv, all_sty))
+                ci = int(np.searchsorted(all_fam, fv)) if fv is not None else 0
+                color = cmap(ci / max(len(all_fam) - 1, 1) * 0.9) if fv is not None else None
                 ax.plot(x[order] / xdiv, y[order] / ydiv, color=color, linestyle=LINESTYLES[si % len(LINESTYLES)],
-                        label=", ".join(parts) or None)
+                        label=", ".join(parts) or label_of(ys[0])[0])
                 failed = result.status[m] != "ok"
                 if np.any(failed):
-                    ax.plot(x[failed] / xdiv, np.zeros(np.sum(failed)), "x", color="tab:red", ms=4)
+                    _failed_markers(ax, x[failed] / xdiv)
         if limit is not None:
             for bound in (limit.min, limit.max):
                 if bound is not None:
-                    ax.axhline(bound / ydiv, color="k", linestyle="--", linewidth=0.9, label=limit.describe())
+                    ax.axhline(bound / ydiv, color="k", linestyle="--", linewidth=0.9,
+                               label=limit_label(result, limit))
         _label_axes(ax, fig, xlabel, ylabel)
+        ax.margins(x=0.02)
         if pval is not None:
-            ax.set_title(f"{PRETTY.get(fig.panels, fig.panels)} = {_fmt(pval, fig.panels, result)}")
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=7, ncol=2 if len(fam_vals) * len(sty_vals) > 6 else 1)
+            ax.set_title(_legend_entry(result, fig.panels, pval), fontsize=9)
     for ax in list(axes.flat)[len(panels):]:
         ax.set_visible(False)
-    if fig.title:
-        figure.suptitle(fig.title)
-    figure.tight_layout()
+    _figure_legend(figure, list(axes.flat)[:len(panels)])
+    figure.suptitle(_title(fig, name, f"{label_of(ys[0])[0] if len(ys) == 1 else ', '.join(label_of(y)[1] for y in ys)}"
+                               f" vs {label_of(fig.x)[0]}"))
     return figure
 
 
-def draw_contour(fig, result, select: Mapping[str, float], key: str):
+#: hatches of the shaded regions (one per shade, in order): overlapping regions stay readable and each
+#: region matches its legend entry (translucent fills would mix into colours of no entry)
+HATCHES = ["///", "\\\\\\", "||", "--", "++", "xx", ".."]
+
+
+def draw_contour(fig, result, select: Mapping[str, float], key: str, name: str | None = None):
+    import matplotlib.patches as mpatches
+
     free = {fig.x, fig.y, fig.panels} - {None}
     mask = _selection(fig, result, select, free, key)
     panels = _panels(fig, result, mask)
     ncols = min(len(panels), 2)
     nrows = (len(panels) + 1) // 2
-    figure, axes = new_figure(6.0 * ncols, 4.6 * nrows, nrows=nrows, ncols=ncols, squeeze=False)
+    figure, axes = new_figure(6.0 * ncols + 1.8, 4.6 * nrows, nrows=nrows, ncols=ncols, squeeze=False,
+                              layout="constrained")
     xdiv, xlabel = _display(result, fig.x, fig.x_unit, key + ".x_unit")
     ydiv, ylabel = _display(result, fig.y, fig.y_unit, key + ".y_unit")
     shades = fig.shade
     if shades is None and result.problem.limits:
-        shades = [type("S", (), {"limits": list(result.problem.limits), "label": "feasible", "color": None})()]
+        shades = [type("S", (), {"limits": list(result.problem.limits), "label": "feasible (all limits)",
+                                 "color": None})()]
     xs = result.problem.axis(fig.x).values
     ys = result.problem.axis(fig.y).values
+    zlabel = None
+    extra = []
+    for si, shade in enumerate(shades or []):
+        color = shade.color or SHADE_COLORS[si % len(SHADE_COLORS)]
+        label = shade.label or " & ".join(limit_label(result, result.problem.limits[n]) for n in shade.limits)
+        extra.append(mpatches.Patch(facecolor="none", edgecolor=color, hatch=HATCHES[si % len(HATCHES)],
+                                    linewidth=1.4, label=label))
+    failed_handle = None
     for ax, (pval, pmask) in zip(axes.flat, panels):
         # (len(ys), len(xs)) arrays from the selected points
         ix = np.searchsorted(np.sort(xs), result.parameters[fig.x][pmask])
@@ -201,9 +391,6 @@ def draw_contour(fig, result, select: Mapping[str, float], key: str):
             g[iy, ix] = values[pmask]
             return g
 
-        handles = []
-        import matplotlib.patches as mpatches
-
         for si, shade in enumerate(shades or []):
             margin = grid_of(result.limit_margin(shade.limits))
             color = shade.color or SHADE_COLORS[si % len(SHADE_COLORS)]
@@ -211,10 +398,12 @@ def draw_contour(fig, result, select: Mapping[str, float], key: str):
             if finite.size and finite.max() >= 0:
                 top = max(finite.max(), 0.0) * 1.01 + 1e-12
                 masked = np.ma.masked_invalid(np.clip(margin, None, top))
-                ax.contourf(X, Y, masked, levels=[0.0, top], colors=[color], alpha=0.25)
-                if finite.min() < 0:
-                    ax.contour(X, Y, masked, levels=[0.0], colors=[color], linewidths=1.2)
-            handles.append(mpatches.Patch(color=color, alpha=0.35, label=shade.label or " & ".join(shade.limits)))
+                cs = ax.contourf(X, Y, masked, levels=[0.0, top], colors="none",
+                                 hatches=[HATCHES[si % len(HATCHES)]])
+                cs.set_edgecolor(color)         # the hatch colour
+                cs.set_linewidth(0.0)
+                if finite.min() < 0:            # the region's outline in its colour
+                    ax.contour(X, Y, masked, levels=[0.0], colors=[color], linewidths=1.6)
         if fig.z is not None:
             zdiv, zlabel = _display(result, fig.z, fig.z_unit, key + ".z_unit")
             Z = grid_of(result.values[fig.z]) / zdiv
@@ -226,22 +415,24 @@ def draw_contour(fig, result, select: Mapping[str, float], key: str):
                 cs = ax.contour(X, Y, np.ma.masked_invalid(Z), levels=levels if levels else 8, colors="k",
                                 linewidths=0.9)
                 ax.clabel(cs, inline=True, fontsize=7, fmt=lambda v: fig.level_format.format(v))
-            ax.set_title(zlabel if pval is None else f"{zlabel}, {PRETTY.get(fig.panels, fig.panels)} = "
-                         f"{_fmt(pval, fig.panels, result)}", fontsize=9)
-        elif pval is not None:
-            ax.set_title(f"{PRETTY.get(fig.panels, fig.panels)} = {_fmt(pval, fig.panels, result)}", fontsize=9)
+        if pval is not None:
+            ax.set_title(_legend_entry(result, fig.panels, pval), fontsize=9)
         failed = grid_of((result.status != "ok").astype(float))
         if np.any(failed == 1):
-            ax.plot(X[failed == 1], Y[failed == 1], "x", color="tab:red", ms=3, label="failed point")
-            handles.append(ax.lines[-1])
+            failed_handle = ax.plot(X[failed == 1], Y[failed == 1], "x", color="tab:red", ms=4, clip_on=False,
+                                    zorder=5, label="failed point")[0]
         _label_axes(ax, fig, xlabel, ylabel)
-        if handles:
-            ax.legend(handles=handles, fontsize=7, loc="best")
     for ax in list(axes.flat)[len(panels):]:
         ax.set_visible(False)
-    if fig.title:
-        figure.suptitle(fig.title)
-    figure.tight_layout()
+    if failed_handle is not None:
+        extra.append(failed_handle)
+    _figure_legend(figure, [], extra)
+    default = ("contours of " + label_of(fig.z)[0] if fig.z is not None else "feasible regions") + \
+        f" over {label_of(fig.x)[1]} and {label_of(fig.y)[1]}"
+    title = _title(fig, name, default)
+    if fig.z is not None and fig.title:
+        title = f"{title}\ncontours: {zlabel}"
+    figure.suptitle(title)
     return figure
 
 
@@ -264,12 +455,14 @@ def check_figure(fig, problem, select: Mapping[str, float] | None = None, key: s
             _display(probe, name[0] if isinstance(name, list) else name, unit, f"{key}.{field}_unit")
 
 
-def draw_figure(fig, result, select: Mapping[str, float] | None = None, key: str = "figures"):
-    """The matplotlib figure for one figure spec (``kind`` lines or contour)."""
+def draw_figure(fig, result, select: Mapping[str, float] | None = None, key: str = "figures",
+                name: str | None = None):
+    """The matplotlib figure for one figure spec (``kind`` lines or contour); ``name``: the sweep's name,
+    in the title when the spec gives none."""
     select = select or {}
     if fig.kind == "lines":
-        return draw_lines(fig, result, select, key)
-    return draw_contour(fig, result, select, key)
+        return draw_lines(fig, result, select, key, name)
+    return draw_contour(fig, result, select, key, name)
 
 
 def summary_rows(result) -> list[dict[str, Any]]:  # pragma: no cover - convenience for reports
