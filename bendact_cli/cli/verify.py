@@ -354,8 +354,8 @@ def verify_command(spec_path: Path, out: Optional[Path], no_figures: bool, quiet
         if uls:
             writer.figure("fig71_72_uls_section_forces.png",
                           pv.section_forces([r.activation] + uls, "section forces at ULS (Figs. 71-72)"))
-        if r.cases:
-            writer.figure("fig65_sls_deflections.png", pv.deflected_shapes(r))
+        if pv.sls_case_names(r, outcome.checks):
+            writer.figure("fig65_sls_deflections.png", pv.deflected_shapes(r, outcome.checks))
     t3 = time.perf_counter()
     doc = result_document("verify", spec.model_dump(mode="json"), outcome.status, _summary(problem, outcome),
                           {"spec": t1 - t0, "analysis": t2 - t1, "output": t3 - t2, **{f"engine_{k}": v for k, v in r.timings.items()}},
