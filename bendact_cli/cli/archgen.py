@@ -77,7 +77,9 @@ def write_outputs(out: RunOutput, design, spec, spec_path: str, timings: dict) -
         label = spec.name or Path(spec_path).stem
         unit = "m" if (spec.scale is not None and (spec.scale.critical_length or spec.scale.span)) else "model units"
         out.figure(spec.output.elevation_figure, figs.elevation(design, f"{label}: elevation", unit=unit))
-        out.figure(spec.output.force_polygon_figure, figs.force_polygon(design, f"{label}: force polygon"))
+        force_unit = "N" if (spec.scale is not None and (spec.scale.EI or spec.scale.T0)) else "model units"
+        out.figure(spec.output.force_polygon_figure, figs.force_polygon(design, f"{label}: force polygon",
+                                                                        unit=force_unit))
         out.figure(spec.output.elastica_family_figure, figs.elastica_family(design))
         timings["figures"] = time.perf_counter() - t0
     out.json("result.json", result_document(
