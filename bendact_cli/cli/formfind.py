@@ -280,6 +280,7 @@ def _write(out: RunOutput, spec, spec_path, result, status: str, message: str, t
         out.csv("history.csv", _columns(result.history, _HISTORY_UNITS))
     summary = dict(result.summary)
     summary.update(_reference_comparison(result, spec.reference))
+    summary.update(structural_summary(spec, result))
     doc_summary = {k: v if isinstance(v, (bool, str, np.bool_)) else quantity(v, u) for k, (v, u) in summary.items()}
     doc_summary["stages"] = [{"name": o.name, "success": o.success, "status": o.status, "message": o.message,
                               "iterations": o.iterations, "wall_time_s": o.wall_s} for o in result.stages]
@@ -288,14 +289,82 @@ def _write(out: RunOutput, spec, spec_path, result, status: str, message: str, t
         from bendact_cli.plots.formfind import all_figures
 
         ref = None if spec.reference is None else {"points": spec.reference.points, "label": spec.reference.label}
-        for name, fig in all_figures(result, ref, unit).items():
+        for name, fig in all_figures(result, ref, unit, title=spec.title).items():
             out.figure(name, fig)
     timings = dict(timings, figures=time.perf_counter() - t_fig)
     out.json("result.json", result_document("formfind", spec.model_dump(mode="json"), status, doc_summary,
                                             timings, message, spec_path=str(spec_path)))
 
 
-def _print_summary(result, out_dir: Path, unit: str) -> None:
+def _fibre_stress(sec, props, N, M2, M3):
+    """Largest normal stress |N|/A + bending at the extreme fibre (n,) [Pa] of a named section, or None
+    for a section given by its properties only (no fibre distance).  Rectangle: b along a2, h along a3
+    (M2 about a2 stresses the fibres at h/2); CHS and circle: the resultant moment at the radius."""
+    if sec.shape == "rectangle":
+        return np.abs(N) / props.A + np.abs(M2) * (0.5 * sec.h) / props.I2 + np.abs(M3) * (0.5 * sec.b) / props.I3
+    if sec.shape in ("chs", "circle"):
+        R = 0.5 * (sec.De if sec.shape == "chs" else sec.D)
+        return np.abs(N) / props.A + np.hypot(M2, M3) * R / props.I2
+    return None
+
+
+def structural_summary(spec, result) -> dict:
+    """Support reactions and peak section forces / stress of the equilibrium: name -> (value, unit).
+
+    ``supports[k]_reaction_force`` (3,) [N] and ``_moment`` (3,) [N m] at each support node (global
+    axes), their sum ``reaction_force_sum``; ``peak_moment`` [N m] (resultant of M2, M3, at the Gauss
+    points) with its rod and arc length ``peak_moment_rod``, ``peak_moment_s`` [m], ``peak_axial_force``
+    [N] (the N of largest magnitude, tension +); for named sections
+    ``peak_stress`` [Pa] = |N|/A + the bending stress at the extreme fibre, and ``peak_strain`` = that
+    stress / E (to compare with the material's fu/E: the utilisation of a bending-active rod; the
+    formfind spec has no strength), with ``peak_stress_rod`` and ``peak_stress_s`` [m]."""
+    from bendact_cli.design import formfind as ff
+
+    out: dict = {}
+    by_name = {r.name: r for r in spec.rods}
+    layout = {L.name: L for L in result.layouts}
+    total = np.zeros(3)
+    for k, sup in enumerate(spec.supports):
+        rod, idx = resolve_at(sup.at, by_name, f"supports[{k}].at")
+        node = int(layout[rod].nodes[idx])
+        r = np.asarray(result.reactions[:, node], float)
+        out[f"supports[{k}]_reaction_force"] = (r[:3], "N")
+        out[f"supports[{k}]_reaction_moment"] = (r[3:], "N m")
+        total += r[:3]
+    if spec.supports:
+        out["reaction_force_sum"] = (total, "N")
+    el = result.elements
+    M = np.hypot(el["M2"], el["M3"])
+    if M.size:
+        i = int(np.argmax(M))
+        out["peak_moment"] = (float(M[i]), "N m")
+        out["peak_moment_rod"] = (str(el["rod"][i]), "")
+        out["peak_moment_s"] = (float(el["s"][i]), "m")
+        j = int(np.argmax(np.abs(el["N"])))
+        out["peak_axial_force"] = (float(el["N"][j]), "N")
+    best = None
+    for r in spec.rods:
+        if r.section.shape is None:
+            continue
+        sec = r.section
+        dims = {k: getattr(sec, k) for k in ("b", "h", "De", "t", "D") if getattr(sec, k) is not None}
+        props = ff.section_properties(sec.shape, sec.E, sec.shear_modulus, 0.0, **dims)
+        sel = np.asarray(el["rod"]) == r.name
+        sigma = _fibre_stress(sec, props, el["N"][sel], el["M2"][sel], el["M3"][sel])
+        if sigma is None or not sigma.size:
+            continue
+        i = int(np.argmax(sigma))
+        if best is None or sigma[i] > best[0]:
+            best = (float(sigma[i]), float(sigma[i] / sec.E), r.name, float(el["s"][sel][i]))
+    if best is not None:
+        out["peak_stress"] = (best[0], "Pa")
+        out["peak_strain"] = (best[1], "")
+        out["peak_stress_rod"] = (best[2], "")
+        out["peak_stress_s"] = (best[3], "m")
+    return out
+
+
+def _print_summary(result, out_dir: Path, unit: str, spec=None) -> None:
     s = result.summary
     sc = {"m": 1.0, "mm": 1e3, "cm": 1e2, "in": 1 / 0.0254, "ft": 1 / 0.3048}[unit]
     keys = [k for k in ("steps", "iterations", "curve_length", "target_length", "branch", "midspan_height",
@@ -308,10 +377,19 @@ def _print_summary(result, out_dir: Path, unit: str) -> None:
     table = Table(title="bendact formfind", show_header=True, header_style="bold")
     table.add_column("quantity")
     table.add_column("value", justify="right")
-    for k in keys:
-        v, u = s[k]
+
+    us = unit in ("in", "ft")                        # US lengths with US forces (lbf), as the figures
+    lbf = 4.4482216152605
+
+    def row(k, v, u):
         if u == "m":
             v, u = np.asarray(v) * sc, unit
+        elif u == "N" and us:
+            v, u = np.asarray(v) / lbf, "lbf"
+        elif u == "N m" and unit != "m":
+            v, u = np.asarray(v) * sc / (lbf if us else 1.0), f"{'lbf' if us else 'N'} {unit}"
+        elif u == "Pa":
+            v, u = (np.asarray(v) / 6894.757, "psi") if us else (np.asarray(v) / 1e6, "MPa")
         if np.ndim(v):
             text = "(" + ", ".join(f"{c:.5g}" for c in np.asarray(v, float)) + f") {u}"
         elif isinstance(v, (float, int, np.floating, np.integer)):
@@ -319,6 +397,12 @@ def _print_summary(result, out_dir: Path, unit: str) -> None:
         else:
             text = f"{v} {u}"
         table.add_row(k, text.strip())
+
+    for k in keys:
+        row(k, *s[k])
+    if spec is not None:
+        for k, (v, u) in structural_summary(spec, result).items():
+            row(k, v, u)
     console.print(table)
     console.print(f"outputs written to {out_dir}")
 
@@ -415,7 +499,7 @@ def formfind(
                figures, unit)
         run.commit()
         if not quiet:
-            _print_summary(result, out_dir, unit)
+            _print_summary(result, out_dir, unit, spec)
         return 0
 
     run_command(body)

@@ -46,9 +46,8 @@ def test_bathe_bolourchi_newton_succeeds_and_writes_every_output(tmp_path):
     out = tmp_path / "out"
     result = invoke("formfind", str(CONFIGS / "formfind_bathe_bolourchi.yaml"), "--out", str(out))
     assert result.exit_code == 0, result.output
-    for name in ("nodes.csv", "elements.csv", "history.csv", "result.json", "fig16_geometry.png",
-                 "fig17_curvature.png", "fig22_coordinates.png", "fig24_shear_strains.png",
-                 "fig18_length_history.png"):
+    for name in ("nodes.csv", "elements.csv", "history.csv", "result.json", "geometry.png",
+                 "curvature.png", "bending_moments.png"):
         assert (out / name).is_file(), name
     doc = json.loads((out / "result.json").read_text())
     assert doc["status"] == "ok" and doc["summary"]["converged"] is True
@@ -177,7 +176,7 @@ def test_dr_run_writes_the_dr_figures(tmp_path):
     out = tmp_path / "out"
     result = invoke("formfind", str(write_spec(tmp_path, data)), "--out", str(out), "-q")
     assert result.exit_code == 0, result.output
-    for name in ("fig19_shapes.png", "fig21_kinetic_energy.png", "fig18_length_history.png"):
+    for name in ("fig19_shapes.png", "kinetic_energy.png", "fig18_length_history.png"):
         assert (out / name).is_file(), name
     history = read_csv(out / "history.csv")
     peak = max(float(r["kinetic_translational [J]"]) for r in history)
