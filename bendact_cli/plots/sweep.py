@@ -328,7 +328,7 @@ def draw_lines(fig, result, select: Mapping[str, float], key: str, name: str | N
                 ci = int(np.searchsorted(all_fam, fv)) if fv is not None else 0
                 color = cmap(ci / max(len(all_fam) - 1, 1) * 0.9) if fv is not None else None
                 ax.plot(x[order] / xdiv, y[order] / ydiv, color=color, linestyle=LINESTYLES[si % len(LINESTYLES)],
-                        label=", ".join(parts) or label_of(ys[0])[0])
+                        label=", ".join(parts) or None)        # a single line: the y label names it
                 failed = result.status[m] != "ok"
                 if np.any(failed):
                     _failed_markers(ax, x[failed] / xdiv)
