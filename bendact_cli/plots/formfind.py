@@ -302,8 +302,11 @@ def shear_strains(result, unit: str = "m", fig_no: int | None = None):
     fig, ax = new_figure(6.4, 3.4)
     for L in result.layouts:
         sel = el["rod"] == L.name
-        ax.plot(el["s"][sel] * sc, el["Gamma3"][sel], "o-", ms=3, lw=1, label=f"{L.name} Γ3 (shear along a3)")
-        ax.plot(el["s"][sel] * sc, el["Gamma2"][sel], "s-", ms=3, lw=1, label=f"{L.name} Γ2 (shear along a2)")
+        g3, g2 = el["Gamma3"][sel], el["Gamma2"][sel]
+        top = max(np.max(np.abs(g3)), np.max(np.abs(g2)), 1e-300)
+        for g, mk, what in ((g3, "o-", "Γ3 (shear along a3)"), (g2, "s-", "Γ2 (shear along a2)")):
+            if np.max(np.abs(g)) > 1e-9 * top:     # a component that vanishes (planar bending) is left out
+                ax.plot(el["s"][sel] * sc, g, mk, ms=3, lw=1, label=f"{L.name} {what}")
     t = result.theory
     if t is not None and "shear_strain" in t:
         ax.plot(t["s"] * sc, t["shear_strain"], "-", color="k", lw=1,
