@@ -87,6 +87,15 @@ def _new_3d(width=6.4, height=5.0):
     return fig, ax
 
 
+def _legend(fig, ax) -> None:
+    """In-axes legend for 2D views; below the axes for 3D views (where it would hide the structure)."""
+    if ax.name == "3d":
+        fig.legend(*ax.get_legend_handles_labels(), loc="lower center", ncol=3, fontsize=7, frameon=False)
+        fig.subplots_adjust(bottom=0.14)
+    else:
+        ax.legend(fontsize=7)
+
+
 def _equal_3d(ax, pts: np.ndarray) -> None:
     """Equal scales on the three axes around the points pts (3, n)."""
     lo, hi = pts.min(axis=1), pts.max(axis=1)
@@ -139,7 +148,7 @@ def geometry(result, unit: str = "m", fig_no: int | None = None):
         ax.set_xlabel(f"x [{unit}]")
         ax.set_ylabel(f"y [{unit}]")
         ax.set_zlabel(f"z [{unit}]")
-    ax.legend(fontsize=7)
+    _legend(fig, ax)
     ax.set_title(_title(what, fig_no))
     return fig
 
@@ -253,7 +262,7 @@ def shapes(result, unit: str = "m", max_shapes: int = 5, fig_no: int | None = No
         ax.set_xlabel(f"x [{unit}]")
         ax.set_ylabel(f"y [{unit}]")
         ax.set_zlabel(f"z [{unit}]")
-    ax.legend(fontsize=7)
+    _legend(fig, ax)
     ax.set_title(_title("Shapes during form-finding", fig_no))
     return fig
 

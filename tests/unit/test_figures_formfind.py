@@ -155,6 +155,7 @@ def _lengths_in_labels(fig):
         labels += [ax.get_xlabel(), ax.get_ylabel()] + ([ax.get_zlabel()] if ax.name == "3d" else [])
         if ax.get_legend() is not None:
             labels += [t.get_text() for t in ax.get_legend().get_texts()]
+    labels += [t.get_text() for leg in fig.legends for t in leg.get_texts()]
     return " ".join(labels)
 
 
