@@ -383,8 +383,8 @@ def verify_command(spec_path: Path, out: Optional[Path], no_figures: bool, quiet
         if uls:
             writer.figure("fig71_72_uls_section_forces.png",
                           pv.section_forces([r.activation] + uls, "section forces at ULS (Figs. 71-72)"))
-        if r.cases:
-            writer.figure("fig65_sls_deflections.png", pv.deflected_shapes(r))
+        if pv.sls_case_names(r, outcome.checks):
+            writer.figure("fig65_sls_deflections.png", pv.deflected_shapes(r, outcome.checks))
         dyn = outcome.dynamics or {}
         if dyn.get("modes") is not None or dyn.get("buckling"):
             from bendact_cli.plots import dynamics as pdyn
