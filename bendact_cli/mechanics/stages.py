@@ -185,7 +185,9 @@ class StageState:
     and ``loads`` (6, n) [N, N m], ``members`` {name: MemberState}, ``unknowns`` (m,) and ``targets``
     (m,) values reached, solver ``iterations`` / ``steps``, ``residual``, ``wall_time`` [s];
     ``negative_eigenvalues`` (steps,): n₋ + n₀ of the tangent at each converged step (Newton stages;
-    the stability watch of ``solve_path``: recorded, and only a load-controlled stage is stopped)."""
+    the stability watch of ``solve_path``: recorded, and only a load-controlled stage is stopped);
+    ``history`` / ``snapshots``: the stage solver's (``SolverResult.history``: one entry per Newton
+    iteration or DR step, stage-local step numbers; ``snapshots`` [(step, x (3, n))])."""
 
     name: str
     structure: Structure
@@ -200,6 +202,8 @@ class StageState:
     wall_time: float
     solver: str = "newton"
     negative_eigenvalues: np.ndarray | None = None
+    history: dict | None = None
+    snapshots: list | None = None
 
     @property
     def x(self):
@@ -225,7 +229,9 @@ class StagedResult:
     the hook, 3 a stage did not converge) / ``message``; ``states``: one StageState per converged stage
     (the stages done, also on failure); ``failed_stage`` name; ``wall_time`` [s]; ``partial``: the
     stable part of a load stage stopped at a critical point (its last stable state, loads at the load
-    factor reached, ``critical`` the :class:`~.solvers.stability.CriticalPoint`), else None."""
+    factor reached, ``critical`` the :class:`~.solvers.stability.CriticalPoint`), else None;
+    ``failed``: the solver result of the stage that did not converge (its last state, status, history
+    up to the failure), else None."""
 
     success: bool
     status: int
@@ -235,6 +241,7 @@ class StagedResult:
     wall_time: float = 0.0
     partial: StageState | None = None
     critical: object = None
+    failed: object = None
 
     def state(self, name: str) -> StageState:
         for s in self.states:
@@ -721,11 +728,11 @@ def run_stages(structure: Structure, stages, *, on_step: Callable | None = None)
                                  res.negative_eigenvalues)
             return StagedResult(False, 3, f"stage {stage.name!r} did not converge: {res.message}", states,
                                 failed_stage=stage.name, wall_time=time.perf_counter() - t_start,
-                                partial=partial, critical=critical)
+                                partial=partial, critical=critical, failed=res)
         if not res.success:
             return StagedResult(False, 3 if res.status != 2 or stage.solver == "dr" else 2,
                                 f"stage {stage.name!r} did not converge: {res.message}", states,
-                                failed_stage=stage.name, wall_time=time.perf_counter() - t_start)
+                                failed_stage=stage.name, wall_time=time.perf_counter() - t_start, failed=res)
         # the structure after the stage: parametric members frozen at their end values
         done = s0.with_state(res.x, res.frames)
         for name, ps in params.items():
@@ -741,7 +748,7 @@ def run_stages(structure: Structure, stages, *, on_step: Callable | None = None)
         states.append(StageState(stage.name, done, reactions, loads1.copy(), member_states(done),
                                  np.asarray(mu_end, float), np.asarray(tv, float), int(res.iterations), int(steps),
                                  float(res.residual), time.perf_counter() - t0, stage.solver,
-                                 getattr(res, "negative_eigenvalues", None)))
+                                 getattr(res, "negative_eigenvalues", None), res.history, res.snapshots))
         current = done
     return StagedResult(True, 0, f"{len(states)} stages converged", states,
                         wall_time=time.perf_counter() - t_start)

@@ -407,7 +407,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                max_step: float = 1.0, growth: float = 2.0, easy_iterations: int = 6,
                max_rotation: float = 0.3, line_search: bool = True, branch_guard: bool = True,
                on_step: Callable[[StepInfo], str | None] | None = None, stability: str = "auto",
-               critical_rtol: float = 1e-3) -> BorderedResult:
+               critical_rtol: float = 1e-3, record_energy: bool = False) -> BorderedResult:
     """Follow ``path`` from t = 0 (state x0 (3, n), frames0 (3, 3, n)) to t = 1.
 
     tol: relative residual (see :func:`relative_residual`); target_tol: |c - c̄| of every target;
@@ -416,6 +416,8 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     max_rotation [rad]: cap of the nodal spin increment per iteration (the whole increment is scaled);
     line_search: retry a failed step with Crisfield's line search (as solve_newton) before halving it;
     branch_guard: reject steps whose unknowns jumped (see the module docstring); on_step: hook.
+    record_energy: also record the curve length [m] and the strain energy [J] of every iterate in the
+        history (``curve_length``, ``strain_energy``: solve_newton's columns; one kernel call more).
     stability: "auto" watches a *load-controlled* path — no unknowns, no parametric groups (jacks,
         shortening), no prescribed motion of held DoFs, loads that change, conservative moments — as
         ``solve_newton`` does (module :mod:`.stability`): the converged state of every step must keep
@@ -454,6 +456,8 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     c1 = np.asarray(path.target_end, float).reshape(m)
     set_par = path.set_parameters or (lambda t, mu: None)
     hist = {"step": [], "load_factor": [], "residual_norm": [], "target_error": []}
+    if record_energy:
+        hist.update(curve_length=[], strain_energy=[])
     snapshots = []
     it_total = 0
     # ---- the stability watch (solve_newton's, on the same helpers of the stability module)
@@ -496,6 +500,9 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             hist["load_factor"].append(t)
             hist["residual_norm"].append(res)
             hist["target_error"].append(cn)
+            if record_energy:
+                hist["curve_length"].append(model.curve_length(x))
+                hist["strain_energy"].append(model.strain_energy(x, F))
             if not np.isfinite(res):
                 return False, x, F, mu, it, res, "diverged (non-finite residual)"
             if res <= tol and cn <= target_tol:
