@@ -44,8 +44,8 @@ import scipy.sparse.linalg as spla
 from bendact_cli.errors import DesignError
 from bendact_cli.mechanics import rotations as rot
 from bendact_cli.mechanics.solvers import stability as stab
-from bendact_cli.mechanics.solvers.newton import (FD_STEP, _Pattern, assemble_tangent, element_tangent_fd,
-                                                  impose_prescribed, roundoff_floor)
+from bendact_cli.mechanics.solvers.newton import (FD_STEP, _AtFloor, _Pattern, assemble_tangent,
+                                                  element_tangent_fd, impose_prescribed, roundoff_floor)
 from bendact_cli.mechanics.solvers.result import SolverResult
 
 __all__ = ["BorderedPath", "BorderedResult", "StepInfo", "solve_path", "relative_residual",
@@ -292,7 +292,8 @@ class BorderedResult(SolverResult):
 def relative_residual(model, x, F, loads, free6, Lc, floor, tol):
     """Relative residual (the measure of ``solve_newton``) and the residual (6, n) at (x, F) under
     ``loads`` (6, n): max(|r_f|, |r_m| / Lc) / max(|p_f|, |p_m| / Lc, max element end force,
-    max end moment / Lc); an out-of-balance force below ``floor`` [N] counts as converged."""
+    max end moment / Lc); an out-of-balance force below ``floor`` [N] counts as converged (the
+    residual reached is reported as it is: solve_newton's ``_AtFloor``, issue 10)."""
     f_int, (sf, sm) = model.internal_forces(x, F, return_scale=True)
     r = loads - f_int
     r[~free6] = 0.0
@@ -301,7 +302,7 @@ def relative_residual(model, x, F, loads, free6, Lc, floor, tol):
     if scale == 0.0:
         return (0.0 if num <= floor else np.inf), r
     if num <= floor:
-        return min(num / scale, 0.999 * tol), r
+        return _AtFloor(num / scale), r
     return num / scale, r
 
 
