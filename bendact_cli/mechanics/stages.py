@@ -186,8 +186,8 @@ class StageState:
     (m,) values reached, solver ``iterations`` / ``steps``, ``residual``, ``wall_time`` [s];
     ``negative_eigenvalues`` (steps,): n₋ + n₀ of the tangent at each converged step (Newton stages;
     the stability watch of ``solve_path``: recorded, and only a load-controlled stage is stopped);
-    ``history`` / ``snapshots``: the stage solver's (``SolverResult.history``: one entry per Newton
-    iteration or DR step, stage-local step numbers; ``snapshots`` [(step, x (3, n))])."""
+    ``history`` / ``snapshots`` / ``message``: the stage solver's (``SolverResult.history``: one entry
+    per Newton iteration or DR step, stage-local step numbers; ``snapshots`` [(step, x (3, n))])."""
 
     name: str
     structure: Structure
@@ -204,6 +204,7 @@ class StageState:
     negative_eigenvalues: np.ndarray | None = None
     history: dict | None = None
     snapshots: list | None = None
+    message: str = ""
 
     @property
     def x(self):
@@ -748,7 +749,8 @@ def run_stages(structure: Structure, stages, *, on_step: Callable | None = None)
         states.append(StageState(stage.name, done, reactions, loads1.copy(), member_states(done),
                                  np.asarray(mu_end, float), np.asarray(tv, float), int(res.iterations), int(steps),
                                  float(res.residual), time.perf_counter() - t0, stage.solver,
-                                 getattr(res, "negative_eigenvalues", None), res.history, res.snapshots))
+                                 getattr(res, "negative_eigenvalues", None), res.history, res.snapshots,
+                                 str(res.message)))
         current = done
     return StagedResult(True, 0, f"{len(states)} stages converged", states,
                         wall_time=time.perf_counter() - t_start)
