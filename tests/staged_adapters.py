@@ -1,13 +1,13 @@
-"""Adapters that express today's two analysis paths on the staged engine (tests and benchmarks).
+"""Adapters that express the tied-arch analysis path on the staged engine (tests and benchmarks).
 
 ``tied_arch_stages(params, load_cases)``: the planar tied arch of :mod:`bendact_cli.design.tied_arch`
 as a 3D :class:`~bendact_cli.mechanics.structure.Structure` (held in its plane) and a stage list:
 activation (jacks + perpendicular-deviator targets), the rise-to-span stage, locking + added members,
-one stage per load case from the erected state. ``formfind_stages(problem)``: the stages of
-:func:`bendact_cli.design.formfind.run_formfind` (supports moved / rotated, loads replaced, joints).
+one stage per load case from the erected state. (formfind's half moved into design/formfind.py:
+``build_structure`` + ``formfind_stages``, run by ``run_formfind`` on the engine.)
 
-They are the blueprint of the migration (design/tied_arch.py and design/formfind.py generating
-structures and stages for the engine); until then they live with the tests that use them. The tests
+It is the blueprint of the migration (design/tied_arch.py generating structures and stages for the
+engine); until then it lives with the tests that use it. The tests
 run with ``--import-mode=importlib`` (this folder is not on sys.path): load the module by its path
 (``importlib.util.spec_from_file_location``).
 """
@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from bendact_cli.mechanics.solvers.bordered import Combination, Perpendicular, RiseToSpan
-from bendact_cli.mechanics.stages import AddMember, Jack, Stage, Support, Target, Unknown
+from bendact_cli.mechanics.stages import AddMember, Jack, Stage, Target, Unknown
 from bendact_cli.mechanics.structure import StructureBuilder
 
 # the activation controls of analyse_tied_arch's NewtonOptions defaults
@@ -139,75 +139,3 @@ def tied_arch_stages(p, load_cases=(), options=None):
         removed = (("cables", lost),) if lost else ()
         stages.append(Stage(case.name, loads=loads, remove=removed, start_from="erected", options=opts))
     return s, stages, am
-
-
-def formfind_stages(problem, method=None, settings=None, joint_rule=False):
-    """(structure, stages, layouts, gidx) reproducing ``run_formfind(problem)``'s stages: targets moved /
-    rotated per stage, loads replaced, joints as the engine's RigidLink (formfind's stiffness rule).
-    ``method`` / ``settings``: override the problem's solver (e.g. Newton on a DR problem);
-    ``joint_rule``: joint stiffnesses from the builder's own rule (stiffness_factor x the stiffest
-    adjacent element) instead of copying formfind's."""
-    from bendact_cli.design import formfind as ff
-    from bendact_cli.mechanics.stages import Stage as _Stage
-
-    model, layouts, targets, gidx = ff.build_model(problem)
-    b = StructureBuilder()
-    b.add_nodes(model.positions, model.frames)
-    for g, L in zip(model.groups, layouts):
-        b.rod(L.name, g.nodes, g.section, rest_length=g.rest_length, rest_curvature=g.rest_curvature,
-              rest_strain=g.rest_strain)
-    if problem.joints:
-        jg = model.groups[len(layouts)]
-        rigid = jg.k_r > 0
-        factors = np.array([j.stiffness_factor for j in problem.joints])
-        for kind, sel in (("rigid", rigid), ("pinned", ~rigid)):
-            if not np.any(sel):
-                continue
-            if joint_rule:
-                for f in np.unique(factors[sel]):
-                    sub = sel & (factors == f)
-                    b.joints(f"joints_{kind}_{f:g}", jg.nodes[:, sub], kind=kind, stiffness_factor=float(f))
-            else:
-                b.joints(f"joints_{kind}", jg.nodes[:, sel], kind=kind, k_t=jg.k_t[sel], k_r=jg.k_r[sel])
-    for g, (pos, frame) in targets.items():
-        hold = np.asarray(model.fixed[:, g], bool)
-        rows = [d for d, h in zip(("ux", "uy", "uz", "wx", "wy", "wz"), hold) if h]
-        b.hold(g, rows)
-    s = b.build()
-    method = method or problem.solver.method
-    settings = dict(problem.solver.settings if settings is None else settings)
-    by_name = {r.name: r for r in problem.rods}
-    P_weight = ff._self_weight(problem, layouts, model.n_nodes)
-    loads = tuple(problem.loads)
-    stages = []
-    tg = {g: [np.asarray(p_, float), f] for g, (p_, f) in targets.items()}
-    for si, stage in enumerate(problem.stages or (ff.StageInput("main"),)):
-        for k, mo in enumerate(stage.motions):
-            g = gidx(mo.rod, mo.node, f"stages[{si}].motions[{k}]")
-            pos, frame = tg[g]
-            if mo.frame is not None:
-                base = frame if mo.frame_base == "current" else model.frames[:, :, g]
-                frame = mo.frame.resolve(base, by_name[mo.rod].a2_direction, "motion")
-            if mo.move is not None:
-                pos = pos + np.asarray(mo.move, float)
-            if mo.position is not None:
-                pos = np.asarray(mo.position, float)
-            tg[g] = [pos, frame]
-        if stage.loads is not None:
-            loads = tuple(stage.loads)
-        P = ff._nodal_loads(loads, model.n_nodes, gidx) + P_weight
-        sups = []
-        for g, (pos, frame) in tg.items():
-            rows = tuple(d for d, h in zip(("ux", "uy", "uz", "wx", "wy", "wz"), model.fixed[:, g]) if h)
-            sups.append(Support(g, rows, position=pos if any(r in rows for r in ("ux", "uy", "uz")) else None,
-                                frame=frame))
-        if method == "newton":
-            opts = {k: v for k, v in settings.items() if k in ("tol", "max_iterations")}
-            ls = stage.load_steps if stage.load_steps is not None else settings.get("load_steps", 1)
-            opts["initial_step"] = 1.0 / ls if isinstance(ls, (int, np.integer)) else float(ls[0])
-            opts["max_step"] = opts["initial_step"]
-            opts.setdefault("max_rotation", 1.0)
-            stages.append(_Stage(stage.name, supports=tuple(sups), loads=P, options=opts, solver="newton"))
-        else:
-            stages.append(_Stage(stage.name, supports=tuple(sups), loads=P, options=settings, solver="dr"))
-    return s, stages, layouts, gidx

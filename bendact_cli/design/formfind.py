@@ -1,8 +1,9 @@
 """Form-finding of geometrically exact rods (thesis ch. 3): the procedure behind ``bendact formfind``.
 
-Pure: builds a :class:`~bendact_cli.mechanics.model.Model` from plain parameters, runs the
-stages with dynamic relaxation or Newton, and collects nodal, element and history arrays and
-summary scalars.  No files, no printing, no spec objects (the command layer converts the
+Pure: builds the staged engine's :class:`~bendact_cli.mechanics.structure.Structure` and stage
+list (:mod:`bendact_cli.mechanics.stages`) from plain parameters, runs them with dynamic relaxation
+or Newton (:func:`~bendact_cli.mechanics.stages.run_stages`), and collects nodal, element and
+history arrays and summary scalars.  No files, no printing, no spec objects (the command layer converts the
 validated spec into the dataclasses below).
 
 Units: SI (m, N, N m, Pa, rad) everywhere.  Arrays carry the entity axis last.
@@ -15,10 +16,15 @@ Modelling choices (where the thesis leaves room)
   K0 = log(Lambda_i^T Lambda_j) / L_e of the rest shape's frames, so that the rest shape is
   exactly stress-free (arc lengths would leave a spurious axial pre-strain of order dphi^2/24).
 * Stage semantics.  Held values (positions, frames) are targets; a stage applies its motions to
-  the targets left by the previous stage.  DR imposes the targets at once (thesis §3.5.2);
-  Newton steps them (and the stage's loads) through ``load_steps``.
-* Loads of a stage replace those of the previous stage; Newton ramps only the change (the
-  previous stage's loads are carried at full value by a constant-load group).
+  the targets left by the previous stage and becomes one engine stage with ``Support(position,
+  frame)`` for every held node.  DR imposes the targets at once (thesis §3.5.2); Newton steps them
+  (and the stage's loads) through ``load_steps``: N equal steps of the stage's path, or, for unequal
+  load factors (the Bathe-Bolourchi 300/450/600 lb), one engine stage per factor with the targets and
+  loads interpolated at it (frames along the geodesic), so every factor is a converged state.
+* Loads of a stage replace those of the previous stage; the engine ramps them from the previous
+  stage's loads to the new ones (Newton), DR applies the new ones at once.
+* Joints are the engine's RigidLink at coincident nodes (stiffness_factor x the stiffest rod element
+  end stiffness at either node; pinned: no rotational stiffness).
 * ``initial_frames = "interpolate"``: the inner node frames of a rod are spherically interpolated
   between the target frames of its first and last node before the first stage (thesis §3.6.1).
 """
@@ -26,15 +32,16 @@ Modelling choices (where the thesis leaves room)
 from __future__ import annotations
 
 import math
-import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
 
 from bendact_cli.errors import ConvergenceError, DesignError
 from bendact_cli.mechanics import rotations as rot
-from bendact_cli.mechanics.model import BeamSection, Model, ModelBuilder
+from bendact_cli.mechanics.model import DOF_NAMES, BeamSection, Model
+from bendact_cli.mechanics.stages import Stage, Support, run_stages
+from bendact_cli.mechanics.structure import StructureBuilder
 
 __all__ = [
     "SectionProperties",
@@ -375,55 +382,6 @@ class JointInput:
     label: str = ""
 
 
-@dataclass(frozen=True, eq=False)
-class JointGroup:
-    """Penalty joints between node pairs (ElementGroup protocol).
-
-    Internal forces: n = k_t (x_b - x_a), f_a = -n, f_b = +n [N]; rotation error of the spatial
-    relative rotation E = Lambda_b Q^T Lambda_a^T (Q = Lambda_a^T Lambda_b of the initial state):
-    theta = log(E), m = k_r theta, m_a = -m, m_b = +m [N m] (moment balance holds since n is
-    parallel to x_b - x_a). nodes (2, k); k_t (k,) [N/m]; k_r (k,) [N m/rad] (0: pinned); Q (3, 3, k).
-    """
-
-    nodes: np.ndarray
-    k_t: np.ndarray
-    k_r: np.ndarray
-    Q: np.ndarray
-    name: str = "joints"
-    uses_rotations: bool = True
-    batch_tiling = True
-
-    def _tiled(self, m: int):
-        reps = m // self.k_t.size if self.k_t.size else 1
-        if reps == 1:
-            return self.k_t, self.k_r, self.Q
-        return np.tile(self.k_t, reps), np.tile(self.k_r, reps), np.tile(self.Q, (1, 1, reps))
-
-    def _errors(self, xa, xb, Ra, Rb):
-        kt, kr, Q = self._tiled(xa.shape[1])
-        d = xb - xa
-        E = np.einsum("ikn,jkn->ijn", Rb, Q)                      # Lambda_b Q^T
-        E = np.einsum("ikn,jkn->ijn", E, Ra)                      # ... Lambda_a^T
-        return d, rot.logm_so3(E), kt, kr
-
-    def end_forces(self, xa, xb, Ra, Rb) -> np.ndarray:
-        d, theta, kt, kr = self._errors(xa, xb, Ra, Rb)
-        n = kt * d
-        m = kr * theta
-        out = np.empty((12, xa.shape[1]))
-        out[0:3], out[3:6], out[6:9], out[9:12] = -n, -m, n, m
-        return out
-
-    def nodal_stiffness(self) -> np.ndarray:
-        t = np.repeat(self.k_t[None, :], 3, axis=0)
-        r = np.repeat(self.k_r[None, :], 3, axis=0)
-        return np.concatenate([t, r, t, r], axis=0)
-
-    def energy(self, xa, xb, Ra, Rb) -> np.ndarray:
-        d, theta, kt, kr = self._errors(xa, xb, Ra, Rb)
-        return 0.5 * (kt * np.einsum("in,in->n", d, d) + kr * np.einsum("in,in->n", theta, theta))
-
-
 @dataclass(frozen=True)
 class StageInput:
     """A stage: motions, loads (None: keep the previous stage's), Newton load steps (None: solver default)."""
@@ -470,17 +428,15 @@ class RodLayout:
     rest_length: np.ndarray
 
 
-def _beam_group(nodes, section: BeamSection, rest_length, rest_curvature, rest_strain, name):
-    from bendact_cli.mechanics.elements.beam_gem import BeamGEM
+def build_structure(problem: FormfindProblem):
+    """The rods, supports and joints as the staged engine's
+    :class:`~bendact_cli.mechanics.structure.Structure` (nodes named ``rod.start``, ``rod.k``, ``rod.end``;
+    joints as the engine's :class:`~bendact_cli.mechanics.structure.RigidLink` without offset), checked
+    for free rigid-body motions.
 
-    return BeamGEM(nodes=nodes, section=section, rest_length=rest_length, rest_curvature=rest_curvature,
-                   rest_strain=rest_strain, name=name)
-
-
-def build_model(problem: FormfindProblem):
-    """Model of the rods with the supports' holds and initial targets, plus the rod layout.
-
-    Returns ``(model, layouts, targets)`` where targets = {(rod, node): [position (3,), frame (3,3) or None]}.
+    Returns ``(structure, layouts, targets, gidx)`` where targets = {node: [position (3,), frame (3, 3)
+    or None]} are the supports' held values before the first stage and ``gidx(rod, node, where)`` the
+    node index of a rod node.
     """
     layouts: list[RodLayout] = []
     xs, Fs = [], []
@@ -533,34 +489,34 @@ def build_model(problem: FormfindProblem):
             t = np.linspace(0.0, 1.0, rod.n_elements + 1)
             F[:, :, L.nodes] = rot.interpolate_frames(targets[a][1], targets[b][1], t)
 
-    groups = []
+    names = _node_names(layouts)
+    b = StructureBuilder()
+    b.add_nodes(x, F, names=names)
     for rod, L in zip(problem.rods, layouts):
-        nodes = np.vstack([L.nodes[:-1], L.nodes[1:]])
-        groups.append(_beam_group(nodes, rod.section.beam_section(), rod.rest_length, rod.rest_curvature,
-                                  rod.rest_strain, rod.name))
+        b.rod(rod.name, np.vstack([L.nodes[:-1], L.nodes[1:]]), rod.section.beam_section(),
+              rest_length=rod.rest_length, rest_curvature=rod.rest_curvature, rest_strain=rod.rest_strain)
     if problem.joints:
-        groups.append(_joint_group(problem, groups, gidx, x, F))
-    pp = np.full((3, n_nodes), np.nan)
-    pf = np.full((3, 3, n_nodes), np.nan)
-    model = Model(positions=x, frames=F, groups=tuple(groups), fixed=fixed, prescribed_positions=pp,
-                  prescribed_frames=pf, nodal_loads=np.zeros((6, n_nodes)))
-    check_rigid_body_modes(model, names=_node_names(layouts))
-    return model, layouts, targets, gidx
+        _add_joints(b, problem, gidx, x)
+    for g in targets:
+        b.hold(g, [DOF_NAMES[r] for r in np.flatnonzero(fixed[:, g])])
+    structure = b.build()
+    check_rigid_body_modes(structure.model(), names=names)
+    return structure, layouts, targets, gidx
 
 
-def _joint_group(problem, beams, gidx, x, F) -> JointGroup:
-    """Penalty joints; stiffness = factor x the stiffest element end stiffness at either node."""
-    n = x.shape[1]
-    node_kt = np.zeros(n)
-    node_kr = np.zeros(n)
-    for g in beams:
-        k = np.asarray(g.nodal_stiffness())
-        for end, rows in ((0, slice(0, 6)), (1, slice(6, 12))):
-            idx = np.asarray(g.nodes)[end]
-            np.maximum.at(node_kt, idx, k[rows][:3].max(axis=0))
-            np.maximum.at(node_kr, idx, k[rows][3:].max(axis=0))
-    pairs, kt, kr = [], [], []
+def build_model(problem: FormfindProblem):
+    """The core Model of :func:`build_structure`'s structure (rods, joints, held DoFs; no targets, no
+    loads): ``(model, layouts, targets, gidx)``."""
+    structure, layouts, targets, gidx = build_structure(problem)
+    return structure.model(), layouts, targets, gidx
+
+
+def _add_joints(builder: StructureBuilder, problem, gidx, x) -> None:
+    """Penalty joints (the engine's RigidLink at coincident nodes, stress free in the initial state);
+    stiffness = stiffness_factor x the stiffest rod element end stiffness at either node (one member
+    per kind and factor)."""
     size = max(float(np.max(np.ptp(x, axis=1))), 1e-12)
+    sets: dict[tuple, list] = {}
     for k, j in enumerate(problem.joints):
         where = j.label or f"joints[{k}]"
         a, b = gidx(j.rod_a, j.node_a, where), gidx(j.rod_b, j.node_b, where)
@@ -572,12 +528,9 @@ def _joint_group(problem, beams, gidx, x, F) -> JointGroup:
                               "in the initial geometry; they must coincide", key=where)
         if j.kind not in ("rigid", "pinned"):
             raise DesignError(f"unknown joint kind {j.kind!r}; allowed: rigid, pinned", key=where)
-        pairs.append((a, b))
-        kt.append(j.stiffness_factor * max(node_kt[a], node_kt[b]))
-        kr.append(j.stiffness_factor * max(node_kr[a], node_kr[b]) if j.kind == "rigid" else 0.0)
-    nodes = np.array(pairs, int).T
-    Q = np.einsum("kin,kjn->ijn", F[:, :, nodes[0]], F[:, :, nodes[1]])
-    return JointGroup(nodes, np.array(kt), np.array(kr), Q)
+        sets.setdefault((j.kind, float(j.stiffness_factor)), []).append((a, b))
+    for (kind, factor), pairs in sets.items():
+        builder.joints(f"joints.{kind}.{factor:g}", np.array(pairs, int).T, kind=kind, stiffness_factor=factor)
 
 
 def _node_names(layouts) -> list[str]:
@@ -652,42 +605,6 @@ def check_rigid_body_modes(model: Model, names: Sequence[str] | None = None) -> 
             first = names[nodes[0]] if names else str(nodes[0])
             raise DesignError(f"the supports leave a rigid-body motion free ({desc}) of the part containing "
                               f"node {first}; hold more translations or rotations", key="supports")
-
-
-@dataclass(frozen=True, eq=False)
-class CarriedLoads:
-    """Loads kept at full value from an earlier stage, as an element group (ElementGroup protocol).
-
-    Its "internal" end forces are -P at the loaded nodes, so ``residual = lambda p_new - f_int``
-    becomes ``P + lambda p_new - f_beams``: Newton then ramps only the stage's load change.
-    nodes (2, k): each loaded node twice; loads (6, k) [N, N m] global.
-    """
-
-    nodes: np.ndarray
-    loads: np.ndarray
-    name: str = "carried_loads"
-    uses_rotations: bool = False
-    batch_tiling = True
-
-    def end_forces(self, xa, xb, Ra, Rb) -> np.ndarray:
-        k = self.loads.shape[1]
-        reps = xa.shape[1] // k if k else 1
-        out = np.zeros((12, xa.shape[1]))
-        out[0:6] = -np.tile(self.loads, reps)
-        return out
-
-    def nodal_stiffness(self) -> np.ndarray:
-        return np.zeros((12, self.loads.shape[1]))
-
-    def energy(self, xa, xb, Ra, Rb) -> np.ndarray:
-        return np.zeros(xa.shape[1])
-
-
-def _carried(P: np.ndarray) -> CarriedLoads | None:
-    nodes = np.flatnonzero(np.any(P != 0.0, axis=0))
-    if nodes.size == 0:
-        return None
-    return CarriedLoads(np.vstack([nodes, nodes]), P[:, nodes].copy())
 
 
 def _self_weight(problem, layouts, n_nodes: int) -> np.ndarray:
@@ -822,26 +739,6 @@ class FormfindResult:
     rest_length: Optional[np.ndarray] = None
 
 
-def _solve(model, x0, F0, solver: SolverInput, load_steps, snapshot_every, progress=None):
-    if solver.method == "dr":
-        from bendact_cli.mechanics.solvers.dynamic_relaxation import solve_dr
-
-        settings = dict(solver.settings)
-        if "snapshot_steps" not in settings or not settings["snapshot_steps"]:
-            settings["snapshot_steps"] = snapshot_every
-        if progress is not None:
-            settings["progress"] = progress
-        return solve_dr(model, x0, F0, **settings)
-    if solver.method == "newton":
-        from bendact_cli.mechanics.solvers.newton import solve_newton
-
-        settings = dict(solver.settings)
-        if load_steps is not None:
-            settings["load_steps"] = load_steps
-        return solve_newton(model, x0, F0, **settings)
-    raise DesignError(f"unknown solver {solver.method!r}; allowed: dr, newton", key="solver.method")
-
-
 def _default_snapshot_steps(max_steps: int) -> tuple:
     steps = {0}
     v = 1
@@ -857,40 +754,91 @@ def _curve_length(x, layouts) -> float:
     return float(sum(np.sum(np.linalg.norm(np.diff(x[:, L.nodes], axis=1), axis=0)) for L in layouts))
 
 
-def run_formfind(problem: FormfindProblem,
-                 progress: Callable[[str, int, float, float], None] | None = None) -> FormfindResult:
-    """Build the model, run every stage, collect outputs.
+#: solve_newton's settings (the spec's ``solver.newton`` block) and their defaults
+_NEWTON_DEFAULTS = {"load_steps": (1.0,), "tol": 1e-8, "max_iterations": 50, "line_search": True, "adaptive": True,
+                    "max_cuts": 12, "max_rotation": np.inf, "record_energy": True, "extrapolate": True,
+                    "stability": "auto", "critical_rtol": 1e-3}
 
-    ``progress(stage, step, residual, kinetic_energy)`` (optional, DR only) is called after every
-    DR step with the stage name, the stage's step, the relative residual and the total kinetic
-    energy [J]; it must not raise.
 
-    Raises DesignError for an impossible input; on non-convergence raises ConvergenceError whose
-    ``result`` is the FormfindResult so far (history up to the failing step).
+def _load_factors(load_steps) -> tuple[int, np.ndarray | None]:
+    """(N, None) for N equal load steps, (1, factors) for an increasing sequence of load factors
+    ending at 1 that is not equally spaced (each factor one engine stage)."""
+    if isinstance(load_steps, (int, np.integer)):
+        if load_steps < 1:
+            raise DesignError(f"load_steps must be >= 1, got {load_steps}", key="solver.newton.load_steps")
+        return int(load_steps), None
+    lam = np.asarray(load_steps, float).ravel()
+    if lam.size == 0 or np.any(np.diff(lam) <= 0) or lam[0] <= 0 or lam[-1] != 1.0:
+        raise DesignError("load_steps must be increasing load factors in (0, 1] ending at 1",
+                          key="solver.newton.load_steps")
+    n = lam.size
+    if np.allclose(lam, np.arange(1, n + 1) / n, rtol=0.0, atol=1e-12):
+        return n, None
+    return 1, lam
+
+
+def _newton_options(settings: dict, load_steps) -> tuple[dict, np.ndarray | None]:
+    """solve_path options of a formfind stage solved by Newton (solve_newton's settings mapped:
+    N load steps -> fixed steps of 1/N; ``adaptive`` halving up to ``max_cuts`` times -> ``min_step``)
+    and the stage's load-factor sequence (or None)."""
+    bad = sorted(set(settings) - set(_NEWTON_DEFAULTS))
+    if bad:
+        raise DesignError(f"unknown newton setting {bad[0]!r}; allowed: {', '.join(sorted(_NEWTON_DEFAULTS))}",
+                          key=f"solver.newton.{bad[0]}")
+    s = {**_NEWTON_DEFAULTS, **settings}
+    n, factors = _load_factors(s["load_steps"] if load_steps is None else load_steps)
+    step = 1.0 / n
+    opts = {"tol": float(s["tol"]), "max_iterations": int(s["max_iterations"]), "line_search": bool(s["line_search"]),
+            "max_rotation": float(s["max_rotation"]), "record_energy": bool(s["record_energy"]),
+            "stability": s["stability"], "critical_rtol": float(s["critical_rtol"]),
+            "initial_step": step, "max_step": step,
+            "min_step": step / 2.0 ** int(s["max_cuts"]) if s["adaptive"] else step}
+    return opts, factors
+
+
+@dataclass
+class _EngineStage:
+    """Bookkeeping of one engine stage: the formfind stage it belongs to and the load-factor interval
+    [lam0, lam1] of that stage it covers."""
+
+    stage: int
+    lam0: float = 0.0
+    lam1: float = 1.0
+
+
+def formfind_stages(problem: FormfindProblem, structure, layouts, targets: dict, gidx, progress=None):
+    """The engine stages of ``problem`` on ``structure`` (from :func:`build_structure`):
+
+    one :class:`~bendact_cli.mechanics.stages.Stage` per formfind stage (held nodes moved / turned to
+    the stage's targets by ``Support(position, frame)``, the loads replaced by the stage's, self-weight
+    included), solved by the problem's solver: ``"dr"`` (solve_dr with the problem's settings, the
+    default snapshot steps, the ``progress`` callback) or ``"newton"`` (the engine's Newton with the
+    settings mapped by :func:`_newton_options`). A Newton stage with unequal load factors is split into
+    one engine stage per factor (targets and loads at the factor).
+    Returns (stages, info) with info[k] the :class:`_EngineStage` of engine stage k. ``targets`` is
+    updated in place to the last stage's targets.
     """
-    model, layouts, targets, gidx = build_model(problem)
-    x, F = model.positions.copy(), model.frames.copy()
-    n_nodes = model.n_nodes
-    stages = problem.stages or (StageInput("main"),)
-    loads = tuple(problem.loads)
-    max_steps = problem.solver.settings.get("max_steps")
-    if max_steps is None and problem.solver.method == "dr":
-        from bendact_cli.mechanics.solvers.dynamic_relaxation import DEFAULT_MAX_STEPS
-
-        max_steps = DEFAULT_MAX_STEPS[problem.solver.settings.get("mass", "stiffness")]
-    max_steps = int(max_steps or 200_000)
-    snap_steps = _default_snapshot_steps(max_steps)
-    hist_parts: list[dict] = []
-    snapshots: list = [(0, x.copy())]
-    outcomes: list[StageOutcome] = []
-    step_offset = 0
     by_name = {r.name: r for r in problem.rods}
-    current_model = model
-    failure = None
-    P_prev = np.zeros((6, n_nodes))
-    P_weight = _self_weight(problem, layouts, n_nodes)
-    for si, stage in enumerate(stages):
-        # targets for this stage
+    n_nodes = structure.n_nodes
+    weight = _self_weight(problem, layouts, n_nodes)
+    method = problem.solver.method
+    if method not in ("dr", "newton"):
+        raise DesignError(f"unknown solver {method!r}; allowed: dr, newton", key="solver.method")
+    dr_options = None
+    if method == "dr":
+        dr_options = dict(problem.solver.settings)
+        if not dr_options.get("snapshot_steps"):
+            from bendact_cli.mechanics.solvers.dynamic_relaxation import DEFAULT_MAX_STEPS
+
+            max_steps = dr_options.get("max_steps") or DEFAULT_MAX_STEPS[dr_options.get("mass", "stiffness")]
+            dr_options["snapshot_steps"] = _default_snapshot_steps(int(max_steps))
+    frame_base = structure.frames
+    start = {g: [structure.positions[:, g].copy(), structure.frames[:, :, g].copy() if f is not None else None]
+             for g, (p, f) in targets.items()}
+    loads = tuple(problem.loads)
+    P_start = np.zeros((6, n_nodes))
+    stages, info = [], []
+    for si, stage in enumerate(problem.stages or (StageInput("main"),)):
         for k, mo in enumerate(stage.motions):
             where = mo.label or f"stages[{si}].motions[{k}]"
             g = gidx(mo.rod, mo.node, where)
@@ -901,10 +849,8 @@ def run_formfind(problem: FormfindProblem,
                 if frame is None:
                     raise DesignError("a rotation is prescribed at a node whose rotations are not all held",
                                       key=where)
-                if mo.frame_base == "current":
-                    frame = mo.frame.resolve(frame, by_name[mo.rod].a2_direction, where)
-                else:
-                    frame = mo.frame.resolve(model.frames[:, :, g], by_name[mo.rod].a2_direction, where)
+                base = frame if mo.frame_base == "current" else frame_base[:, :, g]
+                frame = mo.frame.resolve(base, by_name[mo.rod].a2_direction, where)
             if mo.move is not None:
                 pos = pos + np.asarray(mo.move, float)
             if mo.position is not None:
@@ -912,78 +858,193 @@ def run_formfind(problem: FormfindProblem,
             targets[g] = [pos, frame]
         if stage.loads is not None:
             loads = tuple(stage.loads)
-        pp = np.full((3, n_nodes), np.nan)
-        pf = np.full((3, 3, n_nodes), np.nan)
-        for g, (pos, frame) in targets.items():
-            pp[:, g] = pos
-            if frame is not None:
-                pf[:, :, g] = frame
-        P = _nodal_loads(loads, n_nodes, gidx) + P_weight
-        current_model = model.with_prescribed(positions=pp, frames=pf)
-        carried = _carried(P_prev) if problem.solver.method == "newton" else None
-        if carried is not None:
-            # Newton ramps the load change only; the previous stage's loads stay at full value
-            current_model = current_model.with_groups(tuple(model.groups) + (carried,)).with_loads(P - P_prev)
+        P = _nodal_loads(loads, n_nodes, gidx) + weight
+        if method == "dr":
+            opts = dict(dr_options)
+            if progress is not None:
+                opts["progress"] = (lambda step, residual, energy, _name=stage.name:
+                                    progress(_name, step, residual, energy))
+            factors, solver = (1.0,), "dr"
         else:
-            current_model = current_model.with_loads(P)
-        P_prev = P
-        t0 = time.perf_counter()
-        stage_progress = None
-        if progress is not None:
-            stage_progress = (lambda step, residual, energy, _name=stage.name:
-                              progress(_name, step, residual, energy))
-        res = _solve(current_model, x, F, problem.solver, stage.load_steps, snap_steps, stage_progress)
-        wall = time.perf_counter() - t0
-        outcomes.append(StageOutcome(stage.name, bool(res.success), int(res.status), str(res.message),
-                                     int(res.iterations), wall))
-        h = {k: np.asarray(v) for k, v in (res.history or {}).items()}
+            opts, lam = _newton_options(problem.solver.settings, stage.load_steps)
+            factors, solver = ((1.0,) if lam is None else tuple(lam)), "newton"
+            if lam is not None:    # one engine stage per load factor, each in one step (halved if need be)
+                opts = {**opts, "initial_step": 1.0, "max_step": 1.0,
+                        "min_step": opts["min_step"] / opts["initial_step"]}
+        lam0 = 0.0
+        for lam1 in factors:
+            sups = []
+            for g, (pos, frame) in targets.items():
+                rows = tuple(DOF_NAMES[r] for r in np.flatnonzero(structure.fixed[:, g]))
+                p0, f0 = start[g]
+                p_t = pos if lam1 == 1.0 else p0 + lam1 * (pos - p0)
+                f_t = frame
+                if frame is not None and lam1 != 1.0:   # along the geodesic from the stage start
+                    f_t = rot.expm_so3(lam1 * rot.logm_so3(frame @ f0.T)) @ f0
+                sups.append(Support(g, rows, position=p_t if np.any(structure.fixed[:3, g]) else None,
+                                    frame=f_t))
+            P_t = P if lam1 == 1.0 else P_start + lam1 * (P - P_start)
+            name = stage.name if lam1 == 1.0 else f"{stage.name}@{lam1:g}"
+            stages.append(Stage(name, supports=tuple(sups), loads=P_t, solver=solver, options=opts))
+            info.append(_EngineStage(si, lam0, lam1))
+            lam0 = lam1
+        start = {g: [np.asarray(p, float).copy(), None if f is None else np.asarray(f, float).copy()]
+                 for g, (p, f) in targets.items()}
+        P_start = P
+    return stages, info
+
+
+def run_formfind(problem: FormfindProblem,
+                 progress: Callable[[str, int, float, float], None] | None = None) -> FormfindResult:
+    """Build the structure, run every stage on the staged engine, collect outputs.
+
+    ``progress(stage, step, residual, kinetic_energy)`` (optional, DR only) is called after every
+    DR step with the stage name, the stage's step, the relative residual and the total kinetic
+    energy [J]; it must not raise.
+
+    Raises DesignError for an impossible input; on non-convergence raises ConvergenceError whose
+    ``result`` is the FormfindResult so far (history up to the failing step).
+    """
+    structure, layouts, targets, gidx = build_structure(problem)
+    stages, info = formfind_stages(problem, structure, layouts, targets, gidx, progress)
+    try:
+        run = run_stages(structure, stages)
+    except DesignError as exc:
+        raise _formfind_error(exc) from None
+    done = list(run.states)
+    attempted = done + ([run.failed] if run.failed is not None else [])
+    form_stages = problem.stages or (StageInput("main"),)
+    hist_parts: list[dict] = []
+    snapshots: list = [(0, structure.positions.copy())]
+    outcomes: list[StageOutcome] = []
+    step_offset = 0
+    stage_offset = 0
+    unit = "steps" if problem.solver.method == "dr" else "iterations"
+    for k, st in enumerate(attempted):
+        failed = k == len(done)
+        es = info[k]
+        # (no targets in formfind: the engine's target_error column is left out)
+        h = {key: np.asarray(v) for key, v in (st.history or {}).items() if key != "target_error"}
+        iterations = int(st.iterations)
         nh = len(next(iter(h.values()))) if h else 0
         local = np.asarray(h.get("step", np.arange(nh)), float)
-        h["stage"] = np.full(nh, si)
-        h["stage_step"] = local
+        if "load_factor" in h and (es.lam0, es.lam1) != (0.0, 1.0):
+            t = np.asarray(h["load_factor"], float)
+            h["load_factor"] = np.where(t == 1.0, es.lam1, es.lam0 + t * (es.lam1 - es.lam0))
+        counts = _converged_counts(st, h, nh)
+        first_of_stage = k == 0 or info[k - 1].stage != es.stage
+        if first_of_stage:
+            stage_offset = 0
+        h["stage"] = np.full(nh, es.stage)
+        h["stage_step"] = local + stage_offset
         h["step"] = local + step_offset
         hist_parts.append(h)
-        for st, xs in (res.snapshots or []):
-            if st > 0 or si > 0:
-                snapshots.append((int(st) + step_offset, np.asarray(xs).copy()))
-        step_offset += int(local[-1]) + 1 if nh else int(res.iterations)
-        x, F = np.asarray(res.x), np.asarray(res.frames)
-        if not res.success:
-            if int(res.status) == 2 and int(res.iterations) == 0 and "mechanism" in str(res.message):
-                raise DesignError(_mechanism_message(current_model, layouts, x, F), key="supports")
-            failure = (si, stage, res)
-            break
+        for s_, xs in _kept_snapshots(st, stages[k]):
+            if s_ > 0 or k > 0:
+                snapshots.append((int(s_) + step_offset, np.asarray(xs).copy()))
+        advance = int(local[-1]) + 1 if nh else iterations
+        step_offset += advance
+        stage_offset += advance
+        wall = float(st.wall_time)
+        name = form_stages[es.stage].name
+        if first_of_stage:
+            outcomes.append(StageOutcome(name, True, 0, "", 0, 0.0))
+        o = outcomes[-1]   # (a further load factor of the same stage adds to it)
+        o.iterations += iterations
+        o.wall_s += wall
+        o.success, o.status = not failed, int(st.status) if failed else 0
+        if failed or (first_of_stage and (es.lam0, es.lam1) == (0.0, 1.0)):
+            o.message = str(st.message)     # the solver's own report
+        else:                               # several load factors: the stage's totals
+            o.message = f"converged: relative residual {float(st.residual):.2e} in {o.iterations} {unit}"
+        if not failed and counts is not None and counts[-1] > 0:
+            moved = bool(form_stages[es.stage].motions) or (es.stage == 0 and any(
+                sp.position is not None or sp.frame is not None for sp in problem.supports))
+            o.message += (f"; the tangent at the final state has {int(counts[-1])} negative eigenvalue(s): an "
+                          "unstable equilibrium" + (" held by the prescribed motion" if moved else ""))
+    last = attempted[-1]
+    x, F = np.asarray(last.x), np.asarray(last.frames)
+    # the model of the last stage attempted: its held values and loads at the end of the stage
+    stg = stages[len(attempted) - 1]
+    if run.failed is None:
+        model = run.final.structure.model()
+    else:
+        model = _stage_structure(structure, stg).with_loads(stg.loads).model()
     history = _merge_history(hist_parts)
-    result = _collect(problem, current_model, layouts, x, F, outcomes, history, snapshots)
-    if failure is not None:
-        si, stage, res = failure
-        last = _last_residual(history)
+    result = _collect(problem, model, layouts, x, F, outcomes, history, snapshots)
+    if run.failed is not None:
+        res = run.failed
+        last_r = _last_residual(history)
         result.success = False
         result.status = int(res.status) or 1
-        result.message = (f"stage '{stage.name}' did not converge after {res.iterations} "
-                          f"{'steps' if problem.solver.method == 'dr' else 'iterations'}"
-                          + (f", last residual {last:.3e}" if last is not None else "")
+        o = outcomes[-1]
+        result.message = (f"stage '{o.name}' did not converge after {o.iterations} {unit}"
+                          + (f", last residual {last_r:.3e}" if last_r is not None else "")
                           + f" ({res.message})")
-        raise ConvergenceError(result.message, result=result, residual=last)
+        raise ConvergenceError(result.message, result=result, residual=last_r)
     return result
 
 
-def _mechanism_message(model, layouts, x, F) -> str:
-    """Name the node and DoF of the zero-stiffness mode (Newton found a singular start tangent)."""
-    from bendact_cli.mechanics.solvers.newton import find_mechanism
+def _converged_counts(state, h: dict, nh: int):
+    """The engine's n₋ + n₀ of the tangent per converged Newton step (``negative_eigenvalues``) as the
+    history column solve_newton wrote (the count at each converged iteration, NaN elsewhere); returns
+    the counts (or None: DR, or not recorded)."""
+    counts = getattr(state, "negative_eigenvalues", None)
+    snaps = state.snapshots or []
+    if counts is None or len(counts) == 0 or len(counts) != len(snaps) or "step" not in h:
+        return None
+    col = np.full(nh, np.nan)
+    for (s_, _), c in zip(snaps, counts):
+        rows = np.flatnonzero(h["step"] == s_)
+        if rows.size:
+            col[rows[0]] = c
+    h["negative_eigenvalues"] = col
+    return np.asarray(counts)
 
-    names = _node_names(layouts)
-    try:
-        find_mechanism(model, x, F)
-    except DesignError as exc:
-        import re
 
-        m = re.search(r"node (\d+) (\w+)", exc.message)
-        if m and int(m.group(1)) < len(names):
-            return (f"the supports and joints leave a mechanism (zero-stiffness mode, largest at node "
-                    f"{names[int(m.group(1))]} {m.group(2)}); hold more DoFs or make a joint rigid")
-        return exc.message
-    return "the tangent stiffness is singular at the start: the supports and joints leave a mechanism"
+def _kept_snapshots(state, stage) -> list:
+    """The snapshots of an engine stage formfind keeps: DR's (at the requested steps); Newton's at the
+    converged states of its load steps t = k/N, not at the sub-steps of a halved step (solve_newton's
+    rule)."""
+    snaps = list(state.snapshots or [])
+    if stage.solver != "newton" or not snaps:
+        return snaps
+    h = state.history or {}
+    step, lam = np.asarray(h.get("step", ())), np.asarray(h.get("load_factor", ()), float)
+    n = 1.0 / float(stage.options["initial_step"])
+    kept = []
+    for s_, xs in snaps:
+        rows = np.flatnonzero(step == s_)
+        t = lam[rows[0]] if rows.size else 1.0   # the converged row (the next step starts at the same count)
+        if abs(t * n - round(t * n)) < 1e-9:
+            kept.append((s_, xs))
+    return kept
+
+
+def _stage_structure(structure, stage):
+    """The structure with the held values of ``stage`` (its supports' positions and frames)."""
+    pp = structure.support_positions.copy()
+    pf = structure.support_frames.copy()
+    for sup in stage.supports:
+        if sup.position is not None:
+            held = structure.fixed[:3, sup.nodes]
+            pp[held, sup.nodes] = np.asarray(sup.position, float)[held]
+        if sup.frame is not None:
+            pf[:, :, sup.nodes] = sup.frame
+    return replace(structure, support_positions=pp, support_frames=pf)
+
+
+def _formfind_error(exc: DesignError) -> DesignError:
+    """The engine's bad-input errors in formfind's terms: a stage that leaves a mechanism is a support
+    problem (key ``supports``); a stage key ``stages[i]...`` of an engine stage is formfind's stage."""
+    import re
+
+    if "mechanism" in exc.message:
+        m = re.search(r"largest at node (\S+) (\w+)", exc.message)
+        where = f", largest at node {m.group(1)} {m.group(2)}" if m else ""
+        return DesignError(f"the supports and joints leave a mechanism (zero-stiffness mode{where}); "
+                           "hold more DoFs or make a joint rigid", key="supports")
+    return exc
 
 
 def _last_residual(history: dict) -> float | None:

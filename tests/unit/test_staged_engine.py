@@ -9,7 +9,6 @@ Newton special case against ``solve_newton``, eccentric joints, bad input and no
 import numpy as np
 import pytest
 
-from bendact_cli.design.formfind import JointGroup
 from bendact_cli.errors import DesignError
 from bendact_cli.mechanics import rotations as rot
 from bendact_cli.mechanics.elements.truss import chord
@@ -17,7 +16,7 @@ from bendact_cli.mechanics.model import BeamSection, straight_rod
 from bendact_cli.mechanics.solvers.bordered import Distance
 from bendact_cli.mechanics.solvers.newton import solve_newton
 from bendact_cli.mechanics.stages import AddMember, Jack, Shorten, Stage, Support, Target, Unknown, run_stages
-from bendact_cli.mechanics.structure import RigidLink, StructureBuilder
+from bendact_cli.mechanics.structure import StructureBuilder
 
 SEC = BeamSection(EA=1e8, GA2=4e7, GA3=4e7, GJ=8e3, EI2=1e4, EI3=1.5e4)
 CABLE_EA = 2e6
@@ -235,23 +234,6 @@ def test_moved_support_plain_path_equals_solve_newton():
     assert np.abs(res.final.x - ref.x).max() < TOL_STATE
     assert np.abs(res.final.x[:, 0] - (s.positions[:, 0] + [0.1, 0.05, -0.1])).max() < 1e-15
     assert res.final.x[0, tip] != pytest.approx(s.positions[0, tip], abs=1e-3)
-
-
-def test_rigid_link_without_offset_is_formfinds_joint():
-    rng = np.random.default_rng(3)
-    k = 5
-    nodes = np.vstack([np.arange(k), np.arange(k) + k])
-    x = rng.normal(size=(3, 2 * k))
-    x[:, k:] = x[:, :k]
-    F = rot.expm_so3(rng.normal(size=(3, 2 * k)))
-    kt, kr = rng.uniform(1e3, 1e4, k), rng.uniform(10, 100, k)
-    link = RigidLink.from_state(nodes, x, F, kt, kr)
-    assert np.abs(link.offset).max() < 1e-14
-    joint = JointGroup(nodes, kt, kr, link.Q)
-    x2 = x + 1e-2 * rng.normal(size=x.shape)
-    F2 = np.einsum("ijn,jkn->ikn", rot.expm_so3(0.1 * rng.normal(size=(3, 2 * k))), F)
-    args = (x2[:, nodes[0]], x2[:, nodes[1]], F2[:, :, nodes[0]], F2[:, :, nodes[1]])
-    assert np.allclose(link.end_forces(*args), joint.end_forces(*args), rtol=1e-12, atol=1e-9)
 
 
 def test_eccentric_joint_carries_its_offset_like_a_stiff_bracket():

@@ -1,16 +1,17 @@
-"""The staged engine reproduces ``run_formfind`` (design/formfind.py, its own stage loop) on the
-section 3.6 configs and the cross-arch example.
+"""formfind on the staged engine (``run_formfind`` = ``build_structure`` + ``formfind_stages`` +
+``run_stages``), checked against independent methods on the section 3.6 configs and the cross-arch
+example:
 
-The configs go through the CLI's ``problem_from_spec``; tests/staged_adapters.py turns the
-FormfindProblem into a Structure (the rods, formfind's penalty joints as the engine's RigidLink) and
-one Stage per formfind stage (held nodes moved / rotated to the stage's targets, loads replaced).
-Newton configs run on the engine's bordered Newton (no unknowns: plain Newton with the same
-residual measure, tangent and stepping as solve_newton) and must land on the same state to
-TOL_NEWTON of the structure size. DR configs are also re-solved by the engine's Newton (a second
-method) and agree to the DR tolerance; the engine's DR stages give DR's state.
+* Newton configs against the core's ``solve_newton`` on the same discrete model (its own load
+  stepping: the Bathe-Bolourchi load factors 300/450/600 lb are converged states of both) and
+  against dynamic relaxation (a second method);
+* DR configs against the engine's Newton (4 path steps per stage);
+* the joints: the engine's RigidLink at coincident nodes against the closed-form penalty joint
+  (n = k_t (x_b - x_a), m = k_r log(Λb Qᵀ Λaᵀ)) and its stiffness against the rule computed here;
+* the stage machinery formfind relies on: DR progress per stage, DR options passed through, the
+  history of a stage that does not converge.
 """
 
-import importlib.util
 from dataclasses import replace
 from pathlib import Path
 
@@ -18,20 +19,19 @@ import numpy as np
 import pytest
 
 from bendact_cli.cli.formfind import problem_from_spec
+from bendact_cli.design import formfind as ff
 from bendact_cli.design.formfind import run_formfind
-from bendact_cli.errors import DesignError
-from bendact_cli.mechanics.stages import run_stages
+from bendact_cli.errors import ConvergenceError, DesignError
+from bendact_cli.mechanics import rotations as rot
+from bendact_cli.mechanics.solvers.newton import solve_newton
+from bendact_cli.mechanics.structure import RigidLink
 from bendact_cli.spec.formfind import FormfindSpec
 from bendact_cli.spec.loading import load_spec
 
 ROOT = Path(__file__).resolve().parents[2]
-_spec = importlib.util.spec_from_file_location("staged_adapters", ROOT / "tests" / "staged_adapters.py")
-adapters = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(adapters)
 
 TOL_NEWTON = 1e-10   # both Newton runs converge to 1e-10 relative residual on the same equations
 TOL_DR = 1e-7        # DR stops at residual_tol 1e-8 (1e-6 for some configs): states within ~1e-8 of the size
-TOL_EQ = 1e-7
 
 
 def problem(stem):
@@ -39,105 +39,161 @@ def problem(stem):
     return problem_from_spec(spec, ROOT / "configs")
 
 
+def with_solver(prob, method, settings):
+    return replace(prob, solver=ff.SolverInput(method, dict(settings)))
+
+
 def size(x):
     return float(np.max(np.ptp(x, axis=1)))
 
 
-def check_equilibrium(res):
-    for st in res.states:
-        assert st.equilibrium_error() < TOL_EQ, st.name
+def test_bathe_bolourchi_load_factors_are_solve_newtons_states():
+    """Table 3 loads 300/450/600 lb as load factors (0.5, 0.75, 1): one engine stage per factor. Every
+    factor is a converged state equal to the core solve_newton's with the same load_steps (snapshots),
+    the history's load factors are formfind's, and the reactions balance the 600 lb."""
+    prob = problem("formfind_bathe_bolourchi")
+    assert prob.solver.settings["load_steps"] == (0.5, 0.75, 1.0)
+    res = run_formfind(prob)
+    model, layouts, _, gidx = ff.build_model(prob)
+    P = ff._nodal_loads(prob.loads, model.n_nodes, gidx)
+    ref = solve_newton(model.with_loads(P), load_steps=(0.5, 0.75, 1.0), tol=prob.solver.settings["tol"])
+    assert res.success and ref.success
+    L = size(ref.x)
+    assert np.abs(res.x - ref.x).max() < TOL_NEWTON * L
+    shapes = [xs for _, xs in res.snapshots[1:]]
+    assert len(shapes) == 3 and len(ref.snapshots) == 3
+    for xs, (_, xr) in zip(shapes, ref.snapshots):
+        assert np.abs(xs - xr).max() < TOL_NEWTON * L
+    lam = res.history["load_factor"]       # formfind's load factor (halved steps in between)
+    assert {0.5, 0.75, 1.0} <= set(np.unique(lam)) and lam[-1] == 1.0 and lam.min() > 0 and lam.max() == 1.0
+    assert [o.name for o in res.stages] == ["main"]
+    assert res.stages[0].iterations == res.summary["iterations"][0]
+    assert np.abs(res.reactions[:3].sum(axis=1) + P[:3].sum(axis=1)).max() < 1e-9 * np.abs(P).max()
 
 
-@pytest.mark.parametrize("stem", ["formfind_example_cross_arch", "formfind_bending_torsion_newton",
-                                  "formfind_elastica_newton", "formfind_bathe_bolourchi"])
-def test_engine_newton_reproduces_formfind_newton(stem):
+@pytest.mark.parametrize("stem", ["formfind_elastica_newton", "formfind_bending_torsion_newton",
+                                  "formfind_example_cross_arch"])
+def test_newton_configs_agree_with_dynamic_relaxation(stem):
+    """A second method: the same problems by DR (coupled mass, residual 1e-10) land on the Newton state.
+    (Not the Bathe-Bolourchi bend under its 600 lb from the unloaded arc: DR stalls there, which is why
+    its DR twin, formfind_bathe_bolourchi_ff, prescribes the end frames instead.)"""
     prob = problem(stem)
     assert prob.solver.method == "newton"
-    ref = run_formfind(prob)
-    s, stages, layouts, _ = adapters.formfind_stages(prob)
-    res = run_stages(s, stages)
-    assert ref.success and res.success, res.message
-    assert [st.name for st in res.states] == [o.name for o in ref.stages]
-    L = size(ref.x)
-    assert np.abs(res.final.x - ref.x).max() < TOL_NEWTON * L
-    assert np.abs(res.final.frames - ref.frames).max() < 1e-9
-    assert np.abs(res.final.reactions - ref.reactions).max() < 1e-6 * np.abs(ref.reactions).max()
-    check_equilibrium(res)
+    nw = run_formfind(prob)
+    dr = run_formfind(with_solver(prob, "dr", {"residual_tol": 1e-10}))
+    assert nw.success and dr.success
+    assert [o.name for o in nw.stages] == [o.name for o in dr.stages]
+    assert np.abs(dr.x - nw.x).max() < TOL_DR * size(nw.x)
 
 
 def test_staged_bending_then_twist_by_dr_and_by_newton():
-    """Thesis 3.6.3 (Table 5): stage 'bend' then 'twist' by DR in formfind; the engine's DR stages give
-    the same state, and the engine's Newton (4 path steps per stage) finds it independently."""
+    """Thesis 3.6.3 (Table 5): stage 'bend' then 'twist' by DR; the engine's Newton (4 path steps per
+    stage) finds the same states, the bent one too."""
     prob = problem("formfind_bending_torsion")
     assert prob.solver.method == "dr" and len(prob.stages) == 2
-    ref = run_formfind(prob)
-    L = size(ref.x)
-    s, stages, _, _ = adapters.formfind_stages(prob)
-    dr = run_stages(s, stages)
-    assert dr.success and np.abs(dr.final.x - ref.x).max() < TOL_NEWTON * L
-    s, stages, _, _ = adapters.formfind_stages(prob, method="newton", settings={"load_steps": 4, "tol": 1e-10})
-    nw = run_stages(s, stages)
-    assert nw.success, nw.message
-    assert np.abs(nw.final.x - ref.x).max() < TOL_DR * L
-    # the intermediate (bent) stage too: its DR twin from formfind's first stage alone
-    ref_bend = run_formfind(replace(prob, stages=prob.stages[:1]))
-    assert np.abs(nw.state("bend").x - ref_bend.x).max() < TOL_DR * L
-    check_equilibrium(nw)
+    dr = run_formfind(prob)
+    L = size(dr.x)
+    nw = run_formfind(with_solver(prob, "newton", {"load_steps": 4, "tol": 1e-10}))
+    assert nw.success and np.abs(nw.x - dr.x).max() < TOL_DR * L
+    bent_dr = run_formfind(replace(prob, stages=prob.stages[:1]))
+    bent_nw = run_formfind(replace(with_solver(prob, "newton", {"load_steps": 4, "tol": 1e-10}),
+                                   stages=prob.stages[:1]))
+    assert np.abs(bent_nw.x - bent_dr.x).max() < TOL_DR * L
+    assert np.abs(bent_nw.x - dr.x).max() > 1e-3 * L     # the twist moved it
+    # histories: the stage index and the stage-local step count restart per stage, the global one does not
+    h = nw.history
+    assert set(np.unique(h["stage"])) == {0, 1}
+    assert np.all(np.diff(h["step"]) >= 0) and h["stage_step"][h["stage"] == 1][0] == 0
 
 
-def test_free_rotation_elastica_by_dr_and_by_newton():
-    prob = problem("formfind_elastica_free_rotation")
-    ref = run_formfind(prob)
-    s, stages, _, _ = adapters.formfind_stages(prob, method="newton", settings={"load_steps": 4, "tol": 1e-10})
-    res = run_stages(s, stages)
-    assert res.success
-    assert np.abs(res.final.x - ref.x).max() < TOL_DR * size(ref.x)
+@pytest.mark.parametrize("stem", ["formfind_elastica_free_rotation"])
+def test_dr_configs_agree_with_newton(stem):
+    """(The circle and shear configs start from the straight rod, where Newton stays on the straight,
+    compressed equilibrium: DR's far start is what they need.)"""
+    prob = problem(stem)
+    assert prob.solver.method == "dr"
+    dr = run_formfind(prob)
+    nw = run_formfind(with_solver(prob, "newton", {"load_steps": 4, "tol": 1e-10}))
+    assert dr.success and nw.success
+    assert np.abs(nw.x - dr.x).max() < TOL_DR * size(dr.x)
+
+
+def test_rigid_link_without_offset_is_the_closed_form_penalty_joint():
+    """formfind's joints are RigidLinks at coincident nodes: forces n = k_t (x_b - x_a) on b (-n on a),
+    moments m = k_r θ, θ = log(Λb Qᵀ Λaᵀ), Q = Λaᵀ Λb of the placed state, written out here."""
+    rng = np.random.default_rng(3)
+    k = 5
+    nodes = np.vstack([np.arange(k), np.arange(k) + k])
+    x = rng.normal(size=(3, 2 * k))
+    x[:, k:] = x[:, :k]
+    F = rot.expm_so3(rng.normal(size=(3, 2 * k)))
+    kt, kr = rng.uniform(1e3, 1e4, k), rng.uniform(10, 100, k)
+    link = RigidLink.from_state(nodes, x, F, kt, kr)
+    assert np.abs(link.offset).max() < 1e-14
+    x2 = x + 1e-2 * rng.normal(size=x.shape)
+    F2 = np.einsum("ijn,jkn->ikn", rot.expm_so3(0.1 * rng.normal(size=(3, 2 * k))), F)
+    Ra, Rb = F2[:, :, nodes[0]], F2[:, :, nodes[1]]
+    got = link.end_forces(x2[:, nodes[0]], x2[:, nodes[1]], Ra, Rb)
+    Q = np.einsum("kin,kjn->ijn", F[:, :, nodes[0]], F[:, :, nodes[1]])
+    E = np.einsum("ikn,jkn->ijn", np.einsum("ikn,jkn->ijn", Rb, Q), Ra)
+    n = kt * (x2[:, nodes[1]] - x2[:, nodes[0]])
+    m = kr * rot.logm_so3(E)
+    assert np.allclose(got, np.concatenate([-n, -m, n, m]), rtol=1e-12, atol=1e-9)
 
 
 def test_cross_arch_joints():
-    """The cross-arch example's rigid crown joint: the builder's own joint stiffness rule
-    (stiffness_factor x the stiffest adjacent element) equals formfind's, and so do the states.
-    Made pinned, the crown joint leaves a mechanism: both name it (a crown node, a rotation)."""
+    """The cross-arch example's rigid crown joint: stiffness = stiffness_factor x the stiffest rod
+    element end stiffness at either node (computed here from the rods); the joint holds the crown
+    nodes together. Made pinned, the crown joint leaves a mechanism: named (a crown node, a
+    rotation) with formfind's key."""
     prob = problem("formfind_example_cross_arch")
-    ref = run_formfind(prob)
-    s, stages, _, _ = adapters.formfind_stages(prob, joint_rule=True)
-    jg = ref.model.groups[-1]
-    link = s.member(f"joints_rigid_{prob.joints[0].stiffness_factor:g}").group
-    assert np.allclose(link.k_t, jg.k_t, rtol=1e-14) and np.allclose(link.k_r, jg.k_r, rtol=1e-14)
-    res = run_stages(s, stages)
-    assert res.success, res.message
-    assert np.abs(res.final.x - ref.x).max() < TOL_NEWTON * size(ref.x)
+    res = run_formfind(prob)
+    links = [g for g in res.model.groups if isinstance(g, RigidLink)]
+    assert len(links) == 1 and len(prob.joints) == 1
+    link = links[0]
+    node_kt = np.zeros(res.model.n_nodes)
+    node_kr = np.zeros(res.model.n_nodes)
+    for g in res.model.groups:
+        if g is link:
+            continue
+        kn = np.asarray(g.nodal_stiffness())
+        for end in (0, 1):
+            for i, node in enumerate(np.asarray(g.nodes)[end]):
+                node_kt[node] = max(node_kt[node], kn[6 * end:6 * end + 3, i].max())
+                node_kr[node] = max(node_kr[node], kn[6 * end + 3:6 * end + 6, i].max())
+    a, b = link.nodes[:, 0]
+    f = prob.joints[0].stiffness_factor
+    assert link.k_t[0] == pytest.approx(f * max(node_kt[a], node_kt[b]), rel=1e-14)
+    assert link.k_r[0] == pytest.approx(f * max(node_kr[a], node_kr[b]), rel=1e-14)
+    assert np.linalg.norm(res.x[:, b] - res.x[:, a]) < 1e-6 * size(res.x)
 
     pinned = replace(prob, joints=tuple(replace(j, kind="pinned") for j in prob.joints))
-    with pytest.raises(DesignError, match="mechanism") as ff_exc:
-        run_formfind(pinned)
-    s, stages, layouts, _ = adapters.formfind_stages(pinned, joint_rule=True)
-    names = [f"{L.name}.{k}" for L in layouts for k in range(len(L.nodes))]
-    s = replace(s, node_names=tuple(names))
     with pytest.raises(DesignError, match="mechanism") as exc:
-        run_stages(s, stages)
-    assert exc.value.key == "stages[0]"
-    # the free spin of the pinned crown: either crown node may carry the largest part of the mode
+        run_formfind(pinned)
+    assert exc.value.key == "supports"
     import re
-    for msg in (str(exc.value), str(ff_exc.value)):
-        assert re.search(r"node [ab]\.8 w[xyz]", msg), msg
+    # the free spin of the pinned crown: either crown node may carry the largest part of the mode
+    assert re.search(r"node [ab]\.8 w[xyz]", str(exc.value)), str(exc.value)
 
 
-@pytest.mark.parametrize("stem", ["formfind_circle", "formfind_shear", "formfind_elastica_free_rotation",
-                                  "formfind_bending_torsion",
-                                  # lumped-mass DR runs of 20 s and 100 s
-                                  pytest.param("formfind_bathe_bolourchi_ff", marks=pytest.mark.slow),
-                                  pytest.param("formfind_elastica", marks=pytest.mark.slow)])
-def test_engine_dr_stages_give_formfinds_dr_state(stem):
-    """DR configs run as DR stages of the engine: the stage translation (held nodes' targets resolved
-    per stage, loads replaced) gives formfind's own model, so solve_dr lands on the same state."""
-    prob = problem(stem)
-    assert prob.solver.method == "dr"
-    ref = run_formfind(prob)
-    s, stages, _, _ = adapters.formfind_stages(prob)
-    res = run_stages(s, stages)
-    assert res.success, res.message
-    assert all(st.solver == "dr" for st in res.states)
-    assert np.abs(res.final.x - ref.x).max() < TOL_NEWTON * size(ref.x)
-    # reactions come from stiff axial strains: 1e-10 of the size in positions is ~1e-8 in forces
-    assert np.abs(res.final.reactions - ref.reactions).max() <= 1e-8 * max(np.abs(ref.reactions).max(), 1.0)
+def test_dr_progress_and_options_pass_through_the_engine():
+    """DR stages on the engine get formfind's progress callback (stage names, stage-local steps) and
+    the DR settings; a stage stopped by max_steps raises ConvergenceError with the history so far."""
+    prob = problem("formfind_bending_torsion")
+    calls = []
+    res = run_formfind(prob, progress=lambda stage, step, r, e: calls.append((stage, step, r, e)))
+    names = [c[0] for c in calls]
+    assert names[0] == "bend" and names[-1] == "twist" and set(names) == {"bend", "twist"}
+    for o in res.stages:
+        steps = [c[1] for c in calls if c[0] == o.name]
+        assert steps == list(range(1, len(steps) + 1)) and len(steps) == o.iterations
+    # the summary's step count is the DR steps of both stages; the history has the default snapshots
+    assert res.summary["steps"][0] == sum(o.iterations for o in res.stages)
+    assert res.snapshots[0][0] == 0 and len(res.snapshots) > 2
+    limited = with_solver(prob, "dr", {**prob.solver.settings, "max_steps": 7})
+    with pytest.raises(ConvergenceError) as info:
+        run_formfind(limited)
+    partial = info.value.result
+    assert not partial.success and partial.stages[-1].name == "bend" and partial.stages[-1].iterations == 7
+    assert partial.history["step"][-1] == 7 and "kinetic_translational" in partial.history
+    assert "did not converge after 7 steps" in partial.message
