@@ -197,3 +197,57 @@ def test_dr_progress_and_options_pass_through_the_engine():
     assert not partial.success and partial.stages[-1].name == "bend" and partial.stages[-1].iterations == 7
     assert partial.history["step"][-1] == 7 and "kinetic_translational" in partial.history
     assert "did not converge after 7 steps" in partial.message
+
+
+def _clamped_arch(n=16, angle_deg=10.0, span=2.0, crown=None, P=0.0):
+    """A stress-free shallow circular arch (EA 1e6 N, EI 100 N m^2) clamped at both ends, held in its
+    plane; ``crown``: the crown's uy held (moved by the stages), else a crown load P [N] downwards."""
+    from bendact_cli.mechanics.model import planar_arc_through
+
+    x, F = planar_arc_through((0, 0, 0), (span, 0, 0), np.radians(angle_deg), n)
+    sec = ff.SectionProperties(A=1e-3, AQ2=1e-3, AQ3=1e-3, J=2e-7, I2=1e-7, I3=1.5e-7, E=1e9, G=4e8)
+    rod = ff.rod_input("arch", x, F, sec, rest="initial", a2_direction=(0, 0, 1))
+    c = n // 2
+    planar = (False, False, True, True, True, False)
+    sups = [ff.SupportInput("arch", 0, (True,) * 6), ff.SupportInput("arch", n, (True,) * 6)]
+    sups += [ff.SupportInput("arch", k, planar) for k in range(1, n) if k != c]
+    sups.append(ff.SupportInput("arch", c, (False, crown is not None, True, True, True, False)))
+    loads = () if crown is not None else (ff.LoadInput("arch", c, np.array([0.0, -P, 0.0]), np.zeros(3)),)
+    stages = () if crown is None else tuple(
+        ff.StageInput(f"drop{k}", (ff.MotionInput("arch", c, move=np.array([0.0, -d, 0.0])),)) for k, d in enumerate(crown))
+    prob = ff.FormfindProblem(rods=(rod,), supports=tuple(sups), stages=stages, loads=loads,
+                              solver=ff.SolverInput("newton", {"tol": 1e-10, "load_steps": 1 if crown else 8}))
+    return prob, c, float(x[1, c])
+
+
+def test_formfind_load_stage_stops_at_the_arch_limit_point():
+    """A load-controlled formfind stage is watched by the engine: the clamped 10 deg arch under 1.5x its
+    snap-through load stops (ConvergenceError, status 2) at 'limit point at load factor λ' with 1.5 λ =
+    the maximum crown reaction of formfind's own displacement control (12 stages dropping the crown,
+    parabola through the largest three) within 0.3 %; the partial result is the last stable state."""
+    _, c, rise = _clamped_arch(crown=())
+    drops = np.full(12, 1.2 * rise / 12)
+    prob, c, rise = _clamped_arch(crown=tuple(drops))
+    # the crown reaction after each stage: formfind's structure and stages run on the engine, whose
+    # stage states keep the reactions
+    from bendact_cli.mechanics.stages import run_stages
+
+    s, layouts, targets, gidx = ff.build_structure(prob)
+    stages, _ = ff.formfind_stages(prob, s, layouts, targets, gidx)
+    run = run_stages(s, stages)
+    assert run.success, run.message
+    loads = np.array([-st.reactions[1, c] for st in run.states])
+    i = int(np.argmax(loads))
+    assert 0 < i < drops.size - 1
+    d = np.cumsum(drops)
+    p = np.polyfit(d[i - 1:i + 2], loads[i - 1:i + 2], 2)
+    P_max = float(np.polyval(p, -p[1] / (2 * p[0])))
+    load_prob, c, rise = _clamped_arch(P=1.5 * P_max)
+    with pytest.raises(ConvergenceError) as info:
+        run_formfind(load_prob)
+    partial = info.value.result
+    import re
+    m = re.search(r"limit point at load factor ([0-9.]+)", partial.message)
+    assert m, partial.message
+    assert partial.status == 2 and abs(1.5 * float(m.group(1)) - 1.0) < 3e-3
+    assert partial.x[1, c] > 0.0 and not partial.stages[-1].success     # not snapped below the chord
