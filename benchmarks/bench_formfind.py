@@ -20,6 +20,11 @@ building included):
 Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_formfind.py`` (single-threaded BLAS:
 the dense LU of the small Newton systems is slower with several threads on a shared machine).
 The table is printed and written into the ``## formfind`` section of benchmarks/RESULTS.md.
+
+``bench_formfind.py --compare OLD_TREE [STEM ...]``: every shipped ``configs/formfind*.yaml`` (or the
+given stems) timed in this tree and in another checkout ``OLD_TREE`` (e.g. ``git archive`` of the
+commit before a change), alternating in fresh processes, best of 3 runs x 2 rounds per side, with
+the step / iteration counts; written into the ``## formfind: before / after`` section.
 """
 
 from __future__ import annotations
@@ -254,5 +259,62 @@ def write_results(rows, per_step, stiffness_law) -> None:
     print(f"written to {path}")
 
 
+_TIMER = """
+import sys, time, json
+root, stem, reps = sys.argv[1], sys.argv[2], int(sys.argv[3])
+sys.path.insert(0, root)
+from bendact_cli.cli.formfind import problem_from_spec
+from bendact_cli.design.formfind import run_formfind
+from bendact_cli.spec.formfind import FormfindSpec
+from bendact_cli.spec.loading import load_spec
+import bendact_cli
+assert bendact_cli.__file__.startswith(root), bendact_cli.__file__
+best = float("inf")
+for _ in range(reps):
+    t0 = time.perf_counter()
+    r = run_formfind(problem_from_spec(load_spec(f"{root}/configs/{stem}.yaml", FormfindSpec), f"{root}/configs"))
+    best = min(best, time.perf_counter() - t0)
+print(json.dumps({"wall": best, "count": int(r.summary.get("steps", r.summary.get("iterations"))[0])}))
+"""
+
+
+def compare(old_root: str, stems=None, rounds: int = 2) -> None:
+    """Time the shipped formfind configs in ``old_root`` and in this tree (see the module docstring)."""
+    import json
+    import subprocess
+
+    stems = stems or sorted(p.stem for p in (ROOT / "configs").glob("formfind*.yaml"))
+    env = dict(os.environ, OPENBLAS_NUM_THREADS=os.environ.get("OPENBLAS_NUM_THREADS", "1"))
+    rows = []
+    for stem in stems:
+        best = {}
+        for _ in range(rounds):
+            for side, root in (("before", str(Path(old_root).resolve())), ("after", str(ROOT))):
+                out = subprocess.run([sys.executable, "-c", _TIMER, root, stem, str(REPEATS)], capture_output=True,
+                                     text=True, env=env, check=True, cwd=root)
+                r = json.loads(out.stdout.strip().splitlines()[-1])
+                if side not in best or r["wall"] < best[side]["wall"]:
+                    best[side] = r
+        b, a = best["before"], best["after"]
+        rows.append((stem, b, a))
+        print(f"{stem:34s} before {b['wall'] * 1e3:9.1f} ms ({b['count']:6d})  after {a['wall'] * 1e3:9.1f} ms "
+              f"({a['count']:6d})  ratio {a['wall'] / b['wall']:.2f}", flush=True)
+    lines = ["## formfind: before / after (bench_formfind.py --compare)", "",
+             f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, Python {platform.python_version()}, "
+             f"{os.cpu_count()} CPUs shared with other jobs, OPENBLAS_NUM_THREADS={env['OPENBLAS_NUM_THREADS']}. "
+             f"Before: the tree at `{Path(old_root).name}`; after: this tree. Best of {REPEATS} in-process runs x "
+             f"{rounds} alternating rounds per side (spec + model + stages, no figures).", "",
+             "| config | before | steps / its | after | steps / its | after / before |",
+             "| --- | ---: | ---: | ---: | ---: | ---: |"]
+    for stem, b, a in rows:
+        lines.append(f"| {stem} | {b['wall'] * 1e3:.1f} ms | {b['count']} | {a['wall'] * 1e3:.1f} ms | {a['count']} | "
+                     f"{a['wall'] / b['wall']:.2f} |")
+    path = record_section("formfind: before / after", "\n".join(lines))
+    print(f"written to {path}")
+
+
 if __name__ == "__main__":
-    main()
+    if len(sys.argv) > 2 and sys.argv[1] == "--compare":
+        compare(sys.argv[2], sys.argv[3:] or None)
+    else:
+        main()

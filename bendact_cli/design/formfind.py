@@ -754,10 +754,11 @@ def _curve_length(x, layouts) -> float:
     return float(sum(np.sum(np.linalg.norm(np.diff(x[:, L.nodes], axis=1), axis=0)) for L in layouts))
 
 
-#: solve_newton's settings (the spec's ``solver.newton`` block) and their defaults
+#: solve_newton's settings (the spec's ``solver.newton`` block) and their defaults (its ``extrapolate``
+#: is not among them: the engine's Newton always starts a step from the secant predictor)
 _NEWTON_DEFAULTS = {"load_steps": (1.0,), "tol": 1e-8, "max_iterations": 50, "line_search": True, "adaptive": True,
-                    "max_cuts": 12, "max_rotation": np.inf, "record_energy": True, "extrapolate": True,
-                    "stability": "auto", "critical_rtol": 1e-3}
+                    "max_cuts": 12, "max_rotation": np.inf, "record_energy": True, "stability": "auto",
+                    "critical_rtol": 1e-3}
 
 
 def _load_factors(load_steps) -> tuple[int, np.ndarray | None]:
