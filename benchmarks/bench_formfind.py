@@ -21,9 +21,9 @@ Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_formfind.py`` (s
 the dense LU of the small Newton systems is slower with several threads on a shared machine).
 The table is printed and written into the ``## formfind`` section of benchmarks/RESULTS.md.
 
-``bench_formfind.py --compare OLD_TREE [STEM ...]``: every shipped ``configs/formfind*.yaml`` (or the
+``bench_formfind.py --compare OLD_TREE [--rounds N] [STEM ...]``: every shipped ``configs/formfind*.yaml`` (or the
 given stems) timed in this tree and in another checkout ``OLD_TREE`` (e.g. ``git archive`` of the
-commit before a change), alternating in fresh processes, best of 3 runs x 2 rounds per side, with
+commit before a change), alternating in fresh processes, best of 3 runs x N (2) rounds per side, with
 the step / iteration counts; written into the ``## formfind: before / after`` section.
 """
 
@@ -315,6 +315,10 @@ def compare(old_root: str, stems=None, rounds: int = 2) -> None:
 
 if __name__ == "__main__":
     if len(sys.argv) > 2 and sys.argv[1] == "--compare":
-        compare(sys.argv[2], sys.argv[3:] or None)
+        args = sys.argv[3:]
+        rounds = 2
+        if args[:1] == ["--rounds"]:
+            rounds, args = int(args[1]), args[2:]
+        compare(sys.argv[2], args or None, rounds=rounds)
     else:
         main()
