@@ -29,6 +29,18 @@ COMMANDS: dict[str, str] = {
 COMMAND_MODULES: list[str] = list(COMMANDS)
 
 
+def _plain_flags(command, ctx) -> None:
+    """Show on/off flags as ``--quiet`` and ``--figures / --no-figures`` in the help, without the
+    ``<bool>`` type that typer's rich help prints for them (an empty metavar)."""
+    params = list(command.params)
+    help_option = command.get_help_option(ctx)
+    if help_option is not None:
+        params.append(help_option)
+    for param in params:
+        if getattr(param, "is_flag", False) and param.metavar is None:
+            param.metavar = ""
+
+
 class _LazyCommands(typer.core.TyperGroup):
     """Click group that imports a command's module on first use; the group's own help lists
     the summaries of :data:`COMMANDS` without importing any command."""
@@ -47,10 +59,13 @@ class _LazyCommands(typer.core.TyperGroup):
             return typer.core.TyperCommand(name, help=COMMANDS[name])
         sub = typer.Typer(add_completion=False)
         importlib.import_module(f"bendact_cli.cli.{name}").register(sub)
-        self.add_command(typer.main.get_command(sub), name)
+        command = typer.main.get_command(sub)
+        _plain_flags(command, ctx)
+        self.add_command(command, name)
         return self.commands[name]
 
     def format_help(self, ctx, formatter) -> None:
+        _plain_flags(self, ctx)
         self._listing = True
         try:
             super().format_help(ctx, formatter)

@@ -17,13 +17,15 @@ import time
 from pathlib import Path
 from typing import Optional
 
-import numpy as np
 import typer
 from rich.markup import escape
 
-from bendact_cli.cli.common import console, err_console, resolve_out_dir, run_command
+from bendact_cli.cli.common import (LazyModule, console, err_console, figures_option, out_option, quiet_option,
+                                    resolve_out_dir, run_command, spec_argument)
 from bendact_cli.errors import BendactError, ConvergenceError, DesignError, SpecError
 from bendact_cli.io.writers import RunOutput, quantity, result_document
+
+np = LazyModule("numpy")  # not imported by `bendact archgen --help` (start-up, issue #14)
 
 
 def _summary(design) -> dict:
@@ -44,8 +46,9 @@ def _summary(design) -> dict:
     }
 
 
-def write_outputs(out: RunOutput, design, spec, spec_path: str, timings: dict) -> None:
-    """Stage every output of a successful run in ``out``."""
+def write_outputs(out: RunOutput, design, spec, spec_path: str, timings: dict, figures: bool = True) -> None:
+    """Stage every output of a successful run in ``out`` (the figures if the spec's ``output.figures``
+    and ``figures``, the --figures/--no-figures flag, both ask for them)."""
     from bendact_cli.design.archgen import design_to_document
 
     sm = design.samples
@@ -70,7 +73,7 @@ def write_outputs(out: RunOutput, design, spec, spec_path: str, timings: dict) -
         "force [N]": design.deviator_force, "Q [N]": design.Q,
         "kind": np.array(["strut" if f < 0 else "tie" for f in design.deviator_force]),
     })
-    if spec.output.figures:
+    if spec.output.figures and figures:
         t0 = time.perf_counter()
         from bendact_cli.plots import archgen as figs
 
@@ -118,9 +121,10 @@ def _with_line(exc: DesignError, spec_path: Path, spec) -> BendactError:
 def register(app: typer.Typer) -> None:
     @app.command("archgen")
     def archgen(
-        spec_path: Path = typer.Argument(..., metavar="SPEC.yaml", help="archgen spec (YAML)."),
-        out: Optional[Path] = typer.Option(None, "--out", "-o",
-                                           help="Output folder (default outputs/archgen/<spec name>/)."),
+        spec_path: Path = spec_argument("archgen"),
+        out: Optional[Path] = out_option("archgen"),
+        figures: bool = figures_option(),
+        quiet: bool = quiet_option(),
     ) -> None:
         """Tied-arch shape and self-stress state from elastica segments (thesis ch. 4).
 
@@ -151,11 +155,13 @@ def register(app: typer.Typer) -> None:
                 raise
             timings = {"generate": time.perf_counter() - t0}
             run = RunOutput(out_dir)
-            write_outputs(run, design, spec, str(spec_path), timings)
+            write_outputs(run, design, spec, str(spec_path), timings, figures)
             run.commit()
             for text in design.warnings:
                 err_console.print(f"[bold yellow]warning:[/] {escape(text)}", soft_wrap=True)
             unit = "m" if scale is not None and scale.length_by else "(model units)"
+            if quiet:
+                return 0
             console.print(f"archgen: {design.message}; span {design.span:.6g} {unit}, rise/span "
                           f"{design.rise_to_span:.4g}, k = {np.array2string(design.k, precision=4)} "
                           f"-> {out_dir}", soft_wrap=True)

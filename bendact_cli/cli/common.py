@@ -11,6 +11,7 @@ Exit codes (documented in the README):
 
 from __future__ import annotations
 
+import importlib
 import os
 import re
 import sys
@@ -25,6 +26,30 @@ from rich.markup import escape
 from bendact_cli.errors import BendactError, EXIT_BAD_INPUT
 
 EXIT_INTERNAL = 4
+
+
+class LazyModule:
+    """A module imported on its first attribute access: ``np = LazyModule("numpy")``.
+
+    The command modules are imported for their ``--help`` too, which must not pay for NumPy
+    (about 0.2 s of a 0.3 s budget, issue #14); their functions use ``np.`` as usual and the
+    first use imports it. Nothing is added to ``sys.modules`` before that use."""
+
+    __slots__ = ("_name", "_module")
+
+    def __init__(self, name: str):
+        self._name = name
+        self._module = None
+
+    def __getattr__(self, attr: str):
+        module = self._module
+        if module is None:
+            module = self._module = importlib.import_module(self._name)
+        return getattr(module, attr)
+
+    def __repr__(self) -> str:
+        state = "loaded" if self._module is not None else "not loaded yet"
+        return f"<lazy module {self._name!r} ({state})>"
 
 STATE: dict[str, Any] = {"debug": False}
 
@@ -95,3 +120,35 @@ def run_command(body: Callable[[], int | None]) -> None:
                           "(run with --debug for the traceback)", soft_wrap=True)
         raise typer.Exit(EXIT_INTERNAL) from None
     raise typer.Exit(code)
+
+
+# --------------------------------------------------------------------------- shared options
+# One definition per option that several commands take, so that the name, the short alias and the
+# help read the same in every command's --help (issue #11).
+
+def spec_argument(command: str):
+    """The spec file every command takes first."""
+    return typer.Argument(..., metavar="SPEC.yaml", show_default=False, help=f"The {command} spec (YAML).")
+
+
+def out_option(command: str):
+    return typer.Option(None, "--out", "-o", show_default=False,
+                        help=f"Output folder, replaced as a whole by the run (default: outputs/{command}/<spec name>/).")
+
+
+def figures_option():
+    return typer.Option(True, "--figures/--no-figures", show_default=False,
+                        help="Write the PNG figures (the default) or skip them.")
+
+
+def quiet_option():
+    return typer.Option(False, "--quiet", "-q",
+                        help="Nothing on stdout (no progress, no summary); warnings and errors still go to stderr.")
+
+
+def workers_option():
+    return typer.Option(1, "--workers", "-w", help="Worker processes on this machine (the results do not depend on it).")
+
+
+def resume_option(what: str):
+    return typer.Option(False, "--resume", help=f"Continue an interrupted run: {what}.")

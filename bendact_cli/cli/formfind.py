@@ -18,14 +18,14 @@ import time
 from pathlib import Path
 from typing import Optional
 
-import numpy as np
 import typer
 
-from bendact_cli.cli.common import console, is_interactive, resolve_out_dir, run_command
+from bendact_cli.cli.common import (LazyModule, console, figures_option, is_interactive, out_option, quiet_option,
+                                    resolve_out_dir, run_command, spec_argument)
 from bendact_cli.errors import ConvergenceError, DesignError, SpecError
 from bendact_cli.io.writers import RunOutput, quantity, result_document
-from bendact_cli.spec.formfind import FormfindSpec, FrameSpec, axis_vector, resolve_at
-from bendact_cli.spec.loading import load_spec
+
+np = LazyModule("numpy")  # not imported by `bendact formfind --help` (start-up, issue #14)
 
 _DIRECTOR_INDEX = {"tangent": 0, "a1": 0, "a2": 1, "a3": 2}
 
@@ -110,6 +110,8 @@ def _frame_target(fs: FrameSpec):
 
 
 def _rotations(rotations) -> tuple:
+    from bendact_cli.spec.formfind import axis_vector
+
     out = []
     for r in rotations:
         kind, v = axis_vector(r.axis)
@@ -130,6 +132,7 @@ def problem_from_spec(spec: FormfindSpec, base_dir: Path | str = "."):
     ``base_dir``: folder that relative file paths in the spec are read from (the spec's folder)."""
     base_dir = Path(base_dir)
     from bendact_cli.design import formfind as ff
+    from bendact_cli.spec.formfind import resolve_at
 
     rods = []
     by_name = {r.name: r for r in spec.rods}
@@ -373,17 +376,19 @@ def _plain_progress(interval: float):
 
 
 def formfind(
-    spec_path: Path = typer.Argument(..., help="formfind spec (YAML)", exists=False),
-    out: Optional[Path] = typer.Option(None, "--out", "-o", help="output folder (default outputs/formfind/<spec stem>/)"),
-    figures: bool = typer.Option(True, "--figures/--no-figures", help="write the PNG figures"),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="print nothing on success (no progress either)"),
+    spec_path: Path = spec_argument("formfind"),
+    out: Optional[Path] = out_option("formfind"),
+    figures: bool = figures_option(),
+    quiet: bool = quiet_option(),
 ) -> None:
     """Form-find rods with the geometrically exact rod model by dynamic relaxation or Newton (thesis ch. 3).
 
-    DR shows its progress (step, residual, kinetic energy): a live line on a terminal, a line on
-    stderr every BENDACT_PROGRESS_INTERVAL seconds (default 5) otherwise."""
+    Progress (step, residual, kinetic energy) shows as a live line on a terminal and as a line on stderr every BENDACT_PROGRESS_INTERVAL seconds (default 5) otherwise. Exit codes: 0 converged, 2 bad input (nothing written), 3 not converged (the last state is written)."""
 
     def body() -> int:
+        from bendact_cli.spec.formfind import FormfindSpec
+        from bendact_cli.spec.loading import load_spec
+
         t0 = time.perf_counter()
         spec = load_spec(spec_path, FormfindSpec)
         problem = problem_from_spec(spec, Path(spec_path).parent)

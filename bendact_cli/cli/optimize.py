@@ -24,11 +24,13 @@ from functools import partial
 from pathlib import Path
 from typing import Optional
 
-import numpy as np
 import typer
 
-from bendact_cli.cli.common import console, is_interactive, resolve_out_dir, run_command
+from bendact_cli.cli.common import (LazyModule, console, figures_option, is_interactive, out_option, quiet_option,
+                                    resolve_out_dir, resume_option, run_command, spec_argument, workers_option)
 from bendact_cli.errors import EXIT_NOT_CONVERGED, DesignError, SpecError
+
+np = LazyModule("numpy")  # not imported by `bendact optimize --help` (start-up, issue #14)
 
 CHECKPOINT_DIR = ".optimize_checkpoint"
 
@@ -370,13 +372,14 @@ class _Progress:
 def register(app: typer.Typer) -> None:
     @app.command("optimize")
     def optimize(
-        spec: Path = typer.Argument(..., help="Optimize spec (YAML)."),
-        out: Optional[Path] = typer.Option(None, "--out", "-o", help="Output folder (default outputs/optimize/<spec>/)."),
-        workers: int = typer.Option(1, "--workers", "-w", help="Worker processes (results do not depend on it)."),
-        resume: bool = typer.Option(False, "--resume", help="Continue an interrupted run from its checkpoint."),
-        seed: Optional[int] = typer.Option(None, "--seed", help="Random seed (overrides the spec's)."),
-        figures: bool = typer.Option(True, "--figures/--no-figures", help="Draw the figures."),
-        quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress display or summary line."),
+        spec: Path = spec_argument("optimize"),
+        out: Optional[Path] = out_option("optimize"),
+        figures: bool = figures_option(),
+        quiet: bool = quiet_option(),
+        workers: int = workers_option(),
+        resume: bool = resume_option("start from the checkpoint of the last generation"),
+        seed: Optional[int] = typer.Option(None, "--seed", show_default=False,
+                                           help="Random seed (overrides the spec's seed)."),
     ) -> None:
         """Genetic-algorithm design of bending-active tied arches (thesis ch. 6) or an NSGA-II Pareto front."""
         run_command(lambda: optimize_command(spec, out, workers, resume, seed, figures, quiet))

@@ -17,13 +17,13 @@ import time
 from pathlib import Path
 from typing import Optional
 
-import numpy as np
 import typer
 
-from bendact_cli.cli.common import console, err_console, resolve_out_dir, run_command
+from bendact_cli.cli.common import (LazyModule, console, err_console, figures_option, out_option, quiet_option,
+                                    resolve_out_dir, run_command, spec_argument)
 from bendact_cli.io.writers import RunOutput, quantity, result_document
-from bendact_cli.spec.loading import load_spec
-from bendact_cli.spec.prototype import PrototypeSpec, params_from_spec
+
+np = LazyModule("numpy")  # not imported by `bendact prototype --help` (start-up, issue #14)
 
 KN = 1e-3
 MPA = 1e-6
@@ -143,6 +143,8 @@ def _summary(rep) -> dict:
 
 def prototype_command(spec_path: Path, out: Optional[Path], no_figures: bool, quiet: bool) -> int:
     from bendact_cli.design.prototype import build_footbridge, footbridge_report, run_footbridge
+    from bendact_cli.spec.loading import load_spec
+    from bendact_cli.spec.prototype import PrototypeSpec, params_from_spec
 
     t0 = time.perf_counter()
     spec = load_spec(spec_path, PrototypeSpec)
@@ -203,11 +205,11 @@ def prototype_command(spec_path: Path, out: Optional[Path], no_figures: bool, qu
 def register(app: typer.Typer) -> None:
     @app.command("prototype")
     def prototype(
-        spec: Path = typer.Argument(..., exists=False, help="prototype spec (YAML)"),
-        out: Optional[Path] = typer.Option(None, "--out", "-o", help="output folder (default outputs/prototype/<spec>)"),
-        no_figures: bool = typer.Option(False, "--no-figures", help="skip the PNG figures"),
-        quiet: bool = typer.Option(False, "--quiet", "-q", help="no table on stdout"),
+        spec: Path = spec_argument("prototype"),
+        out: Optional[Path] = out_option("prototype"),
+        figures: bool = figures_option(),
+        quiet: bool = quiet_option(),
     ) -> None:
         """The ch. 7 two-arch footbridge: staged erection (Fig. 81), dead load and sandbag load tests,
         checks. Exit 0 all pass, 1 a check fails, 2 bad input, 3 no convergence."""
-        run_command(lambda: prototype_command(spec, out, no_figures, quiet))
+        run_command(lambda: prototype_command(spec, out, not figures, quiet))

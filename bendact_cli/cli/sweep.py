@@ -15,11 +15,13 @@ import time
 from pathlib import Path
 from typing import Optional
 
-import numpy as np
 import typer
 
-from bendact_cli.cli.common import console, is_interactive, resolve_out_dir, run_command
+from bendact_cli.cli.common import (LazyModule, console, figures_option, is_interactive, out_option, quiet_option,
+                                    resolve_out_dir, resume_option, run_command, spec_argument, workers_option)
 from bendact_cli.errors import EXIT_NOT_CONVERGED, DesignError, SpecError
+
+np = LazyModule("numpy")  # not imported by `bendact sweep --help` (start-up, issue #14)
 
 CHECKPOINT = ".sweep_checkpoint.jsonl"
 
@@ -61,14 +63,13 @@ def _archgen_evaluator(base_data=None, base_path=None):
     return ArchgenSpecEvaluator(base_data, build_archgen_problem)
 
 
-def _register_evaluators() -> None:
+def register_evaluators() -> None:
+    """Offer the ``verify`` and ``archgen`` base kinds to the sweep engine (idempotent). Called by
+    the command, not at import: the engine imports SciPy, which ``bendact sweep --help`` must not."""
     from bendact_cli.design.sweep import register_evaluator
 
     register_evaluator("verify", _verify_evaluator)
     register_evaluator("archgen", _archgen_evaluator)
-
-
-_register_evaluators()
 
 
 def _spec_hash(spec, base_data) -> str:
@@ -175,12 +176,13 @@ class _Checkpoint:
 
 
 def sweep_command(spec_path: Path, out: Optional[Path], workers: int, resume: bool, yes: bool,
-                  figures: bool) -> int:
+                  figures: bool, quiet: bool = False) -> int:
     from bendact_cli.design.sweep import STATUS_OK, run_sweep
     from bendact_cli.io.writers import RunOutput, quantity, result_document
     from bendact_cli.spec.sweep import load_sweep_spec, resolve_select, resolve_sweep
 
     t0 = time.perf_counter()
+    register_evaluators()
     spec, lines, raw = load_sweep_spec(spec_path)
     if workers < 1:
         raise SpecError(f"--workers must be >= 1, got {workers}", key="--workers")
@@ -224,7 +226,7 @@ def sweep_command(spec_path: Path, out: Optional[Path], workers: int, resume: bo
     t_setup = time.perf_counter() - t0
 
     progress_bar = None
-    if is_interactive():
+    if is_interactive() and not quiet:
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn, TimeRemainingColumn
 
         progress_bar = Progress("[progress.description]{task.description}", BarColumn(), MofNCompleteColumn(),
@@ -299,20 +301,22 @@ def sweep_command(spec_path: Path, out: Optional[Path], workers: int, resume: bo
     output.commit()
     if ckpt_path.exists():
         ckpt_path.unlink()
-    console.print(f"sweep {spec_path.stem}: {n} points ({result.n_ok} ok, {result.n_failed} failed, "
-                  f"{summary['n_resumed']} resumed) in {timings['total']:.2f} s -> {out_dir}", soft_wrap=True)
+    if not quiet:
+        console.print(f"sweep {spec_path.stem}: {n} points ({result.n_ok} ok, {result.n_failed} failed, "
+                      f"{summary['n_resumed']} resumed) in {timings['total']:.2f} s -> {out_dir}", soft_wrap=True)
     return EXIT_NOT_CONVERGED if all_failed else 0
 
 
 def register(app: typer.Typer) -> None:
     @app.command("sweep")
     def sweep(
-        spec: Path = typer.Argument(..., help="Sweep spec (YAML)."),
-        out: Optional[Path] = typer.Option(None, "--out", "-o", help="Output folder [outputs/sweep/<spec>/]."),
-        workers: int = typer.Option(1, "--workers", "-w", help="Worker processes (results do not depend on it)."),
-        resume: bool = typer.Option(False, "--resume", help="Skip points already in grid.csv / the checkpoint."),
+        spec: Path = spec_argument("sweep"),
+        out: Optional[Path] = out_option("sweep"),
+        figures: bool = figures_option(),
+        quiet: bool = quiet_option(),
+        workers: int = workers_option(),
+        resume: bool = resume_option("skip the points already in grid.csv or the checkpoint"),
         yes: bool = typer.Option(False, "--yes", "-y", help="Allow grids with more than 1e6 points."),
-        figures: bool = typer.Option(True, "--figures/--no-figures", help="Draw the figures of the spec."),
     ) -> None:
         """Non-dimensional design diagrams over a parameter grid (thesis sections 5.2, 5.4, 7.2.4)."""
-        run_command(lambda: sweep_command(spec, out, workers, resume, yes, figures))
+        run_command(lambda: sweep_command(spec, out, workers, resume, yes, figures, quiet))

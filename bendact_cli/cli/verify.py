@@ -16,14 +16,14 @@ import time
 from pathlib import Path
 from typing import Optional
 
-import numpy as np
 import typer
 
-from bendact_cli.cli.common import console, resolve_out_dir, run_command
+from bendact_cli.cli.common import (LazyModule, console, figures_option, out_option, quiet_option, resolve_out_dir,
+                                    run_command, spec_argument)
 from bendact_cli.errors import DesignError, SpecError
 from bendact_cli.io.writers import RunOutput, quantity, result_document
-from bendact_cli.spec.loading import load_spec
-from bendact_cli.spec.verify import VerifySpec
+
+np = LazyModule("numpy")  # not imported by `bendact verify --help` (start-up, issue #14)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -268,25 +268,47 @@ def _fmt(v, unit):
     return f"{v:.4g}"
 
 
-def _print_table(outcome):
+_RELATION = {"max": "<=", "min": ">=", "lt": "<"}
+
+
+def check_rows(checks) -> list[tuple[str, list[tuple[str, str, str, str, str, bool]]]]:
+    """The checks as printed: ``[(stage, [(check, at, value, limit, margin, passed), ...]), ...]`` in
+    the order of the checks, one group per stage (``"-"``: checks of the design, before any stage);
+    lengths in mm, margins in %."""
+    groups: list[tuple[str, list]] = []
+    for ch in checks:
+        stage = ch.stage or "-"
+        if not groups or groups[-1][0] != stage:
+            groups.append((stage, []))
+        at = ch.location.replace("quarter_", "q_").replace("s = ", "s=")
+        groups[-1][1].append((ch.name.split(":")[0].replace("_", " "), at, _fmt(ch.value, ch.unit),
+                              f"{_RELATION[ch.sense]} {_fmt(ch.limit, ch.unit)}", f"{100 * ch.margin:+.1f} %",
+                              bool(ch.passed)))
+    return groups
+
+
+def checks_table(checks):
+    """The limit-state checks as a rich table that reads in an 80-column terminal: the stage heads
+    its group of rows instead of taking a column, the location has its own narrow column (folded
+    if long), numbers never wrap (issue #11: the 6-column layout cropped every number at 80)."""
     from rich import box
     from rich.table import Table
 
     table = Table(title="bendact verify: limit-state checks", box=box.SIMPLE_HEAD, pad_edge=False)
-    for col in ("check", "stage", "value", "limit", "margin", "result"):
-        table.add_column(col, justify="right" if col in ("value", "limit", "margin") else "left", no_wrap=True)
-    for ch in outcome.checks:
-        rel = {"max": "<=", "min": ">=", "lt": "<"}[ch.sense]
-        loc = ch.location.replace("quarter_", "q_").replace("s = ", "s=")
-        table.add_row(ch.name.split(":")[0].replace("_", " ") + (f" ({loc})" if loc else ""), ch.stage or "-",
-                      _fmt(ch.value, ch.unit), f"{rel} {_fmt(ch.limit, ch.unit)}", f"{100 * ch.margin:+.1f} %",
-                      "[green]pass[/]" if ch.passed else "[bold red]FAIL[/]")
-    out = console
-    if console.width < 110 and not console.is_terminal:
-        from rich.console import Console
+    table.add_column("check", overflow="fold")
+    table.add_column("at", overflow="fold", max_width=14)
+    for col in ("value", "limit", "margin"):
+        table.add_column(col, justify="right", no_wrap=True)
+    table.add_column("result", no_wrap=True)
+    for stage, rows in check_rows(checks):
+        table.add_row(f"[bold]{stage if stage != '-' else 'design'}[/]")
+        for name, at, value, limit, margin, passed in rows:
+            table.add_row(f"  {name}", at, value, limit, margin, "[green]pass[/]" if passed else "[bold red]FAIL[/]")
+    return table
 
-        out = Console(width=110, highlight=False)  # piped / CI output: do not crop the table
-    out.print(table)
+
+def _print_table(outcome):
+    console.print(checks_table(outcome.checks))
 
 
 def _summary(problem, outcome):
@@ -309,12 +331,18 @@ def _summary(problem, outcome):
         s["design_shape_departure"] = quantity(outcome.design_departure, "-")
     if outcome.warnings:
         s["warnings"] = list(outcome.warnings)
-    s["checks_passed"] = sum(ch.passed for ch in outcome.checks)
-    s["checks_total"] = len(outcome.checks)
+    # one meaning per name in every output (sweep grid.csv, optimize population.csv too):
+    # checks_passed is the "every check passes" flag, the counts are n_checks / n_checks_failed
+    s["checks_passed"] = bool(outcome.checks) and all(ch.passed for ch in outcome.checks)
+    s["n_checks"] = len(outcome.checks)
+    s["n_checks_failed"] = sum(not ch.passed for ch in outcome.checks)
     return s
 
 
 def verify_command(spec_path: Path, out: Optional[Path], no_figures: bool, quiet: bool) -> int:
+    from bendact_cli.spec.loading import load_spec
+    from bendact_cli.spec.verify import VerifySpec
+
     t0 = time.perf_counter()
     spec = load_spec(spec_path, VerifySpec)
     problem = problem_from_spec(spec, spec_path)
@@ -380,11 +408,11 @@ def verify_command(spec_path: Path, out: Optional[Path], no_figures: bool, quiet
 def register(app: typer.Typer) -> None:
     @app.command("verify")
     def verify(
-        spec: Path = typer.Argument(..., exists=False, help="verify spec (YAML)"),
-        out: Optional[Path] = typer.Option(None, "--out", "-o", help="output folder (default outputs/verify/<spec>)"),
-        no_figures: bool = typer.Option(False, "--no-figures", help="skip the PNG figures"),
-        quiet: bool = typer.Option(False, "--quiet", "-q", help="no table on stdout"),
+        spec: Path = spec_argument("verify"),
+        out: Optional[Path] = out_option("verify"),
+        figures: bool = figures_option(),
+        quiet: bool = quiet_option(),
     ) -> None:
         """Nonlinear analysis of a tied arch (activation by cable prestress + Eurocode load cases) and its
         limit-state checks. Exit 0 all pass, 1 a check fails, 2 bad input, 3 no convergence."""
-        run_command(lambda: verify_command(spec, out, no_figures, quiet))
+        run_command(lambda: verify_command(spec, out, not figures, quiet))

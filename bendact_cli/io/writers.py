@@ -36,8 +36,6 @@ import tempfile
 from pathlib import Path
 from typing import Any, Mapping
 
-import numpy as np
-
 from bendact_cli import __version__
 
 RESULT_FILE = "result.json"
@@ -45,6 +43,8 @@ RESULT_FILE = "result.json"
 
 def to_jsonable(obj: Any) -> Any:
     """Convert numpy scalars/arrays, paths and non-finite floats into JSON-safe values."""
+    import numpy as np  # here, not at import: the commands' --help imports this module (issue #14)
+
     if isinstance(obj, Mapping):
         return {str(k): to_jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
@@ -77,6 +77,8 @@ def _csv_field(text: str) -> str:
 
 
 def _format_value(value: Any) -> str:
+    import numpy as np
+
     if isinstance(value, (bool, np.bool_)):
         return str(bool(value)).lower()
     if isinstance(value, (float, np.floating)):
@@ -88,6 +90,8 @@ def _format_value(value: Any) -> str:
 
 def _format_column(values: Any) -> np.ndarray:
     """One column as an object array of CSV fields, vectorised for numeric dtypes."""
+    import numpy as np
+
     a = np.asarray(values).reshape(-1) if np.ndim(values) else np.asarray([values])
     if a.dtype.kind == "f":
         finite = np.isfinite(a)

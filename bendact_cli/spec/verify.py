@@ -100,7 +100,7 @@ class CableSpec(SpecModel):
     fu: PositiveStress = 1570e6
     fill_factor: PositiveDimensionless = 1.0
     spinning_factor: PositiveDimensionless = 1.0
-    type: str = "7x19"
+    # no ``type`` (rope construction) key: nothing reads it, and an input that changes nothing misleads
 
     @model_validator(mode="after")
     def _one_size(self):
