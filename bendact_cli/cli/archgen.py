@@ -83,11 +83,34 @@ def write_outputs(out: RunOutput, design, spec, spec_path: str, timings: dict, f
         out.figure(spec.output.force_polygon_figure, figs.force_polygon(design, f"{label}: force polygon"))
         out.figure(spec.output.elastica_family_figure, figs.elastica_family(design))
         timings["figures"] = time.perf_counter() - t0
-    out.json("result.json", result_document(
+    from bendact_cli.io.report import REPORT_HTML, REPORT_MD, Report, add_report, input_rows, summary_rows
+    from bendact_cli.spec.loading import input_units
+
+    doc = result_document(
         "archgen", spec.model_dump(mode="json"), "ok", _summary(design), timings,
         message=design.message, spec_path=str(spec_path),
-        extra={"outputs": sorted(set(out.names) | {"result.json"}), "solver": design.solver,
-               "warnings": list(design.warnings)}))
+        extra={"outputs": sorted(set(out.names) | {"result.json", REPORT_MD, REPORT_HTML}), "solver": design.solver,
+               "warnings": list(design.warnings)})
+    results, notes = summary_rows(doc["summary"]), list(design.warnings)
+    if not (spec.scale is not None and (spec.scale.critical_length or spec.scale.span)):
+        results = [(k, v, None) for k, v, _ in results]  # not SI: shown as computed
+        notes.append("No scale given: lengths, forces and moments are in the model units of the spec.")
+    add_report(out, Report("archgen", spec.name or Path(spec_path).stem, "ok", design.message,
+                           [METHODS[spec.method]], input_rows(doc["spec"], input_units(spec)), results, notes=notes))
+    out.json("result.json", doc)
+
+
+_ELASTICA = ("Rod: one inflexional elastica segment in closed form per cable section (Love; thesis ch. 4, "
+             "eqs. 50-64), joined with continuous tangents; force polygon (eqs. 65, 70-71), tangent compatibility "
+             "(eq. 72) and moment equilibrium (eq. 68) give each section's k")
+#: the method of each archgen variant, with its thesis reference (the run report)
+METHODS = {
+    "direct": _ELASTICA + " - direct method: node angles given (thesis ch. 4).",
+    "perpendicular": _ELASTICA + " - deviators perpendicular to the rod (thesis ch. 4).",
+    "symmetric": _ELASTICA + " - symmetric arch, unknown angles solved for perpendicular deviators (thesis ch. 4).",
+    "constrained": _ELASTICA + " - constrained variant: unknown angles solved for the given constraints "
+                               "(thesis ch. 4).",
+}
 
 
 def _with_line(exc: DesignError, spec_path: Path, spec) -> BendactError:

@@ -294,8 +294,31 @@ def _write(out: RunOutput, spec, spec_path, result, status: str, message: str, t
         for name, fig in all_figures(result, ref, unit).items():
             out.figure(name, fig)
     timings = dict(timings, figures=time.perf_counter() - t_fig)
-    out.json("result.json", result_document("formfind", spec.model_dump(mode="json"), status, doc_summary,
-                                            timings, message, spec_path=str(spec_path)))
+    doc = result_document("formfind", spec.model_dump(mode="json"), status, doc_summary, timings, message,
+                          spec_path=str(spec_path))
+    from bendact_cli.io.report import Report, add_report, input_rows, summary_rows
+    from bendact_cli.spec.loading import input_units
+
+    notes = [f"stage {o['name']}: {o['status']}, {o['iterations']} iterations/steps"
+             + (f" ({o['message']})" if o["message"] else "") for o in doc_summary["stages"]]
+    add_report(out, Report("formfind", getattr(spec, "name", None) or Path(spec_path).stem, status, message,
+                           list(METHODS[spec.solver.method]), input_rows(doc["spec"], input_units(spec)),
+                           summary_rows(doc["summary"]), notes=notes))
+    out.json("result.json", doc)
+
+
+#: the methods of a formfind run by solver, and where they come from (the run report)
+METHODS = {
+    "dr": ("Rod: geometrically exact (Reissner-Simo) two-node elements, 6 DoF per node, strains from the relative "
+           "rotation at the midpoint (thesis ch. 3, eqs. 30-38), end forces from the discretised virtual work (eq. 29).",
+           "Solver: dynamic relaxation with kinetic damping, translational and rotational masses and the spatial "
+           "spin update of the frames (thesis ch. 3, eqs. 39-48)."),
+    "newton": ("Rod: geometrically exact (Reissner-Simo) two-node elements, 6 DoF per node, strains from the "
+               "relative rotation at the midpoint (thesis ch. 3, eqs. 30-38), end forces from the discretised "
+               "virtual work (eq. 29).",
+               "Solver: Newton with load stepping on the same discrete equations as dynamic relaxation "
+               "(the implicit reference of thesis ch. 3)."),
+}
 
 
 def _print_summary(result, out_dir: Path, unit: str) -> None:

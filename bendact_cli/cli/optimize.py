@@ -274,6 +274,12 @@ def optimize_command(spec_path: Path, out: Optional[Path], workers: int, resume:
     doc = result_document("optimize", raw, status_doc, summary, timings, message, spec_path=str(spec_path),
                           extra={**extra, "genes": {g.name: [g.lower, g.upper] for g in problem.genes},
                                  "weight_range_kg": [problem.fitness.weight_min, problem.fitness.weight_max]})
+    from bendact_cli.io.report import Report, add_report, input_rows, summary_rows
+
+    add_report(output, Report("optimize", spec.name or spec_path.stem, status_doc, message, [METHODS[kind]],
+                              input_rows(raw),
+                              summary_rows(summary) + [(f"best gene {k}", v, _gene_unit(k) if _gene_unit(k) != "-"
+                                                        else None) for k, v in best_doc["genes"].items()]))
     output.json("result.json", doc)
     output.commit()
     ckpt.clear()
@@ -283,6 +289,15 @@ def optimize_command(spec_path: Path, out: Optional[Path], workers: int, resume:
                       f"best fitness {best['fitness']:.5g} (generation {best_g + 1}); status {status_doc} -> {out_dir}",
                       soft_wrap=True)
     return EXIT_NOT_CONVERGED if n_ok == 0 else 0
+
+
+#: the algorithms, with their references (the run report)
+METHODS = {
+    "thesis_ga": "Genetic algorithm of thesis ch. 6: weighted fitness of rod ULS utilisation, SLS cable force, SLS "
+                 "deflection and weight (eq. 100), each individual analysed by bendact verify (activation + load cases + checks).",
+    "nsga2": "NSGA-II (Deb et al. 2002, pymoo) on the objectives of thesis ch. 6 (weight, deflection, rod "
+             "activation ratios), each individual analysed by bendact verify; Pareto front and hypervolume.",
+}
 
 
 def _best(records):

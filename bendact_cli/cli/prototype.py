@@ -141,6 +141,36 @@ def _summary(rep) -> dict:
     return s
 
 
+#: the methods of a prototype run and where they come from (the run report)
+METHODS = (
+    "Staged engine: geometrically exact (Reissner-Simo) rods, tension-only cables, struts; erection stages "
+    "a-e of Fig. 81 with inherited states (thesis ch. 7, app. A); Newton on the same discrete equations as "
+    "dynamic relaxation (thesis ch. 3).",
+    "Checks: rod stress N/A + |M|/W against fu and fud = fu/3, cable stress against fu, strut buckling "
+    "N/N_b,Rd (EN 1993-1-1 6.3.1) per stage and load case (thesis ch. 7).",
+)
+
+
+def writer_report(writer, spec, spec_path, doc, checks: dict) -> None:
+    """Stage report.md / report.html: the checks of checks.csv as rows (utilisation <= 1 per stage)."""
+    from bendact_cli.io.report import Report, add_report, input_rows, summary_rows
+    from bendact_cli.spec.loading import input_units
+
+    groups = []
+    for i, stage in enumerate(checks["stage"]):
+        rows = []
+        for label, key, at in (("rod stress / fud", "rod_utilisation_fud", checks["rod_peak_at"][i]),
+                               ("cable stress / fu", "cable_utilisation", ""),
+                               ("strut buckling", "strut_buckling_utilisation", checks["strut_buckling_at"][i])):
+            u = float(checks[key][i])
+            if u == u:  # NaN: no such member in this stage
+                rows.append((label, str(at), f"{u:.4g}", "<= 1", f"{100 * (1 - u):+.1f} %", u <= 1.0))
+        groups.append((stage, rows))
+    add_report(writer, Report("prototype", getattr(spec, "name", None) or Path(spec_path).stem, doc["status"],
+                              doc["message"], list(METHODS), input_rows(doc["spec"], input_units(spec)),
+                              summary_rows(doc["summary"]), groups))
+
+
 def prototype_command(spec_path: Path, out: Optional[Path], no_figures: bool, quiet: bool) -> int:
     from bendact_cli.design.prototype import build_footbridge, footbridge_report, run_footbridge
     from bendact_cli.spec.loading import load_spec
@@ -190,6 +220,7 @@ def prototype_command(spec_path: Path, out: Optional[Path], no_figures: bool, qu
                           res.message, spec_path=str(spec_path),
                           extra={"report": rep, "stages_done": [st.name for st in res.states],
                                  "failed_stage": res.failed_stage})
+    writer_report(writer, spec, spec_path, doc, checks)
     writer.json("result.json", doc)
     writer.commit()
     if not quiet:

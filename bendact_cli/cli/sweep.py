@@ -175,6 +175,18 @@ class _Checkpoint:
             self.handle.close()
 
 
+#: what a grid point computes, by base kind, with its thesis reference (the run report)
+METHODS = {
+    "analytical": "closed-form design relations of the elastica tied arch (thesis ch. 5: rod slenderness eq. 91, "
+                  "utilisations eqs. 93-95, cable slenderness eq. 97).",
+    "tied_arch": "a tied-arch analysis per point, activation by cable prestress and load cases on geometrically "
+                 "exact rods (design diagrams of thesis ch. 5 and 7).",
+    "verify": "bendact verify of the base spec per point: activation, Eurocode load cases and limit-state checks "
+              "(thesis ch. 5-6).",
+    "archgen": "bendact archgen of the base spec per point: closed-form elastica segments (thesis ch. 4).",
+}
+
+
 def sweep_command(spec_path: Path, out: Optional[Path], workers: int, resume: bool, yes: bool,
                   figures: bool, quiet: bool = False) -> int:
     from bendact_cli.design.sweep import STATUS_OK, run_sweep
@@ -297,6 +309,12 @@ def sweep_command(spec_path: Path, out: Optional[Path], workers: int, resume: bo
                                  "grid": {a.name: {"unit": a.unit, "values": a.values} for a in problem.axes},
                                  "fixed": dict(problem.fixed),
                                  "limits": {k: {"min": v.min, "max": v.max} for k, v in problem.limits.items()}})
+    from bendact_cli.io.report import Report, add_report, input_rows, summary_rows
+
+    add_report(output, Report("sweep", spec.name or spec_path.stem, status, message,
+                              [f"Grid of {n} independent evaluations, {used_workers} worker(s): "
+                               + METHODS[spec.base.kind]],
+                              input_rows(raw), summary_rows(summary)))
     output.json("result.json", doc)
     output.commit()
     if ckpt_path.exists():

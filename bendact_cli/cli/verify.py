@@ -339,6 +339,28 @@ def _summary(problem, outcome):
     return s
 
 
+#: the methods of a verify run and where they come from (the run report)
+METHODS = (
+    "Rod: geometrically exact (Reissner-Simo) two-node elements, strains from the relative rotation at the "
+    "midpoint (thesis ch. 3, eqs. 29-38); Newton with load stepping on the same discrete equations.",
+    "Activation by cable prestress: the inner cable forces solved for deviators perpendicular to the rod and/or "
+    "T0 for a rise-to-span target; cables tension-only, locked at the length reached (thesis ch. 5).",
+    "Load cases: EN 1991-2 pedestrian load q_k on a loaded width, frequent (SLS) and ULS factors, symmetric and "
+    "half-span patterns, from the activated state (thesis ch. 5-6).",
+    "Checks: material suitability fu/E (Lienhard, eq. 1), rod activation N/Nu + M/Mu (eq. 95), rod ULS "
+    "(eq. 98), cable utilisation, deflection L/ratio, deck gradient f/a (thesis ch. 5-6).",
+)
+
+
+def _report(spec, spec_path, doc, outcome):
+    from bendact_cli.io.report import Report, input_rows, summary_rows
+    from bendact_cli.spec.loading import input_units
+
+    return Report("verify", spec.name or Path(spec_path).stem, doc["status"], doc["message"], list(METHODS),
+                  input_rows(doc["spec"], input_units(spec)), summary_rows(doc["summary"]),
+                  check_rows(outcome.checks), notes=list(outcome.warnings))
+
+
 def verify_command(spec_path: Path, out: Optional[Path], no_figures: bool, quiet: bool) -> int:
     from bendact_cli.spec.loading import load_spec
     from bendact_cli.spec.verify import VerifySpec
@@ -388,6 +410,9 @@ def verify_command(spec_path: Path, out: Optional[Path], no_figures: bool, quiet
     doc = result_document("verify", spec.model_dump(mode="json"), outcome.status, _summary(problem, outcome),
                           {"spec": t1 - t0, "analysis": t2 - t1, "output": t3 - t2, **{f"engine_{k}": v for k, v in r.timings.items()}},
                           outcome.message, spec_path=str(spec_path))
+    from bendact_cli.io.report import add_report
+
+    add_report(writer, _report(spec, spec_path, doc, outcome))
     writer.json("result.json", doc)
     writer.commit()
     if not quiet:

@@ -354,6 +354,10 @@ class RunOutput:
     def names(self) -> list[str]:
         return list(self._files)
 
+    def data(self, name: str) -> bytes:
+        """The staged bytes of ``name`` (KeyError if not staged)."""
+        return self._files[name]
+
     def text(self, name: str, text: str) -> None:
         self._files[name] = text.encode("utf-8")
 

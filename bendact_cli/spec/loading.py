@@ -450,6 +450,31 @@ def plausibility_warnings(model: BaseModel, data: Any, lines: dict[Loc, int] | N
     return found
 
 
+def input_units(model: BaseModel) -> dict[str, str]:
+    """SI unit of every quantity field of a validated spec, by dotted key without list indices
+    (``rod.material.E`` -> ``Pa``, ``rods.section.E`` for every rod): what the run report needs to
+    show the inputs in engineering units."""
+    from bendact_cli.spec.units import DIMENSIONS
+
+    units: dict[str, str] = {}
+
+    def visit(value: Any, annotation: Any, metadata: tuple, key: str) -> None:
+        if isinstance(value, BaseModel):
+            for name, info in type(value).model_fields.items():
+                visit(getattr(value, name), info.annotation, tuple(info.metadata), f"{key}.{name}" if key else name)
+            return
+        if isinstance(value, (list, tuple)):
+            for i, item in enumerate(value):
+                visit(item, _items_annotation(annotation, i), (), key)
+            return
+        dimension = _dimension_of(annotation, metadata)
+        if dimension is not None and dimension in DIMENSIONS and key not in units:
+            units[key] = DIMENSIONS[dimension][1]
+
+    visit(model, type(model), (), "")
+    return units
+
+
 #: Warnings of the spec the running command loaded (``result.json`` records them under ``warnings``).
 _SPEC_WARNINGS: list[dict] = []
 #: Called with each warning's one-line text as it is found (the command layer prints it on stderr).
