@@ -1,5 +1,6 @@
 """The application shell: --help, --version, error mapping (cli/app.py, cli/common.py)."""
 
+import pytest
 import typer
 from typer.testing import CliRunner
 
@@ -58,16 +59,30 @@ def test_top_level_help_imports_no_command_engine_or_numeric_library():
     assert not heavy and not ours, sorted(heavy | ours)
 
 
-def test_a_command_help_imports_only_that_command():
-    """``bendact verify --help`` loads the verify command, not the other commands' modules, and
-    no engine, SciPy or matplotlib."""
+#: what ``bendact COMMAND --help`` must not import: numeric and plotting libraries, the spec models
+#: (pydantic validation of a spec nobody gave), the engines (issue #14: 0.4-1 s of start-up)
+HEAVY_FOR_HELP = ("numpy", "scipy", "matplotlib", "yaml", "pymoo", "dask")
+
+
+@pytest.mark.parametrize("command", ["archgen", "formfind", "verify", "sweep", "optimize", "prototype"])
+def test_a_command_help_imports_only_that_command(command):
+    """``bendact COMMAND --help`` loads that command's module only: no other command, no engine
+    (design/mechanics), no spec model, no plots, no NumPy/SciPy (scipy.special came in through the
+    sweep's evaluator registration) or matplotlib. Typer itself imports pydantic, so that is allowed."""
     from bendact_cli.cli.app import COMMANDS
 
-    mods = _modules_imported_by("verify", "--help")
-    assert "bendact_cli.cli.verify" in mods
-    assert not {f"bendact_cli.cli.{c}" for c in COMMANDS if c != "verify"} & mods
-    assert not {m for m in mods if m.split(".")[0] in ("scipy", "matplotlib")
-                or m.startswith(("bendact_cli.design", "bendact_cli.mechanics"))}
+    mods = _modules_imported_by(command, "--help")
+    assert f"bendact_cli.cli.{command}" in mods
+    assert not {f"bendact_cli.cli.{c}" for c in COMMANDS if c != command} & mods
+    heavy = {m for m in mods if m.split(".")[0] in HEAVY_FOR_HELP
+             or m.startswith(("bendact_cli.design", "bendact_cli.mechanics", "bendact_cli.spec", "bendact_cli.plots"))}
+    assert not heavy, sorted(heavy)
+
+
+def test_the_import_counter_sees_a_heavy_import():
+    """The counter is not blind: running a command (not its help) imports the engine and NumPy."""
+    mods = _modules_imported_by("archgen", "/nonexistent/spec.yaml")
+    assert "bendact_cli.spec.loading" in mods and "yaml" in mods
 
 
 def test_help_summaries_are_in_workflow_order_and_every_command_runs_its_own_help():

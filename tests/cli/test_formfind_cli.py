@@ -292,3 +292,36 @@ def test_stalled_dr_stops_early_with_exit_3_and_what_to_try(tmp_path):
     data["solver"] = {"method": "newton", "newton": {"load_steps": 4}}
     assert invoke("formfind", str(write_spec(tmp_path, data, "newton.yaml")), "--out", str(tmp_path / "nw"),
                   "--no-figures", "-q").exit_code == 0
+
+
+def test_progress_on_a_terminal_shows_step_residual_and_energy(tmp_path, monkeypatch):
+    """On a terminal the live status line carries the stage, step, residual and kinetic energy of DR,
+    updated while the run goes (issue #11: a spinner alone said nothing)."""
+    from bendact_cli.cli import formfind as cli_ff
+
+    updates = []
+
+    class Status:
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+        def update(self, text):
+            updates.append(text)
+
+    monkeypatch.setattr(cli_ff, "is_interactive", lambda: True)
+    monkeypatch.setattr(cli_ff.console, "status", lambda text: Status())
+    live = cli_ff._live_progress
+    monkeypatch.setattr(cli_ff, "_live_progress", lambda status, what: live(status, what, every=0.0))  # every step
+    spec = write_spec(tmp_path, gfrp_rod(10))
+    result = invoke("formfind", str(spec), "--out", str(tmp_path / "a"), "--no-figures")
+    assert result.exit_code == 0, result.output
+    steps = json.loads((tmp_path / "a" / "result.json").read_text())["summary"]["steps"]["value"]
+    assert len(updates) == steps
+    import re
+
+    m = re.search(r"stage main: step (\d+), residual ([\d.e+-]+), kinetic energy ([\d.e+-]+) J$", updates[-1])
+    assert m and int(m.group(1)) == steps and "form-finding with dr (10 elements" in updates[-1]
+    assert result.stderr == ""                                   # the plain lines are for logs only

@@ -274,3 +274,55 @@ def test_design_json_rod_length_mismatch_is_refused(tmp_path, archgen_designs):
                              **{"rod": {"length": 1.01 * doc_d["geometry"]["rod_length"],
                                         "section": {"shape": "chs", "t_over_R": 0.1}}})
     assert r.exit_code == 2 and "rod.length" in r.output
+
+
+def _console_text(checks, width=80):
+    import io
+
+    from rich.console import Console
+
+    from bendact_cli.cli.verify import checks_table
+
+    buffer = io.StringIO()
+    Console(file=buffer, width=width, force_terminal=False, color_system=None).print(checks_table(checks))
+    return buffer.getvalue()
+
+
+def test_checks_table_reads_in_an_80_column_terminal(tmp_path, monkeypatch):
+    """Issue #11: the table cropped every number at 80 columns ("0.52…", "<= 12.26…"). Every row of the
+    Table 24 arch (and of an arch with added members, whose checks are located by member name) shows its
+    whole value, limit and margin within 80 columns, no ellipsis."""
+    import io
+
+    from rich.console import Console
+
+    from bendact_cli.cli import verify as cli_verify
+    from bendact_cli.cli.verify import check_rows
+
+    buffer = io.StringIO()
+    monkeypatch.setattr(cli_verify, "console", Console(file=buffer, width=80, color_system=None))
+    out = tmp_path / "out"
+    r = runner.invoke(app, ["verify", str(Path(__file__).resolve().parents[2] / "configs" / "verify_table24.yaml"),
+                            "-o", str(out), "--no-figures"])
+    assert r.exit_code == 1, r.output
+    text = buffer.getvalue()
+    assert "…" not in text and max(len(ln) for ln in text.splitlines()) <= 80
+    checks = json.loads((out / "checks.json").read_text())["checks"]
+
+    class Check:  # the check record the table is made from (checks.json holds every field)
+        def __init__(self, d):
+            self.__dict__.update(d)
+
+    objs = [Check(c) for c in checks]
+    rows = [row for _, group in check_rows(objs) for row in group]
+    assert len(rows) == len(checks) == 16
+    lines = text.splitlines()
+    for name, at, value, limit, margin, passed in rows:   # each row whole on one line
+        assert any(value in ln and limit in ln and margin in ln and (at in ln) and
+                   ("pass" if passed else "FAIL") in ln for ln in lines), (name, value, limit, margin)
+    # a long location (a member name) folds inside its column instead of pushing the numbers out
+    long = Check({**checks[-1], "location": "diagonal_brace_left_quarter_long_name", "value": 123456.789,
+                  "limit": 1e6, "margin": 7.1})
+    text = _console_text([long])
+    assert "…" not in text and max(len(ln) for ln in text.splitlines()) <= 80
+    assert "1.235e+05" in text and "< 1e+06" in text and "+710.0 %" in text
