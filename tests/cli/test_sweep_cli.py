@@ -45,7 +45,8 @@ def test_success_writes_grid_result_and_figures(tmp_path):
     out = tmp_path / "out"
     res = _run(spec, "--out", out)
     assert res.exit_code == 0, res.output
-    assert {p.name for p in out.iterdir()} == {"grid.csv", "result.json", "lines.png", "map.png"}
+    assert {p.name for p in out.iterdir()} == {"grid.csv", "result.json", "lines.png", "map.png", "report.md",
+                                               "report.html"}
     lines = (out / "grid.csv").read_text().splitlines()
     assert lines[0] == "point,inflexion_angle [rad],rod_slenderness [-],utilisation [-],axial_share [-],feasible,status,message"
     assert len(lines) == 1 + 27
@@ -409,7 +410,7 @@ def test_a_rerun_leaves_no_figure_of_the_previous_run(tmp_path):
     assert _run(spec, "--out", out).exit_code == 0
     assert (out / "map.png").exists()
     assert _run(spec, "--out", out, "--no-figures").exit_code == 0
-    assert {p.name for p in out.iterdir()} == {"grid.csv", "result.json"}
+    assert {p.name for p in out.iterdir()} == {"grid.csv", "result.json", "report.md", "report.html"}
 
 
 @pytest.mark.parametrize("old, new, key", [
