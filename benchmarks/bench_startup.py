@@ -99,6 +99,7 @@ def main() -> None:
         ours = measure(ROOT, args.repeat, trivial)
         other = measure(args.compare, args.repeat, trivial) if args.compare else None
     split = {c: import_split(c, ROOT) for c in COMMANDS}
+    split_other = {c: import_split(c, args.compare) for c in COMMANDS} if args.compare else None
 
     stamp = dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     lines = [f"## start-up (bench_startup.py, {stamp}, {platform.machine()}, Python {platform.python_version()}, "
@@ -111,11 +112,19 @@ def main() -> None:
     else:
         lines += ["| case | wall [s] | CPU [s] |", "| --- | ---: | ---: |"]
         lines += [f"| `{n}` | {w:.3f} | {c:.3f} |" for n, w, c in ours]
+    floor_cpu = ours[1][2]
+    excess = [c - floor_cpu for n, _, c in ours if n.startswith("bendact ") and n != "bendact --help"]
+    lines += ["", f"`bendact COMMAND --help` costs {min(excess):+.3f} to {max(excess):+.3f} s CPU beside the one-command "
+              f"typer app ({floor_cpu:.3f} s, the floor of any typer + rich help here); the split below shows "
+              "where it goes."]
     parts = PARTS
     lines += ["", "Cumulative import time [s] of the modules of `bendact COMMAND --help` (`python -X importtime`, "
               "one run; each includes what it imports first, 0 = not imported):", "",
               "| command | " + " | ".join(parts) + " |", "| --- |" + " ---: |" * len(parts)]
     lines += [f"| {c} | " + " | ".join(f"{split[c].get(p, 0.0):.3f}" for p in parts) + " |" for c in COMMANDS]
+    if split_other:
+        lines += [f"| before: {c} | " + " | ".join(f"{split_other[c].get(p, 0.0):.3f}" for p in parts) + " |"
+                  for c in COMMANDS]
     text = "\n".join(lines) + "\n"
     print(text)
     if not args.no_record:
