@@ -17,13 +17,15 @@ import time
 from pathlib import Path
 from typing import Optional
 
-import numpy as np
 import typer
 from rich.markup import escape
 
-from bendact_cli.cli.common import console, err_console, resolve_out_dir, run_command
+from bendact_cli.cli.common import (LazyModule, console, err_console, figures_option, out_option, quiet_option,
+                                    resolve_out_dir, run_command, spec_argument)
 from bendact_cli.errors import BendactError, ConvergenceError, DesignError, SpecError
 from bendact_cli.io.writers import RunOutput, quantity, result_document
+
+np = LazyModule("numpy")  # not imported by `bendact archgen --help` (start-up, issue #14)
 
 
 def _summary(design) -> dict:
@@ -44,8 +46,9 @@ def _summary(design) -> dict:
     }
 
 
-def write_outputs(out: RunOutput, design, spec, spec_path: str, timings: dict) -> None:
-    """Stage every output of a successful run in ``out``."""
+def write_outputs(out: RunOutput, design, spec, spec_path: str, timings: dict, figures: bool = True) -> None:
+    """Stage every output of a successful run in ``out`` (the figures if the spec's ``output.figures``
+    and ``figures``, the --figures/--no-figures flag, both ask for them)."""
     from bendact_cli.design.archgen import design_to_document
 
     sm = design.samples
@@ -70,7 +73,7 @@ def write_outputs(out: RunOutput, design, spec, spec_path: str, timings: dict) -
         "force [N]": design.deviator_force, "Q [N]": design.Q,
         "kind": np.array(["strut" if f < 0 else "tie" for f in design.deviator_force]),
     })
-    if spec.output.figures:
+    if spec.output.figures and figures:
         t0 = time.perf_counter()
         from bendact_cli.plots import archgen as figs
 
@@ -82,11 +85,34 @@ def write_outputs(out: RunOutput, design, spec, spec_path: str, timings: dict) -
                                                                         unit=force_unit))
         out.figure(spec.output.elastica_family_figure, figs.elastica_family(design))
         timings["figures"] = time.perf_counter() - t0
-    out.json("result.json", result_document(
+    from bendact_cli.io.report import REPORT_HTML, REPORT_MD, Report, add_report, input_rows, summary_rows
+    from bendact_cli.spec.loading import input_units
+
+    doc = result_document(
         "archgen", spec.model_dump(mode="json"), "ok", _summary(design), timings,
         message=design.message, spec_path=str(spec_path),
-        extra={"outputs": sorted(set(out.names) | {"result.json"}), "solver": design.solver,
-               "warnings": list(design.warnings)}))
+        extra={"outputs": sorted(set(out.names) | {"result.json", REPORT_MD, REPORT_HTML}), "solver": design.solver,
+               "warnings": list(design.warnings)})
+    results, notes = summary_rows(doc["summary"]), list(design.warnings)
+    if not (spec.scale is not None and (spec.scale.critical_length or spec.scale.span)):
+        results = [(k, v, None) for k, v, _ in results]  # not SI: shown as computed
+        notes.append("No scale given: lengths, forces and moments are in the model units of the spec.")
+    add_report(out, Report("archgen", spec.name or Path(spec_path).stem, "ok", design.message,
+                           [METHODS[spec.method]], input_rows(doc["spec"], input_units(spec)), results, notes=notes))
+    out.json("result.json", doc)
+
+
+_ELASTICA = ("Rod: one inflexional elastica segment in closed form per cable section (Love; thesis ch. 4, "
+             "eqs. 50-64), joined with continuous tangents; force polygon (eqs. 65, 70-71), tangent compatibility "
+             "(eq. 72) and moment equilibrium (eq. 68) give each section's k")
+#: the method of each archgen variant, with its thesis reference (the run report)
+METHODS = {
+    "direct": _ELASTICA + " - direct method: node angles given (thesis ch. 4).",
+    "perpendicular": _ELASTICA + " - deviators perpendicular to the rod (thesis ch. 4).",
+    "symmetric": _ELASTICA + " - symmetric arch, unknown angles solved for perpendicular deviators (thesis ch. 4).",
+    "constrained": _ELASTICA + " - constrained variant: unknown angles solved for the given constraints "
+                               "(thesis ch. 4).",
+}
 
 
 def _with_line(exc: DesignError, spec_path: Path, spec) -> BendactError:
@@ -120,9 +146,10 @@ def _with_line(exc: DesignError, spec_path: Path, spec) -> BendactError:
 def register(app: typer.Typer) -> None:
     @app.command("archgen")
     def archgen(
-        spec_path: Path = typer.Argument(..., metavar="SPEC.yaml", help="archgen spec (YAML)."),
-        out: Optional[Path] = typer.Option(None, "--out", "-o",
-                                           help="Output folder (default outputs/archgen/<spec name>/)."),
+        spec_path: Path = spec_argument("archgen"),
+        out: Optional[Path] = out_option("archgen"),
+        figures: bool = figures_option(),
+        quiet: bool = quiet_option(),
     ) -> None:
         """Tied-arch shape and self-stress state from elastica segments (thesis ch. 4).
 
@@ -153,11 +180,13 @@ def register(app: typer.Typer) -> None:
                 raise
             timings = {"generate": time.perf_counter() - t0}
             run = RunOutput(out_dir)
-            write_outputs(run, design, spec, str(spec_path), timings)
+            write_outputs(run, design, spec, str(spec_path), timings, figures)
             run.commit()
             for text in design.warnings:
                 err_console.print(f"[bold yellow]warning:[/] {escape(text)}", soft_wrap=True)
             unit = "m" if scale is not None and scale.length_by else "(model units)"
+            if quiet:
+                return 0
             console.print(f"archgen: {design.message}; span {design.span:.6g} {unit}, rise/span "
                           f"{design.rise_to_span:.4g}, k = {np.array2string(design.k, precision=4)} "
                           f"-> {out_dir}", soft_wrap=True)

@@ -18,14 +18,14 @@ import time
 from pathlib import Path
 from typing import Optional
 
-import numpy as np
 import typer
 
-from bendact_cli.cli.common import console, is_interactive, resolve_out_dir, run_command
+from bendact_cli.cli.common import (LazyModule, console, figures_option, is_interactive, out_option, quiet_option,
+                                    resolve_out_dir, run_command, spec_argument)
 from bendact_cli.errors import ConvergenceError, DesignError, SpecError
 from bendact_cli.io.writers import RunOutput, quantity, result_document
-from bendact_cli.spec.formfind import FormfindSpec, FrameSpec, axis_vector, resolve_at
-from bendact_cli.spec.loading import load_spec
+
+np = LazyModule("numpy")  # not imported by `bendact formfind --help` (start-up, issue #14)
 
 _DIRECTOR_INDEX = {"tangent": 0, "a1": 0, "a2": 1, "a3": 2}
 
@@ -110,6 +110,8 @@ def _frame_target(fs: FrameSpec):
 
 
 def _rotations(rotations) -> tuple:
+    from bendact_cli.spec.formfind import axis_vector
+
     out = []
     for r in rotations:
         kind, v = axis_vector(r.axis)
@@ -130,6 +132,7 @@ def problem_from_spec(spec: FormfindSpec, base_dir: Path | str = "."):
     ``base_dir``: folder that relative file paths in the spec are read from (the spec's folder)."""
     base_dir = Path(base_dir)
     from bendact_cli.design import formfind as ff
+    from bendact_cli.spec.formfind import resolve_at
 
     rods = []
     by_name = {r.name: r for r in spec.rods}
@@ -292,8 +295,31 @@ def _write(out: RunOutput, spec, spec_path, result, status: str, message: str, t
         for name, fig in all_figures(result, ref, unit, title=spec.title).items():
             out.figure(name, fig)
     timings = dict(timings, figures=time.perf_counter() - t_fig)
-    out.json("result.json", result_document("formfind", spec.model_dump(mode="json"), status, doc_summary,
-                                            timings, message, spec_path=str(spec_path)))
+    doc = result_document("formfind", spec.model_dump(mode="json"), status, doc_summary, timings, message,
+                          spec_path=str(spec_path))
+    from bendact_cli.io.report import Report, add_report, input_rows, summary_rows
+    from bendact_cli.spec.loading import input_units
+
+    notes = [f"stage {o['name']}: {o['status']}, {o['iterations']} iterations/steps"
+             + (f" ({o['message']})" if o["message"] else "") for o in doc_summary["stages"]]
+    add_report(out, Report("formfind", getattr(spec, "name", None) or Path(spec_path).stem, status, message,
+                           list(METHODS[spec.solver.method]), input_rows(doc["spec"], input_units(spec)),
+                           summary_rows(doc["summary"]), notes=notes))
+    out.json("result.json", doc)
+
+
+#: the methods of a formfind run by solver, and where they come from (the run report)
+METHODS = {
+    "dr": ("Rod: geometrically exact (Reissner-Simo) two-node elements, 6 DoF per node, strains from the relative "
+           "rotation at the midpoint (thesis ch. 3, eqs. 30-38), end forces from the discretised virtual work (eq. 29).",
+           "Solver: dynamic relaxation with kinetic damping, translational and rotational masses and the spatial "
+           "spin update of the frames (thesis ch. 3, eqs. 39-48)."),
+    "newton": ("Rod: geometrically exact (Reissner-Simo) two-node elements, 6 DoF per node, strains from the "
+               "relative rotation at the midpoint (thesis ch. 3, eqs. 30-38), end forces from the discretised "
+               "virtual work (eq. 29).",
+               "Solver: Newton with load stepping on the same discrete equations as dynamic relaxation "
+               "(the implicit reference of thesis ch. 3)."),
+}
 
 
 def _fibre_stress(sec, props, N, M2, M3):
@@ -319,6 +345,7 @@ def structural_summary(spec, result) -> dict:
     stress / E (to compare with the material's fu/E: the utilisation of a bending-active rod; the
     formfind spec has no strength), with ``peak_stress_rod`` and ``peak_stress_s`` [m]."""
     from bendact_cli.design import formfind as ff
+    from bendact_cli.spec.formfind import resolve_at
 
     out: dict = {}
     by_name = {r.name: r for r in spec.rods}
@@ -457,17 +484,19 @@ def _plain_progress(interval: float):
 
 
 def formfind(
-    spec_path: Path = typer.Argument(..., help="formfind spec (YAML)", exists=False),
-    out: Optional[Path] = typer.Option(None, "--out", "-o", help="output folder (default outputs/formfind/<spec stem>/)"),
-    figures: bool = typer.Option(True, "--figures/--no-figures", help="write the PNG figures"),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="print nothing on success (no progress either)"),
+    spec_path: Path = spec_argument("formfind"),
+    out: Optional[Path] = out_option("formfind"),
+    figures: bool = figures_option(),
+    quiet: bool = quiet_option(),
 ) -> None:
     """Form-find rods with the geometrically exact rod model by dynamic relaxation or Newton (thesis ch. 3).
 
-    DR shows its progress (step, residual, kinetic energy): a live line on a terminal, a line on
-    stderr every BENDACT_PROGRESS_INTERVAL seconds (default 5) otherwise."""
+    Progress (step, residual, kinetic energy) shows as a live line on a terminal and as a line on stderr every BENDACT_PROGRESS_INTERVAL seconds (default 5) otherwise. Exit codes: 0 converged, 2 bad input (nothing written), 3 not converged (the last state is written)."""
 
     def body() -> int:
+        from bendact_cli.spec.formfind import FormfindSpec
+        from bendact_cli.spec.loading import load_spec
+
         t0 = time.perf_counter()
         spec = load_spec(spec_path, FormfindSpec)
         problem = problem_from_spec(spec, Path(spec_path).parent)

@@ -24,11 +24,14 @@ from functools import partial
 from pathlib import Path
 from typing import Optional
 
-import numpy as np
 import typer
 
-from bendact_cli.cli.common import console, is_interactive, resolve_out_dir, run_command
+from bendact_cli.cli.common import (LazyModule, console, figures_option, is_interactive, out_option, quiet_option,
+                                    resolve_out_dir, resume_option, run_command, scheduler_option, cluster_option,
+                                    spec_argument, workers_option)
 from bendact_cli.errors import EXIT_NOT_CONVERGED, DesignError, SpecError
+
+np = LazyModule("numpy")  # not imported by `bendact optimize --help` (start-up, issue #14)
 
 CHECKPOINT_DIR = ".optimize_checkpoint"
 
@@ -274,6 +277,12 @@ def optimize_command(spec_path: Path, out: Optional[Path], workers: Optional[int
     doc = result_document("optimize", raw, status_doc, summary, timings, message, spec_path=str(spec_path),
                           extra={**extra, "genes": {g.name: [g.lower, g.upper] for g in problem.genes},
                                  "weight_range_kg": [problem.fitness.weight_min, problem.fitness.weight_max]})
+    from bendact_cli.io.report import Report, add_report, input_rows, summary_rows
+
+    add_report(output, Report("optimize", spec.name or spec_path.stem, status_doc, message, [METHODS[kind]],
+                              input_rows(raw),
+                              summary_rows(summary) + [(f"best gene {k}", v, _gene_unit(k) if _gene_unit(k) != "-"
+                                                        else None) for k, v in best_doc["genes"].items()]))
     output.json("result.json", doc)
     output.commit()
     ckpt.clear()
@@ -283,6 +292,15 @@ def optimize_command(spec_path: Path, out: Optional[Path], workers: Optional[int
                       f"best fitness {best['fitness']:.5g} (generation {best_g + 1}); status {status_doc} -> {out_dir}",
                       soft_wrap=True)
     return EXIT_NOT_CONVERGED if n_ok == 0 else 0
+
+
+#: the algorithms, with their references (the run report)
+METHODS = {
+    "thesis_ga": "Genetic algorithm of thesis ch. 6: weighted fitness of rod ULS utilisation, SLS cable force, SLS "
+                 "deflection and weight (eq. 100), each individual analysed by bendact verify (activation + load cases + checks).",
+    "nsga2": "NSGA-II (Deb et al. 2002, pymoo) on the objectives of thesis ch. 6 (weight, deflection, rod "
+             "activation ratios), each individual analysed by bendact verify; Pareto front and hypervolume.",
+}
 
 
 def _best(records):
@@ -372,19 +390,16 @@ class _Progress:
 def register(app: typer.Typer) -> None:
     @app.command("optimize")
     def optimize(
-        spec: Path = typer.Argument(..., help="Optimize spec (YAML)."),
-        out: Optional[Path] = typer.Option(None, "--out", "-o", help="Output folder (default outputs/optimize/<spec>/)."),
-        workers: Optional[int] = typer.Option(None, "--workers", "-w", show_default="1",
-                                              help="Local worker processes (results do not depend on it)."),
-        scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDRESS",
-                                                help="Run the analyses on a running Dask scheduler "
-                                                     "(tcp://host:8786; needs the 'cluster' extra)."),
-        cluster: Optional[str] = typer.Option(None, "--cluster", metavar="local:N",
-                                              help="Start a Dask LocalCluster of N worker processes for the run."),
-        resume: bool = typer.Option(False, "--resume", help="Continue an interrupted run from its checkpoint."),
-        seed: Optional[int] = typer.Option(None, "--seed", help="Random seed (overrides the spec's)."),
-        figures: bool = typer.Option(True, "--figures/--no-figures", help="Draw the figures."),
-        quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress display or summary line."),
+        spec: Path = spec_argument("optimize"),
+        out: Optional[Path] = out_option("optimize"),
+        figures: bool = figures_option(),
+        quiet: bool = quiet_option(),
+        workers: Optional[int] = workers_option(),
+        scheduler: Optional[str] = scheduler_option(),
+        cluster: Optional[str] = cluster_option(),
+        resume: bool = resume_option("start from the checkpoint of the last generation"),
+        seed: Optional[int] = typer.Option(None, "--seed", show_default=False,
+                                           help="Random seed (overrides the spec's seed)."),
     ) -> None:
         """Genetic-algorithm design of bending-active tied arches (thesis ch. 6) or an NSGA-II Pareto front."""
         run_command(lambda: optimize_command(spec, out, workers, resume, seed, figures, quiet, scheduler, cluster))

@@ -18,13 +18,13 @@ import time
 from pathlib import Path
 from typing import Optional
 
-import numpy as np
 import typer
 
-from bendact_cli.cli.common import console, err_console, resolve_out_dir, run_command
+from bendact_cli.cli.common import (LazyModule, console, err_console, figures_option, out_option, quiet_option,
+                                    resolve_out_dir, run_command, spec_argument)
 from bendact_cli.io.writers import RunOutput, quantity, result_document
-from bendact_cli.spec.loading import load_spec
-from bendact_cli.spec.prototype import PrototypeSpec, params_from_spec
+
+np = LazyModule("numpy")  # not imported by `bendact prototype --help` (start-up, issue #14)
 
 KN = 1e-3
 MPA = 1e-6
@@ -236,9 +236,41 @@ def _dynamics(spec, fb, res, writer, figures=True) -> dict:
     return {"checks": checks, "summary": summary}
 
 
+#: the methods of a prototype run and where they come from (the run report)
+METHODS = (
+    "Staged engine: geometrically exact (Reissner-Simo) rods, tension-only cables, struts; erection stages "
+    "a-e of Fig. 81 with inherited states (thesis ch. 7, app. A); Newton on the same discrete equations as "
+    "dynamic relaxation (thesis ch. 3).",
+    "Checks: rod stress N/A + |M|/W against fu and fud = fu/3, cable stress against fu, strut buckling "
+    "N/N_b,Rd (EN 1993-1-1 6.3.1) per stage and load case (thesis ch. 7).",
+)
+
+
+def writer_report(writer, spec, spec_path, doc, checks: dict) -> None:
+    """Stage report.md / report.html: the checks of checks.csv as rows (utilisation <= 1 per stage)."""
+    from bendact_cli.io.report import Report, add_report, input_rows, summary_rows
+    from bendact_cli.spec.loading import input_units
+
+    groups = []
+    for i, stage in enumerate(checks["stage"]):
+        rows = []
+        for label, key, at in (("rod stress / fud", "rod_utilisation_fud", checks["rod_peak_at"][i]),
+                               ("cable stress / fu", "cable_utilisation", ""),
+                               ("strut buckling", "strut_buckling_utilisation", checks["strut_buckling_at"][i])):
+            u = float(checks[key][i])
+            if u == u:  # NaN: no such member in this stage
+                rows.append((label, str(at), f"{u:.4g}", "<= 1", f"{100 * (1 - u):+.1f} %", u <= 1.0))
+        groups.append((stage, rows))
+    add_report(writer, Report("prototype", getattr(spec, "name", None) or Path(spec_path).stem, doc["status"],
+                              doc["message"], list(METHODS), input_rows(doc["spec"], input_units(spec)),
+                              summary_rows(doc["summary"]), groups))
+
+
 def prototype_command(spec_path: Path, out: Optional[Path], no_figures: bool, quiet: bool,
                       no_drawing: bool = False) -> int:
     from bendact_cli.design.prototype import build_footbridge, footbridge_report, run_footbridge
+    from bendact_cli.spec.loading import load_spec
+    from bendact_cli.spec.prototype import PrototypeSpec, params_from_spec
 
     t0 = time.perf_counter()
     spec = load_spec(spec_path, PrototypeSpec)
@@ -288,6 +320,7 @@ def prototype_command(spec_path: Path, out: Optional[Path], no_figures: bool, qu
                           res.message, spec_path=str(spec_path),
                           extra={"report": rep, "stages_done": [st.name for st in res.states],
                                  "failed_stage": res.failed_stage})
+    writer_report(writer, spec, spec_path, doc, checks)
     writer.json("result.json", doc)
     writer.commit()
     if not quiet:
@@ -303,12 +336,12 @@ def prototype_command(spec_path: Path, out: Optional[Path], no_figures: bool, qu
 def register(app: typer.Typer) -> None:
     @app.command("prototype")
     def prototype(
-        spec: Path = typer.Argument(..., exists=False, help="prototype spec (YAML)"),
-        out: Optional[Path] = typer.Option(None, "--out", "-o", help="output folder (default outputs/prototype/<spec>)"),
-        no_figures: bool = typer.Option(False, "--no-figures", help="skip the PNG figures"),
-        quiet: bool = typer.Option(False, "--quiet", "-q", help="no table on stdout"),
-        no_drawing: bool = typer.Option(False, "--no-drawing", help="skip drawing.dxf (also fabrication.drawing: false)"),
+        spec: Path = spec_argument("prototype"),
+        out: Optional[Path] = out_option("prototype"),
+        figures: bool = figures_option(),
+        quiet: bool = quiet_option(),
+        no_drawing: bool = typer.Option(False, "--no-drawing", help="Skip drawing.dxf (as fabrication.drawing: false)."),
     ) -> None:
         """The ch. 7 two-arch footbridge: staged erection (Fig. 81), dead load and sandbag load tests,
         checks. Exit 0 all pass, 1 a check fails, 2 bad input, 3 no convergence."""
-        run_command(lambda: prototype_command(spec, out, no_figures, quiet, no_drawing))
+        run_command(lambda: prototype_command(spec, out, not figures, quiet, no_drawing))

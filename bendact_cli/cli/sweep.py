@@ -15,11 +15,14 @@ import time
 from pathlib import Path
 from typing import Optional
 
-import numpy as np
 import typer
 
-from bendact_cli.cli.common import console, is_interactive, resolve_out_dir, run_command
+from bendact_cli.cli.common import (LazyModule, console, figures_option, is_interactive, out_option, quiet_option,
+                                    resolve_out_dir, resume_option, run_command, scheduler_option, cluster_option,
+                                    spec_argument, workers_option)
 from bendact_cli.errors import EXIT_NOT_CONVERGED, DesignError, SpecError
+
+np = LazyModule("numpy")  # not imported by `bendact sweep --help` (start-up, issue #14)
 
 CHECKPOINT = ".sweep_checkpoint.jsonl"
 
@@ -61,14 +64,13 @@ def _archgen_evaluator(base_data=None, base_path=None):
     return ArchgenSpecEvaluator(base_data, build_archgen_problem)
 
 
-def _register_evaluators() -> None:
+def register_evaluators() -> None:
+    """Offer the ``verify`` and ``archgen`` base kinds to the sweep engine (idempotent). Called by
+    the command, not at import: the engine imports SciPy, which ``bendact sweep --help`` must not."""
     from bendact_cli.design.sweep import register_evaluator
 
     register_evaluator("verify", _verify_evaluator)
     register_evaluator("archgen", _archgen_evaluator)
-
-
-_register_evaluators()
 
 
 def _spec_hash(spec, base_data) -> str:
@@ -174,8 +176,21 @@ class _Checkpoint:
             self.handle.close()
 
 
+#: what a grid point computes, by base kind, with its thesis reference (the run report)
+METHODS = {
+    "analytical": "closed-form design relations of the elastica tied arch (thesis ch. 5: rod slenderness eq. 91, "
+                  "utilisations eqs. 93-95, cable slenderness eq. 97).",
+    "tied_arch": "a tied-arch analysis per point, activation by cable prestress and load cases on geometrically "
+                 "exact rods (design diagrams of thesis ch. 5 and 7).",
+    "verify": "bendact verify of the base spec per point: activation, Eurocode load cases and limit-state checks "
+              "(thesis ch. 5-6).",
+    "archgen": "bendact archgen of the base spec per point: closed-form elastica segments (thesis ch. 4).",
+}
+
+
 def sweep_command(spec_path: Path, out: Optional[Path], workers: Optional[int], resume: bool, yes: bool,
-                  figures: bool, scheduler: Optional[str] = None, cluster: Optional[str] = None) -> int:
+                  figures: bool, quiet: bool = False, scheduler: Optional[str] = None,
+                  cluster: Optional[str] = None) -> int:
     from bendact_cli.design.sweep import STATUS_OK, run_sweep
     from bendact_cli.io.writers import RunOutput, quantity, result_document
     from bendact_cli.parallel import compute_from_options
@@ -183,6 +198,7 @@ def sweep_command(spec_path: Path, out: Optional[Path], workers: Optional[int], 
 
     t0 = time.perf_counter()
     compute = compute_from_options(workers, scheduler, cluster)
+    register_evaluators()
     spec, lines, raw = load_sweep_spec(spec_path)
     workers = compute.workers
     from bendact_cli.design.sweep import MAX_POINTS_WITHOUT_CONFIRMATION
@@ -225,7 +241,7 @@ def sweep_command(spec_path: Path, out: Optional[Path], workers: Optional[int], 
     t_setup = time.perf_counter() - t0
 
     progress_bar = None
-    if is_interactive():
+    if is_interactive() and not quiet:
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn, TimeRemainingColumn
 
         progress_bar = Progress("[progress.description]{task.description}", BarColumn(), MofNCompleteColumn(),
@@ -299,30 +315,34 @@ def sweep_command(spec_path: Path, out: Optional[Path], workers: Optional[int], 
                                  "grid": {a.name: {"unit": a.unit, "values": a.values} for a in problem.axes},
                                  "fixed": dict(problem.fixed),
                                  "limits": {k: {"min": v.min, "max": v.max} for k, v in problem.limits.items()}})
+    from bendact_cli.io.report import Report, add_report, input_rows, summary_rows
+
+    add_report(output, Report("sweep", spec.name or spec_path.stem, status, message,
+                              [f"Grid of {n} independent evaluations, {used_workers} worker(s): "
+                               + METHODS[spec.base.kind]],
+                              input_rows(raw), summary_rows(summary)))
     output.json("result.json", doc)
     output.commit()
     if ckpt_path.exists():
         ckpt_path.unlink()
-    console.print(f"sweep {spec_path.stem}: {n} points ({result.n_ok} ok, {result.n_failed} failed, "
-                  f"{summary['n_resumed']} resumed) in {timings['total']:.2f} s -> {out_dir}", soft_wrap=True)
+    if not quiet:
+        console.print(f"sweep {spec_path.stem}: {n} points ({result.n_ok} ok, {result.n_failed} failed, "
+                      f"{summary['n_resumed']} resumed) in {timings['total']:.2f} s -> {out_dir}", soft_wrap=True)
     return EXIT_NOT_CONVERGED if all_failed else 0
 
 
 def register(app: typer.Typer) -> None:
     @app.command("sweep")
     def sweep(
-        spec: Path = typer.Argument(..., help="Sweep spec (YAML)."),
-        out: Optional[Path] = typer.Option(None, "--out", "-o", help="Output folder [outputs/sweep/<spec>/]."),
-        workers: Optional[int] = typer.Option(None, "--workers", "-w", show_default="1",
-                                              help="Local worker processes (results do not depend on it)."),
-        scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDRESS",
-                                                help="Run the chunks on a running Dask scheduler "
-                                                     "(tcp://host:8786; needs the 'cluster' extra)."),
-        cluster: Optional[str] = typer.Option(None, "--cluster", metavar="local:N",
-                                              help="Start a Dask LocalCluster of N worker processes for the run."),
-        resume: bool = typer.Option(False, "--resume", help="Skip points already in grid.csv / the checkpoint."),
+        spec: Path = spec_argument("sweep"),
+        out: Optional[Path] = out_option("sweep"),
+        figures: bool = figures_option(),
+        quiet: bool = quiet_option(),
+        workers: Optional[int] = workers_option(),
+        scheduler: Optional[str] = scheduler_option(),
+        cluster: Optional[str] = cluster_option(),
+        resume: bool = resume_option("skip the points already in grid.csv or the checkpoint"),
         yes: bool = typer.Option(False, "--yes", "-y", help="Allow grids with more than 1e6 points."),
-        figures: bool = typer.Option(True, "--figures/--no-figures", help="Draw the figures of the spec."),
     ) -> None:
         """Non-dimensional design diagrams over a parameter grid (thesis sections 5.2, 5.4, 7.2.4)."""
-        run_command(lambda: sweep_command(spec, out, workers, resume, yes, figures, scheduler, cluster))
+        run_command(lambda: sweep_command(spec, out, workers, resume, yes, figures, quiet, scheduler, cluster))
