@@ -127,7 +127,8 @@ def arc_length(model, x0, frames0, load, *, lam0: float = 0.0, arc: float | None
 
     lam = float(lam0)
     r0 = residual(x, F, lam)
-    if np.abs(r0).max() > 1e-6 * scale(x, F, lam):
+    # relative to the load pattern too: a stress-free start at λ = 0 has no force scale of its own
+    if np.abs(r0).max() > 1e-6 * max(scale(x, F, lam), np.abs(p).max()):
         raise DesignError("arc-length continuation must start from an equilibrium state", key="initial_state")
     K = tangent(x, F)
     neg0 = tangent_inertia(K).negative if watch else -1
