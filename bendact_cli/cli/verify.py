@@ -241,7 +241,7 @@ def problem_from_spec(spec: VerifySpec, spec_path: Path | None = None):
     return VerifyProblem(params, tuple(cases), criteria, section, E, fu, rope, options, info,
                          design_shape=design_shape, design_shape_tolerance=spec.design_shape_tolerance,
                          design_EI=EI_design, dynamics=_dynamics_spec(spec, section, rope, L),
-                         buckling=spec.buckling)
+                         buckling=spec.buckling, stability=_stability_options(spec, L))
 
 
 def _dynamics_spec(spec: VerifySpec, section, rope, L):
@@ -259,6 +259,19 @@ def _dynamics_spec(spec: VerifySpec, section, rope, L):
     width = d.deck_width if d.deck_width is not None else spec.loads.loaded_width_fraction * L
     return DynamicsSpec(modes=d.modes, mass=d.mass, deck_mass=d.deck_mass, line_mass=line_mass,
                         damping_ratio=d.damping_ratio, pedestrian_class=d.pedestrian_class, deck_width=width)
+
+
+def _stability_options(spec: VerifySpec, L):
+    """The ``stability`` block as a design.dynamics.StabilityOptions (None without one); "L/n" amplitudes
+    are fractions of the developed rod length L [m]."""
+    st = spec.stability
+    if st is None:
+        return None
+    from bendact_cli.design.dynamics import StabilityOptions
+
+    imp = st.imperfection
+    return StabilityOptions(max_load_factor=st.max_load_factor, mode=None if imp is None else imp.mode,
+                            amplitude=0.0 if imp is None else imp.value(L), cases=st.cases, max_steps=st.max_steps)
 
 
 def _design_EI(dj: dict) -> float | None:
@@ -338,6 +351,9 @@ def _summary(problem, outcome):
     if dyn.get("buckling"):
         s["alpha_cr"] = {k: quantity(b.alpha_cr, "-") for k, b in dyn["buckling"].items()}
         s["second_order_needed"] = bool(any(b.second_order_needed for b in dyn["buckling"].values()))
+    if dyn.get("stability"):
+        s["limit_load_factor"] = {k: quantity(p.limit_load_factor, "-") for k, p in dyn["stability"].items()}
+        s["limit_kind"] = {k: p.kind for k, p in dyn["stability"].items()}
     s["checks_passed"] = sum(ch.passed for ch in outcome.checks)
     s["checks_total"] = len(outcome.checks)
     return s
@@ -394,6 +410,10 @@ def verify_command(spec_path: Path, out: Optional[Path], no_figures: bool, quiet
                 writer.figure("modes.png", pdyn.mode_shapes(model, r.activation.x, dyn["modes"]))
             if dyn.get("buckling"):
                 writer.figure("buckling_modes.png", pdyn.buckling_shapes(model, r.cases, dyn["buckling"]))
+        if dyn.get("stability"):
+            from bendact_cli.plots import dynamics as pdyn
+
+            writer.figure("stability_paths.png", pdyn.load_paths(dyn["stability"], r.arch.station_nodes()))
     t3 = time.perf_counter()
     doc = result_document("verify", spec.model_dump(mode="json"), outcome.status, _summary(problem, outcome),
                           {"spec": t1 - t0, "analysis": t2 - t1, "output": t3 - t2, **{f"engine_{k}": v for k, v in r.timings.items()}},

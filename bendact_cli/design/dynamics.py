@@ -527,3 +527,142 @@ def cable_loss_table(rows) -> dict:
             "linear_daf [-]": np.array(f("daf"), float),
             "linear_min_tension [N]": np.array(f("linear_min_tension"), float),
             "message": np.array(f("message"), dtype=object)}
+
+
+# --------------------------------------------------------------------------------------------------
+# Geometrically nonlinear stability: imperfect structure, arc-length path, limit load factor (issue #15)
+
+
+@dataclass(frozen=True)
+class StabilityOptions:
+    """Path following of a load case (``verify``'s ``stability`` block).
+
+    max_load_factor: the path stops there (or at its first limit point); mode: the case's linear
+    buckling mode (1-based) used as the imperfection shape, None for the perfect structure; amplitude [m]:
+    its peak translation (EN 1993-1-1 5.3.2(11), e.g. L/300); cases: "uls" | "all"; max_steps: arc-length
+    steps at most."""
+
+    max_load_factor: float = 10.0
+    mode: int | None = None
+    amplitude: float = 0.0
+    cases: str = "uls"
+    max_steps: int = 200
+
+
+@dataclass
+class StabilityPath:
+    """One case's path. limit_load_factor: the first limit point's λ (parabola through the three states
+    around the extremum), else the last stable λ before the tangent's inertia changed (a bifurcation of
+    the followed path), else the largest λ reached; kind: "limit point" | "bifurcation" |
+    "none up to max_load_factor" | "path stopped"; alpha_cr: the case's linear buckling multiplier (when
+    the imperfection needed it); start: (x, frames) of the path's λ = 0 state (imperfect, re-equilibrated);
+    at_one: (x, frames, model) of the imperfect structure at λ = 1 (None if the path does not reach it
+    stably)."""
+
+    case: str
+    path: object
+    limit_load_factor: float
+    kind: str
+    mode: int | None
+    amplitude: float
+    alpha_cr: float
+    start: tuple
+    model: object
+    at_one: tuple | None
+    message: str = ""
+
+
+def stability_path(model, reference, loaded, loads, opts: StabilityOptions, case: str = "") -> StabilityPath:
+    """Follow the load case ``loads`` (6, n) [N] by arc length from ``reference`` (x, frames): the unloaded
+    (erected, prestressed) state of ``model``, on the structure built imperfect in the shape of the
+    case's buckling mode ``opts.mode`` (the linear buckling of reference -> ``loaded``, the perfect loaded
+    state) scaled to ``opts.amplitude`` [m] (:func:`bendact_cli.mechanics.buckling.imperfect_model`),
+    re-equilibrated unloaded by the static engine. See :class:`StabilityPath`."""
+    from bendact_cli.mechanics.buckling import imperfect_model
+    from bendact_cli.mechanics.continuation import arc_length
+    from bendact_cli.mechanics.solvers.newton import solve_newton
+
+    loads = np.asarray(loads, float)
+    zero = model.with_loads(np.zeros_like(loads))
+    alpha_cr = float("nan")
+    if opts.mode is not None:
+        b = linear_buckling(model, reference, loaded, n_modes=int(opts.mode))
+        if b.shapes.shape[2] < opts.mode:
+            raise DesignError(f"case {case!r} has {b.shapes.shape[2]} buckling mode(s), not {opts.mode}",
+                              key="stability.imperfection.mode")
+        alpha_cr = b.alpha_cr
+        mi, xi, Fi = imperfect_model(zero, *reference, b.shapes[:, :, opts.mode - 1], float(opts.amplitude))
+        eq = solve_newton(mi, xi, Fi, stability="off")
+        if not eq.success:
+            raise DesignError(f"case {case!r}: the imperfect structure has no equilibrium near its built shape "
+                              f"({eq.message}); a smaller amplitude?", key="stability.imperfection.amplitude")
+        start = (eq.x, eq.frames)
+    else:
+        mi, start = zero, (reference[0], reference[1])
+    lam_max = float(opts.max_load_factor)
+    path = arc_length(mi, *start, loads, first_load_step=lam_max / 40.0, lam_max=lam_max,
+                      stop_after_limits=1, max_steps=int(opts.max_steps), tol=1e-8)
+    lam = path.lam
+    neg = np.array([p.negative for p in path.points])
+    lost = np.flatnonzero(neg > neg[0])
+    if path.limit_points and (lost.size == 0 or path.limit_points[0][0] <= lam[lost[0] - 1] + 1e-12
+                              or lost[0] >= len(lam) - 2):
+        value, kind = float(path.limit_points[0][0]), "limit point"
+    elif lost.size:
+        value, kind = float(lam[lost[0] - 1]), "bifurcation"
+    elif path.success and lam.max() >= lam_max:
+        value, kind = float(lam.max()), "none up to max_load_factor"
+    else:
+        value, kind = float(lam.max()), "path stopped"
+    # the imperfect structure at λ = 1 (second-order internal forces): from the stable point below it
+    at_one = None
+    below = np.flatnonzero((lam <= 1.0) & (neg == neg[0]))
+    rising = np.all(np.diff(lam[: below[-1] + 2]) > 0) if below.size and below[-1] + 1 < lam.size else False
+    if value >= 1.0 and below.size and rising:
+        p0 = path.points[below[-1]]
+        sol = solve_newton(mi.with_loads(loads), p0.x, p0.frames, stability="off")
+        if sol.success:
+            at_one = (sol.x, sol.frames, mi.with_loads(loads))
+    return StabilityPath(case, path, value, kind, opts.mode, float(opts.amplitude) if opts.mode else 0.0,
+                         alpha_cr, start, mi, at_one, path.message)
+
+
+def stability_checks(paths: dict) -> list:
+    """``limit_load_factor:<case>`` Check rows (>= 1) of {case: StabilityPath}."""
+    from bendact_cli.design.checks import _check
+
+    rows = []
+    for name, sp in paths.items():
+        what = (f"imperfect (mode {sp.mode}, {1e3 * sp.amplitude:.3g} mm)" if sp.mode else "perfect")
+        rows.append(_check(f"limit_load_factor:{name}",
+                           f"load factor of the first limit point / loss of stability on the {what} structure "
+                           f"(arc length; {sp.kind})", sp.limit_load_factor, 1.0, "min", "-", name))
+    return rows
+
+
+def stability_table(paths: dict) -> dict:
+    """stability.csv columns: case, imperfection, limit load factor and its kind, αcr, steps, message."""
+    c = list(paths.values())
+    return {"case": np.array([p.case for p in c], dtype=object),
+            "imperfection_mode": np.array([p.mode or 0 for p in c]),
+            "imperfection_amplitude [m]": np.array([p.amplitude for p in c]),
+            "alpha_cr [-]": np.array([p.alpha_cr for p in c]),
+            "limit_load_factor [-]": np.array([p.limit_load_factor for p in c]),
+            "kind": np.array([p.kind for p in c], dtype=object),
+            "steps": np.array([len(p.path.points) - 1 for p in c]),
+            "max_load_factor_reached [-]": np.array([float(p.path.lam.max()) for p in c]),
+            "message": np.array([p.message for p in c], dtype=object)}
+
+
+def path_table(sp: StabilityPath, stations: dict) -> dict:
+    """path_<case>.csv: the load-displacement curve, one row per converged arc-length step: load factor,
+    arc length [m], vertical deflection (positive downward, from the path's λ = 0 state) at ``stations``
+    {name: node}, negative eigenvalues of the tangent, Newton iterations."""
+    pts = sp.path.points
+    cols = {"step": np.arange(len(pts)), "load_factor [-]": sp.path.lam,
+            "arc_length [m]": np.array([p.s for p in pts])}
+    for name, node in stations.items():
+        cols[f"deflection_{name} [m]"] = -sp.path.displacement(int(node), 1)
+    cols["negative_eigenvalues"] = np.array([p.negative for p in pts])
+    cols["iterations"] = np.array([p.iterations for p in pts])
+    return cols

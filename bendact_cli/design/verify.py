@@ -47,6 +47,7 @@ class VerifyProblem:
     design_EI: float | None = None
     dynamics: object = None      # design.dynamics.DynamicsSpec: modes + comfort of the activated state
     buckling: bool = False       # linear buckling multiplier αcr of every load case
+    stability: object = None     # design.dynamics.StabilityOptions: arc-length paths of the (imperfect) cases
 
 
 @dataclass
@@ -207,6 +208,11 @@ def run_verify(problem: VerifyProblem) -> VerifyOutcome:
         dyn, dyn_checks, dyn_tables = dynamics_checks(result, problem)
         checks = checks + dyn_checks
         tables.update(dyn_tables)
+    if problem.stability is not None:
+        paths, st_checks, st_tables = stability_assessment(result, problem)
+        checks = checks + st_checks
+        tables.update(st_tables)
+        dyn = dict(dyn or {}, stability=paths)
     ok = all_passed(checks)
     n_fail = sum(not ch.passed for ch in checks)
     return VerifyOutcome(result, checks, tables, "ok" if ok else "checks_failed", 0 if ok else 1,
@@ -248,6 +254,67 @@ def dynamics_checks(result: TiedArchResult, problem: VerifyProblem):
         checks += dy.buckling_checks(out["buckling"])
         tables["buckling.csv"] = dy.buckling_table(out["buckling"], out["skipped"])
     return out, checks, tables
+
+
+def stability_assessment(result: TiedArchResult, problem: VerifyProblem):
+    """Arc-length paths of the load cases (``problem.stability``: the ULS cases or all; cases removing
+    cables are skipped) on the structure built imperfect in the shape of each case's buckling mode
+    (:func:`bendact_cli.design.dynamics.stability_path`), from the erected state, with the limit load factor
+    as a check and, when the path reaches λ = 1 stably, the rod utilisation of the imperfect structure there
+    (``rod_uls_imperfect:<case>`` for ULS cases, ``<= rod_max_uls``: the second-order internal forces with
+    the imperfection, EN 1993-1-1 5.3.2). Returns ({case: StabilityPath}, checks, tables)."""
+    from bendact_cli.design import dynamics as dy
+    from bendact_cli.design.checks import _check, rod_utilisation_at
+    from bendact_cli.design.loads import nodal_loads
+    from bendact_cli.design.tied_arch import _element_end_section_forces
+
+    opts = problem.stability
+    am, act = result.arch, result.activation
+    model = am.model
+    kinds = {c.name: c.kind for c in problem.load_cases}
+    paths, checks, tables = {}, [], {}
+    stations = am.station_nodes()
+    sec = problem.rod_section
+    fd = problem.rod_fu / problem.criteria.material_factor
+    for case in problem.load_cases:
+        st = result.cases.get(case.name)
+        if st is None or st.frames is None or getattr(case, "removed_cables", ()):
+            continue
+        if opts.cases == "uls" and case.kind != "uls":
+            continue
+        loads = nodal_loads(case, am.rod_nodes, am.rod_s, model.n_nodes, problem.params.rod_mass_per_length)
+        sp = dy.stability_path(model, (act.x, act.frames), (st.x, st.frames), loads, opts, case.name)
+        paths[case.name] = sp
+        tables[f"path_{case.name}.csv"] = dy.path_table(sp, stations)
+        if sp.at_one is not None and kinds.get(case.name) == "uls":
+            x, F, m = sp.at_one
+            rod = next(g for g in m.groups if g.name == "rod")
+            N_ends, _, M_ends = _element_end_section_forces(rod, x, F)
+            sr = rod.section_resultants(*m.element_states(x, F, rod))
+            view = _RodView(am.rod_s, N_ends, M_ends, sr["force"][0], sr["moment"][2])
+            u, s_at = rod_utilisation_at(view, sec.A, sec.W, fd, problem.criteria.utilisation_at)
+            checks.append(_check(f"rod_uls_imperfect:{case.name}",
+                                 "rod N/Nu + M/Mu at the case's load on the imperfect structure (EN 1993-1-1 5.3.2)",
+                                 u, problem.criteria.rod_max_uls, "max", "-", case.name, f"s = {s_at:.3f} m"))
+    checks = dy.stability_checks(paths) + checks
+    if paths:
+        tables["stability.csv"] = dy.stability_table(paths)
+    return paths, checks, tables
+
+
+@dataclass
+class _RodView:
+    """The rod section forces of a state in the form of an ArchState (for the utilisation helpers)."""
+
+    node_s: np.ndarray
+    N_ends: np.ndarray
+    M_ends: np.ndarray
+    N: np.ndarray
+    M: np.ndarray
+
+    @property
+    def rod_s(self):
+        return 0.5 * (self.node_s[:-1] + self.node_s[1:])
 
 
 def design_shape_departure(result: TiedArchResult, design_shape) -> tuple[float, str]:

@@ -82,12 +82,13 @@ def arc_length(model, x0, frames0, load, *, lam0: float = 0.0, arc: float | None
                lam_max: float | None = None, lam_min: float | None = None, tol: float = 1e-9,
                max_iterations: int = 20, target_iterations: int = 5, min_arc_fraction: float = 1e-4,
                stop_after_limits: int | None = None, watch: bool = True,
-               max_arc: float | None = None) -> ArcLengthResult:
+               max_arc: float | None = None, first_load_step: float | None = None) -> ArcLengthResult:
     """Follow the equilibrium path of ``model`` under λ ``load`` (6, n) [N, N m] from the equilibrium
     (x0, frames0) at λ = lam0 (module docstring).
 
     arc: first step length Δl [m] (default: the displacement of a load-factor step 0.1 from the start,
-    capped by 2 % of the structure's size); max_arc: the largest step (default 2 arc); stops after ``max_steps`` steps, when λ leaves
+    capped by 2 % of the structure's size; ``first_load_step``: the arc of that load-factor step instead, uncapped);
+    max_arc: the largest step (default 2 arc); stops after ``max_steps`` steps, when λ leaves
     [lam_min, lam_max], or after ``stop_after_limits`` limit points. tol: relative residual (out-of-balance
     force over max(|λ p|, largest nodal force)). watch: record the tangent's inertia per step."""
     load = np.asarray(load, float)
@@ -135,7 +136,9 @@ def arc_length(model, x0, frames0, load, *, lam0: float = 0.0, arc: float | None
     pts = [PathPoint(lam, x.copy(), F.copy(), 0.0, 0, neg0)]
     solve = _solver(K)
     qt = solve(p)
-    if arc is None:
+    if arc is None and first_load_step is not None:
+        arc = float(first_load_step) * np.sqrt(qt @ (w * qt))
+    elif arc is None:
         arc = min(0.1 * np.sqrt(qt @ (w * qt)), 0.02 * size)
     dl = float(arc)
     dl_min = min_arc_fraction * dl

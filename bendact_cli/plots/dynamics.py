@@ -6,7 +6,7 @@ import numpy as np
 
 from bendact_cli.plots.common import new_figure
 
-__all__ = ["mode_shapes", "buckling_shapes", "draw_structure"]
+__all__ = ["mode_shapes", "buckling_shapes", "draw_structure", "load_paths"]
 
 
 def _segments(model):
@@ -92,5 +92,36 @@ def buckling_shapes(model, states: dict, buckling: dict):
         draw_structure(ax, model, _scaled(model, x, buckling[c].shapes[:3, :, 0]), axes, color="C3", lw=1.3)
         ax.set_title(f"{c}: αcr = {buckling[c].alpha_cr:.4g}", fontsize=8)
         ax.set_aspect("equal")
+    fig.tight_layout()
+    return fig
+
+
+def load_paths(paths: dict, stations: dict):
+    """Load-displacement curves of the arc-length paths (``paths`` {case: StabilityPath}): load factor
+    against the midspan and quarter deflections (positive downward), the limit load factor marked, the
+    λ = 1 level dashed; unstable parts of the path (negative eigenvalues beyond the start's) dotted."""
+    fig, axs = new_figure(7.0, 3.2, ncols=2, squeeze=False)
+    for j, (case, sp) in enumerate(paths.items()):
+        lam = sp.path.lam
+        neg = np.array([p.negative for p in sp.path.points])
+        for ax, station in zip(axs[0], ("midspan", "quarter_left")):
+            w = 1e3 * -sp.path.displacement(int(stations[station]), 1)
+            stable = neg == neg[0]
+            ax.plot(np.where(stable, w, np.nan), np.where(stable, lam, np.nan), color=f"C{j}", lw=1.3,
+                    label=f"{case} ({'mode %d, %.3g mm' % (sp.mode, 1e3 * sp.amplitude) if sp.mode else 'perfect'})")
+            ax.plot(np.where(~stable, w, np.nan), np.where(~stable, lam, np.nan), color=f"C{j}", lw=1.0, ls=":")
+            if sp.kind not in ("limit point", "bifurcation"):
+                continue
+            k = int(np.argmin(np.abs(lam - sp.limit_load_factor)))
+            ax.plot([w[k]], [sp.limit_load_factor], "o", color=f"C{j}", ms=4)
+            ax.annotate(f"{sp.limit_load_factor:.3g} ({sp.kind})", (w[k], sp.limit_load_factor), fontsize=7,
+                        xytext=(4, -10), textcoords="offset points")
+    for ax, station in zip(axs[0], ("midspan", "quarter (left)")):
+        ax.axhline(1.0, color="0.5", ls="--", lw=0.8)
+        ax.set_xlabel(f"{station} deflection [mm] (down +)")
+        ax.set_ylabel("load factor λ [-]")
+        ax.grid(alpha=0.3)
+    axs[0][0].legend(fontsize=7, loc="best")
+    fig.suptitle("load-displacement paths (arc length)", fontsize=9)
     fig.tight_layout()
     return fig

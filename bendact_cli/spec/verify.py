@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal, Optional
 
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from bendact_cli.spec.common import SpecModel
 from bendact_cli.spec.units import (Dimensionless, Force, ForcePerLength, Length, NonNegativeForce,
@@ -258,6 +258,53 @@ class DynamicsSpecSection(SpecModel):
     deck_width: Optional[PositiveLength] = None
 
 
+class ImperfectionSpec(SpecModel):
+    """Geometric imperfection in the shape of a buckling mode (EN 1993-1-1 5.3.2(11): the elastic critical
+    buckling mode as the shape of the equivalent imperfection). ``mode``: the case's linear buckling mode
+    number (1 = the first); ``amplitude``: its peak translation, a length ("13 mm") or "L/<n>" with L the
+    developed rod length (e.g. "L/300")."""
+
+    mode: int = Field(1, ge=1, le=20)
+    amplitude: str | float = "L/300"
+
+    @field_validator("amplitude")
+    @classmethod
+    def _amplitude(cls, a):
+        from bendact_cli.spec.units import parse_quantity
+
+        if isinstance(a, str) and a.replace(" ", "").upper().startswith("L/"):
+            try:
+                n = float(a.replace(" ", "")[2:])
+            except ValueError:
+                n = -1.0
+            if not n > 0:
+                raise ValueError(f"amplitude {a!r}: give 'L/<positive number>' or a length such as '13 mm'")
+            return a
+        v = parse_quantity(a, "length")
+        if not v > 0:
+            raise ValueError(f"amplitude must be positive (got {a!r})")
+        return float(v)
+
+    def value(self, rod_length: float) -> float:
+        """The amplitude [m] for a rod of developed length ``rod_length`` [m]."""
+        a = self.amplitude
+        if isinstance(a, str):
+            return float(rod_length) / float(a.replace(" ", "")[2:])
+        return float(a)
+
+
+class StabilitySpec(SpecModel):
+    """Geometrically nonlinear stability of the load cases: each case (``cases``: the ULS ones, or all) is
+    followed by arc length (Crisfield) from the erected state, on the structure built with ``imperfection``
+    (none: the perfect one), up to ``max_load_factor`` x the case's load or its first limit point."""
+
+    path_following: Literal["arc_length"] = "arc_length"
+    max_load_factor: Annotated[PositiveDimensionless, Field(gt=1.0, le=1000.0)] = 10.0
+    imperfection: Optional[ImperfectionSpec] = None
+    cases: Literal["uls", "all"] = "uls"
+    max_steps: int = Field(200, ge=5, le=5000)
+
+
 class VerifySpec(SpecModel):
     """Top level of a verify spec.
 
@@ -284,6 +331,8 @@ class VerifySpec(SpecModel):
     solver: SolverSpec = SolverSpec()
     dynamics: Optional[DynamicsSpecSection] = Field(None, description="modes and comfort of the activated state")
     buckling: bool = Field(False, description="linear buckling multiplier of every load case (EN 1993-1-1 5.2.1)")
+    stability: Optional[StabilitySpec] = Field(
+        None, description="path following (arc length) of the load cases, optionally imperfect: limit load factors")
 
     @model_validator(mode="after")
     def _geometry_source(self):
