@@ -666,3 +666,56 @@ def path_table(sp: StabilityPath, stations: dict) -> dict:
     cols["negative_eigenvalues"] = np.array([p.negative for p in pts])
     cols["iterations"] = np.array([p.iterations for p in pts])
     return cols
+
+
+def rod_utilisation_of_state(model, x, frames, node_s, A: float, W: float, fd: float, at: str = "max",
+                             rod: str = "rod"):
+    """N/Nu + M/Mu of the rod group ``rod`` of ``model`` at the state (x (3, n), frames (3, 3, n)), at its peak
+    (``at="max"``: element ends and Gauss points) or the midspan section, as
+    :func:`bendact_cli.design.checks.rod_utilisation_at` does for an ArchState; node_s (n_el + 1,) [m] the
+    rod nodes' reference arc lengths. Returns (utilisation, s [m])."""
+    from bendact_cli.design.checks import rod_utilisation_at
+    from bendact_cli.design.tied_arch import _element_end_section_forces
+
+    g = next(g for g in model.groups if g.name == rod)
+    N_ends, _, M_ends = _element_end_section_forces(g, x, frames)
+    sr = g.section_resultants(*model.element_states(x, frames, g))
+    s = np.asarray(node_s, float)
+    view = _RodForces(s, 0.5 * (s[:-1] + s[1:]), N_ends, M_ends, sr["force"][0], sr["moment"][2])
+    return rod_utilisation_at(view, A, W, fd, at)
+
+
+@dataclass
+class _RodForces:
+    """The rod section forces of a state in the form of an ArchState (for the utilisation helpers)."""
+
+    node_s: np.ndarray
+    rod_s: np.ndarray
+    N_ends: np.ndarray
+    M_ends: np.ndarray
+    N: np.ndarray
+    M: np.ndarray
+
+
+def imperfect_case(model, reference, loaded, loads, mode: int, amplitude: float):
+    """A load case re-run by the engine's load-controlled Newton (with its stability watch) on the structure
+    built imperfect: ``mode`` (1-based) of the case's linear buckling (reference -> loaded states of
+    ``model``) scaled to ``amplitude`` [m] (:func:`bendact_cli.mechanics.buckling.imperfect_model`),
+    re-equilibrated unloaded, then loaded by ``loads`` (6, n) [N]. Returns (success, message, model_imp
+    (with the loads), x, frames, alpha_cr, load_factor reached): a limit point below the case's load is
+    success False (the watch stops there)."""
+    from bendact_cli.mechanics.buckling import imperfect_model
+    from bendact_cli.mechanics.solvers.newton import solve_newton
+
+    loads = np.asarray(loads, float)
+    b = linear_buckling(model, reference, loaded, n_modes=int(mode))
+    if b.shapes.shape[2] < mode:
+        raise DesignError(f"the case has {b.shapes.shape[2]} buckling mode(s), not {mode}", key="imperfection.mode")
+    mi, xi, Fi = imperfect_model(model.with_loads(np.zeros_like(loads)), *reference, b.shapes[:, :, mode - 1],
+                                 float(amplitude))
+    eq = solve_newton(mi, xi, Fi, stability="off")
+    if not eq.success:
+        return False, f"imperfect structure unloaded: {eq.message}", mi, eq.x, eq.frames, b.alpha_cr, 0.0
+    ml = mi.with_loads(loads)
+    sol = solve_newton(ml, eq.x, eq.frames, load_steps=8)
+    return sol.success, sol.message, ml, sol.x, sol.frames, b.alpha_cr, float(sol.load_factor)

@@ -722,7 +722,7 @@ def known_from_columns(problem: SweepProblem, columns: Mapping[str, Sequence[str
 
 _SLS_QUANTITIES = {"deflection_sls_midspan", "deflection_sls_max", "span_over_deflection", "cable_stress_ratio_sls_max",
                    "stiffness_sls", "stiffness_increase"}
-_ULS_QUANTITIES = {"uls_utilisation"}
+_ULS_QUANTITIES = {"uls_utilisation", "uls_utilisation_imperfect"}
 
 
 class TiedArchEvaluator(Evaluator):
@@ -780,6 +780,8 @@ class TiedArchEvaluator(Evaluator):
             _p("uls_factor", "dimensionless", "ULS factor (default 1.35)"),
             _p("uls_half_span", "dimensionless", "1: add the half-span ULS pattern (default 0: symmetric only)"),
             _p("elements_per_segment", "dimensionless", "rod elements per deviator spacing (default 8)"),
+            _p("imperfection_over_length", "dimensionless",
+               "uls_utilisation_imperfect: peak of the first buckling mode imperfection / L (default 1/300)"),
             _p("flat_rise_to_span", "dimensionless", "f/a of the flat reference (default 0.0005)"),
         )
     }
@@ -814,6 +816,8 @@ class TiedArchEvaluator(Evaluator):
             _q("stiffness_sls", "force_per_length", "F / v_max under SLS"),
             _q("stiffness_increase", "dimensionless", "K / K_flat - 1 (Fig. 80)"),
             _q("uls_utilisation", "dimensionless", "max |N|/(fu A) + |M|/(fu W) under ULS (Fig. 53)"),
+            _q("uls_utilisation_imperfect", "dimensionless",
+               "uls_utilisation on the structure built with each ULS case's first buckling mode as imperfection"),
         )
     }
     _CABLE_SIZING = ("cable_slenderness", "cable_to_rod_slenderness", "cable_diameter", "cable_activation_stress_ratio")
@@ -916,7 +920,8 @@ class TiedArchEvaluator(Evaluator):
                                sls_patterns=("symmetric",) if need_sls else (),
                                uls_patterns=(("symmetric",) + (("half_span",) if P.get("uls_half_span", 0) else ()))
                                if need_uls else ())
-        res = analyse_tied_arch(self._params(mem, P, fa, d), cases, keep_states=False)
+        imperfect = "uls_utilisation_imperfect" in rec
+        res = analyse_tied_arch(self._params(mem, P, fa, d), cases, keep_states=imperfect)
         area_c = np.pi / 4.0 * d * d
         out = {"rod_De": mem["De"], "rod_Di": mem["Di"], "rod_EI": mem["E"] * mem["I"], "cable_diameter_used": d,
                "cable_slenderness_used": mem["s"] / d * np.sqrt(mem["cable_fu"] / mem["cable_E"])}
@@ -964,7 +969,34 @@ class TiedArchEvaluator(Evaluator):
                                          for st in uls_states)
         if not res.success:
             return self._failed(res, out, res.status)
+        if imperfect and uls_states:
+            fail = self._imperfect_uls(res, cases, mem, P, out)
+            if fail:
+                return out, STATUS_NOT_CONVERGED, fail
         return out
+
+    @staticmethod
+    def _imperfect_uls(res, cases, mem, P, out):
+        """``uls_utilisation_imperfect``: every ULS case re-run on the arch built with its first buckling mode
+        scaled to ``imperfection_over_length`` x L (design.dynamics.imperfect_case); a limit point below the
+        ULS load fails the point (as a non-converged perfect ULS case does). Returns a message or None."""
+        from bendact_cli.design.dynamics import imperfect_case, rod_utilisation_of_state
+        from bendact_cli.design.loads import nodal_loads
+
+        am, act = res.arch, res.activation
+        amp = float(P.get("imperfection_over_length", 1.0 / 300.0)) * mem["L"]
+        worst = 0.0
+        for c in cases:
+            if not c.name.startswith("uls_"):
+                continue
+            st = res.cases[c.name]
+            loads = nodal_loads(c, am.rod_nodes, am.rod_s, am.model.n_nodes, 0.0)
+            ok, msg, m, x, F, _, lf = imperfect_case(am.model, (act.x, act.frames), (st.x, st.frames), loads, 1, amp)
+            if not ok:
+                return f"{c.name} on the imperfect arch: {msg}"
+            worst = max(worst, rod_utilisation_of_state(m, x, F, am.rod_s, mem["A"], mem["W"], mem["fu"])[0])
+        out["uls_utilisation_imperfect"] = worst
+        return None
 
     @staticmethod
     def _failed(res, values, status_code, prefix=""):

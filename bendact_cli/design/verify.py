@@ -264,9 +264,8 @@ def stability_assessment(result: TiedArchResult, problem: VerifyProblem):
     (``rod_uls_imperfect:<case>`` for ULS cases, ``<= rod_max_uls``: the second-order internal forces with
     the imperfection, EN 1993-1-1 5.3.2). Returns ({case: StabilityPath}, checks, tables)."""
     from bendact_cli.design import dynamics as dy
-    from bendact_cli.design.checks import _check, rod_utilisation_at
+    from bendact_cli.design.checks import _check
     from bendact_cli.design.loads import nodal_loads
-    from bendact_cli.design.tied_arch import _element_end_section_forces
 
     opts = problem.stability
     am, act = result.arch, result.activation
@@ -288,11 +287,7 @@ def stability_assessment(result: TiedArchResult, problem: VerifyProblem):
         tables[f"path_{case.name}.csv"] = dy.path_table(sp, stations)
         if sp.at_one is not None and kinds.get(case.name) == "uls":
             x, F, m = sp.at_one
-            rod = next(g for g in m.groups if g.name == "rod")
-            N_ends, _, M_ends = _element_end_section_forces(rod, x, F)
-            sr = rod.section_resultants(*m.element_states(x, F, rod))
-            view = _RodView(am.rod_s, N_ends, M_ends, sr["force"][0], sr["moment"][2])
-            u, s_at = rod_utilisation_at(view, sec.A, sec.W, fd, problem.criteria.utilisation_at)
+            u, s_at = dy.rod_utilisation_of_state(m, x, F, am.rod_s, sec.A, sec.W, fd, problem.criteria.utilisation_at)
             checks.append(_check(f"rod_uls_imperfect:{case.name}",
                                  "rod N/Nu + M/Mu at the case's load on the imperfect structure (EN 1993-1-1 5.3.2)",
                                  u, problem.criteria.rod_max_uls, "max", "-", case.name, f"s = {s_at:.3f} m"))
@@ -300,21 +295,6 @@ def stability_assessment(result: TiedArchResult, problem: VerifyProblem):
     if paths:
         tables["stability.csv"] = dy.stability_table(paths)
     return paths, checks, tables
-
-
-@dataclass
-class _RodView:
-    """The rod section forces of a state in the form of an ArchState (for the utilisation helpers)."""
-
-    node_s: np.ndarray
-    N_ends: np.ndarray
-    M_ends: np.ndarray
-    N: np.ndarray
-    M: np.ndarray
-
-    @property
-    def rod_s(self):
-        return 0.5 * (self.node_s[:-1] + self.node_s[1:])
 
 
 def design_shape_departure(result: TiedArchResult, design_shape) -> tuple[float, str]:
