@@ -33,4 +33,4 @@ figures:
     y: rise_to_span
     z: uls_utilisation_imperfect
     levels: [0.5, 0.75, 1.0, 1.25]
-    title: "Fig. 53 with L/300 buckling-mode imperfections: rod utilisation (symmetric + half-span ULS)"
+    title: "Fig. 53, L/300 imperfections: ULS rod utilisation"

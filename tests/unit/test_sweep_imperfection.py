@@ -20,6 +20,7 @@ def test_zero_imperfection_reproduces_the_perfect_uls_utilisation():
     assert r["uls_utilisation_imperfect"] == pytest.approx(r["uls_utilisation"], rel=1e-7)
 
 
+@pytest.mark.slow
 def test_imperfection_raises_the_utilisation_of_a_slender_rod_with_the_amplitude():
     ev = TiedArchEvaluator()
     u = {a: ev.evaluate_point({**POINT, "imperfection_over_length": a}, REC) for a in (1 / 1000, 1 / 300)}

@@ -44,7 +44,7 @@ def _checks(outcome):
     return {c.name: c for c in outcome.checks}
 
 
-@pytest.mark.parametrize("amplitude", ["L/300", "L/1000"])
+@pytest.mark.parametrize("amplitude", ["L/300", pytest.param("L/1000", marks=pytest.mark.slow)])
 def test_imperfect_limit_load_factor_matches_the_watched_load_control(amplitude):
     from bendact_cli.design.dynamics import stability_path
     from bendact_cli.design.loads import nodal_loads
