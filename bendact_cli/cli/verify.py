@@ -241,7 +241,8 @@ def problem_from_spec(spec: VerifySpec, spec_path: Path | None = None):
     return VerifyProblem(params, tuple(cases), criteria, section, E, fu, rope, options, info,
                          design_shape=design_shape, design_shape_tolerance=spec.design_shape_tolerance,
                          design_EI=EI_design, dynamics=_dynamics_spec(spec, section, rope, L),
-                         buckling=spec.buckling, stability=_stability_options(spec, L))
+                         buckling=spec.buckling, stability=_stability_options(spec, L),
+                         cable_loss=_cable_loss_options(spec, section, rope))
 
 
 def _dynamics_spec(spec: VerifySpec, section, rope, L):
@@ -272,6 +273,20 @@ def _stability_options(spec: VerifySpec, L):
     imp = st.imperfection
     return StabilityOptions(max_load_factor=st.max_load_factor, mode=None if imp is None else imp.mode,
                             amplitude=0.0 if imp is None else imp.value(L), cases=st.cases, max_steps=st.max_steps)
+
+
+def _cable_loss_options(spec: VerifySpec, section, rope):
+    """The ``cable_loss`` block for design.verify (None without one); masses: rod material density x A, the
+    rope's mass per length (or ``dynamics.cable_mass``), deviators none, plus ``dynamics.deck_mass`` on the rod."""
+    cl = spec.cable_loss
+    if cl is None:
+        return None
+    d = spec.dynamics
+    rod = spec.rod.material.density * section.A + (d.deck_mass if d is not None else 0.0)
+    cable = d.cable_mass if d is not None and d.cable_mass is not None else rope.mass_per_length
+    return {"case": cl.case, "cables": None if cl.cables == "each" else tuple(cl.cables), "factor": cl.factor,
+            "damping_ratio": cl.damping_ratio, "duration": cl.duration, "dt": cl.dt,
+            "line_mass": {"rod": rod, "cables": cable, "deviators": 0.0}}
 
 
 def _design_EI(dj: dict) -> float | None:
@@ -354,6 +369,9 @@ def _summary(problem, outcome):
     if dyn.get("stability"):
         s["limit_load_factor"] = {k: quantity(p.limit_load_factor, "-") for k, p in dyn["stability"].items()}
         s["limit_kind"] = {k: p.kind for k, p in dyn["stability"].items()}
+    if dyn.get("cable_loss"):
+        rows = dyn["cable_loss"]
+        s["cable_loss_survived"] = f"{sum(r.amplified_ok for r in rows)} of {len(rows)}"
     s["checks_passed"] = sum(ch.passed for ch in outcome.checks)
     s["checks_total"] = len(outcome.checks)
     return s

@@ -48,6 +48,7 @@ class VerifyProblem:
     dynamics: object = None      # design.dynamics.DynamicsSpec: modes + comfort of the activated state
     buckling: bool = False       # linear buckling multiplier αcr of every load case
     stability: object = None     # design.dynamics.StabilityOptions: arc-length paths of the (imperfect) cases
+    cable_loss: dict | None = None   # {case, cables (ints) | None = each, factor, damping_ratio, duration, dt, line_mass}
 
 
 @dataclass
@@ -213,6 +214,11 @@ def run_verify(problem: VerifyProblem) -> VerifyOutcome:
         checks = checks + st_checks
         tables.update(st_tables)
         dyn = dict(dyn or {}, stability=paths)
+    if problem.cable_loss is not None:
+        rows, cl_checks, cl_tables = cable_loss_assessment(result, problem)
+        checks = checks + cl_checks
+        tables.update(cl_tables)
+        dyn = dict(dyn or {}, cable_loss=rows)
     ok = all_passed(checks)
     n_fail = sum(not ch.passed for ch in checks)
     return VerifyOutcome(result, checks, tables, "ok" if ok else "checks_failed", 0 if ok else 1,
@@ -295,6 +301,43 @@ def stability_assessment(result: TiedArchResult, problem: VerifyProblem):
     if paths:
         tables["stability.csv"] = dy.stability_table(paths)
     return paths, checks, tables
+
+
+def cable_loss_assessment(result: TiedArchResult, problem: VerifyProblem):
+    """Sudden loss of cables from a load case (``problem.cable_loss``; design.dynamics.cable_loss_assessment).
+    The tied arch's stages up to the case are re-run by the staged engine to have its StageState (the verify
+    analysis keeps only the arch states); each lost cable is then a nonlinear stage removing it from the
+    loaded, activated structure — its activation is undone with it: its pull is released as loads ramped to
+    zero (and (factor - 1) x the pull added, the pseudo-static amplification) —, not a linear model; the linear
+    Newmark response of the damaged arch gives the dynamic amplification itself. Returns (rows, checks,
+    {"cable_loss.csv": ...})."""
+    from bendact_cli.design import dynamics as dy
+    from bendact_cli.design.tied_arch import tied_arch_stages
+    from bendact_cli.errors import DesignError
+    from bendact_cli.mechanics.stages import run_stages
+
+    cl = problem.cable_loss
+    case = next((c for c in problem.load_cases if c.name == cl["case"]), None)
+    if case is None:
+        raise DesignError(f"no load case named {cl['case']!r} (have {', '.join(c.name for c in problem.load_cases)})",
+                          key="cable_loss.case")
+    if getattr(case, "removed_cables", ()):
+        raise DesignError(f"load case {case.name!r} already removes cables", key="cable_loss.case")
+    structure, stages, am = tied_arch_stages(problem.params, [case], problem.options)
+    n_cables = am.cable_family.size
+    ks = list(range(n_cables)) if cl.get("cables") is None else [int(k) for k in cl["cables"]]
+    bad = [k for k in ks if not 0 <= k < n_cables]
+    if bad:
+        raise DesignError(f"cable {bad[0]} does not exist (cables 0..{n_cables - 1})", key="cable_loss.cables")
+    res = run_stages(structure, stages)
+    if not res.success:
+        raise DesignError(f"load case {case.name!r} did not converge for the cable-loss analysis: {res.message}",
+                          key="cable_loss.case")
+    state = res.state(case.name)
+    rows = dy.cable_loss_assessment(state, [("cables", k) for k in ks], factor=cl["factor"],
+                                    line_mass=cl["line_mass"], damping_ratio=cl["damping_ratio"],
+                                    duration=cl.get("duration"), dt=cl.get("dt"))
+    return rows, dy.cable_loss_checks(rows, case.name), {"cable_loss.csv": dy.cable_loss_table(rows)}
 
 
 def design_shape_departure(result: TiedArchResult, design_shape) -> tuple[float, str]:

@@ -14,7 +14,7 @@ from bendact_cli.spec.common import SpecModel
 from bendact_cli.spec.units import (Dimensionless, Force, ForcePerLength, Length, NonNegativeForce,
                                     PositiveAxialStiffness, PositiveForce, PositiveDimensionless, PositiveFlexuralStiffness,
                                     PositiveLength, PositivePressure, PositiveStress, Density,
-                                    NonNegativeMassPerLength)
+                                    NonNegativeMassPerLength, PositiveTime)
 
 __all__ = ["VerifySpec"]
 
@@ -305,6 +305,20 @@ class StabilitySpec(SpecModel):
     max_steps: int = Field(200, ge=5, le=5000)
 
 
+class VerifyCableLossSpec(SpecModel):
+    """Sudden loss of cables from a load case (thesis ch. 7 leaves it open; issue #15): each cable in turn (or
+    the listed ones, 0 = the first outer cable) is removed from the case's loaded state by a nonlinear stage of
+    the staged engine (its pull released, and x ``factor``: the pseudo-static dynamic amplification), plus a
+    linear Newmark response for the amplification itself."""
+
+    case: str = Field("uls_symmetric", description="the load case the cables are lost from")
+    cables: list[int] | Literal["each"] = "each"
+    factor: Annotated[Dimensionless, Field(ge=1.0, le=3.0)] = 2.0
+    damping_ratio: Annotated[Dimensionless, Field(ge=0, lt=0.2)] = 0.01
+    duration: Optional[PositiveTime] = Field(None, description="Newmark history (default 5 T1 of the damaged arch)")
+    dt: Optional[PositiveTime] = Field(None, description="Newmark step (default T1 / 100)")
+
+
 class VerifySpec(SpecModel):
     """Top level of a verify spec.
 
@@ -331,6 +345,7 @@ class VerifySpec(SpecModel):
     solver: SolverSpec = SolverSpec()
     dynamics: Optional[DynamicsSpecSection] = Field(None, description="modes and comfort of the activated state")
     buckling: bool = Field(False, description="linear buckling multiplier of every load case (EN 1993-1-1 5.2.1)")
+    cable_loss: Optional[VerifyCableLossSpec] = Field(None, description="sudden loss of cables from a load case")
     stability: Optional[StabilitySpec] = Field(
         None, description="path following (arc length) of the load cases, optionally imperfect: limit load factors")
 
