@@ -241,7 +241,8 @@ def problem_from_spec(spec: VerifySpec, spec_path: Path | None = None):
     return VerifyProblem(params, tuple(cases), criteria, section, E, fu, rope, options, info,
                          design_shape=design_shape, design_shape_tolerance=spec.design_shape_tolerance,
                          design_EI=EI_design, dynamics=_dynamics_spec(spec, section, rope, L),
-                         buckling=spec.buckling)
+                         buckling=spec.buckling, stability=_stability_options(spec, L),
+                         cable_loss=_cable_loss_options(spec, section, rope))
 
 
 def _dynamics_spec(spec: VerifySpec, section, rope, L):
@@ -259,6 +260,33 @@ def _dynamics_spec(spec: VerifySpec, section, rope, L):
     width = d.deck_width if d.deck_width is not None else spec.loads.loaded_width_fraction * L
     return DynamicsSpec(modes=d.modes, mass=d.mass, deck_mass=d.deck_mass, line_mass=line_mass,
                         damping_ratio=d.damping_ratio, pedestrian_class=d.pedestrian_class, deck_width=width)
+
+
+def _stability_options(spec: VerifySpec, L):
+    """The ``stability`` block as a design.dynamics.StabilityOptions (None without one); "L/n" amplitudes
+    are fractions of the developed rod length L [m]."""
+    st = spec.stability
+    if st is None:
+        return None
+    from bendact_cli.design.dynamics import StabilityOptions
+
+    imp = st.imperfection
+    return StabilityOptions(max_load_factor=st.max_load_factor, mode=None if imp is None else imp.mode,
+                            amplitude=0.0 if imp is None else imp.value(L), cases=st.cases, max_steps=st.max_steps)
+
+
+def _cable_loss_options(spec: VerifySpec, section, rope):
+    """The ``cable_loss`` block for design.verify (None without one); masses: rod material density x A, the
+    rope's mass per length (or ``dynamics.cable_mass``), deviators none, plus ``dynamics.deck_mass`` on the rod."""
+    cl = spec.cable_loss
+    if cl is None:
+        return None
+    d = spec.dynamics
+    rod = spec.rod.material.density * section.A + (d.deck_mass if d is not None else 0.0)
+    cable = d.cable_mass if d is not None and d.cable_mass is not None else rope.mass_per_length
+    return {"case": cl.case, "cables": None if cl.cables == "each" else tuple(cl.cables), "factor": cl.factor,
+            "damping_ratio": cl.damping_ratio, "duration": cl.duration, "dt": cl.dt,
+            "line_mass": {"rod": rod, "cables": cable, "deviators": 0.0}}
 
 
 def _design_EI(dj: dict) -> float | None:
@@ -360,6 +388,12 @@ def _summary(problem, outcome):
     if dyn.get("buckling"):
         s["alpha_cr"] = {k: quantity(b.alpha_cr, "-") for k, b in dyn["buckling"].items()}
         s["second_order_needed"] = bool(any(b.second_order_needed for b in dyn["buckling"].values()))
+    if dyn.get("stability"):
+        s["limit_load_factor"] = {k: quantity(p.limit_load_factor, "-") for k, p in dyn["stability"].items()}
+        s["limit_kind"] = {k: p.kind for k, p in dyn["stability"].items()}
+    if dyn.get("cable_loss"):
+        rows = dyn["cable_loss"]
+        s["cable_loss_survived"] = f"{sum(r.amplified_ok for r in rows)} of {len(rows)}"
     # one meaning per name in every output (sweep grid.csv, optimize population.csv too):
     # checks_passed is the "every check passes" flag, the counts are n_checks / n_checks_failed
     s["checks_passed"] = bool(outcome.checks) and all(ch.passed for ch in outcome.checks)
@@ -444,6 +478,10 @@ def verify_command(spec_path: Path, out: Optional[Path], no_figures: bool, quiet
                 writer.figure("modes.png", pdyn.mode_shapes(model, r.activation.x, dyn["modes"]))
             if dyn.get("buckling"):
                 writer.figure("buckling_modes.png", pdyn.buckling_shapes(model, r.cases, dyn["buckling"]))
+        if dyn.get("stability"):
+            from bendact_cli.plots import dynamics as pdyn
+
+            writer.figure("stability_paths.png", pdyn.load_paths(dyn["stability"], r.arch.station_nodes()))
     t3 = time.perf_counter()
     doc = result_document("verify", spec.model_dump(mode="json"), outcome.status, _summary(problem, outcome),
                           {"spec": t1 - t0, "analysis": t2 - t1, "output": t3 - t2, **{f"engine_{k}": v for k, v in r.timings.items()}},

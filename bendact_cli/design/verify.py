@@ -47,6 +47,8 @@ class VerifyProblem:
     design_EI: float | None = None
     dynamics: object = None      # design.dynamics.DynamicsSpec: modes + comfort of the activated state
     buckling: bool = False       # linear buckling multiplier αcr of every load case
+    stability: object = None     # design.dynamics.StabilityOptions: arc-length paths of the (imperfect) cases
+    cable_loss: dict | None = None   # {case, cables (ints) | None = each, factor, damping_ratio, duration, dt, line_mass}
 
 
 @dataclass
@@ -207,6 +209,16 @@ def run_verify(problem: VerifyProblem) -> VerifyOutcome:
         dyn, dyn_checks, dyn_tables = dynamics_checks(result, problem)
         checks = checks + dyn_checks
         tables.update(dyn_tables)
+    if problem.stability is not None:
+        paths, st_checks, st_tables = stability_assessment(result, problem)
+        checks = checks + st_checks
+        tables.update(st_tables)
+        dyn = dict(dyn or {}, stability=paths)
+    if problem.cable_loss is not None:
+        rows, cl_checks, cl_tables = cable_loss_assessment(result, problem)
+        checks = checks + cl_checks
+        tables.update(cl_tables)
+        dyn = dict(dyn or {}, cable_loss=rows)
     ok = all_passed(checks)
     n_fail = sum(not ch.passed for ch in checks)
     return VerifyOutcome(result, checks, tables, "ok" if ok else "checks_failed", 0 if ok else 1,
@@ -248,6 +260,84 @@ def dynamics_checks(result: TiedArchResult, problem: VerifyProblem):
         checks += dy.buckling_checks(out["buckling"])
         tables["buckling.csv"] = dy.buckling_table(out["buckling"], out["skipped"])
     return out, checks, tables
+
+
+def stability_assessment(result: TiedArchResult, problem: VerifyProblem):
+    """Arc-length paths of the load cases (``problem.stability``: the ULS cases or all; cases removing
+    cables are skipped) on the structure built imperfect in the shape of each case's buckling mode
+    (:func:`bendact_cli.design.dynamics.stability_path`), from the erected state, with the limit load factor
+    as a check and, when the path reaches λ = 1 stably, the rod utilisation of the imperfect structure there
+    (``rod_uls_imperfect:<case>`` for ULS cases, ``<= rod_max_uls``: the second-order internal forces with
+    the imperfection, EN 1993-1-1 5.3.2). Returns ({case: StabilityPath}, checks, tables)."""
+    from bendact_cli.design import dynamics as dy
+    from bendact_cli.design.checks import _check
+    from bendact_cli.design.loads import nodal_loads
+
+    opts = problem.stability
+    am, act = result.arch, result.activation
+    model = am.model
+    kinds = {c.name: c.kind for c in problem.load_cases}
+    paths, checks, tables = {}, [], {}
+    stations = am.station_nodes()
+    sec = problem.rod_section
+    fd = problem.rod_fu / problem.criteria.material_factor
+    for case in problem.load_cases:
+        st = result.cases.get(case.name)
+        if st is None or st.frames is None or getattr(case, "removed_cables", ()):
+            continue
+        if opts.cases == "uls" and case.kind != "uls":
+            continue
+        loads = nodal_loads(case, am.rod_nodes, am.rod_s, model.n_nodes, problem.params.rod_mass_per_length)
+        sp = dy.stability_path(model, (act.x, act.frames), (st.x, st.frames), loads, opts, case.name)
+        paths[case.name] = sp
+        tables[f"path_{case.name}.csv"] = dy.path_table(sp, stations)
+        if sp.at_one is not None and kinds.get(case.name) == "uls":
+            x, F, m = sp.at_one
+            u, s_at = dy.rod_utilisation_of_state(m, x, F, am.rod_s, sec.A, sec.W, fd, problem.criteria.utilisation_at)
+            checks.append(_check(f"rod_uls_imperfect:{case.name}",
+                                 "rod N/Nu + M/Mu at the case's load on the imperfect structure (EN 1993-1-1 5.3.2)",
+                                 u, problem.criteria.rod_max_uls, "max", "-", case.name, f"s = {s_at:.3f} m"))
+    checks = dy.stability_checks(paths) + checks
+    if paths:
+        tables["stability.csv"] = dy.stability_table(paths)
+    return paths, checks, tables
+
+
+def cable_loss_assessment(result: TiedArchResult, problem: VerifyProblem):
+    """Sudden loss of cables from a load case (``problem.cable_loss``; design.dynamics.cable_loss_assessment).
+    The tied arch's stages up to the case are re-run by the staged engine to have its StageState (the verify
+    analysis keeps only the arch states); each lost cable is then a nonlinear stage removing it from the
+    loaded, activated structure — its activation is undone with it: its pull is released as loads ramped to
+    zero (and (factor - 1) x the pull added, the pseudo-static amplification) —, not a linear model; the linear
+    Newmark response of the damaged arch gives the dynamic amplification itself. Returns (rows, checks,
+    {"cable_loss.csv": ...})."""
+    from bendact_cli.design import dynamics as dy
+    from bendact_cli.design.tied_arch import tied_arch_stages
+    from bendact_cli.errors import DesignError
+    from bendact_cli.mechanics.stages import run_stages
+
+    cl = problem.cable_loss
+    case = next((c for c in problem.load_cases if c.name == cl["case"]), None)
+    if case is None:
+        raise DesignError(f"no load case named {cl['case']!r} (have {', '.join(c.name for c in problem.load_cases)})",
+                          key="cable_loss.case")
+    if getattr(case, "removed_cables", ()):
+        raise DesignError(f"load case {case.name!r} already removes cables", key="cable_loss.case")
+    structure, stages, am = tied_arch_stages(problem.params, [case], problem.options)
+    n_cables = am.cable_family.size
+    ks = list(range(n_cables)) if cl.get("cables") is None else [int(k) for k in cl["cables"]]
+    bad = [k for k in ks if not 0 <= k < n_cables]
+    if bad:
+        raise DesignError(f"cable {bad[0]} does not exist (cables 0..{n_cables - 1})", key="cable_loss.cables")
+    res = run_stages(structure, stages)
+    if not res.success:
+        raise DesignError(f"load case {case.name!r} did not converge for the cable-loss analysis: {res.message}",
+                          key="cable_loss.case")
+    state = res.state(case.name)
+    rows = dy.cable_loss_assessment(state, [("cables", k) for k in ks], factor=cl["factor"],
+                                    line_mass=cl["line_mass"], damping_ratio=cl["damping_ratio"],
+                                    duration=cl.get("duration"), dt=cl.get("dt"))
+    return rows, dy.cable_loss_checks(rows, case.name), {"cable_loss.csv": dy.cable_loss_table(rows)}
 
 
 def design_shape_departure(result: TiedArchResult, design_shape) -> tuple[float, str]:
