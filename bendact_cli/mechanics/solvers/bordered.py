@@ -44,8 +44,10 @@ import scipy.sparse.linalg as spla
 from bendact_cli.errors import DesignError
 from bendact_cli.mechanics import rotations as rot
 from bendact_cli.mechanics.solvers import stability as stab
-from bendact_cli.mechanics.solvers.newton import (FD_STEP, _Pattern, assemble_tangent, element_tangent_fd,
-                                                  impose_prescribed, roundoff_floor)
+from bendact_cli.mechanics.solvers.newton import _Singular as _SingularN
+from bendact_cli.mechanics.solvers.newton import _solve as _solve_dense_or_sparse
+from bendact_cli.mechanics.solvers.newton import (FD_STEP, _measure, _merit, _Pattern, assemble_tangent,
+                                                  element_tangent_fd, impose_prescribed, roundoff_floor)
 from bendact_cli.mechanics.solvers.result import SolverResult
 
 __all__ = ["BorderedPath", "BorderedResult", "StepInfo", "solve_path", "relative_residual",
@@ -286,23 +288,20 @@ class BorderedResult(SolverResult):
     negative_eigenvalues: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     #: the critical point that stopped a watched load path (status 2), else None
     critical: stab.CriticalPoint | None = None
+    #: path parameter t of each snapshot (one per converged step)
+    snapshot_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: why the last step failed ("" on success) and the path parameter t it aimed at
+    failure: str = ""
+    failed_at: float = float("nan")
 
 
 # ====================================================================== kernels
 def relative_residual(model, x, F, loads, free6, Lc, floor, tol):
-    """Relative residual (the measure of ``solve_newton``) and the residual (6, n) at (x, F) under
-    ``loads`` (6, n): max(|r_f|, |r_m| / Lc) / max(|p_f|, |p_m| / Lc, max element end force,
-    max end moment / Lc); an out-of-balance force below ``floor`` [N] counts as converged."""
-    f_int, (sf, sm) = model.internal_forces(x, F, return_scale=True)
-    r = loads - f_int
-    r[~free6] = 0.0
-    scale = max(np.abs(loads[:3]).max(initial=0.0), sf, np.abs(loads[3:]).max(initial=0.0) / Lc, sm / Lc)
-    num = max(np.abs(r[:3]).max(initial=0.0), np.abs(r[3:]).max(initial=0.0) / Lc)
-    if scale == 0.0:
-        return (0.0 if num <= floor else np.inf), r
-    if num <= floor:
-        return min(num / scale, 0.999 * tol), r
-    return num / scale, r
+    """Relative residual (the measure of ``solve_newton``, :func:`.newton._measure`) and the residual
+    (6, n) at (x, F) under ``loads`` (6, n): max(|r_f|, |r_m| / Lc) / max(|p_f|, |p_m| / Lc, max element
+    end force, max end moment / Lc); an out-of-balance force below ``floor`` [N] counts as converged
+    (the value returned is the residual reached, and it passes any test ``res <= tol``)."""
+    return _measure(model, x, F, loads, 1.0, free6, Lc, floor)
 
 
 def _group_forces(model, gi, x, F):
@@ -369,8 +368,8 @@ class _Singular(Exception):
 
 
 def _solve_bordered(K, S, G, r, c, dense, _scaled=False):
-    """Solve [[K, S], [G, 0]] [dq; dmu] = [r; -c] (dense LU or SuperLU)."""
-    m = S.shape[1]
+    """Solve [[K, S], [G, 0]] [dq; dmu] = [r; -c] (dense LU or SuperLU); S, G None: no border."""
+    m = 0 if S is None else S.shape[1]
     if m and not _scaled:
         # equilibrate the border (unit-force sensitivities ~ 1, cosine gradients ~ 1/m against
         # stiffnesses ~ EA/L): scale the unknowns' columns and the targets' rows to the tangent's size
@@ -402,12 +401,18 @@ def _solve_bordered(K, S, G, r, c, dense, _scaled=False):
 
 
 # ====================================================================== solver
+class _SingularStart(Exception):
+    pass
+
+
 def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol: float = 1e-10,
                max_iterations: int = 25, initial_step: float = 1.0, min_step: float = 1.0 / 256,
                max_step: float = 1.0, growth: float = 2.0, easy_iterations: int = 6,
                max_rotation: float = 0.3, line_search: bool = True, branch_guard: bool = True,
                on_step: Callable[[StepInfo], str | None] | None = None, stability: str = "auto",
-               critical_rtol: float = 1e-3) -> BorderedResult:
+               critical_rtol: float = 1e-3, levels: Sequence[float] | None = None, extrapolate: bool = True,
+               max_translation: float = 5.0, record: Callable | None = None,
+               singular_start: str = "halve") -> BorderedResult:
     """Follow ``path`` from t = 0 (state x0 (3, n), frames0 (3, 3, n)) to t = 1.
 
     tol: relative residual (see :func:`relative_residual`); target_tol: |c - c̄| of every target;
@@ -420,16 +425,27 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         shortening), no prescribed motion of held DoFs, loads that change, conservative moments — as
         ``solve_newton`` does (module :mod:`.stability`): the converged state of every step must keep
         the tangent inertia of the path start and pass the branch-jump test, the first Newton correction
-        of a step stays in the trust region (else the step is halved), and a refused step (or one
+        of a step stays in the trust region or its straight segment keeps the stable inertia (else the
+        step is halved), and a refused step (or one
         halved below ``min_step``, when the lowest stiffness has nearly vanished) is bisected to
         ``critical_rtol``: the path stops with status 2, ``critical`` set and a message naming the kind
         (limit point / bifurcation) and the load factor t; the stable part is returned. Other paths
         (activation by jacks and targets, prescribed motions) are only reported
         (``negative_eigenvalues`` per converged step). "stop" watches any path without unknowns,
         "report" only records, "off" skips both.
+    levels: increasing values of t in (0, 1], the last 1, that steps must land on (solve_newton's load
+        steps); each is first tried as one step from the level before (``max_step`` still applies);
+        default (1.0,).
+    extrapolate: each step starts from the secant extrapolation of the last two converged states.
+    max_translation: cap of the nodal translation increment per iteration [x the mean element length].
+    record(x, F) -> dict of scalars: extra history columns, evaluated at every iterate.
+    singular_start: "halve" (default: a singular tangent is a failed step, halved like any other) or
+        "stop" (a singular tangent at the very first iterate of the path ends it at once, status 2, with
+        "mechanism" in the message: solve_newton's report of supports that leave a mechanism).
 
     Returns a :class:`BorderedResult` (status 0 converged, 2 singular / stopped by the hook / critical
-    point, 3 step cut below ``min_step``); on failure the state is that of the last converged step.
+    point, 3 step cut below ``min_step``); on failure the state is that of the last converged step, and
+    ``failure`` / ``failed_at`` say why and at which t the last step failed.
     """
     if stability not in ("auto", "stop", "report", "off"):
         raise DesignError(f"stability must be auto, stop, report or off (got {stability!r})", key="stability")
@@ -453,10 +469,18 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     c0 = np.asarray(path.target_start, float).reshape(m)
     c1 = np.asarray(path.target_end, float).reshape(m)
     set_par = path.set_parameters or (lambda t, mu: None)
-    hist = {"step": [], "load_factor": [], "residual_norm": [], "target_error": []}
+    marks = [1.0] if levels is None else [float(v) for v in levels]
+    if not marks or any(b <= a for a, b in zip([0.0] + marks[:-1], marks)) or abs(marks[-1] - 1.0) > 1e-12:
+        raise DesignError("levels must increase in (0, 1] and end at 1", key="levels")
+    marks[-1] = 1.0
+    hist = {"step": [], "load_factor": [], "residual_norm": [], "target_error": [], "line_search_alpha": []}
+    recording = stability != "off" and pat.nf > 0
+    if stability != "off":
+        hist["negative_eigenvalues"] = []
     snapshots = []
+    snapshot_t = []
     it_total = 0
-    # ---- the stability watch (solve_newton's, on the same helpers of the stability module)
+    # ---- the stability watch (on the shared helpers of the stability module)
     dp = pat.reduce(path.loads_end - path.loads_start)      # load per unit t on the free DoFs
     moving = stab.prescribed_motion(x_start, x_target, held6, v_frames, Lc)
     conservative = (stab.conservative_moments(path.loads_start, free6)
@@ -464,10 +488,10 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     load_controlled = m == 0 and path.set_parameters is None and not moving and pat.nf > 0
     watch = (stability == "stop" and m == 0 and pat.nf > 0) or (
         stability == "auto" and load_controlled and bool(np.any(dp != 0.0)) and conservative)
-    recording = stability != "off" and pat.nf > 0
     extent = float(np.linalg.norm(np.ptp(x_start, axis=1))) or Lc
     counts = []
     n_stable = comp_start = K_start = None
+    ref_sign = []          # sign of det K at the path start (from its LU)
 
     def impose(t, x, F):
         return impose_prescribed(t, x, F, held6[:3], x_start, x_target, fh, v_frames, F_start)
@@ -480,42 +504,72 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             return np.zeros(0)
         return np.array([tg.value(x, F) for tg in path.targets]) - (c0 + t * (c1 - c0))
 
-    def newton(t, xs, Fs, mu, use_ls=False, cap=max_rotation, guard=None):
-        """Newton at t from (xs, Fs, mu). ``guard(it, K, D) -> str | None`` (watched steps): called with
-        each tangent and increment (6, n); a string ends the step (not converged, that failure)."""
+    def measure(x, F, p):
+        return relative_residual(model, x, F, p, free6, Lc, floor, tol)
+
+    def put(t, res, cn, alpha, x, F):
+        hist["step"].append(it_total)
+        hist["load_factor"].append(t)
+        hist["residual_norm"].append(res)
+        hist["target_error"].append(cn)
+        hist["line_search_alpha"].append(alpha)
+        if "negative_eigenvalues" in hist:
+            hist["negative_eigenvalues"].append(np.nan)
+        if record is not None:
+            for k, v in record(x, F).items():
+                hist.setdefault(k, []).append(v)
+
+    def newton(t, xs, Fs, mu, use_ls=False, cap=max_rotation, guard=None, first_of_path=False):
+        """Newton at t from (xs, Fs, mu). ``guard(it, K, x, F, D) -> str | None`` (watched steps): called
+        with each tangent, iterate and increment (6, n); a string ends the step (not converged, that
+        failure). Returns (converged, x, F, mu, iterations, residual, failure)."""
         nonlocal it_total
         x, F = impose(t, xs, Fs)
         mu = mu.copy()
         p = loads_at(t)
+        set_par(t, mu)
+        res, r = measure(x, F, p)
+        merit0 = max(_merit(r, Lc), floor)
+        alpha = 0.0
         for it in range(max_iterations + 1):
-            set_par(t, mu)
-            res, r = relative_residual(model, x, F, p, free6, Lc, floor, tol)
             c = target_error(t, x, F)
             cn = float(np.abs(c).max(initial=0.0))
-            hist["step"].append(it_total)
-            hist["load_factor"].append(t)
-            hist["residual_norm"].append(res)
-            hist["target_error"].append(cn)
+            put(t, res, cn, alpha, x, F)
             if not np.isfinite(res):
                 return False, x, F, mu, it, res, "diverged (non-finite residual)"
+            if _merit(r, Lc) > 1e12 * merit0:
+                return False, x, F, mu, it, res, "diverged"
             if res <= tol and cn <= target_tol:
                 return True, x, F, mu, it, res, ""
             if it == max_iterations:
                 break
             K = assemble_tangent(model, x, F, pat)
-            S = _sensitivity(path, t, mu, x, F, pat, mu_scale) if m else np.zeros((pat.nf, 0))
-            G = _target_gradients(path.targets, x, F, pat, Lc) if m else np.zeros((0, pat.nf))
+            S = _sensitivity(path, t, mu, x, F, pat, mu_scale) if m else None
+            G = _target_gradients(path.targets, x, F, pat, Lc) if m else None
             rf = pat.reduce(r)
             try:
-                sol = _solve_bordered(K, S, G, rf, c, pat.dense)
-            except _Singular as exc:
+                if guard is leap_guard:
+                    # a watched step (m = 0): every iterate keeps the sign of det K of the stable path
+                    # (free from the LU); an iterate past it wanders through the unstable region and
+                    # the step is halved at once (stability module, test iii)
+                    sign = []
+                    sol = _solve_dense_or_sparse(K, rf, pat.dense, sign)
+                    if sign and ref_sign and sign[0] != ref_sign[0]:
+                        return False, x, F, mu, it, res, "an iterate left the stable region (det K changed sign; halved)"
+                else:
+                    sol = _solve_bordered(K, S, G, rf, c, pat.dense)
+            except (_Singular, _SingularN) as exc:
+                if first_of_path and it == 0 and not use_ls and singular_start == "stop":
+                    raise _SingularStart(f"singular tangent at the start ({exc}): the supports leave a "
+                                         "rigid-body mechanism") from None
                 return False, x, F, mu, it, res, f"singular tangent ({exc}): a mechanism or a slack cable system"
             if not np.all(np.isfinite(sol)):
                 return False, x, F, mu, it, res, "singular tangent (non-finite increment)"
             it_total += 1
-            D = pat.expand(sol[:pat.nf])
+            dq = sol[:pat.nf]
+            D = pat.expand(dq)
             if guard is not None:
-                why = guard(it, K, D)
+                why = guard(it, K, x, F, D)
                 if why:
                     return False, x, F, mu, it, res, why
             wmax = np.sqrt(np.einsum("in,in->n", D[3:], D[3:])).max(initial=0.0)
@@ -523,70 +577,62 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             alpha = 1.0
             if wmax > cap:
                 alpha = cap / wmax
-            if umax > 5.0 * Lc:
-                alpha = min(alpha, 5.0 * Lc / umax)
-            if use_ls:
-                alpha = _line_search(alpha, sol[:pat.nf] @ rf, lambda a: trial(t, p, x, F, mu, D, sol, a), sol[:pat.nf])
-            x = x + alpha * D[:3]
-            F = np.einsum("ijn,jkn->ikn", rot.expm_so3(alpha * D[3:]), F)
-            mu = mu + alpha * sol[pat.nf:]
+            if umax > max_translation * Lc:
+                alpha = min(alpha, max_translation * Lc / umax)
+            # Crisfield's line search on s(α) = Δq·r(q + αΔ) (retry mode): accept when |s(α)| <= |s(0)|/2,
+            # otherwise regula falsi / bounded extrapolation, at most 4 trials; the last trial is taken
+            s0 = float(dq @ rf)
+            a_lo, s_lo = 0.0, s0
+            for _ in range(4 if use_ls else 1):
+                xn = x + alpha * D[:3]
+                Fn = np.einsum("ijn,jkn->ikn", rot.expm_so3(alpha * D[3:]), F)
+                mun = mu + alpha * sol[pat.nf:]
+                set_par(t, mun)
+                res_n, r_n = measure(xn, Fn, p)
+                if not use_ls or res_n <= tol or not np.isfinite(res_n) or s0 == 0.0:
+                    break
+                s_n = float(dq @ pat.reduce(r_n))
+                if abs(s_n) <= 0.5 * abs(s0):
+                    break
+                if s_n < 0.0 or s_n * s_lo < 0:
+                    a_new = a_lo + (alpha - a_lo) * s_lo / (s_lo - s_n)
+                else:
+                    a_new = alpha * min(2.0, s0 / max(s0 - s_n, 1e-30)) if s_n < s0 else 0.5 * alpha
+                    a_lo, s_lo = alpha, s_n
+                a_new = float(np.clip(a_new, 0.1 * alpha, max(alpha, 1.0)))
+                if abs(a_new - alpha) < 0.05 * alpha:
+                    break
+                alpha = a_new
+            x, F, mu, res, r = xn, Fn, mun, res_n, r_n
         return False, x, F, mu, max_iterations, res, (f"no convergence in {max_iterations} iterations "
                                                       f"(relative residual {res:.2e})")
-
-    def trial(t, p, x, F, mu, D, sol, a):
-        """Relative residual and reduced residual at the trial point x + a Δ (line search)."""
-        xn = x + a * D[:3]
-        Fn = np.einsum("ijn,jkn->ikn", rot.expm_so3(a * D[3:]), F)
-        set_par(t, mu + a * sol[pat.nf:])
-        res_n, r_n = relative_residual(model, xn, Fn, p, free6, Lc, floor, tol)
-        return res_n, pat.reduce(r_n)
-
-    def _line_search(alpha, s0, evaluate, dq):
-        """Crisfield's line search on s(α) = Δq·r(q + αΔ), as in solve_newton: accept when |s(α)| <=
-        |s(0)|/2, otherwise regula falsi / bounded extrapolation, at most 4 trials."""
-        s0 = float(s0)
-        a_lo, s_lo = 0.0, s0
-        for _ in range(4):
-            res_n, rn = evaluate(alpha)
-            if res_n <= tol or not np.isfinite(res_n) or s0 == 0.0:
-                break
-            s_n = float(dq @ rn)
-            if abs(s_n) <= 0.5 * abs(s0):
-                break
-            if s_n < 0.0 or s_n * s_lo < 0:
-                a_new = a_lo + (alpha - a_lo) * s_lo / (s_lo - s_n)
-            else:
-                a_new = alpha * min(2.0, s0 / max(s0 - s_n, 1e-30)) if s_n < s0 else 0.5 * alpha
-                a_lo, s_lo = alpha, s_n
-            a_new = float(np.clip(a_new, 0.1 * alpha, max(alpha, 1.0)))
-            if abs(a_new - alpha) < 0.05 * alpha:
-                break
-            alpha = a_new
-        return alpha
 
     def count(K):
         inertia = stab.tangent_inertia(K)
         return inertia.negative + inertia.zero
 
-    def leap_guard(it, K, D):
-        # trust region of the watch: the first correction of a step may not leap (stability module)
+    def leap_guard(it, K, x, F, D):
+        # trust region of the watch: the first correction of a step may not leap over a snap-through
+        # onto a far branch (stability module, test iv)
         if it == 0 and stab.leaps(D, extent):
             return "the first Newton correction is too large to certify the step (halved)"
         return None
 
-    def strict_guard(it, K, D):
+    def strict_guard(it, K, x, F, D):
         # bisection steps are small and start on the stable side: an iterate past the stable region
         # means the target lies beyond the critical point
         if count(K) != n_stable:
             return "an iterate left the stable region (refused)"
-        return leap_guard(it, K, D)
+        if it == 0 and stab.leaps(D, extent):
+            return "the first Newton correction is too large to certify the step (halved)"
+        return None
 
     def certify(t_from, comp_from, t, x, F):
         """Judge a converged watched step from t_from: (reason it is refused or "", K⁻¹Δp at (x, F))."""
         K = assemble_tangent(model, x, F, pat)
         n_end = count(K)
         try:
-            comp = _solve_bordered(K, np.zeros((pat.nf, 0)), np.zeros((0, pat.nf)), dp, np.zeros(0), pat.dense)
+            comp = _solve_bordered(K, None, None, dp, np.zeros(0), pat.dense)
         except _Singular:
             return f"the tangent at t = {t:.5g} is singular", None
         if n_end != n_stable:
@@ -619,52 +665,69 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         return (not why), ((x, F, comp) if not why else None)
 
     if watch:
-        res0, _ = relative_residual(model, *impose(0.0, x_start, F_start), loads_at(0.0), free6, Lc, floor, tol)
+        res0, _ = measure(*impose(0.0, x_start, F_start), loads_at(0.0))
         if res0 <= max(100.0 * tol, 1e-6):   # the start is on the path: its tangent is the reference
             K_start = assemble_tangent(model, *impose(0.0, x_start, F_start), pat)
             n_stable = count(K_start)
             try:
-                comp_start = _solve_bordered(K_start, np.zeros((pat.nf, 0)), np.zeros((0, pat.nf)), dp,
-                                             np.zeros(0), pat.dense)
-            except _Singular:
+                comp_start = _solve_dense_or_sparse(K_start, dp, pat.dense, ref_sign)
+            except _SingularN:
                 comp_start = None
     comp_done = comp_start
     critical = None
 
     t_done, x_done, F_done, mu_done = 0.0, x_start, F_start, mu0
     prev = None
-    dt = min(initial_step, max_step)
+    mark = 0                                   # index of the next level to land on
+    retry = []                                 # (levels) the targets of the failed steps, to retry in turn
+    climb = False                              # the last step converged
+    dt = min(initial_step, max_step, marks[0])
     steps = 0
     res = np.nan
-    status, message = 0, ""
+    status, message, failure, t_failed = 0, "", "", np.nan
     while t_done < 1.0 - 1e-14:
-        t = min(1.0, t_done + dt)
-        if prev is not None:
+        while marks[mark] <= t_done * (1.0 + 1e-14) and mark + 1 < len(marks):
+            mark += 1   # (a bisection that moved on may have reached a level)
+        t = min(marks[mark], t_done + dt)
+        if marks[mark] - t < 1e-12 * max(1.0, dt):
+            t = marks[mark]
+        while retry and retry[-1] <= t_done * (1.0 + 1e-14):
+            retry.pop()
+        if retry and climb:   # (levels) after a cut, the steps climb back to the targets that failed
+            t = retry[-1]
+        if prev is not None and extrapolate:
             s = (t - t_done) / (t_done - prev[0])
             xs = x_done + s * (x_done - prev[1])
             w = rot.logm_so3(np.einsum("ijn,kjn->ikn", F_done, prev[2]))
             Fs = np.einsum("ijn,jkn->ikn", rot.expm_so3(s * w), F_done)
             mu_pred = mu_done + s * (mu_done - prev[3])
+        elif prev is not None:
+            xs, Fs, mu_pred = x_done, F_done, mu_done
         else:
             xs, Fs = x_done, F_done
             mu_pred = mu0 + t * (mu_guess1 - mu0)
-        # plain Newton first; on failure the same step with a line search and a 1 rad spin cap
-        # (solve_newton's retry), then the step is halved
-        for use_ls in (False, True) if line_search else (False,):
-            ok, x, F, mu, its, res, failure = newton(t, xs, Fs, mu_pred, use_ls,
-                                                     min(max_rotation, 1.0) if use_ls else max_rotation,
-                                                     leap_guard if watch and n_stable is not None else None)
-            if ok or "(halved)" in failure:   # (a step outside the trust region is halved at once)
-                break
+        # plain Newton first; on failure the same step with a line search and a 1 rad spin cap, then
+        # the step is halved
+        try:
+            for use_ls in (False, True) if line_search else (False,):
+                ok, x, F, mu, its, res, failure = newton(t, xs, Fs, mu_pred, use_ls,
+                                                         min(max_rotation, 1.0) if use_ls else max_rotation,
+                                                         leap_guard if watch and n_stable is not None else None,
+                                                         first_of_path=steps == 0 and t_done == 0.0)
+                if ok or "halved)" in failure:   # (a step outside the trust region is halved at once)
+                    break
+        except _SingularStart as exc:
+            status, message, failure, t_failed = 2, str(exc), str(exc), t
+            res = measure(*impose(0.0, x_start, F_start), loads_at(0.0))[0]
+            break
         refused = ""
         if ok and watch:
             if n_stable is None:   # a start off equilibrium: the first converged state is the reference
                 K_start = assemble_tangent(model, x, F, pat)
                 n_stable = count(K_start)
                 try:
-                    comp = comp_start = _solve_bordered(K_start, np.zeros((pat.nf, 0)), np.zeros((0, pat.nf)),
-                                                        dp, np.zeros(0), pat.dense)
-                except _Singular:
+                    comp = comp_start = _solve_dense_or_sparse(K_start, dp, pat.dense, ref_sign)
+                except _SingularN:
                     comp = None
             else:
                 x_done_of[:] = [x_done, F_done]
@@ -677,6 +740,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             if np.any(np.abs(mu[big] / mu_pred[big] - 1.0) > 1.0):
                 ok, failure = False, "the unknowns jumped to another branch of equilibria"
         if ok:
+            climb = True
             prev = (t_done, x_done, F_done, mu_done)
             t_done, x_done, F_done, mu_done = t, x, F, mu
             if watch:
@@ -684,18 +748,29 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                 counts.append(n_stable)
             elif recording:
                 counts.append(count(assemble_tangent(model, x, F, pat)))
+            if recording:
+                hist["negative_eigenvalues"][-1] = counts[-1]
             steps += 1
             snapshots.append((it_total, x.copy()))
+            snapshot_t.append(t)
             if its <= easy_iterations:
                 dt = min(dt * growth, max_step)
+            if t == marks[mark] and mark + 1 < len(marks):
+                # a level reached: the next level is first tried in one step (solve_newton's load steps)
+                mark += 1
+                dt = min(max_step, marks[mark] - t_done)
             if on_step is not None:
                 stop = on_step(StepInfo(t, x, F, mu.copy(), its, model, pat))
                 if stop:
                     status, message = 2, str(stop)
                     break
             continue
-        if watch and n_stable is not None and (refused or (dt * 0.5 < min_step and t_done > 0.0)):
-            # bracket and bisect the critical point between t_done and t (solve_newton's critical_stop)
+        t_failed = t
+        climb = False
+        if levels is not None and not (retry and retry[-1] == t):
+            retry.append(t)
+        if watch and n_stable is not None and (refused or (0.5 * (t - t_done) < min_step and t_done > 0.0)):
+            # bracket and bisect the critical point between t_done and t
             cp, t_r, st = stab.locate_critical_point(advance, t_done, (x_done, F_done, comp_done), t,
                                                      rtol=critical_rtol)
             if cp is None:   # the step was only too large for Newton: go on from t_r without predictor
@@ -706,14 +781,14 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             stab.classify_bracket(cp, K_start, assemble_tangent(model, x_done, F_done, pat), dp,
                                   pat.reduce(stab.dof_scale(model.n_nodes, Lc)), rtol=critical_rtol,
                                   negative=n_stable)
-            res, _ = relative_residual(model, x_done, F_done, loads_at(t_done), free6, Lc, floor, tol)
+            res, _ = measure(x_done, F_done, loads_at(t_done))
             if refused or abs(cp.stiffness_ratio) < stab.NEAR_CRITICAL:
                 cp.state = None
                 critical = cp
                 status, message = 2, stab.critical_message(cp, refused)
                 break
-        dt *= 0.5
-        if dt < min_step:
+        dt = 0.5 * (t - t_done)
+        if dt < min_step * (1.0 - 1e-12):
             status = 3
             message = (f"{failure}; step cut below {min_step:g} of the path at t = {t_done:.4g} "
                        "(limit point or mechanism?)")
@@ -730,4 +805,4 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                           reactions=reactions, snapshots=snapshots, load_factor=t_done, residual=res,
                           solver="bordered_newton", wall_time=time.perf_counter() - t0, unknowns=mu_done,
                           steps=steps, targets=tv, negative_eigenvalues=np.asarray(counts, int),
-                          critical=critical)
+                          critical=critical, snapshot_t=np.asarray(snapshot_t), failure="" if status == 0 else failure, failed_at=t_failed)

@@ -9,9 +9,12 @@ otherwise central differences of its
 perturbed copies of the element batch go through the kernel in a single vectorised call).
 
 Load / prescribed-motion stepping: at load level λ the nodal loads are λ p and the held DoFs are
-at ``x_start + λ (x_target - x_start)`` and ``expm(λ log(Λ_target Λ_startᵀ)) Λ_start``. A step that
-does not converge is halved (adaptive); a backtracking line search on the residual norm and a cap
-on the rotation increment keep iterations in the basin of attraction.
+at ``x_start + λ (x_target - x_start)`` and ``expm(λ log(Λ_target Λ_startᵀ)) Λ_start``.
+:func:`solve_newton` is the bordered solver :func:`~.bordered.solve_path` with no unknowns (m = 0):
+ONE stepping implementation (secant predictor, plain Newton then a line-search retry with a rotation
+cap, step halving, the stability watch). Its load steps are solve_path's ``levels`` (each tried as one
+step first, a failed step halved and the failed targets retried in turn), ``max_cuts`` halvings of a
+load step set ``min_step``.
 
 Convergence: relative residual ``max(|r_f|∞, |r_m|∞ / Lc) / scale <= tol`` with Lc the mean
 element length and ``scale = max(|λ p|, max |element end force|)`` (moments divided by Lc), i.e.
@@ -44,7 +47,6 @@ DENSE_LIMIT = 150
 FD_STEP = 6e-6
 
 _UNIT = np.eye(3)
-_TOL = [1e-8]   # the tolerance of the running solve (for the rounding-floor report)
 
 
 def element_tangent_fd(group, xa, xb, Ra, Rb, step: float = FD_STEP, active=None) -> np.ndarray:
@@ -330,14 +332,13 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
     Returns a SolverResult (status 0 converged, 1 max iterations, 2 singular tangent / diverged /
     critical point under load control, 3 step cut too small); the history has one entry per iteration.
     """
-    from bendact_cli.mechanics.solvers import stability as stab
+    from bendact_cli.mechanics.solvers.bordered import BorderedPath, solve_path
 
     if unknown:
         raise TypeError(f"solve_newton: unknown option(s) {', '.join(sorted(unknown))}")
     if stability not in ("auto", "stop", "report", "off"):
         raise DesignError(f"stability must be auto, stop, report or off (got {stability!r})", key="stability")
     t0 = time.perf_counter()
-    _TOL[0] = tol
     x = np.array(model.positions if x0 is None else x0, dtype=float, copy=True)
     F = np.array(model.frames if frames0 is None else frames0, dtype=float, copy=True)
     if isinstance(load_steps, (int, np.integer)):
@@ -348,322 +349,64 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
         levels = [float(v) for v in load_steps]
         if not levels or any(b <= a for a, b in zip([0.0] + levels[:-1], levels)):
             raise DesignError("load_steps must be positive and increasing", key="load_steps")
-    x_start, F_start = x.copy(), F.copy()
-    x_target = model.target_positions(x_start)
-    fh = model.frame_held_nodes() & np.all(np.isfinite(model.prescribed_frames), axis=(0, 1))
-    v_frames = rot.logm_so3(np.einsum("ikn,jkn->ijn", model.prescribed_frames[:, :, fh], F_start[:, :, fh]))
-    held6 = model.held_dofs()
-    free6 = ~held6
-    pat = _Pattern(model, free6)
-    Lc = model.characteristic_length()
+    # the path of solve_path: t in [0, 1] with the loads λ p, λ = t λ_last (the prescribed motion reaches
+    # its target at the last load step)
+    lam_last = levels[-1]
+    marks = [v / lam_last for v in levels]
+    gaps = np.diff([0.0] + marks)
     loads = model.nodal_loads
-    floor = roundoff_floor(model, model.target_positions(x_start))
-    # load control: loads act and no held DoF is driven (then a critical point ends the path)
-    moving = stab.prescribed_motion(x_start, x_target, held6, v_frames, Lc)
-    loaded = bool(np.any(pat.reduce(loads) != 0.0)) if pat.nf else False
-    # nodal moments about more than one free axis are not conservative (then the solve is only reported)
-    conservative = stab.conservative_moments(loads, free6)
-    watch = stability == "stop" or (stability == "auto" and loaded and not moving and conservative)
-    recording = stability != "off"
-    p_free = pat.reduce(loads)
-    extent = float(np.linalg.norm(np.ptp(x_start, axis=1))) or Lc   # structure size [m]
-    start_in_equilibrium = watch and _measure(model, x_start, F_start, loads, 0.0, free6, Lc,
-                                              floor)[0] <= max(100.0 * tol, 1e-6)
+    path = BorderedPath(model=model, loads_start=np.zeros_like(loads), loads_end=lam_last * loads)
+    Lc = model.characteristic_length()
 
-    hist = {"step": [], "load_factor": [], "residual_norm": [], "curve_length": [], "strain_energy": [],
-            "line_search_alpha": []}
-    if recording:
-        hist["negative_eigenvalues"] = []
-    snapshots = []
-    it_total = 0
-    n_stable = [None]       # n₋ of the tangent at the start of a watched path
-    last_count = [None]     # n₋ of the last tangent factorised (reported at the end)
-    comp_start = [None]     # K⁻¹p at the start of a watched path (reference compliance)
-    ref_sign = [None]       # sign of det K at the start of a watched path
+    def extra(xi, Fi):
+        return {"curve_length": model.curve_length(xi),
+                "strain_energy": model.strain_energy(xi, Fi) if record_energy else np.nan}
 
-    def impose(lam, x, F):
-        return impose_prescribed(lam, x, F, held6[:3], x_start, x_target, fh, v_frames, F_start)
-
-    def record(lam, res, alpha, x, F, count=np.nan):
-        hist["step"].append(it_total)
-        hist["load_factor"].append(lam)
-        hist["residual_norm"].append(res)
-        hist["curve_length"].append(model.curve_length(x))
-        hist["strain_energy"].append(model.strain_energy(x, F) if record_energy else np.nan)
-        hist["line_search_alpha"].append(alpha)
-        if recording:
-            hist["negative_eigenvalues"].append(count)
-
-    def finish(x, F, lam, status, message, res):
-        if recording and status == 0 and last_count[0]:
-            message += (f"; the tangent at the final state has {last_count[0]} negative eigenvalue(s): an "
+    res = solve_path(path, x, F, tol=tol, max_iterations=max_iterations, initial_step=float(gaps[0]),
+                     min_step=float(gaps.min()) / 2.0 ** max_cuts if adaptive else np.inf, max_step=1.0,
+                     growth=2.0, easy_iterations=max_iterations, max_rotation=max_rotation,
+                     max_translation=np.inf, line_search=line_search, branch_guard=False, stability=stability,
+                     critical_rtol=critical_rtol, levels=marks, extrapolate=extrapolate, record=extra,
+                     singular_start="stop")
+    keys = ["step", "load_factor", "residual_norm", "curve_length", "strain_energy", "line_search_alpha"]
+    if stability != "off":
+        keys.append("negative_eigenvalues")
+    hist = {k: np.asarray(res.history[k], float) if k != "step" else np.asarray(res.history[k])
+            for k in keys if k in res.history}
+    if len(hist.get("step", ())) and "curve_length" not in hist:   # (no iterate evaluated)
+        hist["curve_length"] = hist["strain_energy"] = np.zeros(0)
+    hist["load_factor"] = hist["load_factor"] * lam_last
+    lam = float(res.load_factor) * lam_last
+    status, message = res.status, res.message
+    if res.status == 0:
+        message = f"converged: relative residual {res.residual:.2e} in {res.iterations} iterations"
+        n_last = int(res.negative_eigenvalues[-1]) if res.negative_eigenvalues.size else 0
+        if stability != "off" and n_last:
+            moving = _moves(model, x, F, Lc)
+            message += (f"; the tangent at the final state has {n_last} negative eigenvalue(s): an "
                         "unstable equilibrium" + (" held by the prescribed motion" if moving else ""))
-        return SolverResult(x=x, frames=F, success=status == 0, status=status, message=message,
-                            iterations=it_total, history={k: np.asarray(v) for k, v in hist.items()},
-                            reactions=model.reactions(x, F, lam), snapshots=snapshots, load_factor=lam,
-                            residual=res, solver="newton", wall_time=time.perf_counter() - t0)
-
-    def _large(D):
-        """An increment D (6, n) beyond the leap thresholds of the stability module."""
-        return stab.leaps(D, extent)
-
-    def attempt(lam, use_ls, cap, base, strict=False):
-        """Newton iterations at load level lam from the converged state ``base`` = (λ, x, F, the
-        state before it or None, K⁻¹p at it or None). Returns (converged, x, F, residual, failure,
-        rejected, K⁻¹p at the last tangent) with ``rejected`` non-empty when a watched step left
-        the stable branch (inertia changed, or a jump to another branch)."""
-        nonlocal it_total
-        lam0, x0s, F0s, prv, comp0 = base
-        # the base is on the equilibrium path (a converged step, or a start in equilibrium): the
-        # inertia of its tangent is the reference and the jump test applies
-        on_path = lam0 > 0.0 or start_in_equilibrium
-        xs, Fs = x0s, F0s
-        predicted = False
-        if extrapolate and prv is not None and lam0 > prv[0]:
-            # secant predictor from the last two converged states (positions and spins)
-            s = (lam - lam0) / (lam0 - prv[0])
-            xs = x0s + s * (x0s - prv[1])
-            w = rot.logm_so3(np.einsum("ijn,kjn->ikn", F0s, prv[2]))
-            Fs = np.einsum("ijn,jkn->ikn", rot.expm_so3(s * w), F0s)
-            predicted = True
-        xi, Fi = impose(lam, xs, Fs)
-        converged = False
-        failure = ""
-        rejected = ""
-        comp = []              # K⁻¹p with the tangents of the step (first and latest kept)
-        step_count = None      # n₋ + n₀ of the latest tangent of the step (≈ the converged state)
-        last_move = path_move = 0.0   # the last Newton increment and the sum of all (max norm)
-        K_last = None          # the latest tangent of the step
-        wandered = False       # an iterate left the stable region (the step is halved, not located)
-        fresh = False          # K_last assembled at the converged state
-        counted = False        # step_count is K_last's (its pivots were counted)
-        res, r = _measure(model, xi, Fi, loads, lam, free6, Lc, floor)
-        record(lam, res, 0.0, xi, Fi)
-        merit0 = max(_merit(r, Lc), floor)
-        for _ in range(max_iterations):
-            if res <= tol:
-                converged = True
-                break
-            if not np.isfinite(res) or _merit(r, Lc) > 1e12 * merit0:
-                failure = "diverged"
-                break
-            rf = pat.reduce(r)
-            K = assemble_tangent(model, xi, Fi, pat)
-            K_last = K
-            first_of_path = watch and n_stable[0] is None and on_path
-            # every iterate of a watched step keeps the inertia of the stable path: an iterate past
-            # it means the step may cross a fold onto another branch (a far, stable one cannot be told
-            # from the end states alone), so the step is not certified. Counted by LDLᵀ pivots at the
-            # path start and in the bisection; else by the sign of det K from the LU of the solve
-            # (free; it flips when one eigenvalue crosses zero)
-            by_pivots = watch and on_path and (strict or first_of_path)
-            counted = by_pivots
-            if by_pivots:
-                inertia = stab.tangent_inertia(K)
-                step_count = inertia.negative + inertia.zero
-                last_count[0] = step_count
-                hist["negative_eigenvalues"][-1] = step_count
-                if first_of_path:
-                    n_stable[0] = step_count
-                if step_count != n_stable[0]:
-                    failure = (f"an iterate left the stable region ({step_count} negative/zero "
-                               f"eigenvalues, {n_stable[0]} on the stable path)")
-                    wandered = True
-                    if strict:
-                        # bisection steps are small and start on the stable side, where Newton stays
-                        # in the stable region (1-D fold: concave load-displacement curve); an iterate
-                        # past the fold means the target lies beyond the critical point
-                        rejected = failure
-                    break
-            try:
-                if watch:
-                    sign = []
-                    sol = _solve(K, np.column_stack([rf, p_free]), pat.dense, sign)
-                    dq = sol[:, 0]
-                    comp = [sol[:, 1]] if not comp else [comp[0], sol[:, 1]]
-                    if sign and first_of_path:
-                        ref_sign[0] = sign[0]
-                    elif sign and on_path and not by_pivots and ref_sign[0] is not None and sign[0] != ref_sign[0]:
-                        failure = "an iterate left the stable region (det K changed sign)"
-                        wandered = True
-                        break
-                else:
-                    dq = _solve(K, rf, pat.dense)
-            except _Singular as exc:
-                if lam_done == 0.0 and it_total == 0 and not use_ls:
-                    raise _Singular(f"singular tangent at the start ({exc}): the supports leave a "
-                                    "rigid-body mechanism") from None
-                failure = f"singular tangent ({exc})"
-                break
-            if not np.all(np.isfinite(dq)):
-                failure = "singular tangent (non-finite increment)"
-                break
-            D = pat.expand(dq)
-            wmax = np.sqrt(np.einsum("in,in->n", D[3:], D[3:])).max(initial=0.0)
-            alpha = min(1.0, cap / wmax) if wmax > 0 else 1.0
-            if watch and on_path and not comp[1:] and _large(alpha * D):
-                # trust region of the watch: a step whose first correction turns a section by more than
-                # LEAP_ROTATION or moves a node by more than LEAP_TRANSLATION x the structure size can leap
-                # over a snap-through onto a far branch through positive definite tangents only
-                failure = "the first Newton correction is too large to certify the step (halved)"
-                wandered = True
-                if strict:
-                    rejected = failure
-                break
-            it_total += 1
-            rf0 = pat.reduce(r)
-            s0 = float(dq @ rf0)
-            a_lo, s_lo = 0.0, s0
-            for _ls in range(4 if use_ls else 1):
-                xn = xi + alpha * D[:3]
-                Fn = np.einsum("ijn,jkn->ikn", rot.expm_so3(alpha * D[3:]), Fi)
-                res_n, r_n = _measure(model, xn, Fn, loads, lam, free6, Lc, floor)
-                if not use_ls or res_n <= tol or not np.isfinite(res_n) or s0 == 0.0:
-                    break
-                s_n = float(dq @ pat.reduce(r_n))
-                if abs(s_n) <= 0.5 * abs(s0):   # Crisfield: accept when the slope fell enough
-                    break
-                if s_n < 0.0 or s_n * s_lo < 0:  # root of s(α) bracketed: regula falsi
-                    a_new = a_lo + (alpha - a_lo) * s_lo / (s_lo - s_n)
-                else:                            # no sign change: extrapolate, bounded
-                    a_new = alpha * min(2.0, s0 / max(s0 - s_n, 1e-30)) if s_n < s0 else 0.5 * alpha
-                    a_lo, s_lo = alpha, s_n
-                a_new = float(np.clip(a_new, 0.1 * alpha, max(alpha, 1.0)))
-                if abs(a_new - alpha) < 0.05 * alpha:
-                    break
-                alpha = a_new
-            xi, Fi, res, r = xn, Fn, res_n, r_n
-            last_move = alpha * float(np.abs(dq).max(initial=0.0))
-            path_move += last_move
-            record(lam, res, alpha, xi, Fi)
+    elif res.status == 3 or (res.status == 2 and res.critical is None and "mechanism" not in res.message):
+        if not adaptive:
+            status = 2 if ("singular" in res.failure or "diverged" in res.failure) else 1
         else:
-            converged = res <= tol
-            if not converged:
-                failure = f"no convergence in {max_iterations} iterations (residual {res:.2e})"
-        if converged and watch and (K_last is None or last_move > 1e-3 * path_move):
-            # the latest tangent is not the converged state's (converged at the predictor, or in one
-            # large correction, e.g. a linear step): evaluate it there, the converged state is judged
-            K_last = assemble_tangent(model, xi, Fi, pat)
-            fresh = True
-            try:
-                comp = [_solve(K_last, p_free, pat.dense)]
-            except _Singular:
-                comp = []
-        if converged and recording and K_last is not None and (fresh or not counted):
-            inertia = stab.tangent_inertia(K_last)
-            step_count = last_count[0] = inertia.negative + inertia.zero
-            hist["negative_eigenvalues"][-1] = step_count
-        if converged and watch and n_stable[0] is None and step_count is not None:
-            n_stable[0] = step_count   # a start off equilibrium: the first converged state is the reference
-        elif converged and watch and step_count is not None and step_count != n_stable[0]:
-            # the converged state's tangent (that of the last Newton correction) changed its inertia:
-            # an eigenvalue crossed zero within the step (iterates of a large step may pass through
-            # indefinite tangents; only the converged state counts)
-            converged = False
-            rejected = failure = (f"the tangent's inertia changed ({step_count} negative/zero eigenvalues, "
-                                  f"{n_stable[0]} on the stable path)")
-        if comp0 is None and comp and not predicted:
-            comp0 = comp[0]    # the first tangent was the base state's
-        if comp_start[0] is None and comp0 is not None and on_path:
-            comp_start[0] = comp0
-        if converged and watch and comp and comp0 is not None and n_stable[0] == 0 and on_path:
-            # branch-jump test on the work-conjugate displacement of the step (stability module)
-            du = pat.reduce(np.vstack([xi - x0s, rot.logm_so3(np.einsum("ijn,kjn->ikn", Fi, F0s))]))
-            dlam = lam - lam0
-            ratio = stab.jump_ratio(dlam * p_free, du, dlam * comp0, dlam * comp[-1],
-                                    None if comp_start[0] is None else dlam * comp_start[0])
-            if not (-1e-6 < ratio <= stab.JUMP_RATIO):
-                converged = False
-                rejected = failure = (f"the step jumped to another branch (conjugate displacement {ratio:.3g} "
-                                      "times its linear prediction)")
-        return converged, xi, Fi, res, failure, rejected or ("wandered" if wandered else ""), \
-            (comp[-1] if comp else comp0)
+            status = 3
+        # step cuts = halvings of the load step in which the last attempt failed
+        seg = int(min(np.searchsorted(np.asarray(marks), res.failed_at - 1e-14), len(marks) - 1))
+        tried = max(res.failed_at - float(res.load_factor), 1e-300)
+        cuts = max(int(round(np.log2(max(gaps[seg] / tried, 1.0)))), 0)
+        message = (f"Newton failed at load factor {res.failed_at * lam_last:.4g} after {cuts} step cuts: "
+                   f"{res.failure}; last converged load factor {lam:.4g}")
+    return SolverResult(x=res.x, frames=res.frames, success=status == 0, status=status, message=message,
+                        iterations=res.iterations, history=hist, reactions=model.reactions(res.x, res.frames, lam),
+                        snapshots=[sn for sn, t in zip(res.snapshots, res.snapshot_t) if t in marks],
+                        load_factor=lam, residual=res.residual, solver="newton",
+                        wall_time=time.perf_counter() - t0)
 
-    lam_done = 0.0
-    x_done, F_done = x.copy(), F.copy()
-    comp_done = None
-    prev = None
-    pending = list(levels)
-    cuts = 0
-    res = np.nan
-    # plain Newton first; on failure the same step with line search and a rotation cap; then halve
-    modes = [(False, max_rotation)] + ([(True, min(max_rotation, 1.0))] if line_search else [])
 
-    watch_levels = set()    # load levels inserted by the watch's cuts (not the user's steps)
+def _moves(model, x, F, Lc) -> bool:
+    """The held DoFs are driven (prescribed motion from (x, F) to the model's targets)."""
+    from bendact_cli.mechanics.solvers import stability as stab
 
-    def advance(lam_from, state_from, lam_to):
-        """One certified step of the critical-point bisection (no extrapolation)."""
-        ok = False
-        for use_ls, cap in modes:
-            ok, xi, Fi, _, _, rejected, comp = attempt(lam_to, use_ls, cap,
-                                                       (lam_from, state_from[0], state_from[1], None, None),
-                                                       strict=True)
-            if ok or rejected:
-                break
-        return ok, ((xi, Fi, comp) if ok else None)
-
-    def critical_stop(lam_bad, reason):
-        """Bracket and bisect the critical point between lam_done and lam_bad; classify it.
-        Returns a SolverResult, or None when the step was only too large (the state then moved on)."""
-        nonlocal x_done, F_done, lam_done, comp_done, prev, cuts, pending, res
-        cp, lam_r, st = stab.locate_critical_point(advance, lam_done, (x_done, F_done, comp_done), lam_bad,
-                                                   rtol=critical_rtol)
-        if cp is None:   # a refused / failed step that was only too large for Newton (or for its
-            # secant predictor): the bisection moved on to lam_r, stepping resumes there without predictor
-            (x_done, F_done, comp_done), lam_done, prev, cuts = st, lam_r, None, 0
-            res, _ = _measure(model, x_done, F_done, loads, lam_done, free6, Lc, floor)
-            snapshots.append((it_total, x_done.copy()))
-            pending = [v for v in pending if v > lam_r * (1 + 1e-14)]
-            return None
-        x_done, F_done, comp_done = cp.state
-        lam_done = cp.lower
-        stab.classify_bracket(cp, assemble_tangent(model, x_start, F_start, pat),
-                              assemble_tangent(model, x_done, F_done, pat), p_free,
-                              pat.reduce(stab.dof_scale(model.n_nodes, Lc)), rtol=critical_rtol,
-                              negative=n_stable[0])
-        res, _ = _measure(model, x_done, F_done, loads, lam_done, free6, Lc, floor)
-        if not reason and not (abs(cp.stiffness_ratio) < stab.NEAR_CRITICAL):
-            return None   # plain non-convergence: the tangent is not near singular there
-        return finish(x_done, F_done, lam_done, 2, stab.critical_message(cp, reason), res)
-
-    while pending:
-        lam = pending[0]
-        rejected = ""
-        for use_ls, cap in modes:
-            try:
-                converged, xi, Fi, res, failure, rejected, comp = attempt(
-                    lam, use_ls, cap, (lam_done, x_done, F_done, prev, comp_done))
-            except _Singular as exc:
-                return finish(x_done, F_done, lam_done, 2, str(exc), res)
-            if converged or rejected:   # (a wandered step is halved at once, not retried)
-                break
-        watch_cut = rejected == "wandered"   # a cut of the watch (trust region / indefinite iterate)
-        if watch_cut:
-            rejected = ""
-        if converged:
-            prev = (lam_done, x_done, F_done)
-            x_done, F_done, lam_done, comp_done = xi, Fi, lam, comp
-            if lam not in watch_levels:   # sub-steps of the watch's certification are no snapshots
-                snapshots.append((it_total, xi.copy()))
-            pending.pop(0)
-            cuts = 0
-            continue
-        exhausted = not adaptive or cuts >= max_cuts
-        if watch and (rejected or (exhausted and lam_done > 0.0)):
-            lam_before = lam_done
-            out = critical_stop(lam, rejected)
-            if out is not None:
-                return out
-            if rejected or lam_done > lam_before:
-                continue
-        if exhausted:
-            status = 3 if adaptive else (2 if "singular" in failure or "diverged" in failure else 1)
-            msg = (f"Newton failed at load factor {lam:.4g} after {cuts} step cuts: {failure}; "
-                   f"last converged load factor {lam_done:.4g}")
-            return finish(x_done, F_done, lam_done, status, msg, res)
-        cuts += 1
-        pending.insert(0, 0.5 * (lam_done + lam))
-        if watch_cut:
-            watch_levels.add(pending[0])
-    return finish(x_done, F_done, lam_done, 0,
-                  f"converged: relative residual {res:.2e} in {it_total} iterations", res)
+    fh = model.frame_held_nodes() & np.all(np.isfinite(model.prescribed_frames), axis=(0, 1))
+    v = rot.logm_so3(np.einsum("ikn,jkn->ijn", model.prescribed_frames[:, :, fh], F[:, :, fh]))
+    return stab.prescribed_motion(x, model.target_positions(x), model.held_dofs(), v, Lc)
