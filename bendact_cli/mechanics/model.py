@@ -232,18 +232,21 @@ class Model:
         With ``return_scale`` also returns (max |element end force| [N], max |element end moment|
         [N m]) over all elements: the force scale of relative residual norms."""
         n = self.n_nodes
-        total = np.zeros(6 * n)
-        sf = sm = 0.0
-        for g, idx in zip(self.groups, self._scatter()):
-            if idx.shape[1] == 0:
-                continue
-            f = g.end_forces(*self.element_states(x, frames, g))
-            total += np.bincount(idx.ravel(), weights=f.ravel(), minlength=6 * n)
-            if return_scale:
-                sf = max(sf, float(np.abs(f[[0, 1, 2, 6, 7, 8]]).max()))
-                sm = max(sm, float(np.abs(f[[3, 4, 5, 9, 10, 11]]).max()))
+        if "scatter_all" not in self._cache:
+            idx = [i for i in self._scatter() if i.shape[1]]
+            self._cache["scatter_all"] = np.concatenate([i.ravel() for i in idx]) if idx else np.zeros(0, int)
+        forces = [g.end_forces(*self.element_states(x, frames, g))
+                  for g, idx in zip(self.groups, self._scatter()) if idx.shape[1]]
+        if not forces:
+            total = np.zeros(6 * n)
+            return (total.reshape(6, n), (0.0, 0.0)) if return_scale else total.reshape(6, n)
+        f = np.concatenate([fi.ravel() for fi in forces]) if len(forces) > 1 else forces[0].ravel()
+        # one scatter of all groups' end forces (rows f_i, m_i, f_j, m_j of 3: forces and moments alternate)
+        total = np.bincount(self._cache["scatter_all"], weights=f, minlength=6 * n)
         if return_scale:
-            return total.reshape(6, n), (sf, sm)
+            a = np.abs(np.hstack(forces) if len(forces) > 1 else forces[0]).reshape(4, -1)
+            fm = a.max(axis=1)
+            return total.reshape(6, n), (float(max(fm[0], fm[2])), float(max(fm[1], fm[3])))
         return total.reshape(6, n)
 
     def residual(self, x, frames, load_factor: float = 1.0) -> np.ndarray:

@@ -247,6 +247,34 @@ class StagedResult:
         return self.states[-1]
 
 
+class _LazyMembers(dict):
+    """The ``members`` of a StageState: a dict {name: MemberState} evaluated on first use (an optimiser
+    reads the members of a few stages only; each evaluation costs the section resultants of the rods)."""
+
+    def __init__(self, structure: Structure):
+        super().__init__()
+        self._structure = structure
+
+    def _fill(self):
+        if getattr(self, "_structure", None) is not None:
+            st, self._structure = self._structure, None
+            dict.update(self, member_states(st))
+        return self
+
+
+def _lazy(name):
+    def method(self, *args, **kwargs):
+        return getattr(dict, name)(self._fill(), *args, **kwargs)
+    method.__name__ = name
+    return method
+
+
+for _name in ("__getitem__", "__iter__", "__len__", "__contains__", "__repr__", "__eq__", "__ne__", "keys",
+              "values", "items", "get", "copy", "__reversed__", "__or__", "__reduce__", "__reduce_ex__"):
+    setattr(_LazyMembers, _name, _lazy(_name))
+del _name
+
+
 def member_states(structure: Structure, x=None, frames=None) -> dict:
     """{name: MemberState} of every member at (x, frames) (default: the structure's state)."""
     x = structure.positions if x is None else x
@@ -738,7 +766,7 @@ def run_stages(structure: Structure, stages, *, on_step: Callable | None = None)
             done = done.with_member(Member(name, ps.member.kind, g_end))
         done = replace(done, members=tuple(done.member(nm) for nm in names))
         reactions = np.asarray(res.reactions, float)   # at the end values of the parametric members
-        states.append(StageState(stage.name, done, reactions, loads1.copy(), member_states(done),
+        states.append(StageState(stage.name, done, reactions, loads1.copy(), _LazyMembers(done),
                                  np.asarray(mu_end, float), np.asarray(tv, float), int(res.iterations), int(steps),
                                  float(res.residual), time.perf_counter() - t0, stage.solver,
                                  getattr(res, "negative_eigenvalues", None)))

@@ -531,6 +531,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         res, r = measure(x, F, p)
         merit0 = max(_merit(r, Lc), floor)
         alpha = 0.0
+        last.update(K=None, comp=None, move=0.0, path=0.0)
         for it in range(max_iterations + 1):
             c = target_error(t, x, F)
             cn = float(np.abs(c).max(initial=0.0))
@@ -553,7 +554,8 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                     # (free from the LU); an iterate past it wanders through the unstable region and
                     # the step is halved at once (stability module, test iii)
                     sign = []
-                    sol = _solve_dense_or_sparse(K, rf, pat.dense, sign)
+                    both = _solve_dense_or_sparse(K, np.column_stack([rf, dp]), pat.dense, sign)
+                    sol, last["comp"] = both[:, 0], both[:, 1]   # (K⁻¹Δp for the certification)
                     if sign and ref_sign and sign[0] != ref_sign[0]:
                         return False, x, F, mu, it, res, "an iterate left the stable region (det K changed sign; halved)"
                 else:
@@ -568,6 +570,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             it_total += 1
             dq = sol[:pat.nf]
             D = pat.expand(dq)
+            last["K"] = K
             if guard is not None:
                 why = guard(it, K, x, F, D)
                 if why:
@@ -604,12 +607,24 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                     break
                 alpha = a_new
             x, F, mu, res, r = xn, Fn, mun, res_n, r_n
+            last["move"] = alpha * float(np.abs(dq).max(initial=0.0))
+            last["path"] += last["move"]
         return False, x, F, mu, max_iterations, res, (f"no convergence in {max_iterations} iterations "
                                                       f"(relative residual {res:.2e})")
 
     def count(K):
         inertia = stab.tangent_inertia(K)
         return inertia.negative + inertia.zero
+
+    last = {"K": None, "comp": None, "move": 0.0, "path": 0.0}   # the latest tangent of a Newton step
+
+    def converged_tangent(x, F):
+        """Tangent at a converged state: that of the step's last iterate when its correction was small
+        (<= 1e-3 of the step's total: quadratic convergence, the same matrix to ~1e-6 and the same
+        inertia away from a critical point), else assembled there."""
+        if last["K"] is not None and last["move"] <= 1e-3 * last["path"]:
+            return last["K"], True
+        return assemble_tangent(model, x, F, pat), False
 
     def leap_guard(it, K, x, F, D):
         # trust region of the watch: the first correction of a step may not leap over a snap-through
@@ -629,10 +644,11 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
 
     def certify(t_from, comp_from, t, x, F):
         """Judge a converged watched step from t_from: (reason it is refused or "", K⁻¹Δp at (x, F))."""
-        K = assemble_tangent(model, x, F, pat)
+        K, reused = converged_tangent(x, F)
         n_end = count(K)
         try:
-            comp = _solve_bordered(K, None, None, dp, np.zeros(0), pat.dense)
+            comp = last["comp"] if reused and last["comp"] is not None else \
+                _solve_bordered(K, None, None, dp, np.zeros(0), pat.dense)
         except _Singular:
             return f"the tangent at t = {t:.5g} is singular", None
         if n_end != n_stable:
@@ -747,7 +763,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                 comp_done = comp
                 counts.append(n_stable)
             elif recording:
-                counts.append(count(assemble_tangent(model, x, F, pat)))
+                counts.append(count(converged_tangent(x, F)[0]))
             if recording:
                 hist["negative_eigenvalues"][-1] = counts[-1]
             steps += 1

@@ -96,22 +96,41 @@ def _group_tangent(group, xa, xb, Ra, Rb):
 
 
 class _Pattern:
-    """Free-DoF numbering and precomputed scatter indices of the tangent."""
+    """Free-DoF numbering and precomputed scatter indices of the tangent.
+
+    The index arrays depend only on the topology (element node numbers per group) and the free DoFs:
+    they are kept in a small cache keyed by those, so the stages of a staged analysis (each with its
+    own Model, the same mesh) and repeated solves share them; the groups themselves are bound anew."""
+
+    _cache: dict = {}
+    _CACHE_SIZE = 32
 
     def __init__(self, model, free):
         n = model.n_nodes
         self.n = n
-        flat_free = free.T.ravel()                      # node-major: 6 k + d
-        self.free_idx = np.flatnonzero(flat_free)
-        self.nf = self.free_idx.size
-        g2f = np.full(6 * n, -1)
-        g2f[self.free_idx] = np.arange(self.nf)
+        groups = [g for g in model.groups if np.asarray(g.nodes).shape[1] > 0]
+        key = (n, np.asarray(free, bool).tobytes(),
+               tuple(np.ascontiguousarray(g.nodes, dtype=np.int64).tobytes() for g in groups))
+        hit = _Pattern._cache.get(key)
+        if hit is None:
+            hit = self._build(n, free, groups)
+            if len(_Pattern._cache) >= _Pattern._CACHE_SIZE:
+                _Pattern._cache.pop(next(iter(_Pattern._cache)))
+            _Pattern._cache[key] = hit
+        self.free_idx, self.nf, index, self._layout_box = hit
         self.dense = self.nf <= DENSE_LIMIT
-        self.groups = []
-        for g in model.groups:
+        self.groups = [(g,) + ix for g, ix in zip(groups, index)]
+
+    @staticmethod
+    def _build(n, free, groups):
+        flat_free = np.asarray(free, bool).T.ravel()    # node-major: 6 k + d
+        free_idx = np.flatnonzero(flat_free)
+        nf = free_idx.size
+        g2f = np.full(6 * n, -1)
+        g2f[free_idx] = np.arange(nf)
+        index = []
+        for g in groups:
             nodes = np.asarray(g.nodes, int)
-            if nodes.shape[1] == 0:
-                continue
             gd = np.concatenate([6 * nodes[0][None, :] + np.arange(6)[:, None],
                                  6 * nodes[1][None, :] + np.arange(6)[:, None]], axis=0)   # (12, m)
             re = g2f[gd]
@@ -120,21 +139,24 @@ class _Pattern:
             sel = np.flatnonzero(((rows >= 0) & (cols >= 0)).ravel())
             r = rows.ravel()[sel]
             c = cols.ravel()[sel]
-            self.groups.append((g, sel, r, c, r * self.nf + c))
+            index.append((sel, r, c, r * nf + c))
+        return free_idx, nf, index, [None]
 
-        self._csc_layout = None
+    @property
+    def _csc_layout(self):
+        return self._layout_box[0]
 
     def csc(self, vals) -> sp.csc_matrix:
         """CSC matrix (nf, nf) from the concatenated per-group entry values (in the order of
         ``self.groups``' (r, c) index arrays; duplicates summed). The sparsity layout is computed
         once per pattern, so each assembly is a bincount, not a COO -> CSC conversion."""
-        if self._csc_layout is None:
+        if self._layout_box[0] is None:
             r = np.concatenate([g[2] for g in self.groups]) if self.groups else np.zeros(0, int)
             c = np.concatenate([g[3] for g in self.groups]) if self.groups else np.zeros(0, int)
             keys, inverse = np.unique(c.astype(np.int64) * self.nf + r, return_inverse=True)
             indptr = np.searchsorted(keys // self.nf, np.arange(self.nf + 1))
-            self._csc_layout = (inverse, (keys % self.nf).astype(np.int32), indptr.astype(np.int32), keys.size)
-        inverse, indices, indptr, nnz = self._csc_layout
+            self._layout_box[0] = (inverse, (keys % self.nf).astype(np.int32), indptr.astype(np.int32), keys.size)
+        inverse, indices, indptr, nnz = self._layout_box[0]
         data = np.bincount(inverse, weights=vals, minlength=nnz)
         return sp.csc_matrix((data, indices, indptr), shape=(self.nf, self.nf))
 

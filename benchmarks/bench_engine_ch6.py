@@ -1,0 +1,134 @@
+"""Throughput of the staged engine on the ch. 6 optimiser problem (issue 14 / issue 12).
+
+The ch. 6 analysis (configs/optimize_ch6.yaml): the 4 m GFRP tied arch of one genome, activated by
+jacks to f/a = 6 % with T0 and T1 unknown (perpendicular deviators), cables locked, then the three
+load cases (SLS symmetric, SLS half span, ULS symmetric) from the erected state — as stages of
+``run_stages`` (tests/staged_adapters.py, what design/tied_arch.py is being migrated to), beside
+``analyse_tied_arch`` on the same genomes in the same run (interleaved).
+
+Run: ``.venv/bin/python benchmarks/bench_engine_ch6.py [--genomes N] [--profile] [--no-record]``;
+replaces the "## staged engine on the ch. 6 problem" section of RESULTS.md. 1 BLAS thread.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import cProfile  # noqa: E402
+import importlib.util  # noqa: E402
+import platform  # noqa: E402
+import pstats  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from functools import partial  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))                      # benchmark the checkout this script is in
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from _results import record_section  # noqa: E402
+
+from bendact_cli.design import optimize as op  # noqa: E402
+from bendact_cli.design.tied_arch import analyse_tied_arch  # noqa: E402
+from bendact_cli.mechanics.stages import run_stages  # noqa: E402
+
+_spec = importlib.util.spec_from_file_location("staged_adapters", ROOT / "tests" / "staged_adapters.py")
+adapters = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(adapters)
+CONFIG = ROOT / "configs" / "optimize_ch6.yaml"
+
+
+def ch6_problems(n: int):
+    """The verify problems of ``n`` distinct genomes (Sobol points of the gene bounds, seed 123)."""
+    from bendact_cli.cli.sweep import build_verify_problem
+    from bendact_cli.spec.optimize import load_optimize_spec, resolve_optimize
+
+    spec, lines, _, base_data, base_path = load_optimize_spec(CONFIG)
+    problem = resolve_optimize(spec, lines, base_data, base_path,
+                               partial(build_verify_problem, spec_path=str(CONFIG)))[0]
+    genomes = op.sobol_population(n, problem.lower, problem.upper, op.generation_rng(123, 0))
+    return [problem.build_problem(problem.spec_data(g)) for g in genomes]
+
+
+def engine(pr):
+    s, stages, _ = adapters.tied_arch_stages(pr.params, pr.load_cases)
+    return run_stages(s, stages)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--genomes", type=int, default=24)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--profile", action="store_true")
+    ap.add_argument("--no-record", action="store_true")
+    ap.add_argument("--note", default="")
+    args = ap.parse_args()
+    problems = ch6_problems(args.genomes)
+    engine(problems[0])
+    analyse_tied_arch(problems[0].params, problems[0].load_cases, options=problems[0].options)   # warm up
+    t_eng = np.full(len(problems), np.inf)
+    t_arch = np.full(len(problems), np.inf)
+    ok_eng = np.zeros(len(problems), bool)
+    ok_arch = np.zeros(len(problems), bool)
+    its = np.zeros(len(problems), int)
+    dx = np.full(len(problems), np.nan)
+    cpu0 = time.process_time()
+    for _ in range(args.repeat):
+        for i, pr in enumerate(problems):
+            t = time.process_time()
+            r = engine(pr)
+            t_eng[i] = min(t_eng[i], time.process_time() - t)
+            t = time.process_time()
+            a = analyse_tied_arch(pr.params, pr.load_cases, options=pr.options)
+            t_arch[i] = min(t_arch[i], time.process_time() - t)
+            ok_eng[i], ok_arch[i] = r.success, a.success
+            its[i] = sum(st.iterations for st in r.states)
+            if r.success and a.success:
+                last = pr.load_cases[-1].name
+                span = pr.params.rod_length
+                dx[i] = np.abs(r.state(last).x[:2] - a.cases[last].x[:2]).max() / span \
+                    if hasattr(a, "cases") and last in getattr(a, "cases", {}) else np.nan
+    both = ok_eng & ok_arch
+    te, ta = t_eng[both].mean(), t_arch[both].mean()
+    lines = [f"## staged engine on the ch. 6 problem (bench_engine_ch6.py, "
+             f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {platform.machine()}, Python "
+             f"{platform.python_version()}, numpy {np.__version__}, 1 BLAS thread, load average "
+             f"{os.getloadavg()[0]:.1f})", "",
+             f"{len(problems)} genomes of configs/optimize_ch6.yaml (Sobol, seed 123); one analysis = activation "
+             "to f/a = 6 % (T0, T1 unknown), erected, SLS symmetric, SLS half span, ULS symmetric; best CPU time (process_time, 1 BLAS thread: one core) of "
+             f"{args.repeat} per genome, the two interleaved. {args.note}", "",
+             "| | run_stages (staged adapter) | analyse_tied_arch |", "|---|---|---|",
+             f"| converged | {ok_eng.sum()} / {len(problems)} | {ok_arch.sum()} / {len(problems)} |",
+             f"| mean time per analysis [ms] | {1e3 * te:.1f} | {1e3 * ta:.1f} |",
+             f"| analyses / s (one core) | {1 / te:.1f} | {1 / ta:.1f} |",
+             f"| Newton iterations per analysis (engine, mean) | {its[both].mean():.1f} | |", ""]
+    if np.isfinite(dx).any():
+        lines.append(f"Largest difference of the final states: {np.nanmax(dx):.1e} of the span.")
+    print("\n".join(lines))
+    if args.profile:
+        prof = cProfile.Profile()
+        prof.enable()
+        for pr in problems[:8]:
+            engine(pr)
+        prof.disable()
+        st = pstats.Stats(prof)
+        total = st.total_tt
+        rows = sorted(((v[3], k) for k, v in st.stats.items()), reverse=True)
+        lines += ["", f"Where the engine's time goes (8 genomes under cProfile, cumulative, total {total:.2f} s):"]
+        for cum, (fname, line, fn) in rows[:40]:
+            if "bendact_cli" in fname or "staged_adapters" in fname:
+                lines.append(f"  - {Path(fname).name}:{fn}: {cum / 8 * 1e3:.1f} ms per analysis ({100 * cum / total:.0f} %)")
+        print("\n".join(lines[-25:]))
+    if not args.no_record:
+        record_section("staged engine on the ch. 6 problem", "\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
