@@ -150,3 +150,37 @@ def test_residual_at_the_rounding_floor_is_reported_as_reached():
         num = max(np.abs(r[:3]).max(), np.abs(r[3:]).max() / Lc)
         assert num > 0.0 and float(res) == pytest.approx(num / max(sf, sm / Lc), rel=1e-12)
         assert (res <= 1e-14) == at_floor          # at the floor it passes even 1e-14; above, not
+
+
+def _planar_cantilever(n=10, P=4.0e3):
+    """A 4 m cantilever in the x-y plane under a large in-plane tip load (stable, stiffening: no
+    critical point on the way; the tip turns by ~60 deg)."""
+    x, F = straight_rod((0, 0, 0), (4.0, 0, 0), n)
+    b = ModelBuilder()
+    b.add_nodes(x, F)
+    b.add_group(BeamGEM.chain(0, n, SEC, 4.0 / n))
+    b.hold(0, "all")
+    b.add_load(n, force=(0.0, -P, 0.0))
+    return b.build().planar()
+
+
+@pytest.mark.parametrize("case", ["bathe_bolourchi", "planar_cantilever"])
+def test_large_corrections_on_a_stable_path_are_not_halved(case):
+    """Issue 14: the watch's trust region halved the Bathe-Bolourchi bend's steps (75 iterations against
+    38 unwatched) although its path is stable; a large first correction is now accepted when the stiffness
+    along it stays positive (the overloaded arch of tests/verification/test_limit_points.py, whose leap
+    crosses the snap-through, is still halved and located). Watched = unwatched: same iterations, same
+    states, on the bend and on a flexible cantilever whose first corrections leave the trust region."""
+    if case == "bathe_bolourchi":
+        from tests.verification.test_ch3_formfinding import bathe_model
+        m, steps = bathe_model(8), (0.5, 0.75, 1.0)
+    else:
+        m, steps = _planar_cantilever(), 2
+    watched = solve_newton(m, load_steps=steps, record_energy=False)
+    plain = solve_newton(m, load_steps=steps, record_energy=False, stability="off")
+    assert watched.success and plain.success, watched.message
+    extent = float(np.linalg.norm(np.ptp(m.positions, axis=1)))
+    assert np.abs(plain.x - m.positions).max() > 4 * stab.LEAP_TRANSLATION * extent   # large corrections
+    assert watched.iterations == plain.iterations
+    assert np.abs(watched.x - plain.x).max() < 1e-9 * extent
+    assert np.nanmax(watched.history["negative_eigenvalues"]) == 0

@@ -401,6 +401,11 @@ def _solve_bordered(K, S, G, r, c, dense, _scaled=False):
 
 
 # ====================================================================== solver
+#: a large first correction of a watched step is accepted when the stiffness along it, D·K D, stays above
+#: this fraction of its value at the step's base at the quarter points of the correction
+DIRECTIONAL = 0.1
+
+
 class _SingularStart(Exception):
     pass
 
@@ -425,7 +430,8 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         shortening), no prescribed motion of held DoFs, loads that change, conservative moments — as
         ``solve_newton`` does (module :mod:`.stability`): the converged state of every step must keep
         the tangent inertia of the path start and pass the branch-jump test, the first Newton correction
-        of a step stays in the trust region or its straight segment keeps the stable inertia (else the
+        of a step stays in the trust region or keeps a positive stiffness along itself, D·K D >
+        ``DIRECTIONAL`` x its value at the base, at the quarter points of its straight segment (else the
         step is halved), and a refused step (or one
         halved below ``min_step``, when the lowest stiffness has nearly vanished) is bisected to
         ``critical_rtol``: the path stops with status 2, ``critical`` set and a message naming the kind
@@ -491,7 +497,6 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     extent = float(np.linalg.norm(np.ptp(x_start, axis=1))) or Lc
     counts = []
     n_stable = comp_start = K_start = None
-    ref_sign = []          # sign of det K at the path start (from its LU)
 
     def impose(t, x, F):
         return impose_prescribed(t, x, F, held6[:3], x_start, x_target, fh, v_frames, F_start)
@@ -550,14 +555,9 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             rf = pat.reduce(r)
             try:
                 if guard is leap_guard:
-                    # a watched step (m = 0): every iterate keeps the sign of det K of the stable path
-                    # (free from the LU); an iterate past it wanders through the unstable region and
-                    # the step is halved at once (stability module, test iii)
-                    sign = []
-                    both = _solve_dense_or_sparse(K, np.column_stack([rf, dp]), pat.dense, sign)
-                    sol, last["comp"] = both[:, 0], both[:, 1]   # (K⁻¹Δp for the certification)
-                    if sign and ref_sign and sign[0] != ref_sign[0]:
-                        return False, x, F, mu, it, res, "an iterate left the stable region (det K changed sign; halved)"
+                    # a watched step (m = 0): K⁻¹Δp as a second right-hand side, for the certification
+                    both = _solve_dense_or_sparse(K, np.column_stack([rf, dp]), pat.dense)
+                    sol, last["comp"] = both[:, 0], both[:, 1]
                 else:
                     sol = _solve_bordered(K, S, G, rf, c, pat.dense)
             except (_Singular, _SingularN) as exc:
@@ -630,7 +630,18 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         # trust region of the watch: the first correction of a step may not leap over a snap-through
         # onto a far branch (stability module, test iv)
         if it == 0 and stab.leaps(D, extent):
-            return "the first Newton correction is too large to certify the step (halved)"
+            # a snap-through between the branches has negative stiffness along the leap: D·K D < 0
+            # somewhere on the straight segment of the correction; a large correction on a stable
+            # path (a flexible structure stiffening under load) keeps D·K D > 0 along it
+            dq = pat.reduce(D)
+            k0 = float(dq @ (K @ dq))
+            for s in (0.25, 0.5, 0.75, 1.0):
+                xs = x + s * D[:3]
+                Fs = np.einsum("ijn,jkn->ikn", rot.expm_so3(s * D[3:]), F)
+                Ks = assemble_tangent(model, xs, Fs, pat)
+                ks = float(dq @ (Ks @ dq))
+                if not ks > DIRECTIONAL * k0:
+                    return "the first Newton correction is too large to certify the step (halved)"
         return None
 
     def strict_guard(it, K, x, F, D):
@@ -686,7 +697,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             K_start = assemble_tangent(model, *impose(0.0, x_start, F_start), pat)
             n_stable = count(K_start)
             try:
-                comp_start = _solve_dense_or_sparse(K_start, dp, pat.dense, ref_sign)
+                comp_start = _solve_dense_or_sparse(K_start, dp, pat.dense)
             except _SingularN:
                 comp_start = None
     comp_done = comp_start
@@ -742,7 +753,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                 K_start = assemble_tangent(model, x, F, pat)
                 n_stable = count(K_start)
                 try:
-                    comp = comp_start = _solve_dense_or_sparse(K_start, dp, pat.dense, ref_sign)
+                    comp = comp_start = _solve_dense_or_sparse(K_start, dp, pat.dense)
                 except _SingularN:
                     comp = None
             else:

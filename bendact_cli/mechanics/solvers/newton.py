@@ -332,12 +332,12 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
         states (positions linearly, frames through the log of their relative rotation).
     stability: watching the path for critical points (:mod:`.stability`):
         ``"auto"`` (default) — a *load-controlled* solve (nonzero loads, no prescribed motion of
-        the held DoFs) is watched: every iterate's tangent must keep the inertia of the start
-        (n₋ of its symmetric part; LDLᵀ pivots at the start and at each converged step, the sign of
-        det K from the solve's LU at the iterates), no step may jump to another branch, and the first
-        Newton correction of a step stays in a trust region (0.2 rad, 5 % of the structure size:
-        a step far beyond a limit point can otherwise leap onto the far branch); a step failing the
-        last two is halved (its sub-steps are no snapshots), a rejected converged step starts
+        the held DoFs) is watched (solve_path's watch): every converged state's tangent must keep the
+        inertia of the start (n₋ of its symmetric part, LDLᵀ pivots), no step may jump to another
+        branch, and the first Newton correction of a step stays in a trust region (0.2 rad, 5 % of the
+        structure size: a step far beyond a limit point can otherwise leap onto the far branch) or
+        keeps a positive stiffness along itself (a stable, stiffening path); a step failing the
+        last is halved (its sub-steps are no snapshots), a rejected converged step starts
         the bracketing / bisection of the critical point, and a confirmed one stops the solve with
         status 2 and a message naming the kind (limit point / bifurcation) and its load factor
         (± ``critical_rtol`` relative), the last stable state returned. A solve driven by a

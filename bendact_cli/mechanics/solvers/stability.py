@@ -29,17 +29,22 @@ Definitions
   branch Δv/Δλ² is the mean compliance along the step; for a quadratic fold the step that ends
   exactly at the limit point has ratio 2 against the start tangent, while a jump to a far branch
   moves many times its prediction — refused, then located;
-  (iii) every Newton iterate keeps the inertia of the path: past a limit point Newton's iterates
-  from the stable side cross the unstable branch; large steps may also wander through indefinite
-  tangents on a stable path, so outside the bisection such a step is only halved, while in the
-  bisection (small steps from the stable side, where Newton stays in the stable region below a
-  fold: concave load-displacement curve) it marks the target as beyond the critical point;
+  (iii) in the bisection every Newton iterate keeps the inertia of the path: past a limit point
+  Newton's iterates from the stable side cross the unstable branch, so there (small steps from the
+  stable side, where Newton stays in the stable region below a fold: concave load-displacement
+  curve) an indefinite iterate marks the target as beyond the critical point. Outside the bisection
+  iterates are not checked (session 4): large steps on a stable path wander through indefinite
+  tangents (the Bathe-Bolourchi bend does at every load step) and converge to states the end-state
+  tests (i), (ii) certify;
   (iv) a trust region: a step far beyond a limit point (an arch loaded at 25x its snap-through
   load in its first step) can leap over the unstable region in its first Newton correction and
   converge on the far branch through positive definite tangents only, with a displacement close
   to its linear prediction, which no end-state test sees; so the first correction of a watched
   step may turn a section by at most ``LEAP_ROTATION`` and move a node by at most
-  ``LEAP_TRANSLATION`` x the structure size, else the step is halved.
+  ``LEAP_TRANSLATION`` x the structure size, unless the stiffness along the correction D stays
+  positive on its straight segment (D·K D at its quarter points above a tenth of its value at the
+  base: a leap over a snap-through crosses the region of negative stiffness between the branches, a
+  flexible structure stiffening under load does not), else the step is halved.
   A refused step is bracketed and bisected by :func:`locate_critical_point`; a confirmed critical
   point ends a load-controlled path; a path whose steps are halved down to the engine's limit is
   located the same way and stopped at a critical point when its lowest stiffness has (nearly)
