@@ -7,7 +7,7 @@ span). The engine's time includes building the Structure and the stage list (tes
 the blueprint of the migration). Also reported: the largest difference of the states (positions over
 the span), iterations, and where the engine's time goes (per stage).
 
-Run: ``.venv/bin/python benchmarks/bench_staged.py [--append]`` (``--append`` adds the table to RESULTS.md).
+Run: ``.venv/bin/python benchmarks/bench_staged.py [--append]`` (``--append`` replaces its section of RESULTS.md).
 BLAS threads are limited to 1 (small dense systems).
 """
 
@@ -118,7 +118,8 @@ def main(append: bool):
     total, prof = profile_engine(params(8), cases)
     prof_txt = "\n".join(f"  - {name}: {ct * 1e3:.0f} ms ({100 * ct / total:.0f} %)" for ct, name in prof)
     stamp = time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())
-    text = (f"\n## staged engine vs analyse_tied_arch (bench_staged.py)\n\n{stamp}, "
+    ratios = [float(ln.split("|")[8]) for ln in lines[1:]]
+    text = (f"## staged engine vs analyse_tied_arch (bench_staged.py)\n\n{stamp}, "
             f"{platform.machine()}, Python {platform.python_version()}, numpy {np.__version__}, 1 BLAS thread, "
             f"best of {REPEAT}, the two interleaved in the same run. Table 24 arch, activation + SLS symmetric + "
             "SLS half span; the engine's time includes building the Structure and the stages (the adapter also "
@@ -126,11 +127,18 @@ def main(append: bool):
             "alone.\n\n"
             + "\n".join(lines) + "\n\n" + "\n".join(notes)
             + "\n\nWhere the engine's time goes (row 3, 8 el/segment, cProfile, cumulative, total "
-              f"{total * 1e3:.0f} ms under the profiler):\n{prof_txt}\n")
+              f"{total * 1e3:.0f} ms under the profiler):\n{prof_txt}\n\n"
+            f"Reading: engine / tied_arch = {min(ratios):.2f}-{max(ratios):.2f} in this run (load average "
+            f"{os.getloadavg()[0]:.1f}; wall times on this shared machine vary by tens of percent between runs). "
+            "Session 3 measured 1.25-1.6 (1.11-1.46 with the analytic rod tangent) before the engine's speed-ups "
+            "of session 4 (patterns cached across stages, member states on first use, one scatter of the internal "
+            "forces, the converged tangent reused from the last iterate). The ch. 6 throughput: "
+            "bench_engine_ch6.py.\n")
     print(text)
     if append:
-        with Path(__file__).with_name("RESULTS.md").open("a") as fh:
-            fh.write(text)
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from _results import record_section
+        record_section("staged engine vs analyse_tied_arch", text)
 
 
 if __name__ == "__main__":
