@@ -5,6 +5,8 @@ replaces the "## core" section of benchmarks/RESULTS.md.
 
 Cases: section 3.6.1 elastica (10 elements) and section 3.6.3 bending + torsion (8 elements) with
 both solvers; DR cost per step against the number of elements (10..1000); Newton time per iteration.
+Newton against OpenSees (run in the same process) and the cost per iteration up to 10 000 elements:
+bench_newton_peer.py.
 """
 
 from __future__ import annotations
@@ -31,7 +33,6 @@ from test_ch3_formfinding import (  # noqa: E402
 from bendact_cli.mechanics.solvers.dynamic_relaxation import solve_dr  # noqa: E402
 from bendact_cli.mechanics.solvers.newton import solve_newton  # noqa: E402
 
-OPENSEES_MS = {10: 3.0, 40: 8.0}     # corotational Newton, issue #3 (this machine)
 PYELASTICA_S = {10: 6.0, 40: 9.0}    # numba Cosserat dynamics, issue #3 (this machine)
 THESIS_STEPS = {"elastica": 1780, "bending_torsion": 100_000}
 
@@ -43,7 +44,7 @@ def elastica_rows():
         t, r = best_of(lambda: solve_newton(m, record_energy=False))
         err = abs(r.x[1, n // 2] - H_ELASTICA) / H_ELASTICA
         rows.append((f"3.6.1 elastica, {n} el., Newton (arc start)", r.iterations, t, err,
-                     f"{t * 1e3 / OPENSEES_MS[n]:.1f}x OpenSees"))
+                     "OpenSees in the same run: bench_newton_peer.py"))
         ref = r
         for mass, label in (("stiffness", "coupled mass"), ("lumped", "lumped masses, beta=10")):
             t, d = best_of(lambda: solve_dr(m, mass=mass), repeat=5 if mass == "stiffness" else 1)
@@ -126,7 +127,7 @@ def main():
     lines += ["", f"Cost per step = {fit[1]:.0f} us + {fit[0]:.2f} us x elements (least squares): linear in the "
               f"number of elements, plus a fixed numpy call overhead that dominates below ~300 elements "
               f"(log-log slope 100..1000: {slope:.2f}).", "",
-              "Newton (elastica, arc start, one step, FD tangent; SuperLU above 150 free DoFs):", "",
+              "Newton (elastica, arc start, one step, analytic rod tangent; SuperLU above 150 free DoFs):", "",
               "| elements | iterations | total [ms] | per iteration [ms] | converged |", "|---|---|---|---|---|"]
     for n, it, t, per, ok in newton_scaling_rows():
         lines.append(f"| {n} | {it} | {t:.1f} | {per:.2f} | {ok} |")
