@@ -94,11 +94,13 @@ def main():
     tmp = Path(tempfile.mkdtemp())
     lines = [f"## stability monitor (bench_stability.py, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
              f"{platform.machine()}, Python {platform.python_version()}, 1 BLAS thread, best of {REPEAT})", "",
-             "Stable paths: the watch factorises (LDLᵀ) the tangent at the path start and at each converged "
-             "step (a tangent Newton assembled anyway), reads sign(det K) off the solve's LU at every iterate, "
-             "adds K⁻¹Δf as a second right-hand side, and assembles one more tangent only when a step converged "
-             "in one large correction. Large first corrections (trust region: 0.2 rad, 5 % of the size) halve "
-             "a step; none here.", "",
+             "Stable paths. verify (design/tied_arch.py, its own engine until the migration): the watch factorises "
+             "(LDLᵀ) the tangent at the path start and at each converged step, reads sign(det K) off the solve's LU "
+             "at every iterate, adds K⁻¹Δf as a second right-hand side. Core (solve_newton = solve_path with no "
+             "unknowns, session 4): LDLᵀ at the start and at each converged step (the last iterate's tangent when "
+             "its correction was small), K⁻¹Δf as a second right-hand side, no per-iterate check outside the "
+             "bisection; a large first correction (beyond 0.2 rad / 5 % of the size) halves a step unless the "
+             "stiffness along it stays positive (D·K D at its quarter points).", "",
              "| case | watched CPU [s] | unwatched CPU [s] | overhead | Newton iterations (watched / unwatched) |",
              "| --- | ---: | ---: | ---: | --- |"]
     for mesh in (4, 8, 16):
@@ -116,6 +118,13 @@ def main():
         lines.append(f"| core cantilever, {n} el. ({6 * n} DoF, {'dense' if 6 * n <= 150 else 'sparse'}) | "
                      f"{t_on:.3f} | {t_off:.3f} | {100 * (t_on / t_off - 1):+.0f} % | "
                      f"{r_on.iterations} / {r_off.iterations} |")
+    sys.path.insert(0, str(ROOT / "tests" / "verification"))
+    import test_ch3_formfinding as ch3
+    m = ch3.bathe_model(8)
+    t_on, r_on, t_off, r_off = paired(lambda: solve_newton(m, load_steps=(0.5, 0.75, 1.0)),
+                                      lambda: solve_newton(m, load_steps=(0.5, 0.75, 1.0), stability="off"))
+    lines.append(f"| Bathe-Bolourchi bend, 8 el., 3 load steps (large stable corrections) | {t_on:.3f} | {t_off:.3f} | "
+                 f"{100 * (t_on / t_off - 1):+.0f} % | {r_on.iterations} / {r_off.iterations} |")
     lines += ["", "Past a critical point (Table 24 arch, q_k = 100 kN/m^2, ULS case only):", "",
               "| run | wall [s] | outcome |", "| --- | ---: | --- |"]
     pr = problem(tmp, **{"loads.q_k": "100 kN/m^2", "loads.sls_patterns": []})
