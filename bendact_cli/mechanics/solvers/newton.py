@@ -292,9 +292,11 @@ def _measure(model, x, F, loads, lam, free6, Lc, floor=0.0):
     f_int, (sf, sm) = model.internal_forces(x, F, return_scale=True)
     r = lam * loads - f_int
     r[~free6] = 0.0
-    scale = max(np.abs(lam * loads[:3]).max(initial=0.0), sf,
-                (np.abs(lam * loads[3:]).max(initial=0.0)) / Lc, sm / Lc)
-    num = max(np.abs(r[:3]).max(initial=0.0), np.abs(r[3:]).max(initial=0.0) / Lc)
+    # row maxima in one pass each (|λ p| = |λ| |p| exactly: rounding is monotonic)
+    pl = np.abs(loads).max(axis=1) if loads.shape[1] else np.zeros(6)
+    rl = np.abs(r).max(axis=1) if r.shape[1] else np.zeros(6)
+    scale = max(abs(lam) * float(pl[:3].max()), sf, abs(lam) * float(pl[3:].max()) / Lc, sm / Lc)
+    num = max(float(rl[:3].max()), float(rl[3:].max()) / Lc)
     if scale == 0.0:
         return (0.0 if num <= floor else np.inf), r
     if num <= floor:   # at the rounding floor: converged, the residual reached is reported as it is
