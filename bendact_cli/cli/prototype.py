@@ -214,11 +214,22 @@ def _dynamics(spec, fb, res, writer, figures=True) -> dict:
         lm = {m.name: {"rod": fb.section_rod.A * p.rod_density, "strut": fb.section_strut.A * p.steel_density,
                        "cable": p.cable_area * p.cable_density}.get(m.kind, 0.0) if not m.name.startswith("virtual")
               else 0.0 for m in state.structure.members}
+        # accidental design situation: rods against fu (no material factor), compressed struts against their
+        # EN 1993-1-1 6.3.1 buckling resistance at the lengths before the loss, cables against fu x area
+        from bendact_cli.design.prototype import buckling_resistance
+
+        caps = dy.MemberCapacities(
+            rods={m.name: (fb.section_rod.A, fb.section_rod.W, p.rod_fu) for m in state.structure.members
+                  if m.kind == "rod"},
+            struts={m.name: buckling_resistance(p, fb.section_strut, np.linalg.norm(
+                state.x[:, m.group.nodes[1]] - state.x[:, m.group.nodes[0]], axis=0))
+                for m in state.structure.members if m.kind == "strut"})
         rows = dy.cable_loss_assessment(state, refs, factor=cl.factor, line_mass=lm, damping_ratio=cl.damping_ratio,
-                                        duration=cl.duration, dt=cl.dt)
+                                        duration=cl.duration, dt=cl.dt, capacities=caps)
         writer.csv("cable_loss.csv", dy.cable_loss_table(rows))
         checks += dy.cable_loss_checks(rows, cl.case)
-        summary["cable_loss_survived"] = f"{sum(r.amplified_ok for r in rows)} of {len(rows)}"
+        summary["cable_loss_survived"] = f"{sum(r.survives for r in rows)} of {len(rows)}"
+        summary["cable_loss_equilibrium_kept"] = f"{sum(r.amplified_ok for r in rows)} of {len(rows)}"
     writer.csv("dynamics_checks.csv", {
         "check": [c.name for c in checks], "stage": [c.stage for c in checks], "value": [c.value for c in checks],
         "limit": [c.limit for c in checks], "sense": [c.sense for c in checks], "unit": [c.unit for c in checks],

@@ -393,7 +393,8 @@ def _summary(problem, outcome):
         s["limit_kind"] = {k: p.kind for k, p in dyn["stability"].items()}
     if dyn.get("cable_loss"):
         rows = dyn["cable_loss"]
-        s["cable_loss_survived"] = f"{sum(r.amplified_ok for r in rows)} of {len(rows)}"
+        s["cable_loss_survived"] = f"{sum(r.survives for r in rows)} of {len(rows)}"
+        s["cable_loss_equilibrium_kept"] = f"{sum(r.amplified_ok for r in rows)} of {len(rows)}"
     # one meaning per name in every output (sweep grid.csv, optimize population.csv too):
     # checks_passed is the "every check passes" flag, the counts are n_checks / n_checks_failed
     s["checks_passed"] = bool(outcome.checks) and all(ch.passed for ch in outcome.checks)

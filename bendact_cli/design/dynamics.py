@@ -44,7 +44,7 @@ from bendact_cli.mechanics.modal import LUMPINGS, ModalResult, modal_analysis
 __all__ = ["CHECK_BELOW_HZ", "ACCELERATION_LIMITS", "CLASS_DENSITY", "PEDESTRIAN_FORCE", "psi",
            "equivalent_pedestrians", "crowd_load_amplitude", "resonant_peak_acceleration", "DynamicsSpec",
            "ComfortRow", "comfort_assessment", "footbridge_modes", "buckling_multiplier", "prototype_dynamics",
-           "CableLossRow", "cable_loss_static", "cable_loss_assessment", "parse_cable_refs", "cable_loss_checks",
+           "MemberCapacities", "MemberReport", "member_report", "CableLossRow", "cable_loss_static", "cable_loss_assessment", "parse_cable_refs", "cable_loss_checks",
            "cable_loss_table", "comfort_checks", "buckling_checks", "modes_table", "buckling_table"]
 
 #: EN 1990 A2.4.3.2(2): comfort verification needed below these fundamental frequencies [Hz]
@@ -366,6 +366,96 @@ def buckling_table(buckling: dict, skipped=()) -> dict:
             "second_order_needed": np.array(second, dtype=object), "note": np.array(note, dtype=object)}
 
 
+@dataclass(frozen=True)
+class MemberCapacities:
+    """Resistances for the member checks after a cable loss.
+
+    rods {member: (A [m²], W [m³], f [Pa])}: utilisation |N|/A + |M|/W over f at the element ends and Gauss
+    points (M the resultant of both bending components), as ``verify``'s N/Nu + M/Mu and the prototype's
+    rod stress checks; struts {member: N_b,Rd [N] scalar or (n_el,)}: compression / buckling resistance
+    (struts without one are not checked); cables: their group's ``breaking_force`` (NaN: not checked)."""
+
+    rods: dict = field(default_factory=dict)
+    struts: dict = field(default_factory=dict)
+
+
+@dataclass
+class MemberReport:
+    """Peak utilisations of one state after a loss (:func:`member_report`): rod / cable / strut peak utilisation
+    [-] and where ("member[k]"), max_deflection [m] the largest downward vertical displacement from the loaded
+    state, failing ["member[k] (reason)"]: rods above 1 ("stress"), cables above their breaking force
+    ("breaking"), compressed struts beyond their buckling resistance ("buckling"), cables slack that carried
+    tension before the loss ("slack")."""
+
+    rod_utilisation: float = float("nan")
+    rod_at: str = ""
+    cable_utilisation: float = float("nan")
+    cable_at: str = ""
+    strut_utilisation: float = float("nan")
+    strut_at: str = ""
+    max_deflection: float = float("nan")
+    slack: list = field(default_factory=list)
+    failing: list = field(default_factory=list)
+
+
+def _rod_peak_utilisation(group, x, frames, A: float, W: float, f: float) -> np.ndarray:
+    """(|N|/A + |M|/W) / f (n_el,) of a rod group at its peak over both element ends (from the element end
+    forces, exact section forces at the nodes) and the Gauss point; M = hypot(M2, M3)."""
+    bn = group.nodes
+    Ra, Rb = frames[:, :, bn[0]], frames[:, :, bn[1]]
+    fe = group.end_forces(x[:, bn[0]], x[:, bn[1]], Ra, Rb)
+    n_sp = fe[6:9]
+    Na, Nb = np.einsum("kin,kn->in", Ra, n_sp), np.einsum("kin,kn->in", Rb, n_sp)
+    Ma, Mb = np.einsum("kin,kn->in", Ra, -fe[3:6]), np.einsum("kin,kn->in", Rb, fe[9:12])
+    sr = group.section_resultants(x[:, bn[0]], x[:, bn[1]], Ra, Rb)
+    s = lambda N, M: np.abs(N[0]) / A + np.hypot(M[1], M[2]) / W   # noqa: E731
+    return np.maximum.reduce([s(Na, Ma), s(Nb, Mb), s(sr["force"], sr["moment"])]) / f
+
+
+def member_report(structure, x, frames, x_loaded, capacities: MemberCapacities | None, carried: dict,
+                  *, index_map: dict | None = None, vertical: int = 1) -> MemberReport:
+    """Peak utilisations and failing members of ``structure`` (the damaged structure) at (x (3, n), frames
+    (3, 3, n)); x_loaded (3, n) the state before the loss (deflections from it); carried {cable member: (n_el,)
+    bool} the cable elements taut before the loss (slack now: failing); index_map {member: (n_el,) original
+    element indices} for the member the lost element was cut from."""
+    cap = capacities or MemberCapacities()
+    index_map = index_map or {}
+    rep = MemberReport(max_deflection=float(np.max(x_loaded[vertical] - x[vertical])))
+    best = {"rod": (-np.inf, ""), "cable": (-np.inf, ""), "strut": (-np.inf, "")}
+
+    def note(kind, name, u, reason, limit=1.0):
+        idx = index_map.get(name, np.arange(u.size))
+        if np.any(np.isfinite(u)):
+            k = int(np.nanargmax(u))
+            if u[k] > best[kind][0]:
+                best[kind] = (float(u[k]), f"{name}[{idx[k]}]")
+        rep.failing.extend(f"{name}[{idx[k]}] ({reason})" for k in np.flatnonzero(u > limit))
+
+    for mb in structure.members:
+        g = mb.group
+        if mb.kind == "rod" and mb.name in cap.rods:
+            note("rod", mb.name, _rod_peak_utilisation(g, x, frames, *cap.rods[mb.name]), "stress")
+        elif mb.kind == "cable" and not mb.name.startswith("virtual"):
+            xa, xb = x[:, g.nodes[0]], x[:, g.nodes[1]]
+            N = g.axial_force(xa, xb)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                note("cable", mb.name, N / np.broadcast_to(np.asarray(g.breaking_force, float), N.shape), "breaking")
+            slack = np.asarray(g.is_slack(xa, xb), bool)
+            idx = index_map.get(mb.name, np.arange(N.size))
+            rep.slack += [f"{mb.name}[{i}]" for i in idx[slack]]
+            was = np.asarray(carried.get(mb.name, np.zeros(N.size + 1, bool)), bool)
+            if was.size > idx.max(initial=-1):
+                rep.failing += [f"{mb.name}[{i}] (slack)" for i in idx[slack & was[idx]]]
+        elif mb.kind == "strut" and mb.name in cap.struts:
+            N = g.axial_force(x[:, g.nodes[0]], x[:, g.nodes[1]])
+            note("strut", mb.name, np.maximum(-N, 0.0) / np.asarray(cap.struts[mb.name], float), "buckling")
+    for kind in best:
+        if np.isfinite(best[kind][0]):
+            setattr(rep, f"{kind}_utilisation", best[kind][0])
+            setattr(rep, f"{kind}_at", best[kind][1])
+    return rep
+
+
 @dataclass
 class CableLossRow:
     """Sudden loss of one cable element from a loaded state.
@@ -373,11 +463,15 @@ class CableLossRow:
     cable "member[element]"; force [N] its tension before; static_ok / amplified_ok: the nonlinear static
     analysis of the structure without it (its pull released; amplified: plus (factor - 1) x the released pull,
     the pseudo-static dynamic amplification) converged to a stable equilibrium; *_displacement [m] the largest
-    nodal translation change from the loaded state; max_cable_utilisation [-] (amplified state) the largest
-    tension / breaking force of the remaining cables, slack the cables slack there; failing: members whose
-    tension exceeds the breaking force; daf [-] the linear dynamic amplification (Newmark, Rayleigh ζ),
-    linear_min_tension [N] the lowest tension another cable reaches in that linear response (< 0: it would
-    slacken, the linear DAF is then only indicative); message: why a solve failed."""
+    nodal translation change from the loaded state; amplified: the :class:`MemberReport` of the amplified state
+    (peak rod / cable / strut utilisations, max deflection, failing members); max_cable_utilisation [-]
+    (amplified state) the largest tension / breaking force of the remaining cables, slack the cables slack
+    there; failing: the amplified state's failing members; daf [-] the linear dynamic amplification (Newmark,
+    Rayleigh ζ), linear_min_tension [N] the lowest tension another cable reaches in that linear response (< 0: it
+    would slacken, the linear DAF is then only indicative); dynamic: the MemberReport of the linear response at
+    its peak (the damaged structure at the loaded state + u(t_peak), evaluated by the nonlinear members; None
+    when the linear response is not valid: another cable slackens in it, or no response); message: why a solve
+    failed."""
 
     cable: str
     force: float
@@ -391,6 +485,14 @@ class CableLossRow:
     daf: float
     linear_min_tension: float
     message: str = ""
+    amplified: MemberReport | None = None
+    dynamic: MemberReport | None = None
+    linear_peak_deflection: float = float("nan")
+
+    @property
+    def survives(self) -> bool:
+        """A stable amplified equilibrium in which no member fails."""
+        return bool(self.amplified_ok and self.amplified is not None and not self.amplified.failing)
 
 
 def cable_loss_static(state, member: str, element: int, factor: float = 1.0):
@@ -413,16 +515,53 @@ def cable_loss_static(state, member: str, element: int, factor: float = 1.0):
     return run_stages(s, [st])
 
 
+def _damaged(structure, member: str, element: int):
+    """The structure without element ``element`` of ``member`` and {member: original indices of the kept}."""
+    from bendact_cli.mechanics.structure import Member
+
+    mb = structure.member(member)
+    keep = np.setdiff1d(np.arange(mb.n_elements), [int(element)])
+    if keep.size == 0:
+        return structure.without_member(member), {}
+    return structure.with_member(Member(mb.name, mb.kind, mb.group.subset(keep))), {member: keep}
+
+
+def _linear_peak_state(model, x, frames, lin):
+    """The state x + u(t*), frames rotated by θ(t*) at the time t* of the linear response's largest translation."""
+    from bendact_cli.mechanics import rotations as rot
+    from bendact_cli.mechanics.modal import free_index
+
+    tr = lin.transient
+    f = free_index(model)
+    n = model.n_nodes
+    full = np.zeros(6 * n)
+    gov = 6 * lin.peak_node + lin.peak_dof
+    j = int(np.flatnonzero(f == gov)[0])
+    k = int(np.argmax(np.abs(tr.u[j])))
+    full[f] = tr.u[:, k]
+    U = full.reshape(n, 6).T
+    return x + U[:3], np.einsum("ijn,jkn->ikn", rot.expm_so3(U[3:]), frames)
+
+
 def cable_loss_assessment(state, cables, *, factor: float = 2.0, line_mass=None, damping_ratio: float = 0.01,
-                          duration=None, dt=None) -> list:
+                          duration=None, dt=None, capacities: MemberCapacities | None = None,
+                          vertical: int = 1) -> list:
     """:class:`CableLossRow` for every ``(member, element)`` of ``cables`` removed from the StageState
     ``state``: nonlinear static (factor 1 and ``factor``) and the linear Newmark response
-    (:func:`bendact_cli.mechanics.transient.cable_loss_response`)."""
+    (:func:`bendact_cli.mechanics.transient.cable_loss_response`); member checks against ``capacities``
+    (:func:`member_report`) at the amplified state and at the linear response's peak; ``vertical`` the
+    vertical axis (deflections positive downward)."""
     from bendact_cli.mechanics.transient import cable_loss_response
 
     rows = []
     x0 = state.x
     model = state.structure.model()
+    carried = {}
+    for mb in state.structure.members:
+        if mb.kind == "cable":
+            g = mb.group
+            xa, xb = x0[:, g.nodes[0]], x0[:, g.nodes[1]]
+            carried[mb.name] = (g.axial_force(xa, xb) > 0) & ~np.asarray(g.is_slack(xa, xb), bool)
     for member, e in cables:
         g = state.structure.member(member).group
         N = float(g.axial_force(*model.element_states(state.x, state.frames, g)[:2])[int(e)])
@@ -441,31 +580,28 @@ def cable_loss_assessment(state, cables, *, factor: float = 2.0, line_mass=None,
                 msg.append(f"{tag}: {r.message}")
         disp = {t: (float(np.max(np.linalg.norm(st.x - x0, axis=0))) if st is not None else float("nan"))
                 for t, st in out.items()}
-        util, slack, failing = float("nan"), [], []
+        damaged, imap = _damaged(state.structure, member, e)
         amp = out.get("amplified")
-        if amp is not None:
-            util = 0.0
-            for mname, ms in amp.members.items():
-                if ms.kind != "cable":
-                    continue
-                grp = amp.structure.member(mname).group
-                Fb = np.asarray(grp.breaking_force, float)
-                u = ms.axial_force / Fb
-                if np.any(np.isfinite(u)):
-                    util = max(util, float(np.nanmax(u)))
-                    failing += [f"{mname}[{k}]" for k in np.flatnonzero(u > 1.0)]
-                if ms.slack is not None:
-                    slack += [f"{mname}[{k}]" for k in np.flatnonzero(ms.slack)]
+        arep = (member_report(damaged, amp.x, amp.frames, x0, capacities, carried, index_map=imap,
+                              vertical=vertical) if amp is not None else None)
+        util = arep.cable_utilisation if arep is not None else float("nan")
+        slack = arep.slack if arep is not None else []
+        failing = arep.failing if arep is not None else []
+        drep, lin_defl = None, float("nan")
         try:
             lin = cable_loss_response(model, state.x, state.frames, member, int(e), line_mass=line_mass,
                                       damping_ratio=damping_ratio, duration=duration, dt=dt, factor=factor)
             daf, tmin = lin.amplification, lin.min_tension
+            lin_defl = float(np.max(np.abs(lin.dynamic_peak[vertical])))
+            if tmin > 0:      # the linear response is meaningful only while every other cable stays taut
+                xp, Fp = _linear_peak_state(model, state.x, state.frames, lin)
+                drep = member_report(damaged, xp, Fp, x0, capacities, carried, index_map=imap, vertical=vertical)
         except DesignError as exc:
             daf, tmin = float("nan"), float("nan")
             msg.append(f"linear: {exc.message}")
         rows.append(CableLossRow(name, N, out.get("static") is not None, amp is not None, disp["static"],
                                  disp["amplified"], util, " ".join(slack), " ".join(failing), daf, tmin,
-                                 "; ".join(msg)))
+                                 "; ".join(msg), arep, drep, lin_defl))
     return rows
 
 
@@ -498,9 +634,13 @@ def parse_cable_refs(structure, refs, key: str = "cable_loss.cables") -> list:
 
 
 def cable_loss_checks(rows, stage: str) -> list:
-    """Check rows of a cable-loss assessment: ``cable_loss_equilibrium:<cable>`` (1 when the amplified
-    nonlinear static analysis keeps a stable equilibrium, else 0; >= 1) and ``cable_loss_cables:<cable>`` (the
-    largest remaining cable tension over its breaking force there; < 1)."""
+    """Check rows of a cable-loss assessment, all of the amplified (pseudo-static) state:
+    ``cable_loss_equilibrium:<cable>`` (1 when the amplified nonlinear static analysis keeps a stable
+    equilibrium, else 0; >= 1); when it does: ``cable_loss_cables:<cable>`` (the largest remaining cable
+    tension over its breaking force; < 1), ``cable_loss_rod:<cable>`` (peak rod utilisation; <= 1, when rods
+    have capacities), ``cable_loss_struts:<cable>`` (largest strut compression over its buckling resistance;
+    <= 1, when struts have one) and ``cable_loss_slack:<cable>`` (the number of cables that carried tension
+    before the loss and are slack after it; <= 0). The location names the governing member."""
     from bendact_cli.design.checks import _check
 
     out = []
@@ -508,25 +648,62 @@ def cable_loss_checks(rows, stage: str) -> list:
         out.append(_check(f"cable_loss_equilibrium:{r.cable}", f"the structure keeps a stable equilibrium after the "
                           f"sudden loss of {r.cable} (pseudo-static, released pull x dynamic amplification)",
                           1.0 if r.amplified_ok else 0.0, 1.0, "min", "-", stage, r.cable))
-        if r.amplified_ok:
-            out.append(_check(f"cable_loss_cables:{r.cable}", f"largest cable tension / breaking force after the "
-                              f"loss of {r.cable} (amplified)", r.max_cable_utilisation, 1.0, "lt", "-", stage, r.cable))
+        if not r.amplified_ok:
+            continue
+        a = r.amplified
+        out.append(_check(f"cable_loss_cables:{r.cable}", f"largest cable tension / breaking force after the "
+                          f"loss of {r.cable} (amplified)", r.max_cable_utilisation, 1.0, "lt", "-", stage,
+                          a.cable_at if a is not None else r.cable))
+        if a is None:
+            continue
+        if np.isfinite(a.rod_utilisation):
+            out.append(_check(f"cable_loss_rod:{r.cable}", f"peak rod utilisation |N|/A + |M|/W over f after the "
+                              f"loss of {r.cable} (amplified)", a.rod_utilisation, 1.0, "max", "-", stage, a.rod_at))
+        if np.isfinite(a.strut_utilisation):
+            out.append(_check(f"cable_loss_struts:{r.cable}", f"largest strut compression / buckling resistance "
+                              f"after the loss of {r.cable} (amplified)", a.strut_utilisation, 1.0, "max", "-",
+                              stage, a.strut_at))
+        lost = [f.split(" ")[0] for f in a.failing if f.endswith("(slack)")]
+        out.append(_check(f"cable_loss_slack:{r.cable}", f"cables that carried tension and are slack after the loss "
+                          f"of {r.cable} (amplified)", float(len(lost)), 0.0, "max", "-", stage, " ".join(lost)))
     return out
 
 
 def cable_loss_table(rows) -> dict:
-    """cable_loss.csv columns."""
+    """cable_loss.csv columns: per lost cable, the nonlinear static results (factor 1 and the amplified
+    factor), the amplified state's member report (peak rod / cable / strut utilisations and where, max
+    deflection, failing members), the linear Newmark response (DAF, lowest other-cable tension, peak
+    deflection) and, when that response is valid, its member report at the peak (``dynamic_*``)."""
     f = lambda name: [getattr(r, name) for r in rows]   # noqa: E731
-    return {"cable": np.array(f("cable"), dtype=object), "force [N]": np.array(f("force"), float),
+
+    def rep(which, attr, kind=float):
+        v = [getattr(getattr(r, which), attr) if getattr(r, which) is not None else
+             (float("nan") if kind is float else "") for r in rows]
+        return np.array([" ".join(x) for x in v] if kind is list else v, dtype=float if kind is float else object)
+
+    cols = {"cable": np.array(f("cable"), dtype=object), "force [N]": np.array(f("force"), float),
             "static_equilibrium": np.array(f("static_ok"), dtype=object),
             "amplified_equilibrium": np.array(f("amplified_ok"), dtype=object),
+            "survives": np.array([r.survives for r in rows], dtype=object),
             "static_displacement [m]": np.array(f("static_displacement"), float),
             "amplified_displacement [m]": np.array(f("amplified_displacement"), float),
+            "max_deflection [m]": rep("amplified", "max_deflection"),
+            "rod_utilisation [-]": rep("amplified", "rod_utilisation"), "rod_at": rep("amplified", "rod_at", str),
             "max_cable_utilisation [-]": np.array(f("max_cable_utilisation"), float),
+            "cable_at": rep("amplified", "cable_at", str),
+            "strut_utilisation [-]": rep("amplified", "strut_utilisation"),
+            "strut_at": rep("amplified", "strut_at", str),
             "slack": np.array(f("slack"), dtype=object), "failing": np.array(f("failing"), dtype=object),
             "linear_daf [-]": np.array(f("daf"), float),
             "linear_min_tension [N]": np.array(f("linear_min_tension"), float),
+            "linear_peak_deflection [m]": np.array(f("linear_peak_deflection"), float),
+            "dynamic_rod_utilisation [-]": rep("dynamic", "rod_utilisation"),
+            "dynamic_cable_utilisation [-]": rep("dynamic", "cable_utilisation"),
+            "dynamic_strut_utilisation [-]": rep("dynamic", "strut_utilisation"),
+            "dynamic_max_deflection [m]": rep("dynamic", "max_deflection"),
+            "dynamic_failing": rep("dynamic", "failing", list),
             "message": np.array(f("message"), dtype=object)}
+    return cols
 
 
 # --------------------------------------------------------------------------------------------------

@@ -334,9 +334,17 @@ def cable_loss_assessment(result: TiedArchResult, problem: VerifyProblem):
         raise DesignError(f"load case {case.name!r} did not converge for the cable-loss analysis: {res.message}",
                           key="cable_loss.case")
     state = res.state(case.name)
+    # the member checks of the other limit states: rod N/Nu + M/Mu with fd = fu / material_factor, added
+    # struts against their compression_resistance, cables against their breaking force
+    sec = problem.rod_section
+    fd = problem.rod_fu / problem.criteria.material_factor
+    struts = [m for m in problem.params.added_members if m.kind == "strut"]
+    caps = dy.MemberCapacities(rods={"rod": (sec.A, sec.W, fd)},
+                               struts={"added_struts": np.array([m.compression_resistance for m in struts])}
+                               if struts else {})
     rows = dy.cable_loss_assessment(state, [("cables", k) for k in ks], factor=cl["factor"],
                                     line_mass=cl["line_mass"], damping_ratio=cl["damping_ratio"],
-                                    duration=cl.get("duration"), dt=cl.get("dt"))
+                                    duration=cl.get("duration"), dt=cl.get("dt"), capacities=caps)
     return rows, dy.cable_loss_checks(rows, case.name), {"cable_loss.csv": dy.cable_loss_table(rows)}
 
 

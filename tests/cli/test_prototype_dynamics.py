@@ -75,18 +75,41 @@ def test_cable_loss_from_the_symmetric_case(tmp_path):
     assert json.loads((out / "result.json").read_text())["status"] == "checks_failed"
 
 
-def test_shipped_layout_survives_the_loss_of_any_cable(tmp_path):
-    """With the deck braces of the shipped layout, each main cable and each diagonal lost from the
-    symmetric case leaves a stable equilibrium under twice the released pull."""
+def test_shipped_layout_keeps_equilibrium_and_reports_the_failing_members(tmp_path):
+    """With the deck braces of the shipped layout, each main cable and each diagonal lost from the symmetric
+    case leaves a stable equilibrium under twice the released pull; but losing an outer arch cable buckles
+    braces (compression beyond N_b,Rd) and slackens cables that carried tension, and losing an outer-bay
+    diagonal slackens another: those fail (exit 1). The inner arch cables and the inner diagonals are lost
+    with no member failing; their linear response stays valid (every other cable taut) and its member report at
+    the peak is given. Left and right mirror each other."""
     spec = config_with_changes(tmp_path, "prototype_ch7.yaml", cable_loss={"case": "symmetric", "cables": ["each"]})
     out = tmp_path / "out"
     r = runner.invoke(app, ["prototype", str(spec), "-o", str(out), "--no-figures", "-q"])
-    assert r.exit_code == 0, r.output
-    rows = _rows(out / "cable_loss.csv")
-    assert {row["cable"] for row in rows} >= {"cables_left[0]", "cables_right[3]", "diagonals[7]"}
-    assert all(row["amplified_equilibrium"] == "true" for row in rows)
-    dafs = [float(row["linear_daf [-]"]) for row in rows if row["linear_daf [-]"]]
+    assert r.exit_code == 1, r.output
+    rows = {row["cable"]: row for row in _rows(out / "cable_loss.csv")}
+    assert set(rows) >= {"cables_left[0]", "cables_right[3]", "diagonals[7]"}
+    assert all(row["amplified_equilibrium"] == "true" for row in rows.values())
+    dafs = [float(row["linear_daf [-]"]) for row in rows.values() if row["linear_daf [-]"]]
     assert dafs and all(1.0 < d <= 2.0 for d in dafs)  # a sudden release at most doubles the static response
+    outer = rows["cables_left[0]"]
+    assert outer["survives"] == "false" and "(buckling)" in outer["failing"] and "(slack)" in outer["failing"]
+    assert float(outer["strut_utilisation [-]"]) > 1.0 and f"{outer['strut_at']} (buckling)" in outer["failing"]
+    for side in ("left", "right"):
+        inner = rows[f"cables_{side}[1]"]
+        assert inner["survives"] == "true" and inner["failing"] == ""
+        assert 0 < float(inner["rod_utilisation [-]"]) < 1 and float(inner["strut_utilisation [-]"]) < 1
+        assert float(inner["linear_min_tension [N]"]) > 0 and 0 < float(inner["dynamic_rod_utilisation [-]"]) < 1
+    for a, b in (("cables_left[0]", "cables_right[0]"), ("cables_left[1]", "cables_right[1]")):
+        for col in ("rod_utilisation [-]", "strut_utilisation [-]", "max_deflection [m]"):
+            assert float(rows[a][col]) == pytest.approx(float(rows[b][col]), rel=1e-6)
+    checks = {row["check"]: row for row in _rows(out / "dynamics_checks.csv")}
+    assert checks["cable_loss_struts:cables_left[0]"]["pass"] == "false"
+    assert checks["cable_loss_slack:cables_left[0]"]["pass"] == "false"
+    assert all(checks[f"cable_loss_{k}:cables_left[1]"]["pass"] == "true" for k in ("rod", "struts", "slack", "cables"))
+    doc = json.loads((out / "result.json").read_text())
+    n = len(rows)
+    assert doc["summary"]["cable_loss_equilibrium_kept"] == f"{n} of {n}"
+    assert doc["summary"]["cable_loss_survived"] == f"{sum(row['survives'] == 'true' for row in rows.values())} of {n}"
 
 
 @pytest.mark.parametrize("cables, key", [(["hangers[0]"], "cable_loss.cables[0]"),
