@@ -214,6 +214,11 @@ def _dynamics(spec, fb, res, writer, figures=True) -> dict:
         lm = {m.name: {"rod": fb.section_rod.A * p.rod_density, "strut": fb.section_strut.A * p.steel_density,
                        "cable": p.cable_area * p.cable_density}.get(m.kind, 0.0) if not m.name.startswith("virtual")
               else 0.0 for m in state.structure.members}
+        if not any(v > 0 for k, v in lm.items() if state.structure.member(k).kind == "rod"):
+            from bendact_cli.errors import SpecError
+
+            raise SpecError("the rods have no mass for the linear response to the loss: rod.material.density is 0",
+                            key="rod.material.density")
         # accidental design situation: rods against fu (no material factor), compressed struts against their
         # EN 1993-1-1 6.3.1 buckling resistance at the lengths before the loss, cables against fu x area
         from bendact_cli.design.prototype import buckling_resistance

@@ -226,6 +226,12 @@ def footbridge_modes(model, x, frames, spec: DynamicsSpec, *, deck_group: str | 
             raise DesignError(f"no member {deck_group!r} to carry the deck mass", key="dynamics.deck_mass")
         own = line_mass.get(deck_group, getattr(getattr(g, "section", None), "mass_per_length", 0.0))
         line_mass[deck_group] = np.asarray(own, float) + spec.deck_mass
+    deck = next((g for g in model.groups if g.name == deck_group), None)
+    deck_mu = line_mass.get(deck_group, getattr(getattr(deck, "section", None), "mass_per_length", 0.0))
+    if deck_group is not None and not np.any(np.asarray(deck_mu, float) > 0):
+        # a massless deck has no deck modes: the comfort check would pass without checking anything
+        raise DesignError(f"the deck ({deck_group!r}) has no mass: its density and dynamics.deck_mass are both 0; "
+                          "give the material density or a deck mass for a modal analysis", key="dynamics.deck_mass")
     unknown = [k for k in spec.line_mass if k not in {g.name for g in model.groups}]
     if unknown:
         raise DesignError(f"no member named {unknown[0]!r} (have {', '.join(g.name for g in model.groups)})",
@@ -269,6 +275,9 @@ def prototype_dynamics(fb, res, spec: DynamicsSpec | None, buckling: bool = Fals
             elif m.kind == "cable":
                 lm[m.name] = p.cable_area * p.cable_density
         lm.update(spec.line_mass)
+        if not any(lm.get(m.name, 0.0) > 0 for m in er.structure.members if m.kind == "rod"):
+            raise DesignError("the deck (the rods) has no mass: rod.material.density and dynamics.deck_mass are both "
+                              "0; give one for a modal analysis", key="dynamics.deck_mass")
         md = modal_analysis(model, er.x, er.frames, n_modes=int(spec.modes), line_mass=lm, lumping=spec.mass,
                             axes=(0, 1))
         width = spec.deck_width if spec.deck_width is not None else p.width_quarters
@@ -764,6 +773,10 @@ def stability_path(model, reference, loaded, loads, opts: StabilityOptions, case
     alpha_cr = float("nan")
     if opts.mode is not None:
         b = linear_buckling(model, reference, loaded, n_modes=int(opts.mode))
+        if b.shapes.shape[2] == 0:
+            raise DesignError(f"case {case!r} has no buckling mode (no load multiplier makes its tangent singular: "
+                              "its load does not soften the structure), so no imperfection in a buckling-mode shape; "
+                              "omit stability.imperfection or exclude the case", key="stability.imperfection.mode")
         if b.shapes.shape[2] < opts.mode:
             raise DesignError(f"case {case!r} has {b.shapes.shape[2]} buckling mode(s), not {opts.mode}",
                               key="stability.imperfection.mode")

@@ -323,6 +323,9 @@ def cable_loss_assessment(result: TiedArchResult, problem: VerifyProblem):
                           key="cable_loss.case")
     if getattr(case, "removed_cables", ()):
         raise DesignError(f"load case {case.name!r} already removes cables", key="cable_loss.case")
+    if not cl["line_mass"].get("rod", 0.0) > 0:
+        raise DesignError("the rod has no mass for the linear response to the loss: rod.material.density and "
+                          "dynamics.deck_mass are both 0", key="rod.material.density")
     structure, stages, am = tied_arch_stages(problem.params, [case], problem.options)
     n_cables = am.cable_family.size
     ks = list(range(n_cables)) if cl.get("cables") is None else [int(k) for k in cl["cables"]]
