@@ -2,7 +2,9 @@
 
 Run: ``.venv/bin/python benchmarks/bench_dynamics.py`` — prints the table and replaces the "## dynamics"
 section of benchmarks/RESULTS.md. Targets of the issue: the first 10 modes of the ch. 7 footbridge under
-0.5 s, a buckling analysis under 0.2 s.
+0.5 s, a buckling analysis under 0.2 s, a 5 s cable-loss time history at 1 ms steps under 30 s
+(``mechanics.transient.cable_loss_response``: damaged tangent, static response, two modal analyses, Newmark
+with the effective stiffness factorised once; the ch. 7 footbridge at its default mesh and a 4x finer rod mesh).
 """
 
 from __future__ import annotations
@@ -26,18 +28,36 @@ from bendact_cli.design.prototype import PrototypeParams, build_footbridge, run_
 from bendact_cli.design.tied_arch import TiedArchParams, analyse_tied_arch  # noqa: E402
 from bendact_cli.mechanics.buckling import linear_buckling  # noqa: E402
 from bendact_cli.mechanics.modal import modal_analysis  # noqa: E402
+from bendact_cli.mechanics.transient import cable_loss_response  # noqa: E402
 
 
-def footbridge():
-    fb = build_footbridge(PrototypeParams())
+def footbridge(n_elements: int = 24):
+    fb = build_footbridge(PrototypeParams(n_elements=n_elements))
     res = run_footbridge(fb)
     er = res.state("erected")
     p = fb.params
     lm = {}
     for m in er.structure.members:
-        lm[m.name] = {"rod": fb.section_rod.A * p.rod_density, "strut": fb.section_strut.A * p.steel_density,
-                      "cable": p.cable_area * p.cable_density}.get(m.kind, 0.0)
+        lm[m.name] = 0.0 if m.name.startswith("virtual") else {
+            "rod": fb.section_rod.A * p.rod_density, "strut": fb.section_strut.A * p.steel_density,
+            "cable": p.cable_area * p.cable_density}.get(m.kind, 0.0)
     return er, res.state("symmetric"), lm
+
+
+def cable_loss_rows():
+    """5 s of the linear response to the sudden loss of an inner arch cable from the symmetric sandbag case,
+    1 ms steps (5000 Newmark steps), ζ = 1 %."""
+    rows = []
+    for n_el in (24, 96):
+        _, sym, lm = footbridge(n_el)
+        m = sym.structure.model()
+        nf = int(m.free_dofs().sum())
+        t, r = best_of(lambda: cable_loss_response(m, sym.x, sym.frames, "cables_left", 1, line_mass=lm,
+                                                   damping_ratio=0.01, duration=5.0, dt=1e-3), 2)
+        rows.append((f"ch. 7 footbridge (rod {n_el} el.), loss of cables_left[1]: 5 s at 1 ms "
+                     f"({r.transient.t.size - 1} Newmark steps)", nf, t,
+                     f"DAF = {r.amplification:.4f}, T1 = {r.periods[0] * 1e3:.1f} ms"))
+    return rows
 
 
 def main():
@@ -63,6 +83,7 @@ def main():
     rows.append(("Table 24 arch (8 el./segment), 6 modes", nfa, t, f"f1 = {md.frequency[0]:.3f} Hz"))
     t, b = best_of(lambda: linear_buckling(m, (a.x, a.frames), (st.x, st.frames)), 5)
     rows.append(("Table 24 arch, buckling of uls_symmetric", nfa, t, f"αcr = {b.alpha_cr:.4g}"))
+    rows += cable_loss_rows()
     try:
         load = os.getloadavg()[0]
     except OSError:
@@ -72,6 +93,7 @@ def main():
              f"load average {load:.1f} (shared 2-core machine); best of 3-5.", "",
              "| analysis | free DoFs | wall time | result |", "| --- | ---: | ---: | --- |"]
     lines += [f"| {a} | {n} | {1e3 * t:.0f} ms | {res} |" for a, n, t, res in rows]
+    lines += ["", "Targets (issue #15): 10 modes < 0.5 s, buckling < 0.2 s, 5 s cable-loss history at 1 ms < 30 s."]
     text = "\n".join(lines) + "\n"
     print(text)
     record_section("dynamics", text)
