@@ -323,6 +323,9 @@ def cable_loss_assessment(result: TiedArchResult, problem: VerifyProblem):
                           key="cable_loss.case")
     if getattr(case, "removed_cables", ()):
         raise DesignError(f"load case {case.name!r} already removes cables", key="cable_loss.case")
+    if not cl["line_mass"].get("rod", 0.0) > 0:
+        raise DesignError("the rod has no mass for the linear response to the loss: rod.material.density and "
+                          "dynamics.deck_mass are both 0", key="rod.material.density")
     structure, stages, am = tied_arch_stages(problem.params, [case], problem.options)
     n_cables = am.cable_family.size
     ks = list(range(n_cables)) if cl.get("cables") is None else [int(k) for k in cl["cables"]]
@@ -334,9 +337,17 @@ def cable_loss_assessment(result: TiedArchResult, problem: VerifyProblem):
         raise DesignError(f"load case {case.name!r} did not converge for the cable-loss analysis: {res.message}",
                           key="cable_loss.case")
     state = res.state(case.name)
+    # the member checks of the other limit states: rod N/Nu + M/Mu with fd = fu / material_factor, added
+    # struts against their compression_resistance, cables against their breaking force
+    sec = problem.rod_section
+    fd = problem.rod_fu / problem.criteria.material_factor
+    struts = [m for m in problem.params.added_members if m.kind == "strut"]
+    caps = dy.MemberCapacities(rods={"rod": (sec.A, sec.W, fd)},
+                               struts={"added_struts": np.array([m.compression_resistance for m in struts])}
+                               if struts else {})
     rows = dy.cable_loss_assessment(state, [("cables", k) for k in ks], factor=cl["factor"],
                                     line_mass=cl["line_mass"], damping_ratio=cl["damping_ratio"],
-                                    duration=cl.get("duration"), dt=cl.get("dt"))
+                                    duration=cl.get("duration"), dt=cl.get("dt"), capacities=caps)
     return rows, dy.cable_loss_checks(rows, case.name), {"cable_loss.csv": dy.cable_loss_table(rows)}
 
 
