@@ -27,7 +27,6 @@ chunks already finished were handed to the caller (the sweep's checkpoint, so ``
 from __future__ import annotations
 
 import os
-from collections import deque
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Iterator
@@ -101,14 +100,14 @@ def compute_from_options(workers: int | None, scheduler: str | None, cluster: st
     return Compute(workers=workers)
 
 
-def _single_blas_thread() -> None:
-    """One BLAS thread per worker process: N workers on N cores without oversubscription."""
+def single_blas_thread() -> None:
+    """One BLAS thread in this (worker) process: N workers on N cores without oversubscription."""
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ.setdefault(var, "1")
+        os.environ.setdefault(var, "1")  # for libraries loaded after this point
     try:
-        from threadpoolctl import threadpool_limits
+        from bendact_cli.design.sweep import set_blas_threads
 
-        threadpool_limits(1)
+        set_blas_threads(1)  # the BLAS already loaded (numpy's, scipy's)
     except Exception:  # noqa: BLE001 - a missing BLAS control only costs speed
         pass
 
@@ -191,7 +190,7 @@ class Runner:
                             f"({type(exc).__name__}); start one with `dask scheduler` and workers with "
                             "`dask worker ADDRESS`", key="--scheduler") from None
         try:
-            self._client.run(_single_blas_thread)
+            self._client.run(single_blas_thread)
         except Exception:  # noqa: BLE001 - only speed is at stake
             pass
 

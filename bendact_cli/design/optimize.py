@@ -465,14 +465,9 @@ def check_genes(problem: DesignProblem) -> None:
 
 # ====================================================================== evaluation with cache and pool
 def _worker_init() -> None:
-    import os
+    from bendact_cli.parallel import single_blas_thread
 
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ.setdefault(var, "1")
-    try:
-        set_blas_threads(1)
-    except Exception:  # noqa: BLE001 - a missing BLAS control only costs speed
-        pass
+    single_blas_thread()
 
 
 def _evaluate_chunk(problem: DesignProblem, genomes: np.ndarray) -> tuple[list, float]:

@@ -567,15 +567,11 @@ def _exit_with_parent(parent_pid: int) -> None:
 
 
 def _worker_init(parent_pid: int | None = None) -> None:
+    from bendact_cli.parallel import single_blas_thread
+
     if parent_pid is not None:
         _exit_with_parent(parent_pid)
-    # one BLAS thread per worker: N workers on N cores without oversubscription
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ.setdefault(var, "1")
-    try:
-        set_blas_threads(1)
-    except Exception:  # noqa: BLE001 - a missing BLAS control only costs speed
-        pass
+    single_blas_thread()
 
 
 def run_sweep(
