@@ -29,6 +29,7 @@ import numpy as np
 
 from bendact_cli.errors import DesignError
 from bendact_cli.mechanics import rotations as rot
+from bendact_cli.mechanics.elements import _rod_kernel
 from bendact_cli.mechanics.model import BeamSection
 
 __all__ = ["BeamGEM"]
@@ -42,6 +43,10 @@ def _einsum_tm(R, v):
 def _einsum_m(R, v):
     """R v for (3, 3, n) x (3, n)."""
     return np.einsum("ikn,kn->in", R, v)
+
+
+def _copy_state(xa, xb, Ra, Rb):
+    return xa.copy(), xb.copy(), Ra.copy(), Rb.copy()
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,6 +96,7 @@ class BeamGEM:
         object.__setattr__(self, "_CG", np.array([s["EA"], s["GA2"], s["GA3"]]))
         object.__setattr__(self, "_CK", np.array([s["GJ"], s["EI2"], s["EI3"]]))
         object.__setattr__(self, "_tiles", {})
+        object.__setattr__(self, "_memo", {})
 
     # ------------------------------------------------------------------ constructors
     @classmethod
@@ -146,12 +152,64 @@ class BeamGEM:
         """Internal end forces (12, n_el) [N, N m] for xa, xb (3, n_el) and Ra, Rb (3, 3, n_el).
 
         The batch may also be a whole multiple of n_el (copies of the elements, used by the
-        vectorised numerical tangent)."""
-        d, Rr, gamma, kappa, CG, CK, _ = self._strains(xa, xb, Ra, Rb)
+        vectorised numerical tangent).
+
+        Fused with :meth:`tangent`: the Newton loop evaluates the residual at an iterate and then
+        the tangent at the same state, so a one-entry memo keeps what the tangent needs (the
+        compiled kernel's tangent itself, else the NumPy strains) for a following ``tangent`` call
+        with identical element states (compared exactly)."""
+        if xa.shape[1] != self.n_elements:        # a tiled batch (numerical tangent): forces only
+            fn = _rod_kernel.kernel()
+            if fn is not None:
+                L0, K0, G0, CG, CK = self._tile(xa.shape[1] // max(self.n_elements, 1))
+                return _rod_kernel.rod_forces_tangent(fn, xa, xb, Ra, Rb, L0, K0, G0, CG, CK, False)[0]
+            return self._forces(self._strains(xa, xb, Ra, Rb))
+        f, _ = self.end_forces_and_tangent(xa, xb, Ra, Rb, _lazy=True)
+        return f
+
+    def end_forces_and_tangent(self, xa, xb, Ra, Rb, _lazy: bool = False):
+        """(end forces (12, n_el), tangent (12, 12, n_el)) at one state, sharing the strains.
+
+        With ``_lazy`` (what :meth:`end_forces` uses) the NumPy path only keeps the strains for a
+        later :meth:`tangent` and returns None as the tangent; the compiled kernel computes both
+        (the tangent costs microseconds there)."""
+        fn = _rod_kernel.kernel()
+        key = self._state_key()
+        if fn is not None:
+            f, K = _rod_kernel.rod_forces_tangent(fn, xa, xb, Ra, Rb, self.rest_length, self.rest_curvature,
+                                                  self.rest_strain, self._CG, self._CK, True)
+            self._memo.clear()
+            self._memo.update(state=_copy_state(xa, xb, Ra, Rb), key=key, K=K)
+            return f, K
+        st = self._strains(xa, xb, Ra, Rb)
+        f = self._forces(st)
+        if _lazy:
+            self._memo.clear()
+            self._memo.update(state=_copy_state(xa, xb, Ra, Rb), key=key, strains=st, forces=f)
+            return f, None
+        return f, self._tangent_from(Ra, st)
+
+    def _state_key(self):
+        # the reference arrays by identity: stages replace them (object.__setattr__), never edit in place
+        return (id(self.rest_length), id(self.rest_curvature), id(self.rest_strain), id(self._CG), id(self._CK))
+
+    def _recall(self, xa, xb, Ra, Rb):
+        """The memo of :meth:`end_forces` if it was taken at exactly this state, else None."""
+        memo = self._memo
+        if not memo or memo["key"] != self._state_key():
+            return None
+        a, b, A, B = memo["state"]
+        if (a.shape == xa.shape and np.array_equal(a, xa) and np.array_equal(b, xb)
+                and np.array_equal(A, Ra) and np.array_equal(B, Rb)):
+            return memo
+        return None
+
+    def _forces(self, st):
+        d, Rr, gamma, kappa, CG, CK, _ = st
         n = _einsum_m(Rr, CG * gamma)
         m = _einsum_m(Rr, CK * kappa)
         h = 0.5 * rot._cross(n, d)
-        out = np.empty((12, xa.shape[1]))
+        out = np.empty((12, d.shape[1]))
         out[0:3] = -n
         out[3:6] = h - m
         out[6:9] = n
@@ -178,7 +236,22 @@ class BeamGEM:
         The result is not symmetric away from equilibrium (spatial spins are not additive
         coordinates); at an equilibrium its symmetric part governs stability.
         """
-        d, Rr, gamma, kappa, CG, CK, L0 = self._strains(xa, xb, Ra, Rb)
+        memo = self._recall(xa, xb, Ra, Rb)
+        if memo is not None:
+            memo = dict(memo)
+            self._memo.clear()          # single use: the caller may keep (or modify) the array
+            if "K" in memo:
+                return memo["K"]
+            return self._tangent_from(memo["state"][2], memo["strains"])
+        fn = _rod_kernel.kernel()
+        if fn is not None:
+            return _rod_kernel.rod_forces_tangent(fn, xa, xb, Ra, Rb, self.rest_length, self.rest_curvature,
+                                                  self.rest_strain, self._CG, self._CK, True)[1]
+        return self._tangent_from(Ra, self._strains(xa, xb, Ra, Rb))
+
+    def _tangent_from(self, Ra, strains) -> np.ndarray:
+        """NumPy tangent (12, 12, n_el) at frames Ra of the i ends and the strains of :meth:`_strains`."""
+        d, Rr, gamma, kappa, CG, CK, L0 = strains
         theta = (kappa + self.rest_curvature) * L0        # Θ, recovered rather than a second log
         n = _einsum_m(Rr, CG * gamma)
         m = _einsum_m(Rr, CK * kappa)
@@ -202,7 +275,7 @@ class BeamGEM:
         dh_uj = -0.5 * (DCn - Nh)
         dh_wi = -0.5 * (D @ dn_wi)
         dh_wj = -0.5 * (D @ dn_wj)
-        K = np.empty((xa.shape[1], 12, 12))
+        K = np.empty((d.shape[1], 12, 12))
         K[:, 0:3, 0:3], K[:, 6:9, 0:3] = Cn, -Cn
         K[:, 0:3, 6:9], K[:, 6:9, 6:9] = -Cn, Cn
         K[:, 0:3, 3:6], K[:, 6:9, 3:6] = -dn_wi, dn_wi

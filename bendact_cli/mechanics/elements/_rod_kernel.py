@@ -1,0 +1,278 @@
+"""Compiled (numba) element loop of the Reissner-Simo rod: end forces and consistent tangent.
+
+The same formulas as :meth:`BeamGEM.end_forces` / :meth:`BeamGEM.tangent` (which stay the NumPy
+reference and the fallback), written as one loop over elements with scalar 3x3 algebra: on the
+small models of the optimiser (tens of elements) the NumPy version is bound by the per-call overhead
+of ~100 array operations, not by arithmetic; the loop does the residual and the tangent of 40
+elements in microseconds.
+
+Optional: used when ``numba`` imports (extra ``fast``) and the environment variable
+``BENDACT_NO_NUMBA`` is not ``1``. numba is imported lazily, on the first kernel call, so the CLI
+start-up does not pay its import; ``cache=True`` keeps the machine code in ``__pycache__`` so only
+the first process on a machine pays the compilation (see benchmarks/RESULTS.md, "rod kernel").
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+_KERNEL = None          # the compiled function once built; False when numba is unavailable / disabled
+
+
+def _loop(xa, xb, Ra, Rb, L0, K0, G0, CG, CK, want_tangent, f, K):  # pragma: no cover - compiled
+    """f (12, m) and, when ``want_tangent``, K (12, 12, m) for the elements (entity axis last)."""
+    m = xa.shape[1]
+    R = np.empty((3, 3))
+    H = np.empty((3, 3))
+    Rr = np.empty((3, 3))
+    Ji = np.empty((3, 3))
+    T = np.empty((3, 3))
+    JRt = np.empty((3, 3))      # J⁻¹ Λiᵀ
+    TJ = np.empty((3, 3))
+    P = np.empty((3, 3))
+    IP = np.empty((3, 3))
+    Cn = np.empty((3, 3))
+    Cm = np.empty((3, 3))
+    D = np.empty((3, 3))
+    G = np.empty((3, 3))
+    Nh = np.empty((3, 3))
+    Mh = np.empty((3, 3))
+    N0 = np.empty(3)
+    M0 = np.empty(3)
+    A = np.empty((3, 3))
+    B = np.empty((3, 3))
+    q = np.empty(4)
+    th = np.empty(3)
+    d = np.empty(3)
+    nv = np.empty(3)
+    mv = np.empty(3)
+    gam = np.empty(3)
+    for e in range(m):
+        # relative rotation Λiᵀ Λj (eq. 30)
+        for i in range(3):
+            for j in range(3):
+                s = 0.0
+                for k in range(3):
+                    s += Ra[k, i, e] * Rb[k, j, e]
+                R[i, j] = s
+        # quaternion (w >= 0): trace branch when safe, else Shepperd's largest pivot
+        tr = R[0, 0] + R[1, 1] + R[2, 2]
+        if tr > 0.0:
+            q[0] = 1.0 + tr
+            q[1] = R[2, 1] - R[1, 2]
+            q[2] = R[0, 2] - R[2, 0]
+            q[3] = R[1, 0] - R[0, 1]
+        else:
+            piv = 0
+            best = tr
+            for k in range(3):
+                if R[k, k] > best:
+                    best = R[k, k]
+                    piv = k + 1
+            if piv == 1:
+                q[0] = R[2, 1] - R[1, 2]
+                q[1] = 1.0 + 2.0 * R[0, 0] - tr
+                q[2] = R[0, 1] + R[1, 0]
+                q[3] = R[0, 2] + R[2, 0]
+            elif piv == 2:
+                q[0] = R[0, 2] - R[2, 0]
+                q[1] = R[0, 1] + R[1, 0]
+                q[2] = 1.0 + 2.0 * R[1, 1] - tr
+                q[3] = R[1, 2] + R[2, 1]
+            else:
+                q[0] = R[1, 0] - R[0, 1]
+                q[1] = R[0, 2] + R[2, 0]
+                q[2] = R[1, 2] + R[2, 1]
+                q[3] = 1.0 + 2.0 * R[2, 2] - tr
+        qn = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+        sg = 1.0 / qn
+        if q[0] < 0.0:
+            sg = -sg
+        for k in range(4):
+            q[k] *= sg
+        w = q[0]
+        s = math.sqrt(q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+        if s < 1e-6:
+            fq = (2.0 / w) * (1.0 - s * s / (3.0 * w * w))
+        else:
+            fq = 2.0 * math.atan2(s, w) / s
+        for k in range(3):
+            th[k] = fq * q[k + 1]
+        # half rotation exp(Θ/2): the normalised (q + 1) (eq. 31)
+        hw, hx, hy, hz = q[0] + 1.0, q[1], q[2], q[3]
+        hn = math.sqrt(hw * hw + hx * hx + hy * hy + hz * hz)
+        hw /= hn
+        hx /= hn
+        hy /= hn
+        hz /= hn
+        H[0, 0] = 1 - 2 * (hy * hy + hz * hz)
+        H[0, 1] = 2 * (hx * hy - hw * hz)
+        H[0, 2] = 2 * (hx * hz + hw * hy)
+        H[1, 0] = 2 * (hx * hy + hw * hz)
+        H[1, 1] = 1 - 2 * (hx * hx + hz * hz)
+        H[1, 2] = 2 * (hy * hz - hw * hx)
+        H[2, 0] = 2 * (hx * hz - hw * hy)
+        H[2, 1] = 2 * (hy * hz + hw * hx)
+        H[2, 2] = 1 - 2 * (hx * hx + hy * hy)
+        for i in range(3):
+            for j in range(3):
+                Rr[i, j] = Ra[i, 0, e] * H[0, j] + Ra[i, 1, e] * H[1, j] + Ra[i, 2, e] * H[2, j]
+        L = L0[e]
+        for i in range(3):
+            d[i] = xb[i, e] - xa[i, e]
+        # strains (eqs. 36, 38), resultants n = Λr C_Γ Γd, m = Λr C_K Kd
+        for i in range(3):
+            gam[i] = (Rr[0, i] * d[0] + Rr[1, i] * d[1] + Rr[2, i] * d[2]) / L - G0[i, e]
+            N0[i] = CG[i, e] * gam[i]
+            M0[i] = CK[i, e] * (th[i] / L - K0[i, e])
+        for i in range(3):
+            nv[i] = Rr[i, 0] * N0[0] + Rr[i, 1] * N0[1] + Rr[i, 2] * N0[2]
+            mv[i] = Rr[i, 0] * M0[0] + Rr[i, 1] * M0[1] + Rr[i, 2] * M0[2]
+        h0 = 0.5 * (nv[1] * d[2] - nv[2] * d[1])
+        h1 = 0.5 * (nv[2] * d[0] - nv[0] * d[2])
+        h2 = 0.5 * (nv[0] * d[1] - nv[1] * d[0])
+        f[0, e], f[1, e], f[2, e] = -nv[0], -nv[1], -nv[2]
+        f[3, e], f[4, e], f[5, e] = h0 - mv[0], h1 - mv[1], h2 - mv[2]
+        f[6, e], f[7, e], f[8, e] = nv[0], nv[1], nv[2]
+        f[9, e], f[10, e], f[11, e] = h0 + mv[0], h1 + mv[1], h2 + mv[2]
+        if not want_tangent:
+            continue
+        # Θ recovered from Kd as the NumPy tangent does
+        for i in range(3):
+            th[i] = ((th[i] / L - K0[i, e]) + K0[i, e]) * L
+        t2 = th[0] * th[0] + th[1] * th[1] + th[2] * th[2]
+        t = math.sqrt(t2)
+        # J⁻¹(Θ) = 1 - Θ^/2 + dc Θ^²
+        if t < 0.1:
+            dc = 1.0 / 12.0 + t2 * (1.0 / 720.0 + t2 * (1.0 / 30240.0 + t2 / 1209600.0))
+        else:
+            hf = 0.5 * t
+            dc = (1.0 - hf * math.cos(hf) / math.sin(hf)) / t2
+        # T(Θ/2) = 1 + b v^ + c v^² with v = Θ/2
+        v0, v1, v2 = 0.5 * th[0], 0.5 * th[1], 0.5 * th[2]
+        u2 = v0 * v0 + v1 * v1 + v2 * v2
+        u = math.sqrt(u2)
+        if u < 1e-4:
+            bc = 0.5 - u2 / 24.0
+        else:
+            sh = math.sin(0.5 * u) / u
+            bc = 2.0 * sh * sh
+        if u < 0.1:
+            cc = 1.0 / 6.0 + u2 * (-1.0 / 120.0 + u2 * (1.0 / 5040.0 + u2 * (-1.0 / 362880.0 + u2 / 39916800.0)))
+        else:
+            cc = (u - math.sin(u)) / (u * u * u)
+        # V^² = v vᵀ - |v|² 1
+        for i in range(3):
+            for j in range(3):
+                dij = 1.0 if i == j else 0.0
+                Ji[i, j] = dij + dc * (th[i] * th[j] - t2 * dij)
+                T[i, j] = dij
+        Ji[0, 1] += 0.5 * th[2]
+        Ji[0, 2] -= 0.5 * th[1]
+        Ji[1, 0] -= 0.5 * th[2]
+        Ji[1, 2] += 0.5 * th[0]
+        Ji[2, 0] += 0.5 * th[1]
+        Ji[2, 1] -= 0.5 * th[0]
+        d[0], d[1], d[2] = v0, v1, v2          # d reused as scratch for v, restored below
+        for i in range(3):
+            for j in range(3):
+                dij = 1.0 if i == j else 0.0
+                T[i, j] += cc * (d[i] * d[j] - u2 * dij)
+        for i in range(3):
+            d[i] = xb[i, e] - xa[i, e]
+        T[0, 1] -= bc * v2
+        T[0, 2] += bc * v1
+        T[1, 0] += bc * v2
+        T[1, 2] -= bc * v0
+        T[2, 0] -= bc * v1
+        T[2, 1] += bc * v0
+        for i in range(3):
+            for j in range(3):
+                JRt[i, j] = Ji[i, 0] * Ra[j, 0, e] + Ji[i, 1] * Ra[j, 1, e] + Ji[i, 2] * Ra[j, 2, e]
+        for i in range(3):
+            for j in range(3):
+                TJ[i, j] = T[i, 0] * JRt[0, j] + T[i, 1] * JRt[1, j] + T[i, 2] * JRt[2, j]
+        for i in range(3):
+            for j in range(3):
+                P[i, j] = 0.5 * (Ra[i, 0, e] * TJ[0, j] + Ra[i, 1, e] * TJ[1, j] + Ra[i, 2, e] * TJ[2, j])
+                IP[i, j] = (1.0 if i == j else 0.0) - P[i, j]
+        c0, c1, c2 = CG[0, e] / L, CG[1, e] / L, CG[2, e] / L
+        k0, k1, k2 = CK[0, e] / L, CK[1, e] / L, CK[2, e] / L
+        for i in range(3):
+            for j in range(3):
+                Cn[i, j] = Rr[i, 0] * c0 * Rr[j, 0] + Rr[i, 1] * c1 * Rr[j, 1] + Rr[i, 2] * c2 * Rr[j, 2]
+                Cm[i, j] = Rr[i, 0] * k0 * JRt[0, j] + Rr[i, 1] * k1 * JRt[1, j] + Rr[i, 2] * k2 * JRt[2, j]
+        D[0, 0], D[0, 1], D[0, 2] = 0.0, -d[2], d[1]
+        D[1, 0], D[1, 1], D[1, 2] = d[2], 0.0, -d[0]
+        D[2, 0], D[2, 1], D[2, 2] = -d[1], d[0], 0.0
+        Nh[0, 0], Nh[0, 1], Nh[0, 2] = 0.0, -nv[2], nv[1]
+        Nh[1, 0], Nh[1, 1], Nh[1, 2] = nv[2], 0.0, -nv[0]
+        Nh[2, 0], Nh[2, 1], Nh[2, 2] = -nv[1], nv[0], 0.0
+        Mh[0, 0], Mh[0, 1], Mh[0, 2] = 0.0, -mv[2], mv[1]
+        Mh[1, 0], Mh[1, 1], Mh[1, 2] = mv[2], 0.0, -mv[0]
+        Mh[2, 0], Mh[2, 1], Mh[2, 2] = -mv[1], mv[0], 0.0
+        # G = Cn D - n^  (∂n/∂ωr)
+        for i in range(3):
+            for j in range(3):
+                G[i, j] = Cn[i, 0] * D[0, j] + Cn[i, 1] * D[1, j] + Cn[i, 2] * D[2, j] - Nh[i, j]
+        for i in range(3):
+            for j in range(3):
+                cn = Cn[i, j]
+                K[i, j, e] = cn
+                K[6 + i, j, e] = -cn
+                K[i, 6 + j, e] = -cn
+                K[6 + i, 6 + j, e] = cn
+                # dh_ui = ½ (D Cn - n^) ; dh_uj = -dh_ui
+                dh = 0.5 * (D[i, 0] * Cn[0, j] + D[i, 1] * Cn[1, j] + D[i, 2] * Cn[2, j] - Nh[i, j])
+                K[3 + i, j, e] = dh
+                K[9 + i, j, e] = dh
+                K[3 + i, 6 + j, e] = -dh
+                K[9 + i, 6 + j, e] = -dh
+                # dn_w = G IP, G P
+                A[i, j] = G[i, 0] * IP[0, j] + G[i, 1] * IP[1, j] + G[i, 2] * IP[2, j]
+                B[i, j] = G[i, 0] * P[0, j] + G[i, 1] * P[1, j] + G[i, 2] * P[2, j]
+        for i in range(3):
+            for j in range(3):
+                a = A[i, j]
+                b = B[i, j]
+                K[i, 3 + j, e] = -a
+                K[6 + i, 3 + j, e] = a
+                K[i, 9 + j, e] = -b
+                K[6 + i, 9 + j, e] = b
+                dhwi = -0.5 * (D[i, 0] * A[0, j] + D[i, 1] * A[1, j] + D[i, 2] * A[2, j])
+                dhwj = -0.5 * (D[i, 0] * B[0, j] + D[i, 1] * B[1, j] + D[i, 2] * B[2, j])
+                mip = Mh[i, 0] * IP[0, j] + Mh[i, 1] * IP[1, j] + Mh[i, 2] * IP[2, j]
+                mp = Mh[i, 0] * P[0, j] + Mh[i, 1] * P[1, j] + Mh[i, 2] * P[2, j]
+                dmwi = -mip - Cm[i, j]
+                dmwj = -mp + Cm[i, j]
+                K[3 + i, 3 + j, e] = dhwi - dmwi
+                K[9 + i, 3 + j, e] = dhwi + dmwi
+                K[3 + i, 9 + j, e] = dhwj - dmwj
+                K[9 + i, 9 + j, e] = dhwj + dmwj
+
+
+def kernel():
+    """The compiled loop, or None (numba missing, ``BENDACT_NO_NUMBA=1``, or compilation failed)."""
+    global _KERNEL
+    if os.environ.get("BENDACT_NO_NUMBA", "") == "1":
+        return None
+    if _KERNEL is None:
+        try:
+            import numba
+            _KERNEL = numba.njit(cache=True, fastmath=False, nogil=True)(_loop)
+        except Exception:   # noqa: BLE001 - any import / build problem means: use NumPy
+            _KERNEL = False
+    return _KERNEL or None
+
+
+def rod_forces_tangent(fn, xa, xb, Ra, Rb, L0, K0, G0, CG, CK, want_tangent: bool):
+    """Run the compiled loop ``fn``: f (12, m) and K (12, 12, m) (None unless ``want_tangent``)."""
+    m = xa.shape[1]
+    f = np.empty((12, m))
+    K = np.empty((12, 12, m)) if want_tangent else np.empty((1, 1, 1))
+    c = np.ascontiguousarray
+    fn(c(xa, float), c(xb, float), c(Ra, float), c(Rb, float), L0, K0, G0, CG, CK, want_tangent, f, K)
+    return f, (K if want_tangent else None)
