@@ -256,7 +256,7 @@ class BeamGEM:
         n = _einsum_m(Rr, CG * gamma)
         m = _einsum_m(Rr, CK * kappa)
         # element-major stacks (n_el, 3, 3): matmul on stacks is much cheaper than einsum here
-        st = lambda A: np.moveaxis(A, -1, 0)  # noqa: E731
+        st = lambda A: A.transpose(2, 0, 1)  # noqa: E731  (a view, cheaper than np.moveaxis)
         Ra_, Rr_ = st(Ra), st(Rr)
         RaT = np.swapaxes(Ra_, 1, 2)
         Jinv = st(rot.t_operator_inverse(theta))
@@ -284,7 +284,7 @@ class BeamGEM:
         K[:, 3:6, 6:9], K[:, 9:12, 6:9] = dh_uj, dh_uj
         K[:, 3:6, 3:6], K[:, 9:12, 3:6] = dh_wi - dm_wi, dh_wi + dm_wi
         K[:, 3:6, 9:12], K[:, 9:12, 9:12] = dh_wj - dm_wj, dh_wj + dm_wj
-        return np.moveaxis(K, 0, -1)
+        return K.transpose(1, 2, 0)
 
     def energy(self, xa, xb, Ra, Rb) -> np.ndarray:
         """Strain energy per element (n_el,) [J]: L0/2 (Γd·C_Γ Γd + Kd·C_K Kd)."""

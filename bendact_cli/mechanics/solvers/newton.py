@@ -175,11 +175,17 @@ def assemble_tangent(model, x, frames, pattern: _Pattern | None = None):
         pattern = _Pattern(model, model.free_dofs())
     nf = pattern.nf
     if pattern.dense:
-        K = np.zeros(nf * nf)
-        for g, sel, r, c, key in pattern.groups:
-            Ke = _group_tangent(g, *model.element_states(x, frames, g))
-            K += np.bincount(key, weights=Ke.ravel()[sel], minlength=nf * nf)
-        return K.reshape(nf, nf)
+        # one scatter of all groups' entries (duplicates summed by bincount, in the same order)
+        vals = [_group_tangent(g, *model.element_states(x, frames, g)).ravel()[sel]
+                for g, sel, _, _, _ in pattern.groups]
+        if not vals:
+            return np.zeros((nf, nf))
+        keys = [key for _, _, _, _, key in pattern.groups]
+        if len(vals) > 1:
+            vals, keys = np.concatenate(vals), np.concatenate(keys)
+        else:
+            vals, keys = vals[0], keys[0]
+        return np.bincount(keys, weights=vals, minlength=nf * nf).reshape(nf, nf)
     vals = [_group_tangent(g, *model.element_states(x, frames, g)).ravel()[sel]
             for g, sel, _, _, _ in pattern.groups]
     return pattern.csc(np.concatenate(vals) if vals else np.zeros(0))
