@@ -163,3 +163,30 @@ def test_newton_uses_the_analytic_tangent_and_matches_the_fd_solution():
     assert np.abs(a.x - b.x).max() < 1e-9 * 2.0
     # a tangent exact to 1e-10 instead of 1e-6..1e-10 changes the iterates only below tolerance
     assert abs(a.iterations - b.iterations) <= 2
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_residual_then_tangent_memo_is_exact_and_state_checked(monkeypatch, compiled):
+    """The fused memo (end_forces keeps what tangent needs at that state) gives the tangent of a
+    fresh evaluation, and is not used at another state, after the reference changed, or twice."""
+    if compiled:
+        pytest.importorskip("numba")
+        monkeypatch.delenv("BENDACT_NO_NUMBA", raising=False)
+    else:
+        monkeypatch.setenv("BENDACT_NO_NUMBA", "1")
+    rng = np.random.default_rng(11)
+    g, state = random_elements(rng, 12, 2.0, 0.1, True, True)
+    fresh = np.array(g.tangent(*state))
+    g.end_forces(*state)
+    assert g._memo[0] is not None
+    assert np.array_equal(g.tangent(*state), fresh)
+    assert g._memo[0] is None                       # used once
+    other = (state[0], state[1] + 1e-3, state[2], state[3])
+    g.end_forces(*state)
+    K_other = g.tangent(*other)
+    assert np.array_equal(K_other, np.array(BeamGEM(g.nodes, g.section, g.rest_length, g.rest_curvature,
+                                                    g.rest_strain).tangent(*other)))
+    g.end_forces(*state)
+    object.__setattr__(g, "rest_length", g.rest_length * 1.01)   # what a stage does to a shortened member
+    g2 = BeamGEM(g.nodes, g.section, g.rest_length, g.rest_curvature, g.rest_strain)
+    assert np.array_equal(g.tangent(*state), np.array(g2.tangent(*state)))

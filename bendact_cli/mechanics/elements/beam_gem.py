@@ -96,7 +96,7 @@ class BeamGEM:
         object.__setattr__(self, "_CG", np.array([s["EA"], s["GA2"], s["GA3"]]))
         object.__setattr__(self, "_CK", np.array([s["GJ"], s["EI2"], s["EI3"]]))
         object.__setattr__(self, "_tiles", {})
-        object.__setattr__(self, "_memo", {})
+        object.__setattr__(self, "_memo", [None])   # one slot: (reference, state, K | None, strains | None)
 
     # ------------------------------------------------------------------ constructors
     @classmethod
@@ -174,34 +174,38 @@ class BeamGEM:
         later :meth:`tangent` and returns None as the tangent; the compiled kernel computes both
         (the tangent costs microseconds there)."""
         fn = _rod_kernel.kernel()
-        key = self._state_key()
         if fn is not None:
             f, K = _rod_kernel.rod_forces_tangent(fn, xa, xb, Ra, Rb, self.rest_length, self.rest_curvature,
                                                   self.rest_strain, self._CG, self._CK, True)
-            self._memo.clear()
-            self._memo.update(state=_copy_state(xa, xb, Ra, Rb), key=key, K=K)
+            if _lazy:
+                self._memo[0] = (self._reference(), _copy_state(xa, xb, Ra, Rb), K, None)
             return f, K
         st = self._strains(xa, xb, Ra, Rb)
         f = self._forces(st)
         if _lazy:
-            self._memo.clear()
-            self._memo.update(state=_copy_state(xa, xb, Ra, Rb), key=key, strains=st, forces=f)
+            self._memo[0] = (self._reference(), _copy_state(xa, xb, Ra, Rb), None, st)
             return f, None
         return f, self._tangent_from(Ra, st)
 
-    def _state_key(self):
-        # the reference arrays by identity: stages replace them (object.__setattr__), never edit in place
-        return (id(self.rest_length), id(self.rest_curvature), id(self.rest_strain), id(self._CG), id(self._CK))
+    def _reference(self):
+        # the reference arrays themselves (compared by identity: stages replace them with
+        # object.__setattr__, never edit them in place; holding them keeps their ids unique)
+        return (self.rest_length, self.rest_curvature, self.rest_strain, self._CG, self._CK)
 
     def _recall(self, xa, xb, Ra, Rb):
-        """The memo of :meth:`end_forces` if it was taken at exactly this state, else None."""
-        memo = self._memo
-        if not memo or memo["key"] != self._state_key():
+        """The memo entry of :meth:`end_forces` if it was taken at exactly this state (and the same
+        reference), else None; an entry is used once (the slot is emptied)."""
+        entry = self._memo[0]        # one read: the slot is swapped whole, never edited (threads)
+        if entry is None:
             return None
-        a, b, A, B = memo["state"]
+        ref, (a, b, A, B), _, _ = entry
+        if not all(r is c for r, c in zip(ref, self._reference())):
+            return None
         if (a.shape == xa.shape and np.array_equal(a, xa) and np.array_equal(b, xb)
                 and np.array_equal(A, Ra) and np.array_equal(B, Rb)):
-            return memo
+            if self._memo[0] is entry:
+                self._memo[0] = None
+            return entry
         return None
 
     def _forces(self, st):
@@ -236,13 +240,10 @@ class BeamGEM:
         The result is not symmetric away from equilibrium (spatial spins are not additive
         coordinates); at an equilibrium its symmetric part governs stability.
         """
-        memo = self._recall(xa, xb, Ra, Rb)
-        if memo is not None:
-            memo = dict(memo)
-            self._memo.clear()          # single use: the caller may keep (or modify) the array
-            if "K" in memo:
-                return memo["K"]
-            return self._tangent_from(memo["state"][2], memo["strains"])
+        entry = self._recall(xa, xb, Ra, Rb)
+        if entry is not None:               # single use: the caller may keep (or modify) the array
+            _, state, K, strains = entry
+            return K if K is not None else self._tangent_from(state[2], strains)
         fn = _rod_kernel.kernel()
         if fn is not None:
             return _rod_kernel.rod_forces_tangent(fn, xa, xb, Ra, Rb, self.rest_length, self.rest_curvature,
