@@ -6,8 +6,8 @@ load cases (SLS symmetric, SLS half span, ULS symmetric) from the erected state 
 ``run_stages`` (tests/staged_adapters.py, what design/tied_arch.py is being migrated to), beside
 ``analyse_tied_arch`` on the same genomes in the same run (interleaved).
 
-Run: ``.venv/bin/python benchmarks/bench_engine_ch6.py [--genomes N] [--profile] [--no-record]``;
-replaces the "## staged engine on the ch. 6 problem" section of RESULTS.md. 1 BLAS thread.
+Run: ``.venv/bin/python benchmarks/bench_engine_ch6.py [--genomes N] [--profile] [--no-record]``
+(``BENDACT_NO_NUMBA=1``: the NumPy rod kernel even where numba is installed); replaces the "## staged engine on the ch. 6 problem" section of RESULTS.md. 1 BLAS thread.
 """
 
 from __future__ import annotations
@@ -36,6 +36,7 @@ from _results import record_section  # noqa: E402
 
 from bendact_cli.design import optimize as op  # noqa: E402
 from bendact_cli.design.tied_arch import analyse_tied_arch  # noqa: E402
+from bendact_cli.mechanics.elements import _rod_kernel  # noqa: E402
 from bendact_cli.mechanics.stages import run_stages  # noqa: E402
 
 _spec = importlib.util.spec_from_file_location("staged_adapters", ROOT / "tests" / "staged_adapters.py")
@@ -96,18 +97,20 @@ def main() -> int:
                     if hasattr(a, "cases") and last in getattr(a, "cases", {}) else np.nan
     both = ok_eng & ok_arch
     te, ta = t_eng[both].mean(), t_arch[both].mean()
+    kernel = "compiled (numba)" if _rod_kernel.kernel() is not None else "NumPy"
     lines = [f"## staged engine on the ch. 6 problem (bench_engine_ch6.py, "
              f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {platform.machine()}, Python "
              f"{platform.python_version()}, numpy {np.__version__}, 1 BLAS thread, load average "
              f"{os.getloadavg()[0]:.1f})", "",
              f"{len(problems)} genomes of configs/optimize_ch6.yaml (Sobol, seed 123); one analysis = activation "
              "to f/a = 6 % (T0, T1 unknown), erected, SLS symmetric, SLS half span, ULS symmetric; best CPU time (process_time, 1 BLAS thread: one core) of "
-             f"{args.repeat} per genome, the two interleaved. {args.note}", "",
+             f"{args.repeat} per genome, the two interleaved. Rod kernel: {kernel}. {args.note}", "",
              "| | run_stages (staged adapter) | analyse_tied_arch |", "|---|---|---|",
              f"| converged | {ok_eng.sum()} / {len(problems)} | {ok_arch.sum()} / {len(problems)} |",
              f"| mean time per analysis [ms] | {1e3 * te:.1f} | {1e3 * ta:.1f} |",
              f"| analyses / s (one core) | {1 / te:.1f} | {1 / ta:.1f} |",
-             f"| Newton iterations per analysis (engine, mean) | {its[both].mean():.1f} | |", ""]
+             f"| Newton iterations per analysis (engine, mean) | {its[both].mean():.1f} | |",
+             f"| CPU per Newton iteration (engine, incl. the stage set-up) [ms] | {1e3 * te / its[both].mean():.2f} | |", ""]
     if np.isfinite(dx).any():
         lines.append(f"Largest difference of the final states: {np.nanmax(dx):.1e} of the span.")
     print("\n".join(lines))
