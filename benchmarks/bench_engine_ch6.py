@@ -79,6 +79,10 @@ def main() -> int:
     ok_arch = np.zeros(len(problems), bool)
     its = np.zeros(len(problems), int)
     dx = np.full(len(problems), np.nan)
+    # with numba: the engine also with the NumPy rod kernel, interleaved (the same run, a fair ratio)
+    compare = _rod_kernel.kernel() is not None and not os.environ.get("BENDACT_NO_NUMBA")
+    t_np = np.full(len(problems), np.inf)
+    dx_np = np.zeros(len(problems))
     cpu0 = time.process_time()
     for _ in range(args.repeat):
         for i, pr in enumerate(problems):
@@ -88,6 +92,14 @@ def main() -> int:
             t = time.process_time()
             a = analyse_tied_arch(pr.params, pr.load_cases, options=pr.options)
             t_arch[i] = min(t_arch[i], time.process_time() - t)
+            if compare:
+                os.environ["BENDACT_NO_NUMBA"] = "1"
+                t = time.process_time()
+                rn = engine(pr)
+                t_np[i] = min(t_np[i], time.process_time() - t)
+                del os.environ["BENDACT_NO_NUMBA"]
+                if r.success and rn.success:
+                    dx_np[i] = max(np.abs(s1.x - s2.x).max() for s1, s2 in zip(r.states, rn.states)) / pr.params.rod_length
             ok_eng[i], ok_arch[i] = r.success, a.success
             its[i] = sum(st.iterations for st in r.states)
             if r.success and a.success:
@@ -111,6 +123,11 @@ def main() -> int:
              f"| analyses / s (one core) | {1 / te:.1f} | {1 / ta:.1f} |",
              f"| Newton iterations per analysis (engine, mean) | {its[both].mean():.1f} | |",
              f"| CPU per Newton iteration (engine, incl. the stage set-up) [ms] | {1e3 * te / its[both].mean():.2f} | |", ""]
+    if compare:
+        tn = t_np[both].mean()
+        lines[-1:-1] = [f"| run_stages with the NumPy rod kernel (BENDACT_NO_NUMBA=1, interleaved) [ms] | {1e3 * tn:.1f} "
+                        f"({1e3 * tn / its[both].mean():.2f} per iteration; compiled / NumPy = {te / tn:.2f}) | |"]
+        lines.append(f"Compiled vs NumPy rod kernel: largest difference of the stage states {dx_np.max():.1e} of the span.")
     if np.isfinite(dx).any():
         lines.append(f"Largest difference of the final states: {np.nanmax(dx):.1e} of the span.")
     print("\n".join(lines))

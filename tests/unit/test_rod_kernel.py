@@ -1,8 +1,11 @@
 """Compiled rod kernel (numba, optional extra ``fast``) against the NumPy reference (issue #14 goal 4).
 
 Both paths evaluate the same formulas; on random 3D states with relative rotations up to near pi,
-curved and pre-strained references, they agree to 1e-12 relative (end forces and tangent). Skipped
-when numba is not installed; ``BENDACT_NO_NUMBA=1`` forces the NumPy path.
+curved and pre-strained references, the end forces are bitwise equal (the loop repeats NumPy's
+operations in NumPy's order and quaternion branch: a reference made stress free by NumPy arithmetic
+stays exactly stress free, as tests/verification/test_buckling_imperfections.py requires) and the
+tangents agree to 1e-14 relative (issue criterion 1e-12). Skipped when numba is not installed;
+``BENDACT_NO_NUMBA=1`` forces the NumPy path.
 """
 
 import numpy as np
@@ -16,7 +19,8 @@ from tests.unit.test_beam_gem_tangent import random_elements
 
 numba = pytest.importorskip("numba")
 
-AGREEMENT = 1e-12
+#: tangent: compiled vs NumPy (matrix products in another association; measured <= 2e-16)
+AGREEMENT = 1e-14
 
 
 def _numpy_reference(g, state):
@@ -41,17 +45,17 @@ def test_compiled_kernel_matches_numpy(compiled, seed, rotation_scale, strain, c
     f_ref, K_ref = _numpy_reference(g, state)
     f, K = _rod_kernel.rod_forces_tangent(compiled, *state, g.rest_length, g.rest_curvature, g.rest_strain,
                                           g._CG, g._CK, True)
-    assert np.abs(f - f_ref).max() <= AGREEMENT * np.abs(f_ref).max()
+    assert np.array_equal(f, f_ref)
     scale = np.abs(K_ref).max(axis=(0, 1))
     assert np.all(np.abs(K - K_ref).max(axis=(0, 1)) <= AGREEMENT * scale)
     # the public methods (fused memo included) give the same on both paths
-    assert np.abs(g.end_forces(*state) - f_ref).max() <= AGREEMENT * np.abs(f_ref).max()
+    assert np.array_equal(g.end_forces(*state), f_ref)
     assert np.all(np.abs(g.tangent(*state) - K_ref).max(axis=(0, 1)) <= AGREEMENT * scale)
 
 
 def test_trace_branch_and_shepperd_branch_agree_across_pi(compiled):
-    """Relative rotations just below and above 120 deg (trace 0: the kernel switches quaternion
-    branch per element) and close to pi."""
+    """Relative rotations just below and above 120 deg (trace 0: a batch with one trace <= 0 takes
+    Shepperd's largest pivot for every element, the trace among the pivots) and close to pi."""
     rng = np.random.default_rng(7)
     g, (xa, xb, Ra, Rb) = random_elements(rng, 40, 1e-9, 0.05, True, False)
     from bendact_cli.mechanics import rotations as rot
@@ -62,7 +66,7 @@ def test_trace_branch_and_shepperd_branch_agree_across_pi(compiled):
     f_ref, K_ref = _numpy_reference(g, (xa, xb, Ra, Rb))
     f, K = _rod_kernel.rod_forces_tangent(compiled, xa, xb, Ra, Rb, g.rest_length, g.rest_curvature,
                                           g.rest_strain, g._CG, g._CK, True)
-    assert np.abs(f - f_ref).max() <= AGREEMENT * np.abs(f_ref).max()
+    assert np.array_equal(f, f_ref)
     assert np.all(np.abs(K - K_ref).max(axis=(0, 1)) <= AGREEMENT * np.abs(K_ref).max(axis=(0, 1)))
 
 

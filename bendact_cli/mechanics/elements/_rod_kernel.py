@@ -50,6 +50,20 @@ def _loop(xa, xb, Ra, Rb, L0, K0, G0, CG, CK, want_tangent, f, K):  # pragma: no
     nv = np.empty(3)
     mv = np.empty(3)
     gam = np.empty(3)
+    # the quaternion branch is chosen for the whole batch, as rotations._quaternion_fast does (the
+    # trace formula only when every trace is positive), so the forces repeat the NumPy arithmetic
+    # operation for operation (a stress-free reference built by NumPy gives exactly zero here too)
+    all_positive = True
+    for e in range(m):
+        tr = 0.0
+        for i in range(3):
+            s = 0.0
+            for k in range(3):
+                s += Ra[k, i, e] * Rb[k, i, e]
+            tr = s if i == 0 else tr + s
+        if not tr > 0.0:
+            all_positive = False
+            break
     for e in range(m):
         # relative rotation Λiᵀ Λj (eq. 30)
         for i in range(3):
@@ -60,7 +74,7 @@ def _loop(xa, xb, Ra, Rb, L0, K0, G0, CG, CK, want_tangent, f, K):  # pragma: no
                 R[i, j] = s
         # quaternion (w >= 0): trace branch when safe, else Shepperd's largest pivot
         tr = R[0, 0] + R[1, 1] + R[2, 2]
-        if tr > 0.0:
+        if all_positive:
             q[0] = 1.0 + tr
             q[1] = R[2, 1] - R[1, 2]
             q[2] = R[0, 2] - R[2, 0]
@@ -72,7 +86,12 @@ def _loop(xa, xb, Ra, Rb, L0, K0, G0, CG, CK, want_tangent, f, K):  # pragma: no
                 if R[k, k] > best:
                     best = R[k, k]
                     piv = k + 1
-            if piv == 1:
+            if piv == 0:
+                q[0] = 1.0 + tr
+                q[1] = R[2, 1] - R[1, 2]
+                q[2] = R[0, 2] - R[2, 0]
+                q[3] = R[1, 0] - R[0, 1]
+            elif piv == 1:
                 q[0] = R[2, 1] - R[1, 2]
                 q[1] = 1.0 + 2.0 * R[0, 0] - tr
                 q[2] = R[0, 1] + R[1, 0]
@@ -88,11 +107,11 @@ def _loop(xa, xb, Ra, Rb, L0, K0, G0, CG, CK, want_tangent, f, K):  # pragma: no
                 q[2] = R[1, 2] + R[2, 1]
                 q[3] = 1.0 + 2.0 * R[2, 2] - tr
         qn = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-        sg = 1.0 / qn
-        if q[0] < 0.0:
-            sg = -sg
         for k in range(4):
-            q[k] *= sg
+            q[k] /= qn
+        if q[0] < 0.0:
+            for k in range(4):
+                q[k] = -q[k]
         w = q[0]
         s = math.sqrt(q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
         if s < 1e-6:
