@@ -64,7 +64,8 @@ def test_sls_deflection_figure_shows_sls_cases_only_with_the_spec_limit(case):
     # the scale is set by the SLS curves and the limit, not by the (larger) ULS deflections
     lo, hi = sorted(ax.get_ylim())
     w_shown = max(np.max(np.abs(ln.get_ydata())) for ln in ax.get_lines())   # SLS curves and the limit
-    assert max(abs(lo), abs(hi)) <= 1.1 * w_shown
+    # (1e-12: matplotlib's 5 % margins put the limit at 1.1 x w_shown give or take one rounding)
+    assert max(abs(lo), abs(hi)) <= 1.1 * w_shown * (1 + 1e-12)
     # the sign convention is on the axis, and the axis is inverted so that down is down
     assert "positive downward" in ax.get_ylabel() and ax.yaxis_inverted()
     # the curves are the checked deflections: the midspan value matches the deflection check
