@@ -29,6 +29,7 @@ import numpy as np
 
 from bendact_cli.errors import DesignError
 from bendact_cli.mechanics import rotations as rot
+from bendact_cli.mechanics.elements import _rod_kernel
 from bendact_cli.mechanics.model import BeamSection
 
 __all__ = ["BeamGEM"]
@@ -42,6 +43,10 @@ def _einsum_tm(R, v):
 def _einsum_m(R, v):
     """R v for (3, 3, n) x (3, n)."""
     return np.einsum("ikn,kn->in", R, v)
+
+
+def _copy_state(xa, xb, Ra, Rb):
+    return xa.copy(), xb.copy(), Ra.copy(), Rb.copy()
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,6 +96,7 @@ class BeamGEM:
         object.__setattr__(self, "_CG", np.array([s["EA"], s["GA2"], s["GA3"]]))
         object.__setattr__(self, "_CK", np.array([s["GJ"], s["EI2"], s["EI3"]]))
         object.__setattr__(self, "_tiles", {})
+        object.__setattr__(self, "_memo", [None])   # one slot: (reference, state, K | None, strains | None)
 
     # ------------------------------------------------------------------ constructors
     @classmethod
@@ -146,12 +152,68 @@ class BeamGEM:
         """Internal end forces (12, n_el) [N, N m] for xa, xb (3, n_el) and Ra, Rb (3, 3, n_el).
 
         The batch may also be a whole multiple of n_el (copies of the elements, used by the
-        vectorised numerical tangent)."""
-        d, Rr, gamma, kappa, CG, CK, _ = self._strains(xa, xb, Ra, Rb)
+        vectorised numerical tangent).
+
+        Fused with :meth:`tangent`: the Newton loop evaluates the residual at an iterate and then
+        the tangent at the same state, so a one-entry memo keeps what the tangent needs (the
+        compiled kernel's tangent itself, else the NumPy strains) for a following ``tangent`` call
+        with identical element states (compared exactly)."""
+        if xa.shape[1] != self.n_elements:        # a tiled batch (numerical tangent): forces only
+            fn = _rod_kernel.kernel()
+            if fn is not None:
+                L0, K0, G0, CG, CK = self._tile(xa.shape[1] // max(self.n_elements, 1))
+                return _rod_kernel.rod_forces_tangent(fn, xa, xb, Ra, Rb, L0, K0, G0, CG, CK, False)[0]
+            return self._forces(self._strains(xa, xb, Ra, Rb))
+        f, _ = self.end_forces_and_tangent(xa, xb, Ra, Rb, _lazy=True)
+        return f
+
+    def end_forces_and_tangent(self, xa, xb, Ra, Rb, _lazy: bool = False):
+        """(end forces (12, n_el), tangent (12, 12, n_el)) at one state, sharing the strains.
+
+        With ``_lazy`` (what :meth:`end_forces` uses) the NumPy path only keeps the strains for a
+        later :meth:`tangent` and returns None as the tangent; the compiled kernel computes both
+        (the tangent costs microseconds there)."""
+        fn = _rod_kernel.kernel()
+        if fn is not None:
+            f, K = _rod_kernel.rod_forces_tangent(fn, xa, xb, Ra, Rb, self.rest_length, self.rest_curvature,
+                                                  self.rest_strain, self._CG, self._CK, True)
+            if _lazy:
+                self._memo[0] = (self._reference(), _copy_state(xa, xb, Ra, Rb), K, None)
+            return f, K
+        st = self._strains(xa, xb, Ra, Rb)
+        f = self._forces(st)
+        if _lazy:
+            self._memo[0] = (self._reference(), _copy_state(xa, xb, Ra, Rb), None, st)
+            return f, None
+        return f, self._tangent_from(Ra, st)
+
+    def _reference(self):
+        # the reference arrays themselves (compared by identity: stages replace them with
+        # object.__setattr__, never edit them in place; holding them keeps their ids unique)
+        return (self.rest_length, self.rest_curvature, self.rest_strain, self._CG, self._CK)
+
+    def _recall(self, xa, xb, Ra, Rb):
+        """The memo entry of :meth:`end_forces` if it was taken at exactly this state (and the same
+        reference), else None; an entry is used once (the slot is emptied)."""
+        entry = self._memo[0]        # one read: the slot is swapped whole, never edited (threads)
+        if entry is None:
+            return None
+        ref, (a, b, A, B), _, _ = entry
+        if not all(r is c for r, c in zip(ref, self._reference())):
+            return None
+        if (a.shape == xa.shape and np.array_equal(a, xa) and np.array_equal(b, xb)
+                and np.array_equal(A, Ra) and np.array_equal(B, Rb)):
+            if self._memo[0] is entry:
+                self._memo[0] = None
+            return entry
+        return None
+
+    def _forces(self, st):
+        d, Rr, gamma, kappa, CG, CK, _ = st
         n = _einsum_m(Rr, CG * gamma)
         m = _einsum_m(Rr, CK * kappa)
         h = 0.5 * rot._cross(n, d)
-        out = np.empty((12, xa.shape[1]))
+        out = np.empty((12, d.shape[1]))
         out[0:3] = -n
         out[3:6] = h - m
         out[6:9] = n
@@ -178,12 +240,24 @@ class BeamGEM:
         The result is not symmetric away from equilibrium (spatial spins are not additive
         coordinates); at an equilibrium its symmetric part governs stability.
         """
-        d, Rr, gamma, kappa, CG, CK, L0 = self._strains(xa, xb, Ra, Rb)
+        entry = self._recall(xa, xb, Ra, Rb)
+        if entry is not None:               # single use: the caller may keep (or modify) the array
+            _, state, K, strains = entry
+            return K if K is not None else self._tangent_from(state[2], strains)
+        fn = _rod_kernel.kernel()
+        if fn is not None:
+            return _rod_kernel.rod_forces_tangent(fn, xa, xb, Ra, Rb, self.rest_length, self.rest_curvature,
+                                                  self.rest_strain, self._CG, self._CK, True)[1]
+        return self._tangent_from(Ra, self._strains(xa, xb, Ra, Rb))
+
+    def _tangent_from(self, Ra, strains) -> np.ndarray:
+        """NumPy tangent (12, 12, n_el) at frames Ra of the i ends and the strains of :meth:`_strains`."""
+        d, Rr, gamma, kappa, CG, CK, L0 = strains
         theta = (kappa + self.rest_curvature) * L0        # Θ, recovered rather than a second log
         n = _einsum_m(Rr, CG * gamma)
         m = _einsum_m(Rr, CK * kappa)
         # element-major stacks (n_el, 3, 3): matmul on stacks is much cheaper than einsum here
-        st = lambda A: np.moveaxis(A, -1, 0)  # noqa: E731
+        st = lambda A: A.transpose(2, 0, 1)  # noqa: E731  (a view, cheaper than np.moveaxis)
         Ra_, Rr_ = st(Ra), st(Rr)
         RaT = np.swapaxes(Ra_, 1, 2)
         Jinv = st(rot.t_operator_inverse(theta))
@@ -202,7 +276,7 @@ class BeamGEM:
         dh_uj = -0.5 * (DCn - Nh)
         dh_wi = -0.5 * (D @ dn_wi)
         dh_wj = -0.5 * (D @ dn_wj)
-        K = np.empty((xa.shape[1], 12, 12))
+        K = np.empty((d.shape[1], 12, 12))
         K[:, 0:3, 0:3], K[:, 6:9, 0:3] = Cn, -Cn
         K[:, 0:3, 6:9], K[:, 6:9, 6:9] = -Cn, Cn
         K[:, 0:3, 3:6], K[:, 6:9, 3:6] = -dn_wi, dn_wi
@@ -211,7 +285,7 @@ class BeamGEM:
         K[:, 3:6, 6:9], K[:, 9:12, 6:9] = dh_uj, dh_uj
         K[:, 3:6, 3:6], K[:, 9:12, 3:6] = dh_wi - dm_wi, dh_wi + dm_wi
         K[:, 3:6, 9:12], K[:, 9:12, 9:12] = dh_wj - dm_wj, dh_wj + dm_wj
-        return np.moveaxis(K, 0, -1)
+        return K.transpose(1, 2, 0)
 
     def energy(self, xa, xb, Ra, Rb) -> np.ndarray:
         """Strain energy per element (n_el,) [J]: L0/2 (Γd·C_Γ Γd + Kd·C_K Kd)."""
