@@ -29,6 +29,9 @@ import yaml  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import _results  # noqa: E402
 
 from bendact_cli.cli.verify import problem_from_spec  # noqa: E402
 from bendact_cli.design.tied_arch import analyse_tied_arch  # noqa: E402
@@ -55,12 +58,7 @@ def problem(tmp: Path, **changes):
 
 
 def best_of(fn, repeat=REPEAT):
-    best, out = np.inf, None
-    for _ in range(repeat):
-        t = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t)
-    return best, out
+    return _results.best_of(fn, repeat)
 
 
 def paired(fn_on, fn_off, repeat=REPEAT):

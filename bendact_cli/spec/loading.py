@@ -515,6 +515,12 @@ def parse_key(key: str) -> Loc:
     return tuple(int(index) if index else name for name, index in re.findall(r"([^.\[\]]+)|\[(\d+)\]", key))
 
 
+def spec_error_at(message: str, loc: Loc, lines: dict[Loc, int]) -> SpecError:
+    """A SpecError for ``loc`` with the YAML line of its deepest part present in ``lines``."""
+    line = next((lines[loc[:depth]] for depth in range(len(loc), -1, -1) if loc[:depth] in lines), None)
+    return SpecError(message, key=format_key(loc), line=line)
+
+
 def line_of(key: str | None, lines: dict[Loc, int] | None = None) -> int | None:
     """YAML line of ``key`` (or of its deepest part given in the spec) in the remembered spec."""
     if not key:

@@ -30,7 +30,7 @@ from pydantic import Field
 
 from bendact_cli.errors import BendactError, SpecError
 from bendact_cli.spec.common import SpecModel
-from bendact_cli.spec.loading import Loc, format_key, read_yaml, validate_data
+from bendact_cli.spec.loading import read_yaml, spec_error_at, validate_data
 from bendact_cli.spec.units import UnitError, parse_quantity
 
 Scalar = Union[float, int, str]
@@ -101,13 +101,7 @@ ALGORITHMS = ("thesis_ga", "nsga2")
 _FRACTION = re.compile(r"^\s*(?P<num>[0-9.eE+-]+)?\s*\*?\s*(?P<ref>L|s)\s*(?:/\s*(?P<den>[0-9.eE+-]+))?\s*$")
 
 
-def _fail(message: str, loc: Loc, lines: dict) -> SpecError:
-    line = None
-    for depth in range(len(loc), -1, -1):
-        if loc[:depth] in lines:
-            line = lines[loc[:depth]]
-            break
-    return SpecError(message, key=format_key(loc), line=line)
+_fail = spec_error_at
 
 
 def bound_value(value: Any, dimension: str | None, L: float, s: float) -> float:

@@ -32,7 +32,7 @@ from pydantic import Field, field_validator, model_validator
 
 from bendact_cli.errors import BendactError, SpecError
 from bendact_cli.spec.common import SpecModel
-from bendact_cli.spec.loading import Loc, read_yaml, validate_data
+from bendact_cli.spec.loading import Loc, read_yaml, spec_error_at, validate_data
 from bendact_cli.spec.units import DIMENSIONS, UnitError, parse_quantity
 
 Scalar = Union[float, int, str]
@@ -204,15 +204,7 @@ def grid_points(spec: SweepSpec) -> int:
 # --------------------------------------------------------------------------- resolution to SI
 
 
-def _fail(message: str, loc: Loc, lines: dict[Loc, int]) -> SpecError:
-    from bendact_cli.spec.loading import format_key
-
-    line = None
-    for depth in range(len(loc), -1, -1):
-        if loc[:depth] in lines:
-            line = lines[loc[:depth]]
-            break
-    return SpecError(message, key=format_key(loc), line=line)
+_fail = spec_error_at
 
 
 def parse_any_quantity(value: Any) -> tuple[float, str | None]:
