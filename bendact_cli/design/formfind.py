@@ -780,8 +780,8 @@ def _load_factors(load_steps) -> tuple[int, np.ndarray | None]:
 
 def _newton_options(settings: dict, load_steps) -> tuple[dict, np.ndarray | None]:
     """solve_path options of a formfind stage solved by Newton (solve_newton's settings mapped:
-    N load steps -> fixed steps of 1/N; ``adaptive`` halving up to ``max_cuts`` times -> ``min_step``)
-    and the stage's load-factor sequence (or None)."""
+    N load steps -> fixed steps of 1/N; ``adaptive`` halving up to ``max_cuts`` times -> ``min_step``;
+    no translation cap, as solve_newton) and the stage's load-factor sequence (or None)."""
     bad = sorted(set(settings) - set(_NEWTON_DEFAULTS))
     if bad:
         raise DesignError(f"unknown newton setting {bad[0]!r}; allowed: {', '.join(sorted(_NEWTON_DEFAULTS))}",
@@ -789,8 +789,13 @@ def _newton_options(settings: dict, load_steps) -> tuple[dict, np.ndarray | None
     s = {**_NEWTON_DEFAULTS, **settings}
     n, factors = _load_factors(s["load_steps"] if load_steps is None else load_steps)
     step = 1.0 / n
+    # max_translation: solve_newton caps no nodal translation (only the spin, by max_rotation); the
+    # engine's default cap (5 mean element lengths per iteration) cut the Newton corrections of a
+    # flexible structure under a large load step (the Bathe-Bolourchi tip moves ~50 in = 5 elements in
+    # its first step), so every iteration of that step moved a fraction of the way: 114 iterations
+    # instead of 29, the same state (issue 14)
     opts = {"tol": float(s["tol"]), "max_iterations": int(s["max_iterations"]), "line_search": bool(s["line_search"]),
-            "max_rotation": float(s["max_rotation"]), "record_energy": bool(s["record_energy"]),
+            "max_rotation": float(s["max_rotation"]), "max_translation": np.inf, "record_energy": bool(s["record_energy"]),
             "stability": s["stability"], "critical_rtol": float(s["critical_rtol"]),
             "initial_step": step, "max_step": step,
             "min_step": step / 2.0 ** int(s["max_cuts"]) if s["adaptive"] else step}

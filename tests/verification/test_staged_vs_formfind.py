@@ -71,6 +71,52 @@ def test_bathe_bolourchi_load_factors_are_solve_newtons_states():
     assert np.abs(res.reactions[:3].sum(axis=1) + P[:3].sum(axis=1)).max() < 1e-9 * np.abs(P).max()
 
 
+def bathe_variant(n_elements, load_steps):
+    """The Bathe-Bolourchi config with another mesh / load stepping, and the core's solve_newton on the
+    same discrete model with the same load steps and tolerance (an independent route: its own
+    solve_path call, no stages)."""
+    import yaml
+
+    from bendact_cli.spec.loading import validate_data
+
+    data = yaml.safe_load((ROOT / "configs" / "formfind_bathe_bolourchi.yaml").read_text())
+    data["rods"][0]["n_elements"] = n_elements
+    data["solver"]["newton"]["load_steps"] = load_steps
+    prob = problem_from_spec(validate_data(data, FormfindSpec))
+    model, _, _, gidx = ff.build_model(prob)
+    P = ff._nodal_loads(prob.loads, model.n_nodes, gidx)
+    steps = tuple(load_steps) if isinstance(load_steps, list) else load_steps
+    ref = solve_newton(model.with_loads(P), load_steps=steps, tol=prob.solver.settings["tol"])
+    return prob, ref
+
+
+@pytest.mark.parametrize("n_elements", [8, 16])
+def test_bathe_bolourchi_load_factors_cost_no_more_than_solve_newton(n_elements):
+    """Issue 14: formfind's Newton (one engine stage per unequal load factor 0.5 / 0.75 / 1) takes no
+    more iterations than solve_newton's path through the same factors, and lands on its state. (With
+    the engine's default translation cap, 5 mean element lengths per iteration, which solve_newton
+    does not have, the first 300 lb step crept to the tip's ~50 in: 114 iterations against 38 at 8
+    elements, 112 against 85 at 16; now 29 and 31.)"""
+    prob, ref = bathe_variant(n_elements, [0.5, 0.75, 1.0])
+    res = run_formfind(prob)
+    assert res.success and ref.success
+    assert res.stages[0].iterations <= ref.iterations, (res.stages[0].iterations, ref.iterations)
+    assert np.abs(res.x - ref.x).max() < TOL_NEWTON * size(ref.x)
+
+
+@pytest.mark.parametrize("n_elements, load_steps", [(8, 3), (16, 1)])
+def test_equal_load_steps_follow_solve_newtons_path(n_elements, load_steps):
+    """N equal load steps: formfind's Newton stage is solve_newton's path (the settings mapped one to
+    one, solve_newton's step control and caps): the same iterations, the same state. (Before the
+    translation cap was lifted: 171 against 152 iterations for 3 steps at 8 elements, 270 against 112
+    for one step at 16.)"""
+    prob, ref = bathe_variant(n_elements, load_steps)
+    res = run_formfind(prob)
+    assert res.success and ref.success
+    assert res.stages[0].iterations == ref.iterations
+    assert np.abs(res.x - ref.x).max() < TOL_NEWTON * size(ref.x)
+
+
 @pytest.mark.parametrize("stem", ["formfind_elastica_newton", "formfind_bending_torsion_newton",
                                   "formfind_example_cross_arch"])
 def test_newton_configs_agree_with_dynamic_relaxation(stem):
