@@ -64,6 +64,15 @@ class _LazyCommands(typer.core.TyperGroup):
         self.add_command(command, name)
         return self.commands[name]
 
+    def get_help_option(self, ctx):
+        """The group's ``--help``, unset (``False``) rather than ``None`` when not given: typer 0.29
+        builds a pydantic TypeAdapter to coerce a ``None`` flag value, which imports pydantic
+        (0.1-0.2 s) on every ``bendact COMMAND ...`` before the command's own ``--help`` runs."""
+        option = super().get_help_option(ctx)
+        if option is not None and option.default is None:
+            option.default = False
+        return option
+
     def format_help(self, ctx, formatter) -> None:
         _plain_flags(self, ctx)
         self._listing = True
@@ -94,8 +103,8 @@ def _version_callback(value: bool) -> None:
 @app.callback()
 def main_callback(
     debug: bool = typer.Option(False, "--debug", help="Show tracebacks of errors."),
-    version: Optional[bool] = typer.Option(None, "--version", callback=_version_callback,
-                                           is_eager=True, help="Show the version and exit."),
+    version: bool = typer.Option(False, "--version", callback=_version_callback,
+                                 is_eager=True, help="Show the version and exit."),
 ) -> None:
     """bendact: form-finding, tied-arch generation, nonlinear verification and design diagrams."""
     STATE["debug"] = debug

@@ -60,15 +60,17 @@ def test_top_level_help_imports_no_command_engine_or_numeric_library():
 
 
 #: what ``bendact COMMAND --help`` must not import: numeric and plotting libraries, the spec models
-#: (pydantic validation of a spec nobody gave), the engines (issue #14: 0.4-1 s of start-up)
-HEAVY_FOR_HELP = ("numpy", "scipy", "matplotlib", "yaml", "pymoo", "dask")
+#: (pydantic validation of a spec nobody gave), the engines (issue #14: 0.4-1 s of start-up), and
+#: pydantic itself (typer 0.29 imports it to coerce a parameter value, 0.1-0.2 s; --help needs none)
+HEAVY_FOR_HELP = ("numpy", "scipy", "matplotlib", "yaml", "pymoo", "dask", "pydantic")
 
 
 @pytest.mark.parametrize("command", ["archgen", "formfind", "verify", "sweep", "optimize", "prototype"])
 def test_a_command_help_imports_only_that_command(command):
     """``bendact COMMAND --help`` loads that command's module only: no other command, no engine
     (design/mechanics), no spec model, no plots, no NumPy/SciPy (scipy.special came in through the
-    sweep's evaluator registration) or matplotlib. Typer itself imports pydantic, so that is allowed."""
+    sweep's evaluator registration) or matplotlib, and no pydantic: typer builds its pydantic
+    coercion of a parameter only when a value is processed, which the group's unset --help used to be."""
     from bendact_cli.cli.app import COMMANDS
 
     mods = _modules_imported_by(command, "--help")
