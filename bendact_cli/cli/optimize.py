@@ -15,7 +15,6 @@ and continues to the same final result as an uninterrupted run with the same see
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import pickle
@@ -37,6 +36,8 @@ CHECKPOINT_DIR = ".optimize_checkpoint"
 
 
 def _spec_hash(raw, base_data, seed) -> str:
+    import hashlib  # here: OpenSSL's start-up is not for --help (issue #14)
+
     payload = json.dumps({"spec": raw, "base": base_data, "seed": seed}, sort_keys=True, default=str)
     return hashlib.sha256(payload.encode()).hexdigest()[:16]
 

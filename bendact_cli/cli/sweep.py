@@ -9,7 +9,6 @@ run can be continued with ``--resume``; it is removed once the outputs are commi
 from __future__ import annotations
 
 import csv
-import hashlib
 import json
 import time
 from pathlib import Path
@@ -77,6 +76,8 @@ def _spec_hash(spec, base_data) -> str:
     """Identity of what a grid point means (base case and evaluator inputs, not the grid itself)."""
     payload = json.dumps({"base": spec.base.model_dump(mode="json"), "base_data": base_data}, sort_keys=True,
                          default=str)
+    import hashlib  # here: OpenSSL's start-up is not for --help (issue #14)
+
     return hashlib.sha256(payload.encode()).hexdigest()[:16]
 
 

@@ -30,9 +30,7 @@ import json
 import math
 import os
 import platform
-import secrets
 import shutil
-import tempfile
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -133,6 +131,8 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` through a temporary file in the same folder and a rename
     (the file gets the mode the umask gives, as an ordinary ``open`` would)."""
     path = Path(path)
+    import tempfile  # here: the commands' --help imports this module (issue #14)
+
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
@@ -306,7 +306,8 @@ def commit_folder(out_dir: str | Path, files: Mapping[str, bytes]) -> list[Path]
     out_dir.absolute().parent.mkdir(parents=True, exist_ok=True)
     recover_out_dir(out_dir)
     mask = _umask()
-    stage = out_dir.parent / f".{out_dir.name}.bendact-{os.getpid()}-{secrets.token_hex(4)}.new"
+    # os.urandom(4).hex() is what secrets.token_hex(4) returns, without importing hmac and OpenSSL
+    stage = out_dir.parent / f".{out_dir.name}.bendact-{os.getpid()}-{os.urandom(4).hex()}.new"
     _step("mkdir")
     os.mkdir(stage, 0o777 & ~mask)
     try:
