@@ -48,7 +48,6 @@ app()
 #: the environment of every run: bytecode cached (in a private folder, not beside the sources) as after
 #: ``pip install`` or any second run; this sandbox sets PYTHONDONTWRITEBYTECODE=1, which makes every
 #: run compile bendact's own modules again (the "no bytecode cache" rows)
-CACHED: dict[str, str | None] = {"PYTHONDONTWRITEBYTECODE": None, "PYTHONPYCACHEPREFIX": ""}
 NO_BYTECODE: dict[str, str | None] = {"PYTHONDONTWRITEBYTECODE": "1", "PYTHONPYCACHEPREFIX": None}
 
 
@@ -62,6 +61,11 @@ def child_env(*changes: dict[str, str | None]) -> dict[str, str]:
             else:
                 env[key] = value
     return env
+
+
+def cached_env(pycache: Path, *changes: dict[str, str | None]) -> dict[str, str]:
+    """The environment of a run with bytecode cached in ``pycache`` (then ``changes``)."""
+    return child_env({"PYTHONDONTWRITEBYTECODE": None, "PYTHONPYCACHEPREFIX": str(pycache)}, *changes)
 
 
 def run_best(argv: list[str], cwd: Path, repeat: int, env: dict[str, str]) -> tuple[float, float]:
@@ -111,7 +115,7 @@ PLAIN = {"TYPER_USE_RICH": "0"}
 
 
 def measure(root: Path, repeat: int, trivial: Path, pycache: Path) -> list[tuple[str, float, float]]:
-    py, env = sys.executable, child_env(CACHED, {"PYTHONPYCACHEPREFIX": str(pycache)})
+    py, env = sys.executable, cached_env(pycache)
     rows = [("python -c pass", *run_best([py, "-c", "pass"], root, repeat, env)),
             ("python -c 'import typer'", *run_best([py, "-c", "import typer"], root, repeat, env)),
             ("python -c 'import typer.rich_utils'", *run_best([py, "-c", "import typer.rich_utils"], root, repeat, env)),
@@ -119,7 +123,7 @@ def measure(root: Path, repeat: int, trivial: Path, pycache: Path) -> list[tuple
     rows.append(("bendact --help", *run_best([py, "-c", BENDACT, "--help"], root, repeat, env)))
     for c in COMMANDS:
         rows.append((f"bendact {c} --help", *run_best([py, "-c", BENDACT, c, "--help"], root, repeat, env)))
-    plain = child_env(CACHED, {"PYTHONPYCACHEPREFIX": str(pycache)}, PLAIN)
+    plain = cached_env(pycache, PLAIN)
     rows.append(("TYPER_USE_RICH=0 bendact --help", *run_best([py, "-c", BENDACT, "--help"], root, repeat, plain)))
     rows.append(("TYPER_USE_RICH=0 bendact verify --help",
                  *run_best([py, "-c", BENDACT, "verify", "--help"], root, repeat, plain)))
@@ -142,9 +146,9 @@ def main() -> None:
         ours = measure(ROOT, args.repeat, trivial, Path(tmp) / "pycache")
         other = measure(args.compare, args.repeat, trivial, Path(tmp) / "pycache_other") if args.compare else None
         cases = {"--help": ["--help"], **{c: [c, "--help"] for c in COMMANDS}}
-        env = child_env(CACHED, {"PYTHONPYCACHEPREFIX": str(Path(tmp) / "pycache")})
+        env = cached_env(Path(tmp) / "pycache")
         split = {n: import_split(a, ROOT, env) for n, a in cases.items()}
-        env_other = child_env(CACHED, {"PYTHONPYCACHEPREFIX": str(Path(tmp) / "pycache_other")})
+        env_other = cached_env(Path(tmp) / "pycache_other")
         split_other = {n: import_split(a, args.compare, env_other) for n, a in cases.items()} if args.compare else None
 
     stamp = dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
