@@ -32,8 +32,9 @@ state of every member and the unknowns).
 from __future__ import annotations
 
 import copy
+import functools
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
@@ -494,7 +495,8 @@ def _prepare(structure: Structure, stage: Stage, si: int):
                 if not rot.is_rotation(R, tol=1e-6):
                     raise DesignError("support frame is not a rotation matrix", key=f"{where}.frame")
                 pf[:, :, node] = R
-    s = replace(s, fixed=fixed, support_positions=pp, support_frames=pf)
+    if stage.supports:
+        s = s._evolve(fixed=fixed, support_positions=pp, support_frames=pf)
     # ---- members removed: their end forces become loads ramped to zero (element indices refer to
     # the members at the stage start, whatever the order of the entries)
     removed_forces = np.zeros((6, n))
@@ -633,16 +635,25 @@ def _unknown_sensitivity(params, t, mu, x, m, n):
 
 
 # ====================================================================== running
-def _check_options(stage: Stage, si: int):
-    """Unknown solver settings are bad input (DesignError naming the key), not a TypeError."""
+@functools.lru_cache(maxsize=8)
+def _keyword_options(fn) -> frozenset:
+    """The keyword-only parameter names of a solver function (``inspect.signature`` once per
+    function object: it costs ~50 µs, once per stage otherwise)."""
     import inspect
 
+    return frozenset(k for k, v in inspect.signature(fn).parameters.items() if v.kind == v.KEYWORD_ONLY)
+
+
+def _check_options(stage: Stage, si: int):
+    """Unknown solver settings are bad input (DesignError naming the key), not a TypeError."""
+    if not stage.options:
+        return
     if stage.solver == "dr":
         from bendact_cli.mechanics.solvers.dynamic_relaxation import solve_dr as fn
-        extra = set()
+        extra = frozenset()
     else:
-        fn, extra = solve_path, {"max_target_step"}
-    allowed = {k for k, v in inspect.signature(fn).parameters.items() if v.kind == v.KEYWORD_ONLY} | extra
+        fn, extra = solve_path, frozenset({"max_target_step"})
+    allowed = _keyword_options(fn) | extra
     bad = sorted(set(stage.options) - allowed)
     if bad:
         raise DesignError(f"unknown {stage.solver} option {bad[0]!r}; allowed: {', '.join(sorted(allowed))}",
@@ -750,7 +761,7 @@ def run_stages(structure: Structure, stages, *, on_step: Callable | None = None)
             t_r = float(res.load_factor)
             loads_t = loads0 + t_r * (loads1 - loads0)
             part = s0.with_state(res.x, res.frames).with_loads(loads_t)
-            part = replace(part, members=tuple(part.member(nm) for nm in names))
+            part = part._evolve(members=tuple(part.member(nm) for nm in names))
             partial = StageState(stage.name, part, np.asarray(res.reactions, float), loads_t, member_states(part),
                                  np.zeros(0), np.zeros(0), int(res.iterations), int(res.steps),
                                  float(res.residual), time.perf_counter() - t0, stage.solver,
@@ -772,7 +783,7 @@ def run_stages(structure: Structure, stages, *, on_step: Callable | None = None)
                                   f"{g_end.prescribed_force[k] / 1e3:.4g} kN in cable {name}[{k}]: a cable would "
                                   "have to push", key=f"stages[{si}].targets")
             done = done.with_member(Member(name, ps.member.kind, g_end))
-        done = replace(done, members=tuple(done.member(nm) for nm in names))
+        done = done._evolve(members=tuple(done.member(nm) for nm in names))   # the stage's member order
         reactions = np.asarray(res.reactions, float)   # at the end values of the parametric members
         states.append(StageState(stage.name, done, reactions, loads1.copy(), _LazyMembers(done),
                                  np.asarray(mu_end, float), np.asarray(tv, float), int(res.iterations), int(steps),

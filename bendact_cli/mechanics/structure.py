@@ -166,6 +166,18 @@ def member_axial_force(member: Member, x, frames) -> np.ndarray:
     return np.sqrt(np.einsum("in,in->n", n, n))
 
 
+def _check_member(m: Member, n: int):
+    """DesignError unless ``m`` has a known kind and references nodes 0..n-1 only."""
+    if m.kind not in MEMBER_KINDS:
+        raise DesignError(f"member kind must be one of {', '.join(MEMBER_KINDS)}, got {m.kind!r}",
+                          key=f"members.{m.name}")
+    nodes = m.nodes
+    if nodes.size and (nodes.min() < 0 or nodes.max() >= n):
+        bad = int(nodes.max()) if nodes.max() >= n else int(nodes.min())
+        raise DesignError(f"member {m.name!r} references node {bad}, which does not exist (0..{n - 1})",
+                          key=f"members.{m.name}")
+
+
 # ====================================================================== structure
 @dataclass(frozen=True, eq=False)
 class Structure:
@@ -194,13 +206,17 @@ class Structure:
             raise DesignError(f"two members are named {dup!r}", key=f"members.{dup}")
         n = self.n_nodes
         for m in self.members:
-            if m.kind not in MEMBER_KINDS:
-                raise DesignError(f"member kind must be one of {', '.join(MEMBER_KINDS)}, got {m.kind!r}",
-                                  key=f"members.{m.name}")
-            if m.n_elements and (m.nodes.min() < 0 or m.nodes.max() >= n):
-                bad = int(m.nodes.max()) if m.nodes.max() >= n else int(m.nodes.min())
-                raise DesignError(f"member {m.name!r} references node {bad}, which does not exist (0..{n - 1})",
-                                  key=f"members.{m.name}")
+            _check_member(m, n)
+
+    def _evolve(self, **changes) -> "Structure":
+        """A copy with ``changes`` made, *without* the member checks of ``__post_init__``: for copies
+        whose members are this structure's (validated when it was made), reordered, or replaced by
+        members checked by the caller, on the same nodes. ``dataclasses.replace`` re-runs the checks
+        (a node-range reduction per member), a share of the set-up of every stage."""
+        new = object.__new__(type(self))
+        new.__dict__.update(self.__dict__)
+        new.__dict__.update(changes)
+        return new
 
     # ------------------------------------------------------------------ lookup
     @property
@@ -223,29 +239,33 @@ class Structure:
     # ------------------------------------------------------------------ copies
     def with_member(self, member: Member) -> "Structure":
         """Copy with ``member`` replacing the member of the same name (or appended)."""
+        _check_member(member, self.n_nodes)
         ms = list(self.members)
         for i, m in enumerate(ms):
             if m.name == member.name:
                 ms[i] = member
-                return replace(self, members=tuple(ms))
-        return replace(self, members=tuple(ms) + (member,))
+                return self._evolve(members=tuple(ms))
+        return self._evolve(members=tuple(ms) + (member,))
 
     def without_member(self, name: str) -> "Structure":
         self.member(name)
-        return replace(self, members=tuple(m for m in self.members if m.name != name))
+        return self._evolve(members=tuple(m for m in self.members if m.name != name))
 
     def with_state(self, x, frames) -> "Structure":
-        return replace(self, positions=np.asarray(x, float), frames=np.asarray(frames, float))
+        x, frames = np.asarray(x, float), np.asarray(frames, float)
+        if x.shape != self.positions.shape:
+            return replace(self, positions=x, frames=frames)    # another node count: check the members
+        return self._evolve(positions=x, frames=frames)
 
     def with_loads(self, loads) -> "Structure":
-        return replace(self, loads=np.asarray(loads, float))
+        return self._evolve(loads=np.asarray(loads, float))
 
     def planar(self, normal_axis: int = 2) -> "Structure":
         """Copy held to the plane normal to axis ``normal_axis`` (default z: uz, wx, wy held)."""
         rows = {0: [0, 4, 5], 1: [1, 3, 5], 2: [2, 3, 4]}[normal_axis]
         fixed = self.fixed.copy()
         fixed[rows, :] = True
-        return replace(self, fixed=fixed)
+        return self._evolve(fixed=fixed)
 
     def rotated(self, R) -> "Structure":
         """The structure rigidly rotated by R (3, 3) about the origin: positions, frames, targets and
