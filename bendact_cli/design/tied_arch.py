@@ -449,7 +449,9 @@ def build_tied_arch(p: TiedArchParams) -> TiedArchModel:
     EI, EA, GA = float(p.EI), float(p.EA), float(p.GA)
     rod_sec = BeamSection(EA=EA, GA2=GA, GA3=GA, GJ=EI / 1.3, EI2=EI, EI3=EI,
                           mass_per_length=float(p.rod_mass_per_length))
-    b.rod("rod", np.vstack([rod_idx[:-1], rod_idx[1:]]), rod_sec)
+    # stress free as placed: straight along e_x with identity frames, so L0 = the element lengths, K0 = 0 and
+    # Γ0 = e1 exactly (what BeamGEM.stress_free computes, without its relative-rotation logarithms)
+    b.rod("rod", np.vstack([rod_idx[:-1], rod_idx[1:]]), rod_sec, rest_length=np.diff(s))
     dev_EA = float(p.deviator_EA) if p.deviator_EA is not None else 1e3 * EA
     dev_nodes = np.vstack([dev_rod, tip_idx])
     if p.deviator_joint == "rigid":

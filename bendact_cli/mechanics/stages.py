@@ -711,7 +711,9 @@ def run_stages(structure: Structure, stages, *, on_step: Callable | None = None)
         for name, ps in params.items():
             ps.wrapper.update(ps.group_at(0.0, mu0))
             wrapped = wrapped.with_member(Member(name, ps.member.kind, ps.wrapper))
-        model = wrapped.model()
+        # the first stage's Model checks the input structure (frames are rotations, ...); later stages
+        # start from solver states (or an initial_state checked above) on members checked as changed
+        model = wrapped.model(check=si == 0)
         active = [m for m in wrapped.members if m.n_elements]
         param_idx = tuple(i for i, m in enumerate(active) if m.name in params)
 

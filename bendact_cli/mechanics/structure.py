@@ -27,7 +27,8 @@ structure is compiled into a :class:`~.model.Model`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+import functools
+from dataclasses import MISSING, dataclass, field, fields, replace
 
 import numpy as np
 
@@ -290,16 +291,40 @@ class Structure:
             a[m.nodes.ravel()] = True
         return a
 
-    def model(self, extra_groups=()) -> Model:
+    def model(self, extra_groups=(), *, check: bool = True) -> Model:
         """The core Model of the current state: member groups (+ ``extra_groups``), held DoFs
-        (nodes attached to nothing held in all DoFs where they are), targets, loads."""
+        (nodes attached to nothing held in all DoFs where they are), targets, loads.
+
+        ``check=False``: the Model is made without the checks of ``Model.__post_init__`` (frames and
+        prescribed frames are rotations, group nodes exist, no loose node): for a state known to pass
+        them — the staged engine's states after the first stage (frames from the solver, supports and
+        members checked where they are changed). About a tenth of a millisecond per stage."""
         fixed = self.fixed.copy()
         loose = ~self.attached_nodes()
         fixed[:, loose] = True
         groups = tuple(m.group for m in self.members if m.n_elements) + tuple(extra_groups)
-        return Model(positions=self.positions, frames=self.frames, groups=groups, fixed=fixed,
-                     prescribed_positions=self.support_positions, prescribed_frames=self.support_frames,
-                     nodal_loads=self.loads)
+        values = dict(positions=self.positions, frames=self.frames, groups=groups, fixed=fixed,
+                      prescribed_positions=self.support_positions, prescribed_frames=self.support_frames,
+                      nodal_loads=self.loads)
+        if check or not _trusted(values):
+            return Model(**values)
+        m = object.__new__(Model)
+        for f in _model_fields():
+            object.__setattr__(m, f.name, values[f.name] if f.init else
+                               f.default_factory() if f.default_factory is not MISSING else f.default)
+        return m
+
+
+@functools.lru_cache(maxsize=1)
+def _model_fields() -> tuple:
+    return fields(Model)
+
+
+def _trusted(values) -> bool:
+    """The arrays are already what Model.__post_init__ makes of them (float / bool ndarrays)."""
+    return (all(type(values[k]) is np.ndarray and values[k].dtype == np.float64
+                for k in ("positions", "frames", "prescribed_positions", "prescribed_frames", "nodal_loads"))
+            and values["fixed"].dtype == np.bool_)
 
 
 # ====================================================================== builder
