@@ -47,7 +47,8 @@ from bendact_cli.mechanics.elements.truss import Truss, chord
 from bendact_cli.mechanics.model import BeamSection
 from bendact_cli.mechanics.solvers.bordered import (BorderedPath, ParametricGroup, solve_path,
                                                     with_active_dof_tangents)
-from bendact_cli.mechanics.structure import Member, RigidLink, Structure, _dof_rows, member_axial_force
+from bendact_cli.mechanics.structure import (Member, RigidLink, Structure, _dof_rows, member_axial_force,
+                                             rod_axial_force)
 
 __all__ = ["AddMember", "Jack", "Shorten", "Support", "Target", "Unknown", "Stage", "MemberState",
            "StageState", "StagedResult", "run_stages", "member_states"]
@@ -292,8 +293,15 @@ def member_states(structure: Structure, x=None, frames=None) -> dict:
     for mb in structure.members:
         g = mb.group
         nodes = mb.nodes
-        st = MemberState(mb.kind, nodes.copy(), member_axial_force(mb, x, F) if mb.n_elements else np.zeros(0))
         xa, xb = x[:, nodes[0]], x[:, nodes[1]]
+        if mb.kind == "rod":   # the section resultants once, for the axial force and the section forces
+            sr = g.section_resultants(xa, xb, F[:, :, nodes[0]], F[:, :, nodes[1]])
+            st = MemberState("rod", nodes.copy(), rod_axial_force(sr, xa, xb) if mb.n_elements else np.zeros(0))
+            st.section_forces = np.concatenate([sr["force"], sr["moment"]])
+            st.midpoints = sr["midpoint"]
+            out[mb.name] = st
+            continue
+        st = MemberState(mb.kind, nodes.copy(), member_axial_force(mb, x, F) if mb.n_elements else np.zeros(0))
         if mb.kind == "cable":
             st.slack = g.is_slack(xa, xb)
             st.jack = g.force_mode.copy()
@@ -302,10 +310,6 @@ def member_states(structure: Structure, x=None, frames=None) -> dict:
                                       g.rest_length)
         elif mb.kind == "strut":
             st.rest_length = g.rest_length.copy()
-        elif mb.kind == "rod":
-            sr = g.section_resultants(xa, xb, F[:, :, nodes[0]], F[:, :, nodes[1]])
-            st.section_forces = np.concatenate([sr["force"], sr["moment"]])
-            st.midpoints = sr["midpoint"]
         out[mb.name] = st
     return out
 

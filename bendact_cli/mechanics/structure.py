@@ -159,12 +159,17 @@ def member_axial_force(member: Member, x, frames) -> np.ndarray:
     if member.kind in ("cable", "strut"):
         return g.axial_force(xa, xb)
     if member.kind == "rod":
-        sr = g.section_resultants(xa, xb, Ra, Rb)
-        n_sp = np.einsum("ijn,jn->in", sr["frame"], sr["force"])
-        _, e = chord(xa, xb)
-        return np.einsum("in,in->n", n_sp, e)
+        return rod_axial_force(g.section_resultants(xa, xb, Ra, Rb), xa, xb)
     n, _ = g.link_force(xa, xb, Ra, Rb)
     return np.sqrt(np.einsum("in,in->n", n, n))
+
+
+def rod_axial_force(resultants: dict, xa, xb) -> np.ndarray:
+    """Axial force (n_el,) [N] of rod elements from their ``section_resultants`` (the spatial resultant
+    Λr N projected on the chord xa -> xb (3, n_el)): see :func:`member_axial_force`."""
+    n_sp = np.einsum("ijn,jn->in", resultants["frame"], resultants["force"])
+    _, e = chord(xa, xb)
+    return np.einsum("in,in->n", n_sp, e)
 
 
 def _check_member(m: Member, n: int):
