@@ -396,6 +396,15 @@ class _ParamState:
         return g
 
 
+def _param_state(params: dict, member: Member, x) -> _ParamState:
+    """The member's _ParamState in ``params``, made on first use (not ``setdefault``: that would build
+    one, with its cable tensions, for every action on the member)."""
+    ps = params.get(member.name)
+    if ps is None:
+        ps = params[member.name] = _ParamState(member, x)
+    return ps
+
+
 def _build_added(spec: AddMember, x, F, structure: Structure, where) -> tuple[Member, np.ndarray | None]:
     """Member stress free at (x, F), and the unstressed length to reach over the stage (or None)."""
     nodes = np.asarray(spec.nodes, int).reshape(2, -1)
@@ -538,10 +547,10 @@ def _prepare(structure: Structure, stage: Stage, si: int):
         mb, target_L0 = _build_added(spec, x, F, s, where)
         s = s.with_member(mb)
         if target_L0 is not None:
-            ps = params.setdefault(mb.name, _ParamState(mb, x))
+            ps = _param_state(params, mb, x)
             ps.L01 = target_L0
         if spec.kind == "cable" and spec.force is not None:
-            ps = params.setdefault(mb.name, _ParamState(mb, x))
+            ps = _param_state(params, mb, x)
             ps.f1 = np.broadcast_to(np.asarray(spec.force, float), (mb.n_elements,)).copy()
     # ---- jacks and shortening
     for k, jk in enumerate(stage.jack):
@@ -550,7 +559,7 @@ def _prepare(structure: Structure, stage: Stage, si: int):
         if mb.kind != "cable":
             raise DesignError(f"only cables can be jacks; {jk.member!r} is a {mb.kind}", key=where)
         idx = _elements(mb, jk.elements, where)
-        ps = params.setdefault(mb.name, _ParamState(mb, x))
+        ps = _param_state(params, mb, x)
         ps.to_force_mode(idx, x)
         force = np.broadcast_to(np.asarray(jk.force, float), idx.shape)
         if np.any(force < 0):
@@ -562,7 +571,7 @@ def _prepare(structure: Structure, stage: Stage, si: int):
         if mb.kind not in ("cable", "strut"):
             raise DesignError(f"only cables and struts can be shortened; {sh.member!r} is a {mb.kind}", key=where)
         idx = _elements(mb, sh.elements, where)
-        ps = params.setdefault(mb.name, _ParamState(mb, x))
+        ps = _param_state(params, mb, x)
         if mb.kind == "cable":
             ps.to_length_mode(idx, x)
         L0 = np.broadcast_to(np.asarray(sh.rest_length, float), idx.shape)
@@ -583,7 +592,7 @@ def _prepare(structure: Structure, stage: Stage, si: int):
             raise DesignError(f"unknown kind must be 'force' or 'length', got {uk.kind!r}", key=f"{where}.kind")
         idx = _elements(mb, uk.elements, where)
         w = np.broadcast_to(np.asarray(uk.weights, float), idx.shape).copy()
-        ps = params.setdefault(mb.name, _ParamState(mb, x))
+        ps = _param_state(params, mb, x)
         if uk.kind == "force":
             ps.to_force_mode(idx, x)
             start = float(np.mean(ps.f0[idx] / w))
@@ -613,15 +622,25 @@ def _prepare(structure: Structure, stage: Stage, si: int):
 def _unknown_sensitivity(params, t, mu, x, m, n):
     """∂f_int/∂μ (6, n, m) of the bordered unknowns, analytic: a jack force unknown adds w e to the
     tip end and -w e to the root end of each of its elements (unit-force end forces); a length
-    unknown changes N by -EA L / L0² w (taut cables and struts; zero for slack cables)."""
+    unknown changes N by -EA L / L0² w (taut cables and struts; zero for slack cables).
+
+    Called once per Newton iteration of a stage with unknowns: the element nodes and scatter indices
+    of each unknown are made on the first call and kept on its _ParamState (fixed along a stage)."""
     S = np.zeros((6 * n, m))
-    dof = np.arange(6)[:, None]
     for ps in params.values():
         if not ps.unknowns:
             continue
-        g = ps.group_at(t, mu)
-        for k, idx, w, kind in ps.unknowns:
-            nodes = g.nodes[:, idx]
+        index = ps.__dict__.get("_sensitivity_index")
+        if index is None:
+            dof = np.arange(6)[:, None]
+            index = []
+            for k, idx, w, kind in ps.unknowns:
+                nodes = ps.member.group.nodes[:, idx]
+                gi = np.concatenate([dof * n + nodes[0][None, :], dof * n + nodes[1][None, :]], axis=0).ravel()
+                index.append((nodes, gi))
+            ps._sensitivity_index = index
+        g = ps.group_at(t, mu) if any(kind != "force" for _, _, _, kind in ps.unknowns) else None
+        for (k, idx, w, kind), (nodes, gi) in zip(ps.unknowns, index):
             L, e = chord(x[:, nodes[0]], x[:, nodes[1]])
             if kind == "force":
                 dN = w
@@ -633,8 +652,7 @@ def _unknown_sensitivity(params, t, mu, x, m, n):
             f = np.zeros((12, idx.size))
             f[0:3] = -dN * e
             f[6:9] = dN * e
-            gi = np.concatenate([dof * n + nodes[0][None, :], dof * n + nodes[1][None, :]], axis=0)
-            S[:, k] += np.bincount(gi.ravel(), weights=f.ravel(), minlength=6 * n)
+            S[:, k] += np.bincount(gi, weights=f.ravel(), minlength=6 * n)
     return S.reshape(6, n, m)
 
 
