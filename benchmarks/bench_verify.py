@@ -1,16 +1,22 @@
-"""Benchmark of the tied-arch engine (``bendact verify``): wall time and Newton iterations vs mesh size.
+"""Benchmark of the tied-arch engine (``bendact verify``): engine time and Newton iterations vs mesh size.
 
 One full verify of the Table 24 arch (T0 = 11.678 kN; activation with the T1 search for perpendicular
 deviators, two SLS patterns, ULS) per mesh density, plus "activation + one service case" (the job OpenSees
-does in about 35 ms on this machine). Reports the error of the span a against the finest mesh.
+does in about 35 ms on this machine). Engine time = the CPU time (``time.process_time``) of the
+``analyse_tied_arch`` call (the staged engine: structure, stages, run_stages, the states read), not the CLI;
+best of ``REPEAT``. Also the split of one full verify: the stage solver (``solve_path``: the Newton
+iterations with its per-stage set-up) vs the rest (structure, stage list, Models, stage states). Reports
+the error of the span a against the finest mesh.
 
 Second part: the library called plainly (``analyse_tied_arch`` with numpy's default multi-threaded
 OpenBLAS, no environment variable set by the caller), with the engine's scoped single-thread BLAS limit
 (threadpoolctl, the default) and without it (the limit disabled: what the library did before), on a quiet
-machine and with a busy second core (a CPU-burner process started by this script for the measurement).
+machine and with a busy second core (a CPU-burner process started by this script for the measurement);
+wall time there (threads).
 
-Run: ``.venv/bin/python benchmarks/bench_verify.py [--append] [--blas-only]`` (``--append`` adds the tables
-to RESULTS.md). No BLAS environment variables are set: the engine limits its BLAS threads itself.
+Run: ``.venv/bin/python benchmarks/bench_verify.py [--no-record] [--blas-only] [--no-blas]``; replaces the
+"## bendact verify" section of RESULTS.md. No BLAS environment variables are set: the engine limits its
+BLAS threads itself.
 """
 
 from __future__ import annotations
@@ -48,13 +54,47 @@ def params(mesh, T0=11678.0):
 
 
 def timed(p, cases):
+    """(best CPU time [s] of the analysis call, result)."""
     best = np.inf
     r = None
     for _ in range(REPEAT):
-        t = time.perf_counter()
+        t = time.process_time()
         r = analyse_tied_arch(p, cases)
-        best = min(best, time.perf_counter() - t)
+        best = min(best, time.process_time() - t)
     return best, r
+
+
+def split(p, cases, repeat=REPEAT):
+    """(analysis CPU [s], of it in solve_path [s]) of the best of ``repeat`` full verifies: the stage solver's
+    share (Newton iterations and its own per-stage set-up) and the rest (set-up and reading the states)."""
+    import functools
+
+    from bendact_cli.mechanics import stages
+
+    orig = stages.solve_path
+    inside = [0.0]
+
+    @functools.wraps(orig)
+    def timed_solve(*a, **k):
+        t = time.process_time()
+        try:
+            return orig(*a, **k)
+        finally:
+            inside[0] += time.process_time() - t
+
+    best = (np.inf, np.inf)
+    stages.solve_path = timed_solve
+    try:
+        for _ in range(repeat):
+            inside[0] = 0.0
+            t = time.process_time()
+            analyse_tied_arch(p, cases)
+            total = time.process_time() - t
+            if total < best[0]:
+                best = (total, inside[0])
+    finally:
+        stages.solve_path = orig
+    return best
 
 
 def peak_moment(r, case="uls_symmetric"):
@@ -77,13 +117,17 @@ def run(T0):
         rows.append((m, n_el, r.arch.model.n_nodes, t_full * 1e3, r.newton_iterations, r.newton_steps, t_one * 1e3,
                      r1.newton_iterations, abs(r.span / ref - 1) * 100, (M_peak / ref_M - 1) * 100,
                      (M_gauss / ref_M - 1) * 100))
-    head = ("| el/segment | rod elements | nodes | full verify [ms] | Newton it. | steps | activation + 1 SLS [ms] "
+    head = ("| el/segment | rod elements | nodes | full verify, CPU [ms] | Newton it. | steps | activation + 1 SLS [ms] "
             "| Newton it. | error of a [%] | ULS peak M: nodes [%] | Gauss points [%] |\n"
             "|---|---|---|---|---|---|---|---|---|---|---|")
     lines = [head] + ["| {} | {} | {} | {:.1f} | {} | {} | {:.1f} | {} | {:.4f} | {:+.3f} | {:+.3f} |".format(*row)
                       for row in rows]
+    tot, sp = split(params(8, T0), cases)
     return "\n".join(lines) + (f"\n\nreference (64 el/segment): a = {ref:.6f} m, ULS symmetric peak |M| = "
-                                f"{ref_M:.2f} N m (element end values)\n")
+                                f"{ref_M:.2f} N m (element end values). 8 el/segment full verify: {1e3 * tot:.1f} ms "
+                                f"CPU, of it {1e3 * sp:.1f} ms ({100 * sp / tot:.0f} %) in the stage solver "
+                                f"(solve_path: Newton iterations and its per-stage set-up), {1e3 * (tot - sp):.1f} ms "
+                                "building the structure, the stages and their Models and reading the states.\n")
 
 
 @contextmanager
@@ -137,13 +181,15 @@ def run_blas(repeat=REPEAT):
     return "\n".join(lines) + "\n"
 
 
-def main(append: bool, blas_only: bool = False):
+def main(record: bool, blas_only: bool = False, blas: bool = True):
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    text = (f"\n## bendact verify (bench_verify.py)\n\n{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
-            f"Python {platform.python_version()}, numpy {np.__version__}, {os.cpu_count()} cores, load average "
-            f"{load:.1f} at the start (shared machine), BLAS threads by default {blas_threads()}, best / median of "
-            f"{REPEAT}. Table 24 arch: activation with the T1 search (augmented Newton), SLS symmetric + half span, "
-            "ULS symmetric; 'activation + 1 SLS' is the job OpenSees does in ~35 ms on this machine.\n")
+    text = (f"## bendact verify (bench_verify.py, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
+            f"{platform.machine()}, Python {platform.python_version()}, numpy {np.__version__})\n\n"
+            f"{os.cpu_count()} cores, load average {load:.1f} at the start (shared machine), BLAS threads by default "
+            f"{blas_threads()}. Table 24 arch on the staged engine (analyse_tied_arch): activation with the T1 "
+            "search (perpendicular deviators), erection, SLS symmetric + half span, ULS symmetric; engine time = "
+            f"CPU time of the analysis call, best of {REPEAT}; 'activation + 1 SLS' is the job OpenSees does in "
+            "~35 ms on this machine.\n")
     if not blas_only:
         for label, T0 in (("row 3, T0 = 11.678 kN (f/a = 0.08)", 11678.0),
                           ("row 6, T0 = 23.629 kN (f/a = 0.18)", 23629.0)):
@@ -151,22 +197,22 @@ def main(append: bool, blas_only: bool = False):
             print(label)
             print(table)
             text += f"\n### Table 24 {label}\n\n{table}"
-        text += ("\nThe cost is Python overhead per Newton iteration (~1 ms: batched element kernels, finite-"
-                 "difference beam tangent in one kernel call, dense solve), almost independent of the mesh below ~50 "
-                 "elements.\n")
-    blas = run_blas()
-    print(text.splitlines()[3])
-    print(blas)
-    text += ("\n### The library called plainly: BLAS threads (Table 24 row 3, full verify)\n\n"
-             "`analyse_tied_arch` without any caller-side BLAS setting. 'engine limit' = the default since session 3 "
-             "(threadpoolctl limits BLAS to one thread inside the call); 'threaded BLAS' = the limit disabled "
-             "(numpy's OpenBLAS with its default threads, as before). 'busy' = a CPU-burner process on the other "
-             "core during the measurement.\n\n" + blas)
-    if append:
-        path = Path(__file__).with_name("RESULTS.md")
-        with path.open("a") as fh:
-            fh.write(text)
+        text += ("\nThe cost is Python overhead per Newton iteration and per stage (batched element kernels, "
+                 "dense solves of ~10^2 unknowns), almost independent of the mesh below ~50 elements.\n")
+    if blas:
+        table = run_blas()
+        print(table)
+        text += ("\n### The library called plainly: BLAS threads (Table 24 row 3, full verify)\n\n"
+                 "`analyse_tied_arch` without any caller-side BLAS setting; wall time. 'engine limit' = the default "
+                 "since session 3 (threadpoolctl limits BLAS to one thread inside the call); 'threaded BLAS' = the "
+                 "limit disabled (numpy's OpenBLAS with its default threads). 'busy' = a CPU-burner process on the "
+                 "other core during the measurement.\n\n" + table)
+    if record:
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from _results import record_section
+
+        record_section("bendact verify", text)
 
 
 if __name__ == "__main__":
-    main("--append" in sys.argv, "--blas-only" in sys.argv)
+    main("--no-record" not in sys.argv, "--blas-only" in sys.argv, "--no-blas" not in sys.argv)
