@@ -28,7 +28,7 @@ structure is compiled into a :class:`~.model.Model`.
 from __future__ import annotations
 
 import functools
-from dataclasses import MISSING, dataclass, field, fields, replace
+from dataclasses import MISSING, dataclass, fields, replace
 
 import numpy as np
 
@@ -325,11 +325,17 @@ def _model_fields() -> tuple:
     return fields(Model)
 
 
+_MODEL_SHAPES = (("positions", (3,)), ("frames", (3, 3)), ("prescribed_positions", (3,)),
+                 ("prescribed_frames", (3, 3)), ("nodal_loads", (6,)))
+
+
 def _trusted(values) -> bool:
-    """The arrays are already what Model.__post_init__ makes of them (float / bool ndarrays)."""
-    return (all(type(values[k]) is np.ndarray and values[k].dtype == np.float64
-                for k in ("positions", "frames", "prescribed_positions", "prescribed_frames", "nodal_loads"))
-            and values["fixed"].dtype == np.bool_)
+    """The arrays are already what Model.__post_init__ makes of them (float / bool ndarrays of the
+    model's shapes); otherwise the checked constructor runs (and names what is wrong)."""
+    n = values["positions"].shape[-1]
+    return (all(type(values[k]) is np.ndarray and values[k].dtype == np.float64 and values[k].shape == lead + (n,)
+                for k, lead in _MODEL_SHAPES)
+            and values["fixed"].dtype == np.bool_ and values["fixed"].shape == (6, n))
 
 
 # ====================================================================== builder

@@ -137,3 +137,11 @@ def test_staged_run_unchanged_by_the_shortcuts():
         assert a.iterations == c.iterations
         np.testing.assert_array_equal(a.x, c.x)
         np.testing.assert_array_equal(a.reactions, c.reactions)
+
+
+def test_unchecked_model_falls_back_to_the_checks_for_odd_arrays():
+    """Arrays that are not the Model's (wrong shape of the loads) go through the checked constructor."""
+    s = _two_bar()
+    bad = s._evolve(loads=np.zeros((2, 6, 3)))
+    with pytest.raises(DesignError, match="nodal_loads"):
+        bad.model(check=False)
