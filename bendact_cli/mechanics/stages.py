@@ -32,8 +32,9 @@ state of every member and the unknowns).
 from __future__ import annotations
 
 import copy
+import functools
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
@@ -46,7 +47,8 @@ from bendact_cli.mechanics.elements.truss import Truss, chord
 from bendact_cli.mechanics.model import BeamSection
 from bendact_cli.mechanics.solvers.bordered import (BorderedPath, ParametricGroup, solve_path,
                                                     with_active_dof_tangents)
-from bendact_cli.mechanics.structure import Member, RigidLink, Structure, _dof_rows, member_axial_force
+from bendact_cli.mechanics.structure import (Member, RigidLink, Structure, _dof_rows, member_axial_force,
+                                             rod_axial_force)
 
 __all__ = ["AddMember", "Jack", "Shorten", "Support", "Target", "Unknown", "Stage", "MemberState",
            "StageState", "StagedResult", "run_stages", "member_states"]
@@ -291,8 +293,15 @@ def member_states(structure: Structure, x=None, frames=None) -> dict:
     for mb in structure.members:
         g = mb.group
         nodes = mb.nodes
-        st = MemberState(mb.kind, nodes.copy(), member_axial_force(mb, x, F) if mb.n_elements else np.zeros(0))
         xa, xb = x[:, nodes[0]], x[:, nodes[1]]
+        if mb.kind == "rod":   # the section resultants once, for the axial force and the section forces
+            sr = g.section_resultants(xa, xb, F[:, :, nodes[0]], F[:, :, nodes[1]])
+            st = MemberState("rod", nodes.copy(), rod_axial_force(sr, xa, xb) if mb.n_elements else np.zeros(0))
+            st.section_forces = np.concatenate([sr["force"], sr["moment"]])
+            st.midpoints = sr["midpoint"]
+            out[mb.name] = st
+            continue
+        st = MemberState(mb.kind, nodes.copy(), member_axial_force(mb, x, F) if mb.n_elements else np.zeros(0))
         if mb.kind == "cable":
             st.slack = g.is_slack(xa, xb)
             st.jack = g.force_mode.copy()
@@ -301,10 +310,6 @@ def member_states(structure: Structure, x=None, frames=None) -> dict:
                                       g.rest_length)
         elif mb.kind == "strut":
             st.rest_length = g.rest_length.copy()
-        elif mb.kind == "rod":
-            sr = g.section_resultants(xa, xb, F[:, :, nodes[0]], F[:, :, nodes[1]])
-            st.section_forces = np.concatenate([sr["force"], sr["moment"]])
-            st.midpoints = sr["midpoint"]
         out[mb.name] = st
     return out
 
@@ -389,6 +394,15 @@ class _ParamState:
         else:
             object.__setattr__(g, "rest_length", L0)
         return g
+
+
+def _param_state(params: dict, member: Member, x) -> _ParamState:
+    """The member's _ParamState in ``params``, made on first use (not ``setdefault``: that would build
+    one, with its cable tensions, for every action on the member)."""
+    ps = params.get(member.name)
+    if ps is None:
+        ps = params[member.name] = _ParamState(member, x)
+    return ps
 
 
 def _build_added(spec: AddMember, x, F, structure: Structure, where) -> tuple[Member, np.ndarray | None]:
@@ -494,7 +508,8 @@ def _prepare(structure: Structure, stage: Stage, si: int):
                 if not rot.is_rotation(R, tol=1e-6):
                     raise DesignError("support frame is not a rotation matrix", key=f"{where}.frame")
                 pf[:, :, node] = R
-    s = replace(s, fixed=fixed, support_positions=pp, support_frames=pf)
+    if stage.supports:
+        s = s._evolve(fixed=fixed, support_positions=pp, support_frames=pf)
     # ---- members removed: their end forces become loads ramped to zero (element indices refer to
     # the members at the stage start, whatever the order of the entries)
     removed_forces = np.zeros((6, n))
@@ -532,10 +547,10 @@ def _prepare(structure: Structure, stage: Stage, si: int):
         mb, target_L0 = _build_added(spec, x, F, s, where)
         s = s.with_member(mb)
         if target_L0 is not None:
-            ps = params.setdefault(mb.name, _ParamState(mb, x))
+            ps = _param_state(params, mb, x)
             ps.L01 = target_L0
         if spec.kind == "cable" and spec.force is not None:
-            ps = params.setdefault(mb.name, _ParamState(mb, x))
+            ps = _param_state(params, mb, x)
             ps.f1 = np.broadcast_to(np.asarray(spec.force, float), (mb.n_elements,)).copy()
     # ---- jacks and shortening
     for k, jk in enumerate(stage.jack):
@@ -544,7 +559,7 @@ def _prepare(structure: Structure, stage: Stage, si: int):
         if mb.kind != "cable":
             raise DesignError(f"only cables can be jacks; {jk.member!r} is a {mb.kind}", key=where)
         idx = _elements(mb, jk.elements, where)
-        ps = params.setdefault(mb.name, _ParamState(mb, x))
+        ps = _param_state(params, mb, x)
         ps.to_force_mode(idx, x)
         force = np.broadcast_to(np.asarray(jk.force, float), idx.shape)
         if np.any(force < 0):
@@ -556,7 +571,7 @@ def _prepare(structure: Structure, stage: Stage, si: int):
         if mb.kind not in ("cable", "strut"):
             raise DesignError(f"only cables and struts can be shortened; {sh.member!r} is a {mb.kind}", key=where)
         idx = _elements(mb, sh.elements, where)
-        ps = params.setdefault(mb.name, _ParamState(mb, x))
+        ps = _param_state(params, mb, x)
         if mb.kind == "cable":
             ps.to_length_mode(idx, x)
         L0 = np.broadcast_to(np.asarray(sh.rest_length, float), idx.shape)
@@ -577,7 +592,7 @@ def _prepare(structure: Structure, stage: Stage, si: int):
             raise DesignError(f"unknown kind must be 'force' or 'length', got {uk.kind!r}", key=f"{where}.kind")
         idx = _elements(mb, uk.elements, where)
         w = np.broadcast_to(np.asarray(uk.weights, float), idx.shape).copy()
-        ps = params.setdefault(mb.name, _ParamState(mb, x))
+        ps = _param_state(params, mb, x)
         if uk.kind == "force":
             ps.to_force_mode(idx, x)
             start = float(np.mean(ps.f0[idx] / w))
@@ -607,15 +622,25 @@ def _prepare(structure: Structure, stage: Stage, si: int):
 def _unknown_sensitivity(params, t, mu, x, m, n):
     """∂f_int/∂μ (6, n, m) of the bordered unknowns, analytic: a jack force unknown adds w e to the
     tip end and -w e to the root end of each of its elements (unit-force end forces); a length
-    unknown changes N by -EA L / L0² w (taut cables and struts; zero for slack cables)."""
+    unknown changes N by -EA L / L0² w (taut cables and struts; zero for slack cables).
+
+    Called once per Newton iteration of a stage with unknowns: the element nodes and scatter indices
+    of each unknown are made on the first call and kept on its _ParamState (fixed along a stage)."""
     S = np.zeros((6 * n, m))
-    dof = np.arange(6)[:, None]
     for ps in params.values():
         if not ps.unknowns:
             continue
-        g = ps.group_at(t, mu)
-        for k, idx, w, kind in ps.unknowns:
-            nodes = g.nodes[:, idx]
+        index = ps.__dict__.get("_sensitivity_index")
+        if index is None:
+            dof = np.arange(6)[:, None]
+            index = []
+            for k, idx, w, kind in ps.unknowns:
+                nodes = ps.member.group.nodes[:, idx]
+                gi = np.concatenate([dof * n + nodes[0][None, :], dof * n + nodes[1][None, :]], axis=0).ravel()
+                index.append((nodes, gi))
+            ps._sensitivity_index = index
+        g = ps.group_at(t, mu) if any(kind != "force" for _, _, _, kind in ps.unknowns) else None
+        for (k, idx, w, kind), (nodes, gi) in zip(ps.unknowns, index):
             L, e = chord(x[:, nodes[0]], x[:, nodes[1]])
             if kind == "force":
                 dN = w
@@ -627,22 +652,30 @@ def _unknown_sensitivity(params, t, mu, x, m, n):
             f = np.zeros((12, idx.size))
             f[0:3] = -dN * e
             f[6:9] = dN * e
-            gi = np.concatenate([dof * n + nodes[0][None, :], dof * n + nodes[1][None, :]], axis=0)
-            S[:, k] += np.bincount(gi.ravel(), weights=f.ravel(), minlength=6 * n)
+            S[:, k] += np.bincount(gi, weights=f.ravel(), minlength=6 * n)
     return S.reshape(6, n, m)
 
 
 # ====================================================================== running
-def _check_options(stage: Stage, si: int):
-    """Unknown solver settings are bad input (DesignError naming the key), not a TypeError."""
+@functools.lru_cache(maxsize=8)
+def _keyword_options(fn) -> frozenset:
+    """The keyword-only parameter names of a solver function (``inspect.signature`` once per
+    function object: it costs ~50 µs, once per stage otherwise)."""
     import inspect
 
+    return frozenset(k for k, v in inspect.signature(fn).parameters.items() if v.kind == v.KEYWORD_ONLY)
+
+
+def _check_options(stage: Stage, si: int):
+    """Unknown solver settings are bad input (DesignError naming the key), not a TypeError."""
+    if not stage.options:
+        return
     if stage.solver == "dr":
         from bendact_cli.mechanics.solvers.dynamic_relaxation import solve_dr as fn
-        extra = set()
+        extra = frozenset()
     else:
-        fn, extra = solve_path, {"max_target_step"}
-    allowed = {k for k, v in inspect.signature(fn).parameters.items() if v.kind == v.KEYWORD_ONLY} | extra
+        fn, extra = solve_path, frozenset({"max_target_step"})
+    allowed = _keyword_options(fn) | extra
     bad = sorted(set(stage.options) - allowed)
     if bad:
         raise DesignError(f"unknown {stage.solver} option {bad[0]!r}; allowed: {', '.join(sorted(allowed))}",
@@ -700,7 +733,9 @@ def run_stages(structure: Structure, stages, *, on_step: Callable | None = None)
         for name, ps in params.items():
             ps.wrapper.update(ps.group_at(0.0, mu0))
             wrapped = wrapped.with_member(Member(name, ps.member.kind, ps.wrapper))
-        model = wrapped.model()
+        # the first stage's Model checks the input structure (frames are rotations, ...); later stages
+        # start from solver states (or an initial_state checked above) on members checked as changed
+        model = wrapped.model(check=si == 0)
         active = [m for m in wrapped.members if m.n_elements]
         param_idx = tuple(i for i, m in enumerate(active) if m.name in params)
 
@@ -750,7 +785,7 @@ def run_stages(structure: Structure, stages, *, on_step: Callable | None = None)
             t_r = float(res.load_factor)
             loads_t = loads0 + t_r * (loads1 - loads0)
             part = s0.with_state(res.x, res.frames).with_loads(loads_t)
-            part = replace(part, members=tuple(part.member(nm) for nm in names))
+            part = part._evolve(members=tuple(part.member(nm) for nm in names))
             partial = StageState(stage.name, part, np.asarray(res.reactions, float), loads_t, member_states(part),
                                  np.zeros(0), np.zeros(0), int(res.iterations), int(res.steps),
                                  float(res.residual), time.perf_counter() - t0, stage.solver,
@@ -772,7 +807,7 @@ def run_stages(structure: Structure, stages, *, on_step: Callable | None = None)
                                   f"{g_end.prescribed_force[k] / 1e3:.4g} kN in cable {name}[{k}]: a cable would "
                                   "have to push", key=f"stages[{si}].targets")
             done = done.with_member(Member(name, ps.member.kind, g_end))
-        done = replace(done, members=tuple(done.member(nm) for nm in names))
+        done = done._evolve(members=tuple(done.member(nm) for nm in names))   # the stage's member order
         reactions = np.asarray(res.reactions, float)   # at the end values of the parametric members
         states.append(StageState(stage.name, done, reactions, loads1.copy(), _LazyMembers(done),
                                  np.asarray(mu_end, float), np.asarray(tv, float), int(res.iterations), int(steps),

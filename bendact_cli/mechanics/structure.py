@@ -27,7 +27,8 @@ structure is compiled into a :class:`~.model.Model`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+import functools
+from dataclasses import MISSING, dataclass, fields, replace
 
 import numpy as np
 
@@ -158,12 +159,29 @@ def member_axial_force(member: Member, x, frames) -> np.ndarray:
     if member.kind in ("cable", "strut"):
         return g.axial_force(xa, xb)
     if member.kind == "rod":
-        sr = g.section_resultants(xa, xb, Ra, Rb)
-        n_sp = np.einsum("ijn,jn->in", sr["frame"], sr["force"])
-        _, e = chord(xa, xb)
-        return np.einsum("in,in->n", n_sp, e)
+        return rod_axial_force(g.section_resultants(xa, xb, Ra, Rb), xa, xb)
     n, _ = g.link_force(xa, xb, Ra, Rb)
     return np.sqrt(np.einsum("in,in->n", n, n))
+
+
+def rod_axial_force(resultants: dict, xa, xb) -> np.ndarray:
+    """Axial force (n_el,) [N] of rod elements from their ``section_resultants`` (the spatial resultant
+    Λr N projected on the chord xa -> xb (3, n_el)): see :func:`member_axial_force`."""
+    n_sp = np.einsum("ijn,jn->in", resultants["frame"], resultants["force"])
+    _, e = chord(xa, xb)
+    return np.einsum("in,in->n", n_sp, e)
+
+
+def _check_member(m: Member, n: int):
+    """DesignError unless ``m`` has a known kind and references nodes 0..n-1 only."""
+    if m.kind not in MEMBER_KINDS:
+        raise DesignError(f"member kind must be one of {', '.join(MEMBER_KINDS)}, got {m.kind!r}",
+                          key=f"members.{m.name}")
+    nodes = m.nodes
+    if nodes.size and (nodes.min() < 0 or nodes.max() >= n):
+        bad = int(nodes.max()) if nodes.max() >= n else int(nodes.min())
+        raise DesignError(f"member {m.name!r} references node {bad}, which does not exist (0..{n - 1})",
+                          key=f"members.{m.name}")
 
 
 # ====================================================================== structure
@@ -194,13 +212,17 @@ class Structure:
             raise DesignError(f"two members are named {dup!r}", key=f"members.{dup}")
         n = self.n_nodes
         for m in self.members:
-            if m.kind not in MEMBER_KINDS:
-                raise DesignError(f"member kind must be one of {', '.join(MEMBER_KINDS)}, got {m.kind!r}",
-                                  key=f"members.{m.name}")
-            if m.n_elements and (m.nodes.min() < 0 or m.nodes.max() >= n):
-                bad = int(m.nodes.max()) if m.nodes.max() >= n else int(m.nodes.min())
-                raise DesignError(f"member {m.name!r} references node {bad}, which does not exist (0..{n - 1})",
-                                  key=f"members.{m.name}")
+            _check_member(m, n)
+
+    def _evolve(self, **changes) -> "Structure":
+        """A copy with ``changes`` made, *without* the member checks of ``__post_init__``: for copies
+        whose members are this structure's (validated when it was made), reordered, or replaced by
+        members checked by the caller, on the same nodes. ``dataclasses.replace`` re-runs the checks
+        (a node-range reduction per member), a share of the set-up of every stage."""
+        new = object.__new__(type(self))
+        new.__dict__.update(self.__dict__)
+        new.__dict__.update(changes)
+        return new
 
     # ------------------------------------------------------------------ lookup
     @property
@@ -223,29 +245,33 @@ class Structure:
     # ------------------------------------------------------------------ copies
     def with_member(self, member: Member) -> "Structure":
         """Copy with ``member`` replacing the member of the same name (or appended)."""
+        _check_member(member, self.n_nodes)
         ms = list(self.members)
         for i, m in enumerate(ms):
             if m.name == member.name:
                 ms[i] = member
-                return replace(self, members=tuple(ms))
-        return replace(self, members=tuple(ms) + (member,))
+                return self._evolve(members=tuple(ms))
+        return self._evolve(members=tuple(ms) + (member,))
 
     def without_member(self, name: str) -> "Structure":
         self.member(name)
-        return replace(self, members=tuple(m for m in self.members if m.name != name))
+        return self._evolve(members=tuple(m for m in self.members if m.name != name))
 
     def with_state(self, x, frames) -> "Structure":
-        return replace(self, positions=np.asarray(x, float), frames=np.asarray(frames, float))
+        x, frames = np.asarray(x, float), np.asarray(frames, float)
+        if x.shape != self.positions.shape:
+            return replace(self, positions=x, frames=frames)    # another node count: check the members
+        return self._evolve(positions=x, frames=frames)
 
     def with_loads(self, loads) -> "Structure":
-        return replace(self, loads=np.asarray(loads, float))
+        return self._evolve(loads=np.asarray(loads, float))
 
     def planar(self, normal_axis: int = 2) -> "Structure":
         """Copy held to the plane normal to axis ``normal_axis`` (default z: uz, wx, wy held)."""
         rows = {0: [0, 4, 5], 1: [1, 3, 5], 2: [2, 3, 4]}[normal_axis]
         fixed = self.fixed.copy()
         fixed[rows, :] = True
-        return replace(self, fixed=fixed)
+        return self._evolve(fixed=fixed)
 
     def rotated(self, R) -> "Structure":
         """The structure rigidly rotated by R (3, 3) about the origin: positions, frames, targets and
@@ -270,16 +296,46 @@ class Structure:
             a[m.nodes.ravel()] = True
         return a
 
-    def model(self, extra_groups=()) -> Model:
+    def model(self, extra_groups=(), *, check: bool = True) -> Model:
         """The core Model of the current state: member groups (+ ``extra_groups``), held DoFs
-        (nodes attached to nothing held in all DoFs where they are), targets, loads."""
+        (nodes attached to nothing held in all DoFs where they are), targets, loads.
+
+        ``check=False``: the Model is made without the checks of ``Model.__post_init__`` (frames and
+        prescribed frames are rotations, group nodes exist, no loose node): for a state known to pass
+        them — the staged engine's states after the first stage (frames from the solver, supports and
+        members checked where they are changed). About a tenth of a millisecond per stage."""
         fixed = self.fixed.copy()
         loose = ~self.attached_nodes()
         fixed[:, loose] = True
         groups = tuple(m.group for m in self.members if m.n_elements) + tuple(extra_groups)
-        return Model(positions=self.positions, frames=self.frames, groups=groups, fixed=fixed,
-                     prescribed_positions=self.support_positions, prescribed_frames=self.support_frames,
-                     nodal_loads=self.loads)
+        values = dict(positions=self.positions, frames=self.frames, groups=groups, fixed=fixed,
+                      prescribed_positions=self.support_positions, prescribed_frames=self.support_frames,
+                      nodal_loads=self.loads)
+        if check or not _trusted(values):
+            return Model(**values)
+        m = object.__new__(Model)
+        for f in _model_fields():
+            object.__setattr__(m, f.name, values[f.name] if f.init else
+                               f.default_factory() if f.default_factory is not MISSING else f.default)
+        return m
+
+
+@functools.lru_cache(maxsize=1)
+def _model_fields() -> tuple:
+    return fields(Model)
+
+
+_MODEL_SHAPES = (("positions", (3,)), ("frames", (3, 3)), ("prescribed_positions", (3,)),
+                 ("prescribed_frames", (3, 3)), ("nodal_loads", (6,)))
+
+
+def _trusted(values) -> bool:
+    """The arrays are already what Model.__post_init__ makes of them (float / bool ndarrays of the
+    model's shapes); otherwise the checked constructor runs (and names what is wrong)."""
+    n = values["positions"].shape[-1]
+    return (all(type(values[k]) is np.ndarray and values[k].dtype == np.float64 and values[k].shape == lead + (n,)
+                for k, lead in _MODEL_SHAPES)
+            and values["fixed"].dtype == np.bool_ and values["fixed"].shape == (6, n))
 
 
 # ====================================================================== builder
