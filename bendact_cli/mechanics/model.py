@@ -28,6 +28,7 @@ from typing import Iterable, Protocol, Sequence, runtime_checkable
 import numpy as np
 
 from bendact_cli.errors import DesignError
+from bendact_cli.mechanics import _kinematics_kernel as _kk
 from bendact_cli.mechanics import rotations as rot
 
 __all__ = [
@@ -196,16 +197,41 @@ class Model:
         if "held" not in self._cache:
             h = self.fixed.copy()
             h[3:, ~self.rotational_nodes()] = True
+            h.flags.writeable = False     # shared by every caller: an edit in place would corrupt the model
             self._cache["held"] = h
         return self._cache["held"]
 
     def free_dofs(self) -> np.ndarray:
-        """(6, n) bool: DoFs solved for."""
-        return ~self.held_dofs()
+        """(6, n) bool: DoFs solved for (computed once per model; read-only)."""
+        if "free" not in self._cache:
+            f = ~self.held_dofs()
+            f.flags.writeable = False
+            self._cache["free"] = f
+        return self._cache["free"]
 
     def frame_held_nodes(self) -> np.ndarray:
-        """(n,) bool: nodes with all three rotation DoFs held by the user (their frame is prescribed)."""
-        return np.all(self.fixed[3:], axis=0)
+        """(n,) bool: nodes with all three rotation DoFs held by the user (their frame is prescribed;
+        computed once per model; read-only)."""
+        if "frame_held" not in self._cache:
+            f = np.all(self.fixed[3:], axis=0)
+            f.flags.writeable = False
+            self._cache["frame_held"] = f
+        return self._cache["frame_held"]
+
+    def _active(self):
+        """The groups with elements, each as (group, scatter indices (12, n_el)), computed once."""
+        if "active" not in self._cache:
+            self._cache["active"] = [(g, idx) for g, idx in zip(self.groups, self._scatter()) if idx.shape[1]]
+        return self._cache["active"]
+
+    def _rod_chords(self):
+        """(i-end nodes, j-end nodes) int arrays of each group with rotational stiffness, computed once."""
+        if "rod_chords" not in self._cache:
+            self._cache["rod_chords"] = [
+                (np.ascontiguousarray(np.asarray(g.nodes)[0], dtype=np.intp),
+                 np.ascontiguousarray(np.asarray(g.nodes)[1], dtype=np.intp))
+                for g in self.groups if g.uses_rotations]
+        return self._cache["rod_chords"]
 
     # ------------------------------------------------------------------ assembly
     def _scatter(self):
@@ -233,20 +259,24 @@ class Model:
         With ``return_scale`` also returns (max |element end force| [N], max |element end moment|
         [N m]) over all elements: the force scale of relative residual norms."""
         n = self.n_nodes
-        if "scatter_all" not in self._cache:
-            idx = [i for i in self._scatter() if i.shape[1]]
-            self._cache["scatter_all"] = np.concatenate([i.ravel() for i in idx]) if idx else np.zeros(0, int)
-        forces = [g.end_forces(*self.element_states(x, frames, g))
-                  for g, idx in zip(self.groups, self._scatter()) if idx.shape[1]]
-        if not forces:
+        active = self._active()
+        if not active:
             total = np.zeros(6 * n)
             return (total.reshape(6, n), (0.0, 0.0)) if return_scale else total.reshape(6, n)
-        f = np.concatenate([fi.ravel() for fi in forces]) if len(forces) > 1 else forces[0].ravel()
+        if "scatter_all" not in self._cache:
+            self._cache["scatter_all"] = np.concatenate([idx.ravel() for _, idx in active])
+        if len(active) == 1:
+            g = active[0][0]
+            forces = g.end_forces(*self.element_states(x, frames, g))
+            f = forces.ravel()
+        else:
+            forces = [g.end_forces(*self.element_states(x, frames, g)) for g, _ in active]
+            f = np.concatenate([fi.ravel() for fi in forces])
+            forces = np.hstack(forces) if return_scale else None
         # one scatter of all groups' end forces (rows f_i, m_i, f_j, m_j of 3: forces and moments alternate)
         total = np.bincount(self._cache["scatter_all"], weights=f, minlength=6 * n)
         if return_scale:
-            a = np.abs(np.hstack(forces) if len(forces) > 1 else forces[0]).reshape(4, -1)
-            fm = a.max(axis=1)
+            fm = np.abs(forces).reshape(4, -1).max(axis=1)
             return total.reshape(6, n), (float(max(fm[0], fm[2])), float(max(fm[1], fm[3])))
         return total.reshape(6, n)
 
@@ -264,16 +294,13 @@ class Model:
 
     def strain_energy(self, x, frames) -> float:
         """Total strain energy [J]."""
-        return float(sum(np.sum(g.energy(*self.element_states(x, frames, g))) for g in self.groups
-                         if np.asarray(g.nodes).shape[1]))
+        return float(sum(np.sum(g.energy(*self.element_states(x, frames, g))) for g, _ in self._active()))
 
     def nodal_stiffness(self) -> np.ndarray:
         """(6, n) assembled diagonal stiffness estimates (material axes of the node frames for beams)."""
         n = self.n_nodes
         total = np.zeros(6 * n)
-        for g, idx in zip(self.groups, self._scatter()):
-            if idx.shape[1] == 0:
-                continue
+        for g, idx in self._active():
             total += np.bincount(idx.ravel(), weights=np.asarray(g.nodal_stiffness(), float).ravel(),
                                  minlength=6 * n)
         return total.reshape(6, n)
@@ -281,11 +308,15 @@ class Model:
     def curve_length(self, x) -> float:
         """Sum of element chord lengths [m] of the groups with rotational stiffness (the rods)."""
         total = 0.0
-        for g in self.groups:
-            if g.uses_rotations:
-                nodes = np.asarray(g.nodes)
-                d = x[:, nodes[1]] - x[:, nodes[0]]
-                total += float(np.sum(np.sqrt(np.einsum("in,in->n", d, d))))
+        k = _kk.kernels()
+        for a, b in self._rod_chords():
+            if k is not None:
+                lengths = np.empty(a.shape[0])
+                k.chords(np.ascontiguousarray(x, dtype=float), a, b, lengths)
+            else:
+                d = x.take(b, axis=1) - x.take(a, axis=1)
+                lengths = np.sqrt(np.einsum("in,in->n", d, d))
+            total += float(lengths.sum())
         return total
 
     def characteristic_length(self) -> float:

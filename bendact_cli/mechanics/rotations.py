@@ -20,7 +20,11 @@ relative accuracy is kept down to tiny angles; the log is computed through a qua
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+from bendact_cli.mechanics import _kinematics_kernel as _kk
 
 __all__ = [
     "hat",
@@ -43,7 +47,22 @@ __all__ = [
     "rotate_vector",
     "t_operator_apply",
     "log_and_half",
+    "rotate_frames",
 ]
+
+
+def _flat(a, lead: int):
+    """(a C-contiguous (lead dims, m) view or copy of ``a``, its batch shape): the compiled loops
+    take one trailing batch axis (the common case, one batch axis already contiguous, is passed as
+    it is: on small batches these few calls cost as much as the loop)."""
+    if a.ndim == lead + 1:
+        return (a if a.flags.c_contiguous else np.ascontiguousarray(a)), None
+    batch = a.shape[lead:]
+    return np.ascontiguousarray(a.reshape(a.shape[:lead] + (math.prod(batch),))), batch
+
+
+def _shaped(out, lead: tuple, batch):
+    return out if batch is None else out.reshape(lead + batch)
 
 
 def hat(v):
@@ -112,6 +131,32 @@ def expm_so3(v):
 
     Written as R = cos t 1 + a v^ + b v vᵀ (a = sin t/t, b = (1 - cos t)/t^2), component-wise."""
     v = np.asarray(v, dtype=float)
+    k = _kk.kernels()
+    if k is not None:
+        vf, batch = _flat(v, 1)
+        out = np.empty((3, 3, vf.shape[1]))
+        k.expm(vf, out)
+        return _shaped(out, (3, 3), batch)
+    return _expm_so3_numpy(v)
+
+
+def rotate_frames(v, F):
+    """Frames turned by the spatial spins ``v`` (3, ...) [rad]: ``exp(v^) F`` for F (3, 3, ...)
+    (the spin update of eq. 47), the same numbers as ``compose(expm_so3(v), F)`` in one pass."""
+    v = np.asarray(v, dtype=float)
+    F = np.asarray(F, dtype=float)
+    k = _kk.kernels()
+    if k is not None and v.shape[:1] == (3,) and F.shape[:2] == (3, 3) and F.shape[2:] == v.shape[1:]:
+        vf, batch = _flat(v, 1)
+        Ff, _ = _flat(F, 2)
+        out = np.empty_like(Ff)
+        k.rotate(vf, Ff, out)
+        return _shaped(out, (3, 3), batch)
+    return np.einsum("ij...,jk...->ik...", _expm_so3_numpy(v), F)
+
+
+def _expm_so3_numpy(v):
+    """NumPy reference of :func:`expm_so3` (v a float array)."""
     x, y, z = v[0], v[1], v[2]
     t2 = x * x + y * y + z * z
     a, b = _ab(np.sqrt(t2))
@@ -149,6 +194,17 @@ def quaternion_from_matrix(R):
     accurate for every angle including pi.
     """
     R = np.asarray(R, dtype=float)
+    k = _kk.kernels()
+    if k is not None:
+        Rf, batch = _flat(R, 2)
+        out = np.empty((4, Rf.shape[2]))
+        k.quaternion(Rf, out)
+        return _shaped(out, (4,), batch)
+    return _quaternion_numpy(R)
+
+
+def _quaternion_numpy(R):
+    """NumPy reference of :func:`quaternion_from_matrix` (R a float array)."""
     tr = R[0, 0] + R[1, 1] + R[2, 2]
     piv = np.array([tr, R[0, 0], R[1, 1], R[2, 2]])
     k = np.argmax(piv, axis=0)
@@ -169,7 +225,7 @@ def _quaternion_fast(R):
     if np.all(tr > 0.0):
         q = np.array([1.0 + tr, R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
         return q / np.sqrt(np.einsum("i...,i...->...", q, q))
-    return quaternion_from_matrix(R)
+    return _quaternion_numpy(R)
 
 
 def _log_from_quaternion(q):
@@ -193,7 +249,14 @@ def _matrix_from_quaternion(q):
 def log_and_half(R):
     """(log(R) (3, ...), exp(log(R)/2) (3, 3, ...)) in one pass through the quaternion: the half
     rotation is the normalised (q + 1) (eq. 31's exp(Θ/2) without a second Rodrigues evaluation)."""
-    q = _quaternion_fast(np.asarray(R, dtype=float))
+    R = np.asarray(R, dtype=float)
+    k = _kk.kernels()
+    if k is not None:
+        Rf, batch = _flat(R, 2)
+        theta, half = np.empty((3, Rf.shape[2])), np.empty_like(Rf)
+        k.log_half(Rf, theta, half)
+        return _shaped(theta, (3,), batch), _shaped(half, (3, 3), batch)
+    q = _quaternion_fast(R)
     theta = _log_from_quaternion(q)
     h = q.copy()
     h[0] += 1.0
@@ -203,7 +266,14 @@ def log_and_half(R):
 
 def logm_so3(R):
     """Rotation vector v (|v| in [0, pi]) with exp(v^) = R: (3, 3, ...) -> (3, ...)."""
-    q = quaternion_from_matrix(R)
+    R = np.asarray(R, dtype=float)
+    k = _kk.kernels()
+    if k is not None:
+        Rf, batch = _flat(R, 2)
+        out = np.empty((3, Rf.shape[2]))
+        k.logm(Rf, out)
+        return _shaped(out, (3,), batch)
+    q = _quaternion_numpy(R)
     w = q[0]
     qv = q[1:]
     s = np.sqrt(np.einsum("i...,i...->...", qv, qv))

@@ -1,0 +1,280 @@
+"""Compiled (numba) loops of the finite-rotation kernels of :mod:`.rotations` and the chord sums of
+:meth:`.model.Model.curve_length`.
+
+On the models of a Newton iteration (tens of nodes) the NumPy versions are bound by the per-call
+overhead of 20-40 small array operations, not by arithmetic; one loop over the batch with scalar
+3x3 algebra does the same work in about a microsecond, and stays O(n) (and faster than NumPy,
+with no temporaries) at 10 000 entries.
+
+Each loop repeats the NumPy reference's operations in the reference's order (the same
+association of every sum and product, the same series switch-overs and quaternion branches; numba
+compiles without fast-math, so no contraction into fused multiply-adds), and ``sqrt``, ``sin`` and
+``atan2`` are the C library's on both paths: the results are bitwise equal to the NumPy fallback
+(tests/unit/test_kinematics_kernel.py checks both paths on random rotations up to and at pi).
+
+Optional: used when ``numba`` imports (extra ``fast``) and the environment variable
+``BENDACT_NO_NUMBA`` is not ``1``. numba is imported lazily, on the first call, so importing
+bendact does not pay for it; ``cache=True`` keeps the machine code in ``__pycache__``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from types import SimpleNamespace
+
+import numpy as np
+
+_KERNELS = None          # the namespace of compiled loops once built; False when numba is unavailable / disabled
+
+
+# ----------------------------------------------------------------------------- loops (compiled)
+def _ab(theta):  # pragma: no cover - compiled
+    """a = sin t / t, b = (1 - cos t)/t^2: rotations._ab, element by element."""
+    t2s = theta * theta
+    if theta < 1e-4:
+        return 1.0 - t2s / 6.0, 0.5 - t2s / 24.0
+    sh = math.sin(0.5 * theta) / theta
+    return math.sin(theta) / theta, 2.0 * sh * sh
+
+
+def _expm_loop(v, out):  # pragma: no cover - compiled
+    """out (3, 3, m) = exp(v^) for v (3, m) (rotations.expm_so3)."""
+    for e in range(v.shape[1]):
+        x = v[0, e]
+        y = v[1, e]
+        z = v[2, e]
+        t2 = x * x + y * y + z * z
+        a, b = _ab(math.sqrt(t2))
+        c = 1.0 - b * t2
+        bx = b * x
+        by = b * y
+        bz = b * z
+        ax = a * x
+        ay = a * y
+        az = a * z
+        out[0, 0, e] = c + bx * x
+        out[0, 1, e] = bx * y - az
+        out[0, 2, e] = bx * z + ay
+        out[1, 0, e] = bx * y + az
+        out[1, 1, e] = c + by * y
+        out[1, 2, e] = by * z - ax
+        out[2, 0, e] = bx * z - ay
+        out[2, 1, e] = by * z + ax
+        out[2, 2, e] = c + bz * z
+
+
+def _rotate_loop(v, F, out):  # pragma: no cover - compiled
+    """out (3, 3, m) = exp(v^) F for v (3, m), F (3, 3, m): the spin update of frames (eq. 47),
+    the product summed as einsum("ijn,jkn->ikn") sums it (k = 0, 1, 2 in turn from zero)."""
+    R = np.empty((3, 3))
+    for e in range(v.shape[1]):
+        x = v[0, e]
+        y = v[1, e]
+        z = v[2, e]
+        t2 = x * x + y * y + z * z
+        a, b = _ab(math.sqrt(t2))
+        c = 1.0 - b * t2
+        bx = b * x
+        by = b * y
+        bz = b * z
+        ax = a * x
+        ay = a * y
+        az = a * z
+        R[0, 0] = c + bx * x
+        R[0, 1] = bx * y - az
+        R[0, 2] = bx * z + ay
+        R[1, 0] = bx * y + az
+        R[1, 1] = c + by * y
+        R[1, 2] = by * z - ax
+        R[2, 0] = bx * z - ay
+        R[2, 1] = by * z + ax
+        R[2, 2] = c + bz * z
+        for i in range(3):
+            for k in range(3):
+                s = 0.0
+                for j in range(3):
+                    s += R[i, j] * F[j, k, e]
+                out[i, k, e] = s
+
+
+def _shepperd(R, e, q):  # pragma: no cover - compiled
+    """Unnormalised quaternion of R[:, :, e] from the largest of the four pivots (first on ties, as
+    np.argmax) into q (4,): rotations.quaternion_from_matrix before its normalisation."""
+    tr = R[0, 0, e] + R[1, 1, e] + R[2, 2, e]
+    piv = 0
+    best = tr
+    for k in range(3):
+        if R[k, k, e] > best:
+            best = R[k, k, e]
+            piv = k + 1
+    if piv == 0:
+        q[0] = 1.0 + tr
+        q[1] = R[2, 1, e] - R[1, 2, e]
+        q[2] = R[0, 2, e] - R[2, 0, e]
+        q[3] = R[1, 0, e] - R[0, 1, e]
+    elif piv == 1:
+        q[0] = R[2, 1, e] - R[1, 2, e]
+        q[1] = 1.0 + 2.0 * R[0, 0, e] - tr
+        q[2] = R[0, 1, e] + R[1, 0, e]
+        q[3] = R[0, 2, e] + R[2, 0, e]
+    elif piv == 2:
+        q[0] = R[0, 2, e] - R[2, 0, e]
+        q[1] = R[0, 1, e] + R[1, 0, e]
+        q[2] = 1.0 + 2.0 * R[1, 1, e] - tr
+        q[3] = R[1, 2, e] + R[2, 1, e]
+    else:
+        q[0] = R[1, 0, e] - R[0, 1, e]
+        q[1] = R[0, 2, e] + R[2, 0, e]
+        q[2] = R[1, 2, e] + R[2, 1, e]
+        q[3] = 1.0 + 2.0 * R[2, 2, e] - tr
+
+
+def _quaternion_loop(R, out):  # pragma: no cover - compiled
+    """out (4, m): unit quaternions (w >= 0) of R (3, 3, m) (rotations.quaternion_from_matrix)."""
+    q = np.empty(4)
+    for e in range(R.shape[2]):
+        _shepperd(R, e, q)
+        qn = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+        sgn = -1.0 if q[0] / qn < 0.0 else 1.0
+        for k in range(4):
+            out[k, e] = q[k] / qn if sgn > 0.0 else -(q[k] / qn)
+
+
+def _logm_loop(R, out):  # pragma: no cover - compiled
+    """out (3, m) = log of R (3, 3, m), |v| in [0, pi] (rotations.logm_so3)."""
+    q = np.empty(4)
+    for e in range(R.shape[2]):
+        _shepperd(R, e, q)
+        qn = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+        for k in range(4):
+            q[k] /= qn
+        if q[0] < 0.0:
+            for k in range(4):
+                q[k] = -q[k]
+        w = q[0]
+        s = math.sqrt(q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+        if s < 1e-6:
+            f = (2.0 / w) * (1.0 - s * s / (3.0 * w * w))
+        else:
+            f = 2.0 * math.atan2(s, w) / s
+        for k in range(3):
+            out[k, e] = f * q[k + 1]
+
+
+def _log_half_loop(R, theta, half):  # pragma: no cover - compiled
+    """theta (3, m) = log R and half (3, 3, m) = exp(log(R)/2) for R (3, 3, m)
+    (rotations.log_and_half: the trace branch for the whole batch when every trace is positive,
+    else Shepperd's largest pivot)."""
+    m = R.shape[2]
+    all_positive = True
+    for e in range(m):
+        if not R[0, 0, e] + R[1, 1, e] + R[2, 2, e] > 0.0:
+            all_positive = False
+            break
+    q = np.empty(4)
+    for e in range(m):
+        if all_positive:
+            q[0] = 1.0 + (R[0, 0, e] + R[1, 1, e] + R[2, 2, e])
+            q[1] = R[2, 1, e] - R[1, 2, e]
+            q[2] = R[0, 2, e] - R[2, 0, e]
+            q[3] = R[1, 0, e] - R[0, 1, e]
+            qn = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+            for k in range(4):
+                q[k] /= qn
+        else:
+            _shepperd(R, e, q)
+            qn = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+            for k in range(4):
+                q[k] /= qn
+            if q[0] < 0.0:
+                for k in range(4):
+                    q[k] = -q[k]
+        w = q[0]
+        s = math.sqrt(q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+        if s < 1e-6:
+            f = (2.0 / w) * (1.0 - s * s / (3.0 * w * w))
+        else:
+            f = 2.0 * math.atan2(s, w) / s
+        for k in range(3):
+            theta[k, e] = f * q[k + 1]
+        hw = q[0] + 1.0
+        hx = q[1]
+        hy = q[2]
+        hz = q[3]
+        hn = math.sqrt(hw * hw + hx * hx + hy * hy + hz * hz)
+        hw /= hn
+        hx /= hn
+        hy /= hn
+        hz /= hn
+        half[0, 0, e] = 1 - 2 * (hy * hy + hz * hz)
+        half[0, 1, e] = 2 * (hx * hy - hw * hz)
+        half[0, 2, e] = 2 * (hx * hz + hw * hy)
+        half[1, 0, e] = 2 * (hx * hy + hw * hz)
+        half[1, 1, e] = 1 - 2 * (hx * hx + hz * hz)
+        half[1, 2, e] = 2 * (hy * hz - hw * hx)
+        half[2, 0, e] = 2 * (hx * hz - hw * hy)
+        half[2, 1, e] = 2 * (hy * hz + hw * hx)
+        half[2, 2, e] = 1 - 2 * (hx * hx + hy * hy)
+
+
+def _chord_loop(x, a, b, out):  # pragma: no cover - compiled
+    """out (m,) = |x[:, b] - x[:, a]| (d·d summed as einsum("in,in->n") sums it)."""
+    for e in range(a.shape[0]):
+        d0 = x[0, b[e]] - x[0, a[e]]
+        d1 = x[1, b[e]] - x[1, a[e]]
+        d2 = x[2, b[e]] - x[2, a[e]]
+        out[e] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+
+
+# ----------------------------------------------------------------------------- build
+def _switch():
+    """A function returning True when ``BENDACT_NO_NUMBA=1``, read at every call. ``os.environ.get``
+    costs as much as a whole compiled loop on a small batch (it encodes the key and the value), so
+    the encoded key is looked up in the mapping's own dict, which every change through
+    ``os.environ`` (monkeypatch.setenv included) updates."""
+    try:
+        data, key, one = os.environ._data, os.environ.encodekey("BENDACT_NO_NUMBA"), os.environ.encodevalue("1")
+        if isinstance(data, dict):
+            return lambda: data.get(key) == one
+    except Exception:   # noqa: BLE001 - another implementation of os.environ: the public lookup
+        pass
+    return lambda: os.environ.get("BENDACT_NO_NUMBA", "") == "1"
+
+
+_disabled = _switch()
+
+
+def kernels():
+    """The namespace of compiled loops, or None (numba missing, ``BENDACT_NO_NUMBA=1``, or the
+    build failed)."""
+    global _KERNELS
+    if _disabled():
+        return None
+    if _KERNELS is None:
+        try:
+            _KERNELS = _build()
+        except Exception:   # noqa: BLE001 - any import / build problem means: use NumPy
+            _KERNELS = False
+    return _KERNELS or None
+
+
+def _build():
+    import numba
+
+    jit = numba.njit(cache=True, fastmath=False, nogil=True)
+    g = globals()
+    # the helpers first, in place of their Python versions: the loops resolve them as globals of
+    # this module when they are compiled
+    for name in ("_ab", "_shepperd"):
+        if not hasattr(g[name], "py_func"):      # (not yet a numba dispatcher)
+            g[name] = jit(g[name])
+    ns = SimpleNamespace(
+        expm=jit(_expm_loop),
+        rotate=jit(_rotate_loop),
+        quaternion=jit(_quaternion_loop),
+        logm=jit(_logm_loop),
+        log_half=jit(_log_half_loop),
+        chords=jit(_chord_loop),
+    )
+    return ns
