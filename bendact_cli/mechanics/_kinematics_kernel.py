@@ -218,6 +218,24 @@ def _log_half_loop(R, theta, half):  # pragma: no cover - compiled
         half[2, 2, e] = 1 - 2 * (hx * hx + hy * hy)
 
 
+def _is_rotation_loop(R, tol):  # pragma: no cover - compiled
+    """True if every R[:, :, e] has |RᵀR - 1| < tol entry-wise and |det R - 1| < tol (NaN fails)."""
+    for e in range(R.shape[2]):
+        for i in range(3):
+            for j in range(3):
+                s = 0.0
+                for k in range(3):
+                    s += R[k, i, e] * R[k, j, e]
+                if not abs(s - (1.0 if i == j else 0.0)) < tol:
+                    return False
+        det = (R[0, 0, e] * (R[1, 1, e] * R[2, 2, e] - R[1, 2, e] * R[2, 1, e])
+               - R[0, 1, e] * (R[1, 0, e] * R[2, 2, e] - R[1, 2, e] * R[2, 0, e])
+               + R[0, 2, e] * (R[1, 0, e] * R[2, 1, e] - R[1, 1, e] * R[2, 0, e]))
+        if not abs(det - 1.0) < tol:
+            return False
+    return True
+
+
 def _chord_loop(x, a, b, out):  # pragma: no cover - compiled
     """out (m,) = |x[:, b] - x[:, a]| (d·d summed as einsum("in,in->n") sums it)."""
     for e in range(a.shape[0]):
@@ -276,5 +294,6 @@ def _build():
         logm=jit(_logm_loop),
         log_half=jit(_log_half_loop),
         chords=jit(_chord_loop),
+        is_rotation=jit(_is_rotation_loop),
     )
     return ns

@@ -319,7 +319,13 @@ def t_operator_inverse(v):
 def is_rotation(R, tol: float = 1e-9) -> bool:
     """True if every matrix of the batch is orthonormal with determinant +1 (within ``tol``)."""
     R = np.asarray(R, dtype=float)
-    if R.shape[:2] != (3, 3) or not np.all(np.isfinite(R)):
+    if R.shape[:2] != (3, 3):
+        return False
+    k = _kk.kernels()
+    if k is not None:
+        # (the determinant by cofactors, not LU: the two differ by rounding, ~1e-16 against ``tol``)
+        return bool(k.is_rotation(_flat(R, 2)[0], float(tol)))
+    if not np.all(np.isfinite(R)):
         return False
     RtR = np.einsum("ki...,kj...->ij...", R, R)
     eye = np.eye(3).reshape((3, 3) + (1,) * (R.ndim - 2))

@@ -294,3 +294,23 @@ def test_dof_masks_are_cached_and_read_only():
     # a stage copy has its own masks
     m2 = m.with_fixed(np.ones_like(m.fixed))
     assert not m2.free_dofs().any() and m.free_dofs().any()
+
+
+def test_is_rotation_both_paths(path):
+    """Rotations pass (batches, single, empty); scaled, reflected, non-orthogonal, non-finite fail,
+    either side of the tolerance."""
+    rng = np.random.default_rng(18)
+    R = rot.expm_so3(_mixed_batch(rng, 10))
+    assert rot.is_rotation(R) and rot.is_rotation(R[:, :, 3]) and rot.is_rotation(R[:, :, :0])
+    assert rot.is_rotation(R.reshape(3, 3, 4, 10))
+    assert rot.is_rotation(R * (1 + 2e-7), tol=1e-6) and not rot.is_rotation(R * (1 + 4e-6), tol=1e-6)
+    shear = R.copy()
+    shear[0, 1, 7] += 1e-5                           # one matrix not orthogonal
+    assert not rot.is_rotation(shear, tol=1e-6) and rot.is_rotation(shear, tol=1e-4)
+    assert not rot.is_rotation(R[:, ::-1])           # a reflection: orthogonal, det -1
+    bad = R.copy()
+    bad[2, 2, 5] = np.nan
+    assert not rot.is_rotation(bad)
+    bad[2, 2, 5] = np.inf
+    assert not rot.is_rotation(bad)
+    assert not rot.is_rotation(np.eye(4))
