@@ -236,6 +236,25 @@ def _is_rotation_loop(R, tol):  # pragma: no cover - compiled
     return True
 
 
+def _scatter_loop(idx, f, total, peak):  # pragma: no cover - compiled
+    """total[idx] += f entry by entry in order (np.bincount's sum, bitwise) for end forces f (12, m)
+    [f_i, m_i, f_j, m_j] and their indices idx (12, m); peak (4,) <- the running max |.| of the four
+    row triples (f_i, m_i, f_j, m_j), NaN once any entry of the triple is NaN (as np.max)."""
+    for c in range(4):
+        mx = peak[c]
+        nan = mx != mx
+        for r in range(3 * c, 3 * c + 3):
+            for e in range(f.shape[1]):
+                v = f[r, e]
+                total[idx[r, e]] += v
+                a = abs(v)
+                if a != a:
+                    nan = True
+                elif a > mx:
+                    mx = a
+        peak[c] = math.nan if nan else mx
+
+
 def _chord_loop(x, a, b, out):  # pragma: no cover - compiled
     """out (m,) = |x[:, b] - x[:, a]| (d·d summed as einsum("in,in->n") sums it)."""
     for e in range(a.shape[0]):
@@ -294,6 +313,7 @@ def _build():
         logm=jit(_logm_loop),
         log_half=jit(_log_half_loop),
         chords=jit(_chord_loop),
+        scatter=jit(_scatter_loop),
         is_rotation=jit(_is_rotation_loop),
     )
     return ns

@@ -263,6 +263,17 @@ class Model:
         if not active:
             total = np.zeros(6 * n)
             return (total.reshape(6, n), (0.0, 0.0)) if return_scale else total.reshape(6, n)
+        k = _kk.kernels()
+        if k is not None:
+            # one compiled pass per group: the scatter (bincount's order) and the peak end forces
+            total = np.zeros(6 * n)
+            peak = np.zeros(4)
+            for g, idx in active:
+                f = g.end_forces(*self.element_states(x, frames, g))
+                k.scatter(idx, np.ascontiguousarray(f, dtype=float), total, peak)
+            if return_scale:
+                return total.reshape(6, n), (float(max(peak[0], peak[2])), float(max(peak[1], peak[3])))
+            return total.reshape(6, n)
         if "scatter_all" not in self._cache:
             self._cache["scatter_all"] = np.concatenate([idx.ravel() for _, idx in active])
         if len(active) == 1:

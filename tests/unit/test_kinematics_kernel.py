@@ -314,3 +314,36 @@ def test_is_rotation_both_paths(path):
     bad[2, 2, 5] = np.inf
     assert not rot.is_rotation(bad)
     assert not rot.is_rotation(np.eye(4))
+
+
+class Scripted(Spring):
+    """End forces given as they are (to put NaN in chosen rows)."""
+
+    def __init__(self, nodes, f):
+        super().__init__(nodes)
+        self.f = f
+
+    def end_forces(self, xa, xb, Ra, Rb):
+        return self.f.copy()
+
+
+@pytest.mark.parametrize("row", [None, 1, 4, 7, 10])
+def test_force_scale_with_non_finite_forces_is_the_numpy_paths(monkeypatch, row):
+    """The peak end force / moment of ``internal_forces(return_scale=True)`` on both paths, also when
+    one row triple holds a NaN (the residual measure then sees a non-finite scale or not, the same)."""
+    rng = np.random.default_rng(19)
+    f1, f2 = rng.normal(size=(12, 5)), 10.0 * rng.normal(size=(12, 3))
+    if row is not None:
+        f2[row, 1] = np.nan
+    b = ModelBuilder()
+    b.add_nodes(np.vstack([np.arange(6.0), np.zeros((2, 6))]))
+    b.add_group(Scripted(np.array([np.arange(5), np.arange(1, 6)]), f1))
+    b.add_group(Scripted(np.array([[0, 2, 4], [5, 3, 1]]), f2))
+    m = b.build()
+    (ta, sa), (tb, sb) = _both(monkeypatch, lambda: m.internal_forces(m.positions, m.frames, return_scale=True))
+    assert np.array_equal(ta, tb, equal_nan=True)
+    assert np.array_equal(np.array(sa), np.array(sb), equal_nan=True)
+    if row is None:
+        rows = lambda k: np.r_[k:k + 3, k + 6:k + 9]  # noqa: E731
+        assert sa == (max(np.abs(f1[rows(0)]).max(), np.abs(f2[rows(0)]).max()),
+                      max(np.abs(f1[rows(3)]).max(), np.abs(f2[rows(3)]).max()))
