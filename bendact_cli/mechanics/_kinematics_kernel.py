@@ -66,8 +66,8 @@ def _expm_loop(v, out):  # pragma: no cover - compiled
 
 def _rotate_loop(v, F, out):  # pragma: no cover - compiled
     """out (3, 3, m) = exp(v^) F for v (3, m), F (3, 3, m): the spin update of frames (eq. 47),
-    the product summed as einsum("ijn,jkn->ikn") sums it (k = 0, 1, 2 in turn from zero)."""
-    R = np.empty((3, 3))
+    each product entry summed as einsum("ijn,jkn->ikn") sums it (from zero, j = 0, 1, 2 in turn);
+    the rotation stays in scalars (registers), not a scratch array."""
     for e in range(v.shape[1]):
         x = v[0, e]
         y = v[1, e]
@@ -81,21 +81,22 @@ def _rotate_loop(v, F, out):  # pragma: no cover - compiled
         ax = a * x
         ay = a * y
         az = a * z
-        R[0, 0] = c + bx * x
-        R[0, 1] = bx * y - az
-        R[0, 2] = bx * z + ay
-        R[1, 0] = bx * y + az
-        R[1, 1] = c + by * y
-        R[1, 2] = by * z - ax
-        R[2, 0] = bx * z - ay
-        R[2, 1] = by * z + ax
-        R[2, 2] = c + bz * z
-        for i in range(3):
-            for k in range(3):
-                s = 0.0
-                for j in range(3):
-                    s += R[i, j] * F[j, k, e]
-                out[i, k, e] = s
+        r00 = c + bx * x
+        r01 = bx * y - az
+        r02 = bx * z + ay
+        r10 = bx * y + az
+        r11 = c + by * y
+        r12 = by * z - ax
+        r20 = bx * z - ay
+        r21 = by * z + ax
+        r22 = c + bz * z
+        for k in range(3):
+            f0 = F[0, k, e]
+            f1 = F[1, k, e]
+            f2 = F[2, k, e]
+            out[0, k, e] = ((0.0 + r00 * f0) + r01 * f1) + r02 * f2
+            out[1, k, e] = ((0.0 + r10 * f0) + r11 * f1) + r12 * f2
+            out[2, k, e] = ((0.0 + r20 * f0) + r21 * f1) + r22 * f2
 
 
 def _shepperd(R, e, q):  # pragma: no cover - compiled
