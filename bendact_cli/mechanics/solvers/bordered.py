@@ -32,12 +32,12 @@ stops the path with status 2 and that message (the state of the last converged s
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
 import numpy as np
-import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
@@ -47,6 +47,7 @@ from bendact_cli.mechanics.solvers import stability as stab
 from bendact_cli.mechanics.solvers.newton import _Singular as _SingularN
 from bendact_cli.mechanics.solvers.newton import _solve as _solve_dense_or_sparse
 from bendact_cli.mechanics.solvers.newton import (FD_STEP, _measure, _merit, _Pattern, assemble_tangent,
+                                                  load_maxima, lu_dense, lu_solve_dense,
                                                   element_tangent_fd, impose_prescribed, roundoff_floor)
 from bendact_cli.mechanics.solvers.result import SolverResult
 
@@ -114,20 +115,23 @@ class Perpendicular(_Target):
 
     def value(self, x, frames) -> float:
         d = x[:, self.tip] - x[:, self.rod_node]
-        return float(d @ frames[:, self.director, self.rod_node] / np.linalg.norm(d))
+        return float(d @ frames[:, self.director, self.rod_node] / math.sqrt(d @ d))   # (= np.linalg.norm)
 
     def gradient(self, x, frames):
         """∂c/∂(u, w) (6, n): tip / rod node translations (a - e (e·a)) / ℓ with opposite signs; the
         spin w of the rod node turns the director, δa = w × a, so ∂c/∂w = a × e."""
         d = x[:, self.tip] - x[:, self.rod_node]
-        ell = float(np.linalg.norm(d))
+        ell = math.sqrt(d @ d)
         e = d / ell
         a = frames[:, self.director, self.rod_node]
         gt = (a - e * (e @ a)) / ell
         g = np.zeros((6, x.shape[1]))
         g[:3, self.tip] += gt
         g[:3, self.rod_node] -= gt
-        g[3:, self.rod_node] += np.cross(a, e)
+        # a × e written out (np.cross of two 3-vectors costs ~20 µs of axis handling)
+        g[3, self.rod_node] += a[1] * e[2] - a[2] * e[1]
+        g[4, self.rod_node] += a[2] * e[0] - a[0] * e[2]
+        g[5, self.rod_node] += a[0] * e[1] - a[1] * e[0]
         return g
 
 
@@ -320,8 +324,8 @@ def _sensitivity(path, t, mu, x, F, pat, scale):
     parametric groups."""
     m = mu.size
     if path.sensitivity is not None:
-        S6 = np.asarray(path.sensitivity(t, mu, x, F), float)
-        return np.stack([pat.reduce(S6[:, :, k]) for k in range(m)], axis=1)
+        S6 = np.asarray(path.sensitivity(t, mu, x, F), float).reshape(6, -1, m)
+        return pat.reduce_columns(S6)
     S = np.zeros((pat.nf, m))
     for k in range(m):
         h = 1e-6 * max(abs(mu[k]), scale[k])
@@ -360,44 +364,60 @@ def _gradient6(tg, x, F, Lc=1.0):
 
 def _target_gradients(targets, x, F, pat, Lc):
     """G (m, nf) over the free DoFs (held DoFs dropped)."""
-    return np.array([pat.reduce(_gradient6(tg, x, F, Lc)) for tg in targets]).reshape(len(targets), pat.nf)
+    if not targets:
+        return np.zeros((0, pat.nf))
+    G6 = np.stack([_gradient6(tg, x, F, Lc) for tg in targets], axis=2)    # (6, n, m)
+    return pat.reduce_columns(G6).T
 
 
-class _Singular(Exception):
-    pass
+#: one exception for a singular tangent, bordered or not (the core's)
+_Singular = _SingularN
 
 
-def _solve_bordered(K, S, G, r, c, dense, _scaled=False):
-    """Solve [[K, S], [G, 0]] [dq; dmu] = [r; -c] (dense LU or SuperLU); S, G None: no border."""
+def _solve_bordered(K, S, G, r, c, dense, work=None):
+    """Solve [[K, S], [G, 0]] [dq; dmu] = [r; -c] (dense LU or SuperLU); S, G None: no border.
+
+    The border is equilibrated (unit-force sensitivities ~ 1, cosine gradients ~ 1/m against stiffnesses
+    ~ EA/L): the unknowns' columns and the targets' rows are scaled to the tangent's size. ``work``: a
+    dict kept by the caller, in which the dense bordered matrix (nf + m, nf + m) is allocated once and
+    filled in place at every call (no np.block per iteration)."""
     m = 0 if S is None else S.shape[1]
-    if m and not _scaled:
-        # equilibrate the border (unit-force sensitivities ~ 1, cosine gradients ~ 1/m against
-        # stiffnesses ~ EA/L): scale the unknowns' columns and the targets' rows to the tangent's size
+    nf = r.size
+    if m:
         kmax = float(np.abs(K).max()) if dense else float(abs(K).max())
         alpha = kmax / np.maximum(np.abs(S).max(axis=0), 1e-300)
         beta = kmax / np.maximum(np.abs(G).max(axis=1), 1e-300)
-        sol = _solve_bordered(K, S * alpha[None, :], G * beta[:, None], r, c * beta, dense, _scaled=True)
-        sol[r.size:] *= alpha
-        return sol
-    rhs = np.concatenate([r, -c])
+        S, G, c = S * alpha[None, :], G * beta[:, None], c * beta
     if dense:
-        J = K if m == 0 else np.block([[K, S], [G, np.zeros((m, m))]])
-        if not np.all(np.isfinite(J)):
-            raise _Singular("non-finite tangent")
-        lu, piv = sla.lu_factor(J, check_finite=False)
-        dU = np.abs(np.diag(lu))
+        if m == 0:
+            J = K
+        else:
+            J = None if work is None else work.get("J")
+            if J is None or J.shape[0] != nf + m:
+                J = np.zeros((nf + m, nf + m))
+                if work is not None:
+                    work["J"] = J
+            J[:nf, :nf] = K
+            J[:nf, nf:] = S
+            J[nf:, :nf] = G
+            # (the lower right m x m block stays zero: getrf works on a copy)
+        rhs = np.empty(nf + m)
+        rhs[:nf] = r
+        rhs[nf:] = -c
+        sol = lu_solve_dense(*lu_dense(J), rhs)
+    else:
+        J = K if m == 0 else sp.bmat([[K, sp.csc_matrix(S)], [sp.csc_matrix(G), None]], format="csc")
+        try:
+            lu = spla.splu(J.tocsc())
+        except RuntimeError as exc:
+            raise _Singular(str(exc)) from None
+        dU = np.abs(lu.U.diagonal())
         if dU.size and dU.min() <= 1e-13 * dU.max():
             raise _Singular(f"zero pivot (min/max pivot {dU.min() / dU.max():.1e})")
-        return sla.lu_solve((lu, piv), rhs, check_finite=False)
-    J = K if m == 0 else sp.bmat([[K, sp.csc_matrix(S)], [sp.csc_matrix(G), None]], format="csc")
-    try:
-        lu = spla.splu(J.tocsc())
-    except RuntimeError as exc:
-        raise _Singular(str(exc)) from None
-    dU = np.abs(lu.U.diagonal())
-    if dU.size and dU.min() <= 1e-13 * dU.max():
-        raise _Singular(f"zero pivot (min/max pivot {dU.min() / dU.max():.1e})")
-    return lu.solve(rhs)
+        sol = lu.solve(np.concatenate([r, -c]))
+    if m:
+        sol[nf:] *= alpha
+    return sol
 
 
 # ====================================================================== solver
@@ -512,22 +532,28 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     def loads_at(t):
         return path.loads_start + t * (path.loads_end - path.loads_start)
 
+    no_targets = np.zeros(0)
+
     def target_error(t, x, F):
         if m == 0:
             return np.zeros(0)
         return np.array([tg.value(x, F) for tg in path.targets]) - (c0 + t * (c1 - c0))
 
-    def measure(x, F, p):
-        return relative_residual(model, x, F, p, free6, Lc, floor, tol)
+    def measure(x, F, p, load_max=None):
+        # (relative_residual, with the load maxima of a Newton step computed once for its iterates)
+        return _measure(model, x, F, p, 1.0, free6, Lc, floor, load_max)
+
+    # the history columns, appended to at every iterate (bound methods looked up once per path)
+    h_append = (hist["step"].append, hist["load_factor"].append, hist["residual_norm"].append,
+                hist["target_error"].append, hist["line_search_alpha"].append)
+    h_negative = hist["negative_eigenvalues"].append if "negative_eigenvalues" in hist else None
+    work = {}   # the bordered matrix, allocated once per path
 
     def put(t, res, cn, alpha, x, F):
-        hist["step"].append(it_total)
-        hist["load_factor"].append(t)
-        hist["residual_norm"].append(res)
-        hist["target_error"].append(cn)
-        hist["line_search_alpha"].append(alpha)
-        if "negative_eigenvalues" in hist:
-            hist["negative_eigenvalues"].append(np.nan)
+        for add, v in zip(h_append, (it_total, t, res, cn, alpha)):
+            add(v)
+        if h_negative is not None:
+            h_negative(np.nan)
         if record is not None:
             for k, v in record(x, F).items():
                 hist.setdefault(k, []).append(v)
@@ -540,18 +566,23 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         x, F = impose(t, xs, Fs)
         mu = mu.copy()
         p = loads_at(t)
+        p_max = load_maxima(p)
         set_par(t, mu)
-        res, r = measure(x, F, p)
-        merit0 = max(_merit(r, Lc), floor)
+        res, r = measure(x, F, p, p_max)
+        merit = _merit(r, Lc)
+        merit0 = max(merit, floor)
         alpha = 0.0
         last.update(K=None, comp=None, move=0.0, path=0.0)
         for it in range(max_iterations + 1):
-            c = target_error(t, x, F)
-            cn = float(np.abs(c).max(initial=0.0))
+            if m:
+                c = target_error(t, x, F)
+                cn = float(np.abs(c).max())
+            else:
+                c, cn = no_targets, 0.0
             put(t, res, cn, alpha, x, F)
-            if not np.isfinite(res):
+            if not math.isfinite(res):
                 return False, x, F, mu, it, res, "diverged (non-finite residual)"
-            if _merit(r, Lc) > 1e12 * merit0:
+            if it and _merit(r, Lc) > 1e12 * merit0:   # (at it = 0, merit <= merit0)
                 return False, x, F, mu, it, res, "diverged"
             if res <= tol and cn <= target_tol:
                 return True, x, F, mu, it, res, ""
@@ -567,13 +598,13 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                     both = _solve_dense_or_sparse(K, np.column_stack([rf, dp]), pat.dense)
                     sol, last["comp"] = both[:, 0], both[:, 1]
                 else:
-                    sol = _solve_bordered(K, S, G, rf, c, pat.dense)
-            except (_Singular, _SingularN) as exc:
+                    sol = _solve_bordered(K, S, G, rf, c, pat.dense, work)
+            except _Singular as exc:
                 if first_of_path and it == 0 and not use_ls and singular_start == "stop":
                     raise _SingularStart(f"singular tangent at the start ({exc}): the supports leave a "
                                          "rigid-body mechanism") from None
                 return False, x, F, mu, it, res, f"singular tangent ({exc}): a mechanism or a slack cable system"
-            if not np.all(np.isfinite(sol)):
+            if not np.isfinite(sol).all():
                 return False, x, F, mu, it, res, "singular tangent (non-finite increment)"
             it_total += 1
             dq = sol[:pat.nf]
@@ -599,7 +630,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                 Fn = np.einsum("ijn,jkn->ikn", rot.expm_so3(alpha * D[3:]), F)
                 mun = mu + alpha * sol[pat.nf:]
                 set_par(t, mun)
-                res_n, r_n = measure(xn, Fn, p)
+                res_n, r_n = measure(xn, Fn, p, p_max)
                 if not use_ls or res_n <= tol or not np.isfinite(res_n) or s0 == 0.0:
                     break
                 s_n = float(dq @ pat.reduce(r_n))

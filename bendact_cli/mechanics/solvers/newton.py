@@ -25,8 +25,8 @@ element forces of nearly inextensible rods uncertain at that level).
 
 from __future__ import annotations
 
+import math
 import time
-import warnings
 
 import numpy as np
 import scipy.linalg as sla
@@ -117,7 +117,7 @@ class _Pattern:
             if len(_Pattern._cache) >= _Pattern._CACHE_SIZE:
                 _Pattern._cache.pop(next(iter(_Pattern._cache)))
             _Pattern._cache[key] = hit
-        self.free_idx, self.nf, index, self._layout_box = hit
+        self.free_idx, self.nf, index, self._layout_box, self.idx6, self.dense_keys = hit
         self.dense = self.nf <= DENSE_LIMIT
         self.groups = [(g,) + ix for g, ix in zip(groups, index)]
 
@@ -140,7 +140,12 @@ class _Pattern:
             r = rows.ravel()[sel]
             c = cols.ravel()[sel]
             index.append((sel, r, c, r * nf + c))
-        return free_idx, nf, index, [None]
+        # the free DoFs as flat indices of a (6, n) C-ordered array (d n + k for DoF 6 k + d): reduce /
+        # expand index the nodal arrays directly instead of copying their transpose
+        idx6 = (free_idx % 6) * n + free_idx // 6
+        # the dense scatter keys of all groups, concatenated once (the order of ``index``)
+        dense_keys = np.concatenate([ix[3] for ix in index]) if index else np.zeros(0, np.int64)
+        return free_idx, nf, index, [None], idx6, dense_keys
 
     @property
     def _csc_layout(self):
@@ -161,12 +166,18 @@ class _Pattern:
         return sp.csc_matrix((data, indices, indptr), shape=(self.nf, self.nf))
 
     def reduce(self, v6n):
-        return v6n.T.ravel()[self.free_idx]
+        """Free-DoF vector (nf,) (node-major order) of a nodal array (6, n)."""
+        return np.take(v6n, self.idx6)
+
+    def reduce_columns(self, v6nm):
+        """(nf, m) of an array (6, n, m) (m nodal vectors)."""
+        return v6nm.reshape(6 * self.n, -1)[self.idx6]
 
     def expand(self, dq):
-        full = np.zeros(6 * self.n)
-        full[self.free_idx] = dq
-        return full.reshape(self.n, 6).T
+        """Nodal array (6, n) (C-ordered) of a free-DoF vector (nf,), zero at the held DoFs."""
+        full = np.zeros((6, self.n))
+        full.ravel()[self.idx6] = dq
+        return full
 
 
 def assemble_tangent(model, x, frames, pattern: _Pattern | None = None):
@@ -180,12 +191,8 @@ def assemble_tangent(model, x, frames, pattern: _Pattern | None = None):
                 for g, sel, _, _, _ in pattern.groups]
         if not vals:
             return np.zeros((nf, nf))
-        keys = [key for _, _, _, _, key in pattern.groups]
-        if len(vals) > 1:
-            vals, keys = np.concatenate(vals), np.concatenate(keys)
-        else:
-            vals, keys = vals[0], keys[0]
-        return np.bincount(keys, weights=vals, minlength=nf * nf).reshape(nf, nf)
+        vals = np.concatenate(vals) if len(vals) > 1 else vals[0]
+        return np.bincount(pattern.dense_keys, weights=vals, minlength=nf * nf).reshape(nf, nf)
     vals = [_group_tangent(g, *model.element_states(x, frames, g)).ravel()[sel]
             for g, sel, _, _, _ in pattern.groups]
     return pattern.csc(np.concatenate(vals) if vals else np.zeros(0))
@@ -208,24 +215,54 @@ def _parity(perm) -> float:
     return -1.0 if (p.size - cycles) % 2 else 1.0
 
 
+#: LAPACK's LU (dgetrf / dgetrs) called directly: scipy's lu_factor / lu_solve wrappers (array-API
+#: dispatch, argument checks, a warning filter) cost more than the factorisation of a 100 x 100 tangent
+_GETRF, _GETRS = sla.get_lapack_funcs(("getrf", "getrs"), dtype=np.float64)
+
+
+def lu_dense(J):
+    """LU of a dense square matrix J (nf, nf) by LAPACK getrf with partial pivoting: (lu, piv) as
+    scipy's ``lu_factor``. Raises _Singular on non-finite entries or a pivot below 1e-13 of the
+    largest (in magnitude)."""
+    if not np.isfinite(J).all():
+        raise _Singular("non-finite tangent")
+    lu, piv, info = _GETRF(J)
+    if info < 0:  # pragma: no cover - an argument error of the wrapper
+        raise ValueError(f"illegal value in argument {-info} of getrf")
+    dU = np.abs(lu.diagonal())
+    if dU.size:
+        lo, hi = dU.min(), dU.max()
+        if lo <= 1e-13 * hi:
+            raise _Singular(f"zero pivot (min/max pivot {lo / hi:.1e})")
+    return lu, piv
+
+
+def lu_solve_dense(lu, piv, r):
+    """Solve with the factors of :func:`lu_dense`: r (nf,) or (nf, k)."""
+    x, info = _GETRS(lu, piv, r)
+    if info != 0:  # pragma: no cover - an argument error of the wrapper
+        raise ValueError(f"illegal value in argument {-info} of getrs")
+    return x
+
+
 def _solve(K, r, dense, det_sign=None):
     """Solve K x = r (dense LAPACK LU or SuperLU). ``det_sign`` (a list): the sign of
     det K from the LU (pivots' parity x signs of U's diagonal) is appended — free, and it flips when
     an eigenvalue crosses zero (the stability watch of the iterates); sparse: from SuperLU's
     permutations and U."""
     if dense:
-        if not np.all(np.isfinite(K)):
+        if not np.isfinite(K).all():
             raise _Singular("non-finite tangent")
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", sla.LinAlgWarning)
-            lu, piv = sla.lu_factor(K, check_finite=False)
+        lu, piv, info = _GETRF(K)
         if det_sign is not None:
             swaps = int(np.count_nonzero(piv != np.arange(piv.size)))
-            det_sign.append((-1.0) ** swaps * float(np.prod(np.sign(np.diag(lu)))))
-        dU = np.abs(np.diag(lu))
-        if dU.size and dU.min() <= 1e-13 * dU.max():
-            raise _Singular(f"zero pivot (min/max pivot {dU.min() / dU.max():.1e})")
-        return sla.lu_solve((lu, piv), r, check_finite=False)
+            det_sign.append((-1.0) ** swaps * float(np.prod(np.sign(lu.diagonal()))))
+        dU = np.abs(lu.diagonal())
+        if dU.size:
+            lo, hi = dU.min(), dU.max()
+            if lo <= 1e-13 * hi:
+                raise _Singular(f"zero pivot (min/max pivot {lo / hi:.1e})")
+        return lu_solve_dense(lu, piv, r)
     try:
         lu = spla.splu(K.tocsc())
     except RuntimeError as exc:  # "Factor is exactly singular"
@@ -290,19 +327,28 @@ class _AtFloor(float):
         return True
 
 
-def _measure(model, x, F, loads, lam, free6, Lc, floor=0.0):
+def _measure(model, x, F, loads, lam, free6, Lc, floor=0.0, load_max=None):
     """Relative residual and the residual (6, n) at (x, F).
 
     scale = max(|λ p|, |element end forces|) with moments divided by Lc; the out-of-balance
-    force below ``floor`` (rounding) counts as zero."""
+    force below ``floor`` (rounding) counts as zero. ``load_max``: (max |p_f|, max |p_m|) of ``loads``
+    when the caller has them (a Newton step evaluates the same loads at every iterate)."""
     f_int, (sf, sm) = model.internal_forces(x, F, return_scale=True)
     r = lam * loads - f_int
     r[~free6] = 0.0
-    # row maxima in one pass each (|λ p| = |λ| |p| exactly: rounding is monotonic)
-    pl = np.abs(loads).max(axis=1) if loads.shape[1] else np.zeros(6)
-    rl = np.abs(r).max(axis=1) if r.shape[1] else np.zeros(6)
-    scale = max(abs(lam) * float(pl[:3].max()), sf, abs(lam) * float(pl[3:].max()) / Lc, sm / Lc)
-    num = max(float(rl[:3].max()), float(rl[3:].max()) / Lc)
+    # row maxima in one pass each (|λ p| = |λ| |p| exactly: rounding is monotonic); the 6 maxima are
+    # combined in Python (tiny arrays: a ufunc reduction each would cost more than the pass)
+    if load_max is None:
+        load_max = load_maxima(loads)
+    pf, pm = load_max
+    if r.shape[1]:
+        rl = np.abs(r).max(axis=1).tolist()
+        num = max(rl[0], rl[1], rl[2], max(rl[3], rl[4], rl[5]) / Lc)
+        if math.isnan(sum(rl)):   # (Python's max may skip a NaN: a non-finite residual stays NaN)
+            num = math.nan
+    else:
+        num = 0.0
+    scale = max(abs(lam) * pf, sf, abs(lam) * pm / Lc, sm / Lc)
     if scale == 0.0:
         return (0.0 if num <= floor else np.inf), r
     if num <= floor:   # at the rounding floor: converged, the residual reached is reported as it is
@@ -310,9 +356,20 @@ def _measure(model, x, F, loads, lam, free6, Lc, floor=0.0):
     return num / scale, r
 
 
+def load_maxima(loads):
+    """(max |p_f|, max |p_m|) [N, N m] of nodal loads (6, n)."""
+    if not loads.shape[1]:
+        return 0.0, 0.0
+    pl = np.abs(loads).max(axis=1).tolist()
+    if math.isnan(sum(pl)):
+        return math.nan, math.nan
+    return max(pl[0], pl[1], pl[2]), max(pl[3], pl[4], pl[5])
+
+
 def _merit(r, Lc):
     """Absolute residual norm (forces [N], moments / Lc) for the line search."""
-    return float(np.sqrt(np.sum(r[:3] ** 2) + np.sum(r[3:] ** 2) / (Lc * Lc)))
+    q = np.einsum("in,in->i", r, r).tolist()   # the 6 rows' sums of squares in one pass
+    return math.sqrt(q[0] + q[1] + q[2] + (q[3] + q[4] + q[5]) / (Lc * Lc))
 
 
 def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float = 1e-8,
