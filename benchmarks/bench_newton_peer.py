@@ -1,6 +1,7 @@
 """Newton against OpenSees in one run, and Newton's cost per iteration against the mesh (issue 14, goal 2).
 
-1. Same cases, same machine, same run (best CPU-free wall time of REPEAT runs each, 1 BLAS thread):
+1. Same cases, same machine, same run (best CPU time of REPEAT runs each, ours and OpenSees interleaved,
+   1 BLAS thread):
    - §3.6.1 clamped elastica (ends 10 m apart, tangents ±30°, L0 = 10.7246 m) at 10 and 40 elements:
      ours = ``solve_newton`` from the circular arc of length L0 (the formfind Newton start); OpenSees
      3.x = 2D ``elasticBeamColumn`` elements with the Corotational transformation, stress free
@@ -47,7 +48,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 sys.path.insert(0, str(ROOT / "tests" / "verification"))
-from _results import best_of, record_section  # noqa: E402
+from _results import record_section  # noqa: E402
 from test_ch3_formfinding import (  # noqa: E402
     CHORD, END_ANGLE, H_ELASTICA, L_ELASTICA, SECTION_T2, SECTION_T3, TIP_SIMO_VU_QUOC, bathe_model, clamped_arc_model,
 )
@@ -56,7 +57,7 @@ from bendact_cli.mechanics.elements.beam_gem import BeamGEM  # noqa: E402
 from bendact_cli.mechanics.model import BeamSection, ModelBuilder, straight_rod  # noqa: E402
 from bendact_cli.mechanics.solvers.newton import solve_newton  # noqa: E402
 
-REPEAT = 5
+REPEAT = 9
 BB_LEVELS = (300 / 600, 450 / 600, 1.0)
 
 try:
@@ -151,9 +152,20 @@ def ops_bathe(n: int = 8):
     return True, iters, tip
 
 
-def ops_best(fn, *args):
-    """(best wall [s], result) of REPEAT runs (model build included: OpenSees builds it in the run)."""
-    return best_of(lambda: fn(*args), repeat=REPEAT)
+def best_pair(fa, fb, repeat=REPEAT):
+    """((best CPU time [s], last result) of ``fa()``, the same of ``fb()``), the calls interleaved
+    (a, b, a, b, ...): on a shared machine both see the same load; process_time (one BLAS thread:
+    one core) is less disturbed by other jobs than the wall clock. ``fb`` None: only ``fa``."""
+    best = [np.inf, np.inf]
+    out = [None, None]
+    for _ in range(repeat):
+        for k, fn in enumerate((fa, fb)):
+            if fn is None:
+                continue
+            t = time.process_time()
+            out[k] = fn()
+            best[k] = min(best[k], time.process_time() - t)
+    return (best[0], out[0]), (best[1], out[1])
 
 
 # ----------------------------------------------------------------------------- rows
@@ -161,26 +173,30 @@ def peer_rows():
     rows = []
     for n in (10, 40):
         m = clamped_arc_model(n, L_ELASTICA)
-        t, r = best_of(lambda: solve_newton(m, record_energy=False), repeat=REPEAT)
-        err = abs(r.x[1, n // 2] - H_ELASTICA) / H_ELASTICA
-        row = [f"3.6.1 elastica, {n} el.", f"{r.iterations} (1 step)", 1e3 * t, f"{100 * err:.3f} %"]
+        steps = 1
         if ops is not None:
             for steps in (1, 2, 4, 8, 16):
                 ok, _, _ = ops_elastica(n, steps)
                 if ok:
                     break
-            to, (ok, it, y) = ops_best(ops_elastica, n, steps)
+        (t, r), (to, ops_out) = best_pair(lambda: solve_newton(m, record_energy=False),
+                                          (lambda: ops_elastica(n, steps)) if ops is not None else None)
+        err = abs(r.x[1, n // 2] - H_ELASTICA) / H_ELASTICA
+        row = [f"3.6.1 elastica, {n} el.", f"{r.iterations} (1 step)", 1e3 * t, f"{100 * err:.3f} %"]
+        if ops is not None:
+            ok, it, y = ops_out
             row += [f"{it} ({steps} + {steps} steps)" if ok else "failed", 1e3 * to,
                     f"{100 * abs(y - H_ELASTICA) / H_ELASTICA:.3f} %" if ok else "", t / to]
         rows.append(row)
     m = bathe_model(8)
-    t, r = best_of(lambda: solve_newton(m, load_steps=BB_LEVELS, record_energy=False), repeat=REPEAT)
+    (t, r), (to, ops_out) = best_pair(lambda: solve_newton(m, load_steps=BB_LEVELS, record_energy=False),
+                                      (lambda: ops_bathe(8)) if ops is not None else None)
     row = ["Bathe-Bolourchi bend, 8 el., 300/450/600 lb", f"{r.iterations} (3 steps)", 1e3 * t,
            f"tip {np.round(r.x[:, -1], 2).tolist()}, |Δ| = {np.abs(r.x[:, -1] - TIP_SIMO_VU_QUOC).max():.2f} in"]
-    t_off, r_off = best_of(lambda: solve_newton(m, load_steps=BB_LEVELS, record_energy=False, stability="off"),
-                           repeat=REPEAT)
+    (t_off, r_off), _ = best_pair(lambda: solve_newton(m, load_steps=BB_LEVELS, record_energy=False,
+                                                       stability="off"), None)
     if ops is not None:
-        to, (ok, it, tip) = ops_best(ops_bathe, 8)
+        ok, it, tip = ops_out
         row += [f"{it} (3 steps)" if ok else "failed", 1e3 * to,
                 f"tip {np.round(tip, 2).tolist()}, |Δ| = {np.abs(tip - TIP_SIMO_VU_QUOC).max():.2f} in" if ok else "",
                 t / to]
@@ -188,7 +204,29 @@ def peer_rows():
     rows.append([f"Bathe-Bolourchi, ours unwatched (stability='off')", f"{r_off.iterations} (3 steps)",
                  1e3 * t_off, f"|x - x_watched| = {np.abs(r_off.x - r.x).max():.1e} in"] +
                 ([""] * 3 + [t_off / to] if ops is not None else []))
+    import inspect
+
+    from bendact_cli.mechanics.solvers import bordered
+    if "predictor" in inspect.signature(bordered.solve_path).parameters:   # (absent before the option)
+        (t_sec, r_sec), _ = best_pair(lambda: secant_predictor(
+            lambda: solve_newton(m, load_steps=BB_LEVELS, record_energy=False)), None)
+        rows.append(["Bathe-Bolourchi, ours watched, secant predictor only (before)", f"{r_sec.iterations} (3 steps)",
+                     1e3 * t_sec, f"|x - x_best| = {np.abs(r_sec.x - r.x).max():.1e} in"] +
+                    ([""] * 3 + [t_sec / to] if ops is not None else []))
     return rows
+
+
+def secant_predictor(fn):
+    """``fn()`` with solve_path's predictor forced to the secant extrapolation (the predictor before
+    "best", for the before / after rows of the same run)."""
+    from bendact_cli.mechanics.solvers import bordered
+
+    orig = bordered.solve_path
+    bordered.solve_path = lambda *a, **k: orig(*a, **dict(k, predictor="secant"))
+    try:
+        return fn()
+    finally:
+        bordered.solve_path = orig
 
 
 def cantilever(n: int):
@@ -210,7 +248,7 @@ def scaling_rows(max_elements: int):
             break
         m = cantilever(n)
         rep = 5 if n <= 1000 else 2
-        t, r = best_of(lambda: solve_newton(m, record_energy=False, stability="off"), repeat=rep)
+        (t, r), _ = best_pair(lambda: solve_newton(m, record_energy=False, stability="off"), None, repeat=rep)
         rows.append((n, 6 * n, r.iterations, 1e3 * t, 1e3 * t / max(r.iterations, 1), r.success))
         print(f"  {n:6d} elements: {r.iterations} iterations, {1e3 * t:.1f} ms, "
               f"{1e3 * t / max(r.iterations, 1):.2f} ms / iteration", flush=True)
@@ -230,7 +268,7 @@ def figure(rows, path: Path):
     ref = per[-1] * n / n[-1]
     ax.loglog(n, ref, "--", color="0.5", label="O(n) through the last point")
     ax.set_xlabel("elements")
-    ax.set_ylabel("wall time per Newton iteration [ms]")
+    ax.set_ylabel("CPU time per Newton iteration [ms]")
     ax.set_title("Newton cost per iteration (3D cantilever, 6 DoF/node)")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
@@ -249,8 +287,8 @@ def main() -> int:
     load = os.getloadavg()[0]
     lines = [f"## Newton vs OpenSees (bench_newton_peer.py, {stamp}, {platform.machine()}, Python "
              f"{platform.python_version()}, numpy {np.__version__}, 1 BLAS thread, load average {load:.1f})", "",
-             f"Best wall time of {REPEAT} runs each, ours and OpenSees {'3.x (openseespy)' if ops else ''} in the same "
-             "run. OpenSees: elasticBeamColumn + Corotational transformation (Euler-Bernoulli, the shear of "
+             f"Best CPU time (process_time) of {REPEAT} runs each, ours and OpenSees {'3.x (openseespy)' if ops else ''} "
+             "interleaved in the same run. OpenSees: elasticBeamColumn + Corotational transformation (Euler-Bernoulli, the shear of "
              "our Reissner-Simo element is negligible here: EI/(GA h^2) < 1e-4); its time includes building "
              "the model (a few hundred microseconds).", ""]
     if OPS_ERROR:

@@ -21,7 +21,8 @@ linearly, frames through the log of the relative rotation), parametric groups (j
 lengths) through ``path.set_parameters(t, μ)``, and the target values ``c̄(t) = c̄0 + t (c̄1 - c̄0)``.
 Stepping is adaptive: a failed step is halved (down to ``min_step``), a step that converged in few
 iterations lets the next one grow by ``growth`` (up to ``max_step``); each step starts from the secant
-extrapolation of the last two converged states. With unknowns, a converged step whose unknowns moved
+extrapolation of the last two converged states (without unknowns and parametric groups: or from the last
+converged state, when its residual norm is the smaller; ``predictor``). With unknowns, a converged step whose unknowns moved
 by more than a factor 2 from the prediction is taken for a jump to another branch of equilibria and
 retried with a smaller step.
 
@@ -437,7 +438,8 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                on_step: Callable[[StepInfo], str | None] | None = None, stability: str = "auto",
                critical_rtol: float = 1e-3, levels: Sequence[float] | None = None, extrapolate: bool = True,
                max_translation: float = 5.0, record: Callable | None = None,
-               singular_start: str = "halve", record_energy: bool = False) -> BorderedResult:
+               singular_start: str = "halve", record_energy: bool = False,
+               predictor: str = "best") -> BorderedResult:
     """Follow ``path`` from t = 0 (state x0 (3, n), frames0 (3, 3, n)) to t = 1.
 
     tol: relative residual (see :func:`relative_residual`); target_tol: |c - c̄| of every target;
@@ -465,6 +467,15 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         steps); each is first tried as one step from the level before (``max_step`` still applies);
         default (1.0,).
     extrapolate: each step starts from the secant extrapolation of the last two converged states.
+    predictor: "best" (default) — on a path without unknowns and parametric groups, each step starts
+        from the secant extrapolation or from the last converged state (both with the held DoFs at t),
+        whichever has the smaller out-of-balance norm (forces, moments / Lc); from the last converged
+        state the first Newton correction is the tangent predictor K⁻¹Δp. The secant overshoots where
+        the path bends sharply (after a first load step from rest of a stiffening structure: the
+        Bathe-Bolourchi bend takes 29 instead of 38 iterations). A heuristic: on a slender rod the
+        secant's small axial error gives a large residual that Newton removes at once, so a near-linear
+        path may take an iteration more (benchmarks/RESULTS.md, "Newton vs OpenSees"). "secant": always
+        the secant (the behaviour before).
     max_translation: cap of the nodal translation increment per iteration [x the mean element length].
     record(x, F) -> dict of scalars: extra history columns, evaluated at every iterate.
     singular_start: "halve" (default: a singular tangent is a failed step, halved like any other) or
@@ -477,6 +488,8 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     """
     if stability not in ("auto", "stop", "report", "off"):
         raise DesignError(f"stability must be auto, stop, report or off (got {stability!r})", key="stability")
+    if predictor not in ("best", "secant"):
+        raise DesignError(f"predictor must be best or secant (got {predictor!r})", key="predictor")
     t0 = time.perf_counter()
     model = path.model
     m = path.m
@@ -558,17 +571,21 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             for k, v in record(x, F).items():
                 hist.setdefault(k, []).append(v)
 
-    def newton(t, xs, Fs, mu, use_ls=False, cap=max_rotation, guard=None, first_of_path=False):
+    def newton(t, xs, Fs, mu, use_ls=False, cap=max_rotation, guard=None, first_of_path=False, start=None):
         """Newton at t from (xs, Fs, mu). ``guard(it, K, x, F, D) -> str | None`` (watched steps): called
         with each tangent, iterate and increment (6, n); a string ends the step (not converged, that
-        failure). Returns (converged, x, F, mu, iterations, residual, failure)."""
+        failure). ``start``: (x, F, res, r) of (xs, Fs) imposed at t and measured (no parameters).
+        Returns (converged, x, F, mu, iterations, residual, failure)."""
         nonlocal it_total
-        x, F = impose(t, xs, Fs)
         mu = mu.copy()
         p = loads_at(t)
         p_max = load_maxima(p)
-        set_par(t, mu)
-        res, r = measure(x, F, p, p_max)
+        if start is not None:
+            x, F, res, r = start
+        else:
+            x, F = impose(t, xs, Fs)
+            set_par(t, mu)
+            res, r = measure(x, F, p, p_max)
         merit = _merit(r, Lc)
         merit0 = max(merit, floor)
         alpha = 0.0
@@ -715,6 +732,9 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         return "", comp
 
     x_done_of = [x_start, F_start]   # base state of the step being certified
+    # the predictor of a step: the secant, or the last converged state when its residual is smaller
+    # (paths without unknowns and parameters)
+    choose = predictor == "best" and m == 0 and path.set_parameters is None
 
     def advance(t_from, state_from, t_to):
         """One certified step of the critical-point bisection (no predictor)."""
@@ -761,12 +781,28 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             retry.pop()
         if retry and climb:   # (levels) after a cut, the steps climb back to the targets that failed
             t = retry[-1]
+        start = None
         if prev is not None and extrapolate:
             s = (t - t_done) / (t_done - prev[0])
             xs = x_done + s * (x_done - prev[1])
             w = rot.logm_so3(np.einsum("ijn,kjn->ikn", F_done, prev[2]))
             Fs = np.einsum("ijn,jkn->ikn", rot.expm_so3(s * w), F_done)
             mu_pred = mu_done + s * (mu_done - prev[3])
+            if choose:
+                # the secant is a poor predictor where the path bends sharply (the second load step of
+                # a stiffening cantilever after a first one from rest): it is kept only when its
+                # out-of-balance norm is below that of the last converged state (whose first Newton
+                # correction is the tangent predictor K⁻¹Δp when only the loads change); the measured
+                # start goes to Newton
+                pt = loads_at(t)
+                sec = impose(t, xs, Fs)
+                sec_m = measure(*sec, pt)
+                last_s = impose(t, x_done, F_done)
+                last_m = measure(*last_s, pt)
+                if _merit(last_m[1], Lc) < _merit(sec_m[1], Lc):
+                    xs, Fs, start = x_done, F_done, last_s + last_m
+                else:
+                    start = sec + sec_m
         elif prev is not None:
             xs, Fs, mu_pred = x_done, F_done, mu_done
         else:
@@ -779,7 +815,8 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                 ok, x, F, mu, its, res, failure = newton(t, xs, Fs, mu_pred, use_ls,
                                                          min(max_rotation, 1.0) if use_ls else max_rotation,
                                                          leap_guard if watch and n_stable is not None else None,
-                                                         first_of_path=steps == 0 and t_done == 0.0)
+                                                         first_of_path=steps == 0 and t_done == 0.0,
+                                                         start=start)
                 if ok or "halved)" in failure:   # (a step outside the trust region is halved at once)
                     break
         except _SingularStart as exc:

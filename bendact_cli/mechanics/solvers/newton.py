@@ -11,7 +11,7 @@ perturbed copies of the element batch go through the kernel in a single vectoris
 Load / prescribed-motion stepping: at load level λ the nodal loads are λ p and the held DoFs are
 at ``x_start + λ (x_target - x_start)`` and ``expm(λ log(Λ_target Λ_startᵀ)) Λ_start``.
 :func:`solve_newton` is the bordered solver :func:`~.bordered.solve_path` with no unknowns (m = 0):
-ONE stepping implementation (secant predictor, plain Newton then a line-search retry with a rotation
+ONE stepping implementation (secant or last-state predictor, plain Newton then a line-search retry with a rotation
 cap, step halving, the stability watch). Its load steps are solve_path's ``levels`` (each tried as one
 step first, a failed step halved and the failed targets retried in turn), ``max_cuts`` halvings of a
 load step set ``min_step``.
@@ -394,7 +394,10 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
         the line-search retry caps at min(max_rotation, 1 rad)).
     record_energy: record the strain energy at every iteration in the history.
     extrapolate: start each load step from the secant extrapolation of the last two converged
-        states (positions linearly, frames through the log of their relative rotation).
+        states (positions linearly, frames through the log of their relative rotation), or from the
+        last converged state when its out-of-balance norm is the smaller (solve_path's predictor
+        "best": the secant overshoots where the path bends sharply, e.g. the second load step of the
+        Bathe-Bolourchi bend after a first one from rest).
     stability: watching the path for critical points (:mod:`.stability`):
         ``"auto"`` (default) — a *load-controlled* solve (nonzero loads, no prescribed motion of
         the held DoFs) is watched (solve_path's watch): every converged state's tangent must keep the
@@ -445,9 +448,13 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
     path = BorderedPath(model=model, loads_start=np.zeros_like(loads), loads_end=lam_last * loads)
     Lc = model.characteristic_length()
 
+    iterates = []
+
     def extra(xi, Fi):
-        return {"curve_length": model.curve_length(xi),
-                "strain_energy": model.strain_energy(xi, Fi) if record_energy else np.nan}
+        # the curve length of every iterate is taken after the solve, in one pass over all of them (the
+        # iterates are new arrays, never changed in place)
+        iterates.append(xi)
+        return {"strain_energy": model.strain_energy(xi, Fi) if record_energy else np.nan}
 
     res = solve_path(path, x, F, tol=tol, max_iterations=max_iterations, initial_step=float(gaps[0]),
                      min_step=float(gaps.min()) / 2.0 ** max_cuts if adaptive else np.inf, max_step=1.0,
@@ -458,6 +465,8 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
     keys = ["step", "load_factor", "residual_norm", "curve_length", "strain_energy", "line_search_alpha"]
     if stability != "off":
         keys.append("negative_eigenvalues")
+    if "strain_energy" in res.history:
+        res.history["curve_length"] = _curve_lengths(model, iterates)
     hist = {k: np.asarray(res.history[k], float) if k != "step" else np.asarray(res.history[k])
             for k in keys if k in res.history}
     if len(hist.get("step", ())) and "curve_length" not in hist:   # (no iterate evaluated)
@@ -488,6 +497,20 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
                         snapshots=[sn for sn, t in zip(res.snapshots, res.snapshot_t) if t in marks],
                         load_factor=lam, residual=res.residual, solver="newton",
                         wall_time=time.perf_counter() - t0)
+
+
+def _curve_lengths(model, iterates) -> np.ndarray:
+    """(k,) [m] ``model.curve_length`` of each of k states x (3, n), in one vectorised pass."""
+    if not iterates:
+        return np.zeros(0)
+    X = np.stack(iterates)                       # (k, 3, n)
+    total = np.zeros(X.shape[0])
+    for g in model.groups:
+        if g.uses_rotations:
+            nodes = np.asarray(g.nodes)
+            d = X[:, :, nodes[1]] - X[:, :, nodes[0]]
+            total += np.sqrt(np.einsum("kin,kin->kn", d, d)).sum(axis=1)
+    return total
 
 
 def _moves(model, x, F, Lc) -> bool:
