@@ -201,7 +201,7 @@ def peer_rows():
                 f"tip {np.round(tip, 2).tolist()}, |Δ| = {np.abs(tip - TIP_SIMO_VU_QUOC).max():.2f} in" if ok else "",
                 t / to]
     rows.append(row)
-    rows.append([f"Bathe-Bolourchi, ours unwatched (stability='off')", f"{r_off.iterations} (3 steps)",
+    rows.append(["Bathe-Bolourchi, ours unwatched (stability='off')", f"{r_off.iterations} (3 steps)",
                  1e3 * t_off, f"|x - x_watched| = {np.abs(r_off.x - r.x).max():.1e} in"] +
                 ([""] * 3 + [t_off / to] if ops is not None else []))
     import inspect
