@@ -549,7 +549,7 @@ def _linear_peak_state(model, x, frames, lin):
     k = int(np.argmax(np.abs(tr.u[j])))
     full[f] = tr.u[:, k]
     U = full.reshape(n, 6).T
-    return x + U[:3], np.einsum("ijn,jkn->ikn", rot.expm_so3(U[3:]), frames)
+    return x + U[:3], rot.rotate_frames(U[3:], frames)
 
 
 def cable_loss_assessment(state, cables, *, factor: float = 2.0, line_mass=None, damping_ratio: float = 0.01,

@@ -226,7 +226,7 @@ def imperfect_model(model, x, frames, mode, amplitude: float):
 
     mode = np.asarray(mode, float)
     x_imp = x + amplitude * mode[:3]
-    F_imp = np.einsum("ijn,jkn->ikn", rot.expm_so3(amplitude * mode[3:]), frames)
+    F_imp = rot.rotate_frames(amplitude * mode[3:], frames)
     groups = []
     for g in model.groups:
         if g.nodes.shape[1] == 0:

@@ -119,7 +119,7 @@ def arc_length(model, x0, frames0, load, *, lam0: float = 0.0, arc: float | None
         d[fidx] = dq
         d = d.reshape(n, 6).T
         xn = x + d[:3]
-        Fn = np.einsum("ijn,jkn->ikn", rot.expm_so3(d[3:]), F)
+        Fn = rot.rotate_frames(d[3:], F)
         return xn, Fn
 
     def tangent(x, F):

@@ -644,7 +644,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             a_lo, s_lo = 0.0, s0
             for _ in range(4 if use_ls else 1):
                 xn = x + alpha * D[:3]
-                Fn = np.einsum("ijn,jkn->ikn", rot.expm_so3(alpha * D[3:]), F)
+                Fn = rot.rotate_frames(alpha * D[3:], F)
                 mun = mu + alpha * sol[pat.nf:]
                 set_par(t, mun)
                 res_n, r_n = measure(xn, Fn, p, p_max)
@@ -693,7 +693,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             k0 = float(dq @ (K @ dq))
             for s in (0.25, 0.5, 0.75, 1.0):
                 xs = x + s * D[:3]
-                Fs = np.einsum("ijn,jkn->ikn", rot.expm_so3(s * D[3:]), F)
+                Fs = rot.rotate_frames(s * D[3:], F)
                 Ks = assemble_tangent(model, xs, Fs, pat)
                 ks = float(dq @ (Ks @ dq))
                 if not ks > DIRECTIONAL * k0:
@@ -786,7 +786,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             s = (t - t_done) / (t_done - prev[0])
             xs = x_done + s * (x_done - prev[1])
             w = rot.logm_so3(np.einsum("ijn,kjn->ikn", F_done, prev[2]))
-            Fs = np.einsum("ijn,jkn->ikn", rot.expm_so3(s * w), F_done)
+            Fs = rot.rotate_frames(s * w, F_done)
             mu_pred = mu_done + s * (mu_done - prev[3])
             if choose:
                 # the secant is a poor predictor where the path bends sharply (the second load step of

@@ -298,7 +298,7 @@ def _peak_state(x, F, r, r_prev, last_move, residual=None, max_evals: int = PEAK
         return -float(np.sum(rr[:3] * dx) + np.sum(rr[3:] * dw))
 
     def state(t):   # the state at the fraction t of the move, reached back from its end
-        return x - (1.0 - t) * dx, np.einsum("ijn,jkn->ikn", rot.expm_so3(-(1.0 - t) * dw), F)
+        return x - (1.0 - t) * dx, rot.rotate_frames(-(1.0 - t) * dw, F)
 
     g0, g1 = g_of(r_prev), g_of(r)
     if not (g0 < 0.0 < g1):
@@ -497,7 +497,7 @@ def solve_dr(model, x0=None, frames0=None, *, dt: float = 1.0, beta: float = 10.
             last_move = (dt * v, dt * w)
             r_prev = r
             x = x + dt * v
-            F = np.einsum("ijn,jkn->ikn", rot.expm_so3(dt * w), F)
+            F = rot.rotate_frames(dt * w, F)
             ke_prev = ke
             moving = True
             if damping == "viscous" and step % inertia_update_every == 0:

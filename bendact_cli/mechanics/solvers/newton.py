@@ -284,7 +284,7 @@ def impose_prescribed(t, x, F, held_t, x_start, x_target, frame_nodes, v_frames,
     F = F.copy()
     x[held_t] = (x_start + t * (x_target - x_start))[held_t]
     if np.any(frame_nodes):
-        F[:, :, frame_nodes] = np.einsum("ijn,jkn->ikn", rot.expm_so3(t * v_frames), F_start[:, :, frame_nodes])
+        F[:, :, frame_nodes] = rot.rotate_frames(t * v_frames, F_start[:, :, frame_nodes])
     return x, F
 
 
