@@ -33,6 +33,7 @@ import numpy as np
 
 from bendact_cli.errors import DesignError
 from bendact_cli.mechanics import rotations as rot
+from bendact_cli.mechanics.elements import _memo
 from bendact_cli.mechanics.elements.beam_gem import BeamGEM
 from bendact_cli.mechanics.elements.cable import Cable
 from bendact_cli.mechanics.elements.truss import Truss, chord
@@ -55,7 +56,12 @@ class RigidLink:
     ``E = Λb Qᵀ Λaᵀ`` (Q = Λaᵀ Λb of the reference state): θ = log E, ``m = k_r θ`` [N m]
     (k_r = 0: pinned). Internal end forces: ``f_a = -n, m_a = -m - (Λa ρ) × n, f_b = n, m_b = m``
     (the link force acts at the offset point: moment balance ``d × n = 0``). With ρ = 0 this is the
-    JointGroup of formfind. Tangent by central differences (batch_tiling).
+    JointGroup of formfind.
+
+    Consistent tangent analytic (:meth:`tangent`, derivation there); ``newton.element_tangent_fd``
+    (central differences of :meth:`end_forces`, batch_tiling) is kept as its test oracle. The errors
+    (d, arm, θ) of the last state are kept in a one-entry memo (elements/_memo.py) for the tangent
+    that follows the end forces at the same Newton iterate.
 
     nodes (2, k); k_t (k,) [N/m]; k_r (k,) [N m/rad]; Q (3, 3, k); offset ρ (3, k) [m].
     """
@@ -68,6 +74,9 @@ class RigidLink:
     name: str = "joints"
     uses_rotations: bool = True
     batch_tiling = True
+
+    def __post_init__(self):
+        object.__setattr__(self, "_memo", [None])
 
     @classmethod
     def from_state(cls, nodes, x, frames, k_t, k_r, name="joints") -> "RigidLink":
@@ -93,20 +102,81 @@ class RigidLink:
                 np.tile(self.offset, reps))
 
     def _errors(self, xa, xb, Ra, Rb):
-        kt, kr, Q, rho = self._tiled(xa.shape[1])
+        """(d (3, m) [m], arm Λa ρ (3, m) [m], θ = log E (3, m) [rad], k_t, k_r (m,)) at the state;
+        memoised for the batch of the links themselves (not for tiled FD batches)."""
+        m = xa.shape[1]
+        ref = (self.k_t, self.k_r, self.Q, self.offset)
+        if m == self.k_t.size:
+            key = _memo.state_key(xa, xb, Ra, Rb)
+            hit = _memo.recall(self._memo, ref, key)
+            if hit is not None:
+                return hit
+        kt, kr, Q, rho = self._tiled(m)
         arm = np.einsum("ikn,kn->in", Ra, rho)
         d = xb - xa - arm
         E = np.einsum("ikn,jkn->ijn", Rb, Q)
         E = np.einsum("ikn,jkn->ijn", E, Ra)
-        return d, arm, rot.logm_so3(E), kt, kr
+        out = (d, arm, rot.logm_so3(E), kt, kr)
+        if m == self.k_t.size:
+            _memo.store(self._memo, ref, key, out)
+        return out
 
     def end_forces(self, xa, xb, Ra, Rb) -> np.ndarray:
         d, arm, theta, kt, kr = self._errors(xa, xb, Ra, Rb)
         n = kt * d
         m = kr * theta
         out = np.empty((12, xa.shape[1]))
-        out[0:3], out[3:6], out[6:9], out[9:12] = -n, -m - np.cross(arm, n, axis=0), n, m
+        out[0:3], out[3:6], out[6:9], out[9:12] = -n, -m - rot._cross(arm, n), n, m
         return out
+
+    def tangent(self, xa, xb, Ra, Rb) -> np.ndarray:
+        """Consistent tangent (12, 12, k) of :meth:`end_forces` with respect to the element DoFs
+        q = [u_a, w_a, u_b, w_b] (translations [m], spatial spins [rad] applied as Λ <- exp(ŵ) Λ, the
+        solver's update), material and geometric parts.
+
+        Linearisation (â = hat(Λa ρ), n̂ = hat(n), J⁻¹ = T⁻¹(θ) the inverse left differential of exp):
+
+        * the arm turns with node a: δ(Λa ρ) = w_a × arm = -â w_a, so δd = δu_b - δu_a + â w_a, δn = k_t δd;
+        * E = Λb Qᵀ Λaᵀ is perturbed on the left: exp(ŵ_b) E exp(-ŵ_a) = exp((w_b - E w_a)^) E, so
+          δθ = J⁻¹(θ) (δw_b - E δw_a) and J⁻¹(θ) E = J⁻¹(θ)ᵀ (= T⁻¹(-θ)); δm = k_r δθ;
+        * δ(arm × n) = δarm × n + arm × δn = n̂ â w_a + â δn (the geometric term n̂ â).
+
+        Blocks (rows f_a, m_a, f_b, m_b; columns u_a, w_a, u_b, w_b)::
+
+            f_a: [ k_t I,  -k_t â,                         -k_t I,  0       ]
+            m_a: [ k_t â,   k_r J⁻ᵀ - k_t â â - n̂ â,       -k_t â,  -k_r J⁻¹ ]
+            f_b: [-k_t I,   k_t â,                           k_t I,  0       ]
+            m_b: [ 0,      -k_r J⁻ᵀ,                         0,      k_r J⁻¹ ]
+
+        Not symmetric away from equilibrium (n̂ â, and J⁻¹ at finite θ), as the FD tangent it replaces."""
+        d, arm, theta, kt, kr = self._errors(xa, xb, Ra, Rb)
+        m = xa.shape[1]
+        n = kt * d
+        A = _hat(arm)
+        Ji = rot.t_operator_inverse(theta)
+        ktI = kt * _EYE3
+        ktA = kt * A
+        krJ = kr * Ji
+        krJt = np.swapaxes(krJ, 0, 1)
+        # â â = a aᵀ - |a|² I and n̂ â = a nᵀ - (n·a) I (no batched 3x3 products needed)
+        aa = np.einsum("in,in->n", arm, arm)
+        na = np.einsum("in,in->n", n, arm)
+        AA = np.einsum("in,jn->ijn", arm, arm) - aa * _EYE3
+        NA = np.einsum("in,jn->ijn", arm, n) - na * _EYE3
+        K = np.zeros((12, 12, m))
+        K[0:3, 0:3] = ktI
+        K[0:3, 3:6] = -ktA
+        K[0:3, 6:9] = -ktI
+        K[6:9, 0:3] = -ktI
+        K[6:9, 3:6] = ktA
+        K[6:9, 6:9] = ktI
+        K[3:6, 0:3] = ktA
+        K[3:6, 3:6] = krJt - kt * AA - NA
+        K[3:6, 6:9] = -ktA
+        K[3:6, 9:12] = -krJ
+        K[9:12, 3:6] = -krJt
+        K[9:12, 9:12] = krJ
+        return K
 
     def nodal_stiffness(self) -> np.ndarray:
         t = np.repeat(self.k_t[None, :], 3, axis=0)
@@ -126,6 +196,15 @@ class RigidLink:
     def subset(self, mask) -> "RigidLink":
         return replace(self, nodes=self.nodes[:, mask], k_t=self.k_t[mask], k_r=self.k_r[mask],
                        Q=self.Q[:, :, mask], offset=self.offset[:, mask])
+
+
+_EYE3 = np.eye(3)[:, :, None]
+
+
+def _hat(v):
+    """Skew matrices (3, 3, m) of vectors v (3, m) (v̂ u = v × u)."""
+    z = np.zeros_like(v[0])
+    return np.array([[z, -v[2], v[1]], [v[2], z, -v[0]], [-v[1], v[0], z]])
 
 
 # ====================================================================== members

@@ -17,6 +17,10 @@ End-force conventions as in :mod:`bendact_cli.mechanics.elements.truss` (12, n_e
 ``uses_rotations = False``. The tangent is analytic; for a slack cable it is the material stiffness
 scaled by ``slack_tangent_fraction`` (default 1e-6) — the *forces* of a slack cable are exactly zero,
 the small tangent only keeps Newton's matrix regular when a deviator tip hangs on slack cables.
+
+Chord, tension, end forces and tangent come from one pass (:mod:`._axial_kernel`: a jack is mode
+JACK, a length-mode cable TIE; compiled with numba when available), kept in a one-entry memo
+(:mod:`._memo`) for the tangent / axial force that follow the end forces at the same state.
 """
 
 from __future__ import annotations
@@ -28,7 +32,9 @@ import numpy as np
 
 from bendact_cli.errors import DesignError
 
-from .truss import axial_end_forces, axial_tangent, chord
+from . import _axial_kernel as _ak
+from . import _memo
+from .truss import axial_end_forces, chord
 
 __all__ = ["Cable"]
 
@@ -75,6 +81,8 @@ class Cable:
                               key=f"{self.name}[{bad}]")
         if np.any(self.rest_length[length_mode] <= 0.0) or np.any(self.EA <= 0.0):
             raise DesignError("cable EA and unstressed lengths must be positive", key=self.name)
+        object.__setattr__(self, "_memo", [None])
+        object.__setattr__(self, "_modes", [None])
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -110,6 +118,8 @@ class Cable:
         force = np.broadcast_to(np.asarray(force, float), (self.n_elements,))
         new = copy.copy(self)
         object.__setattr__(new, "prescribed_force", np.where(self.force_mode, force, np.nan))
+        object.__setattr__(new, "_memo", [None])
+        object.__setattr__(new, "_modes", [None])
         return new
 
     def validated(self) -> "Cable":
@@ -129,38 +139,66 @@ class Cable:
                        rest_length=self.rest_length[mask], breaking_force=self.breaking_force[mask])
 
     # ------------------------------------------------------------------ kernel
+    def _reference(self):
+        return (self.EA, self.prescribed_force, self.rest_length, self.slack_tangent_fraction)
+
+    def _kernel_data(self, ref):
+        """(mode (n_el,) int64: JACK / TIE, L0 with 1 for jacks, T with 0 for cut cables), kept
+        while the reference arrays are the same objects."""
+        hit = _memo.recall(self._modes, ref, ())
+        if hit is None:
+            fm = np.isfinite(self.prescribed_force)
+            hit = _memo.store(self._modes, ref, (), (np.where(fm, _ak.JACK, _ak.TIE).astype(np.int64),
+                                                     np.where(fm, 1.0, self.rest_length),
+                                                     np.where(fm, self.prescribed_force, 0.0)))
+        return hit
+
+    def _evaluate(self, xa, xb, want_tangent: bool):
+        """(L (n_el,), e (3, n_el), N (n_el,), taut (n_el,) bool, f (12, n_el), K (12, 12, n_el) | None)
+        at (xa, xb), from the memo when the state is the last one asked for."""
+        if xa.shape[1] != self.n_elements:     # tiled copies (numerical tangent of a test): no memo
+            reps = xa.shape[1] // max(self.n_elements, 1)
+            mode, L0, T = (np.tile(a, reps) for a in self._kernel_data(self._reference()))
+            return _ak.axial_state(xa, xb, mode, np.tile(self.EA, reps), L0, T, self.slack_tangent_fraction,
+                                   want_tangent)
+        ref = self._reference()
+        key = _memo.state_key(xa, xb)
+        hit = _memo.recall(self._memo, ref, key)
+        mode, L0, T = self._kernel_data(ref)
+        if hit is not None:
+            if hit[5] is not None or not want_tangent:
+                return hit
+            L, e, N, taut, f, _ = hit     # NumPy path: the end forces were asked first, the tangent now
+            K = _ak.tangent_numpy(L, e, N, taut, mode, self.EA, L0, self.slack_tangent_fraction)
+            return _memo.store(self._memo, ref, key, (L, e, N, taut, f, K))
+        out = _ak.axial_state(xa, xb, mode, self.EA, L0, T, self.slack_tangent_fraction,
+                              want_tangent or _ak.kernel() is not None)
+        return _memo.store(self._memo, ref, key, out)
+
     def _state(self, xa, xb):
-        L, e = chord(xa, xb)
-        fm = self.force_mode
-        L0 = np.where(fm, 1.0, self.rest_length)
-        stretch = self.EA * (L - L0) / L0
-        N = np.where(fm, np.where(fm, self.prescribed_force, 0.0), np.maximum(stretch, 0.0))
-        taut = ~fm & (stretch > 0.0)
-        return L, e, N, L0, taut
+        """(L, e, N, L0 (1 for jacks), taut) at (xa, xb)."""
+        L, e, N, taut, _, _ = self._evaluate(xa, xb, False)
+        return L, e, N, self._kernel_data(self._reference())[1], taut
 
     def axial_force(self, xa, xb, Ra=None, Rb=None) -> np.ndarray:
         """Cable tension N (n_el,) [N] (>= 0)."""
-        return self._state(xa, xb)[2]
+        return self._evaluate(xa, xb, False)[2].copy()
 
     def is_slack(self, xa, xb, Ra=None, Rb=None) -> np.ndarray:
         """(n_el,) bool: a length-mode cable shorter than (or exactly at) its unstressed length."""
-        L, e, N, L0, taut = self._state(xa, xb)
-        return ~self.force_mode & ~taut
+        return ~self.force_mode & ~self._evaluate(xa, xb, False)[3]
 
     def end_forces(self, xa, xb, Ra=None, Rb=None) -> np.ndarray:
-        L, e, N, L0, taut = self._state(xa, xb)
-        return axial_end_forces(N, e)
+        return self._evaluate(xa, xb, False)[4]
 
     def tangent(self, xa, xb, Ra=None, Rb=None) -> np.ndarray:
-        L, e, N, L0, taut = self._state(xa, xb)
-        fm = self.force_mode
-        k_mat = self.EA / L0
-        k_axial = np.where(fm, 0.0, np.where(taut, k_mat, self.slack_tangent_fraction * k_mat))
-        return axial_tangent(k_axial, N, L, e)
+        """Analytic tangent (12, 12, n_el): material ``k_a e e^T`` (k_a = EA / L0 taut, the slack
+        fraction of it slack, 0 for jacks) + geometric ``N / L (I - e e^T)``."""
+        return self._evaluate(xa, xb, True)[5]
 
     def force_sensitivity(self, xa, xb, Ra=None, Rb=None) -> np.ndarray:
         """d(end forces)/d(prescribed force) (12, n_el): unit-force end forces of force-mode elements."""
-        L, e = chord(xa, xb)
+        e = self._evaluate(xa, xb, False)[1]
         return axial_end_forces(self.force_mode.astype(float), e)
 
     def nodal_stiffness(self) -> np.ndarray:

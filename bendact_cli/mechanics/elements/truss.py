@@ -13,6 +13,10 @@ the moment rows are zero.
 The consistent tangent is analytic (``tangent``), so Newton needs no finite differences:
 ``K_jj = k_a e e^T + N / L (I - e e^T)``, ``K_ii = K_jj``, ``K_ij = K_ji = -K_jj`` with
 ``k_a = EA / L0``.
+
+The chord, force, end forces and tangent come from one pass (:mod:`._axial_kernel`, compiled with
+numba when available, NumPy otherwise), kept in a one-entry memo (:mod:`._memo`): a Newton iterate
+asks for the end forces and then the tangent at the same state, the stages for the axial forces.
 """
 
 from __future__ import annotations
@@ -20,6 +24,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+
+from . import _axial_kernel as _ak
+from . import _memo
 
 __all__ = ["Truss", "axial_end_forces", "axial_tangent", "chord"]
 
@@ -77,6 +84,7 @@ class Truss:
         object.__setattr__(self, "nodes", nodes)
         object.__setattr__(self, "EA", np.broadcast_to(np.asarray(self.EA, float), (n,)).copy())
         object.__setattr__(self, "rest_length", np.broadcast_to(np.asarray(self.rest_length, float), (n,)).copy())
+        object.__setattr__(self, "_memo", [None])
 
     @classmethod
     def from_positions(cls, nodes, positions: np.ndarray, EA, name: str = "truss") -> "Truss":
@@ -89,20 +97,42 @@ class Truss:
     def n_elements(self) -> int:
         return self.nodes.shape[1]
 
+    # ------------------------------------------------------------------ kernel
+    def _evaluate(self, xa, xb, want_tangent: bool):
+        """(L, e, N, f, K | None) at (xa, xb) (3, m), from the memo when the state is the last one.
+
+        A batch that is not n_el wide (tiled copies of a numerical tangent) goes through unmemoised."""
+        EA, L0 = self.EA, self.rest_length
+        m = xa.shape[1]
+        if m != EA.shape[0]:
+            reps = m // max(EA.shape[0], 1)
+            EA, L0 = np.tile(EA, reps), np.tile(L0, reps)
+            L, e, N, _, f, K = _ak.axial_state(xa, xb, np.zeros(m, np.int64), EA, L0, np.zeros(m), 0.0,
+                                                want_tangent)
+            return L, e, N, f, K
+        ref = (EA, L0)
+        key = _memo.state_key(xa, xb)
+        hit = _memo.recall(self._memo, ref, key)
+        if hit is not None:
+            if hit[4] is not None or not want_tangent:
+                return hit
+            L, e, N, f, _ = hit          # NumPy path: the end forces were asked first, the tangent now
+            K = _ak.tangent_numpy(L, e, N, np.zeros(m, bool), _bar_modes(m), EA, L0, 0.0)
+            return _memo.store(self._memo, ref, key, (L, e, N, f, K))
+        compiled = _ak.kernel() is not None
+        L, e, N, _, f, K = _ak.axial_state(xa, xb, _bar_modes(m), EA, L0, _zeros(m), 0.0,
+                                            want_tangent or compiled)
+        return _memo.store(self._memo, ref, key, (L, e, N, f, K))
+
     def axial_force(self, xa, xb, Ra=None, Rb=None) -> np.ndarray:
         """Axial force N (n_el,) [N], tension positive."""
-        L, _ = chord(xa, xb)
-        return self.EA * (L - self.rest_length) / self.rest_length
+        return self._evaluate(xa, xb, False)[2].copy()
 
     def end_forces(self, xa, xb, Ra=None, Rb=None) -> np.ndarray:
-        L, e = chord(xa, xb)
-        N = self.EA * (L - self.rest_length) / self.rest_length
-        return axial_end_forces(N, e)
+        return self._evaluate(xa, xb, False)[3]
 
     def tangent(self, xa, xb, Ra=None, Rb=None) -> np.ndarray:
-        L, e = chord(xa, xb)
-        N = self.EA * (L - self.rest_length) / self.rest_length
-        return axial_tangent(self.EA / self.rest_length, N, L, e)
+        return self._evaluate(xa, xb, True)[4]
 
     def nodal_stiffness(self) -> np.ndarray:
         k = np.zeros((12, self.n_elements))
@@ -111,9 +141,29 @@ class Truss:
         return k
 
     def energy(self, xa, xb, Ra=None, Rb=None) -> np.ndarray:
-        L, _ = chord(xa, xb)
+        L = self._evaluate(xa, xb, False)[0]
         return 0.5 * self.EA * (L - self.rest_length) ** 2 / self.rest_length
 
     def subset(self, mask) -> "Truss":
         """The elements selected by a boolean mask / index array."""
         return replace(self, nodes=self.nodes[:, mask], EA=self.EA[mask], rest_length=self.rest_length[mask])
+
+
+_MODE_CACHE: dict = {}
+
+
+def _bar_modes(m: int) -> np.ndarray:
+    """(m,) int64 BAR modes (shared: the kernels only read them)."""
+    a = _MODE_CACHE.get(("bar", m))
+    if a is None:
+        a = np.zeros(m, np.int64)
+        _MODE_CACHE[("bar", m)] = a
+    return a
+
+
+def _zeros(m: int) -> np.ndarray:
+    a = _MODE_CACHE.get(("zeros", m))
+    if a is None:
+        a = np.zeros(m)
+        _MODE_CACHE[("zeros", m)] = a
+    return a
