@@ -11,7 +11,14 @@ Run: ``.venv/bin/python benchmarks/bench_tangent.py`` — prints the tables and 
   kernel's first-call cost in a fresh process: compilation with an empty numba cache, then loading
   from the cache (each in its own subprocess);
 * Newton on the section 3.6.1 elastica (10 and 40 elements, arc start) and the 3.6.2
-  Bathe-Bolourchi bend (8 elements, 3 load steps) with either tangent: iterations, wall time.
+  Bathe-Bolourchi bend (8 elements, 3 load steps) with either tangent: iterations, wall time;
+* the RigidLink (eccentric rigid deviators / joints): analytic tangent against central differences
+  on random 3D states (relative rotations to 2.9 rad, offsets), time per Newton iterate (end forces +
+  tangent) either way, and the plain-Newton residual traces of a tied arch over rigid deviators
+  with either link tangent;
+* cables and struts: time per Newton iterate (end forces + tangent + axial force at one state) of the
+  implementation before the one-pass kernel (its formulas, reproduced below: chord per call,
+  separate force / tangent assembly), the one-pass NumPy path (memo) and the compiled kernel.
 """
 
 from __future__ import annotations
@@ -33,9 +40,13 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from _results import best_of, record_section  # noqa: E402
 from test_beam_gem_tangent import FDOnly, random_elements  # noqa: E402
+from test_link_axial_kernels import deviator_tied_arch, newton_trace, random_axial, random_links  # noqa: E402
 from test_ch3_formfinding import L_ELASTICA, clamped_arc_model  # noqa: E402
 
-from bendact_cli.mechanics.elements import _rod_kernel  # noqa: E402
+from bendact_cli.mechanics.elements import _axial_kernel, _rod_kernel  # noqa: E402
+from bendact_cli.mechanics.elements.cable import Cable  # noqa: E402
+from bendact_cli.mechanics.elements.truss import Truss, axial_end_forces, axial_tangent, chord  # noqa: E402
+from bendact_cli.mechanics.structure import RigidLink  # noqa: E402
 from bendact_cli.mechanics.solvers.newton import element_tangent_fd, solve_newton  # noqa: E402
 
 _FIRST_CALL = """
@@ -131,7 +142,102 @@ def newton_rows():
     return rows
 
 
+def link_rows():
+    """Per RigidLink count: Newton iterate (end_forces + tangent) analytic [ms], with the FD tangent
+    [ms], largest relative difference of the tangents, largest relative rotation [rad]."""
+    rows = []
+    rng = np.random.default_rng(2)
+    for k in (1, 4, 20, 100, 1000):
+        link, state = random_links(rng, k, 2.9, 0.4)
+        ta, Ka = best_of(lambda: (link.end_forces(*state), link.tangent(*state))[1], repeat=7)
+        tf, Kf = best_of(lambda: (link.end_forces(*state), element_tangent_fd(link, *state))[1], repeat=5)
+        err = float((np.abs(Ka - Kf).max(axis=(0, 1)) / np.abs(Kf).max(axis=(0, 1))).max())
+        th = float(np.linalg.norm(link._errors(*state)[2], axis=0).max())
+        rows.append((k, ta * 1e3, tf * 1e3, err, th))
+    return rows
+
+
+def link_traces():
+    """Plain-Newton |r|∞ traces (from the converged 80 % load state to 100 %) of the deviator tied
+    arch with the analytic and the FD link tangent, for two joint stiffness factors."""
+    out = []
+    for sf in (1.0, 1e3):
+        s = deviator_tied_arch(sf)
+        m = s.model()
+        fd = m.with_groups(tuple(FDOnly(g) if isinstance(g, RigidLink) else g for g in m.groups))
+        start = solve_newton(m.with_loads(0.8 * m.nodal_loads), record_energy=False, stability="off")
+        out.append((sf, newton_trace(m, start.x, start.frames, 7), newton_trace(fd, start.x, start.frames, 7)))
+    return out
+
+
+def _legacy_truss_iterate(t, xa, xb):
+    """The strut's Newton iterate before the one-pass kernel (its code then): chord in each call."""
+    L, e = chord(xa, xb)
+    f = axial_end_forces(t.EA * (L - t.rest_length) / t.rest_length, e)
+    L, e = chord(xa, xb)
+    N = t.EA * (L - t.rest_length) / t.rest_length
+    K = axial_tangent(t.EA / t.rest_length, N, L, e)
+    L, _ = chord(xa, xb)
+    return f, K, t.EA * (L - t.rest_length) / t.rest_length
+
+
+def _legacy_cable_state(c, xa, xb):
+    L, e = chord(xa, xb)
+    fm = c.force_mode
+    L0 = np.where(fm, 1.0, c.rest_length)
+    stretch = c.EA * (L - L0) / L0
+    N = np.where(fm, np.where(fm, c.prescribed_force, 0.0), np.maximum(stretch, 0.0))
+    return L, e, N, L0, ~fm & (stretch > 0.0)
+
+
+def _legacy_cable_iterate(c, xa, xb):
+    """The cable's Newton iterate before the one-pass kernel (its code then): _state in each call."""
+    L, e, N, L0, taut = _legacy_cable_state(c, xa, xb)
+    f = axial_end_forces(N, e)
+    L, e, N, L0, taut = _legacy_cable_state(c, xa, xb)
+    fm = c.force_mode
+    k_mat = c.EA / L0
+    K = axial_tangent(np.where(fm, 0.0, np.where(taut, k_mat, c.slack_tangent_fraction * k_mat)), N, L, e)
+    return f, K, _legacy_cable_state(c, xa, xb)[2]
+
+
+def axial_rows():
+    """Per group size: Newton iterate (end_forces, tangent, axial_force at one state) [ms] before,
+    one-pass NumPy, compiled; largest relative difference of (f, K) to the old code."""
+    rows = []
+    rng = np.random.default_rng(4)
+    for m in (2, 8, 40, 1000):
+        xa, xb, mode, EA, L0, T = random_axial(rng, m)
+        L = np.linalg.norm(xb - xa, axis=0)
+        nodes = np.array([np.arange(m), np.arange(m) + m])
+        cab = Cable(nodes, EA, np.where(mode == 1, T, np.nan), np.where(mode == 1, np.nan, L * rng.uniform(0.95, 1.05, m)))
+        bar = Truss(nodes, EA, L * rng.uniform(0.95, 1.05, m))
+        for kind, g, legacy in (("cable", cab, _legacy_cable_iterate), ("strut", bar, _legacy_truss_iterate)):
+            def fresh(g=g):
+                g._memo[0] = None        # a new Newton iterate: the memo holds another state
+                return g.end_forces(xa, xb), g.tangent(xa, xb), g.axial_force(xa, xb)
+            t_old, (f0, K0, _) = best_of(lambda g=g, legacy=legacy: legacy(g, xa, xb), repeat=9)
+            with numpy_path(True):
+                t_np, (f1, K1, _) = best_of(fresh, repeat=9)
+            row = [kind, m, t_old * 1e3, t_np * 1e3]
+            errs = [max(np.abs(f1 - f0).max() / np.abs(f0).max(), np.abs(K1 - K0).max() / np.abs(K0).max())]
+            if _axial_kernel.kernel() is not None:
+                t_c, (f2, K2, _) = best_of(fresh, repeat=9)
+                row.append(t_c * 1e3)
+                errs.append(max(np.abs(f2 - f0).max() / np.abs(f0).max(), np.abs(K2 - K0).max() / np.abs(K0).max()))
+            else:
+                row.append(float("nan"))
+            rows.append(tuple(row) + (max(errs),))
+    return rows
+
+
 def main():
+    if "--links" in sys.argv:            # only the link / cable / strut rows, printed, not recorded
+        for row in link_rows() + axial_rows():
+            print(row)
+        for sf, ta, tf in link_traces():
+            print(sf, ta, tf)
+        return
     stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
     lines = [f"## tangent (bench_tangent.py, {stamp}, {platform.machine()}, Python {platform.python_version()}, "
              f"numpy {np.__version__}, 1 BLAS thread)", "",
@@ -163,6 +269,32 @@ def main():
               "max difference of x [m] |", "|---|---|---|---|---|---|"]
     for name, ia, ta, i_f, tf, dx in newton_rows():
         lines.append(f"| {name} | {ia} | {ta:.1f} | {i_f} | {tf:.1f} | {dx:.1e} |")
+        print(lines[-1], flush=True)
+    lines += ["", "RigidLink (rigid deviators / eccentric joints): Newton iterate = `end_forces` + `tangent` at one "
+              "state (the errors d, arm, θ memoised between the two), analytic vs `element_tangent_fd` (the oracle); "
+              "random 3D states, relative rotations up to 2.9 rad, offsets ~0.4 m. Best of 7 / 5.", "",
+              "| links | analytic [ms] | central differences [ms] | FD / analytic | max relative difference | "
+              "largest relative rotation [rad] |", "|---|---|---|---|---|---|"]
+    for k, ta, tf, err, th in link_rows():
+        lines.append(f"| {k} | {ta:.3f} | {tf:.3f} | {tf / ta:.1f} | {err:.1e} | {th:.2f} |")
+        print(lines[-1], flush=True)
+    lines += ["", "Plain Newton (full steps, the solver's update) on a 3D tied arch whose tie runs over three rigid "
+              "deviators (RigidLink; `test_link_axial_kernels.deviator_tied_arch`), from the converged 80 % load "
+              "state to 100 %: |r|∞ [N] of the free DoFs before each iteration, with either link tangent.", "",
+              "| joint stiffness factor | link tangent | |r|∞ per iteration [N] |", "|---|---|---|"]
+    for sf, ta, tf in link_traces():
+        for lab, t in (("analytic", ta), ("central differences", tf)):
+            lines.append(f"| {sf:g} | {lab} | {' → '.join(f'{v:.3g}' for v in t)} |")
+            print(lines[-1], flush=True)
+    lines += ["", "Cables and struts: Newton iterate = `end_forces`, `tangent`, `axial_force` at one state, per call "
+              "of the group, best of 9; 'before' = the code before the one-pass kernel (chord and force in every "
+              "call, separate assembly), 'NumPy' = one pass + memo with `BENDACT_NO_NUMBA=1`, 'compiled' = the "
+              "numba loop + memo; random mixed groups (cables: jacks, taut and slack ties). Max relative difference "
+              "of (f, K) to the code before.", "",
+              "| group | elements | before [ms] | NumPy one pass [ms] | compiled [ms] | before / compiled | "
+              "max relative difference |", "|---|---|---|---|---|---|---|"]
+    for kind, m, t_old, t_np, t_c, err in axial_rows():
+        lines.append(f"| {kind} | {m} | {t_old:.4f} | {t_np:.4f} | {t_c:.4f} | {t_old / t_c:.1f} | {err:.1e} |")
         print(lines[-1], flush=True)
     path = record_section("tangent", "\n".join(lines))
     print(f"recorded in {path}")

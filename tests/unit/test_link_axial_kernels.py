@@ -18,8 +18,8 @@ from bendact_cli.mechanics import rotations as rot
 from bendact_cli.mechanics.elements import _axial_kernel as ak
 from bendact_cli.mechanics.elements.cable import Cable
 from bendact_cli.mechanics.elements.truss import Truss
-from bendact_cli.mechanics.model import BeamSection, straight_rod
-from bendact_cli.mechanics.solvers.newton import element_tangent_fd, solve_newton
+from bendact_cli.mechanics.model import BeamSection, planar_arc_through, straight_rod
+from bendact_cli.mechanics.solvers.newton import _Pattern, assemble_tangent, element_tangent_fd, solve_newton
 from bendact_cli.mechanics.structure import RigidLink, StructureBuilder
 
 FD_AGREEMENT = 1e-6          # the issue's criterion (central differences, h ~ 6e-6)
@@ -135,6 +135,66 @@ def test_newton_with_analytic_link_tangent(stiffness_factor, scale):
     assert np.abs(ra.x - rf.x).max() < 1e-8
     r = np.asarray(ra.history["residual_norm"])
     assert r[-1] < 1e-2 * r[-2]          # the last iteration gains two digits or more (to the rounding floor)
+
+
+def deviator_tied_arch(stiffness_factor=1.0, span=4.0, n=16, deviators=(4, 8, 12), depth=0.25,
+                       load=(0.0, -150.0, 30.0)):
+    """A 3D tied arch (GEM rod, chord angle 0.45 rad) whose tie runs over three rigid deviators: each a
+    RigidLink from a rod node to a tip ``depth`` m below it (an eccentric rigid strut carried by the
+    rod node's frame), the tie cut 1 % short (pre-tensioned) from support to tip to tip to support;
+    loads (N) on every inner rod node, out of plane too. Returns the Structure."""
+    sec = BeamSection(EA=2.5e7, GA2=1e7, GA3=1e7, GJ=3000.0, EI2=6000.0, EI3=6000.0)
+    b = StructureBuilder()
+    x, F = planar_arc_through(np.zeros(3), np.array([span, 0.0, 0.0]), 0.45, n)
+    rod = b.add_nodes(x, F)
+    b.rod("arch", np.vstack([rod[:-1], rod[1:]]), sec)
+    tips = b.add_nodes(x[:, list(deviators)] - np.array([[0.0], [depth], [0.0]]))
+    b.joints("deviators", np.vstack([rod[list(deviators)], tips]), kind="rigid", stiffness_factor=stiffness_factor)
+    chain = np.concatenate([[rod[0]], tips, [rod[-1]]])
+    xs = b.positions()
+    L = np.linalg.norm(xs[:, chain[1:]] - xs[:, chain[:-1]], axis=0)
+    b.cables("tie", np.vstack([chain[:-1], chain[1:]]), 5e6, rest_length=0.99 * L)
+    b.hold(rod[0], ["ux", "uy", "uz", "wx"])
+    b.hold(rod[-1], ["uy", "uz", "wx"])
+    b.load(rod[1:-1], load)
+    return b.build()
+
+
+def newton_trace(model, x, frames, iterations):
+    """|r|∞ [N, N m] of the free DoFs before each of ``iterations`` plain Newton iterations (full steps,
+    the solver's update x += Δu, Λ <- exp(Δw^) Λ) from (x, frames): the convergence rate without the
+    solver's relative measure and rounding floor."""
+    pattern = _Pattern(model, model.free_dofs())
+    out = []
+    for _ in range(iterations):
+        r = pattern.reduce(model.residual(x, frames))
+        out.append(np.abs(r).max())
+        K = assemble_tangent(model, x, frames, pattern)
+        d = pattern.expand(np.linalg.solve(K if isinstance(K, np.ndarray) else K.toarray(), r))
+        x = x + d[:3]
+        frames = np.einsum("ijn,jkn->ikn", rot.expm_so3(d[3:]), frames)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("stiffness_factor", [1.0, 1e3])
+def test_tied_arch_with_rigid_deviators_converges_like_the_fd_tangent(stiffness_factor):
+    """From the converged state at 80 % load to 100 %: the analytic link tangent gives the FD tangent's
+    iterates (both residual traces agree to 1e-3 relative, the FD error shows in the 4th digit of the
+    near-converged residuals) and reaches
+    the floor; the deviator tips moved with the rod frames (a 3D, nonlinear state)."""
+    s = deviator_tied_arch(stiffness_factor)
+    m = s.model()
+    fd = m.with_groups(tuple(FDOnly(g) if isinstance(g, RigidLink) else g for g in m.groups))
+    start = solve_newton(m.with_loads(0.8 * m.nodal_loads), record_energy=False, stability="off")
+    assert start.success
+    ta = newton_trace(m, start.x, start.frames, 7)
+    tf = newton_trace(fd, start.x, start.frames, 7)
+    above = ta > 1e-6 * ta[0]
+    assert above.sum() >= 4
+    assert np.all(np.abs(ta[above] - tf[above]) <= 1e-3 * ta[above])
+    assert ta[-1] < 1e-5 * ta[0] * max(1.0, stiffness_factor)
+    final = solve_newton(m, start.x, start.frames, record_energy=False, stability="off")
+    assert final.success and np.abs(final.x - s.positions).max() > 0.05
 
 
 # ====================================================================== axial kernel

@@ -33,17 +33,19 @@ _KERNEL = None          # the compiled function once built; False when numba is 
 def axial_numpy(xa, xb, mode, EA, L0, T, slack_fraction: float, want_tangent: bool):
     """(L (m,) [m], e (3, m), N (m,) [N], taut (m,) bool, f (12, m), K (12, 12, m) or None).
 
-    xa, xb (3, m) end positions [m]; mode (m,) int (BAR, JACK, TIE); EA (m,) [N]; L0 (m,) [m]
-    (any finite value, e.g. 1, for jacks); T (m,) [N] jack tensions (any value elsewhere).
-    ``taut``: a TIE element longer than L0 (False for bars and jacks)."""
+    xa, xb (3, m) end positions [m]; mode (m,) int (BAR, JACK, TIE), or None: all BAR; EA (m,) [N];
+    L0 (m,) [m] (any finite value, e.g. 1, for jacks); T (m,) [N] jack tensions (any value elsewhere).
+    ``taut``: a TIE element longer than L0 (False for bars and jacks; None when mode is None)."""
     d = xb - xa
     L = np.sqrt(np.einsum("in,in->n", d, d))
     e = d / L
-    jack = mode == JACK
     stretch = EA * (L - L0) / L0
-    tie = mode == TIE
-    taut = tie & (stretch > 0.0)
-    N = np.where(jack, T, np.where(tie, np.maximum(stretch, 0.0), stretch))
+    if mode is None:                   # all bars (struts): no mode selection
+        N, taut = stretch, None
+    else:
+        tie = mode == TIE
+        taut = tie & (stretch > 0.0)
+        N = np.where(mode == JACK, T, np.where(tie, np.maximum(stretch, 0.0), stretch))
     f = np.zeros((12, L.shape[0]))
     Ne = N * e
     f[0:3] = -Ne
@@ -57,7 +59,10 @@ def tangent_numpy(L, e, N, taut, mode, EA, L0, slack_fraction: float):
     """Tangent (12, 12, m) from the state (L, e, N, taut) of :func:`axial_numpy` (the NumPy path
     of a tangent that follows the end forces at the same state)."""
     k_mat = EA / L0
-    k_axial = np.where(mode == JACK, 0.0, np.where((mode == TIE) & ~taut, slack_fraction * k_mat, k_mat))
+    if mode is None:
+        k_axial = k_mat
+    else:
+        k_axial = np.where(mode == JACK, 0.0, np.where((mode == TIE) & ~taut, slack_fraction * k_mat, k_mat))
     ee = np.einsum("in,jn->ijn", e, e)
     kjj = k_axial * ee + (N / L) * (_EYE3 - ee)
     K = np.zeros((12, 12, L.shape[0]))
@@ -141,6 +146,10 @@ def axial_state(xa, xb, mode, EA, L0, T, slack_fraction: float, want_tangent: bo
     if fn is None:
         return axial_numpy(xa, xb, mode, EA, L0, T, slack_fraction, want_tangent)
     m = xa.shape[1]
+    if mode is None:
+        mode = np.zeros(m, np.int64)
+    if T is None:
+        T = np.zeros(m)
     L, N = np.empty(m), np.empty(m)
     e = np.empty((3, m))
     taut = np.empty(m, np.bool_)

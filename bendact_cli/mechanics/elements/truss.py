@@ -107,8 +107,7 @@ class Truss:
         if m != EA.shape[0]:
             reps = m // max(EA.shape[0], 1)
             EA, L0 = np.tile(EA, reps), np.tile(L0, reps)
-            L, e, N, _, f, K = _ak.axial_state(xa, xb, np.zeros(m, np.int64), EA, L0, np.zeros(m), 0.0,
-                                                want_tangent)
+            L, e, N, _, f, K = _ak.axial_state(xa, xb, None, EA, L0, None, 0.0, want_tangent)
             return L, e, N, f, K
         ref = (EA, L0)
         key = _memo.state_key(xa, xb)
@@ -117,11 +116,10 @@ class Truss:
             if hit[4] is not None or not want_tangent:
                 return hit
             L, e, N, f, _ = hit          # NumPy path: the end forces were asked first, the tangent now
-            K = _ak.tangent_numpy(L, e, N, np.zeros(m, bool), _bar_modes(m), EA, L0, 0.0)
+            K = _ak.tangent_numpy(L, e, N, None, None, EA, L0, 0.0)
             return _memo.store(self._memo, ref, key, (L, e, N, f, K))
         compiled = _ak.kernel() is not None
-        L, e, N, _, f, K = _ak.axial_state(xa, xb, _bar_modes(m), EA, L0, _zeros(m), 0.0,
-                                            want_tangent or compiled)
+        L, e, N, _, f, K = _ak.axial_state(xa, xb, None, EA, L0, None, 0.0, want_tangent or compiled)
         return _memo.store(self._memo, ref, key, (L, e, N, f, K))
 
     def axial_force(self, xa, xb, Ra=None, Rb=None) -> np.ndarray:
@@ -148,22 +146,3 @@ class Truss:
         """The elements selected by a boolean mask / index array."""
         return replace(self, nodes=self.nodes[:, mask], EA=self.EA[mask], rest_length=self.rest_length[mask])
 
-
-_MODE_CACHE: dict = {}
-
-
-def _bar_modes(m: int) -> np.ndarray:
-    """(m,) int64 BAR modes (shared: the kernels only read them)."""
-    a = _MODE_CACHE.get(("bar", m))
-    if a is None:
-        a = np.zeros(m, np.int64)
-        _MODE_CACHE[("bar", m)] = a
-    return a
-
-
-def _zeros(m: int) -> np.ndarray:
-    a = _MODE_CACHE.get(("zeros", m))
-    if a is None:
-        a = np.zeros(m)
-        _MODE_CACHE[("zeros", m)] = a
-    return a
