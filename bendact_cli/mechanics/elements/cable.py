@@ -164,10 +164,10 @@ class Cable:
         ref = self._reference()
         key = _memo.state_key(xa, xb)
         hit = _memo.recall(self._memo, ref, key)
+        if hit is not None and (hit[5] is not None or not want_tangent):
+            return hit
         mode, L0, T = self._kernel_data(ref)
         if hit is not None:
-            if hit[5] is not None or not want_tangent:
-                return hit
             L, e, N, taut, f, _ = hit     # NumPy path: the end forces were asked first, the tangent now
             K = _ak.tangent_numpy(L, e, N, taut, mode, self.EA, L0, self.slack_tangent_fraction)
             return _memo.store(self._memo, ref, key, (L, e, N, taut, f, K))
