@@ -126,10 +126,20 @@ def _loop(xa, xb, mode, EA, L0, T, slack_fraction, want_tangent, L, e, N, taut, 
                     K[6 + i, j, n] = -kij
 
 
+def _numba_disabled() -> bool:
+    """``BENDACT_NO_NUMBA=1`` (read at every call: the benchmarks and tests switch it at run time).
+    On POSIX the raw environment mapping is read directly: ``os.environ.get`` encodes and decodes
+    the key and value and costs more than the compiled loop on a few elements."""
+    data = getattr(os.environ, "_data", None) if os.name == "posix" else None
+    if data is not None:
+        return data.get(b"BENDACT_NO_NUMBA") == b"1"
+    return os.environ.get("BENDACT_NO_NUMBA", "") == "1"
+
+
 def kernel():
     """The compiled loop, or None (numba missing, ``BENDACT_NO_NUMBA=1``, or compilation failed)."""
     global _KERNEL
-    if os.environ.get("BENDACT_NO_NUMBA", "") == "1":
+    if _numba_disabled():
         return None
     if _KERNEL is None:
         try:
@@ -140,9 +150,11 @@ def kernel():
     return _KERNEL or None
 
 
-def axial_state(xa, xb, mode, EA, L0, T, slack_fraction: float, want_tangent: bool):
-    """:func:`axial_numpy`'s results, by the compiled loop when it is available."""
-    fn = kernel()
+def axial_state(xa, xb, mode, EA, L0, T, slack_fraction: float, want_tangent: bool, fn=False):
+    """:func:`axial_numpy`'s results, by the compiled loop when it is available (``fn``: the result of
+    :func:`kernel` if the caller has it already)."""
+    if fn is False:
+        fn = kernel()
     if fn is None:
         return axial_numpy(xa, xb, mode, EA, L0, T, slack_fraction, want_tangent)
     m = xa.shape[1]

@@ -15,8 +15,8 @@ import numpy as np
 
 
 def state_key(*arrays) -> tuple:
-    """Exact key of element states: shapes and bytes."""
-    return tuple((a.shape, a.tobytes()) for a in arrays)
+    """Exact key of element states: their shapes and bytes."""
+    return tuple(a.shape for a in arrays) + tuple(a.tobytes() for a in arrays)
 
 
 def recall(slot: list, reference: tuple, key: tuple):

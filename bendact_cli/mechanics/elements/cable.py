@@ -171,8 +171,9 @@ class Cable:
             L, e, N, taut, f, _ = hit     # NumPy path: the end forces were asked first, the tangent now
             K = _ak.tangent_numpy(L, e, N, taut, mode, self.EA, L0, self.slack_tangent_fraction)
             return _memo.store(self._memo, ref, key, (L, e, N, taut, f, K))
+        fn = _ak.kernel()
         out = _ak.axial_state(xa, xb, mode, self.EA, L0, T, self.slack_tangent_fraction,
-                              want_tangent or _ak.kernel() is not None)
+                              want_tangent or fn is not None, fn)
         return _memo.store(self._memo, ref, key, out)
 
     def _state(self, xa, xb):

@@ -118,8 +118,8 @@ class Truss:
             L, e, N, f, _ = hit          # NumPy path: the end forces were asked first, the tangent now
             K = _ak.tangent_numpy(L, e, N, None, None, EA, L0, 0.0)
             return _memo.store(self._memo, ref, key, (L, e, N, f, K))
-        compiled = _ak.kernel() is not None
-        L, e, N, _, f, K = _ak.axial_state(xa, xb, None, EA, L0, None, 0.0, want_tangent or compiled)
+        fn = _ak.kernel()
+        L, e, N, _, f, K = _ak.axial_state(xa, xb, None, EA, L0, None, 0.0, want_tangent or fn is not None, fn)
         return _memo.store(self._memo, ref, key, (L, e, N, f, K))
 
     def axial_force(self, xa, xb, Ra=None, Rb=None) -> np.ndarray:
