@@ -18,7 +18,10 @@ Run: ``.venv/bin/python benchmarks/bench_tangent.py`` — prints the tables and 
   with either link tangent;
 * cables and struts: time per Newton iterate (end forces + tangent + axial force at one state) of the
   implementation before the one-pass kernel (its formulas, reproduced below: chord per call,
-  separate force / tangent assembly), the one-pass NumPy path (memo) and the compiled kernel.
+  separate force / tangent assembly), the one-pass NumPy path (memo) and the compiled kernel;
+* the ch. 6 tied-arch analysis of bench_engine_ch6.py with the cable / strut methods of before (the
+  same reproduced formulas, patched in) and as they are, interleaved genome by genome in this process:
+  CPU time per analysis, iterations, largest difference of the stage states.
 """
 
 from __future__ import annotations
@@ -172,13 +175,7 @@ def link_traces():
 
 def _legacy_truss_iterate(t, xa, xb):
     """The strut's Newton iterate before the one-pass kernel (its code then): chord in each call."""
-    L, e = chord(xa, xb)
-    f = axial_end_forces(t.EA * (L - t.rest_length) / t.rest_length, e)
-    L, e = chord(xa, xb)
-    N = t.EA * (L - t.rest_length) / t.rest_length
-    K = axial_tangent(t.EA / t.rest_length, N, L, e)
-    L, _ = chord(xa, xb)
-    return f, K, t.EA * (L - t.rest_length) / t.rest_length
+    return _legacy_truss_end_forces(t, xa, xb), _legacy_truss_tangent(t, xa, xb), _legacy_truss_axial_force(t, xa, xb)
 
 
 def _legacy_cable_state(c, xa, xb):
@@ -193,12 +190,75 @@ def _legacy_cable_state(c, xa, xb):
 def _legacy_cable_iterate(c, xa, xb):
     """The cable's Newton iterate before the one-pass kernel (its code then): _state in each call."""
     L, e, N, L0, taut = _legacy_cable_state(c, xa, xb)
-    f = axial_end_forces(N, e)
+    return axial_end_forces(N, e), _legacy_cable_tangent(c, xa, xb), _legacy_cable_state(c, xa, xb)[2]
+
+
+def _legacy_cable_tangent(c, xa, xb, Ra=None, Rb=None):
     L, e, N, L0, taut = _legacy_cable_state(c, xa, xb)
     fm = c.force_mode
     k_mat = c.EA / L0
-    K = axial_tangent(np.where(fm, 0.0, np.where(taut, k_mat, c.slack_tangent_fraction * k_mat)), N, L, e)
-    return f, K, _legacy_cable_state(c, xa, xb)[2]
+    return axial_tangent(np.where(fm, 0.0, np.where(taut, k_mat, c.slack_tangent_fraction * k_mat)), N, L, e)
+
+
+def _legacy_truss_end_forces(t, xa, xb, Ra=None, Rb=None):
+    L, e = chord(xa, xb)
+    return axial_end_forces(t.EA * (L - t.rest_length) / t.rest_length, e)
+
+
+def _legacy_truss_tangent(t, xa, xb, Ra=None, Rb=None):
+    L, e = chord(xa, xb)
+    N = t.EA * (L - t.rest_length) / t.rest_length
+    return axial_tangent(t.EA / t.rest_length, N, L, e)
+
+
+def _legacy_truss_axial_force(t, xa, xb, Ra=None, Rb=None):
+    L, _ = chord(xa, xb)
+    return t.EA * (L - t.rest_length) / t.rest_length
+
+
+#: the cable / strut methods before the one-pass kernel (each method its own chord / state)
+_LEGACY = {
+    (Cable, "end_forces"): lambda self, xa, xb, Ra=None, Rb=None: axial_end_forces(*_legacy_cable_state(self, xa, xb)[2::-1][:2]),
+    (Cable, "tangent"): _legacy_cable_tangent,
+    (Cable, "axial_force"): lambda self, xa, xb, Ra=None, Rb=None: _legacy_cable_state(self, xa, xb)[2],
+    (Cable, "is_slack"): lambda self, xa, xb, Ra=None, Rb=None: ~self.force_mode & ~_legacy_cable_state(self, xa, xb)[4],
+    (Truss, "end_forces"): _legacy_truss_end_forces,
+    (Truss, "tangent"): _legacy_truss_tangent,
+    (Truss, "axial_force"): _legacy_truss_axial_force,
+}
+
+
+def ch6_rows(n_genomes=24, repeat=3):
+    """(before [ms], after [ms], iterations before, after, largest state difference / span) of the
+    ch. 6 analysis: legacy cable / strut methods patched in, or not, alternately per genome."""
+    import bench_engine_ch6 as ch6
+    problems = ch6.ch6_problems(n_genomes)
+    current = {k: getattr(*k) for k in _LEGACY}
+
+    def run(pr, legacy):
+        for (cls, name), fn in (_LEGACY if legacy else current).items():
+            setattr(cls, name, fn)
+        try:
+            t = time.process_time()
+            r = ch6.engine(pr)
+            return time.process_time() - t, r
+        finally:
+            for (cls, name), fn in current.items():
+                setattr(cls, name, fn)
+
+    run(problems[0], True), run(problems[0], False)
+    tb, ta = np.full(len(problems), np.inf), np.full(len(problems), np.inf)
+    ib, ia, dx = np.zeros(len(problems)), np.zeros(len(problems)), np.zeros(len(problems))
+    for rep in range(repeat):
+        for i, pr in enumerate(problems):
+            order = (True, False) if (rep + i) % 2 == 0 else (False, True)
+            out = {legacy: run(pr, legacy) for legacy in order}
+            tb[i], ta[i] = min(tb[i], out[True][0]), min(ta[i], out[False][0])
+            rb, ra = out[True][1], out[False][1]
+            assert rb.success and ra.success
+            ib[i], ia[i] = sum(s.iterations for s in rb.states), sum(s.iterations for s in ra.states)
+            dx[i] = max(np.abs(s1.x - s2.x).max() for s1, s2 in zip(rb.states, ra.states)) / pr.params.rod_length
+    return 1e3 * tb.mean(), 1e3 * ta.mean(), ib.mean(), ia.mean(), dx.max()
 
 
 def axial_rows():
@@ -237,6 +297,7 @@ def main():
             print(row)
         for sf, ta, tf in link_traces():
             print(sf, ta, tf)
+        print(ch6_rows(8, 2))
         return
     stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
     lines = [f"## tangent (bench_tangent.py, {stamp}, {platform.machine()}, Python {platform.python_version()}, "
@@ -295,6 +356,17 @@ def main():
               "max relative difference |", "|---|---|---|---|---|---|---|"]
     for kind, m, t_old, t_np, t_c, err in axial_rows():
         lines.append(f"| {kind} | {m} | {t_old:.4f} | {t_np:.4f} | {t_c:.4f} | {t_old / t_c:.1f} | {err:.1e} |")
+        print(lines[-1], flush=True)
+    kern = "compiled (numba)" if _axial_kernel.kernel() is not None else "NumPy"
+    for flag, label in ((False, kern), (True, "NumPy (BENDACT_NO_NUMBA=1)")):
+        if flag and _axial_kernel.kernel() is None:
+            continue
+        with numpy_path(flag):
+            tb, ta, ib, ia, dx = ch6_rows()
+        lines += ["" if label == kern else "", f"ch. 6 analysis (bench_engine_ch6.py's 24 genomes, run_stages), cable / strut "
+                  f"methods before (reproduced, patched in) vs now, {label} kernels, interleaved per genome, best CPU "
+                  f"time of 3: {tb:.1f} -> {ta:.1f} ms per analysis ({ta / tb:.2f}x); Newton iterations "
+                  f"{ib:.2f} -> {ia:.2f}; largest difference of the stage states {dx:.1e} of the span."]
         print(lines[-1], flush=True)
     path = record_section("tangent", "\n".join(lines))
     print(f"recorded in {path}")
