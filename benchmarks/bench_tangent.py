@@ -37,6 +37,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))                      # benchmark the checkout this script is in
 sys.path.insert(0, str(ROOT / "tests" / "verification"))
 sys.path.insert(0, str(ROOT / "tests" / "unit"))
 sys.path.insert(0, str(ROOT / "benchmarks"))
@@ -341,8 +342,8 @@ def main():
         print(lines[-1], flush=True)
     lines += ["", "Plain Newton (full steps, the solver's update) on a 3D tied arch whose tie runs over three rigid "
               "deviators (RigidLink; `test_link_axial_kernels.deviator_tied_arch`), from the converged 80 % load "
-              "state to 100 %: |r|∞ [N] of the free DoFs before each iteration, with either link tangent.", "",
-              "| joint stiffness factor | link tangent | |r|∞ per iteration [N] |", "|---|---|---|"]
+              "state to 100 %: ‖r‖∞ [N] of the free DoFs before each iteration, with either link tangent.", "",
+              "| joint stiffness factor | link tangent | ‖r‖∞ per iteration [N] |", "|---|---|---|"]
     for sf, ta, tf in link_traces():
         for lab, t in (("analytic", ta), ("central differences", tf)):
             lines.append(f"| {sf:g} | {lab} | {' → '.join(f'{v:.3g}' for v in t)} |")
