@@ -110,16 +110,16 @@ class RigidLink:
             key = _memo.state_key(xa, xb, Ra, Rb)
             hit = _memo.recall(self._memo, ref, key)
             if hit is not None:
-                return hit
+                return hit + (self.k_t, self.k_r)
         kt, kr, Q, rho = self._tiled(m)
         arm = np.einsum("ikn,kn->in", Ra, rho)
         d = xb - xa - arm
         E = np.einsum("ikn,jkn->ijn", Rb, Q)
         E = np.einsum("ikn,jkn->ijn", E, Ra)
-        out = (d, arm, rot.logm_so3(E), kt, kr)
+        out = (d, arm, rot.logm_so3(E))
         if m == self.k_t.size:
-            _memo.store(self._memo, ref, key, out)
-        return out
+            _memo.store(self._memo, ref, key, out)     # (the stiffness arrays stay the group's, writable)
+        return out + (kt, kr)
 
     def end_forces(self, xa, xb, Ra, Rb) -> np.ndarray:
         d, arm, theta, kt, kr = self._errors(xa, xb, Ra, Rb)

@@ -101,6 +101,8 @@ def test_rigid_link_memo_follows_the_state():
     xa, xb, Ra, Rb = state
     f2 = link.end_forces(xa, xb + 0.01, Ra, Rb)
     assert np.abs(f2 - f1).max() > 1e-3 * np.abs(f1).max()
+    # the memo hands out its own arrays read-only, never the group's data
+    assert link.k_t.flags.writeable and link.k_r.flags.writeable and link.offset.flags.writeable
 
 
 def bracket_cantilever(stiffness_factor=1e2, load=(0.0, -900.0, 600.0)):
@@ -257,6 +259,7 @@ def test_cable_memo_never_serves_a_stale_state(monkeypatch, no_numba):
     assert c.end_forces(xa, xb)[0, 2] == 0.0
     # a new state
     assert not np.array_equal(c.end_forces(xa, xb + 0.1), f)
+    assert c.EA.flags.writeable and c.rest_length.flags.writeable and c.prescribed_force.flags.writeable
 
 
 def test_truss_memo_and_tiled_batches():
