@@ -167,8 +167,8 @@ def test_newton_uses_the_analytic_tangent_and_matches_the_fd_solution():
 
 @pytest.mark.parametrize("compiled", [False, True])
 def test_residual_then_tangent_memo_is_exact_and_state_checked(monkeypatch, compiled):
-    """The fused memo (end_forces keeps what tangent needs at that state) gives the tangent of a
-    fresh evaluation, and is not used at another state, after the reference changed, or twice."""
+    """The fused memo (end_forces keeps what tangent needs at that state, NumPy path) gives the tangent
+    of a fresh evaluation, and is not used at another state, after the reference changed, or twice."""
     if compiled:
         pytest.importorskip("numba")
         monkeypatch.delenv("BENDACT_NO_NUMBA", raising=False)
@@ -178,7 +178,8 @@ def test_residual_then_tangent_memo_is_exact_and_state_checked(monkeypatch, comp
     g, state = random_elements(rng, 12, 2.0, 0.1, True, True)
     fresh = np.array(g.tangent(*state))
     g.end_forces(*state)
-    assert g._memo[0] is not None
+    # the NumPy path keeps its strains for the tangent; the compiled path keeps nothing (it recomputes)
+    assert (g._memo[0] is not None) == (not compiled)
     assert np.array_equal(g.tangent(*state), fresh)
     assert g._memo[0] is None                       # used once
     other = (state[0], state[1] + 1e-3, state[2], state[3])

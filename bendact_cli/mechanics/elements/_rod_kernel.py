@@ -22,8 +22,10 @@ import numpy as np
 _KERNEL = None          # the compiled function once built; False when numba is unavailable / disabled
 
 
-def _loop(xa, xb, Ra, Rb, L0, K0, G0, CG, CK, want_tangent, f, K):  # pragma: no cover - compiled
-    """f (12, m) and, when ``want_tangent``, K (12, 12, m) for the elements (entity axis last)."""
+def _loop(xa, xb, Ra, Rb, L0, K0, G0, CG, CK, want_tangent, f, K, want_strains, S, Rro):  # pragma: no cover
+    """f (12, m) and, when ``want_tangent``, K (12, 12, m) for the elements (entity axis last); when
+    ``want_strains`` also the midpoint strains S (6, m) = (Γd, Kd) and frames Rro (3, 3, m) = Λr (the
+    values of :meth:`BeamGEM._strains`, for the section resultants of post-processing)."""
     m = xa.shape[1]
     R = np.empty((3, 3))
     H = np.empty((3, 3))
@@ -157,6 +159,12 @@ def _loop(xa, xb, Ra, Rb, L0, K0, G0, CG, CK, want_tangent, f, K):  # pragma: no
         f[3, e], f[4, e], f[5, e] = h0 - mv[0], h1 - mv[1], h2 - mv[2]
         f[6, e], f[7, e], f[8, e] = nv[0], nv[1], nv[2]
         f[9, e], f[10, e], f[11, e] = h0 + mv[0], h1 + mv[1], h2 + mv[2]
+        if want_strains:
+            for i in range(3):
+                S[i, e] = gam[i]
+                S[3 + i, e] = th[i] / L - K0[i, e]
+                for j in range(3):
+                    Rro[i, j, e] = Rr[i, j]
         if not want_tangent:
             continue
         # Θ recovered from Kd as the NumPy tangent does
@@ -293,5 +301,20 @@ def rod_forces_tangent(fn, xa, xb, Ra, Rb, L0, K0, G0, CG, CK, want_tangent: boo
     f = np.empty((12, m))
     K = np.empty((12, 12, m)) if want_tangent else np.empty((1, 1, 1))
     c = np.ascontiguousarray
-    fn(c(xa, float), c(xb, float), c(Ra, float), c(Rb, float), L0, K0, G0, CG, CK, want_tangent, f, K)
+    none = np.empty((1, 1))
+    fn(c(xa, float), c(xb, float), c(Ra, float), c(Rb, float), L0, K0, G0, CG, CK, want_tangent, f, K,
+       False, none, none.reshape(1, 1, 1))
     return f, (K if want_tangent else None)
+
+
+def rod_forces_strains(fn, xa, xb, Ra, Rb, L0, K0, G0, CG, CK):
+    """Run the compiled loop ``fn`` without the tangent: f (12, m), strains Γd (3, m), Kd (3, m) [-, 1/m]
+    and midpoint frames Λr (3, 3, m), the same numbers as the NumPy ``BeamGEM._strains``."""
+    m = xa.shape[1]
+    f = np.empty((12, m))
+    S = np.empty((6, m))
+    Rr = np.empty((3, 3, m))
+    c = np.ascontiguousarray
+    fn(c(xa, float), c(xb, float), c(Ra, float), c(Rb, float), L0, K0, G0, CG, CK, False, f,
+       np.empty((1, 1, 1)), True, S, Rr)
+    return f, S[0:3], S[3:6], Rr

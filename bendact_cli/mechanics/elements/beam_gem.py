@@ -154,15 +154,18 @@ class BeamGEM:
         The batch may also be a whole multiple of n_el (copies of the elements, used by the
         vectorised numerical tangent).
 
-        Fused with :meth:`tangent`: the Newton loop evaluates the residual at an iterate and then
-        the tangent at the same state, so a one-entry memo keeps what the tangent needs (the
-        compiled kernel's tangent itself, else the NumPy strains) for a following ``tangent`` call
-        with identical element states (compared exactly)."""
+        NumPy path fused with :meth:`tangent`: the Newton loop evaluates the residual at an iterate
+        and then the tangent at the same state, so a one-entry memo keeps the NumPy strains for a
+        following ``tangent`` call with identical element states (compared exactly). The compiled
+        kernel computes the forces only and keeps no memo (its tangent is recomputed)."""
+        fn = _rod_kernel.kernel()
+        if fn is not None:
+            # forces only: the compiled tangent is recomputed by ``tangent`` (microseconds), cheaper
+            # than keeping copies of the state and comparing them; post-processing reads and
+            # line-search residuals then pay neither
+            L0, K0, G0, CG, CK = self._tile(xa.shape[1] // max(self.n_elements, 1) if self.n_elements else 1)
+            return _rod_kernel.rod_forces_tangent(fn, xa, xb, Ra, Rb, L0, K0, G0, CG, CK, False)[0]
         if xa.shape[1] != self.n_elements:        # a tiled batch (numerical tangent): forces only
-            fn = _rod_kernel.kernel()
-            if fn is not None:
-                L0, K0, G0, CG, CK = self._tile(xa.shape[1] // max(self.n_elements, 1))
-                return _rod_kernel.rod_forces_tangent(fn, xa, xb, Ra, Rb, L0, K0, G0, CG, CK, False)[0]
             return self._forces(self._strains(xa, xb, Ra, Rb))
         f, _ = self.end_forces_and_tangent(xa, xb, Ra, Rb, _lazy=True)
         return f
@@ -240,14 +243,14 @@ class BeamGEM:
         The result is not symmetric away from equilibrium (spatial spins are not additive
         coordinates); at an equilibrium its symmetric part governs stability.
         """
+        fn = _rod_kernel.kernel()
+        if fn is not None:                  # a fresh array per call: the caller may keep (or modify) it
+            return _rod_kernel.rod_forces_tangent(fn, xa, xb, Ra, Rb, self.rest_length, self.rest_curvature,
+                                                  self.rest_strain, self._CG, self._CK, True)[1]
         entry = self._recall(xa, xb, Ra, Rb)
         if entry is not None:               # single use: the caller may keep (or modify) the array
             _, state, K, strains = entry
             return K if K is not None else self._tangent_from(state[2], strains)
-        fn = _rod_kernel.kernel()
-        if fn is not None:
-            return _rod_kernel.rod_forces_tangent(fn, xa, xb, Ra, Rb, self.rest_length, self.rest_curvature,
-                                                  self.rest_strain, self._CG, self._CK, True)[1]
         return self._tangent_from(Ra, self._strains(xa, xb, Ra, Rb))
 
     def _tangent_from(self, Ra, strains) -> np.ndarray:
@@ -297,7 +300,14 @@ class BeamGEM:
         ``strain`` Γd (axial strain, shear strains 2, 3), ``curvature`` Kd (twist rate, K2, K3) [1/m],
         ``force`` N (N1 axial, V2, V3) [N], ``moment`` M (T, M2, M3) [N m]; also ``midpoint`` (3, n_el)
         [m] and ``frame`` Λr (3, 3, n_el)."""
-        d, Rr, gamma, kappa, CG, CK, _ = self._strains(xa, xb, Ra, Rb)
+        fn = _rod_kernel.kernel()
+        if fn is not None and xa.shape[1] == self.n_elements:
+            # the compiled loop's strains and frames (the same arithmetic as ``_strains``, bitwise)
+            _, gamma, kappa, Rr = _rod_kernel.rod_forces_strains(
+                fn, xa, xb, Ra, Rb, self.rest_length, self.rest_curvature, self.rest_strain, self._CG, self._CK)
+            CG, CK = self._CG, self._CK
+        else:
+            _, Rr, gamma, kappa, CG, CK, _ = self._strains(xa, xb, Ra, Rb)
         return {"strain": gamma, "curvature": kappa, "force": CG * gamma, "moment": CK * kappa,
                 "midpoint": 0.5 * (xa + xb), "frame": Rr}
 
