@@ -45,6 +45,25 @@ def _einsum_m(R, v):
     return np.einsum("ikn,kn->in", R, v)
 
 
+_STIFFNESSES = ("EA", "GA2", "GA3", "GJ", "EI2", "EI3")
+
+
+def _section_constants(section: BeamSection, n: int):
+    """C_Γ = (EA, GA2, GA3) and C_K = (GJ, EI2, EI3), each (3, n) [N, N m²], of ``section``.
+
+    Scalar stiffnesses (the usual case) are checked once, as one array; anything else (per-element
+    arrays, or a value that fails the check) goes through ``BeamSection.arrays``, which broadcasts
+    and raises the DesignError naming the key."""
+    values = [getattr(section, k) for k in _STIFFNESSES]
+    if all(isinstance(v, (float, int)) and not isinstance(v, bool) for v in values):
+        c = np.array(values, dtype=float)
+        if c.min() > 0.0 and c.max() < np.inf:
+            C = np.repeat(c[:, None], n, axis=1)
+            return C[0:3].copy(), C[3:6].copy()
+    s = section.arrays(n)
+    return np.array([s["EA"], s["GA2"], s["GA3"]]), np.array([s["GJ"], s["EI2"], s["EI3"]])
+
+
 def _copy_state(xa, xb, Ra, Rb):
     return xa.copy(), xb.copy(), Ra.copy(), Rb.copy()
 
@@ -78,23 +97,25 @@ class BeamGEM:
         if nodes.ndim != 2 or nodes.shape[0] != 2:
             raise DesignError(f"beam nodes must have shape (2, n_el), got {nodes.shape}", key=self.name)
         n = nodes.shape[1]
-        if n and np.any(nodes[0] == nodes[1]):
+        # checks as one reduction each (ndarray methods: the np.all / np.any wrappers cost more than
+        # the arithmetic on the tens of elements of a design model); NaN fails both comparisons
+        if n and (nodes[0] == nodes[1]).any():
             raise DesignError("a beam element joins a node to itself", key=self.name)
         L0 = np.broadcast_to(np.asarray(self.rest_length, dtype=float), (n,)).copy()
-        if not np.all(np.isfinite(L0)) or np.any(L0 <= 0):
-            raise DesignError(f"rest (target) element lengths must be positive, got min {L0.min() if n else 0:g} m",
+        if n and not (L0.min() > 0.0 and L0.max() < np.inf):
+            raise DesignError(f"rest (target) element lengths must be positive, got min {L0.min():g} m",
                               key=f"{self.name}.rest_length")
         K0 = (np.zeros((3, n)) if self.rest_curvature is None
               else np.broadcast_to(np.asarray(self.rest_curvature, float).reshape(3, -1), (3, n)).copy())
         G0 = (np.repeat(np.array([[1.0], [0.0], [0.0]]), n, axis=1) if self.rest_strain is None
               else np.broadcast_to(np.asarray(self.rest_strain, float).reshape(3, -1), (3, n)).copy())
-        s = self.section.arrays(n)
+        CG, CK = _section_constants(self.section, n)
         object.__setattr__(self, "nodes", nodes)
         object.__setattr__(self, "rest_length", L0)
         object.__setattr__(self, "rest_curvature", K0)
         object.__setattr__(self, "rest_strain", G0)
-        object.__setattr__(self, "_CG", np.array([s["EA"], s["GA2"], s["GA3"]]))
-        object.__setattr__(self, "_CK", np.array([s["GJ"], s["EI2"], s["EI3"]]))
+        object.__setattr__(self, "_CG", CG)
+        object.__setattr__(self, "_CK", CK)
         object.__setattr__(self, "_tiles", {})
         object.__setattr__(self, "_memo", [None])   # one slot: (reference, state, K | None, strains | None)
 
