@@ -9,7 +9,7 @@ best of the repeats, the two variants alternating): ``end_forces`` as a post-pro
 of both variants compared for bitwise equality.
 
 Run: ``.venv/bin/python benchmarks/bench_state_reads.py [--genomes 8] [--repeat 5] [--base REV] [--no-record]``
-(``BENDACT_NO_NUMBA=1``: the NumPy rod kernel); replaces the "## rod state reads" section of RESULTS.md.
+(``BENDACT_NO_NUMBA=1``: the NumPy rod kernel); replaces the "## rod state reads, <kernel> kernel" section of RESULTS.md.
 1 BLAS thread.
 """
 
@@ -155,11 +155,12 @@ def main() -> int:
     reads = {"end_forces": compare(chk_a[0], chk_b[0]), "tangent": compare(chk_a[2], chk_b[2])}
     reads.update({f"section_resultants[{k}]": compare(chk_a[1][k], chk_b[1][k]) for k in chk_a[1]})
     best = {(v, k): np.inf for v in "AB" for k in cases["A"]}
-    for _ in range(args.repeat):
+    # short alternating chunks (the machine is shared: a load spike then hits both variants)
+    for _ in range(4 * args.repeat):
         for k in cases["A"]:
             for v in "AB":
                 use(ns[v])
-                best[v, k] = min(best[v, k], per_call(cases[v][k], args.calls))
+                best[v, k] = min(best[v, k], per_call(cases[v][k], max(args.calls // 4, 1)))
     use(ns["B"])
 
     from bench_engine_ch6 import ch6_problems
@@ -183,10 +184,12 @@ def main() -> int:
     arch_rel = max(c[1] for c in cmp)
 
     kernel = "compiled (numba)" if _rod_kernel.kernel() is not None else "NumPy"
-    lines = ["## rod state reads (issue 14 goal 4)", "",
+    heading = f"rod state reads, {'compiled' if _rod_kernel.kernel() is not None else 'NumPy'} kernel"
+    lines = [f"## {heading} (issue 14 goal 4)", "",
              f"`benchmarks/bench_state_reads.py` — {platform.machine()}, Python {platform.python_version()}, "
              f"1 BLAS thread, rod kernel: {kernel}; A = BeamGEM of {base[:7]}, B = this checkout, "
-             f"interleaved in one process, CPU time (process_time), best of {args.repeat}; {n} elements.", "",
+             f"interleaved in one process, CPU time (process_time), per call: best of {4 * args.repeat} alternating "
+             f"chunks of {max(args.calls // 4, 1)} calls, analyses: best of {args.repeat} rounds; {n} elements.", "",
              "| call | A [µs] | B [µs] | A/B |", "|---|---:|---:|---:|"]
     for k in cases["A"]:
         ta, tb = best["A", k] * 1e6, best["B", k] * 1e6
@@ -197,9 +200,21 @@ def main() -> int:
               f"{arch_rel:.1e} relative to the array's max |value|.", "",
               "Reads at the test state, A vs B (arrays not bitwise equal, relative difference): "
               + "; ".join(f"{k} {c[0]} ({c[1]:.1e})" for k, c in reads.items()) + ".", ""]
+    lines += ["What B changes (bendact_cli/mechanics/elements/beam_gem.py): with the compiled kernel, "
+              "`end_forces` runs the loop without the tangent and keeps no memo copy of the state (the "
+              "tangent is recomputed by `tangent`, bitwise the same numbers); `section_resultants` takes "
+              "Γd, Kd and Λr from the loop (`_rod_kernel.rod_forces_strains`) instead of the NumPy "
+              "logarithm/einsum chain; the constructor checks scalar section stiffnesses once as one "
+              "array. The NumPy path (`BENDACT_NO_NUMBA=1`) is unchanged but for the constructor. "
+              "Section strains may differ by <= 1 ulp of the stretch Λrᵀd/L0 (~1): NumPy's einsum "
+              "sums Λrᵀd in another order when the element states are gathered by fancy indexing "
+              "(element axis not fastest in memory), the loop always in the order 0, 1, 2 (the order "
+              "its end forces use); relative to the strain itself that is the ~4e-15 above (Γd = "
+              "stretch - Γ0 cancels). Curvatures, moments, frames, end forces, tangents and all "
+              "`analyse_tied_arch` results are bitwise equal.", ""]
     print("\n".join(lines))
     if not args.no_record:
-        record_section("rod state reads", "\n".join(lines))
+        record_section(heading, "\n".join(lines))
     return 0 if arch_diff >= 0 and arch_rel <= 1e-9 else 1
 
 
