@@ -166,18 +166,18 @@ def main() -> int:
     from bench_engine_ch6 import ch6_problems
     from bendact_cli.design.tied_arch import analyse_tied_arch
     problems = ch6_problems(args.genomes)
-    res = {}
-    t_arch = {"A": np.inf, "B": np.inf}
+    res = {"A": [None] * len(problems), "B": [None] * len(problems)}
+    best_arch = {v: np.full(len(problems), np.inf) for v in "AB"}
     for r in range(args.repeat + 1):
-        for v in "AB":
-            use(ns[v])
-            t = time.process_time()
-            out = [analyse_tied_arch(p.params, p.load_cases, options=p.options) for p in problems]
-            dt = (time.process_time() - t) / len(problems)
-            if r:                                  # the first round warms both up
-                t_arch[v] = min(t_arch[v], dt)
-            res[v] = out
+        for i, p in enumerate(problems):          # A and B alternate per genome (shared machine)
+            for v in ("AB" if (r + i) % 2 else "BA"):
+                use(ns[v])
+                t = time.process_time()
+                res[v][i] = analyse_tied_arch(p.params, p.load_cases, options=p.options)
+                if r:                              # the first round warms both up
+                    best_arch[v][i] = min(best_arch[v][i], time.process_time() - t)
     use(ns["B"])
+    t_arch = {v: float(best_arch[v].mean()) for v in "AB"}
     cmp = [compare(ra, rb) for ra, rb in zip(res["A"], res["B"])]
     n_fields = sum(len(flatten(r, [])) for r in res["B"])
     arch_diff = sum(c[0] for c in cmp) if all(c[0] >= 0 for c in cmp) else -1
@@ -194,7 +194,8 @@ def main() -> int:
     for k in cases["A"]:
         ta, tb = best["A", k] * 1e6, best["B", k] * 1e6
         lines.append(f"| {k} | {ta:.1f} | {tb:.1f} | {ta / tb:.2f} |")
-    lines += ["", f"`analyse_tied_arch` on {len(problems)} ch. 6 genomes: A {t_arch['A'] * 1e3:.2f} ms, "
+    lines += ["", f"`analyse_tied_arch` on {len(problems)} ch. 6 genomes (mean over the genomes of the best of "
+              f"{args.repeat} alternating calls each): A {t_arch['A'] * 1e3:.2f} ms, "
               f"B {t_arch['B'] * 1e3:.2f} ms per call (A/B {t_arch['A'] / t_arch['B']:.2f}); "
               f"result arrays not bitwise equal A vs B: {arch_diff} of {n_fields}, largest difference "
               f"{arch_rel:.1e} relative to the array's max |value|.", "",
