@@ -117,7 +117,7 @@ class BeamGEM:
         object.__setattr__(self, "_CG", CG)
         object.__setattr__(self, "_CK", CK)
         object.__setattr__(self, "_tiles", {})
-        object.__setattr__(self, "_memo", [None])   # one slot: (reference, state, K | None, strains | None)
+        object.__setattr__(self, "_memo", [None])   # NumPy path, one slot: (reference, state, None, strains)
 
     # ------------------------------------------------------------------ constructors
     @classmethod
@@ -194,16 +194,13 @@ class BeamGEM:
     def end_forces_and_tangent(self, xa, xb, Ra, Rb, _lazy: bool = False):
         """(end forces (12, n_el), tangent (12, 12, n_el)) at one state, sharing the strains.
 
-        With ``_lazy`` (what :meth:`end_forces` uses) the NumPy path only keeps the strains for a
-        later :meth:`tangent` and returns None as the tangent; the compiled kernel computes both
-        (the tangent costs microseconds there)."""
+        With ``_lazy`` (what :meth:`end_forces` uses on the NumPy path) the NumPy path only keeps the
+        strains for a later :meth:`tangent` and returns None as the tangent; the compiled kernel
+        computes both and keeps no memo (``tangent`` recomputes: microseconds there)."""
         fn = _rod_kernel.kernel()
         if fn is not None:
-            f, K = _rod_kernel.rod_forces_tangent(fn, xa, xb, Ra, Rb, self.rest_length, self.rest_curvature,
+            return _rod_kernel.rod_forces_tangent(fn, xa, xb, Ra, Rb, self.rest_length, self.rest_curvature,
                                                   self.rest_strain, self._CG, self._CK, True)
-            if _lazy:
-                self._memo[0] = (self._reference(), _copy_state(xa, xb, Ra, Rb), K, None)
-            return f, K
         st = self._strains(xa, xb, Ra, Rb)
         f = self._forces(st)
         if _lazy:
