@@ -45,6 +45,25 @@ def _einsum_m(R, v):
     return np.einsum("ikn,kn->in", R, v)
 
 
+_STIFFNESSES = ("EA", "GA2", "GA3", "GJ", "EI2", "EI3")
+
+
+def _section_constants(section: BeamSection, n: int):
+    """C_Γ = (EA, GA2, GA3) and C_K = (GJ, EI2, EI3), each (3, n) [N, N m²], of ``section``.
+
+    Scalar stiffnesses (the usual case) are checked once, as one array; anything else (per-element
+    arrays, or a value that fails the check) goes through ``BeamSection.arrays``, which broadcasts
+    and raises the DesignError naming the key."""
+    values = [getattr(section, k) for k in _STIFFNESSES]
+    if all(isinstance(v, (float, int)) and not isinstance(v, bool) for v in values):
+        c = np.array(values, dtype=float)
+        if c.min() > 0.0 and c.max() < np.inf:
+            C = np.repeat(c[:, None], n, axis=1)
+            return C[0:3].copy(), C[3:6].copy()
+    s = section.arrays(n)
+    return np.array([s["EA"], s["GA2"], s["GA3"]]), np.array([s["GJ"], s["EI2"], s["EI3"]])
+
+
 def _copy_state(xa, xb, Ra, Rb):
     return xa.copy(), xb.copy(), Ra.copy(), Rb.copy()
 
@@ -78,25 +97,27 @@ class BeamGEM:
         if nodes.ndim != 2 or nodes.shape[0] != 2:
             raise DesignError(f"beam nodes must have shape (2, n_el), got {nodes.shape}", key=self.name)
         n = nodes.shape[1]
-        if n and np.any(nodes[0] == nodes[1]):
+        # checks as one reduction each (ndarray methods: the np.all / np.any wrappers cost more than
+        # the arithmetic on the tens of elements of a design model); NaN fails both comparisons
+        if n and (nodes[0] == nodes[1]).any():
             raise DesignError("a beam element joins a node to itself", key=self.name)
         L0 = np.broadcast_to(np.asarray(self.rest_length, dtype=float), (n,)).copy()
-        if not np.all(np.isfinite(L0)) or np.any(L0 <= 0):
-            raise DesignError(f"rest (target) element lengths must be positive, got min {L0.min() if n else 0:g} m",
+        if n and not (L0.min() > 0.0 and L0.max() < np.inf):
+            raise DesignError(f"rest (target) element lengths must be positive, got min {L0.min():g} m",
                               key=f"{self.name}.rest_length")
         K0 = (np.zeros((3, n)) if self.rest_curvature is None
               else np.broadcast_to(np.asarray(self.rest_curvature, float).reshape(3, -1), (3, n)).copy())
         G0 = (np.repeat(np.array([[1.0], [0.0], [0.0]]), n, axis=1) if self.rest_strain is None
               else np.broadcast_to(np.asarray(self.rest_strain, float).reshape(3, -1), (3, n)).copy())
-        s = self.section.arrays(n)
+        CG, CK = _section_constants(self.section, n)
         object.__setattr__(self, "nodes", nodes)
         object.__setattr__(self, "rest_length", L0)
         object.__setattr__(self, "rest_curvature", K0)
         object.__setattr__(self, "rest_strain", G0)
-        object.__setattr__(self, "_CG", np.array([s["EA"], s["GA2"], s["GA3"]]))
-        object.__setattr__(self, "_CK", np.array([s["GJ"], s["EI2"], s["EI3"]]))
+        object.__setattr__(self, "_CG", CG)
+        object.__setattr__(self, "_CK", CK)
         object.__setattr__(self, "_tiles", {})
-        object.__setattr__(self, "_memo", [None])   # one slot: (reference, state, K | None, strains | None)
+        object.__setattr__(self, "_memo", [None])   # NumPy path, one slot: (reference, state, None, strains)
 
     # ------------------------------------------------------------------ constructors
     @classmethod
@@ -154,15 +175,18 @@ class BeamGEM:
         The batch may also be a whole multiple of n_el (copies of the elements, used by the
         vectorised numerical tangent).
 
-        Fused with :meth:`tangent`: the Newton loop evaluates the residual at an iterate and then
-        the tangent at the same state, so a one-entry memo keeps what the tangent needs (the
-        compiled kernel's tangent itself, else the NumPy strains) for a following ``tangent`` call
-        with identical element states (compared exactly)."""
+        NumPy path fused with :meth:`tangent`: the Newton loop evaluates the residual at an iterate
+        and then the tangent at the same state, so a one-entry memo keeps the NumPy strains for a
+        following ``tangent`` call with identical element states (compared exactly). The compiled
+        kernel computes the forces only and keeps no memo (its tangent is recomputed)."""
+        fn = _rod_kernel.kernel()
+        if fn is not None:
+            # forces only: the compiled tangent is recomputed by ``tangent`` (microseconds), cheaper
+            # than keeping copies of the state and comparing them; post-processing reads and
+            # line-search residuals then pay neither
+            L0, K0, G0, CG, CK = self._tile(xa.shape[1] // max(self.n_elements, 1) if self.n_elements else 1)
+            return _rod_kernel.rod_forces_tangent(fn, xa, xb, Ra, Rb, L0, K0, G0, CG, CK, False)[0]
         if xa.shape[1] != self.n_elements:        # a tiled batch (numerical tangent): forces only
-            fn = _rod_kernel.kernel()
-            if fn is not None:
-                L0, K0, G0, CG, CK = self._tile(xa.shape[1] // max(self.n_elements, 1))
-                return _rod_kernel.rod_forces_tangent(fn, xa, xb, Ra, Rb, L0, K0, G0, CG, CK, False)[0]
             return self._forces(self._strains(xa, xb, Ra, Rb))
         f, _ = self.end_forces_and_tangent(xa, xb, Ra, Rb, _lazy=True)
         return f
@@ -170,16 +194,13 @@ class BeamGEM:
     def end_forces_and_tangent(self, xa, xb, Ra, Rb, _lazy: bool = False):
         """(end forces (12, n_el), tangent (12, 12, n_el)) at one state, sharing the strains.
 
-        With ``_lazy`` (what :meth:`end_forces` uses) the NumPy path only keeps the strains for a
-        later :meth:`tangent` and returns None as the tangent; the compiled kernel computes both
-        (the tangent costs microseconds there)."""
+        With ``_lazy`` (what :meth:`end_forces` uses on the NumPy path) the NumPy path only keeps the
+        strains for a later :meth:`tangent` and returns None as the tangent; the compiled kernel
+        computes both and keeps no memo (``tangent`` recomputes: microseconds there)."""
         fn = _rod_kernel.kernel()
         if fn is not None:
-            f, K = _rod_kernel.rod_forces_tangent(fn, xa, xb, Ra, Rb, self.rest_length, self.rest_curvature,
+            return _rod_kernel.rod_forces_tangent(fn, xa, xb, Ra, Rb, self.rest_length, self.rest_curvature,
                                                   self.rest_strain, self._CG, self._CK, True)
-            if _lazy:
-                self._memo[0] = (self._reference(), _copy_state(xa, xb, Ra, Rb), K, None)
-            return f, K
         st = self._strains(xa, xb, Ra, Rb)
         f = self._forces(st)
         if _lazy:
@@ -240,14 +261,14 @@ class BeamGEM:
         The result is not symmetric away from equilibrium (spatial spins are not additive
         coordinates); at an equilibrium its symmetric part governs stability.
         """
+        fn = _rod_kernel.kernel()
+        if fn is not None:                  # a fresh array per call: the caller may keep (or modify) it
+            return _rod_kernel.rod_forces_tangent(fn, xa, xb, Ra, Rb, self.rest_length, self.rest_curvature,
+                                                  self.rest_strain, self._CG, self._CK, True)[1]
         entry = self._recall(xa, xb, Ra, Rb)
         if entry is not None:               # single use: the caller may keep (or modify) the array
             _, state, K, strains = entry
             return K if K is not None else self._tangent_from(state[2], strains)
-        fn = _rod_kernel.kernel()
-        if fn is not None:
-            return _rod_kernel.rod_forces_tangent(fn, xa, xb, Ra, Rb, self.rest_length, self.rest_curvature,
-                                                  self.rest_strain, self._CG, self._CK, True)[1]
         return self._tangent_from(Ra, self._strains(xa, xb, Ra, Rb))
 
     def _tangent_from(self, Ra, strains) -> np.ndarray:
@@ -297,7 +318,14 @@ class BeamGEM:
         ``strain`` Γd (axial strain, shear strains 2, 3), ``curvature`` Kd (twist rate, K2, K3) [1/m],
         ``force`` N (N1 axial, V2, V3) [N], ``moment`` M (T, M2, M3) [N m]; also ``midpoint`` (3, n_el)
         [m] and ``frame`` Λr (3, 3, n_el)."""
-        d, Rr, gamma, kappa, CG, CK, _ = self._strains(xa, xb, Ra, Rb)
+        fn = _rod_kernel.kernel()
+        if fn is not None and xa.shape[1] == self.n_elements:
+            # the compiled loop's strains and frames (the same arithmetic as ``_strains``, bitwise)
+            _, gamma, kappa, Rr = _rod_kernel.rod_forces_strains(
+                fn, xa, xb, Ra, Rb, self.rest_length, self.rest_curvature, self.rest_strain, self._CG, self._CK)
+            CG, CK = self._CG, self._CK
+        else:
+            _, Rr, gamma, kappa, CG, CK, _ = self._strains(xa, xb, Ra, Rb)
         return {"strain": gamma, "curvature": kappa, "force": CG * gamma, "moment": CK * kappa,
                 "midpoint": 0.5 * (xa + xb), "frame": Rr}
 
