@@ -20,12 +20,12 @@ bendact does not pay for it; ``cache=True`` keeps the machine code in ``__pycach
 from __future__ import annotations
 
 import math
-import os
 from types import SimpleNamespace
 
 import numpy as np
 
-_KERNELS = None          # the namespace of compiled loops once built; False when numba is unavailable / disabled
+from bendact_cli.mechanics._compiled import LazyKernel, njit
+
 
 
 # ----------------------------------------------------------------------------- loops (compiled)
@@ -266,41 +266,12 @@ def _chord_loop(x, a, b, out):  # pragma: no cover - compiled
 
 
 # ----------------------------------------------------------------------------- build
-def _switch():
-    """A function returning True when ``BENDACT_NO_NUMBA=1``, read at every call. ``os.environ.get``
-    costs as much as a whole compiled loop on a small batch (it encodes the key and the value), so
-    the encoded key is looked up in the mapping's own dict, which every change through
-    ``os.environ`` (monkeypatch.setenv included) updates."""
-    try:
-        data, key, one = os.environ._data, os.environ.encodekey("BENDACT_NO_NUMBA"), os.environ.encodevalue("1")
-        if isinstance(data, dict):
-            return lambda: data.get(key) == one
-    except Exception:   # noqa: BLE001 - another implementation of os.environ: the public lookup
-        pass
-    return lambda: os.environ.get("BENDACT_NO_NUMBA", "") == "1"
-
-
-_disabled = _switch()
-
-
-def kernels():
-    """The namespace of compiled loops, or None (numba missing, ``BENDACT_NO_NUMBA=1``, or the
-    build failed)."""
-    global _KERNELS
-    if _disabled():
-        return None
-    if _KERNELS is None:
-        try:
-            _KERNELS = _build()
-        except Exception:   # noqa: BLE001 - any import / build problem means: use NumPy
-            _KERNELS = False
-    return _KERNELS or None
+#: the namespace of compiled loops, or None (numba missing, ``BENDACT_NO_NUMBA=1``, or the build failed)
+kernels = LazyKernel(lambda: _build())
 
 
 def _build():
-    import numba
-
-    jit = numba.njit(cache=True, fastmath=False, nogil=True)
+    jit = njit
     g = globals()
     # the helpers first, in place of their Python versions: the loops resolve them as globals of
     # this module when they are compiled

@@ -21,13 +21,13 @@ bound by the per-call cost of its ~25 small array operations; the loop is one ca
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 
+from bendact_cli.mechanics._compiled import LazyKernel, njit
+
 BAR, JACK, TIE = 0, 1, 2
 
-_KERNEL = None          # the compiled function once built; False when numba is unavailable / disabled
 
 
 def axial_numpy(xa, xb, mode, EA, L0, T, slack_fraction: float, want_tangent: bool):
@@ -126,28 +126,8 @@ def _loop(xa, xb, mode, EA, L0, T, slack_fraction, want_tangent, L, e, N, taut, 
                     K[6 + i, j, n] = -kij
 
 
-def _numba_disabled() -> bool:
-    """``BENDACT_NO_NUMBA=1`` (read at every call: the benchmarks and tests switch it at run time).
-    On POSIX the raw environment mapping is read directly: ``os.environ.get`` encodes and decodes
-    the key and value and costs more than the compiled loop on a few elements."""
-    data = getattr(os.environ, "_data", None) if os.name == "posix" else None
-    if data is not None:
-        return data.get(b"BENDACT_NO_NUMBA") == b"1"
-    return os.environ.get("BENDACT_NO_NUMBA", "") == "1"
-
-
-def kernel():
-    """The compiled loop, or None (numba missing, ``BENDACT_NO_NUMBA=1``, or compilation failed)."""
-    global _KERNEL
-    if _numba_disabled():
-        return None
-    if _KERNEL is None:
-        try:
-            import numba
-            _KERNEL = numba.njit(cache=True, fastmath=False, nogil=True)(_loop)
-        except Exception:   # noqa: BLE001 - any import / build problem means: use NumPy
-            _KERNEL = False
-    return _KERNEL or None
+#: the compiled loop, or None (numba missing, ``BENDACT_NO_NUMBA=1``, or compilation failed)
+kernel = LazyKernel(lambda: njit(_loop))
 
 
 def axial_state(xa, xb, mode, EA, L0, T, slack_fraction: float, want_tangent: bool, fn=False):

@@ -15,11 +15,11 @@ the first process on a machine pays the compilation (see benchmarks/RESULTS.md, 
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 
-_KERNEL = None          # the compiled function once built; False when numba is unavailable / disabled
+from bendact_cli.mechanics._compiled import LazyKernel, njit
+
 
 
 def _loop(xa, xb, Ra, Rb, L0, K0, G0, CG, CK, want_tangent, f, K, want_strains, S, Rro):  # pragma: no cover
@@ -281,18 +281,8 @@ def _loop(xa, xb, Ra, Rb, L0, K0, G0, CG, CK, want_tangent, f, K, want_strains, 
                 K[9 + i, 9 + j, e] = dhwj + dmwj
 
 
-def kernel():
-    """The compiled loop, or None (numba missing, ``BENDACT_NO_NUMBA=1``, or compilation failed)."""
-    global _KERNEL
-    if os.environ.get("BENDACT_NO_NUMBA", "") == "1":
-        return None
-    if _KERNEL is None:
-        try:
-            import numba
-            _KERNEL = numba.njit(cache=True, fastmath=False, nogil=True)(_loop)
-        except Exception:   # noqa: BLE001 - any import / build problem means: use NumPy
-            _KERNEL = False
-    return _KERNEL or None
+#: the compiled loop, or None (numba missing, ``BENDACT_NO_NUMBA=1``, or compilation failed)
+kernel = LazyKernel(lambda: njit(_loop))
 
 
 def rod_forces_tangent(fn, xa, xb, Ra, Rb, L0, K0, G0, CG, CK, want_tangent: bool):
