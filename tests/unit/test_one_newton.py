@@ -123,16 +123,22 @@ def test_reported_inertia_is_that_of_the_converged_state():
     st = res.state("jack")
     model = st.structure.model()
     K = assemble_tangent(model, st.x, st.frames)
-    inertia = stab.tangent_inertia(K)
-    assert st.negative_eigenvalues[-1] == inertia.negative + inertia.zero == 0
-    # a prescribed-motion solve that ends on an unstable state (the §3.6.3 bend, several n₋)
-    from tests.verification.test_ch3_formfinding import bending_torsion_model
-    m = bending_torsion_model(8)
-    r = solve_newton(m, load_steps=8, record_energy=False)
+    assert st.negative_eigenvalues[-1] == stab.critical_count(K) == 0
+    # a prescribed-motion solve that ends on an unstable state: a straight pinned rod pushed in by 5 %
+    # of its length, held straight (~200 x its Euler load: several n₋). (The §3.6.3 bend used here
+    # before is stable: its symmetric part's n₋ was an artefact, tests/unit/test_stability_nonsymmetric.py)
+    n, L = 12, 2.0
+    x, F = straight_rod((0, 0, 0), (L, 0, 0), n)
+    b = ModelBuilder()
+    b.add_nodes(x, F)
+    b.add_group(BeamGEM.chain(0, n, BeamSection(EA=1e7, GA2=1e7, GA3=1e7, GJ=80.0, EI2=100.0, EI3=150.0), L / n))
+    b.hold(0, ["ux", "uy"])
+    b.hold(n, ["ux", "uy"], position=(0.95 * L, 0.0, 0.0))
+    m = b.build().planar()
+    r = solve_newton(m, load_steps=4, record_energy=False)
     assert r.success
     reported = r.history["negative_eigenvalues"]
-    inertia = stab.tangent_inertia(assemble_tangent(m, r.x, r.frames))
-    assert reported[np.isfinite(reported)][-1] == inertia.negative + inertia.zero > 0
+    assert reported[np.isfinite(reported)][-1] == stab.critical_count(assemble_tangent(m, r.x, r.frames)) > 0
 
 
 def test_residual_at_the_rounding_floor_is_reported_as_reached():

@@ -621,8 +621,9 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                                                       f"(relative residual {res:.2e})")
 
     def count(K):
-        inertia = stab.tangent_inertia(K)
-        return inertia.negative + inertia.zero
+        # eigenvalues of K on or left of zero (the symmetric part's inertia when that settles it): the
+        # rod element's tangent keeps a skew part at equilibrium (stability.critical_count)
+        return stab.critical_count(K)
 
     last = {"K": None, "comp": None, "move": 0.0, "path": 0.0}   # the latest tangent of a Newton step
 

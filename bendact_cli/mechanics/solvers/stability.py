@@ -73,7 +73,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.linalg import lapack
 
-__all__ = ["Inertia", "CriticalPoint", "tangent_inertia", "lowest_mode", "classify_critical_point",
+__all__ = ["Inertia", "CriticalPoint", "tangent_inertia", "critical_count", "skew_ratio", "SKEW_TOL", "lowest_mode", "classify_critical_point",
            "jump_ratio", "LEAP_ROTATION", "LEAP_TRANSLATION", "locate_critical_point", "JUMP_RATIO",
            "NEAR_CRITICAL_COMPLIANCE", "BIFURCATION_SHARE", "ZERO_PIVOT", "NEAR_CRITICAL", "leaps",
            "prescribed_motion", "conservative_moments", "dof_scale", "classify_bracket", "critical_message"]
@@ -184,15 +184,106 @@ def tangent_inertia(K, *, zero_tol: float = ZERO_PIVOT, symmetrize: bool = True)
     return Inertia(0, n, 0, 0.0, "superlu")   # could not factor symmetrically: report as singular
 
 
+#: relative skew part max |K - Kᵀ| / max |K| above which a tangent counts as materially non-symmetric
+#: (:func:`critical_count`); the round-off of the central-difference tangents is ~1e-9
+SKEW_TOL = 1e-6
+#: non-symmetric tangents up to this size get all their eigenvalues (dense ``eigvals``); larger ones the
+#: few nearest zero (shift-invert ``eigs``)
+NONSYMMETRIC_DENSE = 1500
+
+
+def skew_ratio(K) -> float:
+    """max |K - Kᵀ| / max |K| of a tangent (dense or sparse): 0 for a symmetric matrix."""
+    if sp.issparse(K):
+        K = sp.csr_matrix(K)
+        big = abs(K).max() if K.nnz else 0.0
+        d = K - K.T
+        skew = abs(d).max() if d.nnz else 0.0
+    else:
+        K = np.asarray(K, float)
+        big = np.abs(K).max(initial=0.0)
+        skew = np.abs(K - K.T).max(initial=0.0)
+    return float(skew / big) if big > 0 else 0.0
+
+
+def _eigenvalues_near_zero(K, k: int) -> np.ndarray:
+    """All eigenvalues of a (non-symmetric) tangent up to ``NONSYMMETRIC_DENSE``, else the k nearest zero."""
+    n = K.shape[0]
+    if n <= NONSYMMETRIC_DENSE or k >= n - 1:
+        A = K.toarray() if sp.issparse(K) else np.asarray(K, float)
+        return np.linalg.eigvals(A)
+    return spla.eigs(sp.csc_matrix(K), k=k, sigma=0.0, which="LM", return_eigenvectors=False)
+
+
+def _eigenvalues_of_K(K, inertia=None, skew_tol: float = SKEW_TOL) -> bool:
+    """The tangent is judged on its own eigenvalues (:func:`critical_count`): materially non-symmetric
+    with an indefinite symmetric part."""
+    inertia = tangent_inertia(K) if inertia is None else inertia
+    return inertia.negative + inertia.zero > 0 and skew_ratio(K) > skew_tol
+
+
+def _nonsymmetric_mode(K, s):
+    """(λ, φ, ψ) of the scaled non-symmetric tangent Â = S K S (dense, n <= ``NONSYMMETRIC_DENSE``;
+    else shift-invert for λ and φ, ψ from Âᵀ): λ the eigenvalue nearest zero (its real part), φ / ψ its
+    right / left eigenvectors (real parts) in scaled DoFs."""
+    n = K.shape[0]
+    if sp.issparse(K) and n > NONSYMMETRIC_DENSE:
+        A = (sp.diags(s) @ sp.csc_matrix(K) @ sp.diags(s)).tocsc()
+        lam, phi = spla.eigs(A, k=1, sigma=0.0, which="LM")
+        lt, psi = spla.eigs(A.T.tocsc(), k=1, sigma=0.0, which="LM")
+        return float(lam[0].real), phi[:, 0].real, psi[:, 0].real
+    A = K.toarray() if sp.issparse(K) else np.asarray(K, float)
+    A = s[:, None] * A * s[None, :]
+    w, vl, vr = sla.eig(A, left=True, right=True)
+    i = int(np.argmin(np.abs(w)))
+    return float(w[i].real), vr[:, i].real, vl[:, i].real
+
+
+def critical_count(K, *, zero_tol: float = ZERO_PIVOT, skew_tol: float = SKEW_TOL) -> int:
+    """The number the watch follows along a load path: eigenvalues of the tangent K on or left of zero.
+
+    A critical point of a load-controlled path is where K itself turns singular (a real eigenvalue of K
+    crosses zero; det K -> 0): a limit point or a bifurcation. The count is n₋ + n₀ of the symmetric
+    part K_s (:func:`tangent_inertia`, exact and cheap) when that is 0 — K_s positive definite gives
+    Re λ > 0 for every eigenvalue of K (Re v*Kv = v*K_s v > 0), no critical point — or when K is
+    symmetric (skew ratio <= ``skew_tol``: an energy Hessian at equilibrium, round-off aside). A
+    *materially* non-symmetric tangent whose symmetric part is indefinite is counted on its own
+    eigenvalues: the number with Re λ <= 0 or |λ| <= zero_tol max |λ|. Why: the GEM rod element (one-point
+    quadrature, midpoint frame) is not the exact gradient of its strain energy, its tangent keeps a skew
+    part at equilibrium of order the element's turning angle (2.5 % of max |K| for a 45° bend in 4
+    elements, stress-free), and that skew part, coupling stiff axial with soft bending DoFs, makes K_s
+    indefinite while every eigenvalue of K stays well right of zero (the Bathe-Bolourchi bend in 4
+    elements: the lowest eigenvalue of K_s crosses zero at λ = 0.334, min Re λ(K) rises from 3.6 to
+    6.9 along the path; in 2 and 3 elements K_s is indefinite already at rest). Cost: one LDLᵀ; the
+    eigenvalues (n³ for n <= ``NONSYMMETRIC_DENSE``, else the n₋(K_s) + 6 nearest zero by
+    shift-invert) only for such tangents."""
+    inertia = tangent_inertia(K, zero_tol=zero_tol)
+    c = inertia.negative + inertia.zero
+    if c == 0 or skew_ratio(K) <= skew_tol:
+        return c
+    n = K.shape[0]
+    try:
+        ev = _eigenvalues_near_zero(K, min(n - 2, c + 6))
+    except (RuntimeError, spla.ArpackError):   # shift-invert failed on a singular K: count it singular
+        return c
+    if not np.all(np.isfinite(ev)):
+        return c
+    big = float(np.max(np.abs(ev), initial=0.0))
+    return int(np.sum((ev.real <= 0.0) | (np.abs(ev) <= zero_tol * big)))
+
+
 def lowest_mode(K, dof_scale=None):
     """Eigenvalue nearest to zero and its mode of the symmetric tangent in scaled DoFs:
     K̂ = S K_s S with S = diag(dof_scale) (e.g. 1 for translations, 1/Lc for rotations, so that K̂
     is in N/m throughout; default 1). The scaling is fixed, not the state's diagonal, which would
     normalise away the very stiffness that vanishes. Returns (mu, phi (n,)) with phi in the original
     DoFs. Dense eigh for n <= 2000, else shift-invert eigsh around 0."""
-    Ks = _symmetric_part(K)
-    n = Ks.shape[0]
+    n = K.shape[0]
     s = np.ones(n) if dof_scale is None else np.asarray(dof_scale, float)
+    if _eigenvalues_of_K(K):   # K_s is no energy Hessian here: the eigenvalue of K (critical_count)
+        mu, phi, _ = _nonsymmetric_mode(K, s)
+        return mu, s * phi
+    Ks = _symmetric_part(K)
     if sp.issparse(Ks) and n > 2000:
         A = sp.diags(s) @ Ks @ sp.diags(s)
         mu, v = spla.eigsh(A.tocsc(), k=1, sigma=0.0, which="LM")
@@ -220,12 +311,30 @@ def classify_critical_point(K, load_increment, dof_scale=None, *, mu_floor: floa
     bracket width rtol). (The bare alignment |φ̂·Δf̂| / |Δf̂| is not used: it tends to zero at a
     bifurcation only as fast as μ_c, and a pin-roller layout mixes symmetric and antisymmetric modes.)
 
+    A materially non-symmetric tangent with an indefinite symmetric part (:func:`critical_count`) is
+    classified on K itself: ĉ = Σ (Δf̂·φ_i)(ψ_i·Δf̂) / (λ_i ψ_i·φ_i) with right / left eigenvectors
+    φ_i / ψ_i (a limit point: the load has a component along the left null vector, ψ_c·Δf ≠ 0).
+
     Returns (kind, share, mu) with kind "limit point" or "bifurcation" and mu the eigenvalue nearest
     zero of K̂."""
-    mu, phi = lowest_mode(K, dof_scale)
-    n = phi.size
+    n = K.shape[0]
     s = np.ones(n) if dof_scale is None else np.asarray(dof_scale, float)
     fh = s * np.asarray(load_increment, float)
+    if _eigenvalues_of_K(K):
+        mu, ph, ps = _nonsymmetric_mode(K, s)
+        A = K.toarray() if sp.issparse(K) else np.asarray(K, float)
+        comp = float(fh @ sla.solve(s[:, None] * A * s[None, :], fh)) if n <= NONSYMMETRIC_DENSE else \
+            float(fh @ spla.spsolve((sp.diags(s) @ sp.csc_matrix(K) @ sp.diags(s)).tocsc(), fh))
+        pp = float(ps @ ph)
+        if mu == 0 or comp == 0 or pp == 0:
+            return "limit point", 1.0, mu
+        proj = float(ph @ fh) * float(ps @ fh) / pp
+        critical = proj / mu
+        floored = proj / np.copysign(max(abs(mu), mu_floor), mu)
+        rest = max(comp - critical, 0.0)
+        share = abs(floored) / (abs(floored) + rest) if abs(floored) + rest > 0 else 1.0
+        return ("bifurcation" if share <= bifurcation_share else "limit point"), float(share), mu
+    mu, phi = lowest_mode(K, dof_scale)
     ph = phi / s
     ph2 = float(ph @ ph)
     Ks = _symmetric_part(K)
