@@ -69,7 +69,7 @@ def cantilever(n, k=10.0):
 
 @pytest.mark.parametrize("model, lam, h_t, h_r", [
     pytest.param(bathe_model(4), 0.34, 1e-3, 1e-5, id="bathe4-0.34"),
-    pytest.param(bathe_model(4), 1.0, 1e-3, 1e-5, id="bathe4-1.0"),
+    pytest.param(bathe_model(4), 1.0, 1e-3, 1e-5, id="bathe4-1.0", marks=pytest.mark.slow),
     pytest.param(cantilever(4), 1.0, 1e-5, 1e-5, id="cantilever4"),
     pytest.param(bending_torsion_model(8), 1.0, 1e-5, 1e-6, id="bend-3.6.3-8"),
 ])
@@ -94,7 +94,8 @@ def test_stable_states_with_an_indefinite_symmetric_part(model, lam, h_t, h_r):
 
 
 @pytest.mark.parametrize("n", [2, 3, 4])
-@pytest.mark.parametrize("steps", [(0.5, 0.75, 1.0), 3, 1])
+@pytest.mark.parametrize("steps", [(0.5, 0.75, 1.0), pytest.param(3, marks=pytest.mark.slow),
+                                   pytest.param(1, marks=pytest.mark.slow)])
 def test_bathe_bend_watched_reaches_the_unwatched_tip(n, steps):
     """The bend has no critical point (energy Hessian above): the watched solve converges to the same
     tip as the unwatched one, with no note of an unstable state. Before: n = 4 stopped at a 'limit point
@@ -108,7 +109,7 @@ def test_bathe_bend_watched_reaches_the_unwatched_tip(n, steps):
     assert np.all(res.history["negative_eigenvalues"][np.isfinite(res.history["negative_eigenvalues"])] == 0)
 
 
-@pytest.mark.parametrize("n", [4, 10])
+@pytest.mark.parametrize("n", [4, pytest.param(10, marks=pytest.mark.slow)])
 def test_cantilever_tip_load_is_not_a_bifurcation(n):
     """A straight 3-D cantilever of equal bending stiffnesses (no lateral-torsional buckling) under a
     tip load P L²/EI = 10: converges to Mattiasson's tip deflection (0.4 % at 4 elements, 0.07 % at 10).
@@ -116,3 +117,41 @@ def test_cantilever_tip_load_is_not_a_bifurcation(n):
     res = solve_newton(cantilever(n), load_steps=5)
     assert res.success, res.message
     assert res.x[1, -1] == pytest.approx(MATTIASSON_V_10, rel=4e-3 if n == 4 else 1e-3)
+
+
+def clamped_arch_3d(n, angle_deg, P, span=2.0):
+    """test_limit_points' clamped circular arch (crown load P down), left in 3-D: it buckles sideways."""
+    from tests.verification.test_limit_points import ARCH
+    from bendact_cli.mechanics.model import planar_arc_through
+
+    x, F = planar_arc_through((0, 0, 0), (span, 0, 0), np.radians(angle_deg), n)
+    b = ModelBuilder()
+    b.add_nodes(x, F)
+    b.add_group(BeamGEM.stress_free(np.array([np.arange(n), np.arange(1, n + 1)]), ARCH, x, F))
+    b.hold(0, "all")
+    b.hold(n, "all")
+    b.add_load(n // 2, force=(0.0, -P, 0.0))
+    return b.build()
+
+
+@pytest.mark.parametrize("n, angle_deg", [(4, 30), pytest.param(8, 60, marks=pytest.mark.slow), (4, 60)])
+def test_coarse_3d_arch_bifurcation_is_located_where_the_potential_loses_convexity(n, angle_deg):
+    """A real critical point on a coarse 3-D mesh (sideways buckling of a clamped arch under a crown
+    load; K_s indefinite from the start at 60° in 4 elements): the watch stops at a bifurcation just below
+    the root of the lowest eigenvalue of the potential's Hessian (positive at (1 - tol) λ_c, negative at
+    (1 + tol) λ_c). Measured: 1.6 % (30°, n = 4), 1.2 % (60°, n = 8) and 4.7 % (60°, n = 4: 30° per
+    element) below it, the element's own bias (K's eigenvalue vs the Hessian's); tol 2.5 %, 6 % for the
+    last. Before: the symmetric part's inertia stopped at 0.68, 0.91 and 1.34 times that load."""
+    from tests.verification.test_limit_points import critical, crown_load_maximum
+
+    m = clamped_arch_3d(n, angle_deg, 1.5 * crown_load_maximum(n, angle_deg, "clamped"))
+    res = solve_newton(m, load_steps=8)
+    kind, lam, _ = critical(res.message)
+    assert res.status == 2 and kind == "bifurcation", res.message
+    tol = 0.025 if (n, angle_deg) != (4, 60) else 0.06
+    mins = []
+    for f in (1.0 - tol, 1.0 + tol):
+        r = solve_newton(m, load_steps=(f * lam,), stability="off", record_energy=False)
+        assert r.success, r.message
+        mins.append(np.linalg.eigvalsh(potential_hessian(m, r.x, r.frames, f * lam, 1e-6, 1e-6))[0])
+    assert mins[0] > 0.0 > mins[1], mins

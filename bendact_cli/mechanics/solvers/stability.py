@@ -3,17 +3,27 @@
 Definitions
 -----------
 * Equilibrium path (load control): states u(λ) with f_int(u) = f(λ), λ the load factor and f(λ)
-  the external nodal forces. The tangent stiffness K = ∂f_int/∂u (free DoFs) is the Hessian of
-  the potential energy at an equilibrium of conservative (dead) loads. The monitor takes its
-  symmetric part K_s = (K + Kᵀ)/2: the spatial-spin tangent of the Reissner-Simo rod is
-  non-symmetric away from equilibrium (and by the round-off of the central differences), and
-  symmetric at an equilibrium of dead loads.
+  the external nodal forces. The tangent stiffness K = ∂f_int/∂u (free DoFs). For an exactly
+  variational element (trusses, cables) it is the Hessian of the potential energy at an equilibrium
+  of conservative (dead) loads, symmetric there, and its symmetric part K_s = (K + Kᵀ)/2 carries
+  the stability: the spatial-spin tangent is non-symmetric away from equilibrium. The GEM rod
+  element (one-point quadrature, midpoint frame) is not exactly variational: its forces are the
+  gradient of its strain energy only up to terms of the order of the element's turning angle, its
+  tangent keeps a skew part at equilibrium (1-5 % of max |K| on coarse curved meshes), and K_s
+  differs from the potential's Hessian by terms of the order (turning angle) x (axial stiffness),
+  which exceed the soft bending stiffnesses of coarse 3-D meshes: K_s indefinite on stable paths,
+  while the eigenvalues of K follow those of the Hessian (the Bathe-Bolourchi bend in 4 elements at
+  λ = 0.34: lowest eigenvalue of the second-difference Hessian of the potential 4.209, of K 4.210,
+  of K_s -13.2; at λ = 1: 6.927, 6.925, -5.8e4). The watch therefore counts the eigenvalues of K
+  itself there (:func:`critical_count`).
 * Inertia: (n₋, n₀, n₊) = the numbers of negative, zero and positive eigenvalues of K_s. By
   Sylvester's law of inertia they equal the signs of the pivots D of a factorisation
   P K_s Pᵀ = L D Lᵀ (any symmetric permutation P). A state is *stable* when n₋ = n₀ = 0 (a strict
-  minimum of the potential energy).
-* Critical point: a load factor λ_c at which an eigenvalue of K_s crosses zero along the path
-  (n₋ changes; det K → 0). With φ the critical mode (K_s φ = 0) and Δf the load increment, it is a
+  minimum of the potential energy); K_s positive definite also proves every eigenvalue of a
+  non-symmetric K right of zero. The count the watch follows (:func:`critical_count`): n₋ + n₀ of
+  K_s when that is 0 or K is symmetric, else the number of eigenvalues of K with Re λ <= 0.
+* Critical point: a load factor λ_c at which an eigenvalue of K (of K_s when symmetric) crosses zero
+  along the path (det K → 0). With φ the critical mode (K_s φ = 0) and Δf the load increment, it is a
   *limit point* when φ·Δf ≠ 0 (the load cannot grow further along the path: snap-through under
   load control) and a *bifurcation* when φ·Δf = 0 (another path crosses; a symmetric structure
   under symmetric load buckling into an antisymmetric mode, the Euler column). Numerically, at the
@@ -249,12 +259,13 @@ def critical_count(K, *, zero_tol: float = ZERO_PIVOT, skew_tol: float = SKEW_TO
     symmetric (skew ratio <= ``skew_tol``: an energy Hessian at equilibrium, round-off aside). A
     *materially* non-symmetric tangent whose symmetric part is indefinite is counted on its own
     eigenvalues: the number with Re λ <= 0 or |λ| <= zero_tol max |λ|. Why: the GEM rod element (one-point
-    quadrature, midpoint frame) is not the exact gradient of its strain energy, its tangent keeps a skew
-    part at equilibrium of order the element's turning angle (2.5 % of max |K| for a 45° bend in 4
-    elements, stress-free), and that skew part, coupling stiff axial with soft bending DoFs, makes K_s
-    indefinite while every eigenvalue of K stays well right of zero (the Bathe-Bolourchi bend in 4
-    elements: the lowest eigenvalue of K_s crosses zero at λ = 0.334, min Re λ(K) rises from 3.6 to
-    6.9 along the path; in 2 and 3 elements K_s is indefinite already at rest). Cost: one LDLᵀ; the
+    quadrature, midpoint frame) is not exactly variational (module docstring): its tangent keeps a skew
+    part at equilibrium (2.5 % of max |K| for a 45° bend in 4 elements, stress-free) and its K_s is no
+    Hessian, indefinite on stable paths while every eigenvalue of K stays well right of zero (the
+    Bathe-Bolourchi bend in 4 elements: the lowest eigenvalue of K_s crosses zero at λ = 0.334, min Re
+    λ(K) rises from 3.6 to 6.9 along the path, as the potential's Hessian does; in 2 and 3 elements K_s
+    is indefinite already at rest). Complex pairs left of zero count twice (two real eigenvalues that
+    met), so the count keeps its parity = sign det K. Cost: one LDLᵀ; the
     eigenvalues (n³ for n <= ``NONSYMMETRIC_DENSE``, else the n₋(K_s) + 6 nearest zero by
     shift-invert) only for such tangents."""
     inertia = tangent_inertia(K, zero_tol=zero_tol)
