@@ -15,7 +15,9 @@ engine's (``newton.assemble_tangent``), frames are updated by Λ <- exp(δw) Λ 
 the residual is the model's (``Model.residual``). Δl adapts to the iterations (target 5); a step
 that fails is halved. A limit point is where λ passes a maximum (or minimum) along the path: it is
 reported with the parabola through the three states around it. Stability of the states on the path:
-the number of negative eigenvalues of K (``stability.tangent_inertia``) is recorded per step.
+the number of eigenvalues of K on or left of zero (``stability.critical_count``: the symmetric part's
+inertia when that settles it, else K's own eigenvalues, since the rod tangent keeps a skew part at
+equilibrium) is recorded per step.
 
 This is a separate solver beside the engine's load/bordered stepping (which stops at critical points on
 purpose): it computes a snap-through load and the branch beyond it when asked to.
@@ -34,7 +36,7 @@ from bendact_cli.errors import DesignError
 from bendact_cli.mechanics import rotations as rot
 from bendact_cli.mechanics.modal import free_index
 from bendact_cli.mechanics.solvers import newton
-from bendact_cli.mechanics.solvers.stability import tangent_inertia
+from bendact_cli.mechanics.solvers.stability import critical_count
 
 __all__ = ["PathPoint", "ArcLengthResult", "arc_length"]
 
@@ -132,7 +134,7 @@ def arc_length(model, x0, frames0, load, *, lam0: float = 0.0, arc: float | None
     if np.abs(r0).max() > 1e-6 * max(scale(x, F, lam), np.abs(p).max()):
         raise DesignError("arc-length continuation must start from an equilibrium state", key="initial_state")
     K = tangent(x, F)
-    neg0 = tangent_inertia(K).negative if watch else -1
+    neg0 = critical_count(K) if watch else -1
     pts = [PathPoint(lam, x.copy(), F.copy(), 0.0, 0, neg0)]
     solve = _solver(K)
     qt = solve(p)
@@ -198,7 +200,7 @@ def arc_length(model, x0, frames0, load, *, lam0: float = 0.0, arc: float | None
         s += dl
         x, F, lam = xt, Ft, lt
         prev = dq
-        neg = tangent_inertia(tangent(x, F)).negative if watch else -1
+        neg = critical_count(tangent(x, F)) if watch else -1
         pts.append(PathPoint(lam, x.copy(), F.copy(), s, it, neg))
         if len(pts) >= 3:
             l0, l1, l2 = pts[-3].lam, pts[-2].lam, pts[-1].lam
