@@ -77,9 +77,12 @@ def test_slender_tied_arch_half_span_path_has_no_limit_point(tmp_path):
     am, act = r.arch, r.activation
     case = eurocode_cases(4.0, q_k=5e3, sls_patterns=("half_span",), uls_patterns=())[0]
     loads = nodal_loads(case, am.rod_nodes, am.rod_s, am.model.n_nodes, 0.0)
-    path = arc_length(am.model, act.x, act.frames, loads, arc=0.02, max_arc=0.08, max_steps=150, lam_max=31.0)
+    # (max_steps with room: the path takes ~155 steps to λ = 31; a path cut short would make np.interp
+    # below clamp to its last point instead of reading λ = 30)
+    path = arc_length(am.model, act.x, act.frames, loads, arc=0.02, max_arc=0.08, max_steps=400, lam_max=31.0)
     assert path.success and not path.limit_points
     lam = path.lam
+    assert lam[-1] >= 30.0
     assert np.all(np.diff(lam) > 0) and all(pt.negative == 0 for pt in path.points)
     s = np.array([pt.s for pt in path.points])
     slope = np.gradient(lam, s)
