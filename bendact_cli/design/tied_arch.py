@@ -29,7 +29,11 @@ deviators stay perpendicular to the rod (:class:`~bendact_cli.mechanics.solvers.
 the rod director a1 at the deviator node orthogonal to the deviator; the mean over each mirror pair, so
 the layout must be symmetric, unless one force per cable is given). With a ``rise_to_span`` target the
 stage "rise_to_span" then moves f/a from the value reached to the requested one (at most 0.06 per
-step: one branch), with T0 unknown as well.
+step: one branch), with T0 unknown as well. With the default supports, no designed ``initial_shape`` and
+f/a <= 0.3, the two are one stage "activation" instead: the f/a target and the perpendicular deviators at
+once (T0 and the inner family forces unknown), solved at full force from the rod on a half sine of the
+target f/a (:func:`_sine_start`) — the same equilibrium in a third of the iterations (benchmarks/RESULTS.md,
+"tied arch activation start").
 
 Erection (stage "erected")
 --------------------------
@@ -551,10 +555,59 @@ def _perpendicular_targets(am: TiedArchModel) -> list:
     return [Target(Combination(((perp[k], 0.5), (perp[n - 1 - k], -0.5))), 0.0) for k in range(n // 2)]
 
 
+def _sine_start(am: TiedArchModel):
+    """(x (3, n), frames (3, 3, n)): the start of the one-stage activation to a rise-to-span target — the rod
+    on the half sine y = f sin(pi x / a) of the target f/a and of the rod's length (inextensible, arc length
+    by the trapezoidal rule on 2001 points), frames turned by its tangent angle about z, every deviator tip
+    perpendicular to the rod at its length below its rod node (a rigid deviator's tip frame = the rod
+    node's). Why a sine: it has the target f/a, zero curvature (zero moment) at the pinned rod ends and the
+    deviators perpendicular, so only the bending between deviators and the axial strains are left to Newton
+    (3.8 iterations instead of 5.3 from the flat rod, and 11.1 of the former two activation stages, on the
+    24 ch. 6 genomes: benchmarks/bench_activation_start.py). A circular arc (end moments) does not help."""
+    p = am.params
+    L, fa = float(p.rod_length), float(p.rise_to_span)
+    u = np.linspace(0.0, 1.0, 2001)
+    ds = np.sqrt(1.0 + (np.pi * fa * np.cos(np.pi * u)) ** 2)          # |d(x, y)/du| / a
+    S = np.concatenate([[0.0], np.cumsum(0.5 * (ds[1:] + ds[:-1]) * np.diff(u))])
+    a = L / S[-1]                                                      # span of the sine of length L
+    x0, R0 = am.structure.positions.copy(), am.structure.frames.copy()
+    ur = np.interp(am.rod_s / a, S, u)
+    rod = am.rod_nodes
+    x0[0, rod] = a * ur
+    x0[1, rod] = fa * a * np.sin(np.pi * ur)
+    th = np.arctan(np.pi * fa * np.cos(np.pi * ur))
+    z = np.zeros_like(th)
+    R0[:, :, rod] = rot.expm_so3(np.vstack([z, z, th]))
+    dn = am.deviator_rod_nodes
+    i = np.searchsorted(rod, dn)
+    h = np.asarray(p.deviator_lengths, float)
+    x0[0, am.tip_nodes] = x0[0, dn] + h * np.sin(th[i])
+    x0[1, am.tip_nodes] = x0[1, dn] - h * np.cos(th[i])
+    if p.deviator_joint == "rigid":
+        R0[:, :, am.tip_nodes] = R0[:, :, dn]
+    return x0, R0
+
+
+def _one_stage_activation(p: TiedArchParams) -> bool:
+    """A rise-to-span target reached in one stage from the sine start (:func:`_sine_start`): with the default
+    supports (pin at the first rod end, roller at the other), whose held coordinates the sine keeps (x = y = 0,
+    y = 0), and no designed ``initial_shape``; f/a <= 0.3 (checked against the former stages, same state, on
+    arches of 1-7 pinned or rigid deviators, short and long deviators, one force per cable, f/a 0.02-0.4; at
+    0.45 one of them, 7 rigid deviators, did not converge from the sine at full force)."""
+    return (p.rise_to_span is not None and p.initial_shape is None and float(p.rise_to_span) <= 0.3
+            and tuple(p.supports) == (("pin", 0.0), ("roller", float(p.rod_length))))
+
+
 def activation_stages(am: TiedArchModel, opts: NewtonOptions = NewtonOptions()) -> list:
     """Stage "activation" (jacks ramped from zero to the family forces; with ``perpendicular`` the inner
     families are unknowns of the perpendicular-deviator targets) and, with a ``rise_to_span`` target,
-    stage "rise_to_span" (f/a moved to the target, T0 unknown too, at most 0.06 per step)."""
+    stage "rise_to_span" (f/a moved to the target, T0 unknown too, at most 0.06 per step).
+
+    With a rise-to-span target <= 0.3, the default supports and no ``initial_shape`` (:func:`_one_stage_activation`),
+    one stage "activation" instead: the f/a target and the perpendicular deviators at once, T0 (and the inner
+    families) unknown, solved at full force from the sine start (:func:`_sine_start`), the guesses of the
+    unknowns as before. The same equilibrium (tests/unit/test_activation_start.py), in a third of the
+    iterations."""
     p = am.params
     forces = np.asarray(p.cable_forces, float).copy()
     nf = forces.size
@@ -566,13 +619,20 @@ def activation_stages(am: TiedArchModel, opts: NewtonOptions = NewtonOptions()) 
     unknown = list(range(1, nf)) if (p.perpendicular and nf > 1) else []
     targets = _perpendicular_targets(am) if unknown else []
     opt = opts.stage_options(False)
+    # an unknown family without a given force starts from T0 (a slack inner cable leaves the tips loose)
+    guess = np.where(forces > 0, forces, forces[0])
+    jacks = tuple(Jack("cables", forces[k], _family(am, k)) for k in range(nf))
+    if _one_stage_activation(p):
+        rts = RiseToSpan(int(am.rod_nodes[0]), int(am.rod_nodes[-1]), int(am.mid_node))
+        return [Stage("activation", jack=jacks, targets=(Target(rts, float(p.rise_to_span)),) + tuple(targets),
+                      unknowns=tuple(Unknown("cables", "force", _family(am, k), guess=float(guess[k]))
+                                     for k in [0] + unknown),
+                      options={**opt, "initial_step": 1.0}, initial_state=_sine_start(am))]
     init = None
     if p.initial_shape is not None:   # a designed shape: solved at full force from it (selects its branch)
         init = _initial_state(am)
         opt = {**opt, "initial_step": 1.0}
-    # an unknown family without a given force starts from T0 (a slack inner cable leaves the tips loose)
-    guess = np.where(forces > 0, forces, forces[0])
-    stages = [Stage("activation", jack=tuple(Jack("cables", forces[k], _family(am, k)) for k in range(nf)),
+    stages = [Stage("activation", jack=jacks,
                     targets=tuple(targets),
                     unknowns=tuple(Unknown("cables", "force", _family(am, k), guess=float(guess[k])) for k in unknown),
                     options=opt, initial_state=init)]
@@ -847,6 +907,8 @@ def _activation_failure(am: TiedArchModel, res, reached) -> str:
         target = float(am.params.rise_to_span)
         c = c0 + reached.get("rise_to_span", 0.0) * (target - c0)
         return f"rise-to-span target {target:g} not reached (from {c0:.4g}, at {c:.4g}): {msg}"
+    if res.failed_stage == "activation" and _one_stage_activation(am.params):
+        return f"rise-to-span target {float(am.params.rise_to_span):g} not reached (one stage from the sine start): {msg}"
     return msg
 
 
@@ -931,7 +993,8 @@ def analyse_tied_arch(params: TiedArchParams, load_cases=(), *, options: NewtonO
                       keep_states: bool = True) -> TiedArchResult:
     """Activation + every load case of a planar tied arch: the lean entry point for sweeps / GA.
 
-    One run of the staged engine (:func:`tied_arch_stages`: "activation", "rise_to_span", "erected",
+    One run of the staged engine (:func:`tied_arch_stages`: "activation", "rise_to_span" (unless the
+    activation is one stage, see :func:`activation_stages`), "erected",
     one stage per load case from "erected").
 
     Parameters

@@ -140,7 +140,7 @@ def test_engine_reproduces_the_former_tied_arch_engine(key):
     p, cases, r, res, am, ref = run_both(key)
     assert_matches_reference(p, cases, r, ref)
     # the stage states that analyse_tied_arch reads: targets reached, equilibrium of every stage
-    act = res.state("rise_to_span" if p.rise_to_span is not None else "activation")
+    act = [st for st in res.states if st.name in ("activation", "rise_to_span")][-1]   # (one or two stages)
     assert np.abs(act.x - r.activation.x).max() == 0.0
     if p.rise_to_span is not None:
         assert act.targets[0] == pytest.approx(p.rise_to_span, abs=1e-10)
@@ -159,7 +159,7 @@ def test_engine_reproduces_the_former_tied_arch_engine(key):
 
 def test_added_members_are_stress_free_at_insertion():
     p, cases, r, res, am, _ = run_both("L5_n4_added_removed")
-    before = res.state("rise_to_span" if p.rise_to_span is not None else "activation")
+    before = [st for st in res.states if st.name in ("activation", "rise_to_span")][-1]
     erected = res.state("erected")
     assert np.abs(erected.x - before.x).max() < 1e-14 * p.rod_length
     for name in ("added_struts", "added_cables"):
