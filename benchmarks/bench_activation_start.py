@@ -81,6 +81,12 @@ def family():
         p = arch(L, n, h, EI=EI, cable_forces=(0.0,) * nf, rise_to_span=0.05, elements_per_segment=eps, **kw)
         out.append((f"L {L:g} m, {n} {kw.get('deviator_joint', 'pinned')} deviators, {eps} el./segment, f/a 0.05",
                     p, eurocode_cases(L)))
+    for L, n, h, EI, eps, fa, kw in ((6.0, 5, 0.5, 60e3, 4, 0.10, {}), (10.0, 3, 0.8, 200e3, 4, 0.08, {"deviator_joint": "rigid"}),
+                                     (5.0, 4, 0.45, 40e3, 3, 0.15, {"deviator_joint": "rigid"}), (4.0, 3, 0.4, 23.72e3, 4, 0.2, {})):
+        nf = (n + 2) // 2
+        p = arch(L, n, h, EI=EI, cable_forces=(0.0,) * nf, rise_to_span=fa, elements_per_segment=eps, **kw)
+        out.append((f"L {L:g} m, {n} {kw.get('deviator_joint', 'pinned')} deviators, {eps} el./segment, f/a {fa:g}",
+                    p, eurocode_cases(L)))
     p = ta.TiedArchParams(rod_length=4.0, deviator_positions=(0.9, 2.1, 3.2), deviator_lengths=(0.28, 0.42, 0.3),
                           cable_EA=table24_params().cable_EA, cable_forces=(0.0,) * 4, elements_per_segment=5,
                           rise_to_span=0.06, EI=table24_params().EI, EA=table24_params().EA, GA=table24_params().GA)
@@ -155,7 +161,8 @@ def main() -> int:
              f"{np.nanmax([r[4] for r in rows]):.1e}; largest relative difference of the GA fitness {dfit.max():.1e} "
              "(DesignProblem.evaluate, the whole verify design).", "",
              "Family (rise-to-span target; the other supports, designed initial shapes and f/a > 0.3 keep the two "
-             "stages):", "",
+             "stages, and so do arches with given forces such as the Table 24 rows, T0 given: unchanged; one CPU "
+             "time each):", "",
              "| arch | activation iterations one stage / two stages | ms one / two | max abs(dx) / span |",
              "|---|---|---|---|"]
     for name, p, cases in family():
