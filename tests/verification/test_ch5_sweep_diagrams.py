@@ -199,6 +199,50 @@ def test_section544_sls_examples():
     assert cable_a < 0.10
 
 
+def test_fig48_point_whose_start_force_ends_on_the_unloaded_midspan_deviator(monkeypatch):
+    """Fig. 48 grid point 737 (lambda = 2.379, f/a = 0.09282): the sweep's start force T_guess ends the
+    force-controlled activation stage where the midspan deviator is unloaded between the collinear inner
+    jacks -- its tip slides horizontally at zero stiffness, a singular tangent (smallest eigenvalue / max
+    stiffness ~1e-14): the former ramp of the jacks to T_guess failed there (the only one of 800 points).
+    Since the one-stage activation (both targets at full force from the sine start, T0 unknown) no path
+    ends on that point. The point converges to the equilibrium its neighbours predict -- sigma ~ 1/lambda
+    at fixed f/a (quadratic in 1/lambda through lambda = 2.137, 2.258, 2.5), cubic in f/a through the four
+    neighbours -- and to the state reached by another route: the former two stages from the shallow start
+    (jacks ramped to the T0 of f/a = 0.03, then the rise-to-span stage)."""
+    from dataclasses import replace
+
+    from bendact_cli.design.checks import rod_utilisation_at
+    from bendact_cli.design.tied_arch import analyse_tied_arch
+
+    lam, fa = np.linspace(0.2, 2.5, 20)[16:20], np.linspace(0.01, 0.2, 40)[15:20]
+    res = _tied([("rod_slenderness", lam), ("rise_to_span", fa)], ["activation_stress_ratio", "force_ratio"],
+                cable_to_rod_slenderness=15)
+    assert res.success, res.message
+    s = res.gridded("activation_stress_ratio")   # (lambda, f/a)
+    j, i = 2, 2                                  # the point: lambda[2] = 2.379, f/a[2] = 0.09282
+    others = [0, 1, 3]
+    by_lambda = np.polyval(np.polyfit(1.0 / lam[others], s[others, j], 2), 1.0 / lam[i])
+    by_rise = np.polyval(np.polyfit(fa[[0, 1, 3, 4]], s[i, [0, 1, 3, 4]], 3), fa[j])
+    print(f"\nFig. 48 point 737: sigma/fu = {s[i, j]:.9f}; from the lambda neighbours {by_lambda:.9f}, "
+          f"from the f/a neighbours {by_rise:.9f}")
+    assert abs(by_lambda / s[i, j] - 1.0) < 1e-5
+    assert abs(by_rise / s[i, j] - 1.0) < 1e-5
+    # second route: the former two stages from the engine's shallow start (no start force given)
+    import bendact_cli.design.tied_arch as ta
+
+    monkeypatch.setattr(ta, "_one_stage_activation", lambda p: False)
+    ev = sw.TiedArchEvaluator()
+    point = {**SECTION54, "rod_slenderness": float(lam[i]), "rise_to_span": float(fa[j]),
+             "cable_to_rod_slenderness": 15.0}
+    mem = ev.members(point)
+    params = replace(ev._params(mem, {**ev.DEFAULTS, **point}, float(fa[j]), mem["d"]), cable_forces=(0.0, 0.0))
+    other = analyse_tied_arch(params, ())
+    assert other.success, other.message
+    sigma = rod_utilisation_at(other.activation, mem["A"], mem["W"], mem["fu"], "midspan")[0]
+    assert abs(sigma / s[i, j] - 1.0) < 1e-6
+    assert abs(other.cable_force_ratio / res.gridded("force_ratio")[i, j] - 1.0) < 1e-6
+
+
 @pytest.mark.slow
 def test_fig48_full_grid_from_config():
     """Fig. 48 on the thesis grid (20 x 40 = 800 points): every point converges and the 0.3 level exists."""
