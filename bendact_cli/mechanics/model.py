@@ -22,6 +22,7 @@ Stages are modified copies: ``model.with_prescribed(...)``, ``model.with_loads(.
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass, field, replace
 from typing import Iterable, Protocol, Sequence, runtime_checkable
 
@@ -308,12 +309,14 @@ class Model:
         return float(sum(np.sum(g.energy(*self.element_states(x, frames, g))) for g, _ in self._active()))
 
     def nodal_stiffness(self) -> np.ndarray:
-        """(6, n) assembled diagonal stiffness estimates (material axes of the node frames for beams)."""
+        """(6, n) assembled diagonal stiffness estimates (material axes of the node frames for beams).
+
+        The element estimates (12, n_el) of a frozen element group are kept across Models (every stage
+        and path makes a new Model of mostly the same groups): see :func:`_group_nodal_stiffness`."""
         n = self.n_nodes
         total = np.zeros(6 * n)
         for g, idx in self._active():
-            total += np.bincount(idx.ravel(), weights=np.asarray(g.nodal_stiffness(), float).ravel(),
-                                 minlength=6 * n)
+            total += np.bincount(idx.ravel(), weights=_group_nodal_stiffness(g).ravel(), minlength=6 * n)
         return total.reshape(6, n)
 
     def curve_length(self, x) -> float:
@@ -403,6 +406,37 @@ class Model:
         if plane_z is not None:
             pp[2, :] = plane_z
         return replace(self, fixed=fixed, prescribed_positions=pp)
+
+
+#: id(group) -> (weak reference to the group, its element stiffness estimates (12, n_el)) of frozen groups
+_NODAL_K: dict = {}
+
+
+def _group_nodal_stiffness(g) -> np.ndarray:
+    """``g.nodal_stiffness()`` (12, n_el) as floats, kept for groups that are instances of frozen
+    dataclasses (BeamGEM, Cable, Truss: their data are replaced only by making a new group —
+    ``dataclasses.replace``, ``copy.copy`` before use — never changed in place), keyed by the group's
+    identity and checked through a weak reference (an id reused by a new object is a miss; entries of
+    collected groups are dropped). Anything else (ParametricGroup wrappers, which ``set_parameters``
+    updates along a path, duck-typed groups) is evaluated at every call."""
+    params = getattr(type(g), "__dataclass_params__", None)
+    if params is None or not params.frozen:
+        return np.asarray(g.nodal_stiffness(), float)
+    hit = _NODAL_K.get(id(g))
+    if hit is not None and hit[0]() is g:
+        return hit[1]
+    k = np.asarray(g.nodal_stiffness(), float)
+    key = id(g)
+
+    def forget(ref, key=key):
+        if _NODAL_K.get(key, (None,))[0] is ref:
+            del _NODAL_K[key]
+
+    try:
+        _NODAL_K[key] = (weakref.ref(g, forget), k)
+    except TypeError:          # (a group without weak-reference support: not kept)
+        pass
+    return k
 
 
 def _first_non_rotation(F) -> int:

@@ -624,24 +624,32 @@ def _unknown_sensitivity(params, t, mu, x, m, n):
     tip end and -w e to the root end of each of its elements (unit-force end forces); a length
     unknown changes N by -EA L / L0² w (taut cables and struts; zero for slack cables).
 
-    Called once per Newton iteration of a stage with unknowns: the element nodes and scatter indices
-    of each unknown are made on the first call and kept on its _ParamState (fixed along a stage)."""
-    S = np.zeros((6 * n, m))
+    Called once per Newton iteration of a stage with unknowns: the element nodes of all unknowns of a
+    member and one scatter index into S (6 n, m) are made on the first call and kept on its _ParamState
+    (fixed along a stage); each iteration then takes one chord over them and one bincount (each column
+    of S belongs to one unknown, filled in its elements' order: the sums of the per-unknown scatter)."""
+    S = np.zeros(6 * n * m)
     for ps in params.values():
         if not ps.unknowns:
             continue
         index = ps.__dict__.get("_sensitivity_index")
         if index is None:
             dof = np.arange(6)[:, None]
-            index = []
+            nodes = np.concatenate([ps.member.group.nodes[:, idx] for _, idx, _, _ in ps.unknowns], axis=1)
+            cols = []
             for k, idx, w, kind in ps.unknowns:
-                nodes = ps.member.group.nodes[:, idx]
-                gi = np.concatenate([dof * n + nodes[0][None, :], dof * n + nodes[1][None, :]], axis=0).ravel()
-                index.append((nodes, gi))
-            ps._sensitivity_index = index
+                nd = ps.member.group.nodes[:, idx]
+                gi = np.concatenate([dof * n + nd[0][None, :], dof * n + nd[1][None, :]], axis=0)
+                cols.append(gi * m + k)    # (12, n_el of the unknown): entries of column k of S (6 n, m)
+            index = ps._sensitivity_index = (nodes, np.concatenate(cols, axis=1).ravel(),
+                                             np.cumsum([0] + [idx.size for _, idx, _, _ in ps.unknowns]))
+        nodes, gi, ends = index
         g = ps.group_at(t, mu) if any(kind != "force" for _, _, _, kind in ps.unknowns) else None
-        for (k, idx, w, kind), (nodes, gi) in zip(ps.unknowns, index):
-            L, e = chord(x[:, nodes[0]], x[:, nodes[1]])
+        L_all, e_all = chord(x[:, nodes[0]], x[:, nodes[1]])
+        f = np.zeros((12, nodes.shape[1]))
+        for j, (k, idx, w, kind) in enumerate(ps.unknowns):
+            sl = slice(ends[j], ends[j + 1])
+            L, e = L_all[sl], e_all[:, sl]
             if kind == "force":
                 dN = w
             else:
@@ -649,10 +657,9 @@ def _unknown_sensitivity(params, t, mu, x, m, n):
                 dN = -g.EA[idx] * L / L0**2 * w
                 if ps.kind == "cable":
                     dN = np.where(L > L0, dN, 0.0)
-            f = np.zeros((12, idx.size))
-            f[0:3] = -dN * e
-            f[6:9] = dN * e
-            S[:, k] += np.bincount(gi, weights=f.ravel(), minlength=6 * n)
+            f[0:3, sl] = -dN * e
+            f[6:9, sl] = dN * e
+        S += np.bincount(gi, weights=f.ravel(), minlength=6 * n * m)
     return S.reshape(6, n, m)
 
 

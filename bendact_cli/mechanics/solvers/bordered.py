@@ -529,12 +529,14 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     it_total = 0
     # ---- the stability watch (on the shared helpers of the stability module)
     dp = pat.reduce(path.loads_end - path.loads_start)      # load per unit t on the free DoFs
-    moving = stab.prescribed_motion(x_start, x_target, held6, v_frames, Lc)
-    conservative = (stab.conservative_moments(path.loads_start, free6)
-                    and stab.conservative_moments(path.loads_end, free6))
-    load_controlled = m == 0 and path.set_parameters is None and not moving and pat.nf > 0
+    # (the predicates in the order of their cost, each evaluated only when it can still decide: a
+    # path with unknowns or parameters, or with the watch off, pays for none of the array tests)
     watch = (stability == "stop" and m == 0 and pat.nf > 0) or (
-        stability == "auto" and load_controlled and bool(np.any(dp != 0.0)) and conservative)
+        stability == "auto" and m == 0 and path.set_parameters is None and pat.nf > 0
+        and bool(np.any(dp != 0.0))
+        and not stab.prescribed_motion(x_start, x_target, held6, v_frames, Lc)
+        and stab.conservative_moments(path.loads_start, free6)
+        and stab.conservative_moments(path.loads_end, free6))
     extent = float(np.linalg.norm(np.ptp(x_start, axis=1))) or Lc
     counts = []
     n_stable = comp_start = K_start = None
