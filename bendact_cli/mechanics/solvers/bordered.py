@@ -509,7 +509,14 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                 else np.asarray(path.unknowns_scale, float))
     c0 = np.asarray(path.target_start, float).reshape(m)
     c1 = np.asarray(path.target_end, float).reshape(m)
-    set_par = path.set_parameters or (lambda t, mu: None)
+    if path.set_parameters is None:
+        def set_par(t, mu):
+            pass
+    else:
+        def set_par(t, mu):
+            # (t, μ) kept as the key of the internal forces memo: the parametric groups' state
+            par_at[0] = (float(t), tuple(np.asarray(mu, float).tolist()))
+            path.set_parameters(t, mu)
     marks = [1.0] if levels is None else [float(v) for v in levels]
     if not marks or any(b <= a for a, b in zip([0.0] + marks[:-1], marks)) or abs(marks[-1] - 1.0) > 1e-12:
         raise DesignError("levels must increase in (0, 1] and end at 1", key="levels")
@@ -554,15 +561,33 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             return np.zeros(0)
         return np.array([tg.value(x, F) for tg in path.targets]) - (c0 + t * (c1 - c0))
 
-    def measure(x, F, p, load_max=None):
+    # the internal forces of the latest measured state: the watch's start and the first iterate of the
+    # step from it are the same state under other loads, and the reactions at the end are those of the
+    # last converged iterate (a state the same arrays and parameters (t, μ) as measured: the same forces)
+    forces_of = [None, None, None, None]   # x, F, (t, μ) of the parameters, (f_int, scale)
+    par_at = [None]                        # (t, μ) of the latest set_parameters
+
+    def internal_forces(x, F, compare=False):
+        """(f_int (6, n), scale) at (x, F): the memo's when x, F are its arrays (``compare``: or equal
+        to them, the first measure of a path) under the same parameters."""
+        x0, F0, key0, out = forces_of
+        if out is not None and key0 == par_at[0] and (
+                (x0 is x and F0 is F) or (compare and np.array_equal(x0, x) and np.array_equal(F0, F))):
+            return out
+        out = model.internal_forces(x, F, return_scale=True)
+        forces_of[:] = [x, F, par_at[0], out]
+        return out
+
+    def measure(x, F, p, load_max=None, compare=False):
         # (relative_residual, with the load maxima of a Newton step computed once for its iterates)
-        return _measure(model, x, F, p, 1.0, free6, Lc, floor, load_max)
+        return _measure(model, x, F, p, 1.0, free6, Lc, floor, load_max, internal_forces(x, F, compare))
 
     # the history columns, appended to at every iterate (bound methods looked up once per path)
     h_append = (hist["step"].append, hist["load_factor"].append, hist["residual_norm"].append,
                 hist["target_error"].append, hist["line_search_alpha"].append)
     h_negative = hist["negative_eigenvalues"].append if "negative_eigenvalues" in hist else None
     work = {}   # the bordered matrix, allocated once per path
+    start_tangent = []   # (x, F, K, LU) at the start of a watched path (dense): the first iterate's
 
     def put(t, res, cn, alpha, x, F):
         for add, v in zip(h_append, (it_total, t, res, cn, alpha)):
@@ -587,7 +612,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         else:
             x, F = impose(t, xs, Fs)
             set_par(t, mu)
-            res, r = measure(x, F, p, p_max)
+            res, r = measure(x, F, p, p_max, compare=first_of_path)
         merit = _merit(r, Lc)
         merit0 = max(merit, floor)
         alpha = 0.0
@@ -607,14 +632,20 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                 return True, x, F, mu, it, res, ""
             if it == max_iterations:
                 break
-            K = assemble_tangent(model, x, F, pat)
+            lu = None
+            if it == 0 and first_of_path and start_tangent and np.array_equal(x, start_tangent[0]) \
+                    and np.array_equal(F, start_tangent[1]):
+                K, lu = start_tangent[2], start_tangent[3]   # the watch's start: its tangent and LU
+            else:
+                K = assemble_tangent(model, x, F, pat)
             S = _sensitivity(path, t, mu, x, F, pat, mu_scale) if m else None
             G = _target_gradients(path.targets, x, F, pat, Lc) if m else None
             rf = pat.reduce(r)
             try:
                 if guard is leap_guard:
                     # a watched step (m = 0): K⁻¹Δp as a second right-hand side, for the certification
-                    both = _solve_dense_or_sparse(K, np.column_stack([rf, dp]), pat.dense)
+                    rhs = np.column_stack([rf, dp])
+                    both = _solve_dense_or_sparse(K, rhs, pat.dense) if lu is None else lu_solve_dense(*lu, rhs)
                     sol, last["comp"] = both[:, 0], both[:, 1]
                 else:
                     sol = _solve_bordered(K, S, G, rf, c, pat.dense, work)
@@ -753,12 +784,20 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         return (not why), ((x, F, comp) if not why else None)
 
     if watch:
-        res0, _ = measure(*impose(0.0, x_start, F_start), loads_at(0.0))
+        x_i, F_i = impose(0.0, x_start, F_start)
+        res0, _ = measure(x_i, F_i, loads_at(0.0))
         if res0 <= max(100.0 * tol, 1e-6):   # the start is on the path: its tangent is the reference
-            K_start = assemble_tangent(model, *impose(0.0, x_start, F_start), pat)
+            K_start = assemble_tangent(model, x_i, F_i, pat)
             n_stable = count(K_start)
             try:
-                comp_start = _solve_dense_or_sparse(K_start, dp, pat.dense)
+                if pat.dense:
+                    # (the LU kept: the first iterate of the first step is this state, m = 0 and no
+                    # parametric groups on a watched path, so its tangent is K_start)
+                    lu_start = lu_dense(K_start)
+                    comp_start = lu_solve_dense(*lu_start, dp)
+                    start_tangent[:] = [x_i, F_i, K_start, lu_start]
+                else:
+                    comp_start = _solve_dense_or_sparse(K_start, dp, pat.dense)
             except _SingularN:
                 comp_start = None
     comp_done = comp_start
@@ -902,7 +941,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     if status == 0:
         message = f"converged: relative residual {res:.2e} in {it_total} iterations, {steps} steps"
     lam_loads = loads_at(t_done)
-    reactions = model.internal_forces(x_done, F_done) - lam_loads
+    reactions = internal_forces(x_done, F_done)[0] - lam_loads
     reactions[free6] = 0.0
     tv = np.array([tg.value(x_done, F_done) for tg in path.targets]) if m else np.zeros(0)
     return BorderedResult(x=x_done, frames=F_done, success=status == 0, status=status, message=message,

@@ -327,13 +327,14 @@ class _AtFloor(float):
         return True
 
 
-def _measure(model, x, F, loads, lam, free6, Lc, floor=0.0, load_max=None):
+def _measure(model, x, F, loads, lam, free6, Lc, floor=0.0, load_max=None, forces=None):
     """Relative residual and the residual (6, n) at (x, F).
 
     scale = max(|λ p|, |element end forces|) with moments divided by Lc; the out-of-balance
     force below ``floor`` (rounding) counts as zero. ``load_max``: (max |p_f|, max |p_m|) of ``loads``
-    when the caller has them (a Newton step evaluates the same loads at every iterate)."""
-    f_int, (sf, sm) = model.internal_forces(x, F, return_scale=True)
+    when the caller has them (a Newton step evaluates the same loads at every iterate). ``forces``:
+    ``model.internal_forces(x, F, return_scale=True)`` when the caller has it (not changed here)."""
+    f_int, (sf, sm) = model.internal_forces(x, F, return_scale=True) if forces is None else forces
     r = lam * loads - f_int
     r[~free6] = 0.0
     # row maxima in one pass each (|λ p| = |λ| |p| exactly: rounding is monotonic); the 6 maxima are
