@@ -336,13 +336,14 @@ class Model:
     def characteristic_length(self) -> float:
         """Mean element chord of the initial geometry [m] (scales moments to forces in norms)."""
         if "lc" not in self._cache:
-            ls = []
-            for g in self.groups:
-                nodes = np.asarray(g.nodes)
-                if nodes.shape[1]:
-                    d = self.positions[:, nodes[1]] - self.positions[:, nodes[0]]
-                    ls.append(np.sqrt(np.einsum("in,in->n", d, d)))
-            lc = float(np.mean(np.concatenate(ls))) if ls else 1.0
+            # the chords of all groups in one gather (the groups' order: the same lengths, the same mean)
+            nodes = [nd for nd in (np.asarray(g.nodes) for g in self.groups) if nd.shape[1]]
+            if nodes:
+                nd = nodes[0] if len(nodes) == 1 else np.concatenate(nodes, axis=1)
+                d = self.positions.take(nd[1], axis=1) - self.positions.take(nd[0], axis=1)
+                lc = float(np.mean(np.sqrt(np.einsum("in,in->n", d, d))))
+            else:
+                lc = 1.0
             self._cache["lc"] = lc if lc > 0 else 1.0
         return self._cache["lc"]
 

@@ -387,13 +387,25 @@ class _ParamState:
                 f[idx] = mu[k] * w
             else:
                 L0[idx] = mu[k] * w
-        g = copy.copy(self.member.group)
+        g = _copy_group(self.member.group)
         if self.kind == "cable":
             object.__setattr__(g, "prescribed_force", np.where(self.force_mode, f, np.nan))
             object.__setattr__(g, "rest_length", np.where(self.force_mode, np.nan, L0))
         else:
             object.__setattr__(g, "rest_length", L0)
         return g
+
+
+def _copy_group(g):
+    """``copy.copy`` of a parametric member's group, made at every ``set_parameters`` (each Newton
+    iterate of a stage with jacks or unknowns): for a Cable or Truss (plain frozen dataclasses) a new
+    instance sharing the instance dict's values — what ``copy.copy`` does for them, at a fifth of its
+    cost (no ``__reduce_ex__`` round trip); anything else by ``copy.copy``."""
+    if type(g) in (Cable, Truss):
+        new = object.__new__(type(g))
+        new.__dict__.update(g.__dict__)
+        return new
+    return copy.copy(g)
 
 
 def _param_state(params: dict, member: Member, x) -> _ParamState:
