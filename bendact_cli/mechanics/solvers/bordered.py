@@ -135,6 +135,20 @@ class Perpendicular(_Target):
         g[5, self.rod_node] += a[0] * e[1] - a[1] * e[0]
         return g
 
+    def add_gradient(self, g, x, frames, w: float = 1.0):
+        """g (6, n) += w ∂c/∂(u, w) in place (the numbers of ``w * gradient``; no (6, n) temporaries:
+        a Combination's terms and the bordered solver's G are filled this way at every iteration)."""
+        d = x[:, self.tip] - x[:, self.rod_node]
+        ell = math.sqrt(d @ d)
+        e = d / ell
+        a = frames[:, self.director, self.rod_node]
+        gt = w * ((a - e * (e @ a)) / ell)
+        g[:3, self.tip] += gt
+        g[:3, self.rod_node] -= gt
+        g[3, self.rod_node] += w * (a[1] * e[2] - a[2] * e[1])
+        g[4, self.rod_node] += w * (a[2] * e[0] - a[0] * e[2])
+        g[5, self.rod_node] += w * (a[0] * e[1] - a[1] * e[0])
+
 
 @dataclass(frozen=True)
 class Distance(_Target):
@@ -179,6 +193,15 @@ class Combination(_Target):
 
     def gradient(self, x, frames):
         return sum(w * _gradient6(t, x, frames) for t, w in self.terms)
+
+    def add_gradient(self, g, x, frames):
+        """g (6, n) += ∂c/∂(u, w) in place, term by term in order (Perpendicular terms without
+        temporaries): the numbers of ``gradient``."""
+        for t, w in self.terms:
+            if isinstance(t, Perpendicular):
+                t.add_gradient(g, x, frames, w)
+            else:
+                g += w * _gradient6(t, x, frames)
 
 
 # ====================================================================== parametric groups
@@ -367,7 +390,12 @@ def _target_gradients(targets, x, F, pat, Lc):
     """G (m, nf) over the free DoFs (held DoFs dropped)."""
     if not targets:
         return np.zeros((0, pat.nf))
-    G6 = np.stack([_gradient6(tg, x, F, Lc) for tg in targets], axis=2)    # (6, n, m)
+    G6 = np.zeros((6, x.shape[1], len(targets)))    # (6, n, m)
+    for k, tg in enumerate(targets):
+        if isinstance(tg, (Perpendicular, Combination)):
+            tg.add_gradient(G6[:, :, k], x, F)          # (in place: a view of column k)
+        else:
+            G6[:, :, k] = _gradient6(tg, x, F, Lc)
     return pat.reduce_columns(G6).T
 
 
