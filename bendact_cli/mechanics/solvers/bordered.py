@@ -528,8 +528,12 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     pat = _Pattern(model, free6)
     Lc = model.characteristic_length()
     x_target = model.target_positions(x_start)
-    fh = model.frame_held_nodes() & np.all(np.isfinite(model.prescribed_frames), axis=(0, 1))
-    v_frames = rot.logm_so3(np.einsum("ikn,jkn->ijn", model.prescribed_frames[:, :, fh], F_start[:, :, fh]))
+    fh = model.frame_held_nodes()
+    if fh.any():   # (most paths prescribe no frame: no log of an empty batch, ~20 µs)
+        fh = fh & np.all(np.isfinite(model.prescribed_frames), axis=(0, 1))
+        v_frames = rot.logm_so3(np.einsum("ikn,jkn->ijn", model.prescribed_frames[:, :, fh], F_start[:, :, fh]))
+    else:
+        v_frames = np.zeros((3, 0))
     floor = roundoff_floor(model, x_target)
     mu0 = np.asarray(path.unknowns_start, float).reshape(m)
     mu_guess1 = mu0 if path.unknowns_guess is None else np.asarray(path.unknowns_guess, float).reshape(m)
@@ -572,7 +576,8 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         and not stab.prescribed_motion(x_start, x_target, held6, v_frames, Lc)
         and stab.conservative_moments(path.loads_start, free6)
         and stab.conservative_moments(path.loads_end, free6))
-    extent = float(np.linalg.norm(np.ptp(x_start, axis=1))) or Lc
+    # (the trust region of a watched step's first correction; only the watch's guards use it)
+    extent = (float(np.linalg.norm(np.ptp(x_start, axis=1))) or Lc) if watch else Lc
     counts = []
     n_stable = comp_start = K_start = None
 
