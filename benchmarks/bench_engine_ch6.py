@@ -6,7 +6,7 @@ load cases (SLS symmetric, SLS half span, ULS symmetric) from the erected state 
 ``run_stages`` (tests/staged_adapters.py, what design/tied_arch.py is being migrated to), beside
 ``analyse_tied_arch`` on the same genomes in the same run (interleaved).
 
-Run: ``.venv/bin/python benchmarks/bench_engine_ch6.py [--genomes N] [--profile] [--no-record]``
+Run: ``.venv/bin/python benchmarks/bench_engine_ch6.py [--genomes N] [--profile] [--breakdown] [--no-record]``
 (``BENDACT_NO_NUMBA=1``: the NumPy rod kernel even where numba is installed); replaces the "## staged engine on the ch. 6 problem" section of RESULTS.md. 1 BLAS thread.
 """
 
@@ -62,6 +62,85 @@ def engine(pr):
     return run_stages(s, stages)
 
 
+def breakdown(problems, repeat: int = 3) -> list[str]:
+    """Where one analysis's CPU time goes, by direct process_time of wrapped functions (not cProfile,
+    which overstates Python-heavy code): the Newton-iteration kernels of solve_path (residual =
+    internal forces + norm, tangent assembly, the (bordered) LU solves, unknowns' sensitivities,
+    target gradients, frame updates — also where the set-up of a path calls them), the stability
+    watch's inertia counts, the rest of solve_path (step control, set-up, bookkeeping), the stage
+    set-up of run_stages outside solve_path and the build of the structure and stages. Each wrapper
+    costs ~1 µs per call (~0.1 ms per analysis)."""
+    import functools
+
+    from bendact_cli.mechanics import rotations as rot_mod
+    from bendact_cli.mechanics import stages as stages_mod
+    from bendact_cli.mechanics.solvers import bordered as bo
+    from bendact_cli.mechanics.solvers import stability as stab_mod
+
+    from bendact_cli.mechanics.model import Model
+
+    acc: dict = {}
+    depth: dict = {}   # label -> calls open (a call inside another of the same label counts once)
+
+    def wrap(owner, name, label):
+        f = getattr(owner, name)
+
+        @functools.wraps(f)
+        def timed(*a, **k):
+            if depth.get(label):
+                return f(*a, **k)
+            depth[label] = 1
+            t = time.process_time()
+            try:
+                return f(*a, **k)
+            finally:
+                acc[label] = acc.get(label, 0.0) + time.process_time() - t
+                depth[label] = 0
+        setattr(owner, name, timed)
+        return owner, name, f
+
+    kernels = [("_measure", "residual (internal forces, norm)"), ("assemble_tangent", "tangent assembly"),
+               ("_solve_bordered", "LU solves"), ("_solve_dense_or_sparse", "LU solves"), ("lu_dense", "LU solves"),
+               ("lu_solve_dense", "LU solves"), ("_sensitivity", "unknowns' sensitivities"),
+               ("_target_gradients", "target gradients")]
+    saved = [wrap(bo, n, lab) for n, lab in kernels]
+    # (solve_path's residual takes the internal forces from its memo or the Model; the run_stages calls
+    # outside solve_path — reactions of released supports — are not Newton work but rare here)
+    saved.append(wrap(Model, "internal_forces", "residual (internal forces, norm)"))
+    saved.append(wrap(rot_mod, "rotate_frames", "frame updates"))
+    saved.append(wrap(stab_mod, "tangent_inertia", "inertia counts (stability watch)"))
+    saved.append(wrap(stages_mod, "solve_path", "solve_path"))
+    saved.append(wrap(adapters, "tied_arch_stages", "build (structure, stages)"))
+    try:
+        for pr in problems:
+            engine(pr)
+        acc.clear()
+        t0 = time.process_time()
+        for _ in range(repeat):
+            for pr in problems:
+                engine(pr)
+        total = (time.process_time() - t0) / (repeat * len(problems))
+    finally:
+        for owner, name, f in saved:
+            setattr(owner, name, f)
+    per = {k: v / (repeat * len(problems)) for k, v in acc.items()}
+    labels = list(dict.fromkeys(lab for _, lab in kernels)) + ["frame updates"]
+    newton = sum(per.get(lab, 0.0) for lab in labels)
+    inertia = per.get("inertia counts (stability watch)", 0.0)
+    sp = per.get("solve_path", 0.0)
+    build = per.get("build (structure, stages)", 0.0)
+    rows = [(f"Newton-iteration kernels of solve_path", newton)] + [(f"  - {lab}", per.get(lab, 0.0)) for lab in labels]
+    rows += [("inertia counts of the stability watch (stability.tangent_inertia)", inertia),
+             ("rest of solve_path (step control, path set-up, predictor, bookkeeping)", sp - newton - inertia),
+             ("stage set-up of run_stages outside solve_path (_prepare, models, results)", total - build - sp),
+             ("build of the structure and stages (tied_arch_stages)", build)]
+    out = [f"Where one analysis's CPU time goes ({len(problems)} genomes x {repeat}, direct process_time of "
+           f"wrapped functions, total {1e3 * total:.1f} ms per analysis with the wrappers):", ""]
+    out += [f"| {name} | {1e3 * v:.2f} ms | {100 * v / total:.0f} % |" for name, v in rows]
+    out[2:2] = ["| | per analysis | share |", "|---|---|---|"]
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--genomes", type=int, default=24)
@@ -69,6 +148,8 @@ def main() -> int:
     ap.add_argument("--profile", action="store_true")
     ap.add_argument("--no-record", action="store_true")
     ap.add_argument("--note", default="")
+    ap.add_argument("--breakdown", action="store_true",
+                    help="also time the parts of an analysis (Newton kernels, watch, step control, set-up)")
     args = ap.parse_args()
     problems = ch6_problems(args.genomes)
     engine(problems[0])
@@ -131,6 +212,9 @@ def main() -> int:
     if np.isfinite(dx).any():
         lines.append(f"Largest difference of the final states: {np.nanmax(dx):.1e} of the span.")
     print("\n".join(lines))
+    if args.breakdown:
+        lines += [""] + breakdown(problems[:8])
+        print("\n".join(lines[-14:]))
     if args.profile:
         prof = cProfile.Profile()
         prof.enable()
