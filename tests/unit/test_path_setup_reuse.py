@@ -153,6 +153,9 @@ def test_reactions_and_watch_start_match_a_fresh_evaluation(case):
     res = solve_path(path, model.positions, model.frames)
     assert res.success, res.message
     np.testing.assert_array_equal(res.reactions, _reactions_afresh(path, res))
+    # with a step hook (which sees the states: reactions evaluated afresh) the same numbers
+    hooked = solve_path(path, model.positions, model.frames, on_step=lambda info: None)
+    np.testing.assert_array_equal(hooked.reactions, res.reactions)
     # the same path with the watch off (no start tangent kept; the first correction from a one-column
     # solve, so equal to rounding): the same iterations and state
     off = solve_path(path, model.positions, model.frames, stability="off")

@@ -974,7 +974,10 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     if status == 0:
         message = f"converged: relative residual {res:.2e} in {it_total} iterations, {steps} steps"
     lam_loads = loads_at(t_done)
-    reactions = internal_forces(x_done, F_done)[0] - lam_loads
+    # (from the memo: the last converged iterate's forces; afresh when a hook saw the state and
+    # might have changed its arrays in place)
+    f_done = internal_forces(x_done, F_done)[0] if on_step is None else model.internal_forces(x_done, F_done)
+    reactions = f_done - lam_loads
     reactions[free6] = 0.0
     tv = np.array([tg.value(x_done, F_done) for tg in path.targets]) if m else np.zeros(0)
     return BorderedResult(x=x_done, frames=F_done, success=status == 0, status=status, message=message,
