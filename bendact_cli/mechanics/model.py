@@ -243,7 +243,16 @@ class Model:
             out = []
             for g in self.groups:
                 nodes = np.asarray(g.nodes, dtype=int)
-                idx = np.concatenate([dof * n + nodes[0][None, :], dof * n + nodes[1][None, :]], axis=0)
+                # (the indices depend on the node numbers only: kept per topology across Models — every
+                # stage and path makes a new Model of the same mesh; shared, never written: not flagged read-only,
+                # which would give the compiled scatter kernel another array type to compile for)
+                key = (n, nodes.shape, nodes.tobytes())
+                idx = _SCATTER.get(key)
+                if idx is None:
+                    idx = np.concatenate([dof * n + nodes[0][None, :], dof * n + nodes[1][None, :]], axis=0)
+                    if len(_SCATTER) >= _SCATTER_SIZE:
+                        _SCATTER.pop(next(iter(_SCATTER)))
+                    _SCATTER[key] = idx
                 out.append(idx)
             self._cache["scatter"] = out
         return self._cache["scatter"]
@@ -408,6 +417,10 @@ class Model:
             pp[2, :] = plane_z
         return replace(self, fixed=fixed, prescribed_positions=pp)
 
+
+#: (n_nodes, node array shape, node numbers) -> flat assembly indices (12, n_el) of a group (Model._scatter)
+_SCATTER: dict = {}
+_SCATTER_SIZE = 256
 
 #: id(group) -> (weak reference to the group, its element stiffness estimates (12, n_el)) of frozen groups
 _NODAL_K: dict = {}
