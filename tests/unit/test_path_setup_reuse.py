@@ -39,13 +39,13 @@ def _fresh_nodal_stiffness(model):
     return total.reshape(6, n)
 
 
-def _arch_with_tie(n_el=8, span=4.0, EA=1e5):
+def _arch_with_tie(n_el=8, span=4.0, EA=1e5, tie_stretch=0.999):
     x, F = arc_rod((0.5 * span, -1.0, 0.0), np.hypot(0.5 * span, 1.0), np.pi - np.arctan2(1.0, 0.5 * span),
                    np.arctan2(1.0, 0.5 * span), n_el)
     b = ModelBuilder()
     nodes = b.add_nodes(x, F)
     b.add_group(BeamGEM.stress_free(np.vstack([nodes[:-1], nodes[1:]]), SEC, x, F))
-    b.add_group(Truss(np.array([[nodes[0]], [nodes[-1]]]), np.array([EA]), np.array([span * 0.999])))
+    b.add_group(Truss(np.array([[nodes[0]], [nodes[-1]]]), np.array([EA]), np.array([span * tie_stretch])))
     b.hold(int(nodes[0]), "translations")
     b.hold(int(nodes[-1]), ["uy", "uz"])
     return b.build()
@@ -162,3 +162,43 @@ def test_reactions_and_watch_start_match_a_fresh_evaluation(case):
     assert off.iterations == res.iterations
     np.testing.assert_allclose(off.x, res.x, rtol=0, atol=1e-12)
     np.testing.assert_allclose(off.reactions, res.reactions, rtol=1e-9, atol=1e-9 * np.abs(res.reactions).max())
+
+
+def test_watched_paths_from_one_start_reuse_its_tangent_with_the_same_numbers():
+    """Load cases from one state (a staged analysis's load cases from "erected"): the second path takes
+    the start's forces, tangent, inertia and LU of the first; the same numbers as with nothing kept."""
+    from bendact_cli.mechanics.solvers import bordered as bo
+
+    model = _arch_with_tie(10, tie_stretch=1.0).planar()   # stress free: the start is on every path
+    cases = []
+    for nodes, q in ((slice(3, 8), -3.0), (slice(1, 5), -5.0), (slice(2, 9), 2.0)):
+        loads = np.zeros((6, model.n_nodes))
+        loads[1, nodes] = q
+        cases.append(BorderedPath(model=model.with_loads(loads), loads_start=np.zeros_like(loads), loads_end=loads))
+    bo._WATCH_START[0] = None
+    kept = [solve_path(p, model.positions, model.frames) for p in cases]
+    assert bo._WATCH_START[0] is not None
+    for path, res in zip(cases, kept):
+        bo._WATCH_START[0] = None           # nothing kept: everything evaluated afresh
+        fresh = solve_path(path, model.positions, model.frames)
+        assert res.success and fresh.success
+        assert res.iterations == fresh.iterations
+        np.testing.assert_array_equal(res.x, fresh.x)
+        np.testing.assert_array_equal(res.frames, fresh.frames)
+        np.testing.assert_array_equal(res.reactions, fresh.reactions)
+        np.testing.assert_array_equal(res.negative_eigenvalues, fresh.negative_eigenvalues)
+
+
+def test_watch_start_not_kept_for_groups_that_can_change():
+    from bendact_cli.mechanics.solvers import bordered as bo
+
+    model = _arch_with_tie(6).planar()
+    assert bo._watch_start_key(model, ~model.held_dofs(), model.positions, model.frames) is not None
+    wrapped = model.with_groups((model.groups[0], ParametricGroup(model.groups[1])))
+    assert bo._watch_start_key(wrapped, ~wrapped.held_dofs(), wrapped.positions, wrapped.frames) is None
+    # another start state or another group object: another key
+    k1 = bo._watch_start_key(model, ~model.held_dofs(), model.positions, model.frames)
+    k2 = bo._watch_start_key(model, ~model.held_dofs(), model.positions + 1e-9, model.frames)
+    other = model.with_groups((model.groups[0], replace(model.groups[1])))
+    k3 = bo._watch_start_key(other, ~other.held_dofs(), other.positions, other.frames)
+    assert not bo._same_key(k1, k2) and not bo._same_key(k1, k3) and bo._same_key(k1, k1)

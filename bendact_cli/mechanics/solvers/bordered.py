@@ -450,6 +450,27 @@ def _solve_bordered(K, S, G, r, c, dense, work=None):
 
 
 # ====================================================================== solver
+#: the start of the latest watched dense path: (key, (f_int, scale), K_start, its negative/zero count,
+#: its LU) — the load cases of a staged analysis start from one state (see :func:`_watch_start_key`)
+_WATCH_START = [None]
+
+
+def _watch_start_key(model, free6, x, F):
+    """Key of a watched path's start: its element groups (the objects, when all are frozen dataclasses —
+    their data never change in place; anything else: None, nothing kept), the node count, the free DoFs
+    and the start state (x, F) as bytes. Equal keys give the same internal forces and tangent."""
+    for g in model.groups:
+        params = getattr(type(g), "__dataclass_params__", None)
+        if params is None or not params.frozen:
+            return None
+    return (tuple(model.groups), model.n_nodes, free6.tobytes(), x.tobytes(), F.tobytes())
+
+
+def _same_key(a, b) -> bool:
+    return (len(a[0]) == len(b[0]) and all(g is h for g, h in zip(a[0], b[0]))
+            and a[1] == b[1] and a[2] == b[2] and a[3] == b[3] and a[4] == b[4])
+
+
 #: a large first correction of a watched step is accepted when the stiffness along it, D·K D, stays above
 #: this fraction of its value at the step's base at the quarter points of the correction
 DIRECTIONAL = 0.1
@@ -818,21 +839,36 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
 
     if watch:
         x_i, F_i = impose(0.0, x_start, F_start)
+        # the load cases of a staged analysis start from one state on the same element groups: the
+        # start's internal forces, tangent, inertia and LU of the latest watched path are reused
+        key = _watch_start_key(model, free6, x_i, F_i) if pat.dense else None
+        kept = _WATCH_START[0]   # (one read: the slot may be replaced meanwhile by another thread)
+        if key is None or kept is None or not _same_key(kept[0], key):
+            kept = None
+        else:
+            forces_of[:] = [x_i, F_i, None, kept[1]]   # (no parameters on a watched path)
         res0, _ = measure(x_i, F_i, loads_at(0.0))
         if res0 <= max(100.0 * tol, 1e-6):   # the start is on the path: its tangent is the reference
-            K_start = assemble_tangent(model, x_i, F_i, pat)
-            n_stable = count(K_start)
-            try:
-                if pat.dense:
-                    # (the LU kept: the first iterate of the first step is this state, m = 0 and no
-                    # parametric groups on a watched path, so its tangent is K_start)
-                    lu_start = lu_dense(K_start)
-                    comp_start = lu_solve_dense(*lu_start, dp)
-                    start_tangent[:] = [x_i, F_i, K_start, lu_start]
-                else:
-                    comp_start = _solve_dense_or_sparse(K_start, dp, pat.dense)
-            except _SingularN:
-                comp_start = None
+            if kept is not None:
+                K_start, n_stable, lu_start = kept[2], kept[3], kept[4]
+                comp_start = lu_solve_dense(*lu_start, dp)
+                start_tangent[:] = [x_i, F_i, K_start, lu_start]
+            else:
+                K_start = assemble_tangent(model, x_i, F_i, pat)
+                n_stable = count(K_start)
+                try:
+                    if pat.dense:
+                        # (the LU kept: the first iterate of the first step is this state, m = 0 and no
+                        # parametric groups on a watched path, so its tangent is K_start)
+                        lu_start = lu_dense(K_start)
+                        comp_start = lu_solve_dense(*lu_start, dp)
+                        start_tangent[:] = [x_i, F_i, K_start, lu_start]
+                        if key is not None and forces_of[0] is x_i:
+                            _WATCH_START[0] = (key, forces_of[3], K_start, n_stable, lu_start)
+                    else:
+                        comp_start = _solve_dense_or_sparse(K_start, dp, pat.dense)
+                except _SingularN:
+                    comp_start = None
     comp_done = comp_start
     critical = None
 
