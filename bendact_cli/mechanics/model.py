@@ -22,6 +22,7 @@ Stages are modified copies: ``model.with_prescribed(...)``, ``model.with_loads(.
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass, field, replace
 from typing import Iterable, Protocol, Sequence, runtime_checkable
 
@@ -242,7 +243,16 @@ class Model:
             out = []
             for g in self.groups:
                 nodes = np.asarray(g.nodes, dtype=int)
-                idx = np.concatenate([dof * n + nodes[0][None, :], dof * n + nodes[1][None, :]], axis=0)
+                # (the indices depend on the node numbers only: kept per topology across Models — every
+                # stage and path makes a new Model of the same mesh; shared, never written: not flagged read-only,
+                # which would give the compiled scatter kernel another array type to compile for)
+                key = (n, nodes.shape, nodes.tobytes())
+                idx = _SCATTER.get(key)
+                if idx is None:
+                    idx = np.concatenate([dof * n + nodes[0][None, :], dof * n + nodes[1][None, :]], axis=0)
+                    if len(_SCATTER) >= _SCATTER_SIZE:
+                        _SCATTER.pop(next(iter(_SCATTER)))
+                    _SCATTER[key] = idx
                 out.append(idx)
             self._cache["scatter"] = out
         return self._cache["scatter"]
@@ -308,12 +318,14 @@ class Model:
         return float(sum(np.sum(g.energy(*self.element_states(x, frames, g))) for g, _ in self._active()))
 
     def nodal_stiffness(self) -> np.ndarray:
-        """(6, n) assembled diagonal stiffness estimates (material axes of the node frames for beams)."""
+        """(6, n) assembled diagonal stiffness estimates (material axes of the node frames for beams).
+
+        The element estimates (12, n_el) of a frozen element group are kept across Models (every stage
+        and path makes a new Model of mostly the same groups): see :func:`_group_nodal_stiffness`."""
         n = self.n_nodes
         total = np.zeros(6 * n)
         for g, idx in self._active():
-            total += np.bincount(idx.ravel(), weights=np.asarray(g.nodal_stiffness(), float).ravel(),
-                                 minlength=6 * n)
+            total += np.bincount(idx.ravel(), weights=_group_nodal_stiffness(g).ravel(), minlength=6 * n)
         return total.reshape(6, n)
 
     def curve_length(self, x) -> float:
@@ -333,13 +345,14 @@ class Model:
     def characteristic_length(self) -> float:
         """Mean element chord of the initial geometry [m] (scales moments to forces in norms)."""
         if "lc" not in self._cache:
-            ls = []
-            for g in self.groups:
-                nodes = np.asarray(g.nodes)
-                if nodes.shape[1]:
-                    d = self.positions[:, nodes[1]] - self.positions[:, nodes[0]]
-                    ls.append(np.sqrt(np.einsum("in,in->n", d, d)))
-            lc = float(np.mean(np.concatenate(ls))) if ls else 1.0
+            # the chords of all groups in one gather (the groups' order: the same lengths, the same mean)
+            nodes = [nd for nd in (np.asarray(g.nodes) for g in self.groups) if nd.shape[1]]
+            if nodes:
+                nd = nodes[0] if len(nodes) == 1 else np.concatenate(nodes, axis=1)
+                d = self.positions.take(nd[1], axis=1) - self.positions.take(nd[0], axis=1)
+                lc = float(np.mean(np.sqrt(np.einsum("in,in->n", d, d))))
+            else:
+                lc = 1.0
             self._cache["lc"] = lc if lc > 0 else 1.0
         return self._cache["lc"]
 
@@ -403,6 +416,41 @@ class Model:
         if plane_z is not None:
             pp[2, :] = plane_z
         return replace(self, fixed=fixed, prescribed_positions=pp)
+
+
+#: (n_nodes, node array shape, node numbers) -> flat assembly indices (12, n_el) of a group (Model._scatter)
+_SCATTER: dict = {}
+_SCATTER_SIZE = 256
+
+#: id(group) -> (weak reference to the group, its element stiffness estimates (12, n_el)) of frozen groups
+_NODAL_K: dict = {}
+
+
+def _group_nodal_stiffness(g) -> np.ndarray:
+    """``g.nodal_stiffness()`` (12, n_el) as floats, kept for groups that are instances of frozen
+    dataclasses (BeamGEM, Cable, Truss: their data are replaced only by making a new group —
+    ``dataclasses.replace``, ``copy.copy`` before use — never changed in place), keyed by the group's
+    identity and checked through a weak reference (an id reused by a new object is a miss; entries of
+    collected groups are dropped). Anything else (ParametricGroup wrappers, which ``set_parameters``
+    updates along a path, duck-typed groups) is evaluated at every call."""
+    params = getattr(type(g), "__dataclass_params__", None)
+    if params is None or not params.frozen:
+        return np.asarray(g.nodal_stiffness(), float)
+    hit = _NODAL_K.get(id(g))
+    if hit is not None and hit[0]() is g:
+        return hit[1]
+    k = np.asarray(g.nodal_stiffness(), float)
+    key = id(g)
+
+    def forget(ref, key=key):
+        if _NODAL_K.get(key, (None,))[0] is ref:
+            del _NODAL_K[key]
+
+    try:
+        _NODAL_K[key] = (weakref.ref(g, forget), k)
+    except TypeError:          # (a group without weak-reference support: not kept)
+        pass
+    return k
 
 
 def _first_non_rotation(F) -> int:

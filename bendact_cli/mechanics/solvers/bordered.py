@@ -135,6 +135,20 @@ class Perpendicular(_Target):
         g[5, self.rod_node] += a[0] * e[1] - a[1] * e[0]
         return g
 
+    def add_gradient(self, g, x, frames, w: float = 1.0):
+        """g (6, n) += w ∂c/∂(u, w) in place (the numbers of ``w * gradient``; no (6, n) temporaries:
+        a Combination's terms and the bordered solver's G are filled this way at every iteration)."""
+        d = x[:, self.tip] - x[:, self.rod_node]
+        ell = math.sqrt(d @ d)
+        e = d / ell
+        a = frames[:, self.director, self.rod_node]
+        gt = w * ((a - e * (e @ a)) / ell)
+        g[:3, self.tip] += gt
+        g[:3, self.rod_node] -= gt
+        g[3, self.rod_node] += w * (a[1] * e[2] - a[2] * e[1])
+        g[4, self.rod_node] += w * (a[2] * e[0] - a[0] * e[2])
+        g[5, self.rod_node] += w * (a[0] * e[1] - a[1] * e[0])
+
 
 @dataclass(frozen=True)
 class Distance(_Target):
@@ -179,6 +193,15 @@ class Combination(_Target):
 
     def gradient(self, x, frames):
         return sum(w * _gradient6(t, x, frames) for t, w in self.terms)
+
+    def add_gradient(self, g, x, frames):
+        """g (6, n) += ∂c/∂(u, w) in place, term by term in order (Perpendicular terms without
+        temporaries): the numbers of ``gradient``."""
+        for t, w in self.terms:
+            if isinstance(t, Perpendicular):
+                t.add_gradient(g, x, frames, w)
+            else:
+                g += w * _gradient6(t, x, frames)
 
 
 # ====================================================================== parametric groups
@@ -367,7 +390,12 @@ def _target_gradients(targets, x, F, pat, Lc):
     """G (m, nf) over the free DoFs (held DoFs dropped)."""
     if not targets:
         return np.zeros((0, pat.nf))
-    G6 = np.stack([_gradient6(tg, x, F, Lc) for tg in targets], axis=2)    # (6, n, m)
+    G6 = np.zeros((6, x.shape[1], len(targets)))    # (6, n, m)
+    for k, tg in enumerate(targets):
+        if isinstance(tg, (Perpendicular, Combination)):
+            tg.add_gradient(G6[:, :, k], x, F)          # (in place: a view of column k)
+        else:
+            G6[:, :, k] = _gradient6(tg, x, F, Lc)
     return pat.reduce_columns(G6).T
 
 
@@ -422,6 +450,27 @@ def _solve_bordered(K, S, G, r, c, dense, work=None):
 
 
 # ====================================================================== solver
+#: the start of the latest watched dense path: (key, (f_int, scale), K_start, its negative/zero count,
+#: its LU) — the load cases of a staged analysis start from one state (see :func:`_watch_start_key`)
+_WATCH_START = [None]
+
+
+def _watch_start_key(model, free6, x, F):
+    """Key of a watched path's start: its element groups (the objects, when all are frozen dataclasses —
+    their data never change in place; anything else: None, nothing kept), the node count, the free DoFs
+    and the start state (x, F) as bytes. Equal keys give the same internal forces and tangent."""
+    for g in model.groups:
+        params = getattr(type(g), "__dataclass_params__", None)
+        if params is None or not params.frozen:
+            return None
+    return (tuple(model.groups), model.n_nodes, free6.tobytes(), x.tobytes(), F.tobytes())
+
+
+def _same_key(a, b) -> bool:
+    return (len(a[0]) == len(b[0]) and all(g is h for g, h in zip(a[0], b[0]))
+            and a[1] == b[1] and a[2] == b[2] and a[3] == b[3] and a[4] == b[4])
+
+
 #: a large first correction of a watched step is accepted when the stiffness along it, D·K D, stays above
 #: this fraction of its value at the step's base at the quarter points of the correction
 DIRECTIONAL = 0.1
@@ -500,8 +549,12 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     pat = _Pattern(model, free6)
     Lc = model.characteristic_length()
     x_target = model.target_positions(x_start)
-    fh = model.frame_held_nodes() & np.all(np.isfinite(model.prescribed_frames), axis=(0, 1))
-    v_frames = rot.logm_so3(np.einsum("ikn,jkn->ijn", model.prescribed_frames[:, :, fh], F_start[:, :, fh]))
+    fh = model.frame_held_nodes()
+    if fh.any():   # (most paths prescribe no frame: no log of an empty batch, ~20 µs)
+        fh = fh & np.all(np.isfinite(model.prescribed_frames), axis=(0, 1))
+        v_frames = rot.logm_so3(np.einsum("ikn,jkn->ijn", model.prescribed_frames[:, :, fh], F_start[:, :, fh]))
+    else:
+        v_frames = np.zeros((3, 0))
     floor = roundoff_floor(model, x_target)
     mu0 = np.asarray(path.unknowns_start, float).reshape(m)
     mu_guess1 = mu0 if path.unknowns_guess is None else np.asarray(path.unknowns_guess, float).reshape(m)
@@ -509,7 +562,14 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                 else np.asarray(path.unknowns_scale, float))
     c0 = np.asarray(path.target_start, float).reshape(m)
     c1 = np.asarray(path.target_end, float).reshape(m)
-    set_par = path.set_parameters or (lambda t, mu: None)
+    if path.set_parameters is None:
+        def set_par(t, mu):
+            pass
+    else:
+        def set_par(t, mu):
+            # (t, μ) kept as the key of the internal forces memo: the parametric groups' state
+            par_at[0] = (float(t), tuple(np.asarray(mu, float).tolist()))
+            path.set_parameters(t, mu)
     marks = [1.0] if levels is None else [float(v) for v in levels]
     if not marks or any(b <= a for a, b in zip([0.0] + marks[:-1], marks)) or abs(marks[-1] - 1.0) > 1e-12:
         raise DesignError("levels must increase in (0, 1] and end at 1", key="levels")
@@ -529,13 +589,16 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     it_total = 0
     # ---- the stability watch (on the shared helpers of the stability module)
     dp = pat.reduce(path.loads_end - path.loads_start)      # load per unit t on the free DoFs
-    moving = stab.prescribed_motion(x_start, x_target, held6, v_frames, Lc)
-    conservative = (stab.conservative_moments(path.loads_start, free6)
-                    and stab.conservative_moments(path.loads_end, free6))
-    load_controlled = m == 0 and path.set_parameters is None and not moving and pat.nf > 0
+    # (the predicates in the order of their cost, each evaluated only when it can still decide: a
+    # path with unknowns or parameters, or with the watch off, pays for none of the array tests)
     watch = (stability == "stop" and m == 0 and pat.nf > 0) or (
-        stability == "auto" and load_controlled and bool(np.any(dp != 0.0)) and conservative)
-    extent = float(np.linalg.norm(np.ptp(x_start, axis=1))) or Lc
+        stability == "auto" and m == 0 and path.set_parameters is None and pat.nf > 0
+        and bool(np.any(dp != 0.0))
+        and not stab.prescribed_motion(x_start, x_target, held6, v_frames, Lc)
+        and stab.conservative_moments(path.loads_start, free6)
+        and stab.conservative_moments(path.loads_end, free6))
+    # (the trust region of a watched step's first correction; only the watch's guards use it)
+    extent = (float(np.linalg.norm(np.ptp(x_start, axis=1))) or Lc) if watch else Lc
     counts = []
     n_stable = comp_start = K_start = None
 
@@ -552,15 +615,33 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             return np.zeros(0)
         return np.array([tg.value(x, F) for tg in path.targets]) - (c0 + t * (c1 - c0))
 
-    def measure(x, F, p, load_max=None):
+    # the internal forces of the latest measured state: the watch's start and the first iterate of the
+    # step from it are the same state under other loads, and the reactions at the end are those of the
+    # last converged iterate (a state the same arrays and parameters (t, μ) as measured: the same forces)
+    forces_of = [None, None, None, None]   # x, F, (t, μ) of the parameters, (f_int, scale)
+    par_at = [None]                        # (t, μ) of the latest set_parameters
+
+    def internal_forces(x, F, compare=False):
+        """(f_int (6, n), scale) at (x, F): the memo's when x, F are its arrays (``compare``: or equal
+        to them, the first measure of a path) under the same parameters."""
+        x0, F0, key0, out = forces_of
+        if out is not None and key0 == par_at[0] and (
+                (x0 is x and F0 is F) or (compare and np.array_equal(x0, x) and np.array_equal(F0, F))):
+            return out
+        out = model.internal_forces(x, F, return_scale=True)
+        forces_of[:] = [x, F, par_at[0], out]
+        return out
+
+    def measure(x, F, p, load_max=None, compare=False):
         # (relative_residual, with the load maxima of a Newton step computed once for its iterates)
-        return _measure(model, x, F, p, 1.0, free6, Lc, floor, load_max)
+        return _measure(model, x, F, p, 1.0, free6, Lc, floor, load_max, internal_forces(x, F, compare))
 
     # the history columns, appended to at every iterate (bound methods looked up once per path)
     h_append = (hist["step"].append, hist["load_factor"].append, hist["residual_norm"].append,
                 hist["target_error"].append, hist["line_search_alpha"].append)
     h_negative = hist["negative_eigenvalues"].append if "negative_eigenvalues" in hist else None
     work = {}   # the bordered matrix, allocated once per path
+    start_tangent = []   # (x, F, K, LU) at the start of a watched path (dense): the first iterate's
 
     def put(t, res, cn, alpha, x, F):
         for add, v in zip(h_append, (it_total, t, res, cn, alpha)):
@@ -585,7 +666,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         else:
             x, F = impose(t, xs, Fs)
             set_par(t, mu)
-            res, r = measure(x, F, p, p_max)
+            res, r = measure(x, F, p, p_max, compare=first_of_path)
         merit = _merit(r, Lc)
         merit0 = max(merit, floor)
         alpha = 0.0
@@ -605,14 +686,20 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                 return True, x, F, mu, it, res, ""
             if it == max_iterations:
                 break
-            K = assemble_tangent(model, x, F, pat)
+            lu = None
+            if it == 0 and first_of_path and start_tangent and np.array_equal(x, start_tangent[0]) \
+                    and np.array_equal(F, start_tangent[1]):
+                K, lu = start_tangent[2], start_tangent[3]   # the watch's start: its tangent and LU
+            else:
+                K = assemble_tangent(model, x, F, pat)
             S = _sensitivity(path, t, mu, x, F, pat, mu_scale) if m else None
             G = _target_gradients(path.targets, x, F, pat, Lc) if m else None
             rf = pat.reduce(r)
             try:
                 if guard is leap_guard:
                     # a watched step (m = 0): K⁻¹Δp as a second right-hand side, for the certification
-                    both = _solve_dense_or_sparse(K, np.column_stack([rf, dp]), pat.dense)
+                    rhs = np.column_stack([rf, dp])
+                    both = _solve_dense_or_sparse(K, rhs, pat.dense) if lu is None else lu_solve_dense(*lu, rhs)
                     sol, last["comp"] = both[:, 0], both[:, 1]
                 else:
                     sol = _solve_bordered(K, S, G, rf, c, pat.dense, work)
@@ -752,14 +839,37 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         return (not why), ((x, F, comp) if not why else None)
 
     if watch:
-        res0, _ = measure(*impose(0.0, x_start, F_start), loads_at(0.0))
+        x_i, F_i = impose(0.0, x_start, F_start)
+        # the load cases of a staged analysis start from one state on the same element groups: the
+        # start's internal forces, tangent, inertia and LU of the latest watched path are reused
+        key = _watch_start_key(model, free6, x_i, F_i) if pat.dense else None
+        kept = _WATCH_START[0]   # (one read: the slot may be replaced meanwhile by another thread)
+        if key is None or kept is None or not _same_key(kept[0], key):
+            kept = None
+        else:
+            forces_of[:] = [x_i, F_i, None, kept[1]]   # (no parameters on a watched path)
+        res0, _ = measure(x_i, F_i, loads_at(0.0))
         if res0 <= max(100.0 * tol, 1e-6):   # the start is on the path: its tangent is the reference
-            K_start = assemble_tangent(model, *impose(0.0, x_start, F_start), pat)
-            n_stable = count(K_start)
-            try:
-                comp_start = _solve_dense_or_sparse(K_start, dp, pat.dense)
-            except _SingularN:
-                comp_start = None
+            if kept is not None:
+                K_start, n_stable, lu_start = kept[2], kept[3], kept[4]
+                comp_start = lu_solve_dense(*lu_start, dp)
+                start_tangent[:] = [x_i, F_i, K_start, lu_start]
+            else:
+                K_start = assemble_tangent(model, x_i, F_i, pat)
+                n_stable = count(K_start)
+                try:
+                    if pat.dense:
+                        # (the LU kept: the first iterate of the first step is this state, m = 0 and no
+                        # parametric groups on a watched path, so its tangent is K_start)
+                        lu_start = lu_dense(K_start)
+                        comp_start = lu_solve_dense(*lu_start, dp)
+                        start_tangent[:] = [x_i, F_i, K_start, lu_start]
+                        if key is not None and forces_of[0] is x_i:
+                            _WATCH_START[0] = (key, forces_of[3], K_start, n_stable, lu_start)
+                    else:
+                        comp_start = _solve_dense_or_sparse(K_start, dp, pat.dense)
+                except _SingularN:
+                    comp_start = None
     comp_done = comp_start
     critical = None
 
@@ -901,7 +1011,10 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     if status == 0:
         message = f"converged: relative residual {res:.2e} in {it_total} iterations, {steps} steps"
     lam_loads = loads_at(t_done)
-    reactions = model.internal_forces(x_done, F_done) - lam_loads
+    # (from the memo: the last converged iterate's forces; afresh when a hook saw the state and
+    # might have changed its arrays in place)
+    f_done = internal_forces(x_done, F_done)[0] if on_step is None else model.internal_forces(x_done, F_done)
+    reactions = f_done - lam_loads
     reactions[free6] = 0.0
     tv = np.array([tg.value(x_done, F_done) for tg in path.targets]) if m else np.zeros(0)
     return BorderedResult(x=x_done, frames=F_done, success=status == 0, status=status, message=message,
