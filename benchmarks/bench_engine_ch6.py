@@ -190,6 +190,17 @@ def main() -> int:
                     if hasattr(a, "cases") and last in getattr(a, "cases", {}) else np.nan
     both = ok_eng & ok_arch
     te, ta = t_eng[both].mean(), t_arch[both].mean()
+    # back to back, as the optimiser and the sweeps run them: the same job over all genomes in turn (the
+    # interleaved runs above alternate three jobs, which evicts the per-topology caches and the CPU's)
+    t_b2b = {"eng": np.full(len(problems), np.inf), "arch": np.full(len(problems), np.inf)}
+    for _ in range(args.repeat):
+        for key, job in (("eng", engine),
+                         ("arch", lambda pr: analyse_tied_arch(pr.params, pr.load_cases, options=pr.options))):
+            for i, pr in enumerate(problems):
+                t = time.process_time()
+                job(pr)
+                t_b2b[key][i] = min(t_b2b[key][i], time.process_time() - t)
+    tbe, tba = t_b2b["eng"][both].mean(), t_b2b["arch"][both].mean()
     kernel = "compiled (numba)" if _rod_kernel.kernel() is not None else "NumPy"
     lines = [f"## staged engine on the ch. 6 problem (bench_engine_ch6.py, "
              f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {platform.machine()}, Python "
@@ -202,6 +213,9 @@ def main() -> int:
              f"| converged | {ok_eng.sum()} / {len(problems)} | {ok_arch.sum()} / {len(problems)} |",
              f"| mean time per analysis [ms] | {1e3 * te:.1f} | {1e3 * ta:.1f} |",
              f"| analyses / s (one core) | {1 / te:.1f} | {1 / ta:.1f} |",
+             f"| back to back (each job over all genomes in turn): mean time per analysis [ms] | {1e3 * tbe:.1f} | "
+             f"{1e3 * tba:.1f} |",
+             f"| back to back: analyses / s (one core) | {1 / tbe:.1f} | {1 / tba:.1f} |",
              f"| Newton iterations per analysis (engine, mean) | {its[both].mean():.1f} | |",
              f"| CPU per Newton iteration (engine, incl. the stage set-up) [ms] | {1e3 * te / its[both].mean():.2f} | |", ""]
     if compare:
