@@ -73,8 +73,9 @@ def main() -> int:
     for workers in (1, 2):
         ev = op.PopulationEvaluator(problem, workers=workers, chunk_size=2)
         try:
-            if workers > 1:  # start the pool and import in the workers (not timed: once per run)
-                ev.evaluate(genomes[:2 * workers * ev.chunk_size] * (1 + 1e-9))
+            # warm up (not timed: once per run): the pool started and the imports, the compiled kernels
+            # loaded in every process, in process too (workers = 1 paid ~1 s of it in its timed part before)
+            ev.evaluate(genomes[:2 * workers * ev.chunk_size] * (1 + 1e-9))
             t0 = time.perf_counter()
             r, _ = ev.evaluate(genomes)
             wall = time.perf_counter() - t0
