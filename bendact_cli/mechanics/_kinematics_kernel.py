@@ -142,23 +142,28 @@ def _quaternion_loop(R, out):  # pragma: no cover - compiled
             out[k, e] = q[k] / qn if sgn > 0.0 else -(q[k] / qn)
 
 
+def _unit_log(q):  # pragma: no cover - compiled
+    """Normalise the quaternion q (4,) in place to |q| = 1 with w >= 0 and return the factor f of its
+    log, v = f (x, y, z) (rotations.logm_so3: series below |xyz| = 1e-6)."""
+    qn = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    for k in range(4):
+        q[k] /= qn
+    if q[0] < 0.0:
+        for k in range(4):
+            q[k] = -q[k]
+    w = q[0]
+    s = math.sqrt(q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    if s < 1e-6:
+        return (2.0 / w) * (1.0 - s * s / (3.0 * w * w))
+    return 2.0 * math.atan2(s, w) / s
+
+
 def _logm_loop(R, out):  # pragma: no cover - compiled
     """out (3, m) = log of R (3, 3, m), |v| in [0, pi] (rotations.logm_so3)."""
     q = np.empty(4)
     for e in range(R.shape[2]):
         _shepperd(R, e, q)
-        qn = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-        for k in range(4):
-            q[k] /= qn
-        if q[0] < 0.0:
-            for k in range(4):
-                q[k] = -q[k]
-        w = q[0]
-        s = math.sqrt(q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-        if s < 1e-6:
-            f = (2.0 / w) * (1.0 - s * s / (3.0 * w * w))
-        else:
-            f = 2.0 * math.atan2(s, w) / s
+        f = _unit_log(q)
         for k in range(3):
             out[k, e] = f * q[k + 1]
 
@@ -180,23 +185,9 @@ def _log_half_loop(R, theta, half):  # pragma: no cover - compiled
             q[1] = R[2, 1, e] - R[1, 2, e]
             q[2] = R[0, 2, e] - R[2, 0, e]
             q[3] = R[1, 0, e] - R[0, 1, e]
-            qn = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-            for k in range(4):
-                q[k] /= qn
         else:
             _shepperd(R, e, q)
-            qn = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-            for k in range(4):
-                q[k] /= qn
-            if q[0] < 0.0:
-                for k in range(4):
-                    q[k] = -q[k]
-        w = q[0]
-        s = math.sqrt(q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-        if s < 1e-6:
-            f = (2.0 / w) * (1.0 - s * s / (3.0 * w * w))
-        else:
-            f = 2.0 * math.atan2(s, w) / s
+        f = _unit_log(q)   # (the trace branch has w = (1 + tr) / |q| > 0: no sign flip there)
         for k in range(3):
             theta[k, e] = f * q[k + 1]
         hw = q[0] + 1.0
@@ -275,7 +266,7 @@ def _build():
     g = globals()
     # the helpers first, in place of their Python versions: the loops resolve them as globals of
     # this module when they are compiled
-    for name in ("_ab", "_shepperd"):
+    for name in ("_ab", "_shepperd", "_unit_log"):
         if not hasattr(g[name], "py_func"):      # (not yet a numba dispatcher)
             g[name] = jit(g[name])
     ns = SimpleNamespace(
