@@ -129,7 +129,7 @@ def breakdown(problems, repeat: int = 3) -> list[str]:
     inertia = per.get("inertia counts (stability watch)", 0.0)
     sp = per.get("solve_path", 0.0)
     build = per.get("build (structure, stages)", 0.0)
-    rows = [(f"Newton-iteration kernels of solve_path", newton)] + [(f"  - {lab}", per.get(lab, 0.0)) for lab in labels]
+    rows = [("Newton-iteration kernels of solve_path", newton)] + [(f"  - {lab}", per.get(lab, 0.0)) for lab in labels]
     rows += [("inertia counts of the stability watch (stability.tangent_inertia)", inertia),
              ("rest of solve_path (step control, path set-up, predictor, bookkeeping)", sp - newton - inertia),
              ("stage set-up of run_stages outside solve_path (_prepare, models, results)", total - build - sp),
@@ -164,7 +164,6 @@ def main() -> int:
     compare = _rod_kernel.kernel() is not None and not os.environ.get("BENDACT_NO_NUMBA")
     t_np = np.full(len(problems), np.inf)
     dx_np = np.zeros(len(problems))
-    cpu0 = time.process_time()
     for _ in range(args.repeat):
         for i, pr in enumerate(problems):
             t = time.process_time()

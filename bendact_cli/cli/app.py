@@ -10,7 +10,6 @@ below and imports no engine, no SciPy and no matplotlib.
 from __future__ import annotations
 
 import importlib
-from typing import Optional
 
 import typer
 

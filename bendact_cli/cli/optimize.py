@@ -28,7 +28,7 @@ import typer
 from bendact_cli.cli.common import (LazyModule, console, figures_option, is_interactive, out_option, quiet_option,
                                     resolve_out_dir, resume_option, run_command, scheduler_option, cluster_option,
                                     spec_argument, workers_option)
-from bendact_cli.errors import EXIT_NOT_CONVERGED, DesignError, SpecError
+from bendact_cli.errors import EXIT_NOT_CONVERGED, DesignError
 
 np = LazyModule("numpy")  # not imported by `bendact optimize --help` (start-up, issue #14)
 

@@ -15,7 +15,6 @@ the arch (all six DoFs, only the out-of-plane rigid-body modes and tip translati
 planar answer.
 """
 
-import importlib.util
 import json
 from pathlib import Path
 
