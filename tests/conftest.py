@@ -50,3 +50,16 @@ def write_yaml(tmp_path):
         return path
 
     return _write
+
+
+class FDOnly:
+    """An element group without its analytic tangent: Newton then falls back to the central-difference
+    tangent (the test oracle of the analytic tangents)."""
+
+    def __init__(self, g):
+        self._g = g
+
+    def __getattr__(self, name):
+        if name == "tangent":
+            raise AttributeError(name)
+        return getattr(self._g, name)

@@ -38,30 +38,36 @@ def _ab(theta):  # pragma: no cover - compiled
     return math.sin(theta) / theta, 2.0 * sh * sh
 
 
+def _rodrigues(x, y, z):  # pragma: no cover - compiled
+    """The nine entries (row by row) of exp(v^) for v = (x, y, z): I + a v^ + b v^2 written out,
+    a = sin t / t, b = (1 - cos t) / t^2 (rotations.expm_so3, in scalars: registers, not arrays)."""
+    t2 = x * x + y * y + z * z
+    a, b = _ab(math.sqrt(t2))
+    c = 1.0 - b * t2
+    bx = b * x
+    by = b * y
+    bz = b * z
+    ax = a * x
+    ay = a * y
+    az = a * z
+    return (c + bx * x, bx * y - az, bx * z + ay,
+            bx * y + az, c + by * y, by * z - ax,
+            bx * z - ay, by * z + ax, c + bz * z)
+
+
 def _expm_loop(v, out):  # pragma: no cover - compiled
     """out (3, 3, m) = exp(v^) for v (3, m) (rotations.expm_so3)."""
     for e in range(v.shape[1]):
-        x = v[0, e]
-        y = v[1, e]
-        z = v[2, e]
-        t2 = x * x + y * y + z * z
-        a, b = _ab(math.sqrt(t2))
-        c = 1.0 - b * t2
-        bx = b * x
-        by = b * y
-        bz = b * z
-        ax = a * x
-        ay = a * y
-        az = a * z
-        out[0, 0, e] = c + bx * x
-        out[0, 1, e] = bx * y - az
-        out[0, 2, e] = bx * z + ay
-        out[1, 0, e] = bx * y + az
-        out[1, 1, e] = c + by * y
-        out[1, 2, e] = by * z - ax
-        out[2, 0, e] = bx * z - ay
-        out[2, 1, e] = by * z + ax
-        out[2, 2, e] = c + bz * z
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rodrigues(v[0, e], v[1, e], v[2, e])
+        out[0, 0, e] = r00
+        out[0, 1, e] = r01
+        out[0, 2, e] = r02
+        out[1, 0, e] = r10
+        out[1, 1, e] = r11
+        out[1, 2, e] = r12
+        out[2, 0, e] = r20
+        out[2, 1, e] = r21
+        out[2, 2, e] = r22
 
 
 def _rotate_loop(v, F, out):  # pragma: no cover - compiled
@@ -69,27 +75,7 @@ def _rotate_loop(v, F, out):  # pragma: no cover - compiled
     each product entry summed as einsum("ijn,jkn->ikn") sums it (from zero, j = 0, 1, 2 in turn);
     the rotation stays in scalars (registers), not a scratch array."""
     for e in range(v.shape[1]):
-        x = v[0, e]
-        y = v[1, e]
-        z = v[2, e]
-        t2 = x * x + y * y + z * z
-        a, b = _ab(math.sqrt(t2))
-        c = 1.0 - b * t2
-        bx = b * x
-        by = b * y
-        bz = b * z
-        ax = a * x
-        ay = a * y
-        az = a * z
-        r00 = c + bx * x
-        r01 = bx * y - az
-        r02 = bx * z + ay
-        r10 = bx * y + az
-        r11 = c + by * y
-        r12 = by * z - ax
-        r20 = bx * z - ay
-        r21 = by * z + ax
-        r22 = c + bz * z
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rodrigues(v[0, e], v[1, e], v[2, e])
         for k in range(3):
             f0 = F[0, k, e]
             f1 = F[1, k, e]
@@ -266,7 +252,7 @@ def _build():
     g = globals()
     # the helpers first, in place of their Python versions: the loops resolve them as globals of
     # this module when they are compiled
-    for name in ("_ab", "_shepperd", "_unit_log"):
+    for name in ("_ab", "_rodrigues", "_shepperd", "_unit_log"):
         if not hasattr(g[name], "py_func"):      # (not yet a numba dispatcher)
             g[name] = jit(g[name])
     ns = SimpleNamespace(

@@ -12,22 +12,11 @@ from bendact_cli.mechanics import rotations as rot
 from bendact_cli.mechanics.elements.beam_gem import BeamGEM
 from bendact_cli.mechanics.model import BeamSection, ModelBuilder, straight_rod
 from bendact_cli.mechanics.solvers.newton import _Pattern, assemble_tangent, element_tangent_fd, solve_newton
+from tests.conftest import FDOnly
 
 #: agreement analytic vs central differences (h ~ 6e-6: truncation ~h^2 |f'''|, rounding ~eps/h);
 #: the issue's criterion
 FD_AGREEMENT = 1e-6
-
-
-class FDOnly:
-    """An element group without its analytic tangent (Newton then falls back to differences)."""
-
-    def __init__(self, g):
-        self._g = g
-
-    def __getattr__(self, name):
-        if name == "tangent":
-            raise AttributeError(name)
-        return getattr(self._g, name)
 
 
 def random_elements(rng, m, rotation_scale, strain, curved, pre_strained):

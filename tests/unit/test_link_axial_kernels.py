@@ -21,20 +21,9 @@ from bendact_cli.mechanics.elements.truss import Truss
 from bendact_cli.mechanics.model import BeamSection, planar_arc_through, straight_rod
 from bendact_cli.mechanics.solvers.newton import _Pattern, assemble_tangent, element_tangent_fd, solve_newton
 from bendact_cli.mechanics.structure import RigidLink, StructureBuilder
+from tests.conftest import FDOnly
 
 FD_AGREEMENT = 1e-6          # the issue's criterion (central differences, h ~ 6e-6)
-
-
-class FDOnly:
-    """A group without its analytic tangent (Newton then falls back to central differences)."""
-
-    def __init__(self, g):
-        self._g = g
-
-    def __getattr__(self, name):
-        if name == "tangent":
-            raise AttributeError(name)
-        return getattr(self._g, name)
 
 
 def random_links(rng, k, rotation_scale, offset_scale, pinned=False, gap=0.05):
