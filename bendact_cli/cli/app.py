@@ -28,18 +28,6 @@ COMMANDS: dict[str, str] = {
 COMMAND_MODULES: list[str] = list(COMMANDS)
 
 
-def _plain_flags(command, ctx) -> None:
-    """Show on/off flags as ``--quiet`` and ``--figures / --no-figures`` in the help, without the
-    ``<bool>`` type that typer's rich help prints for them (an empty metavar)."""
-    params = list(command.params)
-    help_option = command.get_help_option(ctx)
-    if help_option is not None:
-        params.append(help_option)
-    for param in params:
-        if getattr(param, "is_flag", False) and param.metavar is None:
-            param.metavar = ""
-
-
 class _LazyCommands(typer.core.TyperGroup):
     """Click group that imports a command's module on first use; the group's own help lists
     the summaries of :data:`COMMANDS` without importing any command."""
@@ -52,15 +40,15 @@ class _LazyCommands(typer.core.TyperGroup):
     def get_command(self, ctx, name: str):
         if name not in COMMANDS:
             return None
+        if self._listing:
+            # the summary as short_help: click's listing would otherwise cut a help text to the
+            # terminal width with '...' (the summaries run to 86 characters)
+            return typer.core.TyperCommand(name, help=COMMANDS[name], short_help=COMMANDS[name])
         if name in self.commands:
             return self.commands[name]
-        if self._listing:
-            return typer.core.TyperCommand(name, help=COMMANDS[name])
-        sub = typer.Typer(add_completion=False)
+        sub = typer.Typer(add_completion=False, rich_markup_mode=None)
         importlib.import_module(f"bendact_cli.cli.{name}").register(sub)
-        command = typer.main.get_command(sub)
-        _plain_flags(command, ctx)
-        self.add_command(command, name)
+        self.add_command(typer.main.get_command(sub), name)
         return self.commands[name]
 
     def get_help_option(self, ctx):
@@ -73,7 +61,6 @@ class _LazyCommands(typer.core.TyperGroup):
         return option
 
     def format_help(self, ctx, formatter) -> None:
-        _plain_flags(self, ctx)
         self._listing = True
         try:
             super().format_help(ctx, formatter)
@@ -88,6 +75,7 @@ app = typer.Typer(
     no_args_is_help=True,
     cls=_LazyCommands,
     add_completion=False,
+    rich_markup_mode=None,
     pretty_exceptions_enable=False,
     context_settings={"help_option_names": ["-h", "--help"]},
 )

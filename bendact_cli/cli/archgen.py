@@ -18,9 +18,8 @@ from pathlib import Path
 from typing import Optional
 
 import typer
-from rich.markup import escape
 
-from bendact_cli.cli.common import (LazyModule, console, err_console, figures_option, out_option, quiet_option,
+from bendact_cli.cli.common import (LazyModule, console, err_console, escape, figures_option, out_option, quiet_option,
                                     resolve_out_dir, run_command, spec_argument)
 from bendact_cli.errors import BendactError, ConvergenceError, DesignError, SpecError
 from bendact_cli.io.writers import RunOutput, quantity, result_document

@@ -20,8 +20,6 @@ from pathlib import Path
 from typing import Any, Callable
 
 import typer
-from rich.console import Console
-from rich.markup import escape
 
 from bendact_cli.errors import BendactError, EXIT_BAD_INPUT
 
@@ -51,10 +49,62 @@ class LazyModule:
         state = "loaded" if self._module is not None else "not loaded yet"
         return f"<lazy module {self._name!r} ({state})>"
 
+
+class LazyConsole:
+    """A rich ``Console(**options)`` made on its first use: ``console = LazyConsole(highlight=False)``.
+
+    Every command module imports the shared consoles at its top, and ``--help`` must not pay for
+    rich (rich.console and what it imports: ~0.03-0.04 s CPU, issue #14; the help is click's plain
+    text). Attribute reads, writes and deletions and ``with console:`` go to the Console, so
+    ``console.print``, ``console.status`` and ``Progress(console=console)`` behave as with the Console
+    itself."""
+
+    def __init__(self, **options: Any):
+        object.__setattr__(self, "_options", options)
+        object.__setattr__(self, "_console", None)
+
+    def _get(self):
+        made = object.__getattribute__(self, "_console")
+        if made is None:
+            from rich.console import Console
+
+            made = Console(**object.__getattribute__(self, "_options"))
+            object.__setattr__(self, "_console", made)
+        return made
+
+    def __getattr__(self, attr: str):
+        return getattr(self._get(), attr)
+
+    def __setattr__(self, attr: str, value: Any) -> None:
+        setattr(self._get(), attr, value)
+
+    def __delattr__(self, attr: str) -> None:
+        delattr(self._get(), attr)
+
+    # special methods are looked up on the type, not through __getattr__: rich's Live (progress bars)
+    # enters its console (``with self.console:``)
+    def __enter__(self):
+        return self._get().__enter__()
+
+    def __exit__(self, *exc_info: Any):
+        return self._get().__exit__(*exc_info)
+
+    def __repr__(self) -> str:
+        made = object.__getattribute__(self, "_console")
+        return f"<lazy console ({'made' if made is not None else 'not made yet'})>"
+
+
+def escape(text: str) -> str:
+    """``rich.markup.escape`` (square brackets in a message are not markup), imported on first use."""
+    from rich.markup import escape as rich_escape
+
+    return rich_escape(text)
+
+
 STATE: dict[str, Any] = {"debug": False}
 
-console = Console(highlight=False)
-err_console = Console(stderr=True, highlight=False)
+console = LazyConsole(highlight=False)
+err_console = LazyConsole(stderr=True, highlight=False)
 
 
 def is_interactive() -> bool:

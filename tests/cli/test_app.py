@@ -51,18 +51,27 @@ def _modules_imported_by(*argv):
 
 def test_top_level_help_imports_no_command_engine_or_numeric_library():
     """``bendact --help`` lists the commands from their summaries alone: no command module, no
-    spec/engine module, no numpy/scipy/matplotlib/pydantic (what made it take 1.3-2.7 s)."""
+    spec/engine module, no numpy/scipy/matplotlib/pydantic (what made it take 1.3-2.7 s), and no rich:
+    the help is click's plain text (``rich_markup_mode=None``)."""
     mods = _modules_imported_by("--help")
-    heavy = {m for m in mods if m.split(".")[0] in ("numpy", "scipy", "matplotlib", "pydantic", "yaml")}
+    heavy = {m for m in mods if m.split(".")[0] in ("numpy", "scipy", "matplotlib", "pydantic", "yaml", *RICH_HELP)
+             or m == "typer.rich_utils"}
     ours = {m for m in mods if m.startswith("bendact_cli.") and m not in
             ("bendact_cli.cli", "bendact_cli.cli.app", "bendact_cli.cli.common", "bendact_cli.errors")}
     assert not heavy and not ours, sorted(heavy | ours)
 
 
+#: typer's rich help renderer and what it imports at its top (typer.rich_utils: rich.console,
+#: rich.markdown with markdown_it, rich.traceback and rich.syntax with pygments; 0.1 s of a 0.25-0.34 s
+#: --help before issue #14 goal 3): bendact's help is click's plain formatter, its consoles are made
+#: on first use (cli/common.py LazyConsole), so no --help imports any of them
+RICH_HELP = ("rich", "markdown_it", "mdurl", "pygments")
+
 #: what ``bendact COMMAND --help`` must not import: numeric and plotting libraries, the spec models
-#: (pydantic validation of a spec nobody gave), the engines (issue #14: 0.4-1 s of start-up), and
+#: (pydantic validation of a spec nobody gave), the engines (issue #14: 0.4-1 s of start-up),
 #: pydantic itself (typer 0.29 imports it to coerce a parameter value, 0.1-0.2 s; --help needs none)
-HEAVY_FOR_HELP = ("numpy", "scipy", "matplotlib", "yaml", "pymoo", "dask", "pydantic")
+#: and the rich help renderer
+HEAVY_FOR_HELP = ("numpy", "scipy", "matplotlib", "yaml", "pymoo", "dask", "pydantic", *RICH_HELP)
 
 
 @pytest.mark.parametrize("command", ["archgen", "formfind", "verify", "sweep", "optimize", "prototype"])
@@ -76,15 +85,47 @@ def test_a_command_help_imports_only_that_command(command):
     mods = _modules_imported_by(command, "--help")
     assert f"bendact_cli.cli.{command}" in mods
     assert not {f"bendact_cli.cli.{c}" for c in COMMANDS if c != command} & mods
-    heavy = {m for m in mods if m.split(".")[0] in HEAVY_FOR_HELP
+    heavy = {m for m in mods if m.split(".")[0] in HEAVY_FOR_HELP or m == "typer.rich_utils"
              or m.startswith(("bendact_cli.design", "bendact_cli.mechanics", "bendact_cli.spec", "bendact_cli.plots"))}
     assert not heavy, sorted(heavy)
 
 
 def test_the_import_counter_sees_a_heavy_import():
-    """The counter is not blind: running a command (not its help) imports the engine and NumPy."""
+    """The counter is not blind: running a command (not its help) imports the engine and NumPy, and
+    rich once it prints (here the one-line error)."""
     mods = _modules_imported_by("archgen", "/nonexistent/spec.yaml")
     assert "bendact_cli.spec.loading" in mods and "yaml" in mods
+    assert "rich.console" in mods
+
+
+def test_a_lazy_console_is_made_on_first_use_and_behaves_as_the_console(monkeypatch):
+    """The shared consoles (cli/common.py) make their rich Console on first use; printing, a status,
+    a progress bar and monkeypatching an attribute go to that Console."""
+    import io
+
+    from rich.console import Console
+    from rich.progress import Progress
+
+    from bendact_cli.cli.common import LazyConsole, console, err_console
+
+    assert isinstance(console, LazyConsole) and isinstance(err_console, LazyConsole)
+    buffer = io.StringIO()
+    lazy = LazyConsole(file=buffer, width=60, color_system=None, highlight=False)
+    assert "not made yet" in repr(lazy)
+    lazy.print("[bold]12[/] kN at [1]")
+    made = lazy._get()
+    assert isinstance(made, Console) and made.width == 60 and "made" in repr(lazy)
+    assert buffer.getvalue() == "12 kN at [1]\n"        # markup applied, width and colours as given
+    with lazy.status("working"):
+        pass
+    with Progress(console=lazy, transient=True) as progress:
+        progress.add_task("sweep", total=2)
+    monkeypatch.setattr(lazy, "print", lambda *a, **k: buffer.write("patched\n"))
+    lazy.print("x")
+    assert buffer.getvalue().endswith("patched\n") and made.print is lazy.print
+    monkeypatch.undo()
+    lazy.print("back")
+    assert buffer.getvalue().endswith("back\n")
 
 
 def test_help_summaries_are_in_workflow_order_and_every_command_runs_its_own_help():
