@@ -5,6 +5,10 @@ only the modules listed in :data:`COMMANDS` are offered, so the help lists just 
 commands that work. A command's module is imported only when that command is asked
 for (its run or its ``--help``): ``bendact --help`` reads the one-line summaries
 below and imports no engine, no SciPy and no matplotlib.
+
+The help and the usage errors are click's plain text (``rich_markup_mode=None`` on the app and on
+every command): typer's rich renderer imports rich.markdown, markdown_it, rich.syntax and pygments at
+its top, 0.1 s CPU of every ``--help`` (issue #14; README, "Plain help").
 """
 
 from __future__ import annotations
@@ -75,7 +79,7 @@ app = typer.Typer(
     no_args_is_help=True,
     cls=_LazyCommands,
     add_completion=False,
-    rich_markup_mode=None,
+    rich_markup_mode=None,  # click's plain help and usage errors: no typer.rich_utils (module docstring)
     pretty_exceptions_enable=False,
     context_settings={"help_option_names": ["-h", "--help"]},
 )
