@@ -70,6 +70,17 @@ the diagonal. One factorisation costs less than the Newton solve that comes with
 *whole* count, while shift-invert ``eigsh`` needs the same factorisation plus Lanczos iterations
 and only sees the eigenvalues near its shift. The lowest mode is computed only once, at a located
 critical point, to classify it (:func:`lowest_mode`).
+
+Cost of a dense count (a watched solve takes one per converged step). Rod-chain tangents are dense
+arrays filled to 4-15 % (a band along the node order); OpenBLAS's unblocked Bunch-Kaufman (dsytf2:
+rank-1 updates that skip the zero entries of the pivot column) factorises them 2-7x faster than
+the blocked one (dlasyf + dgemm, which is faster on full matrices), so matrices filled below
+``UNBLOCKED_FILL`` (estimated on ~16 rows) are factorised unblocked; up to LAPACK's block size
+(nb = 64) both are the same code. Same algorithm, same pivot rule: only the order of the
+floating-point sums of the trailing update differs, so the pivots agree to rounding (1e-14 of the
+largest) and the count can differ only where a pivot lies within rounding of zero or of the zero
+test — an exactly singular K_s, whose n₋/n₀ split is round-off whatever the factorisation. A stable
+state (1x1 pivots, all positive, none small) is read off min/max of D without the full sign count.
 """
 
 from __future__ import annotations
@@ -135,37 +146,70 @@ def _pivot_signs(d: np.ndarray, method: str, zero_tol: float) -> Inertia:
     d = np.asarray(d, float)
     if d.size == 0:
         return Inertia(0, 0, 0, 1.0, method)
-    big = float(np.max(np.abs(d)))
-    small = np.abs(d) <= zero_tol * big if big > 0 else np.ones(d.size, bool)
-    neg = int(np.sum((d < 0) & ~small))
-    zero = int(np.sum(small))
-    return Inertia(neg, zero, d.size - neg - zero, float(np.min(np.abs(d)) / big) if big > 0 else 0.0, method)
+    mag = np.abs(d)
+    big = float(mag.max())
+    small = mag <= zero_tol * big if big > 0 else np.ones(d.size, bool)
+    zero = int(np.count_nonzero(small))
+    neg = int(np.count_nonzero((d < 0) & ~small))
+    return Inertia(neg, zero, d.size - neg - zero, float(mag.min()) / big if big > 0 else 0.0, method)
 
 
-def _dense_inertia(Ks: np.ndarray, zero_tol: float, overwrite: bool = False) -> Inertia:
+#: LAPACK's Bunch-Kaufman LDLᵀ (scipy's f2py wrapper, float64) and its workspace query, looked up once
+_dsytrf = lapack.dsytrf
+_dsytrf_lwork = lapack.dsytrf_lwork
+#: workspace of the blocked factorisation per matrix order (the query costs a microsecond a call)
+_SYTRF_LWORK: dict[int, int] = {}
+#: a tangent filled below this share of nonzeros (a rod chain: 4-15 %) is factorised unblocked (module
+#: docstring); denser ones blocked
+UNBLOCKED_FILL = 0.25
+
+
+def _sytrf_lwork(Ks: np.ndarray, n: int) -> int:
+    """dsytrf's workspace for Ks (n, n): n, the least scipy accepts (nb = 1: the unblocked algorithm,
+    dsytf2), at orders up to LAPACK's block size nb, where the blocked code runs that very algorithm on
+    the whole matrix, and for sparsely filled matrices (fill estimated on about 16 rows); else the
+    blocked size n·nb."""
+    lw = _SYTRF_LWORK.get(n)
+    if lw is None:
+        lw = _SYTRF_LWORK[n] = max(int(_dsytrf_lwork(n, lower=1)[0]), 1)
+    if lw >= n * n:   # nb = lw / n >= n: the blocked code has no block step
+        return n
+    rows = Ks[::max(n // 16, 1)]
+    return n if np.count_nonzero(rows) <= UNBLOCKED_FILL * rows.size else lw
+
+
+def _dense_inertia(Ks: np.ndarray, zero_tol: float, overwrite: bool = False, symmetric: bool = False) -> Inertia:
+    """Bunch-Kaufman inertia of the lower triangle of Ks (n, n). ``symmetric``: Ks is exactly symmetric
+    (K + Kᵀ), so its transpose, a Fortran-ordered view of the same matrix, goes to LAPACK without the
+    copy f2py makes of a C-ordered array (same numbers, same pivots)."""
     n = Ks.shape[0]
     if n == 0:
         return Inertia(0, 0, 0, 1.0, "ldlt")
-    # the blocked factorisation needs its workspace: the default (minimal) lwork runs the unblocked
-    # algorithm, 2x slower than LU at n = 200
-    lwork = int(lapack.dsytrf_lwork(n, lower=1)[0])
-    ldu, ipiv, info = lapack.dsytrf(Ks, lower=1, lwork=max(lwork, 1), overwrite_a=int(overwrite))
+    if symmetric and Ks.flags.c_contiguous:
+        Ks = Ks.T
+    ldu, ipiv, info = _dsytrf(Ks, lower=1, lwork=_sytrf_lwork(Ks, n), overwrite_a=int(overwrite))
     if info < 0:   # pragma: no cover - illegal argument: cannot happen with a square float array
         raise ValueError(f"dsytrf: illegal argument {-info}")
     # D: 1x1 pivots where ipiv > 0; 2x2 blocks at k, k+1 where ipiv[k] = ipiv[k+1] < 0 (lower storage);
     # each block contributes its two eigenvalues (closed form of a symmetric 2x2 matrix)
-    diag = np.diag(ldu).copy()
-    if not np.all(np.isfinite(diag)):   # a non-finite tangent propagates into its pivots
+    diag = ldu.diagonal()
+    one_by_one = ipiv.min() > 0   # 1x1 pivots only: D = diag
+    if one_by_one:
+        lo, hi = diag.min(), diag.max()
+        if lo > zero_tol * hi:   # every pivot positive and none small (False on NaN / inf): the stable case
+            return Inertia(0, 0, n, float(lo / hi), "ldlt")
+    if not np.isfinite(np.abs(diag).max()):   # a non-finite tangent propagates into its pivots (NaN: max NaN)
         return Inertia(0, n, 0, 0.0, "ldlt")
+    if one_by_one:
+        return _pivot_signs(diag, "ldlt", zero_tol)
     eig = diag.copy()
     neg = ipiv < 0
-    if np.any(neg):
-        idx = np.arange(n)
-        run_start = np.maximum.accumulate(np.where(neg, 0, idx + 1))
-        k = np.flatnonzero(neg & ((idx - run_start) % 2 == 0) & (idx + 1 < n))   # first row of each block
-        a, b, c = diag[k], ldu[k + 1, k], diag[k + 1]
-        mean, rad = 0.5 * (a + c), np.hypot(0.5 * (a - c), b)
-        eig[k], eig[k + 1] = mean - rad, mean + rad
+    idx = np.arange(n)
+    run_start = np.maximum.accumulate(np.where(neg, 0, idx + 1))
+    k = np.flatnonzero(neg & ((idx - run_start) % 2 == 0) & (idx + 1 < n))   # first row of each block
+    a, b, c = diag[k], ldu[k + 1, k], diag[k + 1]
+    mean, rad = 0.5 * (a + c), np.hypot(0.5 * (a - c), b)
+    eig[k], eig[k + 1] = mean - rad, mean + rad
     return _pivot_signs(eig, "ldlt", zero_tol)
 
 
@@ -177,7 +221,7 @@ def tangent_inertia(K, *, zero_tol: float = ZERO_PIVOT, symmetrize: bool = True)
     if not sp.issparse(K):
         K = np.asarray(K, float)
         # K + Kᵀ (not halved: the inertia is scale-free), a fresh array the factorisation may overwrite
-        return _dense_inertia(K + K.T if symmetrize else K, zero_tol, overwrite=symmetrize)
+        return _dense_inertia(K + K.T if symmetrize else K, zero_tol, overwrite=symmetrize, symmetric=symmetrize)
     Ks = _symmetric_part(K) if symmetrize else K
     n = Ks.shape[0]
     if n == 0:
@@ -212,7 +256,8 @@ def skew_ratio(K) -> float:
     else:
         K = np.asarray(K, float)
         big = np.abs(K).max(initial=0.0)
-        skew = np.abs(K - K.T).max(initial=0.0)
+        # K - Kᵀ is exactly antisymmetric (IEEE subtraction), so its largest entry is its largest modulus
+        skew = (K - K.T).max(initial=0.0)
     return float(skew / big) if big > 0 else 0.0
 
 
