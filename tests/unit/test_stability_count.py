@@ -128,6 +128,10 @@ def test_singular_and_non_finite_tangents():
         K = np.eye(n)
         K[0, 0] = np.nan
         assert stab.critical_count(K) == n == session5_count(K)
+        K = np.eye(n)
+        K[-1, -1] = np.inf   # a skew ratio of NaN: counted singular, no LinAlgError from eigvals
+        with np.errstate(invalid="ignore"):   # inf - inf in the skew part
+            assert stab.critical_count(K) == n
     assert stab.critical_count(np.zeros((0, 0))) == 0
     assert stab.tangent_inertia(np.zeros((0, 0))).n == 0
 

@@ -320,7 +320,8 @@ def critical_count(K, *, zero_tol: float = ZERO_PIVOT, skew_tol: float = SKEW_TO
     n = K.shape[0]
     try:
         ev = _eigenvalues_near_zero(K, min(n - 2, c + 6))
-    except (RuntimeError, spla.ArpackError):   # shift-invert failed on a singular K: count it singular
+    except (RuntimeError, spla.ArpackError, np.linalg.LinAlgError):
+        # shift-invert failed on a singular K, or K not finite (an infinite entry: skew ratio NaN): count it singular
         return c
     if not np.all(np.isfinite(ev)):
         return c
