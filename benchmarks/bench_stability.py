@@ -7,8 +7,15 @@
 3. Locating: the Table 24 arch at q_k = 100 kN/m^2 (ULS past its bifurcation): the time to stop with the
    critical point named, against the old engine's time to fail at its step-cut limit (no monitor).
 
+4. ``--counts``: the cost of one inertia count of the watch (``stability.critical_count`` on the tangents
+   the watch counts: elastica, Bathe-Bolourchi bend, 3-D cantilevers, the ch. 6 arch) and of watched
+   solves, session 6's count against session 5's (blocked dsytrf with the workspace queried per call,
+   a C-ordered copy for f2py, the full sign count of D: ``session5_dense_inertia`` below, patched in for
+   the "before" runs, interleaved with the "after" runs); recorded in its own RESULTS.md section unless
+   ``--no-record``.
+
 Best of REPEAT CPU times (watched and unwatched runs alternate; wall times for the critical point), BLAS threads limited to 1. Run: ``.venv/bin/python benchmarks/bench_stability.py``
-(prints a Markdown table to paste into RESULTS.md).
+(prints a Markdown table to paste into RESULTS.md); ``... bench_stability.py --counts [--no-record]``.
 """
 
 from __future__ import annotations
@@ -25,6 +32,7 @@ from dataclasses import replace  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
+import scipy.sparse as sp  # noqa: E402
 import yaml  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -37,6 +45,7 @@ from bendact_cli.cli.verify import problem_from_spec  # noqa: E402
 from bendact_cli.design.tied_arch import analyse_tied_arch  # noqa: E402
 from bendact_cli.mechanics.elements.beam_gem import BeamGEM  # noqa: E402
 from bendact_cli.mechanics.model import BeamSection, ModelBuilder, straight_rod  # noqa: E402
+from bendact_cli.mechanics.solvers import stability as stab  # noqa: E402
 from bendact_cli.mechanics.solvers.newton import solve_newton  # noqa: E402
 from bendact_cli.spec.loading import load_spec  # noqa: E402
 from bendact_cli.spec.verify import VerifySpec  # noqa: E402
@@ -134,5 +143,167 @@ def main():
     print("\n".join(lines))
 
 
+def session5_dense_inertia(K, *, zero_tol: float = stab.ZERO_PIVOT, symmetrize: bool = True):
+    """stability.tangent_inertia as session 5 left it for dense K (sparse K: today's, unchanged path)."""
+    from scipy.linalg import lapack
+    if sp.issparse(K):
+        return _current_inertia(K, zero_tol=zero_tol, symmetrize=symmetrize)
+    K = np.asarray(K, float)
+    Ks = K + K.T if symmetrize else K
+    n = Ks.shape[0]
+    if n == 0:
+        return stab.Inertia(0, 0, 0, 1.0, "ldlt")
+    lwork = int(lapack.dsytrf_lwork(n, lower=1)[0])
+    ldu, ipiv, info = lapack.dsytrf(Ks, lower=1, lwork=max(lwork, 1), overwrite_a=int(symmetrize))
+    diag = np.diag(ldu).copy()
+    if not np.all(np.isfinite(diag)):
+        return stab.Inertia(0, n, 0, 0.0, "ldlt")
+    eig = diag.copy()
+    neg = ipiv < 0
+    if np.any(neg):
+        idx = np.arange(n)
+        run_start = np.maximum.accumulate(np.where(neg, 0, idx + 1))
+        k = np.flatnonzero(neg & ((idx - run_start) % 2 == 0) & (idx + 1 < n))
+        a, b, c = diag[k], ldu[k + 1, k], diag[k + 1]
+        mean, rad = 0.5 * (a + c), np.hypot(0.5 * (a - c), b)
+        eig[k], eig[k + 1] = mean - rad, mean + rad
+    big = float(np.max(np.abs(eig)))
+    small = np.abs(eig) <= zero_tol * big if big > 0 else np.ones(n, bool)
+    nneg = int(np.sum((eig < 0) & ~small))
+    zero = int(np.sum(small))
+    return stab.Inertia(nneg, zero, n - nneg - zero, float(np.min(np.abs(eig)) / big) if big > 0 else 0.0, "ldlt")
+
+
+_current_inertia = stab.tangent_inertia
+
+
+def _session(which: str):
+    stab.tangent_inertia = session5_dense_inertia if which == "before" else _current_inertia
+
+
+def _interleaved(fn, repeat: int, inner: int = 1, off_fn=None):
+    """Best CPU times per call [s] of fn with session 5's and with today's count (and of off_fn, the
+    unwatched run, when given: inf otherwise), alternated."""
+    best = {"before": np.inf, "after": np.inf, "off": np.inf}
+    try:
+        for _ in range(repeat):
+            for which in ("before", "after", "off"):
+                if which == "off" and off_fn is None:
+                    continue
+                _session(which)
+                f = off_fn if which == "off" else fn
+                t = time.thread_time()
+                for _ in range(inner):
+                    f()
+                best[which] = min(best[which], (time.thread_time() - t) / inner)
+    finally:
+        _session("after")
+    return best["before"], best["after"], best["off"]
+
+
+def ch6_analysis():
+    """analyse_tied_arch on the Table 28 d genome of configs/optimize_ch6.yaml (the ch. 6 analysis)."""
+    from functools import partial
+
+    from bendact_cli.cli.sweep import build_verify_problem
+    from bendact_cli.spec.optimize import load_optimize_spec, resolve_optimize
+
+    path = ROOT / "configs" / "optimize_ch6.yaml"
+    spec, lines, _, base_data, base_path = load_optimize_spec(path)
+    problem = resolve_optimize(spec, lines, base_data, base_path, partial(build_verify_problem, spec_path=str(path)))[0]
+    lam, rho, fu_E = 1.891, 0.695, 400 / 30000
+    De = 4 * np.sqrt(fu_E) / (np.pi * lam * np.sqrt(1 + rho * rho))   # eq. 91 for a CHS (test_ch6_optimize)
+    pr = problem.build_problem(problem.spec_data(np.array([0.447, 0.697, De, rho, 7.26])))
+    return lambda: analyse_tied_arch(pr.params, pr.load_cases, options=pr.options)
+
+
+def counts(record: bool = True):
+    sys.path.insert(0, str(ROOT / "tests" / "verification"))
+    import test_ch3_formfinding as ch3
+
+    def path(make, **kw):
+        m = make()
+        return lambda: solve_newton(m, **kw), lambda: solve_newton(m, stability="off", **kw)
+
+    solves = {f"§3.6.1 elastica, {n} el.": path(lambda n=n: ch3.clamped_arc_model(n, ch3.L_ELASTICA), record_energy=False)
+              for n in (4, 10, 20, 40)}
+    solves.update({f"Bathe-Bolourchi bend, {n} el., 3 steps": path(lambda n=n: ch3.bathe_model(n), load_steps=(0.5, 0.75, 1.0))
+                   for n in (4, 8)})
+    solves.update({f"3-D cantilever, {n} el., 4 steps": path(lambda n=n: cantilever(n), load_steps=4) for n in (10, 20)})
+    solves["ch. 6 analysis (Table 28 d genome)"] = (ch6_analysis(), None)
+    # the tangents the watch counts on these paths (the last one of each)
+    seen = []
+    real = stab.critical_count
+
+    def spy(K, **kw):
+        seen.append(K)
+        return real(K, **kw)
+
+    stab.critical_count = spy
+    tangents = {}
+    try:
+        for name, (fn, _) in solves.items():
+            seen.clear()
+            fn()
+            tangents[name] = (seen[-1], len(seen))
+    finally:
+        stab.critical_count = real
+    lines = [f"## stability watch: inertia counts (bench_stability.py --counts, "
+             f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {platform.machine()}, Python "
+             f"{platform.python_version()}, 1 BLAS thread, load average {os.getloadavg()[0]:.1f})", "",
+             "One `stability.critical_count` (the watch's count: n₋ + n₀ of K_s, the eigenvalues of K when K_s is "
+             "indefinite and K materially skew) on the last tangent each path counts, session 5's dense inertia "
+             "(blocked dsytrf, workspace queried per call, f2py copy of K + Kᵀ, full sign count) against today's "
+             "(unblocked Bunch-Kaufman for band-filled tangents, no copy, stable case off min/max of D); CPU time, "
+             "best of interleaved runs. Then whole watched solves with either count patched in, and unwatched.", "",
+             "| tangent of | free DoFs | storage, fill | counts per solve | before [µs] | after [µs] | speed-up |",
+             "| --- | ---: | --- | ---: | ---: | ---: | ---: |"]
+    for name, (K, per_solve) in tangents.items():
+        n = K.shape[0]
+        fill = (K.nnz if sp.issparse(K) else np.count_nonzero(K)) / n ** 2
+        inner = max(5, 60000 // n ** 2)
+        b, a, _ = _interleaved(lambda: stab.critical_count(K), 25, inner)
+        lines.append(f"| {name} | {n} | {'sparse' if sp.issparse(K) else 'dense'}, {100 * fill:.0f} % | {per_solve} | "
+                     f"{1e6 * b:.1f} | {1e6 * a:.1f} | {b / a:.2f}x |")
+    lines += ["", "| watched solve | counting, before [ms] | counting, after [ms] | solve, before [ms] | solve, after [ms] "
+              "| unwatched [ms] |", "| --- | ---: | ---: | ---: | ---: | ---: |"]
+    spent = [0.0]
+
+    def timed(K, **kw):   # the CPU time the watch spends in its counts during a solve (~1 µs wrapper)
+        t = time.thread_time()
+        try:
+            return real(K, **kw)
+        finally:
+            spent[0] += time.thread_time() - t
+
+    for name, (fn, off_fn) in solves.items():
+        b, a, t_off = _interleaved(fn, 3 * REPEAT, off_fn=off_fn)
+        stab.critical_count = timed
+        try:
+            inside = {}
+            for which in ("before", "after"):
+                _session(which)
+                best = np.inf
+                for _ in range(3 * REPEAT):
+                    spent[0] = 0.0
+                    fn()
+                    best = min(best, spent[0])
+                inside[which] = best
+        finally:
+            stab.critical_count = real
+            _session("after")
+        off = f"{1e3 * t_off:.2f}" if off_fn is not None else "-"
+        lines.append(f"| {name} | {1e3 * inside['before']:.3f} | {1e3 * inside['after']:.3f} | {1e3 * b:.2f} | {1e3 * a:.2f} | {off} |")
+    lines += ["", "Whole solves scatter by ±5 % on this shared machine (load average above), more than the counts' "
+              "share; the counting columns time the counts inside the same solves (best of the runs)."]
+    text = "\n".join(lines)
+    print(text)
+    if record:
+        _results.record_section("stability watch: inertia counts", text)
+
+
 if __name__ == "__main__":
-    main()
+    if "--counts" in sys.argv:
+        counts("--no-record" not in sys.argv)
+    else:
+        main()
