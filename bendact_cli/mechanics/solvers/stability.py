@@ -71,16 +71,17 @@ the diagonal. One factorisation costs less than the Newton solve that comes with
 and only sees the eigenvalues near its shift. The lowest mode is computed only once, at a located
 critical point, to classify it (:func:`lowest_mode`).
 
-Cost of a dense count (a watched solve takes one per converged step). Rod-chain tangents are dense
-arrays filled to 4-15 % above 64 DoFs (a band along the node order); OpenBLAS's unblocked Bunch-Kaufman (dsytf2:
-rank-1 updates that skip the zero entries of the pivot column) factorises them 2-7x faster than
-the blocked one (dlasyf + dgemm, which is faster on full matrices), so matrices filled below
-``UNBLOCKED_FILL`` (estimated on ~16 rows) are factorised unblocked; up to LAPACK's block size
-(nb = 64) both are the same code. Same algorithm, same pivot rule: only the order of the
-floating-point sums of the trailing update differs, so the pivots agree to rounding (measured on
-rod tangents: within 5e-14 of the largest) and the count can differ only where a pivot lies within rounding of zero or of the zero
-test — an exactly singular K_s, whose n₋/n₀ split is round-off whatever the factorisation. A stable
-state (1x1 pivots, all positive, none small) is read off min/max of D without the full sign count.
+Cost of a dense count (a watched solve takes one per converged step). Rod-chain tangents are
+dense arrays filled to 4-15 % above 64 DoFs (a band along the node order); OpenBLAS's unblocked
+Bunch-Kaufman (dsytf2: rank-1 updates that skip the zero entries of the pivot column) factorises
+them 2-7x faster than the blocked one (dlasyf + dgemm, which is faster on full matrices), so
+matrices filled below ``UNBLOCKED_FILL`` (estimated on ~16 rows) are factorised unblocked; up to
+LAPACK's block size (nb = 64) both are the same code. Same algorithm, same pivot rule: only the
+order of the floating-point sums of the trailing update differs, so the pivots agree to rounding
+(measured on rod tangents: within 5e-14 of the largest) and the count can differ only where a
+pivot lies within rounding of zero or of the zero test — an exactly singular K_s, whose n₋/n₀
+split is round-off whatever the factorisation. A stable state (1x1 pivots, all positive, none
+small) is read off min/max of D without the full sign count.
 """
 
 from __future__ import annotations
