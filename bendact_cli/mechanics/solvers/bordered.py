@@ -45,7 +45,9 @@ import scipy.sparse.linalg as spla
 from bendact_cli.errors import DesignError
 from bendact_cli.mechanics import rotations as rot
 from bendact_cli.mechanics.solvers import stability as stab
+from bendact_cli.mechanics.solvers.banded import band_factor
 from bendact_cli.mechanics.solvers.newton import _Singular as _SingularN
+from bendact_cli.mechanics.solvers.newton import _GETRF, _method
 from bendact_cli.mechanics.solvers.newton import _solve as _solve_dense_or_sparse
 from bendact_cli.mechanics.solvers.newton import (FD_STEP, _measure, _merit, _Pattern, assemble_tangent,
                                                   load_maxima, lu_dense, lu_solve_dense,
@@ -404,20 +406,35 @@ _Singular = _SingularN
 
 
 def _solve_bordered(K, S, G, r, c, dense, work=None):
-    """Solve [[K, S], [G, 0]] [dq; dmu] = [r; -c] (dense LU or SuperLU); S, G None: no border.
+    """Solve [[K, S], [G, 0]] [dq; dmu] = [r; -c] (dense LU, band LU or SuperLU); S, G None: no border.
 
-    The border is equilibrated (unit-force sensitivities ~ 1, cosine gradients ~ 1/m against stiffnesses
+    ``dense``: True (dense LU), False (SuperLU) or the tangent's pattern (its ``solver``). The border
+    is equilibrated (unit-force sensitivities ~ 1, cosine gradients ~ 1/m against stiffnesses
     ~ EA/L): the unknowns' columns and the targets' rows are scaled to the tangent's size. ``work``: a
     dict kept by the caller, in which the dense bordered matrix (nf + m, nf + m) is allocated once and
-    filled in place at every call (no np.block per iteration)."""
+    filled in place at every call (no np.block per iteration).
+
+    Band LU with m > 0: block elimination — K [y Z] = [r S] with K's band LU, the Schur complement
+    G Z (m, m) by dense LU, dmu = (G Z)⁻¹ (G y + c), dq = y - Z dmu; the zero-pivot test runs on each
+    LU (K's pivots against its largest, the Schur complement's against the size of |G| |Z|). A K singular or nearly so (pivot ratio below ``BLOCK_PIVOT_RATIO``) while
+    the bordered matrix is regular (the unknowns hold a mode of K) is solved as the whole bordered
+    matrix instead, by dense LU or SuperLU (the block elimination would lose accuracy there)."""
     m = 0 if S is None else S.shape[1]
     nf = r.size
+    method = _method(dense)
+    is_dense = not sp.issparse(K)
     if m:
-        kmax = float(np.abs(K).max()) if dense else float(abs(K).max())
+        kmax = float(np.abs(K).max()) if is_dense else float(abs(K).max())
         alpha = kmax / np.maximum(np.abs(S).max(axis=0), 1e-300)
         beta = kmax / np.maximum(np.abs(G).max(axis=1), 1e-300)
         S, G, c = S * alpha[None, :], G * beta[:, None], c * beta
-    if dense:
+    if method == "banded":
+        if m == 0:
+            return band_factor(K, dense.band_plan, _Singular).solve(r)
+        sol = _block_elimination(K, dense.band_plan, S, G, r, c)
+        if sol is None:
+            method = "dense" if is_dense else "sparse"
+    if method == "dense":
         if m == 0:
             J = K
         else:
@@ -434,7 +451,7 @@ def _solve_bordered(K, S, G, r, c, dense, work=None):
         rhs[:nf] = r
         rhs[nf:] = -c
         sol = lu_solve_dense(*lu_dense(J), rhs)
-    else:
+    elif method == "sparse":
         J = K if m == 0 else sp.bmat([[K, sp.csc_matrix(S)], [sp.csc_matrix(G), None]], format="csc")
         try:
             lu = spla.splu(J.tocsc())
@@ -447,6 +464,56 @@ def _solve_bordered(K, S, G, r, c, dense, work=None):
     if m:
         sol[nf:] *= alpha
     return sol
+
+
+#: the block elimination of a bordered band solve needs K well away from singular: below this ratio of
+#: its smallest to largest band-LU pivot the whole bordered matrix is factorised instead
+BLOCK_PIVOT_RATIO = 1e-9
+
+
+def _block_elimination(K, plan, S, G, r, c):
+    """[dq; dmu] (nf + m,) of the (equilibrated) bordered system by block elimination on K's band LU,
+    or None when K is singular or nearly so (pivot ratio <= BLOCK_PIVOT_RATIO: the caller factorises the
+    whole bordered matrix). Raises _Singular on a zero pivot of the bordered system (over the pivots
+    of K's LU, or of the Schur complement's against |G| |Z|)."""
+    try:
+        lu = band_factor(K, plan, _Singular)
+    except _Singular as exc:
+        if "non-finite" in str(exc):
+            raise
+        return None
+    dK = np.abs(lu.diagonal)
+    if dK.min() <= BLOCK_PIVOT_RATIO * dK.max():
+        return None
+    nf, m = r.size, S.shape[1]
+    rhs = np.empty((nf, m + 1))
+    rhs[:, 0] = r
+    rhs[:, 1:] = S
+    Y = lu.solve(rhs)
+    y, Z = Y[:, 0], Y[:, 1:]
+    H = G @ Z
+    if not np.isfinite(H).all():
+        raise _Singular("non-finite tangent")
+    hlu, hpiv = _getrf_plain(H)
+    # the Schur complement's pivots against the size of the products they are summed from (H's scale
+    # is K⁻¹'s times the border's, no measure of K's pivots): a zero pivot there is a border that does
+    # not reach K's range (an unknown that moves nothing the targets measure)
+    lo, hi = float(np.abs(hlu.diagonal()).min()), float((np.abs(G) @ np.abs(Z)).max())
+    if not lo > 1e-13 * hi:
+        raise _Singular(f"zero pivot (min/max pivot {lo / hi if hi else 0.0:.1e})")
+    dmu = lu_solve_dense(hlu, hpiv, G @ y + c)
+    sol = np.empty(nf + m)
+    sol[:nf] = y - Z @ dmu
+    sol[nf:] = dmu
+    return sol
+
+
+def _getrf_plain(H):
+    """LAPACK getrf of a small dense matrix (m, m), no pivot test: (lu, piv)."""
+    lu, piv, info = _GETRF(H)
+    if info < 0:  # pragma: no cover - an argument error of the wrapper
+        raise ValueError(f"illegal value in argument {-info} of getrf")
+    return lu, piv
 
 
 # ====================================================================== solver
@@ -699,10 +766,10 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                 if guard is leap_guard:
                     # a watched step (m = 0): K⁻¹Δp as a second right-hand side, for the certification
                     rhs = np.column_stack([rf, dp])
-                    both = _solve_dense_or_sparse(K, rhs, pat.dense) if lu is None else lu_solve_dense(*lu, rhs)
+                    both = _solve_dense_or_sparse(K, rhs, pat) if lu is None else lu_solve_dense(*lu, rhs)
                     sol, last["comp"] = both[:, 0], both[:, 1]
                 else:
-                    sol = _solve_bordered(K, S, G, rf, c, pat.dense, work)
+                    sol = _solve_bordered(K, S, G, rf, c, pat, work)
             except _Singular as exc:
                 if first_of_path and it == 0 and not use_ls and singular_start == "stop":
                     raise _SingularStart(f"singular tangent at the start ({exc}): the supports leave a "
@@ -803,7 +870,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         n_end = count(K)
         try:
             comp = last["comp"] if reused and last["comp"] is not None else \
-                _solve_bordered(K, None, None, dp, np.zeros(0), pat.dense)
+                _solve_bordered(K, None, None, dp, np.zeros(0), pat)
         except _Singular:
             return f"the tangent at t = {t:.5g} is singular", None
         if n_end != n_stable:
@@ -861,13 +928,13 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                     if pat.dense:
                         # (the LU kept: the first iterate of the first step is this state, m = 0 and no
                         # parametric groups on a watched path, so its tangent is K_start)
-                        lu_start = lu_dense(K_start)
+                        lu_start = lu_dense(K_start, pat)
                         comp_start = lu_solve_dense(*lu_start, dp)
                         start_tangent[:] = [x_i, F_i, K_start, lu_start]
                         if key is not None and forces_of[0] is x_i:
                             _WATCH_START[0] = (key, forces_of[3], K_start, n_stable, lu_start)
                     else:
-                        comp_start = _solve_dense_or_sparse(K_start, dp, pat.dense)
+                        comp_start = _solve_dense_or_sparse(K_start, dp, pat)
                 except _SingularN:
                     comp_start = None
     comp_done = comp_start
@@ -940,7 +1007,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                 K_start = assemble_tangent(model, x, F, pat)
                 n_stable = count(K_start)
                 try:
-                    comp = comp_start = _solve_dense_or_sparse(K_start, dp, pat.dense)
+                    comp = comp_start = _solve_dense_or_sparse(K_start, dp, pat)
                 except _SingularN:
                     comp = None
             else:

@@ -35,14 +35,21 @@ import scipy.sparse.linalg as spla
 
 from bendact_cli.errors import DesignError
 from bendact_cli.mechanics import rotations as rot
+from bendact_cli.mechanics.solvers import banded
 from bendact_cli.mechanics.solvers.result import SolverResult
 
 __all__ = ["solve_newton", "impose_prescribed", "roundoff_floor", "element_tangent_fd", "assemble_tangent", "find_mechanism",
-           "DENSE_LIMIT", "FD_STEP"]
+           "DENSE_LIMIT", "FD_STEP", "LINEAR_SOLVER"]
 
-#: systems with at most this many free DoFs are factorised densely (LAPACK), larger ones by SuperLU
-#: (single-threaded; multi-threaded BLAS on mid-size matrices is slow on a loaded machine)
+#: tangents with at most this many free DoFs are assembled as dense arrays, larger ones as CSC
+#: matrices; each pattern's factorisation is then chosen by an operation count (:mod:`.banded`):
+#: dense LAPACK LU or the band LU of the reverse Cuthill-McKee numbering for a dense K, the band LU
+#: or SuperLU (single-threaded) for a CSC K
 DENSE_LIMIT = 150
+#: the factorisation of the Newton tangent: "auto" (by the operation count of :func:`.banded.choose`),
+#: "lu" (dense LAPACK LU for a dense K, SuperLU for a CSC K: the choice before the band LU existed) or
+#: "banded" (the band LU wherever K has a pattern)
+LINEAR_SOLVER = "auto"
 #: relative step of the central differences (≈ cube root of machine epsilon)
 FD_STEP = 6e-6
 
@@ -117,7 +124,7 @@ class _Pattern:
             if len(_Pattern._cache) >= _Pattern._CACHE_SIZE:
                 _Pattern._cache.pop(next(iter(_Pattern._cache)))
             _Pattern._cache[key] = hit
-        self.free_idx, self.nf, index, self._layout_box, self.idx6, self.dense_keys = hit
+        self.free_idx, self.nf, index, self._layout_box, self.idx6, self.dense_keys, self._band_box = hit
         self.dense = self.nf <= DENSE_LIMIT
         self.groups = [(g,) + ix for g, ix in zip(groups, index)]
 
@@ -145,23 +152,56 @@ class _Pattern:
         idx6 = (free_idx % 6) * n + free_idx // 6
         # the dense scatter keys of all groups, concatenated once (the order of ``index``)
         dense_keys = np.concatenate([ix[3] for ix in index]) if index else np.zeros(0, np.int64)
-        return free_idx, nf, index, [None], idx6, dense_keys
+        return free_idx, nf, index, [None], idx6, dense_keys, [None]
 
     @property
     def _csc_layout(self):
-        return self._layout_box[0]
-
-    def csc(self, vals) -> sp.csc_matrix:
-        """CSC matrix (nf, nf) from the concatenated per-group entry values (in the order of
-        ``self.groups``' (r, c) index arrays; duplicates summed). The sparsity layout is computed
-        once per pattern, so each assembly is a bincount, not a COO -> CSC conversion."""
+        """(inverse, indices, indptr, nnz) of the CSC layout of K's structural entries (computed once
+        per pattern): ``inverse`` maps the concatenated per-group entries to the CSC data."""
         if self._layout_box[0] is None:
             r = np.concatenate([g[2] for g in self.groups]) if self.groups else np.zeros(0, int)
             c = np.concatenate([g[3] for g in self.groups]) if self.groups else np.zeros(0, int)
             keys, inverse = np.unique(c.astype(np.int64) * self.nf + r, return_inverse=True)
             indptr = np.searchsorted(keys // self.nf, np.arange(self.nf + 1))
             self._layout_box[0] = (inverse, (keys % self.nf).astype(np.int32), indptr.astype(np.int32), keys.size)
-        inverse, indices, indptr, nnz = self._layout_box[0]
+        return self._layout_box[0]
+
+    def _band(self):
+        """(BandPlan, the operation-count choice for this pattern's assembly format), computed once
+        (cached with the pattern; the choice per format: DENSE_LIMIT may differ between calls)."""
+        if self._band_box[0] is None:
+            _, indices, indptr, _ = self._csc_layout
+            cols = np.repeat(np.arange(self.nf), np.diff(indptr))
+            self._band_box[0] = (banded.BandPlan(self.nf, indices, cols, layout=(indices, indptr)), {})
+        plan, choice = self._band_box[0]
+        method = choice.get(self.dense)
+        if method is None:
+            method = choice[self.dense] = banded.choose(plan, self.dense)
+        return plan, method
+
+    @property
+    def band_plan(self) -> banded.BandPlan:
+        """Ordering, half-bandwidths and gather indices of the band LU (:class:`.banded.BandPlan`)."""
+        return self._band()[0]
+
+    @property
+    def solver(self) -> str:
+        """The factorisation of this pattern's tangents: "dense" (LAPACK getrf), "banded" (gbtrf on
+        the band numbering) or "sparse" (SuperLU), by ``LINEAR_SOLVER`` (default: the operation count
+        of :func:`.banded.choose`)."""
+        if LINEAR_SOLVER == "lu":
+            return "dense" if self.dense else "sparse"
+        if self.nf == 0:
+            return "dense" if self.dense else "sparse"
+        if LINEAR_SOLVER == "banded":
+            return "banded"
+        return self._band()[1]
+
+    def csc(self, vals) -> sp.csc_matrix:
+        """CSC matrix (nf, nf) from the concatenated per-group entry values (in the order of
+        ``self.groups``' (r, c) index arrays; duplicates summed). The sparsity layout is computed
+        once per pattern, so each assembly is a bincount, not a COO -> CSC conversion."""
+        inverse, indices, indptr, nnz = self._csc_layout
         data = np.bincount(inverse, weights=vals, minlength=nnz)
         return sp.csc_matrix((data, indices, indptr), shape=(self.nf, self.nf))
 
@@ -220,10 +260,15 @@ def _parity(perm) -> float:
 _GETRF, _GETRS = sla.get_lapack_funcs(("getrf", "getrs"), dtype=np.float64)
 
 
-def lu_dense(J):
+def lu_dense(J, pattern=None):
     """LU of a dense square matrix J (nf, nf) by LAPACK getrf with partial pivoting: (lu, piv) as
     scipy's ``lu_factor``. Raises _Singular on non-finite entries or a pivot below 1e-13 of the
-    largest (in magnitude)."""
+    largest (in magnitude). ``pattern`` (the :class:`_Pattern` of J, a tangent): when its solver is
+    "banded", the band LU instead — (:class:`.banded.BandLU`, its pivots), which
+    :func:`lu_solve_dense` takes the same way."""
+    if pattern is not None and _method(pattern) == "banded":
+        lu = banded.band_factor(J, pattern.band_plan, _Singular)
+        return lu, lu.piv
     if not np.isfinite(J).all():
         raise _Singular("non-finite tangent")
     lu, piv, info = _GETRF(J)
@@ -238,19 +283,36 @@ def lu_dense(J):
 
 
 def lu_solve_dense(lu, piv, r):
-    """Solve with the factors of :func:`lu_dense`: r (nf,) or (nf, k)."""
+    """Solve with the factors of :func:`lu_dense` (dense or band): r (nf,) or (nf, k)."""
+    if isinstance(lu, banded.BandLU):
+        return lu.solve(r)
     x, info = _GETRS(lu, piv, r)
     if info != 0:  # pragma: no cover - an argument error of the wrapper
         raise ValueError(f"illegal value in argument {-info} of getrs")
     return x
 
 
+def _method(dense) -> str:
+    """The factorisation named by a solve's ``dense`` argument: a bool (True: dense LU, False:
+    SuperLU) or the tangent's :class:`_Pattern` (its ``solver``)."""
+    if dense is True or dense is False:
+        return "dense" if dense else "sparse"
+    if isinstance(dense, _Pattern):
+        return dense.solver
+    return "dense" if dense else "sparse"
+
+
 def _solve(K, r, dense, det_sign=None):
-    """Solve K x = r (dense LAPACK LU or SuperLU). ``det_sign`` (a list): the sign of
+    """Solve K x = r. ``dense``: True (dense LAPACK LU), False (SuperLU) or the :class:`_Pattern` of
+    K (its ``solver``: dense, band LU of :mod:`.banded` or SuperLU). ``det_sign`` (a list): the sign of
     det K from the LU (pivots' parity x signs of U's diagonal) is appended — free, and it flips when
     an eigenvalue crosses zero (the stability watch of the iterates); sparse: from SuperLU's
-    permutations and U."""
-    if dense:
+    permutations and U; banded: gbtrf's interchanges and U (the symmetric permutation of the band
+    numbering leaves det K unchanged)."""
+    method = _method(dense)
+    if method == "banded":
+        return banded.band_factor(K, dense.band_plan, _Singular, det_sign).solve(r)
+    if method == "dense":
         if not np.isfinite(K).all():
             raise _Singular("non-finite tangent")
         lu, piv, info = _GETRF(K)

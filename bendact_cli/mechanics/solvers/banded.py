@@ -1,0 +1,231 @@
+"""Banded LU of the Newton tangent: ordering, gather, LAPACK gbtrf / gbtrs, and the solver choice.
+
+A rod is a chain: numbered along its length, its tangent (nf, nf) is a band matrix of half-bandwidth
+~ 2 x (DoFs per node) - 1 (11 for a spatial rod, 5 for a planar one), and a band LU costs
+O(nf b²) instead of the dense O(nf³) or SuperLU's per-entry overhead (OpenSees solves its rods with a
+banded solver for the same reason). Structures that are not a single chain (a tied arch with the tie
+cable between its supports, rigid links, two arches of a footbridge tied by cross beams) are numbered
+by reverse Cuthill-McKee (``scipy.sparse.csgraph``) on the free-DoF graph of the element
+connectivity, which keeps a ring (arch + tie) or a ladder (two arches) at a small multiple of the rod's
+band; when the natural node-major numbering is narrower it is kept.
+
+:class:`BandPlan` holds, per tangent pattern (computed once from the structural entries, cached with
+the pattern): the permutation P (the band matrix is P K Pᵀ, a *symmetric* permutation, so det and the
+solution map back exactly), the lower / upper half-bandwidths kl, ku, and the gather index arrays that
+copy the structural entries of K — a dense (nf, nf) array or the pattern's CSC matrix, whatever
+:func:`~.newton.assemble_tangent` returns — into LAPACK's band storage in one ``take`` / ``put``.
+
+The choice (:func:`choose`): an operation count of each factorisation (one factorisation and two
+right-hand sides per Newton iteration, a watched iteration's), with the per-call and per-entry
+overheads of the wrappers on this machine, in µs:
+
+* dense getrf / getrs: ``DENSE_CALL + DENSE_PER_ENTRY nf² + ((2/3) nf³ + 4 nf²) / DENSE_RATE``;
+* band gbtrf / gbtrs: ``BAND_CALL + nf (BAND_PER_DOF + BAND_PER_STORED ldab)
+  + nf (2 kl (kl + ku) + 4 (2 kl + ku)) / BAND_RATE`` (ldab = 2 kl + ku + 1 stored entries per
+  column: the buffer, the gather and gbtrf's column loop);
+* SuperLU (only above the dense-assembly limit, where K arrives as CSC):
+  ``SPARSE_CALL + SPARSE_PER_ENTRY nnz(K)`` — a lower bound of its cost (no fill; SuperLU's fill and
+  supernode work only add to it), so the band LU is chosen only where it beats the best SuperLU
+  could do. Structures whose graph has no narrow numbering (a hub node tied to many, a fine 2-D grid
+  shell) keep SuperLU.
+
+Crossovers this gives: a dense K (at most DENSE_LIMIT = 150 free DoFs) goes to the band LU from
+~60 free DoFs for a spatial rod (b = 11), ~40 for a planar one (b = 5), ~110 for the Table 24 tied
+arch (b = 26 after RCM: the rod and the cable polygon side by side); a CSC K goes to the band LU up to
+a half-bandwidth of ~40-60 for rod-like graphs.
+The constants are timings of benchmarks/bench_linear.py on this 2-core machine (CPU time, best of
+many); they only move the crossovers, never a result beyond round-off. Pure NumPy / SciPy.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+__all__ = ["BandPlan", "BandLU", "band_factor", "choose", "estimated_cost"]
+
+#: LAPACK's band LU with partial pivoting, fetched once (the scipy.linalg wrappers' checks cost more
+#: than the factorisation of a rod's tangent)
+_GBTRF, _GBTRS = sla.get_lapack_funcs(("gbtrf", "gbtrs"), dtype=np.float64)
+
+# ---- the cost model of :func:`choose` [µs, flops/µs] (see the module docstring); fitted to the
+# timings of synthetic full-band matrices (nf 30-6000, b 2-60) on this machine, 1 BLAS thread
+#: dense getrf + getrs: per call, per entry of K (the finiteness check, the copy) and the flop rate
+DENSE_CALL = 17.0
+DENSE_PER_ENTRY = 0.0046
+DENSE_RATE = 3.8e4
+#: band gbtrf + gbtrs: per call (two wrappers, index bookkeeping), per DoF, per stored band entry
+#: (zeroing, gather, gbtrf's column loop) and the flop rate
+BAND_CALL = 24.0
+BAND_PER_DOF = 0.11
+BAND_PER_STORED = 0.0028
+BAND_RATE = 1.0e4
+#: SuperLU: per call and per structural entry of K (lower bound: no fill)
+SPARSE_CALL = 80.0
+SPARSE_PER_ENTRY = 0.07
+
+
+class _BandSingular(Exception):
+    """A zero pivot of the band LU (raised as the caller's singular-tangent exception)."""
+
+
+class BandPlan:
+    """Ordering, half-bandwidths and gather indices of one tangent pattern.
+
+    ``rows``, ``cols``: the structural entries of K (duplicates allowed; kept unique in the order of
+    CSC data, sorted by ``cols * nf + rows``, the order of the pattern's CSC matrices). Attributes: ``perm`` (nf,) new -> old DoF (the band
+    matrix is ``K[perm][:, perm]``), ``kl``, ``ku``, ``ldab = 2 kl + ku + 1`` (LAPACK storage with
+    room for the fill of the pivoting), ``src`` (nnz,) flat indices of the entries in a C-ordered
+    dense K, ``dst`` (nnz,) their flat indices in the band storage buffer (ldab * nf, the Fortran
+    layout of (ldab, nf)), ``ordering`` "natural" or "rcm"."""
+
+    def __init__(self, nf: int, rows, cols, layout=None):
+        keys = np.unique(np.asarray(cols, np.int64) * nf + np.asarray(rows, np.int64))
+        rows, cols = keys % nf, keys // nf
+        self.nf = nf
+        self.nnz = keys.size
+        natural = _half_bandwidths(rows, cols) if rows.size else (0, 0)
+        perm = np.arange(nf)
+        ordering = "natural"
+        if nf > 2 and rows.size:
+            graph = sp.csr_matrix((np.ones(rows.size, np.int8), (rows, cols)), shape=(nf, nf))
+            p = np.asarray(reverse_cuthill_mckee(graph, symmetric_mode=False), np.int64)
+            inv = np.empty(nf, np.int64)
+            inv[p] = np.arange(nf)
+            bw = _half_bandwidths(inv[rows], inv[cols])
+            if max(bw) < max(natural):
+                perm, natural, ordering = p, bw, "rcm"
+        self.perm = perm
+        self.ordering = ordering
+        self.inverse = np.empty(nf, np.int64)
+        self.inverse[perm] = np.arange(nf)
+        self.identity = ordering == "natural"
+        self.kl, self.ku = (int(v) for v in natural)
+        self.ldab = 2 * self.kl + self.ku + 1
+        i, j = self.inverse[rows], self.inverse[cols]
+        self.src = rows * nf + cols
+        self.dst = (self.kl + self.ku + i - j) + j * self.ldab
+        self.diag_row = self.kl + self.ku
+        # the CSC layout (indices, indptr) of K's structural entries (the order of ``dst``); the
+        # pattern passes its own arrays, so that its matrices are recognised without a comparison
+        if layout is None:
+            layout = (rows.astype(np.int32), np.searchsorted(cols, np.arange(nf + 1)).astype(np.int32))
+        self.layout = layout
+
+    # ---- gather
+    def band_of(self, K) -> np.ndarray:
+        """LAPACK band storage (ldab, nf) (Fortran-ordered, a fresh buffer) of P K Pᵀ: K a dense
+        (nf, nf) array or a CSC matrix, both with the plan's structure (entries outside it are zero
+        for a dense K; a CSC matrix with another layout is gathered entry by entry)."""
+        buf = np.zeros(self.ldab * self.nf)
+        if sp.issparse(K):
+            K = K.tocsc()
+            if K.nnz == self.nnz and self._same_layout(K):
+                buf[self.dst] = K.data
+            else:
+                coo = K.tocoo()
+                i, j = self.inverse[coo.row], self.inverse[coo.col]
+                d = i - j
+                if np.any((d > self.kl) | (-d > self.ku)):
+                    raise ValueError("the matrix has entries outside the plan's band")
+                np.add.at(buf, (self.kl + self.ku + d) + j * self.ldab, coo.data)
+        else:
+            buf[self.dst] = np.take(K, self.src)
+        return buf.reshape(self.nf, self.ldab).T
+
+    def _same_layout(self, K) -> bool:
+        ind, ptr = self.layout
+        if (K.indices is ind or K.indices.base is ind) and (K.indptr is ptr or K.indptr.base is ptr):
+            return True
+        return np.array_equal(K.indices, ind) and np.array_equal(K.indptr, ptr)
+
+    def cost(self, nrhs: int = 2) -> float:
+        """Estimated CPU time [µs] of one band factorisation and ``nrhs`` solves (module docstring)."""
+        return estimated_cost("banded", self.nf, self.nnz, self.kl, self.ku, nrhs)
+
+
+def _half_bandwidths(rows, cols):
+    d = rows - cols
+    return int(max(d.max(), 0)), int(max((-d).max(), 0))
+
+
+def estimated_cost(method: str, nf: int, nnz: int, kl: int = 0, ku: int = 0, nrhs: int = 2) -> float:
+    """Estimated CPU time [µs] of one factorisation and ``nrhs`` solves of an (nf, nf) tangent with
+    ``nnz`` structural entries by ``method`` ("dense", "banded" with half-bandwidths kl, ku, "sparse")."""
+    if method == "dense":
+        return DENSE_CALL + DENSE_PER_ENTRY * nf ** 2 + ((2.0 / 3.0) * nf ** 3 + 2.0 * nrhs * nf ** 2) / DENSE_RATE
+    if method == "banded":
+        ldab = 2 * kl + ku + 1
+        flops = nf * (2.0 * kl * (kl + ku) + 2.0 * nrhs * (2 * kl + ku))
+        return BAND_CALL + nf * (BAND_PER_DOF + BAND_PER_STORED * ldab) + flops / BAND_RATE
+    if method == "sparse":
+        return SPARSE_CALL + SPARSE_PER_ENTRY * nnz
+    raise ValueError(f"unknown method {method!r}")
+
+
+def choose(plan: BandPlan, dense_assembly: bool) -> str:
+    """The factorisation of a pattern: "dense" or "banded" when K is assembled dense, "banded" or
+    "sparse" (SuperLU) when it is assembled CSC — whichever :func:`estimated_cost` says is cheaper."""
+    other = "dense" if dense_assembly else "sparse"
+    if plan.nf == 0:
+        return other
+    band = plan.cost()
+    return "banded" if band < estimated_cost(other, plan.nf, plan.nnz) else other
+
+
+class BandLU:
+    """Band LU factors of P K Pᵀ (``lub`` (ldab, nf) LAPACK storage, ``piv`` (nf,) 0-based row
+    interchanges) with the plan that maps back to K's numbering."""
+
+    __slots__ = ("lub", "piv", "plan")
+
+    def __init__(self, lub, piv, plan):
+        self.lub, self.piv, self.plan = lub, piv, plan
+
+    @property
+    def diagonal(self) -> np.ndarray:
+        """U's diagonal (nf,) (of the permuted matrix)."""
+        return self.lub[self.plan.diag_row]
+
+    def det_sign(self) -> float:
+        """sign det K: the row interchanges' parity x the signs of U's diagonal (the symmetric
+        permutation P K Pᵀ has the determinant of K)."""
+        swaps = int(np.count_nonzero(self.piv != np.arange(self.piv.size)))
+        return (-1.0) ** swaps * float(np.prod(np.sign(self.diagonal)))
+
+    def solve(self, r) -> np.ndarray:
+        """x (nf,) or (nf, k) with K x = r."""
+        plan = self.plan
+        rp = r if plan.identity else r[plan.perm]
+        x, info = _GBTRS(self.lub, plan.kl, plan.ku, rp, self.piv)
+        if info != 0:  # pragma: no cover - an argument error of the wrapper
+            raise ValueError(f"illegal value in argument {-info} of gbtrs")
+        if plan.identity:
+            return x
+        out = np.empty_like(x)
+        out[plan.perm] = x
+        return out
+
+
+def band_factor(K, plan: BandPlan, singular=_BandSingular, det_sign=None) -> BandLU:
+    """Band LU of K (dense or CSC, the plan's structure) by LAPACK gbtrf with partial pivoting.
+    Raises ``singular`` (an exception class) on non-finite entries or a pivot below 1e-13 of the
+    largest in magnitude (the test of the dense LU). ``det_sign`` (a list): sign det K is appended
+    before the pivot test (as the dense solve does)."""
+    ab = plan.band_of(K)
+    if not np.isfinite(ab).all():
+        raise singular("non-finite tangent")
+    lub, piv, info = _GBTRF(ab, plan.kl, plan.ku, overwrite_ab=1)
+    if info < 0:  # pragma: no cover - an argument error of the wrapper
+        raise ValueError(f"illegal value in argument {-info} of gbtrf")
+    lu = BandLU(lub, piv, plan)
+    if det_sign is not None:
+        det_sign.append(lu.det_sign())
+    dU = np.abs(lu.diagonal)
+    if dU.size:
+        lo, hi = dU.min(), dU.max()
+        if lo <= 1e-13 * hi:
+            raise singular(f"zero pivot (min/max pivot {lo / hi:.1e})")
+    return lu

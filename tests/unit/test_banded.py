@@ -1,0 +1,449 @@
+"""The band LU of the Newton tangent (issue 14 goal 2, mechanics/solvers/banded.py).
+
+Checked against independent solvers: numpy's dense solve and determinant on random band systems of
+many sizes / bandwidths / numberings (a band, a shuffled band, a ring, dense and CSC input), the dense
+LAPACK LU and SuperLU on real tangents (rods planar and spatial, tied arches with their cable polygon,
+rigid deviator links, two braced arches in 3D, a 10 000-element cantilever), the block system of the
+bordered solve; the zero-pivot and mechanism paths; the operation-count choice; Newton's iteration
+counts on the rod families against the dense / SuperLU solve it replaces.
+"""
+
+import dataclasses
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from bendact_cli.mechanics import rotations as rot
+from bendact_cli.mechanics.elements.beam_gem import BeamGEM
+from bendact_cli.mechanics.model import BeamSection, ModelBuilder, straight_rod
+from bendact_cli.mechanics.solvers import banded, bordered, newton
+from bendact_cli.mechanics.solvers.bordered import _solve_bordered
+from bendact_cli.mechanics.solvers.newton import (_Pattern, _Singular, _solve, assemble_tangent, lu_dense,
+                                                  lu_solve_dense, solve_newton)
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "verification"))
+from test_ch3_formfinding import L_ELASTICA, bathe_model, clamped_arc_model  # noqa: E402
+
+SEC = BeamSection(EA=1e8, GA2=4e7, GA3=4e7, GJ=2e4, EI2=1e4, EI3=1.5e4)
+EPS = np.finfo(float).eps
+
+
+def cantilever(n, planar=False):
+    x, F = straight_rod((0, 0, 0), (10.0, 0, 0), n)
+    b = ModelBuilder()
+    b.add_nodes(x, F)
+    b.add_group(BeamGEM.chain(0, n, SEC, 10.0 / n))
+    b.hold(0, "all")
+    b.add_load(n, force=(0.0, 3.0, 0.3))
+    m = b.build()
+    return m.planar() if planar else m
+
+
+def perturbed_tangent(m, seed=0):
+    """(pattern, K) at a state off equilibrium with large rotations."""
+    rng = np.random.default_rng(seed)
+    Lc = m.characteristic_length()
+    x = m.target_positions(m.positions + 0.1 * Lc * rng.standard_normal(m.positions.shape))
+    F = m.target_frames(np.einsum("ijn,jkn->ikn", rot.expm_so3(0.5 * rng.standard_normal((3, m.n_nodes))), m.frames))
+    pat = _Pattern(m, m.free_dofs())
+    return pat, assemble_tangent(m, x, F, pat)
+
+
+def random_structure(nf, b, kind, rng):
+    """(rows, cols) of a symmetric structure: a band of half-width b, the same shuffled, or a ring (a
+    band plus the couplings of the first and last b DoFs: a chain closed by a tie)."""
+    i, j = np.nonzero(np.abs(np.subtract.outer(np.arange(nf), np.arange(nf))) <= b)
+    if kind == "ring" and nf > 2 * b + 2:
+        a = np.arange(b + 1)
+        e = nf - 1 - np.arange(b + 1)
+        ii, jj = np.meshgrid(a, e, indexing="ij")
+        i = np.concatenate([i, ii.ravel(), jj.ravel()])
+        j = np.concatenate([j, jj.ravel(), ii.ravel()])
+    if kind == "shuffled":
+        p = rng.permutation(nf)
+        i, j = p[i], p[j]
+    return i, j
+
+
+def random_matrix(nf, i, j, rng):
+    """A well-conditioned (diagonally dominant, non-symmetric) matrix on the structure (i, j)."""
+    A = np.zeros((nf, nf))
+    A[i, j] = rng.standard_normal(i.size)
+    A[np.arange(nf), np.arange(nf)] += np.abs(A).sum(axis=1) + 1.0
+    return A * rng.choice([-1.0, 1.0], nf)[:, None]   # row signs: det of either sign
+
+
+# ----------------------------------------------------------------------------- random band systems
+@pytest.mark.parametrize("kind", ["band", "shuffled", "ring"])
+def test_band_lu_equals_the_dense_solve_on_random_systems(kind):
+    rng = np.random.default_rng({"band": 1, "shuffled": 2, "ring": 3}[kind])
+    for nf in (1, 2, 7, 40, 151, 400):
+        for b in (0, 1, 3, 11, 30):
+            if b >= nf:
+                continue
+            i, j = random_structure(nf, b, kind, rng)
+            A = random_matrix(nf, i, j, rng)
+            plan = banded.BandPlan(nf, i, j)
+            # the numbering recovers a narrow band: the band itself, a shuffled band and a ring by RCM
+            # (a ring's RCM band folds the chain and its tie: ~2-4 times the chain's)
+            assert max(plan.kl, plan.ku) <= (b if kind == "band" else 4 * b + 2)
+            if kind == "ring" and nf > 4 * b + 4:
+                assert plan.ordering == "rcm"
+            R = rng.standard_normal((nf, 3))
+            ref = np.linalg.solve(A, R)
+            for K in (A, sp.csc_matrix(A)):
+                sign = []
+                lu = banded.band_factor(K, plan, det_sign=sign)
+                x = lu.solve(R)
+                assert np.abs(x - ref).max() <= 1e-10 * np.abs(ref).max()
+                x1 = lu.solve(R[:, 0])
+                assert x1.shape == (nf,) and np.abs(x1 - ref[:, 0]).max() <= 1e-10 * np.abs(ref).max()
+                assert sign[0] == np.linalg.slogdet(A)[0]
+
+
+def test_band_gather_of_a_csc_matrix_in_another_layout():
+    """A CSC matrix whose layout is not the plan's (explicit zeros dropped, unsorted duplicates) is
+    gathered entry by entry; an entry outside the band is refused."""
+    rng = np.random.default_rng(4)
+    nf, b = 30, 3
+    i, j = random_structure(nf, b, "band", rng)
+    A = random_matrix(nf, i, j, rng)
+    plan = banded.BandPlan(nf, i, j)
+    coo = sp.coo_matrix(A)
+    half = 0.5 * coo.data
+    K = sp.coo_matrix((np.concatenate([half, half]), (np.concatenate([coo.row, coo.row]),
+                                                        np.concatenate([coo.col, coo.col]))), shape=A.shape).tocsc()
+    K.data[:3] = 0.0
+    K.eliminate_zeros()
+    A2 = K.toarray()
+    r = rng.standard_normal(nf)
+    assert np.allclose(banded.band_factor(K, plan).solve(r), np.linalg.solve(A2, r), rtol=1e-12, atol=1e-14)
+    far = sp.csc_matrix(([1.0], ([0], [nf - 1])), shape=(nf, nf)) + sp.csc_matrix(A)
+    with pytest.raises(ValueError, match="outside"):
+        banded.band_factor(far, plan)
+
+
+def test_band_lu_reports_zero_pivots_and_non_finite_entries():
+    rng = np.random.default_rng(5)
+    nf, b = 40, 4
+    i, j = random_structure(nf, b, "band", rng)
+    plan = banded.BandPlan(nf, i, j)
+    A = random_matrix(nf, i, j, rng)
+    Z = A.copy()
+    Z[17] = 0.0                                      # a DoF without stiffness
+    with pytest.raises(_Singular, match="zero pivot"):
+        _solve_band(Z, plan)
+    N = A.copy()
+    N[3, 3] = np.nan
+    with pytest.raises(_Singular, match="non-finite"):
+        _solve_band(N, plan)
+    # the dense test gives the same verdicts
+    for M in (Z, N):
+        with pytest.raises(_Singular):
+            _solve(M, np.ones(nf), True)
+
+
+def _solve_band(K, plan):
+    return banded.band_factor(K, plan, _Singular).solve(np.ones(plan.nf))
+
+
+def test_rank_deficient_band_matrix_is_singular_for_band_and_dense_lu():
+    """A band matrix of rank nf - 1 (a rod's rigid-body mode: the stiffness of a free-free chain of
+    springs) is reported singular by both LUs."""
+    nf = 60
+    k = 1.0 + np.random.default_rng(6).random(nf - 1)
+    A = np.zeros((nf, nf))
+    for e, ke in enumerate(k):                     # (a test fixture: the spring chain's assembly)
+        A[e:e + 2, e:e + 2] += ke * np.array([[1.0, -1.0], [-1.0, 1.0]])
+    i, j = np.nonzero(A)
+    plan = banded.BandPlan(nf, i, j)
+    assert (plan.kl, plan.ku) == (1, 1)
+    with pytest.raises(_Singular):
+        _solve_band(A, plan)
+    with pytest.raises(_Singular):
+        _solve(A, np.ones(nf), True)
+
+
+# ----------------------------------------------------------------------------- real tangents
+def _tied_arch_tangents(params):
+    """The tangents (pattern, K) the staged tied-arch engine factorises (the last of each pattern)."""
+    from bendact_cli.design.tied_arch import analyse_tied_arch
+
+    seen = {}
+    orig = bordered.assemble_tangent
+
+    def spy(model, x, F, pat=None):
+        K = orig(model, x, F, pat)
+        seen[id(pat.free_idx)] = (pat, K.copy())
+        return K
+
+    bordered.assemble_tangent = spy
+    try:
+        analyse_tied_arch(params, ())
+    finally:
+        bordered.assemble_tangent = orig
+    return list(seen.values())
+
+
+def _arch_params():
+    import test_staged_vs_tied_arch as arches
+
+    t24 = arches.table24_params()
+    return [t24, dataclasses.replace(t24, elements_per_segment=40),
+            arches.arch(8.0, 7, 0.6, EI=120e3, deviator_joint="rigid", elements_per_segment=3)]
+
+
+def _check_against(pat, K, Kref_solve, rng):
+    R = rng.standard_normal((pat.nf, 2))
+    x = banded.band_factor(K, pat.band_plan, _Singular).solve(R)
+    ref = Kref_solve(R)
+    Kd = K.toarray() if sp.issparse(K) else K
+    # backward error of round-off size, forward difference within the conditioning's round-off
+    back = np.abs(Kd @ x - R).max() / (np.abs(Kd).max() * np.abs(x).max())
+    assert back < 1e-14
+    cond = np.linalg.cond(Kd)
+    assert np.abs(x - ref).max() <= max(1e-10, 10 * cond * EPS) * np.abs(ref).max()
+
+
+@pytest.mark.parametrize("case", ["rods", "arches"])
+def test_band_lu_equals_the_dense_lu_on_real_tangents(case):
+    rng = np.random.default_rng(7)
+    if case == "rods":
+        pairs = [perturbed_tangent(m, s) for s, m in enumerate(
+            [clamped_arc_model(n, L_ELASTICA) for n in (4, 10, 40, 80)] + [bathe_model(8)]
+            + [cantilever(n) for n in (3, 10, 30, 120)] + [cantilever(200, planar=True)])]
+    else:
+        pairs = [pk for p in _arch_params() for pk in _tied_arch_tangents(p)]
+    for pat, K in pairs:
+        Kd = K.toarray() if sp.issparse(K) else K
+        _check_against(pat, K, lambda R: np.linalg.solve(Kd, R), rng)
+    if case == "arches":
+        # the tie between the supports closes a ring: RCM narrows the band of the node-major numbering
+        assert any(pat.band_plan.ordering == "rcm" for pat, _ in pairs)
+
+
+def test_band_lu_on_two_braced_arches_in_3d():
+    """The footbridge layout in miniature (two arches, struts, X diagonals; 3D): its tangents, numbered
+    by RCM, against the dense solve."""
+    import test_staged_3d as s3
+
+    seen = {}
+    orig = bordered.assemble_tangent
+
+    def spy(model, x, F, pat=None):
+        K = orig(model, x, F, pat)
+        seen[id(pat.free_idx)] = (pat, K.copy())
+        return K
+
+    bordered.assemble_tangent = spy
+    try:
+        s3.run()
+    finally:
+        bordered.assemble_tangent = orig
+    rng = np.random.default_rng(8)
+    assert len(seen) >= 2
+    for pat, K in seen.values():
+        Kd = K.toarray() if sp.issparse(K) else K
+        _check_against(pat, K, lambda R: np.linalg.solve(Kd, R), rng)
+
+
+@pytest.mark.parametrize("n", [1000, 10000])
+def test_band_lu_equals_superlu_on_long_3d_cantilevers(n):
+    pat, K = perturbed_tangent(cantilever(n), 3)
+    assert sp.issparse(K) and pat.solver == "banded" and pat.band_plan.kl == 11
+    rng = np.random.default_rng(9)
+    R = rng.standard_normal((pat.nf, 2))
+    x = banded.band_factor(K, pat.band_plan, _Singular).solve(R)
+    ref = spla.splu(K.tocsc()).solve(R)
+    back = np.abs(K @ x - R).max() / (abs(K).max() * np.abs(x).max())
+    assert back < 1e-14
+    # (no dense condition number at this size: the two LUs' solutions agree to round-off amplified
+    # by the slenderness, cond ~ (n L / r)^2 ~ 1e11 here)
+    assert np.abs(x - ref).max() <= 1e-6 * np.abs(ref).max()
+
+
+# ----------------------------------------------------------------------------- the solvers' entry points
+def test_solve_lu_dense_and_det_sign_through_the_pattern(monkeypatch):
+    """_solve / lu_dense / lu_solve_dense with a pattern whose solver is the band LU: the dense LU's
+    solution and sign det K (the watch's and the factor reuse's paths)."""
+    monkeypatch.setattr(newton, "LINEAR_SOLVER", "banded")
+    rng = np.random.default_rng(10)
+    for m in (cantilever(12), clamped_arc_model(40, L_ELASTICA), cantilever(60)):
+        pat, K = perturbed_tangent(m, 1)
+        assert pat.solver == "banded"
+        Kd = K.toarray() if sp.issparse(K) else K
+        r = rng.standard_normal((pat.nf, 2))
+        sign = []
+        x = _solve(K, r, pat, det_sign=sign)
+        assert np.allclose(x, np.linalg.solve(Kd, r), rtol=1e-8, atol=1e-10 * np.abs(x).max())
+        assert sign[0] == np.linalg.slogdet(Kd)[0]
+        if not sp.issparse(K):
+            lu = lu_dense(K, pat)
+            assert isinstance(lu[0], banded.BandLU)
+            assert np.array_equal(lu_solve_dense(*lu, r), x)
+    monkeypatch.setattr(newton, "LINEAR_SOLVER", "lu")
+    pat, K = perturbed_tangent(cantilever(12), 1)
+    assert pat.solver == "dense" and not isinstance(lu_dense(K, pat)[0], banded.BandLU)
+
+
+@pytest.mark.parametrize("n", [12, 40])
+def test_bordered_band_solve_equals_the_block_system(monkeypatch, n):
+    """Block elimination on the band LU = np.linalg.solve of [[K, S], [G, 0]] (badly scaled border),
+    dense K (n = 12) and CSC K (n = 40)."""
+    monkeypatch.setattr(newton, "LINEAR_SOLVER", "banded")
+    rng = np.random.default_rng(11)
+    pat, K = perturbed_tangent(cantilever(n), 2)
+    Kd = K.toarray() if sp.issparse(K) else K
+    nf = pat.nf
+    for m in (1, 2, 5):
+        S = rng.standard_normal((nf, m))
+        G = 1e-2 * rng.standard_normal((m, nf))
+        r, c = rng.standard_normal(nf), 1e-3 * rng.standard_normal(m)
+        J = np.block([[Kd, S], [G, np.zeros((m, m))]])
+        ref = np.linalg.solve(J, np.concatenate([r, -c]))
+        sol = _solve_bordered(K, S, G, r, c, pat, {})
+        cond = np.linalg.cond(J)
+        assert np.abs(sol - ref).max() <= max(1e-10, 10 * cond * EPS) * np.abs(ref).max()
+        # the same as the dense / SuperLU bordered solve it replaces
+        old = _solve_bordered(K, S, G, r, c, not sp.issparse(K), {})
+        assert np.abs(sol - old).max() <= max(1e-10, 10 * cond * EPS) * np.abs(ref).max()
+    assert np.allclose(_solve_bordered(K, None, None, r, np.zeros(0), pat), np.linalg.solve(Kd, r), rtol=1e-8,
+                       atol=1e-10 * np.abs(np.linalg.solve(Kd, r)).max())
+
+
+def test_bordered_band_solve_with_a_singular_k_and_a_regular_border(monkeypatch):
+    """K with a zero-stiffness mode v (a free-free spring chain) bordered by an unknown that loads v
+    and a target that measures it: the bordered matrix is regular, K is not — the block elimination
+    hands over to the whole bordered LU (dense and SuperLU); a border that misses the mode stays
+    singular."""
+    monkeypatch.setattr(newton, "LINEAR_SOLVER", "banded")
+    m = cantilever(40)
+    pat = _Pattern(m, m.free_dofs())
+    nf = pat.nf
+    # the chain's stiffness on the rod's own pattern (the axial DoFs coupled along the rod, every
+    # other DoF on its own): singular along the uniform axial translation
+    axial = np.arange(0, nf, 6)
+    A = np.eye(nf) * 1e3
+    A[axial, axial] = 0.0
+    for a, b in zip(axial[:-1], axial[1:]):
+        A[np.ix_([a, b], [a, b])] += 1e3 * np.array([[1.0, -1.0], [-1.0, 1.0]])
+    v = np.zeros(nf)
+    v[axial] = 1.0
+    for K in (A, sp.csc_matrix(A)):
+        S = v[:, None].copy()
+        G = v[None, :] / nf
+        r = np.random.default_rng(12).standard_normal(nf)
+        c = np.array([0.01])
+        J = np.block([[A, S], [G, np.zeros((1, 1))]])
+        ref = np.linalg.solve(J, np.concatenate([r, -c]))
+        sol = _solve_bordered(K, S, G, r, c, pat, {})
+        assert np.allclose(sol, ref, rtol=1e-9, atol=1e-12 * np.abs(ref).max())
+        w = np.zeros(nf)
+        w[1] = 1.0
+        with pytest.raises(_Singular):
+            _solve_bordered(K, w[:, None], w[None, :], r, c, pat, {})
+
+
+def test_bordered_band_solve_with_a_soft_mode_reached_by_the_border(monkeypatch):
+    """A regular K with one soft DoF (1e-7 of the stiffest) that the unknown loads and the target
+    measures: the Schur complement (~ kmax² / k_soft after the border's equilibration) dwarfs K's
+    pivots, yet the bordered system is regular (the prototype's activation stage with slack jacks) —
+    solved, not reported singular; the solution = np.linalg.solve of the block system."""
+    monkeypatch.setattr(newton, "LINEAR_SOLVER", "banded")
+    m = cantilever(40)
+    pat = _Pattern(m, m.free_dofs())
+    nf = pat.nf
+    A = np.diag(np.linspace(1.0, 2.0, nf)) * 1e8
+    soft = 6 * 20 + 1
+    A[soft, soft] = 10.0
+    e = np.zeros(nf)
+    e[soft] = 1.0
+    S, G = (e + 1e-3)[:, None], e[None, :]
+    r = np.random.default_rng(15).standard_normal(nf)
+    c = np.array([1e-3])
+    ref = np.linalg.solve(np.block([[A, S], [G, np.zeros((1, 1))]]), np.concatenate([r, -c]))
+    for K in (A, sp.csc_matrix(A)):
+        sol = _solve_bordered(K, S, G, r, c, pat, {})
+        assert np.allclose(sol, ref, rtol=1e-10, atol=1e-12 * np.abs(ref).max())
+
+
+# ----------------------------------------------------------------------------- the choice
+def test_choice_by_operation_count():
+    """Short rods stay dense; the 40-element elastica, long rods and the 10 000-element cantilever go
+    to the band LU; a structure with no narrow numbering (every DoF tied to one hub) keeps SuperLU;
+    LINEAR_SOLVER = "lu" restores the former choice."""
+    def solver(m):
+        return _Pattern(m, m.free_dofs()).solver
+    assert solver(clamped_arc_model(4, L_ELASTICA)) == "dense"
+    assert solver(clamped_arc_model(40, L_ELASTICA)) == "banded"
+    assert solver(cantilever(5)) == "dense"
+    assert solver(cantilever(100)) == "banded"          # CSC K
+    assert solver(cantilever(10000)) == "banded"
+    nf = 600
+    hub = np.concatenate([np.zeros(nf, int), np.arange(nf), np.arange(nf)])
+    other = np.concatenate([np.arange(nf), np.zeros(nf, int), np.arange(nf)])
+    star = banded.BandPlan(nf, hub, other)
+    assert star.kl > 100 and banded.choose(star, dense_assembly=False) == "sparse"
+    chain = banded.BandPlan(nf, *random_structure(nf, 11, "shuffled", np.random.default_rng(13)))
+    assert banded.choose(chain, dense_assembly=False) == "banded"
+    assert banded.choose(chain, dense_assembly=True) == "banded"
+    tiny = banded.BandPlan(12, *random_structure(12, 5, "band", np.random.default_rng(14)))
+    assert banded.choose(tiny, dense_assembly=True) == "dense"
+    # the estimates grow with the work
+    e = banded.estimated_cost
+    assert e("banded", 1000, 0, 5, 5) < e("banded", 1000, 0, 11, 11) < e("banded", 2000, 0, 11, 11)
+    assert e("dense", 100, 0) < e("dense", 150, 0) and e("sparse", 10, 100) < e("sparse", 10, 200)
+    old = newton.LINEAR_SOLVER
+    try:
+        newton.LINEAR_SOLVER = "lu"
+        assert solver(clamped_arc_model(40, L_ELASTICA)) == "dense" and solver(cantilever(100)) == "sparse"
+    finally:
+        newton.LINEAR_SOLVER = old
+
+
+# ----------------------------------------------------------------------------- Newton on the families
+def _both(monkeypatch, run):
+    monkeypatch.setattr(newton, "LINEAR_SOLVER", "lu")
+    a = run()
+    monkeypatch.setattr(newton, "LINEAR_SOLVER", "auto")
+    b = run()
+    return a, b
+
+
+@pytest.mark.parametrize("n", [4, 10, 20, 40, 80])
+def test_newton_iterations_on_the_elastica_family_match_the_former_solve(monkeypatch, n):
+    m = clamped_arc_model(n, L_ELASTICA)
+    a, b = _both(monkeypatch, lambda: solve_newton(m, record_energy=False))
+    assert a.success and b.success
+    assert abs(a.iterations - b.iterations) <= 1
+    assert np.abs(a.x - b.x).max() < 1e-9 * m.characteristic_length() * n
+
+
+@pytest.mark.parametrize("make, kw", [(lambda: bathe_model(8), {"load_steps": (0.5, 0.75, 1.0)}),
+                                      (lambda: cantilever(300), {}),
+                                      (lambda: cantilever(200, planar=True), {"load_steps": 2})])
+def test_newton_iterations_on_rods_match_the_former_solve(monkeypatch, make, kw):
+    m = make()
+    a, b = _both(monkeypatch, lambda: solve_newton(m, record_energy=False, **kw))
+    assert a.success and b.success
+    assert abs(a.iterations - b.iterations) <= 1
+    assert np.abs(a.x - b.x).max() < 1e-8 * 10.0
+
+
+def test_mechanism_of_a_long_rod_is_reported_through_the_band_lu():
+    """A 60-element pinned rod (360 free DoFs: the band LU) free to spin about its pin: the
+    singular start is reported as a mechanism (status 2), as the dense / SuperLU solve does."""
+    x, F = straight_rod((0, 0, 0), (6, 0, 0), 60)
+    b = ModelBuilder()
+    b.add_nodes(x, F)
+    b.add_group(BeamGEM.chain(0, 60, SEC, 0.1))
+    b.hold(0, "translations")
+    b.add_load(60, force=(0.0, 1.0, 0.0))
+    m = b.build()
+    assert _Pattern(m, m.free_dofs()).solver == "banded"
+    res = solve_newton(m)
+    assert res.status == 2 and not res.success and "mechanism" in res.message
