@@ -141,6 +141,15 @@ def test_band_lu_reports_zero_pivots_and_non_finite_entries():
     N[3, 3] = np.nan
     with pytest.raises(_Singular, match="non-finite"):
         _solve_band(N, plan)
+    N[3, 3] = A[3, 3]
+    N[3, 5] = -np.inf                                # (an off-diagonal entry, above the diagonal)
+    with pytest.raises(_Singular, match="non-finite"):
+        _solve_band(N, plan)
+    with pytest.raises(_Singular, match="non-finite"):
+        _solve_band(sp.csc_matrix(N), plan)
+    H = np.abs(A) * 1e306                            # finite entries whose sum overflows: no alarm
+    assert np.isfinite(H).all() and not np.isfinite(H.sum())
+    assert np.isfinite(_solve_band(H, plan)).all()
     # the dense test gives the same verdicts
     for M in (Z, N):
         with pytest.raises(_Singular):

@@ -39,6 +39,8 @@ many); they only move the crossovers, never a result beyond round-off. Pure NumP
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
@@ -215,7 +217,9 @@ def band_factor(K, plan: BandPlan, singular=_BandSingular, det_sign=None) -> Ban
     largest in magnitude (the test of the dense LU). ``det_sign`` (a list): sign det K is appended
     before the pivot test (as the dense solve does)."""
     ab = plan.band_of(K)
-    if not np.isfinite(ab).all():
+    # (one sum instead of an elementwise test: a NaN or inf entry makes it non-finite; the exact test
+    # only then, so an overflowing sum of finite entries is no false alarm)
+    if not math.isfinite(float(ab.sum())) and not np.isfinite(ab).all():
         raise singular("non-finite tangent")
     lub, piv, info = _GBTRF(ab, plan.kl, plan.ku, overwrite_ab=1)
     if info < 0:  # pragma: no cover - an argument error of the wrapper
