@@ -148,8 +148,9 @@ def test_band_lu_reports_zero_pivots_and_non_finite_entries():
     with pytest.raises(_Singular, match="non-finite"):
         _solve_band(sp.csc_matrix(N), plan)
     H = np.abs(A) * 1e306                            # finite entries whose sum overflows: no alarm
-    assert np.isfinite(H).all() and not np.isfinite(H.sum())
-    assert np.isfinite(_solve_band(H, plan)).all()
+    with np.errstate(over="ignore"):
+        assert np.isfinite(H).all() and not np.isfinite(H.sum())
+        assert np.isfinite(_solve_band(H, plan)).all()
     # the dense test gives the same verdicts
     for M in (Z, N):
         with pytest.raises(_Singular):
