@@ -457,3 +457,30 @@ def test_mechanism_of_a_long_rod_is_reported_through_the_band_lu():
     assert _Pattern(m, m.free_dofs()).solver == "banded"
     res = solve_newton(m)
     assert res.status == 2 and not res.success and "mechanism" in res.message
+
+
+def test_watched_start_keeps_the_band_lu(monkeypatch):
+    """A load-controlled (watched) solve of a 20-element spatial cantilever (120 free DoFs, dense K,
+    band LU): the watch's start factorisation is the band LU, reused for the first iterate, and the
+    solve equals the dense-LU one (iterations, state to round-off)."""
+    m = cantilever(20)
+    assert _Pattern(m, m.free_dofs()).solver == "banded"
+    calls = []
+    orig = banded.BandLU.solve
+
+    def counted(self, r):
+        calls.append(r.shape)
+        return orig(self, r)
+
+    monkeypatch.setattr(banded.BandLU, "solve", counted)
+    monkeypatch.setattr(bordered, "_WATCH_START", [None])
+    b = solve_newton(m, record_energy=False, load_steps=2)
+    kept = bordered._WATCH_START[0]
+    assert kept is not None and isinstance(kept[4][0], banded.BandLU)
+    assert len(calls) >= b.iterations
+    monkeypatch.setattr(newton, "LINEAR_SOLVER", "lu")
+    monkeypatch.setattr(bordered, "_WATCH_START", [None])
+    a = solve_newton(m, record_energy=False, load_steps=2)
+    assert a.success and b.success and abs(a.iterations - b.iterations) <= 1
+    assert np.abs(a.x - b.x).max() < 1e-10
+    assert not isinstance(bordered._WATCH_START[0][4][0], banded.BandLU)

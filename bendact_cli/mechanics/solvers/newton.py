@@ -16,6 +16,12 @@ cap, step halving, the stability watch). Its load steps are solve_path's ``level
 step first, a failed step halved and the failed targets retried in turn), ``max_cuts`` halvings of a
 load step set ``min_step``.
 
+Linear solve: the tangent is assembled dense up to ``DENSE_LIMIT`` free DoFs, CSC above; each
+pattern's factorisation is chosen once by an operation count (:mod:`.banded`): dense LAPACK LU, the
+band LU (gbtrf on the natural or reverse Cuthill-McKee numbering of the free DoFs — a rod is a band of
+half-width 5 planar / 11 spatial) or SuperLU. All keep the zero-pivot test (min / max |U_ii| <= 1e-13)
+and the sign of det K.
+
 Convergence: relative residual ``max(|r_f|∞, |r_m|∞ / Lc) / scale <= tol`` with Lc the mean
 element length and ``scale = max(|λ p|, max |element end force|)`` (moments divided by Lc), i.e.
 the out-of-balance force relative to the largest force in the structure. Out-of-balance forces
