@@ -229,6 +229,35 @@ def part2(quick):
     return rows
 
 
+def figure(rows, path: Path):
+    """Factor + solve time against the free DoFs, per method, for the rod families and the tied arch."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.0, 4.6))
+    families = (("3D cantilever", "s"), ("planar elastica", "o"), ("Table 24 tied arch", "^"))
+    colours = {"dense": "tab:red", "band": "tab:blue", "sparse": "tab:green"}
+    labels = {"dense": "dense LU (getrf)", "band": "band LU (gbtrf)", "sparse": "SuperLU"}
+    for fam, marker in families:
+        rs = [r for r in rows if r["case"].startswith(fam)]
+        for key in ("dense", "band", "sparse"):
+            pts = [(r["nf"], r[key]) for r in rs if np.isfinite(r[key])]
+            if pts:
+                ax.loglog(*zip(*pts), marker=marker, color=colours[key], lw=1, ms=4,
+                          label=f"{labels[key]}, {fam}")
+    ax.set_xlabel("free DoFs")
+    ax.set_ylabel("factor + 2 solves, CPU [µs]")
+    ax.set_title("Newton tangent factorisation (1 BLAS thread)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=6, ncol=1)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--no-record", action="store_true")
@@ -262,6 +291,13 @@ def main() -> int:
     for name, nf, solver, ia, ib, ta, tb, dx, ok in r2:
         lines.append(f"| {name} | {nf} | {solver} | {ia} / {ib} | {ta:.2f} | {tb:.2f} | {ta / tb:.2f}x | {dx:.1e}"
                      f"{'' if ok else ' (not converged)'} |")
+    cant = [r for r in r1 if r["case"].startswith("3D cantilever") and r["nf"] >= 1800]
+    if len(cant) >= 2:
+        slope = np.polyfit(np.log([r["nf"] for r in cant]), np.log([r["band"] for r in cant]), 1)[0]
+        lines += ["", f"Log-log slope of the band LU's time against the free DoFs (3D cantilevers, "
+                  f"{cant[0]['nf']}-{cant[-1]['nf']} DoFs): {slope:.2f} (1 = O(n)). Choice rule and its constants: "
+                  "bendact_cli/mechanics/solvers/banded.py. Figure: benchmarks/figures/linear_solvers.png."]
+    figure(r1, ROOT / "benchmarks" / "figures" / "linear_solvers.png")
     text = "\n".join(lines)
     print(text)
     if not args.no_record:

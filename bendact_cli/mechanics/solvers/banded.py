@@ -77,11 +77,12 @@ class BandPlan:
     """Ordering, half-bandwidths and gather indices of one tangent pattern.
 
     ``rows``, ``cols``: the structural entries of K (duplicates allowed; kept unique in the order of
-    CSC data, sorted by ``cols * nf + rows``, the order of the pattern's CSC matrices). Attributes: ``perm`` (nf,) new -> old DoF (the band
-    matrix is ``K[perm][:, perm]``), ``kl``, ``ku``, ``ldab = 2 kl + ku + 1`` (LAPACK storage with
-    room for the fill of the pivoting), ``src`` (nnz,) flat indices of the entries in a C-ordered
-    dense K, ``dst`` (nnz,) their flat indices in the band storage buffer (ldab * nf, the Fortran
-    layout of (ldab, nf)), ``ordering`` "natural" or "rcm"."""
+    CSC data, sorted by ``cols * nf + rows``, the order of the pattern's CSC matrices); ``layout``:
+    the pattern's CSC (indices, indptr) of those entries, if it has them. Attributes: ``perm`` (nf,)
+    new -> old DoF (the band matrix is ``K[perm][:, perm]``), ``kl``, ``ku``, ``ldab = 2 kl + ku + 1``
+    (LAPACK storage with room for the fill of the pivoting), ``src`` (nnz,) flat indices of the
+    entries in a C-ordered dense K, ``dst`` (nnz,) their flat indices in the band storage buffer
+    (ldab * nf, the Fortran layout of (ldab, nf)), ``ordering`` "natural" or "rcm"."""
 
     def __init__(self, nf: int, rows, cols, layout=None):
         keys = np.unique(np.asarray(cols, np.int64) * nf + np.asarray(rows, np.int64))

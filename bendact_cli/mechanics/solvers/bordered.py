@@ -416,9 +416,10 @@ def _solve_bordered(K, S, G, r, c, dense, work=None):
 
     Band LU with m > 0: block elimination — K [y Z] = [r S] with K's band LU, the Schur complement
     G Z (m, m) by dense LU, dmu = (G Z)⁻¹ (G y + c), dq = y - Z dmu; the zero-pivot test runs on each
-    LU (K's pivots against its largest, the Schur complement's against the size of |G| |Z|). A K singular or nearly so (pivot ratio below ``BLOCK_PIVOT_RATIO``) while
-    the bordered matrix is regular (the unknowns hold a mode of K) is solved as the whole bordered
-    matrix instead, by dense LU or SuperLU (the block elimination would lose accuracy there)."""
+    LU (K's pivots against its largest, the Schur complement's against the size of |G| |Z|). A K
+    singular or nearly so (pivot ratio below ``BLOCK_PIVOT_RATIO``) while the bordered matrix is
+    regular (the unknowns hold a mode of K) is solved as the whole bordered matrix instead, by dense
+    LU or SuperLU (the block elimination would lose accuracy there)."""
     m = 0 if S is None else S.shape[1]
     nf = r.size
     method = _method(dense)
