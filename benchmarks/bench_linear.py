@@ -226,6 +226,50 @@ def part2(quick):
                      float(np.abs(a.x - b.x).max()), a.success and b.success))
         print(f"  {name}: nf {pat.nf} ({pat.solver}) iterations {a.iterations} -> {b.iterations}, "
               f"{1e3 * best['lu']:.2f} -> {1e3 * best['auto']:.2f} ms, |dx| {rows[-1][7]:.1e}", flush=True)
+    rows += engine_rows(quick)
+    return rows
+
+
+def engine_rows(quick):
+    """The tied-arch engine before / after: a full verify of the Table 24 arch (activation with the T1
+    search, two SLS, ULS; 8 elements per segment: 102 free DoFs, the band LU on the BFS numbering) and
+    ch. 6 analyses (activation to f/a = 6 % + 3 load cases) of 4 genomes, interleaved, best CPU time."""
+    import dataclasses
+
+    from test_staged_vs_tied_arch import table24_params
+
+    from bendact_cli.design.loads import eurocode_cases
+    from bendact_cli.design.tied_arch import analyse_tied_arch
+
+    import bench_engine_ch6 as b6
+
+    p = dataclasses.replace(table24_params(), elements_per_segment=8)
+    cases = [("Table 24 full verify, 8 el./segment", lambda: analyse_tied_arch(p, eurocode_cases(4.0)), 15)]
+    probs = b6.ch6_problems(2 if quick else 4)
+    cases.append((f"ch. 6 analyses of {len(probs)} genomes", lambda: [b6.engine(pr) for pr in probs], 7))
+    rows = []
+    for name, fn, reps in cases:
+        best = {"lu": np.inf, "auto": np.inf}
+        out = {}
+        for _ in range(reps):
+            for mode in ("lu", "auto"):
+                t, r = cpu_best(lambda: with_solver(mode, fn), 1)
+                best[mode] = min(best[mode], t)
+                out[mode] = r
+        a, b = out["lu"], out["auto"]
+        if isinstance(a, list):
+            ia = sum(int(st.iterations) for res in a for st in res.states)
+            ib = sum(int(st.iterations) for res in b for st in res.states)
+            dx = max(float(np.abs(ra.states[-1].structure.positions - rb.states[-1].structure.positions).max())
+                     for ra, rb in zip(a, b))
+            ok = all(r.success for r in a + b)
+        else:
+            ia, ib = a.newton_iterations, b.newton_iterations
+            dx = max(abs(a.deflections[c][k] - b.deflections[c][k]) for c in a.deflections for k in a.deflections[c])
+            ok = a.success and b.success
+        rows.append((name, 102, "banded", ia, ib, 1e3 * best["lu"], 1e3 * best["auto"], dx, ok))
+        print(f"  {name}: iterations {ia} -> {ib}, {1e3 * best['lu']:.2f} -> {1e3 * best['auto']:.2f} ms, "
+              f"|dx| {dx:.1e}", flush=True)
     return rows
 
 

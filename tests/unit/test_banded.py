@@ -92,7 +92,7 @@ def test_band_lu_equals_the_dense_solve_on_random_systems(kind):
             # (a ring's RCM band folds the chain and its tie: ~2-4 times the chain's)
             assert max(plan.kl, plan.ku) <= (b if kind == "band" else 4 * b + 2)
             if kind == "ring" and nf > 4 * b + 4:
-                assert plan.ordering == "rcm"
+                assert plan.ordering in ("rcm", "bfs")
             R = rng.standard_normal((nf, 3))
             ref = np.linalg.solve(A, R)
             for K in (A, sp.csc_matrix(A)):
@@ -232,8 +232,8 @@ def test_band_lu_equals_the_dense_lu_on_real_tangents(case):
         Kd = K.toarray() if sp.issparse(K) else K
         _check_against(pat, K, lambda R: np.linalg.solve(Kd, R), rng)
     if case == "arches":
-        # the tie between the supports closes a ring: RCM narrows the band of the node-major numbering
-        assert any(pat.band_plan.ordering == "rcm" for pat, _ in pairs)
+        # the tie between the supports closes a ring: RCM or a BFS numbering narrows the node-major band
+        assert any(pat.band_plan.ordering in ("rcm", "bfs") for pat, _ in pairs)
 
 
 def test_band_lu_on_two_braced_arches_in_3d():
@@ -484,3 +484,32 @@ def test_watched_start_keeps_the_band_lu(monkeypatch):
     assert a.success and b.success and abs(a.iterations - b.iterations) <= 1
     assert np.abs(a.x - b.x).max() < 1e-10
     assert not isinstance(bordered._WATCH_START[0][4][0], banded.BandLU)
+
+
+def test_numbering_of_rods_rings_and_disconnected_structures():
+    """A rod keeps its node-major numbering (half-bandwidth 11 spatial, 5 planar); the Table 24 tied
+    arch (rod + cable polygon: a ring) is numbered by a breadth-first search from inside the ring,
+    narrower than reverse Cuthill-McKee from its peripheral start; two separate chains (one
+    disconnected structure) are numbered by RCM, which covers every component."""
+    p_rod = _Pattern(cantilever(30), cantilever(30).free_dofs()).band_plan
+    assert (p_rod.ordering, p_rod.kl, p_rod.ku) == ("natural", 11, 11)
+    planar = cantilever(30, planar=True)
+    p_pl = _Pattern(planar, planar.free_dofs()).band_plan
+    assert (p_pl.ordering, p_pl.kl) == ("natural", 5)
+    import test_staged_vs_tied_arch as arches
+    pairs = _tied_arch_tangents(arches.table24_params())
+    pat = max((pk[0] for pk in pairs), key=lambda p: p.nf)
+    plan = pat.band_plan
+    _, ind, ptr, _ = pat._csc_layout
+    cols = np.repeat(np.arange(pat.nf), np.diff(ptr))
+    from scipy.sparse.csgraph import reverse_cuthill_mckee
+    g = sp.csr_matrix((np.ones(ind.size), ind, ptr), shape=(pat.nf, pat.nf))
+    p = np.asarray(reverse_cuthill_mckee(g, symmetric_mode=True))
+    inv = np.empty_like(p)
+    inv[p] = np.arange(p.size)
+    rcm_band = int(np.abs(inv[ind] - inv[cols]).max())
+    assert plan.kl < rcm_band < int(np.abs(ind - cols).max())
+    # two chains of 30 DoFs, half-bandwidth 3, interleaved in the natural numbering
+    i, j = random_structure(30, 3, "band", np.random.default_rng(16))
+    two = banded.BandPlan(60, np.concatenate([2 * i, 2 * i + 1]), np.concatenate([2 * j, 2 * j + 1]))
+    assert two.ordering == "rcm" and two.kl <= 7 and np.array_equal(np.sort(two.perm), np.arange(60))

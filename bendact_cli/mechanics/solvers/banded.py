@@ -5,9 +5,11 @@ A rod is a chain: numbered along its length, its tangent (nf, nf) is a band matr
 O(nf b²) instead of the dense O(nf³) or SuperLU's per-entry overhead (OpenSees solves its rods with a
 banded solver for the same reason). Structures that are not a single chain (a tied arch with the tie
 cable between its supports, rigid links, two arches of a footbridge tied by cross beams) are numbered
-by reverse Cuthill-McKee (``scipy.sparse.csgraph``) on the free-DoF graph of the element
-connectivity, which keeps a ring (arch + tie) or a ladder (two arches) at a small multiple of the rod's
-band; when the natural node-major numbering is narrower it is kept.
+on the free-DoF graph of the element connectivity by reverse Cuthill-McKee (``scipy.sparse.csgraph``)
+or, narrower where the graph is a ring, by a breadth-first search from one of a few DoFs inside it
+(:func:`_narrowest_numbering`; the Table 24 arch: half-bandwidth 17 against RCM's 26 and the
+node-major 100 at 8 elements per segment); the natural node-major numbering is kept when it is the
+narrowest (a rod).
 
 :class:`BandPlan` holds, per tangent pattern (computed once from the structural entries, cached with
 the pattern): the permutation P (the band matrix is P K Pᵀ, a *symmetric* permutation, so det and the
@@ -30,9 +32,10 @@ overheads of the wrappers on this machine, in µs:
   shell) keep SuperLU.
 
 Crossovers this gives: a dense K (at most DENSE_LIMIT = 150 free DoFs) goes to the band LU from
-~60 free DoFs for a spatial rod (b = 11), ~40 for a planar one (b = 5), ~110 for the Table 24 tied
-arch (b = 26 after RCM: the rod and the cable polygon side by side); a CSC K goes to the band LU up to
-a half-bandwidth of ~40-60 for rod-like graphs.
+~60 free DoFs for a spatial rod (b = 11), ~40 for a planar one (b = 5), ~80 for the Table 24 tied
+arch (b = 17: the rod and the cable polygon side by side); a CSC K goes to the band LU up to a
+half-bandwidth of ~45 for graphs with ~18 entries per row of K (3D rods and trusses; two braced
+arches, b = 53, stay with SuperLU).
 The constants are timings of benchmarks/bench_linear.py on this 2-core machine (CPU time, best of
 many); they only move the crossovers, never a result beyond round-off. Pure NumPy / SciPy.
 """
@@ -44,7 +47,7 @@ import math
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
-from scipy.sparse.csgraph import reverse_cuthill_mckee
+from scipy.sparse.csgraph import breadth_first_order, reverse_cuthill_mckee
 
 __all__ = ["BandPlan", "BandLU", "band_factor", "choose", "estimated_cost"]
 
@@ -85,36 +88,33 @@ class BandPlan:
     (ldab * nf, the Fortran layout of (ldab, nf)), ``ordering`` "natural" or "rcm"."""
 
     def __init__(self, nf: int, rows, cols, layout=None):
-        keys = np.unique(np.asarray(cols, np.int64) * nf + np.asarray(rows, np.int64))
-        rows, cols = keys % nf, keys // nf
+        if layout is None:
+            keys = np.unique(np.asarray(cols, np.int64) * nf + np.asarray(rows, np.int64))
+            rows, cols = keys % nf, keys // nf
+            layout = (rows.astype(np.int32), np.searchsorted(cols, np.arange(nf + 1)).astype(np.int32))
+        else:
+            # (the pattern's CSC layout: unique entries, already in CSC order; ``rows`` = its indices)
+            rows = np.asarray(rows, np.int64)
+            cols = np.asarray(cols, np.int64)
         self.nf = nf
-        self.nnz = keys.size
-        natural = _half_bandwidths(rows, cols) if rows.size else (0, 0)
-        perm = np.arange(nf)
-        ordering = "natural"
-        if nf > 2 and rows.size:
-            graph = sp.csr_matrix((np.ones(rows.size, np.int8), (rows, cols)), shape=(nf, nf))
-            p = np.asarray(reverse_cuthill_mckee(graph, symmetric_mode=False), np.int64)
-            inv = np.empty(nf, np.int64)
-            inv[p] = np.arange(nf)
-            bw = _half_bandwidths(inv[rows], inv[cols])
-            if max(bw) < max(natural):
-                perm, natural, ordering = p, bw, "rcm"
+        self.nnz = rows.size
+        perm, (kl, ku), ordering = _narrowest_numbering(nf, rows, cols, layout)
         self.perm = perm
         self.ordering = ordering
+        self.identity = ordering == "natural"
         self.inverse = np.empty(nf, np.int64)
         self.inverse[perm] = np.arange(nf)
-        self.identity = ordering == "natural"
-        self.kl, self.ku = (int(v) for v in natural)
+        self.kl, self.ku = int(kl), int(ku)
         self.ldab = 2 * self.kl + self.ku + 1
-        i, j = self.inverse[rows], self.inverse[cols]
         self.src = rows * nf + cols
-        self.dst = (self.kl + self.ku + i - j) + j * self.ldab
+        if self.identity:
+            self.dst = (self.kl + self.ku + rows - cols) + cols * self.ldab
+        else:
+            i, j = self.inverse[rows], self.inverse[cols]
+            self.dst = (self.kl + self.ku + i - j) + j * self.ldab
         self.diag_row = self.kl + self.ku
         # the CSC layout (indices, indptr) of K's structural entries (the order of ``dst``); the
         # pattern passes its own arrays, so that its matrices are recognised without a comparison
-        if layout is None:
-            layout = (rows.astype(np.int32), np.searchsorted(cols, np.arange(nf + 1)).astype(np.int32))
         self.layout = layout
 
     # ---- gather
@@ -150,8 +150,68 @@ class BandPlan:
 
 
 def _half_bandwidths(rows, cols):
+    if not rows.size:
+        return 0, 0
     d = rows - cols
     return int(max(d.max(), 0)), int(max((-d).max(), 0))
+
+
+#: breadth-first numberings tried from this many start DoFs (evenly spread over the natural
+#: numbering, i.e. along the structure) besides reverse Cuthill-McKee; fewer on large patterns
+BFS_STARTS = 8
+BFS_STARTS_LARGE = 2
+LARGE = 20000
+
+
+def _narrowest_numbering(nf, rows, cols, layout):
+    """(perm new -> old (nf,), (kl, ku), name) of the narrowest of: the natural numbering, reverse
+    Cuthill-McKee (scipy, from its own peripheral start) and breadth-first numberings from a few
+    start DoFs spread along the structure (RCM's start is a peripheral node — an end of a tied arch's
+    ring or a support; a start inside the ring folds it at that point, which can halve the band: the
+    Table 24 arch 26 -> 17 at 8 elements per segment). A BFS numbering has the bandwidth of its
+    level structure, as Cuthill-McKee's (the reversal and the degree order within a level change the
+    profile, not the bandwidth). Ties keep the earlier candidate."""
+    natural = _half_bandwidths(rows, cols)
+    best = (np.arange(nf), natural, "natural")
+    if nf <= 2 or not rows.size:
+        return best
+    # the structure is symmetric (element blocks): the CSC layout is also the graph's CSR
+    indices, indptr = layout
+    graph = sp.csr_matrix((np.ones(indices.size, np.int8), indices, indptr), shape=(nf, nf))
+    symmetric = _is_symmetric(graph)
+    candidates = [("rcm", lambda: reverse_cuthill_mckee(graph, symmetric_mode=symmetric))]
+    best = _narrower(best, candidates, nf, rows, cols)
+    # a chain numbered along itself (a rod) is already at its narrowest: the search is for structures
+    # whose natural numbering loses to RCM (rings, ladders: tied arches, braced pairs)
+    candidates = []
+    if symmetric and best[2] == "rcm":
+        n_starts = BFS_STARTS if nf <= LARGE else BFS_STARTS_LARGE
+        for s0 in np.unique(np.linspace(0, nf - 1, n_starts + 2).astype(np.int64)[1:-1]):
+            candidates.append(("bfs", lambda s0=int(s0): breadth_first_order(graph, s0, directed=False,
+                                                                             return_predecessors=False)))
+    return _narrower(best, candidates, nf, rows, cols)
+
+
+def _narrower(best, candidates, nf, rows, cols):
+    """The narrowest of ``best`` and the numberings ``candidates`` [(name, make)] (ties: the earlier)."""
+    for name, make in candidates:
+        p = np.asarray(make(), np.int64)
+        if p.size != nf:        # (a disconnected structure: BFS numbers one component only)
+            continue
+        inv = np.empty(nf, np.int64)
+        inv[p] = np.arange(nf)
+        bw = _half_bandwidths(inv[rows], inv[cols])
+        if max(bw) < max(best[1]):
+            best = (p, bw, name)
+    return best
+
+
+def _is_symmetric(graph) -> bool:
+    t = graph.T.tocsr()
+    t.sort_indices()
+    g = graph.copy()
+    g.sort_indices()
+    return np.array_equal(t.indptr, g.indptr) and np.array_equal(t.indices, g.indices)
 
 
 def estimated_cost(method: str, nf: int, nnz: int, kl: int = 0, ku: int = 0, nrhs: int = 2) -> float:
