@@ -381,6 +381,36 @@ def test_bordered_band_solve_with_a_soft_mode_reached_by_the_border(monkeypatch)
         assert np.allclose(sol, ref, rtol=1e-10, atol=1e-12 * np.abs(ref).max())
 
 
+def test_bordered_band_solve_keeps_the_targets_on_an_ill_conditioned_k(monkeypatch):
+    """A spring chain grounded by a weak spring (cond K ~ 1e11: the activation's jack against its
+    geometric mode) bordered by an unknown that loads the soft mode and a target that measures it:
+    K⁻¹ S is huge and cancels in dq = y - Z dmu. The targets' rows hold to round-off of the bordered
+    system (G dq + c ~ 1e-16 of c), as with the whole bordered LU — iterative refinement of the block
+    elimination (without it: ~1e-8 here)."""
+    monkeypatch.setattr(newton, "LINEAR_SOLVER", "banded")
+    m = cantilever(40)
+    pat = _Pattern(m, m.free_dofs())
+    nf = pat.nf
+    axial = np.arange(0, nf, 6)
+    A = np.eye(nf) * 1e3
+    A[axial, axial] = 0.0
+    for a, b in zip(axial[:-1], axial[1:]):
+        A[np.ix_([a, b], [a, b])] += 1e3 * np.array([[1.0, -1.0], [-1.0, 1.0]])
+    A[axial[0], axial[0]] += 1e-5                      # the weak grounding spring
+    rng = np.random.default_rng(17)
+    S = np.zeros((nf, 1))
+    S[axial, 0] = 1.0 + 0.1 * rng.random(axial.size)
+    G = np.zeros((1, nf))
+    G[0, axial] = 1.0 / axial.size
+    r = rng.standard_normal(nf)
+    c = np.array([1e-3])
+    ref = np.linalg.solve(np.block([[A, S], [G, np.zeros((1, 1))]]), np.concatenate([r, -c]))
+    for K in (A, sp.csc_matrix(A)):
+        sol = _solve_bordered(K, S, G, r, c, pat, {})
+        assert abs(float((G @ sol[:nf])[0]) + c[0]) <= 1e-12 * abs(c[0])
+        assert np.allclose(sol, ref, rtol=1e-8, atol=1e-10 * np.abs(ref).max())
+
+
 # ----------------------------------------------------------------------------- the choice
 def test_choice_by_operation_count():
     """Short rods stay dense; the 40-element elastica, long rods and the 10 000-element cantilever go

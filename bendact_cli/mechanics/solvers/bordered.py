@@ -503,9 +503,18 @@ def _block_elimination(K, plan, S, G, r, c):
     if not lo > 1e-13 * hi:
         raise _Singular(f"zero pivot (min/max pivot {lo / hi if hi else 0.0:.1e})")
     dmu = lu_solve_dense(hlu, hpiv, G @ y + c)
+    dq = y - Z @ dmu
+    # one step of iterative refinement on the whole bordered system with the same factors: where K is
+    # ill-conditioned along the modes the border controls (an activation's jack and its geometric
+    # mode), y and Z dmu are large and cancel in dq, and the targets' rows G dq = -c would hold only to
+    # eps |y| (1e-9 of a cosine target against the bordered LU's 1e-11)
+    res_k = r - K @ dq - S @ dmu
+    res_g = -c - G @ dq
+    e = lu.solve(res_k)
+    f = lu_solve_dense(hlu, hpiv, G @ e - res_g)
     sol = np.empty(nf + m)
-    sol[:nf] = y - Z @ dmu
-    sol[nf:] = dmu
+    sol[:nf] = dq + (e - Z @ f)
+    sol[nf:] = dmu + f
     return sol
 
 

@@ -18,8 +18,8 @@ load step set ``min_step``.
 
 Linear solve: the tangent is assembled dense up to ``DENSE_LIMIT`` free DoFs, CSC above; each
 pattern's factorisation is chosen once by an operation count (:mod:`.banded`): dense LAPACK LU, the
-band LU (gbtrf on the natural or reverse Cuthill-McKee numbering of the free DoFs — a rod is a band of
-half-width 5 planar / 11 spatial) or SuperLU. All keep the zero-pivot test (min / max |U_ii| <= 1e-13)
+band LU (gbtrf on the narrowest of the natural, reverse Cuthill-McKee and breadth-first numberings of
+the free DoFs — a rod is a band of half-width 5 planar / 11 spatial) or SuperLU. All keep the zero-pivot test (min / max |U_ii| <= 1e-13)
 and the sign of det K.
 
 Convergence: relative residual ``max(|r_f|∞, |r_m|∞ / Lc) / scale <= tol`` with Lc the mean
@@ -49,8 +49,8 @@ __all__ = ["solve_newton", "impose_prescribed", "roundoff_floor", "element_tange
 
 #: tangents with at most this many free DoFs are assembled as dense arrays, larger ones as CSC
 #: matrices; each pattern's factorisation is then chosen by an operation count (:mod:`.banded`):
-#: dense LAPACK LU or the band LU of the reverse Cuthill-McKee numbering for a dense K, the band LU
-#: or SuperLU (single-threaded) for a CSC K
+#: dense LAPACK LU or the band LU (on a bandwidth-reducing numbering) for a dense K, the band LU or
+#: SuperLU (single-threaded) for a CSC K
 DENSE_LIMIT = 150
 #: the factorisation of the Newton tangent: "auto" (by the operation count of :func:`.banded.choose`),
 #: "lu" (dense LAPACK LU for a dense K, SuperLU for a CSC K: the choice before the band LU existed) or
