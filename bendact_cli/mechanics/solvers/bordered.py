@@ -415,7 +415,8 @@ def _solve_bordered(K, S, G, r, c, dense, work=None):
     filled in place at every call (no np.block per iteration).
 
     Band LU with m > 0: block elimination — K [y Z] = [r S] with K's band LU, the Schur complement
-    G Z (m, m) by dense LU, dmu = (G Z)⁻¹ (G y + c), dq = y - Z dmu; the zero-pivot test runs on each
+    G Z (m, m) by dense LU, dmu = (G Z)⁻¹ (G y + c), dq = y - Z dmu, then one step of iterative
+    refinement on the whole bordered system with the same factors; the zero-pivot test runs on each
     LU (K's pivots against its largest, the Schur complement's against the size of |G| |Z|). A K
     singular or nearly so (pivot ratio below ``BLOCK_PIVOT_RATIO``) while the bordered matrix is
     regular (the unknowns hold a mode of K) is solved as the whole bordered matrix instead, by dense
