@@ -543,3 +543,26 @@ def test_numbering_of_rods_rings_and_disconnected_structures():
     i, j = random_structure(30, 3, "band", np.random.default_rng(16))
     two = banded.BandPlan(60, np.concatenate([2 * i, 2 * i + 1]), np.concatenate([2 * j, 2 * j + 1]))
     assert two.ordering == "rcm" and two.kl <= 7 and np.array_equal(np.sort(two.perm), np.arange(60))
+
+
+def test_small_dense_bordered_systems_keep_the_dense_lu(monkeypatch):
+    """A dense K of ~100 free DoFs bordered by unknowns (the Table 24 activation): the block
+    elimination's own cost outweighs the band LU's saving, so the bordered matrix is factorised densely
+    as before (bitwise the former solve); at 150 free DoFs of a rod the block elimination pays."""
+    calls = []
+    orig = bordered._block_elimination
+    monkeypatch.setattr(bordered, "_block_elimination", lambda *a: calls.append(1) or orig(*a))
+    rng = np.random.default_rng(18)
+    for n, expect in ((17, False), (25, True)):
+        pat, K = perturbed_tangent(cantilever(n), 5)
+        assert pat.dense and pat.solver == "banded"
+        S, G = rng.standard_normal((pat.nf, 2)), rng.standard_normal((2, pat.nf))
+        r, c = rng.standard_normal(pat.nf), rng.standard_normal(2)
+        calls.clear()
+        sol = _solve_bordered(K, S, G, r, c, pat, {})
+        assert bool(calls) == expect
+        old = _solve_bordered(K, S, G, r, c, True, {})
+        if not expect:
+            assert np.array_equal(sol, old)
+        else:
+            assert np.allclose(sol, old, rtol=1e-8, atol=1e-10 * np.abs(old).max())

@@ -49,7 +49,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 from scipy.sparse.csgraph import breadth_first_order, reverse_cuthill_mckee
 
-__all__ = ["BandPlan", "BandLU", "band_factor", "choose", "estimated_cost"]
+__all__ = ["BandPlan", "BandLU", "band_factor", "block_elimination_pays", "choose", "estimated_cost"]
 
 #: LAPACK's band LU with partial pivoting, fetched once (the scipy.linalg wrappers' checks cost more
 #: than the factorisation of a rod's tangent)
@@ -236,6 +236,21 @@ def choose(plan: BandPlan, dense_assembly: bool) -> str:
         return other
     band = plan.cost()
     return "banded" if band < estimated_cost(other, plan.nf, plan.nnz) else other
+
+
+#: the block elimination's own cost on top of the band factorisation [µs] (the border's scaling, the
+#: Schur complement and its LU, the refinement step's products and second solve; measured 90-110 µs
+#: at 100-400 free DoFs)
+BLOCK_CALL = 90.0
+
+
+def block_elimination_pays(plan: BandPlan, m: int) -> bool:
+    """For a *dense* K bordered by m unknowns: the band LU's block elimination is estimated cheaper than
+    the dense LU of the whole bordered matrix (nf + m). (A CSC K always takes the block elimination when
+    its pattern chose the band LU: SuperLU of the bordered matrix, with its dense border rows and
+    columns, costs more than SuperLU of K.)"""
+    band = estimated_cost("banded", plan.nf, plan.nnz, plan.kl, plan.ku, nrhs=m + 3) + BLOCK_CALL
+    return band < estimated_cost("dense", plan.nf + m, 0)
 
 
 class BandLU:

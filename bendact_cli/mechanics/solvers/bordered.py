@@ -44,8 +44,9 @@ import scipy.sparse.linalg as spla
 
 from bendact_cli.errors import DesignError
 from bendact_cli.mechanics import rotations as rot
+from bendact_cli.mechanics.solvers import newton as _newton
 from bendact_cli.mechanics.solvers import stability as stab
-from bendact_cli.mechanics.solvers.banded import band_factor
+from bendact_cli.mechanics.solvers.banded import band_factor, block_elimination_pays
 from bendact_cli.mechanics.solvers.newton import _Singular as _SingularN
 from bendact_cli.mechanics.solvers.newton import _GETRF, _method
 from bendact_cli.mechanics.solvers.newton import _solve as _solve_dense_or_sparse
@@ -414,7 +415,8 @@ def _solve_bordered(K, S, G, r, c, dense, work=None):
     dict kept by the caller, in which the dense bordered matrix (nf + m, nf + m) is allocated once and
     filled in place at every call (no np.block per iteration).
 
-    Band LU with m > 0: block elimination — K [y Z] = [r S] with K's band LU, the Schur complement
+    Band LU with m > 0 (a dense K only where :func:`.banded.block_elimination_pays` or
+    ``LINEAR_SOLVER = "banded"``, else the dense LU of the whole bordered matrix as before): block elimination — K [y Z] = [r S] with K's band LU, the Schur complement
     G Z (m, m) by dense LU, dmu = (G Z)⁻¹ (G y + c), dq = y - Z dmu, then one step of iterative
     refinement on the whole bordered system with the same factors; the zero-pivot test runs on each
     LU (K's pivots against its largest, the Schur complement's against the size of |G| |Z|). A K
@@ -430,6 +432,9 @@ def _solve_bordered(K, S, G, r, c, dense, work=None):
         alpha = kmax / np.maximum(np.abs(S).max(axis=0), 1e-300)
         beta = kmax / np.maximum(np.abs(G).max(axis=1), 1e-300)
         S, G, c = S * alpha[None, :], G * beta[:, None], c * beta
+    if method == "banded" and m and is_dense and _newton.LINEAR_SOLVER != "banded" \
+            and not block_elimination_pays(dense.band_plan, m):
+        method = "dense"   # (a small dense K: the dense LU of the whole bordered matrix is cheaper)
     if method == "banded":
         if m == 0:
             return band_factor(K, dense.band_plan, _Singular).solve(r)
