@@ -47,8 +47,9 @@ from bendact_cli.mechanics import rotations as rot
 from bendact_cli.mechanics.solvers import stability as stab
 from bendact_cli.mechanics.solvers.newton import _Singular as _SingularN
 from bendact_cli.mechanics.solvers.newton import _solve as _solve_dense_or_sparse
-from bendact_cli.mechanics.solvers.newton import (FD_STEP, _measure, _merit, _Pattern, assemble_tangent,
-                                                  load_maxima, lu_dense, lu_solve_dense,
+from bendact_cli.mechanics.solvers import _newton_kernel as _nk
+from bendact_cli.mechanics.solvers.newton import (FD_STEP, _measure, _measure_free, _merit, _Pattern,
+                                                  assemble_tangent, load_maxima, lu_dense, lu_solve_dense,
                                                   element_tangent_fd, impose_prescribed, roundoff_floor)
 from bendact_cli.mechanics.solvers.result import SolverResult
 
@@ -321,6 +322,9 @@ class BorderedResult(SolverResult):
     #: why the last step failed ("" on success) and the path parameter t it aimed at
     failure: str = ""
     failed_at: float = float("nan")
+    #: (6, n) [N, N m] the assembled internal forces at the returned state (read-only; the reactions'
+    #: and solve_newton's)
+    internal_forces: np.ndarray | None = None
 
 
 # ====================================================================== kernels
@@ -574,10 +578,14 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     if not marks or any(b <= a for a, b in zip([0.0] + marks[:-1], marks)) or abs(marks[-1] - 1.0) > 1e-12:
         raise DesignError("levels must increase in (0, 1] and end at 1", key="levels")
     marks[-1] = 1.0
-    hist = {"step": [], "load_factor": [], "residual_norm": [], "target_error": [], "line_search_alpha": []}
+    # the history: one row (step, load_factor, residual_norm, target_error, line_search_alpha) per iterate,
+    # made into columns at the end; ``negative_marks`` (row, count) fills negative_eigenvalues (NaN
+    # elsewhere); ``hist`` holds the columns of ``record``
+    rows = []
+    rows_append = rows.append
+    negative_marks = []
+    hist = {}
     recording = stability != "off" and pat.nf > 0
-    if stability != "off":
-        hist["negative_eigenvalues"] = []
     if record_energy:  # solve_newton's columns (formfind's figures): one kernel call more per iterate
         extra_record = record
 
@@ -632,43 +640,44 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         forces_of[:] = [x, F, par_at[0], out]
         return out
 
-    def measure(x, F, p, load_max=None, compare=False):
-        # (relative_residual, with the load maxima of a Newton step computed once for its iterates)
-        return _measure(model, x, F, p, 1.0, free6, Lc, floor, load_max, internal_forces(x, F, compare))
+    idx6 = pat.idx6
 
-    # the history columns, appended to at every iterate (bound methods looked up once per path)
-    h_append = (hist["step"].append, hist["load_factor"].append, hist["residual_norm"].append,
-                hist["target_error"].append, hist["line_search_alpha"].append)
-    h_negative = hist["negative_eigenvalues"].append if "negative_eigenvalues" in hist else None
+    def measure(x, F, p, load_max=None, compare=False):
+        """(relative_residual, r (6, n), r on the free DoFs (nf,), out-of-balance measure [N]); the load
+        maxima of a Newton step computed once for its iterates."""
+        return _measure_free(model, x, F, p, held6, idx6, Lc, floor,
+                             load_maxima(p) if load_max is None else load_max, internal_forces(x, F, compare))
+
     work = {}   # the bordered matrix, allocated once per path
     start_tangent = []   # (x, F, K, LU) at the start of a watched path (dense): the first iterate's
+    tcap = max_translation * Lc   # the translation cap of an iteration [m]
+    # the divergence test merit(r) > 1e12 max(merit(r_0), floor) (merit: the 2-norm, moments / Lc) is
+    # settled by the max norms num when they can: num <= merit <= sqrt(6 n) num (computed: within a factor
+    # 2 either side, where no square under- or overflows); else the merits are taken
+    bound6n = 2.0 * math.sqrt(6.0 * model.n_nodes)
+    bounds_hold = 1e-60 <= Lc <= 1e60
 
-    def put(t, res, cn, alpha, x, F):
-        for add, v in zip(h_append, (it_total, t, res, cn, alpha)):
-            add(v)
-        if h_negative is not None:
-            h_negative(np.nan)
-        if record is not None:
-            for k, v in record(x, F).items():
-                hist.setdefault(k, []).append(v)
+    def put_record(x, F):
+        for k, v in record(x, F).items():
+            hist.setdefault(k, []).append(v)
 
     def newton(t, xs, Fs, mu, use_ls=False, cap=max_rotation, guard=None, first_of_path=False, start=None):
         """Newton at t from (xs, Fs, mu). ``guard(it, K, x, F, D) -> str | None`` (watched steps): called
         with each tangent, iterate and increment (6, n); a string ends the step (not converged, that
-        failure). ``start``: (x, F, res, r) of (xs, Fs) imposed at t and measured (no parameters).
-        Returns (converged, x, F, mu, iterations, residual, failure)."""
+        failure). ``start``: (x, F, res, r, r_f, num) of (xs, Fs) imposed at t and measured (no
+        parameters). Returns (converged, x, F, mu, iterations, residual, failure)."""
         nonlocal it_total
         mu = mu.copy()
         p = loads_at(t)
         p_max = load_maxima(p)
         if start is not None:
-            x, F, res, r = start
+            x, F, res, r, rf, num = start
         else:
             x, F = impose(t, xs, Fs)
             set_par(t, mu)
-            res, r = measure(x, F, p, p_max, compare=first_of_path)
-        merit = _merit(r, Lc)
-        merit0 = max(merit, floor)
+            res, r, rf, num = measure(x, F, p, p_max, compare=first_of_path)
+        r0, merit0 = r, None   # (merit0 = max(merit(r0), floor), taken when the bound cannot decide)
+        lb0 = max(0.5 * num, floor) if bounds_hold and 1e-60 < num < 1e60 else None
         alpha = 0.0
         last.update(K=None, comp=None, move=0.0, path=0.0)
         for it in range(max_iterations + 1):
@@ -677,11 +686,16 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                 cn = float(np.abs(c).max())
             else:
                 c, cn = no_targets, 0.0
-            put(t, res, cn, alpha, x, F)
+            rows_append((it_total, t, res, cn, alpha))
+            if record is not None:
+                put_record(x, F)
             if not math.isfinite(res):
                 return False, x, F, mu, it, res, "diverged (non-finite residual)"
-            if it and _merit(r, Lc) > 1e12 * merit0:   # (at it = 0, merit <= merit0)
-                return False, x, F, mu, it, res, "diverged"
+            if it and not (lb0 is not None and num < 1e60 and bound6n * num <= 1e12 * lb0):
+                if merit0 is None:
+                    merit0 = max(_merit(r0, Lc), floor)
+                if _merit(r, Lc) > 1e12 * merit0:   # (at it = 0, merit <= merit0)
+                    return False, x, F, mu, it, res, "diverged"
             if res <= tol and cn <= target_tol:
                 return True, x, F, mu, it, res, ""
             if it == max_iterations:
@@ -694,7 +708,6 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                 K = assemble_tangent(model, x, F, pat)
             S = _sensitivity(path, t, mu, x, F, pat, mu_scale) if m else None
             G = _target_gradients(path.targets, x, F, pat, Lc) if m else None
-            rf = pat.reduce(r)
             try:
                 if guard is leap_guard:
                     # a watched step (m = 0): K⁻¹Δp as a second right-hand side, for the certification
@@ -708,36 +721,33 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                     raise _SingularStart(f"singular tangent at the start ({exc}): the supports leave a "
                                          "rigid-body mechanism") from None
                 return False, x, F, mu, it, res, f"singular tangent ({exc}): a mechanism or a slack cable system"
-            if not np.isfinite(sol).all():
+            # the nodal increment D (6, n), the step factor of the caps and the trial positions in one pass
+            finite, D, alpha, dqmax, xn = _nk.increment(sol, idx6, x, cap, tcap)
+            if not finite:
                 return False, x, F, mu, it, res, "singular tangent (non-finite increment)"
             it_total += 1
-            dq = sol[:pat.nf]
-            D = pat.expand(dq)
             last["K"] = K
             if guard is not None:
                 why = guard(it, K, x, F, D)
                 if why:
                     return False, x, F, mu, it, res, why
-            wmax = np.sqrt(np.einsum("in,in->n", D[3:], D[3:])).max(initial=0.0)
-            umax = np.abs(D[:3]).max(initial=0.0)
-            alpha = 1.0
-            if wmax > cap:
-                alpha = cap / wmax
-            if umax > max_translation * Lc:
-                alpha = min(alpha, max_translation * Lc / umax)
             # Crisfield's line search on s(α) = Δq·r(q + αΔ) (retry mode): accept when |s(α)| <= |s(0)|/2,
             # otherwise regula falsi / bounded extrapolation, at most 4 trials; the last trial is taken
-            s0 = float(dq @ rf)
-            a_lo, s_lo = 0.0, s0
-            for _ in range(4 if use_ls else 1):
-                xn = x + alpha * D[:3]
-                Fn = rot.rotate_frames(alpha * D[3:], F)
-                mun = mu + alpha * sol[pat.nf:]
+            if use_ls:
+                dq = sol[:pat.nf]
+                s0 = float(dq @ rf)
+                a_lo, s_lo = 0.0, s0
+            for trial in range(4 if use_ls else 1):
+                if trial:
+                    xn = x + alpha * D[:3]
+                # (α = 1: the increment as it is, the same numbers as 1.0 x D)
+                Fn = rot.rotate_frames(D[3:] if alpha == 1.0 else alpha * D[3:], F)
+                mun = mu + alpha * sol[pat.nf:] if m else mu
                 set_par(t, mun)
-                res_n, r_n = measure(xn, Fn, p, p_max)
-                if not use_ls or res_n <= tol or not np.isfinite(res_n) or s0 == 0.0:
+                res_n, r_n, rf_n, num_n = measure(xn, Fn, p, p_max)
+                if not use_ls or res_n <= tol or not math.isfinite(res_n) or s0 == 0.0:
                     break
-                s_n = float(dq @ pat.reduce(r_n))
+                s_n = float(dq @ rf_n)
                 if abs(s_n) <= 0.5 * abs(s0):
                     break
                 if s_n < 0.0 or s_n * s_lo < 0:
@@ -749,8 +759,8 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                 if abs(a_new - alpha) < 0.05 * alpha:
                     break
                 alpha = a_new
-            x, F, mu, res, r = xn, Fn, mun, res_n, r_n
-            last["move"] = alpha * float(np.abs(dq).max(initial=0.0))
+            x, F, mu, res, r, rf, num = xn, Fn, mun, res_n, r_n, rf_n, num_n
+            last["move"] = alpha * dqmax
             last["path"] += last["move"]
         return False, x, F, mu, max_iterations, res, (f"no convergence in {max_iterations} iterations "
                                                       f"(relative residual {res:.2e})")
@@ -848,7 +858,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             kept = None
         else:
             forces_of[:] = [x_i, F_i, None, kept[1]]   # (no parameters on a watched path)
-        res0, _ = measure(x_i, F_i, loads_at(0.0))
+        res0 = measure(x_i, F_i, loads_at(0.0))[0]
         if res0 <= max(100.0 * tol, 1e-6):   # the start is on the path: its tangent is the reference
             if kept is not None:
                 K_start, n_stable, lu_start = kept[2], kept[3], kept[4]
@@ -963,7 +973,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             elif recording:
                 counts.append(count(converged_tangent(x, F)[0]))
             if recording:
-                hist["negative_eigenvalues"][-1] = counts[-1]
+                negative_marks.append((len(rows) - 1, counts[-1]))
             steps += 1
             snapshots.append((it_total, x.copy()))
             snapshot_t.append(t)
@@ -995,7 +1005,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             stab.classify_bracket(cp, K_start, assemble_tangent(model, x_done, F_done, pat), dp,
                                   pat.reduce(stab.dof_scale(model.n_nodes, Lc)), rtol=critical_rtol,
                                   negative=n_stable)
-            res, _ = measure(x_done, F_done, loads_at(t_done))
+            res = measure(x_done, F_done, loads_at(t_done))[0]
             if refused or abs(cp.stiffness_ratio) < stab.NEAR_CRITICAL:
                 cp.state = None
                 critical = cp
@@ -1016,10 +1026,32 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     f_done = internal_forces(x_done, F_done)[0] if on_step is None else model.internal_forces(x_done, F_done)
     reactions = f_done - lam_loads
     reactions[free6] = 0.0
+    f_done = f_done.view()
+    f_done.flags.writeable = False   # (the memo's array: the watch start keeps it)
     tv = np.array([tg.value(x_done, F_done) for tg in path.targets]) if m else np.zeros(0)
     return BorderedResult(x=x_done, frames=F_done, success=status == 0, status=status, message=message,
-                          iterations=it_total, history={k: np.asarray(v) for k, v in hist.items()},
+                          iterations=it_total, history=_history(rows, negative_marks, stability != "off", hist),
                           reactions=reactions, snapshots=snapshots, load_factor=t_done, residual=res,
                           solver="bordered_newton", wall_time=time.perf_counter() - t0, unknowns=mu_done,
                           steps=steps, targets=tv, negative_eigenvalues=np.asarray(counts, int),
-                          critical=critical, snapshot_t=np.asarray(snapshot_t), failure="" if status == 0 else failure, failed_at=t_failed)
+                          critical=critical, snapshot_t=np.asarray(snapshot_t), failure="" if status == 0 else failure, failed_at=t_failed,
+                          internal_forces=f_done)
+
+
+_COLUMNS = ("step", "load_factor", "residual_norm", "target_error", "line_search_alpha")
+
+
+def _history(rows, negative_marks, negative: bool, extra: dict) -> dict:
+    """The history columns (arrays, one entry per iterate) of the rows (step, load_factor, residual_norm,
+    target_error, line_search_alpha), ``negative_eigenvalues`` (when ``negative``: NaN but at the rows of
+    ``negative_marks`` (row, count)) and the ``extra`` columns (lists) of ``record``."""
+    cols = list(zip(*rows)) if rows else [()] * len(_COLUMNS)
+    out = {k: np.asarray(c if rows else []) for k, c in zip(_COLUMNS, cols)}
+    if negative:
+        neg = np.full(len(rows), np.nan) if rows else np.asarray([])
+        for i, c in negative_marks:
+            neg[i] = c
+        out["negative_eigenvalues"] = neg
+    for k, v in extra.items():
+        out[k] = np.asarray(v)
+    return out

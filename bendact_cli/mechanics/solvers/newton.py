@@ -35,6 +35,7 @@ import scipy.sparse.linalg as spla
 
 from bendact_cli.errors import DesignError
 from bendact_cli.mechanics import rotations as rot
+from bendact_cli.mechanics.solvers import _newton_kernel as _nk
 from bendact_cli.mechanics.solvers.result import SolverResult
 
 __all__ = ["solve_newton", "impose_prescribed", "roundoff_floor", "element_tangent_fd", "assemble_tangent", "find_mechanism",
@@ -334,27 +335,38 @@ def _measure(model, x, F, loads, lam, free6, Lc, floor=0.0, load_max=None, force
     force below ``floor`` (rounding) counts as zero. ``load_max``: (max |p_f|, max |p_m|) of ``loads``
     when the caller has them (a Newton step evaluates the same loads at every iterate). ``forces``:
     ``model.internal_forces(x, F, return_scale=True)`` when the caller has it (not changed here)."""
-    f_int, (sf, sm) = model.internal_forces(x, F, return_scale=True) if forces is None else forces
-    r = lam * loads - f_int
-    r[~free6] = 0.0
-    # row maxima in one pass each (|λ p| = |λ| |p| exactly: rounding is monotonic); the 6 maxima are
-    # combined in Python (tiny arrays: a ufunc reduction each would cost more than the pass)
-    if load_max is None:
-        load_max = load_maxima(loads)
+    f_int, scale_forces = model.internal_forces(x, F, return_scale=True) if forces is None else forces
+    # r, its row maxima and the measure in one pass (compiled, or NumPy: _newton_kernel.residual)
+    num, r, _ = _nk.residual(loads, lam, f_int, ~free6, _NO_INDEX, Lc)
+    return _relative(num, lam, load_maxima(loads) if load_max is None else load_max, scale_forces, Lc, floor), r
+
+
+_NO_INDEX = np.zeros(0, np.intp)
+
+
+def _relative(num, lam, load_max, scale_forces, Lc, floor):
+    """The relative residual of an out-of-balance measure ``num`` [N] (max |r_f|, max |r_m| / Lc):
+    num / max(|λ| max |p_f|, max element end force, (|λ| max |p_m|, max end moment) / Lc), an
+    :class:`_AtFloor` when num <= ``floor``; 0 or inf when that scale is zero. (|λ p| = |λ| |p|
+    exactly: rounding is monotonic; the maxima are combined in Python: tiny arrays.)"""
     pf, pm = load_max
-    if r.shape[1]:
-        rl = np.abs(r).max(axis=1).tolist()
-        num = max(rl[0], rl[1], rl[2], max(rl[3], rl[4], rl[5]) / Lc)
-        if math.isnan(sum(rl)):   # (Python's max may skip a NaN: a non-finite residual stays NaN)
-            num = math.nan
-    else:
-        num = 0.0
+    sf, sm = scale_forces
     scale = max(abs(lam) * pf, sf, abs(lam) * pm / Lc, sm / Lc)
     if scale == 0.0:
-        return (0.0 if num <= floor else np.inf), r
+        return 0.0 if num <= floor else np.inf
     if num <= floor:   # at the rounding floor: converged, the residual reached is reported as it is
-        return _AtFloor(num / scale), r
-    return num / scale, r
+        return _AtFloor(num / scale)
+    return num / scale
+
+
+def _measure_free(model, x, F, loads, held6, idx6, Lc, floor, load_max, forces=None):
+    """:func:`_measure` under the loads ``loads`` (λ = 1) with the held DoFs given as ``held6``
+    (6, n) bool and the free-DoF indices ``idx6`` of the tangent pattern: (relative residual,
+    r (6, n), r on the free DoFs (nf,), the out-of-balance measure num [N]) — the Newton loop's
+    residual, its right-hand side and the measure its divergence test bounds."""
+    f_int, scale_forces = model.internal_forces(x, F, return_scale=True) if forces is None else forces
+    num, r, rf = _nk.residual(loads, 1.0, f_int, held6, idx6, Lc)
+    return _relative(num, 1.0, load_max, scale_forces, Lc, floor), r, rf, num
 
 
 def load_maxima(loads):
