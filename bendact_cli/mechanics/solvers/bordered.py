@@ -549,13 +549,14 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     x_start = np.array(x0, float, copy=True)
     F_start = np.array(frames0, float, copy=True)
     held6 = model.held_dofs()
-    free6 = ~held6
+    free6 = model.free_dofs()   # (read-only, kept by the model: ~held6)
     pat = _Pattern(model, free6)
     Lc = model.characteristic_length()
     x_target = model.target_positions(x_start)
     fh = model.frame_held_nodes()
-    if fh.any():   # (most paths prescribe no frame: no log of an empty batch, ~20 µs)
+    if fh.any():
         fh = fh & np.all(np.isfinite(model.prescribed_frames), axis=(0, 1))
+    if fh.any():   # (most paths prescribe no frame: no log of an empty batch, ~20 µs)
         v_frames = rot.logm_so3(np.einsum("ikn,jkn->ijn", model.prescribed_frames[:, :, fh], F_start[:, :, fh]))
     else:
         v_frames = np.zeros((3, 0))
@@ -596,14 +597,17 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     snapshot_t = []
     it_total = 0
     # ---- the stability watch (on the shared helpers of the stability module)
-    dp = pat.reduce(path.loads_end - path.loads_start)      # load per unit t on the free DoFs
+    loads_start = path.loads_start
+    dloads = path.loads_end - loads_start                   # load per unit t (6, n)
+    dp = pat.reduce(dloads)                                 # ... on the free DoFs
     # (the predicates in the order of their cost, each evaluated only when it can still decide: a
-    # path with unknowns or parameters, or with the watch off, pays for none of the array tests)
+    # path with unknowns or parameters, or with the watch off, pays for none of the array tests; loads
+    # that start from zero have no moments to judge)
     watch = (stability == "stop" and m == 0 and pat.nf > 0) or (
         stability == "auto" and m == 0 and path.set_parameters is None and pat.nf > 0
         and bool(np.any(dp != 0.0))
         and not stab.prescribed_motion(x_start, x_target, held6, v_frames, Lc)
-        and stab.conservative_moments(path.loads_start, free6)
+        and (not loads_start[3:].any() or stab.conservative_moments(loads_start, free6))
         and stab.conservative_moments(path.loads_end, free6))
     # (the trust region of a watched step's first correction; only the watch's guards use it)
     extent = (float(np.linalg.norm(np.ptp(x_start, axis=1))) or Lc) if watch else Lc
@@ -614,7 +618,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         return impose_prescribed(t, x, F, held6[:3], x_start, x_target, fh, v_frames, F_start)
 
     def loads_at(t):
-        return path.loads_start + t * (path.loads_end - path.loads_start)
+        return loads_start + t * dloads
 
     no_targets = np.zeros(0)
 
@@ -711,7 +715,9 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             try:
                 if guard is leap_guard:
                     # a watched step (m = 0): K⁻¹Δp as a second right-hand side, for the certification
-                    rhs = np.column_stack([rf, dp])
+                    rhs = np.empty((pat.nf, 2), order="F")   # (LAPACK's layout: no transposed copy)
+                    rhs[:, 0] = rf
+                    rhs[:, 1] = dp
                     both = _solve_dense_or_sparse(K, rhs, pat.dense) if lu is None else lu_solve_dense(*lu, rhs)
                     sol, last["comp"] = both[:, 0], both[:, 1]
                 else:
@@ -1034,8 +1040,8 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                           reactions=reactions, snapshots=snapshots, load_factor=t_done, residual=res,
                           solver="bordered_newton", wall_time=time.perf_counter() - t0, unknowns=mu_done,
                           steps=steps, targets=tv, negative_eigenvalues=np.asarray(counts, int),
-                          critical=critical, snapshot_t=np.asarray(snapshot_t), failure="" if status == 0 else failure, failed_at=t_failed,
-                          internal_forces=f_done)
+                          critical=critical, snapshot_t=np.asarray(snapshot_t),
+                          failure="" if status == 0 else failure, failed_at=t_failed, internal_forces=f_done)
 
 
 _COLUMNS = ("step", "load_factor", "residual_norm", "target_error", "line_search_alpha")

@@ -314,9 +314,32 @@ def find_mechanism(model, x=None, frames=None, tol: float = 1e-10):
 def roundoff_floor(model, x) -> float:
     """Smallest meaningful out-of-balance force [N]: 10 eps k_max |x|_max, the rounding error of
     element forces computed from positions of magnitude |x| with stiffness k_max [N/m]."""
-    k = model.nodal_stiffness()[:3]
-    return 10.0 * np.finfo(float).eps * float(k.max(initial=0.0)) * max(float(np.abs(x).max(initial=0.0)),
-                                                                       model.characteristic_length())
+    return 10.0 * _EPS * _translation_stiffness_max(model) * max(float(np.abs(x).max(initial=0.0)),
+                                                                model.characteristic_length())
+
+
+_EPS = float(np.finfo(float).eps)
+#: (groups, n_nodes, k_max) of the latest model whose groups are all frozen dataclasses (their data are
+#: replaced only by making new groups): the stages and load cases of a staged analysis, and repeated
+#: solves, share their element groups
+_STIFFNESS_MAX = [None]
+
+
+def _translation_stiffness_max(model) -> float:
+    """max of ``model.nodal_stiffness()[:3]`` [N/m] (0 without elements), kept for the latest set of
+    frozen element groups (their identities and the node count: the same assembled stiffness)."""
+    groups = tuple(model.groups)
+    n = model.n_nodes
+    frozen = all(getattr(getattr(type(g), "__dataclass_params__", None), "frozen", False) for g in groups)
+    if frozen:
+        kept = _STIFFNESS_MAX[0]   # (one read: the slot may be replaced meanwhile by another thread)
+        if kept is not None and kept[1] == n and len(kept[0]) == len(groups) \
+                and all(a is b for a, b in zip(kept[0], groups)):
+            return kept[2]
+    k = float(model.nodal_stiffness()[:3].max(initial=0.0))
+    if frozen:
+        _STIFFNESS_MAX[0] = (groups, n, k)
+    return k
 
 
 class _AtFloor(float):
@@ -435,15 +458,15 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
     Returns a SolverResult (status 0 converged, 1 max iterations, 2 singular tangent / diverged /
     critical point under load control, 3 step cut too small); the history has one entry per iteration.
     """
-    from bendact_cli.mechanics.solvers.bordered import BorderedPath, solve_path
-
+    bordered = _bordered()   # (its solve_path looked up at each call: tests and benchmarks patch it)
     if unknown:
         raise TypeError(f"solve_newton: unknown option(s) {', '.join(sorted(unknown))}")
     if stability not in ("auto", "stop", "report", "off"):
         raise DesignError(f"stability must be auto, stop, report or off (got {stability!r})", key="stability")
     t0 = time.perf_counter()
-    x = np.array(model.positions if x0 is None else x0, dtype=float, copy=True)
-    F = np.array(model.frames if frames0 is None else frames0, dtype=float, copy=True)
+    # (solve_path copies the start state)
+    x = model.positions if x0 is None else x0
+    F = model.frames if frames0 is None else frames0
     if isinstance(load_steps, (int, np.integer)):
         if load_steps < 1:
             raise DesignError("load_steps must be >= 1", key="load_steps")
@@ -456,34 +479,35 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
     # its target at the last load step)
     lam_last = levels[-1]
     marks = [v / lam_last for v in levels]
-    gaps = np.diff([0.0] + marks)
+    gaps = [b - a for a, b in zip([0.0] + marks[:-1], marks)]   # (the numbers of np.diff)
     loads = model.nodal_loads
-    path = BorderedPath(model=model, loads_start=np.zeros_like(loads), loads_end=lam_last * loads)
-    Lc = model.characteristic_length()
+    path = bordered.BorderedPath(model=model, loads_start=np.zeros_like(loads), loads_end=lam_last * loads)
 
+    # the curve length of every iterate is taken after the solve, in one pass over all of them (the
+    # iterates are new arrays, never changed in place); so is the strain energy column without energies
     iterates = []
+    keep = iterates.append
+    if record_energy:
+        def extra(xi, Fi):
+            keep(xi)
+            return {"strain_energy": model.strain_energy(xi, Fi)}
+    else:
+        def extra(xi, Fi):
+            keep(xi)
+            return _NO_COLUMNS
 
-    def extra(xi, Fi):
-        # the curve length of every iterate is taken after the solve, in one pass over all of them (the
-        # iterates are new arrays, never changed in place)
-        iterates.append(xi)
-        return {"strain_energy": model.strain_energy(xi, Fi) if record_energy else np.nan}
-
-    res = solve_path(path, x, F, tol=tol, max_iterations=max_iterations, initial_step=float(gaps[0]),
-                     min_step=float(gaps.min()) / 2.0 ** max_cuts if adaptive else np.inf, max_step=1.0,
-                     growth=2.0, easy_iterations=max_iterations, max_rotation=max_rotation,
-                     max_translation=np.inf, line_search=line_search, branch_guard=False, stability=stability,
-                     critical_rtol=critical_rtol, levels=marks, extrapolate=extrapolate, record=extra,
-                     singular_start="stop")
-    keys = ["step", "load_factor", "residual_norm", "curve_length", "strain_energy", "line_search_alpha"]
-    if stability != "off":
-        keys.append("negative_eigenvalues")
-    if "strain_energy" in res.history:
-        res.history["curve_length"] = _curve_lengths(model, iterates)
-    hist = {k: np.asarray(res.history[k], float) if k != "step" else np.asarray(res.history[k])
-            for k in keys if k in res.history}
-    if len(hist.get("step", ())) and "curve_length" not in hist:   # (no iterate evaluated)
-        hist["curve_length"] = hist["strain_energy"] = np.zeros(0)
+    res = bordered.solve_path(path, x, F, tol=tol, max_iterations=max_iterations, initial_step=float(gaps[0]),
+                              min_step=float(min(gaps)) / 2.0 ** max_cuts if adaptive else np.inf, max_step=1.0,
+                              growth=2.0, easy_iterations=max_iterations, max_rotation=max_rotation,
+                              max_translation=np.inf, line_search=line_search, branch_guard=False,
+                              stability=stability, critical_rtol=critical_rtol, levels=marks, extrapolate=extrapolate,
+                              record=extra, singular_start="stop")
+    rh = res.history
+    if iterates:
+        rh["curve_length"] = _curve_lengths(model, iterates)
+        if not record_energy:
+            rh["strain_energy"] = np.full(len(iterates), np.nan)
+    hist = {k: rh[k] if k == "step" else np.asarray(rh[k], float) for k in _KEYS if k in rh}
     hist["load_factor"] = hist["load_factor"] * lam_last
     lam = float(res.load_factor) * lam_last
     status, message = res.status, res.message
@@ -491,7 +515,7 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
         message = f"converged: relative residual {res.residual:.2e} in {res.iterations} iterations"
         n_last = int(res.negative_eigenvalues[-1]) if res.negative_eigenvalues.size else 0
         if stability != "off" and n_last:
-            moving = _moves(model, x, F, Lc)
+            moving = _moves(model, np.asarray(x, float), np.asarray(F, float), model.characteristic_length())
             message += (f"; the tangent at the final state has {n_last} negative eigenvalue(s): an "
                         "unstable equilibrium" + (" held by the prescribed motion" if moving else ""))
     elif res.status == 3 or (res.status == 2 and res.critical is None and "mechanism" not in res.message):
@@ -505,11 +529,32 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
         cuts = max(int(round(np.log2(max(gaps[seg] / tried, 1.0)))), 0)
         message = (f"Newton failed at load factor {res.failed_at * lam_last:.4g} after {cuts} step cuts: "
                    f"{res.failure}; last converged load factor {lam:.4g}")
+    # Model.reactions at the returned state, from the internal forces solve_path has there
+    reactions = res.internal_forces - lam * loads
+    reactions[~model.held_dofs()] = 0.0
     return SolverResult(x=res.x, frames=res.frames, success=status == 0, status=status, message=message,
-                        iterations=res.iterations, history=hist, reactions=model.reactions(res.x, res.frames, lam),
+                        iterations=res.iterations, history=hist, reactions=reactions,
                         snapshots=[sn for sn, t in zip(res.snapshots, res.snapshot_t) if t in marks],
                         load_factor=lam, residual=res.residual, solver="newton",
                         wall_time=time.perf_counter() - t0)
+
+
+#: solve_newton's history columns in their order (negative_eigenvalues: with the stability watch)
+_KEYS = ("step", "load_factor", "residual_norm", "curve_length", "strain_energy", "line_search_alpha",
+         "negative_eigenvalues")
+_NO_COLUMNS: dict = {}
+
+
+def _bordered():
+    """The module :mod:`.bordered`, imported on first use (it imports this module)."""
+    global _BORDERED
+    if _BORDERED is None:
+        from bendact_cli.mechanics.solvers import bordered
+        _BORDERED = bordered
+    return _BORDERED
+
+
+_BORDERED = None
 
 
 def _curve_lengths(model, iterates) -> np.ndarray:
