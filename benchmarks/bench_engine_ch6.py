@@ -99,7 +99,8 @@ def breakdown(problems, repeat: int = 3) -> list[str]:
         setattr(owner, name, timed)
         return owner, name, f
 
-    kernels = [("_measure", "residual (internal forces, norm)"), ("assemble_tangent", "tangent assembly"),
+    kernels = [("_measure", "residual (internal forces, norm)"), ("_measure_free", "residual (internal forces, norm)"),
+               ("assemble_tangent", "tangent assembly"),
                ("_solve_bordered", "LU solves"), ("_solve_dense_or_sparse", "LU solves"), ("lu_dense", "LU solves"),
                ("lu_solve_dense", "LU solves"), ("_sensitivity", "unknowns' sensitivities"),
                ("_target_gradients", "target gradients")]

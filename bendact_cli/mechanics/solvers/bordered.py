@@ -475,6 +475,22 @@ def _same_key(a, b) -> bool:
             and a[1] == b[1] and a[2] == b[2] and a[3] == b[3] and a[4] == b[4])
 
 
+def _prescribed_frame_nodes(model) -> np.ndarray:
+    """(n,) bool: the nodes whose frame the model prescribes (all three rotations held by the user, a
+    finite target frame), kept in the model's cache (its supports and targets never change)."""
+    cache = getattr(model, "_cache", None)
+    fh = None if cache is None else cache.get("prescribed_frame_nodes")
+    if fh is None:
+        fh = model.frame_held_nodes()
+        if fh.any():
+            fh = fh & np.all(np.isfinite(model.prescribed_frames), axis=(0, 1))
+        if cache is not None:
+            fh = fh.view()
+            fh.flags.writeable = False
+            cache["prescribed_frame_nodes"] = fh
+    return fh
+
+
 #: a large first correction of a watched step is accepted when the stiffness along it, D·K D, stays above
 #: this fraction of its value at the step's base at the quarter points of the correction
 DIRECTIONAL = 0.1
@@ -553,9 +569,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     pat = _Pattern(model, free6)
     Lc = model.characteristic_length()
     x_target = model.target_positions(x_start)
-    fh = model.frame_held_nodes()
-    if fh.any():
-        fh = fh & np.all(np.isfinite(model.prescribed_frames), axis=(0, 1))
+    fh = _prescribed_frame_nodes(model)
     if fh.any():   # (most paths prescribe no frame: no log of an empty batch, ~20 µs)
         v_frames = rot.logm_so3(np.einsum("ikn,jkn->ijn", model.prescribed_frames[:, :, fh], F_start[:, :, fh]))
     else:

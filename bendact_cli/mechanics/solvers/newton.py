@@ -481,7 +481,8 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
     marks = [v / lam_last for v in levels]
     gaps = [b - a for a, b in zip([0.0] + marks[:-1], marks)]   # (the numbers of np.diff)
     loads = model.nodal_loads
-    path = bordered.BorderedPath(model=model, loads_start=np.zeros_like(loads), loads_end=lam_last * loads)
+    path = bordered.BorderedPath(model=model, loads_start=np.zeros_like(loads), loads_end=lam_last * loads,
+                                 target_start=_EMPTY, target_end=_EMPTY, unknowns_start=_EMPTY)
 
     # the curve length of every iterate is taken after the solve, in one pass over all of them (the
     # iterates are new arrays, never changed in place); so is the strain energy column without energies
@@ -543,6 +544,9 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
 _KEYS = ("step", "load_factor", "residual_norm", "curve_length", "strain_energy", "line_search_alpha",
          "negative_eigenvalues")
 _NO_COLUMNS: dict = {}
+#: no targets, no unknowns (shared: read-only)
+_EMPTY = np.zeros(0)
+_EMPTY.flags.writeable = False
 
 
 def _bordered():
@@ -561,14 +565,16 @@ def _curve_lengths(model, iterates) -> np.ndarray:
     """(k,) [m] ``model.curve_length`` of each of k states x (3, n), in one vectorised pass."""
     if not iterates:
         return np.zeros(0)
-    X = np.stack(iterates)                       # (k, 3, n)
-    total = np.zeros(X.shape[0])
+    X = np.array(iterates, dtype=float)          # (k, 3, n) (np.stack's array, in one call)
+    total = None
     for g in model.groups:
         if g.uses_rotations:
             nodes = np.asarray(g.nodes)
+            # (fancy indexing, not take: the gathered layout decides einsum's order of the three squares)
             d = X[:, :, nodes[1]] - X[:, :, nodes[0]]
-            total += np.sqrt(np.einsum("kin,kin->kn", d, d)).sum(axis=1)
-    return total
+            s = np.add.reduce(np.sqrt(np.einsum("kin,kin->kn", d, d)), axis=1)   # (= .sum(axis=1))
+            total = s if total is None else total + s   # (0 + s = s: chord sums are >= 0)
+    return np.zeros(X.shape[0]) if total is None else total
 
 
 def _moves(model, x, F, Lc) -> bool:
