@@ -50,7 +50,7 @@ from bendact_cli.mechanics.solvers.newton import _solve as _solve_dense_or_spars
 from bendact_cli.mechanics.solvers import _newton_kernel as _nk
 from bendact_cli.mechanics.solvers.newton import (FD_STEP, _measure, _measure_free, _merit, _Pattern,
                                                   assemble_tangent, load_maxima, lu_dense, lu_solve_dense,
-                                                  element_tangent_fd, impose_prescribed, roundoff_floor)
+                                                  element_tangent_fd, roundoff_floor)
 from bendact_cli.mechanics.solvers.result import SolverResult
 
 __all__ = ["BorderedPath", "BorderedResult", "StepInfo", "solve_path", "relative_residual",
@@ -622,14 +622,33 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         and bool(np.any(dp != 0.0))
         and not stab.prescribed_motion(x_start, x_target, held6, v_frames, Lc)
         and (not loads_start[3:].any() or stab.conservative_moments(loads_start, free6))
-        and stab.conservative_moments(path.loads_end, free6))
+        and (not path.loads_end[3:].any() or stab.conservative_moments(path.loads_end, free6)))
     # (the trust region of a watched step's first correction; only the watch's guards use it)
-    extent = (float(np.linalg.norm(np.ptp(x_start, axis=1))) or Lc) if watch else Lc
+    if watch:   # (np.linalg.norm(np.ptp(x_start, axis=1)): the same numbers without the wrappers)
+        box = x_start.max(axis=1) - x_start.min(axis=1)
+        extent = math.sqrt(float(box.dot(box))) or Lc
+    else:
+        extent = Lc
     counts = []
     n_stable = comp_start = K_start = None
 
+    # impose_prescribed's numbers with what is constant along the path taken once: the held translations'
+    # start and travel, whether frames are prescribed and their start frames
+    held_t = held6[:3]
+    moves_held = bool(held_t.any())
+    x_held0 = x_start[held_t]
+    x_travel = (x_target - x_start)[held_t]
+    F_held0 = F_start[:, :, fh] if fh.any() else None
+
     def impose(t, x, F):
-        return impose_prescribed(t, x, F, held6[:3], x_start, x_target, fh, v_frames, F_start)
+        """(x, F) copies with the held DoFs at the path parameter t (impose_prescribed)."""
+        x = x.copy()
+        F = F.copy()
+        if moves_held:
+            x[held_t] = x_held0 + t * x_travel
+        if F_held0 is not None:
+            F[:, :, fh] = rot.rotate_frames(t * v_frames, F_held0)
+        return x, F
 
     def loads_at(t):
         return loads_start + t * dloads
@@ -928,7 +947,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             xs = x_done + s * (x_done - prev[1])
             w = rot.logm_so3(np.einsum("ijn,kjn->ikn", F_done, prev[2]))
             Fs = rot.rotate_frames(s * w, F_done)
-            mu_pred = mu_done + s * (mu_done - prev[3])
+            mu_pred = mu_done + s * (mu_done - prev[3]) if m else mu_done
             if choose:
                 # the secant is a poor predictor where the path bends sharply (the second load step of
                 # a stiffening cantilever after a first one from rest): it is kept only when its
@@ -936,10 +955,11 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                 # correction is the tangent predictor K⁻¹Δp when only the loads change); the measured
                 # start goes to Newton
                 pt = loads_at(t)
+                pt_max = load_maxima(pt)
                 sec = impose(t, xs, Fs)
-                sec_m = measure(*sec, pt)
+                sec_m = measure(*sec, pt, pt_max)
                 last_s = impose(t, x_done, F_done)
-                last_m = measure(*last_s, pt)
+                last_m = measure(*last_s, pt, pt_max)
                 if _merit(last_m[1], Lc) < _merit(sec_m[1], Lc):
                     xs, Fs, start = x_done, F_done, last_s + last_m
                 else:
