@@ -12,6 +12,7 @@ fallback, bitwise, and the shortcuts of solve_path / solve_newton against what t
   history columns keep their types and lengths, on models with and without prescribed motion.
 """
 
+import importlib.util
 import math
 
 import numpy as np
@@ -22,7 +23,8 @@ from bendact_cli.mechanics.model import BeamSection, ModelBuilder, straight_rod
 from bendact_cli.mechanics.solvers import _newton_kernel as nk
 from bendact_cli.mechanics.solvers.newton import _merit, solve_newton
 
-numba = pytest.importorskip("numba")
+#: the compiled-vs-NumPy comparisons need numba (extra ``fast``); the other tests run without it
+needs_numba = pytest.mark.skipif(importlib.util.find_spec("numba") is None, reason="numba not installed")
 
 
 def _both(monkeypatch, fn):
@@ -45,6 +47,7 @@ def _same(a, b):
     return np.float64(a).tobytes() == np.float64(b).tobytes()
 
 
+@needs_numba
 @pytest.mark.parametrize("n", [0, 1, 2, 7, 40, 513])
 @pytest.mark.parametrize("special", ["plain", "nan", "inf", "all held"])
 def test_residual_compiled_equals_numpy(monkeypatch, n, special):
@@ -69,6 +72,7 @@ def test_residual_compiled_equals_numpy(monkeypatch, n, special):
             assert math.isnan(na)
 
 
+@needs_numba
 @pytest.mark.parametrize("n", [1, 2, 9, 41, 300])
 @pytest.mark.parametrize("caps", [(np.inf, np.inf), (0.05, np.inf), (np.inf, 0.02), (0.05, 0.02), (1e9, 1e9)])
 def test_increment_compiled_equals_numpy(monkeypatch, n, caps):
