@@ -146,7 +146,8 @@ def test_solve_newton_reactions_and_history(case):
         assert _same(res.reactions, m.reactions(res.x, res.frames, res.load_factor))
         h = res.history
         k = len(h["step"])
-        assert k == res.iterations + len(res.snapshots) and h["step"].dtype.kind == "i"
+        # (one row per iterate, failed attempts of halved steps included; the last one is the converged state)
+        assert k > res.iterations and h["step"][-1] == res.iterations and h["step"].dtype.kind == "i"
         for col in ("load_factor", "residual_norm", "curve_length", "strain_energy", "line_search_alpha"):
             assert h[col].dtype == np.float64 and h[col].shape == (k,)
         assert ("negative_eigenvalues" in h) == (kw.get("stability", "auto") != "off")
