@@ -42,6 +42,7 @@ import scipy.sparse.linalg as spla
 from bendact_cli.errors import DesignError
 from bendact_cli.mechanics import rotations as rot
 from bendact_cli.mechanics.solvers import banded
+from bendact_cli.mechanics.solvers import _newton_kernel as _nk
 from bendact_cli.mechanics.solvers.result import SolverResult
 
 __all__ = ["solve_newton", "impose_prescribed", "roundoff_floor", "element_tangent_fd", "assemble_tangent", "find_mechanism",
@@ -381,9 +382,32 @@ def find_mechanism(model, x=None, frames=None, tol: float = 1e-10):
 def roundoff_floor(model, x) -> float:
     """Smallest meaningful out-of-balance force [N]: 10 eps k_max |x|_max, the rounding error of
     element forces computed from positions of magnitude |x| with stiffness k_max [N/m]."""
-    k = model.nodal_stiffness()[:3]
-    return 10.0 * np.finfo(float).eps * float(k.max(initial=0.0)) * max(float(np.abs(x).max(initial=0.0)),
-                                                                       model.characteristic_length())
+    return 10.0 * _EPS * _translation_stiffness_max(model) * max(float(np.abs(x).max(initial=0.0)),
+                                                                model.characteristic_length())
+
+
+_EPS = float(np.finfo(float).eps)
+#: (groups, n_nodes, k_max) of the latest model whose groups are all frozen dataclasses (their data are
+#: replaced only by making new groups): the stages and load cases of a staged analysis, and repeated
+#: solves, share their element groups
+_STIFFNESS_MAX = [None]
+
+
+def _translation_stiffness_max(model) -> float:
+    """max of ``model.nodal_stiffness()[:3]`` [N/m] (0 without elements), kept for the latest set of
+    frozen element groups (their identities and the node count: the same assembled stiffness)."""
+    groups = tuple(model.groups)
+    n = model.n_nodes
+    frozen = all(getattr(getattr(type(g), "__dataclass_params__", None), "frozen", False) for g in groups)
+    if frozen:
+        kept = _STIFFNESS_MAX[0]   # (one read: the slot may be replaced meanwhile by another thread)
+        if kept is not None and kept[1] == n and len(kept[0]) == len(groups) \
+                and all(a is b for a, b in zip(kept[0], groups)):
+            return kept[2]
+    k = float(model.nodal_stiffness()[:3].max(initial=0.0))
+    if frozen:
+        _STIFFNESS_MAX[0] = (groups, n, k)
+    return k
 
 
 class _AtFloor(float):
@@ -402,27 +426,38 @@ def _measure(model, x, F, loads, lam, free6, Lc, floor=0.0, load_max=None, force
     force below ``floor`` (rounding) counts as zero. ``load_max``: (max |p_f|, max |p_m|) of ``loads``
     when the caller has them (a Newton step evaluates the same loads at every iterate). ``forces``:
     ``model.internal_forces(x, F, return_scale=True)`` when the caller has it (not changed here)."""
-    f_int, (sf, sm) = model.internal_forces(x, F, return_scale=True) if forces is None else forces
-    r = lam * loads - f_int
-    r[~free6] = 0.0
-    # row maxima in one pass each (|λ p| = |λ| |p| exactly: rounding is monotonic); the 6 maxima are
-    # combined in Python (tiny arrays: a ufunc reduction each would cost more than the pass)
-    if load_max is None:
-        load_max = load_maxima(loads)
+    f_int, scale_forces = model.internal_forces(x, F, return_scale=True) if forces is None else forces
+    # r, its row maxima and the measure in one pass (compiled, or NumPy: _newton_kernel.residual)
+    num, r, _ = _nk.residual(loads, lam, f_int, ~free6, _NO_INDEX, Lc)
+    return _relative(num, lam, load_maxima(loads) if load_max is None else load_max, scale_forces, Lc, floor), r
+
+
+_NO_INDEX = np.zeros(0, np.intp)
+
+
+def _relative(num, lam, load_max, scale_forces, Lc, floor):
+    """The relative residual of an out-of-balance measure ``num`` [N] (max |r_f|, max |r_m| / Lc):
+    num / max(|λ| max |p_f|, max element end force, (|λ| max |p_m|, max end moment) / Lc), an
+    :class:`_AtFloor` when num <= ``floor``; 0 or inf when that scale is zero. (|λ p| = |λ| |p|
+    exactly: rounding is monotonic; the maxima are combined in Python: tiny arrays.)"""
     pf, pm = load_max
-    if r.shape[1]:
-        rl = np.abs(r).max(axis=1).tolist()
-        num = max(rl[0], rl[1], rl[2], max(rl[3], rl[4], rl[5]) / Lc)
-        if math.isnan(sum(rl)):   # (Python's max may skip a NaN: a non-finite residual stays NaN)
-            num = math.nan
-    else:
-        num = 0.0
+    sf, sm = scale_forces
     scale = max(abs(lam) * pf, sf, abs(lam) * pm / Lc, sm / Lc)
     if scale == 0.0:
-        return (0.0 if num <= floor else np.inf), r
+        return 0.0 if num <= floor else np.inf
     if num <= floor:   # at the rounding floor: converged, the residual reached is reported as it is
-        return _AtFloor(num / scale), r
-    return num / scale, r
+        return _AtFloor(num / scale)
+    return num / scale
+
+
+def _measure_free(model, x, F, loads, held6, idx6, Lc, floor, load_max, forces=None):
+    """:func:`_measure` under the loads ``loads`` (λ = 1) with the held DoFs given as ``held6``
+    (6, n) bool and the free-DoF indices ``idx6`` of the tangent pattern: (relative residual,
+    r (6, n), r on the free DoFs (nf,), the out-of-balance measure num [N]) — the Newton loop's
+    residual, its right-hand side and the measure its divergence test bounds."""
+    f_int, scale_forces = model.internal_forces(x, F, return_scale=True) if forces is None else forces
+    num, r, rf = _nk.residual(loads, 1.0, f_int, held6, idx6, Lc)
+    return _relative(num, 1.0, load_max, scale_forces, Lc, floor), r, rf, num
 
 
 def load_maxima(loads):
@@ -491,15 +526,15 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
     Returns a SolverResult (status 0 converged, 1 max iterations, 2 singular tangent / diverged /
     critical point under load control, 3 step cut too small); the history has one entry per iteration.
     """
-    from bendact_cli.mechanics.solvers.bordered import BorderedPath, solve_path
-
+    bordered = _bordered()   # (its solve_path looked up at each call: tests and benchmarks patch it)
     if unknown:
         raise TypeError(f"solve_newton: unknown option(s) {', '.join(sorted(unknown))}")
     if stability not in ("auto", "stop", "report", "off"):
         raise DesignError(f"stability must be auto, stop, report or off (got {stability!r})", key="stability")
     t0 = time.perf_counter()
-    x = np.array(model.positions if x0 is None else x0, dtype=float, copy=True)
-    F = np.array(model.frames if frames0 is None else frames0, dtype=float, copy=True)
+    # (solve_path copies the start state)
+    x = model.positions if x0 is None else x0
+    F = model.frames if frames0 is None else frames0
     if isinstance(load_steps, (int, np.integer)):
         if load_steps < 1:
             raise DesignError("load_steps must be >= 1", key="load_steps")
@@ -512,34 +547,36 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
     # its target at the last load step)
     lam_last = levels[-1]
     marks = [v / lam_last for v in levels]
-    gaps = np.diff([0.0] + marks)
+    gaps = [b - a for a, b in zip([0.0] + marks[:-1], marks)]   # (the numbers of np.diff)
     loads = model.nodal_loads
-    path = BorderedPath(model=model, loads_start=np.zeros_like(loads), loads_end=lam_last * loads)
-    Lc = model.characteristic_length()
+    path = bordered.BorderedPath(model=model, loads_start=np.zeros_like(loads), loads_end=lam_last * loads,
+                                 target_start=_EMPTY, target_end=_EMPTY, unknowns_start=_EMPTY)
 
+    # the curve length of every iterate is taken after the solve, in one pass over all of them (the
+    # iterates are new arrays, never changed in place); so is the strain energy column without energies
     iterates = []
+    keep = iterates.append
+    if record_energy:
+        def extra(xi, Fi):
+            keep(xi)
+            return {"strain_energy": model.strain_energy(xi, Fi)}
+    else:
+        def extra(xi, Fi):
+            keep(xi)
+            return _NO_COLUMNS
 
-    def extra(xi, Fi):
-        # the curve length of every iterate is taken after the solve, in one pass over all of them (the
-        # iterates are new arrays, never changed in place)
-        iterates.append(xi)
-        return {"strain_energy": model.strain_energy(xi, Fi) if record_energy else np.nan}
-
-    res = solve_path(path, x, F, tol=tol, max_iterations=max_iterations, initial_step=float(gaps[0]),
-                     min_step=float(gaps.min()) / 2.0 ** max_cuts if adaptive else np.inf, max_step=1.0,
-                     growth=2.0, easy_iterations=max_iterations, max_rotation=max_rotation,
-                     max_translation=np.inf, line_search=line_search, branch_guard=False, stability=stability,
-                     critical_rtol=critical_rtol, levels=marks, extrapolate=extrapolate, record=extra,
-                     singular_start="stop")
-    keys = ["step", "load_factor", "residual_norm", "curve_length", "strain_energy", "line_search_alpha"]
-    if stability != "off":
-        keys.append("negative_eigenvalues")
-    if "strain_energy" in res.history:
-        res.history["curve_length"] = _curve_lengths(model, iterates)
-    hist = {k: np.asarray(res.history[k], float) if k != "step" else np.asarray(res.history[k])
-            for k in keys if k in res.history}
-    if len(hist.get("step", ())) and "curve_length" not in hist:   # (no iterate evaluated)
-        hist["curve_length"] = hist["strain_energy"] = np.zeros(0)
+    res = bordered.solve_path(path, x, F, tol=tol, max_iterations=max_iterations, initial_step=float(gaps[0]),
+                              min_step=float(min(gaps)) / 2.0 ** max_cuts if adaptive else np.inf, max_step=1.0,
+                              growth=2.0, easy_iterations=max_iterations, max_rotation=max_rotation,
+                              max_translation=np.inf, line_search=line_search, branch_guard=False,
+                              stability=stability, critical_rtol=critical_rtol, levels=marks, extrapolate=extrapolate,
+                              record=extra, singular_start="stop")
+    rh = res.history
+    if iterates:
+        rh["curve_length"] = _curve_lengths(model, iterates)
+        if not record_energy:
+            rh["strain_energy"] = np.full(len(iterates), np.nan)
+    hist = {k: rh[k] if k == "step" else np.asarray(rh[k], float) for k in _KEYS if k in rh}
     hist["load_factor"] = hist["load_factor"] * lam_last
     lam = float(res.load_factor) * lam_last
     status, message = res.status, res.message
@@ -547,7 +584,7 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
         message = f"converged: relative residual {res.residual:.2e} in {res.iterations} iterations"
         n_last = int(res.negative_eigenvalues[-1]) if res.negative_eigenvalues.size else 0
         if stability != "off" and n_last:
-            moving = _moves(model, x, F, Lc)
+            moving = _moves(model, np.asarray(x, float), np.asarray(F, float), model.characteristic_length())
             message += (f"; the tangent at the final state has {n_last} negative eigenvalue(s): an "
                         "unstable equilibrium" + (" held by the prescribed motion" if moving else ""))
     elif res.status == 3 or (res.status == 2 and res.critical is None and "mechanism" not in res.message):
@@ -561,25 +598,51 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
         cuts = max(int(round(np.log2(max(gaps[seg] / tried, 1.0)))), 0)
         message = (f"Newton failed at load factor {res.failed_at * lam_last:.4g} after {cuts} step cuts: "
                    f"{res.failure}; last converged load factor {lam:.4g}")
+    # Model.reactions at the returned state, from the internal forces solve_path has there
+    reactions = res.internal_forces - lam * loads
+    reactions[~model.held_dofs()] = 0.0
     return SolverResult(x=res.x, frames=res.frames, success=status == 0, status=status, message=message,
-                        iterations=res.iterations, history=hist, reactions=model.reactions(res.x, res.frames, lam),
+                        iterations=res.iterations, history=hist, reactions=reactions,
                         snapshots=[sn for sn, t in zip(res.snapshots, res.snapshot_t) if t in marks],
                         load_factor=lam, residual=res.residual, solver="newton",
                         wall_time=time.perf_counter() - t0)
+
+
+#: solve_newton's history columns in their order (negative_eigenvalues: with the stability watch)
+_KEYS = ("step", "load_factor", "residual_norm", "curve_length", "strain_energy", "line_search_alpha",
+         "negative_eigenvalues")
+_NO_COLUMNS: dict = {}
+#: no targets, no unknowns (shared: read-only)
+_EMPTY = np.zeros(0)
+_EMPTY.flags.writeable = False
+
+
+def _bordered():
+    """The module :mod:`.bordered`, imported on first use (it imports this module)."""
+    global _BORDERED
+    if _BORDERED is None:
+        from bendact_cli.mechanics.solvers import bordered
+        _BORDERED = bordered
+    return _BORDERED
+
+
+_BORDERED = None
 
 
 def _curve_lengths(model, iterates) -> np.ndarray:
     """(k,) [m] ``model.curve_length`` of each of k states x (3, n), in one vectorised pass."""
     if not iterates:
         return np.zeros(0)
-    X = np.stack(iterates)                       # (k, 3, n)
-    total = np.zeros(X.shape[0])
+    X = np.array(iterates, dtype=float)          # (k, 3, n) (np.stack's array, in one call)
+    total = None
     for g in model.groups:
         if g.uses_rotations:
             nodes = np.asarray(g.nodes)
+            # (fancy indexing, not take: the gathered layout decides einsum's order of the three squares)
             d = X[:, :, nodes[1]] - X[:, :, nodes[0]]
-            total += np.sqrt(np.einsum("kin,kin->kn", d, d)).sum(axis=1)
-    return total
+            s = np.add.reduce(np.sqrt(np.einsum("kin,kin->kn", d, d)), axis=1)   # (= .sum(axis=1))
+            total = s if total is None else total + s   # (0 + s = s: chord sums are >= 0)
+    return np.zeros(X.shape[0]) if total is None else total
 
 
 def _moves(model, x, F, Lc) -> bool:
