@@ -68,7 +68,7 @@ from bendact_cli.mechanics.model import BeamSection, Model
 from bendact_cli.mechanics.solvers.bordered import Combination, Perpendicular, RiseToSpan
 from bendact_cli.mechanics.solvers.newton import FD_STEP
 from bendact_cli.mechanics.stages import AddMember, Jack, Stage, StageState, Target, Unknown, run_stages
-from bendact_cli.mechanics.structure import Structure, StructureBuilder
+from bendact_cli.mechanics.structure import Structure, StructureBuilder, member_axial_force
 
 __all__ = [
     "TiedArchParams",
@@ -820,8 +820,12 @@ def _element_end_section_forces(beam, x, R):
     its second node (axial force N1, shear V2, bending moment M3; same signs as the Gauss values).
     """
     bn = beam.nodes
-    Ra, Rb = R[:, :, bn[0]], R[:, :, bn[1]]
-    fe = beam.end_forces(x[:, bn[0]], x[:, bn[1]], Ra, Rb)
+    return _end_section_forces(beam, x[:, bn[0]], x[:, bn[1]], R[:, :, bn[0]], R[:, :, bn[1]])
+
+
+def _end_section_forces(beam, xa, xb, Ra, Rb):
+    """:func:`_element_end_section_forces` on the element states xa, xb (3, n_el), Ra, Rb (3, 3, n_el)."""
+    fe = beam.end_forces(xa, xb, Ra, Rb)
     n_sp = fe[6:9]                                   # spatial force, constant along the element
     Na = np.einsum("kin,kn->in", Ra, n_sp)
     Nb = np.einsum("kin,kn->in", Rb, n_sp)
@@ -838,31 +842,59 @@ def _deviator_cosines(am: TiedArchModel, x, R) -> np.ndarray:
 
 
 def state_of(am: TiedArchModel, state: StageState, name: str | None = None, removed_cables=()) -> ArchState:
-    """The :class:`ArchState` of a converged stage (``state.members``: "rod", "deviators", "cables",
+    """The :class:`ArchState` of a converged stage (its structure's members "rod", "deviators", "cables",
     "added_struts", "added_cables"); ``removed_cables``: cable indices the stage removed (reported slack
-    with zero force)."""
+    with zero force).
+
+    The member quantities are those of ``state.members`` (:func:`~bendact_cli.mechanics.stages.member_states`:
+    the same element calls on the same state), evaluated here for what an ArchState holds only: the rod's
+    section resultants once (Gauss-point N, V, M and midpoints) and its end forces, the axial forces of the
+    deviators, cables and added members and the cables' slack flags — not the rods' chord projections,
+    the jack flags and unstressed lengths a MemberState also carries, which nothing here reads. The
+    StageState's lazy ``members`` are left unevaluated (an optimiser reads four states per analysis)."""
     x, R = state.x, state.frames
-    mem = state.members
-    sf = mem["rod"].section_forces            # material (N1, V2, V3, T, M2, M3) at the Gauss points
-    N_ends, V_ends, M_ends = _element_end_section_forces(state.structure.member("rod").group, x, R)
+    s = state.structure
+    rod = s.member("rod")
+    bn = rod.nodes
+    xa, xb, Ra, Rb = x[:, bn[0]], x[:, bn[1]], R[:, :, bn[0]], R[:, :, bn[1]]
+    sr = rod.group.section_resultants(xa, xb, Ra, Rb)   # material (N1, V2, V3), (T, M2, M3) at the Gauss points
+    N_ends, V_ends, M_ends = _end_section_forces(rod.group, xa, xb, Ra, Rb)
     nc = am.cable_family.size
-    keep = np.setdiff1d(np.arange(nc), np.asarray(removed_cables, int))
-    cf, slack = np.zeros(nc), np.ones(nc, bool)
-    cf[keep] = mem["cables"].axial_force
-    slack[keep] = mem["cables"].slack
+    cables = s.member("cables")
+    cn = cables.nodes
+    cxa, cxb = x[:, cn[0]], x[:, cn[1]]
+    if cables.n_elements:
+        c_force, c_slack = cables.group.axial_force(cxa, cxb), cables.group.is_slack(cxa, cxb)
+    else:
+        c_force, c_slack = np.zeros(0), np.zeros(0, bool)
+    removed = np.asarray(removed_cables, int).reshape(-1)
+    if removed.size:
+        keep = np.ones(nc, bool)     # the cables left, in ascending order (as np.setdiff1d lists them)
+        keep[removed] = False
+        cf, slack = np.zeros(nc), np.ones(nc, bool)
+        cf[keep] = c_force
+        slack[keep] = c_slack
+    else:
+        cf, slack = c_force, c_slack
     a, f = _geometry(am, x)
     n_add = len(am.params.added_members)
     add_f, add_slack = np.zeros(n_add), np.zeros(n_add, bool)
-    ids = _added_ids(am) if n_add else {}
-    for member, key in (("added_struts", "added_strut_ids"), ("added_cables", "added_cable_ids")):
-        if member in mem:
-            add_f[ids[key]] = mem[member].axial_force
-            if mem[member].slack is not None:
-                add_slack[ids[key]] = mem[member].slack
+    if n_add:
+        ids = _added_ids(am)
+        present = set(s.names())
+        for member, key in (("added_struts", "added_strut_ids"), ("added_cables", "added_cable_ids")):
+            if member in present:
+                mb = s.member(member)
+                add_f[ids[key]] = member_axial_force(mb, x, R) if mb.n_elements else np.zeros(0)
+                if mb.kind == "cable":
+                    mxa, mxb = x[:, mb.nodes[0]], x[:, mb.nodes[1]]
+                    add_slack[ids[key]] = mb.group.is_slack(mxa, mxb)
+    dev = s.member("deviators")
+    dev_force = member_axial_force(dev, x, R) if dev.n_elements else np.zeros(0)
     return ArchState(name=name or state.name, x=x, frames=R, cable_forces=cf, cable_slack=slack,
-                     deviator_forces=mem["deviators"].axial_force, rod_s=0.5 * (am.rod_s[:-1] + am.rod_s[1:]),
-                     rod_xy=mem["rod"].midpoints[:2].copy(), N=sf[0].copy(), V=sf[1].copy(), M=sf[5].copy(),
-                     reactions=state.reactions, span=a, rise=f, rise_to_span=f / a,
+                     deviator_forces=dev_force, rod_s=0.5 * (am.rod_s[:-1] + am.rod_s[1:]),
+                     rod_xy=sr["midpoint"][:2].copy(), N=sr["force"][0].copy(), V=sr["force"][1].copy(),
+                     M=sr["moment"][2].copy(), reactions=state.reactions, span=a, rise=f, rise_to_span=f / a,
                      deviator_cosines=_deviator_cosines(am, x, R), iterations=state.iterations, steps=state.steps,
                      load_total=state.loads.sum(axis=1), added_forces=add_f, added_slack=add_slack,
                      node_s=am.rod_s.copy(), node_xy=x[:2, am.rod_nodes].copy(), N_ends=N_ends, V_ends=V_ends,
