@@ -68,7 +68,10 @@ from bendact_cli.mechanics.model import BeamSection, Model
 from bendact_cli.mechanics.solvers.bordered import Combination, Perpendicular, RiseToSpan
 from bendact_cli.mechanics.solvers.newton import FD_STEP
 from bendact_cli.mechanics.stages import AddMember, Jack, Stage, StageState, Target, Unknown, run_stages
-from bendact_cli.mechanics.structure import Structure, StructureBuilder, member_axial_force
+from bendact_cli.mechanics.elements.beam_gem import BeamGEM
+from bendact_cli.mechanics.elements.cable import Cable
+from bendact_cli.mechanics.elements.truss import Truss
+from bendact_cli.mechanics.structure import Member, Structure, member_axial_force
 
 __all__ = [
     "TiedArchParams",
@@ -337,6 +340,16 @@ class TiedArchModel:
                        added_cable_index=idx["added_cables"])
 
 
+def _allclose(a: np.ndarray, b: np.ndarray, rtol: float, atol: float) -> bool:
+    """``np.allclose(a, b, rtol, atol)`` of float arrays with finite tolerances: its formula
+    (|a - b| <= atol + rtol |b| where b is finite, or a == b), without its argument handling (a tenth
+    of an arch's validation); other tolerances go to np.allclose (its warning)."""
+    if not (np.isfinite(rtol) and np.isfinite(atol)):
+        return bool(np.allclose(a, b, rtol=rtol, atol=atol))
+    with np.errstate(invalid="ignore"):
+        return bool(((np.abs(a - b) <= atol + rtol * np.abs(b)) & np.isfinite(b) | (a == b)).all())
+
+
 def _validate(p: TiedArchParams):
     L = float(p.rod_length)
     if not L > 0:
@@ -349,12 +362,12 @@ def _validate(p: TiedArchParams):
     h = np.asarray(p.deviator_lengths, float)
     if s.ndim != 1 or s.size < 1 or h.shape != s.shape:
         raise DesignError("give one length per deviator position (at least one deviator)", key="deviators")
-    if np.any(s <= 0) or np.any(s >= L):
+    if (s <= 0).any() or (s >= L).any():
         raise DesignError(f"deviator positions must lie strictly inside the rod (0, {L:g}) m", key="deviators.positions")
-    if np.any(np.diff(s) <= 1e-9 * L):
+    if (s[1:] - s[:-1] <= 1e-9 * L).any():      # np.diff
         raise DesignError("deviator positions must be strictly increasing (overlapping deviators)",
                           key="deviators.positions")
-    if np.any(h <= 0) or np.any(h > 2.0 * L):
+    if (h <= 0).any() or (h > 2.0 * L).any():
         raise DesignError("deviator lengths must be positive and not longer than twice the rod", key="deviators.lengths")
     if p.deviator_joint not in ("pinned", "rigid"):
         raise DesignError(f"deviator_joint must be 'pinned' or 'rigid', got {p.deviator_joint!r}",
@@ -376,11 +389,11 @@ def _validate(p: TiedArchParams):
     if forces.size not in (nf, s.size + 1):
         raise DesignError(f"give {nf} cable family forces (T0, T1, ...) or {s.size + 1} per-cable forces",
                           key="activation.cable_forces")
-    if np.any(forces < 0) or not np.all(np.isfinite(forces)):
+    if (forces < 0).any() or not np.isfinite(forces).all():
         raise DesignError("cable forces must be finite and >= 0 (a cable cannot push)", key="activation.cable_forces")
     if (p.perpendicular or p.rise_to_span is not None) and not p.per_cable:
-        sym_s = np.allclose(s, L - s[::-1], atol=1e-9 * L, rtol=0)
-        sym_h = np.allclose(h, h[::-1], rtol=1e-12, atol=0)
+        sym_s = _allclose(s, L - s[::-1], rtol=0.0, atol=1e-9 * L)
+        sym_h = _allclose(h, h[::-1], rtol=1e-12, atol=0.0)
         if not (sym_s and sym_h):
             raise DesignError(f"the deviator layout is not symmetric: give {s.size + 1} per-cable forces (initial "
                               "guesses) to solve for perpendicular deviators / a rise-to-span target", key="deviators")
@@ -429,64 +442,128 @@ def _rod_mesh(L, s_dev, n_per_seg, extra=()):
     return np.concatenate(pieces + [[L]])
 
 
-def build_tied_arch(p: TiedArchParams) -> TiedArchModel:
-    """The flat (unstressed) tied arch: its Structure (held planar; the cables are jacks at zero force,
-    which the activation stage ramps up) and index maps. Raises DesignError naming the key for bad input."""
-    _validate(p)
-    L = float(p.rod_length)
-    s_dev = np.asarray(p.deviator_positions, float)
-    h = np.asarray(p.deviator_lengths, float)
-    n = s_dev.size
-    sup_s = [float(w) for _, w in p.supports if not isinstance(w, str)]
-    sup_s += [float(v) for m in p.added_members for v in (m.start, m.end) if not isinstance(v, str)]
-    s = _rod_mesh(L, s_dev, int(p.elements_per_segment), sup_s)
+@dataclass(frozen=True, eq=False)
+class _Layout:
+    """The part of the flat arch that depends on its topology only (rod length, deviator positions, mesh
+    density, supports, the arc lengths of added members' ends, one family per cable or not) — not on the
+    deviator lengths, stiffnesses or forces: the rod mesh ``s`` (n_rod,), node indices, node names,
+    the element node pairs, the held DoFs of the planar structure, the flat positions with the tips at
+    y = 0 (3, n) and the identity frames (3, 3, n). Shared between analyses (:func:`_layout`): read
+    only, copied where an arch keeps an array."""
+
+    s: np.ndarray
+    rest_length: np.ndarray        # np.diff(s): the rod's stress-free element lengths
+    rod_idx: np.ndarray
+    tip_idx: np.ndarray
+    dev_rod: np.ndarray
+    family: np.ndarray
+    mid_node: int
+    quarter_nodes: np.ndarray
+    support_nodes: np.ndarray
+    names: tuple
+    rod_elements: np.ndarray       # (2, n_rod - 1)
+    dev_elements: np.ndarray       # (2, n): rod node, tip
+    cable_elements: np.ndarray     # (2, n + 1): rod end -> tips -> other rod end
+    fixed: np.ndarray              # (6, n_nodes) bool: supports, then held planar (uz, wx, wy)
+    x_flat: np.ndarray             # (3, n_nodes), tips at y = 0
+    frames: np.ndarray             # (3, 3, n_nodes) identity
+    mechanism: bool                # the supports leave a rotation about the pin
+
+
+@functools.lru_cache(maxsize=32)
+def _layout(L: float, s_dev: tuple, n_per_seg: int, supports: tuple, sup_s: tuple, per_cable: bool) -> _Layout:
+    """The :class:`_Layout` of a validated arch (arguments: floats, tuples of floats and of (kind, where);
+    cached: an optimiser or a sweep analyses many arches of one topology)."""
+    sd = np.asarray(s_dev, float)
+    n = sd.size
+    s = _rod_mesh(L, sd, n_per_seg, list(sup_s))
     n_rod = s.size
-    b = StructureBuilder()
-    # frames a1 = e_x, a2 = e_y, a3 = e_z (identity): in-plane bending about a3
-    rod_idx = b.add_nodes(np.vstack([s, np.zeros(n_rod), np.zeros(n_rod)]), names=[f"rod.{k}" for k in range(n_rod)])
-    tip_idx = b.add_nodes(np.vstack([s_dev, -h, np.zeros(n)]), names=[f"tip.{k}" for k in range(n)])
+    rod_idx = np.arange(n_rod)
+    tip_idx = np.arange(n_rod, n_rod + n)
 
     def node_at(sv):
         return int(rod_idx[int(np.argmin(np.abs(s - sv)))])
 
-    dev_rod = np.array([node_at(v) for v in s_dev], int)
+    dev_rod = np.array([node_at(v) for v in sd], int)
+    family = np.arange(n + 1) if per_cable else np.minimum(np.arange(n + 1), n - np.arange(n + 1))
+    n_nodes = n_rod + n
+    fixed = np.zeros((6, n_nodes), bool)
+    kinds = {"pin": [], "roller": []}
+    sup_order = []
+    for kind, where in supports:
+        node = int(tip_idx[int(where.split(":")[1])]) if isinstance(where, str) else node_at(float(where))
+        kinds[kind].append(node)
+        sup_order.append(node)
+        fixed[[0, 1] if kind == "pin" else [1], node] = True
+    fixed[[2, 3, 4], :] = True                          # held planar (Structure.planar)
+    x = np.zeros((3, n_nodes))
+    x[0, :n_rod] = s
+    x[0, n_rod:] = sd
+    pins = sorted(set(kinds["pin"]))
+    xs_pin = x[0, pins]
+    xs_roll = x[0, sorted(set(kinds["roller"]))]
+    mechanism = bool(len(pins) < 2 and not np.any(np.abs(xs_roll - xs_pin[0]) > 1e-9 * L))
+    q = [node_at(0.25 * L), node_at(0.75 * L)]
+    names = tuple([f"rod.{k}" for k in range(n_rod)] + [f"tip.{k}" for k in range(n)])
+    out = _Layout(s, np.diff(s), rod_idx, tip_idx, dev_rod, family, node_at(0.5 * L), np.array(q),
+                  np.array(sup_order, int), names, np.vstack([rod_idx[:-1], rod_idx[1:]]), np.vstack([dev_rod, tip_idx]),
+                  np.vstack([np.concatenate([[rod_idx[0]], tip_idx]), np.concatenate([tip_idx, [rod_idx[-1]]])]),
+                  fixed, x, np.repeat(np.eye(3)[:, :, None], n_nodes, axis=2), mechanism)
+    for v in vars(out).values():
+        if isinstance(v, np.ndarray):
+            v.flags.writeable = False     # shared between analyses
+    return out
+
+
+def build_tied_arch(p: TiedArchParams) -> TiedArchModel:
+    """The flat (unstressed) tied arch: its Structure (held planar; the cables are jacks at zero force,
+    which the activation stage ramps up) and index maps. Raises DesignError naming the key for bad input.
+
+    Nodes: the rod nodes (names "rod.k") at the arc lengths of the mesh, then the deviator tips ("tip.k").
+    The topology-only part (mesh, indices, held DoFs) comes from :func:`_layout` (cached per topology);
+    the members are made here, in the order rod, deviators, cables."""
+    _validate(p)
+    L = float(p.rod_length)
+    h = np.asarray(p.deviator_lengths, float)
+    sup_s = [float(w) for _, w in p.supports if not isinstance(w, str)]
+    sup_s += [float(v) for m in p.added_members for v in (m.start, m.end) if not isinstance(v, str)]
+    lay = _layout(L, tuple(float(v) for v in np.asarray(p.deviator_positions, float)), int(p.elements_per_segment),
+                  tuple((k, w if isinstance(w, str) else float(w)) for k, w in p.supports), tuple(sup_s),
+                  bool(p.per_cable))
+    n = lay.tip_idx.size
+    x = lay.x_flat.copy()
+    x[1, lay.tip_idx] = -h                  # tips at (s_k, -h_k)
+    frames = lay.frames.copy()              # a1 = e_x, a2 = e_y, a3 = e_z (identity): in-plane bending about a3
     EI, EA, GA = float(p.EI), float(p.EA), float(p.GA)
     rod_sec = BeamSection(EA=EA, GA2=GA, GA3=GA, GJ=EI / 1.3, EI2=EI, EI3=EI,
                           mass_per_length=float(p.rod_mass_per_length))
     # stress free as placed: straight along e_x with identity frames, so L0 = the element lengths, K0 = 0 and
     # Γ0 = e1 exactly (what BeamGEM.stress_free computes, without its relative-rotation logarithms)
-    b.rod("rod", np.vstack([rod_idx[:-1], rod_idx[1:]]), rod_sec, rest_length=np.diff(s))
+    members = [Member("rod", "rod", BeamGEM(lay.rod_elements.copy(), rod_sec, lay.rest_length, name="rod"))]
     dev_EA = float(p.deviator_EA) if p.deviator_EA is not None else 1e3 * EA
-    dev_nodes = np.vstack([dev_rod, tip_idx])
+    dev_nodes = lay.dev_elements.copy()
     if p.deviator_joint == "rigid":
         dEI = float(p.deviator_EI) if p.deviator_EI is not None else 1e3 * EI
         # a stiff beam element, stress free in the flat configuration: rigidly joined to the rod node
-        b.rod("deviators", dev_nodes, BeamSection(EA=dev_EA, GA2=dev_EA, GA3=dev_EA, GJ=dEI, EI2=dEI, EI3=dEI))
+        g = BeamGEM.stress_free(dev_nodes, BeamSection(EA=dev_EA, GA2=dev_EA, GA3=dev_EA, GJ=dEI, EI2=dEI, EI3=dEI),
+                                x, frames, name="deviators")
+        members.append(Member("deviators", "rod", g))
     else:
-        b.struts("deviators", dev_nodes, dev_EA)
-    family = np.arange(n + 1) if p.per_cable else np.minimum(np.arange(n + 1), n - np.arange(n + 1))
+        members.append(Member("deviators", "strut", Truss.from_positions(dev_nodes, x, EA=dev_EA, name="deviators")))
     cab_EA = np.broadcast_to(np.asarray(p.cable_EA, float), (n + 1,))
     if np.any(cab_EA <= 0) or not np.all(np.isfinite(cab_EA)):
         raise DesignError("cable EA must be positive", key="cables.EA")
-    cab_nodes = np.vstack([np.concatenate([[rod_idx[0]], tip_idx]), np.concatenate([tip_idx, [rod_idx[-1]]])])
-    b.cables("cables", cab_nodes, cab_EA, force=0.0, breaking_force=p.cable_breaking_force)
-    kinds = {"pin": [], "roller": []}
-    sup_order = []
-    for kind, where in p.supports:
-        node = int(tip_idx[int(where.split(":")[1])]) if isinstance(where, str) else node_at(float(where))
-        kinds[kind].append(node)
-        sup_order.append(node)
-        b.hold(node, ["ux", "uy"] if kind == "pin" else ["uy"])
-    x_all = b.positions()
-    pins = sorted(set(kinds["pin"]))
-    xs_pin = x_all[0, pins]
-    xs_roll = x_all[0, sorted(set(kinds["roller"]))]
-    if len(pins) < 2 and not np.any(np.abs(xs_roll - xs_pin[0]) > 1e-9 * L):
+    members.append(Member("cables", "cable", Cable.activated(lay.cable_elements.copy(), cab_EA, 0.0,
+                                                             breaking_force=p.cable_breaking_force, name="cables")))
+    if lay.mechanism:
         raise DesignError("the supports leave a rigid-body mechanism (a rotation about the pin): add a roller "
                           "away from the pin's vertical or a second pin", key="supports")
-    q = [node_at(0.25 * L), node_at(0.75 * L)]
-    return TiedArchModel(p, b.build().planar(), rod_idx, s, tip_idx, dev_rod, family, node_at(0.5 * L), np.array(q),
-                         support_nodes=np.array(sup_order, int))
+    n_nodes = x.shape[1]
+    structure = Structure(x, frames, tuple(members), lay.fixed.copy(), np.full((3, n_nodes), np.nan),
+                          np.full((3, 3, n_nodes), np.nan), np.zeros((6, n_nodes)), lay.names)
+    return TiedArchModel(p, structure, lay.rod_idx.copy(), lay.s.copy(), lay.tip_idx.copy(), lay.dev_rod.copy(),
+                         lay.family.copy(), lay.mid_node, lay.quarter_nodes.copy(),
+                         support_nodes=lay.support_nodes.copy())
 
 
 def _added_member_nodes(am: TiedArchModel) -> np.ndarray:
