@@ -317,7 +317,7 @@ class DesignProblem:
         for lc in sorted(self.activation.critical_lengths, reverse=True):
             T0 = self.activation.force_factor * EI / lc**2
             trial["activation"] = {"T0": T0, "perpendicular": True}
-            out = run_verify(self.build_problem(trial))
+            out = run_verify(self.build_problem(trial), tables=False)
             if out.result.activation is None:
                 continue
             err = abs(out.result.rise_to_span - self.activation.target)
@@ -333,7 +333,7 @@ class DesignProblem:
         from bendact_cli.design.verify import run_verify
 
         problem = self.build_problem(self.spec_data(genome, self.chosen_activation(genome)))
-        outcome = run_verify(problem)
+        outcome = run_verify(problem, tables=False)   # the record reads the result and the checks only
         res = outcome.result
         out: dict[str, Any] = {}
         info = problem.info

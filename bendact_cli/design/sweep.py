@@ -1182,7 +1182,7 @@ class VerifySpecEvaluator(SpecPathEvaluator):
         from bendact_cli.design.verify import run_verify
 
         problem = self.build_problem(self.point_data(point))
-        outcome = run_verify(problem)
+        outcome = run_verify(problem, tables=False)   # the point reads the result and the checks only
         res = outcome.result
         out: dict[str, float] = {}
         info = problem.info

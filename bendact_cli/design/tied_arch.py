@@ -619,7 +619,7 @@ def _initial_state(am: TiedArchModel):
 
 
 def _family(am: TiedArchModel, k: int) -> np.ndarray:
-    return np.flatnonzero(am.cable_family == k)
+    return (am.cable_family == k).nonzero()[0]      # np.flatnonzero of a 1-D mask
 
 
 def _perpendicular_targets(am: TiedArchModel) -> list:
@@ -643,9 +643,7 @@ def _sine_start(am: TiedArchModel):
     24 ch. 6 genomes: benchmarks/bench_activation_start.py). A circular arc (end moments) does not help."""
     p = am.params
     L, fa = float(p.rod_length), float(p.rise_to_span)
-    u = np.linspace(0.0, 1.0, 2001)
-    ds = np.sqrt(1.0 + (np.pi * fa * np.cos(np.pi * u)) ** 2)          # |d(x, y)/du| / a
-    S = np.concatenate([[0.0], np.cumsum(0.5 * (ds[1:] + ds[:-1]) * np.diff(u))])
+    u, S = _sine_arc_length(fa)
     a = L / S[-1]                                                      # span of the sine of length L
     x0, R0 = am.structure.positions.copy(), am.structure.frames.copy()
     ur = np.interp(am.rod_s / a, S, u)
@@ -663,6 +661,17 @@ def _sine_start(am: TiedArchModel):
     if p.deviator_joint == "rigid":
         R0[:, :, am.tip_nodes] = R0[:, :, dn]
     return x0, R0
+
+
+@functools.lru_cache(maxsize=16)
+def _sine_arc_length(fa: float) -> tuple:
+    """(u (2001,), S (2001,)): the arc length S(u) / a of the half sine y = fa a sin(pi u), x = a u, by the
+    trapezoidal rule (:func:`_sine_start`); it depends on f/a only, so it is kept per target (read only)."""
+    u = np.linspace(0.0, 1.0, 2001)
+    ds = np.sqrt(1.0 + (np.pi * fa * np.cos(np.pi * u)) ** 2)          # |d(x, y)/du| / a
+    S = np.concatenate([[0.0], np.cumsum(0.5 * (ds[1:] + ds[:-1]) * np.diff(u))])
+    u.flags.writeable = S.flags.writeable = False
+    return u, S
 
 
 def _one_stage_activation(p: TiedArchParams) -> bool:

@@ -162,9 +162,15 @@ def _deflection_table(result: TiedArchResult, limit):
     return {k: np.array(v, dtype=object) if k in ("case", "station") else np.array(v, float) for k, v in out.items()}
 
 
-def run_verify(problem: VerifyProblem) -> VerifyOutcome:
+def run_verify(problem: VerifyProblem, *, tables: bool = True) -> VerifyOutcome:
     """Analyse, check and tabulate (see module docstring). Never raises for an infeasible or
-    non-converged arch: the status says so."""
+    non-converged arch: the status says so.
+
+    ``tables=False``: the output tables of the arch (rod forces, cables, deviators, added members,
+    deflections) are not made — ``outcome.tables`` holds only those of the assessments that make their
+    checks with them (dynamics, stability, cable loss) — for callers that read the result, the checks
+    and the status only (the optimiser, the sweeps: ~0.4 ms of an evaluation); everything else of the
+    outcome is the same."""
     result = analyse_tied_arch(problem.params, problem.load_cases, options=problem.options)
     if result.status == 2:
         return VerifyOutcome(result, [], {}, "failed", 2, result.message)
@@ -185,11 +191,11 @@ def run_verify(problem: VerifyProblem) -> VerifyOutcome:
                                  f"design_json: {text} (design_shape_tolerance {100 * tol:g} %): {why}", departure)
         if other_EI:
             warnings.append(f"{text} (within design_shape_tolerance {100 * tol:g} %), but {why}")
-    tables = {}
+    tables_wanted, tables = tables, {}
     sec = problem.rod_section
     fd = problem.rod_fu / problem.criteria.material_factor
     breaking = np.asarray(problem.params.cable_breaking_force, float)
-    if result.activation is not None:
+    if result.activation is not None and tables_wanted:
         tables["rod_forces.csv"] = _rod_table(result, sec.A, sec.W, fd)
         tables["cables.csv"] = _cable_table(result, breaking)
         tables["deviators.csv"] = _deviator_table(result)
@@ -203,7 +209,8 @@ def run_verify(problem: VerifyProblem) -> VerifyOutcome:
                         rod_length=problem.params.rod_length)
     c = problem.criteria
     ref = problem.params.rod_length if c.deflection_reference == "rod_length" else result.span
-    tables["deflections.csv"] = _deflection_table(result, ref / c.deflection_ratio)
+    if tables_wanted:
+        tables["deflections.csv"] = _deflection_table(result, ref / c.deflection_ratio)
     dyn = None
     if problem.dynamics is not None or problem.buckling:
         dyn, dyn_checks, dyn_tables = dynamics_checks(result, problem)
