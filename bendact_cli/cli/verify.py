@@ -85,7 +85,7 @@ def problem_from_spec(spec: VerifySpec, spec_path: Path | None = None):
     """Convert a validated spec into a VerifyProblem (raises SpecError / DesignError)."""
     from bendact_cli.design.checks import CheckCriteria
     from bendact_cli.design.loads import LineLoad, LoadCaseDef, PointLoad, eurocode_cases
-    from bendact_cli.design.tied_arch import AddedMember, NewtonOptions, TiedArchParams
+    from bendact_cli.design.tied_arch import AddedMember, NewtonOptions, TiedArchParams, _allclose
     from bendact_cli.design.verify import VerifyProblem
     from bendact_cli.mechanics import sections as sec
 
@@ -162,7 +162,7 @@ def problem_from_spec(spec: VerifySpec, spec_path: Path | None = None):
         T0 = act.T0 if act.T0 is not None else 0.0
         inner = act.inner_forces
         sv, hv = np.asarray(s_dev, float), np.asarray(h_dev, float)
-        symmetric = np.allclose(sv, L - sv[::-1], atol=1e-9 * L, rtol=0) and np.allclose(hv, hv[::-1], rtol=1e-12, atol=0)
+        symmetric = _allclose(sv, L - sv[::-1], 0.0, 1e-9 * L) and _allclose(hv, hv[::-1], 1e-12, 0.0)   # np.allclose
         if inner is None:
             if not perpendicular and target is None and nf > 1:
                 raise SpecError("without perpendicular or rise_to_span targets give inner_forces (T1, ...)",

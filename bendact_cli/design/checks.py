@@ -38,6 +38,7 @@ EN 1990 A2 leaves it to the national annex (the thesis uses L/1200 in ch. 6 and 
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -96,7 +97,7 @@ def _check(name, description, value, limit, sense, unit="-", stage="", location=
     else:
         passed = value <= limit + slack
         margin = (limit - value) / abs(limit) if limit else -value
-    if not np.isfinite(value):
+    if not math.isfinite(value):      # (value is a float: np.isfinite's answer, without its ufunc call)
         passed = False
     return Check(name, description, value, limit, sense, unit, bool(passed), float(margin), stage, location)
 

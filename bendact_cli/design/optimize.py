@@ -52,7 +52,8 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from bendact_cli.design.sweep import TiedArchEvaluator, parse_path, set_blas_threads, set_path
+from bendact_cli.design.sweep import (TiedArchEvaluator, parse_path, set_blas_threads, set_path,
+                                      set_path_in_place)
 from bendact_cli.errors import BendactError, DesignError, SpecError
 
 __all__ = [
@@ -269,13 +270,14 @@ class DesignProblem:
             act["rise_to_span"] = self.activation.target
             act.setdefault("perpendicular", True)
         data["activation"] = act
+        # (data is this call's deep copy: the paths are set in it, not in a deep copy per path)
         for g, v in zip(self.genes, genome):  # after the rule: a gene activation.* wins
             if not g.derived:
-                data = set_path(data, g.name, float(v))
+                set_path_in_place(data, g.name, float(v))
         mem = self.members(genome)
         if mem:
-            data = set_path(data, "deviators.lengths", [mem["hq"], mem["hm"], mem["hq"]])
-            data = set_path(data, "rod.section", {"shape": "chs", "De": mem["De"], "Di": mem["Di"]})
+            set_path_in_place(data, "deviators.lengths", [mem["hq"], mem["hm"], mem["hq"]])
+            set_path_in_place(data, "rod.section", {"shape": "chs", "De": mem["De"], "Di": mem["Di"]})
             cables = dict(data.get("cables") or {})
             cables.pop("slenderness_ratio", None)
             cables["diameter"] = mem["d"]

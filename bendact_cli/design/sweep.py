@@ -1029,9 +1029,15 @@ def parse_path(path: str) -> list:
 
 def set_path(data: Any, path: str, value: Any) -> Any:
     """A deep copy of ``data`` with ``value`` at the dotted ``path`` (missing mapping keys are created)."""
-    keys = parse_path(path)
     out = copy.deepcopy(data)
-    node = out
+    set_path_in_place(out, path, value)
+    return out
+
+
+def set_path_in_place(data: Any, path: str, value: Any) -> None:
+    """:func:`set_path` on ``data`` itself (a copy the caller owns: no deep copy per path)."""
+    keys = parse_path(path)
+    node = data
     for i, key in enumerate(keys):
         last = i == len(keys) - 1
         if isinstance(key, int):
@@ -1048,7 +1054,6 @@ def set_path(data: Any, path: str, value: Any) -> Any:
                 node[key] = value
             else:
                 node = node.setdefault(key, {})
-    return out
 
 
 class SpecPathEvaluator(Evaluator):

@@ -15,6 +15,7 @@ kept as a separate base dimension so that ``Angle`` rejects ``"3 m"`` and
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 from typing import Annotated
@@ -75,6 +76,9 @@ class UnitError(ValueError):
     """A value whose unit is unknown or of the wrong dimension."""
 
 
+# a pure function of the string, kept per unit: an optimiser validates one spec per evaluation, with the
+# same few units (errors are raised again each time, not cached)
+@functools.lru_cache(maxsize=256)
 def _parse_unit(expr: str) -> tuple[float, tuple[int, ...]]:
     expr = expr.replace("·", " ").replace("*", " ").replace(" ^", "^").replace("^ ", "^")
     # restore '**' powers mangled above: "m  2" cannot happen because '**' -> '  ' then digits;
