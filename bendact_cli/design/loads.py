@@ -81,10 +81,37 @@ def _line_load_nodal(s_nodes: np.ndarray, q: float, s1: float, s2: float) -> np.
     return out
 
 
+_NODAL = {}         # (case, rod mesh, n_nodes, mass) -> nodal loads (6, n) (read only), see nodal_loads
+_NODAL_SIZE = 64
+
+
 def nodal_loads(case: LoadCaseDef, rod_nodes: np.ndarray, rod_s: np.ndarray, n_nodes: int,
                 rod_mass_per_length: float = 0.0) -> np.ndarray:
     """Nodal loads (6, n_nodes) [N] of a load case on a rod with nodes ``rod_nodes`` (n_rod,) at
-    arc lengths ``rod_s`` (n_rod,) [m]; downward loads become -y forces."""
+    arc lengths ``rod_s`` (n_rod,) [m]; downward loads become -y forces.
+
+    Kept per (case, mesh): an optimiser or a sweep puts the same cases on the same rod mesh in every
+    analysis (a new array is returned each time; cases with unhashable parts are computed anew)."""
+    nodes, s = np.asarray(rod_nodes), np.asarray(rod_s)
+    try:
+        key = (case, nodes.dtype.str, nodes.shape, nodes.tobytes(), s.dtype.str, s.shape, s.tobytes(), int(n_nodes),
+               float(rod_mass_per_length))
+        hit = _NODAL.get(key)
+    except TypeError:                           # e.g. a case holding lists
+        key = hit = None
+    if hit is None:
+        hit = _nodal_loads(case, rod_nodes, rod_s, n_nodes, rod_mass_per_length)
+        if key is not None:
+            if len(_NODAL) >= _NODAL_SIZE:
+                _NODAL.pop(next(iter(_NODAL), None), None)
+            hit.flags.writeable = False
+            _NODAL[key] = hit
+    return hit.copy()
+
+
+def _nodal_loads(case: LoadCaseDef, rod_nodes: np.ndarray, rod_s: np.ndarray, n_nodes: int,
+                 rod_mass_per_length: float = 0.0) -> np.ndarray:
+    """:func:`nodal_loads`, computed."""
     L = float(rod_s[-1] - rod_s[0])
     fy = np.zeros(rod_s.size)
     for ll in case.line_loads:

@@ -236,3 +236,28 @@ def test_verify_without_tables_is_the_same_outcome():
         for name in full.result.cases:
             assert_same_array(lean.result.cases[name].M_ends, full.result.cases[name].M_ends)
         assert lean.result.deflections == full.result.deflections
+
+
+def test_nodal_loads_kept_per_case_and_mesh_are_fresh_arrays():
+    """The nodal loads of a case on a mesh are computed once and handed out as new arrays (editing one
+    leaves the next as computed); another mesh, mass or an unhashable case is computed anew."""
+    from bendact_cli.design import loads as ld
+
+    am = build_tied_arch(arch(elements_per_segment=6))
+    n = am.structure.n_nodes
+    for case in eurocode_cases(4.0, self_weight_factor_uls=1.0) + CASES[-2:]:
+        direct = ld._nodal_loads(case, am.rod_nodes, am.rod_s, n, 3.0)
+        first = ld.nodal_loads(case, am.rod_nodes, am.rod_s, n, 3.0)
+        assert_same_array(first, direct)
+        first[...] = 7.0
+        again = ld.nodal_loads(case, am.rod_nodes, am.rod_s, n, 3.0)
+        assert_same_array(again, direct) and again.flags.writeable
+        assert_same_array(ld.nodal_loads(case, am.rod_nodes, am.rod_s, n, 0.0), ld._nodal_loads(case, am.rod_nodes,
+                                                                                                  am.rod_s, n, 0.0))
+    other = build_tied_arch(arch(elements_per_segment=3))
+    c = eurocode_cases(4.0)[1]
+    assert_same_array(ld.nodal_loads(c, other.rod_nodes, other.rod_s, other.structure.n_nodes),
+                      ld._nodal_loads(c, other.rod_nodes, other.rod_s, other.structure.n_nodes))
+    listed = LoadCaseDef("listed", line_loads=[LineLoad(100.0, 0.0, 2.0)])        # a list: not hashable
+    assert_same_array(ld.nodal_loads(listed, am.rod_nodes, am.rod_s, n), ld._nodal_loads(listed, am.rod_nodes,
+                                                                                           am.rod_s, n))
