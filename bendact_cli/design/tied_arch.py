@@ -917,13 +917,20 @@ def _end_section_forces(beam, xa, xb, Ra, Rb):
     Nb = np.einsum("kin,kn->in", Rb, n_sp)
     Ma = np.einsum("kin,kn->in", Ra, -fe[3:6])       # section moment at the first node: -m_i
     Mb = np.einsum("kin,kn->in", Rb, fe[9:12])       # ... at the second node: m_j
-    return np.vstack([Na[0], Nb[0]]), np.vstack([Na[1], Nb[1]]), np.vstack([Ma[2], Mb[2]])
+    return _pair(Na[0], Nb[0]), _pair(Na[1], Nb[1]), _pair(Ma[2], Mb[2])
+
+
+def _pair(a, b):
+    """np.vstack([a, b]) of two (n,) float arrays: a new (2, n) array, without vstack's argument handling."""
+    out = np.empty((2, a.shape[0]))
+    out[0], out[1] = a, b
+    return out
 
 def _deviator_cosines(am: TiedArchModel, x, R) -> np.ndarray:
     """cos of the angle between each deviator and the rod director a1 at its node (n,) (0 = perpendicular)."""
     r = am.deviator_rod_nodes
     d = x[:, am.tip_nodes] - x[:, r]
-    d = d / np.linalg.norm(d, axis=0)
+    d = d / np.sqrt(np.add.reduce(d * d, axis=0))      # np.linalg.norm(d, axis=0), its formula without its checks
     return np.einsum("in,in->n", d, R[:, 0, r])
 
 

@@ -482,9 +482,10 @@ def _prepare(structure: Structure, stage: Stage, si: int):
     released = np.zeros((6, n))
     # ---- supports released: their reactions become loads ramped to zero (before members change)
     reac_prev = structure.model().reactions(x, F) if any(sup.release for sup in stage.supports) else None
-    fixed = s.fixed.copy()
-    pp = s.support_positions.copy()
-    pf = s.support_frames.copy()
+    if stage.supports:       # (copies of the held DoFs and targets only for a stage that changes them)
+        fixed = s.fixed.copy()
+        pp = s.support_positions.copy()
+        pf = s.support_frames.copy()
     for k, sup in enumerate(stage.supports):
         where = f"{key}.supports[{k}]"
         nodes = np.atleast_1d(np.asarray(sup.nodes, int))
@@ -574,7 +575,7 @@ def _prepare(structure: Structure, stage: Stage, si: int):
         ps = _param_state(params, mb, x)
         ps.to_force_mode(idx, x)
         force = np.broadcast_to(np.asarray(jk.force, float), idx.shape)
-        if np.any(force < 0):
+        if (force < 0).any():
             raise DesignError("a cable cannot push: jack forces must be >= 0", key=f"{where}.force")
         ps.f1[idx] = force
     for k, sh in enumerate(stage.shorten):
@@ -607,14 +608,14 @@ def _prepare(structure: Structure, stage: Stage, si: int):
         ps = _param_state(params, mb, x)
         if uk.kind == "force":
             ps.to_force_mode(idx, x)
-            start = float(np.mean(ps.f0[idx] / w))
-            end_given = float(np.mean(ps.f1[idx] / w))
+            start = float((ps.f0[idx] / w).mean())      # (ndarray.mean: np.mean's numbers)
+            end_given = float((ps.f1[idx] / w).mean())
             sc = max(abs(end_given), abs(start), float(np.nanmax(np.abs(ps.f1), initial=0.0)), 1.0)
         else:
             if mb.kind == "cable":
                 ps.to_length_mode(idx, x)
-            start = float(np.mean(ps.L00[idx] / w))
-            end_given = float(np.mean(ps.L01[idx] / w))
+            start = float((ps.L00[idx] / w).mean())
+            end_given = float((ps.L01[idx] / w).mean())
             sc = max(abs(start), 1e-12)
         ps.unknowns.append((k, idx, w, uk.kind))
         mu0.append(start)
