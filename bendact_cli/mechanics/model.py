@@ -29,6 +29,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from bendact_cli.errors import DesignError
+from bendact_cli.mechanics import _assembly_kernel as _asm
 from bendact_cli.mechanics import _kinematics_kernel as _kk
 from bendact_cli.mechanics import rotations as rot
 
@@ -257,6 +258,15 @@ class Model:
             self._cache["scatter"] = out
         return self._cache["scatter"]
 
+    def _assembly_plan(self) -> "_asm.Plan":
+        """The groups with elements and their mesh data for the compiled assembly passes
+        (:mod:`._assembly_kernel`), computed once (the mesh data shared by the Models of a mesh)."""
+        if "assembly" not in self._cache:
+            active = self._active()
+            topo = _asm.topology(self.n_nodes, [np.asarray(g.nodes) for g, _ in active], [idx for _, idx in active])
+            self._cache["assembly"] = _asm.Plan([g for g, _ in active], topo)
+        return self._cache["assembly"]
+
     def element_states(self, x, frames, group):
         """(xa, xb, Ra, Rb) of a group's elements from the nodal state."""
         # np.take: the same gather as fancy indexing, ~3x cheaper on the small arrays of a Newton iterate
@@ -273,14 +283,14 @@ class Model:
         if not active:
             total = np.zeros(6 * n)
             return (total.reshape(6, n), (0.0, 0.0)) if return_scale else total.reshape(6, n)
-        k = _kk.kernels()
+        k = _asm.kernels()
         if k is not None:
-            # one compiled pass per group: the scatter (bincount's order) and the peak end forces
+            # one compiled pass per group (gather, element loop, scatter in bincount's order, peak end
+            # forces): the same bits as the NumPy path below on the same element kernels
             total = np.zeros(6 * n)
             peak = np.zeros(4)
-            for g, idx in active:
-                f = g.end_forces(*self.element_states(x, frames, g))
-                k.scatter(idx, np.ascontiguousarray(f, dtype=float), total, peak)
+            _asm.forces(k, self._assembly_plan(), np.ascontiguousarray(x, dtype=float),
+                        np.ascontiguousarray(frames, dtype=float), total, peak)
             if return_scale:
                 return total.reshape(6, n), (float(max(peak[0], peak[2])), float(max(peak[1], peak[3])))
             return total.reshape(6, n)

@@ -21,13 +21,13 @@ bound by the per-call cost of its ~25 small array operations; the loop is one ca
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 
 from bendact_cli.mechanics._compiled import LazyKernel, njit
 
 BAR, JACK, TIE = 0, 1, 2
-
 
 
 def axial_numpy(xa, xb, mode, EA, L0, T, slack_fraction: float, want_tangent: bool):
@@ -126,8 +126,100 @@ def _loop(xa, xb, mode, EA, L0, T, slack_fraction, want_tangent, L, e, N, taut, 
                     K[6 + i, j, n] = -kij
 
 
+def _scatter_forces(idx, f, total, peak):  # pragma: no cover - compiled
+    """total[idx] += f in np.bincount's order and the running peaks (4,) of the row triples: the rod
+    kernel's ``_scatter_forces``, repeated in this file because numba's disk cache does not see
+    changes in another file's functions."""
+    for c in range(4):
+        mx = peak[c]
+        nan = mx != mx
+        for r in range(3 * c, 3 * c + 3):
+            for e in range(f.shape[1]):
+                v = f[r, e]
+                total[idx[r, e]] += v
+                a = abs(v)
+                if a != a:
+                    nan = True
+                elif a > mx:
+                    mx = a
+        peak[c] = math.nan if nan else mx
+
+
+def _scatter_tangent(kpos, K, out):  # pragma: no cover - compiled
+    """out[kpos[i, j, e]] += K[i, j, e] where kpos >= 0, in (i, j, e) order (the rod kernel's
+    ``_scatter_tangent``, repeated for the same reason)."""
+    m = K.shape[2]
+    for i in range(12):
+        for j in range(12):
+            for e in range(m):
+                p = kpos[i, j, e]
+                if p >= 0:
+                    out[p] += K[i, j, e]
+
+
+def _assemble(x, a, b, mode, EA, L0, T, slack_fraction, want_tangent, idx, total, peak, kpos, out):  # pragma: no cover
+    """One axial group's share of an assembly from the nodal positions x (3, n): the chords of the
+    nodes a, b (m,) gathered, :func:`_loop` run, and the end forces scattered into total (6 n,) at
+    idx (12, m) (with the peaks (4,)) or, with ``want_tangent``, the tangents into ``out`` at kpos
+    (12, 12, m) (-1: dropped)."""
+    m = a.shape[0]
+    xa = np.empty((3, m))
+    xb = np.empty((3, m))
+    for e in range(m):
+        for i in range(3):
+            xa[i, e] = x[i, a[e]]
+            xb[i, e] = x[i, b[e]]
+    L = np.empty(m)
+    N = np.empty(m)
+    e3 = np.empty((3, m))
+    taut = np.empty(m, np.bool_)
+    f = np.empty((12, m))
+    K = np.empty((12, 12, m)) if want_tangent else np.empty((1, 1, 1))
+    _LOOP(xa, xb, mode, EA, L0, T, slack_fraction, want_tangent, L, e3, N, taut, f, K)
+    if want_tangent:
+        _scatter_tangent(kpos, K, out)
+    else:
+        _scatter_forces(idx, f, total, peak)
+
+
+#: the compiled :func:`_loop` once built (a global of this module: :func:`_assemble` calls it)
+_LOOP = None
+
+
+def _build_loop():
+    global _LOOP
+    if _LOOP is None:
+        _LOOP = njit(_loop)
+    return _LOOP
+
+
+def _build_assembly():
+    g = globals()
+    _build_loop()
+    for name in ("_scatter_forces", "_scatter_tangent"):
+        if not hasattr(g[name], "py_func"):
+            g[name] = njit(g[name])
+    return SimpleNamespace(assemble=njit(_assemble))
+
+
 #: the compiled loop, or None (numba missing, ``BENDACT_NO_NUMBA=1``, or compilation failed)
-kernel = LazyKernel(lambda: njit(_loop))
+kernel = LazyKernel(_build_loop)
+#: the compiled assembly pass (gather, loop, scatter in one call), or None
+assembly = LazyKernel(_build_assembly)
+
+
+#: m -> (modes (m,) int64 all BAR, tensions (m,) zero) of strut groups (inputs of the loop, never written)
+_BARS: dict = {}
+
+
+def bar_data(m: int):
+    """(mode (m,) int64 zeros = BAR, T (m,) zeros) for a group of m struts, kept per size."""
+    hit = _BARS.get(m)
+    if hit is None:
+        if len(_BARS) >= 64:
+            _BARS.pop(next(iter(_BARS)))
+        hit = _BARS[m] = (np.zeros(m, np.int64), np.zeros(m))
+    return hit
 
 
 def axial_state(xa, xb, mode, EA, L0, T, slack_fraction: float, want_tangent: bool, fn=False):

@@ -15,11 +15,11 @@ the first process on a machine pays the compilation (see benchmarks/RESULTS.md, 
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 
 from bendact_cli.mechanics._compiled import LazyKernel, njit
-
 
 
 def _loop(xa, xb, Ra, Rb, L0, K0, G0, CG, CK, want_tangent, f, K, want_strains, S, Rro):  # pragma: no cover
@@ -281,8 +281,92 @@ def _loop(xa, xb, Ra, Rb, L0, K0, G0, CG, CK, want_tangent, f, K, want_strains, 
                 K[9 + i, 9 + j, e] = dhwj + dmwj
 
 
+def _scatter_forces(idx, f, total, peak):  # pragma: no cover - compiled
+    """total[idx] += f entry by entry, rows then elements (np.bincount's order over the ravelled
+    (12, m) arrays, bitwise) and peak (4,) <- the running max |.| of the row triples f_i, m_i, f_j,
+    m_j (NaN once an entry is NaN, as np.max): ``_kinematics_kernel._scatter_loop`` repeated here
+    because numba's disk cache does not see changes in another file's functions."""
+    for c in range(4):
+        mx = peak[c]
+        nan = mx != mx
+        for r in range(3 * c, 3 * c + 3):
+            for e in range(f.shape[1]):
+                v = f[r, e]
+                total[idx[r, e]] += v
+                a = abs(v)
+                if a != a:
+                    nan = True
+                elif a > mx:
+                    mx = a
+        peak[c] = math.nan if nan else mx
+
+
+def _scatter_tangent(kpos, K, out):  # pragma: no cover - compiled
+    """out[kpos[i, j, e]] += K[i, j, e] where kpos >= 0, in (i, j, e) order: the order of the entries
+    ``assemble_tangent``'s NumPy path hands to np.bincount, so every sum is the same bits."""
+    m = K.shape[2]
+    for i in range(12):
+        for j in range(12):
+            for e in range(m):
+                p = kpos[i, j, e]
+                if p >= 0:
+                    out[p] += K[i, j, e]
+
+
+def _assemble(x, F, a, b, L0, K0, G0, CG, CK, want_tangent, idx, total, peak, kpos, out):  # pragma: no cover
+    """One group's share of an assembly from the nodal state x (3, n), F (3, 3, n): the element
+    states of the nodes a, b (m,) gathered, :func:`_loop` run, and either the end forces scattered
+    into total (6 n,) with indices idx (12, m) (and the peaks (4,), see :func:`_scatter_forces`) or,
+    with ``want_tangent``, the element tangents into ``out`` at positions kpos (12, 12, m) (-1: a
+    held DoF, dropped)."""
+    m = a.shape[0]
+    xa = np.empty((3, m))
+    xb = np.empty((3, m))
+    Ra = np.empty((3, 3, m))
+    Rb = np.empty((3, 3, m))
+    for e in range(m):
+        na = a[e]
+        nb = b[e]
+        for i in range(3):
+            xa[i, e] = x[i, na]
+            xb[i, e] = x[i, nb]
+            for j in range(3):
+                Ra[i, j, e] = F[i, j, na]
+                Rb[i, j, e] = F[i, j, nb]
+    f = np.empty((12, m))
+    K = np.empty((12, 12, m)) if want_tangent else np.empty((1, 1, 1))
+    _LOOP(xa, xb, Ra, Rb, L0, K0, G0, CG, CK, want_tangent, f, K, False, np.empty((1, 1)), np.empty((1, 1, 1)))
+    if want_tangent:
+        _scatter_tangent(kpos, K, out)
+    else:
+        _scatter_forces(idx, f, total, peak)
+
+
+#: the compiled :func:`_loop` once built (a global of this module: :func:`_assemble` calls it)
+_LOOP = None
+
+
+def _build_loop():
+    global _LOOP
+    if _LOOP is None:
+        _LOOP = njit(_loop)
+    return _LOOP
+
+
+def _build_assembly():
+    g = globals()
+    _build_loop()
+    # the helpers first, in place of their Python versions (the assembly resolves them as globals)
+    for name in ("_scatter_forces", "_scatter_tangent"):
+        if not hasattr(g[name], "py_func"):
+            g[name] = njit(g[name])
+    return SimpleNamespace(assemble=njit(_assemble), scatter_tangent=g["_scatter_tangent"])
+
+
 #: the compiled loop, or None (numba missing, ``BENDACT_NO_NUMBA=1``, or compilation failed)
-kernel = LazyKernel(lambda: njit(_loop))
+kernel = LazyKernel(_build_loop)
+#: the compiled assembly pass (``assemble``: gather, loop, scatter in one call; ``scatter_tangent``), or None
+assembly = LazyKernel(_build_assembly)
 
 
 def rod_forces_tangent(fn, xa, xb, Ra, Rb, L0, K0, G0, CG, CK, want_tangent: bool):

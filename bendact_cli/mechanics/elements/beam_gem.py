@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bendact_cli.errors import DesignError
+from bendact_cli.mechanics import _assembly_kernel
 from bendact_cli.mechanics import rotations as rot
 from bendact_cli.mechanics.elements import _rod_kernel
 from bendact_cli.mechanics.model import BeamSection
@@ -158,6 +159,11 @@ class BeamGEM:
                                  np.tile(self.rest_strain, reps), np.tile(self._CG, reps),
                                  np.tile(self._CK, reps))
         return self._tiles[reps]
+
+    def _assembly_args(self):
+        """The reference arrays of the compiled assembly pass (``_rod_kernel._assemble``, the same
+        loop as :meth:`end_forces` / :meth:`tangent`): (L0, K0, Γ0, C_Γ, C_K)."""
+        return self.rest_length, self.rest_curvature, self.rest_strain, self._CG, self._CK
 
     def _strains(self, xa, xb, Ra, Rb):
         reps = xa.shape[1] // max(self.n_elements, 1) if self.n_elements else 1
@@ -384,3 +390,6 @@ class BeamGEM:
         kr = self.nodal_stiffness()[3:6]
         Kr = np.einsum("ikn,kn,jkn->ijn", Rr, kr, Rr) + (0.5 * nN * L0 + nM) * np.eye(3)[:, :, None]
         return kt, Kr
+
+
+_assembly_kernel.register(BeamGEM, _assembly_kernel.ROD, BeamGEM._assembly_args)

@@ -31,6 +31,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from bendact_cli.errors import DesignError
+from bendact_cli.mechanics import _assembly_kernel
 
 from . import _axial_kernel as _ak
 from . import _memo
@@ -176,6 +177,13 @@ class Cable:
                               want_tangent or fn is not None, fn)
         return _memo.store(self._memo, ref, key, out)
 
+    def _assembly_args(self):
+        """The data of the compiled assembly pass (``_axial_kernel._assemble``, the loop of
+        :meth:`end_forces` / :meth:`tangent`): (mode JACK / TIE, EA, L0 (1 for jacks), T (0 for cut
+        cables), slack tangent fraction)."""
+        mode, L0, T = self._kernel_data(self._reference())
+        return mode, self.EA, L0, T, float(self.slack_tangent_fraction)
+
     def _state(self, xa, xb):
         """(L, e, N, L0 (1 for jacks), taut) at (xa, xb)."""
         L, e, N, taut, _, _ = self._evaluate(xa, xb, False)
@@ -219,3 +227,6 @@ class Cable:
     def utilisation(self, xa, xb) -> np.ndarray:
         """N / breaking force (n_el,) [-] (NaN where the breaking force is unknown)."""
         return self.axial_force(xa, xb) / self.breaking_force
+
+
+_assembly_kernel.register(Cable, _assembly_kernel.AXIAL, Cable._assembly_args)

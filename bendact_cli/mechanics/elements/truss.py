@@ -25,6 +25,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from bendact_cli.mechanics import _assembly_kernel
+
 from . import _axial_kernel as _ak
 from . import _memo
 
@@ -122,6 +124,12 @@ class Truss:
         L, e, N, _, f, K = _ak.axial_state(xa, xb, None, EA, L0, None, 0.0, want_tangent or fn is not None, fn)
         return _memo.store(self._memo, ref, key, (L, e, N, f, K))
 
+    def _assembly_args(self):
+        """The data of the compiled assembly pass (``_axial_kernel._assemble``, the loop of
+        :meth:`end_forces` / :meth:`tangent`): all bars, (mode 0, EA, L0, T 0, slack fraction 0)."""
+        modes, T = _ak.bar_data(self.EA.shape[0])
+        return modes, self.EA, self.rest_length, T, 0.0
+
     def axial_force(self, xa, xb, Ra=None, Rb=None) -> np.ndarray:
         """Axial force N (n_el,) [N], tension positive."""
         return self._evaluate(xa, xb, False)[2].copy()
@@ -146,3 +154,5 @@ class Truss:
         """The elements selected by a boolean mask / index array."""
         return replace(self, nodes=self.nodes[:, mask], EA=self.EA[mask], rest_length=self.rest_length[mask])
 
+
+_assembly_kernel.register(Truss, _assembly_kernel.AXIAL, Truss._assembly_args)

@@ -34,6 +34,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from bendact_cli.errors import DesignError
+from bendact_cli.mechanics import _assembly_kernel as _asm
 from bendact_cli.mechanics import rotations as rot
 from bendact_cli.mechanics.solvers.result import SolverResult
 
@@ -181,10 +182,30 @@ class _Pattern:
 
 
 def assemble_tangent(model, x, frames, pattern: _Pattern | None = None):
-    """Tangent stiffness restricted to the free DoFs: dense (nf, nf) array or CSC sparse matrix."""
+    """Tangent stiffness restricted to the free DoFs: dense (nf, nf) array or CSC sparse matrix.
+
+    With the compiled kernels (numba) each group adds its element tangents straight into the
+    matrix (or the CSC data) in one compiled pass (:mod:`..._assembly_kernel`): the same entries in
+    the same order as the NumPy path below (np.bincount of the selected entries), so the same bits."""
     if pattern is None:
         pattern = _Pattern(model, model.free_dofs())
     nf = pattern.nf
+    k = _asm.kernels()
+    if k is not None:
+        plan = model._assembly_plan()
+        # the positions of the entries, per mesh and free DoFs (kept on the pattern for its next calls)
+        maps = pattern.__dict__.get("_assembly_maps")
+        if maps is None or maps[0] is not plan.topology:
+            maps = (plan.topology, plan.topology.tangent_maps(pattern.free_idx, nf, pattern.dense))
+            pattern._assembly_maps = maps
+        positions, size, layout = maps[1]
+        out = np.zeros(size)
+        if plan.items:
+            _asm.tangent(k, plan, np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(frames, dtype=float),
+                         positions, out, _group_tangent)
+        if layout is None:
+            return out.reshape(nf, nf)
+        return sp.csc_matrix((out, layout[0], layout[1]), shape=(nf, nf))
     if pattern.dense:
         # one scatter of all groups' entries (duplicates summed by bincount, in the same order)
         vals = [_group_tangent(g, *model.element_states(x, frames, g)).ravel()[sel]

@@ -1,0 +1,211 @@
+"""The element-group side of a Newton iterate in one compiled pass per group: internal forces
+scattered into the nodal array (6, n), element tangents scattered into the dense (nf, nf) tangent
+or the data of its CSC matrix.
+
+``Model.internal_forces`` and ``newton.assemble_tangent`` use it when numba is available (extra
+``fast``, unless ``BENDACT_NO_NUMBA=1``); their NumPy code stays the reference and the fallback. On
+the models of the optimiser (tens of elements) the NumPy way of an iterate — gather the element
+states, call the group, check and copy its arrays, ravel, select the free entries, concatenate,
+bincount — costs several times the element arithmetic; here each group makes one call of its
+compiled pass (gather + element loop + scatter) per request:
+
+* rods (:class:`~.elements.beam_gem.BeamGEM`): ``elements/_rod_kernel._assemble``;
+* struts and cables (:class:`~.elements.truss.Truss`, :class:`~.elements.cable.Cable`):
+  ``elements/_axial_kernel._assemble``;
+* any other group (rigid links, groups with a central-difference tangent, duck-typed groups, and
+  every wrapper that is not the solver's ``ParametricGroup``) is evaluated by its own methods and
+  only its scatter is compiled (:func:`_scatter_tangent_loop` here, the force scatter of
+  ``_kinematics_kernel``).
+
+A ``ParametricGroup`` (jacks and bordered unknowns of the stages) is resolved to its ``current``
+group at every call (``set_parameters`` replaces it between iterates).
+
+Same bits as the NumPy path on the same element kernels: the element loops are the ones the
+groups' methods run, and every scatter adds its entries in np.bincount's order (rows, then
+elements, groups in turn; tangent entries (i, j, e) as ``assemble_tangent`` selects them), each
+sum starting from zero. The forces and the tangent are separate requests: a tangent is computed
+only when asked for (the converged iterate and the trial states of a line search need none; on
+the compiled path recomputing the forces inside the tangent pass costs less than keeping and
+comparing a copy of the state).
+
+The compiled group passes live beside the element loops they call (numba's disk cache does not see
+changes in another file), so the scatter loops have a copy in each kernel file; the tests check
+every copy against np.bincount.
+"""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+
+from bendact_cli.mechanics._compiled import LazyKernel, njit
+
+ROD, AXIAL = 1, 2
+
+#: element group class -> (kind, function(group) -> the reference arrays of its compiled pass);
+#: exact classes only (a subclass or a wrapper may change the forces or the tangent)
+_KINDS: dict = {}
+
+
+def register(cls, kind: int, args) -> None:
+    """Declare ``cls`` (exact type) evaluated by the compiled pass ``kind`` (ROD: args(group) ->
+    (L0, K0, G0, CG, CK); AXIAL: -> (mode, EA, L0, T, slack_fraction))."""
+    _KINDS[cls] = (kind, args)
+
+
+def _scatter_tangent_loop(kpos, K, out):  # pragma: no cover - compiled
+    """out[kpos[i, j, e]] += K[i, j, e] where kpos >= 0, in (i, j, e) order (np.bincount's order of
+    the selected entries of ``assemble_tangent``)."""
+    m = K.shape[2]
+    for i in range(12):
+        for j in range(12):
+            for e in range(m):
+                p = kpos[i, j, e]
+                if p >= 0:
+                    out[p] += K[i, j, e]
+
+
+def _build():
+    from bendact_cli.mechanics import _kinematics_kernel as _kk
+    from bendact_cli.mechanics.elements import _axial_kernel as _ak
+    from bendact_cli.mechanics.elements import _rod_kernel as _rk
+
+    rod, axial, kk = _rk.assembly(), _ak.assembly(), _kk.kernels()
+    if rod is None or axial is None or kk is None:
+        raise RuntimeError("a compiled kernel did not build")
+    return SimpleNamespace(rod=rod.assemble, axial=axial.assemble, scatter=kk.scatter,
+                           scatter_tangent=njit(_scatter_tangent_loop))
+
+
+#: the compiled passes (rod, axial, scatter, scatter_tangent), or None (numba missing,
+#: ``BENDACT_NO_NUMBA=1``, or a build failed: the NumPy path)
+kernels = LazyKernel(_build)
+
+# (placeholders of the arguments a request does not use: never written)
+_NO_IDX = np.zeros((1, 1), np.int64)
+_NO_TOTAL = np.zeros(1)
+_NO_PEAK = np.zeros(4)
+_NO_KPOS = np.full((1, 1, 1), -1, np.int64)
+_NO_OUT = np.zeros(1)
+
+
+class Topology:
+    """What the assembly of a mesh needs that depends on its node numbers only: per group with
+    elements the end nodes a, b (m,) and the force scatter indices (12, m) into the (6, n)
+    row-major array, and the tangent positions per set of free DoFs (:meth:`tangent_maps`).
+    Kept per mesh (every stage and path makes a new Model of the same mesh)."""
+
+    def __init__(self, n, nodes, scatter):
+        self.n = n
+        self.ends = [(np.ascontiguousarray(nd[0], dtype=np.intp), np.ascontiguousarray(nd[1], dtype=np.intp),
+                      np.ascontiguousarray(ix, dtype=np.int64)) for nd, ix in zip(nodes, scatter)]
+        self._maps: dict = {}
+
+    def tangent_maps(self, free_idx, nf: int, dense: bool):
+        """(positions per group (12, 12, m) int64 into the flat output (-1: a held DoF), output size,
+        CSC layout (indices, indptr) or None) for the free DoFs ``free_idx`` (node-major flat DoF
+        numbers 6 k + d, increasing): the dense (nf, nf) C-order index r nf + c, or the slot of
+        the CSC data (the canonical layout: columns, then rows, sorted)."""
+        key = (np.asarray(free_idx).tobytes(), int(nf), bool(dense))
+        hit = self._maps.get(key)
+        if hit is not None:
+            return hit
+        g2f = np.full(6 * self.n, -1, np.int64)
+        g2f[np.asarray(free_idx, np.int64)] = np.arange(nf)
+        rows, cols = [], []
+        for a, b, _ in self.ends:
+            re = g2f[np.concatenate([6 * a[None, :] + np.arange(6)[:, None],
+                                     6 * b[None, :] + np.arange(6)[:, None]], axis=0)]     # (12, m)
+            rows.append(np.broadcast_to(re[:, None, :], (12, 12, a.size)))
+            cols.append(np.broadcast_to(re[None, :, :], (12, 12, a.size)))
+        if dense:
+            pos = [np.where((r >= 0) & (c >= 0), r * nf + c, -1) for r, c in zip(rows, cols)]
+            hit = (pos, nf * nf, None)
+        else:
+            valid = [(r >= 0) & (c >= 0) for r, c in zip(rows, cols)]
+            keys = [np.where(v, c * nf + r, -1) for r, c, v in zip(rows, cols, valid)]
+            allk = np.concatenate([k[v] for k, v in zip(keys, valid)]) if keys else np.zeros(0, np.int64)
+            uniq = np.unique(allk)
+            pos = [np.where(v, np.searchsorted(uniq, k), -1) for k, v in zip(keys, valid)]
+            indptr = np.searchsorted(uniq // nf, np.arange(nf + 1)) if nf else np.zeros(1, np.int64)
+            hit = (pos, uniq.size, ((uniq % nf).astype(np.int32) if nf else uniq.astype(np.int32),
+                                    indptr.astype(np.int32)))
+        pos = [np.ascontiguousarray(p, dtype=np.int64) for p in hit[0]]
+        hit = (pos,) + hit[1:]
+        if len(self._maps) >= 8:
+            self._maps.pop(next(iter(self._maps)))
+        self._maps[key] = hit
+        return hit
+
+
+#: (n, node arrays' bytes) -> Topology
+_TOPOLOGIES: dict = {}
+_TOPOLOGY_SIZE = 64
+
+
+def topology(n: int, nodes, scatter) -> Topology:
+    """The Topology of a mesh of n nodes with groups' end nodes ``nodes`` [(2, m) ...] and force
+    scatter indices ``scatter`` [(12, m) ...] (shared by the Models of one mesh)."""
+    key = (n,) + tuple((nd.shape, np.ascontiguousarray(nd, dtype=np.int64).tobytes()) for nd in nodes)
+    hit = _TOPOLOGIES.get(key)
+    if hit is None:
+        if len(_TOPOLOGIES) >= _TOPOLOGY_SIZE:
+            _TOPOLOGIES.pop(next(iter(_TOPOLOGIES)))
+        hit = _TOPOLOGIES[key] = Topology(n, nodes, scatter)
+    return hit
+
+
+class Plan:
+    """A Model's groups with elements, each with its Topology entry: ``items`` = [(group, wrapped,
+    a, b, idx)], ``wrapped`` True for a ParametricGroup (evaluated through its ``current``)."""
+
+    def __init__(self, groups, topo: Topology):
+        try:
+            from bendact_cli.mechanics.solvers.bordered import ParametricGroup
+        except ImportError:  # pragma: no cover - the solvers are part of the package
+            ParametricGroup = ()
+        self.topology = topo
+        self.items = [(g, isinstance(g, ParametricGroup) if ParametricGroup else False) + e
+                      for g, e in zip(groups, topo.ends)]
+
+
+def _resolve(g, wrapped):
+    if wrapped:
+        g = g.__dict__["current"]
+    kind = _KINDS.get(type(g))
+    if kind is None:
+        return g, 0, None
+    return g, kind[0], kind[1](g)
+
+
+def element_states(g, a, b, x, F):
+    return x.take(a, axis=1), x.take(b, axis=1), F.take(a, axis=2), F.take(b, axis=2)
+
+
+def forces(ns, plan: Plan, x, F, total, peak) -> None:
+    """Add every group's end forces to total (6 n,) and their peaks to peak (4,) (compiled passes)."""
+    for g, wrapped, a, b, idx in plan.items:
+        g, kind, args = _resolve(g, wrapped)
+        if kind == ROD:
+            ns.rod(x, F, a, b, *args, False, idx, total, peak, _NO_KPOS, _NO_OUT)
+        elif kind == AXIAL:
+            ns.axial(x, a, b, *args, False, idx, total, peak, _NO_KPOS, _NO_OUT)
+        else:
+            f = g.end_forces(*element_states(g, a, b, x, F))
+            ns.scatter(idx, np.ascontiguousarray(f, dtype=float), total, peak)
+
+
+def tangent(ns, plan: Plan, x, F, positions, out, group_tangent) -> None:
+    """Add every group's element tangents to ``out`` (flat dense (nf nf,) or CSC data (nnz,)) at
+    ``positions`` (per group (12, 12, m)); ``group_tangent(group, xa, xb, Ra, Rb)`` evaluates the
+    groups without a compiled pass."""
+    for (g, wrapped, a, b, _), kpos in zip(plan.items, positions):
+        g, kind, args = _resolve(g, wrapped)
+        if kind == ROD:
+            ns.rod(x, F, a, b, *args, True, _NO_IDX, _NO_TOTAL, _NO_PEAK, kpos, out)
+        elif kind == AXIAL:
+            ns.axial(x, a, b, *args, True, _NO_IDX, _NO_TOTAL, _NO_PEAK, kpos, out)
+        else:
+            K = group_tangent(g, *element_states(g, a, b, x, F))
+            ns.scatter_tangent(kpos, np.ascontiguousarray(K, dtype=float), out)
