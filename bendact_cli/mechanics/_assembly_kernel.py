@@ -54,16 +54,19 @@ def register(cls, kind: int, args) -> None:
     _KINDS[cls] = (kind, args)
 
 
-def _scatter_tangent_loop(kpos, K, out):  # pragma: no cover - compiled
-    """out[kpos[i, j, e]] += K[i, j, e] where kpos >= 0, in (i, j, e) order (np.bincount's order of
-    the selected entries of ``assemble_tangent``)."""
+def _scatter_tangent_loop(pairs, kpos, K, out):  # pragma: no cover - compiled
+    """out[kpos[k, e]] += K[i, j, e] for the entry pairs (i, j) = divmod(pairs[k], 12) (increasing)
+    and the elements e, where kpos >= 0: np.bincount's order of the entries ``assemble_tangent``
+    selects ((i, j, e)), so the same bits (the kernel files' ``_scatter_tangent``, for the groups
+    without a compiled pass)."""
     m = K.shape[2]
-    for i in range(12):
-        for j in range(12):
-            for e in range(m):
-                p = kpos[i, j, e]
-                if p >= 0:
-                    out[p] += K[i, j, e]
+    for k in range(pairs.shape[0]):
+        i = pairs[k] // 12
+        j = pairs[k] - 12 * i
+        for e in range(m):
+            p = kpos[k, e]
+            if p >= 0:
+                out[p] += K[i, j, e]
 
 
 def _build():
@@ -86,7 +89,8 @@ kernels = LazyKernel(_build)
 _NO_IDX = np.zeros((1, 1), np.int64)
 _NO_TOTAL = np.zeros(1)
 _NO_PEAK = np.zeros(4)
-_NO_KPOS = np.full((1, 1, 1), -1, np.int64)
+_NO_PAIRS = np.zeros(0, np.int64)
+_NO_KPOS = np.full((1, 1), -1, np.int64)
 _NO_OUT = np.zeros(1)
 
 
@@ -103,9 +107,11 @@ class Topology:
         self._maps: dict = {}
 
     def tangent_maps(self, free_idx, nf: int, dense: bool):
-        """(positions per group (12, 12, m) int64 into the flat output (-1: a held DoF), output size,
-        CSC layout (indices, indptr) or None) for the free DoFs ``free_idx`` (node-major flat DoF
-        numbers 6 k + d, increasing): the dense (nf, nf) C-order index r nf + c, or the slot of
+        """(per group (pairs (P,) int64, positions (P, m) int64), output size, CSC layout (indices,
+        indptr) or None) for the free DoFs ``free_idx`` (node-major flat DoF numbers 6 k + d,
+        increasing). ``pairs``: the entries i 12 + j (increasing) of the (12, 12) element tangent that
+        reach a free row and column at some element; ``positions``: where each lands in the flat
+        output (-1: a held DoF, dropped) — the dense (nf, nf) C-order index r nf + c, or the slot of
         the CSC data (the canonical layout: columns, then rows, sorted)."""
         key = (np.asarray(free_idx).tobytes(), int(nf), bool(dense))
         hit = self._maps.get(key)
@@ -117,22 +123,23 @@ class Topology:
         for a, b, _ in self.ends:
             re = g2f[np.concatenate([6 * a[None, :] + np.arange(6)[:, None],
                                      6 * b[None, :] + np.arange(6)[:, None]], axis=0)]     # (12, m)
-            rows.append(np.broadcast_to(re[:, None, :], (12, 12, a.size)))
-            cols.append(np.broadcast_to(re[None, :, :], (12, 12, a.size)))
+            rows.append(np.broadcast_to(re[:, None, :], (12, 12, a.size)).reshape(144, a.size))
+            cols.append(np.broadcast_to(re[None, :, :], (12, 12, a.size)).reshape(144, a.size))
+        valid = [(r >= 0) & (c >= 0) for r, c in zip(rows, cols)]
         if dense:
-            pos = [np.where((r >= 0) & (c >= 0), r * nf + c, -1) for r, c in zip(rows, cols)]
-            hit = (pos, nf * nf, None)
+            pos = [np.where(v, r * nf + c, -1) for r, c, v in zip(rows, cols, valid)]
+            size, layout = nf * nf, None
         else:
-            valid = [(r >= 0) & (c >= 0) for r, c in zip(rows, cols)]
             keys = [np.where(v, c * nf + r, -1) for r, c, v in zip(rows, cols, valid)]
-            allk = np.concatenate([k[v] for k, v in zip(keys, valid)]) if keys else np.zeros(0, np.int64)
-            uniq = np.unique(allk)
+            uniq = np.unique(np.concatenate([k[v] for k, v in zip(keys, valid)])) if keys else np.zeros(0, np.int64)
             pos = [np.where(v, np.searchsorted(uniq, k), -1) for k, v in zip(keys, valid)]
-            indptr = np.searchsorted(uniq // nf, np.arange(nf + 1)) if nf else np.zeros(1, np.int64)
-            hit = (pos, uniq.size, ((uniq % nf).astype(np.int32) if nf else uniq.astype(np.int32),
-                                    indptr.astype(np.int32)))
-        pos = [np.ascontiguousarray(p, dtype=np.int64) for p in hit[0]]
-        hit = (pos,) + hit[1:]
+            indptr = np.searchsorted(uniq // max(nf, 1), np.arange(nf + 1))
+            size, layout = uniq.size, ((uniq % max(nf, 1)).astype(np.int32), indptr.astype(np.int32))
+        maps = []
+        for p, v in zip(pos, valid):
+            pairs = np.flatnonzero(v.any(axis=1)).astype(np.int64)
+            maps.append((pairs, np.ascontiguousarray(p[pairs], dtype=np.int64)))
+        hit = (maps, size, layout)
         if len(self._maps) >= 8:
             self._maps.pop(next(iter(self._maps)))
         self._maps[key] = hit
@@ -170,42 +177,37 @@ class Plan:
                       for g, e in zip(groups, topo.ends)]
 
 
-def _resolve(g, wrapped):
-    if wrapped:
-        g = g.__dict__["current"]
-    kind = _KINDS.get(type(g))
-    if kind is None:
-        return g, 0, None
-    return g, kind[0], kind[1](g)
-
-
-def element_states(g, a, b, x, F):
+def element_states(a, b, x, F):
     return x.take(a, axis=1), x.take(b, axis=1), F.take(a, axis=2), F.take(b, axis=2)
 
 
 def forces(ns, plan: Plan, x, F, total, peak) -> None:
     """Add every group's end forces to total (6 n,) and their peaks to peak (4,) (compiled passes)."""
     for g, wrapped, a, b, idx in plan.items:
-        g, kind, args = _resolve(g, wrapped)
-        if kind == ROD:
-            ns.rod(x, F, a, b, *args, False, idx, total, peak, _NO_KPOS, _NO_OUT)
-        elif kind == AXIAL:
-            ns.axial(x, a, b, *args, False, idx, total, peak, _NO_KPOS, _NO_OUT)
-        else:
-            f = g.end_forces(*element_states(g, a, b, x, F))
+        if wrapped:
+            g = g.__dict__["current"]
+        kind = _KINDS.get(type(g))
+        if kind is None:
+            f = g.end_forces(*element_states(a, b, x, F))
             ns.scatter(idx, np.ascontiguousarray(f, dtype=float), total, peak)
-
-
-def tangent(ns, plan: Plan, x, F, positions, out, group_tangent) -> None:
-    """Add every group's element tangents to ``out`` (flat dense (nf nf,) or CSC data (nnz,)) at
-    ``positions`` (per group (12, 12, m)); ``group_tangent(group, xa, xb, Ra, Rb)`` evaluates the
-    groups without a compiled pass."""
-    for (g, wrapped, a, b, _), kpos in zip(plan.items, positions):
-        g, kind, args = _resolve(g, wrapped)
-        if kind == ROD:
-            ns.rod(x, F, a, b, *args, True, _NO_IDX, _NO_TOTAL, _NO_PEAK, kpos, out)
-        elif kind == AXIAL:
-            ns.axial(x, a, b, *args, True, _NO_IDX, _NO_TOTAL, _NO_PEAK, kpos, out)
+        elif kind[0] == ROD:
+            ns.rod(x, F, a, b, *kind[1](g), False, idx, total, peak, _NO_PAIRS, _NO_KPOS, _NO_OUT)
         else:
-            K = group_tangent(g, *element_states(g, a, b, x, F))
-            ns.scatter_tangent(kpos, np.ascontiguousarray(K, dtype=float), out)
+            ns.axial(x, a, b, *kind[1](g), False, idx, total, peak, _NO_PAIRS, _NO_KPOS, _NO_OUT)
+
+
+def tangent(ns, plan: Plan, x, F, maps, out, group_tangent) -> None:
+    """Add every group's element tangents to ``out`` (flat dense (nf nf,) or CSC data (nnz,)) at the
+    positions ``maps`` (per group (pairs, positions), :meth:`Topology.tangent_maps`);
+    ``group_tangent(group, xa, xb, Ra, Rb)`` evaluates the groups without a compiled pass."""
+    for (g, wrapped, a, b, _), (pairs, kpos) in zip(plan.items, maps):
+        if wrapped:
+            g = g.__dict__["current"]
+        kind = _KINDS.get(type(g))
+        if kind is None:
+            K = group_tangent(g, *element_states(a, b, x, F))
+            ns.scatter_tangent(pairs, kpos, np.ascontiguousarray(K, dtype=float), out)
+        elif kind[0] == ROD:
+            ns.rod(x, F, a, b, *kind[1](g), True, _NO_IDX, _NO_TOTAL, _NO_PEAK, pairs, kpos, out)
+        else:
+            ns.axial(x, a, b, *kind[1](g), True, _NO_IDX, _NO_TOTAL, _NO_PEAK, pairs, kpos, out)

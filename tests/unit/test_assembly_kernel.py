@@ -305,33 +305,57 @@ def test_numpy_fallback_gives_the_same_results(compiled, monkeypatch, name):
 @pytest.mark.parametrize("m", [1, 5, 300])
 def test_every_compiled_scatter_adds_in_bincounts_order(compiled, m):
     """Each copy of the scatter loops (rod file, axial file, assembly module) against np.bincount
-    on repeated indices (up to ~30 terms per entry, of mixed signs and magnitudes, NaN peaks)."""
+    on repeated indices (up to ~30 terms per entry, of mixed signs and magnitudes, NaN peaks), the
+    tangent entries over a subset of the (i, j) pairs with dropped (-1) positions; the axial copies'
+    skipping of the rotation rows / columns when those are exact zeros."""
     rng = np.random.default_rng(m)
     size = 40
     f = rng.normal(size=(12, m)) * 10.0 ** rng.integers(-8, 8, size=(12, m))
     idx = rng.integers(0, size, size=(12, m)).astype(np.int64)
     K = rng.normal(size=(12, 12, m)) * 10.0 ** rng.integers(-8, 8, size=(12, 12, m))
     kpos = np.where(rng.random((12, 12, m)) < 0.3, -1, rng.integers(0, size, size=(12, 12, m))).astype(np.int64)
-    sel = kpos.ravel() >= 0
-    K_ref = np.bincount(kpos.ravel()[sel], weights=K.ravel()[sel], minlength=size)
-    f_ref = np.bincount(idx.ravel(), weights=f.ravel(), minlength=size)
-    peak_ref = np.abs(f).reshape(4, -1).max(axis=1)
+    kpos[rng.random(12) < 0.3, :, :] = -1                      # pairs dropped at every element
+    pairs = np.flatnonzero((kpos >= 0).reshape(144, m).any(axis=1)).astype(np.int64)
+    kp = np.ascontiguousarray(kpos.reshape(144, m)[pairs])
+
+    def reference(K, f):
+        sel = kpos.ravel() >= 0
+        return (np.bincount(kpos.ravel()[sel], weights=K.ravel()[sel], minlength=size),
+                np.bincount(idx.ravel(), weights=f.ravel(), minlength=size),
+                np.abs(f).reshape(4, -1).max(axis=1))
+
+    K_ref, f_ref, peak_ref = reference(K, f)
     rk.assembly()
     ak.assembly()
     for module in (rk, ak):
         total, peak = np.zeros(size), np.zeros(4)
-        module._scatter_forces(idx, f, total, peak)
+        module._scatter_forces(idx, f, total, peak, False)
         assert same_bits(total, f_ref) and same_bits(peak, peak_ref)
         out = np.zeros(size)
-        module._scatter_tangent(kpos, K, out)
+        module._scatter_tangent(pairs, kp, K, out, False)
         assert same_bits(out, K_ref)
     out = np.zeros(size)
-    asm.kernels().scatter_tangent(kpos, K, out)
+    asm.kernels().scatter_tangent(pairs, kp, K, out)
     assert same_bits(out, K_ref)
+    # axial elements: rotation rows / columns exact zeros (either sign), skipped
+    rot_rows = (np.arange(12) % 6) >= 3
+    Kt = K.copy()
+    Kt[rot_rows] = 0.0
+    Kt[:, rot_rows] = -0.0
+    ft = f.copy()
+    ft[rot_rows] = -0.0
+    Kt_ref, ft_ref, peakt_ref = reference(Kt, ft)
+    for module in (rk, ak):
+        total, peak = np.zeros(size), np.zeros(4)
+        module._scatter_forces(idx, ft, total, peak, True)
+        assert same_bits(total, ft_ref) and same_bits(peak, peakt_ref)
+        out = np.zeros(size)
+        module._scatter_tangent(pairs, kp, Kt, out, True)
+        assert same_bits(out, Kt_ref)
     f[4, 0] = np.nan
     for module in (rk, ak):
         peak = np.zeros(4)
-        module._scatter_forces(idx, f, np.zeros(size), peak)
+        module._scatter_forces(idx, f, np.zeros(size), peak, False)
         assert np.isnan(peak[1]) and same_bits(peak[[0, 2, 3]], peak_ref[[0, 2, 3]])
 
 
@@ -350,3 +374,5 @@ def test_topology_and_maps_are_shared_by_the_models_of_a_mesh(compiled):
     p3 = nw._Pattern(m3, m3.free_dofs())
     b = m3._assembly_plan().topology.tangent_maps(p3.free_idx, p3.nf, True)
     assert b is not a and b[1] == p3.nf ** 2
+    # planar: the pairs of the rod's held DoFs (uz, wx, wy at both ends) are not visited at all
+    assert max(pairs.size for pairs, _ in b[0]) < max(pairs.size for pairs, _ in a[0]) == 144

@@ -126,11 +126,16 @@ def _loop(xa, xb, mode, EA, L0, T, slack_fraction, want_tangent, L, e, N, taut, 
                     K[6 + i, j, n] = -kij
 
 
-def _scatter_forces(idx, f, total, peak):  # pragma: no cover - compiled
-    """total[idx] += f in np.bincount's order and the running peaks (4,) of the row triples: the rod
-    kernel's ``_scatter_forces``, repeated in this file because numba's disk cache does not see
-    changes in another file's functions."""
+def _scatter_forces(idx, f, total, peak, translations_only):  # pragma: no cover - compiled
+    """total[idx] += f entry by entry, rows then elements (np.bincount's order over the ravelled
+    (12, m) arrays, bitwise) and peak (4,) <- the running max |.| of the row triples f_i, m_i, f_j,
+    m_j (NaN once an entry is NaN, as np.max): the rod kernel's copy, repeated in this file because
+    numba's disk cache does not see changes in another file's functions.
+    ``translations_only``: the moment rows are exact zeros (axial elements) and are skipped (±0
+    added to a sum that started at +0, or compared with a peak >= 0, changes no bit)."""
     for c in range(4):
+        if translations_only and c % 2 == 1:
+            continue
         mx = peak[c]
         nan = mx != mx
         for r in range(3 * c, 3 * c + 3):
@@ -145,41 +150,49 @@ def _scatter_forces(idx, f, total, peak):  # pragma: no cover - compiled
         peak[c] = math.nan if nan else mx
 
 
-def _scatter_tangent(kpos, K, out):  # pragma: no cover - compiled
-    """out[kpos[i, j, e]] += K[i, j, e] where kpos >= 0, in (i, j, e) order (the rod kernel's
-    ``_scatter_tangent``, repeated for the same reason)."""
+def _scatter_tangent(pairs, kpos, K, out, translations_only):  # pragma: no cover - compiled
+    """out[kpos[k, e]] += K[i, j, e] for the entry pairs (i, j) = divmod(pairs[k], 12) (increasing)
+    and the elements e, where kpos >= 0: the order of the entries ``assemble_tangent``'s NumPy path
+    hands to np.bincount ((i, j, e)), so every sum is the same bits. The pairs whose entries are
+    all dropped (held DoFs) are not listed; ``translations_only`` skips the pairs of rotation rows or
+    columns (exact zeros of axial elements: adding ±0 to a sum that started at +0 changes no bit)."""
     m = K.shape[2]
-    for i in range(12):
-        for j in range(12):
-            for e in range(m):
-                p = kpos[i, j, e]
-                if p >= 0:
-                    out[p] += K[i, j, e]
+    for k in range(pairs.shape[0]):
+        i = pairs[k] // 12
+        j = pairs[k] - 12 * i
+        if translations_only and (i % 6 >= 3 or j % 6 >= 3):
+            continue
+        for e in range(m):
+            p = kpos[k, e]
+            if p >= 0:
+                out[p] += K[i, j, e]
 
 
-def _assemble(x, a, b, mode, EA, L0, T, slack_fraction, want_tangent, idx, total, peak, kpos, out):  # pragma: no cover
+def _assemble(x, a, b, mode, EA, L0, T, slack_fraction, want_tangent, idx, total, peak, pairs, kpos, out):  # pragma: no cover
     """One axial group's share of an assembly from the nodal positions x (3, n): the chords of the
     nodes a, b (m,) gathered, :func:`_loop` run, and the end forces scattered into total (6 n,) at
     idx (12, m) (with the peaks (4,)) or, with ``want_tangent``, the tangents into ``out`` at kpos
-    (12, 12, m) (-1: dropped)."""
+    (P, m) of the entry pairs ``pairs`` (P,) (-1: dropped); the moment rows and columns, exact
+    zeros, are skipped."""
     m = a.shape[0]
-    xa = np.empty((3, m))
-    xb = np.empty((3, m))
+    buf = np.empty(11 * m)      # the chords' end points and the loop's outputs in one allocation
+    xa = buf[0:3 * m].reshape(3, m)
+    xb = buf[3 * m:6 * m].reshape(3, m)
+    L = buf[6 * m:7 * m]
+    N = buf[7 * m:8 * m]
+    e3 = buf[8 * m:11 * m].reshape(3, m)
     for e in range(m):
         for i in range(3):
             xa[i, e] = x[i, a[e]]
             xb[i, e] = x[i, b[e]]
-    L = np.empty(m)
-    N = np.empty(m)
-    e3 = np.empty((3, m))
     taut = np.empty(m, np.bool_)
     f = np.empty((12, m))
     K = np.empty((12, 12, m)) if want_tangent else np.empty((1, 1, 1))
     _LOOP(xa, xb, mode, EA, L0, T, slack_fraction, want_tangent, L, e3, N, taut, f, K)
     if want_tangent:
-        _scatter_tangent(kpos, K, out)
+        _scatter_tangent(pairs, kpos, K, out, True)
     else:
-        _scatter_forces(idx, f, total, peak)
+        _scatter_forces(idx, f, total, peak, True)
 
 
 #: the compiled :func:`_loop` once built (a global of this module: :func:`_assemble` calls it)

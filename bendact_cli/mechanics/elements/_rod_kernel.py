@@ -27,31 +27,34 @@ def _loop(xa, xb, Ra, Rb, L0, K0, G0, CG, CK, want_tangent, f, K, want_strains, 
     ``want_strains`` also the midpoint strains S (6, m) = (Γd, Kd) and frames Rro (3, 3, m) = Λr (the
     values of :meth:`BeamGEM._strains`, for the section resultants of post-processing)."""
     m = xa.shape[1]
-    R = np.empty((3, 3))
-    H = np.empty((3, 3))
-    Rr = np.empty((3, 3))
-    Ji = np.empty((3, 3))
-    T = np.empty((3, 3))
-    JRt = np.empty((3, 3))      # J⁻¹ Λiᵀ
-    TJ = np.empty((3, 3))
-    P = np.empty((3, 3))
-    IP = np.empty((3, 3))
-    Cn = np.empty((3, 3))
-    Cm = np.empty((3, 3))
-    D = np.empty((3, 3))
-    G = np.empty((3, 3))
-    Nh = np.empty((3, 3))
-    Mh = np.empty((3, 3))
-    N0 = np.empty(3)
-    M0 = np.empty(3)
-    A = np.empty((3, 3))
-    B = np.empty((3, 3))
+    # the 3x3 and 3-vector scratch as views of two buffers (two allocations per call, not 24)
+    W = np.empty((17, 3, 3))
+    V = np.empty((7, 3))
+    R = W[0]
+    H = W[1]
+    Rr = W[2]
+    Ji = W[3]
+    T = W[4]
+    JRt = W[5]      # J⁻¹ Λiᵀ
+    TJ = W[6]
+    P = W[7]
+    IP = W[8]
+    Cn = W[9]
+    Cm = W[10]
+    D = W[11]
+    G = W[12]
+    Nh = W[13]
+    Mh = W[14]
+    A = W[15]
+    B = W[16]
+    N0 = V[0]
+    M0 = V[1]
+    th = V[2]
+    d = V[3]
+    nv = V[4]
+    mv = V[5]
+    gam = V[6]
     q = np.empty(4)
-    th = np.empty(3)
-    d = np.empty(3)
-    nv = np.empty(3)
-    mv = np.empty(3)
-    gam = np.empty(3)
     # the quaternion branch is chosen for the whole batch, as rotations._quaternion_fast does (the
     # trace formula only when every trace is positive), so the forces repeat the NumPy arithmetic
     # operation for operation (a stress-free reference built by NumPy gives exactly zero here too)
@@ -281,12 +284,16 @@ def _loop(xa, xb, Ra, Rb, L0, K0, G0, CG, CK, want_tangent, f, K, want_strains, 
                 K[9 + i, 9 + j, e] = dhwj + dmwj
 
 
-def _scatter_forces(idx, f, total, peak):  # pragma: no cover - compiled
+def _scatter_forces(idx, f, total, peak, translations_only):  # pragma: no cover - compiled
     """total[idx] += f entry by entry, rows then elements (np.bincount's order over the ravelled
     (12, m) arrays, bitwise) and peak (4,) <- the running max |.| of the row triples f_i, m_i, f_j,
     m_j (NaN once an entry is NaN, as np.max): ``_kinematics_kernel._scatter_loop`` repeated here
-    because numba's disk cache does not see changes in another file's functions."""
+    because numba's disk cache does not see changes in another file's functions.
+    ``translations_only``: the moment rows are exact zeros (axial elements) and are skipped (±0
+    added to a sum that started at +0, or compared with a peak >= 0, changes no bit)."""
     for c in range(4):
+        if translations_only and c % 2 == 1:
+            continue
         mx = peak[c]
         nan = mx != mx
         for r in range(3 * c, 3 * c + 3):
@@ -301,29 +308,36 @@ def _scatter_forces(idx, f, total, peak):  # pragma: no cover - compiled
         peak[c] = math.nan if nan else mx
 
 
-def _scatter_tangent(kpos, K, out):  # pragma: no cover - compiled
-    """out[kpos[i, j, e]] += K[i, j, e] where kpos >= 0, in (i, j, e) order: the order of the entries
-    ``assemble_tangent``'s NumPy path hands to np.bincount, so every sum is the same bits."""
+def _scatter_tangent(pairs, kpos, K, out, translations_only):  # pragma: no cover - compiled
+    """out[kpos[k, e]] += K[i, j, e] for the entry pairs (i, j) = divmod(pairs[k], 12) (increasing)
+    and the elements e, where kpos >= 0: the order of the entries ``assemble_tangent``'s NumPy path
+    hands to np.bincount ((i, j, e)), so every sum is the same bits. The pairs whose entries are
+    all dropped (held DoFs) are not listed; ``translations_only`` skips the pairs of rotation rows or
+    columns (exact zeros of axial elements: adding ±0 to a sum that started at +0 changes no bit)."""
     m = K.shape[2]
-    for i in range(12):
-        for j in range(12):
-            for e in range(m):
-                p = kpos[i, j, e]
-                if p >= 0:
-                    out[p] += K[i, j, e]
+    for k in range(pairs.shape[0]):
+        i = pairs[k] // 12
+        j = pairs[k] - 12 * i
+        if translations_only and (i % 6 >= 3 or j % 6 >= 3):
+            continue
+        for e in range(m):
+            p = kpos[k, e]
+            if p >= 0:
+                out[p] += K[i, j, e]
 
 
-def _assemble(x, F, a, b, L0, K0, G0, CG, CK, want_tangent, idx, total, peak, kpos, out):  # pragma: no cover
+def _assemble(x, F, a, b, L0, K0, G0, CG, CK, want_tangent, idx, total, peak, pairs, kpos, out):  # pragma: no cover
     """One group's share of an assembly from the nodal state x (3, n), F (3, 3, n): the element
     states of the nodes a, b (m,) gathered, :func:`_loop` run, and either the end forces scattered
     into total (6 n,) with indices idx (12, m) (and the peaks (4,), see :func:`_scatter_forces`) or,
-    with ``want_tangent``, the element tangents into ``out`` at positions kpos (12, 12, m) (-1: a
-    held DoF, dropped)."""
+    with ``want_tangent``, the element tangents into ``out`` at positions kpos (P, m) of the entry
+    pairs ``pairs`` (P,) (-1: a held DoF, dropped; see :func:`_scatter_tangent`)."""
     m = a.shape[0]
-    xa = np.empty((3, m))
-    xb = np.empty((3, m))
-    Ra = np.empty((3, 3, m))
-    Rb = np.empty((3, 3, m))
+    buf = np.empty(24 * m)      # the element states in one allocation
+    xa = buf[0:3 * m].reshape(3, m)
+    xb = buf[3 * m:6 * m].reshape(3, m)
+    Ra = buf[6 * m:15 * m].reshape(3, 3, m)
+    Rb = buf[15 * m:24 * m].reshape(3, 3, m)
     for e in range(m):
         na = a[e]
         nb = b[e]
@@ -337,9 +351,9 @@ def _assemble(x, F, a, b, L0, K0, G0, CG, CK, want_tangent, idx, total, peak, kp
     K = np.empty((12, 12, m)) if want_tangent else np.empty((1, 1, 1))
     _LOOP(xa, xb, Ra, Rb, L0, K0, G0, CG, CK, want_tangent, f, K, False, np.empty((1, 1)), np.empty((1, 1, 1)))
     if want_tangent:
-        _scatter_tangent(kpos, K, out)
+        _scatter_tangent(pairs, kpos, K, out, False)
     else:
-        _scatter_forces(idx, f, total, peak)
+        _scatter_forces(idx, f, total, peak, False)
 
 
 #: the compiled :func:`_loop` once built (a global of this module: :func:`_assemble` calls it)

@@ -200,9 +200,8 @@ def assemble_tangent(model, x, frames, pattern: _Pattern | None = None):
             pattern._assembly_maps = maps
         positions, size, layout = maps[1]
         out = np.zeros(size)
-        if plan.items:
-            _asm.tangent(k, plan, np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(frames, dtype=float),
-                         positions, out, _group_tangent)
+        _asm.tangent(k, plan, np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(frames, dtype=float),
+                     positions, out, _group_tangent)
         if layout is None:
             return out.reshape(nf, nf)
         return sp.csc_matrix((out, layout[0], layout[1]), shape=(nf, nf))
