@@ -141,7 +141,7 @@ class Topology:
             maps.append((pairs, np.ascontiguousarray(p[pairs], dtype=np.int64)))
         hit = (maps, size, layout)
         if len(self._maps) >= 8:
-            self._maps.pop(next(iter(self._maps)))
+            self._maps.pop(next(iter(self._maps)), None)
         self._maps[key] = hit
         return hit
 
@@ -158,7 +158,7 @@ def topology(n: int, nodes, scatter) -> Topology:
     hit = _TOPOLOGIES.get(key)
     if hit is None:
         if len(_TOPOLOGIES) >= _TOPOLOGY_SIZE:
-            _TOPOLOGIES.pop(next(iter(_TOPOLOGIES)))
+            _TOPOLOGIES.pop(next(iter(_TOPOLOGIES)), None)
         hit = _TOPOLOGIES[key] = Topology(n, nodes, scatter)
     return hit
 

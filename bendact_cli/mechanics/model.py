@@ -292,7 +292,8 @@ class Model:
             _asm.forces(k, self._assembly_plan(), np.ascontiguousarray(x, dtype=float),
                         np.ascontiguousarray(frames, dtype=float), total, peak)
             if return_scale:
-                return total.reshape(6, n), (float(max(peak[0], peak[2])), float(max(peak[1], peak[3])))
+                p0, p1, p2, p3 = peak.tolist()
+                return total.reshape(6, n), (max(p0, p2), max(p1, p3))
             return total.reshape(6, n)
         if "scatter_all" not in self._cache:
             self._cache["scatter_all"] = np.concatenate([idx.ravel() for _, idx in active])
