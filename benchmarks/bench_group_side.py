@@ -69,6 +69,37 @@ def _measure(root: Path, genomes: int) -> dict:
             Model.internal_forces, bo.assemble_tangent = f_if, f_at
         return list(calls), iterations
 
+    spent = [0.0]
+
+    def timed_if(self, *a, **k):
+        t = time.process_time()
+        try:
+            return f_if(self, *a, **k)
+        finally:
+            spent[0] += time.process_time() - t
+
+    def timed_at(*a, **k):
+        t = time.process_time()
+        try:
+            return f_at(*a, **k)
+        finally:
+            spent[0] += time.process_time() - t
+
+    def in_situ(runs, iterations, repeat=REPEAT // 3):
+        """µs per iterate of the group-side calls timed inside real solves (cold caches, new Models
+        and patterns per path, as in use): best of ``repeat`` runs of ``runs`` (callables)."""
+        best = np.inf
+        for _ in range(repeat):
+            spent[0] = 0.0
+            Model.internal_forces, bo.assemble_tangent = timed_if, timed_at
+            try:
+                for run in runs:
+                    run()
+            finally:
+                Model.internal_forces, bo.assemble_tangent = f_if, f_at
+            best = min(best, spent[0])
+        return 1e6 * best / max(iterations, 1)
+
     def replay(seq, iterations):
         best = np.inf
         per = [np.inf, np.inf]
@@ -92,7 +123,7 @@ def _measure(root: Path, genomes: int) -> dict:
         m = clamped_arc_model(n, L_ELASTICA)
         nw.solve_newton(m, record_energy=False)        # warm up (kernels, caches)
         seq, its = record(lambda: nw.solve_newton(m, record_energy=False).iterations)
-        out[f"elastica {n} el"] = replay(seq, its)
+        out[f"elastica {n} el"] = replay(seq, its) + (in_situ([lambda: nw.solve_newton(m, record_energy=False)], its),)
     spec = importlib.util.spec_from_file_location("bench_engine_ch6", root / "benchmarks" / "bench_engine_ch6.py")
     b6 = importlib.util.module_from_spec(spec)
     argv, sys.argv = sys.argv, [sys.argv[0]]
@@ -107,7 +138,8 @@ def _measure(root: Path, genomes: int) -> dict:
         seq, k = record(lambda pr=pr: sum(st.iterations for st in b6.engine(pr).states))
         seqs += seq
         its += k
-    out[f"ch. 6 arch ({genomes} genomes)"] = replay(seqs, its)
+    out[f"ch. 6 arch ({genomes} genomes)"] = replay(seqs, its) + (
+        in_situ([lambda pr=pr: b6.engine(pr) for pr in problems], its),)
     return out
 
 
@@ -141,11 +173,15 @@ def main() -> int:
     lines = [f"## group side of a Newton iterate (bench_group_side.py, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
              f"{platform.machine()}, Python {platform.python_version()}, numpy {np.__version__}, 1 BLAS thread, "
              f"load average {os.getloadavg()[0]:.1f})", "",
-             f"internal_forces + assemble_tangent of recorded solves replayed, best of {REPEAT} replays x "
-             f"{args.rounds} interleaved rounds (process_time); µs per Newton iterate (per call).", "",
-             "| case | iterations | " + " | ".join(labels) + " |", "|---|---|" + "---|" * len(labels)]
+             f"internal_forces + assemble_tangent of recorded solves replayed back to back (best of {REPEAT} "
+             f"replays) and timed inside the solves themselves (best of {REPEAT // 3}), {args.rounds} interleaved "
+             "rounds, process_time; µs per Newton iterate (replayed: per internal_forces + per assemble_tangent "
+             "call).", "",
+             "| case | iterations | " + " | ".join(f"{lab}: replayed | in the solves" for lab in labels) + " |",
+             "|---|---|" + "---|---|" * len(labels)]
     for case in cases:
-        row = [f"{best[lab][case][0]:.1f} ({best[lab][case][1]:.1f} + {best[lab][case][2]:.1f})" for lab in labels]
+        row = [f"{best[lab][case][0]:.1f} ({best[lab][case][1]:.1f} + {best[lab][case][2]:.1f}) | "
+               f"{best[lab][case][4]:.1f}" for lab in labels]
         lines.append(f"| {case} | {int(best[labels[0]][case][3])} | " + " | ".join(row) + " |")
     lines.append("")
     print("\n".join(lines))

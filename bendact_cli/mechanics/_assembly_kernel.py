@@ -35,6 +35,7 @@ every copy against np.bincount.
 
 from __future__ import annotations
 
+import threading
 from types import SimpleNamespace
 
 import numpy as np
@@ -165,7 +166,12 @@ def topology(n: int, nodes, scatter) -> Topology:
 
 class Plan:
     """A Model's groups with elements, each with its Topology entry: ``items`` = [(group, wrapped,
-    a, b, idx)], ``wrapped`` True for a ParametricGroup (evaluated through its ``current``)."""
+    a, b, idx, ws, ref)], ``wrapped`` True for a ParametricGroup (evaluated through its ``current``),
+    ``ws`` the rod pass's state memo (42 m + 1 floats: the element states and force-part results of
+    the last force pass, and a valid flag; ``_rod_kernel._assemble``) and ``ref`` [the reference
+    arrays it was computed with] (compared by identity: the element groups' arrays are replaced,
+    never edited in place). ``lock``: one pass at a time per Model (the memo is read and written
+    whole under it; the compiled passes release the GIL)."""
 
     def __init__(self, groups, topo: Topology):
         try:
@@ -173,8 +179,9 @@ class Plan:
         except ImportError:  # pragma: no cover - the solvers are part of the package
             ParametricGroup = ()
         self.topology = topo
+        self.lock = threading.Lock()
         self.items = [(g, isinstance(g, ParametricGroup) if ParametricGroup else False) + e
-                      for g, e in zip(groups, topo.ends)]
+                      + (np.zeros(42 * e[0].size + 1), [None]) for g, e in zip(groups, topo.ends)]
 
 
 def element_states(a, b, x, F):
@@ -183,31 +190,39 @@ def element_states(a, b, x, F):
 
 def forces(ns, plan: Plan, x, F, total, peak) -> None:
     """Add every group's end forces to total (6 n,) and their peaks to peak (4,) (compiled passes)."""
-    for g, wrapped, a, b, idx in plan.items:
-        if wrapped:
-            g = g.__dict__["current"]
-        kind = _KINDS.get(type(g))
-        if kind is None:
-            f = g.end_forces(*element_states(a, b, x, F))
-            ns.scatter(idx, np.ascontiguousarray(f, dtype=float), total, peak)
-        elif kind[0] == ROD:
-            ns.rod(x, F, a, b, *kind[1](g), False, idx, total, peak, _NO_PAIRS, _NO_KPOS, _NO_OUT)
-        else:
-            ns.axial(x, a, b, *kind[1](g), False, idx, total, peak, _NO_PAIRS, _NO_KPOS, _NO_OUT)
+    with plan.lock:
+        for g, wrapped, a, b, idx, ws, ref in plan.items:
+            if wrapped:
+                g = g.__dict__["current"]
+            kind = _KINDS.get(type(g))
+            if kind is None:
+                f = g.end_forces(*element_states(a, b, x, F))
+                ns.scatter(idx, np.ascontiguousarray(f, dtype=float), total, peak)
+            elif kind[0] == ROD:
+                args = kind[1](g)
+                ref[0] = args
+                ns.rod(x, F, a, b, *args, False, idx, total, peak, _NO_PAIRS, _NO_KPOS, _NO_OUT, ws)
+            else:
+                ns.axial(x, a, b, *kind[1](g), False, idx, total, peak, _NO_PAIRS, _NO_KPOS, _NO_OUT)
 
 
 def tangent(ns, plan: Plan, x, F, maps, out, group_tangent) -> None:
     """Add every group's element tangents to ``out`` (flat dense (nf nf,) or CSC data (nnz,)) at the
     positions ``maps`` (per group (pairs, positions), :meth:`Topology.tangent_maps`);
     ``group_tangent(group, xa, xb, Ra, Rb)`` evaluates the groups without a compiled pass."""
-    for (g, wrapped, a, b, _), (pairs, kpos) in zip(plan.items, maps):
-        if wrapped:
-            g = g.__dict__["current"]
-        kind = _KINDS.get(type(g))
-        if kind is None:
-            K = group_tangent(g, *element_states(a, b, x, F))
-            ns.scatter_tangent(pairs, kpos, np.ascontiguousarray(K, dtype=float), out)
-        elif kind[0] == ROD:
-            ns.rod(x, F, a, b, *kind[1](g), True, _NO_IDX, _NO_TOTAL, _NO_PEAK, pairs, kpos, out)
-        else:
-            ns.axial(x, a, b, *kind[1](g), True, _NO_IDX, _NO_TOTAL, _NO_PEAK, pairs, kpos, out)
+    with plan.lock:
+        for (g, wrapped, a, b, _, ws, ref), (pairs, kpos) in zip(plan.items, maps):
+            if wrapped:
+                g = g.__dict__["current"]
+            kind = _KINDS.get(type(g))
+            if kind is None:
+                K = group_tangent(g, *element_states(a, b, x, F))
+                ns.scatter_tangent(pairs, kpos, np.ascontiguousarray(K, dtype=float), out)
+            elif kind[0] == ROD:
+                args = kind[1](g)
+                last = ref[0]
+                if last is None or any(p is not q for p, q in zip(args, last)):
+                    ws[-1] = 0.0          # (other reference data than the memo's: not valid)
+                ns.rod(x, F, a, b, *args, True, _NO_IDX, _NO_TOTAL, _NO_PEAK, pairs, kpos, out, ws)
+            else:
+                ns.axial(x, a, b, *kind[1](g), True, _NO_IDX, _NO_TOTAL, _NO_PEAK, pairs, kpos, out)

@@ -376,3 +376,38 @@ def test_topology_and_maps_are_shared_by_the_models_of_a_mesh(compiled):
     assert b is not a and b[1] == p3.nf ** 2
     # planar: the pairs of the rod's held DoFs (uz, wx, wy at both ends) are not visited at all
     assert max(pairs.size for pairs, _ in b[0]) < max(pairs.size for pairs, _ in a[0]) == 144
+
+
+def test_rod_state_memo_serves_only_its_own_state_and_reference(compiled, monkeypatch):
+    """The tangent pass takes the force part from the last force pass only at the very state and
+    reference data of that pass: forces at A then the tangent at A (memo), at B (fresh), after
+    forces at B the tangent at A (fresh), after the rest lengths changed (fresh), at a NaN state
+    (fresh); every tangent equals the NumPy assembly's bit for bit."""
+    model = cantilever3d(12)
+    (xa, Fa), (xb, Fb) = states(model, np.random.default_rng(5))[1:]
+    pat = nw._Pattern(model, model.free_dofs())
+
+    def reference(x, F):
+        with numpy_assembly():
+            return nw.assemble_tangent(model, x, F, pat)
+
+    ws = model._assembly_plan().items[0][5]
+    model.internal_forces(xa, Fa)
+    assert ws[-1] == 1.0
+    assert same_bits(nw.assemble_tangent(model, xa, Fa, pat), reference(xa, Fa))
+    assert same_bits(nw.assemble_tangent(model, xb, Fb, pat), reference(xb, Fb))
+    model.internal_forces(xb, Fb)
+    assert same_bits(nw.assemble_tangent(model, xa, Fa, pat), reference(xa, Fa))
+    xc = xb.copy()
+    xc[0, 3] = np.nextafter(xc[0, 3], np.inf)            # one ulp off the memo's state
+    assert same_bits(nw.assemble_tangent(model, xc, Fb, pat), reference(xc, Fb))
+    model.internal_forces(xa, Fa)
+    g = model.groups[0]
+    object.__setattr__(g, "rest_length", g.rest_length * 1.01)
+    K = nw.assemble_tangent(model, xa, Fa, pat)
+    assert same_bits(K, reference(xa, Fa))
+    assert not same_bits(K, nw.assemble_tangent(cantilever3d(12), xa, Fa, pat))
+    xn = xa.copy()
+    xn[1, 4] = np.nan
+    model.internal_forces(xn, Fa)
+    assert np.array_equal(nw.assemble_tangent(model, xn, Fa, pat), reference(xn, Fa), equal_nan=True)

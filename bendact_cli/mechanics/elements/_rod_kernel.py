@@ -22,10 +22,14 @@ import numpy as np
 from bendact_cli.mechanics._compiled import LazyKernel, njit
 
 
-def _loop(xa, xb, Ra, Rb, L0, K0, G0, CG, CK, want_tangent, f, K, want_strains, S, Rro):  # pragma: no cover
+def _loop(xa, xb, Ra, Rb, L0, K0, G0, CG, CK, want_tangent, f, K, want_strains, S, Rro, memo, memo_mode):  # pragma: no cover
     """f (12, m) and, when ``want_tangent``, K (12, 12, m) for the elements (entity axis last); when
     ``want_strains`` also the midpoint strains S (6, m) = (Γd, Kd) and frames Rro (3, 3, m) = Λr (the
-    values of :meth:`BeamGEM._strains`, for the section resultants of post-processing)."""
+    values of :meth:`BeamGEM._strains`, for the section resultants of post-processing).
+
+    ``memo`` (18 m,) and ``memo_mode``: 0 unused; 1 the force part's Λr, Θ, n, m of each element are
+    written to it; 2 they are read from it instead of computed (a tangent at the state of the forces
+    computed last, :func:`_assemble`; f and the strains are then not written)."""
     m = xa.shape[1]
     # the 3x3 and 3-vector scratch as views of two buffers (two allocations per call, not 24)
     W = np.empty((17, 3, 3))
@@ -59,7 +63,7 @@ def _loop(xa, xb, Ra, Rb, L0, K0, G0, CG, CK, want_tangent, f, K, want_strains, 
     # trace formula only when every trace is positive), so the forces repeat the NumPy arithmetic
     # operation for operation (a stress-free reference built by NumPy gives exactly zero here too)
     all_positive = True
-    for e in range(m):
+    for e in range(m if memo_mode != 2 else 0):
         tr = 0.0
         for i in range(3):
             s = 0.0
@@ -70,104 +74,122 @@ def _loop(xa, xb, Ra, Rb, L0, K0, G0, CG, CK, want_tangent, f, K, want_strains, 
             all_positive = False
             break
     for e in range(m):
-        # relative rotation Λiᵀ Λj (eq. 30)
-        for i in range(3):
-            for j in range(3):
-                s = 0.0
-                for k in range(3):
-                    s += Ra[k, i, e] * Rb[k, j, e]
-                R[i, j] = s
-        # quaternion (w >= 0): trace branch when safe, else Shepperd's largest pivot
-        tr = R[0, 0] + R[1, 1] + R[2, 2]
-        if all_positive:
-            q[0] = 1.0 + tr
-            q[1] = R[2, 1] - R[1, 2]
-            q[2] = R[0, 2] - R[2, 0]
-            q[3] = R[1, 0] - R[0, 1]
+        if memo_mode == 2:
+            # the force part's results at this state, kept by an earlier call (the same bits)
+            for i in range(3):
+                for j in range(3):
+                    Rr[i, j] = memo[18 * e + 3 * i + j]
+                th[i] = memo[18 * e + 9 + i]
+                nv[i] = memo[18 * e + 12 + i]
+                mv[i] = memo[18 * e + 15 + i]
+                d[i] = xb[i, e] - xa[i, e]
+            L = L0[e]
         else:
-            piv = 0
-            best = tr
-            for k in range(3):
-                if R[k, k] > best:
-                    best = R[k, k]
-                    piv = k + 1
-            if piv == 0:
+            # relative rotation Λiᵀ Λj (eq. 30)
+            for i in range(3):
+                for j in range(3):
+                    s = 0.0
+                    for k in range(3):
+                        s += Ra[k, i, e] * Rb[k, j, e]
+                    R[i, j] = s
+            # quaternion (w >= 0): trace branch when safe, else Shepperd's largest pivot
+            tr = R[0, 0] + R[1, 1] + R[2, 2]
+            if all_positive:
                 q[0] = 1.0 + tr
                 q[1] = R[2, 1] - R[1, 2]
                 q[2] = R[0, 2] - R[2, 0]
                 q[3] = R[1, 0] - R[0, 1]
-            elif piv == 1:
-                q[0] = R[2, 1] - R[1, 2]
-                q[1] = 1.0 + 2.0 * R[0, 0] - tr
-                q[2] = R[0, 1] + R[1, 0]
-                q[3] = R[0, 2] + R[2, 0]
-            elif piv == 2:
-                q[0] = R[0, 2] - R[2, 0]
-                q[1] = R[0, 1] + R[1, 0]
-                q[2] = 1.0 + 2.0 * R[1, 1] - tr
-                q[3] = R[1, 2] + R[2, 1]
             else:
-                q[0] = R[1, 0] - R[0, 1]
-                q[1] = R[0, 2] + R[2, 0]
-                q[2] = R[1, 2] + R[2, 1]
-                q[3] = 1.0 + 2.0 * R[2, 2] - tr
-        qn = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-        for k in range(4):
-            q[k] /= qn
-        if q[0] < 0.0:
+                piv = 0
+                best = tr
+                for k in range(3):
+                    if R[k, k] > best:
+                        best = R[k, k]
+                        piv = k + 1
+                if piv == 0:
+                    q[0] = 1.0 + tr
+                    q[1] = R[2, 1] - R[1, 2]
+                    q[2] = R[0, 2] - R[2, 0]
+                    q[3] = R[1, 0] - R[0, 1]
+                elif piv == 1:
+                    q[0] = R[2, 1] - R[1, 2]
+                    q[1] = 1.0 + 2.0 * R[0, 0] - tr
+                    q[2] = R[0, 1] + R[1, 0]
+                    q[3] = R[0, 2] + R[2, 0]
+                elif piv == 2:
+                    q[0] = R[0, 2] - R[2, 0]
+                    q[1] = R[0, 1] + R[1, 0]
+                    q[2] = 1.0 + 2.0 * R[1, 1] - tr
+                    q[3] = R[1, 2] + R[2, 1]
+                else:
+                    q[0] = R[1, 0] - R[0, 1]
+                    q[1] = R[0, 2] + R[2, 0]
+                    q[2] = R[1, 2] + R[2, 1]
+                    q[3] = 1.0 + 2.0 * R[2, 2] - tr
+            qn = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
             for k in range(4):
-                q[k] = -q[k]
-        w = q[0]
-        s = math.sqrt(q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-        if s < 1e-6:
-            fq = (2.0 / w) * (1.0 - s * s / (3.0 * w * w))
-        else:
-            fq = 2.0 * math.atan2(s, w) / s
-        for k in range(3):
-            th[k] = fq * q[k + 1]
-        # half rotation exp(Θ/2): the normalised (q + 1) (eq. 31)
-        hw, hx, hy, hz = q[0] + 1.0, q[1], q[2], q[3]
-        hn = math.sqrt(hw * hw + hx * hx + hy * hy + hz * hz)
-        hw /= hn
-        hx /= hn
-        hy /= hn
-        hz /= hn
-        H[0, 0] = 1 - 2 * (hy * hy + hz * hz)
-        H[0, 1] = 2 * (hx * hy - hw * hz)
-        H[0, 2] = 2 * (hx * hz + hw * hy)
-        H[1, 0] = 2 * (hx * hy + hw * hz)
-        H[1, 1] = 1 - 2 * (hx * hx + hz * hz)
-        H[1, 2] = 2 * (hy * hz - hw * hx)
-        H[2, 0] = 2 * (hx * hz - hw * hy)
-        H[2, 1] = 2 * (hy * hz + hw * hx)
-        H[2, 2] = 1 - 2 * (hx * hx + hy * hy)
-        for i in range(3):
-            for j in range(3):
-                Rr[i, j] = Ra[i, 0, e] * H[0, j] + Ra[i, 1, e] * H[1, j] + Ra[i, 2, e] * H[2, j]
-        L = L0[e]
-        for i in range(3):
-            d[i] = xb[i, e] - xa[i, e]
-        # strains (eqs. 36, 38), resultants n = Λr C_Γ Γd, m = Λr C_K Kd
-        for i in range(3):
-            gam[i] = (Rr[0, i] * d[0] + Rr[1, i] * d[1] + Rr[2, i] * d[2]) / L - G0[i, e]
-            N0[i] = CG[i, e] * gam[i]
-            M0[i] = CK[i, e] * (th[i] / L - K0[i, e])
-        for i in range(3):
-            nv[i] = Rr[i, 0] * N0[0] + Rr[i, 1] * N0[1] + Rr[i, 2] * N0[2]
-            mv[i] = Rr[i, 0] * M0[0] + Rr[i, 1] * M0[1] + Rr[i, 2] * M0[2]
-        h0 = 0.5 * (nv[1] * d[2] - nv[2] * d[1])
-        h1 = 0.5 * (nv[2] * d[0] - nv[0] * d[2])
-        h2 = 0.5 * (nv[0] * d[1] - nv[1] * d[0])
-        f[0, e], f[1, e], f[2, e] = -nv[0], -nv[1], -nv[2]
-        f[3, e], f[4, e], f[5, e] = h0 - mv[0], h1 - mv[1], h2 - mv[2]
-        f[6, e], f[7, e], f[8, e] = nv[0], nv[1], nv[2]
-        f[9, e], f[10, e], f[11, e] = h0 + mv[0], h1 + mv[1], h2 + mv[2]
-        if want_strains:
+                q[k] /= qn
+            if q[0] < 0.0:
+                for k in range(4):
+                    q[k] = -q[k]
+            w = q[0]
+            s = math.sqrt(q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+            if s < 1e-6:
+                fq = (2.0 / w) * (1.0 - s * s / (3.0 * w * w))
+            else:
+                fq = 2.0 * math.atan2(s, w) / s
+            for k in range(3):
+                th[k] = fq * q[k + 1]
+            # half rotation exp(Θ/2): the normalised (q + 1) (eq. 31)
+            hw, hx, hy, hz = q[0] + 1.0, q[1], q[2], q[3]
+            hn = math.sqrt(hw * hw + hx * hx + hy * hy + hz * hz)
+            hw /= hn
+            hx /= hn
+            hy /= hn
+            hz /= hn
+            H[0, 0] = 1 - 2 * (hy * hy + hz * hz)
+            H[0, 1] = 2 * (hx * hy - hw * hz)
+            H[0, 2] = 2 * (hx * hz + hw * hy)
+            H[1, 0] = 2 * (hx * hy + hw * hz)
+            H[1, 1] = 1 - 2 * (hx * hx + hz * hz)
+            H[1, 2] = 2 * (hy * hz - hw * hx)
+            H[2, 0] = 2 * (hx * hz - hw * hy)
+            H[2, 1] = 2 * (hy * hz + hw * hx)
+            H[2, 2] = 1 - 2 * (hx * hx + hy * hy)
             for i in range(3):
-                S[i, e] = gam[i]
-                S[3 + i, e] = th[i] / L - K0[i, e]
                 for j in range(3):
-                    Rro[i, j, e] = Rr[i, j]
+                    Rr[i, j] = Ra[i, 0, e] * H[0, j] + Ra[i, 1, e] * H[1, j] + Ra[i, 2, e] * H[2, j]
+            L = L0[e]
+            for i in range(3):
+                d[i] = xb[i, e] - xa[i, e]
+            # strains (eqs. 36, 38), resultants n = Λr C_Γ Γd, m = Λr C_K Kd
+            for i in range(3):
+                gam[i] = (Rr[0, i] * d[0] + Rr[1, i] * d[1] + Rr[2, i] * d[2]) / L - G0[i, e]
+                N0[i] = CG[i, e] * gam[i]
+                M0[i] = CK[i, e] * (th[i] / L - K0[i, e])
+            for i in range(3):
+                nv[i] = Rr[i, 0] * N0[0] + Rr[i, 1] * N0[1] + Rr[i, 2] * N0[2]
+                mv[i] = Rr[i, 0] * M0[0] + Rr[i, 1] * M0[1] + Rr[i, 2] * M0[2]
+            h0 = 0.5 * (nv[1] * d[2] - nv[2] * d[1])
+            h1 = 0.5 * (nv[2] * d[0] - nv[0] * d[2])
+            h2 = 0.5 * (nv[0] * d[1] - nv[1] * d[0])
+            f[0, e], f[1, e], f[2, e] = -nv[0], -nv[1], -nv[2]
+            f[3, e], f[4, e], f[5, e] = h0 - mv[0], h1 - mv[1], h2 - mv[2]
+            f[6, e], f[7, e], f[8, e] = nv[0], nv[1], nv[2]
+            f[9, e], f[10, e], f[11, e] = h0 + mv[0], h1 + mv[1], h2 + mv[2]
+            if want_strains:
+                for i in range(3):
+                    S[i, e] = gam[i]
+                    S[3 + i, e] = th[i] / L - K0[i, e]
+                    for j in range(3):
+                        Rro[i, j, e] = Rr[i, j]
+            if memo_mode == 1:
+                for i in range(3):
+                    for j in range(3):
+                        memo[18 * e + 3 * i + j] = Rr[i, j]
+                    memo[18 * e + 9 + i] = th[i]
+                    memo[18 * e + 12 + i] = nv[i]
+                    memo[18 * e + 15 + i] = mv[i]
         if not want_tangent:
             continue
         # Θ recovered from Kd as the NumPy tangent does
@@ -326,14 +348,20 @@ def _scatter_tangent(pairs, kpos, K, out, translations_only):  # pragma: no cove
                 out[p] += K[i, j, e]
 
 
-def _assemble(x, F, a, b, L0, K0, G0, CG, CK, want_tangent, idx, total, peak, pairs, kpos, out):  # pragma: no cover
+def _assemble(x, F, a, b, L0, K0, G0, CG, CK, want_tangent, idx, total, peak, pairs, kpos, out, ws):  # pragma: no cover
     """One group's share of an assembly from the nodal state x (3, n), F (3, 3, n): the element
     states of the nodes a, b (m,) gathered, :func:`_loop` run, and either the end forces scattered
     into total (6 n,) with indices idx (12, m) (and the peaks (4,), see :func:`_scatter_forces`) or,
     with ``want_tangent``, the element tangents into ``out`` at positions kpos (P, m) of the entry
-    pairs ``pairs`` (P,) (-1: a held DoF, dropped; see :func:`_scatter_tangent`)."""
+    pairs ``pairs`` (P,) (-1: a held DoF, dropped; see :func:`_scatter_tangent`).
+
+    ``ws`` (42 m + 1,): the group's state memo — the element states gathered by the last force pass
+    (24 m), its Λr, Θ, n, m (18 m) and a flag (1: valid; the caller clears it when the group's
+    reference data changed). A tangent pass whose gathered states equal the memo's, entry by entry
+    (exactly; NaN never matches), takes the force part from it instead of recomputing it: the
+    tangent of a Newton iterate is asked for at the state whose forces were measured last."""
     m = a.shape[0]
-    buf = np.empty(24 * m)      # the element states in one allocation
+    buf = ws[0:24 * m] if not want_tangent else np.empty(24 * m)   # the element states
     xa = buf[0:3 * m].reshape(3, m)
     xb = buf[3 * m:6 * m].reshape(3, m)
     Ra = buf[6 * m:15 * m].reshape(3, 3, m)
@@ -347,13 +375,26 @@ def _assemble(x, F, a, b, L0, K0, G0, CG, CK, want_tangent, idx, total, peak, pa
             for j in range(3):
                 Ra[i, j, e] = F[i, j, na]
                 Rb[i, j, e] = F[i, j, nb]
+    memo = ws[24 * m:42 * m]
     f = np.empty((12, m))
-    K = np.empty((12, 12, m)) if want_tangent else np.empty((1, 1, 1))
-    _LOOP(xa, xb, Ra, Rb, L0, K0, G0, CG, CK, want_tangent, f, K, False, np.empty((1, 1)), np.empty((1, 1, 1)))
-    if want_tangent:
-        _scatter_tangent(pairs, kpos, K, out, False)
-    else:
+    none2 = np.empty((1, 1))
+    none3 = np.empty((1, 1, 1))
+    if not want_tangent:
+        ws[42 * m] = 0.0
+        _LOOP(xa, xb, Ra, Rb, L0, K0, G0, CG, CK, False, f, none3, False, none2, none3, memo, 1)
+        ws[42 * m] = 1.0
         _scatter_forces(idx, f, total, peak, False)
+        return
+    mode = 0
+    if ws[42 * m] == 1.0:
+        mode = 2
+        for k in range(24 * m):
+            if not buf[k] == ws[k]:
+                mode = 0
+                break
+    K = np.empty((12, 12, m))
+    _LOOP(xa, xb, Ra, Rb, L0, K0, G0, CG, CK, True, f, K, False, none2, none3, memo, mode)
+    _scatter_tangent(pairs, kpos, K, out, False)
 
 
 #: the compiled :func:`_loop` once built (a global of this module: :func:`_assemble` calls it)
@@ -383,6 +424,9 @@ kernel = LazyKernel(_build_loop)
 assembly = LazyKernel(_build_assembly)
 
 
+_NO_MEMO = np.zeros(0)
+
+
 def rod_forces_tangent(fn, xa, xb, Ra, Rb, L0, K0, G0, CG, CK, want_tangent: bool):
     """Run the compiled loop ``fn``: f (12, m) and K (12, 12, m) (None unless ``want_tangent``)."""
     m = xa.shape[1]
@@ -391,7 +435,7 @@ def rod_forces_tangent(fn, xa, xb, Ra, Rb, L0, K0, G0, CG, CK, want_tangent: boo
     c = np.ascontiguousarray
     none = np.empty((1, 1))
     fn(c(xa, float), c(xb, float), c(Ra, float), c(Rb, float), L0, K0, G0, CG, CK, want_tangent, f, K,
-       False, none, none.reshape(1, 1, 1))
+       False, none, none.reshape(1, 1, 1), _NO_MEMO, 0)
     return f, (K if want_tangent else None)
 
 
@@ -404,5 +448,5 @@ def rod_forces_strains(fn, xa, xb, Ra, Rb, L0, K0, G0, CG, CK):
     Rr = np.empty((3, 3, m))
     c = np.ascontiguousarray
     fn(c(xa, float), c(xb, float), c(Ra, float), c(Rb, float), L0, K0, G0, CG, CK, False, f,
-       np.empty((1, 1, 1)), True, S, Rr)
+       np.empty((1, 1, 1)), True, S, Rr, _NO_MEMO, 0)
     return f, S[0:3], S[3:6], Rr
