@@ -24,9 +24,11 @@ Same bits as the NumPy path on the same element kernels: the element loops are t
 groups' methods run, and every scatter adds its entries in np.bincount's order (rows, then
 elements, groups in turn; tangent entries (i, j, e) as ``assemble_tangent`` selects them), each
 sum starting from zero. The forces and the tangent are separate requests: a tangent is computed
-only when asked for (the converged iterate and the trial states of a line search need none; on
-the compiled path recomputing the forces inside the tangent pass costs less than keeping and
-comparing a copy of the state).
+only when asked for (the converged iterate and the trial states of a line search need none). The
+tangent of a Newton iterate is asked for at the state whose forces were measured last: the rod
+pass keeps, per Model, the element states of its last force pass and their force-part results
+(Λr, Θ, n, m), and a tangent pass at exactly those states (compared in the kernel; the reference
+arrays by identity) starts from them instead of recomputing them — the same numbers.
 
 The compiled group passes live beside the element loops they call (numba's disk cache does not see
 changes in another file), so the scatter loops have a copy in each kernel file; the tests check
