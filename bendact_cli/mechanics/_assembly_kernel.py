@@ -181,7 +181,7 @@ class Plan:
         except ImportError:  # pragma: no cover - the solvers are part of the package
             ParametricGroup = ()
         self.topology = topo
-        self.lock = threading.Lock()
+        self.lock = threading.RLock()   # (re-entrant: a duck-typed group may evaluate the model itself)
         self.items = [(g, isinstance(g, ParametricGroup) if ParametricGroup else False) + e
                       + (np.zeros(42 * e[0].size + 1), [None]) for g, e in zip(groups, topo.ends)]
 
