@@ -37,6 +37,7 @@ every copy against np.bincount.
 
 from __future__ import annotations
 
+import operator
 import threading
 from types import SimpleNamespace
 
@@ -223,7 +224,7 @@ def tangent(ns, plan: Plan, x, F, maps, out, group_tangent) -> None:
             elif kind[0] == ROD:
                 args = kind[1](g)
                 last = ref[0]
-                if last is None or any(p is not q for p, q in zip(args, last)):
+                if last is None or not all(map(operator.is_, args, last)):
                     ws[-1] = 0.0          # (other reference data than the memo's: not valid)
                 ns.rod(x, F, a, b, *args, True, _NO_IDX, _NO_TOTAL, _NO_PEAK, pairs, kpos, out, ws)
             else:
