@@ -149,9 +149,12 @@ class Cable:
         hit = _memo.recall(self._modes, ref, ())
         if hit is None:
             fm = np.isfinite(self.prescribed_force)
-            hit = _memo.store(self._modes, ref, (), (np.where(fm, _ak.JACK, _ak.TIE).astype(np.int64),
-                                                     np.where(fm, 1.0, self.rest_length),
-                                                     np.where(fm, self.prescribed_force, 0.0)))
+            hit = (np.where(fm, _ak.JACK, _ak.TIE).astype(np.int64), np.where(fm, 1.0, self.rest_length),
+                   np.where(fm, self.prescribed_force, 0.0))
+            # kept writable (unlike _memo.store's payloads): private inputs of the compiled loops, never
+            # handed out or written, and with the struts' writable arrays one compiled variant of each
+            # loop serves both (a read-only array is another numba type: another compilation)
+            self._modes[0] = (ref, (), hit)
         return hit
 
     def _evaluate(self, xa, xb, want_tangent: bool):
