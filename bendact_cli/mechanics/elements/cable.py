@@ -31,6 +31,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from bendact_cli.errors import DesignError
+from bendact_cli.mechanics import _assembly_kernel
 
 from . import _axial_kernel as _ak
 from . import _memo
@@ -148,9 +149,12 @@ class Cable:
         hit = _memo.recall(self._modes, ref, ())
         if hit is None:
             fm = np.isfinite(self.prescribed_force)
-            hit = _memo.store(self._modes, ref, (), (np.where(fm, _ak.JACK, _ak.TIE).astype(np.int64),
-                                                     np.where(fm, 1.0, self.rest_length),
-                                                     np.where(fm, self.prescribed_force, 0.0)))
+            hit = (np.where(fm, _ak.JACK, _ak.TIE).astype(np.int64), np.where(fm, 1.0, self.rest_length),
+                   np.where(fm, self.prescribed_force, 0.0))
+            # kept writable (unlike _memo.store's payloads): private inputs of the compiled loops, never
+            # handed out or written, and with the struts' writable arrays one compiled variant of each
+            # loop serves both (a read-only array is another numba type: another compilation)
+            self._modes[0] = (ref, (), hit)
         return hit
 
     def _evaluate(self, xa, xb, want_tangent: bool):
@@ -175,6 +179,13 @@ class Cable:
         out = _ak.axial_state(xa, xb, mode, self.EA, L0, T, self.slack_tangent_fraction,
                               want_tangent or fn is not None, fn)
         return _memo.store(self._memo, ref, key, out)
+
+    def _assembly_args(self):
+        """The data of the compiled assembly pass (``_axial_kernel._assemble``, the loop of
+        :meth:`end_forces` / :meth:`tangent`): (mode JACK / TIE, EA, L0 (1 for jacks), T (0 for cut
+        cables), slack tangent fraction)."""
+        mode, L0, T = self._kernel_data(self._reference())
+        return mode, self.EA, L0, T, float(self.slack_tangent_fraction)
 
     def _state(self, xa, xb):
         """(L, e, N, L0 (1 for jacks), taut) at (xa, xb)."""
@@ -219,3 +230,6 @@ class Cable:
     def utilisation(self, xa, xb) -> np.ndarray:
         """N / breaking force (n_el,) [-] (NaN where the breaking force is unknown)."""
         return self.axial_force(xa, xb) / self.breaking_force
+
+
+_assembly_kernel.register(Cable, _assembly_kernel.AXIAL, Cable._assembly_args)
