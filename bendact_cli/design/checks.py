@@ -126,8 +126,7 @@ def rod_utilisation_at(state, A: float, W: float, fd: float, at: str = "max"):
     """Rod utilisation N/Nu + M/Mu of an ArchState: the peak along the rod (``at="max"``) or at the
     midspan cross-section (``at="midspan"``: the worse side of the midspan node, linear interpolation
     of the element end values if no node is there). Returns (utilisation, s [m] where it is)."""
-    s, u = rod_section_utilisation(state, A, W, fd)
-    if at == "midspan":
+    if at == "midspan":   # (the end values of the elements at midspan only: not the whole rod's utilisation)
         s_nodes = np.asarray(state.node_s, float)
         mid = 0.5 * (s_nodes[0] + s_nodes[-1])
         a, b = s_nodes[:-1], s_nodes[1:]
@@ -136,6 +135,7 @@ def rod_utilisation_at(state, A: float, W: float, fd: float, at: str = "max"):
         N = (1 - t) * state.N_ends[0, e] + t * state.N_ends[1, e]
         M = (1 - t) * state.M_ends[0, e] + t * state.M_ends[1, e]
         return float(np.max(rod_utilisation(N, M, A, W, fd))), float(mid)
+    s, u = rod_section_utilisation(state, A, W, fd)
     k = int(np.argmax(u))
     return float(u[k]), float(s[k])
 

@@ -142,18 +142,55 @@ class FitnessSettings:
                 raise SpecError("weights must be >= 0 and sum to a positive value", key=f"objective.{name}")
 
 
+# Scalar forms of fa..fd for one record (weighted_fitness): the same operations as the array forms,
+# bit for bit (np.clip = minimum(maximum(x, lo), hi), np.maximum(a, b) = a if a >= b else b and x ** 2 =
+# x * x for finite x, as NumPy computes them), without a dozen ufunc calls on 0-d arrays per record.
+def _clip01(x: float) -> float:
+    x = x if x >= 0.0 else 0.0
+    return x if x <= 1.0 else 1.0
+
+
+def _fa1(R: float) -> float:
+    if not math.isfinite(R) or not R <= 1.0:
+        return 1.0
+    t = 1.0 - _clip01(R)
+    return t * t
+
+
+def _fb1(C_ff: float, C_sls: float, c_min: float, c_max: float) -> float:
+    if not (math.isfinite(C_ff) and math.isfinite(C_sls)):
+        return 1.0
+    d_low, d_high = c_min - C_ff, C_sls - c_max
+    low = (d_low if d_low >= 0.0 else 0.0) / c_min
+    high = (d_high if d_high >= 0.0 else 0.0) / (1.0 - c_max)
+    v = low * low + high * high
+    return 1.0 if 1.0 <= v else v
+
+
+def _fc1(D: float) -> float:
+    return _clip01(D - 1.0) if math.isfinite(D) else 1.0
+
+
+def _fd1(W: float, W_min: float, W_max: float) -> float:
+    if not math.isfinite(W):
+        return 1.0
+    span = W_max - W_min
+    return _clip01((W - W_min) / span) if span > 0 else _clip01(W / W_max)
+
+
 def weighted_fitness(rec: Mapping[str, float], s: FitnessSettings) -> dict[str, float]:
     """Fa..Fd and the fitness (eqs. 100-101) of one evaluation record (see :data:`RECORD_FIELDS`)."""
     lim = rec["deflection_limit"]
-    dw = {k: v for k, v in s.deflection_weights.items() if v > 0 and np.isfinite(rec.get(k, np.nan))}
+    dw = {k: v for k, v in s.deflection_weights.items() if v > 0 and math.isfinite(rec.get(k, math.nan))}
     if dw:
-        Fc = float(sum(w * fc(rec[k] / lim) for k, w in dw.items()) / sum(dw.values()))
+        Fc = float(sum(w * _fc1(float(rec[k] / lim)) for k, w in dw.items()) / sum(dw.values()))
     else:
         Fc = 1.0
-    F = {"Fa": float(fa(rec["rod_uls"])),
-         "Fb": float(fb(rec["cable_activation_min"], rec["cable_sls_max"], s.cable_min_activation, s.cable_max_sls)),
+    F = {"Fa": _fa1(float(rec["rod_uls"])),
+         "Fb": _fb1(float(rec["cable_activation_min"]), float(rec["cable_sls_max"]), float(s.cable_min_activation),
+                    float(s.cable_max_sls)),
          "Fc": Fc,
-         "Fd": float(fd(rec["weight"], s.weight_min, s.weight_max))}
+         "Fd": _fd1(float(rec["weight"]), float(s.weight_min), float(s.weight_max))}
     key = {"R_ULS": "Fa", "C_FF_SLS": "Fb", "D_SLS": "Fc", "W": "Fd"}
     total = sum(s.weights.values())
     F["fitness"] = float(sum(w * F[key[k]] for k, w in s.weights.items()) / total)
@@ -161,6 +198,37 @@ def weighted_fitness(rec: Mapping[str, float], s: FitnessSettings) -> dict[str, 
 
 
 # ====================================================================== genes and the problem
+_SCALARS = (str, int, float, bool, type(None))
+
+
+def _copy_tree(data):
+    """``copy.deepcopy`` of a spec as read from YAML (dicts, lists, scalars), a few times faster; any other
+    object, or a container reached twice (a YAML alias: deepcopy keeps it shared), takes deepcopy itself."""
+    seen = set()
+
+    def walk(v):
+        if isinstance(v, _SCALARS):
+            return v
+        t = type(v)
+        if t is not dict and t is not list:
+            raise _NotATree
+        if id(v) in seen:
+            raise _NotATree
+        seen.add(id(v))
+        if t is dict:
+            return {k: walk(w) for k, w in v.items()}
+        return [walk(w) for w in v]
+
+    try:
+        return walk(data)
+    except _NotATree:
+        return copy.deepcopy(data)
+
+
+class _NotATree(Exception):
+    pass
+
+
 @dataclass(frozen=True)
 class Gene:
     """One gene: ``name`` a derived parameter (:data:`DERIVED_GENES`) or a dotted path into the base
@@ -262,7 +330,7 @@ class DesignProblem:
         """The verify spec (dict, SI numbers) of a genome: dotted-path genes set, derived parameters
         written as members (deviators.lengths [hq, hm, hq], rod.section {chs, De, Di},
         cables.diameter), the activation rule applied (``activation`` overrides the block)."""
-        data = copy.deepcopy(self.base_data)
+        data = _copy_tree(self.base_data)
         act = dict(data.get("activation") or {})
         if activation is not None:
             act = dict(activation)

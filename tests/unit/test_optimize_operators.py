@@ -182,3 +182,35 @@ def test_weighted_fitness_eqs_100_101():
     assert op.weighted_fitness(rec, s2)["fitness"] == pytest.approx(F["fitness"])
     with pytest.raises(SpecError):
         op.FitnessSettings({"R_ULS": 0.0, "C_FF_SLS": 0.0, "D_SLS": 0.0, "W": 0.0})
+
+
+def test_scalar_fitness_terms_are_the_array_forms_bit_for_bit():
+    # weighted_fitness uses scalar forms of fa..fd: the same floats as the vectorised ones on every
+    # kind of value (inside / outside the ranges, the boundaries, signed zeros, NaN, inf)
+    rng = np.random.default_rng(11)
+    special = [0.0, -0.0, 1.0, 2.0, 0.1, 0.7, 1.0 + 1e-16, 1 - 1e-16, np.nan, np.inf, -np.inf, -1.0]
+    xs = np.concatenate([rng.uniform(-0.5, 2.5, 400), special])
+    ys = rng.permutation(xs)
+    same = lambda a, b: (np.isnan(a) and np.isnan(b)) or (a == b and np.signbit(a) == np.signbit(b))  # noqa: E731
+    for x, y in zip(xs, ys):
+        assert same(op._fa1(float(x)), float(op.fa(x)))
+        assert same(op._fb1(float(x), float(y), 0.1, 0.7), float(op.fb(x, y, 0.1, 0.7)))
+        assert same(op._fc1(float(x)), float(op.fc(x)))
+        assert same(op._fd1(float(x), 0.2, 1.7), float(op.fd(x, 0.2, 1.7)))
+        assert same(op._fd1(float(x), 1.0, 1.0), float(op.fd(x, 1.0, 1.0)))
+
+
+def test_spec_copy_is_deepcopy():
+    import copy
+
+    shared = [1.0, 2.0]
+    for data in ({"a": {"b": [1, "2 m", None, True, 3.5]}, "b": []},
+                 {"a": shared, "b": shared},             # a YAML alias: kept shared, as deepcopy does
+                 {"a": (1, 2), "b": np.float64(2.0)}):    # other types: deepcopy
+        out, ref = op._copy_tree(data), copy.deepcopy(data)
+        assert out == ref and out is not data
+        assert (out["a"] is out["b"]) == (ref["a"] is ref["b"])
+    d = {"a": {"b": [1.0]}}
+    out = op._copy_tree(d)
+    out["a"]["b"][0] = 2.0
+    assert d["a"]["b"][0] == 1.0
