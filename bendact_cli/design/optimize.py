@@ -326,10 +326,11 @@ class DesignProblem:
                 "rod_slenderness": lam, "Di_over_De": rho,
                 "cable_to_rod_slenderness": dv["cable_to_rod_slenderness"]}
 
-    def spec_data(self, genome, activation: Mapping[str, Any] | None = None) -> dict:
+    def spec_data(self, genome, activation: Mapping[str, Any] | None = None, members: dict | None = None) -> dict:
         """The verify spec (dict, SI numbers) of a genome: dotted-path genes set, derived parameters
         written as members (deviators.lengths [hq, hm, hq], rod.section {chs, De, Di},
-        cables.diameter), the activation rule applied (``activation`` overrides the block)."""
+        cables.diameter), the activation rule applied (``activation`` overrides the block).
+        ``members``: :meth:`members` of the genome if the caller has them already."""
         data = _copy_tree(self.base_data)
         act = dict(data.get("activation") or {})
         if activation is not None:
@@ -342,7 +343,7 @@ class DesignProblem:
         for g, v in zip(self.genes, genome):  # after the rule: a gene activation.* wins
             if not g.derived:
                 set_path_in_place(data, g.name, float(v))
-        mem = self.members(genome)
+        mem = self.members(genome) if members is None else members
         if mem:
             set_path_in_place(data, "deviators.lengths", [mem["hq"], mem["hm"], mem["hq"]])
             set_path_in_place(data, "rod.section", {"shape": "chs", "De": mem["De"], "Di": mem["Di"]})
@@ -359,8 +360,9 @@ class DesignProblem:
         rec: dict[str, Any] = {k: float("nan") for k in RECORD_FIELDS}
         rec.update(status=STATUS_OK, message="")
         try:
-            rec.update(self.members(genome))
-            rec.update(self._analyse(genome, rec))
+            mem = self.members(genome)
+            rec.update(mem)
+            rec.update(self._analyse(genome, rec, mem))
         except BendactError as exc:
             rec.update(status=STATUS_INFEASIBLE, message=exc.one_line())
         except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
@@ -399,10 +401,10 @@ class DesignProblem:
             raise DesignError("no critical-length activation converged", key="activation.critical_lengths")
         return {"T0": best[1], "perpendicular": True}
 
-    def _analyse(self, genome, rec) -> dict[str, Any]:
+    def _analyse(self, genome, rec, members: dict | None = None) -> dict[str, Any]:
         from bendact_cli.design.verify import run_verify
 
-        problem = self.build_problem(self.spec_data(genome, self.chosen_activation(genome)))
+        problem = self.build_problem(self.spec_data(genome, self.chosen_activation(genome), members))
         outcome = run_verify(problem, tables=False)   # the record reads the result and the checks only
         res = outcome.result
         out: dict[str, Any] = {}
