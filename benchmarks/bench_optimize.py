@@ -62,6 +62,21 @@ def breakdown(problem, genomes):
     return {k: v / max(n, 1) for k, v in t.items()}, n
 
 
+def cpu_per_evaluation(problem, genomes, passes: int = 3) -> float:
+    """Least process CPU time [s] per evaluation (DesignProblem.evaluate, one BLAS thread) over ``passes``
+    passes on ``genomes``: other processes on the machine lengthen wall times, much less this."""
+    from bendact_cli.parallel import single_blas_thread
+
+    single_blas_thread()
+    best = float("inf")
+    for _ in range(passes):
+        t0 = time.process_time()
+        for g in genomes:
+            problem.evaluate(g)
+        best = min(best, (time.process_time() - t0) / len(genomes))
+    return best
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--genomes", type=int, default=48)
@@ -84,6 +99,10 @@ def main() -> int:
         rates[workers] = len(genomes) / wall
         recs[workers] = r
         print(f"workers={workers}: {len(genomes)} evaluations in {wall:.2f} s -> {rates[workers]:.2f} evaluations/s")
+    print(f"2-worker scaling: {rates[2] / (2 * rates[1]):.2f} of twice the 1-worker rate")
+    cpu = cpu_per_evaluation(problem, genomes)
+    print(f"CPU time per evaluation in process (best of 3 passes; the noise-robust figure on a shared machine): "
+          f"{1e3 * cpu:.2f} ms -> {1 / cpu:.1f} evaluations/s per core")
     same = all(a["fitness"] == b["fitness"] and a["status"] == b["status"] for a, b in zip(recs[1], recs[2]))
     print(f"records identical for 1 and 2 workers: {same}")
     statuses = [r["status"] for r in recs[1]]
