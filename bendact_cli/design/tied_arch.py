@@ -362,12 +362,13 @@ def _validate(p: TiedArchParams):
     h = np.asarray(p.deviator_lengths, float)
     if s.ndim != 1 or s.size < 1 or h.shape != s.shape:
         raise DesignError("give one length per deviator position (at least one deviator)", key="deviators")
-    if (s <= 0).any() or (s >= L).any():
+    # (NaN compares False everywhere: the finiteness test first, or a NaN position passes every bound)
+    if not np.isfinite(s).all() or (s <= 0).any() or (s >= L).any():
         raise DesignError(f"deviator positions must lie strictly inside the rod (0, {L:g}) m", key="deviators.positions")
     if (s[1:] - s[:-1] <= 1e-9 * L).any():      # np.diff
         raise DesignError("deviator positions must be strictly increasing (overlapping deviators)",
                           key="deviators.positions")
-    if (h <= 0).any() or (h > 2.0 * L).any():
+    if not np.isfinite(h).all() or (h <= 0).any() or (h > 2.0 * L).any():
         raise DesignError("deviator lengths must be positive and not longer than twice the rod", key="deviators.lengths")
     if p.deviator_joint not in ("pinned", "rigid"):
         raise DesignError(f"deviator_joint must be 'pinned' or 'rigid', got {p.deviator_joint!r}",

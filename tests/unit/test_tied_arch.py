@@ -30,6 +30,13 @@ def test_mesh_has_stations_and_deviator_nodes():
     (dict(deviator_positions=(0.0, 2.0, 3.0)), "deviators.positions"),       # at the rod end
     (dict(deviator_positions=(1.0, 2.0, 4.5)), "deviators.positions"),       # beyond the rod
     (dict(deviator_lengths=(0.3, -0.4, 0.3)), "deviators.lengths"),
+    # non-finite numbers from a library caller (the spec layer rejects them): NaN passes every comparison
+    (dict(deviator_positions=(1.0, float("nan"), 3.0), perpendicular=False, cable_forces=(8000.0, 7000.0)),
+     "deviators.positions"),
+    (dict(deviator_positions=(1.0, 2.0, float("inf"))), "deviators.positions"),
+    (dict(deviator_lengths=(0.3, float("nan"), 0.3)), "deviators.lengths"),
+    (dict(deviator_lengths=(0.3, 0.4, float("nan")), perpendicular=False, cable_forces=(8000.0, 7000.0)),
+     "deviators.lengths"),
     (dict(deviator_positions=(0.9, 2.0, 3.0)), "deviators"),                  # asymmetric + perpendicular
     (dict(cable_forces=(-1.0, 1.0)), "activation.cable_forces"),             # a cable cannot push
     (dict(rise_to_span=0.7), "activation.rise_to_span"),
