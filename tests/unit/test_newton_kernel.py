@@ -157,3 +157,41 @@ def test_solve_newton_reactions_and_history(case):
         else:
             assert np.all(np.isnan(h["strain_energy"]))
         assert h["curve_length"][-1] == pytest.approx(m.curve_length(res.x), rel=1e-12)
+
+
+def _lu_outcome(J):
+    """lu_dense's (lu, piv) or the text of its _Singular."""
+    from bendact_cli.mechanics.solvers.newton import _Singular, lu_dense
+    try:
+        return lu_dense(J)
+    except _Singular as exc:
+        return str(exc)
+
+
+@needs_numba
+@pytest.mark.parametrize("n", [1, 2, 7, 27, 60, 117])
+@pytest.mark.parametrize("special", ["regular", "nan", "inf", "zero_pivot", "zero", "rank1"])
+def test_lu_factor_compiled_equals_lapack_wrapper(monkeypatch, n, special):
+    """lu_dense with the compiled dgetrf call: the f2py wrapper's factors and pivots bitwise, the same
+    finiteness and zero-pivot verdicts (messages included), and the same solution through lu_solve_dense."""
+    from bendact_cli.mechanics.solvers.newton import lu_solve_dense
+    rng = np.random.default_rng(100 * n + len(special))
+    J = rng.standard_normal((n, n)) + 3.0 * np.eye(n)
+    if special == "nan":
+        J[n // 2, n - 1] = np.nan
+    elif special == "inf":
+        J[0, n // 2] = -np.inf
+    elif special == "zero_pivot":
+        J[:, -1] = 1e-18 * J[:, 0]   # a last column nearly parallel to the first
+    elif special == "zero":
+        J[:] = 0.0
+    elif special == "rank1":
+        J = np.outer(rng.standard_normal(n), rng.standard_normal(n))
+    a, b = _both(monkeypatch, lambda: _lu_outcome(J))
+    if isinstance(a, str) or isinstance(b, str):
+        assert a == b
+        return
+    assert a[0].flags.f_contiguous and a[1].dtype == b[1].dtype
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    r = rng.standard_normal(n)
+    assert np.array_equal(lu_solve_dense(*a, r), lu_solve_dense(*b, r))

@@ -9,7 +9,11 @@ outweighs their arithmetic many times over; one compiled pass does each in about
   ``newton._measure``'s NumPy lines;
 * :func:`increment` — the nodal increment D (6, n) of a solved free-DoF increment (zero at the held
   DoFs), whether the solution is finite, the step factor α of the spin / translation caps and the
-  trial positions ``x + α D[:3]`` (3, n), the numbers of ``bordered.solve_path``'s NumPy lines.
+  trial positions ``x + α D[:3]`` (3, n), the numbers of ``bordered.solve_path``'s NumPy lines;
+* ``lu_factor`` — ``newton.lu_dense``'s finiteness test, LAPACK dgetrf (scipy's own, called from the
+  compiled loop) and the zero-pivot test in one call: at the 27-60 DoFs of a small rod the f2py
+  wrapper and the three NumPy tests around it cost as much as the factorisation (the solve, dgetrs,
+  stays with f2py: its wrapper is cheaper than a compiled call's dispatch).
 
 Each loop does the NumPy lines' operations in their order (``np.einsum("in,in->n", w, w)`` sums the
 three squares from the first row on, as the loop does; maxima are exact in any order; numba compiles
@@ -108,9 +112,69 @@ def _increment_loop(sol, idx6, x, cap, tcap, D, xn):  # pragma: no cover - compi
     return True, alpha, dqmax
 
 
+def _lu_factor_loop(J):  # pragma: no cover - compiled
+    """LAPACK dgetrf on a Fortran-ordered copy of J (n, n): (finite, lu (n, n) F-ordered, piv (n,) int32
+    0-based, info, singular, lo, hi) — ``finite``: every entry of J finite (else nothing is factorised);
+    lo / hi the least / largest |U_ii| and ``singular`` = lo <= 1e-13 hi (False when a pivot is NaN:
+    the comparisons of lu_dense's NumPy lines)."""
+    n = J.shape[0]
+    lu = np.empty((n, n)).T
+    piv = np.zeros(n, np.int32)
+    for i in range(n):
+        for j in range(n):
+            if not math.isfinite(J[i, j]):
+                return False, lu, piv, 0, False, 0.0, 0.0
+    for j in range(n):
+        for i in range(n):
+            lu[i, j] = J[i, j]
+    dims = np.empty(3, np.int32)   # m, n, lda ... info
+    dims[0] = n
+    dims[1] = 0
+    if n == 0:
+        return True, lu, piv, 0, False, 0.0, 0.0
+    _getrf(dims.ctypes, dims.ctypes, lu.ctypes, dims.ctypes, piv.ctypes, dims[1:].ctypes)
+    info = int(dims[1])
+    for i in range(n):
+        piv[i] -= 1
+    lo = abs(lu[0, 0])
+    hi = lo
+    nan = lo != lo
+    for i in range(1, n):
+        a = abs(lu[i, i])
+        if a != a:
+            nan = True
+        elif a < lo:
+            lo = a
+        elif a > hi:
+            hi = a
+    return True, lu, piv, info, (not nan) and lo <= 1e-13 * hi, lo, hi
+
+
+def _build():
+    """The compiled loops; the LU factorisation calls the LAPACK routine of scipy's own LAPACK (the library
+    behind ``scipy.linalg.get_lapack_funcs``, through ``scipy.linalg.cython_lapack``: the same code,
+    the same bits) by a symbol name bound in this process, so the machine code stays cacheable."""
+    import llvmlite.binding as llvm
+    from numba import types
+    from numba.extending import get_cython_function_address
+
+    ip = types.CPointer(types.intc)
+    dp = types.CPointer(types.float64)
+    for name in ("dgetrf",):
+        llvm.add_symbol("bendact_" + name, get_cython_function_address("scipy.linalg.cython_lapack", name))
+    global _getrf   # (the compiled loop reads it as a global when it is compiled)
+    _getrf = types.ExternalFunction("bendact_dgetrf", types.void(ip, ip, dp, ip, ip, ip))
+    return SimpleNamespace(residual=njit(_residual_loop), increment=njit(_increment_loop),
+                           lu_factor=njit(_lu_factor_loop))
+
+
+#: LAPACK's dgetrf as a numba external function (set by :func:`_build`)
+_getrf = None
+
+
 # ----------------------------------------------------------------------------- build
 #: the namespace of compiled loops, or None (numba missing, ``BENDACT_NO_NUMBA=1``, or the build failed)
-kernels = LazyKernel(lambda: SimpleNamespace(residual=njit(_residual_loop), increment=njit(_increment_loop)))
+kernels = LazyKernel(_build)
 
 
 # ----------------------------------------------------------------------------- entry points

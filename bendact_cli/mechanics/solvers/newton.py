@@ -296,6 +296,15 @@ def lu_dense(J, pattern=None):
     if pattern is not None and _method(pattern) == "banded":
         lu = banded.band_factor(J, pattern.band_plan, _Singular)
         return lu, lu.piv
+    k = _nk.kernels()
+    if k is not None and type(J) is np.ndarray and J.dtype == np.float64 and J.ndim == 2:
+        # the same dgetrf on the same Fortran copy, with the finiteness and pivot tests, in one compiled call
+        finite, lu, piv, info, singular, lo, hi = k.lu_factor(J)
+        if not finite:
+            raise _Singular("non-finite tangent")
+        if singular:   # (an all-zero U: 0/0 is NaN, as NumPy's division prints it)
+            raise _Singular(f"zero pivot (min/max pivot {lo / hi if hi else math.nan:.1e})")
+        return lu, piv
     if not np.isfinite(J).all():
         raise _Singular("non-finite tangent")
     lu, piv, info = _GETRF(J)
@@ -340,6 +349,8 @@ def _solve(K, r, dense, det_sign=None):
     if method == "banded":
         return banded.band_factor(K, dense.band_plan, _Singular, det_sign).solve(r)
     if method == "dense":
+        if det_sign is None:
+            return lu_solve_dense(*lu_dense(K), r)
         if not np.isfinite(K).all():
             raise _Singular("non-finite tangent")
         lu, piv, info = _GETRF(K)
