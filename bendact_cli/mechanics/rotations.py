@@ -51,6 +51,9 @@ __all__ = [
 ]
 
 
+_F64 = np.dtype(np.float64)
+
+
 def _flat(a, lead: int):
     """(a C-contiguous (lead dims, m) view or copy of ``a``, its batch shape): the compiled loops
     take one trailing batch axis (the common case, one batch axis already contiguous, is passed as
@@ -143,9 +146,18 @@ def expm_so3(v):
 def rotate_frames(v, F):
     """Frames turned by the spatial spins ``v`` (3, ...) [rad]: ``exp(v^) F`` for F (3, 3, ...)
     (the spin update of eq. 47), the same numbers as ``compose(expm_so3(v), F)`` in one pass."""
+    k = _kk.kernels()
+    if k is not None and type(v) is np.ndarray and type(F) is np.ndarray and v.ndim == 2 and F.ndim == 3:
+        # the Newton update's case (one batch axis, float64, C-contiguous: the compiled loop takes the
+        # arrays as they are; the general checks below cost twice the loop on a small rod)
+        sv, sF = v.shape, F.shape
+        if sv[0] == 3 and sF[0] == 3 and sF[1] == 3 and sF[2] == sv[1] and v.dtype is _F64 and F.dtype is _F64 \
+                and v.flags.c_contiguous and F.flags.c_contiguous:
+            out = np.empty(sF)
+            k.rotate(v, F, out)
+            return out
     v = np.asarray(v, dtype=float)
     F = np.asarray(F, dtype=float)
-    k = _kk.kernels()
     if k is not None and v.shape[:1] == (3,) and F.shape[:2] == (3, 3) and F.shape[2:] == v.shape[1:]:
         vf, batch = _flat(v, 1)
         Ff, _ = _flat(F, 2)
