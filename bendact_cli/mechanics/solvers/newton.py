@@ -314,7 +314,7 @@ def lu_dense(J, pattern=None):
     if dU.size:
         lo, hi = dU.min(), dU.max()
         if lo <= 1e-13 * hi:
-            raise _Singular(f"zero pivot (min/max pivot {lo / hi:.1e})")
+            raise _Singular(f"zero pivot (min/max pivot {lo / hi if hi else math.nan:.1e})")
     return lu, piv
 
 
