@@ -88,21 +88,49 @@ class RiseToSpan(_Target):
         return (self.a, self.b, self.crown)
 
     def value(self, x, frames) -> float:
-        e, u = np.asarray(self.span_axis, float), np.asarray(self.up, float)
-        span = float((x[:, self.b] - x[:, self.a]) @ e)
-        rise = float((x[:, self.crown] - 0.5 * (x[:, self.a] + x[:, self.b])) @ u)
+        # (scalar arithmetic on the three components: the numbers of the 3-vector expressions
+        # ((x_b - x_a)·e, (x_c - (x_a + x_b)/2)·u), at a tenth of their cost per Newton iterate)
+        e, u = _axis(self.span_axis), _axis(self.up)
+        xa, xb, xc = x[:, self.a].tolist(), x[:, self.b].tolist(), x[:, self.crown].tolist()
+        span = (xb[0] - xa[0]) * e[0] + (xb[1] - xa[1]) * e[1] + (xb[2] - xa[2]) * e[2]
+        rise = ((xc[0] - 0.5 * (xa[0] + xb[0])) * u[0] + (xc[1] - 0.5 * (xa[1] + xb[1])) * u[1]
+                + (xc[2] - 0.5 * (xa[2] + xb[2])) * u[2])
         return rise / span
+
+    def _span(self, x) -> float:
+        e = _axis(self.span_axis)
+        xa, xb = x[:, self.a].tolist(), x[:, self.b].tolist()
+        return (xb[0] - xa[0]) * e[0] + (xb[1] - xa[1]) * e[1] + (xb[2] - xa[2]) * e[2]
 
     def gradient(self, x, frames):
         """∂c/∂(u, w) (6, n): d(f/a) = df / a - f da / a²."""
-        e, u = np.asarray(self.span_axis, float), np.asarray(self.up, float)
-        span = float((x[:, self.b] - x[:, self.a]) @ e)
-        c = self.value(x, frames)
         g = np.zeros((6, x.shape[1]))
-        g[:3, self.crown] += u / span
-        g[:3, self.a] += -0.5 * u / span + c * e / span
-        g[:3, self.b] += -0.5 * u / span - c * e / span
+        for i, v in self.entries(x, frames):
+            g.flat[i] += v
         return g
+
+    def entries(self, x, frames, w: float = 1.0):
+        """The non-zero entries of w ∂c/∂(u, w) as ((flat index into (6, n), value), ...) in the order
+        they are summed (crown, a, b): the numbers of ``w * gradient`` entry by entry."""
+        e, u = _axis(self.span_axis), _axis(self.up)
+        span = self._span(x)
+        c = self.value(x, frames)
+        n = x.shape[1]
+        out = []
+        for d in range(3):
+            out.append((d * n + self.crown, u[d] / span))
+        for d in range(3):
+            out.append((d * n + self.a, -0.5 * u[d] / span + c * e[d] / span))
+        for d in range(3):
+            out.append((d * n + self.b, -0.5 * u[d] / span - c * e[d] / span))
+        if w != 1.0:
+            out = [(i, w * v) for i, v in out]
+        return out
+
+
+def _axis(v) -> tuple:
+    """(3,) floats of an axis given as a tuple or array (np.asarray(v, float)'s numbers)."""
+    return tuple(float(c) for c in v)
 
 
 @dataclass(frozen=True)
@@ -119,8 +147,29 @@ class Perpendicular(_Target):
         return (self.rod_node, self.tip)
 
     def value(self, x, frames) -> float:
-        d = x[:, self.tip] - x[:, self.rod_node]
-        return float(d @ frames[:, self.director, self.rod_node] / math.sqrt(d @ d))   # (= np.linalg.norm)
+        # d·a / |d| in scalars (the numbers of the 3-vector expression; |d| as np.linalg.norm)
+        xt, xr = x[:, self.tip].tolist(), x[:, self.rod_node].tolist()
+        a = frames[:, self.director, self.rod_node].tolist()
+        d0, d1, d2 = xt[0] - xr[0], xt[1] - xr[1], xt[2] - xr[2]
+        return (d0 * a[0] + d1 * a[1] + d2 * a[2]) / math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+
+    def entries(self, x, frames, w: float = 1.0):
+        """The non-zero entries of w ∂c/∂(u, w) as ((flat index into (6, n), value, sign), ...) in the
+        order ``add_gradient`` sums them (tip +, rod node -, rod node spins +): its numbers in scalars."""
+        xt, xr = x[:, self.tip].tolist(), x[:, self.rod_node].tolist()
+        a = frames[:, self.director, self.rod_node].tolist()
+        d = (xt[0] - xr[0], xt[1] - xr[1], xt[2] - xr[2])
+        ell = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+        e = (d[0] / ell, d[1] / ell, d[2] / ell)
+        ea = e[0] * a[0] + e[1] * a[1] + e[2] * a[2]
+        gt = [w * ((a[k] - e[k] * ea) / ell) for k in range(3)]
+        n = x.shape[1]
+        tip, rod = self.tip, self.rod_node
+        return [(tip, gt[0], 1.0), (n + tip, gt[1], 1.0), (2 * n + tip, gt[2], 1.0),
+                (rod, gt[0], -1.0), (n + rod, gt[1], -1.0), (2 * n + rod, gt[2], -1.0),
+                (3 * n + rod, w * (a[1] * e[2] - a[2] * e[1]), 1.0),
+                (4 * n + rod, w * (a[2] * e[0] - a[0] * e[2]), 1.0),
+                (5 * n + rod, w * (a[0] * e[1] - a[1] * e[0]), 1.0)]
 
     def gradient(self, x, frames):
         """∂c/∂(u, w) (6, n): tip / rod node translations (a - e (e·a)) / ℓ with opposite signs; the
@@ -393,17 +442,62 @@ def _gradient6(tg, x, F, Lc=1.0):
     return g6
 
 
-def _target_gradients(targets, x, F, pat, Lc):
-    """G (m, nf) over the free DoFs (held DoFs dropped)."""
+def _target_gradients(targets, x, F, pat, Lc, free_pos=None):
+    """G (m, nf) over the free DoFs (held DoFs dropped): the transpose of an (nf, m) array.
+
+    ``free_pos`` (6 n,) int: the free-DoF index of each nodal DoF (flat (6, n) order), -1 where held
+    (made here when None). Rise-to-span and perpendicularity targets (also in combinations) add their
+    few entries one by one in scalars, in the order and with the operations of their (6, n) gradients
+    (the same numbers; no (6, n, m) array and no gather per Newton iterate); other targets go through
+    their (6, n) gradient."""
     if not targets:
         return np.zeros((0, pat.nf))
-    G6 = np.zeros((6, x.shape[1], len(targets)))    # (6, n, m)
+    if free_pos is None:
+        free_pos = _free_positions(pat)
+    Gt = np.zeros((pat.nf, len(targets)))
     for k, tg in enumerate(targets):
-        if isinstance(tg, (Perpendicular, Combination)):
-            tg.add_gradient(G6[:, :, k], x, F)          # (in place: a view of column k)
-        else:
-            G6[:, :, k] = _gradient6(tg, x, F, Lc)
-    return pat.reduce_columns(G6).T
+        acc = _scalar_entries(tg, x, F)
+        if acc is None:
+            G6 = (np.zeros((6, x.shape[1])) if isinstance(tg, Combination) else None)
+            if G6 is not None:
+                tg.add_gradient(G6, x, F)
+            else:
+                G6 = _gradient6(tg, x, F, Lc)
+            Gt[:, k] = pat.reduce(G6)
+            continue
+        col = Gt[:, k]
+        for i, v in acc.items():
+            j = free_pos[i]
+            if j >= 0:
+                col[j] = v
+    return Gt.T
+
+
+def _scalar_entries(tg, x, F):
+    """{flat (6, n) index: value} of ∂c/∂(u, w) summed in scalars (from 0, in the order of the (6, n)
+    gradient's updates), or None for a target without scalar entries."""
+    acc: dict = {}
+    if isinstance(tg, Perpendicular):
+        terms = ((tg, 1.0),)
+    elif isinstance(tg, RiseToSpan):
+        for i, v in tg.entries(x, F):
+            acc[i] = acc.get(i, 0.0) + v
+        return acc
+    elif isinstance(tg, Combination) and all(isinstance(t, Perpendicular) for t, _ in tg.terms):
+        terms = tg.terms
+    else:
+        return None
+    for t, w in terms:
+        for i, v, sgn in t.entries(x, F, w):
+            acc[i] = acc.get(i, 0.0) + v if sgn > 0 else acc.get(i, 0.0) - v
+    return acc
+
+
+def _free_positions(pat) -> np.ndarray:
+    """(6 n,) int: free-DoF index of each nodal DoF (flat (6, n) order), -1 at held DoFs."""
+    pos = np.full(6 * pat.n, -1, np.int64)
+    pos[pat.idx6] = np.arange(pat.nf)
+    return pos
 
 
 #: one exception for a singular tangent, bordered or not (the core's)
@@ -761,6 +855,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         return out
 
     idx6 = pat.idx6
+    free_pos = _free_positions(pat) if m else None   # (the targets' gradients' scatter)
 
     def measure(x, F, p, load_max=None, compare=False):
         """(relative_residual, r (6, n), r on the free DoFs (nf,), out-of-balance measure [N]); the load
@@ -827,7 +922,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             else:
                 K = assemble_tangent(model, x, F, pat)
             S = _sensitivity(path, t, mu, x, F, pat, mu_scale) if m else None
-            G = _target_gradients(path.targets, x, F, pat, Lc) if m else None
+            G = _target_gradients(path.targets, x, F, pat, Lc, free_pos) if m else None
             try:
                 if guard is leap_guard:
                     # a watched step (m = 0): K⁻¹Δp as a second right-hand side, for the certification
