@@ -641,39 +641,62 @@ def _unknown_sensitivity(params, t, mu, x, m, n):
     member and one scatter index into S (6 n, m) are made on the first call and kept on its _ParamState
     (fixed along a stage); each iteration then takes one chord over them and one bincount (each column
     of S belongs to one unknown, filled in its elements' order: the sums of the per-unknown scatter)."""
-    S = np.zeros(6 * n * m)
+    S = None
     for ps in params.values():
         if not ps.unknowns:
             continue
         index = ps.__dict__.get("_sensitivity_index")
         if index is None:
-            dof = np.arange(6)[:, None]
-            nodes = np.concatenate([ps.member.group.nodes[:, idx] for _, idx, _, _ in ps.unknowns], axis=1)
-            cols = []
-            for k, idx, w, kind in ps.unknowns:
-                nd = ps.member.group.nodes[:, idx]
-                gi = np.concatenate([dof * n + nd[0][None, :], dof * n + nd[1][None, :]], axis=0)
-                cols.append(gi * m + k)    # (12, n_el of the unknown): entries of column k of S (6 n, m)
-            index = ps._sensitivity_index = (nodes, np.concatenate(cols, axis=1).ravel(),
-                                             np.cumsum([0] + [idx.size for _, idx, _, _ in ps.unknowns]))
-        nodes, gi, ends = index
-        g = ps.group_at(t, mu) if any(kind != "force" for _, _, _, kind in ps.unknowns) else None
+            index = ps._sensitivity_index = _sensitivity_index(ps, m, n)
+        nodes, gi, ends, forces_only, w_all, gi_force = index
         L_all, e_all = chord(x[:, nodes[0]], x[:, nodes[1]])
-        f = np.zeros((12, nodes.shape[1]))
-        for j, (k, idx, w, kind) in enumerate(ps.unknowns):
-            sl = slice(ends[j], ends[j + 1])
-            L, e = L_all[sl], e_all[:, sl]
-            if kind == "force":
-                dN = w
-            else:
-                L0 = g.rest_length[idx]
-                dN = -g.EA[idx] * L / L0**2 * w
-                if ps.kind == "cable":
-                    dN = np.where(L > L0, dN, 0.0)
-            f[0:3, sl] = -dN * e
-            f[6:9, sl] = dN * e
-        S += np.bincount(gi, weights=f.ravel(), minlength=6 * n * m)
+        if forces_only:
+            # jack force unknowns only: the end forces -w e, +w e (rows 0-2 and 6-8 of the (12, n_el)
+            # end forces; the zero rows add nothing to a sum that starts at +0: the same bincount)
+            f = np.empty((2, 3, w_all.size))
+            np.multiply(-w_all, e_all, out=f[0])
+            np.multiply(w_all, e_all, out=f[1])
+            add = np.bincount(gi_force, weights=f.ravel(), minlength=6 * n * m)
+        else:
+            g = ps.group_at(t, mu)
+            f = np.zeros((12, nodes.shape[1]))
+            for j, (k, idx, w, kind) in enumerate(ps.unknowns):
+                sl = slice(ends[j], ends[j + 1])
+                L, e = L_all[sl], e_all[:, sl]
+                if kind == "force":
+                    dN = w
+                else:
+                    L0 = g.rest_length[idx]
+                    dN = -g.EA[idx] * L / L0**2 * w
+                    if ps.kind == "cable":
+                        dN = np.where(L > L0, dN, 0.0)
+                f[0:3, sl] = -dN * e
+                f[6:9, sl] = dN * e
+            add = np.bincount(gi, weights=f.ravel(), minlength=6 * n * m)
+        # (a bincount starts at +0 and never returns -0: the first member's sums are S = 0 + them)
+        S = add if S is None else S + add
+    if S is None:
+        S = np.zeros(6 * n * m)
     return S.reshape(6, n, m)
+
+
+def _sensitivity_index(ps, m, n):
+    """Kept on a _ParamState (fixed along a stage): (element nodes (2, N) of all its unknowns, the
+    scatter index (12 N,) of their end forces into S (6 n, m), the unknowns' bounds in N, whether all
+    are force unknowns, their weights (N,) and the scatter index (6 N,) of the force rows alone)."""
+    dof = np.arange(6)[:, None]
+    nodes = np.concatenate([ps.member.group.nodes[:, idx] for _, idx, _, _ in ps.unknowns], axis=1)
+    cols = []
+    for k, idx, w, kind in ps.unknowns:
+        nd = ps.member.group.nodes[:, idx]
+        gi = np.concatenate([dof * n + nd[0][None, :], dof * n + nd[1][None, :]], axis=0)
+        cols.append(gi * m + k)    # (12, n_el of the unknown): entries of column k of S (6 n, m)
+    gi = np.concatenate(cols, axis=1)
+    ends = np.cumsum([0] + [idx.size for _, idx, _, _ in ps.unknowns])
+    forces_only = all(kind == "force" for _, _, _, kind in ps.unknowns)
+    w_all = np.concatenate([np.asarray(w, float) for _, _, w, _ in ps.unknowns])
+    gi_force = np.concatenate([gi[0:3], gi[6:9]], axis=0).ravel()
+    return nodes, gi.ravel(), ends, forces_only, w_all, gi_force
 
 
 # ====================================================================== running
