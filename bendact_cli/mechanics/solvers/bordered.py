@@ -540,22 +540,24 @@ def _solve_bordered(K, S, G, r, c, dense, work=None):
         if sol is None:
             method = "dense" if is_dense else "sparse"
     if method == "dense":
+        rhs = np.empty(nf + m)
+        rhs[:nf] = r
+        rhs[nf:] = -c
         if m == 0:
-            J = K
+            sol = lu_solve_dense(*lu_dense(K), rhs)
         else:
+            # the bordered matrix in LAPACK's (Fortran) layout, allocated once per path and factorised
+            # in place (getrf of the same entries: the same factors as lu_dense's copy)
             J = None if work is None else work.get("J")
             if J is None or J.shape[0] != nf + m:
-                J = np.zeros((nf + m, nf + m))
+                J = np.empty((nf + m, nf + m), order="F")
                 if work is not None:
                     work["J"] = J
             J[:nf, :nf] = K
             J[:nf, nf:] = S
             J[nf:, :nf] = G
-            # (the lower right m x m block stays zero: getrf works on a copy)
-        rhs = np.empty(nf + m)
-        rhs[:nf] = r
-        rhs[nf:] = -c
-        sol = lu_solve_dense(*lu_dense(J), rhs)
+            J[nf:, nf:] = 0.0
+            sol = lu_solve_dense(*_lu_in_place(J), rhs)
     elif method == "sparse":
         J = K if m == 0 else sp.bmat([[K, sp.csc_matrix(S)], [sp.csc_matrix(G), None]], format="csc")
         try:
@@ -620,6 +622,23 @@ def _block_elimination(K, plan, S, G, r, c):
     sol[:nf] = dq + (e - Z @ f)
     sol[nf:] = dmu + f
     return sol
+
+
+def _lu_in_place(J):
+    """LU (lu, piv) of a Fortran-ordered square J (its storage overwritten) by getrf, with the tests of
+    :func:`.newton.lu_dense`: _Singular on non-finite entries or a pivot below 1e-13 of the largest."""
+    # (one sum instead of the elementwise test: NaN or inf make it non-finite; the exact test only then)
+    if not math.isfinite(float(J.sum())) and not np.isfinite(J).all():
+        raise _Singular("non-finite tangent")
+    lu, piv, info = _GETRF(J, overwrite_a=1)
+    if info < 0:  # pragma: no cover - an argument error of the wrapper
+        raise ValueError(f"illegal value in argument {-info} of getrf")
+    dU = np.abs(lu.diagonal())
+    if dU.size:
+        lo, hi = dU.min(), dU.max()
+        if lo <= 1e-13 * hi:
+            raise _Singular(f"zero pivot (min/max pivot {lo / hi:.1e})")
+    return lu, piv
 
 
 def _getrf_plain(H):
