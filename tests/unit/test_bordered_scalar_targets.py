@@ -108,3 +108,40 @@ def test_scalar_targets_are_the_vector_expressions(seed):
     G = bo._target_gradients(tuple(targets), x, F, pat, 1.0)
     assert G.shape == ref.shape
     np.testing.assert_array_equal(G, ref)
+
+
+@pytest.mark.parametrize("mutate", ["none", "x", "frames"])
+def test_reactions_of_a_hooked_path_follow_a_hook_that_changes_the_state(mutate):
+    """The reactions at the end come from the memo of the last iterate's internal forces only when the
+    step hook left the state as it saw it; a hook that moves a node or turns a frame in place gets the
+    reactions of the state returned (evaluated afresh)."""
+    from bendact_cli.mechanics.elements.beam_gem import BeamGEM
+    from bendact_cli.mechanics.model import BeamSection, ModelBuilder, straight_rod
+    from bendact_cli.mechanics.solvers.bordered import BorderedPath, solve_path
+
+    sec = BeamSection.from_properties(E=25e9, G=10e9, A=3e-4, AQ2=2.5e-4, AQ3=2.5e-4, J=2e-9, I2=1e-9, I3=1e-9)
+    x, F = straight_rod((0, 0, 0), (2.0, 0, 0), 8)
+    b = ModelBuilder()
+    nodes = b.add_nodes(x, F)
+    b.add_group(BeamGEM.stress_free(np.vstack([nodes[:-1], nodes[1:]]), sec, x, F))
+    b.hold(0, "all")
+    b.hold(nodes, ["uz", "wx", "wy"])
+    model = b.build()
+    loads = np.zeros((6, model.n_nodes))
+    loads[1, -1] = -20.0
+    path = BorderedPath(model=model, loads_start=np.zeros_like(loads), loads_end=loads)
+
+    def hook(info):
+        if mutate == "x":
+            info.x[1, 1] += 1e-3          # (node 1: its move changes the support's element)
+        elif mutate == "frames":
+            info.frames[:, :, 1] = rot.expm_so3(np.array([0.0, 0.0, 1e-3])) @ info.frames[:, :, 1]
+
+    res = solve_path(path, model.positions, model.frames, on_step=hook)
+    assert res.success, res.message
+    fresh = model.internal_forces(res.x, res.frames) - loads * res.load_factor
+    fresh[~model.held_dofs()] = 0.0
+    np.testing.assert_array_equal(res.reactions, fresh)
+    if mutate != "none":   # (the change reaches the support's reaction: the test can tell them apart)
+        plain = solve_path(path, model.positions, model.frames)
+        assert not np.array_equal(plain.reactions, res.reactions)

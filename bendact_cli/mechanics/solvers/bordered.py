@@ -804,6 +804,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             out = {"curve_length": model.curve_length(x), "strain_energy": model.strain_energy(x, F)}
             return out if extra_record is None else {**out, **extra_record(x, F)}
     snapshots = []
+    hooked = [None, None, None]   # the state the hook saw last: x, F and a copy of F
     snapshot_t = []
     it_total = 0
     # ---- the stability watch (on the shared helpers of the stability module)
@@ -1221,6 +1222,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                 mark += 1
                 dt = min(max_step, marks[mark] - t_done)
             if on_step is not None:
+                hooked[:] = [x, F, F.copy()]   # (x's copy: the snapshot)
                 stop = on_step(StepInfo(t, x, F, mu.copy(), its, model, pat))
                 if stop:
                     status, message = 2, str(stop)
@@ -1258,9 +1260,12 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     if status == 0:
         message = f"converged: relative residual {res:.2e} in {it_total} iterations, {steps} steps"
     lam_loads = loads_at(t_done)
-    # (from the memo: the last converged iterate's forces; afresh when a hook saw the state and
-    # might have changed its arrays in place)
-    f_done = internal_forces(x_done, F_done)[0] if on_step is None else model.internal_forces(x_done, F_done)
+    # (from the memo: the last converged iterate's forces; afresh when a hook saw the state and changed
+    # its arrays in place — compared with the copies taken before the hook's last call)
+    untouched = on_step is None or (
+        hooked[0] is x_done and hooked[1] is F_done and np.array_equal(snapshots[-1][1], x_done)
+        and np.array_equal(hooked[2], F_done))
+    f_done = internal_forces(x_done, F_done)[0] if untouched else model.internal_forces(x_done, F_done)
     reactions = f_done - lam_loads
     reactions[free6] = 0.0
     f_done = f_done.view()
