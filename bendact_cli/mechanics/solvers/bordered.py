@@ -511,7 +511,7 @@ def _solve_bordered(K, S, G, r, c, dense, work=None):
     is equilibrated (unit-force sensitivities ~ 1, cosine gradients ~ 1/m against stiffnesses
     ~ EA/L): the unknowns' columns and the targets' rows are scaled to the tangent's size. ``work``: a
     dict kept by the caller, in which the dense bordered matrix (nf + m, nf + m) is allocated once and
-    filled in place at every call (no np.block per iteration).
+    filled and factorised in place (Fortran layout: getrf without a copy) at every call.
 
     Band LU with m > 0 (a dense K only where :func:`.banded.block_elimination_pays` or
     ``LINEAR_SOLVER = "banded"``, else the dense LU of the whole bordered matrix as before): block elimination — K [y Z] = [r S] with K's band LU, the Schur complement
