@@ -43,12 +43,14 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from bendact_cli.errors import DesignError
+from bendact_cli.mechanics import _assembly_kernel as _asm
+from bendact_cli.mechanics import _kinematics_kernel as _kk
 from bendact_cli.mechanics import rotations as rot
 from bendact_cli.mechanics.solvers import newton as _newton
 from bendact_cli.mechanics.solvers import stability as stab
 from bendact_cli.mechanics.solvers.banded import band_factor, block_elimination_pays
 from bendact_cli.mechanics.solvers.newton import _Singular as _SingularN
-from bendact_cli.mechanics.solvers.newton import _GETRF, _method
+from bendact_cli.mechanics.solvers.newton import _GETRF, _GETRS, _method
 from bendact_cli.mechanics.solvers.newton import _solve as _solve_dense_or_sparse
 from bendact_cli.mechanics.solvers import _newton_kernel as _nk
 from bendact_cli.mechanics.solvers.newton import (FD_STEP, _measure, _measure_free, _merit, _Pattern,
@@ -650,6 +652,10 @@ def _getrf_plain(H):
 
 
 # ====================================================================== solver
+#: the fast path of plain Newton steps (``solve_path``'s ``plain_newton``: the same numbers without the
+#: wrappers' dispatch); False runs every step through the general loop (tests compare the two)
+PLAIN_NEWTON = True
+
 #: the start of the latest watched dense path: (key, (f_int, scale), K_start, its negative/zero count,
 #: its LU) — the load cases of a staged analysis start from one state (see :func:`_watch_start_key`)
 _WATCH_START = [None]
@@ -915,6 +921,10 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         lb0 = max(0.5 * num, floor) if bounds_hold and 1e-60 < num < 1e60 else None
         alpha = 0.0
         last.update(K=None, comp=None, move=0.0, path=0.0)
+        if guard is None and not use_ls and plain[0] is not False:
+            lean = plain[0] if plain[0] is not None else plain_kernels()
+            if lean is not None and F.flags.c_contiguous and x.flags.c_contiguous:
+                return plain_newton(lean, t, x, F, mu, res, r, rf, num, p, p_max, cap, first_of_path, lb0)
         for it in range(max_iterations + 1):
             if m:
                 c = target_error(t, x, F)
@@ -997,6 +1007,100 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                     break
                 alpha = a_new
             x, F, mu, res, r, rf, num = xn, Fn, mun, res_n, r_n, rf_n, num_n
+            last["move"] = alpha * dqmax
+            last["path"] += last["move"]
+        return False, x, F, mu, max_iterations, res, (f"no convergence in {max_iterations} iterations "
+                                                      f"(relative residual {res:.2e})")
+
+    # ---- the plain Newton iteration without dispatch (the fast path of ``newton``): a path without
+    # unknowns, parameters or watch, a dense tangent and LU, every group with a compiled pass — the
+    # compiled passes the general loop reaches through its wrappers (Model.internal_forces,
+    # assemble_tangent, lu_dense / lu_solve_dense, _newton_kernel.increment, rotations.rotate_frames),
+    # called directly on the same arrays: the same numbers, iterates and history rows
+    plain = [False if (not PLAIN_NEWTON or m or path.set_parameters is not None or watch or not pat.dense or pat.nf == 0
+                       or model.n_nodes < 2) else None]
+
+    def plain_kernels():
+        """(assembly passes, Newton loops, rotation loops, plan, tangent positions, size, held (6, n)) or
+        None (and the fast path off for this path): numba missing or off, a banded or sparse solver,
+        a group without a compiled pass (a ParametricGroup, a duck-typed group)."""
+        ka, kn, kr = _asm.kernels(), _nk.kernels(), _kk.kernels()
+        if ka is None or kn is None or kr is None or _method(pat) != "dense":
+            plain[0] = False
+            return None
+        plan = model._assembly_plan()
+        if not plan.items or any(w or type(g) not in _asm._KINDS for g, w, *_ in plan.items):
+            plain[0] = False
+            return None
+        maps = pat.__dict__.get("_assembly_maps")
+        if maps is None or maps[0] is not plan.topology:
+            maps = (plan.topology, plan.topology.tangent_maps(pat.free_idx, pat.nf, pat.dense))
+            pat._assembly_maps = maps
+        positions, size, layout = maps[1]
+        if layout is not None:
+            plain[0] = False
+            return None
+        plain[0] = (ka, kn, kr, plan, positions, size, np.ascontiguousarray(held6))
+        return plain[0]
+
+    def plain_newton(lean, t, x, F, mu, res, r, rf, num, p, p_max, cap, first_of_path, lb0):
+        """``newton``'s iterations (no guard, no line search) from the measured start (x, F): its
+        returns, rows, memo and ``last`` updates, line by line on the compiled passes."""
+        nonlocal it_total
+        ka, kn, kr, plan, positions, size, held = lean
+        nf, n = pat.nf, model.n_nodes
+        fLc = float(Lc)
+        converged_c = 0.0 <= target_tol
+        r0, merit0, alpha = r, None, 0.0
+        for it in range(max_iterations + 1):
+            rows_append((it_total, t, res, 0.0, alpha))
+            if record is not None:
+                put_record(x, F)
+            if not math.isfinite(res):
+                return False, x, F, mu, it, res, "diverged (non-finite residual)"
+            if it and not (lb0 is not None and num < 1e60 and bound6n * num <= 1e12 * lb0):
+                if merit0 is None:
+                    merit0 = max(_merit(r0, Lc), floor)
+                if _merit(r, Lc) > 1e12 * merit0:
+                    return False, x, F, mu, it, res, "diverged"
+            if res <= tol and converged_c:
+                return True, x, F, mu, it, res, ""
+            if it == max_iterations:
+                break
+            out = np.zeros(size)
+            _asm.tangent(ka, plan, x, F, positions, out, _newton._group_tangent)
+            K = out.reshape(nf, nf)
+            finite, lu, piv, info, singular, lo, hi = kn.lu_factor(K)
+            why = ("non-finite tangent" if not finite else
+                   f"zero pivot (min/max pivot {lo / hi if hi else math.nan:.1e})" if singular else "")
+            if why:
+                if first_of_path and it == 0 and singular_start == "stop":
+                    raise _SingularStart(f"singular tangent at the start ({why}): the supports leave a "
+                                         "rigid-body mechanism") from None
+                return False, x, F, mu, it, res, f"singular tangent ({why}): a mechanism or a slack cable system"
+            sol, info = _GETRS(lu, piv, rf)
+            if info != 0:  # pragma: no cover - an argument error of the wrapper
+                raise ValueError(f"illegal value in argument {-info} of getrs")
+            D = np.empty((6, n))
+            xn = np.empty((3, n))
+            ok, alpha, dqmax = kn.increment(sol, idx6, x, float(cap), float(tcap), D, xn)
+            if not ok:
+                return False, x, F, mu, it, res, "singular tangent (non-finite increment)"
+            it_total += 1
+            last["K"] = K
+            Fn = np.empty(F.shape)
+            kr.rotate(D[3:] if alpha == 1.0 else alpha * D[3:], F, Fn)
+            total = np.zeros(6 * n)
+            peak = np.zeros(4)
+            _asm.forces(ka, plan, xn, Fn, total, peak)
+            p0, p1, p2, p3 = peak.tolist()
+            f_int = total.reshape(6, n)
+            forces_of[:] = [xn, Fn, par_at[0], (f_int, (max(p0, p2), max(p1, p3)))]
+            r = np.empty((6, n))
+            rf = np.empty(nf)
+            num = kn.residual(p, 1.0, f_int, held, idx6, fLc, r, rf)
+            res = _newton._relative(num, 1.0, p_max, forces_of[3][1], Lc, floor)
+            x, F = xn, Fn
             last["move"] = alpha * dqmax
             last["path"] += last["move"]
         return False, x, F, mu, max_iterations, res, (f"no convergence in {max_iterations} iterations "
