@@ -229,3 +229,74 @@ def tangent(ns, plan: Plan, x, F, maps, out, group_tangent) -> None:
                 ns.rod(x, F, a, b, *args, True, _NO_IDX, _NO_TOTAL, _NO_PEAK, pairs, kpos, out, ws)
             else:
                 ns.axial(x, a, b, *kind[1](g), True, _NO_IDX, _NO_TOTAL, _NO_PEAK, pairs, kpos, out)
+
+
+def bound_passes(ns, plan: Plan, maps):
+    """(forces(x, F, total, peak), tangent(x, F, out)): :func:`forces` and :func:`tangent` of a plan
+    whose groups all have compiled passes (no ParametricGroup: callers check), with each group's
+    reference arrays taken once — for the iterations of one Newton step, in which no group changes
+    (``bordered.solve_path``'s plain Newton). The same compiled calls on the same arguments, the same
+    memo handling, so the same numbers; None when a group has no compiled pass."""
+    rods, axials = [], []
+    for (g, wrapped, a, b, idx, ws, ref), (pairs, kpos) in zip(plan.items, maps):
+        kind = _KINDS.get(type(g))
+        if wrapped or kind is None:
+            return None
+        if kind[0] == ROD:
+            rods.append((a, b, kind[1](g), idx, ws, ref, pairs, kpos))
+        else:
+            axials.append((a, b, kind[1](g), idx, pairs, kpos))
+    lock, rod, axial = plan.lock, ns.rod, ns.axial
+    if len(rods) == 1 and not axials and len(plan.items) == 1:
+        a, b, args, idx, ws, ref, pairs, kpos = rods[0]
+        is_ = operator.is_
+
+        def forces1(x, F, total, peak):
+            with lock:
+                ref[0] = args
+                rod(x, F, a, b, *args, False, idx, total, peak, _NO_PAIRS, _NO_KPOS, _NO_OUT, ws)
+
+        def tangent1(x, F, out):
+            with lock:
+                last = ref[0]
+                if last is None or not all(map(is_, args, last)):
+                    ws[-1] = 0.0
+                rod(x, F, a, b, *args, True, _NO_IDX, _NO_TOTAL, _NO_PEAK, pairs, kpos, out, ws)
+
+        return forces1, tangent1
+    kinds = [ROD if _KINDS[type(g)][0] == ROD else AXIAL for g, *_ in plan.items]
+    # (the groups in the plan's order: the scatter sums follow it)
+    seq, ri, ai = [], 0, 0
+    for k in kinds:
+        if k == ROD:
+            seq.append((True, rods[ri]))
+            ri += 1
+        else:
+            seq.append((False, axials[ai]))
+            ai += 1
+
+    def forces_n(x, F, total, peak):
+        with lock:
+            for is_rod, e in seq:
+                if is_rod:
+                    a, b, args, idx, ws, ref, _, _ = e
+                    ref[0] = args
+                    rod(x, F, a, b, *args, False, idx, total, peak, _NO_PAIRS, _NO_KPOS, _NO_OUT, ws)
+                else:
+                    a, b, args, idx, _, _ = e
+                    axial(x, a, b, *args, False, idx, total, peak, _NO_PAIRS, _NO_KPOS, _NO_OUT)
+
+    def tangent_n(x, F, out):
+        with lock:
+            for is_rod, e in seq:
+                if is_rod:
+                    a, b, args, _, ws, ref, pairs, kpos = e
+                    last = ref[0]
+                    if last is None or not all(map(operator.is_, args, last)):
+                        ws[-1] = 0.0
+                    rod(x, F, a, b, *args, True, _NO_IDX, _NO_TOTAL, _NO_PEAK, pairs, kpos, out, ws)
+                else:
+                    a, b, args, _, pairs, kpos = e
+                    axial(x, a, b, *args, True, _NO_IDX, _NO_TOTAL, _NO_PEAK, pairs, kpos, out)
+
+    return forces_n, tangent_n

@@ -1048,6 +1048,12 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         returns, rows, memo and ``last`` updates, line by line on the compiled passes."""
         nonlocal it_total
         ka, kn, kr, plan, positions, size, held = lean
+        passes = _asm.bound_passes(ka, plan, pat._assembly_maps[1][0])
+        if passes is None:   # pragma: no cover - plain_kernels checked the groups
+            forces = lambda x, F, total, peak: _asm.forces(ka, plan, x, F, total, peak)  # noqa: E731
+            tangent = lambda x, F, out: _asm.tangent(ka, plan, x, F, positions, out, _newton._group_tangent)  # noqa: E731
+        else:
+            forces, tangent = passes
         nf, n = pat.nf, model.n_nodes
         fLc = float(Lc)
         converged_c = 0.0 <= target_tol
@@ -1068,7 +1074,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             if it == max_iterations:
                 break
             out = np.zeros(size)
-            _asm.tangent(ka, plan, x, F, positions, out, _newton._group_tangent)
+            tangent(x, F, out)
             K = out.reshape(nf, nf)
             finite, lu, piv, info, singular, lo, hi = kn.lu_factor(K)
             why = ("non-finite tangent" if not finite else
@@ -1092,7 +1098,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             kr.rotate(D[3:] if alpha == 1.0 else alpha * D[3:], F, Fn)
             total = np.zeros(6 * n)
             peak = np.zeros(4)
-            _asm.forces(ka, plan, xn, Fn, total, peak)
+            forces(xn, Fn, total, peak)
             p0, p1, p2, p3 = peak.tolist()
             f_int = total.reshape(6, n)
             forces_of[:] = [xn, Fn, par_at[0], (f_int, (max(p0, p2), max(p1, p3)))]
