@@ -1,6 +1,6 @@
 """The fast path of plain Newton steps in bordered.solve_path (``plain_newton``) gives bitwise the iterates,
 iteration counts, histories and reactions of the general loop (``PLAIN_NEWTON = False``), over a family
-of models: the clamped elastica 4-80 elements (dense and band LU), the Bathe-Bolourchi bend 4/8/16
+of models: the clamped elastica 4-80 elements (dense and band LU; 80: sparse, the general loop), the Bathe-Bolourchi bend 4/8/16
 elements multi-step, unwatched (fast path) and watched (general loop), with and without numba."""
 
 from __future__ import annotations
@@ -28,13 +28,13 @@ def _model(m):
 def _solve(monkeypatch, model, plain, **kw):
     monkeypatch.setattr(bordered, "PLAIN_NEWTON", plain)
     calls = []
-    getrs = bordered._GETRS
+    bound = bordered._asm.bound_passes
 
-    def counted(*a, **k):   # (only the fast path calls bordered's getrs)
+    def counted(*a, **k):   # (only the fast path binds the passes: once per Newton step)
         calls.append(1)
-        return getrs(*a, **k)
+        return bound(*a, **k)
 
-    monkeypatch.setattr(bordered, "_GETRS", counted)
+    monkeypatch.setattr(bordered._asm, "bound_passes", counted)
     return solve_newton(model, record_energy=False, **kw), len(calls)
 
 
@@ -47,9 +47,9 @@ def _same(a, b):
         assert np.array_equal(a.history[k], b.history[k], equal_nan=True), k
 
 
-CASES = ([(f"elastica{n}", lambda n=n: clamped_arc_model(n, L_ELASTICA), {}, n < 20) for n in (4, 10, 16, 40, 80)]
+CASES = ([(f"elastica{n}", lambda n=n: clamped_arc_model(n, L_ELASTICA), {}, n < 80) for n in (4, 10, 16, 40, 80)]
          + [(f"elastica{n}-lu", lambda n=n: clamped_arc_model(n, L_ELASTICA), {"lu": True}, True) for n in (40,)]
-         + [(f"bathe{n}-off", lambda n=n: bathe_model(n), {"load_steps": BB, "stability": "off"}, n < 16)
+         + [(f"bathe{n}-off", lambda n=n: bathe_model(n), {"load_steps": BB, "stability": "off"}, True)
             for n in (4, 8, 16)]
          + [(f"bathe{n}-watched", lambda n=n: bathe_model(n), {"load_steps": BB}, False) for n in (4, 8)])
 
@@ -67,6 +67,6 @@ def test_plain_newton_bitwise(monkeypatch, name, make, kw, covered, numba):
     fast, used_fast = _solve(monkeypatch, model, True, **kw)
     assert general.status == 0
     assert used_general == 0
-    # the fast path runs where it applies (numba on, dense LU, no watch), and only there
+    # the fast path runs where it applies (numba on, no watch), and only there
     assert (used_fast > 0) == (covered and numba), used_fast
     _same(general, fast)

@@ -1013,7 +1013,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                                                       f"(relative residual {res:.2e})")
 
     # ---- the plain Newton iteration without dispatch (the fast path of ``newton``): a path without
-    # unknowns, parameters or watch, a dense tangent and LU, every group with a compiled pass — the
+    # unknowns, parameters or watch, a dense tangent (dense or band LU), every group with a compiled pass — the
     # compiled passes the general loop reaches through its wrappers (Model.internal_forces,
     # assemble_tangent, lu_dense / lu_solve_dense, _newton_kernel.increment, rotations.rotate_frames),
     # called directly on the same arrays: the same numbers, iterates and history rows
@@ -1025,7 +1025,8 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         None (and the fast path off for this path): numba missing or off, a banded or sparse solver,
         a group without a compiled pass (a ParametricGroup, a duck-typed group)."""
         ka, kn, kr = _asm.kernels(), _nk.kernels(), _kk.kernels()
-        if ka is None or kn is None or kr is None or _method(pat) != "dense":
+        solver = _method(pat)
+        if ka is None or kn is None or kr is None or solver not in ("dense", "banded"):
             plain[0] = False
             return None
         plan = model._assembly_plan()
@@ -1040,14 +1041,15 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         if layout is not None:
             plain[0] = False
             return None
-        plain[0] = (ka, kn, kr, plan, positions, size, np.ascontiguousarray(held6))
+        plain[0] = (ka, kn, kr, plan, positions, size, np.ascontiguousarray(held6),
+                    pat.band_plan if solver == "banded" else None)
         return plain[0]
 
     def plain_newton(lean, t, x, F, mu, res, r, rf, num, p, p_max, cap, first_of_path, lb0):
         """``newton``'s iterations (no guard, no line search) from the measured start (x, F): its
         returns, rows, memo and ``last`` updates, line by line on the compiled passes."""
         nonlocal it_total
-        ka, kn, kr, plan, positions, size, held = lean
+        ka, kn, kr, plan, positions, size, held, band = lean
         passes = _asm.bound_passes(ka, plan, pat._assembly_maps[1][0])
         if passes is None:   # pragma: no cover - plain_kernels checked the groups
             forces = lambda x, F, total, peak: _asm.forces(ka, plan, x, F, total, peak)  # noqa: E731
@@ -1076,17 +1078,25 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             out = np.zeros(size)
             tangent(x, F, out)
             K = out.reshape(nf, nf)
-            finite, lu, piv, info, singular, lo, hi = kn.lu_factor(K)
-            why = ("non-finite tangent" if not finite else
-                   f"zero pivot (min/max pivot {lo / hi if hi else math.nan:.1e})" if singular else "")
+            if band is None:   # (lu_dense's compiled getrf, lu_solve_dense's getrs)
+                finite, lu, piv, info, singular, lo, hi = kn.lu_factor(K)
+                why = ("non-finite tangent" if not finite else
+                       f"zero pivot (min/max pivot {lo / hi if hi else math.nan:.1e})" if singular else "")
+            else:              # (_solve_bordered's band LU)
+                try:
+                    sol = band_factor(K, band, _Singular).solve(rf)
+                    why = ""
+                except _Singular as exc:
+                    why = str(exc)
             if why:
                 if first_of_path and it == 0 and singular_start == "stop":
                     raise _SingularStart(f"singular tangent at the start ({why}): the supports leave a "
                                          "rigid-body mechanism") from None
                 return False, x, F, mu, it, res, f"singular tangent ({why}): a mechanism or a slack cable system"
-            sol, info = _GETRS(lu, piv, rf)
-            if info != 0:  # pragma: no cover - an argument error of the wrapper
-                raise ValueError(f"illegal value in argument {-info} of getrs")
+            if band is None:
+                sol, info = _GETRS(lu, piv, rf)
+                if info != 0:  # pragma: no cover - an argument error of the wrapper
+                    raise ValueError(f"illegal value in argument {-info} of getrs")
             D = np.empty((6, n))
             xn = np.empty((3, n))
             ok, alpha, dqmax = kn.increment(sol, idx6, x, float(cap), float(tcap), D, xn)
