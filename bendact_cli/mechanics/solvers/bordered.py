@@ -921,10 +921,10 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         lb0 = max(0.5 * num, floor) if bounds_hold and 1e-60 < num < 1e60 else None
         alpha = 0.0
         last.update(K=None, comp=None, move=0.0, path=0.0)
-        if guard is None and not use_ls and plain[0] is not False:
+        if (guard is None or guard is leap_guard) and not use_ls and plain[0] is not False:
             lean = plain[0] if plain[0] is not None else plain_kernels()
             if lean is not None and F.flags.c_contiguous and x.flags.c_contiguous:
-                return plain_newton(lean, t, x, F, mu, res, r, rf, num, p, p_max, cap, first_of_path, lb0)
+                return plain_newton(lean, t, x, F, mu, res, r, rf, num, p, p_max, cap, first_of_path, lb0, guard)
         for it in range(max_iterations + 1):
             if m:
                 c = target_error(t, x, F)
@@ -1017,7 +1017,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     # compiled passes the general loop reaches through its wrappers (Model.internal_forces,
     # assemble_tangent, lu_dense / lu_solve_dense, _newton_kernel.increment, rotations.rotate_frames),
     # called directly on the same arrays: the same numbers, iterates and history rows
-    plain = [False if (not PLAIN_NEWTON or m or path.set_parameters is not None or watch or not pat.dense or pat.nf == 0
+    plain = [False if (not PLAIN_NEWTON or m or path.set_parameters is not None or not pat.dense or pat.nf == 0
                        or model.n_nodes < 2) else None]
 
     def plain_kernels():
@@ -1045,9 +1045,10 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                     pat.band_plan if solver == "banded" else None)
         return plain[0]
 
-    def plain_newton(lean, t, x, F, mu, res, r, rf, num, p, p_max, cap, first_of_path, lb0):
-        """``newton``'s iterations (no guard, no line search) from the measured start (x, F): its
-        returns, rows, memo and ``last`` updates, line by line on the compiled passes."""
+    def plain_newton(lean, t, x, F, mu, res, r, rf, num, p, p_max, cap, first_of_path, lb0, guard):
+        """``newton``'s iterations (no guard or the watch's ``leap_guard``, no line search) from the
+        measured start (x, F): its returns, rows, memo and ``last`` updates, line by line on the
+        compiled passes."""
         nonlocal it_total
         ka, kn, kr, plan, positions, size, held, band = lean
         passes = _asm.bound_passes(ka, plan, pat._assembly_maps[1][0])
@@ -1075,35 +1076,54 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                 return True, x, F, mu, it, res, ""
             if it == max_iterations:
                 break
-            out = np.zeros(size)
-            tangent(x, F, out)
-            K = out.reshape(nf, nf)
-            if band is None:   # (lu_dense's compiled getrf, lu_solve_dense's getrs)
-                finite, lu, piv, info, singular, lo, hi = kn.lu_factor(K)
-                why = ("non-finite tangent" if not finite else
-                       f"zero pivot (min/max pivot {lo / hi if hi else math.nan:.1e})" if singular else "")
-            else:              # (_solve_bordered's band LU)
-                try:
-                    sol = band_factor(K, band, _Singular).solve(rf)
-                    why = ""
-                except _Singular as exc:
-                    why = str(exc)
+            if guard is not None:
+                # a watched step: K⁻¹Δp as a second right-hand side (LAPACK's layout), for the certification
+                rhs = np.empty((nf, 2), order="F")
+                rhs[:, 0] = rf
+                rhs[:, 1] = dp
+            else:
+                rhs = rf
+            lu = None
+            if it == 0 and first_of_path and start_tangent and np.array_equal(x, start_tangent[0]) \
+                    and np.array_equal(F, start_tangent[1]):
+                K = start_tangent[2]   # the watch's start: its tangent and LU
+                sol, why = lu_solve_dense(*start_tangent[3], rhs), ""
+            else:
+                out = np.zeros(size)
+                tangent(x, F, out)
+                K = out.reshape(nf, nf)
+                if band is None:   # (lu_dense's compiled getrf, lu_solve_dense's getrs)
+                    finite, lu, piv, info, singular, lo, hi = kn.lu_factor(K)
+                    why = ("non-finite tangent" if not finite else
+                           f"zero pivot (min/max pivot {lo / hi if hi else math.nan:.1e})" if singular else "")
+                else:              # (_solve_bordered's / _solve's band LU)
+                    try:
+                        sol = band_factor(K, band, _Singular).solve(rhs)
+                        why = ""
+                    except _Singular as exc:
+                        why = str(exc)
             if why:
                 if first_of_path and it == 0 and singular_start == "stop":
                     raise _SingularStart(f"singular tangent at the start ({why}): the supports leave a "
                                          "rigid-body mechanism") from None
                 return False, x, F, mu, it, res, f"singular tangent ({why}): a mechanism or a slack cable system"
-            if band is None:
-                sol, info = _GETRS(lu, piv, rf)
+            if lu is not None:
+                sol, info = _GETRS(lu, piv, rhs)
                 if info != 0:  # pragma: no cover - an argument error of the wrapper
                     raise ValueError(f"illegal value in argument {-info} of getrs")
+            if guard is not None:
+                sol, last["comp"] = sol[:, 0], sol[:, 1]
             D = np.empty((6, n))
             xn = np.empty((3, n))
-            ok, alpha, dqmax = kn.increment(sol, idx6, x, float(cap), float(tcap), D, xn)
+            ok, alpha, dqmax = kn.increment(np.ascontiguousarray(sol), idx6, x, float(cap), float(tcap), D, xn)
             if not ok:
                 return False, x, F, mu, it, res, "singular tangent (non-finite increment)"
             it_total += 1
             last["K"] = K
+            if guard is not None:
+                why = guard(it, K, x, F, D)
+                if why:
+                    return False, x, F, mu, it, res, why
             Fn = np.empty(F.shape)
             kr.rotate(D[3:] if alpha == 1.0 else alpha * D[3:], F, Fn)
             total = np.zeros(6 * n)
