@@ -26,6 +26,13 @@ converged state, when its residual norm is the smaller; ``predictor``). With unk
 by more than a factor 2 from the prediction is taken for a jump to another branch of equilibria and
 retried with a smaller step.
 
+Fast path: the plain Newton steps of a path without unknowns and parametric groups (no line search;
+unguarded or under the watch's trust-region guard), on a dense tangent (dense or band LU) whose groups
+all have compiled assembly passes, run in ``plain_newton``: the general loop's lines on the compiled
+passes called directly (no per-iterate dispatch through Model.internal_forces, assemble_tangent,
+lu_dense, ...), the same numbers, iterates, histories and returns (``PLAIN_NEWTON = False`` turns it
+off; tests/unit/test_plain_newton.py compares both). Everything else runs the general loop.
+
 Hook: ``on_step(info: StepInfo)`` is called after every converged step (t, state, unknowns, the
 model and the tangent pattern), e.g. for a limit-point monitor (tangent inertia); returning a string
 stops the path with status 2 and that message (the state of the last converged step is returned).
