@@ -958,7 +958,9 @@ def state_of(am: TiedArchModel, state: StageState, name: str | None = None, remo
     cn = cables.nodes
     cxa, cxb = x[:, cn[0]], x[:, cn[1]]
     if cables.n_elements:
-        c_force, c_slack = cables.group.axial_force(cxa, cxb), cables.group.is_slack(cxa, cxb)
+        # Cable.axial_force and Cable.is_slack from one evaluation (one memo key of the state, not two)
+        _, _, c_N, c_taut, _, _ = cables.group._evaluate(cxa, cxb, False)
+        c_force, c_slack = c_N.copy(), ~cables.group.force_mode & ~c_taut
     else:
         c_force, c_slack = np.zeros(0), np.zeros(0, bool)
     removed = np.asarray(removed_cables, int).reshape(-1)
