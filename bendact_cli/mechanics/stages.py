@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import copy
 import functools
-import math
 import time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -46,8 +45,6 @@ from bendact_cli.mechanics.elements.beam_gem import BeamGEM
 from bendact_cli.mechanics.elements.cable import Cable
 from bendact_cli.mechanics.elements.truss import Truss, chord
 from bendact_cli.mechanics.model import BeamSection
-from bendact_cli.mechanics.solvers import bordered as _bordered
-from bendact_cli.mechanics.solvers import newton as _newton
 from bendact_cli.mechanics.solvers.bordered import (BorderedPath, ParametricGroup, solve_path,
                                                     with_active_dof_tangents)
 from bendact_cli.mechanics.structure import (Member, RigidLink, Structure, _dof_rows, member_axial_force,
@@ -712,96 +709,6 @@ def _keyword_options(fn) -> frozenset:
     return frozenset(k for k, v in inspect.signature(fn).parameters.items() if v.kind == v.KEYWORD_ONLY)
 
 
-@functools.lru_cache(maxsize=8)
-def _keyword_defaults(fn) -> dict:
-    """The keyword-only parameters' defaults of a solver function (read once, as ``_keyword_options``)."""
-    import inspect
-
-    return {k: v.default for k, v in inspect.signature(fn).parameters.items() if v.kind == v.KEYWORD_ONLY}
-
-
-#: the solve_path options that cannot change a path of one step converged at its start (t = 1 in one
-#: step, no Newton iteration); any other option (levels, record, record_energy, max_step < 1, ...)
-#: sends the stage to solve_path
-_SETTLED_OPTIONS = frozenset({"tol", "target_tol", "max_iterations", "initial_step", "min_step", "max_step",
-                              "growth", "easy_iterations", "max_rotation", "line_search", "branch_guard",
-                              "stability", "critical_rtol", "extrapolate", "max_translation",
-                              "singular_start", "predictor"})
-#: the settled-start shortcut of :func:`_settled_start` (False: every Newton stage goes to solve_path;
-#: the tests compare both)
-SETTLED_START = True
-
-
-def _settled_start(path: BorderedPath, x0, F0, opts: dict, on_step):
-    """solve_path's result for a stage whose start is already in equilibrium, without the path: None
-    when it is not such a stage (then solve_path runs).
-
-    Why: the "erected" stage of a tied arch locks the jacks at their lengths — the start state is the
-    equilibrium, and solve_path's set-up (~0.2-0.35 ms) only finds a converged first iterate. Taken
-    when the path cannot move: no unknowns, targets or parametric groups, the same loads at t = 0 and
-    1, no held DoF moved or frame prescribed, one step to t = 1 (initial_step, max_step >= 1), the watch
-    "off" (nothing recorded per step) and only options that do not act on a converged first iterate.
-    The start is measured as solve_path measures the first iterate of its first step (the same
-    functions on the same arrays: the held DoFs imposed at t = 1, the loads at t = 1, the internal
-    forces, the round-off floor) and accepted by its test (relative residual <= tol, no target); the
-    result — state, history row, snapshot, reactions, message, the hook's StepInfo — is built as
-    solve_path builds it (tests/unit/test_stages_settled.py compares them bitwise)."""
-    if (path.m or path.set_parameters is not None or path.targets or not set(opts) <= _SETTLED_OPTIONS
-            or not np.array_equal(path.loads_start, path.loads_end)):
-        return None
-    o = {**_keyword_defaults(solve_path), **opts}
-    if (o["stability"] != "off" or o["predictor"] not in ("best", "secant")
-            or not min(o["initial_step"], o["max_step"]) >= 1.0 or not o["target_tol"] >= 0.0
-            or not o["max_iterations"] >= 0):
-        return None
-    t_clock = time.perf_counter()
-    model = path.model
-    x_start = np.array(x0, float, copy=True)
-    F_start = np.array(F0, float, copy=True)
-    held6 = model.held_dofs()
-    free6 = model.free_dofs()
-    x_target = model.target_positions(x_start)
-    held_t = held6[:3]
-    if _bordered._prescribed_frame_nodes(model).any() or not np.array_equal(x_target[held_t], x_start[held_t]):
-        return None
-    pat = _newton._Pattern(model, free6)
-    Lc = model.characteristic_length()
-    floor = _newton.roundoff_floor(model, x_target)
-    t = 1.0
-    # impose(1, x, F) and loads_at(1) of solve_path: the same arithmetic (signs of zeros included)
-    x, F = x_start.copy(), F_start.copy()
-    if held_t.any():
-        x[held_t] = x_start[held_t] + t * (x_target - x_start)[held_t]
-    loads = path.loads_start + t * (path.loads_end - path.loads_start)
-    forces = model.internal_forces(x, F, return_scale=True)
-    res = _newton._measure_free(model, x, F, loads, held6, pat.idx6, Lc, floor, _newton.load_maxima(loads),
-                                forces)[0]
-    if not (math.isfinite(res) and res <= o["tol"]):
-        return None
-    mu = np.asarray(path.unknowns_start, float).reshape(0)
-    snapshots = [(0, x.copy())]
-    status, message = 0, f"converged: relative residual {res:.2e} in 0 iterations, 1 steps"
-    if on_step is not None:
-        keep = (x, F, F.copy())
-        stop = on_step(_bordered.StepInfo(t, x, F, mu.copy(), 0, model, pat))
-        if stop:
-            status, message = 2, str(stop)
-        if not (np.array_equal(snapshots[-1][1], keep[0]) and np.array_equal(keep[2], F)):
-            forces = model.internal_forces(x, F, return_scale=True)   # (the hook changed the state)
-    f_done = forces[0]
-    reactions = f_done - loads
-    reactions[free6] = 0.0
-    f_done = f_done.view()
-    f_done.flags.writeable = False
-    history = _bordered._history([(0, t, res, 0.0, 0.0)], [], False, {})
-    return _bordered.BorderedResult(
-        x=x, frames=F, success=status == 0, status=status, message=message, iterations=0, history=history,
-        reactions=reactions, snapshots=snapshots, load_factor=t, residual=res, solver="bordered_newton",
-        wall_time=time.perf_counter() - t_clock, unknowns=mu, steps=1, targets=np.zeros(0),
-        negative_eigenvalues=np.asarray([], int), critical=None, snapshot_t=np.asarray([t]), failure="",
-        failed_at=np.nan, internal_forces=f_done)
-
-
 def _check_options(stage: Stage, si: int):
     """Unknown solver settings are bad input (DesignError naming the key), not a TypeError."""
     if not stage.options:
@@ -908,9 +815,7 @@ def run_stages(structure: Structure, stages, *, on_step: Callable | None = None)
             if max_dc is not None and dc > 0:
                 # targets move by at most max_target_step per step (keeps the path on one branch)
                 opts["max_step"] = min(opts.get("max_step", 1.0), float(max_dc) / dc)
-            res = _settled_start(path, x0, F0, opts, hook) if SETTLED_START else None
-            if res is None:
-                res = solve_path(path, x0, F0, on_step=hook, **opts)
+            res = solve_path(path, x0, F0, on_step=hook, **opts)
             steps, mu_end, tv = res.steps, res.unknowns, res.targets
         else:
             raise DesignError(f"unknown solver {stage.solver!r}; allowed: newton, dr", key=f"stages[{si}].solver")
