@@ -57,7 +57,7 @@ from bendact_cli.mechanics.solvers import newton as _newton
 from bendact_cli.mechanics.solvers import stability as stab
 from bendact_cli.mechanics.solvers.banded import band_factor, block_elimination_pays
 from bendact_cli.mechanics.solvers.newton import _Singular as _SingularN
-from bendact_cli.mechanics.solvers.newton import _GETRF, _GETRS, _method
+from bendact_cli.mechanics.solvers.newton import _GETRF, _GETRS, _method, check_pivots
 from bendact_cli.mechanics.solvers.newton import _solve as _solve_dense_or_sparse
 from bendact_cli.mechanics.solvers import _newton_kernel as _nk
 from bendact_cli.mechanics.solvers.newton import (FD_STEP, _measure, _measure_free, _merit, _Pattern,
@@ -573,9 +573,7 @@ def _solve_bordered(K, S, G, r, c, dense, work=None):
             lu = spla.splu(J.tocsc())
         except RuntimeError as exc:
             raise _Singular(str(exc)) from None
-        dU = np.abs(lu.U.diagonal())
-        if dU.size and dU.min() <= 1e-13 * dU.max():
-            raise _Singular(f"zero pivot (min/max pivot {dU.min() / dU.max():.1e})")
+        check_pivots(lu.U.diagonal())
         sol = lu.solve(np.concatenate([r, -c]))
     if m:
         sol[nf:] *= alpha
@@ -642,11 +640,7 @@ def _lu_in_place(J):
     lu, piv, info = _GETRF(J, overwrite_a=1)
     if info < 0:  # pragma: no cover - an argument error of the wrapper
         raise ValueError(f"illegal value in argument {-info} of getrf")
-    dU = np.abs(lu.diagonal())
-    if dU.size:
-        lo, hi = dU.min(), dU.max()
-        if lo <= 1e-13 * hi:
-            raise _Singular(f"zero pivot (min/max pivot {lo / hi:.1e})")
+    check_pivots(lu.diagonal())
     return lu, piv
 
 

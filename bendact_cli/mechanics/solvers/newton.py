@@ -269,6 +269,16 @@ class _Singular(Exception):
     pass
 
 
+def check_pivots(u_diagonal) -> None:
+    """_Singular when the smallest |U_ii| of an LU's diagonal (nf,) is at most 1e-13 of the largest
+    (the zero-pivot test of every Newton factorisation: dense, band, SuperLU, bordered)."""
+    dU = np.abs(u_diagonal)
+    if dU.size:
+        lo, hi = dU.min(), dU.max()
+        if lo <= 1e-13 * hi:   # (an all-zero U: NaN, as the compiled path reports it)
+            raise _Singular(f"zero pivot (min/max pivot {lo / hi if hi else math.nan:.1e})")
+
+
 def _parity(perm) -> float:
     """Sign (+1 / -1) of a permutation array: (-1)^(n - number of cycles); the cycles are labelled by
     their smallest index with pointer doubling (log2 n vectorised passes, no loop over the entries)."""
@@ -310,11 +320,7 @@ def lu_dense(J, pattern=None):
     lu, piv, info = _GETRF(J)
     if info < 0:  # pragma: no cover - an argument error of the wrapper
         raise ValueError(f"illegal value in argument {-info} of getrf")
-    dU = np.abs(lu.diagonal())
-    if dU.size:
-        lo, hi = dU.min(), dU.max()
-        if lo <= 1e-13 * hi:
-            raise _Singular(f"zero pivot (min/max pivot {lo / hi if hi else math.nan:.1e})")
+    check_pivots(lu.diagonal())
     return lu, piv
 
 
@@ -357,11 +363,7 @@ def _solve(K, r, dense, det_sign=None):
         if det_sign is not None:
             swaps = int(np.count_nonzero(piv != np.arange(piv.size)))
             det_sign.append((-1.0) ** swaps * float(np.prod(np.sign(lu.diagonal()))))
-        dU = np.abs(lu.diagonal())
-        if dU.size:
-            lo, hi = dU.min(), dU.max()
-            if lo <= 1e-13 * hi:
-                raise _Singular(f"zero pivot (min/max pivot {lo / hi:.1e})")
+        check_pivots(lu.diagonal())
         return lu_solve_dense(lu, piv, r)
     try:
         lu = spla.splu(K.tocsc())
@@ -369,9 +371,7 @@ def _solve(K, r, dense, det_sign=None):
         raise _Singular(str(exc)) from None
     if det_sign is not None:   # Pr K Pc = L U, L unit lower: sign det K = parities x signs of diag U
         det_sign.append(_parity(lu.perm_r) * _parity(lu.perm_c) * float(np.prod(np.sign(lu.U.diagonal()))))
-    dU = np.abs(lu.U.diagonal())
-    if dU.size and dU.min() <= 1e-13 * dU.max():
-        raise _Singular(f"zero pivot (min/max pivot {dU.min() / dU.max():.1e})")
+    check_pivots(lu.U.diagonal())
     return lu.solve(r)
 
 
