@@ -317,10 +317,9 @@ def main() -> int:
         slope = np.polyfit(np.log([r[0] for r in big]), np.log([r[4] for r in big]), 1)[0]
         lines += ["", f"Log-log slope of the cost per iteration from 300 to {big[-1][0]} elements: {slope:.2f} "
                   "(1 = O(n)). Figure: benchmarks/figures/newton_cost_per_iteration.png."]
-    fig_path = ROOT / "benchmarks" / "figures" / "newton_cost_per_iteration.png"
-    figure(rows, fig_path)
     print("\n".join(lines))
-    if not args.no_record:
+    if not args.no_record:   # (the figure is part of the record: --no-record leaves the committed one)
+        figure(rows, ROOT / "benchmarks" / "figures" / "newton_cost_per_iteration.png")
         record_section("Newton vs OpenSees", "\n".join(lines))
     return 0
 
