@@ -325,6 +325,17 @@ def test_bordered_band_solve_equals_the_block_system(monkeypatch, n):
                        atol=1e-10 * np.abs(np.linalg.solve(Kd, r)).max())
 
 
+def _free_free_chain(nf):
+    """(axial DoFs, stiffness (nf, nf)): springs of 1e3 N/m coupling every 6th DoF (a rod's axial DoFs)
+    in a free-free chain, every other DoF on its own spring: singular along the uniform axial motion."""
+    axial = np.arange(0, nf, 6)
+    A = np.eye(nf) * 1e3
+    A[axial, axial] = 0.0
+    for a, b in zip(axial[:-1], axial[1:]):
+        A[np.ix_([a, b], [a, b])] += 1e3 * np.array([[1.0, -1.0], [-1.0, 1.0]])
+    return axial, A
+
+
 def test_bordered_band_solve_with_a_singular_k_and_a_regular_border(monkeypatch):
     """K with a zero-stiffness mode v (a free-free spring chain) bordered by an unknown that loads v
     and a target that measures it: the bordered matrix is regular, K is not — the block elimination
@@ -336,11 +347,7 @@ def test_bordered_band_solve_with_a_singular_k_and_a_regular_border(monkeypatch)
     nf = pat.nf
     # the chain's stiffness on the rod's own pattern (the axial DoFs coupled along the rod, every
     # other DoF on its own): singular along the uniform axial translation
-    axial = np.arange(0, nf, 6)
-    A = np.eye(nf) * 1e3
-    A[axial, axial] = 0.0
-    for a, b in zip(axial[:-1], axial[1:]):
-        A[np.ix_([a, b], [a, b])] += 1e3 * np.array([[1.0, -1.0], [-1.0, 1.0]])
+    axial, A = _free_free_chain(nf)
     v = np.zeros(nf)
     v[axial] = 1.0
     for K in (A, sp.csc_matrix(A)):
@@ -391,11 +398,7 @@ def test_bordered_band_solve_keeps_the_targets_on_an_ill_conditioned_k(monkeypat
     m = cantilever(40)
     pat = _Pattern(m, m.free_dofs())
     nf = pat.nf
-    axial = np.arange(0, nf, 6)
-    A = np.eye(nf) * 1e3
-    A[axial, axial] = 0.0
-    for a, b in zip(axial[:-1], axial[1:]):
-        A[np.ix_([a, b], [a, b])] += 1e3 * np.array([[1.0, -1.0], [-1.0, 1.0]])
+    axial, A = _free_free_chain(nf)
     A[axial[0], axial[0]] += 1e-5                      # the weak grounding spring
     rng = np.random.default_rng(17)
     S = np.zeros((nf, 1))
