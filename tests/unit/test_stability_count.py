@@ -4,14 +4,29 @@ count (blocked dsytrf of K + Kᵀ with its queried workspace, the full sign coun
 kept here) and against eigenvalues (numpy's eigvalsh / eigvals, an independent method), on random
 symmetric and nearly symmetric matrices of orders 1-600 (full and banded, singular and nearly singular,
 2x2 pivots) and on the tangents of watched rod solves (elastica, Bathe-Bolourchi bend, 3-D cantilever,
-clamped arch to its limit point, the ch. 6 tied arch)."""
+clamped arch to its limit point, the ch. 6 tied arch). Every count runs on both paths: the compiled
+one (module _stability_kernel: K + Kᵀ formed and factorised by scipy's dsytrf in one numba call) and the
+NumPy / f2py fallback (BENDACT_NO_NUMBA=1); the compiled factorisation equals f2py's pivot for pivot."""
 
 import numpy as np
 import pytest
 import scipy.sparse as sp
 from scipy.linalg import lapack
 
+from bendact_cli.mechanics.solvers import _stability_kernel as sk
 from bendact_cli.mechanics.solvers import stability as stab
+
+
+@pytest.fixture(params=["compiled", "numpy"])
+def count_path(request, monkeypatch):
+    """Each test on the compiled count and on the NumPy / f2py fallback (BENDACT_NO_NUMBA=1)."""
+    if request.param == "numpy":
+        monkeypatch.setenv("BENDACT_NO_NUMBA", "1")
+    else:
+        monkeypatch.delenv("BENDACT_NO_NUMBA", raising=False)
+        if sk.kernels() is None:
+            pytest.skip("numba not available")
+    return request.param
 
 
 def session5_count(K, zero_tol=stab.ZERO_PIVOT, skew_tol=stab.SKEW_TOL):
@@ -102,7 +117,7 @@ def random_family(rng):
                 yield f"skew {eps:g}", A @ A.T / n + (0.05 - 0.3 * (rep % 2)) * np.eye(n) + eps * (W - W.T)
 
 
-def test_counts_equal_the_session5_count_and_the_eigenvalues_on_random_matrices():
+def test_counts_equal_the_session5_count_and_the_eigenvalues_on_random_matrices(count_path):
     rng = np.random.default_rng(20261217)
     n_cases = n_eigen = 0
     for kind, K in random_family(rng):
@@ -119,7 +134,7 @@ def test_counts_equal_the_session5_count_and_the_eigenvalues_on_random_matrices(
     assert n_cases > 700 and n_eigen > 300
 
 
-def test_singular_and_non_finite_tangents():
+def test_singular_and_non_finite_tangents(count_path):
     for n in (1, 5, 70, 130):
         assert stab.critical_count(np.zeros((n, n))) == n
         K = np.eye(n)
@@ -137,7 +152,7 @@ def test_singular_and_non_finite_tangents():
 
 
 @pytest.mark.parametrize("order", ["C", "F"])
-def test_the_count_leaves_its_tangent_alone(order):
+def test_the_count_leaves_its_tangent_alone(order, count_path):
     rng = np.random.default_rng(3)
     for n in (20, 120):
         Ab = _banded(rng, n, 6)
@@ -149,17 +164,31 @@ def test_the_count_leaves_its_tangent_alone(order):
         assert np.array_equal(K, before)
 
 
-def test_band_filled_tangents_take_the_unblocked_factorisation(monkeypatch):
+def test_band_filled_tangents_take_the_unblocked_factorisation(monkeypatch, count_path):
     """The speed path (module docstring): rod-like band fill above LAPACK's block size -> lwork = n (the
     unblocked dsytf2); full matrices keep the blocked workspace; the count is the same either way."""
     seen = []
-    real = stab._dsytrf
+    if count_path == "numpy":
+        real = stab._dsytrf
 
-    def spy(a, **kw):
-        seen.append((a.shape[0], kw["lwork"]))
-        return real(a, **kw)
+        def spy(a, **kw):
+            seen.append((a.shape[0], kw["lwork"]))
+            return real(a, **kw)
 
-    monkeypatch.setattr(stab, "_dsytrf", spy)
+        monkeypatch.setattr(stab, "_dsytrf", spy)
+    else:
+        real = sk.kernels()
+
+        class Spy:
+            leaps = real.leaps
+
+            @staticmethod
+            def ldlt(K, *args):
+                out = real.ldlt(K, *args)
+                seen.append((K.shape[0], out[-1]))
+                return out
+
+        monkeypatch.setattr(sk, "kernels", lambda: Spy)
     rng = np.random.default_rng(5)
     n = 150
     Ab = _banded(rng, n, 8)
@@ -190,7 +219,7 @@ def _watched_tangents(solves):
     return seen
 
 
-def test_counts_on_the_tangents_of_watched_rod_solves():
+def test_counts_on_the_tangents_of_watched_rod_solves(count_path):
     """Tangents of real watched paths: dense and sparse, planar and 3-D, stable and through the bisection
     to a limit point (indefinite, near-singular states): the count equals the session-5 count; where the
     symmetric part's spectrum is clear of zero also the eigenvalues' count."""
@@ -219,7 +248,7 @@ def test_counts_on_the_tangents_of_watched_rod_solves():
     assert n_eigen > len(tangents) // 2
 
 
-def test_counts_on_the_ch6_tied_arch():
+def test_counts_on_the_ch6_tied_arch(count_path):
     """The ch. 6 analysis of the Table 28 d design (activation, three load cases): 102 free DoFs, band
     fill ~9 % (the unblocked path)."""
     from tests.verification.test_ch6_optimize import _ch6_problem, _table28d_genome
@@ -231,3 +260,112 @@ def test_counts_on_the_ch6_tied_arch():
     assert len(tangents) >= 3 and all(K.shape[0] > 64 for K, _ in tangents)
     for K, c in tangents:
         assert c == session5_count(K) == eigen_count(K) == 0
+
+
+# ------------------------------------------------------------ the compiled count against the f2py one
+def _f2py_factor(K, symmetrize):
+    """stability._dense_inertia's dsytrf call (the fallback): (ldu, ipiv, lwork)."""
+    Ks = K + K.T if symmetrize else np.asarray(K, float)
+    A = Ks.T if symmetrize and Ks.flags.c_contiguous else Ks
+    lw = stab._sytrf_lwork(A, K.shape[0])
+    ldu, ipiv, info = stab._dsytrf(A, lower=1, lwork=lw)
+    assert info >= 0
+    return ldu, ipiv, lw
+
+
+def _compiled_factor(K, symmetrize):
+    n = K.shape[0]
+    a = np.empty((n, n))
+    ipiv = np.empty(n, np.int32)
+    lw = max(int(lapack.dsytrf_lwork(n, lower=1)[0]), 1)
+    out = sk.kernels().ldlt(K, symmetrize, lw, stab.UNBLOCKED_FILL, a, ipiv)
+    return a.T, ipiv, out
+
+
+def _same_factorisation(K, symmetrize):
+    ldu, ipiv, lw = _f2py_factor(K, symmetrize)
+    cldu, cipiv, (info, one_by_one, finite, lo, hi, clw) = _compiled_factor(K, symmetrize)
+    d = np.diag(ldu)
+    assert clw == lw
+    assert np.array_equal(cipiv, ipiv)
+    assert np.array_equal(np.tril(cldu), np.tril(ldu), equal_nan=True)   # L and D, bit for bit
+    assert one_by_one == (ipiv.min() > 0)
+    assert finite == (not np.isnan(d).any())
+    if finite:
+        assert lo == d.min() and hi == d.max()
+
+
+def test_compiled_factorisation_is_f2pys_bit_for_bit():
+    """The compiled pass (K + Kᵀ into LAPACK's layout, fill estimate, dsytrf through cython_lapack) gives
+    the f2py call's L, D, pivots and workspace choice exactly, symmetrised or not, on the random family
+    (orders 1-600, full and band-filled, singular, 2x2 pivots), C- and F-ordered, and on non-finite K."""
+    if sk.kernels() is None:
+        pytest.skip("numba not available")
+    rng = np.random.default_rng(20261218)
+    n_cases = n_2x2 = 0
+    for kind, K in random_family(rng):
+        for sym in (True, False):
+            _same_factorisation(K, sym)
+            n_cases += 1
+        if K.shape[0] in (65, 150):
+            _same_factorisation(np.asfortranarray(K), True)
+        n_2x2 += int(lapack.dsytrf(K + K.T, lower=1)[1].min() < 0)
+    for n in (3, 70):
+        K = np.eye(n)
+        K[1, 0] = np.nan
+        _same_factorisation(K, True)
+        K[1, 0] = np.inf
+        with np.errstate(invalid="ignore"):
+            _same_factorisation(K, True)
+    assert n_cases > 1500 and n_2x2 > 100
+
+
+def test_compiled_and_fallback_counts_agree_on_near_singular_matrices(monkeypatch):
+    """Matrices whose lowest eigenvalue sits at the zero test (|d| <= 1e-13 max |d|) from both sides: the
+    counts (n₋, n₀, n₊) and min_pivot of the two paths are identical."""
+    if sk.kernels() is None:
+        pytest.skip("numba not available")
+    rng = np.random.default_rng(7)
+    for n in (4, 30, 90, 140):
+        q = np.linalg.qr(rng.standard_normal((n, n)))[0]
+        for rel in np.concatenate([[0.0], np.geomspace(1e-15, 1e-11, 13), -np.geomspace(1e-15, 1e-11, 5)]):
+            lam = np.exp(rng.uniform(-2.0, 0.0, n))
+            lam[: 1 + n // 20] = rel
+            K = (q * lam) @ q.T
+            K = K + 1e-3 * rel * (K - K.T)
+            monkeypatch.delenv("BENDACT_NO_NUMBA", raising=False)
+            a = stab.tangent_inertia(K)
+            monkeypatch.setenv("BENDACT_NO_NUMBA", "1")
+            b = stab.tangent_inertia(K)
+            assert a == b, (n, rel)
+
+
+def test_leap_test_compiled_equals_numpy(monkeypatch):
+    """stability.leaps: the compiled norms are NumPy's einsum norms bit for bit (two nodes and more; one
+    node stays on NumPy), so the decision is the same, at the thresholds too."""
+    k = sk.kernels()
+    if k is None:
+        pytest.skip("numba not available")
+    rng = np.random.default_rng(11)
+    decided = set()
+    for trial in range(3000):
+        n = int(rng.integers(2, 60))
+        D = rng.standard_normal((6, n)) * 10.0 ** rng.uniform(-3, 0)
+        if trial % 3 == 0:   # a node exactly at a threshold (or 1 ulp either side)
+            j = int(rng.integers(n))
+            rows = slice(3, 6) if trial % 2 else slice(0, 3)
+            cap = stab.LEAP_ROTATION if trial % 2 else stab.LEAP_TRANSLATION * 2.0
+            v = D[rows, j] / np.linalg.norm(D[rows, j]) * cap
+            D[rows, j] = v * (1.0 + (trial % 5 - 2) * 1e-16)
+        w, u, leap = k.leaps(D, stab.LEAP_ROTATION, stab.LEAP_TRANSLATION * 2.0)
+        assert w == np.sqrt(np.einsum("in,in->n", D[3:], D[3:])).max(initial=0.0)
+        assert u == np.sqrt(np.einsum("in,in->n", D[:3], D[:3])).max(initial=0.0)
+        monkeypatch.setenv("BENDACT_NO_NUMBA", "1")
+        ref = stab.leaps(D, 2.0)
+        monkeypatch.delenv("BENDACT_NO_NUMBA")
+        assert stab.leaps(D, 2.0) == ref == leap
+        decided.add(ref)
+    assert decided == {True, False}
+    D = np.zeros((6, 3))
+    D[4, 1] = np.nan
+    assert stab.leaps(D, 1.0) is False and k.leaps(D, 0.2, 0.05)[0] != k.leaps(D, 0.2, 0.05)[0]

@@ -95,6 +95,8 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.linalg import lapack
 
+from bendact_cli.mechanics.solvers import _stability_kernel as _sk
+
 __all__ = ["Inertia", "CriticalPoint", "tangent_inertia", "critical_count", "skew_ratio", "SKEW_TOL", "lowest_mode", "classify_critical_point",
            "jump_ratio", "LEAP_ROTATION", "LEAP_TRANSLATION", "locate_critical_point", "JUMP_RATIO",
            "NEAR_CRITICAL_COMPLIANCE", "BIFURCATION_SHARE", "ZERO_PIVOT", "NEAR_CRITICAL", "leaps",
@@ -180,9 +182,10 @@ def _sytrf_lwork(Ks: np.ndarray, n: int) -> int:
 
 
 def _dense_inertia(Ks: np.ndarray, zero_tol: float, overwrite: bool = False, symmetric: bool = False) -> Inertia:
-    """Bunch-Kaufman inertia of the lower triangle of Ks (n, n). ``symmetric``: Ks is exactly symmetric
-    (K + Kᵀ), so its transpose, a Fortran-ordered view of the same matrix, goes to LAPACK without the
-    copy f2py makes of a C-ordered array (same numbers, same pivots)."""
+    """Bunch-Kaufman inertia of the lower triangle of Ks (n, n), f2py's dsytrf (the NumPy fallback of
+    :func:`_compiled_inertia`). ``symmetric``: Ks is exactly symmetric (K + Kᵀ), so its transpose, a
+    Fortran-ordered view of the same matrix, goes to LAPACK without the copy f2py makes of a C-ordered
+    array (same numbers, same pivots)."""
     n = Ks.shape[0]
     if n == 0:
         return Inertia(0, 0, 0, 1.0, "ldlt")
@@ -191,6 +194,33 @@ def _dense_inertia(Ks: np.ndarray, zero_tol: float, overwrite: bool = False, sym
     ldu, ipiv, info = _dsytrf(Ks, lower=1, lwork=_sytrf_lwork(Ks, n), overwrite_a=int(overwrite))
     if info < 0:   # pragma: no cover - illegal argument: cannot happen with a square float array
         raise ValueError(f"dsytrf: illegal argument {-info}")
+    return _pivot_inertia(ldu, ipiv, zero_tol)
+
+
+def _compiled_inertia(kernel, K: np.ndarray, zero_tol: float, symmetrize: bool) -> Inertia:
+    """:func:`_dense_inertia` of K + Kᵀ (``symmetrize``) or of K (n, n) in one compiled call (module
+    ``_stability_kernel``: the symmetric part formed into LAPACK's layout, the same fill estimate and
+    workspace, scipy's dsytrf, the stable-case test): the same pivots, so the same inertia."""
+    n = K.shape[0]
+    if n == 0:
+        return Inertia(0, 0, 0, 1.0, "ldlt")
+    lw = _SYTRF_LWORK.get(n)
+    if lw is None:
+        lw = _SYTRF_LWORK[n] = max(int(_dsytrf_lwork(n, lower=1)[0]), 1)
+    a = np.empty((n, n))
+    ipiv = np.empty(n, np.int32)
+    info, one_by_one, finite, lo, hi, _ = kernel.ldlt(K, symmetrize, lw, UNBLOCKED_FILL, a, ipiv)
+    if info < 0:   # pragma: no cover - illegal argument: cannot happen with a square float array
+        raise ValueError(f"dsytrf: illegal argument {-info}")
+    if one_by_one and finite and lo > zero_tol * hi:   # the stable case (below: the same test)
+        return Inertia(0, 0, n, float(lo / hi), "ldlt")
+    return _pivot_inertia(a.T, ipiv, zero_tol)   # (a.T: LAPACK's Fortran-ordered L D Lᵀ)
+
+
+def _pivot_inertia(ldu: np.ndarray, ipiv: np.ndarray, zero_tol: float) -> Inertia:
+    """Inertia of D of dsytrf's lower-storage factorisation: ``ldu`` (n, n) (D on the diagonal, the 2x2
+    blocks' off-diagonal entries below it), ``ipiv`` (n,) LAPACK's pivot indices."""
+    n = ldu.shape[0]
     # D: 1x1 pivots where ipiv > 0; 2x2 blocks at k, k+1 where ipiv[k] = ipiv[k+1] < 0 (lower storage);
     # each block contributes its two eigenvalues (closed form of a symmetric 2x2 matrix)
     diag = ldu.diagonal()
@@ -221,6 +251,9 @@ def tangent_inertia(K, *, zero_tol: float = ZERO_PIVOT, symmetrize: bool = True)
     Cost: one factorisation (about that of the Newton solve on the same matrix)."""
     if not sp.issparse(K):
         K = np.asarray(K, float)
+        kernel = _sk.kernels() if K.ndim == 2 else None
+        if kernel is not None:
+            return _compiled_inertia(kernel, K, zero_tol, symmetrize)
         # K + Kᵀ (not halved: the inertia is scale-free), a fresh array the factorisation may overwrite
         return _dense_inertia(K + K.T if symmetrize else K, zero_tol, overwrite=symmetrize, symmetric=symmetrize)
     Ks = _symmetric_part(K) if symmetrize else K
@@ -235,7 +268,7 @@ def tangent_inertia(K, *, zero_tol: float = ZERO_PIVOT, symmetrize: bool = True)
     if lu is not None and np.array_equal(lu.perm_r, lu.perm_c):
         return _pivot_signs(lu.U.diagonal(), "superlu", zero_tol)
     if n <= DENSE_FALLBACK:
-        return _dense_inertia(Ks.toarray(), zero_tol)
+        return tangent_inertia(Ks.toarray(), zero_tol=zero_tol, symmetrize=False)
     return Inertia(0, n, 0, 0.0, "superlu")   # could not factor symmetrically: report as singular
 
 
@@ -512,6 +545,10 @@ NEAR_CRITICAL = 0.2
 def leaps(D, extent: float) -> bool:
     """An increment D (6, n) (translations [m], spins [rad]) beyond the trust region of a watched step:
     a spin above ``LEAP_ROTATION`` or a translation above ``LEAP_TRANSLATION`` x ``extent`` [m]."""
+    # (compiled: the same sums in one pass; one node: einsum sums its single column in another order)
+    k = _sk.kernels() if type(D) is np.ndarray and D.ndim == 2 and D.shape[0] == 6 and D.shape[1] > 1 else None
+    if k is not None and D.dtype == np.float64:
+        return bool(k.leaps(D, LEAP_ROTATION, LEAP_TRANSLATION * extent)[2])
     umax = np.sqrt(np.einsum("in,in->n", D[:3], D[:3])).max(initial=0.0)
     wmax = np.sqrt(np.einsum("in,in->n", D[3:], D[3:])).max(initial=0.0)
     return bool(wmax > LEAP_ROTATION or umax > LEAP_TRANSLATION * extent)
