@@ -661,6 +661,10 @@ PLAIN_NEWTON = True
 #: its LU) — the load cases of a staged analysis start from one state (see :func:`_watch_start_key`)
 _WATCH_START = [None]
 
+#: certify's jump test Δf·Δu skips the log of the frames when no load increment acts on a spin (the same
+#: ratio: tests/unit/test_watch_costs.py compares both); False takes it always
+SKIP_IDLE_SPINS = True
+
 
 def _watch_start_key(model, free6, x, F):
     """Key of a watched path's start: its element groups (the objects, when all are frozen dataclasses —
@@ -1198,7 +1202,14 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             return (f"the tangent's inertia changed ({n_end} negative/zero eigenvalues, "
                     f"{n_stable} on the stable path)"), comp
         if n_stable == 0 and comp_from is not None:
-            du = pat.reduce(np.vstack([x - x_done_of[0], rot.logm_so3(np.einsum("ijn,kjn->ikn", F, x_done_of[1]))]))
+            if spin_work:
+                du = pat.reduce(np.vstack([x - x_done_of[0], rot.logm_so3(np.einsum("ijn,kjn->ikn", F, x_done_of[1]))]))
+            else:
+                # no load increment on a spin: Δf·Δu takes no rotation, whose entries meet zeros of Δf
+                # (finite, converged frames: ±0 terms, the same sum), so the frames' log is not taken
+                d6 = np.zeros((6, model.n_nodes))
+                np.subtract(x, x_done_of[0], out=d6[:3])
+                du = pat.reduce(d6)
             dlam = t - t_from
             ratio = stab.jump_ratio(dlam * dp, du, dlam * comp_from, dlam * comp,
                                     None if comp_start is None else dlam * comp_start)
@@ -1227,6 +1238,8 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         return (not why), ((x, F, comp) if not why else None)
 
     if watch:
+        # load increments on spins: certify's Δf·Δu takes the rotations
+        spin_work = not SKIP_IDLE_SPINS or bool(dloads[3:].any())
         x_i, F_i = impose(0.0, x_start, F_start)
         # the load cases of a staged analysis start from one state on the same element groups: the
         # start's internal forces, tangent, inertia and LU of the latest watched path are reused
