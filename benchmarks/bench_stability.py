@@ -9,10 +9,12 @@
 
 4. ``--counts``: the cost of one inertia count of the watch (``stability.critical_count`` on the tangents
    the watch counts: elastica, Bathe-Bolourchi bend, 3-D cantilevers, the ch. 6 arch) and of watched
-   solves, session 6's count against session 5's (blocked dsytrf with the workspace queried per call,
-   a C-ordered copy for f2py, the full sign count of D: ``session5_dense_inertia`` below, patched in for
-   the "before" runs, interleaved with the "after" runs); recorded in its own RESULTS.md section unless
-   ``--no-record``.
+   solves, session 7's watch against session 6's in the same process (interleaved): "before" = the
+   NumPy / f2py count (K + Kᵀ temporary, f2py dsytrf, the NumPy tests on D) and leap test and the jump
+   test with the frames' log always taken (``stability._sk.kernels`` off, ``bordered.SKIP_IDLE_SPINS``
+   False: what session 6 ran), "after" = the compiled count and leap test (``_stability_kernel``) and
+   the jump test without the frames' log when no load acts on a spin; recorded in its own RESULTS.md
+   section unless ``--no-record``.
 
 Best of REPEAT CPU times (watched and unwatched runs alternate; wall times for the critical point), BLAS threads limited to 1. Run: ``.venv/bin/python benchmarks/bench_stability.py``
 (prints a Markdown table to paste into RESULTS.md); ``... bench_stability.py --counts [--no-record]``.
@@ -143,46 +145,21 @@ def main():
     print("\n".join(lines))
 
 
-def session5_dense_inertia(K, *, zero_tol: float = stab.ZERO_PIVOT, symmetrize: bool = True):
-    """stability.tangent_inertia as session 5 left it for dense K (sparse K: today's, unchanged path)."""
-    from scipy.linalg import lapack
-    if sp.issparse(K):
-        return _current_inertia(K, zero_tol=zero_tol, symmetrize=symmetrize)
-    K = np.asarray(K, float)
-    Ks = K + K.T if symmetrize else K
-    n = Ks.shape[0]
-    if n == 0:
-        return stab.Inertia(0, 0, 0, 1.0, "ldlt")
-    lwork = int(lapack.dsytrf_lwork(n, lower=1)[0])
-    ldu, ipiv, info = lapack.dsytrf(Ks, lower=1, lwork=max(lwork, 1), overwrite_a=int(symmetrize))
-    diag = np.diag(ldu).copy()
-    if not np.all(np.isfinite(diag)):
-        return stab.Inertia(0, n, 0, 0.0, "ldlt")
-    eig = diag.copy()
-    neg = ipiv < 0
-    if np.any(neg):
-        idx = np.arange(n)
-        run_start = np.maximum.accumulate(np.where(neg, 0, idx + 1))
-        k = np.flatnonzero(neg & ((idx - run_start) % 2 == 0) & (idx + 1 < n))
-        a, b, c = diag[k], ldu[k + 1, k], diag[k + 1]
-        mean, rad = 0.5 * (a + c), np.hypot(0.5 * (a - c), b)
-        eig[k], eig[k + 1] = mean - rad, mean + rad
-    big = float(np.max(np.abs(eig)))
-    small = np.abs(eig) <= zero_tol * big if big > 0 else np.ones(n, bool)
-    nneg = int(np.sum((eig < 0) & ~small))
-    zero = int(np.sum(small))
-    return stab.Inertia(nneg, zero, n - nneg - zero, float(np.min(np.abs(eig)) / big) if big > 0 else 0.0, "ldlt")
+from bendact_cli.mechanics.solvers import _stability_kernel as _sk  # noqa: E402
+from bendact_cli.mechanics.solvers import bordered as _bordered  # noqa: E402
 
-
-_current_inertia = stab.tangent_inertia
+_KERNELS = _sk.kernels
 
 
 def _session(which: str):
-    stab.tangent_inertia = session5_dense_inertia if which == "before" else _current_inertia
+    """"before": session 6's watch (NumPy / f2py count and leap test, the frames' log always taken in the
+    jump test); "after": today's."""
+    _sk.kernels = (lambda: None) if which == "before" else _KERNELS
+    _bordered.SKIP_IDLE_SPINS = which != "before"
 
 
 def _interleaved(fn, repeat: int, inner: int = 1, off_fn=None):
-    """Best CPU times per call [s] of fn with session 5's and with today's count (and of off_fn, the
+    """Best CPU times per call [s] of fn with session 6's and with today's watch (and of off_fn, the
     unwatched run, when given: inf otherwise), alternated."""
     best = {"before": np.inf, "after": np.inf, "off": np.inf}
     try:
@@ -252,10 +229,12 @@ def counts(record: bool = True):
              f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {platform.machine()}, Python "
              f"{platform.python_version()}, 1 BLAS thread, load average {os.getloadavg()[0]:.1f})", "",
              "One `stability.critical_count` (the watch's count: n₋ + n₀ of K_s, the eigenvalues of K when K_s is "
-             "indefinite and K materially skew) on the last tangent each path counts, session 5's dense inertia "
-             "(blocked dsytrf, workspace queried per call, f2py copy of K + Kᵀ, full sign count) against today's "
-             "(unblocked Bunch-Kaufman for band-filled tangents, no copy, stable case off min/max of D); CPU time, "
-             "best of interleaved runs. Then whole watched solves with either count patched in, and unwatched.", "",
+             "indefinite and K materially skew) on the last tangent each path counts, session 6's dense inertia "
+             "(K + Kᵀ temporary, f2py dsytrf, fill estimate and tests on D in NumPy: the BENDACT_NO_NUMBA=1 path) "
+             "against today's (one compiled call: K + Kᵀ into LAPACK's layout, the fill estimate, scipy's dsytrf "
+             "through cython_lapack, the stable-case test; the same pivots bit for bit); CPU time, best of "
+             "interleaved runs. Then whole watched solves with session 6's and today's watch (count, leap test, "
+             "jump test), and unwatched.", "",
              "| tangent of | free DoFs | storage, fill | counts per solve | before [µs] | after [µs] | speed-up |",
              "| --- | ---: | --- | ---: | ---: | ---: | ---: |"]
     for name, (K, per_solve) in tangents.items():

@@ -81,7 +81,12 @@ order of the floating-point sums of the trailing update differs, so the pivots a
 (measured on rod tangents: within 5e-14 of the largest) and the count can differ only where a
 pivot lies within rounding of zero or of the zero test — an exactly singular K_s, whose n₋/n₀
 split is round-off whatever the factorisation. A stable state (1x1 pivots, all positive, none
-small) is read off min/max of D without the full sign count.
+small) is read off min/max of D without the full sign count. With numba (module
+``_stability_kernel``) the count is one compiled call: K + Kᵀ written straight into LAPACK's layout,
+the fill estimate, scipy's own dsytrf (through ``scipy.linalg.cython_lapack``, with the same
+workspace size: the same pivots bit for bit as the f2py call of the fallback, tests/unit/
+test_stability_count.py) and the stable-case test (about half the cost at 27-120 DoFs:
+benchmarks/bench_stability.py --counts); ``BENDACT_NO_NUMBA=1`` or no numba: the f2py path.
 """
 
 from __future__ import annotations
