@@ -241,6 +241,8 @@ def test_counts_on_the_tangents_of_watched_rod_solves(count_path):
     n_eigen = 0
     for K, c in tangents:
         assert c == session5_count(K)
+        if count_path == "compiled":   # the rod tangents' factorisation: f2py's, bit for bit
+            _same_factorisation(K, True)
         ws = np.linalg.eigvalsh(K + K.T)
         if np.min(np.abs(ws)) > 1e-9 * np.max(np.abs(ws)):
             assert c == eigen_count(K)
