@@ -355,26 +355,42 @@ class Model:
 
     def characteristic_length(self) -> float:
         """Mean element chord of the initial geometry [m] (scales moments to forces in norms)."""
-        if "lc" not in self._cache:
-            # the chords of all groups in one gather (the groups' order: the same lengths, the same mean)
+        lc = self._cache.get("lc")
+        if lc is None:
+            # the chords of all groups in one gather (the groups' order: the same lengths, the same mean);
+            # the compiled chord loop sums d·d as einsum("in,in->n") does, and np.mean is the pairwise
+            # sum (np.add.reduce) over the count: the same numbers at a fifth of the calls (every stage
+            # and path makes a new Model, so this runs once per solve)
             nodes = [nd for nd in (np.asarray(g.nodes) for g in self.groups) if nd.shape[1]]
             if nodes:
                 nd = nodes[0] if len(nodes) == 1 else np.concatenate(nodes, axis=1)
-                d = self.positions.take(nd[1], axis=1) - self.positions.take(nd[0], axis=1)
-                lc = float(np.mean(np.sqrt(np.einsum("in,in->n", d, d))))
+                k = _kk.kernels()
+                if k is not None:
+                    lengths = np.empty(nd.shape[1])
+                    k.chords(np.ascontiguousarray(self.positions), np.ascontiguousarray(nd[0], dtype=np.intp),
+                             np.ascontiguousarray(nd[1], dtype=np.intp), lengths)
+                else:
+                    d = self.positions.take(nd[1], axis=1) - self.positions.take(nd[0], axis=1)
+                    lengths = np.sqrt(np.einsum("in,in->n", d, d))
+                lc = float(np.add.reduce(lengths)) / lengths.size
             else:
                 lc = 1.0
-            self._cache["lc"] = lc if lc > 0 else 1.0
-        return self._cache["lc"]
+            lc = lc if lc > 0 else 1.0
+            self._cache["lc"] = lc
+        return lc
 
     # ------------------------------------------------------------------ prescribed states
     def target_positions(self, x_start) -> np.ndarray:
         """Positions (3, n) at full prescribed motion: held translations at their targets."""
         x = np.array(x_start, dtype=float, copy=True)
-        held = self.held_dofs()[:3]
-        pp = self.prescribed_positions
-        m = held & np.isfinite(pp)
-        x[m] = pp[m]
+        # (the held translations with a finite target and their targets, once per model: its holds and
+        # targets never change)
+        kept = self._cache.get("held_targets")
+        if kept is None:
+            m = self.held_dofs()[:3] & np.isfinite(self.prescribed_positions)
+            kept = self._cache["held_targets"] = (m, self.prescribed_positions[m], bool(m.any()))
+        if kept[2]:
+            x[kept[0]] = kept[1]
         return x
 
     def target_frames(self, frames_start) -> np.ndarray:

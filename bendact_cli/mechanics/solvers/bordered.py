@@ -769,7 +769,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     F_start = np.array(frames0, float, copy=True)
     held6 = model.held_dofs()
     free6 = model.free_dofs()   # (read-only, kept by the model: ~held6)
-    pat = _Pattern(model, free6)
+    pat = _Pattern.of(model, free6)   # (kept on the model for its next solves)
     Lc = model.characteristic_length()
     x_target = model.target_positions(x_start)
     fh = _prescribed_frame_nodes(model)
@@ -874,8 +874,10 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         """(f_int (6, n), scale) at (x, F): the memo's when x, F are its arrays (``compare``: or equal
         to them, the first measure of a path) under the same parameters."""
         x0, F0, key0, out = forces_of
+        # (``compare``: the same bits — an equal state with a zero of the other sign is measured afresh)
         if out is not None and key0 == par_at[0] and (
-                (x0 is x and F0 is F) or (compare and np.array_equal(x0, x) and np.array_equal(F0, F))):
+                (x0 is x and F0 is F) or (compare and x0.shape == x.shape and F0.shape == F.shape
+                                          and x0.tobytes() == x.tobytes() and F0.tobytes() == F.tobytes())):
             return out
         out = model.internal_forces(x, F, return_scale=True)
         forces_of[:] = [x, F, par_at[0], out]
@@ -1295,10 +1297,13 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                 # start goes to Newton
                 pt = loads_at(t)
                 pt_max = load_maxima(pt)
+                # (the last converged state first: with the held DoFs where they were, it is the memo's
+                # state, the last iterate of the step before — its internal forces are not recomputed;
+                # not after a hook, which may have changed that state in place)
+                last_s = impose(t, x_done, F_done)
+                last_m = measure(*last_s, pt, pt_max, compare=on_step is None)
                 sec = impose(t, xs, Fs)
                 sec_m = measure(*sec, pt, pt_max)
-                last_s = impose(t, x_done, F_done)
-                last_m = measure(*last_s, pt, pt_max)
                 if _merit(last_m[1], Lc) < _merit(sec_m[1], Lc):
                     xs, Fs, start = x_done, F_done, last_s + last_m
                 else:
@@ -1428,8 +1433,15 @@ def _history(rows, negative_marks, negative: bool, extra: dict) -> dict:
     """The history columns (arrays, one entry per iterate) of the rows (step, load_factor, residual_norm,
     target_error, line_search_alpha), ``negative_eigenvalues`` (when ``negative``: NaN but at the rows of
     ``negative_marks`` (row, count)) and the ``extra`` columns (lists) of ``record``."""
-    cols = list(zip(*rows)) if rows else [()] * len(_COLUMNS)
-    out = {k: np.asarray(c if rows else []) for k, c in zip(_COLUMNS, cols)}
+    if rows:
+        # (one conversion of the rows, its transpose copied: contiguous columns; the step numbers, ints,
+        # are exact in floats and go back to int64, np.asarray's type of a column of ints)
+        cols = np.array(rows, dtype=float).T.copy()
+        out = {"step": cols[0].astype(np.int64)}
+        for i, k in enumerate(_COLUMNS[1:], 1):
+            out[k] = cols[i]
+    else:
+        out = {k: np.asarray([]) for k in _COLUMNS}
     if negative:
         neg = np.full(len(rows), np.nan) if rows else np.asarray([])
         for i, c in negative_marks:

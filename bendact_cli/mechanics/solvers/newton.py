@@ -136,6 +136,22 @@ class _Pattern:
         self.dense = self.nf <= DENSE_LIMIT
         self.groups = [(g,) + ix for g, ix in zip(groups, index)]
 
+    @classmethod
+    def of(cls, model, free):
+        """The pattern of ``model`` with the free DoFs ``free`` (6, n) bool, kept on the model (its
+        ``_cache``) for its next solves: the same object while ``free`` is the same array (the model's
+        read-only ``free_dofs()``) and ``DENSE_LIMIT`` the same (its groups never change)."""
+        cache = getattr(model, "_cache", None)
+        if cache is None:
+            return cls(model, free)
+        kept = cache.get("pattern")
+        if kept is not None and kept[0] is free and kept[1] == DENSE_LIMIT:
+            return kept[2]
+        pat = cls(model, free)
+        if not free.flags.writeable:   # (an array the caller may change in place is not a key)
+            cache["pattern"] = (free, DENSE_LIMIT, pat)
+        return pat
+
     @staticmethod
     def _build(n, free, groups):
         flat_free = np.asarray(free, bool).T.ravel()    # node-major: 6 k + d
@@ -418,27 +434,56 @@ def roundoff_floor(model, x) -> float:
 
 
 _EPS = float(np.finfo(float).eps)
-#: (groups, n_nodes, k_max) of the latest model whose groups are all frozen dataclasses (their data are
-#: replaced only by making new groups): the stages and load cases of a staged analysis, and repeated
-#: solves, share their element groups
-_STIFFNESS_MAX = [None]
+#: (n_nodes, id of each group) -> (the groups, k_max) of models whose groups are all frozen dataclasses
+#: (their data are replaced only by making new groups): the stages and load cases of a staged analysis,
+#: and repeated solves, share their element groups
+_STIFFNESS_MAX: dict = {}
+_STIFFNESS_MAX_SIZE = 16
 
 
 def _translation_stiffness_max(model) -> float:
-    """max of ``model.nodal_stiffness()[:3]`` [N/m] (0 without elements), kept for the latest set of
-    frozen element groups (their identities and the node count: the same assembled stiffness)."""
-    groups = tuple(model.groups)
+    """max of ``model.nodal_stiffness()[:3]`` [N/m] (0 without elements), kept while the element groups
+    are the same frozen groups (their identities and the node count: the same assembled stiffness).
+
+    A solver wrapper (``ParametricGroup``, ``ActiveDofTangent``) counts as the group it delegates to at
+    the call (its ``current`` / ``group``: ``nodal_stiffness`` is that group's), so a jack's stage is kept
+    until ``set_parameters`` replaces its group. Kept on the model (its ``_cache``, checked against the
+    groups' identities) and in a small table across models (the stages and load cases of a staged
+    analysis, and repeated solves, share their element groups; the table holds the groups, so their ids
+    stay unique while kept)."""
+    groups = tuple(_stiffness_owner(g) for g in model.groups)
     n = model.n_nodes
     frozen = all(getattr(getattr(type(g), "__dataclass_params__", None), "frozen", False) for g in groups)
+    cache = getattr(model, "_cache", None)
     if frozen:
-        kept = _STIFFNESS_MAX[0]   # (one read: the slot may be replaced meanwhile by another thread)
-        if kept is not None and kept[1] == n and len(kept[0]) == len(groups) \
-                and all(a is b for a, b in zip(kept[0], groups)):
-            return kept[2]
-    k = float(model.nodal_stiffness()[:3].max(initial=0.0))
-    if frozen:
-        _STIFFNESS_MAX[0] = (groups, n, k)
-    return k
+        kept = None if cache is None else cache.get("kmax")
+        if kept is not None and len(kept[0]) == len(groups) and all(a is b for a, b in zip(kept[0], groups)):
+            return kept[1]
+        key = (n,) + tuple(id(g) for g in groups)
+        hit = _STIFFNESS_MAX.get(key)   # (one read: the table may change meanwhile in another thread)
+        if hit is not None and all(a is b for a, b in zip(hit[0], groups)):
+            k = hit[1]
+        else:
+            k = float(model.nodal_stiffness()[:3].max(initial=0.0))
+            if len(_STIFFNESS_MAX) >= _STIFFNESS_MAX_SIZE:
+                _STIFFNESS_MAX.pop(next(iter(_STIFFNESS_MAX)), None)
+            _STIFFNESS_MAX[key] = (groups, k)
+        if cache is not None:
+            cache["kmax"] = (groups, k)
+        return k
+    return float(model.nodal_stiffness()[:3].max(initial=0.0))
+
+
+def _stiffness_owner(g):
+    """The group whose ``nodal_stiffness`` a solver wrapper returns (itself for any other group)."""
+    bo = _bordered()
+    while True:
+        if type(g) is bo.ParametricGroup:
+            g = g.__dict__["current"]
+        elif type(g) is bo.ActiveDofTangent:
+            g = g.__dict__["group"]
+        else:
+            return g
 
 
 class _AtFloor(float):
@@ -580,7 +625,16 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
     marks = [v / lam_last for v in levels]
     gaps = [b - a for a, b in zip([0.0] + marks[:-1], marks)]   # (the numbers of np.diff)
     loads = model.nodal_loads
-    path = bordered.BorderedPath(model=model, loads_start=np.zeros_like(loads), loads_end=lam_last * loads,
+    # (solve_path only reads the path's loads: the zero start kept on the model, read-only, and the loads
+    # themselves when the last level is 1 — 1.0 x loads, the same numbers)
+    cache = getattr(model, "_cache", None)
+    zero = None if cache is None else cache.get("zero_loads")
+    if zero is None or zero.shape != loads.shape:
+        zero = np.zeros_like(loads)
+        zero.flags.writeable = False
+        if cache is not None:
+            cache["zero_loads"] = zero
+    path = bordered.BorderedPath(model=model, loads_start=zero, loads_end=loads if lam_last == 1.0 else lam_last * loads,
                                  target_start=_EMPTY, target_end=_EMPTY, unknowns_start=_EMPTY)
 
     # the curve length of every iterate is taken after the solve, in one pass over all of them (the
@@ -608,7 +662,8 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
         if not record_energy:
             rh["strain_energy"] = np.full(len(iterates), np.nan)
     hist = {k: rh[k] if k == "step" else np.asarray(rh[k], float) for k in _KEYS if k in rh}
-    hist["load_factor"] = hist["load_factor"] * lam_last
+    if lam_last != 1.0:   # (x 1.0: the same numbers)
+        hist["load_factor"] = hist["load_factor"] * lam_last
     lam = float(res.load_factor) * lam_last
     status, message = res.status, res.message
     if res.status == 0:
@@ -631,7 +686,7 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
                    f"{res.failure}; last converged load factor {lam:.4g}")
     # Model.reactions at the returned state, from the internal forces solve_path has there
     reactions = res.internal_forces - lam * loads
-    reactions[~model.held_dofs()] = 0.0
+    reactions[model.free_dofs()] = 0.0   # (the model's ~held_dofs(), kept)
     return SolverResult(x=res.x, frames=res.frames, success=status == 0, status=status, message=message,
                         iterations=res.iterations, history=hist, reactions=reactions,
                         snapshots=[sn for sn, t in zip(res.snapshots, res.snapshot_t) if t in marks],
