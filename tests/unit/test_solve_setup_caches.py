@@ -259,3 +259,49 @@ def test_a_model_solved_again_gives_the_same_result():
             assert np.asarray(first.history[k]).tobytes() == np.asarray(second.history[k]).tobytes(), k
         # the model's loads are not changed by the solves (the path reads them as its end loads)
         assert model.nodal_loads.tobytes() == loads.tobytes()
+
+
+def test_floor_follows_the_state_it_is_taken_at():
+    model = _cantilever(6)
+    x = model.positions
+    f1 = roundoff_floor(model, x)
+    assert roundoff_floor(model, x) == f1
+    x2 = x + 50.0    # farther from the origin: a larger |x|max, a larger floor
+    f2 = roundoff_floor(model, x2)
+    k = nw._translation_stiffness_max(model)
+    assert f2 == 10.0 * nw._EPS * k * float(np.abs(x2).max()) > f1
+    x3 = x.copy()
+    x3[0, -1] = 7.0                     # one entry changed in a copy of equal shape
+    assert roundoff_floor(model, x3) == 10.0 * nw._EPS * k * 7.0
+    assert roundoff_floor(model, x) == f1
+
+
+def _twisted_rod(n_el=8, twist=0.4):
+    """A rod clamped at node 0 whose end node is driven to a twisted frame and a shorter chord."""
+    from bendact_cli.mechanics import rotations as rot
+    model = _cantilever(n_el)
+    end = rot.rotation_about_axis((1.0, 0.0, 0.0), twist) @ rot.rotation_about_axis((0.0, 0.0, 1.0), 0.3)
+    fixed = model.fixed.copy()
+    fixed[:, n_el] = True
+    return model.with_fixed(fixed).with_prescribed(positions={n_el: (1.8, 0.2, 0.0)}, frames={n_el: end})
+
+
+def test_frame_travel_kept_per_start_frames():
+    """A model solved from two starts (the prescribed frames' travel, kept for the first, is taken afresh
+    for the second): each result equals that of a fresh copy of the model from the same start."""
+    from bendact_cli.mechanics import rotations as rot
+    model = _twisted_rod()
+    F0 = model.frames
+    F1 = np.einsum("ij,jkn->ikn", rot.rotation_about_axis((0.0, 0.0, 1.0), 0.05), F0)
+    for start in (F0, F1, F0):
+        got = solve_newton(model, model.positions, start, record_energy=False, load_steps=2)
+        fresh = model.with_loads(model.nodal_loads)          # a new Model: nothing kept
+        ref = solve_newton(fresh, fresh.positions, start, record_energy=False, load_steps=2)
+        assert got.success and ref.success, (got.message, ref.message)
+        assert got.iterations == ref.iterations and got.message == ref.message
+        assert got.x.tobytes() == ref.x.tobytes() and got.frames.tobytes() == ref.frames.tobytes()
+        assert got.reactions.tobytes() == ref.reactions.tobytes()
+    # the two starts end at the same prescribed end frame, reached along different travels
+    r0 = solve_newton(model, model.positions, F0, record_energy=False, load_steps=2)
+    r1 = solve_newton(model, model.positions, F1, record_energy=False, load_steps=2)
+    np.testing.assert_allclose(r0.frames[:, :, -1], r1.frames[:, :, -1], atol=1e-12)

@@ -774,8 +774,19 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     x_target = model.target_positions(x_start)
     fh = _prescribed_frame_nodes(model)
     if fh.any():   # (most paths prescribe no frame: no log of an empty batch, ~20 µs)
-        v_frames = rot.logm_so3(np.einsum("ikn,jkn->ijn", model.prescribed_frames[:, :, fh], F_start[:, :, fh]))
+        # (kept on the model for the start frames it was taken at, as bytes: a model solved again from
+        # the same state; its prescribed frames never change)
+        F_fh = F_start[:, :, fh]
+        kept = model._cache.get("frame_travel") if hasattr(model, "_cache") else None
+        if kept is not None and kept[0] == F_fh.tobytes():
+            v_frames = kept[1]
+        else:
+            v_frames = rot.logm_so3(np.einsum("ikn,jkn->ijn", model.prescribed_frames[:, :, fh], F_fh))
+            v_frames.flags.writeable = False   # (only read: shared with the model's next solves)
+            if hasattr(model, "_cache"):
+                model._cache["frame_travel"] = (F_fh.tobytes(), v_frames)
     else:
+        F_fh = None
         v_frames = np.zeros((3, 0))
     floor = roundoff_floor(model, x_target)
     mu0 = np.asarray(path.unknowns_start, float).reshape(m)
@@ -823,7 +834,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     # that start from zero have no moments to judge)
     watch = (stability == "stop" and m == 0 and pat.nf > 0) or (
         stability == "auto" and m == 0 and path.set_parameters is None and pat.nf > 0
-        and bool(np.any(dp != 0.0))
+        and bool(dp.any())   # (np.any(dp != 0.0): NaN counts, -0.0 does not)
         and not stab.prescribed_motion(x_start, x_target, held6, v_frames, Lc)
         and (not loads_start[3:].any() or stab.conservative_moments(loads_start, free6))
         and (not path.loads_end[3:].any() or stab.conservative_moments(path.loads_end, free6)))
@@ -842,7 +853,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     moves_held = bool(held_t.any())
     x_held0 = x_start[held_t]
     x_travel = (x_target - x_start)[held_t]
-    F_held0 = F_start[:, :, fh] if fh.any() else None
+    F_held0 = F_fh   # (F_start[:, :, fh], None without prescribed frames)
 
     def impose(t, x, F):
         """(x, F) copies with the held DoFs at the path parameter t (impose_prescribed)."""

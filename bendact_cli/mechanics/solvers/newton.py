@@ -429,8 +429,19 @@ def find_mechanism(model, x=None, frames=None, tol: float = 1e-10):
 def roundoff_floor(model, x) -> float:
     """Smallest meaningful out-of-balance force [N]: 10 eps k_max |x|_max, the rounding error of
     element forces computed from positions of magnitude |x| with stiffness k_max [N/m]."""
-    return 10.0 * _EPS * _translation_stiffness_max(model) * max(float(np.abs(x).max(initial=0.0)),
-                                                                model.characteristic_length())
+    k = _translation_stiffness_max(model)
+    # (kept on the model for the state it was taken at, as bytes, while k is the model's for good: a
+    # model of frozen groups solved again from the same state)
+    cache = getattr(model, "_cache", None)
+    kept = None if cache is None else cache.get("floor")
+    final = cache is not None and cache.get("kmax", (0, 0, False))[2]
+    if kept is not None and final and type(x) is np.ndarray and x.dtype == np.float64 and kept[0] == x.shape \
+            and kept[1] == x.tobytes():
+        return kept[2]
+    floor = 10.0 * _EPS * k * max(float(np.abs(x).max(initial=0.0)), model.characteristic_length())
+    if final and type(x) is np.ndarray and x.dtype == np.float64:
+        cache["floor"] = (x.shape, x.tobytes(), floor)
+    return floor
 
 
 _EPS = float(np.finfo(float).eps)
@@ -451,12 +462,14 @@ def _translation_stiffness_max(model) -> float:
     groups' identities) and in a small table across models (the stages and load cases of a staged
     analysis, and repeated solves, share their element groups; the table holds the groups, so their ids
     stay unique while kept)."""
+    cache = getattr(model, "_cache", None)
+    kept = None if cache is None else cache.get("kmax")
+    if kept is not None and kept[2]:   # (frozen groups, no wrappers: the model's groups never change)
+        return kept[1]
     groups = tuple(_stiffness_owner(g) for g in model.groups)
     n = model.n_nodes
     frozen = all(getattr(getattr(type(g), "__dataclass_params__", None), "frozen", False) for g in groups)
-    cache = getattr(model, "_cache", None)
     if frozen:
-        kept = None if cache is None else cache.get("kmax")
         if kept is not None and len(kept[0]) == len(groups) and all(a is b for a, b in zip(kept[0], groups)):
             return kept[1]
         key = (n,) + tuple(id(g) for g in groups)
@@ -469,7 +482,7 @@ def _translation_stiffness_max(model) -> float:
                 _STIFFNESS_MAX.pop(next(iter(_STIFFNESS_MAX)), None)
             _STIFFNESS_MAX[key] = (groups, k)
         if cache is not None:
-            cache["kmax"] = (groups, k)
+            cache["kmax"] = (groups, k, all(a is b for a, b in zip(groups, model.groups)))
         return k
     return float(model.nodal_stiffness()[:3].max(initial=0.0))
 
