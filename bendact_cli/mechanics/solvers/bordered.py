@@ -791,8 +791,9 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     floor = roundoff_floor(model, x_target)
     mu0 = np.asarray(path.unknowns_start, float).reshape(m)
     mu_guess1 = mu0 if path.unknowns_guess is None else np.asarray(path.unknowns_guess, float).reshape(m)
-    mu_scale = (np.maximum(np.abs(mu_guess1), 1e-300) if path.unknowns_scale is None
-                else np.asarray(path.unknowns_scale, float))
+    # (the FD steps' scales of the unknowns: none without unknowns)
+    mu_scale = (np.maximum(np.abs(mu_guess1), 1e-300) if path.unknowns_scale is None and m
+                else mu0 if path.unknowns_scale is None else np.asarray(path.unknowns_scale, float))
     c0 = np.asarray(path.target_start, float).reshape(m)
     c1 = np.asarray(path.target_end, float).reshape(m)
     if path.set_parameters is None:
@@ -855,10 +856,12 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     x_travel = (x_target - x_start)[held_t]
     F_held0 = F_fh   # (F_start[:, :, fh], None without prescribed frames)
 
-    def impose(t, x, F):
-        """(x, F) copies with the held DoFs at the path parameter t (impose_prescribed)."""
-        x = x.copy()
-        F = F.copy()
+    def impose(t, x, F, own=False):
+        """(x, F) copies with the held DoFs at the path parameter t (impose_prescribed); ``own``: x, F
+        are the caller's new arrays (a predictor's), changed in place instead."""
+        if not own:
+            x = x.copy()
+            F = F.copy()
         if moves_held:
             x[held_t] = x_held0 + t * x_travel
         if F_held0 is not None:
@@ -1313,7 +1316,8 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                 # not after a hook, which may have changed that state in place)
                 last_s = impose(t, x_done, F_done)
                 last_m = measure(*last_s, pt, pt_max, compare=on_step is None)
-                sec = impose(t, xs, Fs)
+                # (xs, Fs: new arrays, not used after this; in C order, as the copies would be)
+                sec = impose(t, xs, Fs, own=xs.flags.c_contiguous and Fs.flags.c_contiguous)
                 sec_m = measure(*sec, pt, pt_max)
                 if _merit(last_m[1], Lc) < _merit(sec_m[1], Lc):
                     xs, Fs, start = x_done, F_done, last_s + last_m
@@ -1323,7 +1327,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             xs, Fs, mu_pred = x_done, F_done, mu_done
         else:
             xs, Fs = x_done, F_done
-            mu_pred = mu0 + t * (mu_guess1 - mu0)
+            mu_pred = mu0 + t * (mu_guess1 - mu0) if m else mu0   # (newton copies it)
         # plain Newton first; on failure the same step with a line search and a 1 rad spin cap, then
         # the step is halved
         try:
