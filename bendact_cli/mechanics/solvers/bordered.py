@@ -773,19 +773,31 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     F_start = np.array(frames0, float, copy=True)
     held6 = model.held_dofs()
     free6 = model.free_dofs()   # (read-only, kept by the model: ~held6)
-    pat = _Pattern(model, free6)
+    pat = _Pattern.of(model, free6)   # (kept on the model for its next solves)
     Lc = model.characteristic_length()
     x_target = model.target_positions(x_start)
     fh = _prescribed_frame_nodes(model)
     if fh.any():   # (most paths prescribe no frame: no log of an empty batch, ~20 µs)
-        v_frames = rot.logm_so3(np.einsum("ikn,jkn->ijn", model.prescribed_frames[:, :, fh], F_start[:, :, fh]))
+        # (kept on the model for the start frames it was taken at, as bytes: a model solved again from
+        # the same state; its prescribed frames never change)
+        F_fh = F_start[:, :, fh]
+        kept = model._cache.get("frame_travel") if hasattr(model, "_cache") else None
+        if kept is not None and kept[0] == F_fh.tobytes():
+            v_frames = kept[1]
+        else:
+            v_frames = rot.logm_so3(np.einsum("ikn,jkn->ijn", model.prescribed_frames[:, :, fh], F_fh))
+            v_frames.flags.writeable = False   # (only read: shared with the model's next solves)
+            if hasattr(model, "_cache"):
+                model._cache["frame_travel"] = (F_fh.tobytes(), v_frames)
     else:
+        F_fh = None
         v_frames = np.zeros((3, 0))
     floor = roundoff_floor(model, x_target)
     mu0 = np.asarray(path.unknowns_start, float).reshape(m)
     mu_guess1 = mu0 if path.unknowns_guess is None else np.asarray(path.unknowns_guess, float).reshape(m)
-    mu_scale = (np.maximum(np.abs(mu_guess1), 1e-300) if path.unknowns_scale is None
-                else np.asarray(path.unknowns_scale, float))
+    # (the FD steps' scales of the unknowns: none without unknowns)
+    mu_scale = (np.maximum(np.abs(mu_guess1), 1e-300) if path.unknowns_scale is None and m
+                else mu0 if path.unknowns_scale is None else np.asarray(path.unknowns_scale, float))
     c0 = np.asarray(path.target_start, float).reshape(m)
     c1 = np.asarray(path.target_end, float).reshape(m)
     if path.set_parameters is None:
@@ -827,7 +839,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     # that start from zero have no moments to judge)
     watch = (stability == "stop" and m == 0 and pat.nf > 0) or (
         stability == "auto" and m == 0 and path.set_parameters is None and pat.nf > 0
-        and bool(np.any(dp != 0.0))
+        and bool(dp.any())   # (np.any(dp != 0.0): NaN counts, -0.0 does not)
         and not stab.prescribed_motion(x_start, x_target, held6, v_frames, Lc)
         and (not loads_start[3:].any() or stab.conservative_moments(loads_start, free6))
         and (not path.loads_end[3:].any() or stab.conservative_moments(path.loads_end, free6)))
@@ -846,12 +858,14 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     moves_held = bool(held_t.any())
     x_held0 = x_start[held_t]
     x_travel = (x_target - x_start)[held_t]
-    F_held0 = F_start[:, :, fh] if fh.any() else None
+    F_held0 = F_fh   # (F_start[:, :, fh], None without prescribed frames)
 
-    def impose(t, x, F):
-        """(x, F) copies with the held DoFs at the path parameter t (impose_prescribed)."""
-        x = x.copy()
-        F = F.copy()
+    def impose(t, x, F, own=False):
+        """(x, F) copies with the held DoFs at the path parameter t (impose_prescribed); ``own``: x, F
+        are the caller's new arrays (a predictor's), changed in place instead."""
+        if not own:
+            x = x.copy()
+            F = F.copy()
         if moves_held:
             x[held_t] = x_held0 + t * x_travel
         if F_held0 is not None:
@@ -878,8 +892,10 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         """(f_int (6, n), scale) at (x, F): the memo's when x, F are its arrays (``compare``: or equal
         to them, the first measure of a path) under the same parameters."""
         x0, F0, key0, out = forces_of
+        # (``compare``: the same bits — an equal state with a zero of the other sign is measured afresh)
         if out is not None and key0 == par_at[0] and (
-                (x0 is x and F0 is F) or (compare and np.array_equal(x0, x) and np.array_equal(F0, F))):
+                (x0 is x and F0 is F) or (compare and x0.shape == x.shape and F0.shape == F.shape
+                                          and x0.tobytes() == x.tobytes() and F0.tobytes() == F.tobytes())):
             return out
         out = model.internal_forces(x, F, return_scale=True)
         forces_of[:] = [x, F, par_at[0], out]
@@ -1308,10 +1324,14 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                 # start goes to Newton
                 pt = loads_at(t)
                 pt_max = load_maxima(pt)
-                sec = impose(t, xs, Fs)
-                sec_m = measure(*sec, pt, pt_max)
+                # (the last converged state first: with the held DoFs where they were, it is the memo's
+                # state, the last iterate of the step before — its internal forces are not recomputed;
+                # not after a hook, which may have changed that state in place)
                 last_s = impose(t, x_done, F_done)
-                last_m = measure(*last_s, pt, pt_max)
+                last_m = measure(*last_s, pt, pt_max, compare=on_step is None)
+                # (xs, Fs: new arrays, not used after this; in C order, as the copies would be)
+                sec = impose(t, xs, Fs, own=xs.flags.c_contiguous and Fs.flags.c_contiguous)
+                sec_m = measure(*sec, pt, pt_max)
                 if _merit(last_m[1], Lc) < _merit(sec_m[1], Lc):
                     xs, Fs, start = x_done, F_done, last_s + last_m
                 else:
@@ -1320,7 +1340,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             xs, Fs, mu_pred = x_done, F_done, mu_done
         else:
             xs, Fs = x_done, F_done
-            mu_pred = mu0 + t * (mu_guess1 - mu0)
+            mu_pred = mu0 + t * (mu_guess1 - mu0) if m else mu0   # (newton copies it)
         # plain Newton first; on failure the same step with a line search and a 1 rad spin cap, then
         # the step is halved
         try:
@@ -1441,8 +1461,15 @@ def _history(rows, negative_marks, negative: bool, extra: dict) -> dict:
     """The history columns (arrays, one entry per iterate) of the rows (step, load_factor, residual_norm,
     target_error, line_search_alpha), ``negative_eigenvalues`` (when ``negative``: NaN but at the rows of
     ``negative_marks`` (row, count)) and the ``extra`` columns (lists) of ``record``."""
-    cols = list(zip(*rows)) if rows else [()] * len(_COLUMNS)
-    out = {k: np.asarray(c if rows else []) for k, c in zip(_COLUMNS, cols)}
+    if rows:
+        # (one conversion of the rows, its transpose copied: contiguous columns; the step numbers, ints,
+        # are exact in floats and go back to int64, np.asarray's type of a column of ints)
+        cols = np.array(rows, dtype=float).T.copy()
+        out = {"step": cols[0].astype(np.int64)}
+        for i, k in enumerate(_COLUMNS[1:], 1):
+            out[k] = cols[i]
+    else:
+        out = {k: np.asarray([]) for k in _COLUMNS}
     if negative:
         neg = np.full(len(rows), np.nan) if rows else np.asarray([])
         for i, c in negative_marks:
