@@ -930,9 +930,9 @@ def _pair(a, b):
 def _deviator_cosines(am: TiedArchModel, x, R) -> np.ndarray:
     """cos of the angle between each deviator and the rod director a1 at its node (n,) (0 = perpendicular)."""
     r = am.deviator_rod_nodes
-    d = x[:, am.tip_nodes] - x[:, r]
+    d = x.take(am.tip_nodes, axis=1) - x.take(r, axis=1)
     d = d / np.sqrt(np.add.reduce(d * d, axis=0))      # np.linalg.norm(d, axis=0), its formula without its checks
-    return np.einsum("in,in->n", d, R[:, 0, r])
+    return np.einsum("in,in->n", d, R[:, 0].take(r, axis=1))
 
 
 def state_of(am: TiedArchModel, state: StageState, name: str | None = None, removed_cables=()) -> ArchState:
@@ -950,13 +950,14 @@ def state_of(am: TiedArchModel, state: StageState, name: str | None = None, remo
     s = state.structure
     rod = s.member("rod")
     bn = rod.nodes
-    xa, xb, Ra, Rb = x[:, bn[0]], x[:, bn[1]], R[:, :, bn[0]], R[:, :, bn[1]]
+    # (np.take: the same gathers as fancy indexing, cheaper on these small arrays)
+    xa, xb, Ra, Rb = x.take(bn[0], axis=1), x.take(bn[1], axis=1), R.take(bn[0], axis=2), R.take(bn[1], axis=2)
     sr = rod.group.section_resultants(xa, xb, Ra, Rb)   # material (N1, V2, V3), (T, M2, M3) at the Gauss points
     N_ends, V_ends, M_ends = _end_section_forces(rod.group, xa, xb, Ra, Rb)
     nc = am.cable_family.size
     cables = s.member("cables")
     cn = cables.nodes
-    cxa, cxb = x[:, cn[0]], x[:, cn[1]]
+    cxa, cxb = x.take(cn[0], axis=1), x.take(cn[1], axis=1)
     if cables.n_elements:
         # Cable.axial_force and Cable.is_slack from one evaluation (one memo key of the state, not two)
         _, _, c_N, c_taut, _, _ = cables.group._evaluate(cxa, cxb, False)
@@ -986,7 +987,13 @@ def state_of(am: TiedArchModel, state: StageState, name: str | None = None, remo
                     mxa, mxb = x[:, mb.nodes[0]], x[:, mb.nodes[1]]
                     add_slack[ids[key]] = mb.group.is_slack(mxa, mxb)
     dev = s.member("deviators")
-    dev_force = member_axial_force(dev, x, R) if dev.n_elements else np.zeros(0)
+    dn = dev.nodes
+    if not dn.shape[1]:
+        dev_force = np.zeros(0)
+    elif dev.kind == "strut":      # (member_axial_force's call of a strut, without its frame gathers)
+        dev_force = dev.group.axial_force(x.take(dn[0], axis=1), x.take(dn[1], axis=1))
+    else:
+        dev_force = member_axial_force(dev, x, R)
     return ArchState(name=name or state.name, x=x, frames=R, cable_forces=cf, cable_slack=slack,
                      deviator_forces=dev_force, rod_s=0.5 * (am.rod_s[:-1] + am.rod_s[1:]),
                      rod_xy=sr["midpoint"][:2].copy(), N=sr["force"][0].copy(), V=sr["force"][1].copy(),

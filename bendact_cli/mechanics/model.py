@@ -436,6 +436,42 @@ _SCATTER_SIZE = 256
 #: id(group) -> (weak reference to the group, its element stiffness estimates (12, n_el)) of frozen groups
 _NODAL_K: dict = {}
 
+#: the ``Model._cache`` entries that depend on the element groups (their identities: a group's nodes and
+#: kind never change) and the node count only — not on the supports, loads or state
+_GROUP_ENTRIES = ("rotational", "active", "rod_chords", "scatter", "scatter_all", "assembly")
+#: (n_nodes, id(group), ...) -> (weak references to the groups, the cache dict of the latest Model of them)
+_GROUP_DATA: dict = {}
+_GROUP_DATA_SIZE = 8
+
+
+def _share_group_data(model: "Model") -> "Model":
+    """Give ``model`` the group-only cache entries (:data:`_GROUP_ENTRIES`: scatter indices, the compiled
+    assembly plan, ...) of the latest Model made here of the same element groups (the same objects, checked
+    through weak references: a new group, also one that reuses a collected group's id, is a miss) and node
+    count: the stages of a staged analysis that change nothing in the members (every load case from the
+    erected state) make their Models of the same groups. The plan's rod-pass memo is then shared too: it
+    is keyed by the exact element states and the groups' reference arrays, so a hit returns the numbers a
+    new pass would compute. Returns ``model``."""
+    groups = model.groups
+    key = (model.n_nodes,) + tuple(id(g) for g in groups)
+    hit = _GROUP_DATA.get(key)
+    if hit is not None and len(hit[0]) == len(groups) and all(r() is g for r, g in zip(hit[0], groups)):
+        cache = model._cache
+        for k in _GROUP_ENTRIES:
+            v = hit[1].get(k)
+            if v is not None:
+                cache[k] = v
+        _GROUP_DATA[key] = (hit[0], model._cache)    # (entries this model adds are found by the next)
+        return model
+    try:
+        refs = tuple(weakref.ref(g) for g in groups)
+    except TypeError:        # (a group without weak-reference support: nothing shared)
+        return model
+    if len(_GROUP_DATA) >= _GROUP_DATA_SIZE:
+        _GROUP_DATA.pop(next(iter(_GROUP_DATA)), None)
+    _GROUP_DATA[key] = (refs, model._cache)
+    return model
+
 
 def _group_nodal_stiffness(g) -> np.ndarray:
     """``g.nodal_stiffness()`` (12, n_el) as floats, kept for groups that are instances of frozen

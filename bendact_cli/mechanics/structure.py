@@ -38,7 +38,7 @@ from bendact_cli.mechanics.elements import _memo
 from bendact_cli.mechanics.elements.beam_gem import BeamGEM
 from bendact_cli.mechanics.elements.cable import Cable
 from bendact_cli.mechanics.elements.truss import Truss, chord
-from bendact_cli.mechanics.model import DOF_NAMES, BeamSection, Model
+from bendact_cli.mechanics.model import DOF_NAMES, BeamSection, Model, _share_group_data
 
 __all__ = ["RigidLink", "Member", "Structure", "StructureBuilder", "MEMBER_KINDS", "member_axial_force"]
 
@@ -391,12 +391,12 @@ class Structure:
                       prescribed_positions=self.support_positions, prescribed_frames=self.support_frames,
                       nodal_loads=self.loads)
         if check or not _trusted(values):
-            return Model(**values)
+            return _share_group_data(Model(**values))
         m = object.__new__(Model)
         for f in _model_fields():
             object.__setattr__(m, f.name, values[f.name] if f.init else
                                f.default_factory() if f.default_factory is not MISSING else f.default)
-        return m
+        return _share_group_data(m)
 
 
 @functools.lru_cache(maxsize=1)

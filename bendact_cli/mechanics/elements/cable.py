@@ -35,7 +35,7 @@ from bendact_cli.mechanics import _assembly_kernel
 
 from . import _axial_kernel as _ak
 from . import _memo
-from .truss import axial_end_forces, chord
+from .truss import _element_values, axial_end_forces, chord
 
 __all__ = ["Cable"]
 
@@ -69,7 +69,7 @@ class Cable:
         n = nodes.shape[1]
         object.__setattr__(self, "nodes", nodes)
         for name in ("EA", "prescribed_force", "rest_length", "breaking_force"):
-            object.__setattr__(self, name, np.broadcast_to(np.asarray(getattr(self, name), float), (n,)).copy())
+            object.__setattr__(self, name, _element_values(getattr(self, name), n))
         force_mode = np.isfinite(self.prescribed_force)
         length_mode = np.isfinite(self.rest_length)
         if np.any(force_mode == length_mode):
@@ -128,11 +128,22 @@ class Cable:
         return replace(self)
 
     def lock(self, xa, xb) -> "Cable":
-        """Lock every force-mode element at its current length: L0 = L / (1 + T / EA)."""
+        """Lock every force-mode element at its current length: L0 = L / (1 + T / EA).
+
+        The locked copy is not validated again when its unstressed lengths are finite and positive: the
+        rest of the group (EA > 0, the nodes, the breaking forces) was validated when this one was made,
+        and all elements are then in length mode (the only other checks); otherwise the checked
+        constructor runs and names the element (e.g. a zero-length cable)."""
         L, _ = chord(xa, xb)
         fm = self.force_mode
         L0 = np.where(fm, L / (1.0 + np.where(fm, self.prescribed_force, 0.0) / self.EA), self.rest_length)
-        return replace(self, prescribed_force=np.full(self.n_elements, np.nan), rest_length=L0)
+        pf = np.full(self.n_elements, np.nan)
+        if not (np.isfinite(L0).all() and (L0 > 0.0).all()):
+            return replace(self, prescribed_force=pf, rest_length=L0)
+        new = object.__new__(type(self))
+        new.__dict__.update(self.__dict__)
+        new.__dict__.update(prescribed_force=pf, rest_length=L0, _memo=[None], _modes=[None])
+        return new
 
     def subset(self, mask) -> "Cable":
         """The elements selected by a boolean mask / index array."""

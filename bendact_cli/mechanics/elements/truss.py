@@ -62,6 +62,14 @@ def axial_tangent(k_axial: np.ndarray, N: np.ndarray, L: np.ndarray, e: np.ndarr
     return K
 
 
+def _element_values(v, n: int) -> np.ndarray:
+    """``np.broadcast_to(np.asarray(v, float), (n,)).copy()``: a new (n,) float array of ``v`` (a scalar or
+    (n,) values); a float (n,) ndarray is copied without the broadcast (a fifth of its cost)."""
+    if type(v) is np.ndarray and v.dtype == np.float64 and v.shape == (n,):
+        return v.copy()
+    return np.broadcast_to(np.asarray(v, float), (n,)).copy()
+
+
 @dataclass(frozen=True)
 class Truss:
     """Linear elastic two-node bars / struts (tension and compression).
@@ -84,8 +92,8 @@ class Truss:
         nodes = np.asarray(self.nodes, dtype=int).reshape(2, -1)
         n = nodes.shape[1]
         object.__setattr__(self, "nodes", nodes)
-        object.__setattr__(self, "EA", np.broadcast_to(np.asarray(self.EA, float), (n,)).copy())
-        object.__setattr__(self, "rest_length", np.broadcast_to(np.asarray(self.rest_length, float), (n,)).copy())
+        object.__setattr__(self, "EA", _element_values(self.EA, n))
+        object.__setattr__(self, "rest_length", _element_values(self.rest_length, n))
         object.__setattr__(self, "_memo", [None])
 
     @classmethod
