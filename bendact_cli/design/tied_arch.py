@@ -100,6 +100,7 @@ STATUS_NOT_CONVERGED = 3
 
 # ====================================================================== BLAS threads
 _BLAS_CONTROLLER = None
+_BLAS_LIBRARIES: tuple = ()
 
 
 def _blas_limit():
@@ -110,13 +111,18 @@ def _blas_limit():
     busy: its threads spin waiting for a core; benchmarks/bench_verify.py). The limit is scoped to the
     engine call and restored afterwards, so the caller's own BLAS settings are untouched. It is process
     wide while active (threadpoolctl changes the libraries' global thread count)."""
-    global _BLAS_CONTROLLER
+    global _BLAS_CONTROLLER, _BLAS_LIBRARIES
     try:
         if _BLAS_CONTROLLER is None:
             import scipy.linalg  # noqa: F401 - load scipy's own OpenBLAS before the libraries are listed
             from threadpoolctl import ThreadpoolController
 
-            _BLAS_CONTROLLER = ThreadpoolController()  # ~10 ms once; each limit then costs ~0.04 ms
+            _BLAS_CONTROLLER = ThreadpoolController()  # ~10 ms once; each limit then costs ~0.02-0.04 ms
+            _BLAS_LIBRARIES = tuple(_BLAS_CONTROLLER.select(user_api="blas").lib_controllers)
+        if all(lib.num_threads == 1 for lib in _BLAS_LIBRARIES):
+            # already one thread (OPENBLAS_NUM_THREADS=1, a worker limited by its pool, an enclosing
+            # limit): setting 1 and restoring 1 would change nothing (~2 us to ask instead of ~20 us)
+            return nullcontext()
         return _BLAS_CONTROLLER.limit(limits=1, user_api="blas")
     except Exception:  # noqa: BLE001 - without thread control the engine is only slower
         return nullcontext()

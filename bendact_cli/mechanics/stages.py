@@ -336,9 +336,10 @@ class _ParamState:
         self.kind = member.kind
         n = member.n_elements
         if member.kind == "cable":
-            T = _cable_tension(g, x)
+            # the jacks' tension is their prescribed force, exactly (the element pass copies it: N = T),
+            # so no evaluation of the cables at x is needed
             self.force_mode = g.force_mode.copy()
-            self.f0 = np.where(self.force_mode, T, np.nan)
+            self.f0 = np.where(self.force_mode, g.prescribed_force, np.nan)
             self.L00 = g.rest_length.copy()
         else:
             self.force_mode = np.zeros(n, bool)

@@ -184,3 +184,47 @@ def test_element_values_is_the_broadcast_copy():
     assert t.EA is not a and t.rest_length[0] == 1.0
     with pytest.raises(ValueError):
         _element_values(np.arange(3.0), 4)
+
+
+# ---------------------------------------------------------------- jack tensions without an evaluation
+@pytest.mark.parametrize("numpy_path", [False, True])
+def test_param_state_start_tension_is_the_evaluated_one(numpy_path, monkeypatch):
+    """_ParamState takes the jacks' start tension from their prescribed force: exactly what evaluating the
+    cables gives (compiled and NumPy element passes), NaN for the length-mode elements."""
+    from bendact_cli.mechanics.elements import _axial_kernel
+    from bendact_cli.mechanics.stages import _ParamState
+
+    if numpy_path:
+        monkeypatch.setattr(_axial_kernel, "kernel", lambda: None)
+    nodes = np.array([[0, 1, 2, 0], [1, 2, 3, 3]])
+    x = np.array([[0.0, 1.0, 2.1, 3.0], [0.0, 0.2, 0.1, 0.0], [0.0, 0.0, 0.3, 0.0]])
+    g = Cable(nodes, 5e6, np.array([4e3, -0.0, np.nan, 1.234567e4]), np.array([np.nan, np.nan, 0.9, np.nan]))
+    ps = _ParamState(Member("c", "cable", g), x)
+    T = g.axial_force(x[:, nodes[0]], x[:, nodes[1]])
+    ref = np.where(g.force_mode, T, np.nan)
+    np.testing.assert_array_equal(ps.f0, ref)
+    assert np.array_equal(np.signbit(ps.f0), np.signbit(ref))
+
+
+# ---------------------------------------------------------------- BLAS limit only when it changes something
+def test_blas_limit_applies_only_when_blas_has_more_threads():
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    from bendact_cli.design import tied_arch as ta
+
+    def blas():
+        return [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+
+    with ta._blas_limit():
+        pass                                      # (the controller made once)
+    with threadpool_limits(limits=2, user_api="blas"):
+        if max(blas(), default=1) < 2:
+            pytest.skip("BLAS cannot be given two threads here")
+        with ta._blas_limit():
+            assert max(blas()) == 1
+        assert max(blas()) == 2                   # restored
+    with threadpool_limits(limits=1, user_api="blas"):
+        ctx = ta._blas_limit()
+        with ctx:
+            assert max(blas()) == 1
+        assert type(ctx).__name__ == "nullcontext"
