@@ -649,17 +649,11 @@ def _sine_start(am: TiedArchModel):
     (3.8 iterations instead of 5.3 from the flat rod, and 11.1 of the former two activation stages, on the
     24 ch. 6 genomes: benchmarks/bench_activation_start.py). A circular arc (end moments) does not help."""
     p = am.params
-    L, fa = float(p.rod_length), float(p.rise_to_span)
-    u, S = _sine_arc_length(fa)
-    a = L / S[-1]                                                      # span of the sine of length L
     x0, R0 = am.structure.positions.copy(), am.structure.frames.copy()
-    ur = np.interp(am.rod_s / a, S, u)
     rod = am.rod_nodes
-    x0[0, rod] = a * ur
-    x0[1, rod] = fa * a * np.sin(np.pi * ur)
-    th = np.arctan(np.pi * fa * np.cos(np.pi * ur))
-    z = np.zeros_like(th)
-    R0[:, :, rod] = rot.expm_so3(np.vstack([z, z, th]))
+    x_rod, th, R_rod = _sine_rod(float(p.rod_length), float(p.rise_to_span), np.asarray(am.rod_s, float).tobytes())
+    x0[:2, rod] = x_rod
+    R0[:, :, rod] = R_rod
     dn = am.deviator_rod_nodes
     i = np.searchsorted(rod, dn)
     h = np.asarray(p.deviator_lengths, float)
@@ -668,6 +662,26 @@ def _sine_start(am: TiedArchModel):
     if p.deviator_joint == "rigid":
         R0[:, :, am.tip_nodes] = R0[:, :, dn]
     return x0, R0
+
+
+@functools.lru_cache(maxsize=32)
+def _sine_rod(L: float, fa: float, rod_s: bytes) -> tuple:
+    """(x, y (2, n_rod) [m], tangent angles (n_rod,) [rad], frames (3, 3, n_rod)) of the rod nodes on the half
+    sine of :func:`_sine_start` (rod length L [m], target f/a, the rod nodes' arc lengths [m] as the bytes of
+    a float array): they depend on the rod and its mesh only, not on the deviator lengths, sections or
+    forces, so they are kept per rod (an optimiser's genomes of one layout share them; read only)."""
+    u, S = _sine_arc_length(fa)
+    a = L / S[-1]                                                      # span of the sine of length L
+    ur = np.interp(np.frombuffer(rod_s, float) / a, S, u)
+    x_rod = np.empty((2, ur.size))
+    x_rod[0] = a * ur
+    x_rod[1] = fa * a * np.sin(np.pi * ur)
+    th = np.arctan(np.pi * fa * np.cos(np.pi * ur))
+    z = np.zeros_like(th)
+    R_rod = rot.expm_so3(np.vstack([z, z, th]))
+    for v in (x_rod, th, R_rod):
+        v.flags.writeable = False
+    return x_rod, th, R_rod
 
 
 @functools.lru_cache(maxsize=16)
@@ -1006,7 +1020,7 @@ def state_of(am: TiedArchModel, state: StageState, name: str | None = None, remo
                      M=sr["moment"][2].copy(), reactions=state.reactions, span=a, rise=f, rise_to_span=f / a,
                      deviator_cosines=_deviator_cosines(am, x, R), iterations=state.iterations, steps=state.steps,
                      load_total=state.loads.sum(axis=1), added_forces=add_f, added_slack=add_slack,
-                     node_s=am.rod_s.copy(), node_xy=x[:2, am.rod_nodes].copy(), N_ends=N_ends, V_ends=V_ends,
+                     node_s=am.rod_s.copy(), node_xy=x[:2, am.rod_nodes], N_ends=N_ends, V_ends=V_ends,
                      M_ends=M_ends)
 
 

@@ -609,14 +609,15 @@ def _prepare(structure: Structure, stage: Stage, si: int):
         ps = _param_state(params, mb, x)
         if uk.kind == "force":
             ps.to_force_mode(idx, x)
-            start = float((ps.f0[idx] / w).mean())      # (ndarray.mean: np.mean's numbers)
-            end_given = float((ps.f1[idx] / w).mean())
-            sc = max(abs(end_given), abs(start), float(np.nanmax(np.abs(ps.f1), initial=0.0)), 1.0)
+            start = _mean(ps.f0[idx] / w)
+            end_given = _mean(ps.f1[idx] / w)
+            # (np.nanmax of a float array is this fmax reduction; with initial=0 it cannot be NaN)
+            sc = max(abs(end_given), abs(start), float(np.fmax.reduce(np.abs(ps.f1), initial=0.0)), 1.0)
         else:
             if mb.kind == "cable":
                 ps.to_length_mode(idx, x)
-            start = float((ps.L00[idx] / w).mean())
-            end_given = float((ps.L01[idx] / w).mean())
+            start = _mean(ps.L00[idx] / w)
+            end_given = _mean(ps.L01[idx] / w)
             sc = max(abs(start), 1e-12)
         ps.unknowns.append((k, idx, w, uk.kind))
         mu0.append(start)
@@ -631,6 +632,14 @@ def _prepare(structure: Structure, stage: Stage, si: int):
     loads0 = loads_prev - removed_forces + released
     s = s.with_loads(loads1)
     return s, params, loads0, loads1, (np.array(mu0), np.array(mu1), np.array(scale))
+
+
+def _mean(v) -> float:
+    """``float(v.mean())`` of a float (k,) array: ndarray.mean's sum (np.add.reduce, pairwise) divided by
+    the count, without its dispatch (the same bits; an empty array goes to ndarray.mean: NaN, warned)."""
+    if v.ndim != 1 or not v.size or v.dtype != np.float64:
+        return float(v.mean())
+    return float(np.add.reduce(v) / v.size)
 
 
 def _unknown_sensitivity(params, t, mu, x, m, n):
@@ -720,6 +729,8 @@ def _check_options(stage: Stage, si: int):
     else:
         fn, extra = solve_path, frozenset({"max_target_step"})
     allowed = _keyword_options(fn) | extra
+    if all(k in allowed for k in stage.options):
+        return
     bad = sorted(set(stage.options) - allowed)
     if bad:
         raise DesignError(f"unknown {stage.solver} option {bad[0]!r}; allowed: {', '.join(sorted(allowed))}",

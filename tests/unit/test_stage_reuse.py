@@ -228,3 +228,71 @@ def test_blas_limit_applies_only_when_blas_has_more_threads():
         with ctx:
             assert max(blas()) == 1
         assert type(ctx).__name__ == "nullcontext"
+
+
+# ---------------------------------------------------------------- the sine start's rod part kept per rod
+def _sine_start_long_way(am):
+    """_sine_start as it was computed before the rod part was kept (the reference)."""
+    from bendact_cli.design.tied_arch import _sine_arc_length
+    from bendact_cli.mechanics import rotations as rot
+
+    p = am.params
+    L, fa = float(p.rod_length), float(p.rise_to_span)
+    u, S = _sine_arc_length(fa)
+    a = L / S[-1]
+    x0, R0 = am.structure.positions.copy(), am.structure.frames.copy()
+    ur = np.interp(am.rod_s / a, S, u)
+    rod = am.rod_nodes
+    x0[0, rod] = a * ur
+    x0[1, rod] = fa * a * np.sin(np.pi * ur)
+    th = np.arctan(np.pi * fa * np.cos(np.pi * ur))
+    z = np.zeros_like(th)
+    R0[:, :, rod] = rot.expm_so3(np.vstack([z, z, th]))
+    dn = am.deviator_rod_nodes
+    i = np.searchsorted(rod, dn)
+    h = np.asarray(p.deviator_lengths, float)
+    x0[0, am.tip_nodes] = x0[0, dn] + h * np.sin(th[i])
+    x0[1, am.tip_nodes] = x0[1, dn] - h * np.cos(th[i])
+    if p.deviator_joint == "rigid":
+        R0[:, :, am.tip_nodes] = R0[:, :, dn]
+    return x0, R0
+
+
+def test_sine_start_kept_per_rod_equals_the_long_way():
+    """Over spans, meshes, targets, deviator lengths and joints (each asked twice: the second from the
+    kept rod part), bit for bit; a changed target, span or mesh is not served another rod's sine."""
+    from bendact_cli.design.tied_arch import _sine_start, build_tied_arch
+
+    base = dict(rod_length=4.0, EI=23.72e3, EA=3.06e7, GA=5.9e6, deviator_positions=(1.0, 2.0, 3.0),
+                deviator_lengths=(0.3, 0.4, 0.3), cable_EA=8.6e6, cable_forces=(0.0, 0.0), rise_to_span=0.06,
+                elements_per_segment=4)
+    seen = []
+    for kw in (dict(), dict(rise_to_span=0.18), dict(elements_per_segment=7), dict(deviator_lengths=(0.5, 0.2, 0.5)),
+               dict(rod_length=7.3, deviator_positions=(1.1, 3.65, 6.2)), dict(deviator_joint="rigid"),
+               dict(rod_length=12.0, deviator_positions=(2.0, 4.0, 6.0, 8.0, 10.0),
+                    deviator_lengths=(0.4, 0.8, 1.0, 0.8, 0.4), cable_forces=(0.0, 0.0, 0.0))):
+        am = build_tied_arch(TiedArchParams(**{**base, **kw}))
+        ref = _sine_start_long_way(am)
+        for _ in range(2):
+            x0, R0 = _sine_start(am)
+            np.testing.assert_array_equal(x0, ref[0])
+            np.testing.assert_array_equal(R0, ref[1])
+            assert x0.flags.writeable and R0.flags.writeable
+        seen.append(x0)
+    for k in range(1, 3):      # another f/a, another mesh of the same rod: other rod positions
+        assert seen[k].shape != seen[0].shape or not np.array_equal(seen[k], seen[0])
+
+
+def test_mean_is_ndarray_mean():
+    from bendact_cli.mechanics.stages import _mean
+
+    rng = np.random.default_rng(7)
+    for k in (1, 2, 3, 5, 8, 9, 17, 130, 1000):
+        for v in (rng.normal(size=k) * 1e4, rng.uniform(1e-3, 1, size=k), np.full(k, -0.0)):
+            ref = float(v.mean())
+            out = _mean(v)
+            assert out == ref and np.signbit(out) == np.signbit(ref)
+    with pytest.warns(RuntimeWarning):
+        assert np.isnan(_mean(np.zeros(0)))
+    a = np.array([np.nan, 1.0, -np.inf, 3.0])
+    np.testing.assert_equal(np.fmax.reduce(np.abs(a), initial=0.0), np.nanmax(np.abs(a), initial=0.0))
