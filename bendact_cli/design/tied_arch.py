@@ -68,6 +68,7 @@ from bendact_cli.mechanics.model import BeamSection, Model
 from bendact_cli.mechanics.solvers.bordered import Combination, Perpendicular, RiseToSpan
 from bendact_cli.mechanics.solvers.newton import FD_STEP
 from bendact_cli.mechanics.stages import AddMember, Jack, Stage, StageState, Target, Unknown, run_stages
+from bendact_cli.mechanics.elements import _rod_kernel
 from bendact_cli.mechanics.elements.beam_gem import BeamGEM
 from bendact_cli.mechanics.elements.cable import Cable
 from bendact_cli.mechanics.elements.truss import Truss
@@ -930,9 +931,27 @@ def _element_end_section_forces(beam, x, R):
     return _end_section_forces(beam, x[:, bn[0]], x[:, bn[1]], R[:, :, bn[0]], R[:, :, bn[1]])
 
 
-def _end_section_forces(beam, xa, xb, Ra, Rb):
-    """:func:`_element_end_section_forces` on the element states xa, xb (3, n_el), Ra, Rb (3, 3, n_el)."""
-    fe = beam.end_forces(xa, xb, Ra, Rb)
+def _rod_resultants(beam, xa, xb, Ra, Rb):
+    """(``beam.section_resultants(xa, xb, Ra, Rb)``, ``beam.end_forces(xa, xb, Ra, Rb)`` (12, n_el)) of the
+    rod elements. With the compiled rod loop, from one pass of it: the strains pass
+    (``_rod_kernel.rod_forces_strains``, what section_resultants runs) computes the end forces too, by the
+    same loop on the same arguments as end_forces' forces-only pass (the same numbers; test_stage_reuse
+    compares the two ways), and section_resultants' dict is made from its strains as that method makes it.
+    Otherwise (NumPy kernel, another group type) the two methods."""
+    fn = _rod_kernel.kernel()
+    if fn is None or type(beam) is not BeamGEM or xa.shape[1] != beam.n_elements:
+        return beam.section_resultants(xa, xb, Ra, Rb), beam.end_forces(xa, xb, Ra, Rb)
+    L0, K0, G0, CG, CK = beam._tile(1)
+    fe, gamma, kappa, Rr = _rod_kernel.rod_forces_strains(fn, xa, xb, Ra, Rb, L0, K0, G0, CG, CK)
+    return {"strain": gamma, "curvature": kappa, "force": CG * gamma, "moment": CK * kappa,
+            "midpoint": 0.5 * (xa + xb), "frame": Rr}, fe
+
+
+def _end_section_forces(beam, xa, xb, Ra, Rb, fe=None):
+    """:func:`_element_end_section_forces` on the element states xa, xb (3, n_el), Ra, Rb (3, 3, n_el)
+    (``fe``: the elements' end forces (12, n_el), when the caller has them)."""
+    if fe is None:
+        fe = beam.end_forces(xa, xb, Ra, Rb)
     n_sp = fe[6:9]                                   # spatial force, constant along the element
     Na = np.einsum("kin,kn->in", Ra, n_sp)
     Nb = np.einsum("kin,kn->in", Rb, n_sp)
@@ -972,8 +991,8 @@ def state_of(am: TiedArchModel, state: StageState, name: str | None = None, remo
     bn = rod.nodes
     # (np.take: the same gathers as fancy indexing, cheaper on these small arrays)
     xa, xb, Ra, Rb = x.take(bn[0], axis=1), x.take(bn[1], axis=1), R.take(bn[0], axis=2), R.take(bn[1], axis=2)
-    sr = rod.group.section_resultants(xa, xb, Ra, Rb)   # material (N1, V2, V3), (T, M2, M3) at the Gauss points
-    N_ends, V_ends, M_ends = _end_section_forces(rod.group, xa, xb, Ra, Rb)
+    sr, fe = _rod_resultants(rod.group, xa, xb, Ra, Rb)   # material (N1, V2, V3), (T, M2, M3) at the Gauss points
+    N_ends, V_ends, M_ends = _end_section_forces(rod.group, xa, xb, Ra, Rb, fe)
     nc = am.cable_family.size
     cables = s.member("cables")
     cn = cables.nodes

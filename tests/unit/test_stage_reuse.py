@@ -296,3 +296,43 @@ def test_mean_is_ndarray_mean():
         assert np.isnan(_mean(np.zeros(0)))
     a = np.array([np.nan, 1.0, -np.inf, 3.0])
     np.testing.assert_equal(np.fmax.reduce(np.abs(a), initial=0.0), np.nanmax(np.abs(a), initial=0.0))
+
+
+# ---------------------------------------------------------------- the rod's resultants and end forces in one pass
+@pytest.mark.parametrize("n_el", [1, 6, 33])
+def test_rod_resultants_in_one_pass_equal_the_two_methods(n_el):
+    """state_of's one pass of the rod loop gives section_resultants' dict and end_forces, bit for bit, on
+    deformed states (also through the NumPy kernel, where it calls the two methods)."""
+    import bendact_cli.design.tied_arch as ta
+    from bendact_cli.mechanics import rotations as rot
+    from bendact_cli.mechanics.elements import _rod_kernel
+    from bendact_cli.mechanics.elements.beam_gem import BeamGEM
+
+    rng = np.random.default_rng(n_el)
+    sec = BeamSection(EA=3e7, GA2=5e6, GA3=4e6, GJ=2e4, EI2=2.4e4, EI3=2.1e4)
+    xs = np.linspace(0.0, 3.0, n_el + 1)
+    x = np.vstack([xs, np.zeros(n_el + 1), np.zeros(n_el + 1)])
+    F = np.repeat(np.eye(3)[:, :, None], n_el + 1, axis=2)
+    nodes = np.vstack([np.arange(n_el), np.arange(1, n_el + 1)])
+    beam = BeamGEM.stress_free(nodes, sec, x, F)
+    x1 = x + 0.05 * rng.normal(size=x.shape)
+    F1 = np.einsum("ijn,jkn->ikn", rot.expm_so3(0.2 * rng.normal(size=(3, n_el + 1))), F)
+    xa, xb, Ra, Rb = x1[:, nodes[0]], x1[:, nodes[1]], F1[:, :, nodes[0]], F1[:, :, nodes[1]]
+    for numpy_path in (False, True):
+        if numpy_path:
+            orig = _rod_kernel.kernel
+            _rod_kernel.kernel = lambda: None
+        try:     # (everything in one kernel mode: the compiled and NumPy kernels differ in round-off)
+            sr, fe = ta._rod_resultants(beam, xa, xb, Ra, Rb)
+            ref_sr, ref_fe = beam.section_resultants(xa, xb, Ra, Rb), beam.end_forces(xa, xb, Ra, Rb)
+            ends = ta._end_section_forces(beam, xa, xb, Ra, Rb, fe)
+            ref_ends = ta._end_section_forces(beam, xa, xb, Ra, Rb)
+        finally:
+            if numpy_path:
+                _rod_kernel.kernel = orig
+        np.testing.assert_array_equal(fe, ref_fe)
+        assert sorted(sr) == sorted(ref_sr)
+        for k in sr:
+            np.testing.assert_array_equal(sr[k], ref_sr[k])
+        for a, b in zip(ends, ref_ends):
+            np.testing.assert_array_equal(a, b)
