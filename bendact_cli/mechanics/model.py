@@ -468,7 +468,10 @@ def _share_group_data(model: "Model") -> "Model":
     except TypeError:        # (a group without weak-reference support: nothing shared)
         return model
     if len(_GROUP_DATA) >= _GROUP_DATA_SIZE:
-        _GROUP_DATA.pop(next(iter(_GROUP_DATA)), None)
+        try:
+            _GROUP_DATA.pop(next(iter(_GROUP_DATA)), None)
+        except (RuntimeError, StopIteration):    # (emptied / changed by another thread meanwhile)
+            pass
     _GROUP_DATA[key] = (refs, model._cache)
     return model
 

@@ -108,6 +108,12 @@ def test_a_collected_group_whose_id_is_reused_is_a_miss():
     assert "assembly" not in m2._cache and m2._assembly_plan() is not m1._assembly_plan()
 
 
+def test_group_data_kept_for_a_few_group_sets_only():
+    models = [_jacked_rod(n_el)[0].model() for n_el in range(2, 22)]
+    assert len(model_mod._GROUP_DATA) <= model_mod._GROUP_DATA_SIZE
+    assert all(m._assembly_plan().items[0][0] is m.groups[0] for m in models)
+
+
 def test_staged_runs_equal_without_the_sharing():
     """Stages and load cases (their Models share the groups' data) give the same bits as every Model made
     afresh: a jacked rod over meshes and spans, and the Table 24 arch with its load cases."""
