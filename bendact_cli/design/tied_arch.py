@@ -68,6 +68,7 @@ from bendact_cli.mechanics.model import BeamSection, Model
 from bendact_cli.mechanics.solvers.bordered import Combination, Perpendicular, RiseToSpan
 from bendact_cli.mechanics.solvers.newton import FD_STEP
 from bendact_cli.mechanics.stages import AddMember, Jack, Stage, StageState, Target, Unknown, run_stages
+from bendact_cli.mechanics.elements import _rod_kernel
 from bendact_cli.mechanics.elements.beam_gem import BeamGEM
 from bendact_cli.mechanics.elements.cable import Cable
 from bendact_cli.mechanics.elements.truss import Truss
@@ -100,6 +101,7 @@ STATUS_NOT_CONVERGED = 3
 
 # ====================================================================== BLAS threads
 _BLAS_CONTROLLER = None
+_BLAS_LIBRARIES: tuple = ()
 
 
 def _blas_limit():
@@ -110,13 +112,18 @@ def _blas_limit():
     busy: its threads spin waiting for a core; benchmarks/bench_verify.py). The limit is scoped to the
     engine call and restored afterwards, so the caller's own BLAS settings are untouched. It is process
     wide while active (threadpoolctl changes the libraries' global thread count)."""
-    global _BLAS_CONTROLLER
+    global _BLAS_CONTROLLER, _BLAS_LIBRARIES
     try:
         if _BLAS_CONTROLLER is None:
             import scipy.linalg  # noqa: F401 - load scipy's own OpenBLAS before the libraries are listed
             from threadpoolctl import ThreadpoolController
 
-            _BLAS_CONTROLLER = ThreadpoolController()  # ~10 ms once; each limit then costs ~0.04 ms
+            _BLAS_CONTROLLER = ThreadpoolController()  # ~10 ms once; each limit then costs ~0.02-0.04 ms
+            _BLAS_LIBRARIES = tuple(_BLAS_CONTROLLER.select(user_api="blas").lib_controllers)
+        if all(lib.num_threads == 1 for lib in _BLAS_LIBRARIES):
+            # already one thread (OPENBLAS_NUM_THREADS=1, a worker limited by its pool, an enclosing
+            # limit): setting 1 and restoring 1 would change nothing (~2 us to ask instead of ~20 us)
+            return nullcontext()
         return _BLAS_CONTROLLER.limit(limits=1, user_api="blas")
     except Exception:  # noqa: BLE001 - without thread control the engine is only slower
         return nullcontext()
@@ -643,17 +650,11 @@ def _sine_start(am: TiedArchModel):
     (3.8 iterations instead of 5.3 from the flat rod, and 11.1 of the former two activation stages, on the
     24 ch. 6 genomes: benchmarks/bench_activation_start.py). A circular arc (end moments) does not help."""
     p = am.params
-    L, fa = float(p.rod_length), float(p.rise_to_span)
-    u, S = _sine_arc_length(fa)
-    a = L / S[-1]                                                      # span of the sine of length L
     x0, R0 = am.structure.positions.copy(), am.structure.frames.copy()
-    ur = np.interp(am.rod_s / a, S, u)
     rod = am.rod_nodes
-    x0[0, rod] = a * ur
-    x0[1, rod] = fa * a * np.sin(np.pi * ur)
-    th = np.arctan(np.pi * fa * np.cos(np.pi * ur))
-    z = np.zeros_like(th)
-    R0[:, :, rod] = rot.expm_so3(np.vstack([z, z, th]))
+    x_rod, th, R_rod = _sine_rod(float(p.rod_length), float(p.rise_to_span), np.asarray(am.rod_s, float).tobytes())
+    x0[:2, rod] = x_rod
+    R0[:, :, rod] = R_rod
     dn = am.deviator_rod_nodes
     i = np.searchsorted(rod, dn)
     h = np.asarray(p.deviator_lengths, float)
@@ -662,6 +663,26 @@ def _sine_start(am: TiedArchModel):
     if p.deviator_joint == "rigid":
         R0[:, :, am.tip_nodes] = R0[:, :, dn]
     return x0, R0
+
+
+@functools.lru_cache(maxsize=32)
+def _sine_rod(L: float, fa: float, rod_s: bytes) -> tuple:
+    """(x, y (2, n_rod) [m], tangent angles (n_rod,) [rad], frames (3, 3, n_rod)) of the rod nodes on the half
+    sine of :func:`_sine_start` (rod length L [m], target f/a, the rod nodes' arc lengths [m] as the bytes of
+    a float array): they depend on the rod and its mesh only, not on the deviator lengths, sections or
+    forces, so they are kept per rod (an optimiser's genomes of one layout share them; read only)."""
+    u, S = _sine_arc_length(fa)
+    a = L / S[-1]                                                      # span of the sine of length L
+    ur = np.interp(np.frombuffer(rod_s, float) / a, S, u)
+    x_rod = np.empty((2, ur.size))
+    x_rod[0] = a * ur
+    x_rod[1] = fa * a * np.sin(np.pi * ur)
+    th = np.arctan(np.pi * fa * np.cos(np.pi * ur))
+    z = np.zeros_like(th)
+    R_rod = rot.expm_so3(np.vstack([z, z, th]))
+    for v in (x_rod, th, R_rod):
+        v.flags.writeable = False
+    return x_rod, th, R_rod
 
 
 @functools.lru_cache(maxsize=16)
@@ -910,9 +931,27 @@ def _element_end_section_forces(beam, x, R):
     return _end_section_forces(beam, x[:, bn[0]], x[:, bn[1]], R[:, :, bn[0]], R[:, :, bn[1]])
 
 
-def _end_section_forces(beam, xa, xb, Ra, Rb):
-    """:func:`_element_end_section_forces` on the element states xa, xb (3, n_el), Ra, Rb (3, 3, n_el)."""
-    fe = beam.end_forces(xa, xb, Ra, Rb)
+def _rod_resultants(beam, xa, xb, Ra, Rb):
+    """(``beam.section_resultants(xa, xb, Ra, Rb)``, ``beam.end_forces(xa, xb, Ra, Rb)`` (12, n_el)) of the
+    rod elements. With the compiled rod loop, from one pass of it: the strains pass
+    (``_rod_kernel.rod_forces_strains``, what section_resultants runs) computes the end forces too, by the
+    same loop on the same arguments as end_forces' forces-only pass (the same numbers; test_stage_reuse
+    compares the two ways), and section_resultants' dict is made from its strains as that method makes it.
+    Otherwise (NumPy kernel, another group type) the two methods."""
+    fn = _rod_kernel.kernel()
+    if fn is None or type(beam) is not BeamGEM or xa.shape[1] != beam.n_elements:
+        return beam.section_resultants(xa, xb, Ra, Rb), beam.end_forces(xa, xb, Ra, Rb)
+    L0, K0, G0, CG, CK = beam._tile(1)
+    fe, gamma, kappa, Rr = _rod_kernel.rod_forces_strains(fn, xa, xb, Ra, Rb, L0, K0, G0, CG, CK)
+    return {"strain": gamma, "curvature": kappa, "force": CG * gamma, "moment": CK * kappa,
+            "midpoint": 0.5 * (xa + xb), "frame": Rr}, fe
+
+
+def _end_section_forces(beam, xa, xb, Ra, Rb, fe=None):
+    """:func:`_element_end_section_forces` on the element states xa, xb (3, n_el), Ra, Rb (3, 3, n_el)
+    (``fe``: the elements' end forces (12, n_el), when the caller has them)."""
+    if fe is None:
+        fe = beam.end_forces(xa, xb, Ra, Rb)
     n_sp = fe[6:9]                                   # spatial force, constant along the element
     Na = np.einsum("kin,kn->in", Ra, n_sp)
     Nb = np.einsum("kin,kn->in", Rb, n_sp)
@@ -930,9 +969,9 @@ def _pair(a, b):
 def _deviator_cosines(am: TiedArchModel, x, R) -> np.ndarray:
     """cos of the angle between each deviator and the rod director a1 at its node (n,) (0 = perpendicular)."""
     r = am.deviator_rod_nodes
-    d = x[:, am.tip_nodes] - x[:, r]
+    d = x.take(am.tip_nodes, axis=1) - x.take(r, axis=1)
     d = d / np.sqrt(np.add.reduce(d * d, axis=0))      # np.linalg.norm(d, axis=0), its formula without its checks
-    return np.einsum("in,in->n", d, R[:, 0, r])
+    return np.einsum("in,in->n", d, R[:, 0].take(r, axis=1))
 
 
 def state_of(am: TiedArchModel, state: StageState, name: str | None = None, removed_cables=()) -> ArchState:
@@ -950,13 +989,14 @@ def state_of(am: TiedArchModel, state: StageState, name: str | None = None, remo
     s = state.structure
     rod = s.member("rod")
     bn = rod.nodes
-    xa, xb, Ra, Rb = x[:, bn[0]], x[:, bn[1]], R[:, :, bn[0]], R[:, :, bn[1]]
-    sr = rod.group.section_resultants(xa, xb, Ra, Rb)   # material (N1, V2, V3), (T, M2, M3) at the Gauss points
-    N_ends, V_ends, M_ends = _end_section_forces(rod.group, xa, xb, Ra, Rb)
+    # (np.take: the same gathers as fancy indexing, cheaper on these small arrays)
+    xa, xb, Ra, Rb = x.take(bn[0], axis=1), x.take(bn[1], axis=1), R.take(bn[0], axis=2), R.take(bn[1], axis=2)
+    sr, fe = _rod_resultants(rod.group, xa, xb, Ra, Rb)   # material (N1, V2, V3), (T, M2, M3) at the Gauss points
+    N_ends, V_ends, M_ends = _end_section_forces(rod.group, xa, xb, Ra, Rb, fe)
     nc = am.cable_family.size
     cables = s.member("cables")
     cn = cables.nodes
-    cxa, cxb = x[:, cn[0]], x[:, cn[1]]
+    cxa, cxb = x.take(cn[0], axis=1), x.take(cn[1], axis=1)
     if cables.n_elements:
         # Cable.axial_force and Cable.is_slack from one evaluation (one memo key of the state, not two)
         _, _, c_N, c_taut, _, _ = cables.group._evaluate(cxa, cxb, False)
@@ -986,14 +1026,20 @@ def state_of(am: TiedArchModel, state: StageState, name: str | None = None, remo
                     mxa, mxb = x[:, mb.nodes[0]], x[:, mb.nodes[1]]
                     add_slack[ids[key]] = mb.group.is_slack(mxa, mxb)
     dev = s.member("deviators")
-    dev_force = member_axial_force(dev, x, R) if dev.n_elements else np.zeros(0)
+    dn = dev.nodes
+    if not dn.shape[1]:
+        dev_force = np.zeros(0)
+    elif dev.kind == "strut":      # (member_axial_force's call of a strut, without its frame gathers)
+        dev_force = dev.group.axial_force(x.take(dn[0], axis=1), x.take(dn[1], axis=1))
+    else:
+        dev_force = member_axial_force(dev, x, R)
     return ArchState(name=name or state.name, x=x, frames=R, cable_forces=cf, cable_slack=slack,
                      deviator_forces=dev_force, rod_s=0.5 * (am.rod_s[:-1] + am.rod_s[1:]),
                      rod_xy=sr["midpoint"][:2].copy(), N=sr["force"][0].copy(), V=sr["force"][1].copy(),
                      M=sr["moment"][2].copy(), reactions=state.reactions, span=a, rise=f, rise_to_span=f / a,
                      deviator_cosines=_deviator_cosines(am, x, R), iterations=state.iterations, steps=state.steps,
                      load_total=state.loads.sum(axis=1), added_forces=add_f, added_slack=add_slack,
-                     node_s=am.rod_s.copy(), node_xy=x[:2, am.rod_nodes].copy(), N_ends=N_ends, V_ends=V_ends,
+                     node_s=am.rod_s.copy(), node_xy=x[:2, am.rod_nodes], N_ends=N_ends, V_ends=V_ends,
                      M_ends=M_ends)
 
 
