@@ -9,6 +9,7 @@ counts on the rod families against the dense / SuperLU solve it replaces.
 """
 
 import dataclasses
+import os
 import sys
 from pathlib import Path
 
@@ -301,9 +302,11 @@ def test_solve_lu_dense_and_det_sign_through_the_pattern(monkeypatch):
 
 
 @pytest.mark.parametrize("n", [12, 40])
-def test_bordered_band_solve_equals_the_block_system(monkeypatch, n):
+@pytest.mark.parametrize("no_numba", ["0", "1"])
+def test_bordered_band_solve_equals_the_block_system(monkeypatch, no_numba, n):
     """Block elimination on the band LU = np.linalg.solve of [[K, S], [G, 0]] (badly scaled border),
     dense K (n = 12) and CSC K (n = 40)."""
+    monkeypatch.setenv("BENDACT_NO_NUMBA", no_numba)   # (the compiled block elimination and the NumPy one)
     monkeypatch.setattr(newton, "LINEAR_SOLVER", "banded")
     rng = np.random.default_rng(11)
     pat, K = perturbed_tangent(cantilever(n), 2)
@@ -336,11 +339,13 @@ def _free_free_chain(nf):
     return axial, A
 
 
-def test_bordered_band_solve_with_a_singular_k_and_a_regular_border(monkeypatch):
+@pytest.mark.parametrize("no_numba", ["0", "1"])
+def test_bordered_band_solve_with_a_singular_k_and_a_regular_border(monkeypatch, no_numba):
     """K with a zero-stiffness mode v (a free-free spring chain) bordered by an unknown that loads v
     and a target that measures it: the bordered matrix is regular, K is not — the block elimination
     hands over to the whole bordered LU (dense and SuperLU); a border that misses the mode stays
     singular."""
+    monkeypatch.setenv("BENDACT_NO_NUMBA", no_numba)   # (the compiled block elimination and the NumPy one)
     monkeypatch.setattr(newton, "LINEAR_SOLVER", "banded")
     m = cantilever(40)
     pat = _Pattern(m, m.free_dofs())
@@ -365,11 +370,13 @@ def test_bordered_band_solve_with_a_singular_k_and_a_regular_border(monkeypatch)
             _solve_bordered(K, w[:, None], w[None, :], r, c, pat, {})
 
 
-def test_bordered_band_solve_with_a_soft_mode_reached_by_the_border(monkeypatch):
+@pytest.mark.parametrize("no_numba", ["0", "1"])
+def test_bordered_band_solve_with_a_soft_mode_reached_by_the_border(monkeypatch, no_numba):
     """A regular K with one soft DoF (1e-7 of the stiffest) that the unknown loads and the target
     measures: the Schur complement (~ kmax² / k_soft after the border's equilibration) dwarfs K's
     pivots, yet the bordered system is regular (the prototype's activation stage with slack jacks) —
     solved, not reported singular; the solution = np.linalg.solve of the block system."""
+    monkeypatch.setenv("BENDACT_NO_NUMBA", no_numba)   # (the compiled block elimination and the NumPy one)
     monkeypatch.setattr(newton, "LINEAR_SOLVER", "banded")
     m = cantilever(40)
     pat = _Pattern(m, m.free_dofs())
@@ -388,12 +395,14 @@ def test_bordered_band_solve_with_a_soft_mode_reached_by_the_border(monkeypatch)
         assert np.allclose(sol, ref, rtol=1e-10, atol=1e-12 * np.abs(ref).max())
 
 
-def test_bordered_band_solve_keeps_the_targets_on_an_ill_conditioned_k(monkeypatch):
+@pytest.mark.parametrize("no_numba", ["0", "1"])
+def test_bordered_band_solve_keeps_the_targets_on_an_ill_conditioned_k(monkeypatch, no_numba):
     """A spring chain grounded by a weak spring (cond K ~ 1e11: the activation's jack against its
     geometric mode) bordered by an unknown that loads the soft mode and a target that measures it:
     K⁻¹ S is huge and cancels in dq = y - Z dmu. The targets' rows hold to round-off of the bordered
     system (G dq + c ~ 1e-16 of c), as with the whole bordered LU — iterative refinement of the block
     elimination (without it: ~1e-8 here)."""
+    monkeypatch.setenv("BENDACT_NO_NUMBA", no_numba)   # (the compiled block elimination and the NumPy one)
     monkeypatch.setattr(newton, "LINEAR_SOLVER", "banded")
     m = cantilever(40)
     pat = _Pattern(m, m.free_dofs())
@@ -548,24 +557,36 @@ def test_numbering_of_rods_rings_and_disconnected_structures():
     assert two.ordering == "rcm" and two.kl <= 7 and np.array_equal(np.sort(two.perm), np.arange(60))
 
 
-def test_small_dense_bordered_systems_keep_the_dense_lu(monkeypatch):
-    """A dense K of ~100 free DoFs bordered by unknowns (the Table 24 activation): the block
-    elimination's own cost outweighs the band LU's saving, so the bordered matrix is factorised densely
-    as before (bitwise the former solve); at 150 free DoFs of a rod the block elimination pays."""
-    calls = []
+def test_dense_bordered_systems_of_a_band_pattern_take_the_block_elimination(monkeypatch):
+    """A dense K of 66-150 free DoFs whose pattern chose the band LU, bordered by unknowns (the Table 24
+    and ch. 6 activations: ~100 DoFs, m = 1-2): the compiled block elimination is estimated cheaper than
+    the dense LU of the whole bordered matrix (~35 against ~90 µs at 102 DoFs) and is taken — the
+    compiled one, or the NumPy one without numba; both give the dense bordered LU's solution to
+    round-off. A band as wide as the matrix keeps the dense LU of the bordered matrix."""
+    from types import SimpleNamespace
+
+    from bendact_cli.mechanics.solvers import _bordered_kernel as bk
+
+    used = []
     orig = bordered._block_elimination
-    monkeypatch.setattr(bordered, "_block_elimination", lambda *a: calls.append(1) or orig(*a))
+    monkeypatch.setattr(bordered, "_block_elimination", lambda *a: used.append("numpy") or orig(*a))
+    real = bk.kernels()
+    if real is not None:
+        monkeypatch.setattr(bk, "kernels", lambda: None if os.environ.get("BENDACT_NO_NUMBA") == "1" else
+                            SimpleNamespace(block_solve=lambda *a: used.append("compiled") or real.block_solve(*a)))
     rng = np.random.default_rng(18)
-    for n, expect in ((17, False), (25, True)):
+    for n in (11, 17, 25):
         pat, K = perturbed_tangent(cantilever(n), 5)
         assert pat.dense and pat.solver == "banded"
+        assert banded.block_elimination_pays(pat.band_plan, 2)
         S, G = rng.standard_normal((pat.nf, 2)), rng.standard_normal((2, pat.nf))
         r, c = rng.standard_normal(pat.nf), rng.standard_normal(2)
-        calls.clear()
-        sol = _solve_bordered(K, S, G, r, c, pat, {})
-        assert bool(calls) == expect
         old = _solve_bordered(K, S, G, r, c, True, {})
-        if not expect:
-            assert np.array_equal(sol, old)
-        else:
+        for no_numba in ("0", "1"):
+            monkeypatch.setenv("BENDACT_NO_NUMBA", no_numba)
+            used.clear()
+            sol = _solve_bordered(K, S, G, r, c, pat, {})
+            assert used == (["compiled"] if real is not None and no_numba == "0" else ["numpy"])
             assert np.allclose(sol, old, rtol=1e-8, atol=1e-10 * np.abs(old).max())
+    wide = banded.BandPlan(60, *random_structure(60, 59, "band", np.random.default_rng(19)))
+    assert not banded.block_elimination_pays(wide, 2)

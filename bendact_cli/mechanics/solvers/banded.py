@@ -49,7 +49,8 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 from scipy.sparse.csgraph import breadth_first_order, reverse_cuthill_mckee
 
-__all__ = ["BandPlan", "BandLU", "band_factor", "block_elimination_pays", "choose", "estimated_cost"]
+__all__ = ["BandPlan", "BandLU", "band_factor", "block_elimination_cost", "block_elimination_pays", "choose",
+           "estimated_cost"]
 
 #: LAPACK's band LU with partial pivoting, fetched once (the scipy.linalg wrappers' checks cost more
 #: than the factorisation of a rod's tangent)
@@ -238,19 +239,30 @@ def choose(plan: BandPlan, dense_assembly: bool) -> str:
     return "banded" if band < estimated_cost(other, plan.nf, plan.nnz) else other
 
 
-#: the block elimination's own cost on top of the band factorisation [µs] (the border's scaling, the
-#: Schur complement and its LU, the refinement step's products and second solve; measured 90-110 µs
-#: at 100-400 free DoFs)
-BLOCK_CALL = 90.0
+#: the compiled block elimination's own cost on top of the band factorisation [µs] (one call: the
+#: border's equilibration, the gather, the Schur complement and its LU, the refinement's products;
+#: ``_bordered_kernel``; the NumPy version, without numba, costs ~90 µs more at 100-400 free DoFs)
+BLOCK_CALL = 10.0
+
+
+def block_elimination_cost(plan: BandPlan, m: int) -> float:
+    """Estimated CPU time [µs] of the compiled block elimination of K bordered by m unknowns: K's band
+    gather and LU (gbtrf), m + 2 band solves (gbtrs: [r S] and the refinement), the products of the
+    border and of the refinement (K dq over the structural entries)."""
+    nf, kl, ku = plan.nf, plan.kl, plan.ku
+    ldab = 2 * kl + ku + 1
+    flops = nf * (2.0 * kl * (kl + ku) + 2.0 * (m + 2) * (2 * kl + ku) + 2.0 * m * m + 8.0 * m) + 2.0 * plan.nnz
+    return BLOCK_CALL + nf * (BAND_PER_DOF + BAND_PER_STORED * ldab) + flops / BAND_RATE
 
 
 def block_elimination_pays(plan: BandPlan, m: int) -> bool:
     """For a *dense* K bordered by m unknowns: the band LU's block elimination is estimated cheaper than
     the dense LU of the whole bordered matrix (nf + m). (A CSC K always takes the block elimination when
     its pattern chose the band LU: SuperLU of the bordered matrix, with its dense border rows and
-    columns, costs more than SuperLU of K.)"""
-    band = estimated_cost("banded", plan.nf, plan.nnz, plan.kl, plan.ku, nrhs=m + 3) + BLOCK_CALL
-    return band < estimated_cost("dense", plan.nf + m, 0)
+    columns, costs more than SuperLU of K.) The estimate is the compiled block elimination's (the
+    choice does not depend on whether numba is there: without it the NumPy version of the same
+    elimination runs, at about the dense LU's cost on a 100-DoF arch)."""
+    return block_elimination_cost(plan, m) < estimated_cost("dense", plan.nf + m, 0)
 
 
 class BandLU:

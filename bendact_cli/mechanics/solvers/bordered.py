@@ -59,6 +59,7 @@ from bendact_cli.mechanics.solvers.banded import band_factor, block_elimination_
 from bendact_cli.mechanics.solvers.newton import _Singular as _SingularN
 from bendact_cli.mechanics.solvers.newton import _GETRF, _GETRS, _method, check_pivots
 from bendact_cli.mechanics.solvers.newton import _solve as _solve_dense_or_sparse
+from bendact_cli.mechanics.solvers import _bordered_kernel as _bk
 from bendact_cli.mechanics.solvers import _newton_kernel as _nk
 from bendact_cli.mechanics.solvers.newton import (FD_STEP, _measure, _measure_free, _merit, _Pattern,
                                                   assemble_tangent, load_maxima, lu_dense, lu_solve_dense,
@@ -534,14 +535,35 @@ def _solve_bordered(K, S, G, r, c, dense, work=None):
     nf = r.size
     method = _method(dense)
     is_dense = not sp.issparse(K)
-    if m:
+    if method == "banded" and m and is_dense and _newton.LINEAR_SOLVER != "banded" \
+            and not block_elimination_pays(dense.band_plan, m):
+        method = "dense"   # (a small dense K: the dense LU of the whole bordered matrix is cheaper)
+    scaled = False
+    if method == "banded" and m:
+        plan = dense.band_plan
+        kern = _bk.kernels()
+        if kern is not None and (is_dense or (K.format == "csc" and K.nnz == plan.nnz and plan._same_layout(K))):
+            # the equilibration and the block elimination in one compiled call (the same steps and
+            # tests; round-off of its sequential products): the whole bordered LU only for a K
+            # singular or nearly so, with the equilibrated border it returns
+            outcome, lo, hi, sol, S, G, c, alpha = kern.block_solve(
+                K.reshape(-1) if is_dense else K.data, is_dense, plan.src, plan.dst, plan.perm, plan.identity,
+                plan.kl, plan.ku, plan.ldab, np.ascontiguousarray(S, dtype=float),
+                np.ascontiguousarray(G, dtype=float), np.ascontiguousarray(r, dtype=float),
+                np.ascontiguousarray(c, dtype=float), BLOCK_PIVOT_RATIO)
+            if outcome == _bk.SOLVED:
+                return sol
+            if outcome == _bk.NONFINITE:
+                raise _Singular("non-finite tangent")
+            if outcome == _bk.SCHUR_SINGULAR:
+                raise _Singular(f"zero pivot (min/max pivot {lo / hi if hi else 0.0:.1e})")
+            method = "dense" if is_dense else "sparse"
+            scaled = True
+    if m and not scaled:
         kmax = float(np.abs(K).max()) if is_dense else float(abs(K).max())
         alpha = kmax / np.maximum(np.abs(S).max(axis=0), 1e-300)
         beta = kmax / np.maximum(np.abs(G).max(axis=1), 1e-300)
         S, G, c = S * alpha[None, :], G * beta[:, None], c * beta
-    if method == "banded" and m and is_dense and _newton.LINEAR_SOLVER != "banded" \
-            and not block_elimination_pays(dense.band_plan, m):
-        method = "dense"   # (a small dense K: the dense LU of the whole bordered matrix is cheaper)
     if method == "banded":
         if m == 0:
             return band_factor(K, dense.band_plan, _Singular).solve(r)

@@ -1,0 +1,249 @@
+"""Compiled (numba) block elimination of a bordered Newton system on K's band LU (:mod:`.bordered`).
+
+The bordered step ``[[K, S], [G, 0]] [dq; dmu] = [r; -c]`` of a path with m unknowns (a tied arch's
+activation by jacks: nf ~ 100-400 free DoFs, m = 1-4) solved as ``bordered._block_elimination`` does
+— the border equilibrated to K's size, K's band LU (LAPACK dgbtrf), K [y Z] = [r S] (dgbtrs), the
+Schur complement H = G Z (m, m) by dgetrf, dmu = H⁻¹ (G y + c), dq = y - Z dmu, then one step of
+iterative refinement on the whole bordered system with the same factors — in one compiled call: at
+these sizes the NumPy version's ~40 small array operations and five LAPACK wrappers cost 3-5 times
+the factorisation itself (a 102-DoF arch: ~140 µs against ~35 µs compiled, where the dense LU of the
+whole bordered matrix costs ~100 µs).
+
+The same tests as the NumPy version, in the same order, with the same outcomes: non-finite entries of
+K (``NONFINITE``), K singular or nearly so — a band-LU pivot at most 1e-13 (the zero-pivot test) or
+``ratio`` (``bordered.BLOCK_PIVOT_RATIO``) of the largest (``K_SINGULAR``: the caller factorises the
+whole bordered matrix), a non-finite Schur complement (``NONFINITE``) and a zero pivot of the Schur
+complement against the size of the products it is summed from, |G| |Z| (``SCHUR_SINGULAR``). The
+LAPACK routines are scipy's own (``scipy.linalg.cython_lapack``: the library behind the NumPy
+version's ``get_lapack_funcs`` wrappers, the same factors bit for bit); the small products (G Z, G y,
+Z dmu, K dq, ...) are sequential loops where NumPy calls BLAS, so the two versions agree to round-off,
+not bitwise (tests/unit/test_bordered_kernel.py). numba missing or ``BENDACT_NO_NUMBA=1``: the NumPy
+version runs.
+"""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+
+from bendact_cli.mechanics._compiled import LazyKernel, njit
+
+#: outcomes of :func:`_block_solve_loop`
+SOLVED, NONFINITE, K_SINGULAR, SCHUR_SINGULAR = 0, 1, 2, 3
+
+
+def _block_solve_loop(vals, gather, src, dst, perm, identity, kl, ku, ldab,
+                      S, G, r, c, ratio):  # pragma: no cover - compiled
+    """(outcome, lo, hi, sol (nf + m,), Ss (nf, m), Gs (m, nf), cs (m,), alpha (m,)).
+
+    K's structural entries: ``vals[src[k]]`` (``gather``: a flat dense K) or ``vals[k]`` (CSC data),
+    at row src[k] // nf, column src[k] % nf, stored at dst[k] of the band buffer (ldab, nf) of P K Pᵀ
+    (``perm`` new -> old, ``identity``: P = I). S (nf, m), G (m, nf), r (nf,), c (m,) as assembled;
+    the equilibrated border Ss = S alpha, Gs = beta G, cs = beta c (alpha = kmax / max |S_k|, beta =
+    kmax / max |G_k|, kmax = max |K|) is returned for the caller's whole-matrix fallback. lo, hi: the
+    Schur complement's smallest pivot and max |G| |Z| (SCHUR_SINGULAR)."""
+    nf = r.shape[0]
+    m = c.shape[0]
+    nnz = src.shape[0]
+    sol = np.empty(nf + m)
+    # ---- the border's equilibration (NaN-propagating maxima, as ndarray.max)
+    kmax = 0.0
+    for k in range(nnz):
+        v = abs(vals[src[k]] if gather else vals[k])
+        if v != v or v > kmax:
+            kmax = v
+            if v != v:
+                break
+    alpha = np.empty(m)
+    beta = np.empty(m)
+    for j in range(m):
+        s = 0.0
+        for i in range(nf):
+            a = abs(S[i, j])
+            if a != a or a > s:
+                s = a
+                if a != a:
+                    break
+        alpha[j] = kmax / (s if (s != s or s > 1e-300) else 1e-300)
+        g = 0.0
+        for i in range(nf):
+            a = abs(G[j, i])
+            if a != a or a > g:
+                g = a
+                if a != a:
+                    break
+        beta[j] = kmax / (g if (g != g or g > 1e-300) else 1e-300)
+    Ss = np.empty((nf, m))
+    Gs = np.empty((m, nf))
+    cs = np.empty(m)
+    for i in range(nf):
+        for j in range(m):
+            Ss[i, j] = S[i, j] * alpha[j]
+    for j in range(m):
+        for i in range(nf):
+            Gs[j, i] = G[j, i] * beta[j]
+        cs[j] = c[j] * beta[j]
+    # ---- K's band LU (band_factor's tests)
+    ab = np.zeros((nf, ldab))   # (the Fortran (ldab, nf) buffer, flat index dst = row + col ldab)
+    abf = ab.reshape(nf * ldab)
+    for k in range(nnz):
+        v = vals[src[k]] if gather else vals[k]
+        if not math.isfinite(v):
+            return NONFINITE, 0.0, 0.0, sol, Ss, Gs, cs, alpha
+        abf[dst[k]] = v
+    ipiv = np.zeros(nf, np.int32)
+    dims = np.empty(6, np.int32)   # n, kl, ku, ldab, info, nrhs
+    dims[0] = nf
+    dims[1] = kl
+    dims[2] = ku
+    dims[3] = ldab
+    dims[4] = 0
+    _gbtrf(dims[0:].ctypes, dims[0:].ctypes, dims[1:].ctypes, dims[2:].ctypes, ab.ctypes, dims[3:].ctypes,
+           ipiv.ctypes, dims[4:].ctypes)
+    drow = kl + ku
+    lo = abs(ab[0, drow])
+    hi = lo
+    nan = lo != lo
+    for i in range(1, nf):
+        a = abs(ab[i, drow])
+        if a != a:
+            nan = True
+        elif a < lo:
+            lo = a
+        elif a > hi:
+            hi = a
+    if not nan and (lo <= 1e-13 * hi or lo <= ratio * hi):
+        return K_SINGULAR, 0.0, 0.0, sol, Ss, Gs, cs, alpha
+    # ---- K [y Z] = [r Ss] (columns in P's numbering)
+    trans = np.empty(1, np.int8)
+    trans[0] = 78   # 'N'
+    B = np.empty((m + 1, nf))   # (Fortran (nf, m + 1))
+    for i in range(nf):
+        q = i if identity else perm[i]
+        B[0, i] = r[q]
+        for j in range(m):
+            B[j + 1, i] = Ss[q, j]
+    dims[5] = m + 1
+    _gbtrs(trans.ctypes, dims[0:].ctypes, dims[1:].ctypes, dims[2:].ctypes, dims[5:].ctypes, ab.ctypes,
+           dims[3:].ctypes, ipiv.ctypes, B.ctypes, dims[0:].ctypes, dims[4:].ctypes)
+    y = np.empty(nf)
+    Z = np.empty((nf, m))
+    for i in range(nf):
+        q = i if identity else perm[i]
+        y[q] = B[0, i]
+        for j in range(m):
+            Z[q, j] = B[j + 1, i]
+    # ---- the Schur complement H = Gs Z and its LU (pivots against max |Gs| |Z|)
+    H = np.empty((m, m))       # (Fortran: H[b, a] is entry (a, b))
+    hmax = 0.0
+    finite = True
+    for a in range(m):
+        for b in range(m):
+            h = 0.0
+            w = 0.0
+            for i in range(nf):
+                h += Gs[a, i] * Z[i, b]
+                w += abs(Gs[a, i]) * abs(Z[i, b])
+            H[b, a] = h
+            if not math.isfinite(h):
+                finite = False
+            if w != w or w > hmax:
+                hmax = w
+    if not finite:
+        return NONFINITE, 0.0, 0.0, sol, Ss, Gs, cs, alpha
+    hpiv = np.zeros(m, np.int32)
+    hd = np.empty(4, np.int32)     # m, m (lda), info, nrhs
+    hd[0] = m
+    hd[1] = m
+    hd[2] = 0
+    hd[3] = 1
+    _getrf(hd.ctypes, hd.ctypes, H.ctypes, hd[1:].ctypes, hpiv.ctypes, hd[2:].ctypes)
+    hlo = abs(H[0, 0])
+    for a in range(1, m):
+        v = abs(H[a, a])
+        if v != v or v < hlo:
+            hlo = v
+            if v != v:
+                break
+    if not hlo > 1e-13 * hmax:
+        return SCHUR_SINGULAR, hlo, hmax, sol, Ss, Gs, cs, alpha
+    # ---- dmu = H⁻¹ (Gs y + cs), dq = y - Z dmu
+    dmu = np.empty(m)
+    for a in range(m):
+        s = 0.0
+        for i in range(nf):
+            s += Gs[a, i] * y[i]
+        dmu[a] = s + cs[a]
+    _getrs(trans.ctypes, hd.ctypes, hd[3:].ctypes, H.ctypes, hd[1:].ctypes, hpiv.ctypes, dmu.ctypes,
+           hd[1:].ctypes, hd[2:].ctypes)
+    dq = np.empty(nf)
+    for i in range(nf):
+        s = 0.0
+        for j in range(m):
+            s += Z[i, j] * dmu[j]
+        dq[i] = y[i] - s
+    # ---- one step of iterative refinement with the same factors (see bordered._block_elimination)
+    kdq = np.zeros(nf)
+    for k in range(nnz):
+        q = src[k]
+        kdq[q // nf] += (vals[q] if gather else vals[k]) * dq[q % nf]
+    for i in range(nf):
+        s = 0.0
+        for j in range(m):
+            s += Ss[i, j] * dmu[j]
+        kdq[i] = r[i] - kdq[i] - s          # res_k
+    for i in range(nf):
+        B[0, i] = kdq[i if identity else perm[i]]
+    dims[5] = 1
+    _gbtrs(trans.ctypes, dims[0:].ctypes, dims[1:].ctypes, dims[2:].ctypes, dims[5:].ctypes, ab.ctypes,
+           dims[3:].ctypes, ipiv.ctypes, B.ctypes, dims[0:].ctypes, dims[4:].ctypes)
+    e = np.empty(nf)
+    for i in range(nf):
+        e[i if identity else perm[i]] = B[0, i]
+    f = np.empty(m)
+    for a in range(m):
+        s = 0.0   # G dq
+        t = 0.0   # G e
+        for i in range(nf):
+            s += Gs[a, i] * dq[i]
+            t += Gs[a, i] * e[i]
+        f[a] = t - (-cs[a] - s)             # G e - res_g
+    _getrs(trans.ctypes, hd.ctypes, hd[3:].ctypes, H.ctypes, hd[1:].ctypes, hpiv.ctypes, f.ctypes,
+           hd[1:].ctypes, hd[2:].ctypes)
+    for i in range(nf):
+        s = 0.0
+        for j in range(m):
+            s += Z[i, j] * f[j]
+        sol[i] = dq[i] + (e[i] - s)
+    for j in range(m):
+        sol[nf + j] = (dmu[j] + f[j]) * alpha[j]
+    return SOLVED, 0.0, 0.0, sol, Ss, Gs, cs, alpha
+
+
+def _build():
+    """The compiled loop; LAPACK's dgbtrf / dgbtrs / dgetrf / dgetrs of scipy's own LAPACK (through
+    ``scipy.linalg.cython_lapack``, bound by symbol names in this process: the machine code stays
+    cacheable), as ``_newton_kernel`` binds dgetrf."""
+    import llvmlite.binding as llvm
+    from numba import types
+    from numba.extending import get_cython_function_address
+
+    ip = types.CPointer(types.intc)
+    dp = types.CPointer(types.float64)
+    cp = types.CPointer(types.int8)
+    for name in ("dgbtrf", "dgbtrs", "dgetrf", "dgetrs"):
+        llvm.add_symbol("bendact_bk_" + name, get_cython_function_address("scipy.linalg.cython_lapack", name))
+    global _gbtrf, _gbtrs, _getrf, _getrs   # (read as globals when the loop is compiled)
+    _gbtrf = types.ExternalFunction("bendact_bk_dgbtrf", types.void(ip, ip, ip, ip, dp, ip, ip, ip))
+    _gbtrs = types.ExternalFunction("bendact_bk_dgbtrs", types.void(cp, ip, ip, ip, ip, dp, ip, ip, dp, ip, ip))
+    _getrf = types.ExternalFunction("bendact_bk_dgetrf", types.void(ip, ip, dp, ip, ip, ip))
+    _getrs = types.ExternalFunction("bendact_bk_dgetrs", types.void(cp, ip, ip, dp, ip, ip, dp, ip, ip))
+    return SimpleNamespace(block_solve=njit(_block_solve_loop))
+
+
+_gbtrf = _gbtrs = _getrf = _getrs = None
+
+#: the compiled loop, or None (numba missing, ``BENDACT_NO_NUMBA=1``, or the build failed)
+kernels = LazyKernel(_build)
