@@ -640,7 +640,9 @@ def _unknown_sensitivity(params, t, mu, x, m, n):
     Called once per Newton iteration of a stage with unknowns: the element nodes of all unknowns of a
     member and one scatter index into S (6 n, m) are made on the first call and kept on its _ParamState
     (fixed along a stage); each iteration then takes one chord over them and one bincount (each column
-    of S belongs to one unknown, filled in its elements' order: the sums of the per-unknown scatter)."""
+    of S belongs to one unknown, filled in its elements' order: the sums of the per-unknown scatter).
+    Jack force unknowns alone (the activations): the chord and the scatter in one compiled pass
+    (``solvers._bordered_kernel``, the same numbers; BENDACT_NO_NUMBA=1: these NumPy lines)."""
     S = None
     for ps in params.values():
         if not ps.unknowns:
@@ -649,15 +651,23 @@ def _unknown_sensitivity(params, t, mu, x, m, n):
         if index is None:
             index = ps._sensitivity_index = _sensitivity_index(ps, m, n)
         nodes, gi, ends, forces_only, w_all, gi_force = index
-        L_all, e_all = chord(x[:, nodes[0]], x[:, nodes[1]])
+        kern = None
         if forces_only:
+            from bendact_cli.mechanics.solvers import _bordered_kernel as _bk   # (the compiled pass)
+            kern = _bk.kernels() if x.dtype == np.float64 else None
+        if kern is not None:
+            # (the NumPy lines below in one compiled pass: the same numbers)
+            add = kern.force_sensitivity(x, nodes, w_all, gi_force, 6 * n * m)
+        elif forces_only:
             # jack force unknowns only: the end forces -w e, +w e (rows 0-2 and 6-8 of the (12, n_el)
             # end forces; the zero rows add nothing to a sum that starts at +0: the same bincount)
+            L_all, e_all = chord(x[:, nodes[0]], x[:, nodes[1]])
             f = np.empty((2, 3, w_all.size))
             np.multiply(-w_all, e_all, out=f[0])
             np.multiply(w_all, e_all, out=f[1])
             add = np.bincount(gi_force, weights=f.ravel(), minlength=6 * n * m)
         else:
+            L_all, e_all = chord(x[:, nodes[0]], x[:, nodes[1]])
             g = ps.group_at(t, mu)
             f = np.zeros((12, nodes.shape[1]))
             for j, (k, idx, w, kind) in enumerate(ps.unknowns):

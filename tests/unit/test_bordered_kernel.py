@@ -174,3 +174,42 @@ def test_activation_paths_with_and_without_numba(monkeypatch, mesh):
         assert np.abs(st.x - b.cases[name].x).max() <= 1e-9 * span
     assert np.abs(a.activation.x - b.activation.x).max() <= 1e-9 * span
     assert np.allclose(a.activation.cable_forces, b.activation.cable_forces, rtol=1e-9, atol=0.0)
+
+
+@needs_numba
+def test_force_sensitivity_pass_is_bitwise_the_numpy_lines(monkeypatch):
+    """stages._unknown_sensitivity of jack force unknowns (the Table 24 activation's T1, a ch. 6-like
+    rise-to-span activation with T0 and T1): the compiled pass gives the NumPy lines' S bit for bit
+    (signs of zeros included) at the start, the converged and perturbed states."""
+    import dataclasses
+
+    from bendact_cli.design.loads import eurocode_cases
+    from bendact_cli.design.tied_arch import analyse_tied_arch
+    from bendact_cli.mechanics import stages
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "verification"))
+    import test_staged_vs_tied_arch as arches
+
+    seen = []
+    orig = stages.solve_path
+
+    def spy(path, x0, F0, **kw):
+        res = orig(path, x0, F0, **kw)
+        if path.m:
+            seen.append((path, np.array(x0), res))
+        return res
+
+    monkeypatch.setattr(stages, "solve_path", __import__("functools").wraps(orig)(spy))
+    p = arches.table24_params()
+    for q in (dataclasses.replace(p, elements_per_segment=4),
+              dataclasses.replace(p, elements_per_segment=6, rise_to_span=0.07, cable_forces=(4000.0, 4000.0))):
+        analyse_tied_arch(q, eurocode_cases(q.rod_length)[:1])
+    assert len(seen) >= 2 and any(s[0].m == 2 for s in seen)
+    rng = np.random.default_rng(21)
+    for path, x0, res in seen:
+        for x in (x0, res.x, res.x + 1e-3 * rng.standard_normal(res.x.shape)):
+            monkeypatch.setenv("BENDACT_NO_NUMBA", "0")
+            a = path.sensitivity(1.0, res.unknowns, x, res.frames)
+            monkeypatch.setenv("BENDACT_NO_NUMBA", "1")
+            b = path.sensitivity(1.0, res.unknowns, x, res.frames)
+            assert np.array_equal(a, b) and np.array_equal(np.signbit(a), np.signbit(b))
+            assert np.abs(a).max() > 0.5

@@ -145,3 +145,28 @@ def test_reactions_of_a_hooked_path_follow_a_hook_that_changes_the_state(mutate)
     if mutate != "none":   # (the change reaches the support's reaction: the test can tell them apart)
         plain = solve_path(path, model.positions, model.frames)
         assert not np.array_equal(plain.reactions, res.reactions)
+
+
+def test_cached_axes_follow_the_fields():
+    """RiseToSpan keeps its axes as float tuples (and Combination whether all its terms are
+    perpendicularity targets) from construction: array axes, dataclasses.replace, pickling and a copy
+    give the values of the fields; equality and hashing stay the fields'."""
+    import copy
+    import dataclasses
+    import pickle
+
+    rng = np.random.default_rng(5)
+    x = rng.standard_normal((3, 6))
+    x[0, 1] += 4.0
+    F = rot.expm_so3(rng.standard_normal((3, 6)))
+    a = RiseToSpan(0, 1, 2, np.array([1.0, 0.1, 0.0]) / np.hypot(1.0, 0.1), np.array([0.0, 0.0, 1.0]))
+    b = dataclasses.replace(a, up=(0.0, 1.0, 0.0))
+    for tg in (a, b, pickle.loads(pickle.dumps(b)), copy.deepcopy(a)):
+        assert tg.value(x, F) == _rise_ref(tg, x)[0]
+        assert np.array_equal(tg.gradient(x, F), _rise_gradient_ref(tg, x))
+    assert RiseToSpan(0, 1, 2) == RiseToSpan(0, 1, 2) and hash(RiseToSpan(0, 1, 2)) == hash(RiseToSpan(0, 1, 2))
+    p = Perpendicular(1, 3)
+    c = Combination(((p, 0.5), (Perpendicular(2, 4), -0.5)))
+    assert c._all_perpendicular and not Combination(((p, 1.0), (Distance(0, 5), 1.0)))._all_perpendicular
+    assert pickle.loads(pickle.dumps(c))._all_perpendicular
+    assert c.value(x, F) == float(0.5 * _perp_ref(p, x, F) + -0.5 * _perp_ref(Perpendicular(2, 4), x, F))

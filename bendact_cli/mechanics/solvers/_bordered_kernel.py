@@ -19,6 +19,10 @@ version's ``get_lapack_funcs`` wrappers, the same factors bit for bit); the smal
 Z dmu, K dq, ...) are sequential loops where NumPy calls BLAS, so the two versions agree to round-off,
 not bitwise (tests/unit/test_bordered_kernel.py). numba missing or ``BENDACT_NO_NUMBA=1``: the NumPy
 version runs.
+
+Also :func:`_force_sensitivity_loop`: ∂f_int/∂μ of jack force unknowns (``stages._unknown_sensitivity``,
+once per Newton iteration of an activation), the numbers of its NumPy lines bit for bit (chords,
+unit vectors, the end forces' scatter summed in bincount's order).
 """
 
 from __future__ import annotations
@@ -222,6 +226,30 @@ def _block_solve_loop(vals, gather, src, dst, perm, identity, kl, ku, ldab,
     return SOLVED, 0.0, 0.0, sol, Ss, Gs, cs, alpha
 
 
+def _force_sensitivity_loop(x, nodes, w_all, gi_force, size):  # pragma: no cover - compiled
+    """S (size,) of jack force unknowns (``stages._unknown_sensitivity``'s NumPy lines in one pass):
+    the chords d = x[:, nodes[1]] - x[:, nodes[0]] (3, N), L = sqrt(d·d) (the squares summed from the
+    first row on, as einsum does), e = d / L; end forces -w e and +w e in the order of
+    ``f (2, 3, N).ravel()``, summed into S[gi_force] from 0 in that order (np.bincount's sums)."""
+    N = nodes.shape[1]
+    out = np.zeros(size)
+    L = np.empty(N)
+    for j in range(N):
+        d0 = x[0, nodes[1, j]] - x[0, nodes[0, j]]
+        d1 = x[1, nodes[1, j]] - x[1, nodes[0, j]]
+        d2 = x[2, nodes[1, j]] - x[2, nodes[0, j]]
+        L[j] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    k = 0
+    for sgn in range(2):
+        for i in range(3):
+            for j in range(N):
+                e = (x[i, nodes[1, j]] - x[i, nodes[0, j]]) / L[j]
+                w = -w_all[j] if sgn == 0 else w_all[j]
+                out[gi_force[k]] += w * e
+                k += 1
+    return out
+
+
 def _build():
     """The compiled loop; LAPACK's dgbtrf / dgbtrs / dgetrf / dgetrs of scipy's own LAPACK (through
     ``scipy.linalg.cython_lapack``, bound by symbol names in this process: the machine code stays
@@ -240,7 +268,7 @@ def _build():
     _gbtrs = types.ExternalFunction("bendact_bk_dgbtrs", types.void(cp, ip, ip, ip, ip, dp, ip, ip, dp, ip, ip))
     _getrf = types.ExternalFunction("bendact_bk_dgetrf", types.void(ip, ip, dp, ip, ip, ip))
     _getrs = types.ExternalFunction("bendact_bk_dgetrs", types.void(cp, ip, ip, dp, ip, ip, dp, ip, ip))
-    return SimpleNamespace(block_solve=njit(_block_solve_loop))
+    return SimpleNamespace(block_solve=njit(_block_solve_loop), force_sensitivity=njit(_force_sensitivity_loop))
 
 
 _gbtrf = _gbtrs = _getrf = _getrs = None

@@ -93,22 +93,31 @@ class RiseToSpan(_Target):
     span_axis: tuple = (1.0, 0.0, 0.0)
     up: tuple = (0.0, 1.0, 0.0)
 
+    def __post_init__(self):
+        # the axes as float tuples once (a frozen dataclass: they never change; not a field, so equality,
+        # hashing and the repr stay the fields')
+        object.__setattr__(self, "_eu", (_axis(self.span_axis), _axis(self.up)))
+
     @property
     def nodes(self):
         return (self.a, self.b, self.crown)
 
-    def value(self, x, frames) -> float:
-        # (scalar arithmetic on the three components: the numbers of the 3-vector expressions
-        # ((x_b - x_a)·e, (x_c - (x_a + x_b)/2)·u), at a tenth of their cost per Newton iterate)
-        e, u = _axis(self.span_axis), _axis(self.up)
+    def _span_rise(self, x):
+        """(span, rise) [m] in scalars: the numbers of the 3-vector expressions ((x_b - x_a)·e,
+        (x_c - (x_a + x_b)/2)·u), at a tenth of their cost per Newton iterate."""
+        e, u = self._eu
         xa, xb, xc = x[:, self.a].tolist(), x[:, self.b].tolist(), x[:, self.crown].tolist()
         span = (xb[0] - xa[0]) * e[0] + (xb[1] - xa[1]) * e[1] + (xb[2] - xa[2]) * e[2]
         rise = ((xc[0] - 0.5 * (xa[0] + xb[0])) * u[0] + (xc[1] - 0.5 * (xa[1] + xb[1])) * u[1]
                 + (xc[2] - 0.5 * (xa[2] + xb[2])) * u[2])
+        return span, rise
+
+    def value(self, x, frames) -> float:
+        span, rise = self._span_rise(x)
         return rise / span
 
     def _span(self, x) -> float:
-        e = _axis(self.span_axis)
+        e = self._eu[0]
         xa, xb = x[:, self.a].tolist(), x[:, self.b].tolist()
         return (xb[0] - xa[0]) * e[0] + (xb[1] - xa[1]) * e[1] + (xb[2] - xa[2]) * e[2]
 
@@ -121,18 +130,18 @@ class RiseToSpan(_Target):
 
     def entries(self, x, frames, w: float = 1.0):
         """The non-zero entries of w ∂c/∂(u, w) as ((flat index into (6, n), value), ...) in the order
-        they are summed (crown, a, b): the numbers of ``w * gradient`` entry by entry."""
-        e, u = _axis(self.span_axis), _axis(self.up)
-        span = self._span(x)
-        c = self.value(x, frames)
+        they are summed (crown, a, b): the numbers of ``w * gradient`` entry by entry (span and value
+        from one read of the three nodes: those of ``_span`` and ``value``)."""
+        e, u = self._eu
+        span, rise = self._span_rise(x)
+        c = rise / span
         n = x.shape[1]
-        out = []
+        crown, a, b = self.crown, self.a, self.b
+        out = [(crown, u[0] / span), (n + crown, u[1] / span), (2 * n + crown, u[2] / span)]
         for d in range(3):
-            out.append((d * n + self.crown, u[d] / span))
+            out.append((d * n + a, -0.5 * u[d] / span + c * e[d] / span))
         for d in range(3):
-            out.append((d * n + self.a, -0.5 * u[d] / span + c * e[d] / span))
-        for d in range(3):
-            out.append((d * n + self.b, -0.5 * u[d] / span - c * e[d] / span))
+            out.append((d * n + b, -0.5 * u[d] / span - c * e[d] / span))
         if w != 1.0:
             out = [(i, w * v) for i, v in out]
         return out
@@ -244,6 +253,10 @@ class Combination(_Target):
 
     terms: tuple  # ((target, weight), ...)
 
+    def __post_init__(self):
+        # (whether every term is a Perpendicular: _scalar_entries' test, once; not a field)
+        object.__setattr__(self, "_all_perpendicular", all(isinstance(t, Perpendicular) for t, _ in self.terms))
+
     @property
     def nodes(self):
         out = []
@@ -252,7 +265,11 @@ class Combination(_Target):
         return tuple(out)
 
     def value(self, x, frames) -> float:
-        return float(sum(w * t.value(x, frames) for t, w in self.terms))
+        # (sum()'s additions in order from the int 0, without the generator)
+        s = 0
+        for t, w in self.terms:
+            s = s + w * t.value(x, frames)
+        return float(s)
 
     def gradient(self, x, frames):
         return sum(w * _gradient6(t, x, frames) for t, w in self.terms)
@@ -493,7 +510,7 @@ def _scalar_entries(tg, x, F):
         for i, v in tg.entries(x, F):
             acc[i] = acc.get(i, 0.0) + v
         return acc
-    elif isinstance(tg, Combination) and all(isinstance(t, Perpendicular) for t, _ in tg.terms):
+    elif isinstance(tg, Combination) and tg._all_perpendicular:
         terms = tg.terms
     else:
         return None
