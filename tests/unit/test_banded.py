@@ -128,7 +128,9 @@ def test_band_gather_of_a_csc_matrix_in_another_layout():
         banded.band_factor(far, plan)
 
 
-def test_band_lu_reports_zero_pivots_and_non_finite_entries():
+@pytest.mark.parametrize("no_numba", ["0", "1"])
+def test_band_lu_reports_zero_pivots_and_non_finite_entries(monkeypatch, no_numba):
+    monkeypatch.setenv("BENDACT_NO_NUMBA", no_numba)   # (band_factor compiled and NumPy)
     rng = np.random.default_rng(5)
     nf, b = 40, 4
     i, j = random_structure(nf, b, "band", rng)

@@ -213,3 +213,32 @@ def test_force_sensitivity_pass_is_bitwise_the_numpy_lines(monkeypatch):
             b = path.sensitivity(1.0, res.unknowns, x, res.frames)
             assert np.array_equal(a, b) and np.array_equal(np.signbit(a), np.signbit(b))
             assert np.abs(a).max() > 0.5
+
+
+@pytest.mark.parametrize("kind", ["band", "shuffled", "ring"])
+def test_compiled_band_factor_is_bitwise_the_numpy_one(monkeypatch, kind):
+    """banded.band_factor with numba (gather + gbtrf in one compiled call) and without: the same factors,
+    pivots, det sign and solutions bit for bit, for a dense K, a CSC K in the plan's layout and one in
+    another layout (gathered by the NumPy lines either way); the same zero-pivot verdict."""
+    plan, Kd, Kc, _, _, r, _ = band_system(90, 6, kind, 1, seed=31)
+    other = sp.csc_matrix(Kd)                       # (no explicit zeros: another layout)
+    rhs = np.random.default_rng(32).standard_normal((90, 2)).copy(order="F")
+    for K in (Kd, Kc, other):
+        out = {}
+        for no_numba in ("0", "1"):
+            monkeypatch.setenv("BENDACT_NO_NUMBA", no_numba)
+            ds = []
+            lu = banded.band_factor(K, plan, _Singular, ds)
+            out[no_numba] = (lu.lub, lu.piv, ds, lu.solve(r), lu.solve(rhs))
+        a, b = out["0"], out["1"]
+        assert a[2] == b[2] and a[1].dtype == b[1].dtype and a[0].flags.f_contiguous == b[0].flags.f_contiguous
+        for u, v in zip(a[:2] + a[3:], b[:2] + b[3:]):
+            assert np.array_equal(u, v)
+    sing = Kd.copy()
+    sing[:, 11] = 0.0
+    for no_numba in ("0", "1"):
+        monkeypatch.setenv("BENDACT_NO_NUMBA", no_numba)
+        ds = []
+        with pytest.raises(_Singular, match="zero pivot"):
+            banded.band_factor(sing, plan, _Singular, ds)
+        assert len(ds) == 1

@@ -20,7 +20,8 @@ Z dmu, K dq, ...) are sequential loops where NumPy calls BLAS, so the two versio
 not bitwise (tests/unit/test_bordered_kernel.py). numba missing or ``BENDACT_NO_NUMBA=1``: the NumPy
 version runs.
 
-Also :func:`_force_sensitivity_loop`: ∂f_int/∂μ of jack force unknowns (``stages._unknown_sensitivity``,
+Also :func:`_band_factor_loop` (``banded.band_factor``'s gather, tests and dgbtrf in one call, bit for
+bit) and :func:`_force_sensitivity_loop`: ∂f_int/∂μ of jack force unknowns (``stages._unknown_sensitivity``,
 once per Newton iteration of an activation), the numbers of its NumPy lines bit for bit (chords,
 unit vectors, the end forces' scatter summed in bincount's order).
 """
@@ -226,6 +227,45 @@ def _block_solve_loop(vals, gather, src, dst, perm, identity, kl, ku, ldab,
     return SOLVED, 0.0, 0.0, sol, Ss, Gs, cs, alpha
 
 
+def _band_factor_loop(vals, gather, src, dst, nf, kl, ku, ldab):  # pragma: no cover - compiled
+    """``banded.band_factor``'s gather, finiteness test, LAPACK dgbtrf and pivot extremes in one pass:
+    (finite, lub (nf, ldab) — the C layout of LAPACK's Fortran (ldab, nf) —, piv (nf,) int32 0-based,
+    lo, hi, nan) with lo / hi the least / largest |U_ii| and ``nan`` whether one is NaN (NumPy's min
+    and max would be NaN). K's entries as in :func:`_block_solve_loop`."""
+    ab = np.zeros((nf, ldab))
+    abf = ab.reshape(nf * ldab)
+    ipiv = np.zeros(nf, np.int32)
+    nnz = src.shape[0]
+    for k in range(nnz):
+        v = vals[src[k]] if gather else vals[k]
+        if not math.isfinite(v):
+            return False, ab, ipiv, 0.0, 0.0, False
+        abf[dst[k]] = v
+    dims = np.empty(5, np.int32)   # n, kl, ku, ldab, info
+    dims[0] = nf
+    dims[1] = kl
+    dims[2] = ku
+    dims[3] = ldab
+    dims[4] = 0
+    _gbtrf(dims[0:].ctypes, dims[0:].ctypes, dims[1:].ctypes, dims[2:].ctypes, ab.ctypes, dims[3:].ctypes,
+           ipiv.ctypes, dims[4:].ctypes)
+    for i in range(nf):
+        ipiv[i] -= 1
+    drow = kl + ku
+    lo = abs(ab[0, drow])
+    hi = lo
+    nan = lo != lo
+    for i in range(1, nf):
+        a = abs(ab[i, drow])
+        if a != a:
+            nan = True
+        elif a < lo:
+            lo = a
+        elif a > hi:
+            hi = a
+    return True, ab, ipiv, lo, hi, nan
+
+
 def _force_sensitivity_loop(x, nodes, w_all, gi_force, size):  # pragma: no cover - compiled
     """S (size,) of jack force unknowns (``stages._unknown_sensitivity``'s NumPy lines in one pass):
     the chords d = x[:, nodes[1]] - x[:, nodes[0]] (3, N), L = sqrt(d·d) (the squares summed from the
@@ -268,7 +308,8 @@ def _build():
     _gbtrs = types.ExternalFunction("bendact_bk_dgbtrs", types.void(cp, ip, ip, ip, ip, dp, ip, ip, dp, ip, ip))
     _getrf = types.ExternalFunction("bendact_bk_dgetrf", types.void(ip, ip, dp, ip, ip, ip))
     _getrs = types.ExternalFunction("bendact_bk_dgetrs", types.void(cp, ip, ip, dp, ip, ip, dp, ip, ip))
-    return SimpleNamespace(block_solve=njit(_block_solve_loop), force_sensitivity=njit(_force_sensitivity_loop))
+    return SimpleNamespace(block_solve=njit(_block_solve_loop), force_sensitivity=njit(_force_sensitivity_loop),
+                           band_factor=njit(_band_factor_loop))
 
 
 _gbtrf = _gbtrs = _getrf = _getrs = None

@@ -37,7 +37,10 @@ arch (b = 17: the rod and the cable polygon side by side); a CSC K goes to the b
 half-bandwidth of ~45 for graphs with ~18 entries per row of K (3D rods and trusses; two braced
 arches, b = 53, stay with SuperLU).
 The constants are timings of benchmarks/bench_linear.py on this 2-core machine (CPU time, best of
-many); they only move the crossovers, never a result beyond round-off. Pure NumPy / SciPy.
+many); they only move the crossovers, never a result beyond round-off. NumPy / SciPy; with numba, the
+gather and gbtrf run in one compiled call of the same LAPACK routine (``_bordered_kernel``: the same
+numbers, less per-call overhead; the solves stay with the f2py wrapper, whose overhead is no larger
+than a compiled call's).
 """
 
 from __future__ import annotations
@@ -48,6 +51,8 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 from scipy.sparse.csgraph import breadth_first_order, reverse_cuthill_mckee
+
+from bendact_cli.mechanics.solvers import _bordered_kernel as _bk
 
 __all__ = ["BandPlan", "BandLU", "band_factor", "block_elimination_cost", "block_elimination_pays", "choose",
            "estimated_cost"]
@@ -303,7 +308,30 @@ def band_factor(K, plan: BandPlan, singular=_BandSingular, det_sign=None) -> Ban
     """Band LU of K (dense or CSC, the plan's structure) by LAPACK gbtrf with partial pivoting.
     Raises ``singular`` (an exception class) on non-finite entries or a pivot below 1e-13 of the
     largest in magnitude (the test of the dense LU). ``det_sign`` (a list): sign det K is appended
-    before the pivot test (as the dense solve does)."""
+    before the pivot test (as the dense solve does).
+
+    With numba: the gather, the tests and gbtrf in one compiled call (scipy's own dgbtrf: the same
+    factors; ``_bordered_kernel``) for a dense K or a CSC K in the plan's layout."""
+    kern = _bk.kernels() if plan.nf else None
+    vals = None
+    if kern is not None:
+        if type(K) is np.ndarray:
+            if K.dtype == np.float64 and K.ndim == 2:
+                vals, gather = K.reshape(-1), True
+        elif sp.issparse(K) and K.format == "csc" and K.dtype == np.float64 and K.nnz == plan.nnz \
+                and plan._same_layout(K):
+            vals, gather = K.data, False
+    if vals is not None:
+        finite, ab, piv, lo, hi, nan = kern.band_factor(vals, gather, plan.src, plan.dst, plan.nf, plan.kl,
+                                                        plan.ku, plan.ldab)
+        if not finite:
+            raise singular("non-finite tangent")
+        lu = BandLU(ab.T, piv, plan)
+        if det_sign is not None:
+            det_sign.append(lu.det_sign())
+        if not nan and lo <= 1e-13 * hi:   # (NumPy's min / max: NaN, when a pivot is NaN, passes the test)
+            raise singular(f"zero pivot (min/max pivot {np.float64(lo) / np.float64(hi):.1e})")
+        return lu
     ab = plan.band_of(K)
     # (one sum instead of an elementwise test: a NaN or inf entry makes it non-finite; the exact test
     # only then, so an overflowing sum of finite entries is no false alarm)
