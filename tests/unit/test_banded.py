@@ -572,7 +572,8 @@ def test_dense_bordered_systems_of_a_band_pattern_take_the_block_elimination(mon
     used = []
     orig = bordered._block_elimination
     monkeypatch.setattr(bordered, "_block_elimination", lambda *a: used.append("numpy") or orig(*a))
-    real = bk.kernels()
+    monkeypatch.setenv("BENDACT_NO_NUMBA", "0")
+    real = bk.kernels()   # (None: numba missing)
     if real is not None:
         monkeypatch.setattr(bk, "kernels", lambda: None if os.environ.get("BENDACT_NO_NUMBA") == "1" else
                             SimpleNamespace(block_solve=lambda *a: used.append("compiled") or real.block_solve(*a)))

@@ -21,7 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from test_banded import random_structure  # noqa: E402
 
 compiled = bk.kernels()
-needs_numba = pytest.mark.skipif(compiled is None, reason="numba not installed")
+needs_numba = pytest.mark.skipif(compiled is None, reason="numba not installed (or BENDACT_NO_NUMBA=1)")
 
 
 def band_system(nf, b, kind, m, seed):
