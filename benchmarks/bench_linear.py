@@ -341,10 +341,10 @@ def main() -> int:
         lines += ["", f"Log-log slope of the band LU's time against the free DoFs (3D cantilevers, "
                   f"{cant[0]['nf']}-{cant[-1]['nf']} DoFs): {slope:.2f} (1 = O(n)). Choice rule and its constants: "
                   "bendact_cli/mechanics/solvers/banded.py. Figure: benchmarks/figures/linear_solvers.png."]
-    figure(r1, ROOT / "benchmarks" / "figures" / "linear_solvers.png")
     text = "\n".join(lines)
     print(text)
-    if not args.no_record:
+    if not args.no_record:   # (the figure is part of the record: --no-record leaves the committed one)
+        figure(r1, ROOT / "benchmarks" / "figures" / "linear_solvers.png")
         record_section("Linear solvers", text)
     return 0
 
