@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import math
 import time
+from operator import is_ as _is
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
@@ -60,6 +61,7 @@ from bendact_cli.mechanics.solvers.newton import _Singular as _SingularN
 from bendact_cli.mechanics.solvers.newton import _GETRF, _GETRS, _method, check_pivots
 from bendact_cli.mechanics.solvers.newton import _solve as _solve_dense_or_sparse
 from bendact_cli.mechanics.solvers import _newton_kernel as _nk
+from bendact_cli.mechanics.solvers import _plain_kernel as _pk
 from bendact_cli.mechanics.solvers.newton import (FD_STEP, _measure, _measure_free, _merit, _Pattern,
                                                   assemble_tangent, load_maxima, lu_dense, lu_solve_dense,
                                                   element_tangent_fd, roundoff_floor)
@@ -1042,8 +1044,18 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         if layout is not None:
             plain[0] = False
             return None
-        plain[0] = (ka, kn, kr, plan, positions, size, np.ascontiguousarray(held6),
-                    pat.band_plan if solver == "banded" else None)
+        band = pat.band_plan if solver == "banded" else None
+        # the whole loop in one compiled call (``_plain_kernel``), with the band plan's arrays, or None
+        whole = _pk.kernels()
+        if whole is not None:
+            if band is None:
+                bandargs = (False, 0, 0, 1, _pk.NO_I64, _pk.NO_I64, _pk.NO_I64, True, 0)
+            else:
+                bandargs = (True, band.kl, band.ku, band.ldab, np.ascontiguousarray(band.src, np.int64),
+                            np.ascontiguousarray(band.dst, np.int64), np.ascontiguousarray(band.perm, np.int64),
+                            bool(band.identity), band.diag_row)
+            whole = (whole, bandargs)
+        plain[0] = (ka, kn, kr, plan, positions, size, np.ascontiguousarray(held6), band, whole)
         return plain[0]
 
     def plain_newton(lean, t, x, F, mu, res, r, rf, num, p, p_max, cap, first_of_path, lb0, guard):
@@ -1051,7 +1063,13 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         measured start (x, F): its returns, rows, memo and ``last`` updates, line by line on the
         compiled passes."""
         nonlocal it_total
-        ka, kn, kr, plan, positions, size, held, band = lean
+        ka, kn, kr, plan, positions, size, held, band, whole = lean
+        if whole is not None and x.flags.writeable and F.flags.writeable:
+            data = _pk.group_data(plan, pat._assembly_maps[1][0], _asm._KINDS, _asm.ROD)
+            if data is None:   # pragma: no cover - plain_kernels checked the groups
+                whole = None
+        else:
+            whole = None
         passes = _asm.bound_passes(ka, plan, pat._assembly_maps[1][0])
         if passes is None:   # pragma: no cover - plain_kernels checked the groups
             forces = lambda x, F, total, peak: _asm.forces(ka, plan, x, F, total, peak)  # noqa: E731
@@ -1062,7 +1080,73 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         fLc = float(Lc)
         converged_c = 0.0 <= target_tol
         r0, merit0, alpha = r, None, 0.0
-        for it in range(max_iterations + 1):
+        it = 0
+        while True:
+            if whole is not None and (it or (guard is None and not (first_of_path and start_tangent))):
+                # the iterations from ``it`` in one compiled call (a watched step's first iteration, the
+                # only one its guard acts on, and that of the watch's start tangent stay below)
+                ns, bandargs = whole
+                rods, axials, order, refs = data
+                for (ref, args), rod in zip(refs, rods):   # (bound_passes' check of the rod state memo)
+                    prev = ref[0]
+                    if prev is None or not all(map(_is, args, prev)):
+                        rod[8][-1] = 0.0
+                res_rows = np.empty(max_iterations + 1 - it)
+                alpha_rows = np.empty(max_iterations + 1 - it)
+                keep = record is not None   # (the iterates kept for ``record``, called after the loop)
+                xs = np.empty((max_iterations + 1 - it if keep else 0, 3, n))
+                Fs = np.empty((xs.shape[0], 3, 3, n))
+                x_in, F_in = x, F
+                (kind, it_end, xw, Fw, total, sf, sm, rw, rfw, num_w, _, alpha_w, K_last, comp, move, path_w,
+                 n_incr, solved, finite, lo, hi, info) = _pk.loop(
+                    ns, rods, axials, order, x, F, p, held, idx6, fLc, float(floor), float(p_max[0]),
+                    float(p_max[1]), float(tol), converged_c, lb0 is not None, 0.0 if lb0 is None else float(lb0),
+                    float(bound6n), max_iterations, it, float(res), bool(res <= tol), float(alpha), float(num), rf,
+                    float(cap), float(tcap), size, dp if guard is not None else _pk.NO_F64, guard is not None,
+                    float(last["path"]), *bandargs, res_rows, alpha_rows, keep, xs, Fs)
+                n_rows = it_end - it + (0 if kind == _pk.HANDOFF else 1)
+                rows.extend(zip(range(it_total, it_total + n_rows), [t] * n_rows, res_rows[:n_rows].tolist(),
+                                [0.0] * n_rows, alpha_rows[:n_rows].tolist()))
+                if keep:   # (record is a function of the iterate: called for each, in order)
+                    for j in range(n_rows):
+                        put_record(x_in, F_in) if j == 0 else put_record(xs[j], Fs[j])
+                if solved and guard is not None:
+                    last["comp"] = comp
+                if n_incr:
+                    it_total += n_incr
+                    for ref, args in refs:
+                        ref[0] = args
+                    x, F, alpha = xw, Fw, alpha_w
+                    last["K"] = K_last.reshape(nf, nf)
+                    last["move"] = move
+                    last["path"] = path_w
+                    forces_of[:] = [x, F, par_at[0], (total.reshape(6, n), (sf, sm))]
+                    r, rf, num = rw, rfw, num_w
+                    res = _newton._relative(num, 1.0, p_max, forces_of[3][1], Lc, floor)
+                it = it_end
+                if kind == _pk.CONVERGED:
+                    return True, x, F, mu, it, res, ""
+                if kind == _pk.NONFINITE_RESIDUAL:
+                    return False, x, F, mu, it, res, "diverged (non-finite residual)"
+                if kind == _pk.NONFINITE_INCREMENT:
+                    return False, x, F, mu, it, res, "singular tangent (non-finite increment)"
+                if kind == _pk.SINGULAR:
+                    if not finite:
+                        why = "non-finite tangent"
+                    elif band is None:
+                        why = f"zero pivot (min/max pivot {lo / hi if hi else math.nan:.1e})"
+                    else:   # (band_factor's message: NumPy's division)
+                        with np.errstate(divide="ignore", invalid="ignore"):
+                            why = f"zero pivot (min/max pivot {np.float64(lo) / np.float64(hi):.1e})"
+                    if first_of_path and it == 0 and singular_start == "stop":
+                        raise _SingularStart(f"singular tangent at the start ({why}): the supports leave a "
+                                             "rigid-body mechanism") from None
+                    return False, x, F, mu, it, res, f"singular tangent ({why}): a mechanism or a slack cable system"
+                if kind == _pk.SOLVE_ERROR:  # pragma: no cover - an argument error of LAPACK
+                    raise ValueError(f"illegal value in argument {-info} of a LAPACK solve")
+                if kind == _pk.NO_CONVERGENCE:
+                    break
+                whole = None   # (HANDOFF: the merit test; this step's remaining iterations in Python)
             rows_append((it_total, t, res, 0.0, alpha))
             if record is not None:
                 put_record(x, F)
@@ -1140,6 +1224,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             x, F = xn, Fn
             last["move"] = alpha * dqmax
             last["path"] += last["move"]
+            it += 1
         return False, x, F, mu, max_iterations, res, (f"no convergence in {max_iterations} iterations "
                                                       f"(relative residual {res:.2e})")
 

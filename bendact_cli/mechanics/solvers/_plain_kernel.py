@@ -1,0 +1,377 @@
+"""The iterations of a plain Newton step in one compiled (numba) call (``bordered.solve_path``'s
+``plain_newton``).
+
+``plain_newton`` already runs each iteration on compiled passes (the groups' forces and tangents,
+dgetrf, the increment, the frame update, the residual), but pays ~40 µs of Python per iteration
+around ~30 µs of compiled work; here the whole loop is one call per Newton step. :func:`loop` runs
+the iterations from ``it0`` — at each: the history row, the tests of the general loop (non-finite
+residual, the divergence bound, convergence, the iteration limit), the tangent of every group into
+the dense (nf, nf) matrix, its LU (dense dgetrf / dgetrs, or the band dgbtrf / dgbtrs of the
+pattern's band plan: the same gather, the same tests), the increment with the caps, the frame
+rotation, the forces of every group and the residual measure — and returns what the Python loop
+would leave: the state, the residual, the last tangent, the second right-hand side's solution of a
+watched step (K⁻¹Δp), the increments' move and path, the history rows (residual, α) and how it
+ended (:data:`CONVERGED` ... :data:`HANDOFF`).
+
+The same numbers: it calls the same compiled loops as the Python iteration does (the rod and axial
+assembly passes, ``_newton_kernel``'s residual / increment / LU loops, the kinematics kernel's
+rotation) on the same arrays, the same LAPACK routines (scipy's own, through
+``scipy.linalg.cython_lapack``, as ``_newton_kernel`` does for dgetrf) on the same inputs, and repeats
+the Python lines' scalar arithmetic in their order (Python's ``max`` keeps its first argument on ties
+and NaN, as written below). Where the general loop would need a number this loop does not compute
+(the 2-norm merit of the divergence test, taken only when the max-norm bound cannot settle it), it
+stops at the top of that iteration (:data:`HANDOFF`) and the Python loop goes on from there.
+
+numba's disk cache keys a function by its own file only: a change to a callee in another file
+(the rod kernel, say) would leave the cached machine code stale. The loop is therefore made in a
+closure over a stamp of the files it calls into (their sizes and modification times): the closure's
+value is part of numba's cache key, so any change to those files compiles it afresh, and an unchanged
+checkout loads it from ``__pycache__``. One compilation per combination of group counts (rods,
+axial groups) and argument types; ~10-20 s the first time on this machine, then cached.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+from types import SimpleNamespace
+
+import numpy as np
+
+from bendact_cli.mechanics._compiled import LazyKernel
+
+# how a call of the loop ended
+CONVERGED, NONFINITE_RESIDUAL, SINGULAR, NONFINITE_INCREMENT, NO_CONVERGENCE, HANDOFF, SOLVE_ERROR = range(7)
+
+#: the files whose compiled functions the loop calls (the stamp of the cache key)
+_DEPENDENCIES = ("elements/_rod_kernel.py", "elements/_axial_kernel.py", "_kinematics_kernel.py",
+                 "solvers/_newton_kernel.py", "solvers/_plain_kernel.py", "_compiled.py")
+
+
+def dependency_stamp() -> int:
+    """An integer digest of the sizes and modification times of :data:`_DEPENDENCIES` (the closure value
+    that keys numba's cache of the loop)."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    h = hashlib.sha256()
+    for rel in _DEPENDENCIES:
+        st = os.stat(os.path.join(root, rel))
+        h.update(f"{rel}:{st.st_size}:{st.st_mtime_ns};".encode())
+    return int(h.hexdigest()[:15], 16)
+
+
+def _make_loop(stamp):
+    """(groups, loop): the Python functions to compile, closed over the stamp (their only free variable:
+    the compiled callees are this module's globals, set by :func:`_build`)."""
+
+    def groups(rods, axials, order, x, F, want_tangent, total, peak, out):  # pragma: no cover - compiled
+        """Every group's assembly pass in the plan's order (the scatter sums follow it)."""
+        key = stamp   # noqa: F841 - (the cache key)
+        ri = 0
+        ai = 0
+        for k in range(order.shape[0]):
+            if order[k] == 1:
+                g = rods[ri]
+                ri += 1
+                _ROD_PASS(x, F, g[0], g[1], g[2], g[3], g[4], g[5], g[6], want_tangent, g[7], total, peak,
+                         g[9], g[10], out, g[8])
+            else:
+                h = axials[ai]
+                ai += 1
+                _AXIAL_PASS(x, h[0], h[1], h[2], h[3], h[4], h[5], h[6], want_tangent, h[7], total, peak,
+                           h[8], h[9], out)
+
+    def plain_loop(rods, axials, order, x, F, p, held, idx6, Lc, floor, pf, pm, tol, converged_c, has_lb0, lb0,
+                   bound6n, max_it, it0, res, conv, alpha, num, rf, cap, tcap, size, dp, two, path, band, kl, ku,
+                   ldab, src, dst, perm, identity, diag_row, res_rows, alpha_rows, keep, xs, Fs):  # pragma: no cover - compiled
+        key = stamp   # noqa: F841 - (the cache key)
+        n = x.shape[1]
+        nf = idx6.shape[0]
+        nrhs = 2 if two else 1
+        K_last = np.empty(0)
+        comp = np.empty(0)
+        total = np.empty(0)
+        r = np.empty((6, n))
+        sf = 0.0
+        sm = 0.0
+        move = 0.0
+        n_incr = 0
+        solved = False
+        lo = 0.0
+        hi = 0.0
+        finite = True
+        info = 0
+        kind = NO_CONVERGENCE
+        trans = np.empty(1, np.uint8)
+        trans[0] = 78   # "N"
+        dims = np.empty(6, np.int32)   # n, nrhs, lda / ldab, ldb, kl, ku ... and info
+        info_a = np.zeros(1, np.int32)
+        it = it0
+        while True:
+            if it > 0 and not (has_lb0 and num < 1e60 and bound6n * num <= 1e12 * lb0):
+                kind = HANDOFF   # (the merit test: the Python loop takes over)
+                break
+            res_rows[it - it0] = res
+            alpha_rows[it - it0] = alpha
+            if keep and it > it0:   # (the iterates for the caller's ``record``: the first is its own)
+                j = it - it0
+                for i in range(3):
+                    for c in range(n):
+                        xs[j, i, c] = x[i, c]
+                        for d in range(3):
+                            Fs[j, i, d, c] = F[i, d, c]
+            if not math.isfinite(res):
+                kind = NONFINITE_RESIDUAL
+                break
+            if conv and converged_c:
+                kind = CONVERGED
+                break
+            if it == max_it:
+                kind = NO_CONVERGENCE
+                break
+            Kf = np.zeros(size)
+            _GROUPS(rods, axials, order, x, F, True, total, total, Kf)
+            b = np.empty(nf * nrhs)
+            if not band:
+                finite, lu, piv, info, singular, lo, hi = _LU_FACTOR(Kf.reshape(nf, nf))
+                if not finite or singular:
+                    kind = SINGULAR
+                    break
+                for k in range(nf):
+                    b[k] = rf[k]
+                if two:
+                    for k in range(nf):
+                        b[nf + k] = dp[k]
+                piv1 = np.empty(nf, np.int32)
+                for k in range(nf):
+                    piv1[k] = piv[k] + 1
+                dims[0] = nf
+                dims[1] = nrhs
+                info_a[0] = 0
+                _GETRS(trans.ctypes, dims[0:].ctypes, dims[1:].ctypes, lu.ctypes, dims[0:].ctypes, piv1.ctypes,
+                      b.ctypes, dims[0:].ctypes, info_a.ctypes)
+                info = int(info_a[0])
+                if info != 0:
+                    kind = SOLVE_ERROR
+                    break
+            else:
+                ab = np.zeros(ldab * nf)
+                for k in range(src.shape[0]):
+                    ab[dst[k]] = Kf[src[k]]
+                for k in range(ab.shape[0]):
+                    if not math.isfinite(ab[k]):
+                        finite = False
+                        break
+                if not finite:
+                    kind = SINGULAR
+                    break
+                pivb = np.zeros(nf, np.int32)
+                dims[0] = nf
+                dims[1] = nrhs
+                dims[2] = ldab
+                dims[3] = nf
+                dims[4] = kl
+                dims[5] = ku
+                info_a[0] = 0
+                _GBTRF(dims[0:].ctypes, dims[0:].ctypes, dims[4:].ctypes, dims[5:].ctypes, ab.ctypes,
+                      dims[2:].ctypes, pivb.ctypes, info_a.ctypes)
+                if info_a[0] < 0:
+                    info = int(info_a[0])
+                    kind = SOLVE_ERROR
+                    break
+                # the pivot test of band_factor: np.min / np.max of |U_ii| (NaN propagates: no test)
+                lo = abs(ab[diag_row])
+                hi = lo
+                nan = lo != lo
+                for j in range(1, nf):
+                    a = abs(ab[diag_row + j * ldab])
+                    if a != a:
+                        nan = True
+                    elif a < lo:
+                        lo = a
+                    elif a > hi:
+                        hi = a
+                if nan:
+                    lo = math.nan
+                    hi = math.nan
+                elif nf and lo <= 1e-13 * hi:
+                    kind = SINGULAR
+                    break
+                if identity:
+                    for k in range(nf):
+                        b[k] = rf[k]
+                    if two:
+                        for k in range(nf):
+                            b[nf + k] = dp[k]
+                else:
+                    for k in range(nf):
+                        b[k] = rf[perm[k]]
+                    if two:
+                        for k in range(nf):
+                            b[nf + k] = dp[perm[k]]
+                info_a[0] = 0
+                _GBTRS(trans.ctypes, dims[0:].ctypes, dims[4:].ctypes, dims[5:].ctypes, dims[1:].ctypes, ab.ctypes,
+                      dims[2:].ctypes, pivb.ctypes, b.ctypes, dims[3:].ctypes, info_a.ctypes)
+                info = int(info_a[0])
+                if info != 0:
+                    kind = SOLVE_ERROR
+                    break
+                if not identity:
+                    bp = np.empty(nf * nrhs)
+                    for c in range(nrhs):
+                        for k in range(nf):
+                            bp[c * nf + perm[k]] = b[c * nf + k]
+                    b = bp
+            solved = True
+            if two:
+                comp = b[nf:2 * nf].copy()
+            D = np.empty((6, n))
+            xn = np.empty((3, n))
+            ok, alpha_n, dqmax = _INCREMENT(b[0:nf], idx6, x, cap, tcap, D, xn)
+            if not ok:
+                kind = NONFINITE_INCREMENT
+                break
+            alpha = alpha_n
+            n_incr += 1
+            K_last = Kf
+            v = np.empty((3, n))
+            for i in range(3):
+                for j in range(n):
+                    v[i, j] = D[3 + i, j] if alpha == 1.0 else alpha * D[3 + i, j]
+            Fn = np.empty((3, 3, n))
+            _ROTATE(v, F, Fn)
+            total = np.zeros(6 * n)
+            peak = np.zeros(4)
+            _GROUPS(rods, axials, order, xn, Fn, False, total, peak, total)
+            # scale = (max(p0, p2), max(p1, p3)) as Python's max
+            sf = peak[0]
+            if peak[2] > sf:
+                sf = peak[2]
+            sm = peak[1]
+            if peak[3] > sm:
+                sm = peak[3]
+            r = np.empty((6, n))
+            rf = np.empty(nf)
+            num = _RESIDUAL(p, 1.0, total.reshape(6, n), held, idx6, Lc, r, rf)
+            # newton._relative(num, 1.0, (pf, pm), (sf, sm), Lc, floor)
+            s = pf
+            if sf > s:
+                s = sf
+            q = pm / Lc
+            if q > s:
+                s = q
+            q = sm / Lc
+            if q > s:
+                s = q
+            if s == 0.0:
+                res = 0.0 if num <= floor else math.inf
+                conv = res <= tol
+            else:
+                res = num / s
+                conv = num <= floor or res <= tol
+            x = xn
+            F = Fn
+            move = alpha * dqmax
+            path = path + move
+            it += 1
+        return (kind, it, x, F, total, sf, sm, r, rf, num, res, alpha, K_last, comp, move, path, n_incr,
+                solved, finite, lo, hi, info)
+
+    return groups, plain_loop
+
+
+def _build():
+    import llvmlite.binding as llvm
+    import numba
+    from numba import types
+    from numba.extending import get_cython_function_address
+
+    from bendact_cli.mechanics import _kinematics_kernel as _kk
+    from bendact_cli.mechanics.elements import _axial_kernel as _ak
+    from bendact_cli.mechanics.elements import _rod_kernel as _rk
+    from bendact_cli.mechanics.solvers import _newton_kernel as _nk
+
+    rod, axial, kk, nk = _rk.assembly(), _ak.assembly(), _kk.kernels(), _nk.kernels()
+    if rod is None or axial is None or kk is None or nk is None:
+        raise RuntimeError("a compiled kernel did not build")
+    ip = types.CPointer(types.intc)
+    dp = types.CPointer(types.float64)
+    cp = types.CPointer(types.uint8)
+    for name in ("dgetrs", "dgbtrf", "dgbtrs"):
+        llvm.add_symbol("bendact_" + name, get_cython_function_address("scipy.linalg.cython_lapack", name))
+    g = globals()
+    g.update(_ROD_PASS=rod.assemble, _AXIAL_PASS=axial.assemble, _ROTATE=kk.rotate, _RESIDUAL=nk.residual,
+             _INCREMENT=nk.increment, _LU_FACTOR=nk.lu_factor,
+             _GETRS=types.ExternalFunction("bendact_dgetrs", types.void(cp, ip, ip, dp, ip, ip, dp, ip, ip)),
+             _GBTRF=types.ExternalFunction("bendact_dgbtrf", types.void(ip, ip, ip, ip, dp, ip, ip, ip)),
+             _GBTRS=types.ExternalFunction("bendact_dgbtrs", types.void(cp, ip, ip, ip, ip, dp, ip, ip, dp, ip, ip)))
+    jit = numba.njit(cache=True, fastmath=False, nogil=True)
+    groups, plain_loop = _make_loop(dependency_stamp())
+    g["_GROUPS"] = jit(groups)   # (before the loop is compiled: it resolves the name then)
+    return SimpleNamespace(loop=jit(plain_loop))
+
+
+# the compiled callees of the loop (set by :func:`_build`; globals, so that only the stamp is a closure
+# value: numba's cache key pickles the closure)
+_ROD_PASS = _AXIAL_PASS = _ROTATE = _RESIDUAL = _INCREMENT = _LU_FACTOR = None
+_GETRS = _GBTRF = _GBTRS = _GROUPS = None
+
+
+#: the compiled loop, or None (numba missing, ``BENDACT_NO_NUMBA=1``, or the build failed)
+kernels = LazyKernel(_build)
+
+
+def loop(ns, *args):
+    """Run the compiled loop of ``ns`` (:data:`kernels`): see :func:`_make_loop` for the arguments."""
+    return ns.loop(*args)
+
+
+# ----------------------------------------------------------------------------- the groups' data
+def _uniform(v, ndim, dtype=np.float64):
+    """v as a C-contiguous writable array of ``dtype`` (itself when it is one: the types of every
+    group's arguments must agree, the groups are a homogeneous tuple), or None when it has another
+    number of dimensions."""
+    if type(v) is np.ndarray and v.dtype == dtype and v.flags.c_contiguous and v.flags.writeable:
+        return v if v.ndim == ndim else None
+    a = np.array(v, dtype=dtype, order="C")
+    return a if a.ndim == ndim else None
+
+
+_I0 = np.zeros(0, np.intp)
+#: placeholders of the loop's unused array arguments (no band plan, no second right-hand side)
+NO_I64 = np.zeros(0, np.int64)
+NO_F64 = np.zeros(0)
+#: placeholders of an absent kind of group (never evaluated: ``order`` does not name them)
+_ROD_NONE = (_I0, _I0, np.zeros(0), np.zeros((3, 0)), np.zeros((3, 0)), np.zeros((3, 0)), np.zeros((3, 0)),
+             np.zeros((12, 0), np.int64), np.zeros(1), np.zeros(0, np.int64), np.zeros((0, 0), np.int64))
+_AXIAL_NONE = (_I0, _I0, np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros(0), 0.0,
+               np.zeros((12, 0), np.int64), np.zeros(0, np.int64), np.zeros((0, 0), np.int64))
+_ROD_NDIM = (1, 2, 2, 2, 2)
+
+
+def group_data(plan, maps, kinds, rod_kind):
+    """(rods, axials, order (groups,) int64 1 / 2, [(ref, args)] of the rods) — the arguments of the
+    loop's group passes for an assembly plan (``_assembly_kernel.Plan``) with tangent positions ``maps``
+    [(pairs, kpos)] (``kinds``: ``_assembly_kernel._KINDS``), or None when a group has no compiled pass
+    (a ParametricGroup, another class) or arguments of other shapes."""
+    rods, axials, order, refs = [], [], [], []
+    for (g, wrapped, a, b, idx, ws, ref), (pairs, kpos) in zip(plan.items, maps):
+        kind = None if wrapped else kinds.get(type(g))
+        if kind is None:
+            return None
+        args = kind[1](g)
+        if kind[0] == rod_kind:
+            data = tuple(_uniform(v, d) for v, d in zip(args, _ROD_NDIM))
+            if len(data) != 5 or any(v is None for v in data):
+                return None
+            rods.append((a, b) + data + (idx, ws, pairs, kpos))
+            refs.append((ref, args))
+            order.append(1)
+        else:
+            mode, EA, L0, T, slack = args
+            data = (_uniform(mode, 1, np.int64), _uniform(EA, 1), _uniform(L0, 1), _uniform(T, 1))
+            if any(v is None for v in data):
+                return None
+            axials.append((a, b) + data + (float(slack), idx, pairs, kpos))
+            order.append(2)
+    return tuple(rods) or (_ROD_NONE,), tuple(axials) or (_AXIAL_NONE,), np.array(order, np.int64), refs
