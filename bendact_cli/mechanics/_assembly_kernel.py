@@ -174,7 +174,9 @@ class Plan:
     the last force pass, and a valid flag; ``_rod_kernel._assemble``) and ``ref`` [the reference
     arrays it was computed with] (compared by identity: the element groups' arrays are replaced,
     never edited in place). ``lock``: one pass at a time per Model (the memo is read and written
-    whole under it; the compiled passes release the GIL)."""
+    whole under it; the compiled passes release the GIL). The memos are consecutive views of one
+    buffer ``memo`` (``memo_offsets``: where each item's starts), which the compiled Newton loop of
+    ``solvers/_plain_kernel`` takes whole."""
 
     def __init__(self, groups, topo: Topology):
         try:
@@ -183,8 +185,11 @@ class Plan:
             ParametricGroup = ()
         self.topology = topo
         self.lock = threading.RLock()   # (re-entrant: a duck-typed group may evaluate the model itself)
+        sizes = [42 * e[0].size + 1 for e in topo.ends[:len(groups)]]
+        self.memo_offsets = np.concatenate([[0], np.cumsum(sizes, dtype=np.int64)]).astype(np.int64)
+        self.memo = np.zeros(int(self.memo_offsets[-1]))
         self.items = [(g, isinstance(g, ParametricGroup) if ParametricGroup else False) + e
-                      + (np.zeros(42 * e[0].size + 1), [None]) for g, e in zip(groups, topo.ends)]
+                      + (self.memo[o:o + k], [None]) for g, e, o, k in zip(groups, topo.ends, self.memo_offsets, sizes)]
 
 
 def element_states(a, b, x, F):

@@ -31,17 +31,31 @@ def _model(m):
     return m[0] if isinstance(m, tuple) else m
 
 
-def _solve(monkeypatch, model, plain, **kw):
-    monkeypatch.setattr(bordered, "PLAIN_NEWTON", plain)
-    calls = []
-    bound = bordered._asm.bound_passes
+def _counting(monkeypatch):
+    """Counters of the fast path's entries: ``bound`` (the per-iteration passes bound, once per step
+    that runs an iteration in Python), ``loop`` (calls of the compiled whole loop, _plain_kernel)."""
+    calls = {"bound": 0, "loop": 0}
+    bound, loop = bordered._asm.bound_passes, bordered._pk.loop
 
-    def counted(*a, **k):   # (only the fast path binds the passes: once per Newton step)
-        calls.append(1)
+    def counted_bound(*a, **k):
+        calls["bound"] += 1
         return bound(*a, **k)
 
-    monkeypatch.setattr(bordered._asm, "bound_passes", counted)
-    return solve_newton(model, record_energy=False, **kw), len(calls)
+    def counted_loop(*a, **k):
+        calls["loop"] += 1
+        return loop(*a, **k)
+
+    monkeypatch.setattr(bordered._asm, "bound_passes", counted_bound)
+    monkeypatch.setattr(bordered._pk, "loop", counted_loop)
+    return calls
+
+
+def _solve(monkeypatch, model, plain, **kw):
+    monkeypatch.setattr(bordered, "PLAIN_NEWTON", plain)
+    calls = _counting(monkeypatch)
+    res = solve_newton(model, record_energy=False, **kw)
+    _solve.loops = calls["loop"]
+    return res, calls["bound"] + calls["loop"]
 
 
 def _same(a, b):
@@ -73,8 +87,10 @@ def test_plain_newton_bitwise(monkeypatch, name, make, kw, covered, numba):
     fast, used_fast = _solve(monkeypatch, model, True, **kw)
     assert general.status == 0
     assert used_general == 0
-    # the fast path runs where it applies (numba on, dense assembly), and only there
+    # the fast path runs where it applies (numba on, dense assembly), and only there, and its
+    # iterations run in the compiled whole loop
     assert (used_fast > 0) == (covered and numba), used_fast
+    assert (_solve.loops > 0) == (covered and numba), _solve.loops
     _same(general, fast)
 
 
@@ -103,9 +119,16 @@ MORE = [("cantilever3d-6", lambda: cantilever3d(6), {"load_steps": 2}, True),
         ("cantilever3d-12-off", lambda: cantilever3d(12), {"load_steps": 3, "stability": "off"}, True),
         ("bathe8-capped", lambda: bathe_model(8), {"load_steps": BB, "max_iterations": 4}, True),  # cuts, line search
         ("mechanism", _mechanism, {}, True),                                   # singular start: status 2
+        ("mechanism-off", _mechanism, {"stability": "off"}, True),             # ... in the compiled loop
+        ("bathe8-capped-off", lambda: bathe_model(8), {"load_steps": BB, "max_iterations": 4, "stability": "off"},
+         True),
         ("rod-struts-cables", lambda: mixed(12), {}, True),
         ("parametric-groups", lambda: mixed(12, wrap=True), {}, False),        # ParametricGroup: general loop
         ("subclassed-group", lambda: _subclassed(6), {"load_steps": 2}, False)]                     # no compiled pass: general loop
+
+
+#: cases whose fast-path iterations all stay in Python (a watched singular start: its first iteration)
+NO_LOOP = {"mechanism"}
 
 
 @pytest.mark.parametrize("numba", [True, False])
@@ -119,5 +142,130 @@ def test_plain_newton_bitwise_more(monkeypatch, name, make, kw, covered, numba):
     general, _ = _solve(monkeypatch, model, False, **kw)
     fast, used_fast = _solve(monkeypatch, model, True, **kw)
     assert (used_fast > 0) == (covered and numba), used_fast
+    assert (_solve.loops > 0) == (covered and numba and name not in NO_LOOP), (name, _solve.loops)
     assert general.message == fast.message
     _same(general, fast)
+
+
+# ---- staged analyses: activation (bordered, general loop) then watched load cases (plain Newton steps of
+# tied arches: rods, struts and cables, band LU on a non-natural numbering)
+def _staged(monkeypatch, plain, make):
+    from bendact_cli.design.tied_arch import tied_arch_stages
+    from bendact_cli.mechanics.stages import run_stages
+
+    monkeypatch.setattr(bordered, "PLAIN_NEWTON", plain)
+    calls = _counting(monkeypatch)
+    p, cases = make()
+    s, stages, _ = tied_arch_stages(p, cases)
+    return run_stages(s, stages), calls["loop"]
+
+
+def _same_staged(a, b):
+    assert a.status == b.status and a.message == b.message and len(a.states) == len(b.states)
+    for sa, sb in zip(a.states, b.states):
+        assert sa.name == sb.name and sa.iterations == sb.iterations and sa.steps == sb.steps
+        assert sa.message == sb.message and sa.residual == sb.residual
+        for u, v in ((sa.structure.positions, sb.structure.positions), (sa.structure.frames, sb.structure.frames),
+                     (sa.reactions, sb.reactions), (sa.unknowns, sb.unknowns)):
+            assert np.array_equal(u, v)
+        assert np.array_equal(sa.negative_eigenvalues, sb.negative_eigenvalues)
+        assert (sa.history or {}).keys() == (sb.history or {}).keys()
+        for k in sa.history or {}:
+            assert np.array_equal(sa.history[k], sb.history[k], equal_nan=True), (sa.name, k)
+
+
+def _arch_case(key):
+    import test_staged_vs_tied_arch as T
+
+    make_p, make_cases = T.CASES[key]
+    return lambda: (make_p(), make_cases())
+
+
+def _ch6_genome(i):
+    def make():
+        import importlib.util
+
+        root = Path(__file__).resolve().parents[2]
+        spec = importlib.util.spec_from_file_location("bench_engine_ch6_", root / "benchmarks" / "bench_engine_ch6.py")
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        pr = mod.ch6_problems(3)[i]
+        return pr.params, pr.load_cases
+    return make
+
+
+STAGED = [("table24", _arch_case("table24")), ("L5_n4_added_removed", _arch_case("L5_n4_added_removed")),
+          ("ch6-genome0", _ch6_genome(0)), ("ch6-genome2", _ch6_genome(2))]
+
+
+@pytest.mark.parametrize("name, make", STAGED, ids=[c[0] for c in STAGED])
+def test_plain_newton_staged_bitwise(monkeypatch, name, make):
+    general, loops_general = _staged(monkeypatch, False, make)
+    fast, loops_fast = _staged(monkeypatch, True, make)
+    assert general.success, general.message
+    assert loops_general == 0 and loops_fast > 0, (loops_general, loops_fast)
+    _same_staged(general, fast)
+
+
+def test_plain_newton_staged_numpy(monkeypatch):
+    """Without numba the staged load cases run the general loop (no compiled loop call)."""
+    monkeypatch.setenv("BENDACT_NO_NUMBA", "1")
+    res, loops = _staged(monkeypatch, True, _arch_case("table24"))
+    assert res.success and loops == 0
+
+
+# ---- the compiled loop's hand-over to the Python loop (the divergence test's merit, which the loop
+# does not compute): forced at every iteration it would run, the iterates stay the same bits
+@pytest.mark.parametrize("name, make, kw", [("elastica10", lambda: clamped_arc_model(10, L_ELASTICA), {}),
+                                            ("elastica40-band", lambda: clamped_arc_model(40, L_ELASTICA), {}),
+                                            ("bathe8-watched", lambda: bathe_model(8), {"load_steps": BB})])
+def test_plain_newton_handoff(monkeypatch, name, make, kw):
+    from bendact_cli.mechanics.solvers import _plain_kernel as pk
+
+    model = _model(make())
+    general, _ = _solve(monkeypatch, model, False, **kw)
+    kinds = []
+    loop = pk.loop
+
+    def no_bound(ns, *args):   # (no max-norm bound: the loop hands over at its first iteration past 0)
+        args = list(args)
+        args[pk.LOOP_ARGS.index("has_lb0") - 1] = False
+        out = loop(ns, *args)
+        kinds.append(out[0])
+        return out
+
+    monkeypatch.setattr(bordered, "PLAIN_NEWTON", True)
+    monkeypatch.setattr(pk, "loop", no_bound)
+    fast = solve_newton(model, record_energy=False, **kw)
+    assert pk.HANDOFF in kinds, kinds
+    _same(general, fast)
+
+
+def test_dependency_stamp_follows_the_callees(tmp_path):
+    """The closure value keying numba's cache of the whole loop changes when any file it calls into
+    changes (size or modification time), so a stale machine code is never loaded."""
+    import os
+    import shutil
+
+    from bendact_cli.mechanics.solvers import _plain_kernel as pk
+
+    src = Path(pk.__file__).resolve().parents[1]
+    for rel in pk._DEPENDENCIES:
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(src / rel, tmp_path / rel)
+    s0 = pk.dependency_stamp(tmp_path)
+    assert s0 == pk.dependency_stamp(tmp_path) and s0 == pk.dependency_stamp(src)
+    for rel in pk._DEPENDENCIES:
+        st = os.stat(tmp_path / rel)
+        os.utime(tmp_path / rel, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))
+        s1 = pk.dependency_stamp(tmp_path)
+        assert s1 != s0, rel
+        s0 = s1
+
+
+def test_loop_argument_names():
+    import inspect
+
+    from bendact_cli.mechanics.solvers import _plain_kernel as pk
+
+    assert tuple(inspect.signature(pk._make_loop(0)[1]).parameters) == pk.LOOP_ARGS[1:]

@@ -35,6 +35,7 @@ from __future__ import annotations
 import hashlib
 import math
 import os
+from operator import is_ as _is
 from types import SimpleNamespace
 
 import numpy as np
@@ -49,10 +50,10 @@ _DEPENDENCIES = ("elements/_rod_kernel.py", "elements/_axial_kernel.py", "_kinem
                  "solvers/_newton_kernel.py", "solvers/_plain_kernel.py", "_compiled.py")
 
 
-def dependency_stamp() -> int:
-    """An integer digest of the sizes and modification times of :data:`_DEPENDENCIES` (the closure value
-    that keys numba's cache of the loop)."""
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+def dependency_stamp(root=None) -> int:
+    """An integer digest of the sizes and modification times of :data:`_DEPENDENCIES` (paths relative to
+    ``root``, default the ``mechanics`` package: the closure value that keys numba's cache of the loop)."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__))) if root is None else os.fspath(root)
     h = hashlib.sha256()
     for rel in _DEPENDENCIES:
         st = os.stat(os.path.join(root, rel))
@@ -60,28 +61,51 @@ def dependency_stamp() -> int:
     return int(h.hexdigest()[:15], 16)
 
 
+#: the loop's arguments after ``ns`` (:func:`loop`), in order
+LOOP_ARGS = ("ns", "gd", "x", "F", "p", "held", "idx6", "Lc", "floor", "pf", "pm", "tol", "converged_c", "has_lb0",
+             "lb0", "bound6n", "max_it", "it0", "res", "conv", "alpha", "num", "rf", "cap", "tcap", "size", "dp",
+             "two", "path", "band", "kl", "ku", "ldab", "src", "dst", "perm", "identity", "diag_row", "res_rows",
+             "alpha_rows", "keep", "xs", "Fs")
+
+
 def _make_loop(stamp):
     """(groups, loop): the Python functions to compile, closed over the stamp (their only free variable:
     the compiled callees are this module's globals, set by :func:`_build`)."""
 
-    def groups(rods, axials, order, x, F, want_tangent, total, peak, out):  # pragma: no cover - compiled
-        """Every group's assembly pass in the plan's order (the scatter sums follow it)."""
+    def groups(gd, x, F, want_tangent, total, peak, out):  # pragma: no cover - compiled
+        """Every group's assembly pass in the plan's order (the scatter sums follow it), on the flat
+        group data ``gd`` of :func:`group_data`: each group's arrays are contiguous slices of them."""
         key = stamp   # noqa: F841 - (the cache key)
+        order, rod_tab, rod_i, rod_f, memo, ax_tab, ax_i, ax_f, ax_slack = gd
         ri = 0
         ai = 0
         for k in range(order.shape[0]):
             if order[k] == 1:
-                g = rods[ri]
+                m = rod_tab[ri, 0]
+                P = rod_tab[ri, 1]
+                o = rod_tab[ri, 2]
+                q = rod_tab[ri, 3]
+                w = rod_tab[ri, 4]
                 ri += 1
-                _ROD_PASS(x, F, g[0], g[1], g[2], g[3], g[4], g[5], g[6], want_tangent, g[7], total, peak,
-                         g[9], g[10], out, g[8])
+                _ROD_PASS(x, F, rod_i[o:o + m], rod_i[o + m:o + 2 * m], rod_f[q:q + m],
+                          rod_f[q + m:q + 4 * m].reshape(3, m), rod_f[q + 4 * m:q + 7 * m].reshape(3, m),
+                          rod_f[q + 7 * m:q + 10 * m].reshape(3, m), rod_f[q + 10 * m:q + 13 * m].reshape(3, m),
+                          want_tangent, rod_i[o + 2 * m:o + 14 * m].reshape(12, m), total, peak,
+                          rod_i[o + 14 * m:o + 14 * m + P], rod_i[o + 14 * m + P:o + 14 * m + P + P * m].reshape(P, m),
+                          out, memo[w:w + 42 * m + 1])
             else:
-                h = axials[ai]
+                m = ax_tab[ai, 0]
+                P = ax_tab[ai, 1]
+                o = ax_tab[ai, 2]
+                q = ax_tab[ai, 3]
+                slack = ax_slack[ai]
                 ai += 1
-                _AXIAL_PASS(x, h[0], h[1], h[2], h[3], h[4], h[5], h[6], want_tangent, h[7], total, peak,
-                           h[8], h[9], out)
+                _AXIAL_PASS(x, ax_i[o:o + m], ax_i[o + m:o + 2 * m], ax_i[o + 2 * m:o + 3 * m], ax_f[q:q + m],
+                            ax_f[q + m:q + 2 * m], ax_f[q + 2 * m:q + 3 * m], slack, want_tangent,
+                            ax_i[o + 3 * m:o + 15 * m].reshape(12, m), total, peak, ax_i[o + 15 * m:o + 15 * m + P],
+                            ax_i[o + 15 * m + P:o + 15 * m + P + P * m].reshape(P, m), out)
 
-    def plain_loop(rods, axials, order, x, F, p, held, idx6, Lc, floor, pf, pm, tol, converged_c, has_lb0, lb0,
+    def plain_loop(gd, x, F, p, held, idx6, Lc, floor, pf, pm, tol, converged_c, has_lb0, lb0,
                    bound6n, max_it, it0, res, conv, alpha, num, rf, cap, tcap, size, dp, two, path, band, kl, ku,
                    ldab, src, dst, perm, identity, diag_row, res_rows, alpha_rows, keep, xs, Fs):  # pragma: no cover - compiled
         key = stamp   # noqa: F841 - (the cache key)
@@ -130,7 +154,7 @@ def _make_loop(stamp):
                 kind = NO_CONVERGENCE
                 break
             Kf = np.zeros(size)
-            _GROUPS(rods, axials, order, x, F, True, total, total, Kf)
+            _GROUPS(gd, x, F, True, total, total, Kf)
             b = np.empty(nf * nrhs)
             if not band:
                 finite, lu, piv, info, singular, lo, hi = _LU_FACTOR(Kf.reshape(nf, nf))
@@ -242,7 +266,7 @@ def _make_loop(stamp):
             _ROTATE(v, F, Fn)
             total = np.zeros(6 * n)
             peak = np.zeros(4)
-            _GROUPS(rods, axials, order, xn, Fn, False, total, peak, total)
+            _GROUPS(gd, xn, Fn, False, total, peak, total)
             # scale = (max(p0, p2), max(p1, p3)) as Python's max
             sf = peak[0]
             if peak[2] > sf:
@@ -327,51 +351,83 @@ def loop(ns, *args):
 
 
 # ----------------------------------------------------------------------------- the groups' data
-def _uniform(v, ndim, dtype=np.float64):
-    """v as a C-contiguous writable array of ``dtype`` (itself when it is one: the types of every
-    group's arguments must agree, the groups are a homogeneous tuple), or None when it has another
-    number of dimensions."""
-    if type(v) is np.ndarray and v.dtype == dtype and v.flags.c_contiguous and v.flags.writeable:
-        return v if v.ndim == ndim else None
-    a = np.array(v, dtype=dtype, order="C")
-    return a if a.ndim == ndim else None
-
-
-_I0 = np.zeros(0, np.intp)
 #: placeholders of the loop's unused array arguments (no band plan, no second right-hand side)
 NO_I64 = np.zeros(0, np.int64)
 NO_F64 = np.zeros(0)
-#: placeholders of an absent kind of group (never evaluated: ``order`` does not name them)
-_ROD_NONE = (_I0, _I0, np.zeros(0), np.zeros((3, 0)), np.zeros((3, 0)), np.zeros((3, 0)), np.zeros((3, 0)),
-             np.zeros((12, 0), np.int64), np.zeros(1), np.zeros(0, np.int64), np.zeros((0, 0), np.int64))
-_AXIAL_NONE = (_I0, _I0, np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros(0), 0.0,
-               np.zeros((12, 0), np.int64), np.zeros(0, np.int64), np.zeros((0, 0), np.int64))
-_ROD_NDIM = (1, 2, 2, 2, 2)
+_ROD_SHAPES = ("m", "3m", "3m", "3m", "3m")
 
 
-def group_data(plan, maps, kinds, rod_kind):
-    """(rods, axials, order (groups,) int64 1 / 2, [(ref, args)] of the rods) — the arguments of the
-    loop's group passes for an assembly plan (``_assembly_kernel.Plan``) with tangent positions ``maps``
-    [(pairs, kpos)] (``kinds``: ``_assembly_kernel._KINDS``), or None when a group has no compiled pass
-    (a ParametricGroup, another class) or arguments of other shapes."""
-    rods, axials, order, refs = [], [], [], []
-    for (g, wrapped, a, b, idx, ws, ref), (pairs, kpos) in zip(plan.items, maps):
-        kind = None if wrapped else kinds.get(type(g))
-        if kind is None:
-            return None
-        args = kind[1](g)
-        if kind[0] == rod_kind:
-            data = tuple(_uniform(v, d) for v, d in zip(args, _ROD_NDIM))
-            if len(data) != 5 or any(v is None for v in data):
+def _flat(v, dtype, shape):
+    """v ravelled as ``dtype`` when it has the shape ``shape``, else None."""
+    a = np.asarray(v)
+    if a.shape != shape or not (np.issubdtype(a.dtype, np.integer) if dtype is np.int64 else a.dtype.kind in "fiu"):
+        return None
+    return np.ascontiguousarray(a, dtype=dtype).ravel()
+
+
+def _build_data(plan, maps, kinds, rod_kind, items):
+    order, rod_tab, rod_i, rod_f, ax_tab, ax_i, ax_f, ax_slack = [], [], [], [], [], [], [], []
+    oi = of = ai_ = af = 0
+    for (g, _, a, b, idx, _, _), (pairs, kpos), (kind, args), w in zip(plan.items, maps, items, plan.memo_offsets):
+        m, P = a.size, pairs.size
+        ints = [np.asarray(a, np.int64), np.asarray(b, np.int64), np.asarray(idx, np.int64).ravel(),
+                np.asarray(pairs, np.int64), np.asarray(kpos, np.int64).ravel()]
+        if kind == rod_kind:
+            fl = [_flat(v, np.float64, (m,) if sh == "m" else (3, m)) for v, sh in zip(args, _ROD_SHAPES)]
+            if len(args) != 5 or any(v is None for v in fl):
                 return None
-            rods.append((a, b) + data + (idx, ws, pairs, kpos))
-            refs.append((ref, args))
+            rod_tab.append((m, P, oi, of, int(w)))
+            rod_i += ints
+            rod_f += fl
+            oi += 14 * m + P + P * m
+            of += 13 * m
             order.append(1)
         else:
             mode, EA, L0, T, slack = args
-            data = (_uniform(mode, 1, np.int64), _uniform(EA, 1), _uniform(L0, 1), _uniform(T, 1))
-            if any(v is None for v in data):
+            fl = [_flat(v, np.float64, (m,)) for v in (EA, L0, T)]
+            md = _flat(mode, np.int64, (m,))
+            if md is None or any(v is None for v in fl):
                 return None
-            axials.append((a, b) + data + (float(slack), idx, pairs, kpos))
+            ax_tab.append((m, P, ai_, af, 0))
+            ax_i += ints[:2] + [md] + ints[2:]
+            ax_f += fl
+            ax_slack.append(float(slack))
+            ai_ += 15 * m + P + P * m
+            af += 3 * m
             order.append(2)
-    return tuple(rods) or (_ROD_NONE,), tuple(axials) or (_AXIAL_NONE,), np.array(order, np.int64), refs
+
+    def cat(parts, dtype):
+        return np.concatenate(parts).astype(dtype) if parts else np.zeros(0, dtype)
+
+    def tab(rows):
+        return np.array(rows, np.int64).reshape(-1, 5)
+
+    return (np.array(order, np.int64), tab(rod_tab), cat(rod_i, np.int64), cat(rod_f, np.float64), plan.memo,
+            tab(ax_tab), cat(ax_i, np.int64), cat(ax_f, np.float64), np.array(ax_slack, np.float64))
+
+
+def group_data(plan, maps, kinds, rod_kind):
+    """(gd, [(ref, args, memo view)] of the rods): the loop's group data for an assembly plan
+    (``_assembly_kernel.Plan``) with the tangent positions ``maps`` [(pairs, kpos)] (``kinds``:
+    ``_assembly_kernel._KINDS``) — gd = (order (groups,) int64 1 rod / 2 axial, rod table (rods, 5)
+    int64 (m, P, offset into the ints, into the floats, into the plan's memo), rod ints (a, b, idx,
+    pairs, kpos per rod), rod floats (L0, K0, Γ0, C_Γ, C_K), the plan's memo buffer, axial table,
+    axial ints (a, b, mode, idx, pairs, kpos), axial floats (EA, L0, T), slack fractions) — one
+    argument type for every structure, so one compilation. None when a group has no compiled pass
+    (a ParametricGroup, another class) or arguments of other shapes. Kept on the plan while the
+    groups' reference arrays and the maps are the same objects."""
+    items = []
+    for g, wrapped, *_ in plan.items:
+        kind = None if wrapped else kinds.get(type(g))
+        if kind is None:
+            return None
+        items.append((kind[0], kind[1](g)))
+    hit = plan.__dict__.get("_plain_data")
+    if hit is not None and hit[0] is maps and len(hit[1]) == len(items) and all(
+            k == k0 and all(map(_is, a, a0)) for (k, a), (k0, a0) in zip(items, hit[1])):
+        return hit[2]
+    gd = _build_data(plan, maps, kinds, rod_kind, items)
+    out = None if gd is None else (gd, [(it[6], args, it[5]) for it, (k, args) in zip(plan.items, items)
+                                       if k == rod_kind])
+    plan._plain_data = (maps, items, out)
+    return out

@@ -1086,11 +1086,11 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                 # the iterations from ``it`` in one compiled call (a watched step's first iteration, the
                 # only one its guard acts on, and that of the watch's start tangent stay below)
                 ns, bandargs = whole
-                rods, axials, order, refs = data
-                for (ref, args), rod in zip(refs, rods):   # (bound_passes' check of the rod state memo)
+                gd, refs = data
+                for ref, args, ws in refs:   # (bound_passes' check of the rod state memo)
                     prev = ref[0]
                     if prev is None or not all(map(_is, args, prev)):
-                        rod[8][-1] = 0.0
+                        ws[-1] = 0.0
                 res_rows = np.empty(max_iterations + 1 - it)
                 alpha_rows = np.empty(max_iterations + 1 - it)
                 keep = record is not None   # (the iterates kept for ``record``, called after the loop)
@@ -1099,7 +1099,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                 x_in, F_in = x, F
                 (kind, it_end, xw, Fw, total, sf, sm, rw, rfw, num_w, _, alpha_w, K_last, comp, move, path_w,
                  n_incr, solved, finite, lo, hi, info) = _pk.loop(
-                    ns, rods, axials, order, x, F, p, held, idx6, fLc, float(floor), float(p_max[0]),
+                    ns, gd, x, F, p, held, idx6, fLc, float(floor), float(p_max[0]),
                     float(p_max[1]), float(tol), converged_c, lb0 is not None, 0.0 if lb0 is None else float(lb0),
                     float(bound6n), max_iterations, it, float(res), bool(res <= tol), float(alpha), float(num), rf,
                     float(cap), float(tcap), size, dp if guard is not None else _pk.NO_F64, guard is not None,
@@ -1114,7 +1114,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                     last["comp"] = comp
                 if n_incr:
                     it_total += n_incr
-                    for ref, args in refs:
+                    for ref, args, _ in refs:
                         ref[0] = args
                     x, F, alpha = xw, Fw, alpha_w
                     last["K"] = K_last.reshape(nf, nf)
