@@ -243,7 +243,8 @@ def test_plain_newton_handoff(monkeypatch, name, make, kw):
 
 def test_dependency_stamp_follows_the_callees(tmp_path):
     """The closure value keying numba's cache of the whole loop changes when any file it calls into
-    changes (size or modification time), so a stale machine code is never loaded."""
+    changes (its contents; not its modification time: a checkout of the same text keeps the cache), so a
+    stale machine code is never loaded."""
     import os
     import shutil
 
@@ -255,9 +256,12 @@ def test_dependency_stamp_follows_the_callees(tmp_path):
         shutil.copy2(src / rel, tmp_path / rel)
     s0 = pk.dependency_stamp(tmp_path)
     assert s0 == pk.dependency_stamp(tmp_path) and s0 == pk.dependency_stamp(src)
+    st = os.stat(tmp_path / pk._DEPENDENCIES[0])
+    os.utime(tmp_path / pk._DEPENDENCIES[0], ns=(st.st_atime_ns, st.st_mtime_ns + 10**9))
+    assert pk.dependency_stamp(tmp_path) == s0
     for rel in pk._DEPENDENCIES:
-        st = os.stat(tmp_path / rel)
-        os.utime(tmp_path / rel, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))
+        with open(tmp_path / rel, "a") as fh:
+            fh.write("\n# an edit\n")
         s1 = pk.dependency_stamp(tmp_path)
         assert s1 != s0, rel
         s0 = s1
@@ -268,4 +272,4 @@ def test_loop_argument_names():
 
     from bendact_cli.mechanics.solvers import _plain_kernel as pk
 
-    assert tuple(inspect.signature(pk._make_loop(0)[1]).parameters) == pk.LOOP_ARGS[1:]
+    assert tuple(inspect.signature(pk._make_loop(0)).parameters) == pk.LOOP_ARGS[1:]

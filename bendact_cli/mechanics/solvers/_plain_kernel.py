@@ -24,7 +24,7 @@ stops at the top of that iteration (:data:`HANDOFF`) and the Python loop goes on
 
 numba's disk cache keys a function by its own file only: a change to a callee in another file
 (the rod kernel, say) would leave the cached machine code stale. The loop is therefore made in a
-closure over a stamp of the files it calls into (their sizes and modification times): the closure's
+closure over a stamp of the files it calls into (a digest of their contents): the closure's
 value is part of numba's cache key, so any change to those files compiles it afresh, and an unchanged
 checkout loads it from ``__pycache__``. One compilation per combination of group counts (rods,
 axial groups) and argument types; ~10-20 s the first time on this machine, then cached.
@@ -51,13 +51,13 @@ _DEPENDENCIES = ("elements/_rod_kernel.py", "elements/_axial_kernel.py", "_kinem
 
 
 def dependency_stamp(root=None) -> int:
-    """An integer digest of the sizes and modification times of :data:`_DEPENDENCIES` (paths relative to
+    """An integer digest of the contents of :data:`_DEPENDENCIES` (paths relative to
     ``root``, default the ``mechanics`` package: the closure value that keys numba's cache of the loop)."""
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__))) if root is None else os.fspath(root)
     h = hashlib.sha256()
     for rel in _DEPENDENCIES:
-        st = os.stat(os.path.join(root, rel))
-        h.update(f"{rel}:{st.st_size}:{st.st_mtime_ns};".encode())
+        with open(os.path.join(root, rel), "rb") as fh:
+            h.update(rel.encode() + b"\0" + fh.read() + b"\0")
     return int(h.hexdigest()[:15], 16)
 
 
@@ -69,46 +69,50 @@ LOOP_ARGS = ("ns", "gd", "x", "F", "p", "held", "idx6", "Lc", "floor", "pf", "pm
 
 
 def _make_loop(stamp):
-    """(groups, loop): the Python functions to compile, closed over the stamp (their only free variable:
-    the compiled callees are this module's globals, set by :func:`_build`)."""
-
-    def groups(gd, x, F, want_tangent, total, peak, out):  # pragma: no cover - compiled
-        """Every group's assembly pass in the plan's order (the scatter sums follow it), on the flat
-        group data ``gd`` of :func:`group_data`: each group's arrays are contiguous slices of them."""
-        key = stamp   # noqa: F841 - (the cache key)
-        order, rod_tab, rod_i, rod_f, memo, ax_tab, ax_i, ax_f, ax_slack = gd
-        ri = 0
-        ai = 0
-        for k in range(order.shape[0]):
-            if order[k] == 1:
-                m = rod_tab[ri, 0]
-                P = rod_tab[ri, 1]
-                o = rod_tab[ri, 2]
-                q = rod_tab[ri, 3]
-                w = rod_tab[ri, 4]
-                ri += 1
-                _ROD_PASS(x, F, rod_i[o:o + m], rod_i[o + m:o + 2 * m], rod_f[q:q + m],
-                          rod_f[q + m:q + 4 * m].reshape(3, m), rod_f[q + 4 * m:q + 7 * m].reshape(3, m),
-                          rod_f[q + 7 * m:q + 10 * m].reshape(3, m), rod_f[q + 10 * m:q + 13 * m].reshape(3, m),
-                          want_tangent, rod_i[o + 2 * m:o + 14 * m].reshape(12, m), total, peak,
-                          rod_i[o + 14 * m:o + 14 * m + P], rod_i[o + 14 * m + P:o + 14 * m + P + P * m].reshape(P, m),
-                          out, memo[w:w + 42 * m + 1])
-            else:
-                m = ax_tab[ai, 0]
-                P = ax_tab[ai, 1]
-                o = ax_tab[ai, 2]
-                q = ax_tab[ai, 3]
-                slack = ax_slack[ai]
-                ai += 1
-                _AXIAL_PASS(x, ax_i[o:o + m], ax_i[o + m:o + 2 * m], ax_i[o + 2 * m:o + 3 * m], ax_f[q:q + m],
-                            ax_f[q + m:q + 2 * m], ax_f[q + 2 * m:q + 3 * m], slack, want_tangent,
-                            ax_i[o + 3 * m:o + 15 * m].reshape(12, m), total, peak, ax_i[o + 15 * m:o + 15 * m + P],
-                            ax_i[o + 15 * m + P:o + 15 * m + P + P * m].reshape(P, m), out)
+    """The loop (the Python function to compile), closed over the stamp (its only free variable: the
+    compiled callees are this module's globals, set by :func:`_build`)."""
 
     def plain_loop(gd, x, F, p, held, idx6, Lc, floor, pf, pm, tol, converged_c, has_lb0, lb0,
                    bound6n, max_it, it0, res, conv, alpha, num, rf, cap, tcap, size, dp, two, path, band, kl, ku,
                    ldab, src, dst, perm, identity, diag_row, res_rows, alpha_rows, keep, xs, Fs):  # pragma: no cover - compiled
         key = stamp   # noqa: F841 - (the cache key)
+        # the passes' flag as a run-time boolean, not a literal: one compilation of the group passes
+        # for both requests, the signature their Python callers compile (and cache) too
+        want_k = max_it >= 0
+        want_f = not want_k
+
+        def groups(data, xg, Fg, want_tangent, tot, pk, out):  # pragma: no cover - compiled
+            """Every group's assembly pass in the plan's order (the scatter sums follow it), on the flat
+            group data ``data`` of :func:`group_data`: each group's arrays are contiguous slices of them."""
+            order, rod_tab, rod_i, rod_f, memo, ax_tab, ax_i, ax_f, ax_slack = data
+            ri = 0
+            ai = 0
+            for k in range(order.shape[0]):
+                if order[k] == 1:
+                    m = rod_tab[ri, 0]
+                    P = rod_tab[ri, 1]
+                    o = rod_tab[ri, 2]
+                    q = rod_tab[ri, 3]
+                    w = rod_tab[ri, 4]
+                    ri += 1
+                    _ROD_PASS(xg, Fg, rod_i[o:o + m], rod_i[o + m:o + 2 * m], rod_f[q:q + m],
+                              rod_f[q + m:q + 4 * m].reshape(3, m), rod_f[q + 4 * m:q + 7 * m].reshape(3, m),
+                              rod_f[q + 7 * m:q + 10 * m].reshape(3, m), rod_f[q + 10 * m:q + 13 * m].reshape(3, m),
+                              want_tangent, rod_i[o + 2 * m:o + 14 * m].reshape(12, m), tot, pk,
+                              rod_i[o + 14 * m:o + 14 * m + P], rod_i[o + 14 * m + P:o + 14 * m + P + P * m].reshape(P, m),
+                              out, memo[w:w + 42 * m + 1])
+                else:
+                    m = ax_tab[ai, 0]
+                    P = ax_tab[ai, 1]
+                    o = ax_tab[ai, 2]
+                    q = ax_tab[ai, 3]
+                    slack = ax_slack[ai]
+                    ai += 1
+                    _AXIAL_PASS(xg, ax_i[o:o + m], ax_i[o + m:o + 2 * m], ax_i[o + 2 * m:o + 3 * m], ax_f[q:q + m],
+                                ax_f[q + m:q + 2 * m], ax_f[q + 2 * m:q + 3 * m], slack, want_tangent,
+                                ax_i[o + 3 * m:o + 15 * m].reshape(12, m), tot, pk, ax_i[o + 15 * m:o + 15 * m + P],
+                                ax_i[o + 15 * m + P:o + 15 * m + P + P * m].reshape(P, m), out)
+
         n = x.shape[1]
         nf = idx6.shape[0]
         nrhs = 2 if two else 1
@@ -154,7 +158,7 @@ def _make_loop(stamp):
                 kind = NO_CONVERGENCE
                 break
             Kf = np.zeros(size)
-            _GROUPS(gd, x, F, True, total, total, Kf)
+            groups(gd, x, F, want_k, total, total, Kf)
             b = np.empty(nf * nrhs)
             if not band:
                 finite, lu, piv, info, singular, lo, hi = _LU_FACTOR(Kf.reshape(nf, nf))
@@ -266,7 +270,7 @@ def _make_loop(stamp):
             _ROTATE(v, F, Fn)
             total = np.zeros(6 * n)
             peak = np.zeros(4)
-            _GROUPS(gd, xn, Fn, False, total, peak, total)
+            groups(gd, xn, Fn, want_f, total, peak, total)
             # scale = (max(p0, p2), max(p1, p3)) as Python's max
             sf = peak[0]
             if peak[2] > sf:
@@ -301,7 +305,7 @@ def _make_loop(stamp):
         return (kind, it, x, F, total, sf, sm, r, rf, num, res, alpha, K_last, comp, move, path, n_incr,
                 solved, finite, lo, hi, info)
 
-    return groups, plain_loop
+    return plain_loop
 
 
 def _build():
@@ -330,15 +334,13 @@ def _build():
              _GBTRF=types.ExternalFunction("bendact_dgbtrf", types.void(ip, ip, ip, ip, dp, ip, ip, ip)),
              _GBTRS=types.ExternalFunction("bendact_dgbtrs", types.void(cp, ip, ip, ip, ip, dp, ip, ip, dp, ip, ip)))
     jit = numba.njit(cache=True, fastmath=False, nogil=True)
-    groups, plain_loop = _make_loop(dependency_stamp())
-    g["_GROUPS"] = jit(groups)   # (before the loop is compiled: it resolves the name then)
-    return SimpleNamespace(loop=jit(plain_loop))
+    return SimpleNamespace(loop=jit(_make_loop(dependency_stamp())))
 
 
 # the compiled callees of the loop (set by :func:`_build`; globals, so that only the stamp is a closure
 # value: numba's cache key pickles the closure)
 _ROD_PASS = _AXIAL_PASS = _ROTATE = _RESIDUAL = _INCREMENT = _LU_FACTOR = None
-_GETRS = _GBTRF = _GBTRS = _GROUPS = None
+_GETRS = _GBTRF = _GBTRS = None
 
 
 #: the compiled loop, or None (numba missing, ``BENDACT_NO_NUMBA=1``, or the build failed)
