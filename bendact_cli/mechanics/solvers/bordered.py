@@ -31,7 +31,11 @@ unguarded or under the watch's trust-region guard), on a dense tangent (dense or
 all have compiled assembly passes, run in ``plain_newton``: the general loop's lines on the compiled
 passes called directly (no per-iterate dispatch through Model.internal_forces, assemble_tangent,
 lu_dense, ...), the same numbers, iterates, histories and returns (``PLAIN_NEWTON = False`` turns it
-off; tests/unit/test_plain_newton.py compares both). Everything else runs the general loop.
+off; tests/unit/test_plain_newton.py compares both). Its iterations run in one compiled call per step
+(:mod:`._plain_kernel`: forces, residual tests, tangent, dense or band LU, increment, rotation), all but
+a watched step's first (its guard's) and the one on the watch's start tangent, which stay in Python, as
+do the iterations after the loop hands over (a divergence test the max norms cannot settle).
+Everything else runs the general loop.
 
 Hook: ``on_step(info: StepInfo)`` is called after every converged step (t, state, unknowns, the
 model and the tangent pattern), e.g. for a limit-point monitor (tangent inertia); returning a string
@@ -1061,7 +1065,9 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     def plain_newton(lean, t, x, F, mu, res, r, rf, num, p, p_max, cap, first_of_path, lb0, guard):
         """``newton``'s iterations (no guard or the watch's ``leap_guard``, no line search) from the
         measured start (x, F): its returns, rows, memo and ``last`` updates, line by line on the
-        compiled passes."""
+        compiled passes — the iterations in one call of the compiled loop (``_plain_kernel``, when it
+        built) except a watched step's first (the guard's: it acts at iteration 0 only) and the first
+        on the watch's start tangent; ``record`` is called for each iterate after the loop, in order."""
         nonlocal it_total
         ka, kn, kr, plan, positions, size, held, band, whole = lean
         if whole is not None and x.flags.writeable and F.flags.writeable:
@@ -1070,12 +1076,15 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                 whole = None
         else:
             whole = None
-        passes = _asm.bound_passes(ka, plan, pat._assembly_maps[1][0])
-        if passes is None:   # pragma: no cover - plain_kernels checked the groups
-            forces = lambda x, F, total, peak: _asm.forces(ka, plan, x, F, total, peak)  # noqa: E731
-            tangent = lambda x, F, out: _asm.tangent(ka, plan, x, F, positions, out, _newton._group_tangent)  # noqa: E731
-        else:
-            forces, tangent = passes
+        def bind():
+            # the passes of the iterations run here (bound when the first of them starts)
+            passes = _asm.bound_passes(ka, plan, pat._assembly_maps[1][0])
+            if passes is None:   # pragma: no cover - plain_kernels checked the groups
+                return (lambda x, F, total, peak: _asm.forces(ka, plan, x, F, total, peak),
+                        lambda x, F, out: _asm.tangent(ka, plan, x, F, positions, out, _newton._group_tangent))
+            return passes
+
+        forces = tangent = None
         nf, n = pat.nf, model.n_nodes
         fLc = float(Lc)
         converged_c = 0.0 <= target_tol
@@ -1147,6 +1156,8 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                 if kind == _pk.NO_CONVERGENCE:
                     break
                 whole = None   # (HANDOFF: the merit test; this step's remaining iterations in Python)
+            if forces is None:
+                forces, tangent = bind()
             rows_append((it_total, t, res, 0.0, alpha))
             if record is not None:
                 put_record(x, F)
