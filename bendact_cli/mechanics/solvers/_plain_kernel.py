@@ -26,8 +26,9 @@ numba's disk cache keys a function by its own file only: a change to a callee in
 (the rod kernel, say) would leave the cached machine code stale. The loop is therefore made in a
 closure over a stamp of the files it calls into (a digest of their contents): the closure's
 value is part of numba's cache key, so any change to those files compiles it afresh, and an unchanged
-checkout loads it from ``__pycache__``. One compilation per combination of group counts (rods,
-axial groups) and argument types; ~10-20 s the first time on this machine, then cached.
+checkout loads it from ``__pycache__``. The groups' data are flat arrays with an offset table
+(:func:`group_data`), one argument type for every structure: one compilation, ~20 s CPU the first time
+on this machine (LLVM re-optimises the linked rod pass), then loaded from the cache in ~0.2 s.
 """
 
 from __future__ import annotations
