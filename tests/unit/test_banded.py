@@ -506,6 +506,16 @@ def test_watched_start_keeps_the_band_lu(monkeypatch):
         return orig(self, r)
 
     monkeypatch.setattr(banded.BandLU, "solve", counted)
+    # (the plain Newton steps' compiled loop runs the band LU itself: its band solves counted too)
+    loop, band_arg = bordered._pk.loop, bordered._pk.LOOP_ARGS.index("band") - 1
+
+    def counted_loop(ns, *args):
+        out = loop(ns, *args)
+        if args[band_arg]:
+            calls.extend([None] * out[16])   # (n_incr: the solved iterations)
+        return out
+
+    monkeypatch.setattr(bordered._pk, "loop", counted_loop)
     monkeypatch.setattr(bordered, "_WATCH_START", [None])
     b = solve_newton(m, record_energy=False, load_steps=2)
     kept = bordered._WATCH_START[0]

@@ -1096,23 +1096,30 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                 # only one its guard acts on, and that of the watch's start tangent stay below)
                 ns, bandargs = whole
                 gd, refs = data
-                for ref, args, ws in refs:   # (bound_passes' check of the rod state memo)
-                    prev = ref[0]
-                    if prev is None or not all(map(_is, args, prev)):
-                        ws[-1] = 0.0
                 res_rows = np.empty(max_iterations + 1 - it)
                 alpha_rows = np.empty(max_iterations + 1 - it)
                 keep = record is not None   # (the iterates kept for ``record``, called after the loop)
                 xs = np.empty((max_iterations + 1 - it if keep else 0, 3, n))
                 Fs = np.empty((xs.shape[0], 3, 3, n))
                 x_in, F_in = x, F
-                (kind, it_end, xw, Fw, total, sf, sm, rw, rfw, num_w, _, alpha_w, K_last, comp, move, path_w,
-                 n_incr, solved, finite, lo, hi, info) = _pk.loop(
-                    ns, gd, x, F, p, held, idx6, fLc, float(floor), float(p_max[0]),
-                    float(p_max[1]), float(tol), converged_c, lb0 is not None, 0.0 if lb0 is None else float(lb0),
-                    float(bound6n), max_iterations, it, float(res), bool(res <= tol), float(alpha), float(num), rf,
-                    float(cap), float(tcap), size, dp if guard is not None else _pk.NO_F64, guard is not None,
-                    float(last["path"]), *bandargs, res_rows, alpha_rows, keep, xs, Fs)
+                plan.lock.acquire()   # (the rod passes' state memos: one pass at a time per Model)
+                try:
+                    for ref, args, ws in refs:   # (bound_passes' check of the rod state memo)
+                        prev = ref[0]
+                        if prev is None or not all(map(_is, args, prev)):
+                            ws[-1] = 0.0
+                    (kind, it_end, xw, Fw, total, sf, sm, rw, rfw, num_w, _, alpha_w, K_last, comp, move, path_w,
+                     n_incr, solved, finite, lo, hi, info) = _pk.loop(
+                        ns, gd, x, F, p, held, idx6, fLc, float(floor), float(p_max[0]),
+                        float(p_max[1]), float(tol), converged_c, lb0 is not None, 0.0 if lb0 is None else float(lb0),
+                        float(bound6n), max_iterations, it, float(res), bool(res <= tol), float(alpha), float(num),
+                        rf, float(cap), float(tcap), size, dp if guard is not None else _pk.NO_F64, guard is not None,
+                        float(last["path"]), *bandargs, res_rows, alpha_rows, keep, xs, Fs)
+                    if n_incr:
+                        for ref, args, _ in refs:
+                            ref[0] = args
+                finally:
+                    plan.lock.release()
                 n_rows = it_end - it + (0 if kind == _pk.HANDOFF else 1)
                 rows.extend(zip(range(it_total, it_total + n_rows), [t] * n_rows, res_rows[:n_rows].tolist(),
                                 [0.0] * n_rows, alpha_rows[:n_rows].tolist()))
@@ -1123,8 +1130,6 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                     last["comp"] = comp
                 if n_incr:
                     it_total += n_incr
-                    for ref, args, _ in refs:
-                        ref[0] = args
                     x, F, alpha = xw, Fw, alpha_w
                     last["K"] = K_last.reshape(nf, nf)
                     last["move"] = move
