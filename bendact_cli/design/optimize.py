@@ -45,6 +45,7 @@ from __future__ import annotations
 import copy
 import itertools
 import math
+import pickle
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -54,7 +55,7 @@ import numpy as np
 
 from bendact_cli.design.sweep import (TiedArchEvaluator, parse_path, set_blas_threads, set_path,
                                       set_path_in_place)
-from bendact_cli.errors import BendactError, DesignError, SpecError
+from bendact_cli.errors import EXIT_NOT_CONVERGED, BendactError, DesignError, SpecError
 
 __all__ = [
     "Gene", "DERIVED_GENES", "FitnessSettings", "ActivationRule", "DesignProblem", "PopulationEvaluator",
@@ -548,6 +549,118 @@ def _evaluate_chunk(problem: DesignProblem, genomes: np.ndarray) -> tuple[list, 
     return out, time.perf_counter() - t0
 
 
+class WorkerLost(BendactError):
+    """A worker process of the evaluation pool died (killed, out of memory) in the middle of a run."""
+
+    exit_code = EXIT_NOT_CONVERGED
+
+
+def _pool_worker(conn, inherited, problem: DesignProblem) -> None:
+    """Loop of one pool process: ``(index, genomes)`` in, ``(index, True, (records, wall))`` out (or
+    ``(index, False, exception)``); ``None`` (or the parent gone: end of file) ends it."""
+    for c in inherited:   # the parent ends of the other workers' pipes (a fork copies them): closed, so
+        c.close()         # that each worker sees end of file when the parent goes
+    _worker_init()
+    try:
+        while True:
+            try:
+                msg = conn.recv()
+            except (EOFError, OSError):
+                return
+            if msg is None:
+                return
+            index, genomes = msg
+            try:
+                reply = (index, True, _evaluate_chunk(problem, genomes))
+            except Exception as exc:  # noqa: BLE001 - a bug: handed to the parent, which raises it
+                reply = (index, False, exc)
+            try:
+                try:
+                    conn.send(reply)
+                except (pickle.PicklingError, TypeError, AttributeError):   # an exception pickle cannot carry
+                    conn.send((index, False, RuntimeError(f"{type(reply[2]).__name__}: {reply[2]}")))
+            except OSError:   # the parent is gone
+                return
+    except KeyboardInterrupt:  # Ctrl-C reaches the whole process group: the parent reports it
+        return
+    finally:
+        conn.close()
+
+
+class _EvaluationPool:
+    """Local worker processes for :class:`PopulationEvaluator`, started once per run.
+
+    Each process receives the problem once, at start, and then per chunk one message (the genomes,
+    (m, n_genes)) and sends one back (the records and the wall time): one pipe per worker, no
+    executor threads in this process (a ``ProcessPoolExecutor`` cost ~0.8 ms of this process's CPU per
+    chunk, taken from the workers on a 2-core machine, against ~0.3 ms here). Chunks go to whichever
+    worker is free, one at a time; the results come back by index."""
+
+    def __init__(self, problem: DesignProblem, workers: int):
+        import multiprocessing
+
+        ctx = multiprocessing.get_context()
+        self._conns, self._procs = [], []
+        try:
+            for _ in range(int(workers)):
+                parent, child = ctx.Pipe()
+                proc = ctx.Process(target=_pool_worker, args=(child, list(self._conns) + [parent], problem),
+                                   name="bendact-optimize-worker", daemon=True)
+                proc.start()
+                child.close()
+                self._conns.append(parent)
+                self._procs.append(proc)
+        except BaseException:
+            self.close()
+            raise
+
+    def map(self, chunks: list) -> list:
+        """``[_evaluate_chunk(problem, c) for c in chunks]`` over the workers, in chunk order."""
+        from multiprocessing.connection import wait
+
+        out: list = [None] * len(chunks)
+        todo = iter(range(len(chunks)))
+        busy: dict = {}
+
+        def give(conn) -> None:
+            i = next(todo, None)
+            if i is not None:
+                conn.send((i, chunks[i]))
+                busy[conn] = i
+
+        for conn in self._conns:
+            give(conn)
+        while busy:
+            for conn in wait(list(busy)):
+                try:
+                    i, ok, value = conn.recv()
+                except (EOFError, OSError):
+                    raise WorkerLost(f"an optimiser worker process died (chunk {busy[conn]} of {len(chunks)} of "
+                                     "this generation); rerun with --resume to continue from the last "
+                                     "generation", key="--workers") from None
+                del busy[conn]
+                if not ok:
+                    raise value
+                out[i] = value
+                give(conn)
+        return out
+
+    def close(self) -> None:
+        for conn in self._conns:
+            try:
+                conn.send(None)
+            except (OSError, ValueError):
+                pass
+        for proc in self._procs:
+            proc.join(timeout=5.0)
+            if proc.is_alive():
+                proc.terminate()
+                proc.join(timeout=5.0)
+        for conn in self._conns:
+            conn.close()
+        self._conns, self._procs = [], []
+
+
 def genome_key(genome) -> tuple:
     """Cache key: the exact float64 values."""
     return tuple(float(v) for v in np.asarray(genome, float))
@@ -589,6 +702,21 @@ class PopulationEvaluator:
     def _remote(self) -> bool:
         return self.compute.distributed or self.compute.workers > 1
 
+    def _bounds(self, n: int) -> list[tuple[int, int]]:
+        """(start, stop) of the chunks of n genomes: ``chunk_size`` each; for the local pool the chunks
+        shrink towards the end of the batch (to 1 genome: the size is at most the genomes left over twice
+        the workers), so that the workers finish a generation together (a generation waits for its
+        slowest chunk). Which genome goes in which chunk never changes a record."""
+        k = max(1, self.chunk_size)
+        if self.compute.distributed or self.compute.workers < 2:
+            return [(i, min(i + k, n)) for i in range(0, n, k)]
+        out, i = [], 0
+        while i < n:
+            m = max(1, min(k, -(-(n - i) // (2 * self.compute.workers))))
+            out.append((i, i + m))
+            i += m
+        return out
+
     def evaluate(self, genomes: np.ndarray) -> tuple[list[dict], list[dict]]:
         """Records of the rows of ``genomes`` (m, n_genes), and the new records (in first-seen order)."""
         keys = [genome_key(g) for g in genomes]
@@ -601,7 +729,7 @@ class PopulationEvaluator:
         new = []
         if todo:
             arr = np.array(todo, float)
-            chunks = [arr[i:i + self.chunk_size] for i in range(0, len(arr), self.chunk_size)]
+            chunks = [arr[i:j] for i, j in self._bounds(len(arr))]
             if not self._remote() or (len(chunks) == 1 and not self.compute.distributed):
                 prev = []
                 try:
@@ -614,11 +742,17 @@ class PopulationEvaluator:
                     _restore(prev)
             else:
                 if self._runner is None:  # started once per run, kept for every generation
-                    from bendact_cli.parallel import Runner
+                    if self.compute.distributed:
+                        from bendact_cli.parallel import Runner
 
-                    self._runner = Runner(self.compute, initializer=_worker_init).__enter__()
+                        self._runner = Runner(self.compute, initializer=_worker_init).__enter__()
+                    else:
+                        self._runner = _EvaluationPool(self.problem, self.compute.workers)
                 # in chunk order: results by index
-                results = self._runner.ordered(_evaluate_chunk, [(self.problem, c) for c in chunks])
+                if isinstance(self._runner, _EvaluationPool):
+                    results = self._runner.map(chunks)
+                else:
+                    results = self._runner.ordered(_evaluate_chunk, [(self.problem, c) for c in chunks])
             for (recs, wall), c in zip(results, chunks):
                 self.analysis_time += wall
                 for g, rec in zip(c, recs):

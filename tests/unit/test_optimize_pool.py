@@ -1,0 +1,97 @@
+"""The optimiser's evaluation pool (design/optimize.py ``_EvaluationPool``, ``PopulationEvaluator``):
+records equal to the in-process ones for any chunking, the worker processes started once per run and
+ended by close, a worker's exception raised in the parent, a killed worker reported (exit 3)."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+from bendact_cli.design import optimize as op
+from bendact_cli.parallel import Compute
+
+LOWER, UPPER = np.zeros(4), np.ones(4)
+
+
+class _Problem:
+    """Picklable stand-in: a record of numbers of the genome, the pid that made it; a genome whose first
+    gene is exactly 0.5 raises, exactly 0.25 kills its worker process."""
+
+    lower, upper = LOWER, UPPER
+
+    def evaluate(self, g):
+        g = np.asarray(g, float)
+        if g[0] == 0.5:
+            raise ValueError("genome 0.5 is refused")
+        if g[0] == 0.25 and os.getpid() != MAIN_PID:
+            os._exit(1)
+        return {"fitness": float(np.sum(np.sin(7.0 * g)) ** 2 % 1.0), "status": "ok",
+                "message": f"{g[1]:.17g}", "pid": os.getpid()}
+
+
+MAIN_PID = os.getpid()
+
+
+def _genomes(n, seed=3):
+    return np.random.default_rng(seed).uniform(0.3, 0.9, (n, 4))
+
+
+@pytest.mark.parametrize("chunk_size", [1, 2, 5])
+def test_pool_records_equal_the_in_process_ones_and_the_workers_start_once(chunk_size):
+    genomes = _genomes(23)
+    with op.PopulationEvaluator(_Problem(), workers=1, chunk_size=chunk_size) as ev1:
+        ref, _ = ev1.evaluate(genomes)
+    with op.PopulationEvaluator(_Problem(), workers=2, chunk_size=chunk_size) as ev2:
+        recs, new = ev2.evaluate(genomes)
+        pool = ev2._runner
+        more, _ = ev2.evaluate(np.vstack([genomes[:3], _genomes(9, seed=4)]))   # 3 from the cache
+        assert ev2._runner is pool and ev2.n_analysed == 23 + 9
+        procs = list(pool._procs)
+    assert [r["fitness"] for r in recs] == [r["fitness"] for r in ref]
+    assert [r["message"] for r in recs] == [r["message"] for r in ref]
+    assert [r["genome"] for r in recs] == [r["genome"] for r in ref] == [list(g) for g in genomes]
+    assert len(new) == 23 and more[:3] == recs[:3]
+    pids = {r["pid"] for r in recs + more}
+    assert MAIN_PID not in pids and pids <= {p.pid for p in procs} and len(pids) == 2
+    assert not any(p.is_alive() for p in procs)   # ended by close (the with block)
+
+
+def test_chunks_cover_the_batch_and_shrink_at_its_end_for_the_pool():
+    for workers, k, n in [(2, 2, 25), (2, 4, 21), (3, 2, 10), (2, 1, 7), (2, 3, 1), (1, 2, 25)]:
+        ev = op.PopulationEvaluator(_Problem(), compute=Compute(workers=workers), chunk_size=k)
+        b = ev._bounds(n)
+        assert b[0][0] == 0 and b[-1][1] == n and all(b0[1] == b1[0] for b0, b1 in zip(b, b[1:]))
+        sizes = [j - i for i, j in b]
+        assert max(sizes) <= k and min(sizes) >= 1
+        if workers == 1:
+            assert sizes[:-1] == [k] * (len(sizes) - 1)   # in process: chunks of chunk_size
+        else:
+            assert sizes == sorted(sizes, reverse=True) and sizes[-min(workers, n):] == [1] * min(workers, n)
+
+
+def test_a_worker_exception_is_raised_in_the_parent():
+    genomes = _genomes(6)
+    genomes[4, 0] = 0.5
+    ev = op.PopulationEvaluator(_Problem(), workers=2, chunk_size=1)
+    try:
+        with pytest.raises(ValueError, match="genome 0.5 is refused"):
+            ev.evaluate(genomes)
+    finally:
+        procs = list(ev._runner._procs)
+        ev.close()
+    assert not any(p.is_alive() for p in procs)
+
+
+def test_a_killed_worker_is_reported_as_lost():
+    genomes = _genomes(6)
+    genomes[2, 0] = 0.25
+    ev = op.PopulationEvaluator(_Problem(), workers=2, chunk_size=1)
+    try:
+        with pytest.raises(op.WorkerLost) as err:
+            ev.evaluate(genomes)
+    finally:
+        ev.close()
+    assert err.value.exit_code == 3 and err.value.key == "--workers"
+    assert "--resume" in err.value.one_line() and "\n" not in err.value.one_line()
