@@ -91,14 +91,17 @@ def main() -> int:
             # warm up (not timed: once per run): the pool started and the imports, the compiled kernels
             # loaded in every process, in process too (workers = 1 paid ~1 s of it in its timed part before)
             ev.evaluate(genomes[:2 * workers * ev.chunk_size] * (1 + 1e-9))
-            t0 = time.perf_counter()
+            busy0 = ev.analysis_time
+            t0, c0 = time.perf_counter(), time.process_time()
             r, _ = ev.evaluate(genomes)
-            wall = time.perf_counter() - t0
+            wall, main_cpu = time.perf_counter() - t0, time.process_time() - c0
         finally:
             ev.close()
         rates[workers] = len(genomes) / wall
         recs[workers] = r
-        print(f"workers={workers}: {len(genomes)} evaluations in {wall:.2f} s -> {rates[workers]:.2f} evaluations/s")
+        print(f"workers={workers}: {len(genomes)} evaluations in {wall:.2f} s -> {rates[workers]:.2f} evaluations/s"
+              + (f" (this process: {1e3 * main_cpu / len(genomes):.2f} ms CPU per evaluation; workers busy "
+                 f"{(ev.analysis_time - busy0) / (wall * workers):.2f} of the wall time)" if workers > 1 else ""))
     print(f"2-worker scaling: {rates[2] / (2 * rates[1]):.2f} of twice the 1-worker rate")
     cpu = cpu_per_evaluation(problem, genomes)
     print(f"CPU time per evaluation in process (best of 3 passes; the noise-robust figure on a shared machine): "
