@@ -718,7 +718,13 @@ class PopulationEvaluator:
         return out
 
     def evaluate(self, genomes: np.ndarray) -> tuple[list[dict], list[dict]]:
-        """Records of the rows of ``genomes`` (m, n_genes), and the new records (in first-seen order)."""
+        """Records of the rows of ``genomes`` (m, n_genes), and the new records (in first-seen order).
+        A non-finite gene is refused (DesignError, key ``genome``): NaN equals no key of the cache."""
+        bad = ~np.isfinite(np.asarray(genomes, float))
+        if bad.any():
+            row, col = (int(v) for v in np.argwhere(bad)[0])
+            raise DesignError(f"genome {row} has a non-finite gene {col} ({np.asarray(genomes, float)[row, col]}): "
+                              "genes must be finite numbers", key="genome")
         keys = [genome_key(g) for g in genomes]
         todo = []
         seen = set()

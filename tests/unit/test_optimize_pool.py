@@ -95,3 +95,19 @@ def test_a_killed_worker_is_reported_as_lost():
         ev.close()
     assert err.value.exit_code == 3 and err.value.key == "--workers"
     assert "--resume" in err.value.one_line() and "\n" not in err.value.one_line()
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_a_non_finite_gene_is_refused_with_its_key(bad):
+    """NaN equals no cache key (it raised KeyError after the analysis); any non-finite gene is refused
+    before an analysis, naming the genome and the gene."""
+    from bendact_cli.errors import DesignError
+
+    genomes = _genomes(5)
+    genomes[3, 2] = bad
+    with op.PopulationEvaluator(_Problem(), workers=1) as ev:
+        with pytest.raises(DesignError, match="genome 3 has a non-finite gene 2") as exc:
+            ev.evaluate(genomes)
+        assert exc.value.key == "genome" and ev.n_analysed == 0 and not ev.cache
+        recs, _ = ev.evaluate(genomes[[0, 1, 2, 4]])   # the finite rows still evaluate
+        assert len(recs) == 4
