@@ -360,6 +360,7 @@ class _ParamState:
             raise DesignError(f"only cables can be jacks; {self.member.name!r} is a {self.kind}",
                               key=f"members.{self.member.name}")
         T = _cable_tension(g, x)[idx]
+        self.__dict__.pop("_ramp", None)   # (group_at's kept ramp: of the old modes)
         self.force_mode[idx] = True
         self.f0[idx] = T
         self.f1[idx] = T
@@ -374,6 +375,7 @@ class _ParamState:
         g = self.member.group
         L, _ = chord(x[:, g.nodes[0, idx]], x[:, g.nodes[1, idx]])
         L0 = L / (1.0 + self.f0[idx] / g.EA[idx])
+        self.__dict__.pop("_ramp", None)   # (group_at's kept ramp: of the old modes)
         self.force_mode[idx] = False
         self.L00[idx] = L0
         self.L01[idx] = L0
@@ -381,6 +383,59 @@ class _ParamState:
         self.f1[idx] = np.nan
 
     def group_at(self, t, mu):
+        """The member's group at path parameter t and unknowns mu: prescribed forces and rest lengths
+        ramped from their start to their end values, the unknowns' elements set to mu_k w.
+
+        Called at every Newton iterate of a stage with parameters (``set_parameters``): the ramped
+        arrays of the latest t (one per step) are kept with the masked writes of each unknown, so an
+        iterate costs two copies and the unknowns' writes; the numbers of :meth:`_group_at_full`
+        (a jack force unknown written where the element is a jack, a length unknown where it is not:
+        what the ``np.where`` of the force mode keeps). The kept data belong to the stage's
+        force modes, start / end values and unknowns: :meth:`to_force_mode` / :meth:`to_length_mode`,
+        a new ``f1`` / ``L01`` array or another unknown drop them (``_prepare`` writes into ``f1`` /
+        ``L01`` before the stage's first ``group_at``)."""
+        key = self.__dict__.get("_ramp")
+        if key is None or key[0] != t or key[1] is not self.f1 or key[2] is not self.L01 \
+                or key[6] != len(self.unknowns):
+            key = self._ramp = self._ramp_at(t)
+        pf, rl, writes = key[3], key[4], key[5]
+        pf = None if pf is None else pf.copy()
+        rl = rl.copy()
+        for k, into_force, idx, w in writes:
+            if into_force:
+                pf[idx] = mu[k] * w
+            else:
+                rl[idx] = mu[k] * w
+        g = _copy_group(self.member.group)
+        if pf is not None:
+            object.__setattr__(g, "prescribed_force", pf)
+        object.__setattr__(g, "rest_length", rl)
+        return g
+
+    def _ramp_at(self, t):
+        """(t, f1, L01, prescribed forces (n_el,) | None (a strut), rest lengths (n_el,), the unknowns'
+        writes ((k, into the forces?, element indices, weights), ...), number of unknowns) at path
+        parameter t."""
+        f = self.f0 + t * (self.f1 - self.f0)
+        L0 = self.L00 + t * (self.L01 - self.L00)
+        writes = []
+        if self.kind == "cable":
+            fm = self.force_mode
+            pf, rl = np.where(fm, f, np.nan), np.where(fm, np.nan, L0)
+            for k, idx, w, kind in self.unknowns:
+                # (the elements the full version's np.where keeps of this unknown's write)
+                keep = fm[idx] if kind == "force" else ~fm[idx]
+                writes.append((k, kind == "force", idx[keep], np.asarray(w)[keep]))
+        else:
+            pf, rl = None, L0
+            for k, idx, w, kind in self.unknowns:
+                if kind == "force":
+                    continue   # (a strut's forces are not used: the full version writes a dropped array)
+                writes.append((k, False, idx, w))
+        return t, self.f1, self.L01, pf, rl, tuple(writes), len(self.unknowns)
+
+    def _group_at_full(self, t, mu):
+        """:meth:`group_at` without the kept ramp (the reference the tests compare it with)."""
         f = self.f0 + t * (self.f1 - self.f0)
         L0 = self.L00 + t * (self.L01 - self.L00)
         for k, idx, w, kind in self.unknowns:

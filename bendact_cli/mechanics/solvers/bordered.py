@@ -558,9 +558,16 @@ def _solve_bordered(K, S, G, r, c, dense, work=None):
     nf = r.size
     method = _method(dense)
     is_dense = not sp.issparse(K)
-    if method == "banded" and m and is_dense and _newton.LINEAR_SOLVER != "banded" \
-            and not block_elimination_pays(dense.band_plan, m):
-        method = "dense"   # (a small dense K: the dense LU of the whole bordered matrix is cheaper)
+    if method == "banded" and m and is_dense and _newton.LINEAR_SOLVER != "banded":
+        # (the estimate kept in ``work`` for the path's plan and m: one per path, not per iterate)
+        key = (dense.band_plan, m)
+        pays = None if work is None else work.get("pays")
+        if pays is None or pays[0] is not key[0] or pays[1] != m:
+            pays = (key[0], m, block_elimination_pays(key[0], m))
+            if work is not None:
+                work["pays"] = pays
+        if not pays[2]:
+            method = "dense"   # (a small dense K: the dense LU of the whole bordered matrix is cheaper)
     scaled = False
     if method == "banded" and m:
         plan = dense.band_plan
@@ -922,10 +929,11 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
 
     no_targets = np.zeros(0)
 
-    def target_error(t, x, F):
+    def target_error(t, x, F, _targets=tuple(path.targets), _dc=c1 - c0):
+        # (_dc: the targets' travel taken once, the numbers of c1 - c0 at every iterate)
         if m == 0:
             return np.zeros(0)
-        return np.array([tg.value(x, F) for tg in path.targets]) - (c0 + t * (c1 - c0))
+        return np.array([tg.value(x, F) for tg in _targets]) - (c0 + t * _dc)
 
     # the internal forces of the latest measured state: the watch's start and the first iterate of the
     # step from it are the same state under other loads, and the reactions at the end are those of the
