@@ -135,3 +135,83 @@ def test_block_elimination_choice_is_kept_per_path(monkeypatch, n):
     changes = sum(1 for k, (p, m) in enumerate(seq)
                   if k == 0 or p.band_plan is not seq[k - 1][0].band_plan or m != seq[k - 1][1])
     assert changes >= 3 and len(calls) == changes + len(seq)
+
+
+# ---------------------------------------------------------------- targets' values and gradients compiled
+def _random_state(rng, n):
+    from bendact_cli.mechanics import rotations as rot
+
+    x = rng.standard_normal((3, n)) * [[3.0], [1.0], [0.5]]
+    x[0] += np.linspace(0.0, 8.0, n)
+    F = rot.expm_so3(rng.standard_normal((3, n)) * 1.5)
+    return x, F
+
+
+def _targets(rng, n):
+    from bendact_cli.mechanics.solvers.bordered import Combination, Perpendicular, RiseToSpan
+
+    nodes = rng.permutation(n)
+    p1 = Perpendicular(int(nodes[0]), int(nodes[1]))
+    p2 = Perpendicular(int(nodes[2]), int(nodes[3]), director=int(rng.integers(3)))
+    p3 = Perpendicular(int(nodes[1]), int(nodes[0]), director=2)          # sharing p1's nodes
+    up = rng.standard_normal(3)
+    return (RiseToSpan(0, n - 1, n // 2),
+            RiseToSpan(int(nodes[4]), int(nodes[5]), int(nodes[4]), (0.0, 0.0, 1.0), tuple(up / np.linalg.norm(up))),
+            p1, p2, Combination(((p1, 0.5), (p2, -0.5))), Combination(((p1, 1), (p3, 0.25), (p1, -0.75))))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_compiled_target_pass_is_bitwise_the_python_one(seed):
+    """_bordered_kernel.targets gives the targets' ``value`` and _target_gradients' G bit for bit (random
+    states with large rotations, targets sharing nodes, held DoFs dropped, m = 1-6)."""
+    from bendact_cli.mechanics.solvers import _bordered_kernel as bk
+    from bendact_cli.mechanics.solvers import bordered as bo
+
+    if bk.kernels() is None:
+        pytest.skip("numba not installed (or BENDACT_NO_NUMBA=1)")
+    rng = np.random.default_rng(seed)
+    n = 9
+
+    class Pat:   # (the pattern's three fields _target_gradients reads)
+        pass
+
+    pat = Pat()
+    pat.n = n
+    pat.idx6 = np.sort(rng.choice(6 * n, size=4 * n, replace=False))
+    pat.nf = pat.idx6.size
+    pat.reduce = lambda v6n: np.take(v6n, pat.idx6)
+    free_pos = bo._free_positions(pat)
+    tg_all = _targets(rng, n)
+    for m in (1, 2, 3, len(tg_all)):
+        targets = tuple(tg_all[k] for k in rng.choice(len(tg_all), size=m, replace=False))
+        prog = bo._target_program(targets, n)
+        assert prog is not None
+        for _ in range(3):
+            x, F = _random_state(rng, n)
+            v, Gt = bk.kernels().targets(x, F, *prog, free_pos, pat.nf)
+            ref_v = np.array([tg.value(x, F) for tg in targets])
+            ref_G = bo._target_gradients(targets, x, F, pat, 1.0, free_pos)
+            assert v.tobytes() == ref_v.tobytes()
+            assert np.ascontiguousarray(Gt.T).tobytes() == np.ascontiguousarray(ref_G).tobytes()
+
+
+def test_target_program_refuses_what_it_cannot_compile():
+    from bendact_cli.mechanics.solvers import _bordered_kernel as bk
+    from bendact_cli.mechanics.solvers import bordered as bo
+    from bendact_cli.mechanics.solvers.bordered import Combination, Distance, Perpendicular, RiseToSpan
+
+    if bk.kernels() is None:
+        assert bo._target_program((RiseToSpan(0, 2, 1),), 3) is None
+        return
+    assert bo._target_program((RiseToSpan(0, 2, 1), Perpendicular(1, 2)), 3) is not None
+    assert bo._target_program((), 3) is None
+    assert bo._target_program((Distance(0, 1),), 3) is None                       # another kind
+    assert bo._target_program((Combination(((Distance(0, 1), 1.0),)),), 3) is None
+    assert bo._target_program((RiseToSpan(0, 5, 1),), 3) is None                 # a node out of range
+    assert bo._target_program((Perpendicular(-1, 2),), 3) is None
+    assert bo._target_program((Perpendicular(0, 2, director=3),), 3) is None
+
+    class MyRise(RiseToSpan):   # (a subclass may have other numbers)
+        pass
+
+    assert bo._target_program((MyRise(0, 2, 1),), 3) is None

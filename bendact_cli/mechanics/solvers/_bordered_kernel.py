@@ -290,6 +290,95 @@ def _force_sensitivity_loop(x, nodes, w_all, gi_force, size):  # pragma: no cove
     return out
 
 
+#: kinds of the targets of :func:`_targets_loop`
+RISE_TO_SPAN, PERPENDICULAR, COMBINATION = 0, 1, 2
+
+
+def _add_entry(idx, acc, cnt, i, v, sign):  # pragma: no cover - compiled (inlined by the caller's loop)
+    """acc[i] (+/-)= v in the few (flat index, value) pairs idx[:cnt], acc[:cnt] (a new index starts
+    from 0.0: the dict ``acc.get(i, 0.0) + v`` of ``bordered._scalar_entries``). Returns the new count."""
+    for j in range(cnt):
+        if idx[j] == i:
+            acc[j] = acc[j] + v if sign > 0 else acc[j] - v
+            return cnt
+    idx[cnt] = i
+    acc[cnt] = 0.0 + v if sign > 0 else 0.0 - v
+    return cnt + 1
+
+
+def _targets_loop(x, F, kind, ipar, fpar, tstart, tint, tw, free_pos, nf):  # pragma: no cover - compiled
+    """(values (m,), Gt (nf, m)) of rise-to-span, perpendicularity and combined perpendicularity
+    targets at (x (3, n), F (3, 3, n)): the numbers of their ``value`` and of
+    ``bordered._target_gradients`` (``_scalar_entries``: the entries summed from 0 in the same order,
+    the same scalar operations) in one pass.
+
+    kind (m,): RISE_TO_SPAN (ipar[k] = a, b, crown; fpar[k] = span axis, up), PERPENDICULAR or
+    COMBINATION (terms tstart[k]:tstart[k + 1] of tint (T, 3) = rod node, tip, director and weights tw
+    (T,); a PERPENDICULAR has one term of weight 1.0 and its value unweighted). free_pos (6 n,): the
+    free-DoF index of each flat (6, n) DoF, -1 where held."""
+    n = x.shape[1]
+    m = kind.shape[0]
+    vals = np.empty(m)
+    Gt = np.zeros((nf, m))
+    size = 9 * (tint.shape[0] + 1)
+    idx = np.empty(size, np.int64)
+    acc = np.empty(size)
+    for k in range(m):
+        cnt = 0
+        if kind[k] == RISE_TO_SPAN:
+            a, b, cr = ipar[k, 0], ipar[k, 1], ipar[k, 2]
+            e0, e1, e2, u0, u1, u2 = fpar[k, 0], fpar[k, 1], fpar[k, 2], fpar[k, 3], fpar[k, 4], fpar[k, 5]
+            span = (x[0, b] - x[0, a]) * e0 + (x[1, b] - x[1, a]) * e1 + (x[2, b] - x[2, a]) * e2
+            rise = ((x[0, cr] - 0.5 * (x[0, a] + x[0, b])) * u0 + (x[1, cr] - 0.5 * (x[1, a] + x[1, b])) * u1
+                    + (x[2, cr] - 0.5 * (x[2, a] + x[2, b])) * u2)
+            c = rise / span
+            vals[k] = c
+            cnt = _add_entry(idx, acc, cnt, cr, u0 / span, 1)
+            cnt = _add_entry(idx, acc, cnt, n + cr, u1 / span, 1)
+            cnt = _add_entry(idx, acc, cnt, 2 * n + cr, u2 / span, 1)
+            cnt = _add_entry(idx, acc, cnt, a, -0.5 * u0 / span + c * e0 / span, 1)
+            cnt = _add_entry(idx, acc, cnt, n + a, -0.5 * u1 / span + c * e1 / span, 1)
+            cnt = _add_entry(idx, acc, cnt, 2 * n + a, -0.5 * u2 / span + c * e2 / span, 1)
+            cnt = _add_entry(idx, acc, cnt, b, -0.5 * u0 / span - c * e0 / span, 1)
+            cnt = _add_entry(idx, acc, cnt, n + b, -0.5 * u1 / span - c * e1 / span, 1)
+            cnt = _add_entry(idx, acc, cnt, 2 * n + b, -0.5 * u2 / span - c * e2 / span, 1)
+        else:
+            s = 0.0
+            for q in range(tstart[k], tstart[k + 1]):
+                rod, tip, dr = tint[q, 0], tint[q, 1], tint[q, 2]
+                w = tw[q]
+                a0, a1, a2 = F[0, dr, rod], F[1, dr, rod], F[2, dr, rod]
+                d0 = x[0, tip] - x[0, rod]
+                d1 = x[1, tip] - x[1, rod]
+                d2 = x[2, tip] - x[2, rod]
+                v = (d0 * a0 + d1 * a1 + d2 * a2) / math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+                if kind[k] == PERPENDICULAR:
+                    s = v
+                else:
+                    s = s + w * v
+                ell = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+                f0, f1, f2 = d0 / ell, d1 / ell, d2 / ell
+                ea = f0 * a0 + f1 * a1 + f2 * a2
+                g0 = w * ((a0 - f0 * ea) / ell)
+                g1 = w * ((a1 - f1 * ea) / ell)
+                g2 = w * ((a2 - f2 * ea) / ell)
+                cnt = _add_entry(idx, acc, cnt, tip, g0, 1)
+                cnt = _add_entry(idx, acc, cnt, n + tip, g1, 1)
+                cnt = _add_entry(idx, acc, cnt, 2 * n + tip, g2, 1)
+                cnt = _add_entry(idx, acc, cnt, rod, g0, -1)
+                cnt = _add_entry(idx, acc, cnt, n + rod, g1, -1)
+                cnt = _add_entry(idx, acc, cnt, 2 * n + rod, g2, -1)
+                cnt = _add_entry(idx, acc, cnt, 3 * n + rod, w * (a1 * f2 - a2 * f1), 1)
+                cnt = _add_entry(idx, acc, cnt, 4 * n + rod, w * (a2 * f0 - a0 * f2), 1)
+                cnt = _add_entry(idx, acc, cnt, 5 * n + rod, w * (a0 * f1 - a1 * f0), 1)
+            vals[k] = s
+        for j in range(cnt):
+            p = free_pos[idx[j]]
+            if p >= 0:
+                Gt[p, k] = acc[j]
+    return vals, Gt
+
+
 def _build():
     """The compiled loop; LAPACK's dgbtrf / dgbtrs / dgetrf / dgetrs of scipy's own LAPACK (through
     ``scipy.linalg.cython_lapack``, bound by symbol names in this process: the machine code stays
@@ -308,11 +397,14 @@ def _build():
     _gbtrs = types.ExternalFunction("bendact_bk_dgbtrs", types.void(cp, ip, ip, ip, ip, dp, ip, ip, dp, ip, ip))
     _getrf = types.ExternalFunction("bendact_bk_dgetrf", types.void(ip, ip, dp, ip, ip, ip))
     _getrs = types.ExternalFunction("bendact_bk_dgetrs", types.void(cp, ip, ip, dp, ip, ip, dp, ip, ip))
+    global _add_entry   # (the compiled helper, read as a global when _targets_loop is compiled)
+    _add_entry = njit(_add_entry_py)
     return SimpleNamespace(block_solve=njit(_block_solve_loop), force_sensitivity=njit(_force_sensitivity_loop),
-                           band_factor=njit(_band_factor_loop))
+                           band_factor=njit(_band_factor_loop), targets=njit(_targets_loop))
 
 
 _gbtrf = _gbtrs = _getrf = _getrs = None
+_add_entry_py = _add_entry   # (the Python function; ``_add_entry`` becomes its compiled twin in _build)
 
 #: the compiled loop, or None (numba missing, ``BENDACT_NO_NUMBA=1``, or the build failed)
 kernels = LazyKernel(_build)

@@ -526,6 +526,58 @@ def _scalar_entries(tg, x, F):
     return acc
 
 
+def _target_program(targets, n: int):
+    """The data of the compiled pass of the targets' values and gradients (``_bordered_kernel``'s
+    ``targets``: kind (m,), ipar (m, 3), fpar (m, 6), tstart (m + 1,), tint (T, 3), tw (T,)), or None:
+    numba missing or off, or a target of another kind than :class:`RiseToSpan`, :class:`Perpendicular`
+    and a :class:`Combination` of Perpendicular terms (exactly these classes: a subclass may define
+    other numbers), a node outside 0..n - 1, a director outside 0..2 or a weight that is no real
+    number."""
+    if not targets or _bk.kernels() is None:
+        return None
+    m = len(targets)
+    kind = np.zeros(m, np.int64)
+    ipar = np.zeros((m, 3), np.int64)
+    fpar = np.zeros((m, 6))
+    tstart, tint, tw = [0], [], []
+
+    def node(v):
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)) or not 0 <= v < n:
+            raise ValueError
+        return int(v)
+
+    def perpendicular(t, w):
+        if type(t) is not Perpendicular or isinstance(w, (bool, np.bool_)) \
+                or not isinstance(w, (int, float, np.integer, np.floating)):
+            raise ValueError
+        d = t.director
+        if isinstance(d, (bool, np.bool_)) or not isinstance(d, (int, np.integer)) or not 0 <= d <= 2:
+            raise ValueError
+        tint.append((node(t.rod_node), node(t.tip), int(d)))
+        tw.append(float(w))
+
+    try:
+        for k, tg in enumerate(targets):
+            if type(tg) is RiseToSpan:
+                kind[k] = _bk.RISE_TO_SPAN
+                ipar[k] = (node(tg.a), node(tg.b), node(tg.crown))
+                fpar[k] = tg._eu[0] + tg._eu[1]
+            elif type(tg) is Perpendicular:
+                kind[k] = _bk.PERPENDICULAR
+                perpendicular(tg, 1.0)
+            elif type(tg) is Combination and tg.terms:
+                kind[k] = _bk.COMBINATION
+                for t, w in tg.terms:
+                    perpendicular(t, w)
+            else:
+                return None
+            tstart.append(len(tint))
+    except (ValueError, TypeError):
+        return None
+    return (kind, ipar, fpar, np.array(tstart, np.int64), np.array(tint, np.int64).reshape(-1, 3),
+            np.array(tw, float))
+
+
 def _free_positions(pat) -> np.ndarray:
     """(6 n,) int: free-DoF index of each nodal DoF (flat (6, n) order), -1 at held DoFs."""
     pos = np.full(6 * pat.n, -1, np.int64)
@@ -929,11 +981,19 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
 
     no_targets = np.zeros(0)
 
-    def target_error(t, x, F, _targets=tuple(path.targets), _dc=c1 - c0):
-        # (_dc: the targets' travel taken once, the numbers of c1 - c0 at every iterate)
+    def target_error(t, x, F, gradients=False, _targets=tuple(path.targets), _dc=c1 - c0,
+                     _prog=_target_program(path.targets, model.n_nodes) if m else None):
+        """c - c̄(t) (m,) at (x, F); ``gradients``: (that, Gt (nf, m) the targets' gradients or None).
+        With the compiled pass (``_prog``): values and gradients in one call, the numbers of the
+        targets' ``value`` and of :func:`_target_gradients` at the same state (_dc: the targets'
+        travel taken once, the numbers of c1 - c0 at every iterate)."""
         if m == 0:
             return np.zeros(0)
-        return np.array([tg.value(x, F) for tg in _targets]) - (c0 + t * _dc)
+        if _prog is not None and gradients and x.dtype == np.float64 and F.dtype == np.float64:
+            v, Gt = _bk.kernels().targets(x, F, *_prog, free_pos, pat.nf)
+            return v - (c0 + t * _dc), Gt
+        c = np.array([tg.value(x, F) for tg in _targets]) - (c0 + t * _dc)
+        return (c, None) if gradients else c
 
     # the internal forces of the latest measured state: the watch's start and the first iterate of the
     # step from it are the same state under other loads, and the reactions at the end are those of the
@@ -1001,7 +1061,8 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                 return plain_newton(lean, t, x, F, mu, res, r, rf, num, p, p_max, cap, first_of_path, lb0, guard)
         for it in range(max_iterations + 1):
             if m:
-                c = target_error(t, x, F)
+                # (the targets' gradients at this iterate with their values, when compiled)
+                c, Gt = target_error(t, x, F, True)
                 cn = float(np.abs(c).max())
             else:
                 c, cn = no_targets, 0.0
@@ -1026,7 +1087,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             else:
                 K = assemble_tangent(model, x, F, pat)
             S = _sensitivity(path, t, mu, x, F, pat, mu_scale) if m else None
-            G = _target_gradients(path.targets, x, F, pat, Lc, free_pos) if m else None
+            G = (_target_gradients(path.targets, x, F, pat, Lc, free_pos) if Gt is None else Gt.T) if m else None
             try:
                 if guard is leap_guard:
                     # a watched step (m = 0): K⁻¹Δp as a second right-hand side, for the certification
