@@ -23,7 +23,11 @@ version runs.
 Also :func:`_band_factor_loop` (``banded.band_factor``'s gather, tests and dgbtrf in one call, bit for
 bit) and :func:`_force_sensitivity_loop`: ∂f_int/∂μ of jack force unknowns (``stages._unknown_sensitivity``,
 once per Newton iteration of an activation), the numbers of its NumPy lines bit for bit (chords,
-unit vectors, the end forces' scatter summed in bincount's order).
+unit vectors, the end forces' scatter summed in bincount's order), and :func:`_targets_loop`: the
+values and gradients G of an activation's rise-to-span and (combined) perpendicularity targets at a
+Newton iterate in one pass (``bordered.solve_path``'s ``target_error``), the numbers of the targets'
+``value`` and of ``bordered._target_gradients`` bit for bit (the same scalar operations in the same
+order; tests/unit/test_param_group_ramp.py).
 """
 
 from __future__ import annotations
