@@ -968,6 +968,10 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         for k, v in record(x, F).items():
             hist.setdefault(k, []).append(v)
 
+    # a ``record`` with a list ``states`` (solve_newton's without energies) only appends each iterate's
+    # positions to it and returns no columns: the compiled loop's iterates go to it as one block (k, 3, n)
+    states = getattr(record, "states", None)
+
     def newton(t, xs, Fs, mu, use_ls=False, cap=max_rotation, guard=None, first_of_path=False, start=None):
         """Newton at t from (xs, Fs, mu). ``guard(it, K, x, F, D) -> str | None`` (watched steps): called
         with each tangent, iterate and increment (6, n); a string ends the step (not converged, that
@@ -1096,8 +1100,25 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             plain[0] = False
             return None
         plan = model._assembly_plan()
+        whole = _pk.kernels()
+        # (kept on the pattern for the model's next solves: the same tuple while every input of it is the
+        # same object — the kernels, the solver choice, the model's assembly plan and tangent maps, the
+        # held DoFs; the groups' reference arrays are checked by group_data at each step)
+        maps = pat.__dict__.get("_assembly_maps")
+        key = (ka, kn, kr, whole, solver, plan, maps, held6)
+        kept = pat.__dict__.get("_plain_lean")
+        if kept is not None and len(kept[0]) == len(key) and all(map(_is, kept[0], key)):
+            plain[0] = kept[1]
+            return kept[1]
+        lean = _plain_lean(ka, kn, kr, whole, solver, plan)
+        # (the maps as they are after the build: a new maps object is a new key, built once more)
+        pat._plain_lean = ((ka, kn, kr, whole, solver, plan, pat.__dict__.get("_assembly_maps"), held6), lean)
+        plain[0] = False if lean is None else lean
+        return lean
+
+    def _plain_lean(ka, kn, kr, whole, solver, plan):
+        """plain_kernels' tuple (or None) built afresh."""
         if not plan.items or any(w or type(g) not in _asm._KINDS for g, w, *_ in plan.items):
-            plain[0] = False
             return None
         maps = pat.__dict__.get("_assembly_maps")
         if maps is None or maps[0] is not plan.topology:
@@ -1105,11 +1126,9 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             pat._assembly_maps = maps
         positions, size, layout = maps[1]
         if layout is not None:
-            plain[0] = False
             return None
         band = pat.band_plan if solver == "banded" else None
         # the whole loop in one compiled call (``_plain_kernel``), with the band plan's arrays, or None
-        whole = _pk.kernels()
         if whole is not None:
             if band is None:
                 bandargs = (False, 0, 0, 1, _pk.NO_I64, _pk.NO_I64, _pk.NO_I64, True, 0)
@@ -1118,8 +1137,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                             np.ascontiguousarray(band.dst, np.int64), np.ascontiguousarray(band.perm, np.int64),
                             bool(band.identity), band.diag_row)
             whole = (whole, bandargs)
-        plain[0] = (ka, kn, kr, plan, positions, size, np.ascontiguousarray(held6), band, whole)
-        return plain[0]
+        return (ka, kn, kr, plan, positions, size, np.ascontiguousarray(held6), band, whole)
 
     def plain_newton(lean, t, x, F, mu, res, r, rf, num, p, p_max, cap, first_of_path, lb0, guard):
         """``newton``'s iterations (no guard or the watch's ``leap_guard``, no line search) from the
@@ -1183,8 +1201,14 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                 rows.extend(zip(range(it_total, it_total + n_rows), [t] * n_rows, res_rows[:n_rows].tolist(),
                                 [0.0] * n_rows, alpha_rows[:n_rows].tolist()))
                 if keep:   # (record is a function of the iterate: called for each, in order)
-                    for j in range(n_rows):
-                        put_record(x_in, F_in) if j == 0 else put_record(xs[j], Fs[j])
+                    if states is not None:   # (a record that only keeps the positions: all at once)
+                        if n_rows:
+                            states.append(x_in)
+                        if n_rows > 1:
+                            states.append(xs[1:n_rows])
+                    else:
+                        for j in range(n_rows):
+                            put_record(x_in, F_in) if j == 0 else put_record(xs[j], Fs[j])
                 if solved and guard is not None:
                     last["comp"] = comp
                 if n_incr:

@@ -662,6 +662,9 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
         def extra(xi, Fi):
             keep(xi)
             return _NO_COLUMNS
+        # (solve_path's protocol: this record only keeps the positions, so a block of iterates (k, 3, n)
+        # may be appended to ``iterates`` at once)
+        extra.states = iterates
 
     res = bordered.solve_path(path, x, F, tol=tol, max_iterations=max_iterations, initial_step=float(gaps[0]),
                               min_step=float(min(gaps)) / 2.0 ** max_cuts if adaptive else np.inf, max_step=1.0,
@@ -673,7 +676,7 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
     if iterates:
         rh["curve_length"] = _curve_lengths(model, iterates)
         if not record_energy:
-            rh["strain_energy"] = np.full(len(iterates), np.nan)
+            rh["strain_energy"] = np.full(rh["curve_length"].size, np.nan)
     hist = {k: rh[k] if k == "step" else np.asarray(rh[k], float) for k in _KEYS if k in rh}
     if lam_last != 1.0:   # (x 1.0: the same numbers)
         hist["load_factor"] = hist["load_factor"] * lam_last
@@ -729,10 +732,14 @@ _BORDERED = None
 
 
 def _curve_lengths(model, iterates) -> np.ndarray:
-    """(k,) [m] ``model.curve_length`` of each of k states x (3, n), in one vectorised pass."""
+    """(k,) [m] ``model.curve_length`` of each of k states x (3, n), in one vectorised pass (``iterates``:
+    a list of states (3, n) and blocks of consecutive states (j, 3, n), k in all)."""
     if not iterates:
         return np.zeros(0)
-    X = np.array(iterates, dtype=float)          # (k, 3, n) (np.stack's array, in one call)
+    if all(a.ndim == 2 for a in iterates):
+        X = np.array(iterates, dtype=float)          # (k, 3, n) (np.stack's array, in one call)
+    else:   # (states (3, n) and blocks of them (k, 3, n), in order)
+        X = np.concatenate([a[None] if a.ndim == 2 else a for a in iterates]).astype(float, copy=False)
     total = None
     for g in model.groups:
         if g.uses_rotations:
