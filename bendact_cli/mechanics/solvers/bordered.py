@@ -722,6 +722,22 @@ def _watch_start_key(model, free6, x, F):
     return (tuple(model.groups), model.n_nodes, free6.tobytes(), x.tobytes(), F.tobytes())
 
 
+def _frozen_groups(model) -> bool:
+    """Every element group of ``model`` is a frozen dataclass (its data never change in place; kept in
+    the model's cache: its groups never change)."""
+    cache = model._cache
+    frozen = cache.get("frozen_groups")
+    if frozen is None:
+        frozen = True
+        for g in model.groups:
+            params = getattr(type(g), "__dataclass_params__", None)
+            if params is None or not params.frozen:
+                frozen = False
+                break
+        cache["frozen_groups"] = frozen
+    return frozen
+
+
 def _same_key(a, b) -> bool:
     return (len(a[0]) == len(b[0]) and all(g is h for g, h in zip(a[0], b[0]))
             and a[1] == b[1] and a[2] == b[2] and a[3] == b[3] and a[4] == b[4])
@@ -828,15 +844,17 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         F_fh = F_start[:, :, fh]
         kept = model._cache.get("frame_travel") if hasattr(model, "_cache") else None
         if kept is not None and kept[0] == F_fh.tobytes():
-            v_frames = kept[1]
+            v_frames, frames_at = kept[1], kept[2]
         else:
             v_frames = rot.logm_so3(np.einsum("ikn,jkn->ijn", model.prescribed_frames[:, :, fh], F_fh))
             v_frames.flags.writeable = False   # (only read: shared with the model's next solves)
+            frames_at = {}   # t -> the prescribed frames at t (read-only; impose's, for the next solves too)
             if hasattr(model, "_cache"):
-                model._cache["frame_travel"] = (F_fh.tobytes(), v_frames)
+                model._cache["frame_travel"] = (F_fh.tobytes(), v_frames, frames_at)
     else:
         F_fh = None
         v_frames = np.zeros((3, 0))
+        frames_at = None
     floor = roundoff_floor(model, x_target)
     mu0 = np.asarray(path.unknowns_start, float).reshape(m)
     mu_guess1 = mu0 if path.unknowns_guess is None else np.asarray(path.unknowns_guess, float).reshape(m)
@@ -914,11 +932,23 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         if moves_held:
             x[held_t] = x_held0 + t * x_travel
         if F_held0 is not None:
-            F[:, :, fh] = rot.rotate_frames(t * v_frames, F_held0)
+            Ft = frames_at.get(t)
+            if Ft is None:
+                Ft = rot.rotate_frames(t * v_frames, F_held0)
+                Ft.flags.writeable = False
+                if len(frames_at) < 16:   # (the levels of a path and its steps' ends: a few values of t)
+                    frames_at[t] = Ft
+            F[:, :, fh] = Ft
         return x, F
 
+    loads_memo = [None, None]   # the latest t and its loads (new arrays nobody changes in place)
+
     def loads_at(t):
-        return loads_start + t * dloads
+        if loads_memo[0] == t:
+            return loads_memo[1]
+        p = loads_start + t * dloads
+        loads_memo[:] = [t, p]
+        return p
 
     no_targets = np.zeros(0)
 
@@ -942,9 +972,24 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                 (x0 is x and F0 is F) or (compare and x0.shape == x.shape and F0.shape == F.shape
                                           and x0.tobytes() == x.tobytes() and F0.tobytes() == F.tobytes())):
             return out
-        out = model.internal_forces(x, F, return_scale=True)
+        if compare and kept_start is not None:
+            # a path's first state as measured by the model's latest path: the same groups (frozen
+            # dataclasses, no parameters), the same bits, the same forces
+            key = (x.tobytes(), F.tobytes())
+            hit = kept_start.get("start_forces")
+            if hit is not None and hit[0] == key:
+                out = hit[1]
+            else:
+                out = model.internal_forces(x, F, return_scale=True)
+                kept_start["start_forces"] = (key, out)
+        else:
+            out = model.internal_forces(x, F, return_scale=True)
         forces_of[:] = [x, F, par_at[0], out]
         return out
+
+    # (the model's cache for the forces of a path's first state: only for groups whose data never change)
+    kept_start = model._cache if (path.set_parameters is None and hasattr(model, "_cache")
+                                  and _frozen_groups(model)) else None
 
     idx6 = pat.idx6
     free_pos = _free_positions(pat) if m else None   # (the targets' gradients' scatter)
