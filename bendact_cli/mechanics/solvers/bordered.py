@@ -722,6 +722,21 @@ def _watch_start_key(model, free6, x, F):
     return (tuple(model.groups), model.n_nodes, free6.tobytes(), x.tobytes(), F.tobytes())
 
 
+def _held_indices(model, held6, fh):
+    """(flat indices into (3, n) of the held translations ``held6[:3]`` (C order), whether there are any,
+    node indices of the prescribed frame nodes ``fh`` (n,) bool), kept in the model's cache for these
+    arrays (the model's own, read-only: its supports and targets never change)."""
+    cache = getattr(model, "_cache", None)
+    kept = None if cache is None else cache.get("held_indices")
+    if kept is not None and kept[0] is held6 and kept[1] is fh:
+        return kept[2]
+    idx = np.flatnonzero(held6[:3])
+    out = (idx, bool(idx.size), np.flatnonzero(fh))
+    if cache is not None and not held6.flags.writeable and not fh.flags.writeable:
+        cache["held_indices"] = (held6, fh, out)
+    return out
+
+
 def _frozen_groups(model) -> bool:
     """Every element group of ``model`` is a frozen dataclass (its data never change in place; kept in
     the model's cache: its groups never change)."""
@@ -838,10 +853,13 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     Lc = model.characteristic_length()
     x_target = model.target_positions(x_start)
     fh = _prescribed_frame_nodes(model)
-    if fh.any():   # (most paths prescribe no frame: no log of an empty batch, ~20 µs)
+    # the held translations and the prescribed frame nodes as flat / node indices (kept per model: the
+    # numbers of the boolean masks' gathers and assignments, in their order, at a fraction of the cost)
+    held_t_idx, moves_held, fh_idx = _held_indices(model, held6, fh)
+    if fh_idx.size:   # (most paths prescribe no frame: no log of an empty batch, ~20 µs)
         # (kept on the model for the start frames it was taken at, as bytes: a model solved again from
         # the same state; its prescribed frames never change)
-        F_fh = F_start[:, :, fh]
+        F_fh = F_start.take(fh_idx, axis=2)
         kept = model._cache.get("frame_travel") if hasattr(model, "_cache") else None
         if kept is not None and kept[0] == F_fh.tobytes():
             v_frames, frames_at = kept[1], kept[2]
@@ -861,8 +879,11 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     # (the FD steps' scales of the unknowns: none without unknowns)
     mu_scale = (np.maximum(np.abs(mu_guess1), 1e-300) if path.unknowns_scale is None and m
                 else mu0 if path.unknowns_scale is None else np.asarray(path.unknowns_scale, float))
-    c0 = np.asarray(path.target_start, float).reshape(m)
-    c1 = np.asarray(path.target_end, float).reshape(m)
+    if m:
+        c0 = np.asarray(path.target_start, float).reshape(m)
+        c1 = np.asarray(path.target_end, float).reshape(m)
+    else:   # (only target_error reads them, and only with targets)
+        c0 = c1 = None
     if path.set_parameters is None:
         def set_par(t, mu):
             pass
@@ -902,10 +923,10 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     # that start from zero have no moments to judge)
     watch = (stability == "stop" and m == 0 and pat.nf > 0) or (
         stability == "auto" and m == 0 and path.set_parameters is None and pat.nf > 0
-        and bool(dp.any())   # (np.any(dp != 0.0): NaN counts, -0.0 does not)
+        and np.count_nonzero(dp) > 0   # (np.any(dp != 0.0): NaN counts, -0.0 does not)
         and not stab.prescribed_motion(x_start, x_target, held6, v_frames, Lc)
-        and (not loads_start[3:].any() or stab.conservative_moments(loads_start, free6))
-        and (not path.loads_end[3:].any() or stab.conservative_moments(path.loads_end, free6)))
+        and (not np.count_nonzero(loads_start[3:]) or stab.conservative_moments(loads_start, free6))
+        and (not np.count_nonzero(path.loads_end[3:]) or stab.conservative_moments(path.loads_end, free6)))
     # (the trust region of a watched step's first correction; only the watch's guards use it)
     if watch:   # (np.linalg.norm(np.ptp(x_start, axis=1)): the same numbers without the wrappers)
         box = x_start.max(axis=1) - x_start.min(axis=1)
@@ -917,10 +938,8 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
 
     # impose_prescribed's numbers with what is constant along the path taken once: the held translations'
     # start and travel, whether frames are prescribed and their start frames
-    held_t = held6[:3]
-    moves_held = bool(held_t.any())
-    x_held0 = x_start[held_t]
-    x_travel = (x_target - x_start)[held_t]
+    x_held0 = x_start.take(held_t_idx)                      # (x_start[held6[:3]])
+    x_travel = x_target.take(held_t_idx) - x_held0          # ((x_target - x_start)[held6[:3]])
     F_held0 = F_fh   # (F_start[:, :, fh], None without prescribed frames)
 
     def impose(t, x, F, own=False):
@@ -930,7 +949,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             x = x.copy()
             F = F.copy()
         if moves_held:
-            x[held_t] = x_held0 + t * x_travel
+            x.put(held_t_idx, x_held0 + t * x_travel)   # (x[held6[:3]] = ...)
         if F_held0 is not None:
             Ft = frames_at.get(t)
             if Ft is None:
@@ -938,7 +957,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                 Ft.flags.writeable = False
                 if len(frames_at) < 16:   # (the levels of a path and its steps' ends: a few values of t)
                     frames_at[t] = Ft
-            F[:, :, fh] = Ft
+            F[:, :, fh_idx] = Ft
         return x, F
 
     loads_memo = [None, None]   # the latest t and its loads (new arrays nobody changes in place)
@@ -1650,7 +1669,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         and np.array_equal(hooked[2], F_done))
     f_done = internal_forces(x_done, F_done)[0] if untouched else model.internal_forces(x_done, F_done)
     reactions = f_done - lam_loads
-    reactions[free6] = 0.0
+    np.putmask(reactions, free6, 0.0)   # (reactions[free6] = 0.0)
     f_done = f_done.view()
     f_done.flags.writeable = False   # (the memo's array: the watch start keeps it)
     tv = np.array([tg.value(x_done, F_done) for tg in path.targets]) if m else np.zeros(0)

@@ -553,7 +553,7 @@ def load_maxima(loads):
     """(max |p_f|, max |p_m|) [N, N m] of nodal loads (6, n)."""
     if not loads.shape[1]:
         return 0.0, 0.0
-    pl = np.abs(loads).max(axis=1).tolist()
+    pl = np.maximum.reduce(np.abs(loads), axis=1).tolist()   # (.max(axis=1) without its wrapper)
     if math.isnan(sum(pl)):
         return math.nan, math.nan
     return max(pl[0], pl[1], pl[2]), max(pl[3], pl[4], pl[5])
@@ -701,8 +701,8 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
         message = (f"Newton failed at load factor {res.failed_at * lam_last:.4g} after {cuts} step cuts: "
                    f"{res.failure}; last converged load factor {lam:.4g}")
     # Model.reactions at the returned state, from the internal forces solve_path has there
-    reactions = res.internal_forces - lam * loads
-    reactions[model.free_dofs()] = 0.0   # (the model's ~held_dofs(), kept)
+    reactions = res.internal_forces - (loads if lam == 1.0 else lam * loads)   # (1.0 x loads: the same numbers)
+    np.putmask(reactions, model.free_dofs(), 0.0)   # (reactions[free] = 0.0; the model's ~held_dofs(), kept)
     return SolverResult(x=res.x, frames=res.frames, success=status == 0, status=status, message=message,
                         iterations=res.iterations, history=hist, reactions=reactions,
                         snapshots=[sn for sn, t in zip(res.snapshots, res.snapshot_t) if t in marks],
