@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import math
 import time
+from itertools import chain as _chain
 from operator import is_ as _is
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
@@ -1690,9 +1691,9 @@ def _history(rows, negative_marks, negative: bool, extra: dict) -> dict:
     target_error, line_search_alpha), ``negative_eigenvalues`` (when ``negative``: NaN but at the rows of
     ``negative_marks`` (row, count)) and the ``extra`` columns (lists) of ``record``."""
     if rows:
-        # (one conversion of the rows, its transpose copied: contiguous columns; the step numbers, ints,
-        # are exact in floats and go back to int64, np.asarray's type of a column of ints)
-        cols = np.array(rows, dtype=float).T.copy()
+        # (one conversion of the rows, column by column: contiguous columns; the step numbers, ints, are
+        # exact in floats and go back to int64, np.asarray's type of a column of ints)
+        cols = np.fromiter(_chain(*zip(*rows)), float, count=5 * len(rows)).reshape(5, len(rows))
         out = {"step": cols[0].astype(np.int64)}
         for i, k in enumerate(_COLUMNS[1:], 1):
             out[k] = cols[i]
