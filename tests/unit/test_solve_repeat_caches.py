@@ -135,3 +135,34 @@ def test_curve_lengths_of_blocks():
     assert nw._curve_lengths(model, mixed).tobytes() == ref.tobytes()
     # (and the definition, state by state: its own order of summation, to round-off)
     np.testing.assert_allclose(ref, [model.curve_length(x) for x in states], rtol=1e-14)
+
+
+def test_group_data_kept_for_frozen_rods_only():
+    """_plain_kernel.group_data: a plan of frozen rod groups returns its build again without comparing; a
+    plan with an axial group (its pass's arrays derived per call) still compares them, and rebuilds when
+    they are other objects."""
+    from bendact_cli.mechanics import _assembly_kernel as asm
+    from bendact_cli.mechanics.solvers import _plain_kernel as pk
+    from bendact_cli.mechanics.elements.truss import Truss
+
+    if asm.kernels() is None or pk.kernels() is None:
+        pytest.skip("numba off: no compiled loop")
+    rods = clamped_arc_model(10, L_ELASTICA)
+    solve_newton(rods, record_energy=False)
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from test_solve_setup_caches import _arch
+
+    tied = _arch(8)
+    solve_newton(tied, record_energy=False)
+    for model, frozen in ((rods, True), (tied, False)):
+        plan = model._assembly_plan()
+        maps = nw._Pattern.of(model, model.free_dofs())._assembly_maps[1][0]
+        d1 = pk.group_data(plan, maps, asm._KINDS, asm.ROD)
+        assert pk.group_data(plan, maps, asm._KINDS, asm.ROD) is d1
+        assert plan._plain_data[3] is frozen
+        if not frozen:   # (other reference arrays of the bar: a new build)
+            kinds = dict(asm._KINDS)
+            kind, args = kinds[Truss]
+            kinds[Truss] = (kind, lambda g: tuple(a.copy() if isinstance(a, np.ndarray) else a for a in args(g)))
+            d2 = pk.group_data(plan, maps, kinds, asm.ROD)
+            assert d2 is not d1 and all(np.array_equal(u, v) for u, v in zip(d2[0], d1[0]))

@@ -418,19 +418,27 @@ def group_data(plan, maps, kinds, rod_kind):
     axial ints (a, b, mode, idx, pairs, kpos), axial floats (EA, L0, T), slack fractions) — one
     argument type for every structure, so one compilation. None when a group has no compiled pass
     (a ParametricGroup, another class) or arguments of other shapes. Kept on the plan while the
-    groups' reference arrays and the maps are the same objects."""
+    groups' reference arrays and the maps are the same objects (rod groups that are all frozen dataclasses:
+    their arrays, the groups' own attributes, are those of the build, not compared again)."""
+    hit = plan.__dict__.get("_plain_data")
+    if hit is not None and hit[3] and hit[0] is maps and hit[4] is kinds:
+        # groups that are frozen dataclasses of the classes of the build: their reference arrays are the
+        # same objects as at the build (nothing to compare)
+        return hit[2]
     items = []
     for g, wrapped, *_ in plan.items:
         kind = None if wrapped else kinds.get(type(g))
         if kind is None:
             return None
         items.append((kind[0], kind[1](g)))
-    hit = plan.__dict__.get("_plain_data")
     if hit is not None and hit[0] is maps and len(hit[1]) == len(items) and all(
             k == k0 and all(map(_is, a, a0)) for (k, a), (k0, a0) in zip(items, hit[1])):
         return hit[2]
     gd = _build_data(plan, maps, kinds, rod_kind, items)
     out = None if gd is None else (gd, [(it[6], args, it[5]) for it, (k, args) in zip(plan.items, items)
                                        if k == rod_kind])
-    plan._plain_data = (maps, items, out)
+    # (rods only: their pass's arrays are the group's own attributes; an axial group's are derived per call)
+    frozen = all(k == rod_kind and getattr(getattr(type(it[0]), "__dataclass_params__", None), "frozen", False)
+                 for it, (k, _) in zip(plan.items, items))
+    plan._plain_data = (maps, items, out, frozen and kinds is not None, kinds)
     return out
