@@ -166,3 +166,38 @@ def test_group_data_kept_for_frozen_rods_only():
             kinds[Truss] = (kind, lambda g: tuple(a.copy() if isinstance(a, np.ndarray) else a for a in args(g)))
             d2 = pk.group_data(plan, maps, kinds, asm.ROD)
             assert d2 is not d1 and all(np.array_equal(u, v) for u, v in zip(d2[0], d1[0]))
+
+
+def _curve_lengths_fancy(model, X):
+    """_curve_lengths' definition: fancy-indexed chords of every rod group, einsum, sqrt, add.reduce."""
+    total = None
+    for g in model.groups:
+        if g.uses_rotations:
+            nodes = np.asarray(g.nodes)
+            d = X[:, :, nodes[1]] - X[:, :, nodes[0]]
+            s = np.add.reduce(np.sqrt(np.einsum("kin,kin->kn", d, d)), axis=1)
+            total = s if total is None else total + s
+    return total
+
+
+@pytest.mark.parametrize("n_el", [1, 2, 5, 10, 17, 40, 80])
+@pytest.mark.parametrize("k", [1, 2, 3, 14, 40])
+def test_curve_lengths_chain_slices_bitwise(n_el, k):
+    """The chain's slices into an (m, k, 3)-ordered difference give the fancy-indexed chords' bits (rods
+    that are a chain, and a model whose rod is numbered out of order)."""
+    model = clamped_arc_model(n_el, L_ELASTICA)
+    rng = np.random.default_rng(n_el + 100 * k)
+    X = model.positions[None] + 0.3 * rng.standard_normal((k,) + model.positions.shape)
+    assert nw._rod_chord_nodes(model)[0][2] == 0
+    assert nw._curve_lengths(model, list(X)).tobytes() == _curve_lengths_fancy(model, X).tobytes()
+    # elements numbered out of order, and a second rod group (not a chain from its first node): fancy
+    # indexing, the same bits as the definition
+    from types import SimpleNamespace
+    n = model.n_nodes
+    perm = rng.permutation(n - 1)
+    other = SimpleNamespace(groups=[SimpleNamespace(uses_rotations=True, nodes=np.array([perm, perm + 1])),
+                                    SimpleNamespace(uses_rotations=False, nodes=np.array([[0], [n - 1]])),
+                                    SimpleNamespace(uses_rotations=True, nodes=np.array([[n - 1, 0], [0, n - 1]]))],
+                            _cache={})
+    assert [c[2] for c in nw._rod_chord_nodes(other)] == [0 if np.array_equal(perm, np.arange(n - 1)) else None, None]
+    assert nw._curve_lengths(other, list(X)).tobytes() == _curve_lengths_fancy(other, X).tobytes()

@@ -741,14 +741,43 @@ def _curve_lengths(model, iterates) -> np.ndarray:
     else:   # (states (3, n) and blocks of them (k, 3, n), in order)
         X = np.concatenate([a[None] if a.ndim == 2 else a for a in iterates]).astype(float, copy=False)
     total = None
+    k = X.shape[0]
+    for a, b, first in _rod_chord_nodes(model):
+        # (fancy indexing, not take: the gathered layout decides einsum's order of the three squares; a
+        # chain of consecutive nodes takes two slices into an array of that layout, (m, k, 3) in memory:
+        # the same differences, the same sums)
+        if first is None:
+            d = X[:, :, b] - X[:, :, a]
+        else:
+            m = a.size
+            d = np.empty((m, k, 3)).transpose(1, 2, 0)
+            np.subtract(X[:, :, first + 1:first + m + 1], X[:, :, first:first + m], out=d)
+        s = np.add.reduce(np.sqrt(np.einsum("kin,kin->kn", d, d)), axis=1)   # (= .sum(axis=1))
+        total = s if total is None else total + s   # (0 + s = s: chord sums are >= 0)
+    return np.zeros(X.shape[0]) if total is None else total
+
+
+def _rod_chord_nodes(model):
+    """[(a, b, first)] per group with rotations: its element end nodes (the rows of ``nodes``) and, where
+    they are a chain of consecutive nodes (a = first .. first + m - 1, b = a + 1), ``first`` (else None);
+    kept in the model's cache (its groups never change)."""
+    cache = getattr(model, "_cache", None)
+    kept = None if cache is None else cache.get("curve_chord_nodes")
+    if kept is not None:
+        return kept
+    out = []
     for g in model.groups:
         if g.uses_rotations:
             nodes = np.asarray(g.nodes)
-            # (fancy indexing, not take: the gathered layout decides einsum's order of the three squares)
-            d = X[:, :, nodes[1]] - X[:, :, nodes[0]]
-            s = np.add.reduce(np.sqrt(np.einsum("kin,kin->kn", d, d)), axis=1)   # (= .sum(axis=1))
-            total = s if total is None else total + s   # (0 + s = s: chord sums are >= 0)
-    return np.zeros(X.shape[0]) if total is None else total
+            a, b = nodes[0], nodes[1]
+            first = None
+            if a.size and np.issubdtype(nodes.dtype, np.integer) and a[0] >= 0 \
+                    and np.array_equal(a, np.arange(a[0], a[0] + a.size)) and np.array_equal(b, a + 1):
+                first = int(a[0])
+            out.append((a, b, first))
+    if cache is not None:
+        cache["curve_chord_nodes"] = out
+    return out
 
 
 def _moves(model, x, F, Lc) -> bool:
