@@ -201,3 +201,14 @@ def test_curve_lengths_chain_slices_bitwise(n_el, k):
                             _cache={})
     assert [c[2] for c in nw._rod_chord_nodes(other)] == [0 if np.array_equal(perm, np.arange(n - 1)) else None, None]
     assert nw._curve_lengths(other, list(X)).tobytes() == _curve_lengths_fancy(other, X).tobytes()
+
+
+def test_load_maxima_follow_the_loads():
+    """The load maxima kept in the model's cache (keyed by the loads' bytes) follow other load steps and
+    other load factors of the same model: each solve equals the fresh model's."""
+    model = _m(bathe_model(4))
+    for steps in ((0.5, 0.75, 1.0), (0.3, 1.0), 2, (0.5, 0.75, 1.0), (0.25, 0.5)):
+        got = solve_newton(model, record_energy=False, load_steps=steps)
+        _same(got, solve_newton(_fresh(model), record_energy=False, load_steps=steps))
+    key, maxima = model._cache["load_maxima"]
+    assert maxima == nw.load_maxima(np.frombuffer(key).reshape(model.nodal_loads.shape))

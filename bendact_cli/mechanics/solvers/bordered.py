@@ -69,9 +69,10 @@ from bendact_cli.mechanics.solvers import _bordered_kernel as _bk
 from bendact_cli.mechanics.solvers import _newton_kernel as _nk
 from bendact_cli.mechanics.solvers import _plain_kernel as _pk
 from bendact_cli.mechanics.solvers.newton import (FD_STEP, _measure, _measure_free, _merit, _Pattern,
-                                                  assemble_tangent, load_maxima, lu_dense, lu_solve_dense,
+                                                  assemble_tangent, lu_dense, lu_solve_dense,
                                                   element_tangent_fd, roundoff_floor)
 from bendact_cli.mechanics.solvers.result import SolverResult
+from bendact_cli.mechanics.solvers.newton import load_maxima as _load_maxima
 
 __all__ = ["BorderedPath", "BorderedResult", "StepInfo", "solve_path", "relative_residual",
            "RiseToSpan", "Perpendicular", "Distance", "Combination", "ParametricGroup", "ActiveDofTangent",
@@ -962,6 +963,21 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         return x, F
 
     loads_memo = [None, None]   # the latest t and its loads (new arrays nobody changes in place)
+
+    def load_maxima(p):
+        """newton.load_maxima of the loads p (6, n), kept in the model's cache for the bytes of the latest
+        loads measured (a model solved again meets the same loads at the same t: the same numbers)."""
+        if kept_maxima is None or p.size > 60000:
+            return _load_maxima(p)
+        key = p.tobytes()
+        hit = kept_maxima.get("load_maxima")
+        if hit is not None and hit[0] == key:
+            return hit[1]
+        out = _load_maxima(p)
+        kept_maxima["load_maxima"] = (key, out)
+        return out
+
+    kept_maxima = getattr(model, "_cache", None)
 
     def loads_at(t):
         if loads_memo[0] == t:
