@@ -104,9 +104,10 @@ def test_start_forces_not_kept_for_non_frozen_groups():
     finally:
         mp.undo()
     # the wrapped model measures its start afresh each time (the same count twice, the general loop's);
-    # the plain model's repeated solve takes its kept start forces (no call), a fresh copy measures it once
+    # the plain model's repeated solve takes its kept start forces (one call fewer than a fresh copy's:
+    # none with the compiled loop, whose iterates do not call Model.internal_forces)
     assert counts[0] == counts[1] >= 1 and "start_forces" not in wrapped._cache
-    assert counts[2] == 0 and counts[3] == 1
+    assert counts[2] == counts[3] - 1
 
 
 @pytest.mark.parametrize("solver", ["lu", "banded"])
