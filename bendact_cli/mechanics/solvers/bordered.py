@@ -831,7 +831,9 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         path may take an iteration more (benchmarks/RESULTS.md, "Newton vs OpenSees"). "secant": always
         the secant (the behaviour before).
     max_translation: cap of the nodal translation increment per iteration [x the mean element length].
-    record(x, F) -> dict of scalars: extra history columns, evaluated at every iterate.
+    record(x, F) -> dict of scalars: extra history columns, evaluated at every iterate. A ``record`` with
+        a list attribute ``states`` declares that it only appends x to that list and returns no columns:
+        the compiled loop's iterates are then appended as blocks (k, 3, n) instead (solve_newton's).
     singular_start: "halve" (default: a singular tangent is a failed step, halved like any other) or
         "stop" (a singular tangent at the very first iterate of the path ends it at once, status 2, with
         "mechanism" in the message: solve_newton's report of supports that leave a mechanism).
