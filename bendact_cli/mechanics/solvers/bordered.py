@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import math
 import time
+from itertools import chain as _chain
 from operator import is_ as _is
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
@@ -68,9 +69,10 @@ from bendact_cli.mechanics.solvers import _bordered_kernel as _bk
 from bendact_cli.mechanics.solvers import _newton_kernel as _nk
 from bendact_cli.mechanics.solvers import _plain_kernel as _pk
 from bendact_cli.mechanics.solvers.newton import (FD_STEP, _measure, _measure_free, _merit, _Pattern,
-                                                  assemble_tangent, load_maxima, lu_dense, lu_solve_dense,
+                                                  assemble_tangent, lu_dense, lu_solve_dense,
                                                   element_tangent_fd, roundoff_floor)
 from bendact_cli.mechanics.solvers.result import SolverResult
+from bendact_cli.mechanics.solvers.newton import load_maxima as _load_maxima
 
 __all__ = ["BorderedPath", "BorderedResult", "StepInfo", "solve_path", "relative_residual",
            "RiseToSpan", "Perpendicular", "Distance", "Combination", "ParametricGroup", "ActiveDofTangent",
@@ -781,6 +783,37 @@ def _watch_start_key(model, free6, x, F):
     return (tuple(model.groups), model.n_nodes, free6.tobytes(), x.tobytes(), F.tobytes())
 
 
+def _held_indices(model, held6, fh):
+    """(flat indices into (3, n) of the held translations ``held6[:3]`` (C order), whether there are any,
+    node indices of the prescribed frame nodes ``fh`` (n,) bool), kept in the model's cache for these
+    arrays (the model's own, read-only: its supports and targets never change)."""
+    cache = getattr(model, "_cache", None)
+    kept = None if cache is None else cache.get("held_indices")
+    if kept is not None and kept[0] is held6 and kept[1] is fh:
+        return kept[2]
+    idx = np.flatnonzero(held6[:3])
+    out = (idx, bool(idx.size), np.flatnonzero(fh))
+    if cache is not None and not held6.flags.writeable and not fh.flags.writeable:
+        cache["held_indices"] = (held6, fh, out)
+    return out
+
+
+def _frozen_groups(model) -> bool:
+    """Every element group of ``model`` is a frozen dataclass (its data never change in place; kept in
+    the model's cache: its groups never change)."""
+    cache = model._cache
+    frozen = cache.get("frozen_groups")
+    if frozen is None:
+        frozen = True
+        for g in model.groups:
+            params = getattr(type(g), "__dataclass_params__", None)
+            if params is None or not params.frozen:
+                frozen = False
+                break
+        cache["frozen_groups"] = frozen
+    return frozen
+
+
 def _same_key(a, b) -> bool:
     return (len(a[0]) == len(b[0]) and all(g is h for g, h in zip(a[0], b[0]))
             and a[1] == b[1] and a[2] == b[2] and a[3] == b[3] and a[4] == b[4])
@@ -857,7 +890,9 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         path may take an iteration more (benchmarks/RESULTS.md, "Newton vs OpenSees"). "secant": always
         the secant (the behaviour before).
     max_translation: cap of the nodal translation increment per iteration [x the mean element length].
-    record(x, F) -> dict of scalars: extra history columns, evaluated at every iterate.
+    record(x, F) -> dict of scalars: extra history columns, evaluated at every iterate. A ``record`` with
+        a list attribute ``states`` declares that it only appends x to that list and returns no columns:
+        the compiled loop's iterates are then appended as blocks (k, 3, n) instead (solve_newton's).
     singular_start: "halve" (default: a singular tangent is a failed step, halved like any other) or
         "stop" (a singular tangent at the very first iterate of the path ends it at once, status 2, with
         "mechanism" in the message: solve_newton's report of supports that leave a mechanism).
@@ -881,29 +916,37 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     Lc = model.characteristic_length()
     x_target = model.target_positions(x_start)
     fh = _prescribed_frame_nodes(model)
-    if fh.any():   # (most paths prescribe no frame: no log of an empty batch, ~20 µs)
+    # the held translations and the prescribed frame nodes as flat / node indices (kept per model: the
+    # numbers of the boolean masks' gathers and assignments, in their order, at a fraction of the cost)
+    held_t_idx, moves_held, fh_idx = _held_indices(model, held6, fh)
+    if fh_idx.size:   # (most paths prescribe no frame: no log of an empty batch, ~20 µs)
         # (kept on the model for the start frames it was taken at, as bytes: a model solved again from
         # the same state; its prescribed frames never change)
-        F_fh = F_start[:, :, fh]
+        F_fh = F_start.take(fh_idx, axis=2)
         kept = model._cache.get("frame_travel") if hasattr(model, "_cache") else None
         if kept is not None and kept[0] == F_fh.tobytes():
-            v_frames = kept[1]
+            v_frames, frames_at = kept[1], kept[2]
         else:
             v_frames = rot.logm_so3(np.einsum("ikn,jkn->ijn", model.prescribed_frames[:, :, fh], F_fh))
             v_frames.flags.writeable = False   # (only read: shared with the model's next solves)
+            frames_at = {}   # t -> the prescribed frames at t (read-only; impose's, for the next solves too)
             if hasattr(model, "_cache"):
-                model._cache["frame_travel"] = (F_fh.tobytes(), v_frames)
+                model._cache["frame_travel"] = (F_fh.tobytes(), v_frames, frames_at)
     else:
         F_fh = None
         v_frames = np.zeros((3, 0))
+        frames_at = None
     floor = roundoff_floor(model, x_target)
     mu0 = np.asarray(path.unknowns_start, float).reshape(m)
     mu_guess1 = mu0 if path.unknowns_guess is None else np.asarray(path.unknowns_guess, float).reshape(m)
     # (the FD steps' scales of the unknowns: none without unknowns)
     mu_scale = (np.maximum(np.abs(mu_guess1), 1e-300) if path.unknowns_scale is None and m
                 else mu0 if path.unknowns_scale is None else np.asarray(path.unknowns_scale, float))
-    c0 = np.asarray(path.target_start, float).reshape(m)
-    c1 = np.asarray(path.target_end, float).reshape(m)
+    if m:
+        c0 = np.asarray(path.target_start, float).reshape(m)
+        c1 = np.asarray(path.target_end, float).reshape(m)
+    else:   # (only target_error reads them, and only with targets)
+        c0 = c1 = None
     if path.set_parameters is None:
         def set_par(t, mu):
             pass
@@ -943,10 +986,10 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     # that start from zero have no moments to judge)
     watch = (stability == "stop" and m == 0 and pat.nf > 0) or (
         stability == "auto" and m == 0 and path.set_parameters is None and pat.nf > 0
-        and bool(dp.any())   # (np.any(dp != 0.0): NaN counts, -0.0 does not)
+        and np.count_nonzero(dp) > 0   # (np.any(dp != 0.0): NaN counts, -0.0 does not)
         and not stab.prescribed_motion(x_start, x_target, held6, v_frames, Lc)
-        and (not loads_start[3:].any() or stab.conservative_moments(loads_start, free6))
-        and (not path.loads_end[3:].any() or stab.conservative_moments(path.loads_end, free6)))
+        and (not np.count_nonzero(loads_start[3:]) or stab.conservative_moments(loads_start, free6))
+        and (not np.count_nonzero(path.loads_end[3:]) or stab.conservative_moments(path.loads_end, free6)))
     # (the trust region of a watched step's first correction; only the watch's guards use it)
     if watch:   # (np.linalg.norm(np.ptp(x_start, axis=1)): the same numbers without the wrappers)
         box = x_start.max(axis=1) - x_start.min(axis=1)
@@ -958,10 +1001,8 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
 
     # impose_prescribed's numbers with what is constant along the path taken once: the held translations'
     # start and travel, whether frames are prescribed and their start frames
-    held_t = held6[:3]
-    moves_held = bool(held_t.any())
-    x_held0 = x_start[held_t]
-    x_travel = (x_target - x_start)[held_t]
+    x_held0 = x_start.take(held_t_idx)                      # (x_start[held6[:3]])
+    x_travel = x_target.take(held_t_idx) - x_held0          # ((x_target - x_start)[held6[:3]])
     F_held0 = F_fh   # (F_start[:, :, fh], None without prescribed frames)
 
     def impose(t, x, F, own=False):
@@ -971,13 +1012,40 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             x = x.copy()
             F = F.copy()
         if moves_held:
-            x[held_t] = x_held0 + t * x_travel
+            x.put(held_t_idx, x_held0 + t * x_travel)   # (x[held6[:3]] = ...)
         if F_held0 is not None:
-            F[:, :, fh] = rot.rotate_frames(t * v_frames, F_held0)
+            Ft = frames_at.get(t)
+            if Ft is None:
+                Ft = rot.rotate_frames(t * v_frames, F_held0)
+                Ft.flags.writeable = False
+                if len(frames_at) < 16:   # (the levels of a path and its steps' ends: a few values of t)
+                    frames_at[t] = Ft
+            F[:, :, fh_idx] = Ft
         return x, F
 
+    loads_memo = [None, None]   # the latest t and its loads (new arrays nobody changes in place)
+
+    def load_maxima(p):
+        """newton.load_maxima of the loads p (6, n), kept in the model's cache for the bytes of the latest
+        loads measured (a model solved again meets the same loads at the same t: the same numbers)."""
+        if kept_maxima is None or p.size > 60000:
+            return _load_maxima(p)
+        key = p.tobytes()
+        hit = kept_maxima.get("load_maxima")
+        if hit is not None and hit[0] == key:
+            return hit[1]
+        out = _load_maxima(p)
+        kept_maxima["load_maxima"] = (key, out)
+        return out
+
+    kept_maxima = getattr(model, "_cache", None)
+
     def loads_at(t):
-        return loads_start + t * dloads
+        if loads_memo[0] == t:
+            return loads_memo[1]
+        p = loads_start + t * dloads
+        loads_memo[:] = [t, p]
+        return p
 
     no_targets = np.zeros(0)
 
@@ -1010,9 +1078,24 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                 (x0 is x and F0 is F) or (compare and x0.shape == x.shape and F0.shape == F.shape
                                           and x0.tobytes() == x.tobytes() and F0.tobytes() == F.tobytes())):
             return out
-        out = model.internal_forces(x, F, return_scale=True)
+        if compare and kept_start is not None:
+            # a path's first state as measured by the model's latest path: the same groups (frozen
+            # dataclasses, no parameters), the same bits, the same forces
+            key = (x.tobytes(), F.tobytes())
+            hit = kept_start.get("start_forces")
+            if hit is not None and hit[0] == key:
+                out = hit[1]
+            else:
+                out = model.internal_forces(x, F, return_scale=True)
+                kept_start["start_forces"] = (key, out)
+        else:
+            out = model.internal_forces(x, F, return_scale=True)
         forces_of[:] = [x, F, par_at[0], out]
         return out
+
+    # (the model's cache for the forces of a path's first state: only for groups whose data never change)
+    kept_start = model._cache if (path.set_parameters is None and hasattr(model, "_cache")
+                                  and _frozen_groups(model)) else None
 
     idx6 = pat.idx6
     free_pos = _free_positions(pat) if m else None   # (the targets' gradients' scatter)
@@ -1035,6 +1118,10 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     def put_record(x, F):
         for k, v in record(x, F).items():
             hist.setdefault(k, []).append(v)
+
+    # a ``record`` with a list ``states`` (solve_newton's without energies) only appends each iterate's
+    # positions to it and returns no columns: the compiled loop's iterates go to it as one block (k, 3, n)
+    states = getattr(record, "states", None)
 
     def newton(t, xs, Fs, mu, use_ls=False, cap=max_rotation, guard=None, first_of_path=False, start=None):
         """Newton at t from (xs, Fs, mu). ``guard(it, K, x, F, D) -> str | None`` (watched steps): called
@@ -1165,8 +1252,25 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             plain[0] = False
             return None
         plan = model._assembly_plan()
+        whole = _pk.kernels()
+        # (kept on the pattern for the model's next solves: the same tuple while every input of it is the
+        # same object — the kernels, the solver choice, the model's assembly plan and tangent maps, the
+        # held DoFs; the groups' reference arrays are checked by group_data at each step)
+        maps = pat.__dict__.get("_assembly_maps")
+        key = (ka, kn, kr, whole, solver, plan, maps, held6)
+        kept = pat.__dict__.get("_plain_lean")
+        if kept is not None and len(kept[0]) == len(key) and all(map(_is, kept[0], key)):
+            plain[0] = kept[1]
+            return kept[1]
+        lean = _plain_lean(ka, kn, kr, whole, solver, plan)
+        # (the maps as they are after the build: a new maps object is a new key, built once more)
+        pat._plain_lean = ((ka, kn, kr, whole, solver, plan, pat.__dict__.get("_assembly_maps"), held6), lean)
+        plain[0] = False if lean is None else lean
+        return lean
+
+    def _plain_lean(ka, kn, kr, whole, solver, plan):
+        """plain_kernels' tuple (or None) built afresh."""
         if not plan.items or any(w or type(g) not in _asm._KINDS for g, w, *_ in plan.items):
-            plain[0] = False
             return None
         maps = pat.__dict__.get("_assembly_maps")
         if maps is None or maps[0] is not plan.topology:
@@ -1174,11 +1278,9 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             pat._assembly_maps = maps
         positions, size, layout = maps[1]
         if layout is not None:
-            plain[0] = False
             return None
         band = pat.band_plan if solver == "banded" else None
         # the whole loop in one compiled call (``_plain_kernel``), with the band plan's arrays, or None
-        whole = _pk.kernels()
         if whole is not None:
             if band is None:
                 bandargs = (False, 0, 0, 1, _pk.NO_I64, _pk.NO_I64, _pk.NO_I64, True, 0)
@@ -1187,8 +1289,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                             np.ascontiguousarray(band.dst, np.int64), np.ascontiguousarray(band.perm, np.int64),
                             bool(band.identity), band.diag_row)
             whole = (whole, bandargs)
-        plain[0] = (ka, kn, kr, plan, positions, size, np.ascontiguousarray(held6), band, whole)
-        return plain[0]
+        return (ka, kn, kr, plan, positions, size, np.ascontiguousarray(held6), band, whole)
 
     def plain_newton(lean, t, x, F, mu, res, r, rf, num, p, p_max, cap, first_of_path, lb0, guard):
         """``newton``'s iterations (no guard or the watch's ``leap_guard``, no line search) from the
@@ -1252,8 +1353,14 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                 rows.extend(zip(range(it_total, it_total + n_rows), [t] * n_rows, res_rows[:n_rows].tolist(),
                                 [0.0] * n_rows, alpha_rows[:n_rows].tolist()))
                 if keep:   # (record is a function of the iterate: called for each, in order)
-                    for j in range(n_rows):
-                        put_record(x_in, F_in) if j == 0 else put_record(xs[j], Fs[j])
+                    if states is not None:   # (a record that only keeps the positions: all at once)
+                        if n_rows:
+                            states.append(x_in)
+                        if n_rows > 1:
+                            states.append(xs[1:n_rows])
+                    else:
+                        for j in range(n_rows):
+                            put_record(x_in, F_in) if j == 0 else put_record(xs[j], Fs[j])
                 if solved and guard is not None:
                     last["comp"] = comp
                 if n_incr:
@@ -1650,7 +1757,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         and np.array_equal(hooked[2], F_done))
     f_done = internal_forces(x_done, F_done)[0] if untouched else model.internal_forces(x_done, F_done)
     reactions = f_done - lam_loads
-    reactions[free6] = 0.0
+    np.putmask(reactions, free6, 0.0)   # (reactions[free6] = 0.0)
     f_done = f_done.view()
     f_done.flags.writeable = False   # (the memo's array: the watch start keeps it)
     tv = np.array([tg.value(x_done, F_done) for tg in path.targets]) if m else np.zeros(0)
@@ -1671,9 +1778,9 @@ def _history(rows, negative_marks, negative: bool, extra: dict) -> dict:
     target_error, line_search_alpha), ``negative_eigenvalues`` (when ``negative``: NaN but at the rows of
     ``negative_marks`` (row, count)) and the ``extra`` columns (lists) of ``record``."""
     if rows:
-        # (one conversion of the rows, its transpose copied: contiguous columns; the step numbers, ints,
-        # are exact in floats and go back to int64, np.asarray's type of a column of ints)
-        cols = np.array(rows, dtype=float).T.copy()
+        # (one conversion of the rows, column by column: contiguous columns; the step numbers, ints, are
+        # exact in floats and go back to int64, np.asarray's type of a column of ints)
+        cols = np.fromiter(_chain(*zip(*rows)), float, count=5 * len(rows)).reshape(5, len(rows))
         out = {"step": cols[0].astype(np.int64)}
         for i, k in enumerate(_COLUMNS[1:], 1):
             out[k] = cols[i]

@@ -553,7 +553,7 @@ def load_maxima(loads):
     """(max |p_f|, max |p_m|) [N, N m] of nodal loads (6, n)."""
     if not loads.shape[1]:
         return 0.0, 0.0
-    pl = np.abs(loads).max(axis=1).tolist()
+    pl = np.maximum.reduce(np.abs(loads), axis=1).tolist()   # (.max(axis=1) without its wrapper)
     if math.isnan(sum(pl)):
         return math.nan, math.nan
     return max(pl[0], pl[1], pl[2]), max(pl[3], pl[4], pl[5])
@@ -662,6 +662,9 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
         def extra(xi, Fi):
             keep(xi)
             return _NO_COLUMNS
+        # (solve_path's protocol: this record only keeps the positions, so a block of iterates (k, 3, n)
+        # may be appended to ``iterates`` at once)
+        extra.states = iterates
 
     res = bordered.solve_path(path, x, F, tol=tol, max_iterations=max_iterations, initial_step=float(gaps[0]),
                               min_step=float(min(gaps)) / 2.0 ** max_cuts if adaptive else np.inf, max_step=1.0,
@@ -673,7 +676,7 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
     if iterates:
         rh["curve_length"] = _curve_lengths(model, iterates)
         if not record_energy:
-            rh["strain_energy"] = np.full(len(iterates), np.nan)
+            rh["strain_energy"] = np.full(rh["curve_length"].size, np.nan)
     hist = {k: rh[k] if k == "step" else np.asarray(rh[k], float) for k in _KEYS if k in rh}
     if lam_last != 1.0:   # (x 1.0: the same numbers)
         hist["load_factor"] = hist["load_factor"] * lam_last
@@ -698,8 +701,8 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
         message = (f"Newton failed at load factor {res.failed_at * lam_last:.4g} after {cuts} step cuts: "
                    f"{res.failure}; last converged load factor {lam:.4g}")
     # Model.reactions at the returned state, from the internal forces solve_path has there
-    reactions = res.internal_forces - lam * loads
-    reactions[model.free_dofs()] = 0.0   # (the model's ~held_dofs(), kept)
+    reactions = res.internal_forces - (loads if lam == 1.0 else lam * loads)   # (1.0 x loads: the same numbers)
+    np.putmask(reactions, model.free_dofs(), 0.0)   # (reactions[free] = 0.0; the model's ~held_dofs(), kept)
     return SolverResult(x=res.x, frames=res.frames, success=status == 0, status=status, message=message,
                         iterations=res.iterations, history=hist, reactions=reactions,
                         snapshots=[sn for sn, t in zip(res.snapshots, res.snapshot_t) if t in marks],
@@ -729,19 +732,52 @@ _BORDERED = None
 
 
 def _curve_lengths(model, iterates) -> np.ndarray:
-    """(k,) [m] ``model.curve_length`` of each of k states x (3, n), in one vectorised pass."""
+    """(k,) [m] ``model.curve_length`` of each of k states x (3, n), in one vectorised pass (``iterates``:
+    a list of states (3, n) and blocks of consecutive states (j, 3, n), k in all)."""
     if not iterates:
         return np.zeros(0)
-    X = np.array(iterates, dtype=float)          # (k, 3, n) (np.stack's array, in one call)
+    if all(a.ndim == 2 for a in iterates):
+        X = np.array(iterates, dtype=float)          # (k, 3, n) (np.stack's array, in one call)
+    else:   # (states (3, n) and blocks of them (k, 3, n), in order)
+        X = np.concatenate([a[None] if a.ndim == 2 else a for a in iterates]).astype(float, copy=False)
     total = None
+    k = X.shape[0]
+    for a, b, first in _rod_chord_nodes(model):
+        # (fancy indexing, not take: the gathered layout decides einsum's order of the three squares; a
+        # chain of consecutive nodes takes two slices into an array of that layout, (m, k, 3) in memory:
+        # the same differences, the same sums)
+        if first is None:
+            d = X[:, :, b] - X[:, :, a]
+        else:
+            m = a.size
+            d = np.empty((m, k, 3)).transpose(1, 2, 0)
+            np.subtract(X[:, :, first + 1:first + m + 1], X[:, :, first:first + m], out=d)
+        s = np.add.reduce(np.sqrt(np.einsum("kin,kin->kn", d, d)), axis=1)   # (= .sum(axis=1))
+        total = s if total is None else total + s   # (0 + s = s: chord sums are >= 0)
+    return np.zeros(X.shape[0]) if total is None else total
+
+
+def _rod_chord_nodes(model):
+    """[(a, b, first)] per group with rotations: its element end nodes (the rows of ``nodes``) and, where
+    they are a chain of consecutive nodes (a = first .. first + m - 1, b = a + 1), ``first`` (else None);
+    kept in the model's cache (its groups never change)."""
+    cache = getattr(model, "_cache", None)
+    kept = None if cache is None else cache.get("curve_chord_nodes")
+    if kept is not None:
+        return kept
+    out = []
     for g in model.groups:
         if g.uses_rotations:
             nodes = np.asarray(g.nodes)
-            # (fancy indexing, not take: the gathered layout decides einsum's order of the three squares)
-            d = X[:, :, nodes[1]] - X[:, :, nodes[0]]
-            s = np.add.reduce(np.sqrt(np.einsum("kin,kin->kn", d, d)), axis=1)   # (= .sum(axis=1))
-            total = s if total is None else total + s   # (0 + s = s: chord sums are >= 0)
-    return np.zeros(X.shape[0]) if total is None else total
+            a, b = nodes[0], nodes[1]
+            first = None
+            if a.size and np.issubdtype(nodes.dtype, np.integer) and a[0] >= 0 \
+                    and np.array_equal(a, np.arange(a[0], a[0] + a.size)) and np.array_equal(b, a + 1):
+                first = int(a[0])
+            out.append((a, b, first))
+    if cache is not None:
+        cache["curve_chord_nodes"] = out
+    return out
 
 
 def _moves(model, x, F, Lc) -> bool:
