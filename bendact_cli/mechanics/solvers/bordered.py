@@ -1049,7 +1049,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
 
     no_targets = np.zeros(0)
 
-    def target_error(t, x, F, gradients=False, _targets=tuple(path.targets), _dc=c1 - c0,
+    def target_error(t, x, F, gradients=False, _targets=tuple(path.targets), _dc=c1 - c0 if m else None,
                      _prog=_target_program(path.targets, model.n_nodes) if m else None):
         """c - c̄(t) (m,) at (x, F); ``gradients``: (that, Gt (nf, m) the targets' gradients or None).
         With the compiled pass (``_prog``): values and gradients in one call, the numbers of the
