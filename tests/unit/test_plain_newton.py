@@ -6,6 +6,7 @@ elements multi-step, unwatched and watched (the trust-region guard), with and wi
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import sys
 from pathlib import Path
 
@@ -17,6 +18,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from test_assembly_kernel import SECTION, cantilever3d, mixed  # noqa: E402
 from test_ch3_formfinding import L_ELASTICA, bathe_model, clamped_arc_model  # noqa: E402
 
+from bendact_cli.mechanics._compiled import numba_disabled  # noqa: E402
 from bendact_cli.mechanics.elements.beam_gem import BeamGEM  # noqa: E402
 from bendact_cli.mechanics.model import ModelBuilder, straight_rod  # noqa: E402
 
@@ -25,6 +27,17 @@ from bendact_cli.mechanics.solvers import newton as newton_mod  # noqa: E402
 from bendact_cli.mechanics.solvers.newton import solve_newton  # noqa: E402
 
 BB = (0.5, 0.75, 1.0)
+
+# the compiled kernels can run in this session: numba installed and BENDACT_NO_NUMBA not set for the
+# whole run (the "numba" cases set it themselves where they test the fallback)
+COMPILED = importlib.util.find_spec("numba") is not None and not numba_disabled()
+needs_compiled = pytest.mark.skipif(not COMPILED, reason="the compiled kernels are off for this run "
+                                    "(BENDACT_NO_NUMBA=1 or numba missing): the fast path cannot run")
+
+
+def _skip_without_compiled(numba):
+    if numba and not COMPILED:
+        pytest.skip("the compiled kernels are off for this run (BENDACT_NO_NUMBA=1 or numba missing)")
 
 
 def _model(m):
@@ -77,6 +90,7 @@ CASES = ([(f"elastica{n}", lambda n=n: clamped_arc_model(n, L_ELASTICA), {}, n <
 @pytest.mark.parametrize("numba", [True, False])
 @pytest.mark.parametrize("name, make, kw, covered", CASES, ids=[c[0] for c in CASES])
 def test_plain_newton_bitwise(monkeypatch, name, make, kw, covered, numba):
+    _skip_without_compiled(numba)
     if not numba:
         monkeypatch.setenv("BENDACT_NO_NUMBA", "1")
     kw = dict(kw)
@@ -136,6 +150,7 @@ NO_LOOP = {"mechanism"}
 def test_plain_newton_bitwise_more(monkeypatch, name, make, kw, covered, numba):
     if not numba and not covered:
         pytest.skip("the general loop on both sides (a slow FD tangent without numba)")
+    _skip_without_compiled(numba)
     if not numba:
         monkeypatch.setenv("BENDACT_NO_NUMBA", "1")
     model = _model(make())
@@ -198,6 +213,7 @@ STAGED = [("table24", _arch_case("table24")), ("L5_n4_added_removed", _arch_case
           ("ch6-genome0", _ch6_genome(0)), ("ch6-genome2", _ch6_genome(2))]
 
 
+@needs_compiled
 @pytest.mark.parametrize("name, make", STAGED, ids=[c[0] for c in STAGED])
 def test_plain_newton_staged_bitwise(monkeypatch, name, make):
     general, loops_general = _staged(monkeypatch, False, make)
@@ -219,6 +235,7 @@ def test_plain_newton_staged_numpy(monkeypatch):
 @pytest.mark.parametrize("name, make, kw", [("elastica10", lambda: clamped_arc_model(10, L_ELASTICA), {}),
                                             ("elastica40-band", lambda: clamped_arc_model(40, L_ELASTICA), {}),
                                             ("bathe8-watched", lambda: bathe_model(8), {"load_steps": BB})])
+@needs_compiled
 def test_plain_newton_handoff(monkeypatch, name, make, kw):
     from bendact_cli.mechanics.solvers import _plain_kernel as pk
 
