@@ -272,7 +272,10 @@ def test_model_methods_against_direct_sums(monkeypatch, n):
         mmax = max(mmax, np.abs(f[[3, 4, 5, 9, 10, 11]]).max())
     got, (sf, sm) = m.internal_forces(x, F, return_scale=True)
     assert np.allclose(got, total, rtol=0, atol=1e-12 * np.abs(total).max())
-    assert (sf, sm) == (fmax, mmax)
+    if _kk.kernels() is not None:   # (the compiled pass: the same bits as the element's own end forces)
+        assert (sf, sm) == (fmax, mmax)
+    else:   # (the NumPy group pass of a run with BENDACT_NO_NUMBA=1 may round the largest one by an ulp)
+        assert (sf, sm) == pytest.approx((fmax, mmax), rel=4 * np.finfo(float).eps, abs=0.0)
     assert np.array_equal(m.internal_forces(x, F), got)
     energy = sum(float(np.sum(g.energy(x[:, g.nodes[0]], x[:, g.nodes[1]], F[:, :, g.nodes[0]],
                                        F[:, :, g.nodes[1]]))) for g in m.groups if g.nodes.shape[1])
