@@ -729,11 +729,14 @@ def activation_stages(am: TiedArchModel, opts: NewtonOptions = NewtonOptions()) 
     opt = opts.stage_options(False)
     # an unknown family without a given force starts from T0 (a slack inner cable leaves the tips loose)
     guess = np.where(forces > 0, forces, forces[0])
-    jacks = tuple(Jack("cables", forces[k], _family(am, k)) for k in range(nf))
+    # (each family's cable indices once: the jacks and the unknowns of a family share the index array, which
+    # the stages only read)
+    family = [_family(am, k) for k in range(nf)]
+    jacks = tuple(Jack("cables", forces[k], family[k]) for k in range(nf))
     if _one_stage_activation(p):
         rts = RiseToSpan(int(am.rod_nodes[0]), int(am.rod_nodes[-1]), int(am.mid_node))
         return [Stage("activation", jack=jacks, targets=(Target(rts, float(p.rise_to_span)),) + tuple(targets),
-                      unknowns=tuple(Unknown("cables", "force", _family(am, k), guess=float(guess[k]))
+                      unknowns=tuple(Unknown("cables", "force", family[k], guess=float(guess[k]))
                                      for k in [0] + unknown),
                       options={**opt, "initial_step": 1.0}, initial_state=_sine_start(am))]
     init = None
@@ -742,7 +745,7 @@ def activation_stages(am: TiedArchModel, opts: NewtonOptions = NewtonOptions()) 
         opt = {**opt, "initial_step": 1.0}
     stages = [Stage("activation", jack=jacks,
                     targets=tuple(targets),
-                    unknowns=tuple(Unknown("cables", "force", _family(am, k), guess=float(guess[k])) for k in unknown),
+                    unknowns=tuple(Unknown("cables", "force", family[k], guess=float(guess[k])) for k in unknown),
                     options=opt, initial_state=init)]
     if p.rise_to_span is not None:
         rts = RiseToSpan(int(am.rod_nodes[0]), int(am.rod_nodes[-1]), int(am.mid_node))
@@ -782,6 +785,9 @@ def load_case_stage(am: TiedArchModel, name: str, loads: np.ndarray, opts: Newto
     if name in _ACTIVATION + ("erected",):
         raise DesignError(f"load case name {name!r} is the name of a stage of the arch (activation, rise_to_span, "
                           "erected): rename the case", key=f"load_cases.{name}")
+    if type(removed_cables) in (tuple, list) and not removed_cables:     # (none removed: nothing to check)
+        return Stage(name, loads=np.asarray(loads, float), remove=(), start_from=start_from,
+                     options=opts.stage_options(True))
     removed = np.asarray(removed_cables, int).reshape(-1)
     nc = am.cable_family.size
     if np.any(removed < 0) or np.any(removed >= nc):

@@ -336,7 +336,7 @@ class Model:
         n = self.n_nodes
         total = np.zeros(6 * n)
         for g, idx in self._active():
-            total += np.bincount(idx.ravel(), weights=_group_nodal_stiffness(g).ravel(), minlength=6 * n)
+            total += _group_assembled_stiffness(g, idx, n)
         return total.reshape(6, n)
 
     def curve_length(self, x) -> float:
@@ -449,7 +449,8 @@ class Model:
 _SCATTER: dict = {}
 _SCATTER_SIZE = 256
 
-#: id(group) -> (weak reference to the group, its element stiffness estimates (12, n_el)) of frozen groups
+#: id(group) -> (weak reference to the group, its element stiffness estimates (12, n_el), {n_nodes: (the
+#: assembly indices, the estimates scattered onto the (6 n_nodes,) nodal array)}) of frozen groups
 _NODAL_K: dict = {}
 
 #: the ``Model._cache`` entries that depend on the element groups (their identities: a group's nodes and
@@ -492,6 +493,27 @@ def _share_group_data(model: "Model") -> "Model":
     return model
 
 
+def _group_assembled_stiffness(g, idx, n: int) -> np.ndarray:
+    """The group's element estimates scattered onto the (6 n,) nodal array (``np.bincount`` over its
+    assembly indices ``idx`` (12, n_el)), kept beside the estimates of a frozen group (see
+    :func:`_group_nodal_stiffness`) for the node count ``n`` and the index array it was made with (the
+    scatter indices are per topology: the Models of a staged analysis share them): a new stage's Model of
+    mostly the same groups (the rod, the deviators) then adds the kept sums, the same numbers in the same
+    order. Anything else is scattered at every call."""
+    k = _group_nodal_stiffness(g)
+    hit = _NODAL_K.get(id(g))
+    if hit is None or hit[0]() is not g or hit[1] is not k:   # (not kept: a group evaluated at every call)
+        return np.bincount(idx.ravel(), weights=k.ravel(), minlength=6 * n)
+    kept = hit[2]
+    entry = kept.get(n)
+    if entry is not None and entry[0] is idx:
+        return entry[1]
+    total = np.bincount(idx.ravel(), weights=k.ravel(), minlength=6 * n)
+    total.flags.writeable = False       # (shared: added to a new array, never written)
+    kept[n] = (idx, total)              # (holds idx: its id stays unique while kept)
+    return total
+
+
 def _group_nodal_stiffness(g) -> np.ndarray:
     """``g.nodal_stiffness()`` (12, n_el) as floats, kept for groups that are instances of frozen
     dataclasses (BeamGEM, Cable, Truss: their data are replaced only by making a new group —
@@ -513,7 +535,7 @@ def _group_nodal_stiffness(g) -> np.ndarray:
             del _NODAL_K[key]
 
     try:
-        _NODAL_K[key] = (weakref.ref(g, forget), k)
+        _NODAL_K[key] = (weakref.ref(g, forget), k, {})
     except TypeError:          # (a group without weak-reference support: not kept)
         pass
     return k

@@ -317,6 +317,13 @@ def member_states(structure: Structure, x=None, frames=None) -> dict:
 # ====================================================================== stage preparation
 def _elements(member: Member, elements, where):
     n = member.n_elements
+    if type(elements) is np.ndarray and elements.ndim == 1 and elements.dtype == np.intp:
+        # (an index array as the design code makes them, e.g. np.flatnonzero: what np.atleast_1d(np.asarray(
+        # elements, int)) returns for it, the same object, and its bounds by the reductions min / max run)
+        idx = elements
+        if idx.size and (np.minimum.reduce(idx) < 0 or np.maximum.reduce(idx) >= n):
+            raise DesignError(f"element index out of range 0..{n - 1} of member {member.name!r}", key=where)
+        return idx
     idx = np.arange(n) if elements is None else np.atleast_1d(np.asarray(elements, int))
     if idx.size and (idx.min() < 0 or idx.max() >= n):
         raise DesignError(f"element index out of range 0..{n - 1} of member {member.name!r}", key=where)
@@ -575,7 +582,15 @@ def _prepare(structure: Structure, stage: Stage, si: int):
         idx = _elements(mb, jk.elements, where)
         ps = _param_state(params, mb, x)
         ps.to_force_mode(idx, x)
-        force = np.broadcast_to(np.asarray(jk.force, float), idx.shape)
+        force = jk.force
+        if type(force) in (float, np.float64):
+            # (one force for the elements: the scalar assigned, as its broadcast would be; NaN passes here as
+            # it passes the array test below)
+            if force < 0:
+                raise DesignError("a cable cannot push: jack forces must be >= 0", key=f"{where}.force")
+            ps.f1[idx] = float(force)
+            continue
+        force = np.broadcast_to(np.asarray(force, float), idx.shape)
         if (force < 0).any():
             raise DesignError("a cable cannot push: jack forces must be >= 0", key=f"{where}.force")
         ps.f1[idx] = force
@@ -605,7 +620,10 @@ def _prepare(structure: Structure, stage: Stage, si: int):
         if uk.kind not in ("force", "length"):
             raise DesignError(f"unknown kind must be 'force' or 'length', got {uk.kind!r}", key=f"{where}.kind")
         idx = _elements(mb, uk.elements, where)
-        w = np.broadcast_to(np.asarray(uk.weights, float), idx.shape).copy()
+        wk = uk.weights
+        # (a scalar weight: a new (k,) array of it, what the broadcast's copy makes)
+        w = (np.full(idx.shape, float(wk)) if type(wk) in (float, int, np.float64) else
+             np.broadcast_to(np.asarray(wk, float), idx.shape).copy())
         ps = _param_state(params, mb, x)
         if uk.kind == "force":
             ps.to_force_mode(idx, x)

@@ -70,17 +70,21 @@ class Cable:
         object.__setattr__(self, "nodes", nodes)
         for name in ("EA", "prescribed_force", "rest_length", "breaking_force"):
             object.__setattr__(self, name, _element_values(getattr(self, name), n))
-        force_mode = np.isfinite(self.prescribed_force)
-        length_mode = np.isfinite(self.rest_length)
-        if np.any(force_mode == length_mode):
-            bad = int(np.flatnonzero(force_mode == length_mode)[0])
+        # (the checks as masks over all elements, with ndarray methods: the same tests as on the selected
+        # elements, without the gathers and np.any's dispatch; comparisons with NaN are False)
+        pf, L0 = self.prescribed_force, self.rest_length
+        force_mode = np.isfinite(pf)
+        length_mode = np.isfinite(L0)
+        clash = force_mode == length_mode
+        if clash.any():
+            bad = int(np.flatnonzero(clash)[0])
             raise DesignError("each cable needs exactly one of a prescribed force or an unstressed length",
                               key=f"{self.name}[{bad}]")
-        if np.any(self.prescribed_force[force_mode] < 0.0):
-            bad = int(np.flatnonzero(force_mode & (self.prescribed_force < 0))[0])
-            raise DesignError(f"a cable cannot push: prescribed force {self.prescribed_force[bad]:.6g} N < 0",
+        if (force_mode & (pf < 0.0)).any():
+            bad = int(np.flatnonzero(force_mode & (pf < 0))[0])
+            raise DesignError(f"a cable cannot push: prescribed force {pf[bad]:.6g} N < 0",
                               key=f"{self.name}[{bad}]")
-        if np.any(self.rest_length[length_mode] <= 0.0) or np.any(self.EA <= 0.0):
+        if (length_mode & (L0 <= 0.0)).any() or (self.EA <= 0.0).any():
             raise DesignError("cable EA and unstressed lengths must be positive", key=self.name)
         object.__setattr__(self, "_memo", [None])
         object.__setattr__(self, "_modes", [None])
