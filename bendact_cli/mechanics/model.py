@@ -357,26 +357,44 @@ class Model:
         """Mean element chord of the initial geometry [m] (scales moments to forces in norms)."""
         lc = self._cache.get("lc")
         if lc is None:
-            # the chords of all groups in one gather (the groups' order: the same lengths, the same mean);
-            # the compiled chord loop sums d·d as einsum("in,in->n") does, and np.mean is the pairwise
-            # sum (np.add.reduce) over the count: the same numbers at a fifth of the calls (every stage
-            # and path makes a new Model, so this runs once per solve)
-            nodes = [nd for nd in (np.asarray(g.nodes) for g in self.groups) if nd.shape[1]]
-            if nodes:
-                nd = nodes[0] if len(nodes) == 1 else np.concatenate(nodes, axis=1)
-                k = _kk.kernels()
-                if k is not None:
-                    lengths = np.empty(nd.shape[1])
-                    k.chords(np.ascontiguousarray(self.positions), np.ascontiguousarray(nd[0], dtype=np.intp),
-                             np.ascontiguousarray(nd[1], dtype=np.intp), lengths)
-                else:
-                    d = self.positions.take(nd[1], axis=1) - self.positions.take(nd[0], axis=1)
-                    lengths = np.sqrt(np.einsum("in,in->n", d, d))
-                lc = float(np.add.reduce(lengths)) / lengths.size
-            else:
-                lc = 1.0
-            lc = lc if lc > 0 else 1.0
+            # (kept per initial geometry beside the group-only entries: the load cases of a staged analysis
+            # start from one state on the same groups; keyed by the positions' bytes, which fix the chords)
+            by_geometry = self._cache.get("lc_of")
+            if by_geometry is None:
+                by_geometry = self._cache["lc_of"] = {}
+            key = self.positions.tobytes()
+            lc = by_geometry.get(key)
+            if lc is not None:
+                self._cache["lc"] = lc
+                return lc
+            lc = self._chord_mean()
+            if len(by_geometry) >= 4:
+                by_geometry.clear()
+            by_geometry[key] = lc
             self._cache["lc"] = lc
+        return lc
+
+    def _chord_mean(self) -> float:
+        """Mean element chord [m] of the initial geometry (:meth:`characteristic_length`), computed."""
+        # the chords of all groups in one gather (the groups' order: the same lengths, the same mean);
+        # the compiled chord loop sums d·d as einsum("in,in->n") does, and np.mean is the pairwise
+        # sum (np.add.reduce) over the count: the same numbers at a fifth of the calls (every stage
+        # and path makes a new Model, so this runs once per solve)
+        nodes = [nd for nd in (np.asarray(g.nodes) for g in self.groups) if nd.shape[1]]
+        if nodes:
+            nd = nodes[0] if len(nodes) == 1 else np.concatenate(nodes, axis=1)
+            k = _kk.kernels()
+            if k is not None:
+                lengths = np.empty(nd.shape[1])
+                k.chords(np.ascontiguousarray(self.positions), np.ascontiguousarray(nd[0], dtype=np.intp),
+                         np.ascontiguousarray(nd[1], dtype=np.intp), lengths)
+            else:
+                d = self.positions.take(nd[1], axis=1) - self.positions.take(nd[0], axis=1)
+                lengths = np.sqrt(np.einsum("in,in->n", d, d))
+            lc = float(np.add.reduce(lengths)) / lengths.size
+        else:
+            lc = 1.0
+        lc = lc if lc > 0 else 1.0
         return lc
 
     # ------------------------------------------------------------------ prescribed states
@@ -455,7 +473,7 @@ _NODAL_K: dict = {}
 
 #: the ``Model._cache`` entries that depend on the element groups (their identities: a group's nodes and
 #: kind never change) and the node count only — not on the supports, loads or state
-_GROUP_ENTRIES = ("rotational", "active", "rod_chords", "scatter", "scatter_all", "assembly")
+_GROUP_ENTRIES = ("rotational", "active", "rod_chords", "scatter", "scatter_all", "assembly", "lc_of")
 #: (n_nodes, id(group), ...) -> (weak references to the groups, the cache dict of the latest Model of them)
 _GROUP_DATA: dict = {}
 _GROUP_DATA_SIZE = 8

@@ -781,6 +781,19 @@ def _name_mechanism(model, x, F, structure: Structure, si: int):
                           "DoFs, make a joint rigid or add a member", key=f"stages[{si}]") from None
 
 
+def _with_same_nodes(structure: Structure, member: Member) -> Structure:
+    """``structure.with_member(member)`` for a member that replaces the member of its name on the same node
+    array (the same object: a parametric member's wrapper or its group at the stage end, copies of the group
+    at the stage start): its nodes were checked when that member was; otherwise with_member (checked)."""
+    ms = structure.members
+    for i, m in enumerate(ms):
+        if m.name == member.name:
+            if member.group.nodes is m.group.nodes:
+                return structure._evolve(members=ms[:i] + (member,) + ms[i + 1:])
+            break
+    return structure.with_member(member)
+
+
 def run_stages(structure: Structure, stages, *, on_step: Callable | None = None) -> StagedResult:
     """Run ``stages`` (sequence of :class:`Stage`) from ``structure``'s state.
 
@@ -815,7 +828,7 @@ def run_stages(structure: Structure, stages, *, on_step: Callable | None = None)
         wrapped = s0
         for name, ps in params.items():
             ps.wrapper.update(ps.group_at(0.0, mu0))
-            wrapped = wrapped.with_member(Member(name, ps.member.kind, ps.wrapper))
+            wrapped = _with_same_nodes(wrapped, Member(name, ps.member.kind, ps.wrapper))
         # the first stage's Model checks the input structure (frames are rotations, ...); later stages
         # start from solver states (or an initial_state checked above) on members checked as changed
         model = wrapped.model(check=si == 0)
@@ -889,7 +902,7 @@ def run_stages(structure: Structure, stages, *, on_step: Callable | None = None)
                 raise DesignError(f"stage {stage.name!r}: the targets need a negative force "
                                   f"{g_end.prescribed_force[k] / 1e3:.4g} kN in cable {name}[{k}]: a cable would "
                                   "have to push", key=f"stages[{si}].targets")
-            done = done.with_member(Member(name, ps.member.kind, g_end))
+            done = _with_same_nodes(done, Member(name, ps.member.kind, g_end))
         done = done._evolve(members=tuple(done.member(nm) for nm in names))   # the stage's member order
         reactions = np.asarray(res.reactions, float)   # at the end values of the parametric members
         states.append(StageState(stage.name, done, reactions, loads1.copy(), _LazyMembers(done),

@@ -384,24 +384,34 @@ class Structure:
         them — the staged engine's states after the first stage (frames from the solver, supports and
         members checked where they are changed). About a tenth of a millisecond per stage."""
         fixed = self.fixed.copy()
-        loose = ~self.attached_nodes()
-        fixed[:, loose] = True
-        groups = tuple(m.group for m in self.members if m.n_elements) + tuple(extra_groups)
+        # (the nodes attached to no member and the groups with elements, kept for this members tuple: the
+        # copies of a stage share it while their members are unchanged — a changed member makes a new tuple)
+        kept = self.__dict__.get("_compiled_members")
+        if kept is None or kept[0] is not self.members or kept[1] != self.n_nodes:
+            kept = (self.members, self.n_nodes, ~self.attached_nodes(),
+                    tuple(m.group for m in self.members if m.n_elements))
+            self.__dict__["_compiled_members"] = kept
+        loose = kept[2]
+        if loose.any():
+            fixed[:, loose] = True
+        groups = kept[3] + tuple(extra_groups) if extra_groups else kept[3]
         values = dict(positions=self.positions, frames=self.frames, groups=groups, fixed=fixed,
                       prescribed_positions=self.support_positions, prescribed_frames=self.support_frames,
                       nodal_loads=self.loads)
         if check or not _trusted(values):
             return _share_group_data(Model(**values))
         m = object.__new__(Model)
-        for f in _model_fields():
-            object.__setattr__(m, f.name, values[f.name] if f.init else
-                               f.default_factory() if f.default_factory is not MISSING else f.default)
+        d = m.__dict__
+        for name, init, factory, default in _model_fields():
+            d[name] = values[name] if init else factory() if factory is not MISSING else default
         return _share_group_data(m)
 
 
 @functools.lru_cache(maxsize=1)
 def _model_fields() -> tuple:
-    return fields(Model)
+    """(name, init, default_factory, default) of Model's fields (set in the instance dict, as
+    ``object.__setattr__`` does for a frozen dataclass without slots)."""
+    return tuple((f.name, f.init, f.default_factory, f.default) for f in fields(Model))
 
 
 _MODEL_SHAPES = (("positions", (3,)), ("frames", (3, 3)), ("prescribed_positions", (3,)),
