@@ -68,7 +68,7 @@ from bendact_cli.mechanics.model import BeamSection, Model
 from bendact_cli.mechanics.solvers.bordered import Combination, Perpendicular, RiseToSpan
 from bendact_cli.mechanics.solvers.newton import FD_STEP
 from bendact_cli.mechanics.stages import AddMember, Jack, Stage, StageState, Target, Unknown, run_stages
-from bendact_cli.mechanics.elements import _rod_kernel
+from bendact_cli.mechanics.elements import _axial_kernel, _rod_kernel
 from bendact_cli.mechanics.elements.beam_gem import BeamGEM
 from bendact_cli.mechanics.elements.cable import Cable
 from bendact_cli.mechanics.elements.truss import Truss
@@ -980,6 +980,29 @@ def _deviator_cosines(am: TiedArchModel, x, R) -> np.ndarray:
     return np.einsum("in,in->n", d, R[:, 0].take(r, axis=1))
 
 
+def _axial_read(group, xa, xb):
+    """(N (n_el,) [N], taut (n_el,) bool) of a Cable or Truss group at the element states xa, xb (3, n_el):
+    with the compiled axial loop, one pass of it without the tangent and without the group's state memo
+    (a state read is not followed by a tangent at that state: the memo's keys, read-only flags and the
+    tangent the memoised pass adds are not needed; the loop computes N before and independently of the
+    tangent, so these are the numbers ``axial_force`` / ``is_slack`` return); otherwise the group's own
+    evaluation."""
+    fn = _axial_kernel.kernel()
+    kind = type(group)
+    if fn is None or xa.shape[1] != group.n_elements or kind not in (Cable, Truss):
+        if kind is Cable:
+            _, _, N, taut, _, _ = group._evaluate(xa, xb, False)
+            return N, taut
+        return group._evaluate(xa, xb, False)[2], None
+    if kind is Cable:
+        mode, L0, T = group._kernel_data(group._reference())
+        _, _, N, taut, _, _ = _axial_kernel.axial_state(xa, xb, mode, group.EA, L0, T, group.slack_tangent_fraction,
+                                                        False, fn)
+        return N, taut
+    _, _, N, taut, _, _ = _axial_kernel.axial_state(xa, xb, None, group.EA, group.rest_length, None, 0.0, False, fn)
+    return N, None
+
+
 def state_of(am: TiedArchModel, state: StageState, name: str | None = None, removed_cables=()) -> ArchState:
     """The :class:`ArchState` of a converged stage (its structure's members "rod", "deviators", "cables",
     "added_struts", "added_cables"); ``removed_cables``: cable indices the stage removed (reported slack
@@ -1004,8 +1027,8 @@ def state_of(am: TiedArchModel, state: StageState, name: str | None = None, remo
     cn = cables.nodes
     cxa, cxb = x.take(cn[0], axis=1), x.take(cn[1], axis=1)
     if cables.n_elements:
-        # Cable.axial_force and Cable.is_slack from one evaluation (one memo key of the state, not two)
-        _, _, c_N, c_taut, _, _ = cables.group._evaluate(cxa, cxb, False)
+        # Cable.axial_force and Cable.is_slack from one evaluation
+        c_N, c_taut = _axial_read(cables.group, cxa, cxb)
         c_force, c_slack = c_N.copy(), ~cables.group.force_mode & ~c_taut
     else:
         c_force, c_slack = np.zeros(0), np.zeros(0, bool)
@@ -1036,7 +1059,7 @@ def state_of(am: TiedArchModel, state: StageState, name: str | None = None, remo
     if not dn.shape[1]:
         dev_force = np.zeros(0)
     elif dev.kind == "strut":      # (member_axial_force's call of a strut, without its frame gathers)
-        dev_force = dev.group.axial_force(x.take(dn[0], axis=1), x.take(dn[1], axis=1))
+        dev_force = _axial_read(dev.group, x.take(dn[0], axis=1), x.take(dn[1], axis=1))[0].copy()
     else:
         dev_force = member_axial_force(dev, x, R)
     return ArchState(name=name or state.name, x=x, frames=R, cable_forces=cf, cable_slack=slack,

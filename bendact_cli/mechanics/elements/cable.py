@@ -163,9 +163,21 @@ class Cable:
         while the reference arrays are the same objects."""
         hit = _memo.recall(self._modes, ref, ())
         if hit is None:
-            fm = np.isfinite(self.prescribed_force)
-            hit = (np.where(fm, _ak.JACK, _ak.TIE).astype(np.int64), np.where(fm, 1.0, self.rest_length),
-                   np.where(fm, self.prescribed_force, 0.0))
+            pf = self.prescribed_force
+            fm = np.isfinite(pf)
+            n = fm.shape[0]
+            if fm.all():
+                # all jacks (an activation: a new group at every Newton iterate): the modes and L0 = 1 of
+                # this size kept (the same values np.where makes), T = the forces (np.where's copy of them)
+                uniform = _uniform_modes(n)
+                hit = (uniform[0], uniform[1], pf.copy())
+            elif not fm.any():
+                # all locked (length mode): TIE and T = 0 kept, L0 the unstressed lengths (copied)
+                uniform = _uniform_modes(n)
+                hit = (uniform[2], self.rest_length.copy(), uniform[3])
+            else:
+                hit = (np.where(fm, _ak.JACK, _ak.TIE).astype(np.int64), np.where(fm, 1.0, self.rest_length),
+                       np.where(fm, pf, 0.0))
             # kept writable (unlike _memo.store's payloads): private inputs of the compiled loops, never
             # handed out or written, and with the struts' writable arrays one compiled variant of each
             # loop serves both (a read-only array is another numba type: another compilation)
@@ -245,6 +257,21 @@ class Cable:
     def utilisation(self, xa, xb) -> np.ndarray:
         """N / breaking force (n_el,) [-] (NaN where the breaking force is unknown)."""
         return self.axial_force(xa, xb) / self.breaking_force
+
+
+#: n_el -> (JACK modes (n_el,) int64, ones (n_el,), TIE modes, zeros): the kernel data of cables all in one
+#: mode (:meth:`Cable._kernel_data`), shared by every such cable of that size — writable but never written
+#: (private inputs of the compiled loops: a read-only array would be another numba type)
+_UNIFORM: dict = {}
+
+
+def _uniform_modes(n: int) -> tuple:
+    hit = _UNIFORM.get(n)
+    if hit is None:
+        if len(_UNIFORM) >= 64:
+            _UNIFORM.pop(next(iter(_UNIFORM)), None)
+        hit = _UNIFORM[n] = (np.full(n, _ak.JACK, np.int64), np.ones(n), np.full(n, _ak.TIE, np.int64), np.zeros(n))
+    return hit
 
 
 _assembly_kernel.register(Cable, _assembly_kernel.AXIAL, Cable._assembly_args)
