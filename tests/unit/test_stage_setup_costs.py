@@ -230,3 +230,53 @@ def test_tied_arch_with_and_without_removed_cables():
         load_case_stage(am, "c", loads, removed_cables=(9,))
     with pytest.raises(DesignError, match="out of range"):
         load_case_stage(am, "c", loads, removed_cables=np.array([-1]))
+
+
+# ---------------------------------------------------------------- cable kernel data, state reads
+def _where_data(c):
+    fm = np.isfinite(c.prescribed_force)
+    from bendact_cli.mechanics.elements import _axial_kernel as ak
+    return (np.where(fm, ak.JACK, ak.TIE).astype(np.int64), np.where(fm, 1.0, c.rest_length),
+            np.where(fm, c.prescribed_force, 0.0))
+
+
+@pytest.mark.parametrize("n", [1, 3, 8])
+def test_cable_kernel_data_of_uniform_and_mixed_modes_is_np_where_s(n):
+    nodes = np.vstack([np.arange(n), np.arange(1, n + 1)])
+    jacks = Cable.activated(nodes, 1e6, np.linspace(0.0, 5.0, n))
+    locked = Cable.cut(nodes, 1e6, np.linspace(1.0, 2.0, n))
+    pf = np.where(np.arange(n) % 2 == 0, 3.0, np.nan)
+    mixed = Cable(nodes, 1e6, pf, np.where(np.isnan(pf), 1.5, np.nan))
+    for c in (jacks, locked, mixed, jacks.with_forces(7.0)):
+        got = c._kernel_data(c._reference())
+        for a, b in zip(got, _where_data(c)):
+            assert a.dtype == b.dtype and a.flags.writeable
+            np.testing.assert_array_equal(a, b)
+    # the kept data follow a changed group: new forces / lengths give new T / L0, the modes of the size
+    j2 = jacks.with_forces(9.0)
+    assert j2._kernel_data(j2._reference())[2].tolist() == [9.0] * n
+    assert jacks._kernel_data(jacks._reference())[2].tolist() == np.linspace(0.0, 5.0, n).tolist()
+    m2 = Cable.activated(np.vstack([np.arange(n + 1), np.arange(1, n + 2)]), 1e6, 1.0)
+    assert m2._kernel_data(m2._reference())[0].shape == (n + 1,)
+
+
+@pytest.mark.parametrize("no_numba", [False, True])
+def test_state_read_of_cables_and_struts_is_the_groups_own(monkeypatch, no_numba):
+    from bendact_cli.design.tied_arch import _axial_read
+    from bendact_cli.mechanics.elements.truss import Truss
+
+    if no_numba:
+        monkeypatch.setenv("BENDACT_NO_NUMBA", "1")
+    rng = np.random.default_rng(3)
+    xa, xb = rng.normal(size=(3, 5)), rng.normal(size=(3, 5))
+    nodes = np.vstack([np.arange(5), np.arange(5, 10)])
+    L = np.linalg.norm(xb - xa, axis=0)
+    for c in (Cable.cut(nodes, 2e6, L * np.array([0.9, 1.1, 0.95, 1.2, 1.0])),     # taut and slack
+              Cable.activated(nodes, 2e6, 40.0), Cable(nodes, 2e6, np.array([1.0, np.nan] * 2 + [np.nan]),
+                                                      np.array([np.nan, 1.0] * 2 + [2.0]))):
+        N, taut = _axial_read(c, xa, xb)
+        np.testing.assert_array_equal(N, c.axial_force(xa, xb))
+        np.testing.assert_array_equal(~c.force_mode & ~taut, c.is_slack(xa, xb))
+    t = Truss(nodes, 3e6, L * 0.97)
+    N, _ = _axial_read(t, xa, xb)
+    np.testing.assert_array_equal(N, t.axial_force(xa, xb))
