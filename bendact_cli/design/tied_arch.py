@@ -558,17 +558,23 @@ def build_tied_arch(p: TiedArchParams) -> TiedArchModel:
         members.append(Member("deviators", "rod", g))
     else:
         members.append(Member("deviators", "strut", Truss.from_positions(dev_nodes, x, EA=dev_EA, name="deviators")))
-    cab_EA = np.broadcast_to(np.asarray(p.cable_EA, float), (n + 1,))
-    if np.any(cab_EA <= 0) or not np.all(np.isfinite(cab_EA)):
-        raise DesignError("cable EA must be positive", key="cables.EA")
+    cab_EA = p.cable_EA
+    if type(cab_EA) is float:      # (one EA, the usual case: checked as a number, broadcast by the Cable)
+        if not (cab_EA > 0 and cab_EA < np.inf):
+            raise DesignError("cable EA must be positive", key="cables.EA")
+    else:
+        cab_EA = np.broadcast_to(np.asarray(cab_EA, float), (n + 1,))
+        if np.any(cab_EA <= 0) or not np.all(np.isfinite(cab_EA)):
+            raise DesignError("cable EA must be positive", key="cables.EA")
     members.append(Member("cables", "cable", Cable.activated(lay.cable_elements.copy(), cab_EA, 0.0,
                                                              breaking_force=p.cable_breaking_force, name="cables")))
     if lay.mechanism:
         raise DesignError("the supports leave a rigid-body mechanism (a rotation about the pin): add a roller "
                           "away from the pin's vertical or a second pin", key="supports")
     n_nodes = x.shape[1]
-    structure = Structure(x, frames, tuple(members), lay.fixed.copy(), np.full((3, n_nodes), np.nan),
-                          np.full((3, 3, n_nodes), np.nan), np.zeros((6, n_nodes)), lay.names)
+    # (the members are of known kinds on the layout's nodes, distinct names: made without Structure's checks)
+    structure = Structure._checked(x, frames, tuple(members), lay.fixed.copy(), np.full((3, n_nodes), np.nan),
+                                   np.full((3, 3, n_nodes), np.nan), np.zeros((6, n_nodes)), lay.names)
     return TiedArchModel(p, structure, lay.rod_idx.copy(), lay.s.copy(), lay.tip_idx.copy(), lay.dev_rod.copy(),
                          lay.family.copy(), lay.mid_node, lay.quarter_nodes.copy(),
                          support_nodes=lay.support_nodes.copy())

@@ -293,6 +293,17 @@ class Structure:
         for m in self.members:
             _check_member(m, n)
 
+    @classmethod
+    def _checked(cls, positions, frames, members, fixed, support_positions, support_frames, loads,
+                 node_names=None) -> "Structure":
+        """``Structure(...)`` without the member checks of ``__post_init__``, for members the caller has
+        made of known kinds on existing nodes with distinct names (e.g. the tied arch's layout)."""
+        new = object.__new__(cls)
+        new.__dict__.update(positions=positions, frames=frames, members=members, fixed=fixed,
+                            support_positions=support_positions, support_frames=support_frames, loads=loads,
+                            node_names=node_names)
+        return new
+
     def _evolve(self, **changes) -> "Structure":
         """A copy with ``changes`` made, *without* the member checks of ``__post_init__``: for copies
         whose members are this structure's (validated when it was made), reordered, or replaced by

@@ -280,3 +280,35 @@ def test_state_read_of_cables_and_struts_is_the_groups_own(monkeypatch, no_numba
     t = Truss(nodes, 3e6, L * 0.97)
     N, _ = _axial_read(t, xa, xb)
     np.testing.assert_array_equal(N, t.axial_force(xa, xb))
+
+
+# ---------------------------------------------------------------- the tied arch's build
+@pytest.mark.parametrize("ea", [0.0, -1e6, float("nan"), float("inf"), (1e7, 0.0, 1e7, 1e7), (1e7, float("nan"), 1e7, 1e7)])
+def test_tied_arch_refuses_bad_cable_EA(ea):
+    from bendact_cli.design.tied_arch import build_tied_arch
+
+    p = TiedArchParams(4.0, 23.72e3, 3e7, 1e7, (1.0, 2.0, 3.0), (0.3, 0.4, 0.3), cable_EA=ea,
+                       cable_forces=(11678.0, 11678.0))
+    with pytest.raises(DesignError, match="cable EA must be positive") as exc:
+        build_tied_arch(p)
+    assert exc.value.key == "cables.EA"
+
+
+@pytest.mark.parametrize("ea", [1e7, (1e7, 2e7, 2e7, 1e7)])
+def test_tied_arch_structure_is_what_the_checked_constructor_makes(ea):
+    from bendact_cli.design.tied_arch import build_tied_arch
+    from bendact_cli.mechanics.structure import Structure
+
+    p = TiedArchParams(4.0, 23.72e3, 3e7, 1e7, (1.0, 2.0, 3.0), (0.3, 0.4, 0.3), cable_EA=ea,
+                       cable_forces=(11678.0, 11678.0), elements_per_segment=2)
+    s = build_tied_arch(p).structure
+    ref = Structure(s.positions, s.frames, s.members, s.fixed, s.support_positions, s.support_frames, s.loads,
+                    s.node_names)
+    from dataclasses import fields
+    for f in fields(Structure):
+        a, b = getattr(s, f.name), getattr(ref, f.name)
+        if isinstance(a, np.ndarray):
+            np.testing.assert_array_equal(a, b)
+        else:
+            assert a == b
+    np.testing.assert_array_equal(s.member("cables").group.EA, np.broadcast_to(np.asarray(ea, float), (4,)))
