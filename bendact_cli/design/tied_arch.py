@@ -55,6 +55,7 @@ Lean entry point for sweeps / GA: :func:`analyse_tied_arch`.
 from __future__ import annotations
 
 import functools
+import math
 import re
 import time
 from contextlib import nullcontext
@@ -369,13 +370,17 @@ def _validate(p: TiedArchParams):
     h = np.asarray(p.deviator_lengths, float)
     if s.ndim != 1 or s.size < 1 or h.shape != s.shape:
         raise DesignError("give one length per deviator position (at least one deviator)", key="deviators")
-    # (NaN compares False everywhere: the finiteness test first, or a NaN position passes every bound)
-    if not np.isfinite(s).all() or (s <= 0).any() or (s >= L).any():
+    # (the few positions and lengths as Python floats: the same IEEE comparisons and differences as the array
+    # expressions, without a ufunc call each; NaN compares False everywhere: the finiteness test first, or a
+    # NaN position passes every bound)
+    sl, hl = s.tolist(), h.tolist()
+    if not all(math.isfinite(v) and 0 < v < L for v in sl):
         raise DesignError(f"deviator positions must lie strictly inside the rod (0, {L:g}) m", key="deviators.positions")
-    if (s[1:] - s[:-1] <= 1e-9 * L).any():      # np.diff
+    gap = 1e-9 * L
+    if any(b - a <= gap for a, b in zip(sl[:-1], sl[1:])):      # np.diff
         raise DesignError("deviator positions must be strictly increasing (overlapping deviators)",
                           key="deviators.positions")
-    if not np.isfinite(h).all() or (h <= 0).any() or (h > 2.0 * L).any():
+    if not all(math.isfinite(v) and 0 < v <= 2.0 * L for v in hl):
         raise DesignError("deviator lengths must be positive and not longer than twice the rod", key="deviators.lengths")
     if p.deviator_joint not in ("pinned", "rigid"):
         raise DesignError(f"deviator_joint must be 'pinned' or 'rigid', got {p.deviator_joint!r}",
@@ -397,11 +402,13 @@ def _validate(p: TiedArchParams):
     if forces.size not in (nf, s.size + 1):
         raise DesignError(f"give {nf} cable family forces (T0, T1, ...) or {s.size + 1} per-cable forces",
                           key="activation.cable_forces")
-    if (forces < 0).any() or not np.isfinite(forces).all():
+    if not all(math.isfinite(v) and v >= 0 for v in forces.ravel().tolist()):
         raise DesignError("cable forces must be finite and >= 0 (a cable cannot push)", key="activation.cable_forces")
     if (p.perpendicular or p.rise_to_span is not None) and not p.per_cable:
-        sym_s = _allclose(s, L - s[::-1], rtol=0.0, atol=1e-9 * L)
-        sym_h = _allclose(h, h[::-1], rtol=1e-12, atol=0.0)
+        # (np.allclose's test |a - b| <= atol + rtol |b| on finite b, or a == b, element by element)
+        sym_s = all(abs(a - b) <= gap + 0.0 * abs(b) and math.isfinite(b) or a == b
+                    for a, b in zip(sl, [L - v for v in sl[::-1]]))
+        sym_h = all(abs(a - b) <= 0.0 + 1e-12 * abs(b) and math.isfinite(b) or a == b for a, b in zip(hl, hl[::-1]))
         if not (sym_s and sym_h):
             raise DesignError(f"the deviator layout is not symmetric: give {s.size + 1} per-cable forces (initial "
                               "guesses) to solve for perpendicular deviators / a rise-to-span target", key="deviators")

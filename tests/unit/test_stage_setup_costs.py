@@ -312,3 +312,38 @@ def test_tied_arch_structure_is_what_the_checked_constructor_makes(ea):
         else:
             assert a == b
     np.testing.assert_array_equal(s.member("cables").group.EA, np.broadcast_to(np.asarray(ea, float), (4,)))
+
+
+@pytest.mark.parametrize("pos, lengths, forces, key", [
+    ((1.0, float("nan"), 3.0), (0.3, 0.4, 0.3), (1e4, 1e4), "deviators.positions"),
+    ((0.0, 2.0, 3.0), (0.3, 0.4, 0.3), (1e4, 1e4), "deviators.positions"),
+    ((1.0, 2.0, 4.0), (0.3, 0.4, 0.3), (1e4, 1e4), "deviators.positions"),
+    ((1.0, 1.0 + 1e-10, 3.0), (0.3, 0.4, 0.3), (1e4, 1e4, 1e4, 1e4), "deviators.positions"),
+    ((1.0, 2.0, 3.0), (0.3, 0.0, 0.3), (1e4, 1e4), "deviators.lengths"),
+    ((1.0, 2.0, 3.0), (0.3, 8.0 + 1e-9, 0.3), (1e4, 1e4), "deviators.lengths"),
+    ((1.0, 2.0, 3.0), (0.3, float("inf"), 0.3), (1e4, 1e4), "deviators.lengths"),
+    ((1.0, 2.0, 3.0), (0.3, 0.4, 0.3), (1e4, -1.0), "activation.cable_forces"),
+    ((1.0, 2.0, 3.0), (0.3, 0.4, 0.3), (1e4, float("nan")), "activation.cable_forces"),
+    ((1.0, 2.0, 3.1), (0.3, 0.4, 0.3), (1e4, 1e4), "deviators"),          # not symmetric: per-cable forces
+    ((1.0, 2.0, 3.0), (0.3, 0.4, 0.3 + 1e-9), (1e4, 1e4), "deviators"),
+])
+def test_tied_arch_validation_names_the_key(pos, lengths, forces, key):
+    from bendact_cli.design.tied_arch import build_tied_arch
+
+    p = TiedArchParams(4.0, 23.72e3, 3e7, 1e7, pos, lengths, cable_EA=1e7, cable_forces=forces)
+    with pytest.raises(DesignError) as exc:
+        build_tied_arch(p)
+    assert exc.value.key == key
+
+
+@pytest.mark.parametrize("pos, lengths, forces", [
+    ((1.0, 2.0, 3.0), (0.3, 0.4, 0.3), (1e4, 1e4)),
+    ((1.0, 2.0, 3.0 + 1e-10), (0.3, 0.4, 0.3 * (1 + 1e-13)), (1e4, 1e4)),      # symmetric within tolerance
+    ((1.0, 2.5, 3.1), (0.3, 0.4, 0.2), (1e4, 1e4, 1e4, 1e4)),                   # per cable: no symmetry needed
+    ((0.5, 3.5), (8.0, 8.0), (1e4, 0.0)),                                       # twice the rod long, T1 = 0
+])
+def test_tied_arch_validation_accepts(pos, lengths, forces):
+    from bendact_cli.design.tied_arch import build_tied_arch
+
+    p = TiedArchParams(4.0, 23.72e3, 3e7, 1e7, pos, lengths, cable_EA=1e7, cable_forces=forces)
+    assert build_tied_arch(p).structure.n_nodes > 0
