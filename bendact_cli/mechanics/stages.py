@@ -558,7 +558,8 @@ def _prepare(structure: Structure, stage: Stage, si: int):
         if mb.kind != "cable":
             raise DesignError(f"only cables can be locked; {name!r} is a {mb.kind}", key=f"{key}.lock")
         g = mb.group
-        s = s.with_member(Member(mb.name, mb.kind, g.lock(x[:, g.nodes[0]], x[:, g.nodes[1]])))
+        # (the locked copy keeps the group's node array: replaced without re-checking its nodes)
+        s = _with_same_nodes(s, Member(mb.name, mb.kind, g.lock(x[:, g.nodes[0]], x[:, g.nodes[1]])))
     # ---- members added (stress free now)
     params: dict = {}
     for k, spec in enumerate(stage.add):
