@@ -7,7 +7,6 @@ still refused with the key named."""
 import numpy as np
 import pytest
 
-import bendact_cli.mechanics.model as model_mod
 from bendact_cli.design.loads import eurocode_cases
 from bendact_cli.design.tied_arch import TiedArchParams, analyse_tied_arch
 from bendact_cli.errors import DesignError
