@@ -473,7 +473,9 @@ _NODAL_K: dict = {}
 
 #: the ``Model._cache`` entries that depend on the element groups (their identities: a group's nodes and
 #: kind never change) and the node count only — not on the supports, loads or state
-_GROUP_ENTRIES = ("rotational", "active", "rod_chords", "scatter", "scatter_all", "assembly", "lc_of")
+_GROUP_ENTRIES = ("rotational", "active", "rod_chords", "scatter", "scatter_all", "assembly", "lc_of", "kmax")
+# ("lc_of": the characteristic lengths per initial geometry, keyed by the positions; "kmax": newton's
+# (groups, k_max, final) of these groups — final only when no group is a solver wrapper, else re-checked)
 #: (n_nodes, id(group), ...) -> (weak references to the groups, the cache dict of the latest Model of them)
 _GROUP_DATA: dict = {}
 _GROUP_DATA_SIZE = 8

@@ -346,3 +346,22 @@ def test_tied_arch_validation_accepts(pos, lengths, forces):
 
     p = TiedArchParams(4.0, 23.72e3, 3e7, 1e7, pos, lengths, cable_EA=1e7, cable_forces=forces)
     assert build_tied_arch(p).structure.n_nodes > 0
+
+
+def test_translation_stiffness_max_shared_between_models_of_the_same_groups_only():
+    from bendact_cli.mechanics.solvers.newton import _translation_stiffness_max
+
+    s, _ = _jacked_rod(8)
+    m1 = s.model()
+    k1 = _translation_stiffness_max(m1)
+    assert k1 == float(m1.nodal_stiffness()[:3].max())
+    m2 = s.with_loads(np.ones((6, s.n_nodes))).model(check=False)     # the same groups: the kept value
+    assert m2._cache["kmax"][0] == m1._cache["kmax"][0] and _translation_stiffness_max(m2) == k1
+    # a far stiffer strut (another group): its own k_max, not the shared one
+    post = s.member("post").group
+    from dataclasses import replace
+    s3 = s.with_member(Member("post", "strut", replace(post, EA=post.EA * 1e3)))
+    m3 = s3.model()
+    assert "kmax" not in m3._cache
+    k3 = _translation_stiffness_max(m3)
+    assert k3 == float(m3.nodal_stiffness()[:3].max()) and k3 > k1
