@@ -55,6 +55,7 @@ Lean entry point for sweeps / GA: :func:`analyse_tied_arch`.
 from __future__ import annotations
 
 import functools
+import math
 import re
 import time
 from contextlib import nullcontext
@@ -68,7 +69,7 @@ from bendact_cli.mechanics.model import BeamSection, Model
 from bendact_cli.mechanics.solvers.bordered import Combination, Perpendicular, RiseToSpan
 from bendact_cli.mechanics.solvers.newton import FD_STEP
 from bendact_cli.mechanics.stages import AddMember, Jack, Stage, StageState, Target, Unknown, run_stages
-from bendact_cli.mechanics.elements import _rod_kernel
+from bendact_cli.mechanics.elements import _axial_kernel, _rod_kernel
 from bendact_cli.mechanics.elements.beam_gem import BeamGEM
 from bendact_cli.mechanics.elements.cable import Cable
 from bendact_cli.mechanics.elements.truss import Truss
@@ -369,13 +370,17 @@ def _validate(p: TiedArchParams):
     h = np.asarray(p.deviator_lengths, float)
     if s.ndim != 1 or s.size < 1 or h.shape != s.shape:
         raise DesignError("give one length per deviator position (at least one deviator)", key="deviators")
-    # (NaN compares False everywhere: the finiteness test first, or a NaN position passes every bound)
-    if not np.isfinite(s).all() or (s <= 0).any() or (s >= L).any():
+    # (the few positions and lengths as Python floats: the same IEEE comparisons and differences as the array
+    # expressions, without a ufunc call each; NaN compares False everywhere: the finiteness test first, or a
+    # NaN position passes every bound)
+    sl, hl = s.tolist(), h.tolist()
+    if not all(math.isfinite(v) and 0 < v < L for v in sl):
         raise DesignError(f"deviator positions must lie strictly inside the rod (0, {L:g}) m", key="deviators.positions")
-    if (s[1:] - s[:-1] <= 1e-9 * L).any():      # np.diff
+    gap = 1e-9 * L
+    if any(b - a <= gap for a, b in zip(sl[:-1], sl[1:])):      # np.diff
         raise DesignError("deviator positions must be strictly increasing (overlapping deviators)",
                           key="deviators.positions")
-    if not np.isfinite(h).all() or (h <= 0).any() or (h > 2.0 * L).any():
+    if not all(math.isfinite(v) and 0 < v <= 2.0 * L for v in hl):
         raise DesignError("deviator lengths must be positive and not longer than twice the rod", key="deviators.lengths")
     if p.deviator_joint not in ("pinned", "rigid"):
         raise DesignError(f"deviator_joint must be 'pinned' or 'rigid', got {p.deviator_joint!r}",
@@ -397,11 +402,13 @@ def _validate(p: TiedArchParams):
     if forces.size not in (nf, s.size + 1):
         raise DesignError(f"give {nf} cable family forces (T0, T1, ...) or {s.size + 1} per-cable forces",
                           key="activation.cable_forces")
-    if (forces < 0).any() or not np.isfinite(forces).all():
+    if not all(math.isfinite(v) and v >= 0 for v in forces.ravel().tolist()):
         raise DesignError("cable forces must be finite and >= 0 (a cable cannot push)", key="activation.cable_forces")
     if (p.perpendicular or p.rise_to_span is not None) and not p.per_cable:
-        sym_s = _allclose(s, L - s[::-1], rtol=0.0, atol=1e-9 * L)
-        sym_h = _allclose(h, h[::-1], rtol=1e-12, atol=0.0)
+        # (np.allclose's test |a - b| <= atol + rtol |b| on finite b, or a == b, element by element)
+        sym_s = all(abs(a - b) <= gap + 0.0 * abs(b) and math.isfinite(b) or a == b
+                    for a, b in zip(sl, [L - v for v in sl[::-1]]))
+        sym_h = all(abs(a - b) <= 0.0 + 1e-12 * abs(b) and math.isfinite(b) or a == b for a, b in zip(hl, hl[::-1]))
         if not (sym_s and sym_h):
             raise DesignError(f"the deviator layout is not symmetric: give {s.size + 1} per-cable forces (initial "
                               "guesses) to solve for perpendicular deviators / a rise-to-span target", key="deviators")
@@ -558,17 +565,23 @@ def build_tied_arch(p: TiedArchParams) -> TiedArchModel:
         members.append(Member("deviators", "rod", g))
     else:
         members.append(Member("deviators", "strut", Truss.from_positions(dev_nodes, x, EA=dev_EA, name="deviators")))
-    cab_EA = np.broadcast_to(np.asarray(p.cable_EA, float), (n + 1,))
-    if np.any(cab_EA <= 0) or not np.all(np.isfinite(cab_EA)):
-        raise DesignError("cable EA must be positive", key="cables.EA")
+    cab_EA = p.cable_EA
+    if type(cab_EA) is float:      # (one EA, the usual case: checked as a number, broadcast by the Cable)
+        if not (cab_EA > 0 and cab_EA < np.inf):
+            raise DesignError("cable EA must be positive", key="cables.EA")
+    else:
+        cab_EA = np.broadcast_to(np.asarray(cab_EA, float), (n + 1,))
+        if np.any(cab_EA <= 0) or not np.all(np.isfinite(cab_EA)):
+            raise DesignError("cable EA must be positive", key="cables.EA")
     members.append(Member("cables", "cable", Cable.activated(lay.cable_elements.copy(), cab_EA, 0.0,
                                                              breaking_force=p.cable_breaking_force, name="cables")))
     if lay.mechanism:
         raise DesignError("the supports leave a rigid-body mechanism (a rotation about the pin): add a roller "
                           "away from the pin's vertical or a second pin", key="supports")
     n_nodes = x.shape[1]
-    structure = Structure(x, frames, tuple(members), lay.fixed.copy(), np.full((3, n_nodes), np.nan),
-                          np.full((3, 3, n_nodes), np.nan), np.zeros((6, n_nodes)), lay.names)
+    # (the members are of known kinds on the layout's nodes, distinct names: made without Structure's checks)
+    structure = Structure._checked(x, frames, tuple(members), lay.fixed.copy(), np.full((3, n_nodes), np.nan),
+                                   np.full((3, 3, n_nodes), np.nan), np.zeros((6, n_nodes)), lay.names)
     return TiedArchModel(p, structure, lay.rod_idx.copy(), lay.s.copy(), lay.tip_idx.copy(), lay.dev_rod.copy(),
                          lay.family.copy(), lay.mid_node, lay.quarter_nodes.copy(),
                          support_nodes=lay.support_nodes.copy())
@@ -729,11 +742,14 @@ def activation_stages(am: TiedArchModel, opts: NewtonOptions = NewtonOptions()) 
     opt = opts.stage_options(False)
     # an unknown family without a given force starts from T0 (a slack inner cable leaves the tips loose)
     guess = np.where(forces > 0, forces, forces[0])
-    jacks = tuple(Jack("cables", forces[k], _family(am, k)) for k in range(nf))
+    # (each family's cable indices once: the jacks and the unknowns of a family share the index array, which
+    # the stages only read)
+    family = [_family(am, k) for k in range(nf)]
+    jacks = tuple(Jack("cables", forces[k], family[k]) for k in range(nf))
     if _one_stage_activation(p):
         rts = RiseToSpan(int(am.rod_nodes[0]), int(am.rod_nodes[-1]), int(am.mid_node))
         return [Stage("activation", jack=jacks, targets=(Target(rts, float(p.rise_to_span)),) + tuple(targets),
-                      unknowns=tuple(Unknown("cables", "force", _family(am, k), guess=float(guess[k]))
+                      unknowns=tuple(Unknown("cables", "force", family[k], guess=float(guess[k]))
                                      for k in [0] + unknown),
                       options={**opt, "initial_step": 1.0}, initial_state=_sine_start(am))]
     init = None
@@ -742,7 +758,7 @@ def activation_stages(am: TiedArchModel, opts: NewtonOptions = NewtonOptions()) 
         opt = {**opt, "initial_step": 1.0}
     stages = [Stage("activation", jack=jacks,
                     targets=tuple(targets),
-                    unknowns=tuple(Unknown("cables", "force", _family(am, k), guess=float(guess[k])) for k in unknown),
+                    unknowns=tuple(Unknown("cables", "force", family[k], guess=float(guess[k])) for k in unknown),
                     options=opt, initial_state=init)]
     if p.rise_to_span is not None:
         rts = RiseToSpan(int(am.rod_nodes[0]), int(am.rod_nodes[-1]), int(am.mid_node))
@@ -782,6 +798,9 @@ def load_case_stage(am: TiedArchModel, name: str, loads: np.ndarray, opts: Newto
     if name in _ACTIVATION + ("erected",):
         raise DesignError(f"load case name {name!r} is the name of a stage of the arch (activation, rise_to_span, "
                           "erected): rename the case", key=f"load_cases.{name}")
+    if type(removed_cables) in (tuple, list) and not removed_cables:     # (none removed: nothing to check)
+        return Stage(name, loads=np.asarray(loads, float), remove=(), start_from=start_from,
+                     options=opts.stage_options(True))
     removed = np.asarray(removed_cables, int).reshape(-1)
     nc = am.cable_family.size
     if np.any(removed < 0) or np.any(removed >= nc):
@@ -974,6 +993,29 @@ def _deviator_cosines(am: TiedArchModel, x, R) -> np.ndarray:
     return np.einsum("in,in->n", d, R[:, 0].take(r, axis=1))
 
 
+def _axial_read(group, xa, xb):
+    """(N (n_el,) [N], taut (n_el,) bool) of a Cable or Truss group at the element states xa, xb (3, n_el):
+    with the compiled axial loop, one pass of it without the tangent and without the group's state memo
+    (a state read is not followed by a tangent at that state: the memo's keys, read-only flags and the
+    tangent the memoised pass adds are not needed; the loop computes N before and independently of the
+    tangent, so these are the numbers ``axial_force`` / ``is_slack`` return); otherwise the group's own
+    evaluation."""
+    fn = _axial_kernel.kernel()
+    kind = type(group)
+    if fn is None or xa.shape[1] != group.n_elements or kind not in (Cable, Truss):
+        if kind is Cable:
+            _, _, N, taut, _, _ = group._evaluate(xa, xb, False)
+            return N, taut
+        return group._evaluate(xa, xb, False)[2], None
+    if kind is Cable:
+        mode, L0, T = group._kernel_data(group._reference())
+        _, _, N, taut, _, _ = _axial_kernel.axial_state(xa, xb, mode, group.EA, L0, T, group.slack_tangent_fraction,
+                                                        False, fn)
+        return N, taut
+    _, _, N, taut, _, _ = _axial_kernel.axial_state(xa, xb, None, group.EA, group.rest_length, None, 0.0, False, fn)
+    return N, None
+
+
 def state_of(am: TiedArchModel, state: StageState, name: str | None = None, removed_cables=()) -> ArchState:
     """The :class:`ArchState` of a converged stage (its structure's members "rod", "deviators", "cables",
     "added_struts", "added_cables"); ``removed_cables``: cable indices the stage removed (reported slack
@@ -998,8 +1040,8 @@ def state_of(am: TiedArchModel, state: StageState, name: str | None = None, remo
     cn = cables.nodes
     cxa, cxb = x.take(cn[0], axis=1), x.take(cn[1], axis=1)
     if cables.n_elements:
-        # Cable.axial_force and Cable.is_slack from one evaluation (one memo key of the state, not two)
-        _, _, c_N, c_taut, _, _ = cables.group._evaluate(cxa, cxb, False)
+        # Cable.axial_force and Cable.is_slack from one evaluation
+        c_N, c_taut = _axial_read(cables.group, cxa, cxb)
         c_force, c_slack = c_N.copy(), ~cables.group.force_mode & ~c_taut
     else:
         c_force, c_slack = np.zeros(0), np.zeros(0, bool)
@@ -1030,7 +1072,7 @@ def state_of(am: TiedArchModel, state: StageState, name: str | None = None, remo
     if not dn.shape[1]:
         dev_force = np.zeros(0)
     elif dev.kind == "strut":      # (member_axial_force's call of a strut, without its frame gathers)
-        dev_force = dev.group.axial_force(x.take(dn[0], axis=1), x.take(dn[1], axis=1))
+        dev_force = _axial_read(dev.group, x.take(dn[0], axis=1), x.take(dn[1], axis=1))[0].copy()
     else:
         dev_force = member_axial_force(dev, x, R)
     return ArchState(name=name or state.name, x=x, frames=R, cable_forces=cf, cable_slack=slack,

@@ -336,7 +336,7 @@ class Model:
         n = self.n_nodes
         total = np.zeros(6 * n)
         for g, idx in self._active():
-            total += np.bincount(idx.ravel(), weights=_group_nodal_stiffness(g).ravel(), minlength=6 * n)
+            total += _group_assembled_stiffness(g, idx, n)
         return total.reshape(6, n)
 
     def curve_length(self, x) -> float:
@@ -357,26 +357,44 @@ class Model:
         """Mean element chord of the initial geometry [m] (scales moments to forces in norms)."""
         lc = self._cache.get("lc")
         if lc is None:
-            # the chords of all groups in one gather (the groups' order: the same lengths, the same mean);
-            # the compiled chord loop sums d·d as einsum("in,in->n") does, and np.mean is the pairwise
-            # sum (np.add.reduce) over the count: the same numbers at a fifth of the calls (every stage
-            # and path makes a new Model, so this runs once per solve)
-            nodes = [nd for nd in (np.asarray(g.nodes) for g in self.groups) if nd.shape[1]]
-            if nodes:
-                nd = nodes[0] if len(nodes) == 1 else np.concatenate(nodes, axis=1)
-                k = _kk.kernels()
-                if k is not None:
-                    lengths = np.empty(nd.shape[1])
-                    k.chords(np.ascontiguousarray(self.positions), np.ascontiguousarray(nd[0], dtype=np.intp),
-                             np.ascontiguousarray(nd[1], dtype=np.intp), lengths)
-                else:
-                    d = self.positions.take(nd[1], axis=1) - self.positions.take(nd[0], axis=1)
-                    lengths = np.sqrt(np.einsum("in,in->n", d, d))
-                lc = float(np.add.reduce(lengths)) / lengths.size
-            else:
-                lc = 1.0
-            lc = lc if lc > 0 else 1.0
+            # (kept per initial geometry beside the group-only entries: the load cases of a staged analysis
+            # start from one state on the same groups; keyed by the positions' bytes, which fix the chords)
+            by_geometry = self._cache.get("lc_of")
+            if by_geometry is None:
+                by_geometry = self._cache["lc_of"] = {}
+            key = self.positions.tobytes()
+            lc = by_geometry.get(key)
+            if lc is not None:
+                self._cache["lc"] = lc
+                return lc
+            lc = self._chord_mean()
+            if len(by_geometry) >= 4:
+                by_geometry.clear()
+            by_geometry[key] = lc
             self._cache["lc"] = lc
+        return lc
+
+    def _chord_mean(self) -> float:
+        """Mean element chord [m] of the initial geometry (:meth:`characteristic_length`), computed."""
+        # the chords of all groups in one gather (the groups' order: the same lengths, the same mean);
+        # the compiled chord loop sums d·d as einsum("in,in->n") does, and np.mean is the pairwise
+        # sum (np.add.reduce) over the count: the same numbers at a fifth of the calls (every stage
+        # and path makes a new Model, so this runs once per solve)
+        nodes = [nd for nd in (np.asarray(g.nodes) for g in self.groups) if nd.shape[1]]
+        if nodes:
+            nd = nodes[0] if len(nodes) == 1 else np.concatenate(nodes, axis=1)
+            k = _kk.kernels()
+            if k is not None:
+                lengths = np.empty(nd.shape[1])
+                k.chords(np.ascontiguousarray(self.positions), np.ascontiguousarray(nd[0], dtype=np.intp),
+                         np.ascontiguousarray(nd[1], dtype=np.intp), lengths)
+            else:
+                d = self.positions.take(nd[1], axis=1) - self.positions.take(nd[0], axis=1)
+                lengths = np.sqrt(np.einsum("in,in->n", d, d))
+            lc = float(np.add.reduce(lengths)) / lengths.size
+        else:
+            lc = 1.0
+        lc = lc if lc > 0 else 1.0
         return lc
 
     # ------------------------------------------------------------------ prescribed states
@@ -449,12 +467,15 @@ class Model:
 _SCATTER: dict = {}
 _SCATTER_SIZE = 256
 
-#: id(group) -> (weak reference to the group, its element stiffness estimates (12, n_el)) of frozen groups
+#: id(group) -> (weak reference to the group, its element stiffness estimates (12, n_el), {n_nodes: (the
+#: assembly indices, the estimates scattered onto the (6 n_nodes,) nodal array)}) of frozen groups
 _NODAL_K: dict = {}
 
 #: the ``Model._cache`` entries that depend on the element groups (their identities: a group's nodes and
 #: kind never change) and the node count only — not on the supports, loads or state
-_GROUP_ENTRIES = ("rotational", "active", "rod_chords", "scatter", "scatter_all", "assembly")
+_GROUP_ENTRIES = ("rotational", "active", "rod_chords", "scatter", "scatter_all", "assembly", "lc_of", "kmax")
+# ("lc_of": the characteristic lengths per initial geometry, keyed by the positions; "kmax": newton's
+# (groups, k_max, final) of these groups — final only when no group is a solver wrapper, else re-checked)
 #: (n_nodes, id(group), ...) -> (weak references to the groups, the cache dict of the latest Model of them)
 _GROUP_DATA: dict = {}
 _GROUP_DATA_SIZE = 8
@@ -492,6 +513,27 @@ def _share_group_data(model: "Model") -> "Model":
     return model
 
 
+def _group_assembled_stiffness(g, idx, n: int) -> np.ndarray:
+    """The group's element estimates scattered onto the (6 n,) nodal array (``np.bincount`` over its
+    assembly indices ``idx`` (12, n_el)), kept beside the estimates of a frozen group (see
+    :func:`_group_nodal_stiffness`) for the node count ``n`` and the index array it was made with (the
+    scatter indices are per topology: the Models of a staged analysis share them): a new stage's Model of
+    mostly the same groups (the rod, the deviators) then adds the kept sums, the same numbers in the same
+    order. Anything else is scattered at every call."""
+    k = _group_nodal_stiffness(g)
+    hit = _NODAL_K.get(id(g))
+    if hit is None or hit[0]() is not g or hit[1] is not k:   # (not kept: a group evaluated at every call)
+        return np.bincount(idx.ravel(), weights=k.ravel(), minlength=6 * n)
+    kept = hit[2]
+    entry = kept.get(n)
+    if entry is not None and entry[0] is idx:
+        return entry[1]
+    total = np.bincount(idx.ravel(), weights=k.ravel(), minlength=6 * n)
+    total.flags.writeable = False       # (shared: added to a new array, never written)
+    kept[n] = (idx, total)              # (holds idx: its id stays unique while kept)
+    return total
+
+
 def _group_nodal_stiffness(g) -> np.ndarray:
     """``g.nodal_stiffness()`` (12, n_el) as floats, kept for groups that are instances of frozen
     dataclasses (BeamGEM, Cable, Truss: their data are replaced only by making a new group —
@@ -513,7 +555,7 @@ def _group_nodal_stiffness(g) -> np.ndarray:
             del _NODAL_K[key]
 
     try:
-        _NODAL_K[key] = (weakref.ref(g, forget), k)
+        _NODAL_K[key] = (weakref.ref(g, forget), k, {})
     except TypeError:          # (a group without weak-reference support: not kept)
         pass
     return k

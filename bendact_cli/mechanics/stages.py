@@ -317,6 +317,13 @@ def member_states(structure: Structure, x=None, frames=None) -> dict:
 # ====================================================================== stage preparation
 def _elements(member: Member, elements, where):
     n = member.n_elements
+    if type(elements) is np.ndarray and elements.ndim == 1 and elements.dtype == np.intp:
+        # (an index array as the design code makes them, e.g. np.flatnonzero: what np.atleast_1d(np.asarray(
+        # elements, int)) returns for it, the same object, and its bounds by the reductions min / max run)
+        idx = elements
+        if idx.size and (np.minimum.reduce(idx) < 0 or np.maximum.reduce(idx) >= n):
+            raise DesignError(f"element index out of range 0..{n - 1} of member {member.name!r}", key=where)
+        return idx
     idx = np.arange(n) if elements is None else np.atleast_1d(np.asarray(elements, int))
     if idx.size and (idx.min() < 0 or idx.max() >= n):
         raise DesignError(f"element index out of range 0..{n - 1} of member {member.name!r}", key=where)
@@ -606,7 +613,8 @@ def _prepare(structure: Structure, stage: Stage, si: int):
         if mb.kind != "cable":
             raise DesignError(f"only cables can be locked; {name!r} is a {mb.kind}", key=f"{key}.lock")
         g = mb.group
-        s = s.with_member(Member(mb.name, mb.kind, g.lock(x[:, g.nodes[0]], x[:, g.nodes[1]])))
+        # (the locked copy keeps the group's node array: replaced without re-checking its nodes)
+        s = _with_same_nodes(s, Member(mb.name, mb.kind, g.lock(x[:, g.nodes[0]], x[:, g.nodes[1]])))
     # ---- members added (stress free now)
     params: dict = {}
     for k, spec in enumerate(stage.add):
@@ -630,7 +638,15 @@ def _prepare(structure: Structure, stage: Stage, si: int):
         idx = _elements(mb, jk.elements, where)
         ps = _param_state(params, mb, x)
         ps.to_force_mode(idx, x)
-        force = np.broadcast_to(np.asarray(jk.force, float), idx.shape)
+        force = jk.force
+        if type(force) in (float, np.float64):
+            # (one force for the elements: the scalar assigned, as its broadcast would be; NaN passes here as
+            # it passes the array test below)
+            if force < 0:
+                raise DesignError("a cable cannot push: jack forces must be >= 0", key=f"{where}.force")
+            ps.f1[idx] = float(force)
+            continue
+        force = np.broadcast_to(np.asarray(force, float), idx.shape)
         if (force < 0).any():
             raise DesignError("a cable cannot push: jack forces must be >= 0", key=f"{where}.force")
         ps.f1[idx] = force
@@ -660,7 +676,10 @@ def _prepare(structure: Structure, stage: Stage, si: int):
         if uk.kind not in ("force", "length"):
             raise DesignError(f"unknown kind must be 'force' or 'length', got {uk.kind!r}", key=f"{where}.kind")
         idx = _elements(mb, uk.elements, where)
-        w = np.broadcast_to(np.asarray(uk.weights, float), idx.shape).copy()
+        wk = uk.weights
+        # (a scalar weight: a new (k,) array of it, what the broadcast's copy makes)
+        w = (np.full(idx.shape, float(wk)) if type(wk) in (float, int, np.float64) else
+             np.broadcast_to(np.asarray(wk, float), idx.shape).copy())
         ps = _param_state(params, mb, x)
         if uk.kind == "force":
             ps.to_force_mode(idx, x)
@@ -818,6 +837,19 @@ def _name_mechanism(model, x, F, structure: Structure, si: int):
                           "DoFs, make a joint rigid or add a member", key=f"stages[{si}]") from None
 
 
+def _with_same_nodes(structure: Structure, member: Member) -> Structure:
+    """``structure.with_member(member)`` for a member that replaces the member of its name on the same node
+    array (the same object: a parametric member's wrapper or its group at the stage end, copies of the group
+    at the stage start): its nodes were checked when that member was; otherwise with_member (checked)."""
+    ms = structure.members
+    for i, m in enumerate(ms):
+        if m.name == member.name:
+            if member.group.nodes is m.group.nodes:
+                return structure._evolve(members=ms[:i] + (member,) + ms[i + 1:])
+            break
+    return structure.with_member(member)
+
+
 def run_stages(structure: Structure, stages, *, on_step: Callable | None = None) -> StagedResult:
     """Run ``stages`` (sequence of :class:`Stage`) from ``structure``'s state.
 
@@ -852,7 +884,7 @@ def run_stages(structure: Structure, stages, *, on_step: Callable | None = None)
         wrapped = s0
         for name, ps in params.items():
             ps.wrapper.update(ps.group_at(0.0, mu0))
-            wrapped = wrapped.with_member(Member(name, ps.member.kind, ps.wrapper))
+            wrapped = _with_same_nodes(wrapped, Member(name, ps.member.kind, ps.wrapper))
         # the first stage's Model checks the input structure (frames are rotations, ...); later stages
         # start from solver states (or an initial_state checked above) on members checked as changed
         model = wrapped.model(check=si == 0)
@@ -926,7 +958,7 @@ def run_stages(structure: Structure, stages, *, on_step: Callable | None = None)
                 raise DesignError(f"stage {stage.name!r}: the targets need a negative force "
                                   f"{g_end.prescribed_force[k] / 1e3:.4g} kN in cable {name}[{k}]: a cable would "
                                   "have to push", key=f"stages[{si}].targets")
-            done = done.with_member(Member(name, ps.member.kind, g_end))
+            done = _with_same_nodes(done, Member(name, ps.member.kind, g_end))
         done = done._evolve(members=tuple(done.member(nm) for nm in names))   # the stage's member order
         reactions = np.asarray(res.reactions, float)   # at the end values of the parametric members
         states.append(StageState(stage.name, done, reactions, loads1.copy(), _LazyMembers(done),

@@ -70,17 +70,21 @@ class Cable:
         object.__setattr__(self, "nodes", nodes)
         for name in ("EA", "prescribed_force", "rest_length", "breaking_force"):
             object.__setattr__(self, name, _element_values(getattr(self, name), n))
-        force_mode = np.isfinite(self.prescribed_force)
-        length_mode = np.isfinite(self.rest_length)
-        if np.any(force_mode == length_mode):
-            bad = int(np.flatnonzero(force_mode == length_mode)[0])
+        # (the checks as masks over all elements, with ndarray methods: the same tests as on the selected
+        # elements, without the gathers and np.any's dispatch; comparisons with NaN are False)
+        pf, L0 = self.prescribed_force, self.rest_length
+        force_mode = np.isfinite(pf)
+        length_mode = np.isfinite(L0)
+        clash = force_mode == length_mode
+        if clash.any():
+            bad = int(np.flatnonzero(clash)[0])
             raise DesignError("each cable needs exactly one of a prescribed force or an unstressed length",
                               key=f"{self.name}[{bad}]")
-        if np.any(self.prescribed_force[force_mode] < 0.0):
-            bad = int(np.flatnonzero(force_mode & (self.prescribed_force < 0))[0])
-            raise DesignError(f"a cable cannot push: prescribed force {self.prescribed_force[bad]:.6g} N < 0",
+        if (force_mode & (pf < 0.0)).any():
+            bad = int(np.flatnonzero(force_mode & (pf < 0))[0])
+            raise DesignError(f"a cable cannot push: prescribed force {pf[bad]:.6g} N < 0",
                               key=f"{self.name}[{bad}]")
-        if np.any(self.rest_length[length_mode] <= 0.0) or np.any(self.EA <= 0.0):
+        if (length_mode & (L0 <= 0.0)).any() or (self.EA <= 0.0).any():
             raise DesignError("cable EA and unstressed lengths must be positive", key=self.name)
         object.__setattr__(self, "_memo", [None])
         object.__setattr__(self, "_modes", [None])
@@ -159,9 +163,21 @@ class Cable:
         while the reference arrays are the same objects."""
         hit = _memo.recall(self._modes, ref, ())
         if hit is None:
-            fm = np.isfinite(self.prescribed_force)
-            hit = (np.where(fm, _ak.JACK, _ak.TIE).astype(np.int64), np.where(fm, 1.0, self.rest_length),
-                   np.where(fm, self.prescribed_force, 0.0))
+            pf = self.prescribed_force
+            fm = np.isfinite(pf)
+            n = fm.shape[0]
+            if fm.all():
+                # all jacks (an activation: a new group at every Newton iterate): the modes and L0 = 1 of
+                # this size kept (the same values np.where makes), T = the forces (np.where's copy of them)
+                uniform = _uniform_modes(n)
+                hit = (uniform[0], uniform[1], pf.copy())
+            elif not fm.any():
+                # all locked (length mode): TIE and T = 0 kept, L0 the unstressed lengths (copied)
+                uniform = _uniform_modes(n)
+                hit = (uniform[2], self.rest_length.copy(), uniform[3])
+            else:
+                hit = (np.where(fm, _ak.JACK, _ak.TIE).astype(np.int64), np.where(fm, 1.0, self.rest_length),
+                       np.where(fm, pf, 0.0))
             # kept writable (unlike _memo.store's payloads): private inputs of the compiled loops, never
             # handed out or written, and with the struts' writable arrays one compiled variant of each
             # loop serves both (a read-only array is another numba type: another compilation)
@@ -241,6 +257,21 @@ class Cable:
     def utilisation(self, xa, xb) -> np.ndarray:
         """N / breaking force (n_el,) [-] (NaN where the breaking force is unknown)."""
         return self.axial_force(xa, xb) / self.breaking_force
+
+
+#: n_el -> (JACK modes (n_el,) int64, ones (n_el,), TIE modes, zeros): the kernel data of cables all in one
+#: mode (:meth:`Cable._kernel_data`), shared by every such cable of that size — writable but never written
+#: (private inputs of the compiled loops: a read-only array would be another numba type)
+_UNIFORM: dict = {}
+
+
+def _uniform_modes(n: int) -> tuple:
+    hit = _UNIFORM.get(n)
+    if hit is None:
+        if len(_UNIFORM) >= 64:
+            _UNIFORM.pop(next(iter(_UNIFORM)), None)
+        hit = _UNIFORM[n] = (np.full(n, _ak.JACK, np.int64), np.ones(n), np.full(n, _ak.TIE, np.int64), np.zeros(n))
+    return hit
 
 
 _assembly_kernel.register(Cable, _assembly_kernel.AXIAL, Cable._assembly_args)
