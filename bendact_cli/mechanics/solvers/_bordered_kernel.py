@@ -111,18 +111,7 @@ def _block_solve_loop(vals, gather, src, dst, perm, identity, kl, ku, ldab,
     dims[4] = 0
     _gbtrf(dims[0:].ctypes, dims[0:].ctypes, dims[1:].ctypes, dims[2:].ctypes, ab.ctypes, dims[3:].ctypes,
            ipiv.ctypes, dims[4:].ctypes)
-    drow = kl + ku
-    lo = abs(ab[0, drow])
-    hi = lo
-    nan = lo != lo
-    for i in range(1, nf):
-        a = abs(ab[i, drow])
-        if a != a:
-            nan = True
-        elif a < lo:
-            lo = a
-        elif a > hi:
-            hi = a
+    lo, hi, nan = _pivot_range(ab, kl + ku, nf)
     if not nan and (lo <= 1e-13 * hi or lo <= ratio * hi):
         return K_SINGULAR, 0.0, 0.0, sol, Ss, Gs, cs, alpha
     # ---- K [y Z] = [r Ss] (columns in P's numbering)
@@ -255,18 +244,7 @@ def _band_factor_loop(vals, gather, src, dst, nf, kl, ku, ldab):  # pragma: no c
            ipiv.ctypes, dims[4:].ctypes)
     for i in range(nf):
         ipiv[i] -= 1
-    drow = kl + ku
-    lo = abs(ab[0, drow])
-    hi = lo
-    nan = lo != lo
-    for i in range(1, nf):
-        a = abs(ab[i, drow])
-        if a != a:
-            nan = True
-        elif a < lo:
-            lo = a
-        elif a > hi:
-            hi = a
+    lo, hi, nan = _pivot_range(ab, kl + ku, nf)
     return True, ab, ipiv, lo, hi, nan
 
 
@@ -296,6 +274,23 @@ def _force_sensitivity_loop(x, nodes, w_all, gi_force, size):  # pragma: no cove
 
 #: kinds of the targets of :func:`_targets_loop`
 RISE_TO_SPAN, PERPENDICULAR, COMBINATION = 0, 1, 2
+
+
+def _pivot_range(ab, drow, nf):  # pragma: no cover - compiled (inlined by the callers)
+    """(lo, hi, nan) of the band LU's pivots |U_ii| (row ``drow`` of ab, nf of them): the smallest, the
+    largest and whether one is NaN (band_factor's np.min / np.max, with NaN flagged instead of spread)."""
+    lo = abs(ab[0, drow])
+    hi = lo
+    nan = lo != lo
+    for i in range(1, nf):
+        a = abs(ab[i, drow])
+        if a != a:
+            nan = True
+        elif a < lo:
+            lo = a
+        elif a > hi:
+            hi = a
+    return lo, hi, nan
 
 
 def _add_entry(idx, acc, cnt, i, v, sign):  # pragma: no cover - compiled (inlined by the caller's loop)
@@ -401,14 +396,16 @@ def _build():
     _gbtrs = types.ExternalFunction("bendact_bk_dgbtrs", types.void(cp, ip, ip, ip, ip, dp, ip, ip, dp, ip, ip))
     _getrf = types.ExternalFunction("bendact_bk_dgetrf", types.void(ip, ip, dp, ip, ip, ip))
     _getrs = types.ExternalFunction("bendact_bk_dgetrs", types.void(cp, ip, ip, dp, ip, ip, dp, ip, ip))
-    global _add_entry   # (the compiled helper, read as a global when _targets_loop is compiled)
+    global _add_entry, _pivot_range   # (the compiled helpers, read as globals when the loops are compiled)
     _add_entry = njit(_add_entry_py)
+    _pivot_range = njit(_pivot_range_py)
     return SimpleNamespace(block_solve=njit(_block_solve_loop), force_sensitivity=njit(_force_sensitivity_loop),
                            band_factor=njit(_band_factor_loop), targets=njit(_targets_loop))
 
 
 _gbtrf = _gbtrs = _getrf = _getrs = None
 _add_entry_py = _add_entry   # (the Python function; ``_add_entry`` becomes its compiled twin in _build)
+_pivot_range_py = _pivot_range
 
 #: the compiled loop, or None (numba missing, ``BENDACT_NO_NUMBA=1``, or the build failed)
 kernels = LazyKernel(_build)
