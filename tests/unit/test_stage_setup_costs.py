@@ -4,6 +4,9 @@ assembled nodal stiffness, the trusted member replacement of run_stages and the 
 checks. Each gives what the long way gives, a changed input is not served from a cache, and bad input is
 still refused with the key named."""
 
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -11,22 +14,11 @@ from bendact_cli.design.loads import eurocode_cases
 from bendact_cli.design.tied_arch import TiedArchParams, analyse_tied_arch
 from bendact_cli.errors import DesignError
 from bendact_cli.mechanics.elements.cable import Cable
-from bendact_cli.mechanics.model import BeamSection
 from bendact_cli.mechanics.stages import Jack, Stage, Unknown, _elements, _with_same_nodes, run_stages
 from bendact_cli.mechanics.structure import Member, StructureBuilder
 
-
-def _jacked_rod(n_el=12, span=3.0):
-    sec = BeamSection(EA=3e7, GA2=5e6, GA3=5e6, GJ=2e4, EI2=2.4e4, EI3=2.4e4)
-    b = StructureBuilder()
-    xs = np.linspace(0.0, span, n_el + 1)
-    rod = b.add_nodes(np.vstack([xs, np.zeros(n_el + 1), np.zeros(n_el + 1)]))
-    tip = b.add_nodes(np.array([span / 2, -0.1 * span, 0.0]))
-    b.rod("rod", np.vstack([rod[:-1], rod[1:]]), sec)
-    b.struts("post", np.array([[rod[n_el // 2]], [tip[0]]]), 3e9)
-    b.cables("ties", np.array([[rod[0], tip[0]], [tip[0], rod[-1]]]), 5e6, force=0.0)
-    b.hold(rod[0], ["ux", "uy"]).hold(rod[-1], ["uy"])
-    return b.build().planar(), rod
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from test_stage_reuse import _jacked_rod  # noqa: E402  (the same jacked rod as the sharing tests)
 
 
 def _mean_chord(model):
