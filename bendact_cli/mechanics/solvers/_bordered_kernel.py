@@ -68,21 +68,9 @@ def _block_solve_loop(vals, gather, src, dst, perm, identity, kl, ku, ldab,
     alpha = np.empty(m)
     beta = np.empty(m)
     for j in range(m):
-        s = 0.0
-        for i in range(nf):
-            a = abs(S[i, j])
-            if a != a or a > s:
-                s = a
-                if a != a:
-                    break
+        s = _abs_max(S[:, j])
         alpha[j] = kmax / (s if (s != s or s > 1e-300) else 1e-300)
-        g = 0.0
-        for i in range(nf):
-            a = abs(G[j, i])
-            if a != a or a > g:
-                g = a
-                if a != a:
-                    break
+        g = _abs_max(G[j, :])
         beta[j] = kmax / (g if (g != g or g > 1e-300) else 1e-300)
     Ss = np.empty((nf, m))
     Gs = np.empty((m, nf))
@@ -276,6 +264,18 @@ def _force_sensitivity_loop(x, nodes, w_all, gi_force, size):  # pragma: no cove
 RISE_TO_SPAN, PERPENDICULAR, COMBINATION = 0, 1, 2
 
 
+def _abs_max(v):  # pragma: no cover - compiled (inlined by the callers)
+    """max |v_i| of a 1-D view, 0 when empty, NaN as soon as one is NaN (ndarray.max's propagation)."""
+    s = 0.0
+    for i in range(v.shape[0]):
+        a = abs(v[i])
+        if a != a or a > s:
+            s = a
+            if a != a:
+                break
+    return s
+
+
 def _pivot_range(ab, drow, nf):  # pragma: no cover - compiled (inlined by the callers)
     """(lo, hi, nan) of the band LU's pivots |U_ii| (row ``drow`` of ab, nf of them): the smallest, the
     largest and whether one is NaN (band_factor's np.min / np.max, with NaN flagged instead of spread)."""
@@ -396,9 +396,10 @@ def _build():
     _gbtrs = types.ExternalFunction("bendact_bk_dgbtrs", types.void(cp, ip, ip, ip, ip, dp, ip, ip, dp, ip, ip))
     _getrf = types.ExternalFunction("bendact_bk_dgetrf", types.void(ip, ip, dp, ip, ip, ip))
     _getrs = types.ExternalFunction("bendact_bk_dgetrs", types.void(cp, ip, ip, dp, ip, ip, dp, ip, ip))
-    global _add_entry, _pivot_range   # (the compiled helpers, read as globals when the loops are compiled)
+    global _add_entry, _pivot_range, _abs_max   # (the compiled helpers, read as globals when the loops are compiled)
     _add_entry = njit(_add_entry_py)
     _pivot_range = njit(_pivot_range_py)
+    _abs_max = njit(_abs_max_py)
     return SimpleNamespace(block_solve=njit(_block_solve_loop), force_sensitivity=njit(_force_sensitivity_loop),
                            band_factor=njit(_band_factor_loop), targets=njit(_targets_loop))
 
@@ -406,6 +407,7 @@ def _build():
 _gbtrf = _gbtrs = _getrf = _getrs = None
 _add_entry_py = _add_entry   # (the Python function; ``_add_entry`` becomes its compiled twin in _build)
 _pivot_range_py = _pivot_range
+_abs_max_py = _abs_max
 
 #: the compiled loop, or None (numba missing, ``BENDACT_NO_NUMBA=1``, or the build failed)
 kernels = LazyKernel(_build)
