@@ -518,12 +518,13 @@ def test_watched_start_keeps_the_band_lu(monkeypatch):
 
     monkeypatch.setattr(banded.BandLU, "solve", counted)
     # (the plain Newton steps' compiled loop runs the band LU itself: its band solves counted too)
-    loop, band_arg = bordered._pk.loop, bordered._pk.LOOP_ARGS.index("band") - 1
+    pk = bordered._pk
+    loop, ia_arg = pk.loop, pk.LOOP_ARGS.index("ia") - 1
 
     def counted_loop(ns, *args):
         out = loop(ns, *args)
-        if args[band_arg]:
-            calls.extend([None] * out[16])   # (n_incr: the solved iterations)
+        if args[ia_arg][pk.LOOP_INTS.index("band")]:
+            calls.extend([None] * int(out[0][pk.OUT_INTS.index("n_incr")]))   # (the solved iterations)
         return out
 
     monkeypatch.setattr(bordered._pk, "loop", counted_loop)

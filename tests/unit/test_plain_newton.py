@@ -246,9 +246,11 @@ def test_plain_newton_handoff(monkeypatch, name, make, kw):
 
     def no_bound(ns, *args):   # (no max-norm bound: the loop hands over at its first iteration past 0)
         args = list(args)
-        args[pk.LOOP_ARGS.index("has_lb0") - 1] = False
+        ia = args[pk.LOOP_ARGS.index("ia") - 1].copy()
+        ia[pk.LOOP_INTS.index("has_lb0")] = 0
+        args[pk.LOOP_ARGS.index("ia") - 1] = ia
         out = loop(ns, *args)
-        kinds.append(out[0])
+        kinds.append(int(out[0][pk.OUT_INTS.index("kind")]))
         return out
 
     monkeypatch.setattr(bordered, "PLAIN_NEWTON", True)

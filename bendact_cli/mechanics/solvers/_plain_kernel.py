@@ -62,20 +62,36 @@ def dependency_stamp(root=None) -> int:
     return int(h.hexdigest()[:15], 16)
 
 
-#: the loop's arguments after ``ns`` (:func:`loop`), in order
-LOOP_ARGS = ("ns", "gd", "x", "F", "p", "held", "idx6", "Lc", "floor", "pf", "pm", "tol", "converged_c", "has_lb0",
-             "lb0", "bound6n", "max_it", "it0", "res", "conv", "alpha", "num", "rf", "cap", "tcap", "size", "dp",
-             "two", "path", "band", "kl", "ku", "ldab", "src", "dst", "perm", "identity", "diag_row", "res_rows",
-             "alpha_rows", "keep", "xs", "Fs")
+#: the loop's arguments after ``ns`` (:func:`loop`), in order: the arrays, then the scalars packed in two
+#: arrays (``fa`` float64 :data:`LOOP_FLOATS`, ``ia`` int64 :data:`LOOP_INTS`: numba's dispatch costs
+#: ~0.5 µs per argument, more than the pack), the band plan's gather / permutation arrays and the outputs
+LOOP_ARGS = ("ns", "gd", "x", "F", "p", "held", "idx6", "rf", "dp", "fa", "ia", "src", "dst", "perm", "rows",
+             "xs", "Fs")
+#: the scalars of ``fa``, in order
+LOOP_FLOATS = ("Lc", "floor", "pf", "pm", "tol", "lb0", "bound6n", "res", "alpha", "num", "cap", "tcap", "path")
+#: the flags / sizes of ``ia``, in order (flags 0 / 1)
+LOOP_INTS = ("converged_c", "has_lb0", "max_it", "it0", "conv", "size", "two", "band", "kl", "ku", "ldab",
+             "identity", "diag_row", "keep")
+#: the loop's returns: (ints int64 :data:`OUT_INTS`, floats :data:`OUT_FLOATS`, x, F, total, r, rf,
+#: K_last, comp)
+OUT_INTS = ("kind", "it", "n_incr", "solved", "finite", "info")
+OUT_FLOATS = ("sf", "sm", "num", "res", "alpha", "move", "path", "lo", "hi")
 
 
 def _make_loop(stamp):
     """The loop (the Python function to compile), closed over the stamp (its only free variable: the
     compiled callees are this module's globals, set by :func:`_build`)."""
 
-    def plain_loop(gd, x, F, p, held, idx6, Lc, floor, pf, pm, tol, converged_c, has_lb0, lb0,
-                   bound6n, max_it, it0, res, conv, alpha, num, rf, cap, tcap, size, dp, two, path, band, kl, ku,
-                   ldab, src, dst, perm, identity, diag_row, res_rows, alpha_rows, keep, xs, Fs):  # pragma: no cover - compiled
+    def plain_loop(gd, x, F, p, held, idx6, rf, dp, fa, ia, src, dst, perm, rows, xs, Fs):  # pragma: no cover - compiled
+        # (the packed scalars: LOOP_FLOATS, LOOP_INTS)
+        Lc, floor, pf, pm, tol, lb0, bound6n = fa[0], fa[1], fa[2], fa[3], fa[4], fa[5], fa[6]
+        res, alpha, num, cap, tcap, path = fa[7], fa[8], fa[9], fa[10], fa[11], fa[12]
+        converged_c, has_lb0, max_it, it0, conv = ia[0] != 0, ia[1] != 0, ia[2], ia[3], ia[4] != 0
+        size, two, band, kl, ku, ldab = ia[5], ia[6] != 0, ia[7] != 0, ia[8], ia[9], ia[10]
+        identity, diag_row, keep = ia[11] != 0, ia[12], ia[13] != 0
+        res_rows = rows[0]
+        alpha_rows = rows[1]
+        keep_frames = keep and Fs.shape[0] > 0
         key = stamp   # noqa: F841 - (the cache key)
         # the passes' flag as a run-time boolean, not a literal: one compilation of the group passes
         # for both requests, the signature their Python callers compile (and cache) too
@@ -142,13 +158,16 @@ def _make_loop(stamp):
                 break
             res_rows[it - it0] = res
             alpha_rows[it - it0] = alpha
-            if keep and it > it0:   # (the iterates for the caller's ``record``: the first is its own)
+            if keep:   # (the iterates for the caller's ``record``, the first one's copy too; frames if asked)
                 j = it - it0
                 for i in range(3):
                     for c in range(n):
                         xs[j, i, c] = x[i, c]
-                        for d in range(3):
-                            Fs[j, i, d, c] = F[i, d, c]
+                if keep_frames and j > 0:
+                    for i in range(3):
+                        for c in range(n):
+                            for d in range(3):
+                                Fs[j, i, d, c] = F[i, d, c]
             if not math.isfinite(res):
                 kind = NONFINITE_RESIDUAL
                 break
@@ -303,8 +322,24 @@ def _make_loop(stamp):
             move = alpha * dqmax
             path = path + move
             it += 1
-        return (kind, it, x, F, total, sf, sm, r, rf, num, res, alpha, K_last, comp, move, path, n_incr,
-                solved, finite, lo, hi, info)
+        oi = np.empty(6, np.int64)
+        oi[0] = kind
+        oi[1] = it
+        oi[2] = n_incr
+        oi[3] = 1 if solved else 0
+        oi[4] = 1 if finite else 0
+        oi[5] = info
+        of = np.empty(9)
+        of[0] = sf
+        of[1] = sm
+        of[2] = num
+        of[3] = res
+        of[4] = alpha
+        of[5] = move
+        of[6] = path
+        of[7] = lo
+        of[8] = hi
+        return oi, of, x, F, total, r, rf, K_last, comp
 
     return plain_loop
 

@@ -1282,12 +1282,14 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         band = pat.band_plan if solver == "banded" else None
         # the whole loop in one compiled call (``_plain_kernel``), with the band plan's arrays, or None
         if whole is not None:
+            # (the band plan's flags / sizes, LOOP_INTS band .. diag_row, and its gather / permutation arrays)
             if band is None:
-                bandargs = (False, 0, 0, 1, _pk.NO_I64, _pk.NO_I64, _pk.NO_I64, True, 0)
+                bandargs = ((0, 0, 0, 1, 1, 0), (_pk.NO_I64, _pk.NO_I64, _pk.NO_I64))
             else:
-                bandargs = (True, band.kl, band.ku, band.ldab, np.ascontiguousarray(band.src, np.int64),
-                            np.ascontiguousarray(band.dst, np.int64), np.ascontiguousarray(band.perm, np.int64),
-                            bool(band.identity), band.diag_row)
+                bandargs = ((1, int(band.kl), int(band.ku), int(band.ldab), int(bool(band.identity)),
+                             int(band.diag_row)),
+                            (np.ascontiguousarray(band.src, np.int64), np.ascontiguousarray(band.dst, np.int64),
+                             np.ascontiguousarray(band.perm, np.int64)))
             whole = (whole, bandargs)
         return (ka, kn, kr, plan, positions, size, np.ascontiguousarray(held6), band, whole)
 
@@ -1323,41 +1325,43 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             if whole is not None and (it or (guard is None and not (first_of_path and start_tangent))):
                 # the iterations from ``it`` in one compiled call (a watched step's first iteration, the
                 # only one its guard acts on, and that of the watch's start tangent stay below)
-                ns, bandargs = whole
+                ns, (band_ints, band_arrays) = whole
                 gd, refs = data
-                res_rows = np.empty(max_iterations + 1 - it)
-                alpha_rows = np.empty(max_iterations + 1 - it)
+                rows_out = np.empty((2, max_iterations + 1 - it))   # (the rows' residuals and α)
                 keep = record is not None   # (the iterates kept for ``record``, called after the loop)
                 xs = np.empty((max_iterations + 1 - it if keep else 0, 3, n))
-                Fs = np.empty((xs.shape[0], 3, 3, n))
+                # (the frames only for a ``record`` that reads them: not for one keeping the positions)
+                Fs = np.empty((xs.shape[0] if states is None else 0, 3, 3, n))
                 x_in, F_in = x, F
+                two = guard is not None
+                fa = np.array((fLc, floor, p_max[0], p_max[1], tol, 0.0 if lb0 is None else lb0, bound6n, res,
+                               alpha, num, cap, tcap, last["path"]), float)
+                ia = np.array((converged_c, lb0 is not None, max_iterations, it, res <= tol, size, two)
+                              + band_ints + (keep,), np.int64)
                 plan.lock.acquire()   # (the rod passes' state memos: one pass at a time per Model)
                 try:
                     for ref, args, ws in refs:   # (bound_passes' check of the rod state memo)
                         prev = ref[0]
                         if prev is None or not all(map(_is, args, prev)):
                             ws[-1] = 0.0
-                    (kind, it_end, xw, Fw, total, sf, sm, rw, rfw, num_w, _, alpha_w, K_last, comp, move, path_w,
-                     n_incr, solved, finite, lo, hi, info) = _pk.loop(
-                        ns, gd, x, F, p, held, idx6, fLc, float(floor), float(p_max[0]),
-                        float(p_max[1]), float(tol), converged_c, lb0 is not None, 0.0 if lb0 is None else float(lb0),
-                        float(bound6n), max_iterations, it, float(res), bool(res <= tol), float(alpha), float(num),
-                        rf, float(cap), float(tcap), size, dp if guard is not None else _pk.NO_F64, guard is not None,
-                        float(last["path"]), *bandargs, res_rows, alpha_rows, keep, xs, Fs)
+                    oi, of, xw, Fw, total, rw, rfw, K_last, comp = _pk.loop(
+                        ns, gd, x, F, p, held, idx6, rf, dp if two else _pk.NO_F64, fa, ia, *band_arrays, rows_out,
+                        xs, Fs)
+                    kind, it_end, n_incr, solved, finite, info = oi.tolist()
                     if n_incr:
                         for ref, args, _ in refs:
                             ref[0] = args
                 finally:
                     plan.lock.release()
+                sf, sm, num_w, _, alpha_w, move, path_w, lo, hi = of.tolist()
                 n_rows = it_end - it + (0 if kind == _pk.HANDOFF else 1)
-                rows.extend(zip(range(it_total, it_total + n_rows), [t] * n_rows, res_rows[:n_rows].tolist(),
-                                [0.0] * n_rows, alpha_rows[:n_rows].tolist()))
+                res_rows, alpha_rows = rows_out[:, :n_rows].tolist()
+                rows.extend(zip(range(it_total, it_total + n_rows), [t] * n_rows, res_rows, [0.0] * n_rows,
+                                alpha_rows))
                 if keep:   # (record is a function of the iterate: called for each, in order)
-                    if states is not None:   # (a record that only keeps the positions: all at once)
-                        if n_rows:
-                            states.append(x_in)
-                        if n_rows > 1:
-                            states.append(xs[1:n_rows])
+                    if states is not None:   # (a record that only keeps the positions: all at once, as one
+                        if n_rows:           # block, the first iterate's copy included)
+                            states.append(xs[:n_rows])
                     else:
                         for j in range(n_rows):
                             put_record(x_in, F_in) if j == 0 else put_record(xs[j], Fs[j])

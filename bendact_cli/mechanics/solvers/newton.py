@@ -736,7 +736,9 @@ def _curve_lengths(model, iterates) -> np.ndarray:
     a list of states (3, n) and blocks of consecutive states (j, 3, n), k in all)."""
     if not iterates:
         return np.zeros(0)
-    if all(a.ndim == 2 for a in iterates):
+    if len(iterates) == 1 and iterates[0].ndim == 3 and iterates[0].dtype == np.float64:
+        X = iterates[0]   # (one block of iterates: the compiled loop's of a one-step solve, as it is)
+    elif all(a.ndim == 2 for a in iterates):
         X = np.array(iterates, dtype=float)          # (k, 3, n) (np.stack's array, in one call)
     else:   # (states (3, n) and blocks of them (k, 3, n), in order)
         X = np.concatenate([a[None] if a.ndim == 2 else a for a in iterates]).astype(float, copy=False)
