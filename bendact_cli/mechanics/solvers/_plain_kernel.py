@@ -477,3 +477,33 @@ def group_data(plan, maps, kinds, rod_kind):
                  for it, (k, _) in zip(plan.items, items))
     plan._plain_data = (maps, items, out, frozen and kinds is not None, kinds)
     return out
+
+
+# ----------------------------------------------------------------------------- curve lengths
+def _chord_sums(X, firsts, counts, out):  # pragma: no cover - compiled
+    """out (k,) = Σ over the chains (node ``firsts[g]`` .. ``firsts[g] + counts[g]``) of Σ_e |x_{e+1} - x_e|
+    for each of the k states X (k, 3, n): ``newton._curve_lengths``' numbers — the squares summed as
+    einsum sums them on the chain's (m, k, 3) layout, (x² + z²) + y²; the chords summed in element order
+    (np.add.reduce over the elements, the outer axis of einsum's (m, k) result: sequential, no pairwise
+    blocks); the chains added in order."""
+    k = X.shape[0]
+    for j in range(k):
+        for g in range(counts.shape[0]):
+            f = firsts[g]
+            s = 0.0
+            for e in range(counts[g]):
+                d0 = X[j, 0, f + e + 1] - X[j, 0, f + e]
+                d1 = X[j, 1, f + e + 1] - X[j, 1, f + e]
+                d2 = X[j, 2, f + e + 1] - X[j, 2, f + e]
+                s += math.sqrt((d0 * d0 + d2 * d2) + d1 * d1)
+            out[j] = s if g == 0 else out[j] + s
+
+
+def _build_chords():
+    import numba
+
+    return SimpleNamespace(chord_sums=numba.njit(cache=True, fastmath=False, nogil=True)(_chord_sums))
+
+
+#: the compiled curve lengths of chains of rod elements, or None (numba missing or off)
+chord_kernels = LazyKernel(_build_chords)

@@ -44,6 +44,7 @@ from bendact_cli.mechanics import _assembly_kernel as _asm
 from bendact_cli.mechanics import rotations as rot
 from bendact_cli.mechanics.solvers import banded
 from bendact_cli.mechanics.solvers import _newton_kernel as _nk
+from bendact_cli.mechanics.solvers import _plain_kernel as _pk
 from bendact_cli.mechanics.solvers.result import SolverResult
 
 __all__ = ["solve_newton", "impose_prescribed", "roundoff_floor", "element_tangent_fd", "assemble_tangent", "find_mechanism",
@@ -742,9 +743,20 @@ def _curve_lengths(model, iterates) -> np.ndarray:
         X = np.array(iterates, dtype=float)          # (k, 3, n) (np.stack's array, in one call)
     else:   # (states (3, n) and blocks of them (k, 3, n), in order)
         X = np.concatenate([a[None] if a.ndim == 2 else a for a in iterates]).astype(float, copy=False)
+    chains = _rod_chord_nodes(model)
+    # (two states or more: einsum's (k, m) result is then laid out (m, k), and np.add.reduce sums its
+    # elements in order; a single state's row is contiguous, summed pairwise: the NumPy code below)
+    if chains and X.ndim == 3 and X.shape[0] >= 2 and X.dtype == np.float64:
+        kern = _pk.chord_kernels()
+        runs = None if kern is None else _chain_runs(model, chains)
+        if runs is not None and X.shape[1] == 3 and X.shape[2] >= runs[2]:
+            # (every group a chain inside the states: the same numbers in one compiled pass)
+            total = np.empty(X.shape[0])
+            kern.chord_sums(X, runs[0], runs[1], total)
+            return total
     total = None
     k = X.shape[0]
-    for a, b, first in _rod_chord_nodes(model):
+    for a, b, first in chains:
         # (fancy indexing, not take: the gathered layout decides einsum's order of the three squares; a
         # chain of consecutive nodes takes two slices into an array of that layout, (m, k, 3) in memory:
         # the same differences, the same sums)
@@ -780,6 +792,23 @@ def _rod_chord_nodes(model):
     if cache is not None:
         cache["curve_chord_nodes"] = out
     return out
+
+
+def _chain_runs(model, chains):
+    """(first nodes, element counts) (int64 arrays, one entry per group of ``chains``, the model's
+    :func:`_rod_chord_nodes`), the node count they reach, when every group is a chain of consecutive
+    nodes, else None; kept in the
+    model's cache with the chains' list it was made of."""
+    cache = getattr(model, "_cache", None)
+    kept = None if cache is None else cache.get("curve_chain_runs")
+    if kept is not None and kept[0] is chains:
+        return kept[1]
+    runs = None if any(f is None for _, _, f in chains) else (
+        np.array([f for _, _, f in chains], np.int64), np.array([a.size for a, _, _ in chains], np.int64),
+        max(f + a.size for a, _, f in chains) + 1)
+    if cache is not None:
+        cache["curve_chain_runs"] = (chains, runs)
+    return runs
 
 
 def _moves(model, x, F, Lc) -> bool:
