@@ -677,8 +677,12 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
     if iterates:
         rh["curve_length"] = _curve_lengths(model, iterates)
         if not record_energy:
-            rh["strain_energy"] = np.full(rh["curve_length"].size, np.nan)
-    hist = {k: rh[k] if k == "step" else np.asarray(rh[k], float) for k in _KEYS if k in rh}
+            nan = np.empty(rh["curve_length"].size)   # (np.full's NaNs without its wrapper)
+            nan.fill(np.nan)
+            rh["strain_energy"] = nan
+    # (solve_path's columns are float64 arrays already: np.asarray(v, float) would return them as they are)
+    hist = {k: rh[k] if k == "step" or (type(rh[k]) is np.ndarray and rh[k].dtype is _F64)
+            else np.asarray(rh[k], float) for k in _KEYS if k in rh}
     if lam_last != 1.0:   # (x 1.0: the same numbers)
         hist["load_factor"] = hist["load_factor"] * lam_last
     lam = float(res.load_factor) * lam_last
@@ -706,7 +710,7 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
     np.putmask(reactions, model.free_dofs(), 0.0)   # (reactions[free] = 0.0; the model's ~held_dofs(), kept)
     return SolverResult(x=res.x, frames=res.frames, success=status == 0, status=status, message=message,
                         iterations=res.iterations, history=hist, reactions=reactions,
-                        snapshots=[sn for sn, t in zip(res.snapshots, res.snapshot_t) if t in marks],
+                        snapshots=[sn for sn, t in zip(res.snapshots, np.asarray(res.snapshot_t).tolist()) if t in marks],
                         load_factor=lam, residual=res.residual, solver="newton",
                         wall_time=time.perf_counter() - t0)
 
@@ -715,6 +719,7 @@ def solve_newton(model, x0=None, frames0=None, *, load_steps=(1.0,), tol: float 
 _KEYS = ("step", "load_factor", "residual_norm", "curve_length", "strain_energy", "line_search_alpha",
          "negative_eigenvalues")
 _NO_COLUMNS: dict = {}
+_F64 = np.dtype(np.float64)
 #: no targets, no unknowns (shared: read-only)
 _EMPTY = np.zeros(0)
 _EMPTY.flags.writeable = False
