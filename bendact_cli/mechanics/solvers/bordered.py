@@ -46,7 +46,6 @@ from __future__ import annotations
 
 import math
 import time
-from itertools import chain as _chain
 from operator import is_ as _is
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
@@ -835,6 +834,13 @@ def _prescribed_frame_nodes(model) -> np.ndarray:
     return fh
 
 
+def _held_motion(x_travel, frame_motion, Lc: float) -> bool:
+    """:func:`.stability.prescribed_motion` of a path whose held translations travel by ``x_travel``
+    (k,) [m] (x_target - x_start at the held translations, in C order) and whose held frames turn by
+    ``frame_motion`` (3, k'): the same test on the same differences without the (3, n) temporaries."""
+    return bool((np.abs(x_travel) > 1e-12 * max(Lc, 1e-300)).any() or (np.abs(frame_motion) > 1e-12).any())
+
+
 #: a large first correction of a watched step is accepted when the stiffness along it, D·K D, stays above
 #: this fraction of its value at the step's base at the quarter points of the correction
 DIRECTIONAL = 0.1
@@ -977,6 +983,11 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     hooked = [None, None, None]   # the state the hook saw last: x, F and a copy of F
     snapshot_t = []
     it_total = 0
+    # impose_prescribed's numbers with what is constant along the path taken once: the held translations'
+    # start and travel, whether frames are prescribed and their start frames
+    x_held0 = x_start.take(held_t_idx)                      # (x_start[held6[:3]])
+    x_travel = x_target.take(held_t_idx) - x_held0          # ((x_target - x_start)[held6[:3]])
+    F_held0 = F_fh   # (F_start[:, :, fh], None without prescribed frames)
     # ---- the stability watch (on the shared helpers of the stability module)
     loads_start = path.loads_start
     dloads = path.loads_end - loads_start                   # load per unit t (6, n)
@@ -987,7 +998,9 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     watch = (stability == "stop" and m == 0 and pat.nf > 0) or (
         stability == "auto" and m == 0 and path.set_parameters is None and pat.nf > 0
         and np.count_nonzero(dp) > 0   # (np.any(dp != 0.0): NaN counts, -0.0 does not)
-        and not stab.prescribed_motion(x_start, x_target, held6, v_frames, Lc)
+        # (stability.prescribed_motion's test on the held translations' travel taken above: the same
+        # differences, in the boolean mask's order)
+        and not _held_motion(x_travel, v_frames, Lc)
         and (not np.count_nonzero(loads_start[3:]) or stab.conservative_moments(loads_start, free6))
         and (not np.count_nonzero(path.loads_end[3:]) or stab.conservative_moments(path.loads_end, free6)))
     # (the trust region of a watched step's first correction; only the watch's guards use it)
@@ -999,11 +1012,6 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     counts = []
     n_stable = comp_start = K_start = None
 
-    # impose_prescribed's numbers with what is constant along the path taken once: the held translations'
-    # start and travel, whether frames are prescribed and their start frames
-    x_held0 = x_start.take(held_t_idx)                      # (x_start[held6[:3]])
-    x_travel = x_target.take(held_t_idx) - x_held0          # ((x_target - x_start)[held6[:3]])
-    F_held0 = F_fh   # (F_start[:, :, fh], None without prescribed frames)
 
     def impose(t, x, F, own=False):
         """(x, F) copies with the held DoFs at the path parameter t (impose_prescribed); ``own``: x, F
@@ -1142,7 +1150,10 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         lb0 = max(0.5 * num, floor) if bounds_hold and 1e-60 < num < 1e60 else None
         alpha = 0.0
         last.update(K=None, comp=None, move=0.0, path=0.0)
-        if (guard is None or guard is leap_guard) and not use_ls and plain[0] is not False:
+        # (a start already converged — m = 0 on the fast path, so no target error — returns at the first
+        # iterate of the loop below with the fast path's row and record: its set-up is not paid for)
+        if (guard is None or guard is leap_guard) and not use_ls and plain[0] is not False \
+                and not (res <= tol and 0.0 <= target_tol):
             lean = plain[0] if plain[0] is not None else plain_kernels()
             if lean is not None and F.flags.c_contiguous and x.flags.c_contiguous:
                 return plain_newton(lean, t, x, F, mu, res, r, rf, num, p, p_max, cap, first_of_path, lb0, guard)
@@ -1777,19 +1788,23 @@ def _history(rows, negative_marks, negative: bool, extra: dict) -> dict:
     """The history columns (arrays, one entry per iterate) of the rows (step, load_factor, residual_norm,
     target_error, line_search_alpha), ``negative_eigenvalues`` (when ``negative``: NaN but at the rows of
     ``negative_marks`` (row, count)) and the ``extra`` columns (lists) of ``record``."""
-    if rows:
+    n_rows = len(rows)
+    if n_rows:
         # (one conversion of the rows, column by column: contiguous columns; the step numbers, ints, are
         # exact in floats and go back to int64, np.asarray's type of a column of ints)
-        cols = np.fromiter(_chain(*zip(*rows)), float, count=5 * len(rows)).reshape(5, len(rows))
-        out = {"step": cols[0].astype(np.int64)}
-        for i, k in enumerate(_COLUMNS[1:], 1):
-            out[k] = cols[i]
+        cols = np.array(list(zip(*rows)), float)
+        out = {"step": cols[0].astype(np.int64), "load_factor": cols[1], "residual_norm": cols[2],
+               "target_error": cols[3], "line_search_alpha": cols[4]}
     else:
         out = {k: np.asarray([]) for k in _COLUMNS}
     if negative:
-        neg = np.full(len(rows), np.nan) if rows else np.asarray([])
-        for i, c in negative_marks:
-            neg[i] = c
+        if n_rows:
+            neg = np.empty(n_rows)
+            neg.fill(np.nan)   # (np.full's numbers)
+            for i, c in negative_marks:
+                neg[i] = c
+        else:
+            neg = np.asarray([])
         out["negative_eigenvalues"] = neg
     for k, v in extra.items():
         out[k] = np.asarray(v)
