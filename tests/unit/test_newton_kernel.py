@@ -195,3 +195,33 @@ def test_lu_factor_compiled_equals_lapack_wrapper(monkeypatch, n, special):
     assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
     r = rng.standard_normal(n)
     assert np.array_equal(lu_solve_dense(*a, r), lu_solve_dense(*b, r))
+
+
+@needs_numba
+@pytest.mark.parametrize("n", [1, 2, 7, 40, 513])
+@pytest.mark.parametrize("special", ["plain", "nan force", "nan moment", "inf", "zero", "negative zero", "view"])
+def test_load_maxima_compiled_equals_numpy(monkeypatch, n, special):
+    """newton.load_maxima through the compiled pass = its NumPy lines, bitwise (NaN anywhere: NaN both)."""
+    from bendact_cli.mechanics.solvers.newton import load_maxima
+
+    rng = np.random.default_rng(7 * n + len(special))
+    loads = rng.normal(size=(6, n)) * 10.0 ** rng.uniform(-3, 4, size=(6, n))
+    if special == "nan force":
+        loads[1, n // 2] = np.nan
+    elif special == "nan moment":
+        loads[5, n - 1] = np.nan
+    elif special == "inf":
+        loads[4, 0] = -np.inf
+    elif special == "zero":
+        loads[:] = 0.0
+    elif special == "negative zero":
+        loads[:] = -0.0
+    elif special == "view":
+        loads = np.asfortranarray(rng.normal(size=(6, 2 * n)))[:, ::2]
+    a, b = _both(monkeypatch, lambda: load_maxima(loads))
+    assert len(a) == len(b) == 2 and all(_same(u, v) for u, v in zip(a, b))
+    if special in ("nan force", "nan moment"):
+        assert math.isnan(a[0]) and math.isnan(a[1])
+    elif special != "inf":
+        assert a == (float(np.abs(loads[:3]).max()), float(np.abs(loads[3:]).max()))
+    assert nk.load_maxima(loads.astype(np.float32)) is None   # (another dtype: the NumPy lines)

@@ -10,6 +10,8 @@ outweighs their arithmetic many times over; one compiled pass does each in about
 * :func:`increment` — the nodal increment D (6, n) of a solved free-DoF increment (zero at the held
   DoFs), whether the solution is finite, the step factor α of the spin / translation caps and the
   trial positions ``x + α D[:3]`` (3, n), the numbers of ``bordered.solve_path``'s NumPy lines;
+* :func:`load_maxima` — ``newton.load_maxima``'s (max |p_f|, max |p_m|) of the loads (6, n) in one pass
+  (maxima are exact in any order; any NaN gives NaN for both, as there);
 * ``lu_factor`` — ``newton.lu_dense``'s finiteness test, LAPACK dgetrf (scipy's own, called from the
   compiled loop) and the zero-pivot test in one call: at the 27-60 DoFs of a small rod the f2py
   wrapper and the three NumPy tests around it cost as much as the factorisation (the solve, dgetrs,
@@ -31,7 +33,7 @@ import numpy as np
 
 from bendact_cli.mechanics._compiled import LazyKernel, njit
 
-__all__ = ["residual", "increment"]
+__all__ = ["residual", "increment", "load_maxima"]
 
 
 # ----------------------------------------------------------------------------- loops (compiled)
@@ -150,6 +152,27 @@ def _lu_factor_loop(J):  # pragma: no cover - compiled
     return True, lu, piv, info, (not nan) and lo <= 1e-13 * hi, lo, hi
 
 
+def _load_maxima_loop(loads):  # pragma: no cover - compiled
+    """(max |p_f|, max |p_m|) of loads (6, n), NaN for both when any entry is NaN (0.0 for n = 0)."""
+    n = loads.shape[1]
+    pf = 0.0
+    pm = 0.0
+    nan = False
+    for d in range(6):
+        for k in range(n):
+            a = abs(loads[d, k])
+            if a != a:
+                nan = True
+            elif d < 3:
+                if a > pf:
+                    pf = a
+            elif a > pm:
+                pm = a
+    if nan:
+        return math.nan, math.nan
+    return pf, pm
+
+
 def _build():
     """The compiled loops; the LU factorisation calls the LAPACK routine of scipy's own LAPACK (the library
     behind ``scipy.linalg.get_lapack_funcs``, through ``scipy.linalg.cython_lapack``: the same code,
@@ -165,7 +188,7 @@ def _build():
     global _getrf   # (the compiled loop reads it as a global when it is compiled)
     _getrf = types.ExternalFunction("bendact_dgetrf", types.void(ip, ip, dp, ip, ip, ip))
     return SimpleNamespace(residual=njit(_residual_loop), increment=njit(_increment_loop),
-                           lu_factor=njit(_lu_factor_loop))
+                           lu_factor=njit(_lu_factor_loop), load_maxima=njit(_load_maxima_loop))
 
 
 #: LAPACK's dgetrf as a numba external function (set by :func:`_build`)
@@ -231,3 +254,13 @@ def increment(sol, idx6, x, cap, tcap):
     if umax > tcap:
         alpha = min(alpha, tcap / umax)
     return True, D, alpha, float(np.abs(dq).max(initial=0.0)), x + alpha * D[:3]
+
+
+def load_maxima(loads):
+    """(max |p_f|, max |p_m|) [N, N m] of nodal loads (6, n) float64 in one compiled pass, or None
+    (numba missing or off, another dtype or shape: the caller's NumPy lines, :func:`.newton.load_maxima`)."""
+    k = kernels()
+    if k is None or type(loads) is not np.ndarray or loads.dtype != np.float64 or loads.ndim != 2 \
+            or loads.shape[0] != 6:
+        return None
+    return k.load_maxima(loads)

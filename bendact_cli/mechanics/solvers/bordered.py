@@ -790,8 +790,9 @@ def _held_indices(model, held6, fh):
     kept = None if cache is None else cache.get("held_indices")
     if kept is not None and kept[0] is held6 and kept[1] is fh:
         return kept[2]
-    idx = np.flatnonzero(held6[:3])
-    out = (idx, bool(idx.size), np.flatnonzero(fh))
+    # (np.flatnonzero's numbers without its wrappers)
+    idx = held6[:3].reshape(-1).nonzero()[0]
+    out = (idx, bool(idx.size), fh.reshape(-1).nonzero()[0])
     if cache is not None and not held6.flags.writeable and not fh.flags.writeable:
         cache["held_indices"] = (held6, fh, out)
     return out
@@ -832,6 +833,17 @@ def _prescribed_frame_nodes(model) -> np.ndarray:
             fh.flags.writeable = False
             cache["prescribed_frame_nodes"] = fh
     return fh
+
+
+def _abs_max(c) -> float:
+    """float(np.abs(c).max()) of a short vector c (m,), m >= 1 (the targets' errors at an iterate), in
+    scalars (the maximum is exact in any order); a NaN entry: NumPy's number."""
+    a = [abs(v) for v in c.tolist()]
+    top = max(a)
+    for v in a:
+        if v != v:
+            return float(np.abs(c).max())
+    return top
 
 
 def _held_motion(x_travel, frame_motion, Lc: float) -> bool:
@@ -959,7 +971,8 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     else:
         def set_par(t, mu):
             # (t, μ) kept as the key of the internal forces memo: the parametric groups' state
-            par_at[0] = (float(t), tuple(np.asarray(mu, float).tolist()))
+            par_at[0] = (float(t), tuple((mu if type(mu) is np.ndarray and mu.dtype == np.float64
+                                          else np.asarray(mu, float)).tolist()))
             path.set_parameters(t, mu)
     marks = [1.0] if levels is None else [float(v) for v in levels]
     if not marks or any(b <= a for a, b in zip([0.0] + marks[:-1], marks)) or abs(marks[-1] - 1.0) > 1e-12:
@@ -1161,7 +1174,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             if m:
                 # (the targets' gradients at this iterate with their values, when compiled)
                 c, Gt = target_error(t, x, F, True)
-                cn = float(np.abs(c).max())
+                cn = _abs_max(c)
             else:
                 c, cn = no_targets, 0.0
             rows_append((it_total, t, res, cn, alpha))
@@ -1222,7 +1235,8 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                     xn = x + alpha * D[:3]
                 # (α = 1: the increment as it is, the same numbers as 1.0 x D)
                 Fn = rot.rotate_frames(D[3:] if alpha == 1.0 else alpha * D[3:], F)
-                mun = mu + alpha * sol[pat.nf:] if m else mu
+                # (α = 1: the increment as it is, the same numbers as 1.0 x it)
+                mun = (mu + (sol[pat.nf:] if alpha == 1.0 else alpha * sol[pat.nf:])) if m else mu
                 set_par(t, mun)
                 res_n, r_n, rf_n, num_n = measure(xn, Fn, p, p_max)
                 if not use_ls or res_n <= tol or not math.isfinite(res_n) or s0 == 0.0:

@@ -123,9 +123,12 @@ class _Pattern:
     def __init__(self, model, free):
         n = model.n_nodes
         self.n = n
-        groups = [g for g in model.groups if np.asarray(g.nodes).shape[1] > 0]
+        # (each group's nodes read once: a parametric group delegates the attribute)
+        with_nodes = [(g, np.asarray(g.nodes)) for g in model.groups]
+        with_nodes = [gn for gn in with_nodes if gn[1].shape[1] > 0]
+        groups = [g for g, _ in with_nodes]
         key = (n, np.asarray(free, bool).tobytes(),
-               tuple(np.ascontiguousarray(g.nodes, dtype=np.int64).tobytes() for g in groups))
+               tuple(np.ascontiguousarray(nodes, dtype=np.int64).tobytes() for _, nodes in with_nodes))
         hit = _Pattern._cache.get(key)
         if hit is None:
             hit = self._build(n, free, groups)
@@ -231,6 +234,8 @@ class _Pattern:
 
     def reduce(self, v6n):
         """Free-DoF vector (nf,) (node-major order) of a nodal array (6, n)."""
+        if type(v6n) is np.ndarray:   # (np.take's own call on an array, without its wrapper)
+            return v6n.take(self.idx6)
         return np.take(v6n, self.idx6)
 
     def reduce_columns(self, v6nm):
@@ -553,6 +558,9 @@ def load_maxima(loads):
     """(max |p_f|, max |p_m|) [N, N m] of nodal loads (6, n)."""
     if not loads.shape[1]:
         return 0.0, 0.0
+    out = _nk.load_maxima(loads)   # (the compiled pass: the same maxima, NaN the same)
+    if out is not None:
+        return out
     pl = np.maximum.reduce(np.abs(loads), axis=1).tolist()   # (.max(axis=1) without its wrapper)
     if math.isnan(sum(pl)):
         return math.nan, math.nan
