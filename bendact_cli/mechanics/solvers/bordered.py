@@ -974,10 +974,13 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             par_at[0] = (float(t), tuple((mu if type(mu) is np.ndarray and mu.dtype == np.float64
                                           else np.asarray(mu, float)).tolist()))
             path.set_parameters(t, mu)
-    marks = [1.0] if levels is None else [float(v) for v in levels]
-    if not marks or any(b <= a for a, b in zip([0.0] + marks[:-1], marks)) or abs(marks[-1] - 1.0) > 1e-12:
-        raise DesignError("levels must increase in (0, 1] and end at 1", key="levels")
-    marks[-1] = 1.0
+    if levels is None:
+        marks = [1.0]
+    else:
+        marks = [float(v) for v in levels]
+        if not marks or any(b <= a for a, b in zip([0.0] + marks[:-1], marks)) or abs(marks[-1] - 1.0) > 1e-12:
+            raise DesignError("levels must increase in (0, 1] and end at 1", key="levels")
+        marks[-1] = 1.0
     # the history: one row (step, load_factor, residual_norm, target_error, line_search_alpha) per iterate,
     # made into columns at the end; ``negative_marks`` (row, count) fills negative_eigenvalues (NaN
     # elsewhere); ``hist`` holds the columns of ``record``
@@ -1564,9 +1567,13 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             else:
                 # no load increment on a spin: Δf·Δu takes no rotation, whose entries meet zeros of Δf
                 # (finite, converged frames: ±0 terms, the same sum), so the frames' log is not taken
-                d6 = np.zeros((6, model.n_nodes))
-                np.subtract(x, x_done_of[0], out=d6[:3])
-                du = pat.reduce(d6)
+                # (pat.reduce of that (6, n) array with zero spins, gathered from the positions' difference
+                # alone: the same entries; the free translations' places taken once per path)
+                if not free_translations:
+                    sel = idx6 < 3 * model.n_nodes
+                    free_translations[:] = [sel, idx6[sel]]
+                du = np.zeros(pat.nf)
+                du[free_translations[0]] = (x - x_done_of[0]).take(free_translations[1])
             dlam = t - t_from
             ratio = stab.jump_ratio(dlam * dp, du, dlam * comp_from, dlam * comp,
                                     None if comp_start is None else dlam * comp_start)
@@ -1576,6 +1583,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         return "", comp
 
     x_done_of = [x_start, F_start]   # base state of the step being certified
+    free_translations = []   # (certify's: which free DoFs are translations, their flat (3, n) indices)
     # the predictor of a step: the secant, or the last converged state when its residual is smaller
     # (paths without unknowns and parameters)
     choose = predictor == "best" and m == 0 and path.set_parameters is None
@@ -1596,7 +1604,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
 
     if watch:
         # load increments on spins: certify's Δf·Δu takes the rotations
-        spin_work = not SKIP_IDLE_SPINS or bool(dloads[3:].any())
+        spin_work = not SKIP_IDLE_SPINS or np.count_nonzero(dloads[3:]) > 0   # (any(): NaN counts, -0.0 not)
         x_i, F_i = impose(0.0, x_start, F_start)
         # the load cases of a staged analysis start from one state on the same element groups: the
         # start's internal forces, tangent, inertia and LU of the latest watched path are reused
