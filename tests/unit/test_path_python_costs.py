@@ -22,9 +22,15 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "verification"))
 from test_ch3_formfinding import L_ELASTICA, bathe_model, clamped_arc_model  # noqa: E402
 
+import importlib.util  # noqa: E402
+
+from bendact_cli.mechanics._compiled import numba_disabled  # noqa: E402
 from bendact_cli.mechanics.solvers import bordered  # noqa: E402
 from bendact_cli.mechanics.solvers import stability as stab  # noqa: E402
 from bendact_cli.mechanics.solvers.newton import _Pattern, solve_newton  # noqa: E402
+
+# the fast path (and so its set-up, counted below) runs only with the compiled kernels
+COMPILED = importlib.util.find_spec("numba") is not None and not numba_disabled()
 
 
 def _same_result(a, b):
@@ -60,6 +66,7 @@ def test_a_converged_start_skips_the_fast_path_set_up(monkeypatch, case, record_
     assert calls["loop"] == 0   # (the compiled whole loop is not entered for a converged start)
     pat = _Pattern.of(again, again.free_dofs())
     assert "_plain_lean" not in pat.__dict__   # (nor the fast path's kernels built for it)
+    # (the same numbers as the general loop: with the compiled kernels or without them)
     monkeypatch.setattr(bordered, "PLAIN_NEWTON", False)
     general = solve_newton(model.with_groups(list(model.groups)), first.x, first.frames,
                            record_energy=record_energy, **kw)
@@ -67,7 +74,7 @@ def test_a_converged_start_skips_the_fast_path_set_up(monkeypatch, case, record_
     # a start off equilibrium still takes the fast path (the shortcut is only for converged starts)
     monkeypatch.setattr(bordered, "PLAIN_NEWTON", True)
     solve_newton(model.with_groups(list(model.groups)), record_energy=False, **kw)
-    assert calls["loop"] > 0
+    assert (calls["loop"] > 0) == COMPILED
 
 
 @pytest.mark.parametrize("c", [[1e-3], [1e-3, -2e-4], [-0.0, 0.0], [-0.0], [3.0, -np.inf, 1.0], [np.nan, 1.0],
