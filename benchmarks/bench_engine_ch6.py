@@ -109,6 +109,9 @@ def breakdown(problems, repeat: int = 3) -> list[str]:
     # outside solve_path — reactions of released supports — are not Newton work but rare here)
     saved.append(wrap(Model, "internal_forces", "residual (internal forces, norm)"))
     saved.append(wrap(rot_mod, "rotate_frames", "frame updates"))
+    # (the compiled whole loop of the plain Newton steps: forces, tangent, LU and update per iteration in one
+    # call; not Python of solve_path)
+    saved.append(wrap(bo._pk, "loop", "compiled plain Newton loop (_plain_kernel)"))
     saved.append(wrap(stab_mod, "tangent_inertia", "inertia counts (stability watch)"))
     saved.append(wrap(stages_mod, "solve_path", "solve_path"))
     saved.append(wrap(adapters, "tied_arch_stages", "build (structure, stages)"))
@@ -125,7 +128,7 @@ def breakdown(problems, repeat: int = 3) -> list[str]:
         for owner, name, f in saved:
             setattr(owner, name, f)
     per = {k: v / (repeat * len(problems)) for k, v in acc.items()}
-    labels = list(dict.fromkeys(lab for _, lab in kernels)) + ["frame updates"]
+    labels = list(dict.fromkeys(lab for _, lab in kernels)) + ["frame updates", "compiled plain Newton loop (_plain_kernel)"]
     newton = sum(per.get(lab, 0.0) for lab in labels)
     inertia = per.get("inertia counts (stability watch)", 0.0)
     sp = per.get("solve_path", 0.0)
@@ -228,7 +231,7 @@ def main() -> int:
     print("\n".join(lines))
     if args.breakdown:
         lines += [""] + breakdown(problems[:8])
-        print("\n".join(lines[-14:]))
+        print("\n".join(lines[-15:]))
     if args.profile:
         prof = cProfile.Profile()
         prof.enable()
