@@ -46,7 +46,6 @@ from __future__ import annotations
 
 import math
 import time
-from itertools import chain as _chain
 from operator import is_ as _is
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
@@ -791,8 +790,9 @@ def _held_indices(model, held6, fh):
     kept = None if cache is None else cache.get("held_indices")
     if kept is not None and kept[0] is held6 and kept[1] is fh:
         return kept[2]
-    idx = np.flatnonzero(held6[:3])
-    out = (idx, bool(idx.size), np.flatnonzero(fh))
+    # (np.flatnonzero's numbers without its wrappers)
+    idx = held6[:3].reshape(-1).nonzero()[0]
+    out = (idx, bool(idx.size), fh.reshape(-1).nonzero()[0])
     if cache is not None and not held6.flags.writeable and not fh.flags.writeable:
         cache["held_indices"] = (held6, fh, out)
     return out
@@ -833,6 +833,24 @@ def _prescribed_frame_nodes(model) -> np.ndarray:
             fh.flags.writeable = False
             cache["prescribed_frame_nodes"] = fh
     return fh
+
+
+def _abs_max(c) -> float:
+    """float(np.abs(c).max()) of a short vector c (m,), m >= 1 (the targets' errors at an iterate), in
+    scalars (the maximum is exact in any order); a NaN entry: NumPy's number."""
+    a = [abs(v) for v in c.tolist()]
+    top = max(a)
+    for v in a:
+        if v != v:
+            return float(np.abs(c).max())
+    return top
+
+
+def _held_motion(x_travel, frame_motion, Lc: float) -> bool:
+    """:func:`.stability.prescribed_motion` of a path whose held translations travel by ``x_travel``
+    (k,) [m] (x_target - x_start at the held translations, in C order) and whose held frames turn by
+    ``frame_motion`` (3, k'): the same test on the same differences without the (3, n) temporaries."""
+    return bool((np.abs(x_travel) > 1e-12 * max(Lc, 1e-300)).any() or (np.abs(frame_motion) > 1e-12).any())
 
 
 #: a large first correction of a watched step is accepted when the stiffness along it, D·K D, stays above
@@ -953,12 +971,16 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     else:
         def set_par(t, mu):
             # (t, μ) kept as the key of the internal forces memo: the parametric groups' state
-            par_at[0] = (float(t), tuple(np.asarray(mu, float).tolist()))
+            par_at[0] = (float(t), tuple((mu if type(mu) is np.ndarray and mu.dtype == np.float64
+                                          else np.asarray(mu, float)).tolist()))
             path.set_parameters(t, mu)
-    marks = [1.0] if levels is None else [float(v) for v in levels]
-    if not marks or any(b <= a for a, b in zip([0.0] + marks[:-1], marks)) or abs(marks[-1] - 1.0) > 1e-12:
-        raise DesignError("levels must increase in (0, 1] and end at 1", key="levels")
-    marks[-1] = 1.0
+    if levels is None:
+        marks = [1.0]
+    else:
+        marks = [float(v) for v in levels]
+        if not marks or any(b <= a for a, b in zip([0.0] + marks[:-1], marks)) or abs(marks[-1] - 1.0) > 1e-12:
+            raise DesignError("levels must increase in (0, 1] and end at 1", key="levels")
+        marks[-1] = 1.0
     # the history: one row (step, load_factor, residual_norm, target_error, line_search_alpha) per iterate,
     # made into columns at the end; ``negative_marks`` (row, count) fills negative_eigenvalues (NaN
     # elsewhere); ``hist`` holds the columns of ``record``
@@ -977,6 +999,11 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     hooked = [None, None, None]   # the state the hook saw last: x, F and a copy of F
     snapshot_t = []
     it_total = 0
+    # impose_prescribed's numbers with what is constant along the path taken once: the held translations'
+    # start and travel, whether frames are prescribed and their start frames
+    x_held0 = x_start.take(held_t_idx)                      # (x_start[held6[:3]])
+    x_travel = x_target.take(held_t_idx) - x_held0          # ((x_target - x_start)[held6[:3]])
+    F_held0 = F_fh   # (F_start[:, :, fh], None without prescribed frames)
     # ---- the stability watch (on the shared helpers of the stability module)
     loads_start = path.loads_start
     dloads = path.loads_end - loads_start                   # load per unit t (6, n)
@@ -987,7 +1014,9 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     watch = (stability == "stop" and m == 0 and pat.nf > 0) or (
         stability == "auto" and m == 0 and path.set_parameters is None and pat.nf > 0
         and np.count_nonzero(dp) > 0   # (np.any(dp != 0.0): NaN counts, -0.0 does not)
-        and not stab.prescribed_motion(x_start, x_target, held6, v_frames, Lc)
+        # (stability.prescribed_motion's test on the held translations' travel taken above: the same
+        # differences, in the boolean mask's order)
+        and not _held_motion(x_travel, v_frames, Lc)
         and (not np.count_nonzero(loads_start[3:]) or stab.conservative_moments(loads_start, free6))
         and (not np.count_nonzero(path.loads_end[3:]) or stab.conservative_moments(path.loads_end, free6)))
     # (the trust region of a watched step's first correction; only the watch's guards use it)
@@ -999,11 +1028,6 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
     counts = []
     n_stable = comp_start = K_start = None
 
-    # impose_prescribed's numbers with what is constant along the path taken once: the held translations'
-    # start and travel, whether frames are prescribed and their start frames
-    x_held0 = x_start.take(held_t_idx)                      # (x_start[held6[:3]])
-    x_travel = x_target.take(held_t_idx) - x_held0          # ((x_target - x_start)[held6[:3]])
-    F_held0 = F_fh   # (F_start[:, :, fh], None without prescribed frames)
 
     def impose(t, x, F, own=False):
         """(x, F) copies with the held DoFs at the path parameter t (impose_prescribed); ``own``: x, F
@@ -1142,7 +1166,10 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         lb0 = max(0.5 * num, floor) if bounds_hold and 1e-60 < num < 1e60 else None
         alpha = 0.0
         last.update(K=None, comp=None, move=0.0, path=0.0)
-        if (guard is None or guard is leap_guard) and not use_ls and plain[0] is not False:
+        # (a start already converged — m = 0 on the fast path, so no target error — returns at the first
+        # iterate of the loop below with the fast path's row and record: its set-up is not paid for)
+        if (guard is None or guard is leap_guard) and not use_ls and plain[0] is not False \
+                and not (res <= tol and 0.0 <= target_tol):
             lean = plain[0] if plain[0] is not None else plain_kernels()
             if lean is not None and F.flags.c_contiguous and x.flags.c_contiguous:
                 return plain_newton(lean, t, x, F, mu, res, r, rf, num, p, p_max, cap, first_of_path, lb0, guard)
@@ -1150,7 +1177,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             if m:
                 # (the targets' gradients at this iterate with their values, when compiled)
                 c, Gt = target_error(t, x, F, True)
-                cn = float(np.abs(c).max())
+                cn = _abs_max(c)
             else:
                 c, cn = no_targets, 0.0
             rows_append((it_total, t, res, cn, alpha))
@@ -1211,7 +1238,8 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                     xn = x + alpha * D[:3]
                 # (α = 1: the increment as it is, the same numbers as 1.0 x D)
                 Fn = rot.rotate_frames(D[3:] if alpha == 1.0 else alpha * D[3:], F)
-                mun = mu + alpha * sol[pat.nf:] if m else mu
+                # (α = 1: the increment as it is, the same numbers as 1.0 x it)
+                mun = (mu + (sol[pat.nf:] if alpha == 1.0 else alpha * sol[pat.nf:])) if m else mu
                 set_par(t, mun)
                 res_n, r_n, rf_n, num_n = measure(xn, Fn, p, p_max)
                 if not use_ls or res_n <= tol or not math.isfinite(res_n) or s0 == 0.0:
@@ -1543,9 +1571,13 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             else:
                 # no load increment on a spin: Δf·Δu takes no rotation, whose entries meet zeros of Δf
                 # (finite, converged frames: ±0 terms, the same sum), so the frames' log is not taken
-                d6 = np.zeros((6, model.n_nodes))
-                np.subtract(x, x_done_of[0], out=d6[:3])
-                du = pat.reduce(d6)
+                # (pat.reduce of that (6, n) array with zero spins, gathered from the positions' difference
+                # alone: the same entries; the free translations' places taken once per path)
+                if not free_translations:
+                    sel = idx6 < 3 * model.n_nodes
+                    free_translations[:] = [sel, idx6[sel]]
+                du = np.zeros(pat.nf)
+                du[free_translations[0]] = (x - x_done_of[0]).take(free_translations[1])
             dlam = t - t_from
             ratio = stab.jump_ratio(dlam * dp, du, dlam * comp_from, dlam * comp,
                                     None if comp_start is None else dlam * comp_start)
@@ -1555,6 +1587,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         return "", comp
 
     x_done_of = [x_start, F_start]   # base state of the step being certified
+    free_translations = []   # (certify's: which free DoFs are translations, their flat (3, n) indices)
     # the predictor of a step: the secant, or the last converged state when its residual is smaller
     # (paths without unknowns and parameters)
     choose = predictor == "best" and m == 0 and path.set_parameters is None
@@ -1575,7 +1608,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
 
     if watch:
         # load increments on spins: certify's Δf·Δu takes the rotations
-        spin_work = not SKIP_IDLE_SPINS or bool(dloads[3:].any())
+        spin_work = not SKIP_IDLE_SPINS or np.count_nonzero(dloads[3:]) > 0   # (any(): NaN counts, -0.0 not)
         x_i, F_i = impose(0.0, x_start, F_start)
         # the load cases of a staged analysis start from one state on the same element groups: the
         # start's internal forces, tangent, inertia and LU of the latest watched path are reused
@@ -1781,19 +1814,23 @@ def _history(rows, negative_marks, negative: bool, extra: dict) -> dict:
     """The history columns (arrays, one entry per iterate) of the rows (step, load_factor, residual_norm,
     target_error, line_search_alpha), ``negative_eigenvalues`` (when ``negative``: NaN but at the rows of
     ``negative_marks`` (row, count)) and the ``extra`` columns (lists) of ``record``."""
-    if rows:
+    n_rows = len(rows)
+    if n_rows:
         # (one conversion of the rows, column by column: contiguous columns; the step numbers, ints, are
         # exact in floats and go back to int64, np.asarray's type of a column of ints)
-        cols = np.fromiter(_chain(*zip(*rows)), float, count=5 * len(rows)).reshape(5, len(rows))
-        out = {"step": cols[0].astype(np.int64)}
-        for i, k in enumerate(_COLUMNS[1:], 1):
-            out[k] = cols[i]
+        cols = np.array(list(zip(*rows)), float)
+        out = {"step": cols[0].astype(np.int64), "load_factor": cols[1], "residual_norm": cols[2],
+               "target_error": cols[3], "line_search_alpha": cols[4]}
     else:
         out = {k: np.asarray([]) for k in _COLUMNS}
     if negative:
-        neg = np.full(len(rows), np.nan) if rows else np.asarray([])
-        for i, c in negative_marks:
-            neg[i] = c
+        if n_rows:
+            neg = np.empty(n_rows)
+            neg.fill(np.nan)   # (np.full's numbers)
+            for i, c in negative_marks:
+                neg[i] = c
+        else:
+            neg = np.asarray([])
         out["negative_eigenvalues"] = neg
     for k, v in extra.items():
         out[k] = np.asarray(v)
