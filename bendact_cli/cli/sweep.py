@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import json
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Optional
 
@@ -28,13 +29,151 @@ CHECKPOINT = ".sweep_checkpoint.jsonl"
 
 def build_verify_problem(data: dict, spec_path: str | None = None):
     """Base-case builder of the ``verify`` sweep kind: validate a verify spec dict and convert it
-    (module-level so that worker processes can unpickle it)."""
+    (module-level so that worker processes can unpickle it).
+
+    The optimiser and the sweeps call it once per genome / point with specs that differ only in a few
+    numbers, mostly the members (rod section, deviator lengths, cable size). A spec whose every other
+    key is that of a spec built before (:func:`_member_key`) takes :func:`_member_problem`: only
+    ``rod.section``, ``deviators`` and ``cables`` are validated (the same pydantic models as in the full
+    validation) and only what depends on them is converted; anything else takes the full path, and so
+    does any spec that fails there, so an error is reported with the same key and message as before."""
+    key = _member_key(data, spec_path)
+    if key is not None:
+        template = _TEMPLATES.get(key)
+        if template is not None:
+            problem = _member_problem(template, data)
+            if problem is not None:
+                return problem
     from bendact_cli.cli.verify import problem_from_spec
     from bendact_cli.spec.loading import validate_data
     from bendact_cli.spec.verify import VerifySpec
 
     spec = validate_data(data, VerifySpec, source="base verify spec")
-    return problem_from_spec(spec, Path(spec_path) if spec_path else None)
+    problem = problem_from_spec(spec, Path(spec_path) if spec_path else None)
+    if key is not None and spec.design_json is None and spec.deviators is not None \
+            and spec.activation is not None and not spec.added_members:
+        if len(_TEMPLATES) >= _MAX_TEMPLATES:   # (a few bases at once: the trial and final specs of an activation rule)
+            _TEMPLATES.pop(next(iter(_TEMPLATES)))
+        _TEMPLATES[key] = _Template(spec, problem)
+    return problem
+
+
+#: full validations kept as templates of :func:`build_verify_problem`'s member path, by :func:`_member_key`
+_TEMPLATES: dict = {}
+_MAX_TEMPLATES = 8
+_MEMBER_KEYS = {"rod": ("section",), "deviators": ("lengths",), "cables": ("diameter", "slenderness_ratio")}
+
+
+def _member_key(data, spec_path):
+    """What a verify spec dict is besides its members: the dict without ``rod.section``,
+    ``deviators.lengths``, ``cables.diameter`` / ``slenderness_ratio``, pickled with ``spec_path`` (the
+    bytes tell 1 from 1.0 and True, which == does not); None if the dict is not of that shape (or holds
+    something that does not pickle)."""
+    import pickle  # (here: not for `bendact sweep --help`)
+
+    if type(data) is not dict:
+        return None
+    rest = dict(data)
+    for block, keys in _MEMBER_KEYS.items():
+        sub = data.get(block)
+        if type(sub) is not dict:
+            return None
+        rest[block] = {k: v for k, v in sub.items() if k not in keys}
+    try:
+        return pickle.dumps((spec_path, rest), protocol=pickle.HIGHEST_PROTOCOL)
+    except Exception:   # (any object a YAML loader or a caller may have put there: the full path)
+        return None
+
+
+class _Template:
+    """A fully validated and converted verify spec, with what :func:`_member_problem` reads of it."""
+
+    def __init__(self, spec, problem):
+        from pydantic import ValidationError
+
+        from bendact_cli.cli.verify import _cable_loss_options, _dynamics_spec
+        from bendact_cli.design.tied_arch import TiedArchParams, _allclose
+        from bendact_cli.errors import BendactError
+        from bendact_cli.mechanics import sections
+        from bendact_cli.spec.verify import CableSpec, DeviatorSpec, RodSection
+
+        self.spec, self.problem = spec, problem
+        # (imported once here, not per genome: ~1 us per from-import)
+        self.modules = (ValidationError, _cable_loss_options, _dynamics_spec, TiedArchParams, _allclose,
+                        BendactError, sections, CableSpec, DeviatorSpec, RodSection)
+        p = problem.params
+        L = spec.rod.length
+        self.sv = np.asarray(p.deviator_positions, float)
+        # the positions' half of problem_from_spec's symmetry test (the lengths' half is per genome)
+        self.positions_symmetric = _allclose(self.sv, L - self.sv[::-1], 0.0, 1e-9 * L)
+
+
+def _member_problem(template: _Template, data):
+    """The VerifyProblem of ``data`` from the template of a spec equal to ``data`` but for the members:
+    ``problem_from_spec``'s member-dependent steps, in its order and arithmetic (the rest of the problem
+    is the template's: its load cases, criteria, options, stability are immutable and do not depend on
+    the members). None (the caller takes the full path) for what it does not handle: a section other
+    than a CHS by De, a member block that does not validate, a conversion that raises."""
+    (ValidationError, _cable_loss_options, _dynamics_spec, TiedArchParams, _allclose, BendactError, sec,
+     CableSpec, DeviatorSpec, RodSection) = template.modules
+    spec, base = template.spec, template.problem
+    try:
+        rs = RodSection.model_validate(data["rod"]["section"])
+        dev = DeviatorSpec.model_validate(data["deviators"])
+        cs = CableSpec.model_validate(data["cables"])
+    except (ValidationError, KeyError, TypeError):
+        return None
+    if rs.shape != "chs" or rs.De is None or dev.positions != spec.deviators.positions:
+        return None
+    p0 = base.params
+    try:
+        L = spec.rod.length
+        h_dev = list(dev.lengths)
+        n = len(p0.deviator_positions)
+        seg = base.info["segment_length"][0]
+        mat = spec.rod.material
+        E, fu = mat.E, mat.fu
+        G = mat.G if mat.G is not None else E / 2.6
+        section = sec.chs(rs.De, Di=rs.Di, t=rs.t)
+        EI = E * section.I
+        EA = E * section.A
+        GA = rs.GA if rs.GA is not None else G * section.A_shear
+        lam_rod = float(sec.rod_slenderness(seg, section.A, section.I, fu, E))
+        d = cs.diameter if cs.diameter is not None else sec.cable_diameter_from_slenderness(
+            cs.slenderness_ratio * lam_rod, seg, cs.fu, cs.E)
+        rope = sec.WireRope(d=d, E=cs.E, fu=cs.fu, fill_factor=cs.fill_factor, spinning_factor=cs.spinning_factor)
+        nf = (n + 2) // 2
+        act = spec.activation
+        perpendicular, target = act.perpendicular, act.rise_to_span
+        T0 = act.T0 if act.T0 is not None else 0.0
+        inner = act.inner_forces
+        hv = np.asarray(h_dev, float)
+        symmetric = template.positions_symmetric and _allclose(hv, hv[::-1], 1e-12, 0.0)
+        if inner is None:
+            if not perpendicular and target is None and nf > 1:
+                return None
+            inner = [T0] * ((nf - 1) if symmetric else n)
+        if len(inner) not in (nf - 1, n) or (len(inner) == nf - 1 and not symmetric and nf - 1 != n):
+            return None
+        params = TiedArchParams(
+            rod_length=L, EI=EI, EA=EA, GA=GA, deviator_positions=p0.deviator_positions,
+            deviator_lengths=tuple(h_dev), cable_EA=rope.EA, cable_forces=tuple([T0] + list(inner)),
+            cable_breaking_force=rope.breaking_force, deviator_EA=p0.deviator_EA, deviator_joint=p0.deviator_joint,
+            deviator_EI=p0.deviator_EI, elements_per_segment=p0.elements_per_segment, perpendicular=perpendicular,
+            rise_to_span=target, rod_mass_per_length=mat.density * section.A if spec.rod.self_weight else 0.0,
+            initial_shape=None, supports=p0.supports, added_members=())
+        info = {"rod_De": (section.dims.get("De", float("nan")), "m"),
+                "rod_Di": (section.dims.get("Di", float("nan")), "m"),
+                "rod_A": (section.A, "m^2"), "rod_I": (section.I, "m^4"), "rod_EI": (EI, "N m^2"),
+                "shape_factor": (section.psi, "-"), "segment_length": (seg, "m"),
+                "rod_slenderness": (lam_rod, "-"), "cable_diameter": (d, "m"),
+                "cable_slenderness": (rope.slenderness(seg), "-"),
+                "cable_breaking_force": (rope.breaking_force, "N")}
+        return replace(base, params=params, rod_section=section, cable=rope, info=info,
+                       dynamics=_dynamics_spec(spec, section, rope, L),
+                       cable_loss=_cable_loss_options(spec, section, rope))
+    except (BendactError, ArithmeticError, ValueError):
+        return None
 
 
 def _verify_evaluator(base_data=None, base_path=None):

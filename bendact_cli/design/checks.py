@@ -126,18 +126,30 @@ def rod_utilisation_at(state, A: float, W: float, fd: float, at: str = "max"):
     """Rod utilisation N/Nu + M/Mu of an ArchState: the peak along the rod (``at="max"``) or at the
     midspan cross-section (``at="midspan"``: the worse side of the midspan node, linear interpolation
     of the element end values if no node is there). Returns (utilisation, s [m] where it is)."""
-    if at == "midspan":   # (the end values of the elements at midspan only: not the whole rod's utilisation)
-        s_nodes = np.asarray(state.node_s, float)
-        mid = 0.5 * (s_nodes[0] + s_nodes[-1])
-        a, b = s_nodes[:-1], s_nodes[1:]
-        e = np.flatnonzero((a <= mid + 1e-9 * mid) & (b >= mid - 1e-9 * mid))  # elements touching the section
-        t = np.clip((mid - a[e]) / (b[e] - a[e]), 0.0, 1.0)
-        N = (1 - t) * state.N_ends[0, e] + t * state.N_ends[1, e]
-        M = (1 - t) * state.M_ends[0, e] + t * state.M_ends[1, e]
-        return float(np.max(rod_utilisation(N, M, A, W, fd))), float(mid)
+    if at == "midspan":
+        return _midspan_utilisation(state, _midspan_section(state.node_s), A, W, fd)
     s, u = rod_section_utilisation(state, A, W, fd)
-    k = int(np.argmax(u))
+    k = int(u.argmax())
     return float(u[k]), float(s[k])
+
+
+def _midspan_section(node_s):
+    """(midspan s [m], elements touching the midspan cross-section (k,), where in them (k,) in [0, 1]) of
+    the rod node arc lengths ``node_s`` (n_el + 1,) [m]: the same for every state of an arch."""
+    s_nodes = np.asarray(node_s, float)
+    mid = 0.5 * (s_nodes[0] + s_nodes[-1])
+    a, b = s_nodes[:-1], s_nodes[1:]
+    e = ((a <= mid + 1e-9 * mid) & (b >= mid - 1e-9 * mid)).nonzero()[0]  # elements touching the section
+    t = np.clip((mid - a[e]) / (b[e] - a[e]), 0.0, 1.0)
+    return mid, e, t
+
+
+def _midspan_utilisation(state, section, A, W, fd):
+    # (the end values of the elements at midspan only: not the whole rod's utilisation)
+    mid, e, t = section
+    N = (1 - t) * state.N_ends[0, e] + t * state.N_ends[1, e]
+    M = (1 - t) * state.M_ends[0, e] + t * state.M_ends[1, e]
+    return float(rod_utilisation(N, M, A, W, fd).max()), float(mid)
 
 
 def run_checks(result, *, rod_A: float, rod_W: float, rod_E: float, rod_fu: float, cable_breaking_force,
@@ -150,18 +162,32 @@ def run_checks(result, *, rod_A: float, rod_W: float, rod_E: float, rod_fu: floa
     """
     c = criteria
     fd = rod_fu / c.material_factor
-    Fb = np.broadcast_to(np.asarray(cable_breaking_force, float), result.activation.cable_forces.shape)
+    Fb = np.asarray(cable_breaking_force, float)
+    if Fb.ndim:  # (a scalar divides every cable force as its broadcast array would, without the view)
+        Fb = np.broadcast_to(Fb, result.activation.cable_forces.shape)
+    midspan = {}
+
+    def utilisation_at(state):
+        """rod_utilisation_at, with the midspan section found once per arch (every state has its node_s)."""
+        if c.utilisation_at != "midspan":
+            return rod_utilisation_at(state, rod_A, rod_W, fd, c.utilisation_at)
+        node_s = np.asarray(state.node_s, float)
+        key = node_s.tobytes()
+        if key not in midspan:
+            midspan[key] = _midspan_section(node_s)
+        return _midspan_utilisation(state, midspan[key], rod_A, rod_W, fd)
+
     checks = [
         _check("material_suitability", "rod fu [MPa] / E [GPa] (Lienhard, eq. 1)", (rod_fu / 1e6) / (rod_E / 1e9),
                c.fu_over_E_min, "min", "MPa/GPa"),
         _check("deck_gradient", "rise-to-span f/a after activation (deck gradient)", result.activation.rise_to_span,
                c.max_gradient, "max", "-", "activation"),
     ]
-    u, s_at = rod_utilisation_at(result.activation, rod_A, rod_W, fd, c.utilisation_at)
+    u, s_at = utilisation_at(result.activation)
     checks.append(_check("rod_activation", f"rod N/Nu + M/Mu after activation (fd = fu/{c.material_factor:g})", u,
                          c.activation_limit, "max", "-", "activation", f"s = {s_at:.3f} m"))
     cu = result.activation.cable_forces / Fb
-    k = int(np.argmin(cu))
+    k = int(cu.argmin())
     checks.append(_check("cable_activation_min", "min cable force / breaking force after activation", cu[k],
                          c.cable_min_activation, "min", "-", "activation", f"cable {k}"))
     L = rod_length if rod_length is not None else float(result.arch.rod_s[-1] - result.arch.rod_s[0])
@@ -171,18 +197,18 @@ def run_checks(result, *, rod_A: float, rod_W: float, rod_E: float, rod_fu: floa
     for name, st in result.cases.items():
         kind = kinds.get(name, name.split("_")[0])
         cu = st.cable_forces / Fb
-        kc = int(np.argmax(cu))
+        kc = int(cu.argmax())
         if kind == "sls":
             checks.append(_check(f"cable_sls_max:{name}", "max cable force / breaking force (SLS)", cu[kc],
                                  c.cable_max_sls, "max", "-", name, f"cable {kc}"))
-            checks.append(_check(f"cable_slack:{name}", "number of slack cables (SLS)", int(np.sum(st.cable_slack)),
+            checks.append(_check(f"cable_slack:{name}", "number of slack cables (SLS)", int(np.asarray(st.cable_slack).sum()),
                                  0, "max", "-", name))
             for pt, w in result.deflections.get(name, {}).items():
                 checks.append(_check(f"deflection:{name}:{pt}",
                                      f"vertical deflection at {pt.replace('_', ' ')} (limit {c.deflection_reference}"
                                      f"/{c.deflection_ratio:g})", abs(w), dlim, "max", "m", name, pt))
         elif kind == "uls":
-            u, s_at = rod_utilisation_at(st, rod_A, rod_W, fd, c.utilisation_at)
+            u, s_at = utilisation_at(st)
             checks.append(_check(f"rod_uls:{name}", "rod N/Nu + M/Mu (ULS, eq. 98)", u, c.rod_max_uls, "max", "-",
                                  name, f"s = {s_at:.3f} m"))
             checks.append(_check(f"cable_uls:{name}", "max cable force / breaking force (ULS)", cu[kc],

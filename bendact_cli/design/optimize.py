@@ -411,7 +411,7 @@ class DesignProblem:
         out: dict[str, Any] = {}
         info = problem.info
         for k in ("De", "Di"):
-            if not np.isfinite(rec.get(k, np.nan)):
+            if not math.isfinite(rec.get(k, math.nan)):
                 out[k] = float(info[f"rod_{k}"][0])
         p = problem.params
         n = p.n_deviators
@@ -422,9 +422,16 @@ class DesignProblem:
         if outcome.status == "not_converged" or not outcome.checks:
             return {**out, "status": STATUS_NOT_CONVERGED, "message": outcome.message}
         by = {c.name: c for c in outcome.checks}
+        # the values of the per-case checks by kind, in the checks' order (max() of them as before: with
+        # a NaN the order decides), in one pass over the checks
+        kinds = {"cable_sls_max": [], "rod_uls": [], "cable_uls": []}
+        for name, c in by.items():
+            group = kinds.get(name.partition(":")[0]) if ":" in name else None
+            if group is not None:
+                group.append(c.value)
 
-        def worst(prefix):
-            v = [c.value for name, c in by.items() if name.startswith(prefix)]
+        def worst(kind):
+            v = kinds[kind]
             return max(v) if v else float("nan")
 
         act = res.activation
@@ -444,13 +451,13 @@ class DesignProblem:
 
         q = ("quarter_left", "quarter_right")
         out.update(T0=res.cable_force_outer, rise_to_span=res.rise_to_span, rod_activation=by["rod_activation"].value,
-                   cable_activation_min=float(np.min(cu)), cable_activation_max=float(np.max(cu)),
-                   cable_sls_max=worst("cable_sls_max:"), rod_uls=worst("rod_uls:"), cable_uls=worst("cable_uls:"),
+                   cable_activation_min=float(cu.min()), cable_activation_max=float(cu.max()),
+                   cable_sls_max=worst("cable_sls_max"), rod_uls=worst("rod_uls"), cable_uls=worst("cable_uls"),
                    Dq_sym=defl("sls_symmetric", q), Dm_sym=defl("sls_symmetric", ("midspan",)),
                    Dq_asym=defl("sls_half_span", q), Dm_asym=defl("sls_half_span", ("midspan",)),
                    deflection_limit=lim, weight=float(weight),
                    checks_passed=float(all(c.passed for c in outcome.checks)))
-        dmax = [out[k] for k in ("Dq_sym", "Dm_sym", "Dq_asym", "Dm_asym") if np.isfinite(out[k])]
+        dmax = [out[k] for k in ("Dq_sym", "Dm_sym", "Dq_asym", "Dm_asym") if math.isfinite(out[k])]
         out["deflection_max_ratio"] = max(dmax) / lim if dmax else float("nan")
         return out
 
