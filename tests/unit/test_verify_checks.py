@@ -47,3 +47,46 @@ def test_run_checks_on_an_arch():
     u1 = {c.name: c.value for c in checks}["rod_activation"]
     u3 = {c.name: c.value for c in strict}["rod_activation"]
     assert u3 == pytest.approx(3 * u1, rel=1e-12)  # design strength fu / gamma_m
+
+
+@pytest.mark.parametrize("n_el", [3, 4])   # midspan between two nodes (3 el / segment: a node at L/2 anyway) / on one
+@pytest.mark.parametrize("span", [4.0, 6.0])
+def test_midspan_utilisation_of_every_state_and_breaking_force_forms(n_el, span):
+    """utilisation_at="midspan": for the activation and the ULS case (the midspan cross-section found once
+    per arch), the worse side of the midspan node from the element end forces, computed here by hand;
+    a scalar breaking force and the same value per cable give the same checks, bit for bit."""
+    import numpy as np
+
+    rod = sec.chs(0.08, t=0.004)
+    rope = sec.WireRope(d=0.010)
+    s = span / 4
+    p = TiedArchParams(span, 30e9 * rod.I, 30e9 * rod.A, 30e9 / 2.6 * rod.A_shear, (s, 2 * s, 3 * s),
+                       (0.3, 0.45, 0.3), cable_EA=rope.EA, cable_breaking_force=rope.breaking_force,
+                       cable_forces=(8e3, 8e3), elements_per_segment=n_el)
+    r = analyse_tied_arch(p, eurocode_cases(span))
+    crit = CheckCriteria(utilisation_at="midspan")
+    kw = dict(rod_A=rod.A, rod_W=rod.W, rod_E=30e9, rod_fu=500e6, criteria=crit)
+    checks = run_checks(r, cable_breaking_force=rope.breaking_force, **kw)
+    per_cable = run_checks(r, cable_breaking_force=np.full(r.activation.cable_forces.size, rope.breaking_force), **kw)
+    assert [c.as_dict() for c in checks] == [c.as_dict() for c in per_cable]
+    by = {c.name: c for c in checks}
+
+    def by_hand(st):
+        sn = np.asarray(st.node_s)
+        worst = 0.0
+        for e in range(sn.size - 1):   # element ends at (or around) s = L/2, both sides
+            a, b = sn[e], sn[e + 1]
+            mid = 0.5 * (sn[0] + sn[-1])
+            if a <= mid * (1 + 1e-9) and b >= mid * (1 - 1e-9):
+                t = min(max((mid - a) / (b - a), 0.0), 1.0)
+                N = (1 - t) * st.N_ends[0, e] + t * st.N_ends[1, e]
+                M = (1 - t) * st.M_ends[0, e] + t * st.M_ends[1, e]
+                worst = max(worst, abs(N) / (500e6 * rod.A) + abs(M) / (500e6 * rod.W))
+        return worst
+
+    assert by["rod_activation"].value == pytest.approx(by_hand(r.activation), rel=1e-12)
+    assert by["rod_uls:uls_symmetric"].value == pytest.approx(by_hand(r.cases["uls_symmetric"]), rel=1e-12)
+    assert by["rod_activation"].location == f"s = {span / 2:.3f} m"
+    # the peak along the rod is not below the midspan value
+    peak = run_checks(r, cable_breaking_force=rope.breaking_force, **{**kw, "criteria": CheckCriteria()})
+    assert {c.name: c for c in peak}["rod_activation"].value >= by["rod_activation"].value
