@@ -438,7 +438,10 @@ class DesignProblem:
         breaking = np.asarray(p.cable_breaking_force, float)
         cu = act.cable_forces / breaking
         nodes = res.arch.cables.nodes
-        cable_length = float(np.sum(np.linalg.norm(act.x[:, nodes[1]] - act.x[:, nodes[0]], axis=0)))
+        chord = act.x[:, nodes[1]] - act.x[:, nodes[0]]
+        # np.linalg.norm(chord, axis=0) as it computes it (sqrt of the add.reduce of the squares), without
+        # its argument handling (~20 us)
+        cable_length = float(np.sqrt(np.add.reduce(chord * chord, axis=0)).sum())
         weight = (problem.rod_section.A * p.rod_length * self.rod_density
                   + self.steel_density * problem.cable.area * cable_length)
         crit = problem.criteria
