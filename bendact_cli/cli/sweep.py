@@ -34,8 +34,8 @@ def build_verify_problem(data: dict, spec_path: str | None = None):
     The optimiser and the sweeps call it once per genome / point with specs that differ only in a few
     numbers, mostly the members (rod section, deviator lengths, cable size). A spec whose every other
     key is that of a spec built before (:func:`_member_key`) takes :func:`_member_problem`: only
-    ``rod.section``, ``deviators`` and ``cables`` are validated (the same pydantic models as in the full
-    validation) and only what depends on them is converted; anything else takes the full path, and so
+    ``rod.section``, ``deviators``, ``cables`` and ``activation`` are validated (the same pydantic models
+    as in the full validation) and only what depends on them is converted; anything else takes the full path, and so
     does any spec that fails there, so an error is reported with the same key and message as before."""
     key = _member_key(data, spec_path)
     if key is not None:
@@ -66,9 +66,9 @@ _MEMBER_KEYS = {"rod": ("section",), "deviators": ("lengths",), "cables": ("diam
 
 def _member_key(data, spec_path):
     """What a verify spec dict is besides its members: the dict without ``rod.section``,
-    ``deviators.lengths``, ``cables.diameter`` / ``slenderness_ratio``, pickled with ``spec_path`` (the
-    bytes tell 1 from 1.0 and True, which == does not); None if the dict is not of that shape (or holds
-    something that does not pickle)."""
+    ``deviators.lengths``, ``cables.diameter`` / ``slenderness_ratio`` and ``activation`` (the optimiser's
+    critical-length trials change T0), pickled with ``spec_path`` (the bytes tell 1 from 1.0 and True,
+    which == does not); None if the dict is not of that shape (or holds something that does not pickle)."""
     import pickle  # (here: not for `bendact sweep --help`)
 
     if type(data) is not dict:
@@ -79,6 +79,7 @@ def _member_key(data, spec_path):
         if type(sub) is not dict:
             return None
         rest[block] = {k: v for k, v in sub.items() if k not in keys}
+    rest.pop("activation", None)
     try:
         return pickle.dumps((spec_path, rest), protocol=pickle.HIGHEST_PROTOCOL)
     except Exception:   # (any object a YAML loader or a caller may have put there: the full path)
@@ -95,12 +96,12 @@ class _Template:
         from bendact_cli.design.tied_arch import TiedArchParams, _allclose
         from bendact_cli.errors import BendactError
         from bendact_cli.mechanics import sections
-        from bendact_cli.spec.verify import CableSpec, DeviatorSpec, RodSection
+        from bendact_cli.spec.verify import ActivationSpec, CableSpec, DeviatorSpec, RodSection
 
         self.spec, self.problem = spec, problem
         # (imported once here, not per genome: ~1 us per from-import)
         self.modules = (ValidationError, _cable_loss_options, _dynamics_spec, TiedArchParams, _allclose,
-                        BendactError, sections, CableSpec, DeviatorSpec, RodSection)
+                        BendactError, sections, ActivationSpec, CableSpec, DeviatorSpec, RodSection)
         p = problem.params
         L = spec.rod.length
         self.sv = np.asarray(p.deviator_positions, float)
@@ -115,12 +116,13 @@ def _member_problem(template: _Template, data):
     the members). None (the caller takes the full path) for what it does not handle: a section other
     than a CHS by De, a member block that does not validate, a conversion that raises."""
     (ValidationError, _cable_loss_options, _dynamics_spec, TiedArchParams, _allclose, BendactError, sec,
-     CableSpec, DeviatorSpec, RodSection) = template.modules
+     ActivationSpec, CableSpec, DeviatorSpec, RodSection) = template.modules
     spec, base = template.spec, template.problem
     try:
         rs = RodSection.model_validate(data["rod"]["section"])
         dev = DeviatorSpec.model_validate(data["deviators"])
         cs = CableSpec.model_validate(data["cables"])
+        act = ActivationSpec.model_validate(data["activation"])   # (absent or None: the full path)
     except (ValidationError, KeyError, TypeError):
         return None
     if rs.shape != "chs" or rs.De is None or dev.positions != spec.deviators.positions:
@@ -143,7 +145,6 @@ def _member_problem(template: _Template, data):
             cs.slenderness_ratio * lam_rod, seg, cs.fu, cs.E)
         rope = sec.WireRope(d=d, E=cs.E, fu=cs.fu, fill_factor=cs.fill_factor, spinning_factor=cs.spinning_factor)
         nf = (n + 2) // 2
-        act = spec.activation
         perpendicular, target = act.perpendicular, act.rise_to_span
         T0 = act.T0 if act.T0 is not None else 0.0
         inner = act.inner_forces

@@ -1,5 +1,6 @@
 """build_verify_problem's member path (cli/sweep.py): a verify spec equal to one validated before but for
-the members (rod.section, deviators.lengths, cables.diameter / slenderness_ratio) is converted from that
+the members (rod.section, deviators.lengths, cables.diameter / slenderness_ratio) and the activation
+block is converted from that
 template. It must give exactly the problem of the full validation + conversion (compared as pickled
 bytes: every float bit, every field, the dict orders), fall back to the full path for anything else,
 and report a bad member with the same key and message as the full path."""
@@ -83,12 +84,18 @@ def _members(rng, n):
     return section, [float(v) for v in h], float(rng.uniform(0.003, 0.015))
 
 
-def _with_members(base, section, lengths, d):
+def _with_members(base, section, lengths, d, rng=None):
     data = copy.deepcopy(base)
     data["rod"]["section"] = section
     data["deviators"]["lengths"] = lengths
     if "diameter" in data["cables"]:
         data["cables"]["diameter"] = d
+    if rng is not None:   # another activation target / force (the critical-length trials of the optimiser)
+        act = data["activation"]
+        if "T0" in act:
+            act["T0"] = float(rng.uniform(500.0, 5e3))
+        if "rise_to_span" in act:
+            act["rise_to_span"] = float(rng.uniform(0.03, 0.09))
     return data
 
 
@@ -136,7 +143,7 @@ def test_member_path_is_the_full_conversion(name, full_builds):
     sw.build_verify_problem(base)   # the template
     outcomes = []
     for _ in range(40):
-        data = _with_members(base, *_members(rng, n))
+        data = _with_members(base, *_members(rng, n), rng=rng if rng.random() < 0.5 else None)
         got = _outcome(sw.build_verify_problem, data)
         assert got == _outcome(_full, data)
         outcomes.append(got[0])
@@ -159,7 +166,7 @@ def test_the_member_path_is_taken_and_the_template_is_not_changed(full_builds):
 
 @pytest.mark.parametrize("path, value", [
     ("loads__q_k", "6 kPa"), ("checks__deflection_ratio", 500), ("rod__material__E", "31 GPa"),
-    ("rod__length", "4.1 m"), ("deviators__positions", ["1.1 m", "2 m", "2.9 m"]), ("activation__rise_to_span", 0.07),
+    ("rod__length", "4.1 m"), ("deviators__positions", ["1.1 m", "2 m", "2.9 m"]), ("buckling", False),
     ("mesh", {"elements_per_segment": 6}), ("solver", {"tol": 1e-7}), ("cables__E", "105 GPa"), ("name", "other"),
     ("rod__self_weight", True), ("deviators__joint", "rigid"), ("checks__deflection_ratio", 1200.0),
 ])
@@ -201,6 +208,12 @@ BAD_MEMBERS = [
     ("cables__diameter", None),
     ("cables__diameter", True),
     ("cables__slenderness_ratio", 7.0),                                  # with a diameter: one of them
+    ("activation", None),
+    ("activation", {"perpendicular": True}),                             # neither T0 nor rise_to_span
+    ("activation", {"T0": "-1 kN"}),
+    ("activation", {"T0": 1e3, "perpendicular": False}),                  # no inner forces, no targets
+    ("activation", {"T0": 1e3, "inner_forces": [1e3, 1e3]}),              # 2 forces for 3 deviators
+    ("activation", {"rise_to_span": 0.06, "colour": "red"}),
 ]
 
 
