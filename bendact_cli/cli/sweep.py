@@ -35,8 +35,8 @@ def build_verify_problem(data: dict, spec_path: str | None = None):
     numbers, mostly the members (rod section, deviator lengths, cable size). A spec whose every other
     key is that of a spec built before (:func:`_member_key`) takes :func:`_member_problem`: only
     ``rod.section``, ``deviators``, ``cables`` and ``activation`` are validated (the same pydantic models
-    as in the full validation) and only what depends on them is converted; anything else takes the full path, and so
-    does any spec that fails there, so an error is reported with the same key and message as before."""
+    as in the full validation) and only what depends on them is converted; anything else takes the full
+    path, and so does any spec that fails there, so an error is reported with the same key and message."""
     key = _member_key(data, spec_path)
     if key is not None:
         template = _TEMPLATES.get(key)

@@ -201,8 +201,8 @@ def run_checks(result, *, rod_A: float, rod_W: float, rod_E: float, rod_fu: floa
         if kind == "sls":
             checks.append(_check(f"cable_sls_max:{name}", "max cable force / breaking force (SLS)", cu[kc],
                                  c.cable_max_sls, "max", "-", name, f"cable {kc}"))
-            checks.append(_check(f"cable_slack:{name}", "number of slack cables (SLS)", int(np.asarray(st.cable_slack).sum()),
-                                 0, "max", "-", name))
+            n_slack = int(np.asarray(st.cable_slack).sum())
+            checks.append(_check(f"cable_slack:{name}", "number of slack cables (SLS)", n_slack, 0, "max", "-", name))
             for pt, w in result.deflections.get(name, {}).items():
                 checks.append(_check(f"deflection:{name}:{pt}",
                                      f"vertical deflection at {pt.replace('_', ' ')} (limit {c.deflection_reference}"
