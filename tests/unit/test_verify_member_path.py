@@ -241,3 +241,22 @@ def test_other_sections_and_added_members_take_the_full_path(full_builds):
                      cables__diameter=0.008)
     assert pickle.dumps(sw.build_verify_problem(again)) == pickle.dumps(_full(again))
     assert len(full_builds) == 4
+
+
+def test_the_spec_path_is_part_of_the_key_and_the_templates_are_bounded(full_builds):
+    """Another spec file (relative paths in it mean other files) is another template; at most
+    _MAX_TEMPLATES are kept (the oldest goes), each still serving only its own specs."""
+    rng = np.random.default_rng(4)
+    sw.build_verify_problem(CH6, spec_path="a/spec.yaml")
+    sw.build_verify_problem(CH6, spec_path="b/spec.yaml")
+    assert len(full_builds) == 2
+    for k in range(sw._MAX_TEMPLATES + 3):
+        sw.build_verify_problem(_variant(loads__q_k=1000.0 + k))
+    assert len(sw._TEMPLATES) == sw._MAX_TEMPLATES
+    data = _with_members(_variant(loads__q_k=1000.0 + sw._MAX_TEMPLATES + 2), *_members(rng, 3))
+    n = len(full_builds)
+    assert pickle.dumps(sw.build_verify_problem(data)) == pickle.dumps(_full(data))
+    assert len(full_builds) == n   # the newest template served it
+    data = _with_members(CH6, *_members(rng, 3))
+    sw.build_verify_problem(data, spec_path="a/spec.yaml")   # evicted: the full path again
+    assert len(full_builds) == n + 1
