@@ -579,9 +579,11 @@ def build_tied_arch(p: TiedArchParams) -> TiedArchModel:
         raise DesignError("the supports leave a rigid-body mechanism (a rotation about the pin): add a roller "
                           "away from the pin's vertical or a second pin", key="supports")
     n_nodes = x.shape[1]
-    # (the members are of known kinds on the layout's nodes, distinct names: made without Structure's checks)
+    # (the members are of known kinds on the layout's nodes, distinct names: made without Structure's checks;
+    # vouched for the Model's checks: identity frames, no support frames, every node on a member of the layout
+    # — run_stages' first stage then makes its Model without them; tests/unit/test_stage_setup_costs.py)
     structure = Structure._checked(x, frames, tuple(members), lay.fixed.copy(), np.full((3, n_nodes), np.nan),
-                                   np.full((3, 3, n_nodes), np.nan), np.zeros((6, n_nodes)), lay.names)
+                                   np.full((3, 3, n_nodes), np.nan), np.zeros((6, n_nodes)), lay.names)._vouch()
     return TiedArchModel(p, structure, lay.rod_idx.copy(), lay.s.copy(), lay.tip_idx.copy(), lay.dev_rod.copy(),
                          lay.family.copy(), lay.mid_node, lay.quarter_nodes.copy(),
                          support_nodes=lay.support_nodes.copy())
@@ -924,9 +926,13 @@ class TiedArchResult:
 
 
 def _geometry(am: TiedArchModel, x):
+    """(span a, rise f) [m] of the positions x (3, n): the rod ends' horizontal distance and the midspan
+    node's height over their mean (Python floats of the entries: the same IEEE operations as on NumPy
+    scalars)."""
     n0, nN, nm = int(am.rod_nodes[0]), int(am.rod_nodes[-1]), int(am.mid_node)
-    a = float(x[0, nN] - x[0, n0])
-    f = float(x[1, nm] - 0.5 * (x[1, n0] + x[1, nN]))
+    item = x.item
+    a = item(0, nN) - item(0, n0)
+    f = item(1, nm) - 0.5 * (item(1, n0) + item(1, nN))
     return a, f
 
 
@@ -971,19 +977,20 @@ def _end_section_forces(beam, xa, xb, Ra, Rb, fe=None):
     (``fe``: the elements' end forces (12, n_el), when the caller has them)."""
     if fe is None:
         fe = beam.end_forces(xa, xb, Ra, Rb)
-    n_sp = fe[6:9]                                   # spatial force, constant along the element
-    Na = np.einsum("kin,kn->in", Ra, n_sp)
-    Nb = np.einsum("kin,kn->in", Rb, n_sp)
-    Ma = np.einsum("kin,kn->in", Ra, -fe[3:6])       # section moment at the first node: -m_i
-    Mb = np.einsum("kin,kn->in", Rb, fe[9:12])       # ... at the second node: m_j
-    return _pair(Na[0], Nb[0]), _pair(Na[1], Nb[1]), _pair(Ma[2], Mb[2])
+    # the four products Raᵀ n, Rbᵀ n (n = f_j: the spatial force, constant along the element), Raᵀ (-m_i)
+    # (the section moment at the first node), Rbᵀ m_j (at the second) as one einsum over the four blocks
+    # side by side: each output element is the same three-term sum of the same products as in an einsum
+    # per block (tests/unit/test_stage_setup_costs.py compares the two bit for bit)
+    n = fe.shape[1]
+    R4 = np.concatenate((Ra, Rb, Ra, Rb), axis=2)
+    v = np.empty((3, 4 * n))
+    v[:, :n] = fe[6:9]
+    v[:, n:2 * n] = fe[6:9]
+    np.negative(fe[3:6], out=v[:, 2 * n:3 * n])
+    v[:, 3 * n:] = fe[9:12]
+    out = np.einsum("kin,kn->in", R4, v)
+    return out[0, :2 * n].reshape(2, n), out[1, :2 * n].reshape(2, n), out[2, 2 * n:].reshape(2, n)
 
-
-def _pair(a, b):
-    """np.vstack([a, b]) of two (n,) float arrays: a new (2, n) array, without vstack's argument handling."""
-    out = np.empty((2, a.shape[0]))
-    out[0], out[1] = a, b
-    return out
 
 def _deviator_cosines(am: TiedArchModel, x, R) -> np.ndarray:
     """cos of the angle between each deviator and the rod director a1 at its node (n,) (0 = perpendicular)."""
@@ -1016,6 +1023,10 @@ def _axial_read(group, xa, xb):
     return N, None
 
 
+_NO_CABLES = np.zeros(0, int)
+_NO_CABLES.flags.writeable = False
+
+
 def state_of(am: TiedArchModel, state: StageState, name: str | None = None, removed_cables=()) -> ArchState:
     """The :class:`ArchState` of a converged stage (its structure's members "rod", "deviators", "cables",
     "added_struts", "added_cables"); ``removed_cables``: cable indices the stage removed (reported slack
@@ -1045,7 +1056,9 @@ def state_of(am: TiedArchModel, state: StageState, name: str | None = None, remo
         c_force, c_slack = c_N.copy(), ~cables.group.force_mode & ~c_taut
     else:
         c_force, c_slack = np.zeros(0), np.zeros(0, bool)
-    removed = np.asarray(removed_cables, int).reshape(-1)
+    # (no cable removed, the usual case: nothing to convert)
+    removed = (_NO_CABLES if type(removed_cables) in (tuple, list) and not removed_cables
+               else np.asarray(removed_cables, int).reshape(-1))
     if removed.size:
         keep = np.ones(nc, bool)     # the cables left, in ascending order (as np.setdiff1d lists them)
         keep[removed] = False
@@ -1143,8 +1156,9 @@ def _case_failure(name: str, res, reached) -> tuple[str, float]:
 def _family_forces(am: TiedArchModel, structure: Structure) -> np.ndarray:
     """(T0, T1, ...) [N]: the jack forces of the activated structure, one per family."""
     T = structure.member("cables").group.prescribed_force
-    nf = int(am.cable_family.max()) + 1
-    return np.array([T[_family(am, k)[0]] for k in range(nf)], float)
+    family = am.cable_family.tolist()
+    # (the first cable of each family: the position of its first occurrence, as _family(am, k)[0])
+    return np.array([T.item(family.index(k)) for k in range(max(family) + 1)], float)
 
 
 def _activated(am, res) -> tuple:
@@ -1276,7 +1290,9 @@ def analyse_tied_arch(params: TiedArchParams, load_cases=(), *, options: NewtonO
                               newton_steps=steps, timings={"activation": total, "total": total})
     act, fam, its, steps = _activated(am, res)
     erected = res.state("erected")
-    arch = replace(am.with_structure(erected.structure), **(_added_ids(am) if params.added_members else {}))
+    arch = am.with_structure(erected.structure)
+    if params.added_members:
+        arch = replace(arch, **_added_ids(am))
     result = TiedArchResult(True, STATUS_OK, "converged", activation=act, family_forces=fam, arch=arch,
                             newton_iterations=its + erected.iterations, newton_steps=steps + erected.steps,
                             flat_positions=am.structure.positions)

@@ -198,7 +198,7 @@ class Model:
         """(6, n) bool: user holds plus automatic holds of rotations of nodes without rotational stiffness."""
         if "held" not in self._cache:
             h = self.fixed.copy()
-            h[3:, ~self.rotational_nodes()] = True
+            h[3:] |= ~self.rotational_nodes()     # (the rows broadcast: h[3:, ~rotational] = True, without the mask)
             h.flags.writeable = False     # shared by every caller: an edit in place would corrupt the model
             self._cache["held"] = h
         return self._cache["held"]

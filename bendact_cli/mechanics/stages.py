@@ -541,8 +541,10 @@ def _prepare(structure: Structure, stage: Stage, si: int):
     x, F = structure.positions, structure.frames
     n = structure.n_nodes
     s = structure
-    loads_prev = structure.loads.copy()
-    released = np.zeros((6, n))
+    loads_prev = structure.loads
+    # (the reactions of released supports and the end forces of removed members, as loads ramped to zero:
+    # None when the stage has none — the usual case — instead of zero arrays added to the loads)
+    released = None
     # ---- supports released: their reactions become loads ramped to zero (before members change)
     reac_prev = structure.model().reactions(x, F) if any(sup.release for sup in stage.supports) else None
     if stage.supports:       # (copies of the held DoFs and targets only for a stage that changes them)
@@ -556,6 +558,8 @@ def _prepare(structure: Structure, stage: Stage, si: int):
             raise DesignError(f"support on node {int(nodes.max())}, which does not exist (0..{n - 1})", key=where)
         rows = _dof_rows(sup.dofs)
         if sup.release:
+            if released is None:
+                released = np.zeros((6, n))
             for r in rows:
                 held = fixed[r, nodes]
                 released[r, nodes[held]] += reac_prev[r, nodes[held]]
@@ -588,7 +592,7 @@ def _prepare(structure: Structure, stage: Stage, si: int):
         s = s._evolve(fixed=fixed, support_positions=pp, support_frames=pf)
     # ---- members removed: their end forces become loads ramped to zero (element indices refer to
     # the members at the stage start, whatever the order of the entries)
-    removed_forces = np.zeros((6, n))
+    removed_forces = None
     gone: dict = {}
     for k, item in enumerate(stage.remove):
         where = f"{key}.remove[{k}]"
@@ -601,6 +605,8 @@ def _prepare(structure: Structure, stage: Stage, si: int):
         if idx.size < mb.n_elements and not hasattr(mb.group, "subset"):
             raise DesignError(f"member {name!r} ({mb.kind}) can only be removed whole", key=f"{key}.remove")
         sub = mb.group.subset(idx) if idx.size < mb.n_elements else mb.group
+        if removed_forces is None:
+            removed_forces = np.zeros((6, n))
         removed_forces += _scatter_forces(sub, x, F, n)
         if idx.size == mb.n_elements:
             s = s.without_member(name)
@@ -698,12 +704,16 @@ def _prepare(structure: Structure, stage: Stage, si: int):
         mu1.append(end_given if uk.guess is None else float(uk.guess))
         scale.append(sc)
     # ---- loads
-    loads1 = loads_prev if stage.loads is None else np.asarray(stage.loads, float)
+    loads1 = loads_prev.copy() if stage.loads is None else np.asarray(stage.loads, float)
     if loads1.shape != (6, n):
         raise DesignError(f"stage loads must have shape (6, {n})", key=f"{key}.loads")
     if stage.add_loads is not None:
         loads1 = loads1 + np.asarray(stage.add_loads, float)
-    loads0 = loads_prev - removed_forces + released
+    # loads0 = loads_prev - removed_forces + released, element by element; a missing term is +0, and
+    # (v - 0) + 0 is v + 0 in IEEE arithmetic for every v (-0 - 0 = -0, then -0 + 0 = +0): the same bits
+    # as the sum with zero arrays, in one operation
+    loads0 = loads_prev - removed_forces if removed_forces is not None else loads_prev
+    loads0 = loads0 + released if released is not None else loads0 + 0.0
     s = s.with_loads(loads1)
     return s, params, loads0, loads1, (np.array(mu0), np.array(mu1), np.array(scale))
 
@@ -803,6 +813,12 @@ def _keyword_options(fn) -> frozenset:
     return frozenset(k for k, v in inspect.signature(fn).parameters.items() if v.kind == v.KEYWORD_ONLY)
 
 
+@functools.lru_cache(maxsize=8)
+def _allowed_options(fn, extra: frozenset) -> frozenset:
+    """The stage options a solver function takes: its keyword-only parameters and ``extra``."""
+    return _keyword_options(fn) | extra
+
+
 def _check_options(stage: Stage, si: int):
     """Unknown solver settings are bad input (DesignError naming the key), not a TypeError."""
     if not stage.options:
@@ -812,8 +828,8 @@ def _check_options(stage: Stage, si: int):
         extra = frozenset()
     else:
         fn, extra = solve_path, frozenset({"max_target_step"})
-    allowed = _keyword_options(fn) | extra
-    if all(k in allowed for k in stage.options):
+    allowed = _allowed_options(fn, extra)
+    if allowed.issuperset(stage.options):
         return
     bad = sorted(set(stage.options) - allowed)
     if bad:
@@ -861,6 +877,14 @@ def run_stages(structure: Structure, stages, *, on_step: Callable | None = None)
     t_start = time.perf_counter()
     states: list[StageState] = []
     current = structure
+    # the first stage's Model checks the input structure (frames are rotations, member nodes exist, no loose
+    # node) unless its builder vouched for them (Structure._vouch: these members, held DoFs, support frames
+    # and frames, or other frames checked here as a stage's initial_state) and the stage keeps its members
+    # and supports (what it adds, removes or holds is checked where it is changed, as in later stages)
+    stages = stages if type(stages) in (list, tuple) else list(stages)
+    first = stages[0] if stages else None
+    vouched = (first is not None and not (first.add or first.remove or first.supports)
+               and structure._vouched(frames_checked=first.initial_state is not None))
     for si, stage in enumerate(stages):
         if stage.start_from is not None:
             try:
@@ -885,9 +909,10 @@ def run_stages(structure: Structure, stages, *, on_step: Callable | None = None)
         for name, ps in params.items():
             ps.wrapper.update(ps.group_at(0.0, mu0))
             wrapped = _with_same_nodes(wrapped, Member(name, ps.member.kind, ps.wrapper))
-        # the first stage's Model checks the input structure (frames are rotations, ...); later stages
-        # start from solver states (or an initial_state checked above) on members checked as changed
-        model = wrapped.model(check=si == 0)
+        # the first stage's Model checks the input structure (frames are rotations, ...) unless vouched for
+        # (above); later stages start from solver states (or an initial_state checked above) on members
+        # checked as changed
+        model = wrapped.model(check=si == 0 and not vouched)
         active = [m for m in wrapped.members if m.n_elements]
         param_idx = tuple(i for i, m in enumerate(active) if m.name in params)
 
@@ -919,8 +944,9 @@ def run_stages(structure: Structure, stages, *, on_step: Callable | None = None)
                                 sensitivity=sensitivity if len(mu0) else None)
             hook = None if on_step is None else (lambda info, _n=stage.name: on_step(_n, info))
             opts = dict(stage.options)
-            dc = float(np.abs(c_end - c_start).max(initial=0.0))
             max_dc = opts.pop("max_target_step", None)
+            # (the targets' largest change: only for a stage that limits it)
+            dc = float(np.abs(c_end - c_start).max(initial=0.0)) if max_dc is not None else 0.0
             if max_dc is not None and dc > 0:
                 # targets move by at most max_target_step per step (keeps the path on one branch)
                 opts["max_step"] = min(opts.get("max_step", 1.0), float(max_dc) / dc)
@@ -959,7 +985,10 @@ def run_stages(structure: Structure, stages, *, on_step: Callable | None = None)
                                   f"{g_end.prescribed_force[k] / 1e3:.4g} kN in cable {name}[{k}]: a cable would "
                                   "have to push", key=f"stages[{si}].targets")
             done = _with_same_nodes(done, Member(name, ps.member.kind, g_end))
-        done = done._evolve(members=tuple(done.member(nm) for nm in names))   # the stage's member order
+        if params:
+            # the stage's member order (a stage without parametric members has s0's members tuple as it is:
+            # kept, so the next stage's Model finds the data Structure.model keeps for it)
+            done = done._evolve(members=tuple(done.member(nm) for nm in names))
         reactions = np.asarray(res.reactions, float)   # at the end values of the parametric members
         states.append(StageState(stage.name, done, reactions, loads1.copy(), _LazyMembers(done),
                                  np.asarray(mu_end, float), np.asarray(tv, float), int(res.iterations), int(steps),

@@ -304,6 +304,22 @@ class Structure:
                             node_names=node_names)
         return new
 
+    def _vouch(self) -> "Structure":
+        """Mark this structure as passing the checks of ``Model.__post_init__`` (frames and support frames
+        are rotations, member nodes exist, no node is loose) without running them, for a builder that makes
+        them so (the tied arch's layout). Kept for these members, held DoFs, support frames and frames (the
+        objects: a copy that changes one of them is not vouched for); read by :meth:`_vouched`. Returns self."""
+        self.__dict__["_vouched_for"] = (self.members, self.fixed, self.support_frames, self.frames)
+        return self
+
+    def _vouched(self, frames_checked: bool = False) -> bool:
+        """True when :meth:`_vouch` marked this structure's members, held DoFs and support frames (the same
+        objects) and its frames too, unless ``frames_checked`` (the caller checked them: a stage's
+        ``initial_state``)."""
+        v = self.__dict__.get("_vouched_for")
+        return (v is not None and v[0] is self.members and v[1] is self.fixed and v[2] is self.support_frames
+                and (frames_checked or v[3] is self.frames))
+
     def _evolve(self, **changes) -> "Structure":
         """A copy with ``changes`` made, *without* the member checks of ``__post_init__``: for copies
         whose members are this structure's (validated when it was made), reordered, or replaced by
@@ -399,23 +415,43 @@ class Structure:
         # copies of a stage share it while their members are unchanged — a changed member makes a new tuple)
         kept = self.__dict__.get("_compiled_members")
         if kept is None or kept[0] is not self.members or kept[1] != self.n_nodes:
-            kept = (self.members, self.n_nodes, ~self.attached_nodes(),
-                    tuple(m.group for m in self.members if m.n_elements))
+            loose = ~self.attached_nodes()
+            kept = (self.members, self.n_nodes, loose, tuple(m.group for m in self.members if m.n_elements),
+                    bool(loose.any()), [None])
             self.__dict__["_compiled_members"] = kept
-        loose = kept[2]
-        if loose.any():
-            fixed[:, loose] = True
+        if kept[4]:
+            fixed[:, kept[2]] = True
         groups = kept[3] + tuple(extra_groups) if extra_groups else kept[3]
         values = dict(positions=self.positions, frames=self.frames, groups=groups, fixed=fixed,
                       prescribed_positions=self.support_positions, prescribed_frames=self.support_frames,
                       nodal_loads=self.loads)
         if check or not _trusted(values):
-            return _share_group_data(Model(**values))
-        m = object.__new__(Model)
-        d = m.__dict__
-        for name, init, factory, default in _model_fields():
-            d[name] = values[name] if init else factory() if factory is not MISSING else default
+            m = Model(**values)
+        else:
+            m = object.__new__(Model)
+            d = m.__dict__
+            for name, init, factory, default in _model_fields():
+                d[name] = values[name] if init else factory() if factory is not MISSING else default
+        if not extra_groups:
+            # the held / free DoFs of the previous Model made here of these members (the groups) and of the
+            # same held DoFs (by content: a structure's fixed array edited in place is a miss), computed by
+            # that Model if it was asked: every load case from the erected state makes a Model of them
+            key = fixed.tobytes()
+            last = kept[5]
+            prev = last[0]
+            if prev is not None and prev[0] == key:
+                cache = m._cache
+                for k in _DOF_ENTRIES:
+                    v = prev[1].get(k)
+                    if v is not None:
+                        cache[k] = v
+            last[0] = (key, m._cache)
         return _share_group_data(m)
+
+
+#: Model cache entries that depend on its held DoFs, groups and node count only (Model.held_dofs, free_dofs,
+#: frame_held_nodes: read-only arrays), shared by Structure.model between Models of the same members
+_DOF_ENTRIES = ("held", "free", "frame_held")
 
 
 @functools.lru_cache(maxsize=1)
