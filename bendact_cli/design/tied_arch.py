@@ -344,8 +344,14 @@ class TiedArchModel:
         """The same arch in another state / stage (the added members' group indices from its members)."""
         names = [m.name for m in structure.members if m.n_elements]
         idx = {k: names.index(k) if k in names else None for k in ("added_struts", "added_cables")}
-        return replace(self, structure=structure, added_strut_index=idx["added_struts"],
-                       added_cable_index=idx["added_cables"])
+        # (dataclasses.replace of this plain dataclass without __post_init__: its fields copied, these three
+        # changed, the cached ``model`` of the other structure dropped)
+        new = object.__new__(TiedArchModel)
+        d = new.__dict__
+        d.update(self.__dict__)
+        d.pop("model", None)
+        d.update(structure=structure, added_strut_index=idx["added_struts"], added_cable_index=idx["added_cables"])
+        return new
 
 
 def _allclose(a: np.ndarray, b: np.ndarray, rtol: float, atol: float) -> bool:
@@ -573,8 +579,9 @@ def build_tied_arch(p: TiedArchParams) -> TiedArchModel:
         cab_EA = np.broadcast_to(np.asarray(cab_EA, float), (n + 1,))
         if np.any(cab_EA <= 0) or not np.all(np.isfinite(cab_EA)):
             raise DesignError("cable EA must be positive", key="cables.EA")
-    members.append(Member("cables", "cable", Cable.activated(lay.cable_elements.copy(), cab_EA, 0.0,
-                                                             breaking_force=p.cable_breaking_force, name="cables")))
+    # (jacks at zero force on the layout's cable nodes, EA checked above: made without the Cable's checks)
+    members.append(Member("cables", "cable", Cable._jacks_at_zero(lay.cable_elements.copy(), cab_EA,
+                                                                  p.cable_breaking_force, name="cables")))
     if lay.mechanism:
         raise DesignError("the supports leave a rigid-body mechanism (a rotation about the pin): add a roller "
                           "away from the pin's vertical or a second pin", key="supports")

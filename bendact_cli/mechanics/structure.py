@@ -220,7 +220,9 @@ class Member:
 
     @property
     def nodes(self) -> np.ndarray:
-        return np.asarray(self.group.nodes)
+        nodes = self.group.nodes
+        # (np.asarray of an ndarray is the array itself: returned without the call)
+        return nodes if type(nodes) is np.ndarray else np.asarray(nodes)
 
     @property
     def n_elements(self) -> int:

@@ -258,3 +258,38 @@ def test_arch_state_geometry_and_family_forces_the_long_way():
     cut = rc.cases["cut"]
     assert cut.cable_slack[0] and cut.cable_forces[0] == 0.0 and not cut.cable_slack[1:].any()
     assert rc.cases[base.name].x.tobytes() == r.cases[base.name].x.tobytes()
+
+
+# ---------------------------------------------------------------- the builder's cables
+@pytest.mark.parametrize("ea, fb", [(1e7, float("nan")), (1e7, 2e5), (np.array([1e7, 2e7, 2e7, 1e7]), (1e5, 2e5, 2e5, 1e5))])
+def test_jacks_at_zero_are_what_the_checked_constructor_makes(ea, fb):
+    nodes = np.array([[0, 5, 6, 7], [5, 6, 7, 4]])
+    a = Cable._jacks_at_zero(nodes.copy(), ea, fb, name="cables")
+    b = Cable.activated(nodes.copy(), ea, 0.0, breaking_force=fb, name="cables")
+    assert list(vars(a)) == list(vars(b))
+    for k, v in vars(b).items():
+        w = getattr(a, k)
+        if isinstance(v, np.ndarray):
+            assert v.dtype == w.dtype and v.shape == w.shape and v.tobytes() == w.tobytes() and w.flags.writeable
+            assert not np.shares_memory(w, np.asarray(ea)) and not np.shares_memory(w, np.asarray(fb))
+        elif k.startswith("_"):
+            assert v == w == [None]
+        else:
+            assert v == w
+    x = np.random.default_rng(1).normal(size=(3, 8))
+    assert a.end_forces(x[:, nodes[0]], x[:, nodes[1]]).tobytes() == b.end_forces(x[:, nodes[0]], x[:, nodes[1]]).tobytes()
+
+
+def test_with_structure_is_dataclass_replace():
+    from dataclasses import fields, replace
+
+    p, am = _arch(2)
+    r = ta.analyse_tied_arch(p, eurocode_cases(p.rod_length))
+    s = r.arch.structure
+    _ = am.model                                        # cached on am: not carried to the copy
+    new = am.with_structure(s)
+    ref = replace(am, structure=s, added_strut_index=None, added_cable_index=None)
+    assert "model" not in vars(new) and new.structure is s
+    for f in fields(ta.TiedArchModel):
+        assert getattr(new, f.name) is getattr(ref, f.name) or getattr(new, f.name) == getattr(ref, f.name)
+    assert new.model.positions is s.positions and am.model.positions is am.structure.positions

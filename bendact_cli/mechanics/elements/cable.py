@@ -99,6 +99,20 @@ class Cable:
                    breaking_force, name)
 
     @classmethod
+    def _jacks_at_zero(cls, nodes: np.ndarray, EA, breaking_force=float("nan"), name="cables") -> "Cable":
+        """``Cable.activated(nodes, EA, 0.0, breaking_force, name)`` for a builder that made ``nodes`` an int
+        (2, n_el) array of distinct existing nodes and checked EA (scalar or (n_el,)) positive and finite: the
+        same fields without the checks of ``__post_init__`` (every element a jack at +0 N: none can fail
+        them). tests/unit/test_stage_setup_vouched.py compares it with the checked constructor."""
+        n = nodes.shape[1]
+        new = object.__new__(cls)
+        new.__dict__.update(nodes=nodes, EA=_element_values(EA, n), prescribed_force=np.zeros(n),
+                            rest_length=np.full(n, np.nan), breaking_force=_element_values(breaking_force, n),
+                            name=name, slack_tangent_fraction=cls.__dataclass_fields__["slack_tangent_fraction"].default,
+                            _memo=[None], _modes=[None])
+        return new
+
+    @classmethod
     def cut(cls, nodes, EA, rest_length, breaking_force=float("nan"), name="cables") -> "Cable":
         """Cables in length mode with unstressed (cut) lengths ``rest_length`` (n_el,) [m]."""
         nodes = np.asarray(nodes, dtype=int).reshape(2, -1)
