@@ -913,8 +913,9 @@ def run_stages(structure: Structure, stages, *, on_step: Callable | None = None)
         # (above); later stages start from solver states (or an initial_state checked above) on members
         # checked as changed
         model = wrapped.model(check=si == 0 and not vouched)
-        active = [m for m in wrapped.members if m.n_elements]
-        param_idx = tuple(i for i, m in enumerate(active) if m.name in params)
+        # (the Model's group indices of the parametric members: none for a stage without them)
+        param_idx = (tuple(i for i, m in enumerate([m for m in wrapped.members if m.n_elements]) if m.name in params)
+                     if params else ())
 
         def set_parameters(t, mu, _params=params):
             for ps in _params.values():

@@ -225,7 +225,8 @@ def test_end_section_forces_one_einsum_is_the_per_block_einsums(n):
         fe[rng.random(fe.shape) < 0.1] = 0.0
         fe[rng.random(fe.shape) < 0.1] = -0.0
         Ra[rng.random(Ra.shape) < 0.1] = 0.0
-        for a, b in zip(ta._end_section_forces(None, None, None, Ra, Rb, fe), _end_section_forces_per_block(Ra, Rb, fe)):
+        one = ta._end_section_forces(None, None, None, Ra, Rb, fe)
+        for a, b in zip(one, _end_section_forces_per_block(Ra, Rb, fe)):
             assert a.shape == b.shape == (2, n) and a.tobytes() == b.tobytes()
 
 
@@ -261,7 +262,8 @@ def test_arch_state_geometry_and_family_forces_the_long_way():
 
 
 # ---------------------------------------------------------------- the builder's cables
-@pytest.mark.parametrize("ea, fb", [(1e7, float("nan")), (1e7, 2e5), (np.array([1e7, 2e7, 2e7, 1e7]), (1e5, 2e5, 2e5, 1e5))])
+@pytest.mark.parametrize("ea, fb", [(1e7, float("nan")), (1e7, 2e5),
+                                    (np.array([1e7, 2e7, 2e7, 1e7]), (1e5, 2e5, 2e5, 1e5))])
 def test_jacks_at_zero_are_what_the_checked_constructor_makes(ea, fb):
     nodes = np.array([[0, 5, 6, 7], [5, 6, 7, 4]])
     a = Cable._jacks_at_zero(nodes.copy(), ea, fb, name="cables")
@@ -277,7 +279,8 @@ def test_jacks_at_zero_are_what_the_checked_constructor_makes(ea, fb):
         else:
             assert v == w
     x = np.random.default_rng(1).normal(size=(3, 8))
-    assert a.end_forces(x[:, nodes[0]], x[:, nodes[1]]).tobytes() == b.end_forces(x[:, nodes[0]], x[:, nodes[1]]).tobytes()
+    xa, xb = x[:, nodes[0]], x[:, nodes[1]]
+    assert a.end_forces(xa, xb).tobytes() == b.end_forces(xa, xb).tobytes()
 
 
 def test_with_structure_is_dataclass_replace():

@@ -106,10 +106,10 @@ class Cable:
         them). tests/unit/test_stage_setup_vouched.py compares it with the checked constructor."""
         n = nodes.shape[1]
         new = object.__new__(cls)
+        stf = cls.__dataclass_fields__["slack_tangent_fraction"].default
         new.__dict__.update(nodes=nodes, EA=_element_values(EA, n), prescribed_force=np.zeros(n),
                             rest_length=np.full(n, np.nan), breaking_force=_element_values(breaking_force, n),
-                            name=name, slack_tangent_fraction=cls.__dataclass_fields__["slack_tangent_fraction"].default,
-                            _memo=[None], _modes=[None])
+                            name=name, slack_tangent_fraction=stf, _memo=[None], _modes=[None])
         return new
 
     @classmethod
