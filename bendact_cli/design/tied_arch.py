@@ -979,6 +979,24 @@ def _rod_resultants(beam, xa, xb, Ra, Rb):
             "midpoint": 0.5 * (xa + xb), "frame": Rr}, fe
 
 
+def _rod_gauss_values(beam, xa, xb, Ra, Rb):
+    """(N, V, M (n_el,) [N, N, N m], midpoints (2, n_el) [m] in the plane, end forces (12, n_el)) of the rod
+    elements: what :func:`state_of` takes of :func:`_rod_resultants` (rows 0 and 1 of the material force,
+    row 2 of the moment, the midpoints' x, y), new arrays. With the compiled rod loop only those rows are
+    formed (each entry the same product C_Γ Γ, C_K K, ½ (xa + xb) as in the full arrays); otherwise the rows of
+    :func:`_rod_resultants`' arrays, copied."""
+    fn = _rod_kernel.kernel()
+    if fn is None or type(beam) is not BeamGEM or xa.shape[1] != beam.n_elements:
+        sr, fe = _rod_resultants(beam, xa, xb, Ra, Rb)
+        return (sr["force"][0].copy(), sr["force"][1].copy(), sr["moment"][2].copy(), sr["midpoint"][:2].copy(),
+                fe)
+    L0, K0, G0, CG, CK = beam._tile(1)
+    fe, gamma, kappa, _ = _rod_kernel.rod_forces_strains(fn, xa, xb, Ra, Rb, L0, K0, G0, CG, CK)
+    mid = np.add(xa[:2], xb[:2], order="C")     # (C order, as the copy of the full midpoints' rows)
+    mid *= 0.5
+    return CG[0] * gamma[0], CG[1] * gamma[1], CK[2] * kappa[2], mid, fe
+
+
 def _end_section_forces(beam, xa, xb, Ra, Rb, fe=None):
     """:func:`_element_end_section_forces` on the element states xa, xb (3, n_el), Ra, Rb (3, 3, n_el)
     (``fe``: the elements' end forces (12, n_el), when the caller has them)."""
@@ -1051,7 +1069,8 @@ def state_of(am: TiedArchModel, state: StageState, name: str | None = None, remo
     bn = rod.nodes
     # (np.take: the same gathers as fancy indexing, cheaper on these small arrays)
     xa, xb, Ra, Rb = x.take(bn[0], axis=1), x.take(bn[1], axis=1), R.take(bn[0], axis=2), R.take(bn[1], axis=2)
-    sr, fe = _rod_resultants(rod.group, xa, xb, Ra, Rb)   # material (N1, V2, V3), (T, M2, M3) at the Gauss points
+    # material N1, V2, M3 and the midpoints at the Gauss points, the end forces
+    N_g, V_g, M_g, mid, fe = _rod_gauss_values(rod.group, xa, xb, Ra, Rb)
     N_ends, V_ends, M_ends = _end_section_forces(rod.group, xa, xb, Ra, Rb, fe)
     nc = am.cable_family.size
     cables = s.member("cables")
@@ -1060,7 +1079,7 @@ def state_of(am: TiedArchModel, state: StageState, name: str | None = None, remo
     if cables.n_elements:
         # Cable.axial_force and Cable.is_slack from one evaluation
         c_N, c_taut = _axial_read(cables.group, cxa, cxb)
-        c_force, c_slack = c_N.copy(), ~cables.group.force_mode & ~c_taut
+        c_force, c_slack = c_N.copy(), ~(cables.group.force_mode | c_taut)    # (not a jack and not taut)
     else:
         c_force, c_slack = np.zeros(0), np.zeros(0, bool)
     # (no cable removed, the usual case: nothing to convert)
@@ -1097,8 +1116,7 @@ def state_of(am: TiedArchModel, state: StageState, name: str | None = None, remo
         dev_force = member_axial_force(dev, x, R)
     return ArchState(name=name or state.name, x=x, frames=R, cable_forces=cf, cable_slack=slack,
                      deviator_forces=dev_force, rod_s=0.5 * (am.rod_s[:-1] + am.rod_s[1:]),
-                     rod_xy=sr["midpoint"][:2].copy(), N=sr["force"][0].copy(), V=sr["force"][1].copy(),
-                     M=sr["moment"][2].copy(), reactions=state.reactions, span=a, rise=f, rise_to_span=f / a,
+                     rod_xy=mid, N=N_g, V=V_g, M=M_g, reactions=state.reactions, span=a, rise=f, rise_to_span=f / a,
                      deviator_cosines=_deviator_cosines(am, x, R), iterations=state.iterations, steps=state.steps,
                      load_total=state.loads.sum(axis=1), added_forces=add_f, added_slack=add_slack,
                      node_s=am.rod_s.copy(), node_xy=x[:2, am.rod_nodes], N_ends=N_ends, V_ends=V_ends,

@@ -296,3 +296,32 @@ def test_with_structure_is_dataclass_replace():
     for f in fields(ta.TiedArchModel):
         assert getattr(new, f.name) is getattr(ref, f.name) or getattr(new, f.name) == getattr(ref, f.name)
     assert new.model.positions is s.positions and am.model.positions is am.structure.positions
+
+
+# ---------------------------------------------------------------- state_of's rows of the rod resultants
+@pytest.mark.parametrize("n_el", [1, 6, 33])
+@pytest.mark.parametrize("numpy_path", [False, True])
+def test_rod_gauss_values_are_the_rows_of_the_resultants(n_el, numpy_path, monkeypatch):
+    """The N, V, M rows and midpoints state_of keeps, from the lean pass, are the rows of
+    _rod_resultants' arrays bit for bit (compiled loop, and the NumPy kernel's fallback), new arrays."""
+    from bendact_cli.mechanics.elements import _rod_kernel
+
+    rng = np.random.default_rng(n_el)
+    sec = model_mod.BeamSection(EA=3e7, GA2=5e6, GA3=4e6, GJ=2e4, EI2=2.4e4, EI3=2.1e4)
+    xs = np.linspace(0.0, 3.0, n_el + 1)
+    x = np.vstack([xs, np.zeros(n_el + 1), np.zeros(n_el + 1)])
+    F = np.repeat(np.eye(3)[:, :, None], n_el + 1, axis=2)
+    nodes = np.vstack([np.arange(n_el), np.arange(1, n_el + 1)])
+    beam = BeamGEM.stress_free(nodes, sec, x, F)
+    x1 = x + 0.05 * rng.normal(size=x.shape)
+    F1 = np.einsum("ijn,jkn->ikn", rot.expm_so3(0.2 * rng.normal(size=(3, n_el + 1))), F)
+    xa, xb, Ra, Rb = x1[:, nodes[0]], x1[:, nodes[1]], F1[:, :, nodes[0]], F1[:, :, nodes[1]]
+    if numpy_path:
+        monkeypatch.setattr(_rod_kernel, "kernel", lambda: None)
+    N, V, M, mid, fe = ta._rod_gauss_values(beam, xa, xb, Ra, Rb)
+    sr, ref_fe = ta._rod_resultants(beam, xa, xb, Ra, Rb)
+    assert fe.tobytes() == ref_fe.tobytes()
+    for got, ref in ((N, sr["force"][0]), (V, sr["force"][1]), (M, sr["moment"][2]), (mid, sr["midpoint"][:2])):
+        assert got.shape == ref.shape and got.tobytes() == np.ascontiguousarray(ref).tobytes()
+        assert got.flags.c_contiguous and got.flags.writeable and not np.shares_memory(got, sr["force"])
+        assert not np.shares_memory(got, xa) and not np.shares_memory(got, sr["midpoint"])
