@@ -344,8 +344,14 @@ class TiedArchModel:
         """The same arch in another state / stage (the added members' group indices from its members)."""
         names = [m.name for m in structure.members if m.n_elements]
         idx = {k: names.index(k) if k in names else None for k in ("added_struts", "added_cables")}
-        return replace(self, structure=structure, added_strut_index=idx["added_struts"],
-                       added_cable_index=idx["added_cables"])
+        # (dataclasses.replace of this plain dataclass without __post_init__: its fields copied, these three
+        # changed, the cached ``model`` of the other structure dropped)
+        new = object.__new__(TiedArchModel)
+        d = new.__dict__
+        d.update(self.__dict__)
+        d.pop("model", None)
+        d.update(structure=structure, added_strut_index=idx["added_struts"], added_cable_index=idx["added_cables"])
+        return new
 
 
 def _allclose(a: np.ndarray, b: np.ndarray, rtol: float, atol: float) -> bool:
@@ -573,15 +579,18 @@ def build_tied_arch(p: TiedArchParams) -> TiedArchModel:
         cab_EA = np.broadcast_to(np.asarray(cab_EA, float), (n + 1,))
         if np.any(cab_EA <= 0) or not np.all(np.isfinite(cab_EA)):
             raise DesignError("cable EA must be positive", key="cables.EA")
-    members.append(Member("cables", "cable", Cable.activated(lay.cable_elements.copy(), cab_EA, 0.0,
-                                                             breaking_force=p.cable_breaking_force, name="cables")))
+    # (jacks at zero force on the layout's cable nodes, EA checked above: made without the Cable's checks)
+    members.append(Member("cables", "cable", Cable._jacks_at_zero(lay.cable_elements.copy(), cab_EA,
+                                                                  p.cable_breaking_force, name="cables")))
     if lay.mechanism:
         raise DesignError("the supports leave a rigid-body mechanism (a rotation about the pin): add a roller "
                           "away from the pin's vertical or a second pin", key="supports")
     n_nodes = x.shape[1]
-    # (the members are of known kinds on the layout's nodes, distinct names: made without Structure's checks)
+    # (the members are of known kinds on the layout's nodes, distinct names: made without Structure's checks;
+    # vouched for the Model's checks: identity frames, no support frames, every node on a member of the layout
+    # — run_stages' first stage then makes its Model without them; tests/unit/test_stage_setup_costs.py)
     structure = Structure._checked(x, frames, tuple(members), lay.fixed.copy(), np.full((3, n_nodes), np.nan),
-                                   np.full((3, 3, n_nodes), np.nan), np.zeros((6, n_nodes)), lay.names)
+                                   np.full((3, 3, n_nodes), np.nan), np.zeros((6, n_nodes)), lay.names)._vouch()
     return TiedArchModel(p, structure, lay.rod_idx.copy(), lay.s.copy(), lay.tip_idx.copy(), lay.dev_rod.copy(),
                          lay.family.copy(), lay.mid_node, lay.quarter_nodes.copy(),
                          support_nodes=lay.support_nodes.copy())
@@ -924,9 +933,13 @@ class TiedArchResult:
 
 
 def _geometry(am: TiedArchModel, x):
+    """(span a, rise f) [m] of the positions x (3, n): the rod ends' horizontal distance and the midspan
+    node's height over their mean (Python floats of the entries: the same IEEE operations as on NumPy
+    scalars)."""
     n0, nN, nm = int(am.rod_nodes[0]), int(am.rod_nodes[-1]), int(am.mid_node)
-    a = float(x[0, nN] - x[0, n0])
-    f = float(x[1, nm] - 0.5 * (x[1, n0] + x[1, nN]))
+    item = x.item
+    a = item(0, nN) - item(0, n0)
+    f = item(1, nm) - 0.5 * (item(1, n0) + item(1, nN))
     return a, f
 
 
@@ -966,24 +979,43 @@ def _rod_resultants(beam, xa, xb, Ra, Rb):
             "midpoint": 0.5 * (xa + xb), "frame": Rr}, fe
 
 
+def _rod_gauss_values(beam, xa, xb, Ra, Rb):
+    """(N, V, M (n_el,) [N, N, N m], midpoints (2, n_el) [m] in the plane, end forces (12, n_el)) of the rod
+    elements: what :func:`state_of` takes of :func:`_rod_resultants` (rows 0 and 1 of the material force,
+    row 2 of the moment, the midpoints' x, y), new arrays. With the compiled rod loop only those rows are
+    formed (each entry the same product C_Γ Γ, C_K K, ½ (xa + xb) as in the full arrays); otherwise the rows of
+    :func:`_rod_resultants`' arrays, copied."""
+    fn = _rod_kernel.kernel()
+    if fn is None or type(beam) is not BeamGEM or xa.shape[1] != beam.n_elements:
+        sr, fe = _rod_resultants(beam, xa, xb, Ra, Rb)
+        return (sr["force"][0].copy(), sr["force"][1].copy(), sr["moment"][2].copy(), sr["midpoint"][:2].copy(),
+                fe)
+    L0, K0, G0, CG, CK = beam._tile(1)
+    fe, gamma, kappa, _ = _rod_kernel.rod_forces_strains(fn, xa, xb, Ra, Rb, L0, K0, G0, CG, CK)
+    mid = np.add(xa[:2], xb[:2], order="C")     # (C order, as the copy of the full midpoints' rows)
+    mid *= 0.5
+    return CG[0] * gamma[0], CG[1] * gamma[1], CK[2] * kappa[2], mid, fe
+
+
 def _end_section_forces(beam, xa, xb, Ra, Rb, fe=None):
     """:func:`_element_end_section_forces` on the element states xa, xb (3, n_el), Ra, Rb (3, 3, n_el)
     (``fe``: the elements' end forces (12, n_el), when the caller has them)."""
     if fe is None:
         fe = beam.end_forces(xa, xb, Ra, Rb)
-    n_sp = fe[6:9]                                   # spatial force, constant along the element
-    Na = np.einsum("kin,kn->in", Ra, n_sp)
-    Nb = np.einsum("kin,kn->in", Rb, n_sp)
-    Ma = np.einsum("kin,kn->in", Ra, -fe[3:6])       # section moment at the first node: -m_i
-    Mb = np.einsum("kin,kn->in", Rb, fe[9:12])       # ... at the second node: m_j
-    return _pair(Na[0], Nb[0]), _pair(Na[1], Nb[1]), _pair(Ma[2], Mb[2])
+    # the four products Raᵀ n, Rbᵀ n (n = f_j: the spatial force, constant along the element), Raᵀ (-m_i)
+    # (the section moment at the first node), Rbᵀ m_j (at the second) as one einsum over the four blocks
+    # side by side: each output element is the same three-term sum of the same products as in an einsum
+    # per block (tests/unit/test_stage_setup_costs.py compares the two bit for bit)
+    n = fe.shape[1]
+    R4 = np.concatenate((Ra, Rb, Ra, Rb), axis=2)
+    v = np.empty((3, 4 * n))
+    v[:, :n] = fe[6:9]
+    v[:, n:2 * n] = fe[6:9]
+    np.negative(fe[3:6], out=v[:, 2 * n:3 * n])
+    v[:, 3 * n:] = fe[9:12]
+    out = np.einsum("kin,kn->in", R4, v)
+    return out[0, :2 * n].reshape(2, n), out[1, :2 * n].reshape(2, n), out[2, 2 * n:].reshape(2, n)
 
-
-def _pair(a, b):
-    """np.vstack([a, b]) of two (n,) float arrays: a new (2, n) array, without vstack's argument handling."""
-    out = np.empty((2, a.shape[0]))
-    out[0], out[1] = a, b
-    return out
 
 def _deviator_cosines(am: TiedArchModel, x, R) -> np.ndarray:
     """cos of the angle between each deviator and the rod director a1 at its node (n,) (0 = perpendicular)."""
@@ -1016,6 +1048,10 @@ def _axial_read(group, xa, xb):
     return N, None
 
 
+_NO_CABLES = np.zeros(0, int)
+_NO_CABLES.flags.writeable = False
+
+
 def state_of(am: TiedArchModel, state: StageState, name: str | None = None, removed_cables=()) -> ArchState:
     """The :class:`ArchState` of a converged stage (its structure's members "rod", "deviators", "cables",
     "added_struts", "added_cables"); ``removed_cables``: cable indices the stage removed (reported slack
@@ -1033,7 +1069,8 @@ def state_of(am: TiedArchModel, state: StageState, name: str | None = None, remo
     bn = rod.nodes
     # (np.take: the same gathers as fancy indexing, cheaper on these small arrays)
     xa, xb, Ra, Rb = x.take(bn[0], axis=1), x.take(bn[1], axis=1), R.take(bn[0], axis=2), R.take(bn[1], axis=2)
-    sr, fe = _rod_resultants(rod.group, xa, xb, Ra, Rb)   # material (N1, V2, V3), (T, M2, M3) at the Gauss points
+    # material N1, V2, M3 and the midpoints at the Gauss points, the end forces
+    N_g, V_g, M_g, mid, fe = _rod_gauss_values(rod.group, xa, xb, Ra, Rb)
     N_ends, V_ends, M_ends = _end_section_forces(rod.group, xa, xb, Ra, Rb, fe)
     nc = am.cable_family.size
     cables = s.member("cables")
@@ -1042,10 +1079,12 @@ def state_of(am: TiedArchModel, state: StageState, name: str | None = None, remo
     if cables.n_elements:
         # Cable.axial_force and Cable.is_slack from one evaluation
         c_N, c_taut = _axial_read(cables.group, cxa, cxb)
-        c_force, c_slack = c_N.copy(), ~cables.group.force_mode & ~c_taut
+        c_force, c_slack = c_N.copy(), ~(cables.group.force_mode | c_taut)    # (not a jack and not taut)
     else:
         c_force, c_slack = np.zeros(0), np.zeros(0, bool)
-    removed = np.asarray(removed_cables, int).reshape(-1)
+    # (no cable removed, the usual case: nothing to convert)
+    removed = (_NO_CABLES if type(removed_cables) in (tuple, list) and not removed_cables
+               else np.asarray(removed_cables, int).reshape(-1))
     if removed.size:
         keep = np.ones(nc, bool)     # the cables left, in ascending order (as np.setdiff1d lists them)
         keep[removed] = False
@@ -1077,8 +1116,7 @@ def state_of(am: TiedArchModel, state: StageState, name: str | None = None, remo
         dev_force = member_axial_force(dev, x, R)
     return ArchState(name=name or state.name, x=x, frames=R, cable_forces=cf, cable_slack=slack,
                      deviator_forces=dev_force, rod_s=0.5 * (am.rod_s[:-1] + am.rod_s[1:]),
-                     rod_xy=sr["midpoint"][:2].copy(), N=sr["force"][0].copy(), V=sr["force"][1].copy(),
-                     M=sr["moment"][2].copy(), reactions=state.reactions, span=a, rise=f, rise_to_span=f / a,
+                     rod_xy=mid, N=N_g, V=V_g, M=M_g, reactions=state.reactions, span=a, rise=f, rise_to_span=f / a,
                      deviator_cosines=_deviator_cosines(am, x, R), iterations=state.iterations, steps=state.steps,
                      load_total=state.loads.sum(axis=1), added_forces=add_f, added_slack=add_slack,
                      node_s=am.rod_s.copy(), node_xy=x[:2, am.rod_nodes], N_ends=N_ends, V_ends=V_ends,
@@ -1143,8 +1181,9 @@ def _case_failure(name: str, res, reached) -> tuple[str, float]:
 def _family_forces(am: TiedArchModel, structure: Structure) -> np.ndarray:
     """(T0, T1, ...) [N]: the jack forces of the activated structure, one per family."""
     T = structure.member("cables").group.prescribed_force
-    nf = int(am.cable_family.max()) + 1
-    return np.array([T[_family(am, k)[0]] for k in range(nf)], float)
+    family = am.cable_family.tolist()
+    # (the first cable of each family: the position of its first occurrence, as _family(am, k)[0])
+    return np.array([T.item(family.index(k)) for k in range(max(family) + 1)], float)
 
 
 def _activated(am, res) -> tuple:
@@ -1276,7 +1315,9 @@ def analyse_tied_arch(params: TiedArchParams, load_cases=(), *, options: NewtonO
                               newton_steps=steps, timings={"activation": total, "total": total})
     act, fam, its, steps = _activated(am, res)
     erected = res.state("erected")
-    arch = replace(am.with_structure(erected.structure), **(_added_ids(am) if params.added_members else {}))
+    arch = am.with_structure(erected.structure)
+    if params.added_members:
+        arch = replace(arch, **_added_ids(am))
     result = TiedArchResult(True, STATUS_OK, "converged", activation=act, family_forces=fam, arch=arch,
                             newton_iterations=its + erected.iterations, newton_steps=steps + erected.steps,
                             flat_positions=am.structure.positions)
