@@ -141,6 +141,22 @@ _BLOCKS = (0, 10, 8, 11,
            1, 5, 9, 7)
 
 
+def _sources():
+    """(144,) int64: for the entry i 12 + j of the (12, 12) tangent, its place in a row of U (72) (+72
+    where the entry is its negative) — a global array, which numba compiles in as a constant (a table
+    lookup per entry pair, not the tuple's index arithmetic)."""
+    out = np.empty(144, np.int64)
+    for i in range(12):
+        for j in range(12):
+            c = _BLOCKS[(i // 3) * 4 + j // 3]
+            out[12 * i + j] = 9 * (c % 8) + 3 * (i % 3) + j % 3 + (72 if c >= 8 else 0)
+    return out
+
+
+#: see :func:`_sources`
+_SOURCES = _sources()
+
+
 def _put_entry(U, e, k, cn, dcn, a, b, da, db, mip, mp, cm):  # pragma: no cover - compiled
     """Entry k (3 i + j) of the eight blocks of element e into U[e] (see :func:`_tangent_into`)."""
     U[e, k] = cn
@@ -323,13 +339,17 @@ def _core(xa, xb, Ra, Rb, L0, K0, G0, CG, CK, want_tangent, f, U, want_strains, 
 
 
 def _expand_tangent(U, K):  # pragma: no cover - compiled
-    """K (12, 12, m) <- the tangents of the blocks U (m, 72) (:data:`_BLOCKS`; a negation is exact)."""
-    for i in range(12):
-        for j in range(12):
-            c = _BLOCKS[(i // 3) * 4 + j // 3]
-            src = 9 * (c % 8) + 3 * (i % 3) + j % 3
+    """K (12, 12, m) <- the tangents of the blocks U (m, 72) (:data:`_SOURCES`; a negation is exact)."""
+    for r in range(144):
+        src = _SOURCES[r]
+        i = r // 12
+        j = r - 12 * i
+        if src >= 72:
             for e in range(U.shape[0]):
-                K[i, j, e] = -U[e, src] if c >= 8 else U[e, src]
+                K[i, j, e] = -U[e, src - 72]
+        else:
+            for e in range(U.shape[0]):
+                K[i, j, e] = U[e, src]
 
 
 def _loop(xa, xb, Ra, Rb, L0, K0, G0, CG, CK, want_tangent, f, K, want_strains, S, Rro, memo, memo_mode):  # pragma: no cover
@@ -391,11 +411,9 @@ def _scatter_blocks(pairs, kpos, U, out):  # pragma: no cover - compiled
     the negative of its block's is subtracted (x - y is x + (-y), to the bit)."""
     m = U.shape[0]
     for k in range(pairs.shape[0]):
-        i = pairs[k] // 12
-        j = pairs[k] - 12 * i
-        c = _BLOCKS[(i // 3) * 4 + j // 3]
-        src = 9 * (c % 8) + 3 * (i % 3) + j % 3
-        if c >= 8:
+        src = _SOURCES[pairs[k]]
+        if src >= 72:
+            src -= 72
             for e in range(m):
                 p = kpos[k, e]
                 if p >= 0:
