@@ -76,24 +76,31 @@ def tangent_numpy(L, e, N, taut, mode, EA, L0, slack_fraction: float):
 _EYE3 = np.eye(3)[:, :, None]
 
 
+def _element(xa, xb, n, md, EA, L0, T):  # pragma: no cover - compiled
+    """(L, e0, e1, e2, N, taut) of element n: :func:`_loop`'s arithmetic for one element, on the
+    end points xa, xb (3, m), mode md, EA, L0 and jack tension T of the element."""
+    d0 = xb[0, n] - xa[0, n]
+    d1 = xb[1, n] - xa[1, n]
+    d2 = xb[2, n] - xa[2, n]
+    Ln = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    stretch = EA * (Ln - L0) / L0
+    is_taut = md == 2 and stretch > 0.0
+    if md == 1:
+        Nn = T
+    elif md == 2:
+        Nn = stretch if stretch > 0.0 else 0.0
+    else:
+        Nn = stretch
+    return Ln, d0 / Ln, d1 / Ln, d2 / Ln, Nn, is_taut
+
+
 def _loop(xa, xb, mode, EA, L0, T, slack_fraction, want_tangent, L, e, N, taut, f, K):  # pragma: no cover - compiled
     """The compiled twin of :func:`axial_numpy` (outputs filled in place)."""
     m = xa.shape[1]
     for n in range(m):
-        d0 = xb[0, n] - xa[0, n]
-        d1 = xb[1, n] - xa[1, n]
-        d2 = xb[2, n] - xa[2, n]
-        Ln = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-        ev = (d0 / Ln, d1 / Ln, d2 / Ln)
-        stretch = EA[n] * (Ln - L0[n]) / L0[n]
         md = mode[n]
-        is_taut = md == 2 and stretch > 0.0
-        if md == 1:
-            Nn = T[n]
-        elif md == 2:
-            Nn = stretch if stretch > 0.0 else 0.0
-        else:
-            Nn = stretch
+        Ln, e0, e1, e2, Nn, is_taut = _element(xa, xb, n, md, EA[n], L0[n], T[n])
+        ev = (e0, e1, e2)
         L[n] = Ln
         N[n] = Nn
         taut[n] = is_taut
@@ -168,31 +175,78 @@ def _scatter_tangent(pairs, kpos, K, out, translations_only):  # pragma: no cove
                 out[p] += K[i, j, e]
 
 
+def _scatter_block(pairs, kpos, kjj, out):  # pragma: no cover - compiled
+    """out[kpos[k, e]] += K[i, j, e] for the translation entry pairs (i, j) = divmod(pairs[k], 12)
+    (np.bincount's order, as :func:`_scatter_tangent` with ``translations_only``) of the axial
+    tangents K given by their blocks kjj (m, 9) (K_ii = K_jj = -K_ij = -K_ji = kjj); an entry
+    -kjj is subtracted (x - y is x + (-y), to the bit)."""
+    m = kjj.shape[0]
+    for k in range(pairs.shape[0]):
+        i = pairs[k] // 12
+        j = pairs[k] - 12 * i
+        if i % 6 >= 3 or j % 6 >= 3:
+            continue
+        src = 3 * (i % 3) + j % 3
+        if (i < 6) == (j < 6):
+            for e in range(m):
+                p = kpos[k, e]
+                if p >= 0:
+                    out[p] += kjj[e, src]
+        else:
+            for e in range(m):
+                p = kpos[k, e]
+                if p >= 0:
+                    out[p] -= kjj[e, src]
+
+
 def _assemble(x, a, b, mode, EA, L0, T, slack_fraction, want_tangent, idx, total, peak, pairs, kpos, out):  # pragma: no cover
     """One axial group's share of an assembly from the nodal positions x (3, n): the chords of the
-    nodes a, b (m,) gathered, :func:`_loop` run, and the end forces scattered into total (6 n,) at
-    idx (12, m) (with the peaks (4,)) or, with ``want_tangent``, the tangents into ``out`` at kpos
-    (P, m) of the entry pairs ``pairs`` (P,) (-1: dropped); the moment rows and columns, exact
-    zeros, are skipped."""
+    nodes a, b (m,) gathered, each element's state as :func:`_loop` computes it, and the end forces
+    scattered into total (6 n,) at idx (12, m) (with the peaks (4,)) or, with ``want_tangent``, the
+    tangents into ``out`` at kpos (P, m) of the entry pairs ``pairs`` (P,) (-1: dropped); the moment
+    rows and columns, exact zeros, are neither written nor scattered, and a tangent is its block
+    K_jj (9 entries per element, not 144)."""
     m = a.shape[0]
-    buf = np.empty(11 * m)      # the chords' end points and the loop's outputs in one allocation
-    xa = buf[0:3 * m].reshape(3, m)
-    xb = buf[3 * m:6 * m].reshape(3, m)
-    L = buf[6 * m:7 * m]
-    N = buf[7 * m:8 * m]
-    e3 = buf[8 * m:11 * m].reshape(3, m)
+    xab = np.empty((6, m))      # the chords' end points
+    xa = xab[0:3]
+    xb = xab[3:6]
     for e in range(m):
         for i in range(3):
             xa[i, e] = x[i, a[e]]
             xb[i, e] = x[i, b[e]]
-    taut = np.empty(m, np.bool_)
-    f = np.empty((12, m))
-    K = np.empty((12, 12, m)) if want_tangent else np.empty((1, 1, 1))
-    _LOOP(xa, xb, mode, EA, L0, T, slack_fraction, want_tangent, L, e3, N, taut, f, K)
-    if want_tangent:
-        _scatter_tangent(pairs, kpos, K, out, True)
-    else:
+    if not want_tangent:
+        f = np.empty((12, m))
+        for n in range(m):
+            _, e0, e1, e2, Nn, _ = _element(xa, xb, n, mode[n], EA[n], L0[n], T[n])
+            Ne = Nn * e0
+            f[0, n] = -Ne
+            f[6, n] = Ne
+            Ne = Nn * e1
+            f[1, n] = -Ne
+            f[7, n] = Ne
+            Ne = Nn * e2
+            f[2, n] = -Ne
+            f[8, n] = Ne
         _scatter_forces(idx, f, total, peak, True)
+        return
+    kjj = np.empty((m, 9))
+    for n in range(m):
+        md = mode[n]
+        Ln, e0, e1, e2, Nn, is_taut = _element(xa, xb, n, md, EA[n], L0[n], T[n])
+        k_mat = EA[n] / L0[n]
+        if md == 1:
+            ka = 0.0
+        elif md == 2 and not is_taut:
+            ka = slack_fraction * k_mat
+        else:
+            ka = k_mat
+        g = Nn / Ln
+        ev = (e0, e1, e2)
+        for i in range(3):
+            for j in range(3):
+                eij = ev[i] * ev[j]
+                kjj[n, 3 * i + j] = ka * eij + g * ((1.0 if i == j else 0.0) - eij)
+    _scatter_block(pairs, kpos, kjj, out)
 
 
 #: the compiled :func:`_loop` once built (a global of this module: :func:`_assemble` calls it)
@@ -202,6 +256,11 @@ _LOOP = None
 def _build_loop():
     global _LOOP
     if _LOOP is None:
+        import numba
+
+        g = globals()
+        if not hasattr(g["_element"], "py_func"):    # (inlined: its arrays are passed without reference counts)
+            g["_element"] = numba.njit(cache=True, fastmath=False, nogil=True, inline="always")(g["_element"])
         _LOOP = njit(_loop)
     return _LOOP
 
@@ -209,7 +268,7 @@ def _build_loop():
 def _build_assembly():
     g = globals()
     _build_loop()
-    for name in ("_scatter_forces", "_scatter_tangent"):
+    for name in ("_scatter_forces", "_scatter_tangent", "_scatter_block"):
         if not hasattr(g[name], "py_func"):
             g[name] = njit(g[name])
     return SimpleNamespace(assemble=njit(_assemble))
