@@ -337,6 +337,23 @@ def test_every_compiled_scatter_adds_in_bincounts_order(compiled, m):
     out = np.zeros(size)
     asm.kernels().scatter_tangent(pairs, kp, K, out)
     assert same_bits(out, K_ref)
+    # the rod pass's scatter from the eight distinct blocks of each element tangent (the other eight
+    # their negatives) and the axial pass's from the one block K_jj: the bits of the full tangents'
+    U = rng.normal(size=(m, 72)) * 10.0 ** rng.integers(-8, 8, size=(m, 72))
+    K_rod = np.empty((12, 12, m))
+    rk._expand_tangent(U, K_rod)
+    assert np.array_equal(K_rod[6:9, 0:3], -K_rod[0:3, 0:3]) and np.array_equal(K_rod[9:12, 6:9], -K_rod[3:6, 0:3])
+    out = np.zeros(size)
+    rk._scatter_blocks(pairs, kp, U, out)
+    assert same_bits(out, reference(K_rod, f)[0])
+    kjj = rng.normal(size=(m, 9)) * 10.0 ** rng.integers(-8, 8, size=(m, 9))
+    K_ax = np.zeros((12, 12, m))
+    block = kjj.T.reshape(3, 3, m)
+    K_ax[0:3, 0:3] = K_ax[6:9, 6:9] = block
+    K_ax[0:3, 6:9] = K_ax[6:9, 0:3] = -block
+    out = np.zeros(size)
+    ak._scatter_block(pairs, kp, kjj, out)
+    assert same_bits(out, reference(K_ax, f)[0])
     # axial elements: rotation rows / columns exact zeros (either sign), skipped
     rot_rows = (np.arange(12) % 6) >= 3
     Kt = K.copy()
@@ -411,3 +428,21 @@ def test_rod_state_memo_serves_only_its_own_state_and_reference(compiled, monkey
     xn[1, 4] = np.nan
     model.internal_forces(xn, Fa)
     assert np.array_equal(nw.assemble_tangent(model, xn, Fa, pat), reference(xn, Fa), equal_nan=True)
+    # a tangent at another state clears the memo (its state slots now hold that state): a later
+    # tangent at the forces' state is evaluated afresh, right
+    object.__setattr__(g, "rest_length", g.rest_length / 1.01)
+    model.internal_forces(xa, Fa)
+    assert ws[-1] == 1.0
+    assert same_bits(nw.assemble_tangent(model, xb, Fb, pat), reference(xb, Fb))
+    assert ws[-1] == 0.0
+    assert same_bits(nw.assemble_tangent(model, xa, Fa, pat), reference(xa, Fa))
+    # a state equal to the memo's but for the sign of zeros (-0.0 == 0.0): the tangent is that of the
+    # state given, to the bit
+    xz, Fz = np.array(model.positions, dtype=float), np.array(model.frames, dtype=float)   # (node 0 at the origin)
+    xz[xz == 0.0] = 0.0
+    Fz[Fz == 0.0] = 0.0
+    model.internal_forces(xz, Fz)
+    xz[xz == 0.0] = -0.0
+    Fz[Fz == 0.0] = -0.0
+    assert (np.signbit(xz) & (xz == 0.0)).any() or (np.signbit(Fz) & (Fz == 0.0)).any()
+    assert same_bits(nw.assemble_tangent(model, xz, Fz, pat), reference(xz, Fz))
