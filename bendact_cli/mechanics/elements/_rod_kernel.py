@@ -75,11 +75,11 @@ def _relative(a, b):  # pragma: no cover - compiled
             ((0.0 + a[2] * b[2]) + a[5] * b[5]) + a[8] * b[8])
 
 
-def _midpoint_frame(ra, rb, all_positive):  # pragma: no cover - compiled
-    """(Λr (9-tuple), Θ (3 floats)): Θ = log(Λiᵀ Λj) and Λr = Λi exp(Θ^/2) of frames ra, rb
-    (9-tuples): the quaternion (w >= 0) from the trace when ``all_positive``, else from Shepperd's
-    largest pivot, its log, and the half rotation as the normalised (q + 1) (eqs. 30-31)."""
-    R = _relative(ra, rb)
+def _midpoint_frame(ra, R, all_positive):  # pragma: no cover - compiled
+    """(Λr (9-tuple), Θ (3 floats)): Θ = log(R) and Λr = Λi exp(Θ^/2) of the frame ra (9-tuple) and
+    the relative rotation R = Λiᵀ Λj (9-tuple): the quaternion (w >= 0) from the trace when
+    ``all_positive``, else from Shepperd's largest pivot, its log, and the half rotation as the
+    normalised (q + 1) (eqs. 30-31)."""
     tr = R[0] + R[4] + R[8]
     piv = 0
     if not all_positive:
@@ -263,19 +263,12 @@ def _core(xa, xb, Ra, Rb, L0, K0, G0, CG, CK, want_tangent, f, U, want_strains, 
     m = xa.shape[1]
     # the quaternion branch is chosen for the whole batch, as rotations._quaternion_fast does (the
     # trace formula only when every trace is positive), so the forces repeat the NumPy arithmetic
-    # operation for operation (a stress-free reference built by NumPy gives exactly zero here too)
+    # operation for operation (a stress-free reference built by NumPy gives exactly zero here too);
+    # the trace branch is assumed until a trace is not positive, which restarts the batch (one pass
+    # over the elements, not a pass for the traces first)
     all_positive = True
-    for e in range(m if memo_mode != 2 else 0):
-        tr = 0.0
-        for i in range(3):
-            s = 0.0
-            for k in range(3):
-                s += Ra[k, i, e] * Rb[k, i, e]
-            tr = s if i == 0 else tr + s
-        if not tr > 0.0:
-            all_positive = False
-            break
-    for e in range(m):
+    e = 0
+    while e < m:
         L = L0[e]
         d0 = xb[0, e] - xa[0, e]
         d1 = xb[1, e] - xa[1, e]
@@ -290,7 +283,14 @@ def _core(xa, xb, Ra, Rb, L0, K0, G0, CG, CK, want_tangent, f, U, want_strains, 
             n0, n1, n2 = memo[o + 12], memo[o + 13], memo[o + 14]
             m0, m1, m2 = memo[o + 15], memo[o + 16], memo[o + 17]
         else:
-            Rr, th0, th1, th2 = _midpoint_frame(ra, _frame_of(Rb, e), all_positive)
+            R = _relative(ra, _frame_of(Rb, e))
+            if all_positive and not R[0] + R[4] + R[8] > 0.0:
+                # a trace <= 0 (or NaN): the whole batch again from its first element, with
+                # Shepperd's pivot (what is written for the elements before is written again)
+                all_positive = False
+                e = 0
+                continue
+            Rr, th0, th1, th2 = _midpoint_frame(ra, R, all_positive)
             # strains (eqs. 36, 38), resultants n = Λr C_Γ Γd, m = Λr C_K Kd
             g0 = (Rr[0] * d0 + Rr[3] * d1 + Rr[6] * d2) / L - G0[0, e]
             g1 = (Rr[1] * d0 + Rr[4] * d1 + Rr[7] * d2) / L - G0[1, e]
@@ -330,12 +330,14 @@ def _core(xa, xb, Ra, Rb, L0, K0, G0, CG, CK, want_tangent, f, U, want_strains, 
                 memo[o + 12], memo[o + 13], memo[o + 14] = n0, n1, n2
                 memo[o + 15], memo[o + 16], memo[o + 17] = m0, m1, m2
         if not want_tangent:
+            e += 1
             continue
         # Θ recovered from Kd as the NumPy tangent does
         th0 = ((th0 / L - K0[0, e]) + K0[0, e]) * L
         th1 = ((th1 / L - K0[1, e]) + K0[1, e]) * L
         th2 = ((th2 / L - K0[2, e]) + K0[2, e]) * L
         _tangent_into(U, e, ra, Rr, th0, th1, th2, d0, d1, d2, n0, n1, n2, m0, m1, m2, L, CG, CK)
+        e += 1
 
 
 def _expand_tangent(U, K):  # pragma: no cover - compiled
