@@ -5,7 +5,8 @@ engine (``--workers N``, cache) -> write ``population.csv``, ``best.json``, ``be
 verify spec of the best design that ``bendact verify`` runs unchanged), ``pareto.csv`` (nsga2),
 ``result.json`` and the figures.
 
-Checkpoint (``DIR/.optimize_checkpoint/``), written after every generation: ``evaluations.jsonl``
+Checkpoint (``DIR/.optimize_checkpoint/``), written after every generation (by a writer thread, while
+the next generation is analysed; an error or Ctrl-C waits for the queued generations): ``evaluations.jsonl``
 (every analysed genome and its record, appended), ``generations.jsonl`` (the genomes of each
 generation, appended), ``algorithm.pkl`` (nsga2: the pymoo algorithm) and ``state.json`` (written
 atomically last: how many lines of each are valid). ``--resume`` reads them, ignores lines beyond
@@ -43,15 +44,30 @@ def _spec_hash(raw, base_data, seed) -> str:
 
 
 class Checkpoint:
-    """The checkpoint folder of a run (see the module docstring)."""
+    """The checkpoint folder of a run (see the module docstring).
+
+    :meth:`save` only queues a generation (its state serialised at once: the GA state and a pymoo
+    algorithm change afterwards); one writer thread writes the queued generations in order, each the
+    same way (appends with fsync, then algorithm.pkl and state.json by atomic rename), so the workers'
+    next generation does not wait for the disk (3-17 ms a generation, mostly fsync). A crash, kill -9
+    included, leaves the state of the last generation written whole (a later one only as lines beyond
+    its counts); a write error stops the writing of every later generation (a state must never count
+    lines that are not there) and is raised by the next :meth:`save` or by :meth:`close`, which waits
+    for the queue."""
 
     def __init__(self, out_dir: Path, spec_hash: str):
         self.dir = out_dir / CHECKPOINT_DIR
         self.spec_hash = spec_hash
         self.n_evaluations = 0
         self.n_generations = 0
+        self._queue = None
+        self._writer = None
+        self._error: BaseException | None = None   # a write error not raised yet
+        self._failed = False                         # a write failed: nothing more is written
+        self.write_time = 0.0   # wall time [s] of the writer thread's writes (benchmarks/bench_optimize_run.py)
 
     def clear(self):
+        self.close(raise_error=False)
         if self.dir.exists():
             for p in self.dir.iterdir():
                 p.unlink()
@@ -65,26 +81,73 @@ class Checkpoint:
             os.fsync(h.fileno())
 
     def _truncate(self, name: str, n_lines: int):
-        """Keep the first n_lines lines of a file (drop lines appended after the last state)."""
+        """Keep the first n_lines lines of a file (drop lines appended after the last state), rewritten by
+        atomic rename if it has more: a crash while resuming leaves the old file or the new one."""
+        from bendact_cli.io.writers import atomic_write_text
+
         path = self.dir / name
         if not path.exists():
             return []
-        lines = path.read_text().splitlines()[:n_lines]
-        path.write_text("".join(line + "\n" for line in lines))
+        text = path.read_text()
+        lines = text.splitlines()
+        if len(lines) > n_lines or not text.endswith("\n") and text:
+            lines = lines[:n_lines]
+            atomic_write_text(path, "".join(line + "\n" for line in lines))
         return lines
 
     def save(self, new_records, generation_genomes, extra: dict, algorithm=None):
-        from bendact_cli.io.writers import atomic_write_bytes, atomic_write_text
+        """Queue the checkpoint of one generation: its new records (dicts not changed afterwards), its
+        genomes (pop, n_genes), the GA state ``extra`` and the pymoo ``algorithm`` (nsga2)."""
+        import threading
+        from queue import SimpleQueue
 
-        self._append("evaluations.jsonl", [json.dumps(r) for r in new_records])
-        self._append("generations.jsonl", [json.dumps([[float(v) for v in g] for g in generation_genomes])])
+        self._raise_error()
         self.n_evaluations += len(new_records)
         self.n_generations += 1
-        if algorithm is not None:
-            atomic_write_bytes(self.dir / "algorithm.pkl", pickle.dumps(algorithm))
-        state = {"spec_hash": self.spec_hash, "n_evaluations": self.n_evaluations,
-                 "n_generations": self.n_generations, **extra}
-        atomic_write_text(self.dir / "state.json", json.dumps(state))
+        state = json.dumps({"spec_hash": self.spec_hash, "n_evaluations": self.n_evaluations,
+                            "n_generations": self.n_generations, **extra})
+        item = (list(new_records), [[float(v) for v in g] for g in generation_genomes],
+                None if algorithm is None else pickle.dumps(algorithm), state)
+        if self._writer is None:
+            self._queue = SimpleQueue()
+            self._writer = threading.Thread(target=self._write_loop, name="bendact-checkpoint", daemon=True)
+            self._writer.start()
+        self._queue.put(item)
+
+    def _write_loop(self):
+        from bendact_cli.io.writers import atomic_write_bytes, atomic_write_text
+
+        while True:
+            item = self._queue.get()
+            if item is None:
+                return
+            if not self._failed:   # after a failed write nothing more: the state would count missing lines
+                t0 = time.perf_counter()
+                records, genomes, blob, state = item
+                try:
+                    self._append("evaluations.jsonl", [json.dumps(r) for r in records])
+                    self._append("generations.jsonl", [json.dumps(genomes)])
+                    if blob is not None:
+                        atomic_write_bytes(self.dir / "algorithm.pkl", blob)
+                    atomic_write_text(self.dir / "state.json", state)
+                except BaseException as exc:  # noqa: BLE001 - raised in the main thread
+                    self._failed, self._error = True, exc
+                self.write_time += time.perf_counter() - t0
+
+    def _raise_error(self):
+        if self._error is not None:
+            exc, self._error = self._error, None
+            raise exc
+
+    def close(self, raise_error: bool = True):
+        """Wait until every queued generation is written and stop the writer thread; raise a write
+        error (unless ``raise_error`` is false: an exception of the run is on its way already)."""
+        if self._writer is not None:
+            self._queue.put(None)
+            self._writer.join()
+            self._writer = None
+        if raise_error:
+            self._raise_error()
 
     def load(self):
         """(cache {genome_key: record}, generations [genomes (pop, n)], state dict, algorithm or None);
@@ -183,6 +246,7 @@ def optimize_command(spec_path: Path, out: Optional[Path], workers: Optional[int
     populations, records = [], []
     algo_obj = None
     try:
+        evaluator.start(warm_up=(np.asarray(problem.lower, float) + np.asarray(problem.upper, float)) / 2)
         if kind == "thesis_ga":
             state = op.GAState()
             if loaded:
@@ -225,10 +289,14 @@ def optimize_command(spec_path: Path, out: Optional[Path], workers: Optional[int
             populations = [g for g, _ in prior] + [g for g, _ in hist]
             records = [r for _, r in prior] + [r for _, r in hist]
             status = "max_generations"
+    except BaseException:
+        ckpt.close(raise_error=False)   # the queued generations written (Ctrl-C, WorkerLost: --resume from there)
+        raise
     finally:
         evaluator.close()
         if progress:
             progress.stop()
+    ckpt.close()
     t_run = time.perf_counter() - t_run
 
     n_ok = sum(r["status"] == op.STATUS_OK for recs in records for r in recs)

@@ -555,13 +555,36 @@ class WorkerLost(BendactError):
     exit_code = EXIT_NOT_CONVERGED
 
 
-def _pool_worker(conn, inherited, problem: DesignProblem) -> None:
-    """Loop of one pool process: ``(index, genomes)`` in, ``(index, True, (records, wall))`` out (or
-    ``(index, False, exception)``); ``None`` (or the parent gone: end of file) ends it."""
+def _claim_and_evaluate(problem, genomes: np.ndarray, claim) -> tuple[list, float]:
+    """Evaluate the rows of ``genomes`` that this process claims from the shared ``claim`` counter
+    (one at a time, until none is left): ([(index, record)], summed wall time [s])."""
+    out, busy = [], 0.0
+    n = len(genomes)
+    while True:
+        with claim.get_lock():
+            i = claim.value
+            claim.value = i + 1
+        if i >= n:
+            return out, busy
+        t0 = time.perf_counter()
+        out.append((i, problem.evaluate(genomes[i])))
+        busy += time.perf_counter() - t0
+
+
+def _pool_worker(conn, inherited, problem: DesignProblem, claim, warm_up=None) -> None:
+    """Loop of one pool process: ``(batch, genomes)`` in, the rows it claimed evaluated, then
+    ``(batch, True, ([(index, record)], wall))`` out (or ``(batch, False, exception)``); ``None`` (or the
+    parent gone: end of file) ends it. ``warm_up``: a genome evaluated first and forgotten (the imports
+    and compiled kernels loaded while the parent makes the initial population)."""
     for c in inherited:   # the parent ends of the other workers' pipes (a fork copies them): closed, so
         c.close()         # that each worker sees end of file when the parent goes
     _worker_init()
     try:
+        if warm_up is not None:
+            try:
+                problem.evaluate(warm_up)
+            except Exception:  # noqa: BLE001 - only a warm-up: the real genomes report their own errors
+                pass
         while True:
             try:
                 msg = conn.recv()
@@ -569,16 +592,16 @@ def _pool_worker(conn, inherited, problem: DesignProblem) -> None:
                 return
             if msg is None:
                 return
-            index, genomes = msg
+            batch, genomes = msg
             try:
-                reply = (index, True, _evaluate_chunk(problem, genomes))
+                reply = (batch, True, _claim_and_evaluate(problem, genomes, claim))
             except Exception as exc:  # noqa: BLE001 - a bug: handed to the parent, which raises it
-                reply = (index, False, exc)
+                reply = (batch, False, exc)
             try:
                 try:
                     conn.send(reply)
                 except (pickle.PicklingError, TypeError, AttributeError):   # an exception pickle cannot carry
-                    conn.send((index, False, RuntimeError(f"{type(reply[2]).__name__}: {reply[2]}")))
+                    conn.send((batch, False, RuntimeError(f"{type(reply[2]).__name__}: {reply[2]}")))
             except OSError:   # the parent is gone
                 return
     except KeyboardInterrupt:  # Ctrl-C reaches the whole process group: the parent reports it
@@ -590,21 +613,27 @@ def _pool_worker(conn, inherited, problem: DesignProblem) -> None:
 class _EvaluationPool:
     """Local worker processes for :class:`PopulationEvaluator`, started once per run.
 
-    Each process receives the problem once, at start, and then per chunk one message (the genomes,
-    (m, n_genes)) and sends one back (the records and the wall time): one pipe per worker, no
-    executor threads in this process (a ``ProcessPoolExecutor`` cost ~0.8 ms of this process's CPU per
-    chunk, taken from the workers on a 2-core machine, against ~0.3 ms here). Chunks go to whichever
-    worker is free, one at a time; the results come back by index."""
+    Each process receives the problem once, at start, and per batch (a generation's new genomes,
+    (m, n_genes)) one message; the workers then claim the rows one at a time from a shared counter,
+    without asking this process (whose answer on a loaded machine came late: each round trip left a
+    worker idle for the time this process took to be scheduled, ~100 worker-ms a generation under load),
+    and each sends one reply when none is left: the records it made, by index. A generation waits at
+    most for one genome of the slowest worker (its last); which worker analyses which genome never
+    changes a record. One pipe per worker, no executor threads in this process."""
 
-    def __init__(self, problem: DesignProblem, workers: int):
+    def __init__(self, problem: DesignProblem, workers: int, warm_up=None):
         import multiprocessing
 
         ctx = multiprocessing.get_context()
+        self._claim = ctx.Value("q", 0)
+        self._batch = 0
+        self._broken = False
         self._conns, self._procs = [], []
         try:
             for _ in range(int(workers)):
                 parent, child = ctx.Pipe()
-                proc = ctx.Process(target=_pool_worker, args=(child, list(self._conns) + [parent], problem),
+                proc = ctx.Process(target=_pool_worker,
+                                   args=(child, list(self._conns) + [parent], problem, self._claim, warm_up),
                                    name="bendact-optimize-worker", daemon=True)
                 proc.start()
                 child.close()
@@ -614,36 +643,41 @@ class _EvaluationPool:
             self.close()
             raise
 
-    def map(self, chunks: list) -> list:
-        """``[_evaluate_chunk(problem, c) for c in chunks]`` over the workers, in chunk order."""
+    def evaluate(self, genomes: np.ndarray) -> tuple[list, float]:
+        """(``[problem.evaluate(g) for g in genomes]``, summed wall time of the analyses [s]) over the workers."""
         from multiprocessing.connection import wait
 
-        out: list = [None] * len(chunks)
-        todo = iter(range(len(chunks)))
-        busy: dict = {}
-
-        def give(conn) -> None:
-            i = next(todo, None)
-            if i is not None:
-                conn.send((i, chunks[i]))
-                busy[conn] = i
-
+        if self._broken:
+            raise RuntimeError("the evaluation pool was left in the middle of a batch")
+        genomes = np.asarray(genomes, float)
+        self._batch += 1
+        self._broken = True   # until every worker has answered (then none touches the counter)
+        with self._claim.get_lock():
+            self._claim.value = 0
         for conn in self._conns:
-            give(conn)
-        while busy:
-            for conn in wait(list(busy)):
+            conn.send((self._batch, genomes))
+        out: list = [None] * len(genomes)
+        wall = 0.0
+        waiting = set(self._conns)
+        while waiting:
+            for conn in wait(list(waiting)):
                 try:
-                    i, ok, value = conn.recv()
+                    batch, ok, value = conn.recv()
                 except (EOFError, OSError):
-                    raise WorkerLost(f"an optimiser worker process died (chunk {busy[conn]} of {len(chunks)} of "
-                                     "this generation); rerun with --resume to continue from the last "
-                                     "generation", key="--workers") from None
-                del busy[conn]
+                    raise WorkerLost(f"an optimiser worker process died (during a batch of {len(genomes)} genomes); "
+                                     "rerun with --resume to continue from the last generation",
+                                     key="--workers") from None
+                if batch != self._batch:
+                    raise RuntimeError(f"optimiser worker answered batch {batch} during batch {self._batch}")
                 if not ok:
                     raise value
-                out[i] = value
-                give(conn)
-        return out
+                waiting.discard(conn)
+                recs, busy = value
+                wall += busy
+                for i, rec in recs:
+                    out[i] = rec
+        self._broken = False
+        return out, wall
 
     def close(self) -> None:
         for conn in self._conns:
@@ -667,8 +701,9 @@ def genome_key(genome) -> tuple:
 
 
 class PopulationEvaluator:
-    """Evaluates genomes through a cache (no genome is analysed twice) in chunks of ``chunk_size``
-    (in-process for ``workers=1``, else a process pool kept for the whole run); results by index.
+    """Evaluates genomes through a cache (no genome is analysed twice): in process for ``workers=1`` (in
+    chunks of ``chunk_size``), else by a process pool kept for the whole run (local: the workers claim
+    the genomes one at a time; a cluster: chunks of ``chunk_size``); results by index.
 
     ``cache``: genome_key -> record; ``n_analysed``: genomes analysed by this evaluator;
     ``analysis_time``: summed wall time of the analyses [s] (over the workers)."""
@@ -702,20 +737,21 @@ class PopulationEvaluator:
     def _remote(self) -> bool:
         return self.compute.distributed or self.compute.workers > 1
 
+    def start(self, warm_up=None) -> None:
+        """Start the worker processes now (else at the first batch that needs them), each first
+        evaluating ``warm_up`` (a genome, (n_genes,)) and forgetting it: their start-up (imports, the
+        compiled kernels loaded, ~0.5 s of CPU each) then runs while this process makes the initial
+        population (scipy.stats' import, ~0.6 s). Nothing for ``workers=1`` or a cluster."""
+        if self._runner is None and not self.compute.distributed and self.compute.workers > 1:
+            self._runner = _EvaluationPool(self.problem, self.compute.workers,
+                                           None if warm_up is None else np.asarray(warm_up, float))
+
     def _bounds(self, n: int) -> list[tuple[int, int]]:
-        """(start, stop) of the chunks of n genomes: ``chunk_size`` each; for the local pool the chunks
-        shrink towards the end of the batch (to 1 genome: the size is at most the genomes left over twice
-        the workers), so that the workers finish a generation together (a generation waits for its
-        slowest chunk). Which genome goes in which chunk never changes a record."""
+        """(start, stop) of the chunks of n genomes, ``chunk_size`` each (in process and on a cluster; the
+        local pool's workers claim the genomes one at a time). Which genome goes in which chunk never
+        changes a record."""
         k = max(1, self.chunk_size)
-        if self.compute.distributed or self.compute.workers < 2:
-            return [(i, min(i + k, n)) for i in range(0, n, k)]
-        out, i = [], 0
-        while i < n:
-            m = max(1, min(k, -(-(n - i) // (2 * self.compute.workers))))
-            out.append((i, i + m))
-            i += m
-        return out
+        return [(i, min(i + k, n)) for i in range(0, n, k)]
 
     def evaluate(self, genomes: np.ndarray) -> tuple[list[dict], list[dict]]:
         """Records of the rows of ``genomes`` (m, n_genes), and the new records (in first-seen order).
@@ -736,7 +772,9 @@ class PopulationEvaluator:
         if todo:
             arr = np.array(todo, float)
             chunks = [arr[i:j] for i, j in self._bounds(len(arr))]
-            if not self._remote() or (len(chunks) == 1 and not self.compute.distributed):
+            if not self._remote() or (len(chunks) == 1 and self.compute.workers > 1 and self._runner is None
+                                      and not self.compute.distributed):
+                # in process (also a first batch of one chunk: not worth starting the pool for it)
                 prev = []
                 try:
                     prev = set_blas_threads(1)
@@ -756,7 +794,8 @@ class PopulationEvaluator:
                         self._runner = _EvaluationPool(self.problem, self.compute.workers)
                 # in chunk order: results by index
                 if isinstance(self._runner, _EvaluationPool):
-                    results = self._runner.map(chunks)
+                    chunks = [arr]
+                    results = [self._runner.evaluate(arr)]
                 else:
                     results = self._runner.ordered(_evaluate_chunk, [(self.problem, c) for c in chunks])
             for (recs, wall), c in zip(results, chunks):

@@ -1,10 +1,12 @@
 """The optimiser's evaluation pool (design/optimize.py ``_EvaluationPool``, ``PopulationEvaluator``):
 records equal to the in-process ones for any chunking, the worker processes started once per run and
-ended by close, a worker's exception raised in the parent, a killed worker reported (exit 3)."""
+ended by close, the genomes claimed one at a time (a slow genome does not hold back the others), a
+worker's exception raised in the parent, a killed worker reported (exit 3)."""
 
 from __future__ import annotations
 
 import os
+import time
 
 import numpy as np
 import pytest
@@ -54,21 +56,43 @@ def test_pool_records_equal_the_in_process_ones_and_the_workers_start_once(chunk
     assert [r["genome"] for r in recs] == [r["genome"] for r in ref] == [list(g) for g in genomes]
     assert len(new) == 23 and more[:3] == recs[:3]
     pids = {r["pid"] for r in recs + more}
-    assert MAIN_PID not in pids and pids <= {p.pid for p in procs} and len(pids) == 2
+    assert MAIN_PID not in pids and pids <= {p.pid for p in procs}
     assert not any(p.is_alive() for p in procs)   # ended by close (the with block)
 
 
-def test_chunks_cover_the_batch_and_shrink_at_its_end_for_the_pool():
+class _SlowProblem(_Problem):
+    """A genome whose first gene is exactly 0.75 takes 1 s, the others 10 ms."""
+
+    def evaluate(self, g):
+        time.sleep(1.0 if g[0] == 0.75 else 0.01)
+        return super().evaluate(g)
+
+
+@pytest.mark.parametrize("slow", [0, 4])
+def test_the_workers_claim_genomes_one_at_a_time(slow):
+    """While one worker analyses a slow genome, the other takes every later genome of the batch (a
+    generation waits for one genome of its slowest worker, not for a chunk handed out in advance)."""
+    genomes = _genomes(12)
+    genomes[slow, 0] = 0.75
+    with op.PopulationEvaluator(_SlowProblem(), workers=2, chunk_size=4) as ev:
+        ev.start()
+        ev.evaluate(_genomes(4, seed=5))   # both workers have answered a batch: started and waiting
+        recs, _ = ev.evaluate(genomes)
+    pids = [r["pid"] for r in recs]
+    assert all(p != pids[slow] for p in pids[slow + 1:]) and len(set(pids)) == 2
+    if slow == 0:
+        assert pids.count(pids[0]) == 1
+    with op.PopulationEvaluator(_SlowProblem(), workers=1) as ref:
+        assert [r["fitness"] for r in recs] == [r["fitness"] for r in ref.evaluate(genomes)[0]]
+
+
+def test_chunks_cover_the_batch():
     for workers, k, n in [(2, 2, 25), (2, 4, 21), (3, 2, 10), (2, 1, 7), (2, 3, 1), (1, 2, 25)]:
         ev = op.PopulationEvaluator(_Problem(), compute=Compute(workers=workers), chunk_size=k)
         b = ev._bounds(n)
         assert b[0][0] == 0 and b[-1][1] == n and all(b0[1] == b1[0] for b0, b1 in zip(b, b[1:]))
         sizes = [j - i for i, j in b]
-        assert max(sizes) <= k and min(sizes) >= 1
-        if workers == 1:
-            assert sizes[:-1] == [k] * (len(sizes) - 1)   # in process: chunks of chunk_size
-        else:
-            assert sizes == sorted(sizes, reverse=True) and sizes[-min(workers, n):] == [1] * min(workers, n)
+        assert sizes[:-1] == [k] * (len(sizes) - 1) and 1 <= sizes[-1] <= k
 
 
 def test_a_worker_exception_is_raised_in_the_parent():
