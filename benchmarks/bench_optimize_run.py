@@ -117,7 +117,8 @@ def spec_file(folder: Path, generations: int | None) -> Path:
     data = yaml.safe_load(CONFIG.read_text())
     if generations is not None:
         data["algorithm"]["max_generations"] = int(generations)
-    path = folder / f"ch6_{generations or 'full'}.yaml"
+    # the full run under the config's own name: its output folders compare byte for byte (but timings)
+    path = folder / (f"ch6_{generations}.yaml" if generations else CONFIG.name)
     path.write_text(yaml.safe_dump(data, sort_keys=False))
     return path
 
