@@ -305,13 +305,10 @@ def test_mean_is_ndarray_mean():
 
 
 # ---------------------------------------------------------------- the rod's resultants and end forces in one pass
-@pytest.mark.parametrize("n_el", [1, 6, 33])
-def test_rod_resultants_in_one_pass_equal_the_two_methods(n_el):
-    """state_of's one pass of the rod loop gives section_resultants' dict and end_forces, bit for bit, on
-    deformed states (also through the NumPy kernel, where it calls the two methods)."""
-    import bendact_cli.design.tied_arch as ta
+def _deformed_rod(n_el: int):
+    """(beam, xa, xb, Ra, Rb): a stress-free straight rod of n_el elements (3 m) and a random deformed
+    state of it (seeded by n_el), at the elements' ends: xa, xb (3, n_el), Ra, Rb (3, 3, n_el)."""
     from bendact_cli.mechanics import rotations as rot
-    from bendact_cli.mechanics.elements import _rod_kernel
     from bendact_cli.mechanics.elements.beam_gem import BeamGEM
 
     rng = np.random.default_rng(n_el)
@@ -323,7 +320,17 @@ def test_rod_resultants_in_one_pass_equal_the_two_methods(n_el):
     beam = BeamGEM.stress_free(nodes, sec, x, F)
     x1 = x + 0.05 * rng.normal(size=x.shape)
     F1 = np.einsum("ijn,jkn->ikn", rot.expm_so3(0.2 * rng.normal(size=(3, n_el + 1))), F)
-    xa, xb, Ra, Rb = x1[:, nodes[0]], x1[:, nodes[1]], F1[:, :, nodes[0]], F1[:, :, nodes[1]]
+    return beam, x1[:, nodes[0]], x1[:, nodes[1]], F1[:, :, nodes[0]], F1[:, :, nodes[1]]
+
+
+@pytest.mark.parametrize("n_el", [1, 6, 33])
+def test_rod_resultants_in_one_pass_equal_the_two_methods(n_el):
+    """state_of's one pass of the rod loop gives section_resultants' dict and end_forces, bit for bit, on
+    deformed states (also through the NumPy kernel, where it calls the two methods)."""
+    import bendact_cli.design.tied_arch as ta
+    from bendact_cli.mechanics.elements import _rod_kernel
+
+    beam, xa, xb, Ra, Rb = _deformed_rod(n_el)
     for numpy_path in (False, True):
         if numpy_path:
             orig = _rod_kernel.kernel

@@ -21,7 +21,7 @@ from bendact_cli.mechanics.stages import Jack, Stage, Support, _prepare, _scatte
 from bendact_cli.mechanics.structure import Member, RigidLink
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from test_stage_reuse import _jacked_rod  # noqa: E402
+from test_stage_reuse import _deformed_rod, _jacked_rod  # noqa: E402
 
 
 def _arch(n_per_seg=2, joint="pinned", L=4.0):
@@ -306,16 +306,7 @@ def test_rod_gauss_values_are_the_rows_of_the_resultants(n_el, numpy_path, monke
     _rod_resultants' arrays bit for bit (compiled loop, and the NumPy kernel's fallback), new arrays."""
     from bendact_cli.mechanics.elements import _rod_kernel
 
-    rng = np.random.default_rng(n_el)
-    sec = model_mod.BeamSection(EA=3e7, GA2=5e6, GA3=4e6, GJ=2e4, EI2=2.4e4, EI3=2.1e4)
-    xs = np.linspace(0.0, 3.0, n_el + 1)
-    x = np.vstack([xs, np.zeros(n_el + 1), np.zeros(n_el + 1)])
-    F = np.repeat(np.eye(3)[:, :, None], n_el + 1, axis=2)
-    nodes = np.vstack([np.arange(n_el), np.arange(1, n_el + 1)])
-    beam = BeamGEM.stress_free(nodes, sec, x, F)
-    x1 = x + 0.05 * rng.normal(size=x.shape)
-    F1 = np.einsum("ijn,jkn->ikn", rot.expm_so3(0.2 * rng.normal(size=(3, n_el + 1))), F)
-    xa, xb, Ra, Rb = x1[:, nodes[0]], x1[:, nodes[1]], F1[:, :, nodes[0]], F1[:, :, nodes[1]]
+    beam, xa, xb, Ra, Rb = _deformed_rod(n_el)
     if numpy_path:
         monkeypatch.setattr(_rod_kernel, "kernel", lambda: None)
     N, V, M, mid, fe = ta._rod_gauss_values(beam, xa, xb, Ra, Rb)

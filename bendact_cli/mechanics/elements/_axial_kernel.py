@@ -94,6 +94,16 @@ def _element(xa, xb, n, md, EA, L0, T):  # pragma: no cover - compiled
     return Ln, d0 / Ln, d1 / Ln, d2 / Ln, Nn, is_taut
 
 
+def _axial_stiffness(md, is_taut, k_mat, slack_fraction):  # pragma: no cover - compiled
+    """Axial stiffness of one element of mode md: 0 for a jack, the slack fraction of k_mat = EA / L0 for a
+    slack tie, k_mat otherwise (:func:`tangent_numpy`'s rule)."""
+    if md == 1:
+        return 0.0
+    if md == 2 and not is_taut:
+        return slack_fraction * k_mat
+    return k_mat
+
+
 def _loop(xa, xb, mode, EA, L0, T, slack_fraction, want_tangent, L, e, N, taut, f, K):  # pragma: no cover - compiled
     """The compiled twin of :func:`axial_numpy` (outputs filled in place)."""
     m = xa.shape[1]
@@ -113,12 +123,7 @@ def _loop(xa, xb, mode, EA, L0, T, slack_fraction, want_tangent, L, e, N, taut, 
             f[9 + i, n] = 0.0
         if want_tangent:
             k_mat = EA[n] / L0[n]
-            if md == 1:
-                ka = 0.0
-            elif md == 2 and not is_taut:
-                ka = slack_fraction * k_mat
-            else:
-                ka = k_mat
+            ka = _axial_stiffness(md, is_taut, k_mat, slack_fraction)
             g = Nn / Ln
             for i in range(12):
                 for j in range(12):
@@ -234,12 +239,7 @@ def _assemble(x, a, b, mode, EA, L0, T, slack_fraction, want_tangent, idx, total
         md = mode[n]
         Ln, e0, e1, e2, Nn, is_taut = _element(xa, xb, n, md, EA[n], L0[n], T[n])
         k_mat = EA[n] / L0[n]
-        if md == 1:
-            ka = 0.0
-        elif md == 2 and not is_taut:
-            ka = slack_fraction * k_mat
-        else:
-            ka = k_mat
+        ka = _axial_stiffness(md, is_taut, k_mat, slack_fraction)
         g = Nn / Ln
         ev = (e0, e1, e2)
         for i in range(3):
@@ -259,8 +259,9 @@ def _build_loop():
         import numba
 
         g = globals()
-        if not hasattr(g["_element"], "py_func"):    # (inlined: its arrays are passed without reference counts)
-            g["_element"] = numba.njit(cache=True, fastmath=False, nogil=True, inline="always")(g["_element"])
+        for name in ("_element", "_axial_stiffness"):   # (inlined: arrays passed without reference counts)
+            if not hasattr(g[name], "py_func"):
+                g[name] = numba.njit(cache=True, fastmath=False, nogil=True, inline="always")(g[name])
         _LOOP = njit(_loop)
     return _LOOP
 
