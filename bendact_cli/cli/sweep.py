@@ -92,30 +92,25 @@ class _Template:
     def __init__(self, spec, problem):
         from pydantic import ValidationError
 
-        from bendact_cli.cli.verify import _cable_loss_options, _dynamics_spec
-        from bendact_cli.design.tied_arch import TiedArchParams, _allclose
+        from bendact_cli.cli.verify import _cable_loss_options, _dynamics_spec, _member_info, _members
+        from bendact_cli.design.tied_arch import TiedArchParams
         from bendact_cli.errors import BendactError
-        from bendact_cli.mechanics import sections
         from bendact_cli.spec.verify import ActivationSpec, CableSpec, DeviatorSpec, RodSection
 
         self.spec, self.problem = spec, problem
         # (imported once here, not per genome: ~1 us per from-import)
-        self.modules = (ValidationError, _cable_loss_options, _dynamics_spec, TiedArchParams, _allclose,
-                        BendactError, sections, ActivationSpec, CableSpec, DeviatorSpec, RodSection)
-        p = problem.params
-        L = spec.rod.length
-        self.sv = np.asarray(p.deviator_positions, float)
-        # the positions' half of problem_from_spec's symmetry test (the lengths' half is per genome)
-        self.positions_symmetric = _allclose(self.sv, L - self.sv[::-1], 0.0, 1e-9 * L)
+        self.modules = (ValidationError, _cable_loss_options, _dynamics_spec, _member_info, _members,
+                        TiedArchParams, BendactError, ActivationSpec, CableSpec, DeviatorSpec, RodSection)
 
 
 def _member_problem(template: _Template, data):
     """The VerifyProblem of ``data`` from the template of a spec equal to ``data`` but for the members:
-    ``problem_from_spec``'s member-dependent steps, in its order and arithmetic (the rest of the problem
-    is the template's: its load cases, criteria, options, stability are immutable and do not depend on
-    the members). None (the caller takes the full path) for what it does not handle: a section other
-    than a CHS by De, a member block that does not validate, a conversion that raises."""
-    (ValidationError, _cable_loss_options, _dynamics_spec, TiedArchParams, _allclose, BendactError, sec,
+    ``problem_from_spec``'s member-dependent steps (cli/verify.py ``_members``, ``_member_info``; the rest
+    of the problem is the template's: its load cases, criteria, options, stability are immutable and do not
+    depend on the members). None (the caller takes the full path, which reports any error) for what it does
+    not handle: a section other than a CHS by De, a member block that does not validate, a conversion that
+    raises."""
+    (ValidationError, _cable_loss_options, _dynamics_spec, _member_info, _members, TiedArchParams, BendactError,
      ActivationSpec, CableSpec, DeviatorSpec, RodSection) = template.modules
     spec, base = template.spec, template.problem
     try:
@@ -131,46 +126,18 @@ def _member_problem(template: _Template, data):
     try:
         L = spec.rod.length
         h_dev = list(dev.lengths)
-        n = len(p0.deviator_positions)
         seg = base.info["segment_length"][0]
-        mat = spec.rod.material
-        E, fu = mat.E, mat.fu
-        G = mat.G if mat.G is not None else E / 2.6
-        section = sec.chs(rs.De, Di=rs.Di, t=rs.t)
-        EI = E * section.I
-        EA = E * section.A
-        GA = rs.GA if rs.GA is not None else G * section.A_shear
-        lam_rod = float(sec.rod_slenderness(seg, section.A, section.I, fu, E))
-        d = cs.diameter if cs.diameter is not None else sec.cable_diameter_from_slenderness(
-            cs.slenderness_ratio * lam_rod, seg, cs.fu, cs.E)
-        rope = sec.WireRope(d=d, E=cs.E, fu=cs.fu, fill_factor=cs.fill_factor, spinning_factor=cs.spinning_factor)
-        nf = (n + 2) // 2
-        perpendicular, target = act.perpendicular, act.rise_to_span
-        T0 = act.T0 if act.T0 is not None else 0.0
-        inner = act.inner_forces
-        hv = np.asarray(h_dev, float)
-        symmetric = template.positions_symmetric and _allclose(hv, hv[::-1], 1e-12, 0.0)
-        if inner is None:
-            if not perpendicular and target is None and nf > 1:
-                return None
-            inner = [T0] * ((nf - 1) if symmetric else n)
-        if len(inner) not in (nf - 1, n) or (len(inner) == nf - 1 and not symmetric and nf - 1 != n):
-            return None
+        section, EI, EA, GA, lam_rod, d, rope, perpendicular, target, cable_forces = _members(
+            spec, rs, cs, act, L, p0.deviator_positions, h_dev, seg, None, {})
         params = TiedArchParams(
             rod_length=L, EI=EI, EA=EA, GA=GA, deviator_positions=p0.deviator_positions,
-            deviator_lengths=tuple(h_dev), cable_EA=rope.EA, cable_forces=tuple([T0] + list(inner)),
+            deviator_lengths=tuple(h_dev), cable_EA=rope.EA, cable_forces=cable_forces,
             cable_breaking_force=rope.breaking_force, deviator_EA=p0.deviator_EA, deviator_joint=p0.deviator_joint,
             deviator_EI=p0.deviator_EI, elements_per_segment=p0.elements_per_segment, perpendicular=perpendicular,
-            rise_to_span=target, rod_mass_per_length=mat.density * section.A if spec.rod.self_weight else 0.0,
-            initial_shape=None, supports=p0.supports, added_members=())
-        info = {"rod_De": (section.dims.get("De", float("nan")), "m"),
-                "rod_Di": (section.dims.get("Di", float("nan")), "m"),
-                "rod_A": (section.A, "m^2"), "rod_I": (section.I, "m^4"), "rod_EI": (EI, "N m^2"),
-                "shape_factor": (section.psi, "-"), "segment_length": (seg, "m"),
-                "rod_slenderness": (lam_rod, "-"), "cable_diameter": (d, "m"),
-                "cable_slenderness": (rope.slenderness(seg), "-"),
-                "cable_breaking_force": (rope.breaking_force, "N")}
-        return replace(base, params=params, rod_section=section, cable=rope, info=info,
+            rise_to_span=target, rod_mass_per_length=spec.rod.material.density * section.A
+            if spec.rod.self_weight else 0.0, initial_shape=None, supports=p0.supports, added_members=())
+        return replace(base, params=params, rod_section=section, cable=rope,
+                       info=_member_info(section, EI, seg, lam_rod, d, rope),
                        dynamics=_dynamics_spec(spec, section, rope, L),
                        cable_loss=_cable_loss_options(spec, section, rope))
     except (BendactError, ArithmeticError, ValueError):

@@ -85,9 +85,8 @@ def problem_from_spec(spec: VerifySpec, spec_path: Path | None = None):
     """Convert a validated spec into a VerifyProblem (raises SpecError / DesignError)."""
     from bendact_cli.design.checks import CheckCriteria
     from bendact_cli.design.loads import LineLoad, LoadCaseDef, PointLoad, eurocode_cases
-    from bendact_cli.design.tied_arch import AddedMember, NewtonOptions, TiedArchParams, _allclose
+    from bendact_cli.design.tied_arch import AddedMember, NewtonOptions, TiedArchParams
     from bendact_cli.design.verify import VerifyProblem
-    from bendact_cli.mechanics import sections as sec
 
     dj = _design_json(spec, spec_path)
     L = spec.rod.length
@@ -109,70 +108,9 @@ def problem_from_spec(spec: VerifySpec, spec_path: Path | None = None):
     seg = float(np.mean(np.diff(np.concatenate([[0.0], np.asarray(s_dev, float), [L]]))))
     mat = spec.rod.material
     E, fu = mat.E, mat.fu
-    G = mat.G if mat.G is not None else E / 2.6
-    rs = spec.rod.section
-    if rs.EI_from_design and EI_design is None:
-        raise SpecError("the design_json gives no EI: give the section's size or EI", key="rod.section.EI")
-    EI_given = EI_design if rs.EI_from_design else rs.EI
-    try:
-        if rs.shape == "chs":
-            if rs.De is not None:
-                section = sec.chs(rs.De, Di=rs.Di, t=rs.t)
-            else:
-                k = 1.0 - rs.t_over_R
-                R = (EI_given / E / (np.pi / 4.0 * (1.0 - k**4))) ** 0.25
-                section = sec.chs(2.0 * R, t=rs.t_over_R * R)
-        elif rs.shape == "chs_slenderness":
-            section = sec.chs_from_slenderness(rs.rod_slenderness, rs.Di_over_De, seg, fu, E)
-        elif rs.shape == "rectangle":
-            section = sec.rectangle(rs.b, rs.h)
-        elif rs.shape == "solid_circle":
-            section = sec.solid_circle(rs.D)
-        else:
-            if rs.EA is None:
-                raise DesignError("a 'stiffness' section needs EA (and optionally GA)", key="rod.section.EA")
-            section = sec.section_from_stiffness(EI_given, rs.EA, E)
-    except DesignError as exc:
-        raise DesignError(exc.message, key=f"rod.section.{exc.key or 'shape'}") from None
-    EI = EI_given if (rs.shape == "stiffness") else E * section.I
-    EA = rs.EA if (rs.shape == "stiffness") else E * section.A
-    GA = rs.GA if rs.GA is not None else G * section.A_shear
-    if rs.shape == "stiffness" and not np.isfinite(section.r):
-        raise DesignError("a 'stiffness' section has no outer fibre distance: checks need a real section shape",
-                          key="rod.section.shape")
-    lam_rod = float(sec.rod_slenderness(seg, section.A, section.I, fu, E))
-    cs = spec.cables
-    d = cs.diameter if cs.diameter is not None else sec.cable_diameter_from_slenderness(
-        cs.slenderness_ratio * lam_rod, seg, cs.fu, cs.E)
-    try:
-        rope = sec.WireRope(d=d, E=cs.E, fu=cs.fu, fill_factor=cs.fill_factor, spinning_factor=cs.spinning_factor)
-    except DesignError as exc:
-        raise DesignError(exc.message, key=f"cables.{exc.key}") from None
-    nf = (n + 2) // 2
     act = spec.activation
-    if act is None:
-        forces = [float(v) for v in dj.get("cable_forces", [])]
-        if not forces:
-            raise SpecError("design_json has no cable_forces and the spec no activation block", key="activation")
-        fam = forces[:nf] if len(forces) in (nf, n + 1) else forces
-        perpendicular, target = False, None
-        cable_forces = tuple(forces if len(forces) == n + 1 else fam)
-    else:
-        perpendicular, target = act.perpendicular, act.rise_to_span
-        T0 = act.T0 if act.T0 is not None else 0.0
-        inner = act.inner_forces
-        sv, hv = np.asarray(s_dev, float), np.asarray(h_dev, float)
-        symmetric = _allclose(sv, L - sv[::-1], 0.0, 1e-9 * L) and _allclose(hv, hv[::-1], 1e-12, 0.0)   # np.allclose
-        if inner is None:
-            if not perpendicular and target is None and nf > 1:
-                raise SpecError("without perpendicular or rise_to_span targets give inner_forces (T1, ...)",
-                                key="activation.inner_forces")
-            inner = [T0] * ((nf - 1) if symmetric else n)  # guesses: per family, or per cable if asymmetric
-        if len(inner) not in (nf - 1, n) or (len(inner) == nf - 1 and not symmetric and nf - 1 != n):
-            raise SpecError(f"{n} deviators: give {nf - 1} inner_forces (symmetric families T1, ...) or {n} "
-                            "(one per cable after the first; needed for an asymmetric layout)",
-                            key="activation.inner_forces")
-        cable_forces = tuple([T0] + list(inner))
+    section, EI, EA, GA, lam_rod, d, rope, perpendicular, target, cable_forces = _members(
+        spec, spec.rod.section, spec.cables, act, L, s_dev, h_dev, seg, EI_design, dj)
     supports = (tuple((sp.kind, f"tip:{sp.tip}" if sp.tip is not None else sp.at) for sp in spec.supports)
                 if spec.supports else (("pin", 0.0), ("roller", L)))
     added = []
@@ -229,11 +167,7 @@ def problem_from_spec(spec: VerifySpec, spec_path: Path | None = None):
     so = spec.solver
     options = NewtonOptions(tol=so.tol, max_iterations=so.max_iterations, initial_step=so.initial_step,
                             min_step=so.min_step)
-    info = {"rod_De": (section.dims.get("De", float("nan")), "m"), "rod_Di": (section.dims.get("Di", float("nan")), "m"),
-            "rod_A": (section.A, "m^2"), "rod_I": (section.I, "m^4"), "rod_EI": (EI, "N m^2"),
-            "shape_factor": (section.psi, "-"), "segment_length": (seg, "m"),
-            "rod_slenderness": (lam_rod, "-"), "cable_diameter": (d, "m"),
-            "cable_slenderness": (rope.slenderness(seg), "-"), "cable_breaking_force": (rope.breaking_force, "N")}
+    info = _member_info(section, EI, seg, lam_rod, d, rope)
     # the design's shape is what the activation must reproduce when its cable forces are used
     design_shape = dj.get("design_shape") if (act is None and spec.deviators is None) else None
     if EI_design is not None:
@@ -243,6 +177,92 @@ def problem_from_spec(spec: VerifySpec, spec_path: Path | None = None):
                          design_EI=EI_design, dynamics=_dynamics_spec(spec, section, rope, L),
                          buckling=spec.buckling, stability=_stability_options(spec, L),
                          cable_loss=_cable_loss_options(spec, section, rope))
+
+
+def _members(spec: VerifySpec, rs, cs, act, L: float, s_dev, h_dev, seg: float, EI_design, dj: dict):
+    """The member-dependent part of :func:`problem_from_spec`: (section, EI [N m^2], EA [N], GA [N], rod
+    slenderness, cable diameter d [m], rope, perpendicular, rise-to-span target, cable forces [N]) of the rod
+    section ``rs``, the cables ``cs`` and the activation ``act`` (validated blocks of ``spec`` or of a spec
+    equal to it but for them: the optimiser's member path, cli/sweep.py), for deviators at s_dev with lengths
+    h_dev [m] on a rod of length L [m] with mean segment seg [m]. Raises SpecError / DesignError with the
+    spec's keys."""
+    from bendact_cli.design.tied_arch import _allclose
+    from bendact_cli.mechanics import sections as sec
+
+    n = len(s_dev)
+    mat = spec.rod.material
+    E, fu = mat.E, mat.fu
+    G = mat.G if mat.G is not None else E / 2.6
+    if rs.EI_from_design and EI_design is None:
+        raise SpecError("the design_json gives no EI: give the section's size or EI", key="rod.section.EI")
+    EI_given = EI_design if rs.EI_from_design else rs.EI
+    try:
+        if rs.shape == "chs":
+            if rs.De is not None:
+                section = sec.chs(rs.De, Di=rs.Di, t=rs.t)
+            else:
+                k = 1.0 - rs.t_over_R
+                R = (EI_given / E / (np.pi / 4.0 * (1.0 - k**4))) ** 0.25
+                section = sec.chs(2.0 * R, t=rs.t_over_R * R)
+        elif rs.shape == "chs_slenderness":
+            section = sec.chs_from_slenderness(rs.rod_slenderness, rs.Di_over_De, seg, fu, E)
+        elif rs.shape == "rectangle":
+            section = sec.rectangle(rs.b, rs.h)
+        elif rs.shape == "solid_circle":
+            section = sec.solid_circle(rs.D)
+        else:
+            if rs.EA is None:
+                raise DesignError("a 'stiffness' section needs EA (and optionally GA)", key="rod.section.EA")
+            section = sec.section_from_stiffness(EI_given, rs.EA, E)
+    except DesignError as exc:
+        raise DesignError(exc.message, key=f"rod.section.{exc.key or 'shape'}") from None
+    EI = EI_given if (rs.shape == "stiffness") else E * section.I
+    EA = rs.EA if (rs.shape == "stiffness") else E * section.A
+    GA = rs.GA if rs.GA is not None else G * section.A_shear
+    if rs.shape == "stiffness" and not np.isfinite(section.r):
+        raise DesignError("a 'stiffness' section has no outer fibre distance: checks need a real section shape",
+                          key="rod.section.shape")
+    lam_rod = float(sec.rod_slenderness(seg, section.A, section.I, fu, E))
+    d = cs.diameter if cs.diameter is not None else sec.cable_diameter_from_slenderness(
+        cs.slenderness_ratio * lam_rod, seg, cs.fu, cs.E)
+    try:
+        rope = sec.WireRope(d=d, E=cs.E, fu=cs.fu, fill_factor=cs.fill_factor, spinning_factor=cs.spinning_factor)
+    except DesignError as exc:
+        raise DesignError(exc.message, key=f"cables.{exc.key}") from None
+    nf = (n + 2) // 2
+    if act is None:
+        forces = [float(v) for v in dj.get("cable_forces", [])]
+        if not forces:
+            raise SpecError("design_json has no cable_forces and the spec no activation block", key="activation")
+        fam = forces[:nf] if len(forces) in (nf, n + 1) else forces
+        perpendicular, target = False, None
+        cable_forces = tuple(forces if len(forces) == n + 1 else fam)
+    else:
+        perpendicular, target = act.perpendicular, act.rise_to_span
+        T0 = act.T0 if act.T0 is not None else 0.0
+        inner = act.inner_forces
+        sv, hv = np.asarray(s_dev, float), np.asarray(h_dev, float)
+        symmetric = _allclose(sv, L - sv[::-1], 0.0, 1e-9 * L) and _allclose(hv, hv[::-1], 1e-12, 0.0)   # np.allclose
+        if inner is None:
+            if not perpendicular and target is None and nf > 1:
+                raise SpecError("without perpendicular or rise_to_span targets give inner_forces (T1, ...)",
+                                key="activation.inner_forces")
+            inner = [T0] * ((nf - 1) if symmetric else n)  # guesses: per family, or per cable if asymmetric
+        if len(inner) not in (nf - 1, n) or (len(inner) == nf - 1 and not symmetric and nf - 1 != n):
+            raise SpecError(f"{n} deviators: give {nf - 1} inner_forces (symmetric families T1, ...) or {n} "
+                            "(one per cable after the first; needed for an asymmetric layout)",
+                            key="activation.inner_forces")
+        cable_forces = tuple([T0] + list(inner))
+    return section, EI, EA, GA, lam_rod, d, rope, perpendicular, target, cable_forces
+
+
+def _member_info(section, EI: float, seg: float, lam_rod: float, d: float, rope) -> dict:
+    """The problem's ``info`` (name -> (value, unit)) of the members :func:`_members` gives."""
+    return {"rod_De": (section.dims.get("De", float("nan")), "m"), "rod_Di": (section.dims.get("Di", float("nan")), "m"),
+            "rod_A": (section.A, "m^2"), "rod_I": (section.I, "m^4"), "rod_EI": (EI, "N m^2"),
+            "shape_factor": (section.psi, "-"), "segment_length": (seg, "m"),
+            "rod_slenderness": (lam_rod, "-"), "cable_diameter": (d, "m"),
+            "cable_slenderness": (rope.slenderness(seg), "-"), "cable_breaking_force": (rope.breaking_force, "N")}
 
 
 def _dynamics_spec(spec: VerifySpec, section, rope, L):
