@@ -35,6 +35,13 @@ needs_compiled = pytest.mark.skipif(not COMPILED, reason="the compiled kernels a
                                     "(BENDACT_NO_NUMBA=1 or numba missing): the fast path cannot run")
 
 
+@pytest.fixture(autouse=True)
+def _pattern_factorisation(monkeypatch):
+    """Bitwise the general loop's numbers: the compiled loop on the pattern's factorisation (its own dense /
+    band choice, banded.choose_compiled, a round-off change, is tested in test_plain_lu_choice.py)."""
+    monkeypatch.setattr(bordered.banded, "COMPILED_CHOICE", False)
+
+
 def _skip_without_compiled(numba):
     if numba and not COMPILED:
         pytest.skip("the compiled kernels are off for this run (BENDACT_NO_NUMBA=1 or numba missing)")

@@ -41,6 +41,10 @@ many); they only move the crossovers, never a result beyond round-off. NumPy / S
 gather and gbtrf run in one compiled call of the same LAPACK routine (``_bordered_kernel``: the same
 numbers, less per-call overhead; the solves stay with the f2py wrapper, whose overhead is no larger
 than a compiled call's).
+
+Inside the compiled plain Newton loop (``_plain_kernel``), where neither LU pays a wrapper, the band LU
+wins from far smaller sizes: :func:`choose_compiled` makes that loop's own choice for a dense tangent by
+the ``LOOP_*`` costs measured there (benchmarks/bench_plain_lu.py); the Python paths keep :func:`choose`'s.
 """
 
 from __future__ import annotations
@@ -54,7 +58,7 @@ from scipy.sparse.csgraph import breadth_first_order, reverse_cuthill_mckee
 
 from bendact_cli.mechanics.solvers import _bordered_kernel as _bk
 
-__all__ = ["BandPlan", "BandLU", "band_factor", "block_elimination_cost", "block_elimination_pays", "choose",
+__all__ = ["BandPlan", "BandLU", "band_factor", "block_elimination_cost", "block_elimination_pays", "choose", "choose_compiled",
            "estimated_cost"]
 
 #: LAPACK's band LU with partial pivoting, fetched once (the scipy.linalg wrappers' checks cost more
@@ -73,6 +77,26 @@ BAND_CALL = 24.0
 BAND_PER_DOF = 0.11
 BAND_PER_STORED = 0.0028
 BAND_RATE = 1.0e4
+#: the same two inside the compiled plain Newton loop (``_plain_kernel.loop``: no wrapper, no Python call;
+#: :func:`choose_compiled`). Fitted (weighted least squares, non-negative) to benchmarks/bench_plain_lu.py:
+#: the loop's own lines (dense: ``_newton_kernel.lu_factor`` = finiteness test, Fortran copy, dgetrf, pivot
+#: test, then dgetrs; band: zeroed buffer, gather, finiteness test, dgbtrf, pivot scan, dgbtrs) compiled
+#: as the loop has them, CPU time best of 7 x 200 calls, nf 12-150, b 2-26, on this machine (2026-12-17):
+#: e.g. nf 27 b 5 (the 10-element §3.6.1 elastica) dense 5.6 µs, band 3.1; nf 54 b 11 18.2 / 10.1;
+#: nf 27 b 26 5.6 / 6.4; nf 12 b 11 1.4 / 1.7. The model picks the faster one at all 37 points measured.
+#: Dense: no separable n³ term at nf <= 150 (the loop runs only for a dense tangent, nf <= DENSE_LIMIT):
+#: the call and the per-entry cost (copy, finiteness test, dgetrf's blocked kernel on n² data) carry it
+LOOP_DENSE_CALL = 0.65
+LOOP_DENSE_PER_ENTRY = 0.0060
+#: band: per call (none measurable), per DoF, per stored band entry and the flop rate [flops/µs]
+LOOP_BAND_CALL = 0.0
+LOOP_BAND_PER_DOF = 0.063
+LOOP_BAND_PER_STORED = 0.0030
+LOOP_BAND_RATE = 2.3e5
+#: the loop switches to the band LU only where its estimate is below this fraction of the dense one: the
+#: model is off by up to ~25 % at some points of the fit, so a smaller predicted gain is no measured gain,
+#: and a switch moves round-off (the 4-element Bathe bend, b 11 at 24 DoFs: 4.0 against 4.1 µs, stays dense)
+LOOP_BAND_MARGIN = 0.8
 #: SuperLU: per call and per structural entry of K (lower bound: no fill)
 SPARSE_CALL = 80.0
 SPARSE_PER_ENTRY = 0.07
@@ -222,7 +246,8 @@ def _is_symmetric(graph) -> bool:
 
 def estimated_cost(method: str, nf: int, nnz: int, kl: int = 0, ku: int = 0, nrhs: int = 2) -> float:
     """Estimated CPU time [µs] of one factorisation and ``nrhs`` solves of an (nf, nf) tangent with
-    ``nnz`` structural entries by ``method`` ("dense", "banded" with half-bandwidths kl, ku, "sparse")."""
+    ``nnz`` structural entries by ``method`` ("dense", "banded" with half-bandwidths kl, ku, "sparse":
+    through the Python wrappers; "loop_dense", "loop_banded": inside the compiled plain Newton loop)."""
     if method == "dense":
         return DENSE_CALL + DENSE_PER_ENTRY * nf ** 2 + ((2.0 / 3.0) * nf ** 3 + 2.0 * nrhs * nf ** 2) / DENSE_RATE
     if method == "banded":
@@ -231,6 +256,12 @@ def estimated_cost(method: str, nf: int, nnz: int, kl: int = 0, ku: int = 0, nrh
         return BAND_CALL + nf * (BAND_PER_DOF + BAND_PER_STORED * ldab) + flops / BAND_RATE
     if method == "sparse":
         return SPARSE_CALL + SPARSE_PER_ENTRY * nnz
+    if method == "loop_dense":
+        return LOOP_DENSE_CALL + LOOP_DENSE_PER_ENTRY * nf ** 2
+    if method == "loop_banded":
+        ldab = 2 * kl + ku + 1
+        flops = nf * (2.0 * kl * (kl + ku) + 2.0 * nrhs * (2 * kl + ku))
+        return LOOP_BAND_CALL + nf * (LOOP_BAND_PER_DOF + LOOP_BAND_PER_STORED * ldab) + flops / LOOP_BAND_RATE
     raise ValueError(f"unknown method {method!r}")
 
 
@@ -242,6 +273,28 @@ def choose(plan: BandPlan, dense_assembly: bool) -> str:
         return other
     band = plan.cost()
     return "banded" if band < estimated_cost(other, plan.nf, plan.nnz) else other
+
+
+#: the compiled plain Newton loop makes its own dense / band choice (:func:`choose_compiled`); False: it
+#: takes the pattern's (:func:`choose`), as the Python iterations do — bitwise the general loop's numbers
+COMPILED_CHOICE = True
+
+
+def choose_compiled(plan: BandPlan, nrhs: int = 1) -> str:
+    """The factorisation of a *dense* tangent inside the compiled plain Newton loop
+    (``_plain_kernel.loop``): "banded" or "dense", whichever the loop's own costs (``LOOP_*``, measured
+    in the compiled loop, where neither pays a wrapper) say is cheaper, the band LU by at least
+    ``1 - LOOP_BAND_MARGIN``. The band LU wins there from far
+    smaller sizes than through the wrappers (:func:`choose`): a planar rod (b = 5) from ~12 free DoFs, a
+    spatial one (b = 11) from ~32, b = 17 from ~45, against ~40 / ~60 / ~80 (below ~12 DoFs both cost
+    ~1 µs). Only the compiled loop takes it; the Python
+    iterations (and ``BENDACT_NO_NUMBA=1``) keep :func:`choose`'s. Round-off only: the same equations,
+    another pivot order."""
+    if plan.nf == 0:
+        return "dense"
+    band = estimated_cost("loop_banded", plan.nf, plan.nnz, plan.kl, plan.ku, nrhs)
+    dense = estimated_cost("loop_dense", plan.nf, plan.nnz, nrhs=nrhs)
+    return "banded" if band < LOOP_BAND_MARGIN * dense else "dense"
 
 
 #: the compiled block elimination's own cost on top of the band factorisation [µs] (one call: the

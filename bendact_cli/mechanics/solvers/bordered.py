@@ -60,6 +60,7 @@ from bendact_cli.mechanics import _kinematics_kernel as _kk
 from bendact_cli.mechanics import rotations as rot
 from bendact_cli.mechanics.solvers import newton as _newton
 from bendact_cli.mechanics.solvers import stability as stab
+from bendact_cli.mechanics.solvers import banded
 from bendact_cli.mechanics.solvers.banded import band_factor, block_elimination_pays
 from bendact_cli.mechanics.solvers.newton import _Singular as _SingularN
 from bendact_cli.mechanics.solvers.newton import _GETRF, _GETRS, _method, check_pivots
@@ -1281,22 +1282,29 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
             return None
         plan = model._assembly_plan()
         whole = _pk.kernels()
+        # the compiled loop's own factorisation: the dense / band choice by the costs inside the loop
+        # (banded.choose_compiled; the pattern's choice, by the Python wrappers' costs, stays for the
+        # Python iterations), unless LINEAR_SOLVER asks for one or banded.COMPILED_CHOICE is off
+        loop_solver = solver
+        if whole is not None and solver == "dense" and _newton.LINEAR_SOLVER == "auto" and banded.COMPILED_CHOICE:
+            loop_solver = banded.choose_compiled(pat.band_plan)
         # (kept on the pattern for the model's next solves: the same tuple while every input of it is the
-        # same object — the kernels, the solver choice, the model's assembly plan and tangent maps, the
+        # same object — the kernels, the solver choices, the model's assembly plan and tangent maps, the
         # held DoFs; the groups' reference arrays are checked by group_data at each step)
         maps = pat.__dict__.get("_assembly_maps")
-        key = (ka, kn, kr, whole, solver, plan, maps, held6)
+        key = (ka, kn, kr, whole, solver, loop_solver, plan, maps, held6)
         kept = pat.__dict__.get("_plain_lean")
         if kept is not None and len(kept[0]) == len(key) and all(map(_is, kept[0], key)):
             plain[0] = kept[1]
             return kept[1]
-        lean = _plain_lean(ka, kn, kr, whole, solver, plan)
+        lean = _plain_lean(ka, kn, kr, whole, solver, loop_solver, plan)
         # (the maps as they are after the build: a new maps object is a new key, built once more)
-        pat._plain_lean = ((ka, kn, kr, whole, solver, plan, pat.__dict__.get("_assembly_maps"), held6), lean)
+        pat._plain_lean = ((ka, kn, kr, whole, solver, loop_solver, plan, pat.__dict__.get("_assembly_maps"),
+                            held6), lean)
         plain[0] = False if lean is None else lean
         return lean
 
-    def _plain_lean(ka, kn, kr, whole, solver, plan):
+    def _plain_lean(ka, kn, kr, whole, solver, loop_solver, plan):
         """plain_kernels' tuple (or None) built afresh."""
         if not plan.items or any(w or type(g) not in _asm._KINDS for g, w, *_ in plan.items):
             return None
@@ -1310,14 +1318,15 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         band = pat.band_plan if solver == "banded" else None
         # the whole loop in one compiled call (``_plain_kernel``), with the band plan's arrays, or None
         if whole is not None:
-            # (the band plan's flags / sizes, LOOP_INTS band .. diag_row, and its gather / permutation arrays)
-            if band is None:
+            # (the band plan's flags / sizes, LOOP_INTS band .. diag_row, and its gather / permutation arrays;
+            # the loop's own choice, ``loop_solver``)
+            lb = pat.band_plan if loop_solver == "banded" else None
+            if lb is None:
                 bandargs = ((0, 0, 0, 1, 1, 0), (_pk.NO_I64, _pk.NO_I64, _pk.NO_I64))
             else:
-                bandargs = ((1, int(band.kl), int(band.ku), int(band.ldab), int(bool(band.identity)),
-                             int(band.diag_row)),
-                            (np.ascontiguousarray(band.src, np.int64), np.ascontiguousarray(band.dst, np.int64),
-                             np.ascontiguousarray(band.perm, np.int64)))
+                bandargs = ((1, int(lb.kl), int(lb.ku), int(lb.ldab), int(bool(lb.identity)), int(lb.diag_row)),
+                            (np.ascontiguousarray(lb.src, np.int64), np.ascontiguousarray(lb.dst, np.int64),
+                             np.ascontiguousarray(lb.perm, np.int64)))
             whole = (whole, bandargs)
         return (ka, kn, kr, plan, positions, size, np.ascontiguousarray(held6), band, whole)
 
@@ -1414,7 +1423,7 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
                 if kind == _pk.SINGULAR:
                     if not finite:
                         why = "non-finite tangent"
-                    elif band is None:
+                    elif not band_ints[0]:   # (the loop's dense LU)
                         why = f"zero pivot (min/max pivot {lo / hi if hi else math.nan:.1e})"
                     else:   # (band_factor's message: NumPy's division)
                         with np.errstate(divide="ignore", invalid="ignore"):
