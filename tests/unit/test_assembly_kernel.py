@@ -268,6 +268,9 @@ def test_nan_state_gives_nan_scale_on_both(compiled, monkeypatch):
     (links, dict()),
 ])
 def test_newton_iterates_are_the_same_bits(compiled, monkeypatch, make, kw):
+    # (the compiled plain loop on the pattern's LU, as the NumPy path: its own band choice moves round-off,
+    # tests/unit/test_plain_lu_choice.py)
+    monkeypatch.setattr(nw.banded, "COMPILED_CHOICE", False)
     model = make()
     if not np.any(model.nodal_loads):
         model = model.with_loads(np.where(model.free_dofs(), 1.0, 0.0) * np.array([[0], [-30.0], [5], [0], [0], [0]]))

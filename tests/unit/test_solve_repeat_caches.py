@@ -79,8 +79,10 @@ def test_start_forces_follow_the_start_state():
     assert key[0] != x0.tobytes()   # (the latest start kept: the moved one, imposed)
 
 
-def test_start_forces_not_kept_for_non_frozen_groups():
+def test_start_forces_not_kept_for_non_frozen_groups(monkeypatch):
     """A group that is no frozen dataclass (its data may change in place) is measured afresh each solve."""
+    # (bitwise the general loop's numbers: the compiled loop on the pattern's LU, not its own band choice)
+    monkeypatch.setattr(bo.banded, "COMPILED_CHOICE", False)
     model = clamped_arc_model(10, L_ELASTICA)
     wrapped = model.with_groups([bo.ParametricGroup(g) for g in model.groups])
     a = solve_newton(wrapped, record_energy=False)
