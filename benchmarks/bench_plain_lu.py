@@ -4,7 +4,10 @@ test, the Fortran copy, dgetrf and the pivot test, then dgetrs; band: the zeroed
 the finiteness test, dgbtrf, the pivot scan, dgbtrs), over sizes nf and half-bandwidths b, best of many.
 The figures behind ``banded.LOOP_*`` (the choice of the compiled loop, ``banded.choose_compiled``).
 
-    python benchmarks/bench_plain_lu.py [--repeat N]
+    python benchmarks/bench_plain_lu.py [--repeat N] [--no-record]
+
+Prints the table and replaces the "## LU inside the compiled Newton loop" section of benchmarks/RESULTS.md
+(unless ``--no-record``).
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import numpy as np  # noqa: E402
 
@@ -112,7 +116,7 @@ def measure(nf, b, repeat, reps=200):
     args = (K.ravel(), rf, np.ascontiguousarray(plan.src, np.int64), np.ascontiguousarray(plan.dst, np.int64),
             int(plan.kl), int(plan.ku), int(plan.ldab), int(plan.diag_row))
     dense(K, rf, 1)
-    band(*args[:-0 or None], 1) if False else band(*args, 1)
+    band(*args, 1)
     td = tb = math.inf
     for _ in range(repeat):   # (interleaved, best CPU time)
         t0 = time.process_time()
@@ -127,7 +131,9 @@ def measure(nf, b, repeat, reps=200):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=15)
+    ap.add_argument("--no-record", action="store_true")
     a = ap.parse_args()
+    table = ["| nf | b | dense [µs] | band [µs] | model dense | model band | choose_compiled |", "|---|---|---|---|---|---|---|"]
     print(f"{'nf':>5} {'b':>3} {'dense µs':>9} {'band µs':>9} {'model d':>8} {'model b':>8}  choice")
     for b in (2, 5, 11, 17, 26):
         for nf in (12, 18, 27, 36, 54, 80, 110, 150):
@@ -137,7 +143,17 @@ def main():
             md = banded.estimated_cost("loop_dense", nf, plan.nnz, nrhs=1)
             mb = banded.estimated_cost("loop_banded", nf, plan.nnz, plan.kl, plan.ku, nrhs=1)
             print(f"{nf:5d} {b:3d} {td:9.2f} {tb:9.2f} {md:8.2f} {mb:8.2f}  "
-                  f"{'band' if tb < td else 'dense'} / model {'band' if mb < md else 'dense'}", flush=True)
+                  f"{'band' if tb < td else 'dense'} / model {'band' if mb < md else 'dense'}"
+                  f" / choose_compiled {banded.choose_compiled(plan)}", flush=True)
+            table.append(f"| {nf} | {b} | {td:.2f} | {tb:.2f} | {md:.2f} | {mb:.2f} | {banded.choose_compiled(plan)} |")
+    if not a.no_record:
+        from _results import record_section
+
+        record_section("LU inside the compiled Newton loop", "\n".join(
+            ["## LU inside the compiled Newton loop", "",
+             f"benchmarks/bench_plain_lu.py: one factorisation + one solve as _plain_kernel.loop does them, CPU "
+             f"time best of {a.repeat} x 200 calls; the model is banded.estimated_cost('loop_dense' / "
+             "'loop_banded'), the choice banded.choose_compiled (band only where >= 20 % cheaper).", ""] + table))
 
 
 if __name__ == "__main__":
