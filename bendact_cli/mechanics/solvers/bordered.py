@@ -1288,26 +1288,19 @@ def solve_path(path: BorderedPath, x0, frames0, *, tol: float = 1e-9, target_tol
         loop_solver = solver
         if whole is not None and solver == "dense" and _newton.LINEAR_SOLVER == "auto" and banded.COMPILED_CHOICE:
             loop_solver = banded.choose_compiled(pat.band_plan)
-        # (kept on the model's assembly plan, which the Models of a staged analysis's stages share
-        # (model._share_group_data: the same groups), for every solve of those Models: the same tuple while
-        # every input of it is the same — the kernels and the solver choices, the plan itself (its groups,
-        # topology and rod memo), the pattern's numbering (its shared band box: the same free DoFs on the
-        # same mesh; a new _Pattern of a new stage Model shares it) and dense flag, the held DoFs (the same
-        # array or equal values); the groups' reference arrays are checked by group_data at each step)
-        key = (ka, kn, kr, whole, pat._band_box)
-        flags = (solver, loop_solver, pat.dense)
-        kept = plan.__dict__.get("_plain_lean")
-        if (kept is not None and all(map(_is, kept[0], key)) and kept[1] == flags
-                and ((kept[2] is held6 and not held6.flags.writeable) or np.array_equal(kept[2], held6))):
-            lean = kept[4]
-            if lean is not None and pat.__dict__.get("_assembly_maps") is not kept[3]:
-                pat._assembly_maps = kept[3]   # (the maps of this topology and numbering: the same object)
-            plain[0] = False if lean is None else lean
-            return lean
+        # (kept on the pattern for the model's next solves: the same tuple while every input of it is the
+        # same object — the kernels, the solver choices, the model's assembly plan and tangent maps, the
+        # held DoFs; the groups' reference arrays are checked by group_data at each step)
+        maps = pat.__dict__.get("_assembly_maps")
+        key = (ka, kn, kr, whole, solver, loop_solver, plan, maps, held6)
+        kept = pat.__dict__.get("_plain_lean")
+        if kept is not None and len(kept[0]) == len(key) and all(map(_is, kept[0], key)):
+            plain[0] = kept[1]
+            return kept[1]
         lean = _plain_lean(ka, kn, kr, whole, solver, loop_solver, plan)
-        # (a held array its owner may edit in place is kept as a copy: compared by value only)
-        plan._plain_lean = (key, flags, held6 if not held6.flags.writeable else held6.copy(),
-                            pat.__dict__.get("_assembly_maps"), lean)
+        # (the maps as they are after the build: a new maps object is a new key, built once more)
+        pat._plain_lean = ((ka, kn, kr, whole, solver, loop_solver, plan, pat.__dict__.get("_assembly_maps"),
+                            held6), lean)
         plain[0] = False if lean is None else lean
         return lean
 
