@@ -57,7 +57,8 @@ from bendact_cli.mechanics.elements.beam_gem import BeamGEM  # noqa: E402
 from bendact_cli.mechanics.model import BeamSection, ModelBuilder, straight_rod  # noqa: E402
 from bendact_cli.mechanics.solvers.newton import solve_newton  # noqa: E402
 
-REPEAT = 9
+# best of many: the sub-millisecond cases' best of 9 scattered by +-10 % from run to run (session 8)
+REPEAT = 51
 BB_LEVELS = (300 / 600, 450 / 600, 1.0)
 
 try:
