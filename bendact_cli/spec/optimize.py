@@ -73,7 +73,8 @@ class AlgorithmSpec(SpecModel):
     max_generations: int = 500
     stall_generations: int = 100
     chunk_size: int = Field(2, ge=1)
-    """genomes per worker task (never changes results)"""
+    """genomes per task in process (--workers 1) and on a Dask cluster; the local pool's workers claim
+    genomes one at a time instead (never changes results)"""
     rise_to_span_tol: float = Field(1e-3, gt=0)
     """nsga2: the f/a constraint |f/a - target| <= tol"""
 
