@@ -84,21 +84,10 @@ def _block_solve_loop(vals, gather, src, dst, perm, identity, kl, ku, ldab,
         cs[j] = c[j] * beta[j]
     # ---- K's band LU (band_factor's tests)
     ab = np.zeros((nf, ldab))   # (the Fortran (ldab, nf) buffer, flat index dst = row + col ldab)
-    abf = ab.reshape(nf * ldab)
-    for k in range(nnz):
-        v = vals[src[k]] if gather else vals[k]
-        if not math.isfinite(v):
-            return NONFINITE, 0.0, 0.0, sol, Ss, Gs, cs, alpha
-        abf[dst[k]] = v
     ipiv = np.zeros(nf, np.int32)
     dims = np.empty(6, np.int32)   # n, kl, ku, ldab, info, nrhs
-    dims[0] = nf
-    dims[1] = kl
-    dims[2] = ku
-    dims[3] = ldab
-    dims[4] = 0
-    _gbtrf(dims[0:].ctypes, dims[0:].ctypes, dims[1:].ctypes, dims[2:].ctypes, ab.ctypes, dims[3:].ctypes,
-           ipiv.ctypes, dims[4:].ctypes)
+    if not _band_lu(vals, gather, src, dst, nf, kl, ku, ldab, ab, ipiv, dims):
+        return NONFINITE, 0.0, 0.0, sol, Ss, Gs, cs, alpha
     lo, hi, nan = _pivot_range(ab, kl + ku, nf)
     if not nan and (lo <= 1e-13 * hi or lo <= ratio * hi):
         return K_SINGULAR, 0.0, 0.0, sol, Ss, Gs, cs, alpha
@@ -214,22 +203,10 @@ def _band_factor_loop(vals, gather, src, dst, nf, kl, ku, ldab):  # pragma: no c
     lo, hi, nan) with lo / hi the least / largest |U_ii| and ``nan`` whether one is NaN (NumPy's min
     and max would be NaN). K's entries as in :func:`_block_solve_loop`."""
     ab = np.zeros((nf, ldab))
-    abf = ab.reshape(nf * ldab)
     ipiv = np.zeros(nf, np.int32)
-    nnz = src.shape[0]
-    for k in range(nnz):
-        v = vals[src[k]] if gather else vals[k]
-        if not math.isfinite(v):
-            return False, ab, ipiv, 0.0, 0.0, False
-        abf[dst[k]] = v
     dims = np.empty(5, np.int32)   # n, kl, ku, ldab, info
-    dims[0] = nf
-    dims[1] = kl
-    dims[2] = ku
-    dims[3] = ldab
-    dims[4] = 0
-    _gbtrf(dims[0:].ctypes, dims[0:].ctypes, dims[1:].ctypes, dims[2:].ctypes, ab.ctypes, dims[3:].ctypes,
-           ipiv.ctypes, dims[4:].ctypes)
+    if not _band_lu(vals, gather, src, dst, nf, kl, ku, ldab, ab, ipiv, dims):
+        return False, ab, ipiv, 0.0, 0.0, False
     for i in range(nf):
         ipiv[i] -= 1
     lo, hi, nan = _pivot_range(ab, kl + ku, nf)
@@ -274,6 +251,26 @@ def _abs_max(v):  # pragma: no cover - compiled (inlined by the callers)
             if a != a:
                 break
     return s
+
+
+def _band_lu(vals, gather, src, dst, nf, kl, ku, ldab, ab, ipiv, dims):  # pragma: no cover - compiled (inlined)
+    """K's entries (``vals[src]`` if ``gather`` else ``vals``) into the band buffer ab (nf, ldab) at the
+    flat places ``dst``, then LAPACK dgbtrf in place (pivots into ipiv (nf,) int32, 1-based; dims (>= 5,)
+    int32 scratch: n, kl, ku, ldab, info); False (nothing factorised) at the first non-finite entry."""
+    abf = ab.reshape(nf * ldab)
+    for k in range(src.shape[0]):
+        v = vals[src[k]] if gather else vals[k]
+        if not math.isfinite(v):
+            return False
+        abf[dst[k]] = v
+    dims[0] = nf
+    dims[1] = kl
+    dims[2] = ku
+    dims[3] = ldab
+    dims[4] = 0
+    _gbtrf(dims[0:].ctypes, dims[0:].ctypes, dims[1:].ctypes, dims[2:].ctypes, ab.ctypes, dims[3:].ctypes,
+           ipiv.ctypes, dims[4:].ctypes)
+    return True
 
 
 def _pivot_range(ab, drow, nf):  # pragma: no cover - compiled (inlined by the callers)
@@ -396,8 +393,9 @@ def _build():
     _gbtrs = types.ExternalFunction("bendact_bk_dgbtrs", types.void(cp, ip, ip, ip, ip, dp, ip, ip, dp, ip, ip))
     _getrf = types.ExternalFunction("bendact_bk_dgetrf", types.void(ip, ip, dp, ip, ip, ip))
     _getrs = types.ExternalFunction("bendact_bk_dgetrs", types.void(cp, ip, ip, dp, ip, ip, dp, ip, ip))
-    global _add_entry, _pivot_range, _abs_max   # (the compiled helpers, read as globals when the loops are compiled)
+    global _add_entry, _pivot_range, _abs_max, _band_lu   # (compiled helpers, read as globals by the loops)
     _add_entry = njit(_add_entry_py)
+    _band_lu = njit(_band_lu_py)
     _pivot_range = njit(_pivot_range_py)
     _abs_max = njit(_abs_max_py)
     return SimpleNamespace(block_solve=njit(_block_solve_loop), force_sensitivity=njit(_force_sensitivity_loop),
@@ -407,6 +405,7 @@ def _build():
 _gbtrf = _gbtrs = _getrf = _getrs = None
 _add_entry_py = _add_entry   # (the Python function; ``_add_entry`` becomes its compiled twin in _build)
 _pivot_range_py = _pivot_range
+_band_lu_py = _band_lu
 _abs_max_py = _abs_max
 
 #: the compiled loop, or None (numba missing, ``BENDACT_NO_NUMBA=1``, or the build failed)
